@@ -1,0 +1,177 @@
+"""The ``skfsi`` command.
+
+Each subcommand is one ``(name, help, add_arguments, run)`` entry of ``COMMANDS``;
+``run(args)`` returns a JSON-serialisable dict, which is printed as JSON with
+``--json`` or as an aligned table otherwise. Errors print one line
+``skfsi: error: ...`` on stderr and exit with status 2, warnings print
+``skfsi: warning: ...`` and are also listed under ``"warnings"`` in the JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from . import __version__
+from .scene import Channel, Flow, Fluid, InnerTube, Scene, Shell
+
+Result = dict[str, Any]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage dump
+        self.exit(2, f"skfsi: error: {message} (see '{self.prog} --help')\n")
+
+
+def add_scene_arguments(p: argparse.ArgumentParser) -> None:
+    """Scene flags in lab units; defaults are the paper's Fig. 1c experiment."""
+    g = p.add_argument_group("scene (defaults: the paper's Fig. 1c experiment)")
+    g.add_argument("--R-mm", type=float, default=15.0, help="shell radius R, mm (15)")
+    g.add_argument("--h-mm", type=float, default=0.23, help="shell thickness h, mm (0.23)")
+    g.add_argument(
+        "--theta-deg", type=float, default=30.0, help="opening half-angle theta, deg (30)"
+    )
+    g.add_argument("--Rc-mm", type=float, default=12.5, help="tube radius Rc, mm (12.5)")
+    g.add_argument("--E-MPa", type=float, default=1.1, help="Young's modulus E, MPa (1.1)")
+    g.add_argument("--nu", type=float, default=0.5, help="Poisson ratio nu (0.5)")
+    g.add_argument(
+        "--sc-deg",
+        type=float,
+        default=0.0,
+        help="colatitude of the rod-clamped pole region s_c, deg (0)",
+    )
+    g.add_argument("--mu", type=float, default=1.0, help="viscosity mu, Pa s (1)")
+    g.add_argument("--rho", type=float, default=970.0, help="density rho, kg/m^3 (970)")
+    g.add_argument("--Q-ml-min", type=float, default=100.0, help="flow rate Q, mL/min (100)")
+    g.add_argument(
+        "--xi", type=float, default=None, help="coaxial inner tube radius ratio xi = Ri/Rc (none)"
+    )
+    g.add_argument("--L-mm", type=float, default=None, help="inner tube length, mm (default 10 Rc)")
+
+
+def scene_from_arguments(args: argparse.Namespace) -> Scene:
+    channel = Channel.from_lab(args.Rc_mm)
+    inner = None
+    if args.xi is not None:
+        length = 10.0 * channel.Rc if args.L_mm is None else args.L_mm * 1e-3
+        inner = InnerTube.from_xi(args.xi, channel, length)
+    return Scene(
+        shell=Shell.from_lab(
+            args.R_mm, args.h_mm, args.theta_deg, args.E_MPa, args.nu, args.sc_deg
+        ),
+        channel=channel,
+        fluid=Fluid(mu=args.mu, rho=args.rho),
+        flow=Flow.from_lab(args.Q_ml_min, channel),
+        inner_tube=inner,
+    )
+
+
+# --- theory -----------------------------------------------------------------
+
+
+def _theory_arguments(p: argparse.ArgumentParser) -> None:
+    add_scene_arguments(p)
+    p.add_argument(
+        "--prefactor",
+        type=float,
+        default=None,
+        help="c in dp_s = c theta dp_b (default: skfsi.theory.SNAP_PREFACTOR)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        default=None,
+        help="write the pressure-drop-versus-flow-rate chart (PNG, PDF, SVG)",
+    )
+
+
+def _theory_run(args: argparse.Namespace) -> Result:
+    from . import theory
+
+    scene = scene_from_arguments(args)
+    prefactor = theory.SNAP_PREFACTOR if args.prefactor is None else args.prefactor
+    res = theory.predict(scene, prefactor)
+    out: Result = res.as_dict()
+    if scene.xi is not None:
+        out["xi"] = scene.xi
+        out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
+    if args.plot:
+        from .plot import theory_chart
+
+        theory_chart(scene, res, args.plot)
+        out["plot"] = args.plot
+    return out
+
+
+Command = tuple[
+    str, str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], Result]
+]
+
+COMMANDS: list[Command] = [
+    (
+        "theory",
+        "closed-form groups and critical flow rate of a scene (microseconds)",
+        _theory_arguments,
+        _theory_run,
+    ),
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="skfsi",
+        description="Flow-induced snap-through of a pole-held spherical shell in Stokes pipe "
+        "flow (Ledda et al.). SI inside; lab units (mm, MPa, mL/min, deg) in flag names.",
+    )
+    parser.add_argument("--version", action="version", version=f"skfsi {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, help_, add_arguments, run in COMMANDS:
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("--json", action="store_true", help="print one JSON object")
+        add_arguments(p)
+        p.set_defaults(run=run)
+    return parser
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def _print_table(result: Result) -> None:
+    width = max(len(k) for k in result)
+    for key, value in result.items():
+        if key == "warnings":
+            continue
+        print(f"{key:<{width}}  {_format(value)}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            result = args.run(args)
+        except (ValueError, ArithmeticError) as exc:
+            # ArithmeticError covers skfsi's ConvergenceError and float overflows.
+            print(f"skfsi: error: {exc}", file=sys.stderr)
+            return 2
+    messages = [str(w.message) for w in caught if w.category.__module__.startswith("skfsi")]
+    for m in messages:
+        print(f"skfsi: warning: {m}", file=sys.stderr)
+    if args.json:
+        result["warnings"] = messages
+        print(json.dumps(result, default=str))
+    else:
+        _print_table(result)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,330 @@
+"""Physical inputs of a scene: shell, channel, fluid, flow and optional inner tube.
+
+All quantities are SI (m, Pa, Pa s, kg/m^3, m/s, rad). Lab-unit constructors
+(mm, MPa, mL/min, deg) are provided because that is how experiments are reported.
+Every dataclass validates itself on construction: bad input raises ``ValueError``
+naming the parameter, its value and the allowed range. Inputs that are legal but
+outside the range where the models are trustworthy raise an ``SkfsiWarning``.
+
+Symbols follow Ledda et al., "Fluid-induced snap-through instability of spherical
+shells" (the paper): ``R``, ``h``, ``theta``, ``E``, ``nu``, ``Rc``, ``mu``,
+``Umax``, ``delta = R sin(theta) / Rc``, ``xi = Ri / Rc``, Cauchy number
+``cauchy = mu Umax R^2 / Bbar`` with ``Bbar = 2 E h^3 / sqrt(3 (1 - nu^2))``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+from .checks import SkfsiWarning, in_range, positive
+
+__all__ = [
+    "Shell",
+    "Channel",
+    "Fluid",
+    "Flow",
+    "InnerTube",
+    "Scene",
+    "fig1c_scene",
+    "THIN_SHELL_LIMIT",
+    "H_OVER_R_MIN",
+    "STOKES_RE_LIMIT",
+    "BISTABILITY_THRESHOLD",
+]
+
+#: h/R above which first-order (Kirchhoff-Love) thin-shell theory is strained.
+THIN_SHELL_LIMIT = 0.05
+#: Smallest h/R accepted: thinner shells are membranes, and their bending stiffness
+#: (~h^3) leaves the range where double precision resolves it next to stretching (~h).
+H_OVER_R_MIN = 1e-6
+#: Reynolds number 2 rho Umax Rc / mu up to which the paper's SI (Fig. S2b) finds
+#: inertia negligible for a disk in a tube.
+STOKES_RE_LIMIT = 2.0
+#: theta / sqrt(h/R) below which a free-rim cap does not stay inverted at zero load,
+#: for nu = 0.5 (the paper quotes 3.1 after Pezzulla et al. 2018).
+BISTABILITY_THRESHOLD = 3.1
+
+MM = 1e-3
+MPA = 1e6
+ML_PER_MIN = 1e-6 / 60.0
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, SkfsiWarning, stacklevel=3)
+
+
+@dataclass(frozen=True)
+class Shell:
+    """A spherical cap held at its pole, concave side facing the flow.
+
+    Parameters
+    ----------
+    R : float
+        Radius of curvature of the mid-surface, m.
+    h : float
+        Thickness, m (0 < h < R).
+    theta : float
+        Opening half-angle (colatitude of the free rim), rad, in (0, pi).
+    E : float
+        Young's modulus, Pa.
+    nu : float
+        Poisson ratio, in (-1, 0.5]. The paper's elastomers have nu ~ 0.5.
+    s_c : float
+        Colatitude of the region clamped by the holding rod, rad, in [0, theta).
+    """
+
+    R: float
+    h: float
+    theta: float
+    E: float
+    nu: float = 0.5
+    s_c: float = 0.0
+
+    def __post_init__(self) -> None:
+        R = positive("R", self.R, " m")
+        h = positive("h", self.h, " m")
+        in_range(
+            "h/R",
+            h / R,
+            H_OVER_R_MIN,
+            1.0,
+            lo_open=False,
+            why="a shell thinner than this is a membrane, and h must be smaller than R",
+        )
+        theta = in_range("theta", self.theta, 0.0, math.pi, unit=" rad", hi_text="pi")
+        in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
+        positive("E", self.E, " Pa")
+        in_range(
+            "s_c", self.s_c, 0.0, theta, lo_open=False, unit=" rad", hi_text=f"theta = {theta:.6g}"
+        )
+        if h / R > THIN_SHELL_LIMIT:
+            _warn(f"h/R = {h / R:.4g} > {THIN_SHELL_LIMIT}: thin-shell theory is strained")
+        if self.bistability < BISTABILITY_THRESHOLD:
+            _warn(
+                f"theta/sqrt(h/R) = {self.bistability:.4g} < {BISTABILITY_THRESHOLD}: "
+                "the shell is not bistable and will not stay snapped"
+            )
+
+    @classmethod
+    def from_lab(
+        cls,
+        R_mm: float,
+        h_mm: float,
+        theta_deg: float,
+        E_MPa: float,
+        nu: float = 0.5,
+        sc_deg: float = 0.0,
+    ) -> Shell:
+        """Build a shell from lab units: mm, deg, MPa."""
+        return cls(
+            R=positive("R", R_mm, " mm") * MM,
+            h=positive("h", h_mm, " mm") * MM,
+            theta=math.radians(in_range("theta", theta_deg, 0.0, 180.0, unit=" deg")),
+            E=positive("E", E_MPa, " MPa") * MPA,
+            nu=nu,
+            s_c=math.radians(
+                in_range(
+                    "s_c",
+                    sc_deg,
+                    0.0,
+                    theta_deg,
+                    lo_open=False,
+                    unit=" deg",
+                    hi_text=f"theta = {theta_deg:.6g}",
+                )
+            ),
+        )
+
+    @property
+    def h_over_R(self) -> float:
+        """Slenderness h/R."""
+        return self.h / self.R
+
+    @property
+    def bending_stiffness(self) -> float:
+        """Rescaled bending stiffness Bbar = 2 E h^3 / sqrt(3 (1 - nu^2)), N m."""
+        return 2.0 * self.E * self.h**3 / math.sqrt(3.0 * (1.0 - self.nu**2))
+
+    @property
+    def R_p(self) -> float:
+        """Axially projected (rim) radius R sin(theta), m."""
+        return self.R * math.sin(self.theta)
+
+    @property
+    def bistability(self) -> float:
+        """Bistability measure theta / sqrt(h/R)."""
+        return self.theta / math.sqrt(self.h_over_R)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A circular tube of radius ``Rc`` (m)."""
+
+    Rc: float
+
+    def __post_init__(self) -> None:
+        positive("Rc", self.Rc, " m")
+
+    @classmethod
+    def from_lab(cls, Rc_mm: float) -> Channel:
+        return cls(Rc=positive("Rc", Rc_mm, " mm") * MM)
+
+    @property
+    def area(self) -> float:
+        """Cross-section pi Rc^2, m^2."""
+        return math.pi * self.Rc**2
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """A Newtonian fluid. Defaults: the paper's silicone oil (1000 cSt)."""
+
+    mu: float = 1.0
+    rho: float = 970.0
+
+    def __post_init__(self) -> None:
+        positive("mu", self.mu, " Pa s")
+        positive("rho", self.rho, " kg/m^3")
+
+
+@dataclass(frozen=True)
+class Flow:
+    """Hagen-Poiseuille inflow of centreline speed ``Umax`` (m/s).
+
+    The mean speed is Umax/2, so the flow rate in a tube of radius Rc is
+    Q = pi Rc^2 Umax / 2.
+    """
+
+    Umax: float
+
+    def __post_init__(self) -> None:
+        positive("Umax", self.Umax, " m/s")
+
+    @classmethod
+    def from_Q(cls, Q: float, channel: Channel) -> Flow:
+        """From the flow rate ``Q`` in m^3/s: Umax = 2 Q / (pi Rc^2)."""
+        return cls(Umax=2.0 * positive("Q", Q, " m^3/s") / channel.area)
+
+    @classmethod
+    def from_lab(cls, Q_ml_min: float, channel: Channel) -> Flow:
+        """From the flow rate in mL/min."""
+        return cls.from_Q(positive("Q", Q_ml_min, " mL/min") * ML_PER_MIN, channel)
+
+    def Q(self, channel: Channel) -> float:
+        """Flow rate in m^3/s through ``channel``."""
+        return 0.5 * self.Umax * channel.area
+
+
+@dataclass(frozen=True)
+class InnerTube:
+    """A coaxial, zero-thickness inner tube of radius ``Ri`` (m) and ``length`` (m).
+
+    The shell sits at its inlet; when the shell snaps it closes the inner tube and
+    the flow has to pass through the annulus (the paper's valve, Fig. 5).
+    """
+
+    Ri: float
+    length: float
+
+    def __post_init__(self) -> None:
+        positive("Ri", self.Ri, " m")
+        positive("length", self.length, " m")
+
+    @classmethod
+    def from_xi(cls, xi: float, channel: Channel, length: float) -> InnerTube:
+        """From the radius ratio ``xi = Ri / Rc`` in (0, 1)."""
+        xi = in_range("xi", xi, 0.0, 1.0)
+        return cls(Ri=xi * channel.Rc, length=length)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A shell in a channel, in a fluid, under a flow; optionally a coaxial valve."""
+
+    shell: Shell
+    channel: Channel
+    fluid: Fluid
+    flow: Flow
+    inner_tube: InnerTube | None = None
+
+    def __post_init__(self) -> None:
+        for name, cls in (("shell", Shell), ("channel", Channel), ("fluid", Fluid), ("flow", Flow)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(
+                    f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
+                )
+        in_range(
+            "delta",
+            self.delta,
+            0.0,
+            1.0,
+            why="the shell's rim radius R sin(theta) must be smaller than Rc",
+        )
+        if self.inner_tube is not None:
+            if not isinstance(self.inner_tube, InnerTube):
+                raise ValueError("inner_tube must be an InnerTube or None")
+            in_range("xi", self.xi, 0.0, 1.0, why="the inner tube must fit inside the channel")
+        for name, value in (("cauchy", self.cauchy), ("Re", self.reynolds)):
+            # Extreme but individually legal inputs can overflow or underflow a group.
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(
+                    f"{name} = {value:.6g} is outside the allowed range (0, inf): "
+                    "the inputs overflow double precision"
+                )
+        if self.reynolds > STOKES_RE_LIMIT:
+            _warn(
+                f"Re = {self.reynolds:.4g} > {STOKES_RE_LIMIT}: inertia is not "
+                "negligible and the Stokes models lose accuracy"
+            )
+
+    @property
+    def delta(self) -> float:
+        """Confinement ratio R sin(theta) / Rc."""
+        return self.shell.R_p / self.channel.Rc
+
+    @property
+    def xi(self) -> float | None:
+        """Coaxial valve ratio Ri / Rc, or None without an inner tube."""
+        if self.inner_tube is None:
+            return None
+        return self.inner_tube.Ri / self.channel.Rc
+
+    @property
+    def h_over_R(self) -> float:
+        return self.shell.h_over_R
+
+    @property
+    def cauchy(self) -> float:
+        """Cauchy number C_Y = mu Umax R^2 / Bbar."""
+        return self.fluid.mu * self.flow.Umax * self.shell.R**2 / self.shell.bending_stiffness
+
+    @property
+    def reynolds(self) -> float:
+        """Reynolds number on the tube diameter, 2 rho Umax Rc / mu."""
+        return 2.0 * self.fluid.rho * self.flow.Umax * self.channel.Rc / self.fluid.mu
+
+    @property
+    def Q(self) -> float:
+        """Flow rate, m^3/s."""
+        return self.flow.Q(self.channel)
+
+    @property
+    def bistability(self) -> float:
+        return self.shell.bistability
+
+
+def fig1c_scene() -> Scene:
+    """The paper's Fig. 1c experiment (it snapped at Q = 100 mL/min).
+
+    R = 15 mm, h = 0.23 mm, theta = 30 deg, Rc = 12.5 mm, E = 1.1 MPa, nu = 0.5,
+    silicone oil mu = 1 Pa s, rho = 970 kg/m^3.
+    """
+    channel = Channel.from_lab(12.5)
+    return Scene(
+        shell=Shell.from_lab(R_mm=15.0, h_mm=0.23, theta_deg=30.0, E_MPa=1.1, nu=0.5),
+        channel=channel,
+        fluid=Fluid(mu=1.0, rho=970.0),
+        flow=Flow.from_lab(100.0, channel),
+    )

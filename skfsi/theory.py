@@ -1,0 +1,319 @@
+r"""Closed-form theory of flow-induced snapping (level 0 of the model hierarchy).
+
+Everything here is a closed form in microseconds; each formula is re-derived
+rather than copied, and where the paper's print disagrees with its own derivation
+the docstring says so and the derivation is used.
+
+Findings against the printed paper (each pinned by a test in ``tests/test_theory.py``):
+
+* Eq. (1) prints ``dp_s ~ 0.16 theta Bbar (h/R)^2``, which is not a pressure
+  (Bbar is a bending stiffness, N m). The intended law is
+  ``dp_s = c theta dp_b`` with Zoelly's ``dp_b``, see :func:`dp_s`.
+* Eq. (3) prints ``F = 0.1 pi theta sin(theta) R / (h Gamma)``. Setting
+  ``dp_s = dp_W`` with ``c = 0.16`` gives ``F = (c / 16) pi theta sin(theta)
+  R / (h Gamma) = 0.01 pi ...``: the printed constant is ten times too large. See
+  :func:`critical_cauchy` for the derivation and the Fig. 1c evidence.
+* Eq. (4) for ``S`` prints the two brackets in the wrong order, which makes the
+  pressure-drop increase negative; see :func:`valve_S`.
+* Main text and SI quote different Reynolds numbers for the same experiments
+  (mean 0.2 vs 0.39, max 0.56 vs 1.12), a factor 2 (radius vs diameter).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .checks import in_range, positive
+from .scene import Scene
+
+__all__ = [
+    "VAN_DYKE_D",
+    "SNAP_PREFACTOR",
+    "PRINTED_F_CONSTANT",
+    "gamma",
+    "dp_w",
+    "drag_w",
+    "dp_b",
+    "dp_s",
+    "critical_cauchy",
+    "critical_umax",
+    "critical_flow_rate",
+    "valve_S",
+    "valve_S_bar",
+    "cauchy_uncertainty",
+    "TheoryResult",
+    "predict",
+]
+
+#: Van Dyke's coefficients d_0 .. d_5 of the drag series of a broadside disk in a
+#: tube, as printed in the paper's SI ("Van Dyke coefficients").
+VAN_DYKE_D: tuple[float, ...] = (1.0, -2.137e-1, 6.183e-1, -2.357e-2, 1.989e-1, -1.000e-1)
+
+#: Prefactor c of the snapping-pressure law dp_s = c theta dp_b. The paper's
+#: Fig. 2c average over theta in [25, 90] deg (its range: 0.09 to 0.25).
+SNAP_PREFACTOR = 0.16
+
+#: The constant printed in the paper's closed form F = 0.1 pi theta sin(theta) R/(h Gamma).
+PRINTED_F_CONSTANT = 0.1
+
+
+def gamma(delta: float | np.ndarray, n_terms: int = len(VAN_DYKE_D)) -> float | np.ndarray:
+    r"""Confinement factor of the disk-in-Poiseuille-flow drag.
+
+    .. math::
+
+        \Gamma(\delta) = \left(1 - \tfrac{2}{3}\delta^2\right)
+        \frac{1}{(1-\delta)^2} \sum_{n=0}^{N-1} d_n \delta^n
+
+    The factor ``1 - 2 delta^2 / 3`` is Wakiya's Faxen-type correction for a disk
+    in Poiseuille rather than uniform flow; ``(1 - delta)^-2`` and the ``d_n``
+    are Van Dyke's series for a disk translating in a tube. ``Gamma(0) = 1``
+    recovers the unbounded broadside disk, ``D = 16 mu U a``. The truncated
+    series is an asymptotic approximation whose error grows as ``delta -> 1``
+    (the lubrication limit it does not capture); ``skfsi drag`` measures it.
+
+    Parameters
+    ----------
+    delta : float or array
+        Confinement ratio ``R_p / Rc``, in [0, 1).
+    n_terms : int
+        Number of Van Dyke coefficients used, 1..6.
+    """
+    if not 1 <= int(n_terms) <= len(VAN_DYKE_D):
+        raise ValueError(f"n_terms = {n_terms} is outside the allowed range [1, 6]")
+    d = np.asarray(delta, dtype=float)
+    if d.ndim == 0:
+        in_range("delta", float(d), 0.0, 1.0, lo_open=False)
+    elif not np.all(np.isfinite(d) & (d >= 0.0) & (d < 1.0)):
+        bad = d[~(np.isfinite(d) & (d >= 0.0) & (d < 1.0))][0]
+        raise ValueError(f"delta = {bad:.6g} is outside the allowed range [0, 1)")
+    series = np.polynomial.polynomial.polyval(d, VAN_DYKE_D[: int(n_terms)])
+    g = (1.0 - 2.0 * d**2 / 3.0) * series / (1.0 - d) ** 2
+    return float(g) if g.ndim == 0 else g
+
+
+def drag_w(mu: float, Umax: float, R_p: float, delta: float) -> float:
+    """Drag on a zero-thickness disk of radius ``R_p`` (m) in Poiseuille flow, N.
+
+    ``D_W = 16 mu Umax R_p Gamma(delta)`` (paper, SI "Van Dyke coefficients").
+    """
+    return 16.0 * positive("mu", mu) * positive("Umax", Umax) * positive("R_p", R_p) * gamma(delta)
+
+
+def dp_w(mu: float, Umax: float, R_p: float, delta: float) -> float:
+    """Mean pressure drop across the disk, ``D_W / (pi R_p^2)``, Pa (paper eq. 2).
+
+    ``dp_W = 16 mu Umax Gamma(delta) / (pi R_p)``.
+    """
+    return drag_w(mu, Umax, R_p, delta) / (math.pi * R_p**2)
+
+
+def dp_b(E: float, h: float, R: float, nu: float = 0.5) -> float:
+    """Zoelly's buckling pressure of a complete sphere, Pa.
+
+    ``dp_b = 2 E (h/R)^2 / sqrt(3 (1 - nu^2))``, equal to ``Bbar / (h R^2)``.
+    """
+    E = positive("E", E)
+    h = positive("h", h)
+    R = positive("R", R)
+    nu = in_range("nu", nu, -1.0, 0.5, hi_open=False)
+    return 2.0 * E * (h / R) ** 2 / math.sqrt(3.0 * (1.0 - nu**2))
+
+
+def dp_s(
+    theta: float, E: float, h: float, R: float, nu: float = 0.5, prefactor: float = SNAP_PREFACTOR
+) -> float:
+    """Snapping pressure of a pole-held cap with a free rim, Pa.
+
+    ``dp_s = c theta dp_b`` (paper eq. 1, corrected: the print writes Bbar in
+    place of dp_b, which is dimensionally wrong). ``c`` is ``prefactor``.
+    """
+    theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
+    return positive("prefactor", prefactor) * theta * dp_b(E, h, R, nu)
+
+
+def critical_cauchy(
+    theta: float, delta: float, h_over_R: float, prefactor: float = SNAP_PREFACTOR
+) -> float:
+    r"""Critical Cauchy number ``F(theta, delta, h/R)`` from ``dp_s = dp_W``.
+
+    Derivation. With the pressure scale ``p* = Bbar / R^3``, Zoelly's pressure
+    is ``dp_b = Bbar / (h R^2) = p* R/h``, so ``dp_s / p* = c theta R/h``. The
+    fluid stress is ``mu Umax / R = C_Y p*``, so with ``R_p = R sin(theta)``,
+    ``dp_W / p* = 16 C_Y Gamma(delta) / (pi sin(theta))``. Equating:
+
+    .. math::
+
+        F = \frac{c}{16}\, \pi\, \theta \sin\theta\, \Gamma(\delta)^{-1} \frac{R}{h}.
+
+    With the paper's ``c = 0.16`` the constant is ``c/16 = 0.01``; the paper's
+    eq. (3) prints ``0.1``, ten times larger. The paper's own Fig. 1c experiment
+    decides between them: R = 15 mm, h = 0.23 mm, theta = 30 deg, Rc = 12.5 mm,
+    E = 1.1 MPa, mu = 1 Pa s snapped at Q = 100 mL/min, i.e. at
+    ``C_Y = 0.0856`` (``delta = 0.6``, ``Gamma = 5.26``). The derived constant gives
+    ``F = 0.102`` (``C_Y / F = 0.84``, a threshold of 119 mL/min, within the
+    +-25 % uncertainty of ``C_Y`` from h and E, eqs. S1-S2); the printed one gives
+    ``F = 1.02``, a threshold of 1190 mL/min, twelve times the flow at which the
+    shell was seen to snap. skfsi therefore uses the derived constant.
+
+    Parameters
+    ----------
+    theta : float
+        Opening half-angle, rad.
+    delta : float
+        Confinement ratio, in [0, 1).
+    h_over_R : float
+        Slenderness, in (0, 1).
+    prefactor : float
+        ``c`` in ``dp_s = c theta dp_b``.
+    """
+    theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
+    h_over_R = in_range("h/R", h_over_R, 0.0, 1.0)
+    c = positive("prefactor", prefactor)
+    dp_s_scaled = c * theta / h_over_R  # dp_s / p*
+    dp_w_per_cauchy = 16.0 * gamma(delta) / (math.pi * math.sin(theta))  # dp_W / (C_Y p*)
+    return dp_s_scaled / dp_w_per_cauchy
+
+
+def critical_umax(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> float:
+    """Centreline speed at which the closed form predicts snapping, m/s."""
+    F = critical_cauchy(scene.shell.theta, scene.delta, scene.h_over_R, prefactor)
+    return F * scene.shell.bending_stiffness / (scene.fluid.mu * scene.shell.R**2)
+
+
+def critical_flow_rate(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> float:
+    """Flow rate at which the closed form predicts snapping, m^3/s."""
+    return 0.5 * critical_umax(scene, prefactor) * scene.channel.area
+
+
+def _annulus_bracket(xi: float) -> float:
+    """``1 - xi^4 - (1 - xi^2)^2 / ln(1/xi)``: annular Poiseuille flux / (pi dp Rc^4 / 8 mu L).
+
+    It vanishes like ``4 eps^3 / 3`` as ``eps = 1 - xi -> 0`` and the direct form
+    cancels catastrophically there, so a series is used for ``eps < 1e-2``.
+    """
+    eps = 1.0 - xi
+    if eps < 1e-2:
+        return 4.0 * eps**3 / 3.0 * (1.0 - eps / 2.0 + eps**2 / 60.0 + eps**3 / 120.0)
+    return 1.0 - xi**4 - (1.0 - xi**2) ** 2 / math.log(1.0 / xi)
+
+
+def valve_S_bar(xi: float) -> float:
+    r"""Dimensionless jump of pressure drop per length of the coaxial valve.
+
+    ``S_bar = S / (mu Umax / Rc^2)``. Derivation (SI, "Pressure drop theory for
+    coaxial tubes"): before snapping the inner tube and the annulus share one
+    pressure gradient ``G_b`` and carry ``Q``; after snapping the annulus alone
+    carries ``Q`` at ``G_a``. With ``A = 1 - xi^4 - (1 - xi^2)^2 / ln(1/xi)``
+    (annulus) and ``B = xi^4 + A`` (tube + annulus),
+
+    .. math::
+
+        G_b = \frac{8 \mu Q}{\pi R_c^4} B^{-1},\quad
+        G_a = \frac{8 \mu Q}{\pi R_c^4} A^{-1},\quad
+        S = G_a - G_b = \frac{8 \mu Q}{\pi R_c^4}\left(A^{-1} - B^{-1}\right) > 0,
+
+    and ``Q = pi Rc^2 Umax / 2`` gives ``S_bar = 4 (1/A - 1/B)``. The paper's
+    eq. (4) prints ``B^-1 - A^-1``, i.e. ``-S``: closing the inner tube can only
+    raise the resistance, so the print has the brackets swapped. Limits:
+    ``S_bar ~ 4 xi^4 / (1 - 1/ln(1/xi))^2 -> 0`` as ``xi -> 0`` and
+    ``S_bar ~ 3 / (1 - xi)^3`` (narrow-gap annulus) as ``xi -> 1``.
+    """
+    xi = in_range("xi", xi, 0.0, 1.0)
+    A = _annulus_bracket(xi)
+    B = xi**4 + A
+    return 4.0 * (1.0 / A - 1.0 / B)
+
+
+def valve_S(xi: float, mu: float, Q: float, Rc: float) -> float:
+    """Jump of pressure drop per unit length of the coaxial valve, Pa/m (eq. 4, corrected)."""
+    Rc = positive("Rc", Rc)
+    Umax = 2.0 * positive("Q", Q) / (math.pi * Rc**2)
+    return valve_S_bar(xi) * positive("mu", mu) * Umax / Rc**2
+
+
+def cauchy_uncertainty(
+    mu: float,
+    Umax: float,
+    R: float,
+    E: float,
+    h: float,
+    nu: float = 0.5,
+    *,
+    d_mu: float = 0.0,
+    d_Umax: float = 0.0,
+    d_R: float = 0.0,
+    d_E: float = 0.0,
+    d_h: float = 0.0,
+) -> tuple[float, float]:
+    """Cauchy number and its propagated standard uncertainty (SI eqs. S1-S2).
+
+    First-order propagation of independent errors: the sensitivities are
+    ``dC/dmu = C/mu``, ``dC/dUmax = C/Umax``, ``dC/dR = 2C/R``, ``dC/dE = -C/E``,
+    ``dC/dh = -3C/h``, as printed. The relative uncertainty is therefore
+    dominated by ``3 d_h / h``. Returns ``(C_Y, delta C_Y)``.
+    """
+    mu, Umax, R, E, h = (
+        positive(n, v) for n, v in (("mu", mu), ("Umax", Umax), ("R", R), ("E", E), ("h", h))
+    )
+    nu = in_range("nu", nu, -1.0, 0.5, hi_open=False)
+    bbar = 2.0 * E * h**3 / math.sqrt(3.0 * (1.0 - nu**2))
+    C = mu * Umax * R**2 / bbar
+    terms = (C / mu * d_mu, C / Umax * d_Umax, 2.0 * C / R * d_R, -C / E * d_E, -3.0 * C / h * d_h)
+    return C, math.sqrt(sum(t * t for t in terms))
+
+
+@dataclass(frozen=True)
+class TheoryResult:
+    """Closed-form prediction for one scene (SI units; ``Q_cr_ml_min`` in mL/min)."""
+
+    Umax: float
+    Q: float
+    Re: float
+    cauchy: float
+    delta: float
+    h_over_R: float
+    bistability: float
+    gamma: float
+    dp_w: float
+    dp_b: float
+    dp_s: float
+    prefactor: float
+    F: float
+    Umax_cr: float
+    Q_cr: float
+    Q_cr_ml_min: float
+    snaps: bool
+
+    def as_dict(self) -> dict[str, float | bool]:
+        return dict(self.__dict__)
+
+
+def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
+    """Closed-form snapping prediction for ``scene``."""
+    sh = scene.shell
+    F = critical_cauchy(sh.theta, scene.delta, sh.h_over_R, prefactor)
+    Umax_cr = critical_umax(scene, prefactor)
+    Q_cr = 0.5 * Umax_cr * scene.channel.area
+    return TheoryResult(
+        Umax=scene.flow.Umax,
+        Q=scene.Q,
+        Re=scene.reynolds,
+        cauchy=scene.cauchy,
+        delta=scene.delta,
+        h_over_R=sh.h_over_R,
+        bistability=sh.bistability,
+        gamma=gamma(scene.delta),
+        dp_w=dp_w(scene.fluid.mu, scene.flow.Umax, sh.R_p, scene.delta),
+        dp_b=dp_b(sh.E, sh.h, sh.R, sh.nu),
+        dp_s=dp_s(sh.theta, sh.E, sh.h, sh.R, sh.nu, prefactor),
+        prefactor=prefactor,
+        F=F,
+        Umax_cr=Umax_cr,
+        Q_cr=Q_cr,
+        Q_cr_ml_min=Q_cr / (1e-6 / 60.0),
+        snaps=scene.cauchy >= F,
+    )

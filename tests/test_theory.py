@@ -1,0 +1,154 @@
+"""Closed-form theory against exact limits, independent derivations and the paper's data."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from skfsi import Channel, Flow, Scene, fig1c_scene
+from skfsi import theory as th
+
+
+def test_gamma_unbounded_disk():
+    # Gamma(0) = 1: D = 16 mu U a, the broadside disk in unbounded flow.
+    assert th.gamma(0.0) == 1.0
+    assert th.drag_w(1.0, 1.0, 1.0, 0.0) == 16.0
+
+
+def test_gamma_series_by_hand():
+    d = 0.6
+    s = sum(c * d**n for n, c in enumerate(th.VAN_DYKE_D))
+    assert th.gamma(d) == pytest.approx((1 - 2 * d**2 / 3) * s / (1 - d) ** 2, rel=1e-14)
+    assert th.gamma(0.6) == pytest.approx(5.2596, rel=1e-4)
+    # Vectorised form agrees with the scalar one.
+    dd = np.linspace(0, 0.95, 7)
+    assert np.allclose(th.gamma(dd), [th.gamma(float(x)) for x in dd], rtol=1e-14)
+
+
+def test_gamma_rejects_delta():
+    for bad in (-0.1, 1.0, 1.2, math.nan):
+        with pytest.raises(ValueError, match="^delta "):
+            th.gamma(bad)
+    with pytest.raises(ValueError, match="^delta "):
+        th.gamma(np.array([0.2, 1.5]))
+
+
+def test_zoelly_and_scaling():
+    # dp_b = 2 E (h/R)^2 / sqrt(3(1-nu^2)); for nu = 0.3 the classical 1.2104 E (h/R)^2.
+    assert th.dp_b(1.0, 1.0, 1.0, 0.3) == pytest.approx(1.2104, rel=1e-4)
+    sh = fig1c_scene().shell
+    assert th.dp_b(sh.E, sh.h, sh.R, sh.nu) == pytest.approx(
+        sh.bending_stiffness / (sh.h * sh.R**2), rel=1e-12
+    )
+    assert th.dp_s(0.5, 1.0, 0.01, 1.0, 0.5, prefactor=0.2) == pytest.approx(
+        0.2 * 0.5 * th.dp_b(1.0, 0.01, 1.0, 0.5), rel=1e-14
+    )
+
+
+def test_F_is_cauchy_where_dp_w_equals_dp_s():
+    """At Umax_cr the disk pressure drop equals the snapping pressure and C_Y = F."""
+    for theta_deg, Rc_mm in ((30, 12.5), (60, 21.0), (89, 19.0)):
+        base = fig1c_scene()
+        sh = type(base.shell).from_lab(15, 0.23, theta_deg, 1.1)
+        ch = Channel.from_lab(Rc_mm)
+        sc = Scene(sh, ch, base.fluid, Flow(1e-3))
+        ucr = th.critical_umax(sc)
+        at = Scene(sh, ch, base.fluid, Flow(ucr))
+        dpw = th.dp_w(at.fluid.mu, ucr, sh.R_p, at.delta)
+        dps = th.dp_s(sh.theta, sh.E, sh.h, sh.R, sh.nu)
+        assert dpw == pytest.approx(dps, rel=1e-12)
+        F = th.critical_cauchy(sh.theta, at.delta, sh.h_over_R)
+        assert at.cauchy == pytest.approx(F, rel=1e-12)
+        # The derived closed form: F = (c/16) pi theta sin(theta) R / (h Gamma).
+        closed = (
+            th.SNAP_PREFACTOR
+            / 16
+            * math.pi
+            * sh.theta
+            * math.sin(sh.theta)
+            / (sh.h_over_R * th.gamma(at.delta))
+        )
+        assert F == pytest.approx(closed, rel=1e-12)
+
+
+def test_printed_F_constant_is_ten_times_the_derived_one():
+    # c / 16 with c = 0.16 is 0.01; the paper prints 0.1.
+    assert th.SNAP_PREFACTOR / 16 == pytest.approx(th.PRINTED_F_CONSTANT / 10, rel=1e-12)
+
+
+def test_fig1c_experiment_decides_the_constant():
+    """The Fig. 1c shell snapped at Q = 100 mL/min, so its C_Y must reach F (within error)."""
+    sc = fig1c_scene()
+    r = th.predict(sc)
+    F_printed = r.F * th.PRINTED_F_CONSTANT / (th.SNAP_PREFACTOR / 16)
+    assert r.F == pytest.approx(0.102, rel=5e-3)
+    assert F_printed == pytest.approx(1.02, rel=5e-3)
+    assert r.Q_cr_ml_min == pytest.approx(119.1, rel=2e-3)
+    # Derived: C_Y / F = 0.84, inside the uncertainty of C_Y (h: 2 % + 8 % -> x3; E: 10 %).
+    _, dC = th.cauchy_uncertainty(
+        1.0, sc.flow.Umax, 0.015, 1.1e6, 0.23e-3, 0.5, d_mu=0.05, d_E=0.1e6, d_h=0.1 * 0.23e-3
+    )
+    assert r.cauchy / r.F == pytest.approx(0.84, abs=0.01)
+    assert r.cauchy + dC > r.F
+    # Printed: the shell would have been 12 times below threshold, far outside any error bar.
+    assert r.cauchy / F_printed < 0.1
+    assert r.cauchy + 3 * dC < F_printed
+
+
+def annulus_flux(xi):
+    """Flux of annular Poiseuille flow, Rc = 1, G/(4 mu) = 1, by quadrature of the profile."""
+
+    def u(r):
+        return (1 - r**2) - (1 - xi**2) * math.log(1 / r) / math.log(1 / xi)
+
+    return 2 * math.pi * quad(lambda r: u(r) * r, xi, 1, epsabs=0, epsrel=1e-13)[0]
+
+
+@pytest.mark.parametrize("xi", [0.1, 0.5, 0.76, 0.91])
+def test_S_bar_against_quadrature(xi):
+    # Tube flux with G/(4 mu) = 1: 2 pi int_0^xi (xi^2 - r^2) r dr = pi xi^4 / 2.
+    q_in, q_out = math.pi * xi**4 / 2, annulus_flux(xi)
+    Q = math.pi / 4  # Umax = 2Q/pi = 1/2 -> scale mu Umax / Rc^2 = 1/2 with mu = 1
+    G_b = 4 * Q / (q_in + q_out)  # gradient before: both channels carry Q
+    G_a = 4 * Q / q_out  # after: annulus alone
+    S_bar = (G_a - G_b) / 0.5
+    assert th.valve_S_bar(xi) == pytest.approx(S_bar, rel=1e-10)
+    assert th.valve_S_bar(xi) > 0
+
+
+def test_S_limits():
+    for xi in (1e-2, 1e-3):
+        assert th.valve_S_bar(xi) == pytest.approx(
+            4 * xi**4 / (1 - 1 / math.log(1 / xi)) ** 2, rel=1e-3
+        )
+    for eps in (1e-2, 1e-3, 1e-5):
+        assert th.valve_S_bar(1 - eps) == pytest.approx(3 / eps**3, rel=2 * eps)
+    # continuous across the switch to the series at 1 - xi = 1e-2
+    a, b = th.valve_S_bar(1 - 1e-2 * (1 + 1e-9)), th.valve_S_bar(1 - 1e-2 * (1 - 1e-9))
+    assert a == pytest.approx(b, rel=1e-7)
+    xs = np.linspace(0.05, 0.99, 50)
+    assert np.all(np.diff([th.valve_S_bar(x) for x in xs]) > 0)
+
+
+def test_S_dimensional():
+    xi, mu, Q, Rc = 0.76, 1.0, 1e-6, 0.01
+    Umax = 2 * Q / (math.pi * Rc**2)
+    assert th.valve_S(xi, mu, Q, Rc) == pytest.approx(th.valve_S_bar(xi) * mu * Umax / Rc**2)
+
+
+def test_cauchy_uncertainty_matches_finite_differences():
+    args = dict(mu=1.0, Umax=6.8e-3, R=0.015, E=1.1e6, h=0.23e-3)
+    errs = dict(d_mu=0.05, d_Umax=1e-4, d_R=1e-5, d_E=5e4, d_h=5e-6)
+    C, dC = th.cauchy_uncertainty(**args, **errs)
+    sq = 0.0
+    for name, d in errs.items():
+        p = name[2:]
+        hi, lo = dict(args), dict(args)
+        step = args[p] * 1e-6
+        hi[p] += step
+        lo[p] -= step
+        dCdp = (th.cauchy_uncertainty(**hi)[0] - th.cauchy_uncertainty(**lo)[0]) / (2 * step)
+        sq += (dCdp * d) ** 2
+    assert dC == pytest.approx(math.sqrt(sq), rel=1e-6)
+    assert C == pytest.approx(fig1c_scene().cauchy * 6.8e-3 / fig1c_scene().flow.Umax, rel=1e-12)
