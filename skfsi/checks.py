@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from numbers import Real
 
-__all__ = ["real", "positive", "in_range", "SkfsiWarning"]
+__all__ = ["real", "positive", "in_range", "SkfsiWarning", "ConvergenceError"]
 
 
 class SkfsiWarning(UserWarning):
@@ -78,3 +78,27 @@ def in_range(
         msg = f"{name} = {_fmt(x)}{unit} is outside the allowed range {lb}{lt}, {ht}{rb}{unit}"
         raise ValueError(msg + (f": {why}" if why else ""))
     return x
+
+
+class ConvergenceError(ArithmeticError):
+    """A solver did not converge.
+
+    Attributes
+    ----------
+    where : str
+        The solver and the step, e.g. ``"load control, step 14"``.
+    load : float
+        The load parameter at which it failed.
+    history : list of float
+        Residual norms of the last iterations.
+    """
+
+    def __init__(self, where: str, why: str, load: float = float("nan"),
+                 history: list[float] | None = None) -> None:
+        self.where = where
+        self.load = load
+        self.history = list(history or [])
+        tail = ", ".join(f"{r:.2e}" for r in self.history[-6:])
+        msg = f"{where}: {why} (load {load:.6g}"
+        msg += f"; residual history {tail})" if tail else ")"
+        super().__init__(msg)

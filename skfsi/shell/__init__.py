@@ -1,0 +1,40 @@
+"""Axisymmetric Koiter shell on cubic Hermite elements (numba), with path following.
+
+:class:`CapModel` discretises a cap (dimensionless: lengths in R, pressure in Zoelly's
+``dp_b``); :func:`snap` finds the limit point, :func:`is_bistable` the inverted state;
+:mod:`~skfsi.shell.continuation` holds load control, displacement control and arc
+length.
+"""
+
+from .continuation import (
+    Path,
+    State,
+    arc_length,
+    displacement_control,
+    follow,
+    limit_point,
+    load_control,
+    min_eigenvalue,
+    newton,
+)
+from .model import CapModel
+from .snapping import Snapping, default_elements, full_path, inverted_state, is_bistable, snap
+
+__all__ = [
+    "CapModel",
+    "Path",
+    "Snapping",
+    "State",
+    "arc_length",
+    "default_elements",
+    "displacement_control",
+    "follow",
+    "full_path",
+    "inverted_state",
+    "is_bistable",
+    "limit_point",
+    "load_control",
+    "min_eigenvalue",
+    "newton",
+    "snap",
+]

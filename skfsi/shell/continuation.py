@@ -1,0 +1,472 @@
+"""Equilibrium paths of a :class:`~skfsi.shell.model.CapModel`.
+
+Three ways to follow ``r(q, lam) = 0``:
+
+* :func:`load_control` increments ``lam`` and solves by Newton. It cannot pass a
+  limit point (the tangent is singular there and no equilibrium exists beyond it);
+  it detects this and raises :class:`~skfsi.checks.ConvergenceError`.
+* :func:`displacement_control` prescribes the control displacement ``w`` (the rim's
+  axial displacement, the paper's method) and solves for ``q`` and ``lam``. It passes
+  load maxima but fails where the path folds back in ``w``.
+* :func:`arc_length` (pseudo-arclength, Riks/Keller) prescribes the distance along
+  the path and passes both kinds of fold.
+
+:func:`follow` combines them (displacement control, handing over to arc length where
+it fails) and :func:`limit_point` refines the first load maximum to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..checks import ConvergenceError
+from .element import BW
+from .model import CapModel
+
+__all__ = [
+    "State",
+    "Path",
+    "newton",
+    "minimize",
+    "load_control",
+    "displacement_control",
+    "arc_length",
+    "follow",
+    "limit_point",
+    "min_eigenvalue",
+]
+
+# Newton stops once max |dq| (in R) and |dlam| fall below TOL: convergence is quadratic,
+# so the error left after such a step is ~TOL^2, far below what any output needs.
+TOL = 1e-8
+MAX_ITER = 30
+
+
+@dataclass
+class State:
+    """An equilibrium: dofs ``q``, load ``lam = dp / dp_b``, control displacement ``w`` / R."""
+
+    q: np.ndarray
+    lam: float
+    w: float
+    method: str = ""
+    slope: float = float("nan")        # d lam / d w, where known
+    dq_dw: np.ndarray | None = None    # d q / d w, where known
+
+
+@dataclass
+class Path:
+    """A sequence of equilibria."""
+
+    states: list[State] = field(default_factory=list)
+
+    @property
+    def lam(self) -> np.ndarray:
+        return np.array([s.lam for s in self.states])
+
+    @property
+    def w(self) -> np.ndarray:
+        return np.array([s.w for s in self.states])
+
+    def append(self, s: State) -> None:
+        self.states.append(s)
+
+
+def _converged(size: float, prev: float) -> bool:
+    """Newton stopping test on the last two correction sizes.
+
+    Stop when the correction is below TOL, or when it is contracting quadratically
+    and the next one, estimated as ``size^3 / prev^2``, would be.
+    """
+    return size < TOL or (size < 1e-4 and size < 0.1 * prev and size**3 < TOL * prev**2)
+
+
+def _row(K: np.ndarray, i: int, n: int) -> tuple[slice, np.ndarray]:
+    """Row ``i`` of a banded matrix as (column slice, values)."""
+    j0, j1 = max(0, i - BW), min(n, i + BW + 1)
+    cols = np.arange(j0, j1)
+    return slice(j0, j1), K[BW + i - cols, cols]
+
+
+def _col(K: np.ndarray, j: int, n: int) -> np.ndarray:
+    """Column ``j`` of a banded matrix, dense."""
+    c = np.zeros(n)
+    i0, i1 = max(0, j - BW), min(n, j + BW + 1)
+    c[i0:i1] = K[BW + np.arange(i0, i1) - j, j]
+    return c
+
+
+def _pin(K: np.ndarray, i: int, n: int) -> np.ndarray:
+    """Copy of a banded matrix with row and column ``i`` replaced by the identity."""
+    Kc = K.copy()
+    for j in range(max(0, i - BW), min(n, i + BW + 1)):
+        Kc[BW + i - j, j] = 0.0
+        Kc[BW + j - i, i] = 0.0
+    Kc[BW, i] = 1.0
+    return Kc
+
+
+def newton(model: CapModel, q0: np.ndarray, lam: float, *, where: str = "Newton",
+           max_iter: int = MAX_ITER) -> np.ndarray:
+    """Equilibrium at fixed load ``lam`` from the guess ``q0`` (Newton, backtracking)."""
+    q = q0.copy()
+    history: list[float] = []
+    prev = np.inf
+    for _ in range(max_iter):
+        r, _, K = model.evaluate(q, lam)
+        res = float(np.linalg.norm(r))
+        history.append(res)
+        dq = model.solve(K, -r)
+        if not np.all(np.isfinite(dq)):
+            raise ConvergenceError(where, "singular tangent", lam, history)
+        alpha = 1.0
+        for _ in range(8):  # backtrack while the residual grows
+            r_try = model.evaluate(q + alpha * dq, lam, tangent=False)[0]
+            if np.linalg.norm(r_try) <= res or alpha < 0.01:
+                break
+            alpha *= 0.5
+        q = q + alpha * dq
+        size = float(np.max(np.abs(dq)))
+        if alpha == 1.0 and _converged(size, prev):
+            return q
+        prev = size if alpha == 1.0 else np.inf
+    raise ConvergenceError(where, f"no convergence in {max_iter} iterations", lam, history)
+
+
+def minimize(model: CapModel, q0: np.ndarray, *, where: str = "energy minimisation",
+             max_iter: int = 200) -> np.ndarray:
+    """Local minimum of the elastic energy (zero load) from ``q0``.
+
+    Newton with a Levenberg-Marquardt shift ``mu I``: far from the minimum the tangent
+    can be indefinite (the mirror-inverted cap is such a start), and the shift keeps each
+    step a descent step; it decays to plain Newton near the minimum.
+    """
+    q = q0.copy()
+    E = model.energy(q)
+    mu = 1e-6
+    history: list[float] = []
+    for _ in range(max_iter):
+        r, _, K = model.evaluate(q, 0.0)
+        history.append(float(np.linalg.norm(r)))
+        while True:
+            Ks = K.copy()
+            Ks[BW, model.free] += mu
+            dq = model.solve(Ks, -r)
+            if np.all(np.isfinite(dq)):
+                if np.max(np.abs(dq)) < TOL:  # energy differences are round-off here
+                    return newton(model, q + dq, 0.0, where=where)
+                E_try = model.energy(q + dq)
+                if E_try <= E:
+                    break
+            mu *= 10.0
+            if mu > 1e6:
+                raise ConvergenceError(where, "no descent direction", 0.0, history)
+        q, E = q + dq, E_try
+        mu = max(mu / 10.0, 1e-14)
+    raise ConvergenceError(where, f"no convergence in {max_iter} iterations", 0.0, history)
+
+
+def load_control(model: CapModel, lam_max: float, steps: int = 20,
+                 q0: np.ndarray | None = None) -> Path:
+    """Follow the path by increments of ``lam`` up to ``lam_max``.
+
+    Raises
+    ------
+    ConvergenceError
+        At the first step Newton cannot converge, normally because ``lam`` exceeds
+        the limit load: there is no nearby equilibrium beyond it.
+    """
+    q = np.zeros(model.ndof) if q0 is None else q0.copy()
+    path = Path([State(q, 0.0, model.w(q), "load")])
+    for k, lam in enumerate(np.linspace(0.0, lam_max, steps + 1)[1:], start=1):
+        try:
+            q = newton(model, q, lam, where=f"load control, step {k} of {steps}")
+        except ConvergenceError as exc:
+            raise ConvergenceError(
+                exc.where, "no equilibrium found beyond the last converged load "
+                f"{path.states[-1].lam:.6g}; a limit point lies in between and load "
+                "control cannot pass it (use displacement control or arc length)",
+                lam, exc.history) from None
+        path.append(State(q, lam, model.w(q), "load"))
+    return path
+
+
+def _dc_step(model: CapModel, q: np.ndarray, lam: float):
+    """One linearisation of the displacement-controlled problem at ``(q, lam)``.
+
+    With the control dof ``c`` pinned, ``K_p`` is ``K`` with row and column ``c`` set to
+    the identity; it stays regular at load maxima, where ``K`` itself is singular. One
+    banded solve with three right-hand sides gives both the Newton correction at
+    fixed ``w`` and the path tangent ``(d q / d w, d lam / d w)``; the row-``c``
+    equation closes each for its load increment.
+
+    Returns ``(dq, dlam, dq_dw, slope, |r|)``.
+    """
+    n, c, sign = model.ndof, model.control_dof, model.load_sign
+    r, g, K = model.evaluate(q, lam)
+    kcol = _col(K, c, n)
+    rhs = np.column_stack([-r, g, -sign * kcol])
+    rhs[c] = 0.0
+    sol = model.solve(_pin(K, c, n), rhs)
+    cols, kc = _row(K, c, n)
+    kc = kc.copy()
+    kc[c - cols.start] = 0.0        # row c without its diagonal (dq_c is prescribed)
+    den = kc @ sol[cols, 1] - g[c]  # zero where the path folds in w
+    dlam = -(r[c] + kc @ sol[cols, 0]) / den
+    slope = -(sign * K[BW, c] + kc @ sol[cols, 2]) / den
+    dq = sol[:, 0] + sol[:, 1] * dlam
+    dq_dw = sol[:, 2] + sol[:, 1] * slope
+    dq_dw[c] = sign
+    return dq, float(dlam), dq_dw, float(slope), float(np.linalg.norm(r))
+
+
+def _newton_w(model: CapModel, q0: np.ndarray, lam0: float, w: float, where: str) -> State:
+    """Equilibrium with the control displacement fixed at ``w``; unknowns q and lam.
+
+    The returned state carries the path slope from the last linearisation (one Newton
+    step before convergence, so accurate to ~TOL).
+    """
+    q = q0.copy()
+    q[model.control_dof] = model.load_sign * w
+    lam = lam0
+    history: list[float] = []
+    prev = np.inf
+    for _ in range(MAX_ITER):
+        dq, dlam, dq_dw, slope, res = _dc_step(model, q, lam)
+        history.append(res)
+        if not (np.all(np.isfinite(dq)) and np.isfinite(dlam)):
+            raise ConvergenceError(where, "singular displacement-control system", lam, history)
+        q = q + dq
+        lam = lam + dlam
+        size = max(float(np.max(np.abs(dq))), abs(dlam))
+        if _converged(size, prev):
+            return State(q, lam, w, "displacement", slope, dq_dw)
+        prev = size
+    raise ConvergenceError(where, f"no convergence in {MAX_ITER} iterations", lam, history)
+
+
+def dlam_dw(model: CapModel, q: np.ndarray, lam: float) -> tuple[float, np.ndarray]:
+    """Slope ``d lam / d w`` of the path at an equilibrium, and ``d q / d w``."""
+    _, _, dq_dw, slope, _ = _dc_step(model, q, lam)
+    return slope, dq_dw
+
+
+def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
+    """Predictor for the next w-step: tangent plus the curvature seen from the previous point.
+
+    With the current state's tangent and the previous state, the quadratic through both
+    (matching the tangent) extrapolates with an error O(step^3) instead of O(step^2),
+    which saves Newton iterations on the curved approach to the limit point.
+    """
+    cur = states[-1]
+    q = cur.q + cur.dq_dw * step
+    lam = cur.lam + cur.slope * step
+    if len(states) > 1 and abs(step) <= 2.0 * abs(cur.w - states[-2].w):
+        prev = states[-2]
+        back = prev.w - cur.w
+        a_q = (prev.q - cur.q - cur.dq_dw * back) / back**2
+        a_l = (prev.lam - cur.lam - cur.slope * back) / back**2
+        q = q + a_q * step**2
+        lam = lam + a_l * step**2
+    return q, lam
+
+
+def displacement_control(model: CapModel, w_end: float, steps: int = 24,
+                         start: State | None = None, min_step: float | None = None,
+                         stop_after_max: bool = False) -> tuple[Path, bool]:
+    """Follow the path by increments of ``w`` from ``start`` (default: undeformed) to ``w_end``.
+
+    The step adapts (halves on failure, grows after easy steps). Returns the path and
+    whether ``w_end`` was reached; it stops early where the path folds back in ``w``
+    (Newton fails at the smallest step, or the load jumps), or, with
+    ``stop_after_max``, at the first point past a load maximum.
+    """
+    if start is None:
+        q = np.zeros(model.ndof)
+        slope, dq = dlam_dw(model, q, 0.0)
+        start = State(q, 0.0, model.w(q), "displacement", slope, dq)
+    elif start.dq_dw is None:
+        slope, dq = dlam_dw(model, start.q, start.lam)
+        start = State(start.q, start.lam, start.w, start.method, slope, dq)
+    path = Path([start])
+    cur = start
+    dw = (w_end - cur.w) / steps
+    min_step = abs(dw) * 1e-4 if min_step is None else min_step
+    k = 0
+    while (w_end - cur.w) * np.sign(dw) > 1e-14:
+        k += 1
+        step = dw if abs(dw) < abs(w_end - cur.w) else w_end - cur.w
+        q_pred, lam_pred = _predict(path.states, step)
+        try:
+            new = _newton_w(model, q_pred, lam_pred, cur.w + step,
+                            f"displacement control, step {k}, w = {cur.w + step:.6g}")
+            # A corrector that lands far from the predictor has most likely jumped to
+            # another branch: refuse the step and retry a shorter one.
+            scale = abs(lam_pred - cur.lam) + 0.01 * max(abs(st.lam) for st in path.states)
+            if abs(new.lam - lam_pred) > 0.5 * scale + 1e-3 and abs(dw) > min_step:
+                raise ConvergenceError("displacement control", "load jump", new.lam)
+        except ConvergenceError:
+            dw *= 0.5
+            if abs(dw) < min_step:
+                return path, False
+            continue
+        model.check_physical(new.q, f"displacement control, step {k}", new.lam)
+        path.append(new)
+        cur = new
+        if stop_after_max and path.states[-2].slope > 0 >= new.slope:
+            return path, False
+        dw = min(abs(dw) * 1.5, abs(w_end) / steps * 2) * np.sign(dw)
+    return path, True
+
+
+def _bordered(K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float,
+              rhs: np.ndarray, n: int) -> np.ndarray:
+    """Solve [[K, col], [row, corner]] x = rhs densely (only past the limit point)."""
+    A = np.zeros((n + 1, n + 1))
+    for j in range(n):
+        i0, i1 = max(0, j - BW), min(n, j + BW + 1)
+        A[i0:i1, j] = K[BW + np.arange(i0, i1) - j, j]
+    A[:n, n] = col
+    A[n, :n] = row
+    A[n, n] = corner
+    return np.linalg.solve(A, rhs)
+
+
+def arc_length(model: CapModel, start: State, ds: float, steps: int,
+               direction: tuple[np.ndarray, float] | None = None,
+               stop=None) -> Path:
+    """Pseudo-arclength continuation from ``start`` with step ``ds`` (in R and lam units).
+
+    ``direction`` is a previous tangent ``(dq, dlam)`` that fixes the orientation;
+    ``stop(state)`` may end the path early.
+    """
+    n = model.ndof
+    q, lam = start.q.copy(), start.lam
+    path = Path([State(q, lam, model.w(q), "arc length")])
+    _, g, K = model.evaluate(q, lam)
+    if direction is None:
+        z = model.solve(K, g)
+        t = np.append(z, 1.0)
+    else:
+        t = np.append(direction[0], direction[1])
+    t /= np.linalg.norm(t)
+    h = ds
+    k = 0
+    while k < steps:
+        # tangent: null vector of [K, -g], oriented like the previous one
+        _, g, K = model.evaluate(q, lam)
+        rhs = np.zeros(n + 1)
+        rhs[n] = 1.0
+        tn = _bordered(K, -g, t[:n], t[n], rhs, n)
+        t = tn / np.linalg.norm(tn)
+        x0 = np.append(q, lam)
+        x = x0 + h * t
+        history: list[float] = []
+        ok = False
+        for _ in range(MAX_ITER):
+            r, g, K = model.evaluate(x[:n], x[n])
+            c = t @ (x - x0) - h
+            history.append(float(np.linalg.norm(r)))
+            dx = _bordered(K, -g, t[:n], t[n], -np.append(r, c), n)
+            x = x + dx
+            if np.max(np.abs(dx)) < TOL:
+                ok = True
+                break
+        if not ok or not np.all(np.isfinite(x)):
+            h *= 0.5
+            if h < ds * 1e-4:
+                raise ConvergenceError(f"arc length, step {k + 1}", "step size underflow",
+                                       lam, history)
+            continue
+        k += 1
+        q, lam = x[:n], float(x[n])
+        st = State(q, lam, model.w(q), "arc length")
+        path.append(st)
+        if stop is not None and stop(st):
+            break
+        h = min(h * 1.3, ds)
+    return path
+
+
+def limit_point(model: CapModel, a: State, b: State, tol: float = 1e-8) -> State:
+    """Refine the load maximum between equilibria ``a`` and ``b`` of a w-controlled path.
+
+    ``d lam / d w`` is positive at ``a`` and not positive at ``b``; ``tol`` is the
+    tolerance on ``w`` (the load error is of order ``tol^2``). The first guess is
+    the maximum of the cubic Hermite interpolant of ``lam(w)`` through ``a`` and ``b``;
+    then the Illinois variant of regula falsi on ``d lam / d w``, each evaluation one
+    Newton solve at fixed ``w``, converges superlinearly.
+    """
+    fa, fb = a.slope, b.slope
+    if not (fa > 0 >= fb):
+        raise ValueError("limit_point needs d lam / d w > 0 at a and <= 0 at b")
+    # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
+    dw = b.w - a.w
+    c1, c2 = fa * dw, fb * dw
+    qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)    # lam' = qa t^2 + qb t + c1
+    qb = 6.0 * (b.lam - a.lam) - 4.0 * c1 - 2.0 * c2
+    roots = np.roots([qa, qb, c1]) if abs(qa) > 1e-300 else np.array([-c1 / qb])
+    roots = [t.real for t in np.atleast_1d(roots) if abs(t.imag) < 1e-12 and 0 < t.real < 1]
+    w = a.w + (min(roots) if roots else fa / (fa - fb)) * dw
+    near = a
+    side = 0
+    for _ in range(60):
+        st = _newton_w(model, near.q + near.dq_dw * (w - near.w),
+                       near.lam + near.slope * (w - near.w), w, "limit point")
+        st.method = "limit point"
+        # the slope of the last Newton linearisation is only as accurate as its step
+        st.slope, st.dq_dw = dlam_dw(model, st.q, st.lam)
+        f = st.slope
+        if abs(b.w - a.w) < tol or f == 0.0:
+            return st
+        if f > 0:
+            a, fa = st, f
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = st, f
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        near = st
+        w_next = (a.w * fb - b.w * fa) / (fb - fa)
+        if abs(w_next - w) < tol:
+            return st
+        w = w_next
+    raise ConvergenceError("limit point", "regula falsi did not converge", st.lam)
+
+
+def follow(model: CapModel, w_end: float, steps: int = 24, arc_steps: int = 200,
+           ds: float | None = None) -> Path:
+    """Displacement control to ``w_end``, handing over to arc length where it fails."""
+    path, done = displacement_control(model, w_end, steps)
+    if done:
+        return path
+    last = path.states[-1]
+    prev = path.states[-2] if len(path.states) > 1 else None
+    direction = None
+    if prev is not None:
+        direction = (last.q - prev.q, last.lam - prev.lam)
+    ds = ds if ds is not None else abs(w_end) / steps
+    tail = arc_length(model, last, ds, arc_steps, direction,
+                      stop=lambda s: s.w >= w_end)
+    path.states.extend(tail.states[1:])
+    return path
+
+
+def min_eigenvalue(model: CapModel, q: np.ndarray, lam: float) -> float:
+    """Smallest real part of the eigenvalues of the tangent on the free dofs.
+
+    Positive: the equilibrium is stable under the (fixed) pressure ``lam``.
+    """
+    _, _, K = model.evaluate(q, lam)
+    n = model.ndof
+    A = np.zeros((n, n))
+    for j in range(n):
+        i0, i1 = max(0, j - BW), min(n, j + BW + 1)
+        A[i0:i1, j] = K[BW + np.arange(i0, i1) - j, j]
+    f = model.free
+    return float(np.min(np.linalg.eigvals(A[np.ix_(f, f)]).real))

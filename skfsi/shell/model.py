@@ -1,0 +1,282 @@
+"""The discretised cap: mesh, boundary conditions, residual and tangent.
+
+A :class:`CapModel` is dimensionless (lengths in ``R``); its load parameter is
+``lam = dp / dp_b`` with Zoelly's ``dp_b = 2 E (h/R)^2 / sqrt(3 (1 - nu^2))``, so
+that snapping happens at ``lam = O(0.1)`` for every thickness.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.linalg.lapack import dgbsv
+
+from ..checks import ConvergenceError, in_range
+from .element import BW, FOLLOWER, VOLUME, assemble
+
+__all__ = ["CapModel", "MIN_ELEMENTS"]
+
+MIN_ELEMENTS = 4
+RIMS = ("free", "clamped")
+LOADS = {"follower": FOLLOWER, "volume": VOLUME}
+
+
+@dataclass(frozen=True)
+class CapModel:
+    """A spherical cap on cubic Hermite elements.
+
+    Parameters
+    ----------
+    theta : float
+        Opening half-angle, rad, in (0, pi).
+    h_over_R : float
+        Slenderness h/R, in [1e-5, 0.2].
+    nu : float
+        Poisson ratio, in (-1, 0.5].
+    s_c : float
+        Colatitude of the rod-clamped pole region, rad, in [0, theta). The clamped
+        region is rigid, so the mesh starts at ``s_c``.
+    elements : int
+        Number of elements, >= 4.
+    rim : {"free", "clamped"}
+        ``"free"``: the paper's case, the pole is held (axially and, for ``s_c > 0``,
+        clamped), the rim is free and the pressure acts on the concave side.
+        ``"clamped"``: the classical benchmark, the rim is clamped, the pole is free
+        to move axially and the pressure acts on the convex side.
+    load : {"follower", "volume"}
+        ``"follower"``: the pressure's virtual work (correct). ``"volume"``: the
+        gradient of the SI's enclosed-volume potential, which adds a spurious rim force
+        at a free rim; kept only to measure that error.
+    grading : float
+        In [0, 1): element size at the rim is ``(1 - grading)`` and at the pole
+        ``(1 + grading)`` times the mean.
+    """
+
+    theta: float
+    h_over_R: float
+    nu: float = 0.5
+    s_c: float = 0.0
+    elements: int = 40
+    rim: str = "free"
+    load: str = "follower"
+    grading: float = 0.5
+
+    def __post_init__(self) -> None:
+        theta = in_range("theta", self.theta, 0.0, math.pi, unit=" rad", hi_text="pi")
+        in_range("h/R", self.h_over_R, 1e-5, 0.2, lo_open=False, hi_open=False,
+                 why="outside the thin-shell model's range")
+        in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
+        in_range("s_c", self.s_c, 0.0, theta, lo_open=False, unit=" rad",
+                 hi_text=f"theta = {theta:.6g}")
+        if isinstance(self.elements, bool) or not isinstance(self.elements, int | np.integer):
+            raise ValueError(f"elements must be an integer, got {self.elements!r}")
+        if self.elements < MIN_ELEMENTS:
+            raise ValueError(f"elements = {self.elements} is outside the allowed range "
+                             f"[{MIN_ELEMENTS}, inf)")
+        if self.rim not in RIMS:
+            raise ValueError(f"rim = {self.rim!r} is not one of {RIMS}")
+        if self.load not in LOADS:
+            raise ValueError(f"load = {self.load!r} is not one of {tuple(LOADS)}")
+        in_range("grading", self.grading, 0.0, 1.0, lo_open=False)
+
+    # --- discretisation ---------------------------------------------------------
+
+    @cached_property
+    def s(self) -> np.ndarray:
+        """Node colatitudes from ``s_c`` to ``theta``, graded towards the rim.
+
+        The free rim carries a bending boundary layer of width ~ sqrt(h R). The pole is
+        deliberately not refined: under a point support the meridional compression is
+        log-singular there, and elements much smaller than ~theta/80 resolve it far
+        enough to fold the meridian through the axis (see :meth:`check_physical`).
+        """
+        t = np.linspace(0.0, 1.0, self.elements + 1)
+        # d s / d t = 1 + grading cos(pi t): (1 + grading) at the pole, (1 - grading) at the rim
+        t = t + self.grading * np.sin(np.pi * t) / np.pi
+        return self.s_c + (self.theta - self.s_c) * t
+
+    @property
+    def ndof(self) -> int:
+        return 4 * (self.elements + 1)
+
+    @cached_property
+    def fixed(self) -> np.ndarray:
+        """Indices of the constrained dofs (in the rotated basis, see :meth:`to_u`)."""
+        last = 4 * self.elements
+        if self.rim == "free":
+            # pole: u_x = 0 (held), u_x' = 0 and u_r = 0 (symmetry); a rod clamps all.
+            pole = [0, 1, 2, 3] if self.s_c > 0 else [0, 1, 2]
+            return np.array(pole)
+        # classical: symmetric pole free to move axially; rim clamped, the rim
+        # node's slope dofs rotated to (tangent, normal) and the normal one fixed.
+        pole = [0, 1, 2, 3] if self.s_c > 0 else [1, 2]
+        return np.array([*pole, last, last + 2, last + 3])
+
+    @cached_property
+    def free(self) -> np.ndarray:
+        mask = np.ones(self.ndof, bool)
+        mask[self.fixed] = False
+        return np.flatnonzero(mask)
+
+    @cached_property
+    def _rim_rotation(self) -> np.ndarray | None:
+        """For a clamped rim, slope dofs (u_x', u_r') = Rot @ (t-part, n-part)."""
+        if self.rim == "free":
+            return None
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        t0 = (-s, c)   # tangent of the reference meridian at the rim
+        n0 = (-c, -s)  # normal
+        return np.array([[t0[0], n0[0]], [t0[1], n0[1]]])
+
+    def to_u(self, q: np.ndarray) -> np.ndarray:
+        """Physical dofs from the solver's dofs (they differ only at a clamped rim)."""
+        if self._rim_rotation is None:
+            return q
+        u = q.copy()
+        i = 4 * self.elements
+        u[[i + 1, i + 3]] = self._rim_rotation @ q[[i + 1, i + 3]]
+        return u
+
+    @cached_property
+    def load_sign(self) -> float:
+        """+1: pressure on the concave side (downstream push); -1: on the convex side."""
+        return 1.0 if self.rim == "free" else -1.0
+
+    @cached_property
+    def load_scale(self) -> float:
+        """``c_p`` per unit ``lam``: 8 (1 - nu^2) (dp/E) / (h/R) with dp = lam dp_b."""
+        return 16.0 * self.h_over_R * math.sqrt((1.0 - self.nu**2) / 3.0) * self.load_sign
+
+    @cached_property
+    def control_dof(self) -> int:
+        """Axial dof that displacement control prescribes: the rim, or the pole if clamped."""
+        return 4 * self.elements if self.rim == "free" else 0
+
+    def w(self, q: np.ndarray) -> float:
+        """Control displacement / R, positive in the direction the load pushes."""
+        return self.load_sign * q[self.control_dof]
+
+    # --- residual and tangent ---------------------------------------------------
+
+    def _rotate(self, vec: np.ndarray, band: np.ndarray | None) -> None:
+        """Apply the rim rotation to a residual (R^T r) and a banded tangent (R^T K R)."""
+        Rot = self._rim_rotation
+        if Rot is None:
+            return
+        i = 4 * self.elements
+        idx = np.array([i + 1, i + 3])
+        vec[idx] = Rot.T @ vec[idx]
+        if band is None:
+            return
+        lo = max(0, self.ndof - 8)
+        n = self.ndof - lo
+        dense = np.zeros((n, n))
+        for j in range(n):
+            for k in range(n):
+                if abs(j - k) <= BW:
+                    dense[j, k] = band[BW + j - k, lo + k]
+        T = np.eye(n)
+        T[np.ix_(idx - lo, idx - lo)] = Rot
+        dense = T.T @ dense @ T
+        for j in range(n):
+            for k in range(n):
+                if abs(j - k) <= BW:
+                    band[BW + j - k, lo + k] = dense[j, k]
+
+    def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True):
+        """Residual, load vector and tangent at dofs ``q`` and load ``lam``.
+
+        Returns ``(r, g, K)``: ``r = f_int - lam c_p g`` and ``g`` (times ``c_p``)
+        with the constrained entries zeroed, and the banded tangent
+        ``d r / d q`` with identity rows and columns at the constrained dofs
+        (``None`` when ``tangent`` is false).
+        """
+        u = self.to_u(q)
+        beta = self.h_over_R**2 / 3.0
+        _, f_int, g, K_int, K_g = assemble(self.s, u, self.nu, beta, LOADS[self.load], tangent)
+        cg = self.load_scale * g
+        r = f_int - lam * cg
+        K = K_int - (lam * self.load_scale) * K_g if tangent else None
+        self._rotate(r, K)
+        self._rotate(cg, None)
+        r[self.fixed] = 0.0
+        cg[self.fixed] = 0.0
+        if K is not None:
+            for i in self.fixed:
+                for j in range(max(0, i - BW), min(self.ndof, i + BW + 1)):
+                    K[BW + i - j, j] = 0.0
+                    K[BW + j - i, i] = 0.0
+                K[BW, i] = 1.0
+        return r, cg, K
+
+    def energy(self, q: np.ndarray) -> float:
+        """Elastic energy in units of pi E h R^2 / (4 (1 - nu^2))."""
+        beta = self.h_over_R**2 / 3.0
+        return assemble(self.s, self.to_u(q), self.nu, beta, FOLLOWER, False)[0]
+
+    def reactions(self, q: np.ndarray, lam: float) -> np.ndarray:
+        """Constraint forces ``lam c_p g - f_int`` (zero at the free dofs at equilibrium)."""
+        u = self.to_u(q)
+        beta = self.h_over_R**2 / 3.0
+        _, f_int, g, _, _ = assemble(self.s, u, self.nu, beta, LOADS[self.load], False)
+        return lam * self.load_scale * g - f_int
+
+    def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
+        """Raise ``ConvergenceError`` if the meridian crosses the axis (r < 0 or r' < 0 at the pole).
+
+        The energy depends on r only through r^2 and r b_22, so the discrete problem has
+        mirror-through-the-axis solutions; a point-held pole, refined too far, can reach
+        them through its log-singular compression. Such a state is not a shell.
+        """
+        u = self.to_u(q)
+        r = np.sin(self.s) + u[2::4]
+        dr0 = np.cos(self.s[0]) + u[3]
+        if np.any(r[1:] <= 0.0) or (self.s_c == 0.0 and dr0 <= 0.0):
+            raise ConvergenceError(where, "unphysical equilibrium: the meridian crosses the axis "
+                                   "near the pole (point-support singularity); use fewer "
+                                   "elements near the pole or a rod radius s_c > 0", lam)
+
+    def solve(self, K: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Solve the banded system ``K x = b`` (``b`` may have several columns).
+
+        A singular matrix yields non-finite entries, which the callers turn into a
+        :class:`~skfsi.checks.ConvergenceError`.
+        """
+        ab = np.zeros((3 * BW + 1, K.shape[1]))  # LAPACK needs BW extra rows for fill-in
+        ab[BW:] = K
+        x, info = dgbsv(BW, BW, ab, b, overwrite_ab=1)[2:]
+        if info > 0:
+            return np.full(np.shape(b), np.nan)
+        return x
+
+    def mirrored(self) -> np.ndarray:
+        """Dofs of the mirror-inverted cap (x -> -x about the pole plane): an isometry."""
+        q = np.zeros(self.ndof)
+        s = self.s
+        q[0::4] = 2.0 * (1.0 - np.cos(s))   # x_inv - x0 = (1 - cos s) - (cos s - 1)
+        q[1::4] = 2.0 * np.sin(s)
+        if self._rim_rotation is not None:
+            i = 4 * self.elements
+            q[[i + 1, i + 3]] = self._rim_rotation.T @ q[[i + 1, i + 3]]
+        return q
+
+    def shape(self, q: np.ndarray, per_element: int = 8) -> tuple[np.ndarray, np.ndarray]:
+        """Meridian ``(x, r)`` / R of the deformed cap, sampled inside each element."""
+        from .element import hermite
+
+        u = self.to_u(q)
+        xs, rs = [], []
+        for e in range(self.elements):
+            sa, L = self.s[e], self.s[e + 1] - self.s[e]
+            ue = u[4 * e : 4 * e + 8]
+            for xi in np.linspace(0.0, 1.0, per_element, endpoint=False):
+                N, _, _ = hermite(xi, L)
+                s = sa + xi * L
+                xs.append(math.cos(s) - 1.0 + N @ ue[[0, 1, 4, 5]])
+                rs.append(math.sin(s) + N @ ue[[2, 3, 6, 7]])
+        xs.append(math.cos(self.theta) - 1.0 + u[-4])
+        rs.append(math.sin(self.theta) + u[-2])
+        return np.array(xs), np.array(rs)

@@ -1,0 +1,132 @@
+"""Snapping of a cap under uniform pressure: limit point, snapped state, bistability."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from ..checks import ConvergenceError
+from .continuation import (
+    Path,
+    State,
+    displacement_control,
+    follow,
+    limit_point,
+    load_control,
+    min_eigenvalue,
+    minimize,
+)
+from .model import CapModel
+
+__all__ = ["Snapping", "default_elements", "snap", "inverted_state", "is_bistable", "full_path"]
+
+
+def default_elements(theta: float, h_over_R: float) -> int:
+    """Elements that resolve the sqrt(h/R) bending length to ~1e-5 in dp_s.
+
+    The rim element (half the mean size at the default grading) is then ~0.08
+    sqrt(h R); the convergence study in ``validation/shell_convergence.py`` shows
+    dp_s within 1e-4 of the converged value from ~0.15 sqrt(h R) on.
+    """
+    return int(max(24, math.ceil(theta / (0.15 * math.sqrt(h_over_R)))))
+
+
+@dataclass(frozen=True)
+class Snapping:
+    """Result of :func:`snap` (dimensionless; pressures in units of ``dp_b``, lengths in R).
+
+    Attributes
+    ----------
+    lam_s : float
+        Snapping pressure ``dp_s / dp_b``.
+    w_s : float
+        Control displacement at the limit point / R (the rim's axial displacement for a
+        free rim, the apex's for a clamped one).
+    path : Path
+        The followed equilibria up to (and a little past) the limit point.
+    limit : State
+        The limit point.
+    min_eig_before : float
+        Smallest eigenvalue of the load-controlled tangent at the last path point before
+        the limit (positive: the branch is stable up to there); NaN unless asked for.
+    """
+
+    model: CapModel
+    lam_s: float
+    w_s: float
+    path: Path
+    limit: State
+    min_eig_before: float
+    seconds: float
+
+    @property
+    def prefactor(self) -> float:
+        """``dp_s / (theta dp_b)``, the paper's prefactor (0.16 on average)."""
+        return self.lam_s / self.model.theta
+
+
+def snap(model: CapModel, steps: int = 12, w_end: float | None = None,
+         stability: bool = False) -> Snapping:
+    """Follow the path in displacement control until the first load maximum and refine it.
+
+    With ``stability``, also the smallest eigenvalue of the load-controlled tangent
+    just before the limit point (a dense eigenvalue problem: milliseconds).
+
+    Raises
+    ------
+    ConvergenceError
+        If no maximum is found before ``w_end`` (default: the mirror-inverted rim,
+        ``2 (1 - cos theta)``, or the apex's ``2 (1 - cos theta)`` if clamped).
+    """
+    t0 = time.perf_counter()
+    w_end = 2.0 * (1.0 - math.cos(model.theta)) if w_end is None else w_end
+    path, _ = displacement_control(model, w_end, steps, stop_after_max=True)
+    st = path.states
+    k = next((i for i in range(len(st) - 1) if st[i].slope > 0 >= st[i + 1].slope), None)
+    if k is None:
+        # the maximum may lie where displacement control fails (a fold in w)
+        raise ConvergenceError(
+            "snap", f"no load maximum found up to w = {st[-1].w:.4g} "
+            f"(path of {len(st)} points); the cap does not snap under displacement control",
+            st[-1].lam)
+    lim = limit_point(model, st[k], st[k + 1])
+    eig = min_eigenvalue(model, st[k].q, st[k].lam) if stability else float("nan")
+    return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
+
+
+def inverted_state(model: CapModel, lam: float = 0.0) -> State:
+    """Equilibrium on the inverted branch at load ``lam``.
+
+    The mirrored cap relaxes to a minimum of the elastic energy at zero load; the
+    inverted branch is stiff, so load control then carries it to ``lam``.
+    """
+    q = minimize(model, model.mirrored(), where="inverted state at zero load")
+    if lam != 0.0:
+        q = load_control(model, lam, steps=4, q0=q).states[-1].q
+    model.check_physical(q, "inverted state", lam)
+    return State(q, lam, model.w(q), "inverted")
+
+
+def is_bistable(model: CapModel) -> tuple[bool, State | None]:
+    """Does the unloaded cap have a stable inverted equilibrium?
+
+    The mirror image of the cap is an isometry (no stretching) and an equilibrium
+    candidate at zero load; Newton relaxes it. The cap is bistable if it converges to a
+    stable state whose rim is still downstream of the pole. Returns the state too.
+    """
+    if model.rim != "free":
+        raise ValueError("bistability is defined for the free-rim cap only")
+    try:
+        st = inverted_state(model, 0.0)
+    except ConvergenceError:
+        return False, None
+    x_rim = math.cos(model.theta) - 1.0 + model.to_u(st.q)[-4]
+    stable = min_eigenvalue(model, st.q, 0.0) > 0.0
+    return bool(stable and x_rim > 0.0), st
+
+
+def full_path(model: CapModel, w_end: float | None = None, steps: int = 24) -> Path:
+    """The dp(w) path from the undeformed cap to ``w_end``, through any folds in w."""
+    w_end = 2.0 * (1.0 - math.cos(model.theta)) if w_end is None else w_end
+    return follow(model, w_end, steps)
