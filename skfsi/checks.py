@@ -93,8 +93,9 @@ class ConvergenceError(ArithmeticError):
         Residual norms of the last iterations.
     """
 
-    def __init__(self, where: str, why: str, load: float = float("nan"),
-                 history: list[float] | None = None) -> None:
+    def __init__(
+        self, where: str, why: str, load: float = float("nan"), history: list[float] | None = None
+    ) -> None:
         self.where = where
         self.load = load
         self.history = list(history or [])

@@ -107,6 +107,74 @@ def _theory_run(args: argparse.Namespace) -> Result:
     return out
 
 
+# --- shell ------------------------------------------------------------------
+
+
+def _shell_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--theta-deg", type=float, default=60.0, help="opening half-angle, deg (60)")
+    p.add_argument("--R-over-h", type=float, default=50.0, help="R/h (50)")
+    p.add_argument("--nu", type=float, default=0.5, help="Poisson ratio (0.5)")
+    p.add_argument(
+        "--sc-deg",
+        type=float,
+        default=0.0,
+        help="colatitude of the rod-clamped pole region, deg (0: point support)",
+    )
+    p.add_argument(
+        "--elements",
+        type=int,
+        default=None,
+        help="number of elements (default: resolves sqrt(h R), see docs)",
+    )
+    p.add_argument(
+        "--rim",
+        choices=("free", "clamped"),
+        default="free",
+        help="free: the paper's pole-held cap, pressure on the concave side; "
+        "clamped: the classical clamped cap, pressure on the convex side",
+    )
+    p.add_argument("--E-MPa", type=float, default=1.1, help="E for the output in Pa, MPa (1.1)")
+    p.add_argument("--R-mm", type=float, default=15.0, help="R for the output in mm (15)")
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        default=None,
+        help="write the dp(w) curve with shapes (PNG, PDF, SVG)",
+    )
+
+
+def _shell_run(args: argparse.Namespace) -> Result:
+    from .checks import in_range, positive
+    from .shell import shell_snap
+
+    R_over_h = in_range("R/h", args.R_over_h, 5.0, 1e5, lo_open=False, hi_open=False)
+    R_mm = positive("R", args.R_mm, " mm")
+    shell = Shell.from_lab(R_mm, R_mm / R_over_h, args.theta_deg, args.E_MPa, args.nu, args.sc_deg)
+    res = shell_snap(shell, elements=args.elements, rim=args.rim)
+    snap = res.snapping
+    out: Result = {
+        "theta_deg": args.theta_deg,
+        "R_over_h": R_over_h,
+        "nu": args.nu,
+        "sc_deg": args.sc_deg,
+        "rim": args.rim,
+        "elements": snap.model.elements,
+        "dp_s_over_E": res.dp_s_over_E,
+        "dp_s_over_dp_b": snap.lam_s,
+        "prefactor": res.prefactor,
+        "w_s_over_R": res.w_s_over_R,
+        "bistable": res.bistable,
+        "dp_s_Pa": res.dp_s,
+        "seconds": res.seconds,
+    }
+    if args.plot:
+        from .plot import shell_chart
+
+        shell_chart(snap, args.plot)
+        out["plot"] = args.plot
+    return out
+
+
 Command = tuple[
     str, str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], Result]
 ]
@@ -117,6 +185,12 @@ COMMANDS: list[Command] = [
         "closed-form groups and critical flow rate of a scene (microseconds)",
         _theory_arguments,
         _theory_run,
+    ),
+    (
+        "shell",
+        "snapping pressure of the cap under uniform live pressure (milliseconds)",
+        _shell_arguments,
+        _shell_run,
     ),
 ]
 

@@ -67,3 +67,71 @@ def theory_chart(scene: Scene, res: TheoryResult, path: str) -> None:
     ax.legend(fontsize=8, loc="upper left")
     fig.savefig(path, dpi=150)
     plt.close(fig)
+
+
+def shell_chart(snap, path: str, n_shapes: int = 6) -> None:
+    """dp/E against w/R through the limit point, with meridian shapes up to snapping.
+
+    ``snap`` is a :class:`skfsi.shell.Snapping`. The path is continued past the limit
+    point (displacement control, then arc length) to show where it goes.
+    """
+    import math
+
+    import numpy as np
+
+    from .checks import ConvergenceError
+    from .shell import full_path, inverted_state
+    from .theory import dp_b
+
+    plt = _pyplot()
+    m = snap.model
+    to_E = dp_b(1.0, m.h_over_R, 1.0, m.nu)  # dp/E per unit lam
+    try:
+        tail = full_path(m, steps=24)
+    except ConvergenceError:
+        tail = snap.path
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    pre = [s for s in snap.path.states if s.w <= snap.w_s]
+    ax.plot(tail.w, tail.lam * to_E, color="0.6", lw=1, label="path past the limit point")
+    ax.plot(
+        [s.w for s in pre] + [snap.w_s],
+        [s.lam * to_E for s in pre] + [snap.lam_s * to_E],
+        "C0-",
+        lw=2,
+        label="stable branch",
+    )
+    ax.plot(
+        snap.w_s,
+        snap.lam_s * to_E,
+        "C3o",
+        label=rf"limit point: $\Delta p_s/E$ = {snap.lam_s * to_E:.4g}",
+    )
+    ax.set_xlabel("w / R")
+    ax.set_ylabel(r"$\Delta p / E$")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.legend(fontsize=8)
+    ax.set_title(
+        rf"$\theta$ = {math.degrees(m.theta):.3g}$^\circ$, R/h = {1 / m.h_over_R:.4g}, "
+        rf"$\nu$ = {m.nu:g}, rim {m.rim}",
+        fontsize=10,
+    )
+    picks = np.linspace(0, len(pre) - 1, min(n_shapes, len(pre))).astype(int)
+    cmap = plt.get_cmap("viridis")
+    for j, i in enumerate(picks):
+        x, r = m.shape(pre[i].q)
+        bx.plot(x, r, color=cmap(j / max(1, len(picks))), lw=1, label=f"w/R = {pre[i].w:.3f}")
+    x, r = m.shape(snap.limit.q)
+    bx.plot(x, r, "C3", lw=2, label=f"limit, w/R = {snap.w_s:.3f}")
+    if m.rim == "free":
+        try:
+            inv = inverted_state(m, snap.lam_s)
+            x, r = m.shape(inv.q)
+            bx.plot(x, r, "k--", lw=1.5, label="snapped, same pressure")
+        except ConvergenceError:
+            pass
+    bx.set_aspect("equal")
+    bx.set_xlabel("x / R (flow →)")
+    bx.set_ylabel("r / R")
+    bx.legend(fontsize=7, loc="best")
+    fig.savefig(path, dpi=150)
+    plt.close(fig)

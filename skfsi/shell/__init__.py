@@ -18,11 +18,21 @@ from .continuation import (
     newton,
 )
 from .model import CapModel
-from .snapping import Snapping, default_elements, full_path, inverted_state, is_bistable, snap
+from .snapping import (
+    ShellSnap,
+    Snapping,
+    default_elements,
+    full_path,
+    inverted_state,
+    is_bistable,
+    shell_snap,
+    snap,
+)
 
 __all__ = [
     "CapModel",
     "Path",
+    "ShellSnap",
     "Snapping",
     "State",
     "arc_length",
@@ -36,5 +46,6 @@ __all__ = [
     "load_control",
     "min_eigenvalue",
     "newton",
+    "shell_snap",
     "snap",
 ]

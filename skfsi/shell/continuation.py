@@ -52,8 +52,8 @@ class State:
     lam: float
     w: float
     method: str = ""
-    slope: float = float("nan")        # d lam / d w, where known
-    dq_dw: np.ndarray | None = None    # d q / d w, where known
+    slope: float = float("nan")  # d lam / d w, where known
+    dq_dw: np.ndarray | None = None  # d q / d w, where known
 
 
 @dataclass
@@ -108,8 +108,9 @@ def _pin(K: np.ndarray, i: int, n: int) -> np.ndarray:
     return Kc
 
 
-def newton(model: CapModel, q0: np.ndarray, lam: float, *, where: str = "Newton",
-           max_iter: int = MAX_ITER) -> np.ndarray:
+def newton(
+    model: CapModel, q0: np.ndarray, lam: float, *, where: str = "Newton", max_iter: int = MAX_ITER
+) -> np.ndarray:
     """Equilibrium at fixed load ``lam`` from the guess ``q0`` (Newton, backtracking)."""
     q = q0.copy()
     history: list[float] = []
@@ -135,8 +136,9 @@ def newton(model: CapModel, q0: np.ndarray, lam: float, *, where: str = "Newton"
     raise ConvergenceError(where, f"no convergence in {max_iter} iterations", lam, history)
 
 
-def minimize(model: CapModel, q0: np.ndarray, *, where: str = "energy minimisation",
-             max_iter: int = 200) -> np.ndarray:
+def minimize(
+    model: CapModel, q0: np.ndarray, *, where: str = "energy minimisation", max_iter: int = 200
+) -> np.ndarray:
     """Local minimum of the elastic energy (zero load) from ``q0``.
 
     Newton with a Levenberg-Marquardt shift ``mu I``: far from the minimum the tangent
@@ -168,8 +170,9 @@ def minimize(model: CapModel, q0: np.ndarray, *, where: str = "energy minimisati
     raise ConvergenceError(where, f"no convergence in {max_iter} iterations", 0.0, history)
 
 
-def load_control(model: CapModel, lam_max: float, steps: int = 20,
-                 q0: np.ndarray | None = None) -> Path:
+def load_control(
+    model: CapModel, lam_max: float, steps: int = 20, q0: np.ndarray | None = None
+) -> Path:
     """Follow the path by increments of ``lam`` up to ``lam_max``.
 
     Raises
@@ -185,10 +188,13 @@ def load_control(model: CapModel, lam_max: float, steps: int = 20,
             q = newton(model, q, lam, where=f"load control, step {k} of {steps}")
         except ConvergenceError as exc:
             raise ConvergenceError(
-                exc.where, "no equilibrium found beyond the last converged load "
+                exc.where,
+                "no equilibrium found beyond the last converged load "
                 f"{path.states[-1].lam:.6g}; a limit point lies in between and load "
                 "control cannot pass it (use displacement control or arc length)",
-                lam, exc.history) from None
+                lam,
+                exc.history,
+            ) from None
         path.append(State(q, lam, model.w(q), "load"))
     return path
 
@@ -212,7 +218,7 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float):
     sol = model.solve(_pin(K, c, n), rhs)
     cols, kc = _row(K, c, n)
     kc = kc.copy()
-    kc[c - cols.start] = 0.0        # row c without its diagonal (dq_c is prescribed)
+    kc[c - cols.start] = 0.0  # row c without its diagonal (dq_c is prescribed)
     den = kc @ sol[cols, 1] - g[c]  # zero where the path folds in w
     dlam = -(r[c] + kc @ sol[cols, 0]) / den
     slope = -(sign * K[BW, c] + kc @ sol[cols, 2]) / den
@@ -273,9 +279,14 @@ def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
     return q, lam
 
 
-def displacement_control(model: CapModel, w_end: float, steps: int = 24,
-                         start: State | None = None, min_step: float | None = None,
-                         stop_after_max: bool = False) -> tuple[Path, bool]:
+def displacement_control(
+    model: CapModel,
+    w_end: float,
+    steps: int = 24,
+    start: State | None = None,
+    min_step: float | None = None,
+    stop_after_max: bool = False,
+) -> tuple[Path, bool]:
     """Follow the path by increments of ``w`` from ``start`` (default: undeformed) to ``w_end``.
 
     The step adapts (halves on failure, grows after easy steps). Returns the path and
@@ -300,8 +311,13 @@ def displacement_control(model: CapModel, w_end: float, steps: int = 24,
         step = dw if abs(dw) < abs(w_end - cur.w) else w_end - cur.w
         q_pred, lam_pred = _predict(path.states, step)
         try:
-            new = _newton_w(model, q_pred, lam_pred, cur.w + step,
-                            f"displacement control, step {k}, w = {cur.w + step:.6g}")
+            new = _newton_w(
+                model,
+                q_pred,
+                lam_pred,
+                cur.w + step,
+                f"displacement control, step {k}, w = {cur.w + step:.6g}",
+            )
             # A corrector that lands far from the predictor has most likely jumped to
             # another branch: refuse the step and retry a shorter one.
             scale = abs(lam_pred - cur.lam) + 0.01 * max(abs(st.lam) for st in path.states)
@@ -313,6 +329,10 @@ def displacement_control(model: CapModel, w_end: float, steps: int = 24,
                 return path, False
             continue
         model.check_physical(new.q, f"displacement control, step {k}", new.lam)
+        lam_max = max(abs(st.lam) for st in path.states)
+        if new.slope < 0 and abs(new.slope) * abs(w_end - start.w) > 20.0 * max(lam_max, 1e-3):
+            # the tangent turns vertical: a fold in w is ahead, where this method fails
+            return path, False
         path.append(new)
         cur = new
         if stop_after_max and path.states[-2].slope > 0 >= new.slope:
@@ -321,9 +341,22 @@ def displacement_control(model: CapModel, w_end: float, steps: int = 24,
     return path, True
 
 
-def _bordered(K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float,
-              rhs: np.ndarray, n: int) -> np.ndarray:
-    """Solve [[K, col], [row, corner]] x = rhs densely (only past the limit point)."""
+def _bordered(
+    model: CapModel, K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray
+) -> np.ndarray:
+    """Solve ``[[K, col], [row, corner]] x = rhs`` by block elimination on the banded ``K``.
+
+    ``K`` is singular only exactly at a limit point, which an arc-length step does not
+    land on; should it be numerically singular, a dense solve of the bordered matrix
+    (regular there) takes over.
+    """
+    n = model.ndof
+    sol = model.solve(K, np.column_stack([rhs[:n], col]))
+    a, b = sol[:, 0], sol[:, 1]
+    den = corner - row @ b
+    if np.all(np.isfinite(sol)) and abs(den) > 1e-10 * (abs(corner) + np.abs(row) @ np.abs(b)):
+        x_n = (rhs[n] - row @ a) / den
+        return np.append(a - b * x_n, x_n)
     A = np.zeros((n + 1, n + 1))
     for j in range(n):
         i0, i1 = max(0, j - BW), min(n, j + BW + 1)
@@ -334,9 +367,14 @@ def _bordered(K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float,
     return np.linalg.solve(A, rhs)
 
 
-def arc_length(model: CapModel, start: State, ds: float, steps: int,
-               direction: tuple[np.ndarray, float] | None = None,
-               stop=None) -> Path:
+def arc_length(
+    model: CapModel,
+    start: State,
+    ds: float,
+    steps: int,
+    direction: tuple[np.ndarray, float] | None = None,
+    stop=None,
+) -> Path:
     """Pseudo-arclength continuation from ``start`` with step ``ds`` (in R and lam units).
 
     ``direction`` is a previous tangent ``(dq, dlam)`` that fixes the orientation;
@@ -359,7 +397,7 @@ def arc_length(model: CapModel, start: State, ds: float, steps: int,
         _, g, K = model.evaluate(q, lam)
         rhs = np.zeros(n + 1)
         rhs[n] = 1.0
-        tn = _bordered(K, -g, t[:n], t[n], rhs, n)
+        tn = _bordered(model, K, -g, t[:n], t[n], rhs)
         t = tn / np.linalg.norm(tn)
         x0 = np.append(q, lam)
         x = x0 + h * t
@@ -369,7 +407,7 @@ def arc_length(model: CapModel, start: State, ds: float, steps: int,
             r, g, K = model.evaluate(x[:n], x[n])
             c = t @ (x - x0) - h
             history.append(float(np.linalg.norm(r)))
-            dx = _bordered(K, -g, t[:n], t[n], -np.append(r, c), n)
+            dx = _bordered(model, K, -g, t[:n], t[n], -np.append(r, c))
             x = x + dx
             if np.max(np.abs(dx)) < TOL:
                 ok = True
@@ -377,8 +415,9 @@ def arc_length(model: CapModel, start: State, ds: float, steps: int,
         if not ok or not np.all(np.isfinite(x)):
             h *= 0.5
             if h < ds * 1e-4:
-                raise ConvergenceError(f"arc length, step {k + 1}", "step size underflow",
-                                       lam, history)
+                raise ConvergenceError(
+                    f"arc length, step {k + 1}", "step size underflow", lam, history
+                )
             continue
         k += 1
         q, lam = x[:n], float(x[n])
@@ -405,7 +444,7 @@ def limit_point(model: CapModel, a: State, b: State, tol: float = 1e-8) -> State
     # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
     dw = b.w - a.w
     c1, c2 = fa * dw, fb * dw
-    qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)    # lam' = qa t^2 + qb t + c1
+    qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)  # lam' = qa t^2 + qb t + c1
     qb = 6.0 * (b.lam - a.lam) - 4.0 * c1 - 2.0 * c2
     roots = np.roots([qa, qb, c1]) if abs(qa) > 1e-300 else np.array([-c1 / qb])
     roots = [t.real for t in np.atleast_1d(roots) if abs(t.imag) < 1e-12 and 0 < t.real < 1]
@@ -413,8 +452,13 @@ def limit_point(model: CapModel, a: State, b: State, tol: float = 1e-8) -> State
     near = a
     side = 0
     for _ in range(60):
-        st = _newton_w(model, near.q + near.dq_dw * (w - near.w),
-                       near.lam + near.slope * (w - near.w), w, "limit point")
+        st = _newton_w(
+            model,
+            near.q + near.dq_dw * (w - near.w),
+            near.lam + near.slope * (w - near.w),
+            w,
+            "limit point",
+        )
         st.method = "limit point"
         # the slope of the last Newton linearisation is only as accurate as its step
         st.slope, st.dq_dw = dlam_dw(model, st.q, st.lam)
@@ -439,8 +483,9 @@ def limit_point(model: CapModel, a: State, b: State, tol: float = 1e-8) -> State
     raise ConvergenceError("limit point", "regula falsi did not converge", st.lam)
 
 
-def follow(model: CapModel, w_end: float, steps: int = 24, arc_steps: int = 200,
-           ds: float | None = None) -> Path:
+def follow(
+    model: CapModel, w_end: float, steps: int = 24, arc_steps: int = 200, ds: float | None = None
+) -> Path:
     """Displacement control to ``w_end``, handing over to arc length where it fails."""
     path, done = displacement_control(model, w_end, steps)
     if done:
@@ -451,8 +496,7 @@ def follow(model: CapModel, w_end: float, steps: int = 24, arc_steps: int = 200,
     if prev is not None:
         direction = (last.q - prev.q, last.lam - prev.lam)
     ds = ds if ds is not None else abs(w_end) / steps
-    tail = arc_length(model, last, ds, arc_steps, direction,
-                      stop=lambda s: s.w >= w_end)
+    tail = arc_length(model, last, ds, arc_steps, direction, stop=lambda s: s.w >= w_end)
     path.states.extend(tail.states[1:])
     return path
 

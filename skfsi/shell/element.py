@@ -151,7 +151,10 @@ def energy_density(S2, v, nu, beta, G, Hs, g, H):
         g[i] = d0 * G[0, i] + d1 * G[1, i] + d2 * G[2, i] + d3 * G[3, i]
         for j in range(NV):
             H[i, j] = (
-                d0 * Hs[0, i, j] + d1 * Hs[1, i, j] + d2 * Hs[2, i, j] + d3 * Hs[3, i, j]
+                d0 * Hs[0, i, j]
+                + d1 * Hs[1, i, j]
+                + d2 * Hs[2, i, j]
+                + d3 * Hs[3, i, j]
                 + 2.0 * (G[0, i] * G[0, j] + G[1, i] * G[1, j])
                 + 2.0 * nu * (G[0, i] * G[1, j] + G[1, i] * G[0, j])
                 + 2.0 * beta * (G[2, i] * G[2, j] + G[3, i] * G[3, j])
@@ -291,8 +294,8 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
                 for m in range(NV):
                     for j in range(8):
                         acc = 0.0
-                        for l in range(NV):
-                            acc += HW[m, l] * B[l, j]
+                        for i in range(NV):
+                            acc += HW[m, i] * B[i, j]
                         HB[m, j] = acc * ws
                 for k in range(8):
                     for j in range(8):
@@ -313,8 +316,16 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
                     # gradient of V = 1/3 int phi (psi phi' - psi' phi) ds
                     dtx = Dk[k] if fld[k] == 0 else 0.0
                     dtr = Dk[k] if fld[k] == 1 else 0.0
-                    ge[k] += (phi * dphi * tx + (psi * dphi - 2.0 * dpsi * phi) * tr
-                              - phi * phi * dtx + phi * psi * dtr) * w / 3.0
+                    ge[k] += (
+                        (
+                            phi * dphi * tx
+                            + (psi * dphi - 2.0 * dpsi * phi) * tr
+                            - phi * phi * dtx
+                            + phi * psi * dtr
+                        )
+                        * w
+                        / 3.0
+                    )
             if want_tangent:
                 for k in range(8):
                     xk = Nk[k] if fld[k] == 0 else 0.0
@@ -327,16 +338,21 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
                         dxj = Dk[j] if fld[j] == 0 else 0.0
                         drj = Dk[j] if fld[j] == 1 else 0.0
                         if load_kind == FOLLOWER:
-                            kg[k, j] += (xk * (dphi * rj + phi * drj)
-                                         - rk * (dpsi * rj + phi * dxj)) * w
+                            kg[k, j] += (
+                                xk * (dphi * rj + phi * drj) - rk * (dpsi * rj + phi * dxj)
+                            ) * w
                         else:
                             kg[k, j] += (
-                                dphi * (xk * rj + rk * xj)
-                                + phi * (xk * drj + drk * xj)
-                                - 2.0 * dpsi * rk * rj
-                                - 2.0 * phi * (rk * dxj + dxk * rj)
-                                + psi * (rk * drj + drk * rj)
-                            ) * w / 3.0
+                                (
+                                    dphi * (xk * rj + rk * xj)
+                                    + phi * (xk * drj + drk * xj)
+                                    - 2.0 * dpsi * rk * rj
+                                    - 2.0 * phi * (rk * dxj + dxk * rj)
+                                    + psi * (rk * drj + drk * rj)
+                                )
+                                * w
+                                / 3.0
+                            )
         for k in range(8):
             f_int[d0 + k] += fe[k]
             gl[d0 + k] += ge[k]

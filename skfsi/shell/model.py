@@ -66,16 +66,25 @@ class CapModel:
 
     def __post_init__(self) -> None:
         theta = in_range("theta", self.theta, 0.0, math.pi, unit=" rad", hi_text="pi")
-        in_range("h/R", self.h_over_R, 1e-5, 0.2, lo_open=False, hi_open=False,
-                 why="outside the thin-shell model's range")
+        in_range(
+            "h/R",
+            self.h_over_R,
+            1e-5,
+            0.2,
+            lo_open=False,
+            hi_open=False,
+            why="outside the thin-shell model's range",
+        )
         in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
-        in_range("s_c", self.s_c, 0.0, theta, lo_open=False, unit=" rad",
-                 hi_text=f"theta = {theta:.6g}")
+        in_range(
+            "s_c", self.s_c, 0.0, theta, lo_open=False, unit=" rad", hi_text=f"theta = {theta:.6g}"
+        )
         if isinstance(self.elements, bool) or not isinstance(self.elements, int | np.integer):
             raise ValueError(f"elements must be an integer, got {self.elements!r}")
         if self.elements < MIN_ELEMENTS:
-            raise ValueError(f"elements = {self.elements} is outside the allowed range "
-                             f"[{MIN_ELEMENTS}, inf)")
+            raise ValueError(
+                f"elements = {self.elements} is outside the allowed range [{MIN_ELEMENTS}, inf)"
+            )
         if self.rim not in RIMS:
             raise ValueError(f"rim = {self.rim!r} is not one of {RIMS}")
         if self.load not in LOADS:
@@ -127,7 +136,7 @@ class CapModel:
         if self.rim == "free":
             return None
         c, s = math.cos(self.theta), math.sin(self.theta)
-        t0 = (-s, c)   # tangent of the reference meridian at the rim
+        t0 = (-s, c)  # tangent of the reference meridian at the rim
         n0 = (-c, -s)  # normal
         return np.array([[t0[0], n0[0]], [t0[1], n0[1]]])
 
@@ -225,7 +234,9 @@ class CapModel:
         return lam * self.load_scale * g - f_int
 
     def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
-        """Raise ``ConvergenceError`` if the meridian crosses the axis (r < 0 or r' < 0 at the pole).
+        """Raise ``ConvergenceError`` if the meridian crosses the axis.
+
+        That is r < 0 at a node, or r' < 0 at a point-held pole.
 
         The energy depends on r only through r^2 and r b_22, so the discrete problem has
         mirror-through-the-axis solutions; a point-held pole, refined too far, can reach
@@ -235,9 +246,13 @@ class CapModel:
         r = np.sin(self.s) + u[2::4]
         dr0 = np.cos(self.s[0]) + u[3]
         if np.any(r[1:] <= 0.0) or (self.s_c == 0.0 and dr0 <= 0.0):
-            raise ConvergenceError(where, "unphysical equilibrium: the meridian crosses the axis "
-                                   "near the pole (point-support singularity); use fewer "
-                                   "elements near the pole or a rod radius s_c > 0", lam)
+            raise ConvergenceError(
+                where,
+                "unphysical equilibrium: the meridian crosses the axis "
+                "near the pole (point-support singularity); use fewer "
+                "elements near the pole or a rod radius s_c > 0",
+                lam,
+            )
 
     def solve(self, K: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Solve the banded system ``K x = b`` (``b`` may have several columns).
@@ -256,7 +271,7 @@ class CapModel:
         """Dofs of the mirror-inverted cap (x -> -x about the pole plane): an isometry."""
         q = np.zeros(self.ndof)
         s = self.s
-        q[0::4] = 2.0 * (1.0 - np.cos(s))   # x_inv - x0 = (1 - cos s) - (cos s - 1)
+        q[0::4] = 2.0 * (1.0 - np.cos(s))  # x_inv - x0 = (1 - cos s) - (cos s - 1)
         q[1::4] = 2.0 * np.sin(s)
         if self._rim_rotation is not None:
             i = 4 * self.elements

@@ -19,7 +19,16 @@ from .continuation import (
 )
 from .model import CapModel
 
-__all__ = ["Snapping", "default_elements", "snap", "inverted_state", "is_bistable", "full_path"]
+__all__ = [
+    "Snapping",
+    "ShellSnap",
+    "default_elements",
+    "full_path",
+    "inverted_state",
+    "is_bistable",
+    "shell_snap",
+    "snap",
+]
 
 
 def default_elements(theta: float, h_over_R: float) -> int:
@@ -66,8 +75,9 @@ class Snapping:
         return self.lam_s / self.model.theta
 
 
-def snap(model: CapModel, steps: int = 12, w_end: float | None = None,
-         stability: bool = False) -> Snapping:
+def snap(
+    model: CapModel, steps: int = 12, w_end: float | None = None, stability: bool = False
+) -> Snapping:
     """Follow the path in displacement control until the first load maximum and refine it.
 
     With ``stability``, also the smallest eigenvalue of the load-controlled tangent
@@ -87,9 +97,11 @@ def snap(model: CapModel, steps: int = 12, w_end: float | None = None,
     if k is None:
         # the maximum may lie where displacement control fails (a fold in w)
         raise ConvergenceError(
-            "snap", f"no load maximum found up to w = {st[-1].w:.4g} "
+            "snap",
+            f"no load maximum found up to w = {st[-1].w:.4g} "
             f"(path of {len(st)} points); the cap does not snap under displacement control",
-            st[-1].lam)
+            st[-1].lam,
+        )
     lim = limit_point(model, st[k], st[k + 1])
     eig = min_eigenvalue(model, st[k].q, st[k].lam) if stability else float("nan")
     return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
@@ -130,3 +142,69 @@ def full_path(model: CapModel, w_end: float | None = None, steps: int = 24) -> P
     """The dp(w) path from the undeformed cap to ``w_end``, through any folds in w."""
     w_end = 2.0 * (1.0 - math.cos(model.theta)) if w_end is None else w_end
     return follow(model, w_end, steps)
+
+
+@dataclass(frozen=True)
+class ShellSnap:
+    """Snapping of a physical :class:`~skfsi.scene.Shell` under uniform live pressure (SI).
+
+    Attributes
+    ----------
+    dp_s : float
+        Snapping pressure, Pa.
+    dp_s_over_E : float
+        ``dp_s / E``.
+    prefactor : float
+        ``dp_s / (theta dp_b)``.
+    w_s : float
+        Control displacement at the limit point, m (``w_s_over_R`` in units of R).
+    bistable : bool or None
+        Whether the inverted cap is stable at zero load (None for a clamped rim).
+    snapping : Snapping
+        The dimensionless result, with the path.
+    """
+
+    dp_s: float
+    dp_s_over_E: float
+    prefactor: float
+    w_s: float
+    w_s_over_R: float
+    bistable: bool | None
+    snapping: Snapping
+    seconds: float
+
+
+def shell_snap(
+    shell,
+    *,
+    elements: int | None = None,
+    rim: str = "free",
+    bistability: bool = True,
+    stability: bool = False,
+) -> ShellSnap:
+    """Snapping pressure of ``shell`` (a :class:`skfsi.scene.Shell`) under uniform pressure.
+
+    Level 1 of the model hierarchy: the shell alone, loaded by a uniform live pressure
+    on its concave side (or, with ``rim="clamped"``, the classical clamped cap under
+    pressure on its convex side). ``elements`` defaults to :func:`default_elements`.
+    """
+    from ..theory import dp_b
+
+    t0 = time.perf_counter()
+    n = default_elements(shell.theta, shell.h_over_R) if elements is None else elements
+    model = CapModel(
+        theta=shell.theta, h_over_R=shell.h_over_R, nu=shell.nu, s_c=shell.s_c, elements=n, rim=rim
+    )
+    res = snap(model, stability=stability)
+    bi = is_bistable(model)[0] if (bistability and rim == "free") else None
+    p_b = dp_b(shell.E, shell.h, shell.R, shell.nu)
+    return ShellSnap(
+        dp_s=res.lam_s * p_b,
+        dp_s_over_E=res.lam_s * p_b / shell.E,
+        prefactor=res.prefactor,
+        w_s=res.w_s * shell.R,
+        w_s_over_R=res.w_s,
+        bistable=bi,
+        snapping=res,
+        seconds=time.perf_counter() - t0,
+    )
