@@ -17,6 +17,7 @@ it fails) and :func:`limit_point` refines the first load maximum to round-off.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -199,8 +200,11 @@ def load_control(
     return path
 
 
-def _dc_step(model: CapModel, q: np.ndarray, lam: float):
+def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None):
     """One linearisation of the displacement-controlled problem at ``(q, lam)``.
+
+    The control coordinate is ``w`` (``model.control_dof``, signed) by default, or the
+    raw dof ``dof``.
 
     With the control dof ``c`` pinned, ``K_p`` is ``K`` with row and column ``c`` set to
     the identity; it stays regular at load maxima, where ``K`` itself is singular. One
@@ -210,7 +214,8 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float):
 
     Returns ``(dq, dlam, dq_dw, slope, |r|)``.
     """
-    n, c, sign = model.ndof, model.control_dof, model.load_sign
+    n = model.ndof
+    c, sign = (model.control_dof, model.load_sign) if dof is None else (dof, 1.0)
     r, g, K = model.evaluate(q, lam)
     kcol = _col(K, c, n)
     rhs = np.column_stack([-r, g, -sign * kcol])
@@ -228,19 +233,25 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float):
     return dq, float(dlam), dq_dw, float(slope), float(np.linalg.norm(r))
 
 
-def _newton_w(model: CapModel, q0: np.ndarray, lam0: float, w: float, where: str) -> State:
-    """Equilibrium with the control displacement fixed at ``w``; unknowns q and lam.
+def _newton_w(
+    model: CapModel, q0: np.ndarray, lam0: float, w: float, where: str, dof: int | None = None
+) -> State:
+    """Equilibrium with the control coordinate fixed at ``w``; unknowns q and lam.
 
-    The returned state carries the path slope from the last linearisation (one Newton
-    step before convergence, so accurate to ~TOL).
+    The control coordinate is as in :func:`_dc_step`. The returned state carries the
+    path slope (w.r.t. that coordinate) from the last linearisation, one Newton step
+    before convergence, so accurate to about the size of that step.
     """
     q = q0.copy()
-    q[model.control_dof] = model.load_sign * w
+    if dof is None:
+        q[model.control_dof] = model.load_sign * w
+    else:
+        q[dof] = w
     lam = lam0
     history: list[float] = []
     prev = np.inf
     for _ in range(MAX_ITER):
-        dq, dlam, dq_dw, slope, res = _dc_step(model, q, lam)
+        dq, dlam, dq_dw, slope, res = _dc_step(model, q, lam, dof)
         history.append(res)
         if not (np.all(np.isfinite(dq)) and np.isfinite(dlam)):
             raise ConvergenceError(where, "singular displacement-control system", lam, history)
@@ -248,14 +259,19 @@ def _newton_w(model: CapModel, q0: np.ndarray, lam0: float, w: float, where: str
         lam = lam + dlam
         size = max(float(np.max(np.abs(dq))), abs(dlam))
         if _converged(size, prev):
-            return State(q, lam, w, "displacement", slope, dq_dw)
+            return State(q, lam, model.w(q), "displacement", slope, dq_dw)
         prev = size
     raise ConvergenceError(where, f"no convergence in {MAX_ITER} iterations", lam, history)
 
 
-def dlam_dw(model: CapModel, q: np.ndarray, lam: float) -> tuple[float, np.ndarray]:
-    """Slope ``d lam / d w`` of the path at an equilibrium, and ``d q / d w``."""
-    _, _, dq_dw, slope, _ = _dc_step(model, q, lam)
+def dlam_dw(
+    model: CapModel, q: np.ndarray, lam: float, dof: int | None = None
+) -> tuple[float, np.ndarray]:
+    """Slope ``d lam / d w`` of the path at an equilibrium, and ``d q / d w``.
+
+    ``w`` is the control displacement, or the raw dof ``dof`` if given.
+    """
+    _, _, dq_dw, slope, _ = _dc_step(model, q, lam, dof)
     return slope, dq_dw
 
 
@@ -304,6 +320,11 @@ def displacement_control(
     path = Path([start])
     cur = start
     dw = (w_end - cur.w) / steps
+    if cur.slope > 0:
+        # lam is in units of dp_b, so limit loads are O(0.1-1): a first step that
+        # raises lam by ~0.03 keeps a stiff start (a shallow clamped cap) from
+        # jumping over its limit point; the step then grows.
+        dw = np.sign(dw) * min(abs(dw), 0.03 / cur.slope)
     min_step = abs(dw) * 1e-4 if min_step is None else min_step
     k = 0
     while (w_end - cur.w) * np.sign(dw) > 1e-14:
@@ -329,7 +350,7 @@ def displacement_control(
                 return path, False
             continue
         model.check_physical(new.q, f"displacement control, step {k}", new.lam)
-        lam_max = max(abs(st.lam) for st in path.states)
+        lam_max = max(abs(new.lam), *(abs(st.lam) for st in path.states))
         if new.slope < 0 and abs(new.slope) * abs(w_end - start.w) > 20.0 * max(lam_max, 1e-3):
             # the tangent turns vertical: a fold in w is ahead, where this method fails
             return path, False
@@ -367,6 +388,21 @@ def _bordered(
     return np.linalg.solve(A, rhs)
 
 
+def _tangent(model: CapModel, q: np.ndarray, lam: float, t_prev: np.ndarray) -> np.ndarray:
+    """Unit tangent of the path: the null vector of ``[K, -g]``, oriented like ``t_prev``."""
+    n = model.ndof
+    _, g, K = model.evaluate(q, lam)
+    rhs = np.zeros(n + 1)
+    rhs[n] = 1.0
+    t = _bordered(model, K, -g, t_prev[:n], t_prev[n], rhs)
+    return t / np.linalg.norm(t)
+
+
+#: Largest turn of the path tangent accepted in one arc-length step (cos of 20 deg): a
+#: sharper turn means the corrector may have crossed to another part of the path.
+MAX_TURN = math.cos(math.radians(20.0))
+
+
 def arc_length(
     model: CapModel,
     start: State,
@@ -378,27 +414,22 @@ def arc_length(
     """Pseudo-arclength continuation from ``start`` with step ``ds`` (in R and lam units).
 
     ``direction`` is a previous tangent ``(dq, dlam)`` that fixes the orientation;
-    ``stop(state)`` may end the path early.
+    ``stop(state)`` may end the path early. A step is halved when Newton fails or when
+    the tangent turns by more than 20 degrees across it, and grows again after easy
+    steps, up to ``ds``.
     """
     n = model.ndof
     q, lam = start.q.copy(), start.lam
     path = Path([State(q, lam, model.w(q), "arc length")])
-    _, g, K = model.evaluate(q, lam)
     if direction is None:
-        z = model.solve(K, g)
-        t = np.append(z, 1.0)
+        _, g, K = model.evaluate(q, lam)
+        t = np.append(model.solve(K, g), 1.0)
     else:
         t = np.append(direction[0], direction[1])
-    t /= np.linalg.norm(t)
+    t = _tangent(model, q, lam, t / np.linalg.norm(t))
     h = ds
     k = 0
     while k < steps:
-        # tangent: null vector of [K, -g], oriented like the previous one
-        _, g, K = model.evaluate(q, lam)
-        rhs = np.zeros(n + 1)
-        rhs[n] = 1.0
-        tn = _bordered(model, K, -g, t[:n], t[n], rhs)
-        t = tn / np.linalg.norm(tn)
         x0 = np.append(q, lam)
         x = x0 + h * t
         history: list[float] = []
@@ -409,18 +440,21 @@ def arc_length(
             history.append(float(np.linalg.norm(r)))
             dx = _bordered(model, K, -g, t[:n], t[n], -np.append(r, c))
             x = x + dx
+            if not np.all(np.isfinite(x)):
+                break
             if np.max(np.abs(dx)) < TOL:
                 ok = True
                 break
-        if not ok or not np.all(np.isfinite(x)):
+        t_new = _tangent(model, x[:n], float(x[n]), t) if ok else None
+        if not ok or t_new @ t < MAX_TURN:
             h *= 0.5
-            if h < ds * 1e-4:
+            if h < ds * 1e-5:
                 raise ConvergenceError(
                     f"arc length, step {k + 1}", "step size underflow", lam, history
                 )
             continue
         k += 1
-        q, lam = x[:n], float(x[n])
+        q, lam, t = x[:n], float(x[n]), t_new
         st = State(q, lam, model.w(q), "arc length")
         path.append(st)
         if stop is not None and stop(st):
@@ -429,57 +463,74 @@ def arc_length(
     return path
 
 
-def limit_point(model: CapModel, a: State, b: State, tol: float = 1e-8) -> State:
-    """Refine the load maximum between equilibria ``a`` and ``b`` of a w-controlled path.
+def limit_point(
+    model: CapModel, a: State, b: State, dof: int | None = None, tol: float = 1e-8
+) -> State:
+    """Refine the load maximum between equilibria ``a`` and ``b``.
 
-    ``d lam / d w`` is positive at ``a`` and not positive at ``b``; ``tol`` is the
-    tolerance on ``w`` (the load error is of order ``tol^2``). The first guess is
-    the maximum of the cubic Hermite interpolant of ``lam(w)`` through ``a`` and ``b``;
-    then the Illinois variant of regula falsi on ``d lam / d w``, each evaluation one
-    Newton solve at fixed ``w``, converges superlinearly.
+    The path is parameterised by a control coordinate ``v``: the control displacement
+    ``w`` by default, or the dof ``dof`` (any dof that varies monotonically across the
+    bracket will do, since ``d lam / d v = 0`` at a load maximum whatever ``v`` is).
+    ``d lam / d v`` must be positive at ``a`` and not positive at ``b``; ``tol`` is the
+    tolerance on ``v`` (the load error is of order ``tol^2``). The first guess is the
+    maximum of the cubic Hermite interpolant of ``lam(v)`` through ``a`` and ``b``; then
+    the Illinois variant of regula falsi on ``d lam / d v``, each evaluation one Newton
+    solve at fixed ``v``, converges superlinearly.
     """
+
+    def coord(st: State) -> float:
+        return st.w if dof is None else float(st.q[dof])
+
+    def local(st: State) -> State:
+        """``st`` with its slope and tangent w.r.t. ``v``, from the converged state."""
+        slope, dq = dlam_dw(model, st.q, st.lam, dof)
+        return State(st.q, st.lam, st.w, "limit point", slope, dq)
+
+    a, b = local(a), local(b)
     fa, fb = a.slope, b.slope
     if not (fa > 0 >= fb):
-        raise ValueError("limit_point needs d lam / d w > 0 at a and <= 0 at b")
+        raise ValueError("limit_point needs d lam / d v > 0 at a and <= 0 at b")
     # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
-    dw = b.w - a.w
-    c1, c2 = fa * dw, fb * dw
+    va, vb = coord(a), coord(b)
+    dv = vb - va
+    c1, c2 = fa * dv, fb * dv
     qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)  # lam' = qa t^2 + qb t + c1
     qb = 6.0 * (b.lam - a.lam) - 4.0 * c1 - 2.0 * c2
     roots = np.roots([qa, qb, c1]) if abs(qa) > 1e-300 else np.array([-c1 / qb])
     roots = [t.real for t in np.atleast_1d(roots) if abs(t.imag) < 1e-12 and 0 < t.real < 1]
-    w = a.w + (min(roots) if roots else fa / (fa - fb)) * dw
+    v = va + (min(roots) if roots else fa / (fa - fb)) * dv
     near = a
     side = 0
     for _ in range(60):
-        st = _newton_w(
-            model,
-            near.q + near.dq_dw * (w - near.w),
-            near.lam + near.slope * (w - near.w),
-            w,
-            "limit point",
+        dv_near = v - coord(near)
+        st = local(
+            _newton_w(
+                model,
+                near.q + near.dq_dw * dv_near,
+                near.lam + near.slope * dv_near,
+                v,
+                "limit point",
+                dof,
+            )
         )
-        st.method = "limit point"
-        # the slope of the last Newton linearisation is only as accurate as its step
-        st.slope, st.dq_dw = dlam_dw(model, st.q, st.lam)
         f = st.slope
-        if abs(b.w - a.w) < tol or f == 0.0:
+        if abs(vb - va) < tol or f == 0.0:
             return st
         if f > 0:
-            a, fa = st, f
+            a, fa, va = st, f, v
             if side == 1:
                 fb *= 0.5
             side = 1
         else:
-            b, fb = st, f
+            b, fb, vb = st, f, v
             if side == -1:
                 fa *= 0.5
             side = -1
         near = st
-        w_next = (a.w * fb - b.w * fa) / (fb - fa)
-        if abs(w_next - w) < tol:
+        v_next = (va * fb - vb * fa) / (fb - fa)
+        if abs(v_next - v) < tol:
             return st
-        w = w_next
+        v = v_next
     raise ConvergenceError("limit point", "regula falsi did not converge", st.lam)
 
 

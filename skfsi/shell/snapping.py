@@ -6,10 +6,14 @@ import math
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..checks import ConvergenceError
 from .continuation import (
     Path,
     State,
+    arc_length,
+    dlam_dw,
     displacement_control,
     follow,
     limit_point,
@@ -94,17 +98,65 @@ def snap(
     path, _ = displacement_control(model, w_end, steps, stop_after_max=True)
     st = path.states
     k = next((i for i in range(len(st) - 1) if st[i].slope > 0 >= st[i + 1].slope), None)
-    if k is None:
-        # the maximum may lie where displacement control fails (a fold in w)
+    lim = None
+    if k is not None:
+        try:
+            lim = limit_point(model, st[k], st[k + 1])
+        except ConvergenceError:
+            # the maximum sits next to a fold in w, where w-control is ill-posed
+            del path.states[k + 1 :]
+    if lim is None:
+        # Displacement control stopped at a fold in w before any load maximum (deep
+        # clamped caps: the apex turns back while a ring dimple forms). Arc length
+        # goes on to the first maximum, which is then refined with the dof that moves
+        # most across it as the control coordinate.
+        lim = _limit_by_arc_length(model, path, w_end / steps)
+    before = max(
+        (s for s in path.states if s.lam <= lim.lam and s.w <= lim.w),
+        key=lambda s: s.lam,
+        default=path.states[0],
+    )
+    eig = min_eigenvalue(model, before.q, before.lam) if stability else float("nan")
+    return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
+
+
+def _limit_by_arc_length(model: CapModel, path, ds: float) -> State:
+    st = path.states
+    last, prev = st[-1], st[-2] if len(st) > 1 else None
+    direction = None if prev is None else (last.q - prev.q, last.lam - prev.lam)
+    if prev is not None:  # the last converged step, or 1 % of the load, sets the arc length
+        ds = float(np.hypot(np.linalg.norm(last.q - prev.q), last.lam - prev.lam))
+        ds = max(ds, 0.01 * max(abs(last.lam), 0.1))
+    tail = arc_length(
+        model, last, ds, 400, direction, stop=lambda s, lam0=[last.lam]: _passed_max(s, lam0)
+    )
+    ts = tail.states
+    if len(ts) < 3 or ts[-1].lam >= ts[-2].lam:
         raise ConvergenceError(
             "snap",
-            f"no load maximum found up to w = {st[-1].w:.4g} "
-            f"(path of {len(st)} points); the cap does not snap under displacement control",
-            st[-1].lam,
+            f"no load maximum found up to w = {ts[-1].w:.4g} ({len(st) + len(ts)} "
+            "path points); the cap does not snap",
+            ts[-1].lam,
         )
-    lim = limit_point(model, st[k], st[k + 1])
-    eig = min_eigenvalue(model, st[k].q, st[k].lam) if stability else float("nan")
-    return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
+    path.states.extend(ts[1:])
+    a, b = ts[-3], ts[-1]
+    for dof in np.argsort(-np.abs(b.q - a.q))[:4]:
+        if int(dof) in set(model.fixed.tolist()):
+            continue
+        sa, _ = dlam_dw(model, a.q, a.lam, int(dof))
+        sb, _ = dlam_dw(model, b.q, b.lam, int(dof))
+        if sa > 0 >= sb:
+            return limit_point(model, a, b, dof=int(dof))
+        if sa < 0 <= sb:  # the dof decreases across the maximum: flip the bracket order
+            continue
+    raise ConvergenceError("snap", "no control dof brackets the load maximum", b.lam)
+
+
+def _passed_max(s: State, memo: list[float]) -> bool:
+    """Arc-length stop test: the load has started to decrease."""
+    passed = s.lam < memo[0]
+    memo[0] = s.lam
+    return passed
 
 
 def inverted_state(model: CapModel, lam: float = 0.0) -> State:
