@@ -55,6 +55,8 @@ class State:
     method: str = ""
     slope: float = float("nan")  # d lam / d w, where known
     dq_dw: np.ndarray | None = None  # d q / d w, where known
+    # Sign of the Schur complement of the w-controlled system: it flips across a fold in w
+    fold_sign: float = float("nan")
 
 
 @dataclass
@@ -123,6 +125,9 @@ def newton(
         dq = model.solve(K, -r)
         if not np.all(np.isfinite(dq)):
             raise ConvergenceError(where, "singular tangent", lam, history)
+        size = float(np.max(np.abs(dq)))
+        if size < TOL:  # at round-off the residual no longer guides a line search
+            return q + dq
         alpha = 1.0
         for _ in range(8):  # backtrack while the residual grows
             r_try = model.evaluate(q + alpha * dq, lam, tangent=False)[0]
@@ -130,7 +135,6 @@ def newton(
                 break
             alpha *= 0.5
         q = q + alpha * dq
-        size = float(np.max(np.abs(dq)))
         if alpha == 1.0 and _converged(size, prev):
             return q
         prev = size if alpha == 1.0 else np.inf
@@ -183,10 +187,15 @@ def load_control(
         the limit load: there is no nearby equilibrium beyond it.
     """
     q = np.zeros(model.ndof) if q0 is None else q0.copy()
+    path_lam = 0.0
     path = Path([State(q, 0.0, model.w(q), "load")])
     for k, lam in enumerate(np.linspace(0.0, lam_max, steps + 1)[1:], start=1):
+        # Euler predictor along dq/dlam = K^-1 g
+        _, g, K = model.evaluate(q, path_lam)
+        dq = model.solve(K, g) * (lam - path_lam)
+        guess = q + dq if np.all(np.isfinite(dq)) else q
         try:
-            q = newton(model, q, lam, where=f"load control, step {k} of {steps}")
+            q = newton(model, guess, lam, where=f"load control, step {k} of {steps}")
         except ConvergenceError as exc:
             raise ConvergenceError(
                 exc.where,
@@ -197,6 +206,7 @@ def load_control(
                 exc.history,
             ) from None
         path.append(State(q, lam, model.w(q), "load"))
+        path_lam = lam
     return path
 
 
@@ -212,7 +222,8 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None)
     fixed ``w`` and the path tangent ``(d q / d w, d lam / d w)``; the row-``c``
     equation closes each for its load increment.
 
-    Returns ``(dq, dlam, dq_dw, slope, |r|)``.
+    Returns ``(dq, dlam, dq_dw, slope, |r|, den)``; ``den``, the Schur complement of the
+    bordered system, vanishes and changes sign where the path folds in ``w``.
     """
     n = model.ndof
     c, sign = (model.control_dof, model.load_sign) if dof is None else (dof, 1.0)
@@ -230,7 +241,7 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None)
     dq = sol[:, 0] + sol[:, 1] * dlam
     dq_dw = sol[:, 2] + sol[:, 1] * slope
     dq_dw[c] = sign
-    return dq, float(dlam), dq_dw, float(slope), float(np.linalg.norm(r))
+    return dq, float(dlam), dq_dw, float(slope), float(np.linalg.norm(r)), float(den)
 
 
 def _newton_w(
@@ -251,7 +262,7 @@ def _newton_w(
     history: list[float] = []
     prev = np.inf
     for _ in range(MAX_ITER):
-        dq, dlam, dq_dw, slope, res = _dc_step(model, q, lam, dof)
+        dq, dlam, dq_dw, slope, res, den = _dc_step(model, q, lam, dof)
         history.append(res)
         if not (np.all(np.isfinite(dq)) and np.isfinite(dlam)):
             raise ConvergenceError(where, "singular displacement-control system", lam, history)
@@ -259,7 +270,7 @@ def _newton_w(
         lam = lam + dlam
         size = max(float(np.max(np.abs(dq))), abs(dlam))
         if _converged(size, prev):
-            return State(q, lam, model.w(q), "displacement", slope, dq_dw)
+            return State(q, lam, model.w(q), "displacement", slope, dq_dw, np.sign(den))
         prev = size
     raise ConvergenceError(where, f"no convergence in {MAX_ITER} iterations", lam, history)
 
@@ -271,8 +282,22 @@ def dlam_dw(
 
     ``w`` is the control displacement, or the raw dof ``dof`` if given.
     """
-    _, _, dq_dw, slope, _ = _dc_step(model, q, lam, dof)
+    _, _, dq_dw, slope, _, _ = _dc_step(model, q, lam, dof)
     return slope, dq_dw
+
+
+def _smooth_step(a: State, b: State) -> bool:
+    """Is the chord from ``a`` to ``b`` within MAX_TURN of the tangents at both ends?"""
+    chord = np.append(b.q - a.q, b.lam - a.lam)
+    norm = np.linalg.norm(chord)
+    if norm == 0.0:
+        return True
+    chord /= norm
+    for st in (a, b):
+        t = np.append(st.dq_dw, st.slope) * np.sign(b.w - a.w)
+        if chord @ t < MAX_TURN * np.linalg.norm(t):
+            return False
+    return True
 
 
 def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
@@ -310,13 +335,11 @@ def displacement_control(
     (Newton fails at the smallest step, or the load jumps), or, with
     ``stop_after_max``, at the first point past a load maximum.
     """
-    if start is None:
-        q = np.zeros(model.ndof)
-        slope, dq = dlam_dw(model, q, 0.0)
-        start = State(q, 0.0, model.w(q), "displacement", slope, dq)
-    elif start.dq_dw is None:
-        slope, dq = dlam_dw(model, start.q, start.lam)
-        start = State(start.q, start.lam, start.w, start.method, slope, dq)
+    if start is None or start.dq_dw is None or not np.isfinite(start.fold_sign):
+        q = np.zeros(model.ndof) if start is None else start.q
+        lam = 0.0 if start is None else start.lam
+        _, _, dq, slope, _, den = _dc_step(model, q, lam)
+        start = State(q, lam, model.w(q), "displacement", slope, dq, np.sign(den))
     path = Path([start])
     cur = start
     dw = (w_end - cur.w) / steps
@@ -339,11 +362,13 @@ def displacement_control(
                 cur.w + step,
                 f"displacement control, step {k}, w = {cur.w + step:.6g}",
             )
-            # A corrector that lands far from the predictor has most likely jumped to
-            # another branch: refuse the step and retry a shorter one.
-            scale = abs(lam_pred - cur.lam) + 0.01 * max(abs(st.lam) for st in path.states)
-            if abs(new.lam - lam_pred) > 0.5 * scale + 1e-3 and abs(dw) > min_step:
-                raise ConvergenceError("displacement control", "load jump", new.lam)
+            # On one smooth piece of path the chord of a step is nearly parallel to the
+            # tangents at both its ends; a corrector that jumped to another part of the
+            # path (across folds in w) is not. Refuse such a step and retry shorter.
+            if not _smooth_step(cur, new) and abs(dw) > min_step:
+                raise ConvergenceError("displacement control", "jump between branches", new.lam)
+            if new.fold_sign != cur.fold_sign:
+                raise ConvergenceError("displacement control", "fold in w", new.lam)
         except ConvergenceError:
             dw *= 0.5
             if abs(dw) < min_step:

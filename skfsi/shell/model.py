@@ -227,11 +227,15 @@ class CapModel:
         return assemble(self.s, self.to_u(q), self.nu, beta, FOLLOWER, False)[0]
 
     def reactions(self, q: np.ndarray, lam: float) -> np.ndarray:
-        """Constraint forces ``lam c_p g - f_int`` (zero at the free dofs at equilibrium)."""
+        """Support forces on the shell, ``f_int - lam c_p g`` (zero at free dofs at equilibrium).
+
+        In the energy units per unit length of R; ``reactions[0]`` is the pole's axial
+        reaction (the rod's pull).
+        """
         u = self.to_u(q)
         beta = self.h_over_R**2 / 3.0
         _, f_int, g, _, _ = assemble(self.s, u, self.nu, beta, LOADS[self.load], False)
-        return lam * self.load_scale * g - f_int
+        return f_int - lam * self.load_scale * g
 
     def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
         """Raise ``ConvergenceError`` if the meridian crosses the axis.
