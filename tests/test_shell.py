@@ -52,7 +52,7 @@ def test_undeformed_and_rigid_translation_are_stress_free():
 
 
 def test_mirror_inversion_is_an_isometry():
-    m = CapModel(theta=1.0, h_over_R=0.01, elements=16)
+    m = CapModel(theta=1.0, h_over_R=0.01, elements=32)
     q = m.mirrored()
     E = m.energy(q)
     # no stretching; bending k1 = k2 = -2: beta * g(-2, -2) * int sin = beta * 4 * 2 * (1+nu)...
@@ -240,3 +240,10 @@ def test_displacement_control_reports_folds(cap60):
     m, _ = cap60
     path, done = displacement_control(m, 2 * (1 - math.cos(m.theta)), 24)
     assert not done and 0.7 < path.w[-1] < 0.8
+
+
+def test_under_resolved_mesh_warns():
+    from skfsi import SkfsiWarning
+
+    with pytest.warns(SkfsiWarning, match="bending length"):
+        CapModel(theta=math.radians(60), h_over_R=0.001, elements=48)

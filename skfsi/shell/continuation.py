@@ -496,7 +496,8 @@ def limit_point(
     The path is parameterised by a control coordinate ``v``: the control displacement
     ``w`` by default, or the dof ``dof`` (any dof that varies monotonically across the
     bracket will do, since ``d lam / d v = 0`` at a load maximum whatever ``v`` is).
-    ``d lam / d v`` must be positive at ``a`` and not positive at ``b``; ``tol`` is the
+    ``d lam / d v`` must change sign from ``a`` to ``b`` as at a maximum (positive then
+    negative if ``v`` increases, the reverse if it decreases); ``tol`` is the
     tolerance on ``v`` (the load error is of order ``tol^2``). The first guess is the
     maximum of the cubic Hermite interpolant of ``lam(v)`` through ``a`` and ``b``; then
     the Illinois variant of regula falsi on ``d lam / d v``, each evaluation one Newton
@@ -513,10 +514,10 @@ def limit_point(
 
     a, b = local(a), local(b)
     fa, fb = a.slope, b.slope
-    if not (fa > 0 >= fb):
-        raise ValueError("limit_point needs d lam / d v > 0 at a and <= 0 at b")
-    # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
     va, vb = coord(a), coord(b)
+    if not (fa * fb <= 0 and (fa - fb) * (vb - va) > 0):
+        raise ValueError("limit_point needs d lam / d v to fall through zero from a to b")
+    # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
     dv = vb - va
     c1, c2 = fa * dv, fb * dv
     qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)  # lam' = qa t^2 + qb t + c1
@@ -541,7 +542,7 @@ def limit_point(
         f = st.slope
         if abs(vb - va) < tol or f == 0.0:
             return st
-        if f > 0:
+        if f * fa > 0:
             a, fa, va = st, f, v
             if side == 1:
                 fb *= 0.5

@@ -8,18 +8,25 @@ that snapping happens at ``lam = O(0.1)`` for every thickness.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from scipy.linalg.lapack import dgbsv
 
-from ..checks import ConvergenceError, in_range
+from ..checks import ConvergenceError, SkfsiWarning, in_range
 from .element import BW, FOLLOWER, VOLUME, assemble
 
 __all__ = ["CapModel", "MIN_ELEMENTS"]
 
 MIN_ELEMENTS = 4
+#: Elements per bending length N sqrt(h/R) / theta used by default; below
+#: UNDER_RESOLVED the path shows spurious early load maxima (dp_s off by ~100 %).
+RESOLUTION = 5.0
+UNDER_RESOLVED = 2.5
+#: Smallest first element at a point-held pole, rad (see ``CapModel.s``).
+POLE_ELEMENT = 0.03
 RIMS = ("free", "clamped")
 LOADS = {"follower": FOLLOWER, "volume": VOLUME}
 
@@ -90,6 +97,16 @@ class CapModel:
         if self.load not in LOADS:
             raise ValueError(f"load = {self.load!r} is not one of {tuple(LOADS)}")
         in_range("grading", self.grading, 0.0, 1.0, lo_open=False)
+        per_length = self.elements * math.sqrt(self.h_over_R) / (theta - self.s_c)
+        if per_length < UNDER_RESOLVED:
+            warnings.warn(
+                f"elements = {self.elements} resolves the bending length sqrt(h R) with only "
+                f"{per_length:.2g} elements (N sqrt(h/R) / theta < {UNDER_RESOLVED}): expect "
+                f"spurious load maxima; use at least "
+                f"{math.ceil(UNDER_RESOLVED * (theta - self.s_c) / math.sqrt(self.h_over_R))}",
+                SkfsiWarning,
+                stacklevel=3,
+            )
 
     # --- discretisation ---------------------------------------------------------
 
@@ -97,15 +114,26 @@ class CapModel:
     def s(self) -> np.ndarray:
         """Node colatitudes from ``s_c`` to ``theta``, graded towards the rim.
 
-        The free rim carries a bending boundary layer of width ~ sqrt(h R). The pole is
-        deliberately not refined: under a point support the meridional compression is
-        log-singular there, and elements much smaller than ~theta/80 resolve it far
-        enough to fold the meridian through the axis (see :meth:`check_physical`).
+        The free rim carries a bending boundary layer of width ~ sqrt(h R), resolved by
+        the grading. A point-held pole (``s_c = 0``) is deliberately not refined: there
+        the meridional compression of this small-strain model is singular, and elements
+        that resolve it (below ~0.02 rad for h/R = 0.02, larger for thicker shells)
+        fold the meridian through the axis (see :meth:`check_physical`). Its first
+        element is therefore at least ``POLE_ELEMENT`` long; a rod (``s_c > 0``)
+        removes the singularity and the floor.
         """
-        t = np.linspace(0.0, 1.0, self.elements + 1)
+        n = self.elements
+        lo = self.s_c
+        first = 0.0
+        if self.s_c == 0.0:
+            first = min(POLE_ELEMENT, self.theta / 8)
+            if first > (1.0 + self.grading) * self.theta / n:
+                lo, n = first, n - 1
+        t = np.linspace(0.0, 1.0, n + 1)
         # d s / d t = 1 + grading cos(pi t): (1 + grading) at the pole, (1 - grading) at the rim
         t = t + self.grading * np.sin(np.pi * t) / np.pi
-        return self.s_c + (self.theta - self.s_c) * t
+        s = lo + (self.theta - lo) * t
+        return np.concatenate([[0.0], s]) if lo != self.s_c else s
 
     @property
     def ndof(self) -> int:

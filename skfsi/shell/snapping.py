@@ -14,14 +14,13 @@ from .continuation import (
     State,
     arc_length,
     displacement_control,
-    dlam_dw,
     follow,
     limit_point,
     load_control,
     min_eigenvalue,
     minimize,
 )
-from .model import CapModel
+from .model import RESOLUTION, CapModel
 
 __all__ = [
     "Snapping",
@@ -36,13 +35,14 @@ __all__ = [
 
 
 def default_elements(theta: float, h_over_R: float) -> int:
-    """Elements that resolve the sqrt(h/R) bending length to ~1e-5 in dp_s.
+    """Elements that resolve the bending length sqrt(h R): dp_s to ~1e-5.
 
-    The rim element (half the mean size at the default grading) is then ~0.08
-    sqrt(h R); the convergence study in ``validation/shell_convergence.py`` shows
-    dp_s within 1e-4 of the converged value from ~0.15 sqrt(h R) on.
+    ``validation/shell_convergence.py`` shows the error collapsing onto one curve in
+    the elements per bending length ``N sqrt(h/R) / theta`` (no membrane locking) and
+    falling below 1e-4 from about 4 on; 5 is used, and at least 32 elements, which the
+    pole singularity needs for thick shells (h/R = 0.05: 9e-5).
     """
-    return int(max(24, math.ceil(theta / (0.15 * math.sqrt(h_over_R)))))
+    return int(max(32, math.ceil(RESOLUTION * theta / math.sqrt(h_over_R))))
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,7 @@ def snap(
     if k is not None:
         try:
             lim = limit_point(model, st[k], st[k + 1])
-        except ConvergenceError:
+        except (ConvergenceError, ValueError):
             # the maximum sits next to a fold in w, where w-control is ill-posed
             del path.states[k + 1 :]
     if lim is None:
@@ -130,26 +130,33 @@ def _limit_by_arc_length(model: CapModel, path, ds: float) -> State:
     tail = arc_length(
         model, last, ds, 400, direction, stop=lambda s, lam0=[last.lam]: _passed_max(s, lam0)
     )
-    ts = tail.states
-    if len(ts) < 3 or ts[-1].lam >= ts[-2].lam:
+    seq = path.states + tail.states[1:]
+    j = next(
+        (
+            i
+            for i in range(1, len(seq) - 1)
+            if seq[i].lam >= seq[i - 1].lam and seq[i].lam > seq[i + 1].lam
+        ),
+        None,
+    )
+    if j is None:
         raise ConvergenceError(
             "snap",
-            f"no load maximum found up to w = {ts[-1].w:.4g} ({len(st) + len(ts)} "
-            "path points); the cap does not snap",
-            ts[-1].lam,
+            f"no load maximum found up to w = {seq[-1].w:.4g} ({len(seq)} path "
+            "points); the cap does not snap",
+            seq[-1].lam,
         )
-    path.states.extend(ts[1:])
-    a, b = ts[-3], ts[-1]
-    for dof in np.argsort(-np.abs(b.q - a.q))[:4]:
-        if int(dof) in set(model.fixed.tolist()):
+    path.states[:] = seq[: j + 2]
+    a, b = seq[j - 1], seq[j + 1]
+    fixed = set(model.fixed.tolist())
+    for dof in np.argsort(-np.abs(b.q - a.q))[:6]:
+        if int(dof) in fixed:
             continue
-        sa, _ = dlam_dw(model, a.q, a.lam, int(dof))
-        sb, _ = dlam_dw(model, b.q, b.lam, int(dof))
-        if sa > 0 >= sb:
+        try:
             return limit_point(model, a, b, dof=int(dof))
-        if sa < 0 <= sb:  # the dof decreases across the maximum: flip the bracket order
+        except (ConvergenceError, ValueError):  # this dof does not bracket it cleanly
             continue
-    raise ConvergenceError("snap", "no control dof brackets the load maximum", b.lam)
+    raise ConvergenceError("snap", "no control dof brackets the load maximum", seq[j].lam)
 
 
 def _passed_max(s: State, memo: list[float]) -> bool:
