@@ -21,8 +21,11 @@ Findings against the printed paper (each pinned by a test in ``tests/test_theory
 
 from __future__ import annotations
 
+import csv
+import functools
 import math
 from dataclasses import dataclass
+from importlib import resources
 
 import numpy as np
 
@@ -32,6 +35,8 @@ from .scene import Scene
 __all__ = [
     "VAN_DYKE_D",
     "SNAP_PREFACTOR",
+    "PAPER_SNAP_PREFACTOR",
+    "snap_prefactor",
     "PRINTED_F_CONSTANT",
     "gamma",
     "dp_w",
@@ -52,9 +57,17 @@ __all__ = [
 #: tube, as printed in the paper's SI ("Van Dyke coefficients").
 VAN_DYKE_D: tuple[float, ...] = (1.0, -2.137e-1, 6.183e-1, -2.357e-2, 1.989e-1, -1.000e-1)
 
-#: Prefactor c of the snapping-pressure law dp_s = c theta dp_b. The paper's
-#: Fig. 2c average over theta in [25, 90] deg (its range: 0.09 to 0.25).
-SNAP_PREFACTOR = 0.16
+#: Prefactor c of the snapping-pressure law dp_s = c theta dp_b, measured with skfsi's
+#: shell model (``validation/prefactor_table.py``): the median over the 41 bistable
+#: shells of the paper's experimental range (theta 25-90 deg, h/R 0.01-0.03) is 0.198
+#: (mean 0.229, range 0.145-0.516). The paper's Fig. 2c gives 0.16 (range 0.09-0.25):
+#: c is not constant but falls with h/R and rises steeply for theta > 70 deg, where
+#: dp_s ~ (h/R)^1.5 rather than Zoelly's (h/R)^2. :func:`snap_prefactor` interpolates
+#: the measured table instead.
+SNAP_PREFACTOR = 0.20
+
+#: The paper's average prefactor (Fig. 2c).
+PAPER_SNAP_PREFACTOR = 0.16
 
 #: The constant printed in the paper's closed form F = 0.1 pi theta sin(theta) R/(h Gamma).
 PRINTED_F_CONSTANT = 0.1
@@ -133,6 +146,63 @@ def dp_s(
     """
     theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
     return positive("prefactor", prefactor) * theta * dp_b(E, h, R, nu)
+
+
+@functools.cache
+def _prefactor_table() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    text = (resources.files("skfsi") / "data" / "snap_prefactor.csv").read_text()
+    rows = list(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+    data = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    th = np.unique(data["theta_deg"])
+    hr = np.unique(data["h_over_R"])
+    shape = (th.size, hr.size)
+    c = data["prefactor"].reshape(shape)
+    ok = (data["bistable"] == 1).reshape(shape) & np.isfinite(c)
+    return th, np.log(hr), c, ok
+
+
+def snap_prefactor(theta: float, h_over_R: float) -> float:
+    """Measured prefactor ``c = dp_s / (theta dp_b)`` for nu = 0.5 (bilinear interpolation).
+
+    From the table written by ``validation/prefactor_table.py`` (theta 20-90 deg,
+    h/R 0.002-0.05, the 1D shell model with dp_s to ~1e-5; the interpolation error
+    is below 1 % inside the table). Only bistable shells have a table value: a cap
+    that does not stay inverted has no snap-through to speak of.
+    """
+    th_deg = math.degrees(in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi"))
+    ths, lhr, c, ok = _prefactor_table()
+    in_range(
+        "theta",
+        th_deg,
+        ths[0],
+        ths[-1],
+        lo_open=False,
+        hi_open=False,
+        unit=" deg",
+        why="outside the measured table",
+    )
+    in_range(
+        "h/R",
+        h_over_R,
+        math.exp(lhr[0]),
+        math.exp(lhr[-1]),
+        lo_open=False,
+        hi_open=False,
+        why="outside the measured table",
+    )
+    x = math.log(h_over_R)
+    i = min(int(np.searchsorted(ths, th_deg, side="right")) - 1, ths.size - 2)
+    j = min(int(np.searchsorted(lhr, x, side="right")) - 1, lhr.size - 2)
+    u = (th_deg - ths[i]) / (ths[i + 1] - ths[i])
+    v = (x - lhr[j]) / (lhr[j + 1] - lhr[j])
+    weights = np.outer([1.0 - u, u], [1.0 - v, v])
+    used = weights > 1e-9  # a point on a cell edge does not need the far corners
+    if not ok[i : i + 2, j : j + 2][used].all():
+        raise ValueError(
+            f"theta/sqrt(h/R) = {theta / math.sqrt(h_over_R):.3g} is too small: "
+            "the cap is not bistable there and has no tabulated snap-through"
+        )
+    return float((weights[used] * c[i : i + 2, j : j + 2][used]).sum())
 
 
 def critical_cauchy(

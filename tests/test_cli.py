@@ -23,7 +23,7 @@ def test_theory_json_default_scene(capsys):
         assert key in r
     assert r["Umax"] == pytest.approx(6.79e-3, rel=1e-3)
     assert r["cauchy"] == pytest.approx(0.0856, rel=1e-3)
-    assert r["Q_cr_ml_min"] == pytest.approx(119.1, rel=1e-3)
+    assert r["Q_cr_ml_min"] == pytest.approx(119.1 * 0.20 / 0.16, rel=1e-3)  # c = 0.20
     assert r["warnings"] == []
 
 

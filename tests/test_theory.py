@@ -73,15 +73,15 @@ def test_F_is_cauchy_where_dp_w_equals_dp_s():
 
 
 def test_printed_F_constant_is_ten_times_the_derived_one():
-    # c / 16 with c = 0.16 is 0.01; the paper prints 0.1.
-    assert th.SNAP_PREFACTOR / 16 == pytest.approx(th.PRINTED_F_CONSTANT / 10, rel=1e-12)
+    # c / 16 with the paper's c = 0.16 is 0.01; the paper prints 0.1.
+    assert th.PAPER_SNAP_PREFACTOR / 16 == pytest.approx(th.PRINTED_F_CONSTANT / 10, rel=1e-12)
 
 
 def test_fig1c_experiment_decides_the_constant():
     """The Fig. 1c shell snapped at Q = 100 mL/min, so its C_Y must reach F (within error)."""
     sc = fig1c_scene()
-    r = th.predict(sc)
-    F_printed = r.F * th.PRINTED_F_CONSTANT / (th.SNAP_PREFACTOR / 16)
+    r = th.predict(sc, prefactor=th.PAPER_SNAP_PREFACTOR)
+    F_printed = r.F * th.PRINTED_F_CONSTANT / (th.PAPER_SNAP_PREFACTOR / 16)
     assert r.F == pytest.approx(0.102, rel=5e-3)
     assert F_printed == pytest.approx(1.02, rel=5e-3)
     assert r.Q_cr_ml_min == pytest.approx(119.1, rel=2e-3)
@@ -94,6 +94,35 @@ def test_fig1c_experiment_decides_the_constant():
     # Printed: the shell would have been 12 times below threshold, far outside any error bar.
     assert r.cauchy / F_printed < 0.1
     assert r.cauchy + 3 * dC < F_printed
+    # With skfsi's measured prefactor (0.186 for this shell) C_Y / F = 0.72, still within
+    # 1.3 standard uncertainties of C_Y.
+    c = th.snap_prefactor(sc.shell.theta, sc.h_over_R)
+    assert c == pytest.approx(0.186, abs=0.002)
+    r2 = th.predict(sc, prefactor=c)
+    assert r2.cauchy / r2.F == pytest.approx(0.72, abs=0.01)
+    assert r2.cauchy + 1.3 * dC > r2.F
+
+
+def test_default_prefactor_is_the_measured_median():
+    """SNAP_PREFACTOR is the median of the table over the paper's experimental range."""
+    ths, lhr, c, ok = th._prefactor_table()
+    T, H = np.meshgrid(ths, np.exp(lhr), indexing="ij")
+    sel = ok & (T >= 25) & (T <= 90) & (H >= 0.01 - 1e-12) & (H <= 0.03)
+    assert sel.sum() == 41
+    assert th.SNAP_PREFACTOR == pytest.approx(np.median(c[sel]), abs=0.005)
+
+
+def test_snap_prefactor_table_against_the_shell_model():
+    from skfsi.shell import CapModel, default_elements, snap
+
+    for deg, hr in ((47.0, 0.007), (72.0, 0.025)):
+        t = math.radians(deg)
+        direct = snap(CapModel(theta=t, h_over_R=hr, elements=default_elements(t, hr))).prefactor
+        assert th.snap_prefactor(t, hr) == pytest.approx(direct, rel=0.01)
+    with pytest.raises(ValueError, match="not bistable"):
+        th.snap_prefactor(math.radians(20), 0.05)
+    with pytest.raises(ValueError, match="^h/R "):
+        th.snap_prefactor(1.0, 0.2)
 
 
 def annulus_flux(xi):

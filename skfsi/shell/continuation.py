@@ -36,6 +36,7 @@ __all__ = [
     "arc_length",
     "follow",
     "limit_point",
+    "limit_point_arc",
     "min_eigenvalue",
 ]
 
@@ -57,6 +58,7 @@ class State:
     dq_dw: np.ndarray | None = None  # d q / d w, where known
     # Sign of the Schur complement of the w-controlled system: it flips across a fold in w
     fold_sign: float = float("nan")
+    tangent: np.ndarray | None = None  # unit tangent (dq, dlam)/ds of arc-length states
 
 
 @dataclass
@@ -428,6 +430,69 @@ def _tangent(model: CapModel, q: np.ndarray, lam: float, t_prev: np.ndarray) -> 
 MAX_TURN = math.cos(math.radians(20.0))
 
 
+def _arc_correct(model: CapModel, x0: np.ndarray, t: np.ndarray, h: float):
+    """Newton on ``r(x) = 0`` with the pseudo-arclength constraint ``t.(x - x0) = h``.
+
+    Returns ``(x, history)``, ``x`` None if Newton failed.
+    """
+    n = model.ndof
+    x = x0 + h * t
+    history: list[float] = []
+    for _ in range(MAX_ITER):
+        r, g, K = model.evaluate(x[:n], x[n])
+        c = t @ (x - x0) - h
+        history.append(float(np.linalg.norm(r)))
+        dx = _bordered(model, K, -g, t[:n], t[n], -np.append(r, c))
+        x = x + dx
+        if not np.all(np.isfinite(x)):
+            return None, history
+        if np.max(np.abs(dx)) < TOL:
+            return x, history
+    return None, history
+
+
+def limit_point_arc(model: CapModel, a: State, b: State, tol: float = 1e-10) -> State:
+    """Refine the load maximum between consecutive arc-length states ``a`` and ``b``.
+
+    The tangent's load component ``dlam/ds`` is positive at ``a`` and not positive at
+    ``b``; its root in the arc length ``h`` measured from ``a`` along ``a``'s tangent is
+    found by the Illinois method. Unlike :func:`limit_point` this needs no control
+    coordinate that varies monotonically across the maximum.
+    """
+    n = model.ndof
+    t = a.tangent
+    x0 = np.append(a.q, a.lam)
+    ha, hb = 0.0, float(t @ (np.append(b.q, b.lam) - x0))
+    fa, fb = float(t[n]), float(_tangent(model, b.q, b.lam, t)[n])
+    if not (fa > 0 >= fb):
+        raise ValueError("limit_point_arc needs dlam/ds > 0 at a and <= 0 at b")
+    side = 0
+    st = b
+    for _ in range(60):
+        h = (ha * fb - hb * fa) / (fb - fa)
+        x, history = _arc_correct(model, x0, t, h)
+        if x is None:
+            raise ConvergenceError("limit point (arc length)", "corrector failed", a.lam, history)
+        tn = _tangent(model, x[:n], float(x[n]), t)
+        st = State(x[:n], float(x[n]), model.w(x[:n]), "limit point", tangent=tn)
+        f = float(tn[n])
+        if abs(hb - ha) < tol or f == 0.0:
+            return st
+        if f > 0:
+            ha, fa = h, f
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            hb, fb = h, f
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        if abs(f) < 1e-12:
+            return st
+    raise ConvergenceError("limit point (arc length)", "regula falsi did not converge", st.lam)
+
+
 def arc_length(
     model: CapModel,
     start: State,
@@ -452,24 +517,13 @@ def arc_length(
     else:
         t = np.append(direction[0], direction[1])
     t = _tangent(model, q, lam, t / np.linalg.norm(t))
+    path.states[0].tangent = t
     h = ds
     k = 0
     while k < steps:
         x0 = np.append(q, lam)
-        x = x0 + h * t
-        history: list[float] = []
-        ok = False
-        for _ in range(MAX_ITER):
-            r, g, K = model.evaluate(x[:n], x[n])
-            c = t @ (x - x0) - h
-            history.append(float(np.linalg.norm(r)))
-            dx = _bordered(model, K, -g, t[:n], t[n], -np.append(r, c))
-            x = x + dx
-            if not np.all(np.isfinite(x)):
-                break
-            if np.max(np.abs(dx)) < TOL:
-                ok = True
-                break
+        x, history = _arc_correct(model, x0, t, h)
+        ok = x is not None
         t_new = _tangent(model, x[:n], float(x[n]), t) if ok else None
         if not ok or t_new @ t < MAX_TURN:
             h *= 0.5
@@ -480,7 +534,7 @@ def arc_length(
             continue
         k += 1
         q, lam, t = x[:n], float(x[n]), t_new
-        st = State(q, lam, model.w(q), "arc length")
+        st = State(q, lam, model.w(q), "arc length", tangent=t)
         path.append(st)
         if stop is not None and stop(st):
             break

@@ -12,10 +12,12 @@ from ..checks import ConvergenceError
 from .continuation import (
     Path,
     State,
+    _tangent,
     arc_length,
     displacement_control,
     follow,
     limit_point,
+    limit_point_arc,
     load_control,
     min_eigenvalue,
     minimize,
@@ -120,43 +122,42 @@ def snap(
     return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
 
 
-def _limit_by_arc_length(model: CapModel, path, ds: float) -> State:
+def _limit_by_arc_length(model: CapModel, path: Path, ds: float) -> State:
+    """First load maximum beyond the end of a displacement-controlled ``path``.
+
+    Arc length starts from the last path point whose tangent still climbs in load (the
+    last step may have stepped over a fold and a maximum at once) and stops once the
+    load falls; the maximum is then refined by :func:`limit_point_arc`.
+    """
     st = path.states
-    last, prev = st[-1], st[-2] if len(st) > 1 else None
-    direction = None if prev is None else (last.q - prev.q, last.lam - prev.lam)
-    if prev is not None:  # the last converged step, or 1 % of the load, sets the arc length
-        ds = float(np.hypot(np.linalg.norm(last.q - prev.q), last.lam - prev.lam))
-        ds = max(ds, 0.01 * max(abs(last.lam), 0.1))
-    tail = arc_length(
-        model, last, ds, 400, direction, stop=lambda s, lam0=[last.lam]: _passed_max(s, lam0)
-    )
-    seq = path.states + tail.states[1:]
+    start = len(st) - 1
+    while start > 0:
+        a, prev = st[start], st[start - 1]
+        chord = np.append(a.q - prev.q, a.lam - prev.lam)
+        t = _tangent(model, a.q, a.lam, chord / np.linalg.norm(chord))
+        if t[-1] > 0:
+            break
+        start -= 1
+    else:
+        raise ConvergenceError("snap", "the path does not rise in load", st[-1].lam)
+    del st[start + 1 :]
+    # the last converged step (between 1 % and 10 % of the load scale) sets the arc length
+    ds = float(np.clip(np.linalg.norm(chord), 0.01 * max(abs(a.lam), 0.1), 0.1))
+    memo = [a.lam]
+    tail = arc_length(model, a, ds, 400, (t[:-1], t[-1]), stop=lambda s: _passed_max(s, memo))
+    seq = tail.states
     j = next(
-        (
-            i
-            for i in range(1, len(seq) - 1)
-            if seq[i].lam >= seq[i - 1].lam and seq[i].lam > seq[i + 1].lam
-        ),
-        None,
+        (i for i in range(len(seq) - 1) if seq[i].tangent[-1] > 0 >= seq[i + 1].tangent[-1]), None
     )
     if j is None:
         raise ConvergenceError(
             "snap",
-            f"no load maximum found up to w = {seq[-1].w:.4g} ({len(seq)} path "
-            "points); the cap does not snap",
+            f"no load maximum found up to w = {seq[-1].w:.4g} "
+            f"({len(st) + len(seq)} path points); the cap does not snap",
             seq[-1].lam,
         )
-    path.states[:] = seq[: j + 2]
-    a, b = seq[j - 1], seq[j + 1]
-    fixed = set(model.fixed.tolist())
-    for dof in np.argsort(-np.abs(b.q - a.q))[:6]:
-        if int(dof) in fixed:
-            continue
-        try:
-            return limit_point(model, a, b, dof=int(dof))
-        except (ConvergenceError, ValueError):  # this dof does not bracket it cleanly
-            continue
-    raise ConvergenceError("snap", "no control dof brackets the load maximum", seq[j].lam)
+    st.extend(seq[1 : j + 2])
+    return limit_point_arc(model, seq[j], seq[j + 1])
 
 
 def _passed_max(s: State, memo: list[float]) -> bool:
