@@ -82,10 +82,20 @@ class Snapping:
 
 
 def snap(
-    model: CapModel, steps: int = 12, w_end: float | None = None, stability: bool = False
+    model: CapModel,
+    steps: int = 12,
+    w_end: float | None = None,
+    stability: bool = False,
 ) -> Snapping:
-    """Follow the path in displacement control until the first load maximum and refine it.
+    """Snapping pressure: the first load maximum of the equilibrium path.
 
+    Displacement control (the paper's method) follows the path to its first load
+    maximum, arc length takes over where the path folds in ``w``, and the maximum is
+    refined to round-off. The first maximum is the load at which load control leaves
+    the branch; the classical definition, and the one the clamped-cap benchmarks use.
+    It can be a shallow wrinkle of the path rather than the large snap (a hemisphere
+    with a rod of s_c = theta/20: ``validation/shell_benchmarks.py``); the returned
+    path shows which.
     With ``stability``, also the smallest eigenvalue of the load-controlled tangent
     just before the limit point (a dense eigenvalue problem: milliseconds).
 
@@ -109,10 +119,8 @@ def snap(
             del path.states[k + 1 :]
     if lim is None:
         # Displacement control stopped at a fold in w before any load maximum (deep
-        # clamped caps: the apex turns back while a ring dimple forms). Arc length
-        # goes on to the first maximum, which is then refined with the dof that moves
-        # most across it as the control coordinate.
-        lim = _limit_by_arc_length(model, path, w_end / steps)
+        # clamped caps: the apex turns back while a ring dimple forms).
+        lim = _limit_by_arc_length(model, path)
     before = max(
         (s for s in path.states if s.lam <= lim.lam and s.w <= lim.w),
         key=lambda s: s.lam,
@@ -122,12 +130,11 @@ def snap(
     return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
 
 
-def _limit_by_arc_length(model: CapModel, path: Path, ds: float) -> State:
+def _limit_by_arc_length(model: CapModel, path: Path) -> State:
     """First load maximum beyond the end of a displacement-controlled ``path``.
 
     Arc length starts from the last path point whose tangent still climbs in load (the
-    last step may have stepped over a fold and a maximum at once) and stops once the
-    load falls; the maximum is then refined by :func:`limit_point_arc`.
+    last step may have stepped over a fold and a maximum at once).
     """
     st = path.states
     start = len(st) - 1
@@ -141,10 +148,27 @@ def _limit_by_arc_length(model: CapModel, path: Path, ds: float) -> State:
     else:
         raise ConvergenceError("snap", "the path does not rise in load", st[-1].lam)
     del st[start + 1 :]
-    # the last converged step (between 1 % and 10 % of the load scale) sets the arc length
-    ds = float(np.clip(np.linalg.norm(chord), 0.01 * max(abs(a.lam), 0.1), 0.1))
+    a.tangent = t
+    return _arc_to_max(model, a, path, float(np.linalg.norm(chord)))
+
+
+def _arc_step(lam: float, ds: float | None = None) -> float:
+    """Arc-length step: the last converged step, kept within 1 %-10 % of the load scale."""
+    lo = 0.01 * max(abs(lam), 0.1)
+    return float(np.clip(ds if ds is not None else lo, lo, 0.1))
+
+
+def _arc_to_max(model: CapModel, a: State, path: Path, ds: float | None = None) -> State:
+    """From ``a`` (tangent climbing in load) by arc length to the next maximum, refined."""
     memo = [a.lam]
-    tail = arc_length(model, a, ds, 400, (t[:-1], t[-1]), stop=lambda s: _passed_max(s, memo))
+    tail = arc_length(
+        model,
+        a,
+        _arc_step(a.lam, ds),
+        400,
+        (a.tangent[:-1], a.tangent[-1]),
+        stop=lambda s: _passed_max(s, memo),
+    )
     seq = tail.states
     j = next(
         (i for i in range(len(seq) - 1) if seq[i].tangent[-1] > 0 >= seq[i + 1].tangent[-1]), None
@@ -153,10 +177,10 @@ def _limit_by_arc_length(model: CapModel, path: Path, ds: float) -> State:
         raise ConvergenceError(
             "snap",
             f"no load maximum found up to w = {seq[-1].w:.4g} "
-            f"({len(st) + len(seq)} path points); the cap does not snap",
+            f"({len(path.states) + len(seq)} path points); the cap does not snap",
             seq[-1].lam,
         )
-    st.extend(seq[1 : j + 2])
+    path.states.extend(seq[1 : j + 2])
     return limit_point_arc(model, seq[j], seq[j + 1])
 
 
