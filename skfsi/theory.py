@@ -229,6 +229,11 @@ def critical_cauchy(
     ``F = 1.02``, a threshold of 1190 mL/min, twelve times the flow at which the
     shell was seen to snap. skfsi therefore uses the derived constant.
 
+    skfsi's default ``c`` is its own measurement, :data:`SNAP_PREFACTOR` = 0.20 (constant
+    ``c/16 = 0.0125``); for the Fig. 1c shell the measured table gives ``c = 0.186``
+    (:func:`snap_prefactor`), ``F = 0.118``, ``C_Y / F = 0.72``: still within 1.3
+    standard uncertainties of ``C_Y``.
+
     Parameters
     ----------
     theta : float
@@ -238,7 +243,8 @@ def critical_cauchy(
     h_over_R : float
         Slenderness, in (0, 1).
     prefactor : float
-        ``c`` in ``dp_s = c theta dp_b``.
+        ``c`` in ``dp_s = c theta dp_b``; :data:`PAPER_SNAP_PREFACTOR` reproduces the
+        paper.
     """
     theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
     h_over_R = in_range("h/R", h_over_R, 0.0, 1.0)
