@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -175,6 +176,77 @@ def _shell_run(args: argparse.Namespace) -> Result:
     return out
 
 
+# --- drag -------------------------------------------------------------------
+
+
+def _drag_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--delta", type=float, default=0.6, help="confinement R_p / Rc (0.6)")
+    p.add_argument(
+        "--theta-deg",
+        type=float,
+        default=None,
+        help="a spherical cap of this opening instead of a flat disk, deg",
+    )
+    p.add_argument(
+        "--h-rim",
+        type=float,
+        default=None,
+        help="element size at the rim / Rc (default skfsi.mesh.MeshSpec)",
+    )
+    p.add_argument("--vtu", metavar="FILE", default=None, help="write mesh and fields (VTU)")
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        default=None,
+        help="write streamlines over |u| and pressure contours (Fig. 1b style)",
+    )
+
+
+def _drag_run(args: argparse.Namespace) -> Result:
+    import math
+
+    from . import theory
+    from .flow import drag
+    from .mesh import MeshSpec, write_vtu
+
+    theta = None if args.theta_deg is None else math.radians(args.theta_deg)
+    spec = MeshSpec() if args.h_rim is None else MeshSpec(h_rim=args.h_rim)
+    t0 = time.perf_counter()
+    sol = drag(args.delta, theta, spec)
+    seconds = time.perf_counter() - t0
+    out: Result = {
+        "delta": args.delta,
+        "theta_deg": args.theta_deg,
+        "gamma": sol.gamma,
+        "gamma_series": theory.gamma(args.delta),
+        "gamma_traction": sol.drag_traction / (16 * args.delta),
+        "gamma_pressure": sol.drag_pressure / (16 * args.delta),
+        "dp": sol.dp,
+        "dp_inlet_outlet": sol.pressure_drop(),
+        "dofs": sol.dofs,
+        "seconds": seconds,
+        "seconds_stages": sol.seconds,
+    }
+    if args.vtu:
+        m = sol.tube.mesh
+        write_vtu(
+            args.vtu,
+            m,
+            {
+                "u_x": sol.u[sol.basis_u.nodal_dofs[0]],
+                "u_r": sol.u[sol.basis_u.nodal_dofs[1]],
+                "p": sol.p,
+            },
+        )
+        out["vtu"] = args.vtu
+    if args.plot:
+        from .plot import flow_chart
+
+        flow_chart(sol, args.plot)
+        out["plot"] = args.plot
+    return out
+
+
 Command = tuple[
     str, str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], Result]
 ]
@@ -191,6 +263,12 @@ COMMANDS: list[Command] = [
         "snapping pressure of the cap under uniform live pressure (milliseconds)",
         _shell_arguments,
         _shell_run,
+    ),
+    (
+        "drag",
+        "drag and mean pressure drop of a rigid disk or cap in Poiseuille flow (Stokes FE)",
+        _drag_arguments,
+        _drag_run,
     ),
 ]
 

@@ -135,3 +135,45 @@ def shell_chart(snap, path: str, n_shapes: int = 6) -> None:
     bx.legend(fontsize=7, loc="best")
     fig.savefig(path, dpi=150)
     plt.close(fig)
+
+
+def flow_chart(sol, path: str, xlim: tuple[float, float] | None = None) -> None:
+    """Streamlines over |u| (top) and pressure contours over p (bottom), like the paper's Fig. 1b.
+
+    ``sol`` is a :class:`skfsi.flow.FlowSolution`; fields are dimensionless (|u| / Umax,
+    p / (mu Umax / Rc)).
+    """
+    import numpy as np
+    from matplotlib.tri import Triangulation
+    from skfem import ElementTriP2
+
+    plt = _pyplot()
+    mesh = sol.tube.mesh
+    ux = sol.u[sol.basis_u.nodal_dofs[0]]
+    ur = sol.u[sol.basis_u.nodal_dofs[1]]
+    speed = np.hypot(ux, ur)
+    psi = sol.stream_function()[sol.basis_u.with_element(ElementTriP2()).nodal_dofs[0]]
+    tri = Triangulation(mesh.p[0], mesh.p[1], mesh.t.T)
+    rim = sol.tube.rim
+    xlim = xlim or (rim[0] - 1.5, rim[0] + 1.5)
+    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    c0 = axs[0].tricontourf(tri, speed, levels=30, cmap="viridis")
+    axs[0].tricontour(
+        tri, psi, levels=np.linspace(psi.min(), psi.max(), 16)[1:-1], colors="w", linewidths=0.6
+    )
+    fig.colorbar(c0, ax=axs[0], label=r"$|u|/U_{max}$")
+    plo, phi = np.percentile(sol.p, [2, 98])
+    c1 = axs[1].tricontourf(tri, np.clip(sol.p, plo, phi), levels=30, cmap="RdBu_r")
+    axs[1].tricontour(tri, np.clip(sol.p, plo, phi), levels=15, colors="k", linewidths=0.4)
+    fig.colorbar(c1, ax=axs[1], label=r"$p/(\mu U_{max}/R_c)$")
+    for ax in axs:
+        if sol.tube.curve is not None:
+            ax.plot(*sol.tube.curve.points.T, "k", lw=2)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(0, 1)
+        ax.set_aspect("equal")
+        ax.set_ylabel("r / Rc")
+    axs[1].set_xlabel("x / Rc")
+    axs[0].set_title(f"Stokes flow, Γ = {sol.gamma:.5g}, {sol.dofs} dofs", fontsize=10)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)

@@ -1,0 +1,335 @@
+r"""Axisymmetric Stokes flow around zero-thickness obstacles, Taylor-Hood P2-P1 on scikit-fem.
+
+Dimensionless variables: lengths in ``Rc``, velocity in ``Umax``, pressure and stress in
+``mu Umax / Rc``; forces in ``mu Umax Rc``. Coordinates: ``x[0]`` is the axial ``x``,
+``x[1]`` the radial ``r``. The factor ``2 pi`` of the azimuthal integral is left out of
+the forms and put back in every reported force.
+
+Weak form, for all test fields ``(v, q)`` vanishing where ``u`` is prescribed:
+
+.. math::
+
+    \int \left[\nabla u : \nabla v + \frac{u_r v_r}{r^2}\right] r \,dA
+    - \int p \left[\nabla\cdot v + \frac{v_r}{r}\right] r \,dA = 0, \qquad
+    \int q \left[\nabla\cdot u + \frac{u_r}{r}\right] r \,dA = 0,
+
+the vector Laplacian in cylindrical coordinates, with its hoop term. For a
+divergence-free field it is the Stokes operator, and its natural boundary condition
+``du/dn - p n = 0`` is the outlet condition: it holds exactly for Poiseuille outflow,
+unlike the zero total traction of the symmetric-gradient form (see design notes). On
+no-slip walls ``(grad u)^T n = 0``, so tractions computed from either form agree.
+
+Boundary conditions: Poiseuille inflow ``u = (1 - r^2, 0)`` at the inlet, no slip on
+the wall, on both faces of the obstacle and on the inner tube, ``u_r = 0`` on the axis,
+the natural condition at the outlet (which sets the pressure level there).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.linalg import splu
+from skfem import (
+    Basis,
+    BilinearForm,
+    ElementTriP1,
+    ElementTriP2,
+    ElementVector,
+    FacetBasis,
+    Functional,
+    asm,
+    bmat,
+)
+from skfem.helpers import ddot, div, grad
+
+from .checks import ConvergenceError, in_range
+from .geometry import Curve, cap, disk
+from .mesh import MeshSpec, TubeMesh, tube_mesh
+
+__all__ = ["FlowSolution", "solve_stokes", "obstacle_curve", "drag", "OBSTACLE_FACES"]
+
+OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
+
+
+@BilinearForm
+def _viscous(u, v, w):
+    r = w.x[1]
+    return ddot(grad(u), grad(v)) * r + u[1] * v[1] / r
+
+
+@BilinearForm
+def _divergence(u, q, w):
+    # q (div u + u_r / r) r
+    r = w.x[1]
+    return q * (div(u) * r + u[1])
+
+
+@dataclass(eq=False)
+class FlowSolution:
+    """A solved Stokes field (dimensionless) and the quantities derived from it.
+
+    Attributes
+    ----------
+    tube : TubeMesh
+    u : (n_u,) array
+        Velocity dofs (P2, components interleaved by scikit-fem).
+    p : (n_p,) array
+        Pressure at the mesh vertices (P1).
+    drag : float
+        Axial force on the obstacle / (mu Umax Rc), from the variationally consistent
+        reaction (the weak-form residual on the obstacle's velocity dofs).
+    drag_traction : float
+        The same force by integrating the traction (pressure and viscous) over both faces.
+    drag_pressure : float
+        The pressure part of ``drag_traction`` alone.
+    dofs : int
+    seconds : dict
+        Wall time of the stages (mesh is the caller's).
+    """
+
+    tube: TubeMesh
+    basis_u: Basis
+    basis_p: Basis
+    u: np.ndarray
+    p: np.ndarray
+    drag: float
+    drag_traction: float
+    drag_pressure: float
+    dofs: int
+    seconds: dict
+
+    @property
+    def R_p(self) -> float:
+        """Projected radius of the obstacle (its rim radius) / Rc."""
+        return float(self.tube.rim[1])
+
+    @property
+    def dp(self) -> float:
+        """Mean pressure drop across the obstacle, ``D / (pi R_p^2)``, / (mu Umax / Rc)."""
+        return self.drag / (math.pi * self.R_p**2)
+
+    @property
+    def gamma(self) -> float:
+        """``dp / (16 mu Umax / (pi R_p))``: the confinement factor Gamma(delta) measured."""
+        return self.drag / (16.0 * self.R_p)
+
+    def pressure_drop(self) -> float:
+        """Mean inlet pressure minus mean outlet pressure (area-weighted), / (mu Umax / Rc)."""
+        out = []
+        for name in ("inlet", "outlet"):
+            fb = FacetBasis(self.tube.mesh, ElementTriP1(), facets=self.tube.mesh.boundaries[name])
+            ph = fb.interpolate(self.p)
+
+            @Functional
+            def f(w):
+                return w["ph"] * w.x[1]
+
+            @Functional
+            def one(w):
+                return w.x[1]
+
+            out.append(f.assemble(fb, ph=ph) / one.assemble(fb))
+        return out[0] - out[1]
+
+    def traction(self, face: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Traction of the fluid on one obstacle face, sampled at the facet quadrature points.
+
+        Returns ``(s, t_p, t_v)``: arclength from the axis along the obstacle (in Rc) and the
+        pressure and viscous parts of the force per unit area on the obstacle (2, n), in
+        mu Umax / Rc, sorted by ``s``. Their sum integrated as ``2 pi int t r ds`` is the
+        force on the obstacle from that face.
+        """
+        fb, pb = self._face_bases(face)
+        n = fb.normals  # outward from the fluid, i.e. into the obstacle
+        du = fb.interpolate(self.u)
+        ph = pb.interpolate(self.p)
+        G = du.grad  # (2, 2, nel, nqp): G[i, j] = d u_i / d x_j
+        strain = G + np.swapaxes(G, 0, 1)
+        # force on the obstacle = -(sigma . n_fluid) = p n - (grad u + grad u^T) n
+        t_p = ph.value[None] * n
+        t_v = -np.einsum("ij...,j...->i...", strain, n)
+        xq = fb.global_coordinates().value
+        s = self._arclength(xq)
+        order = np.argsort(s.ravel())
+        flat = lambda a: a.reshape(2, -1)[:, order]
+        return s.ravel()[order], flat(t_p), flat(t_v)
+
+    def _face_bases(self, face: str):
+        facets = self.tube.mesh.boundaries[face]
+        fb = FacetBasis(self.tube.mesh, self.basis_u.elem, facets=facets, intorder=4)
+        return fb, fb.with_element(ElementTriP1())
+
+    def _arclength(self, xq: np.ndarray) -> np.ndarray:
+        pts = self.tube.curve.points
+        seg = np.diff(pts, axis=0)
+        s_nodes = np.concatenate([[0.0], np.cumsum(np.hypot(*seg.T))])
+        # nearest segment projection; the curve is a fine polyline
+        r = xq[1].ravel()
+        return np.interp(r, pts[:, 1], s_nodes).reshape(xq.shape[1:])
+
+    def force_by_traction(self) -> tuple[float, float]:
+        """(total, pressure part) of the axial force on the obstacle, traction integrated."""
+        total = pres = 0.0
+        for face in OBSTACLE_FACES:
+            fb, pb = self._face_bases(face)
+            n = fb.normals
+            du = fb.interpolate(self.u)
+            ph = pb.interpolate(self.p)
+            G = du.grad
+            tx = ph.value * n[0] - ((G[0, 0] + G[0, 0]) * n[0] + (G[0, 1] + G[1, 0]) * n[1])
+            r = fb.global_coordinates().value[1]
+            total += 2 * math.pi * float(np.sum(tx * r * fb.dx))
+            pres += 2 * math.pi * float(np.sum(ph.value * n[0] * r * fb.dx))
+        return total, pres
+
+    def stream_function(self) -> np.ndarray:
+        """Stokes stream function psi (P2 dofs of ``basis_u``'s scalar element), psi = 0 on the axis.
+
+        ``u_x = (1/r) dpsi/dr``, ``u_r = -(1/r) dpsi/dx``: solved in the least-squares sense
+        from ``grad psi = r (-u_r, u_x)``.
+        """
+        sb = self.basis_u.with_element(ElementTriP2())
+        uh = self.basis_u.interpolate(self.u)
+
+        @BilinearForm
+        def lap(a, b, w):
+            return (grad(a)[0] * grad(b)[0] + grad(a)[1] * grad(b)[1]) / w.x[1]
+
+        from skfem import LinearForm, condense, solve
+
+        @LinearForm
+        def rhs(b, w):
+            return -w["u"][1] * grad(b)[0] + w["u"][0] * grad(b)[1]
+
+        A = lap.assemble(sb)
+        f = rhs.assemble(sb, u=uh)
+        fixed = sb.get_dofs("axis").all()
+        return solve(*condense(A, f, D=fixed))
+
+
+def _dirichlet(
+    tube: TubeMesh, basis_u: Basis, walls: tuple[str, ...], translating: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Prescribed velocity dofs and their values.
+
+    ``translating``: instead of Poiseuille inflow past a fixed obstacle, the obstacle
+    moves at unit speed along the axis through fluid at rest (inlet and outlet
+    closed), Van Dyke's problem.
+    """
+    inlet = basis_u.get_dofs("inlet").all()
+    noslip = np.concatenate([basis_u.get_dofs(name).all() for name in walls])
+    axis_r = basis_u.get_dofs("axis").all(["u^2"])
+    ends = [inlet]
+    if translating:
+        ends.append(basis_u.get_dofs("outlet").all())
+    dofs = np.unique(np.concatenate([*ends, noslip, axis_r]))
+    values = np.zeros(basis_u.N)
+    if translating:
+        for face in OBSTACLE_FACES:
+            values[basis_u.get_dofs(face).all(["u^1"])] = 1.0
+    else:
+        ix = basis_u.get_dofs("inlet").all(["u^1"])
+        values[ix] = 1.0 - basis_u.doflocs[1, ix] ** 2
+    return dofs, values
+
+
+def _direct_solve(K, b: np.ndarray) -> np.ndarray:
+    """Sparse LU of the symmetric saddle-point system, with one step of refinement.
+
+    SuperLU in symmetric mode (minimum degree on K + K^T, diagonal pivots) fills in
+    about half as much as the default COLAMD ordering and is twice as fast here; if it
+    meets a bad pivot, the general ordering with partial pivoting takes over.
+    """
+    tol = 1e-10 * max(1.0, float(np.abs(b).max()))
+    for opts in (
+        dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)),
+        dict(permc_spec="COLAMD"),
+    ):
+        try:
+            lu = splu(K, **opts)
+        except RuntimeError:
+            continue
+        x = lu.solve(b)
+        x += lu.solve(b - K @ x)
+        if np.all(np.isfinite(x)) and np.abs(K @ x - b).max() < tol:
+            return x
+    raise ConvergenceError(
+        "Stokes solve",
+        "the sparse LU failed: the system is singular "
+        "(a boundary condition missing?) or too ill-conditioned",
+    )
+
+
+def solve_stokes(
+    tube: TubeMesh, walls: tuple[str, ...] | None = None, translating: bool = False
+) -> FlowSolution:
+    """Solve Stokes flow on ``tube`` (dimensionless, see module docstring).
+
+    ``walls``: no-slip boundaries besides the inlet (default: the tube wall, both
+    obstacle faces and, if the mesh has one, the inner tube). ``translating``: the
+    obstacle moves at unit speed through fluid at rest in a closed tube (Van Dyke's
+    problem, for validation); the drag is then the force resisting that motion.
+    """
+    times = {}
+    t0 = time.perf_counter()
+    mesh = tube.mesh
+    if walls is None:
+        walls = tuple(n for n in ("wall", *OBSTACLE_FACES, "inner_tube") if n in mesh.boundaries)
+    eu = ElementVector(ElementTriP2())
+    basis_u = Basis(mesh, eu, intorder=4)
+    basis_p = basis_u.with_element(ElementTriP1())
+    A = asm(_viscous, basis_u)
+    B = asm(_divergence, basis_u, basis_p)
+    K = bmat([[A, -B.T], [-B, None]], "csc")
+    times["assemble"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    nu_, np_ = basis_u.N, basis_p.N
+    D, values = _dirichlet(tube, basis_u, walls, translating)
+    x = np.zeros(nu_ + np_)
+    x[:nu_] = values
+    free = np.setdiff1d(np.arange(nu_ + np_), D)
+    rhs = -K[free][:, D] @ x[D]
+    x[free] = _direct_solve(K[free][:, free].tocsc(), rhs)
+    times["solve"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    # consistent reaction: the residual of the momentum equation on the obstacle's
+    # axial velocity dofs is minus the force of the fluid on the obstacle
+    res = K @ x
+    obst = np.unique(np.concatenate([basis_u.get_dofs(f).all(["u^1"]) for f in OBSTACLE_FACES]))
+    drag = -2.0 * math.pi * float(res[obst].sum())
+    sol = FlowSolution(
+        tube, basis_u, basis_p, x[:nu_], x[nu_:], drag, 0.0, 0.0, int(nu_ + np_), times
+    )
+    sol.drag_traction, sol.drag_pressure = sol.force_by_traction()
+    times["post"] = time.perf_counter() - t0
+    return sol
+
+
+def obstacle_curve(delta: float, theta: float | None = None) -> Curve:
+    """The rigid obstacle of confinement ``delta``: a flat disk, or a cap of opening ``theta``.
+
+    Lengths in Rc: the disk has radius ``delta``; the cap has ``R = delta / sin(theta)``, its
+    pole at x = 0 and its rim upstream (concave side facing the flow).
+    """
+    delta = in_range(
+        "delta", delta, 0.0, 1.0, why="the obstacle's rim radius must be smaller than the tube's"
+    )
+    if theta is None:
+        return disk(delta)
+    theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
+    return cap(delta / math.sin(theta), theta)
+
+
+def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None) -> FlowSolution:
+    """Mesh and solve the rigid disk (or cap) of confinement ``delta`` in Poiseuille flow."""
+    t0 = time.perf_counter()
+    tube = tube_mesh(obstacle_curve(delta, theta), spec)
+    t_mesh = time.perf_counter() - t0
+    sol = solve_stokes(tube)
+    sol.seconds["mesh"] = t_mesh
+    return sol

@@ -1,0 +1,127 @@
+"""Meridian curves of zero-thickness obstacles, in the meridional half-plane (x, r).
+
+``x`` is the axial coordinate (the flow goes towards +x), ``r >= 0`` the radial one.
+A curve runs from the axis (r = 0) to the free rim. Flow-side lengths are in units of
+the tube radius ``Rc`` (the flow solver's scaling).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .checks import in_range, positive
+
+__all__ = ["Curve", "disk", "cap", "polyline"]
+
+
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """A polyline meridian from the axis to the rim, parameterised by arclength.
+
+    Attributes
+    ----------
+    points : (n, 2) array
+        ``(x, r)`` vertices; ``points[0]`` is on the axis, ``points[-1]`` is the rim.
+    """
+
+    points: np.ndarray
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
+            raise ValueError(f"points must be an (n >= 2, 2) array, got shape {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("points must be finite")
+        if abs(p[0, 1]) > 1e-12:
+            raise ValueError(f"the curve must start on the axis, got r = {p[0, 1]:.6g}")
+        if np.any(p[1:, 1] <= 0.0):
+            raise ValueError("the curve crosses or touches the axis (r <= 0 after its start)")
+        seg = np.diff(p, axis=0)
+        if np.any(np.hypot(seg[:, 0], seg[:, 1]) == 0.0):
+            raise ValueError("the curve has repeated points")
+        if _self_intersects(p):
+            raise ValueError("the curve intersects itself")
+        object.__setattr__(self, "points", p)
+
+    @property
+    def rim(self) -> np.ndarray:
+        return self.points[-1]
+
+    @property
+    def length(self) -> float:
+        return float(self._s[-1])
+
+    @property
+    def _s(self) -> np.ndarray:
+        seg = np.diff(self.points, axis=0)
+        return np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+
+    def at(self, s: np.ndarray) -> np.ndarray:
+        """Points at arclengths ``s`` (from the axis), linear between vertices."""
+        ss = self._s
+        return np.column_stack(
+            [np.interp(s, ss, self.points[:, 0]), np.interp(s, ss, self.points[:, 1])]
+        )
+
+    def scaled(self, factor: float, shift: float = 0.0) -> Curve:
+        """``factor * points`` moved by ``shift`` along x."""
+        return Curve(self.points * factor + np.array([shift, 0.0]))
+
+
+def _self_intersects(p: np.ndarray) -> bool:
+    """Do two non-adjacent segments of the polyline cross? (O(n^2), n is small)."""
+    a, b = p[:-1], p[1:]
+    n = len(a)
+    if n < 3:
+        return False
+
+    def orient(p1, p2, p3):
+        return np.sign(
+            (p2[..., 0] - p1[..., 0]) * (p3[..., 1] - p1[..., 1])
+            - (p2[..., 1] - p1[..., 1]) * (p3[..., 0] - p1[..., 0])
+        )
+
+    for i in range(n - 2):
+        A, B = a[i], b[i]
+        C, D = a[i + 2 :], b[i + 2 :]
+        o1, o2 = orient(A, B, C), orient(A, B, D)
+        o3, o4 = orient(C, D, A), orient(C, D, B)
+        if np.any((o1 * o2 < 0) & (o3 * o4 < 0)):
+            return True
+    return False
+
+
+def disk(radius: float, n: int = 400) -> Curve:
+    """A flat disk of ``radius`` at x = 0, broadside to the flow."""
+    radius = positive("radius", radius)
+    r = np.linspace(0.0, radius, n)
+    return Curve(np.column_stack([np.zeros_like(r), r]))
+
+
+def cap(R: float, theta: float, n: int = 400) -> Curve:
+    """A spherical cap of radius ``R`` and opening ``theta``, pole at x = 0, concave side upstream.
+
+    ``x = R (cos s - 1)``, ``r = R sin s`` for the colatitude ``s`` in [0, theta]: the rim
+    lies upstream of the pole, as in the paper.
+    """
+    R = positive("R", R)
+    theta = in_range(
+        "theta",
+        theta,
+        0.0,
+        math.pi / 2,
+        hi_open=False,
+        unit=" rad",
+        hi_text="pi/2",
+        why="the flow mesh needs r to grow along the meridian",
+    )
+    s = np.linspace(0.0, theta, n)
+    return Curve(np.column_stack([R * (np.cos(s) - 1.0), R * np.sin(s)]))
+
+
+def polyline(points) -> Curve:
+    """Any meridian, e.g. a deformed shell, from the axis to the rim."""
+    return Curve(np.asarray(points, dtype=float))

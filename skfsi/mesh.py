@@ -1,0 +1,380 @@
+"""Numpy mesher for the meridional half-plane of a tube with a zero-thickness obstacle.
+
+The domain is ``[x_in, x_out] x [0, 1]`` (lengths in the tube radius ``Rc``). The
+obstacle meridian, from the axis to its rim, together with the segment from the rim
+to the wall, forms one grid column. The column splits the domain into an upstream and
+a downstream block of structured quadrilaterals, each cut into two triangles. Below
+the rim the column's nodes are duplicated, one copy per block: the obstacle is a slit
+whose two faces are distinct boundaries, so the pressure can jump across it. The rim
+node is shared.
+
+Grading: along the column, element sizes grow geometrically away from the rim (the
+pressure is singular there, ~ d^-1/2); in x, each grid row starts at the column with
+the column's local spacing (near-square elements) and grows geometrically towards
+the inlet or the outlet.
+
+Because node positions are a smooth function of the obstacle curve while the
+connectivity is fixed, :meth:`TubeMesh.move_obstacle` re-places the nodes for a new
+curve with the same topology (for a coupling loop that re-solves without re-meshing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from skfem import MeshTri
+
+from .checks import positive
+from .geometry import Curve
+
+__all__ = ["MeshSpec", "TubeMesh", "tube_mesh", "read_vtu", "write_vtu"]
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Mesh parameters, lengths in units of the tube radius Rc.
+
+    Attributes
+    ----------
+    h_rim : float
+        Element size at the rim.
+    growth : float
+        Geometric growth of element sizes away from the rim, > 1.
+    h_max : float
+        Largest element size along the obstacle and the rim-to-wall segment.
+    L_in, L_out : float
+        Inlet and outlet lengths, measured from the obstacle's extreme points.
+    n_x : int or None
+        Elements per grid row in each block (default: enough for the rim row to grow
+        at ``growth`` from ``h_rim``).
+    """
+
+    h_rim: float = 0.001
+    growth: float = 1.3
+    h_max: float = 0.08
+    L_in: float = 3.0
+    L_out: float = 3.0
+    n_x: int | None = None
+
+    def __post_init__(self) -> None:
+        positive("h_rim", self.h_rim)
+        positive("h_max", self.h_max)
+        positive("L_in", self.L_in)
+        positive("L_out", self.L_out)
+        if not self.growth > 1.0:
+            raise ValueError(f"growth = {self.growth} is outside the allowed range (1, inf)")
+        if self.h_rim > self.h_max:
+            raise ValueError(f"h_rim = {self.h_rim} must not exceed h_max = {self.h_max}")
+
+    def refined(self, factor: float = 2.0) -> MeshSpec:
+        """All sizes divided by ``factor`` and the growth rate brought closer to 1."""
+        return MeshSpec(
+            self.h_rim / factor,
+            self.growth ** (1.0 / factor),
+            self.h_max / factor,
+            self.L_in,
+            self.L_out,
+            None if self.n_x is None else int(round(self.n_x * factor)),
+        )
+
+
+def _graded(length: float, h0: float, growth: float, h_max: float) -> np.ndarray:
+    """Points 0 = d_0 < d_1 < ... < d_n = length: sizes h0 * growth^k, capped at h_max."""
+    sizes = []
+    total, h = 0.0, h0
+    while total + h < length:
+        sizes.append(h)
+        total += h
+        h = min(h * growth, h_max)
+    if not sizes:
+        return np.array([0.0, length])
+    # spread the remainder so the last element is not a sliver
+    d = np.concatenate([[0.0], np.cumsum(sizes)])
+    return d * (length / d[-1]) if length - d[-1] < 0.5 * sizes[-1] else np.append(d, length)
+
+
+def _geometric_rows(h0: np.ndarray, length: np.ndarray, n: int) -> np.ndarray:
+    """Per row j, n+1 points from 0 to length[j] with first spacing h0[j], geometric.
+
+    The ratio q solves h0 (q^n - 1) / (q - 1) = L; rows whose uniform spacing is already
+    below h0 get q < 1 (coarsening towards the far end would be pointless: q = 1).
+    """
+    h0 = np.minimum(h0, length / n)
+    lo, hi = np.ones_like(h0), np.full_like(h0, 2.0)
+    for _ in range(80):  # bisection on q, vectorised over rows
+        q = 0.5 * (lo + hi)
+        with np.errstate(over="ignore", invalid="ignore"):
+            s = np.where(np.abs(q - 1) < 1e-12, n * h0, h0 * (q**n - 1) / (q - 1))
+        big = s > length
+        hi = np.where(big, q, hi)
+        lo = np.where(big, lo, q)
+    q = 0.5 * (lo + hi)
+    k = np.arange(n + 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pts = np.where(
+            np.abs(q[:, None] - 1) < 1e-12,
+            h0[:, None] * k,
+            h0[:, None] * (q[:, None] ** k - 1) / (q[:, None] - 1),
+        )
+    return pts * (length / pts[:, -1])[:, None]
+
+
+@dataclass(eq=False)
+class TubeMesh:
+    """A triangle mesh of the tube with a slit obstacle, and how it was built.
+
+    Attributes
+    ----------
+    mesh : skfem.MeshTri
+        Coordinates ``p[0] = x`` (axial), ``p[1] = r`` (radial), in units of Rc, with
+        boundaries ``inlet``, ``outlet``, ``wall``, ``axis``, ``obstacle_up`` (the
+        upstream face), ``obstacle_down``.
+    curve : Curve
+        The obstacle meridian.
+    """
+
+    mesh: MeshTri
+    curve: Curve | None
+    spec: MeshSpec
+    _t_curve: np.ndarray = field(repr=False)  # curve nodes as arclength fractions
+    _r_above: np.ndarray = field(repr=False)  # column above the rim as fractions of the gap
+    _n_x: tuple[int, int] = field(repr=False)
+    _rows: tuple[np.ndarray, np.ndarray] = field(repr=False)  # x-fractions per row
+
+    @property
+    def x_in(self) -> float:
+        return float(self.mesh.p[0].min())
+
+    @property
+    def x_out(self) -> float:
+        return float(self.mesh.p[0].max())
+
+    @property
+    def rim(self) -> np.ndarray:
+        return self.curve.rim if self.curve is not None else np.zeros(2)
+
+    def quality(self) -> dict[str, float]:
+        """Minimum angle (deg), maximum aspect ratio and the extreme sizes of the triangles."""
+        p, t = self.mesh.p, self.mesh.t
+        a, b, c = (p[:, t[k]] for k in range(3))
+        la, lb, lc = (np.linalg.norm(u, axis=0) for u in (b - c, c - a, a - b))
+        ang_a = np.arccos(np.clip((lb**2 + lc**2 - la**2) / (2 * lb * lc), -1, 1))
+        ang_b = np.arccos(np.clip((la**2 + lc**2 - lb**2) / (2 * la * lc), -1, 1))
+        ang_c = np.pi - ang_a - ang_b
+        area = 0.5 * np.abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
+        longest = np.maximum(np.maximum(la, lb), lc)
+        aspect = longest**2 / (2.0 * area)  # longest edge over its height; 1.15 equilateral
+        return {
+            "min_angle_deg": float(np.degrees(np.minimum(np.minimum(ang_a, ang_b), ang_c).min())),
+            "max_aspect_ratio": float(aspect.max()),
+            "h_min": float(longest.min()),
+            "h_max": float(longest.max()),
+            "triangles": int(t.shape[1]),
+            "vertices": int(p.shape[1]),
+        }
+
+    def move_obstacle(self, curve: Curve) -> TubeMesh:
+        """The same mesh topology with the obstacle moved to ``curve``.
+
+        The column nodes are re-placed at the same arclength fractions of the new curve,
+        the rim-to-wall segment at the same fractions of the new gap, and every grid
+        row at the same x-fractions between the column and the inlet or outlet (which
+        stay where they are). Raises ``ValueError`` if the new curve leaves the tube or
+        a triangle is inverted.
+        """
+        _check_curve(curve, self.x_in, self.x_out)
+        col = _column(curve, self._t_curve, self._r_above)
+        p = _place(col, self.x_in, self.x_out, *self._rows)
+        p = p[:, self._keep]
+        signs = _orientation(p, self.mesh.t)
+        if np.any(signs <= 0):
+            raise ValueError(
+                f"move_obstacle inverts {int(np.sum(signs <= 0))} triangles: "
+                "the new curve is too far from the one the mesh was built for"
+            )
+        return TubeMesh(
+            MeshTri(
+                np.ascontiguousarray(p),
+                self.mesh.t,
+                _boundaries=self.mesh._boundaries,
+                validate=False,
+            ),
+            curve,
+            self.spec,
+            self._t_curve,
+            self._r_above,
+            self._n_x,
+            self._rows,
+            _keep=self._keep,
+        )
+
+    _keep: np.ndarray = field(default=None, repr=False)
+
+
+def _check_curve(curve: Curve, x_in: float | None = None, x_out: float | None = None) -> None:
+    p = curve.points
+    if np.any(p[:, 1] >= 1.0):
+        raise ValueError(
+            f"the obstacle reaches r = {p[:, 1].max():.6g}: its rim must be "
+            "inside the tube (r < 1 in units of Rc)"
+        )
+    if np.any(np.diff(p[:, 1]) <= 0):
+        raise ValueError(
+            "the obstacle meridian must have r increasing from the axis to the rim for this mesher"
+        )
+    if x_in is not None and (p[:, 0].min() <= x_in or p[:, 0].max() >= x_out):
+        raise ValueError("the obstacle leaves the meshed length of the tube")
+
+
+def _column(curve: Curve | None, t_curve: np.ndarray, r_above: np.ndarray) -> np.ndarray:
+    """Column nodes: the curve at arclength fractions, then the segment rim -> wall.
+
+    Without a curve (an empty tube) the column is the segment from the axis to the wall.
+    """
+    if curve is None:
+        return np.column_stack([np.zeros(r_above.size), r_above])
+    on = curve.at(t_curve * curve.length)
+    xr, rr = curve.rim
+    above = np.column_stack([np.full(r_above.size, xr), rr + r_above * (1.0 - rr)])
+    return np.vstack([on, above[1:]])
+
+
+def _place(
+    col: np.ndarray, x_in: float, x_out: float, up: np.ndarray, down: np.ndarray
+) -> np.ndarray:
+    """All node coordinates: upstream block then downstream block (with duplicates)."""
+    xs_up = col[:, 0][:, None] - up * (col[:, 0] - x_in)[:, None]  # (rows, n+1), 0 at column
+    xs_dn = col[:, 0][:, None] + down * (x_out - col[:, 0])[:, None]
+    rr = np.repeat(col[:, 1][:, None], up.shape[1], axis=1)
+    rd = np.repeat(col[:, 1][:, None], down.shape[1], axis=1)
+    pu = np.stack([xs_up[:, ::-1], rr])  # i = 0 at the inlet ... n at the column
+    pd = np.stack([xs_dn, rd])  # i = 0 at the column ... n at the outlet
+    # r of rows is taken from the column: rows are horizontal lines at the inlet/outlet
+    return np.concatenate([pu.reshape(2, -1), pd.reshape(2, -1)], axis=1)
+
+
+def _orientation(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+    a, b, c = (p[:, t[k]] for k in range(3))
+    return np.sign((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
+
+
+def tube_mesh(curve: Curve | None, spec: MeshSpec | None = None) -> TubeMesh:
+    """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty)."""
+    spec = MeshSpec() if spec is None else spec
+    if curve is None:
+        t_curve = np.array([0.0])
+        r_above = _graded(1.0, spec.h_max / 2, spec.growth, spec.h_max)
+    else:
+        _check_curve(curve)
+        L = curve.length
+        # column: graded from the rim towards the axis, and from the rim towards the wall
+        d = _graded(L, spec.h_rim, spec.growth, spec.h_max)
+        t_curve = (L - d[::-1]) / L
+        gap = 1.0 - curve.rim[1]
+        r_above = _graded(gap, min(spec.h_rim, gap / 4), spec.growth, spec.h_max) / gap
+    col = _column(curve, t_curve, r_above)
+    J = t_curve.size - 1  # rim row
+    M = col.shape[0] - 1  # wall row
+    # local column spacing sets the first x-spacing of each row
+    seg = np.hypot(*np.diff(col, axis=0).T)
+    h0 = np.minimum(
+        np.concatenate([[seg[0]], np.minimum(seg[:-1], seg[1:]), [seg[-1]]]), spec.h_max
+    )
+    x_in = col[:, 0].min() - spec.L_in
+    x_out = col[:, 0].max() + spec.L_out
+    n_x = spec.n_x
+    if n_x is None:
+        far = max(spec.L_in, spec.L_out)
+        h_first = spec.h_rim if curve is not None else spec.h_max / 2
+        n_x = int(np.ceil(np.log1p(far * (spec.growth - 1) / h_first) / np.log(spec.growth)))
+    up = _geometric_rows(h0, col[:, 0] - x_in, n_x) / (col[:, 0] - x_in)[:, None]
+    down = _geometric_rows(h0, x_out - col[:, 0], n_x) / (x_out - col[:, 0])[:, None]
+    p_all = _place(col, x_in, x_out, up, down)
+    nu = (M + 1) * (n_x + 1)  # upstream node count; block index (j, i)
+
+    def up_id(j, i):
+        return j * (n_x + 1) + i
+
+    def dn_id(j, i):
+        return nu + j * (n_x + 1) + i
+
+    # merge: downstream column nodes at and above the rim are the upstream ones
+    remap = np.arange(p_all.shape[1])
+    for j in range(J, M + 1):
+        remap[dn_id(j, 0)] = up_id(j, n_x)
+    keep = np.setdiff1d(np.arange(p_all.shape[1]), [dn_id(j, 0) for j in range(J, M + 1)])
+    new_index = -np.ones(p_all.shape[1], dtype=np.int64)
+    new_index[keep] = np.arange(keep.size)
+    remap = new_index[remap]
+
+    tris = []
+    for ids in (up_id, dn_id):
+        j, i = np.meshgrid(np.arange(M), np.arange(n_x), indexing="ij")
+        a, b = ids(j, i), ids(j, i + 1)
+        c, e = ids(j + 1, i + 1), ids(j + 1, i)
+        a, b, c, e = (remap[v].ravel() for v in (a, b, c, e))
+        pa, pb, pc, pe = (p_all[:, keep][:, v] for v in (a, b, c, e))
+        short = np.linalg.norm(pa - pc, axis=0) <= np.linalg.norm(pb - pe, axis=0)
+        t1 = np.where(short, [a, b, c], [a, b, e])
+        t2 = np.where(short, [a, c, e], [b, c, e])
+        tris += [t1, t2]
+    t = np.concatenate(tris, axis=1)
+    p = p_all[:, keep]
+    flip = _orientation(p, t) < 0
+    t[[1, 2]] = np.where(flip, t[[2, 1]], t[[1, 2]])
+    # C order: scikit-fem would otherwise copy (and log about it)
+    p, t = np.ascontiguousarray(p), np.ascontiguousarray(t)
+    mesh = MeshTri(p, t, validate=False)
+    mesh = mesh.with_boundaries(_named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x))
+    rows = (up, down)
+    return TubeMesh(mesh, curve, spec, t_curve, r_above, (n_x, n_x), rows, _keep=keep)
+
+
+def _named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x) -> dict[str, np.ndarray]:
+    """Boundary facets by the grid indices of their nodes (the slit faces share midpoints)."""
+    f = mesh.facets
+    bnd = mesh.boundary_facets()
+    fset = {tuple(sorted(f[:, k])): k for k in bnd}
+
+    def facets(nodes: list[int]) -> np.ndarray:
+        out = []
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            k = fset.get(tuple(sorted((int(a), int(b)))))
+            if k is not None:
+                out.append(k)
+        return np.array(sorted(out), dtype=np.int64)
+
+    face_up = [remap[up_id(j, n_x)] for j in range(J + 1)]
+    face_dn = [remap[dn_id(j, 0)] if j < J else remap[up_id(j, n_x)] for j in range(J + 1)]
+    inlet = [remap[up_id(j, 0)] for j in range(M + 1)]
+    outlet = [remap[dn_id(j, n_x)] for j in range(M + 1)]
+    wall = [remap[up_id(M, i)] for i in range(n_x + 1)] + [
+        remap[dn_id(M, i)] for i in range(1, n_x + 1)
+    ]
+    axis_up = [remap[up_id(0, i)] for i in range(n_x + 1)]
+    axis_dn = [remap[dn_id(0, i)] for i in range(n_x + 1)]
+    return {
+        "inlet": facets(inlet),
+        "outlet": facets(outlet),
+        "wall": facets(wall),
+        "axis": np.union1d(facets(axis_up), facets(axis_dn)),
+        "obstacle_up": facets(face_up),
+        "obstacle_down": facets(face_dn),
+    }
+
+
+def write_vtu(path: str, mesh: MeshTri, point_data: dict[str, np.ndarray] | None = None) -> None:
+    """Write the mesh (z = 0) and vertex fields to a VTU file for ParaView."""
+    import meshio
+
+    pts = np.column_stack([mesh.p.T, np.zeros(mesh.p.shape[1])])
+    meshio.write(path, meshio.Mesh(pts, [("triangle", mesh.t.T)], point_data=point_data or {}))
+
+
+def read_vtu(path: str) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Read points (2, n), triangles (3, m) and point data back from a VTU file."""
+    import meshio
+
+    m = meshio.read(path)
+    return m.points[:, :2].T.copy(), m.cells_dict["triangle"].T.copy(), dict(m.point_data)
