@@ -154,8 +154,7 @@ class FlowSolution:
         xq = fb.global_coordinates().value
         s = self._arclength(xq)
         order = np.argsort(s.ravel())
-        flat = lambda a: a.reshape(2, -1)[:, order]
-        return s.ravel()[order], flat(t_p), flat(t_v)
+        return s.ravel()[order], t_p.reshape(2, -1)[:, order], t_v.reshape(2, -1)[:, order]
 
     def _face_bases(self, face: str):
         facets = self.tube.mesh.boundaries[face]
@@ -186,7 +185,7 @@ class FlowSolution:
         return total, pres
 
     def stream_function(self) -> np.ndarray:
-        """Stokes stream function psi (P2 dofs of ``basis_u``'s scalar element), psi = 0 on the axis.
+        """Stokes stream function psi, P2 dofs of the scalar element; psi = 0 on the axis.
 
         ``u_x = (1/r) dpsi/dr``, ``u_r = -(1/r) dpsi/dx``: solved in the least-squares sense
         from ``grad psi = r (-u_r, u_x)``.
