@@ -149,9 +149,9 @@ class FlowSolution:
         G = du.grad  # (2, 2, nel, nqp): G[i, j] = d u_i / d x_j
         strain = G + np.swapaxes(G, 0, 1)
         # force on the obstacle = -(sigma . n_fluid) = p n - (grad u + grad u^T) n
-        t_p = ph.value[None] * n
+        t_p = np.asarray(ph)[None] * n
         t_v = -np.einsum("ij...,j...->i...", strain, n)
-        xq = fb.global_coordinates().value
+        xq = np.asarray(fb.global_coordinates())
         s = self._arclength(xq)
         order = np.argsort(s.ravel())
         return s.ravel()[order], t_p.reshape(2, -1)[:, order], t_v.reshape(2, -1)[:, order]
@@ -178,10 +178,10 @@ class FlowSolution:
             du = fb.interpolate(self.u)
             ph = pb.interpolate(self.p)
             G = du.grad
-            tx = ph.value * n[0] - ((G[0, 0] + G[0, 0]) * n[0] + (G[0, 1] + G[1, 0]) * n[1])
-            r = fb.global_coordinates().value[1]
+            tx = np.asarray(ph) * n[0] - ((G[0, 0] + G[0, 0]) * n[0] + (G[0, 1] + G[1, 0]) * n[1])
+            r = np.asarray(fb.global_coordinates())[1]
             total += 2 * math.pi * float(np.sum(tx * r * fb.dx))
-            pres += 2 * math.pi * float(np.sum(ph.value * n[0] * r * fb.dx))
+            pres += 2 * math.pi * float(np.sum(np.asarray(ph) * n[0] * r * fb.dx))
         return total, pres
 
     def stream_function(self) -> np.ndarray:

@@ -28,7 +28,18 @@ from skfem import MeshTri
 from .checks import positive
 from .geometry import Curve
 
-__all__ = ["MeshSpec", "TubeMesh", "tube_mesh", "read_vtu", "write_vtu"]
+__all__ = [
+    "MeshSpec",
+    "TubeMesh",
+    "tube_mesh",
+    "read_vtu",
+    "write_vtu",
+    "tube_from_mesh",
+    "BOUNDARY_TAGS",
+]
+
+#: Named boundaries, in the order of their integer tags in VTU files.
+BOUNDARY_TAGS = ("inlet", "outlet", "wall", "axis", "obstacle_up", "obstacle_down", "inner_tube")
 
 
 @dataclass(frozen=True)
@@ -187,10 +198,11 @@ class TubeMesh:
         col = _column(curve, self._t_curve, self._r_above)
         p = _place(col, self.x_in, self.x_out, *self._rows)
         p = p[:, self._keep]
-        signs = _orientation(p, self.mesh.t)
-        if np.any(signs <= 0):
+        # scikit-fem sorts the vertices of each triangle: compare with the original signs
+        flipped = _orientation(p, self.mesh.t) != _orientation(self.mesh.p, self.mesh.t)
+        if np.any(flipped):
             raise ValueError(
-                f"move_obstacle inverts {int(np.sum(signs <= 0))} triangles: "
+                f"move_obstacle inverts {int(np.sum(flipped))} triangles: "
                 "the new curve is too far from the one the mesh was built for"
             )
         return TubeMesh(
@@ -321,8 +333,6 @@ def tube_mesh(curve: Curve | None, spec: MeshSpec | None = None) -> TubeMesh:
         tris += [t1, t2]
     t = np.concatenate(tris, axis=1)
     p = p_all[:, keep]
-    flip = _orientation(p, t) < 0
-    t[[1, 2]] = np.where(flip, t[[2, 1]], t[[1, 2]])
     # C order: scikit-fem would otherwise copy (and log about it)
     p, t = np.ascontiguousarray(p), np.ascontiguousarray(t)
     mesh = MeshTri(p, t, validate=False)
@@ -364,17 +374,64 @@ def _named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x) -> dict[str, np.ndar
     }
 
 
-def write_vtu(path: str, mesh: MeshTri, point_data: dict[str, np.ndarray] | None = None) -> None:
-    """Write the mesh (z = 0) and vertex fields to a VTU file for ParaView."""
+def write_vtu(path: str, tube: TubeMesh, point_data: dict[str, np.ndarray] | None = None) -> None:
+    """Write the mesh (z = 0), its named boundaries and vertex fields to a VTU file.
+
+    The boundaries go in as line cells tagged by the cell field ``boundary`` (1, 2, ...
+    in the order of ``BOUNDARY_TAGS``): the slit faces share their midpoints, so they
+    could not be recovered from the geometry alone.
+    """
     import meshio
 
-    pts = np.column_stack([mesh.p.T, np.zeros(mesh.p.shape[1])])
-    meshio.write(path, meshio.Mesh(pts, [("triangle", mesh.t.T)], point_data=point_data or {}))
+    m = tube.mesh
+    pts = np.column_stack([m.p.T, np.zeros(m.p.shape[1])])
+    lines, tags = [], []
+    for k, name in enumerate(BOUNDARY_TAGS, start=1):
+        if name in m.boundaries:
+            f = m.facets[:, m.boundaries[name]].T
+            lines.append(f)
+            tags.append(np.full(len(f), k))
+    cells = [("triangle", m.t.T)]
+    cell_data = {"boundary": [np.zeros(m.t.shape[1], dtype=np.int64)]}
+    if lines:
+        cells.append(("line", np.vstack(lines)))
+        cell_data["boundary"].append(np.concatenate(tags))
+    meshio.write(path, meshio.Mesh(pts, cells, point_data=point_data or {}, cell_data=cell_data))
 
 
-def read_vtu(path: str) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-    """Read points (2, n), triangles (3, m) and point data back from a VTU file."""
+def read_vtu(path: str) -> tuple[MeshTri, dict[str, np.ndarray]]:
+    """Read a mesh written by :func:`write_vtu`: the MeshTri with its boundaries, point data."""
     import meshio
 
-    m = meshio.read(path)
-    return m.points[:, :2].T.copy(), m.cells_dict["triangle"].T.copy(), dict(m.point_data)
+    r = meshio.read(path)
+    p = np.ascontiguousarray(r.points[:, :2].T)
+    t = np.ascontiguousarray(r.cells_dict["triangle"].T)
+    mesh = MeshTri(p, t, validate=False)
+    lines = r.cells_dict.get("line")
+    if lines is not None:
+        tags = r.cell_data_dict["boundary"]["line"]
+        index = {tuple(sorted(f)): k for k, f in enumerate(mesh.facets.T)}
+        named = {}
+        for k, name in enumerate(BOUNDARY_TAGS, start=1):
+            sel = lines[tags == k]
+            if len(sel):
+                named[name] = np.array(sorted(index[tuple(sorted(f))] for f in sel))
+        mesh = mesh.with_boundaries(named)
+    return mesh, dict(r.point_data)
+
+
+def tube_from_mesh(mesh: MeshTri) -> TubeMesh:
+    """Wrap a mesh read back from disk; the obstacle curve is rebuilt from its upstream face."""
+    f = mesh.facets[:, mesh.boundaries["obstacle_up"]]
+    nodes = np.unique(f)
+    pts = mesh.p[:, nodes].T
+    curve = Curve(pts[np.argsort(pts[:, 1])])
+    return TubeMesh(
+        mesh,
+        curve,
+        MeshSpec(),
+        np.array([]),
+        np.array([]),
+        (0, 0),
+        (np.empty((0, 0)), np.empty((0, 0))),
+    )

@@ -1,0 +1,148 @@
+"""Axisymmetric Stokes: exact solutions, Van Dyke's series, consistency of the drag, the mesher."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skfsi import theory
+from skfsi.flow import drag, obstacle_curve, solve_stokes
+from skfsi.geometry import Curve, cap, disk, polyline
+from skfsi.mesh import MeshSpec, read_vtu, tube_from_mesh, tube_mesh, write_vtu
+
+MESHES = Path(__file__).parents[1] / "meshes"
+FINE = MeshSpec(h_rim=0.00025)  # rim-resolved: Van Dyke to ~1e-4 at delta = 0.2
+
+
+def van_dyke(delta):
+    """Drag of a disk translating in a tube / (16 mu U a): Van Dyke's series alone."""
+    return sum(c * delta**n for n, c in enumerate(theory.VAN_DYKE_D)) / (1 - delta) ** 2
+
+
+def test_poiseuille_is_reproduced_to_round_off():
+    tube = tube_mesh(None)
+    sol = solve_stokes(tube, walls=("wall",))
+    b = sol.basis_u
+    ix, ir = b.nodal_dofs[0], b.nodal_dofs[1]
+    r = tube.mesh.p[1]
+    assert np.abs(sol.u[ix] - (1 - r**2)).max() < 1e-11
+    assert np.abs(sol.u[ir]).max() < 1e-11
+    # dp/dx = -4 mu Umax / Rc^2, and p = 0 at the outlet (natural condition)
+    length = tube.x_out - tube.x_in
+    assert sol.pressure_drop() == pytest.approx(4 * length, rel=1e-12)
+    x = tube.mesh.p[0]
+    assert np.abs(sol.p - 4 * (tube.x_out - x)).max() < 1e-9
+
+
+def test_translating_disk_matches_van_dyke():
+    """Van Dyke's problem itself: the FE agrees with his series to 1e-4 at delta = 0.2."""
+    sol = solve_stokes(tube_mesh(disk(0.2), FINE), translating=True)
+    assert -sol.drag / (16 * 0.2) == pytest.approx(van_dyke(0.2), rel=2e-4)
+
+
+def test_disk_in_poiseuille_flow_matches_the_series_at_small_delta():
+    sol = drag(0.2, spec=FINE)
+    assert sol.gamma == pytest.approx(theory.gamma(0.2), rel=5e-4)
+    # and tends to the unbounded broadside disk, D = 16 mu U a, as delta -> 0
+    small = drag(0.05, spec=FINE)
+    assert small.gamma == pytest.approx(theory.gamma(0.05), rel=1e-3)
+    assert abs(small.gamma - 1) < 0.12
+
+
+def test_wakiya_factor_is_only_leading_order():
+    """Finding: Poiseuille / translating drag ratio at delta = 0.6 is 0.779, not 1 - 2 delta^2/3.
+
+    The paper's eq. 2 multiplies Van Dyke's translating-disk series by Faxen's
+    (1 - 2 delta^2 / 3) = 0.760; the FE ratio, in which mesh errors cancel, is 0.779, so
+    eq. 2 underestimates dp_W by 2.5 % here.
+    """
+    tube = tube_mesh(disk(0.6), FINE)
+    ratio = solve_stokes(tube).drag / -solve_stokes(tube, translating=True).drag
+    assert ratio == pytest.approx(0.7790, abs=5e-4)
+    assert ratio > (1 - 2 * 0.36 / 3) * 1.02
+
+
+def test_reaction_and_traction_drag_agree():
+    sol = drag(0.6)
+    assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
+    fine = drag(0.6, spec=FINE)
+    # the consistent reaction converges faster than the traction integral at the rim
+    assert abs(sol.drag - fine.drag) < abs(sol.drag_traction - fine.drag)
+    # the pressure integral alone misses the (small) viscous part of the axial force
+    assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
+
+
+def test_traction_integrates_to_the_force():
+    sol = drag(0.6, theta=math.radians(40))
+    total = 0.0
+    for face in ("obstacle_up", "obstacle_down"):
+        s, tp, tv = sol.traction(face)
+        assert np.all(np.diff(s) >= 0) and s[-1] == pytest.approx(sol.tube.curve.length, rel=1e-2)
+        assert tp.shape == tv.shape == (2, s.size)
+    total = sol.force_by_traction()[0]
+    assert total == pytest.approx(sol.drag_traction, rel=1e-12)
+
+
+def test_series_fails_as_delta_tends_to_one():
+    """The truncated series underestimates the drag badly near delta = 1 (lubrication)."""
+    sol = drag(0.9)
+    assert sol.gamma > 1.2 * theory.gamma(0.9)
+
+
+def test_move_obstacle_keeps_topology_and_matches_a_fresh_mesh():
+    c0 = cap(0.6 / math.sin(math.radians(40)), math.radians(40))
+    c1 = cap(0.6 / math.sin(math.radians(35)), math.radians(35))
+    tube = tube_mesh(c0)
+    moved = tube.move_obstacle(c1)
+    assert np.array_equal(moved.mesh.t, tube.mesh.t)
+    for name, facets in tube.mesh.boundaries.items():
+        assert np.array_equal(moved.mesh.boundaries[name], facets)
+    fresh = solve_stokes(tube_mesh(c1)).gamma
+    assert solve_stokes(moved).gamma == pytest.approx(fresh, rel=2e-3)
+
+
+def test_move_obstacle_rejects_bad_moves():
+    tube = tube_mesh(disk(0.6))
+    far = polyline(np.column_stack([np.full(50, 3.5), np.linspace(0, 0.6, 50)]))
+    with pytest.raises(ValueError, match="leaves"):
+        tube.move_obstacle(far)
+    folded = polyline([[0, 0], [0.1, 0.4], [0.3, 0.3], [0.2, 0.5]])  # r not monotone
+    with pytest.raises(ValueError, match="r increasing"):
+        tube.move_obstacle(folded)
+    # rows follow the column, so even a rim bent nearly parallel to the axis does not
+    # invert a triangle: only the r-ordering of the column nodes could
+    r = np.linspace(0, 0.6, 200)
+    bent = tube.move_obstacle(polyline(np.column_stack([-10 * np.maximum(r - 0.55, 0), r])))
+    assert bent.quality()["min_angle_deg"] > 0
+
+
+def test_reference_meshes_reproduce_the_drag(tmp_path):
+    for name, theta in (("disk_delta0.6", None), ("cap_theta40_delta0.6", math.radians(40))):
+        mesh, _ = read_vtu(str(MESHES / f"{name}.vtu"))
+        from_file = solve_stokes(tube_from_mesh(mesh)).gamma
+        assert from_file == pytest.approx(drag(0.6, theta).gamma, rel=1e-12)
+    sol = drag(0.6)
+    write_vtu(str(tmp_path / "s.vtu"), sol.tube, {"p": sol.p})
+    mesh, data = read_vtu(str(tmp_path / "s.vtu"))
+    assert np.array_equal(mesh.t, sol.tube.mesh.t) and np.allclose(data["p"], sol.p)
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: obstacle_curve(1.0), "^delta "),
+        (lambda: obstacle_curve(1.2), "^delta "),
+        (lambda: obstacle_curve(-0.1), "^delta "),
+        (lambda: obstacle_curve(0.6, theta=2.0), "^theta "),
+        (lambda: Curve(np.array([[0.0, 0.1], [0.0, 0.5]])), "start on the axis"),
+        (lambda: Curve(np.array([[0.0, 0.0], [0.1, 0.3], [0.2, -0.1]])), "crosses"),
+        (lambda: polyline([[0, 0], [0.2, 0.2], [0.2, 0.4], [-0.1, 0.1], [0.3, 0.3]]), "itself"),
+        (lambda: tube_mesh(polyline([[0, 0], [0.1, 1.2]])), "inside the tube"),
+        (lambda: MeshSpec(growth=1.0), "^growth "),
+        (lambda: MeshSpec(h_rim=-1.0), "^h_rim "),
+    ],
+)
+def test_bad_geometry_is_refused(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
