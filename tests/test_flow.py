@@ -146,3 +146,11 @@ def test_reference_meshes_reproduce_the_drag(tmp_path):
 def test_bad_geometry_is_refused(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_inlet_and_outlet_are_long_enough():
+    """Doubling the default inlet and outlet lengths changes the drag by < 1e-4."""
+    base = drag(0.6).drag
+    spec = MeshSpec()
+    longer = drag(0.6, spec=MeshSpec(L_in=2 * spec.L_in, L_out=2 * spec.L_out)).drag
+    assert abs(longer / base - 1) < 1e-4

@@ -1,0 +1,76 @@
+"""Performance of the Stokes solver (issue 3, item 4). Prints medians; writes bench_flow.csv.
+
+The delta = 0.6 disk with the default mesh: mesh + assembly + solve, median of 5 runs,
+dofs, peak memory, where the time goes; and a re-solve after ``move_obstacle``.
+"""
+
+import logging
+import math
+import resource
+import time
+
+import numpy as np
+from _common import machine, parser, write_csv
+
+from skfsi.flow import drag, obstacle_curve, solve_stokes
+from skfsi.mesh import MeshSpec
+
+logging.getLogger("skfem").setLevel(logging.ERROR)
+REFERENCE = 5.4048  # Richardson estimate, validation/flow_disks.py (+- 0.002)
+
+
+def main() -> None:
+    args = parser(__doc__).parse_args()
+    n = 3 if args.quick else 5
+    rows = []
+    for h in (0.002, 0.001, 0.0007):
+        spec = MeshSpec(h_rim=h)
+        drag(0.6, spec=spec)
+        runs = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            sol = drag(0.6, spec=spec)
+            runs.append((time.perf_counter() - t0, dict(sol.seconds)))
+        total = float(np.median([r[0] for r in runs]))
+        stages = {k: float(np.median([r[1][k] for r in runs])) for k in runs[0][1]}
+        err = abs(sol.gamma / REFERENCE - 1)
+        print(
+            f"h_rim={h}: {total * 1e3:.0f} ms median of {n} (mesh {stages['mesh'] * 1e3:.0f}, "
+            f"assembly {stages['assemble'] * 1e3:.0f}, solve {stages['solve'] * 1e3:.0f}, "
+            f"post {stages['post'] * 1e3:.0f}), {sol.dofs} dofs, error {err:.1e}"
+        )
+        rows.append(
+            dict(
+                case=f"delta=0.6 h_rim={h}",
+                seconds=total,
+                dofs=sol.dofs,
+                rel_error=err,
+                **{f"s_{k}": v for k, v in stages.items()},
+            )
+        )
+    tube = sol.tube
+    moved_curve = obstacle_curve(0.6, math.radians(10))
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        solve_stokes(tube.move_obstacle(moved_curve))
+        ts.append(time.perf_counter() - t0)
+    print(f"move_obstacle + re-solve: {np.median(ts) * 1e3:.0f} ms median")
+    rows.append(
+        dict(
+            case="move_obstacle + re-solve",
+            seconds=float(np.median(ts)),
+            dofs=sol.dofs,
+            rel_error="",
+        )
+    )
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak memory (process): {peak:.0f} MB; machine: {machine()}")
+    for r in rows:
+        r["peak_MB"] = peak
+        r["machine"] = machine()
+    write_csv(args.out / "bench_flow.csv", rows)
+
+
+if __name__ == "__main__":
+    main()
