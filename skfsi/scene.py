@@ -32,6 +32,7 @@ __all__ = [
     "H_OVER_R_MIN",
     "STOKES_RE_LIMIT",
     "BISTABILITY_THRESHOLD",
+    "bistability_threshold",
 ]
 
 #: h/R above which first-order (Kirchhoff-Love) thin-shell theory is strained.
@@ -43,8 +44,15 @@ H_OVER_R_MIN = 1e-6
 #: inertia negligible for a disk in a tube.
 STOKES_RE_LIMIT = 2.0
 #: theta / sqrt(h/R) below which a free-rim cap does not stay inverted at zero load,
-#: for nu = 0.5 (the paper quotes 3.1 after Pezzulla et al. 2018).
-BISTABILITY_THRESHOLD = 3.1
+#: measured with skfsi's shell model (``validation/shell_benchmarks.py``, independent of
+#: h/R): 3.31 for nu = 0.5 and 3.01 for nu = 0.3. The paper quotes 3.1.
+BISTABILITY_THRESHOLD = 3.31
+
+
+def bistability_threshold(nu: float) -> float:
+    """Measured bistability threshold of theta / sqrt(h/R) (linear in nu through 0.3 and 0.5)."""
+    return 3.01 + (BISTABILITY_THRESHOLD - 3.01) * (nu - 0.3) / 0.2
+
 
 MM = 1e-3
 MPA = 1e6
@@ -101,9 +109,10 @@ class Shell:
         )
         if h / R > THIN_SHELL_LIMIT:
             _warn(f"h/R = {h / R:.4g} > {THIN_SHELL_LIMIT}: thin-shell theory is strained")
-        if self.bistability < BISTABILITY_THRESHOLD:
+        threshold = bistability_threshold(self.nu)
+        if self.bistability < threshold:
             _warn(
-                f"theta/sqrt(h/R) = {self.bistability:.4g} < {BISTABILITY_THRESHOLD}: "
+                f"theta/sqrt(h/R) = {self.bistability:.4g} < {threshold:.3g}: "
                 "the shell is not bistable and will not stay snapped"
             )
 

@@ -204,3 +204,25 @@ def test_random_scenes_fail_cleanly(p):
     assert 0 < sc.delta < 1 and sc.fluid.mu > 0 and sc.flow.Umax > 0
     assert sc.xi is None or 0 < sc.xi < 1
     assert math.isfinite(sc.cauchy) and math.isfinite(sc.reynolds)
+
+
+def test_bistability_warning_uses_the_measured_threshold():
+    from skfsi.scene import bistability_threshold
+
+    assert bistability_threshold(0.5) == pytest.approx(3.31)
+    assert bistability_threshold(0.3) == pytest.approx(3.01)
+    h_over_R = 0.01
+    with pytest.warns(SkfsiWarning, match="not bistable"):
+        _scene(R=0.015, h=0.015 * h_over_R, theta=3.2 * math.sqrt(h_over_R))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SkfsiWarning)
+        _scene(R=0.015, h=0.015 * h_over_R, theta=3.2 * math.sqrt(h_over_R), nu=0.3)
+
+
+def test_measured_threshold_matches_the_shell_model():
+    """The constant is what the shell model gives (bisection to 1e-3)."""
+    from skfsi.shell import CapModel, is_bistable
+
+    hr = 0.01
+    assert is_bistable(CapModel(theta=3.33 * math.sqrt(hr), h_over_R=hr, elements=48))[0]
+    assert not is_bistable(CapModel(theta=3.29 * math.sqrt(hr), h_over_R=hr, elements=48))[0]
