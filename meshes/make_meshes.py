@@ -3,8 +3,11 @@
 import math
 from pathlib import Path
 
+import numpy as np
+
 from skfsi.flow import obstacle_curve
-from skfsi.mesh import MeshSpec, tube_mesh, write_vtu
+from skfsi.geometry import Curve, cap
+from skfsi.mesh import InnerWall, MeshSpec, tube_mesh, write_vtu
 
 HERE = Path(__file__).parent
 
@@ -16,3 +19,19 @@ for name, theta in (("disk_delta0.6", None), ("cap_theta40_delta0.6", math.radia
         f"{name}: {q['vertices']} vertices, {q['triangles']} triangles, "
         f"min angle {q['min_angle_deg']:.2f} deg, max aspect {q['max_aspect_ratio']:.0f}"
     )
+
+# the coaxial valve, xi = 0.76, rigid cap theta = 53 deg, inner tube 10 Rc long, starting
+# where the inverted cap's rim lies (the paper's SI)
+xi, theta = 0.76, math.radians(53)
+R = xi / math.sin(theta)
+depth = R * (1 - math.cos(theta))
+s = np.linspace(0, theta, 400)
+states = {
+    "open": cap(R, theta),
+    "closed": Curve(np.column_stack([R * (1 - np.cos(s)), R * np.sin(s)])),
+}
+for state, curve in states.items():
+    tube = tube_mesh(curve, MeshSpec(), InnerWall(xi, depth, depth + 10.0))
+    name = f"valve_xi0.76_{state}"
+    write_vtu(str(HERE / f"{name}.vtu"), tube)
+    print(f"{name}: {tube.quality()['triangles']} triangles")

@@ -247,6 +247,35 @@ def _drag_run(args: argparse.Namespace) -> Result:
     return out
 
 
+# --- valve ------------------------------------------------------------------
+
+
+def _valve_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--xi", type=float, default=0.76, help="inner tube radius ratio Ri/Rc (0.76)")
+    p.add_argument(
+        "--theta-deg",
+        type=float,
+        default=53.0,
+        help="opening of the rigid cap, deg (53, the paper's shell for xi = 0.76)",
+    )
+    p.add_argument("--L", type=float, default=10.0, help="inner tube length / Rc (10)")
+    p.add_argument("--h-rim", type=float, default=None, help="element size at the rim / Rc")
+
+
+def _valve_run(args: argparse.Namespace) -> Result:
+    import math
+
+    from .flow import valve
+    from .mesh import MeshSpec
+
+    spec = MeshSpec() if args.h_rim is None else MeshSpec(h_rim=args.h_rim)
+    res = valve(args.xi, math.radians(args.theta_deg), args.L, spec)
+    out: Result = dict(res.__dict__)
+    out["theta_deg"] = args.theta_deg
+    del out["theta"]
+    return out
+
+
 Command = tuple[
     str, str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], Result]
 ]
@@ -269,6 +298,12 @@ COMMANDS: list[Command] = [
         "drag and mean pressure drop of a rigid disk or cap in Poiseuille flow (Stokes FE)",
         _drag_arguments,
         _drag_run,
+    ),
+    (
+        "valve",
+        "pressure-drop jump S of the coaxial snapping valve, rigid caps (Stokes FE)",
+        _valve_arguments,
+        _valve_run,
     ),
 ]
 

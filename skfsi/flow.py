@@ -47,9 +47,17 @@ from skfem.helpers import ddot, div, grad
 
 from .checks import ConvergenceError, in_range
 from .geometry import Curve, cap, disk
-from .mesh import MeshSpec, TubeMesh, tube_mesh
+from .mesh import InnerWall, MeshSpec, TubeMesh, tube_mesh
 
-__all__ = ["FlowSolution", "solve_stokes", "obstacle_curve", "drag", "OBSTACLE_FACES"]
+__all__ = [
+    "FlowSolution",
+    "ValveResult",
+    "solve_stokes",
+    "obstacle_curve",
+    "drag",
+    "valve",
+    "OBSTACLE_FACES",
+]
 
 OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
 
@@ -332,3 +340,72 @@ def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None)
     sol = solve_stokes(tube)
     sol.seconds["mesh"] = t_mesh
     return sol
+
+
+@dataclass(frozen=True)
+class ValveResult:
+    """The coaxial valve of Fig. 5 with rigid caps (dimensionless, lengths in Rc).
+
+    Attributes
+    ----------
+    S_bar : float
+        ``(dp_a - dp_b) / L`` over ``mu Umax / Rc^2``: the inlet-to-outlet pressure drop
+        after snapping (inverted cap closing the inner tube) minus before, per tube length.
+    S_bar_theory : float
+        Eq. 4 (with the sign of the derivation), :func:`skfsi.theory.valve_S_bar`.
+    entrance : float
+        ``(S_bar - S_bar_theory) L``: the part of the pressure-drop jump that does not
+        grow with the tube length (entrance and exit losses, the cap's own drag).
+    dp_before, dp_after : float
+        The two pressure drops, / (mu Umax / Rc).
+    """
+
+    xi: float
+    theta: float
+    L: float
+    S_bar: float
+    S_bar_theory: float
+    entrance: float
+    dp_before: float
+    dp_after: float
+    dofs: int
+    seconds: float
+
+
+def valve(xi: float, theta: float, L: float = 10.0, spec: MeshSpec | None = None) -> ValveResult:
+    """Pressure-drop jump of the snapping valve, from two rigid-cap Stokes solves.
+
+    The cap's rim sits on the inner tube's radius (``R_p = Ri``); the tube starts where
+    the inverted cap's rim lies, as in the paper's SI, so that the snapped cap closes it.
+    """
+    from . import theory
+
+    t0 = time.perf_counter()
+    xi = in_range("xi", xi, 0.0, 1.0, why="the inner tube must fit inside the channel")
+    theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
+    if not L > 0:
+        raise ValueError(f"L = {L} is outside the allowed range (0, inf)")
+    R = xi / math.sin(theta)
+    depth = R * (1.0 - math.cos(theta))
+    wall = InnerWall(xi, depth, depth + L)
+    s = np.linspace(0.0, theta, 400)
+    inverted = Curve(np.column_stack([R * (1.0 - np.cos(s)), R * np.sin(s)]))
+    drops, dofs = [], 0
+    for curve in (cap(R, theta), inverted):
+        sol = solve_stokes(tube_mesh(curve, spec, wall))
+        drops.append(sol.pressure_drop())
+        dofs = max(dofs, sol.dofs)
+    S_bar = (drops[1] - drops[0]) / L
+    S_th = theory.valve_S_bar(xi)
+    return ValveResult(
+        xi,
+        theta,
+        L,
+        S_bar,
+        S_th,
+        (S_bar - S_th) * L,
+        drops[0],
+        drops[1],
+        dofs,
+        time.perf_counter() - t0,
+    )

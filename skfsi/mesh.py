@@ -29,6 +29,7 @@ from .checks import positive
 from .geometry import Curve
 
 __all__ = [
+    "InnerWall",
     "MeshSpec",
     "TubeMesh",
     "tube_mesh",
@@ -37,6 +38,9 @@ __all__ = [
     "tube_from_mesh",
     "BOUNDARY_TAGS",
 ]
+
+#: Largest element along an inner tube, in units of the annulus gap Rc - Ri.
+MAX_ALONG_TUBE = 4.0
 
 #: Named boundaries, in the order of their integer tags in VTU files.
 BOUNDARY_TAGS = ("inlet", "outlet", "wall", "axis", "obstacle_up", "obstacle_down", "inner_tube")
@@ -88,6 +92,40 @@ class MeshSpec:
             self.L_out,
             None if self.n_x is None else int(round(self.n_x * factor)),
         )
+
+
+@dataclass(frozen=True)
+class InnerWall:
+    """A coaxial zero-thickness inner tube of radius ``Ri`` from ``x_start`` to ``x_end`` (in Rc).
+
+    The obstacle's rim must lie on the tube's radius (the paper's valve: R_p = Ri), at or
+    upstream of ``x_start``; with the rim exactly at ``x_start`` the obstacle closes the
+    tube (the snapped valve).
+    """
+
+    Ri: float
+    x_start: float
+    x_end: float
+
+    def __post_init__(self) -> None:
+        from .checks import in_range
+
+        in_range("xi", self.Ri, 0.0, 1.0, why="the inner tube must fit inside the channel")
+        if not self.x_end > self.x_start:
+            raise ValueError(f"x_end = {self.x_end} must be downstream of x_start = {self.x_start}")
+
+
+def _two_sided(length: np.ndarray, h_a: np.ndarray, h_b: float, n: int) -> np.ndarray:
+    """Per row, n+1 points on [0, length]: geometric from both ends (n even)."""
+    half = n // 2
+    a = _geometric_rows(np.broadcast_to(h_a, length.shape).copy(), length / 2, half)
+    b = _geometric_rows(np.full(length.shape, h_b), length / 2, n - half)
+    return np.concatenate([a, length[:, None] - b[:, ::-1][:, 1:]], axis=1)
+
+
+def _count(length: float, h0: float, growth: float) -> int:
+    """Elements for a geometric progression from h0 at ``growth`` to cover ``length``."""
+    return max(2, int(np.ceil(np.log1p(length * (growth - 1) / h0) / np.log(growth))))
 
 
 def _graded(length: float, h0: float, growth: float, h_max: float) -> np.ndarray:
@@ -194,6 +232,8 @@ class TubeMesh:
         stay where they are). Raises ``ValueError`` if the new curve leaves the tube or
         a triangle is inverted.
         """
+        if self.inner is not None:
+            raise ValueError("move_obstacle does not support meshes with an inner tube")
         _check_curve(curve, self.x_in, self.x_out)
         col = _column(curve, self._t_curve, self._r_above)
         p = _place(col, self.x_in, self.x_out, *self._rows)
@@ -222,6 +262,7 @@ class TubeMesh:
         )
 
     _keep: np.ndarray = field(default=None, repr=False)
+    inner: InnerWall | None = None
 
 
 def _check_curve(curve: Curve, x_in: float | None = None, x_out: float | None = None) -> None:
@@ -271,9 +312,25 @@ def _orientation(p: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.sign((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
 
 
-def tube_mesh(curve: Curve | None, spec: MeshSpec | None = None) -> TubeMesh:
-    """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty)."""
+def tube_mesh(
+    curve: Curve | None, spec: MeshSpec | None = None, inner: InnerWall | None = None
+) -> TubeMesh:
+    """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty).
+
+    ``inner`` adds a coaxial inner tube downstream of the obstacle (a second slit, along
+    the rim's grid row); such meshes do not support :meth:`TubeMesh.move_obstacle`.
+    """
     spec = MeshSpec() if spec is None else spec
+    if inner is not None:
+        if curve is None or abs(curve.rim[1] - inner.Ri) > 1e-9:
+            raise ValueError("the inner tube radius Ri must equal the obstacle's rim radius")
+        if inner.x_start < curve.rim[0] - 1e-12:
+            raise ValueError("the inner tube must start at or downstream of the obstacle's rim")
+        if (
+            np.any(curve.points[:, 0] > inner.x_start + 1e-12)
+            and inner.x_start > curve.rim[0] + 1e-12
+        ):
+            raise ValueError("the inner tube overlaps the obstacle")
     if curve is None:
         t_curve = np.array([0.0])
         r_above = _graded(1.0, spec.h_max / 2, spec.growth, spec.h_max)
@@ -301,7 +358,38 @@ def tube_mesh(curve: Curve | None, spec: MeshSpec | None = None) -> TubeMesh:
         h_first = spec.h_rim if curve is not None else spec.h_max / 2
         n_x = int(np.ceil(np.log1p(far * (spec.growth - 1) / h_first) / np.log(spec.growth)))
     up = _geometric_rows(h0, col[:, 0] - x_in, n_x) / (col[:, 0] - x_in)[:, None]
-    down = _geometric_rows(h0, x_out - col[:, 0], n_x) / (x_out - col[:, 0])[:, None]
+    tube_i = None
+    if inner is None:
+        down = _geometric_rows(h0, x_out - col[:, 0], n_x) / (x_out - col[:, 0])[:, None]
+        n_d = n_x
+    else:
+        # downstream rows: column -> tube start -> tube end -> outlet, with grid columns at
+        # the tube's two lips (singular like the rim) common to all rows
+        x_out = inner.x_end + spec.L_out
+        h_lip = spec.h_rim
+        attached = inner.x_start <= curve.rim[0] + 1e-12
+        parts, n1 = [], 0
+        start = col[:, 0]
+        if not attached:
+            L1 = inner.x_start - col[:, 0]
+            n1 = 2 * _count(L1.max() / 2, h_lip, spec.growth)
+            parts.append(col[:, 0][:, None] + _two_sided(L1, h0, h_lip, n1))
+            start = np.full(col.shape[0], inner.x_start)
+        L2 = inner.x_end - start
+        # along the tube, sizes grow from both lips up to MAX_ALONG_TUBE: in the narrow
+        # annulus of a valve (1 - xi = 0.05), longer elements lose the lubrication flow
+        half = _graded(L2.max() / 2, h_lip, spec.growth, MAX_ALONG_TUBE * (1 - inner.Ri))
+        frac = np.concatenate([half, L2.max() - half[::-1][1:]]) / L2.max()
+        n2 = frac.size - 1
+        seg2 = start[:, None] + frac[None, :] * L2[:, None]
+        parts.append(seg2 if not parts else seg2[:, 1:])
+        L3 = np.full(col.shape[0], spec.L_out)
+        n3 = _count(spec.L_out, h_lip, spec.growth)
+        parts.append(inner.x_end + _geometric_rows(np.full(col.shape[0], h_lip), L3, n3)[:, 1:])
+        xd = np.concatenate(parts, axis=1)
+        n_d = xd.shape[1] - 1
+        down = (xd - col[:, 0][:, None]) / (x_out - col[:, 0])[:, None]
+        tube_i = (n1, n1 + n2)
     p_all = _place(col, x_in, x_out, up, down)
     nu = (M + 1) * (n_x + 1)  # upstream node count; block index (j, i)
 
@@ -309,61 +397,96 @@ def tube_mesh(curve: Curve | None, spec: MeshSpec | None = None) -> TubeMesh:
         return j * (n_x + 1) + i
 
     def dn_id(j, i):
-        return nu + j * (n_x + 1) + i
+        return nu + j * (n_d + 1) + i
 
-    # merge: downstream column nodes at and above the rim are the upstream ones
+    # merge: downstream column nodes at and above the rim are the upstream ones. A cap
+    # whose rim closes an inner tube keeps a separate rim node for the tube's inside:
+    # cap and tube are then one wall, and no pressure dof (P1, at vertices) couples the
+    # closed tube to the outside through the rim point (a shared one lets ~3 % of the
+    # flow leak into the tube, see tests/test_flow.py).
+    sealed = tube_i is not None and tube_i[0] == 0
+    first = J + 1 if sealed else J
     remap = np.arange(p_all.shape[1])
-    for j in range(J, M + 1):
+    for j in range(first, M + 1):
         remap[dn_id(j, 0)] = up_id(j, n_x)
-    keep = np.setdiff1d(np.arange(p_all.shape[1]), [dn_id(j, 0) for j in range(J, M + 1)])
+    keep = np.setdiff1d(np.arange(p_all.shape[1]), [dn_id(j, 0) for j in range(first, M + 1)])
     new_index = -np.ones(p_all.shape[1], dtype=np.int64)
     new_index[keep] = np.arange(keep.size)
     remap = new_index[remap]
 
+    p = p_all[:, keep]
+    dup = {}
+    if tube_i is not None:
+        # the inner tube's nodes strictly between its lips get a second copy, used by
+        # the elements above the tube (the annulus side)
+        lip_a, lip_b = tube_i
+        for i in range(lip_a + 1, lip_b):
+            dup[int(remap[dn_id(J, i)])] = p.shape[1] + len(dup)
+        extra = p[:, list(dup)]
+        p = np.concatenate([p, extra], axis=1)
+        if sealed:  # above the tube, the closed rim's elements use the shared rim node
+            dup[int(remap[dn_id(J, 0)])] = int(remap[up_id(J, n_x)])
     tris = []
-    for ids in (up_id, dn_id):
-        j, i = np.meshgrid(np.arange(M), np.arange(n_x), indexing="ij")
+    for ids, n_i in ((up_id, n_x), (dn_id, n_d)):
+        j, i = np.meshgrid(np.arange(M), np.arange(n_i), indexing="ij")
         a, b = ids(j, i), ids(j, i + 1)
         c, e = ids(j + 1, i + 1), ids(j + 1, i)
         a, b, c, e = (remap[v].ravel() for v in (a, b, c, e))
-        pa, pb, pc, pe = (p_all[:, keep][:, v] for v in (a, b, c, e))
+        if ids is dn_id and dup:
+            above = (j == J).ravel()
+            a = np.where(above, [dup.get(int(v), int(v)) for v in a], a)
+            b = np.where(above, [dup.get(int(v), int(v)) for v in b], b)
+        pa, pb, pc, pe = (p[:, v] for v in (a, b, c, e))
         short = np.linalg.norm(pa - pc, axis=0) <= np.linalg.norm(pb - pe, axis=0)
         t1 = np.where(short, [a, b, c], [a, b, e])
         t2 = np.where(short, [a, c, e], [b, c, e])
         tris += [t1, t2]
     t = np.concatenate(tris, axis=1)
-    p = p_all[:, keep]
     # C order: scikit-fem would otherwise copy (and log about it)
     p, t = np.ascontiguousarray(p), np.ascontiguousarray(t)
     mesh = MeshTri(p, t, validate=False)
-    mesh = mesh.with_boundaries(_named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x))
+    named = _named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x, n_d, sealed)
+    if tube_i is not None:
+        lip_a, lip_b = tube_i
+        inside = [int(remap[dn_id(J, i)]) for i in range(lip_a, lip_b + 1)]
+        outside = [dup.get(inside[0], inside[0]), *(dup[v] for v in inside[1:-1]), inside[-1]]
+        named["inner_tube"] = np.union1d(_facets_along(mesh, inside), _facets_along(mesh, outside))
+    mesh = mesh.with_boundaries(named)
     rows = (up, down)
-    return TubeMesh(mesh, curve, spec, t_curve, r_above, (n_x, n_x), rows, _keep=keep)
+    return TubeMesh(mesh, curve, spec, t_curve, r_above, (n_x, n_d), rows, _keep=keep, inner=inner)
 
 
-def _named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x) -> dict[str, np.ndarray]:
-    """Boundary facets by the grid indices of their nodes (the slit faces share midpoints)."""
+def _facets_along(mesh: MeshTri, nodes: list[int]) -> np.ndarray:
+    """Boundary facets joining consecutive ``nodes``."""
     f = mesh.facets
-    bnd = mesh.boundary_facets()
-    fset = {tuple(sorted(f[:, k])): k for k in bnd}
+    fset = {tuple(sorted(f[:, k])): k for k in mesh.boundary_facets()}
+    out = []
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        k = fset.get(tuple(sorted((int(a), int(b)))))
+        if k is not None:
+            out.append(k)
+    return np.array(sorted(out), dtype=np.int64)
+
+
+def _named_boundaries(
+    mesh, remap, up_id, dn_id, J, M, n_x, n_d, sealed: bool = False
+) -> dict[str, np.ndarray]:
+    """Boundary facets by the grid indices of their nodes (the slit faces share midpoints)."""
 
     def facets(nodes: list[int]) -> np.ndarray:
-        out = []
-        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
-            k = fset.get(tuple(sorted((int(a), int(b)))))
-            if k is not None:
-                out.append(k)
-        return np.array(sorted(out), dtype=np.int64)
+        return _facets_along(mesh, nodes)
 
     face_up = [remap[up_id(j, n_x)] for j in range(J + 1)]
-    face_dn = [remap[dn_id(j, 0)] if j < J else remap[up_id(j, n_x)] for j in range(J + 1)]
+    face_dn = [
+        remap[dn_id(j, 0)] if j < J or sealed else remap[up_id(j, n_x)] for j in range(J + 1)
+    ]
     inlet = [remap[up_id(j, 0)] for j in range(M + 1)]
-    outlet = [remap[dn_id(j, n_x)] for j in range(M + 1)]
+    outlet = [remap[dn_id(j, n_d)] for j in range(M + 1)]
     wall = [remap[up_id(M, i)] for i in range(n_x + 1)] + [
-        remap[dn_id(M, i)] for i in range(1, n_x + 1)
+        remap[dn_id(M, i)] for i in range(1, n_d + 1)
     ]
     axis_up = [remap[up_id(0, i)] for i in range(n_x + 1)]
-    axis_dn = [remap[dn_id(0, i)] for i in range(n_x + 1)]
+    axis_dn = [remap[dn_id(0, i)] for i in range(n_d + 1)]
     return {
         "inlet": facets(inlet),
         "outlet": facets(outlet),

@@ -154,3 +154,68 @@ def test_inlet_and_outlet_are_long_enough():
     spec = MeshSpec()
     longer = drag(0.6, spec=MeshSpec(L_in=2 * spec.L_in, L_out=2 * spec.L_out)).drag
     assert abs(longer / base - 1) < 1e-4
+
+
+def test_valve_matches_eq4_with_the_corrected_sign():
+    from skfsi.flow import valve
+
+    a = valve(0.76, math.radians(53), L=5.0)
+    b = valve(0.76, math.radians(53), L=10.0)
+    assert a.S_bar > 0 and a.S_bar_theory == pytest.approx(theory.valve_S_bar(0.76))
+    # the L-independent entrance part cancels in the difference of two tube lengths
+    slope = ((b.dp_after - b.dp_before) - (a.dp_after - a.dp_before)) / 5.0
+    assert slope == pytest.approx(theory.valve_S_bar(0.76), rel=2e-4)
+    assert abs(b.entrance - a.entrance) < 0.05 * abs(a.entrance)
+
+
+def test_closed_valve_does_not_leak():
+    """The inverted cap and the inner tube form one wall: no flow enters the closed tube.
+
+    With the rim vertex shared, its P1 pressure dof would couple the closed tube to the
+    outside, and 2.6 % of the flow leaks into it (xi = 0.95); the annulus' pressure
+    gradient then misses the analytic one by the same amount.
+    """
+    from skfsi.mesh import InnerWall
+
+    xi, th = 0.95, math.radians(63)
+    R = xi / math.sin(th)
+    depth = R * (1 - math.cos(th))
+    s = np.linspace(0, th, 400)
+    closed = Curve(np.column_stack([R * (1 - np.cos(s)), R * np.sin(s)]))
+    tube = tube_mesh(closed, inner=InnerWall(xi, depth, depth + 8.0))
+    sol = solve_stokes(tube)
+    m = tube.mesh
+    on = np.abs(m.p[1] - 1) < 1e-12
+    x, pw = m.p[0, on], sol.p[on]
+    sel = (x > depth + 2) & (x < depth + 6)
+    G = -np.polyfit(x[sel], pw[sel], 1)[0]
+    A = 1 - xi**4 - (1 - xi**2) ** 2 / math.log(1 / xi)
+    assert G == pytest.approx(4 / A, rel=1e-5)  # 8 mu Q / (pi Rc^4 A) with Q = pi/2
+    rs = np.linspace(0, xi, 2001)
+    ux = (sol.basis_u.probes(np.vstack([np.full_like(rs, depth + 4), rs])) @ sol.u)[: rs.size]
+    assert abs(np.trapezoid(ux * 2 * np.pi * rs, rs)) < 1e-4 * math.pi / 2
+
+
+def test_inner_tube_input_is_checked():
+    from skfsi.mesh import InnerWall
+
+    with pytest.raises(ValueError, match="^xi "):
+        InnerWall(1.2, 0.0, 1.0)
+    with pytest.raises(ValueError, match="downstream"):
+        InnerWall(0.5, 1.0, 0.5)
+    with pytest.raises(ValueError, match="rim radius"):
+        tube_mesh(disk(0.4), inner=InnerWall(0.5, 0.1, 2.0))
+    c = cap(0.5 / math.sin(math.radians(40)), math.radians(40))
+    with pytest.raises(ValueError, match="overlaps"):
+        tube_mesh(c, inner=InnerWall(0.5, -0.05, 2.0))
+
+
+def test_reference_valve_meshes_give_s_bar():
+    from skfsi.flow import valve
+
+    drops = []
+    for state in ("open", "closed"):
+        mesh, _ = read_vtu(str(MESHES / f"valve_xi0.76_{state}.vtu"))
+        drops.append(solve_stokes(tube_from_mesh(mesh)).pressure_drop())
+    res = valve(0.76, math.radians(53), L=10.0)
+    assert (drops[1] - drops[0]) / 10.0 == pytest.approx(res.S_bar, rel=1e-10)
