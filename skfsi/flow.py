@@ -31,6 +31,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 from skfem import (
     Basis,
@@ -66,6 +67,15 @@ OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
 def _viscous(u, v, w):
     r = w.x[1]
     return ddot(grad(u), grad(v)) * r + u[1] * v[1] / r
+
+
+@BilinearForm
+def _convection(u, v, w):
+    # (b . grad) u . v r with b the previous iterate: no swirl, so no extra hoop term
+    r = w.x[1]
+    b = w["b"]
+    G = grad(u)
+    return ((b[0] * G[0, 0] + b[1] * G[0, 1]) * v[0] + (b[0] * G[1, 0] + b[1] * G[1, 1]) * v[1]) * r
 
 
 @BilinearForm
@@ -271,7 +281,12 @@ def _direct_solve(K, b: np.ndarray) -> np.ndarray:
 
 
 def solve_stokes(
-    tube: TubeMesh, walls: tuple[str, ...] | None = None, translating: bool = False
+    tube: TubeMesh,
+    walls: tuple[str, ...] | None = None,
+    translating: bool = False,
+    reynolds: float = 0.0,
+    tol: float = 1e-9,
+    max_iter: int = 60,
 ) -> FlowSolution:
     """Solve Stokes flow on ``tube`` (dimensionless, see module docstring).
 
@@ -279,6 +294,12 @@ def solve_stokes(
     obstacle faces and, if the mesh has one, the inner tube). ``translating``: the
     obstacle moves at unit speed through fluid at rest in a closed tube (Van Dyke's
     problem, for validation); the drag is then the force resisting that motion.
+
+    ``reynolds`` > 0 solves the steady Navier-Stokes equations instead, with
+    ``Re = 2 rho Umax Rc / mu`` (the paper's, on the diameter): the convective term
+    ``(Re / 2) (u . grad) u`` is linearised by Picard (Oseen) iterations from the Stokes
+    field until the relative change of the velocity is below ``tol``; a
+    :class:`~skfsi.checks.ConvergenceError` says so if ``max_iter`` does not suffice.
     """
     times = {}
     t0 = time.perf_counter()
@@ -301,6 +322,26 @@ def solve_stokes(
     free = np.setdiff1d(np.arange(nu_ + np_), D)
     rhs = -K[free][:, D] @ x[D]
     x[free] = _direct_solve(K[free][:, free].tocsc(), rhs)
+    history: list[float] = []
+    for _ in range(max_iter if reynolds > 0 else 0):
+        C = asm(_convection, basis_u, b=basis_u.interpolate(x[:nu_]))
+        Kc = K + sp.block_diag([0.5 * reynolds * C, sp.csr_matrix((np_, np_))], "csc")
+        x_new = x.copy()
+        x_new[free] = _direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])
+        change = float(np.linalg.norm(x_new[:nu_] - x[:nu_]) / np.linalg.norm(x_new[:nu_]))
+        history.append(change)
+        x = x_new
+        if change < tol:
+            K = Kc  # the reaction below is the residual of the Navier-Stokes form
+            break
+    else:
+        if reynolds > 0:
+            raise ConvergenceError(
+                f"Picard iterations at Re = {reynolds:g}",
+                f"no convergence in {max_iter} iterations",
+                reynolds,
+                history,
+            )
     times["solve"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

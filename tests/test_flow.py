@@ -219,3 +219,27 @@ def test_reference_valve_meshes_give_s_bar():
         drops.append(solve_stokes(tube_from_mesh(mesh)).pressure_drop())
     res = valve(0.76, math.radians(53), L=10.0)
     assert (drops[1] - drops[0]) / 10.0 == pytest.approx(res.S_bar, rel=1e-10)
+
+
+def test_navier_stokes_keeps_poiseuille_and_is_even_in_re():
+    # Poiseuille flow solves Navier-Stokes exactly: the convective term vanishes
+    tube = tube_mesh(None)
+    sol = solve_stokes(tube, walls=("wall",), reynolds=10.0)
+    r = tube.mesh.p[1]
+    assert np.abs(sol.u[sol.basis_u.nodal_dofs[0]] - (1 - r**2)).max() < 1e-10
+    # in a tube the drag's inertial correction is even in Re (reversing the flow
+    # reverses the drag), so it starts as Re^2
+    disk_tube = tube_mesh(disk(0.4), MeshSpec(h_rim=0.004, L_in=4, L_out=8))
+    d0 = solve_stokes(disk_tube).drag
+    e1 = solve_stokes(disk_tube, reynolds=0.5).drag / d0 - 1
+    e2 = solve_stokes(disk_tube, reynolds=1.0).drag / d0 - 1
+    assert e2 / e1 == pytest.approx(4.0, rel=0.05)
+    assert 0 < e2 < 1e-3  # the SI: below 0.1 % for Re < 2
+
+
+def test_picard_failure_is_reported():
+    from skfsi.checks import ConvergenceError
+
+    with pytest.raises(ConvergenceError, match="Picard") as exc:
+        solve_stokes(tube_mesh(disk(0.4)), reynolds=30.0, max_iter=2)
+    assert len(exc.value.history) == 2
