@@ -52,6 +52,7 @@ from .mesh import InnerWall, MeshSpec, TubeMesh, tube_mesh
 
 __all__ = [
     "FlowSolution",
+    "KrylovReport",
     "ValveResult",
     "solve_stokes",
     "obstacle_curve",
@@ -253,6 +254,66 @@ def _dirichlet(
     return dofs, values
 
 
+@BilinearForm
+def _pressure_mass(p, q, w):
+    return p * q * w.x[1]
+
+
+#: Largest true relative residual accepted from MINRES.
+TRUE_RESIDUAL = 1e-4
+
+
+@dataclass
+class KrylovReport:
+    """Convergence of an iterative Stokes solve: MINRES iterations and relative residual."""
+
+    iterations: int
+    residual: float
+    seconds_setup: float
+
+
+def _iterative_solve(
+    K, b: np.ndarray, n_u: int, Mp, x0: np.ndarray | None, tol: float, maxiter: int
+) -> tuple[np.ndarray, KrylovReport]:
+    """MINRES on the saddle-point system with the block preconditioner diag(AMG(A), M_p).
+
+    The velocity block is the (r-weighted) vector Laplacian, for which smoothed-
+    aggregation AMG is a spectrally equivalent preconditioner; the pressure Schur
+    complement is spectrally equivalent to the pressure mass matrix, applied here by
+    its diagonal. Both are symmetric positive definite, as MINRES requires.
+    """
+    import pyamg
+    from scipy.sparse.linalg import LinearOperator, minres
+
+    t0 = time.perf_counter()
+    A = K[:n_u, :n_u].tocsr()
+    ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=200)
+    amg = ml.aspreconditioner(cycle="V")
+    dp = 1.0 / Mp.diagonal()
+
+    def apply(v):
+        return np.concatenate([amg @ v[:n_u], dp * v[n_u:]])
+
+    P = LinearOperator(K.shape, matvec=apply, dtype=float)
+    setup = time.perf_counter() - t0
+    count = [0]
+
+    def cb(_):
+        count[0] += 1
+
+    x, info = minres(K, b, x0=x0, M=P, rtol=tol, maxiter=maxiter, callback=cb)
+    res = float(np.linalg.norm(K @ x - b) / np.linalg.norm(b))
+    report = KrylovReport(count[0], res, setup)
+    # MINRES stops on the preconditioned residual; the true one is reported and checked
+    if info != 0 or not res < TRUE_RESIDUAL:
+        raise ConvergenceError(
+            "Stokes MINRES",
+            f"not converged in {count[0]} iterations "
+            f"(relative residual {res:.2e}, target {tol:.0e})",
+        )
+    return x, report
+
+
 def _direct_solve(K, b: np.ndarray) -> np.ndarray:
     """Sparse LU of the symmetric saddle-point system, with one step of refinement.
 
@@ -287,6 +348,9 @@ def solve_stokes(
     reynolds: float = 0.0,
     tol: float = 1e-9,
     max_iter: int = 60,
+    solver: str = "direct",
+    krylov_tol: float = 1e-10,
+    initial: FlowSolution | None = None,
 ) -> FlowSolution:
     """Solve Stokes flow on ``tube`` (dimensionless, see module docstring).
 
@@ -300,7 +364,16 @@ def solve_stokes(
     ``(Re / 2) (u . grad) u`` is linearised by Picard (Oseen) iterations from the Stokes
     field until the relative change of the velocity is below ``tol``; a
     :class:`~skfsi.checks.ConvergenceError` says so if ``max_iter`` does not suffice.
+
+    ``solver``: ``"direct"`` (sparse LU, the default) or ``"iterative"`` (MINRES with a
+    pyamg block preconditioner, for large meshes; Stokes only), whose iterations and
+    residual are reported in ``seconds["krylov"]``. ``initial``: a solution on the same
+    topology (e.g. before :meth:`~skfsi.mesh.TubeMesh.move_obstacle`) to start MINRES from.
     """
+    if solver not in ("direct", "iterative"):
+        raise ValueError(f"solver = {solver!r} is not one of ('direct', 'iterative')")
+    if solver == "iterative" and reynolds > 0:
+        raise ValueError("solver = 'iterative' supports Stokes flow only (reynolds = 0)")
     times = {}
     t0 = time.perf_counter()
     mesh = tube.mesh
@@ -321,7 +394,15 @@ def solve_stokes(
     x[:nu_] = values
     free = np.setdiff1d(np.arange(nu_ + np_), D)
     rhs = -K[free][:, D] @ x[D]
-    x[free] = _direct_solve(K[free][:, free].tocsc(), rhs)
+    krylov = None
+    if solver == "direct":
+        x[free] = _direct_solve(K[free][:, free].tocsc(), rhs)
+    else:
+        Mp = asm(_pressure_mass, basis_p)
+        free_u = free[free < nu_]
+        Kf = K[free][:, free].tocsr()
+        x0 = None if initial is None else np.concatenate([initial.u, initial.p])[free]
+        x[free], krylov = _iterative_solve(Kf, rhs, free_u.size, Mp, x0, krylov_tol, 5000)
     history: list[float] = []
     for _ in range(max_iter if reynolds > 0 else 0):
         C = asm(_convection, basis_u, b=basis_u.interpolate(x[:nu_]))
@@ -343,6 +424,8 @@ def solve_stokes(
                 history,
             )
     times["solve"] = time.perf_counter() - t0
+    if krylov is not None:
+        times["krylov"] = krylov
 
     t0 = time.perf_counter()
     # consistent reaction: the residual of the momentum equation on the obstacle's

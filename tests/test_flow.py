@@ -243,3 +243,18 @@ def test_picard_failure_is_reported():
     with pytest.raises(ConvergenceError, match="Picard") as exc:
         solve_stokes(tube_mesh(disk(0.4)), reynolds=30.0, max_iter=2)
     assert len(exc.value.history) == 2
+
+
+def test_iterative_solver_agrees_with_the_direct_one():
+    tube = tube_mesh(disk(0.6), MeshSpec(h_rim=0.004))
+    direct = solve_stokes(tube)
+    it = solve_stokes(tube, solver="iterative")
+    rep = it.seconds["krylov"]
+    assert it.gamma == pytest.approx(direct.gamma, rel=1e-6)
+    assert rep.iterations > 0 and rep.residual < 1e-4
+    # warm start from the previous shape's solution after a small move
+    moved = tube.move_obstacle(obstacle_curve(0.6, math.radians(5)))
+    warm = solve_stokes(moved, solver="iterative", initial=it).seconds["krylov"]
+    assert warm.iterations < rep.iterations
+    with pytest.raises(ValueError, match="^solver "):
+        solve_stokes(tube, solver="cg")

@@ -72,5 +72,26 @@ def main() -> None:
     write_csv(args.out / "bench_flow.csv", rows)
 
 
+def iterative() -> None:
+    """Direct LU against MINRES + AMG block preconditioner on growing meshes."""
+    for spec in (MeshSpec(), MeshSpec().refined(2)):
+        from skfsi.geometry import disk
+        from skfsi.mesh import tube_mesh
+
+        tube = tube_mesh(disk(0.6), spec)
+        t0 = time.perf_counter()
+        a = solve_stokes(tube)
+        ta = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        b = solve_stokes(tube, solver="iterative")
+        tb = time.perf_counter() - t0
+        k = b.seconds["krylov"]
+        print(
+            f"{a.dofs} dofs: direct {ta:.2f} s; MINRES {tb:.2f} s, {k.iterations} iterations, "
+            f"true residual {k.residual:.1e}, Gamma differs by {abs(b.gamma / a.gamma - 1):.1e}"
+        )
+
+
 if __name__ == "__main__":
     main()
+    iterative()
