@@ -107,6 +107,13 @@ class Shell:
         in_range(
             "s_c", self.s_c, 0.0, theta, lo_open=False, unit=" rad", hi_text=f"theta = {theta:.6g}"
         )
+        bbar = self.bending_stiffness
+        if not (math.isfinite(bbar) and bbar > 0.0):
+            raise ValueError(
+                f"E = {self.E:.6g} Pa with h = {h:.6g} m gives a bending stiffness "
+                f"2 E h^3 / sqrt(3 (1 - nu^2)) = {bbar:.6g} N m outside double "
+                "precision"
+            )
         if h / R > THIN_SHELL_LIMIT:
             _warn(f"h/R = {h / R:.4g} > {THIN_SHELL_LIMIT}: thin-shell theory is strained")
         threshold = bistability_threshold(self.nu)
@@ -275,7 +282,11 @@ class Scene:
             if not isinstance(self.inner_tube, InnerTube):
                 raise ValueError("inner_tube must be an InnerTube or None")
             in_range("xi", self.xi, 0.0, 1.0, why="the inner tube must fit inside the channel")
-        for name, value in (("cauchy", self.cauchy), ("Re", self.reynolds)):
+        try:
+            groups = (("cauchy", self.cauchy), ("Re", self.reynolds))
+        except (ZeroDivisionError, OverflowError):
+            groups = (("cauchy", math.nan),)
+        for name, value in groups:
             # Extreme but individually legal inputs can overflow or underflow a group.
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(

@@ -1,6 +1,7 @@
 """Scene inputs: unit conversions, derived groups and every validation rule."""
 
 import math
+import os
 import warnings
 
 import pytest
@@ -187,7 +188,7 @@ PARAMS = (
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=int(os.environ.get("SKFSI_HYPOTHESIS_EXAMPLES", "300")), deadline=None)
 @given(scene_params)
 def test_random_scenes_fail_cleanly(p):
     """Random scenes either build or raise ValueError naming a parameter; nothing else."""
