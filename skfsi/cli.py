@@ -228,10 +228,9 @@ def _drag_run(args: argparse.Namespace) -> Result:
         "seconds_stages": sol.seconds,
     }
     if args.vtu:
-        m = sol.tube.mesh
         write_vtu(
             args.vtu,
-            m,
+            sol.tube,
             {
                 "u_x": sol.u[sol.basis_u.nodal_dofs[0]],
                 "u_r": sol.u[sol.basis_u.nodal_dofs[1]],

@@ -102,3 +102,52 @@ def test_console_entry_point():
     assert p.stderr.strip().splitlines() == [
         "skfsi: error: theta = 0 deg is outside the allowed range (0, 180) deg"
     ]
+
+
+def test_drag_json_vtu_and_plot(tmp_path, capsys):
+    vtu, png = tmp_path / "f.vtu", tmp_path / "f.png"
+    code, out, _ = run(
+        capsys,
+        "drag",
+        "--delta",
+        "0.6",
+        "--theta-deg",
+        "40",
+        "--json",
+        "--vtu",
+        str(vtu),
+        "--plot",
+        str(png),
+    )
+    assert code == 0
+    r = json.loads(out)
+    for key in ("gamma", "gamma_series", "dofs", "seconds"):
+        assert key in r
+    assert r["gamma"] > r["gamma_series"]  # a cap drags more than the disk series says
+    assert vtu.stat().st_size > 10_000 and png.stat().st_size > 10_000
+    from skfsi.mesh import read_vtu
+
+    mesh, data = read_vtu(str(vtu))
+    assert set(data) == {"u_x", "u_r", "p"} and "obstacle_up" in mesh.boundaries
+
+
+def test_valve_json(capsys):
+    code, out, _ = run(capsys, "valve", "--xi", "0.76", "--L", "5", "--json")
+    r = json.loads(out)
+    assert code == 0 and r["S_bar"] > 0
+    assert r["S_bar_theory"] == pytest.approx(234.865, rel=1e-5)
+    assert r["S_bar"] == pytest.approx(r["S_bar_theory"] + r["entrance"] / 5, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("argv", "name"),
+    [
+        (["drag", "--delta", "1.2"], "delta"),
+        (["valve", "--xi", "1.0"], "xi"),
+        (["shell", "--theta-deg", "200"], "theta"),
+    ],
+)
+def test_fe_commands_reject_bad_input(capsys, argv, name):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and err.strip().startswith(f"skfsi: error: {name} ")
+    assert len(err.strip().splitlines()) == 1
