@@ -3,10 +3,8 @@
 import math
 from pathlib import Path
 
-import numpy as np
-
 from skfsi.flow import obstacle_curve
-from skfsi.geometry import Curve, cap
+from skfsi.geometry import cap, inverted_cap
 from skfsi.mesh import InnerWall, MeshSpec, tube_mesh, write_vtu
 
 HERE = Path(__file__).parent
@@ -25,11 +23,7 @@ for name, theta in (("disk_delta0.6", None), ("cap_theta40_delta0.6", math.radia
 xi, theta = 0.76, math.radians(53)
 R = xi / math.sin(theta)
 depth = R * (1 - math.cos(theta))
-s = np.linspace(0, theta, 400)
-states = {
-    "open": cap(R, theta),
-    "closed": Curve(np.column_stack([R * (1 - np.cos(s)), R * np.sin(s)])),
-}
+states = {"open": cap(R, theta), "closed": inverted_cap(R, theta)}
 for state, curve in states.items():
     tube = tube_mesh(curve, MeshSpec(), InnerWall(xi, depth, depth + 10.0))
     name = f"valve_xi0.76_{state}"

@@ -47,7 +47,7 @@ from skfem import (
 from skfem.helpers import ddot, div, grad
 
 from .checks import ConvergenceError, in_range
-from .geometry import Curve, cap, disk
+from .geometry import Curve, cap, disk, inverted_cap
 from .mesh import InnerWall, MeshSpec, TubeMesh, tube_mesh
 
 __all__ = [
@@ -62,6 +62,9 @@ __all__ = [
 ]
 
 OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
+#: Quadrature order of the P2 forms: exact for the polynomial parts (degree 3 with the
+#: weight r); the hoop term u_r v_r / r is rational.
+INTORDER = 4
 
 
 @BilinearForm
@@ -380,7 +383,7 @@ def solve_stokes(
     if walls is None:
         walls = tuple(n for n in ("wall", *OBSTACLE_FACES, "inner_tube") if n in mesh.boundaries)
     eu = ElementVector(ElementTriP2())
-    basis_u = Basis(mesh, eu, intorder=4)
+    basis_u = Basis(mesh, eu, intorder=INTORDER)
     basis_p = basis_u.with_element(ElementTriP1())
     A = asm(_viscous, basis_u)
     B = asm(_divergence, basis_u, basis_p)
@@ -512,10 +515,8 @@ def valve(xi: float, theta: float, L: float = 10.0, spec: MeshSpec | None = None
     R = xi / math.sin(theta)
     depth = R * (1.0 - math.cos(theta))
     wall = InnerWall(xi, depth, depth + L)
-    s = np.linspace(0.0, theta, 400)
-    inverted = Curve(np.column_stack([R * (1.0 - np.cos(s)), R * np.sin(s)]))
     drops, dofs = [], 0
-    for curve in (cap(R, theta), inverted):
+    for curve in (cap(R, theta), inverted_cap(R, theta)):
         sol = solve_stokes(tube_mesh(curve, spec, wall))
         drops.append(sol.pressure_drop())
         dofs = max(dofs, sol.dofs)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .checks import in_range, positive
 
-__all__ = ["Curve", "disk", "cap", "polyline"]
+__all__ = ["Curve", "disk", "cap", "inverted_cap", "polyline"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +120,15 @@ def cap(R: float, theta: float, n: int = 400) -> Curve:
     )
     s = np.linspace(0.0, theta, n)
     return Curve(np.column_stack([R * (np.cos(s) - 1.0), R * np.sin(s)]))
+
+
+def inverted_cap(R: float, theta: float, n: int = 400) -> Curve:
+    """The mirror image of :func:`cap` about the pole plane: ``x = R (1 - cos s)``.
+
+    The snapped shell: its rim lies downstream of the pole, at ``x = R (1 - cos theta)``.
+    """
+    c = cap(R, theta, n)
+    return Curve(c.points * np.array([-1.0, 1.0]))
 
 
 def polyline(points) -> Curve:

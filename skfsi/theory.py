@@ -335,9 +335,7 @@ def cauchy_uncertainty(
     mu, Umax, R, E, h = (
         positive(n, v) for n, v in (("mu", mu), ("Umax", Umax), ("R", R), ("E", E), ("h", h))
     )
-    nu = in_range("nu", nu, -1.0, 0.5, hi_open=False)
-    bbar = 2.0 * E * h**3 / math.sqrt(3.0 * (1.0 - nu**2))
-    C = mu * Umax * R**2 / bbar
+    C = mu * Umax / (dp_b(E, h, R, nu) * h)  # mu Umax R^2 / Bbar with Bbar = dp_b h R^2
     terms = (C / mu * d_mu, C / Umax * d_Umax, 2.0 * C / R * d_R, -C / E * d_E, -3.0 * C / h * d_h)
     return C, math.sqrt(sum(t * t for t in terms))
 

@@ -8,7 +8,7 @@ import pytest
 
 from skfsi import theory
 from skfsi.flow import drag, obstacle_curve, solve_stokes
-from skfsi.geometry import Curve, cap, disk, polyline
+from skfsi.geometry import Curve, cap, disk, inverted_cap, polyline
 from skfsi.mesh import MeshSpec, read_vtu, tube_from_mesh, tube_mesh, write_vtu
 
 MESHES = Path(__file__).parents[1] / "meshes"
@@ -180,8 +180,7 @@ def test_closed_valve_does_not_leak():
     xi, th = 0.95, math.radians(63)
     R = xi / math.sin(th)
     depth = R * (1 - math.cos(th))
-    s = np.linspace(0, th, 400)
-    closed = Curve(np.column_stack([R * (1 - np.cos(s)), R * np.sin(s)]))
+    closed = inverted_cap(R, th)
     tube = tube_mesh(closed, inner=InnerWall(xi, depth, depth + 8.0))
     sol = solve_stokes(tube)
     m = tube.mesh
