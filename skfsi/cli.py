@@ -165,6 +165,7 @@ def _shell_run(args: argparse.Namespace) -> Result:
         "prefactor": res.prefactor,
         "w_s_over_R": res.w_s_over_R,
         "bistable": res.bistable,
+        "w_snapped_over_R": res.w_snapped_over_R,
         "dp_s_Pa": res.dp_s,
         "seconds": res.seconds,
     }

@@ -211,6 +211,8 @@ def test_shell_snap_in_si_units():
     assert r.dp_s_over_E == pytest.approx(r.dp_s / 1.1e6, rel=1e-12)
     assert r.w_s == pytest.approx(r.w_s_over_R * 0.015, rel=1e-12)
     assert r.bistable is True
+    # the cap jumps to the inverted branch: its rim beyond the mirror position's ~1 R
+    assert r.w_snapped_over_R > r.w_s_over_R and r.w_snapped_over_R > 1.0
 
 
 @pytest.mark.parametrize(

@@ -244,6 +244,9 @@ class ShellSnap:
         Control displacement at the limit point, m (``w_s_over_R`` in units of R).
     bistable : bool or None
         Whether the inverted cap is stable at zero load (None for a clamped rim).
+    w_snapped_over_R : float or None
+        Rim displacement / R of the inverted equilibrium at the snapping pressure, the
+        state the cap jumps to (None where there is none nearby, or for a clamped rim).
     snapping : Snapping
         The dimensionless result, with the path.
     """
@@ -254,6 +257,7 @@ class ShellSnap:
     w_s: float
     w_s_over_R: float
     bistable: bool | None
+    w_snapped_over_R: float | None
     snapping: Snapping
     seconds: float
 
@@ -281,6 +285,12 @@ def shell_snap(
     )
     res = snap(model, stability=stability)
     bi = is_bistable(model)[0] if (bistability and rim == "free") else None
+    w_snapped = None
+    if bistability and rim == "free":
+        try:  # the state the cap jumps to: the inverted branch at the same pressure
+            w_snapped = inverted_state(model, res.lam_s).w
+        except ConvergenceError:
+            w_snapped = None
     p_b = dp_b(shell.E, shell.h, shell.R, shell.nu)
     return ShellSnap(
         dp_s=res.lam_s * p_b,
@@ -289,6 +299,7 @@ def shell_snap(
         w_s=res.w_s * shell.R,
         w_s_over_R=res.w_s,
         bistable=bi,
+        w_snapped_over_R=w_snapped,
         snapping=res,
         seconds=time.perf_counter() - t0,
     )
