@@ -9,10 +9,14 @@ import pytest
 from skfsi import theory
 from skfsi.flow import drag, obstacle_curve, solve_stokes
 from skfsi.geometry import Curve, cap, disk, inverted_cap, polyline
-from skfsi.mesh import MeshSpec, read_vtu, tube_from_mesh, tube_mesh, write_vtu
+from skfsi.mesh import MeshSpec, read_vtu, refine_rim, tube_from_mesh, tube_mesh, write_vtu
 
 MESHES = Path(__file__).parents[1] / "meshes"
-FINE = MeshSpec(h_rim=0.00025)  # rim-resolved: Van Dyke to ~1e-4 at delta = 0.2
+
+
+def fine(curve, levels=8, **kw):
+    """Reference-quality mesh: a coarse base refined isotropically at the rim (Gamma ~1e-5)."""
+    return refine_rim(tube_mesh(curve, MeshSpec(h_rim=0.01, growth=1.3, **kw)), levels)
 
 
 def van_dyke(delta):
@@ -37,15 +41,15 @@ def test_poiseuille_is_reproduced_to_round_off():
 
 def test_translating_disk_matches_van_dyke():
     """Van Dyke's problem itself: the FE agrees with his series to 1e-4 at delta = 0.2."""
-    sol = solve_stokes(tube_mesh(disk(0.2), FINE), translating=True)
-    assert -sol.drag / (16 * 0.2) == pytest.approx(van_dyke(0.2), rel=2e-4)
+    sol = solve_stokes(fine(disk(0.2)), translating=True)
+    assert -sol.drag / (16 * 0.2) == pytest.approx(van_dyke(0.2), rel=1e-4)
 
 
 def test_disk_in_poiseuille_flow_matches_the_series_at_small_delta():
-    sol = drag(0.2, spec=FINE)
+    sol = solve_stokes(fine(disk(0.2)))
     assert sol.gamma == pytest.approx(theory.gamma(0.2), rel=5e-4)
     # and tends to the unbounded broadside disk, D = 16 mu U a, as delta -> 0
-    small = drag(0.05, spec=FINE)
+    small = solve_stokes(fine(disk(0.05)))
     assert small.gamma == pytest.approx(theory.gamma(0.05), rel=1e-3)
     assert abs(small.gamma - 1) < 0.12
 
@@ -57,7 +61,7 @@ def test_wakiya_factor_is_only_leading_order():
     (1 - 2 delta^2 / 3) = 0.760; the FE ratio, in which mesh errors cancel, is 0.779, so
     eq. 2 underestimates dp_W by 2.5 % here.
     """
-    tube = tube_mesh(disk(0.6), FINE)
+    tube = fine(disk(0.6), levels=6)
     ratio = solve_stokes(tube).drag / -solve_stokes(tube, translating=True).drag
     assert ratio == pytest.approx(0.7790, abs=5e-4)
     assert ratio > (1 - 2 * 0.36 / 3) * 1.02
@@ -66,9 +70,10 @@ def test_wakiya_factor_is_only_leading_order():
 def test_reaction_and_traction_drag_agree():
     sol = drag(0.6)
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
-    fine = drag(0.6, spec=FINE)
+    ref = 16 * 0.6 * 5.40342  # validation/flow_disks.py, +- 1e-5 relative
     # the consistent reaction converges faster than the traction integral at the rim
-    assert abs(sol.drag - fine.drag) < abs(sol.drag_traction - fine.drag)
+    assert abs(sol.drag / ref - 1) < 3e-4
+    assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
     # the pressure integral alone misses the (small) viscous part of the axial force
     assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
 
@@ -150,9 +155,9 @@ def test_bad_geometry_is_refused(make, match):
 
 def test_inlet_and_outlet_are_long_enough():
     """Doubling the default inlet and outlet lengths changes the drag by < 1e-4."""
-    base = drag(0.6).drag
     spec = MeshSpec()
-    longer = drag(0.6, spec=MeshSpec(L_in=2 * spec.L_in, L_out=2 * spec.L_out)).drag
+    base = solve_stokes(fine(disk(0.6), levels=4)).drag
+    longer = solve_stokes(fine(disk(0.6), levels=4, L_in=2 * spec.L_in, L_out=2 * spec.L_out)).drag
     assert abs(longer / base - 1) < 1e-4
 
 
@@ -257,3 +262,14 @@ def test_iterative_solver_agrees_with_the_direct_one():
     assert warm.iterations < rep.iterations
     with pytest.raises(ValueError, match="^solver "):
         solve_stokes(tube, solver="cg")
+
+
+def test_rim_refinement_converges_geometrically():
+    """Isotropic refinement at the rim: the drag error shrinks 4 times per two levels."""
+    base = tube_mesh(disk(0.6), MeshSpec(h_rim=0.01, growth=1.3))
+    g = [solve_stokes(refine_rim(base, k)).gamma for k in (3, 5, 7)]
+    assert (g[2] - g[1]) / (g[1] - g[0]) == pytest.approx(0.25, abs=0.05)
+    refined = refine_rim(base, 2)
+    assert set(refined.mesh.boundaries) == set(base.mesh.boundaries)
+    with pytest.raises(ValueError, match="^levels "):
+        refine_rim(base, -1)

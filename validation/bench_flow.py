@@ -16,14 +16,14 @@ from skfsi.flow import drag, obstacle_curve, solve_stokes
 from skfsi.mesh import MeshSpec
 
 logging.getLogger("skfem").setLevel(logging.ERROR)
-REFERENCE = 5.4048  # Richardson estimate, validation/flow_disks.py (+- 0.002)
+REFERENCE = 5.40342  # validation/flow_disks.py: rim-refined, extrapolated, +- 1e-5 relative
 
 
 def main() -> None:
     args = parser(__doc__).parse_args()
     n = 3 if args.quick else 5
     rows = []
-    for h in (0.002, 0.001, 0.0007):
+    for h in (0.002, 0.001, 0.0005):
         spec = MeshSpec(h_rim=h)
         drag(0.6, spec=spec)
         runs = []

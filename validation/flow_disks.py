@@ -1,9 +1,10 @@
 """Rigid disks and caps in a tube: the FE against Van Dyke/Wakiya (issue 3, items 3b, 3c, 3f).
 
 * 3b: Gamma_FE(delta) = dp / (16 mu Umax / (pi R_p)) for delta = 0.1 ... 0.9, 0.95, each
-  from a sequence of 5 meshes refined at the rim (h_rim = 0.004 ... 0.00025 Rc): observed
-  order, Richardson estimate and its error bar, against the series Gamma(delta). The
-  translating disk (Van Dyke's own problem) separates the two factors of eq. 2.
+  from a sequence of 4 meshes refined isotropically at the rim (``refine_rim``, 4, 6,
+  8 and 10 levels): observed convergence factor per level pair, Aitken-Richardson
+  estimate and its error bar, against the series Gamma(delta). The translating disk
+  (Van Dyke's own problem) separates the two factors of eq. 2.
 * 3c: rigid zero-thickness caps (theta = 25, 40, 60, 90 deg), mean axial pressure drop
   (full traction and pressure alone) against dp_W.
 * 3f: accuracy against dofs and wall time at delta = 0.6, rim-graded against ungraded
@@ -21,40 +22,41 @@ from _common import parser, pyplot, write_csv
 
 from skfsi import theory
 from skfsi.flow import drag, obstacle_curve, solve_stokes
-from skfsi.mesh import MeshSpec, tube_mesh
+from skfsi.mesh import MeshSpec, refine_rim, tube_mesh
 
 logging.getLogger("skfem").setLevel(logging.ERROR)
-LEVELS = [0.004, 0.002, 0.001, 0.0005, 0.00025]
+LEVELS = [4, 6, 8, 10]
 
 
 def van_dyke(d):
     return sum(c * d**n for n, c in enumerate(theory.VAN_DYKE_D)) / (1 - d) ** 2
 
 
-def richardson(h, g):
-    """Observed order from the last three levels and the extrapolated value with its error."""
+def richardson(g):
+    """Geometric convergence in the refinement levels: Aitken's extrapolation of the last
+    three values, the contraction factor per level step, and the error bar."""
     e1, e2 = g[-2] - g[-3], g[-1] - g[-2]
-    ratio = h[-2] / h[-1]
-    if e1 * e2 <= 0 or abs(e2) >= abs(e1):
+    if e1 == 0 or e2 / e1 <= 0 or e2 / e1 >= 1:
         return float("nan"), g[-1], abs(e2)
-    order = math.log(e1 / e2) / math.log(ratio)
-    extra = g[-1] + e2 / (ratio**order - 1)
-    return order, extra, abs(extra - g[-1])
+    q = e2 / e1
+    extra = g[-1] + e2 * q / (1 - q)
+    return q, extra, abs(extra - g[-1])
 
 
 def main() -> None:
     args = parser(__doc__).parse_args()
     deltas = [0.2, 0.6] if args.quick else [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95]
-    levels = LEVELS[1:4] if args.quick else LEVELS
+    levels = [2, 4, 6] if args.quick else LEVELS
     rows = []
     for d in deltas:
         g, k = [], []
-        for h in levels:
-            tube = tube_mesh(obstacle_curve(d), MeshSpec(h_rim=min(h, (1 - d) / 8)))
+        base = tube_mesh(obstacle_curve(d), MeshSpec(h_rim=min(0.01, (1 - d) / 8), growth=1.3))
+        for level in levels:
+            tube = refine_rim(base, level)
             g.append(solve_stokes(tube).gamma)
             k.append(-solve_stokes(tube, translating=True).drag / (16 * d))
-        order, best, err = richardson(levels, g)
-        order_k, best_k, err_k = richardson(levels, k)
+        order, best, err = richardson(g)
+        order_k, best_k, err_k = richardson(k)
         series = theory.gamma(d)
         rows.append(
             dict(
@@ -108,16 +110,27 @@ def main() -> None:
     # accuracy against cost at delta = 0.6
     ref = next(r["gamma_fe"] for r in rows if r["delta"] == 0.6)
     cost = []
-    graded = [MeshSpec(h_rim=h) for h in (0.008, 0.004, 0.002, 0.001, 0.0005)]
+    graded = [MeshSpec(h_rim=h) for h in (0.004, 0.002, 0.001, 0.0005, 0.00025)]
     ungraded = [MeshSpec(h_rim=h, h_max=h, growth=1.01) for h in (0.08, 0.04, 0.02)]
     if args.quick:
         graded, ungraded = graded[2:4], ungraded[:1]
-    for kind, specs in (("graded", graded), ("ungraded", ungraded)):
-        for spec in specs:
+
+    def rim_refined(level):
+        base = tube_mesh(obstacle_curve(0.6), MeshSpec(h_rim=0.01, growth=1.3))
+        return solve_stokes(refine_rim(base, level))
+
+    runs = [("graded", spec, lambda s=spec: drag(0.6, spec=s)) for spec in graded]
+    runs += [("ungraded", spec, lambda s=spec: drag(0.6, spec=s)) for spec in ungraded]
+    runs += [
+        ("rim-refined", MeshSpec(h_rim=0.01 * 0.5**lv), lambda lv=lv: rim_refined(lv))
+        for lv in ((2, 4) if args.quick else (2, 4, 6, 8))
+    ]
+    for kind, spec, run in runs:
+        if True:
             ts = []
             for _ in range(3):
                 t0 = time.perf_counter()
-                sol = drag(0.6, spec=spec)
+                sol = run()
                 ts.append(time.perf_counter() - t0)
             cost.append(
                 dict(
@@ -173,7 +186,7 @@ def main() -> None:
     ax.legend(fontsize=8)
     ax.set_title("where the closed form fails", fontsize=10)
     ax = axs[2]
-    for kind, mk in (("graded", "o-"), ("ungraded", "s--")):
+    for kind, mk in (("graded", "o-"), ("ungraded", "s--"), ("rim-refined", "^-.")):
         c = [x for x in cost if x["mesh"] == kind]
         ax.loglog([x["seconds"] for x in c], [x["rel_error"] for x in c], mk, label=kind)
     ax.axhline(1e-3, color="k", ls=":", lw=0.8)
