@@ -122,6 +122,7 @@ class FlowSolution:
     drag_pressure: float
     dofs: int
     seconds: dict
+    lu: object = None  # LU factors of the Stokes system, reused by the next shape's solve
 
     @property
     def R_p(self) -> float:
@@ -317,14 +318,26 @@ def _iterative_solve(
     return x, report
 
 
-def _direct_solve(K, b: np.ndarray) -> np.ndarray:
+def _direct_solve(K, b: np.ndarray, previous_lu=None):
     """Sparse LU of the symmetric saddle-point system, with one step of refinement.
 
     SuperLU in symmetric mode (minimum degree on K + K^T, diagonal pivots) fills in
     about half as much as the default COLAMD ordering and is twice as fast here; if it
     meets a bad pivot, the general ordering with partial pivoting takes over.
+
+    ``previous_lu``, the factors of a nearby system on the same topology (the shape
+    before a :meth:`~skfsi.mesh.TubeMesh.move_obstacle`), preconditions GMRES instead:
+    a few iterations replace the factorisation. If they do not converge, a fresh LU is
+    made. Returns ``(x, lu)``, ``lu`` the factors used.
     """
     tol = 1e-10 * max(1.0, float(np.abs(b).max()))
+    if previous_lu is not None and previous_lu.shape == K.shape:
+        from scipy.sparse.linalg import LinearOperator, gmres
+
+        M = LinearOperator(K.shape, matvec=previous_lu.solve, dtype=float)
+        x, info = gmres(K, b, M=M, rtol=1e-13, atol=0.0, restart=40, maxiter=2)
+        if info == 0 and np.abs(K @ x - b).max() < tol:
+            return x, previous_lu
     for opts in (
         dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)),
         dict(permc_spec="COLAMD"),
@@ -336,7 +349,7 @@ def _direct_solve(K, b: np.ndarray) -> np.ndarray:
         x = lu.solve(b)
         x += lu.solve(b - K @ x)
         if np.all(np.isfinite(x)) and np.abs(K @ x - b).max() < tol:
-            return x
+            return x, lu
     raise ConvergenceError(
         "Stokes solve",
         "the sparse LU failed: the system is singular "
@@ -371,7 +384,8 @@ def solve_stokes(
     ``solver``: ``"direct"`` (sparse LU, the default) or ``"iterative"`` (MINRES with a
     pyamg block preconditioner, for large meshes; Stokes only), whose iterations and
     residual are reported in ``seconds["krylov"]``. ``initial``: a solution on the same
-    topology (e.g. before :meth:`~skfsi.mesh.TubeMesh.move_obstacle`) to start MINRES from.
+    topology (e.g. before :meth:`~skfsi.mesh.TubeMesh.move_obstacle`): MINRES starts
+    from it, and the direct solver reuses its LU factors as a GMRES preconditioner.
     """
     if solver not in ("direct", "iterative"):
         raise ValueError(f"solver = {solver!r} is not one of ('direct', 'iterative')")
@@ -398,8 +412,12 @@ def solve_stokes(
     free = np.setdiff1d(np.arange(nu_ + np_), D)
     rhs = -K[free][:, D] @ x[D]
     krylov = None
+    lu = None
     if solver == "direct":
-        x[free] = _direct_solve(K[free][:, free].tocsc(), rhs)
+        prev = None
+        if initial is not None and reynolds == 0 and initial.lu is not None:
+            prev = initial.lu
+        x[free], lu = _direct_solve(K[free][:, free].tocsc(), rhs, prev)
     else:
         Mp = asm(_pressure_mass, basis_p)
         free_u = free[free < nu_]
@@ -411,7 +429,7 @@ def solve_stokes(
         C = asm(_convection, basis_u, b=basis_u.interpolate(x[:nu_]))
         Kc = K + sp.block_diag([0.5 * reynolds * C, sp.csr_matrix((np_, np_))], "csc")
         x_new = x.copy()
-        x_new[free] = _direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])
+        x_new[free] = _direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])[0]
         change = float(np.linalg.norm(x_new[:nu_] - x[:nu_]) / np.linalg.norm(x_new[:nu_]))
         history.append(change)
         x = x_new
@@ -437,7 +455,7 @@ def solve_stokes(
     obst = np.unique(np.concatenate([basis_u.get_dofs(f).all(["u^1"]) for f in OBSTACLE_FACES]))
     drag = -2.0 * math.pi * float(res[obst].sum())
     sol = FlowSolution(
-        tube, basis_u, basis_p, x[:nu_], x[nu_:], drag, 0.0, 0.0, int(nu_ + np_), times
+        tube, basis_u, basis_p, x[:nu_], x[nu_:], drag, 0.0, 0.0, int(nu_ + np_), times, lu
     )
     sol.drag_traction, sol.drag_pressure = sol.force_by_traction()
     times["post"] = time.perf_counter() - t0

@@ -273,3 +273,12 @@ def test_rim_refinement_converges_geometrically():
     assert set(refined.mesh.boundaries) == set(base.mesh.boundaries)
     with pytest.raises(ValueError, match="^levels "):
         refine_rim(base, -1)
+
+
+def test_resolve_after_move_reuses_the_factorisation():
+    first = drag(0.6, math.radians(20))
+    moved = first.tube.move_obstacle(obstacle_curve(0.6, math.radians(21)))
+    reused = solve_stokes(moved, initial=first)
+    fresh = solve_stokes(moved)
+    assert reused.lu is first.lu and fresh.lu is not first.lu
+    assert reused.drag == pytest.approx(fresh.drag, rel=1e-10)

@@ -48,22 +48,25 @@ def main() -> None:
                 **{f"s_{k}": v for k, v in stages.items()},
             )
         )
-    tube = sol.tube
-    moved_curve = obstacle_curve(0.6, math.radians(10))
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        solve_stokes(tube.move_obstacle(moved_curve))
-        ts.append(time.perf_counter() - t0)
-    print(f"move_obstacle + re-solve: {np.median(ts) * 1e3:.0f} ms median")
-    rows.append(
-        dict(
-            case="move_obstacle + re-solve",
-            seconds=float(np.median(ts)),
-            dofs=sol.dofs,
-            rel_error="",
+    # a coupling-like re-solve: the cap moves by 1 deg of opening, same topology; the
+    # previous shape's LU factors precondition GMRES instead of a new factorisation
+    first = drag(0.6, math.radians(20), spec=MeshSpec())
+    moved = first.tube.move_obstacle(obstacle_curve(0.6, math.radians(21)))
+    for label, kw in (("fresh LU", {}), ("reused LU", {"initial": first})):
+        ts = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            solve_stokes(moved, **kw)
+            ts.append(time.perf_counter() - t0)
+        print(f"move_obstacle + re-solve, {label}: {np.median(ts) * 1e3:.0f} ms median")
+        rows.append(
+            dict(
+                case=f"move_obstacle + re-solve ({label})",
+                seconds=float(np.median(ts)),
+                dofs=first.dofs,
+                rel_error="",
+            )
         )
-    )
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (process): {peak:.0f} MB; machine: {machine()}")
     for r in rows:
