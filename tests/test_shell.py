@@ -20,10 +20,12 @@ from skfsi.shell import (
     shell_snap,
     snap,
 )
-from skfsi.shell.element import BW, FOLLOWER, VOLUME, assemble
+from skfsi.shell.element import BW, FOLLOWER, TRACTION, VOLUME, assemble
+from skfsi.shell.element import assemble as _assemble
 from skfsi.theory import dp_b
 
 DATA = Path(__file__).parent / "data"
+NO = np.zeros((0, 0))  # no traction field
 
 
 def dense(ab, n):
@@ -44,10 +46,10 @@ def cap60():
 def test_undeformed_and_rigid_translation_are_stress_free():
     s = np.linspace(0.0, 1.0, 9)
     u = np.zeros(4 * len(s))
-    E, f, _, _, _ = assemble(s, u, 0.5, 1e-4, FOLLOWER, False)
+    E, f, _, _, _ = assemble(s, u, 0.5, 1e-4, FOLLOWER, False, NO, NO)
     assert E < 1e-30 and np.abs(f).max() < 1e-15
     u[0::4] = 0.37  # axial translation
-    E, f, _, _, _ = assemble(s, u, 0.5, 1e-4, FOLLOWER, False)
+    E, f, _, _, _ = assemble(s, u, 0.5, 1e-4, FOLLOWER, False, NO, NO)
     assert E < 1e-28 and np.abs(f).max() < 1e-14
 
 
@@ -61,11 +63,17 @@ def test_mirror_inversion_is_an_isometry():
     assert E == pytest.approx(exact, rel=1e-6)
 
 
-@pytest.mark.parametrize("kind", [FOLLOWER, VOLUME])
+@pytest.mark.parametrize("kind", [FOLLOWER, VOLUME, TRACTION])
 def test_residual_and_tangents_match_finite_differences(kind):
     s = np.array([0.0, 0.15, 0.4, 0.7, 1.1])
     n = 4 * len(s)
-    u = 0.05 * np.random.default_rng(1).standard_normal(n)
+    rng = np.random.default_rng(1)
+    u = 0.05 * rng.standard_normal(n)
+    tn, tt = (rng.standard_normal((4, 4)) for _ in range(2)) if kind == TRACTION else (NO, NO)
+
+    def assemble(s, u, nu, beta, kind, tangent):
+        return _assemble(s, u, nu, beta, kind, tangent, tn, tt)
+
     E, f, g, K, Kg = assemble(s, u, 0.45, 2e-3, kind, True)
     eps = 1e-6
     fd_f, fd_K, fd_G = np.zeros(n), np.zeros((n, n)), np.zeros((n, n))
@@ -179,8 +187,8 @@ def test_volume_potential_is_not_the_pressure():
     assert g_vol[-2] - g_fol[-2] == pytest.approx(m.load_scale * rim_r * rim_x / 3, rel=1e-10)
     # the axial resultant (the value dofs' sum, by partition of unity) is a third of
     # the pressure's: int phi phi' ds - phi_rim^2 / 3 = phi_rim^2 (1/2 - 1/3)
-    gv = assemble(m.s, q, 0.5, 1e-4, VOLUME, False)[2]
-    gf = assemble(m.s, q, 0.5, 1e-4, FOLLOWER, False)[2]
+    gv = assemble(m.s, q, 0.5, 1e-4, VOLUME, False, NO, NO)[2]
+    gf = assemble(m.s, q, 0.5, 1e-4, FOLLOWER, False, NO, NO)[2]
     assert gf[0::4].sum() == pytest.approx(rim_r**2 / 2, rel=1e-10)
     assert gv[0::4].sum() == pytest.approx(rim_r**2 / 6, rel=1e-10)
     with pytest.raises(ConvergenceError, match="does not snap"):
@@ -249,3 +257,59 @@ def test_under_resolved_mesh_warns():
 
     with pytest.warns(SkfsiWarning, match="bending length"):
         CapModel(theta=math.radians(60), h_over_R=0.001, elements=48)
+
+
+def test_traction_field_reproduces_the_uniform_pressure():
+    m = CapModel(theta=math.radians(60), h_over_R=0.02, elements=40)
+    ones = np.ones((40, 4))
+    mt = CapModel(
+        theta=m.theta, h_over_R=0.02, elements=40, load="traction", traction=(-ones, 0 * ones)
+    )
+    q = 0.02 * np.random.default_rng(3).standard_normal(m.ndof)
+    for a, b in zip(m.evaluate(q, 0.1), mt.evaluate(q, 0.1), strict=True):
+        assert np.abs(a - b).max() < 1e-14
+    assert snap(mt).lam_s == pytest.approx(snap(m).lam_s, rel=1e-12)
+
+
+def test_shear_traction_balances_the_pole_reaction():
+    """A tangential traction alone: the pole carries its axial resultant 2 pi int t_x r dA."""
+    m0 = CapModel(theta=math.radians(45), h_over_R=0.02, elements=32)
+    tt = 0.5 * np.sin(m0.gauss_s)  # towards the rim
+    m = CapModel(
+        theta=m0.theta,
+        h_over_R=0.02,
+        elements=32,
+        load="traction",
+        traction=(np.zeros_like(tt), tt),
+    )
+    path = load_control(m, 0.05, steps=5)
+    st = path.states[-1]
+    reaction = m.reactions(st.q, st.lam)[0]
+    # axial resultant per unit c_p: int phi tt psi' ds on the deformed shape
+    from skfsi.shell.element import GAUSS_W, GAUSS_X, hermite
+
+    u = m.to_u(st.q)
+    total = 0.0
+    for e in range(m.elements):
+        L = m.s[e + 1] - m.s[e]
+        ue = u[4 * e : 4 * e + 8]
+        for k in range(GAUSS_X.size):
+            N, D, _ = hermite(GAUSS_X[k], L)
+            sg = m.gauss_s[e, k]
+            phi = math.sin(sg) + N @ ue[[2, 3, 6, 7]]
+            dpsi = -math.sin(sg) + D @ ue[[0, 1, 4, 5]]
+            total += phi * tt[e, k] * dpsi * GAUSS_W[k] * L
+    assert reaction == pytest.approx(-st.lam * m.load_scale * total, rel=1e-7)
+
+
+def test_traction_input_is_checked():
+    with pytest.raises(ValueError, match="traction must be a pair"):
+        CapModel(theta=1.0, h_over_R=0.02, elements=32, load="traction")
+    with pytest.raises(ValueError, match="traction must be a pair"):
+        CapModel(
+            theta=1.0,
+            h_over_R=0.02,
+            elements=32,
+            load="traction",
+            traction=(np.zeros((31, 4)), np.zeros((31, 4))),
+        )

@@ -47,6 +47,7 @@ GAUSS_W = 0.5 * GAUSS_W
 
 FOLLOWER = 0
 VOLUME = 1
+TRACTION = 2
 
 
 @njit(cache=True)
@@ -164,7 +165,7 @@ def energy_density(S2, v, nu, beta, G, Hs, g, H):
 
 
 @njit(cache=True)
-def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
+def assemble(s_nodes, u, nu, beta, load_kind, want_tangent, tn_gp, tt_gp):
     """Energy, internal force, load vector and their tangents of the whole meridian.
 
     Parameters
@@ -176,10 +177,16 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
     nu, beta : float
         Poisson ratio and ``(h/R)^2 / 3``.
     load_kind : int
-        ``FOLLOWER`` (the pressure's virtual work) or ``VOLUME`` (the gradient of the
-        SI's enclosed-volume potential, kept to quantify its spurious rim force).
+        ``FOLLOWER`` (a uniform pressure on the concave side), ``TRACTION`` (a traction
+        field ``tn_gp``, ``tt_gp``) or ``VOLUME`` (the gradient of the SI's enclosed-volume
+        potential, kept to quantify its spurious rim force).
     want_tangent : bool
         Assemble the banded tangents too.
+    tn_gp, tt_gp : (n_elements, n_gauss) arrays
+        For ``TRACTION``: the normal (along ``n``) and tangential (along the meridian's
+        unit tangent, towards the rim) traction on the shell per unit deformed area, at
+        the Gauss points, as functions of the material coordinate; a uniform pressure
+        on the concave side is ``tn = -1, tt = 0``. Ignored otherwise (pass (0, 0) arrays).
 
     Returns
     -------
@@ -305,13 +312,20 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
                         ke[k, j] += acc
             dpsi = v[1]
             dphi = v[2]
+            tn, tt = -1.0, 0.0  # FOLLOWER: unit pressure on the concave side
+            if load_kind == TRACTION:
+                tn = tn_gp[e, gp]
+                tt = tt_gp[e, gp]
             for k in range(8):
                 # test functions of the psi (u_x) and phi (u_r) fields
                 tx = Nk[k] if fld[k] == 0 else 0.0
                 tr = Nk[k] if fld[k] == 1 else 0.0
-                if load_kind == FOLLOWER:
-                    # int phi (phi' dpsi - psi' dphi) ds
-                    ge[k] += (phi * dphi * tx - phi * dpsi * tr) * w
+                if load_kind != VOLUME:
+                    # int phi [tn (-phi' dpsi + psi' dphi) + tt (psi' dpsi + phi' dphi)] ds:
+                    # J n = (-phi', psi') and J t = (psi', phi') with J ds the deformed length
+                    ge[k] += (
+                        phi * ((-tn * dphi + tt * dpsi) * tx + (tn * dpsi + tt * dphi) * tr) * w
+                    )
                 else:
                     # gradient of V = 1/3 int phi (psi phi' - psi' phi) ds
                     dtx = Dk[k] if fld[k] == 0 else 0.0
@@ -337,10 +351,10 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent):
                         rj = Nk[j] if fld[j] == 1 else 0.0
                         dxj = Dk[j] if fld[j] == 0 else 0.0
                         drj = Dk[j] if fld[j] == 1 else 0.0
-                        if load_kind == FOLLOWER:
-                            kg[k, j] += (
-                                xk * (dphi * rj + phi * drj) - rk * (dpsi * rj + phi * dxj)
-                            ) * w
+                        if load_kind != VOLUME:
+                            d_gx = -tn * (rj * dphi + phi * drj) + tt * (rj * dpsi + phi * dxj)
+                            d_gr = tn * (rj * dpsi + phi * dxj) + tt * (rj * dphi + phi * drj)
+                            kg[k, j] += (xk * d_gx + rk * d_gr) * w
                         else:
                             kg[k, j] += (
                                 (

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from scipy.linalg.lapack import dgbsv
 
 from ..checks import ConvergenceError, SkfsiWarning, in_range
-from .element import BW, FOLLOWER, VOLUME, assemble
+from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble
 
 __all__ = ["CapModel", "MIN_ELEMENTS"]
 
@@ -28,7 +28,8 @@ UNDER_RESOLVED = 2.5
 #: Smallest first element at a point-held pole, rad (see ``CapModel.s``).
 POLE_ELEMENT = 0.03
 RIMS = ("free", "clamped")
-LOADS = {"follower": FOLLOWER, "volume": VOLUME}
+LOADS = {"follower": FOLLOWER, "volume": VOLUME, "traction": TRACTION}
+_NONE = np.zeros((0, 0))
 
 
 @dataclass(frozen=True)
@@ -53,10 +54,19 @@ class CapModel:
         clamped), the rim is free and the pressure acts on the concave side.
         ``"clamped"``: the classical benchmark, the rim is clamped, the pole is free
         to move axially and the pressure acts on the convex side.
-    load : {"follower", "volume"}
-        ``"follower"``: the pressure's virtual work (correct). ``"volume"``: the
-        gradient of the SI's enclosed-volume potential, which adds a spurious rim force
-        at a free rim; kept only to measure that error.
+    load : {"follower", "traction", "volume"}
+        ``"follower"``: a uniform pressure ``lam dp_b`` on the concave side, as the
+        pressure's virtual work (correct). ``"traction"``: the field ``traction`` times
+        ``lam`` (from the flow solver). ``"volume"``: the gradient of the SI's
+        enclosed-volume potential, which adds a spurious rim force at a free rim; kept
+        only to measure that error.
+    traction : (tn, tt) arrays of shape (elements, 4), optional
+        For ``load="traction"``: the normal and tangential traction on the shell per unit
+        deformed area, in units of ``dp_b``, at the Gauss points :attr:`gauss_s` (functions
+        of the material coordinate, so they follow the shell). ``tn`` acts along the
+        normal pointing to the centre of the undeformed sphere (upstream), ``tt`` along
+        the meridian towards the rim; a uniform pressure on the concave side is
+        ``tn = -1, tt = 0``.
     grading : float
         In [0, 1): element size at the rim is ``(1 - grading)`` and at the pole
         ``(1 + grading)`` times the mean.
@@ -70,6 +80,7 @@ class CapModel:
     rim: str = "free"
     load: str = "follower"
     grading: float = 0.5
+    traction: tuple[np.ndarray, np.ndarray] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         theta = in_range("theta", self.theta, 0.0, math.pi, unit=" rad", hi_text="pi")
@@ -97,6 +108,17 @@ class CapModel:
         if self.load not in LOADS:
             raise ValueError(f"load = {self.load!r} is not one of {tuple(LOADS)}")
         in_range("grading", self.grading, 0.0, 1.0, lo_open=False)
+        if self.load == "traction":
+            shape = (self.elements, GAUSS_X.size)
+            tr = self.traction
+            if tr is None or len(tr) != 2 or any(np.shape(a) != shape for a in tr):
+                raise ValueError(
+                    f"traction must be a pair (tn, tt) of arrays of shape {shape} "
+                    "for load = 'traction'"
+                )
+            if not all(np.all(np.isfinite(a)) for a in tr):
+                raise ValueError("traction must be finite")
+            object.__setattr__(self, "traction", tuple(np.ascontiguousarray(a, float) for a in tr))
         per_length = self.elements * math.sqrt(self.h_over_R) / (theta - self.s_c)
         if per_length < UNDER_RESOLVED:
             warnings.warn(
@@ -184,8 +206,24 @@ class CapModel:
 
     @cached_property
     def load_scale(self) -> float:
-        """``c_p`` per unit ``lam``: 8 (1 - nu^2) (dp/E) / (h/R) with dp = lam dp_b."""
-        return 16.0 * self.h_over_R * math.sqrt((1.0 - self.nu**2) / 3.0) * self.load_sign
+        """``c_p`` per unit ``lam``: 8 (1 - nu^2) (dp/E) / (h/R) with dp = lam dp_b.
+
+        Signed by the side the pressure acts on; a traction field carries its own sign.
+        """
+        sign = 1.0 if self.load == "traction" else self.load_sign
+        return 16.0 * self.h_over_R * math.sqrt((1.0 - self.nu**2) / 3.0) * sign
+
+    @cached_property
+    def gauss_s(self) -> np.ndarray:
+        """Colatitudes of the Gauss points, (elements, 4): where a traction is sampled."""
+        s = self.s
+        return s[:-1, None] + GAUSS_X[None, :] * np.diff(s)[:, None]
+
+    def _assemble(self, q: np.ndarray, tangent: bool, load: str | None = None):
+        kind = LOADS[self.load if load is None else load]
+        tn, tt = self.traction if kind == TRACTION else (_NONE, _NONE)
+        beta = self.h_over_R**2 / 3.0
+        return assemble(self.s, self.to_u(q), self.nu, beta, kind, tangent, tn, tt)
 
     @cached_property
     def control_dof(self) -> int:
@@ -231,9 +269,7 @@ class CapModel:
         ``d r / d q`` with identity rows and columns at the constrained dofs
         (``None`` when ``tangent`` is false).
         """
-        u = self.to_u(q)
-        beta = self.h_over_R**2 / 3.0
-        _, f_int, g, K_int, K_g = assemble(self.s, u, self.nu, beta, LOADS[self.load], tangent)
+        _, f_int, g, K_int, K_g = self._assemble(q, tangent)
         cg = self.load_scale * g
         r = f_int - lam * cg
         K = K_int - (lam * self.load_scale) * K_g if tangent else None
@@ -251,8 +287,7 @@ class CapModel:
 
     def energy(self, q: np.ndarray) -> float:
         """Elastic energy in units of pi E h R^2 / (4 (1 - nu^2))."""
-        beta = self.h_over_R**2 / 3.0
-        return assemble(self.s, self.to_u(q), self.nu, beta, FOLLOWER, False)[0]
+        return self._assemble(q, False, load="follower")[0]
 
     def reactions(self, q: np.ndarray, lam: float) -> np.ndarray:
         """Support forces on the shell, ``f_int - lam c_p g`` (zero at free dofs at equilibrium).
@@ -260,9 +295,7 @@ class CapModel:
         In the energy units per unit length of R; ``reactions[0]`` is the pole's axial
         reaction (the rod's pull).
         """
-        u = self.to_u(q)
-        beta = self.h_over_R**2 / 3.0
-        _, f_int, g, _, _ = assemble(self.s, u, self.nu, beta, LOADS[self.load], False)
+        _, f_int, g, _, _ = self._assemble(q, False)
         return f_int - lam * self.load_scale * g
 
     def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
