@@ -193,7 +193,6 @@ class TubeMesh:
     spec: MeshSpec
     _t_curve: np.ndarray = field(repr=False)  # curve nodes as arclength fractions
     _r_above: np.ndarray = field(repr=False)  # column above the rim as fractions of the gap
-    _n_x: tuple[int, int] = field(repr=False)
     _rows: tuple[np.ndarray, np.ndarray] = field(repr=False)  # x-fractions per row
 
     @property
@@ -239,6 +238,11 @@ class TubeMesh:
         """
         if self.inner is not None:
             raise ValueError("move_obstacle does not support meshes with an inner tube")
+        if self._t_curve.size == 0 or self.curve is None:
+            raise ValueError(
+                "move_obstacle needs a mesh built by tube_mesh around an obstacle "
+                "(not one refined by refine_rim or read from a file)"
+            )
         _check_curve(curve, self.x_in, self.x_out)
         col = _column(curve, self._t_curve, self._r_above)
         p = _place(col, self.x_in, self.x_out, *self._rows)
@@ -261,7 +265,6 @@ class TubeMesh:
             self.spec,
             self._t_curve,
             self._r_above,
-            self._n_x,
             self._rows,
             _keep=self._keep,
         )
@@ -458,7 +461,7 @@ def tube_mesh(
         named["inner_tube"] = np.union1d(_facets_along(mesh, inside), _facets_along(mesh, outside))
     mesh = mesh.with_boundaries(named)
     rows = (up, down)
-    return TubeMesh(mesh, curve, spec, t_curve, r_above, (n_x, n_d), rows, _keep=keep, inner=inner)
+    return TubeMesh(mesh, curve, spec, t_curve, r_above, rows, _keep=keep, inner=inner)
 
 
 def _facets_along(mesh: MeshTri, nodes: list[int]) -> np.ndarray:
@@ -531,7 +534,6 @@ def refine_rim(tube: TubeMesh, levels: int, radius: float = 0.1) -> TubeMesh:
         tube.spec,
         np.array([]),
         np.array([]),
-        (0, 0),
         (np.empty((0, 0)), np.empty((0, 0))),
     )
 
@@ -614,6 +616,5 @@ def tube_from_mesh(mesh: MeshTri) -> TubeMesh:
         MeshSpec(),
         np.array([]),
         np.array([]),
-        (0, 0),
         (np.empty((0, 0)), np.empty((0, 0))),
     )

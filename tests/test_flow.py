@@ -282,3 +282,10 @@ def test_resolve_after_move_reuses_the_factorisation():
     fresh = solve_stokes(moved)
     assert reused.lu is first.lu and fresh.lu is not first.lu
     assert reused.drag == pytest.approx(fresh.drag, rel=1e-10)
+
+
+def test_move_obstacle_refuses_meshes_it_cannot_move():
+    base = tube_mesh(disk(0.6))
+    for tube in (refine_rim(base, 1), tube_from_mesh(base.mesh)):
+        with pytest.raises(ValueError, match="needs a mesh built by tube_mesh"):
+            tube.move_obstacle(disk(0.5))
