@@ -165,46 +165,37 @@ class FlowSolution:
         mu Umax / Rc, sorted by ``s``. Their sum integrated as ``2 pi int t r ds`` is the
         force on the obstacle from that face.
         """
-        fb, pb = self._face_bases(face)
-        n = fb.normals  # outward from the fluid, i.e. into the obstacle
-        du = fb.interpolate(self.u)
-        ph = pb.interpolate(self.p)
-        G = du.grad  # (2, 2, nel, nqp): G[i, j] = d u_i / d x_j
-        strain = G + np.swapaxes(G, 0, 1)
-        # force on the obstacle = -(sigma . n_fluid) = p n - (grad u + grad u^T) n
-        t_p = np.asarray(ph)[None] * n
-        t_v = -np.einsum("ij...,j...->i...", strain, n)
-        xq = np.asarray(fb.global_coordinates())
-        s = self._arclength(xq)
-        order = np.argsort(s.ravel())
-        return s.ravel()[order], t_p.reshape(2, -1)[:, order], t_v.reshape(2, -1)[:, order]
+        fb, t_p, t_v = self._face_traction(face)
+        s = self._arclength(np.asarray(fb.global_coordinates())).ravel()
+        order = np.argsort(s)
+        return s[order], t_p.reshape(2, -1)[:, order], t_v.reshape(2, -1)[:, order]
 
-    def _face_bases(self, face: str):
+    def _face_traction(self, face: str):
+        """``(facet basis, t_p, t_v)`` on the quadrature points of one face, (2, nel, nqp)."""
         facets = self.tube.mesh.boundaries[face]
         fb = FacetBasis(self.tube.mesh, self.basis_u.elem, facets=facets, intorder=4)
-        return fb, fb.with_element(ElementTriP1())
+        n = fb.normals  # outward from the fluid, i.e. into the obstacle
+        G = fb.interpolate(self.u).grad  # G[i, j] = d u_i / d x_j
+        ph = np.asarray(fb.with_element(ElementTriP1()).interpolate(self.p))
+        # force on the obstacle = -(sigma . n_fluid) = p n - (grad u + grad u^T) n
+        t_p = ph[None] * n
+        t_v = -np.einsum("ij...,j...->i...", G + np.swapaxes(G, 0, 1), n)
+        return fb, t_p, t_v
 
     def _arclength(self, xq: np.ndarray) -> np.ndarray:
+        """Arclength from the axis of points on the obstacle (interpolated in r, monotone)."""
         pts = self.tube.curve.points
-        seg = np.diff(pts, axis=0)
-        s_nodes = np.concatenate([[0.0], np.cumsum(np.hypot(*seg.T))])
-        # nearest segment projection; the curve is a fine polyline
-        r = xq[1].ravel()
-        return np.interp(r, pts[:, 1], s_nodes).reshape(xq.shape[1:])
+        s_nodes = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        return np.interp(xq[1].ravel(), pts[:, 1], s_nodes).reshape(xq.shape[1:])
 
     def force_by_traction(self) -> tuple[float, float]:
         """(total, pressure part) of the axial force on the obstacle, traction integrated."""
         total = pres = 0.0
         for face in OBSTACLE_FACES:
-            fb, pb = self._face_bases(face)
-            n = fb.normals
-            du = fb.interpolate(self.u)
-            ph = pb.interpolate(self.p)
-            G = du.grad
-            tx = np.asarray(ph) * n[0] - ((G[0, 0] + G[0, 0]) * n[0] + (G[0, 1] + G[1, 0]) * n[1])
-            r = np.asarray(fb.global_coordinates())[1]
-            total += 2 * math.pi * float(np.sum(tx * r * fb.dx))
-            pres += 2 * math.pi * float(np.sum(np.asarray(ph) * n[0] * r * fb.dx))
+            fb, t_p, t_v = self._face_traction(face)
+            w = 2 * math.pi * np.asarray(fb.global_coordinates())[1] * fb.dx
+            total += float(np.sum((t_p[0] + t_v[0]) * w))
+            pres += float(np.sum(t_p[0] * w))
         return total, pres
 
     def stream_function(self) -> np.ndarray:
