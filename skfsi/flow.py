@@ -64,7 +64,7 @@ __all__ = [
 OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
 #: Quadrature order of the P2 forms: exact for the polynomial parts (degree 3 with the
 #: weight r); the hoop term u_r v_r / r is rational.
-INTORDER = 4
+INTORDER = 3
 
 
 @BilinearForm
