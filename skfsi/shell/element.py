@@ -150,7 +150,7 @@ def energy_density(S2, v, nu, beta, G, Hs, g, H):
     d3 = 2.0 * beta * (k2 + nu * k1)
     for i in range(NV):
         g[i] = d0 * G[0, i] + d1 * G[1, i] + d2 * G[2, i] + d3 * G[3, i]
-        for j in range(NV):
+        for j in range(i, NV):  # symmetric: the lower triangle is mirrored below
             H[i, j] = (
                 d0 * Hs[0, i, j]
                 + d1 * Hs[1, i, j]
@@ -161,6 +161,7 @@ def energy_density(S2, v, nu, beta, G, Hs, g, H):
                 + 2.0 * beta * (G[2, i] * G[2, j] + G[3, i] * G[3, j])
                 + 2.0 * beta * nu * (G[2, i] * G[3, j] + G[3, i] * G[2, j])
             )
+            H[j, i] = H[i, j]
     return W
 
 
@@ -305,11 +306,13 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent, tn_gp, tt_gp):
                             acc += HW[m, i] * B[i, j]
                         HB[m, j] = acc * ws
                 for k in range(8):
-                    for j in range(8):
+                    for j in range(k, 8):  # B^T H B is symmetric
                         acc = 0.0
                         for m in range(NV):
                             acc += B[m, k] * HB[m, j]
                         ke[k, j] += acc
+                        if j != k:
+                            ke[j, k] += acc
             dpsi = v[1]
             dphi = v[2]
             tn, tt = -1.0, 0.0  # FOLLOWER: unit pressure on the concave side
