@@ -313,3 +313,13 @@ def test_traction_input_is_checked():
             load="traction",
             traction=(np.zeros((31, 4)), np.zeros((31, 4))),
         )
+
+
+def test_an_early_wrinkle_is_flagged():
+    """A hemisphere with a rod of s_c = theta/20: the first maximum is a shallow wrinkle."""
+    from skfsi import SkfsiWarning
+
+    sh = Shell(R=0.015, h=0.3e-3, theta=math.pi / 2, E=1.1e6, s_c=math.pi / 40)
+    with pytest.warns(SkfsiWarning, match="wrinkle"):
+        r = shell_snap(sh, bistability=False)
+    assert r.prefactor < 0.05

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import ConvergenceError
+from ..checks import ConvergenceError, SkfsiWarning
 from .continuation import (
     Path,
     State,
@@ -23,6 +24,10 @@ from .continuation import (
     minimize,
 )
 from .model import RESOLUTION, CapModel
+
+#: Below this dp_s / (theta dp_b) (measured: 0.12-0.72 for bistable free-rim caps), the
+#: first maximum is suspect: a hemisphere with a rod of s_c = theta/20 gives 0.02.
+LOW_PREFACTOR = 0.05
 
 __all__ = [
     "Snapping",
@@ -292,6 +297,14 @@ def shell_snap(
         except ConvergenceError:
             w_snapped = None
     p_b = dp_b(shell.E, shell.h, shell.R, shell.nu)
+    if rim == "free" and res.prefactor < LOW_PREFACTOR:
+        warnings.warn(
+            f"the first load maximum is unusually low (dp_s / (theta dp_b) = "
+            f"{res.prefactor:.3g}, at w/R = {res.w_s:.3g}): it may be a shallow wrinkle of the "
+            "path rather than the snap; plot the path to check",
+            SkfsiWarning,
+            stacklevel=2,
+        )
     return ShellSnap(
         dp_s=res.lam_s * p_b,
         dp_s_over_E=res.lam_s * p_b / shell.E,
