@@ -78,9 +78,9 @@ def _theory_arguments(p: argparse.ArgumentParser) -> None:
     add_scene_arguments(p)
     p.add_argument(
         "--prefactor",
-        type=float,
         default=None,
-        help="c in dp_s = c theta dp_b (default: skfsi.theory.SNAP_PREFACTOR)",
+        help="c in dp_s = c theta dp_b: a number, or 'table' for the measured c(theta, h/R) "
+        "(default: skfsi.theory.SNAP_PREFACTOR = 0.20; the paper's is 0.16)",
     )
     p.add_argument(
         "--plot",
@@ -94,7 +94,17 @@ def _theory_run(args: argparse.Namespace) -> Result:
     from . import theory
 
     scene = scene_from_arguments(args)
-    prefactor = theory.SNAP_PREFACTOR if args.prefactor is None else args.prefactor
+    if args.prefactor is None:
+        prefactor = theory.SNAP_PREFACTOR
+    elif args.prefactor == "table":
+        prefactor = theory.snap_prefactor(scene.shell.theta, scene.h_over_R)
+    else:
+        try:
+            prefactor = float(args.prefactor)
+        except ValueError:
+            raise ValueError(
+                f"prefactor = {args.prefactor!r} must be a number or 'table'"
+            ) from None
     res = theory.predict(scene, prefactor)
     out: Result = res.as_dict()
     if scene.xi is not None:

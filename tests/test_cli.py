@@ -151,3 +151,12 @@ def test_fe_commands_reject_bad_input(capsys, argv, name):
     code, out, err = run(capsys, *argv)
     assert code == 2 and err.strip().startswith(f"skfsi: error: {name} ")
     assert len(err.strip().splitlines()) == 1
+
+
+def test_theory_prefactor_options(capsys):
+    code, out, _ = run(capsys, "theory", "--json", "--prefactor", "0.16")
+    assert json.loads(out)["Q_cr_ml_min"] == pytest.approx(119.1, rel=1e-3)  # the paper's c
+    code, out, _ = run(capsys, "theory", "--json", "--prefactor", "table")
+    assert json.loads(out)["prefactor"] == pytest.approx(0.186, abs=0.002)
+    code, _, err = run(capsys, "theory", "--prefactor", "big")
+    assert code == 2 and err.startswith("skfsi: error: prefactor ")
