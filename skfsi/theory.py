@@ -24,12 +24,13 @@ from __future__ import annotations
 import csv
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
 
-from .checks import in_range, positive
+from .checks import SkfsiWarning, in_range, positive
 from .scene import Scene
 
 __all__ = [
@@ -39,6 +40,8 @@ __all__ = [
     "snap_prefactor",
     "PRINTED_F_CONSTANT",
     "gamma",
+    "gamma_fe",
+    "GAMMA_FE",
     "dp_w",
     "drag_w",
     "dp_b",
@@ -106,6 +109,42 @@ def gamma(delta: float | np.ndarray, n_terms: int = len(VAN_DYKE_D)) -> float | 
     series = np.polynomial.polynomial.polyval(d, VAN_DYKE_D[: int(n_terms)])
     g = (1.0 - 2.0 * d**2 / 3.0) * series / (1.0 - d) ** 2
     return float(g) if g.ndim == 0 else g
+
+
+#: Gamma of the zero-thickness disk in Poiseuille flow from converged finite elements
+#: (``validation/flow_disks.py``: rim-refined meshes, extrapolated; relative error bars
+#: 2e-5 to 4e-5). At delta = 0 it is 1 (the unbounded disk).
+GAMMA_FE: tuple[tuple[float, float], ...] = (
+    (0.0, 1.0),
+    (0.1, 1.207785),
+    (0.2, 1.493821),
+    (0.3, 1.905097),
+    (0.4, 2.529891),
+    (0.5, 3.550863),
+    (0.6, 5.403421),
+    (0.7, 9.348491),
+    (0.8, 20.463981),
+    (0.9, 79.66591),
+    (0.95, 314.451943),
+)
+
+
+def gamma_fe(delta: float) -> float:
+    """Gamma(delta) from the converged FE table, interpolated.
+
+    The ratio to the series is smooth in delta; it is interpolated by a cubic spline
+    (error < 1e-3 inside the table, checked against direct FE runs in the tests). Use it
+    where eq. 2's series is off: it is low by 1 % at delta = 0.5, 2.7 % at 0.6, 12 % at
+    0.8 and 28 % at 0.95. Defined for delta in [0, 0.95].
+    """
+    from scipy.interpolate import CubicSpline
+
+    delta = in_range(
+        "delta", delta, 0.0, 0.95, lo_open=False, hi_open=False, why="outside the FE table"
+    )
+    d, g = np.array(GAMMA_FE).T
+    ratio = CubicSpline(d, np.log(g / gamma(d)))
+    return float(gamma(delta) * np.exp(ratio(delta)))
 
 
 def drag_w(mu: float, Umax: float, R_p: float, delta: float) -> float:
@@ -342,7 +381,11 @@ def cauchy_uncertainty(
 
 @dataclass(frozen=True)
 class TheoryResult:
-    """Closed-form prediction for one scene (SI units; ``Q_cr_ml_min`` in mL/min)."""
+    """Closed-form prediction for one scene (SI units; ``Q_cr_ml_min`` in mL/min).
+
+    ``gamma_fe`` and ``F_fe`` replace eq. 2's series by the converged FE Gamma (NaN above
+    delta = 0.95); ``F``, ``Q_cr`` and ``Umax_cr`` follow the paper's closed form.
+    """
 
     Umax: float
     Q: float
@@ -352,11 +395,13 @@ class TheoryResult:
     h_over_R: float
     bistability: float
     gamma: float
+    gamma_fe: float
     dp_w: float
     dp_b: float
     dp_s: float
     prefactor: float
     F: float
+    F_fe: float
     Umax_cr: float
     Q_cr: float
     Q_cr_ml_min: float
@@ -370,6 +415,16 @@ def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
     """Closed-form snapping prediction for ``scene``."""
     sh = scene.shell
     F = critical_cauchy(sh.theta, scene.delta, sh.h_over_R, prefactor)
+    g = gamma(scene.delta)
+    g_fe = gamma_fe(scene.delta) if scene.delta <= 0.95 else float("nan")
+    if g_fe / g - 1 > 0.05:
+        warnings.warn(
+            f"delta = {scene.delta:.3g}: eq. 2's series underestimates the disk's "
+            f"drag by {100 * (g_fe / g - 1):.1f} % (converged FE); F_fe uses the FE "
+            "value",
+            SkfsiWarning,
+            stacklevel=2,
+        )
     Umax_cr = critical_umax(scene, prefactor)
     Q_cr = 0.5 * Umax_cr * scene.channel.area
     return TheoryResult(
@@ -380,12 +435,14 @@ def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
         delta=scene.delta,
         h_over_R=sh.h_over_R,
         bistability=sh.bistability,
-        gamma=gamma(scene.delta),
+        gamma=g,
+        gamma_fe=g_fe,
         dp_w=dp_w(scene.fluid.mu, scene.flow.Umax, sh.R_p, scene.delta),
         dp_b=dp_b(sh.E, sh.h, sh.R, sh.nu),
         dp_s=dp_s(sh.theta, sh.E, sh.h, sh.R, sh.nu, prefactor),
         prefactor=prefactor,
         F=F,
+        F_fe=F * g / g_fe,
         Umax_cr=Umax_cr,
         Q_cr=Q_cr,
         Q_cr_ml_min=Q_cr / (1e-6 / 60.0),

@@ -289,3 +289,9 @@ def test_move_obstacle_refuses_meshes_it_cannot_move():
     for tube in (refine_rim(base, 1), tube_from_mesh(base.mesh)):
         with pytest.raises(ValueError, match="needs a mesh built by tube_mesh"):
             tube.move_obstacle(disk(0.5))
+
+
+@pytest.mark.parametrize("delta", [0.65, 0.85])
+def test_gamma_fe_table_interpolates_the_fe(delta):
+    direct = solve_stokes(fine(disk(delta), levels=8)).gamma
+    assert theory.gamma_fe(delta) == pytest.approx(direct, rel=1e-3)

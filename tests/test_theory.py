@@ -181,3 +181,22 @@ def test_cauchy_uncertainty_matches_finite_differences():
         sq += (dCdp * d) ** 2
     assert dC == pytest.approx(math.sqrt(sq), rel=1e-6)
     assert C == pytest.approx(fig1c_scene().cauchy * 6.8e-3 / fig1c_scene().flow.Umax, rel=1e-12)
+
+
+def test_gamma_fe_table():
+    assert th.gamma_fe(0.0) == pytest.approx(1.0, rel=1e-12)
+    for d, g in th.GAMMA_FE:
+        assert th.gamma_fe(d) == pytest.approx(g, rel=1e-12)
+    assert th.gamma_fe(0.05) == pytest.approx(th.gamma(0.05), rel=2e-4)  # series fine there
+    with pytest.raises(ValueError, match="^delta "):
+        th.gamma_fe(0.97)
+
+
+def test_predict_warns_where_the_series_fails():
+    from skfsi import Channel, Flow, Fluid, Scene, Shell, SkfsiWarning
+
+    ch = Channel.from_lab(10.0)
+    sc = Scene(Shell.from_lab(15, 0.23, 30, 1.1), ch, Fluid(), Flow.from_lab(100, ch))  # 0.75
+    with pytest.warns(SkfsiWarning, match="underestimates"):
+        r = th.predict(sc)
+    assert r.F_fe == pytest.approx(r.F * r.gamma / r.gamma_fe, rel=1e-12) and r.F_fe < r.F
