@@ -170,6 +170,26 @@ class FlowSolution:
         order = np.argsort(s)
         return s[order], t_p.reshape(2, -1)[:, order], t_v.reshape(2, -1)[:, order]
 
+    def cap_traction(self, s: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
+        """Net traction of the flow on a spherical cap, in the shell's convention.
+
+        For the undeformed cap of radius ``R`` (in Rc) that this solution was computed
+        around, at colatitudes ``s`` (rad, any shape, e.g. ``CapModel.gauss_s``): the sum
+        of both faces' tractions, projected on the shell normal ``n`` (towards the
+        sphere's centre, upstream) and on the meridian's tangent towards the rim, in
+        mu Umax / Rc. This is the form :class:`skfsi.shell.CapModel` takes for
+        ``load="traction"`` (after scaling to dp_b).
+        """
+        s = np.asarray(s, dtype=float)
+        net = np.zeros((2,) + s.shape)
+        for face in OBSTACLE_FACES:
+            s_flow, t_p, t_v = self.traction(face)
+            for k in range(2):
+                net[k] += np.interp(s * R, s_flow, t_p[k] + t_v[k])
+        n = np.stack([-np.cos(s), -np.sin(s)])
+        tau = np.stack([-np.sin(s), np.cos(s)])
+        return (net * n).sum(axis=0), (net * tau).sum(axis=0)
+
     def _face_traction(self, face: str):
         """``(facet basis, t_p, t_v)`` on the quadrature points of one face, (2, nel, nqp)."""
         facets = self.tube.mesh.boundaries[face]

@@ -295,3 +295,21 @@ def test_move_obstacle_refuses_meshes_it_cannot_move():
 def test_gamma_fe_table_interpolates_the_fe(delta):
     direct = solve_stokes(fine(disk(delta), levels=8)).gamma
     assert theory.gamma_fe(delta) == pytest.approx(direct, rel=1e-3)
+
+
+def test_cap_traction_feeds_the_shell_with_the_flow_force():
+    """The traction handed to the shell carries the flow's axial force (to 1 %)."""
+    from skfsi.shell import CapModel
+
+    theta, delta = math.radians(30), 0.6
+    R = delta / math.sin(theta)
+    sol = drag(delta, theta)
+    m0 = CapModel(theta=theta, h_over_R=0.015, elements=48)
+    tn, tt = sol.cap_traction(m0.gauss_s, R)
+    m = CapModel(theta=theta, h_over_R=0.015, elements=48, load="traction", traction=(tn, tt))
+    g = m._assemble(np.zeros(m.ndof), False)[2]
+    # sum over the axial value dofs = int phi t_x J ds (R units); the flow's force is
+    # 2 pi int t_x r ds in Rc units: the two differ by R^2 / (2 pi)
+    axial = g[0::4].sum()
+    assert axial * 2 * math.pi * R**2 == pytest.approx(sol.drag_traction, rel=1e-2)
+    assert np.all(tn[:, :] < 0)  # the flow pushes the cap downstream everywhere
