@@ -190,6 +190,13 @@ def _shell_run(args: argparse.Namespace) -> Result:
 # --- drag -------------------------------------------------------------------
 
 
+def _mesh_spec(args: argparse.Namespace):
+    """The flow mesh of ``--h-rim`` (default: skfsi.mesh.MeshSpec())."""
+    from .mesh import MeshSpec
+
+    return MeshSpec() if args.h_rim is None else MeshSpec(h_rim=args.h_rim)
+
+
 def _drag_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--delta", type=float, default=0.6, help="confinement R_p / Rc (0.6)")
     p.add_argument(
@@ -218,10 +225,10 @@ def _drag_run(args: argparse.Namespace) -> Result:
 
     from . import theory
     from .flow import drag
-    from .mesh import MeshSpec, write_vtu
+    from .mesh import write_vtu
 
     theta = None if args.theta_deg is None else math.radians(args.theta_deg)
-    spec = MeshSpec() if args.h_rim is None else MeshSpec(h_rim=args.h_rim)
+    spec = _mesh_spec(args)
     t0 = time.perf_counter()
     sol = drag(args.delta, theta, spec)
     seconds = time.perf_counter() - t0
@@ -276,9 +283,8 @@ def _valve_run(args: argparse.Namespace) -> Result:
     import math
 
     from .flow import valve
-    from .mesh import MeshSpec
 
-    spec = MeshSpec() if args.h_rim is None else MeshSpec(h_rim=args.h_rim)
+    spec = _mesh_spec(args)
     res = valve(args.xi, math.radians(args.theta_deg), args.L, spec)
     out: Result = dict(res.__dict__)
     out["theta_deg"] = args.theta_deg

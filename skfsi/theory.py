@@ -137,14 +137,19 @@ def gamma_fe(delta: float) -> float:
     where eq. 2's series is off: it is low by 1 % at delta = 0.5, 2.7 % at 0.6, 12 % at
     0.8 and 28 % at 0.95. Defined for delta in [0, 0.95].
     """
-    from scipy.interpolate import CubicSpline
-
     delta = in_range(
         "delta", delta, 0.0, 0.95, lo_open=False, hi_open=False, why="outside the FE table"
     )
+    return float(gamma(delta) * np.exp(_gamma_fe_ratio()(delta)))
+
+
+@functools.cache
+def _gamma_fe_ratio():
+    """Spline of log(Gamma_FE / Gamma_series) through the table, built once."""
+    from scipy.interpolate import CubicSpline
+
     d, g = np.array(GAMMA_FE).T
-    ratio = CubicSpline(d, np.log(g / gamma(d)))
-    return float(gamma(delta) * np.exp(ratio(delta)))
+    return CubicSpline(d, np.log(g / gamma(d)))
 
 
 def drag_w(mu: float, Umax: float, R_p: float, delta: float) -> float:

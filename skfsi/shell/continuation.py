@@ -103,6 +103,14 @@ def _col(K: np.ndarray, j: int, n: int) -> np.ndarray:
     return c
 
 
+def _dense(K: np.ndarray, n: int) -> np.ndarray:
+    """The banded matrix ``K`` as a dense (n, n) array."""
+    A = np.zeros((n, n))
+    for j in range(n):
+        A[:, j] = _col(K, j, n)
+    return A
+
+
 def _pin(K: np.ndarray, i: int, n: int) -> np.ndarray:
     """Copy of a banded matrix with row and column ``i`` replaced by the identity."""
     Kc = K.copy()
@@ -406,9 +414,7 @@ def _bordered(
         x_n = (rhs[n] - row @ a) / den
         return np.append(a - b * x_n, x_n)
     A = np.zeros((n + 1, n + 1))
-    for j in range(n):
-        i0, i1 = max(0, j - BW), min(n, j + BW + 1)
-        A[i0:i1, j] = K[BW + np.arange(i0, i1) - j, j]
+    A[:n, :n] = _dense(K, n)
     A[:n, n] = col
     A[n, :n] = row
     A[n, n] = corner
@@ -639,9 +645,6 @@ def min_eigenvalue(model: CapModel, q: np.ndarray, lam: float) -> float:
     """
     _, _, K = model.evaluate(q, lam)
     n = model.ndof
-    A = np.zeros((n, n))
-    for j in range(n):
-        i0, i1 = max(0, j - BW), min(n, j + BW + 1)
-        A[i0:i1, j] = K[BW + np.arange(i0, i1) - j, j]
+    A = _dense(K, n)
     f = model.free
     return float(np.min(np.linalg.eigvals(A[np.ix_(f, f)]).real))
