@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from skfem import MeshTri
 
-from .checks import positive
-from .geometry import Curve
+from ..checks import positive
+from ..geometry import Curve
 
 __all__ = [
     "InnerWall",
@@ -113,7 +113,7 @@ class InnerWall:
     x_end: float
 
     def __post_init__(self) -> None:
-        from .checks import in_range
+        from ..checks import in_range
 
         in_range("xi", self.Ri, 0.0, 1.0, why="the inner tube must fit inside the channel")
         if not self.x_end > self.x_start:
