@@ -282,13 +282,17 @@ def _valve_arguments(p: argparse.ArgumentParser) -> None:
 def _valve_run(args: argparse.Namespace) -> Result:
     import math
 
+    from . import theory
     from .flow import valve
 
     spec = _mesh_spec(args)
     res = valve(args.xi, math.radians(args.theta_deg), args.L, spec)
-    out: Result = dict(res.__dict__)
+    out: Result = res.as_dict()
     out["theta_deg"] = args.theta_deg
     del out["theta"]
+    # the comparison with eq. 4 is the caller's: the flow solver does not grade itself
+    out["S_bar_theory"] = theory.valve_S_bar(res.xi)
+    out["entrance"] = (res.S_bar - out["S_bar_theory"]) * res.L
     return out
 
 

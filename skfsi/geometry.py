@@ -14,7 +14,7 @@ import numpy as np
 
 from .checks import in_range, positive
 
-__all__ = ["Curve", "disk", "cap", "inverted_cap", "polyline"]
+__all__ = ["Curve", "disk", "cap", "inverted_cap", "polyline", "obstacle_curve"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,3 +134,18 @@ def inverted_cap(R: float, theta: float, n: int = 400) -> Curve:
 def polyline(points) -> Curve:
     """Any meridian, e.g. a deformed shell, from the axis to the rim."""
     return Curve(np.asarray(points, dtype=float))
+
+
+def obstacle_curve(delta: float, theta: float | None = None) -> Curve:
+    """The rigid obstacle of confinement ``delta``: a flat disk, or a cap of opening ``theta``.
+
+    Lengths in Rc: the disk has radius ``delta``; the cap has ``R = delta / sin(theta)``, its
+    pole at x = 0 and its rim upstream (concave side facing the flow).
+    """
+    delta = in_range(
+        "delta", delta, 0.0, 1.0, why="the obstacle's rim radius must be smaller than the tube's"
+    )
+    if theta is None:
+        return disk(delta)
+    theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
+    return cap(delta / math.sin(theta), theta)

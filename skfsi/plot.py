@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .scales import ML_PER_MIN
+
 if TYPE_CHECKING:
     from .scene import Scene
     from .theory import TheoryResult
-
-ML_PER_MIN = 1e-6 / 60.0
 
 
 def _pyplot():

@@ -19,6 +19,15 @@ import warnings
 from dataclasses import dataclass
 
 from .checks import SkfsiWarning, in_range, positive
+from .limits import (
+    BISTABILITY_THRESHOLD,
+    H_OVER_R_MAX,
+    H_OVER_R_MIN,
+    STOKES_RE_LIMIT,
+    THIN_SHELL_LIMIT,
+    bistability_threshold,
+)
+from .scales import ML_PER_MIN, MM, MPA, Scales
 
 __all__ = [
     "Shell",
@@ -34,29 +43,6 @@ __all__ = [
     "BISTABILITY_THRESHOLD",
     "bistability_threshold",
 ]
-
-#: h/R above which first-order (Kirchhoff-Love) thin-shell theory is strained.
-THIN_SHELL_LIMIT = 0.05
-#: Smallest h/R accepted: thinner shells are membranes, and their bending stiffness
-#: (~h^3) leaves the range where double precision resolves it next to stretching (~h).
-H_OVER_R_MIN = 1e-6
-#: Reynolds number 2 rho Umax Rc / mu up to which the paper's SI (Fig. S2b) finds
-#: inertia negligible for a disk in a tube.
-STOKES_RE_LIMIT = 2.0
-#: theta / sqrt(h/R) below which a free-rim cap does not stay inverted at zero load,
-#: measured with skfsi's shell model (``validation/shell_benchmarks.py``, independent of
-#: h/R): 3.31 for nu = 0.5 and 3.01 for nu = 0.3. The paper quotes 3.1.
-BISTABILITY_THRESHOLD = 3.31
-
-
-def bistability_threshold(nu: float) -> float:
-    """Measured bistability threshold of theta / sqrt(h/R) (linear in nu through 0.3 and 0.5)."""
-    return 3.01 + (BISTABILITY_THRESHOLD - 3.01) * (nu - 0.3) / 0.2
-
-
-MM = 1e-3
-MPA = 1e6
-ML_PER_MIN = 1e-6 / 60.0
 
 
 def _warn(message: str) -> None:
@@ -97,9 +83,10 @@ class Shell:
             "h/R",
             h / R,
             H_OVER_R_MIN,
-            1.0,
+            H_OVER_R_MAX,
             lo_open=False,
-            why="a shell thinner than this is a membrane, and h must be smaller than R",
+            hi_open=False,
+            why="thinner is a membrane, thicker is not a thin shell",
         )
         theta = in_range("theta", self.theta, 0.0, math.pi, unit=" rad", hi_text="pi")
         in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
@@ -162,6 +149,11 @@ class Shell:
     def bending_stiffness(self) -> float:
         """Rescaled bending stiffness Bbar = 2 E h^3 / sqrt(3 (1 - nu^2)), N m."""
         return 2.0 * self.E * self.h**3 / math.sqrt(3.0 * (1.0 - self.nu**2))
+
+    @property
+    def dp_b(self) -> float:
+        """Zoelly's buckling pressure ``2 E (h/R)^2 / sqrt(3 (1 - nu^2)) = Bbar / (h R^2)``, Pa."""
+        return self.bending_stiffness / (self.h * self.R**2)
 
     @property
     def R_p(self) -> float:
@@ -333,6 +325,12 @@ class Scene:
     @property
     def bistability(self) -> float:
         return self.shell.bistability
+
+    @property
+    def scales(self) -> Scales:
+        """The unit factors between SI and the solvers' variables (:mod:`skfsi.scales`)."""
+        sh = self.shell
+        return Scales(R=sh.R, h=sh.h, Rc=self.channel.Rc, mu=self.fluid.mu, dp_b=sh.dp_b)
 
 
 def fig1c_scene() -> Scene:

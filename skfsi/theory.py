@@ -31,6 +31,7 @@ from importlib import resources
 import numpy as np
 
 from .checks import SkfsiWarning, in_range, positive
+from .scales import ML_PER_MIN
 from .scene import Scene
 
 __all__ = [
@@ -301,12 +302,12 @@ def critical_cauchy(
 def critical_umax(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> float:
     """Centreline speed at which the closed form predicts snapping, m/s."""
     F = critical_cauchy(scene.shell.theta, scene.delta, scene.h_over_R, prefactor)
-    return F * scene.shell.bending_stiffness / (scene.fluid.mu * scene.shell.R**2)
+    return F / scene.scales.cauchy_per_umax
 
 
 def critical_flow_rate(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> float:
     """Flow rate at which the closed form predicts snapping, m^3/s."""
-    return 0.5 * critical_umax(scene, prefactor) * scene.channel.area
+    return scene.scales.Q(critical_umax(scene, prefactor))
 
 
 def _annulus_bracket(xi: float) -> float:
@@ -431,7 +432,7 @@ def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
             stacklevel=2,
         )
     Umax_cr = critical_umax(scene, prefactor)
-    Q_cr = 0.5 * Umax_cr * scene.channel.area
+    Q_cr = scene.scales.Q(Umax_cr)
     return TheoryResult(
         Umax=scene.flow.Umax,
         Q=scene.Q,
@@ -450,6 +451,6 @@ def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
         F_fe=F * g / g_fe,
         Umax_cr=Umax_cr,
         Q_cr=Q_cr,
-        Q_cr_ml_min=Q_cr / (1e-6 / 60.0),
+        Q_cr_ml_min=Q_cr / ML_PER_MIN,
         snaps=scene.cauchy >= F,
     )

@@ -166,11 +166,13 @@ def test_valve_matches_eq4_with_the_corrected_sign():
 
     a = valve(0.76, math.radians(53), L=5.0)
     b = valve(0.76, math.radians(53), L=10.0)
-    assert a.S_bar > 0 and a.S_bar_theory == pytest.approx(theory.valve_S_bar(0.76))
+    assert a.S_bar > 0
     # the L-independent entrance part cancels in the difference of two tube lengths
     slope = ((b.dp_after - b.dp_before) - (a.dp_after - a.dp_before)) / 5.0
     assert slope == pytest.approx(theory.valve_S_bar(0.76), rel=2e-4)
-    assert abs(b.entrance - a.entrance) < 0.05 * abs(a.entrance)
+    entrance_a = (a.S_bar - theory.valve_S_bar(0.76)) * a.L
+    entrance_b = (b.S_bar - theory.valve_S_bar(0.76)) * b.L
+    assert abs(entrance_b - entrance_a) < 0.05 * abs(entrance_a)
 
 
 def test_closed_valve_does_not_leak():
@@ -276,12 +278,32 @@ def test_rim_refinement_converges_geometrically():
 
 
 def test_resolve_after_move_reuses_the_factorisation():
-    first = drag(0.6, math.radians(20))
-    moved = first.tube.move_obstacle(obstacle_curve(0.6, math.radians(21)))
-    reused = solve_stokes(moved, initial=first)
+    from skfsi.flow import StokesSolver
+
+    tube = tube_mesh(obstacle_curve(0.6, math.radians(20)))
+    solver = StokesSolver(tube)
+    solver.solve()
+    moved = tube.move_obstacle(obstacle_curve(0.6, math.radians(21)))
+    reused = solver.solve(moved)
+    assert solver.solves == 2 and solver.factorisations == 1
     fresh = solve_stokes(moved)
-    assert reused.lu is first.lu and fresh.lu is not first.lu
-    assert reused.drag == pytest.approx(fresh.drag, rel=1e-10)
+    # GMRES preconditioned by the old factors is converged to 1e-10 of the right-hand side
+    assert reused.drag == pytest.approx(fresh.drag, rel=1e-8)
+
+
+def test_flow_solution_pickles_small_and_keeps_its_forces():
+    import pickle
+
+    sol = drag(0.6, math.radians(40))
+    data = pickle.dumps(sol)
+    assert len(data) < 3e6  # mesh and fields, no bases or factors
+    back = pickle.loads(data)
+    assert back.gamma == sol.gamma
+    # the nodal forces are the consistent reaction: they sum to the drag
+    assert 2 * math.pi * back.force[0].sum() == pytest.approx(sol.drag, rel=1e-12)
+    # pressure part: the traction integral of the pressure, up to quadrature order
+    assert 2 * math.pi * back.force_pressure[0].sum() == pytest.approx(sol.drag_pressure, rel=1e-6)
+    assert back.basis_u.N == sol.basis_u.N  # rebuilt on demand
 
 
 def test_move_obstacle_refuses_meshes_it_cannot_move():

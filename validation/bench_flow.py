@@ -12,8 +12,8 @@ import time
 import numpy as np
 from _common import machine, parser, write_csv
 
-from skfsi.flow import drag, obstacle_curve, solve_stokes
-from skfsi.mesh import MeshSpec
+from skfsi.flow import StokesSolver, drag, obstacle_curve, solve_stokes
+from skfsi.mesh import MeshSpec, tube_mesh
 
 logging.getLogger("skfem").setLevel(logging.ERROR)
 REFERENCE = 5.40342  # validation/flow_disks.py: rim-refined, extrapolated, +- 1e-5 relative
@@ -50,13 +50,15 @@ def main() -> None:
         )
     # a coupling-like re-solve: the cap moves by 1 deg of opening, same topology; the
     # previous shape's LU factors precondition GMRES instead of a new factorisation
-    first = drag(0.6, math.radians(20), spec=MeshSpec())
-    moved = first.tube.move_obstacle(obstacle_curve(0.6, math.radians(21)))
-    for label, kw in (("fresh LU", {}), ("reused LU", {"initial": first})):
+    first = tube_mesh(obstacle_curve(0.6, math.radians(20)), MeshSpec())
+    moved = first.move_obstacle(obstacle_curve(0.6, math.radians(21)))
+    for label, reuse in (("fresh LU", False), ("reused LU", True)):
         ts = []
         for _ in range(n):
+            solver = StokesSolver(first)
+            solver.solve()
             t0 = time.perf_counter()
-            solve_stokes(moved, **kw)
+            solver.solve(moved) if reuse else solve_stokes(moved)
             ts.append(time.perf_counter() - t0)
         print(f"move_obstacle + re-solve, {label}: {np.median(ts) * 1e3:.0f} ms median")
         rows.append(
@@ -79,7 +81,6 @@ def iterative() -> None:
     """Direct LU against MINRES + AMG block preconditioner on growing meshes."""
     for spec in (MeshSpec(), MeshSpec().refined(2)):
         from skfsi.geometry import disk
-        from skfsi.mesh import tube_mesh
 
         tube = tube_mesh(disk(0.6), spec)
         t0 = time.perf_counter()

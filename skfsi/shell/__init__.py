@@ -17,7 +17,8 @@ from .continuation import (
     min_eigenvalue,
     newton,
 )
-from .model import CapModel
+from .loads import PRESSURE, Load, Pressure, Traction, VolumePressure
+from .model import CapModel, LoadedCap
 from .snapping import (
     ShellSnap,
     Snapping,
@@ -31,6 +32,12 @@ from .snapping import (
 
 __all__ = [
     "CapModel",
+    "Load",
+    "LoadedCap",
+    "PRESSURE",
+    "Pressure",
+    "Traction",
+    "VolumePressure",
     "Path",
     "ShellSnap",
     "Snapping",

@@ -16,9 +16,11 @@ import numpy as np
 from scipy.linalg.lapack import dgbsv
 
 from ..checks import ConvergenceError, SkfsiWarning, in_range
-from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble
+from ..limits import H_OVER_R_MAX, H_OVER_R_MIN
+from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble, hermite
+from .loads import PRESSURE, Load, Pressure, Traction, VolumePressure
 
-__all__ = ["CapModel", "MIN_ELEMENTS"]
+__all__ = ["CapModel", "LoadedCap", "MIN_ELEMENTS"]
 
 MIN_ELEMENTS = 4
 #: Elements per bending length N sqrt(h/R) / theta used by default; below
@@ -28,7 +30,7 @@ UNDER_RESOLVED = 2.5
 #: Smallest first element at a point-held pole, rad (see ``CapModel.s``).
 POLE_ELEMENT = 0.03
 RIMS = ("free", "clamped")
-LOADS = {"follower": FOLLOWER, "volume": VOLUME, "traction": TRACTION}
+LOADS = ("follower", "volume", "traction")
 _NONE = np.zeros((0, 0))
 
 
@@ -87,8 +89,8 @@ class CapModel:
         in_range(
             "h/R",
             self.h_over_R,
-            1e-5,
-            0.2,
+            H_OVER_R_MIN,
+            H_OVER_R_MAX,
             lo_open=False,
             hi_open=False,
             why="outside the thin-shell model's range",
@@ -206,12 +208,40 @@ class CapModel:
 
     @cached_property
     def load_scale(self) -> float:
+        """``c_p`` per unit ``lam`` of the model's default load (see :meth:`scale_of`)."""
+        return self.scale_of(self.default_load)
+
+    def scale_of(self, load: Load) -> float:
         """``c_p`` per unit ``lam``: 8 (1 - nu^2) (dp/E) / (h/R) with dp = lam dp_b.
 
-        Signed by the side the pressure acts on; a traction field carries its own sign.
+        Signed by the side a pressure acts on; a traction field carries its own sign.
         """
-        sign = 1.0 if self.load == "traction" else self.load_sign
+        sign = 1.0 if isinstance(load, Traction) else self.load_sign
         return 16.0 * self.h_over_R * math.sqrt((1.0 - self.nu**2) / 3.0) * sign
+
+    @cached_property
+    def default_load(self) -> Load:
+        """The load used when :meth:`evaluate` is given none (the constructor's ``load``)."""
+        if self.load == "traction":
+            return Traction(*self.traction)
+        return VolumePressure() if self.load == "volume" else PRESSURE
+
+    def loaded(self, load: Load) -> LoadedCap:
+        """This model with ``load`` bound: the problem the continuation functions follow."""
+        return LoadedCap(self, self._check_load(load))
+
+    def _check_load(self, load: Load | None) -> Load:
+        if load is None:
+            return self.default_load
+        if isinstance(load, Traction):
+            if load.tn.shape != (self.elements, GAUSS_X.size):
+                raise ValueError(
+                    f"traction must have shape ({self.elements}, {GAUSS_X.size}) "
+                    f"(elements, Gauss points), got {load.tn.shape}"
+                )
+        elif not isinstance(load, Pressure | VolumePressure):
+            raise ValueError(f"load must be a Pressure, Traction or VolumePressure, got {load!r}")
+        return load
 
     @cached_property
     def gauss_s(self) -> np.ndarray:
@@ -219,9 +249,11 @@ class CapModel:
         s = self.s
         return s[:-1, None] + GAUSS_X[None, :] * np.diff(s)[:, None]
 
-    def _assemble(self, q: np.ndarray, tangent: bool, load: str | None = None):
-        kind = LOADS[self.load if load is None else load]
-        tn, tt = self.traction if kind == TRACTION else (_NONE, _NONE)
+    def _assemble(self, q: np.ndarray, tangent: bool, load: Load | None = None):
+        load = self._check_load(load)
+        tn, tt = (load.tn, load.tt) if isinstance(load, Traction) else (_NONE, _NONE)
+        kind = TRACTION if isinstance(load, Traction) else FOLLOWER
+        kind = VOLUME if isinstance(load, VolumePressure) else kind
         beta = self.h_over_R**2 / 3.0
         return assemble(self.s, self.to_u(q), self.nu, beta, kind, tangent, tn, tt)
 
@@ -261,18 +293,22 @@ class CapModel:
                 if abs(j - k) <= BW:
                     band[BW + j - k, lo + k] = dense[j, k]
 
-    def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True):
+    def evaluate(
+        self, q: np.ndarray, lam: float, tangent: bool = True, load: Load | None = None
+    ):
         """Residual, load vector and tangent at dofs ``q`` and load ``lam``.
 
         Returns ``(r, g, K)``: ``r = f_int - lam c_p g`` and ``g`` (times ``c_p``)
         with the constrained entries zeroed, and the banded tangent
         ``d r / d q`` with identity rows and columns at the constrained dofs
-        (``None`` when ``tangent`` is false).
+        (``None`` when ``tangent`` is false). ``load`` defaults to :attr:`default_load`.
         """
-        _, f_int, g, K_int, K_g = self._assemble(q, tangent)
-        cg = self.load_scale * g
+        load = self._check_load(load)
+        _, f_int, g, K_int, K_g = self._assemble(q, tangent, load)
+        c_p = self.scale_of(load)
+        cg = c_p * g
         r = f_int - lam * cg
-        K = K_int - (lam * self.load_scale) * K_g if tangent else None
+        K = K_int - (lam * c_p) * K_g if tangent else None
         self._rotate(r, K)
         self._rotate(cg, None)
         r[self.fixed] = 0.0
@@ -287,16 +323,17 @@ class CapModel:
 
     def energy(self, q: np.ndarray) -> float:
         """Elastic energy in units of pi E h R^2 / (4 (1 - nu^2))."""
-        return self._assemble(q, False, load="follower")[0]
+        return self._assemble(q, False, PRESSURE)[0]
 
-    def reactions(self, q: np.ndarray, lam: float) -> np.ndarray:
+    def reactions(self, q: np.ndarray, lam: float, load: Load | None = None) -> np.ndarray:
         """Support forces on the shell, ``f_int - lam c_p g`` (zero at free dofs at equilibrium).
 
         In the energy units per unit length of R; ``reactions[0]`` is the pole's axial
         reaction (the rod's pull).
         """
-        _, f_int, g, _, _ = self._assemble(q, False)
-        return f_int - lam * self.load_scale * g
+        load = self._check_load(load)
+        _, f_int, g, _, _ = self._assemble(q, False, load)
+        return f_int - lam * self.scale_of(load) * g
 
     def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
         """Raise ``ConvergenceError`` if the meridian crosses the axis.
@@ -360,3 +397,78 @@ class CapModel:
         xs.append(math.cos(self.theta) - 1.0 + u[-4])
         rs.append(math.sin(self.theta) + u[-2])
         return np.array(xs), np.array(rs)
+
+    # --- geometry at material points --------------------------------------------
+
+    def interpolation(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the colatitudes ``s`` fall and the Hermite basis there.
+
+        Returns ``(e, N, D)``: the element of each point (n,), and the 4 cubic Hermite
+        functions of that element (value at a, slope at a, value at b, slope at b) and
+        their s-derivatives at the points, (n, 4) each. A field ``f`` with nodal values and
+        slopes ``f_k`` is ``sum_k N[:, k] f_k[e, k]`` there.
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        lo, hi = self.s[0], self.s[-1]
+        if np.any((s < lo - 1e-12) | (s > hi + 1e-12)):
+            raise ValueError(f"s must lie in [{lo:.6g}, {hi:.6g}] rad (the meshed meridian)")
+        e = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.elements - 1)
+        L = self.s[e + 1] - self.s[e]
+        xi = np.clip((s - self.s[e]) / L, 0.0, 1.0)
+        N = np.empty((s.size, 4))
+        D = np.empty((s.size, 4))
+        for i in range(s.size):  # the kernel's own basis: one definition of the element
+            n_i, d_i, _ = hermite(xi[i], L[i])
+            N[i], D[i] = n_i, d_i
+        return e, N, D
+
+    def _fields(self, q: np.ndarray, s: np.ndarray):
+        """``(x, r, x', r')`` of the deformed meridian at colatitudes ``s``, lengths in R."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        u = self.to_u(q).reshape(-1, 4)  # per node: (u_x, u_x', u_r, u_r')
+        e, N, D = self.interpolation(s)
+        ux = np.column_stack([u[e, 0], u[e, 1], u[e + 1, 0], u[e + 1, 1]])
+        ur = np.column_stack([u[e, 2], u[e, 3], u[e + 1, 2], u[e + 1, 3]])
+        x = np.cos(s) - 1.0 + (N * ux).sum(axis=1)
+        r = np.sin(s) + (N * ur).sum(axis=1)
+        dx = -np.sin(s) + (D * ux).sum(axis=1)
+        dr = np.cos(s) + (D * ur).sum(axis=1)
+        return x, r, dx, dr
+
+    def position(self, q: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Deformed position ``(x, r)`` / R of the material points ``s``, shape (2, n)."""
+        x, r, _, _ = self._fields(q, s)
+        return np.vstack([x, r])
+
+    def frame(self, q: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Deformed unit normal, unit tangent and stretch at the material points ``s``.
+
+        Returns ``(n, t, J)``: ``t = X' / J`` along the meridian towards the rim, ``n =
+        (-r', x') / J`` towards the centre of the undeformed sphere (upstream), the same
+        frame in which a :class:`~skfsi.shell.loads.Traction` is given, and ``J = |X'|``
+        the meridional stretch; (2, n), (2, n), (n,).
+        """
+        _, _, dx, dr = self._fields(q, s)
+        J = np.hypot(dx, dr)
+        return np.vstack([-dr, dx]) / J, np.vstack([dx, dr]) / J, J
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedCap:
+    """A :class:`CapModel` with a load bound to it: the problem that continuation follows.
+
+    It is the model with :meth:`evaluate` and :meth:`reactions` using ``load``; every
+    other member is the model's.
+    """
+
+    model: CapModel
+    load: Load
+
+    def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True):
+        return self.model.evaluate(q, lam, tangent, self.load)
+
+    def reactions(self, q: np.ndarray, lam: float) -> np.ndarray:
+        return self.model.reactions(q, lam, self.load)
+
+    def __getattr__(self, name: str):
+        return getattr(self.model, name)

@@ -281,8 +281,6 @@ def shell_snap(
     on its concave side (or, with ``rim="clamped"``, the classical clamped cap under
     pressure on its convex side). ``elements`` defaults to :func:`default_elements`.
     """
-    from ..theory import dp_b
-
     t0 = time.perf_counter()
     n = default_elements(shell.theta, shell.h_over_R) if elements is None else elements
     model = CapModel(
@@ -296,7 +294,7 @@ def shell_snap(
             w_snapped = inverted_state(model, res.lam_s).w
         except ConvergenceError:
             w_snapped = None
-    p_b = dp_b(shell.E, shell.h, shell.R, shell.nu)
+    p_b = shell.dp_b
     if rim == "free" and res.prefactor < LOW_PREFACTOR:
         warnings.warn(
             f"the first load maximum is unusually low (dp_s / (theta dp_b) = "

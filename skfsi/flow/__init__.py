@@ -1,0 +1,27 @@
+"""Axisymmetric Stokes flow around zero-thickness obstacles, Taylor-Hood P2-P1 on scikit-fem.
+
+Dimensionless variables: lengths in ``Rc``, velocity in ``Umax``, pressure and stress in
+``mu Umax / Rc``; forces in ``mu Umax Rc``.
+
+* :mod:`~skfsi.flow.forms` the weak forms,
+* :mod:`~skfsi.flow.solver` :func:`solve_stokes` and the re-solving :class:`StokesSolver`,
+* :mod:`~skfsi.flow.solution` :class:`FlowSolution`: drag, traction, nodal forces,
+* :mod:`~skfsi.flow.scenarios` the rigid disk or cap (:func:`drag`) and the valve.
+"""
+
+from ..geometry import obstacle_curve
+from .scenarios import ValveResult, drag, valve
+from .solution import OBSTACLE_FACES, FlowSolution
+from .solver import KrylovReport, StokesSolver, solve_stokes
+
+__all__ = [
+    "FlowSolution",
+    "KrylovReport",
+    "OBSTACLE_FACES",
+    "StokesSolver",
+    "ValveResult",
+    "drag",
+    "obstacle_curve",
+    "solve_stokes",
+    "valve",
+]

@@ -1,0 +1,215 @@
+"""A solved Stokes field and what is derived from it: drag, pressure drop, traction, forces.
+
+Dimensionless: lengths in ``Rc``, velocity in ``Umax``, pressure and stress in
+``mu Umax / Rc``, forces in ``mu Umax Rc``. Forces carry the azimuthal ``2 pi``;
+nodal force arrays are per radian (the forms' own units), so ``2 pi`` times their sum
+is the force.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from skfem import Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector, FacetBasis
+
+from ..mesh import TubeMesh
+from .forms import INTORDER
+
+__all__ = ["FlowSolution", "OBSTACLE_FACES"]
+
+OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
+
+
+@dataclass(eq=False)
+class FlowSolution:
+    """A solved Stokes field (dimensionless) and the quantities derived from it.
+
+    Picklable: the finite-element bases are rebuilt from the mesh on demand, and the
+    factorisation kept for the next solve is not part of the state.
+
+    Attributes
+    ----------
+    tube : TubeMesh
+    u : (n_u,) array
+        Velocity dofs (P2, components interleaved by scikit-fem).
+    p : (n_p,) array
+        Pressure at the mesh vertices (P1).
+    drag : float
+        Axial force on the obstacle / (mu Umax Rc), from the variationally consistent
+        reaction (the weak-form residual on the obstacle's velocity dofs).
+    drag_traction : float
+        The same force by integrating the traction (pressure and viscous) over both faces.
+    drag_pressure : float
+        The pressure part of ``drag_traction`` alone.
+    dofs : int
+    seconds : dict
+        Wall time of the stages, s.
+    nodes : (2, m) array
+        Positions (x, r) of the obstacle's velocity nodes (both faces; coincident
+        nodes of the two faces appear twice).
+    force : (2, m) array
+        The fluid's force on the obstacle at ``nodes``, per radian: the consistent
+        reaction, pressure and viscous traction together.
+    force_pressure : (2, m) array
+        Its pressure part, ``int p n phi_j r dl`` on each face, per radian.
+    """
+
+    tube: TubeMesh
+    u: np.ndarray
+    p: np.ndarray
+    drag: float
+    drag_traction: float
+    drag_pressure: float
+    dofs: int
+    seconds: dict
+    nodes: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
+    force: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
+    force_pressure: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
+    _basis: Basis | None = field(default=None, repr=False)
+    _lu: object = field(default=None, repr=False)  # factors for the next shape's solve
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_basis"] = None
+        state["_lu"] = None
+        return state
+
+    @property
+    def basis_u(self) -> Basis:
+        """The P2 velocity basis (rebuilt after unpickling)."""
+        if self._basis is None:
+            self._basis = Basis(self.tube.mesh, ElementVector(ElementTriP2()), intorder=INTORDER)
+        return self._basis
+
+    @property
+    def basis_p(self) -> Basis:
+        return self.basis_u.with_element(ElementTriP1())
+
+    @property
+    def R_p(self) -> float:
+        """Projected radius of the obstacle (its rim radius) / Rc."""
+        return float(self.tube.rim[1])
+
+    @property
+    def dp(self) -> float:
+        """Mean pressure drop across the obstacle, ``D / (pi R_p^2)``, / (mu Umax / Rc)."""
+        return self.drag / (math.pi * self.R_p**2)
+
+    @property
+    def gamma(self) -> float:
+        """``dp / (16 mu Umax / (pi R_p))``: the confinement factor Gamma(delta) measured."""
+        return self.drag / (16.0 * self.R_p)
+
+    @property
+    def drag_shear(self) -> float:
+        """The viscous part of the drag: the consistent reaction less the pressure part."""
+        return self.drag - 2.0 * math.pi * float(self.force_pressure[0].sum())
+
+    def as_dict(self) -> dict[str, float | int]:
+        """The scalar results (dimensionless), for JSON."""
+        return {
+            "drag": self.drag,
+            "drag_traction": self.drag_traction,
+            "drag_pressure": self.drag_pressure,
+            "gamma": self.gamma,
+            "dp": self.dp,
+            "dofs": self.dofs,
+        }
+
+    def pressure_drop(self) -> float:
+        """Mean inlet pressure minus mean outlet pressure (area-weighted), / (mu Umax / Rc)."""
+        out = []
+        for name in ("inlet", "outlet"):
+            fb = FacetBasis(self.tube.mesh, ElementTriP1(), facets=self.tube.mesh.boundaries[name])
+            ph = fb.interpolate(self.p)
+            r = np.asarray(fb.global_coordinates())[1]
+            out.append(float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx)))
+        return out[0] - out[1]
+
+    def traction(self, face: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Traction of the fluid on one obstacle face, sampled at the facet quadrature points.
+
+        Returns ``(s, t_p, t_v)``: arclength from the axis along the obstacle (in Rc) and the
+        pressure and viscous parts of the force per unit area on the obstacle (2, n), in
+        mu Umax / Rc, sorted by ``s``. Their sum integrated as ``2 pi int t r ds`` is the
+        force on the obstacle from that face.
+        """
+        fb, t_p, t_v = self._face_traction(face)
+        s = self._arclength(np.asarray(fb.global_coordinates())).ravel()
+        order = np.argsort(s)
+        return s[order], t_p.reshape(2, -1)[:, order], t_v.reshape(2, -1)[:, order]
+
+    def cap_traction(self, s: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
+        """Net traction of the flow on the undeformed spherical cap, in the shell's convention.
+
+        For the cap of radius ``R`` (in Rc) that this solution was computed around, at
+        colatitudes ``s`` (rad, any shape, e.g. ``CapModel.gauss_s``): the sum of both
+        faces' tractions, projected on the shell normal ``n`` (towards the sphere's
+        centre, upstream) and on the meridian's tangent towards the rim, in
+        mu Umax / Rc. A one-way (frozen-shape) transfer for teaching; the coupling
+        (:mod:`skfsi.coupling`) transfers the consistent nodal forces instead.
+        """
+        s = np.asarray(s, dtype=float)
+        net = np.zeros((2,) + s.shape)
+        for face in OBSTACLE_FACES:
+            s_flow, t_p, t_v = self.traction(face)
+            for k in range(2):
+                net[k] += np.interp(s * R, s_flow, t_p[k] + t_v[k])
+        n = np.stack([-np.cos(s), -np.sin(s)])
+        tau = np.stack([-np.sin(s), np.cos(s)])
+        return (net * n).sum(axis=0), (net * tau).sum(axis=0)
+
+    def _face_traction(self, face: str):
+        """``(facet basis, t_p, t_v)`` on the quadrature points of one face, (2, nel, nqp)."""
+        facets = self.tube.mesh.boundaries[face]
+        fb = FacetBasis(self.tube.mesh, self.basis_u.elem, facets=facets, intorder=4)
+        n = fb.normals  # outward from the fluid, i.e. into the obstacle
+        G = fb.interpolate(self.u).grad  # G[i, j] = d u_i / d x_j
+        ph = np.asarray(fb.with_element(ElementTriP1()).interpolate(self.p))
+        # force on the obstacle = -(sigma . n_fluid) = p n - (grad u + grad u^T) n
+        t_p = ph[None] * n
+        t_v = -np.einsum("ij...,j...->i...", G + np.swapaxes(G, 0, 1), n)
+        return fb, t_p, t_v
+
+    def _arclength(self, xq: np.ndarray) -> np.ndarray:
+        """Arclength from the axis of points on the obstacle (interpolated in r, monotone)."""
+        pts = self.tube.curve.points
+        s_nodes = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        return np.interp(xq[1].ravel(), pts[:, 1], s_nodes).reshape(xq.shape[1:])
+
+    def force_by_traction(self) -> tuple[float, float]:
+        """(total, pressure part) of the axial force on the obstacle, traction integrated."""
+        total = pres = 0.0
+        for face in OBSTACLE_FACES:
+            fb, t_p, t_v = self._face_traction(face)
+            w = 2 * math.pi * np.asarray(fb.global_coordinates())[1] * fb.dx
+            total += float(np.sum((t_p[0] + t_v[0]) * w))
+            pres += float(np.sum(t_p[0] * w))
+        return total, pres
+
+    def stream_function(self) -> np.ndarray:
+        """Stokes stream function psi, P2 dofs of the scalar element; psi = 0 on the axis.
+
+        ``u_x = (1/r) dpsi/dr``, ``u_r = -(1/r) dpsi/dx``: solved in the least-squares sense
+        from ``grad psi = r (-u_r, u_x)``.
+        """
+        from skfem import LinearForm, condense, solve
+        from skfem.helpers import grad
+
+        sb = self.basis_u.with_element(ElementTriP2())
+        uh = self.basis_u.interpolate(self.u)
+
+        @BilinearForm
+        def lap(a, b, w):
+            return (grad(a)[0] * grad(b)[0] + grad(a)[1] * grad(b)[1]) / w.x[1]
+
+        @LinearForm
+        def rhs(b, w):
+            return -w["u"][1] * grad(b)[0] + w["u"][0] * grad(b)[1]
+
+        A = lap.assemble(sb)
+        f = rhs.assemble(sb, u=uh)
+        fixed = sb.get_dofs("axis").all()
+        return solve(*condense(A, f, D=fixed))
