@@ -2,7 +2,7 @@
 
 :func:`solve_stokes` solves one mesh. :class:`StokesSolver` serves a coupling loop that
 moves the obstacle (same topology, new node positions): it keeps the Dirichlet sets and
-the previous factorisation, which preconditions GMRES for the next shape.
+the previous factorisation, which refines the solve of the next shape iteratively.
 
 Boundary conditions: Poiseuille inflow ``u = (1 - r^2, 0)`` at the inlet, no slip on
 the wall, on both faces of the obstacle and on the inner tube, ``u_r = 0`` on the axis,
@@ -125,17 +125,14 @@ def _direct_solve(K, b: np.ndarray, previous_lu=None):
     meets a bad pivot, the general ordering with partial pivoting takes over.
 
     ``previous_lu``, the factors of a nearby system on the same topology (the shape
-    before a :meth:`~skfsi.mesh.TubeMesh.move_obstacle`), preconditions GMRES instead:
-    a few iterations replace the factorisation. If they do not converge, a fresh LU is
-    made. Returns ``(x, lu)``, ``lu`` the factors used.
+    before a :meth:`~skfsi.mesh.TubeMesh.move_obstacle`), is tried first by iterative
+    refinement (:func:`_reuse`): a few steps replace the factorisation. If they do not
+    converge, a fresh LU is made. Returns ``(x, lu)``, ``lu`` the factors used.
     """
     tol = 1e-10 * max(1.0, float(np.abs(b).max()))
     if previous_lu is not None and previous_lu.shape == K.shape:
-        from scipy.sparse.linalg import LinearOperator, gmres
-
-        M = LinearOperator(K.shape, matvec=previous_lu.solve, dtype=float)
-        x, info = gmres(K, b, M=M, rtol=1e-13, atol=0.0, restart=40, maxiter=2)
-        if info == 0 and np.abs(K @ x - b).max() < tol:
+        x = _reuse(K, b, previous_lu, tol)
+        if x is not None:
             return x, previous_lu
     for opts in (
         dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)),
@@ -154,6 +151,29 @@ def _direct_solve(K, b: np.ndarray, previous_lu=None):
         "the sparse LU failed: the system is singular or too ill-conditioned "
         "(an obstacle touching the wall, or a degenerate mesh)",
     )
+
+
+def _reuse(K, b: np.ndarray, lu, tol: float) -> np.ndarray | None:
+    """Iterative refinement of ``K x = b`` with the factors of a nearby matrix, or None.
+
+    ``x += lu.solve(b - K x)`` contracts by ``|I - lu^-1 K|`` per step, small while the
+    factors are those of a slightly different shape (the next pass of a coupling loop):
+    each step costs a triangular solve and a product, far less than a factorisation.
+    The attempt is abandoned as soon as a step contracts by less than 10x (a fresh
+    factorisation is then cheaper than iterating on), or it fails to reach ``tol``.
+    """
+    x = lu.solve(b)
+    prev = np.inf
+    for _ in range(10):
+        r = b - K @ x
+        err = float(np.abs(r).max())
+        if not np.isfinite(err) or err > 0.1 * prev:
+            return None
+        if err < tol:
+            return x
+        x += lu.solve(r)
+        prev = err
+    return None
 
 
 @LinearForm
@@ -193,7 +213,7 @@ class StokesSolver:
     """Stokes solves on one mesh topology, for a loop that moves the obstacle.
 
     Keeps what does not change when only node positions do: the Dirichlet sets, and the
-    last LU factors, which precondition GMRES for the next shape (a few iterations
+    last LU factors, which serve the next shape by iterative refinement (a few steps
     instead of a factorisation; a fresh LU when they do not suffice).
 
     Parameters
@@ -266,7 +286,7 @@ def solve_stokes(
     pyamg block preconditioner, for large meshes; Stokes only), whose iterations and
     residual are reported in ``seconds["krylov"]``. ``initial``: a solution on the same
     topology (e.g. before :meth:`~skfsi.mesh.TubeMesh.move_obstacle`): MINRES starts
-    from it, and the direct solver reuses its LU factors as a GMRES preconditioner
+    from it, and the direct solver reuses its LU factors (iterative refinement)
     (for repeated solves, :class:`StokesSolver` does this bookkeeping).
     """
     if solver not in ("direct", "iterative"):

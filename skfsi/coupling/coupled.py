@@ -1,0 +1,361 @@
+r"""The two-way coupled shell-flow problem under rim-displacement control.
+
+Unknowns at a prescribed rim displacement ``w``: the shell's dofs ``q``, the load
+multiplier ``lam = mu Umax / (Rc dp_b)`` (the flow speed in the shell's units), and the
+interface traction ``T``, per unit ``lam``. At Re = 0 the flow's traction on a fixed
+shape is linear in ``Umax``, so ``T`` depends on the shape alone: one unit-speed Stokes
+solve per shape serves every flow rate, and the fixed point is on ``T`` only,
+
+.. math::
+
+    T = H(T), \qquad H:\ T \xrightarrow{\text{shell at } w}\ (q, \lambda)
+    \xrightarrow{\text{Stokes on } X(q)}\ F_j \xrightarrow{\text{transfer}}\ T',
+
+accelerated by :mod:`~skfsi.coupling.acceleration` (a serial-implicit scheme in preCICE's
+terms). The shell solve at fixed ``w`` is regular at load maxima, so the snapping
+threshold — the maximum of ``lam(w)`` along the coupled path, the limit point under
+flow-rate control — is found by following ``w`` and refining that maximum
+(:func:`coupled_threshold`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..checks import ConvergenceError
+from ..flow import StokesSolver
+from ..mesh import MeshSpec, tube_mesh
+from ..shell.continuation import State, _newton_w
+from ..shell.element import GAUSS_W
+from ..shell.loads import Traction
+from ..shell.model import CapModel
+from ..shell.snapping import snap
+from .acceleration import SCHEMES, make_acceleration
+from .transfer import material_coordinates, meridian, traction_from_forces
+
+__all__ = [
+    "CouplingOptions",
+    "CouplingError",
+    "CoupledState",
+    "CoupledCap",
+    "CoupledThreshold",
+    "coupled_threshold",
+]
+
+
+class CouplingError(ConvergenceError):
+    """The partitioned iteration did not converge, or the coupled state is not admissible.
+
+    ``history`` holds the relative interface residuals of the failed fixed point.
+    """
+
+
+@dataclass(frozen=True)
+class CouplingOptions:
+    """Numerical settings of the coupled solve (dimensionless).
+
+    Attributes
+    ----------
+    shear : bool
+        Include the viscous shear in the traction (level 3) or only the pressure (level 2).
+    acceleration : {"iqn-ils", "aitken", "constant"}
+        Relaxation of the fixed point; ``"constant"`` with ``omega = 1`` is plain
+        staggering.
+    omega : float
+        Initial (or, for ``"constant"``, fixed) relaxation factor.
+    tol : float
+        Convergence of the fixed point: the change of the interface traction in one pass,
+        relative to the traction, in the L2 norm on the reference surface. The threshold's
+        relative error from the coupling is about this size (``validation/coupling_*``).
+    max_iter : int
+        Passes allowed per fixed point before :class:`CouplingError`.
+    mesh : MeshSpec or None
+        Flow mesh (default ``MeshSpec()``).
+    lam_rtol : float
+        The threshold's refinement stops when the parabola through the bracket predicts
+        a gain of ``lam`` below this, relative.
+    """
+
+    shear: bool = True
+    acceleration: str = "iqn-ils"
+    omega: float | None = None
+    tol: float = 1e-4
+    max_iter: int = 40
+    mesh: MeshSpec | None = None
+    lam_rtol: float = 1e-5
+
+    def __post_init__(self) -> None:
+        if self.acceleration not in SCHEMES:
+            raise ValueError(f"acceleration = {self.acceleration!r} is not one of {SCHEMES}")
+        if not (0.0 < self.tol < 0.1):
+            raise ValueError(f"tol = {self.tol} is outside the allowed range (0, 0.1)")
+        if isinstance(self.max_iter, bool) or not (1 <= int(self.max_iter) <= 1000):
+            raise ValueError(f"max_iter = {self.max_iter} is outside the allowed range [1, 1000]")
+        if not (0.0 < self.lam_rtol < 0.1):
+            raise ValueError(f"lam_rtol = {self.lam_rtol} is outside the allowed range (0, 0.1)")
+
+
+@dataclass
+class CoupledState:
+    """A converged coupled equilibrium at rim displacement ``w`` (/ R).
+
+    ``lam`` is the load multiplier (``Umax = lam / Scales.lam_per_umax``), ``q`` the
+    shell's dofs, ``traction`` the converged interface traction per unit ``lam``,
+    ``residuals`` the relative interface residual of each pass.
+    """
+
+    w: float
+    lam: float
+    q: np.ndarray
+    traction: Traction
+    iterations: int
+    residuals: list[float] = field(default_factory=list)
+
+
+class CoupledCap:
+    """The coupled problem of one shell in one tube (dimensionless).
+
+    Parameters
+    ----------
+    model : CapModel
+        The shell (free rim).
+    R_over_Rc : float
+        Shell radius in tube radii: lengths go from the shell's units to the flow's.
+    options : CouplingOptions
+    """
+
+    def __init__(self, model: CapModel, R_over_Rc: float, options: CouplingOptions) -> None:
+        if model.rim != "free":
+            raise ValueError("the coupling needs the free-rim cap (rim = 'free')")
+        self.model = model
+        self.length_scale = float(R_over_Rc)
+        self.force_scale = 1.0 / self.length_scale**2
+        self.options = options
+        kw = (
+            {}
+            if options.omega is None
+            else {"omega" if options.acceleration == "constant" else "omega0": options.omega}
+        )
+        self.acceleration = make_acceleration(options.acceleration, **kw)
+        self._solver: StokesSolver | None = None
+        self.flow_solves = 0
+        self.remeshes = 0
+        self.min_angle_deg = math.inf
+        self.flow_seconds = 0.0
+        # L2 weights of the reference surface at the Gauss points: sqrt(w_g L sin s)
+        L = np.diff(model.s)
+        area = GAUSS_W[None, :] * L[:, None] * np.sin(model.gauss_s)
+        self._weight = np.sqrt(np.concatenate([area.ravel(), area.ravel()]))
+
+    # --- the flow side ------------------------------------------------------------
+
+    def unit_traction(self, q: np.ndarray, lam: float = math.nan) -> Traction:
+        """Traction of unit-speed Stokes flow on the shape ``q``, per unit ``lam``."""
+        t0 = time.perf_counter()
+        curve, s_vertices = meridian(self.model, q, self.length_scale)
+        try:
+            if self._solver is None:
+                tube = tube_mesh(curve, self.options.mesh)
+                self._solver = StokesSolver(tube)
+            else:
+                try:
+                    tube = self._solver.tube.move_obstacle(curve)
+                except ValueError:
+                    tube = tube_mesh(curve, self.options.mesh)  # remesh around the new shape
+                    self.remeshes += 1
+        except ValueError as exc:
+            w = self.model.w(q)
+            raise CouplingError(
+                f"flow mesh at w/R = {w:.4g}",
+                f"the deformed shell is not admissible for the flow: {exc} "
+                "(contact with the tube wall is not modelled)",
+                lam,
+            ) from None
+        self.min_angle_deg = min(self.min_angle_deg, tube.quality()["min_angle_deg"])
+        sol = self._solver.solve(tube)
+        self.flow_solves += 1
+        forces = sol.force if self.options.shear else sol.force_pressure
+        s_nodes = material_coordinates(curve, s_vertices, sol.nodes)
+        T = traction_from_forces(self.model, q, s_nodes, forces, self.force_scale)
+        self.flow_seconds += time.perf_counter() - t0
+        return T
+
+    # --- the fixed point at one w ----------------------------------------------------
+
+    def _vec(self, T: Traction) -> np.ndarray:
+        return np.concatenate([T.tn.ravel(), T.tt.ravel()]) * self._weight
+
+    def _traction(self, x: np.ndarray) -> Traction:
+        x = x / self._weight
+        n = x.size // 2
+        shape = self.model.gauss_s.shape
+        return Traction(x[:n].reshape(shape), x[n:].reshape(shape))
+
+    def solve_at(self, w: float, q0: np.ndarray, lam0: float, T0: Traction) -> CoupledState:
+        """Converge the coupled equilibrium at rim displacement ``w`` from a guess.
+
+        Raises :class:`CouplingError` with the residual history if the fixed point does
+        not converge in ``options.max_iter`` passes, or if the shell or the flow fails.
+        """
+        opts = self.options
+        x = self._vec(T0)
+        q, lam = q0, lam0
+        self.acceleration.start()
+        residuals: list[float] = []
+        for k in range(1, opts.max_iter + 1):
+            where = f"coupled equilibrium at w/R = {w:.5g}, pass {k}"
+            try:
+                st: State = _newton_w(self.model.loaded(self._traction(x)), q, lam, w, where)
+                self.model.check_physical(st.q, where, st.lam)
+            except ConvergenceError as exc:
+                raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
+            Hx = self._vec(self.unit_traction(st.q, st.lam))
+            res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
+            residuals.append(res)
+            q, lam = st.q, st.lam
+            if not np.isfinite(res):
+                break
+            if res < opts.tol:
+                return CoupledState(w, lam, q, self._traction(x), k, residuals)
+            if k > 3 and res > 1e3 * min(residuals):
+                break  # diverging: stop before the shell is driven somewhere absurd
+            x = self.acceleration.update(x, Hx)
+        raise CouplingError(
+            f"coupled equilibrium at w/R = {w:.5g}",
+            f"the {opts.acceleration} iteration did not converge to {opts.tol:g} in "
+            f"{len(residuals)} passes",
+            lam,
+            residuals,
+        )
+
+
+@dataclass
+class CoupledThreshold:
+    """The maximum of ``lam(w)`` along the coupled path, and the path that found it."""
+
+    lam: float
+    w: float
+    state: CoupledState
+    path: list[CoupledState]
+    one_way_lam: float
+    one_way_w: float
+    flow_solves: int
+    remeshes: int
+    min_angle_deg: float
+    seconds: float
+    flow_seconds: float
+
+
+def _guess(path: list[CoupledState], w: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """Predictor at ``w``: linear in w through the two converged states nearest to it."""
+    near = sorted(path, key=lambda st: abs(st.w - w))[:2]
+    a = near[0]
+    xa = np.concatenate([a.traction.tn.ravel(), a.traction.tt.ravel()])
+    if len(near) < 2 or near[1].w == a.w:
+        return a.q, a.lam, xa
+    b = near[1]
+    xb = np.concatenate([b.traction.tn.ravel(), b.traction.tt.ravel()])
+    f = (w - a.w) / (b.w - a.w)
+    return a.q + f * (b.q - a.q), a.lam + f * (b.lam - a.lam), xa + f * (xb - xa)
+
+
+def coupled_threshold(
+    model: CapModel, R_over_Rc: float, options: CouplingOptions | None = None
+) -> CoupledThreshold:
+    """Snapping threshold of the coupled problem: the maximum of ``lam`` over ``w``.
+
+    1. One flow solve on the undeformed cap gives its traction; the shell under that
+       frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
+    2. The coupled equilibrium is converged at ``w = 0.6 w1, 0.85 w1, w1, ...`` in steps
+       of ``0.15 w1`` until ``lam`` falls, each warm-started by linear extrapolation of
+       the two nearest converged states (and the quasi-Newton columns of the previous
+       ones).
+    3. The bracketed maximum is refined by parabolic interpolation in ``w`` until the
+       parabola predicts a gain below ``options.lam_rtol``.
+    """
+    t0 = time.perf_counter()
+    options = options or CouplingOptions()
+    problem = CoupledCap(model, R_over_Rc, options)
+    q_rest = np.zeros(model.ndof)
+    T_rest = problem.unit_traction(q_rest, 0.0)
+    one_way = snap(model.loaded(T_rest))
+    w1, lam1 = one_way.w_s, one_way.lam_s
+    states_1 = one_way.path.states
+
+    def one_way_guess(w: float) -> tuple[np.ndarray, float]:
+        st = min(states_1, key=lambda s: abs(s.w - w))
+        return st.q, st.lam
+
+    path: list[CoupledState] = []
+
+    def at(w: float) -> CoupledState:
+        if path:
+            q, lam, x = _guess(path, w)
+            n = x.size // 2
+            shape = model.gauss_s.shape
+            T = Traction(x[:n].reshape(shape), x[n:].reshape(shape))
+        else:
+            (q, lam), T = one_way_guess(w), T_rest
+        st = problem.solve_at(w, q, lam, T)
+        path.append(st)
+        return st
+
+    # 2. bracket: march in w until lam falls
+    step = 0.15 * w1
+    march = [at(0.85 * w1)]
+    while len(march) < 3 or march[-1].lam >= march[-2].lam:
+        if len(march) > 40:
+            raise CouplingError("coupled threshold", "no maximum of lam(w) found", march[-1].lam)
+        try:
+            march.append(at(march[-1].w + step))
+        except CouplingError:
+            if step < 0.01 * w1:
+                raise
+            step *= 0.5  # past a fold in w, or too large a step for the predictor
+            continue
+        if len(march) == 2 and march[1].lam < march[0].lam:
+            march.insert(0, at(march[0].w - step))  # the maximum lies below 0.85 w1
+            march.sort(key=lambda st: st.w)
+            if march[0].lam < march[1].lam:
+                break
+            march = march[:1] + march[:1]  # keep stepping down from the lowest point
+            step = -abs(step)
+    a, b, c = sorted(sorted(march, key=lambda st: -st.lam)[:3], key=lambda st: st.w)
+    # 3. refine: the vertex of the parabola through the bracket, until the gain it
+    # predicts is below options.lam_rtol (a maximum: lam is flat there, w need not be)
+    for _ in range(20):
+        # lam ~ b.lam + A (w - b.w)^2 + B (w - b.w) through a, b, c
+        da, dc = a.w - b.w, c.w - b.w
+        A, B = np.linalg.solve([[da**2, da], [dc**2, dc]], [a.lam - b.lam, c.lam - b.lam])
+        if not A < 0.0:
+            break
+        w_new = b.w - B / (2.0 * A)
+        lam_new = b.lam - B**2 / (4.0 * A)
+        if lam_new - b.lam <= options.lam_rtol * abs(b.lam) or not (a.w < w_new < c.w):
+            break
+        new = at(w_new)
+        if new.lam > b.lam:
+            a, b, c = (b, new, c) if new.w > b.w else (a, new, b)
+        elif new.w > b.w:
+            c = new
+        else:
+            a = new
+    best = max((a, b, c), key=lambda st: st.lam)
+    path.sort(key=lambda st: st.w)
+    return CoupledThreshold(
+        best.lam,
+        best.w,
+        best,
+        path,
+        lam1,
+        w1,
+        problem.flow_solves,
+        problem.remeshes,
+        problem.min_angle_deg,
+        time.perf_counter() - t0,
+        problem.flow_seconds,
+    )
