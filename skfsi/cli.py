@@ -296,11 +296,76 @@ def _valve_run(args: argparse.Namespace) -> Result:
     return out
 
 
+# --- snap -------------------------------------------------------------------
+
+
+def _snap_arguments(p: argparse.ArgumentParser) -> None:
+    add_scene_arguments(p)
+    p.add_argument(
+        "--level",
+        type=int,
+        nargs="+",
+        choices=(0, 1, 2, 3),
+        default=[0, 1, 2, 3],
+        help="model levels (0 closed form, 1 shell under the disk's FE pressure, 2 two-way "
+        "coupled pressure, 3 two-way coupled pressure and shear); default all",
+    )
+    p.add_argument(
+        "--acceleration",
+        choices=("iqn-ils", "aitken", "constant"),
+        default="iqn-ils",
+        help="relaxation of the coupling's fixed point (iqn-ils)",
+    )
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=1e-4,
+        help="coupling tolerance: relative change of the interface traction per pass (1e-4)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        default=None,
+        help="write the flow rate along the coupled path, shapes and traction at the threshold",
+    )
+
+
+def _snap_run(args: argparse.Namespace) -> Result:
+    from .coupling import CouplingOptions, predict_threshold
+
+    scene = scene_from_arguments(args)
+    options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
+    results = {lv: predict_threshold(scene, lv, options=options) for lv in sorted(set(args.level))}
+    out: Result = {
+        "delta": scene.delta,
+        "h_over_R": scene.h_over_R,
+        "theta_deg": args.theta_deg,
+        "Q_ml_min": args.Q_ml_min,
+        "cauchy": scene.cauchy,
+        "levels": {str(lv): r.as_dict() for lv, r in results.items()},
+    }
+    for lv, r in results.items():
+        # does the scene's own flow rate exceed this level's threshold?
+        out["levels"][str(lv)]["snaps_at_Q"] = bool(scene.flow.Umax >= r.Umax_cr)
+    if args.plot:
+        from .plot import snap_chart
+
+        snap_chart(scene, results, args.plot)
+        out["plot"] = args.plot
+    return out
+
+
 Command = tuple[
     str, str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], Result]
 ]
 
 COMMANDS: list[Command] = [
+    (
+        "snap",
+        "snapping threshold of a scene per model level, up to the two-way coupled FSI",
+        _snap_arguments,
+        _snap_run,
+    ),
     (
         "theory",
         "closed-form groups and critical flow rate of a scene (microseconds)",

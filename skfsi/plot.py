@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .scales import ML_PER_MIN
+from .scales import ML_PER_MIN, MM
 
 if TYPE_CHECKING:
     from .scene import Scene
@@ -175,5 +175,70 @@ def flow_chart(sol, path: str, xlim: tuple[float, float] | None = None) -> None:
         ax.set_ylabel("r / Rc")
     axs[1].set_xlabel("x / Rc")
     axs[0].set_title(f"Stokes flow, Γ = {sol.gamma:.5g}, {sol.dofs} dofs", fontsize=10)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def snap_chart(scene: Scene, results: dict, path: str) -> None:
+    """The coupled threshold: flow rate along the path, shapes and traction at the threshold.
+
+    ``results`` maps a level to its :class:`skfsi.coupling.Threshold`; nothing is computed
+    here. Left: the flow rate in equilibrium with the rim displacement w along each
+    level's path (its maximum is the threshold; the closed form is a line). Middle: the
+    meridians at the threshold, beside the undeformed shell and the tube wall. Right: the
+    normal and tangential traction on the shell at the threshold (levels 2, 3).
+    """
+    import numpy as np
+
+    plt = _pyplot()
+    S = scene.scales
+    sh = scene.shell
+    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    colours = {0: "0.4", 1: "C0", 2: "C1", 3: "C3"}
+    for level, res in sorted(results.items()):
+        c = colours[level]
+        label = f"level {level}: {res.Q_cr_ml_min:.4g} mL/min"
+        if res.w_cr_over_R is None:
+            ax.axhline(res.Q_cr_ml_min, color=c, ls=":", label=label)
+            continue
+        order = np.argsort(res.path_w_over_R)
+        ax.plot(
+            res.path_w_over_R[order],
+            S.Q_ml_min(res.path_Umax[order]),
+            "o-" if level >= 2 else "-",
+            color=c,
+            ms=3,
+            label=label,
+        )
+        ax.plot(res.w_cr_over_R, res.Q_cr_ml_min, "*", color=c, ms=12)
+        if res.shape is not None:
+            bx.plot(res.shape[0] / MM, res.shape[1] / MM, color=c, label=f"level {level}")
+        if res.traction is not None:
+            s_deg = np.degrees(res.traction[0])
+            cx.plot(s_deg, res.traction[1], color=c, label=f"$t_n$, level {level}")
+            cx.plot(s_deg, res.traction[2], color=c, ls="--", label=f"$t_t$, level {level}")
+    ax.set_xlabel("rim displacement w / R")
+    ax.set_ylabel("flow rate in equilibrium, Q (mL/min)")
+    ax.legend(fontsize=8)
+    ax.set_title("maximum along the path = snapping threshold", fontsize=10)
+    s = np.linspace(0.0, sh.theta, 100)
+    bx.plot(sh.R * (np.cos(s) - 1) / MM, sh.R * np.sin(s) / MM, "k:", lw=1, label="undeformed")
+    bx.axhline(scene.channel.Rc / MM, color="k", lw=2)
+    bx.set_aspect("equal")
+    bx.set_xlabel("x (mm, flow →)")
+    bx.set_ylabel("r (mm)")
+    bx.legend(fontsize=8)
+    bx.set_title("shapes at the threshold", fontsize=10)
+    cx.axhline(0, color="k", lw=0.5)
+    cx.set_xlabel("colatitude s (deg)")
+    cx.set_ylabel("traction on the shell at the threshold (Pa)")
+    if cx.lines[1:]:
+        cx.legend(fontsize=8)
+    cx.set_title("$t_n < 0$ pushes downstream", fontsize=10)
+    fig.suptitle(
+        rf"$\theta$ = {np.degrees(sh.theta):.3g}$^\circ$, R/h = {1 / sh.h_over_R:.3g}, "
+        rf"$\delta$ = {scene.delta:.3g}",
+        fontsize=11,
+    )
     fig.savefig(path, dpi=150)
     plt.close(fig)

@@ -3,7 +3,8 @@
 * :mod:`~skfsi.coupling.transfer` the interface (deformed meridian <-> nodal forces),
 * :mod:`~skfsi.coupling.acceleration` constant, Aitken and IQN-ILS relaxation,
 * :mod:`~skfsi.coupling.coupled` the coupled problem under rim-displacement control and
-  its threshold.
+  its threshold,
+* :mod:`~skfsi.coupling.levels` the model hierarchy, :func:`predict_threshold`.
 """
 
 from .acceleration import IQNILS, SCHEMES, Aitken, Constant, make_acceleration
@@ -13,8 +14,11 @@ from .coupled import (
     CoupledThreshold,
     CouplingError,
     CouplingOptions,
+    RampResult,
     coupled_threshold,
+    ramp_threshold,
 )
+from .levels import LEVEL_NAMES, LEVELS, Threshold, predict_threshold
 from .transfer import material_coordinates, meridian, traction_from_forces
 
 __all__ = [
@@ -26,6 +30,12 @@ __all__ = [
     "CouplingError",
     "CouplingOptions",
     "IQNILS",
+    "LEVELS",
+    "LEVEL_NAMES",
+    "RampResult",
+    "Threshold",
+    "predict_threshold",
+    "ramp_threshold",
     "SCHEMES",
     "coupled_threshold",
     "make_acceleration",

@@ -44,6 +44,8 @@ __all__ = [
     "CoupledCap",
     "CoupledThreshold",
     "coupled_threshold",
+    "RampResult",
+    "ramp_threshold",
 ]
 
 
@@ -135,11 +137,10 @@ class CoupledCap:
         self.length_scale = float(R_over_Rc)
         self.force_scale = 1.0 / self.length_scale**2
         self.options = options
-        kw = (
-            {}
-            if options.omega is None
-            else {"omega" if options.acceleration == "constant" else "omega0": options.omega}
-        )
+        # Under rim-displacement control the fixed point contracts strongly (the shape is
+        # set by w, the traction's magnitude is the unknown lam): a full first step is safe.
+        omega = 1.0 if options.omega is None else options.omega
+        kw = {("omega" if options.acceleration == "constant" else "omega0"): omega}
         self.acceleration = make_acceleration(options.acceleration, **kw)
         self._solver: StokesSolver | None = None
         self.flow_solves = 0
@@ -178,9 +179,14 @@ class CoupledCap:
         self.min_angle_deg = min(self.min_angle_deg, tube.quality()["min_angle_deg"])
         sol = self._solver.solve(tube)
         self.flow_solves += 1
-        forces = sol.force if self.options.shear else sol.force_pressure
-        s_nodes = material_coordinates(curve, s_vertices, sol.nodes)
-        T = traction_from_forces(self.model, q, s_nodes, forces, self.force_scale)
+        # the pressure at its quadrature points (smooth along the faces); the shear as the
+        # consistent reaction less the pressure's nodal part (their sum is the reaction)
+        points, forces = sol.pressure_samples()
+        if self.options.shear:
+            points = np.hstack([points, sol.nodes])
+            forces = np.hstack([forces, sol.force - sol.force_pressure])
+        s_points = material_coordinates(curve, s_vertices, points)
+        T = traction_from_forces(self.model, q, s_points, forces, self.force_scale)
         self.flow_seconds += time.perf_counter() - t0
         return T
 
@@ -231,6 +237,149 @@ class CoupledCap:
             lam,
             residuals,
         )
+
+    def _shell_at_load(self, T: Traction, q: np.ndarray, lam0: float, lam: float, at: str):
+        """The shell under ``T`` carried from ``(q, lam0)`` to ``lam``: Euler-predicted Newton,
+        the increment halved where Newton fails (the load-controlled path is strongly
+        softening near the threshold)."""
+        from ..shell.continuation import newton
+
+        problem = self.model.loaded(T)
+        if lam0 == lam:  # a later pass: the same load, a new traction
+            return newton(problem, q, lam, where=at)
+        done, step = lam0, lam - lam0
+        while abs(lam - done) > 1e-14 * abs(lam):
+            step = step if abs(step) < abs(lam - done) else lam - done
+            _, g, K = problem.evaluate(q, done)
+            dq = problem.solve(K, g) * step
+            guess = q + dq if np.all(np.isfinite(dq)) else q
+            try:
+                q = newton(problem, guess, done + step, where=at)
+            except ConvergenceError:
+                if abs(step) < 1e-3 * abs(lam - lam0):
+                    raise
+                step *= 0.5
+                continue
+            done += step
+            step *= 2.0
+        return q
+
+    def solve_at_load(
+        self, lam: float, q0: np.ndarray, T0: Traction, lam0: float = 0.0, where: str = ""
+    ) -> CoupledState:
+        """Converge the coupled equilibrium at a prescribed flow speed ``lam`` (load control).
+
+        The paper's protocol: the flow rate is given and the shape follows. Near the
+        threshold the shell's tangent stiffness vanishes and the fixed point stops
+        contracting; beyond it there is no nearby equilibrium. Either way a
+        :class:`CouplingError` is raised, carrying the residual history.
+        """
+        x = self._vec(T0)
+        q = q0
+        self.acceleration.start()
+        residuals: list[float] = []
+        for k in range(1, self.options.max_iter + 1):
+            at = f"coupled equilibrium at lam = {lam:.6g}{where}, pass {k}"
+            try:
+                # the first pass carries the shell from lam0; later passes start at lam
+                start = lam0 if k == 1 else lam
+                q = self._shell_at_load(self._traction(x), q, start, lam, at)
+                self.model.check_physical(q, at, lam)
+            except ConvergenceError as exc:
+                raise CouplingError(at, f"the shell failed: {exc}", lam, residuals) from None
+            Hx = self._vec(self.unit_traction(q, lam))
+            res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
+            residuals.append(res)
+            if res < self.options.tol:
+                return CoupledState(self.model.w(q), lam, q, self._traction(x), k, residuals)
+            if not np.isfinite(res) or (k > 3 and res > 1e3 * min(residuals)):
+                break
+            x = self.acceleration.update(x, Hx)
+        raise CouplingError(
+            f"coupled equilibrium at lam = {lam:.6g}{where}",
+            f"the {self.options.acceleration} iteration did not converge to "
+            f"{self.options.tol:g} in {len(residuals)} passes",
+            lam,
+            residuals,
+        )
+
+
+@dataclass
+class RampResult:
+    """The paper's protocol: the threshold bracketed by a flow-rate ramp and bisection.
+
+    ``lam_stable`` is the largest speed at which a coupled equilibrium near the unloaded
+    shape was found, ``lam_snapped`` the smallest at which none was (the shell snaps);
+    ``overshoot`` is the first ramp level past the threshold, which a ramp without
+    bisection would report.
+    """
+
+    lam_stable: float
+    lam_snapped: float
+    overshoot: float
+    w_stable: float
+    flow_solves: int
+    seconds: float
+    log: list[tuple[float, str, int]]
+
+
+def ramp_threshold(
+    model: CapModel,
+    R_over_Rc: float,
+    lam_step: float,
+    bisections: int = 6,
+    options: CouplingOptions | None = None,
+) -> RampResult:
+    """Snapping threshold by the paper's protocol: ramp the flow, detect the snap, bisect.
+
+    The flow speed ``lam`` rises by ``lam_step`` from zero; at each level the coupled
+    equilibrium is converged from the last stable one (load control). The first level
+    without a nearby equilibrium — Newton fails, the fixed point diverges, or the rim
+    jumps by more than a quarter of its travel to full inversion — has snapped; the
+    threshold is then bisected ``bisections`` times between it and the last stable
+    level. ``log`` records ``(lam, "stable" | "snapped", passes)``.
+    """
+    t0 = time.perf_counter()
+    options = options or CouplingOptions(acceleration="aitken", omega=0.5)
+    problem = CoupledCap(model, R_over_Rc, options)
+    jump = 0.25 * 2.0 * (1.0 - math.cos(model.theta))
+    q = np.zeros(model.ndof)
+    stable = CoupledState(0.0, 0.0, q, problem.unit_traction(q, 0.0), 0)
+    log: list[tuple[float, str, int]] = []
+
+    def attempt(lam: float) -> CoupledState | None:
+        try:
+            st = problem.solve_at_load(lam, stable.q, stable.traction, stable.lam)
+        except CouplingError as exc:
+            log.append((lam, "snapped", len(exc.history)))
+            return None
+        if abs(st.w - stable.w) > jump:
+            log.append((lam, "snapped", st.iterations))
+            return None
+        log.append((lam, "stable", st.iterations, st.w))
+        return st
+
+    lam = lam_step
+    while True:
+        st = attempt(lam)
+        if st is None:
+            break
+        stable = st
+        lam += lam_step
+        if lam > 100.0 * lam_step:
+            raise CouplingError("flow-rate ramp", "no snap within 100 ramp steps", lam)
+    overshoot = lam
+    lo, hi = stable.lam, lam
+    for _ in range(bisections):
+        mid = 0.5 * (lo + hi)
+        st = attempt(mid)
+        if st is None:
+            hi = mid
+        else:
+            stable, lo = st, mid
+    return RampResult(
+        lo, hi, overshoot, stable.w, problem.flow_solves, time.perf_counter() - t0, log
+    )
 
 
 @dataclass

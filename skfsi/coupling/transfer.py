@@ -17,25 +17,36 @@ convergence of the flow's consistent reaction (the rim's ``(L - s)^{-1/2}`` trac
 never sampled pointwise).
 
 The shell's kernel integrates a traction field ``(tn, tt)`` per unit deformed area in the
-deformed frame, sampled at its four Gauss points per element, as a follower load. Per
-element the four Gauss values of each component of ``F(s) = phi J (tn n + tt t)`` are
-the unique ones whose Gauss quadrature reproduces the element's four moments
-``sum_j F_j N_k(s_j)`` (``N_k`` the element's cubic Hermite functions): the kernel's load
-vector then *is* the consistent one, and its follower stiffness treats the traction as
-fixed per deformed area and turning with the shell — the linearisation the partitioned
-iteration corrects.
+deformed frame, sampled at its four Gauss points per element, as a follower load. The
+field handed to it is the L2 projection of the nodal forces onto the shell's own C1
+cubic Hermite space: each component of ``F(s) = phi J (tn n + tt t)`` is the field
+``f = M^-1 g`` (``M`` the Hermite mass matrix), whose moments are exactly ``g``. Gauss
+quadrature integrates ``f N_k`` exactly, so the kernel's load vector *is* the consistent
+one, while the field stays smooth where the flow's nodes are sparser than the shell's
+elements (an element-by-element fit would spike there). The follower stiffness treats
+the traction as fixed per deformed area and turning with the shell — the linearisation
+the partitioned iteration corrects.
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 from ..geometry import Curve
 from ..shell.element import GAUSS_W, GAUSS_X, hermite
 from ..shell.loads import Traction
 from ..shell.model import CapModel
 
-__all__ = ["meridian", "traction_from_forces", "material_coordinates", "SUBDIVISIONS"]
+__all__ = [
+    "meridian",
+    "traction_from_forces",
+    "material_coordinates",
+    "model_dofs",
+    "SUBDIVISIONS",
+]
 
 #: Vertices of the obstacle polyline per shell element (the elements resolve the rim's
 #: bending length, so the polyline does too).
@@ -78,6 +89,23 @@ def material_coordinates(curve: Curve, s_vertices: np.ndarray, nodes: np.ndarray
     return np.interp(ell, arc, s_vertices)
 
 
+def model_dofs(model: CapModel) -> np.ndarray:
+    """Per element, the global (value, slope) dofs of its two nodes, (elements, 4)."""
+    return 2 * np.arange(model.elements)[:, None] + np.arange(4)[None, :]
+
+
+@functools.lru_cache(maxsize=16)
+def _gauss_basis(model: CapModel) -> tuple[np.ndarray, tuple]:
+    """Hermite functions at the Gauss points (elements, 4, 4), the mass matrix's Cholesky."""
+    L = np.diff(model.s)
+    Ng = np.array([[hermite(x, Le)[0] for x in GAUSS_X] for Le in L])
+    n = 2 * (model.elements + 1)
+    M = np.zeros((n, n))
+    for i, d in enumerate(model_dofs(model)):
+        M[np.ix_(d, d)] += (Ng[i].T * (GAUSS_W * L[i])) @ Ng[i]
+    return Ng, cho_factor(M)
+
+
 def traction_from_forces(
     model: CapModel, q: np.ndarray, s_nodes: np.ndarray, forces: np.ndarray, scale: float
 ) -> Traction:
@@ -99,32 +127,26 @@ def traction_from_forces(
     -------
     Traction
         ``(tn, tt)`` at the Gauss points, per unit deformed area in the deformed frame of
-        ``q``, whose kernel load vector equals ``scale * sum_j F_j N_k(s_j)``. Forces on
+        ``q``, whose kernel load vector equals ``scale * sum_j F_j N_k(s_j)`` (the L2
+        projection onto the shell's Hermite space, see the module docstring). Forces on
         the rigid rod region ``s < s_c`` go to the rod and are dropped.
     """
     s_nodes = np.asarray(s_nodes, dtype=float)
     on = s_nodes >= model.s[0]
     s_nodes, F = s_nodes[on], scale * np.asarray(forces, dtype=float)[:, on]
     e, N, _ = model.interpolation(s_nodes)
-    n_el = model.elements
-    # element moments m[e, c, k] = sum_j F_c(j) N_k(s_j) over the points of element e
-    moments = np.zeros((n_el, 2, 4))
-    for c in range(2):
-        for k in range(4):
-            moments[:, c, k] = np.bincount(e, F[c] * N[:, k], minlength=n_el)
-    L = np.diff(model.s)
-    # Gauss values G with sum_g w_g L G_g N_k(x_g) = m_k: Hermite values at the Gauss
-    # points of an element of length L (the slope functions scale with L)
-    Fg = np.empty((n_el, 2, GAUSS_X.size))
-    for i in range(n_el):
-        Ng = np.array([hermite(x, L[i])[0] for x in GAUSS_X])  # (gauss, k)
-        A = (Ng * (GAUSS_W * L[i])[:, None]).T  # A[k, g]
-        Fg[i] = np.linalg.solve(A, moments[i].T).T
+    # consistent load vector per component on the Hermite dofs (value, slope per node)
+    dofs = model_dofs(model)
+    n = 2 * (model.elements + 1)
+    g = np.stack([np.bincount(dofs[e].ravel(), (F[c][:, None] * N).ravel(), n) for c in range(2)])
+    # the C1 field with these moments: f = M^-1 g, M the Hermite mass matrix
+    Ng, M = _gauss_basis(model)
+    f = cho_solve(M, g.T).T
+    Fx, Fr = (np.einsum("egk,ek->eg", Ng, f[c][dofs]).ravel() for c in range(2))
     sg = model.gauss_s.ravel()
-    n, t, J = model.frame(q, sg)
+    nrm, tan, J = model.frame(q, sg)
     phi = model.position(q, sg)[1]
-    Fx, Fr = Fg[:, 0].ravel(), Fg[:, 1].ravel()
-    tn = (Fx * n[0] + Fr * n[1]) / (phi * J)
-    tt = (Fx * t[0] + Fr * t[1]) / (phi * J)
+    tn = (Fx * nrm[0] + Fr * nrm[1]) / (phi * J)
+    tt = (Fx * tan[0] + Fr * tan[1]) / (phi * J)
     shape = model.gauss_s.shape
     return Traction(tn.reshape(shape), tt.reshape(shape))

@@ -179,6 +179,32 @@ class FlowSolution:
         s_nodes = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         return np.interp(xq[1].ravel(), pts[:, 1], s_nodes).reshape(xq.shape[1:])
 
+    def pressure_samples(self, intorder: int = 21) -> tuple[np.ndarray, np.ndarray]:
+        """The pressure's force on the obstacle at the facet quadrature points, per radian.
+
+        Returns ``(points, forces)``, (2, n) each: ``p n r dl`` of both faces at their
+        Gauss points, so that ``sum forces f(points)`` integrates the discrete (P1)
+        pressure against a function ``f`` along the obstacle: exactly for polynomials of
+        degree ``intorder - 2`` on each facet, and accurately for a structure's shape
+        functions that are polynomial on pieces smaller than a facet (the shell's elements
+        can be: away from the rim the flow's facets are up to ``MeshSpec.h_max`` long),
+        hence the high default order.
+        """
+        pts, forces = [], []
+        for face in OBSTACLE_FACES:
+            fb = FacetBasis(
+                self.tube.mesh,
+                ElementTriP1(),
+                facets=self.tube.mesh.boundaries[face],
+                intorder=intorder,
+            )
+            x = np.asarray(fb.global_coordinates())
+            ph = np.asarray(fb.interpolate(self.p))
+            w = x[1] * fb.dx
+            pts.append(x.reshape(2, -1))
+            forces.append((ph[None] * fb.normals * w[None]).reshape(2, -1))
+        return np.concatenate(pts, axis=1), np.concatenate(forces, axis=1)
+
     def force_by_traction(self) -> tuple[float, float]:
         """(total, pressure part) of the axial force on the obstacle, traction integrated."""
         total = pres = 0.0

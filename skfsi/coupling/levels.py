@@ -1,0 +1,233 @@
+"""The model hierarchy: one entry point for the snapping threshold of a scene at any level.
+
+========  ==============================================================  ===========
+level     model                                                           cost
+========  ==============================================================  ===========
+0         closed form ``F(theta, delta, h/R)`` (:mod:`skfsi.theory`)       microseconds
+1         the shell under a uniform live pressure, the rigid flat disk's  milliseconds
+          converged FE mean pressure drop at the same delta
+2         two-way coupling, the Stokes pressure on the deforming shape    seconds
+3         level 2 plus the viscous shear (the traction's tangential part)  seconds
+========  ==============================================================  ===========
+
+Each level returns a :class:`Threshold` with the same fields; ``validation/`` charts
+their accuracy against level 3 and their cost.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..checks import SkfsiWarning
+from ..scene import Scene
+from .coupled import CouplingOptions, coupled_threshold
+
+__all__ = ["LEVELS", "LEVEL_NAMES", "Threshold", "predict_threshold"]
+
+LEVELS = (0, 1, 2, 3)
+LEVEL_NAMES = {
+    0: "closed form F(theta, delta, h/R)",
+    1: "shell, uniform FE disk pressure",
+    2: "two-way coupling, pressure",
+    3: "two-way coupling, pressure + shear",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Threshold:
+    """The snapping threshold of a scene at one level of the model hierarchy (SI).
+
+    Attributes
+    ----------
+    level : int
+    Umax_cr : float
+        Critical centreline speed, m/s.
+    Q_cr, Q_cr_ml_min : float
+        Critical flow rate, m^3/s and mL/min.
+    cauchy_cr : float
+        Critical Cauchy number ``mu Umax_cr R^2 / Bbar``.
+    w_cr_over_R : float or None
+        Rim displacement at the threshold / R (None for the closed form).
+    seconds : float
+        Wall time of this level's computation, s.
+    iterations : int
+        Work done: flow solves (levels 2, 3), path points of the shell (level 1), 0.
+    warnings : tuple of str
+        Everything skfsi warned about while computing (validity of the scene, the path).
+    history : tuple of dict
+        Levels 2, 3: per coupled path point ``w_over_R``, ``Umax``, ``passes``,
+        ``residuals`` (relative interface residual of each pass).
+    path_w_over_R, path_Umax : arrays
+        The path the threshold was found on (levels 1-3): rim displacement / R and the
+        flow speed in equilibrium with it, m/s.
+    shape : (2, n) array or None
+        Meridian ``(x, r)`` at the threshold, m (pole at x = 0, flow towards +x).
+    traction : (3, n) array or None
+        Levels 2, 3: ``(s, t_n, t_t)`` at the threshold: colatitude (rad) and the normal
+        and tangential traction on the shell at the Gauss points, Pa (``t_n < 0``
+        pushes downstream).
+    """
+
+    level: int
+    Umax_cr: float
+    Q_cr: float
+    Q_cr_ml_min: float
+    cauchy_cr: float
+    w_cr_over_R: float | None
+    seconds: float
+    iterations: int
+    warnings: tuple[str, ...] = ()
+    history: tuple[dict, ...] = ()
+    path_w_over_R: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    path_Umax: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    shape: np.ndarray | None = field(default=None, repr=False)
+    traction: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def name(self) -> str:
+        return LEVEL_NAMES[self.level]
+
+    def as_dict(self) -> dict:
+        """The scalar results, JSON-ready."""
+        return {
+            "level": self.level,
+            "model": self.name,
+            "Umax_cr": self.Umax_cr,
+            "Q_cr": self.Q_cr,
+            "Q_cr_ml_min": self.Q_cr_ml_min,
+            "cauchy_cr": self.cauchy_cr,
+            "w_cr_over_R": self.w_cr_over_R,
+            "seconds": self.seconds,
+            "iterations": self.iterations,
+            "warnings": list(self.warnings),
+        }
+
+
+def _result(scene: Scene, level: int, Umax: float, t0: float, **kw) -> Threshold:
+    S = scene.scales
+    Umax = float(Umax)
+    if kw.get("w_cr_over_R") is not None:
+        kw["w_cr_over_R"] = float(kw["w_cr_over_R"])
+    return Threshold(
+        level=level,
+        Umax_cr=Umax,
+        Q_cr=S.Q(Umax),
+        Q_cr_ml_min=S.Q_ml_min(Umax),
+        cauchy_cr=S.cauchy(Umax),
+        seconds=time.perf_counter() - t0,
+        **kw,
+    )
+
+
+def _cap_model(scene: Scene, elements: int | None):
+    from ..shell import CapModel, default_elements
+
+    sh = scene.shell
+    n = default_elements(sh.theta, sh.h_over_R) if elements is None else elements
+    return CapModel(theta=sh.theta, h_over_R=sh.h_over_R, nu=sh.nu, s_c=sh.s_c, elements=n)
+
+
+def predict_threshold(
+    scene: Scene,
+    level: int = 3,
+    *,
+    options: CouplingOptions | None = None,
+    elements: int | None = None,
+) -> Threshold:
+    """Snapping threshold of ``scene`` at ``level`` (0-3) of the model hierarchy.
+
+    Parameters
+    ----------
+    scene : Scene
+        The shell, channel and fluid (its flow rate is not used: it is the unknown).
+    level : int
+        0: closed form; 1: shell under the disk's uniform FE pressure; 2: two-way coupled,
+        pressure only; 3: two-way coupled with shear.
+    options : CouplingOptions, optional
+        Numerical settings of levels 2, 3 (``shear`` is set by the level).
+    elements : int, optional
+        Shell elements (default :func:`skfsi.shell.default_elements`).
+    """
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
+    if isinstance(level, bool) or level not in LEVELS:
+        raise ValueError(f"level = {level!r} is not one of {LEVELS}")
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SkfsiWarning)
+        res = _predict(scene, level, options, elements, t0)
+    said = tuple(dict.fromkeys(str(w.message) for w in caught if w.category is SkfsiWarning))
+    for message in said:  # re-emit for the caller, once each
+        warnings.warn(message, SkfsiWarning, stacklevel=2)
+    return Threshold(**{**res.__dict__, "warnings": said})
+
+
+def _predict(scene, level, options, elements, t0) -> Threshold:
+    from .. import theory
+
+    sh = scene.shell
+    if level == 0:
+        Umax = theory.critical_umax(scene)
+        return _result(scene, 0, Umax, t0, w_cr_over_R=None, iterations=0)
+    model = _cap_model(scene, elements)
+    S = scene.scales
+    if level == 1:
+        from ..shell import snap
+
+        res = snap(model)
+        # the disk's mean pressure drop per unit speed, dp = 16 mu Gamma_FE / (pi R_p)
+        dp_per_umax = 16.0 * scene.fluid.mu * theory.gamma_fe(scene.delta) / (math.pi * sh.R_p)
+        umax_per_lam = sh.dp_b / dp_per_umax
+        path = res.path.states
+        return _result(
+            scene,
+            1,
+            res.lam_s * umax_per_lam,
+            t0,
+            w_cr_over_R=res.w_s,
+            iterations=len(path),
+            path_w_over_R=np.array([st.w for st in path]),
+            path_Umax=np.array([st.lam for st in path]) * umax_per_lam,
+            shape=np.vstack(model.shape(res.limit.q)) * sh.R,
+        )
+    if scene.inner_tube is not None:
+        warnings.warn(
+            "levels 2 and 3 do not mesh the coaxial inner tube yet: the threshold is that "
+            "of the shell in the open tube (the paper finds the inner tube downstream "
+            "does not change it, Fig. 4)",
+            SkfsiWarning,
+            stacklevel=3,
+        )
+    opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
+    res = coupled_threshold(model, S.R_over_Rc, opts)
+    st = res.state
+    sg = model.gauss_s.ravel()
+    to_pa = res.lam * sh.dp_b  # traction per unit lam is in dp_b
+    traction = np.vstack([sg, st.traction.tn.ravel() * to_pa, st.traction.tt.ravel() * to_pa])
+    history = tuple(
+        {
+            "w_over_R": p.w,
+            "Umax": S.umax_from_lam(p.lam),
+            "passes": p.iterations,
+            "residuals": list(p.residuals),
+        }
+        for p in res.path
+    )
+    return _result(
+        scene,
+        level,
+        S.umax_from_lam(res.lam),
+        t0,
+        w_cr_over_R=res.w,
+        iterations=res.flow_solves,
+        history=history,
+        path_w_over_R=np.array([p.w for p in res.path]),
+        path_Umax=np.array([S.umax_from_lam(p.lam) for p in res.path]),
+        shape=np.vstack(model.shape(st.q)) * sh.R,
+        traction=traction,
+    )
