@@ -436,8 +436,11 @@ def coupled_threshold(
     states_1 = one_way.path.states
 
     def one_way_guess(w: float) -> tuple[np.ndarray, float]:
+        # the nearest state of the one-way path, moved along its tangent to w
         st = min(states_1, key=lambda s: abs(s.w - w))
-        return st.q, st.lam
+        if st.dq_dw is None or not np.isfinite(st.slope):
+            return st.q, st.lam
+        return st.q + st.dq_dw * (w - st.w), st.lam + st.slope * (w - st.w)
 
     path: list[CoupledState] = []
 

@@ -1,0 +1,247 @@
+"""Two-way coupling: the interface transfer, the accelerations, the threshold per level."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from skfsi import fig1c_scene
+from skfsi.coupling import (
+    IQNILS,
+    Aitken,
+    Constant,
+    CoupledCap,
+    CouplingError,
+    CouplingOptions,
+    material_coordinates,
+    meridian,
+    predict_threshold,
+    ramp_threshold,
+    traction_from_forces,
+)
+from skfsi.coupling.levels import _cap_model
+from skfsi.shell import CapModel, Traction
+
+
+@pytest.fixture(scope="module")
+def deformed():
+    """A 40 deg cap and a smooth, finite deformation of it (not an equilibrium)."""
+    m = CapModel(theta=math.radians(40), h_over_R=0.02, elements=24)
+    rng = np.random.default_rng(1)
+    q = 0.02 * rng.standard_normal(m.ndof) * np.repeat([1.0, 0.3, 1.0, 0.3], m.elements + 1)[
+        np.argsort(np.tile(np.arange(4), m.elements + 1), kind="stable")
+    ]
+    q[m.fixed] = 0.0
+    return m, q
+
+
+def test_position_and_frame_are_the_deformed_geometry(deformed):
+    m, q = deformed
+    s = np.linspace(0.0, m.theta, 301)
+    x, r = m.position(q, s)
+    # at the nodes the Hermite field is the nodal value
+    u = q.reshape(-1, 4)
+    xn, rn = m.position(q, m.s)
+    assert np.allclose(xn, np.cos(m.s) - 1 + u[:, 0], atol=1e-14)
+    assert np.allclose(rn, np.sin(m.s) + u[:, 2], atol=1e-14)
+    # the tangent is dX/ds / |dX/ds|: central differences with step 1e-6 (truncation
+    # ~1e-12 times the third derivative, round-off ~1e-10)
+    s0, ds = s[1:-1], 1e-6
+    n, t, J = m.frame(q, s0)
+    dX = (m.position(q, s0 + ds) - m.position(q, s0 - ds)) / (2 * ds)
+    assert np.allclose(t * J, dX, atol=1e-7)
+    assert np.allclose((n * t).sum(axis=0), 0.0, atol=1e-14)
+    assert np.allclose(np.hypot(*n), 1.0, atol=1e-14)
+    # undeformed: n points to the sphere's centre (upstream), J = 1
+    n0, _, J0 = m.frame(np.zeros(m.ndof), s)
+    assert np.allclose(n0, -np.vstack([np.cos(s), np.sin(s)]), atol=1e-14)
+    assert np.allclose(J0, 1.0, atol=1e-14)
+
+
+def test_transfer_reproduces_the_consistent_load_vector(deformed):
+    """The kernel's load vector of the handed-over traction is sum_j F_j N_k(s_j) exactly."""
+    m, q = deformed
+    rng = np.random.default_rng(2)
+    s_pts = np.sort(rng.uniform(0.0, m.theta, 400))
+    F = rng.standard_normal((2, 400))
+    T = traction_from_forces(m, q, s_pts, F, scale=1.0)
+    g = m._assemble(q, False, T)[2]
+    e, N, _ = m.interpolation(s_pts)
+    expect = np.zeros(m.ndof)
+    for c in range(2):  # dofs per node: (u_x, u_x', u_r, u_r')
+        for k in range(4):
+            node, slope = divmod(k, 2)
+            np.add.at(expect, 4 * (e + node) + 2 * c + slope, F[c] * N[:, k])
+    # an identity up to round-off of the dense projection (condition ~1e6 at most)
+    assert np.abs(g - expect).max() < 1e-9 * np.abs(expect).max()
+
+
+def test_transfer_of_a_uniform_pressure_recovers_it():
+    """Point forces of a unit pressure on the concave side come back as tn = -1, tt = 0."""
+    m = CapModel(theta=math.radians(60), h_over_R=0.02, elements=32)
+    # a fine midpoint rule of p n dA / (2 pi): force -n r ds on the undeformed cap
+    edges = np.linspace(0.0, m.theta, 20001)
+    s = 0.5 * (edges[1:] + edges[:-1])
+    ds = np.diff(edges)
+    F = np.vstack([np.cos(s), np.sin(s)]) * np.sin(s) * ds  # -n = (cos s, sin s)
+    T = traction_from_forces(m, np.zeros(m.ndof), s, F, scale=1.0)
+    # midpoint rule against the shape functions: error ~ (ds / L)^2 ~ 3e-5 on the
+    # smallest (rim) elements, L ~ 0.01
+    assert np.allclose(T.tn, -1.0, atol=1e-4) and np.allclose(T.tt, 0.0, atol=1e-4)
+
+
+def test_flow_force_reaches_the_shell_conserved():
+    """The axial force on the shell equals the flow's drag on the same shape (round-off)."""
+    scene = fig1c_scene()
+    m = _cap_model(scene, None)
+    p = CoupledCap(m, scene.scales.R_over_Rc, CouplingOptions())
+    q = np.zeros(m.ndof)
+    T = p.unit_traction(q)
+    g = m._assemble(q, False, T)[2]
+    sol = p._solver.solve()
+    # shell load per unit lam, axial value dofs summed, back in the flow's units
+    axial = g[0::4].sum() / p.force_scale * 2 * math.pi
+    assert axial == pytest.approx(sol.drag, rel=1e-9)
+    curve, s_v = meridian(m, q, p.length_scale)
+    s_nodes = material_coordinates(curve, s_v, sol.nodes)
+    assert s_nodes.min() >= 0 and s_nodes.max() == pytest.approx(m.theta, abs=1e-12)
+
+
+def _linear_map(rho: float):
+    """H(x) = A x + b with the spectral radius of A equal to ``rho`` (x* = 1)."""
+    rng = np.random.default_rng(3)
+    Q, _ = np.linalg.qr(rng.standard_normal((20, 20)))
+    A = Q @ np.diag(np.linspace(-rho, 0.3 * rho, 20)) @ Q.T
+    b = np.ones(20) - A @ np.ones(20)
+    return lambda x: A @ x + b
+
+
+@pytest.mark.parametrize(
+    ("scheme", "converges"),
+    [(Constant(1.0), False), (Aitken(0.5), True), (IQNILS(0.1), True)],
+)
+def test_unrelaxed_staggering_diverges_where_acceleration_converges(scheme, converges):
+    """A fixed point whose map has spectral radius 1.5: plain staggering must fail."""
+    H = _linear_map(1.5)
+    x = np.zeros(20)
+    scheme.start()
+    for _ in range(60):
+        Hx = H(x)
+        if np.linalg.norm(Hx - x) < 1e-10:
+            break
+        x = scheme.update(x, Hx)
+    assert bool(np.linalg.norm(x - 1.0) < 1e-8) is converges
+
+
+def test_iqn_ils_filter_keeps_the_newest_column():
+    acc = IQNILS(omega0=0.5, filter=0.5)
+    acc.start()
+    x = np.zeros(4)
+    for k in range(4):  # collinear residual differences: the filter must prune
+        Hx = np.array([1.0, 2.0, 3.0, 4.0]) * (k + 1)
+        x = acc.update(x, Hx)
+    assert 1 <= len(acc._V) <= 2
+
+
+@pytest.fixture(scope="module")
+def fig1c_levels():
+    scene = fig1c_scene()
+    return scene, {lv: predict_threshold(scene, lv) for lv in (0, 1, 2, 3)}
+
+
+def test_fig1c_thresholds_per_level(fig1c_levels):
+    """Levels 0-3 for the paper's Fig. 1c shell, against skfsi's converged references.
+
+    References (validation/coupling_convergence.py): level 2 119.56, level 3 111.72 mL/min;
+    refining the flow mesh 1.5x, the shell elements 2x and the tolerances 100x changes
+    them by < 0.3 %, the tolerance used here. Level 1 is the shell under the disk's FE
+    pressure (134.4 mL/min, the shell's dp_s to 1e-5 and Gamma_FE to 1e-3); level 0 the
+    closed form with c = 0.20 (148.9 mL/min, exact arithmetic).
+    """
+    _, r = fig1c_levels
+    assert r[0].Q_cr_ml_min == pytest.approx(148.89, rel=1e-4)
+    assert r[1].Q_cr_ml_min == pytest.approx(134.36, rel=2e-3)
+    assert r[2].Q_cr_ml_min == pytest.approx(119.56, rel=3e-3)
+    assert r[3].Q_cr_ml_min == pytest.approx(111.72, rel=3e-3)
+    # the shear pushes the shell too: level 3 snaps earlier than level 2
+    assert r[3].Q_cr_ml_min < r[2].Q_cr_ml_min < r[1].Q_cr_ml_min < r[0].Q_cr_ml_min
+    for lv in (2, 3):
+        res = r[lv]
+        assert res.iterations <= 30  # flow solves: warm starts and quasi-Newton at work
+        assert all(h["residuals"][-1] < 1e-4 for h in res.history)
+        # the threshold is the maximum of the coupled path
+        assert res.Umax_cr == pytest.approx(res.path_Umax.max(), rel=1e-12)
+        assert res.cauchy_cr == pytest.approx(
+            res.Umax_cr * fig1c_scene().scales.cauchy_per_umax, rel=1e-12
+        )
+
+
+def test_ramp_and_bisection_bracket_the_path_following_threshold(fig1c_levels):
+    """The paper's protocol agrees with the limit point (and a ramp alone overshoots)."""
+    scene, r = fig1c_levels
+    S = scene.scales
+    lam_cr = r[3].Umax_cr * S.lam_per_umax
+    m = _cap_model(scene, None)
+    opts = CouplingOptions(acceleration="iqn-ils", omega=0.5, tol=1e-6, max_iter=60)
+    ramp = ramp_threshold(m, S.R_over_Rc, lam_step=0.3 * lam_cr, bisections=4, options=opts)
+    # bracket width 0.3 / 2^4 ~ 2 %, plus the coupling tolerance
+    assert ramp.lam_stable <= lam_cr * (1 + 1e-3)
+    assert ramp.lam_snapped >= lam_cr * (1 - 1e-3)
+    assert ramp.overshoot > lam_cr  # the ramp's own level is past the threshold
+    assert ramp.flow_solves > r[3].iterations  # and the protocol costs more
+
+
+def test_threshold_results_are_complete_and_json_ready(fig1c_levels):
+    import pickle
+
+    _, r = fig1c_levels
+    for lv, res in r.items():
+        d = res.as_dict()
+        for key in ("level", "Q_cr_ml_min", "cauchy_cr", "Umax_cr", "w_cr_over_R", "seconds"):
+            assert key in d
+        json.dumps(d, allow_nan=False)
+        assert pickle.loads(pickle.dumps(res)).Q_cr == res.Q_cr
+    assert r[0].w_cr_over_R is None and r[3].w_cr_over_R > 0
+
+
+def test_bad_levels_and_shapes_are_refused():
+    scene = fig1c_scene()
+    with pytest.raises(ValueError, match="^level "):
+        predict_threshold(scene, 7)
+    with pytest.raises(ValueError, match="^scene "):
+        predict_threshold("x", 1)
+    with pytest.raises(ValueError, match="^acceleration "):
+        CouplingOptions(acceleration="magic")
+
+
+def test_a_shell_touching_the_wall_is_reported():
+    """The flow cannot mesh a shape that reaches the tube wall: a named error, not a hang."""
+    scene = fig1c_scene()
+    m = _cap_model(scene, None)
+    p = CoupledCap(m, scene.scales.R_over_Rc, CouplingOptions())
+    p.unit_traction(np.zeros(m.ndof))
+    q = np.zeros(m.ndof)
+    q[2::4] = np.sin(m.s) * 1.2  # r grows by 120 %: the rim passes r = Rc
+    with pytest.raises(CouplingError, match="not admissible"):
+        p.unit_traction(q)
+
+
+def test_snap_command(tmp_path, capsys):
+    from skfsi.cli import main
+
+    png = tmp_path / "snap.png"
+    assert main(["snap", "--json", "--level", "0", "1", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["levels"]) == {"0", "1"}
+    for key in ("Q_cr_ml_min", "cauchy_cr", "Umax_cr", "w_cr_over_R", "seconds", "iterations"):
+        assert key in out["levels"]["1"]
+    assert png.stat().st_size > 10_000
+    with pytest.raises(SystemExit) as exc:
+        main(["snap", "--level", "7"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--level" in err[0]
+    assert main(["snap", "--theta-deg", "200"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "theta" in err[0]
