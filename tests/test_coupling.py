@@ -21,7 +21,7 @@ from skfsi.coupling import (
     traction_from_forces,
 )
 from skfsi.coupling.levels import _cap_model
-from skfsi.shell import CapModel, Traction
+from skfsi.shell import CapModel
 
 
 @pytest.fixture(scope="module")
@@ -196,7 +196,7 @@ def test_threshold_results_are_complete_and_json_ready(fig1c_levels):
     import pickle
 
     _, r = fig1c_levels
-    for lv, res in r.items():
+    for res in r.values():
         d = res.as_dict()
         for key in ("level", "Q_cr_ml_min", "cauchy_cr", "Umax_cr", "w_cr_over_R", "seconds"):
             assert key in d

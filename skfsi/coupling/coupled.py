@@ -116,6 +116,9 @@ class CoupledState:
     traction: Traction
     iterations: int
     residuals: list[float] = field(default_factory=list)
+    #: the shell's path tangent (dq/dw, dlam/dw) under the converged traction, frozen
+    dq_dw: np.ndarray | None = None
+    slope: float = math.nan
 
 
 class CoupledCap:
@@ -157,8 +160,8 @@ class CoupledCap:
     def unit_traction(self, q: np.ndarray, lam: float = math.nan) -> Traction:
         """Traction of unit-speed Stokes flow on the shape ``q``, per unit ``lam``."""
         t0 = time.perf_counter()
-        curve, s_vertices = meridian(self.model, q, self.length_scale)
         try:
+            curve, s_vertices = meridian(self.model, q, self.length_scale)
             if self._solver is None:
                 tube = tube_mesh(curve, self.options.mesh)
                 self._solver = StokesSolver(tube)
@@ -226,7 +229,7 @@ class CoupledCap:
             if not np.isfinite(res):
                 break
             if res < opts.tol:
-                return CoupledState(w, lam, q, self._traction(x), k, residuals)
+                return CoupledState(w, lam, q, self._traction(x), k, residuals, st.dq_dw, st.slope)
             if k > 3 and res > 1e3 * min(residuals):
                 break  # diverging: stop before the shell is driven somewhere absurd
             x = self.acceleration.update(x, Hx)
@@ -400,16 +403,24 @@ class CoupledThreshold:
 
 
 def _guess(path: list[CoupledState], w: float) -> tuple[np.ndarray, float, np.ndarray]:
-    """Predictor at ``w``: linear in w through the two converged states nearest to it."""
+    """Predictor at ``w`` from the converged state nearest to it.
+
+    The shape and the load move along that state's own path tangent (the shell's, under
+    its converged traction held fixed); the traction, which the tangent does not know,
+    is extrapolated linearly through the two nearest states.
+    """
     near = sorted(path, key=lambda st: abs(st.w - w))[:2]
     a = near[0]
+    dw = w - a.w
+    q, lam = a.q, a.lam
+    if a.dq_dw is not None and np.isfinite(a.slope):
+        q, lam = a.q + a.dq_dw * dw, a.lam + a.slope * dw
     xa = np.concatenate([a.traction.tn.ravel(), a.traction.tt.ravel()])
     if len(near) < 2 or near[1].w == a.w:
-        return a.q, a.lam, xa
+        return q, lam, xa
     b = near[1]
     xb = np.concatenate([b.traction.tn.ravel(), b.traction.tt.ravel()])
-    f = (w - a.w) / (b.w - a.w)
-    return a.q + f * (b.q - a.q), a.lam + f * (b.lam - a.lam), xa + f * (xb - xa)
+    return q, lam, xa + dw / (b.w - a.w) * (xb - xa)
 
 
 def coupled_threshold(
@@ -482,7 +493,11 @@ def coupled_threshold(
     for _ in range(20):
         # lam ~ b.lam + A (w - b.w)^2 + B (w - b.w) through a, b, c
         da, dc = a.w - b.w, c.w - b.w
-        A, B = np.linalg.solve([[da**2, da], [dc**2, dc]], [a.lam - b.lam, c.lam - b.lam])
+        det = da * dc * (da - dc)
+        if det == 0.0:
+            break
+        A = (dc * (a.lam - b.lam) - da * (c.lam - b.lam)) / det
+        B = (da**2 * (c.lam - b.lam) - dc**2 * (a.lam - b.lam)) / det
         if not A < 0.0:
             break
         w_new = b.w - B / (2.0 * A)
