@@ -29,9 +29,13 @@ def deformed():
     """A 40 deg cap and a smooth, finite deformation of it (not an equilibrium)."""
     m = CapModel(theta=math.radians(40), h_over_R=0.02, elements=24)
     rng = np.random.default_rng(1)
-    q = 0.02 * rng.standard_normal(m.ndof) * np.repeat([1.0, 0.3, 1.0, 0.3], m.elements + 1)[
-        np.argsort(np.tile(np.arange(4), m.elements + 1), kind="stable")
-    ]
+    q = (
+        0.02
+        * rng.standard_normal(m.ndof)
+        * np.repeat([1.0, 0.3, 1.0, 0.3], m.elements + 1)[
+            np.argsort(np.tile(np.arange(4), m.elements + 1), kind="stable")
+        ]
+    )
     q[m.fixed] = 0.0
     return m, q
 
