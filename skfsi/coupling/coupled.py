@@ -119,6 +119,8 @@ class CoupledState:
     #: the shell's path tangent (dq/dw, dlam/dw) under the converged traction, frozen
     dq_dw: np.ndarray | None = None
     slope: float = math.nan
+    #: the flow's axial force on the converged shape / (mu Umax Rc), at unit speed
+    drag: float = math.nan
 
 
 class CoupledCap:
@@ -150,6 +152,7 @@ class CoupledCap:
         self.remeshes = 0
         self.min_angle_deg = math.inf
         self.flow_seconds = 0.0
+        self.last_drag = math.nan  # axial force of the last flow solve / (mu Umax Rc)
         # L2 weights of the reference surface at the Gauss points: sqrt(w_g L sin s)
         L = np.diff(model.s)
         area = GAUSS_W[None, :] * L[:, None] * np.sin(model.gauss_s)
@@ -182,6 +185,7 @@ class CoupledCap:
         self.min_angle_deg = min(self.min_angle_deg, tube.quality()["min_angle_deg"])
         sol = self._solver.solve(tube)
         self.flow_solves += 1
+        self.last_drag = sol.drag
         # the pressure at its quadrature points (smooth along the faces); the shear as the
         # consistent reaction less the pressure's nodal part (their sum is the reaction)
         points, forces = sol.pressure_samples()
@@ -229,7 +233,8 @@ class CoupledCap:
             if not np.isfinite(res):
                 break
             if res < opts.tol:
-                return CoupledState(w, lam, q, self._traction(x), k, residuals, st.dq_dw, st.slope)
+                T = self._traction(x)
+                return CoupledState(w, lam, q, T, k, residuals, st.dq_dw, st.slope, self.last_drag)
             if k > 3 and res > 1e3 * min(residuals):
                 break  # diverging: stop before the shell is driven somewhere absurd
             x = self.acceleration.update(x, Hx)

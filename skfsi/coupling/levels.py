@@ -67,6 +67,9 @@ class Threshold:
         flow speed in equilibrium with it, m/s.
     shape : (2, n) array or None
         Meridian ``(x, r)`` at the threshold, m (pole at x = 0, flow towards +x).
+    drag_cr : float or None
+        Levels 2, 3: the flow's axial force on the shell at the threshold, N (its mean
+        pressure drop is ``drag_cr / (pi R_p^2)``, the paper's Fig. S2a).
     traction : (3, n) array or None
         Levels 2, 3: ``(s, t_n, t_t)`` at the threshold: colatitude (rad) and the normal
         and tangential traction on the shell at the Gauss points, Pa (``t_n < 0``
@@ -86,6 +89,7 @@ class Threshold:
     path_w_over_R: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     path_Umax: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     shape: np.ndarray | None = field(default=None, repr=False)
+    drag_cr: float | None = None
     traction: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -104,6 +108,7 @@ class Threshold:
             "w_cr_over_R": self.w_cr_over_R,
             "seconds": self.seconds,
             "iterations": self.iterations,
+            "drag_cr": self.drag_cr,
             "warnings": list(self.warnings),
         }
 
@@ -229,5 +234,6 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         path_w_over_R=np.array([p.w for p in res.path]),
         path_Umax=np.array([S.umax_from_lam(p.lam) for p in res.path]),
         shape=np.vstack(model.shape(st.q)) * sh.R,
+        drag_cr=float(st.drag * scene.fluid.mu * S.umax_from_lam(res.lam) * scene.channel.Rc),
         traction=traction,
     )
