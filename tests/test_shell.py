@@ -20,20 +20,13 @@ from skfsi.shell import (
     shell_snap,
     snap,
 )
-from skfsi.shell.element import BW, FOLLOWER, TRACTION, VOLUME, assemble
+from skfsi.shell.banded import dense
+from skfsi.shell.element import FOLLOWER, TRACTION, VOLUME, assemble
 from skfsi.shell.element import assemble as _assemble
 from skfsi.theory import dp_b
 
 DATA = Path(__file__).parent / "data"
 NO = np.zeros((0, 0))  # no traction field
-
-
-def dense(ab, n):
-    A = np.zeros((n, n))
-    for j in range(n):
-        i0, i1 = max(0, j - BW), min(n, j + BW + 1)
-        A[i0:i1, j] = ab[BW + np.arange(i0, i1) - j, j]
-    return A
 
 
 @pytest.fixture(scope="module")
@@ -87,9 +80,9 @@ def test_residual_and_tangents_match_finite_differences(kind):
         fd_K[:, i] = (fp - fm) / (2 * eps)
         fd_G[:, i] = (gp - gm) / (2 * eps)
     assert np.abs(fd_f - f).max() < 1e-7 * np.abs(f).max()
-    assert np.abs(fd_K - dense(K, n)).max() < 1e-7 * np.abs(dense(K, n)).max()
-    assert np.abs(fd_G - dense(Kg, n)).max() < 1e-7 * np.abs(dense(Kg, n)).max()
-    sym = dense(Kg, n)
+    assert np.abs(fd_K - dense(K)).max() < 1e-7 * np.abs(dense(K)).max()
+    assert np.abs(fd_G - dense(Kg)).max() < 1e-7 * np.abs(dense(Kg)).max()
+    sym = dense(Kg)
     if kind == VOLUME:  # a potential has a symmetric Hessian ...
         assert np.abs(sym - sym.T).max() < 1e-14
     else:  # ... the follower load has not: it is not the gradient of anything here

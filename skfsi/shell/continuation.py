@@ -19,14 +19,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from ..checks import ConvergenceError
-from .element import BW
-from .model import CapModel
+from . import banded
+from .banded import BW
 
 __all__ = [
+    "Problem",
     "State",
     "Path",
     "newton",
@@ -44,6 +46,54 @@ __all__ = [
 # so the error left after such a step is ~TOL^2, far below what any output needs.
 TOL = 1e-8
 MAX_ITER = 30
+
+
+class Problem(Protocol):
+    """What the continuation needs of a discretised problem ``r(q, lam) = 0``.
+
+    :class:`~skfsi.shell.model.CapModel` is one; so is any wrapper that binds a load to
+    it, or a coupled flow-shell problem. ``lam`` is the load multiplier, ``w`` the
+    control displacement (the coordinate displacement control prescribes).
+    """
+
+    #: Number of dofs (the length of ``q``).
+    ndof: int
+    #: Dof that displacement control prescribes; ``w = load_sign * q[control_dof]``.
+    control_dof: int
+    #: +1 or -1: the sign relating ``q[control_dof]`` to ``w``.
+    load_sign: float
+    #: Indices of the unconstrained dofs.
+    free: np.ndarray
+
+    def evaluate(
+        self, q: np.ndarray, lam: float, tangent: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(r, g, K)``: residual, load derivative ``g = -dr/dlam`` and banded tangent.
+
+        ``K = dr/dq`` in the layout of :mod:`~skfsi.shell.banded`, with identity rows
+        and columns at the constrained dofs; None when ``tangent`` is false.
+        """
+        ...
+
+    def solve(self, K: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Solve ``K x = b`` (``b`` may have columns); NaN where ``K`` is singular."""
+        ...
+
+    def w(self, q: np.ndarray) -> float:
+        """Control displacement of the dofs ``q``."""
+        ...
+
+    def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
+        """Raise :class:`~skfsi.checks.ConvergenceError` if ``q`` is not admissible."""
+        ...
+
+    def energy(self, q: np.ndarray) -> float:
+        """Stored (elastic) energy at ``q``: :func:`minimize` descends it."""
+        ...
+
+    def mirrored(self) -> np.ndarray:
+        """A start for the inverted branch (the mirror image of the reference)."""
+        ...
 
 
 @dataclass
@@ -88,41 +138,8 @@ def _converged(size: float, prev: float) -> bool:
     return size < TOL or (size < 1e-4 and size < 0.1 * prev and size**3 < TOL * prev**2)
 
 
-def _row(K: np.ndarray, i: int, n: int) -> tuple[slice, np.ndarray]:
-    """Row ``i`` of a banded matrix as (column slice, values)."""
-    j0, j1 = max(0, i - BW), min(n, i + BW + 1)
-    cols = np.arange(j0, j1)
-    return slice(j0, j1), K[BW + i - cols, cols]
-
-
-def _col(K: np.ndarray, j: int, n: int) -> np.ndarray:
-    """Column ``j`` of a banded matrix, dense."""
-    c = np.zeros(n)
-    i0, i1 = max(0, j - BW), min(n, j + BW + 1)
-    c[i0:i1] = K[BW + np.arange(i0, i1) - j, j]
-    return c
-
-
-def _dense(K: np.ndarray, n: int) -> np.ndarray:
-    """The banded matrix ``K`` as a dense (n, n) array."""
-    A = np.zeros((n, n))
-    for j in range(n):
-        A[:, j] = _col(K, j, n)
-    return A
-
-
-def _pin(K: np.ndarray, i: int, n: int) -> np.ndarray:
-    """Copy of a banded matrix with row and column ``i`` replaced by the identity."""
-    Kc = K.copy()
-    for j in range(max(0, i - BW), min(n, i + BW + 1)):
-        Kc[BW + i - j, j] = 0.0
-        Kc[BW + j - i, i] = 0.0
-    Kc[BW, i] = 1.0
-    return Kc
-
-
 def newton(
-    model: CapModel, q0: np.ndarray, lam: float, *, where: str = "Newton", max_iter: int = MAX_ITER
+    model: Problem, q0: np.ndarray, lam: float, *, where: str = "Newton", max_iter: int = MAX_ITER
 ) -> np.ndarray:
     """Equilibrium at fixed load ``lam`` from the guess ``q0`` (Newton, backtracking)."""
     q = q0.copy()
@@ -152,7 +169,7 @@ def newton(
 
 
 def minimize(
-    model: CapModel, q0: np.ndarray, *, where: str = "energy minimisation", max_iter: int = 200
+    model: Problem, q0: np.ndarray, *, where: str = "energy minimisation", max_iter: int = 200
 ) -> np.ndarray:
     """Local minimum of the elastic energy (zero load) from ``q0``.
 
@@ -186,7 +203,7 @@ def minimize(
 
 
 def load_control(
-    model: CapModel, lam_max: float, steps: int = 20, q0: np.ndarray | None = None
+    model: Problem, lam_max: float, steps: int = 20, q0: np.ndarray | None = None
 ) -> Path:
     """Follow the path by increments of ``lam`` up to ``lam_max``.
 
@@ -220,7 +237,7 @@ def load_control(
     return path
 
 
-def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None):
+def _dc_step(model: Problem, q: np.ndarray, lam: float, dof: int | None = None):
     """One linearisation of the displacement-controlled problem at ``(q, lam)``.
 
     The control coordinate is ``w`` (``model.control_dof``, signed) by default, or the
@@ -235,14 +252,13 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None)
     Returns ``(dq, dlam, dq_dw, slope, |r|, den)``; ``den``, the Schur complement of the
     bordered system, vanishes and changes sign where the path folds in ``w``.
     """
-    n = model.ndof
     c, sign = (model.control_dof, model.load_sign) if dof is None else (dof, 1.0)
     r, g, K = model.evaluate(q, lam)
-    kcol = _col(K, c, n)
+    kcol = banded.col(K, c)
     rhs = np.column_stack([-r, g, -sign * kcol])
     rhs[c] = 0.0
-    sol = model.solve(_pin(K, c, n), rhs)
-    cols, kc = _row(K, c, n)
+    sol = model.solve(banded.pin(K, c), rhs)
+    cols, kc = banded.row(K, c)
     kc = kc.copy()
     kc[c - cols.start] = 0.0  # row c without its diagonal (dq_c is prescribed)
     den = kc @ sol[cols, 1] - g[c]  # zero where the path folds in w
@@ -255,7 +271,7 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None)
 
 
 def _newton_w(
-    model: CapModel, q0: np.ndarray, lam0: float, w: float, where: str, dof: int | None = None
+    model: Problem, q0: np.ndarray, lam0: float, w: float, where: str, dof: int | None = None
 ) -> State:
     """Equilibrium with the control coordinate fixed at ``w``; unknowns q and lam.
 
@@ -286,7 +302,7 @@ def _newton_w(
 
 
 def dlam_dw(
-    model: CapModel, q: np.ndarray, lam: float, dof: int | None = None
+    model: Problem, q: np.ndarray, lam: float, dof: int | None = None
 ) -> tuple[float, np.ndarray]:
     """Slope ``d lam / d w`` of the path at an equilibrium, and ``d q / d w``.
 
@@ -331,7 +347,7 @@ def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
 
 
 def displacement_control(
-    model: CapModel,
+    model: Problem,
     w_end: float,
     steps: int = 24,
     start: State | None = None,
@@ -398,7 +414,7 @@ def displacement_control(
 
 
 def _bordered(
-    model: CapModel, K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray
+    model: Problem, K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray
 ) -> np.ndarray:
     """Solve ``[[K, col], [row, corner]] x = rhs`` by block elimination on the banded ``K``.
 
@@ -414,14 +430,14 @@ def _bordered(
         x_n = (rhs[n] - row @ a) / den
         return np.append(a - b * x_n, x_n)
     A = np.zeros((n + 1, n + 1))
-    A[:n, :n] = _dense(K, n)
+    A[:n, :n] = banded.dense(K)
     A[:n, n] = col
     A[n, :n] = row
     A[n, n] = corner
     return np.linalg.solve(A, rhs)
 
 
-def _tangent(model: CapModel, q: np.ndarray, lam: float, t_prev: np.ndarray) -> np.ndarray:
+def _tangent(model: Problem, q: np.ndarray, lam: float, t_prev: np.ndarray) -> np.ndarray:
     """Unit tangent of the path: the null vector of ``[K, -g]``, oriented like ``t_prev``."""
     n = model.ndof
     _, g, K = model.evaluate(q, lam)
@@ -436,7 +452,7 @@ def _tangent(model: CapModel, q: np.ndarray, lam: float, t_prev: np.ndarray) -> 
 MAX_TURN = math.cos(math.radians(20.0))
 
 
-def _arc_correct(model: CapModel, x0: np.ndarray, t: np.ndarray, h: float):
+def _arc_correct(model: Problem, x0: np.ndarray, t: np.ndarray, h: float):
     """Newton on ``r(x) = 0`` with the pseudo-arclength constraint ``t.(x - x0) = h``.
 
     Returns ``(x, history)``, ``x`` None if Newton failed.
@@ -457,7 +473,7 @@ def _arc_correct(model: CapModel, x0: np.ndarray, t: np.ndarray, h: float):
     return None, history
 
 
-def limit_point_arc(model: CapModel, a: State, b: State, tol: float = 1e-10) -> State:
+def limit_point_arc(model: Problem, a: State, b: State, tol: float = 1e-10) -> State:
     """Refine the load maximum between consecutive arc-length states ``a`` and ``b``.
 
     The tangent's load component ``dlam/ds`` is positive at ``a`` and not positive at
@@ -500,7 +516,7 @@ def limit_point_arc(model: CapModel, a: State, b: State, tol: float = 1e-10) -> 
 
 
 def arc_length(
-    model: CapModel,
+    model: Problem,
     start: State,
     ds: float,
     steps: int,
@@ -549,7 +565,7 @@ def arc_length(
 
 
 def limit_point(
-    model: CapModel, a: State, b: State, dof: int | None = None, tol: float = 1e-8
+    model: Problem, a: State, b: State, dof: int | None = None, tol: float = 1e-8
 ) -> State:
     """Refine the load maximum between equilibria ``a`` and ``b``.
 
@@ -621,7 +637,7 @@ def limit_point(
 
 
 def follow(
-    model: CapModel, w_end: float, steps: int = 24, arc_steps: int = 200, ds: float | None = None
+    model: Problem, w_end: float, steps: int = 24, arc_steps: int = 200, ds: float | None = None
 ) -> Path:
     """Displacement control to ``w_end``, handing over to arc length where it fails."""
     path, done = displacement_control(model, w_end, steps)
@@ -638,13 +654,12 @@ def follow(
     return path
 
 
-def min_eigenvalue(model: CapModel, q: np.ndarray, lam: float) -> float:
+def min_eigenvalue(model: Problem, q: np.ndarray, lam: float) -> float:
     """Smallest real part of the eigenvalues of the tangent on the free dofs.
 
     Positive: the equilibrium is stable under the (fixed) pressure ``lam``.
     """
     _, _, K = model.evaluate(q, lam)
-    n = model.ndof
-    A = _dense(K, n)
+    A = banded.dense(K)
     f = model.free
     return float(np.min(np.linalg.eigvals(A[np.ix_(f, f)]).real))

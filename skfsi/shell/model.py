@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy.linalg.lapack import dgbsv
 
 from ..checks import ConvergenceError, SkfsiWarning, in_range
+from . import banded
 from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble
 
 __all__ = ["CapModel", "MIN_ELEMENTS"]
@@ -246,20 +246,11 @@ class CapModel:
         vec[idx] = Rot.T @ vec[idx]
         if band is None:
             return
+        # the rotation touches the rim node only: rotate its dense block
         lo = max(0, self.ndof - 8)
-        n = self.ndof - lo
-        dense = np.zeros((n, n))
-        for j in range(n):
-            for k in range(n):
-                if abs(j - k) <= BW:
-                    dense[j, k] = band[BW + j - k, lo + k]
-        T = np.eye(n)
+        T = np.eye(self.ndof - lo)
         T[np.ix_(idx - lo, idx - lo)] = Rot
-        dense = T.T @ dense @ T
-        for j in range(n):
-            for k in range(n):
-                if abs(j - k) <= BW:
-                    band[BW + j - k, lo + k] = dense[j, k]
+        banded.set_dense(band, T.T @ banded.dense(band, lo) @ T, lo)
 
     def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True):
         """Residual, load vector and tangent at dofs ``q`` and load ``lam``.
@@ -323,14 +314,9 @@ class CapModel:
         """Solve the banded system ``K x = b`` (``b`` may have several columns).
 
         A singular matrix yields non-finite entries, which the callers turn into a
-        :class:`~skfsi.checks.ConvergenceError`.
+        :class:`~skfsi.checks.ConvergenceError`. See :func:`skfsi.shell.banded.solve`.
         """
-        ab = np.zeros((3 * BW + 1, K.shape[1]))  # LAPACK needs BW extra rows for fill-in
-        ab[BW:] = K
-        x, info = dgbsv(BW, BW, ab, b, overwrite_ab=1)[2:]
-        if info > 0:
-            return np.full(np.shape(b), np.nan)
-        return x
+        return banded.solve(K, b)
 
     def mirrored(self) -> np.ndarray:
         """Dofs of the mirror-inverted cap (x -> -x about the pole plane): an isometry."""
