@@ -18,6 +18,7 @@ it fails) and :func:`limit_point` refines the first load maximum to round-off.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -39,6 +40,8 @@ __all__ = [
     "follow",
     "limit_point",
     "limit_point_arc",
+    "limit_points",
+    "hermite_extremum",
     "min_eigenvalue",
 ]
 
@@ -312,6 +315,41 @@ def dlam_dw(
     return slope, dq_dw
 
 
+#: A step is not shortened below this fraction of the nominal one to resolve a wrinkle
+#: the Hermite test suspects: at that size the interpolant is accurate to ~1e-12 of the
+#: step's load change, so an extremum it still shows is a true (degenerate) one.
+WRINKLE_STEP = 1e-3
+
+
+def hermite_extremum(f0: float, f1: float, d0: float, d1: float, h: float) -> float | None:
+    """First interior extremum of the cubic Hermite interpolant, as a fraction of the step.
+
+    The interpolant matches ``f0, f1`` and the derivatives ``d0, d1`` at the ends of an
+    interval of length ``h``. Returns ``t`` in (0, 1) where its derivative changes sign,
+    or None if it is monotone. Where ``d0`` and ``d1`` have the same sign, an extremum
+    means that the chord disagrees with the tangents: the step may have jumped a pair of
+    limit points (a wrinkle).
+    """
+    c1, c2 = d0 * h, d1 * h
+    qa = 3.0 * (c1 + c2) - 6.0 * (f1 - f0)  # f' h = qa t^2 + qb t + c1
+    qb = 6.0 * (f1 - f0) - 4.0 * c1 - 2.0 * c2
+    if abs(qa) <= 1e-14 * (abs(qb) + abs(c1)):
+        roots = [-c1 / qb] if qb != 0.0 else []
+    else:
+        disc = qb * qb - 4.0 * qa * c1
+        if disc <= 0.0:  # a double root is a touch, not a sign change
+            return None
+        sq = math.sqrt(disc)
+        roots = sorted(((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)))
+    inside = [t for t in roots if 0.0 < t < 1.0]
+    return inside[0] if inside else None
+
+
+def _jumped_wrinkle(f0: float, f1: float, d0: float, d1: float, h: float) -> bool:
+    """Do the end slopes agree in sign while the interpolant between them does not rise?"""
+    return d0 * d1 > 0.0 and hermite_extremum(f0, f1, d0, d1, h) is not None
+
+
 def _smooth_step(a: State, b: State) -> bool:
     """Is the chord from ``a`` to ``b`` within MAX_TURN of the tangents at both ends?"""
     chord = np.append(b.q - a.q, b.lam - a.lam)
@@ -353,13 +391,20 @@ def displacement_control(
     start: State | None = None,
     min_step: float | None = None,
     stop_after_max: bool = False,
+    stop: Callable[[list[State]], bool] | None = None,
 ) -> tuple[Path, bool]:
     """Follow the path by increments of ``w`` from ``start`` (default: undeformed) to ``w_end``.
 
     The step adapts (halves on failure, grows after easy steps). Returns the path and
     whether ``w_end`` was reached; it stops early where the path folds back in ``w``
-    (Newton fails at the smallest step, or the load jumps), or, with
-    ``stop_after_max``, at the first point past a load maximum.
+    (Newton fails at the smallest step, or the load jumps), with ``stop_after_max`` at
+    the first point past a load maximum, or where ``stop(states)`` is true.
+
+    No step jumps a limit point unseen: a load maximum or minimum inside a step shows as
+    a sign change of ``d lam / d w`` between its ends (:func:`limit_points` refines it),
+    and a step whose ends agree in sign but whose cubic Hermite interpolant of
+    ``lam(w)`` has an extremum (a pair of limit points, a wrinkle, may lie inside) is
+    halved, down to ``WRINKLE_STEP`` of the nominal step.
     """
     if start is None or start.dq_dw is None or not np.isfinite(start.fold_sign):
         q = np.zeros(model.ndof) if start is None else start.q
@@ -375,6 +420,7 @@ def displacement_control(
         # jumping over its limit point; the step then grows.
         dw = np.sign(dw) * min(abs(dw), 0.03 / cur.slope)
     min_step = abs(dw) * 1e-4 if min_step is None else min_step
+    wrinkle_step = WRINKLE_STEP * abs(w_end - start.w) / steps
     k = 0
     while (w_end - cur.w) * np.sign(dw) > 1e-14:
         k += 1
@@ -395,6 +441,10 @@ def displacement_control(
                 raise ConvergenceError("displacement control", "jump between branches", new.lam)
             if new.fold_sign != cur.fold_sign:
                 raise ConvergenceError("displacement control", "fold in w", new.lam)
+            if abs(step) > wrinkle_step and _jumped_wrinkle(
+                cur.lam, new.lam, cur.slope, new.slope, step
+            ):
+                raise ConvergenceError("displacement control", "wrinkle inside the step", new.lam)
         except ConvergenceError:
             dw *= 0.5
             if abs(dw) < min_step:
@@ -408,6 +458,8 @@ def displacement_control(
         path.append(new)
         cur = new
         if stop_after_max and path.states[-2].slope > 0 >= new.slope:
+            return path, False
+        if stop is not None and stop(path.states):
             return path, False
         dw = min(abs(dw) * 1.5, abs(w_end) / steps * 2) * np.sign(dw)
     return path, True
@@ -474,20 +526,20 @@ def _arc_correct(model: Problem, x0: np.ndarray, t: np.ndarray, h: float):
 
 
 def limit_point_arc(model: Problem, a: State, b: State, tol: float = 1e-10) -> State:
-    """Refine the load maximum between consecutive arc-length states ``a`` and ``b``.
+    """Refine the load limit point between consecutive arc-length states ``a`` and ``b``.
 
-    The tangent's load component ``dlam/ds`` is positive at ``a`` and not positive at
-    ``b``; its root in the arc length ``h`` measured from ``a`` along ``a``'s tangent is
-    found by the Illinois method. Unlike :func:`limit_point` this needs no control
-    coordinate that varies monotonically across the maximum.
+    The tangent's load component ``dlam/ds`` changes sign from ``a`` to ``b`` (a
+    maximum, or a minimum); its root in the arc length ``h`` measured from ``a`` along
+    ``a``'s tangent is found by the Illinois method. Unlike :func:`limit_point` this
+    needs no control coordinate that varies monotonically across the point.
     """
     n = model.ndof
     t = a.tangent
     x0 = np.append(a.q, a.lam)
     ha, hb = 0.0, float(t @ (np.append(b.q, b.lam) - x0))
     fa, fb = float(t[n]), float(_tangent(model, b.q, b.lam, t)[n])
-    if not (fa > 0 >= fb):
-        raise ValueError("limit_point_arc needs dlam/ds > 0 at a and <= 0 at b")
+    if not (fa * fb <= 0 and fa != 0.0):
+        raise ValueError("limit_point_arc needs dlam/ds to change sign from a to b")
     side = 0
     st = b
     for _ in range(60):
@@ -500,7 +552,7 @@ def limit_point_arc(model: Problem, a: State, b: State, tol: float = 1e-10) -> S
         f = float(tn[n])
         if abs(hb - ha) < tol or f == 0.0:
             return st
-        if f > 0:
+        if f * fa > 0:
             ha, fa = h, f
             if side == 1:
                 fb *= 0.5
@@ -526,9 +578,13 @@ def arc_length(
     """Pseudo-arclength continuation from ``start`` with step ``ds`` (in R and lam units).
 
     ``direction`` is a previous tangent ``(dq, dlam)`` that fixes the orientation;
-    ``stop(state)`` may end the path early. A step is halved when Newton fails or when
-    the tangent turns by more than 20 degrees across it, and grows again after easy
-    steps, up to ``ds``.
+    ``stop(state)`` may end the path early. A step is halved when Newton fails, when
+    the tangent turns by more than 20 degrees across it, or when the ends agree in the
+    sign of ``d lam / d s`` (or of ``d w / d s``) but the cubic Hermite interpolant of
+    ``lam(s)`` (or ``w(s)``) between them has an extremum (a wrinkle, or a fold and its
+    return, may lie inside; down to ``WRINKLE_STEP`` of ``ds``); it grows again after
+    easy steps, up to ``ds``. A sign change between the ends is a limit point (or a fold
+    in ``w``) inside the step, which :func:`limit_points` refines.
     """
     n = model.ndof
     q, lam = start.q.copy(), start.lam
@@ -547,6 +603,12 @@ def arc_length(
         x, history = _arc_correct(model, x0, t, h)
         ok = x is not None
         t_new = _tangent(model, x[:n], float(x[n]), t) if ok else None
+        if ok and h > WRINKLE_STEP * ds:
+            w0, w1 = model.w(q), model.w(x[:n])
+            # w is linear in q, so w(t) is d w / d s
+            ok = not _jumped_wrinkle(lam, float(x[n]), t[n], t_new[n], h) and not (
+                _jumped_wrinkle(w0, w1, model.w(t[:n]), model.w(t_new[:n]), h)
+            )
         if not ok or t_new @ t < MAX_TURN:
             h *= 0.5
             if h < ds * 1e-5:
@@ -567,13 +629,12 @@ def arc_length(
 def limit_point(
     model: Problem, a: State, b: State, dof: int | None = None, tol: float = 1e-8
 ) -> State:
-    """Refine the load maximum between equilibria ``a`` and ``b``.
+    """Refine the load maximum (or minimum) between equilibria ``a`` and ``b``.
 
     The path is parameterised by a control coordinate ``v``: the control displacement
     ``w`` by default, or the dof ``dof`` (any dof that varies monotonically across the
     bracket will do, since ``d lam / d v = 0`` at a load maximum whatever ``v`` is).
-    ``d lam / d v`` must change sign from ``a`` to ``b`` as at a maximum (positive then
-    negative if ``v`` increases, the reverse if it decreases); ``tol`` is the
+    ``d lam / d v`` must change sign from ``a`` to ``b``; ``tol`` is the
     tolerance on ``v`` (the load error is of order ``tol^2``). The first guess is the
     maximum of the cubic Hermite interpolant of ``lam(v)`` through ``a`` and ``b``; then
     the Illinois variant of regula falsi on ``d lam / d v``, each evaluation one Newton
@@ -591,16 +652,11 @@ def limit_point(
     a, b = local(a), local(b)
     fa, fb = a.slope, b.slope
     va, vb = coord(a), coord(b)
-    if not (fa * fb <= 0 and (fa - fb) * (vb - va) > 0):
-        raise ValueError("limit_point needs d lam / d v to fall through zero from a to b")
-    # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
+    if not (fa * fb <= 0 and fa != fb and vb != va):
+        raise ValueError("limit_point needs d lam / d v to change sign from a to b")
     dv = vb - va
-    c1, c2 = fa * dv, fb * dv
-    qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)  # lam' = qa t^2 + qb t + c1
-    qb = 6.0 * (b.lam - a.lam) - 4.0 * c1 - 2.0 * c2
-    roots = np.roots([qa, qb, c1]) if abs(qa) > 1e-300 else np.array([-c1 / qb])
-    roots = [t.real for t in np.atleast_1d(roots) if abs(t.imag) < 1e-12 and 0 < t.real < 1]
-    v = va + (min(roots) if roots else fa / (fa - fb)) * dv
+    t = hermite_extremum(a.lam, b.lam, fa, fb, dv)
+    v = va + (t if t is not None else fa / (fa - fb)) * dv
     near = a
     side = 0
     for _ in range(60):
@@ -663,3 +719,49 @@ def min_eigenvalue(model: Problem, q: np.ndarray, lam: float) -> float:
     A = banded.dense(K)
     f = model.free
     return float(np.min(np.linalg.eigvals(A[np.ix_(f, f)]).real))
+
+
+def _arc_tangent(st: State, direction: float) -> np.ndarray:
+    """Unit tangent ``(dq, dlam)/ds`` of a state, oriented along the path.
+
+    Arc-length states carry it; for a displacement-controlled state it is
+    ``(dq/dw, dlam/dw)`` times the sign ``direction`` in which ``w`` was followed.
+    """
+    if st.tangent is not None:
+        return st.tangent
+    t = np.append(st.dq_dw, st.slope) * direction
+    return t / np.linalg.norm(t)
+
+
+def limit_points(model: Problem, path: Path, direction: float = 1.0) -> list[tuple[int, State]]:
+    """Every load limit point (maximum or minimum) between the states of ``path``, refined.
+
+    A limit point lies between consecutive states whose ``d lam / d s`` differ in sign
+    (the step controls of :func:`displacement_control` and :func:`arc_length` see to
+    it that no step holds two). ``direction`` is the sign of the ``w`` increments of
+    the displacement-controlled part. Between two displacement-controlled states the
+    point is refined in ``w`` (:func:`limit_point`), else, or where ``w`` folds close
+    by and the ``w``-controlled problem is ill-posed, in the arc length
+    (:func:`limit_point_arc`). Returns ``(i, state)`` pairs, the point lying between
+    ``path.states[i]`` and ``path.states[i + 1]``; each state's ``method`` is "maximum"
+    or "minimum".
+    """
+    st = path.states
+    rise = [float(_arc_tangent(s, direction)[-1]) for s in st]
+    found = []
+    for i in range(len(st) - 1):
+        if not (rise[i] * rise[i + 1] <= 0.0 and rise[i] != 0.0):
+            continue
+        a, b = st[i], st[i + 1]
+        lim = None
+        if a.tangent is None and b.tangent is None:
+            try:
+                lim = limit_point(model, a, b)
+            except (ConvergenceError, ValueError):
+                lim = None  # a fold in w next to the maximum: w-control is ill-posed
+        if lim is None:
+            a_arc = State(a.q, a.lam, a.w, a.method, tangent=_arc_tangent(a, direction))
+            lim = limit_point_arc(model, a_arc, b)
+        lim.method = "maximum" if rise[i] > 0 else "minimum"
+        found.append((i, lim))
+    return found

@@ -13,12 +13,11 @@ from ..checks import ConvergenceError, SkfsiWarning
 from .continuation import (
     Path,
     State,
-    _tangent,
+    _arc_tangent,
     arc_length,
     displacement_control,
     follow,
-    limit_point,
-    limit_point_arc,
+    limit_points,
     load_control,
     min_eigenvalue,
     minimize,
@@ -30,6 +29,7 @@ from .model import RESOLUTION, CapModel
 LOW_PREFACTOR = 0.05
 
 __all__ = [
+    "LimitPoint",
     "Snapping",
     "ShellSnap",
     "default_elements",
@@ -52,24 +52,77 @@ def default_elements(theta: float, h_over_R: float) -> int:
     return int(max(32, math.ceil(RESOLUTION * theta / math.sqrt(h_over_R))))
 
 
+#: A load maximum whose drop to the next minimum is below this fraction of its load is
+#: a wrinkle of the path, not the snap; :func:`snap` follows the path past each maximum
+#: until the load has dropped by this much (measured: 3e-4 for theta = 30 deg, R/h = 20).
+WRINKLE = 0.01
+
+
 @dataclass(frozen=True)
+class LimitPoint:
+    """A load limit point of the path (dimensionless, as :class:`Snapping`).
+
+    Attributes
+    ----------
+    state : State
+        The refined equilibrium.
+    kind : {"maximum", "minimum"}
+    drop : float
+        For a maximum, its load minus that of the next minimum, or, if the path was not
+        followed that far, minus the lowest load followed after it (a lower bound, then
+        ``complete`` is false). NaN for a minimum.
+    complete : bool
+        Whether ``drop`` reaches the next minimum.
+    """
+
+    state: State
+    kind: str
+    drop: float
+    complete: bool
+
+    @property
+    def lam(self) -> float:
+        return self.state.lam
+
+    @property
+    def w(self) -> float:
+        return self.state.w
+
+    def as_dict(self) -> dict:
+        return dict(kind=self.kind, lam=self.lam, w=self.w, drop=self.drop, complete=self.complete)
+
+    def __repr__(self) -> str:
+        d = (
+            ""
+            if self.kind == "minimum"
+            else f", drop={self.drop:.4g}" + ("" if self.complete else "+")
+        )
+        return f"LimitPoint({self.kind}, lam={self.lam:.6g}, w={self.w:.4g}{d})"
+
+
+@dataclass(frozen=True, repr=False)
 class Snapping:
     """Result of :func:`snap` (dimensionless; pressures in units of ``dp_b``, lengths in R).
 
     Attributes
     ----------
     lam_s : float
-        Snapping pressure ``dp_s / dp_b``.
+        Snapping pressure ``dp_s / dp_b``: the first load maximum.
     w_s : float
         Control displacement at the limit point / R (the rim's axial displacement for a
         free rim, the apex's for a clamped one).
     path : Path
-        The followed equilibria up to (and a little past) the limit point.
+        The followed equilibria up to (and past) the limit point.
     limit : State
         The limit point.
     min_eig_before : float
         Smallest eigenvalue of the load-controlled tangent at the last path point before
         the limit (positive: the branch is stable up to there); NaN unless asked for.
+    limit_points : tuple of LimitPoint
+        Every load maximum and minimum along the followed path, in path order.
+    warnings : tuple of str
+        What makes the first maximum suspect as the snap (a shallow wrinkle, an unusually
+        low load); :func:`shell_snap` re-emits them as :class:`~skfsi.SkfsiWarning`.
     """
 
     model: CapModel
@@ -79,11 +132,46 @@ class Snapping:
     limit: State
     min_eig_before: float
     seconds: float
+    limit_points: tuple[LimitPoint, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     @property
     def prefactor(self) -> float:
         """``dp_s / (theta dp_b)``, the paper's prefactor (0.16 on average)."""
         return self.lam_s / self.model.theta
+
+    @property
+    def first(self) -> LimitPoint:
+        """The first load maximum (the snap, by the classical definition)."""
+        return next(lp for lp in self.limit_points if lp.kind == "maximum")
+
+    @property
+    def drop(self) -> float:
+        """Load drop from the first maximum to the next minimum (see :class:`LimitPoint`)."""
+        return self.first.drop
+
+    def as_dict(self) -> dict:
+        """The scalars of the result (no arrays)."""
+        return dict(
+            lam_s=self.lam_s,
+            prefactor=self.prefactor,
+            w_s=self.w_s,
+            drop=self.drop,
+            drop_complete=self.first.complete,
+            limit_points=[lp.as_dict() for lp in self.limit_points],
+            min_eig_before=self.min_eig_before,
+            path_points=len(self.path.states),
+            elements=self.model.elements,
+            seconds=self.seconds,
+            warnings=list(self.warnings),
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"Snapping(lam_s={self.lam_s:.6g}, prefactor={self.prefactor:.5g}, "
+            f"w_s={self.w_s:.5g}, drop={self.drop:.3g}, limit_points={len(self.limit_points)}, "
+            f"path_points={len(self.path.states)}, warnings={len(self.warnings)})"
+        )
 
 
 def snap(
@@ -91,70 +179,112 @@ def snap(
     steps: int = 12,
     w_end: float | None = None,
     stability: bool = False,
+    all_limits: bool = False,
 ) -> Snapping:
     """Snapping pressure: the first load maximum of the equilibrium path.
 
-    Displacement control (the paper's method) follows the path to its first load
-    maximum, arc length takes over where the path folds in ``w``, and the maximum is
-    refined to round-off. The first maximum is the load at which load control leaves
-    the branch; the classical definition, and the one the clamped-cap benchmarks use.
-    It can be a shallow wrinkle of the path rather than the large snap (a hemisphere
-    with a rod of s_c = theta/20: ``validation/shell_benchmarks.py``); the returned
-    path shows which.
+    Displacement control (the paper's method) follows the path, arc length takes over
+    where it folds in ``w`` (past a maximum, or before one for deep clamped caps), and
+    every load limit point along it is refined to round-off
+    (:func:`~skfsi.shell.continuation.limit_points`); the step controls cannot jump one
+    unseen. The first maximum is the load at which load control leaves the branch; the
+    classical definition, and the one the clamped-cap benchmarks use. It can be a
+    shallow wrinkle of the path rather than the large snap (a hemisphere with a rod of
+    s_c = theta/20, ``validation/shell_benchmarks.py``; theta = 30 deg, R/h = 20): the
+    path is therefore followed past each maximum until the load has dropped by
+    ``WRINKLE`` of it (or, with ``all_limits``, to ``w_end``), and a first maximum with
+    a smaller drop, or an unusually low one, is reported in ``warnings``.
     With ``stability``, also the smallest eigenvalue of the load-controlled tangent
     just before the limit point (a dense eigenvalue problem: milliseconds).
+
+    ``model`` is a :class:`CapModel`, or a
+    :class:`~skfsi.shell.continuation.Problem` with its ``theta`` and ``rim``.
 
     Raises
     ------
     ConvergenceError
-        If no maximum is found before ``w_end`` (default: the mirror-inverted rim,
-        ``2 (1 - cos theta)``, or the apex's ``2 (1 - cos theta)`` if clamped).
+        If the path has no load maximum before ``w_end`` (default: the rim's travel to
+        the mirror-inverted position, ``2 (1 - cos theta)``, or the apex's if clamped).
     """
     t0 = time.perf_counter()
     w_end = 2.0 * (1.0 - math.cos(model.theta)) if w_end is None else w_end
-    path, _ = displacement_control(model, w_end, steps, stop_after_max=True)
-    st = path.states
-    k = next((i for i in range(len(st) - 1) if st[i].slope > 0 >= st[i + 1].slope), None)
-    lim = None
-    if k is not None:
-        try:
-            lim = limit_point(model, st[k], st[k + 1])
-        except (ConvergenceError, ValueError):
-            # the maximum sits next to a fold in w, where w-control is ill-posed
-            del path.states[k + 1 :]
-    if lim is None:
-        # Displacement control stopped at a fold in w before any load maximum (deep
-        # clamped caps: the apex turns back while a ring dimple forms).
-        lim = _limit_by_arc_length(model, path)
+
+    def established(states: list[State]) -> bool:
+        """Has the load dropped by WRINKLE below its highest value so far?"""
+        peak = max(s.lam for s in states)
+        return not all_limits and peak - states[-1].lam > WRINKLE * abs(peak)
+
+    path, done = displacement_control(model, w_end, steps, stop=established)
+    if not done and not established(path.states):
+        # a fold in w: arc length from the last point, up to w_end
+        last = path.states[-1]
+        t = _arc_tangent(last, 1.0)
+        ds = _arc_step(last.lam, _last_chord(path))
+        tail = arc_length(
+            model,
+            last,
+            ds,
+            ARC_STEPS,
+            (t[:-1], t[-1]),
+            stop=lambda s: s.w >= w_end or established(path.states + [s]),
+        )
+        path.states[-1] = tail.states[0]
+        path.states.extend(tail.states[1:])
+    found = _classify(limit_points(model, path), path)
+    if not any(lp.kind == "maximum" for lp in found):
+        raise ConvergenceError(
+            "snap",
+            f"no load maximum on the path up to w = {path.states[-1].w:.4g} R "
+            f"(full inversion: w = {w_end:.4g} R; {len(path.states)} path points): "
+            "the load rises all the way, the cap does not snap",
+            path.states[-1].lam,
+        )
+    first = next(lp for lp in found if lp.kind == "maximum")
+    lim = first.state
     before = max(
         (s for s in path.states if s.lam <= lim.lam and s.w <= lim.w),
         key=lambda s: s.lam,
         default=path.states[0],
     )
     eig = min_eigenvalue(model, before.q, before.lam) if stability else float("nan")
-    return Snapping(model, lim.lam, lim.w, path, lim, eig, time.perf_counter() - t0)
+    return Snapping(
+        model,
+        lim.lam,
+        lim.w,
+        path,
+        lim,
+        eig,
+        time.perf_counter() - t0,
+        tuple(found),
+        tuple(_judge(model, found, w_end)),
+    )
 
 
-def _limit_by_arc_length(model: CapModel, path: Path) -> State:
-    """First load maximum beyond the end of a displacement-controlled ``path``.
+#: Most arc-length steps :func:`snap` takes past a fold in w.
+ARC_STEPS = 400
 
-    Arc length starts from the last path point whose tangent still climbs in load (the
-    last step may have stepped over a fold and a maximum at once).
-    """
-    st = path.states
-    start = len(st) - 1
-    while start > 0:
-        a, prev = st[start], st[start - 1]
-        chord = np.append(a.q - prev.q, a.lam - prev.lam)
-        t = _tangent(model, a.q, a.lam, chord / np.linalg.norm(chord))
-        if t[-1] > 0:
-            break
-        start -= 1
-    else:
-        raise ConvergenceError("snap", "the path does not rise in load", st[-1].lam)
-    del st[start + 1 :]
-    a.tangent = t
-    return _arc_to_max(model, a, path, float(np.linalg.norm(chord)))
+
+def _last_chord(path: Path) -> float | None:
+    """Length of the last step of ``path`` in (q, lam), None for a single point."""
+    if len(path.states) < 2:
+        return None
+    a, b = path.states[-2], path.states[-1]
+    return float(np.linalg.norm(np.append(b.q - a.q, b.lam - a.lam)))
+
+
+def _classify(points: list[tuple[int, State]], path: Path) -> list[LimitPoint]:
+    """Limit points with the drop of each maximum to the next minimum."""
+    out = []
+    lams = path.lam
+    for k, (i, st) in enumerate(points):
+        if st.method == "minimum":
+            out.append(LimitPoint(st, "minimum", float("nan"), True))
+        elif k + 1 < len(points):
+            out.append(LimitPoint(st, "maximum", st.lam - points[k + 1][1].lam, True))
+        else:  # no minimum followed: the lowest load after the maximum bounds the drop
+            low = min(float(lams[i + 1 :].min()), st.lam)
+            out.append(LimitPoint(st, "maximum", st.lam - low, False))
+    return out
 
 
 def _arc_step(lam: float, ds: float | None = None) -> float:
@@ -163,37 +293,32 @@ def _arc_step(lam: float, ds: float | None = None) -> float:
     return float(np.clip(ds if ds is not None else lo, lo, 0.1))
 
 
-def _arc_to_max(model: CapModel, a: State, path: Path, ds: float | None = None) -> State:
-    """From ``a`` (tangent climbing in load) by arc length to the next maximum, refined."""
-    memo = [a.lam]
-    tail = arc_length(
-        model,
-        a,
-        _arc_step(a.lam, ds),
-        400,
-        (a.tangent[:-1], a.tangent[-1]),
-        stop=lambda s: _passed_max(s, memo),
-    )
-    seq = tail.states
-    j = next(
-        (i for i in range(len(seq) - 1) if seq[i].tangent[-1] > 0 >= seq[i + 1].tangent[-1]), None
-    )
-    if j is None:
-        raise ConvergenceError(
-            "snap",
-            f"no load maximum found up to w = {seq[-1].w:.4g} "
-            f"({len(path.states) + len(seq)} path points); the cap does not snap",
-            seq[-1].lam,
+def _judge(model: CapModel, found: list[LimitPoint], w_end: float) -> list[str]:
+    """Why the first maximum may not be the snap, as warning messages."""
+    msgs = []
+    maxima = [lp for lp in found if lp.kind == "maximum"]
+    first = maxima[0]
+    if first.complete and first.drop < WRINKLE * abs(first.lam):
+        later = (
+            f"the next maximum, dp / dp_b = {maxima[1].lam:.4g} at w/R = {maxima[1].w:.4g}, "
+            f"drops by {maxima[1].drop / abs(maxima[1].lam):.2%}"
+            + ("" if maxima[1].complete else " or more")
+            if len(maxima) > 1
+            else f"no other maximum follows up to w/R = {w_end:.4g}"
         )
-    path.states.extend(seq[1 : j + 2])
-    return limit_point_arc(model, seq[j], seq[j + 1])
-
-
-def _passed_max(s: State, memo: list[float]) -> bool:
-    """Arc-length stop test: the load has started to decrease."""
-    passed = s.lam < memo[0]
-    memo[0] = s.lam
-    return passed
+        msgs.append(
+            f"the first load maximum (dp / dp_b = {first.lam:.4g} at w/R = {first.w:.4g}) is "
+            f"a shallow wrinkle of the path: the load drops by only "
+            f"{first.drop / abs(first.lam):.2g} of it to the next minimum; {later}"
+        )
+    prefactor = first.lam / model.theta
+    if model.rim == "free" and prefactor < LOW_PREFACTOR:
+        msgs.append(
+            f"the first load maximum is unusually low (dp_s / (theta dp_b) = "
+            f"{prefactor:.3g}, at w/R = {first.w:.3g}): it may be a shallow wrinkle of the "
+            "path rather than the snap; plot the path to check"
+        )
+    return msgs
 
 
 def inverted_state(model: CapModel, lam: float = 0.0) -> State:
@@ -297,14 +422,8 @@ def shell_snap(
         except ConvergenceError:
             w_snapped = None
     p_b = dp_b(shell.E, shell.h, shell.R, shell.nu)
-    if rim == "free" and res.prefactor < LOW_PREFACTOR:
-        warnings.warn(
-            f"the first load maximum is unusually low (dp_s / (theta dp_b) = "
-            f"{res.prefactor:.3g}, at w/R = {res.w_s:.3g}): it may be a shallow wrinkle of the "
-            "path rather than the snap; plot the path to check",
-            SkfsiWarning,
-            stacklevel=2,
-        )
+    for msg in res.warnings:
+        warnings.warn(msg, SkfsiWarning, stacklevel=2)
     return ShellSnap(
         dp_s=res.lam_s * p_b,
         dp_s_over_E=res.lam_s * p_b / shell.E,
