@@ -12,6 +12,7 @@ from skfsi.checks import ConvergenceError
 from skfsi.shell import (
     CapModel,
     arc_length,
+    continuation,
     default_elements,
     displacement_control,
     is_bistable,
@@ -20,9 +21,11 @@ from skfsi.shell import (
     shell_snap,
     snap,
 )
-from skfsi.shell.banded import dense
+from skfsi.shell.banded import BW, dense
+from skfsi.shell.continuation import State, hermite_extremum, limit_points
 from skfsi.shell.element import FOLLOWER, TRACTION, VOLUME, assemble
 from skfsi.shell.element import assemble as _assemble
+from skfsi.shell.snapping import WRINKLE
 from skfsi.theory import dp_b
 
 DATA = Path(__file__).parent / "data"
@@ -141,11 +144,20 @@ def test_snapping_pressure_converges_in_the_elements():
 
 
 def test_acceptance_case_numbers(cap60):
-    """theta = 60 deg, R/h = 50, nu = 0.5: dp_s / (theta dp_b) and w_s (regression to 1e-4)."""
+    """theta = 60 deg, R/h = 50, nu = 0.5: dp_s / (theta dp_b) and w_s (regression to 1e-4).
+
+    The limit point is refined to ~1e-8 in w, far below 1e-4, so the tolerance tests the
+    path following (which maximum, how refined), not the machine. The discretisation
+    error is larger for w_s than for dp_s (the maximum is flat): 40 elements give
+    w_s = 0.70256, 160 give 0.70316; dp_s agrees to 1e-6.
+    """
     _, res = cap60
     assert res.prefactor == pytest.approx(0.17656, rel=1e-4)
     assert 0.09 <= res.prefactor <= 0.25  # the paper's range
-    assert res.w_s == pytest.approx(0.703, abs=5e-3)
+    assert res.w_s == pytest.approx(0.702564, rel=1e-4)
+    assert res.warnings == ()
+    # the snap: a large drop after the maximum (followed until it exceeds WRINKLE)
+    assert res.first.kind == "maximum" and res.drop > WRINKLE * res.lam_s
 
 
 def read_teng_rotter():
@@ -316,3 +328,140 @@ def test_an_early_wrinkle_is_flagged():
     with pytest.warns(SkfsiWarning, match="wrinkle"):
         r = shell_snap(sh, bistability=False)
     assert r.prefactor < 0.05
+
+
+def test_thirty_degree_cap_reports_its_wrinkle_not_a_later_maximum():
+    """theta = 30 deg, R/h = 20 (not bistable): a shallow wrinkle at half the rim's travel.
+
+    The reference is the path followed in 40x smaller steps; its limit points are refined
+    to ~1e-8 in w, so coarse and fine step counts must agree far below 1e-4.
+    """
+    th, hr = math.radians(30), 0.05
+    m = CapModel(theta=th, h_over_R=hr, elements=default_elements(th, hr))
+    travel = 2 * (1 - math.cos(th))  # the rim's travel to full inversion
+    fine, done = displacement_control(m, travel, 480)
+    assert done
+    ref = limit_points(m, fine)
+    assert [st.method for _, st in ref] == ["maximum", "minimum"]  # one wrinkle, no snap
+    lam_ref, w_ref = ref[0][1].lam, ref[0][1].w
+    assert w_ref / travel == pytest.approx(0.5, abs=0.02)
+    assert lam_ref / th == pytest.approx(0.188, abs=0.002)
+    for steps in (12, 48):
+        res = snap(m, steps=steps)
+        assert res.lam_s == pytest.approx(lam_ref, rel=1e-6)
+        assert res.w_s == pytest.approx(w_ref, rel=1e-4)
+        assert [lp.kind for lp in res.limit_points] == ["maximum", "minimum"]
+        assert res.first.complete and 0 < res.drop < 1e-3 * res.lam_s
+        assert res.drop == pytest.approx(ref[0][1].lam - ref[1][1].lam, rel=1e-3)
+        assert len(res.warnings) == 1 and "wrinkle" in res.warnings[0]
+
+
+def test_shell_snap_re_emits_the_warnings_of_snap():
+    from skfsi import SkfsiWarning
+
+    with pytest.warns(SkfsiWarning):  # not bistable (the scene says so)
+        sh = Shell(R=0.015, h=0.75e-3, theta=math.radians(30), E=1.1e6)
+    with pytest.warns(SkfsiWarning, match="shallow wrinkle") as rec:
+        r = shell_snap(sh, bistability=False)
+    assert [str(w.message) for w in rec if "wrinkle" in str(w.message)] == list(r.warnings)
+    assert r.warnings == r.snapping.warnings and r.prefactor < 0.2
+
+
+def test_a_cap_without_load_maximum_does_not_snap():
+    """theta = 5 deg: the load rises up to full inversion. snap and shell_snap both refuse."""
+    m = CapModel(theta=math.radians(5), h_over_R=0.02, elements=32)
+    with pytest.raises(ConvergenceError, match="no load maximum .* does not snap"):
+        snap(m)
+    with pytest.warns(Warning):
+        sh = Shell(R=0.015, h=0.3e-3, theta=math.radians(5), E=1.1e6)
+    with pytest.raises(ConvergenceError, match="no load maximum"):
+        shell_snap(sh)
+
+
+class Wrinkle:
+    """A one-dof :class:`~skfsi.shell.continuation.Problem`: ``lam = f(w)`` with a wrinkle.
+
+    ``f`` is a cubic about ``x0`` with a maximum and a minimum ``2 sqrt(-c / 3)`` apart
+    and a drop of ``(4/3) (-c)^1.5 / sqrt(3)`` (2.4e-5 for c = -1e-3) between them.
+    """
+
+    ndof, control_dof, load_sign, free = 1, 0, 1.0, np.array([0])
+
+    def __init__(self, c=-1e-3, x0=0.5):
+        self.c, self.x0 = c, x0
+
+    def f(self, x):
+        def g(x):
+            return (x - self.x0) ** 3 + self.c * (x - self.x0)
+
+        return g(x) - g(0.0)
+
+    def evaluate(self, q, lam, tangent=True):
+        K = None
+        if tangent:
+            K = np.zeros((2 * BW + 1, 1))
+            K[BW, 0] = 3 * (q[0] - self.x0) ** 2 + self.c
+        return np.array([self.f(q[0]) - lam]), np.array([1.0]), K
+
+    def solve(self, K, b):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return b / K[BW, 0]
+
+    def w(self, q):
+        return float(q[0])
+
+    def check_physical(self, q, where, lam):
+        pass
+
+    def energy(self, q):
+        raise NotImplementedError
+
+    def mirrored(self):
+        raise NotImplementedError
+
+
+@pytest.mark.parametrize("method", ["displacement", "arc length"])
+def test_a_step_straddling_a_tiny_wrinkle_is_caught(method, monkeypatch):
+    """Both ends of a step climb, the Hermite interpolant between them does not: bisect.
+
+    With the bisection disabled (WRINKLE_STEP = inf) the same steps jump the wrinkle
+    unseen, which shows that the test exercises it.
+    """
+    p = Wrinkle()
+    xm = p.x0 - math.sqrt(-p.c / 3)
+
+    def run():
+        if method == "displacement":
+            return displacement_control(p, 1.0, 4)[0]
+        start = State(np.zeros(1), 0.0, 0.0)
+        return arc_length(p, start, 0.3, 20, stop=lambda s: s.w > 1.0)
+
+    found = limit_points(p, run())
+    assert [st.method for _, st in found] == ["maximum", "minimum"]
+    assert found[0][1].w == pytest.approx(xm, abs=1e-8)
+    assert found[0][1].lam == pytest.approx(p.f(xm), abs=1e-12)
+    assert found[1][1].w == pytest.approx(2 * p.x0 - xm, abs=1e-8)
+    monkeypatch.setattr(continuation, "WRINKLE_STEP", math.inf)
+    assert limit_points(p, run()) == []
+
+
+def test_hermite_extremum():
+    # the interpolant of a cubic is the cubic: x^3 - x on [0, 1] has its minimum at 1/sqrt(3)
+    assert hermite_extremum(0.0, 0.0, -1.0, 2.0, 1.0) == pytest.approx(1 / math.sqrt(3))
+    assert hermite_extremum(0.0, 1.0, 1.0, 1.0, 1.0) is None  # a straight line
+    assert hermite_extremum(0.0, 2.0, 1.0, 3.0, 1.0) is None  # x^2 + x
+
+
+def test_results_print_short_and_give_scalars(cap60):
+    import json
+
+    _, res = cap60
+    for text in (repr(res), repr(res.first)):
+        assert "\n" not in text and len(text) < 200 and "array" not in text
+    json.dumps(res.as_dict())  # scalars only
+    sh = Shell(R=0.015, h=0.3e-3, theta=math.radians(60), E=1.1e6, nu=0.5)
+    r = shell_snap(sh, elements=40)
+    assert len(repr(r)) < 200 and "\n" not in repr(r)
+    d = r.as_dict()
+    json.dumps(d)
+    assert d["prefactor"] == r.prefactor and d["warnings"] == []

@@ -309,7 +309,7 @@ def _judge(model: CapModel, found: list[LimitPoint], w_end: float) -> list[str]:
         msgs.append(
             f"the first load maximum (dp / dp_b = {first.lam:.4g} at w/R = {first.w:.4g}) is "
             f"a shallow wrinkle of the path: the load drops by only "
-            f"{first.drop / abs(first.lam):.2g} of it to the next minimum; {later}"
+            f"{first.drop / abs(first.lam):.2%} to the next minimum; {later}"
         )
     prefactor = first.lam / model.theta
     if model.rim == "free" and prefactor < LOW_PREFACTOR:
@@ -358,7 +358,7 @@ def full_path(model: CapModel, w_end: float | None = None, steps: int = 24) -> P
     return follow(model, w_end, steps)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class ShellSnap:
     """Snapping of a physical :class:`~skfsi.scene.Shell` under uniform live pressure (SI).
 
@@ -378,7 +378,7 @@ class ShellSnap:
         Rim displacement / R of the inverted equilibrium at the snapping pressure, the
         state the cap jumps to (None where there is none nearby, or for a clamped rim).
     snapping : Snapping
-        The dimensionless result, with the path.
+        The dimensionless result, with the path, the limit points and the warnings.
     """
 
     dp_s: float
@@ -390,6 +390,36 @@ class ShellSnap:
     w_snapped_over_R: float | None
     snapping: Snapping
     seconds: float
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return self.snapping.warnings
+
+    def as_dict(self) -> dict:
+        """The scalars of the result, SI and dimensionless (no arrays)."""
+        snap = self.snapping
+        return dict(
+            dp_s=self.dp_s,
+            dp_s_over_E=self.dp_s_over_E,
+            dp_s_over_dp_b=snap.lam_s,
+            prefactor=self.prefactor,
+            w_s=self.w_s,
+            w_s_over_R=self.w_s_over_R,
+            drop_over_dp_b=snap.drop,
+            drop_complete=snap.first.complete,
+            bistable=self.bistable,
+            w_snapped_over_R=self.w_snapped_over_R,
+            elements=snap.model.elements,
+            seconds=self.seconds,
+            warnings=list(self.warnings),
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"ShellSnap(dp_s={self.dp_s:.6g} Pa, prefactor={self.prefactor:.5g}, "
+            f"w_s_over_R={self.w_s_over_R:.5g}, bistable={self.bistable}, "
+            f"warnings={len(self.warnings)})"
+        )
 
 
 def shell_snap(
