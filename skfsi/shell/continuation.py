@@ -350,18 +350,28 @@ def _jumped_wrinkle(f0: float, f1: float, d0: float, d1: float, h: float) -> boo
     return d0 * d1 > 0.0 and hermite_extremum(f0, f1, d0, d1, h) is not None
 
 
-def _smooth_step(a: State, b: State) -> bool:
-    """Is the chord from ``a`` to ``b`` within MAX_TURN of the tangents at both ends?"""
+def _turn(a: State, b: State) -> float:
+    """Cosine of the largest angle between the chord from ``a`` to ``b`` and their tangents."""
     chord = np.append(b.q - a.q, b.lam - a.lam)
     norm = np.linalg.norm(chord)
     if norm == 0.0:
-        return True
+        return 1.0
     chord /= norm
+    cos = 1.0
     for st in (a, b):
         t = np.append(st.dq_dw, st.slope) * np.sign(b.w - a.w)
-        if chord @ t < MAX_TURN * np.linalg.norm(t):
-            return False
-    return True
+        cos = min(cos, float(chord @ t / np.linalg.norm(t)))
+    return cos
+
+
+def _growth(cos_turn: float) -> float:
+    """Factor for the next step after one whose chord turned by ``acos(cos_turn)``.
+
+    The turn grows about linearly with the step on a smooth path: aim at 70 % of
+    ``MAX_TURN`` so that the next step is rarely refused, and grow by at most 1.5.
+    """
+    turn = math.acos(min(1.0, max(-1.0, cos_turn)))
+    return min(1.5, 0.7 * MAX_TURN_ANGLE / max(turn, 1e-12))
 
 
 def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
@@ -437,7 +447,8 @@ def displacement_control(
             # On one smooth piece of path the chord of a step is nearly parallel to the
             # tangents at both its ends; a corrector that jumped to another part of the
             # path (across folds in w) is not. Refuse such a step and retry shorter.
-            if not _smooth_step(cur, new) and abs(dw) > min_step:
+            cos_turn = _turn(cur, new)
+            if cos_turn < MAX_TURN and abs(dw) > min_step:
                 raise ConvergenceError("displacement control", "jump between branches", new.lam)
             if new.fold_sign != cur.fold_sign:
                 raise ConvergenceError("displacement control", "fold in w", new.lam)
@@ -461,7 +472,7 @@ def displacement_control(
             return path, False
         if stop is not None and stop(path.states):
             return path, False
-        dw = min(abs(dw) * 1.5, abs(w_end) / steps * 2) * np.sign(dw)
+        dw = min(abs(dw) * _growth(cos_turn), abs(w_end) / steps * 2) * np.sign(dw)
     return path, True
 
 
@@ -501,7 +512,8 @@ def _tangent(model: Problem, q: np.ndarray, lam: float, t_prev: np.ndarray) -> n
 
 #: Largest turn of the path tangent accepted in one arc-length step (cos of 20 deg): a
 #: sharper turn means the corrector may have crossed to another part of the path.
-MAX_TURN = math.cos(math.radians(20.0))
+MAX_TURN_ANGLE = math.radians(20.0)
+MAX_TURN = math.cos(MAX_TURN_ANGLE)
 
 
 def _arc_correct(model: Problem, x0: np.ndarray, t: np.ndarray, h: float):
