@@ -256,7 +256,7 @@ def snap(
         eig,
         time.perf_counter() - t0,
         tuple(found),
-        tuple(_judge(model, found, w_end)),
+        tuple(_judge(model, found, path.states[-1].w)),
     )
 
 
@@ -293,18 +293,26 @@ def _arc_step(lam: float, ds: float | None = None) -> float:
     return float(np.clip(ds if ds is not None else lo, lo, 0.1))
 
 
-def _judge(model: CapModel, found: list[LimitPoint], w_end: float) -> list[str]:
-    """Why the first maximum may not be the snap, as warning messages."""
+def _judge(model: CapModel, found: list[LimitPoint], w_last: float) -> list[str]:
+    """Why the first maximum may not be the snap, as warning messages.
+
+    It is a wrinkle if the load drops by less than ``WRINKLE`` of it before rising
+    again, or if a later maximum on the followed path (up to ``w_last``) is higher:
+    under rising pressure the cap then jumps a short way at the first maximum and
+    snaps through at a later one.
+    """
     msgs = []
     maxima = [lp for lp in found if lp.kind == "maximum"]
     first = maxima[0]
-    if first.complete and first.drop < WRINKLE * abs(first.lam):
+    higher = next((lp for lp in maxima[1:] if lp.lam > first.lam), None)
+    shallow = first.complete and first.drop < WRINKLE * abs(first.lam)
+    if shallow or higher is not None:
+        nxt = higher or (maxima[1] if len(maxima) > 1 else None)
         later = (
-            f"the next maximum, dp / dp_b = {maxima[1].lam:.4g} at w/R = {maxima[1].w:.4g}, "
-            f"drops by {maxima[1].drop / abs(maxima[1].lam):.2%}"
-            + ("" if maxima[1].complete else " or more")
-            if len(maxima) > 1
-            else f"no other maximum follows up to w/R = {w_end:.4g}"
+            f"no other maximum follows up to w/R = {w_last:.4g}"
+            if nxt is None
+            else f"{'a higher' if nxt is higher else 'the next'} maximum is dp / dp_b = "
+            f"{nxt.lam:.4g} at w/R = {nxt.w:.4g}"
         )
         msgs.append(
             f"the first load maximum (dp / dp_b = {first.lam:.4g} at w/R = {first.w:.4g}) is "
@@ -312,7 +320,7 @@ def _judge(model: CapModel, found: list[LimitPoint], w_end: float) -> list[str]:
             f"{first.drop / abs(first.lam):.2%} to the next minimum; {later}"
         )
     prefactor = first.lam / model.theta
-    if model.rim == "free" and prefactor < LOW_PREFACTOR:
+    if not msgs and model.rim == "free" and prefactor < LOW_PREFACTOR:
         msgs.append(
             f"the first load maximum is unusually low (dp_s / (theta dp_b) = "
             f"{prefactor:.3g}, at w/R = {first.w:.3g}): it may be a shallow wrinkle of the "
