@@ -465,3 +465,30 @@ def test_results_print_short_and_give_scalars(cap60):
     d = r.as_dict()
     json.dumps(d)
     assert d["prefactor"] == r.prefactor and d["warnings"] == []
+
+
+def test_banded_helpers_agree_with_dense_algebra():
+    from skfsi.shell import banded
+
+    n = 30
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((n, n))
+    A[np.abs(np.subtract.outer(np.arange(n), np.arange(n))) > BW] = 0.0
+    K = np.zeros((2 * BW + 1, n))
+    banded.set_dense(K, A)
+    assert np.array_equal(banded.dense(K), A)
+    assert np.array_equal(banded.dense(K, 20, 28), A[20:28, 20:28])
+    assert np.array_equal(banded.col(K, 3), A[:, 3])
+    cols, vals = banded.row(K, 12)
+    assert np.array_equal(vals, A[12, cols])
+    P = banded.dense(banded.pin(K, 9))
+    assert P[9, 9] == 1.0 and np.count_nonzero(P[9]) == 1 and np.count_nonzero(P[:, 9]) == 1
+    b = rng.standard_normal((n, 2))
+    # LU with partial pivoting: backward stable, residual ~ cond * eps
+    x = banded.solve(K, b)
+    assert np.abs(A @ x - b).max() < 1e-10 * np.abs(A).max() * np.abs(x).max()
+    S = A + A.T
+    for shift in (-1.0, 1.0):  # just below and above the smallest eigenvalue
+        Ss = S + (shift - np.linalg.eigvalsh(S)[0]) * np.eye(n)
+        banded.set_dense(K, Ss)
+        assert banded.is_positive_definite(K) is (shift > 0)

@@ -13,11 +13,11 @@ with ``BW`` rows of fill-in room added on top, of LAPACK's ``dgbsv``.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.lapack import dgbsv
+from scipy.linalg.lapack import dgbsv, dpbtrf
 
 from .element import BW
 
-__all__ = ["BW", "col", "dense", "pin", "row", "set_dense", "solve"]
+__all__ = ["BW", "col", "dense", "is_positive_definite", "pin", "row", "set_dense", "solve"]
 
 
 def row(K: np.ndarray, i: int) -> tuple[slice, np.ndarray]:
@@ -90,3 +90,17 @@ def solve(K: np.ndarray, b: np.ndarray) -> np.ndarray:
     if info > 0:
         return np.full(np.shape(b), np.nan)
     return x
+
+
+def is_positive_definite(K: np.ndarray) -> bool:
+    """Is the symmetric banded ``K`` positive definite? (banded Cholesky, LAPACK ``dpbtrf``)
+
+    Only the upper triangle is read, so ``K`` must be symmetric (the Hessian of an
+    energy). O(n BW^2) and unthreaded, where a dense eigenvalue problem is O(n^3) and,
+    with a multithreaded BLAS on a loaded machine, 10-100x slower still.
+    """
+    # rows 0..BW of the gbsv layout are LAPACK's upper symmetric-band layout
+    info = dpbtrf(K[: BW + 1], lower=0)[1]
+    if info < 0:
+        raise ValueError(f"dpbtrf: argument {-info} is invalid")
+    return info == 0

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import ConvergenceError, SkfsiWarning
+from . import banded
 from .continuation import (
     Path,
     State,
@@ -347,7 +348,8 @@ def is_bistable(model: CapModel) -> tuple[bool, State | None]:
 
     The mirror image of the cap is an isometry (no stretching) and an equilibrium
     candidate at zero load; Newton relaxes it. The cap is bistable if it converges to a
-    stable state whose rim is still downstream of the pole. Returns the state too.
+    stable state (its tangent positive definite) whose rim is still downstream of the
+    pole. Returns the state too. For a :class:`CapModel` only.
     """
     if model.rim != "free":
         raise ValueError("bistability is defined for the free-rim cap only")
@@ -356,7 +358,9 @@ def is_bistable(model: CapModel) -> tuple[bool, State | None]:
     except ConvergenceError:
         return False, None
     x_rim = math.cos(model.theta) - 1.0 + model.to_u(st.q)[-4]
-    stable = min_eigenvalue(model, st.q, 0.0) > 0.0
+    # at zero load the tangent is the Hessian of the elastic energy: symmetric, so
+    # stability is its positive definiteness, which a banded Cholesky decides
+    stable = banded.is_positive_definite(model.evaluate(st.q, 0.0)[2])
     return bool(stable and x_rim > 0.0), st
 
 
