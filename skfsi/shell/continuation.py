@@ -1,4 +1,4 @@
-"""Equilibrium paths of a :class:`~skfsi.shell.model.CapModel`.
+"""Equilibrium paths of a discretised :class:`Problem` such as :class:`~skfsi.shell.model.CapModel`.
 
 Three ways to follow ``r(q, lam) = 0``:
 
@@ -12,7 +12,15 @@ Three ways to follow ``r(q, lam) = 0``:
   the path and passes both kinds of fold.
 
 :func:`follow` combines them (displacement control, handing over to arc length where
-it fails) and :func:`limit_point` refines the first load maximum to round-off.
+it fails). Neither step control jumps a limit point unseen: a maximum or minimum of
+the load inside a step shows as a sign change of ``d lam / d s`` between its ends, and
+a step that might hide a pair of them (a wrinkle) is bisected. :func:`limit_points`
+then refines every one (:func:`limit_point` in ``w``, :func:`limit_point_arc` in the
+arc length) to round-off.
+
+The functions use only the members of :class:`Problem`, so a wrapper that binds a
+load to a :class:`~skfsi.shell.model.CapModel`, or a coupled flow-shell problem, can
+be followed by the same code.
 """
 
 from __future__ import annotations

@@ -162,7 +162,7 @@ class Snapping:
             limit_points=[lp.as_dict() for lp in self.limit_points],
             min_eig_before=self.min_eig_before,
             path_points=len(self.path.states),
-            elements=self.model.elements,
+            ndof=self.model.ndof,
             seconds=self.seconds,
             warnings=list(self.warnings),
         )
@@ -365,7 +365,10 @@ def is_bistable(model: CapModel) -> tuple[bool, State | None]:
 
 
 def full_path(model: CapModel, w_end: float | None = None, steps: int = 24) -> Path:
-    """The dp(w) path from the undeformed cap to ``w_end``, through any folds in w."""
+    """The dp(w) path from the undeformed cap to ``w_end``, through any folds in w.
+
+    ``w_end`` defaults to full inversion, ``2 (1 - cos theta)`` (``model.theta``).
+    """
     w_end = 2.0 * (1.0 - math.cos(model.theta)) if w_end is None else w_end
     return follow(model, w_end, steps)
 
