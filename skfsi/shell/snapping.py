@@ -233,12 +233,17 @@ def snap(
         path.states.extend(tail.states[1:])
     found = _classify(limit_points(model, path), path)
     if not any(lp.kind == "maximum" for lp in found):
+        end = path.states[-1]
+        why = (
+            "the load rises all the way, the cap does not snap"
+            if end.w >= w_end * (1.0 - 1e-12)
+            else f"the path was followed no further (arc length: {ARC_STEPS} steps)"
+        )
         raise ConvergenceError(
             "snap",
-            f"no load maximum on the path up to w = {path.states[-1].w:.4g} R "
-            f"(full inversion: w = {w_end:.4g} R; {len(path.states)} path points): "
-            "the load rises all the way, the cap does not snap",
-            path.states[-1].lam,
+            f"no load maximum on the path up to w = {end.w:.4g} R (full inversion: "
+            f"w = {w_end:.4g} R; {len(path.states)} path points): {why}",
+            end.lam,
         )
     first = next(lp for lp in found if lp.kind == "maximum")
     lim = first.state
