@@ -594,6 +594,7 @@ def arc_length(
     steps: int,
     direction: tuple[np.ndarray, float] | None = None,
     stop=None,
+    ds_max: float | None = None,
 ) -> Path:
     """Pseudo-arclength continuation from ``start`` with step ``ds`` (in R and lam units).
 
@@ -603,8 +604,8 @@ def arc_length(
     sign of ``d lam / d s`` (or of ``d w / d s``) but the cubic Hermite interpolant of
     ``lam(s)`` (or ``w(s)``) between them has an extremum (a wrinkle, or a fold and its
     return, may lie inside; down to ``WRINKLE_STEP`` of ``ds``); it grows again after
-    easy steps, up to ``ds``. A sign change between the ends is a limit point (or a fold
-    in ``w``) inside the step, which :func:`limit_points` refines.
+    easy steps, up to ``ds_max`` (default ``ds``). A sign change between the ends is a
+    limit point (or a fold in ``w``) inside the step, which :func:`limit_points` refines.
     """
     n = model.ndof
     q, lam = start.q.copy(), start.lam
@@ -642,7 +643,7 @@ def arc_length(
         path.append(st)
         if stop is not None and stop(st):
             break
-        h = min(h * 1.3, ds)
+        h = min(h * 1.3, ds if ds_max is None else ds_max)
     return path
 
 

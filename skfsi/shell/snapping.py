@@ -228,6 +228,7 @@ def snap(
             ARC_STEPS,
             (t[:-1], t[-1]),
             stop=lambda s: s.w >= w_end or established(path.states + [s]),
+            ds_max=ARC_MAX,
         )
         path.states[-1] = tail.states[0]
         path.states.extend(tail.states[1:])
@@ -266,8 +267,11 @@ def snap(
     )
 
 
-#: Most arc-length steps :func:`snap` takes past a fold in w.
+#: Most arc-length steps :func:`snap` takes past a fold in w, and their largest length
+#: (in R and dp_b units): the step starts from the last displacement-controlled one and
+#: may grow to this; the limit-point checks of the step control keep it from jumping one.
 ARC_STEPS = 400
+ARC_MAX = 0.1
 
 
 def _last_chord(path: Path) -> float | None:
