@@ -91,7 +91,7 @@ class Problem(Protocol):
         ...
 
     def w(self, q: np.ndarray) -> float:
-        """Control displacement of the dofs ``q``."""
+        """Control displacement of the dofs ``q``; linear in ``q`` (``w(t)`` is ``dw/ds``)."""
         ...
 
     def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
