@@ -1,4 +1,4 @@
-"""Equilibrium paths of a :class:`~skfsi.shell.model.CapModel`.
+"""Equilibrium paths of a discretised :class:`Problem` such as :class:`~skfsi.shell.model.CapModel`.
 
 Three ways to follow ``r(q, lam) = 0``:
 
@@ -12,21 +12,32 @@ Three ways to follow ``r(q, lam) = 0``:
   the path and passes both kinds of fold.
 
 :func:`follow` combines them (displacement control, handing over to arc length where
-it fails) and :func:`limit_point` refines the first load maximum to round-off.
+it fails). Neither step control jumps a limit point unseen: a maximum or minimum of
+the load inside a step shows as a sign change of ``d lam / d s`` between its ends, and
+a step that might hide a pair of them (a wrinkle) is bisected. :func:`limit_points`
+then refines every one (:func:`limit_point` in ``w``, :func:`limit_point_arc` in the
+arc length) to round-off.
+
+The functions use only the members of :class:`Problem`, so a wrapper that binds a
+load to a :class:`~skfsi.shell.model.CapModel`, or a coupled flow-shell problem, can
+be followed by the same code.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from ..checks import ConvergenceError
-from .element import BW
-from .model import CapModel
+from . import banded
+from .banded import BW
 
 __all__ = [
+    "Problem",
     "State",
     "Path",
     "newton",
@@ -37,6 +48,8 @@ __all__ = [
     "follow",
     "limit_point",
     "limit_point_arc",
+    "limit_points",
+    "hermite_extremum",
     "min_eigenvalue",
 ]
 
@@ -44,6 +57,54 @@ __all__ = [
 # so the error left after such a step is ~TOL^2, far below what any output needs.
 TOL = 1e-8
 MAX_ITER = 30
+
+
+class Problem(Protocol):
+    """What the continuation needs of a discretised problem ``r(q, lam) = 0``.
+
+    :class:`~skfsi.shell.model.CapModel` is one; so is any wrapper that binds a load to
+    it, or a coupled flow-shell problem. ``lam`` is the load multiplier, ``w`` the
+    control displacement (the coordinate displacement control prescribes).
+    """
+
+    #: Number of dofs (the length of ``q``).
+    ndof: int
+    #: Dof that displacement control prescribes; ``w = load_sign * q[control_dof]``.
+    control_dof: int
+    #: +1 or -1: the sign relating ``q[control_dof]`` to ``w``.
+    load_sign: float
+    #: Indices of the unconstrained dofs.
+    free: np.ndarray
+
+    def evaluate(
+        self, q: np.ndarray, lam: float, tangent: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(r, g, K)``: residual, load derivative ``g = -dr/dlam`` and banded tangent.
+
+        ``K = dr/dq`` in the layout of :mod:`~skfsi.shell.banded`, with identity rows
+        and columns at the constrained dofs; None when ``tangent`` is false.
+        """
+        ...
+
+    def solve(self, K: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Solve ``K x = b`` (``b`` may have columns); NaN where ``K`` is singular."""
+        ...
+
+    def w(self, q: np.ndarray) -> float:
+        """Control displacement of the dofs ``q``; linear in ``q`` (``w(t)`` is ``dw/ds``)."""
+        ...
+
+    def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
+        """Raise :class:`~skfsi.checks.ConvergenceError` if ``q`` is not admissible."""
+        ...
+
+    def energy(self, q: np.ndarray) -> float:
+        """Stored (elastic) energy at ``q``: :func:`minimize` descends it."""
+        ...
+
+    def mirrored(self) -> np.ndarray:
+        """A start for the inverted branch (the mirror image of the reference)."""
+        ...
 
 
 @dataclass
@@ -88,41 +149,8 @@ def _converged(size: float, prev: float) -> bool:
     return size < TOL or (size < 1e-4 and size < 0.1 * prev and size**3 < TOL * prev**2)
 
 
-def _row(K: np.ndarray, i: int, n: int) -> tuple[slice, np.ndarray]:
-    """Row ``i`` of a banded matrix as (column slice, values)."""
-    j0, j1 = max(0, i - BW), min(n, i + BW + 1)
-    cols = np.arange(j0, j1)
-    return slice(j0, j1), K[BW + i - cols, cols]
-
-
-def _col(K: np.ndarray, j: int, n: int) -> np.ndarray:
-    """Column ``j`` of a banded matrix, dense."""
-    c = np.zeros(n)
-    i0, i1 = max(0, j - BW), min(n, j + BW + 1)
-    c[i0:i1] = K[BW + np.arange(i0, i1) - j, j]
-    return c
-
-
-def _dense(K: np.ndarray, n: int) -> np.ndarray:
-    """The banded matrix ``K`` as a dense (n, n) array."""
-    A = np.zeros((n, n))
-    for j in range(n):
-        A[:, j] = _col(K, j, n)
-    return A
-
-
-def _pin(K: np.ndarray, i: int, n: int) -> np.ndarray:
-    """Copy of a banded matrix with row and column ``i`` replaced by the identity."""
-    Kc = K.copy()
-    for j in range(max(0, i - BW), min(n, i + BW + 1)):
-        Kc[BW + i - j, j] = 0.0
-        Kc[BW + j - i, i] = 0.0
-    Kc[BW, i] = 1.0
-    return Kc
-
-
 def newton(
-    model: CapModel, q0: np.ndarray, lam: float, *, where: str = "Newton", max_iter: int = MAX_ITER
+    model: Problem, q0: np.ndarray, lam: float, *, where: str = "Newton", max_iter: int = MAX_ITER
 ) -> np.ndarray:
     """Equilibrium at fixed load ``lam`` from the guess ``q0`` (Newton, backtracking)."""
     q = q0.copy()
@@ -152,7 +180,7 @@ def newton(
 
 
 def minimize(
-    model: CapModel, q0: np.ndarray, *, where: str = "energy minimisation", max_iter: int = 200
+    model: Problem, q0: np.ndarray, *, where: str = "energy minimisation", max_iter: int = 200
 ) -> np.ndarray:
     """Local minimum of the elastic energy (zero load) from ``q0``.
 
@@ -186,7 +214,7 @@ def minimize(
 
 
 def load_control(
-    model: CapModel, lam_max: float, steps: int = 20, q0: np.ndarray | None = None
+    model: Problem, lam_max: float, steps: int = 20, q0: np.ndarray | None = None
 ) -> Path:
     """Follow the path by increments of ``lam`` up to ``lam_max``.
 
@@ -220,7 +248,7 @@ def load_control(
     return path
 
 
-def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None):
+def _dc_step(model: Problem, q: np.ndarray, lam: float, dof: int | None = None):
     """One linearisation of the displacement-controlled problem at ``(q, lam)``.
 
     The control coordinate is ``w`` (``model.control_dof``, signed) by default, or the
@@ -235,14 +263,13 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None)
     Returns ``(dq, dlam, dq_dw, slope, |r|, den)``; ``den``, the Schur complement of the
     bordered system, vanishes and changes sign where the path folds in ``w``.
     """
-    n = model.ndof
     c, sign = (model.control_dof, model.load_sign) if dof is None else (dof, 1.0)
     r, g, K = model.evaluate(q, lam)
-    kcol = _col(K, c, n)
+    kcol = banded.col(K, c)
     rhs = np.column_stack([-r, g, -sign * kcol])
     rhs[c] = 0.0
-    sol = model.solve(_pin(K, c, n), rhs)
-    cols, kc = _row(K, c, n)
+    sol = model.solve(banded.pin(K, c), rhs)
+    cols, kc = banded.row(K, c)
     kc = kc.copy()
     kc[c - cols.start] = 0.0  # row c without its diagonal (dq_c is prescribed)
     den = kc @ sol[cols, 1] - g[c]  # zero where the path folds in w
@@ -255,7 +282,7 @@ def _dc_step(model: CapModel, q: np.ndarray, lam: float, dof: int | None = None)
 
 
 def _newton_w(
-    model: CapModel, q0: np.ndarray, lam0: float, w: float, where: str, dof: int | None = None
+    model: Problem, q0: np.ndarray, lam0: float, w: float, where: str, dof: int | None = None
 ) -> State:
     """Equilibrium with the control coordinate fixed at ``w``; unknowns q and lam.
 
@@ -286,7 +313,7 @@ def _newton_w(
 
 
 def dlam_dw(
-    model: CapModel, q: np.ndarray, lam: float, dof: int | None = None
+    model: Problem, q: np.ndarray, lam: float, dof: int | None = None
 ) -> tuple[float, np.ndarray]:
     """Slope ``d lam / d w`` of the path at an equilibrium, and ``d q / d w``.
 
@@ -296,18 +323,63 @@ def dlam_dw(
     return slope, dq_dw
 
 
-def _smooth_step(a: State, b: State) -> bool:
-    """Is the chord from ``a`` to ``b`` within MAX_TURN of the tangents at both ends?"""
+#: A step is not shortened below this fraction of the nominal one to resolve a wrinkle
+#: the Hermite test suspects: at that size the interpolant is accurate to ~1e-12 of the
+#: step's load change, so an extremum it still shows is a true (degenerate) one.
+WRINKLE_STEP = 1e-3
+
+
+def hermite_extremum(f0: float, f1: float, d0: float, d1: float, h: float) -> float | None:
+    """First interior extremum of the cubic Hermite interpolant, as a fraction of the step.
+
+    The interpolant matches ``f0, f1`` and the derivatives ``d0, d1`` at the ends of an
+    interval of length ``h``. Returns ``t`` in (0, 1) where its derivative changes sign,
+    or None if it is monotone. Where ``d0`` and ``d1`` have the same sign, an extremum
+    means that the chord disagrees with the tangents: the step may have jumped a pair of
+    limit points (a wrinkle).
+    """
+    c1, c2 = d0 * h, d1 * h
+    qa = 3.0 * (c1 + c2) - 6.0 * (f1 - f0)  # f' h = qa t^2 + qb t + c1
+    qb = 6.0 * (f1 - f0) - 4.0 * c1 - 2.0 * c2
+    if abs(qa) <= 1e-14 * (abs(qb) + abs(c1)):
+        roots = [-c1 / qb] if qb != 0.0 else []
+    else:
+        disc = qb * qb - 4.0 * qa * c1
+        if disc <= 0.0:  # a double root is a touch, not a sign change
+            return None
+        sq = math.sqrt(disc)
+        roots = sorted(((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)))
+    inside = [t for t in roots if 0.0 < t < 1.0]
+    return inside[0] if inside else None
+
+
+def _jumped_wrinkle(f0: float, f1: float, d0: float, d1: float, h: float) -> bool:
+    """Do the end slopes agree in sign while the interpolant between them does not rise?"""
+    return d0 * d1 > 0.0 and hermite_extremum(f0, f1, d0, d1, h) is not None
+
+
+def _turn(a: State, b: State) -> float:
+    """Cosine of the largest angle between the chord from ``a`` to ``b`` and their tangents."""
     chord = np.append(b.q - a.q, b.lam - a.lam)
     norm = np.linalg.norm(chord)
     if norm == 0.0:
-        return True
+        return 1.0
     chord /= norm
+    cos = 1.0
     for st in (a, b):
         t = np.append(st.dq_dw, st.slope) * np.sign(b.w - a.w)
-        if chord @ t < MAX_TURN * np.linalg.norm(t):
-            return False
-    return True
+        cos = min(cos, float(chord @ t / np.linalg.norm(t)))
+    return cos
+
+
+def _growth(cos_turn: float) -> float:
+    """Factor for the next step after one whose chord turned by ``acos(cos_turn)``.
+
+    The turn grows about linearly with the step on a smooth path: aim at 70 % of
+    ``MAX_TURN`` so that the next step is rarely refused, and grow by at most 1.5.
+    """
+    turn = math.acos(min(1.0, max(-1.0, cos_turn)))
+    return min(1.5, 0.7 * MAX_TURN_ANGLE / max(turn, 1e-12))
 
 
 def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
@@ -331,19 +403,26 @@ def _predict(states: list[State], step: float) -> tuple[np.ndarray, float]:
 
 
 def displacement_control(
-    model: CapModel,
+    model: Problem,
     w_end: float,
     steps: int = 24,
     start: State | None = None,
     min_step: float | None = None,
     stop_after_max: bool = False,
+    stop: Callable[[list[State]], bool] | None = None,
 ) -> tuple[Path, bool]:
     """Follow the path by increments of ``w`` from ``start`` (default: undeformed) to ``w_end``.
 
     The step adapts (halves on failure, grows after easy steps). Returns the path and
     whether ``w_end`` was reached; it stops early where the path folds back in ``w``
-    (Newton fails at the smallest step, or the load jumps), or, with
-    ``stop_after_max``, at the first point past a load maximum.
+    (Newton fails at the smallest step, or the load jumps), with ``stop_after_max`` at
+    the first point past a load maximum, or where ``stop(states)`` is true.
+
+    No step jumps a limit point unseen: a load maximum or minimum inside a step shows as
+    a sign change of ``d lam / d w`` between its ends (:func:`limit_points` refines it),
+    and a step whose ends agree in sign but whose cubic Hermite interpolant of
+    ``lam(w)`` has an extremum (a pair of limit points, a wrinkle, may lie inside) is
+    halved, down to ``WRINKLE_STEP`` of the nominal step.
     """
     if start is None or start.dq_dw is None or not np.isfinite(start.fold_sign):
         q = np.zeros(model.ndof) if start is None else start.q
@@ -359,6 +438,7 @@ def displacement_control(
         # jumping over its limit point; the step then grows.
         dw = np.sign(dw) * min(abs(dw), 0.03 / cur.slope)
     min_step = abs(dw) * 1e-4 if min_step is None else min_step
+    wrinkle_step = WRINKLE_STEP * abs(w_end - start.w) / steps
     k = 0
     while (w_end - cur.w) * np.sign(dw) > 1e-14:
         k += 1
@@ -375,10 +455,15 @@ def displacement_control(
             # On one smooth piece of path the chord of a step is nearly parallel to the
             # tangents at both its ends; a corrector that jumped to another part of the
             # path (across folds in w) is not. Refuse such a step and retry shorter.
-            if not _smooth_step(cur, new) and abs(dw) > min_step:
+            cos_turn = _turn(cur, new)
+            if cos_turn < MAX_TURN and abs(dw) > min_step:
                 raise ConvergenceError("displacement control", "jump between branches", new.lam)
             if new.fold_sign != cur.fold_sign:
                 raise ConvergenceError("displacement control", "fold in w", new.lam)
+            if abs(step) > wrinkle_step and _jumped_wrinkle(
+                cur.lam, new.lam, cur.slope, new.slope, step
+            ):
+                raise ConvergenceError("displacement control", "wrinkle inside the step", new.lam)
         except ConvergenceError:
             dw *= 0.5
             if abs(dw) < min_step:
@@ -393,12 +478,14 @@ def displacement_control(
         cur = new
         if stop_after_max and path.states[-2].slope > 0 >= new.slope:
             return path, False
-        dw = min(abs(dw) * 1.5, abs(w_end) / steps * 2) * np.sign(dw)
+        if stop is not None and stop(path.states):
+            return path, False
+        dw = min(abs(dw) * _growth(cos_turn), abs(w_end) / steps * 2) * np.sign(dw)
     return path, True
 
 
 def _bordered(
-    model: CapModel, K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray
+    model: Problem, K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray
 ) -> np.ndarray:
     """Solve ``[[K, col], [row, corner]] x = rhs`` by block elimination on the banded ``K``.
 
@@ -414,14 +501,14 @@ def _bordered(
         x_n = (rhs[n] - row @ a) / den
         return np.append(a - b * x_n, x_n)
     A = np.zeros((n + 1, n + 1))
-    A[:n, :n] = _dense(K, n)
+    A[:n, :n] = banded.dense(K)
     A[:n, n] = col
     A[n, :n] = row
     A[n, n] = corner
     return np.linalg.solve(A, rhs)
 
 
-def _tangent(model: CapModel, q: np.ndarray, lam: float, t_prev: np.ndarray) -> np.ndarray:
+def _tangent(model: Problem, q: np.ndarray, lam: float, t_prev: np.ndarray) -> np.ndarray:
     """Unit tangent of the path: the null vector of ``[K, -g]``, oriented like ``t_prev``."""
     n = model.ndof
     _, g, K = model.evaluate(q, lam)
@@ -433,10 +520,11 @@ def _tangent(model: CapModel, q: np.ndarray, lam: float, t_prev: np.ndarray) -> 
 
 #: Largest turn of the path tangent accepted in one arc-length step (cos of 20 deg): a
 #: sharper turn means the corrector may have crossed to another part of the path.
-MAX_TURN = math.cos(math.radians(20.0))
+MAX_TURN_ANGLE = math.radians(20.0)
+MAX_TURN = math.cos(MAX_TURN_ANGLE)
 
 
-def _arc_correct(model: CapModel, x0: np.ndarray, t: np.ndarray, h: float):
+def _arc_correct(model: Problem, x0: np.ndarray, t: np.ndarray, h: float):
     """Newton on ``r(x) = 0`` with the pseudo-arclength constraint ``t.(x - x0) = h``.
 
     Returns ``(x, history)``, ``x`` None if Newton failed.
@@ -457,21 +545,21 @@ def _arc_correct(model: CapModel, x0: np.ndarray, t: np.ndarray, h: float):
     return None, history
 
 
-def limit_point_arc(model: CapModel, a: State, b: State, tol: float = 1e-10) -> State:
-    """Refine the load maximum between consecutive arc-length states ``a`` and ``b``.
+def limit_point_arc(model: Problem, a: State, b: State, tol: float = 1e-10) -> State:
+    """Refine the load limit point between consecutive arc-length states ``a`` and ``b``.
 
-    The tangent's load component ``dlam/ds`` is positive at ``a`` and not positive at
-    ``b``; its root in the arc length ``h`` measured from ``a`` along ``a``'s tangent is
-    found by the Illinois method. Unlike :func:`limit_point` this needs no control
-    coordinate that varies monotonically across the maximum.
+    The tangent's load component ``dlam/ds`` changes sign from ``a`` to ``b`` (a
+    maximum, or a minimum); its root in the arc length ``h`` measured from ``a`` along
+    ``a``'s tangent is found by the Illinois method. Unlike :func:`limit_point` this
+    needs no control coordinate that varies monotonically across the point.
     """
     n = model.ndof
     t = a.tangent
     x0 = np.append(a.q, a.lam)
     ha, hb = 0.0, float(t @ (np.append(b.q, b.lam) - x0))
     fa, fb = float(t[n]), float(_tangent(model, b.q, b.lam, t)[n])
-    if not (fa > 0 >= fb):
-        raise ValueError("limit_point_arc needs dlam/ds > 0 at a and <= 0 at b")
+    if not (fa * fb <= 0 and fa != 0.0):
+        raise ValueError("limit_point_arc needs dlam/ds to change sign from a to b")
     side = 0
     st = b
     for _ in range(60):
@@ -484,7 +572,7 @@ def limit_point_arc(model: CapModel, a: State, b: State, tol: float = 1e-10) -> 
         f = float(tn[n])
         if abs(hb - ha) < tol or f == 0.0:
             return st
-        if f > 0:
+        if f * fa > 0:
             ha, fa = h, f
             if side == 1:
                 fb *= 0.5
@@ -500,19 +588,24 @@ def limit_point_arc(model: CapModel, a: State, b: State, tol: float = 1e-10) -> 
 
 
 def arc_length(
-    model: CapModel,
+    model: Problem,
     start: State,
     ds: float,
     steps: int,
     direction: tuple[np.ndarray, float] | None = None,
     stop=None,
+    ds_max: float | None = None,
 ) -> Path:
     """Pseudo-arclength continuation from ``start`` with step ``ds`` (in R and lam units).
 
     ``direction`` is a previous tangent ``(dq, dlam)`` that fixes the orientation;
-    ``stop(state)`` may end the path early. A step is halved when Newton fails or when
-    the tangent turns by more than 20 degrees across it, and grows again after easy
-    steps, up to ``ds``.
+    ``stop(state)`` may end the path early. A step is halved when Newton fails, when
+    the tangent turns by more than 20 degrees across it, or when the ends agree in the
+    sign of ``d lam / d s`` (or of ``d w / d s``) but the cubic Hermite interpolant of
+    ``lam(s)`` (or ``w(s)``) between them has an extremum (a wrinkle, or a fold and its
+    return, may lie inside; down to ``WRINKLE_STEP`` of ``ds``); it grows again after
+    easy steps, up to ``ds_max`` (default ``ds``). A sign change between the ends is a
+    limit point (or a fold in ``w``) inside the step, which :func:`limit_points` refines.
     """
     n = model.ndof
     q, lam = start.q.copy(), start.lam
@@ -531,6 +624,12 @@ def arc_length(
         x, history = _arc_correct(model, x0, t, h)
         ok = x is not None
         t_new = _tangent(model, x[:n], float(x[n]), t) if ok else None
+        if ok and h > WRINKLE_STEP * ds:
+            w0, w1 = model.w(q), model.w(x[:n])
+            # w is linear in q, so w(t) is d w / d s
+            ok = not _jumped_wrinkle(lam, float(x[n]), t[n], t_new[n], h) and not (
+                _jumped_wrinkle(w0, w1, model.w(t[:n]), model.w(t_new[:n]), h)
+            )
         if not ok or t_new @ t < MAX_TURN:
             h *= 0.5
             if h < ds * 1e-5:
@@ -544,20 +643,19 @@ def arc_length(
         path.append(st)
         if stop is not None and stop(st):
             break
-        h = min(h * 1.3, ds)
+        h = min(h * 1.3, ds if ds_max is None else ds_max)
     return path
 
 
 def limit_point(
-    model: CapModel, a: State, b: State, dof: int | None = None, tol: float = 1e-8
+    model: Problem, a: State, b: State, dof: int | None = None, tol: float = 1e-8
 ) -> State:
-    """Refine the load maximum between equilibria ``a`` and ``b``.
+    """Refine the load maximum (or minimum) between equilibria ``a`` and ``b``.
 
     The path is parameterised by a control coordinate ``v``: the control displacement
     ``w`` by default, or the dof ``dof`` (any dof that varies monotonically across the
     bracket will do, since ``d lam / d v = 0`` at a load maximum whatever ``v`` is).
-    ``d lam / d v`` must change sign from ``a`` to ``b`` as at a maximum (positive then
-    negative if ``v`` increases, the reverse if it decreases); ``tol`` is the
+    ``d lam / d v`` must change sign from ``a`` to ``b``; ``tol`` is the
     tolerance on ``v`` (the load error is of order ``tol^2``). The first guess is the
     maximum of the cubic Hermite interpolant of ``lam(v)`` through ``a`` and ``b``; then
     the Illinois variant of regula falsi on ``d lam / d v``, each evaluation one Newton
@@ -575,16 +673,11 @@ def limit_point(
     a, b = local(a), local(b)
     fa, fb = a.slope, b.slope
     va, vb = coord(a), coord(b)
-    if not (fa * fb <= 0 and (fa - fb) * (vb - va) > 0):
-        raise ValueError("limit_point needs d lam / d v to fall through zero from a to b")
-    # Hermite cubic on t in [0, 1]: its derivative is a quadratic in t.
+    if not (fa * fb <= 0 and fa != fb and vb != va):
+        raise ValueError("limit_point needs d lam / d v to change sign from a to b")
     dv = vb - va
-    c1, c2 = fa * dv, fb * dv
-    qa = 3.0 * (c1 + c2) - 6.0 * (b.lam - a.lam)  # lam' = qa t^2 + qb t + c1
-    qb = 6.0 * (b.lam - a.lam) - 4.0 * c1 - 2.0 * c2
-    roots = np.roots([qa, qb, c1]) if abs(qa) > 1e-300 else np.array([-c1 / qb])
-    roots = [t.real for t in np.atleast_1d(roots) if abs(t.imag) < 1e-12 and 0 < t.real < 1]
-    v = va + (min(roots) if roots else fa / (fa - fb)) * dv
+    t = hermite_extremum(a.lam, b.lam, fa, fb, dv)
+    v = va + (t if t is not None else fa / (fa - fb)) * dv
     near = a
     side = 0
     for _ in range(60):
@@ -621,7 +714,7 @@ def limit_point(
 
 
 def follow(
-    model: CapModel, w_end: float, steps: int = 24, arc_steps: int = 200, ds: float | None = None
+    model: Problem, w_end: float, steps: int = 24, arc_steps: int = 200, ds: float | None = None
 ) -> Path:
     """Displacement control to ``w_end``, handing over to arc length where it fails."""
     path, done = displacement_control(model, w_end, steps)
@@ -638,13 +731,58 @@ def follow(
     return path
 
 
-def min_eigenvalue(model: CapModel, q: np.ndarray, lam: float) -> float:
+def min_eigenvalue(model: Problem, q: np.ndarray, lam: float) -> float:
     """Smallest real part of the eigenvalues of the tangent on the free dofs.
 
     Positive: the equilibrium is stable under the (fixed) pressure ``lam``.
     """
     _, _, K = model.evaluate(q, lam)
-    n = model.ndof
-    A = _dense(K, n)
+    A = banded.dense(K)
     f = model.free
     return float(np.min(np.linalg.eigvals(A[np.ix_(f, f)]).real))
+
+
+def _arc_tangent(st: State, direction: float) -> np.ndarray:
+    """Unit tangent ``(dq, dlam)/ds`` of a state, oriented along the path.
+
+    Arc-length states carry it; for a displacement-controlled state it is
+    ``(dq/dw, dlam/dw)`` times the sign ``direction`` in which ``w`` was followed.
+    """
+    if st.tangent is not None:
+        return st.tangent
+    t = np.append(st.dq_dw, st.slope) * direction
+    return t / np.linalg.norm(t)
+
+
+def limit_points(model: Problem, path: Path, direction: float = 1.0) -> list[tuple[int, State]]:
+    """Every load limit point (maximum or minimum) between the states of ``path``, refined.
+
+    A limit point lies between consecutive states whose ``d lam / d s`` differ in sign
+    (the step controls of :func:`displacement_control` and :func:`arc_length` see to
+    it that no step holds two). ``direction`` is the sign of the ``w`` increments of
+    the displacement-controlled part. Between two displacement-controlled states the
+    point is refined in ``w`` (:func:`limit_point`), else, or where ``w`` folds close
+    by and the ``w``-controlled problem is ill-posed, in the arc length
+    (:func:`limit_point_arc`). Returns ``(i, state)`` pairs, the point lying between
+    ``path.states[i]`` and ``path.states[i + 1]``; each state's ``method`` is "maximum"
+    or "minimum".
+    """
+    st = path.states
+    rise = [float(_arc_tangent(s, direction)[-1]) for s in st]
+    found = []
+    for i in range(len(st) - 1):
+        if not (rise[i] * rise[i + 1] <= 0.0 and rise[i] != 0.0):
+            continue
+        a, b = st[i], st[i + 1]
+        lim = None
+        if a.tangent is None and b.tangent is None:
+            try:
+                lim = limit_point(model, a, b)
+            except (ConvergenceError, ValueError):
+                lim = None  # a fold in w next to the maximum: w-control is ill-posed
+        if lim is None:
+            a_arc = State(a.q, a.lam, a.w, a.method, tangent=_arc_tangent(a, direction))
+            lim = limit_point_arc(model, a_arc, b)
+        lim.method = "maximum" if rise[i] > 0 else "minimum"
+        found.append((i, lim))
+    return found
