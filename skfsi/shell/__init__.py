@@ -8,11 +8,13 @@ length.
 
 from .continuation import (
     Path,
+    Problem,
     State,
     arc_length,
     displacement_control,
     follow,
     limit_point,
+    limit_points,
     load_control,
     min_eigenvalue,
     newton,
@@ -20,6 +22,7 @@ from .continuation import (
 from .loads import PRESSURE, Load, Pressure, Traction, VolumePressure
 from .model import CapModel, LoadedCap
 from .snapping import (
+    LimitPoint,
     ShellSnap,
     Snapping,
     default_elements,
@@ -38,7 +41,9 @@ __all__ = [
     "Pressure",
     "Traction",
     "VolumePressure",
+    "LimitPoint",
     "Path",
+    "Problem",
     "ShellSnap",
     "Snapping",
     "State",
@@ -50,6 +55,7 @@ __all__ = [
     "inverted_state",
     "is_bistable",
     "limit_point",
+    "limit_points",
     "load_control",
     "min_eigenvalue",
     "newton",
