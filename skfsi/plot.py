@@ -11,6 +11,26 @@ if TYPE_CHECKING:
     from .theory import TheoryResult
 
 
+def _save(fig, path: str) -> None:
+    """Write the figure to a temporary file beside ``path``, then rename it into place.
+
+    A run killed while writing leaves no half-written figure under the user's name.
+    """
+    import os
+    import tempfile
+
+    target = os.path.abspath(path)
+    suffix = os.path.splitext(target)[1]
+    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(target), prefix=".skfsi-")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=150, format=suffix.lstrip(".") or None)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
 def _pyplot():
     import matplotlib
 
@@ -65,7 +85,7 @@ def theory_chart(scene: Scene, res: TheoryResult, path: str) -> None:
     ax.set_xlim(0, qq[-1])
     ax.set_ylim(0, None)
     ax.legend(fontsize=8, loc="upper left")
-    fig.savefig(path, dpi=150)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -133,7 +153,7 @@ def shell_chart(snap, path: str, n_shapes: int = 6) -> None:
     bx.set_xlabel("x / R (flow →)")
     bx.set_ylabel("r / R")
     bx.legend(fontsize=7, loc="best")
-    fig.savefig(path, dpi=150)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -175,7 +195,7 @@ def flow_chart(sol, path: str, xlim: tuple[float, float] | None = None) -> None:
         ax.set_ylabel("r / Rc")
     axs[1].set_xlabel("x / Rc")
     axs[0].set_title(f"Stokes flow, Γ = {sol.gamma:.5g}, {sol.dofs} dofs", fontsize=10)
-    fig.savefig(path, dpi=150)
+    _save(fig, path)
     plt.close(fig)
 
 
@@ -240,5 +260,5 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
         rf"$\delta$ = {scene.delta:.3g}",
         fontsize=11,
     )
-    fig.savefig(path, dpi=150)
+    _save(fig, path)
     plt.close(fig)
