@@ -11,15 +11,39 @@ from __future__ import annotations
 import math
 from numbers import Real
 
-__all__ = ["real", "positive", "in_range", "SkfsiWarning", "ConvergenceError"]
+__all__ = [
+    "real",
+    "positive",
+    "in_range",
+    "integer",
+    "SkfsiWarning",
+    "SkfsiError",
+    "ConvergenceError",
+]
 
 
 class SkfsiWarning(UserWarning):
     """A scene is outside the range where skfsi's models are known to hold."""
 
 
+#: Relative slack of a closed bound: a value that misses it by round-off only (e.g. h/R
+#: computed as (R / (R/h)) / R) is accepted.
+CLOSED_RTOL = 1e-12
+
+
 def _fmt(value: float) -> str:
     return f"{value:.6g}"
+
+
+def _fmt_apart(value: float, bound: float) -> str:
+    """``value`` with enough digits not to print like ``bound`` when it differs from it."""
+    if value == bound:
+        return _fmt(value)
+    for digits in (6, 10, 17):
+        text = f"{value:.{digits}g}"
+        if text != f"{bound:.{digits}g}":
+            return text
+    return repr(value)
 
 
 def real(name: str, value: object, unit: str = "") -> float:
@@ -68,20 +92,51 @@ def in_range(
     print a bound symbolically (e.g. ``"pi"``); ``why`` is appended to the message.
     """
     x = real(name, value, unit)
-    below = x <= lo if lo_open else x < lo
-    above = x >= hi if hi_open else x > hi
+    below = x <= lo if lo_open else x < lo - CLOSED_RTOL * abs(lo)
+    above = x >= hi if hi_open else x > hi + CLOSED_RTOL * abs(hi)
     if below or above:
         lb = "(" if lo_open else "["
         rb = ")" if hi_open else "]"
         lt = lo_text if lo_text is not None else _fmt(lo)
         ht = hi_text if hi_text is not None else _fmt(hi)
-        msg = f"{name} = {_fmt(x)}{unit} is outside the allowed range {lb}{lt}, {ht}{rb}{unit}"
+        bound = lo if below else hi
+        shown = _fmt_apart(x, bound) if math.isfinite(bound) else _fmt(x)
+        msg = f"{name} = {shown}{unit} is outside the allowed range {lb}{lt}, {ht}{rb}{unit}"
         raise ValueError(msg + (f": {why}" if why else ""))
+    # a closed end met up to round-off returns the bound itself
+    if not lo_open and x < lo:
+        return float(lo)
+    if not hi_open and x > hi:
+        return float(hi)
     return x
 
 
-class ConvergenceError(ArithmeticError):
+def integer(name: str, value: object, lo: int, hi: int, why: str = "") -> int:
+    """Return ``value`` as an int in [lo, hi] or raise ``ValueError`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        try:
+            import numpy as np
+
+            if not isinstance(value, np.integer):
+                raise TypeError
+            value = int(value)
+        except TypeError:
+            raise ValueError(f"{name} must be an integer, got {value!r}") from None
+    if not lo <= value <= hi:
+        msg = f"{name} = {value} is outside the allowed range [{lo}, {hi}]"
+        raise ValueError(msg + (f": {why}" if why else ""))
+    return int(value)
+
+
+class SkfsiError(Exception):
+    """Base of skfsi's own errors (not of bad input: that is ``ValueError``)."""
+
+
+class ConvergenceError(SkfsiError, RuntimeError):
     """A solver did not converge.
+
+    A ``RuntimeError``, not an ``ArithmeticError``: code that catches it (the command
+    line prints it as one line) must not also swallow a genuine ``ZeroDivisionError``.
 
     Attributes
     ----------

@@ -1,26 +1,43 @@
 """The ``skfsi`` command.
 
-Each subcommand is one ``(name, help, add_arguments, run)`` entry of ``COMMANDS``;
-``run(args)`` returns a JSON-serialisable dict, which is printed as JSON with
-``--json`` or as an aligned table otherwise. Errors print one line
-``skfsi: error: ...`` on stderr and exit with status 2, warnings print
-``skfsi: warning: ...`` and are also listed under ``"warnings"`` in the JSON.
+Each subcommand is one ``(name, help, add_arguments, run[, outputs])`` entry of
+``COMMANDS``; ``run(args)`` returns a JSON-serialisable dict. With ``--json`` it is
+printed as one strict JSON object (no NaN or Infinity: a non-finite number becomes
+``null`` with a warning); without, as a short report with units and a one-line meaning
+per quantity, taken from ``outputs`` (``(key, unit, meaning)`` triples, also listed in
+the command's ``--help``). A command without ``outputs`` prints its keys and values.
+
+Every input gets an answer: errors print one line ``skfsi: error: ...`` on stderr and
+exit with status 2 (bad input is a ``ValueError`` naming the parameter; a solver that
+does not converge is a :class:`~skfsi.checks.ConvergenceError`), warnings print
+``skfsi: warning: ...`` and are also listed under ``"warnings"`` in the JSON. Output
+files are checked (directory, permission, suffix) while the flags are parsed, before
+anything is computed. Any other exception is a bug and shows its traceback.
+
+Flags carry their parameter symbol as ``metavar`` (``--R-mm R``): error messages start
+with it, and ``tests/test_cli_fuzz.py`` relies on that to fuzz every flag of every
+command in ``COMMANDS``. Path flags use the ``metavar`` ``FILE``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from . import __version__
+from . import __version__, limits
+from .checks import ConvergenceError, SkfsiWarning, in_range, integer
 from .scene import Channel, Flow, Fluid, InnerTube, Scene, Shell
 
 Result = dict[str, Any]
+#: ``(key, unit, meaning)`` of one output quantity; unit "" for dimensionless.
+Output = tuple[str, str, str]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,37 +45,112 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"skfsi: error: {message} (see '{self.prog} --help')\n")
 
 
+def _warn(message: str) -> None:
+    warnings.warn(message, SkfsiWarning, stacklevel=2)
+
+
+# --- output files: checked while parsing, before computing ---------------------------
+
+
+def _writable(path: str) -> str:
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{path!r} is a directory, not a file")
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"directory {folder!r} of {path!r} does not exist")
+    if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{path!r} is not writable")
+    return path
+
+
+def plot_file(path: str) -> str:
+    """A writable figure path whose suffix matplotlib can write (PNG, PDF, SVG, ...)."""
+    from matplotlib.backend_bases import FigureCanvasBase  # only when --plot is given
+
+    kinds = sorted(FigureCanvasBase.get_supported_filetypes())
+    suffix = os.path.splitext(path)[1].lower().lstrip(".")
+    if suffix not in kinds:
+        raise argparse.ArgumentTypeError(
+            f"{path!r}: the suffix must name a figure format ({', '.join(kinds)})"
+        )
+    return _writable(path)
+
+
+def vtu_file(path: str) -> str:
+    """A writable ``.vtu`` path (the format :func:`skfsi.mesh.read_vtu` reads back)."""
+    if os.path.splitext(path)[1].lower() != ".vtu":
+        raise argparse.ArgumentTypeError(f"{path!r}: the suffix must be .vtu")
+    return _writable(path)
+
+
+def _write(kind: str, path: str, write: Callable[[], None], out: Result) -> None:
+    """Write an output file; a failure (disk full, ...) is a warning, the result is kept."""
+    try:
+        write()
+    except OSError as exc:
+        _warn(f"the {kind} {path!r} was not written: {exc}")
+    else:
+        out[kind] = path
+
+
+# --- scene flags ----------------------------------------------------------------------
+
+
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     """Scene flags in lab units; defaults are the paper's Fig. 1c experiment."""
     g = p.add_argument_group("scene (defaults: the paper's Fig. 1c experiment)")
-    g.add_argument("--R-mm", type=float, default=15.0, help="shell radius R, mm (15)")
-    g.add_argument("--h-mm", type=float, default=0.23, help="shell thickness h, mm (0.23)")
+    f = float
+    g.add_argument("--R-mm", type=f, default=15.0, metavar="R", help="shell radius, mm (15)")
+    g.add_argument("--h-mm", type=f, default=0.23, metavar="h", help="shell thickness, mm (0.23)")
     g.add_argument(
-        "--theta-deg", type=float, default=30.0, help="opening half-angle theta, deg (30)"
+        "--theta-deg",
+        type=f,
+        default=30.0,
+        metavar="theta",
+        help="opening half-angle, deg, in (0, 180) (30)",
     )
-    g.add_argument("--Rc-mm", type=float, default=12.5, help="tube radius Rc, mm (12.5)")
-    g.add_argument("--E-MPa", type=float, default=1.1, help="Young's modulus E, MPa (1.1)")
-    g.add_argument("--nu", type=float, default=0.5, help="Poisson ratio nu (0.5)")
+    g.add_argument("--Rc-mm", type=f, default=12.5, metavar="Rc", help="tube radius, mm (12.5)")
+    g.add_argument("--E-MPa", type=f, default=1.1, metavar="E", help="Young's modulus, MPa (1.1)")
+    g.add_argument("--nu", type=f, default=0.5, metavar="nu", help="Poisson ratio, (-1, 0.5] (0.5)")
     g.add_argument(
         "--sc-deg",
-        type=float,
+        type=f,
         default=0.0,
-        help="colatitude of the rod-clamped pole region s_c, deg (0)",
+        metavar="s_c",
+        help="colatitude of the rod-clamped pole region, deg, in [0, theta) (0)",
     )
-    g.add_argument("--mu", type=float, default=1.0, help="viscosity mu, Pa s (1)")
-    g.add_argument("--rho", type=float, default=970.0, help="density rho, kg/m^3 (970)")
-    g.add_argument("--Q-ml-min", type=float, default=100.0, help="flow rate Q, mL/min (100)")
+    g.add_argument("--mu", type=f, default=1.0, metavar="mu", help="viscosity, Pa s (1)")
+    g.add_argument("--rho", type=f, default=970.0, metavar="rho", help="density, kg/m^3 (970)")
+    g.add_argument("--Q-ml-min", type=f, default=100.0, metavar="Q", help="flow rate, mL/min (100)")
     g.add_argument(
-        "--xi", type=float, default=None, help="coaxial inner tube radius ratio xi = Ri/Rc (none)"
+        "--xi",
+        type=f,
+        default=None,
+        metavar="xi",
+        help="coaxial inner tube radius ratio Ri/Rc, in (0, 1) (none)",
     )
-    g.add_argument("--L-mm", type=float, default=None, help="inner tube length, mm (default 10 Rc)")
+    g.add_argument(
+        "--L-mm",
+        type=f,
+        default=None,
+        metavar="L",
+        help="inner tube length, mm; needs --xi (default 10 Rc)",
+    )
 
 
 def scene_from_arguments(args: argparse.Namespace) -> Scene:
     channel = Channel.from_lab(args.Rc_mm)
     inner = None
+    if args.L_mm is not None:
+        length_mm = in_range(
+            "L", args.L_mm, limits.MAGNITUDE_MIN, limits.MAGNITUDE_MAX, lo_open=False, unit=" mm"
+        )
+        if args.xi is None:
+            raise ValueError(
+                f"L = {length_mm:.6g} mm is the inner tube's length: --L-mm needs --xi"
+            )
     if args.xi is not None:
-        length = 10.0 * channel.Rc if args.L_mm is None else args.L_mm * 1e-3
+        length = 10.0 * channel.Rc if args.L_mm is None else length_mm * 1e-3
         inner = InnerTube.from_xi(args.xi, channel, length)
     return Scene(
         shell=Shell.from_lab(
@@ -74,19 +166,47 @@ def scene_from_arguments(args: argparse.Namespace) -> Scene:
 # --- theory -----------------------------------------------------------------
 
 
+THEORY_OUTPUTS: tuple[Output, ...] = (
+    ("Q", "m^3/s", "flow rate of the scene"),
+    ("Umax", "m/s", "centreline speed of the Poiseuille inflow, 2 Q / (pi Rc^2)"),
+    ("Re", "", "Reynolds number 2 rho Umax Rc / mu (the Stokes models hold below 2)"),
+    ("cauchy", "", "Cauchy number C_Y = mu Umax R^2 / Bbar: flow stress over shell stiffness"),
+    ("delta", "", "confinement R sin(theta) / Rc"),
+    ("h_over_R", "", "slenderness h/R"),
+    ("bistability", "", "theta / sqrt(h/R): the cap stays inverted above ~3.3"),
+    ("gamma", "", "confinement factor Gamma of the disk's drag, eq. 2's series"),
+    ("gamma_fe", "", "Gamma from the converged FE table (null above delta = 0.95)"),
+    ("dp_w", "Pa", "mean pressure drop across the disk at this Q, eq. 2"),
+    ("dp_b", "Pa", "Zoelly's buckling pressure 2 E (h/R)^2 / sqrt(3 (1 - nu^2))"),
+    ("dp_s", "Pa", "snapping pressure c theta dp_b"),
+    ("prefactor", "", "c in dp_s = c theta dp_b"),
+    ("F", "", "critical Cauchy number: the shell snaps where C_Y >= F (eq. 3, corrected)"),
+    ("F_fe", "", "F with the FE Gamma instead of the series (null above delta = 0.95)"),
+    ("Umax_cr", "m/s", "critical centreline speed"),
+    ("Q_cr", "m^3/s", "critical flow rate"),
+    ("Q_cr_ml_min", "mL/min", "critical flow rate: the closed form predicts snapping above it"),
+    ("snaps", "", "whether C_Y >= F: the closed form predicts a snap at this Q"),
+    ("xi", "", "inner tube radius ratio Ri / Rc (with --xi)"),
+    ("S_bar_theory", "", "eq. 4's pressure-drop jump per length / (mu Umax / Rc^2) (with --xi)"),
+    ("plot", "", "the chart written (with --plot)"),
+)
+
+
 def _theory_arguments(p: argparse.ArgumentParser) -> None:
     add_scene_arguments(p)
     p.add_argument(
         "--prefactor",
         default=None,
-        help="c in dp_s = c theta dp_b: a number, or 'table' for the measured c(theta, h/R) "
-        "(default: skfsi.theory.SNAP_PREFACTOR = 0.20; the paper's is 0.16)",
+        metavar="prefactor",
+        help="c in dp_s = c theta dp_b: a number in (0, 10], or 'table' for the measured "
+        "c(theta, h/R) (default: skfsi.theory.SNAP_PREFACTOR = 0.20; the paper's is 0.16)",
     )
     p.add_argument(
         "--plot",
         metavar="FILE",
+        type=plot_file,
         default=None,
-        help="write the pressure-drop-versus-flow-rate chart (PNG, PDF, SVG)",
+        help="write the pressure-drop-versus-flow-rate chart (PNG, PDF, SVG, ...)",
     )
 
 
@@ -94,11 +214,10 @@ def _theory_run(args: argparse.Namespace) -> Result:
     from . import theory
 
     scene = scene_from_arguments(args)
-    if args.prefactor is None:
-        prefactor = theory.SNAP_PREFACTOR
-    elif args.prefactor == "table":
-        prefactor = theory.snap_prefactor(scene.shell.theta, scene.h_over_R)
-    else:
+    prefactor: float | str = theory.SNAP_PREFACTOR
+    if args.prefactor == "table":
+        prefactor = "table"
+    elif args.prefactor is not None:
         try:
             prefactor = float(args.prefactor)
         except ValueError:
@@ -113,29 +232,64 @@ def _theory_run(args: argparse.Namespace) -> Result:
     if args.plot:
         from .plot import theory_chart
 
-        theory_chart(scene, res, args.plot)
-        out["plot"] = args.plot
+        _write("plot", args.plot, lambda: theory_chart(scene, res, args.plot), out)
     return out
 
 
 # --- shell ------------------------------------------------------------------
 
+SHELL_OUTPUTS: tuple[Output, ...] = (
+    ("theta_deg", "deg", "opening half-angle"),
+    ("R_over_h", "", "radius over thickness"),
+    ("nu", "", "Poisson ratio"),
+    ("sc_deg", "deg", "colatitude of the rod-clamped pole region"),
+    ("rim", "", "free: pole-held cap, pressure on the concave side; clamped: classical cap"),
+    ("elements", "", "cubic Hermite elements along the meridian"),
+    ("dp_s_over_E", "", "snapping pressure / E"),
+    ("dp_s_over_dp_b", "", "snapping pressure / Zoelly's dp_b"),
+    ("prefactor", "", "c = dp_s / (theta dp_b), the prefactor of the snapping law"),
+    ("w_s_over_R", "", "rim (free) or apex (clamped) axial displacement at the snap / R"),
+    ("bistable", "", "whether the inverted cap is stable at zero load (free rim only)"),
+    ("w_snapped_over_R", "", "displacement of the inverted state it jumps to / R"),
+    ("R_mm", "mm", "shell radius (--R-mm)"),
+    ("h_mm", "mm", "shell thickness R / (R/h)"),
+    ("E_MPa", "MPa", "Young's modulus (--E-MPa)"),
+    ("dp_s_Pa", "Pa", "snapping pressure for this E"),
+    ("w_s_mm", "mm", "displacement at the snap for this R"),
+    ("w_snapped_mm", "mm", "displacement of the snapped state for this R"),
+    ("seconds", "s", "time of the computation"),
+    ("plot", "", "the chart written (with --plot)"),
+)
+
 
 def _shell_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--theta-deg", type=float, default=60.0, help="opening half-angle, deg (60)")
-    p.add_argument("--R-over-h", type=float, default=50.0, help="R/h (50)")
-    p.add_argument("--nu", type=float, default=0.5, help="Poisson ratio (0.5)")
+    lo, hi = 1.0 / limits.H_OVER_R_MAX, 1.0 / limits.H_OVER_R_MIN
+    p.add_argument(
+        "--theta-deg",
+        type=float,
+        default=60.0,
+        metavar="theta",
+        help="opening half-angle, deg, in (0, 180) (60)",
+    )
+    p.add_argument(
+        "--R-over-h", type=float, default=50.0, metavar="R/h", help=f"R/h, in [{lo:g}, {hi:g}] (50)"
+    )
+    p.add_argument("--nu", type=float, default=0.5, metavar="nu", help="Poisson ratio (0.5)")
     p.add_argument(
         "--sc-deg",
         type=float,
         default=0.0,
+        metavar="s_c",
         help="colatitude of the rod-clamped pole region, deg (0: point support)",
     )
     p.add_argument(
         "--elements",
         type=int,
         default=None,
-        help="number of elements (default: resolves sqrt(h R), see docs)",
+        metavar="elements",
+        help="number of elements, at most skfsi.limits.SHELL_ELEMENTS_MAX = "
+        f"{limits.SHELL_ELEMENTS_MAX} (default: 5 per bending length sqrt(h R) and at least "
+        "32, which gives dp_s to ~1e-5: skfsi.shell.default_elements)",
     )
     p.add_argument(
         "--rim",
@@ -144,25 +298,55 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         help="free: the paper's pole-held cap, pressure on the concave side; "
         "clamped: the classical clamped cap, pressure on the convex side",
     )
-    p.add_argument("--E-MPa", type=float, default=1.1, help="E for the output in Pa, MPa (1.1)")
-    p.add_argument("--R-mm", type=float, default=15.0, help="R for the output in mm (15)")
+    p.add_argument(
+        "--E-MPa", type=float, default=1.1, metavar="E", help="Young's modulus, MPa (1.1)"
+    )
+    p.add_argument("--R-mm", type=float, default=15.0, metavar="R", help="shell radius, mm (15)")
     p.add_argument(
         "--plot",
         metavar="FILE",
+        type=plot_file,
         default=None,
-        help="write the dp(w) curve with shapes (PNG, PDF, SVG)",
+        help="write the dp(w) curve with shapes (PNG, PDF, SVG, ...)",
     )
 
 
 def _shell_run(args: argparse.Namespace) -> Result:
-    from .checks import in_range, positive
+    R_over_h = in_range(
+        "R/h",
+        args.R_over_h,
+        1.0 / limits.H_OVER_R_MAX,
+        1.0 / limits.H_OVER_R_MIN,
+        lo_open=False,
+        hi_open=False,
+        why="h/R must be in [skfsi.limits.H_OVER_R_MIN, H_OVER_R_MAX]: thinner is a "
+        "membrane, thicker is not a thin shell",
+    )
+    shell = Shell.from_lab(
+        args.R_mm, args.R_mm / R_over_h, args.theta_deg, args.E_MPa, args.nu, args.sc_deg
+    )
     from .shell import shell_snap
+    from .shell.model import MIN_ELEMENTS
+    from .shell.snapping import default_elements
 
-    R_over_h = in_range("R/h", args.R_over_h, 5.0, 1e5, lo_open=False, hi_open=False)
-    R_mm = positive("R", args.R_mm, " mm")
-    shell = Shell.from_lab(R_mm, R_mm / R_over_h, args.theta_deg, args.E_MPa, args.nu, args.sc_deg)
-    res = shell_snap(shell, elements=args.elements, rim=args.rim)
+    if args.elements is None:
+        n = default_elements(shell.theta, shell.h_over_R)
+        why = (
+            f"the default mesh for theta = {args.theta_deg:.6g} deg, R/h = {R_over_h:.6g} "
+            "is too large"
+        )
+    else:
+        n, why = args.elements, "the path's cost grows steeply with the elements"
+    integer(
+        "elements",
+        n,
+        MIN_ELEMENTS,
+        limits.SHELL_ELEMENTS_MAX,
+        why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
+    )
+    res = shell_snap(shell, elements=n, rim=args.rim)
     snap = res.snapping
+    w_snapped = res.w_snapped_over_R
     out: Result = {
         "theta_deg": args.theta_deg,
         "R_over_h": R_over_h,
@@ -175,66 +359,140 @@ def _shell_run(args: argparse.Namespace) -> Result:
         "prefactor": res.prefactor,
         "w_s_over_R": res.w_s_over_R,
         "bistable": res.bistable,
-        "w_snapped_over_R": res.w_snapped_over_R,
+        "w_snapped_over_R": w_snapped,
+        "R_mm": args.R_mm,
+        "h_mm": args.R_mm / R_over_h,
+        "E_MPa": args.E_MPa,
         "dp_s_Pa": res.dp_s,
+        "w_s_mm": res.w_s_over_R * args.R_mm,
+        "w_snapped_mm": None if w_snapped is None else w_snapped * args.R_mm,
         "seconds": res.seconds,
     }
     if args.plot:
         from .plot import shell_chart
 
-        shell_chart(snap, args.plot)
-        out["plot"] = args.plot
+        _write("plot", args.plot, lambda: shell_chart(snap, args.plot), out)
     return out
 
 
 # --- drag -------------------------------------------------------------------
+
+FLOW_UNITS = "flow quantities in units of Rc, Umax and mu Umax / Rc"
+
+DRAG_OUTPUTS: tuple[Output, ...] = (
+    ("delta", "", "confinement R_p / Rc"),
+    ("theta_deg", "deg", "opening of the cap (null: the flat disk)"),
+    ("h_rim", "Rc", "element size at the rim"),
+    ("gamma", "", "measured confinement factor: drag / (16 mu Umax R_p)"),
+    ("gamma_series", "", "eq. 2's series for the disk, for comparison"),
+    ("gamma_traction", "", "Gamma from integrating the traction over the obstacle"),
+    ("gamma_pressure", "", "Gamma from the pressure jump alone"),
+    ("dp", "mu Umax/Rc", "mean pressure drop across the obstacle, drag / (pi R_p^2)"),
+    ("dp_inlet_outlet", "mu Umax/Rc", "mean inlet pressure minus mean outlet pressure"),
+    ("dofs", "", "velocity and pressure unknowns"),
+    ("seconds", "s", "time of meshing and solving"),
+    ("seconds_stages", "s", "time per stage"),
+    ("vtu", "", "the mesh and fields written (with --vtu)"),
+    ("plot", "", "the chart written (with --plot)"),
+)
+
+
+def _h_rim_argument(p: argparse.ArgumentParser) -> None:
+    lo, hi = limits.H_RIM_CONVERGED
+    p.add_argument(
+        "--h-rim",
+        type=float,
+        default=None,
+        metavar="h_rim",
+        help=f"element size at the rim / Rc, in [{limits.H_RIM_MIN:g}, {limits.H_RIM_MAX:g}]; "
+        f"Gamma converges to 0.1 %% for [{lo:g}, {hi:g}] (default skfsi.mesh.MeshSpec: 5e-4)",
+    )
 
 
 def _mesh_spec(args: argparse.Namespace):
     """The flow mesh of ``--h-rim`` (default: skfsi.mesh.MeshSpec())."""
     from .mesh import MeshSpec
 
-    return MeshSpec() if args.h_rim is None else MeshSpec(h_rim=args.h_rim)
+    if args.h_rim is None:
+        return MeshSpec()
+    h = in_range(
+        "h_rim",
+        args.h_rim,
+        limits.H_RIM_MIN,
+        limits.H_RIM_MAX,
+        lo_open=False,
+        hi_open=False,
+        why="below, the thin rows at the rim stall the convergence; above, the rim is "
+        "coarser than the mesh (skfsi.limits.H_RIM_MIN/MAX)",
+    )
+    lo, hi = limits.H_RIM_CONVERGED
+    if not lo <= h <= hi:
+        _warn(
+            f"h_rim = {h:.3g} is outside [{lo:g}, {hi:g}], where the mesher converges: "
+            "Gamma is off by more than 0.1 % (delta = 0.6 disk: +0.5 % at 1e-5, -1 % at "
+            "1e-2, -7 % at 0.08; skfsi.limits.H_RIM_CONVERGED)"
+        )
+    return MeshSpec(h_rim=h)
+
+
+def _cap_theta(theta_deg: float | None) -> float | None:
+    """The cap opening flag, checked in degrees, in radians (None: the disk)."""
+    if theta_deg is None:
+        return None
+    deg = in_range(
+        "theta",
+        theta_deg,
+        0.0,
+        90.0,
+        hi_open=False,
+        unit=" deg",
+        why="the flow mesh needs r to grow along the meridian",
+    )
+    return math.radians(deg)
 
 
 def _drag_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--delta", type=float, default=0.6, help="confinement R_p / Rc (0.6)")
+    p.add_argument(
+        "--delta",
+        type=float,
+        default=0.6,
+        metavar="delta",
+        help=f"confinement R_p / Rc, in (0, {limits.DELTA_FE_MAX:g}] (0.6)",
+    )
     p.add_argument(
         "--theta-deg",
         type=float,
         default=None,
-        help="a spherical cap of this opening instead of a flat disk, deg",
+        metavar="theta",
+        help="a spherical cap of this opening, deg in (0, 90], instead of a flat disk",
     )
+    _h_rim_argument(p)
     p.add_argument(
-        "--h-rim",
-        type=float,
-        default=None,
-        help="element size at the rim / Rc (default skfsi.mesh.MeshSpec)",
+        "--vtu", metavar="FILE", type=vtu_file, default=None, help="write mesh and fields (.vtu)"
     )
-    p.add_argument("--vtu", metavar="FILE", default=None, help="write mesh and fields (VTU)")
     p.add_argument(
         "--plot",
         metavar="FILE",
+        type=plot_file,
         default=None,
         help="write streamlines over |u| and pressure contours (Fig. 1b style)",
     )
 
 
 def _drag_run(args: argparse.Namespace) -> Result:
-    import math
-
+    theta = _cap_theta(args.theta_deg)
+    spec = _mesh_spec(args)
     from . import theory
     from .flow import drag
     from .mesh import write_vtu
 
-    theta = None if args.theta_deg is None else math.radians(args.theta_deg)
-    spec = _mesh_spec(args)
     t0 = time.perf_counter()
     sol = drag(args.delta, theta, spec)
     seconds = time.perf_counter() - t0
     out: Result = {
         "delta": args.delta,
         "theta_deg": args.theta_deg,
+        "h_rim": spec.h_rim,
         "gamma": sol.gamma,
         "gamma_series": theory.gamma(args.delta),
         "gamma_traction": sol.drag_traction / (16 * args.delta),
@@ -246,59 +504,89 @@ def _drag_run(args: argparse.Namespace) -> Result:
         "seconds_stages": sol.seconds,
     }
     if args.vtu:
-        write_vtu(
-            args.vtu,
-            sol.tube,
-            {
-                "u_x": sol.u[sol.basis_u.nodal_dofs[0]],
-                "u_r": sol.u[sol.basis_u.nodal_dofs[1]],
-                "p": sol.p,
-            },
-        )
-        out["vtu"] = args.vtu
+        fields = {
+            "u_x": sol.u[sol.basis_u.nodal_dofs[0]],
+            "u_r": sol.u[sol.basis_u.nodal_dofs[1]],
+            "p": sol.p,
+        }
+        _write("vtu", args.vtu, lambda: write_vtu(args.vtu, sol.tube, fields), out)
     if args.plot:
         from .plot import flow_chart
 
-        flow_chart(sol, args.plot)
-        out["plot"] = args.plot
+        _write("plot", args.plot, lambda: flow_chart(sol, args.plot), out)
     return out
 
 
 # --- valve ------------------------------------------------------------------
 
+VALVE_OUTPUTS: tuple[Output, ...] = (
+    ("xi", "", "inner tube radius ratio Ri / Rc (the cap's rim sits on it)"),
+    ("theta_deg", "deg", "opening of the rigid cap"),
+    ("L", "Rc", "inner tube length"),
+    ("S_bar", "", "jump of the pressure drop per length, snapped minus open / (mu Umax/Rc^2)"),
+    ("S_bar_theory", "", "eq. 4 (corrected): the fully developed jump per length"),
+    ("entrance", "mu Umax/Rc", "(S_bar - S_bar_theory) L: the part that does not grow with L"),
+    ("dp_before", "mu Umax/Rc", "inlet-to-outlet pressure drop with the open cap"),
+    ("dp_after", "mu Umax/Rc", "pressure drop with the inverted cap closing the inner tube"),
+    ("dofs", "", "velocity and pressure unknowns of the larger solve"),
+    ("seconds", "s", "time of the two solves"),
+)
+
 
 def _valve_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--xi", type=float, default=0.76, help="inner tube radius ratio Ri/Rc (0.76)")
+    p.add_argument(
+        "--xi",
+        type=float,
+        default=0.76,
+        metavar="xi",
+        help=f"inner tube radius ratio Ri/Rc, in [{limits.XI_VALVE_MIN:g}, "
+        f"{limits.XI_VALVE_MAX:g}] (0.76)",
+    )
     p.add_argument(
         "--theta-deg",
         type=float,
         default=53.0,
-        help="opening of the rigid cap, deg (53, the paper's shell for xi = 0.76)",
+        metavar="theta",
+        help="opening of the rigid cap, deg in (0, 90] (53, the paper's shell for xi = 0.76)",
     )
-    p.add_argument("--L", type=float, default=10.0, help="inner tube length / Rc (10)")
-    p.add_argument("--h-rim", type=float, default=None, help="element size at the rim / Rc")
+    p.add_argument(
+        "--L",
+        type=float,
+        default=10.0,
+        metavar="L",
+        help=f"inner tube length / Rc, in (0, {limits.L_VALVE_MAX:g}] (10)",
+    )
+    _h_rim_argument(p)
 
 
 def _valve_run(args: argparse.Namespace) -> Result:
-    import math
-
+    theta = _cap_theta(args.theta_deg)
+    spec = _mesh_spec(args)
     from . import theory
     from .flow import valve
 
-    spec = _mesh_spec(args)
-    res = valve(args.xi, math.radians(args.theta_deg), args.L, spec)
+    res = valve(args.xi, theta, args.L, spec)
     out: Result = res.as_dict()
     out["theta_deg"] = args.theta_deg
     del out["theta"]
     # the comparison with eq. 4 is the caller's: the flow solver does not grade itself
-    out["S_bar_theory"] = theory.valve_S_bar(res.xi)
-    out["entrance"] = (res.S_bar - out["S_bar_theory"]) * res.L
+    s_th = theory.valve_S_bar(res.xi)
+    out["S_bar_theory"] = s_th
+    out["entrance"] = (res.S_bar - s_th) * res.L
+    if abs(res.S_bar - s_th) > 0.1 * s_th:
+        _warn(
+            f"S_bar = {res.S_bar:.4g} over this L = {res.L:g} tube is "
+            f"{100 * abs(res.S_bar / s_th - 1):.0f} % off eq. 4's {s_th:.4g}: the part that "
+            f"does not grow with L (entrance = {out['entrance']:.3g} mu Umax / Rc: the two "
+            "caps' different drag and the tube's ends) dominates; S_bar tends to eq. 4 for "
+            f"L >> {abs(out['entrance']) / s_th:.3g}"
+        )
     return out
 
 
-Command = tuple[
-    str, str, Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], Result]
-]
+# --- the table of commands ------------------------------------------------------------
+
+Command = tuple[Any, ...]  # (name, help, add_arguments, run[, outputs])
 
 COMMANDS: list[Command] = [
     (
@@ -306,26 +594,45 @@ COMMANDS: list[Command] = [
         "closed-form groups and critical flow rate of a scene (microseconds)",
         _theory_arguments,
         _theory_run,
+        THEORY_OUTPUTS,
     ),
     (
         "shell",
         "snapping pressure of the cap under uniform live pressure (milliseconds)",
         _shell_arguments,
         _shell_run,
+        SHELL_OUTPUTS,
     ),
     (
         "drag",
         "drag and mean pressure drop of a rigid disk or cap in Poiseuille flow (Stokes FE)",
         _drag_arguments,
         _drag_run,
+        DRAG_OUTPUTS,
     ),
     (
         "valve",
         "pressure-drop jump S of the coaxial snapping valve, rigid caps (Stokes FE)",
         _valve_arguments,
         _valve_run,
+        VALVE_OUTPUTS,
     ),
 ]
+
+
+def _outputs(entry: Command) -> tuple[Output, ...]:
+    return tuple(entry[4]) if len(entry) > 4 else ()
+
+
+def _epilog(outputs: Sequence[Output]) -> str | None:
+    if not outputs:
+        return None
+    width = max(len(k) for k, _, _ in outputs)
+    lines = ["output (JSON keys with --json; the same as a report without; [unit]):"]
+    for key, unit, meaning in outputs:
+        lines.append(f"  {key:<{width}}  [{unit or '-'}] {meaning}")
+    lines.append(f"  {'warnings':<{width}}  [-] the warnings, also printed on stderr")
+    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -337,46 +644,91 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"skfsi {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name, help_, add_arguments, run in COMMANDS:
-        p = sub.add_parser(name, help=help_, description=help_)
+    for entry in COMMANDS:
+        name, help_, add_arguments, run = entry[:4]
+        outputs = _outputs(entry)
+        p = sub.add_parser(
+            name,
+            help=help_,
+            description=help_,
+            epilog=_epilog(outputs),
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         p.add_argument("--json", action="store_true", help="print one JSON object")
         add_arguments(p)
-        p.set_defaults(run=run)
+        p.set_defaults(run=run, outputs=outputs, help_=help_)
     return parser
 
 
+# --- printing ---------------------------------------------------------------------------
+
+
+def _finite(value: Any, key: str, notes: list[str]) -> Any:
+    """``value`` with numpy scalars made Python and non-finite floats made None (noted)."""
+    if isinstance(value, dict):
+        return {k: _finite(v, f"{key}.{k}", notes) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v, f"{key}[{i}]", notes) for i, v in enumerate(value)]
+    if hasattr(value, "item") and not isinstance(value, str):  # numpy scalar
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        notes.append(f"{key} = {value} is not a finite number and is reported as null")
+        return None
+    return value
+
+
 def _format(value: Any) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if value is None:
+        return "n/a"
     if isinstance(value, float):
-        return f"{value:.6g}"
+        return f"{value:.4g}"
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_format(v)}" for k, v in value.items())
     return str(value)
 
 
-def _print_table(result: Result) -> None:
-    width = max(len(k) for k in result)
-    for key, value in result.items():
-        if key == "warnings":
-            continue
-        print(f"{key:<{width}}  {_format(value)}")
+def _print_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
+    print(f"skfsi {title}")
+    known = {k: (u, m) for k, u, m in outputs}
+    keys = [k for k, _, _ in outputs if k in result]
+    keys += [k for k in result if k not in known and k != "warnings"]
+    values = {k: _format(result[k]) for k in keys}
+    wk = max(len(k) for k in keys)
+    wv = min(max(len(v) for v in values.values()), 14)
+    wu = max((len(known[k][0]) for k in keys if k in known), default=0)
+    for k in keys:
+        unit, meaning = known.get(k, ("", ""))
+        line = f"  {k:<{wk}}  {values[k]:>{wv}} {unit:<{wu}}  {meaning}"
+        print(line.rstrip())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse: --help, --version, or one-line usage errors
+        return exc.code if isinstance(exc.code, int) else 2
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             result = args.run(args)
-        except (ValueError, ArithmeticError) as exc:
-            # ArithmeticError covers skfsi's ConvergenceError and float overflows.
-            print(f"skfsi: error: {exc}", file=sys.stderr)
+        except (ValueError, ConvergenceError) as exc:
+            # Bad input and solvers that do not converge; anything else is a bug.
+            message = " ".join(str(exc).split())
+            print(f"skfsi: error: {message}", file=sys.stderr)
             return 2
-    messages = [str(w.message) for w in caught if w.category.__module__.startswith("skfsi")]
+    messages = [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
+    notes: list[str] = []
+    result = {k: _finite(v, k, notes) for k, v in result.items()}
+    messages += notes
     for m in messages:
         print(f"skfsi: warning: {m}", file=sys.stderr)
     if args.json:
         result["warnings"] = messages
-        print(json.dumps(result, default=str))
+        print(json.dumps(result, allow_nan=False))
     else:
-        _print_table(result)
+        _print_report(f"{args.command}: {args.help_}", result, args.outputs)
     return 0
 
 

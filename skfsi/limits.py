@@ -9,6 +9,8 @@ never turns into a hang or a memory blow-up.
 
 from __future__ import annotations
 
+import math
+
 __all__ = [
     "H_OVER_R_MIN",
     "H_OVER_R_MAX",
@@ -16,7 +18,24 @@ __all__ = [
     "STOKES_RE_LIMIT",
     "BISTABILITY_THRESHOLD",
     "bistability_threshold",
+    "MAGNITUDE_MIN",
+    "MAGNITUDE_MAX",
     "DELTA_FE_MAX",
+    "DELTA_SERIES_MAX",
+    "SERIES_TOLERANCE",
+    "DELTA_SERIES_WARN",
+    "PREFACTOR_MAX",
+    "XI_VALVE_MIN",
+    "XI_VALVE_MAX",
+    "L_VALVE_MAX",
+    "H_RIM_MIN",
+    "H_RIM_MAX",
+    "H_RIM_CONVERGED",
+    "FLOW_DOFS_MAX",
+    "SHELL_ELEMENTS_MAX",
+    "graded_count",
+    "flow_mesh_size",
+    "check_flow_size",
 ]
 
 #: Smallest h/R accepted: thinner shells are membranes, and their bending stiffness
@@ -34,11 +53,144 @@ STOKES_RE_LIMIT = 2.0
 #: measured with skfsi's shell model (``validation/shell_benchmarks.py``, independent of
 #: h/R): 3.31 for nu = 0.5 and 3.01 for nu = 0.3. The paper quotes 3.1.
 BISTABILITY_THRESHOLD = 3.31
-#: Largest confinement of the flow models: the converged FE Gamma table and the flow
-#: meshes stop here (the gap 1 - delta is then 1/20 of the tube radius).
+
+# --- magnitudes ---------------------------------------------------------------------
+
+#: Every dimensional input (a length, modulus, viscosity, density, speed, flow rate) must
+#: lie in [MAGNITUDE_MIN, MAGNITUDE_MAX] in the unit it is given in. The scene's groups
+#: are products of at most five such factors (E h^3, mu Umax R^2 / Bbar, ...), so within
+#: these bounds none of them can overflow or underflow double precision (1e+-308):
+#: an input such as ``--Rc-mm 1e300`` is refused by name instead of failing in ``Rc**2``.
+MAGNITUDE_MIN = 1e-30
+MAGNITUDE_MAX = 1e30
+
+# --- confinement delta = R sin(theta) / Rc, per model --------------------------------
+
+#: Largest confinement of the flow models (``skfsi drag``, ``skfsi valve``, whose cap rim
+#: sits at delta = xi) and of the converged FE Gamma table ``theory.GAMMA_FE``: the flow
+#: meshes stop here (the gap 1 - delta is then 1/20 of the tube radius). Above it
+#: ``theory.predict`` reports ``gamma_fe`` and ``F_fe`` as None (null in JSON) and warns.
 DELTA_FE_MAX = 0.95
+#: Relative shortfall of eq. 2's drag series against the converged FE Gamma above which
+#: ``theory.predict`` warns.
+SERIES_TOLERANCE = 0.05
+#: The delta at which the series falls SERIES_TOLERANCE below the FE table (from
+#: ``theory.GAMMA_FE``; ``tests/test_theory.py`` recomputes it): -2.7 % at 0.6, -5.9 % at
+#: 0.7, -28 % at 0.95.
+DELTA_SERIES_WARN = 0.679
+#: Largest confinement accepted by the closed form at all. Beyond the FE table the series
+#: is unverified and already 28 % low at 0.95; as delta -> 1 its (1 - delta)^-2 diverges
+#: (4e31 at delta = 1 - 1e-16) and the gap of 1 % of Rc is a lubrication problem the
+#: series does not describe: a Q_cr from it would be a silent wrong number.
+DELTA_SERIES_MAX = 0.99
+
+#: Largest snapping prefactor c in dp_s = c theta dp_b accepted: the measured table
+#: (bistable shells, ``skfsi/data/snap_prefactor.csv``) spans 0.159-0.533 and the paper's
+#: Fig. 2c 0.09-0.25; c = 10 is already twenty times the largest measured value.
+PREFACTOR_MAX = 10.0
+
+# --- the coaxial valve (``skfsi valve``) ----------------------------------------------
+
+#: Smallest xi = Ri / Rc of the FE valve. The jump S L is then 1e-5 of the pressure drop,
+#: and the FE per-length jump (two tube lengths, L = 10 and 20, default mesh) misses
+#: eq. 4 by 4 % at xi = 0.1, 15 % at 0.05 and 83 % at 0.02 (1.5 % at 0.15, 0.1 % at 0.3):
+#: below 0.1 the mesh does not resolve S. Measured with ``skfsi.flow.valve`` at a 53 deg
+#: cap, commit a5fb39b.
+XI_VALVE_MIN = 0.1
+#: Largest xi of the FE valve: the cap's rim sits on the inner tube, so delta = xi.
+XI_VALVE_MAX = DELTA_FE_MAX
+#: Longest inner tube / Rc. The entrance part of S_bar is then below 0.01 % of S at any
+#: xi >= 0.5 (S_bar at xi = 0.95: 24605.9, 24608.2, 24609.0 for L = 10, 30, 100), and
+#: L = 100 at xi = 0.95 is 2.1e5 dofs, 14 s, 1.3 GB (L = 300: 5.5e5 dofs, 68 s, 4 GB).
+L_VALVE_MAX = 100.0
+
+# --- the flow mesh (``--h-rim``) --------------------------------------------------------
+
+#: Range of the element size at the rim / Rc accepted by the flow commands. Below 1e-5
+#: the thin rows next to the rim row stall the convergence and the error grows; above
+#: 0.08 the rim is coarser than the mesh's largest element (``MeshSpec.h_max``).
+H_RIM_MIN = 1e-5
+H_RIM_MAX = 0.08
+#: The h_rim range in which the default mesher converges: the delta = 0.6 disk's Gamma is
+#: within 0.1 % of the converged ``theory.GAMMA_FE`` (5.403421). Measured (structured
+#: mesher, commit a5fb39b): +0.52 % at 1e-5, +0.22 % at 3e-5, +0.083 % at 1e-4, +0.034 %
+#: at 2e-4, -0.019 % at 5e-4 (default), -0.067 % at 1e-3, -0.16 % at 2e-3, -0.98 % at
+#: 1e-2, -7.4 % at 0.08. Outside it the commands warn.
+H_RIM_CONVERGED = (1e-4, 1e-3)
+
+# --- problem sizes --------------------------------------------------------------------
+
+#: Largest Taylor-Hood system (velocity + pressure dofs) a flow command builds. Measured on
+#: 2 cores / 24 GB (SuperLU): 5.6e4 dofs 0.4 GB, 2.1e5 dofs 1.3 GB and ~7 s per solve,
+#: 5.5e5 dofs 4 GB and ~34 s per solve. 2.5e5 keeps one command under ~2 GB and ~20 s.
+FLOW_DOFS_MAX = 250_000
+#: Most shell elements ``skfsi shell`` builds (given by ``--elements`` or by the default
+#: mesh, which grows like theta / sqrt(h/R): 2484 at theta = 90 deg, h/R = 1e-5).
+#: Measured (theta 60 deg, R/h 50, 2 cores): 100 elements 1.4 s, 200 2.8 s, 400 3.9 s
+#: and 0.2 GB, 800 64 s and 0.4 GB; 2000 take 6 min and 1.7 GB.
+SHELL_ELEMENTS_MAX = 400
 
 
 def bistability_threshold(nu: float) -> float:
     """Measured bistability threshold of theta / sqrt(h/R) (linear in nu through 0.3 and 0.5)."""
     return 3.01 + (BISTABILITY_THRESHOLD - 3.01) * (nu - 0.3) / 0.2
+
+
+def graded_count(length: float, h0: float, growth: float, h_max: float) -> float:
+    """Elements covering ``length`` with sizes h0 growth^k capped at h_max (closed form).
+
+    No loop and no array: it is safe for any finite input, e.g. a tube 1e300 long.
+    """
+    if length <= h0:
+        return 1.0
+    k = max(0.0, math.log(h_max / h0) / math.log(growth))  # steps until the cap
+    covered = h0 * (growth**k - 1.0) / (growth - 1.0)
+    if length <= covered:
+        return math.log1p(length * (growth - 1.0) / h0) / math.log(growth)
+    return k + (length - covered) / h_max
+
+
+def flow_mesh_size(
+    rim_radius: float,
+    curve_length: float,
+    spec: object,
+    inner_length: float | None = None,
+    inner_offset: float = 0.0,
+) -> tuple[float, float]:
+    """Estimated (triangles, Taylor-Hood dofs) of a flow mesh, before it is built.
+
+    Lengths in Rc: ``rim_radius`` is the obstacle's rim radius (delta, or xi for the
+    valve), ``curve_length`` its meridian's length, ``inner_length`` the inner tube's
+    length (the valve) or None and ``inner_offset`` the distance from the obstacle's
+    upstream end to the inner tube's start; ``spec`` a :class:`skfsi.mesh.MeshSpec`. It counts the
+    rows of the obstacle's grid column and the columns of the graded rows like the
+    structured mesher does (``tests/test_cli.py`` checks it against built meshes): the
+    triangles are ~2 rows x columns, the P2-P1 dofs ~9 per vertex.
+    """
+    h, g, hmax = spec.h_rim, spec.growth, spec.h_max
+    gap = max(1.0 - rim_radius, 1e-300)
+    rows = graded_count(curve_length, h, g, hmax) + graded_count(gap, min(h, gap / 4), g, hmax)
+    far = max(spec.L_in, spec.L_out)
+    n_x = graded_count(far, h, g, far)  # each block's rows grow from h_rim at the column
+    cols = n_x
+    if inner_length is None:
+        cols += n_x
+    else:
+        along = 4.0 * gap  # the mesher's MAX_ALONG_TUBE (1 - Ri)
+        cols += 2.0 * graded_count(inner_length / 2.0, h, g, along) + graded_count(
+            spec.L_out, h, g, spec.L_out
+        )
+        if inner_offset > 0.0:  # graded from both ends between the obstacle and the tube
+            cols += 2.0 * graded_count(inner_offset / 2.0, h, g, inner_offset / 2.0)
+    vertices = (rows + 1.0) * (cols + 2.0)
+    return 2.0 * rows * cols, 9.0 * vertices
+
+
+def check_flow_size(what: str, dofs: float) -> None:
+    """Refuse a flow problem estimated above :data:`FLOW_DOFS_MAX`; ``what`` names its inputs."""
+    if not dofs <= FLOW_DOFS_MAX:
+        raise ValueError(
+            f"{what}: the flow mesh would have ~{dofs:.2g} dofs, above the limit "
+            f"FLOW_DOFS_MAX = {FLOW_DOFS_MAX:.3g} (~2 GB and ~20 s on 2 cores; "
+            "skfsi.limits): choose a shorter tube or a coarser --h-rim"
+        )

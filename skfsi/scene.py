@@ -23,6 +23,8 @@ from .limits import (
     BISTABILITY_THRESHOLD,
     H_OVER_R_MAX,
     H_OVER_R_MIN,
+    MAGNITUDE_MAX,
+    MAGNITUDE_MIN,
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
     bistability_threshold,
@@ -47,6 +49,25 @@ __all__ = [
 
 def _warn(message: str) -> None:
     warnings.warn(message, SkfsiWarning, stacklevel=3)
+
+
+def _magnitude(name: str, value: object, unit: str) -> float:
+    """A dimensional input: positive, and within ``skfsi.limits.MAGNITUDE_MIN/MAX``.
+
+    Checked in the unit the caller gave (mm for ``from_lab``), before any arithmetic, so
+    that an extreme value is refused by name rather than overflowing in ``Rc**2``.
+    """
+    x = positive(name, value, unit)
+    return in_range(
+        name,
+        x,
+        MAGNITUDE_MIN,
+        MAGNITUDE_MAX,
+        lo_open=False,
+        hi_open=False,
+        unit=unit,
+        why="beyond the magnitudes whose products double precision holds (skfsi.limits)",
+    )
 
 
 @dataclass(frozen=True)
@@ -77,8 +98,8 @@ class Shell:
     s_c: float = 0.0
 
     def __post_init__(self) -> None:
-        R = positive("R", self.R, " m")
-        h = positive("h", self.h, " m")
+        R = _magnitude("R", self.R, " m")
+        h = _magnitude("h", self.h, " m")
         in_range(
             "h/R",
             h / R,
@@ -90,7 +111,7 @@ class Shell:
         )
         theta = in_range("theta", self.theta, 0.0, math.pi, unit=" rad", hi_text="pi")
         in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
-        positive("E", self.E, " Pa")
+        _magnitude("E", self.E, " Pa")
         in_range(
             "s_c", self.s_c, 0.0, theta, lo_open=False, unit=" rad", hi_text=f"theta = {theta:.6g}"
         )
@@ -122,10 +143,10 @@ class Shell:
     ) -> Shell:
         """Build a shell from lab units: mm, deg, MPa."""
         return cls(
-            R=positive("R", R_mm, " mm") * MM,
-            h=positive("h", h_mm, " mm") * MM,
+            R=_magnitude("R", R_mm, " mm") * MM,
+            h=_magnitude("h", h_mm, " mm") * MM,
             theta=math.radians(in_range("theta", theta_deg, 0.0, 180.0, unit=" deg")),
-            E=positive("E", E_MPa, " MPa") * MPA,
+            E=_magnitude("E", E_MPa, " MPa") * MPA,
             nu=nu,
             s_c=math.radians(
                 in_range(
@@ -173,11 +194,11 @@ class Channel:
     Rc: float
 
     def __post_init__(self) -> None:
-        positive("Rc", self.Rc, " m")
+        _magnitude("Rc", self.Rc, " m")
 
     @classmethod
     def from_lab(cls, Rc_mm: float) -> Channel:
-        return cls(Rc=positive("Rc", Rc_mm, " mm") * MM)
+        return cls(Rc=_magnitude("Rc", Rc_mm, " mm") * MM)
 
     @property
     def area(self) -> float:
@@ -193,8 +214,8 @@ class Fluid:
     rho: float = 970.0
 
     def __post_init__(self) -> None:
-        positive("mu", self.mu, " Pa s")
-        positive("rho", self.rho, " kg/m^3")
+        _magnitude("mu", self.mu, " Pa s")
+        _magnitude("rho", self.rho, " kg/m^3")
 
 
 @dataclass(frozen=True)
@@ -208,17 +229,17 @@ class Flow:
     Umax: float
 
     def __post_init__(self) -> None:
-        positive("Umax", self.Umax, " m/s")
+        _magnitude("Umax", self.Umax, " m/s")
 
     @classmethod
     def from_Q(cls, Q: float, channel: Channel) -> Flow:
         """From the flow rate ``Q`` in m^3/s: Umax = 2 Q / (pi Rc^2)."""
-        return cls(Umax=2.0 * positive("Q", Q, " m^3/s") / channel.area)
+        return cls(Umax=2.0 * _magnitude("Q", Q, " m^3/s") / channel.area)
 
     @classmethod
     def from_lab(cls, Q_ml_min: float, channel: Channel) -> Flow:
         """From the flow rate in mL/min."""
-        return cls.from_Q(positive("Q", Q_ml_min, " mL/min") * ML_PER_MIN, channel)
+        return cls.from_Q(_magnitude("Q", Q_ml_min, " mL/min") * ML_PER_MIN, channel)
 
     def Q(self, channel: Channel) -> float:
         """Flow rate in m^3/s through ``channel``."""
@@ -237,8 +258,8 @@ class InnerTube:
     length: float
 
     def __post_init__(self) -> None:
-        positive("Ri", self.Ri, " m")
-        positive("length", self.length, " m")
+        _magnitude("Ri", self.Ri, " m")
+        _magnitude("length", self.length, " m")
 
     @classmethod
     def from_xi(cls, xi: float, channel: Channel, length: float) -> InnerTube:

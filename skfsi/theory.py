@@ -31,6 +31,12 @@ from importlib import resources
 import numpy as np
 
 from .checks import SkfsiWarning, in_range, positive
+from .limits import (
+    DELTA_FE_MAX,
+    DELTA_SERIES_MAX,
+    PREFACTOR_MAX,
+    SERIES_TOLERANCE,
+)
 from .scales import ML_PER_MIN
 from .scene import Scene
 
@@ -62,12 +68,15 @@ __all__ = [
 VAN_DYKE_D: tuple[float, ...] = (1.0, -2.137e-1, 6.183e-1, -2.357e-2, 1.989e-1, -1.000e-1)
 
 #: Prefactor c of the snapping-pressure law dp_s = c theta dp_b, measured with skfsi's
-#: shell model (``validation/prefactor_table.py``): the median over the 41 bistable
-#: shells of the paper's experimental range (theta 25-90 deg, h/R 0.01-0.03) is 0.198
-#: (mean 0.229, range 0.145-0.516). The paper's Fig. 2c gives 0.16 (range 0.09-0.25):
-#: c is not constant but falls with h/R and rises steeply for theta > 70 deg, where
-#: dp_s ~ (h/R)^1.5 rather than Zoelly's (h/R)^2. :func:`snap_prefactor` interpolates
-#: the measured table instead.
+#: shell model (``validation/prefactor_table.py``, ``skfsi/data/snap_prefactor.csv``): over
+#: the 41 bistable shells of the table in the paper's experimental range (theta 25-90 deg,
+#: h/R 0.01-0.03) the median is 0.198 (mean 0.229, range 0.159-0.533). The paper's
+#: Fig. 2c gives 0.16 (range 0.09-0.25). c is not constant: it falls with h/R, so that
+#: dp_s ~ (h/R)^n with n below Zoelly's 2 everywhere (n from the table's h/R = 0.01 and
+#: 0.033 columns: 1.73-1.80 for theta 35-70 deg, 1.71 at 80, 1.65 at 85, 1.55 at 90 deg;
+#: ~1.5 only near 90 deg), and it rises steeply with theta above 70 deg (0.23 at 70,
+#: 0.53 at 90 deg for h/R = 0.01). ``tests/test_theory.py`` recomputes these numbers
+#: from the table. :func:`snap_prefactor` interpolates the measured table instead.
 SNAP_PREFACTOR = 0.20
 
 #: The paper's average prefactor (Fig. 2c).
@@ -139,18 +148,53 @@ def gamma_fe(delta: float) -> float:
     0.8 and 28 % at 0.95. Defined for delta in [0, 0.95].
     """
     delta = in_range(
-        "delta", delta, 0.0, 0.95, lo_open=False, hi_open=False, why="outside the FE table"
+        "delta",
+        delta,
+        0.0,
+        DELTA_FE_MAX,
+        lo_open=False,
+        hi_open=False,
+        why="outside the converged FE table",
     )
-    return float(gamma(delta) * np.exp(_gamma_fe_ratio()(delta)))
+    knots, coef = _gamma_fe_ratio()
+    i = min(int(np.searchsorted(knots, delta, side="right")) - 1, knots.size - 2)
+    t = delta - knots[i]
+    a, b, c, d = coef[i]
+    return float(gamma(delta) * math.exp(a + t * (b + t * (c + t * d))))
 
 
 @functools.cache
-def _gamma_fe_ratio():
-    """Spline of log(Gamma_FE / Gamma_series) through the table, built once."""
-    from scipy.interpolate import CubicSpline
+def _gamma_fe_ratio() -> tuple[np.ndarray, np.ndarray]:
+    """Not-a-knot cubic spline of log(Gamma_FE / Gamma_series) through the table.
 
-    d, g = np.array(GAMMA_FE).T
-    return CubicSpline(d, np.log(g / gamma(d)))
+    The same spline as ``scipy.interpolate.CubicSpline`` (checked in the tests), built
+    with numpy alone: importing scipy.interpolate would cost ``skfsi theory`` 0.4 s.
+    Returns the knots and, per interval, the coefficients of ``a + b t + c t^2 + d t^3``.
+    """
+    x, g = np.array(GAMMA_FE).T
+    y = np.log(g / gamma(x))
+    n = x.size - 1
+    hx = np.diff(x)
+    A = np.zeros((4 * n, 4 * n))
+    rhs = np.zeros(4 * n)
+    row = 0
+    for i in range(n):  # interpolation at both ends of each interval
+        A[row, 4 * i] = 1.0
+        rhs[row] = y[i]
+        A[row + 1, 4 * i : 4 * i + 4] = [1.0, hx[i], hx[i] ** 2, hx[i] ** 3]
+        rhs[row + 1] = y[i + 1]
+        row += 2
+    for i in range(n - 1):  # C1 and C2 at the interior knots
+        A[row, 4 * i + 1 : 4 * i + 4] = [1.0, 2 * hx[i], 3 * hx[i] ** 2]
+        A[row, 4 * i + 5] = -1.0
+        A[row + 1, 4 * i + 2 : 4 * i + 4] = [2.0, 6 * hx[i]]
+        A[row + 1, 4 * i + 6] = -2.0
+        row += 2
+    for i in (0, n - 2):  # not-a-knot: C3 at the second and the last-but-one knot
+        A[row, 4 * i + 3] = 1.0
+        A[row, 4 * i + 7] = -1.0
+        row += 1
+    return x, np.linalg.solve(A, rhs).reshape(n, 4)
 
 
 def drag_w(mu: float, Umax: float, R_p: float, delta: float) -> float:
@@ -190,7 +234,33 @@ def dp_s(
     place of dp_b, which is dimensionally wrong). ``c`` is ``prefactor``.
     """
     theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
-    return positive("prefactor", prefactor) * theta * dp_b(E, h, R, nu)
+    return _prefactor_value(prefactor) * theta * dp_b(E, h, R, nu)
+
+
+def _prefactor_value(prefactor: object) -> float:
+    """A number in (0, PREFACTOR_MAX] (``skfsi.limits``), or ``ValueError`` naming it."""
+    return in_range(
+        "prefactor",
+        prefactor,
+        0.0,
+        PREFACTOR_MAX,
+        hi_open=False,
+        why="the measured table spans 0.159-0.533 (skfsi.limits.PREFACTOR_MAX)",
+    )
+
+
+def _series_delta(delta: float) -> float:
+    """delta in [0, DELTA_SERIES_MAX], the range where eq. 2's series is used at all."""
+    return in_range(
+        "delta",
+        delta,
+        0.0,
+        DELTA_SERIES_MAX,
+        lo_open=False,
+        hi_open=False,
+        why="the confinement R sin(theta) / Rc is beyond eq. 2's drag series, which is "
+        "28 % low already at 0.95 and diverges as delta -> 1 (skfsi.limits.DELTA_SERIES_MAX)",
+    )
 
 
 @functools.cache
@@ -293,7 +363,8 @@ def critical_cauchy(
     """
     theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
     h_over_R = in_range("h/R", h_over_R, 0.0, 1.0)
-    c = positive("prefactor", prefactor)
+    c = _prefactor_value(prefactor)
+    _series_delta(delta)
     dp_s_scaled = c * theta / h_over_R  # dp_s / p*
     dp_w_per_cauchy = 16.0 * gamma(delta) / (math.pi * math.sin(theta))  # dp_W / (C_Y p*)
     return dp_s_scaled / dp_w_per_cauchy
@@ -389,8 +460,9 @@ def cauchy_uncertainty(
 class TheoryResult:
     """Closed-form prediction for one scene (SI units; ``Q_cr_ml_min`` in mL/min).
 
-    ``gamma_fe`` and ``F_fe`` replace eq. 2's series by the converged FE Gamma (NaN above
-    delta = 0.95); ``F``, ``Q_cr`` and ``Umax_cr`` follow the paper's closed form.
+    ``gamma_fe`` and ``F_fe`` replace eq. 2's series by the converged FE Gamma; they are
+    None above ``skfsi.limits.DELTA_FE_MAX`` = 0.95, where the FE table stops (and
+    :func:`predict` warns). ``F``, ``Q_cr`` and ``Umax_cr`` follow the paper's closed form.
     """
 
     Umax: float
@@ -401,33 +473,60 @@ class TheoryResult:
     h_over_R: float
     bistability: float
     gamma: float
-    gamma_fe: float
+    gamma_fe: float | None
     dp_w: float
     dp_b: float
     dp_s: float
     prefactor: float
     F: float
-    F_fe: float
+    F_fe: float | None
     Umax_cr: float
     Q_cr: float
     Q_cr_ml_min: float
     snaps: bool
 
-    def as_dict(self) -> dict[str, float | bool]:
+    def as_dict(self) -> dict[str, float | bool | None]:
         return dict(self.__dict__)
 
 
-def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
-    """Closed-form snapping prediction for ``scene``."""
+def predict(scene: Scene, prefactor: float | str = SNAP_PREFACTOR) -> TheoryResult:
+    """Closed-form snapping prediction for ``scene``.
+
+    ``prefactor`` is ``c`` in ``dp_s = c theta dp_b``: a number in (0, 10], or ``"table"``
+    for the measured :func:`snap_prefactor` of the scene's shell (as ``skfsi theory
+    --prefactor table``). The confinement must be within ``skfsi.limits.DELTA_SERIES_MAX``
+    (0.99); above ``DELTA_SERIES_WARN`` (0.68) the series is more than 5 % low and this
+    warns, above ``DELTA_FE_MAX`` (0.95) ``gamma_fe`` and ``F_fe`` are None.
+    """
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
     sh = scene.shell
-    F = critical_cauchy(sh.theta, scene.delta, sh.h_over_R, prefactor)
-    g = gamma(scene.delta)
-    g_fe = gamma_fe(scene.delta) if scene.delta <= 0.95 else float("nan")
-    if g_fe / g - 1 > 0.05:
+    if isinstance(prefactor, str):
+        if prefactor != "table":
+            raise ValueError(f"prefactor = {prefactor!r} must be a number or 'table'")
+        prefactor = snap_prefactor(sh.theta, sh.h_over_R)
+    prefactor = _prefactor_value(prefactor)
+    delta = _series_delta(scene.delta)
+    F = critical_cauchy(sh.theta, delta, sh.h_over_R, prefactor)
+    g = gamma(delta)
+    g_fe: float | None = None
+    F_fe: float | None = None
+    if delta <= DELTA_FE_MAX:
+        g_fe = gamma_fe(delta)
+        F_fe = F * g / g_fe
+        if 1.0 - g / g_fe > SERIES_TOLERANCE:
+            warnings.warn(
+                f"delta = {delta:.3g}: eq. 2's series underestimates the disk's "
+                f"drag by {100 * (1 - g / g_fe):.1f} % (converged FE); F_fe uses the FE "
+                "value",
+                SkfsiWarning,
+                stacklevel=2,
+            )
+    else:
         warnings.warn(
-            f"delta = {scene.delta:.3g}: eq. 2's series underestimates the disk's "
-            f"drag by {100 * (g_fe / g - 1):.1f} % (converged FE); F_fe uses the FE "
-            "value",
+            f"delta = {delta:.3g} is above the converged FE table (delta <= {DELTA_FE_MAX}): "
+            "gamma_fe and F_fe are not available (null), and eq. 2's series, 28 % low "
+            "already at 0.95, is unverified here",
             SkfsiWarning,
             stacklevel=2,
         )
@@ -438,17 +537,17 @@ def predict(scene: Scene, prefactor: float = SNAP_PREFACTOR) -> TheoryResult:
         Q=scene.Q,
         Re=scene.reynolds,
         cauchy=scene.cauchy,
-        delta=scene.delta,
+        delta=delta,
         h_over_R=sh.h_over_R,
         bistability=sh.bistability,
         gamma=g,
         gamma_fe=g_fe,
-        dp_w=dp_w(scene.fluid.mu, scene.flow.Umax, sh.R_p, scene.delta),
+        dp_w=dp_w(scene.fluid.mu, scene.flow.Umax, sh.R_p, delta),
         dp_b=dp_b(sh.E, sh.h, sh.R, sh.nu),
         dp_s=dp_s(sh.theta, sh.E, sh.h, sh.R, sh.nu, prefactor),
         prefactor=prefactor,
         F=F,
-        F_fe=F * g / g_fe,
+        F_fe=F_fe,
         Umax_cr=Umax_cr,
         Q_cr=Q_cr,
         Q_cr_ml_min=Q_cr / ML_PER_MIN,

@@ -6,8 +6,16 @@ import math
 import time
 from dataclasses import dataclass
 
-from ..checks import in_range, positive
+from ..checks import in_range
 from ..geometry import cap, inverted_cap, obstacle_curve
+from ..limits import (
+    DELTA_FE_MAX,
+    L_VALVE_MAX,
+    XI_VALVE_MAX,
+    XI_VALVE_MIN,
+    check_flow_size,
+    flow_mesh_size,
+)
 from ..mesh import InnerWall, MeshSpec, tube_mesh
 from .solution import FlowSolution
 from .solver import solve_stokes
@@ -16,9 +24,29 @@ __all__ = ["drag", "valve", "ValveResult"]
 
 
 def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None) -> FlowSolution:
-    """Mesh and solve the rigid disk (or cap) of confinement ``delta`` in Poiseuille flow."""
+    """Mesh and solve the rigid disk (or cap) of confinement ``delta`` in Poiseuille flow.
+
+    ``delta`` in (0, 0.95] (``skfsi.limits.DELTA_FE_MAX``), ``theta`` in (0, pi/2] rad or
+    None for the disk; a mesh estimated above ``skfsi.limits.FLOW_DOFS_MAX`` is refused
+    before it is built.
+    """
     t0 = time.perf_counter()
-    tube = tube_mesh(obstacle_curve(delta, theta), spec)
+    delta = in_range(
+        "delta",
+        delta,
+        0.0,
+        DELTA_FE_MAX,
+        hi_open=False,
+        why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius "
+        "(skfsi.limits.DELTA_FE_MAX)",
+    )
+    curve = obstacle_curve(delta, theta)
+    spec = MeshSpec() if spec is None else spec
+    check_flow_size(
+        f"h_rim = {spec.h_rim:.3g} (delta = {delta:.3g})",
+        flow_mesh_size(delta, curve.length, spec)[1],
+    )
+    tube = tube_mesh(curve, spec)
     t_mesh = time.perf_counter() - t0
     sol = solve_stokes(tube)
     sol.seconds["mesh"] = t_mesh
@@ -60,11 +88,33 @@ def valve(xi: float, theta: float, L: float = 10.0, spec: MeshSpec | None = None
     the part that does not grow with the tube length (entrance and exit losses).
     """
     t0 = time.perf_counter()
-    xi = in_range("xi", xi, 0.0, 1.0, why="the inner tube must fit inside the channel")
+    xi = in_range(
+        "xi",
+        xi,
+        XI_VALVE_MIN,
+        XI_VALVE_MAX,
+        lo_open=False,
+        hi_open=False,
+        why="below 0.1 the mesh does not resolve the jump S (it is 1e-5 of the pressure "
+        "drop), above 0.95 the cap's rim (delta = xi) leaves the flow meshes' range "
+        "(skfsi.limits.XI_VALVE_MIN/MAX)",
+    )
     theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
-    L = positive("L", L)
+    L = in_range(
+        "L",
+        L,
+        0.0,
+        L_VALVE_MAX,
+        hi_open=False,
+        why="longer tubes change S_bar by less than 0.01 % (skfsi.limits.L_VALVE_MAX)",
+    )
+    spec = MeshSpec() if spec is None else spec
     R = xi / math.sin(theta)
     depth = R * (1.0 - math.cos(theta))
+    check_flow_size(
+        f"L = {L:.3g}, h_rim = {spec.h_rim:.3g} (xi = {xi:.3g})",
+        flow_mesh_size(xi, R * theta, spec, L, 2.0 * depth)[1],
+    )
     wall = InnerWall(xi, depth, depth + L)
     drops, dofs = [], 0
     for curve in (cap(R, theta), inverted_cap(R, theta)):
