@@ -3,6 +3,8 @@
 import json
 import subprocess
 import sys
+import time
+import warnings
 
 import pytest
 
@@ -160,3 +162,279 @@ def test_theory_prefactor_options(capsys):
     assert json.loads(out)["prefactor"] == pytest.approx(0.186, abs=0.002)
     code, _, err = run(capsys, "theory", "--prefactor", "big")
     assert code == 2 and err.startswith("skfsi: error: prefactor ")
+
+
+# --- every input gets an answer (issue 7, section 2) ---------------------------------
+
+
+def _strict(text):
+    def refuse(constant):
+        raise ValueError(constant)
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_delta_range_of_the_closed_form(capsys):
+    # Rc = 7.5 mm puts the rim on the wall up to round-off (delta = 1 - 1e-16): refused
+    code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "7.5")
+    assert code == 2 and out == "" and err.startswith("skfsi: error: delta = ")
+    assert "[0, 0.99]" in err
+    # above the FE table: gamma_fe and F_fe are null, with a warning saying why
+    code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "7.6")
+    r = _strict(out)
+    assert code == 0 and r["delta"] == pytest.approx(7.5 / 7.6, rel=1e-12)
+    assert r["gamma_fe"] is None and r["F_fe"] is None
+    assert any("above the converged FE table" in w for w in r["warnings"])
+    # where the series is more than 5 % low against the FE table, a warning
+    code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "10.5")  # delta = 0.714
+    r = _strict(out)
+    assert 1 - r["gamma"] / r["gamma_fe"] > 0.05
+    assert any("underestimates" in w for w in r["warnings"])
+    code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "11.5")  # delta = 0.652
+    assert 1 - _strict(out)["gamma"] / _strict(out)["gamma_fe"] < 0.05
+    assert _strict(out)["warnings"] == []
+
+
+def _fake_command(monkeypatch, run_):
+    """Plug a command into COMMANDS, as a new subcommand would be."""
+    from skfsi import cli
+
+    base = [e for e in cli.COMMANDS if e[0] != "fake"]
+    monkeypatch.setattr(cli, "COMMANDS", [*base, ("fake", "", lambda p: None, run_)])
+
+
+def test_non_finite_numbers_become_null_with_a_warning(monkeypatch, capsys):
+    _fake_command(monkeypatch, lambda a: {"x": float("inf"), "y": [1.0, float("nan")], "z": 2.5})
+    code, out, err = run(capsys, "fake", "--json")
+    assert code == 0
+    r = _strict(out)  # no NaN/Infinity literals
+    assert r["x"] is None and r["y"] == [1.0, None] and r["z"] == 2.5
+    assert len(r["warnings"]) == 2 and "x = inf" in r["warnings"][0]
+    assert err.count("skfsi: warning:") == 2
+
+
+def test_only_bad_input_and_convergence_failures_are_one_line(monkeypatch, capsys):
+    from skfsi.checks import ConvergenceError
+
+    assert not issubclass(ConvergenceError, ArithmeticError)
+    assert issubclass(ConvergenceError, RuntimeError)
+
+    def diverge(args):
+        raise ConvergenceError("load control, step 3", "Newton diverged", 0.5, [1.0, 10.0])
+
+    _fake_command(monkeypatch, diverge)
+    code, out, err = run(capsys, "fake")
+    assert code == 2 and err.startswith("skfsi: error: load control, step 3: Newton diverged")
+
+    def bug(args):
+        return 1 / 0
+
+    _fake_command(monkeypatch, bug)
+    with pytest.raises(ZeroDivisionError):  # a real bug shows as a bug
+        main(["fake"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "start"),
+    [
+        (["theory", "--plot", "/nonexistent/dir/x.png"], "argument --plot: directory"),
+        (["theory", "--plot", "x.nosuchformat"], "argument --plot: 'x.nosuchformat': the suffix"),
+        (["drag", "--vtu", "/nonexistent/x.vtu"], "argument --vtu: directory"),
+        (["drag", "--vtu", "x.txt"], "argument --vtu: 'x.txt': the suffix must be .vtu"),
+        (["drag", "--plot", "/"], "argument --plot: '/'"),
+        (["shell", "--plot", "/nonexistent/x.pdf"], "argument --plot: directory"),
+    ],
+)
+def test_output_paths_are_checked_before_computing(monkeypatch, capsys, argv, start):
+    def never(*a, **k):
+        raise AssertionError("computed although the output path is bad")
+
+    monkeypatch.setattr("skfsi.flow.drag", never)
+    monkeypatch.setattr("skfsi.shell.shell_snap", never)
+    monkeypatch.setattr("skfsi.theory.predict", never)
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert err.splitlines() == [err.strip()] and err.startswith(f"skfsi: error: {start}"), err
+
+
+def test_unwritable_output_keeps_the_result(monkeypatch, tmp_path, capsys):
+    def full_disk(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("skfsi.plot.theory_chart", full_disk)
+    code, out, err = run(capsys, "theory", "--json", "--plot", str(tmp_path / "t.png"))
+    r = _strict(out)
+    assert code == 0 and "plot" not in r and r["Q_cr_ml_min"] > 0
+    assert any("was not written" in w for w in r["warnings"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["drag", "--theta-deg", "180"],
+            "theta = 180 deg is outside the allowed range (0, 90] deg",
+        ),
+        (["valve", "--theta-deg", "95"], "theta = 95 deg is outside the allowed range (0, 90] deg"),
+        (["drag", "--delta", "0.999"], "delta = 0.999 is outside the allowed range (0, 0.95]"),
+        (["valve", "--xi", "0.01"], "xi = 0.01 is outside the allowed range [0.1, 0.95]"),
+        (["valve", "--xi", "0.999"], "xi = 0.999 is outside the allowed range [0.1, 0.95]"),
+        (["valve", "--L", "1e300"], "L = 1e+300 is outside the allowed range (0, 100]"),
+        (["valve", "--L", "inf"], "L must be finite"),
+        (
+            ["shell", "--elements", "100000"],
+            "elements = 100000 is outside the allowed range [4, 400]",
+        ),
+        (["shell", "--R-over-h", "2e5"], "R/h = 200000 is outside the allowed range [5, 100000]"),
+        (["shell", "--R-over-h", "1e5"], "elements = 1656 is outside the allowed range [4, 400]"),
+        (["theory", "--Rc-mm", "1e300"], "Rc = 1e+300 mm is outside the allowed range"),
+        (["theory", "--L-mm", "nan"], "L must be finite, got L = nan mm"),
+        (["theory", "--L-mm", "100"], "L = 100 mm is the inner tube's length: --L-mm needs --xi"),
+        (["theory", "--xi", "0.5", "--L-mm", "nan"], "L must be finite"),
+        (["drag", "--h-rim", "1e-7"], "h_rim = 1e-07 is outside the allowed range [1e-05, 0.08]"),
+        (["theory", "--prefactor", "1e300"], "prefactor = 1e+300 is outside the allowed range"),
+    ],
+)
+def test_named_errors_in_the_users_units(capsys, argv, message):
+    t0 = time.perf_counter()
+    code, out, err = run(capsys, *argv)
+    assert time.perf_counter() - t0 < 2.0  # refused before anything is built
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith(f"skfsi: error: {message}"), err
+
+
+def test_shell_ratio_range_agrees_with_the_api(capsys):
+    from skfsi import Shell
+    from skfsi.limits import H_OVER_R_MAX, H_OVER_R_MIN
+
+    # the closed ends of the one range are accepted by both, up to round-off
+    for R_over_h in (1 / H_OVER_R_MIN, 1 / H_OVER_R_MAX):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # thick and not bistable: legal, but warned
+            sh = Shell.from_lab(15.0, 15.0 / R_over_h, 60.0, 1.1)
+        assert H_OVER_R_MIN <= sh.h_over_R <= H_OVER_R_MAX
+    code, out, _ = run(capsys, "shell", "--json", "--R-over-h", "5", "--theta-deg", "60")
+    assert code == 0 and _strict(out)["R_over_h"] == 5
+
+
+def test_h_rim_bounds_are_where_the_mesher_converges(capsys):
+    """H_RIM_CONVERGED: Gamma of the delta = 0.6 disk within 0.1 % of the converged table."""
+    from skfsi import theory
+    from skfsi.limits import H_RIM_CONVERGED
+
+    ref = theory.gamma_fe(0.6)
+    for h in H_RIM_CONVERGED:
+        code, out, err = run(capsys, "drag", "--json", "--h-rim", f"{h:g}")
+        r = _strict(out)
+        assert abs(r["gamma"] / ref - 1) < 1e-3 and r["warnings"] == []
+    code, out, err = run(capsys, "drag", "--json", "--h-rim", "1e-5")
+    r = _strict(out)
+    assert abs(r["gamma"] / ref - 1) > 1e-3  # the warning is deserved
+    assert any(w.startswith("h_rim = 1e-05 is outside") for w in r["warnings"])
+
+
+def test_flow_size_estimate_matches_built_meshes():
+    """limits.flow_mesh_size counts what the mesher builds (within 10 %), before building."""
+    import math
+
+    from skfsi.geometry import cap, obstacle_curve
+    from skfsi.limits import flow_mesh_size
+    from skfsi.mesh import InnerWall, MeshSpec, tube_mesh
+
+    for delta, theta, h in ((0.6, None, 5e-4), (0.6, None, 1e-5), (0.95, 89.0, 5e-4)):
+        curve = obstacle_curve(delta, None if theta is None else math.radians(theta))
+        spec = MeshSpec(h_rim=h)
+        tri, dofs = flow_mesh_size(delta, curve.length, spec)
+        mesh = tube_mesh(curve, spec).mesh
+        assert tri == pytest.approx(mesh.t.shape[1], rel=0.1)
+        assert dofs == pytest.approx(9 * mesh.p.shape[1], rel=0.1)
+    for xi, L in ((0.76, 10.0), (0.95, 30.0), (0.2, 5.0)):
+        th = math.radians(53)
+        R = xi / math.sin(th)
+        depth = R * (1 - math.cos(th))
+        spec = MeshSpec()
+        tri, dofs = flow_mesh_size(xi, R * th, spec, L, 2 * depth)
+        mesh = tube_mesh(cap(R, th), spec, InnerWall(xi, depth, depth + L)).mesh
+        assert tri == pytest.approx(mesh.t.shape[1], rel=0.1)
+    # a tube 1e300 long is estimated (closed form, no loop) and refused
+    assert flow_mesh_size(0.76, 1.0, MeshSpec(), 1e300)[1] > 1e290
+
+
+def test_flow_size_limit_refuses_before_meshing(monkeypatch):
+    import math
+
+    from skfsi import limits
+    from skfsi.flow import valve
+
+    def never(*a, **k):
+        raise AssertionError("meshed although too large")
+
+    monkeypatch.setattr("skfsi.flow.scenarios.tube_mesh", never)
+    monkeypatch.setattr(limits, "FLOW_DOFS_MAX", 1000)
+    with pytest.raises(ValueError, match=r"^L = 10, h_rim = 0.0005 .*FLOW_DOFS_MAX"):
+        valve(0.76, math.radians(53), 10.0)
+
+
+def test_valve_entrance_warning(capsys):
+    code, out, err = run(capsys, "valve", "--json", "--xi", "0.2", "--L", "5")
+    r = _strict(out)
+    assert code == 0
+    # the single tube's jump is dominated by the part that does not grow with L
+    assert abs(r["S_bar"] / r["S_bar_theory"] - 1) > 0.1
+    assert any("does not grow with L" in w for w in r["warnings"])
+
+
+# --- output readable (issue 7, section 3) ----------------------------------------------
+
+
+@pytest.mark.parametrize("command", ["theory", "shell", "drag", "valve"])
+def test_report_and_help_document_every_output(capsys, command):
+    from skfsi.cli import COMMANDS, build_parser
+
+    code, out, _ = run(capsys, command, "--json")
+    keys = set(_strict(out)) - {"warnings"}
+    (entry,) = [e for e in COMMANDS if e[0] == command]
+    documented = {k for k, _, _ in entry[4]}
+    assert keys <= documented, keys - documented
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([command, "--help"])
+    helptext = capsys.readouterr().out
+    assert "see docs" not in helptext
+    for key in keys:
+        assert f"\n  {key} " in helptext
+    # the report: one line per quantity with its meaning; no 16-digit round-off
+    code, out, _ = run(capsys, command)
+    lines = out.strip().splitlines()
+    assert lines[0].startswith(f"skfsi {command}: ")
+    for key in keys:
+        (line,) = [ln for ln in lines[1:] if ln.split()[0] == key]
+        meaning = dict((k, m) for k, _, m in entry[4])[key]
+        assert line.endswith(meaning)
+    assert "99999" not in out and "00000" not in out
+
+
+def test_theory_report_has_units(capsys):
+    code, out, _ = run(capsys, "theory")
+    line = [ln for ln in out.splitlines() if ln.split()[0] == "Q_cr_ml_min"][0]
+    assert line.split()[1:3] == ["148.9", "mL/min"]
+    assert [ln for ln in out.splitlines() if ln.split()[0] == "delta"][0].split()[1] == "0.6"
+    assert [ln for ln in out.splitlines() if ln.split()[0] == "snaps"][0].split()[1] == "no"
+
+
+def test_shell_R_changes_the_si_outputs(capsys):
+    a = _strict(run(capsys, "shell", "--json", "--R-mm", "15")[1])
+    b = _strict(run(capsys, "shell", "--json", "--R-mm", "30")[1])
+    assert b["w_s_mm"] == pytest.approx(2 * a["w_s_mm"], rel=1e-12)
+    assert b["h_mm"] == pytest.approx(2 * a["h_mm"], rel=1e-12)
+    assert b["dp_s_Pa"] == pytest.approx(a["dp_s_Pa"], rel=1e-12)  # depends on E and R/h only
+    assert a["w_s_mm"] == pytest.approx(a["w_s_over_R"] * 15, rel=1e-12)
+
+
+def test_theory_does_not_import_the_fe_stack():
+    code = (
+        "import sys; from skfsi.cli import main; main(['theory', '--json']); "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'skfem', 'numba', 'matplotlib'})"
+        ", 'scipy.interpolate' in sys.modules)"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.stdout.strip().splitlines()[-1] == "[] False"

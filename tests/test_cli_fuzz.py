@@ -1,0 +1,182 @@
+"""Every flag of every command gets an answer: a one-line named error or finite JSON.
+
+The cases are generated from ``skfsi.cli.COMMANDS`` and each command's parser, so a
+new command or flag is fuzzed the day it lands. For each flag that takes a value, the
+values NaN, inf, -inf, 0, -1, 1e300 and a string (and, for path flags, whose metavar is
+``FILE``, paths in a missing directory) must give either
+
+* exit status 2, nothing on stdout and exactly one stderr line ``skfsi: error: ...``
+  naming the flag: its option string (argparse's ``argument --flag: ...``) or its
+  parameter symbol (the flag's metavar or dest) at the start of the message; or
+* exit status 0 with one JSON object that a strict parser (no NaN/Infinity) accepts,
+  and only ``skfsi: warning: ...`` lines on stderr,
+
+within ``TIME_BOUND`` seconds (an alarm interrupts a hang). The commands run in-process
+(``main(argv)``); a handful of cases also go through the real entry point.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from skfsi import cli
+
+#: Seconds allowed per case: skfsi's FE commands take ~0.5-2 s, the refusals microseconds.
+TIME_BOUND = 30.0
+VALUES = ("nan", "inf", "-inf", "0", "-1", "1e300", "not-a-number")
+MISSING_DIR = "/nonexistent-skfsi-fuzz-dir"
+PATHS = (f"{MISSING_DIR}/out.png", f"{MISSING_DIR}/out.vtu")
+INTERNAL = {"run", "outputs", "help_", "command"}
+#: Extra arguments that keep a command's valid cases cheap (the fuzzed flag comes last and
+#: wins); e.g. the coupled ``snap`` command fuzzed at its closed-form level only.
+FAST_ARGS: dict[str, list[str]] = {"snap": ["--level", "0"]}
+
+
+def _subparsers():
+    parser = cli.build_parser()
+    (sub,) = [a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"]
+    return sub.choices
+
+
+def _cases():
+    cases = []
+    subs = _subparsers()
+    for entry in cli.COMMANDS:
+        name = entry[0]
+        for action in subs[name]._actions:
+            if not action.option_strings or action.nargs == 0:  # --help, --json
+                continue
+            flag = max(action.option_strings, key=len)
+            names = {flag, flag.lstrip("-"), action.dest}
+            if action.metavar:
+                names.add(str(action.metavar))
+            values = VALUES + (PATHS if action.metavar == "FILE" else ())
+            cases += [(name, flag, v, tuple(sorted(names))) for v in values]
+    return cases
+
+
+CASES = _cases()
+_SEEN: dict[tuple, str] = {}
+
+
+def _strict_json(text: str):
+    def refuse(constant):
+        raise ValueError(f"non-finite number {constant} in JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def _names_the_flag(message: str, flag: str, names: tuple[str, ...]) -> bool:
+    if f"argument {flag}" in message:
+        return True
+    return any(re.match(rf"{re.escape(n)}( |=|:|\b)", message) for n in names if n != flag)
+
+
+class _Timeout(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise _Timeout
+
+
+def test_every_command_and_flag_is_fuzzed():
+    """The generator sees every command of COMMANDS and every flag that takes a value."""
+    commands = {c for c, _, _, _ in CASES}
+    assert commands == {entry[0] for entry in cli.COMMANDS}
+    flags = {(c, f) for c, f, _, _ in CASES}
+    assert ("theory", "--Rc-mm") in flags and ("shell", "--elements") in flags
+    assert ("drag", "--vtu") in flags and ("valve", "--L") in flags
+    paths = {(c, f) for c, f, v, _ in CASES if v.startswith(MISSING_DIR)}
+    assert {("theory", "--plot"), ("shell", "--plot"), ("drag", "--vtu")} <= paths
+
+
+@pytest.mark.parametrize(("command", "flag", "value", "names"), CASES)
+def test_fuzz(capsys, command, flag, value, names):
+    argv = [command, "--json", *FAST_ARGS.get(command, []), f"{flag}={value}"]
+    try:  # a flag value that parses to a scene already run is not computed again
+        ns = cli.build_parser().parse_args(argv)
+        key = (
+            command,
+            tuple(sorted((k, repr(v)) for k, v in vars(ns).items() if k not in INTERNAL)),
+        )
+    except SystemExit:
+        key = None
+    capsys.readouterr()
+    if key is not None and key in _SEEN:
+        return
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, TIME_BOUND)
+    t0 = time.perf_counter()
+    try:
+        code = cli.main(argv)
+    except _Timeout:
+        pytest.fail(f"{argv} did not answer within {TIME_BOUND} s")
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    seconds = time.perf_counter() - t0
+    out, err = capsys.readouterr()
+    assert seconds < TIME_BOUND
+    lines = err.strip().splitlines()
+    if code == 2:
+        assert out == ""
+        assert len(lines) == 1, err
+        assert lines[0].startswith("skfsi: error: "), err
+        message = lines[0][len("skfsi: error: ") :]
+        assert _names_the_flag(message, flag, names), (argv, message)
+        assert "Traceback" not in err
+    else:
+        assert code == 0, (argv, code, err)
+        result = _strict_json(out)
+        assert isinstance(result, dict) and isinstance(result["warnings"], list)
+        assert all(line.startswith("skfsi: warning: ") for line in lines), err
+        if key is not None:
+            _SEEN[key] = " ".join(argv)
+    if value.startswith(MISSING_DIR):
+        assert code == 2 and not os.path.exists(MISSING_DIR)
+
+
+@pytest.mark.parametrize(
+    ("argv", "name"),
+    [
+        (["theory", "--Rc-mm", "1e300"], "Rc"),
+        (["theory", "--Rc-mm", "7.5"], "delta"),
+        (["valve", "--xi", "0.999"], "xi"),
+        (["valve", "--L", "1e300"], "L"),
+        (["shell", "--elements", "100000"], "elements"),
+        (["drag", "--plot", f"{MISSING_DIR}/x.png"], "argument --plot"),
+        (["drag", "--vtu", "x.txt"], "argument --vtu"),
+    ],
+)
+def test_entry_point_refuses_in_one_line(argv, name):
+    """The real entry point: exit 2, one line, no traceback, and fast (nothing built)."""
+    t0 = time.perf_counter()
+    p = subprocess.run(
+        [sys.executable, "-m", "skfsi", *argv], capture_output=True, text=True, timeout=60
+    )
+    assert time.perf_counter() - t0 < 20
+    assert p.returncode == 2 and p.stdout == ""
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"skfsi: error: {name}"), p.stderr
+
+
+def test_entry_point_json_is_strict():
+    p = subprocess.run(
+        [sys.executable, "-m", "skfsi", "theory", "--json", "--Rc-mm", "7.6"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 0
+    r = _strict_json(p.stdout)
+    assert r["gamma_fe"] is None and r["F_fe"] is None
+    assert "above the converged FE table" in p.stderr
