@@ -1,6 +1,9 @@
 """Closed-form theory against exact limits, independent derivations and the paper's data."""
 
+import inspect
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -200,3 +203,117 @@ def test_predict_warns_where_the_series_fails():
     with pytest.warns(SkfsiWarning, match="underestimates"):
         r = th.predict(sc)
     assert r.F_fe == pytest.approx(r.F * r.gamma / r.gamma_fe, rel=1e-12) and r.F_fe < r.F
+
+
+# --- the docs' numbers are the data's (issue 7, section 3) ------------------------------
+
+EXPONENT_TEXT = (
+    r"(\d\.\d\d)-(\d\.\d\d) for theta (\d+)-(\d+) deg, (\d\.\d\d) at 80, (\d\.\d\d) at 85,"
+    r"\s+(?:#:\s+)?(\d\.\d\d) at 90 deg"
+)
+
+
+def _table_claims():
+    """Median, mean, range over the experimental range and the h/R exponents, from the CSV."""
+    ths, lhr, c, ok = th._prefactor_table()
+    hr = np.exp(lhr)
+    T, H = np.meshgrid(ths, hr, indexing="ij")
+    sel = ok & (T >= 25) & (T <= 90) & (H >= 0.01 - 1e-12) & (H <= 0.03)
+    j1, j2 = int(np.argmin(abs(hr - 0.01))), int(np.argmin(abs(hr - 0.033)))
+    assert hr[j2] == pytest.approx(0.0334, abs=1e-4)
+    n = {
+        t: 2 + math.log(c[i, j2] / c[i, j1]) / math.log(hr[j2] / hr[j1])
+        for i, t in enumerate(ths)
+        if ok[i, j1] and ok[i, j2]
+    }
+    return sel.sum(), np.median(c[sel]), c[sel].mean(), c[sel].min(), c[sel].max(), n
+
+
+def _check_exponents(text, n):
+    m = re.search(EXPONENT_TEXT, text)
+    assert m, "the exponents of dp_s in h/R are not stated"
+    lo, hi, t_lo, t_hi, n80, n85, n90 = m.groups()
+    band = [v for t, v in n.items() if int(t_lo) <= t <= int(t_hi)]
+    assert float(lo) == pytest.approx(min(band), abs=0.005)
+    assert float(hi) == pytest.approx(max(band), abs=0.005)
+    assert min(n) == int(t_lo)  # the band starts where both columns are bistable
+    for t, v in ((80, n80), (85, n85), (90, n90)):
+        assert float(v) == pytest.approx(n[t], abs=0.005)
+    assert all(v < 2 for v in n.values() if v == v) and n[90] < 1.6 < n[70]
+
+
+def test_prefactor_docstring_is_the_table():
+    count, med, mean, lo, hi, n = _table_claims()
+    src = inspect.getsource(th)
+    m = re.search(
+        r"the (\d+) bistable shells.*?median is (\d\.\d+)\s+#?:?\s*\(mean (\d\.\d+), "
+        r"range (\d\.\d+)-(\d\.\d+)\)",
+        src,
+        re.S,
+    )
+    assert m, "the SNAP_PREFACTOR comment no longer states the table's statistics"
+    assert int(m[1]) == count == 41
+    assert float(m[2]) == pytest.approx(med, abs=5e-4)
+    assert float(m[3]) == pytest.approx(mean, abs=5e-4)
+    assert float(m[4]) == pytest.approx(lo, abs=5e-4)  # 0.159, not the old 0.145
+    assert float(m[5]) == pytest.approx(hi, abs=5e-4)  # 0.533, not the old 0.516
+    _check_exponents(src, n)
+
+
+def test_readme_prefactor_row_is_the_table():
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    (row,) = [ln for ln in readme.read_text().splitlines() if ln.startswith("| prefactor")]
+    count, med, mean, lo, hi, n = _table_claims()
+    m = re.search(r"median (\d\.\d+) .*?range (\d\.\d+)-(\d\.\d+)", row)
+    assert float(m[1]) == pytest.approx(med, abs=5e-4)
+    assert float(m[2]) == pytest.approx(lo, abs=5e-3) and float(m[3]) == pytest.approx(hi, abs=5e-3)
+    _check_exponents(row, n)
+    assert "for theta > 70 deg dp_s ~ (h/R)^1.5" not in row
+
+
+def test_delta_series_warn_is_where_the_series_is_5_percent_low():
+    from scipy.optimize import brentq
+
+    from skfsi import limits
+
+    d = brentq(lambda x: 1 - th.gamma(x) / th.gamma_fe(x) - limits.SERIES_TOLERANCE, 0.5, 0.9)
+    assert limits.DELTA_SERIES_WARN == pytest.approx(d, abs=5e-4)
+
+
+def test_gamma_fe_spline_is_scipys():
+    """The numpy not-a-knot spline is scipy's CubicSpline (scipy is not imported for it)."""
+    from scipy.interpolate import CubicSpline
+
+    d, g = np.array(th.GAMMA_FE).T
+    spline = CubicSpline(d, np.log(g / th.gamma(d)))
+    for x in np.linspace(0.0, 0.95, 77):
+        assert th.gamma_fe(x) == pytest.approx(th.gamma(x) * math.exp(spline(x)), rel=1e-12)
+
+
+def test_predict_delta_ranges():
+    from skfsi import Fluid, Shell, SkfsiWarning
+
+    def scene(Rc_mm):
+        ch = Channel.from_lab(Rc_mm)
+        return Scene(Shell.from_lab(15, 0.23, 30, 1.1), ch, Fluid(), Flow.from_lab(100, ch))
+
+    with pytest.warns(SkfsiWarning, match="above the converged FE table"):
+        r = th.predict(scene(7.6))  # delta = 0.987
+    assert r.gamma_fe is None and r.F_fe is None and math.isfinite(r.F)
+    with pytest.raises(ValueError, match=r"^delta = 1 is outside the allowed range \[0, 0.99\]"):
+        th.predict(scene(7.5))  # delta = 1 - 1e-16
+    with pytest.raises(ValueError, match="^delta "):
+        th.critical_cauchy(math.radians(30), 0.995, 0.01)
+
+
+def test_predict_checks_its_arguments():
+    sc = fig1c_scene()
+    with pytest.raises(ValueError, match="^scene must be a skfsi.Scene, got str"):
+        th.predict("x")
+    r = th.predict(sc, prefactor="table")  # as the CLI's --prefactor table
+    assert r.prefactor == th.snap_prefactor(sc.shell.theta, sc.h_over_R)
+    with pytest.raises(ValueError, match="^prefactor = 'big' must be a number or 'table'"):
+        th.predict(sc, prefactor="big")
+    for bad in (0.0, -1.0, math.nan, 1e300):
+        with pytest.raises(ValueError, match="^prefactor "):
+            th.predict(sc, prefactor=bad)
