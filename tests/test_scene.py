@@ -227,3 +227,39 @@ def test_measured_threshold_matches_the_shell_model():
     hr = 0.01
     assert is_bistable(CapModel(theta=3.33 * math.sqrt(hr), h_over_R=hr, elements=48))[0]
     assert not is_bistable(CapModel(theta=3.29 * math.sqrt(hr), h_over_R=hr, elements=48))[0]
+
+
+@pytest.mark.parametrize(
+    ("factory", "message"),
+    [
+        (
+            lambda: Channel.from_lab(1e300),
+            "Rc = 1e+300 mm is outside the allowed range [1e-30, 1e+30] mm",
+        ),
+        (lambda: Channel(Rc=1e-31), "Rc = 1e-31 m is outside the allowed range [1e-30, 1e+30] m"),
+        (lambda: Shell.from_lab(1e300, 0.23, 30, 1.1), "R = 1e+300 mm is outside"),
+        (lambda: Shell.from_lab(15, 0.23, 30, 1e300), "E = 1e+300 MPa is outside"),
+        (lambda: Fluid(mu=1e300), "mu = 1e+300 Pa s is outside"),
+        (lambda: Flow.from_lab(1e300, Channel.from_lab(10)), "Q = 1e+300 mL/min is outside"),
+    ],
+)
+def test_magnitudes_are_refused_before_the_arithmetic(factory, message):
+    """Extreme values are refused by name, in the caller's unit, not by an OverflowError."""
+    with pytest.raises(ValueError) as info:
+        factory()
+    assert str(info.value).startswith(message)
+
+
+def test_closed_bounds_accept_round_off_and_messages_tell_values_apart():
+    from skfsi.checks import in_range
+    from skfsi.limits import H_OVER_R_MIN
+
+    # h/R computed from R/h = 1e5 misses 1e-5 by round-off only: accepted, returned as 1e-5
+    assert in_range("h/R", (15 / 1e5) / 15 * (1 - 1e-15), H_OVER_R_MIN, 0.2, lo_open=False) == (
+        H_OVER_R_MIN
+    )
+    # a value truly outside never prints like the bound it misses
+    with pytest.raises(
+        ValueError, match=r"^h/R = 9\.9999999e-06 is outside the allowed range \[1e-05"
+    ):
+        in_range("h/R", 0.99999999e-5, H_OVER_R_MIN, 0.2, lo_open=False, hi_open=False)
