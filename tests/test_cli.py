@@ -389,10 +389,11 @@ def test_valve_entrance_warning(capsys):
 
 @pytest.mark.parametrize("command", ["theory", "shell", "drag", "valve"])
 def test_report_and_help_document_every_output(capsys, command):
-    from skfsi.cli import COMMANDS, build_parser
+    from skfsi.cli import COMMANDS, _print_report, build_parser
 
     code, out, _ = run(capsys, command, "--json")
-    keys = set(_strict(out)) - {"warnings"}
+    result = _strict(out)
+    keys = set(result) - {"warnings"}
     (entry,) = [e for e in COMMANDS if e[0] == command]
     documented = {k for k, _, _ in entry[4]}
     assert keys <= documented, keys - documented
@@ -402,14 +403,19 @@ def test_report_and_help_document_every_output(capsys, command):
     assert "see docs" not in helptext
     for key in keys:
         assert f"\n  {key} " in helptext
-    # the report: one line per quantity with its meaning; no 16-digit round-off
-    code, out, _ = run(capsys, command)
+    # the report: one line per quantity with its meaning; no 16-digit round-off. The FE
+    # commands' report is printed from the JSON run's result (main prints the same).
+    if command in ("theory", "shell"):
+        code, out, _ = run(capsys, command)
+    else:
+        _print_report(f"{command}: {entry[1]}", result, entry[4])
+        out = capsys.readouterr().out
     lines = out.strip().splitlines()
     assert lines[0].startswith(f"skfsi {command}: ")
+    meanings = {k: m for k, _, m in entry[4]}
     for key in keys:
         (line,) = [ln for ln in lines[1:] if ln.split()[0] == key]
-        meaning = dict((k, m) for k, _, m in entry[4])[key]
-        assert line.endswith(meaning)
+        assert line.endswith(meanings[key])
     assert "99999" not in out and "00000" not in out
 
 

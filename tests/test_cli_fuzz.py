@@ -77,7 +77,7 @@ def _strict_json(text: str):
 def _names_the_flag(message: str, flag: str, names: tuple[str, ...]) -> bool:
     if f"argument {flag}" in message:
         return True
-    return any(re.match(rf"{re.escape(n)}( |=|:|\b)", message) for n in names if n != flag)
+    return any(re.match(rf"{re.escape(n)}( |=|:)", message) for n in names if n != flag)
 
 
 class _Timeout(Exception):
