@@ -167,6 +167,7 @@ def scene_from_arguments(args: argparse.Namespace) -> Scene:
 
 
 THEORY_OUTPUTS: tuple[Output, ...] = (
+    ("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min)"),
     ("Q", "m^3/s", "flow rate of the scene"),
     ("Umax", "m/s", "centreline speed of the Poiseuille inflow, 2 Q / (pi Rc^2)"),
     ("Re", "", "Reynolds number 2 rho Umax Rc / mu (the Stokes models hold below 2)"),
@@ -225,7 +226,7 @@ def _theory_run(args: argparse.Namespace) -> Result:
                 f"prefactor = {args.prefactor!r} must be a number or 'table'"
             ) from None
     res = theory.predict(scene, prefactor)
-    out: Result = res.as_dict()
+    out: Result = {"Q_ml_min": scene.scales.Q_ml_min(scene.flow.Umax), **res.as_dict()}
     if scene.xi is not None:
         out["xi"] = scene.xi
         out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
@@ -299,9 +300,19 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         "clamped: the classical clamped cap, pressure on the convex side",
     )
     p.add_argument(
-        "--E-MPa", type=float, default=1.1, metavar="E", help="Young's modulus, MPa (1.1)"
+        "--E-MPa",
+        type=float,
+        default=1.1,
+        metavar="E",
+        help="Young's modulus, MPa, for the outputs in Pa (1.1)",
     )
-    p.add_argument("--R-mm", type=float, default=15.0, metavar="R", help="shell radius, mm (15)")
+    p.add_argument(
+        "--R-mm",
+        type=float,
+        default=15.0,
+        metavar="R",
+        help="shell radius, mm, for the outputs in mm (15)",
+    )
     p.add_argument(
         "--plot",
         metavar="FILE",

@@ -444,3 +444,16 @@ def test_theory_does_not_import_the_fe_stack():
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.stdout.strip().splitlines()[-1] == "[] False"
+
+
+def test_flow_scenarios_check_their_arguments():
+    import math
+
+    from skfsi.flow import drag, valve
+
+    with pytest.raises(ValueError, match="^spec must be a skfsi.mesh.MeshSpec or None, got str"):
+        drag(0.6, None, "fine")
+    with pytest.raises(ValueError, match="^spec must be"):
+        valve(0.76, math.radians(53), 10.0, 0.001)
+    with pytest.raises(ValueError, match=r"^delta = 0.97 is outside the allowed range \(0, 0.95\]"):
+        drag(0.97)

@@ -23,6 +23,14 @@ from .solver import solve_stokes
 __all__ = ["drag", "valve", "ValveResult"]
 
 
+def _spec(spec: MeshSpec | None) -> MeshSpec:
+    if spec is None:
+        return MeshSpec()
+    if not isinstance(spec, MeshSpec):
+        raise ValueError(f"spec must be a skfsi.mesh.MeshSpec or None, got {type(spec).__name__}")
+    return spec
+
+
 def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None) -> FlowSolution:
     """Mesh and solve the rigid disk (or cap) of confinement ``delta`` in Poiseuille flow.
 
@@ -41,7 +49,7 @@ def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None)
         "(skfsi.limits.DELTA_FE_MAX)",
     )
     curve = obstacle_curve(delta, theta)
-    spec = MeshSpec() if spec is None else spec
+    spec = _spec(spec)
     check_flow_size(
         f"h_rim = {spec.h_rim:.3g} (delta = {delta:.3g})",
         flow_mesh_size(delta, curve.length, spec)[1],
@@ -108,7 +116,7 @@ def valve(xi: float, theta: float, L: float = 10.0, spec: MeshSpec | None = None
         hi_open=False,
         why="longer tubes change S_bar by less than 0.01 % (skfsi.limits.L_VALVE_MAX)",
     )
-    spec = MeshSpec() if spec is None else spec
+    spec = _spec(spec)
     R = xi / math.sin(theta)
     depth = R * (1.0 - math.cos(theta))
     check_flow_size(
