@@ -293,7 +293,9 @@ class CapModel:
                 if abs(j - k) <= BW:
                     band[BW + j - k, lo + k] = dense[j, k]
 
-    def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True, load: Load | None = None):
+    def evaluate(
+        self, q: np.ndarray, lam: float, tangent: bool = True, load: Load | None = None
+    ):
         """Residual, load vector and tangent at dofs ``q`` and load ``lam``.
 
         Returns ``(r, g, K)``: ``r = f_int - lam c_p g`` and ``g`` (times ``c_p``)
