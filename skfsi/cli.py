@@ -675,13 +675,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _finite(value: Any, key: str, notes: list[str]) -> Any:
-    """``value`` with numpy scalars made Python and non-finite floats made None (noted)."""
+    """``value`` as plain JSON: numpy made Python, non-finite floats made None (noted)."""
+    if hasattr(value, "tolist") and not isinstance(value, str):  # numpy scalars and arrays
+        value = value.tolist()
     if isinstance(value, dict):
         return {k: _finite(v, f"{key}.{k}", notes) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_finite(v, f"{key}[{i}]", notes) for i, v in enumerate(value)]
-    if hasattr(value, "item") and not isinstance(value, str):  # numpy scalar
-        value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         notes.append(f"{key} = {value} is not a finite number and is reported as null")
         return None

@@ -204,13 +204,18 @@ def _fake_command(monkeypatch, run_):
 
 
 def test_non_finite_numbers_become_null_with_a_warning(monkeypatch, capsys):
-    _fake_command(monkeypatch, lambda a: {"x": float("inf"), "y": [1.0, float("nan")], "z": 2.5})
+    import numpy as np
+
+    result = {"x": float("inf"), "y": [1.0, float("nan")], "z": np.float64(2.5)}
+    result["a"] = np.array([1.0, -np.inf])
+    _fake_command(monkeypatch, lambda a: dict(result))
     code, out, err = run(capsys, "fake", "--json")
     assert code == 0
     r = _strict(out)  # no NaN/Infinity literals
-    assert r["x"] is None and r["y"] == [1.0, None] and r["z"] == 2.5
-    assert len(r["warnings"]) == 2 and "x = inf" in r["warnings"][0]
-    assert err.count("skfsi: warning:") == 2
+    assert r["x"] is None and r["y"] == [1.0, None] and r["z"] == 2.5 and r["a"] == [1.0, None]
+    assert len(r["warnings"]) == 3 and "x = inf" in r["warnings"][0]
+    assert "a[1] = -inf" in r["warnings"][2]
+    assert err.count("skfsi: warning:") == 3
 
 
 def test_only_bad_input_and_convergence_failures_are_one_line(monkeypatch, capsys):
