@@ -91,11 +91,13 @@ PREFACTOR_MAX = 10.0
 
 # --- the coaxial valve (``skfsi valve``) ----------------------------------------------
 
-#: Smallest xi = Ri / Rc of the FE valve. The jump S L is then 1e-5 of the pressure drop,
-#: and the FE per-length jump (two tube lengths, L = 10 and 20, default mesh) misses
-#: eq. 4 by 4 % at xi = 0.1, 15 % at 0.05 and 83 % at 0.02 (1.5 % at 0.15, 0.1 % at 0.3):
-#: below 0.1 the mesh does not resolve S. Measured with ``skfsi.flow.valve`` at a 53 deg
-#: cap, commit a5fb39b.
+#: Smallest xi = Ri / Rc of the FE valve. The jump S L over a 10 Rc tube is then 1.3e-4
+#: of the pressure drop (7e-6 at xi = 0.05), and the FE per-length jump (two tube
+#: lengths, L = 10 and 20, default mesh) misses eq. 4 by 4 % at xi = 0.1, 15 % at 0.05
+#: and 83 % at 0.02 (1.5 % at 0.15, 0.1 % at 0.3): below 0.1 the mesh does not resolve
+#: S. Measured with ``skfsi.flow.valve`` at a 53 deg cap, commit a5fb39b. (A single
+#: tube's S_bar also holds the part that does not grow with L, which dominates it for
+#: xi < ~0.4 at L = 10: ``skfsi valve`` warns then.)
 XI_VALVE_MIN = 0.1
 #: Largest xi of the FE valve: the cap's rim sits on the inner tube, so delta = xi.
 XI_VALVE_MAX = DELTA_FE_MAX

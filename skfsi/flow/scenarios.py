@@ -103,8 +103,8 @@ def valve(xi: float, theta: float, L: float = 10.0, spec: MeshSpec | None = None
         XI_VALVE_MAX,
         lo_open=False,
         hi_open=False,
-        why="below 0.1 the mesh does not resolve the jump S (it is 1e-5 of the pressure "
-        "drop), above 0.95 the cap's rim (delta = xi) leaves the flow meshes' range "
+        why="below 0.1 the mesh does not resolve the jump S (less than 1e-4 of the "
+        "pressure drop), above 0.95 the cap's rim (delta = xi) leaves the flow meshes' range "
         "(skfsi.limits.XI_VALVE_MIN/MAX)",
     )
     theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
