@@ -96,8 +96,8 @@ PREFACTOR_MAX = 10.0
 #: lengths, L = 10 and 20, default mesh) misses eq. 4 by 4 % at xi = 0.1, 15 % at 0.05
 #: and 83 % at 0.02 (1.5 % at 0.15, 0.1 % at 0.3): below 0.1 the mesh does not resolve
 #: S. Measured with ``skfsi.flow.valve`` at a 53 deg cap, commit a5fb39b. (A single
-#: tube's S_bar also holds the part that does not grow with L, which dominates it for
-#: xi < ~0.4 at L = 10: ``skfsi valve`` warns then.)
+#: tube's S_bar also holds the part that does not grow with L: at L = 10 it is -6 % of
+#: S_bar at xi = 0.5, -16 % at 0.4, -65 % at 0.3; ``skfsi valve`` warns above 10 %.)
 XI_VALVE_MIN = 0.1
 #: Largest xi of the FE valve: the cap's rim sits on the inner tube, so delta = xi.
 XI_VALVE_MAX = DELTA_FE_MAX
