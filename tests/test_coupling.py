@@ -241,9 +241,7 @@ def test_snap_command(tmp_path, capsys):
     for key in ("Q_cr_ml_min", "cauchy_cr", "Umax_cr", "w_cr_over_R", "seconds", "iterations"):
         assert key in out["levels"]["1"]
     assert png.stat().st_size > 10_000
-    with pytest.raises(SystemExit) as exc:
-        main(["snap", "--level", "7"])
-    assert exc.value.code == 2
+    assert main(["snap", "--level", "7"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--level" in err[0]
     assert main(["snap", "--theta-deg", "200"]) == 2

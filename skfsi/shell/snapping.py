@@ -460,6 +460,10 @@ def shell_snap(
     on its concave side (or, with ``rim="clamped"``, the classical clamped cap under
     pressure on its convex side). ``elements`` defaults to :func:`default_elements`.
     """
+    from ..scene import Shell
+
+    if not isinstance(shell, Shell):
+        raise ValueError(f"shell must be a skfsi.Shell, got {type(shell).__name__}")
     t0 = time.perf_counter()
     n = default_elements(shell.theta, shell.h_over_R) if elements is None else elements
     model = CapModel(
