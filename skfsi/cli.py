@@ -611,6 +611,8 @@ SNAP_OUTPUTS: tuple[Output, ...] = (
         "cauchy_cr, w_cr_over_R (rim displacement at the threshold / R), seconds, "
         "iterations (Stokes solves for 2, 3; path points for 1), drag_cr [N], snaps_at_Q",
     ),
+    ("within", "", "the accuracy asked for (with --within)"),
+    ("deviation_bound", "", "the chosen level's largest deviation from level 3 over the grid"),
     ("plot", "", "the figure written (with --plot)"),
 )
 
@@ -626,6 +628,14 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
         metavar="level",
         help="model levels, any of 0 (closed form), 1 (shell under the disk's FE pressure), "
         "2 (two-way coupled, pressure), 3 (two-way coupled, pressure and shear); default all",
+    )
+    p.add_argument(
+        "--within",
+        type=float,
+        default=None,
+        metavar="within",
+        help="instead of --level: the cheapest level whose threshold is within this "
+        "fraction of level 3's (from the deviations measured over the Fig. 4 grid)",
     )
     p.add_argument(
         "--acceleration",
@@ -652,11 +662,16 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _snap_run(args: argparse.Namespace) -> Result:
-    from .coupling import CouplingOptions, predict_threshold
+    from .coupling import CouplingOptions, cheapest_level, predict_threshold
 
     scene = scene_from_arguments(args)
     options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
-    results = {lv: predict_threshold(scene, lv, options=options) for lv in sorted(set(args.level))}
+    levels = sorted(set(args.level))
+    bound = None
+    if args.within is not None:
+        level, bound = cheapest_level(scene, args.within)
+        levels = [level]
+    results = {lv: predict_threshold(scene, lv, options=options) for lv in levels}
     out: Result = {
         "delta": scene.delta,
         "h_over_R": scene.h_over_R,
@@ -665,6 +680,9 @@ def _snap_run(args: argparse.Namespace) -> Result:
         "cauchy": scene.cauchy,
         "levels": {str(lv): r.as_dict() for lv, r in results.items()},
     }
+    if bound is not None:
+        out["within"] = args.within
+        out["deviation_bound"] = bound  # the chosen level's largest measured deviation
     for lv, r in results.items():
         # does the scene's own flow rate exceed this level's threshold?
         out["levels"][str(lv)]["snaps_at_Q"] = bool(scene.flow.Umax >= r.Umax_cr)

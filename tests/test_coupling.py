@@ -247,3 +247,16 @@ def test_snap_command(tmp_path, capsys):
     assert main(["snap", "--theta-deg", "200"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "theta" in err[0]
+
+
+def test_cheapest_level_follows_the_measured_deviations():
+    from skfsi.coupling import cheapest_level
+
+    scene = fig1c_scene()  # theta = 30 deg: between the grid's 25 and 35 deg
+    assert cheapest_level(scene, 0.01) == (3, 0.0)
+    level, bound = cheapest_level(scene, 0.3)
+    # level 2 deviates by at most 21 % at 35 deg, delta <= 0.7 (validation/fig4.py)
+    assert level == 2 and 0.1 < bound <= 0.3
+    assert cheapest_level(scene, 10.0)[0] == 0
+    with pytest.raises(ValueError, match="^within "):
+        cheapest_level(scene, -1)

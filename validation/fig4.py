@@ -79,7 +79,15 @@ def run_case(case: tuple[float, float, float]) -> dict:
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument(
+        "--replot", action="store_true", help="only redo the tables and the figure from fig4.csv"
+    )
     args = p.parse_args()
+    if args.replot:
+        rows = from_csv(args.out / "fig4.csv")
+        write_csv(args.out / "fig4_rule.csv", rule(rows))
+        plot(rows, args.out)
+        return
     cases = grid(args.quick)
     t0 = time.perf_counter()
     rows = []
@@ -116,10 +124,56 @@ def main() -> None:
                 )
             )
     failed = {lv: sum(1 for r in rows if r[f"error_{lv}"]) for lv in (0, 1, 2, 3)}
+    write_csv(args.out / "fig4_rule.csv", rule(rows))
     if deviations:
         write_csv(args.out / "fig4_deviations.csv", deviations)
     print(f"{len(rows)} cases in {wall:.0f} s on {machine()}; failed per level: {failed}")
     plot(rows, args.out)
+
+
+def rule(rows: list[dict]) -> list[dict]:
+    """Which level a scene needs: the deviation of levels 0-2 from level 3 per theta.
+
+    Per opening angle and level: the smallest and largest ``C_level / C_3 - 1`` over the
+    deltas and slendernesses of the grid (failed cases left out), for delta <= 0.7 and
+    for delta = 0.95 apart (the gap flow of strong confinement behaves differently).
+    """
+    out = []
+    for theta in sorted({r["theta_deg"] for r in rows}):
+        for tight in (False, True):
+            sel = [
+                r
+                for r in rows
+                if r["theta_deg"] == theta and (r["delta"] > 0.9) == tight and not r["error_3"]
+            ]
+            if not sel:
+                continue
+            row = dict(theta_deg=theta, delta="0.95" if tight else "<= 0.7", cases=len(sel))
+            for lv in (0, 1, 2):
+                dev = [
+                    float(r[f"C_{lv}"]) / float(r["C_3"]) - 1 for r in sel if not r[f"error_{lv}"]
+                ]
+                row[f"level{lv}_min"] = min(dev) if dev else ""
+                row[f"level{lv}_max"] = max(dev) if dev else ""
+            out.append(row)
+    return out
+
+
+def from_csv(path) -> list[dict]:
+    """Rows of a previous run's ``fig4.csv`` (numbers back as floats)."""
+    import csv
+
+    def num(v: str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    with open(path) as f:
+        return [
+            {k: num(v) if not k.startswith("error") else v for k, v in r.items()}
+            for r in csv.DictReader(f)
+        ]
 
 
 def plot(rows: list[dict], out) -> None:

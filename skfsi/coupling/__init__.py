@@ -18,7 +18,7 @@ from .coupled import (
     coupled_threshold,
     ramp_threshold,
 )
-from .levels import LEVEL_NAMES, LEVELS, Threshold, predict_threshold
+from .levels import LEVEL_NAMES, LEVELS, Threshold, cheapest_level, predict_threshold
 from .transfer import material_coordinates, meridian, traction_from_forces
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "predict_threshold",
     "ramp_threshold",
     "SCHEMES",
+    "cheapest_level",
     "coupled_threshold",
     "make_acceleration",
     "material_coordinates",

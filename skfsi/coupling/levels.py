@@ -16,10 +16,13 @@ their accuracy against level 3 and their cost.
 
 from __future__ import annotations
 
+import csv
+import functools
 import math
 import time
 import warnings
 from dataclasses import dataclass, field
+from importlib import resources
 
 import numpy as np
 
@@ -27,7 +30,7 @@ from ..checks import SkfsiWarning
 from ..scene import Scene
 from .coupled import CouplingOptions, coupled_threshold
 
-__all__ = ["LEVELS", "LEVEL_NAMES", "Threshold", "predict_threshold"]
+__all__ = ["LEVELS", "LEVEL_NAMES", "Threshold", "predict_threshold", "cheapest_level"]
 
 LEVELS = (0, 1, 2, 3)
 LEVEL_NAMES = {
@@ -237,3 +240,54 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         drag_cr=float(st.drag * scene.fluid.mu * S.umax_from_lam(res.lam) * scene.channel.Rc),
         traction=traction,
     )
+
+
+@functools.cache
+def _rule() -> list[dict]:
+    text = (resources.files("skfsi") / "data" / "level_rule.csv").read_text()
+    rows = csv.DictReader(line for line in text.splitlines() if not line.startswith("#"))
+    return [
+        {k: (v if k == "delta" else float(v) if v else math.nan) for k, v in r.items()}
+        for r in rows
+    ]
+
+
+def cheapest_level(scene: Scene, within: float) -> tuple[int, float]:
+    """The cheapest level whose threshold is within ``within`` (relative) of level 3's.
+
+    From the deviations measured over the Fig. 4 grid (``validation/fig4.py``,
+    ``skfsi/data/level_rule.csv``): for the scene's opening angle the largest deviation of
+    each level on the two neighbouring angles of the grid (conservative), for
+    ``delta <= 0.7`` or ``delta > 0.9``; between 0.7 and 0.9 the larger of the two.
+    Returns ``(level, bound)``, the bound being that level's largest measured deviation
+    (0 for level 3 itself). Scenes outside the grid's angles (25-75 deg with a coupled
+    reference) get level 3.
+    """
+    within = float(within)
+    if not within > 0.0:
+        raise ValueError(f"within = {within:g} is outside the allowed range (0, inf)")
+    theta = math.degrees(scene.shell.theta)
+    rows = _rule()
+    angles = sorted({r["theta_deg"] for r in rows})
+    if not angles[0] <= theta <= angles[-1]:
+        return 3, 0.0
+    near = [a for a in angles if a <= theta][-1:] + [a for a in angles if a >= theta][:1]
+    classes = (
+        ["<= 0.7"]
+        if scene.delta <= 0.7
+        else ["0.95"]
+        if scene.delta > 0.9
+        else [
+            "<= 0.7",
+            "0.95",
+        ]
+    )
+    for level in (0, 1, 2):
+        devs = [
+            max(abs(r[f"level{level}_min"]), abs(r[f"level{level}_max"]))
+            for r in rows
+            if r["theta_deg"] in near and r["delta"] in classes
+        ]
+        if devs and all(math.isfinite(d) for d in devs) and max(devs) <= within:
+            return level, max(devs)
+    return 3, 0.0
