@@ -854,11 +854,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     messages += notes
     for m in messages:
         print(f"skfsi: warning: {m}", file=sys.stderr)
-    if args.json:
-        result["warnings"] = messages
-        print(json.dumps(result, allow_nan=False))
-    else:
-        args.report(f"{args.command}: {args.help_}", result, args.outputs)
+    try:
+        if args.json:
+            result["warnings"] = messages
+            print(json.dumps(result, allow_nan=False))
+        else:
+            args.report(f"{args.command}: {args.help_}", result, args.outputs)
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 
