@@ -381,8 +381,19 @@ def _shell_run(args: argparse.Namespace) -> Result:
     }
     if args.plot:
         from .plot import shell_chart
+        from .shell import full_path, inverted_state
 
-        _write("plot", args.plot, lambda: shell_chart(snap, args.plot), out)
+        try:  # the path past the limit point and the snapped state, for the figure
+            tail = full_path(snap.model, steps=24)
+        except ConvergenceError:
+            tail = None
+        inverted = None
+        if args.rim == "free":
+            try:
+                inverted = inverted_state(snap.model, snap.lam_s)
+            except ConvergenceError:
+                pass
+        _write("plot", args.plot, lambda: shell_chart(snap, args.plot, tail, inverted), out)
     return out
 
 

@@ -89,27 +89,21 @@ def theory_chart(scene: Scene, res: TheoryResult, path: str) -> None:
     plt.close(fig)
 
 
-def shell_chart(snap, path: str, n_shapes: int = 6) -> None:
+def shell_chart(snap, path: str, tail=None, inverted=None, n_shapes: int = 6) -> None:
     """dp/E against w/R through the limit point, with meridian shapes up to snapping.
 
-    ``snap`` is a :class:`skfsi.shell.Snapping`. The path is continued past the limit
-    point (displacement control, then arc length) to show where it goes.
+    ``snap`` is a :class:`skfsi.shell.Snapping`; ``tail`` (a ``Path``, optional) the path
+    continued past the limit point, ``inverted`` (a ``State``, optional) the snapped state
+    at the same pressure — computed by the caller: plots never run solvers.
     """
     import math
 
     import numpy as np
 
-    from .checks import ConvergenceError
-    from .shell import full_path, inverted_state
-    from .theory import dp_b
-
     plt = _pyplot()
     m = snap.model
-    to_E = dp_b(1.0, m.h_over_R, 1.0, m.nu)  # dp/E per unit lam
-    try:
-        tail = full_path(m, steps=24)
-    except ConvergenceError:
-        tail = snap.path
+    to_E = 2.0 * m.h_over_R**2 / math.sqrt(3.0 * (1.0 - m.nu**2))  # dp/E per unit lam
+    tail = snap.path if tail is None else tail
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     pre = [s for s in snap.path.states if s.w <= snap.w_s]
     ax.plot(tail.w, tail.lam * to_E, color="0.6", lw=1, label="path past the limit point")
@@ -142,13 +136,9 @@ def shell_chart(snap, path: str, n_shapes: int = 6) -> None:
         bx.plot(x, r, color=cmap(j / max(1, len(picks))), lw=1, label=f"w/R = {pre[i].w:.3f}")
     x, r = m.shape(snap.limit.q)
     bx.plot(x, r, "C3", lw=2, label=f"limit, w/R = {snap.w_s:.3f}")
-    if m.rim == "free":
-        try:
-            inv = inverted_state(m, snap.lam_s)
-            x, r = m.shape(inv.q)
-            bx.plot(x, r, "k--", lw=1.5, label="snapped, same pressure")
-        except ConvergenceError:
-            pass
+    if inverted is not None:
+        x, r = m.shape(inverted.q)
+        bx.plot(x, r, "k--", lw=1.5, label="snapped, same pressure")
     bx.set_aspect("equal")
     bx.set_xlabel("x / R (flow →)")
     bx.set_ylabel("r / R")

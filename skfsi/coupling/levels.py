@@ -70,6 +70,9 @@ class Threshold:
         flow speed in equilibrium with it, m/s.
     shape : (2, n) array or None
         Meridian ``(x, r)`` at the threshold, m (pole at x = 0, flow towards +x).
+    mesh_min_angle_deg, remeshes : float or None, int or None
+        Levels 2, 3: the smallest angle of any flow mesh the path used (the moved
+        meshes included), and how often the mesh was rebuilt because a move failed.
     drag_cr : float or None
         Levels 2, 3: the flow's axial force on the shell at the threshold, N (its mean
         pressure drop is ``drag_cr / (pi R_p^2)``, the paper's Fig. S2a).
@@ -93,6 +96,8 @@ class Threshold:
     path_Umax: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     shape: np.ndarray | None = field(default=None, repr=False)
     drag_cr: float | None = None
+    mesh_min_angle_deg: float | None = None
+    remeshes: int | None = None
     traction: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -112,6 +117,8 @@ class Threshold:
             "seconds": self.seconds,
             "iterations": self.iterations,
             "drag_cr": self.drag_cr,
+            "mesh_min_angle_deg": self.mesh_min_angle_deg,
+            "remeshes": self.remeshes,
             "warnings": list(self.warnings),
         }
 
@@ -238,6 +245,8 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         path_Umax=np.array([S.umax_from_lam(p.lam) for p in res.path]),
         shape=np.vstack(model.shape(st.q)) * sh.R,
         drag_cr=float(st.drag * scene.fluid.mu * S.umax_from_lam(res.lam) * scene.channel.Rc),
+        mesh_min_angle_deg=float(res.min_angle_deg),
+        remeshes=res.remeshes,
         traction=traction,
     )
 
