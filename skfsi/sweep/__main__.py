@@ -1,0 +1,30 @@
+"""``python -m skfsi.sweep GRID --out DIR ...``: the ``skfsi sweep`` command on its own.
+
+Prints the result of :func:`skfsi.sweep.run` as one JSON object; an error prints one
+line on stderr and exits with status 2, as ``skfsi`` does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import HELP, add_arguments, run
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m skfsi.sweep", description=HELP)
+    add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        result = run(args)
+    except ValueError as exc:
+        print(f"skfsi sweep: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""Where the cases run: in the driver, in a local process pool, or on Dask.
+
+Every executor calls ``done(record)`` in the driver once per case, with the plain
+record of :func:`~skfsi.sweep.worker.run_case` (or a failure record the executor
+made: a worker that died). The records are the same whichever executor computed
+them, apart from ``worker`` (pid, host), ``seconds`` and ``finished``.
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures as cf
+import contextlib
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator
+
+from .grid import Case
+from .worker import THREAD_VARIABLES, record_of, run_case
+
+__all__ = ["MAX_CRASHES", "run_dask", "run_inprocess", "run_pool", "worker_environment"]
+
+#: A case whose worker died this many times is recorded as failed ("worker died").
+MAX_CRASHES = 2
+
+Done = Callable[[dict], None]
+
+
+@contextlib.contextmanager
+def worker_environment() -> Iterator[None]:
+    """Set :data:`~skfsi.sweep.worker.THREAD_VARIABLES` to 1 for the children started
+    inside the block (spawned processes copy the parent's environment when they start,
+    before their interpreter imports anything); restore them after."""
+    old = {v: os.environ.get(v) for v in THREAD_VARIABLES}
+    os.environ.update({v: "1" for v in THREAD_VARIABLES})
+    try:
+        yield
+    finally:
+        for v, value in old.items():
+            if value is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = value
+
+
+def _died(case: Case, crashes: int, how: str) -> dict:
+    return record_of(
+        case.payload(),
+        status="failed",
+        error={
+            "type": "WorkerDied",
+            "message": f"worker died ({how}) running this case, {crashes} times; not retried",
+        },
+        attempts=crashes,
+    )
+
+
+def run_inprocess(cases: list[Case], done: Done) -> None:
+    """Run the cases one after the other in the driver (no protection from crashes)."""
+    for case in cases:
+        done(run_case(case.payload()))
+
+
+def run_pool(cases: list[Case], workers: int, done: Done, *, max_crashes: int = MAX_CRASHES) -> None:
+    """Run the cases on a ``ProcessPoolExecutor`` (spawn), surviving dead workers.
+
+    At most ``workers`` cases are in flight. A worker that dies (segfault, OOM kill,
+    ``os._exit``) breaks the pool for good (``BrokenProcessPool``) and fails every case
+    in flight without saying which one killed it: the pool is rebuilt, and each of those
+    suspects is run again *alone* (one in flight), where a death can only be its own.
+    A case is so attempted at most ``max_crashes`` times (default 2) before it is
+    recorded as failed; the others then continue in parallel.
+    """
+    ctx = multiprocessing.get_context("spawn")
+    queue = collections.deque(cases)
+    isolate: collections.deque[Case] = collections.deque()
+    crashes: collections.Counter[str] = collections.Counter()
+
+    def new_pool() -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx)
+
+    def finish(case: Case, rec: dict) -> None:
+        rec["attempts"] = crashes[case.key] + 1
+        done(rec)
+
+    with worker_environment():
+        pool = new_pool()
+        try:
+            while queue or isolate:
+                if isolate:  # a suspect, alone
+                    case = isolate.popleft()
+                    fut = pool.submit(run_case, case.payload())
+                    try:
+                        rec = fut.result()
+                    except cf.process.BrokenProcessPool:
+                        crashes[case.key] += 1
+                        pool.shutdown(wait=True, cancel_futures=True)
+                        pool = new_pool()
+                        if crashes[case.key] >= max_crashes:
+                            done(_died(case, crashes[case.key], "the pool broke"))
+                        else:
+                            isolate.appendleft(case)
+                        continue
+                    finish(case, rec)
+                    continue
+                running: dict[cf.Future, Case] = {}
+                broken = False
+                while (queue or running) and not broken:
+                    while queue and len(running) < max(1, workers):
+                        case = queue.popleft()
+                        running[pool.submit(run_case, case.payload())] = case
+                    finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                    for fut in finished:
+                        case = running.pop(fut)
+                        try:
+                            rec = fut.result()
+                        except cf.process.BrokenProcessPool:
+                            broken = True
+                            crashes[case.key] += 1
+                            isolate.append(case)
+                            continue
+                        finish(case, rec)
+                if broken:
+                    # the rest in flight fail too (or finished just before the break)
+                    for fut, case in running.items():
+                        try:
+                            rec = fut.result()
+                        except cf.process.BrokenProcessPool:
+                            crashes[case.key] += 1
+                            isolate.append(case)
+                            continue
+                        finish(case, rec)
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    pool = new_pool()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_dask(cases: list[Case], client, done: Done, *, warm_first: bool = False) -> None:
+    """Run the cases on a Dask ``distributed.Client``.
+
+    Dask re-runs a task whose worker died on another worker, up to
+    ``distributed.scheduler.allowed-failures`` times (3), then raises ``KilledWorker``:
+    that is recorded as the case's failure. Any other error getting a result (the
+    scheduler gone, the driver interrupted) stops the sweep; what finished is stored.
+    """
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    from .worker import warm
+
+    if warm_first and any(c.level >= 1 for c in cases):
+        client.submit(warm, pure=False).result()  # one worker fills its numba cache first
+    futures = {}
+    for case in cases:
+        fut = client.submit(run_case, case.payload(), key=f"skfsi-case-{case.key}", pure=False)
+        futures[fut.key] = (fut, case)
+    try:
+        for fut in as_completed([f for f, _ in futures.values()]):
+            case = futures[fut.key][1]
+            try:
+                rec = fut.result()
+            except KilledWorker as exc:
+                rec = record_of(
+                    case.payload(),
+                    status="failed",
+                    error={"type": "KilledWorker", "message": f"worker died: {exc}"},
+                    attempts=None,
+                )
+            fut.release()
+            done(rec)
+    finally:
+        for fut, _ in futures.values():
+            with contextlib.suppress(Exception):
+                fut.cancel()

@@ -1,0 +1,334 @@
+"""The cases of a sweep: grid files (CSV, TOML), scenes in SI and the case keys.
+
+A grid's columns are the scene flags of ``skfsi theory`` without the leading dashes
+(``R-mm``, ``h-mm``, ``theta-deg``, ``Rc-mm``, ``E-MPa``, ``nu``, ``sc-deg``, ``mu``,
+``rho``, ``Q-ml-min``, ``xi``, ``L-mm``), in the same lab units; a missing column or an
+empty cell takes the flag's default (the paper's Fig. 1c experiment). The scene is
+built by the command line's own ``scene_from_arguments``, so a row means exactly what
+the same flags mean to ``skfsi theory`` or ``skfsi snap``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "Case",
+    "SCENE_FIELDS",
+    "case_key",
+    "columns",
+    "make_cases",
+    "read_grid",
+    "scene_from_si",
+    "scene_si",
+    "settings_for_level",
+]
+
+#: The SI fields of a scene, in the order of the records: shell (R, h, theta, E, nu,
+#: s_c; m, m, rad, Pa, -, rad), channel Rc (m), fluid mu (Pa s), rho (kg/m^3), flow
+#: Umax (m/s), inner tube Ri and length (m, or None without one).
+SCENE_FIELDS = ("R", "h", "theta", "E", "nu", "s_c", "Rc", "mu", "rho", "Umax", "Ri", "length")
+
+
+def _scene_parser() -> argparse.ArgumentParser:
+    # Imported here, not at the top: skfsi.cli imports this package for its COMMANDS.
+    from ..cli import add_scene_arguments
+
+    p = argparse.ArgumentParser(add_help=False)
+    add_scene_arguments(p)
+    return p
+
+
+def columns() -> dict[str, tuple[str, Any]]:
+    """The grid columns: ``{column: (argparse dest, default)}``, e.g. ``"theta-deg"``."""
+    p = _scene_parser()
+    out = {}
+    for action in p._actions:  # argparse has no public listing of its actions
+        for opt in action.option_strings:
+            if opt.startswith("--"):
+                out[opt[2:]] = (action.dest, action.default)
+    return out
+
+
+def scene_si(scene) -> dict[str, float | None]:
+    """The SI fields :data:`SCENE_FIELDS` of a :class:`~skfsi.Scene` as plain floats."""
+    sh, tube = scene.shell, scene.inner_tube
+    return {
+        "R": float(sh.R),
+        "h": float(sh.h),
+        "theta": float(sh.theta),
+        "E": float(sh.E),
+        "nu": float(sh.nu),
+        "s_c": float(sh.s_c),
+        "Rc": float(scene.channel.Rc),
+        "mu": float(scene.fluid.mu),
+        "rho": float(scene.fluid.rho),
+        "Umax": float(scene.flow.Umax),
+        "Ri": None if tube is None else float(tube.Ri),
+        "length": None if tube is None else float(tube.length),
+    }
+
+
+def scene_from_si(si: dict[str, float | None]):
+    """Rebuild the :class:`~skfsi.Scene` of :func:`scene_si` (the same floats)."""
+    from ..scene import Channel, Flow, Fluid, InnerTube, Scene, Shell
+
+    inner = None if si["Ri"] is None else InnerTube(Ri=si["Ri"], length=si["length"])
+    return Scene(
+        shell=Shell(R=si["R"], h=si["h"], theta=si["theta"], E=si["E"], nu=si["nu"], s_c=si["s_c"]),
+        channel=Channel(Rc=si["Rc"]),
+        fluid=Fluid(mu=si["mu"], rho=si["rho"]),
+        flow=Flow(Umax=si["Umax"]),
+        inner_tube=inner,
+    )
+
+
+def settings_for_level(level: int, settings: dict[str, Any]) -> dict[str, Any]:
+    """The numerical settings a level depends on (and so its key).
+
+    Level 0 has none, level 1 the shell's ``elements`` (None: the default mesh),
+    levels 2 and 3 also the coupling's ``acceleration`` and ``tol``. A setting a level
+    does not use is left out, so that changing ``--tol`` does not recompute level 0.
+    """
+    if level == 0:
+        return {}
+    out = {"elements": settings.get("elements")}
+    if level >= 2:
+        out["acceleration"] = settings.get("acceleration", "iqn-ils")
+        out["tol"] = float(settings.get("tol", 1e-4))
+    return out
+
+
+def _canonical(value: Any) -> Any:
+    if isinstance(value, bool) or value is None or isinstance(value, str | int):
+        return value
+    if isinstance(value, float):
+        return float.hex(value)  # exact: 0.1 and 0.1 + 1e-17 differ, 1 and 1.0 do not
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    raise TypeError(f"cannot hash {type(value).__name__} {value!r}")
+
+
+def case_key(si: dict, level: int, settings: dict, version: str) -> str:
+    """sha256 (first 16 hex digits) of a case's canonical inputs.
+
+    Parameters
+    ----------
+    si : dict
+        The scene's SI fields (:func:`scene_si`); floats enter exactly (``float.hex``).
+    level : int
+    settings : dict
+        The level's numerical settings (:func:`settings_for_level`).
+    version : str
+        ``skfsi.__version__``: a new version computes anew.
+    """
+    si = {k: (None if si.get(k) is None else float(si[k])) for k in SCENE_FIELDS}
+    doc = {
+        "scene": _canonical(si),
+        "level": int(level),
+        "settings": _canonical(dict(settings)),
+        "version": str(version),
+    }
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One scene at one level: what a worker receives (as :meth:`payload`)."""
+
+    key: str
+    level: int
+    inputs: dict[str, Any]  # lab units, every scene column (None where unset)
+    si: dict[str, float | None]
+    settings: dict[str, Any]
+    version: str
+    source: str = field(default="", compare=False)  # "grid.csv row 3", for messages
+
+    def payload(self) -> dict[str, Any]:
+        """Plain data (str, int, float, None): pickles anywhere, imports nothing."""
+        return {
+            "key": self.key,
+            "level": self.level,
+            "inputs": dict(self.inputs),
+            "si": dict(self.si),
+            "settings": dict(self.settings),
+            "version": self.version,
+        }
+
+
+def _number(column: str, text: Any, where: str) -> float | None:
+    if text is None:
+        return None
+    if isinstance(text, bool):
+        raise ValueError(f"{column} = {text!r} in {where} is not a number")
+    if isinstance(text, int | float):
+        return float(text)
+    s = str(text).strip()
+    if s == "" or s.lower() in ("none", "null"):
+        return None
+    try:
+        x = float(s)
+    except ValueError:
+        raise ValueError(f"{column} = {s!r} in {where} is not a number") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{column} = {s!r} in {where} is not a finite number")
+    return x
+
+
+def _normalise(name: str, known: dict, where: str) -> str:
+    col = str(name).strip()
+    if col.startswith("--"):
+        col = col[2:]
+    if col in known:
+        return col
+    alias = col.replace("_", "-")  # theta_deg as theta-deg
+    for k in known:
+        if k.lower() == alias.lower():
+            return k
+    raise ValueError(
+        f"{col}: unknown column in {where}; the columns are the scene flags of "
+        f"'skfsi theory' without the dashes: {', '.join(known)}"
+    )
+
+
+def _rows_csv(path: str) -> list[tuple[dict, str]]:
+    with open(path, newline="", encoding="utf-8") as f:
+        lines = [ln for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
+    reader = csv.reader(lines)
+    try:
+        header = next(reader)
+    except StopIteration:
+        raise ValueError(f"grid = {path!r} is empty: no header row") from None
+    rows = []
+    name = os.path.basename(path)
+    for i, cells in enumerate(reader, start=2):
+        where = f"{name} row {i}"
+        if len(cells) > len(header):
+            raise ValueError(
+                f"grid = {path!r}: {where} has {len(cells)} cells for {len(header)} columns"
+            )
+        rows.append((dict(zip(header, cells, strict=False)), where))
+    if not rows:
+        raise ValueError(f"grid = {path!r} has a header but no scene rows")
+    return [({"__header__": header, **r}, w) for r, w in rows]
+
+
+def _rows_toml(path: str) -> list[tuple[dict, str]]:
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        try:
+            import tomli as tomllib
+        except ImportError:
+            raise ValueError(
+                f"grid = {path!r}: reading TOML on Python 3.10 needs 'pip install tomli'"
+            ) from None
+    name = os.path.basename(path)
+    with open(path, "rb") as f:
+        try:
+            doc = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"grid = {path!r} is not valid TOML: {exc}") from None
+    unknown = set(doc) - {"defaults", "scene", "grid"}
+    if unknown:
+        raise ValueError(
+            f"{sorted(unknown)[0]}: unknown table in {name}; a TOML grid has [defaults], "
+            "[[scene]] and [grid]"
+        )
+    defaults = doc.get("defaults", {})
+    rows = []
+    for i, scene in enumerate(doc.get("scene", []), start=1):
+        rows.append(({**defaults, **scene}, f"{name} [[scene]] {i}"))
+    grid = doc.get("grid", {})
+    if grid:
+        names = list(grid)
+        values = [v if isinstance(v, list) else [v] for v in grid.values()]
+        for i, combo in enumerate(itertools.product(*values), start=1):
+            rows.append(({**defaults, **dict(zip(names, combo, strict=True))}, f"{name} [grid] {i}"))
+    if not rows:
+        raise ValueError(f"grid = {path!r} has no [[scene]] tables and no [grid]")
+    return rows
+
+
+def read_grid(path: str | os.PathLike) -> list[tuple[dict[str, float | None], str]]:
+    """Read a grid file: one ``({column: value}, where)`` per scene, lab units.
+
+    CSV: a header of scene columns, one scene per row; blank lines and lines starting
+    with ``#`` are skipped; an empty cell is the column's default. TOML: ``[[scene]]``
+    tables (one scene each), and/or a ``[grid]`` table of lists whose Cartesian product
+    is swept; ``[defaults]`` applies to all. Columns are checked here (unknown names and
+    non-numbers raise ``ValueError`` naming them); scenes are checked by
+    :func:`make_cases`.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"grid = {path!r}: no such file")
+    known = columns()
+    raw = _rows_toml(path) if path.lower().endswith(".toml") else _rows_csv(path)
+    out = []
+    for row, where in raw:
+        row = {k: v for k, v in row.items() if k != "__header__"}
+        values: dict[str, float | None] = {}
+        for name, text in row.items():
+            col = _normalise(name, known, where)
+            if col in values:
+                raise ValueError(f"{col}: column given twice in {where}")
+            values[col] = _number(col, text, where)
+        out.append((values, where))
+    return out
+
+
+def make_cases(
+    rows: list[tuple[dict[str, float | None], str]],
+    levels: list[int],
+    settings: dict[str, Any],
+    version: str | None = None,
+) -> tuple[list[Case], int]:
+    """The cases of ``rows`` x ``levels``, in order, without duplicates.
+
+    Returns the cases and the number of duplicates dropped (rows giving the same SI
+    scene). A row whose scene is invalid raises the scene's ``ValueError`` (it names
+    the parameter) with the row appended.
+    """
+    from .. import __version__
+    from ..cli import scene_from_arguments
+
+    version = __version__ if version is None else version
+    known = columns()
+    cases, seen, duplicates = [], set(), 0
+    for values, where in rows:
+        ns = argparse.Namespace(**{dest: default for dest, default in known.values()})
+        inputs = {}
+        for col, (dest, default) in known.items():
+            v = values.get(col)
+            if v is None:
+                v = default
+            setattr(ns, dest, v)
+            inputs[col] = v
+        with warnings.catch_warnings():
+            # validity warnings are the worker's to record, once per case
+            warnings.simplefilter("ignore")
+            try:
+                scene = scene_from_arguments(ns)
+            except ValueError as exc:
+                raise ValueError(f"{exc} ({where})") from None
+        si = scene_si(scene)
+        for level in levels:
+            s = settings_for_level(level, settings)
+            key = case_key(si, level, s, version)
+            if key in seen:
+                duplicates += 1
+                continue
+            seen.add(key)
+            cases.append(Case(key, level, inputs, si, s, version, where))
+    return cases, duplicates

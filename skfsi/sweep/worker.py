@@ -1,0 +1,149 @@
+"""What a worker runs: one case from plain data to a plain record.
+
+Workers (a spawned process of the local pool, or a Dask worker) receive a case's
+:meth:`~skfsi.sweep.grid.Case.payload` (str, int, float, None) and import skfsi
+themselves: numba functions do not pickle well, and unpickling one recompiles it.
+Every exception of the computation (``ValueError``, ``ConvergenceError``,
+``CouplingError``, ...) is caught and returned as the case's error: only a dead
+process escapes :func:`run_case`.
+
+Thread counts: the driver sets ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``,
+``MKL_NUM_THREADS`` and ``NUMBA_NUM_THREADS`` to 1 in its own environment before it
+starts workers (:data:`THREAD_VARIABLES`), so that each spawned process has them from
+its first instruction, before numpy is imported; a ``LocalCluster`` started by the
+sweep inherits them the same way. A Dask worker on a remote cluster gets the first
+three from its nanny; set ``NUMBA_NUM_THREADS=1`` in its environment yourself (skfsi's
+numba kernels are serial, so it only matters for code that is not).
+
+Test hooks (environment variables read by the worker, for ``tests/test_sweep.py``;
+they do nothing unless set):
+
+``SKFSI_SWEEP_TEST_CRASH``
+    Comma-separated case keys: a worker starting one of them dies at once with
+    ``os._exit(1)``, as a segfault or an out-of-memory kill would.
+``SKFSI_SWEEP_TEST_SLEEP``
+    Seconds to sleep before each case (to kill a sweep midway).
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import socket
+import time
+import warnings
+
+#: Set to "1" in every worker's environment before numpy is imported.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+__all__ = ["THREAD_VARIABLES", "run_case", "warm", "record_of"]
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _worker_info() -> dict:
+    return {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "threads": {v: os.environ.get(v) for v in THREAD_VARIABLES},
+    }
+
+
+def record_of(payload: dict, **fields) -> dict:
+    """A record: the case's inputs and ``fields`` (status, result or error, ...)."""
+    rec = {
+        "key": payload["key"],
+        "status": None,
+        "level": payload["level"],
+        "inputs": payload["inputs"],
+        "scene": payload["si"],
+        "settings": payload["settings"],
+        "version": payload["version"],
+        "result": None,
+        "error": None,
+        "warnings": [],
+        "attempts": 1,
+        "seconds": None,
+        "finished": _now(),
+        "worker": None,
+    }
+    rec.update(fields)
+    return rec
+
+
+def _hooks(key: str) -> None:
+    crash = os.environ.get("SKFSI_SWEEP_TEST_CRASH", "")
+    if key in [k.strip() for k in crash.split(",") if k.strip()]:
+        os._exit(1)
+    sleep = os.environ.get("SKFSI_SWEEP_TEST_SLEEP")
+    if sleep:
+        time.sleep(float(sleep))
+
+
+def run_case(payload: dict) -> dict:
+    """Compute one case; return its record (plain data), ok or failed.
+
+    Parameters
+    ----------
+    payload : dict
+        ``key``, ``level``, ``inputs`` (lab units), ``si`` (the scene, SI),
+        ``settings`` (``elements``, ``acceleration``, ``tol``) and ``version``.
+    """
+    t0 = time.perf_counter()
+    key = payload["key"]
+    _hooks(key)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            from .. import __version__
+            from ..coupling import CouplingOptions, predict_threshold
+            from .grid import scene_from_si
+
+            if __version__ != payload["version"]:
+                raise RuntimeError(
+                    f"version: the worker has skfsi {__version__}, the case was keyed for "
+                    f"{payload['version']}"
+                )
+            scene = scene_from_si(payload["si"])
+            s = payload["settings"]
+            options = CouplingOptions(
+                acceleration=s.get("acceleration", "iqn-ils"), tol=s.get("tol", 1e-4)
+            )
+            res = predict_threshold(
+                scene, payload["level"], options=options, elements=s.get("elements")
+            )
+            result, error, status = res.as_dict(), None, "ok"
+        except Exception as exc:  # every failure of the case is its record
+            result, status = None, "failed"
+            error = {"type": type(exc).__name__, "message": str(exc)}
+    said = list(dict.fromkeys(
+        str(w.message) for w in caught if w.category.__module__.startswith("skfsi")
+    ))
+    return record_of(
+        payload,
+        status=status,
+        result=result,
+        error=error,
+        warnings=said,
+        seconds=time.perf_counter() - t0,
+        worker=_worker_info(),
+    )
+
+
+def warm() -> float:
+    """Compile (or load) the numba cache once: one tiny level-1 snap. Returns seconds.
+
+    Run by the driver before workers start, so that they find a complete cache and
+    do not all compile and write it at the same time (concurrent writes to one numba
+    cache have crashed processes).
+    """
+    t0 = time.perf_counter()
+    from ..coupling import predict_threshold
+    from ..scene import fig1c_scene
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        predict_threshold(fig1c_scene(), 1, elements=8)
+    return time.perf_counter() - t0
