@@ -240,8 +240,7 @@ def sweep(
         message = f"nothing to compute: all {len(cases)} cases have records ({skipped} skipped)"
     else:
         message = (
-            f"computed {computed} cases ({counts['failed']} failed), skipped {skipped} "
-            "with records"
+            f"computed {computed} cases ({counts['failed']} failed), skipped {skipped} with records"
         )
     return {
         "cases": len(cases),
@@ -345,16 +344,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="start a Dask LocalCluster of N single-threaded worker processes",
     )
-    p.add_argument("--elements", type=int, default=None, help="shell elements (default: resolves sqrt(h R))")
+    p.add_argument(
+        "--elements", type=int, default=None, help="shell elements (default: resolves sqrt(h R))"
+    )
     p.add_argument(
         "--acceleration",
         choices=("iqn-ils", "aitken", "constant"),
         default="iqn-ils",
         help="levels 2, 3: relaxation of the coupling's fixed point (iqn-ils)",
     )
-    p.add_argument(
-        "--tol", type=float, default=1e-4, help="levels 2, 3: coupling tolerance (1e-4)"
-    )
+    p.add_argument("--tol", type=float, default=1e-4, help="levels 2, 3: coupling tolerance (1e-4)")
     p.add_argument(
         "--retry-failed",
         action="store_true",

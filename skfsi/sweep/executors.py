@@ -61,7 +61,9 @@ def run_inprocess(cases: list[Case], done: Done) -> None:
         done(run_case(case.payload()))
 
 
-def run_pool(cases: list[Case], workers: int, done: Done, *, max_crashes: int = MAX_CRASHES) -> None:
+def run_pool(
+    cases: list[Case], workers: int, done: Done, *, max_crashes: int = MAX_CRASHES
+) -> None:
     """Run the cases on a ``ProcessPoolExecutor`` (spawn), surviving dead workers.
 
     At most ``workers`` cases are in flight. A worker that dies (segfault, OOM kill,

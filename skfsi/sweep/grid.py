@@ -254,7 +254,9 @@ def _rows_toml(path: str) -> list[tuple[dict, str]]:
         names = list(grid)
         values = [v if isinstance(v, list) else [v] for v in grid.values()]
         for i, combo in enumerate(itertools.product(*values), start=1):
-            rows.append(({**defaults, **dict(zip(names, combo, strict=True))}, f"{name} [grid] {i}"))
+            rows.append(
+                ({**defaults, **dict(zip(names, combo, strict=True))}, f"{name} [grid] {i}")
+            )
     if not rows:
         raise ValueError(f"grid = {path!r} has no [[scene]] tables and no [grid]")
     return rows

@@ -23,6 +23,8 @@ they do nothing unless set):
     ``os._exit(1)``, as a segfault or an out-of-memory kill would.
 ``SKFSI_SWEEP_TEST_SLEEP``
     Seconds to sleep before each case (to kill a sweep midway).
+``SKFSI_SWEEP_TEST_LOG``
+    A file to which every case start appends one line, its key (counts the attempts).
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ import time
 import warnings
 
 #: Set to "1" in every worker's environment before numpy is imported.
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+THREAD_VARIABLES = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "NUMBA_NUM_THREADS",
+)
 
 __all__ = ["THREAD_VARIABLES", "run_case", "warm", "record_of"]
 
@@ -74,6 +81,10 @@ def record_of(payload: dict, **fields) -> dict:
 
 
 def _hooks(key: str) -> None:
+    log = os.environ.get("SKFSI_SWEEP_TEST_LOG")
+    if log:
+        with open(log, "a") as f:
+            f.write(key + "\n")
     crash = os.environ.get("SKFSI_SWEEP_TEST_CRASH", "")
     if key in [k.strip() for k in crash.split(",") if k.strip()]:
         os._exit(1)
@@ -118,9 +129,9 @@ def run_case(payload: dict) -> dict:
         except Exception as exc:  # every failure of the case is its record
             result, status = None, "failed"
             error = {"type": type(exc).__name__, "message": str(exc)}
-    said = list(dict.fromkeys(
-        str(w.message) for w in caught if w.category.__module__.startswith("skfsi")
-    ))
+    said = list(
+        dict.fromkeys(str(w.message) for w in caught if w.category.__module__.startswith("skfsi"))
+    )
     return record_of(
         payload,
         status=status,

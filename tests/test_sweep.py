@@ -1,0 +1,388 @@
+"""skfsi.sweep: records per case, resume, a killed driver, a dying worker, Dask, bad input.
+
+Levels 0 and 1 only (microseconds and ~50 ms per case); everything is written under
+pytest's tmp_path. The worker's test hooks (``SKFSI_SWEEP_TEST_CRASH``, ``_SLEEP``,
+``_LOG``) are documented in :mod:`skfsi.sweep.worker`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import skfsi
+from skfsi.sweep import Progress, add_arguments, make_cases, read_grid, read_summary, run, sweep
+from skfsi.sweep.grid import case_key, scene_si
+from skfsi.sweep.store import Store, valid_record
+
+ROOT = Path(skfsi.__file__).resolve().parent.parent  # the checkout under test
+
+GRID = """theta-deg,h-mm,Rc-mm
+30,0.23,12.5
+40,0.23,
+50,0.3,14
+"""
+
+RESULT_KEYS = ("Q_cr_ml_min", "cauchy_cr", "Umax_cr", "w_cr_over_R", "seconds", "iterations")
+
+
+def write_grid(tmp_path: Path, text: str = GRID, name: str = "grid.csv") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def expected_keys(grid: Path, levels) -> list[str]:
+    cases, _ = make_cases(read_grid(grid), list(levels), {"elements": None})
+    return [c.key for c in cases]
+
+
+def cli_run(*argv: str) -> dict:
+    """``skfsi sweep ARGV`` through a local registration of add_arguments and run."""
+    p = argparse.ArgumentParser(prog="skfsi sweep")
+    add_arguments(p)
+    out = run(p.parse_args(list(argv)))
+    json.dumps(out)  # JSON-serialisable, as cli.py's COMMANDS require
+    return out
+
+
+def records(out: Path) -> dict[str, dict]:
+    recs = {}
+    for p in sorted((out / "records").iterdir()):
+        assert not p.name.startswith("."), f"leftover temporary file {p.name}"
+        rec = json.loads(p.read_text())  # every record is valid JSON
+        assert valid_record(str(p)) is not None, p.name
+        recs[p.stem] = rec
+    return recs
+
+
+def comparable(rec: dict) -> dict:
+    """A record without what legitimately differs between runs (times, worker, pid)."""
+    res = dict(rec["result"] or {})
+    res.pop("seconds", None)
+    err = rec["error"] and {"message": rec["error"]["message"]}
+    keep = ("key", "status", "level", "inputs", "scene", "settings", "version", "warnings")
+    return {**{k: rec[k] for k in keep}, "result": res, "error": err}
+
+
+def stat(out: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (out / "records").iterdir()}
+
+
+# --- keys -----------------------------------------------------------------------
+
+
+def test_case_key_is_exact_and_covers_what_changes_the_result():
+    si = scene_si(skfsi.fig1c_scene())
+    k = case_key(si, 1, {"elements": None}, "0.1.0")
+    assert len(k) == 16 and int(k, 16) >= 0
+    assert case_key(dict(si), 1, {"elements": None}, "0.1.0") == k  # deterministic
+    nudged = {**si, "theta": si["theta"] + 2e-16 * si["theta"]}  # one ulp or so
+    assert nudged["theta"] != si["theta"]
+    assert case_key(nudged, 1, {"elements": None}, "0.1.0") != k
+    assert case_key(si, 0, {}, "0.1.0") != k
+    assert case_key(si, 1, {"elements": 40}, "0.1.0") != k
+    assert case_key(si, 1, {"elements": None}, "0.1.1") != k
+    # --tol is a setting of levels 2, 3 only: it does not re-key level 0 or 1
+    g = [({"theta-deg": 30.0}, "row 1")]
+    a, _ = make_cases(g, [0, 1, 2], {"elements": None, "tol": 1e-4})
+    b, _ = make_cases(g, [0, 1, 2], {"elements": None, "tol": 1e-5})
+    assert [c.key for c in a][:2] == [c.key for c in b][:2]
+    assert a[2].key != b[2].key
+
+
+# --- (1) records, table, resume -----------------------------------------------
+
+
+def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(tmp_path):
+    grid = write_grid(tmp_path)
+    out = tmp_path / "run"
+    keys = expected_keys(grid, [0, 1])
+    assert len(keys) == 6
+    r = cli_run(str(grid), "--level", "0", "1", "--out", str(out), "--workers", "2")
+    assert (r["cases"], r["computed"], r["skipped"], r["failed"]) == (6, 6, 0, 0)
+    assert r["executor"].startswith("process pool")
+    assert {"out", "results_csv", "seconds"} <= set(r)
+    recs = records(out)
+    assert sorted(recs) == sorted(keys)
+    for key, rec in recs.items():
+        assert rec["key"] == key and rec["status"] == "ok" and rec["error"] is None
+        assert set(RESULT_KEYS) <= set(rec["result"])
+        assert rec["result"]["level"] == rec["level"]
+        assert rec["inputs"]["R-mm"] == 15.0 and rec["inputs"]["xi"] is None  # the defaults
+        assert rec["scene"]["R"] == 0.015 and rec["scene"]["Rc"] in (0.0125, 0.014)
+        assert rec["worker"]["threads"] == dict.fromkeys(
+            ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"),
+            "1",
+        )
+        assert rec["worker"]["pid"] != os.getpid()
+    assert {rec["level"] for rec in recs.values()} == {0, 1}
+    # level 1 of the Fig. 1c scene, as skfsi snap computes it
+    from skfsi.coupling import predict_threshold
+
+    fig1c = next(v for v in recs.values() if v["level"] == 1 and v["inputs"]["theta-deg"] == 30)
+    assert fig1c["result"]["Q_cr_ml_min"] == predict_threshold(skfsi.fig1c_scene(), 1).Q_cr_ml_min
+
+    with open(r["results_csv"], newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [row["key"] for row in rows] == sorted(keys)
+    for row in rows:
+        assert float(row["Q_cr_ml_min"]) == recs[row["key"]]["result"]["Q_cr_ml_min"]  # exact
+        assert float(row["theta-deg"]) == recs[row["key"]]["inputs"]["theta-deg"]
+    summary = read_summary(str(out / "summary.jsonl"))
+    assert sorted(s["key"] for s in summary) == sorted(keys)
+
+    before, lines = stat(out), (out / "summary.jsonl").read_text()
+    time.sleep(0.05)
+    again = cli_run(str(grid), "--level", "0", "1", "--out", str(out), "--workers", "2")
+    assert (again["computed"], again["skipped"], again["failed"]) == (0, 6, 0)
+    assert "nothing to compute" in again["message"]
+    assert stat(out) == before  # same inodes, same mtimes: no record rewritten
+    assert (out / "summary.jsonl").read_text() == lines
+
+
+def test_torn_or_foreign_records_are_recomputed_and_summary_tolerates_a_torn_line(tmp_path):
+    grid = write_grid(tmp_path, "theta-deg\n30\n40\n")
+    out = tmp_path / "run"
+    sweep(grid, [0], out, workers=0)
+    keys = sorted(records(out))
+    (out / "records" / f"{keys[0]}.json").write_text('{"key": "')  # torn
+    rec = json.loads((out / "records" / f"{keys[1]}.json").read_text())
+    rec["scene"]["R"] = 0.02  # no longer hashes to its name
+    (out / "records" / f"{keys[1]}.json").write_text(json.dumps(rec))
+    with open(out / "summary.jsonl", "a") as f:
+        f.write('{"key": "abc", "lev')  # a driver killed mid-line
+    assert len(read_summary(str(out / "summary.jsonl"))) == 2
+    r = sweep(grid, [0], out, workers=0)
+    assert (r["computed"], r["skipped"], r["invalid"]) == (2, 0, 2)
+    assert sorted(records(out)) == keys
+    text = (out / "summary.jsonl").read_text()
+    assert text.endswith("\n") and all(json.loads(line) for line in text.splitlines())
+    assert len(text.splitlines()) == 4
+
+
+def test_toml_grid_and_progress_bar(tmp_path):
+    toml = write_grid(
+        tmp_path,
+        '[defaults]\n"h-mm" = 0.3\n\n[[scene]]\n"theta-deg" = 35\n\n'
+        '[grid]\n"theta-deg" = [40, 50]\n"Rc-mm" = [12.5, 14]\n',
+        "grid.toml",
+    )
+    rows = read_grid(toml)
+    assert len(rows) == 5 and all(v["h-mm"] == 0.3 for v, _ in rows)
+    assert rows[-1][0] == {"h-mm": 0.3, "theta-deg": 50.0, "Rc-mm": 14.0}
+
+    class Tty:
+        def __init__(self):
+            self.text = ""
+
+        def isatty(self):
+            return True
+
+        def write(self, s):
+            self.text += s
+
+        def flush(self):
+            pass
+
+    tty = Tty()
+    bar = Progress(3, stream=tty)
+    for failed in (False, True, False):
+        bar.update(failed)
+    bar.close()
+    assert tty.text.startswith("\rsweep: ") and "3/3 done, 1 failed, 0 left" in tty.text
+    assert "cases/s" in tty.text and tty.text.endswith("\n")
+
+    class Pipe(Tty):
+        def isatty(self):
+            return False
+
+    pipe = Pipe()
+    bar = Progress(3, stream=pipe)
+    bar.update(False)
+    bar.close()
+    assert pipe.text == ""
+
+
+# --- (2) SIGKILL of the driver midway, then resume --------------------------------
+
+
+def test_sigkill_of_the_driver_then_resume_loses_and_duplicates_nothing(tmp_path):
+    text = "theta-deg,h-mm\n" + "".join(f"{t},0.25\n" for t in (26, 30, 34, 38, 42, 46, 50, 54))
+    grid = write_grid(tmp_path, text)
+    keys = expected_keys(grid, [0, 1])
+    out = tmp_path / "killed"
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+        "SKFSI_SWEEP_TEST_SLEEP": "0.3",
+    }
+    cmd = [sys.executable, "-m", "skfsi.sweep", str(grid), "--level", "0", "1"]
+    cmd += ["--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            d = out / "records"
+            if d.is_dir() and sum(not p.name.startswith(".") for p in d.iterdir()) >= 3:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, proc.communicate()
+        os.kill(proc.pid, signal.SIGKILL)  # the driver only; its workers are orphaned
+        proc.wait(30)
+        assert proc.returncode == -signal.SIGKILL
+        time.sleep(0.5)  # an orphaned worker must not write anything
+        survived = records(out)
+        assert 3 <= len(survived) < len(keys) and set(survived) <= set(keys)
+        before = stat(out)
+
+        r = sweep(grid, [0, 1], out, workers=2)
+        assert r["skipped"] == len(survived) and r["computed"] == len(keys) - len(survived)
+    finally:
+        try:  # the orphans of the killed driver (our own process group)
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    resumed = records(out)
+    assert sorted(resumed) == sorted(keys)  # none lost
+    # theta = 54 deg is beyond the FE table of level 1 (delta 0.971): a failure record
+    assert [v["inputs"]["theta-deg"] for v in resumed.values() if v["status"] == "failed"] == [54]
+    assert {k: v for k, v in stat(out).items() if k in before} == before  # none rewritten
+    summary = [s["key"] for s in read_summary(str(out / "summary.jsonl"))]
+    assert len(summary) == len(set(summary))  # no case computed twice
+    assert set(summary) <= set(keys)
+
+    fresh = tmp_path / "uninterrupted"
+    sweep(grid, [0, 1], fresh, workers=0)
+    clean = records(fresh)
+    assert {k: comparable(v) for k, v in resumed.items()} == {
+        k: comparable(v) for k, v in clean.items()
+    }
+
+
+# --- (3) a worker dying mid-case ------------------------------------------------
+
+
+def test_a_dying_worker_rebuilds_the_pool_and_its_case_fails_after_two_attempts(
+    tmp_path, monkeypatch
+):
+    grid = write_grid(tmp_path, "theta-deg\n30\n35\n40\n45\n50\n")
+    keys = expected_keys(grid, [0])
+    bad = keys[1]
+    log = tmp_path / "starts.log"
+    monkeypatch.setenv("SKFSI_SWEEP_TEST_CRASH", bad)
+    monkeypatch.setenv("SKFSI_SWEEP_TEST_LOG", str(log))
+    out = tmp_path / "run"
+    r = sweep(grid, [0], out, workers=2)
+    assert (r["cases"], r["computed"], r["failed"]) == (5, 5, 1)
+    recs = records(out)
+    assert sorted(recs) == sorted(keys)
+    assert recs[bad]["status"] == "failed" and recs[bad]["result"] is None
+    assert recs[bad]["error"]["type"] == "WorkerDied" and recs[bad]["attempts"] == 2
+    assert "worker died" in recs[bad]["error"]["message"]
+    for k in keys:
+        if k != bad:
+            assert recs[k]["status"] == "ok" and recs[k]["attempts"] <= 2
+    starts = log.read_text().split()
+    assert starts.count(bad) == 2  # attempted twice, then given up
+    assert all(starts.count(k) <= 2 for k in keys)
+
+    again = sweep(grid, [0], out, workers=2)  # a failure record is a record: skipped
+    assert (again["computed"], again["skipped"], again["skipped_failed"]) == (0, 5, 1)
+    monkeypatch.delenv("SKFSI_SWEEP_TEST_CRASH")
+    retried = sweep(grid, [0], out, workers=0, retry_failed=True)
+    assert (retried["computed"], retried["failed"], retried["skipped"]) == (1, 0, 4)
+    assert records(out)[bad]["status"] == "ok"
+
+
+def test_an_exception_in_a_case_is_its_failure_record(tmp_path):
+    # theta = 3 deg with h/R = 0.02 is far from bistable: level 1 finds no load maximum
+    grid = write_grid(tmp_path, "theta-deg,h-mm\n30,0.23\n3,0.3\n")
+    out = tmp_path / "run"
+    r = sweep(grid, [1], out, workers=0)
+    recs = records(out)
+    failed = [v for v in recs.values() if v["status"] == "failed"]
+    assert r["failed"] == len(failed) == 1 and r["computed"] == 2
+    assert failed[0]["error"]["type"] == "ConvergenceError"
+    assert failed[0]["error"]["message"].startswith("snap: no load maximum")
+    assert failed[0]["inputs"]["theta-deg"] == 3.0 and failed[0]["result"] is None
+    with open(out / "results.csv", newline="") as f:
+        rows = {row["key"]: row for row in csv.DictReader(f)}
+    assert rows[failed[0]["key"]]["error_type"] == failed[0]["error"]["type"]
+
+
+# --- (4) Dask gives the same records -------------------------------------------
+
+
+def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    grid = write_grid(tmp_path)
+    keys = expected_keys(grid, [0, 1])
+    monkeypatch.setenv("SKFSI_SWEEP_TEST_CRASH", keys[2])
+    pool = tmp_path / "pool"
+    sweep(grid, [0, 1], pool, workers=2)
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        distributed.LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+        ) as cluster,
+    ):
+        d = cli_run(
+            str(grid), "--level", "0", "1", "--out", str(tmp_path / "dask"),
+            "--scheduler", cluster.scheduler_address,
+        )  # fmt: skip
+    assert d["executor"].startswith("dask") and (d["computed"], d["failed"]) == (6, 1)
+    a, b = records(pool), records(tmp_path / "dask")
+    assert sorted(a) == sorted(b) == sorted(keys)
+    assert b[keys[2]]["error"]["type"] == "KilledWorker"
+    assert a[keys[2]]["error"]["type"] == "WorkerDied"
+    for k in keys:
+        if k != keys[2]:
+            assert comparable(a[k]) == comparable(b[k])  # to the last digit
+            assert b[k]["worker"]["threads"]["NUMBA_NUM_THREADS"] == "1"
+    assert (pool / "results.csv").read_text().count("\n") == 7
+    assert (tmp_path / "dask" / "results.csv").read_text().count("\n") == 7
+
+
+# --- (5) bad input ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, start",
+    [
+        ("theta-deg,colour\n30,red\n", "colour: unknown column"),
+        ("theta-deg,h-mm\n30,thin\n", "h-mm = 'thin'"),
+        ("theta-deg\n200\n", "theta = 200"),
+        ("theta-deg\n30,4\n", "grid = "),
+        ("theta-deg\n", "grid = "),
+    ],
+)
+def test_bad_grids_raise_value_errors_naming_the_parameter(tmp_path, text, start):
+    grid = write_grid(tmp_path, text)
+    with pytest.raises(ValueError) as info:
+        sweep(grid, [0], tmp_path / "run", workers=0)
+    assert str(info.value).startswith(start), str(info.value)
+    assert not (tmp_path / "run").exists()
+
+
+def test_missing_file_bad_level_and_busy_directory(tmp_path):
+    with pytest.raises(ValueError, match=r"^grid = .*nope\.csv.*no such file"):
+        cli_run(str(tmp_path / "nope.csv"), "--out", str(tmp_path / "run"))
+    grid = write_grid(tmp_path)
+    with pytest.raises(ValueError, match=r"^level = 7"):
+        sweep(grid, [7], tmp_path / "run")
+    with Store(tmp_path / "busy"), pytest.raises(ValueError, match=r"^out = .*in use"):
+        sweep(grid, [0], tmp_path / "busy", workers=0)
