@@ -335,7 +335,8 @@ def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeyp
     pool = tmp_path / "pool"
     sweep(grid, [0, 1], pool, workers=2)
     with (
-        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        # a task whose worker dies is KilledWorker at once (default: after 4 deaths)
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
         distributed.LocalCluster(
             n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
         ) as cluster,
@@ -347,14 +348,29 @@ def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeyp
     assert d["executor"].startswith("dask") and (d["computed"], d["failed"]) == (6, 1)
     a, b = records(pool), records(tmp_path / "dask")
     assert sorted(a) == sorted(b) == sorted(keys)
-    assert b[keys[2]]["error"]["type"] == "KilledWorker"
+    assert b[keys[2]]["error"]["type"] == "KilledWorker" and b[keys[2]]["attempts"] == 2
     assert a[keys[2]]["error"]["type"] == "WorkerDied"
     for k in keys:
         if k != keys[2]:
             assert comparable(a[k]) == comparable(b[k])  # to the last digit
-            assert b[k]["worker"]["threads"]["NUMBA_NUM_THREADS"] == "1"
+            # the nanny of a cluster skfsi did not start sets these three, not numba's
+            threads = b[k]["worker"]["threads"]
+            assert threads["OMP_NUM_THREADS"] == threads["OPENBLAS_NUM_THREADS"] == "1"
     assert (pool / "results.csv").read_text().count("\n") == 7
     assert (tmp_path / "dask" / "results.csv").read_text().count("\n") == 7
+
+
+def test_local_cluster_flag_starts_single_threaded_workers(tmp_path):
+    pytest.importorskip("distributed")
+    grid = write_grid(tmp_path, "theta-deg\n30\n40\n")
+    r = cli_run(str(grid), "--level", "0", "--out", str(tmp_path / "run"), "--local-cluster", "1")
+    assert r["executor"] == "dask LocalCluster (1 workers)" and r["computed"] == 2
+    for rec in records(tmp_path / "run").values():
+        assert rec["status"] == "ok" and set(rec["worker"]["threads"].values()) == {"1"}
+    again = cli_run(
+        str(grid), "--level", "0", "--out", str(tmp_path / "run"), "--local-cluster", "1"
+    )
+    assert (again["computed"], again["skipped"], again["executor"]) == (0, 2, "none")
 
 
 # --- (5) bad input ------------------------------------------------------------

@@ -142,9 +142,13 @@ def run_dask(cases: list[Case], client, done: Done, *, warm_first: bool = False)
     """Run the cases on a Dask ``distributed.Client``.
 
     Dask re-runs a task whose worker died on another worker, up to
-    ``distributed.scheduler.allowed-failures`` times (3), then raises ``KilledWorker``:
-    that is recorded as the case's failure. Any other error getting a result (the
-    scheduler gone, the driver interrupted) stops the sweep; what finished is stored.
+    ``distributed.scheduler.allowed-failures`` times (3), then raises ``KilledWorker``.
+    As a pool's ``BrokenProcessPool``, that does not say which task killed the worker:
+    every task *processing* on it (with one thread, the one running and those queued
+    behind it) is charged. So a case that ends in ``KilledWorker`` is submitted once
+    more, alone, when nothing else runs; ``KilledWorker`` again is its failure record.
+    Any other error getting a result (the scheduler gone, the driver interrupted) stops
+    the sweep; what finished is stored.
     """
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
@@ -153,25 +157,50 @@ def run_dask(cases: list[Case], client, done: Done, *, warm_first: bool = False)
 
     if warm_first and any(c.level >= 1 for c in cases):
         client.submit(warm, pure=False).result()  # one worker fills its numba cache first
-    futures = {}
-    for case in cases:
-        fut = client.submit(run_case, case.payload(), key=f"skfsi-case-{case.key}", pure=False)
-        futures[fut.key] = (fut, case)
+
+    def submit(case: Case, tag: str):
+        return client.submit(
+            run_case, case.payload(), key=f"skfsi-case-{case.key}{tag}", pure=False
+        )
+
+    pending = {}
+    suspects: list[Case] = []
     try:
-        for fut in as_completed([f for f, _ in futures.values()]):
-            case = futures[fut.key][1]
+        for case in cases:
+            fut = submit(case, "")
+            pending[fut.key] = (fut, case)
+        for fut in as_completed([f for f, _ in pending.values()]):
+            case = pending.pop(fut.key)[1]
             try:
                 rec = fut.result()
+            except KilledWorker:
+                suspects.append(case)
+                continue
+            finally:
+                fut.release()
+            rec["attempts"] = 1
+            done(rec)
+        for case in suspects:  # alone: a death now can only be this case's own
+            fut = submit(case, "-alone")
+            pending[fut.key] = (fut, case)
+            try:
+                rec = fut.result()
+                rec["attempts"] = 2
             except KilledWorker as exc:
                 rec = record_of(
                     case.payload(),
                     status="failed",
-                    error={"type": "KilledWorker", "message": f"worker died: {exc}"},
-                    attempts=None,
+                    error={
+                        "type": "KilledWorker",
+                        "message": f"worker died running this case, also alone: {exc}",
+                    },
+                    attempts=2,
                 )
-            fut.release()
+            finally:
+                pending.pop(fut.key, None)
+                fut.release()
             done(rec)
     finally:
-        for fut, _ in futures.values():
+        for fut, _ in pending.values():  # interrupted: do not leave work on the cluster
             with contextlib.suppress(Exception):
                 fut.cancel()
