@@ -103,12 +103,15 @@ def test_case_key_is_exact_and_covers_what_changes_the_result():
 # --- (1) records, table, resume -----------------------------------------------
 
 
-def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(tmp_path):
+def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(tmp_path, monkeypatch):
     grid = write_grid(tmp_path)
     out = tmp_path / "run"
     keys = expected_keys(grid, [0, 1])
     assert len(keys) == 6
+    monkeypatch.setenv("OMP_NUM_THREADS", "4")  # the driver's own: workers get 1
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
     r = cli_run(str(grid), "--level", "0", "1", "--out", str(out), "--workers", "2")
+    assert os.environ["OMP_NUM_THREADS"] == "4" and "NUMBA_NUM_THREADS" not in os.environ
     assert (r["cases"], r["computed"], r["skipped"], r["failed"]) == (6, 6, 0, 0)
     assert r["executor"].startswith("process pool")
     assert {"out", "results_csv", "seconds"} <= set(r)
@@ -360,8 +363,9 @@ def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeyp
     assert (tmp_path / "dask" / "results.csv").read_text().count("\n") == 7
 
 
-def test_local_cluster_flag_starts_single_threaded_workers(tmp_path):
+def test_local_cluster_flag_starts_single_threaded_workers(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
     grid = write_grid(tmp_path, "theta-deg\n30\n40\n")
     r = cli_run(str(grid), "--level", "0", "--out", str(tmp_path / "run"), "--local-cluster", "1")
     assert r["executor"] == "dask LocalCluster (1 workers)" and r["computed"] == 2

@@ -262,7 +262,7 @@ def sweep(
 
 def _execute(todo, done, workers, scheduler, local_cluster) -> str:
     from . import executors
-    from .worker import warm
+    from .worker import THREAD_VARIABLES, warm
 
     if any(c.level >= 1 for c in todo):
         warm()  # the numba cache, once, before any worker exists
@@ -289,7 +289,12 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
         with client:
             executors.run_dask(todo, client, done, warm_first=True)
         return f"dask ({scheduler})"
-    with executors.worker_environment():
+    import dask
+
+    # The nanny sets its pre-spawn environment before it starts (and restarts) a worker
+    # process; its default has OMP, MKL and OPENBLAS, not numba's.
+    spawn_env = {f"distributed.nanny.pre-spawn-environ.{v}": 1 for v in THREAD_VARIABLES}
+    with dask.config.set(spawn_env):
         cluster = LocalCluster(
             n_workers=int(local_cluster),
             processes=True,
