@@ -309,6 +309,16 @@ def test_a_dying_worker_rebuilds_the_pool_and_its_case_fails_after_two_attempts(
     assert records(out)[bad]["status"] == "ok"
 
 
+def test_workers_that_cannot_start_stop_the_sweep_without_failure_records(tmp_path, monkeypatch):
+    grid = write_grid(tmp_path, "theta-deg\n30\n40\n")
+    monkeypatch.setenv("SKFSI_SWEEP_TEST_CRASH", "start")
+    with pytest.raises(ValueError, match=r"^workers: .*die as they start.*2 cases left"):
+        sweep(grid, [0], tmp_path / "run", workers=2)
+    assert list((tmp_path / "run" / "records").iterdir()) == []
+    monkeypatch.delenv("SKFSI_SWEEP_TEST_CRASH")
+    assert sweep(grid, [0], tmp_path / "run", workers=2)["computed"] == 2
+
+
 def test_an_exception_in_a_case_is_its_failure_record(tmp_path):
     # theta = 3 deg with h/R = 0.02 is far from bistable: level 1 finds no load maximum
     grid = write_grid(tmp_path, "theta-deg,h-mm\n30,0.23\n3,0.3\n")

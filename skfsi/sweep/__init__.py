@@ -183,6 +183,15 @@ def sweep(
         records recomputed), ``duplicates`` (rows repeating a case), ``out``,
         ``results_csv``, ``records`` (rows of the table), ``executor``, ``seconds``,
         ``message``.
+
+    Notes
+    -----
+    The pool's workers are started with ``spawn``: a script calling :func:`sweep` must
+    guard it with ``if __name__ == "__main__":`` (each worker imports the script), and
+    cannot be read from stdin. If the workers die before any case, a ``ValueError``
+    says so and nothing is recorded. Only the driver writes to ``out`` (workers return
+    plain records), so a worker on another machine needs no shared filesystem, and a
+    killed driver's orphaned workers write nothing.
     """
     t0 = time.perf_counter()
     levels = _levels(levels)

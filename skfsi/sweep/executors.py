@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Iterator
 
 from .grid import Case
-from .worker import THREAD_VARIABLES, record_of, run_case
+from .worker import THREAD_VARIABLES, ping, record_of, run_case
 
 __all__ = ["MAX_CRASHES", "run_dask", "run_inprocess", "run_pool", "worker_environment"]
 
@@ -71,7 +71,10 @@ def run_pool(
     in flight without saying which one killed it: the pool is rebuilt, and each of those
     suspects is run again *alone* (one in flight), where a death can only be its own.
     A case is so attempted at most ``max_crashes`` times (default 2) before it is
-    recorded as failed; the others then continue in parallel.
+    recorded as failed; the others then continue in parallel. Every new pool first runs
+    a no-op task: if its workers die before any case (the driver a script without a
+    ``__main__`` guard, skfsi not importable), a ``ValueError`` stops the sweep instead of
+    recording every case as failed.
     """
     ctx = multiprocessing.get_context("spawn")
     queue = collections.deque(cases)
@@ -79,11 +82,29 @@ def run_pool(
     crashes: collections.Counter[str] = collections.Counter()
 
     def new_pool() -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx)
+        pool = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx)
+        try:  # a worker that cannot even start is no case's fault: no failure records
+            pool.submit(ping).result()
+        except cf.process.BrokenProcessPool:
+            pool.shutdown(wait=True, cancel_futures=True)
+            left = len(queue) + len(isolate)
+            raise ValueError(
+                "workers: the process pool's workers die as they start, before any case "
+                "(is the driver a script without 'if __name__ == \"__main__\":', or read "
+                "from stdin? is skfsi importable in a fresh interpreter?); "
+                f"{left} cases left unrecorded; --workers 0 runs them in this process"
+            ) from None
+        return pool
 
     def finish(case: Case, rec: dict) -> None:
         rec["attempts"] = crashes[case.key] + 1
         done(rec)
+
+    def submit(pool, case: Case) -> cf.Future | None:
+        try:
+            return pool.submit(run_case, case.payload())
+        except cf.process.BrokenProcessPool:  # broke before this case was sent: not its fault
+            return None
 
     with worker_environment():
         pool = new_pool()
@@ -91,26 +112,35 @@ def run_pool(
             while queue or isolate:
                 if isolate:  # a suspect, alone
                     case = isolate.popleft()
-                    fut = pool.submit(run_case, case.payload())
+                    fut = submit(pool, case)
                     try:
+                        if fut is None:
+                            raise cf.process.BrokenProcessPool
                         rec = fut.result()
                     except cf.process.BrokenProcessPool:
-                        crashes[case.key] += 1
+                        crashes[case.key] += fut is not None
                         pool.shutdown(wait=True, cancel_futures=True)
-                        pool = new_pool()
                         if crashes[case.key] >= max_crashes:
                             done(_died(case, crashes[case.key], "the pool broke"))
                         else:
                             isolate.appendleft(case)
+                        pool = new_pool()
                         continue
                     finish(case, rec)
                     continue
                 running: dict[cf.Future, Case] = {}
                 broken = False
                 while (queue or running) and not broken:
-                    while queue and len(running) < max(1, workers):
+                    while queue and len(running) < max(1, workers) and not broken:
                         case = queue.popleft()
-                        running[pool.submit(run_case, case.payload())] = case
+                        fut = submit(pool, case)
+                        if fut is None:
+                            queue.appendleft(case)
+                            broken = True
+                        else:
+                            running[fut] = case
+                    if broken:
+                        break
                     finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
                     for fut in finished:
                         case = running.pop(fut)

@@ -20,7 +20,8 @@ they do nothing unless set):
 
 ``SKFSI_SWEEP_TEST_CRASH``
     Comma-separated case keys: a worker starting one of them dies at once with
-    ``os._exit(1)``, as a segfault or an out-of-memory kill would.
+    ``os._exit(1)``, as a segfault or an out-of-memory kill would. The word ``start``
+    makes every worker die on its first task (:func:`ping`), as if it could not start.
 ``SKFSI_SWEEP_TEST_SLEEP``
     Seconds to sleep before each case (to kill a sweep midway).
 ``SKFSI_SWEEP_TEST_LOG``
@@ -43,7 +44,7 @@ THREAD_VARIABLES = (
     "NUMBA_NUM_THREADS",
 )
 
-__all__ = ["THREAD_VARIABLES", "run_case", "warm", "record_of"]
+__all__ = ["THREAD_VARIABLES", "ping", "run_case", "warm", "record_of"]
 
 
 def _now() -> str:
@@ -80,13 +81,16 @@ def record_of(payload: dict, **fields) -> dict:
     return rec
 
 
+def _crash_hook() -> list[str]:
+    return [k.strip() for k in os.environ.get("SKFSI_SWEEP_TEST_CRASH", "").split(",")]
+
+
 def _hooks(key: str) -> None:
     log = os.environ.get("SKFSI_SWEEP_TEST_LOG")
     if log:
         with open(log, "a") as f:
             f.write(key + "\n")
-    crash = os.environ.get("SKFSI_SWEEP_TEST_CRASH", "")
-    if key in [k.strip() for k in crash.split(",") if k.strip()]:
+    if key in _crash_hook():
         os._exit(1)
     sleep = os.environ.get("SKFSI_SWEEP_TEST_SLEEP")
     if sleep:
@@ -141,6 +145,13 @@ def run_case(payload: dict) -> dict:
         seconds=time.perf_counter() - t0,
         worker=_worker_info(),
     )
+
+
+def ping() -> int:
+    """A task that does nothing: whether a new pool's workers start at all."""
+    if "start" in _crash_hook():
+        os._exit(1)
+    return os.getpid()
 
 
 def warm() -> float:
