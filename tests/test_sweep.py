@@ -98,6 +98,9 @@ def test_case_key_is_exact_and_covers_what_changes_the_result():
     b, _ = make_cases(g, [0, 1, 2], {"elements": None, "tol": 1e-5})
     assert [c.key for c in a][:2] == [c.key for c in b][:2]
     assert a[2].key != b[2].key
+    # a row repeating a scene (30 deg is the default) is one case, not two
+    cases, dup = make_cases([({}, "row 1"), ({"theta-deg": 30.0}, "row 2")], [0], {})
+    assert (len(cases), dup) == (1, 1)
 
 
 # --- (1) records, table, resume -----------------------------------------------

@@ -202,7 +202,7 @@ def _normalise(name: str, known: dict, where: str) -> str:
 
 
 def _rows_csv(path: str) -> list[tuple[dict, str]]:
-    with open(path, newline="", encoding="utf-8") as f:
+    with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: a spreadsheet's BOM
         lines = [ln for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
     reader = csv.reader(lines)
     try:
