@@ -230,7 +230,7 @@ def test_sigkill_of_the_driver_then_resume_loses_and_duplicates_nothing(tmp_path
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-        "SKFSI_SWEEP_TEST_SLEEP": "0.3",
+        "SKFSI_SWEEP_TEST_SLEEP": "0.4",
     }
     cmd = [sys.executable, "-m", "skfsi.sweep", str(grid), "--level", "0", "1"]
     cmd += ["--out", str(out), "--workers", "2"]
@@ -417,5 +417,10 @@ def test_missing_file_bad_level_and_busy_directory(tmp_path):
     grid = write_grid(tmp_path)
     with pytest.raises(ValueError, match=r"^level = 7"):
         sweep(grid, [7], tmp_path / "run")
+    with pytest.raises(ValueError, match=r"^tol = 0.5"):
+        cli_run(str(grid), "--out", str(tmp_path / "run"), "--tol", "0.5")
+    with pytest.raises(ValueError, match=r"^elements = 2"):
+        cli_run(str(grid), "--out", str(tmp_path / "run"), "--elements", "2")
+    assert not (tmp_path / "run").exists()
     with Store(tmp_path / "busy"), pytest.raises(ValueError, match=r"^out = .*in use"):
         sweep(grid, [0], tmp_path / "busy", workers=0)

@@ -201,6 +201,13 @@ def sweep(
         raise ValueError(f"local_cluster = {local_cluster!r} must be a positive number of workers")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 0):
         raise ValueError(f"workers = {workers!r} must be >= 0")
+    if elements is not None and (
+        isinstance(elements, bool) or not isinstance(elements, int) or elements < 4
+    ):
+        raise ValueError(f"elements = {elements!r} must be an integer >= 4")
+    from ..coupling import CouplingOptions
+
+    CouplingOptions(acceleration=acceleration, tol=tol)  # checks both, naming them
     settings = {"elements": elements, "acceleration": acceleration, "tol": float(tol)}
     if isinstance(grid, str | os.PathLike):
         rows = read_grid(grid)
