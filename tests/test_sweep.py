@@ -21,6 +21,7 @@ import pytest
 
 import skfsi
 from skfsi.sweep import Progress, add_arguments, make_cases, read_grid, read_summary, run, sweep
+from skfsi.sweep.executors import restored_environment
 from skfsi.sweep.grid import case_key, scene_si
 from skfsi.sweep.store import Store, valid_record
 
@@ -351,6 +352,7 @@ def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeyp
     pool = tmp_path / "pool"
     sweep(grid, [0, 1], pool, workers=2)
     with (
+        restored_environment(),  # the nanny writes OMP_NUM_THREADS etc. into ours
         # a task whose worker dies is KilledWorker at once (default: after 4 deaths)
         dask.config.set({"distributed.scheduler.allowed-failures": 0}),
         distributed.LocalCluster(
@@ -379,11 +381,13 @@ def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeyp
 def test_local_cluster_flag_starts_single_threaded_workers(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    before = dict(os.environ)
     grid = write_grid(tmp_path, "theta-deg\n30\n40\n")
     r = cli_run(str(grid), "--level", "0", "--out", str(tmp_path / "run"), "--local-cluster", "1")
     assert r["executor"] == "dask LocalCluster (1 workers)" and r["computed"] == 2
     for rec in records(tmp_path / "run").values():
         assert rec["status"] == "ok" and set(rec["worker"]["threads"].values()) == {"1"}
+    assert dict(os.environ) == before  # the nanny's variables do not stay in the driver
     again = cli_run(
         str(grid), "--level", "0", "--out", str(tmp_path / "run"), "--local-cluster", "1"
     )

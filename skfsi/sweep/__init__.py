@@ -310,15 +310,16 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
     # The nanny sets its pre-spawn environment before it starts (and restarts) a worker
     # process; its default has OMP, MKL and OPENBLAS, not numba's.
     spawn_env = {f"distributed.nanny.pre-spawn-environ.{v}": 1 for v in THREAD_VARIABLES}
-    with dask.config.set(spawn_env):
-        cluster = LocalCluster(
-            n_workers=int(local_cluster),
-            processes=True,
-            threads_per_worker=1,
-            dashboard_address=None,
-        )
-    with cluster, Client(cluster) as client:
-        executors.run_dask(todo, client, done)
+    with executors.restored_environment():
+        with dask.config.set(spawn_env):
+            cluster = LocalCluster(
+                n_workers=int(local_cluster),
+                processes=True,
+                threads_per_worker=1,
+                dashboard_address=None,
+            )
+        with cluster, Client(cluster) as client:
+            executors.run_dask(todo, client, done)
     return f"dask LocalCluster ({int(local_cluster)} workers)"
 
 

@@ -18,7 +18,14 @@ from collections.abc import Callable, Iterator
 from .grid import Case
 from .worker import THREAD_VARIABLES, ping, record_of, run_case
 
-__all__ = ["MAX_CRASHES", "run_dask", "run_inprocess", "run_pool", "worker_environment"]
+__all__ = [
+    "MAX_CRASHES",
+    "restored_environment",
+    "run_dask",
+    "run_inprocess",
+    "run_pool",
+    "worker_environment",
+]
 
 #: A case whose worker died this many times is recorded as failed ("worker died").
 MAX_CRASHES = 2
@@ -41,6 +48,21 @@ def worker_environment() -> Iterator[None]:
                 os.environ.pop(v, None)
             else:
                 os.environ[v] = value
+
+
+@contextlib.contextmanager
+def restored_environment() -> Iterator[None]:
+    """Undo, on exit, what the block changed in ``os.environ`` (a Dask nanny writes its
+    pre-spawn variables into the environment of the process running it)."""
+    before = dict(os.environ)
+    try:
+        yield
+    finally:
+        for k in set(os.environ) - set(before):
+            os.environ.pop(k, None)
+        for k, v in before.items():
+            if os.environ.get(k) != v:
+                os.environ[k] = v
 
 
 def _died(case: Case, crashes: int, how: str) -> dict:
