@@ -166,12 +166,13 @@ def test_torn_or_foreign_records_are_recomputed_and_summary_tolerates_a_torn_lin
     rec = json.loads((out / "records" / f"{keys[1]}.json").read_text())
     rec["scene"]["R"] = 0.02  # no longer hashes to its name
     (out / "records" / f"{keys[1]}.json").write_text(json.dumps(rec))
+    (out / "records" / f".{keys[0]}.json.999.tmp").write_text("{")  # killed mid-record
     with open(out / "summary.jsonl", "a") as f:
         f.write('{"key": "abc", "lev')  # a driver killed mid-line
     assert len(read_summary(str(out / "summary.jsonl"))) == 2
     r = sweep(grid, [0], out, workers=0)
     assert (r["computed"], r["skipped"], r["invalid"]) == (2, 0, 2)
-    assert sorted(records(out)) == keys
+    assert sorted(records(out)) == keys  # and no leftover temporary file
     text = (out / "summary.jsonl").read_text()
     assert text.endswith("\n") and all(json.loads(line) for line in text.splitlines())
     assert len(text.splitlines()) == 4
