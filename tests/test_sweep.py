@@ -426,6 +426,12 @@ def test_missing_file_bad_level_and_busy_directory(tmp_path):
         cli_run(str(grid), "--out", str(tmp_path / "run"), "--tol", "0.5")
     with pytest.raises(ValueError, match=r"^elements = 2"):
         cli_run(str(grid), "--out", str(tmp_path / "run"), "--elements", "2")
+    with pytest.raises(ValueError, match=r"^scheduler = 'not-an-address' is not"):
+        cli_run(str(grid), "--out", str(tmp_path / "run"), "--scheduler", "not-an-address")
     assert not (tmp_path / "run").exists()
+    with pytest.raises(SystemExit):  # argparse: checked while parsing
+        cli_run(str(grid), "--out", str(grid))  # a file, not a directory
+    with pytest.raises(SystemExit):
+        cli_run(str(grid), "--out", str(tmp_path / "no" / "such" / "dir"))
     with Store(tmp_path / "busy"), pytest.raises(ValueError, match=r"^out = .*in use"):
         sweep(grid, [0], tmp_path / "busy", workers=0)

@@ -53,8 +53,11 @@ from .store import Store, read_summary, valid_record
 
 __all__ = [
     "Case",
+    "HELP",
+    "OUTPUTS",
     "Progress",
     "add_arguments",
+    "out_dir",
     "case_key",
     "make_cases",
     "read_grid",
@@ -201,10 +204,15 @@ def sweep(
         raise ValueError(f"local_cluster = {local_cluster!r} must be a positive number of workers")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 0):
         raise ValueError(f"workers = {workers!r} must be >= 0")
+    from .. import limits
+
+    most = getattr(limits, "SHELL_ELEMENTS_MAX", 100_000)
     if elements is not None and (
-        isinstance(elements, bool) or not isinstance(elements, int) or elements < 4
+        isinstance(elements, bool) or not isinstance(elements, int) or not 4 <= elements <= most
     ):
-        raise ValueError(f"elements = {elements!r} must be an integer >= 4")
+        raise ValueError(f"elements = {elements!r} is outside the allowed range [4, {most}]")
+    if scheduler is not None:
+        _check_address(scheduler)
     from ..coupling import CouplingOptions
 
     CouplingOptions(acceleration=acceleration, tol=tol)  # checks both, naming them
@@ -276,6 +284,20 @@ def sweep(
     }
 
 
+def _check_address(address: str) -> None:
+    """A scheduler address must be ``[scheme://]host:port`` (before anything is built)."""
+    import re
+
+    m = re.fullmatch(r"(?:(\w+)://)?(.+)", str(address).strip())
+    scheme, loc = m.group(1) or "tcp", m.group(2)
+    if scheme in ("tcp", "tls", "ws", "wss"):
+        host, _, port = loc.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(
+                f"scheduler = {address!r} is not a scheduler address [tcp://]host:port"
+            )
+
+
 def _execute(todo, done, workers, scheduler, local_cluster) -> str:
     from . import executors
     from .worker import THREAD_VARIABLES, warm
@@ -300,8 +322,10 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise ValueError(f"scheduler = {scheduler!r} cannot be reached: {exc}") from None
+        except Exception as exc:  # OSError, TimeoutError, and what distributed raises
+            raise ValueError(
+                f"scheduler = {scheduler!r} cannot be reached: {type(exc).__name__} {exc}"
+            ) from None
         with client:
             executors.run_dask(todo, client, done, warm_first=True)
         return f"dask ({scheduler})"
@@ -326,6 +350,39 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
 # --- the ``skfsi sweep`` subcommand --------------------------------------------------
 
 
+def out_dir(path: str) -> str:
+    """``--out``: a directory, or a new one in an existing, writable directory."""
+    path = os.fspath(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{path!r} exists and is not a directory")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(path) and not os.path.isdir(parent):
+        raise argparse.ArgumentTypeError(f"directory {parent!r} of {path!r} does not exist")
+    target = path if os.path.isdir(path) else parent
+    if not os.access(target, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{target!r} is not writable")
+    return path
+
+
+#: ``(key, unit, meaning)`` of the result of :func:`run`, for cli.py's report and --help.
+OUTPUTS = (
+    ("cases", "", "distinct cases of the grid (scenes x levels)"),
+    ("computed", "", "cases computed now, ok or failed"),
+    ("skipped", "", "cases skipped: their record exists and re-hashes to its name"),
+    ("failed", "", "of the computed, those whose record is a failure"),
+    ("skipped_failed", "", "of the skipped, failure records (recompute: --retry-failed)"),
+    ("invalid", "", "torn or mismatched records found and recomputed"),
+    ("duplicates", "", "grid rows repeating a case"),
+    ("levels", "", "model levels swept"),
+    ("out", "", "the sweep directory"),
+    ("results_csv", "", "the table of all records, rebuilt from them"),
+    ("records", "", "rows of that table (all records in the directory)"),
+    ("executor", "", "where the cases ran"),
+    ("seconds", "s", "wall time of the sweep"),
+    ("message", "", "what was done"),
+)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The flags of ``skfsi sweep`` (for cli.py's COMMANDS)."""
     p.add_argument(
@@ -341,12 +398,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         nargs="+",
         choices=(0, 1, 2, 3),
         default=[1],
-        help="model levels (0 closed form, 1 shell under the disk's FE pressure, 2 two-way "
-        "coupled pressure, 3 pressure and shear); default 1",
+        metavar="level",
+        help="model levels, any of 0 (closed form), 1 (shell under the disk's FE pressure), "
+        "2 (two-way coupled, pressure), 3 (two-way coupled, pressure and shear); default 1",
     )
     p.add_argument(
         "--out",
         metavar="DIR",
+        type=out_dir,
         required=True,
         help="sweep directory: DIR/records/<key>.json per case, DIR/summary.jsonl, "
         "DIR/results.csv; rerunning on DIR computes only what has no record",
@@ -356,18 +415,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--workers",
         type=int,
         default=None,
+        metavar="workers",
         help="local process pool size (default: CPU count); 0 runs in this process",
     )
-    g.add_argument("--scheduler", metavar="ADDRESS", default=None, help="Dask scheduler address")
+    g.add_argument(
+        "--scheduler",
+        metavar="scheduler",
+        default=None,
+        help="address of a Dask scheduler (tcp://host:port) to run the cases on",
+    )
     g.add_argument(
         "--local-cluster",
-        metavar="N",
+        metavar="local_cluster",
         type=int,
         default=None,
-        help="start a Dask LocalCluster of N single-threaded worker processes",
+        help="start a Dask LocalCluster of this many single-threaded worker processes",
     )
     p.add_argument(
-        "--elements", type=int, default=None, help="shell elements (default: resolves sqrt(h R))"
+        "--elements",
+        type=int,
+        default=None,
+        metavar="elements",
+        help="shell elements (default: skfsi.shell.default_elements, resolves sqrt(h R))",
     )
     p.add_argument(
         "--acceleration",
@@ -375,7 +444,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="iqn-ils",
         help="levels 2, 3: relaxation of the coupling's fixed point (iqn-ils)",
     )
-    p.add_argument("--tol", type=float, default=1e-4, help="levels 2, 3: coupling tolerance (1e-4)")
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=1e-4,
+        metavar="tol",
+        help="levels 2, 3: coupling tolerance, in (0, 0.1) (1e-4)",
+    )
     p.add_argument(
         "--retry-failed",
         action="store_true",
