@@ -20,7 +20,16 @@ from pathlib import Path
 import pytest
 
 import skfsi
-from skfsi.sweep import Progress, add_arguments, make_cases, read_grid, read_summary, run, sweep
+from skfsi.sweep import (
+    Progress,
+    add_arguments,
+    make_cases,
+    read_grid,
+    read_summary,
+    report,
+    run,
+    sweep,
+)
 from skfsi.sweep.executors import restored_environment
 from skfsi.sweep.grid import case_key, scene_si
 from skfsi.sweep.store import Store, valid_record
@@ -107,7 +116,9 @@ def test_case_key_is_exact_and_covers_what_changes_the_result():
 # --- (1) records, table, resume -----------------------------------------------
 
 
-def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(tmp_path, monkeypatch):
+def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(
+    tmp_path, monkeypatch, capsys
+):
     grid = write_grid(tmp_path)
     out = tmp_path / "run"
     keys = expected_keys(grid, [0, 1])
@@ -153,6 +164,9 @@ def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(tmp_path, 
     again = cli_run(str(grid), "--level", "0", "1", "--out", str(out), "--workers", "2")
     assert (again["computed"], again["skipped"], again["failed"]) == (0, 6, 0)
     assert "nothing to compute" in again["message"]
+    report("sweep: ...", again)
+    text = capsys.readouterr().out
+    assert "nothing to compute: all 6 cases have records" in text and "0 computed" in text
     assert stat(out) == before  # same inodes, same mtimes: no record rewritten
     assert (out / "summary.jsonl").read_text() == lines
 

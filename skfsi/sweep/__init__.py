@@ -62,6 +62,7 @@ __all__ = [
     "make_cases",
     "read_grid",
     "read_summary",
+    "report",
     "run",
     "sweep",
     "valid_record",
@@ -381,6 +382,24 @@ OUTPUTS = (
     ("seconds", "s", "wall time of the sweep"),
     ("message", "", "what was done"),
 )
+
+
+def report(title: str, result: dict[str, Any], outputs=OUTPUTS) -> None:
+    """Print :func:`run`'s result for people (cli.py's report hook; ``--json`` for all)."""
+    r = result
+    levels = ", ".join(str(lv) for lv in r["levels"])
+    print(f"skfsi {title}")
+    print(f"  {r['message']}")
+    print(
+        f"  {r['cases']} cases (levels {levels}): {r['computed']} computed "
+        f"({r['failed']} failed), {r['skipped']} skipped with records "
+        f"({r['skipped_failed']} of them failures)"
+    )
+    if r["invalid"] or r["duplicates"]:
+        print(f"  {r['invalid']} torn records recomputed, {r['duplicates']} duplicate rows")
+    print(f"  records   {os.path.join(r['out'], 'records')}")
+    print(f"  table     {r['results_csv']} ({r['records']} rows)")
+    print(f"  executor  {r['executor']}, {r['seconds']:.3g} s")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
