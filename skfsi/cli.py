@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from . import __version__, limits
+from . import sweep as _sweep
 from .checks import ConvergenceError, SkfsiWarning, in_range, integer
 from .scene import Channel, Flow, Fluid, InnerTube, Scene, Shell
 
@@ -729,6 +730,7 @@ COMMANDS: list[Command] = [
         SNAP_OUTPUTS,
         _snap_report,
     ),
+    ("sweep", _sweep.HELP, _sweep.add_arguments, _sweep.run, _sweep.OUTPUTS, _sweep.report),
     (
         "theory",
         "closed-form groups and critical flow rate of a scene (microseconds)",

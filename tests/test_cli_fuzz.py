@@ -23,6 +23,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import pytest
@@ -37,7 +38,21 @@ PATHS = (f"{MISSING_DIR}/out.png", f"{MISSING_DIR}/out.vtu")
 INTERNAL = {"run", "outputs", "help_", "command"}
 #: Extra arguments that keep a command's valid cases cheap (the fuzzed flag comes last and
 #: wins); e.g. the coupled ``snap`` command fuzzed at its closed-form level only.
-FAST_ARGS: dict[str, list[str]] = {"snap": ["--level", "0"]}
+_SWEEP_DIR = tempfile.mkdtemp(prefix="skfsi-fuzz-sweep-")
+with open(os.path.join(_SWEEP_DIR, "grid.csv"), "w") as _f:
+    _f.write("theta-deg\n30\n")
+FAST_ARGS: dict[str, list[str]] = {
+    "snap": ["--level", "0"],
+    "sweep": [
+        os.path.join(_SWEEP_DIR, "grid.csv"),
+        "--out",
+        os.path.join(_SWEEP_DIR, "out"),
+        "--level",
+        "0",
+        "--workers",
+        "0",
+    ],
+}
 
 
 def _subparsers():
@@ -100,7 +115,9 @@ def test_every_command_and_flag_is_fuzzed():
 
 
 @pytest.mark.parametrize(("command", "flag", "value", "names"), CASES)
-def test_fuzz(capsys, command, flag, value, names):
+def test_fuzz(capsys, tmp_path, monkeypatch, command, flag, value, names):
+    # a legal directory name (sweep --out 0) is created in a scratch folder, not the repo
+    monkeypatch.chdir(tmp_path)
     argv = [command, "--json", *FAST_ARGS.get(command, []), f"{flag}={value}"]
     try:  # a flag value that parses to a scene already run is not computed again
         ns = cli.build_parser().parse_args(argv)
