@@ -1,9 +1,14 @@
 """Meshes of the meridional half-plane of a tube around a zero-thickness obstacle.
 
 :mod:`~skfsi.mesh.structured` holds the numpy block mesher (structured rows graded to
-the rim, moved with a fixed topology); lengths are in units of the tube radius ``Rc``.
+the rim, moved with a fixed topology); :mod:`~skfsi.mesh.delaunay` the unstructured
+quality mesher (a graded size field, Delaunay, bounded angles);
+:mod:`~skfsi.mesh.quality` the triangle quality measures. Lengths are in units of the
+tube radius ``Rc``.
 """
 
+from .delaunay import MAX_ANGLE_DEG, MIN_ANGLE_DEG, GradedMesh, GradedSpec, graded_mesh
+from .quality import quality_report
 from .structured import (
     BOUNDARY_TAGS,
     InnerWall,
@@ -18,6 +23,12 @@ from .structured import (
 
 __all__ = [
     "BOUNDARY_TAGS",
+    "GradedMesh",
+    "GradedSpec",
+    "MAX_ANGLE_DEG",
+    "MIN_ANGLE_DEG",
+    "graded_mesh",
+    "quality_report",
     "InnerWall",
     "MeshSpec",
     "TubeMesh",

@@ -27,6 +27,7 @@ from skfem import MeshTri
 
 from ..checks import positive
 from ..geometry import Curve
+from .quality import orientation, quality_report
 
 __all__ = [
     "InnerWall",
@@ -208,24 +209,8 @@ class TubeMesh:
         return self.curve.rim if self.curve is not None else np.zeros(2)
 
     def quality(self) -> dict[str, float]:
-        """Minimum angle (deg), maximum aspect ratio and the extreme sizes of the triangles."""
-        p, t = self.mesh.p, self.mesh.t
-        a, b, c = (p[:, t[k]] for k in range(3))
-        la, lb, lc = (np.linalg.norm(u, axis=0) for u in (b - c, c - a, a - b))
-        ang_a = np.arccos(np.clip((lb**2 + lc**2 - la**2) / (2 * lb * lc), -1, 1))
-        ang_b = np.arccos(np.clip((la**2 + lc**2 - lb**2) / (2 * la * lc), -1, 1))
-        ang_c = np.pi - ang_a - ang_b
-        area = 0.5 * np.abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
-        longest = np.maximum(np.maximum(la, lb), lc)
-        aspect = longest**2 / (2.0 * area)  # longest edge over its height; 1.15 equilateral
-        return {
-            "min_angle_deg": float(np.degrees(np.minimum(np.minimum(ang_a, ang_b), ang_c).min())),
-            "max_aspect_ratio": float(aspect.max()),
-            "h_min": float(longest.min()),
-            "h_max": float(longest.max()),
-            "triangles": int(t.shape[1]),
-            "vertices": int(p.shape[1]),
-        }
+        """Minimum and maximum angle (deg), maximum aspect ratio, sizes and counts."""
+        return quality_report(self.mesh.p, self.mesh.t)
 
     def move_obstacle(self, curve: Curve) -> TubeMesh:
         """The same mesh topology with the obstacle moved to ``curve``.
@@ -248,7 +233,9 @@ class TubeMesh:
         p = _place(col, self.x_in, self.x_out, *self._rows)
         p = p[:, self._keep]
         # scikit-fem sorts the vertices of each triangle: compare with the original signs
-        flipped = _orientation(p, self.mesh.t) != _orientation(self.mesh.p, self.mesh.t)
+        flipped = np.sign(orientation(p, self.mesh.t)) != np.sign(
+            orientation(self.mesh.p, self.mesh.t)
+        )
         if np.any(flipped):
             raise ValueError(
                 f"move_obstacle inverts {int(np.sum(flipped))} triangles: "
@@ -313,11 +300,6 @@ def _place(
     pd = np.stack([xs_dn, rd])  # i = 0 at the column ... n at the outlet
     # r of rows is taken from the column: rows are horizontal lines at the inlet/outlet
     return np.concatenate([pu.reshape(2, -1), pd.reshape(2, -1)], axis=1)
-
-
-def _orientation(p: np.ndarray, t: np.ndarray) -> np.ndarray:
-    a, b, c = (p[:, t[k]] for k in range(3))
-    return np.sign((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
 
 
 def tube_mesh(

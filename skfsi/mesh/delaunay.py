@@ -1,0 +1,628 @@
+r"""Unstructured quality meshes of the tube around slit obstacles: a size field, Delaunay.
+
+The domain is ``[x_in, x_out] x [0, 1]`` (lengths in Rc) with zero-thickness slits: the
+obstacle meridian (from the pole on the axis to its free rim) and, for the valve, a
+coaxial inner tube (free at both lips, or continuing the obstacle when the snapped cap
+closes it). The mesh is conforming to the slits and is built in five steps:
+
+1. a size field ``h(p)`` (:class:`GradedSpec`): graded towards each singular point (the
+   rim, the tube's lips) as ``h = f c (d + d0)^a``, ``d0`` setting the slope ``g`` at the
+   tip, bounded by the local feature size ``kappa f (d_slit + d_wall)`` (narrow gaps get
+   a few elements across) and by ``f h_far``. ``f`` (``size``) is the global factor:
+   halving it halves every element, and the tip element shrinks like ``f^(1/(1-a))``;
+2. points on every boundary and slit at the spacing ``h`` (the integral of ``ds / h``);
+3. interior points, one per leaf of a quadtree split until the cells are smaller than
+   ``h``, thinned to the density of equilateral triangles of side ``h`` and kept away
+   from the boundaries;
+4. a few Persson-Strang smoothing steps (repulsive bars of length ``h``, boundary
+   points fixed, no point allowed to cross a slit) with ``scipy.spatial.Delaunay``;
+5. conformity: a boundary segment missing from the triangulation is split and the
+   interior points in its diametral circle removed, until all are edges. Then the slits
+   are cut open: their nodes get a second copy for the triangles on the downstream
+   (right) side, except the free ends (rim, lips), which both faces share.
+
+Quality (``tests/test_mesh.py`` asserts it for every obstacle family): minimum angle
+>= :data:`MIN_ANGLE_DEG`, maximum angle <= :data:`MAX_ANGLE_DEG`.
+
+The (L - s)^-1/2 traction singularity at the rim: with a > 3/4 the P2 energy error of
+the graded mesh is O(f^2) = O(N^-1) and the consistent reaction (the drag) O(f^4); the
+tip element shrinking with ``f`` keeps the integrable singular traction converging
+(see ``validation/flow_convergence.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.spatial import Delaunay, cKDTree
+from skfem import MeshTri
+
+from ..checks import positive
+from ..geometry import Curve
+from .quality import angles, orientation, quality_report
+from .structured import InnerWall, _check_curve
+
+__all__ = ["GradedSpec", "GradedMesh", "graded_mesh", "MIN_ANGLE_DEG", "MAX_ANGLE_DEG"]
+
+#: Minimum angle (deg) guaranteed by the tests on every mesh of :func:`graded_mesh`.
+MIN_ANGLE_DEG = 20.0
+#: Maximum angle (deg) guaranteed likewise.
+MAX_ANGLE_DEG = 130.0
+
+
+@dataclass(frozen=True)
+class GradedSpec:
+    """Size field of :func:`graded_mesh`, lengths in units of the tube radius Rc.
+
+    ``h = size * min(c (d + d0)^a, h_far, kappa (d_slit + d_wall))``, ``d`` the distance
+    to the nearest rim or lip, ``d0`` such that the slope at the tip is ``growth``.
+
+    Attributes
+    ----------
+    size : float
+        The global factor ``f``: all sizes scale with it (halve it to refine).
+    grading : float
+        Exponent ``a`` of the grading towards the singular points; ``a > 3/4`` keeps
+        the P2 rate at the rim's d^(1/2) velocity singularity.
+    c : float
+        Size at unit distance from the rim (for ``size = 1``).
+    growth : float
+        Largest gradient of the size field (near the tip, where ``h = h_tip + g d``).
+    feature : float
+        ``kappa``: elements across a gap between the slit and the wall ~ 1/kappa.
+    h_far : float
+        Largest element (the far field is Poiseuille flow, exact in P2).
+    L_in, L_out : float
+        Inlet and outlet lengths, from the obstacle's (or inner tube's) extreme points.
+    smoothing : int
+        Persson-Strang smoothing steps.
+    """
+
+    size: float = 1.0
+    grading: float = 0.8
+    c: float = 0.12
+    growth: float = 0.3
+    feature: float = 0.25
+    h_far: float = 0.3
+    L_in: float = 3.0
+    L_out: float = 3.0
+    smoothing: int = 10
+
+    def __post_init__(self) -> None:
+        for name in ("size", "c", "growth", "feature", "h_far", "L_in", "L_out"):
+            positive(name, getattr(self, name))
+        if not 0.0 < self.grading < 1.0:
+            raise ValueError(f"grading = {self.grading} is outside the allowed range (0, 1)")
+
+    def refined(self, factor: float = 2.0) -> GradedSpec:
+        """All element sizes divided by ``factor``."""
+        return replace(self, size=self.size / factor)
+
+    @property
+    def d_tip(self) -> float:
+        """Shift ``d0`` of ``h = f c (d + d0)^a``: its slope at the tip is ``growth``."""
+        a = self.grading
+        return (a * self.size * self.c / self.growth) ** (1.0 / (1.0 - a))
+
+    @property
+    def h_tip(self) -> float:
+        """Element size at a singular point, ``f c d0^a`` (~ f^(1/(1-a)))."""
+        return self.size * self.c * self.d_tip**self.grading
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+@dataclass
+class _Slit:
+    """A polyline slit: its vertices, per segment a boundary name, which ends are free."""
+
+    points: np.ndarray  # (n, 2), ordered
+    names: list[str]  # per segment: "obstacle" or "inner_tube"
+    free_start: bool
+    free_end: bool
+
+
+def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points q (n, 2) to segments a-b (n, k, 2), (n, k)."""
+    ab = b - a
+    aq = q[:, None, :] - a
+    t = np.clip(np.sum(aq * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0, 1)
+    return np.linalg.norm(aq - t[..., None] * ab, axis=-1)
+
+
+class _PolylineDistance:
+    """Exact distance to a polyline, evaluating only segments next to near vertices."""
+
+    def __init__(self, pts: np.ndarray) -> None:
+        self.pts = pts
+        self.tree = cKDTree(pts)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        k = min(2, len(self.pts))
+        _, idx = self.tree.query(q, k=k)
+        idx = np.atleast_2d(idx.reshape(len(q), -1))
+        lo = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.pts) - 2)
+        return _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
+
+
+class _Geometry:
+    """The tube, its slits and the size field for one spec."""
+
+    def __init__(self, curve: Curve | None, spec: GradedSpec, inner: InnerWall | None) -> None:
+        self.spec = spec
+        self.curve = curve
+        self.inner = inner
+        slits: list[_Slit] = []
+        singular = []
+        xs = [0.0] if curve is None else list(curve.points[:, 0])
+        self.sealed = False
+        if curve is not None:
+            pts = curve.points
+            if inner is not None:
+                self.sealed = abs(inner.x_start - curve.rim[0]) < 1e-12
+            if self.sealed:
+                tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
+                slits.append(
+                    _Slit(
+                        np.vstack([pts, tube[1:]]),
+                        ["obstacle"] * (len(pts) - 1) + ["inner_tube"],
+                        False,
+                        True,
+                    )
+                )
+                singular.append(tube[1])
+            else:
+                slits.append(_Slit(pts, ["obstacle"] * (len(pts) - 1), False, True))
+                singular.append(curve.rim)
+        if inner is not None:
+            xs += [inner.x_start, inner.x_end]
+            if not self.sealed:
+                tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
+                slits.append(_Slit(tube, ["inner_tube"], True, True))
+                singular += [tube[0], tube[1]]
+        self.slits = slits
+        self.singular = np.array(singular).reshape(-1, 2)
+        self.x_in = min(xs) - spec.L_in
+        self.x_out = max(xs) + spec.L_out
+        self._dist = [_PolylineDistance(s.points) for s in slits]
+
+    def slit_distance(self, q: np.ndarray) -> np.ndarray:
+        if not self._dist:
+            return np.full(len(q), np.inf)
+        return np.min([d(q) for d in self._dist], axis=0)
+
+    def boundary_distance(self, q: np.ndarray) -> np.ndarray:
+        """Distance to the tube's sides (inlet, outlet, wall, axis) and the slits."""
+        box = np.minimum(
+            np.minimum(q[:, 0] - self.x_in, self.x_out - q[:, 0]), np.minimum(q[:, 1], 1 - q[:, 1])
+        )
+        return np.minimum(box, self.slit_distance(q))
+
+    def h(self, q: np.ndarray) -> np.ndarray:
+        """The size field at points q (n, 2)."""
+        s = self.spec
+        f = s.size
+        h = np.full(len(q), f * s.h_far)
+        if self._dist:
+            lfs = self.slit_distance(q) + (1.0 - q[:, 1])
+            h = np.minimum(h, f * s.feature * lfs)
+        if len(self.singular):
+            d = np.min(np.linalg.norm(q[:, None, :] - self.singular[None], axis=-1), axis=1)
+            h = np.minimum(h, f * s.c * (d + s.d_tip) ** s.grading)
+        return h
+
+
+# --------------------------------------------------------------------------- points
+
+
+def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
+    """Points along a polyline at spacing ~h, its vertices' ends included: (m, 2)."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    s_v = np.concatenate([[0.0], np.cumsum(seg)])
+    L = s_v[-1]
+
+    def at(s):
+        return np.column_stack([np.interp(s, s_v, path[:, 0]), np.interp(s, s_v, path[:, 1])])
+
+    # sample finely enough to integrate ds / h: split intervals longer than h / 4
+    s = np.unique(np.concatenate([np.linspace(0, L, 33), s_v]))
+    for _ in range(60):
+        hs = geo.h(at(s))
+        long = np.diff(s) > 0.25 * np.minimum(hs[:-1], hs[1:])
+        if not long.any():
+            break
+        s = np.sort(np.concatenate([s, 0.5 * (s[:-1] + s[1:])[long]]))
+    hs = geo.h(at(s))
+    cum = np.concatenate([[0.0], np.cumsum(np.diff(s) * 0.5 * (1 / hs[:-1] + 1 / hs[1:]))])
+    n = max(1, int(round(cum[-1])))
+    return at(np.interp(np.linspace(0, cum[-1], n + 1), cum, s))
+
+
+def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
+    """Interior points: one per quadtree leaf smaller than h, thinned to equilateral density."""
+    lip = max(geo.spec.growth, 2 * geo.spec.feature)  # Lipschitz bound of h
+    n0 = int(np.ceil(geo.x_out - geo.x_in))
+    size = (geo.x_out - geo.x_in) / n0
+    ny = int(np.ceil(1.0 / size))
+    cx, cy = np.meshgrid(geo.x_in + size * (np.arange(n0) + 0.5), size * (np.arange(ny) + 0.5))
+    cells = np.column_stack([cx.ravel(), cy.ravel()])
+    leaves, leaf_size = [], []
+    while len(cells):
+        keep = cells[:, 1] - size / 2 < 1.0
+        cells = cells[keep]
+        hc = geo.h(cells)
+        split = size * (1 + 0.71 * lip) > hc
+        leaves.append(cells[~split])
+        leaf_size.append(np.full((~split).sum(), size))
+        size /= 2
+        c = cells[split]
+        off = size / 2
+        cells = np.concatenate([c + [dx, dy] for dx in (-off, off) for dy in (-off, off)])
+    pts = np.concatenate(leaves)
+    s = np.concatenate(leaf_size)
+    hp = geo.h(pts)
+    # density of equilateral triangles of side h: 2 / (sqrt(3) h^2) points per unit area
+    keep = rng.random(len(pts)) < 1.1547 * s**2 / hp**2
+    keep &= (pts[:, 0] > geo.x_in) & (pts[:, 0] < geo.x_out) & (pts[:, 1] > 0) & (pts[:, 1] < 1)
+    pts, hp = pts[keep], hp[keep]
+    return pts[geo.boundary_distance(pts) > 0.6 * hp]
+
+
+def _boundary(geo: _Geometry):
+    """Boundary points and the constrained segments between them.
+
+    Returns ``(points (m, 2), segments (k, 2), segment names, tags (m, 2), chains)``:
+    ``tags[i] = (slit index or -1, position along that slit)`` and per slit its free-end
+    flags.
+    """
+    pts: list[np.ndarray] = []
+    tags: list[tuple[int, float]] = []
+    index: dict[tuple, int] = {}
+    segs, names = [], []
+
+    def add(q, tag) -> int:
+        key = (round(float(q[0]), 12), round(float(q[1]), 12))
+        if key not in index:
+            index[key] = len(pts)
+            pts.append(np.asarray(q, dtype=float))
+            tags.append(tag)
+        elif tag[0] >= 0:
+            tags[index[key]] = tag  # the pole: on the axis and on the slit
+        return index[key]
+
+    def chain(path, name, slit=-1, offset=0.0):
+        placed = _place_along(path, geo)
+        ids = [add(q, (slit, offset + k)) for k, q in enumerate(placed)]
+        for a, b in zip(ids[:-1], ids[1:], strict=True):
+            segs.append((a, b))
+            names.append(name)
+        return len(placed) - 1
+
+    x_in, x_out = geo.x_in, geo.x_out
+    chains = []
+    for k, sl in enumerate(geo.slits):
+        if geo.sealed and k == 0:
+            # the sealed valve: obstacle then inner tube, the joint (the rim) a vertex
+            n_obst = len(sl.points) - 1
+            m = chain(sl.points[:n_obst], "obstacle", k)
+            chain(sl.points[n_obst - 1 :], "inner_tube", k, float(m))
+        else:
+            chain(sl.points, sl.names[0], k)
+        chains.append((sl.free_start, sl.free_end))
+    # the axis is cut at the pole
+    stops = sorted(
+        [x_in, x_out] + ([float(geo.curve.points[0, 0])] if geo.curve is not None else [])
+    )
+    for a, b in zip(stops[:-1], stops[1:], strict=True):
+        chain(np.array([[a, 0.0], [b, 0.0]]), "axis")
+    chain(np.array([[x_in, 0.0], [x_in, 1.0]]), "inlet")
+    chain(np.array([[x_out, 0.0], [x_out, 1.0]]), "outlet")
+    chain(np.array([[x_in, 1.0], [x_out, 1.0]]), "wall")
+    return np.array(pts), np.array(segs, dtype=np.int64), names, np.array(tags), chains
+
+
+def _edges(t: np.ndarray) -> np.ndarray:
+    """The unique edges (k, 2) of triangles t (n, 3), smaller index first."""
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    n = int(t.max()) + 1
+    key = np.unique(e[:, 0] * n + e[:, 1])  # one int64 key per edge: a fast 1-d unique
+    return np.column_stack([key // n, key % n])
+
+
+def _triangulate(p: np.ndarray) -> np.ndarray:
+    """Delaunay triangles (n, 3), counter-clockwise, without degenerate ones."""
+    t = Delaunay(p).simplices
+    area = orientation(p.T, t.T)
+    scale = np.max(np.abs(area)) * 1e-14
+    t = t[np.abs(area) > scale]
+    area = area[np.abs(area) > scale]
+    t[area < 0] = t[area < 0][:, [0, 2, 1]]
+    return t
+
+
+def _side(geo: _Geometry, q: np.ndarray) -> np.ndarray:
+    """For each point, an integer code of the side of every slit it is on (for crossings)."""
+    code = np.zeros(len(q), dtype=np.int64)
+    for k, sl in enumerate(geo.slits):
+        pts = sl.points
+        if sl.names[0] == "obstacle":
+            r_end = pts[len(pts) - 1 if not geo.sealed else len(pts) - 2, 1]
+            n = len(pts) if not geo.sealed else len(pts) - 1
+            xc = np.interp(q[:, 1], pts[:n, 1], pts[:n, 0])
+            below = q[:, 1] < r_end
+            left = below & (q[:, 0] < xc)
+            if geo.sealed:
+                tube_in = (q[:, 1] < pts[-1, 1]) & (q[:, 0] > pts[-2, 0]) & (q[:, 0] < pts[-1, 0])
+                left |= tube_in & ~below
+        else:
+            left = (q[:, 1] < pts[0, 1]) & (q[:, 0] > pts[0, 0]) & (q[:, 0] < pts[-1, 0])
+        code |= left.astype(np.int64) << k
+    return code
+
+
+def _smooth(p: np.ndarray, n_fixed: int, geo: _Geometry, steps: int) -> np.ndarray:
+    """Persson-Strang steps: repulsive bars of rest length ~h; boundary points fixed.
+
+    At least ``steps`` steps, then on until the angles are within the bounds (with a
+    margin), at most ``4 steps``. A point that would cross a slit, leave the tube or
+    come closer than 0.3 h to a boundary stays where it was.
+    """
+    p = p.copy()
+    h = geo.h(p)
+    inner = np.arange(n_fixed, len(p))
+    for k in range(4 * steps):
+        t = _triangulate(p)
+        if k >= steps and k % 2 == 0:
+            ang = np.degrees(angles(p.T, t.T))
+            if ang.min() > MIN_ANGLE_DEG + 2 and ang.max() < MAX_ANGLE_DEG - 5:
+                break
+        bars = _edges(t)
+        d = p[bars[:, 0]] - p[bars[:, 1]]
+        L = np.hypot(d[:, 0], d[:, 1])
+        hb = 0.5 * (h[bars[:, 0]] + h[bars[:, 1]])
+        L0 = 1.2 * hb * np.sqrt(np.sum(L**2) / np.sum(hb**2))
+        fv = (np.maximum(L0 - L, 0.0) / L)[:, None] * d
+        move = np.zeros_like(p)
+        np.add.at(move, bars[:, 0], fv)
+        np.add.at(move, bars[:, 1], -fv)
+        q = p[inner] + 0.2 * move[inner]
+        hq = geo.h(q)
+        ok = geo.boundary_distance(q) > 0.3 * hq
+        ok &= _side(geo, q) == _side(geo, p[inner])
+        p[inner[ok]] = q[ok]
+        h[inner[ok]] = hq[ok]
+    return p
+
+
+def _conform(p: np.ndarray, segs: np.ndarray, tags: np.ndarray, geo: _Geometry):
+    """Triangulate, splitting missing boundary segments until all are Delaunay edges.
+
+    The boundary points are ``p[:len(tags)]``. Returns ``(p, t, segs, tags, parent)``:
+    ``parent[k]`` the original segment a (split) segment comes from, for its name.
+    """
+    parent = np.arange(len(segs))
+    for _ in range(30):
+        t = _triangulate(p)
+        have = set(map(tuple, _edges(t)))
+        missing = np.array([tuple(sorted(s)) not in have for s in segs])
+        if not missing.any():
+            return p, t, segs, tags, parent
+        nb = len(tags)
+        bad = segs[missing]
+        mid = 0.5 * (p[bad[:, 0]] + p[bad[:, 1]])
+        on_curve = tags[bad[:, 0], 0] >= 0
+        if on_curve.any():  # a midpoint of a chord of a curved slit goes onto the curve
+            mid[on_curve] = _project_to_slits(geo, mid[on_curve], tags[bad[on_curve, 0], 0])
+        rad = 0.5 * np.hypot(*(p[bad[:, 0]] - p[bad[:, 1]]).T)
+        tree = cKDTree(p[nb:])
+        drop = set()
+        for m, r in zip(mid, rad, strict=True):
+            drop.update(tree.query_ball_point(m, 1.05 * r))
+        interior = np.delete(p[nb:], sorted(drop), axis=0)
+        new = nb + np.arange(len(bad))
+        tag_mid = np.column_stack(
+            [tags[bad[:, 0], 0], 0.5 * (tags[bad[:, 0], 1] + tags[bad[:, 1], 1])]
+        )
+        tag_mid[tags[bad[:, 0], 0] != tags[bad[:, 1], 0], 0] = -1
+        p = np.concatenate([p[:nb], mid, interior])
+        tags = np.concatenate([tags, tag_mid])
+        segs = np.concatenate(
+            [segs[~missing], np.column_stack([bad[:, 0], new]), np.column_stack([new, bad[:, 1]])]
+        )
+        parent = np.concatenate([parent[~missing], parent[missing], parent[missing]])
+    raise RuntimeError("graded_mesh: the boundary could not be recovered by the Delaunay mesh")
+
+
+def _project_to_slits(geo: _Geometry, q: np.ndarray, slit: np.ndarray) -> np.ndarray:
+    """Nearest points on the slits' polylines."""
+    out = q.copy()
+    for k in np.unique(slit.astype(int)):
+        sel = slit == k
+        pts = geo.slits[k].points
+        a, b = pts[:-1], pts[1:]
+        ab = b - a
+        aq = q[sel][:, None, :] - a[None]
+        tt = np.clip(np.sum(aq * ab, -1) / np.sum(ab * ab, -1), 0, 1)
+        foot = a[None] + tt[..., None] * ab[None]
+        j = np.argmin(np.linalg.norm(q[sel][:, None, :] - foot, axis=-1), axis=1)
+        out[sel] = foot[np.arange(sel.sum()), j]
+    return out
+
+
+# --------------------------------------------------------------------------- the mesh
+
+
+@dataclass(eq=False)
+class GradedMesh:
+    """A conforming Delaunay mesh of the tube with slit obstacles (see :func:`graded_mesh`).
+
+    The same public members as :class:`~skfsi.mesh.TubeMesh`.
+
+    Attributes
+    ----------
+    mesh : skfem.MeshTri
+        ``p[0] = x``, ``p[1] = r`` (in Rc), boundaries ``inlet``, ``outlet``, ``wall``,
+        ``axis``, ``obstacle_up``, ``obstacle_down`` and ``inner_tube`` if any.
+    curve : Curve or None
+    spec : GradedSpec
+    inner : InnerWall or None
+    remeshed : bool
+        True if :meth:`move_obstacle` had to build a fresh mesh (quality fell below the
+        bound); the topology then differs from the mesh it was called on.
+    """
+
+    mesh: MeshTri
+    curve: Curve | None
+    spec: GradedSpec
+    inner: InnerWall | None = None
+    remeshed: bool = False
+    #: obstacle nodes (both faces' copies) and their arclength fractions on the curve
+    _obstacle_nodes: np.ndarray = field(default=None, repr=False)
+    _obstacle_frac: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def x_in(self) -> float:
+        return float(self.mesh.p[0].min())
+
+    @property
+    def x_out(self) -> float:
+        return float(self.mesh.p[0].max())
+
+    @property
+    def rim(self) -> np.ndarray:
+        return self.curve.rim if self.curve is not None else np.zeros(2)
+
+    def quality(self) -> dict[str, float]:
+        """Minimum and maximum angle (deg), maximum aspect ratio, sizes and counts."""
+        return quality_report(self.mesh.p, self.mesh.t)
+
+    def move_obstacle(self, curve: Curve, min_angle_deg: float | None = None) -> GradedMesh:
+        """The obstacle moved to ``curve``, same topology while quality allows.
+
+        See :func:`skfsi.mesh.motion.move_obstacle`.
+        """
+        from .motion import move_obstacle
+
+        return move_obstacle(self, curve, min_angle_deg)
+
+
+def graded_mesh(
+    curve: Curve | None, spec: GradedSpec | None = None, inner: InnerWall | None = None
+) -> GradedMesh:
+    """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty).
+
+    ``curve`` must have r increasing from the axis to the rim; ``inner`` adds the coaxial
+    inner tube (the valve), its radius the rim's, starting at or downstream of the rim.
+    """
+    spec = GradedSpec() if spec is None else spec
+    if curve is not None:
+        _check_curve(curve)
+    _check_inner(curve, inner)
+    geo = _Geometry(curve, spec, inner)
+    bp, segs, names, tags, chains = _boundary(geo)
+    interior = _quadtree_points(geo, np.random.default_rng(12345))
+    p = _smooth(np.concatenate([bp, interior]), len(bp), geo, spec.smoothing)
+    p, t, segs, tags, parent = _conform(p, segs, tags, geo)
+    return _cut_slits(p, t, segs, [names[k] for k in parent], tags, chains, geo)
+
+
+def _check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
+    if inner is None:
+        return
+    if curve is None or abs(curve.rim[1] - inner.Ri) > 1e-9:
+        raise ValueError("the inner tube radius Ri must equal the obstacle's rim radius")
+    if inner.x_start < curve.rim[0] - 1e-12:
+        raise ValueError("the inner tube must start at or downstream of the obstacle's rim")
+    if np.any(curve.points[:, 0] > inner.x_start + 1e-12) and inner.x_start > curve.rim[0] + 1e-12:
+        raise ValueError("the inner tube overlaps the obstacle")
+
+
+def _left_of(v: np.ndarray, a_dir: np.ndarray, b_dir: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Is direction c - v in the sector counter-clockwise from b_dir to a_dir (at v)?"""
+    phi_b = np.arctan2(b_dir[..., 1], b_dir[..., 0])
+    phi_a = np.arctan2(a_dir[..., 1], a_dir[..., 0])
+    d = c - v
+    phi_c = np.arctan2(d[..., 1], d[..., 0])
+    two_pi = 2 * np.pi
+    return np.mod(phi_c - phi_b, two_pi) < np.mod(phi_a - phi_b, two_pi)
+
+
+def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry) -> GradedMesh:
+    """Duplicate the slits' nodes for the right-hand (downstream) side; name the boundaries.
+
+    At a slit node ``v`` with neighbours ``a`` (towards the slit's start) and ``b``, the
+    triangles whose centroid lies counter-clockwise from ``b - v`` to ``a - v`` are on
+    the left (upstream face of the obstacle, outer side of the inner tube) and keep
+    ``v``; the others get its copy. The pole's ``a`` is the axis upstream.
+    """
+    tri_mid = p[t].mean(axis=1)
+    t = t.copy()
+    new_p = [p]
+    copy_of: dict[int, int] = {}
+    for k, (free_start, free_end) in enumerate(chains):
+        on = np.flatnonzero(tags[:, 0] == k)
+        path = on[np.argsort(tags[on, 1])]
+        ks = range(1 if free_start else 0, len(path) - 1 if free_end else len(path))
+        for j in ks:
+            v = path[j]
+            a_dir = p[path[j - 1]] - p[v] if j > 0 else np.array([-1.0, 0.0])
+            b_dir = p[path[j + 1]] - p[v] if j + 1 < len(path) else np.array([1.0, 0.0])
+            tris = np.flatnonzero((t == v).any(axis=1))
+            right = tris[~_left_of(p[v], a_dir, b_dir, tri_mid[tris])]
+            if len(right):
+                copy_of[int(v)] = len(p) + len(copy_of)
+                new_p.append(p[v][None])
+                rows = t[right]
+                rows[rows == v] = copy_of[int(v)]
+                t[right] = rows
+    p = np.concatenate(new_p)
+    mesh = MeshTri(np.ascontiguousarray(p.T), np.ascontiguousarray(t.T), validate=False)
+    named = _name_boundaries(mesh, segs, seg_names, copy_of)
+    mesh = mesh.with_boundaries(named)
+    obst_nodes, obst_frac = _obstacle_fractions(mesh, geo, named)
+    return GradedMesh(mesh, geo.curve, geo.spec, geo.inner, False, obst_nodes, obst_frac)
+
+
+def _name_boundaries(mesh, segs, seg_names, copy_of) -> dict[str, np.ndarray]:
+    f = mesh.boundary_facets()
+    ends = mesh.facets[:, f]
+    index = {}
+    for k, (a, b) in zip(f, ends.T, strict=True):
+        index[(min(a, b), max(a, b))] = k
+    named: dict[str, list[int]] = {}
+    for (a, b), name in zip(segs, seg_names, strict=True):
+        a, b = int(a), int(b)
+        pairs = [(a, b), (copy_of.get(a, a), copy_of.get(b, b))]
+        for side, (u, v) in enumerate(pairs):
+            k = index.get((min(u, v), max(u, v)))
+            if k is None:
+                continue
+            if name == "obstacle":
+                key = "obstacle_up" if side == 0 else "obstacle_down"
+            else:
+                key = name
+            named.setdefault(key, []).append(int(k))
+    return {k: np.unique(np.array(v, dtype=np.int64)) for k, v in named.items()}
+
+
+def _obstacle_fractions(mesh, geo, named):
+    """The obstacle's nodes (both faces) and their arclength fractions along the curve."""
+    if geo.curve is None:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    nodes = np.unique(
+        np.concatenate([mesh.facets[:, named[k]].ravel() for k in ("obstacle_up", "obstacle_down")])
+    )
+    pts = geo.curve.points
+    s_v = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    q = mesh.p[:, nodes].T
+    # nearest point on the polyline, as an arclength
+    a, b = pts[:-1], pts[1:]
+    ab = b - a
+    aq = q[:, None, :] - a[None]
+    tt = np.clip(np.sum(aq * ab, -1) / np.sum(ab * ab, -1), 0, 1)
+    dist = np.linalg.norm(aq - tt[..., None] * ab, axis=-1)
+    k = np.argmin(dist, axis=1)
+    s = s_v[k] + tt[np.arange(len(q)), k] * np.hypot(*ab[k].T)
+    return nodes, s / s_v[-1]

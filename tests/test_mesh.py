@@ -1,0 +1,130 @@
+"""The graded Delaunay mesher: quality bounds, the mesh contract, drag accuracy, motion."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from skfsi.flow import solve_stokes
+from skfsi.geometry import cap, inverted_cap, obstacle_curve, polyline
+from skfsi.mesh import MAX_ANGLE_DEG, MIN_ANGLE_DEG, GradedSpec, InnerWall, graded_mesh
+from skfsi.mesh.quality import orientation
+
+logging.getLogger("skfem").setLevel(logging.ERROR)
+
+#: Gamma of the delta = 0.6 disk, converged (validation/flow_convergence.py).
+GAMMA_DISK_06 = 5.40303
+
+
+def flattened(theta_deg=60.0, delta=0.6, squash=0.3):
+    """A cap flattened by the flow: its axial coordinate scaled by ``squash``."""
+    c = cap(delta / math.sin(math.radians(theta_deg)), math.radians(theta_deg))
+    return polyline(c.points * np.array([squash, 1.0]))
+
+
+def valve(closed: bool, xi=0.76, theta_deg=40.0, L=4.0):
+    theta = math.radians(theta_deg)
+    R = xi / math.sin(theta)
+    depth = R * (1 - math.cos(theta))
+    curve = inverted_cap(R, theta) if closed else cap(R, theta)
+    return curve, InnerWall(xi, depth, depth + L)
+
+
+FAMILIES = {
+    "disk 0.05": (obstacle_curve(0.05), None),
+    "disk 0.6": (obstacle_curve(0.6), None),
+    "disk 0.95": (obstacle_curve(0.95), None),
+    "cap 40 deg": (obstacle_curve(0.6, math.radians(40)), None),
+    "cap 90 deg": (obstacle_curve(0.6, math.radians(90)), None),
+    "cap 90 deg, delta 0.95": (obstacle_curve(0.95, math.radians(90)), None),
+    "inverted cap 60 deg": (inverted_cap(0.6 / math.sin(math.radians(60)), math.radians(60)), None),
+    "flattened cap": (flattened(), None),
+    "valve open": valve(False),
+    "valve closed": valve(True),
+}
+
+
+@pytest.fixture(scope="module", params=list(FAMILIES))
+def family(request):
+    curve, inner = FAMILIES[request.param]
+    return graded_mesh(curve, inner=inner)
+
+
+def test_angles_are_bounded_for_every_family(family):
+    q = family.quality()
+    assert q["min_angle_deg"] >= MIN_ANGLE_DEG
+    assert q["max_angle_deg"] <= MAX_ANGLE_DEG
+    assert q["max_aspect_ratio"] < 6.0
+    assert {"triangles", "vertices", "h_min", "h_max"} <= set(q)
+
+
+def test_mesh_is_conforming_and_fills_the_tube(family):
+    m = family.mesh
+    # scikit-fem sorts each triangle's vertices: the unsigned areas must tile the tube
+    area = 0.5 * np.abs(orientation(m.p, m.t))
+    assert area.min() > 0
+    area = area.sum()
+    assert area == pytest.approx(family.x_out - family.x_in, rel=1e-12)
+    assert m.p[1].min() == 0.0 and m.p[1].max() == 1.0
+
+
+def test_slit_faces_are_distinct_and_share_only_the_free_ends(family):
+    m = family.mesh
+    names = {"inlet", "outlet", "wall", "axis", "obstacle_up", "obstacle_down"}
+    assert names <= set(m.boundaries)
+    assert ("inner_tube" in m.boundaries) == (family.inner is not None)
+    up = np.unique(m.facets[:, m.boundaries["obstacle_up"]])
+    down = np.unique(m.facets[:, m.boundaries["obstacle_down"]])
+    shared = np.intersect1d(up, down)
+    sealed = family.inner is not None and abs(family.inner.x_start - family.rim[0]) < 1e-12
+    # the rim is one node of both faces unless the cap closes the inner tube
+    assert len(shared) == (0 if sealed else 1)
+    if not sealed:
+        assert np.allclose(m.p[:, shared[0]], family.rim)
+    # both faces cover the whole curve, and their nodes coincide pairwise
+    for face in ("obstacle_up", "obstacle_down"):
+        f = m.facets[:, m.boundaries[face]]
+        length = np.hypot(*(m.p[:, f[0]] - m.p[:, f[1]])).sum()
+        assert length == pytest.approx(family.curve.length, rel=1e-3)
+    assert np.allclose(np.sort(m.p[1, up]), np.sort(m.p[1, down]))
+    # the upstream face's elements lie upstream of the curve (away from the rim)
+    tri = m.f2t[0, m.boundaries["obstacle_up"]]
+    mid = m.p[:, m.t[:, tri]].mean(axis=1)
+    pts = family.curve.points
+    inside = mid[1] < 0.9 * family.rim[1]
+    assert np.all(mid[0, inside] < np.interp(mid[1, inside], pts[:, 1], pts[:, 0]))
+
+
+def test_poiseuille_is_exact_on_the_empty_tube():
+    tube = graded_mesh(None)
+    sol = solve_stokes(tube, walls=("wall",))
+    assert sol.pressure_drop() == pytest.approx(4 * (tube.x_out - tube.x_in), rel=1e-10)
+    assert tube.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
+
+
+def test_default_mesh_gives_the_disk_drag_to_the_target():
+    sol = solve_stokes(graded_mesh(obstacle_curve(0.6)))
+    assert abs(sol.gamma / GAMMA_DISK_06 - 1) < 2e-3
+    assert sol.drag_traction == pytest.approx(sol.drag, rel=2e-2)
+
+
+def test_refining_halves_the_sizes_and_shrinks_the_tip_faster():
+    spec = GradedSpec()
+    fine = spec.refined(2)
+    assert fine.size == spec.size / 2
+    assert fine.h_tip < spec.h_tip / 2 ** (1 / (1 - spec.grading)) * 1.0001
+    a, b = graded_mesh(obstacle_curve(0.6), spec), graded_mesh(obstacle_curve(0.6), fine)
+    ratio = b.quality()["triangles"] / a.quality()["triangles"]
+    assert 3.0 < ratio < 5.5
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="r increasing"):
+        graded_mesh(polyline([[0, 0], [0.1, 0.4], [0.3, 0.3], [0.2, 0.5]]))
+    with pytest.raises(ValueError, match="inside the tube"):
+        graded_mesh(polyline([[0, 0], [0, 1.0]]))
+    with pytest.raises(ValueError, match="grading"):
+        GradedSpec(grading=1.2)
+    with pytest.raises(ValueError, match="Ri"):
+        graded_mesh(obstacle_curve(0.4), inner=InnerWall(0.5, 0.1, 2.0))
