@@ -49,6 +49,8 @@ __all__ = ["GradedSpec", "GradedMesh", "graded_mesh", "MIN_ANGLE_DEG", "MAX_ANGL
 MIN_ANGLE_DEG = 20.0
 #: Maximum angle (deg) guaranteed likewise.
 MAX_ANGLE_DEG = 130.0
+#: Smallest element size (Rc), the limit of qhull's precision on this domain.
+H_FLOOR = 1e-6
 
 
 @dataclass(frozen=True)
@@ -73,6 +75,9 @@ class GradedSpec:
         ``kappa``: elements across a gap between the slit and the wall ~ 1/kappa.
     h_far : float
         Largest element (the far field is Poiseuille flow, exact in P2).
+    curvature : float
+        Along a curved face, ``h <= size^2 curvature / kappa`` (kappa the curvature):
+        the chord error of the straight-sided elements then falls like ``size^4``.
     L_in, L_out : float
         Inlet and outlet lengths, from the obstacle's (or inner tube's) extreme points.
     smoothing : int
@@ -80,17 +85,18 @@ class GradedSpec:
     """
 
     size: float = 1.0
-    grading: float = 0.8
-    c: float = 0.12
-    growth: float = 0.3
+    grading: float = 0.85
+    c: float = 0.15
+    growth: float = 0.45
     feature: float = 0.25
     h_far: float = 0.3
+    curvature: float = 0.01
     L_in: float = 3.0
     L_out: float = 3.0
     smoothing: int = 10
 
     def __post_init__(self) -> None:
-        for name in ("size", "c", "growth", "feature", "h_far", "L_in", "L_out"):
+        for name in ("size", "c", "growth", "feature", "h_far", "curvature", "L_in", "L_out"):
             positive(name, getattr(self, name))
         if not 0.0 < self.grading < 1.0:
             raise ValueError(f"grading = {self.grading} is outside the allowed range (0, 1)")
@@ -107,8 +113,8 @@ class GradedSpec:
 
     @property
     def h_tip(self) -> float:
-        """Element size at a singular point, ``f c d0^a`` (~ f^(1/(1-a)))."""
-        return self.size * self.c * self.d_tip**self.grading
+        """Element size at a singular point, ``f c d0^a`` (~ f^(1/(1-a))), >= H_FLOOR."""
+        return max(self.size * self.c * self.d_tip**self.grading, H_FLOOR)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -138,13 +144,36 @@ class _PolylineDistance:
     def __init__(self, pts: np.ndarray) -> None:
         self.pts = pts
         self.tree = cKDTree(pts)
+        self.curvature = _curvature(pts)
 
-    def __call__(self, q: np.ndarray) -> np.ndarray:
+    def __call__(self, q: np.ndarray, nearest: bool = False):
         k = min(2, len(self.pts))
         _, idx = self.tree.query(q, k=k)
         idx = np.atleast_2d(idx.reshape(len(q), -1))
         lo = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.pts) - 2)
-        return _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
+        d = _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
+        return (d, idx[:, 0]) if nearest else d
+
+
+def _curvature(pts: np.ndarray, window: int = 2) -> np.ndarray:
+    """Curvature at each polyline vertex: turning angle over +-window segments / their length.
+
+    The window smooths the noise of a deformed shell's meridian; the largest value
+    over the window is kept so that a kink is not averaged away.
+    """
+    if len(pts) < 3:
+        return np.zeros(len(pts))
+    seg = np.diff(pts, axis=0)
+    ang = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    n = len(pts)
+    i = np.arange(n)
+    lo = np.clip(i - window, 0, n - 2)
+    hi = np.clip(i + window - 1, 0, n - 2)
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+    arc = cum[hi + 1] - cum[lo]
+    kappa = np.abs(ang[hi] - ang[lo]) / np.maximum(arc, 1e-300)
+    return np.array([kappa[max(0, j - window) : j + window + 1].max() for j in range(n)])
 
 
 class _Geometry:
@@ -208,9 +237,21 @@ class _Geometry:
         if self._dist:
             lfs = self.slit_distance(q) + (1.0 - q[:, 1])
             h = np.minimum(h, f * s.feature * lfs)
+            # curved faces: the mesh's straight chords miss the curve by ~h^2 kappa / 8,
+            # an O(h^2) error of the drag; sizes ~f^2 along the curve make it O(f^4)
+            for dist in self._dist:
+                _, i = dist(q, nearest=True)
+                kappa = dist.curvature[i]
+                with np.errstate(divide="ignore"):
+                    hc = np.where(kappa > 0, f**2 * s.curvature / kappa, np.inf)
+                # graded from the vertex whose curvature it is
+                h = np.minimum(h, hc + s.growth * np.hypot(*(q - dist.pts[i]).T))
         if len(self.singular):
             d = np.min(np.linalg.norm(q[:, None, :] - self.singular[None], axis=-1), axis=1)
             h = np.minimum(h, f * s.c * (d + s.d_tip) ** s.grading)
+        # qhull's in-circle tests lose the points ~1e-7 apart at |x| ~ 5 (round-off of
+        # the lifted x^2 + r^2): the tip stops shrinking at H_FLOOR
+        h = np.maximum(h, H_FLOOR)
         return h
 
 
@@ -242,7 +283,7 @@ def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
 
 def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     """Interior points: one per quadtree leaf smaller than h, thinned to equilateral density."""
-    lip = max(geo.spec.growth, 2 * geo.spec.feature)  # Lipschitz bound of h
+    lip = min(max(geo.spec.growth, 2 * geo.spec.feature), 1.0)  # Lipschitz bound of h
     n0 = int(np.ceil(geo.x_out - geo.x_in))
     size = (geo.x_out - geo.x_in) / n0
     ny = int(np.ceil(1.0 / size))
@@ -260,8 +301,10 @@ def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
         c = cells[split]
         off = size / 2
         cells = np.concatenate([c + [dx, dy] for dx in (-off, off) for dy in (-off, off)])
-    pts = np.concatenate(leaves)
     s = np.concatenate(leaf_size)
+    # jittered leaf centres: a square lattice is cocircular everywhere, which both slows
+    # qhull down and leaves the smoothing with right angles to undo
+    pts = np.concatenate(leaves) + (rng.random((len(s), 2)) - 0.5) * 0.4 * s[:, None]
     hp = geo.h(pts)
     # density of equilateral triangles of side h: 2 / (sqrt(3) h^2) points per unit area
     keep = rng.random(len(pts)) < 1.1547 * s**2 / hp**2
@@ -362,19 +405,21 @@ def _side(geo: _Geometry, q: np.ndarray) -> np.ndarray:
     return code
 
 
-def _smooth(p: np.ndarray, n_fixed: int, geo: _Geometry, steps: int) -> np.ndarray:
+def _smooth(
+    p: np.ndarray, n_fixed: int, geo: _Geometry, steps: int, check: bool = True
+) -> np.ndarray:
     """Persson-Strang steps: repulsive bars of rest length ~h; boundary points fixed.
 
-    At least ``steps`` steps, then on until the angles are within the bounds (with a
-    margin), at most ``4 steps``. A point that would cross a slit, leave the tube or
+    At least ``steps`` steps, then (``check``) on until the angles are within the bounds
+    (with a margin), at most ``4 steps``. A point that would cross a slit, leave the tube or
     come closer than 0.3 h to a boundary stays where it was.
     """
     p = p.copy()
     h = geo.h(p)
     inner = np.arange(n_fixed, len(p))
-    for k in range(4 * steps):
+    for k in range(4 * steps if check else steps):
         t = _triangulate(p)
-        if k >= steps and k % 2 == 0:
+        if check and k >= steps and k % 2 == 0:
             ang = np.degrees(angles(p.T, t.T))
             if ang.min() > MIN_ANGLE_DEG + 2 and ang.max() < MAX_ANGLE_DEG - 5:
                 break
@@ -393,6 +438,36 @@ def _smooth(p: np.ndarray, n_fixed: int, geo: _Geometry, steps: int) -> np.ndarr
         ok &= _side(geo, q) == _side(geo, p[inner])
         p[inner[ok]] = q[ok]
         h[inner[ok]] = hq[ok]
+    return p
+
+
+def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 4) -> np.ndarray:
+    """Remove interior points of the triangles still outside the angle bounds, re-smooth.
+
+    Smoothing leaves a few bad triangles where an interior point is pinned next to the
+    boundary (it may not cross it nor come closer than 0.3 h); dropping that point
+    lets the neighbours fill the hole. Per bad triangle: its vertex at the largest
+    angle if interior (a flat triangle), else the first interior vertex by angle; a
+    triangle of three boundary points (in a corner) gets a point at its centroid.
+    """
+    for _ in range(rounds):
+        t = _triangulate(p)
+        ang = np.degrees(angles(p.T, t.T))  # (3, n): opposite the vertices t[:, k]
+        bad = (ang.min(axis=0) < MIN_ANGLE_DEG + 1) | (ang.max(axis=0) > MAX_ANGLE_DEG - 2)
+        if not bad.any():
+            break
+        drop, add = set(), []
+        for tri, a in zip(t[bad], ang[:, bad].T, strict=True):
+            order = np.argsort(-a)  # largest angle first
+            interior = [int(tri[k]) for k in order if tri[k] >= n_fixed]
+            if interior:
+                drop.add(interior[0])
+            else:  # three boundary points (a corner): a point at the centroid splits it
+                add.append(p[tri].mean(axis=0))
+        if not drop and not add:
+            break
+        p = np.concatenate([np.delete(p, sorted(drop), axis=0), np.reshape(add, (-1, 2))])
+        p = _smooth(p, n_fixed, geo, 3, check=False)
     return p
 
 
@@ -524,6 +599,7 @@ def graded_mesh(
     bp, segs, names, tags, chains = _boundary(geo)
     interior = _quadtree_points(geo, np.random.default_rng(12345))
     p = _smooth(np.concatenate([bp, interior]), len(bp), geo, spec.smoothing)
+    p = _cleanup(p, len(bp), geo)
     p, t, segs, tags, parent = _conform(p, segs, tags, geo)
     return _cut_slits(p, t, segs, [names[k] for k in parent], tags, chains, geo)
 
