@@ -128,3 +128,70 @@ def test_bad_input_is_refused():
         GradedSpec(grading=1.2)
     with pytest.raises(ValueError, match="Ri"):
         graded_mesh(obstacle_curve(0.4), inner=InnerWall(0.5, 0.1, 2.0))
+
+
+# ---------------------------------------------------------------- moving the obstacle
+
+
+def test_move_keeps_topology_and_the_drag_of_a_fresh_mesh():
+    """A 60 deg cap pushed to a strongly flattened one (x * 0.3), in one move."""
+    from skfsi.mesh.motion import MOVE_MIN_ANGLE_DEG
+
+    rest = graded_mesh(flattened(squash=1.0))
+    target = flattened(squash=0.3)
+    moved = rest.move_obstacle(target)
+    assert not moved.remeshed
+    assert np.array_equal(moved.mesh.t, rest.mesh.t)
+    for name, facets in rest.mesh.boundaries.items():
+        assert np.array_equal(moved.mesh.boundaries[name], facets)
+    assert moved.quality()["min_angle_deg"] >= MOVE_MIN_ANGLE_DEG
+    # the obstacle's nodes are on the new curve, the rim on its rim
+    up = np.unique(moved.mesh.facets[:, moved.mesh.boundaries["obstacle_up"]])
+    pts = target.points
+    x = np.interp(moved.mesh.p[1, up], pts[:, 1], pts[:, 0])
+    assert np.abs(moved.mesh.p[0, up] - x).max() < 1e-3 * target.length
+    assert np.any(np.all(np.isclose(moved.mesh.p.T, target.rim), axis=1))
+    fresh = solve_stokes(graded_mesh(target)).gamma
+    assert solve_stokes(moved).gamma == pytest.approx(fresh, rel=1e-3)
+
+
+def test_moves_in_steps_remesh_when_the_quality_drops():
+    from skfsi.mesh.motion import MOVE_MIN_ANGLE_DEG
+
+    tube = graded_mesh(flattened(squash=1.0))
+    remeshed = []
+    for squash in (0.8, 0.6, 0.4, 0.2, 0.1, 0.05):
+        tube = tube.move_obstacle(flattened(squash=squash))
+        remeshed.append(tube.remeshed)
+        q = tube.quality()
+        assert q["min_angle_deg"] >= (MIN_ANGLE_DEG if tube.remeshed else MOVE_MIN_ANGLE_DEG)
+    assert any(remeshed) and not remeshed[0]
+    # a bound no moved mesh meets forces a fresh mesh, with a new topology
+    fresh = tube.move_obstacle(flattened(squash=0.06), min_angle_deg=89.0)
+    assert fresh.remeshed and fresh.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
+
+
+def test_resolve_after_a_move_reuses_the_factors():
+    from skfsi.flow import StokesSolver
+
+    tube = graded_mesh(flattened(squash=1.0))
+    solver = StokesSolver(tube)
+    solver.solve()
+    moved = tube.move_obstacle(flattened(squash=0.97))
+    sol = solver.solve(moved)
+    assert solver.factorisations == 1 and solver.solves == 2
+    assert sol.gamma == pytest.approx(solve_stokes(moved).gamma, rel=1e-8)
+
+
+def test_move_with_an_inner_tube_and_bad_moves():
+    curve, inner = valve(False)
+    tube = graded_mesh(curve, inner=inner)
+    R = 0.76 / math.sin(math.radians(38))
+    moved = tube.move_obstacle(cap(R, math.radians(38)))
+    assert np.array_equal(moved.mesh.t, tube.mesh.t) and not moved.remeshed
+    tube_nodes = np.unique(tube.mesh.facets[:, tube.mesh.boundaries["inner_tube"]])
+    assert np.array_equal(moved.mesh.p[:, tube_nodes], tube.mesh.p[:, tube_nodes])
+    with pytest.raises(ValueError, match="r increasing"):
+        tube.move_obstacle(polyline([[0, 0], [0.1, 0.4], [0.3, 0.3], [0.2, 0.76]]))
+    with pytest.raises(ValueError, match="Ri"):
+        tube.move_obstacle(obstacle_curve(0.5))
