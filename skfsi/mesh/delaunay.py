@@ -441,32 +441,57 @@ def _smooth(
     return p
 
 
-def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 4) -> np.ndarray:
-    """Remove interior points of the triangles still outside the angle bounds, re-smooth.
+def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np.ndarray:
+    """Repair the triangles still outside the angle bounds, then re-smooth.
 
     Smoothing leaves a few bad triangles where an interior point is pinned next to the
-    boundary (it may not cross it nor come closer than 0.3 h); dropping that point
-    lets the neighbours fill the hole. Per bad triangle: its vertex at the largest
-    angle if interior (a flat triangle), else the first interior vertex by angle; a
-    triangle of three boundary points (in a corner) gets a point at its centroid.
+    boundary (it may not cross it nor come closer than 0.3 h), or where the random
+    thinning left a hole next to a finely divided boundary. Per bad triangle:
+
+    * a flat one whose largest angle is at an interior point: drop that point;
+    * one on a boundary edge: a point at the apex of the equilateral triangle on it;
+    * otherwise: a point at the centroid.
+
+    A new point is kept only inside the tube, on the triangle's side of every slit and
+    no closer than 0.3 h to a boundary.
     """
     for _ in range(rounds):
         t = _triangulate(p)
-        ang = np.degrees(angles(p.T, t.T))  # (3, n): opposite the vertices t[:, k]
-        bad = (ang.min(axis=0) < MIN_ANGLE_DEG + 1) | (ang.max(axis=0) > MAX_ANGLE_DEG - 2)
+        ang = np.degrees(angles(p.T, t.T))  # (3, n): at the vertices t[:, k]
+        bad = (ang.min(axis=0) < MIN_ANGLE_DEG + 2) | (ang.max(axis=0) > MAX_ANGLE_DEG - 5)
         if not bad.any():
             break
         drop, add = set(), []
         for tri, a in zip(t[bad], ang[:, bad].T, strict=True):
-            order = np.argsort(-a)  # largest angle first
-            interior = [int(tri[k]) for k in order if tri[k] >= n_fixed]
-            if interior:
-                drop.add(interior[0])
-            else:  # three boundary points (a corner): a point at the centroid splits it
-                add.append(p[tri].mean(axis=0))
-        if not drop and not add:
+            big = int(np.argmax(a))
+            if a[big] > MAX_ANGLE_DEG - 5 and tri[big] >= n_fixed:
+                drop.add(int(tri[big]))
+                continue
+            centre = p[tri].mean(axis=0)
+            cand = centre
+            on_boundary = tri < n_fixed
+            if on_boundary.sum() >= 2:
+                # the longest edge between boundary points: build on it
+                pairs = [(k, (k + 1) % 3) for k in range(3)]
+                pairs = [(u, v) for u, v in pairs if on_boundary[u] and on_boundary[v]]
+                u, v = max(pairs, key=lambda e: np.hypot(*(p[tri[e[0]]] - p[tri[e[1]]])))
+                a_, b_ = p[tri[u]], p[tri[v]]
+                mid, e = 0.5 * (a_ + b_), b_ - a_
+                n = np.array([-e[1], e[0]])
+                n *= np.sign(np.dot(centre - mid, n)) or 1.0
+                cand = mid + 0.866 * n
+            add.append((cand, centre))
+        new = np.array([c for c, _ in add]).reshape(-1, 2)
+        if len(new):
+            ref = np.array([c for _, c in add]).reshape(-1, 2)
+            ok = (new[:, 0] > geo.x_in) & (new[:, 0] < geo.x_out)
+            ok &= (new[:, 1] > 0) & (new[:, 1] < 1)
+            ok &= geo.boundary_distance(new) > 0.3 * geo.h(new)
+            ok &= _side(geo, new) == _side(geo, ref)
+            new = new[ok]
+        if not drop and not len(new):
             break
-        p = np.concatenate([np.delete(p, sorted(drop), axis=0), np.reshape(add, (-1, 2))])
+        p = np.concatenate([np.delete(p, sorted(drop), axis=0), new])
         p = _smooth(p, n_fixed, geo, 3, check=False)
     return p
 
