@@ -481,19 +481,29 @@ def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np
                 n *= np.sign(np.dot(centre - mid, n)) or 1.0
                 cand = mid + 0.866 * n
             add.append((cand, centre))
-        new = np.array([c for c, _ in add]).reshape(-1, 2)
-        if len(new):
-            ref = np.array([c for _, c in add]).reshape(-1, 2)
-            ok = (new[:, 0] > geo.x_in) & (new[:, 0] < geo.x_out)
-            ok &= (new[:, 1] > 0) & (new[:, 1] < 1)
-            ok &= geo.boundary_distance(new) > 0.3 * geo.h(new)
-            ok &= _side(geo, new) == _side(geo, ref)
-            new = new[ok]
+        new = np.zeros((0, 2))
+        if add:
+            cand = np.array([c for c, _ in add])
+            centre = np.array([c for _, c in add])
+            ok = _acceptable(geo, cand, centre)
+            # where the apex is not acceptable, the centroid may be
+            new = np.concatenate(
+                [cand[ok], centre[~ok][_acceptable(geo, centre[~ok], centre[~ok])]]
+            )
         if not drop and not len(new):
             break
         p = np.concatenate([np.delete(p, sorted(drop), axis=0), new])
         p = _smooth(p, n_fixed, geo, 3, check=False)
     return p
+
+
+def _acceptable(geo: _Geometry, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """New points inside the tube, on the side of every slit of ``ref``, off the boundary."""
+    if len(q) == 0:
+        return np.zeros(0, dtype=bool)
+    ok = (q[:, 0] > geo.x_in) & (q[:, 0] < geo.x_out) & (q[:, 1] > 0) & (q[:, 1] < 1)
+    ok &= geo.boundary_distance(q) > 0.3 * geo.h(q)
+    return ok & (_side(geo, q) == _side(geo, ref))
 
 
 def _conform(p: np.ndarray, segs: np.ndarray, tags: np.ndarray, geo: _Geometry):
