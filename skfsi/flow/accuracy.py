@@ -1,17 +1,166 @@
-"""Drag to a tolerance: the mesh chosen by extrapolation in the graded mesher's size factor.
+"""Drag to a tolerance, with an error estimate, on the graded Delaunay meshes.
 
-(stage 4 of issue 8; :func:`drag_parts` splits the drag into pressure and shear parts.)
+:func:`drag_to_tolerance` solves on three meshes of :func:`skfsi.mesh.graded_mesh`
+whose global size factors shrink by :data:`COARSENING` and estimates the error of the
+finest from the differences, ``|G_f - G_c| / ((f_c / f)^p - 1)`` with the rate
+:data:`RATE` (error ~ f^p), taking the larger of the finest pair's and the coarser
+pair's (scaled by one step) estimates. The measured rates of the total drag on the validation
+cases (``validation/flow_convergence.py``: disks at delta 0.6 and 0.9, caps 40 and
+90 deg, a flattened cap) lie between 4.5 and 9 in the range of sizes used here, so
+``p = 3.5`` overestimates the error, by (sqrt(2)^p_true - 1) / (sqrt(2)^3.5 - 1),
+~1.5 to ~8 (checked by the same script). If the estimate exceeds ``rtol``, the size factor is reduced by
+another step and the estimate is made again on the last three.
+
+:func:`drag_parts` splits the drag into its pressure and shear parts.
 """
 
 from __future__ import annotations
 
 import math
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry import Curve, obstacle_curve
 from .solution import OBSTACLE_FACES, FlowSolution
+from .solver import solve_stokes
 
-__all__ = ["drag_parts"]
+__all__ = ["DragEstimate", "drag_parts", "drag_to_tolerance", "RATE", "COARSENING"]
+
+#: Convergence rate of Gamma in the size factor assumed by the estimate (a lower bound
+#: of the measured ones).
+RATE = 3.5
+#: Size ratio of the coarse mesh to the fine one in the two-mesh estimate.
+COARSENING = math.sqrt(2.0)
+#: Error ratio per step assumed when the coarser pair guards the estimate: the
+#: measured ratios per sqrt(2) step at these sizes are 5 to 17 (rate 4.5 to 8).
+RHO_GUARD = COARSENING**5.5
+#: The smallest size factor tried (finer meshes hit the tip's floor, H_FLOOR).
+SIZE_MIN = 0.35
+
+
+@dataclass
+class DragEstimate:
+    """The drag on the chosen mesh and its estimated error.
+
+    Attributes
+    ----------
+    solution : FlowSolution
+        The solve on the finer mesh, whose Gamma is reported.
+    gamma : float
+    gamma_error_estimate : float
+        Estimated relative error of ``gamma``.
+    gamma_pressure, gamma_shear : float
+        The parts of Gamma from the pressure and from the viscous traction
+        (:func:`drag_parts`).
+    mesh_min_angle_deg : float
+    size : float
+        The size factor of the finer mesh.
+    seconds : float
+        Wall time of all meshes and solves.
+    history : list of dict
+        ``size``, ``gamma``, ``dofs`` of every solve.
+    """
+
+    solution: FlowSolution
+    gamma: float
+    gamma_error_estimate: float
+    gamma_pressure: float
+    gamma_shear: float
+    mesh_min_angle_deg: float
+    size: float
+    seconds: float
+    history: list = field(default_factory=list)
+
+    @property
+    def dofs(self) -> int:
+        return self.solution.dofs
+
+    def as_dict(self) -> dict:
+        """The scalar results, for JSON (the lead's ``skfsi drag --rtol``)."""
+        return {
+            "gamma": self.gamma,
+            "gamma_error_estimate": self.gamma_error_estimate,
+            "gamma_pressure": self.gamma_pressure,
+            "gamma_shear": self.gamma_shear,
+            "mesh_min_angle_deg": self.mesh_min_angle_deg,
+            "dofs": self.dofs,
+            "seconds": self.seconds,
+            "size": self.size,
+        }
+
+
+def _start_size(rtol: float) -> float:
+    """The first size factor: where the delta = 0.6 disk's estimate is ~rtol / 2."""
+    return float(np.clip((rtol / 1e-3) ** (1.0 / 6.6), SIZE_MIN, 2.5))
+
+
+def drag_to_tolerance(
+    delta: float | None = None,
+    theta: float | None = None,
+    rtol: float = 1e-3,
+    curve: Curve | None = None,
+    spec=None,
+) -> DragEstimate:
+    """Gamma of a rigid obstacle to the relative tolerance ``rtol``, with its error estimate.
+
+    Parameters
+    ----------
+    delta, theta : float
+        The disk (``theta = None``) or cap of :func:`skfsi.geometry.obstacle_curve`.
+    rtol : float
+        Target of the estimated relative error of Gamma (default 1e-3).
+    curve : Curve, optional
+        Any meridian instead (e.g. a deformed shell), lengths in Rc.
+    spec : GradedSpec, optional
+        The mesh parameters besides the size factor (default ``GradedSpec()``).
+    """
+    from dataclasses import replace
+
+    from ..checks import positive
+    from ..mesh import GradedSpec, graded_mesh
+
+    positive("rtol", rtol)
+    if curve is None:
+        curve = obstacle_curve(delta, theta)
+    base = GradedSpec() if spec is None else spec
+    t0 = time.perf_counter()
+    history: list[dict] = []
+
+    def solve(size: float) -> FlowSolution:
+        sol = solve_stokes(graded_mesh(curve, replace(base, size=size)))
+        history.append({"size": size, "gamma": sol.gamma, "dofs": sol.dofs})
+        return sol
+
+    size = _start_size(rtol)
+    rho = COARSENING**RATE
+    sols = [solve(size * COARSENING**2), solve(size * COARSENING)]
+    while True:
+        fine = solve(size)
+        sols.append(fine)
+        g2, g1, g0 = (s.gamma for s in sols[-3:])
+        # two estimates of the finest error: from the finest pair, and from the coarser
+        # pair scaled by one step (RHO_GUARD). The meshes are not nested, and their
+        # error scatters by up to ~3x from one size to the next: the larger estimate
+        # guards against a fine pair that agrees by chance
+        est = max(abs(g0 - g1), abs(g1 - g2) / RHO_GUARD) / (rho - 1.0) / abs(g0)
+        if est <= rtol or size <= SIZE_MIN:
+            break
+        size = max(size / COARSENING, SIZE_MIN)
+    pressure, shear = drag_parts(fine)
+    scale = 16.0 * fine.R_p
+    return DragEstimate(
+        fine,
+        fine.gamma,
+        est,
+        pressure / scale,
+        shear / scale,
+        fine.tube.quality()["min_angle_deg"],
+        size,
+        time.perf_counter() - t0,
+        history,
+    )
 
 
 def drag_parts(sol: FlowSolution, method: str = "projected") -> tuple[float, float]:
