@@ -195,3 +195,57 @@ def test_move_with_an_inner_tube_and_bad_moves():
         tube.move_obstacle(polyline([[0, 0], [0.1, 0.4], [0.3, 0.3], [0.2, 0.76]]))
     with pytest.raises(ValueError, match="Ri"):
         tube.move_obstacle(obstacle_curve(0.5))
+
+
+# ---------------------------------------------------------------- accuracy target
+
+#: Converged Gamma and its shear part (validation/flow_convergence.py, +- 2e-6).
+GAMMA_HEMISPHERE_06 = 7.671655
+CAP40 = (5.523616, 0.531419)
+
+
+def test_disk_drag_is_all_pressure_and_the_parts_sum_to_the_drag():
+    from skfsi.flow.accuracy import drag_parts
+
+    sol = solve_stokes(graded_mesh(obstacle_curve(0.6)))
+    pressure, shear = drag_parts(sol)
+    # the viscous traction on a flat no-slip face has no normal component
+    assert abs(shear) < 1e-10 * sol.drag
+    for method in ("projected", "viscous", "pressure"):
+        assert sum(drag_parts(sol, method)) == pytest.approx(sol.drag, rel=1e-12)
+    with pytest.raises(ValueError, match="method"):
+        drag_parts(sol, "nodal")
+
+
+def test_cap_shear_part_converges_with_the_reaction():
+    """The projected split of the 40 deg cap: its shear part to ~1e-4 of Gamma.
+
+    The structured default mesh's traction integrals were off by +6 % in the shear.
+    """
+    from skfsi.flow.accuracy import drag_parts
+
+    gamma, shear_ref = CAP40
+    errors = []
+    for size in (1.41, 1.0):
+        sol = solve_stokes(
+            graded_mesh(obstacle_curve(0.6, math.radians(40)), GradedSpec(size=size))
+        )
+        errors.append(abs(drag_parts(sol)[1] / (16 * 0.6) - shear_ref) / gamma)
+    assert errors[1] < 2e-4 and errors[1] < errors[0]
+
+
+@pytest.mark.parametrize(
+    "theta_deg, converged", [(None, GAMMA_DISK_06), (90.0, GAMMA_HEMISPHERE_06)]
+)
+def test_drag_to_tolerance_bounds_its_error(theta_deg, converged):
+    from skfsi.flow.accuracy import drag_to_tolerance
+
+    theta = None if theta_deg is None else math.radians(theta_deg)
+    res = drag_to_tolerance(0.6, theta, rtol=1e-3)
+    true = abs(res.gamma / converged - 1)
+    assert true <= res.gamma_error_estimate <= 1e-3
+    d = res.as_dict()
+    keys = {"gamma", "gamma_error_estimate", "gamma_pressure", "gamma_shear"}
+    assert keys | {"mesh_min_angle_deg", "dofs", "seconds"} <= set(d)
+    assert d["gamma_pressure"] + d["gamma_shear"] == pytest.approx(d["gamma"], rel=1e-12)
+    assert d["mesh_min_angle_deg"] >= MIN_ANGLE_DEG

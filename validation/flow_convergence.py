@@ -22,7 +22,12 @@ all. The pressure and shear parts do integrate the traction; the FE traction mis
 the singular integral only on the elements next to the tip, an error
 ~ K h_tip^(1/2) ~ f^3.3 that the tip grading drives down faster than f^2.
 
-Writes ``flow_convergence.csv`` and ``flow_convergence.png`` to ``--out``.
+The accuracy target: :func:`skfsi.flow.accuracy.drag_to_tolerance` at rtol = 1e-3 and
+1e-4 on every case, its error estimate against the true error (the converged values
+of this run): the estimate must bound the error, and is reported with its pessimism.
+
+Writes ``flow_convergence.csv``, ``flow_accuracy.csv``, ``flow_convergence.png`` and
+``flow_convergence_traction.png`` to ``--out``.
 """
 
 import logging
@@ -33,7 +38,7 @@ import numpy as np
 from _common import parser, pyplot, write_csv
 
 from skfsi.flow import obstacle_curve, solve_stokes
-from skfsi.flow.accuracy import drag_parts
+from skfsi.flow.accuracy import drag_parts, drag_to_tolerance
 from skfsi.geometry import cap, polyline
 from skfsi.mesh import GradedSpec, graded_mesh
 
@@ -161,6 +166,39 @@ def main() -> None:
         series[name]["rim"] = rim_profile(runs[-1][0])
     write_csv(args.out / "flow_convergence.csv", rows)
     plot(series, args.out / "flow_convergence.png")
+    converged = {r["case"]: r["gamma_ref"] for r in rows}
+    validate_rtol(converged, args.out, (1e-3,) if args.quick else (1e-3, 1e-4))
+
+
+def validate_rtol(converged: dict, out, rtols) -> None:
+    """drag_to_tolerance on every case: the true error against the estimate."""
+    rows = []
+    for rtol in rtols:
+        for name, curve in cases().items():
+            res = drag_to_tolerance(curve=curve, rtol=rtol)
+            true = abs(res.gamma / converged[name] - 1)
+            est = res.gamma_error_estimate
+            print(
+                f"rtol {rtol:.0e} {name}: true error {true:.1e}, estimate {est:.1e} "
+                f"({est / max(true, 1e-12):.1f}x), size {res.size:.2f}, {res.dofs} dofs, "
+                f"{res.seconds:.2f} s, {'OK' if true <= est <= rtol else 'FAIL'}"
+            )
+            rows.append(
+                dict(
+                    rtol=rtol,
+                    case=name,
+                    gamma=res.gamma,
+                    gamma_converged=converged[name],
+                    true_error=true,
+                    estimate=est,
+                    pessimism=est / max(true, 1e-12),
+                    size=res.size,
+                    dofs=res.dofs,
+                    seconds=res.seconds,
+                    bounded=bool(true <= est),
+                )
+            )
+    write_csv(out / "flow_accuracy.csv", rows)
 
 
 def rim_profile(sol):

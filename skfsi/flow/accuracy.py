@@ -4,12 +4,14 @@
 whose global size factors shrink by :data:`COARSENING` and estimates the error of the
 finest from the differences, ``|G_f - G_c| / ((f_c / f)^p - 1)`` with the rate
 :data:`RATE` (error ~ f^p), taking the larger of the finest pair's and the coarser
-pair's (scaled by one step) estimates. The measured rates of the total drag on the validation
-cases (``validation/flow_convergence.py``: disks at delta 0.6 and 0.9, caps 40 and
-90 deg, a flattened cap) lie between 4.5 and 9 in the range of sizes used here, so
-``p = 3.5`` overestimates the error, by (sqrt(2)^p_true - 1) / (sqrt(2)^3.5 - 1),
-~1.5 to ~8 (checked by the same script). If the estimate exceeds ``rtol``, the size factor is reduced by
-another step and the estimate is made again on the last three.
+pair's (scaled by one more step, :data:`RHO_GUARD`) estimates. The measured rates of
+the total drag on the validation cases (``validation/flow_convergence.py``: disks at
+delta 0.6 and 0.9, caps 40 and 90 deg, a flattened cap) lie between 4.5 and 9 in the
+range of sizes used here, so ``p = 3.5`` overestimates the error; the guard covers
+the scatter of the non-nested meshes' errors (up to ~3x from one size to the next).
+The same script checks the estimate against the converged values. If it exceeds
+``rtol``, the size factor is reduced by another step and the estimate is made again
+on the last three meshes.
 
 :func:`drag_parts` splits the drag into its pressure and shear parts.
 """
