@@ -222,25 +222,31 @@ class _Geometry:
             return np.full(len(q), np.inf)
         return np.min([d(q) for d in self._dist], axis=0)
 
-    def boundary_distance(self, q: np.ndarray) -> np.ndarray:
+    def boundary_distance(self, q: np.ndarray, d_slit: np.ndarray | None = None) -> np.ndarray:
         """Distance to the tube's sides (inlet, outlet, wall, axis) and the slits."""
         box = np.minimum(
             np.minimum(q[:, 0] - self.x_in, self.x_out - q[:, 0]), np.minimum(q[:, 1], 1 - q[:, 1])
         )
-        return np.minimum(box, self.slit_distance(q))
+        return np.minimum(box, self.slit_distance(q) if d_slit is None else d_slit)
 
     def h(self, q: np.ndarray) -> np.ndarray:
         """The size field at points q (n, 2)."""
+        return self.fields(q)[0]
+
+    def fields(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The size field and the distance to the nearest slit at points q (n, 2)."""
         s = self.spec
         f = s.size
         h = np.full(len(q), f * s.h_far)
+        d_slit = np.full(len(q), np.inf)
         if self._dist:
-            lfs = self.slit_distance(q) + (1.0 - q[:, 1])
+            near = [dist(q, nearest=True) for dist in self._dist]
+            d_slit = np.min([d for d, _ in near], axis=0)
+            lfs = d_slit + (1.0 - q[:, 1])
             h = np.minimum(h, f * s.feature * lfs)
             # curved faces: the mesh's straight chords miss the curve by ~h^2 kappa / 8,
             # an O(h^2) error of the drag; sizes ~f^2 along the curve make it O(f^4)
-            for dist in self._dist:
-                _, i = dist(q, nearest=True)
+            for dist, (_, i) in zip(self._dist, near, strict=True):
                 kappa = dist.curvature[i]
                 with np.errstate(divide="ignore"):
                     hc = np.where(kappa > 0, f**2 * s.curvature / kappa, np.inf)
@@ -251,8 +257,7 @@ class _Geometry:
             h = np.minimum(h, f * s.c * (d + s.d_tip) ** s.grading)
         # qhull's in-circle tests lose the points ~1e-7 apart at |x| ~ 5 (round-off of
         # the lifted x^2 + r^2): the tip stops shrinking at H_FLOOR
-        h = np.maximum(h, H_FLOOR)
-        return h
+        return np.maximum(h, H_FLOOR), d_slit
 
 
 # --------------------------------------------------------------------------- points
@@ -411,18 +416,18 @@ def _smooth(
     """Persson-Strang steps: repulsive bars of rest length ~h; boundary points fixed.
 
     At least ``steps`` steps, then (``check``) on until the angles are within the bounds
-    (with a margin), at most ``4 steps``. A point that would cross a slit, leave the tube or
+    (with a margin), at most ``2 steps``. A point that would cross a slit, leave the tube or
     come closer than 0.3 h to a boundary stays where it was.
     """
     p = p.copy()
     h = geo.h(p)
     inner = np.arange(n_fixed, len(p))
-    for k in range(4 * steps if check else steps):
+    for k in range(2 * steps if check else steps):
         t = _triangulate(p)
         if check and k >= steps and k % 2 == 0:
             ang = np.degrees(angles(p.T, t.T))
             if ang.min() > MIN_ANGLE_DEG + 2 and ang.max() < MAX_ANGLE_DEG - 5:
-                break
+                break  # the few triangles left outside the margin are _cleanup's
         bars = _edges(t)
         d = p[bars[:, 0]] - p[bars[:, 1]]
         L = np.hypot(d[:, 0], d[:, 1])
@@ -433,8 +438,8 @@ def _smooth(
         np.add.at(move, bars[:, 0], fv)
         np.add.at(move, bars[:, 1], -fv)
         q = p[inner] + 0.2 * move[inner]
-        hq = geo.h(q)
-        ok = geo.boundary_distance(q) > 0.3 * hq
+        hq, d_slit = geo.fields(q)
+        ok = geo.boundary_distance(q, d_slit) > 0.3 * hq
         ok &= _side(geo, q) == _side(geo, p[inner])
         p[inner[ok]] = q[ok]
         h[inner[ok]] = hq[ok]
