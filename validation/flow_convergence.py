@@ -92,8 +92,30 @@ def rate(f, err):
     return float(np.polyfit(np.log(f[-k:][ok]), np.log(err[-k:][ok]), 1)[0])
 
 
+def gamma_table(out) -> None:
+    """Gamma(delta) of the disk for the table theory.GAMMA_FE, re-established on graded meshes.
+
+    Sizes 1.0, 0.71, 0.5 and Aitken's extrapolation; the error bar is the last change.
+    """
+    rows = []
+    for d in (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95):
+        g = [run(obstacle_curve(d), f)[0].gamma for f in (1.0, 0.71, 0.5)]
+        e1, e2 = g[1] - g[0], g[2] - g[1]
+        q = e2 / e1 if e1 else 0.0
+        best = g[2] + e2 * q / (1 - q) if 0 < q < 1 else g[2]
+        bar = max(abs(best - g[2]), 2e-6 * abs(g[2]))  # H_FLOOR limits f <= 0.5 to ~2e-6
+        print(f"delta {d}: Gamma {best:.6f} +- {bar / best:.0e} (f=0.5: {g[2]:.6f})")
+        rows.append(dict(delta=d, gamma=best, rel_error_bar=bar / best, gamma_f05=g[2]))
+    write_csv(out / "gamma_fe_graded.csv", rows)
+
+
 def main() -> None:
-    args = parser(__doc__).parse_args()
+    p = parser(__doc__)
+    p.add_argument("--table", action="store_true", help="only re-establish the Gamma(delta) table")
+    args = p.parse_args()
+    if args.table:
+        gamma_table(args.out)
+        return
     sizes = [1.4, 1.0, 0.7, 0.5] if args.quick else [2.0, 1.41, 1.0, 0.71, 0.5, 0.35]
     frac = np.linspace(0.0, 0.9, 91)  # the traction, away from the rim's singularity
     rows, series = [], {}
