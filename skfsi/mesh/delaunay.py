@@ -3,31 +3,37 @@ r"""Unstructured quality meshes of the tube around slit obstacles: a size field,
 The domain is ``[x_in, x_out] x [0, 1]`` (lengths in Rc) with zero-thickness slits: the
 obstacle meridian (from the pole on the axis to its free rim) and, for the valve, a
 coaxial inner tube (free at both lips, or continuing the obstacle when the snapped cap
-closes it). The mesh is conforming to the slits and is built in five steps:
+closes it). The mesh is conforming to the slits and is built in six steps:
 
 1. a size field ``h(p)`` (:class:`GradedSpec`): graded towards each singular point (the
    rim, the tube's lips) as ``h = f c (d + d0)^a``, ``d0`` setting the slope ``g`` at the
-   tip, bounded by the local feature size ``kappa f (d_slit + d_wall)`` (narrow gaps get
-   a few elements across) and by ``f h_far``. ``f`` (``size``) is the global factor:
-   halving it halves every element, and the tip element shrinks like ``f^(1/(1-a))``;
+   tip; bounded by the local feature size ``kappa f (d_slit + d_wall)`` (narrow gaps get
+   a few elements across), along curved faces by ``f^2 curvature / kappa_curve`` (the
+   straight chords' geometric error then falls like f^4) and by ``f h_far``. ``f``
+   (``size``) is the global factor: halving it halves every element, and the tip
+   element shrinks like ``f^(1/(1-a))`` down to :data:`H_FLOOR`;
 2. points on every boundary and slit at the spacing ``h`` (the integral of ``ds / h``);
 3. interior points, one per leaf of a quadtree split until the cells are smaller than
-   ``h``, thinned to the density of equilateral triangles of side ``h`` and kept away
-   from the boundaries;
-4. a few Persson-Strang smoothing steps (repulsive bars of length ``h``, boundary
-   points fixed, no point allowed to cross a slit) with ``scipy.spatial.Delaunay``;
-5. conformity: a boundary segment missing from the triangulation is split and the
+   ``h``, jittered, thinned to the density of equilateral triangles of side ``h`` and
+   kept away from the boundaries;
+4. Persson-Strang smoothing steps (repulsive bars of length ``h``, boundary points
+   fixed, no point allowed to cross a slit) with ``scipy.spatial.Delaunay``;
+5. a cleanup of the triangles left outside the angle bounds (drop a flat triangle's
+   interior apex, add an equilateral apex on a boundary edge or a centroid);
+6. conformity: a boundary segment missing from the triangulation is split and the
    interior points in its diametral circle removed, until all are edges. Then the slits
    are cut open: their nodes get a second copy for the triangles on the downstream
    (right) side, except the free ends (rim, lips), which both faces share.
 
-Quality (``tests/test_mesh.py`` asserts it for every obstacle family): minimum angle
->= :data:`MIN_ANGLE_DEG`, maximum angle <= :data:`MAX_ANGLE_DEG`.
+Quality (``tests/test_mesh.py`` asserts it for every obstacle family at the default
+size): minimum angle >= :data:`MIN_ANGLE_DEG`, maximum angle <= :data:`MAX_ANGLE_DEG`,
+aspect ratio < 6; the convergence sequences (f = 2 ... 0.35) keep >= 22 deg, <= 125 deg.
 
-The (L - s)^-1/2 traction singularity at the rim: with a > 3/4 the P2 energy error of
-the graded mesh is O(f^2) = O(N^-1) and the consistent reaction (the drag) O(f^4); the
-tip element shrinking with ``f`` keeps the integrable singular traction converging
-(see ``validation/flow_convergence.py``).
+The (L - s)^-1/2 traction singularity at the rim: with a > 3/4 the P2 interpolation
+error of the d^(1/2) velocity is O(f^2) in energy, as for a smooth field; the drag, the
+variationally consistent reaction, converges like f^5 to f^6.5 (measured,
+``validation/flow_convergence.py``) without integrating the singular traction; the
+tip element ~f^6.7 makes the traction integrals converge too.
 """
 
 from __future__ import annotations
