@@ -5,7 +5,7 @@ from pathlib import Path
 
 from skfsi.flow import obstacle_curve
 from skfsi.geometry import cap, inverted_cap
-from skfsi.mesh import InnerWall, MeshSpec, tube_mesh, write_vtu
+from skfsi.mesh import InnerWall, MeshSpec, graded_mesh, tube_mesh, write_vtu
 
 HERE = Path(__file__).parent
 
@@ -29,3 +29,14 @@ for state, curve in states.items():
     name = f"valve_xi0.76_{state}"
     write_vtu(str(HERE / f"{name}.vtu"), tube)
     print(f"{name}: {tube.quality()['triangles']} triangles")
+
+# the graded Delaunay meshes (skfsi.mesh.graded_mesh, default GradedSpec: Gamma to
+# ~1e-4), the disk and the hemisphere at delta = 0.6
+for name, theta in (("graded_disk_delta0.6", None), ("graded_cap_theta90_delta0.6", math.pi / 2)):
+    tube = graded_mesh(obstacle_curve(0.6, theta))
+    write_vtu(str(HERE / f"{name}.vtu"), tube)
+    q = tube.quality()
+    print(
+        f"{name}: {q['vertices']} vertices, {q['triangles']} triangles, angles "
+        f"{q['min_angle_deg']:.1f} to {q['max_angle_deg']:.1f} deg"
+    )

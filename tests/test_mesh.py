@@ -249,3 +249,21 @@ def test_drag_to_tolerance_bounds_its_error(theta_deg, converged):
     assert keys | {"mesh_min_angle_deg", "dofs", "seconds"} <= set(d)
     assert d["gamma_pressure"] + d["gamma_shear"] == pytest.approx(d["gamma"], rel=1e-12)
     assert d["mesh_min_angle_deg"] >= MIN_ANGLE_DEG
+
+
+@pytest.mark.parametrize(
+    "name, converged",
+    [("graded_disk_delta0.6", GAMMA_DISK_06), ("graded_cap_theta90_delta0.6", GAMMA_HEMISPHERE_06)],
+)
+def test_graded_reference_meshes_keep_their_faces_and_drag(name, converged):
+    from pathlib import Path
+
+    from skfsi.mesh import read_vtu, tube_from_mesh
+
+    mesh, _ = read_vtu(str(Path(__file__).parents[1] / "meshes" / f"{name}.vtu"))
+    tube = tube_from_mesh(mesh)
+    assert tube.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
+    assert {"obstacle_up", "obstacle_down", "inlet", "outlet", "wall", "axis"} <= set(
+        mesh.boundaries
+    )
+    assert abs(solve_stokes(tube).gamma / converged - 1) < 2e-4
