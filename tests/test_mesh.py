@@ -267,3 +267,14 @@ def test_graded_reference_meshes_keep_their_faces_and_drag(name, converged):
         mesh.boundaries
     )
     assert abs(solve_stokes(tube).gamma / converged - 1) < 2e-4
+
+
+def test_opening_the_sealed_valve_remeshes():
+    closed, inner = valve(True)
+    tube = graded_mesh(closed, inner=inner)
+    R = 0.76 / math.sin(math.radians(40))
+    opened = tube.move_obstacle(cap(R, math.radians(40)))  # rim upstream: the seal opens
+    assert opened.remeshed
+    up = np.unique(opened.mesh.facets[:, opened.mesh.boundaries["obstacle_up"]])
+    down = np.unique(opened.mesh.facets[:, opened.mesh.boundaries["obstacle_down"]])
+    assert len(np.intersect1d(up, down)) == 1  # the open cap's rim is shared again

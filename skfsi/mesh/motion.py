@@ -86,6 +86,16 @@ def move_obstacle(tube, curve: Curve, min_angle_deg: float | None = None):
     _check_curve(curve, tube.x_in, tube.x_out)
     _check_inner(curve, tube.inner)
     bound = MOVE_MIN_ANGLE_DEG if min_angle_deg is None else min_angle_deg
+    if tube.inner is not None:
+        # a cap whose rim closes the inner tube shares the tube's first node: opening
+        # or closing the seal changes the topology
+        def sealed(c):
+            return abs(tube.inner.x_start - c.rim[0]) < 1e-12
+
+        if sealed(curve) != sealed(tube.curve):
+            fresh = graded_mesh(curve, tube.spec, tube.inner)
+            fresh.remeshed = True
+            return fresh
     m = tube.mesh
     nodes, frac = tube._obstacle_nodes, tube._obstacle_frac
     target = curve.at(frac * curve.length).T
