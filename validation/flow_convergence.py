@@ -22,6 +22,14 @@ all. The pressure and shear parts do integrate the traction; the FE traction mis
 the singular integral only on the elements next to the tip, an error
 ~ K h_tip^(1/2) ~ f^3.3 that the tip grading drives down faster than f^2.
 
+Measured (``flow_convergence.csv``, f = 2 ... 0.35, dofs ~ f^-2): the total converges
+monotonically from below at rates 5.1 to 6.4 in f (N^-2.5 to N^-3.2); the shear part at
+2.8 to 3.1, monotonically; the pressure part (the total less the shear) at 4.5 to 7.6
+(the flattened cap's pressure and total are within 2e-5 from f = 0.71 on, where the
+extrapolated reference itself is noise-limited, so its fitted 1.0 is not a rate); the
+net traction's rms on s/L <= 0.9 at 1.7 to 2.9. Below f = 0.5 the tip element reaches
+``H_FLOOR = 1e-6`` (qhull's precision) and Gamma stalls at ~2e-6 relative.
+
 The accuracy target: :func:`skfsi.flow.accuracy.drag_to_tolerance` at rtol = 1e-3 and
 1e-4 on every case, its error estimate against the true error (the converged values
 of this run): the estimate must bound the error, and is reported with its pessimism.
