@@ -1,0 +1,280 @@
+"""The graded Delaunay mesher: quality bounds, the mesh contract, drag accuracy, motion."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from skfsi.flow import solve_stokes
+from skfsi.geometry import cap, inverted_cap, obstacle_curve, polyline
+from skfsi.mesh import MAX_ANGLE_DEG, MIN_ANGLE_DEG, GradedSpec, InnerWall, graded_mesh
+from skfsi.mesh.quality import orientation
+
+logging.getLogger("skfem").setLevel(logging.ERROR)
+
+#: Gamma of the delta = 0.6 disk, converged (validation/flow_convergence.py).
+GAMMA_DISK_06 = 5.40303
+
+
+def flattened(theta_deg=60.0, delta=0.6, squash=0.3):
+    """A cap flattened by the flow: its axial coordinate scaled by ``squash``."""
+    c = cap(delta / math.sin(math.radians(theta_deg)), math.radians(theta_deg))
+    return polyline(c.points * np.array([squash, 1.0]))
+
+
+def valve(closed: bool, xi=0.76, theta_deg=40.0, L=4.0):
+    theta = math.radians(theta_deg)
+    R = xi / math.sin(theta)
+    depth = R * (1 - math.cos(theta))
+    curve = inverted_cap(R, theta) if closed else cap(R, theta)
+    return curve, InnerWall(xi, depth, depth + L)
+
+
+FAMILIES = {
+    "disk 0.05": (obstacle_curve(0.05), None),
+    "disk 0.6": (obstacle_curve(0.6), None),
+    "disk 0.95": (obstacle_curve(0.95), None),
+    "cap 40 deg": (obstacle_curve(0.6, math.radians(40)), None),
+    "cap 90 deg": (obstacle_curve(0.6, math.radians(90)), None),
+    "cap 90 deg, delta 0.95": (obstacle_curve(0.95, math.radians(90)), None),
+    "inverted cap 60 deg": (inverted_cap(0.6 / math.sin(math.radians(60)), math.radians(60)), None),
+    "flattened cap": (flattened(), None),
+    "valve open": valve(False),
+    "valve closed": valve(True),
+}
+
+
+@pytest.fixture(scope="module", params=list(FAMILIES))
+def family(request):
+    curve, inner = FAMILIES[request.param]
+    return graded_mesh(curve, inner=inner)
+
+
+def test_angles_are_bounded_for_every_family(family):
+    q = family.quality()
+    assert q["min_angle_deg"] >= MIN_ANGLE_DEG
+    assert q["max_angle_deg"] <= MAX_ANGLE_DEG
+    assert q["max_aspect_ratio"] < 6.0
+    assert {"triangles", "vertices", "h_min", "h_max"} <= set(q)
+
+
+def test_mesh_is_conforming_and_fills_the_tube(family):
+    m = family.mesh
+    # scikit-fem sorts each triangle's vertices: the unsigned areas must tile the tube
+    area = 0.5 * np.abs(orientation(m.p, m.t))
+    assert area.min() > 0
+    area = area.sum()
+    assert area == pytest.approx(family.x_out - family.x_in, rel=1e-12)
+    assert m.p[1].min() == 0.0 and m.p[1].max() == 1.0
+
+
+def test_slit_faces_are_distinct_and_share_only_the_free_ends(family):
+    m = family.mesh
+    names = {"inlet", "outlet", "wall", "axis", "obstacle_up", "obstacle_down"}
+    assert names <= set(m.boundaries)
+    assert ("inner_tube" in m.boundaries) == (family.inner is not None)
+    up = np.unique(m.facets[:, m.boundaries["obstacle_up"]])
+    down = np.unique(m.facets[:, m.boundaries["obstacle_down"]])
+    shared = np.intersect1d(up, down)
+    sealed = family.inner is not None and abs(family.inner.x_start - family.rim[0]) < 1e-12
+    # the rim is one node of both faces unless the cap closes the inner tube
+    assert len(shared) == (0 if sealed else 1)
+    if not sealed:
+        assert np.allclose(m.p[:, shared[0]], family.rim)
+    # both faces cover the whole curve, and their nodes coincide pairwise
+    for face in ("obstacle_up", "obstacle_down"):
+        f = m.facets[:, m.boundaries[face]]
+        length = np.hypot(*(m.p[:, f[0]] - m.p[:, f[1]])).sum()
+        assert length == pytest.approx(family.curve.length, rel=1e-3)
+    assert np.allclose(np.sort(m.p[1, up]), np.sort(m.p[1, down]))
+    # the upstream face's elements lie upstream of the curve (away from the rim)
+    tri = m.f2t[0, m.boundaries["obstacle_up"]]
+    mid = m.p[:, m.t[:, tri]].mean(axis=1)
+    pts = family.curve.points
+    inside = mid[1] < 0.9 * family.rim[1]
+    assert np.all(mid[0, inside] < np.interp(mid[1, inside], pts[:, 1], pts[:, 0]))
+
+
+def test_poiseuille_is_exact_on_the_empty_tube():
+    tube = graded_mesh(None)
+    sol = solve_stokes(tube, walls=("wall",))
+    assert sol.pressure_drop() == pytest.approx(4 * (tube.x_out - tube.x_in), rel=1e-10)
+    assert tube.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
+
+
+def test_default_mesh_gives_the_disk_drag_to_the_target():
+    sol = solve_stokes(graded_mesh(obstacle_curve(0.6)))
+    assert abs(sol.gamma / GAMMA_DISK_06 - 1) < 2e-3
+    assert sol.drag_traction == pytest.approx(sol.drag, rel=2e-2)
+
+
+def test_refining_halves_the_sizes_and_shrinks_the_tip_faster():
+    spec = GradedSpec()
+    fine = spec.refined(2)
+    assert fine.size == spec.size / 2
+    assert fine.h_tip < spec.h_tip / 2 ** (1 / (1 - spec.grading)) * 1.0001
+    a, b = graded_mesh(obstacle_curve(0.6), spec), graded_mesh(obstacle_curve(0.6), fine)
+    ratio = b.quality()["triangles"] / a.quality()["triangles"]
+    assert 3.0 < ratio < 5.5
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="r increasing"):
+        graded_mesh(polyline([[0, 0], [0.1, 0.4], [0.3, 0.3], [0.2, 0.5]]))
+    with pytest.raises(ValueError, match="inside the tube"):
+        graded_mesh(polyline([[0, 0], [0, 1.0]]))
+    with pytest.raises(ValueError, match="grading"):
+        GradedSpec(grading=1.2)
+    with pytest.raises(ValueError, match="Ri"):
+        graded_mesh(obstacle_curve(0.4), inner=InnerWall(0.5, 0.1, 2.0))
+
+
+# ---------------------------------------------------------------- moving the obstacle
+
+
+def test_move_keeps_topology_and_the_drag_of_a_fresh_mesh():
+    """A 60 deg cap pushed to a strongly flattened one (x * 0.3), in one move."""
+    from skfsi.mesh.motion import MOVE_MIN_ANGLE_DEG
+
+    rest = graded_mesh(flattened(squash=1.0))
+    target = flattened(squash=0.3)
+    moved = rest.move_obstacle(target)
+    assert not moved.remeshed
+    assert np.array_equal(moved.mesh.t, rest.mesh.t)
+    for name, facets in rest.mesh.boundaries.items():
+        assert np.array_equal(moved.mesh.boundaries[name], facets)
+    assert moved.quality()["min_angle_deg"] >= MOVE_MIN_ANGLE_DEG
+    # the obstacle's nodes are on the new curve, the rim on its rim
+    up = np.unique(moved.mesh.facets[:, moved.mesh.boundaries["obstacle_up"]])
+    pts = target.points
+    x = np.interp(moved.mesh.p[1, up], pts[:, 1], pts[:, 0])
+    assert np.abs(moved.mesh.p[0, up] - x).max() < 1e-3 * target.length
+    assert np.any(np.all(np.isclose(moved.mesh.p.T, target.rim), axis=1))
+    fresh = solve_stokes(graded_mesh(target)).gamma
+    assert solve_stokes(moved).gamma == pytest.approx(fresh, rel=1e-3)
+
+
+def test_moves_in_steps_remesh_when_the_quality_drops():
+    from skfsi.mesh.motion import MOVE_MIN_ANGLE_DEG
+
+    tube = graded_mesh(flattened(squash=1.0))
+    remeshed = []
+    for squash in (0.8, 0.6, 0.4, 0.2, 0.1, 0.05):
+        tube = tube.move_obstacle(flattened(squash=squash))
+        remeshed.append(tube.remeshed)
+        q = tube.quality()
+        assert q["min_angle_deg"] >= (MIN_ANGLE_DEG if tube.remeshed else MOVE_MIN_ANGLE_DEG)
+    assert any(remeshed) and not remeshed[0]
+    # a bound no moved mesh meets forces a fresh mesh, with a new topology
+    fresh = tube.move_obstacle(flattened(squash=0.06), min_angle_deg=89.0)
+    assert fresh.remeshed and fresh.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
+
+
+def test_resolve_after_a_move_reuses_the_factors():
+    from skfsi.flow import StokesSolver
+
+    tube = graded_mesh(flattened(squash=1.0))
+    solver = StokesSolver(tube)
+    solver.solve()
+    moved = tube.move_obstacle(flattened(squash=0.97))
+    sol = solver.solve(moved)
+    assert solver.factorisations == 1 and solver.solves == 2
+    assert sol.gamma == pytest.approx(solve_stokes(moved).gamma, rel=1e-8)
+
+
+def test_move_with_an_inner_tube_and_bad_moves():
+    curve, inner = valve(False)
+    tube = graded_mesh(curve, inner=inner)
+    R = 0.76 / math.sin(math.radians(38))
+    moved = tube.move_obstacle(cap(R, math.radians(38)))
+    assert np.array_equal(moved.mesh.t, tube.mesh.t) and not moved.remeshed
+    tube_nodes = np.unique(tube.mesh.facets[:, tube.mesh.boundaries["inner_tube"]])
+    assert np.array_equal(moved.mesh.p[:, tube_nodes], tube.mesh.p[:, tube_nodes])
+    with pytest.raises(ValueError, match="r increasing"):
+        tube.move_obstacle(polyline([[0, 0], [0.1, 0.4], [0.3, 0.3], [0.2, 0.76]]))
+    with pytest.raises(ValueError, match="Ri"):
+        tube.move_obstacle(obstacle_curve(0.5))
+
+
+# ---------------------------------------------------------------- accuracy target
+
+#: Converged Gamma and its shear part (validation/flow_convergence.py, +- 2e-6).
+GAMMA_HEMISPHERE_06 = 7.671655
+CAP40 = (5.523616, 0.531419)
+
+
+def test_disk_drag_is_all_pressure_and_the_parts_sum_to_the_drag():
+    from skfsi.flow.accuracy import drag_parts
+
+    sol = solve_stokes(graded_mesh(obstacle_curve(0.6)))
+    pressure, shear = drag_parts(sol)
+    # the viscous traction on a flat no-slip face has no normal component
+    assert abs(shear) < 1e-10 * sol.drag
+    for method in ("projected", "viscous", "pressure"):
+        assert sum(drag_parts(sol, method)) == pytest.approx(sol.drag, rel=1e-12)
+    with pytest.raises(ValueError, match="method"):
+        drag_parts(sol, "nodal")
+
+
+def test_cap_shear_part_converges_with_the_reaction():
+    """The projected split of the 40 deg cap: its shear part to ~1e-4 of Gamma.
+
+    The structured default mesh's traction integrals were off by +6 % in the shear.
+    """
+    from skfsi.flow.accuracy import drag_parts
+
+    gamma, shear_ref = CAP40
+    errors = []
+    for size in (1.41, 1.0):
+        sol = solve_stokes(
+            graded_mesh(obstacle_curve(0.6, math.radians(40)), GradedSpec(size=size))
+        )
+        errors.append(abs(drag_parts(sol)[1] / (16 * 0.6) - shear_ref) / gamma)
+    assert errors[1] < 2e-4 and errors[1] < errors[0]
+
+
+@pytest.mark.parametrize(
+    "theta_deg, converged", [(None, GAMMA_DISK_06), (90.0, GAMMA_HEMISPHERE_06)]
+)
+def test_drag_to_tolerance_bounds_its_error(theta_deg, converged):
+    from skfsi.flow.accuracy import drag_to_tolerance
+
+    theta = None if theta_deg is None else math.radians(theta_deg)
+    res = drag_to_tolerance(0.6, theta, rtol=1e-3)
+    true = abs(res.gamma / converged - 1)
+    assert true <= res.gamma_error_estimate <= 1e-3
+    d = res.as_dict()
+    keys = {"gamma", "gamma_error_estimate", "gamma_pressure", "gamma_shear"}
+    assert keys | {"mesh_min_angle_deg", "dofs", "seconds"} <= set(d)
+    assert d["gamma_pressure"] + d["gamma_shear"] == pytest.approx(d["gamma"], rel=1e-12)
+    assert d["mesh_min_angle_deg"] >= MIN_ANGLE_DEG
+
+
+@pytest.mark.parametrize(
+    "name, converged",
+    [("graded_disk_delta0.6", GAMMA_DISK_06), ("graded_cap_theta90_delta0.6", GAMMA_HEMISPHERE_06)],
+)
+def test_graded_reference_meshes_keep_their_faces_and_drag(name, converged):
+    from pathlib import Path
+
+    from skfsi.mesh import read_vtu, tube_from_mesh
+
+    mesh, _ = read_vtu(str(Path(__file__).parents[1] / "meshes" / f"{name}.vtu"))
+    tube = tube_from_mesh(mesh)
+    assert tube.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
+    assert {"obstacle_up", "obstacle_down", "inlet", "outlet", "wall", "axis"} <= set(
+        mesh.boundaries
+    )
+    assert abs(solve_stokes(tube).gamma / converged - 1) < 2e-4
+
+
+def test_opening_the_sealed_valve_remeshes():
+    closed, inner = valve(True)
+    tube = graded_mesh(closed, inner=inner)
+    R = 0.76 / math.sin(math.radians(40))
+    opened = tube.move_obstacle(cap(R, math.radians(40)))  # rim upstream: the seal opens
+    assert opened.remeshed
+    up = np.unique(opened.mesh.facets[:, opened.mesh.boundaries["obstacle_up"]])
+    down = np.unique(opened.mesh.facets[:, opened.mesh.boundaries["obstacle_down"]])
+    assert len(np.intersect1d(up, down)) == 1  # the open cap's rim is shared again
