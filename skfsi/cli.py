@@ -405,15 +405,20 @@ FLOW_UNITS = "flow quantities in units of Rc, Umax and mu Umax / Rc"
 DRAG_OUTPUTS: tuple[Output, ...] = (
     ("delta", "", "confinement R_p / Rc"),
     ("theta_deg", "deg", "opening of the cap (null: the flat disk)"),
-    ("h_rim", "Rc", "element size at the rim"),
+    ("mesh", "", "graded (Delaunay, refined to rtol) or structured (with --h-rim)"),
+    ("h_rim", "Rc", "element size at the rim of the structured mesh (with --h-rim)"),
+    ("rtol", "", "the target relative error of Gamma (graded meshes)"),
     ("gamma", "", "measured confinement factor: drag / (16 mu Umax R_p)"),
+    ("gamma_error_estimate", "", "estimated relative error of gamma (null: structured)"),
+    ("gamma_pressure", "", "the part of Gamma from the pressure (consistent, projected)"),
+    ("gamma_shear", "", "the part of Gamma from the viscous traction"),
     ("gamma_series", "", "eq. 2's series for the disk, for comparison"),
     ("gamma_traction", "", "Gamma from integrating the traction over the obstacle"),
-    ("gamma_pressure", "", "Gamma from the pressure jump alone"),
     ("dp", "mu Umax/Rc", "mean pressure drop across the obstacle, drag / (pi R_p^2)"),
     ("dp_inlet_outlet", "mu Umax/Rc", "mean inlet pressure minus mean outlet pressure"),
-    ("dofs", "", "velocity and pressure unknowns"),
-    ("seconds", "s", "time of meshing and solving"),
+    ("dofs", "", "velocity and pressure unknowns (of the finest mesh)"),
+    ("mesh_min_angle_deg", "deg", "smallest angle of the mesh's triangles"),
+    ("seconds", "s", "time of meshing and solving (all meshes)"),
     ("seconds_stages", "s", "time per stage"),
     ("vtu", "", "the mesh and fields written (with --vtu)"),
     ("plot", "", "the chart written (with --plot)"),
@@ -489,6 +494,14 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
         metavar="theta",
         help="a spherical cap of this opening, deg in (0, 90], instead of a flat disk",
     )
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-3,
+        metavar="rtol",
+        help="target relative error of Gamma on the graded meshes, in [1e-5, 0.1] (1e-3): "
+        "the mesh is refined until the estimate is below it",
+    )
     _h_rim_argument(p)
     p.add_argument(
         "--vtu", metavar="FILE", type=vtu_file, default=None, help="write mesh and fields (.vtu)"
@@ -504,25 +517,37 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
 
 def _drag_run(args: argparse.Namespace) -> Result:
     theta = _cap_theta(args.theta_deg)
-    spec = _mesh_spec(args)
+    rtol = in_range("rtol", args.rtol, 1e-5, 0.1, lo_open=False, hi_open=False)
     from . import theory
-    from .flow import drag
+    from .flow import drag, drag_parts, drag_to_tolerance
     from .mesh import write_vtu
 
     t0 = time.perf_counter()
-    sol = drag(args.delta, theta, spec)
+    if args.h_rim is None:  # graded meshes, refined to rtol
+        est = drag_to_tolerance(args.delta, theta, rtol)
+        sol, error, mesh = est.solution, est.gamma_error_estimate, "graded"
+    else:  # the structured mesh asked for: one solve, no estimate
+        spec = _mesh_spec(args)
+        sol, error, mesh = drag(args.delta, theta, spec), None, "structured"
     seconds = time.perf_counter() - t0
+    pressure, shear = drag_parts(sol)
+    scale = 16 * sol.R_p
     out: Result = {
         "delta": args.delta,
         "theta_deg": args.theta_deg,
-        "h_rim": spec.h_rim,
+        "mesh": mesh,
+        "h_rim": args.h_rim,
+        "rtol": rtol if args.h_rim is None else None,
         "gamma": sol.gamma,
+        "gamma_error_estimate": error,
+        "gamma_pressure": pressure / scale,
+        "gamma_shear": shear / scale,
         "gamma_series": theory.gamma(args.delta),
-        "gamma_traction": sol.drag_traction / (16 * args.delta),
-        "gamma_pressure": sol.drag_pressure / (16 * args.delta),
+        "gamma_traction": sol.drag_traction / scale,
         "dp": sol.dp,
         "dp_inlet_outlet": sol.pressure_drop(),
         "dofs": sol.dofs,
+        "mesh_min_angle_deg": sol.tube.quality()["min_angle_deg"],
         "seconds": seconds,
         "seconds_stages": sol.seconds,
     }

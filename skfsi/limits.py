@@ -114,7 +114,7 @@ L_VALVE_MAX = 100.0
 H_RIM_MIN = 1e-5
 H_RIM_MAX = 0.08
 #: The h_rim range in which the default mesher converges: the delta = 0.6 disk's Gamma is
-#: within 0.1 % of the converged ``theory.GAMMA_FE`` (5.403421). Measured (structured
+#: within 0.1 % of the converged ``theory.GAMMA_FE`` (5.403039). Measured (structured
 #: mesher, commit a5fb39b): +0.52 % at 1e-5, +0.22 % at 3e-5, +0.083 % at 1e-4, +0.034 %
 #: at 2e-4, -0.019 % at 5e-4 (default), -0.067 % at 1e-3, -0.16 % at 2e-3, -0.98 % at
 #: 1e-2, -7.4 % at 0.08. Outside it the commands warn.

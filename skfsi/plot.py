@@ -203,7 +203,9 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
     plt = _pyplot()
     S = scene.scales
     sh = scene.shell
-    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    fig, (ax, bx, cx) = plt.subplots(
+        1, 3, figsize=(13, 4), constrained_layout=True, gridspec_kw={"width_ratios": [1.2, 1, 1.2]}
+    )
     colours = {0: "0.4", 1: "C0", 2: "C1", 3: "C3"}
     for level, res in sorted(results.items()):
         c = colours[level]
@@ -233,11 +235,11 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
     ax.set_title("maximum along the path = snapping threshold", fontsize=10)
     s = np.linspace(0.0, sh.theta, 100)
     bx.plot(sh.R * (np.cos(s) - 1) / MM, sh.R * np.sin(s) / MM, "k:", lw=1, label="undeformed")
-    bx.axhline(scene.channel.Rc / MM, color="k", lw=2)
-    bx.set_aspect("equal")
+    bx.axhline(scene.channel.Rc / MM, color="k", lw=2, label="tube wall")
+    bx.set_aspect("equal", adjustable="datalim")
     bx.set_xlabel("x (mm, flow →)")
     bx.set_ylabel("r (mm)")
-    bx.legend(fontsize=8)
+    bx.legend(fontsize=8, loc="lower right")
     bx.set_title("shapes at the threshold", fontsize=10)
     cx.axhline(0, color="k", lw=0.5)
     cx.set_xlabel("colatitude s (deg)")

@@ -122,20 +122,22 @@ def gamma(delta: float | np.ndarray, n_terms: int = len(VAN_DYKE_D)) -> float | 
 
 
 #: Gamma of the zero-thickness disk in Poiseuille flow from converged finite elements
-#: (``validation/flow_disks.py``: rim-refined meshes, extrapolated; relative error bars
-#: 2e-5 to 4e-5). At delta = 0 it is 1 (the unbounded disk).
+#: (``validation/flow_convergence.py --table``: graded Delaunay meshes converging
+#: monotonically at order ~5 in the size factor, relative error bars 2e-6, 7e-6 at
+#: 0.95). The earlier table from rim-refined structured meshes sat 1e-5 to 9e-5 high,
+#: beyond its stated error bars. At delta = 0 it is 1 (the unbounded disk).
 GAMMA_FE: tuple[tuple[float, float], ...] = (
     (0.0, 1.0),
-    (0.1, 1.207785),
-    (0.2, 1.493821),
-    (0.3, 1.905097),
-    (0.4, 2.529891),
-    (0.5, 3.550863),
-    (0.6, 5.403421),
-    (0.7, 9.348491),
-    (0.8, 20.463981),
-    (0.9, 79.66591),
-    (0.95, 314.451943),
+    (0.1, 1.207714),
+    (0.2, 1.493747),
+    (0.3, 1.905018),
+    (0.4, 2.529669),
+    (0.5, 3.550683),
+    (0.6, 5.403039),
+    (0.7, 9.347904),
+    (0.8, 20.46273),
+    (0.9, 79.66009),
+    (0.95, 314.4486),
 )
 
 

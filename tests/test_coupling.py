@@ -157,17 +157,18 @@ def fig1c_levels():
 def test_fig1c_thresholds_per_level(fig1c_levels):
     """Levels 0-3 for the paper's Fig. 1c shell, against skfsi's converged references.
 
-    References (validation/coupling_convergence.py): level 2 119.56, level 3 111.72 mL/min;
-    refining the flow mesh 1.5x, the shell elements 2x and the tolerances 100x changes
-    them by < 0.3 %, the tolerance used here. Level 1 is the shell under the disk's FE
-    pressure (134.4 mL/min, the shell's dp_s to 1e-5 and Gamma_FE to 1e-3); level 0 the
-    closed form with c = 0.20 (148.9 mL/min, exact arithmetic).
+    References (validation/coupling_convergence.py): level 2 118.05, level 3 111.68 mL/min,
+    the values on flow meshes refined twice; the default mesh is within 1.5e-4 of them,
+    the shell's elements (x2) and the tolerances (100x) change them by < 3e-5, so 2e-3
+    bounds the error on any machine. Level 1 is the shell under the disk's FE pressure
+    (134.37 mL/min: the shell's dp_s to 1e-5, Gamma_FE to 2e-6); level 0 the closed form
+    with c = 0.20 (148.9 mL/min, exact arithmetic).
     """
     _, r = fig1c_levels
     assert r[0].Q_cr_ml_min == pytest.approx(148.89, rel=1e-4)
-    assert r[1].Q_cr_ml_min == pytest.approx(134.36, rel=2e-3)
-    assert r[2].Q_cr_ml_min == pytest.approx(119.56, rel=3e-3)
-    assert r[3].Q_cr_ml_min == pytest.approx(111.72, rel=3e-3)
+    assert r[1].Q_cr_ml_min == pytest.approx(134.37, rel=2e-3)
+    assert r[2].Q_cr_ml_min == pytest.approx(118.05, rel=2e-3)
+    assert r[3].Q_cr_ml_min == pytest.approx(111.68, rel=2e-3)
     # the shear pushes the shell too: level 3 snaps earlier than level 2
     assert r[3].Q_cr_ml_min < r[2].Q_cr_ml_min < r[1].Q_cr_ml_min < r[0].Q_cr_ml_min
     for lv in (2, 3):

@@ -16,6 +16,6 @@ def test_two_way_coupling_example_prints_the_thresholds(capsys):
     # the references and their tolerances are those of tests/test_coupling.py
     assert q[0] == pytest.approx(148.9, abs=0.05)
     assert q[1] == pytest.approx(134.4, rel=2e-3)
-    assert q[2] == pytest.approx(119.6, rel=3e-3)
-    assert q[3] == pytest.approx(111.7, rel=3e-3)
+    assert q[2] == pytest.approx(118.1, rel=2e-3)
+    assert q[3] == pytest.approx(111.7, rel=2e-3)
     assert "every model is above it" in out

@@ -70,7 +70,7 @@ def test_wakiya_factor_is_only_leading_order():
 def test_reaction_and_traction_drag_agree():
     sol = drag(0.6)
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
-    ref = 16 * 0.6 * 5.40342  # validation/flow_disks.py, +- 1e-5 relative
+    ref = 16 * 0.6 * 5.40303  # validation/flow_convergence.py (graded meshes), +- 2e-6 relative
     # the consistent reaction converges faster than the traction integral at the rim
     assert abs(sol.drag / ref - 1) < 3e-4
     assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
@@ -126,7 +126,7 @@ def test_reference_meshes_reproduce_the_drag(tmp_path):
     for name, theta in (("disk_delta0.6", None), ("cap_theta40_delta0.6", math.radians(40))):
         mesh, _ = read_vtu(str(MESHES / f"{name}.vtu"))
         from_file = solve_stokes(tube_from_mesh(mesh)).gamma
-        assert from_file == pytest.approx(drag(0.6, theta).gamma, rel=1e-12)
+        assert from_file == pytest.approx(drag(0.6, theta, MeshSpec()).gamma, rel=1e-12)
     sol = drag(0.6)
     write_vtu(str(tmp_path / "s.vtu"), sol.tube, {"p": sol.p})
     mesh, data = read_vtu(str(tmp_path / "s.vtu"))

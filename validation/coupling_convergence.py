@@ -2,8 +2,8 @@
 
 For the paper's Fig. 1c shell (levels 2 and 3) the threshold Q_cr is recomputed with
 each numerical parameter refined in turn from the defaults, so that its change is the
-error estimate of that parameter: the flow mesh (``MeshSpec().refined(f)``: all sizes
-divided by ``f``), the shell's elements (x 1.5, x 2), the coupling tolerance (1e-4 ->
+error estimate of that parameter: the flow mesh (the graded mesh's size factor 1 ->
+0.71 -> 0.5, and the structured block mesh for comparison), the shell's elements (x 1.5, x 2), the coupling tolerance (1e-4 ->
 1e-6) and the refinement of the maximum (lam_rtol 1e-5 -> 1e-7). Also the cost of each
 and the ramp-and-bisect protocol beside the path following (same scene, same level).
 
@@ -19,7 +19,7 @@ from _common import machine, parser, write_csv
 from skfsi import fig1c_scene
 from skfsi.coupling import CouplingOptions, predict_threshold, ramp_threshold
 from skfsi.coupling.levels import _cap_model
-from skfsi.mesh import MeshSpec
+from skfsi.mesh import GradedSpec, MeshSpec
 from skfsi.shell import default_elements
 
 
@@ -29,9 +29,10 @@ def main() -> None:
     sh = scene.shell
     n0 = default_elements(sh.theta, sh.h_over_R)
     cases = [("default", {}, None)]
-    cases += [("mesh / 1.5", {"mesh": MeshSpec().refined(1.5)}, None)]
+    cases += [("mesh / 1.41", {"mesh": GradedSpec(size=0.71)}, None)]
     if not args.quick:
-        cases += [("mesh / 2", {"mesh": MeshSpec().refined(2.0)}, None)]
+        cases += [("mesh / 2", {"mesh": GradedSpec(size=0.5)}, None)]
+        cases += [("structured mesh", {"mesh": MeshSpec()}, None)]
         cases += [("elements x 1.5", {}, int(1.5 * n0)), ("elements x 2", {}, 2 * n0)]
         cases += [("tol 1e-6", {"tol": 1e-6}, None), ("lam_rtol 1e-7", {"lam_rtol": 1e-7}, None)]
     rows = []

@@ -28,7 +28,8 @@ import numpy as np
 
 from ..checks import ConvergenceError
 from ..flow import StokesSolver
-from ..mesh import MeshSpec, tube_mesh
+from ..flow.accuracy import nodal_parts
+from ..mesh import GradedSpec, MeshSpec, graded_mesh, tube_mesh
 from ..shell.continuation import State, _newton_w
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
@@ -75,8 +76,10 @@ class CouplingOptions:
         relative error from the coupling is about this size (``validation/coupling_*``).
     max_iter : int
         Passes allowed per fixed point before :class:`CouplingError`.
-    mesh : MeshSpec or None
-        Flow mesh (default ``MeshSpec()``).
+    mesh : GradedSpec, MeshSpec or None
+        Flow mesh: the graded Delaunay mesh (default ``GradedSpec()``: Gamma to ~1e-4,
+        moved by a stiffened harmonic extension, remeshed below its angle bounds) or the
+        structured block mesh (``MeshSpec``).
     lam_rtol : float
         The threshold's refinement stops when the parabola through the bracket predicts
         a gain of ``lam`` below this, relative.
@@ -87,7 +90,7 @@ class CouplingOptions:
     omega: float | None = None
     tol: float = 1e-4
     max_iter: int = 40
-    mesh: MeshSpec | None = None
+    mesh: GradedSpec | MeshSpec | None = None
     lam_rtol: float = 1e-5
 
     def __post_init__(self) -> None:
@@ -166,13 +169,16 @@ class CoupledCap:
         try:
             curve, s_vertices = meridian(self.model, q, self.length_scale)
             if self._solver is None:
-                tube = tube_mesh(curve, self.options.mesh)
+                tube = self._mesh(curve)
                 self._solver = StokesSolver(tube)
             else:
                 try:
+                    # same topology while the mesh's quality allows (the graded mesher
+                    # remeshes by itself below its angle bounds and says so)
                     tube = self._solver.tube.move_obstacle(curve)
+                    self.remeshes += bool(getattr(tube, "remeshed", False))
                 except ValueError:
-                    tube = tube_mesh(curve, self.options.mesh)  # remesh around the new shape
+                    tube = self._mesh(curve)  # remesh around the new shape
                     self.remeshes += 1
         except ValueError as exc:
             w = self.model.w(q)
@@ -188,16 +194,20 @@ class CoupledCap:
         sol = self._solver.solve(tube)
         self.flow_solves += 1
         self.last_drag = sol.drag
-        # the pressure at its quadrature points (smooth along the faces); the shear as the
-        # consistent reaction less the pressure's nodal part (their sum is the reaction)
-        points, forces = sol.pressure_samples()
-        if self.options.shear:
-            points = np.hstack([points, sol.nodes])
-            forces = np.hstack([forces, sol.force - sol.force_pressure])
+        # the consistent nodal reaction (it converges like the drag, rim included); for
+        # the pressure alone its component normal to the faces (skfsi.flow.drag_parts)
+        points = sol.nodes
+        forces = sol.force if self.options.shear else nodal_parts(sol)[0]
         s_points = material_coordinates(curve, s_vertices, points)
         T = traction_from_forces(self.model, q, s_points, forces, self.force_scale)
         self.flow_seconds += time.perf_counter() - t0
         return T
+
+    def _mesh(self, curve):
+        spec = self.options.mesh
+        if isinstance(spec, MeshSpec):
+            return tube_mesh(curve, spec)
+        return graded_mesh(curve, spec)
 
     # --- the fixed point at one w ----------------------------------------------------
 

@@ -6,15 +6,21 @@ Dimensionless variables: lengths in ``Rc``, velocity in ``Umax``, pressure and s
 * :mod:`~skfsi.flow.forms` the weak forms,
 * :mod:`~skfsi.flow.solver` :func:`solve_stokes` and the re-solving :class:`StokesSolver`,
 * :mod:`~skfsi.flow.solution` :class:`FlowSolution`: drag, traction, nodal forces,
-* :mod:`~skfsi.flow.scenarios` the rigid disk or cap (:func:`drag`) and the valve.
+* :mod:`~skfsi.flow.scenarios` the rigid disk or cap (:func:`drag`) and the valve,
+* :mod:`~skfsi.flow.accuracy` the drag to a tolerance with an error estimate, and its
+  pressure and shear parts.
 """
 
 from ..geometry import obstacle_curve
+from .accuracy import DragEstimate, drag_parts, drag_to_tolerance
 from .scenarios import ValveResult, drag, valve
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import KrylovReport, StokesSolver, solve_stokes
 
 __all__ = [
+    "DragEstimate",
+    "drag_parts",
+    "drag_to_tolerance",
     "FlowSolution",
     "KrylovReport",
     "OBSTACLE_FACES",

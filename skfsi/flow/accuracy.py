@@ -28,7 +28,7 @@ from ..geometry import Curve, obstacle_curve
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
 
-__all__ = ["DragEstimate", "drag_parts", "drag_to_tolerance", "RATE", "COARSENING"]
+__all__ = ["DragEstimate", "drag_parts", "drag_to_tolerance", "nodal_parts", "RATE", "COARSENING"]
 
 #: Convergence rate of Gamma in the size factor assumed by the estimate (a lower bound
 #: of the measured ones).
@@ -120,11 +120,20 @@ def drag_to_tolerance(
     """
     from dataclasses import replace
 
-    from ..checks import positive
+    from ..checks import in_range, positive
+    from ..limits import DELTA_FE_MAX
     from ..mesh import GradedSpec, graded_mesh
 
     positive("rtol", rtol)
     if curve is None:
+        delta = in_range(
+            "delta",
+            delta,
+            0.0,
+            DELTA_FE_MAX,
+            hi_open=False,
+            why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius",
+        )
         curve = obstacle_curve(delta, theta)
     base = GradedSpec() if spec is None else spec
     t0 = time.perf_counter()
@@ -180,9 +189,7 @@ def drag_parts(sol: FlowSolution, method: str = "projected") -> tuple[float, flo
     ``"pressure"``: the pressure integral is the pressure part (``sol.drag_shear``).
     """
     if method == "projected":
-        n = _node_normals(sol.tube, sol.nodes)
-        fn = np.sum(sol.force * n, axis=0)
-        pressure = 2.0 * math.pi * float(np.sum(fn * n[0]))
+        pressure = 2.0 * math.pi * float(nodal_parts(sol)[0][0].sum())
         return pressure, sol.drag - pressure
     if method == "viscous":
         shear = sol.drag_traction - sol.drag_pressure
@@ -190,6 +197,18 @@ def drag_parts(sol: FlowSolution, method: str = "projected") -> tuple[float, flo
     if method == "pressure":
         return sol.drag_pressure, sol.drag - sol.drag_pressure
     raise ValueError(f"method = {method!r} is not one of ('projected', 'viscous', 'pressure')")
+
+
+def nodal_parts(sol: FlowSolution) -> tuple[np.ndarray, np.ndarray]:
+    """The consistent nodal forces ``sol.force`` split into pressure and shear, (2, m) each.
+
+    The pressure part of each obstacle node's force is its component along the local
+    normal of the meridian, the shear part the rest (see :func:`drag_parts`): the split
+    that the coupling's pressure-only level hands to the shell.
+    """
+    n = _node_normals(sol.tube, sol.nodes)
+    fn = np.sum(sol.force * n, axis=0) * n
+    return fn, sol.force - fn
 
 
 def _node_normals(tube, nodes: np.ndarray) -> np.ndarray:

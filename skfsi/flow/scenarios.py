@@ -16,9 +16,13 @@ from ..limits import (
     check_flow_size,
     flow_mesh_size,
 )
-from ..mesh import InnerWall, MeshSpec, tube_mesh
+from ..mesh import GradedSpec, InnerWall, MeshSpec, graded_mesh, tube_mesh
 from .solution import FlowSolution
 from .solver import solve_stokes
+
+#: dofs of the graded default mesh (size factor 1) around the delta = 0.6 disk; they grow
+#: like size^-2 (``validation/flow_convergence.py``): the estimate checked before meshing.
+GRADED_DOFS = 9000.0
 
 __all__ = ["drag", "valve", "ValveResult"]
 
@@ -31,12 +35,17 @@ def _spec(spec: MeshSpec | None) -> MeshSpec:
     return spec
 
 
-def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None) -> FlowSolution:
+def drag(
+    delta: float, theta: float | None = None, spec: MeshSpec | GradedSpec | None = None
+) -> FlowSolution:
     """Mesh and solve the rigid disk (or cap) of confinement ``delta`` in Poiseuille flow.
 
     ``delta`` in (0, 0.95] (``skfsi.limits.DELTA_FE_MAX``), ``theta`` in (0, pi/2] rad or
-    None for the disk; a mesh estimated above ``skfsi.limits.FLOW_DOFS_MAX`` is refused
-    before it is built.
+    None for the disk. ``spec``: a :class:`~skfsi.mesh.GradedSpec` (the default, the
+    graded Delaunay mesh: Gamma to ~1e-4 at ~9k dofs, converging monotonically) or a
+    :class:`~skfsi.mesh.MeshSpec` (the structured block mesh). For a tolerance with an
+    error estimate use :func:`skfsi.flow.drag_to_tolerance`. A mesh estimated above
+    ``skfsi.limits.FLOW_DOFS_MAX`` is refused before it is built.
     """
     t0 = time.perf_counter()
     delta = in_range(
@@ -49,12 +58,17 @@ def drag(delta: float, theta: float | None = None, spec: MeshSpec | None = None)
         "(skfsi.limits.DELTA_FE_MAX)",
     )
     curve = obstacle_curve(delta, theta)
-    spec = _spec(spec)
-    check_flow_size(
-        f"h_rim = {spec.h_rim:.3g} (delta = {delta:.3g})",
-        flow_mesh_size(delta, curve.length, spec)[1],
-    )
-    tube = tube_mesh(curve, spec)
+    if spec is None or isinstance(spec, GradedSpec):
+        spec = GradedSpec() if spec is None else spec
+        check_flow_size(f"size = {spec.size:.3g}", GRADED_DOFS / spec.size**2)
+        tube = graded_mesh(curve, spec)
+    else:
+        spec = _spec(spec)
+        check_flow_size(
+            f"h_rim = {spec.h_rim:.3g} (delta = {delta:.3g})",
+            flow_mesh_size(delta, curve.length, spec)[1],
+        )
+        tube = tube_mesh(curve, spec)
     t_mesh = time.perf_counter() - t0
     sol = solve_stokes(tube)
     sol.seconds["mesh"] = t_mesh
