@@ -29,7 +29,7 @@ import numpy as np
 from ..checks import ConvergenceError
 from ..flow import StokesSolver
 from ..flow.accuracy import nodal_parts
-from ..mesh import GradedSpec, MeshSpec, graded_mesh, tube_mesh
+from ..mesh import GradedMesh, GradedSpec, MeshSpec, graded_mesh, tube_mesh
 from ..shell.continuation import State, _newton_w
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
@@ -48,6 +48,10 @@ __all__ = [
     "RampResult",
     "ramp_threshold",
 ]
+
+
+#: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
+PASS_ANGLES = (3.0, 170.0)
 
 
 class CouplingError(ConvergenceError):
@@ -163,8 +167,14 @@ class CoupledCap:
 
     # --- the flow side ------------------------------------------------------------
 
-    def unit_traction(self, q: np.ndarray, lam: float = math.nan) -> Traction:
-        """Traction of unit-speed Stokes flow on the shape ``q``, per unit ``lam``."""
+    def unit_traction(self, q: np.ndarray, lam: float = math.nan, same: bool = False) -> Traction:
+        """Traction of unit-speed Stokes flow on the shape ``q``, per unit ``lam``.
+
+        ``same``: a later pass of one fixed point. The flow mesh is then only moved (its
+        angle bounds relaxed to :data:`PASS_ANGLES`; an inverted triangle still
+        remeshes): a remesh changes the discretisation, and a fixed point whose map
+        jumps with it stalls at the size of that jump.
+        """
         t0 = time.perf_counter()
         try:
             curve, s_vertices = meridian(self.model, q, self.length_scale)
@@ -175,7 +185,11 @@ class CoupledCap:
                 try:
                     # same topology while the mesh's quality allows (the graded mesher
                     # remeshes by itself below its angle bounds and says so)
-                    tube = self._solver.tube.move_obstacle(curve)
+                    old = self._solver.tube
+                    if same and isinstance(old, GradedMesh):
+                        tube = old.move_obstacle(curve, *PASS_ANGLES)
+                    else:
+                        tube = old.move_obstacle(curve)
                     self.remeshes += bool(getattr(tube, "remeshed", False))
                 except ValueError:
                     tube = self._mesh(curve)  # remesh around the new shape
@@ -238,7 +252,7 @@ class CoupledCap:
                 self.model.check_physical(st.q, where, st.lam)
             except ConvergenceError as exc:
                 raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
-            Hx = self._vec(self.unit_traction(st.q, st.lam))
+            Hx = self._vec(self.unit_traction(st.q, st.lam, same=k > 1))
             res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
             residuals.append(res)
             q, lam = st.q, st.lam
@@ -307,7 +321,7 @@ class CoupledCap:
                 self.model.check_physical(q, at, lam)
             except ConvergenceError as exc:
                 raise CouplingError(at, f"the shell failed: {exc}", lam, residuals) from None
-            Hx = self._vec(self.unit_traction(q, lam))
+            Hx = self._vec(self.unit_traction(q, lam, same=k > 1))
             res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
             residuals.append(res)
             if res < self.options.tol:

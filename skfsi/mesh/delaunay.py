@@ -619,14 +619,19 @@ class GradedMesh:
         """Minimum and maximum angle (deg), maximum aspect ratio, sizes and counts."""
         return quality_report(self.mesh.p, self.mesh.t)
 
-    def move_obstacle(self, curve: Curve, min_angle_deg: float | None = None) -> GradedMesh:
+    def move_obstacle(
+        self,
+        curve: Curve,
+        min_angle_deg: float | None = None,
+        max_angle_deg: float | None = None,
+    ) -> GradedMesh:
         """The obstacle moved to ``curve``, same topology while quality allows.
 
         See :func:`skfsi.mesh.motion.move_obstacle`.
         """
         from .motion import move_obstacle
 
-        return move_obstacle(self, curve, min_angle_deg)
+        return move_obstacle(self, curve, min_angle_deg, max_angle_deg)
 
 
 def graded_mesh(

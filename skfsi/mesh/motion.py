@@ -63,7 +63,9 @@ def harmonic_extension(
     return out
 
 
-def move_obstacle(tube, curve: Curve, min_angle_deg: float | None = None):
+def move_obstacle(
+    tube, curve: Curve, min_angle_deg: float | None = None, max_angle_deg: float | None = None
+):
     """The mesh with its obstacle moved to ``curve``; a fresh one if the quality drops.
 
     Parameters
@@ -71,8 +73,11 @@ def move_obstacle(tube, curve: Curve, min_angle_deg: float | None = None):
     tube : GradedMesh
     curve : Curve
         The new meridian, r increasing from the axis to the rim, inside the tube.
-    min_angle_deg : float, optional
-        The bound below which a fresh mesh is made (default :data:`MOVE_MIN_ANGLE_DEG`).
+    min_angle_deg, max_angle_deg : float, optional
+        The bounds outside which a fresh mesh is made (default :data:`MOVE_MIN_ANGLE_DEG`
+        and :data:`MOVE_MAX_ANGLE_DEG`). A fixed-point iteration that must see one
+        discretisation while it converges (the coupling's passes at one rim displacement)
+        relaxes them: an inverted triangle always remeshes.
 
     Returns
     -------
@@ -86,6 +91,7 @@ def move_obstacle(tube, curve: Curve, min_angle_deg: float | None = None):
     _check_curve(curve, tube.x_in, tube.x_out)
     _check_inner(curve, tube.inner)
     bound = MOVE_MIN_ANGLE_DEG if min_angle_deg is None else min_angle_deg
+    upper = MOVE_MAX_ANGLE_DEG if max_angle_deg is None else max_angle_deg
     if tube.inner is not None:
         # a cap whose rim closes the inner tube shares the tube's first node: opening
         # or closing the seal changes the topology
@@ -117,7 +123,7 @@ def move_obstacle(tube, curve: Curve, min_angle_deg: float | None = None):
     p[:, nodes] = target  # exactly on the curve
     flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(m.p, m.t))
     ang = np.degrees(angles(p, m.t))
-    if flipped.any() or ang.min() < bound or ang.max() > MOVE_MAX_ANGLE_DEG:
+    if flipped.any() or ang.min() < bound or ang.max() > upper:
         fresh = graded_mesh(curve, tube.spec, tube.inner)
         fresh.remeshed = True
         return fresh
