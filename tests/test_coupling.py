@@ -256,7 +256,7 @@ def test_cheapest_level_follows_the_measured_deviations():
     scene = fig1c_scene()  # theta = 30 deg: between the grid's 25 and 35 deg
     assert cheapest_level(scene, 0.01) == (3, 0.0)
     level, bound = cheapest_level(scene, 0.3)
-    # level 2 deviates by at most 21 % at 35 deg, delta <= 0.7 (validation/fig4.py)
+    # level 2 deviates by at most 15 % at 35 deg, delta <= 0.7 (validation/fig4.py)
     assert level == 2 and 0.1 < bound <= 0.3
     assert cheapest_level(scene, 10.0)[0] == 0
     with pytest.raises(ValueError, match="^within "):
