@@ -1,0 +1,85 @@
+"""Where numba keeps the compiled shell kernels: outside the package directory.
+
+numba's default for ``@njit(cache=True)`` is a ``__pycache__`` folder next to the
+source file, i.e. inside the installed package (site-packages, or the repository for
+an editable install). That writes into a source tree, and a read-only install falls
+back to numba's own per-user folder only after a failed write attempt. skfsi instead
+decorates its kernels with :func:`njit` from this module, which puts the cache in
+
+1. ``$NUMBA_CACHE_DIR`` (or ``numba.config.CACHE_DIR``) when the user has set it:
+   numba's own setting always wins;
+2. otherwise ``$XDG_CACHE_HOME/skfsi/numba``, or ``~/.cache/skfsi/numba`` when
+   ``XDG_CACHE_HOME`` is unset or not absolute, created if needed;
+3. otherwise (that folder cannot be written) ``<tempdir>/skfsi-numba-<uid>``;
+4. and if none of these can be written, numba's default chain.
+
+numba reads ``numba.config.CACHE_DIR`` once per function, when ``njit(cache=True)``
+builds the dispatcher (``FunctionCache`` -> ``UserProvidedCacheLocator.from_function``
+in ``numba/core/caching.py``; ``_UserProvidedCacheLocator`` before numba 0.59), and
+keeps the path in the locator. So the setting is applied only around skfsi's own
+decorations and restored afterwards: it works whether or not numba was imported
+first, and numba functions of the user or of other packages keep numba's defaults.
+To clear the cache, delete the folder; :func:`cache_dir` names it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numba
+from numba.core import config as _config
+
+__all__ = ["cache_dir", "njit"]
+
+
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        # the test numba itself makes before it uses a cache folder
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+def _user_choice() -> str:
+    env = os.environ.get("NUMBA_CACHE_DIR", "")
+    if env:
+        return env
+    # set in code, or through numba's .numba_config.yaml
+    return _config.CACHE_DIR or ""
+
+
+def cache_dir() -> str | None:
+    """The folder skfsi's kernels are cached in (None: numba's default chain)."""
+    chosen = _user_choice()
+    if chosen:
+        return chosen
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
+    uid = os.getuid() if hasattr(os, "getuid") else os.getpid()
+    for path in (base / "skfsi" / "numba", Path(tempfile.gettempdir()) / f"skfsi-numba-{uid}"):
+        if _writable(path):
+            return str(path)
+    return None
+
+
+def njit(*args, **kwargs):
+    """``numba.njit`` whose ``cache=True`` writes to :func:`cache_dir`, not the package."""
+    if not kwargs.get("cache"):
+        return numba.njit(*args, **kwargs)
+    func = args[0] if args and callable(args[0]) else None
+    sigs = args[1:] if func is not None else args
+
+    def decorate(f):
+        before, where = _config.CACHE_DIR, cache_dir()
+        if where is not None:
+            _config.CACHE_DIR = where
+        try:
+            return numba.njit(*sigs, **kwargs)(f)
+        finally:
+            _config.CACHE_DIR = before
+
+    return decorate(func) if func is not None else decorate
