@@ -197,9 +197,13 @@ def test_closed_valve_does_not_leak():
     G = -np.polyfit(x[sel], pw[sel], 1)[0]
     A = 1 - xi**4 - (1 - xi**2) ** 2 / math.log(1 / xi)
     assert G == pytest.approx(4 / A, rel=1e-5)  # 8 mu Q / (pi Rc^4 A) with Q = pi/2
+    from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
+
     rs = np.linspace(0, xi, 2001)
-    ux = (sol.basis_u.probes(np.vstack([np.full_like(rs, depth + 4), rs])) @ sol.u)[: rs.size]
-    assert abs(np.trapezoid(ux * 2 * np.pi * rs, rs)) < 1e-4 * math.pi / 2
+    # the axial component's scalar basis: probes of a vector basis need scikit-fem >= 12
+    bx, ix = sol.basis_u.split_bases()[0], sol.basis_u.split_indices()[0]
+    ux = bx.probes(np.vstack([np.full_like(rs, depth + 4), rs])) @ sol.u[ix]
+    assert abs(trapezoid(ux * 2 * np.pi * rs, rs)) < 1e-4 * math.pi / 2
 
 
 def test_inner_tube_input_is_checked():
