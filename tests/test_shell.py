@@ -43,10 +43,13 @@ def test_undeformed_and_rigid_translation_are_stress_free():
     s = np.linspace(0.0, 1.0, 9)
     u = np.zeros(4 * len(s))
     E, f, _, _, _ = assemble(s, u, 0.5, 1e-4, FOLLOWER, False, NO, NO)
-    assert E < 1e-30 and np.abs(f).max() < 1e-15
+    # round-off: strains of a few eps (sin^2 + cos^2 - 1), so E ~ eps^2 and f ~ eps times
+    # an O(1) stiffness (measured 1e-33, 1e-16; translated 6e-32, 1.4e-15); a stress in
+    # these states would be O(1e-2) at least
+    assert E < 1e-30 and np.abs(f).max() < 1e-13
     u[0::4] = 0.37  # axial translation
     E, f, _, _, _ = assemble(s, u, 0.5, 1e-4, FOLLOWER, False, NO, NO)
-    assert E < 1e-28 and np.abs(f).max() < 1e-14
+    assert E < 1e-28 and np.abs(f).max() < 1e-13
 
 
 def test_mirror_inversion_is_an_isometry():
@@ -87,7 +90,8 @@ def test_residual_and_tangents_match_finite_differences(kind):
     assert np.abs(fd_G - dense(Kg)).max() < 1e-7 * np.abs(dense(Kg)).max()
     sym = dense(Kg)
     if kind == VOLUME:  # a potential has a symmetric Hessian ...
-        assert np.abs(sym - sym.T).max() < 1e-14
+        # round-off relative to the entries (measured 2e-17)
+        assert np.abs(sym - sym.T).max() < 1e-13 * np.abs(sym).max()
     else:  # ... the follower load has not: it is not the gradient of anything here
         assert np.abs(sym - sym.T).max() > 1e-3
 
@@ -272,8 +276,11 @@ def test_traction_field_reproduces_the_uniform_pressure():
     )
     q = 0.02 * np.random.default_rng(3).standard_normal(m.ndof)
     for a, b in zip(m.evaluate(q, 0.1), mt.evaluate(q, 0.1), strict=True):
-        assert np.abs(a - b).max() < 1e-14
-    assert snap(mt).lam_s == pytest.approx(snap(m).lam_s, rel=1e-12)
+        # the same integrals by two code paths: round-off relative to the entries (up to 5e4)
+        assert np.abs(a - b).max() < 1e-12 * max(1.0, np.abs(a).max())
+    # equal assemblies up to round-off; Newton (error ~TOL^2) and the limit refinement
+    # (tol 1e-10 in the path parameter, lam error ~tol^2) cannot amplify that to 1e-9
+    assert snap(mt).lam_s == pytest.approx(snap(m).lam_s, rel=1e-9)
 
 
 def test_shear_traction_balances_the_pole_reaction():

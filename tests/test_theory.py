@@ -22,11 +22,13 @@ def test_gamma_unbounded_disk():
 def test_gamma_series_by_hand():
     d = 0.6
     s = sum(c * d**n for n, c in enumerate(th.VAN_DYKE_D))
-    assert th.gamma(d) == pytest.approx((1 - 2 * d**2 / 3) * s / (1 - d) ** 2, rel=1e-14)
+    # closed-form arithmetic: a few ulps per operation; 1e-12 leaves room for libm and
+    # numpy's SIMD pow, and a wrong coefficient would show at 1e-4 or more
+    assert th.gamma(d) == pytest.approx((1 - 2 * d**2 / 3) * s / (1 - d) ** 2, rel=1e-12)
     assert th.gamma(0.6) == pytest.approx(5.2596, rel=1e-4)
     # Vectorised form agrees with the scalar one.
     dd = np.linspace(0, 0.95, 7)
-    assert np.allclose(th.gamma(dd), [th.gamma(float(x)) for x in dd], rtol=1e-14)
+    assert np.allclose(th.gamma(dd), [th.gamma(float(x)) for x in dd], rtol=1e-12)  # as above
 
 
 def test_gamma_rejects_delta():
@@ -45,7 +47,8 @@ def test_zoelly_and_scaling():
         sh.bending_stiffness / (sh.h * sh.R**2), rel=1e-12
     )
     assert th.dp_s(0.5, 1.0, 0.01, 1.0, 0.5, prefactor=0.2) == pytest.approx(
-        0.2 * 0.5 * th.dp_b(1.0, 0.01, 1.0, 0.5), rel=1e-14
+        0.2 * 0.5 * th.dp_b(1.0, 0.01, 1.0, 0.5),
+        rel=1e-12,  # arithmetic: a few ulps
     )
 
 
