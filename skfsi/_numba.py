@@ -15,7 +15,7 @@ decorates its kernels with :func:`njit` from this module, which puts the cache i
 
 numba reads ``numba.config.CACHE_DIR`` once per function, when ``njit(cache=True)``
 builds the dispatcher (``FunctionCache`` -> ``UserProvidedCacheLocator.from_function``
-in ``numba/core/caching.py``; ``_UserProvidedCacheLocator`` before numba 0.59), and
+in ``numba/core/caching.py``; ``_UserProvidedCacheLocator`` before numba 0.62), and
 keeps the path in the locator. So the setting is applied only around skfsi's own
 decorations and restored afterwards: it works whether or not numba was imported
 first, and numba functions of the user or of other packages keep numba's defaults.

@@ -34,6 +34,7 @@ pressure acts on the concave side and pushes along ``-n``, i.e. downstream.
 from __future__ import annotations
 
 import numpy as np
+
 from .._numba import njit  # cache outside the package: see skfsi._numba
 
 #: Half bandwidth of the assembled matrices: 8 local dofs on two consecutive nodes.
