@@ -49,6 +49,7 @@ def test_translating_disk_matches_van_dyke():
 
 def test_disk_in_poiseuille_flow_matches_the_series_at_small_delta():
     sol = solve_stokes(fine(disk(0.2)))
+    # eq. 2's own error at delta = 0.2 (~2e-4; FE 1.1e-4 above it, mesh error ~1e-5)
     assert sol.gamma == pytest.approx(theory.gamma(0.2), rel=5e-4)
     # and tends to the unbounded broadside disk, D = 16 mu U a, as delta -> 0
     small = solve_stokes(fine(disk(0.05)))
@@ -65,7 +66,7 @@ def test_wakiya_factor_is_only_leading_order():
     """
     tube = fine(disk(0.6), levels=6)
     ratio = solve_stokes(tube).drag / -solve_stokes(tube, translating=True).drag
-    assert ratio == pytest.approx(0.7790, abs=5e-4)
+    assert ratio == pytest.approx(0.7790, abs=5e-4)  # 0.77905; mesh errors ~4e-5 each
     assert ratio > (1 - 2 * 0.36 / 3) * 1.02
 
 
@@ -74,7 +75,7 @@ def test_reaction_and_traction_drag_agree():
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
     ref = 16 * 0.6 * 5.40303  # validation/flow_convergence.py (graded meshes), +- 2e-6 relative
     # the consistent reaction converges faster than the traction integral at the rim
-    assert abs(sol.drag / ref - 1) < 3e-4
+    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 1.9e-4 measured
     assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
     # the pressure integral alone misses the (small) viscous part of the axial force
     assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
@@ -178,7 +179,7 @@ def test_valve_matches_eq4_with_the_corrected_sign():
     assert a.S_bar > 0
     # the L-independent entrance part cancels in the difference of two tube lengths
     slope = ((b.dp_after - b.dp_before) - (a.dp_after - a.dp_before)) / 5.0
-    assert slope == pytest.approx(theory.valve_S_bar(0.76), rel=2e-4)
+    assert slope == pytest.approx(theory.valve_S_bar(0.76), rel=2e-4)  # mesh error: 7e-5
     entrance_a = (a.S_bar - theory.valve_S_bar(0.76)) * a.L
     entrance_b = (b.S_bar - theory.valve_S_bar(0.76)) * b.L
     assert abs(entrance_b - entrance_a) < 0.05 * abs(entrance_a)
@@ -205,7 +206,8 @@ def test_closed_valve_does_not_leak():
     sel = (x > depth + 2) & (x < depth + 6)
     G = -np.polyfit(x[sel], pw[sel], 1)[0]
     A = 1 - xi**4 - (1 - xi**2) ** 2 / math.log(1 / xi)
-    assert G == pytest.approx(4 / A, rel=1e-5)  # 8 mu Q / (pi Rc^4 A) with Q = pi/2
+    # 8 mu Q / (pi Rc^4 A) with Q = pi/2; the log profile is not in P2: 1e-7 measured
+    assert G == pytest.approx(4 / A, rel=1e-5)
     from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
     rs = np.linspace(0, xi, 2001)
@@ -333,6 +335,7 @@ def test_move_obstacle_refuses_meshes_it_cannot_move():
 @pytest.mark.parametrize("delta", [0.65, 0.85])
 def test_gamma_fe_table_interpolates_the_fe(delta):
     direct = solve_stokes(fine(disk(delta), levels=8)).gamma
+    # spline between converged nodes vs a levels=8 mesh: 1.6e-5 and 1.1e-4 measured
     assert theory.gamma_fe(delta) == pytest.approx(direct, rel=1e-3)
 
 
