@@ -57,10 +57,16 @@ def cache_dir() -> str | None:
     chosen = _user_choice()
     if chosen:
         return chosen
+    candidates = []
     xdg = os.environ.get("XDG_CACHE_HOME", "")
-    base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
-    uid = os.getuid() if hasattr(os, "getuid") else os.getpid()
-    for path in (base / "skfsi" / "numba", Path(tempfile.gettempdir()) / f"skfsi-numba-{uid}"):
+    try:
+        base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
+        candidates.append(base / "skfsi" / "numba")
+    except RuntimeError:  # no home directory to be found
+        pass
+    user = os.getuid() if hasattr(os, "getuid") else os.environ.get("USERNAME", "user")
+    candidates.append(Path(tempfile.gettempdir()) / f"skfsi-numba-{user}")
+    for path in candidates:
         if _writable(path):
             return str(path)
     return None
