@@ -99,7 +99,8 @@ def test_slit_faces_are_distinct_and_share_only_the_free_ends(family):
 def test_poiseuille_is_exact_on_the_empty_tube():
     tube = graded_mesh(None)
     sol = solve_stokes(tube, walls=("wall",))
-    assert sol.pressure_drop() == pytest.approx(4 * (tube.x_out - tube.x_in), rel=1e-10)
+    # exact in P2-P1: sparse-LU round-off, bounded as in test_flow's Poiseuille test
+    assert sol.pressure_drop() == pytest.approx(4 * (tube.x_out - tube.x_in), rel=1e-9)
     assert tube.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
 
 
