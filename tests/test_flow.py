@@ -75,7 +75,7 @@ def test_reaction_and_traction_drag_agree():
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
     ref = 16 * 0.6 * 5.40303  # validation/flow_convergence.py (graded meshes), +- 2e-6 relative
     # the consistent reaction converges faster than the traction integral at the rim
-    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 1.9e-4 measured
+    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 6.6e-5 measured
     assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
     # the pressure integral alone misses the (small) viscous part of the axial force
     assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
@@ -335,7 +335,7 @@ def test_move_obstacle_refuses_meshes_it_cannot_move():
 @pytest.mark.parametrize("delta", [0.65, 0.85])
 def test_gamma_fe_table_interpolates_the_fe(delta):
     direct = solve_stokes(fine(disk(delta), levels=8)).gamma
-    # spline between converged nodes vs a levels=8 mesh: 1.6e-5 and 1.1e-4 measured
+    # spline between converged nodes vs a levels=8 mesh: 5.5e-5 and 1.8e-4 measured
     assert theory.gamma_fe(delta) == pytest.approx(direct, rel=1e-3)
 
 
