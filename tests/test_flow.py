@@ -30,13 +30,15 @@ def test_poiseuille_is_reproduced_to_round_off():
     b = sol.basis_u
     ix, ir = b.nodal_dofs[0], b.nodal_dofs[1]
     r = tube.mesh.p[1]
-    assert np.abs(sol.u[ix] - (1 - r**2)).max() < 1e-11
-    assert np.abs(sol.u[ir]).max() < 1e-11
+    # P2-P1 holds Poiseuille exactly: what is left is sparse-LU round-off, cond * eps
+    # (1e-14 measured with numpy 1.24 and 2.4); 1e-9 leaves room for other BLAS builds
+    assert np.abs(sol.u[ix] - (1 - r**2)).max() < 1e-9
+    assert np.abs(sol.u[ir]).max() < 1e-9
     # dp/dx = -4 mu Umax / Rc^2, and p = 0 at the outlet (natural condition)
     length = tube.x_out - tube.x_in
-    assert sol.pressure_drop() == pytest.approx(4 * length, rel=1e-12)
+    assert sol.pressure_drop() == pytest.approx(4 * length, rel=1e-9)  # round-off, as above
     x = tube.mesh.p[0]
-    assert np.abs(sol.p - 4 * (tube.x_out - x)).max() < 1e-9
+    assert np.abs(sol.p - 4 * (tube.x_out - x)).max() < 1e-9 * 4 * length  # round-off
 
 
 def test_translating_disk_matches_van_dyke():
@@ -47,6 +49,7 @@ def test_translating_disk_matches_van_dyke():
 
 def test_disk_in_poiseuille_flow_matches_the_series_at_small_delta():
     sol = solve_stokes(fine(disk(0.2)))
+    # eq. 2's own error at delta = 0.2 (~2e-4; FE 1.1e-4 above it, mesh error ~1e-5)
     assert sol.gamma == pytest.approx(theory.gamma(0.2), rel=5e-4)
     # and tends to the unbounded broadside disk, D = 16 mu U a, as delta -> 0
     small = solve_stokes(fine(disk(0.05)))
@@ -63,7 +66,7 @@ def test_wakiya_factor_is_only_leading_order():
     """
     tube = fine(disk(0.6), levels=6)
     ratio = solve_stokes(tube).drag / -solve_stokes(tube, translating=True).drag
-    assert ratio == pytest.approx(0.7790, abs=5e-4)
+    assert ratio == pytest.approx(0.7790, abs=5e-4)  # 0.77905; mesh errors ~4e-5 each
     assert ratio > (1 - 2 * 0.36 / 3) * 1.02
 
 
@@ -72,7 +75,7 @@ def test_reaction_and_traction_drag_agree():
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
     ref = 16 * 0.6 * 5.40303  # validation/flow_convergence.py (graded meshes), +- 2e-6 relative
     # the consistent reaction converges faster than the traction integral at the rim
-    assert abs(sol.drag / ref - 1) < 3e-4
+    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 6.6e-5 measured
     assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
     # the pressure integral alone misses the (small) viscous part of the axial force
     assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
@@ -126,7 +129,14 @@ def test_reference_meshes_reproduce_the_drag(tmp_path):
     for name, theta in (("disk_delta0.6", None), ("cap_theta40_delta0.6", math.radians(40))):
         mesh, _ = read_vtu(str(MESHES / f"{name}.vtu"))
         from_file = solve_stokes(tube_from_mesh(mesh)).gamma
-        assert from_file == pytest.approx(drag(0.6, theta, MeshSpec()).gamma, rel=1e-12)
+        # the disk's mesh is regenerated bit for bit: the same sparse solve twice, equal to
+        # round-off of an ill-conditioned LU (graded thin rows), 1e-7. The cap's is not:
+        # tube_mesh picks the shorter diagonal of cells whose diagonals tie exactly, so the
+        # last bit of sin/cos flips 24 cells near the rim (numpy 1.24 vs 2.4) and Gamma
+        # moves by 5e-5, within the structured mesh's own error (disk: 1.2e-4 against the
+        # converged 5.40303); 1e-7 once ties are broken deterministically.
+        tol = 1e-7 if theta is None else 2e-4
+        assert from_file == pytest.approx(drag(0.6, theta, MeshSpec()).gamma, rel=tol)
     sol = drag(0.6)
     write_vtu(str(tmp_path / "s.vtu"), sol.tube, {"p": sol.p})
     mesh, data = read_vtu(str(tmp_path / "s.vtu"))
@@ -169,7 +179,7 @@ def test_valve_matches_eq4_with_the_corrected_sign():
     assert a.S_bar > 0
     # the L-independent entrance part cancels in the difference of two tube lengths
     slope = ((b.dp_after - b.dp_before) - (a.dp_after - a.dp_before)) / 5.0
-    assert slope == pytest.approx(theory.valve_S_bar(0.76), rel=2e-4)
+    assert slope == pytest.approx(theory.valve_S_bar(0.76), rel=2e-4)  # mesh error: 7e-5
     entrance_a = (a.S_bar - theory.valve_S_bar(0.76)) * a.L
     entrance_b = (b.S_bar - theory.valve_S_bar(0.76)) * b.L
     assert abs(entrance_b - entrance_a) < 0.05 * abs(entrance_a)
@@ -196,10 +206,15 @@ def test_closed_valve_does_not_leak():
     sel = (x > depth + 2) & (x < depth + 6)
     G = -np.polyfit(x[sel], pw[sel], 1)[0]
     A = 1 - xi**4 - (1 - xi**2) ** 2 / math.log(1 / xi)
-    assert G == pytest.approx(4 / A, rel=1e-5)  # 8 mu Q / (pi Rc^4 A) with Q = pi/2
+    # 8 mu Q / (pi Rc^4 A) with Q = pi/2; the log profile is not in P2: 1e-7 measured
+    assert G == pytest.approx(4 / A, rel=1e-5)
+    from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
+
     rs = np.linspace(0, xi, 2001)
-    ux = (sol.basis_u.probes(np.vstack([np.full_like(rs, depth + 4), rs])) @ sol.u)[: rs.size]
-    assert abs(np.trapezoid(ux * 2 * np.pi * rs, rs)) < 1e-4 * math.pi / 2
+    # the axial component's scalar basis: probes of a vector basis need scikit-fem >= 12
+    bx, ix = sol.basis_u.split_bases()[0], sol.basis_u.split_indices()[0]
+    ux = bx.probes(np.vstack([np.full_like(rs, depth + 4), rs])) @ sol.u[ix]
+    assert abs(trapezoid(ux * 2 * np.pi * rs, rs)) < 1e-4 * math.pi / 2
 
 
 def test_inner_tube_input_is_checked():
@@ -224,7 +239,10 @@ def test_reference_valve_meshes_give_s_bar():
         mesh, _ = read_vtu(str(MESHES / f"valve_xi0.76_{state}.vtu"))
         drops.append(solve_stokes(tube_from_mesh(mesh)).pressure_drop())
     res = valve(0.76, math.radians(53), L=10.0)
-    assert (drops[1] - drops[0]) / 10.0 == pytest.approx(res.S_bar, rel=1e-10)
+    # same spec, but the open valve's regenerated mesh differs across numpy builds (nodes
+    # by 4e-9 where the row grading's ratio is near 1, tied diagonals flip): S_bar moved
+    # by 4.3e-8 between numpy 1.24 and 2.4; LU round-off alone is ~3e-10 (issue 7)
+    assert (drops[1] - drops[0]) / 10.0 == pytest.approx(res.S_bar, rel=1e-6)
 
 
 def test_navier_stokes_keeps_poiseuille_and_is_even_in_re():
@@ -232,7 +250,8 @@ def test_navier_stokes_keeps_poiseuille_and_is_even_in_re():
     tube = tube_mesh(None)
     sol = solve_stokes(tube, walls=("wall",), reynolds=10.0)
     r = tube.mesh.p[1]
-    assert np.abs(sol.u[sol.basis_u.nodal_dofs[0]] - (1 - r**2)).max() < 1e-10
+    # exact in P2 again: round-off of the sparse solves (8e-15 measured), as for Stokes
+    assert np.abs(sol.u[sol.basis_u.nodal_dofs[0]] - (1 - r**2)).max() < 1e-9
     # in a tube the drag's inertial correction is even in Re (reversing the flow
     # reverses the drag), so it starts as Re^2
     disk_tube = tube_mesh(disk(0.4), MeshSpec(h_rim=0.004, L_in=4, L_out=8))
@@ -316,6 +335,7 @@ def test_move_obstacle_refuses_meshes_it_cannot_move():
 @pytest.mark.parametrize("delta", [0.65, 0.85])
 def test_gamma_fe_table_interpolates_the_fe(delta):
     direct = solve_stokes(fine(disk(delta), levels=8)).gamma
+    # spline between converged nodes vs a levels=8 mesh: 5.5e-5 and 1.8e-4 measured
     assert theory.gamma_fe(delta) == pytest.approx(direct, rel=1e-3)
 
 
