@@ -3,9 +3,10 @@
 For the paper's Fig. 1c shell (levels 2 and 3) the threshold Q_cr is recomputed with
 each numerical parameter refined in turn from the defaults, so that its change is the
 error estimate of that parameter: the flow mesh (the graded mesh's size factor 1 ->
-0.71 -> 0.5, and the structured block mesh for comparison), the shell's elements (x 1.5, x 2), the coupling tolerance (1e-4 ->
-1e-6) and the refinement of the maximum (lam_rtol 1e-5 -> 1e-7). Also the cost of each
-and the ramp-and-bisect protocol beside the path following (same scene, same level).
+0.71 -> 0.5, and the structured block mesh for comparison), the shell's elements
+(x 1.5, x 2), the coupling tolerance (1e-4 -> 1e-6) and the refinement of the maximum
+(lam_rtol 1e-5 -> 1e-7). Also the cost of each and the ramp-and-bisect protocol beside
+the path following (same scene, same level).
 
     python coupling_convergence.py [--quick] [--out DIR]
 """
