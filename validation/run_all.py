@@ -1,0 +1,78 @@
+"""Run every validation script: ``--quick`` (CI-sized) or full, resumable.
+
+Each script runs in its own process with the same ``--quick``/``--out``; its output goes
+to ``OUT/logs/<script>.log``. In full mode a script that finished before (its marker
+``OUT/logs/<script>.done`` exists) is skipped unless ``--force``, so a killed run resumes
+where it stopped. Exits non-zero if any script failed, after running the others.
+
+    python run_all.py [--quick] [--out DIR] [--force] [--only NAME ...]
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from _common import machine, parser
+
+HERE = Path(__file__).parent
+#: In the order a reader meets them: the shell, the flow, the coupling and the paper's
+#: figures, the benchmarks last.
+SCRIPTS = (
+    "shell_convergence",
+    "shell_figures",
+    "shell_benchmarks",
+    "shell_limit_points",
+    "flow_disks",
+    "flow_valve",
+    "flow_inertia",
+    "flow_convergence",
+    "coupling_convergence",
+    "fig2a_coupled",
+    "fig4",
+    "experiments",
+    "bench_shell",
+    "bench_flow",
+    "bench_coupling",
+)
+
+
+def main() -> int:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--force", action="store_true", help="rerun scripts that finished before")
+    p.add_argument("--only", nargs="+", choices=SCRIPTS, help="run only these scripts")
+    args = p.parse_args()
+    logs = args.out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    failed = []
+    t_all = time.perf_counter()
+    for name in args.only or SCRIPTS:
+        done = logs / f"{name}.done"
+        if not args.quick and done.exists() and not args.force:
+            print(f"{name}: done before, skipped")
+            continue
+        argv = [sys.executable, str(HERE / f"{name}.py"), "--out", str(args.out)]
+        argv += ["--quick"] if args.quick else []
+        t0 = time.perf_counter()
+        with open(logs / f"{name}.log", "w") as log:
+            code = subprocess.run(argv, cwd=HERE, stdout=log, stderr=subprocess.STDOUT).returncode
+        seconds = time.perf_counter() - t0
+        if code == 0:
+            if not args.quick:
+                done.write_text(f"{seconds:.1f} s\n")
+            print(f"{name}: ok ({seconds:.1f} s)", flush=True)
+        else:
+            failed.append(name)
+            print(f"{name}: FAILED with exit status {code} ({seconds:.1f} s); the end of its log:")
+            print("".join((logs / f"{name}.log").read_text().splitlines(True)[-15:]))
+    print(
+        f"{'quick' if args.quick else 'full'} run: {time.perf_counter() - t_all:.0f} s "
+        f"on {machine()}; failed: {', '.join(failed) or 'none'}"
+    )
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
