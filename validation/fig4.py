@@ -180,7 +180,7 @@ def plot(rows: list[dict], out) -> None:
     import numpy as np
 
     plt = pyplot()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
     F = np.array([r["F"] for r in rows])
     th = np.array([r["theta_deg"] for r in rows])
     de = np.array([r["delta"] for r in rows])
@@ -249,6 +249,20 @@ def plot(rows: list[dict], out) -> None:
     bx.set_ylabel(r"mean pressure drop at snapping, $D / \pi R_p^2$ (Pa)")
     bx.set_title("Fig. S2a: coupled shells at the threshold", fontsize=10)
     bx.legend(fontsize=8)
+    # accuracy against cost: each case's deviation from level 3 and its wall time
+    for lv, m in ((0, "x"), (1, "s"), (2, "^")):
+        ok = [r for r in rows if not r[f"error_{lv}"] and not r["error_3"]]
+        dev = np.array([abs(float(r[f"C_{lv}"]) / float(r["C_3"]) - 1) for r in ok])
+        sec = np.array([float(r[f"seconds_{lv}"]) for r in ok])
+        cx.scatter(np.maximum(sec, 1e-5), dev, marker=m, s=18, label=f"level {lv}", alpha=0.7)
+    sec3 = np.array([float(r["seconds_3"]) for r in rows if not r["error_3"]])
+    cx.axvline(np.median(sec3), color="C3", ls="--", label="level 3 (the reference), median")
+    cx.set_xscale("log")
+    cx.set_yscale("log")
+    cx.set_xlabel("wall time of the level, s (2 workers on 2 cores)")
+    cx.set_ylabel(r"$|C_Y^{cr} / C_Y^{cr}(\mathrm{level\ 3}) - 1|$")
+    cx.set_title("accuracy against cost, per case", fontsize=10)
+    cx.legend(fontsize=8)
     fig.savefig(out / "fig4.png", dpi=150)
     plt.close(fig)
     print(f"wrote {out / 'fig4.png'}")
