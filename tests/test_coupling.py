@@ -261,3 +261,37 @@ def test_cheapest_level_follows_the_measured_deviations():
     assert cheapest_level(scene, 10.0)[0] == 0
     with pytest.raises(ValueError, match="^within "):
         cheapest_level(scene, -1)
+
+
+@pytest.mark.parametrize("w_star", [1.2, 1.0, 0.72, 0.6, 0.45])
+def test_threshold_search_finds_a_maximum_on_either_side_of_the_guess(monkeypatch, w_star):
+    """The march and the parabola on a model path lam = 1 - (w - w*)^2, w1 = 1.
+
+    Whatever side of the one-way guess the maximum lies, the search must bracket it
+    strictly and refine it to lam_rtol (a coarse march point is not a maximum).
+    """
+    import types
+
+    import skfsi.coupling.coupled as C
+
+    class Model:
+        def __init__(self, *args):
+            self.flow_solves = self.remeshes = 0
+            self.min_angle_deg, self.flow_seconds = 30.0, 0.0
+
+        def unit_traction(self, q, lam):
+            return None
+
+        def solve_at(self, w, q, lam, T):
+            return C.CoupledState(w, 1.0 - (w - w_star) ** 2, np.zeros(2), None, 1)
+
+    rest = types.SimpleNamespace(w=0.0, lam=0.0, q=np.zeros(2), dq_dw=None, slope=math.nan)
+    one_way = types.SimpleNamespace(w_s=1.0, lam_s=1.0, path=types.SimpleNamespace(states=[rest]))
+    monkeypatch.setattr(C, "CoupledCap", Model)
+    monkeypatch.setattr(C, "snap", lambda model: one_way)
+    monkeypatch.setattr(C, "_guess", lambda path, w: (None, None, np.zeros(2)))
+    monkeypatch.setattr(C, "meridian", None)
+    model = types.SimpleNamespace(ndof=2, gauss_s=np.zeros((1, 1)), loaded=lambda T: None)
+    res = C.coupled_threshold(model, 1.0, CouplingOptions(lam_rtol=1e-8))
+    assert res.lam == pytest.approx(1.0, abs=1e-7)  # the parabola is exact here
+    assert res.w == pytest.approx(w_star, abs=1e-3)

@@ -21,6 +21,7 @@ from skfsi import fig1c_scene
 from skfsi.coupling import CouplingOptions, predict_threshold, ramp_threshold
 from skfsi.coupling.levels import _cap_model
 from skfsi.mesh import GradedSpec, MeshSpec
+from skfsi.scales import ML_PER_MIN
 from skfsi.shell import default_elements
 
 
@@ -58,13 +59,13 @@ def main() -> None:
                 f"level {level} {name:>15}: Q_cr = {r.Q_cr_ml_min:.5f} mL/min "
                 f"({rows[-1]['rel_change']:+.1e}), {r.iterations} flow solves, {r.seconds:.2f} s"
             )
-        # the paper's protocol: ramp the flow rate in steps of 25 % of the threshold,
-        # then bisect 6 times (bracket 0.4 %)
-        lam_cr = ref * 1e-6 / 60 / scene.scales.Q_per_umax * scene.scales.lam_per_umax
+        # the paper's protocol: ramp the flow rate in steps of 23 % of the threshold (a
+        # step that does not divide it, so no ramp level sits on it), then bisect 6 times
+        lam_cr = ref * ML_PER_MIN / scene.scales.Q_per_umax * scene.scales.lam_per_umax
         ramp = ramp_threshold(
             _cap_model(scene, None),
             scene.scales.R_over_Rc,
-            lam_step=0.25 * lam_cr,
+            lam_step=0.23 * lam_cr,
             bisections=3 if args.quick else 6,
             options=CouplingOptions(
                 shear=level == 3, acceleration="iqn-ils", omega=0.5, tol=1e-6, max_iter=60

@@ -354,7 +354,7 @@ class RampResult:
     w_stable: float
     flow_solves: int
     seconds: float
-    log: list[tuple[float, str, int]]
+    log: list[tuple[float, str, int, float]]
 
 
 def ramp_threshold(
@@ -371,24 +371,28 @@ def ramp_threshold(
     without a nearby equilibrium — Newton fails, the fixed point diverges, or the rim
     jumps by more than a quarter of its travel to full inversion — has snapped; the
     threshold is then bisected ``bisections`` times between it and the last stable
-    level. ``log`` records ``(lam, "stable" | "snapped", passes)``.
+    level. ``log`` records ``(lam, "stable" | "snapped", passes, w)`` (w NaN where the
+    coupled iteration failed).
     """
+    from ..checks import positive
+
+    lam_step = positive("lam_step", lam_step)
     t0 = time.perf_counter()
     options = options or CouplingOptions(acceleration="aitken", omega=0.5)
     problem = CoupledCap(model, R_over_Rc, options)
     jump = 0.25 * 2.0 * (1.0 - math.cos(model.theta))
     q = np.zeros(model.ndof)
     stable = CoupledState(0.0, 0.0, q, problem.unit_traction(q, 0.0), 0)
-    log: list[tuple[float, str, int]] = []
+    log: list[tuple[float, str, int, float]] = []
 
     def attempt(lam: float) -> CoupledState | None:
         try:
             st = problem.solve_at_load(lam, stable.q, stable.traction, stable.lam)
         except CouplingError as exc:
-            log.append((lam, "snapped", len(exc.history)))
+            log.append((lam, "snapped", len(exc.history), math.nan))
             return None
         if abs(st.w - stable.w) > jump:
-            log.append((lam, "snapped", st.iterations))
+            log.append((lam, "snapped", st.iterations, st.w))
             return None
         log.append((lam, "stable", st.iterations, st.w))
         return st
@@ -461,10 +465,10 @@ def coupled_threshold(
 
     1. One flow solve on the undeformed cap gives its traction; the shell under that
        frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
-    2. The coupled equilibrium is converged at ``w = 0.6 w1, 0.85 w1, w1, ...`` in steps
-       of ``0.15 w1`` until ``lam`` falls, each warm-started by linear extrapolation of
-       the two nearest converged states (and the quasi-Newton columns of the previous
-       ones).
+    2. The coupled equilibrium is converged at ``w = 0.85 w1`` and then in steps of
+       ``0.15 w1`` up (or down, where ``lam`` falls at once) until the best state has a
+       lower one on each side, each warm-started along the nearest state's tangent (and
+       the quasi-Newton columns of the previous ones).
     3. The bracketed maximum is refined by parabolic interpolation in ``w`` until the
        parabola predicts a gain below ``options.lam_rtol``.
     """
@@ -498,44 +502,49 @@ def coupled_threshold(
         path.append(st)
         return st
 
-    # 2. bracket: march in w until lam falls
-    step = 0.15 * w1
-    march = [at(0.85 * w1)]
-    while len(march) < 3 or march[-1].lam >= march[-2].lam:
-        if len(march) > 40:
-            raise CouplingError("coupled threshold", "no maximum of lam(w) found", march[-1].lam)
+    # 2. bracket: march in w (up, or down if lam falls at once) until the best state
+    # has a lower one on each side: a strict interior maximum of the computed points
+    span = 0.15 * w1
+    points = [at(0.85 * w1)]
+    while True:
+        points.sort(key=lambda st: st.w)
+        i = max(range(len(points)), key=lambda k: points[k].lam)
+        if 0 < i < len(points) - 1:
+            break
+        if len(points) > 40:
+            raise CouplingError("coupled threshold", "no maximum of lam(w) found", points[i].lam)
+        w_new = points[-1].w + span if i == len(points) - 1 else points[0].w - span
+        if w_new <= 0.0:
+            raise CouplingError(
+                "coupled threshold", "lam(w) falls from the unloaded state on", points[0].lam
+            )
         try:
-            march.append(at(march[-1].w + step))
+            at(w_new)  # appended to path
+            points.append(path[-1])
         except CouplingError:
-            if step < 0.01 * w1:
+            span *= 0.5  # past a fold in w, or too large a step for the predictor
+            if span < 0.01 * w1:
                 raise
-            step *= 0.5  # past a fold in w, or too large a step for the predictor
-            continue
-        if len(march) == 2 and march[1].lam < march[0].lam:
-            march.insert(0, at(march[0].w - step))  # the maximum lies below 0.85 w1
-            march.sort(key=lambda st: st.w)
-            if march[0].lam < march[1].lam:
-                break
-            march = march[:1] + march[:1]  # keep stepping down from the lowest point
-            step = -abs(step)
-    a, b, c = sorted(sorted(march, key=lambda st: -st.lam)[:3], key=lambda st: st.w)
+    a, b, c = points[i - 1], points[i], points[i + 1]
     # 3. refine: the vertex of the parabola through the bracket, until the gain it
     # predicts is below options.lam_rtol (a maximum: lam is flat there, w need not be)
     for _ in range(20):
         # lam ~ b.lam + A (w - b.w)^2 + B (w - b.w) through a, b, c
         da, dc = a.w - b.w, c.w - b.w
-        det = da * dc * (da - dc)
-        if det == 0.0:
-            break
-        A = (dc * (a.lam - b.lam) - da * (c.lam - b.lam)) / det
-        B = (da**2 * (c.lam - b.lam) - dc**2 * (a.lam - b.lam)) / det
+        A = (dc * (a.lam - b.lam) - da * (c.lam - b.lam)) / (da * dc * (da - dc))
+        B = (da**2 * (c.lam - b.lam) - dc**2 * (a.lam - b.lam)) / (da * dc * (da - dc))
         if not A < 0.0:
             break
         w_new = b.w - B / (2.0 * A)
         lam_new = b.lam - B**2 / (4.0 * A)
         if lam_new - b.lam <= options.lam_rtol * abs(b.lam) or not (a.w < w_new < c.w):
             break
-        new = at(w_new)
+        if abs(w_new - b.w) <= 1e-12 * abs(b.w):
+            break  # the vertex is the best point already
+        try:
+            new = at(w_new)
+        except CouplingError:
+            break  # keep the bracket's best, a converged state
         if new.lam > b.lam:
             a, b, c = (b, new, c) if new.w > b.w else (a, new, b)
         elif new.w > b.w:

@@ -26,9 +26,13 @@ from importlib import resources
 
 import numpy as np
 
-from ..checks import SkfsiWarning
+from ..checks import SkfsiWarning, in_range
+from ..limits import DELTA_FE_MAX, STOKES_RE_LIMIT
 from ..scene import Scene
 from .coupled import CouplingOptions, coupled_threshold
+
+#: Smallest angle (deg) of a moved flow mesh below which a threshold carries a warning.
+MESH_ANGLE_WARN = 10.0
 
 __all__ = ["LEVELS", "LEVEL_NAMES", "Threshold", "predict_threshold", "cheapest_level"]
 
@@ -126,6 +130,15 @@ class Threshold:
 def _result(scene: Scene, level: int, Umax: float, t0: float, **kw) -> Threshold:
     S = scene.scales
     Umax = float(Umax)
+    # the scene checks the Reynolds number of its own flow rate; the threshold's counts
+    reynolds = 2.0 * scene.fluid.rho * Umax * scene.channel.Rc / scene.fluid.mu
+    if reynolds > STOKES_RE_LIMIT:
+        warnings.warn(
+            f"Re = {reynolds:.3g} at the level-{level} threshold exceeds {STOKES_RE_LIMIT:g}: "
+            "inertia is not negligible there and the Stokes models lose accuracy",
+            SkfsiWarning,
+            stacklevel=3,
+        )
     if kw.get("w_cr_over_R") is not None:
         kw["w_cr_over_R"] = float(kw["w_cr_over_R"])
     return Threshold(
@@ -210,6 +223,14 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
             path_Umax=np.array([st.lam for st in path]) * umax_per_lam,
             shape=np.vstack(model.shape(res.limit.q)) * sh.R,
         )
+    in_range(
+        "delta",
+        scene.delta,
+        0.0,
+        DELTA_FE_MAX,
+        hi_open=False,
+        why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius",
+    )
     if scene.inner_tube is not None:
         warnings.warn(
             "levels 2 and 3 do not mesh the coaxial inner tube yet: the threshold is that "
@@ -220,6 +241,14 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         )
     opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
     res = coupled_threshold(model, S.R_over_Rc, opts)
+    if res.min_angle_deg < MESH_ANGLE_WARN:
+        warnings.warn(
+            f"the flow mesh reached a smallest angle of {res.min_angle_deg:.2g} deg while "
+            f"the coupled passes moved it (validated: 22-125 deg); check the threshold "
+            "on a finer mesh (options.mesh)",
+            SkfsiWarning,
+            stacklevel=3,
+        )
     st = res.state
     sg = model.gauss_s.ravel()
     to_pa = res.lam * sh.dp_b  # traction per unit lam is in dp_b
