@@ -28,6 +28,7 @@ import numpy as np
 
 from ..checks import SkfsiWarning, in_range
 from ..limits import DELTA_FE_MAX, STOKES_RE_LIMIT
+from ..mesh import MeshSpec
 from ..scene import Scene
 from .coupled import CouplingOptions, coupled_threshold
 
@@ -241,7 +242,8 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         )
     opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
     res = coupled_threshold(model, S.R_over_Rc, opts)
-    if res.min_angle_deg < MESH_ANGLE_WARN:
+    if res.min_angle_deg < MESH_ANGLE_WARN and not isinstance(opts.mesh, MeshSpec):
+        # (the structured block mesh has slivers by construction, moved or not)
         warnings.warn(
             f"the flow mesh reached a smallest angle of {res.min_angle_deg:.2g} deg while "
             f"the coupled passes moved it (validated: 22-125 deg); check the threshold "
