@@ -196,3 +196,18 @@ def check_flow_size(what: str, dofs: float) -> None:
             f"FLOW_DOFS_MAX = {FLOW_DOFS_MAX:.3g} (~2 GB and ~20 s on 2 cores; "
             "skfsi.limits): choose a shorter tube or a coarser --h-rim"
         )
+
+
+def flow_delta(delta: float) -> float:
+    """``delta`` in the flow models' range (0, :data:`DELTA_FE_MAX`], or a named error."""
+    from .checks import in_range
+
+    return in_range(
+        "delta",
+        delta,
+        0.0,
+        DELTA_FE_MAX,
+        hi_open=False,
+        why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius "
+        "(skfsi.limits.DELTA_FE_MAX)",
+    )

@@ -138,6 +138,7 @@ def test_valve_json(capsys):
     r = json.loads(out)
     assert code == 0 and r["S_bar"] > 0
     assert r["S_bar_theory"] == pytest.approx(234.865, rel=1e-5)
+    # entrance = (S_bar - S_bar_theory) L by definition: exact up to float round-off
     assert r["S_bar"] == pytest.approx(r["S_bar_theory"] + r["entrance"] / 5, rel=1e-12)
 
 
@@ -182,6 +183,7 @@ def test_delta_range_of_the_closed_form(capsys):
     # above the FE table: gamma_fe and F_fe are null, with a warning saying why
     code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "7.6")
     r = _strict(out)
+    # delta = R sin(theta) / Rc in floats: exact up to round-off
     assert code == 0 and r["delta"] == pytest.approx(7.5 / 7.6, rel=1e-12)
     assert r["gamma_fe"] is None and r["F_fe"] is None
     assert any("above the converged FE table" in w for w in r["warnings"])
@@ -435,6 +437,7 @@ def test_theory_report_has_units(capsys):
 def test_shell_R_changes_the_si_outputs(capsys):
     a = _strict(run(capsys, "shell", "--json", "--R-mm", "15")[1])
     b = _strict(run(capsys, "shell", "--json", "--R-mm", "30")[1])
+    # the same dimensionless solve scaled by R: exact up to round-off
     assert b["w_s_mm"] == pytest.approx(2 * a["w_s_mm"], rel=1e-12)
     assert b["h_mm"] == pytest.approx(2 * a["h_mm"], rel=1e-12)
     assert b["dp_s_Pa"] == pytest.approx(a["dp_s_Pa"], rel=1e-12)  # depends on E and R/h only

@@ -26,8 +26,8 @@ from importlib import resources
 
 import numpy as np
 
-from ..checks import SkfsiWarning, in_range
-from ..limits import DELTA_FE_MAX, STOKES_RE_LIMIT
+from ..checks import SkfsiWarning
+from ..limits import STOKES_RE_LIMIT, flow_delta
 from ..mesh import MeshSpec
 from ..scene import Scene
 from .coupled import CouplingOptions, coupled_threshold
@@ -224,14 +224,7 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
             path_Umax=np.array([st.lam for st in path]) * umax_per_lam,
             shape=np.vstack(model.shape(res.limit.q)) * sh.R,
         )
-    in_range(
-        "delta",
-        scene.delta,
-        0.0,
-        DELTA_FE_MAX,
-        hi_open=False,
-        why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius",
-    )
+    flow_delta(scene.delta)
     if scene.inner_tube is not None:
         warnings.warn(
             "levels 2 and 3 do not mesh the coaxial inner tube yet: the threshold is that "

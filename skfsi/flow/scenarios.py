@@ -9,11 +9,11 @@ from dataclasses import dataclass
 from ..checks import in_range
 from ..geometry import cap, inverted_cap, obstacle_curve
 from ..limits import (
-    DELTA_FE_MAX,
     L_VALVE_MAX,
     XI_VALVE_MAX,
     XI_VALVE_MIN,
     check_flow_size,
+    flow_delta,
     flow_mesh_size,
 )
 from ..mesh import GradedSpec, InnerWall, MeshSpec, graded_mesh, tube_mesh
@@ -48,16 +48,7 @@ def drag(
     ``skfsi.limits.FLOW_DOFS_MAX`` is refused before it is built.
     """
     t0 = time.perf_counter()
-    delta = in_range(
-        "delta",
-        delta,
-        0.0,
-        DELTA_FE_MAX,
-        hi_open=False,
-        why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius "
-        "(skfsi.limits.DELTA_FE_MAX)",
-    )
-    curve = obstacle_curve(delta, theta)
+    curve = obstacle_curve(flow_delta(delta), theta)
     if spec is None or isinstance(spec, GradedSpec):
         spec = GradedSpec() if spec is None else spec
         check_flow_size(f"size = {spec.size:.3g}", GRADED_DOFS / spec.size**2)
