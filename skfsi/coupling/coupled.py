@@ -234,43 +234,61 @@ class CoupledCap:
         shape = self.model.gauss_s.shape
         return Traction(x[:n].reshape(shape), x[n:].reshape(shape))
 
+    def _fixed_point(self, label: str, T0: Traction, lam0: float, shell_pass):
+        """Passes shell -> Stokes -> transfer from the traction ``T0`` until ``options.tol``.
+
+        ``shell_pass(T, k, where)`` solves the shell under ``T`` in pass ``k`` and returns
+        ``(q, lam, state)``. Returns ``(x, q, lam, state, passes, residuals)`` with ``x`` the
+        converged (weighted) traction; raises :class:`CouplingError` with the residual
+        history where the shell fails or the iteration does not converge or diverges.
+        """
+        opts = self.options
+        x = self._vec(T0)
+        lam = lam0
+        self.acceleration.start()
+        residuals: list[float] = []
+        for k in range(1, opts.max_iter + 1):
+            where = f"{label}, pass {k}"
+            try:
+                q, lam_k, state = shell_pass(self._traction(x), k, where)
+                self.model.check_physical(q, where, lam_k)
+            except ConvergenceError as exc:
+                raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
+            lam = lam_k
+            Hx = self._vec(self.unit_traction(q, lam, same=k > 1))
+            res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
+            residuals.append(res)
+            if res < opts.tol:
+                return x, q, lam, state, k, residuals
+            if not np.isfinite(res) or (k > 3 and res > 1e3 * min(residuals)):
+                break  # diverging: stop before the shell is driven somewhere absurd
+            x = self.acceleration.update(x, Hx)
+        raise CouplingError(
+            label,
+            f"the {opts.acceleration} iteration did not converge to {opts.tol:g} in "
+            f"{len(residuals)} passes",
+            lam,
+            residuals,
+        )
+
     def solve_at(self, w: float, q0: np.ndarray, lam0: float, T0: Traction) -> CoupledState:
         """Converge the coupled equilibrium at rim displacement ``w`` from a guess.
 
         Raises :class:`CouplingError` with the residual history if the fixed point does
         not converge in ``options.max_iter`` passes, or if the shell or the flow fails.
         """
-        opts = self.options
-        x = self._vec(T0)
-        q, lam = q0, lam0
-        self.acceleration.start()
-        residuals: list[float] = []
-        for k in range(1, opts.max_iter + 1):
-            where = f"coupled equilibrium at w/R = {w:.5g}, pass {k}"
-            try:
-                st: State = _newton_w(self.model.loaded(self._traction(x)), q, lam, w, where)
-                self.model.check_physical(st.q, where, st.lam)
-            except ConvergenceError as exc:
-                raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
-            Hx = self._vec(self.unit_traction(st.q, st.lam, same=k > 1))
-            res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
-            residuals.append(res)
-            q, lam = st.q, st.lam
-            if not np.isfinite(res):
-                break
-            if res < opts.tol:
-                T = self._traction(x)
-                return CoupledState(w, lam, q, T, k, residuals, st.dq_dw, st.slope, self.last_drag)
-            if k > 3 and res > 1e3 * min(residuals):
-                break  # diverging: stop before the shell is driven somewhere absurd
-            x = self.acceleration.update(x, Hx)
-        raise CouplingError(
-            f"coupled equilibrium at w/R = {w:.5g}",
-            f"the {opts.acceleration} iteration did not converge to {opts.tol:g} in "
-            f"{len(residuals)} passes",
-            lam,
-            residuals,
+        last = {"q": q0, "lam": lam0}
+
+        def shell_pass(T: Traction, k: int, where: str):
+            st: State = _newton_w(self.model.loaded(T), last["q"], last["lam"], w, where)
+            last.update(q=st.q, lam=st.lam)
+            return st.q, st.lam, st
+
+        x, q, lam, st, k, residuals = self._fixed_point(
+            f"coupled equilibrium at w/R = {w:.5g}", T0, lam0, shell_pass
         )
+        T = self._traction(x)
+        return CoupledState(w, lam, q, T, k, residuals, st.dq_dw, st.slope, self.last_drag)
 
     def _shell_at_load(self, T: Traction, q: np.ndarray, lam0: float, lam: float, at: str):
         """The shell under ``T`` carried from ``(q, lam0)`` to ``lam``: Euler-predicted Newton,
@@ -308,34 +326,18 @@ class CoupledCap:
         contracting; beyond it there is no nearby equilibrium. Either way a
         :class:`CouplingError` is raised, carrying the residual history.
         """
-        x = self._vec(T0)
-        q = q0
-        self.acceleration.start()
-        residuals: list[float] = []
-        for k in range(1, self.options.max_iter + 1):
-            at = f"coupled equilibrium at lam = {lam:.6g}{where}, pass {k}"
-            try:
-                # the first pass carries the shell from lam0; later passes start at lam
-                start = lam0 if k == 1 else lam
-                q = self._shell_at_load(self._traction(x), q, start, lam, at)
-                self.model.check_physical(q, at, lam)
-            except ConvergenceError as exc:
-                raise CouplingError(at, f"the shell failed: {exc}", lam, residuals) from None
-            Hx = self._vec(self.unit_traction(q, lam, same=k > 1))
-            res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
-            residuals.append(res)
-            if res < self.options.tol:
-                return CoupledState(self.model.w(q), lam, q, self._traction(x), k, residuals)
-            if not np.isfinite(res) or (k > 3 and res > 1e3 * min(residuals)):
-                break
-            x = self.acceleration.update(x, Hx)
-        raise CouplingError(
-            f"coupled equilibrium at lam = {lam:.6g}{where}",
-            f"the {self.options.acceleration} iteration did not converge to "
-            f"{self.options.tol:g} in {len(residuals)} passes",
-            lam,
-            residuals,
+        last = {"q": q0}
+
+        def shell_pass(T: Traction, k: int, at: str):
+            # the first pass carries the shell from lam0; later passes start at lam
+            q = self._shell_at_load(T, last["q"], lam0 if k == 1 else lam, lam, at)
+            last["q"] = q
+            return q, lam, None
+
+        x, q, _, _, k, residuals = self._fixed_point(
+            f"coupled equilibrium at lam = {lam:.6g}{where}", T0, lam, shell_pass
         )
+        return CoupledState(self.model.w(q), lam, q, self._traction(x), k, residuals)
 
 
 @dataclass
