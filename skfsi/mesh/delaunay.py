@@ -46,7 +46,7 @@ from skfem import MeshTri
 
 from ..checks import positive
 from ..geometry import Curve
-from .quality import angles, orientation, quality_report
+from .quality import TubeGeometry, angles, orientation
 from .structured import InnerWall, _check_curve
 
 __all__ = ["GradedSpec", "GradedMesh", "graded_mesh", "MIN_ANGLE_DEG", "MAX_ANGLE_DEG"]
@@ -576,7 +576,7 @@ def _project_to_slits(geo: _Geometry, q: np.ndarray, slit: np.ndarray) -> np.nda
 
 
 @dataclass(eq=False)
-class GradedMesh:
+class GradedMesh(TubeGeometry):
     """A conforming Delaunay mesh of the tube with slit obstacles (see :func:`graded_mesh`).
 
     The same public members as :class:`~skfsi.mesh.TubeMesh`.
@@ -602,22 +602,6 @@ class GradedMesh:
     #: obstacle nodes (both faces' copies) and their arclength fractions on the curve
     _obstacle_nodes: np.ndarray = field(default=None, repr=False)
     _obstacle_frac: np.ndarray = field(default=None, repr=False)
-
-    @property
-    def x_in(self) -> float:
-        return float(self.mesh.p[0].min())
-
-    @property
-    def x_out(self) -> float:
-        return float(self.mesh.p[0].max())
-
-    @property
-    def rim(self) -> np.ndarray:
-        return self.curve.rim if self.curve is not None else np.zeros(2)
-
-    def quality(self) -> dict[str, float]:
-        """Minimum and maximum angle (deg), maximum aspect ratio, sizes and counts."""
-        return quality_report(self.mesh.p, self.mesh.t)
 
     def move_obstacle(
         self,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["angles", "orientation", "quality_report"]
+__all__ = ["TubeGeometry", "angles", "orientation", "quality_report"]
 
 
 def angles(p: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -45,3 +45,25 @@ def quality_report(p: np.ndarray, t: np.ndarray) -> dict[str, float]:
         "triangles": int(t.shape[1]),
         "vertices": int(p.shape[1]),
     }
+
+
+class TubeGeometry:
+    """What every tube mesh offers beside its ``mesh`` and obstacle ``curve``: the inlet
+    and outlet abscissae, the rim and the quality report (a mixin of
+    :class:`~skfsi.mesh.TubeMesh` and :class:`~skfsi.mesh.GradedMesh`)."""
+
+    @property
+    def x_in(self) -> float:
+        return float(self.mesh.p[0].min())
+
+    @property
+    def x_out(self) -> float:
+        return float(self.mesh.p[0].max())
+
+    @property
+    def rim(self) -> np.ndarray:
+        return self.curve.rim if self.curve is not None else np.zeros(2)
+
+    def quality(self) -> dict[str, float]:
+        """Minimum and maximum angle (deg), maximum aspect ratio, sizes and counts."""
+        return quality_report(self.mesh.p, self.mesh.t)

@@ -27,7 +27,7 @@ from skfem import MeshTri
 
 from ..checks import positive
 from ..geometry import Curve
-from .quality import orientation, quality_report
+from .quality import TubeGeometry, orientation
 
 __all__ = [
     "InnerWall",
@@ -176,7 +176,7 @@ def _geometric_rows(h0: np.ndarray, length: np.ndarray, n: int) -> np.ndarray:
 
 
 @dataclass(eq=False)
-class TubeMesh:
+class TubeMesh(TubeGeometry):
     """A triangle mesh of the tube with a slit obstacle, and how it was built.
 
     Attributes
@@ -195,22 +195,6 @@ class TubeMesh:
     _t_curve: np.ndarray = field(repr=False)  # curve nodes as arclength fractions
     _r_above: np.ndarray = field(repr=False)  # column above the rim as fractions of the gap
     _rows: tuple[np.ndarray, np.ndarray] = field(repr=False)  # x-fractions per row
-
-    @property
-    def x_in(self) -> float:
-        return float(self.mesh.p[0].min())
-
-    @property
-    def x_out(self) -> float:
-        return float(self.mesh.p[0].max())
-
-    @property
-    def rim(self) -> np.ndarray:
-        return self.curve.rim if self.curve is not None else np.zeros(2)
-
-    def quality(self) -> dict[str, float]:
-        """Minimum and maximum angle (deg), maximum aspect ratio, sizes and counts."""
-        return quality_report(self.mesh.p, self.mesh.t)
 
     def move_obstacle(self, curve: Curve) -> TubeMesh:
         """The same mesh topology with the obstacle moved to ``curve``.
