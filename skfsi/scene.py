@@ -36,6 +36,7 @@ from .limits import (
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
     VALVE_GAP_MAX,
+    VALVE_L,
     bistability_threshold,
 )
 from .scales import MM, Scales
@@ -491,7 +492,7 @@ def resolve_lab(values: Mapping[str, float | None]) -> tuple[dict[str, float | N
     si = schema.si_from_lab(lab)
     if si["Ri"] is not None:
         if si["length"] is None:
-            si["length"] = 10.0 * si["Rc"]
+            si["length"] = VALVE_L * si["Rc"]
         if si["gap"] is not None:  # its range depends on the shell: checked in mm here
             shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
             lo, hi = InnerTube(si["Ri"], si["length"]).gap_range(shell, si["Rc"])

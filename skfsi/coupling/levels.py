@@ -80,6 +80,14 @@ class Threshold:
         Levels 2, 3: ``(s, t_n, t_t)`` at the threshold: colatitude (rad) and the normal
         and tangential traction on the shell at the Gauss points, Pa (``t_n < 0``
         pushes downstream).
+    rim_reaches_lip : bool or None
+        Levels 2, 3 of a valve (a scene with an inner tube): True if the shell reaches
+        the inner tube's lip before the flow rate has a maximum along the path — the
+        valve then closes without snapping, and ``Q_cr`` is the flow rate of the last
+        state before the lip (within ``GAP_MIN`` of it); False if it snaps first. None
+        without an inner tube, and for levels 0 and 1 (they do not see the tube).
+    lip_gap : float or None
+        Levels 2, 3 of a valve: the distance from the shell to the lip at ``Q_cr``, m.
 
     Notes
     -----
@@ -154,6 +162,16 @@ class Threshold:
     )
     harmonic_seconds: float | None = quantity(
         "s", "with --modes: time of the harmonic check", default=None
+    )
+    rim_reaches_lip: bool | None = quantity(
+        "",
+        "levels 2, 3 with an inner tube (--xi): the shell reaches the tube's lip before the "
+        "limit point, the valve closes without snapping and Q_cr is where it closes; null "
+        "without an inner tube and for levels 0, 1",
+        default=None,
+    )
+    lip_gap: float | None = quantity(
+        "m", "levels 2, 3 with an inner tube: the shell's distance to the lip at Q_cr", default=None
     )
     warnings: tuple[str, ...] = quantity(
         "",
@@ -302,6 +320,16 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
             SkfsiWarning,
             stacklevel=3,
         )
+    valve = domain.inner is not None
+    if res.rim_reaches_lip:
+        warnings.warn(
+            f"level {level}: the shell reaches the inner tube's lip (within "
+            f"{res.lip_gap:.3g} Rc at w/R = {res.w:.4g}) while the flow rate still rises "
+            "along the path: the valve closes without snapping, and Q_cr is the flow rate "
+            "at which it closes",
+            SkfsiWarning,
+            stacklevel=3,
+        )
     st = res.state
     extra = {}
     if modes is not None:
@@ -344,6 +372,8 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
         remeshes=res.remeshes,
         traction=traction,
         **extra,
+        rim_reaches_lip=res.rim_reaches_lip if valve else None,
+        lip_gap=res.lip_gap * scene.channel.Rc if valve else None,
     )
 
 
