@@ -1006,11 +1006,10 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
 
 def _loop_run(args: argparse.Namespace) -> Result:
     from . import theory
-    from .coupling import CouplingOptions
     from .coupling.valve import predict_loop
 
     scene = scene_from_arguments(args)
-    options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
+    options = coupling_options(args)
     if scene.inner_tube is None:
         raise ValueError(
             "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "

@@ -192,3 +192,20 @@ def test_loop_bad_inputs_get_one_named_line(capsys, args, message):
     assert main(["loop", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("skfsi: error:") and message in err[0], err
+
+
+def test_loop_takes_the_coupling_flags(monkeypatch):
+    """--omega, --tol and --flow-size reach the loop's coupling (they were once dropped)."""
+    import skfsi.coupling.valve as valve_module
+
+    seen = {}
+
+    def fake(scene, level, options, progress=None):
+        seen["options"] = options
+        raise KeyboardInterrupt  # stop before the loop's work; the CLI says "interrupted"
+
+    monkeypatch.setattr(valve_module, "predict_loop", fake)
+    argv = ["loop", "--xi", "0.6", "--omega", "0.4", "--tol", "1e-4", "--flow-size", "0.7"]
+    assert main(argv) == 130
+    opts = seen["options"]
+    assert (opts.omega, opts.tol, opts.mesh.size) == (0.4, 1e-4, 0.7)
