@@ -132,11 +132,14 @@ def modes_argument(p, what: str) -> None:
     p.add_argument(
         "--modes",
         type=int,
+        nargs="?",
+        const=limits.HARMONIC_MODES,
         default=None,
         metavar="modes",
         help=f"also check {what} for harmonic bifurcation: wave numbers n = 1 to N (and on "
         "while the eigenvalue at the fold still falls), in [1, "
-        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); default: no check",
+        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); --modes alone: "
+        f"N = {limits.HARMONIC_MODES}; default: no check",
     )
 
 

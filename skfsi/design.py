@@ -93,6 +93,7 @@ from .limits import (
     DESIGN_THETA_DEG,
     DESIGN_THETA_RANGE_DEG,
     DESIGN_XI,
+    HARMONIC_MODES,
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
     VALVE_L,
@@ -401,10 +402,6 @@ def _quiet(fn, *a, **kw):
     return value, [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
 
 
-#: Wave numbers the design's harmonic bifurcation check scans (on from there while the
-#: eigenvalue at the threshold still falls): along the level-3 path of a level-2 or 3
-#: design, along the level-1 path of a level-1 design.
-HARMONIC_MODES = 8
 
 
 def _q_level(

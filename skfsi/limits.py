@@ -36,6 +36,7 @@ __all__ = [
     "H_RIM_CONVERGED",
     "FLOW_DOFS_MAX",
     "SHELL_ELEMENTS_MAX",
+    "HARMONIC_MODES",
     "HARMONIC_MODES_MAX",
     "graded_count",
     "flow_mesh_size",
@@ -206,6 +207,9 @@ SHELL_ELEMENTS_MAX = 400
 #: path point; at n = 100 the waves around a rim of radius 0.5 R are 0.03 R long, the size
 #: of the default meridian elements of an h/R = 0.01 cap, which no longer resolve them.
 HARMONIC_MODES_MAX = 100
+#: Wave numbers scanned when no number is given (``--modes`` alone, and the designer's
+#: check), on from there while the eigenvalue at the fold still falls.
+HARMONIC_MODES = 8
 
 
 def bistability_threshold(nu: float) -> float:

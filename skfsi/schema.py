@@ -260,7 +260,8 @@ DERIVED: tuple[Derived, ...] = (
         default=100.0, optional=False,
     ),
     Derived(
-        "xi", "xi", "", "coaxial inner tube radius ratio Ri/Rc", "", 1.0, "xi", "Ri",
+        "xi", "xi", "", "coaxial inner tube radius ratio Ri/Rc (at most delta)", "", 1.0,
+        "xi", "Ri",
         value=_xi,
         solve=lambda x, si: x * si["Rc"],  # InnerTube.from_xi's
         hi=1.0,

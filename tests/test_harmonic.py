@@ -287,7 +287,7 @@ def test_cli_modes_limits_and_keys():
         assert p.stderr.count("\n") == 1 and f"modes = {bad}" in p.stderr and "[1, 100]" in p.stderr
     p = subprocess.run(
         [sys.executable, "-m", "skfsi", "shell", "--theta-deg", "30", "--R-over-h", "65.22"]
-        + ["--modes", "8", "--json"],
+        + ["--modes", "--json"],  # --modes alone: N = limits.HARMONIC_MODES = 8
         capture_output=True,
         text=True,
     )

@@ -477,8 +477,12 @@ def test_missing_file_bad_level_and_busy_directory(tmp_path):
     assert not (tmp_path / "run").exists()
     with pytest.raises(SystemExit):  # argparse: checked while parsing
         cli_run(str(grid), "--out", str(grid))  # a file, not a directory
-    with pytest.raises(SystemExit):
-        cli_run(str(grid), "--out", str(tmp_path / "no" / "such" / "dir"))
+    with pytest.raises(SystemExit):  # a file on the way to DIR
+        cli_run(str(grid), "--out", str(grid / "dir"))
+    # missing parents of DIR are created, as mkdir -p would
+    nested = tmp_path / "no" / "such" / "dir"
+    assert cli_run(str(grid), "--out", str(nested), "--level", "0", "--workers", "0")["computed"]
+    assert (nested / "results.csv").is_file()
     with Store(tmp_path / "busy"), pytest.raises(ValueError, match=r"^out = .*in use"):
         sweep(grid, [0], tmp_path / "busy", workers=0)
 

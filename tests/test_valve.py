@@ -209,3 +209,14 @@ def test_loop_takes_the_coupling_flags(monkeypatch):
     assert main(argv) == 130
     opts = seen["options"]
     assert (opts.omega, opts.tol, opts.mesh.size) == (0.4, 1e-4, 0.7)
+
+
+@pytest.mark.parametrize("level", [0, 1])
+def test_levels_0_and_1_say_they_give_the_open_tube(level):
+    """Below level 2 the inner tube is not modelled: the same number as the open tube's,
+    and a warning that says so (a user once got 148.9 mL/min with --xi and no word)."""
+    from skfsi import SkfsiWarning
+
+    with pytest.warns(SkfsiWarning, match=rf"level {level}: the inner tube \(xi = 0.6\)"):
+        with_tube = predict_threshold(valve_scene(), level)
+    assert with_tube.Q_cr == _quiet(predict_threshold, fig1c_scene(), level).Q_cr

@@ -276,6 +276,13 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
     from .. import theory
 
     sh = scene.shell
+    if level < 2 and scene.inner_tube is not None:
+        warnings.warn(
+            f"level {level}: the inner tube (xi = {scene.xi:.4g}) is not modelled below "
+            "level 2: this is the open tube's threshold (levels 2 and 3 mesh the tube)",
+            SkfsiWarning,
+            stacklevel=3,
+        )
     if level == 0:
         Umax = theory.critical_umax(scene)
         return _result(scene, 0, Umax, t0, w_cr_over_R=None, iterations=0)

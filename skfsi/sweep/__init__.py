@@ -407,14 +407,16 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
 
 
 def out_dir(path: str) -> str:
-    """``--out``: a directory, or a new one in an existing, writable directory."""
+    """``--out``: a directory, or a new one (its missing parents created, as ``mkdir -p``
+    would) under an existing, writable directory."""
     path = os.fspath(path)
     if os.path.exists(path) and not os.path.isdir(path):
         raise argparse.ArgumentTypeError(f"{path!r} exists and is not a directory")
-    parent = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(path) and not os.path.isdir(parent):
-        raise argparse.ArgumentTypeError(f"directory {parent!r} of {path!r} does not exist")
-    target = path if os.path.isdir(path) else parent
+    target = os.path.abspath(path)
+    while not os.path.exists(target):
+        target = os.path.dirname(target)
+    if not os.path.isdir(target):
+        raise argparse.ArgumentTypeError(f"{target!r} in {path!r} is not a directory")
     if not os.access(target, os.W_OK):
         raise argparse.ArgumentTypeError(f"{target!r} is not writable")
     return path
