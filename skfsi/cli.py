@@ -1128,6 +1128,12 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         help="level of the reset: 2 (coupled on the inverted branch; default) or 1",
     )
     g.add_argument(
+        "--in-valve",
+        action="store_true",
+        help="design on the threshold in the valve (the inner tube in the flow at the "
+        "confirming level, 2 or 3) instead of the open channel's",
+    )
+    g.add_argument(
         "--rtol",
         type=f,
         default=limits.DESIGN_RTOL,
@@ -1157,6 +1163,7 @@ def _design_run(args: argparse.Namespace) -> Result:
         level=args.level,
         reset_level=args.reset_level,
         rtol=args.rtol,
+        in_valve=args.in_valve,
     )
     return design_valve(spec, options).as_dict()
 

@@ -39,11 +39,13 @@ Search, then confirm
    :data:`~skfsi.limits.DESIGN_EVALUATIONS_MAX` evaluations; a result beyond
    :data:`~skfsi.limits.DESIGN_ACCEPT` (5 %) is an error, never a silent answer.
 
-The design's threshold is that of the shell in the open channel. In the valve the inner
-tube changes it (the flow into the tube through the window between rim and lip loads
-the cap: ``validation/valve_threshold.py``, the paper's "despite the internal channel"
-does not hold there); ``Q_cr_valve_ml_min`` is the design's threshold at the confirming
-level with the inner tube (``xi``, the lip at the mirror image of the undeformed rim,
+The design's threshold is that of the shell in the open channel, or with ``in_valve``
+(``skfsi design --in-valve``) the valve's: the confirming level's secant then solves
+with the inner tube in the flow. The inner tube changes the threshold (the flow into
+the tube through the window between rim and lip loads the cap:
+``validation/valve_threshold.py``, the paper's "despite the internal channel" does not
+hold there); ``Q_cr_valve_ml_min`` is the design's threshold at the confirming level
+with the inner tube (``xi``, the lip at the mirror image of the undeformed rim,
 ``L = VALVE_L`` Rc), and a warning says how far it is from the target. The design's
 level-0, level-1 and (when confirming at level 2) level-3 thresholds are reported too:
 level 3, with the viscous shear, is the hierarchy's prediction, and level 2 is high by
@@ -155,6 +157,9 @@ class DesignSpec:
         Level of the reset: 2 (coupled, falls back to 1 with a note) or 1.
     rtol : float
         Relative tolerance of the confirming correction.
+    in_valve : bool
+        Design on the threshold in the valve (the inner tube in the flow at the
+        confirming level, 2 or 3) instead of the open channel's (default).
     """
 
     Q: float
@@ -171,6 +176,7 @@ class DesignSpec:
     level: int = 2
     reset_level: int = 2
     rtol: float = DESIGN_RTOL
+    in_valve: bool = False
 
     def __post_init__(self) -> None:
         # the scene's own checks (magnitudes, ranges) run on each candidate; the
@@ -238,6 +244,11 @@ class DesignSpec:
         if self.reset_level not in (1, 2):
             raise ValueError(f"reset_level = {self.reset_level!r} is not one of (1, 2)")
         in_range("rtol", self.rtol, 0.0, DESIGN_ACCEPT, hi_open=False)
+        if self.in_valve and self.level < 2:
+            raise ValueError(
+                f"in_valve at level = {self.level}: levels 0 and 1 do not model the inner "
+                "tube; design in the valve at level 2 or 3"
+            )
 
     @classmethod
     def from_lab(
@@ -405,15 +416,32 @@ def _quiet(fn, *a, **kw):
 
 
 def _q_level(
-    spec: DesignSpec, R: float, h: float, theta: float, level: int, options=None, modes=None
+    spec: DesignSpec,
+    R: float,
+    h: float,
+    theta: float,
+    level: int,
+    options=None,
+    modes=None,
+    valve: bool = False,
 ):
+    """The threshold of the shell ``(R, h, theta)`` at ``level``, in the open channel or
+    (``valve``) with the valve's inner tube."""
     from .coupling import predict_threshold
+
+    def run():
+        scene = _valve_scene(spec, R, h, theta) if valve else _scene(spec, R, h, theta)
+        if scene is None:
+            raise ValueError(
+                f"in_valve: the shell's rim ({_describe(spec, 'R', R)}, theta = "
+                f"{math.degrees(theta):.4g} deg: delta = {R * math.sin(theta) / spec.Rc:.4g}) "
+                f"does not cover the inner tube (xi = {spec.xi:.4g})"
+            )
+        return predict_threshold(scene, level, options=options, modes=modes)
 
     # the scene inside _quiet: the probes of the sensitivities warn about themselves
     # (a perturbed shell below the bistability threshold), not about the design
-    return _quiet(
-        lambda: predict_threshold(_scene(spec, R, h, theta), level, options=options, modes=modes)
-    )[0]
+    return _quiet(run)[0]
 
 
 def _describe(spec: DesignSpec, name: str, p: float) -> str:
@@ -590,8 +618,15 @@ class Design:
     )
     R_over_h: float = quantity("", "radius over thickness")
     level: int = quantity("", "confirming level of Q_cr (2: two-way coupled, pressure; --level)")
+    in_valve: bool = quantity(
+        "",
+        "the design's threshold is the valve's (--in-valve: the inner tube in the flow); "
+        "false: the open channel's",
+    )
     Q_cr_ml_min: float = quantity(
-        "mL/min", "critical flow rate of the design at the confirming level"
+        "mL/min",
+        "critical flow rate of the design at the confirming level (in the valve with "
+        "--in-valve)",
     )
     Q_cr: float = quantity("m^3/s", "critical flow rate of the design at the confirming level")
     Q_cr_rel_error: float = quantity("", "Q_cr / target - 1")
@@ -766,7 +801,7 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
     bar.note(f"reset (level {spec.reset_level if spec.level >= 2 else 1})")
     reset = _reset(spec, scene, th, options)
     bar.note("the threshold in the valve (the inner tube in the flow)")
-    q_valve = _valve_threshold(spec, (R, h, theta), options)
+    q_valve = _valve_threshold(spec, (R, h, theta), th, options)
     if reset["hysteresis_ml_min"] is not None and q_valve is not None:
         reset["hysteresis_ml_min"] = q_valve - reset["reset_Q_ml_min"]
     values = {
@@ -787,6 +822,7 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "delta": scene.delta,
         "R_over_h": R / h,
         "level": spec.level,
+        "in_valve": spec.in_valve,
         "Q_cr_ml_min": th.Q_cr_ml_min,
         "Q_cr": th.Q_cr,
         "Q_cr_rel_error": th.Q_cr / spec.Q - 1.0,
@@ -842,7 +878,7 @@ def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, ba
         if bar is not None:
             bar.note(f"confirming at level {spec.level}: evaluation {len(history) + 1}")
         modes = HARMONIC_MODES if spec.level == 3 else None
-        th = _q_level(spec, R, h, theta, spec.level, options, modes)
+        th = _q_level(spec, R, h, theta, spec.level, options, modes, spec.in_valve)
         history.append({name: p, "Q_cr_ml_min": th.Q_cr_ml_min})
         return th
 
@@ -905,7 +941,7 @@ def _other_levels(spec: DesignSpec, shell: tuple[float, float, float], th, optio
     if spec.level == 3:
         q3 = th.Q_cr_ml_min
     elif spec.level == 2:
-        th_h = _q_level(spec, *shell, 3, options, HARMONIC_MODES)
+        th_h = _q_level(spec, *shell, 3, options, HARMONIC_MODES, spec.in_valve)
         q3 = th_h.Q_cr_ml_min
     return q0, th1, q3, th_h
 
@@ -1017,9 +1053,12 @@ def _reset(spec: DesignSpec, scene: Scene, th, options) -> dict:
     }
 
 
-def _valve_threshold(spec: DesignSpec, shell: tuple[float, float, float], options):
+def _valve_threshold(spec: DesignSpec, shell: tuple[float, float, float], th, options):
     """The design's Q_cr (mL/min) at the confirming level in the valve (the inner tube
-    in the flow), or None (a level-1 design, or a rim that does not cover the tube)."""
+    in the flow; ``th``'s own for a design in the valve), or None (a level-1 design, or
+    a rim that does not cover the tube)."""
+    if spec.in_valve:
+        return th.Q_cr_ml_min
     valve = _valve_scene(spec, *shell)
     if valve is None or spec.level < 2:
         return None
@@ -1063,8 +1102,9 @@ def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
     if q3 is not None and spec.level < 3 and abs(q3 / spec.Q_ml_min - 1.0) > DESIGN_ACCEPT:
         said.append(
             f"level 3 (the viscous shear included: the hierarchy's prediction) snaps this "
-            f"shell at {q3:.4g} mL/min, {100.0 * (q3 / spec.Q_ml_min - 1.0):+.0f} % off the "
-            f"target; --level 3 designs on it"
+            f"shell{' in the valve' if spec.in_valve else ''} at {q3:.4g} mL/min, "
+            f"{100.0 * (q3 / spec.Q_ml_min - 1.0):+.0f} % off the target; --level 3 "
+            "designs on it"
         )
     q_valve = values["Q_cr_valve_ml_min"]
     if q_valve is not None and abs(q_valve / spec.Q_ml_min - 1.0) > DESIGN_ACCEPT:

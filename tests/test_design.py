@@ -278,3 +278,31 @@ def test_level_1_design_is_consistent_with_the_scene_checks():
         warnings.simplefilter("error")
         _scene(d)
     assert d.bistability == pytest.approx(d.theta / np.sqrt(d.h / d.R))
+
+
+def test_a_design_in_the_valve_meets_its_target_in_the_valve():
+    """--in-valve: the secant solves with the inner tube; an independent level-2 solve of
+    the returned shell in the valve meets the target (the open channel's design misses
+    it by -33 %, test above)."""
+    from dataclasses import replace
+
+    from skfsi import InnerTube
+    from skfsi.coupling import CouplingOptions
+    from skfsi.limits import VALVE_L
+    from skfsi.mesh import GradedSpec
+
+    spec = DesignSpec.from_lab(50.0, 12.5, 1.1, in_valve=True, reset_level=1)
+    coarse = CouplingOptions(mesh=GradedSpec(size=2.0))  # the test's cost, not its claim
+    d = _quiet(design_valve, spec, coarse)
+    v = d.as_dict()
+    assert v["in_valve"] is True and v["Q_cr_valve_ml_min"] == v["Q_cr_ml_min"]
+    assert abs(v["Q_cr_rel_error"]) <= spec.rtol
+    assert not any("in the valve (the inner tube" in w for w in d.warnings)
+    # the valve needs a stiffer shell than the open channel's h = 0.2198 mm
+    assert 0.25 < v["h_mm"] < 0.30
+    scene = _scene(d)
+    tube = InnerTube.from_xi(spec.xi, scene.channel, VALVE_L * spec.Rc)
+    again = _quiet(predict_threshold, replace(scene, inner_tube=tube), 2, options=coarse)
+    assert again.Q_cr_ml_min == pytest.approx(v["Q_cr_ml_min"], rel=1e-6)
+    with pytest.raises(ValueError, match=r"^in_valve at level = 1"):
+        DesignSpec.from_lab(50.0, 12.5, 1.1, in_valve=True, level=1)
