@@ -448,7 +448,8 @@ def report(title: str, result: dict[str, Any], outputs=OUTPUTS) -> None:
     r = result
     levels = ", ".join(str(lv) for lv in r["levels"])
     print(f"skfsi {title}")
-    print(f"  {r['message']}")
+    if not r["computed"]:  # otherwise the counts below say what the message says
+        print(f"  {r['message']}")
     print(
         f"  {r['cases']} cases (levels {levels}): {r['computed']} computed "
         f"({r['failed']} failed), {r['skipped']} skipped with records "
