@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from skfsi.flow import FlowDomain, solve_stokes
 from skfsi.geometry import polyline
@@ -65,7 +66,7 @@ def test_junction_mesh_quality_and_boundaries(delta, theta_deg, tilt):
     assert not closed_tube(tm, inner).any()
     area = 0.5 * np.abs(orientation(tm.mesh.p, tm.mesh.t)).sum()
     pts = curve.points[: k + 1]
-    cap_area = np.trapezoid(inner.x_start - pts[:, 0], pts[:, 1])  # between cap and lip plane
+    cap_area = trapezoid(inner.x_start - pts[:, 0], pts[:, 1])  # between cap and lip plane
     closed = inner.Ri * (inner.x_end - inner.x_start) + cap_area
     full = 1.0 * (tm.x_out - tm.x_in)
     # (the mesh's wall is the chords between its boundary nodes: O(h^2 kappa) off the curve)

@@ -31,6 +31,7 @@ from dataclasses import replace
 
 import numpy as np
 from _common import machine, pyplot, run_sweep, sweep_parser, write_csv
+from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from skfsi import InnerTube, fig1c_scene
 from skfsi.coupling import CouplingOptions, predict_threshold
@@ -93,7 +94,7 @@ def rigid(quick: bool) -> list[dict]:
             r = np.linspace(1e-6, 1 - 1e-6, 4001)
             x = depth + min(2.0, 0.5 * L)
             ux = bx.probes(np.vstack([np.full_like(r, x), r])) @ sol.u[ix]
-            q_in = np.trapezoid(np.where(r < xi, ux * r, 0.0), r) / np.trapezoid(ux * r, r)
+            q_in = trapezoid(np.where(r < xi, ux * r, 0.0), r) / trapezoid(ux * r, r)
             p = sol.basis_p.probes(np.array([[depth + 0.3, depth + 0.3], [0.0, 0.8]])) @ sol.p
             rows.append(
                 dict(

@@ -40,6 +40,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from ..checks import ConvergenceError
 from ..flow import FlowDomain
@@ -112,7 +113,7 @@ def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
     r = inner.Ri + (1.0 - inner.Ri) * (0.5 + 0.5 * np.cos(np.linspace(math.pi, 0.0, 41)))
     r = np.clip(r, inner.Ri + 1e-9, 1.0 - 1e-9)
     p = sol.basis_p.probes(np.vstack([np.full_like(r, x_s), r])) @ sol.p
-    sensor = float(np.trapezoid(p * r, r) / np.trapezoid(r, r))
+    sensor = float(trapezoid(p * r, r) / trapezoid(r, r))
     return _boundary_mean(sol, "inlet") - outlet, sensor - outlet
 
 
