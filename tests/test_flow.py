@@ -41,24 +41,40 @@ def test_poiseuille_is_reproduced_to_round_off():
     assert np.abs(sol.p - 4 * (tube.x_out - x)).max() < 1e-9 * 4 * length  # round-off
 
 
-def test_stokes_matrices_equal_scikit_fem_assembly():
-    from skfem import Basis, ElementTriP1, ElementTriP2, ElementVector, asm
+@pytest.mark.parametrize("degree", [2, 3, 4])
+def test_taylor_hood_matrices_equal_scikit_fem_assembly(degree):
+    from skfem import Basis, ElementVector, asm, bmat
 
-    from skfsi.flow.forms import INTORDER, divergence, stokes_matrices, viscous
+    from skfsi.flow.forms import divergence, viscous
+    from skfsi.flow.taylor_hood import HOOP_ORDER, TaylorHood, element_class
     from skfsi.mesh import GradedSpec, graded_mesh
 
     mesh = graded_mesh(obstacle_curve(0.6, math.radians(40)), GradedSpec(size=2.0)).mesh
-    bu = Basis(mesh, ElementVector(ElementTriP2()), intorder=INTORDER)
-    bp = bu.with_element(ElementTriP1())
-    A, B = stokes_matrices(bu, bp)
-    # the same sums of products in another order: equal to round-off (entries ~1, the
+    th = TaylorHood(mesh, degree)
+    bu = Basis(mesh, ElementVector(element_class(degree)()), intorder=HOOP_ORDER)
+    bp = bu.with_element(element_class(degree - 1)())
+    # scikit-fem's numbering: the vectors are scikit-fem fields
+    assert np.array_equal(bu.with_element(element_class(degree)()).element_dofs, th.scalar_dofs)
+    assert np.array_equal(bp.element_dofs, th.pressure_dofs)
+    B = asm(divergence, bu, bp)
+    ref = bmat([[asm(viscous, bu), -B.T], [-B, None]], "csr")
+    # the same sums of products in another order (and the polynomial parts integrated
+    # exactly rather than by the hoop term's rule): equal to round-off (entries ~1, the
     # hoop term 1/r ~1e4 next to the axis)
-    A_ref = asm(viscous, bu)
-    for fast, ref in ((A, A_ref), (B, asm(divergence, bu, bp))):
-        assert abs(fast - ref).max() <= 1e-12 * abs(ref).max()
-    # the velocity block's sparsity is scikit-fem's (which leaves out the uncoupled
-    # components): the LU's ordering and fill depend on it
-    assert A.nnz == (A_ref != 0).nnz
+    assert abs(th.matrix() - ref).max() <= 1e-12 * abs(ref).max()
+
+
+def test_degree_k_matrices_are_degree_k_plus_1_restricted():
+    # what the hierarchical estimate relies on: K_k = P^T K_(k+1) P to round-off
+    from skfsi.flow.taylor_hood import TaylorHood
+    from skfsi.mesh import GradedSpec, graded_mesh
+
+    mesh = graded_mesh(obstacle_curve(0.6, math.radians(40)), GradedSpec(size=2.0)).mesh
+    for k in (2, 3):
+        lo, hi = TaylorHood(mesh, k), TaylorHood(mesh, k + 1)
+        P = lo.prolongation(hi)
+        K = lo.matrix()
+        assert abs(P.T @ hi.matrix() @ P - K).max() <= 1e-12 * abs(K).max()
 
 
 def test_translating_disk_matches_van_dyke():
@@ -93,12 +109,13 @@ def test_wakiya_factor_is_only_leading_order():
 def test_reaction_and_traction_drag_agree():
     sol = drag(0.6)
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
-    ref = 16 * 0.6 * 5.40303  # validation/flow_convergence.py (graded meshes), +- 2e-6 relative
+    ref = 16 * 0.6 * 5.4030304  # validation/flow_convergence.py (P4-corrected), +- 1e-8
     # the consistent reaction converges faster than the traction integral at the rim
-    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 6.6e-5 measured
+    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 7.4e-5 measured
     assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
-    # the pressure integral alone misses the (small) viscous part of the axial force
-    assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
+    # on a flat disk the viscous traction is radial: the pressure integral is the axial
+    # force, up to the traction integral's error at the rim's singularity
+    assert sol.drag_pressure == pytest.approx(sol.drag, rel=1e-2)
 
 
 def test_traction_integrates_to_the_force():

@@ -12,14 +12,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from skfem import Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector, FacetBasis
+from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis
 
 from ..mesh import TubeMesh
-from .forms import INTORDER
 
 __all__ = ["FlowSolution", "OBSTACLE_FACES"]
 
 OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
+#: Gauss order of the traction integrals along the faces (P3 gradients times r, and more).
+HOOP_FACET = 6
 
 
 @dataclass(eq=False)
@@ -33,16 +34,12 @@ class FlowSolution:
     ----------
     tube : TubeMesh
     u : (n_u,) array
-        Velocity dofs (P2, components interleaved by scikit-fem).
+        Velocity dofs (P_k, components interleaved as scikit-fem numbers them).
     p : (n_p,) array
-        Pressure at the mesh vertices (P1).
+        Pressure dofs (P_(k-1)): the vertex values first (:attr:`p_vertices`).
     drag : float
         Axial force on the obstacle / (mu Umax Rc), from the variationally consistent
         reaction (the weak-form residual on the obstacle's velocity dofs).
-    drag_traction : float
-        The same force by integrating the traction (pressure and viscous) over both faces.
-    drag_pressure : float
-        The pressure part of ``drag_traction`` alone.
     dofs : int
     seconds : dict
         Wall time of the stages, s.
@@ -52,40 +49,130 @@ class FlowSolution:
     force : (2, m) array
         The fluid's force on the obstacle at ``nodes``, per radian: the consistent
         reaction, pressure and viscous traction together.
-    force_pressure : (2, m) array
-        Its pressure part, ``int p n phi_j r dl`` on each face, per radian.
+    degree : int
+        Velocity degree k of the Taylor-Hood pair P_k-P_(k-1).
     """
 
     tube: TubeMesh
     u: np.ndarray
     p: np.ndarray
     drag: float
-    drag_traction: float
-    drag_pressure: float
     dofs: int
     seconds: dict
     nodes: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
     force: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
-    force_pressure: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
+    degree: int = 2
     _basis: Basis | None = field(default=None, repr=False)
     _lu: object = field(default=None, repr=False)  # factors for the next shape's solve
+    _system: object = field(default=None, repr=False)  # dof maps of the solve
+    _cache: dict = field(default_factory=dict, repr=False)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_basis"] = None
         state["_lu"] = None
+        state["_system"] = None
+        state["_cache"] = {k: v for k, v in self._cache.items() if k != "adjoint"}
         return state
 
     @property
     def basis_u(self) -> Basis:
-        """The P2 velocity basis (rebuilt after unpickling)."""
+        """The velocity basis, vector P_k (rebuilt after unpickling)."""
         if self._basis is None:
-            self._basis = Basis(self.tube.mesh, ElementVector(ElementTriP2()), intorder=INTORDER)
+            from .taylor_hood import HOOP_ORDER, element_class
+
+            self._basis = Basis(
+                self.tube.mesh, ElementVector(element_class(self.degree)()), intorder=HOOP_ORDER
+            )
         return self._basis
 
     @property
     def basis_p(self) -> Basis:
-        return self.basis_u.with_element(ElementTriP1())
+        from .taylor_hood import element_class
+
+        return self.basis_u.with_element(element_class(self.degree - 1)())
+
+    @property
+    def p_vertices(self) -> np.ndarray:
+        """The pressure at the mesh's vertices (its first dofs, whatever the degree)."""
+        return self.p[: self.tube.mesh.p.shape[1]]
+
+    @property
+    def drag_traction(self) -> float:
+        """The drag by integrating the traction (pressure and viscous) over both faces
+        (computed when first asked for)."""
+        return self._traction()[0]
+
+    @property
+    def drag_pressure(self) -> float:
+        """The pressure part of :attr:`drag_traction` alone."""
+        return self._traction()[1]
+
+    def _traction(self) -> tuple[float, float]:
+        if "traction" not in self._cache:
+            has = all(f in self.tube.mesh.boundaries for f in OBSTACLE_FACES)
+            self._cache["traction"] = self.force_by_traction() if has else (0.0, 0.0)
+        return self._cache["traction"]
+
+    @property
+    def force_pressure(self) -> np.ndarray:
+        """The pressure part of :attr:`force`, ``int p n phi_j r dl`` on each face at
+        ``nodes``, per radian (computed when first asked for)."""
+        if "force_pressure" not in self._cache:
+            self._cache["force_pressure"] = self._pressure_forces()
+        return self._cache["force_pressure"]
+
+    def _pressure_forces(self) -> np.ndarray:
+        from skfem import LinearForm
+
+        @LinearForm
+        def load(v, w):
+            return w["ph"] * (w.n[0] * v[0] + w.n[1] * v[1]) * w.x[1]
+
+        mesh = self.tube.mesh
+        b = self.basis_u
+        total = np.zeros(b.N)
+        for face in OBSTACLE_FACES:
+            fb = FacetBasis(mesh, b.elem, facets=mesh.boundaries[face], intorder=HOOP_FACET)
+            ph = fb.with_element(self.basis_p.elem).interpolate(self.p)
+            total += load.assemble(fb, ph=ph)
+        # the nodes are the obstacle's scalar dofs in ascending order (the solver's);
+        # a dof on both faces (the rim) gets both faces' pressure integrals
+        s = np.unique(np.concatenate([b.get_dofs(f).all(["u^1"]) for f in OBSTACLE_FACES])) // 2
+        return np.vstack([total[2 * s], total[2 * s + 1]])
+
+    def adjoint(self) -> np.ndarray:
+        """The adjoint of the drag: Stokes flow with the obstacle at unit axial speed.
+
+        The velocity is 1 in x on both faces of the obstacle and prescribed as the
+        primal's elsewhere (zero: the inlet, the walls, the axis's u_r); the outlet is
+        natural. The same symmetric operator as the primal, so one more back-substitution
+        with its factors. Returns the full dof vector (velocity, then pressure); the drag
+        is ``-2 pi z^T K x``.
+        """
+        if "adjoint" not in self._cache:
+            sys = self._system
+            if sys is None:  # unpickled: rebuild the dof maps
+                from .solver import StokesSystem, _default_walls
+
+                sys = self._system = StokesSystem(
+                    self.tube.mesh, _default_walls(self.tube.mesh), degree=self.degree
+                )
+            th, pattern = sys.th, sys.pattern
+            values = th.values(self.tube.mesh.p)
+            z = sys.adjoint_values()
+            rhs = pattern.lift(values, z)
+            if self._lu is not None and self._lu.shape[0] == pattern.n:
+                zf = self._lu.solve(rhs)
+                Kff = pattern.matrix(values)
+                zf += self._lu.solve(rhs - Kff @ zf)  # as the primal: one refinement step
+            else:
+                from .solver import _direct_solve
+
+                zf, self._lu = _direct_solve(pattern.matrix(values), rhs)
+            z[pattern.free] = zf
+            self._cache["adjoint"] = z
+        return self._cache["adjoint"]
 
     @property
     def R_p(self) -> float:
@@ -110,7 +197,7 @@ class FlowSolution:
         return self.drag - 2.0 * math.pi * float(self.force_pressure[0].sum())
 
     def as_dict(self) -> dict[str, float | int]:
-        """The scalar results (dimensionless), for JSON."""
+        """The scalar results (dimensionless), for JSON (the traction integrals included)."""
         return {
             "drag": self.drag,
             "drag_traction": self.drag_traction,
@@ -124,7 +211,9 @@ class FlowSolution:
         """Mean inlet pressure minus mean outlet pressure (area-weighted), / (mu Umax / Rc)."""
         out = []
         for name in ("inlet", "outlet"):
-            fb = FacetBasis(self.tube.mesh, ElementTriP1(), facets=self.tube.mesh.boundaries[name])
+            fb = FacetBasis(
+                self.tube.mesh, self.basis_p.elem, facets=self.tube.mesh.boundaries[name]
+            )
             ph = fb.interpolate(self.p)
             r = np.asarray(fb.global_coordinates())[1]
             out.append(float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx)))
@@ -166,10 +255,10 @@ class FlowSolution:
     def _face_traction(self, face: str):
         """``(facet basis, t_p, t_v)`` on the quadrature points of one face, (2, nel, nqp)."""
         facets = self.tube.mesh.boundaries[face]
-        fb = FacetBasis(self.tube.mesh, self.basis_u.elem, facets=facets, intorder=4)
+        fb = FacetBasis(self.tube.mesh, self.basis_u.elem, facets=facets, intorder=HOOP_FACET)
         n = fb.normals  # outward from the fluid, i.e. into the obstacle
         G = fb.interpolate(self.u).grad  # G[i, j] = d u_i / d x_j
-        ph = np.asarray(fb.with_element(ElementTriP1()).interpolate(self.p))
+        ph = np.asarray(fb.with_element(self.basis_p.elem).interpolate(self.p))
         # force on the obstacle = -(sigma . n_fluid) = p n - (grad u + grad u^T) n
         t_p = ph[None] * n
         t_v = -np.einsum("ij...,j...->i...", G + np.swapaxes(G, 0, 1), n)
@@ -195,7 +284,7 @@ class FlowSolution:
         for face in OBSTACLE_FACES:
             fb = FacetBasis(
                 self.tube.mesh,
-                ElementTriP1(),
+                self.basis_p.elem,
                 facets=self.tube.mesh.boundaries[face],
                 intorder=intorder,
             )

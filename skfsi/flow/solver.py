@@ -1,12 +1,18 @@
 """Solvers of the axisymmetric Stokes system on a :class:`~skfsi.mesh.TubeMesh`.
 
 :func:`solve_stokes` solves one mesh. :class:`StokesSolver` serves a coupling loop that
-moves the obstacle (same topology, new node positions): it keeps the Dirichlet sets and
-the previous factorisation, which refines the solve of the next shape iteratively.
+moves the obstacle (same topology, new node positions): it keeps the dof maps, the
+sparsity of the reduced system and the previous factorisation, which refines the solve of
+the next shape iteratively.
 
 Boundary conditions: Poiseuille inflow ``u = (1 - r^2, 0)`` at the inlet, no slip on
 the wall, on both faces of the obstacle and on the inner tube, ``u_r = 0`` on the axis,
 the natural condition at the outlet (which sets the pressure level there).
+
+The elements are Taylor-Hood P_k-P_(k-1), ``degree`` k = 2 (the default) or 3, assembled
+by :mod:`skfsi.flow.taylor_hood`; the factors of the direct solve are kept with the
+solution, so that the adjoint of the drag (:meth:`FlowSolution.adjoint`, the obstacle
+moving at unit axial speed) costs one more back-substitution.
 """
 
 from __future__ import annotations
@@ -18,23 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
-from skfem import (
-    Basis,
-    ElementTriP1,
-    ElementTriP2,
-    ElementVector,
-    FacetBasis,
-    LinearForm,
-    asm,
-    bmat,
-)
 
 from ..checks import ConvergenceError
 from ..mesh import TubeMesh
-from .forms import INTORDER, convection, pressure_mass, stokes_matrices
 from .solution import OBSTACLE_FACES, FlowSolution
+from .taylor_hood import DEGREES, StokesPattern, TaylorHood
 
-__all__ = ["KrylovReport", "StokesSolver", "solve_stokes", "TRUE_RESIDUAL"]
+__all__ = ["KrylovReport", "StokesSolver", "StokesSystem", "solve_stokes", "TRUE_RESIDUAL"]
 
 #: Largest true relative residual accepted from MINRES.
 TRUE_RESIDUAL = 1e-4
@@ -49,30 +45,70 @@ class KrylovReport:
     seconds_setup: float
 
 
-def _dirichlet(
-    basis_u: Basis, walls: tuple[str, ...], translating: bool
-) -> tuple[np.ndarray, np.ndarray]:
-    """Prescribed velocity dofs and their values.
+class StokesSystem:
+    """What the Stokes solves of one mesh topology share: dof maps and prescribed dofs.
 
-    ``translating``: instead of Poiseuille inflow past a fixed obstacle, the obstacle
-    moves at unit speed along the axis through fluid at rest (inlet and outlet
-    closed), Van Dyke's problem.
+    Parameters
+    ----------
+    mesh : skfem.MeshTri
+        The topology (node positions may change between solves, connectivity not).
+    walls : tuple of str
+        No-slip boundaries besides the inlet.
+    translating : bool
+        The obstacle moves at unit axial speed through fluid at rest in a tube closed at
+        both ends (Van Dyke's problem), instead of Poiseuille flow past it.
+    degree : int
+        Velocity degree of the Taylor-Hood pair (2 or 3).
     """
-    inlet = basis_u.get_dofs("inlet").all()
-    noslip = np.concatenate([basis_u.get_dofs(name).all() for name in walls])
-    axis_r = basis_u.get_dofs("axis").all(["u^2"])
-    ends = [inlet]
-    if translating:
-        ends.append(basis_u.get_dofs("outlet").all())
-    dofs = np.unique(np.concatenate([*ends, noslip, axis_r]))
-    values = np.zeros(basis_u.N)
-    if translating:
-        for face in OBSTACLE_FACES:
-            values[basis_u.get_dofs(face).all(["u^1"])] = 1.0
-    else:
-        ix = basis_u.get_dofs("inlet").all(["u^1"])
-        values[ix] = 1.0 - basis_u.doflocs[1, ix] ** 2
-    return dofs, values
+
+    def __init__(
+        self, mesh, walls: tuple[str, ...], translating: bool = False, degree: int = 2
+    ) -> None:
+        if degree not in DEGREES:
+            raise ValueError(f"degree = {degree} is not one of {DEGREES}")
+        self.walls = tuple(walls)
+        self.translating = translating
+        self.th = th = TaylorHood(mesh, degree)
+        b = mesh.boundaries
+        faces = [f for f in OBSTACLE_FACES if f in b]
+        obstacle = (
+            th.facet_scalar_dofs(np.concatenate([b[f] for f in faces]))
+            if faces
+            else np.zeros(0, dtype=np.int64)
+        )
+        self.obstacle = obstacle  # scalar velocity dofs on both faces (the rim once)
+        inlet = th.facet_scalar_dofs(b["inlet"])
+        self.inlet_x = 2 * inlet
+        ends = [th.boundary_dofs("inlet")]
+        if translating:
+            ends.append(th.boundary_dofs("outlet"))
+        noslip = [th.boundary_dofs(name) for name in self.walls]
+        axis_r = th.boundary_dofs("axis", components=(1,))
+        self.pattern = StokesPattern(th, np.concatenate([*ends, *noslip, axis_r]))
+
+    @property
+    def free(self) -> np.ndarray:
+        return self.pattern.free
+
+    @property
+    def prescribed(self) -> np.ndarray:
+        return self.pattern.prescribed
+
+    def boundary_values(self, p: np.ndarray) -> np.ndarray:
+        """The full vector with the prescribed values (zero elsewhere) for nodes ``p``."""
+        x = np.zeros(self.th.N)
+        if self.translating:
+            x[2 * self.obstacle] = 1.0
+        else:
+            r = self.th.scalar_doflocs(self.inlet_x // 2, p=p)[1]
+            x[self.inlet_x] = 1.0 - r**2
+        return x
+
+    def adjoint_values(self) -> np.ndarray:
+        """The adjoint's prescribed values: unit axial velocity on the obstacle."""
+        z = np.zeros(self.th.N)
+        z[2 * self.obstacle] = 1.0
+        return z
 
 
 def _iterative_solve(
@@ -117,12 +153,17 @@ def _iterative_solve(
     return x, report
 
 
+#: SuperLU in symmetric mode (minimum degree on K + K^T, diagonal pivots) fills in about
+#: half as much as the default COLAMD ordering and is twice as fast here; if it meets a
+#: bad pivot, the general ordering with partial pivoting takes over.
+_LU_OPTIONS = (
+    dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)),
+    dict(permc_spec="COLAMD"),
+)
+
+
 def _direct_solve(K, b: np.ndarray, previous_lu=None):
     """Sparse LU of the symmetric saddle-point system, with one step of refinement.
-
-    SuperLU in symmetric mode (minimum degree on K + K^T, diagonal pivots) fills in
-    about half as much as the default COLAMD ordering and is twice as fast here; if it
-    meets a bad pivot, the general ordering with partial pivoting takes over.
 
     ``previous_lu``, the factors of a nearby system on the same topology (the shape
     before a :meth:`~skfsi.mesh.TubeMesh.move_obstacle`), is tried first by iterative
@@ -134,10 +175,7 @@ def _direct_solve(K, b: np.ndarray, previous_lu=None):
         x = _reuse(K, b, previous_lu, tol)
         if x is not None:
             return x, previous_lu
-    for opts in (
-        dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True)),
-        dict(permc_spec="COLAMD"),
-    ):
+    for opts in _LU_OPTIONS:
         try:
             lu = splu(K, **opts)
         except RuntimeError:
@@ -176,45 +214,13 @@ def _reuse(K, b: np.ndarray, lu, tol: float) -> np.ndarray | None:
     return None
 
 
-@LinearForm
-def _pressure_load(v, w):
-    # p n . v r on a face: the pressure part of the force on the obstacle's nodes
-    return w["ph"] * (w.n[0] * v[0] + w.n[1] * v[1]) * w.x[1]
-
-
-def _obstacle_forces(basis_u: Basis, mesh, res: np.ndarray, p: np.ndarray):
-    """Nodal forces of the fluid on the obstacle, per radian: reaction and pressure part.
-
-    Returns ``(nodes, force, force_pressure)``, each (2, m), over the velocity nodes of
-    both faces; the rim vertex, shared by the faces, appears once.
-    """
-    dx, dr, fp_x, fp_r = [], [], [], []
-    for face in OBSTACLE_FACES:
-        ix = basis_u.get_dofs(face).all(["u^1"])
-        ir = basis_u.get_dofs(face).all(["u^2"])
-        fb = FacetBasis(mesh, basis_u.elem, facets=mesh.boundaries[face], intorder=INTORDER)
-        fp = _pressure_load.assemble(fb, ph=fb.with_element(ElementTriP1()).interpolate(p))
-        dx.append(ix)
-        dr.append(ir)
-        fp_x.append(fp[ix])
-        fp_r.append(fp[ir])
-    dx, dr, fp_x, fp_r = (np.concatenate(a) for a in (dx, dr, fp_x, fp_r))
-    # a dof listed by both faces (the shared rim vertex) has one reaction but two
-    # pressure integrals, one from each face: sum those, keep the dof once
-    _, first, inverse = np.unique(dx, return_index=True, return_inverse=True)
-    px = np.bincount(inverse, fp_x)
-    pr = np.bincount(inverse, fp_r)
-    ix, ir = dx[first], dr[first]
-    nodes = basis_u.doflocs[:, ix]
-    return nodes, np.vstack([-res[ix], -res[ir]]), np.vstack([px, pr])
-
-
 class StokesSolver:
     """Stokes solves on one mesh topology, for a loop that moves the obstacle.
 
-    Keeps what does not change when only node positions do: the Dirichlet sets, and the
-    last LU factors, which serve the next shape by iterative refinement (a few steps
-    instead of a factorisation; a fresh LU when they do not suffice).
+    Keeps what does not change when only node positions do: the dof maps and the
+    sparsity of the reduced system (:class:`StokesSystem`), and the last LU factors,
+    which serve the next shape by iterative refinement (a few steps instead of a
+    factorisation; a fresh LU when they do not suffice).
 
     Parameters
     ----------
@@ -223,18 +229,19 @@ class StokesSolver:
     walls : tuple of str, optional
         No-slip boundaries besides the inlet (default: the tube wall, both obstacle
         faces and, if the mesh has one, the inner tube).
+    degree : int
+        Velocity degree of the Taylor-Hood elements (2 or 3).
     """
 
-    def __init__(self, tube: TubeMesh, walls: tuple[str, ...] | None = None) -> None:
+    def __init__(
+        self, tube: TubeMesh, walls: tuple[str, ...] | None = None, degree: int = 2
+    ) -> None:
         mesh = tube.mesh
-        if walls is None:
-            walls = tuple(
-                n for n in ("wall", *OBSTACLE_FACES, "inner_tube") if n in mesh.boundaries
-            )
-        self.walls = walls
+        self.walls = _default_walls(mesh) if walls is None else walls
+        self.degree = degree
         self.tube = tube
         self._lu = None
-        self._D = None
+        self._system: StokesSystem | None = None
         self.factorisations = 0
         self.solves = 0
 
@@ -245,14 +252,22 @@ class StokesSolver:
                 tube.mesh.t, self.tube.mesh.t
             ):
                 self._lu = None  # a remeshed shape: nothing to reuse
-                self._D = None
+                self._system = None
             self.tube = tube
-        sol = solve_stokes(self.tube, self.walls, _lu=self._lu, _dirichlet_cache=self)
+        if self._system is None:
+            self._system = StokesSystem(self.tube.mesh, self.walls, degree=self.degree)
+        sol = solve_stokes(
+            self.tube, self.walls, degree=self.degree, _lu=self._lu, _system=self._system
+        )
         if sol._lu is not self._lu:
             self.factorisations += 1
         self._lu = sol._lu
         self.solves += 1
         return sol
+
+
+def _default_walls(mesh) -> tuple[str, ...]:
+    return tuple(n for n in ("wall", *OBSTACLE_FACES, "inner_tube") if n in mesh.boundaries)
 
 
 def solve_stokes(
@@ -266,9 +281,10 @@ def solve_stokes(
     krylov_tol: float = 1e-10,
     initial: FlowSolution | None = None,
     *,
-    _lu=None,
-    _dirichlet_cache: StokesSolver | None = None,
+    degree: int = 2,
     forces: bool = True,
+    _lu=None,
+    _system: StokesSystem | None = None,
 ) -> FlowSolution:
     """Solve Stokes flow on ``tube`` (dimensionless, see :mod:`skfsi.flow.forms`).
 
@@ -288,9 +304,12 @@ def solve_stokes(
     residual are reported in ``seconds["krylov"]``. ``initial``: a solution on the same
     topology (e.g. before :meth:`~skfsi.mesh.TubeMesh.move_obstacle`): MINRES starts
     from it, and the direct solver reuses its LU factors (iterative refinement)
-    (for repeated solves, :class:`StokesSolver` does this bookkeeping). ``forces = False``
-    computes the drag only, without the obstacle's nodal forces and traction integrals
-    (a third of a small solve's time: the coarse solve of an error estimate).
+    (for repeated solves, :class:`StokesSolver` does this bookkeeping).
+
+    ``degree``: velocity degree of the Taylor-Hood elements, 2 (P2-P1, the default) or 3
+    (P3-P2). ``forces = False`` leaves out the obstacle's nodal forces (the drag, the
+    consistent reaction, is always computed); the traction integrals
+    (:attr:`FlowSolution.drag_traction`) are computed when first asked for.
     """
     if solver not in ("direct", "iterative"):
         raise ValueError(f"solver = {solver!r} is not one of ('direct', 'iterative')")
@@ -300,57 +319,64 @@ def solve_stokes(
     t0 = time.perf_counter()
     mesh = tube.mesh
     if walls is None:
-        walls = tuple(n for n in ("wall", *OBSTACLE_FACES, "inner_tube") if n in mesh.boundaries)
-    eu = ElementVector(ElementTriP2())
-    basis_u = Basis(mesh, eu, intorder=INTORDER)
-    basis_p = basis_u.with_element(ElementTriP1())
-    A, B = stokes_matrices(basis_u, basis_p)
-    K = bmat([[A, -B.T], [-B, None]], "csc")
+        walls = _default_walls(mesh)
+    system = _system
+    if (
+        system is None
+        or system.translating != translating
+        or system.walls != tuple(walls)
+        or system.th.degree != degree
+    ):
+        system = StokesSystem(mesh, walls, translating, degree)
+    th, pattern = system.th, system.pattern
+    values = th.values(mesh.p)
+    Kff = pattern.matrix(values)
+    x = system.boundary_values(mesh.p)
+    rhs = pattern.lift(values, x)
     times["assemble"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    nu_, np_ = basis_u.N, basis_p.N
-    cache = _dirichlet_cache
-    if cache is not None and cache._D is not None and not translating:
-        # same topology, same dof sets; the inlet profile follows the moved inlet nodes
-        D, inlet_x, free = cache._D
-        values = np.zeros(nu_)
-        values[inlet_x] = 1.0 - basis_u.doflocs[1, inlet_x] ** 2
-    else:
-        D, values = _dirichlet(basis_u, walls, translating)
-        free = np.setdiff1d(np.arange(nu_ + np_), D)
-        if cache is not None and not translating:
-            cache._D = (D, basis_u.get_dofs("inlet").all(["u^1"]), free)
-    x = np.zeros(nu_ + np_)
-    x[:nu_] = values
-    rhs = -K[free][:, D] @ x[D]
+    free = pattern.free
     krylov = None
     lu = None
     if solver == "direct":
         prev = _lu
         if prev is None and initial is not None and reynolds == 0:
             prev = initial._lu
-        x[free], lu = _direct_solve(K[free][:, free].tocsc(), rhs, prev)
+        x[free], lu = _direct_solve(Kff, rhs, prev)
     else:
-        Mp = asm(pressure_mass, basis_p)
-        free_u = free[free < nu_]
-        Kf = K[free][:, free].tocsr()
+        from skfem import asm
+
+        from .forms import pressure_mass
+
+        basis_u = _basis(mesh, degree)
+        Mp = asm(pressure_mass, basis_u.with_element(_pressure_element(degree)))
+        n_free_u = int(np.count_nonzero(free < th.n_u))
         x0 = None if initial is None else np.concatenate([initial.u, initial.p])[free]
-        x[free], krylov = _iterative_solve(Kf, rhs, free_u.size, Mp, x0, krylov_tol, 5000)
+        x[free], krylov = _iterative_solve(Kff.tocsr(), rhs, n_free_u, Mp, x0, krylov_tol, 5000)
     history: list[float] = []
-    for _ in range(max_iter if reynolds > 0 else 0):
-        C = asm(convection, basis_u, b=basis_u.interpolate(x[:nu_]))
-        Kc = K + sp.block_diag([0.5 * reynolds * C, sp.csr_matrix((np_, np_))], "csc")
-        x_new = x.copy()
-        x_new[free] = _direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])[0]
-        change = float(np.linalg.norm(x_new[:nu_] - x[:nu_]) / np.linalg.norm(x_new[:nu_]))
-        history.append(change)
-        x = x_new
-        if change < tol:
-            K = Kc  # the reaction below is the residual of the Navier-Stokes form
-            break
-    else:
-        if reynolds > 0:
+    residual_K = None  # a Navier-Stokes matrix whose residual gives the reaction
+    if reynolds > 0:
+        from skfem import asm
+
+        from .forms import convection
+
+        K = th.matrix(mesh.p).tocsr()
+        basis_u = _basis(mesh, degree)
+        D = pattern.prescribed
+        n_u, n_p = th.n_u, th.n_pressure
+        for _ in range(max_iter):
+            C = asm(convection, basis_u, b=basis_u.interpolate(x[:n_u]))
+            Kc = (K + sp.block_diag([0.5 * reynolds * C, sp.csr_matrix((n_p, n_p))])).tocsr()
+            x_new = x.copy()
+            x_new[free] = _direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])[0]
+            change = float(np.linalg.norm(x_new[:n_u] - x[:n_u]) / np.linalg.norm(x_new[:n_u]))
+            history.append(change)
+            x = x_new
+            if change < tol:
+                residual_K = Kc  # the reaction below is the residual of the Navier-Stokes form
+                break
+        else:
             raise ConvergenceError(
                 f"Picard iterations at Re = {reynolds:g}",
                 f"no convergence in {max_iter} iterations",
@@ -364,31 +390,39 @@ def solve_stokes(
     t0 = time.perf_counter()
     # consistent reaction: the residual of the momentum equation on the obstacle's
     # velocity dofs is minus the force of the fluid on the obstacle
-    res = K @ x
-    obstacle = [f for f in OBSTACLE_FACES if f in mesh.boundaries]
-    nodes = force = force_p = np.zeros((2, 0))
-    drag = 0.0
-    if obstacle:
-        obst = np.unique(np.concatenate([basis_u.get_dofs(f).all(["u^1"]) for f in obstacle]))
-        drag = -2.0 * math.pi * float(res[obst].sum())
-    if obstacle and forces:
-        nodes, force, force_p = _obstacle_forces(basis_u, mesh, res[:nu_], x[nu_:])
+    res = pattern.residual(values, x) if residual_K is None else residual_K @ x
+    s = system.obstacle
+    drag = -2.0 * math.pi * float(res[2 * s].sum()) if s.size else 0.0
+    nodes = force = np.zeros((2, 0))
+    if s.size and forces:
+        nodes = th.scalar_doflocs(s, p=mesh.p)
+        force = -np.vstack([res[2 * s], res[2 * s + 1]])
     sol = FlowSolution(
         tube,
-        x[:nu_],
-        x[nu_:],
+        x[: th.n_u],
+        x[th.n_u :],
         drag,
-        0.0,
-        0.0,
-        int(nu_ + np_),
+        int(th.N),
         times,
         nodes,
         force,
-        force_p,
-        _basis=basis_u,
-        _lu=lu,
+        degree=degree,
+        _lu=lu if reynolds == 0 else None,
+        _system=system,
     )
-    if obstacle and forces:
-        sol.drag_traction, sol.drag_pressure = sol.force_by_traction()
     times["post"] = time.perf_counter() - t0
     return sol
+
+
+def _pressure_element(degree: int):
+    from .taylor_hood import element_class
+
+    return element_class(degree - 1)()
+
+
+def _basis(mesh, degree: int):
+    from skfem import Basis, ElementVector
+
+    from .taylor_hood import HOOP_ORDER, element_class
+
+    return Basis(mesh, ElementVector(element_class(degree)()), intorder=HOOP_ORDER)

@@ -72,8 +72,11 @@ MAX_ANGLE_DEG = 130.0
 #: Delaunay triangulation (DistMesh's ``ttol``): the steps move points by 0.4 h at
 #: first, 0.1 h after eight steps, so about every other step retriangulates.
 RETRIANGULATE = 0.2
-#: Smallest element size (Rc), the limit of qhull's precision on this domain.
-H_FLOOR = 1e-6
+#: Radius of the innermost ring at a singular point for ``size = 1`` (``GradedSpec.tip``).
+TIP = 1e-6
+#: Range of ``GradedSpec.tip`` (Rc): below 1e-12 the ring's nodes lose digits against
+#: their coordinates ~1; above 1e-3 the tip's element would cost more than 1e-3 of Gamma.
+TIP_MIN, TIP_MAX = 1e-12, 1e-3
 #: Two points of a meridian are "different parts" of it (a rim curled back onto the
 #: cap) when the arclength between them exceeds this many times their distance: a
 #: smooth arc's chord is >= 2/pi of its length up to a half turn, so only a curve that
@@ -87,23 +90,28 @@ RETURN_RATIO = 3.0
 class GradedSpec:
     """Size field of :func:`graded_mesh`, lengths in units of the tube radius Rc.
 
-    ``h = size * min(c (d + d0)^a, h_far, kappa (d_slit + d_wall))``, ``d`` the distance
-    to the nearest rim or lip, ``d0`` such that the slope at the tip is ``growth``.
+    ``h = size * min(c d^a, h_far, kappa (d_slit + d_wall))``, ``d`` the distance to the
+    nearest rim or lip, and at most ``(1 - sigma) d`` near it; there the elements are the
+    rings of a :mod:`~skfsi.mesh.rosette` down to the radius ``tip``.
 
     Attributes
     ----------
     size : float
         The global factor ``f``: all sizes scale with it (halve it to refine).
     grading : float
-        Exponent ``a`` of the grading towards the singular points; ``a > 3/4`` keeps
-        the P2 rate at the rim's d^(1/2) velocity singularity.
+        Exponent ``a`` in (0, 1] of the grading towards the singular points: ``a > 3/4``
+        keeps the P2 rate at the rim's d^(1/2) velocity singularity (``1 - 1/(2k)`` for
+        P_k), ``a = 1`` grades geometrically all the way out.
     c : float
         Size at unit distance from the rim (for ``size = 1``).
+    sigma : float
+        Ratio of consecutive rings where the geometric bound ``(1 - sigma) d`` decides the
+        size (hp methods use 0.15-0.2; below ~0.45 the rings' triangles fall below 20 deg).
+    tip : float or None
+        Radius of the innermost ring (Rc); None: ``TIP * size^5``, below the error of the
+        rest of the mesh (the singular point's own element costs an error ~ its size).
     growth : float
-        Largest gradient of the size field (near the tip, where ``h = h_tip + g d``).
-        A steeper one makes the tip smaller at the same ``size`` (0.64: the delta = 0.6
-        disk to 1e-5 at 4.5k dofs for f = 1.41), but the error then changes sign and
-        stalls at +3e-5 for f = 1.2 ... 0.84 on every validation case: not convergent.
+        Largest gradient of the size field away from curved faces and narrow gaps.
     feature : float
         ``kappa``: elements across a gap between the slit and the wall ~ 1/kappa.
     h_far : float
@@ -120,6 +128,8 @@ class GradedSpec:
     size: float = 1.0
     grading: float = 0.85
     c: float = 0.15
+    sigma: float = 0.5
+    tip: float | None = None
     growth: float = 0.45
     feature: float = 0.25
     h_far: float = 0.3
@@ -131,23 +141,31 @@ class GradedSpec:
     def __post_init__(self) -> None:
         for name in ("size", "c", "growth", "feature", "h_far", "curvature", "L_in", "L_out"):
             positive(name, getattr(self, name))
-        if not 0.0 < self.grading < 1.0:
-            raise ValueError(f"grading = {self.grading} is outside the allowed range (0, 1)")
+        if not 0.0 < self.grading <= 1.0:
+            raise ValueError(f"grading = {self.grading} is outside the allowed range (0, 1]")
+        if not 0.0 < self.sigma < 1.0:
+            raise ValueError(f"sigma = {self.sigma} is outside the allowed range (0, 1)")
+        if self.tip is not None and not TIP_MIN <= self.tip <= TIP_MAX:
+            raise ValueError(
+                f"tip = {self.tip} is outside the allowed range [{TIP_MIN:g}, {TIP_MAX:g}]"
+            )
 
     def refined(self, factor: float = 2.0) -> GradedSpec:
-        """All element sizes divided by ``factor``."""
-        return replace(self, size=self.size / factor)
-
-    @property
-    def d_tip(self) -> float:
-        """Shift ``d0`` of ``h = f c (d + d0)^a``: its slope at the tip is ``growth``."""
-        a = self.grading
-        return (a * self.size * self.c / self.growth) ** (1.0 / (1.0 - a))
+        """All element sizes divided by ``factor`` (an explicit ``tip`` too)."""
+        tip = None if self.tip is None else max(self.tip / factor**5, TIP_MIN)
+        return replace(self, size=self.size / factor, tip=tip)
 
     @property
     def h_tip(self) -> float:
-        """Element size at a singular point, ``f c d0^a`` (~ f^(1/(1-a))), >= H_FLOOR."""
-        return max(self.size * self.c * self.d_tip**self.grading, H_FLOOR)
+        """Radius of the innermost ring around a singular point (Rc)."""
+        if self.tip is not None:
+            return self.tip
+        return float(np.clip(TIP * self.size**5, TIP_MIN, TIP_MAX))
+
+    def radial(self, d: np.ndarray) -> np.ndarray:
+        """The size field's part graded towards a singular point, at distances ``d``."""
+        d = np.asarray(d, dtype=float)
+        return self.size * np.minimum(self.c * d**self.grading, (1.0 - self.sigma) * d / self.size)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -332,16 +350,18 @@ class _Geometry:
                 )
             else:
                 slits.append(_Slit(pts, ["obstacle"] * (len(pts) - 1), False, True))
-            singular.append(curve.rim)
+            # (slit, vertex): the rim, free or the joint of the sealed valve
+            singular.append((0, len(pts) - 1))
         if inner is not None:
             xs.append(inner.x_start)
             if not self.sealed:
                 # free at its lip, ending on the outlet
                 tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
                 slits.append(_Slit(tube, ["inner_tube"], True, False))
-                singular.append(tube[0])
+                singular.append((len(slits) - 1, 0))
         self.slits = slits
-        self.singular = np.array(singular).reshape(-1, 2)
+        self.singular_at = singular
+        self.singular = np.array([slits[k].points[j] for k, j in singular]).reshape(-1, 2)
         self.x_in = min(xs) - spec.L_in
         # the inner tube reaches the outlet: inner tube and annulus discharge there
         self.x_out = inner.x_end if inner is not None else max(xs) + spec.L_out
@@ -362,6 +382,86 @@ class _Geometry:
             ],
             default=0.0,
         )
+        self._floor = np.zeros(len(self.singular))  # no rosette yet: the field's own
+        self.rosettes = [self._rosette(i) for i in range(len(self.singular))]
+        # outside the rosettes the radial part is evaluated at d >= the rosette's radius
+        self._floor = np.array([r.radius for r in self.rosettes])
+
+    def inside_rings(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Triangles ``t`` of the points ``p`` that lie inside a rosette's outer ring (their
+        vertices are its points: :attr:`ring_points`), (n,) bool."""
+        out = np.zeros(len(t), dtype=bool)
+        ids = getattr(self, "ring_points", None)
+        if ids is None or not len(ids):
+            return out
+        on = np.zeros(len(p), dtype=bool)
+        on[ids[ids < len(p)]] = True
+        cand = on[t].all(axis=1)
+        if cand.any():
+            centre = p[t[cand]].mean(axis=1)
+            near = np.zeros(cand.sum(), dtype=bool)
+            for r in self.rosettes:
+                near |= np.hypot(*(centre - r.tip).T) < r.radius
+            out[np.flatnonzero(cand)[near]] = True
+        return out
+
+    def arms(self, i: int) -> list[np.ndarray]:
+        """The slits through singular point ``i``, as polylines from it outwards."""
+        k, j = self.singular_at[i]
+        pts = self.slits[k].points
+        out = []
+        if j > 0:
+            out.append(pts[j::-1])
+        if j < len(pts) - 1:
+            out.append(pts[j:])
+        return out
+
+    def _rosette(self, i: int):
+        """The rosette of singular point ``i`` (:mod:`~skfsi.mesh.rosette`).
+
+        Its radius: at most half the distance to any other boundary (the wall, the axis,
+        the tube's ends, the other slits, a part of its own slit that comes back to it)
+        and 0.4 of that to another singular point, and no larger than where the size
+        field's radial part still decides the size all around the ring.
+        """
+        from .rosette import rosette
+
+        tip = self.singular[i]
+        spec = self.spec
+        gaps = [1.0 - tip[1], self.x_out - tip[0], tip[0] - self.x_in]
+        if tip[1] > 0:
+            gaps.append(tip[1])
+        k0, j0 = self.singular_at[i]
+        for k, sl in enumerate(self.slits):
+            pts = sl.points
+            if k == k0:
+                # its own slit counts where it comes back: far along it, near in space
+                s_v = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+                d = np.hypot(*(pts - tip).T)
+                d = np.where(np.abs(s_v - s_v[j0]) > RETURN_RATIO * d, d, np.inf)
+            else:
+                seg = np.stack([pts[:-1], pts[1:]], axis=1)
+                d = _segment_distance(tip[None], seg[None, :, 0], seg[None, :, 1])[0]
+            gaps.append(float(d.min()))
+        others = [np.hypot(*(tip - q)) for m, q in enumerate(self.singular) if m != i]
+        rho_max = min(0.5 * min(gaps), 0.4 * min(others, default=np.inf))
+        rho_tip = min(spec.h_tip, 0.25 * rho_max)
+        # the largest radius up to which the other bounds of the field do not undercut the
+        # radial part anywhere on the ring
+        radii = np.geomspace(4.0 * rho_tip, rho_max, 24)
+        ang = np.linspace(0.0, 2 * np.pi, 32, endpoint=False)
+        ring = (
+            tip[None, None]
+            + radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]
+        )
+        q = ring.reshape(-1, 2)
+        inside = (q[:, 1] > 0) & (q[:, 1] < 1) & (q[:, 0] > self.x_in) & (q[:, 0] < self.x_out)
+        h_other = np.full(len(q), np.inf)
+        h_other[inside] = self.fields(q[inside], exclude=i)[0]
+        ok = np.all(h_other.reshape(radii.size, -1) >= 0.95 * spec.radial(radii)[:, None], axis=1)
+        n_ok = int(np.argmin(ok)) if not ok.all() else ok.size
+        rho_out = radii[max(n_ok - 1, 0)]
+        return rosette(tip, self.arms(i), rho_out, rho_tip, spec.radial)
 
     def slit_distance(self, q: np.ndarray) -> np.ndarray:
         if not self._dist:
@@ -373,14 +473,21 @@ class _Geometry:
         box = np.minimum(
             np.minimum(q[:, 0] - self.x_in, self.x_out - q[:, 0]), np.minimum(q[:, 1], 1 - q[:, 1])
         )
-        return np.minimum(box, self.slit_distance(q) if d_slit is None else d_slit)
+        out = np.minimum(box, self.slit_distance(q) if d_slit is None else d_slit)
+        for r in getattr(self, "rosettes", ()):  # their outer rings are boundaries too
+            out = np.minimum(out, np.hypot(*(q - r.tip).T) - r.radius)
+        return out
 
     def h(self, q: np.ndarray) -> np.ndarray:
         """The size field at points q (n, 2)."""
         return self.fields(q)[0]
 
-    def fields(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The size field and the distance to the nearest slit at points q (n, 2)."""
+    def fields(self, q: np.ndarray, exclude: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The size field and the distance to the nearest slit at points q (n, 2).
+
+        ``exclude``: leave out the radial part of that singular point (its rosette's radius
+        is found from the rest of the field).
+        """
         s = self.spec
         f = s.size
         h = np.full(len(q), f * s.h_far)
@@ -403,12 +510,11 @@ class _Geometry:
                 if np.isfinite(dist.gap).any():
                     hg = f * s.feature * dist.gap[i]
                     h = np.minimum(h, hg + s.growth * np.hypot(*(q - dist.pts[i]).T))
-        if len(self.singular):
-            d = np.min(np.linalg.norm(q[:, None, :] - self.singular[None], axis=-1), axis=1)
-            h = np.minimum(h, f * s.c * (d + s.d_tip) ** s.grading)
-        # qhull's in-circle tests lose the points ~1e-7 apart at |x| ~ 5 (round-off of
-        # the lifted x^2 + r^2): the tip stops shrinking at H_FLOOR
-        return np.maximum(h, H_FLOOR), d_slit
+        for i, tip in enumerate(self.singular):
+            if i != exclude:
+                d = np.maximum(np.hypot(*(q - tip).T), self._floor[i])
+                h = np.minimum(h, s.radial(d))
+        return h, d_slit
 
 
 # --------------------------------------------------------------------------- points
@@ -442,7 +548,8 @@ def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
 
 def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     """Interior points: one per quadtree leaf smaller than h, thinned to equilateral density."""
-    lip = min(max(geo.spec.growth, 2 * geo.spec.feature), 1.0)  # Lipschitz bound of h
+    spec = geo.spec
+    lip = min(max(spec.growth, 2 * spec.feature, 1.0 - spec.sigma), 1.0)  # Lipschitz bound of h
     n0 = int(np.ceil(geo.x_out - geo.x_in))
     size = (geo.x_out - geo.x_in) / n0
     ny = int(np.ceil(1.0 / size))
@@ -451,6 +558,8 @@ def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     leaves, leaf_size = [], []
     while len(cells):
         keep = cells[:, 1] - size / 2 < 1.0
+        for r in geo.rosettes:  # cells inside a rosette's outer ring: its own rings
+            keep &= np.hypot(*(cells - r.tip).T) + 0.71 * size > r.radius
         cells = cells[keep]
         hc = geo.h(cells)
         split = size * (1 + 0.71 * lip) > hc
@@ -504,15 +613,44 @@ def _boundary(geo: _Geometry):
 
     x_in, x_out = geo.x_in, geo.x_out
     chains = []
+    parts = [_RosettePart(r) for r in geo.rosettes]
     for k, sl in enumerate(geo.slits):
-        if geo.sealed and k == 0:
-            # the sealed valve: obstacle then inner tube, the joint (the rim) a vertex
-            n_obst = len(sl.points) - 1
-            m = chain(sl.points[:n_obst], "obstacle", k)
-            chain(sl.points[n_obst - 1 :], "inner_tube", k, float(m))
-        else:
-            chain(sl.points, sl.names[0], k)
+        # the slit as pieces: chains placed by the size field between the rosettes'
+        # outer rings, and each rosette's own points on it (its arms)
+        here = sorted((j, i) for i, (kk, j) in enumerate(geo.singular_at) if kk == k)
+        pos = 0.0
+        start = sl.points[0]
+        j_prev = 0
+        for j, i in here:
+            ros, part = geo.rosettes[i], parts[i]
+            arms = ros.arms
+            if j > 0:  # the arm back along the slit: the chain from the last stop to it
+                arm = arms[0]
+                cross = ros.points[arm[0]]
+                path = _truncate(sl.points[j_prev : j + 1], start, cross)
+                name = sl.names[max(j - 1, 0)]
+                pos += chain(path, name, k, pos)
+                part.glob[arm[0]] = index[_key(cross)]
+                pos = part.add_arm(arm, k, pos, name, inward=True)
+            if j < len(sl.points) - 1:  # the arm forwards: the rosette's points outwards
+                arm = arms[-1]
+                name = sl.names[min(j, len(sl.names) - 1)]
+                pos = part.add_arm(arm, k, pos, name, inward=False)
+                start = ros.points[arm[0]]
+                part.glob[arm[0]] = add(start, (k, pos))
+                j_prev = j
+        if not here or here[-1][0] < len(sl.points) - 1:
+            name = sl.names[-1]
+            chain(_truncate(sl.points[j_prev:], start, sl.points[-1]), name, k, pos)
         chains.append((sl.free_start, sl.free_end))
+    # the rosettes' outer rings: fixed points (boundaries of the rest of the mesh)
+    for r, part in zip(geo.rosettes, parts, strict=True):
+        for loc in r.outer:
+            if part.glob[loc] < 0:
+                part.glob[loc] = add(r.points[loc], (-1, 0.0))
+    geo.ring_points = np.concatenate(
+        [part.glob[part.r.outer] for part in parts] or [np.zeros(0, dtype=np.int64)]
+    )
     # the axis is cut at the pole
     stops = sorted(
         [x_in, x_out] + ([float(geo.curve.points[0, 0])] if geo.curve is not None else [])
@@ -525,7 +663,105 @@ def _boundary(geo: _Geometry):
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         chain(np.array([[x_out, a], [x_out, b]]), "outlet")
     chain(np.array([[x_in, 1.0], [x_out, 1.0]]), "wall")
-    return np.array(pts), np.array(segs, dtype=np.int64), names, np.array(tags), chains
+    return np.array(pts), np.array(segs, dtype=np.int64), names, np.array(tags), chains, parts
+
+
+def _key(q) -> tuple[float, float]:
+    return (round(float(q[0]), 12), round(float(q[1]), 12))
+
+
+def _truncate(path: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The part of the polyline ``path`` from its point ``a`` to its point ``b``."""
+    seg = np.stack([path[:-1], path[1:]], axis=1)
+    ia = int(np.argmin(_segment_distance(a[None], seg[None, :, 0], seg[None, :, 1])[0]))
+    ib = int(np.argmin(_segment_distance(b[None], seg[None, :, 0], seg[None, :, 1])[0]))
+    inner = path[ia + 1 : ib + 1]
+    out = np.vstack([a[None], inner, b[None]])
+    keep = np.concatenate([[True], np.hypot(*np.diff(out, axis=0).T) > 1e-14])
+    return out[keep]
+
+
+class _RosettePart:
+    """A rosette's points in the mesh: global indices (-1: not yet numbered), the slit
+    tags of its arms' points and the slit segments along its arms."""
+
+    def __init__(self, r) -> None:
+        self.r = r
+        self.glob = np.full(len(r.points), -1, dtype=np.int64)
+        self.tags = np.full((len(r.points), 2), -1.0)
+        self.tags[:, 1] = 0.0
+        self.segs: list[tuple[int, int, str]] = []
+
+    def add_arm(self, arm: np.ndarray, k: int, pos: float, name: str, inward: bool) -> float:
+        """Tag an arm's points along slit ``k`` from position ``pos``: inwards from the
+        outer ring's crossing (the end of the chain before it), or outwards from the tip.
+        Returns the position reached."""
+        order = arm if inward else arm[::-1]
+        self.tags[order] = np.column_stack([np.full(len(order), k), pos + np.arange(len(order))])
+        self.segs += [(int(a), int(b), name) for a, b in zip(order[:-1], order[1:], strict=True)]
+        return pos + len(order) - 1
+
+
+def _merge_rosettes(p, t, segs, seg_names, tags, parts):
+    """Put each rosette into the triangulation of the rest: the triangles inside its outer
+    ring (all three vertices on it) give way to its own, its inner points are appended,
+    the slit segments along its arms added, and ``tags`` extended to every point."""
+    n = len(p)
+    tags = np.concatenate([tags, np.tile([-1.0, 0.0], (n - len(tags), 1))])
+    new_p, new_t, new_tags = [p], [], [tags]
+    segs, seg_names = [segs], list(seg_names)
+    for part in parts:
+        r = part.r
+        ring = part.glob[r.outer]
+        on = np.zeros(n, dtype=bool)
+        on[ring] = True
+        centre = p[t].mean(axis=1)
+        inside = on[t].all(axis=1) & (np.hypot(*(centre - r.tip).T) < r.radius)
+        t = t[~inside]
+        edges = {tuple(e) for e in np.sort(_edges(t), axis=1)}
+        missing = [
+            (a, b)
+            for a, b in zip(ring, np.roll(ring, -1), strict=True)
+            if (min(a, b), max(a, b)) not in edges
+        ]
+        if missing:
+            raise RuntimeError(
+                f"graded_mesh: {len(missing)} edges of the rosette at {r.tip} are not edges "
+                "of the mesh around it"
+            )
+        fresh = part.glob < 0
+        part.glob[fresh] = n + np.arange(int(fresh.sum()))
+        n += int(fresh.sum())
+        new_p.append(r.points[fresh])
+        new_tags.append(part.tags[fresh])
+        new_t.append(part.glob[r.triangles])
+        segs.append(
+            np.array(
+                [(part.glob[a], part.glob[b]) for a, b, _ in part.segs], dtype=np.int64
+            ).reshape(-1, 2)
+        )
+        seg_names += [name for *_, name in part.segs]
+    t = np.concatenate([t, *new_t])
+    rings = [
+        _Rings(
+            int(part.glob[len(part.r.points) - 1]),
+            [part.glob[ring] for ring in part.r.rings],
+            [part.glob[arm[:-1]] for arm in part.r.arms],
+        )
+        for part in parts
+    ]
+    p = np.concatenate(new_p)
+    return p, t, np.concatenate(segs), seg_names, np.concatenate(new_tags), rings
+
+
+@dataclass(frozen=True)
+class _Rings:
+    """A rosette in a mesh, node numbers: its tip, its rings (outer first, each counter-
+    clockwise) and per arm the crossings of the rings (outer first)."""
+
+    tip: int
+    rings: list
+    arms: list
 
 
 def _edges(t: np.ndarray) -> np.ndarray:
@@ -622,7 +858,7 @@ def _smooth(
             p_tri = p.copy()
             bars = _edges(t)
         if checking:
-            ang = np.degrees(angles(p.T, t.T))
+            ang = np.degrees(angles(p.T, t.T))[:, ~geo.inside_rings(p, t)]
             if ang.min() > MIN_ANGLE_DEG + 2 and ang.max() < MAX_ANGLE_DEG - 5:
                 break  # the few triangles left outside the margin are _cleanup's
         d = p[bars[:, 0]] - p[bars[:, 1]]
@@ -664,6 +900,7 @@ def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np
         t = _triangulate(p)
         ang = np.degrees(angles(p.T, t.T))  # (3, n): at the vertices t[:, k]
         bad = (ang.min(axis=0) < MIN_ANGLE_DEG + 2) | (ang.max(axis=0) > MAX_ANGLE_DEG - 5)
+        bad &= ~geo.inside_rings(p, t)  # the rosettes' own triangles replace those
         if not bad.any():
             break
         drop, add = set(), []
@@ -797,6 +1034,8 @@ class GradedMesh(TubeGeometry):
     #: obstacle nodes (both faces' copies) and their arclength fractions on the curve
     _obstacle_nodes: np.ndarray = field(default=None, repr=False)
     _obstacle_frac: np.ndarray = field(default=None, repr=False)
+    #: the rosettes' nodes (:class:`_Rings`), moved rigidly with their arms
+    _rings: list = field(default_factory=list, repr=False)
 
     def move_obstacle(
         self,
@@ -829,12 +1068,14 @@ def graded_mesh(
         check_curve(curve)
     check_inner(curve, inner)
     geo = _Geometry(curve, spec, inner)
-    bp, segs, names, tags, chains = _boundary(geo)
+    bp, segs, names, tags, chains, parts = _boundary(geo)
     interior = _quadtree_points(geo, np.random.default_rng(12345))
     p = _smooth(np.concatenate([bp, interior]), len(bp), geo, spec.smoothing)
     p = _cleanup(p, len(bp), geo)
     p, t, segs, tags, parent = _conform(p, segs, tags, geo)
-    return _cut_slits(p, t, segs, [names[k] for k in parent], tags, chains, geo)
+    names = [names[k] for k in parent]
+    p, t, segs, names, tags, rings = _merge_rosettes(p, t, segs, names, tags, parts)
+    return _cut_slits(p, t, segs, names, tags, chains, geo, rings)
 
 
 class TubeContact(ValueError):
@@ -911,7 +1152,7 @@ def _left_of(v: np.ndarray, a_dir: np.ndarray, b_dir: np.ndarray, c: np.ndarray)
     return np.mod(phi_c - phi_b, two_pi) < np.mod(phi_a - phi_b, two_pi)
 
 
-def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry) -> GradedMesh:
+def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) -> GradedMesh:
     """Duplicate the slits' nodes for the right-hand (downstream) side; name the boundaries.
 
     At a slit node ``v`` with neighbours ``a`` (towards the slit's start) and ``b``, the
@@ -950,7 +1191,9 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry) -> GradedMes
     named = _name_boundaries(mesh, segs, seg_names, copy_of)
     mesh = mesh.with_boundaries(named)
     obst_nodes, obst_frac = _obstacle_fractions(mesh, geo, named)
-    return GradedMesh(mesh, geo.curve, geo.spec, geo.inner, False, obst_nodes, obst_frac)
+    return GradedMesh(
+        mesh, geo.curve, geo.spec, geo.inner, False, obst_nodes, obst_frac, list(rings)
+    )
 
 
 def _name_boundaries(mesh, segs, seg_names, copy_of) -> dict[str, np.ndarray]:

@@ -62,6 +62,44 @@ def harmonic_extension(
     return out
 
 
+def _move_rings(new: np.ndarray, old: np.ndarray, rings) -> np.ndarray:
+    """Move a rosette's ring nodes in ``new`` (2, n) with its tip and arms (already there).
+
+    Each ring is scaled as its arms' crossings moved along the arms, and its nodes
+    between two arms keep their places in angle between them (one arm: the ring turns
+    with it): a similarity near the tip, where the arm is straight. Returns the nodes
+    moved.
+    """
+    tip_old, tip_new = old[:, rings.tip], new[:, rings.tip]
+    moved = []
+    for k, ring in enumerate(rings.rings):
+        cross = np.array([arm[k] for arm in rings.arms])
+        c_old = old[:, cross] - tip_old[:, None]
+        c_new = new[:, cross] - tip_new[:, None]
+        a_old, a_new = np.arctan2(c_old[1], c_old[0]), np.arctan2(c_new[1], c_new[0])
+        # the ring's radius scales as its arms' crossings moved along them
+        scale = float(np.mean(np.hypot(*c_new) / np.hypot(*c_old)))
+        d = old[:, ring] - tip_old[:, None]
+        rho, phi = np.hypot(*d), np.arctan2(d[1], d[0])
+        order = np.argsort(a_old)
+        a_old, a_new = a_old[order], a_new[order]
+        # each node's sector: from the last arm at or before it, counter-clockwise
+        rel = (phi[:, None] - a_old[None, :]) % (2 * np.pi)
+        j = np.argmin(rel, axis=1)
+        width_old = (np.roll(a_old, -1) - a_old) % (2 * np.pi)
+        width_new = (np.roll(a_new, -1) - a_new) % (2 * np.pi)
+        if len(a_old) == 1:
+            width_old = width_new = np.array([2 * np.pi])
+        frac = rel[np.arange(len(ring)), j] / width_old[j]
+        psi = a_new[j] + frac * width_new[j]
+        free = ~np.isin(ring, cross)
+        unit = np.vstack([np.cos(psi), np.sin(psi)])[:, free]
+        new[:, ring[free]] = tip_new[:, None] + scale * rho[free] * unit
+        moved.append(ring)
+    moved.append(np.array([rings.tip]))
+    return np.concatenate(moved)
+
+
 def move_obstacle(
     tube, curve: Curve, min_angle_deg: float | None = None, max_angle_deg: float | None = None
 ):
@@ -108,23 +146,33 @@ def move_obstacle(
         ids = [m.facets[:, b[n]].ravel() for n in names if n in b]
         return np.unique(np.concatenate(ids)) if ids else np.zeros(0, dtype=np.int64)
 
+    moved = m.p.copy()
+    moved[:, nodes] = target
+    # the rosettes turn with their arms, ring by ring: their tiny elements keep their shapes
+    rosette_nodes = [_move_rings(moved, m.p, r) for r in tube._rings]
+    held = np.unique(np.concatenate([nodes, *rosette_nodes]))
     tube_nodes = nodes_of("inner_tube")
-    fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), nodes)
-    fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), nodes)
-    disp_obst = target - m.p[:, nodes]
-    fixed = [np.concatenate([nodes, fix_x]), np.concatenate([nodes, fix_r])]
-    values = [
-        np.concatenate([disp_obst[k], np.zeros(len(f))]) for k, f in enumerate((fix_x, fix_r))
-    ]
+    fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), held)
+    fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), held)
+    disp = moved[:, held] - m.p[:, held]
+    fixed = [np.concatenate([held, fix_x]), np.concatenate([held, fix_r])]
+    values = [np.concatenate([disp[k], np.zeros(len(f))]) for k, f in enumerate((fix_x, fix_r))]
     p = m.p + harmonic_extension(m, fixed, values)
-    p[:, nodes] = target  # exactly on the curve
+    p[:, held] = moved[:, held]  # exactly on the curve
     flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(m.p, m.t))
     ang = np.degrees(angles(p, m.t))
     if flipped.any() or ang.min() < bound or ang.max() > upper:
         fresh = graded_mesh(curve, tube.spec, tube.inner)
         fresh.remeshed = True
         return fresh
-    moved = MeshTri(np.ascontiguousarray(p), m.t, _boundaries=m._boundaries, validate=False)
+    mesh = MeshTri(np.ascontiguousarray(p), m.t, _boundaries=m._boundaries, validate=False)
     return type(tube)(
-        moved, curve, tube.spec, tube.inner, False, tube._obstacle_nodes, tube._obstacle_frac
+        mesh,
+        curve,
+        tube.spec,
+        tube.inner,
+        False,
+        tube._obstacle_nodes,
+        tube._obstacle_frac,
+        tube._rings,
     )

@@ -1,0 +1,363 @@
+r"""The error of the drag on one mesh: dual-weighted residuals (Becker & Rannacher).
+
+The drag is the consistent reaction ``D_h = -2 pi z_h^T K x_h``, a linear functional of the
+Stokes solution ``x_h``; its adjoint ``z`` is Stokes flow with the obstacle at unit axial
+speed (:meth:`~skfsi.flow.FlowSolution.adjoint`). With the exact data (the Poiseuille inflow
+and the obstacle's unit speed are polynomials of the elements), the error is the primal
+residual weighted by the adjoint's error (and, the operator being symmetric, the other way
+round):
+
+.. math::
+
+    D - D_h = 2 \pi\, \rho(x_h)(z - z_h) = 2 \pi\, \rho(z_h)(x - x_h),
+
+where ``rho(x_h)(v) = -v^T K x_h`` for ``v`` vanishing where the velocity is prescribed.
+By Galerkin orthogonality ``rho(x_h)`` vanishes on the mesh's own space: the weight needs a
+better ``z``. Here it is the adjoint in the space of one degree more on the same mesh,
+``P_(k+1)-P_k``, in the hierarchical basis ``P_k + W`` (``W`` one nodal function per edge and
+the interior ones a degree adds). The residual of ``x_h`` is zero on ``P_k`` and
+``b_U = -E^T K_(k+1) x_h`` on ``W``; eliminating ``P_k`` with the factors of the primal,
+
+.. math::
+
+    \eta = 2 \pi\, b_U^T S^{-1} b_Z, \qquad
+    S = K_{WW} - K_{Wk} K_k^{-1} K_{kW},
+
+``S`` the surplus space's Schur complement, well conditioned (the strengthened Cauchy
+inequality between ``P_k`` and ``W``): GMRES with its diagonal converges in ~10-20
+back-substitutions, each with the primal's factors; exactly solved, ``eta`` is
+``D_(k+1) - D_k``, the degree-``(k+1)`` drag's gain on the same mesh. The element indicators
+split ``eta`` over the triangles (they sum to it).
+
+Curved faces add a geometric error: the mesh's faces are chords of the obstacle's curve.
+Moving a no-slip boundary by ``V_n`` along its outward normal changes the drag by
+(Hadamard's formula; the consistent reaction's shape derivative, with the adjoint)
+
+.. math::
+
+    \delta D = 2 \pi \int_\Gamma \partial_n u \cdot \partial_n z\; V_n\, r\, ds,
+
+evaluated from the chords to the curve on both faces (:func:`geometric_error`; checked
+against the drag of finer chords, ``tests/test_flow.py``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import LinearOperator, gmres
+
+from .solution import OBSTACLE_FACES, FlowSolution
+from .taylor_hood import TaylorHood, _tables, element_class
+
+__all__ = ["DragError", "drag_error", "geometric_error", "SURPLUS", "GMRES_RTOL", "GMRES_MAXITER"]
+
+#: Local nodal functions of degree k + 1 spanning, with the degree-k ones, the degree-k + 1
+#: space: per edge one (the first, or middle, of its nodes), plus the interior ones the degree
+#: adds; for the velocity degree (key) and the pressure degree alike.
+SURPLUS = {2: (3, 4, 5), 3: (3, 5, 7, 9), 4: (4, 7, 10, 12, 13)}
+#: GMRES on the surplus Schur complement: relative residual and iteration cap. At 1e-2 the
+#: estimate is within 1 % of the exactly solved one on the validation cases (10-20
+#: iterations, ``validation/flow_estimate.py``).
+GMRES_RTOL = 1e-2
+GMRES_MAXITER = 60
+
+
+@dataclass
+class DragError:
+    """The estimated error of a drag (dimensionless, force / (mu Umax Rc)).
+
+    Attributes
+    ----------
+    eta : float
+        Estimate of ``D - D_h`` from the enriched adjoint (discretisation on the mesh's
+        geometry): ``D_h + eta`` is the corrected drag.
+    eta_geometry : float
+        Estimate of the drag's change from the mesh's chords to the obstacle's curve.
+    indicators : (ne,) array
+        ``eta`` split over the triangles (signed; they sum to ``eta``).
+    iterations : int
+        GMRES iterations (back-substitutions with the primal's factors).
+    seconds : float
+    """
+
+    eta: float
+    eta_geometry: float
+    indicators: np.ndarray = field(repr=False)
+    facet_indicators: dict = field(repr=False, default_factory=dict)
+    iterations: int = 0
+    seconds: float = 0.0
+
+    @property
+    def total(self) -> float:
+        """The estimate of ``D - D_h``: discretisation and geometry."""
+        return self.eta + self.eta_geometry
+
+
+def _local_hierarchy(k: int):
+    """Per element (the same on all): ``(T_u, T_p)`` with ``T = [P | E]``, the degree-k basis
+    and the surplus nodal functions in the degree-(k+1) nodal basis (velocity, pressure)."""
+    out = []
+    for lo in (k, k - 1):
+        hi = lo + 1
+        P = _tables(element_class(lo), element_class(hi).doflocs.T)[0].T  # (n_hi, n_lo)
+        E = np.zeros((P.shape[0], len(SURPLUS[hi])))
+        E[list(SURPLUS[hi]), np.arange(E.shape[1])] = 1.0
+        T = np.hstack([P, E])
+        if np.linalg.matrix_rank(T) != T.shape[0]:  # pragma: no cover - a table error
+            raise RuntimeError(f"SURPLUS[{hi}] does not complete the degree-{lo} space")
+        out.append(T)
+    return out
+
+
+class _Enrichment:
+    """The surplus space ``W`` of degree k + 1 over the solution's degree k, on its mesh."""
+
+    def __init__(self, sol: FlowSolution) -> None:
+        system = sol._system
+        th: TaylorHood = system.th
+        k = th.degree
+        self.k = k
+        mesh = sol.tube.mesh
+        hi = TaylorHood(mesh, k + 1)
+        Tu, Tp = _local_hierarchy(k)
+        L, M, B = hi.element_matrices(mesh.p)
+        ne = th.ne
+        nlo, nlp = th.scalar_dofs.shape[0], th.pressure_dofs.shape[0]
+        nWu, nWp = Tu.shape[1] - nlo, Tp.shape[1] - nlp
+        # local hierarchical matrices: velocity blocks x-x (L), r-r (L + M), and -B
+        Lh = np.einsum("ia,eij,jb->eab", Tu, L, Tu, optimize=True)
+        Mh = np.einsum("ia,eij,jb->eab", Tu, M, Tu, optimize=True)
+        Bh = np.einsum("ka,ekic,ib->eabc", Tp, B, Tu, optimize=True)  # (ne, p, u, comp)
+        # local ordering: coarse [ux (nlo), ur (nlo), p (nlp)], surplus [ux, ur, p]
+        nc, nw = 2 * nlo + nlp, 2 * nWu + nWp
+        K = np.zeros((ne, nc + nw, nc + nw))
+        cu = [np.arange(nlo), nlo + np.arange(nlo)]
+        cp = 2 * nlo + np.arange(nlp)
+        wu = [nc + np.arange(nWu), nc + nWu + np.arange(nWu)]
+        wp = nc + 2 * nWu + np.arange(nWp)
+        u_idx = [np.concatenate([cu[c], wu[c]]) for c in (0, 1)]
+        p_idx = np.concatenate([cp, wp])
+        for c, A in ((0, Lh), (1, Lh + Mh)):
+            K[:, u_idx[c][:, None], u_idx[c][None, :]] = A
+            K[:, p_idx[:, None], u_idx[c][None, :]] = -Bh[..., c]
+            K[:, u_idx[c][:, None], p_idx[None, :]] = -np.swapaxes(Bh[..., c], 1, 2)
+        self.KWc = K[:, nc:, :nc]  # (ne, nw, nc)
+        KWW = K[:, nc:, nc:]
+        # global numbers: coarse = the degree-k system's dofs
+        s, q = th.scalar_dofs, th.pressure_dofs
+        self.coarse = np.vstack([2 * s, 2 * s + 1, th.n_u + q]).T  # (ne, nc)
+        # surplus: the selected degree-(k+1) dofs, renumbered contiguously
+        su = hi.scalar_dofs[list(SURPLUS[k + 1])]  # (nWu, ne)
+        sq = hi.pressure_dofs[list(SURPLUS[k])]
+        us, u_inv = np.unique(su, return_inverse=True)
+        ps, p_inv = np.unique(sq, return_inverse=True)
+        u_inv, p_inv = u_inv.reshape(su.shape), p_inv.reshape(sq.shape)
+        nus = us.size
+        self.surplus = np.vstack([2 * u_inv, 2 * u_inv + 1, 2 * nus + p_inv]).T  # (ne, nw)
+        self.nW = 2 * nus + ps.size
+        self.is_pressure = np.arange(self.nW) >= 2 * nus
+        # surplus velocity dofs where the velocity is prescribed: edge functions on those
+        # boundaries (interior functions never are)
+        prescribed = np.zeros(self.nW, dtype=bool)
+        facets = _prescribed_facets(sol, system)
+        j_edge = SURPLUS[k + 1][0] - 3  # which of an edge's nodes is its surplus function
+        for c, fs in enumerate(facets):
+            if len(fs):
+                edge_dofs = hi.nv + k * np.asarray(fs) + j_edge
+                j = np.searchsorted(us, edge_dofs)
+                ok = (j < us.size) & (us[np.minimum(j, us.size - 1)] == edge_dofs)
+                prescribed[2 * j[ok] + c] = True
+        self.free_w = ~prescribed
+        # sparse blocks on the free surplus dofs
+        fw = np.flatnonzero(self.free_w)
+        wmap = np.full(self.nW, -1)
+        wmap[fw] = np.arange(fw.size)
+        pattern = system.pattern
+        cmap = np.full(th.N, -1)
+        cmap[pattern.free] = np.arange(pattern.n)
+        rw = np.broadcast_to(wmap[self.surplus][:, :, None], KWW.shape)
+        cw = np.broadcast_to(wmap[self.surplus][:, None, :], KWW.shape)
+        ok = (rw >= 0) & (cw >= 0)
+        n = fw.size
+        self.KWW = sp.csr_matrix((KWW[ok], (rw[ok], cw[ok])), shape=(n, n))
+        rc = np.broadcast_to(wmap[self.surplus][:, :, None], self.KWc.shape)
+        cc = np.broadcast_to(cmap[self.coarse][:, None, :], self.KWc.shape)
+        ok = (rc >= 0) & (cc >= 0)
+        self.KWf = sp.csr_matrix((self.KWc[ok], (rc[ok], cc[ok])), shape=(n, pattern.n))
+        self.wmap = wmap
+        self.n = n
+        self.hi = hi
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """``-E^T K_(k+1) x`` on the free surplus dofs, for a degree-k vector ``x``."""
+        r = -np.einsum("ewc,ec->ew", self.KWc, x[self.coarse])
+        out = np.bincount(self.surplus.ravel(), r.ravel(), minlength=self.nW)
+        return out[self.free_w]
+
+
+def _prescribed_facets(sol: FlowSolution, system) -> list[np.ndarray]:
+    """Per velocity component, the facets on which it is prescribed."""
+    b = sol.tube.mesh.boundaries
+    both = ["inlet", *system.walls] + (["outlet"] if system.translating else [])
+    fx = [b[n] for n in both if n in b]
+    fr = fx + ([b["axis"]] if "axis" in b else [])
+    return [np.unique(np.concatenate(f)) if f else np.zeros(0, dtype=np.int64) for f in (fx, fr)]
+
+
+def drag_error(
+    sol: FlowSolution, rtol: float = GMRES_RTOL, maxiter: int = GMRES_MAXITER
+) -> DragError:
+    """Dual-weighted residual estimate of the error of ``sol.drag`` (see the module).
+
+    ``sol`` must come from :func:`~skfsi.flow.solve_stokes` (its factors and dof maps are
+    used); the drag's error from discretisation on the mesh, by the enriched adjoint, and
+    from the chords of curved faces (:func:`geometric_error`).
+    """
+    t0 = time.perf_counter()
+    if sol._system is None or sol._lu is None:
+        raise ValueError("drag_error needs a solution of solve_stokes with its factors")
+    en = _Enrichment(sol)
+    x = np.concatenate([sol.u, sol.p])
+    z = sol.adjoint()
+    bU, bZ = en.residual(x), en.residual(z)
+    lu, KWW, KWf = sol._lu, en.KWW, en.KWf
+    KfW = KWf.T.tocsr()
+
+    def schur(v):
+        return KWW @ v - KWf @ lu.solve(KfW @ v)
+
+    n = en.n
+    S = LinearOperator((n, n), matvec=schur, dtype=float)
+    # diagonal preconditioner: the velocity's stiffness; for the pressure the Schur
+    # complement's diagonal with the velocity's diagonal (both made positive: MINRES-like)
+    d = KWW.diagonal().copy()
+    isp = en.is_pressure[en.free_w]
+    Kup = KWW[~isp][:, isp]
+    dp = np.asarray(Kup.multiply(Kup).T @ (1.0 / d[~isp])).ravel()
+    dinv = np.empty(n)
+    dinv[~isp] = 1.0 / d[~isp]
+    dinv[isp] = -1.0 / np.maximum(dp, np.finfo(float).tiny)
+    Mop = LinearOperator((n, n), matvec=lambda v: dinv * v, dtype=float)
+    count = [0]
+
+    def cb(_):
+        count[0] += 1
+
+    if np.linalg.norm(bZ) == 0.0 or np.linalg.norm(bU) == 0.0:
+        y = np.zeros(n)
+    else:
+        y, _ = gmres(
+            S,
+            bZ,
+            M=Mop,
+            rtol=rtol,
+            maxiter=maxiter,
+            restart=maxiter,
+            callback=cb,
+            callback_type="pr_norm",
+        )
+    eta = 2.0 * math.pi * float(bU @ y)
+    # element indicators: -2 pi (P x)_e^T K_e dZ_e, dZ = P c + E y, c = -K_k^-1 K_kW y
+    c = np.zeros(sol._system.th.N)
+    c[sol._system.pattern.free] = -lu.solve(KfW @ y)
+    yw = np.zeros(en.nW)
+    yw[en.free_w] = y
+    ind = -2.0 * math.pi * np.einsum("ew,ewc,ec->e", yw[en.surplus], en.KWc, x[en.coarse])
+    # the coarse part of dZ contributes x^T K_k c = 0 in total (Galerkin) but not per
+    # element: its element terms
+    ind += _coarse_terms(sol, x, c)
+    geo, facet_ind = geometric_error(sol, z)
+    return DragError(eta, geo, ind, facet_ind, count[0], time.perf_counter() - t0)
+
+
+def _coarse_terms(sol: FlowSolution, x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Per element ``-2 pi x_e^T K_e c_e`` of the degree-k matrices (they sum to ~0)."""
+    th = sol._system.th
+    L, M, B = th.element_matrices(sol.tube.mesh.p)
+    s, q = th.scalar_dofs.T, th.pressure_dofs.T
+    ux, ur, pp = x[2 * s], x[2 * s + 1], x[th.n_u + q]
+    cx, cr, cq = c[2 * s], c[2 * s + 1], c[th.n_u + q]
+    e = np.einsum("ei,eij,ej->e", ux, L, cx) + np.einsum("ei,eij,ej->e", ur, L + M, cr)
+    e -= np.einsum("ek,eki,ei->e", pp, B[..., 0], cx) + np.einsum("ek,eki,ei->e", pp, B[..., 1], cr)
+    e -= np.einsum("ek,eki,ei->e", cq, B[..., 0], ux) + np.einsum("ek,eki,ei->e", cq, B[..., 1], ur)
+    return -2.0 * math.pi * e
+
+
+def geometric_error(sol: FlowSolution, z: np.ndarray | None = None):
+    """The drag's change from the mesh's straight faces to the obstacle's curve.
+
+    ``2 pi sum_faces int d_n u . d_n z V_n r ds`` over the obstacle's facets, ``V_n`` the
+    distance from the facet (a chord) to the curve along the facet's outward normal (out of
+    the fluid), ``u`` and ``z`` the primal and adjoint velocities. Zero for a straight
+    obstacle. Returns ``(estimate, {face: per-facet terms})``.
+    """
+    tube = sol.tube
+    curve = tube.curve
+    out, per = 0.0, {}
+    if curve is None:
+        return 0.0, per
+    th = sol._system.th
+    z = sol.adjoint() if z is None else z
+    for face in OBSTACLE_FACES:
+        facets = tube.mesh.boundaries.get(face)
+        if facets is None or not len(facets):
+            continue
+        terms = _face_terms(th, tube, facets, sol.u, z[: th.n_u], curve)
+        per[face] = terms
+        out += float(terms.sum())
+    return out, per
+
+
+#: Gauss points on a facet for the geometric term.
+_GAUSS = np.polynomial.legendre.leggauss(6)
+
+
+def _face_terms(th: TaylorHood, tube, facets, u, z, curve) -> np.ndarray:
+    mesh = tube.mesh
+    p = mesh.p
+    f2t = mesh.f2t[:, facets]
+    elem = np.where(f2t[0] >= 0, f2t[0], f2t[1])
+    a, b = p[:, mesh.facets[0, facets]], p[:, mesh.facets[1, facets]]
+    # the third vertex tells the side of the fluid: the outward normal points away from it
+    tri = mesh.t[:, elem]
+    third = p[:, tri].sum(axis=1) - a - b
+    d = b - a
+    length = np.hypot(*d)
+    n = np.vstack([d[1], -d[0]]) / length
+    flip = np.sum(n * (third - a), axis=0) > 0
+    n[:, flip] *= -1.0
+    xg, wg = _GAUSS
+    tq = 0.5 * (xg + 1.0)
+    q = a[:, :, None] + d[:, :, None] * tq[None, None, :]  # (2, nf, ng)
+    # reference coordinates of the Gauss points in each element
+    p0 = p[:, tri[0]]
+    J = np.stack([p[:, tri[1]] - p0, p[:, tri[2]] - p0], axis=-1)  # (2, nf, 2)
+    det = J[0, :, 0] * J[1, :, 1] - J[0, :, 1] * J[1, :, 0]
+    Jinv = np.array([[J[1, :, 1], -J[0, :, 1]], [-J[1, :, 0], J[0, :, 0]]]) / det
+    rel = q - p0[:, :, None]
+    X = np.einsum("ijf,jfg->ifg", Jinv, rel)  # (2, nf, ng)
+    el = element_class(th.degree)()
+    nb = th.scalar_dofs.shape[0]
+    grads = np.zeros((nb, 2, X.shape[1], X.shape[2]))
+    for i in range(nb):
+        grads[i] = el.lbasis(X.reshape(2, -1), i)[1].reshape(2, *X.shape[1:])
+    # physical gradients: J^-T grad_ref
+    G = np.einsum("jif,bjfg->bifg", Jinv, grads)  # (nb, 2, nf, ng)
+    dofs = th.scalar_dofs[:, elem]  # (nb, nf)
+    dn = np.einsum("bifg,if->bfg", G, n)  # normal derivative of each basis function
+    du = [np.einsum("bfg,bf->fg", dn, v[2 * dofs + c]) for c, v in ((0, u), (1, u))]
+    dz = [np.einsum("bfg,bf->fg", dn, v[2 * dofs + c]) for c, v in ((0, z), (1, z))]
+    prod = du[0] * dz[0] + du[1] * dz[1]
+    # V_n: from the Gauss point to the curve along n (the curve's nearest point)
+    qq = q.reshape(2, -1).T
+    s = curve.locate(qq)
+    foot = curve.at(s).T.reshape(2, *q.shape[1:])
+    Vn = np.sum((foot - q) * n[:, :, None], axis=0)
+    r = q[1]
+    w = 0.5 * wg[None, :] * length[:, None]
+    return 2.0 * math.pi * np.sum(prod * Vn * r * w, axis=1)
