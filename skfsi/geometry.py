@@ -117,6 +117,9 @@ def _self_intersects(p: np.ndarray) -> bool:
     n = len(a)
     if n < 3:
         return False
+    d = np.diff(p, axis=0)
+    if any(np.all(c > 0) or np.all(c < 0) for c in d.T):
+        return False  # strictly monotone in x or in r: every level is crossed once
 
     def orient(p1, p2, p3):
         return np.sign(

@@ -1,30 +1,26 @@
-"""Drag to a tolerance, with an error estimate, on the graded Delaunay meshes.
+r"""Drag to a tolerance on one mesh: the dual-weighted residual estimate, refinement by it.
 
-:func:`drag_to_tolerance` solves on two meshes of :func:`skfsi.mesh.graded_mesh`
-whose global size factors differ by :data:`COARSENING` and estimates the error of the
-finer from their difference, ``|G_f - G_c| / ((f_c / f)^p - 1)`` with the rate
-:data:`RATE` (error ~ f^p). The measured error ratios per sqrt(2) step of the total
-drag on the validation cases (``validation/flow_convergence.py``: disks at delta 0.6
-and 0.9, caps 40 and 90 deg, a flattened cap) lie between 7.0 and 22 (rates 5.7 to
-8.9) at the sizes used for rtol = 1e-3, so ``p = 3.5`` (a ratio of 3.4) bounds the
-error and overestimates it by (ratio - 1) / 2.4: measured 3.9 to 7.3x at rtol = 1e-3
-(``validation/results/flow_accuracy.csv``). If the estimate exceeds ``rtol``, the size
-factor is reduced by another step.
+:func:`drag_to_tolerance` meshes the tube with :func:`skfsi.mesh.graded_mesh` at a size
+factor chosen from ``rtol`` (:func:`start_size`: the measured error model of the
+element), solves Stokes flow, and estimates the drag's error from the adjoint (the
+obstacle at unit axial speed, one back-substitution) weighted by the residual of the
+element one degree higher (:func:`skfsi.flow.estimate.drag_error`), plus the chords'
+geometric error on curved faces. It stops on the first mesh whose estimate meets
+``rtol``; otherwise the next mesh's sizes are set from the estimate's element
+indicators (:func:`refinement`: the sizes that spread the allowed error evenly over the
+triangles for the element's rate), and the mesh is made again.
 
-Two non-nested meshes can agree by chance: the scatter of Gamma between meshes of
-nearly equal size is comparable to the error itself on the hemisphere (f = 1.0 and
-0.997: 1.6e-5, the error 2e-5), whose error falls only ~4x per step where the chords'
-geometric error (~f^4) dominates. From the third mesh on, and from the start below
-f = 1 (rtol < 1e-3; the first mesh costs a few per cent there), the coarser pair
-guards the estimate: its difference scaled by :data:`RHO_GUARD` is a floor of the
-finer pair's.
+The estimate reported is :data:`SAFETY` times the estimated error: the enriched adjoint
+solved exactly gives the degree-``k+1`` drag on the same mesh, within 1-3 % of the true
+error when the rim's rosette is fine enough (``GradedSpec.tip``, set from ``rtol``), so the
+effectivity index (estimate / true error) is about :data:`SAFETY`
+(``validation/flow_convergence.py``, ``flow_effectivity.csv``). The corrected drag
+``gamma_corrected`` adds the estimated error: it is the next degree's drag, as accurate
+as the element one degree higher on that mesh.
 
-Nested meshes (the fine one a uniform refinement of the coarse) were measured and
-rejected: the error of Gamma is set by the tip element ``h_tip``, which the size
-factor shrinks like ``f^6.7`` but a uniform refinement only halves, so the error of a
-refined mesh falls by 2 per refinement (delta = 0.6 disk from f = 1.41: -1.2e-3,
--5.9e-4 at 14.5k dofs, -3.0e-4 at 57k dofs), while ``f / sqrt(2)`` gives -6.6e-5 at
-8.7k dofs.
+The two-mesh estimate of the previous versions (two size factors sqrt 2 apart and an
+assumed rate) is kept as an independent check in ``validation/flow_convergence.py``: it
+needs two solves and overestimated the error 4-10x.
 
 :func:`drag_parts` splits the drag into its pressure and shear parts.
 """
@@ -33,31 +29,44 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..geometry import Curve, obstacle_curve
+from .estimate import DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
 
-__all__ = ["DragEstimate", "drag_parts", "drag_to_tolerance", "nodal_parts", "RATE", "COARSENING"]
+__all__ = [
+    "DEGREE",
+    "DragEstimate",
+    "SAFETY",
+    "drag_parts",
+    "drag_to_tolerance",
+    "nodal_parts",
+    "refinement",
+    "start_size",
+]
 
-#: Convergence rate of Gamma in the size factor assumed by the estimate (a lower bound
-#: of the measured ones).
-RATE = 3.5
-#: Size ratio of the coarse mesh to the fine one in the two-mesh estimate.
-COARSENING = math.sqrt(2.0)
-#: Error ratio per step assumed when the coarser pair guards the estimate (from the
-#: third mesh on). The measured ratios per sqrt(2) step are 4 to 18 at f >= 0.7 (up to
-#: ~40 where the errors reach the 2e-6 floor); a larger guard would miss the hemisphere's
-#: chance agreements (f = 1.0 to 0.7: the coarser pair's difference / its error is 38
-#: over the two steps), a smaller one would overestimate the disks by more than 10x.
-RHO_GUARD = COARSENING**7.5
-#: Below this size factor the first estimate is guarded as well (three meshes).
-GUARD_BELOW = 0.99
-#: The smallest size factor tried (finer meshes hit the tip's floor, H_FLOOR).
-SIZE_MIN = 0.35
+#: Velocity degree of the Taylor-Hood elements for a tolerance (``validation/flow_cost.py``:
+#: the accuracy-against-cost chart).
+DEGREE = 2
+#: The reported estimate is SAFETY times the estimated error: the estimate by the degree
+#: one higher is within a few per cent of the error, and reports an effectivity index in
+#: [1, 3] with this margin.
+SAFETY = 1.5
+#: Meshes tried before the tolerance is declared out of reach.
+MAX_STEPS = 5
+#: Error model ``rel. error ~ C f^p`` of the delta = 0.6 disk on the default graded mesh
+#: per degree (``validation/flow_convergence.py``), for the first size factor.
+ERROR_MODEL = {2: (7.4e-5, 3.95), 3: (3.4e-7, 6.2)}
+#: The first mesh aims at this fraction of rtol (its estimate then meets rtol mostly).
+AIM = 0.4
+#: Range of size factors.
+SIZE_RANGE = (0.2, 5.0)
+#: The rosette's innermost ring for a tolerance: the rim's own element costs ~ its size.
+TIP_PER_RTOL = 1e-3
 
 
 @dataclass
@@ -67,31 +76,39 @@ class DragEstimate:
     Attributes
     ----------
     solution : FlowSolution
-        The solve on the finest mesh, whose Gamma is reported.
+        The solve on the last mesh, whose Gamma is reported.
     gamma : float
     gamma_error_estimate : float
-        Estimated relative error of ``gamma``.
+        Estimated relative error of ``gamma`` (:data:`SAFETY` times the estimate).
+    gamma_corrected : float
+        ``gamma`` plus the estimated error: the drag of the element one degree higher on
+        the same mesh (and the curve's instead of the chords').
     gamma_pressure, gamma_shear : float
         The parts of Gamma from the pressure and from the viscous traction
         (:func:`drag_parts`).
     mesh_min_angle_deg : float
     size : float
-        The size factor of the finer mesh.
+        The size factor of the last mesh.
     seconds : float
-        Wall time of all meshes and solves.
+        Wall time of all meshes, solves and estimates.
+    error : DragError
+        The last estimate (its parts and indicators).
     history : list of dict
-        ``size``, ``gamma``, ``dofs`` and the stages' wall times (``seconds_mesh``,
-        ``seconds_assemble``, ``seconds_solve``, ``seconds_post``) of every solve.
+        Per mesh: ``size``, ``gamma``, ``dofs``, ``estimate`` and the stages' wall times
+        (``seconds_mesh``, ``seconds_assemble``, ``seconds_solve``, ``seconds_post``,
+        ``seconds_estimate``).
     """
 
     solution: FlowSolution
     gamma: float
     gamma_error_estimate: float
+    gamma_corrected: float
     gamma_pressure: float
     gamma_shear: float
     mesh_min_angle_deg: float
     size: float
     seconds: float
+    error: DragError | None = field(default=None, repr=False)
     history: list = field(default_factory=list)
 
     @property
@@ -103,6 +120,7 @@ class DragEstimate:
         return {
             "gamma": self.gamma,
             "gamma_error_estimate": self.gamma_error_estimate,
+            "gamma_corrected": self.gamma_corrected,
             "gamma_pressure": self.gamma_pressure,
             "gamma_shear": self.gamma_shear,
             "mesh_min_angle_deg": self.mesh_min_angle_deg,
@@ -112,9 +130,60 @@ class DragEstimate:
         }
 
 
-def _start_size(rtol: float) -> float:
-    """The first size factor: where the delta = 0.6 disk's estimate is ~rtol / 2."""
-    return float(np.clip((rtol / 1e-3) ** (1.0 / 6.6), SIZE_MIN, 2.5))
+def start_size(rtol: float, degree: int = DEGREE) -> float:
+    """The first size factor: where the error model of ``degree`` predicts ``AIM * rtol``."""
+    C, p = ERROR_MODEL[degree]
+    return float(np.clip((AIM * rtol / C) ** (1.0 / p), *SIZE_RANGE))
+
+
+def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
+    """The size scale of the next mesh, from the estimate's indicators (a
+    :class:`~skfsi.mesh.SizeScale`, on top of ``scale``, the current mesh's).
+
+    A triangle's share of the error falls like ``alpha^(2k)`` when the sizes around it are
+    scaled by ``alpha`` (``alpha^2`` for the chords' error of a curved face), while the
+    triangles there grow like ``alpha^-2``: the fewest triangles for a total ``target``
+    (absolute, of the drag) give every triangle ``alpha_K ~ (A_K / e_K)^(1/(2k+2))``.
+    """
+    from ..mesh import SizeScale
+    from ..mesh.quality import orientation
+
+    mesh = sol.tube.mesh
+    k = sol.degree
+    p, t = mesh.p, mesh.t
+    centre = p[:, t].mean(axis=1).T
+    area = 0.5 * np.abs(orientation(p, t))
+    e = np.abs(err.indicators)
+    # the chords' error, on the triangles along the faces
+    g = np.zeros_like(e)
+    for face, terms in err.facet_indicators.items():
+        elem = mesh.f2t[0, mesh.boundaries[face]]
+        np.add.at(g, elem, np.abs(terms))
+    total_e, total_g = e.sum(), g.sum()
+    share = total_e / max(total_e + total_g, np.finfo(float).tiny)
+    alpha = np.ones_like(e)
+    lo, hi = 0.25, 2.0
+    if total_e > 0:
+        tgt = share * target
+        w = np.maximum(e, 1e-30 * total_e)
+
+        def error_for(log_lam):
+            a = np.clip((math.exp(log_lam) * area / w) ** (1.0 / (2 * k + 2)), lo, hi)
+            return float(np.sum(w * a ** (2 * k))), a
+
+        a_lo, a_hi = -200.0, 200.0
+        for _ in range(80):  # bisection in log lambda: the error grows with lambda
+            mid = 0.5 * (a_lo + a_hi)
+            if error_for(mid)[0] > tgt:
+                a_hi = mid
+            else:
+                a_lo = mid
+        alpha = error_for(a_lo)[1]
+    if total_g > 0:
+        a_geo = min(math.sqrt((1.0 - share) * target / total_g), hi)
+        alpha = np.where(g > 0, np.minimum(alpha, a_geo), alpha)
+    old = np.ones(len(area)) if scale is None else scale(centre)
+    return SizeScale(centre, old * alpha)
 
 
 def drag_to_tolerance(
@@ -123,6 +192,7 @@ def drag_to_tolerance(
     rtol: float = 1e-3,
     curve: Curve | None = None,
     spec=None,
+    degree: int | None = None,
 ) -> DragEstimate:
     """Gamma of a rigid obstacle to the relative tolerance ``rtol``, with its error estimate.
 
@@ -135,16 +205,20 @@ def drag_to_tolerance(
     curve : Curve, optional
         Any meridian instead (e.g. a deformed shell), lengths in Rc.
     spec : GradedSpec, optional
-        The mesh parameters besides the size factor (default ``GradedSpec()``).
+        The mesh parameters besides the size factor and the rosette's tip (default
+        ``GradedSpec()``).
+    degree : int, optional
+        Velocity degree of the Taylor-Hood elements (2 or 3; default :data:`DEGREE`).
     """
-    from dataclasses import replace
-
-    from ..checks import in_range, positive
+    from ..checks import ConvergenceError, in_range, positive
     from ..limits import DELTA_FE_MAX
     from ..mesh import GradedSpec
     from .domain import FlowDomain
 
     positive("rtol", rtol)
+    degree = DEGREE if degree is None else degree
+    if degree not in ERROR_MODEL:
+        raise ValueError(f"degree = {degree} is not one of {tuple(ERROR_MODEL)}")
     if curve is None:
         delta = in_range(
             "delta",
@@ -156,48 +230,55 @@ def drag_to_tolerance(
         )
         curve = obstacle_curve(delta, theta)
     base = GradedSpec() if spec is None else spec
+    size = start_size(rtol, degree)
+    from ..mesh.delaunay import TIP_MAX, TIP_MIN
+
+    tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
+    spec = replace(base, size=size, tip=min(tip, base.h_tip) if spec is not None else tip)
+    domain = FlowDomain(None, spec)
     t0 = time.perf_counter()
     history: list[dict] = []
-
-    def solve(size: float, forces: bool = True) -> FlowSolution:
+    scale = None
+    for _ in range(MAX_STEPS):
         t_mesh = time.perf_counter()
-        tube = FlowDomain(None, replace(base, size=size)).mesh(curve)
+        tube = domain.mesh(curve, scale=scale)
         t_mesh = time.perf_counter() - t_mesh
-        sol = solve_stokes(tube, forces=forces)
+        sol = solve_stokes(tube, degree=degree)
+        err = drag_error(sol)
+        est = SAFETY * abs(err.total) / abs(sol.drag)
         history.append(
-            {"size": size, "gamma": sol.gamma, "dofs": sol.dofs, "seconds_mesh": t_mesh}
+            {
+                "size": size,
+                "gamma": sol.gamma,
+                "dofs": sol.dofs,
+                "estimate": est,
+                "seconds_mesh": t_mesh,
+            }
             | {f"seconds_{k}": v for k, v in sol.seconds.items()}
+            | {"seconds_estimate": err.seconds}
         )
-        return sol
-
-    size = _start_size(rtol)
-    rho = COARSENING**RATE
-    # the first coarse mesh serves the estimate only: its drag, no traction
-    first = [COARSENING**2, COARSENING] if size < GUARD_BELOW else [COARSENING]
-    gammas = [solve(size * c, forces=False).gamma for c in first]
-    while True:
-        fine = solve(size)
-        gammas.append(fine.gamma)
-        diff = abs(gammas[-1] - gammas[-2])
-        if len(gammas) > 2:
-            # the coarser pair scaled by one step: a floor for a finer pair that
-            # agrees by chance (non-nested meshes)
-            diff = max(diff, abs(gammas[-2] - gammas[-3]) / RHO_GUARD)
-        est = diff / (rho - 1.0) / abs(gammas[-1])
-        if est <= rtol or size <= SIZE_MIN:
+        if est <= rtol:
             break
-        size = max(size / COARSENING, SIZE_MIN)
-    pressure, shear = drag_parts(fine)
-    scale = 16.0 * fine.R_p
+        # the next mesh: the allowed error spread over the triangles, with a margin
+        scale = refinement(sol, err, AIM * rtol * abs(sol.drag) / SAFETY, scale)
+    else:
+        raise ConvergenceError(
+            f"drag to rtol = {rtol:g}",
+            f"the estimate is {est:.2g} after {MAX_STEPS} meshes (the last {sol.dofs} dofs)",
+        )
+    pressure, shear = drag_parts(sol)
+    scale16 = 16.0 * sol.R_p
     return DragEstimate(
-        fine,
-        fine.gamma,
+        sol,
+        sol.gamma,
         est,
-        pressure / scale,
-        shear / scale,
-        fine.tube.quality()["min_angle_deg"],
+        (sol.drag + err.total) / scale16,
+        pressure / scale16,
+        shear / scale16,
+        tube.quality()["min_angle_deg"],
         size,
         time.perf_counter() - t0,
+        err,
         history,
     )
 

@@ -31,6 +31,7 @@ from ..mesh import (
     GradedSpec,
     InnerWall,
     MeshSpec,
+    SizeScale,
     TubeMesh,
     check_curve,
     check_inner,
@@ -76,8 +77,7 @@ class FlowDomain:
             )
         if not isinstance(self.spec, GradedSpec | MeshSpec):
             raise ValueError(
-                "spec must be a skfsi.mesh.GradedSpec or MeshSpec, got "
-                f"{type(self.spec).__name__}"
+                f"spec must be a skfsi.mesh.GradedSpec or MeshSpec, got {type(self.spec).__name__}"
             )
 
     @classmethod
@@ -153,8 +153,11 @@ class FlowDomain:
 
     # --- meshes ---------------------------------------------------------------------
 
-    def mesh(self, curve: Curve | None) -> GradedMesh | TubeMesh:
+    def mesh(self, curve: Curve | None, scale: SizeScale | None = None) -> GradedMesh | TubeMesh:
         """A fresh mesh of the domain around the obstacle ``curve`` (None: no obstacle).
+
+        ``scale``: a factor on the graded mesher's size field (an error estimate's
+        refinement, :func:`skfsi.flow.accuracy.refinement`).
 
         Raises ``ValueError`` for an obstacle :meth:`check` refuses, or a mesh estimated
         above ``skfsi.limits.FLOW_DOFS_MAX``.
@@ -170,7 +173,7 @@ class FlowDomain:
         check_flow_size(what, self.estimated_dofs(curve))
         if isinstance(spec, MeshSpec):
             return tube_mesh(curve, spec, self.inner)
-        return graded_mesh(curve, spec, self.inner)
+        return graded_mesh(curve, spec, self.inner, scale)
 
     def move(
         self,

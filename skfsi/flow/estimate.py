@@ -43,16 +43,16 @@ against the drag of finer chords, ``tests/test_flow.py``).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, gmres
 
 from .solution import OBSTACLE_FACES, FlowSolution
-from .taylor_hood import TaylorHood, _tables, element_class
+from .taylor_hood import TaylorHood, _tables, element_class, reference, transformed
 
 __all__ = ["DragError", "drag_error", "geometric_error", "SURPLUS", "GMRES_RTOL", "GMRES_MAXITER"]
 
@@ -60,10 +60,11 @@ __all__ = ["DragError", "drag_error", "geometric_error", "SURPLUS", "GMRES_RTOL"
 #: space: per edge one (the first, or middle, of its nodes), plus the interior ones the degree
 #: adds; for the velocity degree (key) and the pressure degree alike.
 SURPLUS = {2: (3, 4, 5), 3: (3, 5, 7, 9), 4: (4, 7, 10, 12, 13)}
-#: GMRES on the surplus Schur complement: relative residual and iteration cap. At 1e-2 the
-#: estimate is within 1 % of the exactly solved one on the validation cases (10-20
-#: iterations, ``validation/flow_estimate.py``).
-GMRES_RTOL = 1e-2
+#: GMRES on the surplus Schur complement, for the primal's and the adjoint's residuals in
+#: lockstep: relative residual and iteration cap. The adjoint-corrected bilinear form's error
+#: is the product of the two residuals: at 5e-2 within 1 % of the exactly solved one on the
+#: validation cases (``validation/flow_estimate.py``).
+GMRES_RTOL = 5e-2
 GMRES_MAXITER = 60
 
 
@@ -98,6 +99,13 @@ class DragError:
         return self.eta + self.eta_geometry
 
 
+@functools.cache
+def _hierarchical_reference(k: int):
+    """The degree-(k+1) reference tensors in the hierarchical basis ``[P_k | W]``."""
+    Tu, Tp = _local_hierarchy(k)
+    return transformed(reference(k + 1), Tu, Tp)
+
+
 def _local_hierarchy(k: int):
     """Per element (the same on all): ``(T_u, T_p)`` with ``T = [P | E]``, the degree-k basis
     and the surplus nodal functions in the degree-(k+1) nodal basis (velocity, pressure)."""
@@ -124,30 +132,26 @@ class _Enrichment:
         self.k = k
         mesh = sol.tube.mesh
         hi = TaylorHood(mesh, k + 1)
-        Tu, Tp = _local_hierarchy(k)
-        L, M, B = hi.element_matrices(mesh.p)
+        L, M, B = hi.element_matrices(mesh.p, _hierarchical_reference(k))
         ne = th.ne
         nlo, nlp = th.scalar_dofs.shape[0], th.pressure_dofs.shape[0]
-        nWu, nWp = Tu.shape[1] - nlo, Tp.shape[1] - nlp
-        # local hierarchical matrices: velocity blocks x-x (L), r-r (L + M), and -B
-        Lh = np.einsum("ia,eij,jb->eab", Tu, L, Tu, optimize=True)
-        Mh = np.einsum("ia,eij,jb->eab", Tu, M, Tu, optimize=True)
-        Bh = np.einsum("ka,ekic,ib->eabc", Tp, B, Tu, optimize=True)  # (ne, p, u, comp)
+        nWu, nWp = L.shape[1] - nlo, B.shape[1] - nlp
         # local ordering: coarse [ux (nlo), ur (nlo), p (nlp)], surplus [ux, ur, p]
         nc, nw = 2 * nlo + nlp, 2 * nWu + nWp
-        K = np.zeros((ne, nc + nw, nc + nw))
-        cu = [np.arange(nlo), nlo + np.arange(nlo)]
-        cp = 2 * nlo + np.arange(nlp)
-        wu = [nc + np.arange(nWu), nc + nWu + np.arange(nWu)]
-        wp = nc + 2 * nWu + np.arange(nWp)
-        u_idx = [np.concatenate([cu[c], wu[c]]) for c in (0, 1)]
-        p_idx = np.concatenate([cp, wp])
-        for c, A in ((0, Lh), (1, Lh + Mh)):
-            K[:, u_idx[c][:, None], u_idx[c][None, :]] = A
-            K[:, p_idx[:, None], u_idx[c][None, :]] = -Bh[..., c]
-            K[:, u_idx[c][:, None], p_idx[None, :]] = -np.swapaxes(Bh[..., c], 1, 2)
-        self.KWc = K[:, nc:, :nc]  # (ne, nw, nc)
-        KWW = K[:, nc:, nc:]
+        cu, wu = slice(0, nlo), slice(nlo, None)
+        cp, wp = slice(0, nlp), slice(nlp, None)
+        A = (L, L + M)
+        KWc = np.zeros((ne, nw, nc))
+        KWW = np.zeros((ne, nw, nw))
+        for c in (0, 1):
+            rw = slice(c * nWu, (c + 1) * nWu)
+            KWc[:, rw, c * nlo : (c + 1) * nlo] = A[c][:, wu, cu]
+            KWc[:, rw, 2 * nlo :] = -np.swapaxes(B[:, cp, wu, c], 1, 2)
+            KWc[:, 2 * nWu :, c * nlo : (c + 1) * nlo] = -B[:, wp, cu, c]
+            KWW[:, rw, rw] = A[c][:, wu, wu]
+            KWW[:, 2 * nWu :, rw] = -B[:, wp, wu, c]
+            KWW[:, rw, 2 * nWu :] = -np.swapaxes(B[:, wp, wu, c], 1, 2)
+        self.KWc = KWc
         # global numbers: coarse = the degree-k system's dofs
         s, q = th.scalar_dofs, th.pressure_dofs
         self.coarse = np.vstack([2 * s, 2 * s + 1, th.n_u + q]).T  # (ne, nc)
@@ -160,6 +164,7 @@ class _Enrichment:
         nus = us.size
         self.surplus = np.vstack([2 * u_inv, 2 * u_inv + 1, 2 * nus + p_inv]).T  # (ne, nw)
         self.nW = 2 * nus + ps.size
+        self.multiplicity = np.bincount(self.surplus.ravel(), minlength=self.nW).astype(float)
         self.is_pressure = np.arange(self.nW) >= 2 * nus
         # surplus velocity dofs where the velocity is prescribed: edge functions on those
         # boundaries (interior functions never are)
@@ -228,64 +233,85 @@ def drag_error(
     lu, KWW, KWf = sol._lu, en.KWW, en.KWf
     KfW = KWf.T.tocsr()
 
-    def schur(v):
-        return KWW @ v - KWf @ lu.solve(KfW @ v)
+    def schur(V):
+        return KWW @ V - KWf @ lu.solve(KfW @ V)
 
-    n = en.n
-    S = LinearOperator((n, n), matvec=schur, dtype=float)
     # diagonal preconditioner: the velocity's stiffness; for the pressure the Schur
-    # complement's diagonal with the velocity's diagonal (both made positive: MINRES-like)
+    # complement's diagonal with the velocity's diagonal
     d = KWW.diagonal().copy()
     isp = en.is_pressure[en.free_w]
     Kup = KWW[~isp][:, isp]
     dp = np.asarray(Kup.multiply(Kup).T @ (1.0 / d[~isp])).ravel()
-    dinv = np.empty(n)
+    dinv = np.empty(en.n)
     dinv[~isp] = 1.0 / d[~isp]
     dinv[isp] = -1.0 / np.maximum(dp, np.finfo(float).tiny)
-    Mop = LinearOperator((n, n), matvec=lambda v: dinv * v, dtype=float)
-    count = [0]
-
-    def cb(_):
-        count[0] += 1
-
-    if np.linalg.norm(bZ) == 0.0 or np.linalg.norm(bU) == 0.0:
-        y = np.zeros(n)
-    else:
-        y, _ = gmres(
-            S,
-            bZ,
-            M=Mop,
-            rtol=rtol,
-            maxiter=maxiter,
-            restart=maxiter,
-            callback=cb,
-            callback_type="pr_norm",
-        )
-    eta = 2.0 * math.pi * float(bU @ y)
-    # element indicators: -2 pi (P x)_e^T K_e dZ_e, dZ = P c + E y, c = -K_k^-1 K_kW y
-    c = np.zeros(sol._system.th.N)
-    c[sol._system.pattern.free] = -lu.solve(KfW @ y)
-    yw = np.zeros(en.nW)
-    yw[en.free_w] = y
-    ind = -2.0 * math.pi * np.einsum("ew,ewc,ec->e", yw[en.surplus], en.KWc, x[en.coarse])
-    # the coarse part of dZ contributes x^T K_k c = 0 in total (Galerkin) but not per
-    # element: its element terms
-    ind += _coarse_terms(sol, x, c)
+    y, yU, iterations = _gmres_pair(schur, dinv, bZ, bU, rtol, maxiter)
+    # the adjoint-corrected bilinear form 2 pi [b_U^T y + y_U^T (b_Z - S y)]: its error is
+    # the product of the two residuals, not linear in one
+    t = lu.solve(KfW @ y)
+    eta = 2.0 * math.pi * float(bU @ y + yU @ (bZ - (KWW @ y - KWf @ t)))
+    # element indicators: eta = 2 pi sum_w y_w b_U,w over the surplus functions (one per
+    # edge, the interior ones per element), each shared by the triangles it lives on
+    share = np.zeros(en.nW)
+    share[en.free_w] = y * bU
+    per = share[en.surplus] / en.multiplicity[en.surplus]  # (ne, nw)
+    ind = 2.0 * math.pi * per.sum(axis=1)
+    total = ind.sum()
+    if total != 0.0:
+        ind *= eta / total  # the corrected bilinear form's total
     geo, facet_ind = geometric_error(sol, z)
-    return DragError(eta, geo, ind, facet_ind, count[0], time.perf_counter() - t0)
+    return DragError(eta, geo, ind, facet_ind, iterations, time.perf_counter() - t0)
 
 
-def _coarse_terms(sol: FlowSolution, x: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Per element ``-2 pi x_e^T K_e c_e`` of the degree-k matrices (they sum to ~0)."""
-    th = sol._system.th
-    L, M, B = th.element_matrices(sol.tube.mesh.p)
-    s, q = th.scalar_dofs.T, th.pressure_dofs.T
-    ux, ur, pp = x[2 * s], x[2 * s + 1], x[th.n_u + q]
-    cx, cr, cq = c[2 * s], c[2 * s + 1], c[th.n_u + q]
-    e = np.einsum("ei,eij,ej->e", ux, L, cx) + np.einsum("ei,eij,ej->e", ur, L + M, cr)
-    e -= np.einsum("ek,eki,ei->e", pp, B[..., 0], cx) + np.einsum("ek,eki,ei->e", pp, B[..., 1], cr)
-    e -= np.einsum("ek,eki,ei->e", cq, B[..., 0], ux) + np.einsum("ek,eki,ei->e", cq, B[..., 1], ur)
-    return -2.0 * math.pi * e
+def _gmres_pair(S, dinv: np.ndarray, b1: np.ndarray, b2: np.ndarray, rtol: float, maxiter: int):
+    """Right-preconditioned GMRES for ``S y = b1`` and ``S y = b2`` in lockstep (each step one
+    application of ``S`` to both: one back-substitution with two right-hand sides), until
+    both relative residuals are below ``rtol``. Returns ``(y1, y2, iterations)``.
+
+    Classical Gram-Schmidt, twice (two matrix products per step), and Givens rotations
+    of each column's Hessenberg matrix (the residual norm without a least-squares solve).
+    """
+    n = b1.size
+    B = np.column_stack([b1, b2])
+    beta = np.linalg.norm(B, axis=0)
+    if not np.all(beta > 0):
+        return np.zeros(n), np.zeros(n), 0
+    V = np.zeros((maxiter + 1, n, 2))
+    Z = np.zeros((maxiter, n, 2))
+    H = np.zeros((2, maxiter + 1, maxiter))
+    cs, sn = np.zeros((2, maxiter)), np.zeros((2, maxiter))
+    g = np.zeros((2, maxiter + 1))
+    g[:, 0] = beta
+    V[0] = B / beta
+    j = 0
+    for j in range(maxiter):
+        Z[j] = dinv[:, None] * V[j]
+        W = S(Z[j])
+        for _ in range(2):
+            h = np.einsum("knc,nc->ck", V[: j + 1], W)
+            H[:, : j + 1, j] += h
+            W -= np.einsum("knc,ck->nc", V[: j + 1], h)
+        norm = np.linalg.norm(W, axis=0)
+        H[:, j + 1, j] = norm
+        V[j + 1] = W / np.where(norm > 0, norm, 1.0)
+        for c in (0, 1):  # apply the previous rotations, make the new one
+            col = H[c, : j + 2, j]
+            for i in range(j):
+                a, b = col[i], col[i + 1]
+                col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
+            r = math.hypot(col[j], col[j + 1])
+            cs[c, j], sn[c, j] = (col[j] / r, col[j + 1] / r) if r > 0 else (1.0, 0.0)
+            col[j], col[j + 1] = r, 0.0
+            g[c, j + 1] = -sn[c, j] * g[c, j]
+            g[c, j] = cs[c, j] * g[c, j]
+        if np.all(np.abs(g[:, j + 1]) < rtol * beta):
+            break
+    m = j + 1
+    y = []
+    for c in (0, 1):
+        coef = np.linalg.solve(np.triu(H[c, :m, :m]), g[c, :m]) if m else np.zeros(0)
+        y.append(np.einsum("kn,k->n", Z[:m, :, c], coef))
+    return y[0], y[1], m
 
 
 def geometric_error(sol: FlowSolution, z: np.ndarray | None = None):

@@ -105,6 +105,19 @@ def reference(degree: int) -> _Reference:
     )
 
 
+def transformed(ref: _Reference, Tu: np.ndarray, Tp: np.ndarray) -> _Reference:
+    """The reference tensors of the bases ``phi' = Tu^T phi`` (velocity) and
+    ``psi' = Tp^T psi`` (pressure): the element matrices of :meth:`TaylorHood.element_matrices`
+    in another basis, from the same contractions."""
+    S = np.einsum("xi,mabxy,yj->mabij", Tu, ref.S, Tu)
+    T = np.einsum("yk,mayx,xi->maki", Tp, ref.T, Tu)
+    R = np.einsum("yk,yx,xi->ki", Tp, ref.R, Tu)
+    V = Tu.T @ ref.V_hoop
+    return _Reference(
+        Tu.shape[1], Tp.shape[1], S, T, R, V, ref.W_hoop, ref.L_hoop, ref.doflocs, ref.doflocs_p
+    )
+
+
 class TaylorHood:
     """Dof maps of Taylor-Hood P_k-P_(k-1) on one triangle mesh (scikit-fem's numbering).
 
@@ -187,11 +200,15 @@ class TaylorHood:
         G = np.array([[b[1], -a[1]], [-b[0], a[0]]]) / det
         return np.abs(det), G, p[1][t]
 
-    def element_matrices(self, p: np.ndarray | None = None):
+    def element_matrices(self, p: np.ndarray | None = None, ref: _Reference | None = None):
         """``(L, M, B)``: per element the scalar Laplacian ``int grad phi_i . grad phi_j r``
         (ne, nb, nb), the hoop mass ``int phi_i phi_j / r`` (ne, nb, nb) and the
-        divergence ``int psi_k (d_c phi_i r + delta_c1 phi_i)`` (ne, nbp, nb, 2)."""
-        ref = self.ref
+        divergence ``int psi_k (d_c phi_i r + delta_c1 phi_i)`` (ne, nbp, nb, 2).
+
+        ``ref``: reference tensors in another basis of the same (or another degree's)
+        space (:func:`transformed`), e.g. the hierarchical one of the error estimate.
+        """
+        ref = self.ref if ref is None else ref
         adet, G, rv = self.geometry(p)
         C = np.einsum("cae,cbe->eab", G, G)  # metric
         L = np.einsum("eab,me,mabij->eij", C * adet[:, None, None], rv, ref.S, optimize=True)

@@ -54,6 +54,7 @@ from .structured import InnerWall
 
 __all__ = [
     "GradedSpec",
+    "SizeScale",
     "GradedMesh",
     "graded_mesh",
     "check_curve",
@@ -128,7 +129,7 @@ class GradedSpec:
     size: float = 1.0
     grading: float = 0.85
     c: float = 0.15
-    sigma: float = 0.5
+    sigma: float = 0.45
     tip: float | None = None
     growth: float = 0.45
     feature: float = 0.25
@@ -166,6 +167,34 @@ class GradedSpec:
         """The size field's part graded towards a singular point, at distances ``d``."""
         d = np.asarray(d, dtype=float)
         return self.size * np.minimum(self.c * d**self.grading, (1.0 - self.sigma) * d / self.size)
+
+
+class SizeScale:
+    """A factor on the size field, from values at points (an error estimate's
+    per-triangle sizes for the next mesh): ``scale(q)`` is the geometric mean of the
+    factors at the ``k`` nearest points, weighted by inverse distance.
+
+    Parameters
+    ----------
+    points : (n, 2) array
+        Where the factors are given (e.g. the old mesh's triangle centroids).
+    factors : (n,) array
+        Positive; clipped to [``lo``, ``hi``].
+    """
+
+    def __init__(
+        self, points: np.ndarray, factors: np.ndarray, k: int = 6, lo: float = 0.2, hi: float = 4.0
+    ) -> None:
+        self.points = np.asarray(points, dtype=float)
+        self.log = np.log(np.clip(np.asarray(factors, dtype=float), lo, hi))
+        self.k = min(k, len(self.points))
+        self.tree = cKDTree(self.points)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        d, j = self.tree.query(np.asarray(q, dtype=float).reshape(-1, 2), k=self.k)
+        d, j = d.reshape(len(d), -1), j.reshape(len(j), -1)
+        w = 1.0 / np.maximum(d, 1e-12)
+        return np.exp(np.sum(w * self.log[j], axis=1) / np.sum(w, axis=1))
 
 
 # --------------------------------------------------------------------------- geometry
@@ -325,8 +354,15 @@ def _curvature(pts: np.ndarray, window: int = 2) -> np.ndarray:
 class _Geometry:
     """The tube, its slits and the size field for one spec."""
 
-    def __init__(self, curve: Curve | None, spec: GradedSpec, inner: InnerWall | None) -> None:
+    def __init__(
+        self,
+        curve: Curve | None,
+        spec: GradedSpec,
+        inner: InnerWall | None,
+        scale: SizeScale | None = None,
+    ) -> None:
         self.spec = spec
+        self.scale = scale
         self.curve = curve
         self.inner = inner
         slits: list[_Slit] = []
@@ -458,10 +494,28 @@ class _Geometry:
         inside = (q[:, 1] > 0) & (q[:, 1] < 1) & (q[:, 0] > self.x_in) & (q[:, 0] < self.x_out)
         h_other = np.full(len(q), np.inf)
         h_other[inside] = self.fields(q[inside], exclude=i)[0]
-        ok = np.all(h_other.reshape(radii.size, -1) >= 0.95 * spec.radial(radii)[:, None], axis=1)
+        radial = self._radial(i)
+        ok = np.all(h_other.reshape(radii.size, -1) >= 0.95 * radial(radii)[:, None], axis=1)
         n_ok = int(np.argmin(ok)) if not ok.all() else ok.size
         rho_out = radii[max(n_ok - 1, 0)]
-        return rosette(tip, self.arms(i), rho_out, rho_tip, spec.radial)
+        return rosette(tip, self.arms(i), rho_out, rho_tip, radial)
+
+    def _radial(self, i: int):
+        """The radial part of the field around singular point ``i``, ``h(rho)``, with the
+        size scale's smallest factor on the circle of radius ``rho``."""
+        spec, scale = self.spec, self.scale
+        if scale is None:
+            return spec.radial
+        tip = self.singular[i]
+        ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+        unit = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+        def radial(rho):
+            rho = np.atleast_1d(np.asarray(rho, dtype=float))
+            q = (tip[None, None] + rho[:, None, None] * unit[None]).reshape(-1, 2)
+            return spec.radial(rho) * scale(q).reshape(rho.size, -1).min(axis=1)
+
+        return radial
 
     def slit_distance(self, q: np.ndarray) -> np.ndarray:
         if not self._dist:
@@ -514,6 +568,8 @@ class _Geometry:
             if i != exclude:
                 d = np.maximum(np.hypot(*(q - tip).T), self._floor[i])
                 h = np.minimum(h, s.radial(d))
+        if self.scale is not None:
+            h = h * self.scale(q)
         return h, d_slit
 
 
@@ -1053,7 +1109,10 @@ class GradedMesh(TubeGeometry):
 
 
 def graded_mesh(
-    curve: Curve | None, spec: GradedSpec | None = None, inner: InnerWall | None = None
+    curve: Curve | None,
+    spec: GradedSpec | None = None,
+    inner: InnerWall | None = None,
+    scale: SizeScale | None = None,
 ) -> GradedMesh:
     """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty).
 
@@ -1067,7 +1126,7 @@ def graded_mesh(
     if curve is not None:
         check_curve(curve)
     check_inner(curve, inner)
-    geo = _Geometry(curve, spec, inner)
+    geo = _Geometry(curve, spec, inner, scale)
     bp, segs, names, tags, chains, parts = _boundary(geo)
     interior = _quadtree_points(geo, np.random.default_rng(12345))
     p = _smooth(np.concatenate([bp, interior]), len(bp), geo, spec.smoothing)
