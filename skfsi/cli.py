@@ -388,6 +388,11 @@ DRAG_OUTPUTS: tuple[Output, ...] = (
     ("rtol", "", "the target relative error of Gamma (graded meshes)"),
     ("gamma", "", "measured confinement factor: drag / (16 mu Umax R_p)"),
     ("gamma_error_estimate", "", "estimated relative error of gamma (null: structured)"),
+    (
+        "gamma_corrected",
+        "",
+        "gamma plus its estimated error: the next element degree's drag (null: structured)",
+    ),
     ("gamma_pressure", "", "the part of Gamma from the pressure (consistent, projected)"),
     ("gamma_shear", "", "the part of Gamma from the viscous traction"),
     ("gamma_series", "", "eq. 2's series for the disk, for comparison"),
@@ -501,9 +506,11 @@ def _drag_run(args: argparse.Namespace) -> Result:
     from .mesh import write_vtu
 
     t0 = time.perf_counter()
+    corrected = None
     if args.h_rim is None:  # graded meshes, refined to rtol
         est = drag_to_tolerance(args.delta, theta, rtol)
         sol, error, mesh = est.solution, est.gamma_error_estimate, "graded"
+        corrected = est.gamma_corrected
     else:  # the structured mesh asked for: one solve, no estimate
         spec = _mesh_spec(args)
         sol, error, mesh = drag(args.delta, theta, spec), None, "structured"
@@ -518,6 +525,7 @@ def _drag_run(args: argparse.Namespace) -> Result:
         "rtol": rtol if args.h_rim is None else None,
         "gamma": sol.gamma,
         "gamma_error_estimate": error,
+        "gamma_corrected": corrected,
         "gamma_pressure": pressure / scale,
         "gamma_shear": shear / scale,
         "gamma_series": theory.gamma(args.delta),
@@ -533,7 +541,7 @@ def _drag_run(args: argparse.Namespace) -> Result:
         fields = {
             "u_x": sol.u[sol.basis_u.nodal_dofs[0]],
             "u_r": sol.u[sol.basis_u.nodal_dofs[1]],
-            "p": sol.p,
+            "p": sol.p_vertices,
         }
         _write("vtu", args.vtu, lambda: write_vtu(args.vtu, sol.tube, fields), out)
     if args.plot:

@@ -171,9 +171,9 @@ def flow_chart(sol, path: str, xlim: tuple[float, float] | None = None) -> None:
         tri, psi, levels=np.linspace(psi.min(), psi.max(), 16)[1:-1], colors="w", linewidths=0.6
     )
     fig.colorbar(c0, ax=axs[0], label=r"$|u|/U_{max}$")
-    plo, phi = np.percentile(sol.p, [2, 98])
-    c1 = axs[1].tricontourf(tri, np.clip(sol.p, plo, phi), levels=30, cmap="RdBu_r")
-    axs[1].tricontour(tri, np.clip(sol.p, plo, phi), levels=15, colors="k", linewidths=0.4)
+    plo, phi = np.percentile(sol.p_vertices, [2, 98])
+    c1 = axs[1].tricontourf(tri, np.clip(sol.p_vertices, plo, phi), levels=30, cmap="RdBu_r")
+    axs[1].tricontour(tri, np.clip(sol.p_vertices, plo, phi), levels=15, colors="k", linewidths=0.4)
     fig.colorbar(c1, ax=axs[1], label=r"$p/(\mu U_{max}/R_c)$")
     for ax in axs:
         if sol.tube.curve is not None:

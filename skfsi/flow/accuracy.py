@@ -137,38 +137,37 @@ def start_size(rtol: float, degree: int = DEGREE) -> float:
 
 
 def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
-    """The size scale of the next mesh, from the estimate's indicators (a
-    :class:`~skfsi.mesh.SizeScale`, on top of ``scale``, the current mesh's).
+    """The next mesh's size scale and curvature factor, from the estimate's indicators.
 
-    A triangle's share of the error falls like ``alpha^(2k)`` when the sizes around it are
-    scaled by ``alpha`` (``alpha^2`` for the chords' error of a curved face), while the
-    triangles there grow like ``alpha^-2``: the fewest triangles for a total ``target``
-    (absolute, of the drag) give every triangle ``alpha_K ~ (A_K / e_K)^(1/(2k+2))``.
+    Returns ``(SizeScale, factor)``: a :class:`~skfsi.mesh.SizeScale` on top of ``scale``
+    (the current mesh's) and the factor on ``GradedSpec.curvature``.
+
+    A triangle's share ``e_K`` of the discretisation error falls like ``alpha^(2k)`` when the
+    sizes around it are scaled by ``alpha``, while it becomes ``alpha^-2`` triangles: the
+    fewest triangles for a total ``target`` (absolute, of the drag) give every triangle
+    ``alpha_K ~ e_K^(-1/(2k+2))`` (the same error from each). The chords' error of a
+    curved face falls like the square of the facets' length: their curvature term is
+    scaled for its share of the target. The target is shared in proportion to the two
+    parts' estimates, at least a fifth to each.
     """
     from ..mesh import SizeScale
-    from ..mesh.quality import orientation
 
     mesh = sol.tube.mesh
     k = sol.degree
     p, t = mesh.p, mesh.t
     centre = p[:, t].mean(axis=1).T
-    area = 0.5 * np.abs(orientation(p, t))
     e = np.abs(err.indicators)
-    # the chords' error, on the triangles along the faces
-    g = np.zeros_like(e)
-    for face, terms in err.facet_indicators.items():
-        elem = mesh.f2t[0, mesh.boundaries[face]]
-        np.add.at(g, elem, np.abs(terms))
-    total_e, total_g = e.sum(), g.sum()
-    share = total_e / max(total_e + total_g, np.finfo(float).tiny)
+    E = float(e.sum())
+    G = float(sum(np.abs(v).sum() for v in err.facet_indicators.values()))
+    share = min(max(E / max(E + G, np.finfo(float).tiny), 0.2), 0.8) if G > 0 else 1.0
     alpha = np.ones_like(e)
     lo, hi = 0.25, 2.0
-    if total_e > 0:
+    if E > 0:
         tgt = share * target
-        w = np.maximum(e, 1e-30 * total_e)
+        w = np.maximum(e, 1e-30 * E)
 
         def error_for(log_lam):
-            a = np.clip((math.exp(log_lam) * area / w) ** (1.0 / (2 * k + 2)), lo, hi)
+            a = np.clip((math.exp(log_lam) / w) ** (1.0 / (2 * k + 2)), lo, hi)
             return float(np.sum(w * a ** (2 * k))), a
 
         a_lo, a_hi = -200.0, 200.0
@@ -179,11 +178,11 @@ def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
             else:
                 a_lo = mid
         alpha = error_for(a_lo)[1]
-    if total_g > 0:
-        a_geo = min(math.sqrt((1.0 - share) * target / total_g), hi)
-        alpha = np.where(g > 0, np.minimum(alpha, a_geo), alpha)
-    old = np.ones(len(area)) if scale is None else scale(centre)
-    return SizeScale(centre, old * alpha)
+    curvature = 1.0
+    if G > 0:
+        curvature = float(np.clip(math.sqrt((1.0 - share) * target / G), 0.1, hi))
+    old = np.ones(len(e)) if scale is None else scale(centre)
+    return SizeScale(centre, old * alpha), curvature
 
 
 def drag_to_tolerance(
@@ -235,13 +234,12 @@ def drag_to_tolerance(
 
     tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
     spec = replace(base, size=size, tip=min(tip, base.h_tip) if spec is not None else tip)
-    domain = FlowDomain(None, spec)
     t0 = time.perf_counter()
     history: list[dict] = []
     scale = None
     for _ in range(MAX_STEPS):
         t_mesh = time.perf_counter()
-        tube = domain.mesh(curve, scale=scale)
+        tube = FlowDomain(None, spec).mesh(curve, scale=scale)
         t_mesh = time.perf_counter() - t_mesh
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)
@@ -260,7 +258,8 @@ def drag_to_tolerance(
         if est <= rtol:
             break
         # the next mesh: the allowed error spread over the triangles, with a margin
-        scale = refinement(sol, err, AIM * rtol * abs(sol.drag) / SAFETY, scale)
+        scale, factor = refinement(sol, err, AIM * rtol * abs(sol.drag) / SAFETY, scale)
+        spec = replace(spec, curvature=spec.curvature * factor)
     else:
         raise ConvergenceError(
             f"drag to rtol = {rtol:g}",
