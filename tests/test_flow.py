@@ -496,3 +496,83 @@ def test_valve_domain_from_a_scene_and_a_rim_off_the_tube_radius():
         domain.move(tube, near)
     assert info.value.gap == pytest.approx(5e-3, rel=1e-6)
     assert domain.lip_gap(polyline(inverted)) == 0.0  # the rigid inverted cap seals it
+
+
+# ---------------------------------------------------------------- the drag's error
+
+
+def _graded(curve, size, **kw):
+    from skfsi.mesh import GradedSpec, graded_mesh
+
+    return graded_mesh(curve, GradedSpec(size=size, **kw))
+
+
+def test_adjoint_is_the_obstacle_at_unit_speed_and_gives_the_drag():
+    """z = 1 in x on the obstacle, the free equations hold, and D = -2 pi z^T K x."""
+    from skfsi.flow.taylor_hood import TaylorHood
+
+    sol = solve_stokes(_graded(obstacle_curve(0.6, math.radians(40)), 2.0))
+    z = sol.adjoint()
+    sys_ = sol._system
+    K = TaylorHood(sol.tube.mesh, 2).matrix()
+    assert np.all(z[2 * sys_.obstacle] == 1.0)
+    r = K @ z
+    assert np.abs(r[sys_.free]).max() < 1e-9 * np.abs(r).max()  # round-off of the LU
+    x = np.concatenate([sol.u, sol.p])
+    assert -2 * math.pi * z @ (K @ x) == pytest.approx(sol.drag, rel=1e-10)
+
+
+@pytest.mark.parametrize("degree", [2, 3])
+def test_enriched_estimate_is_the_next_degree_on_the_mesh(degree):
+    """Solved exactly, the estimate is D_(k+1) - D_k on the same mesh (the hierarchical
+    surplus and the primal's factors); the indicators sum to it."""
+    from skfsi.flow.estimate import drag_error
+
+    tube = _graded(obstacle_curve(0.6, math.radians(40)), 2.0 if degree == 2 else 3.0)
+    sol = solve_stokes(tube, degree=degree)
+    err = drag_error(sol, rtol=1e-10, maxiter=400)
+    assert err.indicators.sum() == pytest.approx(err.eta, rel=1e-10)
+    if degree == 2:
+        exact = solve_stokes(tube, degree=3).drag - sol.drag
+        assert err.eta == pytest.approx(exact, rel=1e-7)
+    # the default GMRES tolerance: the corrected bilinear form within 3 % of it
+    assert drag_error(sol).eta == pytest.approx(err.eta, rel=3e-2)
+
+
+def test_geometric_error_is_the_drag_of_the_curve_instead_of_its_chords():
+    """The 90 deg cap at sizes 3 and 1.5 (P3): the chords make the drag 3.3e-3 and 2e-4
+    low; corrected by both estimates the two agree to 2.7e-5 (the Hadamard term is first
+    order in the chords' distance to the curve), 1 % of their raw difference."""
+    from skfsi.flow.estimate import drag_error
+
+    curve = obstacle_curve(0.6, math.pi / 2)
+    out = []
+    for f in (3.0, 1.5):
+        sol = solve_stokes(_graded(curve, f), degree=3)
+        err = drag_error(sol)
+        out.append((sol.drag + err.eta, err.eta_geometry))
+    (a, ga), (b, gb) = out
+    assert abs(a - b) / b > 5e-4  # the chords' drag differs
+    assert ga > 0 and gb > 0  # the chords lie inside the cap: the curve holds more drag
+    assert abs((a + ga) / (b + gb) - 1) < 0.02 * abs(a / b - 1)
+    assert drag_error(solve_stokes(_graded(obstacle_curve(0.6), 2.0))).eta_geometry == 0.0
+
+
+def test_fast_assembly_equals_the_coo_matrix():
+    """The numba CSC pattern and scatter give the COO matrix's free block and lifting."""
+    from skfsi.flow.solver import StokesSystem
+
+    tube = _graded(obstacle_curve(0.6, math.radians(40)), 2.0)
+    for degree in (2, 3):
+        s = StokesSystem(tube.mesh, ("wall", "obstacle_up", "obstacle_down"), degree=degree)
+        th, pat = s.th, s.pattern
+        K = th.matrix().tocsr()
+        x = s.boundary_values(tube.mesh.p)
+        Kff, lift = pat.assemble(*th.element_matrices(), x)
+        ref = K[pat.free][:, pat.free]
+        assert abs(Kff - ref).max() <= 1e-12 * abs(ref).max()
+        assert Kff.nnz == ref.nnz  # the same sparsity: no explicit zeros
+        ref_lift = -(K[pat.free][:, pat.prescribed] @ x[pat.prescribed])
+        assert np.abs(lift - ref_lift).max() <= 1e-12 * np.abs(ref_lift).max()
+        res = pat.residual(*th.element_matrices(), x)
+        assert np.abs(res - K @ x).max() <= 1e-12 * np.abs(K @ x).max()

@@ -21,8 +21,9 @@ from skfsi.mesh.quality import orientation
 
 logging.getLogger("skfem").setLevel(logging.ERROR)
 
-#: Gamma of the delta = 0.6 disk, converged (validation/flow_convergence.py).
-GAMMA_DISK_06 = 5.40303
+#: Gamma of the delta = 0.6 disk, converged (validation/flow_convergence.py: P3 corrected
+#: by its estimate on two meshes, which agree to 5e-8).
+GAMMA_DISK_06 = 5.4030304
 
 
 def flattened(theta_deg=60.0, delta=0.6, squash=0.3):
@@ -141,17 +142,29 @@ def test_default_mesh_gives_the_disk_drag_to_the_target():
 
 @pytest.mark.parametrize("name", ["curled cap 110 deg", "deformed hemisphere"])
 def test_drag_around_a_curled_rim_converges_under_refinement(name):
-    """Refining by 1.41 twice: the changes shrink (110 deg cap: 2.1e-5 then 1.1e-7 of the
-    drag; the deformed hemisphere, 2.2k-7.2k vertices: 8.0e-5 then 1.1e-5)."""
+    """Refining by 1.41 twice. The chords of the curved faces dominate the raw drag's error
+    (the deformed hemisphere: 3.9e-5 then 2.4e-5 of the drag); corrected by its estimate
+    (the next degree and the chords' Hadamard term) the drag converges: 1.5e-6 then 7e-8
+    (110 deg cap: 1.5e-7 then 1.9e-7, at its references' level); each raw drag's error
+    against the finest corrected one lies within its estimate x SAFETY."""
+    from skfsi.flow.accuracy import SAFETY
+    from skfsi.flow.estimate import drag_error
+
     curve = FAMILIES[name][0]
-    drags = []
+    raw, corrected, estimate = [], [], []
     for f in (1.0, 0.71, 0.5):
         m = graded_mesh(curve, GradedSpec(size=f))
         q = m.quality()
         assert q["min_angle_deg"] >= MIN_ANGLE_DEG and q["max_angle_deg"] <= MAX_ANGLE_DEG
-        drags.append(solve_stokes(m).drag)
-    changes = np.abs(np.diff(drags)) / abs(drags[-1])
-    assert changes[0] < 2e-4 and changes[1] < 0.5 * changes[0]
+        sol = solve_stokes(m)
+        err = drag_error(sol)
+        raw.append(sol.drag)
+        corrected.append(sol.drag + err.total)
+        estimate.append(SAFETY * abs(err.total))
+    changes = np.abs(np.diff(corrected)) / abs(corrected[-1])
+    assert changes[0] < 3e-6 and changes[1] < 5e-7
+    for d, e in zip(raw, estimate, strict=True):
+        assert abs(d - corrected[-1]) <= e
 
 
 def test_drag_of_a_rigid_cap_is_smooth_in_theta_across_90_deg():
@@ -165,10 +178,14 @@ def test_drag_of_a_rigid_cap_is_smooth_in_theta_across_90_deg():
 
 
 def test_refining_halves_the_sizes_and_shrinks_the_tip_faster():
+    from skfsi.mesh.delaunay import TIP
+
     spec = GradedSpec()
     fine = spec.refined(2)
     assert fine.size == spec.size / 2
-    assert fine.h_tip < spec.h_tip / 2 ** (1 / (1 - spec.grading)) * 1.0001
+    # the rosette's innermost ring follows the error of the rest: TIP size^5
+    assert spec.h_tip == pytest.approx(TIP) and fine.h_tip == pytest.approx(TIP / 32)
+    assert GradedSpec(tip=1e-8).refined(2).h_tip == pytest.approx(1e-8 / 32)
     a, b = graded_mesh(obstacle_curve(0.6), spec), graded_mesh(obstacle_curve(0.6), fine)
     ratio = b.quality()["triangles"] / a.quality()["triangles"]
     assert 3.0 < ratio < 5.5
@@ -228,17 +245,18 @@ def test_move_keeps_topology_and_the_drag_of_a_fresh_mesh():
     assert solve_stokes(moved).gamma == pytest.approx(fresh, rel=1e-3)
 
 
-def test_moves_in_steps_remesh_when_the_quality_drops():
-    from skfsi.mesh.motion import MOVE_MIN_ANGLE_DEG
+def test_moves_in_steps_keep_the_mesh_and_remesh_when_forced():
+    """Flattened in steps to 0.05 of its depth, the 60 deg cap keeps its mesh (the elastic
+    extension from the reference shape: angles 19.1-132 deg at 0.05, measured)."""
+    from skfsi.mesh.motion import MOVE_MAX_ANGLE_DEG, MOVE_MIN_ANGLE_DEG
 
-    tube = graded_mesh(flattened(squash=1.0))
-    remeshed = []
+    start = graded_mesh(flattened(squash=1.0))
+    tube = start
     for squash in (0.8, 0.6, 0.4, 0.2, 0.1, 0.05):
         tube = tube.move_obstacle(flattened(squash=squash))
-        remeshed.append(tube.remeshed)
+        assert not tube.remeshed and np.array_equal(tube.mesh.t, start.mesh.t)
         q = tube.quality()
-        assert q["min_angle_deg"] >= (MIN_ANGLE_DEG if tube.remeshed else MOVE_MIN_ANGLE_DEG)
-    assert any(remeshed) and not remeshed[0]
+        assert q["min_angle_deg"] >= MOVE_MIN_ANGLE_DEG and q["max_angle_deg"] <= MOVE_MAX_ANGLE_DEG
     # a bound no moved mesh meets forces a fresh mesh, with a new topology
     fresh = tube.move_obstacle(flattened(squash=0.06), min_angle_deg=89.0)
     assert fresh.remeshed and fresh.quality()["min_angle_deg"] >= MIN_ANGLE_DEG
@@ -274,9 +292,12 @@ def test_move_with_an_inner_tube_and_bad_moves():
 
 # ---------------------------------------------------------------- accuracy target
 
-#: Converged Gamma and its shear part (validation/flow_convergence.py, +- 2e-6).
-GAMMA_HEMISPHERE_06 = 7.671655
-CAP40 = (5.523616, 0.531419)
+#: Converged Gamma (validation/flow_convergence.py, +- 3e-8 relative) and, for the 40 deg
+#: cap, its shear part (+- 2e-6).
+GAMMA_HEMISPHERE_06 = 7.6716555
+CAP40 = (5.5236185, 0.531419)
+#: The delta = 0.9 hemisphere (validation/flow_convergence.py, +- 2.4e-7 relative).
+GAMMA_HEMISPHERE_09 = 194.64389
 
 
 def test_disk_drag_is_all_pressure_and_the_parts_sum_to_the_drag():
@@ -313,30 +334,33 @@ def test_cap_shear_part_converges_with_the_reaction():
     "theta_deg, converged", [(None, GAMMA_DISK_06), (90.0, GAMMA_HEMISPHERE_06)]
 )
 def test_drag_to_tolerance_bounds_its_error(theta_deg, converged):
+    """One mesh; the estimate's effectivity index (estimate / true error) in [1, 3]
+    (1.48 and 1.11 measured, flow_effectivity.csv); the corrected drag far closer."""
     from skfsi.flow.accuracy import drag_to_tolerance
 
     theta = None if theta_deg is None else math.radians(theta_deg)
     res = drag_to_tolerance(0.6, theta, rtol=1e-3)
     true = abs(res.gamma / converged - 1)
-    assert true <= res.gamma_error_estimate <= 1e-3
+    assert true <= res.gamma_error_estimate <= min(3 * true, 1e-3)
+    assert abs(res.gamma_corrected / converged - 1) < 0.3 * true
+    assert len(res.history) == 1
     d = res.as_dict()
-    keys = {"gamma", "gamma_error_estimate", "gamma_pressure", "gamma_shear"}
+    keys = {"gamma", "gamma_error_estimate", "gamma_corrected", "gamma_pressure", "gamma_shear"}
     assert keys | {"mesh_min_angle_deg", "dofs", "seconds"} <= set(d)
     assert d["gamma_pressure"] + d["gamma_shear"] == pytest.approx(d["gamma"], rel=1e-12)
     assert d["mesh_min_angle_deg"] >= MIN_ANGLE_DEG
 
 
-def test_drag_to_tolerance_guards_a_chance_agreement():
-    """rtol = 1e-4 on the hemisphere: the two finest meshes (f = 1.0 and 0.71) agree to
-    6e-7 although the error is 4.2e-6; the third, coarser mesh's guard (RHO_GUARD) must
-    lift the estimate above the true error (the two-mesh estimate was 2.6e-7)."""
+def test_drag_to_tolerance_refines_by_its_indicators():
+    """The delta = 0.9 hemisphere at rtol = 1e-4: the first mesh's estimate misses (its
+    chords' error dominates), the second, sized by the indicators, meets it: the true
+    error below rtol and within [1, 3] of the estimate (3.1e-5 and 1.51x, measured)."""
     from skfsi.flow.accuracy import drag_to_tolerance
 
-    res = drag_to_tolerance(0.6, math.pi / 2, rtol=1e-4)
-    assert len(res.history) == 3
-    # the converged value is good to ~2e-7 (flow_convergence.py), 20x below the error
-    true = abs(res.gamma / GAMMA_HEMISPHERE_06 - 1)
-    assert true <= res.gamma_error_estimate <= 1e-4
+    res = drag_to_tolerance(0.9, math.pi / 2, rtol=1e-4)
+    assert len(res.history) >= 2 and res.history[0]["estimate"] > 1e-4
+    true = abs(res.gamma / GAMMA_HEMISPHERE_09 - 1)
+    assert true <= res.gamma_error_estimate <= min(3 * true, 1e-4)
 
 
 @pytest.mark.parametrize(

@@ -1,78 +1,230 @@
-"""Performance of the Stokes solver (issue 3, item 4; issue 8, item 5). Writes bench_flow.csv.
+"""The Stokes solver's speed, and the drag to 0.1 % and to 1e-5 side by side with NGSolve.
 
-The delta = 0.6 disk: mesh + assembly + solve + force, median of 5 runs, dofs, error
-against the converged Gamma, where the time goes, for the structured mesher
-(``MeshSpec``) and the graded Delaunay mesher (``GradedSpec(size=f)``), and for
-``drag_to_tolerance(rtol=1e-3)`` (two meshes and an error estimate); peak memory;
-a re-solve after ``move_obstacle``.
+The delta = 0.6 disk (Gamma = 5.4030304, ``flow_convergence.py``'s reference, +- 1e-8).
+Every timing is a median of repeated calls after a warm-up, in this process, with the
+BLAS on one thread (``OPENBLAS_NUM_THREADS`` and friends set to 1 before numpy is
+imported, as NGSolve runs here), on a machine whose load is reported (``uptime``):
+read the ratios, not the seconds.
 
-Side by side with NGSolve (issue 8, item 5): with ``--ngsolve-python PYTHON`` (an
-interpreter that imports ngsolve, e.g. a separate venv made by ``python3 -m venv
-/tmp/ngs && /tmp/ngs/bin/pip install ngsolve``; ngsolve is never a dependency of
-skfsi), or if this interpreter imports ngsolve, the same problem is solved by
-NGSolve: netgen's 2-d mesher graded to the rim (``maxh`` at the rim point, the
-``grading`` parameter), the slit opened by duplicating the disk's nodes for the
-downstream elements (netgen meshes a two-sided segment with one row of nodes), Taylor-
-Hood P3-P2 with the same r-weighted forms, sparse LDL^T (``sparsecholesky``; UMFPACK
-is 30x slower here and the wheel has no PARDISO), the drag as the consistent reaction,
-one thread (as skfsi), median of 5 after a warm-up, in a subprocess. Both go into one
-table, ``bench_flow_side_by_side.csv``: tool, mesh, dofs, error against 5.40303, mesh /
-assembly / solve / force / total seconds.
+1. ``bench_flow.csv``: one solve on the graded mesh at several sizes, P2-P1 and P3-P2
+   (mesh, assembly, solve, estimate); :func:`skfsi.flow.drag_to_tolerance` at rtol = 1e-3,
+   1e-4, 1e-5 (every mesh, solve and estimate it makes); a re-solve after
+   ``move_obstacle`` with the previous factors; the structured mesher.
+2. ``bench_flow_ngsolve.csv`` (with ``--ngsolve-python PYTHON``, an interpreter that
+   imports ngsolve, e.g. ``python3 -m venv /tmp/ngs && /tmp/ngs/bin/pip install ngsolve``;
+   never a dependency of skfsi): the same problem in NGSolve over a grid of
+   configurations — netgen's 2-d mesher graded to the rim (``maxh`` at the rim point,
+   ``grading``, the largest element ``maxh``), the slit opened by duplicating the disk's
+   nodes for the downstream elements, Taylor-Hood P2-P1 (UMFPACK: sparse Cholesky meets
+   zero pivots there), P3-P2 and P4-P3 (sparse Cholesky) with the same r-weighted forms,
+   the drag as the consistent reaction; mesh, assembly, solve, force and total seconds.
+3. ``bench_flow_side_by_side.csv``, the verdict: for the targets 1e-3 and 1e-5, skfsi's
+   ``drag_to_tolerance(rtol)`` (its error and estimate: the user knows the accuracy)
+   against the fastest NGSolve configuration of the grid whose error (known here from
+   the reference, not by NGSolve) is below the target; ``ratio`` = skfsi's seconds /
+   NGSolve's.
+
+    python bench_flow.py [--quick] [--out DIR] [--ngsolve-python PYTHON]
 """
 
-import json
-import logging
-import math
-import resource
-import subprocess
-import sys
-import time
+import os
 
-import numpy as np
-from _common import machine, parser, write_csv
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
 
-from skfsi.flow import StokesSolver, drag, obstacle_curve, solve_stokes
-from skfsi.flow.accuracy import drag_to_tolerance
-from skfsi.mesh import GradedSpec, MeshSpec, graded_mesh, tube_mesh
+import json  # noqa: E402
+import logging  # noqa: E402
+import math  # noqa: E402
+import resource  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from _common import machine, parser, write_csv  # noqa: E402
+
+from skfsi.flow import StokesSolver, drag_to_tolerance, obstacle_curve, solve_stokes  # noqa: E402
+from skfsi.flow.estimate import drag_error  # noqa: E402
+from skfsi.mesh import GradedSpec, MeshSpec, graded_mesh, tube_mesh  # noqa: E402
 
 logging.getLogger("skfem").setLevel(logging.ERROR)
-#: validation/flow_convergence.py (graded meshes to f = 0.35, +- 2e-6; the issue's
-#: independent value is 5.40303; flow_disks.py's rim-refined 5.40342 is 7e-5 high)
-REFERENCE = 5.40303
+#: Gamma of the delta = 0.6 disk (validation/flow_convergence.py: P3 corrected by its
+#: estimate on two meshes, which agree to 1e-8).
+REFERENCE = 5.4030304
+#: The side-by-side targets.
+TARGETS = (1e-3, 1e-5)
 
 
-def graded_drag(size: float):
-    t0 = time.perf_counter()
-    tube = graded_mesh(obstacle_curve(0.6), GradedSpec(size=size))
-    t_mesh = time.perf_counter() - t0
-    sol = solve_stokes(tube)
-    sol.seconds["mesh"] = t_mesh
-    return sol
+def load() -> str:
+    try:
+        return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "load average unknown"
 
 
-def bench(label: str, fn, n: int) -> dict:
-    """Median wall time of n calls of fn() -> FlowSolution, after one warm-up."""
+def median_time(fn, n: int):
+    """Median wall time of n calls of fn after one warm-up, and the last result."""
     fn()
-    runs = []
+    ts, out = [], None
     for _ in range(n):
         t0 = time.perf_counter()
-        sol = fn()
-        runs.append((time.perf_counter() - t0, dict(sol.seconds)))
-    total = float(np.median([r[0] for r in runs]))
-    stages = {k: float(np.median([r[1][k] for r in runs])) for k in runs[0][1] if k != "krylov"}
-    err = abs(sol.gamma / REFERENCE - 1)
-    print(
-        f"{label}: {total * 1e3:.0f} ms median of {n} ("
-        + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in stages.items())
-        + f"), {sol.dofs} dofs, error {err:.1e}"
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), out
+
+
+def one_solve(size: float, degree: int) -> dict:
+    t0 = time.perf_counter()
+    tube = graded_mesh(obstacle_curve(0.6), GradedSpec(size=size))
+    t1 = time.perf_counter()
+    sol = solve_stokes(tube, degree=degree)
+    t2 = time.perf_counter()
+    err = drag_error(sol)
+    t3 = time.perf_counter()
+    return dict(sol=sol, err=err, stages=dict(mesh=t1 - t0, solve=t2 - t1, estimate=t3 - t2))
+
+
+def timing_rows(n: int, quick: bool) -> list[dict]:
+    rows = []
+    sizes = {
+        2: (2.0, 1.41) if quick else (2.0, 1.41, 1.0),
+        3: (3.0,) if quick else (3.0, 2.12, 1.5),
+    }
+    for k, fs in sizes.items():
+        for f in fs:
+            sec, r = median_time(lambda f=f, k=k: one_solve(f, k), n)
+            sol = r["sol"]
+            err = abs(sol.gamma / REFERENCE - 1)
+            stages = r["stages"] | {f"solver_{a}": b for a, b in sol.seconds.items()}
+            print(
+                f"graded size={f} P{k}: {sec * 1e3:.0f} ms ("
+                + ", ".join(f"{a} {b * 1e3:.0f}" for a, b in stages.items())
+                + f"), {sol.dofs} dofs, error {err:.1e}"
+            )
+            rows.append(
+                dict(
+                    case=f"graded size={f} P{k} (mesh, solve, estimate)",
+                    seconds=sec,
+                    dofs=sol.dofs,
+                    rel_error=err,
+                    **{f"s_{a}": b for a, b in stages.items()},
+                )
+            )
+    for rtol in (1e-3,) if quick else (1e-3, 1e-4, 1e-5):
+        sec, res = median_time(lambda rtol=rtol: drag_to_tolerance(0.6, rtol=rtol), n)
+        err = abs(res.gamma / REFERENCE - 1)
+        print(
+            f"drag_to_tolerance(rtol={rtol:.0e}): {sec * 1e3:.0f} ms, {res.dofs} dofs, "
+            f"{len(res.history)} mesh(es), error {err:.1e}, estimate {res.gamma_error_estimate:.1e}"
+        )
+        rows.append(
+            dict(
+                case=f"drag_to_tolerance rtol={rtol:.0e}",
+                seconds=sec,
+                dofs=res.dofs,
+                rel_error=err,
+                estimate=res.gamma_error_estimate,
+                meshes=len(res.history),
+            )
+        )
+    # a coupling-like re-solve: the cap opens by 1 deg, same topology, previous factors
+    c20, c21 = obstacle_curve(0.6, math.radians(20)), obstacle_curve(0.6, math.radians(21))
+    first = graded_mesh(c20)
+    moved = first.move_obstacle(c21)
+    for label, reuse in (("fresh LU", False), ("reused LU", True)):
+        ts = []
+        for _ in range(n):
+            solver = StokesSolver(first)
+            dofs = solver.solve().dofs
+            t0 = time.perf_counter()
+            solver.solve(moved) if reuse else solve_stokes(moved)
+            ts.append(time.perf_counter() - t0)
+        print(f"graded move_obstacle + re-solve, {label}: {np.median(ts) * 1e3:.0f} ms")
+        rows.append(
+            dict(
+                case=f"graded move_obstacle + re-solve ({label})",
+                seconds=float(np.median(ts)),
+                dofs=dofs,
+            )
+        )
+    sec, sol = median_time(lambda: solve_stokes(tube_mesh(obstacle_curve(0.6), MeshSpec())), n)
+    rows.append(
+        dict(
+            case="structured MeshSpec() mesh + solve",
+            seconds=sec,
+            dofs=sol.dofs,
+            rel_error=abs(sol.gamma / REFERENCE - 1),
+        )
     )
-    return dict(
-        case=f"delta=0.6 {label}",
-        seconds=total,
-        dofs=sol.dofs,
-        rel_error=err,
-        **{f"s_{k}": v for k, v in stages.items()},
+    print(f"structured mesh + solve: {sec * 1e3:.0f} ms, {sol.dofs} dofs")
+    return rows
+
+
+def skfsi_targets(n: int) -> dict:
+    out = {}
+    for target in TARGETS:
+        sec, res = median_time(lambda t=target: drag_to_tolerance(0.6, rtol=t), n)
+        stages = {}
+        for h in res.history:
+            for a, b in h.items():
+                if a.startswith("seconds_"):
+                    stages[a[8:]] = stages.get(a[8:], 0.0) + b
+        out[target] = dict(
+            seconds=sec,
+            dofs=res.dofs,
+            error=abs(res.gamma / REFERENCE - 1),
+            estimate=res.gamma_error_estimate,
+            meshes=len(res.history),
+            stages=stages,
+        )
+    return out
+
+
+def ngsolve_grid(quick: bool) -> list[dict]:
+    if quick:
+        return [
+            dict(hrim=5e-4, maxh=0.5, grading=0.5, order=3),
+            dict(hrim=5e-5, maxh=0.5, grading=0.3, order=3),
+        ]
+    return [
+        dict(hrim=h, maxh=m, grading=g, order=k)
+        for k in (2, 3, 4)
+        for h in (3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
+        for g in (0.2, 0.3, 0.4, 0.5)
+        for m in (0.3, 0.6, 1.0)
+    ]
+
+
+def ngsolve_runs(python: str, n: int, quick: bool) -> list[dict]:
+    cfg = json.dumps({"configs": ngsolve_grid(quick), "repeat": n, "R": 0.6})
+    done = subprocess.run(
+        [python, "-c", NGSOLVE_SCRIPT, cfg],
+        capture_output=True,
+        text=True,
+        timeout=7200,
+        env=os.environ | {"OMP_NUM_THREADS": "1"},
     )
+    if done.returncode != 0:
+        print(f"NGSolve failed ({python}):\n{done.stderr[-2000:]}")
+    rows = []
+    for line in done.stdout.splitlines():
+        d = json.loads(line)
+        err = abs(d["gamma"] / REFERENCE - 1) if d["gamma"] == d["gamma"] else float("nan")
+        rows.append(
+            dict(
+                version=d["version"],
+                order=d["order"],
+                hrim=d["hrim"],
+                maxh=d["maxh"],
+                grading=d["grading"],
+                inverse=d["inverse"],
+                dofs=d["dofs"],
+                rel_error=err,
+                **{f"s_{k}": v for k, v in d["stages"].items()},
+                seconds=d["seconds"],
+            )
+        )
+    return rows
 
 
 def main() -> None:
@@ -84,95 +236,14 @@ def main() -> None:
         help="an interpreter that imports ngsolve, for the side-by-side comparison",
     )
     args = p.parse_args()
-    n = 3 if args.quick else 5
-    rows = []
-    for h in (0.002, 0.001, 0.0005):
-        spec = MeshSpec(h_rim=h)
-        rows.append(bench(f"structured h_rim={h}", lambda spec=spec: drag(0.6, spec=spec), n))
-    for f in (1.41, 1.3, 1.2, 1.0, 0.71):
-        rows.append(bench(f"graded size={f}", lambda f=f: graded_drag(f), n))
-    # the accuracy target: two meshes and the estimate
-    drag_to_tolerance(0.6, rtol=1e-3)
-    ts, runs = [], []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        runs.append(drag_to_tolerance(0.6, rtol=1e-3))
-        ts.append(time.perf_counter() - t0)
-    res = runs[int(np.argsort(ts)[n // 2])]
-    t_tolerance = float(np.median(ts))
-    err = abs(res.gamma / REFERENCE - 1)
-    print(
-        f"drag_to_tolerance(rtol=1e-3): {np.median(ts) * 1e3:.0f} ms median of {n}, "
-        f"{res.dofs} dofs (finest), error {err:.1e}, estimate {res.gamma_error_estimate:.1e}"
-    )
-    rows.append(
-        dict(
-            case="delta=0.6 drag_to_tolerance rtol=1e-3",
-            seconds=float(np.median(ts)),
-            dofs=res.dofs,
-            rel_error=err,
-        )
-    )
-    # a coupling-like re-solve: the cap moves by 1 deg of opening, same topology; the
-    # previous shape's LU factors precondition GMRES instead of a new factorisation
-    c20, c21 = obstacle_curve(0.6, math.radians(20)), obstacle_curve(0.6, math.radians(21))
-    for mesher, first in (("structured", tube_mesh(c20, MeshSpec())), ("graded", graded_mesh(c20))):
-        moved = first.move_obstacle(c21)
-        for label, reuse in (("fresh LU", False), ("reused LU", True)):
-            ts = []
-            for _ in range(n):
-                solver = StokesSolver(first)
-                dofs = solver.solve().dofs
-                t0 = time.perf_counter()
-                solver.solve(moved) if reuse else solve_stokes(moved)
-                ts.append(time.perf_counter() - t0)
-            print(
-                f"{mesher} move_obstacle + re-solve, {label}: {np.median(ts) * 1e3:.0f} ms median"
-            )
-            rows.append(
-                dict(
-                    case=f"{mesher} move_obstacle + re-solve ({label})",
-                    seconds=float(np.median(ts)),
-                    dofs=dofs,
-                    rel_error="",
-                )
-            )
-    side = side_by_side(res, t_tolerance, args, n)
+    n = 3 if args.quick else 7
+    print(f"machine: {machine()}, {load()}")
+    rows = timing_rows(n, args.quick)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory (process): {peak:.0f} MB; machine: {machine()}")
     for r in rows:
         r["peak_MB"] = peak
         r["machine"] = machine()
     write_csv(args.out / "bench_flow.csv", rows)
-    for r in side:
-        r["machine"] = machine()
-    write_csv(args.out / "bench_flow_side_by_side.csv", side)
-
-
-def _stages(res) -> dict:
-    """Seconds per stage of a drag_to_tolerance, summed over its meshes."""
-    out = {k: 0.0 for k in ("mesh", "assemble", "solve", "force")}
-    for h in res.history:
-        out["mesh"] += h["seconds_mesh"]
-        out["assemble"] += h["seconds_assemble"]
-        out["solve"] += h["seconds_solve"]
-        out["force"] += h["seconds_post"]
-    return out
-
-
-def side_by_side(res, seconds: float, args, n: int) -> list[dict]:
-    """skfsi's 0.1 % drag and NGSolve's on graded meshes, one table."""
-    rows = [
-        dict(
-            tool="skfsi drag_to_tolerance(rtol=1e-3)",
-            mesh=" + ".join(f"graded f={h['size']:.2f}" for h in res.history),
-            dofs=res.dofs,
-            rel_error=abs(res.gamma / REFERENCE - 1),
-            estimate=res.gamma_error_estimate,
-            **{f"s_{k}": v for k, v in _stages(res).items()},
-            seconds=seconds,
-        )
-    ]
     python = args.ngsolve_python
     if python is None:
         try:
@@ -180,48 +251,82 @@ def side_by_side(res, seconds: float, args, n: int) -> list[dict]:
 
             python = sys.executable
         except ImportError:
-            print(
-                "NGSolve: not importable here and no --ngsolve-python given: "
-                "the side-by-side table has skfsi only"
+            print("NGSolve: not importable here and no --ngsolve-python given: skfsi only")
+    # the side-by-side: both in this run, one after the other, twice interleaved
+    ours, theirs = {}, []
+    for _ in range(1 if args.quick else 2):
+        s = skfsi_targets(n)
+        for t, v in s.items():
+            ours.setdefault(t, []).append(v)
+        if python is not None:
+            theirs.append(ngsolve_runs(python, n, args.quick))
+    ours = {t: min(v, key=lambda d: d["seconds"]) for t, v in ours.items()}
+    grid = []
+    if theirs:
+        # per configuration, the faster of the two passes (the same meshes and errors)
+        by_key = {}
+        for pass_rows in theirs:
+            for r in pass_rows:
+                key = (r["order"], r["hrim"], r["maxh"], r["grading"])
+                if key not in by_key or r["seconds"] < by_key[key]["seconds"]:
+                    by_key[key] = r
+        grid = list(by_key.values())
+        for r in grid:
+            r["machine"] = machine()
+        write_csv(args.out / "bench_flow_ngsolve.csv", grid)
+    side = []
+    print(f"\n{'target':>7s} {'tool':40s} {'dofs':>6s} {'error':>8s} {'seconds':>8s}  ratio")
+    for t in TARGETS:
+        o = ours[t]
+        ok = [r for r in grid if r["rel_error"] <= t]
+        best = min(ok, key=lambda r: r["seconds"]) if ok else None
+        ratio = o["seconds"] / best["seconds"] if best else float("nan")
+        side.append(
+            dict(
+                target=t,
+                tool="skfsi drag_to_tolerance",
+                config=f"rtol={t:g}, {o['meshes']} mesh(es)",
+                dofs=o["dofs"],
+                rel_error=o["error"],
+                estimate=o["estimate"],
+                seconds=o["seconds"],
+                **{f"s_{k}": v for k, v in o["stages"].items()},
+                ratio=ratio,
+                machine=machine(),
+                load=load(),
             )
-    if python is not None:
-        cfg = json.dumps({"configs": NGSOLVE_CONFIGS, "repeat": n, "R": 0.6})
-        done = subprocess.run(
-            [python, "-c", NGSOLVE_SCRIPT, cfg], capture_output=True, text=True, timeout=1200
         )
-        if done.returncode != 0:
-            print(f"NGSolve failed ({python}):\n{done.stderr[-2000:]}")
-        for line in done.stdout.splitlines():
-            d = json.loads(line)
-            rows.append(
+        print(
+            f"{t:7.0e} {'skfsi drag_to_tolerance':40s} {o['dofs']:6d} {o['error']:8.1e} "
+            f"{o['seconds']:8.4f}  {ratio:.2f}"
+        )
+        if best:
+            cfg = (
+                f"P{best['order']} hrim={best['hrim']:g} grading={best['grading']:g} "
+                f"maxh={best['maxh']:g} ({best['inverse']})"
+            )
+            side.append(
                 dict(
-                    tool=f"NGSolve {d['version']} Taylor-Hood P{d['order']}-P{d['order'] - 1}",
-                    mesh=f"netgen h_rim={d['hrim']:g} maxh={d['maxh']:g} grading={d['grading']:g}",
-                    dofs=d["dofs"],
-                    rel_error=abs(d["gamma"] / REFERENCE - 1),
+                    target=t,
+                    tool=f"NGSolve {best['version']} (fastest reaching it)",
+                    config=cfg,
+                    dofs=best["dofs"],
+                    rel_error=best["rel_error"],
                     estimate="",
-                    **{f"s_{k}": v for k, v in d["stages"].items()},
-                    seconds=d["seconds"],
+                    seconds=best["seconds"],
+                    **{k: v for k, v in best.items() if k.startswith("s_")},
+                    ratio=1.0,
+                    machine=machine(),
+                    load=load(),
                 )
             )
-    print(f"{'':40s} {'dofs':>6s} {'error':>8s}  mesh  asm solve force  total (ms)")
-    for r in rows:
-        print(
-            f"{r['tool'][:40]:40s} {r['dofs']:6d} {r['rel_error']:8.1e} "
-            + " ".join(f"{r[f's_{k}'] * 1e3:5.0f}" for k in ("mesh", "assemble", "solve", "force"))
-            + f" {r['seconds'] * 1e3:6.0f}   {r['mesh']}"
-        )
-    return rows
+            print(
+                f"{'':7s} {('NGSolve ' + cfg)[:40]:40s} {best['dofs']:6d} "
+                f"{best['rel_error']:8.1e} {best['seconds']:8.4f}"
+            )
+    write_csv(args.out / "bench_flow_side_by_side.csv", side)
+    print(f"peak memory (process): {peak:.0f} MB; machine: {machine()}, {load()}")
 
-
-#: NGSolve's meshes: rim size, largest element, netgen's grading (0.3 is its default; 0.5
-#: grows faster away from the rim, fewer dofs for the same error here).
-NGSOLVE_CONFIGS = [
-    dict(hrim=2e-3, maxh=0.5, grading=0.3, order=3),
-    dict(hrim=5e-4, maxh=0.5, grading=0.5, order=3),
-    dict(hrim=1e-4, maxh=0.5, grading=0.5, order=3),
-    dict(hrim=5e-5, maxh=0.5, grading=0.3, order=3),
-]
 
 #: Run by the NGSolve interpreter: one JSON line per configuration.
 NGSOLVE_SCRIPT = r"""
@@ -275,7 +380,7 @@ def slit_mesh(R, hrim, maxh, grading, L=3.0):
     return new
 
 
-def run(R, hrim, maxh, grading, order):
+def run(R, hrim, maxh, grading, order, inverse):
     t = {}
     t0 = time.perf_counter()
     mesh = Mesh(slit_mesh(R, hrim, maxh, grading))
@@ -297,7 +402,7 @@ def run(R, hrim, maxh, grading, order):
     t0 = time.perf_counter()
     res = gf.vec.CreateVector()
     res.data = -a.mat * gf.vec
-    gf.vec.data += a.mat.Inverse(X.FreeDofs(), inverse="sparsecholesky") * res
+    gf.vec.data += a.mat.Inverse(X.FreeDofs(), inverse=inverse) * res
     t["solve"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     # the consistent reaction: the residual tested with 1 on the disk's axial dofs
@@ -312,36 +417,18 @@ def run(R, hrim, maxh, grading, order):
 
 args = json.loads(sys.argv[1])
 for cfg in args["configs"]:
-    run(args["R"], **cfg)  # warm-up
-    out = sorted((run(args["R"], **cfg) for _ in range(args["repeat"])), key=lambda d: d["seconds"])
+    inverse = "umfpack" if cfg["order"] == 2 else "sparsecholesky"
+    try:
+        run(args["R"], inverse=inverse, **cfg)  # warm-up
+        out = sorted((run(args["R"], inverse=inverse, **cfg) for _ in range(args["repeat"])),
+                     key=lambda d: d["seconds"])
+    except Exception as exc:  # a mesh netgen cannot make: skipped
+        print(f"skipped {cfg}: {exc}", file=sys.stderr)
+        continue
     best = out[len(out) // 2]
-    print(json.dumps(dict(best, version=ngsolve.__version__, **cfg)), flush=True)
+    print(json.dumps(dict(best, version=ngsolve.__version__, inverse=inverse, **cfg)), flush=True)
 """
-
-
-def iterative(quick: bool = False) -> None:
-    """Direct LU against MINRES + AMG block preconditioner on growing meshes.
-
-    ``quick``: the first mesh only (MINRES needs ~1500 iterations on the refined one,
-    about a minute).
-    """
-    for spec in (MeshSpec(),) if quick else (MeshSpec(), MeshSpec().refined(2)):
-        from skfsi.geometry import disk
-
-        tube = tube_mesh(disk(0.6), spec)
-        t0 = time.perf_counter()
-        a = solve_stokes(tube)
-        ta = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        b = solve_stokes(tube, solver="iterative")
-        tb = time.perf_counter() - t0
-        k = b.seconds["krylov"]
-        print(
-            f"{a.dofs} dofs: direct {ta:.2f} s; MINRES {tb:.2f} s, {k.iterations} iterations, "
-            f"true residual {k.residual:.1e}, Gamma differs by {abs(b.gamma / a.gamma - 1):.1e}"
-        )
 
 
 if __name__ == "__main__":
     main()
-    iterative(quick="--quick" in sys.argv)

@@ -65,8 +65,10 @@ ERROR_MODEL = {2: (7.4e-5, 3.95), 3: (3.4e-7, 6.2)}
 AIM = 0.4
 #: Range of size factors.
 SIZE_RANGE = (0.2, 5.0)
-#: The rosette's innermost ring for a tolerance: the rim's own element costs ~ its size.
-TIP_PER_RTOL = 1e-3
+#: The rosette's innermost ring for a tolerance: the rim's own element costs an error of
+#: ~0.7 its size (delta = 0.6 disk, P3, tip 1e-3 ... 1e-6: -0.77 ... -0.60 x tip), which
+#: the estimate does not see: 1 % of rtol.
+TIP_PER_RTOL = 1e-2
 
 
 @dataclass

@@ -72,7 +72,8 @@ class FlowSolution:
         state["_basis"] = None
         state["_lu"] = None
         state["_system"] = None
-        state["_cache"] = {k: v for k, v in self._cache.items() if k != "adjoint"}
+        # the adjoint and the assembled system are remade on demand (large, cheap to redo)
+        state["_cache"] = {k: v for k, v in self._cache.items() if k not in ("adjoint", "system")}
         return state
 
     @property
@@ -159,17 +160,19 @@ class FlowSolution:
                     self.tube.mesh, _default_walls(self.tube.mesh), degree=self.degree
                 )
             th, pattern = sys.th, sys.pattern
-            values = th.values(self.tube.mesh.p)
+            if "system" in self._cache:
+                L, M, B, Kff = self._cache["system"]
+            else:
+                L, M, B = th.element_matrices(self.tube.mesh.p)
             z = sys.adjoint_values()
-            rhs = pattern.lift(values, z)
+            Kff, rhs = pattern.assemble(L, M, B, z)
             if self._lu is not None and self._lu.shape[0] == pattern.n:
                 zf = self._lu.solve(rhs)
-                Kff = pattern.matrix(values)
                 zf += self._lu.solve(rhs - Kff @ zf)  # as the primal: one refinement step
             else:
                 from .solver import _direct_solve
 
-                zf, self._lu = _direct_solve(pattern.matrix(values), rhs)
+                zf, self._lu = _direct_solve(Kff, rhs)
             z[pattern.free] = zf
             self._cache["adjoint"] = z
         return self._cache["adjoint"]

@@ -329,10 +329,9 @@ def solve_stokes(
     ):
         system = StokesSystem(mesh, walls, translating, degree)
     th, pattern = system.th, system.pattern
-    values = th.values(mesh.p)
-    Kff = pattern.matrix(values)
+    L, M, B = th.element_matrices(mesh.p)
     x = system.boundary_values(mesh.p)
-    rhs = pattern.lift(values, x)
+    Kff, rhs = pattern.assemble(L, M, B, x)
     times["assemble"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -390,7 +389,7 @@ def solve_stokes(
     t0 = time.perf_counter()
     # consistent reaction: the residual of the momentum equation on the obstacle's
     # velocity dofs is minus the force of the fluid on the obstacle
-    res = pattern.residual(values, x) if residual_K is None else residual_K @ x
+    res = pattern.residual(L, M, B, x) if residual_K is None else residual_K @ x
     s = system.obstacle
     drag = -2.0 * math.pi * float(res[2 * s].sum()) if s.size else 0.0
     nodes = force = np.zeros((2, 0))
@@ -410,6 +409,8 @@ def solve_stokes(
         _lu=lu if reynolds == 0 else None,
         _system=system,
     )
+    if reynolds == 0 and solver == "direct":
+        sol._cache["system"] = (L, M, B, Kff)  # for the adjoint: the same operator
     times["post"] = time.perf_counter() - t0
     return sol
 

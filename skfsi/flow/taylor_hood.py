@@ -210,16 +210,21 @@ class TaylorHood:
         """
         ref = self.ref if ref is None else ref
         adet, G, rv = self.geometry(p)
-        C = np.einsum("cae,cbe->eab", G, G)  # metric
-        L = np.einsum("eab,me,mabij->eij", C * adet[:, None, None], rv, ref.S, optimize=True)
-        rq = ref.L_hoop.T @ rv  # (nq, ne)
-        M = np.einsum("iq,jq,qe->eij", ref.V_hoop, ref.V_hoop, ref.W_hoop[:, None] / rq)
-        M *= adet[:, None, None]
-        Tm = np.einsum("me,maki->eaki", rv, ref.T, optimize=True)
-        B = np.einsum("cae,eaki->ekic", G, Tm, optimize=True)
-        B[..., 1] += ref.R[None]
+        ne, nb, nbp = adet.size, ref.nb, ref.nbp
+        # every polynomial part is a reference tensor contracted with the element's
+        # metric and vertex radii: one matrix product each
+        C = np.einsum("cae,cbe->eab", G, G) * adet[:, None, None]
+        W = (C[:, None] * rv.T[:, :, None, None]).reshape(ne, 12)  # (e, m a b)
+        L = (W @ ref.S.reshape(12, nb * nb)).reshape(ne, nb, nb)
+        rq = ref.L_hoop.T @ rv  # radii at the hoop rule's points (nq, ne)
+        VV = (ref.V_hoop[:, None, :] * ref.V_hoop[None, :, :]).reshape(nb * nb, -1)
+        M = ((adet[None, :] * ref.W_hoop[:, None] / rq).T @ VV.T).reshape(ne, nb, nb)
+        # B[e, k, i, c] = |det| sum_{m, a} G[c, a] r_m T[m, a, k, i] (+ R for c = r)
+        W2 = (G.transpose(2, 0, 1)[:, :, None, :] * rv.T[:, None, :, None]).reshape(ne * 2, 6)
+        B = (W2 @ ref.T.reshape(6, nbp * nb)).reshape(ne, 2, nbp, nb)
+        B[:, 1] += ref.R[None]
         B *= adet[:, None, None, None]
-        return L, M, B
+        return L, M, np.ascontiguousarray(B.transpose(0, 2, 3, 1))
 
     def coo(self):
         """Row and column indices (global) of the system's COO entries, in the order of
@@ -292,45 +297,38 @@ def _element_dofs(t, t2f, nv: int, nf: int, k: int) -> tuple[np.ndarray, int]:
 class StokesPattern:
     """The reduced system ``K_ff x_f = -K_fD x_D`` of one topology and prescribed dof set.
 
-    The sparsity of ``K_ff`` (CSC, for SuperLU) and the scatter of the element values into
-    it are computed once; :meth:`matrix` then costs one ``bincount``.
+    The sparsity of ``K_ff`` (CSC, for SuperLU) and where each element entry goes are
+    found once (:func:`skfsi.flow.kernels.csc_pattern`); :meth:`assemble` then scatters
+    the element matrices of a shape of that topology.
     """
 
     def __init__(self, th: TaylorHood, prescribed: np.ndarray) -> None:
+        from .kernels import csc_pattern
+
         self.th = th
         N = th.N
         self.prescribed = np.unique(np.asarray(prescribed, dtype=np.int64))
         is_free = np.ones(N, dtype=bool)
         is_free[self.prescribed] = False
         self.free = np.flatnonzero(is_free)
-        index = np.full(N, -1, dtype=np.int64)
-        index[self.free] = np.arange(self.free.size)
-        rows, cols = th.coo()
-        self.rows, self.cols = rows, cols
-        rf, cf = index[rows], index[cols]
-        ff = (rf >= 0) & (cf >= 0)
-        self._ff = np.flatnonzero(ff)
-        n = self.free.size
-        key = cf[ff] * n + rf[ff]  # column-major: CSC
-        uniq, self._inv = np.unique(key, return_inverse=True)
-        self.indices = (uniq % n).astype(np.int32)
-        self.indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
-        fd = (rf >= 0) & (cf < 0)
-        self._fd = np.flatnonzero(fd)
-        self._fd_rows = rf[fd]
-        self._fd_cols = cols[fd]
-        self.n = n
+        self.index = np.full(N, -1, dtype=np.int64)
+        self.index[self.free] = np.arange(self.free.size)
+        s, q = th.scalar_dofs, th.pressure_dofs
+        self.dofs = np.ascontiguousarray(np.vstack([2 * s, 2 * s + 1, th.n_u + q]).T)
+        self.n = self.free.size
+        self.nb = s.shape[0]
+        self.indptr, self.indices, self.pos = csc_pattern(self.dofs, self.index, self.n, self.nb)
 
-    def matrix(self, values: np.ndarray) -> sp.csc_matrix:
-        """``K_ff`` (CSC) from the COO values of :meth:`TaylorHood.values`."""
-        data = np.bincount(self._inv, values[self._ff], minlength=self.indices.size)
-        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+    def assemble(self, L, M, B, x: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
+        """``(K_ff, -K_fD x_D)`` from the element matrices and the prescribed values in ``x``."""
+        from .kernels import scatter
 
-    def lift(self, values: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """``-K_fD x_D`` for the prescribed values in the full vector ``x``."""
-        v = values[self._fd] * x[self._fd_cols]
-        return -np.bincount(self._fd_rows, v, minlength=self.n)
+        data, lift = scatter(L, M, B, self.dofs, self.index, self.pos, self.indices.size, self.n, x)
+        K = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        return K, lift
 
-    def residual(self, values: np.ndarray, x: np.ndarray) -> np.ndarray:
+    def residual(self, L, M, B, x: np.ndarray) -> np.ndarray:
         """``K x`` (full length): minus the reactions on the prescribed dofs."""
-        return np.bincount(self.rows, values * x[self.cols], minlength=self.th.N)
+        from .kernels import residual
+
+        return residual(L, M, B, self.dofs, x, self.th.N)

@@ -107,7 +107,8 @@ class GradedSpec:
         Size at unit distance from the rim (for ``size = 1``).
     sigma : float
         Ratio of consecutive rings where the geometric bound ``(1 - sigma) d`` decides the
-        size (hp methods use 0.15-0.2; below ~0.45 the rings' triangles fall below 20 deg).
+        size (hp methods use 0.15-0.2; below ~0.35 the rings' triangles fall below 20 deg:
+        0.38 keeps them at 22-120 deg).
     tip : float or None
         Radius of the innermost ring (Rc); None: ``TIP * size^5``, below the error of the
         rest of the mesh (the singular point's own element costs an error ~ its size).
@@ -129,7 +130,7 @@ class GradedSpec:
     size: float = 1.0
     grading: float = 0.85
     c: float = 0.15
-    sigma: float = 0.45
+    sigma: float = 0.38
     tip: float | None = None
     growth: float = 0.45
     feature: float = 0.25
@@ -502,7 +503,8 @@ class _Geometry:
 
     def _radial(self, i: int):
         """The radial part of the field around singular point ``i``, ``h(rho)``, with the
-        size scale's smallest factor on the circle of radius ``rho``."""
+        size scale's smallest factor on the circle of radius ``rho`` (and at most the
+        geometric bound ``(1 - sigma) rho``)."""
         spec, scale = self.spec, self.scale
         if scale is None:
             return spec.radial
@@ -513,7 +515,8 @@ class _Geometry:
         def radial(rho):
             rho = np.atleast_1d(np.asarray(rho, dtype=float))
             q = (tip[None, None] + rho[:, None, None] * unit[None]).reshape(-1, 2)
-            return spec.radial(rho) * scale(q).reshape(rho.size, -1).min(axis=1)
+            h = spec.radial(rho) * scale(q).reshape(rho.size, -1).min(axis=1)
+            return np.minimum(h, (1.0 - spec.sigma) * rho)  # a scale does not coarsen it
 
         return radial
 
@@ -1092,6 +1095,13 @@ class GradedMesh(TubeGeometry):
     _obstacle_frac: np.ndarray = field(default=None, repr=False)
     #: the rosettes' nodes (:class:`_Rings`), moved rigidly with their arms
     _rings: list = field(default_factory=list, repr=False)
+    #: the reference shape and the factors of its extension (:mod:`~skfsi.mesh.motion`)
+    _motion: object = field(default=None, repr=False)
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_motion"] = None  # factors do not pickle; remade on the next move
+        return state
 
     def move_obstacle(
         self,

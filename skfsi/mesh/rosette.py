@@ -13,7 +13,11 @@ itself, of size :attr:`~skfsi.mesh.GradedSpec.tip`.
 Ring ``k`` has radius ``rho_k``, its points equally spaced between the slits that cross it,
 one on each slit; going inwards, ``rho_(k+1) = rho_k - h(rho_k)`` with ``h`` the size
 field's radial part, ``min(f c d^a, (1 - sigma) d)``: algebraic away from the point, and
-geometric, with the hp-methods' ratio ``sigma`` between rings, close to it. The rosette
+geometric, with the hp-methods' ratio ``sigma`` between rings, close to it. A ring has as
+many angular steps as its step in ``ln rho`` (the lattice's cells are squares in log-polar
+coordinates): geometric rings of ratio 0.38 have 6 points, 29 triangles per decade of
+``d``, angles 22-120 deg (an angular step of ``(1 - sigma) d`` would take 11 points and
+64 triangles per decade at ratio 0.45 for the same 21 deg). The rosette
 reaches out as far as the radial part decides the size field (not a wall's, a curvature's
 or another slit's bound) and half the distance to any other boundary; the mesher
 triangulates the rest of the tube around its outer ring.
@@ -137,7 +141,10 @@ def rosette(
         for k in range(K):
             lo = ang[a, k]
             width = w[k]
-            m = max(2, int(round(width * radii[k] / hs[k])))
+            # square cells in log-polar coordinates: as many angular steps as the ring's
+            # step in ln rho (where h << rho, the ring's circumference over h)
+            du = math.log(radii[k] / (radii[k] - hs[k]))
+            m = max(2, int(round(width / du)))
             th = lo + width * np.arange(1, m) / m
             pts.append(tip + radii[k] * np.column_stack([np.cos(th), np.sin(th)]))
             members.append(
