@@ -49,18 +49,25 @@ __all__ = [
     "start_size",
 ]
 
-#: Velocity degree of the Taylor-Hood elements for a tolerance (``validation/flow_cost.py``:
-#: the accuracy-against-cost chart).
-DEGREE = 2
+#: Velocity degree of the Taylor-Hood elements for a tolerance (``validation/flow_elements.py``,
+#: the accuracy-against-cost chart: P3-P2 reaches 1e-4 and 1e-5 in half the time of P2-P1 or
+#: less, and ties with it at 1e-3).
+DEGREE = 3
 #: The reported estimate is SAFETY times the estimated error: the estimate by the degree
 #: one higher is within a few per cent of the error, and reports an effectivity index in
 #: [1, 3] with this margin.
 SAFETY = 1.5
 #: Meshes tried before the tolerance is declared out of reach.
 MAX_STEPS = 5
-#: Error model ``rel. error ~ C f^p`` of the delta = 0.6 disk on the default graded mesh
-#: per degree (``validation/flow_convergence.py``), for the first size factor.
-ERROR_MODEL = {2: (7.4e-5, 3.95), 3: (3.4e-7, 6.2)}
+#: Error model ``rel. error ~ C f^p`` per degree, for the first size factor: the envelope
+#: of the disks at delta = 0.6 and 0.9 and caps of 30-90 deg at delta 0.3-0.9 on the
+#: default graded mesh (the delta = 0.9 disk's the largest; its curved faces' chords apart,
+#: which CHORDS sets; measured with the rosette to 1e-8).
+ERROR_MODEL = {2: (2.2e-4, 3.7), 3: (3.3e-6, 6.2)}
+#: The chords of a curved face change the drag by ~0.5 (h kappa)^2 (caps of 40-90 deg at
+#: delta 0.6 and 0.9, P3): the facets' length along a face of curvature kappa is
+#: ``h = sqrt(CHORDS * rtol) / kappa``, for a quarter of rtol.
+CHORDS = 0.5
 #: The first mesh aims at this fraction of rtol (its estimate then meets rtol mostly).
 AIM = 0.4
 #: Range of size factors.
@@ -235,7 +242,13 @@ def drag_to_tolerance(
     from ..mesh.delaunay import TIP_MAX, TIP_MIN
 
     tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
-    spec = replace(base, size=size, tip=min(tip, base.h_tip) if spec is not None else tip)
+    spec = replace(
+        base,
+        size=size,
+        tip=min(tip, base.h_tip) if spec is not None else tip,
+        # the curvature term h = size^2 curvature / kappa, for the chords' share of rtol
+        curvature=min(base.curvature, math.sqrt(CHORDS * rtol) / size**2),
+    )
     t0 = time.perf_counter()
     history: list[dict] = []
     scale = None

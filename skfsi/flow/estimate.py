@@ -62,10 +62,11 @@ __all__ = ["DragError", "drag_error", "geometric_error", "SURPLUS", "GMRES_RTOL"
 SURPLUS = {2: (3, 4, 5), 3: (3, 5, 7, 9), 4: (4, 7, 10, 12, 13)}
 #: GMRES on the surplus Schur complement, for the primal's and the adjoint's residuals in
 #: lockstep: relative residual and iteration cap. The adjoint-corrected bilinear form's error
-#: is the product of the two residuals: at 5e-2 within 1 % of the exactly solved one on the
-#: validation cases (``validation/flow_estimate.py``).
-GMRES_RTOL = 5e-2
-GMRES_MAXITER = 60
+#: is the product of the two residuals: at 0.15 (6-8 iterations) it is 0.965-0.993 of the
+#: exactly solved one on the 11 validation cases, P2 and P3 (0.05: 10-14 iterations,
+#: 0.994-1.001), always from below.
+GMRES_RTOL = 0.15
+GMRES_MAXITER = 40
 
 
 @dataclass

@@ -192,7 +192,10 @@ class SizeScale:
         self.tree = cKDTree(self.points)
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
-        d, j = self.tree.query(np.asarray(q, dtype=float).reshape(-1, 2), k=self.k)
+        q = np.asarray(q, dtype=float).reshape(-1, 2)
+        if not len(q):
+            return np.ones(0)
+        d, j = self.tree.query(q, k=self.k)
         d, j = d.reshape(len(d), -1), j.reshape(len(j), -1)
         w = 1.0 / np.maximum(d, 1e-12)
         return np.exp(np.sum(w * self.log[j], axis=1) / np.sum(w, axis=1))
