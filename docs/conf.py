@@ -87,6 +87,7 @@ numpydoc_validation_checks: set[str] = set()
 API_MODULES = (
     "skfsi",
     "skfsi.scene",
+    "skfsi.schema",
     "skfsi.scales",
     "skfsi.limits",
     "skfsi.theory",
@@ -97,6 +98,7 @@ API_MODULES = (
     "skfsi.coupling",
     "skfsi.design",
     "skfsi.sweep",
+    "skfsi.progress",
     "skfsi.plot",
 )
 #: The modules the public ones are made of: their docstrings hold the derivations next
@@ -109,6 +111,7 @@ IMPLEMENTATION_MODULES = (
     "skfsi.mesh.motion",
     "skfsi.mesh.quality",
     "skfsi.mesh.structured",
+    "skfsi.flow.domain",
     "skfsi.flow.forms",
     "skfsi.flow.solver",
     "skfsi.flow.solution",
@@ -124,6 +127,7 @@ IMPLEMENTATION_MODULES = (
     "skfsi.coupling.acceleration",
     "skfsi.coupling.coupled",
     "skfsi.coupling.levels",
+    "skfsi.coupling.export",
     "skfsi.sweep.grid",
     "skfsi.sweep.store",
     "skfsi.sweep.worker",
@@ -201,7 +205,6 @@ sphinx_gallery_conf = {
     "remove_config_comments": True,
     "show_memory": False,
     "line_numbers": False,
-    "write_computation_times": False,
     "capture_repr": (),
     "matplotlib_animations": False,
 }

@@ -13,7 +13,12 @@ exit with status 2 (bad input is a ``ValueError`` naming the parameter; a solver
 does not converge is a :class:`~skfsi.checks.ConvergenceError`), warnings print
 ``skfsi: warning: ...`` and are also listed under ``"warnings"`` in the JSON. Output
 files are checked (directory, permission, suffix) while the flags are parsed, before
-anything is computed. Any other exception is a bug and shows its traceback.
+anything is computed; one that still fails to write (disk full) leaves the result
+printed, an error line and exit status 1. Ctrl-C prints one line ``skfsi: interrupted``
+and exits with 130. Work that takes more than a few seconds (coupled levels, sweeps,
+designs) shows a progress line on stderr where stdout and stderr are terminals, never
+with ``--json`` (:mod:`skfsi.progress`). Any other exception is a bug and shows its
+traceback.
 
 Flags carry their parameter symbol as ``metavar`` (``--R-mm R``): error messages start
 with it, and ``tests/test_cli_fuzz.py`` relies on that to fuzz every flag of every
@@ -23,6 +28,8 @@ command in ``COMMANDS``. Path flags use the ``metavar`` ``FILE``.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import json
 import math
 import os
@@ -34,27 +41,48 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from . import __version__, limits, schema
+from . import __version__, limits, progress, schema
 from . import sweep as _sweep
 from .checks import ConvergenceError, SkfsiWarning, in_range, integer
+from .progress import Progress
 from .scene import Scene, Shell, resolve_lab
 from .schema import Output
+from .sweep import out_dir
 
 Result = dict[str, Any]
 
 
 class _Parser(argparse.ArgumentParser):
+    #: The subcommand whose outputs the epilog lists, built when help is asked for
+    #: (a result type's metadata may live in a module slow to import).
+    command: Command | None = None
+
     def error(self, message: str) -> None:  # one line, no usage dump
         self.exit(2, f"skfsi: error: {message} (see '{self.prog} --help')\n")
 
+    def format_help(self) -> str:
+        if self.command is not None and self.epilog is None:
+            self.epilog = epilog(self.command.output_list())
+        return super().format_help()
+
 
 def coupling_arguments(p) -> None:
-    """``--acceleration`` and ``--tol`` of the two-way coupling (levels 2 and 3)."""
+    """The two-way coupling's flags (levels 2 and 3): ``--acceleration``, ``--omega``,
+    ``--tol`` and the flow mesh's ``--flow-size``."""
     p.add_argument(
         "--acceleration",
         choices=limits.ACCELERATIONS,
         default=limits.ACCELERATION,
         help=f"relaxation of the coupling's fixed point ({limits.ACCELERATION})",
+    )
+    lo, hi = limits.OMEGA_RANGE
+    p.add_argument(
+        "--omega",
+        type=float,
+        default=None,
+        metavar="omega",
+        help=f"relaxation factor, in ({lo:g}, {hi:g}): constant's fixed factor, aitken's and "
+        "iqn-ils's first (default 1: a plain first pass; constant 1 is unrelaxed staggering)",
     )
     p.add_argument(
         "--tol",
@@ -63,6 +91,38 @@ def coupling_arguments(p) -> None:
         metavar="tol",
         help=f"coupling tolerance, in (0, {limits.COUPLING_TOL_MAX}): change of the "
         f"interface traction per pass, relative ({limits.COUPLING_TOL})",
+    )
+    lo, hi = limits.FLOW_SIZE_RANGE
+    p.add_argument(
+        "--flow-size",
+        type=float,
+        default=None,
+        metavar="flow_size",
+        help=f"size factor of the graded flow mesh, in [{lo:g}, {hi:g}]: all elements scale "
+        "with it, halve it to refine (default 1: the drag to ~1e-4; dofs ~ size^-2)",
+    )
+
+
+def coupling_options(args: argparse.Namespace):
+    """The :class:`~skfsi.coupling.CouplingOptions` of :func:`coupling_arguments`' flags."""
+    from .coupling import CouplingOptions
+    from .mesh import GradedSpec
+
+    mesh = None
+    if args.flow_size is not None:
+        lo, hi = limits.FLOW_SIZE_RANGE
+        size = in_range(
+            "flow_size",
+            args.flow_size,
+            lo,
+            hi,
+            lo_open=False,
+            hi_open=False,
+            why="skfsi.limits.FLOW_SIZE_RANGE",
+        )
+        mesh = GradedSpec(size=size)
+    return CouplingOptions(
+        acceleration=args.acceleration, omega=args.omega, tol=args.tol, mesh=mesh
     )
 
 
@@ -86,6 +146,11 @@ def _writable(path: str) -> str:
 
 def plot_file(path: str) -> str:
     """A writable figure path whose suffix matplotlib can write (PNG, PDF, SVG, ...)."""
+    return _writable(figure_name(path))
+
+
+def figure_name(path: str) -> str:
+    """``path`` if its suffix names a figure format matplotlib writes."""
     from matplotlib.backend_bases import FigureCanvasBase  # only when --plot is given
 
     kinds = sorted(FigureCanvasBase.get_supported_filetypes())
@@ -94,7 +159,7 @@ def plot_file(path: str) -> str:
         raise argparse.ArgumentTypeError(
             f"{path!r}: the suffix must name a figure format ({', '.join(kinds)})"
         )
-    return _writable(path)
+    return path
 
 
 def vtu_file(path: str) -> str:
@@ -104,14 +169,24 @@ def vtu_file(path: str) -> str:
     return _writable(path)
 
 
-def _write(kind: str, path: str, write: Callable[[], None], out: Result) -> None:
-    """Write an output file; a failure (disk full, ...) is a warning, the result is kept."""
+def _write(
+    kind: str, path: str, write: Callable[[], None], out: Result, many: bool = False
+) -> None:
+    """Write an output file and note it in ``out[kind]`` (a list with ``many``). A failure
+    (disk full, ...) keeps the result but is an error: ``main`` prints it and exits 1."""
     try:
         write()
     except OSError as exc:
-        _warn(f"the {kind} {path!r} was not written: {exc}")
+        _FAILED_WRITES.append(f"the {kind} {path!r} was not written: {exc}")
     else:
-        out[kind] = path
+        if many:
+            out.setdefault(kind, []).append(path)
+        else:
+            out[kind] = path
+
+
+#: The output files that failed to write during the current command (``main`` resets it).
+_FAILED_WRITES: list[str] = []
 
 
 # --- scene flags ----------------------------------------------------------------------
@@ -145,31 +220,22 @@ def scene_from_arguments(args: argparse.Namespace) -> Scene:
 # --- theory -----------------------------------------------------------------
 
 
-THEORY_OUTPUTS: tuple[Output, ...] = (
-    ("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min)"),
-    ("Q", "m^3/s", "flow rate of the scene"),
-    ("Umax", "m/s", "centreline speed of the Poiseuille inflow, 2 Q / (pi Rc^2)"),
-    ("Re", "", "Reynolds number 2 rho Umax Rc / mu (the Stokes models hold below 2)"),
-    ("cauchy", "", "Cauchy number C_Y = mu Umax R^2 / Bbar: flow stress over shell stiffness"),
-    ("delta", "", "confinement R sin(theta) / Rc"),
-    ("h_over_R", "", "slenderness h/R"),
-    ("bistability", "", "theta / sqrt(h/R): the cap stays inverted above ~3.3"),
-    ("gamma", "", "confinement factor Gamma of the disk's drag, eq. 2's series"),
-    ("gamma_fe", "", "Gamma from the converged FE table (null above delta = 0.95)"),
-    ("dp_w", "Pa", "mean pressure drop across the disk at this Q, eq. 2"),
-    ("dp_b", "Pa", "Zoelly's buckling pressure 2 E (h/R)^2 / sqrt(3 (1 - nu^2))"),
-    ("dp_s", "Pa", "snapping pressure c theta dp_b"),
-    ("prefactor", "", "c in dp_s = c theta dp_b"),
-    ("F", "", "critical Cauchy number: the shell snaps where C_Y >= F (eq. 3, corrected)"),
-    ("F_fe", "", "F with the FE Gamma instead of the series (null above delta = 0.95)"),
-    ("Umax_cr", "m/s", "critical centreline speed"),
-    ("Q_cr", "m^3/s", "critical flow rate"),
-    ("Q_cr_ml_min", "mL/min", "critical flow rate: the closed form predicts snapping above it"),
-    ("snaps", "", "whether C_Y >= F: the closed form predicts a snap at this Q"),
-    ("xi", "", "inner tube radius ratio Ri / Rc (with --xi)"),
-    ("S_bar_theory", "", "eq. 4's pressure-drop jump per length / (mu Umax / Rc^2) (with --xi)"),
-    ("plot", "", "the chart written (with --plot)"),
-)
+def theory_outputs() -> tuple[Output, ...]:
+    """``skfsi theory``'s outputs: the scene's flow rate, a :class:`~skfsi.theory.TheoryResult`'s
+    (its metadata), then the inner tube's and the chart."""
+    from .theory import TheoryResult
+
+    return (
+        Output("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min)"),
+        *schema.outputs(TheoryResult),
+        Output("xi", "", "inner tube radius ratio Ri / Rc (with --xi)"),
+        Output(
+            "S_bar_theory",
+            "",
+            "eq. 4's pressure-drop jump per length / (mu Umax / Rc^2) (with --xi)",
+        ),
+        Output("plot", "", "the chart written (with --plot)"),
+    )
 
 
 def _theory_arguments(p: argparse.ArgumentParser) -> None:
@@ -218,28 +284,44 @@ def _theory_run(args: argparse.Namespace) -> Result:
 
 # --- shell ------------------------------------------------------------------
 
-SHELL_OUTPUTS: tuple[Output, ...] = (
+_SHELL_INPUTS: tuple[Output, ...] = (
     ("theta_deg", "deg", "opening half-angle"),
     ("R_over_h", "", "radius over thickness"),
     ("nu", "", "Poisson ratio"),
     ("sc_deg", "deg", "colatitude of the rod-clamped pole region"),
     ("rim", "", "free: pole-held cap, pressure on the concave side; clamped: classical cap"),
-    ("elements", "", "cubic Hermite elements along the meridian"),
-    ("dp_s_over_E", "", "snapping pressure / E"),
-    ("dp_s_over_dp_b", "", "snapping pressure / Zoelly's dp_b"),
-    ("prefactor", "", "c = dp_s / (theta dp_b), the prefactor of the snapping law"),
-    ("w_s_over_R", "", "rim (free) or apex (clamped) axial displacement at the snap / R"),
-    ("bistable", "", "whether the inverted cap is stable at zero load (free rim only)"),
-    ("w_snapped_over_R", "", "displacement of the inverted state it jumps to / R"),
+)
+#: The outputs of a ShellSnap that ``skfsi shell`` reports as they are.
+_SHELL_SNAP_KEYS = (
+    "elements",
+    "dp_s_over_E",
+    "dp_s_over_dp_b",
+    "prefactor",
+    "w_s_over_R",
+    "bistable",
+    "w_snapped_over_R",
+)
+_SHELL_LAB: tuple[Output, ...] = (
     ("R_mm", "mm", "shell radius (--R-mm)"),
     ("h_mm", "mm", "shell thickness R / (R/h)"),
     ("E_MPa", "MPa", "Young's modulus (--E-MPa)"),
     ("dp_s_Pa", "Pa", "snapping pressure for this E"),
     ("w_s_mm", "mm", "displacement at the snap for this R"),
     ("w_snapped_mm", "mm", "displacement of the snapped state for this R"),
+)
+_SHELL_AFTER: tuple[Output, ...] = (
     ("seconds", "s", "time of the computation"),
     ("plot", "", "the chart written (with --plot)"),
 )
+
+
+def shell_outputs() -> tuple[Output, ...]:
+    """``skfsi shell``'s outputs: its inputs, a :class:`~skfsi.shell.ShellSnap`'s outputs
+    (their metadata), the same in the lab units of ``--R-mm`` and ``--E-MPa``."""
+    from .shell import ShellSnap
+
+    snap = {o.key: o for o in schema.outputs(ShellSnap)}
+    return (*_SHELL_INPUTS, *(snap[k] for k in _SHELL_SNAP_KEYS), *_SHELL_LAB, *_SHELL_AFTER)
 
 
 def _shell_arguments(p: argparse.ArgumentParser) -> None:
@@ -620,39 +702,53 @@ def _valve_run(args: argparse.Namespace) -> Result:
 
 # --- snap -------------------------------------------------------------------
 
-SNAP_OUTPUTS: tuple[Output, ...] = (
+_SNAP_SCENE: tuple[Output, ...] = (
     ("delta", "", "confinement R sin(theta) / Rc"),
     ("h_over_R", "", "slenderness h/R"),
     ("theta_deg", "deg", "opening half-angle"),
     ("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min), compared with each threshold"),
     ("cauchy", "", "Cauchy number of the scene at that flow rate"),
-    (
-        "levels",
-        "",
-        "per level (0 closed form, 1 shell under the disk's FE pressure, 2 coupled pressure, "
-        "3 coupled pressure and shear): Q_cr_ml_min [mL/min], Q_cr [m^3/s], Umax_cr [m/s], "
-        "cauchy_cr, w_cr_over_R (rim displacement at the threshold / R), seconds, "
-        "iterations (Stokes solves for 2, 3; path points for 1), drag_cr [N], snaps_at_Q",
-    ),
+)
+_SNAP_AFTER: tuple[Output, ...] = (
     ("within", "", "the accuracy asked for (with --within)"),
     ("deviation_bound", "", "the chosen level's largest deviation from level 3 over the grid"),
     ("plot", "", "the figure written (with --plot)"),
+    ("vtu", "", "the files written (with --vtu): the flow and the shell at each threshold"),
 )
+
+
+def snap_outputs() -> tuple[Output, ...]:
+    """``skfsi snap``'s outputs: the scene's, then per level the outputs of a
+    :class:`~skfsi.coupling.Threshold` (its metadata) and ``snaps_at_Q``, then the rest."""
+    from .coupling.levels import THRESHOLD_OUTPUTS
+
+    per_level = [Output(f"levels.L.{o.key}", o.unit, o.doc) for o in THRESHOLD_OUTPUTS]
+    per_level.append(
+        Output("levels.L.snaps_at_Q", "", "whether the scene's flow rate reaches this Q_cr")
+    )
+    levels = Output(
+        "levels",
+        "",
+        'per level L ("0" closed form, "1" shell under the disk\'s FE pressure, "2" '
+        'coupled pressure, "3" coupled pressure and shear): its threshold, levels.L.*',
+    )
+    return (*_SNAP_SCENE, levels, *per_level, *_SNAP_AFTER)
 
 
 def _snap_arguments(p: argparse.ArgumentParser) -> None:
     add_scene_arguments(p)
-    p.add_argument(
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
         "--level",
         type=int,
         nargs="+",
         choices=(0, 1, 2, 3),
-        default=[0, 1, 2, 3],
+        default=None,
         metavar="level",
         help="model levels, any of 0 (closed form), 1 (shell under the disk's FE pressure), "
         "2 (two-way coupled, pressure), 3 (two-way coupled, pressure and shear); default all",
     )
-    p.add_argument(
+    g.add_argument(
         "--within",
         type=float,
         default=None,
@@ -669,19 +765,33 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
         help="write the flow rate along the coupled path, the shapes and the traction at "
         "the threshold (PNG, PDF, SVG, ...)",
     )
+    p.add_argument(
+        "--vtu",
+        metavar="DIR",
+        type=out_dir,
+        default=None,
+        help="write DIR/snap-level<L>.vtu per level 1-3: the flow (P2 velocity, pressure; SI) "
+        "around the deformed shell at the threshold and the shell's meridian (meshio, "
+        "ParaView; skfsi.coupling.export)",
+    )
 
 
 def _snap_run(args: argparse.Namespace) -> Result:
-    from .coupling import CouplingOptions, cheapest_level, predict_threshold
+    from .coupling import LEVEL_NAMES, cheapest_level, predict_threshold
 
     lab, scene = scene_inputs(args)
-    options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
-    levels = sorted(set(args.level))
+    options = coupling_options(args)
+    levels = sorted(set(args.level or (0, 1, 2, 3)))
     bound = None
     if args.within is not None:
         level, bound = cheapest_level(scene, args.within)
         levels = [level]
-    results = {lv: predict_threshold(scene, lv, options=options) for lv in levels}
+    results = {}
+    with Progress(len(levels), "snap", unit="levels", keep=False) as bar:
+        for lv in levels:
+            bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
+            results[lv] = predict_threshold(scene, lv, options=options)
+            bar.update()
     out: Result = {
         "delta": scene.delta,
         "h_over_R": scene.h_over_R,
@@ -696,6 +806,8 @@ def _snap_run(args: argparse.Namespace) -> Result:
     for lv, r in results.items():
         # does the scene's own flow rate exceed this level's threshold?
         out["levels"][str(lv)]["snaps_at_Q"] = bool(scene.flow.Umax >= r.Umax_cr)
+    if args.vtu:
+        _snap_vtu(args.vtu, scene, results, options, out)
     if args.plot:
         from .plot import snap_chart
 
@@ -703,9 +815,25 @@ def _snap_run(args: argparse.Namespace) -> Result:
     return out
 
 
+def _snap_vtu(folder: str, scene: Scene, results: dict, options, out: Result) -> None:
+    """``--vtu DIR``: one file per level with a shape (levels 1-3)."""
+    from .coupling.export import threshold_flow, write_threshold_vtu
+
+    if 0 in results:
+        _warn("level 0 (the closed form) has no shape at its threshold: no VTU file for it")
+    for lv, r in results.items():
+        if r.shape is None:
+            continue
+        os.makedirs(folder, exist_ok=True)
+        path = os.path.join(folder, f"snap-level{lv}.vtu")
+        sol = threshold_flow(scene, r, options.mesh)
+        write = functools.partial(write_threshold_vtu, path, scene, r, sol)
+        _write("vtu", path, write, out, many=True)
+
+
 def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     levels = result.pop("levels")
-    print_report(title, result, [o for o in outputs if o[0] != "levels"])
+    print_report(title, result, [o for o in outputs if not o.key.startswith("levels")])
     print("  level  Q_cr (mL/min)   C_Y^cr   w_cr/R   seconds  model")
     for lv, r in levels.items():
         w = "    -  " if r["w_cr_over_R"] is None else f"{r['w_cr_over_R']:7.4f}"
@@ -717,82 +845,12 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
 
 # --- design -------------------------------------------------------------------------
 
-DESIGN_OUTPUTS: tuple[Output, ...] = (
-    ("Q_target_ml_min", "mL/min", "target critical flow rate (--Q-ml-min)"),
-    ("Rc_mm", "mm", "channel radius (--Rc-mm)"),
-    ("E_MPa", "MPa", "Young's modulus (--E-MPa)"),
-    ("nu", "", "Poisson ratio (--nu)"),
-    ("mu", "Pa s", "viscosity (--mu)"),
-    ("rho", "kg/m^3", "density (--rho), for the Reynolds number only"),
-    ("xi", "", "inner-tube ratio Ri / Rc of the valve (--xi)"),
-    ("free", "", "the shell parameter solved for (h unless fixed, then theta, then R)"),
-    ("R_mm", "mm", "designed shell radius"),
-    ("h_mm", "mm", "designed shell thickness"),
-    ("theta_deg", "deg", "designed opening half-angle"),
-    ("R", "m", "designed shell radius"),
-    ("h", "m", "designed shell thickness"),
-    ("theta", "rad", "designed opening half-angle"),
-    ("delta", "", "confinement R sin(theta) / Rc (default: xi, the rim on the inner tube)"),
-    ("R_over_h", "", "radius over thickness"),
-    ("level", "", "confirming level of Q_cr (2: two-way coupled, pressure; --level)"),
-    ("Q_cr_ml_min", "mL/min", "critical flow rate of the design at the confirming level"),
-    ("Q_cr", "m^3/s", "critical flow rate of the design at the confirming level"),
-    ("Q_cr_rel_error", "", "Q_cr / target - 1"),
-    ("cauchy_cr", "", "critical Cauchy number at the confirming level"),
-    ("w_cr_over_R", "", "rim displacement at the threshold / R"),
-    ("Q_cr_level0_ml_min", "mL/min", "the design's closed-form threshold"),
-    ("Q_cr_level1_ml_min", "mL/min", "the design's level-1 threshold (shell, disk pressure)"),
-    (
-        "Q_cr_level3_ml_min",
-        "mL/min",
-        "the design's level-3 threshold (with shear: the hierarchy's prediction; null at level 1)",
-    ),
-    ("level1_solution", "", "the free parameter where level 1 meets the target (m or rad)"),
-    (
-        "confirm_history",
-        "",
-        "the confirming evaluations: the free parameter (m or rad) and its Q_cr_ml_min",
-    ),
-    ("bistable", "", "whether the shell stays inverted at zero flow (stable inverted state)"),
-    ("h_over_R", "", "slenderness h/R"),
-    ("h_over_R_max", "", "thin-shell limit of h/R (skfsi.limits.THIN_SHELL_LIMIT)"),
-    ("thin_margin", "", "1 - (h/R) / h_over_R_max (> 0: thin)"),
-    ("Re", "", "Reynolds number 2 rho Umax Rc / mu at Q_cr"),
-    ("Re_max", "", "Stokes limit of Re (skfsi.limits.STOKES_RE_LIMIT)"),
-    ("Re_margin", "", "1 - Re / Re_max (> 0: Stokes)"),
-    ("bistability", "", "theta / sqrt(h/R)"),
-    ("bistability_min", "", "measured bistability threshold of theta / sqrt(h/R) for nu"),
-    ("bistability_margin", "", "bistability / bistability_min - 1 (> 0: bistable)"),
-    ("delta_max", "", "largest confinement of the flow models (skfsi.limits.DELTA_FE_MAX)"),
-    ("delta_margin", "", "1 - delta / delta_max (> 0: within the flow models)"),
-    ("seal_margin", "", "delta / xi - 1 (>= 0: the snapped rim covers the inner tube)"),
-    (
-        "sensitivity",
-        "",
-        "d ln Q_cr / d ln x for x = h, R, theta, Rc (level 1, central differences of 2 %; "
-        "the others held), E (1) and mu (-1) exactly, rho (0 in Stokes flow)",
-    ),
-    ("sensitivity_level", "", "level of the sensitivities and of the 3 % h effect"),
-    ("Q_cr_h_plus_3pct_ml_min", "mL/min", "Q_cr if h is 3 % thicker (level-1 ratio x Q_cr)"),
-    ("Q_cr_h_minus_3pct_ml_min", "mL/min", "Q_cr if h is 3 % thinner (level-1 ratio x Q_cr)"),
-    ("S_bar", "", "valve's pressure-drop jump per length / (mu Umax / Rc^2), eq. 4 at xi"),
-    ("S_Pa_per_m", "Pa/m", "the valve's pressure-drop jump per inner-tube length at Q_cr"),
-    ("stays_inverted", "", "bistable, said of the valve: the snapped cap stays shut at zero flow"),
-    (
-        "reset_Q_ml_min",
-        "mL/min",
-        "reverse flow rate (negative: flowing upstream) that snaps the inverted shell back",
-    ),
-    ("reset_stability", "", "smallest eigenvalue of the shell's tangent just before the reset"),
-    ("reset_level", "", "level of reset_Q_ml_min (2: coupled, pressure; 1: uniform pressure)"),
-    ("reset_Q_level1_ml_min", "mL/min", "the reset at level 1 (shell, disk pressure)"),
-    ("reset_w_over_R", "", "rim displacement at the reset / R"),
-    ("reset_flow_solves", "", "Stokes solves of the level-2 reset"),
-    ("reset_note", "", "how the reset was computed, or why level 1"),
-    ("w_inverted_zero_over_R", "", "rim displacement / R where the inverted branch has zero load"),
-    ("hysteresis_ml_min", "mL/min", "width of the hysteresis loop, Q_cr - reset_Q_ml_min"),
-    ("seconds", "s", "time of the computation"),
-)
+
+def design_outputs() -> tuple[Output, ...]:
+    """``skfsi design``'s outputs: a :class:`~skfsi.design.Design`'s (its metadata)."""
+    from .design import Design
+
+    return schema.outputs(Design)
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
@@ -864,10 +922,9 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _design_run(args: argparse.Namespace) -> Result:
-    from .coupling import CouplingOptions
     from .design import DesignSpec, design_valve
 
-    options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
+    options = coupling_options(args)
     spec = DesignSpec.from_lab(
         args.Q_ml_min,
         args.Rc_mm,
@@ -900,6 +957,53 @@ def _design_report(title: str, result: Result, outputs: Sequence[Output]) -> Non
     print_report(title, shown, outputs)
 
 
+def _sweep_arguments(p: argparse.ArgumentParser) -> None:
+    _sweep.add_arguments(p)
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        type=figure_name,  # its folder may be DIR, which the sweep creates: checked in run
+        default=None,
+        help="draw Q_cr against the grid's varied column(s), one curve per level (PNG, PDF, "
+        "SVG, ...; it may go into DIR); on a finished DIR the sweep computes nothing and "
+        "only draws",
+    )
+    coupling_arguments(p.add_argument_group("levels 2, 3: the coupling"))
+
+
+def _sweep_run(args: argparse.Namespace) -> Result:
+    plot_dir = None if args.plot is None else os.path.dirname(os.path.abspath(args.plot))
+    if plot_dir is not None and plot_dir != os.path.abspath(args.out):
+        try:  # checked before the sweep as a FILE flag is (DIR is checked by --out)
+            _writable(args.plot)
+        except argparse.ArgumentTypeError as exc:
+            raise ValueError(f"plot: {exc}") from None
+    out = _sweep.run(args)
+    if args.plot:
+        from .plot import sweep_chart
+
+        rows = _sweep.read_grid(args.grid)
+        varied, fixed = [], {}
+        for col in dict.fromkeys(c for values, _ in rows for c in values):
+            seen = {values.get(col) for values, _ in rows}
+            if len(seen) > 1:
+                varied.append(col)
+            elif None not in seen:
+                fixed[col] = seen.pop()
+        pairs = _sweep.records(
+            args.grid,
+            args.level,
+            args.out,
+            elements=args.elements,
+            acceleration=args.acceleration,
+            tol=args.tol,
+            omega=args.omega,
+            flow_size=args.flow_size,
+        )
+        _write("plot", args.plot, lambda: sweep_chart(pairs, varied, args.plot, fixed), out)
+    return out
+
+
 # --- the table of commands ------------------------------------------------------------
 
 
@@ -915,20 +1019,30 @@ class Command:
         ``arguments(parser)`` adds the command's flags.
     run : callable
         ``run(args) -> dict``: the result, JSON-serialisable.
-    outputs : sequence of Output
+    outputs : sequence of Output, or a callable returning one
         The result's keys with their unit and meaning: the ``--help`` epilog and the
-        report (``tests/test_cli.py`` checks that every key is there).
+        report (``tests/test_cli.py`` checks that every key is there). A callable is
+        called when they are needed (a result type's metadata, :func:`skfsi.schema.outputs`,
+        from a module that ``skfsi theory`` need not import).
     report : callable or None
         ``report(title, result, outputs)`` printing the result without ``--json``
         (None: one line per output, :func:`print_report`).
+    interrupted : str
+        What Ctrl-C leaves behind, said after ``skfsi: interrupted`` (exit status 130).
     """
 
     name: str
     help: str
     arguments: Callable[[argparse.ArgumentParser], None]
     run: Callable[[argparse.Namespace], Result]
-    outputs: Sequence[Output] = ()
+    outputs: Sequence[Output] | Callable[[], Sequence[Output]] = ()
     report: Callable[[str, Result, Sequence[Output]], None] | None = None
+    interrupted: str = ""
+
+    def output_list(self) -> tuple[Output, ...]:
+        """:attr:`outputs` as Output records (called if it is a callable)."""
+        out = self.outputs() if callable(self.outputs) else self.outputs
+        return tuple(Output(*o) for o in out)
 
 
 COMMANDS: list[Command] = [
@@ -937,23 +1051,31 @@ COMMANDS: list[Command] = [
         "snapping threshold of a scene per model level, up to the two-way coupled FSI",
         _snap_arguments,
         _snap_run,
-        SNAP_OUTPUTS,
+        snap_outputs,
         _snap_report,
     ),
-    Command("sweep", _sweep.HELP, _sweep.add_arguments, _sweep.run, _sweep.OUTPUTS, _sweep.report),
+    Command(
+        "sweep",
+        _sweep.HELP,
+        _sweep_arguments,
+        _sweep_run,
+        _sweep.OUTPUTS,
+        _sweep.report,
+        interrupted=_sweep.INTERRUPTED,
+    ),
     Command(
         "theory",
         "closed-form groups and critical flow rate of a scene (microseconds)",
         _theory_arguments,
         _theory_run,
-        THEORY_OUTPUTS,
+        theory_outputs,
     ),
     Command(
         "shell",
         "snapping pressure of the cap under uniform live pressure (milliseconds)",
         _shell_arguments,
         _shell_run,
-        SHELL_OUTPUTS,
+        shell_outputs,
     ),
     Command(
         "drag",
@@ -975,7 +1097,7 @@ COMMANDS: list[Command] = [
         "margins, sensitivities, S and reset",
         _design_arguments,
         _design_run,
-        DESIGN_OUTPUTS,
+        design_outputs,
         _design_report,
     ),
 ]
@@ -1003,17 +1125,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for c in COMMANDS:
-        outputs = tuple(Output(*o) for o in c.outputs)
         p = sub.add_parser(
             c.name,
             help=c.help,
             description=c.help,
-            epilog=epilog(outputs),
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
+        p.command = c  # its epilog lists the outputs (format_help)
         p.add_argument("--json", action="store_true", help="print one JSON object")
         c.arguments(p)
-        p.set_defaults(command_=c, outputs=outputs, parser_=p)
+        p.set_defaults(command_=c, parser_=p)
     return parser
 
 
@@ -1058,6 +1179,8 @@ def _format(value: Any) -> str:
         return f"{value:.4g}"
     if isinstance(value, dict):
         return ", ".join(f"{k} {_format(v)}" for k, v in value.items())
+    if isinstance(value, list | tuple):
+        return ", ".join(_format(v) for v in value)
     return str(value)
 
 
@@ -1082,15 +1205,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = _parse(argv)
     except SystemExit as exc:  # argparse: --help, --version, or one-line usage errors
         return exc.code if isinstance(exc.code, int) else 2
+    _FAILED_WRITES.clear()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            result = args.command_.run(args)
+            with progress.quiet() if args.json else contextlib.nullcontext():
+                result = args.command_.run(args)
         except (ValueError, ConvergenceError) as exc:
             # Bad input and solvers that do not converge; anything else is a bug.
             message = " ".join(str(exc).split())
             print(f"skfsi: error: {message}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:  # Ctrl-C: one line, no traceback
+            note = args.command_.interrupted
+            print(f"skfsi: interrupted{': ' + note if note else ''}", file=sys.stderr)
+            return 130
     messages = [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
     notes: list[str] = []
     result = {k: _finite(v, k, notes) for k, v in result.items()}
@@ -1099,15 +1228,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"skfsi: warning: {m}", file=sys.stderr)
     try:
         if args.json:
-            result["warnings"] = messages
+            result["warnings"] = messages + _FAILED_WRITES
             print(json.dumps(result, allow_nan=False))
         else:
             report = args.command_.report or print_report
-            report(f"{args.command}: {args.command_.help}", result, args.outputs)
+            title = f"{args.command}: {args.command_.help}"
+            report(title, result, args.command_.output_list())
         sys.stdout.flush()
     except BrokenPipeError:  # the reader went away (e.g. `| head`): not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-    return 0
+    for m in _FAILED_WRITES:  # the result is printed; the file the user asked for is not
+        print(f"skfsi: error: {m}", file=sys.stderr)
+    return 1 if _FAILED_WRITES else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -286,8 +286,14 @@ def test_unwritable_output_keeps_the_result(monkeypatch, tmp_path, capsys):
     monkeypatch.setattr("skfsi.plot.theory_chart", full_disk)
     code, out, err = run(capsys, "theory", "--json", "--plot", str(tmp_path / "t.png"))
     r = _strict(out)
-    assert code == 0 and "plot" not in r and r["Q_cr_ml_min"] > 0
+    # the result is printed, the failed write is an error: exit status 1 (issue 17)
+    assert code == 1 and "plot" not in r and r["Q_cr_ml_min"] > 0
     assert any("was not written" in w for w in r["warnings"])
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("skfsi: error:")]
+    assert "the plot" in line and "No space left on device" in line
+    # the report (no --json) too
+    code, out, err = run(capsys, "theory", "--plot", str(tmp_path / "t.png"))
+    assert code == 1 and "Q_cr_ml_min" in out and "was not written" in err
 
 
 @pytest.mark.parametrize(
@@ -417,7 +423,7 @@ def test_report_and_help_document_every_output(capsys, command):
     result = _strict(out)
     keys = set(result) - {"warnings"}
     (entry,) = [e for e in COMMANDS if e.name == command]
-    documented = {k for k, _, _ in entry.outputs}
+    documented = {k for k, _, _ in entry.output_list()}
     assert keys <= documented, keys - documented
     with pytest.raises(SystemExit):
         build_parser().parse_args([command, "--help"])
@@ -430,11 +436,11 @@ def test_report_and_help_document_every_output(capsys, command):
     if command in ("theory", "shell"):
         code, out, _ = run(capsys, command)
     else:
-        print_report(f"{command}: {entry.help}", result, entry.outputs)
+        print_report(f"{command}: {entry.help}", result, entry.output_list())
         out = capsys.readouterr().out
     lines = out.strip().splitlines()
     assert lines[0].startswith(f"skfsi {command}: ")
-    meanings = {k: m for k, _, m in entry.outputs}
+    meanings = {k: m for k, _, m in entry.output_list()}
     for key in keys:
         (line,) = [ln for ln in lines[1:] if ln.split()[0] == key]
         assert line.endswith(meanings[key])

@@ -22,15 +22,16 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..checks import ConvergenceError
+from ..checks import ConvergenceError, SkfsiWarning, in_range
 from ..flow import FlowDomain, StokesSolver
 from ..flow.accuracy import nodal_parts
-from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX
+from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
 from ..mesh import GradedSpec, MeshSpec
 from ..shell.continuation import State, equilibrium_at_w
 from ..shell.element import GAUSS_W
@@ -45,7 +46,7 @@ __all__ = [
     "CouplingError",
     "CoupledState",
     "CoupledCap",
-    "CoupledThreshold",
+    "CoupledExtremum",
     "coupled_threshold",
     "coupled_minimum",
     "RampResult",
@@ -109,6 +110,8 @@ class CouplingOptions:
             )
         if isinstance(self.max_iter, bool) or not (1 <= int(self.max_iter) <= 1000):
             raise ValueError(f"max_iter = {self.max_iter} is outside the allowed range [1, 1000]")
+        if self.omega is not None:
+            in_range("omega", self.omega, *OMEGA_RANGE, why="skfsi.limits.OMEGA_RANGE")
         if not (0.0 < self.lam_rtol < 0.1):
             raise ValueError(f"lam_rtol = {self.lam_rtol} is outside the allowed range (0, 0.1)")
 
@@ -442,8 +445,13 @@ def ramp_threshold(
 
 
 @dataclass
-class CoupledThreshold:
-    """The maximum of ``lam(w)`` along the coupled path, and the path that found it."""
+class CoupledExtremum:
+    """The maximum (the threshold) or minimum (the reset) of ``lam(w)`` along the coupled
+    path, and the path that found it (dimensionless: ``lam`` in ``dp_b``, ``w`` in R).
+
+    The solver's record, not a threshold type of its own: :func:`skfsi.coupling.predict_threshold`
+    turns the maximum into the :class:`~skfsi.coupling.Threshold` (SI) of levels 2 and 3.
+    """
 
     lam: float
     w: float
@@ -489,10 +497,10 @@ def _result(
     one_way_lam: float,
     one_way_w: float,
     t0: float,
-) -> CoupledThreshold:
+) -> CoupledExtremum:
     """The extremum ``best`` of the coupled ``path`` (sorted in w here) with the costs."""
     path.sort(key=lambda st: st.w)
-    return CoupledThreshold(
+    return CoupledExtremum(
         best.lam,
         best.w,
         best,
@@ -564,8 +572,18 @@ def _extremum(
             break  # the vertex is the best point already
         try:
             new = at(w_new)
-        except CouplingError:
-            break  # keep the bracket's best, a converged state
+        except CouplingError as exc:
+            # keep the bracket's best, a converged state, and say what it may miss
+            warnings.warn(
+                f"{where}: the refinement of the {kind} stopped at w/R = {w_new:.4g} (the "
+                f"coupled solve failed: {' '.join(str(exc).split())[:200]}); the result is "
+                f"the bracket's best point, which the parabola through the bracket puts "
+                f"{100.0 * gain / abs(b.lam):.2g} % from the {kind} (another acceleration "
+                "or a looser tol may converge there)",
+                SkfsiWarning,
+                stacklevel=2,
+            )
+            break
         if y(new) > yb:
             a, b, c = (b, new, c) if new.w > b.w else (a, new, b)
         elif new.w > b.w:
@@ -580,7 +598,7 @@ def coupled_threshold(
     R_over_Rc: float,
     options: CouplingOptions | None = None,
     domain: FlowDomain | None = None,
-) -> CoupledThreshold:
+) -> CoupledExtremum:
     """Snapping threshold of the coupled problem: the maximum of ``lam`` over ``w``.
 
     1. One flow solve on the undeformed cap gives its traction; the shell under that
@@ -635,7 +653,7 @@ def coupled_minimum(
     seed: State,
     options: CouplingOptions | None = None,
     domain: FlowDomain | None = None,
-) -> CoupledThreshold:
+) -> CoupledExtremum:
     """The minimum of ``lam(w)`` on one sheet of the coupled path: the reset.
 
     The snapped cap's inverted branch starts at its zero-load equilibrium; under a
@@ -657,7 +675,7 @@ def coupled_minimum(
     3. parabolic refinement of the minimum until it predicts a gain below
        ``options.lam_rtol``.
 
-    Returns a :class:`CoupledThreshold` whose ``lam`` and ``w`` are the minimum's
+    Returns a :class:`CoupledExtremum` whose ``lam`` and ``w`` are the minimum's
     (``one_way_lam``/``one_way_w``: the seed's). Raises :class:`CouplingError` where the
     flow mesher refuses a shape or no minimum is bracketed.
     """

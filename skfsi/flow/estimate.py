@@ -52,7 +52,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .solution import OBSTACLE_FACES, FlowSolution
-from .taylor_hood import TaylorHood, _tables, element_class, reference, transformed
+from .taylor_hood import TaylorHood, basis_tables, element_class, reference, transformed
 
 __all__ = ["DragError", "drag_error", "geometric_error", "SURPLUS", "GMRES_RTOL", "GMRES_MAXITER"]
 
@@ -113,7 +113,7 @@ def _local_hierarchy(k: int):
     out = []
     for lo in (k, k - 1):
         hi = lo + 1
-        P = _tables(element_class(lo), element_class(hi).doflocs.T)[0].T  # (n_hi, n_lo)
+        P = basis_tables(element_class(lo), element_class(hi).doflocs.T)[0].T  # (n_hi, n_lo)
         E = np.zeros((P.shape[0], len(SURPLUS[hi])))
         E[list(SURPLUS[hi]), np.arange(E.shape[1])] = 1.0
         T = np.hstack([P, E])
@@ -127,7 +127,7 @@ class _Enrichment:
     """The surplus space ``W`` of degree k + 1 over the solution's degree k, on its mesh."""
 
     def __init__(self, sol: FlowSolution) -> None:
-        system = sol._system
+        system = sol.system
         th: TaylorHood = system.th
         k = th.degree
         self.k = k
@@ -225,13 +225,13 @@ def drag_error(
     from the chords of curved faces (:func:`geometric_error`).
     """
     t0 = time.perf_counter()
-    if sol._system is None or sol._lu is None:
+    if sol.system is None or sol.lu_factors is None:
         raise ValueError("drag_error needs a solution of solve_stokes with its factors")
     en = _Enrichment(sol)
     x = np.concatenate([sol.u, sol.p])
     z = sol.adjoint()
     bU, bZ = en.residual(x), en.residual(z)
-    lu, KWW, KWf = sol._lu, en.KWW, en.KWf
+    lu, KWW, KWf = sol.lu_factors, en.KWW, en.KWf
     KfW = KWf.T.tocsr()
 
     def schur(V):
@@ -328,7 +328,7 @@ def geometric_error(sol: FlowSolution, z: np.ndarray | None = None):
     out, per = 0.0, {}
     if curve is None:
         return 0.0, per
-    th = sol._system.th
+    th = sol.system.th
     z = sol.adjoint() if z is None else z
     for face in OBSTACLE_FACES:
         facets = tube.mesh.boundaries.get(face)

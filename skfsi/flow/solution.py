@@ -51,6 +51,15 @@ class FlowSolution:
         reaction, pressure and viscous traction together.
     degree : int
         Velocity degree k of the Taylor-Hood pair P_k-P_(k-1).
+    basis_cache, lu_factors
+        The velocity basis and the LU factors of the system, kept for the fields and for
+        the next shape's solve (:class:`~skfsi.flow.StokesSolver`) and the adjoint; None
+        after pickling (the basis is then rebuilt by :attr:`basis_u`).
+    system : StokesSystem
+        The dof maps and prescribed dofs of the solve (:class:`~skfsi.flow.solver.StokesSystem`).
+    assembled : tuple or None
+        ``(L, M, B, K_ff)``: the element matrices and the reduced system of the solve,
+        kept for the adjoint and the error estimate; None after pickling.
     """
 
     tube: TubeMesh
@@ -62,30 +71,31 @@ class FlowSolution:
     nodes: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
     force: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
     degree: int = 2
-    _basis: Basis | None = field(default=None, repr=False)
-    _lu: object = field(default=None, repr=False)  # factors for the next shape's solve
-    _system: object = field(default=None, repr=False)  # dof maps of the solve
+    basis_cache: Basis | None = field(default=None, repr=False)
+    lu_factors: object = field(default=None, repr=False)
+    system: object = field(default=None, repr=False)
+    assembled: tuple | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state["_basis"] = None
-        state["_lu"] = None
-        state["_system"] = None
-        # the adjoint and the assembled system are remade on demand (large, cheap to redo)
-        state["_cache"] = {k: v for k, v in self._cache.items() if k not in ("adjoint", "system")}
+        state["basis_cache"] = None
+        state["lu_factors"] = None
+        state["system"] = None
+        state["assembled"] = None  # remade on demand (large, cheap to redo), as the adjoint
+        state["_cache"] = {k: v for k, v in self._cache.items() if k != "adjoint"}
         return state
 
     @property
     def basis_u(self) -> Basis:
         """The velocity basis, vector P_k (rebuilt after unpickling)."""
-        if self._basis is None:
+        if self.basis_cache is None:
             from .taylor_hood import HOOP_ORDER, element_class
 
-            self._basis = Basis(
+            self.basis_cache = Basis(
                 self.tube.mesh, ElementVector(element_class(self.degree)()), intorder=HOOP_ORDER
             )
-        return self._basis
+        return self.basis_cache
 
     @property
     def basis_p(self) -> Basis:
@@ -152,27 +162,28 @@ class FlowSolution:
         is ``-2 pi z^T K x``.
         """
         if "adjoint" not in self._cache:
-            sys = self._system
+            sys = self.system
             if sys is None:  # unpickled: rebuild the dof maps
                 from .solver import StokesSystem, _default_walls
 
-                sys = self._system = StokesSystem(
+                sys = self.system = StokesSystem(
                     self.tube.mesh, _default_walls(self.tube.mesh), degree=self.degree
                 )
             th, pattern = sys.th, sys.pattern
-            if "system" in self._cache:
-                L, M, B, Kff = self._cache["system"]
+            if self.assembled is not None:
+                L, M, B, Kff = self.assembled
             else:
                 L, M, B = th.element_matrices(self.tube.mesh.p)
             z = sys.adjoint_values()
             Kff, rhs = pattern.assemble(L, M, B, z)
-            if self._lu is not None and self._lu.shape[0] == pattern.n:
-                zf = self._lu.solve(rhs)
-                zf += self._lu.solve(rhs - Kff @ zf)  # as the primal: one refinement step
+            lu = self.lu_factors
+            if lu is not None and lu.shape[0] == pattern.n:
+                zf = lu.solve(rhs)
+                zf += lu.solve(rhs - Kff @ zf)  # as the primal: one refinement step
             else:
                 from .solver import _direct_solve
 
-                zf, self._lu = _direct_solve(Kff, rhs)
+                zf, self.lu_factors = _direct_solve(Kff, rhs)
             z[pattern.free] = zf
             self._cache["adjoint"] = z
         return self._cache["adjoint"]

@@ -259,9 +259,9 @@ class StokesSolver:
         sol = solve_stokes(
             self.tube, self.walls, degree=self.degree, _lu=self._lu, _system=self._system
         )
-        if sol._lu is not self._lu:
+        if sol.lu_factors is not self._lu:
             self.factorisations += 1
-        self._lu = sol._lu
+        self._lu = sol.lu_factors
         self.solves += 1
         return sol
 
@@ -341,7 +341,7 @@ def solve_stokes(
     if solver == "direct":
         prev = _lu
         if prev is None and initial is not None and reynolds == 0:
-            prev = initial._lu
+            prev = initial.lu_factors
         x[free], lu = _direct_solve(Kff, rhs, prev)
     else:
         from skfem import asm
@@ -406,11 +406,11 @@ def solve_stokes(
         nodes,
         force,
         degree=degree,
-        _lu=lu if reynolds == 0 else None,
-        _system=system,
+        lu_factors=lu if reynolds == 0 else None,
+        system=system,
+        # for the adjoint and the estimate: the same operator
+        assembled=(L, M, B, Kff) if reynolds == 0 and solver == "direct" else None,
     )
-    if reynolds == 0 and solver == "direct":
-        sol._cache["system"] = (L, M, B, Kff)  # for the adjoint: the same operator
     times["post"] = time.perf_counter() - t0
     return sol
 

@@ -70,7 +70,7 @@ class _Reference:
     doflocs_p: np.ndarray  # (2, nbp)
 
 
-def _tables(element, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def basis_tables(element, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Values (n, nq) and reference gradients (n, 2, nq) of an element's basis at X."""
     el = element()
     n = el.doflocs.shape[0]
@@ -92,13 +92,13 @@ def reference(degree: int) -> _Reference:
     ev, ep = element_class(k), element_class(k - 1)
     X, W = get_quadrature(RefTri, 2 * k + 1)  # exact for every polynomial part
     L = np.vstack([1.0 - X[0] - X[1], X[0], X[1]])
-    V, dV = _tables(ev, X)
-    Q, _ = _tables(ep, X)
+    V, dV = basis_tables(ev, X)
+    Q, _ = basis_tables(ep, X)
     S = np.einsum("iaq,jbq,mq,q->mabij", dV, dV, L, W)
     T = np.einsum("kq,iaq,mq,q->maki", Q, dV, L, W)
     R = np.einsum("kq,iq,q->ki", Q, V, W)
     Xh, Wh = get_quadrature(RefTri, HOOP_ORDER)
-    Vh, _ = _tables(ev, Xh)
+    Vh, _ = basis_tables(ev, Xh)
     Lh = np.vstack([1.0 - Xh[0] - Xh[1], Xh[0], Xh[1]])
     return _Reference(
         V.shape[0], Q.shape[0], S, T, R, Vh, Wh, Lh, ev.doflocs.T.copy(), ep.doflocs.T.copy()
@@ -265,7 +265,7 @@ class TaylorHood:
         )
         for lo, hi, klo, khi, vector in pairs:
             # the low-degree basis at the high-degree element's nodes: (n_hi, n_lo)
-            Mloc = _tables(element_class(klo), element_class(khi).doflocs.T)[0].T
+            Mloc = basis_tables(element_class(klo), element_class(khi).doflocs.T)[0].T
             for c in (0, 1) if vector else (None,):
                 r = 2 * hi + c if vector else other.n_u + hi
                 cc = 2 * lo + c if vector else self.n_u + lo

@@ -303,7 +303,7 @@ def check_curve(curve: Curve, x_in: float | None = None, x_out: float | None = N
     r need not grow from the axis to the rim: a rim may curl back towards the axis.
     """
     p = curve.points
-    s = curve._s
+    s = curve.arclengths
     if abs(p[0, 1]) > 1e-12:
         raise ValueError(f"the obstacle meridian must start on the axis, got r = {p[0, 1]:.6g}")
     if np.any(p[:, 1] < 0):
@@ -805,7 +805,7 @@ def _merge_rosettes(p, t, segs, seg_names, tags, parts):
         seg_names += [name for *_, name in part.segs]
     t = np.concatenate([t, *new_t])
     rings = [
-        _Rings(
+        RosetteNodes(
             int(part.glob[len(part.r.points) - 1]),
             [part.glob[ring] for ring in part.r.rings],
             [part.glob[arm[:-1]] for arm in part.r.arms],
@@ -817,7 +817,7 @@ def _merge_rosettes(p, t, segs, seg_names, tags, parts):
 
 
 @dataclass(frozen=True)
-class _Rings:
+class RosetteNodes:
     """A rosette in a mesh, node numbers: its tip, its rings (outer first, each counter-
     clockwise) and per arm the crossings of the rings (outer first)."""
 
@@ -1093,17 +1093,19 @@ class GradedMesh(TubeGeometry):
     spec: GradedSpec
     inner: InnerWall | None = None
     remeshed: bool = False
-    #: obstacle nodes (both faces' copies) and their arclength fractions on the curve
-    _obstacle_nodes: np.ndarray = field(default=None, repr=False)
-    _obstacle_frac: np.ndarray = field(default=None, repr=False)
-    #: the rosettes' nodes (:class:`_Rings`), moved rigidly with their arms
-    _rings: list = field(default_factory=list, repr=False)
-    #: the reference shape and the factors of its extension (:mod:`~skfsi.mesh.motion`)
-    _motion: object = field(default=None, repr=False)
+    #: obstacle nodes (both faces' copies) and their arclength fractions on the curve:
+    #: where :meth:`move_obstacle` puts them on a new curve
+    obstacle_nodes: np.ndarray = field(default=None, repr=False)
+    obstacle_frac: np.ndarray = field(default=None, repr=False)
+    #: the rosettes' nodes (:class:`RosetteNodes`), turned with their arms by a move
+    rings: list = field(default_factory=list, repr=False)
+    #: the reference shape and the factors of its extension (:mod:`~skfsi.mesh.motion`),
+    #: made on the first move and shared by the meshes moved from it
+    motion_cache: object = field(default=None, repr=False)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state["_motion"] = None  # factors do not pickle; remade on the next move
+        state["motion_cache"] = None  # factors do not pickle; remade on the next move
         return state
 
     def move_obstacle(

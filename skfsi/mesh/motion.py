@@ -176,12 +176,12 @@ def move_obstacle(
             fresh.remeshed = True
             return fresh
     m = tube.mesh
-    nodes, frac = tube._obstacle_nodes, tube._obstacle_frac
+    nodes, frac = tube.obstacle_nodes, tube.obstacle_frac
     ext = _extension(tube)
     ref = ext.p0
     moved = ref.copy()
     moved[:, nodes] = curve.at(frac * curve.length).T
-    for r in tube._rings:  # the rosettes turn and scale with their arms, ring by ring
+    for r in tube.rings:  # the rosettes turn and scale with their arms, ring by ring
         _move_rings(moved, ref, r)
     p = ref + ext.ext(moved[:, ext.ext.held] - ref[:, ext.ext.held])
     flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(ref, m.t))
@@ -190,18 +190,18 @@ def move_obstacle(
         fresh = graded_mesh(curve, tube.spec, tube.inner)
         fresh.remeshed = True
         return fresh
-    mesh = MeshTri(np.ascontiguousarray(p), m.t, _boundaries=m._boundaries, validate=False)
+    mesh = MeshTri(np.ascontiguousarray(p), m.t, validate=False).with_boundaries(m.boundaries)
     out = type(tube)(
         mesh,
         curve,
         tube.spec,
         tube.inner,
         False,
-        tube._obstacle_nodes,
-        tube._obstacle_frac,
-        tube._rings,
+        tube.obstacle_nodes,
+        tube.obstacle_frac,
+        tube.rings,
     )
-    out._motion = tube._motion  # the reference and its factors serve the next move too
+    out.motion_cache = tube.motion_cache  # the reference and its factors serve the next move
     return out
 
 
@@ -215,7 +215,7 @@ class _Motion:
 
 def _extension(tube) -> _Motion:
     """The motion data of ``tube``'s reference shape (made on the first move)."""
-    if getattr(tube, "_motion", None) is None:
+    if getattr(tube, "motion_cache", None) is None:
         m = tube.mesh
         b = m.boundaries
 
@@ -223,11 +223,11 @@ def _extension(tube) -> _Motion:
             ids = [m.facets[:, b[n]].ravel() for n in names if n in b]
             return np.unique(np.concatenate(ids)) if ids else np.zeros(0, dtype=np.int64)
 
-        rings = [np.concatenate([*r.rings, [r.tip]]) for r in tube._rings]
-        held = np.unique(np.concatenate([tube._obstacle_nodes, *rings]).astype(np.int64))
+        rings = [np.concatenate([*r.rings, [r.tip]]) for r in tube.rings]
+        held = np.unique(np.concatenate([tube.obstacle_nodes, *rings]).astype(np.int64))
         tube_nodes = nodes_of("inner_tube")
         fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), held)
         fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), held)
         p0 = m.p.copy()
-        tube._motion = _Motion(p0, Extension(p0, m.t, held, fix_x, fix_r))
-    return tube._motion
+        tube.motion_cache = _Motion(p0, Extension(p0, m.t, held, fix_x, fix_r))
+    return tube.motion_cache
