@@ -202,7 +202,7 @@ class CoupledCap:
             curve, s_vertices = meridian(self.model, q, self.length_scale)
             if self._solver is None:
                 tube = self.domain.mesh(curve)
-                self._solver = StokesSolver(tube)
+                self._solver = StokesSolver(tube, degree=self.domain.degree)
             else:
                 # same topology while the mesh's quality allows, else a fresh mesh
                 bounds = PASS_ANGLES if same else (None, None)
@@ -348,9 +348,14 @@ class CoupledCap:
 
 
 def _domain(domain: FlowDomain | None, options: CouplingOptions) -> FlowDomain:
-    """The coupled problem's flow domain: ``domain``, or the open tube of ``options.mesh``."""
+    """The coupled problem's flow domain: ``domain``, or the open tube of ``options.mesh``
+    (default: the coupled discretisation, :data:`skfsi.flow.domain.COUPLED_DEGREE` on
+    the graded mesh of size :data:`~skfsi.flow.domain.COUPLED_SIZE`)."""
     if domain is None:
-        return FlowDomain(None, GradedSpec() if options.mesh is None else options.mesh)
+        from ..flow.domain import COUPLED_DEGREE, COUPLED_SIZE
+
+        spec = GradedSpec(size=COUPLED_SIZE) if options.mesh is None else options.mesh
+        return FlowDomain(None, spec, COUPLED_DEGREE)
     if not isinstance(domain, FlowDomain):
         raise ValueError(f"domain must be a skfsi.flow.FlowDomain, got {type(domain).__name__}")
     if options.mesh is not None and options.mesh != domain.spec:

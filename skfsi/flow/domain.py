@@ -39,7 +39,16 @@ from ..mesh import (
     tube_mesh,
 )
 
-__all__ = ["FlowDomain", "GRADED_DOFS"]
+__all__ = ["COUPLED_DEGREE", "COUPLED_SIZE", "FlowDomain", "GRADED_DOFS"]
+
+#: The coupled problem's flow discretisation: Taylor-Hood P2-P1 on the graded mesh of size
+#: factor 1. The Fig. 1c shell's thresholds against the converged 118.047 (level 2) and
+#: 111.681 mL/min (level 3): -1.6e-4 and -1.0e-4, 0.44 s warm (2 loaded cores). P3-P2 at
+#: size 2 is -8e-4 and -7e-5 in 0.26 s: the level-2 pressure, split from the shear along
+#: the chords' normals, needs the facets along the shell of size 1 (with them: -1.7e-4
+#: and -5.6e-5 in 0.40 s, no faster).
+COUPLED_DEGREE = 2
+COUPLED_SIZE = 1.0
 
 #: dofs of the graded default mesh (size factor 1) around the delta = 0.6 disk; they grow
 #: like size^-2 (``validation/flow_convergence.py``): the estimate checked before meshing.
@@ -49,6 +58,8 @@ GRADED_DOFS = 9000.0
 #: (measured: 53 deg caps, xi = 0.5, 0.76, 0.95, L = 10 and 20: 15.8k-16.0k and 204-250).
 VALVE_DOFS = 16000.0
 VALVE_DOFS_PER_LENGTH = 250.0
+#: dofs of a degree relative to P2-P1's on the same mesh (P3-P2: 2.4x, measured).
+DEGREE_DOFS = {2: 1.0, 3: 2.4}
 
 
 @dataclass(frozen=True)
@@ -65,16 +76,21 @@ class FlowDomain:
     spec : GradedSpec or MeshSpec
         The graded Delaunay mesher (default) or the structured block mesher (which needs
         a rim on the inner tube's radius and cannot move a mesh with an inner tube).
+    degree : int
+        Velocity degree of the Taylor-Hood elements on it (2 or 3).
     """
 
     inner: InnerWall | None = None
     spec: GradedSpec | MeshSpec = field(default_factory=GradedSpec)
+    degree: int = 2
 
     def __post_init__(self) -> None:
         if self.inner is not None and not isinstance(self.inner, InnerWall):
             raise ValueError(
                 f"inner must be a skfsi.mesh.InnerWall or None, got {type(self.inner).__name__}"
             )
+        if self.degree not in (2, 3):
+            raise ValueError(f"degree = {self.degree} is not one of (2, 3)")
         if not isinstance(self.spec, GradedSpec | MeshSpec):
             raise ValueError(
                 f"spec must be a skfsi.mesh.GradedSpec or MeshSpec, got {type(self.spec).__name__}"
@@ -82,7 +98,12 @@ class FlowDomain:
 
     @classmethod
     def valve(
-        cls, xi: float, x_lip: float, L: float, spec: GradedSpec | MeshSpec | None = None
+        cls,
+        xi: float,
+        x_lip: float,
+        L: float,
+        spec: GradedSpec | MeshSpec | None = None,
+        degree: int = 2,
     ) -> FlowDomain:
         """The tube with an inner tube of radius ``xi``, lip at ``x_lip``, length ``L`` (Rc)."""
         L = in_range(
@@ -94,17 +115,21 @@ class FlowDomain:
             why="longer tubes change S_bar by less than 0.01 % (skfsi.limits.L_VALVE_MAX)",
         )
         inner = InnerWall(xi, float(x_lip), float(x_lip) + L)
-        return cls(inner, GradedSpec() if spec is None else spec)
+        return cls(inner, GradedSpec() if spec is None else spec, degree)
 
     @classmethod
-    def from_scene(cls, scene, spec: GradedSpec | MeshSpec | None = None) -> FlowDomain:
-        """The domain of a :class:`~skfsi.Scene`: its inner tube (if any) in units of Rc."""
-        spec = GradedSpec() if spec is None else spec
+    def from_scene(
+        cls, scene, spec: GradedSpec | MeshSpec | None = None, degree: int = COUPLED_DEGREE
+    ) -> FlowDomain:
+        """The coupled problem's domain of a :class:`~skfsi.Scene`: its inner tube (if any)
+        in units of Rc, and by default the coupled discretisation (:data:`COUPLED_DEGREE`
+        on the graded mesh of size :data:`COUPLED_SIZE`)."""
+        spec = GradedSpec(size=COUPLED_SIZE) if spec is None else spec
         tube = scene.inner_tube
         if tube is None:
-            return cls(None, spec)
+            return cls(None, spec, degree)
         Rc = scene.channel.Rc
-        return cls.valve(scene.xi, scene.lip_x / Rc, tube.length / Rc, spec)
+        return cls.valve(scene.xi, scene.lip_x / Rc, tube.length / Rc, spec, degree)
 
     # --- geometry -------------------------------------------------------------------
 
@@ -138,18 +163,21 @@ class FlowDomain:
     def estimated_dofs(self, curve: Curve | None) -> float:
         """Taylor-Hood dofs of :meth:`mesh`, estimated before meshing."""
         spec = self.spec
+        # dofs per triangle: P3-P2 ~11.5, P2-P1 ~4.7 (DEGREE_DOFS)
+        per = DEGREE_DOFS[self.degree]
         if isinstance(spec, GradedSpec):
             if self.inner is None:
-                return GRADED_DOFS / spec.size**2
+                return per * GRADED_DOFS / spec.size**2
             L = self.inner.x_end - self.inner.x_start
-            return (VALVE_DOFS + VALVE_DOFS_PER_LENGTH * L / (1.0 - self.inner.Ri)) / spec.size**2
+            n = VALVE_DOFS + VALVE_DOFS_PER_LENGTH * L / (1.0 - self.inner.Ri)
+            return per * n / spec.size**2
         rim = 0.0 if curve is None else float(curve.rim[1])
         length = 1.0 if curve is None else curve.length
         if self.inner is None:
-            return flow_mesh_size(rim, length, spec)[1]
+            return per * flow_mesh_size(rim, length, spec)[1]
         offset = self.inner.x_start - (0.0 if curve is None else float(curve.points[:, 0].min()))
         L = self.inner.x_end - self.inner.x_start
-        return flow_mesh_size(rim, length, spec, L, offset)[1]
+        return per * flow_mesh_size(rim, length, spec, L, offset)[1]
 
     # --- meshes ---------------------------------------------------------------------
 

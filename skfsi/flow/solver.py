@@ -191,26 +191,36 @@ def _direct_solve(K, b: np.ndarray, previous_lu=None):
     )
 
 
-def _reuse(K, b: np.ndarray, lu, tol: float) -> np.ndarray | None:
-    """Iterative refinement of ``K x = b`` with the factors of a nearby matrix, or None.
+#: Back-substitutions with a nearby shape's factors allowed before a fresh factorisation:
+#: each costs ~1/15 of one (P2, 9k dofs).
+REUSE_STEPS = 12
 
-    ``x += lu.solve(b - K x)`` contracts by ``|I - lu^-1 K|`` per step, small while the
-    factors are those of a slightly different shape (the next pass of a coupling loop):
-    each step costs a triangular solve and a product, far less than a factorisation.
-    The attempt is abandoned as soon as a step contracts by less than 10x (a fresh
-    factorisation is then cheaper than iterating on), or it fails to reach ``tol``.
+
+def _reuse(K, b: np.ndarray, lu, tol: float) -> np.ndarray | None:
+    """``K x = b`` with the factors of a nearby matrix, or None.
+
+    GMRES preconditioned by the factors of a slightly different shape (the next pass of a
+    coupling loop, or the next point of its path): the preconditioned operator
+    ``lu^-1 K`` is close to the identity, so a few iterations, each a back-substitution
+    and a product, replace a factorisation. None if :data:`REUSE_STEPS` do not reach
+    ``tol`` (absolute, on the residual's largest entry).
     """
+    from scipy.sparse.linalg import LinearOperator, gmres
+
     x = lu.solve(b)
-    prev = np.inf
-    for _ in range(10):
-        r = b - K @ x
-        err = float(np.abs(r).max())
-        if not np.isfinite(err) or err > 0.1 * prev:
-            return None
-        if err < tol:
-            return x
-        x += lu.solve(r)
-        prev = err
+    r = b - K @ x
+    err = float(np.abs(r).max())
+    if not np.isfinite(err):
+        return None
+    if err < tol:
+        return x
+    n = K.shape[0]
+    op = LinearOperator((n, n), matvec=lambda v: K @ lu.solve(v), dtype=float)
+    y, _ = gmres(op, r, rtol=0.5 * tol / max(np.linalg.norm(r), tol), atol=0.0,
+                 restart=REUSE_STEPS, maxiter=1)
+    x += lu.solve(y)
+    if np.abs(b - K @ x).max() < tol:
+        return x
     return None
 
 

@@ -1235,31 +1235,46 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) ->
     ``v``; the others get its copy. The pole's ``a`` is the axis upstream.
     """
     tri_mid = p[t].mean(axis=1)
-    # the triangles at each node, ascending (a node keeps its triangles when others'
-    # are renumbered below): a sort instead of a scan of all triangles per slit node
+    # the triangles at each node: a sort of the incidences instead of a scan per node
     flat = t.ravel()
     order = np.argsort(flat, kind="stable")
     tri_of = order // 3
     first = np.searchsorted(flat[order], np.arange(len(p) + 1))
-    t = t.copy()
-    new_p = [p]
-    copy_of: dict[int, int] = {}
+    nodes, a_dir, b_dir = [], [], []
     for k, (free_start, free_end) in enumerate(chains):
         on = np.flatnonzero(tags[:, 0] == k)
         path = on[np.argsort(tags[on, 1])]
-        ks = range(1 if free_start else 0, len(path) - 1 if free_end else len(path))
-        for j in ks:
-            v = path[j]
-            a_dir = p[path[j - 1]] - p[v] if j > 0 else np.array([-1.0, 0.0])
-            b_dir = p[path[j + 1]] - p[v] if j + 1 < len(path) else np.array([1.0, 0.0])
-            tris = tri_of[first[v] : first[v + 1]]
-            right = tris[~_left_of(p[v], a_dir, b_dir, tri_mid[tris])]
-            if len(right):
-                copy_of[int(v)] = len(p) + len(copy_of)
-                new_p.append(p[v][None])
-                rows = t[right]
-                rows[rows == v] = copy_of[int(v)]
-                t[right] = rows
+        j = np.arange(1 if free_start else 0, len(path) - 1 if free_end else len(path))
+        if not len(j):
+            continue
+        v = path[j]
+        prev = np.where(j > 0, path[np.maximum(j - 1, 0)], -1)
+        nxt = np.where(j + 1 < len(path), path[np.minimum(j + 1, len(path) - 1)], -1)
+        # the pole's "previous" direction is the axis upstream, the tube's end's the outlet
+        a = np.where(prev[:, None] >= 0, p[prev] - p[v], np.array([-1.0, 0.0]))
+        b = np.where(nxt[:, None] >= 0, p[nxt] - p[v], np.array([1.0, 0.0]))
+        nodes.append(v)
+        a_dir.append(a)
+        b_dir.append(b)
+    t = t.copy()
+    new_p = [p]
+    copy_of: dict[int, int] = {}
+    if nodes:
+        v, a, b = np.concatenate(nodes), np.concatenate(a_dir), np.concatenate(b_dir)
+        count = first[v + 1] - first[v]
+        which = np.repeat(np.arange(v.size), count)
+        starts = np.repeat(first[v], count)
+        offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        tris = tri_of[starts + offset]
+        right = ~_left_of(p[v[which]], a[which], b[which], tri_mid[tris])
+        cut = np.unique(which[right])  # the nodes with triangles on the right: a copy each
+        copies = np.full(v.size, -1)
+        copies[cut] = len(p) + np.arange(cut.size)
+        tr, wr = tris[right], which[right]
+        col = np.argmax(t[tr] == v[wr][:, None], axis=1)
+        t[tr, col] = copies[wr]
+        new_p.append(p[v[cut]])
+        copy_of = dict(zip(v[cut].tolist(), copies[cut].tolist(), strict=True))
     p = np.concatenate(new_p)
     mesh = MeshTri(np.ascontiguousarray(p.T), np.ascontiguousarray(t.T), validate=False)
     named = _name_boundaries(mesh, segs, seg_names, copy_of)
@@ -1271,25 +1286,31 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) ->
 
 
 def _name_boundaries(mesh, segs, seg_names, copy_of) -> dict[str, np.ndarray]:
+    """The boundary facets of each name: a segment's facet on the left of a slit, and its
+    copy's on the right (``obstacle_up`` and ``obstacle_down`` for the obstacle)."""
     f = mesh.boundary_facets()
-    ends = mesh.facets[:, f]
-    index = {}
-    for k, (a, b) in zip(f, ends.T, strict=True):
-        index[(min(a, b), max(a, b))] = k
-    named: dict[str, list[int]] = {}
-    for (a, b), name in zip(segs, seg_names, strict=True):
-        a, b = int(a), int(b)
-        pairs = [(a, b), (copy_of.get(a, a), copy_of.get(b, b))]
-        for side, (u, v) in enumerate(pairs):
-            k = index.get((min(u, v), max(u, v)))
-            if k is None:
-                continue
+    n = mesh.p.shape[1]
+    ends = np.sort(mesh.facets[:, f], axis=0)
+    keys = ends[0].astype(np.int64) * n + ends[1]
+    order = np.argsort(keys)
+    keys, f = keys[order], f[order]
+    copy = np.arange(n)
+    if copy_of:
+        copy[np.array(list(copy_of))] = np.array(list(copy_of.values()))
+    segs = np.asarray(segs, dtype=np.int64)
+    names = np.asarray(seg_names)
+    named: dict[str, list[np.ndarray]] = {}
+    for side, (u, v) in enumerate(((segs[:, 0], segs[:, 1]), (copy[segs[:, 0]], copy[segs[:, 1]]))):
+        key = np.minimum(u, v) * n + np.maximum(u, v)
+        j = np.clip(np.searchsorted(keys, key), 0, len(keys) - 1)
+        found = keys[j] == key
+        for name in np.unique(names[found]):
+            sel = found & (names == name)
+            label = name
             if name == "obstacle":
-                key = "obstacle_up" if side == 0 else "obstacle_down"
-            else:
-                key = name
-            named.setdefault(key, []).append(int(k))
-    return {k: np.unique(np.array(v, dtype=np.int64)) for k, v in named.items()}
+                label = "obstacle_up" if side == 0 else "obstacle_down"
+            named.setdefault(str(label), []).append(f[j[sel]])
+    return {k: np.unique(np.concatenate(v)).astype(np.int64) for k, v in named.items()}
 
 
 def _obstacle_fractions(mesh, geo, named):
