@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._numba import njit  # cache outside the package: see skfsi._numba
 from .checks import in_range, positive
 
 __all__ = [
@@ -88,27 +89,39 @@ class Curve:
         return Curve(self.points * factor + np.array([shift, 0.0]))
 
 
-def polyline_arclength(points: np.ndarray, q: np.ndarray, chunk: int = 4096) -> np.ndarray:
+def polyline_arclength(points: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Arclength along the polyline ``points`` (n, 2) of the nearest point to each ``q`` (m, 2).
 
     The foot of the perpendicular on the nearest segment (its end if the foot falls
     outside it): points on the polyline get their exact arclength, points near it
     (a chord's midpoint, a quadrature point on a mesh facet) that of their projection.
-    Vectorised over all segments, in chunks of ``chunk`` points.
+    A numba loop over all segments per point (no (m, n) temporaries).
     """
-    pts = np.asarray(points, dtype=float)
-    q = np.asarray(q, dtype=float).reshape(-1, 2)
-    s_v = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-    a, b = pts[:-1], pts[1:]
-    ab = b - a
-    out = np.empty(len(q))
-    for lo in range(0, len(q), chunk):
-        qq = q[lo : lo + chunk]
-        aq = qq[:, None, :] - a[None]
-        tt = np.clip(np.sum(aq * ab, -1) / np.sum(ab * ab, -1), 0, 1)
-        dist = np.linalg.norm(aq - tt[..., None] * ab, axis=-1)
-        k = np.argmin(dist, axis=1)
-        out[lo : lo + chunk] = s_v[k] + tt[np.arange(len(qq)), k] * np.hypot(*ab[k].T)
+    pts = np.ascontiguousarray(points, dtype=float)
+    q = np.ascontiguousarray(np.asarray(q, dtype=float).reshape(-1, 2))
+    return _arclength_kernel(pts, q)
+
+
+@njit(cache=True)
+def _arclength_kernel(pts: np.ndarray, q: np.ndarray) -> np.ndarray:
+    n = pts.shape[0] - 1
+    s_v = np.zeros(n + 1)
+    for k in range(n):
+        s_v[k + 1] = s_v[k] + math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
+    out = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        best, best_s = np.inf, 0.0
+        for k in range(n):
+            ax, ay = pts[k, 0], pts[k, 1]
+            abx, aby = pts[k + 1, 0] - ax, pts[k + 1, 1] - ay
+            aqx, aqy = q[i, 0] - ax, q[i, 1] - ay
+            t = (aqx * abx + aqy * aby) / (abx * abx + aby * aby)
+            t = min(max(t, 0.0), 1.0)
+            dx, dy = aqx - t * abx, aqy - t * aby
+            d = dx * dx + dy * dy
+            if d < best:
+                best, best_s = d, s_v[k] + t * (s_v[k + 1] - s_v[k])
+        out[i] = best_s
     return out
 
 

@@ -146,8 +146,8 @@ def test_drag_around_a_curled_rim_converges_under_refinement(name):
     (the deformed hemisphere: 3.9e-5 then 2.4e-5 of the drag); corrected by its estimate
     (the next degree and the chords' Hadamard term) the drag changes by 1.5e-6 then 7e-8
     (110 deg cap: 5e-7 then 1.2e-6, the estimate's own GMRES error, ~3 % of it); each raw
-    drag's error against the finest corrected one lies within its estimate x SAFETY."""
-    from skfsi.flow.accuracy import SAFETY
+    drag's error against the finest corrected one lies within its reported bound (SAFETY x
+    the estimate, plus a margin where its two parts cancel: DragError.bound)."""
     from skfsi.flow.estimate import drag_error
 
     curve = FAMILIES[name][0]
@@ -160,7 +160,7 @@ def test_drag_around_a_curled_rim_converges_under_refinement(name):
         err = drag_error(sol)
         raw.append(sol.drag)
         corrected.append(sol.drag + err.total)
-        estimate.append(SAFETY * abs(err.total))
+        estimate.append(err.bound)
     changes = np.abs(np.diff(corrected)) / abs(corrected[-1])
     assert changes[0] < 3e-6 and changes[1] < 3e-6
     for d, e in zip(raw, estimate, strict=True):

@@ -13,7 +13,7 @@ formula): the finer is the reference, the difference of the two its error bar
 (``ref_uncertainty``, 1e-9 to 1e-8 of Gamma).
 
 1. Sequences (``flow_convergence.csv``): P2 at sizes 2 ... 0.71 and P3 at 3 ... 1.06 (sqrt 2
-   steps): dofs, Gamma, its error, the estimate (``skfsi.flow.accuracy.SAFETY`` x the
+   steps): dofs, Gamma, its error, the estimate (``DragError.bound``: SAFETY x the
    DWR estimate) and the effectivity index (estimate / |error|), the corrected Gamma's
    error, seconds (mesh, solve, estimate).
 2. The tolerance (``flow_effectivity.csv``, the table): :func:`skfsi.flow.drag_to_tolerance`
@@ -37,7 +37,7 @@ import numpy as np
 from _common import parser, pyplot, write_csv
 
 from skfsi.flow import drag_to_tolerance, obstacle_curve, solve_stokes
-from skfsi.flow.accuracy import DEGREE, SAFETY
+from skfsi.flow.accuracy import DEGREE
 from skfsi.flow.estimate import drag_error
 from skfsi.geometry import cap, polyline
 from skfsi.mesh import GradedSpec, graded_mesh
@@ -98,7 +98,7 @@ def solve_once(curve, size: float, degree: int) -> dict:
     return dict(
         gamma=sol.gamma,
         corrected=(sol.drag + err.total) / scale_of(curve),
-        estimate=SAFETY * abs(err.total) / abs(sol.drag),
+        estimate=err.bound / abs(sol.drag),
         geometric=err.eta_geometry / abs(sol.drag),
         iterations=err.iterations,
         dofs=sol.dofs,

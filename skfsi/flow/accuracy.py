@@ -10,11 +10,13 @@ geometric error on curved faces. It stops on the first mesh whose estimate meets
 indicators (:func:`refinement`: the sizes that spread the allowed error evenly over the
 triangles for the element's rate), and the mesh is made again.
 
-The estimate reported is :data:`SAFETY` times the estimated error: the enriched adjoint
-solved exactly gives the degree-``k+1`` drag on the same mesh, within 1-3 % of the true
-error when the rim's rosette is fine enough (``GradedSpec.tip``, set from ``rtol``), so the
-effectivity index (estimate / true error) is about :data:`SAFETY`
-(``validation/flow_convergence.py``, ``flow_effectivity.csv``). The corrected drag
+The estimate reported is :data:`SAFETY` times the estimated error
+(:attr:`~skfsi.flow.estimate.DragError.bound`, with a margin where its discretisation and
+geometric parts cancel): the enriched adjoint solved exactly gives the degree-``k+1``
+drag on the same mesh, within 1-3 % of the true error when the rim's rosette is fine
+enough (``GradedSpec.tip``, set from ``rtol``), so the effectivity index (estimate / true
+error) is about :data:`SAFETY` (``validation/flow_convergence.py``,
+``flow_effectivity.csv``). The corrected drag
 ``gamma_corrected`` adds the estimated error: it is the next degree's drag, as accurate
 as the element one degree higher on that mesh.
 
@@ -34,7 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..geometry import Curve, obstacle_curve
-from .estimate import DragError, drag_error
+from .estimate import SAFETY, DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
 
@@ -53,10 +55,6 @@ __all__ = [
 #: the accuracy-against-cost chart: P3-P2 reaches 1e-4 and 1e-5 in half the time of P2-P1 or
 #: less, and ties with it at 1e-3).
 DEGREE = 3
-#: The reported estimate is SAFETY times the estimated error: the estimate by the degree
-#: one higher is within a few per cent of the error, and reports an effectivity index in
-#: [1, 3] with this margin.
-SAFETY = 1.5
 #: Meshes tried before the tolerance is declared out of reach.
 MAX_STEPS = 5
 #: Error model ``rel. error ~ C f^p`` per degree, for the first size factor: the envelope
@@ -258,7 +256,7 @@ def drag_to_tolerance(
         t_mesh = time.perf_counter() - t_mesh
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)
-        est = SAFETY * abs(err.total) / abs(sol.drag)
+        est = err.bound / abs(sol.drag)
         history.append(
             {
                 "size": size,

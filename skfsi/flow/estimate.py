@@ -54,7 +54,16 @@ import scipy.sparse as sp
 from .solution import OBSTACLE_FACES, FlowSolution
 from .taylor_hood import TaylorHood, basis_tables, element_class, reference, transformed
 
-__all__ = ["DragError", "drag_error", "geometric_error", "SURPLUS", "GMRES_RTOL", "GMRES_MAXITER"]
+__all__ = [
+    "DragError",
+    "drag_error",
+    "geometric_error",
+    "GMRES_MAXITER",
+    "GMRES_RTOL",
+    "PART_ERROR",
+    "SAFETY",
+    "SURPLUS",
+]
 
 #: Local nodal functions of degree k + 1 spanning, with the degree-k ones, the degree-k + 1
 #: space: per edge one (the first, or middle, of its nodes), plus the interior ones the degree
@@ -67,6 +76,12 @@ SURPLUS = {2: (3, 4, 5), 3: (3, 5, 7, 9), 4: (4, 7, 10, 12, 13)}
 #: 0.994-1.001), always from below.
 GMRES_RTOL = 0.15
 GMRES_MAXITER = 40
+#: The reported bound is SAFETY times the estimated error (plus PART_ERROR of the smaller
+#: of its discretisation and geometric parts, :attr:`DragError.bound`): the estimate by the
+#: degree one higher is within a few per cent of the error, and reports an effectivity index
+#: in [1, 3] with this margin.
+SAFETY = 1.5
+PART_ERROR = 0.1
 
 
 @dataclass
@@ -98,6 +113,19 @@ class DragError:
     def total(self) -> float:
         """The estimate of ``D - D_h``: discretisation and geometry."""
         return self.eta + self.eta_geometry
+
+    @property
+    def bound(self) -> float:
+        """The error bound reported: :data:`SAFETY` x (``|total|`` plus
+        :data:`PART_ERROR` of the smaller part), >= 0.
+
+        Where the two parts have opposite signs they cancel in ``total``, and the error of
+        each part's estimate (a few per cent) is then no longer small against it (the P2
+        110 deg curled cap at f = 0.71: parts -2.0e-5 and +1.8e-5, total -1.9e-6, the true
+        error 3.0e-6): the margin for it keeps the effectivity above 1.
+        """
+        small = min(abs(self.eta), abs(self.eta_geometry))
+        return SAFETY * (abs(self.total) + PART_ERROR * small)
 
 
 @functools.cache

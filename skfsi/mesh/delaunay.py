@@ -49,7 +49,8 @@ from skfem import MeshTri
 from ..checks import positive
 from ..geometry import Curve
 from ..limits import GAP_MIN
-from .quality import TubeGeometry, angles, orientation
+from .kernels import crossings, edges, flip_to_delaunay, size_field
+from .quality import TubeGeometry, angles, orientation, with_names
 from .structured import InnerWall
 
 __all__ = [
@@ -223,12 +224,9 @@ def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 
 class _PolylineDistance:
-    """Exact distance to a polyline, evaluating only segments next to near vertices.
-
-    The near vertices come from a k-d tree, or, on a straight polyline (the disk, the
-    inner tube), from the projection onto the line: the segment holding the foot point
-    and its neighbours (the tree's queries were a fifth of a mesh's time).
-    """
+    """A slit polyline's data for the size field (:func:`kernels.size_field`): its vertex
+    curvature, its chord parameters if straight (the disk, the inner tube: the nearest
+    segments from the projection onto the line), the gap to its own other parts."""
 
     def __init__(self, pts: np.ndarray) -> None:
         self.pts = pts
@@ -240,28 +238,7 @@ class _PolylineDistance:
         self.straight = bool(
             np.all(cross <= 1e-12 * np.dot(d, d)) and np.all(np.diff(self.along) > 0)
         )
-        self.tree = None if self.straight else cKDTree(pts)
         self.gap = np.full(len(pts), np.inf) if self.straight else _self_gap(pts)[0]
-
-    def __call__(self, q: np.ndarray, nearest: bool = False):
-        n = len(self.pts)
-        if self.straight:
-            d = self.pts[-1] - self.pts[0]
-            t = (q - self.pts[0]) @ d / np.dot(d, d)
-            j = np.clip(np.searchsorted(self.along, t) - 1, 0, n - 2)
-            lo = np.clip(j[:, None] + np.array([-1, 0, 1]), 0, n - 2)
-            dist = _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
-            if not nearest:
-                return dist
-            a, b = self.pts[j], self.pts[j + 1]
-            closer_b = np.sum((q - b) ** 2, axis=1) < np.sum((q - a) ** 2, axis=1)
-            return dist, j + closer_b
-        k = min(2, n)
-        _, idx = self.tree.query(q, k=k)
-        idx = np.atleast_2d(idx.reshape(len(q), -1))
-        lo = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.pts) - 2)
-        d = _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
-        return (d, idx[:, 0]) if nearest else d
 
 
 def _self_gap(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -352,7 +329,11 @@ def _curvature(pts: np.ndarray, window: int = 2) -> np.ndarray:
     cum = np.concatenate([[0.0], np.cumsum(length)])
     arc = cum[hi + 1] - cum[lo]
     kappa = np.abs(ang[hi] - ang[lo]) / np.maximum(arc, 1e-300)
-    return np.array([kappa[max(0, j - window) : j + window + 1].max() for j in range(n)])
+    out = kappa.copy()  # the largest over j - window ... j + window (clipped at the ends)
+    for shift in range(1, window + 1):
+        out[shift:] = np.maximum(out[shift:], kappa[:-shift])
+        out[:-shift] = np.maximum(out[:-shift], kappa[shift:])
+    return out
 
 
 class _Geometry:
@@ -406,6 +387,33 @@ class _Geometry:
         # the inner tube reaches the outlet: inner tube and annulus discharge there
         self.x_out = inner.x_end if inner is not None else max(xs) + spec.L_out
         self._dist = [_PolylineDistance(s.points) for s in slits]
+        # the slits packed for the numba size field (kernels.size_field)
+        dists = self._dist
+        self._packed = (
+            np.ascontiguousarray(
+                np.concatenate([d.pts for d in dists]) if dists else np.zeros((0, 2))
+            ),
+            np.concatenate([d.curvature for d in dists]) if dists else np.zeros(0),
+            np.concatenate([d.gap for d in dists]) if dists else np.zeros(0),
+            np.concatenate([d.along for d in dists]) if dists else np.zeros(0),
+            np.concatenate([[0], np.cumsum([len(d.pts) for d in dists])]).astype(np.int64),
+            np.array([d.straight for d in dists], dtype=np.bool_),
+            np.concatenate([np.argsort(d.pts[:, 0], kind="stable") for d in dists]).astype(np.int64)
+            if dists
+            else np.zeros(0, dtype=np.int64),
+        )
+        self._par = np.array(
+            [
+                spec.size,
+                spec.h_far,
+                spec.feature,
+                spec.curvature,
+                spec.growth,
+                spec.c,
+                spec.grading,
+                spec.sigma,
+            ]
+        )
         #: all slit segments (k, 2, 2), for the crossing test of the smoothing
         self.segments = (
             np.concatenate([np.stack([s.points[:-1], s.points[1:]], axis=1) for s in slits])
@@ -526,7 +534,7 @@ class _Geometry:
     def slit_distance(self, q: np.ndarray) -> np.ndarray:
         if not self._dist:
             return np.full(len(q), np.inf)
-        return np.min([d(q) for d in self._dist], axis=0)
+        return self._field(q)[1]
 
     def boundary_distance(self, q: np.ndarray, d_slit: np.ndarray | None = None) -> np.ndarray:
         """Distance to the tube's sides (inlet, outlet, wall, axis) and the slits."""
@@ -548,35 +556,23 @@ class _Geometry:
         ``exclude``: leave out the radial part of that singular point (its rosette's radius
         is found from the rest of the field).
         """
-        s = self.spec
-        f = s.size
-        h = np.full(len(q), f * s.h_far)
-        d_slit = np.full(len(q), np.inf)
-        if self._dist:
-            near = [dist(q, nearest=True) for dist in self._dist]
-            d_slit = np.min([d for d, _ in near], axis=0)
-            lfs = d_slit + (1.0 - q[:, 1])
-            h = np.minimum(h, f * s.feature * lfs)
-            # curved faces: the mesh's straight chords miss the curve by ~h^2 kappa / 8,
-            # an O(h^2) error of the drag; sizes ~f^2 along the curve make it O(f^4)
-            for dist, (_, i) in zip(self._dist, near, strict=True):
-                kappa = dist.curvature[i]
-                with np.errstate(divide="ignore"):
-                    hc = np.where(kappa > 0, f**2 * s.curvature / kappa, np.inf)
-                # graded from the vertex whose curvature it is
-                h = np.minimum(h, hc + s.growth * np.hypot(*(q - dist.pts[i]).T))
-                # a part of the curve that comes back close to this one (a curled rim):
-                # the gap between them, as the feature size to the wall
-                if np.isfinite(dist.gap).any():
-                    hg = f * s.feature * dist.gap[i]
-                    h = np.minimum(h, hg + s.growth * np.hypot(*(q - dist.pts[i]).T))
-        for i, tip in enumerate(self.singular):
-            if i != exclude:
-                d = np.maximum(np.hypot(*(q - tip).T), self._floor[i])
-                h = np.minimum(h, s.radial(d))
+        q = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
+        h, d_slit = self._field(q, exclude)
         if self.scale is not None:
             h = h * self.scale(q)
         return h, d_slit
+
+    def _field(self, q: np.ndarray, exclude: int | None = None):
+        """The size field without the scale, and the slit distance (the numba kernel)."""
+        q = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
+        return size_field(
+            q,
+            *self._packed,
+            np.ascontiguousarray(self.singular, dtype=float),
+            np.asarray(self._floor, dtype=float),
+            -1 if exclude is None else exclude,
+            self._par,
+        )
 
 
 # --------------------------------------------------------------------------- points
@@ -593,16 +589,23 @@ def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
 
     # sample finely enough to integrate ds / h: split intervals longer than h / 4
     # (the size field is evaluated at the new midpoints only)
+    # (the size field is evaluated at the new points only; an interval is split at once
+    # into as many pieces as its ends' sizes ask for)
     s = np.unique(np.concatenate([np.linspace(0, L, 33), s_v]))
     hs = geo.h(at(s))
     for _ in range(60):
-        long = np.diff(s) > 0.25 * np.minimum(hs[:-1], hs[1:])
-        if not long.any():
+        ds = np.diff(s)
+        pieces = np.ceil(ds / (0.25 * np.minimum(hs[:-1], hs[1:])) - 1e-9).astype(np.int64)
+        long = np.flatnonzero(pieces > 1)
+        if not len(long):
             break
-        mid = 0.5 * (s[:-1] + s[1:])[long]
-        order = np.argsort(np.concatenate([s, mid]), kind="stable")
-        s = np.concatenate([s, mid])[order]
-        hs = np.concatenate([hs, geo.h(at(mid))])[order]
+        m = np.minimum(pieces[long], 64)  # a steep field: again where the new sizes say
+        rep = np.repeat(np.arange(len(long)), m - 1)
+        frac = (np.arange(rep.size) - np.repeat(np.cumsum(m - 1) - (m - 1), m - 1) + 1) / m[rep]
+        new = s[long][rep] + frac * ds[long][rep]
+        order = np.argsort(np.concatenate([s, new]), kind="stable")
+        s = np.concatenate([s, new])[order]
+        hs = np.concatenate([hs, geo.h(at(new))])[order]
     cum = np.concatenate([[0.0], np.cumsum(np.diff(s) * 0.5 * (1 / hs[:-1] + 1 / hs[1:]))])
     n = max(1, int(round(cum[-1])))
     return at(np.interp(np.linspace(0, cum[-1], n + 1), cum, s))
@@ -780,12 +783,11 @@ def _merge_rosettes(p, t, segs, seg_names, tags, parts):
         centre = p[t].mean(axis=1)
         inside = on[t].all(axis=1) & (np.hypot(*(centre - r.tip).T) < r.radius)
         t = t[~inside]
-        edges = {tuple(e) for e in np.sort(_edges(t), axis=1)}
-        missing = [
-            (a, b)
-            for a, b in zip(ring, np.roll(ring, -1), strict=True)
-            if (min(a, b), max(a, b)) not in edges
-        ]
+        n_all = max(n, int(t.max()) + 1)
+        have = _edges(t) @ np.array([n_all, 1])
+        nxt = np.roll(ring, -1)
+        key = np.minimum(ring, nxt) * n_all + np.maximum(ring, nxt)
+        missing = [tuple(e) for e in np.column_stack([ring, nxt])[~np.isin(key, have)]]
         if missing:
             raise RuntimeError(
                 f"graded_mesh: {len(missing)} edges of the rosette at {r.tip} are not edges "
@@ -828,10 +830,8 @@ class RosetteNodes:
 
 def _edges(t: np.ndarray) -> np.ndarray:
     """The unique edges (k, 2) of triangles t (n, 3), smaller index first."""
-    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    n = int(t.max()) + 1
-    key = np.unique(e[:, 0] * n + e[:, 1])  # one int64 key per edge: a fast 1-d unique
-    return np.column_stack([key // n, key % n])
+    t = np.ascontiguousarray(t, dtype=np.int64)
+    return edges(t, int(t.max()) + 1)
 
 
 #: The last point set triangulated and its triangles: the smoothing's last step, the
@@ -839,13 +839,22 @@ def _edges(t: np.ndarray) -> np.ndarray:
 _LAST_TRIANGULATION: tuple[np.ndarray, np.ndarray] | None = None
 
 
-def _triangulate(p: np.ndarray) -> np.ndarray:
-    """Delaunay triangles (n, 3), counter-clockwise, without degenerate ones."""
+def _triangulate(p: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+    """Delaunay triangles (n, 3), counter-clockwise, without degenerate ones.
+
+    ``previous``: a triangulation of the same points before a small move, repaired by
+    edge flips if none of its triangles turned over (:func:`kernels.flip_to_delaunay`).
+    """
     global _LAST_TRIANGULATION
     last = _LAST_TRIANGULATION
     if last is not None and last[0].shape == p.shape and np.array_equal(last[0], p):
         return last[1].copy()
-    t = _delaunay(p)
+    t = None
+    if previous is not None and len(previous) and previous.max() < len(p):
+        t, ok = flip_to_delaunay(p, previous, 4 * len(p) + 100)
+        t = t if ok else None
+    if t is None:
+        t = _delaunay(p)
     _LAST_TRIANGULATION = (p.copy(), t.copy())
     return t
 
@@ -880,18 +889,13 @@ def _crosses(
     near = np.flatnonzero(d_b <= step + geo.slack)
     if len(near) == 0:
         return out
-    c, d = geo.segments[:, 0], geo.segments[:, 1]
-    A, B = a[near][:, None, :], b[near][:, None, :]
-
-    def orient(p, q, r):
-        return np.sign(
-            (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
-            - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-        )
-
-    o1, o2 = orient(A, B, c[None]), orient(A, B, d[None])  # the slit's ends about the move
-    o3, o4 = orient(c[None], d[None], A), orient(c[None], d[None], B)  # the move's ends
-    out[near] = np.any((o1 * o2 <= 0) & (o3 * o4 < 0), axis=1)
+    seg = geo.segments
+    out[near] = crossings(
+        np.ascontiguousarray(a[near]),
+        np.ascontiguousarray(b[near]),
+        np.ascontiguousarray(seg[:, 0]),
+        np.ascontiguousarray(seg[:, 1]),
+    )
     return out
 
 
@@ -916,7 +920,7 @@ def _smooth(
     for k in range(4 * steps if check else steps):
         checking = check and k >= steps and k % 2 == 0
         if t is None or checking or np.max(np.hypot(*(p - p_tri).T) / h) > RETRIANGULATE:
-            t = _triangulate(p)
+            t = _triangulate(p, t)
             p_tri = p.copy()
             bars = _edges(t)
         if checking:
@@ -1278,7 +1282,7 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) ->
     p = np.concatenate(new_p)
     mesh = MeshTri(np.ascontiguousarray(p.T), np.ascontiguousarray(t.T), validate=False)
     named = _name_boundaries(mesh, segs, seg_names, copy_of)
-    mesh = mesh.with_boundaries(named)
+    mesh = with_names(mesh, named)
     obst_nodes, obst_frac = _obstacle_fractions(mesh, geo, named)
     return GradedMesh(
         mesh, geo.curve, geo.spec, geo.inner, False, obst_nodes, obst_frac, list(rings)

@@ -29,7 +29,7 @@ from scipy.sparse.linalg import splu
 from skfem import MeshTri
 
 from ..geometry import Curve
-from .quality import angles, orientation
+from .quality import angles, orientation, with_names
 
 __all__ = ["move_obstacle", "MOVE_MIN_ANGLE_DEG", "MOVE_MAX_ANGLE_DEG"]
 
@@ -190,7 +190,7 @@ def move_obstacle(
         fresh = graded_mesh(curve, tube.spec, tube.inner)
         fresh.remeshed = True
         return fresh
-    mesh = MeshTri(np.ascontiguousarray(p), m.t, validate=False).with_boundaries(m.boundaries)
+    mesh = with_names(MeshTri(np.ascontiguousarray(p), m.t, validate=False), m.boundaries, m)
     out = type(tube)(
         mesh,
         curve,

@@ -4,7 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["TubeGeometry", "angles", "orientation", "quality_report"]
+__all__ = ["TubeGeometry", "angles", "orientation", "quality_report", "with_names"]
+
+
+def with_names(mesh, boundaries, like=None):
+    """``mesh`` with the named boundary facets, keeping the facet numbering it has (or
+    that of ``like``, a mesh of the same triangles): scikit-fem's ``with_boundaries`` makes
+    a copy that numbers the facets again (a few ms a mesh)."""
+    src = mesh if like is None else like
+    if like is not None and not np.array_equal(like.t, mesh.t):
+        src = mesh
+    src.facets  # noqa: B018 (numbers the facets once)
+    out = mesh.with_boundaries(boundaries)
+    for name in ("_facets", "_t2f", "_f2t"):  # scikit-fem's caches of the connectivity
+        if getattr(src, name, None) is not None and getattr(out, name, None) is None:
+            object.__setattr__(out, name, getattr(src, name))
+    return out
 
 
 def angles(p: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -25,7 +25,6 @@ triangulates the rest of the tube around its outer ring.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -133,24 +132,25 @@ def rosette(
     index = K * n_arms
     sectors = []  # per sector, per ring: its points in angular order, both arms included
     widths = []  # per sector: its mean angular width
+    # square cells in log-polar coordinates: as many angular steps as the ring's step in
+    # ln rho (where h << rho, the ring's circumference over h)
+    du = np.log(radii / (radii - hs))
     for a in range(n_arms):
         b = (a + 1) % n_arms
-        members = []
         w = (ang[b] - ang[a]) % (2 * np.pi) if n_arms > 1 else np.full(K, 2 * np.pi)
         widths.append(float(np.mean(w)))
-        for k in range(K):
-            lo = ang[a, k]
-            width = w[k]
-            # square cells in log-polar coordinates: as many angular steps as the ring's
-            # step in ln rho (where h << rho, the ring's circumference over h)
-            du = math.log(radii[k] / (radii[k] - hs[k]))
-            m = max(2, int(round(width / du)))
-            th = lo + width * np.arange(1, m) / m
-            pts.append(tip + radii[k] * np.column_stack([np.cos(th), np.sin(th)]))
-            members.append(
-                np.concatenate([[arm_index[a, k]], index + np.arange(m - 1), [arm_index[b, k]]])
-            )
-            index += m - 1
+        m = np.maximum(2, np.rint(w / du).astype(np.int64))  # steps per ring
+        ring_of = np.repeat(np.arange(K), m - 1)
+        step = np.arange(ring_of.size) - np.repeat(np.cumsum(m - 1) - (m - 1), m - 1) + 1
+        th = ang[a, ring_of] + w[ring_of] * step / m[ring_of]
+        pts.append(tip + radii[ring_of, None] * np.column_stack([np.cos(th), np.sin(th)]))
+        ids = index + np.arange(ring_of.size)
+        ends = np.concatenate([[0], np.cumsum(m - 1)])
+        members = [
+            np.concatenate([[arm_index[a, k]], ids[ends[k] : ends[k + 1]], [arm_index[b, k]]])
+            for k in range(K)
+        ]
+        index += ring_of.size
         sectors.append(members)
     pts.append(tip[None])
     tip_index = index
@@ -158,16 +158,19 @@ def rosette(
     triangles = []
     for members, width in zip(sectors, widths, strict=True):
         # log-polar coordinates u = ln rho, v = the angle from the sector's first arm at
-        # that ring (arms that curve a little become straight sides)
-        uv = []
-        for k, ring in enumerate(members):
-            d = points[ring] - tip
-            v = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-            v = (v - v[0]) / (v[-1] - v[0])  # 0 to 1 between the arms: straight sides
-            uv.append(np.column_stack([np.full(len(ring), math.log(radii[k])), v]))
-        uv = np.vstack(uv)
-        uv[:, 1] *= width  # back to angles (the map is then conformal)
+        # that ring, scaled to the sector's mean width (arms that curve a little become
+        # straight sides; the map is conformal)
         ids = np.concatenate(members)
+        sizes = np.array([len(r) for r in members])
+        ring_of = np.repeat(np.arange(K), sizes)
+        first = np.repeat(np.cumsum(sizes) - sizes, sizes)
+        last = first + np.repeat(sizes, sizes) - 1
+        d = points[ids] - tip
+        v = np.arctan2(d[:, 1], d[:, 0])
+        v = (v - v[first]) % (2 * np.pi)  # counter-clockwise from the ring's first arm
+        v[first] = 0.0
+        v[last] = np.where(v[last] <= 1e-12, 2 * np.pi, v[last])  # a full ring closes
+        uv = np.column_stack([np.log(radii[ring_of]), width * v / v[last]])
         tri = Delaunay(uv).simplices
         area = _area2(uv, tri)
         tri = tri[np.abs(area) > 1e-9]  # collinear points on a side
