@@ -64,7 +64,7 @@ def cost(delta: float, degree: int, spec: GradedSpec, n: int) -> dict:
     return dict(
         dofs=sol.dofs,
         error=abs(sol.gamma / REFERENCES[delta] - 1.0),
-        estimate=1.5 * abs(err.total) / abs(sol.drag),
+        estimate=err.bound / abs(sol.drag),
         seconds=tm + ts + te,
         seconds_mesh=tm,
         seconds_solve=ts,

@@ -57,17 +57,21 @@ __all__ = [
 DEGREE = 3
 #: Meshes tried before the tolerance is declared out of reach.
 MAX_STEPS = 5
-#: Error model ``rel. error ~ C f^p`` per degree, for the first size factor: the envelope
-#: of the disks at delta = 0.6 and 0.9 and caps of 30-90 deg at delta 0.3-0.9 on the
-#: default graded mesh (the delta = 0.9 disk's the largest; its curved faces' chords apart,
-#: which CHORDS sets; measured with the rosette to 1e-8).
-ERROR_MODEL = {2: (2.2e-4, 3.7), 3: (3.3e-6, 6.2)}
-#: The chords of a curved face change the drag by ~0.5 (h kappa)^2 (caps of 40-90 deg at
-#: delta 0.6 and 0.9, P3): the facets' length along a face of curvature kappa is
-#: ``h = sqrt(CHORDS * rtol) / kappa``, for a quarter of rtol.
+#: Error model ``rel. error ~ C (0.4 / (1 - delta))^q f^p`` per degree (C, p, q), for the
+#: first size factor: the discretisation part of the estimate (``eta``) at f = 2.5 and 1.8
+#: with the rosette to 1e-9, on the 11 cases of ``validation/flow_convergence.py`` (disks
+#: and caps of 30-90 deg at delta 0.3-0.9): C the delta = 0.6 disk's x 1.2, q from the
+#: delta = 0.9 disk's (the largest at its delta); the curved faces' chords apart, which
+#: CHORDS sets. P3: C = 2.5e-7 ... 9.1e-7 at delta 0.3-0.6, 4.3e-7 ... 2.5e-6 at 0.9.
+ERROR_MODEL = {2: (1.4e-4, 3.7, 0.4), 3: (1.1e-6, 6.2, 0.72)}
+#: The chords of a curved face change the drag by ~c (h kappa)^2 with c = 0.015 ... 1.5
+#: (caps of 30-90 deg at delta 0.3-0.9, P3; the largest at 90 deg, delta 0.9): the
+#: facets' length along a face of curvature kappa is ``h = sqrt(CHORDS * rtol) / kappa``.
 CHORDS = 0.5
-#: The first mesh aims at this fraction of rtol (its estimate then meets rtol mostly).
-AIM = 0.4
+#: The first mesh aims its reported bound (SAFETY x the model) at this fraction of rtol.
+AIM = 0.7
+#: A refined mesh aims at this fraction (the indicators' prediction is rougher).
+REFINE_AIM = 0.5
 #: Range of size factors.
 SIZE_RANGE = (0.2, 5.0)
 #: The rosette's innermost ring for a tolerance: the rim's own element costs an error of
@@ -137,10 +141,12 @@ class DragEstimate:
         }
 
 
-def start_size(rtol: float, degree: int = DEGREE) -> float:
-    """The first size factor: where the error model of ``degree`` predicts ``AIM * rtol``."""
-    C, p = ERROR_MODEL[degree]
-    return float(np.clip((AIM * rtol / C) ** (1.0 / p), *SIZE_RANGE))
+def start_size(rtol: float, degree: int = DEGREE, delta: float = 0.9) -> float:
+    """The first size factor: where the error model of ``degree`` at ``delta`` (the
+    obstacle's radius) predicts a bound ``AIM * rtol``."""
+    C, p, q = ERROR_MODEL[degree]
+    C *= (0.4 / max(1.0 - delta, 0.05)) ** q
+    return float(np.clip((AIM * rtol / (SAFETY * C)) ** (1.0 / p), *SIZE_RANGE))
 
 
 def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
@@ -236,7 +242,7 @@ def drag_to_tolerance(
         )
         curve = obstacle_curve(delta, theta)
     base = GradedSpec() if spec is None else spec
-    size = start_size(rtol, degree)
+    size = start_size(rtol, degree, float(curve.points[:, 1].max()))
     from ..mesh.delaunay import TIP_MAX, TIP_MIN
 
     tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
@@ -271,7 +277,7 @@ def drag_to_tolerance(
         if est <= rtol:
             break
         # the next mesh: the allowed error spread over the triangles, with a margin
-        scale, factor = refinement(sol, err, AIM * rtol * abs(sol.drag) / SAFETY, scale)
+        scale, factor = refinement(sol, err, REFINE_AIM * rtol * abs(sol.drag) / SAFETY, scale)
         spec = replace(spec, curvature=spec.curvature * factor)
     else:
         raise ConvergenceError(
