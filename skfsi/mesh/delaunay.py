@@ -49,7 +49,7 @@ from skfem import MeshTri
 from ..checks import positive
 from ..geometry import Curve
 from ..limits import GAP_MIN
-from .kernels import crossings, edges, flip_to_delaunay, size_field
+from .kernels import crossings, edges, flip_to_delaunay, lipschitz_along, size_field
 from .quality import TubeGeometry, angles, orientation, with_names
 from .structured import InnerWall
 
@@ -239,6 +239,23 @@ class _PolylineDistance:
             np.all(cross <= 1e-12 * np.dot(d, d)) and np.all(np.diff(self.along) > 0)
         )
         self.gap = np.full(len(pts), np.inf) if self.straight else _self_gap(pts)[0]
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        self.arclength = np.concatenate([[0.0], np.cumsum(seg)])
+
+    def vertex_sizes(self, spec: GradedSpec) -> np.ndarray:
+        """Per vertex the size bound of its curvature and self-gap (inf: none), graded
+        along the slit by ``spec.growth``: ``h_j <= h_k + growth s_jk`` for all ``k``.
+
+        The size field takes the bound of the point's nearest vertex only; without the
+        grading along the slit a face whose curvature changes fast (a deformed shell's
+        pole) would end its fine facets in one step, and triangles of 5 deg fill the
+        jump.
+        """
+        f = spec.size
+        with np.errstate(divide="ignore"):
+            h = np.where(self.curvature > 0, f * f * spec.curvature / self.curvature, np.inf)
+        h = np.minimum(h, f * spec.feature * self.gap)
+        return lipschitz_along(h, self.arclength, spec.growth)
 
 
 def _self_gap(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -393,8 +410,7 @@ class _Geometry:
             np.ascontiguousarray(
                 np.concatenate([d.pts for d in dists]) if dists else np.zeros((0, 2))
             ),
-            np.concatenate([d.curvature for d in dists]) if dists else np.zeros(0),
-            np.concatenate([d.gap for d in dists]) if dists else np.zeros(0),
+            np.concatenate([d.vertex_sizes(spec) for d in dists]) if dists else np.zeros(0),
             np.concatenate([d.along for d in dists]) if dists else np.zeros(0),
             np.concatenate([[0], np.cumsum([len(d.pts) for d in dists])]).astype(np.int64),
             np.array([d.straight for d in dists], dtype=np.bool_),

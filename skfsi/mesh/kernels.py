@@ -19,7 +19,7 @@ import numpy as np
 
 from .._numba import njit  # cache outside the package: see skfsi._numba
 
-__all__ = ["crossings", "edges", "flip_to_delaunay", "size_field"]
+__all__ = ["crossings", "edges", "flip_to_delaunay", "lipschitz_along", "size_field"]
 
 
 @njit(cache=True)
@@ -156,12 +156,18 @@ def crossings(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.
 
 @njit(cache=True)
 def _segment_distance(x, y, pts, k) -> float:
+    return _segment_foot(x, y, pts, k)[0]
+
+
+@njit(cache=True)
+def _segment_foot(x, y, pts, k):
+    """Distance from (x, y) to segment ``k`` of ``pts`` and the foot's parameter in [0, 1]."""
     ax, ay = pts[k, 0], pts[k, 1]
     abx, aby = pts[k + 1, 0] - ax, pts[k + 1, 1] - ay
     aqx, aqy = x - ax, y - ay
     t = (aqx * abx + aqy * aby) / max(abx * abx + aby * aby, 1e-300)
     t = min(max(t, 0.0), 1.0)
-    return math.hypot(aqx - t * abx, aqy - t * aby)
+    return math.hypot(aqx - t * abx, aqy - t * aby), t
 
 
 @njit(cache=True)
@@ -202,11 +208,24 @@ def _nearest_two(x, y, sp, order):
 
 
 @njit(cache=True)
-def size_field(q, pts, kappa, gap, along, start, straight, xorder, tips, floors, exclude, par):
+def lipschitz_along(h: np.ndarray, s: np.ndarray, growth: float) -> np.ndarray:
+    """The largest ``g <= h`` with ``|g_j - g_k| <= growth |s_j - s_k|`` (s increasing):
+    one pass each way."""
+    g = h.copy()
+    for j in range(1, g.shape[0]):
+        g[j] = min(g[j], g[j - 1] + growth * (s[j] - s[j - 1]))
+    for j in range(g.shape[0] - 2, -1, -1):
+        g[j] = min(g[j], g[j + 1] + growth * (s[j + 1] - s[j]))
+    return g
+
+
+@njit(cache=True)
+def size_field(q, pts, h_vertex, along, start, straight, xorder, tips, floors, exclude, par):
     """The graded mesher's size field and slit distance at points q (n, 2).
 
     The slits' vertices ``pts`` (all slits one after the other, slit ``s`` from
-    ``start[s]`` to ``start[s + 1]``), their curvature ``kappa``, self-gap ``gap`` and, for
+    ``start[s]`` to ``start[s + 1]``), their size bounds ``h_vertex`` (curvature and
+    self-gap, graded along the slit: :func:`lipschitz_along`) and, for
     straight slits, chord parameters ``along``; for curved ones ``xorder``, each slit's
     vertices (local numbers) by increasing x, where the two nearest are searched. ``tips`` and
     ``floors``: the singular points and the least distance their radial parts are
@@ -214,7 +233,7 @@ def size_field(q, pts, kappa, gap, along, start, straight, xorder, tips, floors,
     feature, curvature, growth, c, grading, sigma of the :class:`GradedSpec`.
     See ``_Geometry.fields``.
     """
-    f, h_far, feature, curv, growth, c, grading, sigma = (
+    f, h_far, feature, _, growth, c, grading, sigma = (
         par[0],
         par[1],
         par[2],
@@ -235,33 +254,33 @@ def size_field(q, pts, kappa, gap, along, start, straight, xorder, tips, floors,
         for s in range(n_slits):
             a0, nv = start[s], start[s + 1] - start[s]
             sp = pts[a0 : a0 + nv]
+            # the nearest segment kk and the foot's parameter tf on it
+            d, kk, tf = np.inf, 0, 0.0
             if straight[s]:
                 dx, dy = sp[nv - 1, 0] - sp[0, 0], sp[nv - 1, 1] - sp[0, 1]
                 t = ((x - sp[0, 0]) * dx + (y - sp[0, 1]) * dy) / (dx * dx + dy * dy)
                 j = np.searchsorted(along[a0 : a0 + nv], t) - 1
                 j = min(max(j, 0), nv - 2)
-                d = np.inf
                 for k in range(j - 1, j + 2):
-                    kk = min(max(k, 0), nv - 2)
-                    d = min(d, _segment_distance(x, y, sp, kk))
-                da = (x - sp[j, 0]) ** 2 + (y - sp[j, 1]) ** 2
-                db = (x - sp[j + 1, 0]) ** 2 + (y - sp[j + 1, 1]) ** 2
-                iv = j + 1 if db < da else j
+                    kc = min(max(k, 0), nv - 2)
+                    dk, tk = _segment_foot(x, y, sp, kc)
+                    if dk < d:
+                        d, kk, tf = dk, kc, tk
             else:
                 i0, i1 = _nearest_two(x, y, sp, xorder[a0 : a0 + nv])
-                d = np.inf
                 for k in (i0 - 1, i1 - 1, i0, i1):
-                    kk = min(max(k, 0), nv - 2)
-                    d = min(d, _segment_distance(x, y, sp, kk))
-                iv = i0
+                    kc = min(max(k, 0), nv - 2)
+                    dk, tk = _segment_foot(x, y, sp, kc)
+                    if dk < d:
+                        d, kk, tf = dk, kc, tk
             dmin = min(dmin, d)
-            dv = math.hypot(x - sp[iv, 0], y - sp[iv, 1])
-            kap = kappa[a0 + iv]
-            if kap > 0.0:
-                hi = min(hi, f * f * curv / kap + growth * dv)
-            g = gap[a0 + iv]
-            if np.isfinite(g):
-                hi = min(hi, f * feature * g + growth * dv)
+            # the vertex bounds carried to the foot along its segment: the field is
+            # continuous across the segments' Voronoi cells (a nearest vertex's bound jumps)
+            ha, hb = h_vertex[a0 + kk], h_vertex[a0 + kk + 1]
+            if np.isfinite(ha) or np.isfinite(hb):
+                L = math.hypot(sp[kk + 1, 0] - sp[kk, 0], sp[kk + 1, 1] - sp[kk, 1])
+                h_foot = min(ha + growth * tf * L, hb + growth * (1.0 - tf) * L)
+                hi = min(hi, h_foot + growth * d)
         if n_slits > 0:
             hi = min(hi, f * feature * (dmin + (1.0 - y)))
         for k in range(tips.shape[0]):

@@ -4,10 +4,9 @@ The obstacle's nodes go to the new curve at the arclength fractions they had on 
 mesh's reference shape (the one it was made for); the rosettes' rings at the rim turn and
 scale with their arms (:func:`_move_rings`: their tiny triangles keep their shapes);
 every other node follows a linear-elastic extension of that displacement (``lambda = 0``,
-the stiffness ``1 / area``: small elements are stiff and move almost rigidly, large ones
-far away absorb the deformation; elasticity turns elements with a rotating face where a
-harmonic extension per component shears them: a 60 deg cap flattened to 0.3 of its depth
-in one move keeps its angles in 19.8-120 deg, 17-140 deg harmonically). The extension is
+the stiffness ``area^(-STIFFENING)``: small elements are stiff and move almost rigidly,
+large ones far away absorb the deformation; elasticity turns elements with a rotating
+face where a harmonic extension per component shears them). The extension is
 solved on the reference shape, so its factors serve every move of that mesh: a move is
 one back-substitution. Each component has its own boundary conditions, so that the nodes
 slide along the straight sides instead of sticking to them:
@@ -33,6 +32,10 @@ from .quality import angles, orientation, with_names
 
 __all__ = ["move_obstacle", "MOVE_MIN_ANGLE_DEG", "MOVE_MAX_ANGLE_DEG"]
 
+#: The extension's stiffness is ``area^(-STIFFENING)`` (the 60 deg cap at delta 0.6
+#: flattened in steps to 0.05 of its depth: smallest angle 13.5, 15.1, 5.5 deg for 1, 1.5,
+#: 2; tests/test_mesh.py).
+STIFFENING = 1.5
 #: A moved mesh with a smaller angle (deg) is replaced by a fresh one.
 MOVE_MIN_ANGLE_DEG = 15.0
 #: A moved mesh with a larger angle (deg) is replaced by a fresh one.
@@ -61,7 +64,8 @@ class Extension:
             )
             / det
         )  # (3, 2, ne)
-        # 2 e(u):e(v) k A with k = 1 / A: grad u : grad v + grad u : grad v^T, per pair
+        # 2 e(u):e(v) k A with k = A^-STIFFENING: grad u : grad v + grad u : grad v^T, per
+        # pair (g g A k ~ A^(1 - STIFFENING) / h^2)
         gg = np.einsum("iae,jae->ije", g, g)
         Ke = np.zeros((3, 2, 3, 2, t.shape[1]))
         for a_ in range(2):
@@ -72,6 +76,7 @@ class Extension:
         dof = 2 * t[:, None, :] + np.arange(2)[None, :, None]  # (3, 2, ne)
         rows = np.broadcast_to(dof[:, :, None, None, :], Ke.shape).ravel()
         cols = np.broadcast_to(dof[None, None, :, :, :], Ke.shape).ravel()
+        Ke *= np.abs(0.5 * det) ** (1.0 - STIFFENING)
         K = sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(2 * nv, 2 * nv))
         held = np.asarray(held, dtype=np.int64)
         self.D = np.concatenate(
