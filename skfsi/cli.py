@@ -45,6 +45,7 @@ from . import __version__, limits, progress, schema
 from . import sweep as _sweep
 from .checks import ConvergenceError, SkfsiWarning, in_range, integer
 from .progress import Progress
+from .scales import MM
 from .scene import Scene, Shell, resolve_lab
 from .schema import Output
 from .sweep import out_dir
@@ -124,6 +125,28 @@ def coupling_options(args: argparse.Namespace):
     return CouplingOptions(
         acceleration=args.acceleration, omega=args.omega, tol=args.tol, mesh=mesh
     )
+
+
+def modes_argument(p, what: str) -> None:
+    """``--modes N``: the harmonic bifurcation check (:mod:`skfsi.shell.harmonic`)."""
+    p.add_argument(
+        "--modes",
+        type=int,
+        default=None,
+        metavar="modes",
+        help=f"also check {what} for harmonic bifurcation: wave numbers n = 1 to N (and on "
+        "while the eigenvalue at the fold still falls), in [1, "
+        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); default: no check",
+    )
+
+
+def _modes(args: argparse.Namespace) -> int | None:
+    """``--modes`` checked (None: not given)."""
+    if args.modes is None:
+        return None
+    from .shell.harmonic import check_modes
+
+    return check_modes(args.modes)
 
 
 def _warn(message: str) -> None:
@@ -309,6 +332,44 @@ _SHELL_LAB: tuple[Output, ...] = (
     ("w_s_mm", "mm", "displacement at the snap for this R"),
     ("w_snapped_mm", "mm", "displacement of the snapped state for this R"),
 )
+_SHELL_HARMONIC: tuple[Output, ...] = (
+    (
+        "axisymmetric_holds",
+        "",
+        "with --modes: no wave number n >= 1 becomes unstable before the snap",
+    ),
+    ("asymmetric_n", "", "with --modes: the wave number that becomes unstable first (null: none)"),
+    (
+        "asymmetric_dp_over_dp_s",
+        "",
+        "with --modes: its bifurcation pressure over the axisymmetric snapping pressure",
+    ),
+    ("asymmetric_dp_Pa", "Pa", "with --modes: the bifurcation pressure for this E"),
+    ("asymmetric_w_over_R", "", "with --modes: rim (free) or apex displacement there / R"),
+    (
+        "koiter_b",
+        "",
+        "with --modes: Koiter's post-buckling coefficient of that bifurcation, lam/lam_c = 1 + "
+        "b xi^2 with xi the mode's largest normal deflection over h (< 0: unstable)",
+    ),
+    ("koiter_alpha", "", "with --modes: its imperfection factor (1 for membrane prebuckling)"),
+    ("imperfection_over_h", "", "with --modes: the imperfection amplitude of the estimate, / h"),
+    (
+        "imperfect_dp_over_dp_s",
+        "",
+        "with --modes, b < 0: Koiter's 2/3-power estimate of the snap of a shell with that "
+        "imperfection in the mode's shape, over the axisymmetric snapping pressure",
+    ),
+    ("modes_scanned", "", "with --modes: the highest wave number checked"),
+    ("scan_stopped", "", "with --modes: where and why the scan over n stopped"),
+    (
+        "eigenvalues_at_fold",
+        "E h/R^2",
+        "with --modes: each n's smallest eigenvalue of its tangent at the snap (n = 0: zero, "
+        "the fold)",
+    ),
+    ("harmonic_seconds", "s", "with --modes: time of the check"),
+)
 _SHELL_AFTER: tuple[Output, ...] = (
     ("seconds", "s", "time of the computation"),
     ("plot", "", "the chart written (with --plot)"),
@@ -321,7 +382,13 @@ def shell_outputs() -> tuple[Output, ...]:
     from .shell import ShellSnap
 
     snap = {o.key: o for o in schema.outputs(ShellSnap)}
-    return (*_SHELL_INPUTS, *(snap[k] for k in _SHELL_SNAP_KEYS), *_SHELL_LAB, *_SHELL_AFTER)
+    return (
+        *_SHELL_INPUTS,
+        *(snap[k] for k in _SHELL_SNAP_KEYS),
+        *_SHELL_LAB,
+        *_SHELL_HARMONIC,
+        *_SHELL_AFTER,
+    )
 
 
 def _shell_arguments(p: argparse.ArgumentParser) -> None:
@@ -374,6 +441,7 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         metavar="R",
         help="shell radius, mm, for the outputs in mm (15)",
     )
+    modes_argument(p, "the path up to the snap")
     p.add_argument(
         "--plot",
         metavar="FILE",
@@ -416,6 +484,7 @@ def _shell_run(args: argparse.Namespace) -> Result:
         limits.SHELL_ELEMENTS_MAX,
         why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
     )
+    modes = _modes(args)
     res = shell_snap(shell, elements=n, rim=args.rim)
     snap = res.snapping
     w_snapped = res.w_snapped_over_R
@@ -440,6 +509,8 @@ def _shell_run(args: argparse.Namespace) -> Result:
         "w_snapped_mm": None if w_snapped is None else w_snapped * args.R_mm,
         "seconds": res.seconds,
     }
+    if modes is not None:
+        out.update(_shell_harmonics(snap, modes, res.dp_s))
     if args.plot:
         from .plot import shell_chart
         from .shell import full_path, inverted_state
@@ -455,6 +526,38 @@ def _shell_run(args: argparse.Namespace) -> Result:
             except ConvergenceError:
                 pass
         _write("plot", args.plot, lambda: shell_chart(snap, args.plot, tail, inverted), out)
+    return out
+
+
+def _shell_harmonics(snap, modes: int, dp_s: float) -> Result:
+    """The ``--modes`` keys of ``skfsi shell``: the check along the path and Koiter's b."""
+    from .shell.harmonic import koiter, shell_harmonics
+
+    check = shell_harmonics(snap, modes)
+    first = check.first
+    out: Result = {
+        "axisymmetric_holds": check.axisymmetric_holds,
+        "asymmetric_n": check.asymmetric_n,
+        "asymmetric_dp_over_dp_s": check.lam_ratio,
+        "asymmetric_dp_Pa": None if first is None else check.lam_ratio * dp_s,
+        "asymmetric_w_over_R": None if first is None else first.crossing.w,
+        "koiter_b": None,
+        "koiter_alpha": None,
+        "imperfection_over_h": None,
+        "imperfect_dp_over_dp_s": None,
+        "modes_scanned": check.n_scanned,
+        "scan_stopped": check.scan_stopped,
+        "eigenvalues_at_fold": check.eigenvalues_at_fold(),
+        "harmonic_seconds": check.seconds,
+    }
+    if first is not None:
+        k = koiter(first.crossing, first.n)
+        out["koiter_b"] = k.b
+        out["koiter_alpha"] = k.alpha
+        out["imperfection_over_h"] = k.imperfection
+        if k.knockdown is not None:
+            out["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
+        out["harmonic_seconds"] = check.seconds + k.seconds
     return out
 
 
@@ -757,6 +860,7 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
         "fraction of level 3's (from the deviations measured over the Fig. 4 grid)",
     )
     coupling_arguments(p)
+    modes_argument(p, "each level's path (levels 1-3)")
     p.add_argument(
         "--plot",
         metavar="FILE",
@@ -786,11 +890,14 @@ def _snap_run(args: argparse.Namespace) -> Result:
     if args.within is not None:
         level, bound = cheapest_level(scene, args.within)
         levels = [level]
+    modes = _modes(args)
     results = {}
     with Progress(len(levels), "snap", unit="levels", keep=False) as bar:
         for lv in levels:
             bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
-            results[lv] = predict_threshold(scene, lv, options=options)
+            # level 0 has no path to check: its harmonic keys stay null
+            m = None if lv == 0 else modes
+            results[lv] = predict_threshold(scene, lv, options=options, modes=m)
             bar.update()
     out: Result = {
         "delta": scene.delta,
@@ -841,6 +948,122 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
             f"  {lv:>5}  {r['Q_cr_ml_min']:13.4g}  {r['cauchy_cr']:7.4g}  {w}  "
             f"{r['seconds']:7.2f}  {r['model']}"
         )
+    for lv, r in levels.items():
+        if r.get("axisymmetric_holds") is None:
+            continue
+        if r["axisymmetric_holds"]:
+            verdict = f"axisymmetric up to the threshold (n = 1-{r['modes_scanned']} checked)"
+        else:
+            verdict = (
+                f"n = {r['asymmetric_n']} becomes unstable first, at "
+                f"{r['asymmetric_Q_cr_ml_min']:.4g} mL/min"
+            )
+        print(f"  level {lv}: {verdict}")
+
+
+# --- loop ----------------------------------------------------------------------------
+
+LOOP_OUTPUTS: tuple[Output, ...] = (
+    ("delta", "", "confinement R sin(theta) / Rc"),
+    ("xi", "", "inner tube radius ratio Ri / Rc (--xi)"),
+    ("gap_mm", "mm", "axial distance from the undeformed rim to the lip (--gap-mm)"),
+    ("L_mm", "mm", "inner tube length, lip to outlet (--L-mm)"),
+    ("level", "", "2 (coupled, pressure) or 3 (coupled, pressure and shear; --level)"),
+    ("snap_Q_ml_min", "mL/min", "the open valve snaps onto the lip (or closes, see next)"),
+    ("rim_reaches_lip", "", "the shell reaches the lip before snapping: closes unsnapped"),
+    ("lift_Q_ml_min", "mL/min", "falling flow rate at which the seal force reaches zero"),
+    ("reset_Q_ml_min", "mL/min", "reverse flow (negative) at which the cap snaps back"),
+    ("hysteresis_ml_min", "mL/min", "snap_Q_ml_min - reset_Q_ml_min"),
+    ("S_Pa_per_m", "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"),
+    ("S_bar", "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"),
+    ("S_bar_theory", "", "eq. 4 (Poiseuille in both channels) at xi, for comparison"),
+    ("w_snap_over_R", "", "rim displacement / R at the snap"),
+    ("w_reset_over_R", "", "rim displacement / R of the inverted cap at the reset"),
+    ("flow_solves", "", "Stokes solves of the whole loop"),
+    ("seconds", "s", "time of the computation"),
+    ("Q_ml_min", "mL/min", "per state, in the loop's order: the flow rate (array)"),
+    ("branch", "", "per state: open, sealed (on the lip), lifted (inverted, off it), reset"),
+    ("w_over_R", "", "per state: rim displacement / R"),
+    ("dp_inner_Pa", "Pa", "per state: pressure drop along the coaxial section (the sensor)"),
+    ("dp_total_Pa", "Pa", "per state: pressure drop across the whole valve, inlet to outlet"),
+    ("seal_force_N", "N", "per state: the lip's ring force on the cap"),
+    ("notes", "", "what the quasi-static model could not follow, and why"),
+    ("plot", "", "the figure written (with --plot)"),
+)
+
+
+def _loop_arguments(p: argparse.ArgumentParser) -> None:
+    add_scene_arguments(p)
+    p.add_argument(
+        "--level",
+        type=int,
+        choices=(2, 3),
+        default=3,
+        metavar="level",
+        help="2 (two-way coupled, pressure) or 3 (pressure and shear; default)",
+    )
+    coupling_arguments(p)
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        type=plot_file,
+        default=None,
+        help="write the hysteresis loop: pressure against flow rate, the branches marked",
+    )
+
+
+def _loop_run(args: argparse.Namespace) -> Result:
+    from . import theory
+    from .coupling import CouplingOptions
+    from .coupling.valve import predict_loop
+
+    scene = scene_from_arguments(args)
+    options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
+    if scene.inner_tube is None:
+        raise ValueError(
+            "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "
+            "--xi in (0, delta]"
+        )
+    with Progress(None, "loop", keep=False) as bar:
+        res = predict_loop(scene, args.level, options, progress=bar.note)
+    out: Result = {
+        "delta": scene.delta,
+        "xi": scene.xi,
+        "gap_mm": scene.gap / MM,
+        "L_mm": scene.inner_tube.length / MM,
+        **res.as_dict(),
+    }
+    notes = out.pop("notes")
+    if res.reset_Q_ml_min is not None:
+        out["hysteresis_ml_min"] = res.snap_Q_ml_min - res.reset_Q_ml_min
+    # the comparison with eq. 4 is the caller's: the solver does not grade itself
+    out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
+    out["notes"] = list(notes)
+    for note in notes:
+        _warn(note)
+    if args.plot:
+        from .plot import loop_chart
+
+        _write("plot", args.plot, lambda: loop_chart(res, args.plot), out)
+    return out
+
+
+_ARRAYS = ("Q_ml_min", "branch", "w_over_R", "dp_inner_Pa", "dp_total_Pa", "seal_force_N")
+
+
+def _loop_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
+    rows = {k: result.pop(k) for k in _ARRAYS}
+    notes = result.pop("notes", [])
+    print_report(title, result, [o for o in outputs if o[0] not in _ARRAYS + ("notes",)])
+    print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)")
+    for i, br in enumerate(rows["branch"]):
+        print(
+            f"  {br:<7}  {rows['Q_ml_min'][i]:10.4g}  {rows['w_over_R'][i]:7.4f}  "
+            f"{rows['dp_inner_Pa'][i]:13.4g}  {rows['dp_total_Pa'][i]:13.4g}  "
+            f"{rows['seal_force_N'][i]:8.3g}"
+        )
+    for note in notes:
+        print(f"  note: {note}")
 
 
 # --- design -------------------------------------------------------------------------
@@ -1090,6 +1313,15 @@ COMMANDS: list[Command] = [
         _valve_arguments,
         _valve_run,
         VALVE_OUTPUTS,
+    ),
+    Command(
+        "loop",
+        "the valve's pressure-flow loop: open, snapped onto the lip, lifted, reset under "
+        "reverse flow (needs --xi)",
+        _loop_arguments,
+        _loop_run,
+        LOOP_OUTPUTS,
+        _loop_report,
     ),
     Command(
         "design",

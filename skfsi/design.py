@@ -39,8 +39,12 @@ Search, then confirm
    :data:`~skfsi.limits.DESIGN_EVALUATIONS_MAX` evaluations; a result beyond
    :data:`~skfsi.limits.DESIGN_ACCEPT` (5 %) is an error, never a silent answer.
 
-The thresholds are those of the shell in the open channel: levels 2/3 do not mesh the
-inner tube (the paper finds it does not change the threshold, Fig. 4). The design's
+The design's threshold is that of the shell in the open channel. In the valve the inner
+tube changes it (the flow into the tube through the window between rim and lip loads
+the cap: ``validation/valve_threshold.py``, the paper's "despite the internal channel"
+does not hold there); ``Q_cr_valve_ml_min`` is the design's threshold at the confirming
+level with the inner tube (``xi``, the lip at the mirror image of the undeformed rim,
+``L = VALVE_L`` Rc), and a warning says how far it is from the target. The design's
 level-0, level-1 and (when confirming at level 2) level-3 thresholds are reported too:
 level 3, with the viscous shear, is the hierarchy's prediction, and level 2 is high by
 the shear it leaves out (7 % for the acceptance command's shell). The sensitivities
@@ -62,10 +66,12 @@ refines the minimum; level 1's reverse flow rate is ``lam_r`` times its flow per
 the default shell: it falls through zero at an unstable state and its minimum lies on
 an unstable sheet, see :func:`shell_reset`.) At level 2 the coupled problem is marched
 in ``w`` on the same sheet from the level-1 minimum and its minimum refined as the
-threshold's maximum is (:func:`skfsi.coupling.coupled_minimum`); the flow mesher
-accepts the inverted shapes (their ``r`` still grows along the meridian). ``reset_level``
-says which level ``reset_Q_ml_min`` is from; if the level-2 continuation fails it is 1
-and ``reset_note`` says why.
+threshold's maximum is (:func:`skfsi.coupling.coupled_minimum`), on the valve's domain:
+the inner tube is in the flow, and its pressure acts on the inverted cap under the
+reverse flow (the cap at rest lies off the lip, so the reverse flow meets it unsealed:
+``skfsi loop`` follows the whole loop, the seal and its lift-off included).
+``reset_level`` says which level ``reset_Q_ml_min`` is from; if the level-2
+continuation fails it is 1 and ``reset_note`` says why.
 """
 
 from __future__ import annotations
@@ -89,6 +95,7 @@ from .limits import (
     DESIGN_XI,
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
+    VALVE_L,
     XI_VALVE_MAX,
     XI_VALVE_MIN,
     bistability_threshold,
@@ -97,6 +104,7 @@ from .progress import Progress
 from .scales import ML_PER_MIN, MM, MPA
 from .scene import Channel, Flow, Fluid, Scene, Shell
 from .schema import as_dict, quantity
+from .shell.reset import ShellReset, shell_reset
 
 __all__ = [
     "DesignSpec",
@@ -116,9 +124,6 @@ H_ERROR = 0.03
 #: The smallest bistability margin that survives the reported error in h (theta /
 #: sqrt(h/R) moves by half of it): below it, a warning.
 BISTABILITY_MARGIN_MIN = 0.5 * H_ERROR
-#: Most arc-length steps along the inverted branch when a fold in w interrupts the
-#: displacement control towards the reset.
-RESET_ARC_STEPS = 1500
 
 
 @dataclass(frozen=True)
@@ -281,90 +286,6 @@ class DesignSpec:
         return "theta" if self.theta is None else "R"
 
 
-@dataclass(frozen=True)
-class ShellReset:
-    """The cap's inverted branch under a reversed load (dimensionless, lam in dp_b).
-
-    ``w_inverted_zero``: the rim displacement / R of the inverted equilibrium at zero
-    load, where the inverted branch crosses lam = 0 (None if there is none: the cap is
-    not bistable); ``lam_min``/``w_min``/``state_min``: the first load minimum along
-    the branch from there with w falling (the reverse load that snaps the inverted cap
-    back); ``stable_before``: the smallest eigenvalue of the load-controlled tangent
-    at the last path point before the minimum (positive: the branch is the stable one);
-    ``path``: the followed states; ``segment``: those from the zero-load state to just
-    past the minimum (one sheet of the path: no fold in w).
-    """
-
-    lam_min: float
-    w_min: float
-    state_min: object
-    w_inverted_zero: float | None
-    stable_before: float
-    path: object
-    segment: list = field(repr=False)
-
-    @property
-    def stays_inverted(self) -> bool:
-        return self.w_inverted_zero is not None and self.lam_min < 0.0
-
-
-def shell_reset(model) -> ShellReset:
-    """The reset of a bistable cap: the load minimum of its inverted branch.
-
-    The snapped cap sits on the inverted branch. It starts at the inverted equilibrium
-    at zero load (:func:`skfsi.shell.is_bistable`: the relaxed mirror image, stable);
-    under a reversed load (lam < 0) the rim moves back (w falls) and the load reaches
-    a minimum, where the branch loses its stability and the cap snaps back. That
-    branch is followed by displacement control from the zero-load state towards
-    smaller w (arc length takes over at a fold in w) until the load rises again, and
-    the minimum is refined (:func:`~skfsi.shell.limit_points`).
-
-    Why not continue the snapping path past its maximum: for the designer's default
-    shell (theta = 35 deg, h/R = 0.0133) that path, followed by arc length, falls
-    through zero at an unstable zero-load state (w/R = 0.255), has a minimum of
-    dp / dp_b = -0.0828 at w/R = 0.147 on an unstable sheet (a negative eigenvalue on
-    both sides) and comes back through zero at a wavy unstable shape (w/R = 0.115); it
-    never reaches the stable inverted equilibrium (w/R = 0.347), whose branch has its
-    minimum at -0.0881, w/R = 0.176, with the eigenvalue crossing zero there.
-    """
-    from .shell import displacement_control, is_bistable, limit_points, min_eigenvalue
-    from .shell.snapping import past_fold
-
-    bistable, inv = is_bistable(model)
-    if not bistable or inv is None:
-        return ShellReset(math.inf, math.nan, None, None, math.nan, None, [])
-
-    def past_minimum(states) -> bool:
-        low = min(s.lam for s in states)
-        return low < states[0].lam and states[-1].lam > low + 1e-3 * abs(low)
-
-    path, _ = displacement_control(model, 0.0, 30, start=inv, stop=past_minimum)
-    if not past_minimum(path.states):
-        path = past_fold(
-            model, path, -1.0, lambda st: past_minimum(path.states + [st]), RESET_ARC_STEPS
-        )
-    mins = [(i, st) for i, st in limit_points(model, path, -1.0) if st.method == "minimum"]
-    if not mins:
-        end = path.states[-1]
-        raise ConvergenceError(
-            "reset",
-            f"no load minimum on the inverted branch from w/R = {inv.w:.4g} down to "
-            f"w/R = {end.w:.4g} ({len(path.states)} path points)",
-            end.lam,
-        )
-    i_min, st_min = mins[0]
-    before = path.states[max(i_min - 1, 0)]
-    return ShellReset(
-        lam_min=float(st_min.lam),
-        w_min=float(st_min.w),
-        state_min=st_min,
-        w_inverted_zero=float(inv.w),
-        stable_before=float(min_eigenvalue(model, before.q, before.lam)),
-        path=path,
-        segment=path.states[: i_min + 2],
-    )
-
-
 def stokes_flow_limit(Rc: float, mu: float, rho: float) -> float:
     """Largest flow rate (m^3/s) with ``Re = 2 rho Umax Rc / mu <= STOKES_RE_LIMIT``."""
     umax = STOKES_RE_LIMIT * mu / (2.0 * rho * Rc)
@@ -457,6 +378,21 @@ def _scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene:
     )
 
 
+def _valve_scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene | None:
+    """The design's scene with the valve's inner tube (xi, the lip's default, VALVE_L),
+    or None where the rim does not cover the tube (delta < xi)."""
+    from dataclasses import replace
+
+    from .limits import VALVE_L
+    from .scene import InnerTube
+
+    scene = _scene(spec, R, h, theta)
+    if scene.delta < spec.xi * (1.0 - 1e-9):
+        return None
+    xi = min(spec.xi, scene.delta)  # delta = xi by default, to round-off
+    return replace(scene, inner_tube=InnerTube.from_xi(xi, scene.channel, VALVE_L * spec.Rc))
+
+
 def _quiet(fn, *a, **kw):
     """``fn(*a, **kw)`` with skfsi's warnings recorded, not shown: ``(value, messages)``."""
     with warnings.catch_warnings(record=True) as caught:
@@ -465,12 +401,22 @@ def _quiet(fn, *a, **kw):
     return value, [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
 
 
-def _q_level(spec: DesignSpec, R: float, h: float, theta: float, level: int, options=None):
+#: Wave numbers the design's harmonic bifurcation check scans (on from there while the
+#: eigenvalue at the threshold still falls): along the level-3 path of a level-2 or 3
+#: design, along the level-1 path of a level-1 design.
+HARMONIC_MODES = 8
+
+
+def _q_level(
+    spec: DesignSpec, R: float, h: float, theta: float, level: int, options=None, modes=None
+):
     from .coupling import predict_threshold
 
     # the scene inside _quiet: the probes of the sensitivities warn about themselves
     # (a perturbed shell below the bistability threshold), not about the design
-    return _quiet(lambda: predict_threshold(_scene(spec, R, h, theta), level, options=options))[0]
+    return _quiet(
+        lambda: predict_threshold(_scene(spec, R, h, theta), level, options=options, modes=modes)
+    )[0]
 
 
 def _describe(spec: DesignSpec, name: str, p: float) -> str:
@@ -662,6 +608,11 @@ class Design:
         "mL/min",
         "the design's level-3 threshold (with shear: the hierarchy's prediction; null at level 1)",
     )
+    Q_cr_valve_ml_min: float | None = quantity(
+        "mL/min",
+        "the design's threshold in the valve (the inner tube xi in the flow, L = 10 Rc; "
+        "confirming level; null at level 1)",
+    )
     level1_solution: dict = quantity(
         "", "the free parameter where level 1 meets the target (m or rad)"
     )
@@ -718,7 +669,9 @@ class Design:
         "", "smallest eigenvalue of the shell's tangent just before the reset"
     )
     reset_level: int = quantity(
-        "", "level of reset_Q_ml_min (2: coupled, pressure; 1: uniform pressure)"
+        "",
+        "level of reset_Q_ml_min (2: coupled, pressure, in the valve with its inner tube; 1: "
+        "uniform pressure)",
     )
     reset_Q_level1_ml_min: float | None = quantity(
         "mL/min", "the reset at level 1 (shell, disk pressure)"
@@ -730,7 +683,23 @@ class Design:
         "", "rim displacement / R where the inverted branch has zero load"
     )
     hysteresis_ml_min: float | None = quantity(
-        "mL/min", "width of the hysteresis loop, Q_cr - reset_Q_ml_min"
+        "mL/min",
+        "width of the valve's hysteresis loop: Q_cr_valve_ml_min (Q_cr at level 1) - "
+        "reset_Q_ml_min",
+    )
+    harmonic_level: int = quantity(
+        "",
+        "level of the harmonic bifurcation check (3 for a level-2 or 3 design, else 1; "
+        "n = 1-8 and on)",
+    )
+    axisymmetric_holds: bool | None = quantity(
+        "", "no wave number n >= 1 becomes unstable before that level's threshold (else a warning)"
+    )
+    asymmetric_n: int | None = quantity(
+        "", "the wave number that becomes unstable first (null: none)"
+    )
+    asymmetric_Q_cr_ml_min: float | None = quantity(
+        "mL/min", "the flow rate where it does (null: none)"
     )
     seconds: float = quantity("s", "time of the computation")
     warnings: tuple[str, ...] = ()
@@ -794,11 +763,15 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
     R, h, theta = free.shape(p)
     scene = _scene(spec, R, h, theta)
     bar.note("the design at levels 0, 1" + (", 3" if spec.level == 2 else ""))
-    q0, th1, q3 = _other_levels(spec, (R, h, theta), th, options)
+    q0, th1, q3, th_h = _other_levels(spec, (R, h, theta), th, options)
     bar.note("sensitivities (level 1)")
     sens, h_plus, h_minus = _sensitivities(spec, (R, h, theta), th, th1)
     bar.note(f"reset (level {spec.reset_level if spec.level >= 2 else 1})")
     reset = _reset(spec, scene, th, options)
+    bar.note("the threshold in the valve (the inner tube in the flow)")
+    q_valve = _valve_threshold(spec, (R, h, theta), options)
+    if reset["hysteresis_ml_min"] is not None and q_valve is not None:
+        reset["hysteresis_ml_min"] = q_valve - reset["reset_Q_ml_min"]
     values = {
         "Q_target_ml_min": spec.Q_ml_min,
         "Rc_mm": spec.Rc / MM,
@@ -825,6 +798,7 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "Q_cr_level0_ml_min": q0,
         "Q_cr_level1_ml_min": th1.Q_cr_ml_min,
         "Q_cr_level3_ml_min": q3,
+        "Q_cr_valve_ml_min": q_valve,
         "level1_solution": {name: p1},
         "confirm_history": history,
         "bistable": reset["stays_inverted"],
@@ -836,6 +810,10 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "S_bar": theory.valve_S_bar(spec.xi),
         "S_Pa_per_m": theory.valve_S(spec.xi, spec.mu, th.Q_cr, spec.Rc),
         **reset,
+        "harmonic_level": th_h.level,
+        "axisymmetric_holds": th_h.axisymmetric_holds,
+        "asymmetric_n": th_h.asymmetric_n,
+        "asymmetric_Q_cr_ml_min": th_h.asymmetric_Q_cr_ml_min,
         "seconds": time.perf_counter() - t0,
     }
     said = [*th.warnings, *_design_warnings(spec, values)]
@@ -866,13 +844,14 @@ def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, ba
             )
         if bar is not None:
             bar.note(f"confirming at level {spec.level}: evaluation {len(history) + 1}")
-        th = _q_level(spec, R, h, theta, spec.level, options)
+        modes = HARMONIC_MODES if spec.level == 3 else None
+        th = _q_level(spec, R, h, theta, spec.level, options, modes)
         history.append({name: p, "Q_cr_ml_min": th.Q_cr_ml_min})
         return th
 
     p = p1
     if spec.level == 1:
-        th = _q_level(spec, *shape(p), 1)
+        th = _q_level(spec, *shape(p), 1, modes=HARMONIC_MODES)
         history.append({name: p, "Q_cr_ml_min": th.Q_cr_ml_min})
         return p, th, history
     th = evaluate(p)
@@ -919,16 +898,19 @@ def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, ba
 
 
 def _other_levels(spec: DesignSpec, shell: tuple[float, float, float], th, options):
-    """The design's level-0 Q_cr (mL/min), its level-1 threshold and its level-3 Q_cr
-    (mL/min; the hierarchy's prediction, None for a level-1 design)."""
+    """The design's level-0 Q_cr (mL/min), its level-1 threshold, its level-3 Q_cr
+    (mL/min; the hierarchy's prediction, None for a level-1 design) and the threshold
+    whose path the harmonic check followed (level 3, or 1 for a level-1 design)."""
     q0 = _q_level(spec, *shell, 0).Q_cr_ml_min
     th1 = _q_level(spec, *shell, 1)
     q3 = None  # not computed for a level-1 design
+    th_h = th
     if spec.level == 3:
         q3 = th.Q_cr_ml_min
     elif spec.level == 2:
-        q3 = _q_level(spec, *shell, 3, options).Q_cr_ml_min
-    return q0, th1, q3
+        th_h = _q_level(spec, *shell, 3, options, HARMONIC_MODES)
+        q3 = th_h.Q_cr_ml_min
+    return q0, th1, q3, th_h
 
 
 def _sensitivities(spec: DesignSpec, shell: tuple[float, float, float], th, th1):
@@ -979,13 +961,22 @@ def _reset(spec: DesignSpec, scene: Scene, th, options) -> dict:
     reset_level, reset_q, reset_note = 1, reset_q1, "level 1 asked for (reset_level = 1)"
     reset_w = rs.w_min
     reset_flow_solves = 0
+    valve = _valve_scene(spec, sh.R, sh.h, sh.theta)
     if spec.reset_level == 2 and spec.level >= 2 and rs.stays_inverted:
         from .coupling import CouplingError, coupled_minimum
+        from .flow import FlowDomain
 
         opts = CouplingOptions(**{**options.__dict__, "shear": False})
+        # the valve's domain, the inner tube included: under a reverse flow its pressure
+        # pushes on the inverted cap too (the open channel's reset is not the valve's)
+        domain = None if valve is None else FlowDomain.from_scene(valve, opts.mesh)
+        if domain is not None:
+            opts = CouplingOptions(**{**opts.__dict__, "mesh": None})
         cm = None
         try:
-            cm, _ = _quiet(coupled_minimum, model, S.R_over_Rc, rs.segment, rs.state_min, opts)
+            cm, _ = _quiet(
+                coupled_minimum, model, S.R_over_Rc, rs.segment, rs.state_min, opts, domain
+            )
         except (CouplingError, ConvergenceError) as exc:
             reset_note = (
                 "the level-2 continuation on the inverted branch failed, level 1 reported: "
@@ -999,20 +990,20 @@ def _reset(spec: DesignSpec, scene: Scene, th, options) -> dict:
         elif cm is not None:
             reset_level, reset_q = 2, S.Q_ml_min(S.umax_from_lam(cm.lam))
             reset_w, reset_flow_solves = cm.w, cm.flow_solves
+            where = (
+                "the open channel (the rim does not cover the inner tube)"
+                if valve is None
+                else f"the valve (inner tube xi = {spec.xi:.4g}, its lip at the mirror image of "
+                f"the undeformed rim, L = {valve.inner_tube.length / spec.Rc:g} Rc)"
+            )
             reset_note = (
-                "two-way coupled (level 2, pressure) path followed in w on the inverted "
-                "branch from the level-1 reset, its minimum refined"
+                f"two-way coupled (level 2, pressure) in {where}: the path followed in w on "
+                "the inverted branch from the level-1 reset, its minimum refined"
             )
     elif spec.level == 1 and spec.reset_level == 2:
         reset_note = "level 1: the design was confirmed at level 1 only"
     elif not rs.stays_inverted:
         reset_note = "the path's minimum is above zero: the shell does not stay inverted"
-    if rs.stays_inverted:
-        reset_note += (
-            "; open channel: the sealed inner tube's annulus pressure, which also pushes "
-            "the inverted cap back under reverse flow, is not modelled, so the reset's "
-            "magnitude is an upper bound"
-        )
     inverted = rs.stays_inverted
     return {
         "stays_inverted": inverted,
@@ -1024,8 +1015,20 @@ def _reset(spec: DesignSpec, scene: Scene, th, options) -> dict:
         "reset_flow_solves": reset_flow_solves,
         "reset_note": reset_note,
         "w_inverted_zero_over_R": rs.w_inverted_zero,
+        # the valve's loop: from its own snap (set by the caller) to its reset
         "hysteresis_ml_min": th.Q_cr_ml_min + abs(reset_q) if inverted else None,
     }
+
+
+def _valve_threshold(spec: DesignSpec, shell: tuple[float, float, float], options):
+    """The design's Q_cr (mL/min) at the confirming level in the valve (the inner tube
+    in the flow), or None (a level-1 design, or a rim that does not cover the tube)."""
+    valve = _valve_scene(spec, *shell)
+    if valve is None or spec.level < 2:
+        return None
+    from .coupling import predict_threshold
+
+    return _quiet(predict_threshold, valve, spec.level, options=options)[0].Q_cr_ml_min
 
 
 def _margins(spec: DesignSpec, scene: Scene, th) -> dict:
@@ -1054,7 +1057,8 @@ def _margins(spec: DesignSpec, scene: Scene, th) -> dict:
 
 def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
     """What the design's numbers warn about: not bistable in the shell model's check,
-    level 3 off the target, a bistability margin an error in h may take, an unsealed tube."""
+    level 3 or the valve's threshold off the target, a non-axisymmetric mode first, a
+    bistability margin an error in h may take, an unsealed tube."""
     said = []
     q3, delta, xi = values["Q_cr_level3_ml_min"], values["delta"], spec.xi
     if not values["bistable"]:
@@ -1064,6 +1068,31 @@ def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
             f"level 3 (the viscous shear included: the hierarchy's prediction) snaps this "
             f"shell at {q3:.4g} mL/min, {100.0 * (q3 / spec.Q_ml_min - 1.0):+.0f} % off the "
             f"target; --level 3 designs on it"
+        )
+    q_valve = values["Q_cr_valve_ml_min"]
+    if q_valve is not None and abs(q_valve / spec.Q_ml_min - 1.0) > DESIGN_ACCEPT:
+        said.append(
+            f"in the valve (the inner tube xi = {xi:.4g}, its lip at the mirror image of the "
+            f"undeformed rim, L = {VALVE_L:g} Rc) this shell snaps at {q_valve:.4g} mL/min "
+            f"(level {spec.level}), {100.0 * (q_valve / spec.Q_ml_min - 1.0):+.0f} % off the "
+            "open channel's target: the flow into the inner tube through the window between "
+            "rim and lip loads the cap (validation/valve_threshold.py)"
+        )
+    if values["axisymmetric_holds"] is False:
+        q_b = values["asymmetric_Q_cr_ml_min"]
+        q_l = q3 if values["harmonic_level"] == 3 else values["Q_cr_level1_ml_min"]
+        said.append(
+            f"a non-axisymmetric mode comes first: at level {values['harmonic_level']} the wave "
+            f"number n = {values['asymmetric_n']} becomes unstable at {q_b:.4g} mL/min, "
+            f"{q_b / q_l:.0%} of that level's threshold {q_l:.4g} mL/min (the traction held, "
+            "the flow's response to the mode not modelled): the shell may tilt or wrinkle "
+            "before it snaps, and the axisymmetric threshold is no longer a prediction past "
+            "that flow rate (skfsi shell --modes gives the mode's post-buckling coefficient "
+            "under uniform pressure)"
+        )
+    elif values["axisymmetric_holds"] is None:
+        said.append(
+            f"the harmonic check along the level-{values['harmonic_level']} path did not run"
         )
     if values["bistable"] and values["bistability_margin"] < BISTABILITY_MARGIN_MIN:
         said.append(

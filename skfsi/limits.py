@@ -29,12 +29,14 @@ __all__ = [
     "XI_VALVE_MIN",
     "XI_VALVE_MAX",
     "L_VALVE_MAX",
+    "VALVE_L",
     "VALVE_GAP_MAX",
     "H_RIM_MIN",
     "H_RIM_MAX",
     "H_RIM_CONVERGED",
     "FLOW_DOFS_MAX",
     "SHELL_ELEMENTS_MAX",
+    "HARMONIC_MODES_MAX",
     "graded_count",
     "flow_mesh_size",
     "check_flow_size",
@@ -129,6 +131,9 @@ XI_VALVE_MAX = DELTA_FE_MAX
 #: xi >= 0.5 (S_bar at xi = 0.95: 24605.9, 24608.2, 24609.0 for L = 10, 30, 100), and
 #: L = 100 at xi = 0.95 is 2.1e5 dofs, 14 s, 1.3 GB (L = 300: 5.5e5 dofs, 68 s, 4 GB).
 L_VALVE_MAX = 100.0
+#: The inner tube's length / Rc where none is given (``--L-mm``, the designer's valve):
+#: the paper gives only "half of the outer channel".
+VALVE_L = 10.0
 #: Largest axial distance from the undeformed rim to the inner tube's lip (``--gap-mm``),
 #: in Rc. A Stokes disturbance of Poiseuille flow decays exponentially along a tube, on
 #: the scale of its radius: a lip this far downstream meets Poiseuille flow again, and a
@@ -195,6 +200,12 @@ FLOW_DOFS_MAX = 250_000
 #: Measured (theta 60 deg, R/h 50, 2 cores): 100 elements 1.4 s, 200 2.8 s, 400 3.9 s
 #: and 0.2 GB, 800 64 s and 0.4 GB; 2000 take 6 min and 1.7 GB.
 SHELL_ELEMENTS_MAX = 400
+#: Largest circumferential wave number the harmonic bifurcation check scans (``--modes``;
+#: :func:`skfsi.shell.harmonic.along_path` goes on past ``--modes`` while the eigenvalue at
+#: the fold still falls, up to here). Each wave number costs one banded factorisation per
+#: path point; at n = 100 the waves around a rim of radius 0.5 R are 0.03 R long, the size
+#: of the default meridian elements of an h/R = 0.01 cap, which no longer resolve them.
+HARMONIC_MODES_MAX = 100
 
 
 def bistability_threshold(nu: float) -> float:

@@ -32,6 +32,8 @@ HERE = Path(__file__).parent
 FIGURES = ("fig1b", "fig1c", "fig2a", "fig2b", "fig2c", "fig4", "fig5", "figS2a", "figS2b")
 SCRIPTS = FIGURES + (
     "design_valve",
+    "valve_threshold",
+    "valve_loop",
     "shell_convergence",
     "shell_benchmarks",
     "shell_limit_points",
@@ -39,9 +41,16 @@ SCRIPTS = FIGURES + (
     "flow_convergence",
     "coupling_convergence",
     "coupling_acceleration",
+    "harmonic_sphere",
+    "harmonic_clamped",
+    "harmonic_convergence",
+    "harmonic_koiter",
+    "harmonic_map",
     "bench_shell",
     "bench_flow",
     "bench_coupling",
+    "bench_harmonic",
+    "valve_bench",
 )
 
 

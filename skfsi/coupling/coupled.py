@@ -20,6 +20,7 @@ flow-rate control — is found by following ``w`` and refining that maximum
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 import warnings
@@ -32,8 +33,8 @@ from ..checks import ConvergenceError, SkfsiWarning, in_range
 from ..flow import FlowDomain, StokesSolver
 from ..flow.accuracy import nodal_parts
 from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
-from ..mesh import GradedSpec, MeshSpec
-from ..shell.continuation import State, equilibrium_at_w
+from ..mesh import GradedSpec, MeshSpec, TubeContact
+from ..shell.continuation import State, equilibrium_at_w, newton_to_load
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
 from ..shell.model import CapModel
@@ -44,6 +45,7 @@ from .transfer import material_coordinates, meridian, traction_from_forces
 __all__ = [
     "CouplingOptions",
     "CouplingError",
+    "LipContact",
     "CoupledState",
     "CoupledCap",
     "CoupledExtremum",
@@ -63,6 +65,20 @@ class CouplingError(ConvergenceError):
 
     ``history`` holds the relative interface residuals of the failed fixed point.
     """
+
+
+class LipContact(CouplingError):
+    """The deforming shell comes within ``GAP_MIN`` of the valve's inner tube (its lip).
+
+    The open valve's flow mesh cannot take the shape (:class:`~skfsi.mesh.TubeContact`):
+    the shell touches the lip, the valve closes. ``gap`` is the distance (Rc) of the
+    refused shape from the tube, ``w`` its rim displacement (/ R).
+    """
+
+    def __init__(self, where: str, why: str, lam: float, gap: float, w: float) -> None:
+        super().__init__(where, why, lam)
+        self.gap = gap
+        self.w = w
 
 
 @dataclass(frozen=True)
@@ -139,6 +155,8 @@ class CoupledState:
     #: sign of the w-controlled system's Schur complement: it flips at each fold in w,
     #: so states of one sheet of the path between two folds share it
     fold_sign: float = math.nan
+    #: the flow on the converged shape, at unit speed (its pressures, e.g. the valve's)
+    solution: object = field(default=None, repr=False)
 
 
 class CoupledCap:
@@ -182,6 +200,7 @@ class CoupledCap:
         self.min_angle_deg = math.inf
         self.flow_seconds = 0.0
         self.last_drag = math.nan  # axial force of the last flow solve / (mu Umax Rc)
+        self.last_solution = None  # the last flow solve's FlowSolution (unit speed)
         # L2 weights of the reference surface at the Gauss points: sqrt(w_g L sin s)
         L = np.diff(model.s)
         area = GAUSS_W[None, :] * L[:, None] * np.sin(model.gauss_s)
@@ -189,17 +208,25 @@ class CoupledCap:
 
     # --- the flow side ------------------------------------------------------------
 
-    def unit_traction(self, q: np.ndarray, lam: float = math.nan, same: bool = False) -> Traction:
+    def unit_traction(
+        self,
+        q: np.ndarray,
+        lam: float = math.nan,
+        same: bool = False,
+        seal: tuple[float, np.ndarray] | None = None,
+    ) -> Traction:
         """Traction of unit-speed Stokes flow on the shape ``q``, per unit ``lam``.
 
         ``same``: a later pass of one fixed point. The flow mesh is then only moved (its
         angle bounds relaxed to :data:`PASS_ANGLES`; an inverted triangle still
         remeshes): a remesh changes the discretisation, and a fixed point whose map
-        jumps with it stalls at the size of that jump.
+        jumps with it stalls at the size of that jump. ``seal``: the valve sealed by the
+        shell's face, ``(s, lip)``: the material point ``s`` on the inner tube's lip
+        (``lip``, in Rc), a vertex of the flow's obstacle there (:func:`meridian`).
         """
         t0 = time.perf_counter()
         try:
-            curve, s_vertices = meridian(self.model, q, self.length_scale)
+            curve, s_vertices = meridian(self.model, q, self.length_scale, seal)
             if self._solver is None:
                 tube = self.domain.mesh(curve)
                 self._solver = StokesSolver(tube, degree=self.domain.degree)
@@ -210,15 +237,17 @@ class CoupledCap:
                 self.remeshes += tube.remeshed
         except ValueError as exc:
             w = self.model.w(q)
-            raise CouplingError(
-                f"flow mesh at w/R = {w:.4g}",
-                f"the deformed shell is not admissible for the flow mesher: {exc}",
-                lam,
-            ) from None
+            where = f"flow mesh at w/R = {w:.4g}"
+            if isinstance(exc, TubeContact):
+                why = f"the shell reaches the valve's inner tube: {exc}"
+                raise LipContact(where, why, lam, exc.gap, w) from None
+            why = f"the deformed shell is not admissible for the flow mesher: {exc}"
+            raise CouplingError(where, why, lam) from None
         self.min_angle_deg = min(self.min_angle_deg, tube.quality()["min_angle_deg"])
         sol = self._solver.solve(tube)
         self.flow_solves += 1
         self.last_drag = sol.drag
+        self.last_solution = sol
         # the consistent nodal reaction (it converges like the drag, rim included); for
         # the pressure alone its component normal to the faces (skfsi.flow.drag_parts)
         points = sol.nodes
@@ -228,10 +257,22 @@ class CoupledCap:
         self.flow_seconds += time.perf_counter() - t0
         return T
 
+    def kept_solution(self):
+        """The last flow solution without its factors and bases (rebuilt on demand): what
+        a converged state keeps of its flow (the pressures), for a few MB, not the LU's
+        tens."""
+        sol = self.last_solution
+        # a copy goes through FlowSolution's __getstate__, which leaves both out
+        return None if sol is None else copy.deepcopy(sol)
+
     # --- the fixed point at one w ----------------------------------------------------
 
     def _vec(self, T: Traction) -> np.ndarray:
         return np.concatenate([T.tn.ravel(), T.tt.ravel()]) * self._weight
+
+    def traction_of(self, x: np.ndarray) -> Traction:
+        """The traction of a weighted vector of :meth:`fixed_point`."""
+        return self._traction(x)
 
     def _traction(self, x: np.ndarray) -> Traction:
         x = x / self._weight
@@ -239,14 +280,21 @@ class CoupledCap:
         shape = self.model.gauss_s.shape
         return Traction(x[:n].reshape(shape), x[n:].reshape(shape))
 
-    def _fixed_point(self, label: str, T0: Traction, lam0: float, shell_pass):
+    def fixed_point(self, label: str, T0: Traction, lam0: float, shell_pass, flow_pass=None):
         """Passes shell -> Stokes -> transfer from the traction ``T0`` until ``options.tol``.
 
         ``shell_pass(T, k, where)`` solves the shell under ``T`` in pass ``k`` and returns
-        ``(q, lam, state)``. Returns ``(x, q, lam, state, passes, residuals)`` with ``x`` the
-        converged (weighted) traction; raises :class:`CouplingError` with the residual
+        ``(q, lam, state)``; ``flow_pass(q, lam, same, state)`` the unit traction on that
+        shell (default :meth:`unit_traction`; the sealed valve passes its seal). Returns
+        ``(x, q, lam, state, passes, residuals)`` with ``x`` the converged (weighted)
+        traction (:meth:`traction_of`); raises :class:`CouplingError` with the residual
         history where the shell fails or the iteration does not converge or diverges.
         """
+        if flow_pass is None:
+
+            def flow_pass(q, lam, same, state):
+                return self.unit_traction(q, lam, same=same)
+
         opts = self.options
         x = self._vec(T0)
         lam = lam0
@@ -260,7 +308,7 @@ class CoupledCap:
             except ConvergenceError as exc:
                 raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
             lam = lam_k
-            Hx = self._vec(self.unit_traction(q, lam, same=k > 1))
+            Hx = self._vec(flow_pass(q, lam, k > 1, state))
             res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
             residuals.append(res)
             if res < opts.tol:
@@ -289,39 +337,28 @@ class CoupledCap:
             last.update(q=st.q, lam=st.lam)
             return st.q, st.lam, st
 
-        x, q, lam, st, k, residuals = self._fixed_point(
+        x, q, lam, st, k, residuals = self.fixed_point(
             f"coupled equilibrium at w/R = {w:.5g}", T0, lam0, shell_pass
         )
         T = self._traction(x)
         return CoupledState(
-            w, lam, q, T, k, residuals, st.dq_dw, st.slope, self.last_drag, st.fold_sign
+            w,
+            lam,
+            q,
+            T,
+            k,
+            residuals,
+            st.dq_dw,
+            st.slope,
+            self.last_drag,
+            st.fold_sign,
+            self.kept_solution(),
         )
 
     def _shell_at_load(self, T: Traction, q: np.ndarray, lam0: float, lam: float, at: str):
-        """The shell under ``T`` carried from ``(q, lam0)`` to ``lam``: Euler-predicted Newton,
-        the increment halved where Newton fails (the load-controlled path is strongly
-        softening near the threshold)."""
-        from ..shell.continuation import newton
-
-        problem = self.model.loaded(T)
-        if lam0 == lam:  # a later pass: the same load, a new traction
-            return newton(problem, q, lam, where=at)
-        done, step = lam0, lam - lam0
-        while abs(lam - done) > 1e-14 * abs(lam):
-            step = step if abs(step) < abs(lam - done) else lam - done
-            _, g, K = problem.evaluate(q, done)
-            dq = problem.solve(K, g) * step
-            guess = q + dq if np.all(np.isfinite(dq)) else q
-            try:
-                q = newton(problem, guess, done + step, where=at)
-            except ConvergenceError:
-                if abs(step) < 1e-3 * abs(lam - lam0):
-                    raise
-                step *= 0.5
-                continue
-            done += step
-            step *= 2.0
-        return q
+        """The shell under ``T`` carried from ``(q, lam0)`` to ``lam`` (load control; the
+        path is strongly softening near the threshold)."""
+        return newton_to_load(self.model.loaded(T), q, lam0, lam, where=at)
 
     def solve_at_load(
         self, lam: float, q0: np.ndarray, T0: Traction, lam0: float = 0.0, where: str = ""
@@ -341,10 +378,19 @@ class CoupledCap:
             last["q"] = q
             return q, lam, None
 
-        x, q, _, _, k, residuals = self._fixed_point(
+        x, q, _, _, k, residuals = self.fixed_point(
             f"coupled equilibrium at lam = {lam:.6g}{where}", T0, lam, shell_pass
         )
-        return CoupledState(self.model.w(q), lam, q, self._traction(x), k, residuals)
+        return CoupledState(
+            self.model.w(q),
+            lam,
+            q,
+            self._traction(x),
+            k,
+            residuals,
+            drag=self.last_drag,
+            solution=self.kept_solution(),
+        )
 
 
 def _domain(domain: FlowDomain | None, options: CouplingOptions) -> FlowDomain:
@@ -469,6 +515,12 @@ class CoupledExtremum:
     min_angle_deg: float
     seconds: float
     flow_seconds: float
+    #: the valve: the march met the inner tube's lip before any maximum of lam(w) (the
+    #: shell closes the valve without snapping; ``lam``, ``w`` are then the last state
+    #: the open valve's mesh takes, within ``GAP_MIN`` + one step of the lip)
+    rim_reaches_lip: bool = False
+    #: distance (Rc) of the returned state's shell from the inner tube's lip (inf: none)
+    lip_gap: float = math.inf
 
 
 def _along_tangent(st, w: float) -> tuple[np.ndarray, float]:
@@ -502,9 +554,14 @@ def _result(
     one_way_lam: float,
     one_way_w: float,
     t0: float,
+    rim_reaches_lip: bool = False,
 ) -> CoupledExtremum:
     """The extremum ``best`` of the coupled ``path`` (sorted in w here) with the costs."""
     path.sort(key=lambda st: st.w)
+    domain = getattr(problem, "domain", None)
+    gap = math.inf
+    if domain is not None and domain.inner is not None:
+        gap = domain.lip_gap(meridian(problem.model, best.q, problem.length_scale)[0])
     return CoupledExtremum(
         best.lam,
         best.w,
@@ -517,6 +574,8 @@ def _result(
         problem.min_angle_deg,
         time.perf_counter() - t0,
         problem.flow_seconds,
+        rim_reaches_lip,
+        gap,
     )
 
 
@@ -603,6 +662,8 @@ def coupled_threshold(
     R_over_Rc: float,
     options: CouplingOptions | None = None,
     domain: FlowDomain | None = None,
+    *,
+    problem: CoupledCap | None = None,
 ) -> CoupledExtremum:
     """Snapping threshold of the coupled problem: the maximum of ``lam`` over ``w``.
 
@@ -614,10 +675,27 @@ def coupled_threshold(
        the quasi-Newton columns of the previous ones).
     3. The bracketed maximum is refined by parabolic interpolation in ``w`` until the
        parabola predicts a gain below ``options.lam_rtol``.
+
+    In a valve (``domain`` with an inner tube) the march may meet the lip before lam(w)
+    has a maximum (the flow mesher refuses a shell within ``GAP_MIN`` of the tube:
+    :class:`LipContact`, the step halved down to a hundredth of ``w1``): the valve then
+    closes without snapping, and the result says so (``rim_reaches_lip``), its ``lam``
+    and ``w`` those of the last state before the lip.
+
+    ``problem``: a :class:`CoupledCap` to use (its flow solver and mesh reused, e.g. by
+    the valve's loop); ``model``, ``R_over_Rc``, ``options`` and ``domain`` are then its.
     """
     t0 = time.perf_counter()
-    options = options or CouplingOptions()
-    problem = CoupledCap(model, R_over_Rc, options, domain)
+    if problem is None:
+        options = options or CouplingOptions()
+        problem = CoupledCap(model, R_over_Rc, options, domain)
+    else:
+        model, options = problem.model, problem.options
+    return _threshold(problem, model, options, t0)
+
+
+def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremum:
+    """:func:`coupled_threshold` on a coupled problem (its flow solver reused)."""
     q_rest = np.zeros(model.ndof)
     T_rest = problem.unit_traction(q_rest, 0.0)
     one_way = snap(model.loaded(T_rest))
@@ -636,18 +714,31 @@ def coupled_threshold(
         path.append(st)
         return st
 
+    # the first state: at 0.85 w1, or (a valve whose lip is nearer) closer to the start
+    for f in (0.85, 0.5, 0.25, 0.1):
+        try:
+            first = at(f * w1)
+            break
+        except LipContact:
+            if f == 0.1:
+                raise
     # 2. bracket: march in w (up, or down if lam falls at once) until the best state
     # has a lower one on each side; 3. refine it by parabolas
-    best = _extremum(
-        at,
-        [at(0.85 * w1)],
-        0.15 * w1,
-        1.0,
-        lambda w: "lam(w) falls from the unloaded state on" if w <= 0.0 else None,
-        0.01 * w1,
-        "coupled threshold",
-        options.lam_rtol,
-    )
+    try:
+        best = _extremum(
+            at,
+            [first],
+            0.15 * w1,
+            1.0,
+            lambda w: "lam(w) falls from the unloaded state on" if w <= 0.0 else None,
+            0.01 * w1,
+            "coupled threshold",
+            options.lam_rtol,
+        )
+    except LipContact:
+        # lam(w) still rising where the shell meets the lip: the valve closes unsnapped
+        best = max(path, key=lambda st: st.w)
+        return _result(problem, best, path, lam1, w1, t0, rim_reaches_lip=True)
     return _result(problem, best, path, lam1, w1, t0)
 
 

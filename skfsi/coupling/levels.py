@@ -26,14 +26,14 @@ from importlib import resources
 
 import numpy as np
 
-from ..checks import SkfsiWarning
+from ..checks import ConvergenceError, SkfsiWarning
 from ..flow import FlowDomain
 from ..limits import STOKES_RE_LIMIT, flow_delta
 from ..mesh import MeshSpec
 from ..scene import Scene
 from ..schema import as_dict, outputs, quantity
 from ..shell import CapModel
-from .coupled import CouplingOptions, coupled_threshold
+from .coupled import CoupledCap, CouplingOptions, coupled_threshold
 
 #: Smallest angle (deg) of a moved flow mesh below which a threshold carries a warning.
 MESH_ANGLE_WARN = 10.0
@@ -80,6 +80,14 @@ class Threshold:
         Levels 2, 3: ``(s, t_n, t_t)`` at the threshold: colatitude (rad) and the normal
         and tangential traction on the shell at the Gauss points, Pa (``t_n < 0``
         pushes downstream).
+    rim_reaches_lip : bool or None
+        Levels 2, 3 of a valve (a scene with an inner tube): True if the shell reaches
+        the inner tube's lip before the flow rate has a maximum along the path — the
+        valve then closes without snapping, and ``Q_cr`` is the flow rate of the last
+        state before the lip (within ``GAP_MIN`` of it); False if it snaps first. None
+        without an inner tube, and for levels 0 and 1 (they do not see the tube).
+    lip_gap : float or None
+        Levels 2, 3 of a valve: the distance from the shell to the lip at ``Q_cr``, m.
 
     Notes
     -----
@@ -122,6 +130,49 @@ class Threshold:
         "levels 2, 3: how often the flow mesh was rebuilt because a move failed",
         default=None,
     )
+    axisymmetric_holds: bool | None = quantity(
+        "",
+        "with --modes (levels 1-3): no wave number n >= 1 becomes unstable before the "
+        "threshold (the traction held: the flow's response to a non-axisymmetric shape is "
+        "not modelled); null: not checked",
+        default=None,
+    )
+    asymmetric_n: int | None = quantity(
+        "", "with --modes: the wave number that becomes unstable first (null: none)", default=None
+    )
+    asymmetric_Q_cr_ml_min: float | None = quantity(
+        "mL/min",
+        "with --modes: the flow rate where it becomes unstable (null: none before the "
+        "threshold)",
+        default=None,
+    )
+    asymmetric_Q_over_Q_cr: float | None = quantity(
+        "", "with --modes: asymmetric_Q_cr_ml_min / Q_cr_ml_min", default=None
+    )
+    modes_scanned: int | None = quantity(
+        "", "with --modes: the highest wave number checked", default=None
+    )
+    scan_stopped: str | None = quantity(
+        "", "with --modes: where and why the scan over n stopped", default=None
+    )
+    eigenvalues_at_threshold: dict | None = quantity(
+        "E h/R^2",
+        "with --modes: each n's smallest eigenvalue of its tangent at the threshold",
+        default=None,
+    )
+    harmonic_seconds: float | None = quantity(
+        "s", "with --modes: time of the harmonic check", default=None
+    )
+    rim_reaches_lip: bool | None = quantity(
+        "",
+        "levels 2, 3 with an inner tube (--xi): the shell reaches the tube's lip before the "
+        "limit point, the valve closes without snapping and Q_cr is where it closes; null "
+        "without an inner tube and for levels 0, 1",
+        default=None,
+    )
+    lip_gap: float | None = quantity(
+        "m", "levels 2, 3 with an inner tube: the shell's distance to the lip at Q_cr", default=None
+    )
     warnings: tuple[str, ...] = quantity(
         "",
         "everything skfsi warned about while computing it (the scene, the path)",
@@ -132,6 +183,8 @@ class Threshold:
     path_Umax: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     shape: np.ndarray | None = field(default=None, repr=False)
     traction: np.ndarray | None = field(default=None, repr=False)
+    #: with ``modes``: the :class:`~skfsi.shell.harmonic.HarmonicCheck` along the path
+    harmonic: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model", LEVEL_NAMES[self.level])
@@ -181,6 +234,7 @@ def predict_threshold(
     *,
     options: CouplingOptions | None = None,
     elements: int | None = None,
+    modes: int | None = None,
 ) -> Threshold:
     """Snapping threshold of ``scene`` at ``level`` (0-3) of the model hierarchy.
 
@@ -195,22 +249,30 @@ def predict_threshold(
         Numerical settings of levels 2, 3 (``shear`` is set by the level).
     elements : int, optional
         Shell elements (default :func:`skfsi.shell.default_elements`).
+    modes : int, optional
+        Levels 1-3: also check the path for harmonic bifurcation, wave numbers 1 to
+        ``modes`` and on while the eigenvalue at the threshold still falls
+        (:mod:`skfsi.shell.harmonic`; at most :data:`skfsi.limits.HARMONIC_MODES_MAX`).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
     if isinstance(level, bool) or level not in LEVELS:
         raise ValueError(f"level = {level!r} is not one of {LEVELS}")
+    if modes is not None:
+        from ..shell.harmonic import check_modes
+
+        modes = check_modes(modes)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkfsiWarning)
-        res = _predict(scene, level, options, elements, t0)
+        res = _predict(scene, level, options, elements, t0, modes)
     said = tuple(dict.fromkeys(str(w.message) for w in caught if w.category is SkfsiWarning))
     for message in said:  # re-emit for the caller, once each
         warnings.warn(message, SkfsiWarning, stacklevel=2)
     return replace(res, warnings=said)
 
 
-def _predict(scene, level, options, elements, t0) -> Threshold:
+def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
     from .. import theory
 
     sh = scene.shell
@@ -227,6 +289,11 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         dp_per_umax = theory.dp_disk(scene.fluid.mu, 1.0, sh.R_p, theory.gamma_fe(scene.delta))
         umax_per_lam = sh.dp_b / dp_per_umax
         path = res.path.states
+        extra = {}
+        if modes is not None:
+            from ..shell.harmonic import shell_harmonics
+
+            extra = _asymmetric(scene, lambda: shell_harmonics(res, modes), umax_per_lam, 1)
         return _result(
             scene,
             1,
@@ -237,6 +304,7 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
             path_w_over_R=np.array([st.w for st in path]),
             path_Umax=np.array([st.lam for st in path]) * umax_per_lam,
             shape=np.vstack(model.shape(res.limit.q)) * sh.R,
+            **extra,
         )
     flow_delta(scene.delta)
     opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
@@ -252,7 +320,30 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
             SkfsiWarning,
             stacklevel=3,
         )
+    valve = domain.inner is not None
+    if res.rim_reaches_lip:
+        warnings.warn(
+            f"level {level}: the shell reaches the inner tube's lip (within "
+            f"{res.lip_gap:.3g} Rc at w/R = {res.w:.4g}) while the flow rate still rises "
+            "along the path: the valve closes without snapping, and Q_cr is the flow rate "
+            "at which it closes",
+            SkfsiWarning,
+            stacklevel=3,
+        )
     st = res.state
+    extra = {}
+    if modes is not None:
+        from ..shell.harmonic import coupled_harmonics
+
+        # crossings refined by coupled solves of their own (a new flow mesh); the unloaded
+        # cap's traction for the path below the coupled march (one flow solve)
+        problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+
+        def check():
+            rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
+            return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
+
+        extra = _asymmetric(scene, check, 1.0 / S.lam_per_umax, level)
     sg = model.gauss_s.ravel()
     to_pa = res.lam * sh.dp_b  # traction per unit lam is in dp_b
     traction = np.vstack([sg, st.traction.tn.ravel() * to_pa, st.traction.tt.ravel() * to_pa])
@@ -280,7 +371,43 @@ def _predict(scene, level, options, elements, t0) -> Threshold:
         mesh_min_angle_deg=float(res.min_angle_deg),
         remeshes=res.remeshes,
         traction=traction,
+        **extra,
+        rim_reaches_lip=res.rim_reaches_lip if valve else None,
+        lip_gap=res.lip_gap * scene.channel.Rc if valve else None,
     )
+
+
+def _asymmetric(scene: Scene, run, umax_per_lam: float, level: int) -> dict:
+    """The Threshold fields of the harmonic check ``run()`` (``umax_per_lam``: Umax per lam).
+
+    A check that fails is a warning, not the threshold's failure (its fields stay None).
+    """
+    try:
+        check = run()
+    except ConvergenceError as exc:
+        warnings.warn(
+            f"the harmonic check along the level-{level} path failed: {exc}",
+            SkfsiWarning,
+            stacklevel=4,
+        )
+        return {}
+    for note in check.notes:
+        warnings.warn(f"harmonic check, level {level}: {note}", SkfsiWarning, stacklevel=4)
+    q = None
+    if check.first is not None:
+        q = scene.scales.Q_ml_min(check.first.crossing.lam * umax_per_lam)
+    q_cr = scene.scales.Q_ml_min(check.fold.lam * umax_per_lam)
+    return {
+        "harmonic": check,
+        "axisymmetric_holds": check.axisymmetric_holds,
+        "asymmetric_n": check.asymmetric_n,
+        "asymmetric_Q_cr_ml_min": q,
+        "asymmetric_Q_over_Q_cr": None if q is None else q / q_cr,
+        "modes_scanned": check.n_scanned,
+        "scan_stopped": check.scan_stopped,
+        "eigenvalues_at_threshold": check.eigenvalues_at_fold(),
+        "harmonic_seconds": check.seconds,
+    }
 
 
 @functools.cache

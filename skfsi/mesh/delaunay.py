@@ -40,6 +40,7 @@ tip element ~f^6.7 makes the traction integrals converge too.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -86,6 +87,22 @@ TIP_MIN, TIP_MAX = 1e-12, 1e-3
 #: ~1 / feature elements across, as between a slit and the wall) and must be >= GAP_MIN
 #: times the obstacle's radius.
 RETURN_RATIO = 3.0
+#: Smallest size (Rc) of the field towards a point graded without a rosette (the
+#: T-junction): qhull's in-circle tests lose points ~1e-7 apart at |x| ~ 5.
+H_FLOOR = 1e-6
+#: Smallest angle (deg) between the inner tube's wall and the sealed cap's walls meeting
+#: it at the lip (either side): a sharper corner is a cap lying on the tube, which the
+#: conforming Delaunay step cannot recover (it splits the two walls without end).
+JUNCTION_ANGLE_MIN = 10.0
+
+
+def junction_floor(spec: GradedSpec) -> float:
+    """The distance below which the size field stops shrinking towards a point graded
+    without a rosette (the sealed valve's T-junction at the lip): where the radial part's
+    slope reaches ``growth`` (``(a f c / growth)^(1 / (1 - a))``, ``a <= 0.85``; 2.2e-4
+    at ``f = 1``), at least :data:`H_FLOOR` (qhull's precision)."""
+    a = min(spec.grading, 0.85)
+    return max((a * spec.size * spec.c / spec.growth) ** (1.0 / (1.0 - a)), H_FLOOR)
 
 
 @dataclass(frozen=True)
@@ -207,12 +224,20 @@ class SizeScale:
 
 @dataclass
 class _Slit:
-    """A polyline slit: its vertices, per segment a boundary name, which ends are free."""
+    """A polyline slit: its vertices, per segment a boundary name, which ends are free.
+
+    ``before``: for a slit attached by its start to another (the flap of a cap sealed on
+    the lip by its face), the vertex preceding the start on that other slit: the cut's
+    left/right test at the start uses it. ``cut``: False for a one-sided wall (the fluid
+    on its right is not meshed), whose nodes are not duplicated.
+    """
 
     points: np.ndarray  # (n, 2), ordered
     names: list[str]  # per segment: "obstacle" or "inner_tube"
     free_start: bool
     free_end: bool
+    before: np.ndarray | None = None
+    cut: bool = True
 
 
 def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -328,6 +353,21 @@ def check_curve(curve: Curve, x_in: float | None = None, x_out: float | None = N
         )
 
 
+def _inside(polygon: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Even-odd test: which points q (n, 2) lie inside the closed ``polygon`` (m, 2)."""
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    out = np.zeros(len(q), dtype=bool)
+    for lo in range(0, len(q), 2048):
+        x, y = q[lo : lo + 2048, 0:1], q[lo : lo + 2048, 1:2]
+        up = (a[None, :, 1] > y) != (b[None, :, 1] > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (
+                b[None, :, 1] - a[None, :, 1]
+            )
+        out[lo : lo + 2048] = np.count_nonzero(up & (x < xc), axis=1) % 2 == 1
+    return out
+
+
 def _curvature(pts: np.ndarray, window: int = 2) -> np.ndarray:
     """Curvature at each polyline vertex: turning angle over +-window segments / their length.
 
@@ -368,13 +408,40 @@ class _Geometry:
         self.curve = curve
         self.inner = inner
         slits: list[_Slit] = []
-        singular = []
+        singular = []  # (slit, vertex) of the points with a rosette
+        graded = []  # points graded towards by the size field alone (the T-junction)
         xs = [0.0] if curve is None else list(curve.points[:, 0])
         self.sealed = False
+        #: the curve's vertex on the lip when the cap seals the tube with its face
+        self.junction: int | None = None
+        #: the closed tube's interior (polygon), at rest and not meshed, or None
+        self.excluded: np.ndarray | None = None
         if curve is not None:
             pts = curve.points
             self.sealed = inner is not None and inner.seals(curve)
-            if self.sealed:
+            self.junction = None if inner is None or self.sealed else inner.junction(curve)
+            if self.junction is not None:
+                # the snapped valve on the lip by its face: the cap up to the lip and the
+                # tube are one wall, whose inside (the closed tube, fluid at rest at the
+                # outlet's pressure) is not meshed; the cap beyond the lip is a flap in
+                # the annulus, a slit attached to that wall at the lip (a T-junction)
+                k = self.junction
+                tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
+                slits.append(
+                    _Slit(
+                        np.vstack([pts[: k + 1], tube[1:]]),
+                        ["obstacle"] * k + ["inner_tube"],
+                        False,
+                        False,
+                        cut=False,
+                    )
+                )
+                slits.append(
+                    _Slit(pts[k:], ["obstacle"] * (len(pts) - 1 - k), False, True, pts[k - 1])
+                )
+                self.excluded = np.vstack([pts[: k + 1], tube[1:], [[inner.x_end, 0.0]]])
+                graded.append(pts[k])  # the wedge between flap and tube: graded too
+            elif self.sealed:
                 # the snapped valve: the cap continues into the tube, one wall from the
                 # axis to the outlet; the joint is a re-entrant corner of the annulus
                 tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
@@ -388,11 +455,15 @@ class _Geometry:
                 )
             else:
                 slits.append(_Slit(pts, ["obstacle"] * (len(pts) - 1), False, True))
-            # (slit, vertex): the rim, free or the joint of the sealed valve
-            singular.append((0, len(pts) - 1))
+            # (slit, vertex): the rim, free (of the flap at a junction) or the joint of the
+            # sealed valve
+            if self.junction is not None:
+                singular.append((1, len(pts) - 1 - self.junction))
+            else:
+                singular.append((0, len(pts) - 1))
         if inner is not None:
             xs.append(inner.x_start)
-            if not self.sealed:
+            if not self.sealed and self.junction is None:
                 # free at its lip, ending on the outlet
                 tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
                 slits.append(_Slit(tube, ["inner_tube"], True, False))
@@ -400,6 +471,7 @@ class _Geometry:
         self.slits = slits
         self.singular_at = singular
         self.singular = np.array([slits[k].points[j] for k, j in singular]).reshape(-1, 2)
+        self.graded = np.array(graded, dtype=float).reshape(-1, 2)
         self.x_in = min(xs) - spec.L_in
         # the inner tube reaches the outlet: inner tube and annulus discharge there
         self.x_out = inner.x_end if inner is not None else max(xs) + spec.L_out
@@ -446,10 +518,15 @@ class _Geometry:
             ],
             default=0.0,
         )
-        self._floor = np.zeros(len(self.singular))  # no rosette yet: the field's own
+        # the size field's singular points: the rosettes' tips, then the graded points,
+        # whose radial part stops shrinking at JUNCTION_FLOOR (no rosette: qhull's
+        # precision)
+        self._tips = np.ascontiguousarray(np.vstack([self.singular, self.graded]))
+        g_floor = np.full(len(self.graded), junction_floor(spec))
+        self._floor = np.concatenate([np.zeros(len(self.singular)), g_floor])
         self.rosettes = [self._rosette(i) for i in range(len(self.singular))]
         # outside the rosettes the radial part is evaluated at d >= the rosette's radius
-        self._floor = np.array([r.radius for r in self.rosettes])
+        self._floor = np.concatenate([[r.radius for r in self.rosettes], g_floor])
 
     def inside_rings(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Triangles ``t`` of the points ``p`` that lie inside a rosette's outer ring (their
@@ -507,7 +584,7 @@ class _Geometry:
                 seg = np.stack([pts[:-1], pts[1:]], axis=1)
                 d = _segment_distance(tip[None], seg[None, :, 0], seg[None, :, 1])[0]
             gaps.append(float(d.min()))
-        others = [np.hypot(*(tip - q)) for m, q in enumerate(self.singular) if m != i]
+        others = [np.hypot(*(tip - q)) for m, q in enumerate(self._tips) if m != i]
         rho_max = min(0.5 * min(gaps), 0.4 * min(others, default=np.inf))
         rho_tip = min(spec.h_tip, 0.25 * rho_max)
         # the largest radius up to which the other bounds of the field do not undercut the
@@ -547,6 +624,12 @@ class _Geometry:
 
         return radial
 
+    def meshed(self, q: np.ndarray) -> np.ndarray:
+        """Which points (n, 2) lie in the meshed fluid (not in :attr:`excluded`)."""
+        if self.excluded is None:
+            return np.ones(len(q), dtype=bool)
+        return ~_inside(self.excluded, q)
+
     def slit_distance(self, q: np.ndarray) -> np.ndarray:
         if not self._dist:
             return np.full(len(q), np.inf)
@@ -584,7 +667,7 @@ class _Geometry:
         return size_field(
             q,
             *self._packed,
-            np.ascontiguousarray(self.singular, dtype=float),
+            self._tips,
             np.asarray(self._floor, dtype=float),
             -1 if exclude is None else exclude,
             self._par,
@@ -659,6 +742,7 @@ def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     keep = rng.random(len(pts)) < 1.1547 * s**2 / hp**2
     keep &= (pts[:, 0] > geo.x_in) & (pts[:, 0] < geo.x_out) & (pts[:, 1] > 0) & (pts[:, 1] < 1)
     pts, hp = pts[keep], hp[keep]
+    pts, hp = pts[geo.meshed(pts)], hp[geo.meshed(pts)]
     return pts[geo.boundary_distance(pts) > 0.6 * hp]
 
 
@@ -696,6 +780,15 @@ def _boundary(geo: _Geometry):
     chains = []
     parts = [_RosettePart(r) for r in geo.rosettes]
     for k, sl in enumerate(geo.slits):
+        if geo.junction is not None and k == 0:
+            # the valve sealed on the lip by its face: obstacle then inner tube, one wall
+            # without a rosette (the junction is graded by the size field), the joint a
+            # vertex
+            n_obst = geo.junction + 1
+            m = chain(sl.points[:n_obst], "obstacle", k)
+            chain(sl.points[n_obst - 1 :], "inner_tube", k, float(m))
+            chains.append((sl.free_start, sl.free_end))
+            continue
         # the slit as pieces: chains placed by the size field between the rosettes'
         # outer rings, and each rosette's own points on it (its arms)
         here = sorted((j, i) for i, (kk, j) in enumerate(geo.singular_at) if kk == k)
@@ -737,11 +830,15 @@ def _boundary(geo: _Geometry):
         [x_in, x_out] + ([float(geo.curve.points[0, 0])] if geo.curve is not None else [])
     )
     for a, b in zip(stops[:-1], stops[1:], strict=True):
+        if geo.excluded is not None and a > x_in:
+            continue  # downstream of the pole the axis lies in the closed tube
         chain(np.array([[a, 0.0], [b, 0.0]]), "axis")
     chain(np.array([[x_in, 0.0], [x_in, 1.0]]), "inlet")
     # the outlet, cut where the inner tube ends on it
     cuts = [0.0] + ([geo.inner.Ri] if geo.inner is not None else []) + [1.0]
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        if geo.excluded is not None and a == 0.0:
+            continue  # the closed tube's outlet
         chain(np.array([[x_out, a], [x_out, b]]), "outlet")
     chain(np.array([[x_in, 1.0], [x_out, 1.0]]), "wall")
     return np.array(pts), np.array(segs, dtype=np.int64), names, np.array(tags), chains, parts
@@ -875,6 +972,14 @@ def _triangulate(p: np.ndarray, previous: np.ndarray | None = None) -> np.ndarra
     return t
 
 
+def _meshed_triangles(p: np.ndarray, geo: _Geometry, previous: np.ndarray | None = None):
+    """The Delaunay triangles of ``p`` in the meshed fluid (those of the closed tube left
+    out); ``previous`` as :func:`_triangulate`'s (not with a closed tube: its triangles
+    were left out of it)."""
+    t = _triangulate(p, previous if geo.excluded is None else None)
+    return t if geo.excluded is None else t[geo.meshed(p[t].mean(axis=1))]
+
+
 def _delaunay(p: np.ndarray) -> np.ndarray:
     t = Delaunay(p).simplices
     area = orientation(p.T, t.T)
@@ -936,7 +1041,7 @@ def _smooth(
     for k in range(4 * steps if check else steps):
         checking = check and k >= steps and k % 2 == 0
         if t is None or checking or np.max(np.hypot(*(p - p_tri).T) / h) > RETRIANGULATE:
-            t = _triangulate(p, t)
+            t = _meshed_triangles(p, geo, t)
             p_tri = p.copy()
             bars = _edges(t)
         if checking:
@@ -979,7 +1084,7 @@ def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np
     crossing a slit and no closer than 0.3 h to a boundary.
     """
     for _ in range(rounds):
-        t = _triangulate(p)
+        t = _meshed_triangles(p, geo)
         ang = np.degrees(angles(p.T, t.T))  # (3, n): at the vertices t[:, k]
         bad = (ang.min(axis=0) < MIN_ANGLE_DEG + 2) | (ang.max(axis=0) > MAX_ANGLE_DEG - 5)
         bad &= ~geo.inside_rings(p, t)  # the rosettes' own triangles replace those
@@ -1014,6 +1119,11 @@ def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np
             new = np.concatenate(
                 [cand[ok], centre[~ok][_acceptable(geo, centre[~ok], centre[~ok])]]
             )
+        if len(new):
+            # two bad triangles on one edge ask for the same apex: a duplicate point
+            # would be left out of the triangulation, a node of no element
+            new = np.unique(new, axis=0)
+            new = new[cKDTree(p).query(new)[0] > 1e-3 * geo.h(new)]
         if not drop and not len(new):
             break
         p = np.concatenate([np.delete(p, sorted(drop), axis=0), new])
@@ -1027,6 +1137,7 @@ def _acceptable(geo: _Geometry, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
         return np.zeros(0, dtype=bool)
     ok = (q[:, 0] > geo.x_in) & (q[:, 0] < geo.x_out) & (q[:, 1] > 0) & (q[:, 1] < 1)
     ok &= geo.boundary_distance(q) > 0.3 * geo.h(q)
+    ok &= geo.meshed(q)
     return ok & ~_crosses(geo, ref, q)
 
 
@@ -1167,9 +1278,33 @@ def graded_mesh(
     p = _smooth(np.concatenate([bp, interior]), len(bp), geo, spec.smoothing)
     p = _cleanup(p, len(bp), geo)
     p, t, segs, tags, parent = _conform(p, segs, tags, geo)
+    if geo.excluded is not None:
+        p, t, segs, tags, kept, renumber = _drop_excluded(p, t, segs, tags, geo)
+        parent = parent[kept]
+        for part in parts:  # the rosettes' points on the rest of the mesh, renumbered
+            part.glob = np.where(part.glob >= 0, renumber[np.maximum(part.glob, 0)], -1)
     names = [names[k] for k in parent]
     p, t, segs, names, tags, rings = _merge_rosettes(p, t, segs, names, tags, parts)
     return _cut_slits(p, t, segs, names, tags, chains, geo, rings)
+
+
+def _drop_excluded(p, t, segs, tags, geo: _Geometry):
+    """The conforming triangulation without the closed tube's triangles and their nodes.
+
+    Conformity makes every triangle lie on one side of the walls, so its centroid decides.
+    Nodes no triangle uses any more are removed and the rest renumbered (the boundary
+    nodes stay first); segments left without triangles (none, on a conforming mesh) too.
+    Returns ``(p, t, segs, tags, kept, renumber)``, ``kept`` the segments kept,
+    ``renumber`` the old node numbers' new ones (-1: removed).
+    """
+    t = t[geo.meshed(p[t].mean(axis=1))]
+    used = np.zeros(len(p), dtype=bool)
+    used[t.ravel()] = True
+    nb = len(tags)
+    used_segs = used[segs].all(axis=1)
+    new = np.cumsum(used) - 1
+    renumber = np.where(used, new, -1)
+    return p[used], new[t], new[segs[used_segs]], tags[used[:nb]], used_segs, renumber
 
 
 class TubeContact(ValueError):
@@ -1189,7 +1324,11 @@ def check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
     Either the obstacle ends on the tube's lip (:meth:`InnerWall.seals`: the snapped
     valve, cap and tube one wall), or it keeps a distance of at least
     :data:`~skfsi.limits.GAP_MIN` (in Rc) from the tube and ends upstream of the outlet.
-    Its rim need not lie on the tube's radius.
+    Its rim need not lie on the tube's radius. Or a vertex of the obstacle short of its
+    rim lies on the lip (:meth:`InnerWall.junction`: the cap sealing the tube with its
+    face): the part up to it must not cross the tube, the part beyond it (the flap) must
+    stay in the annulus, off the tube's wall by ``GAP_MIN`` where it is more than
+    :data:`RETURN_RATIO` times that distance along itself from the lip.
     """
     if inner is None or curve is None or inner.seals(curve):
         return
@@ -1199,6 +1338,10 @@ def check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
             f"the obstacle reaches x = {p[:, 0].max():.4g} Rc: it must end upstream of the "
             f"outlet, where the inner tube ends (x = {inner.x_end:.4g} Rc)"
         )
+    k = inner.junction(curve)
+    if k is not None:
+        _check_junction(p, k, inner)
+        return
     a = np.array([inner.x_start, inner.Ri])
     b = np.array([inner.x_end, inner.Ri])
     # the curve's segments against the tube's: a crossing has the two ends of a curve
@@ -1236,6 +1379,61 @@ def check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
         )
 
 
+def _check_junction(p: np.ndarray, k: int, inner: InnerWall) -> None:
+    """:func:`check_inner` for an obstacle whose vertex ``k`` lies on the lip."""
+    x0, Ri = inner.x_start, inner.Ri
+
+    def crosses(q: np.ndarray) -> float | None:
+        # where a polyline meets r = Ri strictly downstream of the lip
+        below = q[:, 1] - Ri
+        j = np.flatnonzero(below[:-1] * below[1:] < 0.0)
+        t = below[j] / (below[j] - below[j + 1])
+        x = q[j, 0] + t * (q[j + 1, 0] - q[j, 0])
+        x = x[x > x0 + 1e-12]
+        return float(x[0]) if x.size else None
+
+    x = crosses(p[: k + 1])
+    if x is not None:
+        raise TubeContact(
+            f"the obstacle, sealed on the lip by its face, crosses the inner tube (r = {Ri:.4g} "
+            f"Rc) at x = {x:.4g} Rc before reaching the lip",
+            0.0,
+        )
+    # the walls meeting at the lip: the cap from either side against the tube
+    for name, q in (("the cap's part before the lip", p[k - 1]), ("the flap", p[k + 1])):
+        d = q - p[k]
+        angle = abs(math.degrees(math.atan2(d[1], d[0])))
+        if angle < JUNCTION_ANGLE_MIN:
+            raise TubeContact(
+                f"{name} meets the inner tube's wall at the lip at {angle:.3g} deg, below "
+                f"JUNCTION_ANGLE_MIN = {JUNCTION_ANGLE_MIN:g} deg: it lies on the wall",
+                0.0,
+            )
+    flap = p[k:]
+    inside = (flap[1:, 0] > x0) & (flap[1:, 1] <= Ri)
+    x = crosses(flap)
+    if x is not None or inside.any():
+        x = x if x is not None else float(flap[1:][inside][0, 0])
+        raise TubeContact(
+            f"the obstacle's part beyond the lip (the flap) enters the inner tube "
+            f"(r = {Ri:.4g} Rc) at x = {x:.4g} Rc",
+            0.0,
+        )
+    a, b = np.array([x0, Ri]), np.array([inner.x_end, Ri])
+    ends = (np.broadcast_to(a, (len(flap), 1, 2)), np.broadcast_to(b, (len(flap), 1, 2)))
+    d_wall = _segment_distance(flap, *ends)[:, 0]
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(flap, axis=0).T))])
+    thin = (d_wall < GAP_MIN) & (along > RETURN_RATIO * d_wall)
+    if thin.any():
+        j = int(np.flatnonzero(thin)[0])
+        raise TubeContact(
+            f"the obstacle's flap beyond the lip comes within {d_wall[j]:.3g} Rc of the inner "
+            f"tube's wall at (x, r) = ({flap[j, 0]:.4g}, {flap[j, 1]:.4g}), {along[j]:.3g} Rc "
+            f"along it from the lip: the gap must be at least GAP_MIN = {GAP_MIN} Rc",
+            float(d_wall[j]),
+        )
+
+
 def _left_of(v: np.ndarray, a_dir: np.ndarray, b_dir: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Is direction c - v in the sector counter-clockwise from b_dir to a_dir (at v)?"""
     phi_b = np.arctan2(b_dir[..., 1], b_dir[..., 0])
@@ -1252,7 +1450,10 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) ->
     At a slit node ``v`` with neighbours ``a`` (towards the slit's start) and ``b``, the
     triangles whose centroid lies counter-clockwise from ``b - v`` to ``a - v`` are on
     the left (upstream face of the obstacle, outer side of the inner tube) and keep
-    ``v``; the others get its copy. The pole's ``a`` is the axis upstream.
+    ``v``; the others get its copy. The pole's ``a`` is the axis upstream; a slit
+    attached by its start to another (the flap at the lip) takes that slit's vertex
+    before the junction (``_Slit.before``); a one-sided wall (``_Slit.cut`` False) keeps
+    its nodes.
     """
     tri_mid = p[t].mean(axis=1)
     # the triangles at each node: a sort of the incidences instead of a scan per node
@@ -1261,7 +1462,9 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) ->
     tri_of = order // 3
     first = np.searchsorted(flat[order], np.arange(len(p) + 1))
     nodes, a_dir, b_dir = [], [], []
-    for k, (free_start, free_end) in enumerate(chains):
+    for k, ((free_start, free_end), slit) in enumerate(zip(chains, geo.slits, strict=True)):
+        if not slit.cut:
+            continue  # a one-sided wall keeps its nodes
         on = np.flatnonzero(tags[:, 0] == k)
         path = on[np.argsort(tags[on, 1])]
         j = np.arange(1 if free_start else 0, len(path) - 1 if free_end else len(path))
@@ -1270,8 +1473,10 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) ->
         v = path[j]
         prev = np.where(j > 0, path[np.maximum(j - 1, 0)], -1)
         nxt = np.where(j + 1 < len(path), path[np.minimum(j + 1, len(path) - 1)], -1)
-        # the pole's "previous" direction is the axis upstream, the tube's end's the outlet
-        a = np.where(prev[:, None] >= 0, p[prev] - p[v], np.array([-1.0, 0.0]))
+        # the pole's "previous" direction is the axis upstream (a flap's: the wall it is
+        # attached to, before the junction), the tube's end's the outlet
+        start = np.array([-1.0, 0.0]) if slit.before is None else slit.before - p[path[0]]
+        a = np.where(prev[:, None] >= 0, p[prev] - p[v], start)
         b = np.where(nxt[:, None] >= 0, p[nxt] - p[v], np.array([1.0, 0.0]))
         nodes.append(v)
         a_dir.append(a)
@@ -1324,6 +1529,8 @@ def _name_boundaries(mesh, segs, seg_names, copy_of) -> dict[str, np.ndarray]:
         key = np.minimum(u, v) * n + np.maximum(u, v)
         j = np.clip(np.searchsorted(keys, key), 0, len(keys) - 1)
         found = keys[j] == key
+        if side == 1:  # a one-sided wall (the sealed cap's inner part) has no copies
+            found &= (u != segs[:, 0]) | (v != segs[:, 1])
         for name in np.unique(names[found]):
             sel = found & (names == name)
             label = name

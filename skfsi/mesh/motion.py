@@ -173,19 +173,39 @@ def move_obstacle(
     check_inner(curve, tube.inner)
     bound = MOVE_MIN_ANGLE_DEG if min_angle_deg is None else min_angle_deg
     upper = MOVE_MAX_ANGLE_DEG if max_angle_deg is None else max_angle_deg
+    junction = None
     if tube.inner is not None:
-        # a cap whose rim closes the inner tube shares the tube's first node: opening
-        # or closing the seal changes the topology
-        if tube.inner.seals(curve) != tube.inner.seals(tube.curve):
+        # a cap whose rim (or face) closes the inner tube shares the tube's first node:
+        # opening or closing the seal changes the topology
+        inner = tube.inner
+        old = (inner.seals(tube.curve), inner.junction(tube.curve) is not None)
+        if (inner.seals(curve), inner.junction(curve) is not None) != old:
             fresh = graded_mesh(curve, tube.spec, tube.inner)
             fresh.remeshed = True
             return fresh
+        if old[1]:
+            junction = (inner.junction(tube.curve), inner.junction(curve))
     m = tube.mesh
     nodes, frac = tube.obstacle_nodes, tube.obstacle_frac
     ext = _extension(tube)
     ref = ext.p0
+    if junction is None:
+        target = curve.at(frac * curve.length).T
+    else:
+        # the lip's vertex stays on the lip: each side of it maps by its own fractions
+        # (of the reference shape, which the fractions are of)
+        c0 = ext.curve
+        ell_old = frac * c0.length
+        j_old = float(c0.arclengths[inner.junction(c0)])
+        j_new = float(curve.arclengths[junction[1]])
+        ell = np.where(
+            ell_old <= j_old,
+            ell_old / j_old * j_new,
+            j_new + (ell_old - j_old) / (c0.length - j_old) * (curve.length - j_new),
+        )
+        target = curve.at(ell).T
     moved = ref.copy()
-    moved[:, nodes] = curve.at(frac * curve.length).T
+    moved[:, nodes] = target
     for r in tube.rings:  # the rosettes turn and scale with their arms, ring by ring
         _move_rings(moved, ref, r)
     p = ref + ext.ext(moved[:, ext.ext.held] - ref[:, ext.ext.held])
@@ -211,10 +231,11 @@ def move_obstacle(
 
 
 class _Motion:
-    """A mesh's reference positions and its extension's factors."""
+    """A mesh's reference positions and curve, and its extension's factors."""
 
-    def __init__(self, p0: np.ndarray, ext: Extension) -> None:
+    def __init__(self, p0: np.ndarray, curve: Curve, ext: Extension) -> None:
         self.p0 = p0
+        self.curve = curve
         self.ext = ext
 
 
@@ -234,5 +255,5 @@ def _extension(tube) -> _Motion:
         fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), held)
         fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), held)
         p0 = m.p.copy()
-        tube.motion_cache = _Motion(p0, Extension(p0, m.t, held, fix_x, fix_r))
+        tube.motion_cache = _Motion(p0, tube.curve, Extension(p0, m.t, held, fix_x, fix_r))
     return tube.motion_cache

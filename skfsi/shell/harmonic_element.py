@@ -1,0 +1,983 @@
+r"""Numba kernels of the shell's harmonic (Fourier-mode) tangent about an axisymmetric state.
+
+The axisymmetric state of :mod:`~skfsi.shell.element` is ``X(s) = psi(s) e_x + phi(s)
+e_r(varphi)``. A perturbation of circumferential wave number ``n``,
+
+.. math::
+
+    \delta X = U_x(s) \cos n\varphi\, e_x + U_r(s) \cos n\varphi\, e_r
+        + V(s) \sin n\varphi\, e_\varphi,
+
+changes the 15 local variables ``Y = (X_1, X_2, X_11, X_12, X_22)`` (the derivatives of the
+position in ``s`` = 1 and ``varphi`` = 2, each a 3-vector in the frame ``(e_x, e_r,
+e_varphi)`` at ``varphi``) linearly. The energy of the 3D Koiter shell is that of
+:mod:`~skfsi.shell.element` written for a general surface,
+
+.. math::
+
+    e_{11} = X_1\cdot X_1 - 1,\ e_{22} = \frac{X_2\cdot X_2}{\sin^2 s} - 1,\
+    e_{12} = \frac{X_1\cdot X_2}{\sin s},\
+    b_{\alpha\beta} = X_{\alpha\beta}\cdot \frac{N}{|N|},\ N = X_2\times X_1,
+
+``k_11 = b_11 - 1``, ``k_22 = b_22 / sin^2 s - 1``, ``k_12 = b_12 / sin s`` and the density
+``g(e) + beta g(k)``, ``g = (1 - nu)(e11^2 + e22^2 + 2 e12^2) + nu (e11 + e22)^2`` (physical
+components of twice the Green strain and of the curvature change): for an axisymmetric
+state these are the strains of :func:`~skfsi.shell.element.strains`, so the tangent of wave
+number 0 is the axisymmetric tangent. Its second variation about the state is ``y^T H y``
+with ``H = J^T C J + sum_i sigma_i d^2 e_i / dY^2``: elastic and prestress (geometric)
+stiffness from the same energy.
+
+Averaged over ``varphi``, the mode's components of ``Y`` are, up to the factor ``i`` of
+the components odd under the reflection ``varphi -> -varphi``, real linear functions of
+``z = (U_x, U_x', U_x'', U_r, U_r', U_r'', V, V', V'')`` with coefficients polynomial in n:
+``Y = (D_0 + n D_1 + n^2 D_2) z`` (see :data:`D_ROWS`). The reflection symmetry of the
+state makes the mixed (even-odd) entries of ``H`` vanish, so the varphi-average of the
+second variation is ``(1/2) z^T D_n^T H D_n z`` for ``n >= 1`` (``z^T D_0^T H D_0 z`` for
+``n = 0``): the matrices here omit that factor 1/2 for every n, the eigenvalues of
+``K_n x = mu M_n x`` do not depend on it.
+
+``V`` enters through ``V''`` in the prestress of the moments (``sigma_k11 2 dX_11 . dn``),
+so it is interpolated like ``U_x`` and ``U_r``: C1 cubic Hermite, a node carrying ``(U_x,
+U_x', U_r, U_r', V, V')``.
+
+The follower load is the traction of :mod:`~skfsi.shell.element`, ``t_n n + t_t t`` per unit
+deformed area (``n = N / |N|``, ``t = X_1 / |X_1|``), i.e. the force ``t_n N + t_t (|N| /
+|X_1|) X_1`` per unit ``ds dvarphi``; its linearisation is the (non-symmetric) load
+stiffness. The traction field itself is that of the axisymmetric state: how the flow would
+respond to a non-axisymmetric shape is not modelled.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._numba import njit
+from .element import GAUSS_W, GAUSS_X, hermite
+
+#: Half bandwidth of the harmonic matrices: 12 local dofs on two consecutive nodes.
+BWH = 11
+#: Dofs per node: (U_x, U_x', U_r, U_r', V, V').
+NODE_DOFS = 6
+NY = 15
+NZ = 9
+
+# D_n = D0 + n D1 + n^2 D2 as (row of Y, column of z, coefficient) triples per power of n.
+# z = (Ux, Ux', Ux'', Ur, Ur', Ur'', V, V', V''); Y = X1 (0-2), X2 (3-5), X11 (6-8),
+# X12 (9-11), X22 (12-14), each (x, r, varphi). The odd components (X1_phi, X2_x, X2_r,
+# X11_phi, X12_x, X12_r, X22_phi) carry the factor i of the mode, dropped.
+_D0 = (
+    (0, 1, 1.0), (1, 4, 1.0), (2, 7, -1.0), (4, 6, 1.0), (5, 3, 1.0), (6, 2, 1.0),
+    (7, 5, 1.0), (8, 8, -1.0), (10, 7, 1.0), (11, 4, 1.0), (13, 3, -1.0), (14, 6, 1.0),
+)  # fmt: skip
+_D1 = (
+    (3, 0, 1.0), (4, 3, 1.0), (5, 6, 1.0), (9, 1, 1.0), (10, 4, 1.0), (11, 7, 1.0),
+    (13, 6, -2.0), (14, 3, 2.0),
+)  # fmt: skip
+_D2 = ((12, 0, -1.0), (13, 3, -1.0), (14, 6, 1.0))
+
+
+def _dense(rows) -> np.ndarray:
+    D = np.zeros((NY, NZ))
+    for i, j, c in rows:
+        D[i, j] = c
+    return D
+
+
+#: ``D_ROWS[p]``: the coefficient of ``n^p`` in the map from z to Y (15 x 9).
+D_ROWS = np.stack([_dense(_D0), _dense(_D1), _dense(_D2)])
+#: The displacement ``(U_x, U_r, -V)`` (its varphi component with the factor i dropped).
+PV = np.zeros((3, NZ))
+PV[0, 0] = 1.0
+PV[1, 3] = 1.0
+PV[2, 6] = -1.0
+#: Which of the 15 local variables are odd under varphi -> -varphi (their H entries with
+#: the even ones vanish for an axisymmetric state).
+ODD = np.array([2, 3, 4, 8, 9, 10, 14])
+#: ``ODD`` as a mask over the 15 local variables.
+ODD_MASK = np.zeros(NY, dtype=np.bool_)
+ODD_MASK[ODD] = True
+
+
+@njit(cache=True)
+def _ab(A, B, out):
+    """``out = A B`` (loops: one compiled matrix product for every shape)."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True)
+def _atb(A, B, out):
+    """``out = A^T B``."""
+    for i in range(A.shape[1]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[0]):
+                acc += A[k, i] * B[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True)
+def _atv(A, v, out):
+    """``out = A^T v``."""
+    for i in range(A.shape[1]):
+        acc = 0.0
+        for k in range(A.shape[0]):
+            acc += A[k, i] * v[k]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _cross(a, out):
+    """``out = [a]_x``, the matrix of ``b -> a x b``."""
+    out[0, 0] = 0.0
+    out[0, 1] = -a[2]
+    out[0, 2] = a[1]
+    out[1, 0] = a[2]
+    out[1, 1] = 0.0
+    out[1, 2] = -a[0]
+    out[2, 0] = -a[1]
+    out[2, 1] = a[0]
+    out[2, 2] = 0.0
+
+
+@njit(cache=True)
+def local_forms(S, Y, nu, beta, tn, tt, H, L, F, G, gW):
+    """Hessian ``H`` (15 x 15) of the energy density and load derivative ``L`` (3 x 15) at ``Y``.
+
+    ``S = sin s``; ``Y = (X_1, X_2, X_11, X_12, X_22)`` in a local orthonormal frame;
+    ``tn``, ``tt`` the follower traction (per unit ``c_p``). ``H``, ``L``, the force
+    ``F`` (3, per unit ``ds dvarphi``), the strain gradients ``G`` (6 x 15, strains in
+    the order e11, e22, e12, k11, k22, k12) and the energy's gradient ``gW`` (15) are
+    overwritten. Returns the energy density ``g(e) + beta g(k)``.
+    """
+    X1 = Y[0:3]
+    X2 = Y[3:6]
+    S2 = S * S
+    N = np.empty(3)
+    N[0] = X2[1] * X1[2] - X2[2] * X1[1]
+    N[1] = X2[2] * X1[0] - X2[0] * X1[2]
+    N[2] = X2[0] * X1[1] - X2[1] * X1[0]
+    nn = np.sqrt(N[0] ** 2 + N[1] ** 2 + N[2] ** 2)
+    n = N / nn
+    P = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            P[i, j] = (1.0 if i == j else 0.0) - n[i] * n[j]
+    # dN = A dY: dN = X2 x dX1 + dX2 x X1
+    A = np.zeros((3, NY))
+    C3 = np.empty((3, 3))
+    _cross(X2, C3)
+    A[:, 0:3] = C3
+    _cross(X1, C3)
+    A[:, 3:6] = -C3
+    PA = np.empty((3, NY))
+    _ab(P, A, PA)
+    AtPA = np.empty((NY, NY))
+    _atb(A, PA, AtPA)
+    An = np.empty(NY)
+    _atv(A, n, An)
+    g = np.empty(NY)
+    Am = np.empty(NY)
+    # strains and their gradients, order (e11, e22, e12, k11, k22, k12)
+    eps = np.zeros(6)
+    G[:, :] = 0.0
+    eps[0] = X1[0] ** 2 + X1[1] ** 2 + X1[2] ** 2 - 1.0
+    eps[1] = (X2[0] ** 2 + X2[1] ** 2 + X2[2] ** 2) / S2 - 1.0
+    eps[2] = (X1[0] * X2[0] + X1[1] * X2[1] + X1[2] * X2[2]) / S
+    for i in range(3):
+        G[0, i] = 2.0 * X1[i]
+        G[1, 3 + i] = 2.0 * X2[i] / S2
+        G[2, i] = X2[i] / S
+        G[2, 3 + i] = X1[i] / S
+    # curvatures: (strain index, block offset of X_ab, scale c_ab, reference)
+    offs = np.array([6, 12, 9])
+    scale = np.array([1.0, 1.0 / S2, 1.0 / S])
+    refs = np.array([1.0, 1.0, 0.0])
+    nc = offs.shape[0]
+    ms = np.zeros((3, 3))
+    for c in range(nc):
+        o = offs[c]
+        Xab = Y[o : o + 3]
+        b = Xab[0] * n[0] + Xab[1] * n[1] + Xab[2] * n[2]
+        for i in range(3):
+            ms[c, i] = (P[i, 0] * Xab[0] + P[i, 1] * Xab[1] + P[i, 2] * Xab[2]) / nn
+        eps[3 + c] = b * scale[c] - refs[c]
+        _atv(A, ms[c], g)
+        for i in range(3):
+            g[o + i] += n[i]
+        G[3 + c] = g * scale[c]
+    e11, e22, e12, k11, k22, k12 = eps[0], eps[1], eps[2], eps[3], eps[4], eps[5]
+    W = (1.0 - nu) * (e11 * e11 + e22 * e22 + 2.0 * e12 * e12) + nu * (e11 + e22) ** 2
+    W += beta * ((1.0 - nu) * (k11 * k11 + k22 * k22 + 2.0 * k12 * k12) + nu * (k11 + k22) ** 2)
+    sig = np.empty(6)
+    sig[0] = 2.0 * (e11 + nu * e22)
+    sig[1] = 2.0 * (e22 + nu * e11)
+    sig[2] = 4.0 * (1.0 - nu) * e12
+    sig[3] = 2.0 * beta * (k11 + nu * k22)
+    sig[4] = 2.0 * beta * (k22 + nu * k11)
+    sig[5] = 4.0 * beta * (1.0 - nu) * k12
+    for i in range(NY):
+        acc = 0.0
+        for k in range(6):
+            acc += sig[k] * G[k, i]
+        gW[i] = acc
+    # elastic part J^T C J
+    H[:, :] = 0.0
+    for blk in range(2):
+        f = 1.0 if blk == 0 else beta
+        a, b, c = 3 * blk, 3 * blk + 1, 3 * blk + 2
+        for i in range(NY):
+            for j in range(NY):
+                H[i, j] += f * (
+                    2.0 * (G[a, i] * G[a, j] + G[b, i] * G[b, j])
+                    + 2.0 * nu * (G[a, i] * G[b, j] + G[b, i] * G[a, j])
+                    + 4.0 * (1.0 - nu) * G[c, i] * G[c, j]
+                )
+    # prestress: membrane strains are quadratic in Y
+    for i in range(3):
+        H[i, i] += 2.0 * sig[0]
+        H[3 + i, 3 + i] += 2.0 * sig[1] / S2
+        H[i, 3 + i] += sig[2] / S
+        H[3 + i, i] += sig[2] / S
+    # prestress of the curvatures: the second variation of b = X_ab . N / |N|
+    for c in range(nc):
+        w = sig[3 + c] * scale[c]
+        if w == 0.0:
+            continue
+        o = offs[c]
+        Xab = Y[o : o + 3]
+        m = ms[c]
+        nX = Xab[0] * n[0] + Xab[1] * n[1] + Xab[2] * n[2]
+        _atv(A, m, Am)
+        for i in range(NY):
+            for j in range(NY):
+                H[i, j] -= w * ((An[i] * Am[j] + Am[i] * An[j]) / nn + nX * AtPA[i, j] / nn**2)
+        for i in range(3):
+            for j in range(NY):
+                H[o + i, j] += w * PA[i, j] / nn
+                H[j, o + i] += w * PA[i, j] / nn
+        _cross(m, C3)
+        for i in range(3):
+            for j in range(3):
+                H[i, 3 + j] += w * C3[i, j]
+                H[3 + j, i] += w * C3[i, j]
+    # follower load: t_n N + t_t (|N| / |X1|) X1, and its derivative
+    J = np.sqrt(X1[0] ** 2 + X1[1] ** 2 + X1[2] ** 2)
+    rho = nn / J
+    for i in range(3):
+        F[i] = tn * N[i] + tt * rho * X1[i]
+        for j in range(NY):
+            L[i, j] = tn * A[i, j] + tt * X1[i] * An[j] / J
+        for j in range(3):
+            L[i, j] -= tt * rho * X1[i] * X1[j] / (J * J)
+        L[i, i] += tt * rho
+    return W
+
+
+@njit(cache=True)
+def base_variables(s, ux, dux, d2ux, ur, dur, d2ur, Y):
+    """``Y`` of the axisymmetric state at colatitude ``s`` from the displacement fields."""
+    sn, cs = np.sin(s), np.cos(s)
+    dpsi = -sn + dux
+    d2psi = -cs + d2ux
+    phi = sn + ur
+    dphi = cs + dur
+    d2phi = -sn + d2ur
+    Y[:] = 0.0
+    Y[0] = dpsi
+    Y[1] = dphi
+    Y[5] = phi
+    Y[6] = d2psi
+    Y[7] = d2phi
+    Y[11] = dphi
+    Y[13] = -phi
+
+
+@njit(cache=True)
+def _basis(L, gp):
+    """Hermite values, d/ds, d2/ds2 on an element of length ``L`` at Gauss point ``gp``."""
+    N, D, D2 = hermite(GAUSS_X[gp], L)
+    return N, D, D2
+
+
+def _sparse(D: np.ndarray):
+    """``(rows, cols, vals, counts)`` of the nonzeros of each of the matrices ``D[p]``."""
+    nnz = max(int(np.count_nonzero(Dp)) for Dp in D)
+    rows = np.zeros((len(D), nnz), dtype=np.int64)
+    cols = np.zeros((len(D), nnz), dtype=np.int64)
+    vals = np.zeros((len(D), nnz))
+    counts = np.zeros(len(D), dtype=np.int64)
+    for p, Dp in enumerate(D):
+        i, j = np.nonzero(Dp)
+        counts[p] = i.size
+        rows[p, : i.size], cols[p, : i.size], vals[p, : i.size] = i, j, Dp[i, j]
+    return rows, cols, vals, counts
+
+
+#: :data:`D_ROWS` and :data:`PV` as sparse triplets (the kernels loop over their nonzeros).
+D_SPARSE = _sparse(D_ROWS)
+PV_SPARSE = _sparse(PV[None])
+
+
+@njit(cache=True)
+def state_forms(s_nodes, u, nu, beta, tn_gp, tt_gp, Dr, Dc, Dv, Dn, Pr, Pc, Pv, Pn):
+    """Per Gauss point, the z-space matrices of a state: ``(HZ, GZ)``.
+
+    ``HZ[e, g, p]`` (9 x 9) is the coefficient of ``n^p`` (p = 0..4) in ``D_n^T H D_n``,
+    ``GZ[e, g, p]`` that of ``n^p`` (p = 0..2) in ``P_v^T L D_n``, each times its
+    quadrature weight (``sin s`` for the energy, not for the load, whose force per ``ds
+    dvarphi`` carries its own radius). ``u`` holds the axisymmetric dofs ``(u_x, u_x', u_r,
+    u_r')`` per node, ``tn_gp``, ``tt_gp`` the traction at the Gauss points (elements, 4);
+    ``Dr, Dc, Dv, Dn`` is :data:`D_SPARSE`, ``Pr, Pc, Pv, Pn`` :data:`PV_SPARSE`.
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    HZ = np.zeros((ne, ng, 5, NZ, NZ))
+    GZ = np.zeros((ne, ng, 3, NZ, NZ))
+    Y = np.empty(NY)
+    H = np.empty((NY, NY))
+    Lm = np.empty((3, NY))
+    Fv = np.empty(3)
+    Gs = np.empty((6, NY))
+    gW = np.empty(NY)
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        for gp in range(ng):
+            s = _base_Y(s_nodes, u, e, gp, Y)
+            S = np.sin(s)
+            w = GAUSS_W[gp] * Le
+            local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW)
+            ws = w * S
+            for p in range(3):
+                for q in range(3):
+                    out = HZ[e, gp, p + q]
+                    for k1 in range(Dn[p]):
+                        i, a, c1 = Dr[p, k1], Dc[p, k1], Dv[p, k1] * ws
+                        for k2 in range(Dn[q]):
+                            out[a, Dc[q, k2]] += c1 * Dv[q, k2] * H[i, Dr[q, k2]]
+                out = GZ[e, gp, p]
+                for k1 in range(Pn[0]):
+                    r, a, c1 = Pr[0, k1], Pc[0, k1], Pv[0, k1] * w
+                    for k2 in range(Dn[p]):
+                        out[a, Dc[p, k2]] += c1 * Dv[p, k2] * Lm[r, Dr[p, k2]]
+    return HZ, GZ
+
+
+@njit(cache=True)
+def _element_product(X, vals, fld, out):
+    """``out = B^T X B`` for the sparse B of the 12 local dofs (3 nonzeros per column)."""
+    for k in range(12):
+        fk = 3 * fld[k]
+        for j in range(12):
+            fj = 3 * fld[j]
+            acc = 0.0
+            for a in range(3):
+                va = vals[k, a]
+                for b in range(3):
+                    acc += va * X[fk + a, fj + b] * vals[j, b]
+            out[k, j] += acc
+
+
+@njit(cache=True)
+def assemble_mode(s_nodes, HZ, GZ, n, lam_cp, separate):
+    """Banded tangent of wave number ``n`` from :func:`state_forms`.
+
+    Layout of :mod:`~skfsi.shell.banded` with half bandwidth :data:`BWH`; 6 dofs per node
+    ``(U_x, U_x', U_r, U_r', V, V')``. Returns ``(K, K_g)``: with ``separate``, ``K`` is
+    ``K_int`` (elastic and prestress) and ``K_g`` the derivative of the load vector per
+    unit ``c_p``; without, ``K = K_int - lam_cp K_g`` and ``K_g`` is empty.
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    ndof = NODE_DOFS * (ne + 1)
+    nb = 2 * BWH + 1
+    K = np.zeros((nb, ndof))
+    Kg = np.zeros((nb, ndof if separate else 0))
+    pw = np.empty(5)
+    for p in range(5):
+        pw[p] = float(n) ** p
+    Hz = np.empty((NZ, NZ))
+    Gz = np.empty((NZ, NZ))
+    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
+    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
+    vals = np.empty((12, 3))
+    ke = np.empty((12, 12))
+    kg = np.empty((12, 12))
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        d0 = NODE_DOFS * e
+        ke[:, :] = 0.0
+        kg[:, :] = 0.0
+        for gp in range(ng):
+            N, Dd, D2 = _basis(Le, gp)
+            for k in range(12):
+                i = bas[k]
+                vals[k, 0], vals[k, 1], vals[k, 2] = N[i], Dd[i], D2[i]
+            # (loops, not array expressions: those allocate in the innermost loop)
+            for a in range(NZ):
+                for b in range(NZ):
+                    h = 0.0
+                    for p in range(5):
+                        h += pw[p] * HZ[e, gp, p, a, b]
+                    g = 0.0
+                    for p in range(3):
+                        g += pw[p] * GZ[e, gp, p, a, b]
+                    Hz[a, b] = h if separate else h - lam_cp * g
+                    Gz[a, b] = g
+            _element_product(Hz, vals, fld, ke)
+            if separate:
+                _element_product(Gz, vals, fld, kg)
+        for k in range(12):
+            for j in range(12):
+                K[BWH + k - j, d0 + j] += ke[k, j]
+                if separate:
+                    Kg[BWH + k - j, d0 + j] += kg[k, j]
+    return K, Kg
+
+
+@njit(cache=True)
+def band_matvec(band, x):
+    """``A x`` for a banded ``A`` in the layout of :func:`assemble_mode`."""
+    n = band.shape[1]
+    y = np.zeros(n)
+    for j in range(n):
+        for i in range(max(0, j - BWH), min(n, j + BWH + 1)):
+            y[i] += band[BWH + i - j, j] * x[j]
+    return y
+
+
+@njit(cache=True)
+def assemble_mass(s_nodes):
+    """The banded L2 matrix ``int (U_x^2 + U_r^2 + V^2) sin s ds`` (the same for every n)."""
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    ndof = NODE_DOFS * (ne + 1)
+    M = np.zeros((2 * BWH + 1, ndof))
+    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
+    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        d0 = NODE_DOFS * e
+        for gp in range(ng):
+            N, _, _ = _basis(Le, gp)
+            ws = GAUSS_W[gp] * Le * np.sin(s_nodes[e] + GAUSS_X[gp] * Le)
+            for k in range(12):
+                for j in range(12):
+                    if fld[k] == fld[j]:
+                        M[BWH + k - j, d0 + j] += N[bas[k]] * N[bas[j]] * ws
+    return M
+
+
+# --- Koiter's post-buckling terms: truncated Taylor series ("jets") of the energy ----------
+#
+# A jet is the Taylor polynomial of a quantity in up to three perturbation parameters
+# (t, tau, sig), truncated at degrees (d1, d2, d3): coefficient c[i, j, k] of t^i tau^j
+# sig^k, stored flat. Evaluating the energy density on Y0 + t a + tau b + sig c gives its
+# directional derivatives exactly: c[1, 1, 1] = W'''[a, b, c], c[2, 1, 0] = W'''[a, a, b]/2,
+# c[3, 1, 0] = W''''[a, a, a, b]/6.
+
+
+@njit(cache=True)
+def jet_table(d1, d2, d3):
+    """``(out, a, b)`` index triples of the truncated product of two jets of degrees d1-3."""
+    n2, n3 = d2 + 1, d3 + 1
+    count = 0
+    for _pass in range(2):
+        if _pass == 1:
+            tab = np.empty((count, 3), dtype=np.int64)
+            count = 0
+        for i in range(d1 + 1):
+            for j in range(d2 + 1):
+                for k in range(d3 + 1):
+                    for i1 in range(i + 1):
+                        for j1 in range(j + 1):
+                            for k1 in range(k + 1):
+                                if _pass == 1:
+                                    tab[count, 0] = (i * n2 + j) * n3 + k
+                                    tab[count, 1] = (i1 * n2 + j1) * n3 + k1
+                                    tab[count, 2] = ((i - i1) * n2 + (j - j1)) * n3 + (k - k1)
+                                count += 1
+    return tab
+
+
+@njit(cache=True)
+def _jmul(a, b, out, tab):
+    out[:] = 0.0
+    for t in range(tab.shape[0]):
+        out[tab[t, 0]] += a[tab[t, 1]] * b[tab[t, 2]]
+
+
+@njit(cache=True)
+def _jdot(A, B, out, tmp, tab):
+    """``out = A . B`` for jet 3-vectors (3, ncoef)."""
+    out[:] = 0.0
+    for i in range(3):
+        _jmul(A[i], B[i], tmp, tab)
+        out += tmp
+
+
+@njit(cache=True)
+def _jcross(A, B, out, tmp, tab):
+    """``out = A x B`` for jet 3-vectors."""
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        _jmul(A[j], B[k], out[i], tab)
+        _jmul(A[k], B[j], tmp, tab)
+        out[i] -= tmp
+
+
+@njit(cache=True)
+def _jrsqrt(a, out, tmp, pw, tab, order):
+    """``out = a^(-1/2)`` (the series in the nilpotent part, up to the total degree)."""
+    x0 = a[0]
+    pw[:] = a
+    pw[0] = 0.0  # eta
+    out[:] = 0.0
+    out[0] = 1.0 / np.sqrt(x0)
+    c = 1.0 / np.sqrt(x0)
+    eta = pw.copy()
+    for k in range(1, order + 1):
+        c *= (-0.5 - (k - 1)) / (k * x0)
+        out += c * pw
+        _jmul(pw, eta, tmp, tab)
+        pw[:] = tmp
+
+
+@njit(cache=True)
+def jet_energy_force(S, Yj, nu, beta, tn, tt, tab, order, W, F):
+    """Jets of the energy density ``W`` and of the follower force ``F`` (3, ncoef) at ``Yj``.
+
+    ``Yj`` (15, ncoef): the jets of the 15 local variables; ``order`` the total degree.
+    The same strains and force as :func:`local_forms`.
+    """
+    nc = Yj.shape[1]
+    tmp = np.empty(nc)
+    tmp2 = np.empty(nc)
+    pw = np.empty(nc)
+    X1 = Yj[0:3]
+    X2 = Yj[3:6]
+    N = np.empty((3, nc))
+    _jcross(X2, X1, N, tmp, tab)
+    NN = np.empty(nc)
+    _jdot(N, N, NN, tmp, tab)
+    rs = np.empty(nc)
+    _jrsqrt(NN, rs, tmp, pw, tab, order)
+    eps = np.empty((6, nc))
+    _jdot(X1, X1, eps[0], tmp, tab)
+    eps[0, 0] -= 1.0
+    _jdot(X2, X2, eps[1], tmp, tab)
+    eps[1] /= S * S
+    eps[1, 0] -= 1.0
+    _jdot(X1, X2, eps[2], tmp, tab)
+    eps[2] /= S
+    scale = (1.0, 1.0 / (S * S), 1.0 / S)
+    refs = (1.0, 1.0, 0.0)
+    offs = (6, 12, 9)
+    for c in range(3):
+        o = offs[c]
+        _jdot(Yj[o : o + 3], N, tmp2, tmp, tab)
+        _jmul(tmp2, rs, eps[3 + c], tab)
+        eps[3 + c] *= scale[c]
+        eps[3 + c, 0] -= refs[c]
+    W[:] = 0.0
+    for blk in range(2):
+        f = 1.0 if blk == 0 else beta
+        a, b, c2 = eps[3 * blk], eps[3 * blk + 1], eps[3 * blk + 2]
+        _jmul(a, a, tmp, tab)
+        W += f * tmp
+        _jmul(b, b, tmp, tab)
+        W += f * tmp
+        _jmul(c2, c2, tmp, tab)
+        W += f * 2.0 * (1.0 - nu) * tmp
+        _jmul(a, b, tmp, tab)
+        W += f * 2.0 * nu * tmp
+    # follower force tn N + tt (|N| / |X1|) X1
+    J2 = np.empty(nc)
+    _jdot(X1, X1, J2, tmp, tab)
+    rJ = np.empty(nc)
+    _jrsqrt(J2, rJ, tmp, pw, tab, order)
+    nn = np.empty(nc)
+    _jmul(NN, rs, nn, tab)
+    rho = np.empty(nc)
+    _jmul(nn, rJ, rho, tab)
+    for i in range(3):
+        _jmul(rho, X1[i], tmp, tab)
+        F[i] = tn * N[i] + tt * tmp
+
+
+@njit(cache=True)
+def _mode_z(s_nodes, a, e, gp, z):
+    """``z`` (9) of the 6-dof-per-node field ``a`` at Gauss point ``gp`` of element ``e``."""
+    L = s_nodes[e + 1] - s_nodes[e]
+    N, Dd, D2 = hermite(GAUSS_X[gp], L)
+    z[:] = 0.0
+    d0 = NODE_DOFS * e
+    for k in range(4):
+        node = d0 + (0 if k < 2 else NODE_DOFS) + (k % 2)
+        for f in range(3):
+            v = a[node + 2 * f]
+            z[3 * f] += N[k] * v
+            z[3 * f + 1] += Dd[k] * v
+            z[3 * f + 2] += D2[k] * v
+
+
+@njit(cache=True)
+def _mode_w(z, m, D, w):
+    """``w = D_m z``: the amplitudes of the 15 local variables of a mode of wave number m."""
+    for i in range(NY):
+        acc = 0.0
+        for p in range(3):
+            mp = float(m) ** p
+            for j in range(NZ):
+                acc += mp * D[p, i, j] * z[j]
+        w[i] = acc
+
+
+@njit(cache=True)
+def _local_field(z, m, phi, D, PVm, odd, y, d):
+    """The mode ``z`` of wave number ``m`` at angle ``phi``: local variables and displacement."""
+    c, s = np.cos(m * phi), np.sin(m * phi)
+    _mode_w(z, m, D, y)
+    for i in range(NY):
+        y[i] *= -s if odd[i] else c
+    for i in range(3):
+        acc = 0.0
+        for j in range(NZ):
+            acc += PVm[i, j] * z[j]
+        d[i] = acc * (-s if i == 2 else c)
+
+
+@njit(cache=True)
+def _base_Y(s_nodes, u, e, gp, Y):
+    """``Y`` of the axisymmetric state ``u`` (4 dofs per node) at a Gauss point; returns s."""
+    L = s_nodes[e + 1] - s_nodes[e]
+    N, Dd, D2 = hermite(GAUSS_X[gp], L)
+    d0 = 4 * e
+    ux = dux = d2ux = ur = dur = d2ur = 0.0
+    for k in range(4):
+        ix = d0 + (0 if k < 2 else 4) + (k % 2)
+        ux += N[k] * u[ix]
+        dux += Dd[k] * u[ix]
+        d2ux += D2[k] * u[ix]
+        ur += N[k] * u[ix + 2]
+        dur += Dd[k] * u[ix + 2]
+        d2ur += D2[k] * u[ix + 2]
+    s = s_nodes[e] + GAUSS_X[gp] * L
+    base_variables(s, ux, dux, d2ux, ur, dur, d2ur, Y)
+    return s
+
+
+@njit(cache=True)
+def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PVm, odd):
+    """``F_j = (1/2) R_UU[phi_1, phi_1] . e_j`` for the basis functions ``e_j`` of wave number m.
+
+    ``R = E' - lam c_p G'``: the varphi-average of the second derivative of the residual in
+    the mode ``a1`` (wave number ``n``, cos family), tested with wave number ``m``'s
+    functions (6 dofs per node). ``nphi`` points of the trapezoidal rule in varphi (exact
+    for trigonometric polynomials below that degree).
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    out = np.zeros(NODE_DOFS * (ne + 1))
+    tab = jet_table(2, 1, 0)
+    nc = 6
+    Y0 = np.empty(NY)
+    z1 = np.empty(NZ)
+    y1 = np.empty(NY)
+    d1 = np.empty(3)
+    Yj = np.empty((NY, nc))
+    Wj = np.empty(nc)
+    Fj = np.empty((3, nc))
+    g3 = np.empty(NY)
+    f2 = np.empty(3)
+    ze = np.zeros(NZ)
+    ye = np.empty(NY)
+    de = np.empty(3)
+    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
+    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
+    for e in range(ne):
+        L = s_nodes[e + 1] - s_nodes[e]
+        for gp in range(ng):
+            s = _base_Y(s_nodes, u, e, gp, Y0)
+            S = np.sin(s)
+            _mode_z(s_nodes, a1, e, gp, z1)
+            Nb, Db, D2b = hermite(GAUSS_X[gp], L)
+            w = GAUSS_W[gp] * L
+            for k in range(nphi):
+                phi = 2.0 * np.pi * k / nphi
+                _local_field(z1, n, phi, D, PVm, odd, y1, d1)
+                # (1/2) W'''[y1, y1, e_i] for the 15 directions, (1/2) f''[y1, y1]
+                for i in range(NY):
+                    Yj[:, :] = 0.0
+                    for r in range(NY):
+                        Yj[r, 0] = Y0[r]
+                        Yj[r, 2] = y1[r]  # t^1 tau^0: index (1*2 + 0)
+                    Yj[i, 1] += 1.0  # tau
+                    jet_energy_force(S, Yj, nu, beta, tn_gp[e, gp], tt_gp[e, gp], tab, 3, Wj, Fj)
+                    g3[i] = Wj[5]  # t^2 tau
+                    if i == 0:
+                        for r in range(3):
+                            f2[r] = Fj[r, 4]  # t^2
+                for kk in range(12):
+                    ze[:] = 0.0
+                    f = fld[kk]
+                    b = bas[kk]
+                    ze[3 * f] = Nb[b]
+                    ze[3 * f + 1] = Db[b]
+                    ze[3 * f + 2] = D2b[b]
+                    _local_field(ze, m, phi, D, PVm, odd, ye, de)
+                    acc = 0.0
+                    for i in range(NY):
+                        acc += g3[i] * ye[i] * S
+                    for r in range(3):
+                        acc -= lam_cp * f2[r] * de[r]
+                    out[NODE_DOFS * e + (0 if kk < 6 else NODE_DOFS) + (kk % 6)] += acc * w / nphi
+    return out
+
+
+@njit(cache=True)
+def koiter_terms(
+    s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, apsi, v0, v2n, n, nphi, D, PVm, odd
+):
+    """The varphi-averaged terms of Koiter's ``b``: ``(A, B, C)``.
+
+    ``A = psi . R_UU[phi_1, v_2]`` (``v_2 = v0`` (wave number 0) + ``v2n`` (2n)),
+    ``B = psi . R_UUU[phi_1, phi_1, phi_1] / 6`` and ``C = psi . R_UU[phi_1, phi_1]``, which
+    vanishes for n >= 1 (no quadratic term: the bifurcation is symmetric).
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    tabA = jet_table(1, 1, 1)
+    tabB = jet_table(3, 1, 0)
+    Y0 = np.empty(NY)
+    z = np.empty(NZ)
+    y1 = np.empty(NY)
+    yp = np.empty(NY)
+    y2 = np.empty(NY)
+    ya = np.empty(NY)
+    d1 = np.empty(3)
+    dp = np.empty(3)
+    d2 = np.empty(3)
+    da = np.empty(3)
+    YA = np.empty((NY, 8))
+    WA = np.empty(8)
+    FA = np.empty((3, 8))
+    YB = np.empty((NY, 8))
+    WB = np.empty(8)
+    FB = np.empty((3, 8))
+    A = 0.0
+    B = 0.0
+    C = 0.0
+    for e in range(ne):
+        L = s_nodes[e + 1] - s_nodes[e]
+        for gp in range(ng):
+            s = _base_Y(s_nodes, u, e, gp, Y0)
+            S = np.sin(s)
+            w = GAUSS_W[gp] * L / nphi
+            tn, tt = tn_gp[e, gp], tt_gp[e, gp]
+            for k in range(nphi):
+                phi = 2.0 * np.pi * k / nphi
+                _mode_z(s_nodes, a1, e, gp, z)
+                _local_field(z, n, phi, D, PVm, odd, y1, d1)
+                _mode_z(s_nodes, apsi, e, gp, z)
+                _local_field(z, n, phi, D, PVm, odd, yp, dp)
+                _mode_z(s_nodes, v0, e, gp, z)
+                _local_field(z, 0, phi, D, PVm, odd, y2, d2)
+                _mode_z(s_nodes, v2n, e, gp, z)
+                _local_field(z, 2 * n, phi, D, PVm, odd, ya, da)
+                y2 += ya
+                # A: t -> y1, tau -> y2, sig -> ypsi (degrees 1, 1, 1: index i*4 + j*2 + k)
+                YA[:, :] = 0.0
+                YB[:, :] = 0.0
+                for r in range(NY):
+                    YA[r, 0] = Y0[r]
+                    YA[r, 4] = y1[r]
+                    YA[r, 2] = y2[r]
+                    YA[r, 1] = yp[r]
+                    # B: t -> y1 (degree 3), tau -> ypsi: index i*2 + j
+                    YB[r, 0] = Y0[r]
+                    YB[r, 2] = y1[r]
+                    YB[r, 1] = yp[r]
+                jet_energy_force(S, YA, nu, beta, tn, tt, tabA, 3, WA, FA)
+                jet_energy_force(S, YB, nu, beta, tn, tt, tabB, 4, WB, FB)
+                a_ = WA[7] * S  # t tau sig: W'''[y1, y2, ypsi]
+                b_ = WB[7] * S  # t^3 tau: W''''[y1^3, ypsi] / 6
+                c_ = 2.0 * WB[5] * S  # t^2 tau: W'''[y1, y1, ypsi] / 2
+                for r in range(3):
+                    a_ -= lam_cp * FA[r, 6] * dp[r]  # t tau: f''[y1, y2]
+                    b_ -= lam_cp * FB[r, 6] * dp[r]  # t^3: f'''[y1^3] / 6
+                    c_ -= lam_cp * 2.0 * FB[r, 4] * dp[r]  # t^2: f''[y1, y1] / 2
+                A += a_ * w
+                B += b_ * w
+                C += c_ * w
+    return A, B, C
+
+
+@njit(cache=True)
+def _strain_gradients(S, Y, G):
+    """Gradients ``G`` (6 x 15) of the strains (e11, e22, e12, k11, k22, k12) at ``Y``."""
+    H = np.empty((NY, NY))
+    L = np.empty((3, NY))
+    F = np.empty(3)
+    gW = np.empty(NY)
+    local_forms(S, Y, 0.0, 1.0, 0.0, 0.0, H, L, F, G, gW)
+
+
+@njit(cache=True)
+def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
+    """``int (C e'(Y_ref) y_1) . (e'(Y) y_psi) sin s ds`` for two modes of wave number ``n``.
+
+    ``Y_ref`` the undeformed cap, ``Y`` the state ``u``: the stress an imperfection of the
+    shape ``a1`` locks into the shell, tested with ``apsi`` (without the factor 1/2 of the
+    varphi-average, as the mode matrices).
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    Y0 = np.empty(NY)
+    Yr = np.empty(NY)
+    G0 = np.empty((6, NY))
+    Gr = np.empty((6, NY))
+    z = np.empty(NZ)
+    y1 = np.empty(NY)
+    yp = np.empty(NY)
+    zero = np.zeros(u.shape[0])
+    e0 = np.empty(6)
+    er = np.empty(6)
+    out = 0.0
+    for e in range(ne):
+        L = s_nodes[e + 1] - s_nodes[e]
+        for gp in range(ng):
+            s = _base_Y(s_nodes, u, e, gp, Y0)
+            _base_Y(s_nodes, zero, e, gp, Yr)
+            S = np.sin(s)
+            _strain_gradients(S, Y0, G0)
+            _strain_gradients(S, Yr, Gr)
+            _mode_z(s_nodes, a1, e, gp, z)
+            _mode_w(z, n, D, y1)
+            _mode_z(s_nodes, apsi, e, gp, z)
+            _mode_w(z, n, D, yp)
+            for k in range(6):
+                a = 0.0
+                b = 0.0
+                for i in range(NY):
+                    a += Gr[k, i] * y1[i]
+                    b += G0[k, i] * yp[i]
+                er[k] = a
+                e0[k] = b
+            acc = 0.0
+            for blk in range(2):
+                f = 1.0 if blk == 0 else beta
+                i, j, c = 3 * blk, 3 * blk + 1, 3 * blk + 2
+                acc += f * (
+                    2.0 * (er[i] * e0[i] + er[j] * e0[j])
+                    + 2.0 * nu * (er[i] * e0[j] + er[j] * e0[i])
+                    + 4.0 * (1.0 - nu) * er[c] * e0[c]
+                )
+            out += acc * S * GAUSS_W[gp] * L
+    return out
+
+
+@njit(cache=True)
+def fourier_system(s_nodes, nu, beta, tn_gp, tt_gp, A, ms, nphi, D, PVm, odd):
+    """Residual and tangent of the shell truncated to the wave numbers ``ms`` (cos family).
+
+    ``A[h]`` (6 dofs per node) is the field of wave number ``ms[h]`` (``ms[0] = 0``: the
+    axisymmetric displacement from the undeformed cap); the 3D state is their sum. The
+    residual ``R[h, j]`` is the varphi-average of the first variation of the energy minus
+    ``lam c_p`` times the follower load's virtual work, tested with the basis function ``j``
+    of wave number ``ms[h]`` times its cos/sin; ``T`` its derivative (dense, flattened in
+    ``(h, j)``). The varphi-average is the trapezoidal rule on ``nphi`` points. Returns
+    ``(R_int, G, T_int, T_g)``: the residual is ``R_int - lam c_p G``, its tangent ``T_int -
+    lam c_p T_g`` (per unit ``c_p``, as :func:`assemble_mode`). A check of the harmonic
+    analysis that solves the non-axisymmetric problem itself.
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    nh = ms.shape[0]
+    nd = NODE_DOFS * (ne + 1)
+    R = np.zeros(nh * nd)
+    Gl = np.zeros(nh * nd)
+    T = np.zeros((nh * nd, nh * nd))
+    Tg = np.zeros((nh * nd, nh * nd))
+    Yr = np.empty(NY)
+    Y = np.empty(NY)
+    z = np.empty(NZ)
+    y = np.empty(NY)
+    d = np.empty(3)
+    H = np.empty((NY, NY))
+    Lm = np.empty((3, NY))
+    Fv = np.empty(3)
+    G = np.empty((6, NY))
+    gW = np.empty(NY)
+    zero = np.zeros(4 * (ne + 1))
+    nl = 12 * nh
+    yb = np.empty((nl, NY))
+    db = np.empty((nl, 3))
+    Hy = np.empty((nl, NY))
+    Ly = np.empty((nl, 3))
+    idx = np.empty(nl, dtype=np.int64)
+    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
+    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
+    ze = np.zeros(NZ)
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        for h in range(nh):
+            for kk in range(12):
+                idx[12 * h + kk] = h * nd + NODE_DOFS * e + (0 if kk < 6 else NODE_DOFS) + kk % 6
+        for gp in range(ng):
+            s = _base_Y(s_nodes, zero, e, gp, Yr)
+            S = np.sin(s)
+            w = GAUSS_W[gp] * Le / nphi
+            Nb, Db, D2b = hermite(GAUSS_X[gp], Le)
+            for k in range(nphi):
+                phi = 2.0 * np.pi * k / nphi
+                Y[:] = Yr
+                for h in range(nh):
+                    _mode_z(s_nodes, A[h], e, gp, z)
+                    _local_field(z, ms[h], phi, D, PVm, odd, y, d)
+                    Y += y
+                local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, G, gW)
+                for h in range(nh):
+                    for kk in range(12):
+                        ze[:] = 0.0
+                        f = fld[kk]
+                        b = bas[kk]
+                        ze[3 * f] = Nb[b]
+                        ze[3 * f + 1] = Db[b]
+                        ze[3 * f + 2] = D2b[b]
+                        r = 12 * h + kk
+                        _local_field(ze, ms[h], phi, D, PVm, odd, yb[r], db[r])
+                for r in range(nl):
+                    acc = 0.0
+                    for i in range(NY):
+                        acc += gW[i] * yb[r, i]
+                    R[idx[r]] += acc * S * w
+                    acc = 0.0
+                    for i in range(3):
+                        acc += Fv[i] * db[r, i]
+                    Gl[idx[r]] += acc * w
+                    for i in range(NY):
+                        a = 0.0
+                        for j in range(NY):
+                            a += H[i, j] * yb[r, j]
+                        Hy[r, i] = a
+                    for i in range(3):
+                        a = 0.0
+                        for j in range(NY):
+                            a += Lm[i, j] * yb[r, j]
+                        Ly[r, i] = a
+                for r in range(nl):
+                    for c in range(nl):
+                        acc = 0.0
+                        for i in range(NY):
+                            acc += yb[r, i] * Hy[c, i]
+                        T[idx[r], idx[c]] += acc * S * w
+                        acc = 0.0
+                        for i in range(3):
+                            acc += db[r, i] * Ly[c, i]
+                        Tg[idx[r], idx[c]] += acc * w
+    return R, Gl, T, Tg
