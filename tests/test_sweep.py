@@ -525,3 +525,24 @@ def test_a_task_replaces_the_threshold_keeps_store_and_resume_and_leaves_keys_al
         from skfsi.sweep.worker import task_function
 
         task_function("no_colon")
+
+
+def test_a_sweep_too_small_for_a_pool_runs_in_process(tmp_path, monkeypatch):
+    """The default executor: the 4-case level-1 sweep (0.2 s of work) runs in the driver,
+    its records the pool's; level-3 cases (seconds each) get the pool; a given
+    ``workers`` is used (at most one per case)."""
+    from skfsi.sweep.executors import pool_size
+    from skfsi.sweep.grid import Case
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    grid = write_grid(tmp_path, "theta-deg,h-mm\n25,0.2\n30,0.2\n35,0.2\n40,0.2\n")
+    r = sweep(grid, [1], tmp_path / "small")
+    assert r["executor"] == "in-process" and r["computed"] == 4 and r["failed"] == 0
+
+    def cases(level, n):
+        return [Case(f"k{i}", level, {}, {}, {}, "v") for i in range(n)]
+
+    assert pool_size(cases(1, 4), None) == 0 and pool_size(cases(0, 1000), None) == 0
+    assert pool_size(cases(3, 4), None) == 2 and pool_size(cases(1, 200), None) == 2
+    assert pool_size(cases(3, 1), None) == 0  # one case: nothing to spread
+    assert pool_size(cases(1, 4), 2) == 2 and pool_size(cases(3, 1), 2) == 1

@@ -5,19 +5,68 @@ of ``skfsi snap --json --level L`` from the shell, imports and the numba cache l
 included (median). The paper's ramp-and-bisect protocol is timed in
 ``coupling_convergence.py``.
 
+The small sweep (issue 15): ``skfsi sweep`` of 4 level-1 cases (theta 25, 30, 35, 40 deg
+at h = 0.2 mm) into a fresh directory with the default executor, from a new process,
+against one ``skfsi snap --level 1`` from a new process in the same run (the ratio is the
+goal: within 3x). Each row records the 1-minute load average when it was taken
+(``bench_coupling.csv``, ``bench_sweep.csv``).
+
     python bench_coupling.py [--quick] [--out DIR]
 """
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from _common import machine, parser, timed, write_csv
 
 from skfsi import fig1c_scene
 from skfsi.coupling import predict_threshold
+
+
+def load() -> float:
+    """The 1-minute load average (NaN where /proc is missing)."""
+    try:
+        return float(Path("/proc/loadavg").read_text().split()[0])
+    except OSError:
+        return float("nan")
+
+
+def wall(cmd: list[str]) -> tuple[float, str]:
+    """Wall time of ``skfsi cmd`` in a new process, and its stdout."""
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, "-m", "skfsi", *cmd], check=True, capture_output=True)
+    return time.perf_counter() - t0, run.stdout.decode()
+
+
+def small_sweep(repeat: int) -> dict:
+    """The 4-case level-1 sweep and one level-1 snap, each from a new process (medians)."""
+    sweeps, snaps, executor = [], [], ""
+    with tempfile.TemporaryDirectory() as tmp:
+        grid = Path(tmp) / "grid.csv"
+        grid.write_text("theta-deg,h-mm\n25,0.2\n30,0.2\n35,0.2\n40,0.2\n")
+        for k in range(repeat):
+            snaps.append(wall(["snap", "--json", "--level", "1"])[0])
+            seconds, stdout = wall(["sweep", str(grid), "--out", f"{tmp}/sweep{k}", "--json"])
+            sweeps.append(seconds)
+            executor = json.loads(stdout)["executor"]
+    sweeps.sort()
+    snaps.sort()
+    row = dict(
+        sweep_seconds=sweeps[len(sweeps) // 2],
+        snap_seconds=snaps[len(snaps) // 2],
+        executor=executor,
+        cpus=os.cpu_count(),
+        load_1min=load(),
+    )
+    row["ratio"] = row["sweep_seconds"] / row["snap_seconds"]
+    return row
 
 
 def main() -> None:
@@ -45,6 +94,7 @@ def main() -> None:
                 warm_seconds=warm,
                 new_process_seconds=walls[len(walls) // 2],
                 flow_solves=r.iterations if level >= 2 else 0,
+                load_1min=load(),
             )
         )
         print(
@@ -52,6 +102,13 @@ def main() -> None:
             f"new process {rows[-1]['new_process_seconds']:.2f} s (median of {repeat})"
         )
     write_csv(args.out / "bench_coupling.csv", rows)
+    sw = small_sweep(repeat)
+    print(
+        f"4-case level-1 sweep ({sw['executor']}): {sw['sweep_seconds']:.2f} s, one snap "
+        f"--level 1 {sw['snap_seconds']:.2f} s: {sw['ratio']:.2f}x (new processes, median of "
+        f"{repeat}; load {sw['load_1min']:.2f})"
+    )
+    write_csv(args.out / "bench_sweep.csv", [sw])
     print(f"machine: {machine()}")
 
 

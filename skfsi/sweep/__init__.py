@@ -132,8 +132,9 @@ def sweep(
     out : path
         The sweep directory (created; see :mod:`skfsi.sweep.store`).
     workers : int, optional
-        Local pool size (default: the CPU count, at most the number of cases); 0 runs the
-        cases in the driver, without protection from a crashing case.
+        Local pool size (default: the CPU count, at most the number of cases, and none
+        for a sweep too small to gain from a pool: :func:`skfsi.sweep.executors.pool_size`);
+        0 runs the cases in the driver, without protection from a crashing case.
     scheduler : str, optional
         Address of a Dask scheduler (``tcp://host:8786``): run there instead.
     local_cluster : int, optional
@@ -358,16 +359,17 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
     from . import executors
     from .worker import THREAD_VARIABLES, warm
 
-    if any(c.level >= 1 for c in todo):
-        warm()  # the numba cache, once, before any worker exists
     if scheduler is None and local_cluster is None:
-        n = (os.cpu_count() or 1) if workers is None else int(workers)
+        n = executors.pool_size(todo, workers)  # a small sweep: in this process
         if n == 0:
             executors.run_inprocess(todo, done)
             return "in-process"
-        n = min(n, len(todo))
+        if any(c.level >= 1 for c in todo):
+            warm()  # the numba cache, once, before any worker exists
         executors.run_pool(todo, n, done)
         return f"process pool ({n} workers)"
+    if any(c.level >= 1 for c in todo):
+        warm()  # the numba cache, once, before any worker exists
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -498,7 +500,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="workers",
-        help="local process pool size (default: CPU count); 0 runs in this process",
+        help="local process pool size (default: CPU count, or this process for a sweep "
+        "too small to gain from a pool); 0 runs in this process",
     )
     g.add_argument(
         "--scheduler",

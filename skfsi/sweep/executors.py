@@ -19,7 +19,10 @@ from .grid import Case
 from .worker import THREAD_VARIABLES, ping, record_of, run_case, watch_parent
 
 __all__ = [
+    "CASE_SECONDS",
     "MAX_CRASHES",
+    "POOL_START_SECONDS",
+    "pool_size",
     "restored_environment",
     "run_dask",
     "run_inprocess",
@@ -29,6 +32,12 @@ __all__ = [
 
 #: A case whose worker died this many times is recorded as failed ("worker died").
 MAX_CRASHES = 2
+#: Seconds a pool's worker takes before its first case: a spawned interpreter importing
+#: skfsi (numpy, scipy, scikit-fem, numba) and loading the kernels from the on-disk numba
+#: cache (``validation/bench_coupling.py``: the small sweep).
+POOL_START_SECONDS = 2.0
+#: A case's work by level (s, warm, the Fig. 1c shell on 2 cores): what a pool can spread.
+CASE_SECONDS = {0: 1e-3, 1: 0.05, 2: 2.0, 3: 4.0}
 
 Done = Callable[[dict], None]
 
@@ -75,6 +84,24 @@ def _died(case: Case, crashes: int, how: str) -> dict:
         },
         attempts=crashes,
     )
+
+
+def pool_size(cases: list[Case], workers: int | None) -> int:
+    """The workers worth starting for ``cases``: 0 (in this process) where the work a pool
+    could spread is smaller than what its workers cost to start.
+
+    ``workers`` given (> 0) is at most used, up to the number of cases; ``None`` (the
+    default, the CPU count) also runs in this process a sweep whose estimated work
+    (:data:`CASE_SECONDS` per case) is below ``POOL_START_SECONDS * n / (n - 1)``: with
+    ``n`` workers a pool saves ``(1 - 1/n)`` of the work and costs a worker's start.
+    """
+    if workers is not None:
+        return min(int(workers), len(cases))
+    n = min(os.cpu_count() or 1, len(cases))
+    if n <= 1:
+        return 0
+    work = sum(CASE_SECONDS.get(c.level, max(CASE_SECONDS.values())) for c in cases)
+    return 0 if work * (1.0 - 1.0 / n) < POOL_START_SECONDS else n
 
 
 def run_inprocess(cases: list[Case], done: Done) -> None:
