@@ -79,9 +79,11 @@ GMRES_MAXITER = 40
 #: The reported bound is SAFETY times the estimated error (plus PART_ERROR of the smaller
 #: of its discretisation and geometric parts, :attr:`DragError.bound`): the estimate by the
 #: degree one higher is within a few per cent of the error, and reports an effectivity index
-#: in [1, 3] with this margin.
+#: in [1, 3] with this margin. PART_ERROR: the parts' own error, a few per cent (the P2
+#: curled cap below needs >= 0.006; the P3 90 deg cap at delta 0.3, rtol 1e-4, parts
+#: -1.04e-5 and +1.09e-5, total 5.7e-7, true error 5.9e-7, reports 4.1x with 0.1).
 SAFETY = 1.5
-PART_ERROR = 0.1
+PART_ERROR = 0.03
 
 
 @dataclass
