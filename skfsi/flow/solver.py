@@ -199,29 +199,29 @@ REUSE_STEPS = 12
 def _reuse(K, b: np.ndarray, lu, tol: float) -> np.ndarray | None:
     """``K x = b`` with the factors of a nearby matrix, or None.
 
-    GMRES preconditioned by the factors of a slightly different shape (the next pass of a
-    coupling loop, or the next point of its path): the preconditioned operator
-    ``lu^-1 K`` is close to the identity, so a few iterations, each a back-substitution
-    and a product, replace a factorisation. None if :data:`REUSE_STEPS` do not reach
-    ``tol`` (absolute, on the residual's largest entry).
+    Iterative refinement with the factors of a slightly different shape (the next pass of
+    a coupling loop, or the next point of its path): ``lu^-1 K`` is close to the identity,
+    so a few steps, each a back-substitution and a product, replace a factorisation. None
+    (a fresh factorisation is cheaper) as soon as a step reduces the residual by less than
+    half, or if :data:`REUSE_STEPS` do not reach ``tol`` (absolute, on the residual's
+    largest entry). (scipy's GMRES on the preconditioned operator took 0.24 s of its own
+    per call on the valve's 10^5 dofs, twice a factorisation.)
     """
-    from scipy.sparse.linalg import LinearOperator, gmres
-
     x = lu.solve(b)
     r = b - K @ x
     err = float(np.abs(r).max())
-    if not np.isfinite(err):
-        return None
-    if err < tol:
-        return x
-    n = K.shape[0]
-    op = LinearOperator((n, n), matvec=lambda v: K @ lu.solve(v), dtype=float)
-    y, _ = gmres(op, r, rtol=0.5 * tol / max(np.linalg.norm(r), tol), atol=0.0,
-                 restart=REUSE_STEPS, maxiter=1)
-    x += lu.solve(y)
-    if np.abs(b - K @ x).max() < tol:
-        return x
-    return None
+    for _ in range(REUSE_STEPS):
+        if not np.isfinite(err):
+            return None
+        if err < tol:
+            return x
+        x += lu.solve(r)
+        r = b - K @ x
+        new = float(np.abs(r).max())
+        if not new < 0.5 * err:
+            return None
+        err = new
+    return x if err < tol else None
 
 
 class StokesSolver:
