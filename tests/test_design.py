@@ -57,7 +57,8 @@ def test_acceptance_design_meets_its_target_at_level_2():
         d = design_valve(DesignSpec.from_lab(50.0, 12.5, 1.1))
     said = [str(w.message) for w in said]
     assert any(re.search(r"level 3 .* snaps this shell at 46\.5\d mL/min, -7 %", m) for m in said)
-    assert any("in the valve" in m and "33.58 mL/min" in m for m in said)
+    # 33.57-33.58 across the flow meshers (issue 15's graded field): the coupling's 1e-4
+    assert any("in the valve" in m and re.search(r"33\.5[6-9] mL/min", m) for m in said)
     v = d.as_dict()
     assert v["level"] == 2 and v["free"] == "h"
     # the level-3 miss, the valve's own threshold (the inner tube in the flow) and the n = 2

@@ -112,15 +112,16 @@ def test_01_stokes_disk_in_pipe(tmp_path, capsys):
     out, report = run(TESTED[0], tmp_path, capsys)
     # delta: (table, series, series error %, default mesh's tolerance, flag, dofs)
     rows = {
-        0.3: (1.905018, 1.903536, -0.08, 3e-4, "", 8713),
-        0.6: (5.403039, 5.259572, -2.66, 1.5e-4, "> 1 %", 8658),
-        0.9: (79.66009, 62.686949, -21.31, 8e-4, "> 10 %", 7633),
+        0.3: (1.905018, 1.903536, -0.08, 3e-4, "", 7504),
+        0.6: (5.403039, 5.259572, -2.66, 1.5e-4, "> 1 %", 7485),
+        0.9: (79.66009, 62.686949, -21.31, 8e-4, "> 10 %", 6960),
     }
     assert sorted(out["rows"]) == sorted(rows)
     for delta, (table, series, err, tol, flag, dofs) in rows.items():
         row = out["rows"][delta]
         # the default mesh's error, measured against the converged table (size 0.5 is within
-        # 2e-6 of it): -1.4e-4, -1.1e-4, -2.8e-4; at most twice what was once measured allowed
+        # 2e-6 of it): +6.5e-5, +8.2e-5, +2.1e-4 (the rosette mesher; were -1.4e-4, -1.1e-4,
+        # -2.8e-4); at most twice what was once measured allowed
         assert row["gamma"] == pytest.approx(table, rel=tol)
         assert row["error"] == pytest.approx(row["gamma"] / table - 1, abs=1e-12)
         assert row["table"] == pytest.approx(table, abs=1e-6)  # the table: printed digits
@@ -129,10 +130,10 @@ def test_01_stokes_disk_in_pipe(tmp_path, capsys):
         assert row["flag"] == flag
         assert row["dofs"] == pytest.approx(dofs, rel=0.05)
         assert f"{row['gamma']:15.6f}  {row['error']:+9.1e}" in report
-    # halving the mesh size: within the table's error bars (2e-6; measured -2.3e-7)
+    # halving the mesh size: below 1e-5 (measured +2.8e-6; the table's error bars 2e-6)
     fine = out["fine"]
     assert fine["gamma"] == pytest.approx(5.403039, rel=1e-5) and abs(fine["error"]) < 1e-5
-    assert fine["dofs"] == pytest.approx(36663, rel=0.05)  # ~4x: the dofs grow like size^-2
+    assert fine["dofs"] == pytest.approx(32235, rel=0.05)  # ~4x: the dofs grow like size^-2
     # the crossings, on the table's spline (interpolating it linearly instead moves them by
     # 0.002 and 0.006: that is the table's resolution, not this machine's)
     assert out["series_low"][0.01] == pytest.approx(0.496, abs=1e-3)
@@ -178,7 +179,7 @@ def test_02_shell_snapping_under_pressure(tmp_path, capsys):
 def test_03_one_way_coupling(tmp_path, capsys):
     out, report = run(TESTED[2], tmp_path, capsys)
     # the rigid cap's drag: default mesh 5.45736, mesh size 0.5 5.45798 (1.1e-4)
-    assert out["dofs"] == pytest.approx(9391, rel=0.05)
+    assert out["dofs"] == pytest.approx(8403, rel=0.05)  # the rosette mesher (issue 15)
     assert out["gamma_cap"] == pytest.approx(5.45798, rel=3e-4)
     assert out["gamma_disk"] == pytest.approx(5.4030, abs=1e-4)
     assert out["c_y"] == pytest.approx(0.0856, abs=1e-4)

@@ -316,7 +316,7 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
         warnings.warn(
             f"the flow mesh reached a smallest angle of {res.min_angle_deg:.2g} deg while "
             f"the coupled passes moved it (validated: 22-125 deg); check the threshold "
-            "on a finer mesh (a smaller --flow-size; options.mesh = GradedSpec(size=...))",
+            "on a finer mesh (--flow-size below 1; options.mesh = GradedSpec(size=...))",
             SkfsiWarning,
             stacklevel=3,
         )
