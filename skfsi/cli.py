@@ -132,11 +132,14 @@ def modes_argument(p, what: str) -> None:
     p.add_argument(
         "--modes",
         type=int,
+        nargs="?",
+        const=limits.HARMONIC_MODES,
         default=None,
         metavar="modes",
         help=f"also check {what} for harmonic bifurcation: wave numbers n = 1 to N (and on "
         "while the eigenvalue at the fold still falls), in [1, "
-        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); default: no check",
+        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); --modes alone: "
+        f"N = {limits.HARMONIC_MODES}; default: no check",
     )
 
 
@@ -1014,11 +1017,10 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
 
 def _loop_run(args: argparse.Namespace) -> Result:
     from . import theory
-    from .coupling import CouplingOptions
     from .coupling.valve import predict_loop
 
     scene = scene_from_arguments(args)
-    options = CouplingOptions(acceleration=args.acceleration, tol=args.tol)
+    options = coupling_options(args)
     if scene.inner_tube is None:
         raise ValueError(
             "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "
@@ -1134,6 +1136,12 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         help="level of the reset: 2 (coupled on the inverted branch; default) or 1",
     )
     g.add_argument(
+        "--in-valve",
+        action="store_true",
+        help="design on the threshold in the valve (the inner tube in the flow at the "
+        "confirming level, 2 or 3) instead of the open channel's",
+    )
+    g.add_argument(
         "--rtol",
         type=f,
         default=limits.DESIGN_RTOL,
@@ -1163,6 +1171,7 @@ def _design_run(args: argparse.Namespace) -> Result:
         level=args.level,
         reset_level=args.reset_level,
         rtol=args.rtol,
+        in_valve=args.in_valve,
     )
     return design_valve(spec, options).as_dict()
 

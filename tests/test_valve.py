@@ -192,3 +192,31 @@ def test_loop_bad_inputs_get_one_named_line(capsys, args, message):
     assert main(["loop", *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("skfsi: error:") and message in err[0], err
+
+
+def test_loop_takes_the_coupling_flags(monkeypatch):
+    """--omega, --tol and --flow-size reach the loop's coupling (they were once dropped)."""
+    import skfsi.coupling.valve as valve_module
+
+    seen = {}
+
+    def fake(scene, level, options, progress=None):
+        seen["options"] = options
+        raise KeyboardInterrupt  # stop before the loop's work; the CLI says "interrupted"
+
+    monkeypatch.setattr(valve_module, "predict_loop", fake)
+    argv = ["loop", "--xi", "0.6", "--omega", "0.4", "--tol", "1e-4", "--flow-size", "0.7"]
+    assert main(argv) == 130
+    opts = seen["options"]
+    assert (opts.omega, opts.tol, opts.mesh.size) == (0.4, 1e-4, 0.7)
+
+
+@pytest.mark.parametrize("level", [0, 1])
+def test_levels_0_and_1_say_they_give_the_open_tube(level):
+    """Below level 2 the inner tube is not modelled: the same number as the open tube's,
+    and a warning that says so (a user once got 148.9 mL/min with --xi and no word)."""
+    from skfsi import SkfsiWarning
+
+    with pytest.warns(SkfsiWarning, match=rf"level {level}: the inner tube \(xi = 0.6\)"):
+        with_tube = predict_threshold(valve_scene(), level)
+    assert with_tube.Q_cr == _quiet(predict_threshold, fig1c_scene(), level).Q_cr
