@@ -41,24 +41,40 @@ def test_poiseuille_is_reproduced_to_round_off():
     assert np.abs(sol.p - 4 * (tube.x_out - x)).max() < 1e-9 * 4 * length  # round-off
 
 
-def test_stokes_matrices_equal_scikit_fem_assembly():
-    from skfem import Basis, ElementTriP1, ElementTriP2, ElementVector, asm
+@pytest.mark.parametrize("degree", [2, 3, 4])
+def test_taylor_hood_matrices_equal_scikit_fem_assembly(degree):
+    from skfem import Basis, ElementVector, asm, bmat
 
-    from skfsi.flow.forms import INTORDER, divergence, stokes_matrices, viscous
+    from skfsi.flow.forms import divergence, viscous
+    from skfsi.flow.taylor_hood import HOOP_ORDER, TaylorHood, element_class
     from skfsi.mesh import GradedSpec, graded_mesh
 
     mesh = graded_mesh(obstacle_curve(0.6, math.radians(40)), GradedSpec(size=2.0)).mesh
-    bu = Basis(mesh, ElementVector(ElementTriP2()), intorder=INTORDER)
-    bp = bu.with_element(ElementTriP1())
-    A, B = stokes_matrices(bu, bp)
-    # the same sums of products in another order: equal to round-off (entries ~1, the
+    th = TaylorHood(mesh, degree)
+    bu = Basis(mesh, ElementVector(element_class(degree)()), intorder=HOOP_ORDER)
+    bp = bu.with_element(element_class(degree - 1)())
+    # scikit-fem's numbering: the vectors are scikit-fem fields
+    assert np.array_equal(bu.with_element(element_class(degree)()).element_dofs, th.scalar_dofs)
+    assert np.array_equal(bp.element_dofs, th.pressure_dofs)
+    B = asm(divergence, bu, bp)
+    ref = bmat([[asm(viscous, bu), -B.T], [-B, None]], "csr")
+    # the same sums of products in another order (and the polynomial parts integrated
+    # exactly rather than by the hoop term's rule): equal to round-off (entries ~1, the
     # hoop term 1/r ~1e4 next to the axis)
-    A_ref = asm(viscous, bu)
-    for fast, ref in ((A, A_ref), (B, asm(divergence, bu, bp))):
-        assert abs(fast - ref).max() <= 1e-12 * abs(ref).max()
-    # the velocity block's sparsity is scikit-fem's (which leaves out the uncoupled
-    # components): the LU's ordering and fill depend on it
-    assert A.nnz == (A_ref != 0).nnz
+    assert abs(th.matrix() - ref).max() <= 1e-12 * abs(ref).max()
+
+
+def test_degree_k_matrices_are_degree_k_plus_1_restricted():
+    # what the hierarchical estimate relies on: K_k = P^T K_(k+1) P to round-off
+    from skfsi.flow.taylor_hood import TaylorHood
+    from skfsi.mesh import GradedSpec, graded_mesh
+
+    mesh = graded_mesh(obstacle_curve(0.6, math.radians(40)), GradedSpec(size=2.0)).mesh
+    for k in (2, 3):
+        lo, hi = TaylorHood(mesh, k), TaylorHood(mesh, k + 1)
+        P = lo.prolongation(hi)
+        K = lo.matrix()
+        assert abs(P.T @ hi.matrix() @ P - K).max() <= 1e-12 * abs(K).max()
 
 
 def test_translating_disk_matches_van_dyke():
@@ -93,12 +109,13 @@ def test_wakiya_factor_is_only_leading_order():
 def test_reaction_and_traction_drag_agree():
     sol = drag(0.6)
     assert sol.drag_traction == pytest.approx(sol.drag, rel=1e-2)
-    ref = 16 * 0.6 * 5.40303  # validation/flow_convergence.py (graded meshes), +- 2e-6 relative
+    ref = 16 * 0.6 * 5.4030304  # validation/flow_convergence.py (P4-corrected), +- 1e-8
     # the consistent reaction converges faster than the traction integral at the rim
-    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 6.6e-5 measured
+    assert abs(sol.drag / ref - 1) < 3e-4  # the default mesh's error: 7.4e-5 measured
     assert abs(sol.drag - ref) < abs(sol.drag_traction - ref)
-    # the pressure integral alone misses the (small) viscous part of the axial force
-    assert 0.95 * sol.drag < sol.drag_pressure < sol.drag
+    # on a flat disk the viscous traction is radial: the pressure integral is the axial
+    # force, up to the traction integral's error at the rim's singularity
+    assert sol.drag_pressure == pytest.approx(sol.drag, rel=1e-2)
 
 
 def test_traction_integrates_to_the_force():
@@ -479,3 +496,85 @@ def test_valve_domain_from_a_scene_and_a_rim_off_the_tube_radius():
         domain.move(tube, near)
     assert info.value.gap == pytest.approx(5e-3, rel=1e-6)
     assert domain.lip_gap(polyline(inverted)) == 0.0  # the rigid inverted cap seals it
+
+
+# ---------------------------------------------------------------- the drag's error
+
+
+def _graded(curve, size, **kw):
+    from skfsi.mesh import GradedSpec, graded_mesh
+
+    return graded_mesh(curve, GradedSpec(size=size, **kw))
+
+
+def test_adjoint_is_the_obstacle_at_unit_speed_and_gives_the_drag():
+    """z = 1 in x on the obstacle, the free equations hold, and D = -2 pi z^T K x."""
+    from skfsi.flow.taylor_hood import TaylorHood
+
+    sol = solve_stokes(_graded(obstacle_curve(0.6, math.radians(40)), 2.0))
+    z = sol.adjoint()
+    sys_ = sol.system
+    K = TaylorHood(sol.tube.mesh, 2).matrix()
+    assert np.all(z[2 * sys_.obstacle] == 1.0)
+    r = K @ z
+    assert np.abs(r[sys_.free]).max() < 1e-9 * np.abs(r).max()  # round-off of the LU
+    x = np.concatenate([sol.u, sol.p])
+    assert -2 * math.pi * z @ (K @ x) == pytest.approx(sol.drag, rel=1e-10)
+
+
+@pytest.mark.parametrize("degree", [2, 3])
+def test_enriched_estimate_is_the_next_degree_on_the_mesh(degree):
+    """Solved exactly, the estimate is D_(k+1) - D_k on the same mesh (the hierarchical
+    surplus and the primal's factors); the indicators sum to it."""
+    from skfsi.flow.estimate import drag_error
+
+    tube = _graded(obstacle_curve(0.6, math.radians(40)), 2.0 if degree == 2 else 3.0)
+    sol = solve_stokes(tube, degree=degree)
+    err = drag_error(sol, rtol=1e-10, maxiter=400)
+    assert err.indicators.sum() == pytest.approx(err.eta, rel=1e-10)
+    if degree == 2:
+        exact = solve_stokes(tube, degree=3).drag - sol.drag
+        assert err.eta == pytest.approx(exact, rel=1e-7)
+    # the default GMRES tolerance: the corrected bilinear form within 5 % of it, from below
+    # (3.5 % on this coarse mesh; 0.7-3.5 % on the validation cases)
+    ratio = drag_error(sol).eta / err.eta
+    assert 0.95 < ratio <= 1.0 + 1e-9
+
+
+def test_geometric_error_is_the_drag_of_the_curve_instead_of_its_chords():
+    """The 90 deg cap at sizes 3 and 1.5 (P3): the chords make the drag 3.3e-3 and 2e-4
+    low; corrected by both estimates the two agree to 2.7e-5 (the Hadamard term is first
+    order in the chords' distance to the curve), 1 % of their raw difference."""
+    from skfsi.flow.estimate import drag_error
+
+    curve = obstacle_curve(0.6, math.pi / 2)
+    out = []
+    for f in (3.0, 1.5):
+        sol = solve_stokes(_graded(curve, f), degree=3)
+        err = drag_error(sol)
+        out.append((sol.drag + err.eta, err.eta_geometry))
+    (a, ga), (b, gb) = out
+    assert abs(a - b) / b > 5e-4  # the chords' drag differs
+    assert ga > 0 and gb > 0  # the chords lie inside the cap: the curve holds more drag
+    assert abs((a + ga) / (b + gb) - 1) < 0.02 * abs(a / b - 1)
+    assert drag_error(solve_stokes(_graded(obstacle_curve(0.6), 2.0))).eta_geometry == 0.0
+
+
+def test_fast_assembly_equals_the_coo_matrix():
+    """The numba CSC pattern and scatter give the COO matrix's free block and lifting."""
+    from skfsi.flow.solver import StokesSystem
+
+    tube = _graded(obstacle_curve(0.6, math.radians(40)), 2.0)
+    for degree in (2, 3):
+        s = StokesSystem(tube.mesh, ("wall", "obstacle_up", "obstacle_down"), degree=degree)
+        th, pat = s.th, s.pattern
+        K = th.matrix().tocsr()
+        x = s.boundary_values(tube.mesh.p)
+        Kff, lift = pat.assemble(*th.element_matrices(), x)
+        ref = K[pat.free][:, pat.free]
+        assert abs(Kff - ref).max() <= 1e-12 * abs(ref).max()
+        assert Kff.nnz == ref.nnz  # the same sparsity: no explicit zeros
+        ref_lift = -(K[pat.free][:, pat.prescribed] @ x[pat.prescribed])
+        assert np.abs(lift - ref_lift).max() <= 1e-12 * np.abs(ref_lift).max()
+        res = pat.residual(*th.element_matrices(), x)
+        assert np.abs(res - K @ x).max() <= 1e-12 * np.abs(K @ x).max()

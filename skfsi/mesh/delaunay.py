@@ -50,11 +50,13 @@ from skfem import MeshTri
 from ..checks import positive
 from ..geometry import Curve
 from ..limits import GAP_MIN
-from .quality import TubeGeometry, angles, orientation
+from .kernels import crossings, edges, flip_to_delaunay, lipschitz_along, size_field
+from .quality import TubeGeometry, angles, orientation, with_names
 from .structured import InnerWall
 
 __all__ = [
     "GradedSpec",
+    "SizeScale",
     "GradedMesh",
     "graded_mesh",
     "check_curve",
@@ -73,8 +75,11 @@ MAX_ANGLE_DEG = 130.0
 #: Delaunay triangulation (DistMesh's ``ttol``): the steps move points by 0.4 h at
 #: first, 0.1 h after eight steps, so about every other step retriangulates.
 RETRIANGULATE = 0.2
-#: Smallest element size (Rc), the limit of qhull's precision on this domain.
-H_FLOOR = 1e-6
+#: Radius of the innermost ring at a singular point for ``size = 1`` (``GradedSpec.tip``).
+TIP = 1e-6
+#: Range of ``GradedSpec.tip`` (Rc): below 1e-12 the ring's nodes lose digits against
+#: their coordinates ~1; above 1e-3 the tip's element would cost more than 1e-3 of Gamma.
+TIP_MIN, TIP_MAX = 1e-12, 1e-3
 #: Two points of a meridian are "different parts" of it (a rim curled back onto the
 #: cap) when the arclength between them exceeds this many times their distance: a
 #: smooth arc's chord is >= 2/pi of its length up to a half turn, so only a curve that
@@ -82,33 +87,51 @@ H_FLOOR = 1e-6
 #: ~1 / feature elements across, as between a slit and the wall) and must be >= GAP_MIN
 #: times the obstacle's radius.
 RETURN_RATIO = 3.0
+#: Smallest size (Rc) of the field towards a point graded without a rosette (the
+#: T-junction): qhull's in-circle tests lose points ~1e-7 apart at |x| ~ 5.
+H_FLOOR = 1e-6
 #: Smallest angle (deg) between the inner tube's wall and the sealed cap's walls meeting
 #: it at the lip (either side): a sharper corner is a cap lying on the tube, which the
 #: conforming Delaunay step cannot recover (it splits the two walls without end).
 JUNCTION_ANGLE_MIN = 10.0
 
 
+def junction_floor(spec: GradedSpec) -> float:
+    """The distance below which the size field stops shrinking towards a point graded
+    without a rosette (the sealed valve's T-junction at the lip): where the radial part's
+    slope reaches ``growth`` (``(a f c / growth)^(1 / (1 - a))``, ``a <= 0.85``; 2.2e-4
+    at ``f = 1``), at least :data:`H_FLOOR` (qhull's precision)."""
+    a = min(spec.grading, 0.85)
+    return max((a * spec.size * spec.c / spec.growth) ** (1.0 / (1.0 - a)), H_FLOOR)
+
+
 @dataclass(frozen=True)
 class GradedSpec:
     """Size field of :func:`graded_mesh`, lengths in units of the tube radius Rc.
 
-    ``h = size * min(c (d + d0)^a, h_far, kappa (d_slit + d_wall))``, ``d`` the distance
-    to the nearest rim or lip, ``d0`` such that the slope at the tip is ``growth``.
+    ``h = size * min(c d^a, h_far, kappa (d_slit + d_wall))``, ``d`` the distance to the
+    nearest rim or lip, and at most ``(1 - sigma) d`` near it; there the elements are the
+    rings of a :mod:`~skfsi.mesh.rosette` down to the radius ``tip``.
 
     Attributes
     ----------
     size : float
         The global factor ``f``: all sizes scale with it (halve it to refine).
     grading : float
-        Exponent ``a`` of the grading towards the singular points; ``a > 3/4`` keeps
-        the P2 rate at the rim's d^(1/2) velocity singularity.
+        Exponent ``a`` in (0, 1] of the grading towards the singular points: ``a > 3/4``
+        keeps the P2 rate at the rim's d^(1/2) velocity singularity (``1 - 1/(2k)`` for
+        P_k), ``a = 1`` grades geometrically all the way out.
     c : float
         Size at unit distance from the rim (for ``size = 1``).
+    sigma : float
+        Ratio of consecutive rings where the geometric bound ``(1 - sigma) d`` decides the
+        size (hp methods use 0.15-0.2; below ~0.35 the rings' triangles fall below 20 deg:
+        0.38 keeps them at 22-120 deg).
+    tip : float or None
+        Radius of the innermost ring (Rc); None: ``TIP * size^5``, below the error of the
+        rest of the mesh (the singular point's own element costs an error ~ its size).
     growth : float
-        Largest gradient of the size field (near the tip, where ``h = h_tip + g d``).
-        A steeper one makes the tip smaller at the same ``size`` (0.64: the delta = 0.6
-        disk to 1e-5 at 4.5k dofs for f = 1.41), but the error then changes sign and
-        stalls at +3e-5 for f = 1.2 ... 0.84 on every validation case: not convergent.
+        Largest gradient of the size field away from curved faces and narrow gaps.
     feature : float
         ``kappa``: elements across a gap between the slit and the wall ~ 1/kappa.
     h_far : float
@@ -125,6 +148,8 @@ class GradedSpec:
     size: float = 1.0
     grading: float = 0.85
     c: float = 0.15
+    sigma: float = 0.38
+    tip: float | None = None
     growth: float = 0.45
     feature: float = 0.25
     h_far: float = 0.3
@@ -136,23 +161,62 @@ class GradedSpec:
     def __post_init__(self) -> None:
         for name in ("size", "c", "growth", "feature", "h_far", "curvature", "L_in", "L_out"):
             positive(name, getattr(self, name))
-        if not 0.0 < self.grading < 1.0:
-            raise ValueError(f"grading = {self.grading} is outside the allowed range (0, 1)")
+        if not 0.0 < self.grading <= 1.0:
+            raise ValueError(f"grading = {self.grading} is outside the allowed range (0, 1]")
+        if not 0.0 < self.sigma < 1.0:
+            raise ValueError(f"sigma = {self.sigma} is outside the allowed range (0, 1)")
+        if self.tip is not None and not TIP_MIN <= self.tip <= TIP_MAX:
+            raise ValueError(
+                f"tip = {self.tip} is outside the allowed range [{TIP_MIN:g}, {TIP_MAX:g}]"
+            )
 
     def refined(self, factor: float = 2.0) -> GradedSpec:
-        """All element sizes divided by ``factor``."""
-        return replace(self, size=self.size / factor)
-
-    @property
-    def d_tip(self) -> float:
-        """Shift ``d0`` of ``h = f c (d + d0)^a``: its slope at the tip is ``growth``."""
-        a = self.grading
-        return (a * self.size * self.c / self.growth) ** (1.0 / (1.0 - a))
+        """All element sizes divided by ``factor`` (an explicit ``tip`` too)."""
+        tip = None if self.tip is None else max(self.tip / factor**5, TIP_MIN)
+        return replace(self, size=self.size / factor, tip=tip)
 
     @property
     def h_tip(self) -> float:
-        """Element size at a singular point, ``f c d0^a`` (~ f^(1/(1-a))), >= H_FLOOR."""
-        return max(self.size * self.c * self.d_tip**self.grading, H_FLOOR)
+        """Radius of the innermost ring around a singular point (Rc)."""
+        if self.tip is not None:
+            return self.tip
+        return float(np.clip(TIP * self.size**5, TIP_MIN, TIP_MAX))
+
+    def radial(self, d: np.ndarray) -> np.ndarray:
+        """The size field's part graded towards a singular point, at distances ``d``."""
+        d = np.asarray(d, dtype=float)
+        return self.size * np.minimum(self.c * d**self.grading, (1.0 - self.sigma) * d / self.size)
+
+
+class SizeScale:
+    """A factor on the size field, from values at points (an error estimate's
+    per-triangle sizes for the next mesh): ``scale(q)`` is the geometric mean of the
+    factors at the ``k`` nearest points, weighted by inverse distance.
+
+    Parameters
+    ----------
+    points : (n, 2) array
+        Where the factors are given (e.g. the old mesh's triangle centroids).
+    factors : (n,) array
+        Positive; clipped to [``lo``, ``hi``].
+    """
+
+    def __init__(
+        self, points: np.ndarray, factors: np.ndarray, k: int = 6, lo: float = 0.2, hi: float = 4.0
+    ) -> None:
+        self.points = np.asarray(points, dtype=float)
+        self.log = np.log(np.clip(np.asarray(factors, dtype=float), lo, hi))
+        self.k = min(k, len(self.points))
+        self.tree = cKDTree(self.points)
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1, 2)
+        if not len(q):
+            return np.ones(0)
+        d, j = self.tree.query(q, k=self.k)
+        d, j = d.reshape(len(d), -1), j.reshape(len(j), -1)
+        w = 1.0 / np.maximum(d, 1e-12)
+        return np.exp(np.sum(w * self.log[j], axis=1) / np.sum(w, axis=1))
 
 
 # --------------------------------------------------------------------------- geometry
@@ -185,12 +249,9 @@ def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 
 class _PolylineDistance:
-    """Exact distance to a polyline, evaluating only segments next to near vertices.
-
-    The near vertices come from a k-d tree, or, on a straight polyline (the disk, the
-    inner tube), from the projection onto the line: the segment holding the foot point
-    and its neighbours (the tree's queries were a fifth of a mesh's time).
-    """
+    """A slit polyline's data for the size field (:func:`kernels.size_field`): its vertex
+    curvature, its chord parameters if straight (the disk, the inner tube: the nearest
+    segments from the projection onto the line), the gap to its own other parts."""
 
     def __init__(self, pts: np.ndarray) -> None:
         self.pts = pts
@@ -202,28 +263,24 @@ class _PolylineDistance:
         self.straight = bool(
             np.all(cross <= 1e-12 * np.dot(d, d)) and np.all(np.diff(self.along) > 0)
         )
-        self.tree = None if self.straight else cKDTree(pts)
         self.gap = np.full(len(pts), np.inf) if self.straight else _self_gap(pts)[0]
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        self.arclength = np.concatenate([[0.0], np.cumsum(seg)])
 
-    def __call__(self, q: np.ndarray, nearest: bool = False):
-        n = len(self.pts)
-        if self.straight:
-            d = self.pts[-1] - self.pts[0]
-            t = (q - self.pts[0]) @ d / np.dot(d, d)
-            j = np.clip(np.searchsorted(self.along, t) - 1, 0, n - 2)
-            lo = np.clip(j[:, None] + np.array([-1, 0, 1]), 0, n - 2)
-            dist = _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
-            if not nearest:
-                return dist
-            a, b = self.pts[j], self.pts[j + 1]
-            closer_b = np.sum((q - b) ** 2, axis=1) < np.sum((q - a) ** 2, axis=1)
-            return dist, j + closer_b
-        k = min(2, n)
-        _, idx = self.tree.query(q, k=k)
-        idx = np.atleast_2d(idx.reshape(len(q), -1))
-        lo = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, len(self.pts) - 2)
-        d = _segment_distance(q, self.pts[lo], self.pts[lo + 1]).min(axis=1)
-        return (d, idx[:, 0]) if nearest else d
+    def vertex_sizes(self, spec: GradedSpec) -> np.ndarray:
+        """Per vertex the size bound of its curvature and self-gap (inf: none), graded
+        along the slit by ``spec.growth``: ``h_j <= h_k + growth s_jk`` for all ``k``.
+
+        The size field takes the bound of the point's nearest vertex only; without the
+        grading along the slit a face whose curvature changes fast (a deformed shell's
+        pole) would end its fine facets in one step, and triangles of 5 deg fill the
+        jump.
+        """
+        f = spec.size
+        with np.errstate(divide="ignore"):
+            h = np.where(self.curvature > 0, f * f * spec.curvature / self.curvature, np.inf)
+        h = np.minimum(h, f * spec.feature * self.gap)
+        return lipschitz_along(h, self.arclength, spec.growth)
 
 
 def _self_gap(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -329,18 +386,30 @@ def _curvature(pts: np.ndarray, window: int = 2) -> np.ndarray:
     cum = np.concatenate([[0.0], np.cumsum(length)])
     arc = cum[hi + 1] - cum[lo]
     kappa = np.abs(ang[hi] - ang[lo]) / np.maximum(arc, 1e-300)
-    return np.array([kappa[max(0, j - window) : j + window + 1].max() for j in range(n)])
+    out = kappa.copy()  # the largest over j - window ... j + window (clipped at the ends)
+    for shift in range(1, window + 1):
+        out[shift:] = np.maximum(out[shift:], kappa[:-shift])
+        out[:-shift] = np.maximum(out[:-shift], kappa[shift:])
+    return out
 
 
 class _Geometry:
     """The tube, its slits and the size field for one spec."""
 
-    def __init__(self, curve: Curve | None, spec: GradedSpec, inner: InnerWall | None) -> None:
+    def __init__(
+        self,
+        curve: Curve | None,
+        spec: GradedSpec,
+        inner: InnerWall | None,
+        scale: SizeScale | None = None,
+    ) -> None:
         self.spec = spec
+        self.scale = scale
         self.curve = curve
         self.inner = inner
         slits: list[_Slit] = []
-        singular = []
+        singular = []  # (slit, vertex) of the points with a rosette
+        graded = []  # points graded towards by the size field alone (the T-junction)
         xs = [0.0] if curve is None else list(curve.points[:, 0])
         self.sealed = False
         #: the curve's vertex on the lip when the cap seals the tube with its face
@@ -371,7 +440,7 @@ class _Geometry:
                     _Slit(pts[k:], ["obstacle"] * (len(pts) - 1 - k), False, True, pts[k - 1])
                 )
                 self.excluded = np.vstack([pts[: k + 1], tube[1:], [[inner.x_end, 0.0]]])
-                singular.append(pts[k])  # the wedge between flap and tube: graded too
+                graded.append(pts[k])  # the wedge between flap and tube: graded too
             elif self.sealed:
                 # the snapped valve: the cap continues into the tube, one wall from the
                 # axis to the outlet; the joint is a re-entrant corner of the annulus
@@ -386,20 +455,53 @@ class _Geometry:
                 )
             else:
                 slits.append(_Slit(pts, ["obstacle"] * (len(pts) - 1), False, True))
-            singular.append(curve.rim)
+            # (slit, vertex): the rim, free (of the flap at a junction) or the joint of the
+            # sealed valve
+            if self.junction is not None:
+                singular.append((1, len(pts) - 1 - self.junction))
+            else:
+                singular.append((0, len(pts) - 1))
         if inner is not None:
             xs.append(inner.x_start)
             if not self.sealed and self.junction is None:
                 # free at its lip, ending on the outlet
                 tube = np.array([[inner.x_start, inner.Ri], [inner.x_end, inner.Ri]])
                 slits.append(_Slit(tube, ["inner_tube"], True, False))
-                singular.append(tube[0])
+                singular.append((len(slits) - 1, 0))
         self.slits = slits
-        self.singular = np.array(singular).reshape(-1, 2)
+        self.singular_at = singular
+        self.singular = np.array([slits[k].points[j] for k, j in singular]).reshape(-1, 2)
+        self.graded = np.array(graded, dtype=float).reshape(-1, 2)
         self.x_in = min(xs) - spec.L_in
         # the inner tube reaches the outlet: inner tube and annulus discharge there
         self.x_out = inner.x_end if inner is not None else max(xs) + spec.L_out
         self._dist = [_PolylineDistance(s.points) for s in slits]
+        # the slits packed for the numba size field (kernels.size_field)
+        dists = self._dist
+        self._packed = (
+            np.ascontiguousarray(
+                np.concatenate([d.pts for d in dists]) if dists else np.zeros((0, 2))
+            ),
+            np.concatenate([d.vertex_sizes(spec) for d in dists]) if dists else np.zeros(0),
+            np.concatenate([d.along for d in dists]) if dists else np.zeros(0),
+            np.concatenate([[0], np.cumsum([len(d.pts) for d in dists])]).astype(np.int64),
+            np.array([d.straight for d in dists], dtype=np.bool_),
+            np.concatenate([np.argsort(d.pts[:, 0], kind="stable") for d in dists]).astype(np.int64)
+            if dists
+            else np.zeros(0, dtype=np.int64),
+        )
+        self._par = np.array(
+            [
+                spec.size,
+                spec.h_far,
+                spec.feature,
+                spec.curvature,
+                spec.growth,
+                spec.c,
+                spec.grading,
+                spec.sigma,
+            ]
+        )
         #: all slit segments (k, 2, 2), for the crossing test of the smoothing
         self.segments = (
             np.concatenate([np.stack([s.points[:-1], s.points[1:]], axis=1) for s in slits])
@@ -416,6 +518,111 @@ class _Geometry:
             ],
             default=0.0,
         )
+        # the size field's singular points: the rosettes' tips, then the graded points,
+        # whose radial part stops shrinking at JUNCTION_FLOOR (no rosette: qhull's
+        # precision)
+        self._tips = np.ascontiguousarray(np.vstack([self.singular, self.graded]))
+        g_floor = np.full(len(self.graded), junction_floor(spec))
+        self._floor = np.concatenate([np.zeros(len(self.singular)), g_floor])
+        self.rosettes = [self._rosette(i) for i in range(len(self.singular))]
+        # outside the rosettes the radial part is evaluated at d >= the rosette's radius
+        self._floor = np.concatenate([[r.radius for r in self.rosettes], g_floor])
+
+    def inside_rings(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Triangles ``t`` of the points ``p`` that lie inside a rosette's outer ring (their
+        vertices are its points: :attr:`ring_points`), (n,) bool."""
+        out = np.zeros(len(t), dtype=bool)
+        ids = getattr(self, "ring_points", None)
+        if ids is None or not len(ids):
+            return out
+        on = np.zeros(len(p), dtype=bool)
+        on[ids[ids < len(p)]] = True
+        cand = on[t].all(axis=1)
+        if cand.any():
+            centre = p[t[cand]].mean(axis=1)
+            near = np.zeros(cand.sum(), dtype=bool)
+            for r in self.rosettes:
+                near |= np.hypot(*(centre - r.tip).T) < r.radius
+            out[np.flatnonzero(cand)[near]] = True
+        return out
+
+    def arms(self, i: int) -> list[np.ndarray]:
+        """The slits through singular point ``i``, as polylines from it outwards."""
+        k, j = self.singular_at[i]
+        pts = self.slits[k].points
+        out = []
+        if j > 0:
+            out.append(pts[j::-1])
+        if j < len(pts) - 1:
+            out.append(pts[j:])
+        return out
+
+    def _rosette(self, i: int):
+        """The rosette of singular point ``i`` (:mod:`~skfsi.mesh.rosette`).
+
+        Its radius: at most half the distance to any other boundary (the wall, the axis,
+        the tube's ends, the other slits, a part of its own slit that comes back to it)
+        and 0.4 of that to another singular point, and no larger than where the size
+        field's radial part still decides the size all around the ring.
+        """
+        from .rosette import rosette
+
+        tip = self.singular[i]
+        spec = self.spec
+        gaps = [1.0 - tip[1], self.x_out - tip[0], tip[0] - self.x_in]
+        if tip[1] > 0:
+            gaps.append(tip[1])
+        k0, j0 = self.singular_at[i]
+        for k, sl in enumerate(self.slits):
+            pts = sl.points
+            if k == k0:
+                # its own slit counts where it comes back: far along it, near in space
+                s_v = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+                d = np.hypot(*(pts - tip).T)
+                d = np.where(np.abs(s_v - s_v[j0]) > RETURN_RATIO * d, d, np.inf)
+            else:
+                seg = np.stack([pts[:-1], pts[1:]], axis=1)
+                d = _segment_distance(tip[None], seg[None, :, 0], seg[None, :, 1])[0]
+            gaps.append(float(d.min()))
+        others = [np.hypot(*(tip - q)) for m, q in enumerate(self._tips) if m != i]
+        rho_max = min(0.5 * min(gaps), 0.4 * min(others, default=np.inf))
+        rho_tip = min(spec.h_tip, 0.25 * rho_max)
+        # the largest radius up to which the other bounds of the field do not undercut the
+        # radial part anywhere on the ring
+        radii = np.geomspace(4.0 * rho_tip, rho_max, 24)
+        ang = np.linspace(0.0, 2 * np.pi, 32, endpoint=False)
+        ring = (
+            tip[None, None]
+            + radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]
+        )
+        q = ring.reshape(-1, 2)
+        inside = (q[:, 1] > 0) & (q[:, 1] < 1) & (q[:, 0] > self.x_in) & (q[:, 0] < self.x_out)
+        h_other = np.full(len(q), np.inf)
+        h_other[inside] = self.fields(q[inside], exclude=i)[0]
+        radial = self._radial(i)
+        ok = np.all(h_other.reshape(radii.size, -1) >= 0.95 * radial(radii)[:, None], axis=1)
+        n_ok = int(np.argmin(ok)) if not ok.all() else ok.size
+        rho_out = radii[max(n_ok - 1, 0)]
+        return rosette(tip, self.arms(i), rho_out, rho_tip, radial)
+
+    def _radial(self, i: int):
+        """The radial part of the field around singular point ``i``, ``h(rho)``, with the
+        size scale's smallest factor on the circle of radius ``rho`` (and at most the
+        geometric bound ``(1 - sigma) rho``)."""
+        spec, scale = self.spec, self.scale
+        if scale is None:
+            return spec.radial
+        tip = self.singular[i]
+        ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+        unit = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+        def radial(rho):
+            rho = np.atleast_1d(np.asarray(rho, dtype=float))
+            q = (tip[None, None] + rho[:, None, None] * unit[None]).reshape(-1, 2)
+            h = spec.radial(rho) * scale(q).reshape(rho.size, -1).min(axis=1)
+            return np.minimum(h, (1.0 - spec.sigma) * rho)  # a scale does not coarsen it
+
+        return radial
 
     def meshed(self, q: np.ndarray) -> np.ndarray:
         """Which points (n, 2) lie in the meshed fluid (not in :attr:`excluded`)."""
@@ -426,49 +633,45 @@ class _Geometry:
     def slit_distance(self, q: np.ndarray) -> np.ndarray:
         if not self._dist:
             return np.full(len(q), np.inf)
-        return np.min([d(q) for d in self._dist], axis=0)
+        return self._field(q)[1]
 
     def boundary_distance(self, q: np.ndarray, d_slit: np.ndarray | None = None) -> np.ndarray:
         """Distance to the tube's sides (inlet, outlet, wall, axis) and the slits."""
         box = np.minimum(
             np.minimum(q[:, 0] - self.x_in, self.x_out - q[:, 0]), np.minimum(q[:, 1], 1 - q[:, 1])
         )
-        return np.minimum(box, self.slit_distance(q) if d_slit is None else d_slit)
+        out = np.minimum(box, self.slit_distance(q) if d_slit is None else d_slit)
+        for r in getattr(self, "rosettes", ()):  # their outer rings are boundaries too
+            out = np.minimum(out, np.hypot(*(q - r.tip).T) - r.radius)
+        return out
 
     def h(self, q: np.ndarray) -> np.ndarray:
         """The size field at points q (n, 2)."""
         return self.fields(q)[0]
 
-    def fields(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The size field and the distance to the nearest slit at points q (n, 2)."""
-        s = self.spec
-        f = s.size
-        h = np.full(len(q), f * s.h_far)
-        d_slit = np.full(len(q), np.inf)
-        if self._dist:
-            near = [dist(q, nearest=True) for dist in self._dist]
-            d_slit = np.min([d for d, _ in near], axis=0)
-            lfs = d_slit + (1.0 - q[:, 1])
-            h = np.minimum(h, f * s.feature * lfs)
-            # curved faces: the mesh's straight chords miss the curve by ~h^2 kappa / 8,
-            # an O(h^2) error of the drag; sizes ~f^2 along the curve make it O(f^4)
-            for dist, (_, i) in zip(self._dist, near, strict=True):
-                kappa = dist.curvature[i]
-                with np.errstate(divide="ignore"):
-                    hc = np.where(kappa > 0, f**2 * s.curvature / kappa, np.inf)
-                # graded from the vertex whose curvature it is
-                h = np.minimum(h, hc + s.growth * np.hypot(*(q - dist.pts[i]).T))
-                # a part of the curve that comes back close to this one (a curled rim):
-                # the gap between them, as the feature size to the wall
-                if np.isfinite(dist.gap).any():
-                    hg = f * s.feature * dist.gap[i]
-                    h = np.minimum(h, hg + s.growth * np.hypot(*(q - dist.pts[i]).T))
-        if len(self.singular):
-            d = np.min(np.linalg.norm(q[:, None, :] - self.singular[None], axis=-1), axis=1)
-            h = np.minimum(h, f * s.c * (d + s.d_tip) ** s.grading)
-        # qhull's in-circle tests lose the points ~1e-7 apart at |x| ~ 5 (round-off of
-        # the lifted x^2 + r^2): the tip stops shrinking at H_FLOOR
-        return np.maximum(h, H_FLOOR), d_slit
+    def fields(self, q: np.ndarray, exclude: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The size field and the distance to the nearest slit at points q (n, 2).
+
+        ``exclude``: leave out the radial part of that singular point (its rosette's radius
+        is found from the rest of the field).
+        """
+        q = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
+        h, d_slit = self._field(q, exclude)
+        if self.scale is not None:
+            h = h * self.scale(q)
+        return h, d_slit
+
+    def _field(self, q: np.ndarray, exclude: int | None = None):
+        """The size field without the scale, and the slit distance (the numba kernel)."""
+        q = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
+        return size_field(
+            q,
+            *self._packed,
+            self._tips,
+            np.asarray(self._floor, dtype=float),
+            -1 if exclude is None else exclude,
+            self._par,
+        )
 
 
 # --------------------------------------------------------------------------- points
@@ -485,16 +688,23 @@ def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
 
     # sample finely enough to integrate ds / h: split intervals longer than h / 4
     # (the size field is evaluated at the new midpoints only)
+    # (the size field is evaluated at the new points only; an interval is split at once
+    # into as many pieces as its ends' sizes ask for)
     s = np.unique(np.concatenate([np.linspace(0, L, 33), s_v]))
     hs = geo.h(at(s))
     for _ in range(60):
-        long = np.diff(s) > 0.25 * np.minimum(hs[:-1], hs[1:])
-        if not long.any():
+        ds = np.diff(s)
+        pieces = np.ceil(ds / (0.25 * np.minimum(hs[:-1], hs[1:])) - 1e-9).astype(np.int64)
+        long = np.flatnonzero(pieces > 1)
+        if not len(long):
             break
-        mid = 0.5 * (s[:-1] + s[1:])[long]
-        order = np.argsort(np.concatenate([s, mid]), kind="stable")
-        s = np.concatenate([s, mid])[order]
-        hs = np.concatenate([hs, geo.h(at(mid))])[order]
+        m = np.minimum(pieces[long], 64)  # a steep field: again where the new sizes say
+        rep = np.repeat(np.arange(len(long)), m - 1)
+        frac = (np.arange(rep.size) - np.repeat(np.cumsum(m - 1) - (m - 1), m - 1) + 1) / m[rep]
+        new = s[long][rep] + frac * ds[long][rep]
+        order = np.argsort(np.concatenate([s, new]), kind="stable")
+        s = np.concatenate([s, new])[order]
+        hs = np.concatenate([hs, geo.h(at(new))])[order]
     cum = np.concatenate([[0.0], np.cumsum(np.diff(s) * 0.5 * (1 / hs[:-1] + 1 / hs[1:]))])
     n = max(1, int(round(cum[-1])))
     return at(np.interp(np.linspace(0, cum[-1], n + 1), cum, s))
@@ -502,7 +712,8 @@ def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
 
 def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     """Interior points: one per quadtree leaf smaller than h, thinned to equilateral density."""
-    lip = min(max(geo.spec.growth, 2 * geo.spec.feature), 1.0)  # Lipschitz bound of h
+    spec = geo.spec
+    lip = min(max(spec.growth, 2 * spec.feature, 1.0 - spec.sigma), 1.0)  # Lipschitz bound of h
     n0 = int(np.ceil(geo.x_out - geo.x_in))
     size = (geo.x_out - geo.x_in) / n0
     ny = int(np.ceil(1.0 / size))
@@ -511,6 +722,8 @@ def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     leaves, leaf_size = [], []
     while len(cells):
         keep = cells[:, 1] - size / 2 < 1.0
+        for r in geo.rosettes:  # cells inside a rosette's outer ring: its own rings
+            keep &= np.hypot(*(cells - r.tip).T) + 0.71 * size > r.radius
         cells = cells[keep]
         hc = geo.h(cells)
         split = size * (1 + 0.71 * lip) > hc
@@ -565,16 +778,53 @@ def _boundary(geo: _Geometry):
 
     x_in, x_out = geo.x_in, geo.x_out
     chains = []
+    parts = [_RosettePart(r) for r in geo.rosettes]
     for k, sl in enumerate(geo.slits):
-        if (geo.sealed or geo.junction is not None) and k == 0:
-            # the sealed valve: obstacle then inner tube, the joint (the rim, or the
-            # point of the face on the lip) a vertex
-            n_obst = len(sl.points) - 1 if geo.sealed else geo.junction + 1
+        if geo.junction is not None and k == 0:
+            # the valve sealed on the lip by its face: obstacle then inner tube, one wall
+            # without a rosette (the junction is graded by the size field), the joint a
+            # vertex
+            n_obst = geo.junction + 1
             m = chain(sl.points[:n_obst], "obstacle", k)
             chain(sl.points[n_obst - 1 :], "inner_tube", k, float(m))
-        else:
-            chain(sl.points, sl.names[0], k)
+            chains.append((sl.free_start, sl.free_end))
+            continue
+        # the slit as pieces: chains placed by the size field between the rosettes'
+        # outer rings, and each rosette's own points on it (its arms)
+        here = sorted((j, i) for i, (kk, j) in enumerate(geo.singular_at) if kk == k)
+        pos = 0.0
+        start = sl.points[0]
+        j_prev = 0
+        for j, i in here:
+            ros, part = geo.rosettes[i], parts[i]
+            arms = ros.arms
+            if j > 0:  # the arm back along the slit: the chain from the last stop to it
+                arm = arms[0]
+                cross = ros.points[arm[0]]
+                path = _truncate(sl.points[j_prev : j + 1], start, cross)
+                name = sl.names[max(j - 1, 0)]
+                pos += chain(path, name, k, pos)
+                part.glob[arm[0]] = index[_key(cross)]
+                pos = part.add_arm(arm, k, pos, name, inward=True)
+            if j < len(sl.points) - 1:  # the arm forwards: the rosette's points outwards
+                arm = arms[-1]
+                name = sl.names[min(j, len(sl.names) - 1)]
+                pos = part.add_arm(arm, k, pos, name, inward=False)
+                start = ros.points[arm[0]]
+                part.glob[arm[0]] = add(start, (k, pos))
+                j_prev = j
+        if not here or here[-1][0] < len(sl.points) - 1:
+            name = sl.names[-1]
+            chain(_truncate(sl.points[j_prev:], start, sl.points[-1]), name, k, pos)
         chains.append((sl.free_start, sl.free_end))
+    # the rosettes' outer rings: fixed points (boundaries of the rest of the mesh)
+    for r, part in zip(geo.rosettes, parts, strict=True):
+        for loc in r.outer:
+            if part.glob[loc] < 0:
+                part.glob[loc] = add(r.points[loc], (-1, 0.0))
+    geo.ring_points = np.concatenate(
+        [part.glob[part.r.outer] for part in parts] or [np.zeros(0, dtype=np.int64)]
+    )
     # the axis is cut at the pole
     stops = sorted(
         [x_in, x_out] + ([float(geo.curve.points[0, 0])] if geo.curve is not None else [])
@@ -591,15 +841,110 @@ def _boundary(geo: _Geometry):
             continue  # the closed tube's outlet
         chain(np.array([[x_out, a], [x_out, b]]), "outlet")
     chain(np.array([[x_in, 1.0], [x_out, 1.0]]), "wall")
-    return np.array(pts), np.array(segs, dtype=np.int64), names, np.array(tags), chains
+    return np.array(pts), np.array(segs, dtype=np.int64), names, np.array(tags), chains, parts
+
+
+def _key(q) -> tuple[float, float]:
+    return (round(float(q[0]), 12), round(float(q[1]), 12))
+
+
+def _truncate(path: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The part of the polyline ``path`` from its point ``a`` to its point ``b``."""
+    seg = np.stack([path[:-1], path[1:]], axis=1)
+    ia = int(np.argmin(_segment_distance(a[None], seg[None, :, 0], seg[None, :, 1])[0]))
+    ib = int(np.argmin(_segment_distance(b[None], seg[None, :, 0], seg[None, :, 1])[0]))
+    inner = path[ia + 1 : ib + 1]
+    out = np.vstack([a[None], inner, b[None]])
+    keep = np.concatenate([[True], np.hypot(*np.diff(out, axis=0).T) > 1e-14])
+    return out[keep]
+
+
+class _RosettePart:
+    """A rosette's points in the mesh: global indices (-1: not yet numbered), the slit
+    tags of its arms' points and the slit segments along its arms."""
+
+    def __init__(self, r) -> None:
+        self.r = r
+        self.glob = np.full(len(r.points), -1, dtype=np.int64)
+        self.tags = np.full((len(r.points), 2), -1.0)
+        self.tags[:, 1] = 0.0
+        self.segs: list[tuple[int, int, str]] = []
+
+    def add_arm(self, arm: np.ndarray, k: int, pos: float, name: str, inward: bool) -> float:
+        """Tag an arm's points along slit ``k`` from position ``pos``: inwards from the
+        outer ring's crossing (the end of the chain before it), or outwards from the tip.
+        Returns the position reached."""
+        order = arm if inward else arm[::-1]
+        self.tags[order] = np.column_stack([np.full(len(order), k), pos + np.arange(len(order))])
+        self.segs += [(int(a), int(b), name) for a, b in zip(order[:-1], order[1:], strict=True)]
+        return pos + len(order) - 1
+
+
+def _merge_rosettes(p, t, segs, seg_names, tags, parts):
+    """Put each rosette into the triangulation of the rest: the triangles inside its outer
+    ring (all three vertices on it) give way to its own, its inner points are appended,
+    the slit segments along its arms added, and ``tags`` extended to every point."""
+    n = len(p)
+    tags = np.concatenate([tags, np.tile([-1.0, 0.0], (n - len(tags), 1))])
+    new_p, new_t, new_tags = [p], [], [tags]
+    segs, seg_names = [segs], list(seg_names)
+    for part in parts:
+        r = part.r
+        ring = part.glob[r.outer]
+        on = np.zeros(n, dtype=bool)
+        on[ring] = True
+        centre = p[t].mean(axis=1)
+        inside = on[t].all(axis=1) & (np.hypot(*(centre - r.tip).T) < r.radius)
+        t = t[~inside]
+        n_all = max(n, int(t.max()) + 1)
+        have = _edges(t) @ np.array([n_all, 1])
+        nxt = np.roll(ring, -1)
+        key = np.minimum(ring, nxt) * n_all + np.maximum(ring, nxt)
+        missing = [tuple(e) for e in np.column_stack([ring, nxt])[~np.isin(key, have)]]
+        if missing:
+            raise RuntimeError(
+                f"graded_mesh: {len(missing)} edges of the rosette at {r.tip} are not edges "
+                "of the mesh around it"
+            )
+        fresh = part.glob < 0
+        part.glob[fresh] = n + np.arange(int(fresh.sum()))
+        n += int(fresh.sum())
+        new_p.append(r.points[fresh])
+        new_tags.append(part.tags[fresh])
+        new_t.append(part.glob[r.triangles])
+        segs.append(
+            np.array(
+                [(part.glob[a], part.glob[b]) for a, b, _ in part.segs], dtype=np.int64
+            ).reshape(-1, 2)
+        )
+        seg_names += [name for *_, name in part.segs]
+    t = np.concatenate([t, *new_t])
+    rings = [
+        RosetteNodes(
+            int(part.glob[len(part.r.points) - 1]),
+            [part.glob[ring] for ring in part.r.rings],
+            [part.glob[arm[:-1]] for arm in part.r.arms],
+        )
+        for part in parts
+    ]
+    p = np.concatenate(new_p)
+    return p, t, np.concatenate(segs), seg_names, np.concatenate(new_tags), rings
+
+
+@dataclass(frozen=True)
+class RosetteNodes:
+    """A rosette in a mesh, node numbers: its tip, its rings (outer first, each counter-
+    clockwise) and per arm the crossings of the rings (outer first)."""
+
+    tip: int
+    rings: list
+    arms: list
 
 
 def _edges(t: np.ndarray) -> np.ndarray:
     """The unique edges (k, 2) of triangles t (n, 3), smaller index first."""
-    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    n = int(t.max()) + 1
-    key = np.unique(e[:, 0] * n + e[:, 1])  # one int64 key per edge: a fast 1-d unique
-    return np.column_stack([key // n, key % n])
+    t = np.ascontiguousarray(t, dtype=np.int64)
+    return edges(t, int(t.max()) + 1)
 
 
 #: The last point set triangulated and its triangles: the smoothing's last step, the
@@ -607,20 +952,31 @@ def _edges(t: np.ndarray) -> np.ndarray:
 _LAST_TRIANGULATION: tuple[np.ndarray, np.ndarray] | None = None
 
 
-def _triangulate(p: np.ndarray) -> np.ndarray:
-    """Delaunay triangles (n, 3), counter-clockwise, without degenerate ones."""
+def _triangulate(p: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+    """Delaunay triangles (n, 3), counter-clockwise, without degenerate ones.
+
+    ``previous``: a triangulation of the same points before a small move, repaired by
+    edge flips if none of its triangles turned over (:func:`kernels.flip_to_delaunay`).
+    """
     global _LAST_TRIANGULATION
     last = _LAST_TRIANGULATION
     if last is not None and last[0].shape == p.shape and np.array_equal(last[0], p):
         return last[1].copy()
-    t = _delaunay(p)
+    t = None
+    if previous is not None and len(previous) and previous.max() < len(p):
+        t, ok = flip_to_delaunay(p, previous, 4 * len(p) + 100)
+        t = t if ok else None
+    if t is None:
+        t = _delaunay(p)
     _LAST_TRIANGULATION = (p.copy(), t.copy())
     return t
 
 
-def _meshed_triangles(p: np.ndarray, geo: _Geometry) -> np.ndarray:
-    """The Delaunay triangles of ``p`` in the meshed fluid (those of the closed tube left out)."""
-    t = _triangulate(p)
+def _meshed_triangles(p: np.ndarray, geo: _Geometry, previous: np.ndarray | None = None):
+    """The Delaunay triangles of ``p`` in the meshed fluid (those of the closed tube left
+    out); ``previous`` as :func:`_triangulate`'s (not with a closed tube: its triangles
+    were left out of it)."""
+    t = _triangulate(p, previous if geo.excluded is None else None)
     return t if geo.excluded is None else t[geo.meshed(p[t].mean(axis=1))]
 
 
@@ -654,18 +1010,13 @@ def _crosses(
     near = np.flatnonzero(d_b <= step + geo.slack)
     if len(near) == 0:
         return out
-    c, d = geo.segments[:, 0], geo.segments[:, 1]
-    A, B = a[near][:, None, :], b[near][:, None, :]
-
-    def orient(p, q, r):
-        return np.sign(
-            (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
-            - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-        )
-
-    o1, o2 = orient(A, B, c[None]), orient(A, B, d[None])  # the slit's ends about the move
-    o3, o4 = orient(c[None], d[None], A), orient(c[None], d[None], B)  # the move's ends
-    out[near] = np.any((o1 * o2 <= 0) & (o3 * o4 < 0), axis=1)
+    seg = geo.segments
+    out[near] = crossings(
+        np.ascontiguousarray(a[near]),
+        np.ascontiguousarray(b[near]),
+        np.ascontiguousarray(seg[:, 0]),
+        np.ascontiguousarray(seg[:, 1]),
+    )
     return out
 
 
@@ -690,11 +1041,11 @@ def _smooth(
     for k in range(4 * steps if check else steps):
         checking = check and k >= steps and k % 2 == 0
         if t is None or checking or np.max(np.hypot(*(p - p_tri).T) / h) > RETRIANGULATE:
-            t = _meshed_triangles(p, geo)
+            t = _meshed_triangles(p, geo, t)
             p_tri = p.copy()
             bars = _edges(t)
         if checking:
-            ang = np.degrees(angles(p.T, t.T))
+            ang = np.degrees(angles(p.T, t.T))[:, ~geo.inside_rings(p, t)]
             if ang.min() > MIN_ANGLE_DEG + 2 and ang.max() < MAX_ANGLE_DEG - 5:
                 break  # the few triangles left outside the margin are _cleanup's
         d = p[bars[:, 0]] - p[bars[:, 1]]
@@ -736,6 +1087,7 @@ def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np
         t = _meshed_triangles(p, geo)
         ang = np.degrees(angles(p.T, t.T))  # (3, n): at the vertices t[:, k]
         bad = (ang.min(axis=0) < MIN_ANGLE_DEG + 2) | (ang.max(axis=0) > MAX_ANGLE_DEG - 5)
+        bad &= ~geo.inside_rings(p, t)  # the rosettes' own triangles replace those
         if not bad.any():
             break
         drop, add = set(), []
@@ -767,6 +1119,11 @@ def _cleanup(p: np.ndarray, n_fixed: int, geo: _Geometry, rounds: int = 8) -> np
             new = np.concatenate(
                 [cand[ok], centre[~ok][_acceptable(geo, centre[~ok], centre[~ok])]]
             )
+        if len(new):
+            # two bad triangles on one edge ask for the same apex: a duplicate point
+            # would be left out of the triangulation, a node of no element
+            new = np.unique(new, axis=0)
+            new = new[cKDTree(p).query(new)[0] > 1e-3 * geo.h(new)]
         if not drop and not len(new):
             break
         p = np.concatenate([np.delete(p, sorted(drop), axis=0), new])
@@ -871,6 +1228,16 @@ class GradedMesh(TubeGeometry):
     #: where :meth:`move_obstacle` puts them on a new curve
     obstacle_nodes: np.ndarray = field(default=None, repr=False)
     obstacle_frac: np.ndarray = field(default=None, repr=False)
+    #: the rosettes' nodes (:class:`RosetteNodes`), turned with their arms by a move
+    rings: list = field(default_factory=list, repr=False)
+    #: the reference shape and the factors of its extension (:mod:`~skfsi.mesh.motion`),
+    #: made on the first move and shared by the meshes moved from it
+    motion_cache: object = field(default=None, repr=False)
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["motion_cache"] = None  # factors do not pickle; remade on the next move
+        return state
 
     def move_obstacle(
         self,
@@ -888,7 +1255,10 @@ class GradedMesh(TubeGeometry):
 
 
 def graded_mesh(
-    curve: Curve | None, spec: GradedSpec | None = None, inner: InnerWall | None = None
+    curve: Curve | None,
+    spec: GradedSpec | None = None,
+    inner: InnerWall | None = None,
+    scale: SizeScale | None = None,
 ) -> GradedMesh:
     """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty).
 
@@ -902,16 +1272,20 @@ def graded_mesh(
     if curve is not None:
         check_curve(curve)
     check_inner(curve, inner)
-    geo = _Geometry(curve, spec, inner)
-    bp, segs, names, tags, chains = _boundary(geo)
+    geo = _Geometry(curve, spec, inner, scale)
+    bp, segs, names, tags, chains, parts = _boundary(geo)
     interior = _quadtree_points(geo, np.random.default_rng(12345))
     p = _smooth(np.concatenate([bp, interior]), len(bp), geo, spec.smoothing)
     p = _cleanup(p, len(bp), geo)
     p, t, segs, tags, parent = _conform(p, segs, tags, geo)
     if geo.excluded is not None:
-        p, t, segs, tags, kept = _drop_excluded(p, t, segs, tags, geo)
+        p, t, segs, tags, kept, renumber = _drop_excluded(p, t, segs, tags, geo)
         parent = parent[kept]
-    return _cut_slits(p, t, segs, [names[k] for k in parent], tags, chains, geo)
+        for part in parts:  # the rosettes' points on the rest of the mesh, renumbered
+            part.glob = np.where(part.glob >= 0, renumber[np.maximum(part.glob, 0)], -1)
+    names = [names[k] for k in parent]
+    p, t, segs, names, tags, rings = _merge_rosettes(p, t, segs, names, tags, parts)
+    return _cut_slits(p, t, segs, names, tags, chains, geo, rings)
 
 
 def _drop_excluded(p, t, segs, tags, geo: _Geometry):
@@ -920,7 +1294,8 @@ def _drop_excluded(p, t, segs, tags, geo: _Geometry):
     Conformity makes every triangle lie on one side of the walls, so its centroid decides.
     Nodes no triangle uses any more are removed and the rest renumbered (the boundary
     nodes stay first); segments left without triangles (none, on a conforming mesh) too.
-    Returns ``(p, t, segs, tags, kept)``, ``kept`` the segments kept.
+    Returns ``(p, t, segs, tags, kept, renumber)``, ``kept`` the segments kept,
+    ``renumber`` the old node numbers' new ones (-1: removed).
     """
     t = t[geo.meshed(p[t].mean(axis=1))]
     used = np.zeros(len(p), dtype=bool)
@@ -928,7 +1303,8 @@ def _drop_excluded(p, t, segs, tags, geo: _Geometry):
     nb = len(tags)
     used_segs = used[segs].all(axis=1)
     new = np.cumsum(used) - 1
-    return p[used], new[t], new[segs[used_segs]], tags[used[:nb]], used_segs
+    renumber = np.where(used, new, -1)
+    return p[used], new[t], new[segs[used_segs]], tags[used[:nb]], used_segs, renumber
 
 
 class TubeContact(ValueError):
@@ -1068,7 +1444,7 @@ def _left_of(v: np.ndarray, a_dir: np.ndarray, b_dir: np.ndarray, c: np.ndarray)
     return np.mod(phi_c - phi_b, two_pi) < np.mod(phi_a - phi_b, two_pi)
 
 
-def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry) -> GradedMesh:
+def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry, rings=()) -> GradedMesh:
     """Duplicate the slits' nodes for the right-hand (downstream) side; name the boundaries.
 
     At a slit node ``v`` with neighbours ``a`` (towards the slit's start) and ``b``, the
@@ -1080,64 +1456,88 @@ def _cut_slits(p, t, segs, seg_names, tags, chains, geo: _Geometry) -> GradedMes
     its nodes.
     """
     tri_mid = p[t].mean(axis=1)
-    # the triangles at each node, ascending (a node keeps its triangles when others'
-    # are renumbered below): a sort instead of a scan of all triangles per slit node
+    # the triangles at each node: a sort of the incidences instead of a scan per node
     flat = t.ravel()
     order = np.argsort(flat, kind="stable")
     tri_of = order // 3
     first = np.searchsorted(flat[order], np.arange(len(p) + 1))
+    nodes, a_dir, b_dir = [], [], []
+    for k, ((free_start, free_end), slit) in enumerate(zip(chains, geo.slits, strict=True)):
+        if not slit.cut:
+            continue  # a one-sided wall keeps its nodes
+        on = np.flatnonzero(tags[:, 0] == k)
+        path = on[np.argsort(tags[on, 1])]
+        j = np.arange(1 if free_start else 0, len(path) - 1 if free_end else len(path))
+        if not len(j):
+            continue
+        v = path[j]
+        prev = np.where(j > 0, path[np.maximum(j - 1, 0)], -1)
+        nxt = np.where(j + 1 < len(path), path[np.minimum(j + 1, len(path) - 1)], -1)
+        # the pole's "previous" direction is the axis upstream (a flap's: the wall it is
+        # attached to, before the junction), the tube's end's the outlet
+        start = np.array([-1.0, 0.0]) if slit.before is None else slit.before - p[path[0]]
+        a = np.where(prev[:, None] >= 0, p[prev] - p[v], start)
+        b = np.where(nxt[:, None] >= 0, p[nxt] - p[v], np.array([1.0, 0.0]))
+        nodes.append(v)
+        a_dir.append(a)
+        b_dir.append(b)
     t = t.copy()
     new_p = [p]
     copy_of: dict[int, int] = {}
-    for k, ((free_start, free_end), slit) in enumerate(zip(chains, geo.slits, strict=True)):
-        if not slit.cut:
-            continue
-        on = np.flatnonzero(tags[:, 0] == k)
-        path = on[np.argsort(tags[on, 1])]
-        ks = range(1 if free_start else 0, len(path) - 1 if free_end else len(path))
-        start_dir = np.array([-1.0, 0.0]) if slit.before is None else slit.before - p[path[0]]
-        for j in ks:
-            v = path[j]
-            a_dir = p[path[j - 1]] - p[v] if j > 0 else start_dir
-            b_dir = p[path[j + 1]] - p[v] if j + 1 < len(path) else np.array([1.0, 0.0])
-            tris = tri_of[first[v] : first[v + 1]]
-            right = tris[~_left_of(p[v], a_dir, b_dir, tri_mid[tris])]
-            if len(right):
-                copy_of[int(v)] = len(p) + len(copy_of)
-                new_p.append(p[v][None])
-                rows = t[right]
-                rows[rows == v] = copy_of[int(v)]
-                t[right] = rows
+    if nodes:
+        v, a, b = np.concatenate(nodes), np.concatenate(a_dir), np.concatenate(b_dir)
+        count = first[v + 1] - first[v]
+        which = np.repeat(np.arange(v.size), count)
+        starts = np.repeat(first[v], count)
+        offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        tris = tri_of[starts + offset]
+        right = ~_left_of(p[v[which]], a[which], b[which], tri_mid[tris])
+        cut = np.unique(which[right])  # the nodes with triangles on the right: a copy each
+        copies = np.full(v.size, -1)
+        copies[cut] = len(p) + np.arange(cut.size)
+        tr, wr = tris[right], which[right]
+        col = np.argmax(t[tr] == v[wr][:, None], axis=1)
+        t[tr, col] = copies[wr]
+        new_p.append(p[v[cut]])
+        copy_of = dict(zip(v[cut].tolist(), copies[cut].tolist(), strict=True))
     p = np.concatenate(new_p)
     mesh = MeshTri(np.ascontiguousarray(p.T), np.ascontiguousarray(t.T), validate=False)
     named = _name_boundaries(mesh, segs, seg_names, copy_of)
-    mesh = mesh.with_boundaries(named)
+    mesh = with_names(mesh, named)
     obst_nodes, obst_frac = _obstacle_fractions(mesh, geo, named)
-    return GradedMesh(mesh, geo.curve, geo.spec, geo.inner, False, obst_nodes, obst_frac)
+    return GradedMesh(
+        mesh, geo.curve, geo.spec, geo.inner, False, obst_nodes, obst_frac, list(rings)
+    )
 
 
 def _name_boundaries(mesh, segs, seg_names, copy_of) -> dict[str, np.ndarray]:
+    """The boundary facets of each name: a segment's facet on the left of a slit, and its
+    copy's on the right (``obstacle_up`` and ``obstacle_down`` for the obstacle)."""
     f = mesh.boundary_facets()
-    ends = mesh.facets[:, f]
-    index = {}
-    for k, (a, b) in zip(f, ends.T, strict=True):
-        index[(min(a, b), max(a, b))] = k
-    named: dict[str, list[int]] = {}
-    for (a, b), name in zip(segs, seg_names, strict=True):
-        a, b = int(a), int(b)
-        pairs = [(a, b), (copy_of.get(a, a), copy_of.get(b, b))]
-        if pairs[1] == pairs[0]:
-            pairs = pairs[:1]  # a one-sided wall (the sealed cap's inner part)
-        for side, (u, v) in enumerate(pairs):
-            k = index.get((min(u, v), max(u, v)))
-            if k is None:
-                continue
+    n = mesh.p.shape[1]
+    ends = np.sort(mesh.facets[:, f], axis=0)
+    keys = ends[0].astype(np.int64) * n + ends[1]
+    order = np.argsort(keys)
+    keys, f = keys[order], f[order]
+    copy = np.arange(n)
+    if copy_of:
+        copy[np.array(list(copy_of))] = np.array(list(copy_of.values()))
+    segs = np.asarray(segs, dtype=np.int64)
+    names = np.asarray(seg_names)
+    named: dict[str, list[np.ndarray]] = {}
+    for side, (u, v) in enumerate(((segs[:, 0], segs[:, 1]), (copy[segs[:, 0]], copy[segs[:, 1]]))):
+        key = np.minimum(u, v) * n + np.maximum(u, v)
+        j = np.clip(np.searchsorted(keys, key), 0, len(keys) - 1)
+        found = keys[j] == key
+        if side == 1:  # a one-sided wall (the sealed cap's inner part) has no copies
+            found &= (u != segs[:, 0]) | (v != segs[:, 1])
+        for name in np.unique(names[found]):
+            sel = found & (names == name)
+            label = name
             if name == "obstacle":
-                key = "obstacle_up" if side == 0 else "obstacle_down"
-            else:
-                key = name
-            named.setdefault(key, []).append(int(k))
-    return {k: np.unique(np.array(v, dtype=np.int64)) for k, v in named.items()}
+                label = "obstacle_up" if side == 0 else "obstacle_down"
+            named.setdefault(str(label), []).append(f[j[sel]])
+    return {k: np.unique(np.concatenate(v)).astype(np.int64) for k, v in named.items()}
 
 
 def _obstacle_fractions(mesh, geo, named):

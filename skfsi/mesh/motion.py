@@ -1,16 +1,19 @@
 """Moving the obstacle of a :class:`~skfsi.mesh.GradedMesh` with a fixed topology.
 
 The obstacle's nodes go to the new curve at the arclength fractions they had on the
-old one; every other node follows a harmonic extension of that displacement, solved
-on the mesh itself (P1, scikit-fem) with the coefficient ``1 / area``: small elements
-(near the rim) are stiff and move almost rigidly, so their shape, and the grading
-towards the singular rim, survive; large elements far away absorb the deformation.
-Each component has its own boundary conditions, so that the nodes slide along the
-straight sides instead of sticking to them:
+mesh's reference shape (the one it was made for); the rosettes' rings at the rim turn and
+scale with their arms (:func:`_move_rings`: their tiny triangles keep their shapes);
+every other node follows a linear-elastic extension of that displacement (``lambda = 0``,
+the stiffness ``area^(-STIFFENING)``: small elements are stiff and move almost rigidly,
+large ones far away absorb the deformation; elasticity turns elements with a rotating
+face where a harmonic extension per component shears them). The extension is
+solved on the reference shape, so its factors serve every move of that mesh: a move is
+one back-substitution. Each component has its own boundary conditions, so that the nodes
+slide along the straight sides instead of sticking to them:
 
 * ``x``: fixed at the inlet and the outlet, free (natural) on the axis and the wall;
 * ``r``: fixed on the axis and the wall, free at the inlet and the outlet;
-* both: prescribed on the obstacle's faces, fixed on the inner tube.
+* both: prescribed on the obstacle's faces and the rosettes, fixed on the inner tube.
 
 After the move the quality is checked: an inverted triangle, or angles beyond
 :data:`MOVE_MIN_ANGLE_DEG` / :data:`MOVE_MAX_ANGLE_DEG`, and a fresh mesh is built
@@ -20,46 +23,124 @@ around the new curve instead (``remeshed = True``, new topology).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse.linalg as spla
-from skfem import Basis, BilinearForm, ElementTriP1, MeshTri
-from skfem.helpers import dot, grad
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+from skfem import MeshTri
 
 from ..geometry import Curve
-from .quality import angles, orientation
+from .quality import angles, orientation, with_names
 
 __all__ = ["move_obstacle", "MOVE_MIN_ANGLE_DEG", "MOVE_MAX_ANGLE_DEG"]
 
+#: The extension's stiffness is ``area^(-STIFFENING)`` (the 60 deg cap at delta 0.6
+#: flattened in steps to 0.05 of its depth: smallest angle 13.5, 15.1, 5.5 deg for 1, 1.5,
+#: 2; tests/test_mesh.py).
+STIFFENING = 1.5
 #: A moved mesh with a smaller angle (deg) is replaced by a fresh one.
 MOVE_MIN_ANGLE_DEG = 15.0
 #: A moved mesh with a larger angle (deg) is replaced by a fresh one.
 MOVE_MAX_ANGLE_DEG = 140.0
 
 
-@BilinearForm
-def _stiffened_laplace(u, v, w):
-    return w["k"] * dot(grad(u), grad(v))
+class Extension:
+    """The stiffened elastic extension on a reference mesh, factorised once.
 
-
-def harmonic_extension(
-    mesh: MeshTri, fixed: list[np.ndarray], values: list[np.ndarray]
-) -> np.ndarray:
-    """Per component k, the 1/area-weighted harmonic field with ``values[k]`` on ``fixed[k]``.
-
-    Returns the displacement (2, n_vertices).
+    ``held`` nodes have prescribed displacements (both components), ``fix_x`` nodes a
+    zero axial one, ``fix_r`` a zero radial one.
     """
-    basis = Basis(mesh, ElementTriP1(), intorder=1)
-    area = 0.5 * np.abs(orientation(mesh.p, mesh.t))
-    A = _stiffened_laplace.assemble(basis, k=(1.0 / area)[:, None]).tocsr()
-    out = np.zeros((2, mesh.p.shape[1]))
-    for k in range(2):
-        D, g = fixed[k], values[k]
-        free = np.setdiff1d(np.arange(A.shape[0]), D)
-        u = np.zeros(A.shape[0])
-        u[D] = g
-        rhs = -A[free][:, D] @ g
-        u[free] = spla.spsolve(A[free][:, free].tocsc(), rhs)
-        out[k] = u
-    return out
+
+    def __init__(self, p: np.ndarray, t: np.ndarray, held, fix_x, fix_r) -> None:
+        nv = p.shape[1]
+        a, b, c = (p[:, t[k]] for k in range(3))
+        det = (b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]
+        # P1 gradients: g_k = perp(opposite edge) / det
+        g = (
+            np.stack(
+                [
+                    np.vstack([(b - c)[1], (c - b)[0]]),
+                    np.vstack([(c - a)[1], (a - c)[0]]),
+                    np.vstack([(a - b)[1], (b - a)[0]]),
+                ]
+            )
+            / det
+        )  # (3, 2, ne)
+        # 2 e(u):e(v) k A with k = A^-STIFFENING: grad u : grad v + grad u : grad v^T, per
+        # pair (g g A k ~ A^(1 - STIFFENING) / h^2)
+        gg = np.einsum("iae,jae->ije", g, g)
+        Ke = np.zeros((3, 2, 3, 2, t.shape[1]))
+        for a_ in range(2):
+            for b_ in range(2):
+                Ke[:, a_, :, b_] = np.einsum("ie,je->ije", g[:, b_], g[:, a_])
+                if a_ == b_:
+                    Ke[:, a_, :, b_] += gg
+        dof = 2 * t[:, None, :] + np.arange(2)[None, :, None]  # (3, 2, ne)
+        rows = np.broadcast_to(dof[:, :, None, None, :], Ke.shape).ravel()
+        cols = np.broadcast_to(dof[None, None, :, :, :], Ke.shape).ravel()
+        Ke *= np.abs(0.5 * det) ** (1.0 - STIFFENING)
+        K = sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(2 * nv, 2 * nv))
+        held = np.asarray(held, dtype=np.int64)
+        self.D = np.concatenate(
+            [
+                2 * held,
+                2 * held + 1,
+                2 * np.asarray(fix_x, dtype=np.int64),
+                2 * np.asarray(fix_r, dtype=np.int64) + 1,
+            ]
+        )
+        self.n_held = held.size
+        self.held = held
+        free = np.ones(2 * nv, dtype=bool)
+        free[self.D] = False
+        self.free = np.flatnonzero(free)
+        self.KfD = K[self.free][:, self.D].tocsr()
+        self.lu = splu(K[self.free][:, self.free].tocsc(), permc_spec="MMD_AT_PLUS_A")
+        self.nv = nv
+
+    def __call__(self, disp: np.ndarray) -> np.ndarray:
+        """The displacement (2, nv) for the held nodes' displacement ``disp`` (2, n_held)."""
+        uD = np.concatenate([disp[0], disp[1], np.zeros(self.D.size - 2 * self.n_held)])
+        u = np.zeros(2 * self.nv)
+        u[self.D] = uD
+        u[self.free] = self.lu.solve(-(self.KfD @ uD))
+        return u.reshape(-1, 2).T
+
+
+def _move_rings(new: np.ndarray, old: np.ndarray, rings) -> np.ndarray:
+    """Move a rosette's ring nodes in ``new`` (2, n) with its tip and arms (already there).
+
+    Each ring is scaled as its arms' crossings moved along the arms, and its nodes
+    between two arms keep their places in angle between them (one arm: the ring turns
+    with it): a similarity near the tip, where the arm is straight. Returns the nodes
+    moved.
+    """
+    tip_old, tip_new = old[:, rings.tip], new[:, rings.tip]
+    moved = []
+    for k, ring in enumerate(rings.rings):
+        cross = np.array([arm[k] for arm in rings.arms])
+        c_old = old[:, cross] - tip_old[:, None]
+        c_new = new[:, cross] - tip_new[:, None]
+        a_old, a_new = np.arctan2(c_old[1], c_old[0]), np.arctan2(c_new[1], c_new[0])
+        # the ring's radius scales as its arms' crossings moved along them
+        scale = float(np.mean(np.hypot(*c_new) / np.hypot(*c_old)))
+        d = old[:, ring] - tip_old[:, None]
+        rho, phi = np.hypot(*d), np.arctan2(d[1], d[0])
+        order = np.argsort(a_old)
+        a_old, a_new = a_old[order], a_new[order]
+        # each node's sector: from the last arm at or before it, counter-clockwise
+        rel = (phi[:, None] - a_old[None, :]) % (2 * np.pi)
+        j = np.argmin(rel, axis=1)
+        width_old = (np.roll(a_old, -1) - a_old) % (2 * np.pi)
+        width_new = (np.roll(a_new, -1) - a_new) % (2 * np.pi)
+        if len(a_old) == 1:
+            width_old = width_new = np.array([2 * np.pi])
+        frac = rel[np.arange(len(ring)), j] / width_old[j]
+        psi = a_new[j] + frac * width_new[j]
+        free = ~np.isin(ring, cross)
+        unit = np.vstack([np.cos(psi), np.sin(psi)])[:, free]
+        new[:, ring[free]] = tip_new[:, None] + scale * rho[free] * unit
+        moved.append(ring)
+    moved.append(np.array([rings.tip]))
+    return np.concatenate(moved)
 
 
 def move_obstacle(
@@ -106,42 +187,73 @@ def move_obstacle(
             junction = (inner.junction(tube.curve), inner.junction(curve))
     m = tube.mesh
     nodes, frac = tube.obstacle_nodes, tube.obstacle_frac
+    ext = _extension(tube)
+    ref = ext.p0
     if junction is None:
         target = curve.at(frac * curve.length).T
     else:
         # the lip's vertex stays on the lip: each side of it maps by its own fractions
-        ell_old = frac * tube.curve.length
-        j_old = float(tube.curve.arclengths[junction[0]])
+        # (of the reference shape, which the fractions are of)
+        c0 = ext.curve
+        ell_old = frac * c0.length
+        j_old = float(c0.arclengths[inner.junction(c0)])
         j_new = float(curve.arclengths[junction[1]])
         ell = np.where(
             ell_old <= j_old,
             ell_old / j_old * j_new,
-            j_new + (ell_old - j_old) / (tube.curve.length - j_old) * (curve.length - j_new),
+            j_new + (ell_old - j_old) / (c0.length - j_old) * (curve.length - j_new),
         )
         target = curve.at(ell).T
-    b = m.boundaries
-
-    def nodes_of(*names):
-        ids = [m.facets[:, b[n]].ravel() for n in names if n in b]
-        return np.unique(np.concatenate(ids)) if ids else np.zeros(0, dtype=np.int64)
-
-    tube_nodes = nodes_of("inner_tube")
-    fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), nodes)
-    fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), nodes)
-    disp_obst = target - m.p[:, nodes]
-    fixed = [np.concatenate([nodes, fix_x]), np.concatenate([nodes, fix_r])]
-    values = [
-        np.concatenate([disp_obst[k], np.zeros(len(f))]) for k, f in enumerate((fix_x, fix_r))
-    ]
-    p = m.p + harmonic_extension(m, fixed, values)
-    p[:, nodes] = target  # exactly on the curve
-    flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(m.p, m.t))
+    moved = ref.copy()
+    moved[:, nodes] = target
+    for r in tube.rings:  # the rosettes turn and scale with their arms, ring by ring
+        _move_rings(moved, ref, r)
+    p = ref + ext.ext(moved[:, ext.ext.held] - ref[:, ext.ext.held])
+    flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(ref, m.t))
     ang = np.degrees(angles(p, m.t))
     if flipped.any() or ang.min() < bound or ang.max() > upper:
         fresh = graded_mesh(curve, tube.spec, tube.inner)
         fresh.remeshed = True
         return fresh
-    moved = MeshTri(np.ascontiguousarray(p), m.t, validate=False).with_boundaries(m.boundaries)
-    return type(tube)(
-        moved, curve, tube.spec, tube.inner, False, tube.obstacle_nodes, tube.obstacle_frac
+    mesh = with_names(MeshTri(np.ascontiguousarray(p), m.t, validate=False), m.boundaries, m)
+    out = type(tube)(
+        mesh,
+        curve,
+        tube.spec,
+        tube.inner,
+        False,
+        tube.obstacle_nodes,
+        tube.obstacle_frac,
+        tube.rings,
     )
+    out.motion_cache = tube.motion_cache  # the reference and its factors serve the next move
+    return out
+
+
+class _Motion:
+    """A mesh's reference positions and curve, and its extension's factors."""
+
+    def __init__(self, p0: np.ndarray, curve: Curve, ext: Extension) -> None:
+        self.p0 = p0
+        self.curve = curve
+        self.ext = ext
+
+
+def _extension(tube) -> _Motion:
+    """The motion data of ``tube``'s reference shape (made on the first move)."""
+    if getattr(tube, "motion_cache", None) is None:
+        m = tube.mesh
+        b = m.boundaries
+
+        def nodes_of(*names):
+            ids = [m.facets[:, b[n]].ravel() for n in names if n in b]
+            return np.unique(np.concatenate(ids)) if ids else np.zeros(0, dtype=np.int64)
+
+        rings = [np.concatenate([*r.rings, [r.tip]]) for r in tube.rings]
+        held = np.unique(np.concatenate([tube.obstacle_nodes, *rings]).astype(np.int64))
+        tube_nodes = nodes_of("inner_tube")
+        fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), held)
+        fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), held)
+        p0 = m.p.copy()
+        tube.motion_cache = _Motion(p0, tube.curve, Extension(p0, m.t, held, fix_x, fix_r))
+    return tube.motion_cache

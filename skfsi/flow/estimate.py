@@ -1,0 +1,420 @@
+r"""The error of the drag on one mesh: dual-weighted residuals (Becker & Rannacher).
+
+The drag is the consistent reaction ``D_h = -2 pi z_h^T K x_h``, a linear functional of the
+Stokes solution ``x_h``; its adjoint ``z`` is Stokes flow with the obstacle at unit axial
+speed (:meth:`~skfsi.flow.FlowSolution.adjoint`). With the exact data (the Poiseuille inflow
+and the obstacle's unit speed are polynomials of the elements), the error is the primal
+residual weighted by the adjoint's error (and, the operator being symmetric, the other way
+round):
+
+.. math::
+
+    D - D_h = 2 \pi\, \rho(x_h)(z - z_h) = 2 \pi\, \rho(z_h)(x - x_h),
+
+where ``rho(x_h)(v) = -v^T K x_h`` for ``v`` vanishing where the velocity is prescribed.
+By Galerkin orthogonality ``rho(x_h)`` vanishes on the mesh's own space: the weight needs a
+better ``z``. Here it is the adjoint in the space of one degree more on the same mesh,
+``P_(k+1)-P_k``, in the hierarchical basis ``P_k + W`` (``W`` one nodal function per edge and
+the interior ones a degree adds). The residual of ``x_h`` is zero on ``P_k`` and
+``b_U = -E^T K_(k+1) x_h`` on ``W``; eliminating ``P_k`` with the factors of the primal,
+
+.. math::
+
+    \eta = 2 \pi\, b_U^T S^{-1} b_Z, \qquad
+    S = K_{WW} - K_{Wk} K_k^{-1} K_{kW},
+
+``S`` the surplus space's Schur complement, well conditioned (the strengthened Cauchy
+inequality between ``P_k`` and ``W``): GMRES with its diagonal converges in ~10-20
+back-substitutions, each with the primal's factors; exactly solved, ``eta`` is
+``D_(k+1) - D_k``, the degree-``(k+1)`` drag's gain on the same mesh. The element indicators
+split ``eta`` over the triangles (they sum to it).
+
+Curved faces add a geometric error: the mesh's faces are chords of the obstacle's curve.
+Moving a no-slip boundary by ``V_n`` along its outward normal changes the drag by
+(Hadamard's formula; the consistent reaction's shape derivative, with the adjoint)
+
+.. math::
+
+    \delta D = 2 \pi \int_\Gamma \partial_n u \cdot \partial_n z\; V_n\, r\, ds,
+
+evaluated from the chords to the curve on both faces (:func:`geometric_error`; checked
+against the drag of finer chords, ``tests/test_flow.py``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from .solution import OBSTACLE_FACES, FlowSolution
+from .taylor_hood import TaylorHood, basis_tables, element_class, reference, transformed
+
+__all__ = [
+    "DragError",
+    "drag_error",
+    "geometric_error",
+    "GMRES_MAXITER",
+    "GMRES_RTOL",
+    "PART_ERROR",
+    "SAFETY",
+    "SURPLUS",
+]
+
+#: Local nodal functions of degree k + 1 spanning, with the degree-k ones, the degree-k + 1
+#: space: per edge one (the first, or middle, of its nodes), plus the interior ones the degree
+#: adds; for the velocity degree (key) and the pressure degree alike.
+SURPLUS = {2: (3, 4, 5), 3: (3, 5, 7, 9), 4: (4, 7, 10, 12, 13)}
+#: GMRES on the surplus Schur complement, for the primal's and the adjoint's residuals in
+#: lockstep: relative residual and iteration cap. The adjoint-corrected bilinear form's error
+#: is the product of the two residuals: at 0.15 (6-8 iterations) it is 0.965-0.993 of the
+#: exactly solved one on the 11 validation cases, P2 and P3 (0.05: 10-14 iterations,
+#: 0.994-1.001), always from below.
+GMRES_RTOL = 0.15
+GMRES_MAXITER = 40
+#: The reported bound is SAFETY times the estimated error (plus PART_ERROR of the smaller
+#: of its discretisation and geometric parts, :attr:`DragError.bound`): the estimate by the
+#: degree one higher is within a few per cent of the error, and reports an effectivity index
+#: in [1, 3] with this margin. PART_ERROR: the parts' own error, a few per cent (the P2
+#: curled cap below needs >= 0.006; the P3 90 deg cap at delta 0.3, rtol 1e-4, parts
+#: -1.04e-5 and +1.09e-5, total 5.7e-7, true error 5.9e-7, reports 4.1x with 0.1).
+SAFETY = 1.5
+PART_ERROR = 0.03
+
+
+@dataclass
+class DragError:
+    """The estimated error of a drag (dimensionless, force / (mu Umax Rc)).
+
+    Attributes
+    ----------
+    eta : float
+        Estimate of ``D - D_h`` from the enriched adjoint (discretisation on the mesh's
+        geometry): ``D_h + eta`` is the corrected drag.
+    eta_geometry : float
+        Estimate of the drag's change from the mesh's chords to the obstacle's curve.
+    indicators : (ne,) array
+        ``eta`` split over the triangles (signed; they sum to ``eta``).
+    iterations : int
+        GMRES iterations (back-substitutions with the primal's factors).
+    seconds : float
+    """
+
+    eta: float
+    eta_geometry: float
+    indicators: np.ndarray = field(repr=False)
+    facet_indicators: dict = field(repr=False, default_factory=dict)
+    iterations: int = 0
+    seconds: float = 0.0
+
+    @property
+    def total(self) -> float:
+        """The estimate of ``D - D_h``: discretisation and geometry."""
+        return self.eta + self.eta_geometry
+
+    @property
+    def bound(self) -> float:
+        """The error bound reported: :data:`SAFETY` x (``|total|`` plus
+        :data:`PART_ERROR` of the smaller part), >= 0.
+
+        Where the two parts have opposite signs they cancel in ``total``, and the error of
+        each part's estimate (a few per cent) is then no longer small against it (the P2
+        110 deg curled cap at f = 0.71: parts -2.0e-5 and +1.8e-5, total -1.9e-6, the true
+        error 3.0e-6): the margin for it keeps the effectivity above 1.
+        """
+        small = min(abs(self.eta), abs(self.eta_geometry))
+        return SAFETY * (abs(self.total) + PART_ERROR * small)
+
+
+@functools.cache
+def _hierarchical_reference(k: int):
+    """The degree-(k+1) reference tensors in the hierarchical basis ``[P_k | W]``."""
+    Tu, Tp = _local_hierarchy(k)
+    return transformed(reference(k + 1), Tu, Tp)
+
+
+def _local_hierarchy(k: int):
+    """Per element (the same on all): ``(T_u, T_p)`` with ``T = [P | E]``, the degree-k basis
+    and the surplus nodal functions in the degree-(k+1) nodal basis (velocity, pressure)."""
+    out = []
+    for lo in (k, k - 1):
+        hi = lo + 1
+        P = basis_tables(element_class(lo), element_class(hi).doflocs.T)[0].T  # (n_hi, n_lo)
+        E = np.zeros((P.shape[0], len(SURPLUS[hi])))
+        E[list(SURPLUS[hi]), np.arange(E.shape[1])] = 1.0
+        T = np.hstack([P, E])
+        if np.linalg.matrix_rank(T) != T.shape[0]:  # pragma: no cover - a table error
+            raise RuntimeError(f"SURPLUS[{hi}] does not complete the degree-{lo} space")
+        out.append(T)
+    return out
+
+
+class _Enrichment:
+    """The surplus space ``W`` of degree k + 1 over the solution's degree k, on its mesh."""
+
+    def __init__(self, sol: FlowSolution) -> None:
+        system = sol.system
+        th: TaylorHood = system.th
+        k = th.degree
+        self.k = k
+        mesh = sol.tube.mesh
+        hi = TaylorHood(mesh, k + 1)
+        L, M, B = hi.element_matrices(mesh.p, _hierarchical_reference(k))
+        ne = th.ne
+        nlo, nlp = th.scalar_dofs.shape[0], th.pressure_dofs.shape[0]
+        nWu, nWp = L.shape[1] - nlo, B.shape[1] - nlp
+        # local ordering: coarse [ux (nlo), ur (nlo), p (nlp)], surplus [ux, ur, p]
+        nc, nw = 2 * nlo + nlp, 2 * nWu + nWp
+        cu, wu = slice(0, nlo), slice(nlo, None)
+        cp, wp = slice(0, nlp), slice(nlp, None)
+        A = (L, L + M)
+        KWc = np.zeros((ne, nw, nc))
+        KWW = np.zeros((ne, nw, nw))
+        for c in (0, 1):
+            rw = slice(c * nWu, (c + 1) * nWu)
+            KWc[:, rw, c * nlo : (c + 1) * nlo] = A[c][:, wu, cu]
+            KWc[:, rw, 2 * nlo :] = -np.swapaxes(B[:, cp, wu, c], 1, 2)
+            KWc[:, 2 * nWu :, c * nlo : (c + 1) * nlo] = -B[:, wp, cu, c]
+            KWW[:, rw, rw] = A[c][:, wu, wu]
+            KWW[:, 2 * nWu :, rw] = -B[:, wp, wu, c]
+            KWW[:, rw, 2 * nWu :] = -np.swapaxes(B[:, wp, wu, c], 1, 2)
+        self.KWc = KWc
+        # global numbers: coarse = the degree-k system's dofs
+        s, q = th.scalar_dofs, th.pressure_dofs
+        self.coarse = np.vstack([2 * s, 2 * s + 1, th.n_u + q]).T  # (ne, nc)
+        # surplus: the selected degree-(k+1) dofs, renumbered contiguously
+        su = hi.scalar_dofs[list(SURPLUS[k + 1])]  # (nWu, ne)
+        sq = hi.pressure_dofs[list(SURPLUS[k])]
+        us, u_inv = np.unique(su, return_inverse=True)
+        ps, p_inv = np.unique(sq, return_inverse=True)
+        u_inv, p_inv = u_inv.reshape(su.shape), p_inv.reshape(sq.shape)
+        nus = us.size
+        self.surplus = np.vstack([2 * u_inv, 2 * u_inv + 1, 2 * nus + p_inv]).T  # (ne, nw)
+        self.nW = 2 * nus + ps.size
+        self.multiplicity = np.bincount(self.surplus.ravel(), minlength=self.nW).astype(float)
+        self.is_pressure = np.arange(self.nW) >= 2 * nus
+        # surplus velocity dofs where the velocity is prescribed: edge functions on those
+        # boundaries (interior functions never are)
+        prescribed = np.zeros(self.nW, dtype=bool)
+        facets = _prescribed_facets(sol, system)
+        j_edge = SURPLUS[k + 1][0] - 3  # which of an edge's nodes is its surplus function
+        for c, fs in enumerate(facets):
+            if len(fs):
+                edge_dofs = hi.nv + k * np.asarray(fs) + j_edge
+                j = np.searchsorted(us, edge_dofs)
+                ok = (j < us.size) & (us[np.minimum(j, us.size - 1)] == edge_dofs)
+                prescribed[2 * j[ok] + c] = True
+        self.free_w = ~prescribed
+        # sparse blocks on the free surplus dofs
+        fw = np.flatnonzero(self.free_w)
+        wmap = np.full(self.nW, -1)
+        wmap[fw] = np.arange(fw.size)
+        pattern = system.pattern
+        cmap = np.full(th.N, -1)
+        cmap[pattern.free] = np.arange(pattern.n)
+        rw = np.broadcast_to(wmap[self.surplus][:, :, None], KWW.shape)
+        cw = np.broadcast_to(wmap[self.surplus][:, None, :], KWW.shape)
+        ok = (rw >= 0) & (cw >= 0)
+        n = fw.size
+        self.KWW = sp.csr_matrix((KWW[ok], (rw[ok], cw[ok])), shape=(n, n))
+        rc = np.broadcast_to(wmap[self.surplus][:, :, None], self.KWc.shape)
+        cc = np.broadcast_to(cmap[self.coarse][:, None, :], self.KWc.shape)
+        ok = (rc >= 0) & (cc >= 0)
+        self.KWf = sp.csr_matrix((self.KWc[ok], (rc[ok], cc[ok])), shape=(n, pattern.n))
+        self.wmap = wmap
+        self.n = n
+        self.hi = hi
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """``-E^T K_(k+1) x`` on the free surplus dofs, for a degree-k vector ``x``."""
+        r = -np.einsum("ewc,ec->ew", self.KWc, x[self.coarse])
+        out = np.bincount(self.surplus.ravel(), r.ravel(), minlength=self.nW)
+        return out[self.free_w]
+
+
+def _prescribed_facets(sol: FlowSolution, system) -> list[np.ndarray]:
+    """Per velocity component, the facets on which it is prescribed."""
+    b = sol.tube.mesh.boundaries
+    both = ["inlet", *system.walls] + (["outlet"] if system.translating else [])
+    fx = [b[n] for n in both if n in b]
+    fr = fx + ([b["axis"]] if "axis" in b else [])
+    return [np.unique(np.concatenate(f)) if f else np.zeros(0, dtype=np.int64) for f in (fx, fr)]
+
+
+def drag_error(
+    sol: FlowSolution, rtol: float = GMRES_RTOL, maxiter: int = GMRES_MAXITER
+) -> DragError:
+    """Dual-weighted residual estimate of the error of ``sol.drag`` (see the module).
+
+    ``sol`` must come from :func:`~skfsi.flow.solve_stokes` (its factors and dof maps are
+    used); the drag's error from discretisation on the mesh, by the enriched adjoint, and
+    from the chords of curved faces (:func:`geometric_error`).
+    """
+    t0 = time.perf_counter()
+    if sol.system is None or sol.lu_factors is None:
+        raise ValueError("drag_error needs a solution of solve_stokes with its factors")
+    en = _Enrichment(sol)
+    x = np.concatenate([sol.u, sol.p])
+    z = sol.adjoint()
+    bU, bZ = en.residual(x), en.residual(z)
+    lu, KWW, KWf = sol.lu_factors, en.KWW, en.KWf
+    KfW = KWf.T.tocsr()
+
+    def schur(V):
+        return KWW @ V - KWf @ lu.solve(KfW @ V)
+
+    # diagonal preconditioner: the velocity's stiffness; for the pressure the Schur
+    # complement's diagonal with the velocity's diagonal
+    d = KWW.diagonal().copy()
+    isp = en.is_pressure[en.free_w]
+    Kup = KWW[~isp][:, isp]
+    dp = np.asarray(Kup.multiply(Kup).T @ (1.0 / d[~isp])).ravel()
+    dinv = np.empty(en.n)
+    dinv[~isp] = 1.0 / d[~isp]
+    dinv[isp] = -1.0 / np.maximum(dp, np.finfo(float).tiny)
+    y, yU, iterations = _gmres_pair(schur, dinv, bZ, bU, rtol, maxiter)
+    # the adjoint-corrected bilinear form 2 pi [b_U^T y + y_U^T (b_Z - S y)]: its error is
+    # the product of the two residuals, not linear in one
+    t = lu.solve(KfW @ y)
+    eta = 2.0 * math.pi * float(bU @ y + yU @ (bZ - (KWW @ y - KWf @ t)))
+    # element indicators: eta = 2 pi sum_w y_w b_U,w over the surplus functions (one per
+    # edge, the interior ones per element), each shared by the triangles it lives on
+    share = np.zeros(en.nW)
+    share[en.free_w] = y * bU
+    per = share[en.surplus] / en.multiplicity[en.surplus]  # (ne, nw)
+    ind = 2.0 * math.pi * per.sum(axis=1)
+    total = ind.sum()
+    if total != 0.0:
+        ind *= eta / total  # the corrected bilinear form's total
+    geo, facet_ind = geometric_error(sol, z)
+    return DragError(eta, geo, ind, facet_ind, iterations, time.perf_counter() - t0)
+
+
+def _gmres_pair(S, dinv: np.ndarray, b1: np.ndarray, b2: np.ndarray, rtol: float, maxiter: int):
+    """Right-preconditioned GMRES for ``S y = b1`` and ``S y = b2`` in lockstep (each step one
+    application of ``S`` to both: one back-substitution with two right-hand sides), until
+    both relative residuals are below ``rtol``. Returns ``(y1, y2, iterations)``.
+
+    Classical Gram-Schmidt, twice (two matrix products per step), and Givens rotations
+    of each column's Hessenberg matrix (the residual norm without a least-squares solve).
+    """
+    n = b1.size
+    B = np.column_stack([b1, b2])
+    beta = np.linalg.norm(B, axis=0)
+    if not np.all(beta > 0):
+        return np.zeros(n), np.zeros(n), 0
+    V = np.zeros((maxiter + 1, n, 2))
+    Z = np.zeros((maxiter, n, 2))
+    H = np.zeros((2, maxiter + 1, maxiter))
+    cs, sn = np.zeros((2, maxiter)), np.zeros((2, maxiter))
+    g = np.zeros((2, maxiter + 1))
+    g[:, 0] = beta
+    V[0] = B / beta
+    j = 0
+    for j in range(maxiter):
+        Z[j] = dinv[:, None] * V[j]
+        W = S(Z[j])
+        for _ in range(2):
+            h = np.einsum("knc,nc->ck", V[: j + 1], W)
+            H[:, : j + 1, j] += h
+            W -= np.einsum("knc,ck->nc", V[: j + 1], h)
+        norm = np.linalg.norm(W, axis=0)
+        H[:, j + 1, j] = norm
+        V[j + 1] = W / np.where(norm > 0, norm, 1.0)
+        for c in (0, 1):  # apply the previous rotations, make the new one
+            col = H[c, : j + 2, j]
+            for i in range(j):
+                a, b = col[i], col[i + 1]
+                col[i], col[i + 1] = cs[c, i] * a + sn[c, i] * b, -sn[c, i] * a + cs[c, i] * b
+            r = math.hypot(col[j], col[j + 1])
+            cs[c, j], sn[c, j] = (col[j] / r, col[j + 1] / r) if r > 0 else (1.0, 0.0)
+            col[j], col[j + 1] = r, 0.0
+            g[c, j + 1] = -sn[c, j] * g[c, j]
+            g[c, j] = cs[c, j] * g[c, j]
+        if np.all(np.abs(g[:, j + 1]) < rtol * beta):
+            break
+    m = j + 1
+    y = []
+    for c in (0, 1):
+        coef = np.linalg.solve(np.triu(H[c, :m, :m]), g[c, :m]) if m else np.zeros(0)
+        y.append(np.einsum("kn,k->n", Z[:m, :, c], coef))
+    return y[0], y[1], m
+
+
+def geometric_error(sol: FlowSolution, z: np.ndarray | None = None):
+    """The drag's change from the mesh's straight faces to the obstacle's curve.
+
+    ``2 pi sum_faces int d_n u . d_n z V_n r ds`` over the obstacle's facets, ``V_n`` the
+    distance from the facet (a chord) to the curve along the facet's outward normal (out of
+    the fluid), ``u`` and ``z`` the primal and adjoint velocities. Zero for a straight
+    obstacle. Returns ``(estimate, {face: per-facet terms})``.
+    """
+    tube = sol.tube
+    curve = tube.curve
+    out, per = 0.0, {}
+    if curve is None:
+        return 0.0, per
+    th = sol.system.th
+    z = sol.adjoint() if z is None else z
+    for face in OBSTACLE_FACES:
+        facets = tube.mesh.boundaries.get(face)
+        if facets is None or not len(facets):
+            continue
+        terms = _face_terms(th, tube, facets, sol.u, z[: th.n_u], curve)
+        per[face] = terms
+        out += float(terms.sum())
+    return out, per
+
+
+#: Gauss points on a facet for the geometric term.
+_GAUSS = np.polynomial.legendre.leggauss(6)
+
+
+def _face_terms(th: TaylorHood, tube, facets, u, z, curve) -> np.ndarray:
+    mesh = tube.mesh
+    p = mesh.p
+    f2t = mesh.f2t[:, facets]
+    elem = np.where(f2t[0] >= 0, f2t[0], f2t[1])
+    a, b = p[:, mesh.facets[0, facets]], p[:, mesh.facets[1, facets]]
+    # the third vertex tells the side of the fluid: the outward normal points away from it
+    tri = mesh.t[:, elem]
+    third = p[:, tri].sum(axis=1) - a - b
+    d = b - a
+    length = np.hypot(*d)
+    n = np.vstack([d[1], -d[0]]) / length
+    flip = np.sum(n * (third - a), axis=0) > 0
+    n[:, flip] *= -1.0
+    xg, wg = _GAUSS
+    tq = 0.5 * (xg + 1.0)
+    q = a[:, :, None] + d[:, :, None] * tq[None, None, :]  # (2, nf, ng)
+    # reference coordinates of the Gauss points in each element
+    p0 = p[:, tri[0]]
+    J = np.stack([p[:, tri[1]] - p0, p[:, tri[2]] - p0], axis=-1)  # (2, nf, 2)
+    det = J[0, :, 0] * J[1, :, 1] - J[0, :, 1] * J[1, :, 0]
+    Jinv = np.array([[J[1, :, 1], -J[0, :, 1]], [-J[1, :, 0], J[0, :, 0]]]) / det
+    rel = q - p0[:, :, None]
+    X = np.einsum("ijf,jfg->ifg", Jinv, rel)  # (2, nf, ng)
+    el = element_class(th.degree)()
+    nb = th.scalar_dofs.shape[0]
+    grads = np.zeros((nb, 2, X.shape[1], X.shape[2]))
+    for i in range(nb):
+        grads[i] = el.lbasis(X.reshape(2, -1), i)[1].reshape(2, *X.shape[1:])
+    # physical gradients: J^-T grad_ref
+    G = np.einsum("jif,bjfg->bifg", Jinv, grads)  # (nb, 2, nf, ng)
+    dofs = th.scalar_dofs[:, elem]  # (nb, nf)
+    dn = np.einsum("bifg,if->bfg", G, n)  # normal derivative of each basis function
+    du = [np.einsum("bfg,bf->fg", dn, v[2 * dofs + c]) for c, v in ((0, u), (1, u))]
+    dz = [np.einsum("bfg,bf->fg", dn, v[2 * dofs + c]) for c, v in ((0, z), (1, z))]
+    prod = du[0] * dz[0] + du[1] * dz[1]
+    # V_n: from the Gauss point to the curve along n (the curve's nearest point)
+    qq = q.reshape(2, -1).T
+    s = curve.locate(qq)
+    foot = curve.at(s).T.reshape(2, *q.shape[1:])
+    Vn = np.sum((foot - q) * n[:, :, None], axis=0)
+    r = q[1]
+    w = 0.5 * wg[None, :] * length[:, None]
+    return 2.0 * math.pi * np.sum(prod * Vn * r * w, axis=1)
