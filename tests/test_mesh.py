@@ -369,13 +369,53 @@ def test_drag_to_tolerance_bounds_its_error(theta_deg, converged):
 def test_drag_to_tolerance_refines_by_its_indicators():
     """The delta = 0.9 hemisphere at rtol = 1e-4: the first mesh's estimate misses (its
     chords' error dominates), the second, sized by the indicators, meets it: the true
-    error below rtol and within [1, 3] of the estimate (3.1e-5 and 1.51x, measured)."""
+    error below rtol and within [1, 3] of the estimate (3.1e-5 and 1.51x, measured).
+
+    The refined mesh keeps the mesher's angles, and says nothing: the size scale of the
+    refinement is graded (``graded_sizes``, the field's envelope); ungraded it left a
+    0.6 deg triangle next to the curved face, silently."""
+    import warnings
+
+    from skfsi import SkfsiWarning
     from skfsi.flow.accuracy import drag_to_tolerance
 
-    res = drag_to_tolerance(0.9, math.pi / 2, rtol=1e-4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SkfsiWarning)
+        res = drag_to_tolerance(0.9, math.pi / 2, rtol=1e-4)
     assert len(res.history) >= 2 and res.history[0]["estimate"] > 1e-4
     true = abs(res.gamma / GAMMA_HEMISPHERE_09 - 1)
     assert true <= res.gamma_error_estimate <= min(3 * true, 1e-4)
+    assert res.mesh_min_angle_deg >= MIN_ANGLE_DEG
+
+
+def test_a_mesh_outside_the_validated_angles_warns(monkeypatch):
+    """A fresh graded mesh whose angles leave ``WARN_ANGLES_DEG`` says so (here the bounds
+    are moved inside the mesh's own 20-130 deg to make it happen)."""
+    import skfsi.mesh.delaunay as delaunay
+    from skfsi import SkfsiWarning
+
+    curve = obstacle_curve(0.6, math.radians(40))
+    monkeypatch.setattr(delaunay, "WARN_ANGLES_DEG", (45.0, 100.0))
+    with pytest.warns(SkfsiWarning, match="validated: 20-130 deg"):
+        graded_mesh(curve, GradedSpec(size=2.0))
+
+
+def test_graded_sizes_grow_at_most_by_the_slope():
+    """The graded sizes are the largest below the asked ones that grow at most by
+    ``growth`` per unit distance between neighbouring triangles."""
+    from skfem import MeshTri
+
+    from skfsi.mesh import graded_sizes
+
+    m = MeshTri.init_tensor(np.linspace(0, 1, 21), np.linspace(0, 1, 21))
+    c = m.p[:, m.t].mean(axis=1)
+    asked = np.where(c[0] < 0.5, 1.0, 1e-3)
+    H = graded_sizes(m, asked, 0.5)
+    assert np.all(H <= asked) and H.min() == 1e-3
+    a, b = m.f2t[:, m.f2t[1] >= 0]
+    assert np.all(np.abs(H[a] - H[b]) <= 0.5 * np.hypot(*(c[:, a] - c[:, b])) * (1 + 1e-9))
+    # the largest such: the exact distance to the fine half along the graph, times 0.5
+    assert H[np.argmin(np.abs(c[0] - 0.1) + np.abs(c[1] - 0.5))] > 0.15
 
 
 @pytest.mark.parametrize(

@@ -163,7 +163,7 @@ def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
     scaled for its share of the target. The target is shared in proportion to the two
     parts' estimates, at least a fifth to each.
     """
-    from ..mesh import SizeScale
+    from ..mesh import SizeScale, graded_sizes
 
     mesh = sol.tube.mesh
     k = sol.degree
@@ -191,11 +191,21 @@ def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
             else:
                 a_lo = mid
         alpha = error_for(a_lo)[1]
+    # the sizes asked for, graded as the mesher grades its own field: jumps of alpha
+    # between neighbours (up to hi / lo) leave slivers the mesher cannot repair
+    h = _edge_lengths(mesh)
+    alpha = graded_sizes(mesh, h * alpha, sol.tube.spec.slope) / h
     curvature = 1.0
     if G > 0:
         curvature = float(np.clip(math.sqrt((1.0 - share) * target / G), 0.1, hi))
     old = np.ones(len(e)) if scale is None else scale(centre)
     return SizeScale(centre, old * alpha), curvature
+
+
+def _edge_lengths(mesh) -> np.ndarray:
+    """Mean edge length of each triangle (m,): the size ``h`` the mesher aimed at."""
+    p, t = mesh.p, mesh.t
+    return sum(np.hypot(*(p[:, t[i]] - p[:, t[(i + 1) % 3]])) for i in range(3)) / 3.0
 
 
 def drag_to_tolerance(

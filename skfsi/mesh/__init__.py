@@ -17,6 +17,7 @@ from .delaunay import (
     check_curve,
     check_inner,
     graded_mesh,
+    graded_sizes,
 )
 from .quality import quality_report
 from .structured import (
@@ -36,6 +37,7 @@ __all__ = [
     "GradedMesh",
     "GradedSpec",
     "SizeScale",
+    "graded_sizes",
     "MAX_ANGLE_DEG",
     "MIN_ANGLE_DEG",
     "TubeContact",

@@ -41,13 +41,14 @@ tip element ~f^6.7 makes the traction integrals converge too.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 from skfem import MeshTri
 
-from ..checks import positive
+from ..checks import SkfsiWarning, positive
 from ..geometry import Curve
 from ..limits import GAP_MIN
 from .kernels import crossings, edges, flip_to_delaunay, lipschitz_along, size_field
@@ -57,6 +58,7 @@ from .structured import InnerWall
 __all__ = [
     "GradedSpec",
     "SizeScale",
+    "graded_sizes",
     "GradedMesh",
     "graded_mesh",
     "check_curve",
@@ -69,6 +71,13 @@ __all__ = [
 
 #: Minimum angle (deg) guaranteed by the tests on every mesh of :func:`graded_mesh`.
 MIN_ANGLE_DEG = 20.0
+#: A fresh mesh outside these angles (deg) carries a :class:`~skfsi.SkfsiWarning`: the
+#: tests hold every mesh they make within [MIN_ANGLE_DEG, MAX_ANGLE_DEG]; a few degrees
+#: short is a cleanup that ran out of rounds, far short a size field the mesher cannot
+#: follow (a refinement's scale once left 0.6 deg without a word).
+WARN_ANGLES_DEG = (15.0, 140.0)
+#: Anchors of the graded envelope of a scaled size field (``_Geometry.fields``).
+ENVELOPE_K = 8
 #: Maximum angle (deg) guaranteed likewise.
 MAX_ANGLE_DEG = 130.0
 #: Displacement (in units of the local size h) after which a smoothing step renews the
@@ -182,6 +191,12 @@ class GradedSpec:
             return self.tip
         return float(np.clip(TIP * self.size**5, TIP_MIN, TIP_MAX))
 
+    @property
+    def slope(self) -> float:
+        """The size field's Lipschitz bound: its largest gradient anywhere (the rings'
+        ``1 - sigma``, the gaps' ``2 feature``, elsewhere ``growth``), at most 1."""
+        return min(max(self.growth, 2 * self.feature, 1.0 - self.sigma), 1.0)
+
     def radial(self, d: np.ndarray) -> np.ndarray:
         """The size field's part graded towards a singular point, at distances ``d``."""
         d = np.asarray(d, dtype=float)
@@ -217,6 +232,33 @@ class SizeScale:
         d, j = d.reshape(len(d), -1), j.reshape(len(j), -1)
         w = 1.0 / np.maximum(d, 1e-12)
         return np.exp(np.sum(w * self.log[j], axis=1) / np.sum(w, axis=1))
+
+
+def graded_sizes(mesh, sizes: np.ndarray, growth: float, sweeps: int = 500) -> np.ndarray:
+    """Per-triangle sizes ``sizes`` (m,) lowered until they grow at most like ``growth``
+    between neighbours: ``H_i <= H_j + growth |c_i - c_j|`` over the triangles sharing an
+    edge (``c`` the centroids), the smallest such sizes not above ``sizes``.
+
+    An error estimate's per-triangle sizes jump by up to the refinement's clip ratio between
+    neighbouring triangles; a size field that steep cannot be meshed with good angles (the
+    90 deg cap at delta 0.9 refined to rtol 1e-4: a 0.6 deg triangle where the factor on the
+    field fell from 2 to 0.25 within two triangles). Graded like the mesher's own field
+    (:func:`_quadtree_points`' Lipschitz bound), it can.
+    """
+    H = np.asarray(sizes, dtype=float).copy()
+    f2t = mesh.f2t
+    inner = f2t[1] >= 0
+    a, b = f2t[0, inner], f2t[1, inner]
+    centre = mesh.p[:, mesh.t].mean(axis=1)
+    step = growth * np.hypot(*(centre[:, a] - centre[:, b]))
+    for _ in range(sweeps):  # Jacobi sweeps of the edge inequalities, both ways
+        new = H.copy()
+        np.minimum.at(new, a, H[b] + step)
+        np.minimum.at(new, b, H[a] + step)
+        if np.all(new >= H * (1.0 - 1e-12)):
+            break
+        H = new
+    return H
 
 
 # --------------------------------------------------------------------------- geometry
@@ -524,6 +566,7 @@ class _Geometry:
         self._tips = np.ascontiguousarray(np.vstack([self.singular, self.graded]))
         g_floor = np.full(len(self.graded), junction_floor(spec))
         self._floor = np.concatenate([np.zeros(len(self.singular)), g_floor])
+        self._envelope = None if scale is None else self._graded_envelope()
         self.rosettes = [self._rosette(i) for i in range(len(self.singular))]
         # outside the rosettes the radial part is evaluated at d >= the rosette's radius
         self._floor = np.concatenate([[r.radius for r in self.rosettes], g_floor])
@@ -659,7 +702,21 @@ class _Geometry:
         h, d_slit = self._field(q, exclude)
         if self.scale is not None:
             h = h * self.scale(q)
+            if len(q):
+                tree, H = self._envelope
+                d, j = tree.query(q, k=ENVELOPE_K)
+                h = np.minimum(h, np.min(H[j] + self.spec.slope * d, axis=1))
         return h, d_slit
+
+    def _graded_envelope(self):
+        """The scaled field graded like the unscaled one: at most ``H_a + slope |q - a|``
+        over anchors ``a`` (the scale's points and the slits' vertices, ``H_a`` the scaled
+        field there). A scale multiplies the field's slope by its own factor (a factor 2
+        next to a curved slit made the sizes grow 1.2 h per h away from it, twice the
+        mesher's bound, and left 0.6 deg triangles); the envelope keeps the bound."""
+        anchors = np.concatenate([self.scale.points, self._packed[0]])
+        H = self._field(anchors)[0] * self.scale(anchors)
+        return cKDTree(anchors), H
 
     def _field(self, q: np.ndarray, exclude: int | None = None):
         """The size field without the scale, and the slit distance (the numba kernel)."""
@@ -713,7 +770,7 @@ def _place_along(path: np.ndarray, geo: _Geometry) -> np.ndarray:
 def _quadtree_points(geo: _Geometry, rng: np.random.Generator) -> np.ndarray:
     """Interior points: one per quadtree leaf smaller than h, thinned to equilateral density."""
     spec = geo.spec
-    lip = min(max(spec.growth, 2 * spec.feature, 1.0 - spec.sigma), 1.0)  # Lipschitz bound of h
+    lip = spec.slope
     n0 = int(np.ceil(geo.x_out - geo.x_in))
     size = (geo.x_out - geo.x_in) / n0
     ny = int(np.ceil(1.0 / size))
@@ -1285,7 +1342,19 @@ def graded_mesh(
             part.glob = np.where(part.glob >= 0, renumber[np.maximum(part.glob, 0)], -1)
     names = [names[k] for k in parent]
     p, t, segs, names, tags, rings = _merge_rosettes(p, t, segs, names, tags, parts)
-    return _cut_slits(p, t, segs, names, tags, chains, geo, rings)
+    out = _cut_slits(p, t, segs, names, tags, chains, geo, rings)
+    q = out.quality()
+    lo, hi = WARN_ANGLES_DEG
+    if q["min_angle_deg"] < lo or q["max_angle_deg"] > hi:
+        warnings.warn(
+            f"the graded flow mesh has angles of {q['min_angle_deg']:.2g}-"
+            f"{q['max_angle_deg']:.3g} deg (validated: {MIN_ANGLE_DEG:g}-{MAX_ANGLE_DEG:g} "
+            f"deg; size = {spec.size:.3g}{', with a size scale' if scale is not None else ''})"
+            "; its results may be less accurate than their estimate says",
+            SkfsiWarning,
+            stacklevel=2,
+        )
+    return out
 
 
 def _drop_excluded(p, t, segs, tags, geo: _Geometry):
