@@ -578,3 +578,21 @@ def test_fast_assembly_equals_the_coo_matrix():
         assert np.abs(lift - ref_lift).max() <= 1e-12 * np.abs(ref_lift).max()
         res = pat.residual(*th.element_matrices(), x)
         assert np.abs(res - K @ x).max() <= 1e-12 * np.abs(K @ x).max()
+
+
+def test_fresh_meshes_are_kept_and_never_changed():
+    """A domain's fresh graded mesh of a curve is made once (the coupled threshold starts
+    from the same undeformed shell each call); a remesh by ``move`` flags a copy, not the
+    kept mesh."""
+    from skfsi.flow import FlowDomain
+    from skfsi.mesh import GradedSpec
+
+    spec = GradedSpec(size=2.0)
+    flat, cup = obstacle_curve(0.6), obstacle_curve(0.6, math.radians(40))
+    a = FlowDomain(None, spec, 2).mesh(flat)
+    assert FlowDomain(None, spec, 2).mesh(flat) is a
+    assert FlowDomain(None, GradedSpec(size=2.5), 2).mesh(flat) is not a
+    domain = FlowDomain(None, spec, 2)
+    moved = domain.move(a, cup, min_angle_deg=89.0)  # no mesh keeps 89 deg: a remesh
+    assert moved.remeshed and not domain.mesh(cup).remeshed and not a.remeshed
+    assert np.array_equal(moved.mesh.p, domain.mesh(cup).mesh.p)  # the mesher is deterministic

@@ -19,7 +19,7 @@ would invert a triangle); :meth:`FlowDomain.move` then builds a fresh one.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -38,6 +38,7 @@ from ..mesh import (
     graded_mesh,
     tube_mesh,
 )
+from ..mesh.delaunay import WARN_ANGLES_DEG
 
 __all__ = ["COUPLED_DEGREE", "COUPLED_SIZE", "FlowDomain", "GRADED_DOFS"]
 
@@ -60,6 +61,15 @@ VALVE_DOFS = 16000.0
 VALVE_DOFS_PER_LENGTH = 250.0
 #: dofs of a degree relative to P2-P1's on the same mesh (P3-P2: 2.4x, measured).
 DEGREE_DOFS = {2: 1.0, 3: 2.4}
+
+
+#: Fresh graded meshes kept, by (spec, inner tube, curve): a coupled threshold starts from
+#: the undeformed shell's mesh every time (the Fig. 1c level-3 threshold: 0.16 s of its
+#: ~0.85 s warm), and the mesh moved from it shares its motion's factors. The graded
+#: mesher is deterministic (its random points seeded), so a kept mesh is the one it would
+#: make; meshes are not changed in place (a move or a remesh makes a new one).
+FRESH_MESHES = 8
+_FRESH: dict = {}
 
 
 @dataclass(frozen=True)
@@ -202,7 +212,20 @@ class FlowDomain:
         check_flow_size(what, self.estimated_dofs(curve))
         if isinstance(spec, MeshSpec):
             return tube_mesh(curve, spec, self.inner)
-        return graded_mesh(curve, spec, self.inner, scale)
+        if scale is not None:
+            return graded_mesh(curve, spec, self.inner, scale)
+        key = (spec, self.inner, None if curve is None else curve.points.tobytes())
+        tube = _FRESH.pop(key, None)
+        if tube is None:
+            tube = graded_mesh(curve, spec, self.inner)
+            q = tube.quality()
+            lo, hi = WARN_ANGLES_DEG
+            if not lo <= q["min_angle_deg"] <= q["max_angle_deg"] <= hi:
+                return tube  # not kept: its warning is said again on the next request
+        _FRESH[key] = tube  # the most recent last
+        while len(_FRESH) > FRESH_MESHES:
+            del _FRESH[next(iter(_FRESH))]
+        return tube
 
     def move(
         self,
@@ -221,8 +244,7 @@ class FlowDomain:
         try:
             return tube.move_obstacle(curve, min_angle_deg, max_angle_deg)
         except ValueError:
-            fresh = self.mesh(curve)
-            fresh.remeshed = True
+            fresh = replace(self.mesh(curve), remeshed=True)  # not the cached one's flag
             return fresh
 
     def __repr__(self) -> str:
