@@ -51,7 +51,7 @@ from skfem import MeshTri
 from ..checks import SkfsiWarning, positive
 from ..geometry import Curve
 from ..limits import GAP_MIN
-from .kernels import crossings, edges, flip_to_delaunay, lipschitz_along, size_field
+from .kernels import crossings, edges, flip_to_delaunay, lipschitz_along, self_gap, size_field
 from .quality import TubeGeometry, angles, orientation, with_names
 from .structured import InnerWall
 
@@ -329,7 +329,9 @@ def _self_gap(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per vertex, the distance to the other parts of the polyline (inf: none), and where.
 
     "Other" parts: points further along the curve than :data:`RETURN_RATIO` times their
-    distance. Returns ``(gap (n,), foot points (n, 2))``; O(n^2), n is a few hundred.
+    distance. Returns ``(gap (n,), foot points (n, 2))``; O(n^2), n is a few hundred (the
+    numba kernel :func:`~skfsi.mesh.kernels.self_gap`: 4 ms a call in numpy, a coupled
+    threshold checks its curve ~20 times).
     """
     n = len(pts)
     gap, foot = np.full(n, np.inf), pts.copy()
@@ -339,18 +341,7 @@ def _self_gap(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # keeps to one quadrant, so the arc between two points is at most sqrt(2) times
         # their distance, below RETURN_RATIO: no returns, and no O(n^2) search
         return gap, foot
-    seg = np.hypot(*np.diff(pts, axis=0).T)
-    s_v = np.concatenate([[0.0], np.cumsum(seg)])
-    a, ab = pts[:-1], np.diff(pts, axis=0)
-    aq = pts[:, None, :] - a[None]
-    t = np.clip(np.sum(aq * ab, -1) / np.sum(ab * ab, -1), 0, 1)
-    f = a[None] + t[..., None] * ab[None]
-    dist = np.linalg.norm(pts[:, None, :] - f, axis=-1)
-    along = np.abs(s_v[:, None] - (s_v[:-1][None] + t * seg[None]))
-    dist = np.where(along > RETURN_RATIO * dist, dist, np.inf)
-    j = np.argmin(dist, axis=1)
-    gap = dist[np.arange(n), j]
-    return gap, f[np.arange(n), j]
+    return self_gap(np.ascontiguousarray(pts, dtype=float), RETURN_RATIO)
 
 
 def check_curve(curve: Curve, x_in: float | None = None, x_out: float | None = None) -> None:

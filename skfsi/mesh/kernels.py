@@ -19,7 +19,14 @@ import numpy as np
 
 from .._numba import njit  # cache outside the package: see skfsi._numba
 
-__all__ = ["crossings", "edges", "flip_to_delaunay", "lipschitz_along", "size_field"]
+__all__ = [
+    "crossings",
+    "edges",
+    "flip_to_delaunay",
+    "lipschitz_along",
+    "self_gap",
+    "size_field",
+]
 
 
 @njit(cache=True)
@@ -323,3 +330,28 @@ def edges(t: np.ndarray, n: int) -> np.ndarray:
                 out[count, 0], out[count, 1] = a, b
                 count += 1
     return out[:count]
+
+
+@njit(cache=True)
+def self_gap(pts: np.ndarray, ratio: float):
+    """Per vertex of the polyline ``pts`` (n, 2), the distance to its nearest point on a
+    segment further along the curve than ``ratio`` times that distance (inf: none), and
+    that point: ``(gap (n,), foot (n, 2))`` (:func:`skfsi.mesh.delaunay._self_gap`)."""
+    n = pts.shape[0]
+    s_v = np.zeros(n)
+    for i in range(1, n):
+        s_v[i] = s_v[i - 1] + math.hypot(pts[i, 0] - pts[i - 1, 0], pts[i, 1] - pts[i - 1, 1])
+    gap = np.full(n, np.inf)
+    foot = pts.copy()
+    for i in range(n):
+        for j in range(n - 1):
+            abx, aby = pts[j + 1, 0] - pts[j, 0], pts[j + 1, 1] - pts[j, 1]
+            aqx, aqy = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
+            t = min(max((aqx * abx + aqy * aby) / (abx * abx + aby * aby), 0.0), 1.0)
+            fx, fy = pts[j, 0] + t * abx, pts[j, 1] + t * aby
+            d = math.hypot(pts[i, 0] - fx, pts[i, 1] - fy)
+            along = abs(s_v[i] - (s_v[j] + t * (s_v[j + 1] - s_v[j])))
+            if along > ratio * d and d < gap[i]:
+                gap[i] = d
+                foot[i, 0], foot[i, 1] = fx, fy
+    return gap, foot
