@@ -776,7 +776,7 @@ def _valve_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=10.0,
         metavar="L",
-        help=f"inner tube length / Rc, in (0, {limits.L_VALVE_MAX:g}] (10)",
+        help=f"inner tube length / Rc, in [{limits.L_VALVE_MIN:g}, {limits.L_VALVE_MAX:g}] (10)",
     )
     _h_rim_argument(p)
 

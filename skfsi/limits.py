@@ -28,6 +28,7 @@ __all__ = [
     "PREFACTOR_MAX",
     "XI_VALVE_MIN",
     "XI_VALVE_MAX",
+    "L_VALVE_MIN",
     "L_VALVE_MAX",
     "VALVE_L",
     "VALVE_GAP_MAX",
@@ -128,6 +129,10 @@ PREFACTOR_MAX = 10.0
 XI_VALVE_MIN = 0.1
 #: Largest xi of the FE valve: the cap's rim sits on the inner tube, so delta = xi.
 XI_VALVE_MAX = DELTA_FE_MAX
+#: Shortest inner tube / Rc of the coupled valve: the shortest validated
+#: (``validation/valve_threshold.py``'s L sweep, 2.5-40 Rc; a tube of 1e-9 mm once hung
+#: the loop's mesher).
+L_VALVE_MIN = 2.5
 #: Longest inner tube / Rc. The entrance part of S_bar is then below 0.01 % of S at any
 #: xi >= 0.5 (S_bar at xi = 0.95: 24605.9, 24608.2, 24609.0 for L = 10, 30, 100), and
 #: L = 100 at xi = 0.95 is 2.1e5 dofs, 14 s, 1.3 GB (L = 300: 5.5e5 dofs, 68 s, 4 GB).

@@ -33,10 +33,13 @@ from .limits import (
     GAP_MIN,
     H_OVER_R_MAX,
     H_OVER_R_MIN,
+    L_VALVE_MAX,
+    L_VALVE_MIN,
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
     VALVE_GAP_MAX,
     VALVE_L,
+    XI_VALVE_MIN,
     bistability_threshold,
 )
 from .scales import MM, Scales
@@ -89,6 +92,11 @@ _GAP_WHY = (
     "the lip must lie downstream of the cap's face at r = Ri (by at least "
     f"GAP_MIN = {GAP_MIN} Rc: the flow mesher's narrowest gap), and at most "
     f"VALVE_GAP_MAX = {VALVE_GAP_MAX:g} Rc from the rim"
+)
+
+_L_WHY = (
+    f"L_VALVE_MIN = {L_VALVE_MIN:g} Rc is the shortest inner tube validated, "
+    f"L_VALVE_MAX = {L_VALVE_MAX:g} Rc the longest that changes S_bar (skfsi.limits)"
 )
 
 
@@ -343,7 +351,26 @@ class Scene:
                 why="the snapped cap (rim radius R sin(theta)) cannot close an inner tube "
                 "wider than itself",
             )
-            lo, hi = self.inner_tube.gap_range(self.shell, self.channel.Rc)
+            in_range(
+                "xi",
+                self.xi,
+                XI_VALVE_MIN,
+                1.0,
+                lo_open=False,
+                why="the valve models' range (skfsi.limits.XI_VALVE_MIN)",
+            )
+            Rc = self.channel.Rc
+            in_range(
+                "length",
+                self.inner_tube.length,
+                L_VALVE_MIN * Rc,
+                L_VALVE_MAX * Rc,
+                lo_open=False,
+                hi_open=False,
+                unit=" m",
+                why=_L_WHY,
+            )
+            lo, hi = self.inner_tube.gap_range(self.shell, Rc)
             in_range("gap", self.gap, lo, hi, hi_open=False, unit=" m", why=_GAP_WHY)
         try:
             groups = (("cauchy", self.cauchy), ("Re", self.reynolds))
@@ -493,6 +520,17 @@ def resolve_lab(values: Mapping[str, float | None]) -> tuple[dict[str, float | N
     if si["Ri"] is not None:
         if si["length"] is None:
             si["length"] = VALVE_L * si["Rc"]
+        else:  # its range is in Rc: checked in mm here
+            in_range(
+                "L",
+                lab["L-mm"],
+                L_VALVE_MIN * si["Rc"] / MM,
+                L_VALVE_MAX * si["Rc"] / MM,
+                lo_open=False,
+                hi_open=False,
+                unit=" mm",
+                why=_L_WHY,
+            )
         if si["gap"] is not None:  # its range depends on the shell: checked in mm here
             shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
             lo, hi = InnerTube(si["Ri"], si["length"]).gap_range(shell, si["Rc"])

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from .checks import in_range, magnitude
-from .limits import H_OVER_R_MAX, H_OVER_R_MIN
+from .limits import H_OVER_R_MAX, H_OVER_R_MIN, XI_VALVE_MIN
 from .scales import ML_PER_MIN, MM, MPA
 
 __all__ = [
@@ -264,7 +264,7 @@ DERIVED: tuple[Derived, ...] = (
         "xi", "Ri",
         value=_xi,
         solve=lambda x, si: x * si["Rc"],  # InnerTube.from_xi's
-        hi=1.0,
+        lo=XI_VALVE_MIN, hi=1.0, lo_open=False,
     ),
 )  # fmt: skip
 

@@ -186,6 +186,10 @@ def test_the_loop_snaps_seals_lifts_and_resets():
         (["--xi", "0.6", "--gap-mm", "0"], "gap = 0"),
         (["--xi", "0.5", "--gap-mm", "0.01"], "gap = 0.01 mm is outside"),  # lip in the shell
         (["--xi", "0.6", "--level", "1"], "level"),
+        # a 1e-9 mm tube once hung the mesher; lengths in mm, L_VALVE_MIN/MAX in Rc
+        (["--xi", "0.5", "--L-mm", "1e-9"], "L = 1e-09 mm is outside the allowed range [31.25"),
+        (["--xi", "0.5", "--L-mm", "1e9"], "L = 1e+09 mm is outside the allowed range"),
+        (["--xi", "1e-12"], "xi = 1e-12 is outside the allowed range [0.1"),  # not 'gap'
     ],
 )
 def test_loop_bad_inputs_get_one_named_line(capsys, args, message):

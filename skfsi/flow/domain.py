@@ -25,7 +25,7 @@ import numpy as np
 
 from ..checks import in_range
 from ..geometry import Curve
-from ..limits import L_VALVE_MAX, check_flow_size, flow_mesh_size
+from ..limits import L_VALVE_MAX, L_VALVE_MIN, check_flow_size, flow_mesh_size
 from ..mesh import (
     GradedMesh,
     GradedSpec,
@@ -109,10 +109,13 @@ class FlowDomain:
         L = in_range(
             "L",
             L,
-            0.0,
+            L_VALVE_MIN,
             L_VALVE_MAX,
+            lo_open=False,
             hi_open=False,
-            why="longer tubes change S_bar by less than 0.01 % (skfsi.limits.L_VALVE_MAX)",
+            unit=" Rc",
+            why="skfsi.limits.L_VALVE_MIN/MAX: the shortest inner tube validated, the "
+            "longest that changes S_bar",
         )
         inner = InnerWall(xi, float(x_lip), float(x_lip) + L)
         return cls(inner, GradedSpec() if spec is None else spec, degree)
