@@ -645,6 +645,11 @@ class Design:
         "the design's threshold in the valve (the inner tube xi in the flow, L = 10 Rc; "
         "confirming level; null at level 1)",
     )
+    valve_rim_reaches_lip: bool | None = quantity(
+        "",
+        "in the valve the shell reaches the lip before its limit point: it closes without "
+        "snapping, at Q_cr_valve_ml_min (null at level 1)",
+    )
     level1_solution: dict = quantity(
         "", "the free parameter where level 1 meets the target (m or rad)"
     )
@@ -688,7 +693,9 @@ class Design:
         "", "valve's pressure-drop jump per length / (mu Umax / Rc^2), eq. 4 at xi"
     )
     S_Pa_per_m: float = quantity(
-        "Pa/m", "the valve's pressure-drop jump per inner-tube length at Q_cr"
+        "Pa/m",
+        "the valve's pressure-drop jump per inner-tube length (eq. 4) at the flow rate "
+        "where it snaps: Q_cr_valve_ml_min (Q_cr at level 1)",
     )
     stays_inverted: bool = quantity(
         "", "bistable, said of the valve: the snapped cap stays shut at zero flow"
@@ -801,7 +808,8 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
     bar.note(f"reset (level {spec.reset_level if spec.level >= 2 else 1})")
     reset = _reset(spec, scene, th, options)
     bar.note("the threshold in the valve (the inner tube in the flow)")
-    q_valve = _valve_threshold(spec, (R, h, theta), th, options)
+    th_valve = _valve_threshold(spec, (R, h, theta), th, options)
+    q_valve = None if th_valve is None else th_valve.Q_cr_ml_min
     if reset["hysteresis_ml_min"] is not None and q_valve is not None:
         reset["hysteresis_ml_min"] = q_valve - reset["reset_Q_ml_min"]
     values = {
@@ -832,6 +840,7 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "Q_cr_level1_ml_min": th1.Q_cr_ml_min,
         "Q_cr_level3_ml_min": q3,
         "Q_cr_valve_ml_min": q_valve,
+        "valve_rim_reaches_lip": None if th_valve is None else th_valve.rim_reaches_lip,
         "level1_solution": {name: p1},
         "confirm_history": history,
         "bistable": reset["stays_inverted"],
@@ -841,7 +850,9 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "Q_cr_h_plus_3pct_ml_min": h_plus,
         "Q_cr_h_minus_3pct_ml_min": h_minus,
         "S_bar": theory.valve_S_bar(spec.xi),
-        "S_Pa_per_m": theory.valve_S(spec.xi, spec.mu, th.Q_cr, spec.Rc),
+        "S_Pa_per_m": theory.valve_S(
+            spec.xi, spec.mu, th.Q_cr if th_valve is None else th_valve.Q_cr, spec.Rc
+        ),
         **reset,
         "harmonic_level": th_h.level,
         "axisymmetric_holds": th_h.axisymmetric_holds,
@@ -850,6 +861,8 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "seconds": time.perf_counter() - t0,
     }
     said = [*th.warnings, *_design_warnings(spec, values)]
+    if th_valve is not None and th_valve is not th:  # the valve's own path, said as such
+        said += [f"in the valve: {m}" for m in th_valve.warnings]
     for m in said:
         warnings.warn(m, SkfsiWarning, stacklevel=4)  # design_valve's caller
     return Design(spec=spec, threshold=th, warnings=tuple(dict.fromkeys(said)), **values)
@@ -1054,17 +1067,17 @@ def _reset(spec: DesignSpec, scene: Scene, th, options) -> dict:
 
 
 def _valve_threshold(spec: DesignSpec, shell: tuple[float, float, float], th, options):
-    """The design's Q_cr (mL/min) at the confirming level in the valve (the inner tube
-    in the flow; ``th``'s own for a design in the valve), or None (a level-1 design, or
-    a rim that does not cover the tube)."""
+    """The design's threshold at the confirming level in the valve (the inner tube in the
+    flow; ``th`` itself for a design in the valve), or None (a level-1 design, or a rim
+    that does not cover the tube)."""
     if spec.in_valve:
-        return th.Q_cr_ml_min
+        return th
     valve = _valve_scene(spec, *shell)
     if valve is None or spec.level < 2:
         return None
     from .coupling import predict_threshold
 
-    return _quiet(predict_threshold, valve, spec.level, options=options)[0].Q_cr_ml_min
+    return _quiet(predict_threshold, valve, spec.level, options=options)[0]
 
 
 def _margins(spec: DesignSpec, scene: Scene, th) -> dict:

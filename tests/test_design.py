@@ -124,11 +124,12 @@ def test_acceptance_design_meets_its_target_at_level_2():
         states.append(problem.solve_at(w_r + dw, guide.q, guide.lam / abs(np.mean(T0.tn)), T0))
     assert all(lam_reset < st.lam < 0.8 * lam_reset for st in states)
     assert states[0].slope > 0.0  # stable side: the reverse load grows as w falls
-    # the valve's S: eq. 4 (corrected) at the default xi and Q_cr
+    # the valve's S: eq. 4 (corrected) at the default xi and where the valve snaps
     assert v["S_bar"] == pytest.approx(theory.valve_S_bar(DESIGN_XI))
     assert v["S_Pa_per_m"] == pytest.approx(
-        theory.valve_S(DESIGN_XI, 1.0, v["Q_cr_ml_min"] * ML_PER_MIN, 12.5e-3)
+        theory.valve_S(DESIGN_XI, 1.0, v["Q_cr_valve_ml_min"] * ML_PER_MIN, 12.5e-3)
     )
+    assert v["valve_rim_reaches_lip"] is False
     json.dumps(v, allow_nan=False)
 
 
