@@ -987,7 +987,12 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("Q_ml_min", "mL/min", "per state, in the loop's order: the flow rate (array)"),
     ("branch", "", "per state: open, sealed (on the lip), lifted (inverted, off it), reset"),
     ("w_over_R", "", "per state: rim displacement / R"),
-    ("dp_inner_Pa", "Pa", "per state: pressure drop along the coaxial section (the sensor)"),
+    (
+        "dp_inner_Pa",
+        "Pa",
+        "per state: the annulus's mean pressure 0.25 Rc past the lip less the outlet's "
+        "(once sealed, the pressure drop along the coaxial section)",
+    ),
     ("dp_total_Pa", "Pa", "per state: pressure drop across the whole valve, inlet to outlet"),
     ("seal_force_N", "N", "per state: the lip's ring force on the cap"),
     ("notes", "", "what the quasi-static model could not follow, and why"),

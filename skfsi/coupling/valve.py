@@ -25,12 +25,15 @@ quasi-static states under a flow rate ``Q`` (all Stokes: the traction of a shape
   a minimum along that branch (:func:`~skfsi.coupling.coupled_minimum` on the valve's
   domain, the inner tube included), where it snaps back onto its original branch.
 
-:func:`valve_loop` follows the whole loop; :func:`valve_reset` only the reset (what
-:mod:`skfsi.design` reports). Pressures: ``dp_total`` from the inlet to the outlet
-(across the whole valve), ``dp_inner`` the pressure drop along the coaxial section,
-measured as the mean pressure over the annulus at :data:`SENSOR_OFFSET` downstream of
-the lip less the outlet's (before the snap the inner tube's drop, after it the
-annulus's: the paper's ``dp_b``, ``dp_a``), both relative to the outlet.
+:func:`valve_loop` follows the whole loop (:mod:`skfsi.design`'s reset is
+:func:`~skfsi.coupling.coupled_minimum` on the valve's domain). Pressures: ``dp_total``
+from the inlet to the outlet (across the whole valve), ``dp_inner`` the pressure drop
+along the coaxial section, measured as the mean pressure over the annulus at
+:data:`SENSOR_OFFSET` downstream of the lip less the outlet's, both relative to the
+outlet. After the snap that is the annulus's drop (the paper's ``dp_a``); before it the
+annulus's pressure there is above the inner tube's by the window's drop (rigid Fig. 1c
+cap, 0.3 Rc past the lip: 222.1 against 181.9 mu Umax / Rc, ``valve_rigid.csv``), so
+it is not the paper's ``dp_b``, which its sensor read in the inner tube.
 """
 
 from __future__ import annotations
@@ -292,7 +295,10 @@ def _next(sealed: SealedCap, prev: SealedState, lam: float, where: str = "") -> 
 
 def _zero_force(sealed: SealedCap, a: SealedState, b: SealedState, tol: float) -> SealedState:
     """The sealed state whose seal force is zero, by secant steps from ``a`` and ``b``."""
+    lam = b.lam
     for _ in range(8):
+        if b.force == a.force:
+            break
         lam = b.lam - b.force * (b.lam - a.lam) / (b.force - a.force)
         c = _next(sealed, b if abs(b.lam - lam) < abs(a.lam - lam) else a, lam)
         if abs(c.force) < tol:
@@ -450,8 +456,13 @@ def valve_loop(
     except (CouplingError, ConvergenceError) as exc:
         up = []
         notes.append("no sealed state at the snap: " + " ".join(str(exc).split()))
-    if up:
+    if up and up[0].force >= 0.0:  # a state that exists: the cap pressed on the lip
         S_bar = (valve_pressures(up[0].solution, inner)[0] - points[-1].dp_total) / L
+    elif up:
+        notes.append(
+            "no pressure jump S at the snap: at the snap's flow rate the cap rests off the "
+            "lip (held on it, the lip would pull)"
+        )
     if up and up[0].force < 0.0:
         # held on the lip at the snap's flow the cap would be pulled: it touches the lip
         # at a higher flow, where the seal force crosses zero (secant), and lifts off
@@ -480,10 +491,17 @@ def valve_loop(
         except CouplingError as exc:
             notes.append("the sealed branch ends: " + " ".join(str(exc).split()))
         f_max = max(s.force for s in up)
-        for _ in range(8 if len(down) > 1 else 0):
+        for step in range(8 if len(down) > 1 else 0):
             a, b = down[-2], down[-1]
             if abs(b.force) < LIFT_TOL * f_max:
                 lift = b
+                break
+            if step == 7 or b.force == a.force:
+                notes.append(
+                    f"the lift-off was not found: after {step + 1} secant steps the seal force "
+                    f"is still {b.force / f_max:.3g} of its largest at Q = "
+                    f"{b.lam / lam_snap:.4g} Q_snap"
+                )
                 break
             lam_new = b.lam - b.force * (b.lam - a.lam) / (b.force - a.force)
             if not (math.isfinite(lam_new) and lam_new > LIFT_MIN * lam_snap):
