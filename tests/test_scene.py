@@ -181,6 +181,7 @@ PARAMS = (
     "Umax",
     "Ri",
     "length",
+    "gap",
     "delta",
     "xi",
     "cauchy",
