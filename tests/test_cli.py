@@ -307,7 +307,7 @@ def test_unwritable_output_keeps_the_result(monkeypatch, tmp_path, capsys):
         (["drag", "--delta", "0.999"], "delta = 0.999 is outside the allowed range (0, 0.95]"),
         (["valve", "--xi", "0.01"], "xi = 0.01 is outside the allowed range [0.1, 0.95]"),
         (["valve", "--xi", "0.999"], "xi = 0.999 is outside the allowed range [0.1, 0.95]"),
-        (["valve", "--L", "1e300"], "L = 1e+300 is outside the allowed range (0, 100]"),
+        (["valve", "--L", "1e300"], "L = 1e+300 Rc is outside the allowed range [2.5, 100] Rc"),
         (["valve", "--L", "inf"], "L must be finite"),
         (
             ["shell", "--elements", "100000"],
