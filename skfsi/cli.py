@@ -948,7 +948,7 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     for lv, r in levels.items():
         w = "    -  " if r["w_cr_over_R"] is None else f"{r['w_cr_over_R']:7.4f}"
         print(
-            f"  {lv:>5}  {r['Q_cr_ml_min']:13.4g}  {r['cauchy_cr']:7.4g}  {w}  "
+            f"  {lv:>5}  {r['Q_cr_ml_min']:#13.4g}  {r['cauchy_cr']:7.4g}  {w}  "
             f"{r['seconds']:7.2f}  {r['model']}"
         )
     for lv, r in levels.items():

@@ -72,3 +72,26 @@ def test_the_sweeps_page_python_snippet_runs(tmp_path, monkeypatch, capsys):
     assert [line.split()[:2] for line in lines] == [
         [t, lv] for t in ("25.0", "35.0", "45.0") for lv in ("0", "1")
     ]
+
+
+def test_the_quick_start_table_is_what_skfsi_snap_prints(capsys):
+    """README's quick-start output, every number but the seconds, as `skfsi snap` prints it
+    (the plot's path aside): the README is what a newcomer checks first."""
+    from skfsi.cli import main
+
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("skfsi snap: snapping threshold", 1)[1].split("```", 1)[0]
+    assert main(["snap"]) == 0
+    printed = capsys.readouterr().out.split("skfsi snap: snapping threshold", 1)[1]
+
+    def rows(text):
+        out = []
+        for line in text.splitlines():
+            f = line.split()
+            if f and f[0] in ("delta", "h_over_R", "theta_deg", "Q_ml_min", "cauchy"):
+                out.append(f[:2])
+            elif f and f[0] in "0123":
+                out.append(f[:4])  # level, Q_cr, C_Y^cr, w_cr/R: not the seconds
+        return out
+
+    assert rows(block) == rows(printed) and len(rows(block)) == 9
