@@ -95,3 +95,20 @@ def test_the_quick_start_table_is_what_skfsi_snap_prints(capsys):
         return out
 
     assert rows(block) == rows(printed) and len(rows(block)) == 9
+
+
+def test_the_readme_quotes_the_harmonic_map_as_its_csv_has_it():
+    """README's margins of the non-axisymmetric modes (validation/harmonic_map.py's CSV)."""
+    import csv
+
+    rows = list(csv.DictReader((ROOT / "validation/results/harmonic_map.csv").open()))
+    crossed = [r for r in rows if r["margin_3"] and float(r["margin_3"]) < 1.0]
+    band = [float(r["margin_3"]) for r in crossed if 9.5 < float(r["lambda_shallow"]) < 10.7]
+    hemi = [float(r["margin_3"]) for r in crossed if float(r["theta_deg"]) == 90.0]
+    text = " ".join((ROOT / "README.md").read_text().split())
+    m = re.search(r"at level 3 at ([\d.]+)-([\d.]+) of the threshold for the shells of lambda "
+                  r"9\.6-10\.6 and down to ([\d.]+)-([\d.]+) for hemispheres", text)  # fmt: skip
+    assert m, "the README's sentence on the harmonic map changed: update this test"
+    quoted = [float(x) for x in m.groups()]
+    assert quoted == [round(min(band), 2), round(max(band), 2), round(min(hemi), 2),
+                      round(max(hemi), 2)]  # fmt: skip
