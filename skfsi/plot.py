@@ -208,7 +208,7 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
     colours = {0: "0.4", 1: "C0", 2: "C1", 3: "C3"}
     for level, res in sorted(results.items()):
         c = colours[level]
-        label = f"level {level}: {res.Q_cr_ml_min:.4g} mL/min"
+        label = f"level {level}: {res.Q_cr_ml_min:#.4g} mL/min"
         if res.w_cr_over_R is None:
             ax.axhline(res.Q_cr_ml_min, color=c, ls=":", label=label)
             continue
