@@ -776,7 +776,7 @@ def _valve_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=10.0,
         metavar="L",
-        help=f"inner tube length / Rc, in (0, {limits.L_VALVE_MAX:g}] (10)",
+        help=f"inner tube length / Rc, in [{limits.L_VALVE_MIN:g}, {limits.L_VALVE_MAX:g}] (10)",
     )
     _h_rim_argument(p)
 
@@ -948,7 +948,7 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     for lv, r in levels.items():
         w = "    -  " if r["w_cr_over_R"] is None else f"{r['w_cr_over_R']:7.4f}"
         print(
-            f"  {lv:>5}  {r['Q_cr_ml_min']:13.4g}  {r['cauchy_cr']:7.4g}  {w}  "
+            f"  {lv:>5}  {r['Q_cr_ml_min']:#13.4g}  {r['cauchy_cr']:7.4g}  {w}  "
             f"{r['seconds']:7.2f}  {r['model']}"
         )
     for lv, r in levels.items():
@@ -987,7 +987,12 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("Q_ml_min", "mL/min", "per state, in the loop's order: the flow rate (array)"),
     ("branch", "", "per state: open, sealed (on the lip), lifted (inverted, off it), reset"),
     ("w_over_R", "", "per state: rim displacement / R"),
-    ("dp_inner_Pa", "Pa", "per state: pressure drop along the coaxial section (the sensor)"),
+    (
+        "dp_inner_Pa",
+        "Pa",
+        "per state: the annulus's mean pressure 0.25 Rc past the lip less the outlet's "
+        "(once sealed, the pressure drop along the coaxial section)",
+    ),
     ("dp_total_Pa", "Pa", "per state: pressure drop across the whole valve, inlet to outlet"),
     ("seal_force_N", "N", "per state: the lip's ring force on the cap"),
     ("notes", "", "what the quasi-static model could not follow, and why"),

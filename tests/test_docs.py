@@ -72,3 +72,43 @@ def test_the_sweeps_page_python_snippet_runs(tmp_path, monkeypatch, capsys):
     assert [line.split()[:2] for line in lines] == [
         [t, lv] for t in ("25.0", "35.0", "45.0") for lv in ("0", "1")
     ]
+
+
+def test_the_quick_start_table_is_what_skfsi_snap_prints(capsys):
+    """README's quick-start output, every number but the seconds, as `skfsi snap` prints it
+    (the plot's path aside): the README is what a newcomer checks first."""
+    from skfsi.cli import main
+
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("skfsi snap: snapping threshold", 1)[1].split("```", 1)[0]
+    assert main(["snap"]) == 0
+    printed = capsys.readouterr().out.split("skfsi snap: snapping threshold", 1)[1]
+
+    def rows(text):
+        out = []
+        for line in text.splitlines():
+            f = line.split()
+            if f and f[0] in ("delta", "h_over_R", "theta_deg", "Q_ml_min", "cauchy"):
+                out.append(f[:2])
+            elif f and f[0] in "0123":
+                out.append(f[:4])  # level, Q_cr, C_Y^cr, w_cr/R: not the seconds
+        return out
+
+    assert rows(block) == rows(printed) and len(rows(block)) == 9
+
+
+def test_the_readme_quotes_the_harmonic_map_as_its_csv_has_it():
+    """README's margins of the non-axisymmetric modes (validation/harmonic_map.py's CSV)."""
+    import csv
+
+    rows = list(csv.DictReader((ROOT / "validation/results/harmonic_map.csv").open()))
+    crossed = [r for r in rows if r["margin_3"] and float(r["margin_3"]) < 1.0]
+    band = [float(r["margin_3"]) for r in crossed if 9.5 < float(r["lambda_shallow"]) < 10.7]
+    hemi = [float(r["margin_3"]) for r in crossed if float(r["theta_deg"]) == 90.0]
+    text = " ".join((ROOT / "README.md").read_text().split())
+    m = re.search(r"at level 3 at ([\d.]+)-([\d.]+) of the threshold for the shells of lambda "
+                  r"9\.6-10\.6 and down to ([\d.]+)-([\d.]+) for hemispheres", text)  # fmt: skip
+    assert m, "the README's sentence on the harmonic map changed: update this test"
+    quoted = [float(x) for x in m.groups()]
+    assert quoted == [round(min(band), 2), round(max(band), 2), round(min(hemi), 2),
+                      round(max(hemi), 2)]  # fmt: skip
