@@ -11,6 +11,10 @@ against one ``skfsi snap --level 1`` from a new process in the same run (the rat
 goal: within 3x). Each row records the 1-minute load average when it was taken
 (``bench_coupling.csv``, ``bench_sweep.csv``).
 
+The BLAS threads (``bench_coupling_blas.csv``; ``--blas-only``: only these): the warm
+level-3 threshold in new interpreters with OpenBLAS on its default threads and on one,
+alternating.
+
     python bench_coupling.py [--quick] [--out DIR]
 """
 
@@ -69,8 +73,55 @@ def small_sweep(repeat: int) -> dict:
     return row
 
 
+#: The warm level-3 threshold in a fresh interpreter (a median of 5 after one warm-up).
+WARM_SNIPPET = """
+import time, statistics
+from skfsi import fig1c_scene
+from skfsi.coupling import predict_threshold
+scene = fig1c_scene()
+predict_threshold(scene, 3)
+ts = []
+for _ in range(5):
+    t0 = time.perf_counter()
+    predict_threshold(scene, 3)
+    ts.append(time.perf_counter() - t0)
+print(statistics.median(ts))
+"""
+
+
+def warm_by_blas_threads(repeat: int) -> list[dict]:
+    """The warm level-3 threshold with OpenBLAS on its default threads and on one, in
+    alternating new interpreters (the sparse LU's small dense blocks call the BLAS: on 2
+    loaded cores its threads only contend)."""
+    rows = []
+    for k in range(repeat):
+        for threads in ("default", "1"):
+            env = dict(os.environ)
+            if threads == "1":
+                for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+                    env[v] = "1"
+            out = subprocess.run(
+                [sys.executable, "-c", WARM_SNIPPET], env=env, check=True, capture_output=True
+            )
+            rows.append(
+                dict(
+                    run=k,
+                    blas_threads=threads,
+                    warm_seconds=float(out.stdout.split()[-1]),
+                    load_1min=load(),
+                )
+            )
+            print(f"level 3 warm, BLAS threads {threads}: {rows[-1]['warm_seconds']:.3f} s")
+    return rows
+
+
 def main() -> None:
-    args = parser(__doc__.splitlines()[0]).parse_args()
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--blas-only", action="store_true", help="only the BLAS threads' comparison")
+    args = p.parse_args()
+    if args.blas_only:
+        write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(3))
+        return
     scene = fig1c_scene()
     repeat = 1 if args.quick else 3
     rows = []
@@ -109,6 +160,7 @@ def main() -> None:
         f"{repeat}; load {sw['load_1min']:.2f})"
     )
     write_csv(args.out / "bench_sweep.csv", [sw])
+    write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(1 if args.quick else 3))
     print(f"machine: {machine()}")
 
 
