@@ -268,7 +268,8 @@ def drag_to_tolerance(
     scale = None
     for _ in range(MAX_STEPS):
         t_mesh = time.perf_counter()
-        tube = FlowDomain(None, spec).mesh(curve, scale=scale)
+        # a fresh mesh every call (not a kept one: its seconds are part of the answer's)
+        tube = FlowDomain(None, spec).mesh(curve, scale=scale, keep=False)
         t_mesh = time.perf_counter() - t_mesh
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)

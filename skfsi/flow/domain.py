@@ -195,11 +195,14 @@ class FlowDomain:
 
     # --- meshes ---------------------------------------------------------------------
 
-    def mesh(self, curve: Curve | None, scale: SizeScale | None = None) -> GradedMesh | TubeMesh:
+    def mesh(
+        self, curve: Curve | None, scale: SizeScale | None = None, keep: bool = True
+    ) -> GradedMesh | TubeMesh:
         """A fresh mesh of the domain around the obstacle ``curve`` (None: no obstacle).
 
         ``scale``: a factor on the graded mesher's size field (an error estimate's
-        refinement, :func:`skfsi.flow.accuracy.refinement`).
+        refinement, :func:`skfsi.flow.accuracy.refinement`). ``keep``: take the mesh from,
+        and keep it among, the last :data:`FRESH_MESHES` fresh ones (without a scale).
 
         Raises ``ValueError`` for an obstacle :meth:`check` refuses, or a mesh estimated
         above ``skfsi.limits.FLOW_DOFS_MAX``.
@@ -215,7 +218,7 @@ class FlowDomain:
         check_flow_size(what, self.estimated_dofs(curve))
         if isinstance(spec, MeshSpec):
             return tube_mesh(curve, spec, self.inner)
-        if scale is not None:
+        if scale is not None or not keep:
             return graded_mesh(curve, spec, self.inner, scale)
         key = (spec, self.inner, None if curve is None else curve.points.tobytes())
         tube = _FRESH.pop(key, None)
