@@ -133,9 +133,9 @@ XI_VALVE_MAX = DELTA_FE_MAX
 #: (``validation/valve_threshold.py``'s L sweep, 2.5-40 Rc; a tube of 1e-9 mm once hung
 #: the loop's mesher).
 L_VALVE_MIN = 2.5
-#: Longest inner tube / Rc. The entrance part of S_bar is then below 0.01 % of S at any
-#: xi >= 0.5 (S_bar at xi = 0.95: 24605.9, 24608.2, 24609.0 for L = 10, 30, 100), and
-#: L = 100 at xi = 0.95 is 2.1e5 dofs, 14 s, 1.3 GB (L = 300: 5.5e5 dofs, 68 s, 4 GB).
+#: Longest inner tube / Rc. The entrance part of S_bar falls like 1/L: at xi = 0.95
+#: (``skfsi valve --xi 0.95 --L 10`` and ``30``: S_bar 24528.9 and 24582.6, 48k and 82k
+#: dofs, 3.4 and 4.5 s, 0.54 and 0.82 GB) it extrapolates to 0.03 % of S at L = 100.
 L_VALVE_MAX = 100.0
 #: The inner tube's length / Rc where none is given (``--L-mm``, the designer's valve):
 #: the paper gives only "half of the outer channel".
