@@ -154,7 +154,10 @@ def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(
 
     with open(r["results_csv"], newline="") as f:
         rows = list(csv.DictReader(f))
-    assert [row["key"] for row in rows] == sorted(keys)
+    assert sorted(row["key"] for row in rows) == sorted(keys)
+    # in the grid's order (theta rising here), each scene's levels together, 0 before 1
+    order = [(float(row["theta-deg"]), float(row["Rc-mm"]), int(row["level"])) for row in rows]
+    assert order == sorted(order) and len(set(order)) == len(order)
     for row in rows:
         assert float(row["Q_cr_ml_min"]) == recs[row["key"]]["result"]["Q_cr_ml_min"]  # exact
         assert float(row["theta-deg"]) == recs[row["key"]]["inputs"]["theta-deg"]

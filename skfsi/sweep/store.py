@@ -251,7 +251,9 @@ class Store:
         ``mu``, ``rho``); the level's results (``model``, ``Q_cr_ml_min``, ... then any
         other result key, sorted); ``warnings`` (joined by `` | ``), ``error_type``,
         ``error_message``, ``attempts``, ``settings`` (JSON). Floats are written with
-        ``repr``: they read back exactly.
+        ``repr``: they read back exactly. Rows are ordered by the lab inputs in the
+        columns' order (a grid varied monotonically reads in its own order), then the
+        level, then the key: the same table whatever order the cases finished in.
         """
         recs, bad = self.all_records()
         inputs = [c.flag for c in schema.COLUMNS]
@@ -259,6 +261,18 @@ class Store:
         for r in recs:
             inputs += [k for k in r.get("inputs", {}) if k not in inputs]
             extra |= set(r.get("result") or {}) - set(RESULT_COLUMNS) - {"level", "warnings"}
+
+        def order(r: dict) -> tuple:
+            given = r.get("inputs", {})
+            values = tuple(
+                (0, 0.0, "") if given.get(k) is None
+                else (1, float(given[k]), "") if isinstance(given[k], (int, float))
+                else (2, 0.0, str(given[k]))
+                for k in inputs
+            )  # fmt: skip
+            return values, r["level"], r["key"]
+
+        recs.sort(key=order)
         si_columns = [k for k in SCENE_FIELDS if k not in inputs]
         header = (
             ["key", "status", "level", "version"]
