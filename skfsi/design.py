@@ -395,7 +395,6 @@ def _valve_scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene | 
     or None where the rim does not cover the tube (delta < xi)."""
     from dataclasses import replace
 
-    from .limits import VALVE_L
     from .scene import InnerTube
 
     scene = _scene(spec, R, h, theta)

@@ -340,7 +340,15 @@ class Scene:
         if self.inner_tube is not None:
             if not isinstance(self.inner_tube, InnerTube):
                 raise ValueError("inner_tube must be an InnerTube or None")
-            in_range("xi", self.xi, 0.0, 1.0, why="the inner tube must fit inside the channel")
+            in_range(
+                "xi",
+                self.xi,
+                XI_VALVE_MIN,
+                1.0,
+                lo_open=False,
+                why="the inner tube must fit inside the channel, and the valve models start "
+                "at skfsi.limits.XI_VALVE_MIN",
+            )
             in_range(
                 "xi",
                 self.xi,
@@ -350,14 +358,6 @@ class Scene:
                 hi_text=f"delta = {self.delta:.6g}",
                 why="the snapped cap (rim radius R sin(theta)) cannot close an inner tube "
                 "wider than itself",
-            )
-            in_range(
-                "xi",
-                self.xi,
-                XI_VALVE_MIN,
-                1.0,
-                lo_open=False,
-                why="the valve models' range (skfsi.limits.XI_VALVE_MIN)",
             )
             Rc = self.channel.Rc
             in_range(
