@@ -342,26 +342,24 @@ def smallest_eigenvalue(
     follower load; a complex pair among those nearest zero is skipped (its real part is
     reported only if no real eigenvalue is found). Infinite eigenvalues of the constrained
     dofs do not interfere. With ``vector``, ``(mu, x)``.
-    """
-    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
+    Where one eigenvalue is nearly zero (the ``n = 0`` tangent at a fold, a refined
+    crossing: ``K`` singular to rounding), Arnoldi at zero resolves only that one: the
+    others come out with errors of the order of ``tol`` times the ratio of the inverted
+    eigenvalues, O(1) at a fold (a spurious -0.904 E h / R^2 beside the true 1e-11 and
+    0.53, its sign set by the BLAS kernel's rounding). There the solve is repeated
+    shifted off zero, by :data:`FOLD_SHIFT` of the next eigenvalue.
+    """
     lu = ModeLU(K) if lu is None else lu
     n = K.shape[1]
     if lu.singular:
         return (0.0, np.zeros(n)) if vector else 0.0
-    op = LinearOperator((n, n), matvec=lambda x: lu.solve(_band_matvec(M, np.ravel(x))))
-    v0 = np.ones(n)
-    kk = min(k, n - 2)
-    try:
-        if vector:
-            theta, X = eigs(op, k=kk, which="LM", v0=v0, tol=1e-10)
-        else:
-            theta = eigs(op, k=kk, which="LM", v0=v0, tol=1e-10, return_eigenvectors=False)
-    except ArpackNoConvergence as exc:
-        theta, X = exc.eigenvalues, exc.eigenvectors
-        if theta.size == 0:
-            raise ConvergenceError("harmonic eigenvalue", "ARPACK did not converge") from None
-    mu = 1.0 / theta
+    mu, X = _nearest(lu, M, min(k, n - 2), 0.0, vector)
+    order = np.argsort(np.abs(mu))
+    near, rest = abs(mu[order[0]]), np.abs(mu[order[1:]])
+    if rest.size and near < FOLD_RATIO * rest.max():
+        sigma = -FOLD_SHIFT * rest.max()
+        mu, X = _nearest(ModeLU(K - sigma * M), M, min(k, n - 2), sigma, vector)
     real = np.abs(mu.imag) <= 1e-8 * np.abs(mu)
     idx = np.flatnonzero(real) if real.any() else np.arange(mu.size)
     i = idx[np.argmin(mu.real[idx])]
@@ -369,6 +367,33 @@ def smallest_eigenvalue(
         return float(mu.real[i])
     x = np.real(X[:, i])
     return float(mu.real[i]), x / np.max(np.abs(x))
+
+
+#: An eigenvalue below this fraction of the others' largest is "nearly zero" for
+#: :func:`smallest_eigenvalue` (the others then carry errors ~ 1e-10 / FOLD_RATIO).
+FOLD_RATIO = 1e-4
+#: ... and the shift off zero then, as a fraction of that largest (errors ~ 1e-10 / it).
+FOLD_SHIFT = 1e-2
+
+
+def _nearest(lu: ModeLU, M: np.ndarray, k: int, sigma: float, vector: bool):
+    """``(mu, X)``: the ``k`` eigenvalues of ``K x = mu M x`` nearest ``sigma`` (``lu``:
+    of ``K - sigma M``) and, with ``vector``, their vectors (else None)."""
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+    n = M.shape[1]
+    op = LinearOperator((n, n), matvec=lambda x: lu.solve(_band_matvec(M, np.ravel(x))))
+    X = None
+    try:
+        if vector:
+            theta, X = eigs(op, k=k, which="LM", v0=np.ones(n), tol=1e-10)
+        else:
+            theta = eigs(op, k=k, which="LM", v0=np.ones(n), tol=1e-10, return_eigenvectors=False)
+    except ArpackNoConvergence as exc:
+        theta, X = exc.eigenvalues, exc.eigenvectors
+        if theta.size == 0:
+            raise ConvergenceError("harmonic eigenvalue", "ARPACK did not converge") from None
+    return sigma + 1.0 / theta, X
 
 
 # --- along a path ------------------------------------------------------------------------
