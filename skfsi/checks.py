@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from numbers import Real
 
-from .limits import MAGNITUDE_MAX, MAGNITUDE_MIN
-
 __all__ = [
+    "MAGNITUDE_MIN",
+    "MAGNITUDE_MAX",
     "magnitude",
     "real",
     "positive",
@@ -23,6 +23,15 @@ __all__ = [
     "SkfsiError",
     "ConvergenceError",
 ]
+
+
+#: Every dimensional input (a length, modulus, viscosity, density, speed, flow rate) must
+#: lie in [MAGNITUDE_MIN, MAGNITUDE_MAX] in the unit it is given in. The scene's groups
+#: are products of at most five such factors (E h^3, mu Umax R^2 / Bbar, ...), so within
+#: these bounds none of them can overflow or underflow double precision (1e+-308):
+#: an input such as ``--Rc-mm 1e300`` is refused by name instead of failing in ``Rc**2``.
+MAGNITUDE_MIN = 1e-30
+MAGNITUDE_MAX = 1e30
 
 
 class SkfsiWarning(UserWarning):
@@ -115,7 +124,7 @@ def in_range(
 
 
 def magnitude(name: str, value: object, unit: str) -> float:
-    """A dimensional input: positive, and within ``skfsi.limits.MAGNITUDE_MIN/MAX``.
+    """A dimensional input: positive, and within :data:`MAGNITUDE_MIN`/``MAX``.
 
     Checked in the unit the caller gave (mm for ``from_lab``), before any arithmetic, so
     that an extreme value is refused by name rather than overflowing in ``Rc**2``.

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+from .checks import MAGNITUDE_MAX, MAGNITUDE_MIN, in_range
+
 __all__ = [
     "H_OVER_R_MIN",
     "H_OVER_R_MAX",
@@ -76,13 +78,8 @@ BISTABILITY_THRESHOLD = 3.31
 
 # --- magnitudes ---------------------------------------------------------------------
 
-#: Every dimensional input (a length, modulus, viscosity, density, speed, flow rate) must
-#: lie in [MAGNITUDE_MIN, MAGNITUDE_MAX] in the unit it is given in. The scene's groups
-#: are products of at most five such factors (E h^3, mu Umax R^2 / Bbar, ...), so within
-#: these bounds none of them can overflow or underflow double precision (1e+-308):
-#: an input such as ``--Rc-mm 1e300`` is refused by name instead of failing in ``Rc**2``.
-MAGNITUDE_MIN = 1e-30
-MAGNITUDE_MAX = 1e30
+# Every dimensional input's bounds, MAGNITUDE_MIN and MAGNITUDE_MAX, are the checks' own
+# (skfsi.checks.magnitude applies them, on the ground floor); imported above, named here too.
 
 # --- confinement delta = R sin(theta) / Rc, per model --------------------------------
 
@@ -282,8 +279,6 @@ def check_flow_size(what: str, dofs: float) -> None:
 
 def flow_delta(delta: float) -> float:
     """``delta`` in the flow models' range (0, :data:`DELTA_FE_MAX`], or a named error."""
-    from .checks import in_range
-
     return in_range(
         "delta",
         delta,

@@ -39,7 +39,7 @@ from .limits import (
     STOKES_RE_LIMIT,
 )
 from .scales import ML_PER_MIN
-from .scene import Scene
+from .scene import Scene, fig1c_scene
 from .schema import as_dict, quantity
 
 __all__ = [
@@ -480,9 +480,6 @@ def fig1c_cauchy() -> tuple[float, float]:
     SI gives them: mu 5 %, E 0.1 MPa, h 2 % (camera) + 8 % (pole to rim) added linearly,
     and Umax half a 10 mL/min step of the ramp. Returns ``(C_Y, delta C_Y)``.
     """
-    from .scales import ML_PER_MIN
-    from .scene import fig1c_scene
-
     scene = fig1c_scene()
     sh = scene.shell
     d_umax = 0.5 * 10.0 * ML_PER_MIN / scene.scales.Q_per_umax

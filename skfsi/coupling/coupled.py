@@ -29,9 +29,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..checks import ConvergenceError, SkfsiWarning, in_range
+from ..checks import ConvergenceError, SkfsiWarning, in_range, positive
 from ..flow import FlowDomain, StokesSolver
 from ..flow.accuracy import nodal_parts
+from ..flow.domain import COUPLED_DEGREE, COUPLED_SIZE
 from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
 from ..mesh import GradedSpec, MeshSpec, TubeContact
 from ..shell.continuation import State, equilibrium_at_w, newton_to_load
@@ -398,8 +399,6 @@ def _domain(domain: FlowDomain | None, options: CouplingOptions) -> FlowDomain:
     (default: the coupled discretisation, :data:`skfsi.flow.domain.COUPLED_DEGREE` on
     the graded mesh of size :data:`~skfsi.flow.domain.COUPLED_SIZE`)."""
     if domain is None:
-        from ..flow.domain import COUPLED_DEGREE, COUPLED_SIZE
-
         spec = GradedSpec(size=COUPLED_SIZE) if options.mesh is None else options.mesh
         return FlowDomain(None, spec, COUPLED_DEGREE)
     if not isinstance(domain, FlowDomain):
@@ -449,8 +448,6 @@ def ramp_threshold(
     level. ``log`` records ``(lam, "stable" | "snapped", passes, w)`` (w NaN where the
     coupled iteration failed).
     """
-    from ..checks import positive
-
     lam_step = positive("lam_step", lam_step)
     t0 = time.perf_counter()
     options = options or CouplingOptions(acceleration="aitken", omega=0.5)

@@ -26,13 +26,14 @@ from importlib import resources
 
 import numpy as np
 
+from .. import theory
 from ..checks import ConvergenceError, SkfsiWarning
 from ..flow import FlowDomain
 from ..limits import STOKES_RE_LIMIT, flow_delta
 from ..mesh import MeshSpec
 from ..scene import Scene
 from ..schema import as_dict, outputs, quantity
-from ..shell import CapModel
+from ..shell import CapModel, snap
 from .coupled import CoupledCap, CouplingOptions, coupled_threshold
 
 #: Smallest angle (deg) of a moved flow mesh below which a threshold carries a warning.
@@ -273,8 +274,6 @@ def predict_threshold(
 
 
 def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
-    from .. import theory
-
     sh = scene.shell
     if level < 2 and scene.inner_tube is not None:
         warnings.warn(
@@ -289,8 +288,6 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
     model = CapModel.from_shell(scene.shell, elements)
     S = scene.scales
     if level == 1:
-        from ..shell import snap
-
         res = snap(model)
         # the disk's mean pressure drop per unit speed, with the converged FE Gamma
         dp_per_umax = theory.dp_disk(scene.fluid.mu, 1.0, sh.R_p, theory.gamma_fe(scene.delta))

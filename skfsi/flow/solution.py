@@ -15,10 +15,11 @@ import numpy as np
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis
 
 from ..mesh import TubeMesh
+from .system import OBSTACLE_FACES, StokesSystem, default_walls, direct_solve
+from .taylor_hood import HOOP_ORDER, element_class
 
 __all__ = ["FlowSolution", "OBSTACLE_FACES"]
 
-OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
 #: Gauss order of the traction integrals along the faces (P3 gradients times r, and more).
 HOOP_FACET = 6
 
@@ -56,7 +57,7 @@ class FlowSolution:
         the next shape's solve (:class:`~skfsi.flow.StokesSolver`) and the adjoint; None
         after pickling (the basis is then rebuilt by :attr:`basis_u`).
     system : StokesSystem
-        The dof maps and prescribed dofs of the solve (:class:`~skfsi.flow.solver.StokesSystem`).
+        The dof maps and prescribed dofs of the solve (:class:`~skfsi.flow.system.StokesSystem`).
     assembled : tuple or None
         ``(L, M, B, K_ff)``: the element matrices and the reduced system of the solve,
         kept for the adjoint and the error estimate; None after pickling.
@@ -90,8 +91,6 @@ class FlowSolution:
     def basis_u(self) -> Basis:
         """The velocity basis, vector P_k (rebuilt after unpickling)."""
         if self.basis_cache is None:
-            from .taylor_hood import HOOP_ORDER, element_class
-
             self.basis_cache = Basis(
                 self.tube.mesh, ElementVector(element_class(self.degree)()), intorder=HOOP_ORDER
             )
@@ -99,8 +98,6 @@ class FlowSolution:
 
     @property
     def basis_p(self) -> Basis:
-        from .taylor_hood import element_class
-
         return self.basis_u.with_element(element_class(self.degree - 1)())
 
     @property
@@ -164,10 +161,8 @@ class FlowSolution:
         if "adjoint" not in self._cache:
             sys = self.system
             if sys is None:  # unpickled: rebuild the dof maps
-                from .solver import StokesSystem, _default_walls
-
                 sys = self.system = StokesSystem(
-                    self.tube.mesh, _default_walls(self.tube.mesh), degree=self.degree
+                    self.tube.mesh, default_walls(self.tube.mesh), degree=self.degree
                 )
             th, pattern = sys.th, sys.pattern
             if self.assembled is not None:
@@ -181,9 +176,7 @@ class FlowSolution:
                 zf = lu.solve(rhs)
                 zf += lu.solve(rhs - Kff @ zf)  # as the primal: one refinement step
             else:
-                from .solver import _direct_solve
-
-                zf, self.lu_factors = _direct_solve(Kff, rhs)
+                zf, self.lu_factors = direct_solve(Kff, rhs)
             z[pattern.free] = zf
             self._cache["adjoint"] = z
         return self._cache["adjoint"]

@@ -27,6 +27,8 @@ import numpy as np
 import scipy.sparse as sp
 from skfem import ElementTriP1, ElementTriP2, ElementTriP3, ElementTriP4, MeshTri
 
+from . import kernels
+
 __all__ = [
     "DEGREES",
     "HOOP_ORDER",
@@ -303,8 +305,6 @@ class StokesPattern:
     """
 
     def __init__(self, th: TaylorHood, prescribed: np.ndarray) -> None:
-        from .kernels import csc_pattern
-
         self.th = th
         N = th.N
         self.prescribed = np.unique(np.asarray(prescribed, dtype=np.int64))
@@ -317,18 +317,16 @@ class StokesPattern:
         self.dofs = np.ascontiguousarray(np.vstack([2 * s, 2 * s + 1, th.n_u + q]).T)
         self.n = self.free.size
         self.nb = s.shape[0]
-        self.indptr, self.indices, self.pos = csc_pattern(self.dofs, self.index, self.n, self.nb)
+        pattern = kernels.csc_pattern(self.dofs, self.index, self.n, self.nb)
+        self.indptr, self.indices, self.pos = pattern
 
     def assemble(self, L, M, B, x: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
         """``(K_ff, -K_fD x_D)`` from the element matrices and the prescribed values in ``x``."""
-        from .kernels import scatter
-
-        data, lift = scatter(L, M, B, self.dofs, self.index, self.pos, self.indices.size, self.n, x)
+        nnz = self.indices.size
+        data, lift = kernels.scatter(L, M, B, self.dofs, self.index, self.pos, nnz, self.n, x)
         K = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
         return K, lift
 
     def residual(self, L, M, B, x: np.ndarray) -> np.ndarray:
         """``K x`` (full length): minus the reactions on the prescribed dofs."""
-        from .kernels import residual
-
-        return residual(L, M, B, self.dofs, x, self.th.N)
+        return kernels.residual(L, M, B, self.dofs, x, self.th.N)

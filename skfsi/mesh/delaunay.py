@@ -52,7 +52,9 @@ from ..checks import SkfsiWarning, positive
 from ..geometry import Curve
 from ..limits import GAP_MIN
 from .kernels import crossings, edges, flip_to_delaunay, lipschitz_along, self_gap, size_field
+from .motion import moved_nodes
 from .quality import TubeGeometry, angles, orientation, with_names
+from .rosette import rosette
 from .structured import InnerWall
 
 __all__ = [
@@ -599,8 +601,6 @@ class _Geometry:
         and 0.4 of that to another singular point, and no larger than where the size
         field's radial part still decides the size all around the ring.
         """
-        from .rosette import rosette
-
         tip = self.singular[i]
         spec = self.spec
         gaps = [1.0 - tip[1], self.x_out - tip[0], tip[0] - self.x_in]
@@ -1293,13 +1293,40 @@ class GradedMesh(TubeGeometry):
         min_angle_deg: float | None = None,
         max_angle_deg: float | None = None,
     ) -> GradedMesh:
-        """The obstacle moved to ``curve``, same topology while quality allows.
+        """The mesh with its obstacle moved to ``curve``; a fresh one if the quality drops.
 
-        See :func:`skfsi.mesh.motion.move_obstacle`.
+        Same topology while quality allows (:func:`skfsi.mesh.motion.moved_nodes`).
+
+        Parameters
+        ----------
+        curve : Curve
+            The new meridian, inside the tube (any shape :func:`check_curve` accepts: r need
+            not grow from the axis to the rim).
+        min_angle_deg, max_angle_deg : float, optional
+            The bounds outside which a fresh mesh is made (default
+            :data:`~skfsi.mesh.motion.MOVE_MIN_ANGLE_DEG` and ``MOVE_MAX_ANGLE_DEG``). A
+            fixed-point iteration that must see one discretisation while it converges (the
+            coupling's passes at one rim displacement) relaxes them: an inverted triangle
+            always remeshes.
+
+        Returns
+        -------
+        GradedMesh
+            Same ``mesh.t`` and boundaries as this one unless ``remeshed``.
         """
-        from .motion import move_obstacle
-
-        return move_obstacle(self, curve, min_angle_deg, max_angle_deg)
+        if self.curve is None:
+            raise ValueError("move_obstacle needs a mesh around an obstacle")
+        check_curve(curve, self.x_in, self.x_out)
+        check_inner(curve, self.inner)
+        p = moved_nodes(self, curve, min_angle_deg, max_angle_deg)
+        if p is None:
+            fresh = graded_mesh(curve, self.spec, self.inner)
+            fresh.remeshed = True
+            return fresh
+        m = self.mesh
+        mesh = with_names(MeshTri(np.ascontiguousarray(p), m.t, validate=False), m.boundaries, m)
+        # motion_cache copied: the reference and its factors serve the next move too
+        return replace(self, mesh=mesh, curve=curve, remeshed=False)
 
 
 def graded_mesh(

@@ -25,12 +25,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
-from skfem import MeshTri
 
 from ..geometry import Curve
-from .quality import angles, orientation, with_names
+from .quality import angles, orientation
 
-__all__ = ["move_obstacle", "MOVE_MIN_ANGLE_DEG", "MOVE_MAX_ANGLE_DEG"]
+__all__ = ["moved_nodes", "MOVE_MIN_ANGLE_DEG", "MOVE_MAX_ANGLE_DEG"]
 
 #: The extension's stiffness is ``area^(-STIFFENING)`` (the 60 deg cap at delta 0.6
 #: flattened in steps to 0.05 of its depth: smallest angle 13.5, 15.1, 5.5 deg for 1, 1.5,
@@ -143,17 +142,19 @@ def _move_rings(new: np.ndarray, old: np.ndarray, rings) -> np.ndarray:
     return np.concatenate(moved)
 
 
-def move_obstacle(
+def moved_nodes(
     tube, curve: Curve, min_angle_deg: float | None = None, max_angle_deg: float | None = None
-):
-    """The mesh with its obstacle moved to ``curve``; a fresh one if the quality drops.
+) -> np.ndarray | None:
+    """The node positions of ``tube`` with its obstacle moved to ``curve``, same topology;
+    None where a fresh mesh is needed (the quality drops, or a seal opens or closes).
+
+    :meth:`skfsi.mesh.GradedMesh.move_obstacle` checks ``curve`` and remeshes on None.
 
     Parameters
     ----------
     tube : GradedMesh
     curve : Curve
-        The new meridian, inside the tube (any shape :func:`~skfsi.mesh.delaunay.check_curve`
-        accepts: r need not grow from the axis to the rim).
+        The new meridian, inside the tube (checked by the caller).
     min_angle_deg, max_angle_deg : float, optional
         The bounds outside which a fresh mesh is made (default :data:`MOVE_MIN_ANGLE_DEG`
         and :data:`MOVE_MAX_ANGLE_DEG`). A fixed-point iteration that must see one
@@ -162,15 +163,9 @@ def move_obstacle(
 
     Returns
     -------
-    GradedMesh
-        Same ``mesh.t`` and boundaries as ``tube`` unless ``remeshed``.
+    (2, n) array or None
+        Positions on ``tube.mesh.t``.
     """
-    from .delaunay import check_curve, check_inner, graded_mesh
-
-    if tube.curve is None:
-        raise ValueError("move_obstacle needs a mesh around an obstacle")
-    check_curve(curve, tube.x_in, tube.x_out)
-    check_inner(curve, tube.inner)
     bound = MOVE_MIN_ANGLE_DEG if min_angle_deg is None else min_angle_deg
     upper = MOVE_MAX_ANGLE_DEG if max_angle_deg is None else max_angle_deg
     junction = None
@@ -180,9 +175,7 @@ def move_obstacle(
         inner = tube.inner
         old = (inner.seals(tube.curve), inner.junction(tube.curve) is not None)
         if (inner.seals(curve), inner.junction(curve) is not None) != old:
-            fresh = graded_mesh(curve, tube.spec, tube.inner)
-            fresh.remeshed = True
-            return fresh
+            return None
         if old[1]:
             junction = (inner.junction(tube.curve), inner.junction(curve))
     m = tube.mesh
@@ -212,22 +205,8 @@ def move_obstacle(
     flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(ref, m.t))
     ang = np.degrees(angles(p, m.t))
     if flipped.any() or ang.min() < bound or ang.max() > upper:
-        fresh = graded_mesh(curve, tube.spec, tube.inner)
-        fresh.remeshed = True
-        return fresh
-    mesh = with_names(MeshTri(np.ascontiguousarray(p), m.t, validate=False), m.boundaries, m)
-    out = type(tube)(
-        mesh,
-        curve,
-        tube.spec,
-        tube.inner,
-        False,
-        tube.obstacle_nodes,
-        tube.obstacle_frac,
-        tube.rings,
-    )
-    out.motion_cache = tube.motion_cache  # the reference and its factors serve the next move
-    return out
+        return None
+    return p
 
 
 class _Motion:

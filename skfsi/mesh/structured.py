@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from skfem import MeshTri
 
-from ..checks import positive
+from ..checks import in_range, positive
 from ..geometry import Curve
 from .quality import TubeGeometry, orientation
 
@@ -119,8 +119,6 @@ class InnerWall:
     x_end: float
 
     def __post_init__(self) -> None:
-        from ..checks import in_range
-
         in_range("xi", self.Ri, 0.0, 1.0, why="the inner tube must fit inside the channel")
         if not self.x_end > self.x_start:
             raise ValueError(f"x_end = {self.x_end} must be downstream of x_start = {self.x_start}")

@@ -20,13 +20,26 @@ from . import banded
 from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble, hermite
 from .loads import PRESSURE, Load, Pressure, Traction, VolumePressure
 
-__all__ = ["CapModel", "LoadedCap", "MIN_ELEMENTS"]
+__all__ = ["CapModel", "LoadedCap", "MIN_ELEMENTS", "default_elements"]
 
 MIN_ELEMENTS = 4
 #: Elements per bending length N sqrt(h/R) / theta used by default; below
 #: UNDER_RESOLVED the path shows spurious early load maxima (dp_s off by ~100 %).
 RESOLUTION = 5.0
 UNDER_RESOLVED = 2.5
+
+
+def default_elements(theta: float, h_over_R: float) -> int:
+    """Elements that resolve the bending length sqrt(h R): dp_s to ~1e-5.
+
+    ``validation/shell_convergence.py`` shows the error collapsing onto one curve in
+    the elements per bending length ``N sqrt(h/R) / theta`` (no membrane locking) and
+    falling below 1e-4 from about 4 on; 5 is used, and at least 32 elements, which the
+    pole singularity needs for thick shells (h/R = 0.05: 9e-5).
+    """
+    return int(max(32, math.ceil(RESOLUTION * theta / math.sqrt(h_over_R))))
+
+
 #: Smallest first element at a point-held pole, rad (see ``CapModel.s``).
 POLE_ELEMENT = 0.03
 RIMS = ("free", "clamped")
@@ -91,8 +104,6 @@ class CapModel:
         ``elements`` defaults to :func:`~skfsi.shell.default_elements` (the bending
         length resolved); other keywords as the class (``rim``, ``load``, ...).
         """
-        from .snapping import default_elements
-
         n = default_elements(shell.theta, shell.h_over_R) if elements is None else elements
         return cls(
             theta=shell.theta, h_over_R=shell.h_over_R, nu=shell.nu, s_c=shell.s_c, elements=n, **kw
@@ -380,8 +391,6 @@ class CapModel:
 
     def shape(self, q: np.ndarray, per_element: int = 8) -> tuple[np.ndarray, np.ndarray]:
         """Meridian ``(x, r)`` / R of the deformed cap, sampled inside each element."""
-        from .element import hermite
-
         u = self.to_u(q)
         xs, rs = [], []
         for e in range(self.elements):

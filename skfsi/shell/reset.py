@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass, field
 
 from ..checks import ConvergenceError
+from .continuation import displacement_control, limit_points, min_eigenvalue
+from .snapping import is_bistable, past_fold
 
 __all__ = ["ShellReset", "shell_reset", "RESET_ARC_STEPS"]
 
@@ -68,9 +70,6 @@ def shell_reset(model) -> ShellReset:
     never reaches the stable inverted equilibrium (w/R = 0.347), whose branch has its
     minimum at -0.0881, w/R = 0.176, with the eigenvalue crossing zero there.
     """
-    from .continuation import displacement_control, limit_points, min_eigenvalue
-    from .snapping import is_bistable, past_fold
-
     bistable, inv = is_bistable(model)
     if not bistable or inv is None:
         return ShellReset(math.inf, math.nan, None, None, math.nan, None, [])

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import ConvergenceError, SkfsiWarning
+from ..scene import Shell
 from ..schema import as_dict, quantity
 from . import banded
 from .continuation import (
@@ -26,7 +27,7 @@ from .continuation import (
     min_eigenvalue,
     minimize,
 )
-from .model import RESOLUTION, CapModel
+from .model import CapModel, default_elements
 
 #: Below this dp_s / (theta dp_b) (measured: 0.12-0.72 for bistable free-rim caps), the
 #: first maximum is suspect: a hemisphere with a rod of s_c = theta/20 gives 0.02.
@@ -43,17 +44,6 @@ __all__ = [
     "shell_snap",
     "snap",
 ]
-
-
-def default_elements(theta: float, h_over_R: float) -> int:
-    """Elements that resolve the bending length sqrt(h R): dp_s to ~1e-5.
-
-    ``validation/shell_convergence.py`` shows the error collapsing onto one curve in
-    the elements per bending length ``N sqrt(h/R) / theta`` (no membrane locking) and
-    falling below 1e-4 from about 4 on; 5 is used, and at least 32 elements, which the
-    pole singularity needs for thick shells (h/R = 0.05: 9e-5).
-    """
-    return int(max(32, math.ceil(RESOLUTION * theta / math.sqrt(h_over_R))))
 
 
 #: A load maximum whose drop to the next minimum is below this fraction of its load is
@@ -467,8 +457,6 @@ def shell_snap(
     on its concave side (or, with ``rim="clamped"``, the classical clamped cap under
     pressure on its convex side). ``elements`` defaults to :func:`default_elements`.
     """
-    from ..scene import Shell
-
     if not isinstance(shell, Shell):
         raise ValueError(f"shell must be a skfsi.Shell, got {type(shell).__name__}")
     t0 = time.perf_counter()

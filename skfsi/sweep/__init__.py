@@ -54,8 +54,8 @@ import time
 import warnings
 from typing import Any
 
-from ..checks import SkfsiWarning
-from ..limits import ACCELERATION, COUPLING_TOL
+from ..checks import SkfsiWarning, in_range
+from ..limits import ACCELERATION, COUPLING_TOL, FLOW_SIZE_RANGE, SHELL_ELEMENTS_MAX
 from ..progress import Progress
 from ..schema import Output
 from .grid import Case, case_key, grid_row, make_cases, read_grid
@@ -89,7 +89,7 @@ INTERRUPTED = (
 
 
 def _levels(levels) -> list[int]:
-    from ..coupling.levels import LEVELS
+    from ..coupling.levels import LEVELS  # lazy: the CLI imports skfsi.sweep at start-up
 
     if isinstance(levels, int):
         levels = [levels]
@@ -184,16 +184,14 @@ def sweep(
         raise ValueError(f"local_cluster = {local_cluster!r} must be a positive number of workers")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 0):
         raise ValueError(f"workers = {workers!r} must be >= 0")
-    from .. import limits
-
-    most = getattr(limits, "SHELL_ELEMENTS_MAX", 100_000)
+    most = SHELL_ELEMENTS_MAX
     if elements is not None and (
         isinstance(elements, bool) or not isinstance(elements, int) or not 4 <= elements <= most
     ):
         raise ValueError(f"elements = {elements!r} is outside the allowed range [4, {most}]")
     if scheduler is not None:
         _check_address(scheduler)
-    from ..coupling import CouplingOptions
+    from ..coupling import CouplingOptions  # lazy: ~9 s at load 8 (numba, skfem), see _levels
 
     CouplingOptions(acceleration=acceleration, tol=tol, omega=omega)  # checks, naming them
     settings = _settings(elements, acceleration, tol, omega, flow_size)
@@ -300,9 +298,6 @@ def _settings(elements, acceleration, tol, omega, flow_size) -> dict[str, Any]:
     if omega is not None:
         settings["omega"] = float(omega)
     if flow_size is not None:
-        from ..checks import in_range
-        from ..limits import FLOW_SIZE_RANGE
-
         settings["flow_size"] = in_range(
             "flow_size", flow_size, *FLOW_SIZE_RANGE, lo_open=False, hi_open=False
         )
@@ -356,6 +351,7 @@ def _check_address(address: str) -> None:
 
 
 def _execute(todo, done, workers, scheduler, local_cluster) -> str:
+    # lazy: multiprocessing and concurrent.futures, 53 ms of the CLI's start-up (-X importtime)
     from . import executors
     from .worker import THREAD_VARIABLES, warm
 

@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Iterator
 
 from .grid import Case
-from .worker import THREAD_VARIABLES, ping, record_of, run_case, watch_parent
+from .worker import THREAD_VARIABLES, ping, record_of, run_case, warm, watch_parent
 
 __all__ = [
     "CASE_SECONDS",
@@ -245,8 +245,6 @@ def run_dask(cases: list[Case], client, done: Done, *, warm_first: bool = False)
     """
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
-
-    from .worker import warm
 
     if warm_first and any(c.level >= 1 for c in cases):
         client.submit(warm, pure=False).result()  # one worker fills its numba cache first

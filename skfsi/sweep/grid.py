@@ -23,8 +23,9 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import schema
+from .. import __version__, schema
 from ..limits import ACCELERATION, COUPLING_TOL
+from ..scene import Scene, resolve_lab
 
 __all__ = [
     "Case",
@@ -65,8 +66,6 @@ def scene_si(scene) -> dict[str, float | None]:
 
 def scene_from_si(si: dict[str, float | None]):
     """Rebuild the :class:`~skfsi.Scene` of :func:`scene_si`: ``Scene.from_si(si)``."""
-    from ..scene import Scene
-
     return Scene.from_si(si)
 
 
@@ -292,9 +291,6 @@ def make_cases(
     scene). A row whose scene is invalid raises the scene's ``ValueError`` (it names
     the parameter) with the row appended.
     """
-    from .. import __version__
-    from ..scene import resolve_lab
-
     version = __version__ if version is None else version
     cases, seen, duplicates = [], set(), 0
     for values, where in rows:

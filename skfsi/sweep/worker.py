@@ -37,7 +37,10 @@ import threading
 import time
 import warnings
 
+from .. import __version__
 from ..limits import ACCELERATION, COUPLING_TOL
+from ..scene import fig1c_scene
+from .grid import scene_from_si
 
 #: Set to "1" in every worker's environment before numpy is imported.
 THREAD_VARIABLES = (
@@ -133,10 +136,10 @@ def run_case(payload: dict) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            from .. import __version__
+            # lazy: a spawned worker answers ping and watches its parent before it loads
+            # the solvers (import skfsi.coupling: ~9 s at load 8, skfsi.sweep 1.3 s)
             from ..coupling import CouplingOptions, predict_threshold
             from ..mesh import GradedSpec
-            from .grid import scene_from_si
 
             if __version__ != payload["version"]:
                 raise RuntimeError(
@@ -213,8 +216,7 @@ def warm() -> float:
     cache have crashed processes).
     """
     t0 = time.perf_counter()
-    from ..coupling import predict_threshold
-    from ..scene import fig1c_scene
+    from ..coupling import predict_threshold  # lazy, as in run_case
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
