@@ -114,6 +114,7 @@ IMPLEMENTATION_MODULES = (
     "skfsi.flow.domain",
     "skfsi.flow.forms",
     "skfsi.flow.solver",
+    "skfsi.flow.system",
     "skfsi.flow.solution",
     "skfsi.flow.scenarios",
     "skfsi.flow.accuracy",

@@ -5,11 +5,15 @@ and ranges, and the output keys with their units) as a literal block, so that th
 command-line reference is the command's own text and cannot fall behind it.
 ``.. skfsi-help::`` without an argument prints ``skfsi --help``. :func:`gallery_argv`
 runs the gallery's examples with their ``--plot`` flag.
+``.. skfsi-layers::`` draws the layers of ``pyproject.toml``'s import-linter contracts (what
+``lint-imports`` checks in CI), each module with the first line of its docstring, so that
+the architecture page is the contract itself.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import os
 import tempfile
@@ -17,6 +21,11 @@ from pathlib import Path
 
 from docutils import nodes
 from sphinx.util.docutils import SphinxDirective
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 
 class SkfsiHelp(SphinxDirective):
@@ -46,6 +55,74 @@ class SkfsiHelp(SphinxDirective):
         return [block]
 
 
+def _contracts() -> list[dict]:
+    path = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    with open(path, "rb") as f:
+        return tomllib.load(f)["tool"]["importlinter"]["contracts"]
+
+
+def _summary(module: str) -> str | None:
+    """The first line of ``module``'s docstring (None: the module does not exist yet)."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError:
+        return None
+    return (mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else ""
+
+
+class SkfsiLayers(SphinxDirective):
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        contracts = _contracts()
+        layers = next(c for c in contracts if c["type"] == "layers")
+        table = nodes.table(classes=["skfsi-layers"])
+        group = nodes.tgroup(cols=3)
+        table += group
+        for width in (6, 22, 72):
+            group += nodes.colspec(colwidth=width)
+        head = nodes.thead()
+        group += head
+        body = nodes.tbody()
+        group += body
+
+        def row(cells, into):
+            r = nodes.row()
+            for c in cells:
+                entry = nodes.entry()
+                entry += c if isinstance(c, nodes.Node) else nodes.paragraph(text=c)
+                r += entry
+            into += r
+
+        row(["layer", "module", "holds"], head)
+        n = len(layers["layers"])
+        for i, layer in enumerate(layers["layers"]):
+            for name in (m.strip() for m in layer.split("|")):
+                optional = name.startswith("(")
+                module = name.strip("()")
+                doc = _summary(module)
+                if doc is None and optional:
+                    doc = "(optional in the contract: not in this version yet)"
+                elif doc is None:
+                    raise self.error(f"layer module {module} not found")
+                para = nodes.paragraph()
+                para += nodes.literal(text=module)
+                row([str(n - i), para, doc], body)
+        out: list[nodes.Node] = [table]
+        items = nodes.bullet_list()
+        for c in contracts:
+            item = nodes.list_item()
+            text = f"{c['type']}: {c['name']}"
+            ignored = c.get("ignored_imports", [])
+            if ignored:
+                text += " (ignored: " + "; ".join(ignored) + ")"
+            item += nodes.paragraph(text=text)
+            items += item
+        out.append(nodes.paragraph(text="The contracts lint-imports checks (pyproject.toml):"))
+        out.append(items)
+        return out
+
+
 _FIGURES = tempfile.mkdtemp(prefix="skfsi-docs-")  # the scripts' --plot files, not kept
 
 
@@ -71,5 +148,6 @@ def _no_type_docstring(app, what, name, obj, options, lines) -> None:
 
 def setup(app):
     app.add_directive("skfsi-help", SkfsiHelp)
+    app.add_directive("skfsi-layers", SkfsiLayers)
     app.connect("autodoc-process-docstring", _no_type_docstring, priority=400)  # before numpydoc
     return {"parallel_read_safe": True, "parallel_write_safe": True}
