@@ -6,13 +6,21 @@ database (a failing example is printed with the failure instead) and its other
 storage (``.hypothesis/`` in the working directory by default, e.g. its constants
 cache) goes to a per-user temporary folder; modules imported from here on leave no
 bytecode next to their sources.
+
+:func:`sweep_driver` starts a sweep as a user's command (a process group of its own) and
+kills what is left of it after the test: the kill harness of tests/test_sweep.py and
+tests/test_friction.py.
 """
 
 import os
+import signal
+import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import pytest
 from hypothesis import settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
@@ -21,3 +29,51 @@ _uid = os.getuid() if hasattr(os, "getuid") else "user"
 set_hypothesis_home_dir(Path(tempfile.gettempdir()) / f"skfsi-hypothesis-{_uid}")
 settings.register_profile("skfsi", database=None)
 settings.load_profile("skfsi")
+
+
+@pytest.fixture
+def sweep_driver():
+    """``start(args, out, records, sleep) -> (proc, env)``: a sweep driver, running.
+
+    ``python -m *args`` in a new session (its process group: the driver and its
+    workers), each case slowed by ``sleep`` s (``SKFSI_SWEEP_TEST_SLEEP``), returned once
+    ``out/records`` holds ``records`` finished records (at most 120 s; the driver must
+    still run then). ``env`` is the environment it ran in. After the test every process
+    of each group started is killed (an orphaned worker of a killed driver too).
+    """
+    started: list[subprocess.Popen] = []
+
+    def start(args, out, records: int, sleep: float):
+        import skfsi
+
+        root = Path(skfsi.__file__).resolve().parent.parent  # the skfsi under test
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]),
+            "SKFSI_SWEEP_TEST_SLEEP": str(sleep),
+        }
+        proc = subprocess.Popen(
+            [sys.executable, "-m", *map(str, args)],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
+        started.append(proc)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            d = Path(out) / "records"
+            if d.is_dir() and sum(not p.name.startswith(".") for p in d.iterdir()) >= records:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, proc.communicate()
+        return proc, env
+
+    yield start
+    for proc in started:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:  # the group is gone
+            pass
+        if proc.returncode is None:
+            proc.communicate()

@@ -13,7 +13,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import warnings
 
 import pytest
@@ -25,8 +24,6 @@ from skfsi.cli import build_parser, coupling_options, main
 from skfsi.coupling import CouplingOptions
 from skfsi.mesh import GradedSpec
 from skfsi.scene import Scene
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_level_and_within_together_are_refused_naming_both(capsys):
@@ -85,35 +82,15 @@ def test_mesh_warning_names_a_knob_that_exists():
     assert hasattr(flags, "flow_size")
 
 
-def test_ctrl_c_stops_a_sweep_with_one_line_and_keeps_the_records(tmp_path):
+def test_ctrl_c_stops_a_sweep_with_one_line_and_keeps_the_records(tmp_path, sweep_driver):
     grid = tmp_path / "grid.csv"
     grid.write_text("theta-deg\n" + "".join(f"{t}\n" for t in range(26, 46)))
     out = tmp_path / "d"
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")]),
-        "SKFSI_SWEEP_TEST_SLEEP": "0.5",
-    }
-    cmd = [sys.executable, "-m", "skfsi", "sweep", str(grid), "--level", "0"]
-    cmd += ["--out", str(out), "--workers", "2"]
-    proc = subprocess.Popen(
-        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
-    )
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            d = out / "records"
-            if d.is_dir() and sum(not p.name.startswith(".") for p in d.iterdir()) >= 2:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None, proc.communicate()
-        # a terminal's Ctrl-C goes to the whole process group: the driver and its workers
-        os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    cmd = ["skfsi", "sweep", grid, "--level", "0", "--out", out, "--workers", "2"]
+    proc, env = sweep_driver(cmd, out, records=2, sleep=0.5)
+    # a terminal's Ctrl-C goes to the whole process group: the driver and its workers
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
     text = stderr.decode()
     assert proc.returncode == 130, text
     assert stdout == b""
@@ -123,6 +100,7 @@ def test_ctrl_c_stops_a_sweep_with_one_line_and_keeps_the_records(tmp_path):
     assert 2 <= len(kept) < 20
     # the rerun computes only the rest
     env.pop("SKFSI_SWEEP_TEST_SLEEP")
-    r = subprocess.run(cmd + ["--json"], env=env, capture_output=True, timeout=300)
+    rerun = [sys.executable, "-m", *map(str, cmd), "--json"]
+    r = subprocess.run(rerun, env=env, capture_output=True, timeout=300)
     res = json.loads(r.stdout)
     assert (res["skipped"], res["computed"]) == (len(kept), 20 - len(kept))

@@ -12,8 +12,6 @@ import csv
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -32,8 +30,6 @@ from skfsi.sweep import (
 from skfsi.sweep.executors import restored_environment
 from skfsi.sweep.grid import case_key, scene_si
 from skfsi.sweep.store import Store, valid_record
-
-ROOT = Path(skfsi.__file__).resolve().parent.parent  # the checkout under test
 
 GRID = """theta-deg,h-mm,Rc-mm
 30,0.23,12.5
@@ -261,46 +257,25 @@ def _gone(pid: int, timeout: float) -> bool:
     return False
 
 
-def test_sigkill_of_the_driver_then_resume_loses_and_duplicates_nothing(tmp_path):
+def test_sigkill_of_the_driver_then_resume_loses_and_duplicates_nothing(tmp_path, sweep_driver):
     text = "theta-deg,h-mm\n" + "".join(f"{t},0.25\n" for t in (26, 30, 34, 38, 42, 46, 50, 54))
     grid = write_grid(tmp_path, text)
     keys = expected_keys(grid, [0, 1])
     out = tmp_path / "killed"
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-        "SKFSI_SWEEP_TEST_SLEEP": "0.4",
-    }
-    cmd = [sys.executable, "-m", "skfsi.sweep", str(grid), "--level", "0", "1"]
-    cmd += ["--out", str(out), "--workers", "2"]
-    proc = subprocess.Popen(
-        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
-    )
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            d = out / "records"
-            if d.is_dir() and sum(not p.name.startswith(".") for p in d.iterdir()) >= 3:
-                break
-            time.sleep(0.02)
-        assert proc.poll() is None, proc.communicate()
-        os.kill(proc.pid, signal.SIGKILL)  # the driver only; its workers are orphaned
-        proc.wait(30)
-        assert proc.returncode == -signal.SIGKILL
-        time.sleep(0.5)  # an orphaned worker must not write anything
-        survived = records(out)
-        pids = {v["worker"]["pid"] for v in survived.values()} - {proc.pid}
-        assert pids and all(_gone(pid, 10.0) for pid in pids)  # the orphans exit
-        assert 3 <= len(survived) < len(keys) and set(survived) <= set(keys)
-        before = stat(out)
+    args = ["skfsi.sweep", grid, "--level", "0", "1", "--out", out, "--workers", "2"]
+    proc, _ = sweep_driver(args, out, records=3, sleep=0.4)
+    os.kill(proc.pid, signal.SIGKILL)  # the driver only; its workers are orphaned
+    proc.wait(30)
+    assert proc.returncode == -signal.SIGKILL
+    time.sleep(0.5)  # an orphaned worker must not write anything
+    survived = records(out)
+    pids = {v["worker"]["pid"] for v in survived.values()} - {proc.pid}
+    assert pids and all(_gone(pid, 10.0) for pid in pids)  # the orphans exit
+    assert 3 <= len(survived) < len(keys) and set(survived) <= set(keys)
+    before = stat(out)
 
-        r = sweep(grid, [0, 1], out, workers=2)
-        assert r["skipped"] == len(survived) and r["computed"] == len(keys) - len(survived)
-    finally:
-        try:  # the orphans of the killed driver (our own process group)
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+    r = sweep(grid, [0, 1], out, workers=2)
+    assert r["skipped"] == len(survived) and r["computed"] == len(keys) - len(survived)
     resumed = records(out)
     assert sorted(resumed) == sorted(keys)  # none lost
     # theta = 54 deg is beyond the FE table of level 1 (delta 0.971): a failure record
@@ -463,6 +438,34 @@ def test_grid_messages_name_the_header_and_the_file_line(tmp_path):
     grid = write_grid(tmp_path, "theta-deg,h-mm\n\n30,0.2\n40\n")
     with pytest.raises(ValueError, match="grid.csv line 4 has 1 cells for 2 columns"):
         sweep(grid, [0], tmp_path / "b", workers=0)
+
+
+def test_a_column_given_twice_is_refused_naming_it_and_its_places(tmp_path):
+    """docs/guide/sweeps.md: a column given twice is an error (it was the last value
+    silently winning, theta 40 here); an alias of it too."""
+    for text, places in (
+        ("theta-deg,theta-deg\n30,40\n", "1 and 2"),
+        ("theta_deg,h-mm,THETA-DEG\n30,0.2,40\n", "1 and 3"),
+    ):
+        grid = write_grid(tmp_path, text)
+        with pytest.raises(ValueError) as info:
+            sweep(grid, [0], tmp_path / "run", workers=0)
+        assert str(info.value) == (
+            f"theta-deg: column given twice in grid.csv header (line 1), columns {places}"
+        )
+        assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("name", ["grid.csv", "grid.toml"])
+def test_a_grid_that_is_not_text_is_named_by_its_path(tmp_path, name):
+    grid = tmp_path / name
+    grid.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR")  # a picture, given by mistake
+    with pytest.raises(ValueError) as info:
+        sweep(grid, [0], tmp_path / "run", workers=0)
+    assert str(info.value).startswith(f"grid = {str(grid)!r} is not a text file (a grid is UTF-8")
+    from skfsi.cli import main
+
+    assert main(["sweep", str(grid), "--out", str(tmp_path / "run")]) == 2
 
 
 def test_missing_file_bad_level_and_busy_directory(tmp_path):

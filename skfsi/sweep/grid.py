@@ -193,19 +193,34 @@ def grid_row(row: dict[str, Any], where: str) -> dict[str, float | None]:
     return values
 
 
+def _not_text(path: str, exc: Exception) -> ValueError:
+    return ValueError(
+        f"grid = {path!r} is not a text file (a grid is UTF-8 CSV, or TOML): {exc}"
+    )
+
+
 def _rows_csv(path: str) -> list[tuple[dict, str]]:
-    with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: a spreadsheet's BOM
-        numbered = [
-            (i, ln)
-            for i, ln in enumerate(f, start=1)
-            if ln.strip() and not ln.lstrip().startswith("#")
-        ]
-    if not numbered:
-        raise ValueError(f"grid = {path!r} is empty: no header row")
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: a spreadsheet's BOM
+            numbered = [
+                (i, ln)
+                for i, ln in enumerate(f, start=1)
+                if ln.strip() and not ln.lstrip().startswith("#")
+            ]
+        if not numbered:
+            raise ValueError(f"grid = {path!r} is empty: no header row")
+        split = [(i, next(csv.reader([ln]))) for i, ln in numbered]
+    except (UnicodeDecodeError, csv.Error) as exc:  # csv.Error: a NUL byte
+        raise _not_text(path, exc) from None
     name = os.path.basename(path)
-    (first, header), *body = [(i, next(csv.reader([ln]))) for i, ln in numbered]
-    for col in header:  # once, as the header's error, not as every row's
-        schema.column_name(col, f"{name} header (line {first})")
+    (first, header), *body = split
+    seen: dict[str, int] = {}
+    for k, col in enumerate(header, start=1):  # once, as the header's error, not every row's
+        where = f"{name} header (line {first})"
+        col = schema.column_name(col, where)
+        if col in seen:
+            raise ValueError(f"{col}: column given twice in {where}, columns {seen[col]} and {k}")
+        seen[col] = k
     rows = []
     for i, cells in body:
         where = f"{name} line {i}"
@@ -236,6 +251,8 @@ def _rows_toml(path: str) -> list[tuple[dict, str]]:
             doc = tomllib.load(f)
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"grid = {path!r} is not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise _not_text(path, exc) from None
     unknown = set(doc) - {"defaults", "scene", "grid"}
     if unknown:
         raise ValueError(
