@@ -189,10 +189,31 @@ def figure_name(path: str) -> str:
 
 
 def vtu_file(path: str) -> str:
-    """A writable ``.vtu`` path (the format :func:`skfsi.mesh.read_vtu` reads back)."""
-    if os.path.splitext(path)[1].lower() != ".vtu":
-        raise argparse.ArgumentTypeError(f"{path!r}: the suffix must be .vtu")
-    return _writable(path)
+    """``--vtu`` of every command: a writable ``.vtu`` file (the format
+    :func:`skfsi.mesh.read_vtu` reads back), or a folder for the command's files (made, with
+    its missing parents, as ``--out`` is: an output folder, where a file's folder, as
+    ``--plot``'s, must exist). :func:`vtu_names` names the files written."""
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix == ".vtu":
+        return _writable(path)
+    if suffix and not os.path.isdir(path):
+        raise argparse.ArgumentTypeError(
+            f"{path!r}: the suffix must be .vtu (a file), or none (a folder for the files)"
+        )
+    return out_dir(path)
+
+
+def vtu_names(path: str, command: str, parts: Sequence[str]) -> list[str]:
+    """The files ``--vtu path`` writes, one per part (``snap``: ``level1`` ...): in a folder
+    ``path/<command>-<part>.vtu`` (``<command>.vtu`` for one unnamed part ``""``); a
+    ``.vtu`` file ``path`` itself for one part, ``<stem>-<part>.vtu`` beside it for more."""
+    if os.path.splitext(path)[1].lower() == ".vtu" and not os.path.isdir(path):
+        if len(parts) == 1:
+            return [path]
+        stem = os.path.splitext(path)[0]
+        return [f"{stem}-{part}.vtu" for part in parts]
+    names = [f"{command}-{part}.vtu" if part else f"{command}.vtu" for part in parts]
+    return [os.path.join(path, name) for name in names]
 
 
 def _write(
@@ -675,7 +696,11 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
     )
     _h_rim_argument(p)
     p.add_argument(
-        "--vtu", metavar="FILE", type=vtu_file, default=None, help="write mesh and fields (.vtu)"
+        "--vtu",
+        metavar="PATH",
+        type=vtu_file,
+        default=None,
+        help="write mesh and fields to PATH.vtu, or to PATH/drag.vtu for a folder",
     )
     p.add_argument(
         "--plot",
@@ -731,7 +756,10 @@ def _drag_run(args: argparse.Namespace) -> Result:
             "u_r": sol.u[sol.basis_u.nodal_dofs[1]],
             "p": sol.p_vertices,
         }
-        _write("vtu", args.vtu, lambda: write_vtu(args.vtu, sol.tube, fields), out)
+        (path,) = vtu_names(args.vtu, "drag", [""])
+        if path != args.vtu:  # a folder: made as --out is
+            os.makedirs(args.vtu, exist_ok=True)
+        _write("vtu", path, lambda: write_vtu(path, sol.tube, fields), out)
     if args.plot:
         from .plot import flow_chart
 
@@ -874,12 +902,13 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--vtu",
-        metavar="DIR",
-        type=out_dir,
+        metavar="PATH",
+        type=vtu_file,
         default=None,
-        help="write DIR/snap-level<L>.vtu per level 1-3: the flow (P2 velocity, pressure; SI) "
-        "around the deformed shell at the threshold and the shell's meridian (meshio, "
-        "ParaView; skfsi.coupling.export)",
+        help="write PATH/snap-level<L>.vtu per level 1-3 for a folder (PATH.vtu for one "
+        "level, PATH-level<L>.vtu for more): the flow (P2 velocity, pressure; SI) around the "
+        "deformed shell at the threshold and the shell's meridian with the flow's traction "
+        "(meshio, ParaView; skfsi.coupling.export)",
     )
 
 
@@ -925,17 +954,18 @@ def _snap_run(args: argparse.Namespace) -> Result:
     return out
 
 
-def _snap_vtu(folder: str, scene: Scene, results: dict, options, out: Result) -> None:
-    """``--vtu DIR``: one file per level with a shape (levels 1-3)."""
+def _snap_vtu(target: str, scene: Scene, results: dict, options, out: Result) -> None:
+    """``--vtu PATH``: one file per level with a shape (levels 1-3), :func:`vtu_names`."""
     from .coupling.export import threshold_flow, write_threshold_vtu
 
     if 0 in results:
         _warn("level 0 (the closed form) has no shape at its threshold: no VTU file for it")
-    for lv, r in results.items():
-        if r.shape is None:
-            continue
-        os.makedirs(folder, exist_ok=True)
-        path = os.path.join(folder, f"snap-level{lv}.vtu")
+    shaped = [lv for lv, r in results.items() if r.shape is not None]
+    names = vtu_names(target, "snap", [f"level{lv}" for lv in shaped])
+    for lv, path in zip(shaped, names, strict=True):
+        r = results[lv]
+        if path.startswith(os.path.join(target, "")):  # a folder: made as --out is
+            os.makedirs(target, exist_ok=True)
         sol = threshold_flow(scene, r, options.mesh)
         write = functools.partial(write_threshold_vtu, path, scene, r, sol)
         _write("vtu", path, write, out, many=True)

@@ -4,6 +4,7 @@ threshold, read back with meshio (skfsi.coupling.export)."""
 from __future__ import annotations
 
 import json
+import os
 
 import meshio
 import numpy as np
@@ -83,3 +84,77 @@ def test_snap_vtu_writes_one_file_per_level_with_a_shape(tmp_path, capsys):
     (tmp_path / "f").write_text("")
     assert main(["snap", "--level", "1", "--vtu", str(tmp_path / "f")]) == 2
     assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_the_shell_carries_the_fluids_traction(tmp_path, level1):
+    """On the shell's points: the traction of both faces in Pa (it was NaN pressure
+    only); its axial part integrates, short of the rim's last element (the traction is
+    singular at the sharp rim), to the axial force of the faces' own quadrature there."""
+    import math
+
+    from skfsi.flow import OBSTACLE_FACES
+
+    scene, th, sol = level1
+    path = str(tmp_path / "t.vtu")
+    write_threshold_vtu(path, scene, th, sol)
+    m = meshio.read(path)
+    shell = np.unique(m.cells_dict["line"])
+    fluid = np.unique(m.cells_dict["triangle6"])
+    t = m.point_data["traction"]
+    tn, tt = m.point_data["traction_normal"], m.point_data["traction_tangential"]
+    assert np.all(np.isfinite(t[shell])) and np.all(t[shell, 2] == 0.0)
+    assert np.all(np.isnan(t[fluid])) and np.all(np.isnan(tn[fluid]))
+    assert np.allclose(np.hypot(tn[shell], tt[shell]), np.hypot(*t[shell, :2].T), rtol=1e-12)
+    assert np.all(tn[shell] < 0.0)  # the flow pushes the whole cap downstream
+    Rc, mu, U = scene.channel.Rc, scene.fluid.mu, th.Umax_cr
+    P = m.points[shell, :2]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
+    keep = s <= s[-9]  # the shape has 8 points per element: all but the last element
+    f = t[shell, 0] * P[:, 1]
+    fk, sk = f[keep], s[keep]
+    D = 2 * math.pi * np.sum(0.5 * (fk[1:] + fk[:-1]) * np.diff(sk))  # the trapezoid rule
+    # the same from each face's facet quadrature (sol.traction), over the same arclength
+    s0 = sol.tube.curve.locate(P[[0, keep.sum() - 1]] / Rc)
+    ref = 0.0
+    for face in OBSTACLE_FACES:
+        fb, t_p, t_v = sol._face_traction(face)
+        x = np.asarray(fb.global_coordinates())
+        on = (sol._arclength(x) >= s0[0]) & (sol._arclength(x) <= s0[1])
+        ref += 2 * math.pi * np.sum(((t_p + t_v)[0] * x[1] * fb.dx)[on])
+    ref *= mu * U * Rc
+    assert D == pytest.approx(ref, rel=0.01)
+
+
+def test_drag_and_snap_vtu_take_a_file_or_a_folder_alike(tmp_path, capsys):
+    """``--vtu`` of drag and snap: a .vtu file or a folder (drag took only a file, snap
+    only a folder); a file's missing folder is refused by --vtu as by --plot, before
+    anything is computed, a new folder is made as --out's."""
+    from skfsi.cli import vtu_names
+
+    d = str(tmp_path / "d")
+    assert main(["drag", "--delta", "0.3", "--h-rim", "0.02", "--vtu", d, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["vtu"] == str(tmp_path / "d" / "drag.vtu")
+    assert (tmp_path / "d" / "drag.vtu").stat().st_size > 10_000
+    f = tmp_path / "one.vtu"
+    assert main(["snap", "--level", "1", "--vtu", str(f), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["vtu"] == [str(f)]
+    assert "traction" in meshio.read(str(f)).point_data
+    for argv, flag in (
+        (["snap", "--level", "1", "--vtu"], "--vtu"),
+        (["drag", "--vtu"], "--vtu"),
+        (["snap", "--level", "1", "--plot"], "--plot"),
+    ):
+        name = "x.png" if flag == "--plot" else "x.vtu"
+        missing = str(tmp_path / "missing" / name)
+        assert main([*argv, missing]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"skfsi: error: argument {flag}: directory ")
+        assert "does not exist" in err
+    assert not (tmp_path / "missing").exists()
+    # the names: a folder holds <command>-<part>.vtu, a file is itself or <stem>-<part>.vtu
+    assert vtu_names("o", "snap", ["level1", "level2"]) == [
+        os.path.join("o", "snap-level1.vtu"),
+        os.path.join("o", "snap-level2.vtu"),
+    ]
+    assert vtu_names("o.vtu", "snap", ["level1", "level2"]) == ["o-level1.vtu", "o-level2.vtu"]
+    assert vtu_names("o.vtu", "drag", [""]) == ["o.vtu"]
