@@ -1,8 +1,9 @@
 """Sphinx configuration of the skfsi documentation.
 
 Built with ``python -m sphinx -W -b html docs docs/_build`` (warnings are errors). Nothing
-is fetched while building: no intersphinx, no remote images. The examples run once per
-build through sphinx-gallery (about 15 s with numba's cache warm).
+is fetched while building or reading: no intersphinx, no remote images, MathJax copied
+in. The examples run once per build through sphinx-gallery (about 15 s with numba's cache
+warm).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax in the site (its module's name has dashes)
     "numpydoc",
     "myst_parser",
     "sphinx_gallery.gen_gallery",
@@ -61,11 +63,11 @@ html_sidebars = {
     **{p: [] for p in ("index", "start", "theory", "validation")},
 }
 
-# MathJax is loaded by the reader's browser from its CDN (nothing is fetched while
-# building); SKFSI_DOCS_MATHJAX names a local copy instead, for reading offline, e.g.
-# file:///usr/share/javascript/mathjax/MathJax.js?config=TeX-AMS-MML_HTMLorMML (Debian's
-# libjs-mathjax, MathJax 2).
+# MathJax 3 ships with the site (sphinx-mathjax-offline copies its tex-chtml build and
+# fonts into _static/mathjax): the maths reads offline, and nothing is fetched, neither
+# while building nor while reading. SKFSI_DOCS_MATHJAX names another copy instead.
 if os.environ.get("SKFSI_DOCS_MATHJAX"):
+    extensions.remove("sphinx-mathjax-offline")
     mathjax_path = os.environ["SKFSI_DOCS_MATHJAX"]
 
 # --- MyST: the user guide is Markdown (it took over the README's sections) -------------

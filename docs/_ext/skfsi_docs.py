@@ -67,7 +67,8 @@ def _summary(module: str) -> str | None:
         mod = importlib.import_module(module)
     except ModuleNotFoundError:
         return None
-    return (mod.__doc__ or "").strip().splitlines()[0] if mod.__doc__ else ""
+    first = (mod.__doc__ or "").strip().splitlines()[:1]
+    return first[0].replace("``", "") if first else ""
 
 
 class SkfsiLayers(SphinxDirective):
@@ -146,7 +147,18 @@ def _no_type_docstring(app, what, name, obj, options, lines) -> None:
         lines.clear()
 
 
+#: Abbreviations the API summaries (autosummary's first sentence) must not end at: the
+#: paper's figures and equations ("The paper's Fig. 1c experiment", "eq. 2's series").
+ABBREVIATIONS = ("Fig.", "Figs.", "eq.", "eqs.", "Eq.", "Eqs.", "Ref.", "Sec.", "No.")
+
+
 def setup(app):
+    from sphinx.ext import autosummary
+
+    # a module-level tuple that autosummary's extract_summary reads at each call
+    autosummary.WELL_KNOWN_ABBREVIATIONS = tuple(
+        dict.fromkeys((*autosummary.WELL_KNOWN_ABBREVIATIONS, *ABBREVIATIONS))
+    )
     app.add_directive("skfsi-help", SkfsiHelp)
     app.add_directive("skfsi-layers", SkfsiLayers)
     app.connect("autodoc-process-docstring", _no_type_docstring, priority=400)  # before numpydoc
