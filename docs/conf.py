@@ -107,6 +107,10 @@ API_MODULES = (
 IMPLEMENTATION_MODULES = (
     "skfsi.checks",
     "skfsi.cli",
+    "skfsi.numerics.roots",
+    "skfsi.numerics.march",
+    "skfsi.numerics.algebra",
+    "skfsi.numerics.continuation",
     "skfsi.mesh.delaunay",
     "skfsi.mesh.motion",
     "skfsi.mesh.quality",
@@ -121,7 +125,6 @@ IMPLEMENTATION_MODULES = (
     "skfsi.shell.loads",
     "skfsi.shell.model",
     "skfsi.shell.banded",
-    "skfsi.shell.continuation",
     "skfsi.shell.snapping",
     "skfsi.shell.harmonic",
     "skfsi.shell.harmonic_element",

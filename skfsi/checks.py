@@ -177,6 +177,8 @@ class ConvergenceError(SkfsiError, RuntimeError):
         self.load = load
         self.history = list(history or [])
         tail = ", ".join(f"{r:.2e}" for r in self.history[-6:])
-        msg = f"{where}: {why} (load {load:.6g}"
-        msg += f"; residual history {tail})" if tail else ")"
+        # the load only where the solver has one (a root search of another coordinate has not)
+        said = [f"load {load:.6g}"] if math.isfinite(load) else []
+        said += [f"residual history {tail}"] if tail else []
+        msg = f"{where}: {why}" + (f" ({'; '.join(said)})" if said else "")
         super().__init__(msg)

@@ -9,10 +9,13 @@ import pytest
 
 from skfsi import Shell
 from skfsi.checks import ConvergenceError
+from skfsi.numerics import continuation
+from skfsi.numerics.algebra import DENSE
+from skfsi.numerics.continuation import State, limit_points
+from skfsi.numerics.roots import hermite_extremum
 from skfsi.shell import (
     CapModel,
     arc_length,
-    continuation,
     default_elements,
     displacement_control,
     is_bistable,
@@ -22,7 +25,6 @@ from skfsi.shell import (
     snap,
 )
 from skfsi.shell.banded import BW, dense
-from skfsi.shell.continuation import State, hermite_extremum, limit_points
 from skfsi.shell.element import FOLLOWER, TRACTION, VOLUME, assemble
 from skfsi.shell.element import assemble as _assemble
 from skfsi.shell.snapping import WRINKLE
@@ -398,13 +400,14 @@ def test_a_cap_without_load_maximum_does_not_snap():
 
 
 class Wrinkle:
-    """A one-dof :class:`~skfsi.shell.continuation.Problem`: ``lam = f(w)`` with a wrinkle.
+    """A one-dof :class:`~skfsi.numerics.continuation.Problem`: ``lam = f(w)`` with a wrinkle.
 
     ``f`` is a cubic about ``x0`` with a maximum and a minimum ``2 sqrt(-c / 3)`` apart
     and a drop of ``(4/3) (-c)^1.5 / sqrt(3)`` (2.4e-5 for c = -1e-3) between them.
     """
 
     ndof, control_dof, load_sign, free = 1, 0, 1.0, np.array([0])
+    algebra = DENSE  # the continuation asks the problem for its storage: here dense
 
     def __init__(self, c=-1e-3, x0=0.5):
         self.c, self.x0 = c, x0
@@ -418,13 +421,12 @@ class Wrinkle:
     def evaluate(self, q, lam, tangent=True):
         K = None
         if tangent:
-            K = np.zeros((2 * BW + 1, 1))
-            K[BW, 0] = 3 * (q[0] - self.x0) ** 2 + self.c
+            K = np.array([[3 * (q[0] - self.x0) ** 2 + self.c]])
         return np.array([self.f(q[0]) - lam]), np.array([1.0]), K
 
     def solve(self, K, b):
         with np.errstate(divide="ignore", invalid="ignore"):
-            return b / K[BW, 0]
+            return b / K[0, 0]
 
     def w(self, q):
         return float(q[0])

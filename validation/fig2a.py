@@ -25,7 +25,7 @@ from skfsi import Channel, Flow, Fluid, Scene, Shell
 from skfsi.checks import ConvergenceError
 from skfsi.coupling import CoupledCap, CouplingError, CouplingOptions, predict_threshold
 from skfsi.shell import PRESSURE, CapModel
-from skfsi.shell.continuation import dlam_dw, equilibrium_at_w
+from skfsi.numerics.continuation import dlam_dw, equilibrium_at_w
 
 
 def main() -> None:

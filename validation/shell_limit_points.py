@@ -19,7 +19,7 @@ import numpy as np
 from _common import parser, pyplot, write_csv
 
 from skfsi.shell import CapModel, default_elements, displacement_control, snap
-from skfsi.shell.continuation import limit_points
+from skfsi.numerics.continuation import limit_points
 
 
 def main() -> None:

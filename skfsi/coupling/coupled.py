@@ -34,7 +34,7 @@ from ..flow import FlowDomain, StokesSolver
 from ..flow.accuracy import nodal_parts
 from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
 from ..mesh import GradedSpec, MeshSpec, TubeContact
-from ..shell.continuation import State, equilibrium_at_w, newton_to_load
+from ..numerics.continuation import State, equilibrium_at_w, newton_to_load
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
 from ..shell.model import CapModel

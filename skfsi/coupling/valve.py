@@ -49,6 +49,7 @@ from ..checks import ConvergenceError
 from ..flow import FlowDomain
 from ..limits import GAP_MIN
 from ..mesh import InnerWall
+from ..numerics.continuation import newton, newton_to_load
 from ..shell.contact import (
     ContactCap,
     ContactPoint,
@@ -57,7 +58,6 @@ from ..shell.contact import (
     RimReached,
     closest_point,
 )
-from ..shell.continuation import newton, newton_to_load
 from ..shell.loads import Traction
 from ..shell.model import CapModel
 from ..shell.reset import shell_reset

@@ -2,11 +2,11 @@
 
 :class:`CapModel` discretises a cap (dimensionless: lengths in R, pressure in Zoelly's
 ``dp_b``); :func:`snap` finds the limit point, :func:`is_bistable` the inverted state;
-:mod:`~skfsi.shell.continuation` holds load control, displacement control and arc
+:mod:`~skfsi.numerics.continuation` holds load control, displacement control and arc
 length.
 """
 
-from .continuation import (
+from ..numerics.continuation import (
     Path,
     Problem,
     State,

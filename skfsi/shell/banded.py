@@ -17,7 +17,18 @@ from scipy.linalg.lapack import dgbsv, dpbtrf
 
 from .element import BW
 
-__all__ = ["BW", "col", "dense", "is_positive_definite", "pin", "row", "set_dense", "solve"]
+__all__ = [
+    "ALGEBRA",
+    "BW",
+    "BandedAlgebra",
+    "col",
+    "dense",
+    "is_positive_definite",
+    "pin",
+    "row",
+    "set_dense",
+    "solve",
+]
 
 
 def row(K: np.ndarray, i: int) -> tuple[slice, np.ndarray]:
@@ -110,3 +121,35 @@ def is_positive_definite(K: np.ndarray) -> bool:
     if info < 0:
         raise ValueError(f"dpbtrf: argument {-info} is invalid")
     return info == 0
+
+
+class BandedAlgebra:
+    """The shell tangent's storage for :mod:`skfsi.numerics.continuation` (its
+    :class:`~skfsi.numerics.algebra.Algebra`): LAPACK's general band with ``BW``."""
+
+    def pinned(self, K: np.ndarray, i: int) -> np.ndarray:
+        return pin(K, i)
+
+    def row(self, K: np.ndarray, i: int) -> np.ndarray:
+        cols, vals = row(K, i)
+        out = np.zeros(K.shape[1])
+        out[cols] = vals
+        return out
+
+    def column(self, K: np.ndarray, j: int) -> np.ndarray:
+        return col(K, j)
+
+    def shifted(self, K: np.ndarray, free: np.ndarray, mu: float) -> np.ndarray:
+        Ks = K.copy()
+        Ks[BW, free] += mu
+        return Ks
+
+    def dense(self, K: np.ndarray) -> np.ndarray:
+        return dense(K)
+
+    def solve(self, K: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return solve(K, b)
+
+
+#: The algebra of the axisymmetric shell's banded tangent.
+ALGEBRA = BandedAlgebra()

@@ -42,7 +42,7 @@ element's dofs),
 
 The constrained system is the shell's banded tangent bordered by one row and column
 (the multiplier), solved by block elimination with two banded solves
-(:meth:`ContactCap.solve`): the continuation's :func:`~skfsi.shell.continuation.newton`
+(:meth:`ContactCap.solve`): the continuation's :func:`~skfsi.numerics.continuation.newton`
 and the coupling's load-controlled shell passes take it as they take the bare shell,
 since they touch the tangent only through the problem's own ``solve``.
 """
@@ -55,8 +55,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import ConvergenceError
+from ..numerics.continuation import newton, newton_to_load
 from .banded import BW
-from .continuation import newton, newton_to_load
 from .element import hermite
 from .loads import Traction
 
@@ -243,7 +243,7 @@ def _bordered_solve(problem, K: _Bordered, b: np.ndarray) -> np.ndarray:
 
 class _OnTheLip:
     """What :class:`ContactCap` and :class:`RimPinCap` share: a loaded cap (``problem``)
-    with ``MULTIPLIERS`` more unknowns, the :class:`~skfsi.shell.continuation.Problem`
+    with ``MULTIPLIERS`` more unknowns, the :class:`~skfsi.numerics.continuation.Problem`
     members delegated to it, the bordered solve."""
 
     MULTIPLIERS = 1
@@ -291,7 +291,7 @@ class _OnTheLip:
 class ContactCap(_OnTheLip):
     """A loaded cap (:class:`~skfsi.shell.model.LoadedCap`) pressed against a lip.
 
-    A :class:`~skfsi.shell.continuation.Problem` for Newton and load control, with one
+    A :class:`~skfsi.numerics.continuation.Problem` for Newton and load control, with one
     more unknown than the shell: ``x = (q, f)``, ``f`` the lip's ring force (module
     docstring). ``active``: the contact constraint ``g(q) = 0`` is on (else ``f = 0``).
     ``s_guess``: where to start the closest-point search.
@@ -482,7 +482,7 @@ def contact_equilibrium(
     (``active``; default: active if the start's gap is not positive), checked after
     convergence and switched where it is violated (module docstring); at most three
     solves. ``(q0, force0)`` is an equilibrium at ``lam0`` if given: load steps carry it
-    to ``lam`` (:func:`~skfsi.shell.continuation.newton_to_load`), else one Newton
+    to ``lam`` (:func:`~skfsi.numerics.continuation.newton_to_load`), else one Newton
     solve; ``solve(contact_cap, x0, lam, where)`` replaces either. Raises
     :class:`~skfsi.checks.ConvergenceError` if Newton fails or the set cycles.
     """

@@ -715,7 +715,7 @@ def along_path(
 
 def _rising_part(states) -> list:
     """The states of a path from its start up to the last one before the first load maximum."""
-    from .continuation import arc_tangent
+    from ..numerics.continuation import arc_tangent
 
     out = [states[0]]
     for st in states[1:]:
@@ -732,7 +732,7 @@ def shell_refine(problem, model, load: Load) -> Refine:
     short bracket, whether the path was followed in ``w`` or in arc length): one Newton
     solve of ``problem`` (a :class:`CapModel` or :class:`LoadedCap`) at fixed dof.
     """
-    from .continuation import equilibrium_at_w
+    from ..numerics.continuation import equilibrium_at_w
 
     def refine(a: PathPoint, b: PathPoint, t: float) -> PathPoint:
         free = model.free
@@ -810,7 +810,7 @@ def coupled_harmonics(
     interpolated linearly between them, in ``w``).
     Without ``solve_at`` crossings stay where the interpolated path puts them.
     """
-    from .continuation import dlam_dw, equilibrium_at_w
+    from ..numerics.continuation import dlam_dw, equilibrium_at_w
 
     before = sorted((s for s in states if s.w < threshold.w), key=lambda s: s.w)
     chain = before + [threshold]
@@ -1041,7 +1041,7 @@ def koiter(point: PathPoint, n: int, imperfection: float = 0.1, nphi: int | None
     held as ``point.load`` (exact for a uniform pressure; for a coupled state the flow's
     change along the path is left out).
     """
-    from .continuation import newton
+    from ..numerics.continuation import newton
     from .harmonic_element import ODD_MASK, imperfection_form, koiter_rhs, koiter_terms
 
     t0 = time.perf_counter()

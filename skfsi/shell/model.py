@@ -359,6 +359,9 @@ class CapModel:
                 lam,
             )
 
+    #: The tangent's storage, for :mod:`skfsi.numerics.continuation`: banded.
+    algebra = banded.ALGEBRA
+
     def solve(self, K: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Solve the banded system ``K x = b`` (``b`` may have several columns).
 

@@ -68,7 +68,7 @@ def shell_reset(model) -> ShellReset:
     never reaches the stable inverted equilibrium (w/R = 0.347), whose branch has its
     minimum at -0.0881, w/R = 0.176, with the eigenvalue crossing zero there.
     """
-    from .continuation import displacement_control, limit_points, min_eigenvalue
+    from ..numerics.continuation import displacement_control, limit_points, min_eigenvalue
     from .snapping import is_bistable, past_fold
 
     bistable, inv = is_bistable(model)

@@ -11,9 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import ConvergenceError, SkfsiWarning
-from ..schema import as_dict, quantity
-from . import banded
-from .continuation import (
+from ..numerics.continuation import (
     Path,
     Problem,
     State,
@@ -26,6 +24,8 @@ from .continuation import (
     min_eigenvalue,
     minimize,
 )
+from ..schema import as_dict, quantity
+from . import banded
 from .model import RESOLUTION, CapModel
 
 #: Below this dp_s / (theta dp_b) (measured: 0.12-0.72 for bistable free-rim caps), the
@@ -192,7 +192,7 @@ def snap(
     Displacement control (the paper's method) follows the path, arc length takes over
     where it folds in ``w`` (past a maximum, or before one for deep clamped caps), and
     every load limit point along it is refined to round-off
-    (:func:`~skfsi.shell.continuation.limit_points`); the step controls cannot jump one
+    (:func:`~skfsi.numerics.continuation.limit_points`); the step controls cannot jump one
     unseen. The first maximum is the load at which load control leaves the branch; the
     classical definition, and the one the clamped-cap benchmarks use. It can be a
     shallow wrinkle of the path rather than the large snap (a hemisphere with a rod of
@@ -204,7 +204,7 @@ def snap(
     just before the limit point (a dense eigenvalue problem: milliseconds).
 
     ``model`` is a :class:`CapModel`, or a
-    :class:`~skfsi.shell.continuation.Problem` with its ``theta`` and ``rim``.
+    :class:`~skfsi.numerics.continuation.Problem` with its ``theta`` and ``rim``.
 
     Raises
     ------

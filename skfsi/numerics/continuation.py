@@ -18,9 +18,12 @@ a step that might hide a pair of them (a wrinkle) is bisected. :func:`limit_poin
 then refines every one (:func:`limit_point` in ``w``, :func:`limit_point_arc` in the
 arc length) to round-off.
 
-The functions use only the members of :class:`Problem`, so a wrapper that binds a
-load to a :class:`~skfsi.shell.model.CapModel`, or a coupled flow-shell problem, can
-be followed by the same code.
+The functions use only the members of :class:`Problem`: they solve with its tangent
+through ``solve`` and ask its ``algebra`` (:mod:`~skfsi.numerics.algebra`) for a pinned
+copy, a row, a column, a shift or a dense view of it. The storage is the problem's: the
+axisymmetric shell's tangent is banded (:data:`skfsi.shell.banded.ALGEBRA`), a
+multi-harmonic shell's sparse (:data:`~skfsi.numerics.algebra.SPARSE`). The limit
+points are roots of ``d lam / d v`` found by :func:`~skfsi.numerics.roots.bracketed_root`.
 """
 
 from __future__ import annotations
@@ -33,8 +36,8 @@ from typing import Protocol
 import numpy as np
 
 from ..checks import ConvergenceError
-from . import banded
-from .banded import BW
+from .algebra import Algebra
+from .roots import Sample, Tolerance, bracketed_root, hermite_extremum
 
 __all__ = [
     "Problem",
@@ -50,7 +53,6 @@ __all__ = [
     "limit_point",
     "limit_point_arc",
     "limit_points",
-    "hermite_extremum",
     "min_eigenvalue",
 ]
 
@@ -76,13 +78,15 @@ class Problem(Protocol):
     load_sign: float
     #: Indices of the unconstrained dofs.
     free: np.ndarray
+    #: The tangent's storage: pinned copies, rows, columns, shifts, dense views.
+    algebra: Algebra
 
     def evaluate(
         self, q: np.ndarray, lam: float, tangent: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """``(r, g, K)``: residual, load derivative ``g = -dr/dlam`` and banded tangent.
+        """``(r, g, K)``: residual, load derivative ``g = -dr/dlam`` and tangent.
 
-        ``K = dr/dq`` in the layout of :mod:`~skfsi.shell.banded`, with identity rows
+        ``K = dr/dq`` in the problem's storage (:attr:`algebra`), with identity rows
         and columns at the constrained dofs; None when ``tangent`` is false.
         """
         ...
@@ -93,7 +97,7 @@ class Problem(Protocol):
         :func:`newton`, :func:`newton_to_load` and :func:`load_control` touch the tangent
         only through this method, so a problem may return its own tangent type (e.g. the
         shell bordered by a contact multiplier, :class:`skfsi.shell.contact.ContactCap`);
-        displacement control and arc length need the banded layout.
+        displacement control and arc length also ask :attr:`algebra`.
         """
         ...
 
@@ -234,9 +238,7 @@ def minimize(
         r, _, K = model.evaluate(q, 0.0)
         history.append(float(np.linalg.norm(r)))
         while True:
-            Ks = K.copy()
-            Ks[BW, model.free] += mu
-            dq = model.solve(Ks, -r)
+            dq = model.solve(model.algebra.shifted(K, model.free, mu), -r)
             if np.all(np.isfinite(dq)):
                 if np.max(np.abs(dq)) < TOL:  # energy differences are round-off here
                     return newton(model, q + dq, 0.0, where=where)
@@ -303,16 +305,16 @@ def _dc_step(model: Problem, q: np.ndarray, lam: float, dof: int | None = None):
     """
     c, sign = (model.control_dof, model.load_sign) if dof is None else (dof, 1.0)
     r, g, K = model.evaluate(q, lam)
-    kcol = banded.col(K, c)
-    rhs = np.column_stack([-r, g, -sign * kcol])
+    alg = model.algebra
+    rhs = np.column_stack([-r, g, -sign * alg.column(K, c)])
     rhs[c] = 0.0
-    sol = model.solve(banded.pin(K, c), rhs)
-    cols, kc = banded.row(K, c)
-    kc = kc.copy()
-    kc[c - cols.start] = 0.0  # row c without its diagonal (dq_c is prescribed)
-    den = kc @ sol[cols, 1] - g[c]  # zero where the path folds in w
-    dlam = -(r[c] + kc @ sol[cols, 0]) / den
-    slope = -(sign * K[BW, c] + kc @ sol[cols, 2]) / den
+    sol = model.solve(alg.pinned(K, c), rhs)
+    kc = alg.row(K, c)
+    k_cc = float(kc[c])
+    kc[c] = 0.0  # row c without its diagonal (dq_c is prescribed)
+    den = kc @ sol[:, 1] - g[c]  # zero where the path folds in w
+    dlam = -(r[c] + kc @ sol[:, 0]) / den
+    slope = -(sign * k_cc + kc @ sol[:, 2]) / den
     dq = sol[:, 0] + sol[:, 1] * dlam
     dq_dw = sol[:, 2] + sol[:, 1] * slope
     dq_dw[c] = sign
@@ -365,30 +367,6 @@ def dlam_dw(
 #: the Hermite test suspects: at that size the interpolant is accurate to ~1e-12 of the
 #: step's load change, so an extremum it still shows is a true (degenerate) one.
 WRINKLE_STEP = 1e-3
-
-
-def hermite_extremum(f0: float, f1: float, d0: float, d1: float, h: float) -> float | None:
-    """First interior extremum of the cubic Hermite interpolant, as a fraction of the step.
-
-    The interpolant matches ``f0, f1`` and the derivatives ``d0, d1`` at the ends of an
-    interval of length ``h``. Returns ``t`` in (0, 1) where its derivative changes sign,
-    or None if it is monotone. Where ``d0`` and ``d1`` have the same sign, an extremum
-    means that the chord disagrees with the tangents: the step may have jumped a pair of
-    limit points (a wrinkle).
-    """
-    c1, c2 = d0 * h, d1 * h
-    qa = 3.0 * (c1 + c2) - 6.0 * (f1 - f0)  # f' h = qa t^2 + qb t + c1
-    qb = 6.0 * (f1 - f0) - 4.0 * c1 - 2.0 * c2
-    if abs(qa) <= 1e-14 * (abs(qb) + abs(c1)):
-        roots = [-c1 / qb] if qb != 0.0 else []
-    else:
-        disc = qb * qb - 4.0 * qa * c1
-        if disc <= 0.0:  # a double root is a touch, not a sign change
-            return None
-        sq = math.sqrt(disc)
-        roots = sorted(((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)))
-    inside = [t for t in roots if 0.0 < t < 1.0]
-    return inside[0] if inside else None
 
 
 def _jumped_wrinkle(f0: float, f1: float, d0: float, d1: float, h: float) -> bool:
@@ -525,7 +503,7 @@ def displacement_control(
 def _bordered(
     model: Problem, K: np.ndarray, col: np.ndarray, row: np.ndarray, corner: float, rhs: np.ndarray
 ) -> np.ndarray:
-    """Solve ``[[K, col], [row, corner]] x = rhs`` by block elimination on the banded ``K``.
+    """Solve ``[[K, col], [row, corner]] x = rhs`` by block elimination on ``K``.
 
     ``K`` is singular only exactly at a limit point, which an arc-length step does not
     land on; should it be numerically singular, a dense solve of the bordered matrix
@@ -539,7 +517,7 @@ def _bordered(
         x_n = (rhs[n] - row @ a) / den
         return np.append(a - b * x_n, x_n)
     A = np.zeros((n + 1, n + 1))
-    A[:n, :n] = banded.dense(K)
+    A[:n, :n] = model.algebra.dense(K)
     A[:n, n] = col
     A[n, :n] = row
     A[n, n] = corner
@@ -588,41 +566,33 @@ def limit_point_arc(model: Problem, a: State, b: State, tol: float = 1e-10) -> S
 
     The tangent's load component ``dlam/ds`` changes sign from ``a`` to ``b`` (a
     maximum, or a minimum); its root in the arc length ``h`` measured from ``a`` along
-    ``a``'s tangent is found by the Illinois method. Unlike :func:`limit_point` this
-    needs no control coordinate that varies monotonically across the point.
+    ``a``'s tangent is found by :func:`~skfsi.numerics.roots.bracketed_root` (Illinois),
+    to ``tol`` in ``h``. Unlike :func:`limit_point` this needs no control coordinate
+    that varies monotonically across the point.
     """
     n = model.ndof
     t = a.tangent
     x0 = np.append(a.q, a.lam)
-    ha, hb = 0.0, float(t @ (np.append(b.q, b.lam) - x0))
     fa, fb = float(t[n]), float(_tangent(model, b.q, b.lam, t)[n])
     if not (fa * fb <= 0 and fa != 0.0):
         raise ValueError("limit_point_arc needs dlam/ds to change sign from a to b")
-    side = 0
-    st = b
-    for _ in range(60):
-        h = (ha * fb - hb * fa) / (fb - fa)
+
+    def evaluate(h: float, near: Sample):
         x, history = _arc_correct(model, x0, t, h)
         if x is None:
             raise ConvergenceError("limit point (arc length)", "corrector failed", a.lam, history)
         tn = _tangent(model, x[:n], float(x[n]), t)
-        st = State(x[:n], float(x[n]), model.w(x[:n]), "limit point", tangent=tn)
-        f = float(tn[n])
-        if abs(hb - ha) < tol or f == 0.0:
-            return st
-        if f * fa > 0:
-            ha, fa = h, f
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            hb, fb = h, f
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        if abs(f) < 1e-12:
-            return st
-    raise ConvergenceError("limit point (arc length)", "regula falsi did not converge", st.lam)
+        return float(tn[n]), State(x[:n], float(x[n]), model.w(x[:n]), "limit point", tangent=tn)
+
+    hb = float(t @ (np.append(b.q, b.lam) - x0))
+    root = bracketed_root(
+        evaluate,
+        Sample(0.0, fa, a),
+        Sample(hb, fb, b),
+        Tolerance(xtol=tol, ftol=1e-12),
+        where="limit point (arc length)",
+    )
+    return root.data
 
 
 def arc_length(
@@ -696,8 +666,9 @@ def limit_point(
     ``d lam / d v`` must change sign from ``a`` to ``b``; ``tol`` is the
     tolerance on ``v`` (the load error is of order ``tol^2``). The first guess is the
     maximum of the cubic Hermite interpolant of ``lam(v)`` through ``a`` and ``b``; then
-    the Illinois variant of regula falsi on ``d lam / d v``, each evaluation one Newton
-    solve at fixed ``v``, converges superlinearly.
+    :func:`~skfsi.numerics.roots.bracketed_root` (Illinois) on ``d lam / d v``, each
+    evaluation one Newton solve at fixed ``v`` from the nearest state, converges
+    superlinearly.
     """
 
     def coord(st: State) -> float:
@@ -715,40 +686,23 @@ def limit_point(
         raise ValueError("limit_point needs d lam / d v to change sign from a to b")
     dv = vb - va
     t = hermite_extremum(a.lam, b.lam, fa, fb, dv)
-    v = va + (t if t is not None else fa / (fa - fb)) * dv
-    near = a
-    side = 0
-    for _ in range(60):
-        dv_near = v - coord(near)
-        st = local(
-            equilibrium_at_w(
-                model,
-                near.q + near.dq_dw * dv_near,
-                near.lam + near.slope * dv_near,
-                v,
-                "limit point",
-                dof,
-            )
-        )
-        f = st.slope
-        if abs(vb - va) < tol or f == 0.0:
-            return st
-        if f * fa > 0:
-            a, fa, va = st, f, v
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            b, fb, vb = st, f, v
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        near = st
-        v_next = (va * fb - vb * fa) / (fb - fa)
-        if abs(v_next - v) < tol:
-            return st
-        v = v_next
-    raise ConvergenceError("limit point", "regula falsi did not converge", st.lam)
+
+    def evaluate(v: float, near: Sample):
+        st = near.data
+        step = v - coord(st)
+        guess = (st.q + st.dq_dw * step, st.lam + st.slope * step)
+        st = local(equilibrium_at_w(model, *guess, v, "limit point", dof))
+        return st.slope, st
+
+    root = bracketed_root(
+        evaluate,
+        Sample(va, fa, a),
+        Sample(vb, fb, b),
+        Tolerance(xtol=tol),
+        first=va + (t if t is not None else fa / (fa - fb)) * dv,
+        where="limit point",
+    )
+    return root.data
 
 
 def follow(
@@ -775,7 +729,7 @@ def min_eigenvalue(model: Problem, q: np.ndarray, lam: float) -> float:
     Positive: the equilibrium is stable under the (fixed) pressure ``lam``.
     """
     _, _, K = model.evaluate(q, lam)
-    A = banded.dense(K)
+    A = model.algebra.dense(K)
     f = model.free
     return float(np.min(np.linalg.eigvals(A[np.ix_(f, f)]).real))
 
