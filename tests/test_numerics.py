@@ -18,6 +18,7 @@ from skfsi.numerics import (
     locate,
     march,
     parabola_vertex,
+    parabolic_maximum,
     secant,
 )
 from skfsi.numerics.continuation import follow, limit_points
@@ -208,3 +209,51 @@ def test_continuation_does_not_depend_on_the_tangents_storage():
         found[name] = lim
     assert found["sparse"].lam == pytest.approx(found["banded"].lam, rel=1e-10)
     assert found["sparse"].w == pytest.approx(found["banded"].w, abs=1e-7)
+
+
+def test_parabolic_maximum_refines_to_the_flat_top_and_reports_a_failed_evaluation():
+    def f(x):
+        return math.cos(x - 0.3)  # maximum 1 at 0.3
+
+    def evaluate(x, near):
+        return f(x), x
+
+    a, b, c = (Sample(x, f(x), x) for x in (-0.5, 0.2, 0.9))
+    r = parabolic_maximum(evaluate, a, b, c, rtol=1e-12)
+    # at a maximum f is flat: a gain below 1e-12 leaves x within ~sqrt(2e-12) of it
+    assert r.f == pytest.approx(1.0, abs=1e-12)
+    assert r.x == pytest.approx(0.3, abs=3e-6)
+    told = []
+
+    def failing(x, near):
+        raise ConvergenceError("solve", "failed")
+
+    r = parabolic_maximum(
+        failing,
+        a,
+        b,
+        c,
+        rtol=1e-12,
+        errors=(ConvergenceError,),
+        on_error=lambda exc, v, best: told.append((v.x, best.x)),
+    )
+    assert r.sample is b and len(told) == 1 and told[0][1] == b.x and a.x < told[0][0] < c.x
+
+
+def test_ramp_brackets_the_threshold_by_bisection_of_a_predicate():
+    """The paper's protocol on the numerics layer: a march to the first failure, then
+    a fixed number of bisections (here of a predicate whose threshold is known)."""
+    threshold, step, n = 0.737, 0.2, 6
+
+    def level(lam, near=None):
+        return (1.0 if lam < threshold else -1.0), lam
+
+    m = march(
+        lambda lam, prev: lam, step * np.arange(0, 101), {"snapped": lambda lam: level(lam)[0]}
+    )
+    e = m.first("snapped")
+    assert e.a.x < threshold < e.b.x
+    r = bracketed_root(level, e.a, e.b, Tolerance(xtol=1.5 * step / 2**n), method="bisect")
+    lo, hi = r.bracket[0].x, r.bracket[1].x
+    assert r.evaluations == n and lo < threshold < hi
+    assert hi - lo == pytest.approx(step / 2**n, rel=1e-9)

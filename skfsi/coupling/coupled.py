@@ -35,6 +35,8 @@ from ..flow.accuracy import nodal_parts
 from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
 from ..mesh import GradedSpec, MeshSpec, TubeContact
 from ..numerics.continuation import State, equilibrium_at_w, newton_to_load
+from ..numerics.march import march
+from ..numerics.roots import Sample, Tolerance, Vertex, bracketed_root, parabolic_maximum
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
 from ..shell.model import CapModel
@@ -472,24 +474,33 @@ def ramp_threshold(
         log.append((lam, "stable", st.iterations, st.w))
         return st
 
-    lam = lam_step
-    while True:
+    def level(lam: float, near: Sample | None = None):
+        nonlocal stable
         st = attempt(lam)
-        if st is None:
-            break
-        stable = st
-        lam += lam_step
-        if lam > 100.0 * lam_step:
-            raise CouplingError("flow-rate ramp", "no snap within 100 ramp steps", lam)
-    overshoot = lam
-    lo, hi = stable.lam, lam
-    for _ in range(bisections):
-        mid = 0.5 * (lo + hi)
-        st = attempt(mid)
-        if st is None:
-            hi = mid
-        else:
-            stable, lo = st, mid
+        if st is not None:
+            stable = st
+        return (1.0 if st is not None else -1.0), st
+
+    rest = stable
+    ramp = march(  # from the unloaded shell (lam = 0), so that the first level may snap
+        lambda lam, prev: rest if lam == 0.0 else level(lam)[1],
+        lam_step * np.arange(0, 101),
+        {"snapped": lambda st: 1.0 if st is not None else -1.0},
+    )
+    snapped = ramp.first("snapped")
+    if snapped is None:
+        raise CouplingError("flow-rate ramp", "no snap within 100 ramp steps", ramp.x[-1])
+    overshoot = snapped.b.x
+    # the paper bisects a fixed number of times: a bracket of lam_step / 2^bisections
+    root = bracketed_root(
+        level,
+        Sample(snapped.a.x, 1.0, stable),
+        Sample(overshoot, -1.0),
+        Tolerance(xtol=1.5 * (overshoot - snapped.a.x) / 2.0**bisections),
+        method="bisect",
+        where="flow-rate ramp",
+    )
+    lo, hi = root.bracket[0].x, root.bracket[1].x
     return RampResult(
         lo, hi, overshoot, stable.w, problem.flow_solves, time.perf_counter() - t0, log
     )
@@ -619,42 +630,27 @@ def _extremum(
             span *= 0.5  # past a fold in w, or too large a step for the predictor
             if span < min_span:
                 raise
-    a, b, c = points[i - 1], points[i], points[i + 1]
-    for _ in range(20):
-        # y ~ y(b) + A (w - b.w)^2 + B (w - b.w) through a, b, c
-        da, dc = a.w - b.w, c.w - b.w
-        ya, yb, yc = y(a), y(b), y(c)
-        A = (dc * (ya - yb) - da * (yc - yb)) / (da * dc * (da - dc))
-        B = (da**2 * (yc - yb) - dc**2 * (ya - yb)) / (da * dc * (da - dc))
-        if not A < 0.0:
-            break
-        w_new = b.w - B / (2.0 * A)
-        gain = -(B**2) / (4.0 * A)  # of y at the vertex over y(b)
-        if gain <= lam_rtol * abs(b.lam) or not (a.w < w_new < c.w):
-            break
-        if abs(w_new - b.w) <= 1e-12 * abs(b.w):
-            break  # the vertex is the best point already
-        try:
-            new = at(w_new)
-        except CouplingError as exc:
-            # keep the bracket's best, a converged state, and say what it may miss
-            warnings.warn(
-                f"{where}: the refinement of the {kind} stopped at w/R = {w_new:.4g} (the "
-                f"coupled solve failed: {' '.join(str(exc).split())[:200]}); the result is "
-                f"the bracket's best point, which the parabola through the bracket puts "
-                f"{100.0 * gain / abs(b.lam):.2g} % from the {kind} (another acceleration "
-                "or a looser tol may converge there)",
-                SkfsiWarning,
-                stacklevel=2,
-            )
-            break
-        if y(new) > yb:
-            a, b, c = (b, new, c) if new.w > b.w else (a, new, b)
-        elif new.w > b.w:
-            c = new
-        else:
-            a = new
-    return max((a, b, c), key=y)
+    def evaluate(w: float, near: Sample):
+        st = at(w)
+        return y(st), st
+
+    def warn(exc: BaseException, v: Vertex, b: Sample) -> None:
+        # keep the bracket's best, a converged state, and say what it may miss
+        warnings.warn(
+            f"{where}: the refinement of the {kind} stopped at w/R = {v.x:.4g} (the "
+            f"coupled solve failed: {' '.join(str(exc).split())[:200]}); the result is "
+            f"the bracket's best point, which the parabola through the bracket puts "
+            f"{100.0 * (v.f - b.f) / abs(b.f):.2g} % from the {kind} (another acceleration "
+            "or a looser tol may converge there)",
+            SkfsiWarning,
+            stacklevel=3,
+        )
+
+    bracket = (Sample(p.w, y(p), p) for p in points[i - 1 : i + 2])
+    best = parabolic_maximum(
+        evaluate, *bracket, rtol=lam_rtol, errors=(CouplingError,), on_error=warn
+    )
+    return best.data
 
 
 def coupled_threshold(

@@ -21,6 +21,7 @@ from .roots import (
     bracketed_root,
     hermite_extremum,
     parabola_vertex,
+    parabolic_maximum,
     secant,
 )
 
@@ -40,5 +41,6 @@ __all__ = [
     "locate",
     "march",
     "parabola_vertex",
+    "parabolic_maximum",
     "secant",
 ]

@@ -42,6 +42,7 @@ __all__ = [
     "bracketed_root",
     "hermite_extremum",
     "parabola_vertex",
+    "parabolic_maximum",
     "secant",
 ]
 
@@ -64,13 +65,15 @@ class Root:
     """A root found: the :class:`Sample` there and how it was found.
 
     ``converged`` is false only where a fallback (``on_error``) answered instead of an
-    evaluation; ``evaluations`` counts the calls of ``evaluate``.
+    evaluation; ``evaluations`` counts the calls of ``evaluate``; ``bracket`` is the last
+    bracket of a bracketed search, ``(a, b)`` with ``f(a) f(b) <= 0``.
     """
 
     sample: Sample
     evaluations: int
     converged: bool = True
     note: str = ""
+    bracket: tuple[Sample, Sample] | None = None
 
     @property
     def x(self) -> float:
@@ -182,18 +185,20 @@ def bracketed_root(
         raise ValueError(f"{where}: f does not change sign from x = {a.x:.6g} to {b.x:.6g}")
     for end in (a, b):
         if end.f == 0.0:
-            return Root(end, 0)
+            return Root(end, 0, bracket=(a, b))
     fa, fb = a.f, b.f  # the Illinois weights: the ends' values, halved when kept twice
     side = 0
     last = b
     x = first
     for k in range(tol.max_iter):
         if k > 0 and tol.met(a, b, last):
-            return Root(last, k)
-        if x is None:
-            x = 0.5 * (a.x + b.x) if method == "bisect" else (a.x * fb - b.x * fa) / (fb - fa)
+            return Root(last, k, bracket=(a, b))
+        if x is None and method == "bisect":
+            x = 0.5 * (a.x + b.x)
+        elif x is None:
+            x = (a.x * fb - b.x * fa) / (fb - fa)
             if abs(x - last.x) <= tol.xtol:  # the next step would be below the tolerance
-                return Root(last, k)
+                return Root(last, k, bracket=(a, b))
         try:
             s = _call(evaluate, x, _nearest(x, a, b, last))
             if s is None:  # inadmissible: bisect instead
@@ -209,7 +214,7 @@ def bracketed_root(
             return replace(on_error(a, b, exc), evaluations=k + 1, converged=False)
         last, x = s, None
         if s.f == 0.0 or abs(s.f) <= tol.ftol:
-            return Root(s, k + 1)
+            return Root(s, k + 1, bracket=(a, b))
         if (s.f > 0.0) == (a.f > 0.0):
             a, fa = s, s.f
             if side == 1:
@@ -221,7 +226,7 @@ def bracketed_root(
                 fa *= 0.5
             side = -1
     if tol.met(a, b, last):
-        return Root(last, tol.max_iter)
+        return Root(last, tol.max_iter, bracket=(a, b))
     raise ConvergenceError(
         where,
         f"no convergence in {tol.max_iter} evaluations (bracket {a.x:.6g} to {b.x:.6g})",
@@ -283,6 +288,56 @@ def parabola_vertex(s0: Sample, s1: Sample, s2: Sample) -> Vertex | None:
     x = 0.5 * (x0 + x1) - d01 / (2.0 * c)
     f = f0 + d01 * (x - x0) + c * (x - x0) * (x - x1)  # Newton's form
     return Vertex(float(x), float(f), 2.0 * c)
+
+
+def parabolic_maximum(
+    evaluate: Evaluate,
+    a: Sample,
+    b: Sample,
+    c: Sample,
+    *,
+    rtol: float,
+    xrtol: float = 1e-12,
+    max_iter: int = 20,
+    errors: tuple[type[BaseException], ...] = (),
+    on_error: Callable[[BaseException, Vertex, Sample], None] | None = None,
+) -> Root:
+    """Refine the maximum of ``f`` bracketed by ``a.x < b.x < c.x``, ``f(b)`` the largest.
+
+    Successive parabolic interpolation: evaluate at the vertex of the parabola through
+    the three best samples, keep the best three around the maximum, and stop where the
+    parabola is not concave, where the gain it predicts over ``f(b)`` is at most ``rtol
+    |f(b)|`` (``f`` is flat at a maximum; ``x`` need not be resolved as finely), where
+    the vertex leaves the bracket, or where it is within ``xrtol |b.x|`` of ``b``.
+    An evaluation raising one of ``errors`` ends the refinement: ``on_error(exc, v, b)``
+    is told (the vertex it failed at and the best sample, e.g. to warn what the answer
+    may miss) and the best sample so far returned.
+    Returns the best sample of the bracket.
+    """
+    evaluations = 0
+    for _ in range(max_iter):
+        v = parabola_vertex(a, b, c)
+        if v is None or not v.curvature < 0.0:
+            break
+        gain = v.f - b.f
+        if gain <= rtol * abs(b.f) or not (a.x < v.x < c.x) or abs(v.x - b.x) <= xrtol * abs(b.x):
+            break
+        evaluations += 1
+        try:
+            s = _call(evaluate, v.x, _nearest(v.x, a, b, c))
+        except errors as exc:
+            if on_error is not None:
+                on_error(exc, v, b)
+            break
+        if s is None:
+            break
+        if s.f > b.f:
+            a, b, c = (b, s, c) if s.x > b.x else (a, s, b)
+        elif s.x > b.x:
+            c = s
+        else:
+            a = s
+    return Root(max((a, b, c), key=lambda t: t.f), evaluations)
 
 
 def hermite_extremum(f0: float, f1: float, d0: float, d1: float, h: float) -> float | None:
