@@ -109,6 +109,10 @@ API_MODULES = (
 IMPLEMENTATION_MODULES = (
     "skfsi.checks",
     "skfsi.cli",
+    "skfsi.numerics.roots",
+    "skfsi.numerics.march",
+    "skfsi.numerics.algebra",
+    "skfsi.numerics.continuation",
     "skfsi.mesh.delaunay",
     "skfsi.mesh.motion",
     "skfsi.mesh.quality",
@@ -124,7 +128,6 @@ IMPLEMENTATION_MODULES = (
     "skfsi.shell.loads",
     "skfsi.shell.model",
     "skfsi.shell.banded",
-    "skfsi.shell.continuation",
     "skfsi.shell.snapping",
     "skfsi.shell.harmonic",
     "skfsi.shell.harmonic_element",

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..checks import ConvergenceError
-from .continuation import displacement_control, limit_points, min_eigenvalue
+from ..numerics.continuation import displacement_control, limit_points, min_eigenvalue
 from .snapping import is_bistable, past_fold
 
 __all__ = ["ShellReset", "shell_reset", "RESET_ARC_STEPS"]
