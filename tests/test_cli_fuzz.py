@@ -82,7 +82,7 @@ def _cases():
             names = {flag, flag.lstrip("-"), action.dest}
             if action.metavar:
                 names.add(str(action.metavar))
-            values = VALUES + (PATHS if action.metavar == "FILE" else ())
+            values = VALUES + (PATHS if action.metavar in ("FILE", "PATH") else ())  # PATH: --vtu
             cases += [(name, flag, v, tuple(sorted(names))) for v in values]
     return cases
 
