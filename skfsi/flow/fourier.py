@@ -146,8 +146,8 @@ def stokes_form(m: int) -> BilinearForm:
     @BilinearForm
     def form(u, p, v, q, w):
         r = w.x[1]
-        Gu = gradient(u.value, u.grad, m, r)
-        Gv = gradient(v.value, v.grad, m, r)
+        Gu = gradient(u, u.grad, m, r)
+        Gv = gradient(v, v.grad, m, r)
         viscous = np.einsum("ij...,ij...->...", Gu, Gv)
         return (viscous - p * np.trace(Gv) - q * np.trace(Gu)) * r
 
@@ -416,9 +416,9 @@ class FourierSolution:
         fb = FacetBasis(mesh, ElementTriP2(), facets=facets, intorder=intorder)
         u = self.u
         vals = [fb.interpolate(u[c]) for c in range(3)]
-        U = np.array([np.asarray(v.value) for v in vals])
+        U = np.array([np.asarray(v) for v in vals])
         dU = np.array([np.asarray(v.grad) for v in vals])
-        P = np.asarray(fb.with_element(ElementTriP1()).interpolate(self.p).value)
+        P = np.asarray(fb.with_element(ElementTriP1()).interpolate(self.p))
         r = np.asarray(fb.global_coordinates())[1]
         G = gradient(U, dU, self.m, r)
         E2 = G + np.swapaxes(G, 0, 1)  # 2 e(u), stripped (both factors of an entry alike)
