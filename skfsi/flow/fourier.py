@@ -36,7 +36,10 @@ the vector Laplacian (its natural condition ``du/dn - p n = 0`` at an open outle
 today's m = 0 solver) and the divergence ``dU_z/dz + dU_r/dr + (U_r + m U_phi)/r``. Written
 out, ``G(u) : G(v)`` is ``grad U . grad V`` per component plus the terms of wave number m,
 
-    ``m^2 U_z V_z / r^2 + (m U_r + U_phi)(m V_r + V_phi) / r^2 + (m U_phi + U_r)(m V_phi + V_r) / r^2``.
+.. math::
+
+    \frac{m^2 U_z V_z + (m U_r + U_\varphi)(m V_r + V_\varphi)
+    + (m U_\varphi + U_r)(m V_\varphi + V_r)}{r^2}.
 
 Axis conditions (:data:`AXIS_CONDITIONS`), from the smoothness of the Cartesian field at
 ``r = 0``: m = 0, ``U_r = U_phi = 0``; m = 1, ``U_z = P = 0`` and ``U_r + U_phi = 0`` (then
@@ -404,7 +407,8 @@ class FourierSolution:
         axis; ``translation_x``: the force along x; ``rotation_y``: the torque about y.
         """
         if RIGID_MOTIONS.get(motion, (self.m,))[0] != self.m:
-            raise ValueError(f"motion = {motion!r} has m = {RIGID_MOTIONS[motion][0]}, not {self.m}")
+            m = RIGID_MOTIONS[motion][0]
+            raise ValueError(f"motion = {motion!r} has m = {m}, not {self.m}")
         z, r = self.nodes
         W = rigid_motion(motion, z, r)
         return phi_weight(self.m) * float(np.sum(self.nodal_force * W))
