@@ -1,0 +1,495 @@
+r"""The flow's linear response to a shape perturbation of wave number m, by domain mapping.
+
+The base state is an axisymmetric Stokes flow ``(u_0, p_0)`` around an obstacle at rest
+(:func:`skfsi.flow.solve_stokes` on a mesh of :mod:`skfsi.mesh`). The obstacle's wall is
+displaced by ``eps d`` of wave number m, ``d = (d_z cos m phi, d_r cos m phi, d_phi sin m
+phi)``. Instead of moving the no-slip condition to the unperturbed wall (transpiration,
+``u' = -(d . grad) u_0``, whose data grow like ``rho^(-1/2)`` at a rim that moves and do not
+converge), the fluid domain is mapped, ``x = X + eps V(X)``, with ``V`` a smooth extension of
+``d`` into the fluid (zero on the tube's walls, inlet and outlet; :func:`extension`), and the
+mapped problem is differentiated in ``eps`` on the reference domain. With ``F = I + eps grad
+V`` and ``J = det F``, the forms of :mod:`skfsi.flow.fourier` become
+``int (grad u F^-1) : (grad v F^-1) J`` and ``int q tr(grad u F^-1) J``; their derivatives at
+``eps = 0`` are
+
+.. math::
+
+    \delta a(u, v; V) &= \int \left[(G_u : G_v)\,\mathrm{tr}\,G_V - (G_u G_V) : G_v
+        - G_u : (G_v G_V)\right] r\,dA, \\
+    \delta b(q, u; V) &= \int q \left[\mathrm{tr}\,G_u\,\mathrm{tr}\,G_V
+        - G_u : G_V^T\right] r\,dA,
+
+with the cylindrical gradients ``G`` of :func:`skfsi.flow.fourier.gradient` (the base
+state's of wave number 0, ``V`` and the test functions' of wave number m; every product
+keeps the azimuthal factors of its wave-number-m factor, so the azimuthal integrals are
+:func:`~skfsi.flow.fourier.phi_weight` throughout). The perturbation ``(u', p')`` of wave
+number m (the mapped, Lagrangian one) solves
+
+    ``a(u', v) - b(p', v) - b(q, u') = -[da(u_0, v; V) - db(p_0, v; V) - db(q, u_0; V)]``
+
+with ``u' = 0`` on every wall (the obstacle stays at rest: quasi-static) and the axis
+conditions of wave number m; the perturbation of the obstacle's consistent reaction
+(:class:`~skfsi.flow.fourier.FourierSolution`) is the residual of the same linearised form
+on its dofs. In the reference configuration that reaction is the traction per unit
+*reference* area (the Piola traction) integrated against the test functions; its density
+along the meridian (:func:`traction_response`) follows from the faces' mass matrix.
+A no-slip wall at rest has ``(grad u)^T n = 0``, so this natural traction of the vector
+Laplacian is the physical one on the perturbed shape as on the base shape.
+
+In the continuum the traction cannot depend on the extension chosen; on the mesh the
+dependence is a discretisation error (``tests/test_shape_derivative.py``). With an affine
+(P1) ``V`` the mapped problem is exactly the base mesh with its nodes moved by ``eps V``:
+for m = 0 the linearisation equals the central difference of two axisymmetric solves on
+moved meshes, to ``O(eps^2)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector, FacetBasis
+
+from .fourier import (
+    COMPONENTS,
+    RIGID_MOTIONS,
+    FourierStokes,
+    axis_conditions,
+    composite_basis,
+    gradient,
+    phi_weight,
+    rigid_motion,
+)
+from .solution import OBSTACLE_FACES
+from .taylor_hood import HOOP_ORDER
+
+__all__ = [
+    "EXTENSIONS",
+    "Extension",
+    "Perturbation",
+    "ShapeDerivative",
+    "TractionResponse",
+    "extension",
+    "perturbation",
+    "shape_form",
+    "traction_response",
+]
+
+#: The extensions of the wall's displacement into the fluid (:func:`extension`).
+EXTENSIONS = ("harmonic", "stiffened")
+#: ``stiffened``: the element weight ``(area / mean area)^-STIFFENING`` (small elements near
+#: the rim move almost rigidly, as :mod:`skfsi.mesh.motion`'s).
+STIFFENING = 1.5
+
+
+def _ddot(A, B):
+    return np.einsum("ij...,ij...->...", A, B)
+
+
+def _mul(A, B):
+    return np.einsum("ij...,jk...->ik...", A, B)
+
+
+def shape_form(m: int) -> BilinearForm:
+    """The derivative of the mapped Stokes forms, bilinear in the extension ``V`` (trial,
+    vector P1 of 3 components) and the test functions ``(v, q)`` of wave number m, with the
+    base state's velocity (``w["u0"]`` (3, ...) and its gradient ``w["du0"]``) and pressure
+    (``w["p0"]``) as parameters: ``da(u0, v; V) - db(p0, v; V) - db(q, u0; V)``."""
+
+    @BilinearForm
+    def form(V, v, q, w):
+        r = w.x[1]
+        G0 = gradient(w["u0"], w["du0"], 0, r)
+        GV = gradient(V, V.grad, m, r)
+        Gv = gradient(v, v.grad, m, r)
+        trV = np.trace(GV)
+        da = _ddot(G0, Gv) * trV - _ddot(_mul(G0, GV), Gv) - _ddot(G0, _mul(Gv, GV))
+        db_p0 = w["p0"] * (np.trace(Gv) * trV - _ddot(Gv, np.swapaxes(GV, 0, 1)))
+        db_q = q * (np.trace(G0) * trV - _ddot(G0, np.swapaxes(GV, 0, 1)))
+        return (da - db_p0 - db_q) * r
+
+    return form
+
+
+def _vector_p1(mesh):
+    return Basis(mesh, ElementVector(ElementTriP1(), 3), intorder=HOOP_ORDER)
+
+
+class Extension:
+    """A smooth extension ``V`` (3, nv) of wave number m of a displacement at mesh vertices,
+    factorised once for one set of held vertices.
+
+    ``held`` vertices take the given values (3, n) (components z, r, phi); the tube's wall,
+    inner tube, inlet and outlet are held at zero; the axis carries the conditions of wave
+    number m (:data:`~skfsi.flow.fourier.AXIS_CONDITIONS`: a displacement is a field of
+    wave number m as the velocity is). ``kind``: ``"harmonic"``, the vector Laplacian of
+    wave number m (P1, r-weighted); ``"stiffened"``, the same with the element weight
+    ``(area / mean)^-1.5`` (:data:`STIFFENING`): another extension of the same wall data.
+    """
+
+    def __init__(self, tube, m: int, held: np.ndarray, kind: str = "harmonic") -> None:
+        from scipy.sparse.linalg import splu
+
+        if kind not in EXTENSIONS:
+            raise ValueError(f"kind = {kind!r} is not one of {EXTENSIONS}")
+        mesh = tube.mesh
+        self.nv = nv = mesh.p.shape[1]
+        sb = Basis(mesh, ElementTriP1(), intorder=HOOP_ORDER)
+        area = np.asarray(sb.dx).sum(axis=1)
+        weight = np.ones_like(area) if kind == "harmonic" else (area / area.mean()) ** -STIFFENING
+        kq = np.repeat(weight[:, None], sb.X.shape[1], axis=1)
+
+        @BilinearForm
+        def lap(u, v, w):
+            return (u.grad[0] * v.grad[0] + u.grad[1] * v.grad[1]) * w.x[1] * w["k"]
+
+        @BilinearForm
+        def hoop(u, v, w):
+            return u * v / w.x[1] * w["k"]
+
+        L, M = lap.assemble(sb, k=kq), hoop.assemble(sb, k=kq)
+        # the viscous block of wave number m (skfsi.flow.fourier), dofs 3 i + c
+        blocks = [
+            [L + m * m * M, None, None],
+            [None, L + (m * m + 1) * M, 2 * m * M],
+            [None, 2 * m * M, L + (m * m + 1) * M],
+        ]
+        perm = (np.arange(nv)[:, None] + nv * np.arange(3)[None, :]).ravel()
+        K = sp.bmat(blocks, format="csr")[perm][:, perm].tocsr()
+        b = mesh.boundaries
+        walls = [n for n in ("wall", "inner_tube", "inlet", "outlet") if n in b]
+        zero = np.unique(np.concatenate([mesh.facets[:, b[n]].ravel() for n in walls]))
+        self.held = held = np.asarray(held, dtype=np.int64)
+        zero = zero[~np.isin(zero, held)]
+        axis = np.unique(mesh.facets[:, b["axis"]].ravel())
+        axis = axis[~np.isin(axis, np.concatenate([held, zero]))]
+        fixed = [3 * held + c for c in range(3)] + [3 * zero + c for c in range(3)]
+        conditions = axis_conditions(m)
+        for c, name in enumerate(COMPONENTS):
+            if name in conditions:
+                fixed.append(3 * axis + c)
+        fixed = np.unique(np.concatenate(fixed))
+        slaves = 3 * axis + 2 if "r+phi" in conditions else np.zeros(0, dtype=np.int64)
+        masters = slaves - 1  # V_phi = -V_r on the axis
+        is_free = np.ones(3 * nv, dtype=bool)
+        is_free[fixed] = False
+        is_free[slaves] = False
+        free = np.flatnonzero(is_free)
+        index = np.full(3 * nv, -1, dtype=np.int64)
+        index[free] = np.arange(free.size)
+        rows = np.concatenate([free, slaves])
+        cols = np.concatenate([np.arange(free.size), index[masters]])
+        vals = np.concatenate([np.ones(free.size), -np.ones(slaves.size)])
+        self.T = sp.csr_matrix((vals, (rows, cols)), shape=(3 * nv, free.size))
+        self.K = K
+        self.lu = splu((self.T.T @ K @ self.T).tocsc())
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        """``V`` (3, nv) for the held vertices' displacement ``values`` (3, n_held)."""
+        x = np.zeros(3 * self.nv)
+        for c in range(3):
+            x[3 * self.held + c] = values[c]
+        y = self.lu.solve(-(self.T.T @ (self.K @ x)))
+        return (x + self.T @ y).reshape(self.nv, 3).T
+
+
+def extension(
+    tube, m: int, held: np.ndarray, values: np.ndarray, kind: str = "harmonic"
+) -> np.ndarray:
+    """:class:`Extension` once: ``V`` (3, nv) with ``values`` (3, n) at the ``held`` vertices."""
+    return Extension(tube, m, held, kind)(values)
+
+
+def _base_fields(base, basis):
+    """The base state's velocity as a 3-component field (U_phi = 0) and its pressure, at
+    ``basis``'s quadrature points."""
+    vb = basis.with_element(ElementTriP2())
+    pb = basis.with_element(ElementTriP1())
+    uz = vb.interpolate(base.u[0::2])
+    ur = vb.interpolate(base.u[1::2])
+    value = np.array([np.asarray(uz), np.asarray(ur), 0 * np.asarray(uz)])
+    grad = np.array([np.asarray(uz.grad), np.asarray(ur.grad), 0 * np.asarray(uz.grad)])
+    return value, grad, np.asarray(pb.interpolate(base.p))
+
+
+def _coupling(base, m: int, readable: bool = False) -> sp.csr_matrix:
+    """The matrix C (mode-m system dofs x 3 nv) with ``C V`` the derivative of the mapped
+    residual at the base state, in :class:`~skfsi.flow.fourier.FourierStokes`'s dof order.
+
+    :func:`shape_form` regrouped by trial function: ``G_v : S(V) + q s(V)``, with ``S(V) =
+    G_0 tr G_V - G_0 G_V - G_0 G_V^T - p_0 (tr G_V I - G_V^T)`` and ``s(V) = -(tr G_0 tr G_V -
+    G_0 : G_V^T)`` computed once per trial function (scikit-fem's assembly calls the form
+    per pair: 15 s against 0.3 s here on the default mesh); ``readable`` assembles
+    :func:`shape_form` itself (the tests compare them).
+    """
+    if base.degree != 2:
+        raise ValueError(f"the base flow must be P2-P1 (degree 2), got degree {base.degree}")
+    mesh = base.tube.mesh
+    test = composite_basis(mesh)
+    trial = _vector_p1(mesh)
+    u0, du0, p0 = _base_fields(base, trial)
+    perm = np.concatenate(test.split_indices())  # perm[ours] = scikit-fem's
+    if readable:
+        C = shape_form(m).assemble(trial, test, u0=u0, du0=du0, p0=p0)
+        return C.tocsr()[perm]
+    r = np.asarray(trial.global_coordinates())[1]
+    wr = r * np.asarray(trial.dx)
+    G0 = gradient(u0, du0, 0, r)
+    trG0 = np.trace(G0)
+    eye = np.eye(3)[:, :, None, None]
+    S, sq = [], []
+    for (f,) in trial.basis:
+        GV = gradient(np.asarray(f), f.grad, m, r)
+        trV = np.trace(GV)
+        GVt = np.swapaxes(GV, 0, 1)
+        Sj = G0 * trV - _mul(G0, GV) - _mul(G0, GVt) - p0 * (trV * eye - GVt)
+        S.append(Sj * wr)
+        sq.append(-(trG0 * trV - _ddot(G0, GVt)) * wr)
+    nt, ne = len(test.basis), mesh.t.shape[1]
+    Ce = np.zeros((nt, len(S), ne))
+    for i, (fv, fq) in enumerate(test.basis):
+        Gv = gradient(np.asarray(fv), fv.grad, m, r)
+        q = np.asarray(fq)
+        for j in range(len(S)):
+            Ce[i, j] = np.sum(_ddot(Gv, S[j]) + q * sq[j], axis=-1)
+    ours = np.empty_like(perm)
+    ours[perm] = np.arange(perm.size)
+    rows = np.broadcast_to(ours[test.element_dofs][:, None, :], Ce.shape)
+    cols = np.broadcast_to(trial.element_dofs[None, :, :], Ce.shape)
+    shape = (perm.size, trial.N)
+    return sp.csr_matrix((Ce.ravel(), (rows.ravel(), cols.ravel())), shape=shape)
+
+
+@dataclass(frozen=True, eq=False)
+class Perturbation:
+    """The linear response of wave number m to one shape perturbation.
+
+    Attributes
+    ----------
+    system : FourierStokes
+        The mode-m system (walls at rest, the base's outlet condition).
+    V : (3, nv) array
+        The extension used.
+    x : (N,) array
+        The perturbation's dofs (velocity ``3 s + c``, pressure).
+    nodal_force : (3, n) array
+        The change of the fluid's force on the obstacle at its velocity nodes
+        (``system.obstacle``), per unit :func:`~skfsi.flow.fourier.phi_weight`, in the
+        base state's units (per unit eps).
+    """
+
+    system: FourierStokes
+    V: np.ndarray
+    x: np.ndarray
+    nodal_force: np.ndarray
+
+    def force(self, motion: str) -> float:
+        """The change of the force or torque conjugate to a rigid motion (per eps)."""
+        if RIGID_MOTIONS[motion][0] != self.system.m:
+            raise ValueError(f"motion = {motion!r} is not of wave number {self.system.m}")
+        z, r = self.system.scalar_doflocs(self.system.obstacle)
+        return phi_weight(self.system.m) * float(
+            np.sum(self.nodal_force * rigid_motion(motion, z, r))
+        )
+
+
+class ShapeDerivative:
+    """The linearised mapped Stokes problem of wave number m about an axisymmetric base flow.
+
+    Parameters
+    ----------
+    base : FlowSolution
+        The axisymmetric flow (P2-P1, :func:`~skfsi.flow.solve_stokes`) around the obstacle
+        at rest, Poiseuille inflow and the natural outlet.
+    m : int
+        The perturbation's wave number.
+    """
+
+    def __init__(self, base, m: int) -> None:
+        self.base, self.m = base, int(m)
+        self.system = FourierStokes(base.tube, self.m)
+        self.C = _coupling(base, self.m)
+        mesh = base.tube.mesh
+        b = mesh.boundaries
+        self.obstacle_vertices = np.unique(
+            np.concatenate([mesh.facets[:, b[f]].ravel() for f in OBSTACLE_FACES])
+        )
+
+    def solve(self, V: np.ndarray) -> Perturbation:
+        """The response to the mapping ``X + eps V`` (V (3, nv) at the vertices)."""
+        x, force = self.solve_many(np.asarray(V)[None])
+        return Perturbation(self.system, V, x[0], force[0])
+
+    def solve_many(self, Vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The responses to k mappings ``Vs`` (k, 3, nv) at once: the dofs (k, N) and the
+        obstacle's nodal forces (k, 3, n)."""
+        sys = self.system
+        k = Vs.shape[0]
+        rhs = self.C @ Vs.transpose(0, 2, 1).reshape(k, -1).T  # (N, k)
+        b = -(sys.T.T @ rhs)
+        if sys._lu is None:
+            sys.solve_reduced(b[:, 0])  # factorises
+        y = sys._lu.solve(b)
+        y += sys._lu.solve(b - sys.K_reduced @ y)  # one refinement step
+        x = sys.T @ y
+        res = sys.K @ x + rhs
+        s = sys.obstacle
+        force = -np.stack([res[3 * s + c] for c in range(3)], axis=0)  # (3, n, k)
+        return x.T, force.transpose(2, 0, 1)
+
+
+def perturbation(base, m: int, V: np.ndarray) -> Perturbation:
+    """:meth:`ShapeDerivative.solve` once."""
+    return ShapeDerivative(base, m).solve(V)
+
+
+# --- the traction along the meridian -----------------------------------------------------
+
+
+class _Trace:
+    """The P2 trace on the obstacle's upstream face: both faces' nodal forces summed onto
+    it and turned into a density by the face's r-weighted mass matrix."""
+
+    def __init__(self, tube, system: FourierStokes) -> None:
+        mesh = tube.mesh
+        up = mesh.boundaries["obstacle_up"]
+        fb = FacetBasis(mesh, ElementTriP2(), facets=up, intorder=6)
+
+        @BilinearForm
+        def mass(u, v, w):
+            return u * v * w.x[1]
+
+        M = mass.assemble(fb).tocsr()
+        self.dofs = system.th.facet_scalar_dofs(up)  # sorted
+        from scipy.sparse.linalg import splu
+
+        self.M = M[self.dofs][:, self.dofs].tocsc()
+        self.lu = splu(self.M)
+        pos = system.scalar_doflocs(self.dofs)
+        # every obstacle dof onto the upstream face's dof at its position (the slit's copies)
+        obst = system.obstacle
+        q = system.scalar_doflocs(obst)
+        d2 = (q[0][:, None] - pos[0][None]) ** 2 + (q[1][:, None] - pos[1][None]) ** 2
+        self.onto = np.argmin(d2, axis=1)
+        if np.sqrt(d2[np.arange(obst.size), self.onto]).max() > 1e-9:
+            raise ValueError("the obstacle's two faces do not share their node positions")
+        # facets: arclengths of their ends and their three dofs (ends, midpoint)
+        curve = tube.curve
+        ends = mesh.facets[:, up]
+        self.s_ends = np.sort(
+            curve.locate(mesh.p[:, ends.ravel()].T).reshape(2, -1), axis=0
+        )  # (2, nf)
+        flip = curve.locate(mesh.p[:, ends[0]].T) > curve.locate(mesh.p[:, ends[1]].T)
+        ends = np.where(flip, ends[::-1], ends)
+        mid = system.th.nv + up  # P2's facet dof (one per facet)
+        local = np.searchsorted(self.dofs, np.vstack([ends, mid[None]]))
+        self.local = local  # (3, nf): start, end, midpoint
+        self.curve = curve
+
+    def density(self, f: np.ndarray) -> np.ndarray:
+        """Nodal forces (k, n_obstacle) -> traction density (k, n_face) (per unit r ds)."""
+        net = np.zeros((f.shape[0], self.dofs.size))
+        for k in range(f.shape[0]):
+            np.add.at(net[k], self.onto, f[k])
+        return np.array([self.lu.solve(net[k]) for k in range(f.shape[0])])
+
+    def sample(self, t: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The P2 trace ``t`` (k, n_face) at arclengths ``s``."""
+        s = np.asarray(s, dtype=float)
+        j = np.clip(np.searchsorted(self.s_ends[1], s), 0, self.s_ends.shape[1] - 1)
+        a, b = self.s_ends[0, j], self.s_ends[1, j]
+        xi = (s - a) / (b - a)
+        N = np.array([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
+        idx = self.local[:, j]
+        return np.einsum("knj,nj->kj", t[:, idx], N)
+
+
+@dataclass(frozen=True)
+class TractionResponse:
+    """The traction of wave number m caused by a displacement of wave number m.
+
+    Attributes
+    ----------
+    s : (J,) array
+        Arclengths from the axis along the obstacle (Rc).
+    matrix : (3, J, 3, J) array
+        ``matrix[a, i, b, j]``: traction component ``a`` (0 normal, 1 tangential, 2
+        circumferential) at ``s[i]`` per unit displacement component ``b`` (0 axial, 1
+        radial, 2 circumferential) at ``s[j]``, the displacement linear in s between the
+        points. Traction per unit reference area, the net of both faces, in mu Umax / Rc
+        per Rc of displacement; the change of the traction *vector* (its base-state value
+        carried by the deforming wall included), in the base shape's frame.
+    t0 : (3, J) array
+        The base state's traction there (same components).
+    m : int
+    """
+
+    s: np.ndarray
+    matrix: np.ndarray
+    t0: np.ndarray
+    m: int
+
+    @property
+    def dense(self) -> np.ndarray:
+        """``matrix`` as (3 J, 3 J), component-major."""
+        J = self.s.size
+        return self.matrix.reshape(3 * J, 3 * J)
+
+
+def _frame(curve, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangent (towards the rim) and normal (its left: upstream for a disk) at s."""
+    ss = curve.arclengths
+    seg = np.clip(np.searchsorted(ss, s, side="right") - 1, 0, len(ss) - 2)
+    d = np.diff(curve.points, axis=0)[seg]
+    tau = (d / np.hypot(d[:, 0], d[:, 1])[:, None]).T  # (2, J): (z, r)
+    n = np.array([-tau[1], tau[0]])
+    return tau, n
+
+
+def traction_response(base, m: int, s: np.ndarray, kind: str = "harmonic") -> TractionResponse:
+    """The dense map from the obstacle's displacement of wave number m at arclengths ``s``
+    to the traction of wave number m there (:class:`TractionResponse`).
+
+    ``base``: the axisymmetric FlowSolution (P2-P1) of the state; ``s`` increasing, in
+    ``[0, L]`` (Rc); ``kind``: the extension (:func:`extension`). The displacement at the
+    pole (s = 0) must satisfy the axis conditions of wave number m (m = 1: ``d_z = 0``,
+    ``d_r + d_phi = 0``; m >= 2: zero).
+    """
+    s = np.asarray(s, dtype=float)
+    curve = base.tube.curve
+    if s.ndim != 1 or s.size < 2 or np.any(np.diff(s) <= 0):
+        raise ValueError("s must be an increasing 1-D array of at least 2 arclengths")
+    if s[0] < 0 or s[-1] > curve.length * (1 + 1e-12):
+        raise ValueError(f"s must lie in [0, {curve.length:.6g}] Rc, got [{s[0]:.6g}, {s[-1]:.6g}]")
+    sd = ShapeDerivative(base, m)
+    sys = sd.system
+    trace = _Trace(base.tube, sys)
+    mesh = base.tube.mesh
+    held = sd.obstacle_vertices
+    s_held = curve.locate(mesh.p[:, held].T)
+    J = s.size
+    tau, n = _frame(curve, s)
+    out = np.zeros((3, J, 3, J))
+    hats = np.eye(J)
+    ext = Extension(base.tube, m, held, kind)
+    Vs = np.zeros((3 * J, 3, mesh.p.shape[1]))
+    for j in range(J):
+        w = np.interp(s_held, s, hats[j])
+        for c in range(3):
+            vals = np.zeros((3, held.size))
+            vals[c] = w
+            Vs[3 * j + c] = ext(vals)
+    _, forces = sd.solve_many(Vs)
+    for j in range(J):
+        for c in range(3):
+            t = trace.sample(trace.density(forces[3 * j + c]), s)  # (3, J): z, r, phi
+            out[0, :, c, j] = t[0] * n[0] + t[1] * n[1]
+            out[1, :, c, j] = t[0] * tau[0] + t[1] * tau[1]
+            out[2, :, c, j] = t[2]
+    f0 = base.force if base.force.shape[1] else None
+    if f0 is None:
+        raise ValueError("the base FlowSolution has no nodal forces (solve with forces=True)")
+    t0 = trace.sample(trace.density(np.vstack([f0, 0 * f0[:1]])), s)
+    T0 = np.array([t0[0] * n[0] + t0[1] * n[1], t0[0] * tau[0] + t0[1] * tau[1], t0[2]])
+    return TractionResponse(s, out, T0, int(m))
