@@ -117,7 +117,7 @@ def test_the_wall_coefficient_does_not_depend_on_the_shape():
 def test_wrong_axis_conditions_converge_to_wrong_answers():
     """The m = 0 or m >= 2 axis conditions on an m = 1 flow: each drifts by 0.2-0.7 % per
     refinement (size 1, 0.7, 0.5: a mesh study raises no alarm) while 16 % and 11 % off
-    the edgewise disk's force (the right conditions: 7e-6 between these meshes)."""
+    the edgewise disk's force (the right conditions: 3.9e-5 between sizes 1 and 0.7)."""
     out = {}
     for size in (1.0, 0.7):
         tube = _mesh(disk(0.2), size)

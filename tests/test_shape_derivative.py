@@ -93,9 +93,9 @@ def test_the_traction_does_not_depend_on_the_extension(m):
         kind: np.einsum("aibj,bj->ai", traction_response(base, m, s, kind).matrix, d)
         for kind in ("harmonic", "stiffened")
     }
-    inner = s <= 0.7 * L  # the rim's neighbourhood converges slowest (9e-3 at s = 0.9 L)
+    inner = x <= 0.7 + 1e-9  # the rim's neighbourhood converges slowest (9e-3 at s = 0.9 L)
     diff = np.abs(t["harmonic"] - t["stiffened"])[:, inner].max()
-    # measured 9.3e-4, 7.4e-4, 7.0e-4 of the largest traction (size 1)
+    # measured 9.3e-4, 1.4e-3, 1.3e-3 of the largest traction (size 1)
     assert diff < 2e-3 * np.abs(t["harmonic"][:, :-1]).max()
 
 

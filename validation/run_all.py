@@ -39,6 +39,7 @@ SCRIPTS = FIGURES + (
     "shell_limit_points",
     "flow_disks",
     "flow_convergence",
+    "flow_fourier",
     "coupling_convergence",
     "coupling_acceleration",
     "harmonic_sphere",

@@ -10,13 +10,19 @@ Dimensionless variables: lengths in ``Rc``, velocity in ``Umax``, pressure and s
 * :mod:`~skfsi.flow.solution` :class:`FlowSolution`: drag, traction, nodal forces,
 * :mod:`~skfsi.flow.scenarios` the rigid disk or cap (:func:`drag`) and the valve,
 * :mod:`~skfsi.flow.accuracy` the drag to a tolerance with an error estimate, and its
-  pressure and shear parts.
+  pressure and shear parts,
+* :mod:`~skfsi.flow.fourier` :class:`FourierStokes`: Stokes flow of circumferential wave
+  number m on the same meshes (rigid motions across the axis, forces, torques, traction),
+* :mod:`~skfsi.flow.shape_derivative` :func:`traction_response`: the traction of wave
+  number m caused by a shape perturbation of wave number m, by domain mapping.
 """
 
 from ..geometry import obstacle_curve
 from .accuracy import DragEstimate, drag_parts, drag_to_tolerance
 from .domain import FlowDomain
+from .fourier import RIGID_MOTIONS, FourierSolution, FourierStokes
 from .scenarios import ValveResult, drag, valve
+from .shape_derivative import ShapeDerivative, TractionResponse, traction_response
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import KrylovReport, StokesSolver, solve_stokes
 
@@ -26,12 +32,18 @@ __all__ = [
     "drag_parts",
     "drag_to_tolerance",
     "FlowSolution",
+    "FourierSolution",
+    "FourierStokes",
     "KrylovReport",
     "OBSTACLE_FACES",
+    "RIGID_MOTIONS",
+    "ShapeDerivative",
     "StokesSolver",
+    "TractionResponse",
     "ValveResult",
     "drag",
     "obstacle_curve",
     "solve_stokes",
+    "traction_response",
     "valve",
 ]
