@@ -117,6 +117,8 @@ IMPLEMENTATION_MODULES = (
     "skfsi.flow.solution",
     "skfsi.flow.scenarios",
     "skfsi.flow.accuracy",
+    "skfsi.flow.fourier",
+    "skfsi.flow.shape_derivative",
     "skfsi.shell.element",
     "skfsi.shell.loads",
     "skfsi.shell.model",

@@ -60,11 +60,12 @@ def test_m0_equals_the_central_difference_of_moved_meshes():
     h = 1e-5
     plus, minus = solve_stokes(_moved(tube, V, h)), solve_stokes(_moved(tube, V, -h))
     fd = (plus.force - minus.force) / (2 * h)
-    # nodal forces: 3.0e-5 of the largest (1e-4 -> 3.0e-3: O(h^2))
-    assert np.abs(fd - lin.nodal_force[:2]).max() < 3e-4 * np.abs(lin.nodal_force).max()
+    # nodal forces: 3.2e-8 of the largest, the difference's round-off (4.4e-9 at h = 1e-4;
+    # the harmonic extension, distorting the rim's rings: 3.0e-5, and 3.0e-3 at 1e-4)
+    assert np.abs(fd - lin.nodal_force[:2]).max() < 1e-6 * np.abs(lin.nodal_force).max()
     assert lin.nodal_force[2].max() == 0.0  # no swirl from an axisymmetric shape change
     drag_fd = (plus.drag - minus.drag) / (2 * h)
-    assert lin.force("translation_z") == pytest.approx(drag_fd, rel=1e-6)  # 1e-8 measured
+    assert lin.force("translation_z") == pytest.approx(drag_fd, rel=1e-8)  # 1.6e-11 measured
     # the traction map: the same linear functional of d, per unit reference area
     resp = traction_response(base, 0, s)
     trace = _Trace(tube, sd.system)
@@ -89,14 +90,20 @@ def test_the_traction_does_not_depend_on_the_extension(m):
     s = np.linspace(0.0, L, 11)
     x = s / L
     d = np.array([x**2, 0.5 * x, -0.5 * x]) if m else np.array([1 - x**2, 0.5 * x, 0 * x])
-    t = {
-        kind: np.einsum("aibj,bj->ai", traction_response(base, m, s, kind).matrix, d)
-        for kind in ("harmonic", "stiffened")
-    }
-    inner = x <= 0.7 + 1e-9  # the rim's neighbourhood converges slowest (9e-3 at s = 0.9 L)
-    diff = np.abs(t["harmonic"] - t["stiffened"])[:, inner].max()
-    # measured 9.3e-4, 1.4e-3, 1.3e-3 of the largest traction (size 1)
-    assert diff < 2e-3 * np.abs(t["harmonic"][:, :-1]).max()
+    kinds = ("stiffened", "stiffer") + (("harmonic",) if m == 1 else ())
+    t = {k: np.einsum("aibj,bj->ai", traction_response(base, m, s, k).matrix, d) for k in kinds}
+    scale = np.abs(t["stiffened"][:, :-1]).max()
+    inner = x <= 0.7 + 1e-9
+    diff = np.abs(t["stiffened"] - t["stiffer"]) / scale
+    # two extensions rigid on the rim's rings: 1.7e-4 (s <= 0.7 L), 1.4e-3 at 0.9 L (size 1;
+    # 4e-5 and 2.3e-4 at size 0.7); the rim itself is the singular point
+    assert diff[:, inner].max() < 5e-4
+    assert diff[:, :-1].max() < 3e-3
+    if m == 1:
+        # the harmonic extension, whose gradient is singular at the slit's tip: right away
+        # from the rim (1.4e-3), 0.9 % off at s = 0.9 L on every mesh
+        off = np.abs(t["harmonic"] - t["stiffened"]) / scale
+        assert off[:, inner].max() < 3e-3
 
 
 def test_a_translation_of_everything_changes_nothing():
@@ -129,7 +136,7 @@ def test_tilted_disk_lateral_force_from_the_part_a_resistances():
     )
     X = np.column_stack([np.ones_like(A), A**2, A**3])
     c, *_ = np.linalg.lstsq(X, np.array(y) * reflections, rcond=None)
-    # 0.9984 (size 1), 0.9990 (size 0.6): the rest is the fit's truncation
+    # 0.99912 (size 1), 0.99898 (size 0.7): the rest is the fit's truncation
     assert c[0] == pytest.approx(1.0, abs=3e-3)
 
 

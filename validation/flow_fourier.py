@@ -15,7 +15,7 @@ Part A (:mod:`skfsi.flow.fourier`):
 Part B (:mod:`skfsi.flow.shape_derivative`):
 
 * m = 0 against the central difference of two solves on meshes moved by +- h V;
-* the traction against the extension chosen (harmonic, stiffened), m = 0, 1, 2;
+* the traction against the extension chosen (stiffened, stiffer, harmonic), m = 0, 1, 2;
 * m = 1: the disk tilted about a diameter in Poiseuille flow, lateral force against
   (16 - 32/3) mu a Umax with the first reflections of Part A's resistances.
 
@@ -158,20 +158,26 @@ def part_b(sizes, quick, rows):
     held = sd.obstacle_vertices
     L = tube.curve.length
     sh = tube.curve.locate(tube.mesh.p[:, held].T)
-    V = Extension(tube, 0, held)(np.array([0.3 * (sh / L) ** 2, 0.2 * sh / L, 0 * sh]))
-    lin = sd.solve(V)
-    for h in (1e-4, 1e-5):
-        plus, minus = solve_stokes(moved(tube, V, h)), solve_stokes(moved(tube, V, -h))
-        fd = (plus.force - minus.force) / (2 * h)
-        err = np.abs(fd - lin.nodal_force[:2]).max() / np.abs(lin.nodal_force).max()
-        rows.append(row("B m=0 nodal force vs central difference, max rel", err, 0.0, h=h))
-        drag = (plus.drag - minus.drag) / (2 * h)
-        rows.append(
-            row(
-                "B m=0 drag derivative / central difference", lin.force("translation_z") / drag, 1.0
+    for kind in ("stiffened", "harmonic"):
+        V = Extension(tube, 0, held, kind)(np.array([0.3 * (sh / L) ** 2, 0.2 * sh / L, 0 * sh]))
+        lin = sd.solve(V)
+        for h in (1e-4, 1e-5):
+            plus, minus = solve_stokes(moved(tube, V, h)), solve_stokes(moved(tube, V, -h))
+            fd = (plus.force - minus.force) / (2 * h)
+            err = np.abs(fd - lin.nodal_force[:2]).max() / np.abs(lin.nodal_force).max()
+            rows.append(
+                row(f"B m=0 nodal force vs central difference, max rel, {kind}", err, 0.0)
+                | dict(h=h)
             )
-            | dict(h=h)
-        )
+            drag = (plus.drag - minus.drag) / (2 * h)
+            rows.append(
+                row(
+                    f"B m=0 drag derivative / central difference, {kind}",
+                    lin.force("translation_z") / drag,
+                    1.0,
+                )
+                | dict(h=h)
+            )
     for size in sizes:
         tube = mesh(obstacle_curve(0.6, math.radians(40)), size)
         base = solve_stokes(tube)
@@ -181,22 +187,27 @@ def part_b(sizes, quick, rows):
         for m in (0, 1, 2):
             d = np.array([x**2, 0.5 * x, -0.5 * x]) if m else np.array([1 - x**2, 0.5 * x, 0 * x])
             t, secs = {}, {}
-            for kind in ("harmonic", "stiffened"):
+            for kind in ("stiffened", "stiffer", "harmonic"):
                 t0 = time.perf_counter()
                 resp = traction_response(base, m, s, kind)
                 secs[kind] = time.perf_counter() - t0
                 t[kind] = np.einsum("aibj,bj->ai", resp.matrix, d)
-            diff = np.abs(t["harmonic"] - t["stiffened"]) / np.abs(t["harmonic"][:, :-1]).max()
-            rows.append(
-                row(
-                    f"B m={m} extension dependence, s <= 0.7 L", diff[:, x <= 0.7 + 1e-9].max(), 0.0
+            scale = np.abs(t["stiffened"][:, :-1]).max()
+            inner = x <= 0.7 + 1e-9
+            for other in ("stiffer", "harmonic"):
+                diff = np.abs(t[other] - t["stiffened"]) / scale
+                rows.append(
+                    row(
+                        f"B m={m} {other} / stiffened extension, s <= 0.7 L",
+                        diff[:, inner].max(),
+                        0.0,
+                    )
+                    | dict(size=size, m=m, seconds=secs["stiffened"], points=s.size)
                 )
-                | dict(size=size, m=m, seconds=secs["harmonic"], points=s.size)
-            )
-            rows.append(
-                row(f"B m={m} extension dependence, s = 0.9 L", diff[:, -2].max(), 0.0)
-                | dict(size=size, m=m)
-            )
+                rows.append(
+                    row(f"B m={m} {other} / stiffened extension, s = 0.9 L", diff[:, -2].max(), 0.0)
+                    | dict(size=size, m=m)
+                )
     for size in sizes if not quick else sizes[:1]:
         y, spread = [], []
         for a in RADII:
@@ -206,11 +217,11 @@ def part_b(sizes, quick, rows):
             held = sd.obstacle_vertices
             z, r = tube.mesh.p[:, held]
             F = {}
-            for kind in ("harmonic", "stiffened"):
+            for kind in ("stiffened", "stiffer", "harmonic"):
                 resp = sd.solve(Extension(tube, 1, held, kind)(np.array([-r, z, -z])))
                 F[kind] = resp.force("translation_x")
-            y.append(F["harmonic"] / ((16 - DISK) * a))
-            spread.append(abs(F["stiffened"] / F["harmonic"] - 1))
+            y.append(F["stiffened"] / ((16 - DISK) * a))
+            spread.append(max(abs(F[k] / F["stiffened"] - 1) for k in ("stiffer", "harmonic")))
         P = (1 - DISK * RADII / (6 * math.pi) * K_TRANSVERSE) * (
             1 - 16 * RADII / (6 * math.pi) * K_AXIAL
         )
@@ -221,7 +232,7 @@ def part_b(sizes, quick, rows):
             | dict(size=size, m=1)
         )
         rows.append(
-            row("B m=1 tilted disk force, stiffened / harmonic extension - 1", max(spread), 0.0)
+            row("B m=1 tilted disk force, other extensions / stiffened - 1", max(spread), 0.0)
             | dict(size=size, m=1)
         )
 

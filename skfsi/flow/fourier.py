@@ -204,6 +204,9 @@ def assemble(th: TaylorHood, m: int, p: np.ndarray | None = None) -> sp.csr_matr
 class FourierStokes:
     """The Stokes system of wave number ``m`` on one mesh: dofs, constraints, factors.
 
+    Velocity dof ``3 s + c`` is component c (0: z, 1: r, 2: phi) of scalar P2 dof s;
+    pressure dofs follow.
+
     Parameters
     ----------
     tube : TubeMesh or GradedMesh
@@ -219,9 +222,6 @@ class FourierStokes:
         show what wrong ones do.
     p : array (2, nv), optional
         Moved node positions (same topology); default the mesh's.
-
-    Velocity dof ``3 s + c`` is component c (0: z, 1: r, 2: phi) of scalar P2 dof s;
-    pressure dofs follow.
     """
 
     def __init__(

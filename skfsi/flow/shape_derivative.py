@@ -76,11 +76,13 @@ __all__ = [
     "traction_response",
 ]
 
-#: The extensions of the wall's displacement into the fluid (:func:`extension`).
-EXTENSIONS = ("harmonic", "stiffened")
-#: ``stiffened``: the element weight ``(area / mean area)^-STIFFENING`` (small elements near
-#: the rim move almost rigidly, as :mod:`skfsi.mesh.motion`'s).
-STIFFENING = 1.5
+#: The extensions of the wall's displacement into the fluid (:class:`Extension`): the
+#: exponent of the element weight ``(area / mean area)^-e`` of the vector Laplacian.
+#: ``stiffened`` (the default, as :mod:`skfsi.mesh.motion`'s 1.5) and ``stiffer`` keep the
+#: rim's tiny elements almost rigid; ``harmonic`` (no weight) is the plain harmonic
+#: extension, whose gradient grows like ``rho^(-1/2)`` at the slit's tip (Dirichlet data on
+#: both faces): tractions near the rim then converge slowly (``docs/guide/fourier.md``).
+EXTENSIONS = {"stiffened": 1.5, "stiffer": 3.0, "harmonic": 0.0}
 
 
 def _ddot(A, B):
@@ -123,21 +125,21 @@ class Extension:
     ``held`` vertices take the given values (3, n) (components z, r, phi); the tube's wall,
     inner tube, inlet and outlet are held at zero; the axis carries the conditions of wave
     number m (:data:`~skfsi.flow.fourier.AXIS_CONDITIONS`: a displacement is a field of
-    wave number m as the velocity is). ``kind``: ``"harmonic"``, the vector Laplacian of
-    wave number m (P1, r-weighted); ``"stiffened"``, the same with the element weight
-    ``(area / mean)^-1.5`` (:data:`STIFFENING`): another extension of the same wall data.
+    wave number m as the velocity is). The field solves the vector Laplacian of wave
+    number m (P1, r-weighted) with the element weight ``(area / mean)^-e``, ``e`` of
+    ``kind`` (:data:`EXTENSIONS`).
     """
 
-    def __init__(self, tube, m: int, held: np.ndarray, kind: str = "harmonic") -> None:
+    def __init__(self, tube, m: int, held: np.ndarray, kind: str = "stiffened") -> None:
         from scipy.sparse.linalg import splu
 
         if kind not in EXTENSIONS:
-            raise ValueError(f"kind = {kind!r} is not one of {EXTENSIONS}")
+            raise ValueError(f"kind = {kind!r} is not one of {tuple(EXTENSIONS)}")
         mesh = tube.mesh
         self.nv = nv = mesh.p.shape[1]
         sb = Basis(mesh, ElementTriP1(), intorder=HOOP_ORDER)
         area = np.asarray(sb.dx).sum(axis=1)
-        weight = np.ones_like(area) if kind == "harmonic" else (area / area.mean()) ** -STIFFENING
+        weight = (area / area.mean()) ** -EXTENSIONS[kind]
         kq = np.repeat(weight[:, None], sb.X.shape[1], axis=1)
 
         @BilinearForm
@@ -195,7 +197,7 @@ class Extension:
 
 
 def extension(
-    tube, m: int, held: np.ndarray, values: np.ndarray, kind: str = "harmonic"
+    tube, m: int, held: np.ndarray, values: np.ndarray, kind: str = "stiffened"
 ) -> np.ndarray:
     """:class:`Extension` once: ``V`` (3, nv) with ``values`` (3, n) at the ``held`` vertices."""
     return Extension(tube, m, held, kind)(values)
@@ -447,7 +449,7 @@ def _frame(curve, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tau, n
 
 
-def traction_response(base, m: int, s: np.ndarray, kind: str = "harmonic") -> TractionResponse:
+def traction_response(base, m: int, s: np.ndarray, kind: str = "stiffened") -> TractionResponse:
     """The dense map from the obstacle's displacement of wave number m at arclengths ``s``
     to the traction of wave number m there (:class:`TractionResponse`).
 
