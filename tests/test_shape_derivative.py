@@ -140,6 +140,29 @@ def test_tilted_disk_lateral_force_from_the_part_a_resistances():
     assert c[0] == pytest.approx(1.0, abs=3e-3)
 
 
+def test_displaced_disk_torque_from_the_part_a_rotation():
+    """A disk displaced across the axis by eps in Poiseuille flow: no lateral force (fore-aft
+    symmetry and reversibility); it sits in the shear du_z/dx = -2 eps, which a thin disk
+    follows with the full rate (Jeffery's lambda = -1), so the torque on it held is Part A's
+    rotational resistance times that rate: (32/3) mu a^3 x 2 eps Umax / Rc, to the wall's
+    image of its drag (O(a)) and beyond; fitted over a = 0.05-0.2 with a cubic."""
+    A = np.array([0.05, 0.075, 0.1, 0.15, 0.2])
+    y = []
+    for a in A:
+        tube, base = _base(disk(a))
+        sd = ShapeDerivative(base, 1)
+        held = sd.obstacle_vertices
+        ones = np.ones(held.size)
+        resp = sd.solve(Extension(tube, 1, held)(np.array([0 * ones, ones, -ones])))
+        torque = resp.force("rotation_y")  # about the displaced centre (module docstring)
+        assert abs(resp.force("translation_x")) < 1e-4 * abs(torque) / a  # 1e-6..1e-5
+        y.append(torque / (64 / 3 * a**3))
+    X = np.column_stack([A**k for k in range(4)])
+    c, *_ = np.linalg.lstsq(X, np.array(y), rcond=None)
+    # 1.00027 (a quadratic fit: 1.0026; the four smallest radii: 1.00026)
+    assert c[0] == pytest.approx(1.0, abs=3e-3)
+
+
 def test_bad_input_is_refused():
     tube, base = _base(disk(0.5), size=2.0)
     with pytest.raises(ValueError, match="increasing"):

@@ -17,7 +17,9 @@ Part B (:mod:`skfsi.flow.shape_derivative`):
 * m = 0 against the central difference of two solves on meshes moved by +- h V;
 * the traction against the extension chosen (stiffened, stiffer, harmonic), m = 0, 1, 2;
 * m = 1: the disk tilted about a diameter in Poiseuille flow, lateral force against
-  (16 - 32/3) mu a Umax with the first reflections of Part A's resistances.
+  (16 - 32/3) mu a Umax with the first reflections of Part A's resistances; the disk
+  displaced across the axis, torque against Part A's 32/3 mu a^3 times the shear rate
+  2 eps Umax / Rc that a thin disk follows.
 
 Writes ``flow_fourier.csv`` (one row per check) and ``flow_fourier_disks.csv`` (the
 disks' resistances per radius and mesh).
@@ -233,6 +235,33 @@ def part_b(sizes, quick, rows):
         )
         rows.append(
             row("B m=1 tilted disk force, other extensions / stiffened - 1", max(spread), 0.0)
+            | dict(size=size, m=1)
+        )
+        # displaced across the axis: torque (32/3) mu a^3 x 2 eps (Part A x Jeffery's rate)
+        small = np.array([0.05, 0.075, 0.1, 0.15, 0.2])
+        y, lateral = [], []
+        for a in small:
+            tube = mesh(disk(a), size)
+            sd = ShapeDerivative(solve_stokes(tube), 1)
+            held = sd.obstacle_vertices
+            ones = np.ones(held.size)
+            resp = sd.solve(Extension(tube, 1, held)(np.array([0 * ones, ones, -ones])))
+            torque = resp.force("rotation_y")
+            y.append(torque / (64 / 3 * a**3))
+            lateral.append(abs(resp.force("translation_x")) * a / abs(torque))
+        for degree in (2, 3):
+            X = np.column_stack([small**k for k in range(degree + 1)])
+            c, *_ = np.linalg.lstsq(X, np.array(y), rcond=None)
+            rows.append(
+                row(
+                    f"B m=1 displaced disk torque / (64/3 mu a^3 U eps), a -> 0, fit {degree}",
+                    c[0],
+                    1.0,
+                )
+                | dict(size=size, m=1)
+            )
+        rows.append(
+            row("B m=1 displaced disk lateral force a / torque", max(lateral), 0.0)
             | dict(size=size, m=1)
         )
 

@@ -36,8 +36,11 @@ along the meridian (:func:`traction_response`) follows from the faces' mass matr
 A no-slip wall at rest has ``(grad u)^T n = 0``, so this natural traction of the vector
 Laplacian is the physical one on the perturbed shape as on the base shape.
 
-In the continuum the traction cannot depend on the extension chosen; on the mesh the
-dependence is a discretisation error (``tests/test_shape_derivative.py``). With an affine
+In the continuum the traction cannot depend on the extension chosen, so long as it is
+smooth; on the mesh the dependence is a discretisation error
+(``tests/test_shape_derivative.py``). The plain harmonic extension is not smooth at the
+slit's tip (its gradient grows like ``rho^(-1/2)`` there): the default (:data:`EXTENSIONS`)
+stiffens the small elements, so that the rim's rings move almost rigidly. With an affine
 (P1) ``V`` the mapped problem is exactly the base mesh with its nodes moved by ``eps V``:
 for m = 0 the linearisation equals the central difference of two axisymmetric solves on
 moved meshes, to ``O(eps^2)``.
@@ -287,7 +290,13 @@ class Perturbation:
     nodal_force: np.ndarray
 
     def force(self, motion: str) -> float:
-        """The change of the force or torque conjugate to a rigid motion (per eps)."""
+        """The change of the force or torque conjugate to a rigid motion (per eps).
+
+        The change of the nodal forces paired with the motion at the nodes' reference
+        positions: for a rotation, the moment of the change of the traction, the change of
+        its lever arms (``V x f_0``) left out; for a rigidly translated body that is the
+        torque about its translated reference point.
+        """
         if RIGID_MOTIONS[motion][0] != self.system.m:
             raise ValueError(f"motion = {motion!r} is not of wave number {self.system.m}")
         z, r = self.system.scalar_doflocs(self.system.obstacle)
