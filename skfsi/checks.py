@@ -177,6 +177,8 @@ class ConvergenceError(SkfsiError, RuntimeError):
         self.load = load
         self.history = list(history or [])
         tail = ", ".join(f"{r:.2e}" for r in self.history[-6:])
-        msg = f"{where}: {why} (load {load:.6g}"
-        msg += f"; residual history {tail})" if tail else ")"
+        # an error carried in ``why`` (a failure inside this one) may have said the load
+        parts = [] if f"(load {load:.6g}" in why else [f"load {load:.6g}"]
+        parts += [f"residual history {tail}"] if tail else []
+        msg = f"{where}: {why}" + (f" ({'; '.join(parts)})" if parts else "")
         super().__init__(msg)

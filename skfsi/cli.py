@@ -46,7 +46,7 @@ from . import sweep as _sweep
 from .checks import ConvergenceError, SkfsiWarning, in_range, integer
 from .progress import Progress
 from .scales import MM
-from .scene import Scene, Shell, resolve_lab
+from .scene import _L_WHY, Scene, Shell, resolve_lab
 from .schema import Output
 from .sweep import out_dir
 
@@ -218,29 +218,141 @@ _FAILED_WRITES: list[str] = []
 # --- scene flags ----------------------------------------------------------------------
 
 
-def add_scene_arguments(p: argparse.ArgumentParser) -> None:
-    """The scene flags, one per column of :data:`skfsi.schema.COLUMNS`, in lab units.
+@dataclass(frozen=True)
+class SceneFlags:
+    """The scene flags a command takes (:func:`add_scene_arguments`), kept on its parser.
 
-    Their defaults (the paper's Fig. 1c experiment) are the schema's, applied by
-    :func:`scene_from_arguments`: the parsed value of a flag not given is None, so that a
-    derived input (``--delta``) can tell whether the field it solves (``--Rc-mm``) was
-    given too.
+    Attributes
+    ----------
+    flags : tuple of str
+        The columns of :data:`skfsi.schema.COLUMNS` it declares, without dashes.
+    defaults : tuple of (str, float or None)
+        The command's own defaults where they differ from the scene's (``shell``'s
+        ``theta-deg`` 60); applied unless the flag or an alternative to it
+        (:func:`skfsi.schema.alternatives`: ``R-over-h`` for ``h-mm``) is given.
+    refused : tuple of (str, str)
+        Scene columns the command does not take, and why (said when one is given).
     """
-    g = p.add_argument_group("scene (defaults: the paper's Fig. 1c experiment)")
+
+    flags: tuple[str, ...] = ()
+    defaults: tuple[tuple[str, float | None], ...] = ()
+    refused: tuple[tuple[str, str], ...] = ()
+
+
+def add_scene_arguments(
+    p: argparse.ArgumentParser,
+    flags: Sequence[str] | None = None,
+    *,
+    defaults: dict[str, float | str | None] | None = None,
+    notes: dict[str, str] | None = None,
+    ranges: dict[str, str] | None = None,
+    refused: dict[str, str] | None = None,
+    title: str = "scene (defaults: the paper's Fig. 1c experiment)",
+) -> None:
+    """The scene flags, in lab units, from :data:`skfsi.schema.COLUMNS`: the one place
+    where a command declares them (``--R-mm``, ``--theta-deg``, ``--delta``, ...).
+
+    ``flags``: the columns the command takes (default all, less ``refused``), in the
+    schema's order. ``defaults``: the command's own default of a column where it differs
+    from the scene's (a number, or None with a text in ``notes``: "none: the flat
+    disk"); the help says both. ``notes``: what the command makes of a flag, appended to
+    the schema's meaning; ``ranges``: its own allowed range where narrower than the
+    scene's (checked by the command). Called more than once on a parser, the groups add
+    up. The parsed value of a flag not given is None, so that a derived input
+    (``--delta``) can tell whether the field it solves (``--Rc-mm``) was given too;
+    :func:`scene_lab` applies the defaults.
+    """
+    defaults, notes, ranges, refused = defaults or {}, notes or {}, ranges or {}, refused or {}
+    wanted = [c.flag for c in schema.COLUMNS] if flags is None else list(flags)
+    wanted = [f for f in wanted if f not in refused]
+    unknown = set(wanted) | set(defaults) | set(notes) | set(ranges) | set(refused)
+    unknown -= {c.flag for c in schema.COLUMNS}
+    assert not unknown, unknown  # a programming error: the schema has no such column
+    g = p.add_argument_group(title)
+    declared = set(wanted) | set((p.get_default("scene_") or SceneFlags()).flags)
     for c in schema.COLUMNS:
-        g.add_argument(
-            f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=schema.help_text(c)
+        if c.flag not in wanted:
+            continue
+        other = [a for a in schema.alternatives(c.flag)[1:] if a not in declared]
+        kw = dict(note=notes.get(c.flag, ""), rng=ranges.get(c.flag), alone=next(iter(other), None))
+        if c.flag in defaults:
+            text = schema.help_text(c, defaults[c.flag], **kw)
+        else:
+            text = schema.help_text(c, **kw)
+        g.add_argument(f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=text)
+    old = p.get_default("scene_") or SceneFlags()
+    own = tuple((k, v) for k, v in defaults.items() if not isinstance(v, str))
+    p.set_defaults(
+        scene_=SceneFlags(
+            old.flags + tuple(c.flag for c in schema.COLUMNS if c.flag in wanted),
+            old.defaults + own,
+            old.refused + tuple(refused.items()),
         )
+    )
+
+
+def _dest(flag: str) -> str:
+    return flag.replace("-", "_")
+
+
+def scene_values(args: argparse.Namespace) -> dict[str, float | None]:
+    """The command's scene columns as given, its own defaults filled in where neither the
+    column nor an alternative to it is given (None: not given)."""
+    spec: SceneFlags = args.scene_
+    values = {f: getattr(args, _dest(f)) for f in spec.flags}
+    for flag, default in spec.defaults:
+        if default is not None and all(values.get(a) is None for a in schema.alternatives(flag)):
+            values[flag] = default
+    return values
+
+
+def scene_lab(args: argparse.Namespace) -> tuple[dict[str, float | None], set[str]]:
+    """``(lab, given)`` of the command's scene flags (:func:`skfsi.schema.lab_inputs`):
+    every column's checked lab value, the command's defaults, then the scene's."""
+    return schema.lab_inputs(scene_values(args))
 
 
 def scene_inputs(args: argparse.Namespace) -> tuple[dict[str, float | None], Scene]:
     """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`)."""
-    return resolve_lab({c.flag: getattr(args, c.flag.replace("-", "_")) for c in schema.COLUMNS})
+    return resolve_lab(scene_values(args))
 
 
 def scene_from_arguments(args: argparse.Namespace) -> Scene:
     """The scene of the flags of :func:`add_scene_arguments`."""
     return scene_inputs(args)[1]
+
+
+#: A flag of the user's message that the solvers spell in their own variables.
+_LAM = re.compile(r"\blam = ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)")
+_LOAD = re.compile(r"\(load ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?|nan)(\)|; )")
+
+
+def in_flow_rates(message: str, scene: Scene) -> str:
+    """A coupled solver's message in the user's units: its load multiplier ``lam = x``
+    and ``(load x)`` as the flow rate ``Q = ... mL/min``, said once."""
+    S = scene.scales
+
+    def q(text: str) -> str:
+        return f"Q = {S.Q_ml_min(S.umax_from_lam(float(text))):.4g} mL/min"
+
+    message = _LAM.sub(lambda m: q(m.group(1)), message)
+
+    def load(m: re.Match) -> str:
+        if m.group(1) == "nan":
+            return "(" if m.group(2) == "; " else ""
+        said = q(m.group(1))
+        if said in message[: m.start()]:  # the flow rate is said already
+            return "(" if m.group(2) == "; " else ""
+        return f"(at {said}{m.group(2)}"
+
+    out = _LOAD.sub(load, message)
+    return re.sub(r" +", " ", out.replace(" )", ")")).strip()
+
+
+def _said_in_flow_rates(exc: ConvergenceError, scene: Scene) -> ConvergenceError:
+    """``exc`` with its message in flow rates (:func:`in_flow_rates`)."""
+    exc.args = (in_flow_rates(str(exc), scene),)
+    return exc
 
 
 # --- theory -----------------------------------------------------------------
@@ -394,25 +506,22 @@ def shell_outputs() -> tuple[Output, ...]:
     )
 
 
+#: ``skfsi shell``'s scene flags: the shell alone, with the defaults it always had (the
+#: acceptance commands of earlier issues rely on them).
+_SHELL_FLAGS = ("R-mm", "h-mm", "R-over-h", "theta-deg", "E-MPa", "nu", "sc-deg")
+
+
 def _shell_arguments(p: argparse.ArgumentParser) -> None:
-    lo, hi = 1.0 / limits.H_OVER_R_MAX, 1.0 / limits.H_OVER_R_MIN
-    p.add_argument(
-        "--theta-deg",
-        type=float,
-        default=60.0,
-        metavar="theta",
-        help="opening half-angle, deg, in (0, 180) (60)",
-    )
-    p.add_argument(
-        "--R-over-h", type=float, default=50.0, metavar="R/h", help=f"R/h, in [{lo:g}, {hi:g}] (50)"
-    )
-    p.add_argument("--nu", type=float, default=0.5, metavar="nu", help="Poisson ratio (0.5)")
-    p.add_argument(
-        "--sc-deg",
-        type=float,
-        default=0.0,
-        metavar="s_c",
-        help="colatitude of the rod-clamped pole region, deg (0: point support)",
+    add_scene_arguments(
+        p,
+        _SHELL_FLAGS,
+        defaults={"theta-deg": 60.0, "R-over-h": 50.0},
+        notes={
+            "R-mm": "for the outputs in mm",
+            "E-MPa": "for the outputs in Pa",
+            "sc-deg": "0: point support",
+        },
+        title="the shell (the solve is dimensionless: R and E scale the outputs)",
     )
     p.add_argument(
         "--elements",
@@ -430,20 +539,6 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         help="free: the paper's pole-held cap, pressure on the concave side; "
         "clamped: the classical clamped cap, pressure on the convex side",
     )
-    p.add_argument(
-        "--E-MPa",
-        type=float,
-        default=1.1,
-        metavar="E",
-        help="Young's modulus, MPa, for the outputs in Pa (1.1)",
-    )
-    p.add_argument(
-        "--R-mm",
-        type=float,
-        default=15.0,
-        metavar="R",
-        help="shell radius, mm, for the outputs in mm (15)",
-    )
     modes_argument(p, "the path up to the snap")
     p.add_argument(
         "--plot",
@@ -455,29 +550,18 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _shell_run(args: argparse.Namespace) -> Result:
-    R_over_h = in_range(
-        "R/h",
-        args.R_over_h,
-        1.0 / limits.H_OVER_R_MAX,
-        1.0 / limits.H_OVER_R_MIN,
-        lo_open=False,
-        hi_open=False,
-        why="h/R must be in [skfsi.limits.H_OVER_R_MIN, H_OVER_R_MAX]: thinner is a "
-        "membrane, thicker is not a thin shell",
-    )
-    shell = Shell.from_lab(
-        args.R_mm, args.R_mm / R_over_h, args.theta_deg, args.E_MPa, args.nu, args.sc_deg
-    )
+    lab, _ = scene_lab(args)
+    si = schema.si_from_lab(lab)
+    shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
+    R_over_h = lab["R-over-h"] if lab["R-over-h"] is not None else lab["R-mm"] / lab["h-mm"]
+    theta_deg = lab["theta-deg"]
     from .shell import shell_snap
     from .shell.model import MIN_ELEMENTS
     from .shell.snapping import default_elements
 
     if args.elements is None:
         n = default_elements(shell.theta, shell.h_over_R)
-        why = (
-            f"the default mesh for theta = {args.theta_deg:.6g} deg, R/h = {R_over_h:.6g} "
-            "is too large"
-        )
+        why = f"the default mesh for theta = {theta_deg:.6g} deg, R/h = {R_over_h:.6g} is too large"
     else:
         n, why = args.elements, "the path's cost grows steeply with the elements"
     integer(
@@ -492,10 +576,10 @@ def _shell_run(args: argparse.Namespace) -> Result:
     snap = res.snapping
     w_snapped = res.w_snapped_over_R
     out: Result = {
-        "theta_deg": args.theta_deg,
+        "theta_deg": theta_deg,
         "R_over_h": R_over_h,
-        "nu": args.nu,
-        "sc_deg": args.sc_deg,
+        "nu": lab["nu"],
+        "sc_deg": lab["sc-deg"],
         "rim": args.rim,
         "elements": snap.model.elements,
         "dp_s_over_E": res.dp_s_over_E,
@@ -504,12 +588,12 @@ def _shell_run(args: argparse.Namespace) -> Result:
         "w_s_over_R": res.w_s_over_R,
         "bistable": res.bistable,
         "w_snapped_over_R": w_snapped,
-        "R_mm": args.R_mm,
-        "h_mm": args.R_mm / R_over_h,
-        "E_MPa": args.E_MPa,
+        "R_mm": lab["R-mm"],
+        "h_mm": lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h,
+        "E_MPa": lab["E-MPa"],
         "dp_s_Pa": res.dp_s,
-        "w_s_mm": res.w_s_over_R * args.R_mm,
-        "w_snapped_mm": None if w_snapped is None else w_snapped * args.R_mm,
+        "w_s_mm": res.w_s_over_R * lab["R-mm"],
+        "w_snapped_mm": None if w_snapped is None else w_snapped * lab["R-mm"],
         "seconds": res.seconds,
     }
     if modes is not None:
@@ -650,20 +734,22 @@ def _cap_theta(theta_deg: float | None) -> float | None:
     return math.radians(deg)
 
 
+#: The cap opening of ``skfsi drag`` and ``skfsi valve``: the flow mesh needs r to grow
+#: along the meridian.
+_CAP_RANGE = "(0, 90]"
+
+
 def _drag_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--delta",
-        type=float,
-        default=0.6,
-        metavar="delta",
-        help=f"confinement R_p / Rc, in (0, {limits.DELTA_FE_MAX:g}] (0.6)",
-    )
-    p.add_argument(
-        "--theta-deg",
-        type=float,
-        default=None,
-        metavar="theta",
-        help="a spherical cap of this opening, deg in (0, 90], instead of a flat disk",
+    add_scene_arguments(
+        p,
+        ("theta-deg", "delta"),
+        defaults={"delta": 0.6, "theta-deg": "none: a flat disk"},
+        notes={
+            "delta": "the rim's radius R_p / Rc of the disk or cap",
+            "theta-deg": "a spherical cap of this opening instead of a flat disk",
+        },
+        ranges={"delta": f"(0, {limits.DELTA_FE_MAX:g}]", "theta-deg": _CAP_RANGE},
+        title="the obstacle (dimensionless: lengths in Rc)",
     )
     p.add_argument(
         "--rtol",
@@ -687,7 +773,11 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _drag_run(args: argparse.Namespace) -> Result:
-    theta = _cap_theta(args.theta_deg)
+    # the flow models' ranges, narrower than the scene's: checked first, so that an
+    # error states one range whatever the value
+    values = scene_values(args)
+    delta = limits.flow_delta(values["delta"])
+    theta = _cap_theta(values["theta-deg"])
     rtol = in_range("rtol", args.rtol, 1e-5, 0.1, lo_open=False, hi_open=False)
     from . import theory
     from .flow import drag, drag_parts, drag_to_tolerance
@@ -696,18 +786,18 @@ def _drag_run(args: argparse.Namespace) -> Result:
     t0 = time.perf_counter()
     corrected = None
     if args.h_rim is None:  # graded meshes, refined to rtol
-        est = drag_to_tolerance(args.delta, theta, rtol)
+        est = drag_to_tolerance(delta, theta, rtol)
         sol, error, mesh = est.solution, est.gamma_error_estimate, "graded"
         corrected = est.gamma_corrected
     else:  # the structured mesh asked for: one solve, no estimate
         spec = _mesh_spec(args)
-        sol, error, mesh = drag(args.delta, theta, spec), None, "structured"
+        sol, error, mesh = drag(delta, theta, spec), None, "structured"
     seconds = time.perf_counter() - t0
     pressure, shear = drag_parts(sol)
     scale = 16 * sol.R_p
     out: Result = {
-        "delta": args.delta,
-        "theta_deg": args.theta_deg,
+        "delta": delta,
+        "theta_deg": values["theta-deg"],
         "mesh": mesh,
         "h_rim": args.h_rim,
         "rtol": rtol if args.h_rim is None else None,
@@ -716,7 +806,7 @@ def _drag_run(args: argparse.Namespace) -> Result:
         "gamma_corrected": corrected,
         "gamma_pressure": pressure / scale,
         "gamma_shear": shear / scale,
-        "gamma_series": theory.gamma(args.delta),
+        "gamma_series": theory.gamma(delta),
         "gamma_traction": sol.drag_traction / scale,
         "dp": sol.dp,
         "dp_inlet_outlet": sol.pressure_drop(),
@@ -756,40 +846,71 @@ VALVE_OUTPUTS: tuple[Output, ...] = (
 
 
 def _valve_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--xi",
-        type=float,
-        default=0.76,
-        metavar="xi",
-        help=f"inner tube radius ratio Ri/Rc, in [{limits.XI_VALVE_MIN:g}, "
-        f"{limits.XI_VALVE_MAX:g}] (0.76)",
-    )
-    p.add_argument(
-        "--theta-deg",
-        type=float,
-        default=53.0,
-        metavar="theta",
-        help="opening of the rigid cap, deg in (0, 90] (53, the paper's shell for xi = 0.76)",
+    add_scene_arguments(
+        p,
+        ("theta-deg", "Rc-mm", "xi", "L-mm"),
+        defaults={"xi": 0.76, "theta-deg": 53.0},
+        notes={
+            "theta-deg": "of the rigid cap, whose rim sits on the inner tube (delta = xi); "
+            "53: the paper's shell for xi = 0.76",
+            "Rc-mm": "only the unit of --L-mm: the valve is solved in Rc",
+        },
+        ranges={
+            "theta-deg": _CAP_RANGE,
+            "xi": f"[{limits.XI_VALVE_MIN:g}, {limits.XI_VALVE_MAX:g}] (delta = xi here)",
+        },
+        title="the valve (dimensionless: lengths in Rc)",
     )
     p.add_argument(
         "--L",
         type=float,
-        default=10.0,
+        default=None,
         metavar="L",
-        help=f"inner tube length / Rc, in [{limits.L_VALVE_MIN:g}, {limits.L_VALVE_MAX:g}] (10)",
+        help=f"inner tube length / Rc, in [{limits.L_VALVE_MIN:g}, {limits.L_VALVE_MAX:g}]: "
+        "the same as --L-mm L Rc, kept for scripts (10)",
     )
     _h_rim_argument(p)
 
 
+def _valve_length(args: argparse.Namespace) -> float:
+    """The inner tube's length in Rc: ``--L-mm`` (checked in mm, as ``skfsi loop``'s) or
+    ``--L`` (in Rc), not both; default :data:`~skfsi.limits.VALVE_L`."""
+    values = scene_values(args)
+    L_mm, L = values["L-mm"], args.L
+    if L_mm is not None and L is not None:
+        raise ValueError(
+            f"L = {L_mm:.6g} mm and L = {L:.6g} Rc are both given (--L-mm, --L): give one"
+        )
+    if L_mm is None:
+        return limits.VALVE_L if L is None else L  # checked in Rc by the valve
+    Rc_mm = values["Rc-mm"]
+    Rc_mm = schema.check("Rc", schema.column("Rc-mm").default if Rc_mm is None else Rc_mm, lab=True)
+
+    L_mm = in_range(
+        "L",
+        L_mm,
+        limits.L_VALVE_MIN * Rc_mm,
+        limits.L_VALVE_MAX * Rc_mm,
+        lo_open=False,
+        hi_open=False,
+        unit=" mm",
+        why=_L_WHY,
+    )
+    return L_mm / Rc_mm
+
+
 def _valve_run(args: argparse.Namespace) -> Result:
-    theta = _cap_theta(args.theta_deg)
+    values = scene_values(args)
+    xi = schema.check("xi", values["xi"])  # the scene's one range: the valve's
+    theta = _cap_theta(values["theta-deg"])
+    L = _valve_length(args)
     spec = _mesh_spec(args)
     from . import theory
     from .flow import valve
 
-    res = valve(args.xi, theta, args.L, spec)
+    res = valve(xi, theta, L, spec)
     out: Result = res.as_dict()
-    out["theta_deg"] = args.theta_deg
+    out["theta_deg"] = values["theta-deg"]
     del out["theta"]
     # the comparison with eq. 4 is the caller's: the flow solver does not grade itself
     s_th = theory.valve_S_bar(res.xi)
@@ -885,6 +1006,7 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
 
 def _snap_run(args: argparse.Namespace) -> Result:
     from .coupling import LEVEL_NAMES, cheapest_level, predict_threshold
+    from .coupling.coupled import CouplingError
 
     lab, scene = scene_inputs(args)
     options = coupling_options(args)
@@ -900,7 +1022,10 @@ def _snap_run(args: argparse.Namespace) -> Result:
             bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
             # level 0 has no path to check: its harmonic keys stay null
             m = None if lv == 0 else modes
-            results[lv] = predict_threshold(scene, lv, options=options, modes=m)
+            try:
+                results[lv] = predict_threshold(scene, lv, options=options, modes=m)
+            except CouplingError as exc:
+                raise _said_in_flow_rates(exc, scene) from None
             bar.update()
     out: Result = {
         "delta": scene.delta,
@@ -1001,7 +1126,13 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
 
 
 def _loop_arguments(p: argparse.ArgumentParser) -> None:
-    add_scene_arguments(p)
+    add_scene_arguments(
+        p,
+        refused={
+            "Q-ml-min": "skfsi loop sweeps the flow rate itself, up to the snap and down to "
+            "the reset: it takes no --Q-ml-min"
+        },
+    )
     p.add_argument(
         "--level",
         type=int,
@@ -1029,10 +1160,15 @@ def _loop_run(args: argparse.Namespace) -> Result:
     if scene.inner_tube is None:
         raise ValueError(
             "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "
-            "--xi in (0, delta]"
+            f"--xi in {schema.field('xi').scene_range}"
         )
+    from .coupling.coupled import CouplingError
+
     with Progress(None, "loop", keep=False) as bar:
-        res = predict_loop(scene, args.level, options, progress=bar.note)
+        try:
+            res = predict_loop(scene, args.level, options, progress=bar.note)
+        except CouplingError as exc:
+            raise _said_in_flow_rates(exc, scene) from None
     out: Result = {
         "delta": scene.delta,
         "xi": scene.xi,
@@ -1040,14 +1176,13 @@ def _loop_run(args: argparse.Namespace) -> Result:
         "L_mm": scene.inner_tube.length / MM,
         **res.as_dict(),
     }
-    notes = out.pop("notes")
+    out.pop("notes")
     if res.reset_Q_ml_min is not None:
         out["hysteresis_ml_min"] = res.snap_Q_ml_min - res.reset_Q_ml_min
     # the comparison with eq. 4 is the caller's: the solver does not grade itself
     out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
-    out["notes"] = list(notes)
-    for note in notes:
-        _warn(note)
+    # said once: under "notes" (the report's "note:" lines), not again as warnings
+    out["notes"] = [in_flow_rates(n, scene) for n in res.notes]
     if args.plot:
         from .plot import loop_chart
 
@@ -1084,43 +1219,37 @@ def design_outputs() -> tuple[Output, ...]:
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
-    f = float
-    g = p.add_argument_group("target, channel, material and fluid")
-    g.add_argument(
-        "--Q-ml-min", type=f, default=50.0, metavar="Q", help="target critical flow rate (50)"
-    )
-    g.add_argument("--Rc-mm", type=f, default=12.5, metavar="Rc", help="channel radius, mm (12.5)")
-    g.add_argument("--E-MPa", type=f, default=1.1, metavar="E", help="Young's modulus, MPa (1.1)")
-    g.add_argument("--nu", type=f, default=0.5, metavar="nu", help="Poisson ratio, (-1, 0.5] (0.5)")
-    g.add_argument("--mu", type=f, default=1.0, metavar="mu", help="viscosity, Pa s (1)")
-    g.add_argument("--rho", type=f, default=970.0, metavar="rho", help="density, kg/m^3 (970)")
-    g.add_argument(
-        "--xi",
-        type=f,
-        default=limits.DESIGN_XI,
-        metavar="xi",
-        help=f"inner-tube ratio Ri/Rc of the valve, in [{limits.XI_VALVE_MIN}, "
-        f"{limits.XI_VALVE_MAX}] ({limits.DESIGN_XI})",
-    )
-    g = p.add_argument_group("the shell: fix up to two of R, h, theta (default: h is solved for)")
-    g.add_argument("--R-mm", type=f, default=None, metavar="R", help="fix the shell radius, mm")
-    g.add_argument("--h-mm", type=f, default=None, metavar="h", help="fix the thickness, mm")
     lo, hi = limits.DESIGN_THETA_RANGE_DEG
-    g.add_argument(
-        "--theta-deg",
-        type=f,
-        default=None,
-        metavar="theta",
-        help=f"fix the opening half-angle, deg, in [{lo:g}, {hi:g}] "
-        f"(default {limits.DESIGN_THETA_DEG:g} where R is not fixed)",
+    dlo, dhi = limits.DESIGN_DELTA_RANGE
+    add_scene_arguments(
+        p,
+        ("Q-ml-min", "Rc-mm", "E-MPa", "nu", "mu", "rho", "xi"),
+        defaults={"Q-ml-min": 50.0, "xi": limits.DESIGN_XI},
+        notes={
+            "Q-ml-min": "the target: the flow rate at which the designed shell snaps",
+            "rho": "for the Reynolds number only",
+            "xi": "of the valve",
+        },
+        ranges={"xi": f"[{limits.XI_VALVE_MIN:g}, {limits.XI_VALVE_MAX:g}]"},
+        title="target, channel, material and fluid",
     )
-    g.add_argument(
-        "--delta",
-        type=f,
-        default=None,
-        metavar="delta",
-        help="confinement R sin(theta) / Rc where R or theta is free, in "
-        f"{list(limits.DESIGN_DELTA_RANGE)} (default: xi, the rim on the inner tube)",
+    add_scene_arguments(
+        p,
+        ("R-mm", "h-mm", "theta-deg", "delta"),
+        defaults={
+            "R-mm": "none: free",
+            "h-mm": "none: solved for",
+            "theta-deg": f"none: {limits.DESIGN_THETA_DEG:g} where R is free",
+            "delta": "none: xi, the rim on the inner tube",
+        },
+        notes={
+            "R-mm": "fixes it",
+            "h-mm": "fixes it",
+            "theta-deg": "fixes it",
+            "delta": "where R or theta is free; with both fixed and no --Rc-mm, it sets Rc",
+        },
+        ranges={"theta-deg": f"[{lo:g}, {hi:g}]", "delta": f"[max({dlo:g}, xi), {dhi:g}]"},
+        title="the shell: fix up to two of R, h, theta (default: h is solved for)",
     )
     g = p.add_argument_group("numerics")
     g.add_argument(
@@ -1148,7 +1277,7 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--rtol",
-        type=f,
+        type=float,
         default=limits.DESIGN_RTOL,
         metavar="rtol",
         help=f"relative tolerance of the confirming correction, in (0, "
@@ -1161,18 +1290,58 @@ def _design_run(args: argparse.Namespace) -> Result:
     from .design import DesignSpec, design_valve
 
     options = coupling_options(args)
+    v = scene_values(args)
+    for flag in ("Rc-mm", "E-MPa", "nu", "mu", "rho"):  # the scene's defaults
+        if v[flag] is None and flag != "Rc-mm":
+            v[flag] = schema.column(flag).default
+    delta = v["delta"]
+    if delta is not None:  # the designer's range, and the rim must cover the inner tube
+        xi = schema.check("xi", v["xi"], lab=True)
+        lo, hi = limits.DESIGN_DELTA_RANGE
+        delta = in_range(
+            "delta",
+            delta,
+            max(lo, xi),
+            hi,
+            lo_open=False,
+            hi_open=False,
+            lo_text=f"max({lo:g}, xi = {xi:.6g})",
+            why="skfsi.limits.DESIGN_DELTA_RANGE, and the snapped cap (rim radius R sin(theta) "
+            "= delta Rc) cannot close an inner tube wider than itself (--xi)",
+        )
+    if delta is not None and v["R-mm"] is not None and v["theta-deg"] is not None:
+        # R and theta fixed: delta = R sin(theta) / Rc gives the channel (as in the scene)
+        if v["Rc-mm"] is not None:
+            raise ValueError(
+                f"delta = {delta:.6g} and Rc = {v['Rc-mm']:.6g} mm are both given (delta, "
+                "Rc-mm) with R and theta fixed: delta solves Rc; give one of them"
+            )
+        R = schema.check("R", v["R-mm"], lab=True)
+        theta = in_range(
+            "theta",
+            v["theta-deg"],
+            *limits.DESIGN_THETA_RANGE_DEG,
+            lo_open=False,
+            hi_open=False,
+            unit=" deg",
+            why="the opening angles the levels are validated for "
+            "(skfsi.limits.DESIGN_THETA_RANGE_DEG)",
+        )
+        v["Rc-mm"], v["delta"] = R * math.sin(math.radians(theta)) / delta, None
+    if v["Rc-mm"] is None:
+        v["Rc-mm"] = schema.column("Rc-mm").default
     spec = DesignSpec.from_lab(
-        args.Q_ml_min,
-        args.Rc_mm,
-        args.E_MPa,
-        R_mm=args.R_mm,
-        h_mm=args.h_mm,
-        theta_deg=args.theta_deg,
-        nu=args.nu,
-        mu=args.mu,
-        rho=args.rho,
-        xi=args.xi,
-        delta=args.delta,
+        v["Q-ml-min"],
+        v["Rc-mm"],
+        v["E-MPa"],
+        R_mm=v["R-mm"],
+        h_mm=v["h-mm"],
+        theta_deg=v["theta-deg"],
+        nu=v["nu"],
+        mu=v["mu"],
+        rho=v["rho"],
+        xi=v["xi"],
+        delta=v["delta"],
         level=args.level,
         reset_level=args.reset_level,
         rtol=args.rtol,
@@ -1364,6 +1533,7 @@ def epilog(outputs: Sequence[Output]) -> str | None:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="skfsi",
+        allow_abbrev=False,  # a prefix is not a flag: `loop --L 10` is not --L-mm
         description="Flow-induced snap-through of a pole-held spherical shell in Stokes pipe "
         "flow (Ledda et al.). SI inside; lab units (mm, MPa, mL/min, deg) in flag names.",
     )
@@ -1373,6 +1543,7 @@ def build_parser() -> argparse.ArgumentParser:
     for c in COMMANDS:
         p = sub.add_parser(
             c.name,
+            allow_abbrev=False,
             help=c.help,
             description=c.help,
             formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -1395,6 +1566,10 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         unknown = next((a for a in extra if a.startswith("-")), extra[0])
         close = difflib.get_close_matches(unknown.split("=")[0], flags, n=1, cutoff=0.75)
         hint = f" (did you mean {close[0]}?)" if close else ""
+        spec = getattr(args, "scene_", None)
+        why = dict(spec.refused if spec else ()).get(unknown.split("=")[0].lstrip("-"))
+        if why:
+            hint = f": {why}"
         p.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
     return args
 
@@ -1416,13 +1591,20 @@ def _finite(value: Any, key: str, notes: list[str]) -> Any:
     return value
 
 
-def _format(value: Any) -> str:
+#: The report's keys that are scene inputs (a column of the schema as a key: ``R_mm``,
+#: ``theta_deg``, ``delta``): printed to 7 digits, so that a design's shell fed back as
+#: flags is the same scene (xi = delta within skfsi.limits.XI_DELTA_RTOL).
+_INPUT_KEYS = frozenset(c.flag.replace("-", "_") for c in schema.COLUMNS)
+
+
+def _format(value: Any, key: str = "") -> str:
+    """``value`` as the report prints it: 4 digits, 7 for a scene input (``key``)."""
     if isinstance(value, bool):
         return "yes" if value else "no"
     if value is None:
         return "n/a"
     if isinstance(value, float):
-        return f"{value:.4g}"
+        return f"{value:.7g}" if key in _INPUT_KEYS else f"{value:.4g}"
     if isinstance(value, dict):
         return ", ".join(f"{k} {_format(v)}" for k, v in value.items())
     if isinstance(value, list | tuple):
@@ -1436,7 +1618,7 @@ def print_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     known = {k: (u, m) for k, u, m in outputs}
     keys = [k for k, _, _ in outputs if k in result]
     keys += [k for k in result if k not in known and k != "warnings"]
-    values = {k: _format(result[k]) for k in keys}
+    values = {k: _format(result[k], k) for k in keys}
     wk = max(len(k) for k in keys)
     wv = min(max(len(v) for v in values.values()), 14)
     wu = max((len(known[k][0]) for k in keys if k in known), default=0)

@@ -28,6 +28,7 @@ __all__ = [
     "PREFACTOR_MAX",
     "XI_VALVE_MIN",
     "XI_VALVE_MAX",
+    "XI_DELTA_RTOL",
     "L_VALVE_MIN",
     "L_VALVE_MAX",
     "VALVE_L",
@@ -129,6 +130,11 @@ PREFACTOR_MAX = 10.0
 XI_VALVE_MIN = 0.1
 #: Largest xi of the FE valve: the cap's rim sits on the inner tube, so delta = xi.
 XI_VALVE_MAX = DELTA_FE_MAX
+#: Relative excess of xi over delta taken as xi = delta (the rim on the lip): the
+#: round-off of a scene given in printed numbers (``--Rc-mm 15.762543`` for delta = 0.76
+#: is 2.5e-9 short; the designer's report prints the shell to 7 digits, 5e-7). Far
+#: below the flow mesher's narrowest gap, GAP_MIN = 1e-2 Rc.
+XI_DELTA_RTOL = 1e-6
 #: Shortest inner tube / Rc of the coupled valve: the shortest validated
 #: (``validation/valve_threshold.py``'s L sweep, 2.5-40 Rc; a tube of 1e-9 mm once hung
 #: the loop's mesher).

@@ -267,11 +267,12 @@ def loop_chart(res, path: str) -> None:
 
     plt = _pyplot()
     colours = {"open": "C0", "sealed": "C3", "lifted": "C2", "reset": "C1"}
+    # the branches by their JSON names (``branch``), then what they are
     labels = {
-        "open": "open (original shape)",
-        "sealed": "sealed on the lip",
-        "lifted": "inverted, off the lip",
-        "reset": "reset (original shape)",
+        "open": "open: original shape",
+        "sealed": "sealed: inverted, on the lip",
+        "lifted": "lifted: inverted, off the lip",
+        "reset": "reset: original shape again",
     }
     q, dp, dpt = res.Q_ml_min, res.dp_inner_Pa, res.dp_total_Pa
     br = np.array(res.branch)

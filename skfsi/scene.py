@@ -27,7 +27,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from . import schema
-from .checks import SkfsiWarning, in_range
+from .checks import CLOSED_RTOL, SkfsiWarning, _fmt_apart, in_range
 from .limits import (
     BISTABILITY_THRESHOLD,
     GAP_MIN,
@@ -39,6 +39,8 @@ from .limits import (
     THIN_SHELL_LIMIT,
     VALVE_GAP_MAX,
     VALVE_L,
+    XI_DELTA_RTOL,
+    XI_VALVE_MAX,
     XI_VALVE_MIN,
     bistability_threshold,
 )
@@ -344,20 +346,12 @@ class Scene:
                 "xi",
                 self.xi,
                 XI_VALVE_MIN,
-                1.0,
+                min(XI_VALVE_MAX, self.delta),
                 lo_open=False,
-                why="the inner tube must fit inside the channel, and the valve models start "
-                "at skfsi.limits.XI_VALVE_MIN",
-            )
-            in_range(
-                "xi",
-                self.xi,
-                0.0,
-                self.delta,
                 hi_open=False,
-                hi_text=f"delta = {self.delta:.6g}",
-                why="the snapped cap (rim radius R sin(theta)) cannot close an inner tube "
-                "wider than itself",
+                hi_text=f"min({XI_VALVE_MAX:g}, delta = {_fmt_apart(self.delta, self.xi)})",
+                why="the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX), and the snapped "
+                "cap (rim radius R sin(theta)) cannot close an inner tube wider than itself",
             )
             Rc = self.channel.Rc
             in_range(
@@ -518,6 +512,7 @@ def resolve_lab(values: Mapping[str, float | None]) -> tuple[dict[str, float | N
             )
     si = schema.si_from_lab(lab)
     if si["Ri"] is not None:
+        si["Ri"] = _lab_xi(lab["xi"], si)
         if si["length"] is None:
             si["length"] = VALVE_L * si["Rc"]
         else:  # its range is in Rc: checked in mm here
@@ -548,6 +543,38 @@ def resolve_lab(values: Mapping[str, float | None]) -> tuple[dict[str, float | N
         if d.flag in given and fs.flag is not None:
             lab[fs.flag] = fs.to_lab(si[fs.name])
     return lab, Scene.from_si(si)
+
+
+def _lab_xi(xi: float, si: Mapping[str, float | None]) -> float:
+    """``Ri`` of the lab input ``xi``, checked against its one range [XI_VALVE_MIN,
+    min(XI_VALVE_MAX, delta)]; within :data:`~skfsi.limits.XI_DELTA_RTOL` above delta
+    (round-off of printed inputs) it is the rim's radius: xi = delta."""
+    R_p = si["R"] * math.sin(si["theta"])
+    delta = R_p / si["Rc"]
+    if delta * (1.0 + CLOSED_RTOL) < xi <= delta * (1.0 + XI_DELTA_RTOL) and xi <= XI_VALVE_MAX:
+        # the rim on the lip (within CLOSED_RTOL xi Rc is kept, as the scene's check
+        # always took it: a sweep's records keep their keys)
+        return R_p
+    over = XI_VALVE_MIN <= xi <= XI_VALVE_MAX and xi > delta
+    why = (
+        f"the snapped cap (rim radius R sin(theta) = {R_p / MM:.6g} mm) cannot close an inner "
+        f"tube of radius xi Rc = {xi * si['Rc'] / MM:.6g} mm; --delta {xi:g} instead of "
+        "--Rc-mm puts the rim on the lip"
+        if over
+        else "the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)"
+    )
+    shown = _fmt_apart(delta, xi)
+    in_range(
+        "xi",
+        xi,
+        XI_VALVE_MIN,
+        min(XI_VALVE_MAX, delta),
+        lo_open=False,
+        hi_open=False,
+        hi_text=f"min({XI_VALVE_MAX:g}, delta = {shown})",
+        why=why,
+    )
+    return si["Ri"]  # xi Rc, as the schema solved it
 
 
 def fig1c_scene() -> Scene:

@@ -46,8 +46,17 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from .checks import in_range, magnitude
-from .limits import H_OVER_R_MAX, H_OVER_R_MIN, XI_VALVE_MIN
+from .checks import in_range, magnitude, real
+from .limits import (
+    GAP_MIN,
+    H_OVER_R_MAX,
+    H_OVER_R_MIN,
+    L_VALVE_MAX,
+    L_VALVE_MIN,
+    VALVE_GAP_MAX,
+    XI_VALVE_MAX,
+    XI_VALVE_MIN,
+)
 from .scales import ML_PER_MIN, MM, MPA
 
 __all__ = [
@@ -64,6 +73,7 @@ __all__ = [
     "column_name",
     "check",
     "lab_inputs",
+    "alternatives",
     "si_from_lab",
     "lab_from_si",
     "help_text",
@@ -117,6 +127,12 @@ class Field:
     optional : bool
         Whether None is a value of the dataclass's attribute (the inner tube's ``gap``:
         its default). A scene without an inner tube has None for all three of its fields.
+    scene_range : str
+        The allowed range in lab units, as help and errors print it, where it depends on
+        other fields (the inner tube's length is in [2.5, 100] Rc); "" if it does not.
+        Such a lab input is checked by the scene (:func:`skfsi.scene.resolve_lab`) with
+        the other fields known, only for being a finite number here: an error then
+        states one range whatever the value (``--L-mm 0`` and ``--L-mm 1e9`` alike).
     """
 
     name: str
@@ -137,6 +153,7 @@ class Field:
     optional: bool = False
     needs: str = ""
     default_text: str | None = None
+    scene_range: str = ""
 
     @property
     def is_magnitude(self) -> bool:
@@ -186,6 +203,7 @@ class Derived:
     optional: bool = True
     needs: str = ""
     default_text: str | None = None
+    scene_range: str = ""
 
     is_magnitude = Field.is_magnitude
     to_si = Field.to_si
@@ -217,11 +235,14 @@ FIELDS: tuple[Field, ...] = (
     Field(
         "length", "inner_tube", "L", "m", "inner tube length, from its lip to the outlet",
         "mm", MM, "L-mm", needs="xi", default_text="10 Rc",
+        scene_range=f"[{L_VALVE_MIN:g}, {L_VALVE_MAX:g}] Rc",
     ),
     Field(
         "gap", "inner_tube", "gap", "m",
         "axial distance from the undeformed rim to the inner tube's lip", "mm", MM, "gap-mm",
         optional=True, needs="xi", default_text="the inverted cap just closes the tube",
+        scene_range=f"(face + {GAP_MIN:g} Rc, {VALVE_GAP_MAX:g} Rc], face: the cap's axial "
+        "depth between r = Ri and its rim",
     ),
 )  # fmt: skip
 
@@ -264,7 +285,10 @@ DERIVED: tuple[Derived, ...] = (
         "xi", "Ri",
         value=_xi,
         solve=lambda x, si: x * si["Rc"],  # InnerTube.from_xi's
-        lo=XI_VALVE_MIN, hi=1.0, lo_open=False,
+        lo=XI_VALVE_MIN, hi=XI_VALVE_MAX, lo_open=False, hi_open=False,
+        why="the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)",
+        scene_range=f"[{XI_VALVE_MIN:g}, min({XI_VALVE_MAX:g}, delta)]",
+        default_text="none: no inner tube",
     ),
 )  # fmt: skip
 
@@ -396,11 +420,26 @@ def lab_inputs(values: Mapping[str, object]) -> tuple[dict, set[str]]:
             )
     lab = {c.flag: (given[c.flag] if c.flag in given else c.default) for c in COLUMNS}
     for c in COLUMNS:
-        if c.flag in given:
+        if c.flag in given and c.scene_range:  # its range: the scene's, with the others
+            lab[c.flag] = real(c.symbol, given[c.flag], lab_unit(c))
+        elif c.flag in given:
             bound = next((b for b in (c.lo, c.hi) if isinstance(b, str)), None)
             others = None if bound is None else {bound: lab[_BY_NAME[bound].flag]}
             lab[c.flag] = check(c, given[c.flag], lab=True, others=others)
     return lab, set(given)
+
+
+def alternatives(flag: str) -> tuple[str, ...]:
+    """The columns that set the same field as ``flag``: ``Rc-mm`` and ``delta`` (a
+    :class:`Derived` and the field it solves), ``flag`` itself first."""
+    c = _BY_FLAG[flag]
+    name = c.solves if isinstance(c, Derived) else c.name
+    same = [
+        f.flag
+        for f in FIELDS + DERIVED
+        if f.flag and (f.name == name or (isinstance(f, Derived) and f.solves == name))
+    ]
+    return (flag, *(f for f in same if f != flag))
 
 
 def si_from_lab(lab: Mapping[str, float | None]) -> dict[str, float | None]:
@@ -432,17 +471,54 @@ def lab_from_si(si: Mapping[str, float | None]) -> dict[str, float | None]:
     return out
 
 
-def help_text(c: Field | Derived) -> str:
-    """The help of a scene flag: what it is, its lab unit, range and default."""
+_SCENES = object()  # help_text's default: the scene's own
+
+
+def _default_text(c: Field | Derived, default: float | str | None) -> str:
+    if isinstance(default, str):
+        return default
+    if default is None:
+        return c.default_text if c.default is None and c.default_text else "none"
+    return f"{default:g}"
+
+
+def help_text(
+    c: Field | Derived,
+    default: float | str | None | object = _SCENES,
+    note: str = "",
+    rng: str | None = None,
+    alone: str | None = None,
+) -> str:
+    """The help of a scene flag: what it is, its lab unit, range and default.
+
+    A command whose default differs from the scene's gives it as ``default`` (a number,
+    or a text such as ``"none: the flat disk"``); the help then says both, ``(60 here;
+    the scene's 30)``. ``note`` adds what the command makes of the flag; ``rng`` states
+    the command's own range where it is narrower than the scene's; ``alone``: the
+    alternative flag (``Rc-mm`` of ``delta``) that the command does not take.
+    """
     unit = f", {c.lab_unit}" if c.lab_unit else ""
-    rng = ""
-    if not c.is_magnitude:
-        lo = c.lo if isinstance(c.lo, str) else f"{c.lo / c.factor:g}"
-        hi = c.hi if isinstance(c.hi, str) else f"{c.hi / c.factor:g}"
-        rng = f", in {'(' if c.lo_open else '['}{lo}, {hi}{')' if c.hi_open else ']'}"
+    doc = c.doc if alone is None else c.doc.replace(f" (instead of --{alone})", "")
+    if rng is None:
+        rng = c.scene_range
+        if not rng and not c.is_magnitude:
+            lo = c.lo if isinstance(c.lo, str) else f"{c.lo / c.factor:g}"
+            hi = c.hi if isinstance(c.hi, str) else f"{c.hi / c.factor:g}"
+            rng = f"{'(' if c.lo_open else '['}{lo}, {hi}{')' if c.hi_open else ']'}"
+    rng = f", in {rng}" if rng else ""
     needs = f"; needs --{_BY_NAME[c.needs].flag}" if c.needs else ""
-    default = c.default_text or ("none" if c.default is None else f"{c.default:g}")
-    return f"{c.doc}{unit}{rng}{needs} ({default})"
+    note = f"; {note}" if note else ""
+    scene = _default_text(c, c.default)
+    if default is _SCENES:
+        return f"{doc}{unit}{rng}{needs}{note} ({scene})"
+    if isinstance(c, Derived) and c.default is None and c.name != "xi":
+        # the scene's value of a quantity given instead of a field: from its defaults
+        defaults = {f.name: None if f.default is None else f.to_si(f.default) for f in FIELDS}
+        scene = f"{c.to_lab(c.value(defaults)):.4g}"
+    here = _default_text(c, default)
+    if here == scene:
+        return f"{doc}{unit}{rng}{needs}{note} ({here})"
+    return f"{doc}{unit}{rng}{needs}{note} (here {here}; the scene's {scene})"
 
 
 # --- results: output quantities with their unit and meaning ---------------------------

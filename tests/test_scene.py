@@ -282,7 +282,10 @@ def test_inner_tube_lip_default_and_range():
     s_i = math.asin(0.5 * ch.Rc / sh.R)
     assert scene(0.5).lip_x == pytest.approx(sh.R * (1 - math.cos(s_i)), rel=1e-12)
     assert scene(0.6, gap=0.04).lip_x == pytest.approx(0.04 - depth, rel=1e-12)
-    with pytest.raises(ValueError, match=r"^xi = 0.7 is outside the allowed range \(0, delta"):
+    # one range for xi in every command (issue 22): the valve models' and at most delta
+    with pytest.raises(
+        ValueError, match=r"^xi = 0.7 is outside the allowed range \[0.1, min\(0.95, delta = 0.6\)"
+    ):
         scene(0.7)
     with pytest.raises(ValueError, match=r"^gap = 1e-05 m is outside the allowed range"):
         scene(0.6, gap=1e-5)
