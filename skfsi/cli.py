@@ -422,88 +422,16 @@ def _theory_run(args: argparse.Namespace) -> Result:
 
 # --- shell ------------------------------------------------------------------
 
-_SHELL_INPUTS: tuple[Output, ...] = (
-    ("theta_deg", "deg", "opening half-angle"),
-    ("R_over_h", "", "radius over thickness"),
-    ("nu", "", "Poisson ratio"),
-    ("sc_deg", "deg", "colatitude of the rod-clamped pole region"),
-    ("rim", "", "free: pole-held cap, pressure on the concave side; clamped: classical cap"),
-)
-#: The outputs of a ShellSnap that ``skfsi shell`` reports as they are.
-_SHELL_SNAP_KEYS = (
-    "elements",
-    "dp_s_over_E",
-    "dp_s_over_dp_b",
-    "prefactor",
-    "w_s_over_R",
-    "bistable",
-    "w_snapped_over_R",
-)
-_SHELL_LAB: tuple[Output, ...] = (
-    ("R_mm", "mm", "shell radius (--R-mm)"),
-    ("h_mm", "mm", "shell thickness R / (R/h)"),
-    ("E_MPa", "MPa", "Young's modulus (--E-MPa)"),
-    ("dp_s_Pa", "Pa", "snapping pressure for this E"),
-    ("w_s_mm", "mm", "displacement at the snap for this R"),
-    ("w_snapped_mm", "mm", "displacement of the snapped state for this R"),
-)
-_SHELL_HARMONIC: tuple[Output, ...] = (
-    (
-        "axisymmetric_holds",
-        "",
-        "with --modes: no wave number n >= 1 becomes unstable before the snap",
-    ),
-    ("asymmetric_n", "", "with --modes: the wave number that becomes unstable first (null: none)"),
-    (
-        "asymmetric_dp_over_dp_s",
-        "",
-        "with --modes: its bifurcation pressure over the axisymmetric snapping pressure",
-    ),
-    ("asymmetric_dp_Pa", "Pa", "with --modes: the bifurcation pressure for this E"),
-    ("asymmetric_w_over_R", "", "with --modes: rim (free) or apex displacement there / R"),
-    (
-        "koiter_b",
-        "",
-        "with --modes: Koiter's post-buckling coefficient of that bifurcation, lam/lam_c = 1 + "
-        "b xi^2 with xi the mode's largest normal deflection over h (< 0: unstable)",
-    ),
-    ("koiter_alpha", "", "with --modes: its imperfection factor (1 for membrane prebuckling)"),
-    ("imperfection_over_h", "", "with --modes: the imperfection amplitude of the estimate, / h"),
-    (
-        "imperfect_dp_over_dp_s",
-        "",
-        "with --modes, b < 0: Koiter's 2/3-power estimate of the snap of a shell with that "
-        "imperfection in the mode's shape, over the axisymmetric snapping pressure",
-    ),
-    ("modes_scanned", "", "with --modes: the highest wave number checked"),
-    ("scan_stopped", "", "with --modes: where and why the scan over n stopped"),
-    (
-        "eigenvalues_at_fold",
-        "E h/R^2",
-        "with --modes: each n's smallest eigenvalue of its tangent at the snap (n = 0: zero, "
-        "the fold)",
-    ),
-    ("harmonic_seconds", "s", "with --modes: time of the check"),
-)
-_SHELL_AFTER: tuple[Output, ...] = (
-    ("seconds", "s", "time of the computation"),
-    ("plot", "", "the chart written (with --plot)"),
-)
+#: The outputs that name a file written, after a command's result.
+_PLOT = Output("plot", "", "the chart written (with --plot)")
 
 
 def shell_outputs() -> tuple[Output, ...]:
-    """``skfsi shell``'s outputs: its inputs, a :class:`~skfsi.shell.ShellSnap`'s outputs
-    (their metadata), the same in the lab units of ``--R-mm`` and ``--E-MPa``."""
-    from .shell import ShellSnap
+    """``skfsi shell``'s outputs: a :class:`~skfsi.reports.ShellReport`'s, its
+    :class:`~skfsi.reports.ShellModes`' (with ``--modes``), their field metadata."""
+    from .reports import ShellModes, ShellReport
 
-    snap = {o.key: o for o in schema.outputs(ShellSnap)}
-    return (
-        *_SHELL_INPUTS,
-        *(snap[k] for k in _SHELL_SNAP_KEYS),
-        *_SHELL_LAB,
-        *_SHELL_HARMONIC,
-        *_SHELL_AFTER,
-    )
+    return (*schema.outputs(ShellReport), *schema.outputs(ShellModes), _PLOT)
 
 
 #: ``skfsi shell``'s scene flags: the shell alone, with the defaults it always had (the
@@ -555,6 +483,7 @@ def _shell_run(args: argparse.Namespace) -> Result:
     shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
     R_over_h = lab["R-over-h"] if lab["R-over-h"] is not None else lab["R-mm"] / lab["h-mm"]
     theta_deg = lab["theta-deg"]
+    from .reports import ShellReport
     from .shell import shell_snap
     from .shell.model import MIN_ELEMENTS
     from .shell.snapping import default_elements
@@ -574,30 +503,10 @@ def _shell_run(args: argparse.Namespace) -> Result:
     modes = _modes(args)
     res = shell_snap(shell, elements=n, rim=args.rim)
     snap = res.snapping
-    w_snapped = res.w_snapped_over_R
-    out: Result = {
-        "theta_deg": theta_deg,
-        "R_over_h": R_over_h,
-        "nu": lab["nu"],
-        "sc_deg": lab["sc-deg"],
-        "rim": args.rim,
-        "elements": snap.model.elements,
-        "dp_s_over_E": res.dp_s_over_E,
-        "dp_s_over_dp_b": snap.lam_s,
-        "prefactor": res.prefactor,
-        "w_s_over_R": res.w_s_over_R,
-        "bistable": res.bistable,
-        "w_snapped_over_R": w_snapped,
-        "R_mm": lab["R-mm"],
-        "h_mm": lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h,
-        "E_MPa": lab["E-MPa"],
-        "dp_s_Pa": res.dp_s,
-        "w_s_mm": res.w_s_over_R * lab["R-mm"],
-        "w_snapped_mm": None if w_snapped is None else w_snapped * lab["R-mm"],
-        "seconds": res.seconds,
-    }
+    h_mm = lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h
+    out: Result = ShellReport.of(res, lab, R_over_h, h_mm, args.rim).as_dict()
     if modes is not None:
-        out.update(_shell_harmonics(snap, modes, res.dp_s))
+        out.update(_shell_harmonics(snap, modes, res.dp_s).as_dict())
     if args.plot:
         from .plot import shell_chart
         from .shell import full_path, inverted_state
@@ -616,36 +525,35 @@ def _shell_run(args: argparse.Namespace) -> Result:
     return out
 
 
-def _shell_harmonics(snap, modes: int, dp_s: float) -> Result:
-    """The ``--modes`` keys of ``skfsi shell``: the check along the path and Koiter's b."""
+def _shell_harmonics(snap, modes: int, dp_s: float):
+    """``skfsi shell --modes``: the check along the path and Koiter's b
+    (a :class:`~skfsi.reports.ShellModes`)."""
+    from .reports import ShellModes
     from .shell.harmonic import koiter, shell_harmonics
 
     check = shell_harmonics(snap, modes)
     first = check.first
-    out: Result = {
-        "axisymmetric_holds": check.axisymmetric_holds,
-        "asymmetric_n": check.asymmetric_n,
-        "asymmetric_dp_over_dp_s": check.lam_ratio,
-        "asymmetric_dp_Pa": None if first is None else check.lam_ratio * dp_s,
-        "asymmetric_w_over_R": None if first is None else first.crossing.w,
-        "koiter_b": None,
-        "koiter_alpha": None,
-        "imperfection_over_h": None,
-        "imperfect_dp_over_dp_s": None,
-        "modes_scanned": check.n_scanned,
-        "scan_stopped": check.scan_stopped,
-        "eigenvalues_at_fold": check.eigenvalues_at_fold(),
-        "harmonic_seconds": check.seconds,
-    }
+    kw: Result = {}
     if first is not None:
         k = koiter(first.crossing, first.n)
-        out["koiter_b"] = k.b
-        out["koiter_alpha"] = k.alpha
-        out["imperfection_over_h"] = k.imperfection
+        kw = dict(koiter_b=k.b, koiter_alpha=k.alpha, imperfection_over_h=k.imperfection)
         if k.knockdown is not None:
-            out["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
-        out["harmonic_seconds"] = check.seconds + k.seconds
-    return out
+            kw["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
+    return ShellModes(
+        axisymmetric_holds=check.axisymmetric_holds,
+        asymmetric_n=check.asymmetric_n,
+        asymmetric_dp_over_dp_s=check.lam_ratio,
+        asymmetric_dp_Pa=None if first is None else check.lam_ratio * dp_s,
+        asymmetric_w_over_R=None if first is None else first.crossing.w,
+        koiter_b=kw.get("koiter_b"),
+        koiter_alpha=kw.get("koiter_alpha"),
+        imperfection_over_h=kw.get("imperfection_over_h"),
+        imperfect_dp_over_dp_s=kw.get("imperfect_dp_over_dp_s"),
+        modes_scanned=check.n_scanned,
+        scan_stopped=check.scan_stopped,
+        eigenvalues_at_fold=check.eigenvalues_at_fold(),
+        harmonic_seconds=check.seconds + (0.0 if first is None else k.seconds),
+    )
 
 
 # --- drag -------------------------------------------------------------------
@@ -831,18 +739,12 @@ def _drag_run(args: argparse.Namespace) -> Result:
 
 # --- valve ------------------------------------------------------------------
 
-VALVE_OUTPUTS: tuple[Output, ...] = (
-    ("xi", "", "inner tube radius ratio Ri / Rc (the cap's rim sits on it)"),
-    ("theta_deg", "deg", "opening of the rigid cap"),
-    ("L", "Rc", "inner tube length"),
-    ("S_bar", "", "jump of the pressure drop per length, snapped minus open / (mu Umax/Rc^2)"),
-    ("S_bar_theory", "", "eq. 4 (corrected): the fully developed jump per length"),
-    ("entrance", "mu Umax/Rc", "(S_bar - S_bar_theory) L: the part that does not grow with L"),
-    ("dp_before", "mu Umax/Rc", "inlet-to-outlet pressure drop with the open cap"),
-    ("dp_after", "mu Umax/Rc", "pressure drop with the inverted cap closing the inner tube"),
-    ("dofs", "", "velocity and pressure unknowns of the larger solve"),
-    ("seconds", "s", "time of the two solves"),
-)
+
+def valve_outputs() -> tuple[Output, ...]:
+    """``skfsi valve``'s outputs: a :class:`~skfsi.reports.ValveReport`'s (its metadata)."""
+    from .reports import ValveReport
+
+    return schema.outputs(ValveReport)
 
 
 def _valve_arguments(p: argparse.ArgumentParser) -> None:
@@ -907,15 +809,12 @@ def _valve_run(args: argparse.Namespace) -> Result:
     spec = _mesh_spec(args)
     from . import theory
     from .flow import valve
+    from .reports import ValveReport
 
     res = valve(xi, theta, L, spec)
-    out: Result = res.as_dict()
-    out["theta_deg"] = values["theta-deg"]
-    del out["theta"]
     # the comparison with eq. 4 is the caller's: the flow solver does not grade itself
     s_th = theory.valve_S_bar(res.xi)
-    out["S_bar_theory"] = s_th
-    out["entrance"] = (res.S_bar - s_th) * res.L
+    out: Result = ValveReport.of(res, values["theta-deg"], s_th).as_dict()
     if abs(res.S_bar - s_th) > 0.1 * s_th:
         _warn(
             f"S_bar = {res.S_bar:.4g} over this L = {res.L:g} tube is "
@@ -1495,7 +1394,7 @@ COMMANDS: list[Command] = [
         "pressure-drop jump S of the coaxial snapping valve, rigid caps (Stokes FE)",
         _valve_arguments,
         _valve_run,
-        VALVE_OUTPUTS,
+        valve_outputs,
     ),
     Command(
         "loop",

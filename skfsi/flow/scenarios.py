@@ -10,6 +10,7 @@ from ..checks import in_range
 from ..geometry import cap, inverted_cap, obstacle_curve
 from ..limits import XI_VALVE_MAX, XI_VALVE_MIN, flow_delta
 from ..mesh import GradedSpec, MeshSpec
+from ..schema import as_dict, quantity
 from .domain import FlowDomain
 from .solver import solve_stokes
 
@@ -40,26 +41,27 @@ def drag(delta: float, theta: float | None = None, spec: MeshSpec | GradedSpec |
 class ValveResult:
     """The coaxial valve of Fig. 5 with rigid caps (dimensionless, lengths in Rc).
 
-    Attributes
-    ----------
-    S_bar : float
-        ``(dp_a - dp_b) / L`` over ``mu Umax / Rc^2``: the inlet-to-outlet pressure drop
-        after snapping (inverted cap closing the inner tube) minus before, per tube length.
-    dp_before, dp_after : float
-        The two pressure drops, / (mu Umax / Rc).
+    Its outputs are the fields declared with :func:`skfsi.schema.quantity`
+    (``as_dict``; ``skfsi valve`` reports them): ``S_bar`` is ``(dp_a - dp_b) / L`` over
+    ``mu Umax / Rc^2``, the inlet-to-outlet pressure drop after snapping (inverted cap
+    closing the inner tube) minus before, per tube length; ``dp_before``, ``dp_after``
+    the two pressure drops, / (mu Umax / Rc).
     """
 
-    xi: float
-    theta: float
-    L: float
-    S_bar: float
-    dp_before: float
-    dp_after: float
-    dofs: int
-    seconds: float
+    xi: float = quantity("", "inner tube radius ratio Ri / Rc (the cap's rim sits on it)")
+    theta: float = quantity("rad", "opening of the rigid cap")
+    L: float = quantity("Rc", "inner tube length")
+    S_bar: float = quantity(
+        "", "jump of the pressure drop per length, snapped minus open / (mu Umax/Rc^2)"
+    )
+    dp_before: float = quantity("mu Umax/Rc", "inlet-to-outlet pressure drop with the open cap")
+    dp_after: float = quantity(
+        "mu Umax/Rc", "pressure drop with the inverted cap closing the inner tube"
+    )
+    dofs: int = quantity("", "velocity and pressure unknowns of the larger solve")
+    seconds: float = quantity("s", "time of the two solves")
 
-    def as_dict(self) -> dict[str, float]:
-        return dict(self.__dict__)
+    as_dict = as_dict
 
 
 def valve(

@@ -1,0 +1,169 @@
+"""The results of ``skfsi shell`` and ``skfsi valve``: a library result in the user's units.
+
+Each is a frozen dataclass whose fields are the command's outputs, declared with
+:func:`skfsi.schema.quantity`: its JSON keys (:func:`skfsi.schema.as_dict`), its report's
+rows and its ``--help`` epilog (:func:`skfsi.schema.outputs`) come from them, in field
+order. A field that is a library result's output as it stands borrows that output's
+unit and meaning (:func:`_like`), so that they are said in one place.
+
+Imported by the command line when one of these commands runs or its help is printed:
+it imports the shell and the flow solvers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from .flow.scenarios import ValveResult
+from .schema import as_dict, outputs, quantity
+from .shell import ShellSnap
+
+__all__ = ["ShellReport", "ShellModes", "ValveReport"]
+
+
+def _like(result: type, key: str, **kw: Any) -> Any:
+    """A field that is ``result``'s output ``key``: its unit and meaning."""
+    (o,) = [o for o in outputs(result) if o.key == key]
+    return quantity(o.unit, o.doc, **kw)
+
+
+@dataclass(frozen=True)
+class ShellReport:
+    """``skfsi shell``: the cap under uniform live pressure, its inputs and the snap in
+    the lab units of ``--R-mm`` and ``--E-MPa`` (the solve is dimensionless)."""
+
+    theta_deg: float = quantity("deg", "opening half-angle")
+    R_over_h: float = quantity("", "radius over thickness")
+    nu: float = quantity("", "Poisson ratio")
+    sc_deg: float = quantity("deg", "colatitude of the rod-clamped pole region")
+    rim: str = quantity(
+        "", "free: pole-held cap, pressure on the concave side; clamped: classical cap"
+    )
+    elements: int = _like(ShellSnap, "elements")
+    dp_s_over_E: float = _like(ShellSnap, "dp_s_over_E")
+    dp_s_over_dp_b: float = _like(ShellSnap, "dp_s_over_dp_b")
+    prefactor: float = _like(ShellSnap, "prefactor")
+    w_s_over_R: float = _like(ShellSnap, "w_s_over_R")
+    bistable: bool | None = _like(ShellSnap, "bistable")
+    w_snapped_over_R: float | None = _like(ShellSnap, "w_snapped_over_R")
+    R_mm: float = quantity("mm", "shell radius (--R-mm)")
+    h_mm: float = quantity("mm", "shell thickness R / (R/h)")
+    E_MPa: float = quantity("MPa", "Young's modulus (--E-MPa)")
+    dp_s_Pa: float = quantity("Pa", "snapping pressure for this E")
+    w_s_mm: float = quantity("mm", "displacement at the snap for this R")
+    w_snapped_mm: float | None = quantity("mm", "displacement of the snapped state for this R")
+    seconds: float = quantity("s", "time of the computation")
+
+    as_dict = as_dict
+
+    @classmethod
+    def of(
+        cls, snap: ShellSnap, lab: dict[str, float | None], R_over_h: float, h_mm: float, rim: str
+    ) -> ShellReport:
+        """The report of ``snap`` for the checked lab inputs ``lab`` (by column)."""
+        R_mm, w_snapped = lab["R-mm"], snap.w_snapped_over_R
+        return cls(
+            theta_deg=lab["theta-deg"],
+            R_over_h=R_over_h,
+            nu=lab["nu"],
+            sc_deg=lab["sc-deg"],
+            rim=rim,
+            elements=snap.snapping.model.elements,
+            dp_s_over_E=snap.dp_s_over_E,
+            dp_s_over_dp_b=snap.snapping.lam_s,
+            prefactor=snap.prefactor,
+            w_s_over_R=snap.w_s_over_R,
+            bistable=snap.bistable,
+            w_snapped_over_R=w_snapped,
+            R_mm=R_mm,
+            h_mm=h_mm,
+            E_MPa=lab["E-MPa"],
+            dp_s_Pa=snap.dp_s,
+            w_s_mm=snap.w_s_over_R * R_mm,
+            w_snapped_mm=None if w_snapped is None else w_snapped * R_mm,
+            seconds=snap.seconds,
+        )
+
+
+_MODES = "with --modes: "
+
+
+@dataclass(frozen=True)
+class ShellModes:
+    """``skfsi shell --modes``: the harmonic check along the path and Koiter's estimate."""
+
+    axisymmetric_holds: bool = quantity(
+        "", _MODES + "no wave number n >= 1 becomes unstable before the snap"
+    )
+    asymmetric_n: int | None = quantity(
+        "", _MODES + "the wave number that becomes unstable first (null: none)"
+    )
+    asymmetric_dp_over_dp_s: float | None = quantity(
+        "", _MODES + "its bifurcation pressure over the axisymmetric snapping pressure"
+    )
+    asymmetric_dp_Pa: float | None = quantity("Pa", _MODES + "the bifurcation pressure for this E")
+    asymmetric_w_over_R: float | None = quantity(
+        "", _MODES + "rim (free) or apex displacement there / R"
+    )
+    koiter_b: float | None = quantity(
+        "",
+        _MODES + "Koiter's post-buckling coefficient of that bifurcation, lam/lam_c = 1 + "
+        "b xi^2 with xi the mode's largest normal deflection over h (< 0: unstable)",
+    )
+    koiter_alpha: float | None = quantity(
+        "", _MODES + "its imperfection factor (1 for membrane prebuckling)"
+    )
+    imperfection_over_h: float | None = quantity(
+        "", _MODES + "the imperfection amplitude of the estimate, / h"
+    )
+    imperfect_dp_over_dp_s: float | None = quantity(
+        "",
+        "with --modes, b < 0: Koiter's 2/3-power estimate of the snap of a shell with that "
+        "imperfection in the mode's shape, over the axisymmetric snapping pressure",
+    )
+    modes_scanned: int = quantity("", _MODES + "the highest wave number checked")
+    scan_stopped: str = quantity("", _MODES + "where and why the scan over n stopped")
+    eigenvalues_at_fold: dict = quantity(
+        "E h/R^2",
+        _MODES + "each n's smallest eigenvalue of its tangent at the snap (n = 0: zero, the fold)",
+    )
+    harmonic_seconds: float = quantity("s", _MODES + "time of the check")
+
+    as_dict = as_dict
+
+
+@dataclass(frozen=True)
+class ValveReport:
+    """``skfsi valve``: a :class:`~skfsi.flow.ValveResult` with its cap's opening in
+    degrees and the comparison with eq. 4 (the flow solver does not grade itself)."""
+
+    xi: float = _like(ValveResult, "xi")
+    theta_deg: float = quantity("deg", "opening of the rigid cap")
+    L: float = _like(ValveResult, "L")
+    S_bar: float = _like(ValveResult, "S_bar")
+    S_bar_theory: float = quantity("", "eq. 4 (corrected): the fully developed jump per length")
+    entrance: float = quantity(
+        "mu Umax/Rc", "(S_bar - S_bar_theory) L: the part that does not grow with L"
+    )
+    dp_before: float = _like(ValveResult, "dp_before")
+    dp_after: float = _like(ValveResult, "dp_after")
+    dofs: int = _like(ValveResult, "dofs")
+    seconds: float = _like(ValveResult, "seconds")
+
+    as_dict = as_dict
+
+    @classmethod
+    def of(cls, res: ValveResult, theta_deg: float, S_bar_theory: float) -> ValveReport:
+        return cls(
+            xi=res.xi,
+            theta_deg=theta_deg,
+            L=res.L,
+            S_bar=res.S_bar,
+            S_bar_theory=S_bar_theory,
+            entrance=(res.S_bar - S_bar_theory) * res.L,
+            dp_before=res.dp_before,
+            dp_after=res.dp_after,
+            dofs=res.dofs,
+            seconds=res.seconds,
+        )
