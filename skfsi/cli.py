@@ -312,14 +312,24 @@ def scene_lab(args: argparse.Namespace) -> tuple[dict[str, float | None], set[st
     return schema.lab_inputs(scene_values(args))
 
 
-def scene_inputs(args: argparse.Namespace) -> tuple[dict[str, float | None], Scene]:
-    """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`)."""
-    return resolve_lab(scene_values(args))
+def scene_inputs(
+    args: argparse.Namespace, levels: Sequence[int] = (1,)
+) -> tuple[dict[str, float | None], Scene]:
+    """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`), its
+    confinement checked against the range of the model ``levels`` it is for: the flow
+    models' (0, 0.95] for levels 1-3, the closed form's (0, 0.99] for level 0 alone."""
+    if any(lv >= 1 for lv in levels):
+        check = limits.flow_delta
+    else:
+        from .theory import series_delta
+
+        check = functools.partial(series_delta, lo_open=True)
+    return resolve_lab(scene_values(args), check)
 
 
-def scene_from_arguments(args: argparse.Namespace) -> Scene:
-    """The scene of the flags of :func:`add_scene_arguments`."""
-    return scene_inputs(args)[1]
+def scene_from_arguments(args: argparse.Namespace, levels: Sequence[int] = (1,)) -> Scene:
+    """The scene of the flags of :func:`add_scene_arguments` (:func:`scene_inputs`)."""
+    return scene_inputs(args, levels)[1]
 
 
 #: A flag of the user's message that the solvers spell in their own variables.
@@ -397,7 +407,7 @@ def _theory_arguments(p: argparse.ArgumentParser) -> None:
 def _theory_run(args: argparse.Namespace) -> Result:
     from . import theory
 
-    scene = scene_from_arguments(args)
+    scene = scene_from_arguments(args, levels=(0,))
     prefactor: float | str = theory.SNAP_PREFACTOR
     if args.prefactor == "table":
         prefactor = "table"
@@ -907,9 +917,9 @@ def _snap_run(args: argparse.Namespace) -> Result:
     from .coupling import LEVEL_NAMES, cheapest_level, predict_threshold
     from .coupling.coupled import CouplingError
 
-    lab, scene = scene_inputs(args)
-    options = coupling_options(args)
     levels = sorted(set(args.level or (0, 1, 2, 3)))
+    lab, scene = scene_inputs(args, levels if args.within is None else (0, 1, 2, 3))
+    options = coupling_options(args)
     bound = None
     if args.within is not None:
         level, bound = cheapest_level(scene, args.within)

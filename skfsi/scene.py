@@ -21,9 +21,10 @@ shells" (the paper): ``R``, ``h``, ``theta``, ``E``, ``nu``, ``Rc``, ``mu``,
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from . import schema
@@ -498,10 +499,18 @@ _ROLE = {"length": "the inner tube's length", "gap": "the distance to the inner 
 _PARTS = {"shell": Shell, "channel": Channel, "fluid": Fluid, "flow": Flow, "inner_tube": InnerTube}
 
 
-def resolve_lab(values: Mapping[str, float | None]) -> tuple[dict[str, float | None], Scene]:
+def resolve_lab(
+    values: Mapping[str, float | None], delta_range: Callable[[float], float] | None = None
+) -> tuple[dict[str, float | None], Scene]:
     """``(lab, scene)`` of lab inputs (:meth:`Scene.from_lab`): ``lab`` holds every
     column's value, given or default, and the solved field of a derived input in lab
-    units (``Rc-mm`` when ``delta`` is given), as a sweep record's ``inputs``."""
+    units (``Rc-mm`` when ``delta`` is given), as a sweep record's ``inputs``.
+
+    ``delta_range``: the check of the confinement by the models that will use the scene
+    (:func:`skfsi.limits.flow_delta`; default the scene's own (0, 1)), run on the given
+    or computed delta before the scene is built, so that an error states the range that
+    binds whatever the value.
+    """
     lab, given = schema.lab_inputs(values)
     for c in schema.COLUMNS:
         needed = schema.field(c.needs).flag if c.needs else None
@@ -510,7 +519,13 @@ def resolve_lab(values: Mapping[str, float | None]) -> tuple[dict[str, float | N
                 f"{c.symbol} = {lab[c.flag]:.6g}{schema.lab_unit(c)} is {_ROLE[c.name]}: "
                 f"--{c.flag} needs --{needed}"
             )
+    if delta_range is None:
+        delta_range = functools.partial(schema.check, "delta", lab=True)
+    if "delta" in given:  # before it solves Rc
+        lab["delta"] = delta_range(lab["delta"])
     si = schema.si_from_lab(lab)
+    if "delta" not in given:
+        delta_range(si["R"] * math.sin(si["theta"]) / si["Rc"])  # as Scene.delta
     if si["Ri"] is not None:
         si["Ri"] = _lab_xi(lab["xi"], si)
         if si["length"] is None:

@@ -273,6 +273,8 @@ DERIVED: tuple[Derived, ...] = (
         value=_delta,
         solve=lambda x, si: si["R"] * math.sin(si["theta"]) / x,
         hi=1.0, why="the shell's rim radius R sin(theta) must be smaller than Rc",
+        scene_range="(0, 1), and the models' own: (0, 0.95] for the flow (levels 1-3), "
+        "(0, 0.99] for the closed form",
     ),
     Derived(
         "Q", "Q", "m^3/s", "flow rate", "mL/min", ML_PER_MIN, "Q-ml-min", "Umax",

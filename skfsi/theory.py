@@ -50,6 +50,7 @@ __all__ = [
     "PRINTED_F_CONSTANT",
     "gamma",
     "gamma_fe",
+    "series_delta",
     "GAMMA_FE",
     "dp_w",
     "dp_disk",
@@ -265,14 +266,15 @@ def _prefactor_value(prefactor: object) -> float:
     )
 
 
-def _series_delta(delta: float) -> float:
-    """delta in [0, DELTA_SERIES_MAX], the range where eq. 2's series is used at all."""
+def series_delta(delta: float, lo_open: bool = False) -> float:
+    """delta in [0, DELTA_SERIES_MAX], the range where eq. 2's series is used at all
+    (``lo_open``: (0, DELTA_SERIES_MAX], a scene's, whose shell has a rim)."""
     return in_range(
         "delta",
         delta,
         0.0,
         DELTA_SERIES_MAX,
-        lo_open=False,
+        lo_open=lo_open,
         hi_open=False,
         why="the confinement R sin(theta) / Rc is beyond eq. 2's drag series, which is "
         "28 % low already at 0.95 and diverges as delta -> 1 (skfsi.limits.DELTA_SERIES_MAX)",
@@ -380,7 +382,7 @@ def critical_cauchy(
     theta = in_range("theta", theta, 0.0, math.pi, unit=" rad", hi_text="pi")
     h_over_R = in_range("h/R", h_over_R, 0.0, 1.0)
     c = _prefactor_value(prefactor)
-    _series_delta(delta)
+    series_delta(delta)
     dp_s_scaled = c * theta / h_over_R  # dp_s / p*
     dp_w_per_cauchy = 16.0 * gamma(delta) / (math.pi * math.sin(theta))  # dp_W / (C_Y p*)
     return dp_s_scaled / dp_w_per_cauchy
@@ -560,7 +562,7 @@ def predict(scene: Scene, prefactor: float | str = SNAP_PREFACTOR) -> TheoryResu
             raise ValueError(f"prefactor = {prefactor!r} must be a number or 'table'")
         prefactor = snap_prefactor(sh.theta, sh.h_over_R)
     prefactor = _prefactor_value(prefactor)
-    delta = _series_delta(scene.delta)
+    delta = series_delta(scene.delta)
     F = critical_cauchy(sh.theta, delta, sh.h_over_R, prefactor)
     g = gamma(delta)
     g_fe: float | None = None

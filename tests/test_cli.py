@@ -194,7 +194,7 @@ def test_delta_range_of_the_closed_form(capsys):
     # Rc = 7.5 mm puts the rim on the wall up to round-off (delta = 1 - 1e-16): refused
     code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "7.5")
     assert code == 2 and out == "" and err.startswith("skfsi: error: delta = ")
-    assert "[0, 0.99]" in err
+    assert "(0, 0.99]" in err  # a scene's shell has a rim: delta > 0 (issue 22: one range)
     # above the FE table: gamma_fe and F_fe are null, with a warning saying why
     code, out, err = run(capsys, "theory", "--json", "--Rc-mm", "7.6")
     r = _strict(out)

@@ -258,3 +258,24 @@ def test_a_nested_convergence_error_gives_its_load_once():
     outer = ConvergenceError("sealed valve", f"the shell failed: {inner}", 0.5, [1e-3])
     assert str(outer).count("(load 0.5") == 1, str(outer)
     assert "residual history 1.00e-03" in str(outer)
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["snap", "--level", "1"], "(0, 0.95]"),
+        (["loop", "--xi", "0.3"], "(0, 0.95]"),
+        (["theory"], "(0, 0.99]"),
+        (["snap", "--level", "0"], "(0, 0.99]"),
+    ],
+)
+def test_the_confinements_range_is_the_models_whatever_the_value(capsys, argv, expected):
+    """delta's range is the one of the models the command runs: the flow's for levels
+    1-3, the closed form's for level 0 (was (0, 1) for 1.2 and (0, 0.95] for 0.97)."""
+    values = ("0", "0.995", "1.2", "-1") + (("0.97",) if "0.95" in expected else ())
+    for value in values:
+        msg = _error(capsys, *argv, "--delta", value)
+        assert msg.startswith(f"delta = {float(value):g} is outside the allowed range {expected}")
+    # computed from R, theta and Rc, the same range
+    msg = _error(capsys, *argv, "--R-mm", "30")
+    assert msg.startswith("delta = 1.2 is outside") and f"allowed range {expected}" in msg
