@@ -838,18 +838,10 @@ def _valve_run(args: argparse.Namespace) -> Result:
 
 # --- snap -------------------------------------------------------------------
 
-_SNAP_SCENE: tuple[Output, ...] = (
-    ("delta", "", "confinement R sin(theta) / Rc"),
-    ("h_over_R", "", "slenderness h/R"),
-    ("theta_deg", "deg", "opening half-angle"),
-    ("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min), compared with each threshold"),
-    ("cauchy", "", "Cauchy number of the scene at that flow rate"),
-)
-_SNAP_AFTER: tuple[Output, ...] = (
-    ("within", "", "the accuracy asked for (with --within)"),
-    ("deviation_bound", "", "the chosen level's largest deviation from level 3 over the grid"),
-    ("plot", "", "the figure written (with --plot)"),
-    ("vtu", "", "the files written (with --vtu): the flow and the shell at each threshold"),
+#: The files ``skfsi snap`` writes, after its result.
+_SNAP_FILES: tuple[Output, ...] = (
+    Output("plot", "", "the figure written (with --plot)"),
+    Output("vtu", "", "the files written (with --vtu): the flow and the shell at each threshold"),
 )
 
 
@@ -857,6 +849,7 @@ def snap_outputs() -> tuple[Output, ...]:
     """``skfsi snap``'s outputs: the scene's, then per level the outputs of a
     :class:`~skfsi.coupling.Threshold` (its metadata) and ``snaps_at_Q``, then the rest."""
     from .coupling.levels import THRESHOLD_OUTPUTS
+    from .reports import LevelChoice, SnapScene
 
     per_level = [Output(f"levels.L.{o.key}", o.unit, o.doc) for o in THRESHOLD_OUTPUTS]
     per_level.append(
@@ -868,7 +861,13 @@ def snap_outputs() -> tuple[Output, ...]:
         'per level L ("0" closed form, "1" shell under the disk\'s FE pressure, "2" '
         'coupled pressure, "3" coupled pressure and shear): its threshold, levels.L.*',
     )
-    return (*_SNAP_SCENE, levels, *per_level, *_SNAP_AFTER)
+    return (
+        *schema.outputs(SnapScene),
+        levels,
+        *per_level,
+        *schema.outputs(LevelChoice),
+        *_SNAP_FILES,
+    )
 
 
 def _snap_arguments(p: argparse.ArgumentParser) -> None:
@@ -916,6 +915,7 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
 def _snap_run(args: argparse.Namespace) -> Result:
     from .coupling import LEVEL_NAMES, cheapest_level, predict_threshold
     from .coupling.coupled import CouplingError
+    from .reports import LevelChoice, SnapScene
 
     levels = sorted(set(args.level or (0, 1, 2, 3)))
     lab, scene = scene_inputs(args, levels if args.within is None else (0, 1, 2, 3))
@@ -936,17 +936,10 @@ def _snap_run(args: argparse.Namespace) -> Result:
             except CouplingError as exc:
                 raise _said_in_flow_rates(exc, scene) from None
             bar.update()
-    out: Result = {
-        "delta": scene.delta,
-        "h_over_R": scene.h_over_R,
-        "theta_deg": lab["theta-deg"],
-        "Q_ml_min": scene.scales.Q_ml_min(scene.flow.Umax),
-        "cauchy": scene.cauchy,
-        "levels": {str(lv): r.as_dict() for lv, r in results.items()},
-    }
-    if bound is not None:
-        out["within"] = args.within
-        out["deviation_bound"] = bound  # the chosen level's largest measured deviation
+    out: Result = SnapScene.of(scene, lab["theta-deg"]).as_dict()
+    out["levels"] = {str(lv): r.as_dict() for lv, r in results.items()}
+    if bound is not None:  # the chosen level's largest measured deviation
+        out.update(LevelChoice(args.within, bound).as_dict())
     for lv, r in results.items():
         # does the scene's own flow rate exceed this level's threshold?
         out["levels"][str(lv)]["snaps_at_Q"] = bool(scene.flow.Umax >= r.Umax_cr)

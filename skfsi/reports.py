@@ -1,4 +1,4 @@
-"""The results of ``skfsi shell`` and ``skfsi valve``: a library result in the user's units.
+"""The results of ``skfsi shell``, ``valve`` and ``snap``: library results in the user's units.
 
 Each is a frozen dataclass whose fields are the command's outputs, declared with
 :func:`skfsi.schema.quantity`: its JSON keys (:func:`skfsi.schema.as_dict`), its report's
@@ -16,10 +16,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from .flow.scenarios import ValveResult
+from .scene import Scene
 from .schema import as_dict, outputs, quantity
 from .shell import ShellSnap
 
-__all__ = ["ShellReport", "ShellModes", "ValveReport"]
+__all__ = ["ShellReport", "ShellModes", "ValveReport", "SnapScene", "LevelChoice"]
 
 
 def _like(result: type, key: str, **kw: Any) -> Any:
@@ -167,3 +168,41 @@ class ValveReport:
             dofs=res.dofs,
             seconds=res.seconds,
         )
+
+
+@dataclass(frozen=True)
+class SnapScene:
+    """``skfsi snap``: the scene whose thresholds it reports, and its own flow rate."""
+
+    delta: float = quantity("", "confinement R sin(theta) / Rc")
+    h_over_R: float = quantity("", "slenderness h/R")
+    theta_deg: float = quantity("deg", "opening half-angle")
+    Q_ml_min: float = quantity(
+        "mL/min", "flow rate of the scene (--Q-ml-min), compared with each threshold"
+    )
+    cauchy: float = quantity("", "Cauchy number of the scene at that flow rate")
+
+    as_dict = as_dict
+
+    @classmethod
+    def of(cls, scene: Scene, theta_deg: float) -> SnapScene:
+        """``scene``'s, with its opening as given (``theta_deg``, not converted back)."""
+        return cls(
+            delta=scene.delta,
+            h_over_R=scene.h_over_R,
+            theta_deg=theta_deg,
+            Q_ml_min=scene.scales.Q_ml_min(scene.flow.Umax),
+            cauchy=scene.cauchy,
+        )
+
+
+@dataclass(frozen=True)
+class LevelChoice:
+    """``skfsi snap --within``: the accuracy asked for and what the chosen level gives."""
+
+    within: float = quantity("", "the accuracy asked for (with --within)")
+    deviation_bound: float = quantity(
+        "", "the chosen level's largest deviation from level 3 over the grid"
+    )
+
+    as_dict = as_dict
