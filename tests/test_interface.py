@@ -279,3 +279,11 @@ def test_the_confinements_range_is_the_models_whatever_the_value(capsys, argv, e
     # computed from R, theta and Rc, the same range
     msg = _error(capsys, *argv, "--R-mm", "30")
     assert msg.startswith("delta = 1.2 is outside") and f"allowed range {expected}" in msg
+
+
+def test_the_sweeps_own_command_takes_no_prefix_either(tmp_path, capsys):
+    from skfsi.sweep.__main__ import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([str(tmp_path / "grid.csv"), "--out", str(tmp_path / "o"), "--wor", "0"])
+    assert exc.value.code == 2 and "unrecognized arguments: --wor" in capsys.readouterr().err

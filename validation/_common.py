@@ -13,7 +13,7 @@ RESULTS = Path(__file__).parent / "results"
 
 
 def parser(description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=description)
+    p = argparse.ArgumentParser(description=description, allow_abbrev=False)
     p.add_argument("--quick", action="store_true", help="a reduced run for CI (seconds)")
     p.add_argument("--out", type=Path, default=RESULTS, help=f"output folder ({RESULTS})")
     return p

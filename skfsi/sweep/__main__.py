@@ -15,7 +15,7 @@ from . import HELP, add_arguments, run
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m skfsi.sweep", description=HELP)
+    p = argparse.ArgumentParser(prog="python -m skfsi.sweep", description=HELP, allow_abbrev=False)
     add_arguments(p)
     coupling_arguments(p)
     args = p.parse_args(argv)
