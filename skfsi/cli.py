@@ -1466,8 +1466,12 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         p = args.parser_
         flags = sorted(set(re.findall(r"(?<![\w-])--?[A-Za-z][\w-]*", p.format_help())))
         unknown = next((a for a in extra if a.startswith("-")), extra[0])
-        close = difflib.get_close_matches(unknown.split("=")[0], flags, n=1, cutoff=0.75)
+        name = unknown.split("=")[0]
+        longer = [f for f in flags if f.startswith(name) and f != name and name.startswith("--")]
+        close = difflib.get_close_matches(name, flags, n=1, cutoff=0.75)
         hint = f" (did you mean {close[0]}?)" if close else ""
+        if longer:  # argparse's prefix matching is off: say so
+            hint = f" (flags are not abbreviated: {', '.join(longer)}?)"
         spec = getattr(args, "scene_", None)
         why = dict(spec.refused if spec else ()).get(unknown.split("=")[0].lstrip("-"))
         if why:

@@ -183,6 +183,7 @@ def test_xi_has_one_range_in_every_command(capsys):
 def test_no_flag_is_taken_by_its_prefix(capsys, argv):
     msg = _error(capsys, *argv)
     assert msg.startswith("unrecognized arguments: "), msg
+    assert "flags are not abbreviated: --" in msg, msg
 
 
 def test_loop_refuses_a_flow_rate(capsys):
