@@ -186,8 +186,11 @@ class ConvergenceError(SkfsiError, RuntimeError):
         self.load = load
         self.history = list(history or [])
         tail = ", ".join(f"{r:.2e}" for r in self.history[-6:])
-        # the load only where the solver has one (a root search of another coordinate has not)
-        said = [f"load {load:.6g}"] if math.isfinite(load) else []
+        # the load only where the solver has one (a root search of another coordinate has
+        # not), and once: an error carried in ``why`` (a failure inside this one) may have
+        # said it
+        inner = f"(load {load:.6g}" in why
+        said = [f"load {load:.6g}"] if math.isfinite(load) and not inner else []
         said += [f"residual history {tail}"] if tail else []
         msg = f"{where}: {why}" + (f" ({'; '.join(said)})" if said else "")
         super().__init__(msg)
