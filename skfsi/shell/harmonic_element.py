@@ -981,3 +981,323 @@ def fourier_system(s_nodes, nu, beta, tn_gp, tt_gp, A, ms, nphi, D, PVm, odd):
                             acc += db[r, i] * Ly[c, i]
                         Tg[idx[r], idx[c]] += acc * w
     return R, Gl, T, Tg
+
+
+# --- the multi-harmonic shell, sparse: Fourier coefficients in varphi ----------------------
+#
+# The state is the cos family of the wave numbers ``ms`` (all multiples of ``g``): its
+# local variables, and so H, L, F and the energy's gradient, are 2 pi / g periodic in
+# varphi. Their discrete Fourier coefficients from ``nq`` points of one period give the
+# varphi-averages of every product with two trigonometric factors (the trapezoidal rule on
+# ``nq g`` points of the full circle, exactly), for test and trial functions of any wave
+# numbers ``ps`` in either family.
+
+#: Family of a perturbation: ``COS`` (``U_x, U_r ~ cos p varphi``, ``V ~ sin``: the state's
+#: own) or ``SIN`` (``U_x, U_r ~ sin``, ``V ~ cos``; for p = 0 the torsion).
+COS = 0
+SIN = 1
+
+
+@njit(cache=True)
+def _trig_kind(fam, odd_i):
+    """``(kind, sign)`` of a component's factor: kind 0 ``cos p varphi``, 1 ``sin p varphi``."""
+    if fam == 0:
+        return (1, -1.0) if odd_i else (0, 1.0)
+    return (0, 1.0) if odd_i else (1, 1.0)
+
+
+@njit(cache=True)
+def _pair_weights(g, p, q, wt):
+    """Coefficients of ``X f_a(p varphi) f_b(q varphi)``'s mean in X's coefficients.
+
+    ``wt[ka, kb] = (t1, c1, t2, c2)``: the mean is ``c1 X_kind[t1] + c2 X_kind[t2]`` with
+    kind ``cos`` where ``ka == kb``, ``sin`` else (index -1: no such coefficient).
+    """
+    for ka in range(2):
+        for kb in range(2):
+            dk = p - q
+            sk = p + q
+            a = dk if dk >= 0 else -dk
+            t1 = a // g if a % g == 0 else -1
+            t2 = sk // g if sk % g == 0 else -1
+            if ka == 0 and kb == 0:
+                c1, c2 = 0.5, 0.5
+            elif ka == 1 and kb == 1:
+                c1, c2 = 0.5, -0.5
+            elif ka == 1:  # sin(p) cos(q): (sin(p+q) + sin(p-q)) / 2
+                c1, c2 = (0.5 if dk >= 0 else -0.5), 0.5
+            else:  # cos(p) sin(q): (sin(p+q) - sin(p-q)) / 2
+                c1, c2 = (-0.5 if dk >= 0 else 0.5), 0.5
+            if t1 < 0:
+                c1 = 0.0
+                t1 = 0
+            if t2 < 0:
+                c2 = 0.0
+                t2 = 0
+            wt[ka, kb, 0] = t1
+            wt[ka, kb, 1] = c1
+            wt[ka, kb, 2] = t2
+            wt[ka, kb, 3] = c2
+
+
+@njit(cache=True)
+def _basis_product(X, vals, out):
+    """``out += B^T X B`` for the 12 local dofs (field f = k // 2 of the node pair)."""
+    Y1 = np.empty((12, NZ))
+    for k in range(12):
+        f = (k % 6) // 2
+        for c in range(NZ):
+            acc = 0.0
+            for a in range(3):
+                acc += vals[k, a] * X[3 * f + a, c]
+            Y1[k, c] = acc
+    for k in range(12):
+        for j in range(12):
+            f = (j % 6) // 2
+            acc = 0.0
+            for a in range(3):
+                acc += Y1[k, 3 * f + a] * vals[j, a]
+            out[k, j] += acc
+
+
+@njit(cache=True)
+def fourier_forms(
+    s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, fam, lam_cp, residual, tangent, D, PVm, odd
+):
+    """The multi-harmonic shell in sparse form: energy, residual and tangent triplets.
+
+    The state is the cos family of the wave numbers ``ms`` (``A[h]``: the field of
+    ``ms[h]``, 6 dofs per node; ``ms[0] = 0`` the axisymmetric displacement from the
+    undeformed cap), every ``ms`` a multiple of ``g``. Test and trial functions are those
+    of the wave numbers ``ps`` in family ``fam`` (:data:`COS` or :data:`SIN`), numbered
+    ``h * nd + j`` (``nd`` dofs per wave number). The varphi-average is the trapezoidal
+    rule on ``nq g`` points of the circle (``nq`` per period of the state, even),
+    evaluated from the discrete Fourier coefficients of one period, of which the state's
+    reflection symmetry leaves half (``nq / 2 + 1`` evaluations of the energy's forms per
+    Gauss point): the same numbers as :func:`fourier_system` with ``nphi = nq g`` (a
+    test), at a cost linear in the number of wave-number pairs instead of in ``nphi``
+    times it.
+
+    Returns ``(E, R, G, rows, cols, vals)``: ``E`` the varphi-mean energy (the units of
+    :func:`assemble_mode`'s energy: per unit ``int ... sin s ds``), ``R`` (with
+    ``residual``) the internal force and ``G`` the follower load per unit ``c_p`` tested
+    with the functions ``ps`` (residual ``R - lam c_p G``), and (with ``tangent``) the
+    triplets of the tangent ``T_int - lam_cp T_g``.
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    nh = ms.shape[0]
+    npp = ps.shape[0]
+    nd = NODE_DOFS * (ne + 1)
+    pmax = 0
+    for h in range(npp):
+        pmax = max(pmax, ps[h])
+    nk = (2 * pmax) // g + 1
+    R = np.zeros(npp * nd if residual else 0)
+    Gl = np.zeros(npp * nd if residual else 0)
+    nl = 12 * npp
+    nt = ne * nl * nl if tangent else 0
+    rows = np.empty(nt, dtype=np.int64)
+    cols = np.empty(nt, dtype=np.int64)
+    vals_out = np.zeros(nt)
+    Dp = np.zeros((npp, NY, NZ))
+    for h in range(npp):
+        for p in range(3):
+            Dp[h] += float(ps[h]) ** p * D[p]
+    # D_p's nonzeros: (row, column, value) triplets
+    dn = np.zeros(npp, dtype=np.int64)
+    dr = np.zeros((npp, NY * NZ), dtype=np.int64)
+    dc = np.zeros((npp, NY * NZ), dtype=np.int64)
+    dv = np.zeros((npp, NY * NZ))
+    for h in range(npp):
+        for i in range(NY):
+            for j in range(NZ):
+                if Dp[h, i, j] != 0.0:
+                    c = dn[h]
+                    dr[h, c], dc[h, c], dv[h, c] = i, j, Dp[h, i, j]
+                    dn[h] = c + 1
+    # the factor kinds of the local variables (15) and of the displacement (3)
+    ky = np.empty(NY, dtype=np.int64)
+    sy = np.empty(NY)
+    for i in range(NY):
+        ky[i], sy[i] = _trig_kind(fam, odd[i])
+    kd = np.empty(3, dtype=np.int64)
+    sd = np.empty(3)
+    for i in range(3):
+        kd[i], sd[i] = _trig_kind(fam, i == 2)
+    # parity of an entry (i, j) of H: 0 even in varphi (cos coefficients), 1 odd (sin)
+    par = np.empty((NY, NY), dtype=np.int64)
+    for i in range(NY):
+        for j in range(NY):
+            par[i, j] = 1 if odd[i] != odd[j] else 0
+    parL = np.empty((3, NY), dtype=np.int64)
+    for i in range(3):
+        for j in range(NY):
+            parL[i, j] = 1 if (i == 2) != odd[j] else 0
+    # the pair weights
+    wt = np.empty((npp, npp, 2, 2, 4))
+    for h in range(npp):
+        for h2 in range(npp):
+            _pair_weights(g, ps[h], ps[h2], wt[h, h2])
+    # half a period (the reflection symmetry), trapezoidal weights
+    half = nq // 2
+    Yr = np.empty(NY)
+    Y = np.empty(NY)
+    z = np.empty(NZ)
+    yw = np.empty((nh, NY))
+    H = np.empty((NY, NY))
+    Lm = np.empty((3, NY))
+    Fv = np.empty(3)
+    Gs = np.empty((6, NY))
+    gW = np.empty(NY)
+    zero = np.zeros(4 * (ne + 1))
+    HC = np.empty((nk, NY, NY))  # cos coefficients of the even entries, sin of the odd
+    LC = np.empty((nk, 3, NY))
+    gc = np.empty((nk, NY))
+    Fc = np.empty((nk, 3))
+    trig = np.empty((2, nk))
+    Hb = np.empty((NY, NY))
+    Lb = np.empty((3, NY))
+    HD = np.empty((NY, NZ))
+    LD = np.empty((3, NZ))
+    Xz = np.empty((NZ, NZ))
+    gb = np.empty(NY)
+    fb = np.empty(3)
+    wz = np.empty(NZ)
+    fz = np.empty(NZ)
+    vals = np.empty((12, 3))
+    ke = np.empty((npp, npp, 12, 12))
+    E = 0.0
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        ke[:] = 0.0
+        for gp in range(ng):
+            s = _base_Y(s_nodes, zero, e, gp, Yr)
+            S = np.sin(s)
+            w = GAUSS_W[gp] * Le
+            Nb, Db, D2b = hermite(GAUSS_X[gp], Le)
+            for k in range(12):
+                b = k // 6 * 2 + k % 2
+                vals[k, 0], vals[k, 1], vals[k, 2] = Nb[b], Db[b], D2b[b]
+            HC[:] = 0.0
+            LC[:] = 0.0
+            gc[:] = 0.0
+            Fc[:] = 0.0
+            # the state's local variables per wave number (their varphi factors below)
+            for h in range(nh):
+                _mode_z(s_nodes, A[h], e, gp, z)
+                _mode_w(z, ms[h], D, yw[h])
+            for j in range(half + 1):
+                phi = 2.0 * np.pi * j / (nq * g)
+                wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
+                Y[:] = Yr
+                for h in range(nh):
+                    c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
+                    for i in range(NY):
+                        Y[i] += yw[h, i] * (-s_ if odd[i] else c_)
+                W = local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW)
+                E += W * S * w * wj
+                for t in range(nk):
+                    trig[0, t] = np.cos(t * g * phi) * wj
+                    trig[1, t] = np.sin(t * g * phi) * wj
+                if residual:
+                    for t in range(nk):
+                        for i in range(NY):
+                            gc[t, i] += gW[i] * trig[1 if odd[i] else 0, t]
+                        for i in range(3):
+                            Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
+                if tangent:
+                    for i in range(NY):
+                        for jj in range(NY):
+                            hv = H[i, jj]
+                            tr = trig[par[i, jj]]
+                            for t in range(nk):
+                                HC[t, i, jj] += hv * tr[t]
+                    for i in range(3):
+                        for jj in range(NY):
+                            lv = Lm[i, jj]
+                            tr = trig[parL[i, jj]]
+                            for t in range(nk):
+                                LC[t, i, jj] += lv * tr[t]
+            if residual:
+                for h in range(npp):
+                    p = ps[h]
+                    t = p // g
+                    ok = p % g == 0
+                    for i in range(NY):
+                        # <gW_i f_i(p varphi)>: the coefficient of the matching parity
+                        gb[i] = sy[i] * gc[t, i] if ok and ky[i] == (1 if odd[i] else 0) else 0.0
+                    for i in range(3):
+                        fb[i] = sd[i] * Fc[t, i] if ok and kd[i] == (1 if i == 2 else 0) else 0.0
+                    _atv(Dp[h], gb, wz)
+                    _atv(PVm, fb, fz)
+                    for kk in range(12):
+                        f = (kk % 6) // 2
+                        ra = 0.0
+                        rg = 0.0
+                        for a in range(3):
+                            ra += vals[kk, a] * wz[3 * f + a]
+                            rg += vals[kk, a] * fz[3 * f + a]
+                        ix = h * nd + NODE_DOFS * e + (0 if kk < 6 else NODE_DOFS) + kk % 6
+                        R[ix] += ra * S * w
+                        Gl[ix] += rg * w
+            if tangent:
+                for h in range(npp):
+                    for h2 in range(npp):
+                        W4 = wt[h, h2]
+                        for i in range(NY):
+                            for jj in range(NY):
+                                c4 = W4[ky[i], ky[jj]]
+                                Hb[i, jj] = (
+                                    sy[i]
+                                    * sy[jj]
+                                    * (
+                                        c4[1] * HC[int(c4[0]), i, jj]
+                                        + c4[3] * HC[int(c4[2]), i, jj]
+                                    )
+                                )
+                        for i in range(3):
+                            for jj in range(NY):
+                                c4 = W4[kd[i], ky[jj]]
+                                Lb[i, jj] = (
+                                    sd[i]
+                                    * sy[jj]
+                                    * (
+                                        c4[1] * LC[int(c4[0]), i, jj]
+                                        + c4[3] * LC[int(c4[2]), i, jj]
+                                    )
+                                )
+                        # Xz = D_p^T Hb D_q S w - lam_cp w PV^T Lb D_q, on D's nonzeros
+                        HD[:] = 0.0
+                        LD[:] = 0.0
+                        for t2 in range(dn[h2]):
+                            j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
+                            for i in range(NY):
+                                HD[i, b] += Hb[i, j] * v
+                            for i in range(3):
+                                LD[i, b] += Lb[i, j] * v
+                        Xz[:] = 0.0
+                        sw = S * w
+                        for t1 in range(dn[h]):
+                            i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
+                            for b in range(NZ):
+                                Xz[a, b] += v * HD[i, b]
+                        lw = lam_cp * w
+                        Xz[0] -= lw * LD[0]  # PV: (U_x, U_r, -V) = z[0], z[3], -z[6]
+                        Xz[3] -= lw * LD[1]
+                        Xz[6] += lw * LD[2]
+                        _basis_product(Xz, vals, ke[h, h2])
+        if tangent:
+            base = e * nl * nl
+            c = 0
+            for h in range(npp):
+                for k in range(12):
+                    r = h * nd + NODE_DOFS * e + (0 if k < 6 else NODE_DOFS) + k % 6
+                    for h2 in range(npp):
+                        for k2 in range(12):
+                            cc = h2 * nd + NODE_DOFS * e + (0 if k2 < 6 else NODE_DOFS) + k2 % 6
+                            rows[base + c] = r
+                            cols[base + c] = cc
+                            vals_out[base + c] = ke[h, h2, k, k2]
+                            c += 1
+    return E, R, Gl, rows, cols, vals_out

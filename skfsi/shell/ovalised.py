@@ -1,0 +1,665 @@
+r"""The ovalised shell: the bifurcated branch of a harmonic bifurcation, to its own snap.
+
+Where the harmonic check (:mod:`.harmonic`) finds a wave number ``n`` that becomes unstable
+before the axisymmetric fold, the cap leaves the axisymmetric path there. This module
+follows the path it takes instead:
+
+* :class:`FourierShell` is the nonlinear shell truncated to the wave numbers ``0, n, ...,
+  (K - 1) n`` of the cos family (``U_x, U_r ~ cos m varphi``, ``V ~ sin m varphi``): the
+  residual and its exact tangent from :func:`~skfsi.shell.harmonic_element.fourier_forms`
+  (sparse triplets, ``scipy.sparse`` and ``splu``), a problem of the continuation engine
+  like the axisymmetric :class:`~skfsi.shell.model.CapModel`;
+* :func:`ovalised_branch` switches onto the bifurcated branch at the first crossing
+  (Koiter's asymptotic state, :func:`~skfsi.shell.harmonic.koiter`, as the predictor) and
+  follows it by pseudo-arclength until its load passes a maximum (the ovalised shell's own
+  snap), a secondary bifurcation occurs, or the branch returns to the axisymmetric one.
+
+Boundary conditions per wave number are the harmonic check's
+(:func:`~skfsi.shell.harmonic.mode_constraints`): at a point-held pole the rod holds the
+pole point and clamps its tangent plane in every harmonic ``m >= 1`` (``U_x = U_x' = U_r =
+V = 0``, with regularity), and the axisymmetric model's pole (``u_x = u_x' = u_r = 0``) in
+``m = 0``. The point-held pole of a thin shell carries a boundary layer; validation/
+ovalised_convergence.py shows the limit load's sensitivity to it (a rod of radius ``s_c``).
+
+**Secondary bifurcations.** A limit point of the branch is a zero of the tangent's
+eigenvalue in the branch's own symmetry class (the cos family of the multiples of ``n``).
+The state, ``2 pi / n`` periodic and symmetric under ``varphi -> -varphi``, leaves the
+perturbations split into classes by the residue ``j`` of their wave numbers modulo ``n``
+(wave numbers ``|j + k n|``, ``0 <= j <= n / 2``) and by family (cos or sin): these other
+classes (the odd harmonics 1, 3, 5, ... of an ``n = 2`` branch among them: ``n = 1`` is the
+tilt the pole resists) are watched along the branch by the sign of their tangent's
+determinant, truncated at least as finely as the branch's own (wave numbers up to ``K n``).
+The sin family of the multiples of ``n`` holds the rotation of the pattern about the axis
+(an exact null vector of the untruncated problem): its tangent is bordered with that
+vector, whose determinant changes sign only where another eigenvalue crosses.
+
+The follower load is a uniform pressure (level 1) or the axisymmetric state's traction
+held as a follower load: the flow's own response to the non-axisymmetric shape is not
+modelled.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from ..checks import ConvergenceError
+from .harmonic_element import COS, D_ROWS, NODE_DOFS, ODD_MASK, PV, SIN, fourier_forms
+from .loads import Load
+
+__all__ = [
+    "COS",
+    "SIN",
+    "Branch",
+    "FourierShell",
+    "SymmetryClass",
+    "branch_start",
+    "Tangent",
+    "default_nq",
+    "ovalised_branch",
+    "symmetry_classes",
+]
+
+
+def default_nq(n: int, harmonics: int) -> int:
+    """Quadrature points per period ``2 pi / n`` of the state: ``4 K + 4`` (even).
+
+    The trapezoidal rule on ``(4 K + 4) n`` points of the circle integrates the products
+    of four harmonics up to ``(K - 1) n`` exactly (the quartic part of the membrane
+    energy); validation/ovalised_convergence.py shows the limit load converged in it.
+    """
+    return 4 * int(harmonics) + 4
+
+
+def _perm_parity(p: np.ndarray) -> int:
+    """+1 or -1: the sign of the permutation ``p``."""
+    p = np.asarray(p)
+    seen = np.zeros(p.size, bool)
+    sign = 1
+    for i in range(p.size):
+        if seen[i]:
+            continue
+        j, length = i, 0
+        while not seen[j]:
+            seen[j] = True
+            j = p[j]
+            length += 1
+        if length % 2 == 0:
+            sign = -sign
+    return sign
+
+
+class Tangent:
+    """A sparse tangent (CSC) and its LU, factorised once on first use.
+
+    The continuation engine asks a problem for solves with its own tangent; this is the
+    tangent of :class:`FourierShell`: ``solve`` (several right-hand sides at once),
+    ``sign`` (of the determinant: it flips where one real eigenvalue crosses zero) and
+    ``dense`` (for small checks).
+    """
+
+    def __init__(self, K: sp.csc_matrix) -> None:
+        self.K = K
+        self._lu = None
+        self.singular = False
+
+    @property
+    def lu(self):
+        if self._lu is None and not self.singular:
+            try:
+                self._lu = splu(self.K)
+            except RuntimeError:  # "Factor is exactly singular"
+                self.singular = True
+        return self._lu
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.K.shape
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        lu = self.lu
+        if lu is None:
+            return np.full(np.shape(b), np.nan)
+        return lu.solve(np.asarray(b, dtype=float))
+
+    @property
+    def sign(self) -> int:
+        lu = self.lu
+        if lu is None:
+            return 0
+        d = lu.U.diagonal()
+        if np.any(d == 0.0):
+            return 0
+        neg = int(np.count_nonzero(d < 0.0))
+        s = -1 if neg % 2 else 1
+        return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
+
+    def dense(self) -> np.ndarray:
+        return self.K.toarray()
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.K @ x
+
+
+@dataclass(frozen=True)
+class SymmetryClass:
+    """Perturbations of one symmetry class: wave numbers ``ps``, family ``fam`` (COS/SIN)."""
+
+    ps: tuple[int, ...]
+    fam: int
+
+    @property
+    def name(self) -> str:
+        fam = "cos" if self.fam == COS else "sin"
+        return f"{fam} m = {', '.join(str(p) for p in self.ps)}"
+
+
+def symmetry_classes(n: int, harmonics: int) -> list[SymmetryClass]:
+    """The classes a branch of wave number ``n`` truncated to ``K`` harmonics leaves out.
+
+    Residues ``j = 0 .. n // 2`` of the wave numbers modulo ``n``, each in both families,
+    but the branch's own (``j = 0``, cos); wave numbers ``|j + k n|`` up to ``K n`` (so at
+    least as fine as the branch's own, which stops at ``(K - 1) n``).
+    """
+    top = int(harmonics) * int(n)
+    out = []
+    for j in range(n // 2 + 1):
+        ps = sorted({abs(j + k * n) for k in range(-harmonics - 1, harmonics + 2)} - {-1})
+        ps = tuple(p for p in ps if p <= top)
+        for fam in (COS, SIN):
+            if j == 0 and fam == COS:
+                continue
+            out.append(SymmetryClass(ps, fam))
+    return out
+
+
+def _constraint_basis(model, ps, fam, pole, edge) -> tuple[sp.csc_matrix, list[np.ndarray]]:
+    """``P`` (full dofs x free dofs): the free dofs of every wave number, rotated basis.
+
+    The full dofs are numbered ``h * nd + j`` (harmonic-major); ``x_full = P x``. Per wave
+    number the conditions of :func:`~skfsi.shell.harmonic.mode_constraints` (the sin
+    family of ``m >= 1`` is the cos family turned by a quarter wave: the same conditions);
+    the sin family of ``m = 0`` is the torsion alone (``V`` held at the pole, and at a
+    clamped rim).
+    """
+    from .harmonic import mode_constraints
+
+    nd = NODE_DOFS * (model.elements + 1)
+    last = NODE_DOFS * model.elements
+    blocks = []
+    frees = []
+    for p in ps:
+        if fam == SIN and p == 0:
+            rot = []
+            fixed = {NODE_DOFS * k + d for k in range(model.elements + 1) for d in range(4)}
+            fixed.add(4)
+            if (edge or model.rim) == "clamped":
+                fixed.add(last + 4)
+            fixed = np.array(sorted(fixed))
+        else:
+            rot, fixed = mode_constraints(model, int(p), pole, edge)
+        T = sp.lil_matrix((nd, nd))
+        T.setdiag(1.0)
+        for i, j, angle in rot:
+            c, s = math.cos(angle), math.sin(angle)
+            T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+        free = np.setdiff1d(np.arange(nd), fixed)
+        blocks.append(T.tocsc()[:, free])
+        frees.append(free)
+    return sp.block_diag(blocks, format="csc"), frees
+
+
+@dataclass(frozen=True, eq=False)
+class FourierShell:
+    """The cap truncated to the wave numbers ``0, n, ..., (K - 1) n``: a continuation problem.
+
+    Parameters
+    ----------
+    model : CapModel
+        The axisymmetric model: mesh, material, pole and rim.
+    n : int
+        The wave number of the branch, >= 1.
+    harmonics : int
+        ``K``, the number of wave numbers kept (>= 2).
+    load : Load, optional
+        The follower load (default the model's own: a uniform pressure; a
+        :class:`~skfsi.shell.loads.Traction` is held as a follower load, the flow's
+        response to the shape not modelled).
+    nq : int, optional
+        Trapezoidal points per period ``2 pi / n`` (even; default :func:`default_nq`).
+    pole, edge : str, optional
+        The conditions of :func:`~skfsi.shell.harmonic.mode_constraints` (default the
+        model's).
+
+    The unknowns ``q`` are the free dofs (rotated basis) of every wave number, lengths in R;
+    ``lam`` the model's load multiplier (``dp / dp_b``).
+    """
+
+    model: object
+    n: int
+    harmonics: int = 4
+    load: Load | None = None
+    nq: int | None = None
+    pole: str | None = None
+    edge: str | None = None
+
+    def __post_init__(self) -> None:
+        from ..checks import integer
+        from ..limits import HARMONIC_MODES_MAX
+
+        integer("n", self.n, 1, HARMONIC_MODES_MAX, why="a harmonic wave number")
+        integer("harmonics", self.harmonics, 2, 24, why="wave numbers 0, n, ..., (K-1) n")
+        nq = default_nq(self.n, self.harmonics) if self.nq is None else self.nq
+        integer("nq", nq, 4, 400, why="trapezoidal points per period of the state")
+        if nq % 2:
+            raise ValueError(f"nq = {nq} must be even (the state's reflection symmetry)")
+        object.__setattr__(self, "nq", int(nq))
+        if self.load is None:
+            object.__setattr__(self, "load", self.model.default_load)
+
+    # --- layout ---------------------------------------------------------------------
+
+    @cached_property
+    def ms(self) -> np.ndarray:
+        return np.array([j * self.n for j in range(self.harmonics)], dtype=np.int64)
+
+    @cached_property
+    def nd(self) -> int:
+        """Dofs per wave number (6 per node)."""
+        return NODE_DOFS * (self.model.elements + 1)
+
+    @cached_property
+    def _basis(self) -> tuple[sp.csc_matrix, list[np.ndarray]]:
+        return _constraint_basis(self.model, self.ms, COS, self.pole, self.edge)
+
+    @property
+    def P(self) -> sp.csc_matrix:
+        return self._basis[0]
+
+    @cached_property
+    def PT(self) -> sp.csr_matrix:
+        return self.P.T.tocsr()
+
+    @cached_property
+    def ndof(self) -> int:
+        return self.P.shape[1]
+
+    @cached_property
+    def free(self) -> np.ndarray:
+        return np.arange(self.ndof)
+
+    @cached_property
+    def _offsets(self) -> np.ndarray:
+        return np.cumsum([0] + [f.size for f in self._basis[1]])
+
+    def full_index(self, h: int, j: int) -> int:
+        """The unknown holding full dof ``j`` (6 per node) of wave number ``ms[h]``."""
+        free = self._basis[1][h]
+        k = int(np.searchsorted(free, j))
+        if k >= free.size or free[k] != j:
+            raise ValueError(f"dof {j} of wave number {self.ms[h]} is constrained")
+        return int(self._offsets[h] + k)
+
+    @cached_property
+    def control_dof(self) -> int:
+        """The axisymmetric control dof (the rim's ``u_x``, or the apex's if clamped)."""
+        j = NODE_DOFS * self.model.elements if self.model.rim == "free" else 0
+        return self.full_index(0, j)
+
+    @property
+    def load_sign(self) -> float:
+        return self.model.load_sign
+
+    @cached_property
+    def c_p(self) -> float:
+        return self.model.scale_of(self.load)
+
+    @cached_property
+    def _traction(self) -> tuple[np.ndarray, np.ndarray]:
+        from .harmonic import _traction_arrays
+
+        return _traction_arrays(self.model, self.load)
+
+    def fields(self, q: np.ndarray) -> np.ndarray:
+        """``A`` (K, nd): the physical field of every wave number (6 dofs per node)."""
+        return (self.P @ q).reshape(self.harmonics, self.nd)
+
+    def from_fields(self, A: np.ndarray) -> np.ndarray:
+        """The unknowns of the fields ``A`` (their constrained parts dropped)."""
+        return self.PT @ np.ravel(A)
+
+    def from_axisymmetric(self, q_axi: np.ndarray) -> np.ndarray:
+        """The unknowns of an axisymmetric state ``q_axi`` of :attr:`model`."""
+        A = np.zeros((self.harmonics, self.nd))
+        u = self.model.to_u(np.asarray(q_axi, dtype=float))
+        for d in range(4):
+            A[0, d::NODE_DOFS] = u[d::4]
+        return self.from_fields(A)
+
+    # --- the forms --------------------------------------------------------------------
+
+    def _forms(self, q, lam, ps, fam, residual, tangent, P=None):
+        model = self.model
+        beta = model.h_over_R**2 / 3.0
+        tn, tt = self._traction
+        A = np.ascontiguousarray(self.fields(q))
+        E, R, G, rows, cols, vals = fourier_forms(
+            model.s,
+            model.nu,
+            beta,
+            tn,
+            tt,
+            A,
+            self.ms,
+            self.n,
+            self.nq,
+            np.asarray(ps, dtype=np.int64),
+            fam,
+            float(lam) * self.c_p,
+            residual,
+            tangent,
+            D_ROWS,
+            PV,
+            ODD_MASK,
+        )
+        K = None
+        if tangent:
+            N = len(ps) * self.nd
+            Kf = sp.csc_matrix((vals, (rows, cols)), shape=(N, N))
+            P = self.P if P is None else P
+            K = Tangent((P.T @ Kf @ P).tocsc())
+        return E, R, G, K
+
+    def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True):
+        """``(r, g, K)``: residual ``r = f_int - lam c_p G``, ``g = -dr/dlam`` and the tangent.
+
+        ``K`` is a :class:`Tangent` (None when ``tangent`` is false).
+        """
+        _, R, G, K = self._forms(q, lam, self.ms, COS, True, tangent)
+        g = self.c_p * (self.PT @ G)
+        r = self.PT @ R - lam * g
+        return r, g, K
+
+    def solve(self, K: Tangent, b: np.ndarray) -> np.ndarray:
+        """Solve ``K x = b`` (NaN where ``K`` is singular)."""
+        return K.solve(b)
+
+    def w(self, q: np.ndarray) -> float:
+        """The control displacement / R (the axisymmetric part's rim, or apex)."""
+        return self.load_sign * float(q[self.control_dof])
+
+    def energy(self, q: np.ndarray) -> float:
+        """The varphi-mean elastic energy (units of :func:`fourier_forms`)."""
+        return float(self._forms(q, 0.0, self.ms, COS, False, False)[0])
+
+    def check_physical(self, q: np.ndarray, where: str, lam: float) -> None:
+        """Raise :class:`ConvergenceError` if the axisymmetric part's meridian crosses the axis."""
+        A = self.fields(q)
+        s = self.model.s
+        r = np.sin(s) + A[0, 2::NODE_DOFS]
+        if np.any(r[1:] <= 0.0):
+            raise ConvergenceError(where, "unphysical state: the meridian crosses the axis", lam)
+
+    def mirrored(self) -> np.ndarray:
+        return self.from_axisymmetric(self.model.mirrored())
+
+    # --- the other symmetry classes ------------------------------------------------------
+
+    @cached_property
+    def classes(self) -> list[SymmetryClass]:
+        return symmetry_classes(self.n, self.harmonics)
+
+    def _class_basis(self, c: SymmetryClass) -> sp.csc_matrix:
+        cache = self.__dict__.setdefault("_class_bases", {})
+        if c not in cache:
+            cache[c] = _constraint_basis(self.model, c.ps, c.fam, self.pole, self.edge)[0]
+        return cache[c]
+
+    def class_tangent(self, q: np.ndarray, lam: float, c: SymmetryClass) -> Tangent:
+        """The tangent in the perturbations of class ``c`` at the state ``(q, lam)``."""
+        return self._forms(q, lam, c.ps, c.fam, False, True, self._class_basis(c))[3]
+
+    def rotation_vector(self, q: np.ndarray, c: SymmetryClass) -> np.ndarray | None:
+        """The rotation of the pattern about the axis in class ``c`` (None: not in it).
+
+        ``d/dphi_0`` of the state turned by ``phi_0``: ``m A_m`` in the sin family.
+        """
+        if c.fam != SIN or any(int(m) not in c.ps for m in self.ms[1:]):
+            return None
+        A = self.fields(q)
+        full = np.zeros(len(c.ps) * self.nd)
+        for h, m in enumerate(self.ms):
+            if m == 0:
+                continue
+            k = c.ps.index(int(m))
+            full[k * self.nd : (k + 1) * self.nd] = m * A[h]
+        return self._class_basis(c).T @ full
+
+    def class_sign(self, q: np.ndarray, lam: float, c: SymmetryClass) -> int:
+        """Sign of the class tangent's determinant (bordered by the pattern's rotation)."""
+        K = self.class_tangent(q, lam, c)
+        t = self.rotation_vector(q, c)
+        if t is None or not np.any(t):
+            return K.sign
+        t = t / np.linalg.norm(t)
+        B = sp.bmat([[K.K, sp.csc_matrix(t[:, None])], [sp.csc_matrix(t[None, :]), None]])
+        return Tangent(B.tocsc()).sign
+
+
+# --- the branch ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, repr=False)
+class Branch:
+    """The bifurcated (ovalised) branch of wave number ``n``, from its bifurcation on.
+
+    Attributes
+    ----------
+    n, harmonics, nq : int
+        The wave number, the harmonics kept (``0, n, ..., (K - 1) n``), the quadrature.
+    lam_c : float
+        The bifurcation load (``dp / dp_b``); ``b`` Koiter's coefficient there.
+    lam, xi, w : arrays
+        Along the branch: the load, the amplitude of the mode (its largest normal
+        deflection over h, as Koiter's ``xi``), the axisymmetric part's control
+        displacement / R.
+    end : str
+        "limit point", "secondary bifurcation", "returned to the axisymmetric path" or
+        "steps exhausted".
+    lam_snap : float or None
+        The first instability along the branch: its limit point's load (the ovalised
+        shell's own snap) or the secondary bifurcation's (the bracket's lower end,
+        refined where possible); None if neither was reached.
+    secondary : str or None
+        The class of a secondary bifurcation (``end == "secondary bifurcation"``).
+    """
+
+    n: int
+    harmonics: int
+    nq: int
+    lam_c: float
+    b: float
+    lam: np.ndarray
+    xi: np.ndarray
+    w: np.ndarray
+    end: str
+    lam_snap: float | None
+    xi_snap: float | None
+    w_snap: float | None
+    secondary: str | None
+    seconds: float
+    evaluations: int
+    states: list = field(default_factory=list)
+    problem: FourierShell | None = None
+    snap_state: object = None
+
+    def __repr__(self) -> str:
+        snap = "none" if self.lam_snap is None else f"{self.lam_snap:.6g}"
+        return (
+            f"Branch(n = {self.n}, K = {self.harmonics}, lam_c {self.lam_c:.6g}, "
+            f"{self.end}: lam {snap}, {len(self.lam)} states)"
+        )
+
+
+def _koiter_fields(point, k, xi: float, harmonics: int, nd: int) -> tuple[np.ndarray, np.ndarray]:
+    """Koiter's asymptotic state at amplitude ``xi`` and its derivative in ``xi``: fields."""
+    A = np.zeros((harmonics, nd))
+    dA = np.zeros((harmonics, nd))
+    u = point.model.to_u(point.q)
+    for d in range(4):
+        A[0, d::NODE_DOFS] = u[d::4]
+    A[0] += xi**2 * k.v0
+    dA[0] = 2.0 * xi * k.v0
+    A[1] = xi * k.mode
+    dA[1] = k.mode
+    if harmonics > 2:
+        A[2] = xi**2 * k.v2n
+        dA[2] = 2.0 * xi * k.v2n
+    return A, dA
+
+
+def branch_start(prob: FourierShell, point, k, xi0: float):
+    """The branch's first state, at mode amplitude about ``xi0``, and its tangent there.
+
+    Koiter's asymptotic state (:func:`_koiter_fields`) is the predictor; the
+    pseudo-arclength corrector of the continuation engine, with zero step along Koiter's
+    tangent, places it on the branch. Returns ``(State, tangent)``.
+    """
+    from .continuation import State, _arc_correct
+
+    A, dA = _koiter_fields(point, k, xi0, prob.harmonics, prob.nd)
+    x0 = np.append(prob.from_fields(A), k.lam_c * (1.0 + k.b * xi0**2))
+    t = np.append(prob.from_fields(dA), 2.0 * k.lam_c * k.b * xi0)
+    t /= np.linalg.norm(t)
+    x, history = _arc_correct(prob, x0, t, 0.0)
+    if x is None:
+        raise ConvergenceError(
+            f"ovalised branch (n = {prob.n}): the start at xi = {xi0}",
+            "Newton failed",
+            k.lam_c,
+            history,
+        )
+    nn = prob.ndof
+    return State(x[:nn], float(x[nn]), prob.w(x[:nn]), "branch start"), t
+
+
+def ovalised_branch(
+    point,
+    n: int,
+    harmonics: int = 4,
+    *,
+    nq: int | None = None,
+    koiter_result=None,
+    xi0: float = 0.5,
+    ds: float | None = None,
+    steps: int = 120,
+    watch: bool = True,
+    lam_stop: float | None = None,
+) -> Branch:
+    """Follow the branch that bifurcates from the axisymmetric path at ``point`` in mode ``n``.
+
+    ``point`` is the crossing (a :class:`~skfsi.shell.harmonic.PathPoint` where ``mu_n``
+    = 0, e.g. ``check.first.crossing`` of :func:`~skfsi.shell.harmonic.shell_harmonics`).
+    Koiter's asymptotic state at amplitude ``xi0`` (in h) is the predictor; the corrector
+    places it on the branch (pseudo-arclength normal to Koiter's tangent), then
+    pseudo-arclength continuation (:func:`~skfsi.shell.continuation.arc_length`, step
+    ``ds`` in units of R and lam, default ``h/R``) follows the branch until
+
+    * its load passes a maximum: the limit point, refined
+      (:func:`~skfsi.shell.continuation.limit_points`), is the ovalised shell's snap;
+    * with ``watch``, the determinant of a symmetry class the truncation leaves out
+      (:func:`symmetry_classes`) changes sign: a secondary bifurcation, bracketed by two
+      states (the lower one's load reported);
+    * the mode's amplitude falls below ``xi0 / 4``: the branch returns to the
+      axisymmetric path;
+    * the load exceeds ``lam_stop`` (e.g. a multiple of the axisymmetric fold), or the
+      steps run out.
+    """
+    from .continuation import arc_length, limit_points
+    from .harmonic import _band_matvec, koiter, mode_matrices
+
+    t0 = time.perf_counter()
+    model = point.model
+    k = koiter(point, n) if koiter_result is None else koiter_result
+    prob = FourierShell(model, int(n), int(harmonics), point.load, nq)
+    count = [0]
+    evaluate = prob.evaluate
+
+    def counted(q, lam, tangent=True):
+        count[0] += 1
+        return evaluate(q, lam, tangent)
+
+    object.__setattr__(prob, "evaluate", counted)
+    # the amplitude of the mode in the wave-number-n field (Koiter's xi)
+    Mn = mode_matrices(point.forms(), n)[1]
+    wM = _band_matvec(Mn, k.mode)
+    norm = float(k.mode @ wM)
+
+    def amplitude(q: np.ndarray) -> float:
+        return float(prob.fields(q)[1] @ wM) / norm
+
+    start, t = branch_start(prob, point, k, xi0)
+    nn = prob.ndof
+    ds = model.h_over_R if ds is None else float(ds)
+    classes = prob.classes if watch else []
+    signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
+    seen: dict = {"secondary": None, "end": "steps exhausted", "prev": start}
+
+    def stop(st) -> bool:
+        xi = amplitude(st.q)
+        if st.tangent is not None and st.tangent[-1] <= 0.0:
+            seen["end"] = "limit point"
+            return True
+        if xi < 0.25 * xi0:
+            seen["end"] = "returned to the axisymmetric path"
+            return True
+        for c in classes:
+            s = prob.class_sign(st.q, st.lam, c)
+            if s != signs[c] and s != 0:
+                seen["end"] = "secondary bifurcation"
+                seen["secondary"] = c.name
+                return True
+        if lam_stop is not None and st.lam > lam_stop:
+            seen["end"] = f"load above {lam_stop:.6g}"
+            return True
+        seen["prev"] = st
+        return False
+
+    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop, ds_max=4 * ds)
+    states = path.states
+    lam_snap = xi_snap = w_snap = None
+    snap_state = None
+    if seen["end"] == "limit point":
+        found = [s for _, s in limit_points(prob, path) if s.method == "maximum"]
+        if found:
+            snap_state = found[0]
+    elif seen["end"] == "secondary bifurcation":
+        snap_state = seen["prev"]
+    if snap_state is not None:
+        lam_snap, xi_snap, w_snap = snap_state.lam, amplitude(snap_state.q), snap_state.w
+    return Branch(
+        int(n),
+        prob.harmonics,
+        prob.nq,
+        k.lam_c,
+        k.b,
+        np.array([s.lam for s in states]),
+        np.array([amplitude(s.q) for s in states]),
+        np.array([s.w for s in states]),
+        seen["end"],
+        lam_snap,
+        xi_snap,
+        w_snap,
+        seen["secondary"],
+        time.perf_counter() - t0,
+        count[0],
+        states,
+        prob,
+        snap_state,
+    )

@@ -1,0 +1,172 @@
+"""The ovalised shell: the sparse multi-harmonic problem, its tangent, its branch."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from skfsi.shell import CapModel, snap
+from skfsi.shell import harmonic as hm
+from skfsi.shell import ovalised as ov
+from skfsi.shell.harmonic_element import (
+    COS,
+    D_ROWS,
+    NODE_DOFS,
+    ODD_MASK,
+    PV,
+    SIN,
+    assemble_mode,
+    fourier_forms,
+    fourier_system,
+)
+
+
+def _small_model():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a coarse mesh: the kernels' algebra only
+        return CapModel(theta=math.radians(60), h_over_R=0.02, nu=0.5, elements=8)
+
+
+def _state(m, ms, seed=1):
+    nd = NODE_DOFS * (m.elements + 1)
+    A = 1e-2 * np.random.default_rng(seed).standard_normal((len(ms), nd))
+    A[0, 4::NODE_DOFS] = A[0, 5::NODE_DOFS] = 0.0  # no torsion in the axisymmetric part
+    return A
+
+
+def test_sparse_forms_equal_the_dense_fourier_system():
+    """fourier_forms (Fourier coefficients of half a period) against fourier_system (the
+    trapezoidal rule on the whole circle, dense): the same residual and tangent, to
+    round-off, for a general state of wave numbers 0, 2, 4 and a traction with shear."""
+    m = _small_model()
+    ms = np.array([0, 2, 4], dtype=np.int64)
+    A = _state(m, ms)
+    tn = -1.0 + 0.2 * np.random.default_rng(2).random(m.gauss_s.shape)
+    tt = 0.3 * np.ones(m.gauss_s.shape)
+    beta, nq, lam_cp = m.h_over_R**2 / 3, 10, 0.37
+    R, G, T, Tg = fourier_system(m.s, m.nu, beta, tn, tt, A, ms, 2 * nq, D_ROWS, PV, ODD_MASK)
+    _, R2, G2, rows, cols, vals = fourier_forms(
+        m.s, m.nu, beta, tn, tt, A, ms, 2, nq, ms, COS, lam_cp, True, True, D_ROWS, PV, ODD_MASK
+    )
+    N = R.size
+    T2 = sp.coo_matrix((vals, (rows, cols)), shape=(N, N)).toarray()
+    # sums of the same terms in another order: measured 1e-15 relative
+    assert np.abs(R2 - R).max() < 1e-12 * np.abs(R).max()
+    assert np.abs(G2 - G).max() < 1e-12 * np.abs(G).max()
+    assert np.abs(T2 - (T - lam_cp * Tg)).max() < 1e-12 * np.abs(T).max()
+
+
+@pytest.mark.parametrize("fam", [COS, SIN])
+def test_class_tangents_at_an_axisymmetric_state_are_the_mode_tangents(fam):
+    """At an axisymmetric state every wave number decouples and both families share the
+    harmonic check's tangent K_n (twice it: the varphi-mean of cos^2 is 1/2)."""
+    m = _small_model()
+    A = _state(m, [0])
+    u = np.zeros(m.ndof)
+    for d in range(4):
+        u[d::4] = A[0, d::NODE_DOFS]
+    f = hm.forms(m, u, 0.05)
+    tn, tt = -np.ones(m.gauss_s.shape), np.zeros(m.gauss_s.shape)
+    nd = A.shape[1]
+    ps = np.array([1, 3], dtype=np.int64)
+    _, _, _, rows, cols, vals = fourier_forms(
+        m.s, m.nu, m.h_over_R**2 / 3, tn, tt, A, np.array([0]), 1, 8, ps, fam, f.lam_cp,
+        False, True, D_ROWS, PV, ODD_MASK,
+    )  # fmt: skip
+    T = sp.coo_matrix((vals, (rows, cols)), shape=(2 * nd, 2 * nd)).toarray()
+    for h, p in enumerate(ps):
+        Kp = hm.dense(assemble_mode(m.s, f.HZ, f.GZ, int(p), f.lam_cp, False)[0])
+        blk = T[h * nd : (h + 1) * nd, h * nd : (h + 1) * nd]
+        assert np.abs(2 * blk - Kp).max() < 1e-12 * np.abs(Kp).max()
+    assert np.abs(T[:nd, nd:]).max() < 1e-12 * np.abs(T).max()
+
+
+@pytest.fixture(scope="module")
+def clamped_lambda8():
+    """Huang's clamped cap, lambda = 8, R/h = 100, nu = 1/3: bifurcation into n = 4."""
+    nu, hr, lam = 1 / 3, 0.01, 8.0
+    theta = math.acos(1 - lam**2 / (4 * math.sqrt(3 * (1 - nu**2))) * hr)
+    m = CapModel(theta=theta, h_over_R=hr, nu=nu, elements=20, rim="clamped")
+    chk = hm.shell_harmonics(snap(m), 4)
+    p = chk.first.crossing
+    return m, p, hm.koiter(p, chk.first.n)
+
+
+@pytest.fixture(scope="module")
+def free_cap():
+    """The paper's pole-held cap, theta = 60 deg, R/h = 50: bifurcation into n = 2."""
+    m = CapModel(theta=math.radians(60), h_over_R=0.02, nu=0.5, elements=24)
+    chk = hm.shell_harmonics(snap(m), 3)
+    p = chk.first.crossing
+    return m, p, hm.koiter(p, chk.first.n)
+
+
+@pytest.mark.parametrize("case", ["clamped_lambda8", "free_cap"])
+def test_tangent_matches_finite_differences(case, request):
+    """The exact tangent of FourierShell (rotated rim dofs and pole conditions included)
+    against central differences of its residual, at Koiter's state of amplitude h."""
+    m, p, k = request.getfixturevalue(case)
+    prob = ov.FourierShell(m, k.n, 3)
+    A, _ = ov._koiter_fields(p, k, 1.0, 3, prob.nd)
+    q = prob.from_fields(A)
+    lam = k.lam_c
+    _, g, K = prob.evaluate(q, lam)
+    dq = np.random.default_rng(0).standard_normal(prob.ndof) * m.h_over_R
+    eps = 1e-5
+    fd = prob.evaluate(q + eps * dq, lam, False)[0] - prob.evaluate(q - eps * dq, lam, False)[0]
+    fd /= 2 * eps
+    # central differences: truncation ~eps^2 |r'''| (measured 6e-10 relative)
+    assert np.abs(fd - K @ dq).max() < 1e-7 * np.abs(K @ dq).max()
+    dl = 1e-6
+    fdl = (prob.evaluate(q, lam - dl, False)[0] - prob.evaluate(q, lam + dl, False)[0]) / (2 * dl)
+    assert np.abs(fdl - g).max() < 1e-9 * np.abs(g).max()  # r is linear in lam
+
+
+def test_an_axisymmetric_state_is_the_axisymmetric_model(free_cap):
+    """Embedded in the multi-harmonic problem, an axisymmetric equilibrium stays one, with
+    the axisymmetric model's load vector and energy."""
+    m, p, k = free_cap
+    prob = ov.FourierShell(m, k.n, 3)
+    q = prob.from_axisymmetric(p.q)
+    r, g, _ = prob.evaluate(q, p.lam)
+    ra, ga, _ = m.evaluate(p.q, p.lam)
+    assert np.linalg.norm(r) < 1e-9 * np.linalg.norm(g)  # the state's own residual ~1e-13
+    assert np.linalg.norm(g) == pytest.approx(np.linalg.norm(ga), rel=1e-12)
+    assert prob.energy(q) == pytest.approx(m.energy(p.q), rel=1e-12)
+    assert prob.w(q) == pytest.approx(p.w, rel=1e-12)
+
+
+def test_the_branch_leaves_with_koiters_slope(clamped_lambda8):
+    """(lam / lam_c - 1) / xi^2 on the branch tends to Koiter's b as xi -> 0."""
+    m, p, k = clamped_lambda8
+    prob = ov.FourierShell(m, k.n, 3)
+    Mn = hm.mode_matrices(p.forms(), k.n)[1]
+    wM = hm._band_matvec(Mn, k.mode)
+    slopes = []
+    for xi0 in (0.1, 0.2):
+        st, _ = ov.branch_start(prob, p, k, xi0)
+        xi = float(prob.fields(st.q)[1] @ wM) / float(k.mode @ wM)
+        slopes.append((st.lam / k.lam_c - 1) / xi**2)
+    b0 = slopes[0] - (slopes[1] - slopes[0]) / 3  # b + c xi^2: extrapolated to xi = 0
+    assert abs(b0 - k.b) < 2e-3 * abs(k.b)
+
+
+def test_the_patterns_rotation_is_a_null_vector_of_the_sin_class(free_cap):
+    """On the branch, turning the pattern about the axis costs nothing: the sin family's
+    tangent annihilates the rotation vector in the branch's own wave numbers (0, n, 2n; to
+    round-off); in 3n, which the truncated state does not balance, it leaves 3n times the
+    residual the truncation drops."""
+    m, p, k = free_cap
+    prob = ov.FourierShell(m, k.n, 3)
+    st, _ = ov.branch_start(prob, p, k, 1.0)
+    c = next(c for c in prob.classes if c.fam == SIN and 0 in c.ps)
+    assert c.ps == (0, 2, 4, 6)
+    K = prob.class_tangent(st.q, st.lam, c)
+    t = prob.rotation_vector(st.q, c)
+    P = prob._class_basis(c)
+    y = (P @ (K @ t)).reshape(len(c.ps), prob.nd)
+    scale = np.linalg.norm(K.K @ np.abs(t))
+    assert np.linalg.norm(y[:3]) < 1e-10 * scale  # measured 1e-14
+    assert np.linalg.norm(y[3]) > 1e-3 * scale  # (measured 1e-2): a real test of the rows
