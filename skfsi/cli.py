@@ -372,6 +372,25 @@ _SHELL_HARMONIC: tuple[Output, ...] = (
         "the fold)",
     ),
     ("harmonic_seconds", "s", "with --modes: time of the check"),
+    (
+        "snap_n",
+        "",
+        "with --modes: the wave number of the snap along the path the shell takes (0: the "
+        "axisymmetric fold; n: the ovalised branch's limit point or a secondary bifurcation "
+        "on it; null: the branch reached neither)",
+    ),
+    (
+        "snap_dp_over_dp_s",
+        "",
+        "with --modes: the pressure of that snap over the axisymmetric snapping pressure "
+        "(1 where axisymmetry holds)",
+    ),
+    ("snap_dp_Pa", "Pa", "with --modes: the snap's pressure for this E"),
+    ("snap_end", "", "with --modes: how the ovalised branch ended"),
+    ("snap_xi", "", "with --modes: the mode's largest normal deflection at the snap / h"),
+    ("snap_w_over_R", "", "with --modes: rim (free) or apex displacement at the snap / R"),
+    ("snap_harmonics", "", "with --modes: the wave numbers 0, n, ..., (K-1) n kept: K"),
+    ("snap_seconds", "s", "with --modes: time of following the ovalised branch"),
 )
 _SHELL_AFTER: tuple[Output, ...] = (
     ("seconds", "s", "time of the computation"),
@@ -553,6 +572,7 @@ def _shell_harmonics(snap, modes: int, dp_s: float) -> Result:
         "eigenvalues_at_fold": check.eigenvalues_at_fold(),
         "harmonic_seconds": check.seconds,
     }
+    k = None
     if first is not None:
         k = koiter(first.crossing, first.n)
         out["koiter_b"] = k.b
@@ -561,7 +581,31 @@ def _shell_harmonics(snap, modes: int, dp_s: float) -> Result:
         if k.knockdown is not None:
             out["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
         out["harmonic_seconds"] = check.seconds + k.seconds
+    out.update(_path_snap_keys(check, k, dp_s))
     return out
+
+
+def _path_snap_keys(check, k, dp_s: float) -> Result:
+    """The ``snap_*`` keys: the snap along the path the shell takes (the ovalised branch)."""
+    from .shell.ovalised import path_snap
+
+    ps = path_snap(check, koiter_result=k)
+    if ps.n is None:
+        _warn(
+            f"the ovalised branch (n = {check.first.n}) reached no limit point: {ps.end}; "
+            "the axisymmetric snapping pressure is reported as the snap"
+        )
+    br = ps.branch
+    return {
+        "snap_n": ps.n,
+        "snap_dp_over_dp_s": ps.ratio,
+        "snap_dp_Pa": ps.ratio * dp_s,
+        "snap_end": ps.end,
+        "snap_xi": ps.xi,
+        "snap_w_over_R": ps.w,
+        "snap_harmonics": None if br is None else br.harmonics,
+        "snap_seconds": ps.seconds,
+    }
 
 
 # --- drag -------------------------------------------------------------------

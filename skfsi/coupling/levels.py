@@ -142,8 +142,7 @@ class Threshold:
     )
     asymmetric_Q_cr_ml_min: float | None = quantity(
         "mL/min",
-        "with --modes: the flow rate where it becomes unstable (null: none before the "
-        "threshold)",
+        "with --modes: the flow rate where it becomes unstable (null: none before the threshold)",
         default=None,
     )
     asymmetric_Q_over_Q_cr: float | None = quantity(
@@ -162,6 +161,28 @@ class Threshold:
     )
     harmonic_seconds: float | None = quantity(
         "s", "with --modes: time of the harmonic check", default=None
+    )
+    axisymmetric_Q_cr_ml_min: float | None = quantity(
+        "mL/min",
+        "the axisymmetric fold's flow rate (Q_cr_ml_min of --axisymmetric; at level 1 "
+        "Q_cr_ml_min is the snap along the path the shell takes, see snap_n)",
+        default=None,
+    )
+    snap_n: int | None = quantity(
+        "",
+        "level 1 (and levels 2, 3 with --modes where nothing crosses): the wave number of "
+        "the snap along the path the shell takes: 0 the axisymmetric fold, n >= 1 the "
+        "ovalised branch's limit point (or a secondary bifurcation on it); null: not "
+        "followed (level 0, --axisymmetric, levels 2, 3 past a crossing)",
+        default=None,
+    )
+    snap_end: str | None = quantity(
+        "",
+        "how the ovalised branch ended (with snap_n >= 1), or why none was followed",
+        default=None,
+    )
+    snap_seconds: float | None = quantity(
+        "s", "time of following the ovalised branch", default=None
     )
     rim_reaches_lip: bool | None = quantity(
         "",
@@ -235,6 +256,7 @@ def predict_threshold(
     options: CouplingOptions | None = None,
     elements: int | None = None,
     modes: int | None = None,
+    axisymmetric: bool = True,
 ) -> Threshold:
     """Snapping threshold of ``scene`` at ``level`` (0-3) of the model hierarchy.
 
@@ -253,6 +275,14 @@ def predict_threshold(
         Levels 1-3: also check the path for harmonic bifurcation, wave numbers 1 to
         ``modes`` and on while the eigenvalue at the threshold still falls
         (:mod:`skfsi.shell.harmonic`; at most :data:`skfsi.limits.HARMONIC_MODES_MAX`).
+    axisymmetric : bool
+        True (default): the threshold is the axisymmetric path's fold at every level.
+        False: at level 1 the threshold along the path the shell takes: the path is
+        checked for harmonic bifurcation (``modes``, default
+        :data:`skfsi.limits.HARMONIC_MODES`) and where a wave number crosses first the
+        ovalised branch is followed to its own snap (:func:`skfsi.shell.ovalised.path_snap`);
+        ``axisymmetric_Q_cr_ml_min`` keeps the fold. Levels 2, 3 report their fold (the
+        flow's response to a non-axisymmetric shape is not modelled yet).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
@@ -265,14 +295,14 @@ def predict_threshold(
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkfsiWarning)
-        res = _predict(scene, level, options, elements, t0, modes)
+        res = _predict(scene, level, options, elements, t0, modes, axisymmetric)
     said = tuple(dict.fromkeys(str(w.message) for w in caught if w.category is SkfsiWarning))
     for message in said:  # re-emit for the caller, once each
         warnings.warn(message, SkfsiWarning, stacklevel=2)
     return replace(res, warnings=said)
 
 
-def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
+def _predict(scene, level, options, elements, t0, modes=None, axisymmetric=True) -> Threshold:
     from .. import theory
 
     sh = scene.shell
@@ -285,7 +315,10 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
         )
     if level == 0:
         Umax = theory.critical_umax(scene)
-        return _result(scene, 0, Umax, t0, w_cr_over_R=None, iterations=0)
+        q0 = scene.scales.Q_ml_min(Umax)
+        return _result(
+            scene, 0, Umax, t0, w_cr_over_R=None, iterations=0, axisymmetric_Q_cr_ml_min=q0
+        )
     model = CapModel.from_shell(scene.shell, elements)
     S = scene.scales
     if level == 1:
@@ -297,20 +330,30 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
         umax_per_lam = sh.dp_b / dp_per_umax
         path = res.path.states
         extra = {}
-        if modes is not None:
+        scan = modes
+        if scan is None and not axisymmetric:
+            from ..limits import HARMONIC_MODES
+
+            scan = HARMONIC_MODES
+        if scan is not None:
             from ..shell.harmonic import shell_harmonics
 
-            extra = _asymmetric(scene, lambda: shell_harmonics(res, modes), umax_per_lam, 1)
+            extra = _asymmetric(scene, lambda: shell_harmonics(res, scan), umax_per_lam, 1)
+        lam, w, q_shape = res.lam_s, res.w_s, res.limit.q
+        extra["axisymmetric_Q_cr_ml_min"] = S.Q_ml_min(res.lam_s * umax_per_lam)
+        if not axisymmetric and "harmonic" in extra:
+            snap_keys, lam, w, q_shape = _path_snap(extra["harmonic"], model, res)
+            extra.update(snap_keys)
         return _result(
             scene,
             1,
-            res.lam_s * umax_per_lam,
+            lam * umax_per_lam,
             t0,
-            w_cr_over_R=res.w_s,
+            w_cr_over_R=w,
             iterations=len(path),
             path_w_over_R=np.array([st.w for st in path]),
             path_Umax=np.array([st.lam for st in path]) * umax_per_lam,
-            shape=np.vstack(model.shape(res.limit.q)) * sh.R,
+            shape=np.vstack(model.shape(q_shape)) * sh.R,
             **extra,
         )
     flow_delta(scene.delta)
@@ -351,6 +394,10 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
             return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
 
         extra = _asymmetric(scene, check, 1.0 / S.lam_per_umax, level)
+        if extra.get("axisymmetric_holds"):
+            extra["snap_n"] = 0
+            extra["snap_end"] = "no wave number crosses before the threshold"
+    extra["axisymmetric_Q_cr_ml_min"] = S.Q_ml_min(S.umax_from_lam(res.lam))
     sg = model.gauss_s.ravel()
     to_pa = res.lam * sh.dp_b  # traction per unit lam is in dp_b
     traction = np.vstack([sg, st.traction.tn.ravel() * to_pa, st.traction.tt.ravel() * to_pa])
@@ -382,6 +429,39 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
         rim_reaches_lip=res.rim_reaches_lip if valve else None,
         lip_gap=res.lip_gap * scene.channel.Rc if valve else None,
     )
+
+
+def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray]:
+    """Level 1 along the path the shell takes: ``(keys, lam, w, q)`` of its snap.
+
+    ``q`` is the meridian at ``varphi = 0`` of the ovalised state at its snap (the fold's
+    where the snap is axisymmetric). A branch that cannot be followed is a warning; the
+    fold is then the threshold (``snap_n`` null).
+    """
+    from ..shell.ovalised import path_snap
+
+    try:
+        ps = path_snap(check)
+    except ConvergenceError as exc:
+        warnings.warn(
+            f"level 1: the ovalised branch (n = {check.first.n}) could not be followed "
+            f"({exc}): the axisymmetric fold is reported",
+            SkfsiWarning,
+            stacklevel=4,
+        )
+        return {"snap_n": None, "snap_end": f"failed: {exc}"}, res.lam_s, res.w_s, res.limit.q
+    keys = {"snap_n": ps.n, "snap_end": ps.end, "snap_seconds": ps.seconds}
+    if ps.n is None:
+        warnings.warn(
+            f"level 1: the ovalised branch (n = {check.first.n}) reached no limit point "
+            f"({ps.end}): the axisymmetric fold is reported",
+            SkfsiWarning,
+            stacklevel=4,
+        )
+    if not ps.n:
+        return keys, res.lam_s, res.w_s, res.limit.q
+    br = ps.branch
+    return keys, ps.lam, ps.w, br.problem.meridian(br.snap_state.q)
 
 
 def _asymmetric(scene: Scene, run, umax_per_lam: float, level: int) -> dict:

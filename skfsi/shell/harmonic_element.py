@@ -1135,10 +1135,20 @@ def fourier_forms(
         for j in range(NY):
             parL[i, j] = 1 if (i == 2) != odd[j] else 0
     # the pair weights
-    wt = np.empty((npp, npp, 2, 2, 4))
+    wt = np.empty((2, 2, 4))
+    wt1 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wt2 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wc1 = np.empty((npp, npp, 2, 2))
+    wc2 = np.empty((npp, npp, 2, 2))
     for h in range(npp):
         for h2 in range(npp):
-            _pair_weights(g, ps[h], ps[h2], wt[h, h2])
+            _pair_weights(g, ps[h], ps[h2], wt)
+            for ka in range(2):
+                for kb in range(2):
+                    wt1[h, h2, ka, kb] = int(wt[ka, kb, 0])
+                    wc1[h, h2, ka, kb] = wt[ka, kb, 1]
+                    wt2[h, h2, ka, kb] = int(wt[ka, kb, 2])
+                    wc2[h, h2, ka, kb] = wt[ka, kb, 3]
     # half a period (the reflection symmetry), trapezoidal weights
     half = nq // 2
     Yr = np.empty(NY)
@@ -1161,6 +1171,7 @@ def fourier_forms(
     HD = np.empty((NY, NZ))
     LD = np.empty((3, NZ))
     Xz = np.empty((NZ, NZ))
+    XI = np.empty((NZ, NZ))
     gb = np.empty(NY)
     fb = np.empty(3)
     wz = np.empty(NZ)
@@ -1242,51 +1253,60 @@ def fourier_forms(
                         R[ix] += ra * S * w
                         Gl[ix] += rg * w
             if tangent:
+                sw = S * w
+                lw = lam_cp * w
                 for h in range(npp):
-                    for h2 in range(npp):
-                        W4 = wt[h, h2]
+                    for h2 in range(h, npp):
+                        # the elastic and prestress part of the pair (symmetric: once)
                         for i in range(NY):
+                            ka = ky[i]
                             for jj in range(NY):
-                                c4 = W4[ky[i], ky[jj]]
+                                kb = ky[jj]
                                 Hb[i, jj] = (
                                     sy[i]
                                     * sy[jj]
                                     * (
-                                        c4[1] * HC[int(c4[0]), i, jj]
-                                        + c4[3] * HC[int(c4[2]), i, jj]
+                                        wc1[h, h2, ka, kb] * HC[wt1[h, h2, ka, kb], i, jj]
+                                        + wc2[h, h2, ka, kb] * HC[wt2[h, h2, ka, kb], i, jj]
                                     )
                                 )
-                        for i in range(3):
-                            for jj in range(NY):
-                                c4 = W4[kd[i], ky[jj]]
-                                Lb[i, jj] = (
-                                    sd[i]
-                                    * sy[jj]
-                                    * (
-                                        c4[1] * LC[int(c4[0]), i, jj]
-                                        + c4[3] * LC[int(c4[2]), i, jj]
-                                    )
-                                )
-                        # Xz = D_p^T Hb D_q S w - lam_cp w PV^T Lb D_q, on D's nonzeros
                         HD[:] = 0.0
-                        LD[:] = 0.0
                         for t2 in range(dn[h2]):
                             j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
                             for i in range(NY):
                                 HD[i, b] += Hb[i, j] * v
-                            for i in range(3):
-                                LD[i, b] += Lb[i, j] * v
-                        Xz[:] = 0.0
-                        sw = S * w
+                        XI[:] = 0.0
                         for t1 in range(dn[h]):
                             i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
                             for b in range(NZ):
-                                Xz[a, b] += v * HD[i, b]
-                        lw = lam_cp * w
-                        Xz[0] -= lw * LD[0]  # PV: (U_x, U_r, -V) = z[0], z[3], -z[6]
-                        Xz[3] -= lw * LD[1]
-                        Xz[6] += lw * LD[2]
-                        _basis_product(Xz, vals, ke[h, h2])
+                                XI[a, b] += v * HD[i, b]
+                        for side in range(2 if h2 > h else 1):
+                            ha, hb = (h, h2) if side == 0 else (h2, h)
+                            for a in range(NZ):
+                                for b in range(NZ):
+                                    Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
+                            # the follower load's part: not symmetric, every ordered pair
+                            for i in range(3):
+                                ka = kd[i]
+                                for jj in range(NY):
+                                    kb = ky[jj]
+                                    Lb[i, jj] = (
+                                        sd[i]
+                                        * sy[jj]
+                                        * (
+                                            wc1[ha, hb, ka, kb] * LC[wt1[ha, hb, ka, kb], i, jj]
+                                            + wc2[ha, hb, ka, kb] * LC[wt2[ha, hb, ka, kb], i, jj]
+                                        )
+                                    )
+                            LD[:] = 0.0
+                            for t2 in range(dn[hb]):
+                                j, b, v = dr[hb, t2], dc[hb, t2], dv[hb, t2]
+                                for i in range(3):
+                                    LD[i, b] += Lb[i, j] * v
+                            Xz[0] -= lw * LD[0]  # PV: (U_x, U_r, -V) = z[0], z[3], -z[6]
+                            Xz[3] -= lw * LD[1]
+                            Xz[6] += lw * LD[2]
+                            _basis_product(Xz, vals, ke[ha, hb])
         if tangent:
             base = e * nl * nl
             c = 0

@@ -61,7 +61,10 @@ __all__ = [
     "SymmetryClass",
     "branch_start",
     "Tangent",
+    "HARMONICS",
+    "PathSnap",
     "default_nq",
+    "path_snap",
     "ovalised_branch",
     "symmetry_classes",
 ]
@@ -406,6 +409,22 @@ class FourierShell:
         if np.any(r[1:] <= 0.0):
             raise ConvergenceError(where, "unphysical state: the meridian crosses the axis", lam)
 
+    def meridian(self, q: np.ndarray) -> np.ndarray:
+        """The meridian at ``varphi = 0`` as dofs of :attr:`model` (``cos m 0 = 1``: the sum).
+
+        For :meth:`CapModel.shape <skfsi.shell.model.CapModel.shape>`: the 3-D shape's
+        section through the mode's crest (its circumferential displacement is zero there).
+        """
+        tot = self.fields(q).sum(axis=0)
+        u = np.zeros(self.model.ndof)
+        for d in range(4):
+            u[d::4] = tot[d::NODE_DOFS]
+        Rot = self.model._rim_rotation
+        if Rot is not None:  # back to the model's rotated slope dofs at a clamped rim
+            i = 4 * self.model.elements
+            u[[i + 1, i + 3]] = Rot.T @ u[[i + 1, i + 3]]
+        return u
+
     def mirrored(self) -> np.ndarray:
         return self.from_axisymmetric(self.model.mirrored())
 
@@ -569,7 +588,8 @@ def ovalised_branch(
     Koiter's asymptotic state at amplitude ``xi0`` (in h) is the predictor; the corrector
     places it on the branch (pseudo-arclength normal to Koiter's tangent), then
     pseudo-arclength continuation (:func:`~skfsi.shell.continuation.arc_length`, step
-    ``ds`` in units of R and lam, default ``h/R``) follows the branch until
+    ``ds`` in units of R and lam, default half the norm of the mode of amplitude h, growing
+    to four times that) follows the branch until
 
     * its load passes a maximum: the limit point, refined
       (:func:`~skfsi.shell.continuation.limit_points`), is the ovalised shell's snap;
@@ -606,7 +626,10 @@ def ovalised_branch(
 
     start, t = branch_start(prob, point, k, xi0)
     nn = prob.ndof
-    ds = model.h_over_R if ds is None else float(ds)
+    if ds is None:  # half the mode of amplitude h per step, four times that at most
+        mode = np.zeros((prob.harmonics, prob.nd))
+        mode[1] = k.mode
+        ds = 0.5 * float(np.linalg.norm(prob.from_fields(mode)))
     classes = prob.classes if watch else []
     signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
     seen: dict = {"secondary": None, "end": "steps exhausted", "prev": start}
@@ -663,3 +686,75 @@ def ovalised_branch(
         prob,
         snap_state,
     )
+
+
+#: Harmonics kept by default (0, n, ..., (K - 1) n): validation/ovalised_convergence.py
+#: shows the limit load of the paper's ovalising caps converged to ~1e-3 with them.
+HARMONICS = 6
+
+
+@dataclass(frozen=True, repr=False)
+class PathSnap:
+    """The first instability along the path the shell takes, from its harmonic check.
+
+    Attributes
+    ----------
+    n : int or None
+        0: the axisymmetric fold (no wave number crosses before it, or the bifurcated
+        branch returns to the axisymmetric path); ``n >= 1``: the ovalised branch's limit
+        point or a secondary bifurcation on it; None: the branch was followed to neither
+        (``end`` says why) and the fold is reported.
+    lam, lam_fold : float
+        The snap's load and the axisymmetric fold's (``dp / dp_b``, or the coupled load).
+    end : str
+        How the branch ended (:attr:`Branch.end`), or why none was followed.
+    xi : float or None
+        The mode's amplitude at the snap, over h.
+    w : float
+        The axisymmetric part's control displacement at the snap / R.
+    branch : Branch or None
+    seconds : float
+    """
+
+    n: int | None
+    lam: float
+    lam_fold: float
+    end: str
+    xi: float | None
+    w: float
+    branch: Branch | None
+    seconds: float
+
+    @property
+    def ratio(self) -> float:
+        """The snap's load over the axisymmetric fold's."""
+        return self.lam / self.lam_fold
+
+    def __repr__(self) -> str:
+        return f"PathSnap(n = {self.n}, {self.ratio:.4g} of the fold: {self.end})"
+
+
+def path_snap(check, harmonics: int = HARMONICS, koiter_result=None, **kw) -> PathSnap:
+    """The snap along the path the shell takes, given its harmonic check ``check``.
+
+    ``check`` is a :class:`~skfsi.shell.harmonic.HarmonicCheck` of an axisymmetric path up
+    to its fold. Where no wave number crosses first, the fold is the snap (``n = 0``, no
+    further cost). Else the branch of the first crossing is followed
+    (:func:`ovalised_branch`, keywords passed on; its load bounded by twice the fold's);
+    its limit point, or a secondary bifurcation on it, is the snap.
+    """
+    t0 = time.perf_counter()
+    fold = check.fold
+    if check.first is None:
+        return PathSnap(0, fold.lam, fold.lam, "no wave number crosses before the fold", None,
+                        fold.w, None, 0.0)  # fmt: skip
+    first = check.first
+    kw.setdefault("lam_stop", 2.0 * fold.lam)
+    br = ovalised_branch(first.crossing, first.n, harmonics, koiter_result=koiter_result, **kw)
+    if br.lam_snap is not None:
+        n, lam, xi, w = first.n, br.lam_snap, br.xi_snap, br.w_snap
+    elif br.end.startswith("returned"):
+        n, lam, xi, w = 0, fold.lam, None, fold.w
+    else:
+        n, lam, xi, w = None, fold.lam, None, fold.w
+    return PathSnap(n, lam, fold.lam, br.end, xi, w, br, time.perf_counter() - t0)
