@@ -909,6 +909,14 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     coupling_arguments(p)
     modes_argument(p, "each level's path (levels 1-3)")
     p.add_argument(
+        "--axisymmetric",
+        action="store_true",
+        help="level 1: the axisymmetric path's fold as the threshold (no harmonic check "
+        "unless --modes); default: level 1 checks its path for harmonic "
+        "bifurcation and, where a wave number n crosses first, follows the ovalised "
+        "branch to its own snap (Q_cr_ml_min; the fold stays as axisymmetric_Q_cr_ml_min)",
+    )
+    p.add_argument(
         "--plot",
         metavar="FILE",
         type=plot_file,
@@ -944,7 +952,9 @@ def _snap_run(args: argparse.Namespace) -> Result:
             bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
             # level 0 has no path to check: its harmonic keys stay null
             m = None if lv == 0 else modes
-            results[lv] = predict_threshold(scene, lv, options=options, modes=m)
+            results[lv] = predict_threshold(
+                scene, lv, options=options, modes=m, axisymmetric=args.axisymmetric
+            )
             bar.update()
     out: Result = {
         "delta": scene.delta,
@@ -1006,6 +1016,13 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
                 f"{r['asymmetric_Q_cr_ml_min']:.4g} mL/min"
             )
         print(f"  level {lv}: {verdict}")
+    for lv, r in levels.items():
+        if r.get("snap_n"):
+            print(
+                f"  level {lv}: the ovalised branch (n = {r['snap_n']}) snaps at "
+                f"{r['Q_cr_ml_min']:.4g} mL/min ({r['snap_end']}); the axisymmetric fold "
+                f"{r['axisymmetric_Q_cr_ml_min']:.4g} mL/min"
+            )
 
 
 # --- loop ----------------------------------------------------------------------------

@@ -170,3 +170,55 @@ def test_the_patterns_rotation_is_a_null_vector_of_the_sin_class(free_cap):
     scale = np.linalg.norm(K.K @ np.abs(t))
     assert np.linalg.norm(y[:3]) < 1e-10 * scale  # measured 1e-14
     assert np.linalg.norm(y[3]) > 1e-3 * scale  # (measured 1e-2): a real test of the rows
+
+
+def test_an_unstable_bifurcation_is_the_snap(clamped_lambda8):
+    """Huang's clamped cap bifurcates with b < 0: its load falls along the branch, so the
+    snap along the path is the bifurcation itself (n = 4), nothing is followed."""
+    m, p, k = clamped_lambda8
+    chk = hm.shell_harmonics(snap(m), 4)
+    ps = ov.path_snap(chk, koiter_result=k)
+    assert k.b < 0 and ps.n == 4 and ps.end.startswith("unstable bifurcation")
+    assert ps.lam == k.lam_c and ps.ratio == pytest.approx(chk.lam_ratio, rel=1e-12)
+
+
+def _cli(*args):
+    import json
+    import subprocess
+    import sys
+
+    p = subprocess.run(
+        [sys.executable, "-m", "skfsi", *args, "--json"], capture_output=True, text=True
+    )
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout)
+
+
+def test_shell_snaps_along_the_ovalised_branch():
+    """Issue 21's acceptance: the theta = 60 deg, R/h = 50 cap ovalises (n = 2) at 0.346 of
+    its axisymmetric fold and snaps on the ovalised branch below the fold; today's keys
+    stay as they were."""
+    d = _cli("shell", "--theta-deg", "60", "--R-over-h", "50", "--nu", "0.5", "--modes", "12")
+    assert d["snap_n"] == 2 and d["asymmetric_n"] == 2
+    assert d["snap_end"] in ("limit point", "secondary bifurcation")
+    # b > 0: the branch carries more than its bifurcation load, and less than the fold
+    assert d["asymmetric_dp_over_dp_s"] < d["snap_dp_over_dp_s"] < 1.0
+    assert d["snap_dp_Pa"] == pytest.approx(d["snap_dp_over_dp_s"] * d["dp_s_Pa"], rel=1e-12)
+    for key in ("dp_s_over_dp_b", "koiter_b", "eigenvalues_at_fold", "asymmetric_dp_Pa"):
+        assert key in d
+    assert d["dp_s_over_dp_b"] == pytest.approx(0.184887, rel=1e-5)  # the fold, unchanged
+
+
+def test_shell_that_stays_axisymmetric_snaps_at_its_fold():
+    d = _cli("shell", "--theta-deg", "30", "--R-over-h", "65.22", "--modes", "8")
+    assert d["snap_n"] == 0 and d["snap_dp_over_dp_s"] == 1.0
+    assert d["snap_dp_Pa"] == d["dp_s_Pa"] and d["snap_seconds"] == 0.0
+
+
+def test_level_one_where_nothing_crosses_is_unchanged():
+    """Fig. 1c at level 1: the scan finds no crossing, Q_cr is the axisymmetric one."""
+    real = _cli("snap", "--level", "1")["levels"]["1"]
+    axi = _cli("snap", "--level", "1", "--axisymmetric")["levels"]["1"]
+    assert real["snap_n"] == 0 and axi["snap_n"] is None
+    assert real["Q_cr_ml_min"] == axi["Q_cr_ml_min"] == real["axisymmetric_Q_cr_ml_min"]
+    assert axi["axisymmetric_holds"] is None  # --axisymmetric: no scan, as before

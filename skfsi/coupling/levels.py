@@ -461,6 +461,8 @@ def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray]:
     if not ps.n:
         return keys, res.lam_s, res.w_s, res.limit.q
     br = ps.branch
+    if br.snap_state is None:  # b < 0: the snap is the bifurcation, on the axisymmetric path
+        return keys, ps.lam, ps.w, check.first.crossing.q
     return keys, ps.lam, ps.w, br.problem.meridian(br.snap_state.q)
 
 

@@ -573,42 +573,48 @@ def _crossing(
     ``rtol`` of ``b.lam``. Without ``refine``, the linear interpolation of the bracket.
     ``ends``: ``mu_n`` at ``a`` and ``b`` if known.
     """
+    from ..numerics.roots import Root, Sample, Tolerance, bracketed_root
+
     if ends is None:
         ends = (mode_eigenvalue(a.forms(), n), mode_eigenvalue(b.forms(), n))
     fa, fb = ends
-    ta, tb = 0.0, 1.0
-    pa, pb = a, b
-    side = 0
     if refine is None or fa <= 0.0:
         t = 0.0 if fa <= 0.0 else fa / (fa - fb)
         return _interpolate(a, b, t) if t > 0.0 else a
-    best = pb
-    for _ in range(max_iter):
-        if abs(pb.lam - pa.lam) <= rtol * abs(b.lam):
-            break
-        t = (ta * fb - tb * fa) / (fb - fa)
-        try:
-            p = refine(a, b, t)
-        except ConvergenceError:
-            # the equilibrium there was not found: the bracket so far, interpolated
-            t = ta + (tb - ta) * fa / (fa - fb)
-            return _interpolate(a, b, t)
+
+    def done(p: Sample, q: Sample) -> bool:
+        return abs(q.data.lam - p.data.lam) <= rtol * abs(b.lam)
+
+    lo, hi = Sample(0.0, fa, a), Sample(1.0, fb, b)
+    if done(lo, hi):
+        return b
+    last = [b]
+
+    def evaluate(t: float, near: Sample):
+        p = refine(a, b, t)
         count[0] += 1
-        f = mode_eigenvalue(p.forms(), n)
-        best = p
-        if f == 0.0:
-            break
-        if f > 0.0:
-            ta, fa, pa = t, f, p
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            tb, fb, pb = t, f, p
-            if side == -1:
-                fa *= 0.5
-            side = -1
-    return best
+        last[0] = p
+        return mode_eigenvalue(p.forms(), n), p
+
+    def interpolated(p: Sample, q: Sample, exc: BaseException) -> Root:
+        # the equilibrium there was not found: the bracket so far, interpolated
+        t = p.x + (q.x - p.x) * p.f / (p.f - q.f)
+        return Root(Sample(t, 0.0, _interpolate(a, b, t)), 0, converged=False)
+
+    tol = Tolerance(max_iter=max_iter, done=done)
+    try:
+        root = bracketed_root(
+            evaluate,
+            lo,
+            hi,
+            tol,
+            errors=(ConvergenceError,),
+            on_error=interpolated,
+            where=f"harmonic crossing n = {n}",
+        )
+    except ConvergenceError:  # max_iter refinements: the last one
+        return last[0]
+    return root.data
 
 
 def _interpolate(a: PathPoint, b: PathPoint, t: float) -> PathPoint:

@@ -8,7 +8,8 @@ follows the path it takes instead:
   (K - 1) n`` of the cos family (``U_x, U_r ~ cos m varphi``, ``V ~ sin m varphi``): the
   residual and its exact tangent from :func:`~skfsi.shell.harmonic_element.fourier_forms`
   (sparse triplets, ``scipy.sparse`` and ``splu``), a problem of the continuation engine
-  like the axisymmetric :class:`~skfsi.shell.model.CapModel`;
+  (:mod:`skfsi.numerics.continuation`) like the axisymmetric
+  :class:`~skfsi.shell.model.CapModel`, with its own tangent storage (:data:`ALGEBRA`);
 * :func:`ovalised_branch` switches onto the bifurcated branch at the first crossing
   (Koiter's asymptotic state, :func:`~skfsi.shell.harmonic.koiter`, as the predictor) and
   follows it by pseudo-arclength until its load passes a maximum (the ovalised shell's own
@@ -50,10 +51,12 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from ..checks import ConvergenceError
+from ..numerics.algebra import SPARSE
 from .harmonic_element import COS, D_ROWS, NODE_DOFS, ODD_MASK, PV, SIN, fourier_forms
 from .loads import Load
 
 __all__ = [
+    "ALGEBRA",
     "COS",
     "SIN",
     "Branch",
@@ -148,6 +151,35 @@ class Tangent:
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         return self.K @ x
+
+
+class TangentAlgebra:
+    """The continuation engine's view of a :class:`Tangent` (:mod:`skfsi.numerics.algebra`).
+
+    :data:`skfsi.numerics.algebra.SPARSE` on the matrix; solves reuse the tangent's LU.
+    """
+
+    def pinned(self, K: Tangent, i: int) -> Tangent:
+        return Tangent(SPARSE.pinned(K.K, i))
+
+    def row(self, K: Tangent, i: int) -> np.ndarray:
+        return SPARSE.row(K.K, i)
+
+    def column(self, K: Tangent, j: int) -> np.ndarray:
+        return SPARSE.column(K.K, j)
+
+    def shifted(self, K: Tangent, free: np.ndarray, mu: float) -> Tangent:
+        return Tangent(SPARSE.shifted(K.K, free, mu))
+
+    def dense(self, K: Tangent) -> np.ndarray:
+        return K.dense()
+
+    def solve(self, K: Tangent, b: np.ndarray) -> np.ndarray:
+        return K.solve(b)
+
+
+#: The storage of :class:`FourierShell`'s tangents.
+ALGEBRA = TangentAlgebra()
 
 
 @dataclass(frozen=True)
@@ -318,6 +350,10 @@ class FourierShell:
     @property
     def load_sign(self) -> float:
         return self.model.load_sign
+
+    @property
+    def algebra(self) -> TangentAlgebra:
+        return ALGEBRA
 
     @cached_property
     def c_p(self) -> float:
@@ -526,6 +562,44 @@ class Branch:
         )
 
 
+#: Relative load tolerance of a secondary bifurcation between two branch states.
+SECONDARY_RTOL = 1e-3
+
+
+def _secondary(prob: FourierShell, a, b, c: SymmetryClass, signs: dict):
+    """The secondary bifurcation in class ``c`` between branch states ``a`` and ``b``.
+
+    Bisection (:func:`skfsi.numerics.roots.bracketed_root`) on the class determinant's
+    sign in the arc length along ``a``'s tangent, each point placed on the branch by the
+    engine's pseudo-arclength corrector, until the bracket's loads agree to
+    :data:`SECONDARY_RTOL`; the state on the stable side (``a``'s) is returned.
+    """
+    from ..numerics.continuation import State, _arc_correct
+    from ..numerics.roots import Sample, Tolerance, bracketed_root
+
+    n = prob.ndof
+    x0 = np.append(a.q, a.lam)
+    t = a.tangent
+    if t is None:  # the branch's first state: the chord to the next
+        t = np.append(b.q, b.lam) - x0
+        t /= np.linalg.norm(t)
+    s0 = signs[c]
+
+    def evaluate(h: float, near):
+        x, history = _arc_correct(prob, x0, t, h)
+        if x is None:
+            raise ConvergenceError("secondary bifurcation", "corrector failed", a.lam, history)
+        st = State(x[:n], float(x[n]), prob.w(x[:n]), "secondary bifurcation")
+        return (1.0 if prob.class_sign(st.q, st.lam, c) == s0 else -1.0), st
+
+    hb = float(t @ (np.append(b.q, b.lam) - x0))
+    lo, hi = Sample(0.0, 1.0, a), Sample(hb, -1.0, b)
+    tol = Tolerance(done=lambda p, q: abs(p.data.lam - q.data.lam) <= SECONDARY_RTOL * a.lam)
+    root = bracketed_root(evaluate, lo, hi, tol, method="bisect", where="secondary bifurcation")
+    ends = root.bracket or (lo, hi)
+    return next(e.data for e in ends if e.f > 0.0)
+
+
 def _koiter_fields(point, k, xi: float, harmonics: int, nd: int) -> tuple[np.ndarray, np.ndarray]:
     """Koiter's asymptotic state at amplitude ``xi`` and its derivative in ``xi``: fields."""
     A = np.zeros((harmonics, nd))
@@ -550,7 +624,7 @@ def branch_start(prob: FourierShell, point, k, xi0: float):
     pseudo-arclength corrector of the continuation engine, with zero step along Koiter's
     tangent, places it on the branch. Returns ``(State, tangent)``.
     """
-    from .continuation import State, _arc_correct
+    from ..numerics.continuation import State, _arc_correct
 
     A, dA = _koiter_fields(point, k, xi0, prob.harmonics, prob.nd)
     x0 = np.append(prob.from_fields(A), k.lam_c * (1.0 + k.b * xi0**2))
@@ -591,6 +665,8 @@ def ovalised_branch(
     ``ds`` in units of R and lam, default half the norm of the mode of amplitude h, growing
     to four times that) follows the branch until
 
+    * Koiter's ``b < 0`` (an unstable-symmetric bifurcation: the branch's load falls from
+      it): the bifurcation itself is the snap, nothing is followed;
     * its load passes a maximum: the limit point, refined
       (:func:`~skfsi.shell.continuation.limit_points`), is the ovalised shell's snap;
     * with ``watch``, the determinant of a symmetry class the truncation leaves out
@@ -601,7 +677,7 @@ def ovalised_branch(
     * the load exceeds ``lam_stop`` (e.g. a multiple of the axisymmetric fold), or the
       steps run out.
     """
-    from .continuation import arc_length, limit_points
+    from ..numerics.continuation import arc_length, limit_points
     from .harmonic import _band_matvec, koiter, mode_matrices
 
     t0 = time.perf_counter()
@@ -616,6 +692,14 @@ def ovalised_branch(
         return evaluate(q, lam, tangent)
 
     object.__setattr__(prob, "evaluate", counted)
+    if k.b < 0.0:
+        # unstable-symmetric: the branch falls from the bifurcation, which is the snap
+        x = np.array([0.0])
+        return Branch(
+            int(n), prob.harmonics, prob.nq, k.lam_c, k.b, np.array([k.lam_c]), x,
+            np.array([point.w]), "unstable bifurcation (b < 0)", k.lam_c, 0.0, point.w,
+            None, time.perf_counter() - t0, 0, [], prob, None,
+        )  # fmt: skip
     # the amplitude of the mode in the wave-number-n field (Koiter's xi)
     Mn = mode_matrices(point.forms(), n)[1]
     wM = _band_matvec(Mn, k.mode)
@@ -647,6 +731,7 @@ def ovalised_branch(
             if s != signs[c] and s != 0:
                 seen["end"] = "secondary bifurcation"
                 seen["secondary"] = c.name
+                seen["class"] = c
                 return True
         if lam_stop is not None and st.lam > lam_stop:
             seen["end"] = f"load above {lam_stop:.6g}"
@@ -663,7 +748,7 @@ def ovalised_branch(
         if found:
             snap_state = found[0]
     elif seen["end"] == "secondary bifurcation":
-        snap_state = seen["prev"]
+        snap_state = _secondary(prob, seen["prev"], states[-1], seen["class"], signs)
     if snap_state is not None:
         lam_snap, xi_snap, w_snap = snap_state.lam, amplitude(snap_state.q), snap_state.w
     return Branch(
