@@ -222,3 +222,24 @@ def test_level_one_where_nothing_crosses_is_unchanged():
     assert real["snap_n"] == 0 and axi["snap_n"] is None
     assert real["Q_cr_ml_min"] == axi["Q_cr_ml_min"] == real["axisymmetric_Q_cr_ml_min"]
     assert axi["axisymmetric_holds"] is None  # --axisymmetric: no scan, as before
+
+
+def test_the_surface_is_the_sphere_and_the_axisymmetric_shape(free_cap, tmp_path):
+    """The 3-D surface: the undeformed cap on its unit sphere; an axisymmetric state's
+    section is the axisymmetric model's meridian; the VTU written reads back."""
+    import meshio
+
+    m, p, k = free_cap
+    prob = ov.FourierShell(m, k.n, 3)
+    X, Y, Z = prob.surface(np.zeros(prob.ndof), per_element=3, nphi=9)
+    assert np.abs(X**2 + Y**2 + (1.0 - Z) ** 2 - 1.0).max() < 1e-14
+    q = prob.from_axisymmetric(p.q)
+    X, Y, Z = prob.surface(q, per_element=8, nphi=5)
+    x, r = m.shape(p.q, per_element=8)
+    assert np.abs(np.hypot(X, Y) - r[:, None]).max() < 1e-14
+    assert np.abs(-Z - x[:, None]).max() < 1e-14
+    A, _ = ov._koiter_fields(p, k, 1.0, 3, prob.nd)
+    prob.write_vtu(str(tmp_path / "s.vtu"), prob.from_fields(A))
+    mesh = meshio.read(tmp_path / "s.vtu")
+    assert mesh.point_data["displacement"].shape == (mesh.points.shape[0], 3)
+    assert np.abs(mesh.point_data["displacement"]).max() > 0.5 * m.h_over_R  # the mode, h

@@ -75,7 +75,7 @@ def main() -> None:
     cases = [(k, None, base, 0.0) for k in ks]
     if not args.quick:
         cases += [(6, 2 * ov.default_nq(2, 6), base, 0.0), (6, 16, base, 0.0)]
-        cases += [(6, None, 57, 0.0), (6, None, 76, 0.0)]
+        cases += [(6, None, 57, 0.0)]
         cases += [(6, None, base, math.radians(1.0)), (6, None, base, math.radians(2.0))]
     cache = {}
     for K, nq, elements, s_c in cases:

@@ -461,6 +461,65 @@ class FourierShell:
             u[[i + 1, i + 3]] = Rot.T @ u[[i + 1, i + 3]]
         return u
 
+    def surface(
+        self, q: np.ndarray, per_element: int = 4, nphi: int = 73
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The deformed 3-D surface ``(X, Y, Z)`` in units of R, shape ``(points, nphi)``.
+
+        ``Z`` along the axis (the flow's direction, the pole at 0), ``X, Y`` across it;
+        ``per_element`` points per element along the meridian, ``nphi`` around.
+        """
+        from .element import hermite
+
+        A = self.fields(q)
+        s_nodes = self.model.s
+        phi = np.linspace(0.0, 2.0 * np.pi, nphi)
+        s_pts, vals = [], []
+        for e in range(self.model.elements):
+            L = s_nodes[e + 1] - s_nodes[e]
+            last = e == self.model.elements - 1
+            for t in np.linspace(0.0, 1.0, per_element + 1)[: None if last else -1]:
+                N, _, _ = hermite(float(t), L)
+                d0 = NODE_DOFS * e
+                idx = [d0, d0 + 1, d0 + NODE_DOFS, d0 + NODE_DOFS + 1]
+                # (U_x, U_r, V) of every wave number at this point
+                vals.append([[A[h, [i + 2 * f for i in idx]] @ N for f in range(3)]
+                             for h in range(self.harmonics)])  # fmt: skip
+                s_pts.append(s_nodes[e] + t * L)
+        s_pts = np.array(s_pts)
+        vals = np.array(vals)  # (points, harmonics, 3)
+        c = np.cos(np.outer(self.ms, phi))  # (harmonics, nphi)
+        sn = np.sin(np.outer(self.ms, phi))
+        ux = np.einsum("ph,hk->pk", vals[:, :, 0], c)
+        ur = np.einsum("ph,hk->pk", vals[:, :, 1], c)
+        v = np.einsum("ph,hk->pk", vals[:, :, 2], sn)
+        x = (np.cos(s_pts) - 1.0)[:, None] + ux  # axial, from the undeformed pole
+        r = np.sin(s_pts)[:, None] + ur
+        X = r * np.cos(phi) - v * np.sin(phi)
+        Y = r * np.sin(phi) + v * np.cos(phi)
+        return X, Y, -x
+
+    def write_vtu(self, path: str, q: np.ndarray) -> None:
+        """Write the surface of state ``q`` as a quad mesh with its displacement (meshio, VTU).
+
+        The points are the undeformed cap's (units of R, the axis along z); the point
+        field ``displacement`` carries the state (ParaView: *Warp By Vector*).
+        """
+        import meshio
+
+        X, Y, Z = self.surface(q)
+        X0, Y0, Z0 = self.surface(np.zeros_like(q))
+        ns, nphi = X.shape
+        pts = np.column_stack([X0.ravel(), Y0.ravel(), Z0.ravel()])
+        disp = np.column_stack([(X - X0).ravel(), (Y - Y0).ravel(), (Z - Z0).ravel()])
+        idx = np.arange(ns * nphi).reshape(ns, nphi)
+        quads = np.column_stack(
+            [idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(),
+             idx[:-1, 1:].ravel()]
+        )  # fmt: skip
+        mesh = meshio.Mesh(pts, [("quad", quads)], point_data={"displacement": disp})
+        meshio.write(path, mesh)
+
     def mirrored(self) -> np.ndarray:
         return self.from_axisymmetric(self.model.mirrored())
 
