@@ -156,20 +156,23 @@ def test_the_branch_leaves_with_koiters_slope(clamped_lambda8):
 def test_the_patterns_rotation_is_a_null_vector_of_the_sin_class(free_cap):
     """On the branch, turning the pattern about the axis costs nothing: the sin family's
     tangent annihilates the rotation vector in the branch's own wave numbers (0, n, 2n; to
-    round-off); in 3n, which the truncated state does not balance, it leaves 3n times the
+    the varphi quadrature's error); in 3n, which the truncated state does not balance, it leaves 3n times the
     residual the truncation drops."""
     m, p, k = free_cap
-    prob = ov.FourierShell(m, k.n, 3)
-    st, _ = ov.branch_start(prob, p, k, 1.0)
-    c = next(c for c in prob.classes if c.fam == SIN and 0 in c.ps)
-    assert c.ps == (0, 2, 4, 6)
-    K = prob.class_tangent(st.q, st.lam, c)
-    t = prob.rotation_vector(st.q, c)
-    P = prob._class_basis(c)
-    y = (P @ (K @ t)).reshape(len(c.ps), prob.nd)
-    scale = np.linalg.norm(K.K @ np.abs(t))
-    assert np.linalg.norm(y[:3]) < 1e-10 * scale  # measured 1e-14
-    assert np.linalg.norm(y[3]) > 1e-3 * scale  # (measured 1e-2): a real test of the rows
+    for nq, tol in ((16, 1e-12), (None, 1e-7)):
+        # 16 points per period integrate the quartic membrane energy of 0, 2, 4 exactly:
+        # round-off (measured 1e-14); the default 2 K + 4 = 10 leaves 2e-9
+        prob = ov.FourierShell(m, k.n, 3, nq=nq)
+        st, _ = ov.branch_start(prob, p, k, 1.0)
+        c = next(c for c in prob.classes if c.fam == SIN and 0 in c.ps)
+        assert c.ps == (0, 2, 4, 6)
+        K = prob.class_tangent(st.q, st.lam, c)
+        t = prob.rotation_vector(st.q, c)
+        P = prob._class_basis(c)
+        y = (P @ (K @ t)).reshape(len(c.ps), prob.nd)
+        scale = np.linalg.norm(K.K @ np.abs(t))
+        assert np.linalg.norm(y[:3]) < tol * scale
+        assert np.linalg.norm(y[3]) > 1e-3 * scale  # (measured 1e-2): a real test of the rows
 
 
 def test_an_unstable_bifurcation_is_the_snap(clamped_lambda8):

@@ -74,13 +74,19 @@ __all__ = [
 
 
 def default_nq(n: int, harmonics: int) -> int:
-    """Quadrature points per period ``2 pi / n`` of the state: ``4 K + 4`` (even).
+    """Quadrature points per period ``2 pi / n`` of the state: ``2 K + 4`` (even).
 
-    The trapezoidal rule on ``(4 K + 4) n`` points of the circle integrates the products
-    of four harmonics up to ``(K - 1) n`` exactly (the quartic part of the membrane
-    energy); validation/ovalised_convergence.py shows the limit load converged in it.
+    validation/ovalised_convergence.py: at K = 6 the limit load with 16 points per period
+    differs from 28 and 56 by 2e-5 (the secondary bifurcation's load by 4e-4).
     """
-    return 4 * int(harmonics) + 4
+    return 2 * int(harmonics) + 4
+
+
+#: Harmonics kept by default (0, n, ..., (K - 1) n). validation/ovalised_convergence.py,
+#: theta = 60 deg, R/h = 50: the limit load over the fold 0.7182 (K = 4), 0.6524 (6),
+#: 0.6475 (8), 0.6472 (10); with K = 4 and 6 a spurious secondary bifurcation in the odd
+#: class (at 0.42 and 0.52 of the fold) that K = 8 and 10 do not have.
+HARMONICS = 8
 
 
 def _perm_parity(p: np.ndarray) -> int:
@@ -704,7 +710,7 @@ def branch_start(prob: FourierShell, point, k, xi0: float):
 def ovalised_branch(
     point,
     n: int,
-    harmonics: int = 4,
+    harmonics: int = HARMONICS,
     *,
     nq: int | None = None,
     koiter_result=None,
@@ -830,11 +836,6 @@ def ovalised_branch(
         prob,
         snap_state,
     )
-
-
-#: Harmonics kept by default (0, n, ..., (K - 1) n): validation/ovalised_convergence.py
-#: shows the limit load of the paper's ovalising caps converged to ~1e-3 with them.
-HARMONICS = 6
 
 
 @dataclass(frozen=True, repr=False)
