@@ -156,8 +156,8 @@ def test_the_branch_leaves_with_koiters_slope(clamped_lambda8):
 def test_the_patterns_rotation_is_a_null_vector_of_the_sin_class(free_cap):
     """On the branch, turning the pattern about the axis costs nothing: the sin family's
     tangent annihilates the rotation vector in the branch's own wave numbers (0, n, 2n; to
-    the varphi quadrature's error); in 3n, which the truncated state does not balance, it leaves 3n times the
-    residual the truncation drops."""
+    the varphi quadrature's error); in 3n, which the truncated state does not balance, it
+    leaves 3n times the residual the truncation drops."""
     m, p, k = free_cap
     for nq, tol in ((16, 1e-12), (None, 1e-7)):
         # 16 points per period integrate the quartic membrane energy of 0, 2, 4 exactly:

@@ -46,10 +46,13 @@ SCRIPTS = FIGURES + (
     "harmonic_convergence",
     "harmonic_koiter",
     "harmonic_map",
+    "ovalised_convergence",
+    "ovalised_shape",
     "bench_shell",
     "bench_flow",
     "bench_coupling",
     "bench_harmonic",
+    "bench_ovalised",
     "valve_bench",
 )
 
