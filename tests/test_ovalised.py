@@ -246,3 +246,28 @@ def test_the_surface_is_the_sphere_and_the_axisymmetric_shape(free_cap, tmp_path
     mesh = meshio.read(tmp_path / "s.vtu")
     assert mesh.point_data["displacement"].shape == (mesh.points.shape[0], 3)
     assert np.abs(mesh.point_data["displacement"]).max() > 0.5 * m.h_over_R  # the mode, h
+
+
+def test_level_one_follows_the_ovalised_branch():
+    """predict_threshold(axisymmetric=False) at level 1 for the theta = 60 deg, R/h = 50
+    shell: Q_cr is the ovalised branch's snap, between the bifurcation's flow rate and the
+    fold's, which stays as axisymmetric_Q_cr_ml_min; the default keeps the fold."""
+    from skfsi import Channel, Flow, Fluid, Scene, Shell
+    from skfsi.coupling import predict_threshold
+
+    channel = Channel.from_lab(Rc_mm=18.55769)
+    scene = Scene(
+        shell=Shell(R=15e-3, h=0.3e-3, theta=math.radians(60), E=1.1e6, nu=0.5),
+        channel=channel,
+        fluid=Fluid(mu=1.0, rho=970.0),
+        flow=Flow.from_lab(Q_ml_min=100, channel=channel),
+    )
+    real = predict_threshold(scene, 1, elements=24, axisymmetric=False)
+    axi = predict_threshold(scene, 1, elements=24)
+    assert real.snap_n == 2 and real.snap_end == "limit point"
+    assert axi.snap_n is None and axi.Q_cr_ml_min == real.axisymmetric_Q_cr_ml_min
+    assert real.asymmetric_Q_cr_ml_min < real.Q_cr_ml_min < real.axisymmetric_Q_cr_ml_min
+    # the level-1 flow rate is proportional to the pressure: the 38-element shell's ratio
+    # 0.6475 (test_shell_snaps_along_the_ovalised_branch) to the 24 elements' mesh error
+    assert real.Q_cr_ml_min / real.axisymmetric_Q_cr_ml_min == pytest.approx(0.6475, rel=0.02)
+    assert real.shape.shape[0] == 2 and not np.allclose(real.shape, axi.shape)
