@@ -565,6 +565,7 @@ def _shell_harmonics(snap, modes: int, dp_s: float):
     check = shell_harmonics(snap, modes)
     first = check.first
     kw: Result = {}
+    k = None
     if first is not None:
         k = koiter(first.crossing, first.n)
         kw = dict(koiter_b=k.b, koiter_alpha=k.alpha, imperfection_over_h=k.imperfection)
@@ -584,7 +585,31 @@ def _shell_harmonics(snap, modes: int, dp_s: float):
         scan_stopped=check.scan_stopped,
         eigenvalues_at_fold=check.eigenvalues_at_fold(),
         harmonic_seconds=check.seconds + (0.0 if first is None else k.seconds),
+        **_path_snap_keys(check, k, dp_s),
     )
+
+
+def _path_snap_keys(check, k, dp_s: float) -> Result:
+    """The ``snap_*`` keys: the snap along the path the shell takes (the ovalised branch)."""
+    from .shell.ovalised import path_snap
+
+    ps = path_snap(check, koiter_result=k)
+    if ps.n is None:
+        _warn(
+            f"the ovalised branch (n = {check.first.n}) reached no limit point: {ps.end}; "
+            "the axisymmetric snapping pressure is reported as the snap"
+        )
+    br = ps.branch
+    return {
+        "snap_n": ps.n,
+        "snap_dp_over_dp_s": ps.ratio,
+        "snap_dp_Pa": ps.ratio * dp_s,
+        "snap_end": ps.end,
+        "snap_xi": ps.xi,
+        "snap_w_over_R": ps.w,
+        "snap_harmonics": None if br is None else br.harmonics,
+        "snap_seconds": ps.seconds,
+    }
 
 
 # --- drag -------------------------------------------------------------------
@@ -922,6 +947,14 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     coupling_arguments(p)
     modes_argument(p, "each level's path (levels 1-3)")
     p.add_argument(
+        "--axisymmetric",
+        action="store_true",
+        help="level 1: the axisymmetric path's fold as the threshold (no harmonic check "
+        "unless --modes); default: level 1 checks its path for harmonic "
+        "bifurcation and, where a wave number n crosses first, follows the ovalised "
+        "branch to its own snap (Q_cr_ml_min; the fold stays as axisymmetric_Q_cr_ml_min)",
+    )
+    p.add_argument(
         "--plot",
         metavar="FILE",
         type=plot_file,
@@ -961,7 +994,9 @@ def _snap_run(args: argparse.Namespace) -> Result:
             # level 0 has no path to check: its harmonic keys stay null
             m = None if lv == 0 else modes
             try:
-                results[lv] = predict_threshold(scene, lv, options=options, modes=m)
+                results[lv] = predict_threshold(
+                    scene, lv, options=options, modes=m, axisymmetric=args.axisymmetric
+                )
             except CouplingError as exc:
                 raise _said_in_flow_rates(exc, scene) from None
             bar.update()
@@ -1019,6 +1054,13 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
                 f"{r['asymmetric_Q_cr_ml_min']:.4g} mL/min"
             )
         print(f"  level {lv}: {verdict}")
+    for lv, r in levels.items():
+        if r.get("snap_n"):
+            print(
+                f"  level {lv}: the ovalised branch (n = {r['snap_n']}) snaps at "
+                f"{r['Q_cr_ml_min']:.4g} mL/min ({r['snap_end']}); the axisymmetric fold "
+                f"{r['axisymmetric_Q_cr_ml_min']:.4g} mL/min"
+            )
 
 
 # --- loop ----------------------------------------------------------------------------

@@ -130,6 +130,29 @@ class ShellModes:
         _MODES + "each n's smallest eigenvalue of its tangent at the snap (n = 0: zero, the fold)",
     )
     harmonic_seconds: float = quantity("s", _MODES + "time of the check")
+    snap_n: int | None = quantity(
+        "",
+        _MODES + "the wave number of the snap along the path the shell takes (0: the "
+        "axisymmetric fold; n: the ovalised branch's limit point or a secondary bifurcation "
+        "on it; null: the branch reached neither)",
+    )
+    snap_dp_over_dp_s: float | None = quantity(
+        "",
+        _MODES + "the pressure of that snap over the axisymmetric snapping pressure (1 where "
+        "axisymmetry holds)",
+    )
+    snap_dp_Pa: float | None = quantity("Pa", _MODES + "the snap's pressure for this E")
+    snap_end: str | None = quantity("", _MODES + "how the ovalised branch ended")
+    snap_xi: float | None = quantity(
+        "", _MODES + "the mode's largest normal deflection at the snap / h"
+    )
+    snap_w_over_R: float | None = quantity(
+        "", _MODES + "rim (free) or apex displacement at the snap / R"
+    )
+    snap_harmonics: int | None = quantity(
+        "", _MODES + "the wave numbers 0, n, ..., (K-1) n kept: K"
+    )
+    snap_seconds: float | None = quantity("s", _MODES + "time of following the ovalised branch")
 
     as_dict = as_dict
 
