@@ -73,6 +73,7 @@ import scipy.sparse as sp
 from skfem import BilinearForm, ElementTriP1, ElementTriP2, ElementVector, FacetBasis
 
 from .solution import OBSTACLE_FACES
+from .system import direct_solve
 from .taylor_hood import HOOP_ORDER, TaylorHood
 
 __all__ = [
@@ -331,10 +332,8 @@ class FourierStokes:
 
     def solve_reduced(self, rhs: np.ndarray) -> np.ndarray:
         """``y`` with ``T^T K T y = rhs`` (sparse LU, factorised on the first call)."""
-        from .solver import _direct_solve
-
         if self._lu is None:
-            y, self._lu = _direct_solve(self.K_reduced, rhs)
+            y, self._lu = direct_solve(self.K_reduced, rhs)
             return y
         y = self._lu.solve(rhs)
         y += self._lu.solve(rhs - self.K_reduced @ y)  # one refinement step, as the m = 0 solver
