@@ -865,6 +865,13 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     coupling_arguments(p)
     modes_argument(p, "each level's path (levels 1-3)")
     p.add_argument(
+        "--held-traction",
+        action="store_true",
+        help="with --modes, levels 2, 3: hold each state's traction as a follower load in "
+        "the harmonic tangents, without the flow's response to the mode's shape (the check "
+        "before issue 21; JSON flow_response false)",
+    )
+    p.add_argument(
         "--plot",
         metavar="FILE",
         type=plot_file,
@@ -900,7 +907,9 @@ def _snap_run(args: argparse.Namespace) -> Result:
             bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
             # level 0 has no path to check: its harmonic keys stay null
             m = None if lv == 0 else modes
-            results[lv] = predict_threshold(scene, lv, options=options, modes=m)
+            results[lv] = predict_threshold(
+                scene, lv, options=options, modes=m, flow_response=not args.held_traction
+            )
             bar.update()
     out: Result = {
         "delta": scene.delta,

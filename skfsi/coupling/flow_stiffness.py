@@ -219,4 +219,3 @@ def flow_stiffness(R_over_Rc: float, shear: bool = True, kind: str = "harmonic")
         return FlowStiffness(model, q, solution, R_over_Rc, shear, kind)
 
     return make
-

@@ -133,8 +133,15 @@ class Threshold:
     axisymmetric_holds: bool | None = quantity(
         "",
         "with --modes (levels 1-3): no wave number n >= 1 becomes unstable before the "
-        "threshold (the traction held: the flow's response to a non-axisymmetric shape is "
-        "not modelled); null: not checked",
+        "threshold (levels 2, 3: with the flow's response to the mode's shape unless "
+        "flow_response says false); null: not checked",
+        default=None,
+    )
+    flow_response: bool | None = quantity(
+        "",
+        "with --modes, levels 2, 3: the flow's own response to the mode's shape is in the "
+        "harmonic tangents (false: each state's traction held as a follower load, "
+        "--held-traction); null: level 0, 1 or not checked",
         default=None,
     )
     asymmetric_n: int | None = quantity(
@@ -142,8 +149,7 @@ class Threshold:
     )
     asymmetric_Q_cr_ml_min: float | None = quantity(
         "mL/min",
-        "with --modes: the flow rate where it becomes unstable (null: none before the "
-        "threshold)",
+        "with --modes: the flow rate where it becomes unstable (null: none before the threshold)",
         default=None,
     )
     asymmetric_Q_over_Q_cr: float | None = quantity(
@@ -235,6 +241,7 @@ def predict_threshold(
     options: CouplingOptions | None = None,
     elements: int | None = None,
     modes: int | None = None,
+    flow_response: bool = True,
 ) -> Threshold:
     """Snapping threshold of ``scene`` at ``level`` (0-3) of the model hierarchy.
 
@@ -253,6 +260,10 @@ def predict_threshold(
         Levels 1-3: also check the path for harmonic bifurcation, wave numbers 1 to
         ``modes`` and on while the eigenvalue at the threshold still falls
         (:mod:`skfsi.shell.harmonic`; at most :data:`skfsi.limits.HARMONIC_MODES_MAX`).
+    flow_response : bool
+        Levels 2, 3 with ``modes``: add the flow's own response to each mode's shape to the
+        harmonic tangents (:mod:`skfsi.coupling.flow_stiffness`); False holds each state's
+        traction as a follower load (the check before issue 21).
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
@@ -265,14 +276,14 @@ def predict_threshold(
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkfsiWarning)
-        res = _predict(scene, level, options, elements, t0, modes)
+        res = _predict(scene, level, options, elements, t0, modes, bool(flow_response))
     said = tuple(dict.fromkeys(str(w.message) for w in caught if w.category is SkfsiWarning))
     for message in said:  # re-emit for the caller, once each
         warnings.warn(message, SkfsiWarning, stacklevel=2)
     return replace(res, warnings=said)
 
 
-def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
+def _predict(scene, level, options, elements, t0, modes=None, flow_response=True) -> Threshold:
     from .. import theory
 
     sh = scene.shell
@@ -347,10 +358,20 @@ def _predict(scene, level, options, elements, t0, modes=None) -> Threshold:
         problem = CoupledCap(model, S.R_over_Rc, opts, domain)
 
         def check():
+            from .flow_stiffness import flow_stiffness
+
             rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
-            return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
+            if not flow_response:
+                return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
+            flow = flow_stiffness(S.R_over_Rc, shear=level == 3)
+            rest_solution = problem.kept_solution()
+            return coupled_harmonics(
+                model, res.path, st, modes, problem.solve_at, rest, flow, rest_solution
+            )
 
         extra = _asymmetric(scene, check, 1.0 / S.lam_per_umax, level)
+        if extra:
+            extra["flow_response"] = flow_response
     sg = model.gauss_s.ravel()
     to_pa = res.lam * sh.dp_b  # traction per unit lam is in dp_b
     traction = np.vstack([sg, st.traction.tn.ravel() * to_pa, st.traction.tt.ravel() * to_pa])

@@ -30,8 +30,10 @@ For ``n = 0`` the circumferential field (torsion) decouples from the axisymmetri
 is not loaded; its dofs are removed, so ``K_0`` is the axisymmetric tangent.
 
 The follower load keeps the traction of the axisymmetric state (a uniform pressure, or the
-converged flow traction of a coupled state): the flow's own response to a non-axisymmetric
-shape is not modelled.
+converged flow traction of a coupled state). At a coupled state the flow's own response to
+the mode's shape can be added (:attr:`StateForms.flow`,
+:mod:`skfsi.coupling.flow_stiffness`): ``K_n - lam c_p A_n`` with a dense ``A_n``; the
+mode's matrices are then dense (:func:`mode_matrices`), as are their LU and eigenvalues.
 """
 
 from __future__ import annotations
@@ -123,6 +125,9 @@ class StateForms:
     lam_cp: float
     HZ: np.ndarray
     GZ: np.ndarray
+    #: the flow's own load stiffness beyond the follower's: ``flow(n)`` (dense (ndof,
+    #: ndof), per unit ``c_p``; ``K_n - lam c_p flow(n)``); None: the traction held
+    flow: Callable[[int], np.ndarray] | None = None
 
 
 def _traction_arrays(model, load: Load) -> tuple[np.ndarray, np.ndarray]:
@@ -138,17 +143,20 @@ def _traction_arrays(model, load: Load) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def forms(model, q: np.ndarray, lam: float, load: Load | None = None) -> StateForms:
+def forms(
+    model, q: np.ndarray, lam: float, load: Load | None = None, flow: Callable | None = None
+) -> StateForms:
     """The forms of the axisymmetric state ``q`` of ``model`` (a :class:`CapModel`) at ``lam``.
 
-    ``load`` defaults to the model's own (:attr:`~skfsi.shell.model.CapModel.default_load`).
+    ``load`` defaults to the model's own (:attr:`~skfsi.shell.model.CapModel.default_load`);
+    ``flow``: :attr:`StateForms.flow`.
     """
     load = model.default_load if load is None else load
     tn, tt = _traction_arrays(model, load)
     beta = model.h_over_R**2 / 3.0
     u = model.to_u(np.asarray(q, dtype=float))
     HZ, GZ = state_forms(model.s, u, model.nu, beta, tn, tt, *D_SPARSE, *PV_SPARSE)
-    return StateForms(model, q, float(lam), float(lam) * model.scale_of(load), HZ, GZ)
+    return StateForms(model, q, float(lam), float(lam) * model.scale_of(load), HZ, GZ, flow)
 
 
 @functools.lru_cache(maxsize=32)
@@ -291,6 +299,8 @@ def mode_matrices(
     eigenvalue is then infinite) and ``K_g`` is None;
     without, ``K_n`` is ``K_int`` alone and ``K_g`` is returned.
     """
+    if f.flow is not None and f.lam_cp != 0.0:
+        return _dense_mode(f, int(n), constrained, pole, edge)
     M = _mass(f.model).copy()
     if not constrained:
         K, Kg = assemble_mode(f.model.s, f.HZ, f.GZ, int(n), f.lam_cp, True)
@@ -299,6 +309,32 @@ def mode_matrices(
     rot, fixed = mode_constraints(f.model, int(n), pole, edge)
     _constrain(K, M, rot, fixed)
     return K, M, None
+
+
+def _dense_mode(f: StateForms, n: int, constrained: bool, pole, edge):
+    """:func:`mode_matrices` with the flow's stiffness: dense ``(K_n, M_n, K_g)``."""
+    K, Kg = assemble_mode(f.model.s, f.HZ, f.GZ, n, f.lam_cp, True)
+    A = f.flow(n)
+    M = dense(_mass(f.model))
+    if not constrained:
+        return dense(K), M, dense(Kg) + A
+    K = dense(K) - f.lam_cp * (dense(Kg) + A)
+    rot, fixed = mode_constraints(f.model, n, pole, edge)
+    T = np.eye(K.shape[0])
+    for i, j, angle in rot:
+        c, s = math.cos(angle), math.sin(angle)
+        R = np.eye(K.shape[0])
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+        T = T @ R
+    K, M = T.T @ K @ T, T.T @ M @ T
+    K[fixed, :] = K[:, fixed] = 0.0
+    M[fixed, :] = M[:, fixed] = 0.0
+    K[fixed, fixed] = 1.0
+    return K, M, None
+
+
+def _is_dense(K: np.ndarray) -> bool:
+    return K.shape[0] == K.shape[1] and K.shape[0] != 2 * BWH + 1
 
 
 # --- factorisation, determinant sign, eigenvalues --------------------------------------
@@ -313,6 +349,16 @@ class ModeLU:
 
     def __init__(self, K: np.ndarray) -> None:
         n = K.shape[1]
+        self.dense = _is_dense(K)
+        if self.dense:  # the flow's stiffness (dense): LAPACK getrf
+            from scipy.linalg import lu_factor
+
+            self.lu, self.piv = lu_factor(K, check_finite=False)
+            d = np.diag(self.lu)
+            self.singular = bool(np.any(d == 0.0))
+            swaps = int(np.count_nonzero(self.piv != np.arange(n)))
+            self.sign = 0 if self.singular else int(np.prod(np.sign(d)) * (-1) ** swaps)
+            return
         ab = np.zeros((3 * BWH + 1, n))
         ab[BWH:] = K
         lu, piv, info = dgbtrf(ab, BWH, BWH)
@@ -322,6 +368,10 @@ class ModeLU:
         self.sign = 0 if self.singular else int(np.prod(np.sign(d)) * (-1) ** swaps)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
+        if self.dense:
+            from scipy.linalg import lu_solve
+
+            return lu_solve((self.lu, self.piv), b, check_finite=False)
         x, info = dgbtrs(self.lu, BWH, BWH, b, self.piv)
         return x
 
@@ -352,6 +402,8 @@ def smallest_eigenvalue(
     """
     lu = ModeLU(K) if lu is None else lu
     n = K.shape[1]
+    if _is_dense(K):
+        return _dense_smallest(K, M, k, vector)
     if lu.singular:
         return (0.0, np.zeros(n)) if vector else 0.0
     mu, X = _nearest(lu, M, min(k, n - 2), 0.0, vector)
@@ -367,6 +419,23 @@ def smallest_eigenvalue(
         return float(mu.real[i])
     x = np.real(X[:, i])
     return float(mu.real[i]), x / np.max(np.abs(x))
+
+
+def _dense_smallest(K: np.ndarray, M: np.ndarray, k: int, vector: bool):
+    """:func:`smallest_eigenvalue` of dense matrices: QZ, the ``k`` finite eigenvalues
+    nearest zero, the smallest real one among them (the real part of the nearest if none)."""
+    from scipy.linalg import eig
+
+    out = eig(K, M, right=vector, check_finite=False)
+    mu, X = out if vector else (out, None)
+    finite = np.flatnonzero(np.isfinite(mu))
+    near = finite[np.argsort(np.abs(mu[finite]))[:k]]
+    real = near[np.abs(mu[near].imag) <= 1e-8 * np.abs(mu[near])]
+    i = real[np.argmin(mu[real].real)] if real.size else near[0]
+    if not vector:
+        return float(mu[i].real)
+    x = np.real(X[:, i])
+    return float(mu[i].real), x / np.max(np.abs(x))
 
 
 #: An eigenvalue below this fraction of the others' largest is "nearly zero" for
@@ -417,9 +486,11 @@ class PathPoint:
     exact: bool = True
     #: True for a linear interpolation between two path points (not an equilibrium)
     interpolated: bool = False
+    #: the flow's own stiffness at this state (:attr:`StateForms.flow`), or None
+    flow: Callable[[int], np.ndarray] | None = None
 
     def forms(self) -> StateForms:
-        return forms(self.model, self.q, self.lam, self.load)
+        return forms(self.model, self.q, self.lam, self.load, self.flow)
 
 
 @dataclass(frozen=True)
@@ -621,7 +692,16 @@ def _interpolate(a: PathPoint, b: PathPoint, t: float) -> PathPoint:
         a.load,
         False,
         True,
+        _blend_flow(a.flow, b.flow, t),
     )
+
+
+def _blend_flow(fa, fb, t: float):
+    """The flow's stiffness a fraction ``t`` from ``fa`` to ``fb`` (linearly; either may be
+    None: the other, or None)."""
+    if fa is None or fb is None or fa is fb:
+        return fa if fb is None else fb if fa is None else fa
+    return lambda n: (1.0 - t) * fa(n) + t * fb(n)
 
 
 def along_path(
@@ -815,6 +895,8 @@ def coupled_harmonics(
     modes: int = 8,
     solve_at: Callable | None = None,
     rest_traction: Traction | None = None,
+    flow: Callable | None = None,
+    rest_solution: object | None = None,
     **kw,
 ) -> HarmonicCheck:
     """Harmonic bifurcation along a coupled path, up to its threshold.
@@ -822,8 +904,12 @@ def coupled_harmonics(
     ``states`` are converged coupled equilibria (with ``w``, ``lam``, ``q`` and the
     converged ``traction`` per unit ``lam``, e.g. :class:`~skfsi.coupling.CoupledState`),
     ``threshold`` the one at the maximum of ``lam(w)``. Each state's traction is held as a
-    follower load in ``K_n``: the flow's own response to the non-axisymmetric mode is not
-    modelled.
+    follower load in ``K_n``; with ``flow`` (``flow(model, q, solution)``: the flow's own
+    stiffness at a state from its kept flow solution, e.g.
+    :func:`skfsi.coupling.flow_stiffness.flow_stiffness`) the flow's response to the mode
+    is added (:attr:`StateForms.flow`), interpolated like the traction on the estimated
+    part of the path (from ``rest_solution``'s, the unloaded cap's flow, if given; else
+    the first state's).
 
     The coupled march starts near the threshold; below its first state the path is
     estimated at :data:`LOWER_POINTS` values of ``w`` by the shell under the traction
@@ -841,7 +927,17 @@ def coupled_harmonics(
     chain = before + [threshold]
     first = chain[0]
     T_rest = first.traction if rest_traction is None else rest_traction
-    points = [PathPoint(model, np.zeros(model.ndof), 0.0, 0.0, T_rest, rest_traction is None)]
+
+    def stiffness(q, solution):
+        return None if flow is None else flow(model, q, solution)
+
+    chain_flow = [stiffness(s.q, s.solution) for s in chain]
+    F_rest = chain_flow[0]
+    if flow is not None and rest_solution is not None:
+        F_rest = stiffness(np.zeros(model.ndof), rest_solution)
+    points = [
+        PathPoint(model, np.zeros(model.ndof), 0.0, 0.0, T_rest, rest_traction is None, flow=F_rest)
+    ]
     notes: list[str] = []
     if rest_traction is not None:
         lower: list[PathPoint] = []
@@ -857,7 +953,8 @@ def coupled_harmonics(
                     raise ConvergenceError("coupled path, lower part", "lam(w) does not rise", lam)
                 model.check_physical(st.q, "coupled path, lower part", st.lam)
                 q, lam, dq, slope = st.q, st.lam, st.dq_dw, st.slope
-                lower.append(PathPoint(model, q, lam, float(w), T, False))
+                F = _blend_flow(F_rest, chain_flow[0], w / first.w)
+                lower.append(PathPoint(model, q, lam, float(w), T, False, flow=F))
         except ConvergenceError as exc:
             lower = []
             notes.append(
@@ -866,7 +963,10 @@ def coupled_harmonics(
                 f"w/R = {first.w:.4g} only the signs of det K_n at its ends are compared"
             )
         points += lower
-    points += [PathPoint(model, s.q, s.lam, s.w, s.traction) for s in chain]
+    points += [
+        PathPoint(model, s.q, s.lam, s.w, s.traction, flow=F)
+        for s, F in zip(chain, chain_flow, strict=True)
+    ]
 
     def shell_at(a: PathPoint, b: PathPoint, t: float) -> PathPoint:
         T = _blend(a.load, b.load, t)
@@ -878,11 +978,11 @@ def coupled_harmonics(
             w,
             "coupled path, lower part",
         )
-        return PathPoint(model, st.q, st.lam, st.w, T, False)
+        return PathPoint(model, st.q, st.lam, st.w, T, False, flow=_blend_flow(a.flow, b.flow, t))
 
     def coupled_at(w: float, near: PathPoint) -> PathPoint:
         st = solve_at(w, near.q, near.lam, near.load)
-        return PathPoint(model, st.q, st.lam, st.w, st.traction)
+        return PathPoint(model, st.q, st.lam, st.w, st.traction, flow=stiffness(st.q, st.solution))
 
     def refine(a: PathPoint, b: PathPoint, t: float) -> PathPoint:
         if a.exact and b.exact and solve_at is not None:

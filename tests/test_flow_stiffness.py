@@ -1,0 +1,142 @@
+"""The flow's own load stiffness of wave number n (skfsi.coupling.flow_stiffness): n = 0
+against finite differences of the axisymmetric coupled residual, the coupled threshold's
+singular tangent, the split from the follower load, the extension, and the dense path."""
+
+import numpy as np
+import pytest
+
+from skfsi.coupling import CouplingOptions
+from skfsi.coupling.coupled import CoupledCap, coupled_threshold
+from skfsi.coupling.flow_stiffness import FlowStiffness
+from skfsi.flow import FlowDomain
+from skfsi.mesh import GradedSpec
+from skfsi.scene import fig1c_scene
+from skfsi.shell import CapModel
+from skfsi.shell import harmonic as hm
+
+ELEMENTS = 16
+SPEC = GradedSpec(size=1.5)
+
+
+@pytest.fixture(scope="module")
+def coupled():
+    """The Fig. 1c shell's level-3 threshold on a coarse shell and flow mesh."""
+    scene = fig1c_scene()
+    model = CapModel.from_shell(scene.shell, ELEMENTS)
+    domain = FlowDomain.from_scene(scene, SPEC)
+    res = coupled_threshold(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
+    return scene, model, domain, res
+
+
+def _smooth(model, n):
+    """A smooth mode of 6 dofs per node (zero at the pole's held dofs)."""
+    s = model.s
+    x = np.zeros(6 * (model.elements + 1))
+    x[0::6], x[1::6] = s**2, 2 * s
+    x[2::6], x[3::6] = np.sin(3 * s) * s, np.sin(3 * s) + 3 * s * np.cos(3 * s)
+    x[4::6], x[5::6] = (s**2, 2 * s) if n else (0 * s, 0 * s)
+    return x
+
+
+def _stiffness(scene, model, st, shear=True, kind="harmonic"):
+    return FlowStiffness(model, st.q, st.solution, scene.scales.R_over_Rc, shear, kind)
+
+
+@pytest.mark.parametrize("shear", [True, False])
+def test_mode_zero_is_the_tangent_of_the_coupled_residual(coupled, shear):
+    """K_0 - lam c_p A_0 is d/dq of the shell's residual under the flow's traction of the
+    shape itself: the central difference of two flow solves on perturbed shapes."""
+    scene, model, domain, res = coupled
+    st = res.state
+    opts = CouplingOptions(shear=shear)
+    problem = CoupledCap(model, scene.scales.R_over_Rc, opts, domain)
+    T0 = problem.unit_traction(st.q, st.lam)
+    base = problem.kept_solution()
+    fs = FlowStiffness(model, st.q, base, scene.scales.R_over_Rc, shear)
+    f = hm.forms(model, st.q, st.lam, T0)
+    K_int, _, K_g = hm.mode_matrices(f, 0, constrained=False)
+    K_int, K_g = hm.dense(K_int), hm.dense(K_g)
+    ax = np.array([6 * k + i for k in range(model.elements + 1) for i in range(4)])
+    load_flow = -f.lam_cp * (K_g + fs(0))[np.ix_(ax, ax)]
+    load_held = -f.lam_cp * K_g[np.ix_(ax, ax)]
+    free = model.free
+    for v in (st.dq_dw, _smooth(model, 0)[ax]):
+        v = 0.01 * v / np.abs(v).max()
+        h = 1e-4
+        r = []
+        for sign in (1.0, -1.0):
+            q = st.q + sign * h * v
+            T = problem.unit_traction(q, st.lam, same=True)
+            r.append(model.evaluate(q, st.lam, tangent=False, load=T)[0])
+        fd = (r[0] - r[1]) / (2 * h) - K_int[np.ix_(ax, ax)] @ v  # its load part
+        err = np.linalg.norm((load_flow @ v - fd)[free]) / np.linalg.norm(fd[free])
+        held = np.linalg.norm((load_held @ v - fd)[free]) / np.linalg.norm(fd[free])
+        # measured (32 elements, size 1): 0.6-1.4 % with the flow, 24-53 % held
+        assert err < 0.03 and held > 0.15
+    assert problem.remeshes == 0
+
+
+def test_the_coupled_threshold_is_where_the_mode_zero_tangent_is_singular(coupled):
+    """The threshold is the maximum of lam(w), a limit point of the coupled problem: there
+    its tangent K_0 - lam c_p A_0 is singular; the follower load alone misses it."""
+    scene, model, _, res = coupled
+    st = res.state
+    f_held = hm.forms(model, st.q, st.lam, st.traction)
+    f_flow = hm.forms(model, st.q, st.lam, st.traction, _stiffness(scene, model, st))
+    mu_held, mu_flow = hm.mode_eigenvalue(f_held, 0), hm.mode_eigenvalue(f_flow, 0)
+    # measured (32 elements, size 1): 7.0e-5 against 1.37e-3 E h / R^2
+    assert abs(mu_flow) < 0.1 * abs(mu_held)
+
+
+def test_a_rotation_about_the_axis_adds_nothing(coupled):
+    """A rigid rotation about the axis turns the flow with the shell: the flow's Piola
+    traction perturbation is all follower (the base traction turned), the rest vanishes."""
+    scene, model, _, res = coupled
+    st = res.state
+    total, follower = _stiffness(scene, model, st).parts(0)
+    s = model.s
+    x = np.zeros(total.shape[0])
+    _, tan, J = model.frame(st.q, s)
+    x[4::6], x[5::6] = model.position(st.q, s)[1], J * tan[1]  # V = phi (the radius)
+    # measured 9e-5 of the turned traction's work
+    assert np.linalg.norm((total - follower) @ x) < 1e-3 * np.linalg.norm(follower @ x)
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3])
+def test_the_follower_part_is_the_shells_load_stiffness(coupled, n):
+    """The follower part subtracted on the flow's nodes is the shell's own K_g (its
+    kinematics of wave number n: area change, turning of the normal and the tangent)."""
+    scene, model, _, res = coupled
+    st = res.state
+    _, follower = _stiffness(scene, model, st).parts(n)
+    f = hm.forms(model, st.q, st.lam, st.traction)
+    K_g = hm.dense(hm.mode_matrices(f, n, constrained=False)[2])
+    x = _smooth(model, n)
+    # measured 3-7e-4 (32 elements); a wrong n-dependence or parity is O(1)
+    assert np.linalg.norm(follower @ x - K_g @ x) < 5e-3 * np.linalg.norm(K_g @ x)
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_the_flow_stiffness_does_not_depend_on_the_extension(coupled, n):
+    scene, model, _, res = coupled
+    st = res.state
+    A = {k: _stiffness(scene, model, st, kind=k)(n) for k in ("harmonic", "stiffened")}
+    x = _smooth(model, n)
+    diff = np.linalg.norm((A["harmonic"] - A["stiffened"]) @ x)
+    assert diff < 2e-2 * np.linalg.norm(A["harmonic"] @ x)
+
+
+def test_the_dense_path_with_no_flow_is_the_banded_one(coupled):
+    """The flow's hook (dense K_n, LU, QZ) with A_n = 0 gives the held traction's mu_n and
+    signs: switched off, the check is today's."""
+    scene, model, _, res = coupled
+    st = res.state
+    zero = np.zeros((6 * (model.elements + 1),) * 2)
+    f_band = hm.forms(model, st.q, st.lam, st.traction)
+    f_dense = hm.forms(model, st.q, st.lam, st.traction, lambda n: zero)
+    for n in range(4):
+        K, _, _ = hm.mode_matrices(f_dense, n)
+        assert K.shape[0] == K.shape[1]  # the dense path was taken
+        mu_b, mu_d = hm.mode_eigenvalue(f_band, n), hm.mode_eigenvalue(f_dense, n)
+        assert mu_d == pytest.approx(mu_b, rel=1e-7, abs=1e-10)
+        assert hm.mode_sign(f_dense, n) == hm.mode_sign(f_band, n)
