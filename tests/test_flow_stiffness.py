@@ -93,7 +93,9 @@ def test_a_rotation_about_the_axis_adds_nothing(coupled):
     traction perturbation is all follower (the base traction turned), the rest vanishes."""
     scene, model, _, res = coupled
     st = res.state
-    total, follower = _stiffness(scene, model, st).parts(0)
+    fs = _stiffness(scene, model, st)
+    fs.torsion = True
+    total, follower = fs.parts(0)
     s = model.s
     x = np.zeros(total.shape[0])
     _, tan, J = model.frame(st.q, s)

@@ -119,6 +119,8 @@ class FlowStiffness:
         self.model, self.q, self.solution = model, np.asarray(q, dtype=float), solution
         self.scale = float(R_over_Rc)
         self.shear, self.kind = bool(shear), kind
+        #: n = 0: also the torsion's columns (V, V'; unloaded and removed from K_0)
+        self.torsion = False
         self.seconds = 0.0
         self._cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -164,13 +166,19 @@ class FlowStiffness:
         ndof = NODE_DOFS * (model.elements + 1)
         # the mode at the polyline's vertices, then at the held mesh vertices (Rc)
         val_v, _ = _mode_basis(model, g["s_vertices"])
-        disp = self.scale * np.einsum("hv,cvl->lch", g["W"], val_v)  # (ndof, 3, n_held)
+        disp = self.scale * (g["W"] @ val_v).transpose(2, 0, 1)  # (ndof, 3, n_held), Rc
         sd = ShapeDerivative(sol, n)
         if not np.allclose(sd.system.scalar_doflocs(sd.system.obstacle), sol.nodes, atol=1e-12):
             raise ValueError("the mode-n system's obstacle nodes differ from the solution's")
         ext = Extension(sol.tube, n, g["held"], self.kind)
-        Vs = np.stack([ext(disp[k]) for k in range(ndof)])
-        _, dF = sd.solve_many(Vs)  # (ndof, 3, m): per unit harmonic dof (disp is in Rc)
+        # the columns that move the obstacle (for n = 0 not the torsion: it is not loaded)
+        cols = np.flatnonzero(np.abs(disp).reshape(ndof, -1).max(axis=1) > 0.0)
+        if n == 0 and not self.torsion:
+            cols = cols[(cols % NODE_DOFS) < 4]
+        Vs = np.stack([ext(disp[k]) for k in cols])
+        dF = np.zeros((ndof, 3, sol.nodes.shape[1]))
+        # per unit harmonic dof (disp is in Rc); the refinement step changes A_n by ~1e-9
+        dF[cols] = sd.solve_many(Vs, refine=False)[1]
         # the follower part at the nodes, from the shell's kinematics
         val, der = _mode_basis(model, g["s_nodes"])
         Ux, Ur, V = val
@@ -195,13 +203,17 @@ class FlowStiffness:
         w = 1.0 / self.scale**2  # (Rc / R)^2: flow forces per radian -> the shell's
         keep = (~g["rod"]).astype(float)
         test = val * keep[None, :, None]  # (3, m, ndof)
-        total = w * np.einsum("cik,lci->kl", test, dF)
-        follower = w * np.einsum("cik,lci->kl", test, fol)
+
+        def work(f):  # sum_i f_l(s_i) . N_k(s_i): (k, l)
+            return w * sum(test[c].T @ f[:, c].T for c in range(f.shape[1]))
+
+        skipped = np.setdiff1d(np.arange(ndof), cols)
+        fol[skipped] = 0.0
+        total, follower = work(dF), work(fol)
         if not self.shear:
             # level 2: only the normal component of the rest, along n0
             rest_n = np.einsum("lci,ci->li", dF[:, :2] - fol[:, :2], nrm)
-            normal = np.einsum("li,ci->lci", rest_n, nrm)
-            total = follower + w * np.einsum("cik,lci->kl", test[:2], normal)
+            total = follower + work(rest_n[:, None, :] * nrm[None])
         self._cache[n] = (total, follower)
         self.seconds += time.perf_counter() - t0
         return total, follower

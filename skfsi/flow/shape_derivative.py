@@ -321,9 +321,10 @@ class ShapeDerivative:
         x, force = self.solve_many(np.asarray(V)[None])
         return Perturbation(self.system, V, x[0], force[0])
 
-    def solve_many(self, Vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def solve_many(self, Vs: np.ndarray, refine: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """The responses to k mappings ``Vs`` (k, 3, nv) at once: the dofs (k, N) and the
-        obstacle's nodal forces (k, 3, n)."""
+        obstacle's nodal forces (k, 3, n). ``refine``: one step of iterative refinement
+        (the back-substitutions' cost doubled)."""
         sys = self.system
         k = Vs.shape[0]
         rhs = self.C @ Vs.transpose(0, 2, 1).reshape(k, -1).T  # (N, k)
@@ -331,7 +332,8 @@ class ShapeDerivative:
         if sys._lu is None:
             sys.solve_reduced(b[:, 0])  # factorises
         y = sys._lu.solve(b)
-        y += sys._lu.solve(b - sys.K_reduced @ y)  # one refinement step
+        if refine:
+            y += sys._lu.solve(b - sys.K_reduced @ y)  # one refinement step
         x = sys.T @ y
         res = sys.K @ x + rhs
         s = sys.obstacle
