@@ -412,8 +412,6 @@ def _quiet(fn, *a, **kw):
     return value, [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
 
 
-
-
 def _q_level(
     spec: DesignSpec,
     R: float,
@@ -436,7 +434,9 @@ def _q_level(
                 f"{math.degrees(theta):.4g} deg: delta = {R * math.sin(theta) / spec.Rc:.4g}) "
                 f"does not cover the inner tube (xi = {spec.xi:.4g})"
             )
-        return predict_threshold(scene, level, options=options, modes=modes)
+        # the traction held in the harmonic check (flow_response=False): the flow's response
+        # costs minutes per shell (validation/harmonic_flow.py), the design's probes many
+        return predict_threshold(scene, level, options=options, modes=modes, flow_response=False)
 
     # the scene inside _quiet: the probes of the sensitivities warn about themselves
     # (a perturbed shell below the bistability threshold), not about the design
@@ -624,8 +624,7 @@ class Design:
     )
     Q_cr_ml_min: float = quantity(
         "mL/min",
-        "critical flow rate of the design at the confirming level (in the valve with "
-        "--in-valve)",
+        "critical flow rate of the design at the confirming level (in the valve with --in-valve)",
     )
     Q_cr: float = quantity("m^3/s", "critical flow rate of the design at the confirming level")
     Q_cr_rel_error: float = quantity("", "Q_cr / target - 1")

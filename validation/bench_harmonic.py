@@ -98,10 +98,10 @@ def main() -> None:
             sc = fig1c_scene()
         else:
             sc = scene(*geo)
-        predict_threshold(sc, 3, modes=8)  # warm
+        predict_threshold(sc, 3, modes=8, flow_response=False)  # warm (the traction held)
         rep = 1 if args.quick else 3
         t_plain, th = timed(predict_threshold, sc, 3, repeat=rep)
-        t_with, thm = timed(predict_threshold, sc, 3, modes=8, repeat=rep)
+        t_with, thm = timed(predict_threshold, sc, 3, modes=8, flow_response=False, repeat=rep)
         extra = t_with - t_plain
         rows.append(dict(case=name, level=3, path_s=t_plain, check_s=extra, ratio=extra / t_plain,
                          modes_scanned=thm.harmonic.n_scanned, verdict=repr(thm.harmonic),

@@ -42,7 +42,12 @@ def harmonic_case(scene, level, settings) -> dict:
         acceleration=settings.get("acceleration", "iqn-ils"), tol=settings.get("tol", 1e-4)
     )
     th = predict_threshold(
-        scene, level, options=options, elements=settings.get("elements"), modes=MODES
+        scene,
+        level,
+        options=options,
+        elements=settings.get("elements"),
+        modes=MODES,
+        flow_response=False,  # the traction held (as results/harmonic_map.csv was made)
     )
     h = th.harmonic
     out = dict(
