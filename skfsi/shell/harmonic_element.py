@@ -43,8 +43,9 @@ U_x', U_r, U_r', V, V')``.
 The follower load is the traction of :mod:`~skfsi.shell.element`, ``t_n n + t_t t`` per unit
 deformed area (``n = N / |N|``, ``t = X_1 / |X_1|``), i.e. the force ``t_n N + t_t (|N| /
 |X_1|) X_1`` per unit ``ds dvarphi``; its linearisation is the (non-symmetric) load
-stiffness. The traction field itself is that of the axisymmetric state: how the flow would
-respond to a non-axisymmetric shape is not modelled.
+stiffness. The traction field itself is that of the axisymmetric state; the flow's own
+response to the mode's shape is :mod:`skfsi.coupling.flow_stiffness` (added in
+:mod:`.harmonic`).
 """
 
 from __future__ import annotations
