@@ -47,6 +47,7 @@ SCRIPTS = FIGURES + (
     "harmonic_convergence",
     "harmonic_koiter",
     "harmonic_map",
+    "harmonic_flow",
     "bench_shell",
     "bench_flow",
     "bench_coupling",
