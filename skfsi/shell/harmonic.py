@@ -1164,7 +1164,7 @@ def koiter(point: PathPoint, n: int, imperfection: float = 0.1, nphi: int | None
     products of harmonics n, n, n, n). The path derivative of ``K_n`` is a central
     difference over the axisymmetric path at fixed load ``lam_c (1 +- 1e-4)``, the load
     held as ``point.load`` (exact for a uniform pressure; for a coupled state the flow's
-    change along the path is left out).
+    change along the path, and its response to the mode, ``point.flow``, are left out).
     """
     from ..numerics.continuation import newton
     from .harmonic_element import ODD_MASK, imperfection_form, koiter_rhs, koiter_terms
@@ -1173,6 +1173,7 @@ def koiter(point: PathPoint, n: int, imperfection: float = 0.1, nphi: int | None
     n = int(n)
     if n < 1:
         raise ValueError(f"n = {n}: Koiter's b is for wave numbers n >= 1")
+    point = replace(point, flow=None)  # the banded, held-traction tangents
     model, load = point.model, point.load
     problem = model.loaded(load)
     if point.interpolated:  # not an equilibrium: the one at its load (before the fold)
@@ -1253,6 +1254,7 @@ def fourier_branch(
     """
     from .harmonic_element import ODD_MASK, fourier_system
 
+    point = replace(point, flow=None)  # the held traction, as koiter's
     model, load = point.model, point.load
     n = k.n
     ms = np.array([j * n for j in range(multiples)], dtype=np.int64)
