@@ -49,6 +49,7 @@ SCRIPTS = FIGURES + (
     "harmonic_map",
     "ovalised_convergence",
     "ovalised_shape",
+    "harmonic_flow",
     "bench_shell",
     "bench_flow",
     "bench_coupling",

@@ -134,8 +134,15 @@ class Threshold:
     axisymmetric_holds: bool | None = quantity(
         "",
         "with --modes (levels 1-3): no wave number n >= 1 becomes unstable before the "
-        "threshold (the traction held: the flow's response to a non-axisymmetric shape is "
-        "not modelled); null: not checked",
+        "threshold (levels 2, 3: with the flow's response to the mode's shape unless "
+        "flow_response says false); null: not checked",
+        default=None,
+    )
+    flow_response: bool | None = quantity(
+        "",
+        "with --modes, levels 2, 3: the flow's own response to the mode's shape is in the "
+        "harmonic tangents (--flow-response; false, the default: each state's traction "
+        "held as a follower load); null: level 0, 1 or not checked",
         default=None,
     )
     asymmetric_n: int | None = quantity(
@@ -258,6 +265,7 @@ def predict_threshold(
     elements: int | None = None,
     modes: int | None = None,
     axisymmetric: bool = True,
+    flow_response: bool = False,
 ) -> Threshold:
     """Snapping threshold of ``scene`` at ``level`` (0-3) of the model hierarchy.
 
@@ -284,6 +292,12 @@ def predict_threshold(
         ovalised branch is followed to its own snap (:func:`skfsi.shell.ovalised.path_snap`);
         ``axisymmetric_Q_cr_ml_min`` keeps the fold. Levels 2, 3 report their fold (the
         flow's response to a non-axisymmetric shape is not modelled yet).
+    flow_response : bool
+        Levels 2, 3 with ``modes``: add the flow's own response to each mode's shape to the
+        harmonic tangents (:mod:`skfsi.coupling.flow_stiffness`). False (default) holds each
+        state's traction as a follower load: on the shells measured
+        (``validation/harmonic_flow.py``) the response moves the first crossing by 0.1 % or
+        less and costs about 100 times the check.
     """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
@@ -296,14 +310,18 @@ def predict_threshold(
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SkfsiWarning)
-        res = _predict(scene, level, options, elements, t0, modes, axisymmetric)
+        res = _predict(
+            scene, level, options, elements, t0, modes, axisymmetric, bool(flow_response)
+        )
     said = tuple(dict.fromkeys(str(w.message) for w in caught if w.category is SkfsiWarning))
     for message in said:  # re-emit for the caller, once each
         warnings.warn(message, SkfsiWarning, stacklevel=2)
     return replace(res, warnings=said)
 
 
-def _predict(scene, level, options, elements, t0, modes=None, axisymmetric=True) -> Threshold:
+def _predict(
+    scene, level, options, elements, t0, modes=None, axisymmetric=True, flow_response=False
+) -> Threshold:
     sh = scene.shell
     if level < 2 and scene.inner_tube is not None:
         warnings.warn(
@@ -387,10 +405,20 @@ def _predict(scene, level, options, elements, t0, modes=None, axisymmetric=True)
         problem = CoupledCap(model, S.R_over_Rc, opts, domain)
 
         def check():
+            from .flow_stiffness import flow_stiffness
+
             rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
-            return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
+            if not flow_response:
+                return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
+            flow = flow_stiffness(S.R_over_Rc, shear=level == 3)
+            rest_solution = problem.kept_solution()
+            return coupled_harmonics(
+                model, res.path, st, modes, problem.solve_at, rest, flow, rest_solution
+            )
 
         extra = _asymmetric(scene, check, 1.0 / S.lam_per_umax, level)
+        if extra:
+            extra["flow_response"] = flow_response
         if extra.get("axisymmetric_holds"):
             extra["snap_n"] = 0
             extra["snap_end"] = "no wave number crosses before the threshold"
