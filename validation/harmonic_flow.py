@@ -1,9 +1,10 @@
 """How large is the flow's own response to a non-axisymmetric shape? (issue 21, item 2)
 
 The level-3 harmonic check (``skfsi snap --level 3 --modes 8``) with the flow's response
-to each mode's shape in the tangents (:mod:`skfsi.coupling.flow_stiffness`, the default)
-and without it (the default, without ``--flow-response``: each coupled state's traction held as a follower
-load, the check before issue 21), for the Fig. 1c shell (axisymmetric holds), the
+to each mode's shape in the tangents (``--flow-response``,
+:mod:`skfsi.coupling.flow_stiffness`) and without it (the default: each coupled state's
+traction held as a follower load, the check before issue 21), for the Fig. 1c shell
+(axisymmetric holds), the
 designer's default shell (``design.csv``'s 50 mL/min design: R 16.56 mm, h 0.2199 mm,
 35 deg, Rc 12.5 mm, E 1.1 MPa; the open tube, as its level 3) and a Fig. 4 shell that
 ovalises (R 15 mm, h 0.3 mm, 60 deg, Rc 18.56 mm: delta 0.7, R/h 50). Per shell and
