@@ -959,7 +959,7 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with --modes, levels 2, 3: add the flow's own response to each mode's shape "
         "to the harmonic tangents (skfsi.coupling.flow_stiffness; JSON flow_response true); "
-        "it moves the first crossing by <= 0.1 % on the shells measured "
+        "it moves the first crossing by <= 0.1 %% on the shells measured "
         "(validation/harmonic_flow.py) and costs ~100x the check; default: each state's "
         "traction held as a follower load",
     )
