@@ -20,6 +20,12 @@ keeps the path in the locator. So the setting is applied only around skfsi's own
 decorations and restored afterwards: it works whether or not numba was imported
 first, and numba functions of the user or of other packages keep numba's defaults.
 To clear the cache, delete the folder; :func:`cache_dir` names it.
+
+A compile (a kernel not in the cache yet: the first run, or after an upgrade) takes
+seconds per kernel: a listener on numba's ``"numba:compile"`` event (fired on a cache
+miss only, not on a cache load) tells :func:`skfsi.progress.compiling` while one of
+skfsi's kernels compiles, so that the progress display says so ("compiling the shell
+kernels (first run only) ...") instead of a rate.
 """
 
 from __future__ import annotations
@@ -30,8 +36,49 @@ from pathlib import Path
 
 import numba
 from numba.core import config as _config
+from numba.core import event as _event
+
+from . import progress
 
 __all__ = ["cache_dir", "njit"]
+
+
+def _kernels_of(module: str) -> str | None:
+    """What the kernels of ``module`` are called in the notice (None: not skfsi's)."""
+    parts = module.split(".")
+    if parts[0] != "skfsi":
+        return None
+    part = parts[1] if len(parts) > 2 else "geometry"
+    return {"shell": "shell kernels", "mesh": "mesh kernels", "flow": "flow kernels"}.get(
+        part, "numba kernels"
+    )
+
+
+class _CompileNotice(_event.Listener):
+    """Tells :func:`skfsi.progress.compiling` while skfsi's kernels compile (nested compiles
+    of the kernels a kernel calls count once)."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+
+    def on_start(self, event) -> None:
+        what = _kernels_of(getattr(event.data["dispatcher"].py_func, "__module__", "") or "")
+        if what is None:
+            return
+        self.depth += 1
+        if self.depth == 1:
+            progress.compiling(what)
+
+    def on_end(self, event) -> None:
+        what = _kernels_of(getattr(event.data["dispatcher"].py_func, "__module__", "") or "")
+        if what is None:
+            return
+        self.depth -= 1
+        if self.depth == 0:
+            progress.compiling(None)
+
+
+_event.register("numba:compile", _CompileNotice())
 
 
 def _writable(path: Path) -> bool:

@@ -14,19 +14,57 @@ The line is drawn on stderr over itself (a carriage return), at most 10 times a 
 where someone watches: when stderr and stdout are terminals (a stream passed
 explicitly: when it is one), and never inside :func:`quiet` (``--json``: the command
 line's output is for programs). No dependency; the display never changes a result.
+
+While numba compiles skfsi's kernels (a cold cache: the first run only), the lines say
+so instead of a rate that the compile's seconds make meaningless: :func:`compiling`,
+called by :mod:`skfsi._numba` around each compile, redraws every open line as
+``label: compiling the shell kernels (first run only) ..., elapsed``; with no line
+open, a watched stderr gets that notice once per process.
 """
 
 from __future__ import annotations
 
 import contextlib
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from typing import TextIO
 
-__all__ = ["Progress", "quiet", "duration"]
+__all__ = ["Progress", "compiling", "quiet", "duration"]
 
 _QUIET = 0
+#: The open (enabled, not closed) progress lines, which a compile's notice redraws.
+_OPEN: list[Progress] = []
+#: What is being compiled now (None: nothing), and whether the notice without a line was
+#: already written in this process.
+_COMPILING: str | None = None
+_NOTICED = False
+_CALLS = 0  # calls of compiling(): a ticker stops at the next one
+
+
+def compiling(what: str | None, stream: TextIO | None = None) -> None:
+    """Say that ``what`` (``"shell kernels"``) is being compiled, or (None) that it is done.
+
+    Every open progress line is redrawn with the notice (and, at the end, without it);
+    with none open, the notice is written once per process to ``stream`` (stderr) when
+    someone watches it (as :class:`Progress` decides) and not inside :func:`quiet`.
+    """
+    global _COMPILING, _NOTICED, _CALLS
+    _COMPILING = what
+    _CALLS += 1
+    for bar in list(_OPEN):
+        bar._draw(force=True)
+    if what is not None and _OPEN:
+        # a kernel compiles for seconds in one call: the lines' elapsed time goes on
+        threading.Thread(target=_tick, args=(_CALLS,), daemon=True).start()
+    if what is None or _OPEN or _NOTICED or _QUIET:
+        return
+    out = sys.stderr if stream is None else stream
+    if _watched(out, stream is not None):
+        _NOTICED = True
+        out.write(f"skfsi: compiling the {what} (first run only) ...\n")
+        out.flush()
 
 
 @contextlib.contextmanager
@@ -47,6 +85,16 @@ def _watched(stream: TextIO, explicit: bool) -> bool:
         return explicit or sys.stdout.isatty()
     except (AttributeError, ValueError):  # no isatty, or a closed stream
         return False
+
+
+def _tick(call: int, every: float = 1.0) -> None:
+    """Redraw the open lines every ``every`` seconds until the next :func:`compiling`."""
+    while True:
+        time.sleep(every)
+        if _CALLS != call or not _OPEN:
+            return
+        for bar in list(_OPEN):
+            bar._draw(force=True)
 
 
 class Progress:
@@ -92,6 +140,8 @@ class Progress:
         self.t0 = time.perf_counter()
         self._last = -1.0
         self._width = 0
+        if self.enabled:
+            _OPEN.append(self)
 
     def __enter__(self) -> Progress:
         return self
@@ -115,6 +165,11 @@ class Progress:
     def line(self) -> str:
         """The line as it is drawn now (without its carriage return)."""
         elapsed = max(time.perf_counter() - self.t0, 1e-9)
+        if _COMPILING is not None:
+            done = "" if self.total is None else f"{self.done}/{self.total} done, "
+            return f"{self.label}: {done}compiling the {_COMPILING} (first run only) ..., " + (
+                f"{duration(elapsed)}"
+            )
         if self.total is None:
             return f"{self.label}: {self.text or 'working'}, {duration(elapsed)}"
         rate = self.done / elapsed
@@ -151,6 +206,8 @@ class Progress:
 
     def close(self) -> None:
         """End the line: a newline (``keep``) or erase it."""
+        if self in _OPEN:
+            _OPEN.remove(self)
         if not self.enabled or self._last < 0:
             return
         if self.keep:

@@ -93,3 +93,55 @@ def test_the_command_line_shows_it_on_a_terminal_and_never_with_json():
     assert "skfsi snap:" in shown  # the report follows
     as_json = _in_a_terminal([*cmd, "--json"])
     assert "snap: 0/2" not in as_json and as_json.lstrip().startswith("{")
+
+
+def test_a_compile_replaces_the_rate_by_a_notice(monkeypatch):
+    """While numba compiles one of skfsi's kernels (a cache miss), the open lines say so
+    instead of a rate; after it, the rate is back. Fails before issue 23: the line kept
+    its last rate ("398 levels/s, 0 s left") through the compile."""
+    import numba
+
+    from skfsi import _numba, progress  # noqa: F401 - _numba installs the listener
+
+    def kernel(x):
+        return x + 1.0
+
+    kernel.__module__ = "skfsi.shell.fake"  # the listener tells skfsi's kernels by module
+    stream = io.StringIO()
+    seen = []
+    real = progress.compiling
+
+    def spy(what, stream=None):
+        real(what, stream)
+        seen.append((what, bar.line()))
+
+    monkeypatch.setattr(progress, "compiling", spy)
+    with progress.Progress(4, "snap", unit="levels", stream=stream, enabled=True) as bar:
+        bar.update()
+        numba.njit(kernel)(1.0)  # no cache: always compiles
+    assert seen[0] == ("shell kernels", seen[0][1])
+    assert "compiling the shell kernels (first run only) ..." in seen[0][1]
+    assert "levels/s" not in seen[0][1]
+    assert seen[-1][0] is None and "levels/s" in seen[-1][1]
+    assert "compiling the shell kernels (first run only)" in stream.getvalue()
+
+
+def test_a_compile_without_a_line_is_noticed_once(monkeypatch):
+    """With no line open, the notice goes to a watched stream once per process, and
+    never inside quiet() (--json)."""
+    from skfsi import progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr(progress, "_NOTICED", False)
+    out = Tty()
+    with progress.quiet():
+        progress.compiling("shell kernels", out)
+    progress.compiling(None, out)
+    assert out.getvalue() == ""
+    for _ in range(2):
+        progress.compiling("shell kernels", out)
+        progress.compiling(None, out)
+    assert out.getvalue() == "skfsi: compiling the shell kernels (first run only) ...\n"
