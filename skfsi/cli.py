@@ -574,15 +574,22 @@ DRAG_OUTPUTS: tuple[Output, ...] = (
     ("mesh", "", "graded (Delaunay, refined to rtol) or structured (with --h-rim)"),
     ("h_rim", "Rc", "element size at the rim of the structured mesh (with --h-rim)"),
     ("rtol", "", "the target relative error of Gamma (graded meshes)"),
-    ("gamma", "", "measured confinement factor: drag / (16 mu Umax R_p)"),
-    ("gamma_error_estimate", "", "estimated relative error of gamma (null: structured)"),
     (
-        "gamma_corrected",
+        "gamma",
         "",
-        "gamma plus its estimated error: the next element degree's drag (null: structured)",
+        "measured confinement factor drag / (16 mu Umax R_p): on the graded meshes the "
+        "adjoint-corrected one (the next element degree's drag)",
     ),
-    ("gamma_pressure", "", "the part of Gamma from the pressure (consistent, projected)"),
-    ("gamma_shear", "", "the part of Gamma from the viscous traction"),
+    ("gamma_error_estimate", "", "estimated relative error of gamma (null: structured)"),
+    ("gamma_uncorrected", "", "the mesh's own Gamma, before the adjoint correction"),
+    (
+        "gamma_uncorrected_error_estimate",
+        "",
+        "estimated relative error of gamma_uncorrected (null: structured)",
+    ),
+    ("gamma_corrected", "", "gamma, the adjoint-corrected drag (null: structured)"),
+    ("gamma_pressure", "", "the part of gamma_uncorrected from the pressure (projected)"),
+    ("gamma_shear", "", "the part of gamma_uncorrected from the viscous traction"),
     ("gamma_series", "", "eq. 2's series for the disk, for comparison"),
     ("gamma_traction", "", "Gamma from integrating the traction over the obstacle"),
     ("dp", "mu Umax/Rc", "mean pressure drop across the obstacle, drag / (pi R_p^2)"),
@@ -694,14 +701,13 @@ def _drag_run(args: argparse.Namespace) -> Result:
     from .mesh import write_vtu
 
     t0 = time.perf_counter()
-    corrected = None
+    est = None
     if args.h_rim is None:  # graded meshes, refined to rtol
         est = drag_to_tolerance(args.delta, theta, rtol)
-        sol, error, mesh = est.solution, est.gamma_error_estimate, "graded"
-        corrected = est.gamma_corrected
+        sol, mesh = est.solution, "graded"
     else:  # the structured mesh asked for: one solve, no estimate
         spec = _mesh_spec(args)
-        sol, error, mesh = drag(args.delta, theta, spec), None, "structured"
+        sol, mesh = drag(args.delta, theta, spec), "structured"
     seconds = time.perf_counter() - t0
     pressure, shear = drag_parts(sol)
     scale = 16 * sol.R_p
@@ -711,9 +717,13 @@ def _drag_run(args: argparse.Namespace) -> Result:
         "mesh": mesh,
         "h_rim": args.h_rim,
         "rtol": rtol if args.h_rim is None else None,
-        "gamma": sol.gamma,
-        "gamma_error_estimate": error,
-        "gamma_corrected": corrected,
+        "gamma": sol.gamma if est is None else est.gamma,
+        "gamma_error_estimate": None if est is None else est.gamma_error_estimate,
+        "gamma_uncorrected": sol.gamma,
+        "gamma_uncorrected_error_estimate": (
+            None if est is None else est.gamma_uncorrected_error_estimate
+        ),
+        "gamma_corrected": None if est is None else est.gamma_corrected,
         "gamma_pressure": pressure / scale,
         "gamma_shear": shear / scale,
         "gamma_series": theory.gamma(args.delta),

@@ -345,6 +345,21 @@ def test_shell_ratio_range_agrees_with_the_api(capsys):
     assert code == 0 and _strict(out)["R_over_h"] == 5
 
 
+def test_drag_to_1e5_reports_the_corrected_drag(capsys):
+    """Issue 23's acceptance command: ``gamma`` is the adjoint-corrected drag, within its
+    estimate (<= rtol) of the converged Gamma (5.4030304, flow_convergence.py), and the
+    uncorrected drag and both estimates are there (measured: +3.9e-6 relative, estimate
+    5.5e-6; uncorrected +3.1e-5, estimate 4.1e-5; one mesh of 6398 dofs)."""
+    code, out, _ = run(capsys, "drag", "--delta", "0.6", "--rtol", "1e-5", "--json")
+    r = _strict(out)
+    assert code == 0 and r["mesh"] == "graded"
+    true = abs(r["gamma"] / 5.4030304 - 1)
+    assert true <= r["gamma_error_estimate"] <= 1e-5
+    assert r["gamma_corrected"] == r["gamma"]
+    true_u = abs(r["gamma_uncorrected"] / 5.4030304 - 1)
+    assert true_u <= r["gamma_uncorrected_error_estimate"] and true_u > 5 * true
+
+
 def test_h_rim_bounds_are_where_the_mesher_converges(capsys):
     """H_RIM_CONVERGED: Gamma of the delta = 0.6 disk within 0.1 % of the converged table."""
     from skfsi import theory

@@ -349,42 +349,55 @@ def test_cap_shear_part_converges_with_the_reaction():
     "theta_deg, converged", [(None, GAMMA_DISK_06), (90.0, GAMMA_HEMISPHERE_06)]
 )
 def test_drag_to_tolerance_bounds_its_error(theta_deg, converged):
-    """One mesh; the estimate's effectivity index (estimate / true error) in [1, 3]
-    (1.48 and 1.11 measured, flow_effectivity.csv); the corrected drag far closer."""
+    """One mesh; ``gamma`` is the adjoint-corrected drag, its estimate's effectivity index
+    (estimate / true error) in [1, 3] (1.21 and 2.08 measured, flow_effectivity.csv);
+    the uncorrected drag's too (1.29 and 1.60), and it is 7x and 19x further off.
+
+    Fails on the code before issue 23, where ``gamma`` was the uncorrected drag: its error
+    on the 1e-3 mesh, 1.7e-3 / 1.5e-4 here, is above the corrected one's estimate."""
     from skfsi.flow.accuracy import drag_to_tolerance
 
     theta = None if theta_deg is None else math.radians(theta_deg)
     res = drag_to_tolerance(0.6, theta, rtol=1e-3)
     true = abs(res.gamma / converged - 1)
     assert true <= res.gamma_error_estimate <= min(3 * true, 1e-3)
-    assert abs(res.gamma_corrected / converged - 1) < 0.3 * true
+    true_u = abs(res.gamma_uncorrected / converged - 1)
+    assert true_u <= res.gamma_uncorrected_error_estimate <= 3 * true_u
+    assert true_u > 5 * true
+    assert res.gamma_corrected == res.gamma
     assert len(res.history) == 1
     d = res.as_dict()
-    keys = {"gamma", "gamma_error_estimate", "gamma_corrected", "gamma_pressure", "gamma_shear"}
+    keys = {"gamma", "gamma_error_estimate", "gamma_corrected", "gamma_uncorrected"}
+    keys |= {"gamma_uncorrected_error_estimate", "gamma_pressure", "gamma_shear"}
     assert keys | {"mesh_min_angle_deg", "dofs", "seconds"} <= set(d)
-    assert d["gamma_pressure"] + d["gamma_shear"] == pytest.approx(d["gamma"], rel=1e-12)
+    # the parts split the mesh's own drag (the consistent reaction)
+    assert d["gamma_pressure"] + d["gamma_shear"] == pytest.approx(
+        d["gamma_uncorrected"], rel=1e-12
+    )
     assert d["mesh_min_angle_deg"] >= MIN_ANGLE_DEG
 
 
-def test_drag_to_tolerance_refines_by_its_indicators():
-    """The delta = 0.9 hemisphere at rtol = 1e-4: the first mesh's estimate misses (its
-    chords' error dominates), the second, sized by the indicators, meets it: the true
-    error below rtol and within [1, 3] of the estimate (3.1e-5 and 1.51x, measured).
+def test_drag_to_tolerance_refines_by_its_indicators(monkeypatch):
+    """The delta = 0.6 disk at rtol = 1e-4 with the first mesh aimed 8x too coarse
+    (``AIM``): its estimate misses, the second mesh, sized by the indicators, meets it:
+    the true error below the estimate, the estimate below rtol and within 4x of the
+    error (6.2e-6 and 3.4x measured: the refined mesh overshoots rtol 5x).
 
     The refined mesh keeps the mesher's angles, and says nothing: the size scale of the
     refinement is graded (``graded_sizes``, the field's envelope); ungraded it left a
     0.6 deg triangle next to the curved face, silently."""
     import warnings
 
+    import skfsi.flow.accuracy as accuracy
     from skfsi import SkfsiWarning
-    from skfsi.flow.accuracy import drag_to_tolerance
 
+    monkeypatch.setattr(accuracy, "AIM", 8.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error", SkfsiWarning)
-        res = drag_to_tolerance(0.9, math.pi / 2, rtol=1e-4)
+        res = accuracy.drag_to_tolerance(0.6, rtol=1e-4)
     assert len(res.history) >= 2 and res.history[0]["estimate"] > 1e-4
-    true = abs(res.gamma / GAMMA_HEMISPHERE_09 - 1)
-    assert true <= res.gamma_error_estimate <= min(3 * true, 1e-4)
+    true = abs(res.gamma / GAMMA_DISK_06 - 1)
+    assert true <= res.gamma_error_estimate <= min(4 * true, 1e-4)
     assert res.mesh_min_angle_deg >= MIN_ANGLE_DEG
 
 

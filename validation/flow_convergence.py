@@ -17,12 +17,13 @@ formula): the finer is the reference, the difference of the two its error bar
    DWR estimate) and the effectivity index (estimate / |error|), the corrected Gamma's
    error, seconds (mesh, solve, estimate).
 2. The tolerance (``flow_effectivity.csv``, the table): :func:`skfsi.flow.drag_to_tolerance`
-   at rtol = 1e-3 and 1e-4 on every case (and 1e-5 on the delta = 0.6 disk): the true error,
-   the estimate, the effectivity index (every row must lie in [1, 3]: ``in_range``), the
-   corrected Gamma's error, dofs, meshes and seconds; and, as an independent check, the
-   two-mesh estimate of the previous versions (the same mesh spec at the chosen size and
-   sqrt 2 coarser, ``|G_f - G_c| / (sqrt 2^p - 1)`` with ``p = 2k``, the drag's rate in the
-   size factor): its effectivity.
+   at rtol = 1e-3 and 1e-4 on every case (and 1e-5 on the delta = 0.6 disk): the true error
+   of the reported (adjoint-corrected) Gamma, its estimate, the effectivity index (every row
+   must lie in [1, 3]: ``in_range``), the same for the uncorrected Gamma of that mesh, dofs,
+   meshes and seconds; and, as an independent check of the uncorrected one, the two-mesh
+   estimate of the previous versions (the same mesh spec at the chosen size and sqrt 2
+   coarser, ``|G_f - G_c| / (sqrt 2^p - 1)`` with ``p = 2k``, the drag's rate in the size
+   factor): its effectivity.
 
 Writes ``flow_convergence.csv``, ``flow_effectivity.csv`` and ``flow_convergence.png`` to
 ``--out``. ``--table``: only Gamma(delta) of the disk for ``skfsi.theory.GAMMA_FE``, by the
@@ -164,6 +165,8 @@ def tolerance_table(all_cases: dict, refs: dict, quick: bool) -> list[dict]:
             res = drag_to_tolerance(curve=curve, rtol=rtol)
             true = abs(res.gamma / g_ref - 1.0)
             eff = res.gamma_error_estimate / max(true, 1e-300)
+            true_u = abs(res.gamma_uncorrected / g_ref - 1.0)
+            eff_u = res.gamma_uncorrected_error_estimate / max(true_u, 1e-300)
             check = two_mesh(curve, res.size, DEGREE)
             rows.append(
                 dict(
@@ -178,20 +181,23 @@ def tolerance_table(all_cases: dict, refs: dict, quick: bool) -> list[dict]:
                     effectivity=eff,
                     in_range=bool(1.0 <= eff <= 3.0),
                     meets_rtol=bool(true <= rtol),
-                    corrected_error=abs(res.gamma_corrected / g_ref - 1.0),
+                    gamma_uncorrected=res.gamma_uncorrected,
+                    uncorrected_error=true_u,
+                    uncorrected_estimate=res.gamma_uncorrected_error_estimate,
+                    uncorrected_effectivity=eff_u,
                     two_mesh_estimate=check,
-                    two_mesh_effectivity=check / max(true, 1e-300),
+                    two_mesh_effectivity=check / max(true_u, 1e-300),
                     dofs=res.dofs,
                     meshes=len(res.history),
                     seconds=res.seconds,
                 )
             )
             print(
-                f"rtol {rtol:.0e} {name:26s}: error {true:.2e}, estimate "
+                f"rtol {rtol:.0e} {name:26s}: corrected error {true:.2e}, estimate "
                 f"{res.gamma_error_estimate:.2e} ({eff:.2f}x, {'OK' if 1 <= eff <= 3 else 'OUT'}), "
-                f"corrected {rows[-1]['corrected_error']:.1e}, two-mesh {check:.1e} "
-                f"({check / max(true, 1e-300):.1f}x), {res.dofs} dofs, {len(res.history)} meshes, "
-                f"{res.seconds:.2f} s",
+                f"uncorrected {true_u:.1e} ({eff_u:.2f}x), two-mesh {check:.1e} "
+                f"({check / max(true_u, 1e-300):.1f}x), {res.dofs} dofs, {len(res.history)} "
+                f"meshes, {res.seconds:.2f} s",
                 flush=True,
             )
     return rows
@@ -239,7 +245,7 @@ def plot(seq: list[dict], table: list[dict], path) -> None:
             )
             ax[2].semilogy(
                 [r["two_mesh_effectivity"] for r in rr],
-                [r["true_error"] for r in rr],
+                [r["uncorrected_error"] for r in rr],
                 mk,
                 mfc="none",
                 color="gray",

@@ -1,24 +1,27 @@
-r"""Drag to a tolerance on one mesh: the dual-weighted residual estimate, refinement by it.
+r"""Drag to a tolerance on one mesh: the dual-weighted residual, the corrected drag, refinement.
 
 :func:`drag_to_tolerance` meshes the tube with :func:`skfsi.mesh.graded_mesh` at a size
 factor chosen from ``rtol`` (:func:`start_size`: the measured error model of the
 element), solves Stokes flow, and estimates the drag's error from the adjoint (the
 obstacle at unit axial speed, one back-substitution) weighted by the residual of the
 element one degree higher (:func:`skfsi.flow.estimate.drag_error`), plus the chords'
-geometric error on curved faces. It stops on the first mesh whose estimate meets
-``rtol``; otherwise the next mesh's sizes are set from the estimate's element
-indicators (:func:`refinement`: the sizes that spread the allowed error evenly over the
-triangles for the element's rate), and the mesh is made again.
+geometric error on curved faces. The drag reported, ``gamma``, is the adjoint-corrected
+one: the mesh's drag plus the estimated error, the next degree's drag on that mesh
+(and the curve's instead of the chords'). Its own error is the remainder of the
+dual-weighted residual, :attr:`~skfsi.flow.estimate.DragError.corrected_bound`
+(:data:`~skfsi.flow.estimate.REMAINDER` x the correction: the degree-k+1 drag's error
+is a steady fraction, 0.07-0.18, of the degree-k one's on these meshes; effectivity
+1-3 on the 23 rows of ``validation/flow_convergence.py``, ``flow_effectivity.csv``).
+It stops on the first mesh whose corrected drag's estimate meets ``rtol``; otherwise
+the next mesh's sizes are set from the estimate's element indicators
+(:func:`refinement`: the sizes that spread the allowed error evenly over the triangles
+for the element's rate), and the mesh is made again.
 
-The estimate reported is :data:`SAFETY` times the estimated error
-(:attr:`~skfsi.flow.estimate.DragError.bound`, with a margin where its discretisation and
-geometric parts cancel): the enriched adjoint solved exactly gives the degree-``k+1``
-drag on the same mesh, within 1-3 % of the true error when the rim's rosette is fine
-enough (``GradedSpec.tip``, set from ``rtol``), so the effectivity index (estimate / true
-error) is about :data:`SAFETY` (``validation/flow_convergence.py``,
-``flow_effectivity.csv``). The corrected drag
-``gamma_corrected`` adds the estimated error: it is the next degree's drag, as accurate
-as the element one degree higher on that mesh.
+The uncorrected drag stays in the result (``gamma_uncorrected``) with its own bound
+(``gamma_uncorrected_error_estimate``: :data:`SAFETY` times the estimated error,
+:attr:`~skfsi.flow.estimate.DragError.bound`, effectivity about :data:`SAFETY`).
+``gamma_corrected`` is ``gamma`` (the key of the earlier versions, which reported the
+uncorrected drag as ``gamma``).
 
 The two-mesh estimate of the previous versions (two size factors sqrt 2 apart and an
 assumed rate) is kept as an independent check in ``validation/flow_convergence.py``: it
@@ -36,7 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..geometry import Curve, obstacle_curve
-from .estimate import SAFETY, DragError, drag_error
+from .estimate import REMAINDER, SAFETY, DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
 
@@ -68,7 +71,7 @@ ERROR_MODEL = {2: (1.4e-4, 3.7, 0.4), 3: (1.1e-6, 6.2, 0.72)}
 #: (caps of 30-90 deg at delta 0.3-0.9, P3; the largest at 90 deg, delta 0.9): the
 #: facets' length along a face of curvature kappa is ``h = sqrt(CHORDS * rtol) / kappa``.
 CHORDS = 0.5
-#: The first mesh aims its reported bound (SAFETY x the model) at this fraction of rtol.
+#: The first mesh aims its reported bound (REMAINDER x the model) at this fraction of rtol.
 AIM = 0.7
 #: A refined mesh aims at this fraction (the indicators' prediction is rougher).
 REFINE_AIM = 0.5
@@ -87,16 +90,22 @@ class DragEstimate:
     Attributes
     ----------
     solution : FlowSolution
-        The solve on the last mesh, whose Gamma is reported.
+        The solve on the last mesh.
     gamma : float
+        The adjoint-corrected Gamma of the last mesh: its drag plus the estimated error,
+        the drag of the element one degree higher on the same mesh (and the curve's
+        instead of the chords').
     gamma_error_estimate : float
-        Estimated relative error of ``gamma`` (:data:`SAFETY` times the estimate).
-    gamma_corrected : float
-        ``gamma`` plus the estimated error: the drag of the element one degree higher on
-        the same mesh (and the curve's instead of the chords').
+        Estimated relative error of ``gamma``
+        (:attr:`~skfsi.flow.estimate.DragError.corrected_bound`).
+    gamma_uncorrected : float
+        The mesh's own Gamma (the consistent reaction of its solve).
+    gamma_uncorrected_error_estimate : float
+        Estimated relative error of ``gamma_uncorrected`` (:data:`SAFETY` times the
+        estimate, :attr:`~skfsi.flow.estimate.DragError.bound`).
     gamma_pressure, gamma_shear : float
-        The parts of Gamma from the pressure and from the viscous traction
-        (:func:`drag_parts`).
+        The parts of ``gamma_uncorrected`` from the pressure and from the viscous
+        traction (:func:`drag_parts`).
     mesh_min_angle_deg : float
     size : float
         The size factor of the last mesh.
@@ -105,7 +114,8 @@ class DragEstimate:
     error : DragError
         The last estimate (its parts and indicators).
     history : list of dict
-        Per mesh: ``size``, ``gamma``, ``dofs``, ``estimate`` and the stages' wall times
+        Per mesh: ``size``, ``gamma`` (corrected), ``gamma_uncorrected``, ``dofs``,
+        ``estimate`` (of the corrected), ``estimate_uncorrected`` and the stages' wall times
         (``seconds_mesh``, ``seconds_assemble``, ``seconds_solve``, ``seconds_post``,
         ``seconds_estimate``).
     """
@@ -113,7 +123,8 @@ class DragEstimate:
     solution: FlowSolution
     gamma: float
     gamma_error_estimate: float
-    gamma_corrected: float
+    gamma_uncorrected: float
+    gamma_uncorrected_error_estimate: float
     gamma_pressure: float
     gamma_shear: float
     mesh_min_angle_deg: float
@@ -126,11 +137,18 @@ class DragEstimate:
     def dofs(self) -> int:
         return self.solution.dofs
 
+    @property
+    def gamma_corrected(self) -> float:
+        """``gamma`` (the corrected drag), under the key of the earlier versions."""
+        return self.gamma
+
     def as_dict(self) -> dict:
         """The scalar results, for JSON (the lead's ``skfsi drag --rtol``)."""
         return {
             "gamma": self.gamma,
             "gamma_error_estimate": self.gamma_error_estimate,
+            "gamma_uncorrected": self.gamma_uncorrected,
+            "gamma_uncorrected_error_estimate": self.gamma_uncorrected_error_estimate,
             "gamma_corrected": self.gamma_corrected,
             "gamma_pressure": self.gamma_pressure,
             "gamma_shear": self.gamma_shear,
@@ -143,10 +161,11 @@ class DragEstimate:
 
 def start_size(rtol: float, degree: int = DEGREE, delta: float = 0.9) -> float:
     """The first size factor: where the error model of ``degree`` at ``delta`` (the
-    obstacle's radius) predicts a bound ``AIM * rtol``."""
+    obstacle's radius) predicts a corrected drag's bound (:data:`REMAINDER` x the
+    correction) of ``AIM * rtol``."""
     C, p, q = ERROR_MODEL[degree]
     C *= (0.4 / max(1.0 - delta, 0.05)) ** q
-    return float(np.clip((AIM * rtol / (SAFETY * C)) ** (1.0 / p), *SIZE_RANGE))
+    return float(np.clip((AIM * rtol / (REMAINDER * C)) ** (1.0 / p), *SIZE_RANGE))
 
 
 def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
@@ -223,7 +242,7 @@ def drag_to_tolerance(
     delta, theta : float
         The disk (``theta = None``) or cap of :func:`skfsi.geometry.obstacle_curve`.
     rtol : float
-        Target of the estimated relative error of Gamma (default 1e-3).
+        Target of the estimated relative error of the corrected Gamma (default 1e-3).
     curve : Curve, optional
         Any meridian instead (e.g. a deformed shell), lengths in Rc.
     spec : GradedSpec, optional
@@ -273,13 +292,15 @@ def drag_to_tolerance(
         t_mesh = time.perf_counter() - t_mesh
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)
-        est = err.bound / abs(sol.drag)
+        est = err.corrected_bound / abs(sol.drag)
         history.append(
             {
                 "size": size,
-                "gamma": sol.gamma,
+                "gamma": (sol.drag + err.total) / (16.0 * sol.R_p),
+                "gamma_uncorrected": sol.gamma,
                 "dofs": sol.dofs,
                 "estimate": est,
+                "estimate_uncorrected": err.bound / abs(sol.drag),
                 "seconds_mesh": t_mesh,
             }
             | {f"seconds_{k}": v for k, v in sol.seconds.items()}
@@ -287,8 +308,9 @@ def drag_to_tolerance(
         )
         if est <= rtol:
             break
-        # the next mesh: the allowed error spread over the triangles, with a margin
-        scale, factor = refinement(sol, err, REFINE_AIM * rtol * abs(sol.drag) / SAFETY, scale)
+        # the next mesh: the allowed error spread over the triangles, with a margin (the
+        # indicators split the correction, REMAINDER of which is the corrected drag's error)
+        scale, factor = refinement(sol, err, REFINE_AIM * rtol * abs(sol.drag) / REMAINDER, scale)
         spec = replace(spec, curvature=spec.curvature * factor)
     else:
         raise ConvergenceError(
@@ -299,9 +321,10 @@ def drag_to_tolerance(
     scale16 = 16.0 * sol.R_p
     return DragEstimate(
         sol,
-        sol.gamma,
-        est,
         (sol.drag + err.total) / scale16,
+        est,
+        sol.gamma,
+        err.bound / abs(sol.drag),
         pressure / scale16,
         shear / scale16,
         tube.quality()["min_angle_deg"],

@@ -60,7 +60,9 @@ __all__ = [
     "geometric_error",
     "GMRES_MAXITER",
     "GMRES_RTOL",
+    "GEOMETRY_REMAINDER",
     "PART_ERROR",
+    "REMAINDER",
     "SAFETY",
     "SURPLUS",
 ]
@@ -84,6 +86,16 @@ GMRES_MAXITER = 40
 #: -1.04e-5 and +1.09e-5, total 5.7e-7, true error 5.9e-7, reports 4.1x with 0.1).
 SAFETY = 1.5
 PART_ERROR = 0.03
+#: The error of the corrected drag ``D_h + eta + eta_geometry`` (the remainder of the
+#: dual-weighted residual, ``D - D_(k+1)`` and the inexact GMRES) is REMAINDER x ``|eta|``:
+#: measured on the P3 meshes of ``validation/flow_convergence.py`` it is 0.07-0.18 |eta|,
+#: always of the same sign (the degree-k+1 drag's error at the rim's singularity falls in
+#: proportion to the degree-k one's on the graded rosette, ``D - D_(k+1) ~ 0.1 (D -
+#: D_k)``, and GMRES at GMRES_RTOL stops 1-3.5 % short of the exact eta); the geometric
+#: part's Hadamard estimate leaves < 0.4 % of itself (the 90 deg caps), which
+#: GEOMETRY_REMAINDER covers.
+REMAINDER = 0.2
+GEOMETRY_REMAINDER = 0.004
 
 
 @dataclass
@@ -128,6 +140,12 @@ class DragError:
         """
         small = min(abs(self.eta), abs(self.eta_geometry))
         return SAFETY * (abs(self.total) + PART_ERROR * small)
+
+    @property
+    def corrected_bound(self) -> float:
+        """The error bound of the corrected drag ``D_h + total``: :data:`REMAINDER` x
+        ``|eta|`` plus :data:`GEOMETRY_REMAINDER` x ``|eta_geometry|``, >= 0."""
+        return REMAINDER * abs(self.eta) + GEOMETRY_REMAINDER * abs(self.eta_geometry)
 
 
 @functools.cache
