@@ -55,17 +55,20 @@ def csc_pattern(dofs: np.ndarray, free: np.ndarray, n: int, nb: int):
         ``e``, -1 if it is not free-free or not a coupling.
     """
     ne, m = dofs.shape
-    # incidence: for each free dof, the (element, local index) pairs holding it
-    count = np.zeros(n + 1, dtype=np.int64)
+    # incidence: for each free dof, the (element, local index) pairs holding it (explicit
+    # loops for the running sums, and no sort below: numba's np.cumsum and np.sort cost
+    # ~0.5 s and ~1.8 s of the first run's compile, the whole kernel 8.5 s before)
+    start = np.zeros(n + 1, dtype=np.int64)
     for e in range(ne):
         for a in range(m):
             f = free[dofs[e, a]]
             if f >= 0:
-                count[f + 1] += 1
-    start = np.cumsum(count)
+                start[f + 1] += 1
+    for j in range(n):
+        start[j + 1] += start[j]
     fill = start[:-1].copy()
-    inc_e = np.empty(start[-1], dtype=np.int64)
-    inc_a = np.empty(start[-1], dtype=np.int64)
+    inc_e = np.empty(start[n], dtype=np.int64)
+    inc_a = np.empty(start[n], dtype=np.int64)
     for e in range(ne):
         for a in range(m):
             f = free[dofs[e, a]]
@@ -73,35 +76,41 @@ def csc_pattern(dofs: np.ndarray, free: np.ndarray, n: int, nb: int):
                 inc_e[fill[f]] = e
                 inc_a[fill[f]] = a
                 fill[f] += 1
-    marker = np.full(n, -1, dtype=np.int64)
-    # first pass: the rows of each column
-    nnz = np.zeros(n + 1, dtype=np.int64)
-    for j in range(n):
-        for t in range(start[j], start[j + 1]):
-            e, b = inc_e[t], inc_a[t]
-            for a in range(m):
-                i = free[dofs[e, a]]
-                if i >= 0 and marker[i] != j and _coupled(a, b, nb):
-                    marker[i] = j
-                    nnz[j + 1] += 1
-    indptr = np.cumsum(nnz)
-    indices = np.empty(indptr[-1], dtype=np.int64)
+    marker = np.empty(n, dtype=np.int64)
     marker[:] = -1
-    loc = np.zeros(n, dtype=np.int64)
-    pos = np.full((ne, m, m), -1, dtype=np.int64)
+    # first pass: the number of rows of each column
+    indptr = np.zeros(n + 1, dtype=np.int64)
     for j in range(n):
-        k = indptr[j]
         for t in range(start[j], start[j + 1]):
             e, b = inc_e[t], inc_a[t]
             for a in range(m):
                 i = free[dofs[e, a]]
                 if i >= 0 and marker[i] != j and _coupled(a, b, nb):
                     marker[i] = j
-                    indices[k] = i
-                    k += 1
-        lo, hi = indptr[j], indptr[j + 1]
-        indices[lo:hi] = np.sort(indices[lo:hi])
-        for q in range(lo, hi):
+                    indptr[j + 1] += 1
+    for j in range(n):
+        indptr[j + 1] += indptr[j]
+    # second pass: the pattern is symmetric (_coupled is), so column i's rows are row i's
+    # columns; appending each column j to the lists of its rows i, in increasing j,
+    # leaves every list sorted
+    indices = np.empty(indptr[n], dtype=np.int64)
+    marker[:] = -1
+    k = indptr[:-1].copy()
+    for j in range(n):
+        for t in range(start[j], start[j + 1]):
+            e, b = inc_e[t], inc_a[t]
+            for a in range(m):
+                i = free[dofs[e, a]]
+                if i >= 0 and marker[i] != j and _coupled(a, b, nb):
+                    marker[i] = j
+                    indices[k[i]] = j
+                    k[i] += 1
+    # third pass: where each local entry goes
+    loc = np.zeros(n, dtype=np.int64)
+    pos = np.empty((ne, m, m), dtype=np.int64)
+    pos[:] = -1
+    for j in range(n):
+        for q in range(indptr[j], indptr[j + 1]):
             loc[indices[q]] = q
         for t in range(start[j], start[j + 1]):
             e, b = inc_e[t], inc_a[t]

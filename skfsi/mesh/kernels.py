@@ -51,23 +51,33 @@ def _incircle(p, a, b, c, d) -> float:
 def _neighbours(t: np.ndarray, n: int) -> np.ndarray:
     """nb[e, k]: the triangle across the edge opposite vertex k of triangle e (-1: none)."""
     m = t.shape[0]
-    keys = np.empty(3 * m, dtype=np.int64)
+    # the edges bucketed by their lower vertex (a counting sort: numba's np.argsort cost
+    # ~1.8 s of the first run's compile), then matched by the upper one in each bucket
+    start = np.zeros(n + 1, dtype=np.int64)
     for e in range(m):
         for k in range(3):
             a, b = t[e, (k + 1) % 3], t[e, (k + 2) % 3]
-            lo, hi = min(a, b), max(a, b)
-            keys[3 * e + k] = lo * n + hi
-    order = np.argsort(keys)
+            start[min(a, b) + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    slot = np.empty(3 * m, dtype=np.int64)  # edge 3 e + k, by lower vertex
+    for e in range(m):
+        for k in range(3):
+            a, b = t[e, (k + 1) % 3], t[e, (k + 2) % 3]
+            lo = min(a, b)
+            slot[fill[lo]] = 3 * e + k
+            fill[lo] += 1
     nb = -np.ones((m, 3), dtype=np.int64)
-    i = 0
-    while i < 3 * m - 1:
-        u, v = order[i], order[i + 1]
-        if keys[u] == keys[v]:
-            nb[u // 3, u % 3] = v // 3
-            nb[v // 3, v % 3] = u // 3
-            i += 2
-        else:
-            i += 1
+    for v in range(n):
+        for i in range(start[v], start[v + 1]):
+            u = slot[i]
+            hu = max(t[u // 3, (u % 3 + 1) % 3], t[u // 3, (u % 3 + 2) % 3])
+            for j in range(i + 1, start[v + 1]):
+                w = slot[j]
+                if max(t[w // 3, (w % 3 + 1) % 3], t[w // 3, (w % 3 + 2) % 3]) == hu:
+                    nb[u // 3, u % 3] = w // 3
+                    nb[w // 3, w % 3] = u // 3
     return nb
 
 
