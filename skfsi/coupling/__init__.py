@@ -24,7 +24,19 @@ from .coupled import (
 )
 from .levels import LEVEL_NAMES, LEVELS, Threshold, cheapest_level, predict_threshold
 from .transfer import material_coordinates, meridian, traction_from_forces
-from .valve import LoopResult, SealedCap, predict_loop
+
+#: Loaded on first use (PEP 562): the valve's module pulls in scipy.integrate and the
+#: shell's contact, ~0.1 s of a new process that ``skfsi snap`` of an open tube never uses.
+_VALVE = ("LoopResult", "SealedCap", "predict_loop")
+
+
+def __getattr__(name: str):
+    if name in _VALVE:
+        from . import valve
+
+        return getattr(valve, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "Aitken",
