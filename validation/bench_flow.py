@@ -19,12 +19,23 @@ read the ratios, not the seconds.
    zero pivots there), P3-P2 and P4-P3 (sparse Cholesky) with the same r-weighted forms,
    the drag as the consistent reaction; mesh, assembly, solve, force and total seconds.
 3. ``bench_flow_side_by_side.csv``, the verdict: for the targets 1e-3 and 1e-5, skfsi's
-   ``drag_to_tolerance(rtol)`` (its error and estimate: the user knows the accuracy)
-   against the fastest NGSolve configuration of the grid whose error (known here from
-   the reference, not by NGSolve) is below the target; ``ratio`` = skfsi's seconds /
-   NGSolve's.
+   ``drag_to_tolerance(rtol)`` (its error and estimate: the user knows the accuracy;
+   ``gamma`` the adjoint-corrected drag) against the fastest NGSolve configuration of the
+   grid whose error (known here from the reference, not by NGSolve) is below the target,
+   and against the fastest "converged" one (every finer ``hrim`` of the same order,
+   grading and ``maxh`` below the target too: not a sign change of the error passing
+   through zero); ``ratio`` = skfsi's seconds / NGSolve's. Then the new-process rows:
+   the wall time of ``skfsi drag --delta 0.6 --rtol R --json`` from the shell (imports,
+   numba's cache loads and the first call's set-up included) beside its own ``seconds``
+   field and the warm call, and NGSolve's new process for the configuration of the
+   verdict (import, mesh, assembly, solve, force), medians of 5, the 1-minute load
+   beside each.
 
-    python bench_flow.py [--quick] [--out DIR] [--ngsolve-python PYTHON]
+``--new-process-only``: only skfsi's new-process rows (``bench_flow_new_process.csv``),
+e.g. to compare two versions: ``PYTHONPATH=OLD_TREE python bench_flow.py
+--new-process-only --out DIR``.
+
+    python bench_flow.py [--quick] [--out DIR] [--ngsolve-python PYTHON] [--new-process-only]
 """
 
 import os
@@ -180,6 +191,67 @@ def skfsi_targets(n: int) -> dict:
     return out
 
 
+def new_process(cmd: list[str], n: int) -> dict:
+    """Median wall time of ``cmd`` in n new processes, the 1-minute load before each, and
+    the median of the JSON ``seconds`` field of its output (when it prints one)."""
+    walls, inner, loads = [], [], []
+    for _ in range(n):
+        loads.append(os.getloadavg()[0])
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+        walls.append(time.perf_counter() - t0)
+        try:
+            inner.append(float(json.loads(done.stdout.splitlines()[-1])["seconds"]))
+        except (ValueError, KeyError, IndexError):
+            pass
+    return dict(
+        seconds=float(np.median(walls)),
+        seconds_min=float(np.min(walls)),
+        inner_seconds=float(np.median(inner)) if inner else float("nan"),
+        load_1min=f"{min(loads):.2f}-{max(loads):.2f}",
+    )
+
+
+def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
+    """``skfsi drag --delta 0.6 --rtol R --json`` from the shell, per target."""
+    rows = []
+    floor = new_process(
+        [sys.executable, "-c", "import numpy, scipy.sparse.linalg, scipy.spatial, skfem, numba"],
+        n,
+    )
+    rows.append(dict(case="new process: import numpy, scipy, skfem, numba (the floor)", **floor))
+    print(f"new process, the imports' floor: {floor['seconds']:.3f} s (load {floor['load_1min']})")
+    for t in TARGETS:
+        r = new_process(
+            [sys.executable, "-m", "skfsi", "drag", "--delta", "0.6", "--rtol", f"{t:g}", "--json"],
+            n,
+        )
+        w = (warm or {}).get(t, {}).get("seconds", float("nan"))
+        rows.append(dict(case=f"new process: skfsi drag --rtol {t:g}", warm_seconds=w, **r))
+        print(
+            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (its seconds field "
+            f"{r['inner_seconds']:.3f} s, warm {w:.3f} s; load {r['load_1min']})"
+        )
+    return rows
+
+
+def ngsolve_new_process(python: str, cfg: dict, n: int) -> dict:
+    """NGSolve's new process for one configuration: import, mesh, assembly, solve, force."""
+    arg = json.dumps({"configs": [cfg], "repeat": 0, "R": 0.6, "once": True})
+    return new_process([python, "-c", NGSOLVE_SCRIPT, arg], n)
+
+
+def converged(grid: list[dict], r: dict, target: float) -> bool:
+    """Every finer ``hrim`` of ``r``'s order, grading and maxh meets the target too."""
+    same = [
+        q
+        for q in grid
+        if (q["order"], q["grading"], q["maxh"]) == (r["order"], r["grading"], r["maxh"])
+        and q["hrim"] < r["hrim"]
+    ]
+    return all(q["rel_error"] <= target for q in same)
+
+
 def ngsolve_grid(quick: bool) -> list[dict]:
     if quick:
         return [
@@ -235,9 +307,20 @@ def main() -> None:
         metavar="PYTHON",
         help="an interpreter that imports ngsolve, for the side-by-side comparison",
     )
+    p.add_argument(
+        "--new-process-only",
+        action="store_true",
+        help="only skfsi's new-process rows (bench_flow_new_process.csv)",
+    )
     args = p.parse_args()
     n = 3 if args.quick else 7
     print(f"machine: {machine()}, {load()}")
+    if args.new_process_only:
+        rows = skfsi_new_process(3 if args.quick else 5)
+        for r in rows:
+            r["machine"] = machine()
+        write_csv(args.out / "bench_flow_new_process.csv", rows)
+        return
     rows = timing_rows(n, args.quick)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     for r in rows:
@@ -276,10 +359,14 @@ def main() -> None:
         write_csv(args.out / "bench_flow_ngsolve.csv", grid)
     side = []
     print(f"\n{'target':>7s} {'tool':40s} {'dofs':>6s} {'error':>8s} {'seconds':>8s}  ratio")
+    verdict = {}
     for t in TARGETS:
         o = ours[t]
         ok = [r for r in grid if r["rel_error"] <= t]
         best = min(ok, key=lambda r: r["seconds"]) if ok else None
+        steady = [r for r in ok if converged(grid, r, t)]
+        best_c = min(steady, key=lambda r: r["seconds"]) if steady else None
+        verdict[t] = best_c or best
         ratio = o["seconds"] / best["seconds"] if best else float("nan")
         side.append(
             dict(
@@ -292,6 +379,7 @@ def main() -> None:
                 seconds=o["seconds"],
                 **{f"s_{k}": v for k, v in o["stages"].items()},
                 ratio=ratio,
+                ratio_converged=o["seconds"] / best_c["seconds"] if best_c else float("nan"),
                 machine=machine(),
                 load=load(),
             )
@@ -300,30 +388,49 @@ def main() -> None:
             f"{t:7.0e} {'skfsi drag_to_tolerance':40s} {o['dofs']:6d} {o['error']:8.1e} "
             f"{o['seconds']:8.4f}  {ratio:.2f}"
         )
-        if best:
+        for label, b in (("fastest reaching it", best), ("fastest converged", best_c)):
+            if not b:
+                continue
             cfg = (
-                f"P{best['order']} hrim={best['hrim']:g} grading={best['grading']:g} "
-                f"maxh={best['maxh']:g} ({best['inverse']})"
+                f"P{b['order']} hrim={b['hrim']:g} grading={b['grading']:g} "
+                f"maxh={b['maxh']:g} ({b['inverse']})"
             )
             side.append(
                 dict(
                     target=t,
-                    tool=f"NGSolve {best['version']} (fastest reaching it)",
+                    tool=f"NGSolve {b['version']} ({label})",
                     config=cfg,
-                    dofs=best["dofs"],
-                    rel_error=best["rel_error"],
+                    dofs=b["dofs"],
+                    rel_error=b["rel_error"],
                     estimate="",
-                    seconds=best["seconds"],
-                    **{k: v for k, v in best.items() if k.startswith("s_")},
+                    seconds=b["seconds"],
+                    **{k: v for k, v in b.items() if k.startswith("s_")},
                     ratio=1.0,
                     machine=machine(),
                     load=load(),
                 )
             )
             print(
-                f"{'':7s} {('NGSolve ' + cfg)[:40]:40s} {best['dofs']:6d} "
-                f"{best['rel_error']:8.1e} {best['seconds']:8.4f}"
+                f"{'':7s} {('NGSolve ' + label + ': ' + cfg)[:40]:40s} {b['dofs']:6d} "
+                f"{b['rel_error']:8.1e} {b['seconds']:8.4f}  "
+                f"{o['seconds'] / b['seconds']:.2f}"
             )
+    # a new process, what a user waits for: skfsi's command line, NGSolve's script
+    m = 3 if args.quick else 5
+    fresh = skfsi_new_process(m, ours)
+    if python is not None:
+        for t, b in verdict.items():
+            if b is None:
+                continue
+            cfg = {k: b[k] for k in ("hrim", "maxh", "grading", "order")}
+            r = ngsolve_new_process(python, cfg, m)
+            fresh.append(
+                dict(case=f"new process: NGSolve for {t:g} ({cfg})", warm_seconds=b["seconds"], **r)
+            )
+            print(f"new process, NGSolve {cfg}: {r['seconds']:.3f} s (load {r['load_1min']})")
+    for r in fresh:
+        r["machine"] = machine()
+    write_csv(args.out / "bench_flow_new_process.csv", fresh)
     write_csv(args.out / "bench_flow_side_by_side.csv", side)
     print(f"peak memory (process): {peak:.0f} MB; machine: {machine()}, {load()}")
 
@@ -418,6 +525,10 @@ def run(R, hrim, maxh, grading, order, inverse):
 args = json.loads(sys.argv[1])
 for cfg in args["configs"]:
     inverse = "umfpack" if cfg["order"] == 2 else "sparsecholesky"
+    if args.get("once"):  # a new process: one solve, nothing warmed up
+        d = run(args["R"], inverse=inverse, **cfg)
+        print(json.dumps(dict(d, version=ngsolve.__version__, inverse=inverse, **cfg)))
+        continue
     try:
         run(args["R"], inverse=inverse, **cfg)  # warm-up
         out = sorted((run(args["R"], inverse=inverse, **cfg) for _ in range(args["repeat"])),
