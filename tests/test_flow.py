@@ -84,11 +84,17 @@ def test_translating_disk_matches_van_dyke():
 
 
 def test_disk_in_poiseuille_flow_matches_the_series_at_small_delta():
-    sol = solve_stokes(fine(disk(0.2)))
-    # eq. 2's own error at delta = 0.2 (~2e-4; FE 1.1e-4 above it, mesh error ~1e-5)
+    """The FE drag to an estimated 1e-5 (the corrected drag, 9.5e-6 and 2.5e-6 estimated;
+    1.1 and 2.7 s, where the isotropically refined structured mesh of before took 16 and
+    17 s at load 8 and was off by 7.7e-5 at delta = 0.05)."""
+    from skfsi.flow import drag_to_tolerance
+
+    sol = drag_to_tolerance(0.2, rtol=1e-5)
+    assert sol.gamma_error_estimate <= 1e-5
+    # eq. 2's own error at delta = 0.2 (~2e-4; FE 1.1e-4 above it)
     assert sol.gamma == pytest.approx(theory.gamma(0.2), rel=5e-4)
     # and tends to the unbounded broadside disk, D = 16 mu U a, as delta -> 0
-    small = solve_stokes(fine(disk(0.05)))
+    small = drag_to_tolerance(0.05, rtol=1e-5)
     assert small.gamma == pytest.approx(theory.gamma(0.05), rel=1e-3)
     assert abs(small.gamma - 1) < 0.12
 

@@ -15,7 +15,14 @@ The BLAS threads (``bench_coupling_blas.csv``; ``--blas-only``: only these): the
 level-3 threshold in new interpreters with OpenBLAS on its default threads and on one,
 alternating.
 
-    python bench_coupling.py [--quick] [--out DIR]
+The main job in a new process (``bench_new_process.csv``; ``--new-process-only``: only
+these, e.g. ``PYTHONPATH=OLD_TREE python bench_coupling.py --new-process-only --out DIR``
+to compare two versions): ``skfsi snap --json`` (all levels), ``skfsi shell --modes
+--json`` and ``skfsi drag --delta 0.6 --rtol 1e-3 --json`` from the shell against the
+same command warm in this process (``skfsi.cli.main``, after a first call); medians of 5
+(3 with ``--quick``), the 1-minute load before each run.
+
+    python bench_coupling.py [--quick] [--out DIR] [--blas-only] [--new-process-only]
 """
 
 from __future__ import annotations
@@ -115,12 +122,71 @@ def warm_by_blas_threads(repeat: int) -> list[dict]:
     return rows
 
 
+def new_process_rows(repeat: int) -> list[dict]:
+    """The main job and ``shell --modes``: a new process against the same work warm."""
+    import contextlib
+    import io
+    import statistics
+
+    from skfsi.cli import main as skfsi_main
+
+    def in_process(cmd):
+        with contextlib.redirect_stdout(io.StringIO()):
+            skfsi_main(cmd)
+
+    rows = []
+    jobs = {
+        "snap --json (levels 0-3)": ["snap", "--json"],
+        "shell --modes --json": ["shell", "--modes", "--json"],
+        "drag --delta 0.6 --rtol 1e-3 --json": [
+            "drag",
+            "--delta",
+            "0.6",
+            "--rtol",
+            "1e-3",
+            "--json",
+        ],
+    }
+    for name, cmd in jobs.items():
+        wall(cmd)  # the numba cache filled, the files in the page cache
+        in_process(cmd)  # warm: the same command in this process, after a first call
+        warm = timed(in_process, cmd, repeat=repeat)[0]
+        walls, loads = [], []
+        for _ in range(repeat):
+            loads.append(load())
+            walls.append(wall(cmd)[0])
+        rows.append(
+            dict(
+                job=name,
+                new_process_seconds=statistics.median(walls),
+                new_process_min=min(walls),
+                warm_seconds=warm,
+                ratio=statistics.median(walls) / warm,
+                load_1min=f"{min(loads):.2f}-{max(loads):.2f}",
+                repeat=repeat,
+                machine=machine(),
+            )
+        )
+        print(
+            f"{name}: new process {rows[-1]['new_process_seconds']:.2f} s, warm {warm:.2f} s "
+            f"(median of {repeat}; load {rows[-1]['load_1min']})",
+            flush=True,
+        )
+    return rows
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--blas-only", action="store_true", help="only the BLAS threads' comparison")
+    p.add_argument(
+        "--new-process-only", action="store_true", help="only the main job's new-process rows"
+    )
     args = p.parse_args()
     if args.blas_only:
         write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(3))
+        return
+    if args.new_process_only:
+        write_csv(args.out / "bench_new_process.csv", new_process_rows(3 if args.quick else 5))
         return
     scene = fig1c_scene()
     repeat = 1 if args.quick else 3
@@ -161,6 +227,7 @@ def main() -> None:
     )
     write_csv(args.out / "bench_sweep.csv", [sw])
     write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(1 if args.quick else 3))
+    write_csv(args.out / "bench_new_process.csv", new_process_rows(3 if args.quick else 5))
     print(f"machine: {machine()}")
 
 
