@@ -31,6 +31,8 @@ read the ratios, not the seconds.
    verdict (import, mesh, assembly, solve, force), medians of 5, the 1-minute load
    beside each.
 
+``--verdict-only``: the last verdict's NGSolve configurations against skfsi, warm, twice
+interleaved (``bench_flow_verdict.csv``: a quick re-check of the ratios in one run).
 ``--new-process-only``: only skfsi's new-process rows (``bench_flow_new_process.csv``),
 e.g. to compare two versions: ``PYTHONPATH=OLD_TREE python bench_flow.py
 --new-process-only --out DIR``.
@@ -193,7 +195,9 @@ def skfsi_targets(n: int) -> dict:
 
 def new_process(cmd: list[str], n: int) -> dict:
     """Median wall time of ``cmd`` in n new processes, the 1-minute load before each, and
-    the median of the JSON ``seconds`` field of its output (when it prints one)."""
+    the median of the JSON ``seconds`` field of its output (when it prints one). One
+    discarded run first: numba's cache filled, the files in the page cache."""
+    subprocess.run(cmd, check=True, capture_output=True)
     walls, inner, loads = [], [], []
     for _ in range(n):
         loads.append(os.getloadavg()[0])
@@ -239,6 +243,21 @@ def ngsolve_new_process(python: str, cfg: dict, n: int) -> dict:
     """NGSolve's new process for one configuration: import, mesh, assembly, solve, force."""
     arg = json.dumps({"configs": [cfg], "repeat": 0, "R": 0.6, "once": True})
     return new_process([python, "-c", NGSOLVE_SCRIPT, arg], n)
+
+
+def verdict_configs(out) -> list[tuple[str, str, dict]]:
+    """(target, tool, NGSolve configuration) of the last verdict's rows."""
+    import csv
+    import re
+
+    rows = []
+    with open(out / "bench_flow_side_by_side.csv") as f:
+        for r in csv.DictReader(f):
+            c = re.match(r"P(\d) hrim=(\S+) grading=(\S+) maxh=(\S+)", r["config"])
+            if c:
+                cfg = dict(hrim=float(c[2]), maxh=float(c[4]), grading=float(c[3]))
+                rows.append((r["target"], r["tool"], cfg | dict(order=int(c[1]))))
+    return rows
 
 
 def converged(grid: list[dict], r: dict, target: float) -> bool:
@@ -312,11 +331,52 @@ def main() -> None:
         action="store_true",
         help="only skfsi's new-process rows (bench_flow_new_process.csv)",
     )
+    p.add_argument(
+        "--verdict-only",
+        action="store_true",
+        help="only the last verdict's NGSolve configurations against skfsi, warm "
+        "(bench_flow_verdict.csv; needs --ngsolve-python)",
+    )
     args = p.parse_args()
     n = 3 if args.quick else 7
     print(f"machine: {machine()}, {load()}")
+    if args.verdict_only:
+        # the last verdict's NGSolve configurations against skfsi, warm, twice interleaved
+        cfgs = [c for _, _, c in verdict_configs(args.out)]
+        rows = []
+        for _ in range(2):
+            for t, v in skfsi_targets(n).items():
+                rows.append(dict(tool=f"skfsi drag_to_tolerance rtol={t:g}", **v, load=load()))
+                rows[-1].pop("stages")
+            for cfg in cfgs:
+                q = json.dumps({"configs": [cfg], "repeat": n, "R": 0.6})
+                done = subprocess.run(
+                    [args.ngsolve_python, "-c", NGSOLVE_SCRIPT, q],
+                    capture_output=True,
+                    text=True,
+                    env=os.environ | {"OMP_NUM_THREADS": "1"},
+                )
+                d = json.loads(done.stdout.splitlines()[-1])
+                err = abs(d["gamma"] / REFERENCE - 1)
+                rows.append(
+                    dict(tool=f"NGSolve {cfg}", seconds=d["seconds"], dofs=d["dofs"], error=err)
+                    | dict(load=load())
+                )
+        for r in rows:
+            ms = r["seconds"] * 1e3
+            print(f"{r['tool']:66s} {ms:7.1f} ms, error {r['error']:.1e}, {r['load']}")
+            r["machine"] = machine()
+        write_csv(args.out / "bench_flow_verdict.csv", rows)
+        return
     if args.new_process_only:
-        rows = skfsi_new_process(3 if args.quick else 5)
+        m = 3 if args.quick else 5
+        rows = skfsi_new_process(m)
+        if args.ngsolve_python:  # the configurations of the last verdict
+            for target, tool, cfg in verdict_configs(args.out):
+                q = ngsolve_new_process(args.ngsolve_python, cfg, m)
+                case = f"new process: NGSolve {tool} for {target} ({cfg})"
+                rows.append(dict(case=case, **q))
+                print(f"{case}: {q['seconds']:.3f} s (load {q['load_1min']})")
         for r in rows:
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_new_process.csv", rows)
