@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+from .checks import MAGNITUDE_MAX, MAGNITUDE_MIN, in_range
+
 __all__ = [
     "H_OVER_R_MIN",
     "H_OVER_R_MAX",
@@ -28,6 +30,7 @@ __all__ = [
     "PREFACTOR_MAX",
     "XI_VALVE_MIN",
     "XI_VALVE_MAX",
+    "XI_DELTA_RTOL",
     "L_VALVE_MIN",
     "L_VALVE_MAX",
     "VALVE_L",
@@ -76,13 +79,8 @@ BISTABILITY_THRESHOLD = 3.31
 
 # --- magnitudes ---------------------------------------------------------------------
 
-#: Every dimensional input (a length, modulus, viscosity, density, speed, flow rate) must
-#: lie in [MAGNITUDE_MIN, MAGNITUDE_MAX] in the unit it is given in. The scene's groups
-#: are products of at most five such factors (E h^3, mu Umax R^2 / Bbar, ...), so within
-#: these bounds none of them can overflow or underflow double precision (1e+-308):
-#: an input such as ``--Rc-mm 1e300`` is refused by name instead of failing in ``Rc**2``.
-MAGNITUDE_MIN = 1e-30
-MAGNITUDE_MAX = 1e30
+# Every dimensional input's bounds, MAGNITUDE_MIN and MAGNITUDE_MAX, are the checks' own
+# (skfsi.checks.magnitude applies them, on the ground floor); imported above, named here too.
 
 # --- confinement delta = R sin(theta) / Rc, per model --------------------------------
 
@@ -129,6 +127,11 @@ PREFACTOR_MAX = 10.0
 XI_VALVE_MIN = 0.1
 #: Largest xi of the FE valve: the cap's rim sits on the inner tube, so delta = xi.
 XI_VALVE_MAX = DELTA_FE_MAX
+#: Relative excess of xi over delta taken as xi = delta (the rim on the lip): the
+#: round-off of a scene given in printed numbers (``--Rc-mm 15.762543`` for delta = 0.76
+#: is 2.5e-9 short; the designer's report prints the shell to 7 digits, 5e-7). Far
+#: below the flow mesher's narrowest gap, GAP_MIN = 1e-2 Rc.
+XI_DELTA_RTOL = 1e-6
 #: Shortest inner tube / Rc of the coupled valve: the shortest validated
 #: (``validation/valve_threshold.py``'s L sweep, 2.5-40 Rc; a tube of 1e-9 mm once hung
 #: the loop's mesher).
@@ -282,8 +285,6 @@ def check_flow_size(what: str, dofs: float) -> None:
 
 def flow_delta(delta: float) -> float:
     """``delta`` in the flow models' range (0, :data:`DELTA_FE_MAX`], or a named error."""
-    from .checks import in_range
-
     return in_range(
         "delta",
         delta,

@@ -39,6 +39,7 @@ SCRIPTS = FIGURES + (
     "shell_limit_points",
     "flow_disks",
     "flow_convergence",
+    "flow_fourier",
     "coupling_convergence",
     "coupling_acceleration",
     "harmonic_sphere",
@@ -46,10 +47,13 @@ SCRIPTS = FIGURES + (
     "harmonic_convergence",
     "harmonic_koiter",
     "harmonic_map",
+    "ovalised_convergence",
+    "ovalised_shape",
     "bench_shell",
     "bench_flow",
     "bench_coupling",
     "bench_harmonic",
+    "bench_ovalised",
     "valve_bench",
 )
 
