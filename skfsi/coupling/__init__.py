@@ -26,7 +26,8 @@ from .levels import LEVEL_NAMES, LEVELS, Threshold, cheapest_level, predict_thre
 from .transfer import material_coordinates, meridian, traction_from_forces
 
 #: Loaded on first use (PEP 562): the valve's module pulls in scipy.integrate and the
-#: shell's contact, ~0.1 s of a new process that ``skfsi snap`` of an open tube never uses.
+#: shell's contact, which ``skfsi snap`` of an open tube never uses ("import skfsi.coupling"
+#: in a new process 4.32 -> 3.78 s, medians of 5 at load ~6.5 on 2 cores).
 _VALVE = ("LoopResult", "SealedCap", "predict_loop")
 
 
