@@ -965,6 +965,15 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
         "branch to its own snap (Q_cr_ml_min; the fold stays as axisymmetric_Q_cr_ml_min)",
     )
     p.add_argument(
+        "--flow-response",
+        action="store_true",
+        help="with --modes, levels 2, 3: add the flow's own response to each mode's shape "
+        "to the harmonic tangents (skfsi.coupling.flow_stiffness; JSON flow_response true); "
+        "it moves the first crossing by <= 0.1 % on the shells measured "
+        "(validation/harmonic_flow.py) and costs ~100x the check; default: each state's "
+        "traction held as a follower load",
+    )
+    p.add_argument(
         "--plot",
         metavar="FILE",
         type=plot_file,
@@ -1005,7 +1014,12 @@ def _snap_run(args: argparse.Namespace) -> Result:
             m = None if lv == 0 else modes
             try:
                 results[lv] = predict_threshold(
-                    scene, lv, options=options, modes=m, axisymmetric=args.axisymmetric
+                    scene,
+                    lv,
+                    options=options,
+                    modes=m,
+                    axisymmetric=args.axisymmetric,
+                    flow_response=args.flow_response,
                 )
             except CouplingError as exc:
                 raise _said_in_flow_rates(exc, scene) from None
