@@ -972,6 +972,8 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("gap_mm", "mm", "axial distance from the undeformed rim to the lip (--gap-mm)"),
     ("L_mm", "mm", "inner tube length, lip to outlet (--L-mm)"),
     ("level", "", "2 (coupled, pressure) or 3 (coupled, pressure and shear; --level)"),
+    ("contact", "", "the shell's contact with the lip: face (default) or mid-surface (--contact)"),
+    ("lip_mm", "mm", "the lip's wall thickness, centred on Ri, its edge a full round (--lip-mm)"),
     ("snap_Q_ml_min", "mL/min", "the open valve snaps onto the lip (or closes, see next)"),
     ("rim_reaches_lip", "", "the shell reaches the lip before snapping: closes unsnapped"),
     ("lift_Q_ml_min", "mL/min", "falling flow rate at which the seal force reaches zero"),
@@ -980,6 +982,13 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("S_Pa_per_m", "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"),
     ("S_bar", "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"),
     ("S_bar_theory", "", "eq. 4 (Poiseuille in both channels) at xi, for comparison"),
+    ("seal_force_snap_N", "N", "the lip's ring force on the sealed cap at the snap (null: no seal)"),
+    (
+        "seal_mode",
+        "",
+        "where the sealed cap touches the lip at the snap: face, pin (its rim on a sharp "
+        "lip) or round (its rim on the lip's round edge); null: no seal",
+    ),
     ("w_snap_over_R", "", "rim displacement / R at the snap"),
     ("w_reset_over_R", "", "rim displacement / R of the inverted cap at the reset"),
     ("flow_solves", "", "Stokes solves of the whole loop"),
@@ -1010,6 +1019,7 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
         metavar="level",
         help="2 (two-way coupled, pressure) or 3 (pressure and shear; default)",
     )
+    seat_arguments(p)
     coupling_arguments(p)
     p.add_argument(
         "--plot",
@@ -1018,6 +1028,43 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="write the hysteresis loop: pressure against flow rate, the branches marked",
     )
+
+
+def seat_arguments(p) -> None:
+    """The valve's seat: the contact model and the lip's wall (``loop``, ``design``)."""
+    p.add_argument(
+        "--contact",
+        choices=("face", "mid-surface"),
+        default="face",
+        help="the shell's contact with the lip: its face, the mid-surface offset by h/2 "
+        "towards the lip (default), or its mid-surface",
+    )
+    p.add_argument(
+        "--lip-mm",
+        type=float,
+        default=0.0,
+        metavar="t",
+        help="the lip's wall thickness, mm, centred on Ri, its edge a full round of radius "
+        "t/2 (contact only: the flow's tube stays zero-thickness); in [0, Ri) (0: sharp)",
+    )
+
+
+def _with_lip(scene: Scene, lip_mm: float) -> Scene:
+    """``scene`` with its inner tube's wall ``lip_mm`` thick (checked, named)."""
+    from dataclasses import replace
+
+    if scene.inner_tube is None or not lip_mm:
+        if lip_mm and not (math.isfinite(lip_mm) and lip_mm >= 0.0):
+            raise ValueError(f"lip = {lip_mm:g} mm is outside the allowed range [0, Ri)")
+        return scene
+    tube = scene.inner_tube
+    hi = min(tube.Ri, 2.0 * (scene.channel.Rc - tube.Ri)) / MM
+    if not (math.isfinite(lip_mm) and 0.0 <= lip_mm < hi):
+        raise ValueError(
+            f"lip = {lip_mm:g} mm is outside the allowed range [0, {hi:.6g}) mm (the wall, "
+            "centred on Ri, inside the channel)"
+        )
+    return replace(scene, inner_tube=replace(tube, wall=lip_mm * MM))
 
 
 def _loop_run(args: argparse.Namespace) -> Result:
@@ -1031,8 +1078,9 @@ def _loop_run(args: argparse.Namespace) -> Result:
             "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "
             "--xi in (0, delta]"
         )
+    scene = _with_lip(scene, args.lip_mm)
     with Progress(None, "loop", keep=False) as bar:
-        res = predict_loop(scene, args.level, options, progress=bar.note)
+        res = predict_loop(scene, args.level, options, progress=bar.note, contact=args.contact)
     out: Result = {
         "delta": scene.delta,
         "xi": scene.xi,

@@ -62,6 +62,11 @@ def _samples(model: CapModel) -> np.ndarray:
     return np.append(inner, s[-1])
 
 
+#: The colatitude (rad) over which the seal's displacement of the mid-surface onto the lip
+#: fades towards the pole (:func:`meridian`).
+SEAL_BLEND = 0.2
+
+
 def meridian(
     model: CapModel,
     q: np.ndarray,
@@ -74,8 +79,11 @@ def meridian(
     region ``[0, s_c]`` is rigid and not meshed by the shell: it is prepended undeformed,
     so that the curve starts on the axis. ``seal = (s, point)``: the material point
     ``s`` becomes a vertex placed exactly at ``point`` (``(x, r)`` after scaling, the
-    valve's lip, which the contact solve put it on to Newton's tolerance); a sample
-    within 1e-6 rad of it is replaced.
+    valve's lip); a sample within 1e-6 rad of it is replaced. The mid-surface's contact
+    point lies off the lip by the parts' thickness (the face's offset h/2, the lip
+    edge's radius; 0 to Newton's tolerance for the mid-surface on a sharp lip): that
+    displacement moves the flap beyond it rigidly and fades towards the pole over
+    :data:`SEAL_BLEND` rad (a raised cosine), so that the curve stays smooth.
     """
     s = _samples(model)
     if seal is not None:
@@ -83,7 +91,12 @@ def meridian(
         s = np.sort(np.append(s[np.abs(s - s_seal) > 1e-6], s_seal))
     xr = model.position(q, s)
     if seal is not None:
-        xr[:, int(np.searchsorted(s, s_seal))] = np.asarray(seal[1], dtype=float) / scale
+        k = int(np.searchsorted(s, s_seal))
+        shift = np.asarray(seal[1], dtype=float) / scale - xr[:, k]
+        width = min(SEAL_BLEND, 0.5 * s_seal)
+        d = np.clip((s_seal - s) / width, 0.0, 1.0)
+        xr += shift[:, None] * (0.5 + 0.5 * np.cos(np.pi * d))[None, :]
+        xr[:, k] = np.asarray(seal[1], dtype=float) / scale
     if model.s_c > 0.0:
         sc, pole = pole_region(model.s_c)
         xr = np.hstack([pole, xr])

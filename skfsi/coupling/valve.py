@@ -55,7 +55,9 @@ from ..shell.contact import (
     Lip,
     RimPinCap,
     RimReached,
+    RimRoundCap,
     closest_point,
+    rim_corner,
 )
 from ..shell.continuation import newton, newton_to_load
 from ..shell.loads import Traction
@@ -89,9 +91,25 @@ __all__ = [
 SENSOR_OFFSET = 0.25
 
 
-def lip_of(inner: InnerWall, R_over_Rc: float) -> Lip:
-    """The inner tube's lip in the shell's units (lengths in R, the pole at x = 0)."""
-    return Lip(inner.x_start / R_over_Rc, inner.Ri / R_over_Rc)
+#: The contact models of the shell with the lip: its face (the mid-surface offset by h/2
+#: towards the lip; the default) or its mid-surface (the limit h -> 0).
+CONTACTS = ("face", "mid-surface")
+
+
+def lip_of(inner: InnerWall, R_over_Rc: float, radius: float = 0.0) -> Lip:
+    """The inner tube's lip in the shell's units (lengths in R, the pole at x = 0).
+
+    ``radius``: the round edge's, rho = half the wall's thickness (Rc); the edge's centre
+    lies rho downstream of the flow's lip (its upstream-most point) on ``r = Ri``.
+    """
+    return Lip((inner.x_start + radius) / R_over_Rc, inner.Ri / R_over_Rc, radius / R_over_Rc)
+
+
+def contact_offset(model: CapModel, contact: str) -> float:
+    """The face's offset from the mid-surface (R) for the contact model ``contact``."""
+    if contact not in CONTACTS:
+        raise ValueError(f"contact = {contact!r} is not one of {CONTACTS}")
+    return 0.5 * model.h_over_R if contact == "face" else 0.0
 
 
 def _boundary_mean(sol, name: str) -> float:
@@ -128,7 +146,10 @@ class SealedState:
     lip's ring force on the shell per radian in ``dp_b R^2`` (>= 0 in contact; the
     bilateral solve lets it go negative, below the lift-off), ``point`` the contact point
     (its colatitude ``point.s``), ``traction`` the converged traction per unit ``lam``,
-    ``solution`` the flow at unit speed, ``w`` the rim displacement / R.
+    ``solution`` the flow at unit speed, ``w`` the rim displacement / R, ``mode`` where
+    the shell touches: ``"face"`` (:class:`~skfsi.shell.contact.ContactCap`), ``"pin"``
+    (the rim's corner on a sharp lip, :class:`~skfsi.shell.contact.RimPinCap`) or
+    ``"round"`` (the corner on the round edge, :class:`~skfsi.shell.contact.RimRoundCap`).
     """
 
     lam: float
@@ -140,20 +161,21 @@ class SealedState:
     residuals: list[float]
     solution: object = field(repr=False)
     w: float = math.nan
-    #: the rim's edge rests on the lip (:class:`~skfsi.shell.contact.RimPinCap`): the
-    #: lip's force on it ``(f_x, f_r)``; ``force`` is then its component along ``n``
+    #: the rim's corner held on a sharp lip: the lip's force on it ``(f_x, f_r)``;
+    #: ``force`` is then its component along ``n``
     rim_force: np.ndarray | None = None
+    mode: str = "face"
 
     @property
     def x(self) -> np.ndarray:
-        """The contact problem's unknowns: ``(q, f)`` on the face, ``(q, f_x, f_r)`` at the rim."""
-        if self.rim_force is not None:
+        """The contact problem's unknowns: ``(q, f)``, or ``(q, f_x, f_r)`` on a sharp lip's pin."""
+        if self.mode == "pin":
             return np.concatenate([self.q, self.rim_force])
         return np.append(self.q, self.force)
 
     @property
     def on_rim(self) -> bool:
-        return self.rim_force is not None
+        return self.mode != "face"
 
 
 class SealedCap:
@@ -164,7 +186,10 @@ class SealedCap:
     ``lam`` (:class:`~skfsi.shell.contact.ContactCap`, bilateral: the contact's sign is
     checked by the caller), then the flow on the sealed domain whose obstacle has a
     vertex at the contact point, on the lip (:func:`~skfsi.coupling.meridian`'s
-    ``seal``).
+    ``seal``). The flow sees the shell's mid-surface and the tube's zero-thickness
+    wall (the mid-plane of a lip wall): with the face contact or a lip wall, the seal's
+    vertex is the mid-surface's contact point moved onto the flow's lip (by
+    ``offset + rho`` at most, the thickness of the parts).
 
     Parameters
     ----------
@@ -173,24 +198,35 @@ class SealedCap:
     options : CouplingOptions
     domain : FlowDomain
         The valve's (with an inner tube).
+    contact : str
+        ``"face"`` (default: the face touches the lip) or ``"mid-surface"``.
+    lip_radius : float
+        The lip's round edge, half its wall's thickness (Rc; 0: sharp).
     """
 
     def __init__(
-        self, model: CapModel, R_over_Rc: float, options: CouplingOptions, domain: FlowDomain
+        self,
+        model: CapModel,
+        R_over_Rc: float,
+        options: CouplingOptions,
+        domain: FlowDomain,
+        contact: str = "face",
+        lip_radius: float = 0.0,
     ) -> None:
         if domain.inner is None:
             raise ValueError("the sealed valve needs a domain with an inner tube")
         self.coupled = CoupledCap(model, R_over_Rc, options, domain)
         self.model = model
         self.domain = domain
-        self.lip = lip_of(domain.inner, R_over_Rc)
+        self.offset = contact_offset(model, contact)
+        self.lip = lip_of(domain.inner, R_over_Rc, lip_radius)
 
     @property
     def flow_solves(self) -> int:
         return self.coupled.flow_solves
 
     def _contact(self, T: Traction, s: float | None) -> ContactCap:
-        return ContactCap(self.model.loaded(T), self.lip, True, s)
+        return ContactCap(self.model.loaded(T), self.lip, True, s, self.offset)
 
     def pressed(self, q0: np.ndarray, s0: float | None = None) -> tuple[np.ndarray, ContactPoint]:
         """The bare shell pulled (or pushed) onto the lip at zero load, from ``q0``.
@@ -207,6 +243,11 @@ class SealedCap:
         """The sealed flow's traction at unit speed on the shell ``q`` sealed at ``point``."""
         return self.coupled.unit_traction(q, math.nan, same, seal=(point.s, self.domain.inner.lip))
 
+    def _slips(self, lam: float, why: str) -> ConvergenceError:
+        return ConvergenceError(
+            "lip contact", f"the snapped cap slips off the lip into the inner tube: {why}", lam
+        )
+
     def solve_at_load(
         self,
         lam: float,
@@ -215,56 +256,73 @@ class SealedCap:
         s0: float | None,
         lam0: float | None = None,
         where: str = "",
+        mode: str = "face",
     ) -> SealedState:
-        """Converge the sealed valve at the flow speed ``lam`` from ``x0 = (q, f)``.
+        """Converge the sealed valve at the flow speed ``lam`` from ``x0`` (``mode``'s unknowns).
 
         ``x0`` is an equilibrium at ``lam0`` (default ``lam``) under ``T0``: the first
         pass carries it to ``lam`` by load steps (:func:`~skfsi.shell.newton_to_load`).
         Raises :class:`CouplingError` where the contact solve, the flow mesh or the fixed
-        point fails.
+        point fails, :class:`ConvergenceError` where the cap slips off the lip.
         """
         n = self.model.ndof
-        last = {"x": np.asarray(x0, dtype=float), "s": s0}
+        last = {"x": np.asarray(x0, dtype=float), "s": s0, "mode": mode}
+        off = self.offset
 
         def face(T, x, start, at):
             cap = self._contact(T, last["s"])
             x = newton_to_load(cap, x, start, lam, where=at)
             return x, cap.point(x[:n])
 
-        def rim(T, x, start, at):
-            cap = RimPinCap(self.model.loaded(T), self.lip)
+        def rim(T, x, start, at, kind):
+            loaded = self.model.loaded(T)
+            cap = RimPinCap(loaded, self.lip, off) if kind == "pin" else RimRoundCap(
+                loaded, self.lip, off
+            )
             x = newton_to_load(cap, x, start, lam, where=at)
-            return x, cap.point(x[:n])
+            return x, cap.point(x[:n]), cap
+
+        def to_rim(x0):
+            # the rim's corner on the lip: the face's force, normal at the rim, continues
+            # as the corner's (on a sharp lip its direction then free)
+            if self.lip.radius > 0.0:
+                return x0[: n + 1].copy(), "round"
+            cp0 = closest_point(self.model, x0[:n], self.lip, self.model.theta)
+            return np.concatenate([x0[:n], x0[n] * cp0.n]), "pin"
 
         def shell_pass(T: Traction, k: int, at: str):
             start = lam0 if (k == 1 and lam0 is not None) else lam
-            x0 = last["x"]
-            if len(x0) == n + 1:  # on the face, unless its contact point slides off it
+            x0, kind = last["x"], last["mode"]
+            if kind == "face":  # on the face, unless its contact point slides off it
                 try:
                     x, cp = face(T, x0, start, at)
+                    last.update(x=x, s=cp.s, mode="face")
+                    return x[:n], lam, cp
                 except RimReached:
-                    # the rim's edge on the lip: the face's force, normal at the rim,
-                    # continues as the edge's (its direction then free)
-                    cp0 = closest_point(self.model, x0[:n], self.lip, self.model.theta)
-                    x0 = np.concatenate([x0[:n], x0[n] * cp0.n])
-                    x, cp = rim(T, x0, start, at + " (the rim on the lip)")
-            else:
-                x, cp = rim(T, x0, start, at)
-            if len(x) == n + 2 and x[n : n + 2] @ cp.t > 1e-9 * np.hypot(*x[n : n + 2]):
-                # the edge held on the lip needs a force along +t, which a frictionless lip
-                # gives only through the face (it lies under the face then), whose contact
-                # in turn slides off to the rim: no equilibrium on the lip, the rim slips
-                # inwards past it
-                f_n, f_t = x[n : n + 2] @ cp.n, x[n : n + 2] @ cp.t
-                raise ConvergenceError(
-                    "lip contact",
-                    "the snapped cap slips off the lip into the inner tube: its face's contact "
-                    "slides to the rim, and the rim held on the lip would need a force along "
-                    f"its tangent (f.t / f.n = {f_t / f_n:.3g} > 0) that a frictionless lip "
-                    "cannot give",
+                    x0, kind = to_rim(x0)
+            x, cp, cap = rim(T, x0, start, at + " (the rim on the lip)", kind)
+            f_n, f_t = cap.frame_force(x)
+            if f_t > 1e-9 * math.hypot(f_n, f_t):
+                # the corner held on the lip needs a force along +t, which a frictionless
+                # lip gives only through the face (it lies under the face then), whose
+                # contact in turn slides off to the rim: no equilibrium on the lip
+                raise self._slips(
                     lam,
+                    "its face's contact slides to the rim, and the rim held on the lip would "
+                    f"need a force along its tangent (f.t / f.n = {f_t / f_n:.3g} > 0: a "
+                    "Coulomb friction coefficient at least that) that a frictionless lip "
+                    "cannot give",
                 )
-            last.update(x=x, s=cp.s)
+            if kind == "round":
+                e = cap.direction(x[:n])
+                if e[0] > 0.0:  # past the round edge's side, onto the straight wall
+                    raise self._slips(
+                        lam,
+                        "the rim's corner slides round the lip's edge onto its "
+                        + ("inner" if e[1] < 0.0 else "outer")
+                        + " wall",
+                    )
+            last.update(x=x, s=cp.s, mode=kind)
             return x[:n], lam, cp
 
         def flow_pass(q: np.ndarray, lam_k: float, same: bool, cp: ContactPoint) -> Traction:
@@ -272,25 +330,32 @@ class SealedCap:
 
         label = f"sealed valve at lam = {lam:.6g}{where}"
         xw, q, _, cp, k, residuals = self.coupled.fixed_point(label, T0, lam, shell_pass, flow_pass)
-        x = last["x"]
-        on_rim = len(x) == n + 2
+        x, kind = last["x"], last["mode"]
+        if kind == "pin":
+            _, _, _, nn, _, _ = rim_corner(self.model, x[:n], off)
+            force = float(x[n : n + 2] @ nn)
+        else:
+            force = float(x[n])
         return SealedState(
             lam,
             q,
-            float(x[n : n + 2] @ cp.n) if on_rim else float(x[n]),
+            force,
             cp,
             self.coupled.traction_of(xw),
             k,
             residuals,
             self.coupled.kept_solution(),
             self.model.w(q),
-            x[n : n + 2].copy() if on_rim else None,
+            x[n : n + 2].copy() if kind == "pin" else None,
+            kind,
         )
 
 
 def _next(sealed: SealedCap, prev: SealedState, lam: float, where: str = "") -> SealedState:
     """The sealed state at ``lam`` carried from ``prev`` (its shape, force and traction)."""
-    return sealed.solve_at_load(lam, prev.x, prev.traction, prev.point.s, prev.lam, where)
+    return sealed.solve_at_load(
+        lam, prev.x, prev.traction, prev.point.s, prev.lam, where, prev.mode
+    )
 
 
 def _zero_force(sealed: SealedCap, a: SealedState, b: SealedState, tol: float) -> SealedState:
@@ -368,6 +433,10 @@ class ValveLoop:
     notes: list[str]
     flow_solves: int
     seconds: float
+    #: the seal force per radian (dp_b R^2) at the snap (None: no sealed state there)
+    seal_snap: float | None = None
+    #: where the sealed cap touches at the snap (SealedState.mode), None if unsealed
+    seal_mode: str | None = None
 
 
 def _point(branch: str, st, inner: InnerWall, force: float = 0.0) -> LoopPoint:
@@ -390,6 +459,8 @@ def valve_loop(
     domain: FlowDomain,
     L: float,
     progress=None,
+    contact: str = "face",
+    lip_radius: float = 0.0,
 ) -> ValveLoop:
     """Follow the valve quasi-statically: open, snap, sealed, lift-off, lifted, reset.
 
@@ -408,7 +479,7 @@ def valve_loop(
     4. The reset: the original branch at the reset's (reverse) flow speed, then rest.
 
     ``L`` the inner tube's length (Rc) for ``S_bar``; ``progress(str)`` is told each
-    stage. Raises :class:`CouplingError` where a stage fails (the message says which).
+    stage; ``contact`` and ``lip_radius`` (Rc) the seat (:class:`SealedCap`). Raises :class:`CouplingError` where a stage fails (the message says which).
     """
 
     t0 = time.perf_counter()
@@ -438,7 +509,7 @@ def valve_loop(
 
     # 2. the sealed branch
     say("sealed branch")
-    sealed = SealedCap(model, R_over_Rc, options, domain)
+    sealed = SealedCap(model, R_over_Rc, options, domain, contact, lip_radius)
     rs = shell_reset(model)
     if rs.w_inverted_zero is None:
         raise CouplingError(
@@ -456,8 +527,10 @@ def valve_loop(
     except (CouplingError, ConvergenceError) as exc:
         up = []
         notes.append("no sealed state at the snap: " + " ".join(str(exc).split()))
+    seal_snap = None
     if up and up[0].force >= 0.0:  # a state that exists: the cap pressed on the lip
         S_bar = (valve_pressures(up[0].solution, inner)[0] - points[-1].dp_total) / L
+        seal_snap = up[0].force
     elif up:
         notes.append(
             "no pressure jump S at the snap: at the snap's flow rate the cap rests off the "
@@ -592,6 +665,8 @@ def valve_loop(
         notes,
         solves,
         time.perf_counter() - t0,
+        seal_snap,
+        None if not up else up[0].mode,
     )
 
 
@@ -613,7 +688,11 @@ class LoopResult:
     ``reset_Q_ml_min`` (the reverse flow that snaps the cap back; None if not found),
     ``S_Pa_per_m`` and ``S_bar`` (the jump of ``dp_total`` at the snap over the tube's
     length ``L``, and over ``mu Umax / Rc^2``), ``w_snap_over_R``, ``w_reset_over_R``,
-    ``level``, ``flow_solves``, ``seconds``, ``notes``.
+    ``level``, ``flow_solves``, ``seconds``, ``notes``; the seat: ``contact`` (face or
+    mid-surface), ``lip_mm`` (the lip's wall thickness, its edge a full round),
+    ``seal_force_snap_N`` (the seal force at the snap; None: no sealed state there) and
+    ``seal_mode`` (where the sealed cap touches at the snap: ``face``, ``pin`` the rim on
+    a sharp lip, ``round`` the rim on the round edge).
     """
 
     Q_ml_min: np.ndarray
@@ -634,6 +713,10 @@ class LoopResult:
     flow_solves: int
     seconds: float
     notes: tuple[str, ...] = ()
+    contact: str = "face"
+    lip_mm: float = 0.0
+    seal_force_snap_N: float | None = None
+    seal_mode: str | None = None
 
     def as_dict(self) -> dict:
         """JSON-ready: arrays as lists."""
@@ -645,10 +728,18 @@ class LoopResult:
         return out
 
 
-def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, progress=None):
+def predict_loop(
+    scene,
+    level: int = 3,
+    options: CouplingOptions | None = None,
+    progress=None,
+    contact: str = "face",
+):
     """The valve's quasi-static loop of ``scene`` (it needs an inner tube) at level 2 or 3.
 
-    See :func:`valve_loop`; the flow mesh is ``options.mesh`` (default graded).
+    See :func:`valve_loop`; the flow mesh is ``options.mesh`` (default graded);
+    ``contact`` the shell's contact with the lip (:data:`CONTACTS`: its face, default, or
+    its mid-surface), the lip's wall the inner tube's (``InnerTube.wall``).
     Returns a :class:`LoopResult`.
     """
     from ..limits import flow_delta
@@ -660,6 +751,8 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
         raise ValueError("the valve's loop needs an inner tube (xi; --xi on the command line)")
     if isinstance(level, bool) or level not in (2, 3):
         raise ValueError(f"level = {level!r} is not one of (2, 3)")
+    if contact not in CONTACTS:
+        raise ValueError(f"contact = {contact!r} is not one of {CONTACTS}")
     flow_delta(scene.delta)
     opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
     domain = FlowDomain.from_scene(scene, opts.mesh)
@@ -667,7 +760,9 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
     sh, S = scene.shell, scene.scales
     model = CapModel.from_shell(sh)
     L = scene.inner_tube.length / scene.channel.Rc
-    loop = valve_loop(model, S.R_over_Rc, opts, domain, L, progress)
+    wall = scene.inner_tube.wall
+    rho = 0.5 * wall / scene.channel.Rc
+    loop = valve_loop(model, S.R_over_Rc, opts, domain, L, progress, contact, rho)
     pts = loop.points
     umax = np.array([S.umax_from_lam(p.lam) for p in pts])
     stress = scene.fluid.mu * umax / scene.channel.Rc
@@ -695,4 +790,10 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
         flow_solves=loop.flow_solves,
         seconds=loop.seconds,
         notes=tuple(loop.notes),
+        contact=contact,
+        lip_mm=wall / 1e-3,
+        seal_force_snap_N=None
+        if loop.seal_snap is None
+        else seal_force_newtons(loop.seal_snap, sh.dp_b, sh.R),
+        seal_mode=loop.seal_mode,
     )

@@ -28,6 +28,21 @@ as the shell's own coordinates). Contact is frictionless and unilateral:
   return to one already tried is cycling, which a single contact does only at the
   switch itself, and is reported as an error.
 
+The face and a lip with a wall. The shell has a thickness ``h``: it touches the lip with
+its **face**, the mid-surface offset by ``h/2`` along the normal on the lip's side
+(``offset`` = h/2 / R; 0 is the mid-surface contact, the limit h -> 0). The lip is the
+end of a tube wall of thickness ``t`` centred on ``r = Ri`` (the flow's zero-thickness
+tube is its mid-plane), its edge a **full round** of radius ``rho = t/2`` whose centre
+:math:`C` is :attr:`Lip.point` (the upstream-most point, the flow's lip, lies ``rho``
+upstream of it; ``rho = 0`` is a sharp lip). Offset curves share their normals, so the
+closest point of the face to the round edge is the mid-surface's closest point to
+:math:`C`, and contact is ``g = offset + rho`` (:attr:`ContactCap.reach`): the gap above
+with its derivatives, shifted. Once the closest point reaches the rim, the contact is
+the rim's **corner** on the lip's side, :math:`c = X(\theta) - h/2\, n(\theta)`
+(:func:`rim_corner`): held at a sharp lip's point (:class:`RimPinCap`, the force in the
+corner's normal cone) or on the round edge, ``|c - C| = rho`` with the force along
+``(c - C)/rho`` (:class:`RimRoundCap`: the corner slides round the edge).
+
 Linearisation. At the closest point the variation of ``s*`` drops out of the gap's
 first variation, :math:`\delta g = n \cdot N(s^*)\, \delta q`. Its second variation
 (the consistent tangent of the contact force, which keeps Newton quadratic while the
@@ -65,7 +80,9 @@ __all__ = [
     "ContactPoint",
     "ContactCap",
     "RimPinCap",
+    "RimRoundCap",
     "RimReached",
+    "rim_corner",
     "ContactState",
     "closest_point",
     "contact_equilibrium",
@@ -93,18 +110,33 @@ class RimReached(ConvergenceError):
 
 @dataclass(frozen=True)
 class Lip:
-    """The lip: a rigid ring at ``(x, r)`` in the shell's units (lengths in R, pole at 0)."""
+    """The lip: a rigid ring at ``(x, r)`` in the shell's units (lengths in R, pole at 0).
+
+    ``radius``: the round edge's radius ``rho`` (R; half the wall's thickness, 0: sharp);
+    ``(x, r)`` is then the centre of the edge's circle in the meridian plane.
+    """
 
     x: float
     r: float
+    radius: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.x) and math.isfinite(self.r) and self.r > 0.0):
             raise ValueError(f"the lip must lie off the axis, got (x, r) = ({self.x}, {self.r})")
+        if not (math.isfinite(self.radius) and 0.0 <= self.radius < self.r):
+            raise ValueError(
+                f"the lip's edge radius = {self.radius} is outside the allowed range [0, r = "
+                f"{self.r}) (half the wall's thickness, in R)"
+            )
 
     @property
     def point(self) -> np.ndarray:
         return np.array([self.x, self.r])
+
+    @property
+    def front(self) -> np.ndarray:
+        """The edge's upstream-most point (the flow's lip)."""
+        return np.array([self.x - self.radius, self.r])
 
 
 @dataclass(frozen=True)
@@ -301,11 +333,20 @@ class ContactCap(_OnTheLip):
     lip: Lip
     active: bool = True
     s_guess: float | None = None
+    #: the face's offset from the mid-surface towards the lip, h/2 / R (0: mid-surface)
+    offset: float = 0.0
     _last: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         if getattr(self.problem, "rim", "free") != "free":
             raise ValueError("lip contact needs the free-rim cap (rim = 'free')")
+        if not (math.isfinite(self.offset) and self.offset >= 0.0):
+            raise ValueError(f"offset = {self.offset} is outside the allowed range [0, inf)")
+
+    @property
+    def reach(self) -> float:
+        """The mid-surface's normal distance from the lip's centre in contact (R)."""
+        return self.offset + self.lip.radius
 
     def point(self, q: np.ndarray) -> ContactPoint:
         """The closest point of the shell ``q`` (the shell's dofs) to the lip."""
@@ -338,7 +379,7 @@ class ContactCap(_OnTheLip):
             b_full[dofs] = b
             b_full[fixed] = 0.0
             r[:n] -= c * f * b_full
-            r[n] = c * cp.gap
+            r[n] = c * (cp.gap - self.reach)
             col = -c * b_full
             row = c * b_full
             if tangent:
@@ -369,47 +410,95 @@ class ContactCap(_OnTheLip):
         return out
 
 
+def rim_corner(problem, q: np.ndarray, offset: float):
+    """The rim's corner on the lip's side, ``c = X(theta) - offset n(theta)``, and its
+    derivatives in the rim node's dofs ``(u_x, u_x', u_r, u_r')``.
+
+    Returns ``(c, dc, d2c, n, t, dofs)``: ``c`` (2,), ``dc`` (2, 4), ``d2c`` (2, 4, 4), the
+    rim's unit normal and tangent and the four global dofs. ``n = J a / |a|`` with
+    ``a = X'(theta)`` (the slope dofs at the rim node: the Hermite slope there) and ``J``
+    the quarter turn, as :func:`closest_point`'s normal.
+    """
+    e = 4 * problem.elements
+    dofs = np.array([e, e + 1, e + 2, e + 3])
+    u = problem.to_u(q)
+    th = float(problem.theta)
+    X = np.array([math.cos(th) - 1.0 + u[e], math.sin(th) + u[e + 2]])
+    a = np.array([-math.sin(th) + u[e + 1], math.cos(th) + u[e + 3]])
+    m = float(np.hypot(*a))
+    t = a / m
+    J = np.array([[0.0, -1.0], [1.0, 0.0]])
+    n = J @ t
+    # dn/da = J (I - t t^T) / m; d2n_i/da_k da_l from n_i = J_ij a_j / m
+    P = np.eye(2) - np.outer(t, t)
+    dn = J @ P / m
+    Ja = J @ a
+    d2n = (
+        -np.einsum("ik,l->ikl", J, a)
+        - np.einsum("il,k->ikl", J, a)
+        - np.einsum("i,kl->ikl", Ja, np.eye(2))
+        + 3.0 * np.einsum("i,k,l->ikl", Ja, a, a) / (m * m)
+    ) / m**3
+    c = X - offset * n
+    dc = np.zeros((2, 4))
+    dc[0, 0] = dc[1, 2] = 1.0
+    dc[:, [1, 3]] = -offset * dn
+    d2c = np.zeros((2, 4, 4))
+    d2c[:, 1::2, 1::2] = -offset * d2n
+    return c, dc, d2c, n, t, dofs
+
+
+def _add_block(K: np.ndarray, dofs: np.ndarray, H: np.ndarray, fixed) -> np.ndarray:
+    """``K`` (banded) with the dense block ``H`` added on ``dofs`` (a copy)."""
+    K = K.copy()
+    for i_loc, i in enumerate(dofs):
+        if i in fixed:
+            continue
+        for j_loc, j in enumerate(dofs):
+            if j not in fixed:
+                K[BW + i - j, j] += H[i_loc, j_loc]
+    return K
+
+
 @dataclass(frozen=True, eq=False)
 class RimPinCap(_OnTheLip):
-    """A loaded cap whose rim rests on the lip: the contact point has reached the rim.
+    """A loaded cap whose rim rests on a sharp lip: the contact point has reached the rim.
 
     The lip is a ring, the rim an edge: their frictionless contact, a rounded lip's in
-    the limit of its radius, holds the rim on the lip (``X(theta) = P``, two linear
-    constraints) with a force ``f = (f_x, f_r)`` on the shell in any direction that
-    keeps the lip beyond the rim and on its concave side: ``f . n >= 0`` and
-    ``f . t <= 0`` at the rim (else the face, not the edge, touches: back to
-    :class:`ContactCap`), ``x = (q, f_x, f_r)``.
+    the limit of its radius, holds the rim's corner on the lip (``c(q) = P``, two
+    constraints; :func:`rim_corner`, the mid-surface's rim for ``offset = 0``) with a
+    force ``f = (f_x, f_r)`` on the shell in any direction that keeps the lip beyond the
+    rim and on its concave side: ``f . n >= 0`` and ``f . t <= 0`` at the rim (else the
+    face, not the edge, touches: back to :class:`ContactCap`), ``x = (q, f_x, f_r)``.
     """
 
     problem: object
     lip: Lip
+    offset: float = 0.0
     MULTIPLIERS = 2
 
     def __post_init__(self) -> None:
         if getattr(self.problem, "rim", "free") != "free":
             raise ValueError("lip contact needs the free-rim cap (rim = 'free')")
-
-    def _rim_dofs(self) -> tuple[int, int]:
-        e = 4 * self.problem.elements
-        return e, e + 2  # the rim's u_x and u_r
+        if self.lip.radius > 0.0:
+            raise ValueError("a lip with a round edge holds the rim by RimRoundCap")
 
     def evaluate(self, x: np.ndarray, lam: float, tangent: bool = True):
         n = self.problem.ndof
         q, f = x[:n], x[n : n + 2]
         r_s, g_s, K = self.problem.evaluate(q, lam, tangent)
         c = self.c_p
-        ix, ir = self._rim_dofs()
-        th = float(self.problem.theta)
+        corner, dc, d2c, _, _, dofs = rim_corner(self.problem, q, self.offset)
         r = np.concatenate([r_s, [0.0, 0.0]])
-        r[ix] -= c * f[0]
-        r[ir] -= c * f[1]
-        r[n] = c * (math.cos(th) - 1.0 + q[ix] - self.lip.x)
-        r[n + 1] = c * (math.sin(th) + q[ir] - self.lip.r)
+        r[dofs] -= c * (dc.T @ f)
+        r[n : n + 2] = c * (corner - self.lip.point)
         g = np.concatenate([g_s, [0.0, 0.0]])
         if not tangent:
             return r, g, None
+        if self.offset > 0.0:
+            K = _add_block(K, dofs, -c * np.einsum("i,ikl->kl", f, d2c), self.problem.fixed)
         cols = np.zeros((n, 2))
-        cols[ix, 0] = cols[ir, 1] = -c
+        cols[dofs] = -c * dc.T
         return r, g, _Bordered(K, cols, -cols.T, np.zeros((2, 2)))
 
     def point(self, q: np.ndarray) -> ContactPoint:
@@ -420,17 +509,91 @@ class RimPinCap(_OnTheLip):
     def frame_force(self, x: np.ndarray) -> tuple[float, float]:
         """``(f . n, f . t)`` of the lip's force on the rim, in the rim's deformed frame."""
         n = self.problem.ndof
-        cp = self.point(x[:n])
+        _, _, _, nn, tt, _ = rim_corner(self.problem, x[:n], self.offset)
         f = x[n : n + 2]
-        return float(f @ cp.n), float(f @ cp.t)
+        return float(f @ nn), float(f @ tt)
 
     def reactions(self, x: np.ndarray, lam: float) -> np.ndarray:
         """Support forces on the shell with the lip's force included (pole: index 0)."""
         n = self.problem.ndof
         out = np.array(self.problem.reactions(x[:n], lam), dtype=float)
-        ix, ir = self._rim_dofs()
-        out[ix] -= self.c_p * x[n]
-        out[ir] -= self.c_p * x[n + 1]
+        _, dc, _, _, _, dofs = rim_corner(self.problem, x[:n], self.offset)
+        out[dofs] -= self.c_p * (dc.T @ x[n : n + 2])
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class RimRoundCap(_OnTheLip):
+    """A loaded cap whose rim's corner rests on the lip's round edge.
+
+    The corner ``c(q)`` (:func:`rim_corner`) lies on the edge's circle, ``|c - C| = rho``
+    (one constraint), and the frictionless edge pushes it along its own normal
+    ``e = (c - C) / rho`` with ``f >= 0``: ``x = (q, f)``. The corner slides round the
+    edge as the shell deforms. The force is the corner's only while ``e`` lies in the
+    corner's normal cone (``e . n >= 0``, ``e . t <= 0``): along ``+t`` the face touches
+    instead (:class:`ContactCap`).
+    """
+
+    problem: object
+    lip: Lip
+    offset: float = 0.0
+    MULTIPLIERS = 1
+
+    def __post_init__(self) -> None:
+        if getattr(self.problem, "rim", "free") != "free":
+            raise ValueError("lip contact needs the free-rim cap (rim = 'free')")
+        if not self.lip.radius > 0.0:
+            raise ValueError("a sharp lip holds the rim by RimPinCap")
+
+    def _phi(self, q: np.ndarray):
+        corner, dc, d2c, nn, tt, dofs = rim_corner(self.problem, q, self.offset)
+        d = corner - self.lip.point
+        rho = float(np.hypot(*d))
+        e = d / rho
+        grad = e @ dc
+        P = np.eye(2) - np.outer(e, e)
+        hess = dc.T @ P @ dc / rho + np.einsum("i,ikl->kl", e, d2c)
+        return rho - self.lip.radius, grad, hess, e, nn, tt, dofs
+
+    def evaluate(self, x: np.ndarray, lam: float, tangent: bool = True):
+        n = self.problem.ndof
+        q, f = x[:n], float(x[n])
+        r_s, g_s, K = self.problem.evaluate(q, lam, tangent)
+        c = self.c_p
+        phi, grad, hess, _, _, _, dofs = self._phi(q)
+        r = np.append(r_s, 0.0)
+        r[dofs] -= c * f * grad
+        r[n] = c * phi
+        g = np.append(g_s, 0.0)
+        if not tangent:
+            return r, g, None
+        K = _add_block(K, dofs, -c * f * hess, self.problem.fixed)
+        col = np.zeros(n)
+        col[dofs] = -c * grad
+        col[self.problem.fixed] = 0.0
+        return r, g, _Bordered(K, col[:, None], -col[None, :], np.zeros((1, 1)))
+
+    def point(self, q: np.ndarray) -> ContactPoint:
+        """The rim, as a contact point (its frame; the gap is the distance to the lip)."""
+        return closest_point(self.problem, q, self.lip, float(self.problem.theta))
+
+    def direction(self, q: np.ndarray) -> np.ndarray:
+        """The edge's normal at the corner, ``e = (c - C) / |c - C|``: the force's direction."""
+        return self._phi(q)[3]
+
+    def frame_force(self, x: np.ndarray) -> tuple[float, float]:
+        """``(f . n, f . t)`` of the lip's force on the rim, in the rim's deformed frame."""
+        n = self.problem.ndof
+        _, _, _, e, nn, tt, _ = self._phi(x[:n])
+        f = float(x[n]) * e
+        return float(f @ nn), float(f @ tt)
+
+    def reactions(self, x: np.ndarray, lam: float) -> np.ndarray:
+        """Support forces on the shell with the lip's force included (pole: index 0)."""
+        n = self.problem.ndof
+        out = np.array(self.problem.reactions(x[:n], lam), dtype=float)
+        _, grad, _, _, _, _, dofs = self._phi(x[:n])
+        out[dofs] -= self.c_p * float(x[n]) * grad
         return out
 
 
@@ -439,8 +602,10 @@ class ContactState:
     """An equilibrium of the shell against the lip at load ``lam``.
 
     ``q`` the shell's dofs, ``force`` the lip's ring force per radian (dp_b R^2, >= 0),
-    ``point`` the closest point (its ``s``, ``gap``), ``active`` whether they touch,
-    ``switches`` the active-set changes it took.
+    ``point`` the closest point of the mid-surface to the lip's centre (its ``s``),
+    ``active`` whether they touch, ``switches`` the active-set changes it took, ``reach``
+    the contact's normal distance (:attr:`ContactCap.reach`); :attr:`gap` is the face's
+    distance from the lip.
     """
 
     q: np.ndarray
@@ -449,6 +614,7 @@ class ContactState:
     point: ContactPoint
     active: bool
     switches: int = 0
+    reach: float = 0.0
 
     @property
     def x(self) -> np.ndarray:
@@ -456,7 +622,7 @@ class ContactState:
 
     @property
     def gap(self) -> float:
-        return self.point.gap
+        return self.point.gap - self.reach
 
     @property
     def s(self) -> float:
@@ -475,6 +641,7 @@ def contact_equilibrium(
     s_guess: float | None = None,
     where: str = "lip contact",
     solve=None,
+    offset: float = 0.0,
 ) -> ContactState:
     """The equilibrium of ``problem`` (a loaded cap) at load ``lam`` against the lip.
 
@@ -485,6 +652,7 @@ def contact_equilibrium(
     to ``lam`` (:func:`~skfsi.shell.continuation.newton_to_load`), else one Newton
     solve; ``solve(contact_cap, x0, lam, where)`` replaces either. Raises
     :class:`~skfsi.checks.ConvergenceError` if Newton fails or the set cycles.
+    ``offset``: the face's offset (:class:`ContactCap`; 0: the mid-surface touches).
     """
     start_lam = {"lam": lam0}  # after a switch the start is the last solve's, at lam
     if solve is None:
@@ -495,14 +663,15 @@ def contact_equilibrium(
             return newton_to_load(cap, x0, start_lam["lam"], lam, where=where)
 
     start = closest_point(problem, q0, lip, s_guess)
+    reach = offset + lip.radius
     if active is None:
-        active = start.gap <= START_GAP or force0 > 0.0
+        active = start.gap - reach <= START_GAP or force0 > 0.0
     tried: list[bool] = []
     x0 = np.append(q0, force0 if active else 0.0)
     s = start.s
     for switches in range(3):
         tried.append(active)
-        cap = ContactCap(problem, lip, active, s)
+        cap = ContactCap(problem, lip, active, s, offset)
         try:
             x = solve(cap, x0, lam, f"{where} ({'in contact' if active else 'apart'})")
         except ConvergenceError:
@@ -519,10 +688,12 @@ def contact_equilibrium(
         scale = max(abs(force), abs(force0), 1.0)
         if active and force < -F_TOL * scale:
             nxt = False
-        elif not active and cp.gap < -G_TOL:
+        elif not active and cp.gap - reach < -G_TOL:
             nxt = True
         else:
-            return ContactState(x[:n].copy(), lam, force if active else 0.0, cp, active, switches)
+            return ContactState(
+                x[:n].copy(), lam, force if active else 0.0, cp, active, switches, reach
+            )
         if nxt in tried:
             raise ConvergenceError(
                 where,
