@@ -982,7 +982,11 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("S_Pa_per_m", "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"),
     ("S_bar", "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"),
     ("S_bar_theory", "", "eq. 4 (Poiseuille in both channels) at xi, for comparison"),
-    ("seal_force_snap_N", "N", "the lip's ring force on the sealed cap at the snap (null: no seal)"),
+    (
+        "seal_force_snap_N",
+        "N",
+        "the lip's ring force on the sealed cap at the snap (null: no seal)",
+    ),
     (
         "seal_mode",
         "",

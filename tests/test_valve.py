@@ -43,11 +43,11 @@ def sealed_fig1c():
     domain = FlowDomain.from_scene(sc, COARSE)
     sealed = SealedCap(model, S.R_over_Rc, CouplingOptions(), domain)
     inv = is_bistable(model)[1]
-    x0, cp0 = sealed.pressed(inv.q)
-    T0 = sealed.unit_traction(x0[:-1], cp0)
+    x0, cp0, mode = sealed.pressed(inv.q)
+    T0 = sealed.unit_traction(x0[: model.ndof], cp0)
     umax = 2 * 40e-6 / 60 / sc.channel.area
     lam = umax * S.lam_per_umax
-    st = sealed.solve_at_load(lam, x0, T0, cp0.s, lam0=0.0)
+    st = sealed.solve_at_load(lam, x0, T0, cp0.s, lam0=0.0, mode=mode)
     return sc, model, sealed, st
 
 
@@ -55,14 +55,18 @@ def test_the_sealed_valve_rests_on_the_lip_without_penetrating(sealed_fig1c):
     sc, model, sealed, st = sealed_fig1c
     lip = lip_of(sealed.domain.inner, sc.scales.R_over_Rc)
     assert st.force > 0.0  # the flow presses the snapped cap onto the lip
-    assert abs(st.point.gap) < 1e-10  # on it, to Newton's tolerance (R)
+    # its face on it (the mid-surface h/2 from the lip), to Newton's tolerance (R)
+    assert sealed.offset == pytest.approx(0.5 * model.h_over_R, rel=1e-15)
+    assert abs(st.point.gap - sealed.offset) < 1e-10
     assert model.s[0] < st.point.s < model.theta  # on the face: a flap beyond the seal
-    # no other point of the face comes closer to the lip than the contact point
+    # no point of the face penetrates the lip (the mid-surface nowhere nearer than h/2),
+    # and none but the contact point's neighbourhood touches it
     s = np.linspace(model.s[0], model.theta, 2000)
     X = model.position(st.q, s)
     d = np.hypot(X[0] - lip.x, X[1] - lip.r)
+    assert d.min() > sealed.offset - 1e-10
     far = np.abs(s - st.point.s) > 0.02
-    assert d[far].min() > 1e-4
+    assert d[far].min() > sealed.offset + 1e-4
     # the flow meshes the annulus only: the outlet is the annulus'
     mesh = st.solution.tube.mesh
     r_out = mesh.p[1, mesh.facets[:, mesh.boundaries["outlet"]].ravel()]
@@ -75,7 +79,7 @@ def test_the_pole_holds_the_flow_and_the_lip(sealed_fig1c):
     sc, model, sealed, st = sealed_fig1c
     from skfsi.shell.contact import ContactCap
 
-    cap = ContactCap(model.loaded(st.traction), sealed.lip, True, st.point.s)
+    cap = ContactCap(model.loaded(st.traction), sealed.lip, True, st.point.s, sealed.offset)
     r, _, _ = cap.evaluate(st.x, st.lam, tangent=False)
     assert np.max(np.abs(r[cap.free])) < 1e-9  # the shell pass converged
     reaction = cap.reactions(st.x, st.lam)[0]
@@ -111,8 +115,9 @@ def test_the_sealed_jump_tends_to_the_rigid_valve_as_the_shell_stiffens():
         rest = open_cap.unit_traction(np.zeros(model.ndof))
         o = open_cap.solve_at_load(lam, np.zeros(model.ndof), rest, 0.0)
         sealed = SealedCap(model, S.R_over_Rc, opts, domain)
-        x0, cp0 = sealed.pressed(is_bistable(model)[1].q)
-        st = sealed.solve_at_load(lam, x0, sealed.unit_traction(x0[:-1], cp0), cp0.s, 0.0)
+        x0, cp0, mode = sealed.pressed(is_bistable(model)[1].q)
+        T0 = sealed.unit_traction(x0[: model.ndof], cp0)
+        st = sealed.solve_at_load(lam, x0, T0, cp0.s, 0.0, mode=mode)
         inner = domain.inner
         jumps.append(
             (valve_pressures(st.solution, inner)[0] - valve_pressures(o.solution, inner)[0]) / 10
@@ -141,9 +146,7 @@ def test_the_threshold_tends_to_the_open_tube_as_the_lip_recedes_and_falls_as_it
 
 
 def test_the_march_stops_where_the_rim_reaches_the_lip():
-    th = _quiet(
-        predict_threshold, valve_scene(gap=1.0e-3), 2, options=CouplingOptions(mesh=COARSE)
-    )
+    th = _quiet(predict_threshold, valve_scene(gap=1.0e-3), 2, options=CouplingOptions(mesh=COARSE))
     assert th.rim_reaches_lip is True
     assert th.lip_gap < 0.02 * fig1c_scene().channel.Rc  # GAP_MIN + one step of the march
     assert any("closes without snapping" in w for w in th.warnings)
@@ -190,6 +193,9 @@ def test_the_loop_snaps_seals_lifts_and_resets():
         (["--xi", "0.5", "--L-mm", "1e-9"], "L = 1e-09 mm is outside the allowed range [31.25"),
         (["--xi", "0.5", "--L-mm", "1e9"], "L = 1e+09 mm is outside the allowed range"),
         (["--xi", "1e-12"], "xi = 1e-12 is outside the allowed range [0.1"),  # not 'gap'
+        (["--xi", "0.6", "--lip-mm", "-1"], "lip = -1 mm is outside the allowed range [0, "),
+        (["--xi", "0.6", "--lip-mm", "9"], "lip = 9 mm is outside the allowed range [0, "),
+        (["--xi", "0.6", "--contact", "edge"], "--contact"),
     ],
 )
 def test_loop_bad_inputs_get_one_named_line(capsys, args, message):
@@ -204,8 +210,8 @@ def test_loop_takes_the_coupling_flags(monkeypatch):
 
     seen = {}
 
-    def fake(scene, level, options, progress=None):
-        seen["options"] = options
+    def fake(scene, level, options, progress=None, contact="face"):
+        seen.update(options=options, contact=contact, wall=scene.inner_tube.wall)
         raise KeyboardInterrupt  # stop before the loop's work; the CLI says "interrupted"
 
     monkeypatch.setattr(valve_module, "predict_loop", fake)
@@ -213,6 +219,9 @@ def test_loop_takes_the_coupling_flags(monkeypatch):
     assert main(argv) == 130
     opts = seen["options"]
     assert (opts.omega, opts.tol, opts.mesh.size) == (0.4, 1e-4, 0.7)
+    assert (seen["contact"], seen["wall"]) == ("face", 0.0)  # the default seat
+    assert main([*argv, "--contact", "mid-surface", "--lip-mm", "0.5"]) == 130
+    assert (seen["contact"], seen["wall"]) == ("mid-surface", pytest.approx(0.5e-3))
 
 
 @pytest.mark.parametrize("level", [0, 1])

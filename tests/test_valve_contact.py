@@ -121,3 +121,122 @@ def test_the_rim_held_on_the_lip_balances_the_pole(inverted):
     pressure_axial = model.scale_of(PRESSURE) * 0.3 * r_rim_def**2 / 2.0
     reaction = cap.reactions(x, 0.3)[0]
     assert reaction == pytest.approx(-(pressure_axial + cap.c_p * x[n]), rel=1e-7)
+
+
+def test_the_face_contact_tends_to_the_mid_surface_contact_as_the_offset_vanishes(inverted):
+    """The face's contact (the mid-surface offset by eps towards the lip) is the
+    mid-surface's at eps = 0 and departs from it linearly in eps (the offset alone, the
+    shell's stiffness held): the force and the shape converge at first order."""
+    model, q, lip = inverted
+    loaded = model.loaded(PRESSURE)
+    ref = contact_equilibrium(loaded, lip, q, 0.5)
+    assert ref.active
+    diffs = []
+    for eps in (4e-3, 2e-3, 1e-3):
+        st = contact_equilibrium(loaded, lip, q, 0.5, offset=eps)
+        assert st.active and abs(st.gap) < 1e-12  # the face on the lip
+        assert st.point.gap == pytest.approx(eps, abs=1e-12)  # the mid-surface eps off it
+        diffs.append((abs(st.force - ref.force), np.max(np.abs(st.q - ref.q))))
+    for k in (0, 1):
+        r1, r2 = diffs[0][k] / diffs[1][k], diffs[1][k] / diffs[2][k]
+        assert r1 == pytest.approx(2.0, rel=0.05) and r2 == pytest.approx(2.0, rel=0.05)
+    # the face touches the lip earlier: the lip holds more of the load
+    assert contact_equilibrium(loaded, lip, q, 0.5, offset=4e-3).force > ref.force
+
+
+def test_the_face_does_not_penetrate_the_lip_and_the_pole_balances(inverted):
+    """Face contact (h/2 of the Fig. 1c shell) against a lip with a round edge: the
+    mid-surface nowhere nearer the edge's centre than h/2 + rho, and the pole's axial
+    reaction the pressure's plus the lip's, the force along the face's normal."""
+    model, q, lip0 = inverted
+    off = 0.5 * model.h_over_R
+    lip = Lip(lip0.x + 0.004, lip0.r, 0.004)  # a 0.008 R wall, its front where lip0 was
+    assert lip.front == pytest.approx(lip0.point)
+    loaded = model.loaded(PRESSURE)
+    st = contact_equilibrium(loaded, lip, q, 0.5, offset=off)
+    assert st.active and abs(st.gap) < 1e-12
+    s = np.linspace(model.s[0], model.theta, 4000)
+    X = model.position(st.q, s)
+    assert np.hypot(X[0] - lip.x, X[1] - lip.r).min() > off + lip.radius - 1e-10
+    cap = ContactCap(loaded, lip, True, st.s, off)
+    r, _, _ = cap.evaluate(st.x, 0.5, tangent=False)
+    assert np.max(np.abs(r[cap.free])) < 1e-10
+    r_rim = math.sin(model.theta) + st.q[-2]
+    pressure_axial = model.scale_of(PRESSURE) * 0.5 * r_rim**2 / 2.0
+    lip_axial = cap.c_p * st.force * st.point.n[0]
+    assert cap.reactions(st.x, 0.5)[0] == pytest.approx(-(pressure_axial + lip_axial), rel=1e-9)
+
+
+def _fd_check(cap, x, lam):
+    """The bordered tangent of ``cap`` against central differences of its residual."""
+    from skfsi.shell.banded import BW
+
+    r0, _, K = cap.evaluate(x, lam)
+    n = cap.problem.ndof
+    dofs = list(range(n - 8, n)) + list(range(n, len(x)))
+    eps = 1e-7
+    worst = 0.0
+    for j in dofs:
+        e = np.zeros_like(x)
+        e[j] = eps
+        fd = (cap.evaluate(x + e, lam, False)[0] - cap.evaluate(x - e, lam, False)[0]) / (2 * eps)
+        col = np.zeros(len(x))
+        if j < n:
+            lo, hi = max(0, j - BW), min(n, j + BW + 1)
+            col[lo:hi] = K.K[BW + np.arange(lo, hi) - j, j]
+            col[n:] = K.rows[:, j]
+        else:
+            col[:n] = K.cols[:, j - n]
+            col[n:] = K.corner[:, j - n]
+        free = np.concatenate([cap.problem.free, np.arange(n, len(x))])
+        worst = max(worst, np.max(np.abs((fd - col)[free])) / max(1.0, np.max(np.abs(col))))
+    return worst
+
+
+def test_the_rim_corner_caps_have_consistent_tangents(inverted):
+    """The rim's corner (offset h/2 along the normal, which turns with the slope dofs)
+    on a sharp lip (RimPinCap) and on a round edge (RimRoundCap): residual derivatives
+    by central differences match the bordered tangent."""
+    from skfsi.shell.contact import RimPinCap, RimRoundCap, rim_corner
+
+    model, q, _ = inverted
+    off = 0.5 * model.h_over_R
+    loaded = model.loaded(PRESSURE)
+    c, dc, d2c, n_rim, t_rim, dofs = rim_corner(model, q, off)
+    X = np.array(model.position(q, np.array([model.theta]))).ravel()
+    assert c == pytest.approx(X - off * n_rim, abs=1e-14)
+    assert abs(n_rim @ t_rim) < 1e-15
+    pin = RimPinCap(loaded, Lip(c[0] + 1e-3, c[1]), off)
+    assert _fd_check(pin, np.concatenate([q, [0.3, -0.1]]), 0.2) < 1e-6
+    edge = Lip(c[0] + 0.01, c[1] - 0.002, 0.004)
+    rnd = RimRoundCap(loaded, edge, off)
+    assert _fd_check(rnd, np.append(q, 0.4), 0.2) < 1e-6
+
+
+def test_the_rim_on_the_round_edge_balances_the_pole(inverted):
+    """The corner held on the round edge: on its circle to round-off, the force along
+    the edge's normal, the pole's reaction the pressure's plus the lip's."""
+    from skfsi.shell import newton_to_load
+    from skfsi.shell.contact import RimRoundCap, rim_corner
+
+    model, q, _ = inverted
+    off = 0.5 * model.h_over_R
+    c = rim_corner(model, q, off)[0]
+    rho = 0.004
+    lip = Lip(c[0] + rho + 0.002, c[1], rho)  # the edge just downstream of the corner
+    loaded = model.loaded(PRESSURE)
+    cap = RimRoundCap(loaded, lip, off)
+    lam = 0.02  # (under more the corner climbs the edge's outer side, e . t > 0: the
+    # face would touch it there, out of the corner's cone)
+    x = newton_to_load(cap, np.append(q, 0.0), 0.0, lam)
+    n = model.ndof
+    c1 = rim_corner(model, x[:n], off)[0]
+    assert np.hypot(*(c1 - lip.point)) == pytest.approx(rho, abs=1e-10)  # Newton's tolerance
+    assert x[n] > 0.0  # the edge pushes the rim back upstream
+    e = cap.direction(x[:n])
+    f_n, f_t = cap.frame_force(x)
+    assert f_n > 0.0 and f_t < 0.0  # in the corner's normal cone
+    r_rim = math.sin(model.theta) + x[n - 2]
+    pressure_axial = model.scale_of(PRESSURE) * lam * r_rim**2 / 2.0
+    reaction = cap.reactions(x, lam)[0]
+    assert reaction == pytest.approx(-(pressure_axial + cap.c_p * x[n] * e[0]), rel=1e-7)

@@ -85,8 +85,9 @@ def stiffening(spec) -> list[dict]:
         cap = CoupledCap(model, S.R_over_Rc, opts, domain)
         o = cap.solve_at_load(lam, np.zeros(model.ndof), cap.unit_traction(np.zeros(model.ndof)), 0)
         sealed = SealedCap(model, S.R_over_Rc, opts, domain)
-        x0, cp0 = sealed.pressed(is_bistable(model)[1].q)
-        st = sealed.solve_at_load(lam, x0, sealed.unit_traction(x0[:-1], cp0), cp0.s, 0.0)
+        x0, cp0, mode = sealed.pressed(is_bistable(model)[1].q)
+        T0 = sealed.unit_traction(x0[: model.ndof], cp0)
+        st = sealed.solve_at_load(lam, x0, T0, cp0.s, 0.0, mode=mode)
         jump = (valve_pressures(st.solution, domain.inner)[0] - valve_pressures(o.solution,
                 domain.inner)[0]) / 10.0  # fmt: skip
         rows.append(

@@ -228,16 +228,36 @@ class SealedCap:
     def _contact(self, T: Traction, s: float | None) -> ContactCap:
         return ContactCap(self.model.loaded(T), self.lip, True, s, self.offset)
 
-    def pressed(self, q0: np.ndarray, s0: float | None = None) -> tuple[np.ndarray, ContactPoint]:
+    def pressed(
+        self, q0: np.ndarray, s0: float | None = None
+    ) -> tuple[np.ndarray, ContactPoint, str]:
         """The bare shell pulled (or pushed) onto the lip at zero load, from ``q0``.
 
-        Returns ``(x, point)``, ``x = (q, f)`` with ``f`` the ring force that holds it
-        there (negative where it pulls): the start of the sealed branch.
+        Returns ``(x, point, mode)``, ``x = (q, f)`` with ``f`` the ring force that holds
+        it there (negative where it pulls; ``(q, f_x, f_r)`` for a sharp lip's pin): the
+        start of the sealed branch. Where the face's contact slides to the rim, the rim's
+        corner is held on the lip (``mode`` as :class:`SealedState`'s).
         """
         zero = Traction(np.zeros(self.model.gauss_s.shape), np.zeros(self.model.gauss_s.shape))
         cap = self._contact(zero, s0)
-        x = newton(cap, np.append(q0, 0.0), 0.0, where="the cap held on the lip")
-        return x, cap.point(x[:-1])
+        n = self.model.ndof
+        where = "the cap held on the lip"
+        try:
+            x = newton(cap, np.append(q0, 0.0), 0.0, where=where)
+            return x, cap.point(x[:n]), "face"
+        except RimReached:
+            pass
+        loaded = self.model.loaded(zero)
+        if self.lip.radius > 0.0:
+            rim, x0, mode = RimRoundCap(loaded, self.lip, self.offset), np.append(q0, 0.0), "round"
+        else:
+            rim, x0, mode = (
+                RimPinCap(loaded, self.lip, self.offset),
+                np.append(q0, [0.0, 0.0]),
+                "pin",
+            )
+        x = newton(rim, x0, 0.0, where=where + " by its rim")
+        return x, rim.point(x[:n]), mode
 
     def unit_traction(self, q: np.ndarray, point: ContactPoint, same: bool = False) -> Traction:
         """The sealed flow's traction at unit speed on the shell ``q`` sealed at ``point``."""
@@ -276,8 +296,10 @@ class SealedCap:
 
         def rim(T, x, start, at, kind):
             loaded = self.model.loaded(T)
-            cap = RimPinCap(loaded, self.lip, off) if kind == "pin" else RimRoundCap(
-                loaded, self.lip, off
+            cap = (
+                RimPinCap(loaded, self.lip, off)
+                if kind == "pin"
+                else RimRoundCap(loaded, self.lip, off)
             )
             x = newton_to_load(cap, x, start, lam, where=at)
             return x, cap.point(x[:n]), cap
@@ -309,9 +331,10 @@ class SealedCap:
                 raise self._slips(
                     lam,
                     "its face's contact slides to the rim, and the rim held on the lip would "
-                    f"need a force along its tangent (f.t / f.n = {f_t / f_n:.3g} > 0: a "
-                    "Coulomb friction coefficient at least that) that a frictionless lip "
-                    "cannot give",
+                    f"need a force along its tangent (f.t / f.n = {f_t / f_n:.3g} > 0) that "
+                    "a frictionless lip cannot give; it would seal on a lip with Coulomb "
+                    f"friction mu >= {f_t / f_n:.3g} at the rim, or with a rim that overlaps "
+                    "the lip (delta > xi)",
                 )
             if kind == "round":
                 e = cap.direction(x[:n])
@@ -479,7 +502,8 @@ def valve_loop(
     4. The reset: the original branch at the reset's (reverse) flow speed, then rest.
 
     ``L`` the inner tube's length (Rc) for ``S_bar``; ``progress(str)`` is told each
-    stage; ``contact`` and ``lip_radius`` (Rc) the seat (:class:`SealedCap`). Raises :class:`CouplingError` where a stage fails (the message says which).
+    stage; ``contact`` and ``lip_radius`` (Rc) the seat (:class:`SealedCap`). Raises
+    :class:`CouplingError` where a stage fails (the message says which).
     """
 
     t0 = time.perf_counter()
@@ -520,9 +544,11 @@ def valve_loop(
     lift = None
     S_bar = math.nan
     try:
-        x0, cp0 = sealed.pressed(start)
-        T0 = sealed.unit_traction(x0[:-1], cp0)
-        up = [sealed.solve_at_load(lam_snap, x0, T0, cp0.s, lam0=0.0, where=" (the snap)")]
+        x0, cp0, mode0 = sealed.pressed(start)
+        T0 = sealed.unit_traction(x0[: model.ndof], cp0)
+        up = [
+            sealed.solve_at_load(lam_snap, x0, T0, cp0.s, lam0=0.0, where=" (the snap)", mode=mode0)
+        ]
         up.append(_next(sealed, up[0], OVERSHOOT * lam_snap))
     except (CouplingError, ConvergenceError) as exc:
         up = []
@@ -671,6 +697,7 @@ def valve_loop(
 
 
 # --- the scene's loop, in SI ------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class LoopResult:
