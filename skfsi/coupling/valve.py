@@ -49,6 +49,7 @@ from ..checks import ConvergenceError
 from ..flow import FlowDomain
 from ..limits import GAP_MIN
 from ..mesh import InnerWall
+from ..numerics import Sample, Tolerance, secant
 from ..numerics.continuation import newton, newton_to_load
 from ..shell.contact import (
     ContactCap,
@@ -381,18 +382,41 @@ def _next(sealed: SealedCap, prev: SealedState, lam: float, where: str = "") -> 
     )
 
 
-def _zero_force(sealed: SealedCap, a: SealedState, b: SealedState, tol: float) -> SealedState:
-    """The sealed state whose seal force is zero, by secant steps from ``a`` and ``b``."""
-    lam = b.lam
-    for _ in range(8):
-        if b.force == a.force:
-            break
-        lam = b.lam - b.force * (b.lam - a.lam) / (b.force - a.force)
-        c = _next(sealed, b if abs(b.lam - lam) < abs(a.lam - lam) else a, lam)
-        if abs(c.force) < tol:
-            return c
-        a, b = b, c
-    raise CouplingError("seal force", f"no zero of the seal force found near lam = {lam:.4g}", lam)
+class _Below(Exception):
+    """A secant step on the seal force below the lowest flow speed sought."""
+
+
+def _zero_force(
+    sealed: SealedCap,
+    a: SealedState,
+    b: SealedState,
+    tol: float,
+    states: list | None = None,
+    lo: float = -math.inf,
+    steps: int = 8,
+) -> SealedState:
+    """The sealed state whose seal force is zero: secant steps in ``lam`` from ``a`` and
+    ``b`` (:func:`skfsi.numerics.secant`, each solve started from the nearest state)
+    until ``|force| <= tol``, at most ``steps``. Each state is appended to ``states``;
+    a step to ``lam <= lo`` raises :class:`_Below`, no convergence
+    :class:`~skfsi.checks.ConvergenceError`, a failed solve its error."""
+
+    def evaluate(lam: float, near: Sample):
+        if not lam > lo:
+            raise _Below(lam)
+        st = _next(sealed, near.data, lam)
+        if states is not None:
+            states.append(st)
+        return st.force, st
+
+    root = secant(
+        evaluate,
+        Sample(a.lam, a.force, a),
+        Sample(b.lam, b.force, b),
+        Tolerance(ftol=tol, max_iter=steps),
+        where="the seal force's zero",
+    )
+    return root.data
 
 
 def seal_force_newtons(force: float, dp_b: float, R: float) -> float:
@@ -590,27 +614,25 @@ def valve_loop(
         except CouplingError as exc:
             notes.append("the sealed branch ends: " + " ".join(str(exc).split()))
         f_max = max(s.force for s in up)
-        for step in range(8 if len(down) > 1 else 0):
-            a, b = down[-2], down[-1]
-            if abs(b.force) < LIFT_TOL * f_max:
-                lift = b
-                break
-            if step == 7 or b.force == a.force:
-                notes.append(
-                    f"the lift-off was not found: after {step + 1} secant steps the seal force "
-                    f"is still {b.force / f_max:.3g} of its largest at Q = "
-                    f"{b.lam / lam_snap:.4g} Q_snap"
-                )
-                break
-            lam_new = b.lam - b.force * (b.lam - a.lam) / (b.force - a.force)
-            if not (math.isfinite(lam_new) and lam_new > LIFT_MIN * lam_snap):
-                notes.append(f"the seal force stays positive down to Q = {LIFT_MIN:g} Q_snap")
-                break
+        tol = LIFT_TOL * f_max
+        if len(down) > 1 and abs(down[-1].force) <= tol:
+            lift = down[-1]
+        elif len(down) > 1:
             try:
-                down.append(_next(sealed, b, lam_new))
+                lift = _zero_force(
+                    sealed, down[-2], down[-1], tol, down, LIFT_MIN * lam_snap, steps=7
+                )
+            except _Below:
+                notes.append(f"the seal force stays positive down to Q = {LIFT_MIN:g} Q_snap")
             except CouplingError as exc:
                 notes.append("the sealed branch ends: " + " ".join(str(exc).split()))
-                break
+            except ConvergenceError as exc:
+                last = min(down[1:], key=lambda st: abs(st.force))
+                notes.append(
+                    f"the lift-off was not found ({' '.join(str(exc).split())}): the seal "
+                    f"force is still {last.force / f_max:.3g} of its largest at Q = "
+                    f"{last.lam / lam_snap:.4g} Q_snap"
+                )
         # the states in the loop's order (by falling flow rate), the lift-off last
         down = sorted(down, key=lambda s: -s.lam)
         if lift is not None:
