@@ -1171,18 +1171,30 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         type=f,
         default=None,
         metavar="delta",
-        help="confinement R sin(theta) / Rc where R or theta is free, in "
-        f"{list(limits.DESIGN_DELTA_RANGE)} (default: xi, the rim on the inner tube)",
+        help="confinement R sin(theta) / Rc where R or theta is free, in [xi, "
+        f"{limits.DESIGN_DELTA_RANGE[1]}] (default: the designer's, xi + "
+        f"{limits.DESIGN_OVERLAP:g} and wider until the valve's loop seals)",
     )
+    g = p.add_argument_group("the valve's seat")
+    seat_arguments(g)
     g = p.add_argument_group("numerics")
-    g.add_argument(
+    lv = g.add_mutually_exclusive_group()
+    lv.add_argument(
         "--level",
         type=int,
         choices=(1, 2, 3),
-        default=2,
+        default=None,
         metavar="level",
-        help="confirming level: 1 (shell, disk pressure), 2 (two-way coupled, pressure; "
-        "default), 3 (with shear)",
+        help="confirming level: 1 (shell, disk pressure; the open channel only), 2 (two-way "
+        "coupled, pressure), 3 (with shear: the hierarchy's prediction; default)",
+    )
+    lv.add_argument(
+        "--within",
+        type=float,
+        default=None,
+        metavar="within",
+        help="instead of --level: the cheapest of levels 2, 3 whose threshold is within this "
+        "fraction of level 3's (from the deviations measured over the Fig. 4 grid)",
     )
     g.add_argument(
         "--reset-level",
@@ -1190,13 +1202,15 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         choices=(1, 2),
         default=2,
         metavar="reset_level",
-        help="level of the reset: 2 (coupled on the inverted branch; default) or 1",
+        help="2 (default): the valve's loop at the confirming level gives the seal, the "
+        "lift-off and the reset; 1: the shell's own reset only, no loop",
     )
     g.add_argument(
         "--in-valve",
-        action="store_true",
-        help="design on the threshold in the valve (the inner tube in the flow at the "
-        "confirming level, 2 or 3) instead of the open channel's",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="design on the valve's closing flow rate (the inner tube in the flow at the "
+        "confirming level, 2 or 3): the default; --no-in-valve: on the open channel's",
     )
     g.add_argument(
         "--rtol",
@@ -1226,9 +1240,12 @@ def _design_run(args: argparse.Namespace) -> Result:
         xi=args.xi,
         delta=args.delta,
         level=args.level,
+        within=args.within,
         reset_level=args.reset_level,
         rtol=args.rtol,
         in_valve=args.in_valve,
+        contact=args.contact,
+        lip=args.lip_mm * MM,
     )
     return design_valve(spec, options).as_dict()
 

@@ -91,6 +91,7 @@ from .limits import (
     DESIGN_DELTA_RANGE,
     DESIGN_EVALUATIONS_MAX,
     DESIGN_H_OVER_R_MIN,
+    DESIGN_OVERLAP,
     DESIGN_RTOL,
     DESIGN_THETA_DEG,
     DESIGN_THETA_RANGE_DEG,
@@ -103,6 +104,7 @@ from .limits import (
     XI_VALVE_MIN,
     bistability_threshold,
 )
+from .numerics import Sample, Tolerance, bracketed_root, secant
 from .progress import Progress
 from .scales import ML_PER_MIN, MM, MPA
 from .scene import Channel, Flow, Fluid, Scene, Shell
@@ -150,16 +152,30 @@ class DesignSpec:
         Fix the shell's radius (m), thickness (m) or opening angle (rad); None: free or
         defaulted (module docstring).
     delta : float or None
-        Confinement R sin(theta) / Rc used where R or theta is not fixed; None: xi.
-    level : int
-        Confirming level, 1, 2 (default) or 3.
+        Confinement R sin(theta) / Rc used where R or theta is not fixed; None: the
+        designer's, ``xi + DESIGN_OVERLAP`` and wider until the valve's loop seals. At
+        least ``xi`` (the rim must cover the inner tube).
+    level : int or None
+        Confirming level, 1, 2 or 3; None (default): 3, the hierarchy's prediction, or
+        with ``within`` the cheapest of 2 and 3 within it of level 3
+        (:func:`skfsi.coupling.cheapest_level`).
+    within : float or None
+        Instead of ``level``: the accuracy asked for, relative to level 3.
     reset_level : int
-        Level of the reset: 2 (coupled, falls back to 1 with a note) or 1.
+        2 (default): the valve's loop at the confirming level gives the seal, the lift-off
+        and the reset (:func:`skfsi.coupling.valve.predict_loop`); 1: the shell's own
+        reset only, no loop (the seal keys null).
     rtol : float
         Relative tolerance of the confirming correction.
-    in_valve : bool
+    in_valve : bool or None
         Design on the threshold in the valve (the inner tube in the flow at the
-        confirming level, 2 or 3) instead of the open channel's (default).
+        confirming level, 2 or 3; None: the default at those levels) or, False, on the
+        open channel's (the default at level 1, which does not model the tube).
+    contact : str
+        The shell's contact with the lip in the loop: ``"face"`` (default) or
+        ``"mid-surface"`` (:data:`skfsi.coupling.valve.CONTACTS`).
+    lip : float
+        The lip's wall thickness, m (:class:`~skfsi.InnerTube`'s ``wall``; 0: sharp).
     """
 
     Q: float
@@ -173,10 +189,13 @@ class DesignSpec:
     h: float | None = None
     theta: float | None = None
     delta: float | None = None
-    level: int = 2
+    level: int | None = None
     reset_level: int = 2
     rtol: float = DESIGN_RTOL
-    in_valve: bool = False
+    in_valve: bool | None = None
+    within: float | None = None
+    contact: str = "face"
+    lip: float = 0.0
 
     def __post_init__(self) -> None:
         # the scene's own checks (magnitudes, ranges) run on each candidate; the
@@ -239,16 +258,43 @@ class DesignSpec:
                 f"{', '.join(n for n in ('R', 'h', 'theta') if getattr(self, n) is not None)} "
                 f"fixed, the solved {self.free} decides delta = R sin(theta) / Rc"
             )
-        if self.level not in (1, 2, 3):
+        if self.level is not None and self.within is not None:
+            raise ValueError("level and within are alternatives: give one of them")
+        if self.within is not None:
+            in_range("within", self.within, 0.0, math.inf)
+        if self.level is not None and self.level not in (1, 2, 3):
             raise ValueError(f"level = {self.level!r} is not one of (1, 2, 3)")
         if self.reset_level not in (1, 2):
             raise ValueError(f"reset_level = {self.reset_level!r} is not one of (1, 2)")
         in_range("rtol", self.rtol, 0.0, DESIGN_ACCEPT, hi_open=False)
-        if self.in_valve and self.level < 2:
+        if self.in_valve and self.level == 1:
             raise ValueError(
                 f"in_valve at level = {self.level}: levels 0 and 1 do not model the inner "
                 "tube; design in the valve at level 2 or 3"
             )
+        if self.delta is not None and self.delta < self.xi * (1.0 - 1e-12):
+            raise ValueError(
+                f"delta = {self.delta:.6g} is below xi = {self.xi:.6g}: the snapped cap's rim "
+                "(R sin(theta)) would lie inside the inner tube's radius and could not seal "
+                f"it; the allowed range is [xi, {DESIGN_DELTA_RANGE[1]}]"
+            )
+        if self.contact not in ("face", "mid-surface"):
+            raise ValueError(f"contact = {self.contact!r} is not one of ('face', 'mid-surface')")
+        if not (math.isfinite(self.lip) and 0.0 <= self.lip < self.xi * self.Rc):
+            raise ValueError(
+                f"lip = {self.lip / MM:g} mm is outside the allowed range [0, Ri = "
+                f"{self.xi * self.Rc / MM:.6g}) mm"
+            )
+
+    @property
+    def confirming_level(self) -> int:
+        """The level given, or 3 (``within`` is resolved by the designer)."""
+        return 3 if self.level is None else self.level
+
+    @property
+    def valve(self) -> bool:
+        """Whether the design's target is the valve's threshold (``in_valve`` resolved)."""
+        return self.confirming_level >= 2 if self.in_valve is None else bool(self.in_valve)
 
     @classmethod
     def from_lab(
@@ -400,8 +446,9 @@ def _valve_scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene | 
     scene = _scene(spec, R, h, theta)
     if scene.delta < spec.xi * (1.0 - 1e-9):
         return None
-    xi = min(spec.xi, scene.delta)  # delta = xi by default, to round-off
-    return replace(scene, inner_tube=InnerTube.from_xi(xi, scene.channel, VALVE_L * spec.Rc))
+    xi = min(spec.xi, scene.delta)  # delta = xi given, to round-off
+    tube = InnerTube.from_xi(xi, scene.channel, VALVE_L * spec.Rc)
+    return replace(scene, inner_tube=replace(tube, wall=spec.lip))
 
 
 def _quiet(fn, *a, **kw):
@@ -410,8 +457,6 @@ def _quiet(fn, *a, **kw):
         warnings.simplefilter("always", SkfsiWarning)
         value = fn(*a, **kw)
     return value, [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
-
-
 
 
 def _q_level(
@@ -527,30 +572,17 @@ def _bracket(spec: DesignSpec, free: _Free, logq):
 
 def _illinois(logq, target: float, a: tuple[float, float], b: tuple[float, float]) -> float:
     """The root ``p`` of ``ln Q1(p) = target`` in the bracket ``a = (ln pa, ga)``, ``b``
-    (``g = ln Q1 - target``): the Illinois variant of the bracketed secant in ``ln p``,
-    to ``|g| < 1e-5``; a step whose shell is inadmissible is replaced by a bisection."""
-    (xa, ga), (xb, gb) = a, b
-    side = 0
-    x = xa
-    for _ in range(60):
-        x = xb - gb * (xb - xa) / (gb - ga) if gb != ga else 0.5 * (xa + xb)
+    (``g = ln Q1 - target``): Illinois in ``ln p`` (:func:`skfsi.numerics.bracketed_root`)
+    to ``|g| <= 1e-5``; a step whose shell is inadmissible is replaced by a bisection."""
+
+    def evaluate(x: float, near: Sample):
         g = logq(math.exp(x))
-        if g is None:
-            x = 0.5 * (xa + xb)
-            g = logq(math.exp(x))
-            if g is None:
-                break
-        g -= target
-        if abs(g) < 1e-5:
-            break
-        if g * gb < 0.0:
-            xa, ga = xb, gb
-            side = 0
-        else:
-            ga = ga * 0.5 if side == 1 else ga
-            side = 1
-        xb, gb = x, g
-    return math.exp(x)
+        return None if g is None else g - target
+
+    root = bracketed_root(
+        evaluate, Sample(*a), Sample(*b), Tolerance(ftol=1e-5), where="the level-1 search"
+    )
+    return math.exp(root.x)
 
 
 def _stiffer(spec: DesignSpec) -> str:
@@ -613,36 +645,55 @@ class Design:
     h: float = quantity("m", "designed shell thickness")
     theta: float = quantity("rad", "designed opening half-angle")
     delta: float = quantity(
-        "", "confinement R sin(theta) / Rc (default: xi, the rim on the inner tube)"
+        "",
+        "confinement R sin(theta) / Rc (default: the designer's, xi + 0.04 and wider until "
+        "the valve's loop seals)",
+    )
+    rim_overlap: float = quantity(
+        "", "delta - xi: the snapped rim's overlap with the inner tube's lip, / Rc"
     )
     R_over_h: float = quantity("", "radius over thickness")
-    level: int = quantity("", "confirming level of Q_cr (2: two-way coupled, pressure; --level)")
+    level: int = quantity(
+        "",
+        "confirming level of Q_cr: 3 (coupled, pressure and shear: the hierarchy's "
+        "prediction) by default, or --level, or the cheapest of 2, 3 within --within",
+    )
+    within: float | None = quantity("", "the accuracy asked for, relative to level 3 (--within)")
     in_valve: bool = quantity(
         "",
-        "the design's threshold is the valve's (--in-valve: the inner tube in the flow); "
-        "false: the open channel's",
+        "the design's target is the valve's closing flow rate (the inner tube in the flow; "
+        "the default, --in-valve); false (--no-in-valve, or level 1): the open channel's",
     )
+    contact: str = quantity("", "the shell's contact with the lip in the loop (--contact)")
+    lip_mm: float = quantity("mm", "the lip's wall thickness, its edge a full round (--lip-mm)")
     Q_cr_ml_min: float = quantity(
         "mL/min",
-        "critical flow rate of the design at the confirming level (in the valve with "
-        "--in-valve)",
+        "the valve's closing flow rate: the designed shell's threshold with the inner tube "
+        "in the flow at the confirming level (at level 1, which has no tube, the open "
+        "channel's)",
     )
-    Q_cr: float = quantity("m^3/s", "critical flow rate of the design at the confirming level")
+    Q_cr: float = quantity("m^3/s", "Q_cr_ml_min in SI")
     Q_cr_rel_error: float = quantity("", "Q_cr / target - 1")
     cauchy_cr: float = quantity("", "critical Cauchy number at the confirming level")
     w_cr_over_R: float | None = quantity("", "rim displacement at the threshold / R")
-    Q_cr_level0_ml_min: float = quantity("mL/min", "the design's closed-form threshold")
+    Q_cr_level0_ml_min: float = quantity(
+        "mL/min", "the design's closed-form threshold (the open channel: no tube)"
+    )
     Q_cr_level1_ml_min: float = quantity(
-        "mL/min", "the design's level-1 threshold (shell, disk pressure)"
+        "mL/min", "the design's level-1 threshold (shell, disk pressure; the open channel)"
     )
     Q_cr_level3_ml_min: float | None = quantity(
         "mL/min",
-        "the design's level-3 threshold (with shear: the hierarchy's prediction; null at level 1)",
+        "the design's level-3 threshold in the valve (with shear: the hierarchy's "
+        "prediction; null at level 1)",
     )
     Q_cr_valve_ml_min: float | None = quantity(
         "mL/min",
         "the design's threshold in the valve (the inner tube xi in the flow, L = 10 Rc; "
-        "confirming level; null at level 1)",
+        "confirming level; null at level 1): Q_cr_ml_min",
+    )
+    open_channel_Q_cr_ml_min: float = quantity(
+        "mL/min", "the design's threshold in the open channel (no inner tube), confirming level"
     )
     valve_rim_reaches_lip: bool | None = quantity(
         "",
@@ -673,8 +724,24 @@ class Design:
         "", "largest confinement of the flow models (skfsi.limits.DELTA_FE_MAX)"
     )
     delta_margin: float = quantity("", "1 - delta / delta_max (> 0: within the flow models)")
-    seal_margin: float = quantity(
-        "", "delta / xi - 1 (>= 0: the snapped rim covers the inner tube)"
+    seals: bool | None = quantity(
+        "",
+        "the valve's loop (skfsi loop at the confirming level) has a sealed state at the "
+        "snap, pressed on the lip (null: the loop not run)",
+    )
+    seal_force_N: float | None = quantity(
+        "N", "the lip's ring force on the sealed cap at the snap (the loop's)"
+    )
+    seal_mode: str | None = quantity(
+        "", "where the sealed cap touches the lip: face, pin or round (skfsi loop's)"
+    )
+    lift_Q_ml_min: float | None = quantity(
+        "mL/min", "the falling flow rate at which the seal opens (the loop's lift-off)"
+    )
+    seal_margin: float | None = quantity(
+        "",
+        "1 - lift_Q_ml_min / Q_cr_ml_min: the fraction by which the flow may fall from the "
+        "snap before the seal opens (from the loop's sealed states; null: no seal)",
     )
     sensitivity: dict = quantity(
         "",
@@ -688,16 +755,21 @@ class Design:
     Q_cr_h_minus_3pct_ml_min: float = quantity(
         "mL/min", "Q_cr if h is 3 % thinner (level-1 ratio x Q_cr)"
     )
-    S_bar: float = quantity(
-        "", "valve's pressure-drop jump per length / (mu Umax / Rc^2), eq. 4 at xi"
+    S_bar: float | None = quantity(
+        "",
+        "the valve's pressure-drop jump per length / (mu Umax / Rc^2) at the snap, from the "
+        "loop's sealed state (null: no seal)",
     )
-    S_Pa_per_m: float = quantity(
+    S_bar_theory: float = quantity("", "eq. 4 (Poiseuille in both channels) at xi")
+    S_Pa_per_m: float | None = quantity(
         "Pa/m",
-        "the valve's pressure-drop jump per inner-tube length (eq. 4) at the flow rate "
-        "where it snaps: Q_cr_valve_ml_min (Q_cr at level 1)",
+        "the valve's pressure-drop jump per inner-tube length at the snap, from the loop's "
+        "sealed state (null: no seal)",
     )
     stays_inverted: bool = quantity(
-        "", "bistable, said of the valve: the snapped cap stays shut at zero flow"
+        "",
+        "the snapped cap stays inverted at zero flow: the valve's inverted branch reaches "
+        "zero flow before its reset (the loop's; the shell's own check without the loop)",
     )
     reset_Q_ml_min: float | None = quantity(
         "mL/min",
@@ -708,22 +780,24 @@ class Design:
     )
     reset_level: int = quantity(
         "",
-        "level of reset_Q_ml_min (2: coupled, pressure, in the valve with its inner tube; 1: "
-        "uniform pressure)",
+        "level of reset_Q_ml_min: the loop's (2 or 3, in the valve with its inner tube), or 1 "
+        "(uniform pressure, --reset-level 1)",
     )
     reset_Q_level1_ml_min: float | None = quantity(
         "mL/min", "the reset at level 1 (shell, disk pressure)"
     )
     reset_w_over_R: float = quantity("", "rim displacement at the reset / R")
-    reset_flow_solves: int = quantity("", "Stokes solves of the level-2 reset")
-    reset_note: str = quantity("", "how the reset was computed, or why level 1")
+    loop_snap_Q_ml_min: float | None = quantity(
+        "mL/min", "the loop's own snap (its open branch's maximum): Q_cr_ml_min again"
+    )
+    loop_flow_solves: int = quantity("", "Stokes solves of the valve's loop")
+    loop_notes: list = quantity("", "what the loop could not follow, and why")
+    reset_note: str = quantity("", "how the reset was computed")
     w_inverted_zero_over_R: float | None = quantity(
         "", "rim displacement / R where the inverted branch has zero load"
     )
     hysteresis_ml_min: float | None = quantity(
-        "mL/min",
-        "width of the valve's hysteresis loop: Q_cr_valve_ml_min (Q_cr at level 1) - "
-        "reset_Q_ml_min",
+        "mL/min", "width of the valve's hysteresis loop: Q_cr_ml_min - reset_Q_ml_min"
     )
     harmonic_level: int = quantity(
         "",
@@ -785,8 +859,74 @@ def design_valve(spec: DesignSpec, options=None, progress: bool | None = None) -
         return _design(spec, options, bar, t0)
 
 
+def _uses_delta(spec: DesignSpec) -> bool:
+    """Whether the free geometry takes ``delta`` (else the fixed R, theta decide it)."""
+    return not (
+        (spec.R is not None and spec.theta is not None)
+        or spec.free == "R"
+        or (spec.free == "theta" and spec.R is not None)
+    )
+
+
+def _delta_candidates(spec: DesignSpec) -> list[float | None]:
+    """The confinements the designer tries in turn: the given delta (or None where the
+    fixed R, theta decide it), else ``xi + k DESIGN_OVERLAP``, k = 1, 2, ... within
+    :data:`~skfsi.limits.DESIGN_DELTA_RANGE`."""
+    if spec.delta is not None or not _uses_delta(spec):
+        return [spec.delta]
+    hi = DESIGN_DELTA_RANGE[1]
+    out = [spec.xi + k * DESIGN_OVERLAP for k in range(1, 100)]
+    return [d for d in out if d <= hi] or [hi]
+
+
 def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
-    """:func:`design_valve`'s steps, saying each on the progress line ``bar``."""
+    """:func:`design_valve`'s steps, saying each on the progress line ``bar``: the design
+    at each candidate delta (:func:`_design_at`) until its valve seals in the loop."""
+    from dataclasses import replace
+
+    tried = []
+    for delta in _delta_candidates(spec):
+        sp = spec if delta is None or delta == spec.delta else replace(spec, delta=delta)
+        values, th = _design_at(sp, options, bar)
+        if values["seals"] is not False:  # sealed, or not checked (no loop): a design
+            return _finish(sp, values, th, t0, tried)
+        tried.append((values["delta"], values["loop_notes"]))
+    deltas = ", ".join(f"{d:.4g}" for d, _ in tried)
+    why = " ".join(" ".join(n for n in tried[-1][1] if "sealed" in n).split()) or "no seal"
+    if spec.delta is not None or not _uses_delta(spec):
+        what = (
+            "choose a delta that overlaps the lip more (--delta), or leave it to the designer"
+            if _uses_delta(spec)
+            else "free R or theta so that the designer can widen the rim's overlap with the lip"
+        )
+    else:
+        what = "a seat with friction or a thicker lip wall (--lip-mm), or a smaller xi"
+    raise ValueError(
+        f"Q = {spec.Q_ml_min:.6g} mL/min: the designed valve does not seal in its loop at "
+        f"delta = {deltas} (xi = {spec.xi:.4g}): {why}; {what}"
+    )
+
+
+def _resolved(spec: DesignSpec, free: _Free, p1: float) -> DesignSpec:
+    """``spec`` with its level (3, or ``within``'s: the cheapest of 2, 3 for the valve)
+    and ``in_valve`` decided."""
+    from dataclasses import replace
+
+    level = spec.level
+    if level is None and spec.within is not None:
+        from .coupling import cheapest_level
+
+        level, _ = cheapest_level(_scene(spec, *free.shape(p1)), spec.within)
+        if spec.in_valve is not False:
+            level = max(2, level)  # levels 0 and 1 have no inner tube
+    level = 3 if level is None else level
+    in_valve = level >= 2 if spec.in_valve is None else spec.in_valve
+    return replace(spec, level=level, in_valve=in_valve)
+
+
+def _design_at(spec: DesignSpec, options, bar: Progress) -> tuple[dict, object]:
+    """One design at ``spec``'s delta: the level-1 search, the confirming correction, the
+    other levels, the sensitivities, the valve's loop, the margins. ``(values, th)``."""
     from . import theory
 
     bar.note(f"level-1 search ({GRID_POINTS} shells)")
@@ -796,21 +936,20 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         raise ConvergenceError(
             "design", f"Q_cr hardly depends on {name} at {_describe(spec, name, p1)}", slope
         )
-    bar.note(f"confirming at level {spec.level}")
+    spec = _resolved(spec, free, p1)
+    where = " in the valve" if spec.in_valve else ""
+    bar.note(f"confirming at level {spec.level}{where}")
     p, th, history = _confirm(spec, free, p1, slope, options, bar)
     R, h, theta = free.shape(p)
-    scene = _scene(spec, R, h, theta)
-    bar.note("the design at levels 0, 1" + (", 3" if spec.level == 2 else ""))
-    q0, th1, q3, th_h = _other_levels(spec, (R, h, theta), th, options)
+    shell = (R, h, theta)
+    scene = _scene(spec, *shell)
+    bar.note("the design at the other levels, in the open channel and the valve")
+    q0, th1, th_open, th_valve, q3, th_h = _other_levels(spec, shell, th, options)
     bar.note("sensitivities (level 1)")
-    sens, h_plus, h_minus = _sensitivities(spec, (R, h, theta), th, th1)
-    bar.note(f"reset (level {spec.reset_level if spec.level >= 2 else 1})")
-    reset = _reset(spec, scene, th, options)
-    bar.note("the threshold in the valve (the inner tube in the flow)")
-    th_valve = _valve_threshold(spec, (R, h, theta), th, options)
-    q_valve = None if th_valve is None else th_valve.Q_cr_ml_min
-    if reset["hysteresis_ml_min"] is not None and q_valve is not None:
-        reset["hysteresis_ml_min"] = q_valve - reset["reset_Q_ml_min"]
+    sens, h_plus, h_minus = _sensitivities(spec, shell, th, th1)
+    head = th if th_valve is None else th_valve
+    bar.note(f"the valve's loop (level {spec.level})")
+    loop = _loop(spec, shell, options)
     values = {
         "Q_target_ml_min": spec.Q_ml_min,
         "Rc_mm": spec.Rc / MM,
@@ -827,50 +966,71 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
         "h": h,
         "theta": theta,
         "delta": scene.delta,
+        "rim_overlap": scene.delta - spec.xi,
         "R_over_h": R / h,
         "level": spec.level,
+        "within": spec.within,
         "in_valve": spec.in_valve,
-        "Q_cr_ml_min": th.Q_cr_ml_min,
-        "Q_cr": th.Q_cr,
-        "Q_cr_rel_error": th.Q_cr / spec.Q - 1.0,
-        "cauchy_cr": th.cauchy_cr,
-        "w_cr_over_R": th.w_cr_over_R,
+        "contact": spec.contact,
+        "lip_mm": spec.lip / MM,
+        "Q_cr_ml_min": head.Q_cr_ml_min,
+        "Q_cr": head.Q_cr,
+        "Q_cr_rel_error": head.Q_cr / spec.Q - 1.0,
+        "cauchy_cr": head.cauchy_cr,
+        "w_cr_over_R": head.w_cr_over_R,
         "Q_cr_level0_ml_min": q0,
         "Q_cr_level1_ml_min": th1.Q_cr_ml_min,
         "Q_cr_level3_ml_min": q3,
-        "Q_cr_valve_ml_min": q_valve,
+        "Q_cr_valve_ml_min": None if th_valve is None else th_valve.Q_cr_ml_min,
+        "open_channel_Q_cr_ml_min": th_open.Q_cr_ml_min,
         "valve_rim_reaches_lip": None if th_valve is None else th_valve.rim_reaches_lip,
         "level1_solution": {name: p1},
         "confirm_history": history,
-        "bistable": reset["stays_inverted"],
-        **_margins(spec, scene, th),
+        **_margins(spec, scene, head),
         "sensitivity": sens,
         "sensitivity_level": 1,
-        "Q_cr_h_plus_3pct_ml_min": h_plus,
-        "Q_cr_h_minus_3pct_ml_min": h_minus,
-        "S_bar": theory.valve_S_bar(spec.xi),
-        "S_Pa_per_m": theory.valve_S(
-            spec.xi, spec.mu, th.Q_cr if th_valve is None else th_valve.Q_cr, spec.Rc
-        ),
-        **reset,
+        "Q_cr_h_plus_3pct_ml_min": h_plus * head.Q_cr / th.Q_cr,
+        "Q_cr_h_minus_3pct_ml_min": h_minus * head.Q_cr / th.Q_cr,
+        "S_bar_theory": theory.valve_S_bar(spec.xi),
+        **_reset(spec, scene, head, loop),
         "harmonic_level": th_h.level,
         "axisymmetric_holds": th_h.axisymmetric_holds,
         "asymmetric_n": th_h.asymmetric_n,
         "asymmetric_Q_cr_ml_min": th_h.asymmetric_Q_cr_ml_min,
-        "seconds": time.perf_counter() - t0,
     }
-    said = [*th.warnings, *_design_warnings(spec, values)]
-    if th_valve is not None and th_valve is not th:  # the valve's own path, said as such
-        said += [f"in the valve: {m}" for m in th_valve.warnings]
+    values["_spec"] = spec
+    values["_said"] = [*th.warnings] + (
+        [f"in the valve: {m}" for m in th_valve.warnings]
+        if th_valve is not None and th_valve is not th
+        else []
+    )
+    return values, th
+
+
+def _finish(spec: DesignSpec, values: dict, th, t0: float, tried: list) -> Design:
+    """The :class:`Design` of ``values``, its warnings said (``tried``: the candidate
+    deltas whose valve did not seal, said too)."""
+    spec = values.pop("_spec")
+    said = values.pop("_said")
+    values["seconds"] = time.perf_counter() - t0
+    values["bistable"] = values.pop("_bistable")
+    for d, notes in tried:
+        said.append(
+            f"at delta = {d:.4g} the designed valve did not seal in its loop ("
+            + " ".join(" ".join(notes).split())
+            + f"); the rim's overlap widened to delta = {values['delta']:.4g}"
+        )
+    said += _design_warnings(spec, values)
     for m in said:
-        warnings.warn(m, SkfsiWarning, stacklevel=4)  # design_valve's caller
+        warnings.warn(m, SkfsiWarning, stacklevel=5)  # design_valve's caller
     return Design(spec=spec, threshold=th, warnings=tuple(dict.fromkeys(said)), **values)
 
 
 def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, bar=None):
-    """The confirming level's correction of level 1's ``p1``: a secant in ``(ln p, ln
-    Q_cr)`` whose first slope is level 1's, until ``Q_cr`` is within ``spec.rtol`` of the
-    target (at most ``DESIGN_EVALUATIONS_MAX`` evaluations). Returns ``(p, threshold,
+    """The confirming level's correction of level 1's ``p1``: secant steps in ``(ln p,
+    ln Q_cr)`` (:func:`skfsi.numerics.secant`) whose first slope is level 1's, until
+    ``Q_cr`` is within ``spec.rtol`` of the target (at most ``DESIGN_EVALUATIONS_MAX``
+    evaluations), each step clipped to the admissible range. Returns ``(p, threshold,
     history)``; ``ValueError`` if the end of the admissible range still misses the target,
     :class:`ConvergenceError` if the best evaluation misses it by more than
     ``DESIGN_ACCEPT``."""
@@ -878,7 +1038,7 @@ def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, ba
     history: list[dict] = []
     target = math.log(spec.Q)
 
-    def evaluate(p: float):
+    def run(p: float):
         R, h, theta = shape(p)
         bad = _violations(spec, R, h, theta)
         if bad:
@@ -894,43 +1054,52 @@ def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, ba
         history.append({name: p, "Q_cr_ml_min": th.Q_cr_ml_min})
         return th
 
-    p = p1
     if spec.level == 1:
-        th = _q_level(spec, *shape(p), 1, modes=HARMONIC_MODES)
-        history.append({name: p, "Q_cr_ml_min": th.Q_cr_ml_min})
-        return p, th, history
-    th = evaluate(p)
-    x_prev, g_prev = None, None
-    x, g = math.log(p), math.log(th.Q_cr) - target
-    best = (abs(g), p, th)
-    while abs(g) > spec.rtol and len(history) < DESIGN_EVALUATIONS_MAX:
-        s = slope if x_prev is None else (g - g_prev) / (x - x_prev)
-        if not (math.isfinite(s) and s * slope > 0.0):
-            s = slope
-        x_new = x - g / s
-        # the admissible range, just inside its ends (an end is a strict bound)
-        x_lo, x_hi = math.log(lo) + 1e-6, math.log(hi) - 1e-6
-        clipped = not x_lo <= x_new <= x_hi
-        x_new = min(max(x_new, x_lo), x_hi)
-        if x_new == x:
-            break
-        p_new = math.exp(x_new)
-        th_new = evaluate(p_new)
-        x_prev, g_prev = x, g
-        x, g = x_new, math.log(th_new.Q_cr) - target
-        if abs(g) < best[0]:
-            best = (abs(g), p_new, th_new)
-        if clipped and abs(g) > spec.rtol and g * (x_new - x_prev) * s < 0.0:
+        th = _q_level(spec, *shape(p1), 1, modes=HARMONIC_MODES)
+        history.append({name: p1, "Q_cr_ml_min": th.Q_cr_ml_min})
+        return p1, th, history
+    # the admissible range, just inside its ends (an end is a strict bound)
+    x_lo, x_hi = math.log(lo) + 1e-6, math.log(hi) - 1e-6
+    best: dict = {}
+
+    def evaluate(x: float, near: Sample | None):
+        p = math.exp(x)
+        th = run(p)
+        g = math.log(th.Q_cr) - target
+        if not best or abs(g) < best["g"]:
+            best.update(g=abs(g), p=p, th=th)
+        at_end = x <= x_lo or x >= x_hi
+        if near is not None and at_end and abs(g) > spec.rtol and g * near.f > 0.0:
             # the end of the admissible range still misses the target on the same side
             side = "stiffest" if g < 0.0 else "most compliant"
-            hint = _stiffer(spec) if g < 0.0 else ""
             raise ValueError(
                 f"Q = {spec.Q_ml_min:.6g} mL/min is infeasible at level {spec.level}: the "
-                f"{side} admissible shell ({_describe(spec, name, p_new)}, limited by "
-                f"{_binding(spec, shape, p_new, lo, hi)}) snaps at "
-                f"{th_new.Q_cr_ml_min:.4g} mL/min{hint}"
+                f"{side} admissible shell ({_describe(spec, name, p)}, limited by "
+                f"{_binding(spec, shape, p, lo, hi)}) snaps at {th.Q_cr_ml_min:.4g} "
+                f"mL/min{_stiffer(spec) if g < 0.0 else ''}"
             )
-    _, p, th = best
+        return g, th
+
+    x1 = math.log(p1)
+    g1, _ = evaluate(x1, None)
+    if abs(g1) > spec.rtol:
+        x2 = min(max(x1 - g1 / slope, x_lo), x_hi)  # level 1's slope: the first step
+        a = Sample(x1, g1)
+        b = Sample(x2, *evaluate(x2, a))
+        if abs(b.f) > spec.rtol and x2 != x1:
+            try:
+                secant(
+                    evaluate,
+                    a,
+                    b,
+                    Tolerance(ftol=spec.rtol, max_iter=DESIGN_EVALUATIONS_MAX - 2),
+                    lo=x_lo,
+                    hi=x_hi,
+                    where=f"the level-{spec.level} correction",
+                )
+            except ConvergenceError:
+                pass  # the best evaluation is judged below
+    p, th = best["p"], best["th"]
     if abs(th.Q_cr / spec.Q - 1.0) > DESIGN_ACCEPT:
         raise ConvergenceError(
             "design",
@@ -943,19 +1112,28 @@ def _confirm(spec: DesignSpec, free: _Free, p1: float, slope: float, options, ba
 
 
 def _other_levels(spec: DesignSpec, shell: tuple[float, float, float], th, options):
-    """The design's level-0 Q_cr (mL/min), its level-1 threshold, its level-3 Q_cr
-    (mL/min; the hierarchy's prediction, None for a level-1 design) and the threshold
-    whose path the harmonic check followed (level 3, or 1 for a level-1 design)."""
+    """The design at the other levels: its level-0 Q_cr (mL/min) and level-1 threshold
+    (the open channel: they have no tube), its threshold at the confirming level in the
+    open channel and in the valve (None at level 1), its level-3 Q_cr in the valve
+    (mL/min; None for a level-1 design) and the threshold whose path the harmonic check
+    followed (level 3 in the valve, or the level-1 design's own)."""
     q0 = _q_level(spec, *shell, 0).Q_cr_ml_min
     th1 = _q_level(spec, *shell, 1)
-    q3 = None  # not computed for a level-1 design
-    th_h = th
+    if spec.level == 1:
+        return q0, th1, th, None, None, th
+    if spec.in_valve:
+        th_valve = th
+        th_open = _q_level(spec, *shell, spec.level, options)
+    else:
+        th_open = th
+        th_valve = _q_level(spec, *shell, spec.level, options, valve=True)
     if spec.level == 3:
-        q3 = th.Q_cr_ml_min
-    elif spec.level == 2:
-        th_h = _q_level(spec, *shell, 3, options, HARMONIC_MODES, spec.in_valve)
-        q3 = th_h.Q_cr_ml_min
-    return q0, th1, q3, th_h
+        th_h = th_valve if th_valve.modes_scanned else th
+        if not th_valve.modes_scanned:
+            th_h = _q_level(spec, *shell, 3, options, HARMONIC_MODES, True)
+    else:
+        th_h = _q_level(spec, *shell, 3, options, HARMONIC_MODES, True)
+    return q0, th1, th_open, th_valve, th_h.Q_cr_ml_min, th_h
 
 
 def _sensitivities(spec: DesignSpec, shell: tuple[float, float, float], th, th1):
@@ -988,100 +1166,91 @@ def _sensitivities(spec: DesignSpec, shell: tuple[float, float, float], th, th1)
     return sens, h_plus, h_minus
 
 
-def _reset(spec: DesignSpec, scene: Scene, th, options) -> dict:
-    """The reset of the designed shell (module docstring), as the design's keys
-    ``stays_inverted`` ... ``hysteresis_ml_min``: level 1 from :func:`shell_reset`, level 2
-    (``spec.reset_level``) by the coupled minimum on the inverted branch, or level 1 with a
-    note saying why."""
+def _loop(spec: DesignSpec, shell: tuple[float, float, float], options):
+    """The valve's loop of the design (:func:`~skfsi.coupling.valve.predict_loop` on its
+    valve scene at the confirming level, the seat ``spec.contact``, ``spec.lip``), or
+    None (level 1, or ``reset_level`` 1)."""
+    if spec.level < 2 or spec.reset_level == 1:
+        return None
+    from .coupling.valve import predict_loop
+
+    valve = _valve_scene(spec, *shell)
+    return _quiet(predict_loop, valve, spec.level, options, contact=spec.contact)[0]
+
+
+def _reset(spec: DesignSpec, scene: Scene, head, loop) -> dict:
+    """The seal, the lift-off, S and the reset of the designed valve: from its loop
+    (``loop``: a :class:`~skfsi.coupling.valve.LoopResult`), or without it the shell's
+    own reset (level 1, :func:`shell_reset`) and no seal keys."""
     from . import theory
-    from .coupling import CouplingOptions
     from .shell import CapModel
 
     model = CapModel.from_shell(scene.shell)
     rs = shell_reset(model)
     sh = scene.shell
     dp_per_umax = theory.dp_disk(spec.mu, 1.0, sh.R_p, theory.gamma_fe(scene.delta))
-    S = scene.scales
-    reset_q1 = S.Q_ml_min(rs.lam_min * sh.dp_b / dp_per_umax) if rs.stays_inverted else None
-    reset_level, reset_q, reset_note = 1, reset_q1, "level 1 asked for (reset_level = 1)"
-    reset_w = rs.w_min
-    reset_flow_solves = 0
-    valve = _valve_scene(spec, sh.R, sh.h, sh.theta)
-    if spec.reset_level == 2 and spec.level >= 2 and rs.stays_inverted:
-        from .coupling import CouplingError, coupled_minimum
-        from .flow import FlowDomain
-
-        opts = CouplingOptions(**{**options.__dict__, "shear": False})
-        # the valve's domain, the inner tube included: under a reverse flow its pressure
-        # pushes on the inverted cap too (the open channel's reset is not the valve's)
-        domain = None if valve is None else FlowDomain.from_scene(valve, opts.mesh)
-        if domain is not None:
-            opts = CouplingOptions(**{**opts.__dict__, "mesh": None})
-        cm = None
-        try:
-            cm, _ = _quiet(
-                coupled_minimum, model, S.R_over_Rc, rs.segment, rs.state_min, opts, domain
-            )
-        except (CouplingError, ConvergenceError) as exc:
-            reset_note = (
-                "the level-2 continuation on the inverted branch failed, level 1 reported: "
-                + " ".join(str(exc).split())
-            )
-        if cm is not None and not cm.lam < 0.0:
-            reset_note = (
-                f"the level-2 minimum on the inverted branch is at a forward flow "
-                f"(lam = {cm.lam:.3g}): not a reset; level 1 reported"
-            )
-        elif cm is not None:
-            reset_level, reset_q = 2, S.Q_ml_min(S.umax_from_lam(cm.lam))
-            reset_w, reset_flow_solves = cm.w, cm.flow_solves
-            where = (
-                "the open channel (the rim does not cover the inner tube)"
-                if valve is None
-                else f"the valve (inner tube xi = {spec.xi:.4g}, its lip at the mirror image of "
-                f"the undeformed rim, L = {valve.inner_tube.length / spec.Rc:g} Rc)"
-            )
-            reset_note = (
-                f"two-way coupled (level 2, pressure) in {where}: the path followed in w on "
-                "the inverted branch from the level-1 reset, its minimum refined"
-            )
-    elif spec.level == 1 and spec.reset_level == 2:
-        reset_note = "level 1: the design was confirmed at level 1 only"
-    elif not rs.stays_inverted:
-        reset_note = "the path's minimum is above zero: the shell does not stay inverted"
-    inverted = rs.stays_inverted
-    return {
-        "stays_inverted": inverted,
-        "reset_Q_ml_min": -abs(reset_q) if inverted else None,
+    reset_q1 = (
+        -abs(scene.scales.Q_ml_min(rs.lam_min * sh.dp_b / dp_per_umax))
+        if rs.stays_inverted
+        else None
+    )
+    out = {
+        "_bistable": rs.stays_inverted,
         "reset_stability": rs.stable_before,
-        "reset_level": reset_level,
-        "reset_Q_level1_ml_min": -abs(reset_q1) if inverted else None,
-        "reset_w_over_R": reset_w,
-        "reset_flow_solves": reset_flow_solves,
-        "reset_note": reset_note,
+        "reset_Q_level1_ml_min": reset_q1,
         "w_inverted_zero_over_R": rs.w_inverted_zero,
-        # the valve's loop: from its own snap (set by the caller) to its reset
-        "hysteresis_ml_min": th.Q_cr_ml_min + abs(reset_q) if inverted else None,
     }
-
-
-def _valve_threshold(spec: DesignSpec, shell: tuple[float, float, float], th, options):
-    """The design's threshold at the confirming level in the valve (the inner tube in the
-    flow; ``th`` itself for a design in the valve), or None (a level-1 design, or a rim
-    that does not cover the tube)."""
-    if spec.in_valve:
-        return th
-    valve = _valve_scene(spec, *shell)
-    if valve is None or spec.level < 2:
-        return None
-    from .coupling import predict_threshold
-
-    return _quiet(predict_threshold, valve, spec.level, options=options)[0]
+    if loop is None:
+        why = "level 1: no valve" if spec.level == 1 else "reset_level = 1 asked for"
+        return {
+            **out,
+            "seals": None,
+            "seal_force_N": None,
+            "seal_mode": None,
+            "lift_Q_ml_min": None,
+            "seal_margin": None,
+            "S_bar": None,
+            "S_Pa_per_m": None,
+            "stays_inverted": rs.stays_inverted,
+            "reset_Q_ml_min": reset_q1,
+            "reset_level": 1,
+            "reset_w_over_R": rs.w_min,
+            "loop_snap_Q_ml_min": None,
+            "loop_flow_solves": 0,
+            "loop_notes": [],
+            "reset_note": f"the shell's own reset under uniform pressure ({why}; the loop not run)",
+            "hysteresis_ml_min": head.Q_cr_ml_min - reset_q1 if reset_q1 is not None else None,
+        }
+    seals = loop.seal_force_snap_N is not None and loop.seal_force_snap_N > 0.0
+    lift = loop.lift_Q_ml_min if seals else None
+    reset = loop.reset_Q_ml_min
+    inverted = reset is not None and reset < 0.0
+    return {
+        **out,
+        "seals": seals,
+        "seal_force_N": loop.seal_force_snap_N if seals else None,
+        "seal_mode": loop.seal_mode if seals else None,
+        "lift_Q_ml_min": lift,
+        "seal_margin": None if lift is None else 1.0 - lift / head.Q_cr_ml_min,
+        "S_bar": loop.S_bar if seals else None,
+        "S_Pa_per_m": loop.S_Pa_per_m if seals else None,
+        "stays_inverted": inverted,
+        "reset_Q_ml_min": reset,
+        "reset_level": loop.level,
+        "reset_w_over_R": loop.w_reset_over_R,
+        "loop_snap_Q_ml_min": loop.snap_Q_ml_min,
+        "loop_flow_solves": loop.flow_solves,
+        "loop_notes": list(loop.notes),
+        "reset_note": f"the valve's loop at level {loop.level} (skfsi loop, contact "
+        f"{loop.contact}, lip wall {loop.lip_mm:g} mm): the minimum of the flow rate along "
+        "the inverted branch in the valve",
+        "hysteresis_ml_min": None if reset is None else head.Q_cr_ml_min - reset,
+    }
 
 
 def _margins(spec: DesignSpec, scene: Scene, th) -> dict:
     """The design's distances from its constraints: thin, Stokes at Q_cr, bistable, within
-    the flow models' confinement, sealing the inner tube (each ``> 0``: met)."""
+    the flow models' confinement (each ``> 0``: met)."""
     sh = scene.shell
     hr = sh.h_over_R
     thr = bistability_threshold(spec.nu)
@@ -1099,33 +1268,36 @@ def _margins(spec: DesignSpec, scene: Scene, th) -> dict:
         "bistability_margin": sh.bistability / thr - 1.0,
         "delta_max": DESIGN_DELTA_RANGE[1],
         "delta_margin": 1.0 - delta / DESIGN_DELTA_RANGE[1],
-        "seal_margin": delta / spec.xi - 1.0,
     }
 
 
 def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
     """What the design's numbers warn about: not bistable in the shell model's check,
     level 3 or the valve's threshold off the target, a non-axisymmetric mode first, a
-    bistability margin an error in h may take, an unsealed tube."""
+    bistability margin an error in h may take, a loop not run."""
     said = []
-    q3, delta, xi = values["Q_cr_level3_ml_min"], values["delta"], spec.xi
+    q3 = values["Q_cr_level3_ml_min"]
     if not values["bistable"]:
         said.append("the designed shell is not bistable in the shell model's own check")
     if q3 is not None and spec.level < 3 and abs(q3 / spec.Q_ml_min - 1.0) > DESIGN_ACCEPT:
         said.append(
-            f"level 3 (the viscous shear included: the hierarchy's prediction) snaps this "
-            f"shell{' in the valve' if spec.in_valve else ''} at {q3:.4g} mL/min, "
-            f"{100.0 * (q3 / spec.Q_ml_min - 1.0):+.0f} % off the target; --level 3 "
-            "designs on it"
+            f"level 3 (the viscous shear included: the hierarchy's prediction) closes this "
+            f"valve at {q3:.4g} mL/min, {100.0 * (q3 / spec.Q_ml_min - 1.0):+.0f} % off the "
+            "target; --level 3 (the default) designs on it"
         )
     q_valve = values["Q_cr_valve_ml_min"]
-    if q_valve is not None and abs(q_valve / spec.Q_ml_min - 1.0) > DESIGN_ACCEPT:
+    if (
+        not spec.in_valve
+        and q_valve is not None
+        and abs(q_valve / spec.Q_ml_min - 1.0) > DESIGN_ACCEPT
+    ):
         said.append(
-            f"in the valve (the inner tube xi = {xi:.4g}, its lip at the mirror image of the "
-            f"undeformed rim, L = {VALVE_L:g} Rc) this shell snaps at {q_valve:.4g} mL/min "
-            f"(level {spec.level}), {100.0 * (q_valve / spec.Q_ml_min - 1.0):+.0f} % off the "
-            "open channel's target: the flow into the inner tube through the window between "
-            "rim and lip loads the cap (validation/valve_threshold.py)"
+            f"in the valve (the inner tube xi = {spec.xi:.4g}, its lip at the mirror image of "
+            f"the undeformed cap's circle of radius Ri, L = {VALVE_L:g} Rc) this shell closes "
+            f"at {q_valve:.4g} mL/min (level {spec.level}), "
+            f"{100.0 * (q_valve / spec.Q_ml_min - 1.0):+.0f} % off the open channel's target: "
+            "the flow into the inner tube through the window between rim and lip loads the "
+            "cap (validation/valve_threshold.py); --in-valve (the default) designs on it"
         )
     if values["axisymmetric_holds"] is False:
         q_b = values["asymmetric_Q_cr_ml_min"]
@@ -1149,9 +1321,15 @@ def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
             f"h (theta/sqrt(h/R) moves by {BISTABILITY_MARGIN_MIN:.1%}) may leave the shell "
             "unable to stay snapped"
         )
-    if delta < xi * (1.0 - 1e-9):
+    if values["seals"] is None:
         said.append(
-            f"delta = {delta:.4g} < xi = {xi:.4g}: the snapped cap's rim (R sin(theta)) is "
-            "inside the inner tube's radius and does not seal it"
+            "the valve's loop was not run ("
+            + ("level 1 has no valve" if spec.level == 1 else "reset_level = 1")
+            + "): whether the snapped cap seals is not known (skfsi loop on the design checks it)"
+        )
+    elif values["stays_inverted"] is False:
+        said.append(
+            "in the valve's loop the inverted cap does not stay inverted at zero flow: the "
+            "valve reopens by itself"
         )
     return said

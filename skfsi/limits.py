@@ -50,6 +50,7 @@ __all__ = [
     "DESIGN_RTOL",
     "DESIGN_ACCEPT",
     "DESIGN_EVALUATIONS_MAX",
+    "DESIGN_OVERLAP",
     "ACCELERATIONS",
     "ACCELERATION",
     "COUPLING_TOL",
@@ -194,6 +195,12 @@ DESIGN_RTOL = 0.005
 DESIGN_ACCEPT = 0.05
 #: Most confirming (level 2/3) threshold evaluations of the correction (~1-2 s each).
 DESIGN_EVALUATIONS_MAX = 6
+#: The rim's overlap with the lip, delta - xi (Rc), the designer tries first where delta
+#: is its to choose, and its step: a rim on the lip's radius (delta = xi) is held by no
+#: frictionless lip (the snapped cap slips into the inner tube, ``docs/guide/valve.md``),
+#: so the designer runs the valve's loop on its design and widens the overlap by this
+#: step until the loop seals (``skfsi.design``).
+DESIGN_OVERLAP = 0.04
 
 # --- problem sizes --------------------------------------------------------------------
 

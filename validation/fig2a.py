@@ -24,8 +24,8 @@ from _common import parser, pyplot, write_csv
 from skfsi import Channel, Flow, Fluid, Scene, Shell
 from skfsi.checks import ConvergenceError
 from skfsi.coupling import CoupledCap, CouplingError, CouplingOptions, predict_threshold
-from skfsi.shell import PRESSURE, CapModel
 from skfsi.numerics.continuation import dlam_dw, equilibrium_at_w
+from skfsi.shell import PRESSURE, CapModel
 
 
 def main() -> None:

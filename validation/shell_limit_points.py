@@ -18,8 +18,8 @@ import warnings
 import numpy as np
 from _common import parser, pyplot, write_csv
 
-from skfsi.shell import CapModel, default_elements, displacement_control, snap
 from skfsi.numerics.continuation import limit_points
+from skfsi.shell import CapModel, default_elements, displacement_control, snap
 
 
 def main() -> None:
