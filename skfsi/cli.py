@@ -1008,6 +1008,12 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ),
     ("dp_total_Pa", "Pa", "per state: pressure drop across the whole valve, inlet to outlet"),
     ("seal_force_N", "N", "per state: the lip's ring force on the cap"),
+    (
+        "leak_ml_min",
+        "mL/min",
+        "per state: the flow through the window between cap and lip into the inner tube "
+        "(the lifted cap's leak; 0 sealed)",
+    ),
     ("notes", "", "what the quasi-static model could not follow, and why"),
     ("plot", "", "the figure written (with --plot)"),
 )
@@ -1107,19 +1113,27 @@ def _loop_run(args: argparse.Namespace) -> Result:
     return out
 
 
-_ARRAYS = ("Q_ml_min", "branch", "w_over_R", "dp_inner_Pa", "dp_total_Pa", "seal_force_N")
+_ARRAYS = (
+    "Q_ml_min",
+    "branch",
+    "w_over_R",
+    "dp_inner_Pa",
+    "dp_total_Pa",
+    "seal_force_N",
+    "leak_ml_min",
+)
 
 
 def _loop_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     rows = {k: result.pop(k) for k in _ARRAYS}
     notes = result.pop("notes", [])
     print_report(title, result, [o for o in outputs if o[0] not in _ARRAYS + ("notes",)])
-    print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)")
+    print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)  leak (mL/min)")
     for i, br in enumerate(rows["branch"]):
         print(
             f"  {br:<7}  {rows['Q_ml_min'][i]:10.4g}  {rows['w_over_R'][i]:7.4f}  "
             f"{rows['dp_inner_Pa'][i]:13.4g}  {rows['dp_total_Pa'][i]:13.4g}  "
-            f"{rows['seal_force_N'][i]:8.3g}"
+            f"{rows['seal_force_N'][i]:8.3g}  {rows['leak_ml_min'][i]:13.4g}"
         )
     for note in notes:
         print(f"  note: {note}")

@@ -1221,10 +1221,10 @@ def _reset(spec: DesignSpec, scene: Scene, head, loop) -> dict:
             "reset_note": f"the shell's own reset under uniform pressure ({why}; the loop not run)",
             "hysteresis_ml_min": head.Q_cr_ml_min - reset_q1 if reset_q1 is not None else None,
         }
-    seals = loop.seal_force_snap_N is not None and loop.seal_force_snap_N > 0.0
+    seals = bool(loop.seal_force_snap_N is not None and loop.seal_force_snap_N > 0.0)
     lift = loop.lift_Q_ml_min if seals else None
     reset = loop.reset_Q_ml_min
-    inverted = reset is not None and reset < 0.0
+    inverted = bool(reset is not None and reset < 0.0)
     return {
         **out,
         "seals": seals,

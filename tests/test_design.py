@@ -8,19 +8,19 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import warnings
 
 import numpy as np
 import pytest
 
 from skfsi import Channel, Flow, Fluid, InnerTube, Scene, Shell, theory
-from skfsi.checks import ConvergenceError, SkfsiWarning
+from skfsi.checks import ConvergenceError
 from skfsi.cli import COMMANDS, build_parser, main
 from skfsi.coupling import CoupledCap, CouplingOptions, predict_threshold
 from skfsi.design import DesignSpec, design_valve
 from skfsi.flow import FlowDomain
 from skfsi.limits import (
+    DESIGN_OVERLAP,
     DESIGN_THETA_DEG,
     DESIGN_XI,
     STOKES_RE_LIMIT,
@@ -51,70 +51,79 @@ def _quiet(fn, *a, **kw):
         return fn(*a, **kw)
 
 
-def test_acceptance_design_meets_its_target_at_level_2():
-    """The acceptance command's design, re-checked by an independent level-2 solve."""
-    with pytest.warns(SkfsiWarning) as said:
-        d = design_valve(DesignSpec.from_lab(50.0, 12.5, 1.1))
-    said = [str(w.message) for w in said]
-    assert any(re.search(r"level 3 .* snaps this shell at 46\.5\d mL/min, -7 %", m) for m in said)
-    # 33.57-33.58 across the flow meshers (issue 15's graded field): the coupling's 1e-4
-    assert any("in the valve" in m and re.search(r"33\.5[6-9] mL/min", m) for m in said)
+def _valve_of(d, options=None):
+    """A fresh valve scene of the design's shell from its reported keys (full precision):
+    the inner tube xi, the default lip, L = VALVE_L Rc, the lip's wall."""
+    from dataclasses import replace
+
     v = d.as_dict()
-    assert v["level"] == 2 and v["free"] == "h"
-    # the level-3 miss, the valve's own threshold (the inner tube in the flow) and the n = 2
-    # mode just before the level-3 fold (46.14 of 46.53 mL/min) are the warnings; the
-    # probes' own warnings are not the design's
-    assert len(d.warnings) == 3
-    assert v["harmonic_level"] == 3 and v["axisymmetric_holds"] is False
-    assert v["asymmetric_n"] == 2
-    assert 0.95 < v["asymmetric_Q_cr_ml_min"] / v["Q_cr_level3_ml_min"] < 1.0
-    assert any("non-axisymmetric mode comes first" in w and "n = 2" in w for w in d.warnings)
-    assert any("in the valve" in w and "-33 %" in w for w in d.warnings)
-    assert 0.6 < v["Q_cr_valve_ml_min"] / v["Q_cr_ml_min"] < 0.75
-    # the default geometry: theta 35 deg, the rim on the default inner tube (delta = xi)
-    assert v["theta_deg"] == pytest.approx(DESIGN_THETA_DEG)
-    assert v["delta"] == pytest.approx(DESIGN_XI)
-    assert v["R"] == pytest.approx(v["R_mm"] * 1e-3) and v["h"] == pytest.approx(v["h_mm"] * 1e-3)
-    # independent: a fresh scene of the returned shell through predict_threshold
-    again = _quiet(predict_threshold, _scene(d), 2)
-    assert abs(again.Q_cr_ml_min / 50.0 - 1.0) < 0.05
+    scene = _scene(d)
+    tube = InnerTube.from_xi(v["xi"], scene.channel, VALVE_L * scene.channel.Rc)
+    return replace(scene, inner_tube=replace(tube, wall=v["lip_mm"] * 1e-3))
+
+
+def test_the_default_design_closes_seals_and_resets_in_the_valve():
+    """The acceptance design (in the valve, level 3, the designer's overlap), on a coarse
+    flow mesh (the test's cost, not its claim; validation/design_valve.py runs the
+    default mesh): the valve's closing flow rate meets the target, and an independent
+    loop of a fresh valve scene of the returned shell seals at the snap, presses on the
+    lip, has an S, lifts off and resets where the design says."""
+    from skfsi.coupling.valve import predict_loop
+    from skfsi.limits import DESIGN_OVERLAP
+    from skfsi.mesh import GradedSpec
+
+    coarse = CouplingOptions(mesh=GradedSpec(size=2.0))
+    d = _quiet(design_valve, DesignSpec.from_lab(50.0, 12.5, 1.1), coarse)
+    v = d.as_dict()
+    assert v["level"] == 3 and v["in_valve"] is True and v["free"] == "h"
+    assert abs(v["Q_cr_ml_min"] / 50.0 - 1.0) <= d.spec.rtol
+    assert v["Q_cr_valve_ml_min"] == v["Q_cr_ml_min"] == v["Q_cr_level3_ml_min"]
+    # the inner tube lowers the threshold: the open channel's is higher (x1.40 here)
+    assert v["open_channel_Q_cr_ml_min"] > 1.2 * v["Q_cr_ml_min"]
+    # the rim overlaps the lip by the designer's first step: it seals there
+    assert v["delta"] == pytest.approx(DESIGN_XI + DESIGN_OVERLAP)
+    assert v["rim_overlap"] == pytest.approx(DESIGN_OVERLAP)
+    assert v["seals"] is True and v["seal_force_N"] > 0.0 and v["seal_mode"] == "face"
+    assert v["S_Pa_per_m"] > 0.0 and v["S_bar"] > 0.0
+    assert 0.0 < v["lift_Q_ml_min"] < v["Q_cr_ml_min"]
+    assert v["seal_margin"] == pytest.approx(1.0 - v["lift_Q_ml_min"] / v["Q_cr_ml_min"])
+    assert v["stays_inverted"] is True and v["reset_Q_ml_min"] < 0.0 and v["reset_level"] == 3
+    assert v["hysteresis_ml_min"] == pytest.approx(v["Q_cr_ml_min"] - v["reset_Q_ml_min"])
+    assert v["loop_snap_Q_ml_min"] == pytest.approx(v["Q_cr_ml_min"], rel=1e-9)
+    assert not any("did not seal" in w for w in d.warnings)
+    # independent: a fresh scene through predict_threshold and predict_loop
+    valve = _valve_of(d)
+    again = _quiet(predict_threshold, valve, 3, options=coarse)
     assert again.Q_cr_ml_min == pytest.approx(v["Q_cr_ml_min"], rel=1e-6)
-    assert abs(v["Q_cr_rel_error"]) <= d.spec.rtol
-    assert len(v["confirm_history"]) <= 4  # a few level-2 evaluations
-    # it is a valve: bistable, thin, Stokes, with positive margins
-    assert v["bistable"] is True and v["stays_inverted"] is True
+    loop = _quiet(predict_loop, valve, 3, coarse)
+    assert loop.snap_Q_ml_min == pytest.approx(v["Q_cr_ml_min"], rel=1e-6)
+    assert "sealed" in loop.branch and loop.seal_force_snap_N > 0.0
+    for key, mine in (
+        ("seal_force_snap_N", "seal_force_N"),
+        ("S_Pa_per_m", "S_Pa_per_m"),
+        ("lift_Q_ml_min", "lift_Q_ml_min"),
+        ("reset_Q_ml_min", "reset_Q_ml_min"),
+    ):
+        assert getattr(loop, key) == pytest.approx(v[mine], rel=1e-5), key
+    # it is a valve: bistable, thin, Stokes, with positive margins; level 1 high, level 0
+    # higher (README: the simpler models are high), the open channel's even more so
+    assert v["bistable"] is True
     for key in ("thin_margin", "Re_margin", "bistability_margin", "delta_margin"):
         assert v[key] > 0.0, key
     assert v["h_over_R"] < THIN_SHELL_LIMIT and v["Re"] < STOKES_RE_LIMIT
-    # level 1 is high and level 0 higher for this shell (README: the simpler models are high)
     assert v["Q_cr_level0_ml_min"] > v["Q_cr_level1_ml_min"] > v["Q_cr_ml_min"]
-    # the reset, coupled on the inverted branch: a reverse flow near level 1's
-    assert v["reset_level"] == 2 and v["reset_flow_solves"] > 0
-    assert v["reset_Q_ml_min"] < 0.0 and v["reset_Q_level1_ml_min"] < 0.0
-    assert 0.5 < v["reset_Q_ml_min"] / v["reset_Q_level1_ml_min"] < 1.2
-    assert v["hysteresis_ml_min"] == pytest.approx(v["Q_cr_valve_ml_min"] - v["reset_Q_ml_min"])
-    assert "upper bound" not in v["reset_note"] and "in the valve" in v["reset_note"]
-    # ... checked independently: the coupled valve's states (w-controlled, a fresh problem
-    # from the shell's own inverted branch) either side of the reported w lie above the
-    # reset's flow, and the one before it is rising: a minimum of lam(w), the last stable
-    # state under flow-rate control. (Load control, the paper's protocol reversed, fails
-    # here at its first passes: the valve's load per unit flow changes steeply as the cap
-    # nears the lip, so a traction frozen for one pass overshoots.)
-    scene = _scene(d)
-    S = scene.scales
+    assert v["theta_deg"] == pytest.approx(DESIGN_THETA_DEG)
+    # the reset, checked independently: the coupled valve's states (w-controlled, a fresh
+    # problem from the shell's own inverted branch) either side of the reported w lie
+    # above the reset's reverse flow, the one before it on a rising branch: a minimum of
+    # lam(w), the last stable state under flow-rate control
+    S = valve.scales
     lam_reset = S.lam_per_umax * v["reset_Q_ml_min"] * ML_PER_MIN / S.Q_per_umax
     model = CapModel(
         theta=d.theta, h_over_R=d.h / d.R, nu=0.5, elements=default_elements(d.theta, d.h / d.R)
     )
-    valve = Scene(
-        scene.shell,
-        scene.channel,
-        scene.fluid,
-        scene.flow,
-        InnerTube.from_xi(DESIGN_XI, scene.channel, VALVE_L * scene.channel.Rc),
-    )
     problem = CoupledCap(
-        model, S.R_over_Rc, CouplingOptions(shear=False), FlowDomain.from_scene(valve)
+        model, S.R_over_Rc, CouplingOptions(shear=True), FlowDomain.from_scene(valve, coarse.mesh)
     )
     w_r = v["reset_w_over_R"]
     states = []
@@ -124,13 +133,23 @@ def test_acceptance_design_meets_its_target_at_level_2():
         states.append(problem.solve_at(w_r + dw, guide.q, guide.lam / abs(np.mean(T0.tn)), T0))
     assert all(lam_reset < st.lam < 0.8 * lam_reset for st in states)
     assert states[0].slope > 0.0  # stable side: the reverse load grows as w falls
-    # the valve's S: eq. 4 (corrected) at the default xi and where the valve snaps
-    assert v["S_bar"] == pytest.approx(theory.valve_S_bar(DESIGN_XI))
-    assert v["S_Pa_per_m"] == pytest.approx(
-        theory.valve_S(DESIGN_XI, 1.0, v["Q_cr_valve_ml_min"] * ML_PER_MIN, 12.5e-3)
-    )
-    assert v["valve_rim_reaches_lip"] is False
     json.dumps(v, allow_nan=False)
+
+
+def test_a_delta_below_xi_is_refused_and_an_unsealed_one_too():
+    """delta < xi cannot seal (the rim inside the tube's radius): refused by name; a given
+    delta = xi (the rim on the lip's radius) slips off a sharp frictionless lip in the
+    loop: not a design, refused with what would seal it."""
+    from skfsi.mesh import GradedSpec
+
+    with pytest.raises(ValueError, match=r"^delta = 0\.7 is below xi = 0\.76"):
+        DesignSpec.from_lab(50.0, 12.5, 1.1, delta=0.7)
+    coarse = CouplingOptions(mesh=GradedSpec(size=2.0))
+    spec = DesignSpec.from_lab(50.0, 12.5, 1.1, delta=DESIGN_XI, level=2)
+    with pytest.raises(ValueError, match=r"does not seal in its loop at delta = 0\.76") as exc:
+        _quiet(design_valve, spec, coarse)
+    msg = str(exc.value)
+    assert "slips off the lip" in msg and "friction mu >=" in msg and "--delta" in msg
 
 
 @pytest.mark.parametrize(
@@ -148,8 +167,8 @@ def test_fixed_parameters_are_respected(fixed, free):
     assert v["free"] == free
     for key, value in fixed.items():
         assert v[key] == pytest.approx(value, rel=1e-12), key
-    if "R_mm" not in fixed and free != "R":
-        assert v["delta"] == pytest.approx(DESIGN_XI)  # the rim on the inner tube
+    if "R_mm" not in fixed and free != "R":  # the rim over the lip by the first step
+        assert v["delta"] == pytest.approx(DESIGN_XI + DESIGN_OVERLAP)
     assert v["Q_cr_ml_min"] == pytest.approx(50.0, rel=1e-3)
     # level 1 of a fresh scene agrees
     assert _quiet(predict_threshold, _scene(d), 1).Q_cr_ml_min == pytest.approx(50.0, rel=1e-3)
@@ -282,29 +301,25 @@ def test_level_1_design_is_consistent_with_the_scene_checks():
     assert d.bistability == pytest.approx(d.theta / np.sqrt(d.h / d.R))
 
 
-def test_a_design_in_the_valve_meets_its_target_in_the_valve():
-    """--in-valve: the secant solves with the inner tube; an independent level-2 solve of
-    the returned shell in the valve meets the target (the open channel's design misses
-    it by -33 %, test above)."""
-    from dataclasses import replace
-
-    from skfsi import InnerTube
-    from skfsi.coupling import CouplingOptions
-    from skfsi.limits import VALVE_L
+def test_a_level_2_design_in_the_valve_meets_its_target_in_the_valve():
+    """--level 2: the secant solves with the inner tube (the default); an independent
+    level-2 solve of the returned shell in the valve meets the target; level 3, the
+    hierarchy's prediction, is then lower and warned."""
     from skfsi.mesh import GradedSpec
 
-    spec = DesignSpec.from_lab(50.0, 12.5, 1.1, in_valve=True, reset_level=1)
+    spec = DesignSpec.from_lab(50.0, 12.5, 1.1, level=2, reset_level=1)
     coarse = CouplingOptions(mesh=GradedSpec(size=2.0))  # the test's cost, not its claim
     d = _quiet(design_valve, spec, coarse)
     v = d.as_dict()
     assert v["in_valve"] is True and v["Q_cr_valve_ml_min"] == v["Q_cr_ml_min"]
     assert abs(v["Q_cr_rel_error"]) <= spec.rtol
-    assert not any("in the valve (the inner tube" in w for w in d.warnings)
-    # the valve needs a stiffer shell than the open channel's h = 0.2198 mm
-    assert 0.25 < v["h_mm"] < 0.30
-    scene = _scene(d)
-    tube = InnerTube.from_xi(spec.xi, scene.channel, VALVE_L * spec.Rc)
-    again = _quiet(predict_threshold, replace(scene, inner_tube=tube), 2, options=coarse)
+    assert v["open_channel_Q_cr_ml_min"] > v["Q_cr_ml_min"]
+    assert v["Q_cr_level3_ml_min"] < v["Q_cr_ml_min"]
+    assert any("level 3" in w and "closes this valve" in w for w in d.warnings)
+    # reset_level 1: no loop, no seal claimed, said so
+    assert v["seals"] is None and v["S_Pa_per_m"] is None and v["reset_level"] == 1
+    assert any("loop was not run" in w for w in d.warnings)
+    again = _quiet(predict_threshold, _valve_of(d), 2, options=coarse)
     assert again.Q_cr_ml_min == pytest.approx(v["Q_cr_ml_min"], rel=1e-6)
     with pytest.raises(ValueError, match=r"^in_valve at level = 1"):
         DesignSpec.from_lab(50.0, 12.5, 1.1, in_valve=True, level=1)

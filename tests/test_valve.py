@@ -177,6 +177,17 @@ def test_the_loop_snaps_seals_lifts_and_resets():
     lifted = np.array(br) == "lifted"
     assert q[lifted].min() == pytest.approx(res.reset_Q_ml_min)
     assert res.w_over_R[-2] < 0.0 < res.w_over_R[lifted].min()
+    # the leak: none sealed; lifted, the window passes a part of the flow into the tube,
+    # along it (reversed with a reversed flow), the smaller the nearer the lip
+    assert np.all(res.leak_ml_min[sealed] == 0.0)
+    lq, ll, lw = q[lifted], res.leak_ml_min[lifted], res.w_over_R[lifted]
+    moving = lq != 0.0
+    assert np.all(ll[moving] * lq[moving] > 0.0)
+    assert np.all(np.abs(ll[moving]) < np.abs(lq[moving]))
+    share = ll[moving] / lq[moving]
+    assert np.all(np.diff(share[np.argsort(lw[moving])]) < 0.0)
+    assert res.contact == "face" and res.lip_mm == 0.0 and res.seal_mode == "face"
+    assert res.seal_force_snap_N == pytest.approx(res.seal_force_N[i])
     json.dumps(res.as_dict(), allow_nan=False)
 
 
@@ -233,3 +244,39 @@ def test_levels_0_and_1_say_they_give_the_open_tube(level):
     with pytest.warns(SkfsiWarning, match=rf"level {level}: the inner tube \(xi = 0.6\)"):
         with_tube = predict_threshold(valve_scene(), level)
     assert with_tube.Q_cr == _quiet(predict_threshold, fig1c_scene(), level).Q_cr
+
+
+def test_the_tube_share_conserves_the_flow_and_converges():
+    """The flow through the window into the inner tube (tube_share, the lifted cap's leak
+    in skfsi loop's leak_ml_min) of the rigid Fig. 1c cap in the valve (L = 10 Rc): the
+    whole outlet carries the inlet's flow (1/4 per radian at unit speed) to round-off,
+    the tube's share at the outlet is the share through a section 2 Rc past the lip, and
+    it converges under mesh refinement (results/valve_rigid.csv: 0.6076)."""
+    from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
+    from skfem import FacetBasis
+
+    from skfsi.coupling.valve import tube_share
+    from skfsi.flow import solve_stokes
+    from skfsi.geometry import cap
+
+    R, th = 15.0 / 12.5, math.radians(30.0)
+    depth, xi = R * (1 - math.cos(th)), R * math.sin(th)
+    shares = []
+    for size in (2.0, 1.0, 0.71):
+        domain = FlowDomain.valve(xi, depth, 10.0, GradedSpec(size=size))
+        sol = solve_stokes(domain.mesh(cap(R, th)))
+        mesh = sol.tube.mesh
+        fb = FacetBasis(mesh, sol.basis_u.elem, facets=mesh.boundaries["outlet"])
+        r = np.asarray(fb.global_coordinates())[1]
+        outlet = float(np.sum(np.asarray(fb.interpolate(sol.u))[0] * r * fb.dx))
+        assert outlet == pytest.approx(0.25, rel=1e-9)  # mass: what enters leaves
+        share = tube_share(sol, domain.inner)
+        # the share through a section 2 Rc past the lip (the tube's flow is conserved)
+        bx, ix = sol.basis_u.split_bases()[0], sol.basis_u.split_indices()[0]
+        rr = np.linspace(1e-6, 1 - 1e-6, 4001)
+        ux = bx.probes(np.vstack([np.full_like(rr, depth + 2.0), rr])) @ sol.u[ix]
+        section = trapezoid(np.where(rr < xi, ux * rr, 0.0), rr) / trapezoid(ux * rr, rr)
+        assert share == pytest.approx(section, abs=2e-3)
+        shares.append(share)
+    assert abs(shares[2] - shares[1]) < abs(shares[1] - shares[0])
+    assert shares[2] == pytest.approx(0.6076, abs=1e-3)

@@ -1,47 +1,113 @@
 """`skfsi design`: the valve engineer's inverse problem, the numbers the docs quote.
 
-The acceptance design (Q = 50 mL/min, Rc = 12.5 mm, E = 1.1 MPa; theta 35 deg and the rim
-on the xi = 0.76 inner tube by default), and in full mode targets of 20 and 200 mL/min
-and a fixed theta = 25 deg, and the acceptance target designed in the valve
-(``in_valve``): each design's thresholds per level, margins, sensitivities, valve jump S
-and reset, one row each in ``design.csv``; the level-2 threshold is re-computed
-independently (``predict_threshold`` on a fresh scene of the returned shell, on a finer
-flow mesh, size 0.71: the design's mesh error shows) and must meet the target within 5 %.
+The acceptance design (Q = 50 mL/min, Rc = 12.5 mm, E = 1.1 MPa; theta 35 deg, in the
+valve at level 3, the designer's rim overlap) and, in full mode, targets of 20 and
+200 mL/min, a fixed theta = 25 deg, a level-2 design and one on a 0.5 mm lip wall. Each
+design's reported numbers are re-checked by independent command-line runs on its shell,
+its keys passed back as flags at full precision: ``skfsi snap --level L --xi`` (the
+valve's closing flow rate) and ``skfsi loop --level L --xi`` (the seal, S, the lift-off,
+the reset). The closing flow rate must meet the target within 2 % and agree with the
+independent runs within 0.5 %; the loop's numbers within 1e-4 (the same computation from
+a fresh process: only the lab units' round trip differs). One row each in ``design.csv``.
 """
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 import time
 import warnings
 
 from _common import machine, parser, write_csv
 
-from skfsi import Channel, Flow, Fluid, InnerTube, Scene, Shell
-from skfsi.coupling import CouplingOptions, predict_threshold
 from skfsi.design import DesignSpec, design_valve
-from skfsi.limits import DESIGN_ACCEPT, VALVE_L
-from skfsi.mesh import GradedSpec
-
-#: The independent re-check's flow mesh (the design's is size 1).
-FINER = CouplingOptions(mesh=GradedSpec(size=0.71))
 
 KEYS = (
-    "R_mm", "h_mm", "theta_deg", "delta", "Q_cr_ml_min", "Q_cr_level0_ml_min",
-    "Q_cr_level1_ml_min", "Q_cr_level3_ml_min", "Q_cr_valve_ml_min", "thin_margin", "Re_margin",
-    "bistability", "bistability_margin", "Q_cr_h_minus_3pct_ml_min",
-    "Q_cr_h_plus_3pct_ml_min", "S_bar", "S_Pa_per_m", "stays_inverted", "reset_Q_ml_min",
-    "reset_Q_level1_ml_min", "reset_level", "reset_w_over_R", "w_inverted_zero_over_R",
-    "hysteresis_ml_min", "reset_flow_solves", "in_valve", "valve_rim_reaches_lip",
+    "R_mm", "h_mm", "theta_deg", "delta", "rim_overlap", "level", "Q_cr_ml_min",
+    "open_channel_Q_cr_ml_min", "Q_cr_level0_ml_min", "Q_cr_level1_ml_min",
+    "Q_cr_level3_ml_min", "thin_margin", "Re_margin", "bistability", "bistability_margin",
+    "Q_cr_h_minus_3pct_ml_min", "Q_cr_h_plus_3pct_ml_min", "seals", "seal_force_N",
+    "seal_mode", "lift_Q_ml_min", "seal_margin", "S_bar", "S_bar_theory", "S_Pa_per_m",
+    "stays_inverted", "reset_Q_ml_min", "reset_Q_level1_ml_min", "reset_w_over_R",
+    "w_inverted_zero_over_R", "hysteresis_ml_min", "loop_flow_solves", "axisymmetric_holds",
+    "asymmetric_n", "asymmetric_Q_cr_ml_min",
 )  # fmt: skip
+
+#: The design's key and the loop's (``skfsi loop --json``) for the same number.
+LOOP_KEYS = (
+    ("seal_force_N", "seal_force_snap_N"),
+    ("S_Pa_per_m", "S_Pa_per_m"),
+    ("lift_Q_ml_min", "lift_Q_ml_min"),
+    ("reset_Q_ml_min", "reset_Q_ml_min"),
+    ("hysteresis_ml_min", "hysteresis_ml_min"),
+    ("loop_snap_Q_ml_min", "snap_Q_ml_min"),
+)
+
+TARGET_TOL = 0.02  # the issue's: the closing flow rate within 2 % of the target
+AGREE_TOL = 0.005  # snap and loop on the JSON's shell within 0.5 %
+LOOP_TOL = 1e-4
+
+
+def skfsi(*args: str) -> dict:
+    """``skfsi ARGS --json`` in a fresh process: its JSON."""
+    cmd = [sys.executable, "-m", "skfsi", *args, "--json"]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)}: {out.stderr.strip()}")
+    return json.loads(out.stdout)
+
+
+def shell_flags(v: dict) -> list[str]:
+    """The design's shell, channel, material, fluid and valve as scene flags (repr: full
+    precision)."""
+    out = []
+    for flag, key in (
+        ("--R-mm", "R_mm"),
+        ("--h-mm", "h_mm"),
+        ("--theta-deg", "theta_deg"),
+        ("--Rc-mm", "Rc_mm"),
+        ("--E-MPa", "E_MPa"),
+        ("--nu", "nu"),
+        ("--mu", "mu"),
+        ("--rho", "rho"),
+        ("--xi", "xi"),
+    ):
+        out += [flag, repr(v[key])]
+    return out
+
+
+def recheck(v: dict) -> dict:
+    """Independent `skfsi snap` and `skfsi loop` runs on the design's valve: their numbers
+    and their relative differences from the design's."""
+    scene = shell_flags(v)
+    level = str(v["level"])
+    snap = skfsi("snap", *scene, "--level", level)
+    q_snap = snap["levels"][level]["Q_cr_ml_min"]
+    seat = ["--contact", v["contact"], "--lip-mm", repr(v["lip_mm"])]
+    loop = skfsi("loop", *scene, "--level", level, *seat)
+    row = {"snap_Q_cr_ml_min": q_snap, "snap_vs_design": q_snap / v["Q_cr_ml_min"] - 1.0}
+    row["loop_has_sealed_branch"] = "sealed" in loop["branch"]
+    for mine, theirs in LOOP_KEYS:
+        a, b = v[mine], loop[theirs]
+        row[f"loop_{theirs}"] = b
+        row[f"loop_vs_design_{mine}"] = None if a is None or b is None else b / a - 1.0
+    row["loop_notes"] = " | ".join(loop["notes"])
+    return row
 
 
 def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     targets = [dict(Q_ml_min=50.0)]
     if not args.quick:
-        targets += [dict(Q_ml_min=20.0), dict(Q_ml_min=200.0), dict(Q_ml_min=50.0, theta_deg=25.0)]
-        targets += [dict(Q_ml_min=50.0, in_valve=True)]
+        targets += [
+            dict(Q_ml_min=20.0),
+            dict(Q_ml_min=200.0),
+            dict(Q_ml_min=50.0, theta_deg=25.0),
+            dict(Q_ml_min=50.0, level=2),
+            dict(Q_ml_min=50.0, lip=0.5e-3),
+        ]
     rows = []
     for t in targets:
         spec = DesignSpec.from_lab(Rc_mm=12.5, E_MPa=1.1, **t)
@@ -51,31 +117,38 @@ def main() -> None:
             d = design_valve(spec)
         seconds = time.perf_counter() - t0
         v = d.as_dict()
-        ch = Channel(spec.Rc)
-        scene = Scene(
-            Shell(R=v["R"], h=v["h"], theta=v["theta"], E=spec.E, nu=spec.nu),
-            ch,
-            Fluid(spec.mu, spec.rho),
-            Flow.from_Q(spec.Q, ch),
-            InnerTube.from_xi(spec.xi, ch, VALVE_L * spec.Rc) if spec.in_valve else None,
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            again = predict_threshold(scene, 2, options=FINER).Q_cr_ml_min
-        miss = again / spec.Q_ml_min - 1.0
-        assert abs(miss) < DESIGN_ACCEPT, f"{t}: the level-2 threshold misses by {miss:+.2%}"
-        row = {"target_ml_min": spec.Q_ml_min, "theta_fixed_deg": t.get("theta_deg", "")}
-        row["independent_vs_design"] = again / v["Q_cr_ml_min"] - 1.0
+        t1 = time.perf_counter()
+        again = recheck(v)
+        recheck_seconds = time.perf_counter() - t1
+        miss = v["Q_cr_ml_min"] / spec.Q_ml_min - 1.0
+        assert abs(miss) < TARGET_TOL, f"{t}: the valve closes {miss:+.2%} off the target"
+        assert abs(again["snap_vs_design"]) < AGREE_TOL, (t, again["snap_vs_design"])
+        assert v["seals"] and again["loop_has_sealed_branch"], t
+        for mine, _ in LOOP_KEYS:
+            rel = again[f"loop_vs_design_{mine}"]
+            assert rel is not None and abs(rel) < LOOP_TOL, (t, mine, rel)
+        assert v["seal_force_N"] > 0.0 and v["S_Pa_per_m"] > 0.0 and v["reset_Q_ml_min"] < 0.0
+        row = {
+            "target_ml_min": spec.Q_ml_min,
+            "theta_fixed_deg": t.get("theta_deg", ""),
+            "level_asked": t.get("level", ""),
+            "lip_mm": v["lip_mm"],
+        }
         row |= {k: v[k] for k in KEYS}
         row |= {k: v["sensitivity"][k] for k in ("h", "R", "theta", "Rc")}
-        row |= {"Q_cr_level2_independent_ml_min": again, "seconds": seconds}
+        row |= again
+        row |= {"seconds": seconds, "recheck_seconds": recheck_seconds}
         row["warnings"] = " | ".join(str(w.message) for w in said)
         rows.append(row)
         print(
-            f"Q = {spec.Q_ml_min:5.0f} mL/min: R = {v['R_mm']:.3f} mm, h = {v['h_mm']:.4f} mm, "
-            f"theta = {v['theta_deg']:.1f} deg; level 2 {v['Q_cr_ml_min']:.3f} (independent "
-            f"{again:.3f}), level 3 {v['Q_cr_level3_ml_min']:.2f}; reset "
-            f"{v['reset_Q_ml_min']:.2f} mL/min (level {v['reset_level']}); {seconds:.1f} s"
+            f"Q = {spec.Q_ml_min:5.0f} mL/min{' ' + str(t) if len(t) > 1 else ''}: R = "
+            f"{v['R_mm']:.3f} mm, h = {v['h_mm']:.4f} mm, theta = {v['theta_deg']:.1f} deg, "
+            f"delta {v['delta']:.3f}; level {v['level']} in the valve {v['Q_cr_ml_min']:.3f} "
+            f"(snap {again['snap_Q_cr_ml_min']:.3f}, open channel "
+            f"{v['open_channel_Q_cr_ml_min']:.2f}); seal {1e3 * v['seal_force_N']:.2f} mN "
+            f"({v['seal_mode']}), S {v['S_Pa_per_m']:.4g} Pa/m, lift-off "
+            f"{v['lift_Q_ml_min']:.3g}, reset {v['reset_Q_ml_min']:.2f} mL/min; "
+            f"{seconds:.1f} s (+{recheck_seconds:.1f} s re-check)"
         )
     write_csv(args.out / "design.csv", rows)
     print(f"machine: {machine()}; {math.fsum(r['seconds'] for r in rows):.0f} s in all")

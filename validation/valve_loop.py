@@ -2,7 +2,9 @@
 
 ``skfsi loop``'s computation (:func:`skfsi.coupling.valve.predict_loop`) for the Fig. 1c
 shell in the valve (xi = delta = 0.6, the lip at the mirror image of the undeformed rim,
-L = 10 Rc) at levels 2 and 3, and for the paper's two valve shells (level 3):
+L = 10 Rc) at levels 2 and 3 with the face contact (the default) and at level 3 with the
+mid-surface contact, and for the paper's two valve shells (level 3, face) on a sharp lip
+and on a 0.5 mm lip wall (its edge a full round):
 
 * ``valve_loop.csv``: every state of every loop (branch, Q, w, the sensor's and the whole
   valve's pressure drop, the seal force); ``valve_loop_summary.csv``: the snap, lift-off
@@ -39,12 +41,16 @@ from skfsi.shell import CapModel, is_bistable
 from skfsi.shell.reset import shell_reset
 
 
-def scenes(quick: bool) -> list[tuple[str, Scene, int]]:
+def scenes(quick: bool) -> list[tuple[str, Scene, int, str]]:
     sc = fig1c_scene()
     fig1c = replace(sc, inner_tube=InnerTube.from_xi(0.6, sc.channel, 10 * sc.channel.Rc))
     if quick:
-        return [("Fig. 1c", fig1c, 2)]
-    cases = [("Fig. 1c", fig1c, 2), ("Fig. 1c", fig1c, 3)]
+        return [("Fig. 1c", fig1c, 2, "face")]
+    cases = [
+        ("Fig. 1c", fig1c, 2, "face"),
+        ("Fig. 1c", fig1c, 3, "face"),
+        ("Fig. 1c", fig1c, 3, "mid-surface"),
+    ]
     for h, th, xi in ((0.267, 53.0, 0.76), (0.273, 63.0, 0.91)):
         Rc = 22.5 * math.sin(math.radians(th)) / xi
         ch = Channel.from_lab(Rc)
@@ -55,7 +61,9 @@ def scenes(quick: bool) -> list[tuple[str, Scene, int]]:
             Flow.from_lab(100.0, ch),
             InnerTube.from_xi(xi, ch, 10 * ch.Rc),
         )
-        cases.append((f"valve shell theta {th:g} deg", s, 3))
+        cases.append((f"valve shell theta {th:g} deg", s, 3, "face"))
+        wall = replace(s, inner_tube=replace(s.inner_tube, wall=0.5e-3))
+        cases.append((f"valve shell theta {th:g} deg, 0.5 mm lip", wall, 3, "face"))
     return cases
 
 
@@ -110,16 +118,17 @@ def main() -> int:
     spec = GradedSpec(size=2.0) if args.quick else None
     points, summary, s_rows = [], [], []
     loops = []
-    for label, sc, level in scenes(args.quick):
+    for label, sc, level, contact in scenes(args.quick):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = predict_loop(sc, level, CouplingOptions(mesh=spec))
-        loops.append((label, level, res))
+            res = predict_loop(sc, level, CouplingOptions(mesh=spec), contact=contact)
+        loops.append((f"{label} ({contact})", level, res))
         for i, br in enumerate(res.branch):
             points.append(
                 dict(
                     case=label,
                     level=level,
+                    contact=contact,
                     branch=br,
                     Q_ml_min=res.Q_ml_min[i],
                     w_over_R=res.w_over_R[i],
@@ -137,6 +146,8 @@ def main() -> int:
             dict(
                 case=label,
                 level=level,
+                contact=contact,
+                lip_mm=res.lip_mm,
                 xi=xi,
                 snap_Q_ml_min=res.snap_Q_ml_min,
                 rim_reaches_lip=res.rim_reaches_lip,
@@ -146,6 +157,7 @@ def main() -> int:
                 seal_force_at_snap_N=float(res.seal_force_N[list(res.branch).index("sealed")])
                 if "sealed" in res.branch
                 else math.nan,
+                seal_mode=res.seal_mode,
                 S_Pa_per_m=res.S_Pa_per_m,
                 flow_solves=res.flow_solves,
                 seconds=res.seconds,
@@ -156,6 +168,8 @@ def main() -> int:
             dict(
                 case=label,
                 level=level,
+                contact=contact,
+                lip_mm=res.lip_mm,
                 xi=xi,
                 L_over_Rc=L,
                 S_bar_deformable_at_snap=res.S_bar,
@@ -166,7 +180,8 @@ def main() -> int:
             )
         )
         print(
-            f"{label} level {level}: snap {res.snap_Q_ml_min:.4g}, lift {res.lift_Q_ml_min}, "
+            f"{label} level {level} ({contact}): snap {res.snap_Q_ml_min:.4g}, lift "
+            f"{res.lift_Q_ml_min}, "
             f"reset {res.reset_Q_ml_min} (open channel {q_open_reset:.4g}) mL/min; S_bar "
             f"{res.S_bar:.4g} (rigid {rigid:.4g}, eq. 4 {theory.valve_S_bar(xi):.4g}); "
             f"{res.flow_solves} solves, {res.seconds:.1f} s",

@@ -76,6 +76,7 @@ from .coupled import (
 __all__ = [
     "SENSOR_OFFSET",
     "SealedState",
+    "tube_share",
     "SealedCap",
     "valve_pressures",
     "lip_of",
@@ -137,6 +138,22 @@ def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
     p = sol.basis_p.probes(np.vstack([np.full_like(r, x_s), r])) @ sol.p
     sensor = float(trapezoid(p * r, r) / trapezoid(r, r))
     return _boundary_mean(sol, "inlet") - outlet, sensor - outlet
+
+
+def tube_share(sol, inner: InnerWall) -> float:
+    """The share of the flow through the inner tube: its outlet's flux (``r < Ri``) over
+    the whole outlet's, of a flow solution of the valve (0 sealed: the tube not meshed).
+    Mass is conserved to the solver's round-off (``tests/test_valve.py``), so it is the
+    flow through the window between the cap and the lip: the leak of a lifted cap."""
+    from skfem import FacetBasis
+
+    mesh = sol.tube.mesh
+    fb = FacetBasis(mesh, sol.basis_u.elem, facets=mesh.boundaries["outlet"])
+    ux = np.asarray(fb.interpolate(sol.u))[0]
+    r = np.asarray(fb.global_coordinates())[1]
+    flux = ux * r * fb.dx
+    total = float(np.sum(flux))
+    return float(np.sum(flux[r < inner.Ri])) / total if total else 0.0
 
 
 @dataclass
@@ -455,6 +472,9 @@ class LoopPoint:
     force: float = 0.0
     dp_total: float = 0.0
     dp_inner: float = 0.0
+    #: the share of the flow that passes the window between cap and lip into the inner
+    #: tube (:func:`tube_share`; 0 sealed, and at rest where no flow is solved)
+    tube_share: float = 0.0
 
 
 @dataclass
@@ -488,7 +508,8 @@ class ValveLoop:
 
 def _point(branch: str, st, inner: InnerWall, force: float = 0.0) -> LoopPoint:
     dp_total, dp_inner = valve_pressures(st.solution, inner)
-    return LoopPoint(branch, float(st.lam), float(st.w), float(force), dp_total, dp_inner)
+    share = tube_share(st.solution, inner)
+    return LoopPoint(branch, float(st.lam), float(st.w), float(force), dp_total, dp_inner, share)
 
 
 def _guessed(path, w: float):
@@ -730,7 +751,9 @@ class LoopResult:
     :mod:`skfsi.coupling.valve`), ``w_over_R`` the rim displacement / R,
     ``dp_inner_Pa`` the pressure drop along the coaxial section (the annulus at the
     sensor plane less the outlet), ``dp_total_Pa`` across the whole valve (inlet less
-    outlet), ``seal_force_N`` the lip's ring force on the cap.
+    outlet), ``seal_force_N`` the lip's ring force on the cap, ``leak_ml_min`` the flow
+    through the window between cap and lip into the inner tube (:func:`tube_share`
+    times the flow rate: the leak of the lifted cap; 0 sealed).
 
     Scalars: ``snap_Q_ml_min`` (the snap, or where the valve closes if
     ``rim_reaches_lip``), ``lift_Q_ml_min`` (the seal opens; None if it never seals),
@@ -750,6 +773,7 @@ class LoopResult:
     dp_inner_Pa: np.ndarray
     dp_total_Pa: np.ndarray
     seal_force_N: np.ndarray
+    leak_ml_min: np.ndarray
     snap_Q_ml_min: float
     lift_Q_ml_min: float | None
     reset_Q_ml_min: float | None
@@ -827,6 +851,9 @@ def predict_loop(
         dp_inner_Pa=np.array([p.dp_inner for p in pts]) * stress,
         dp_total_Pa=np.array([p.dp_total for p in pts]) * stress,
         seal_force_N=np.array([seal_force_newtons(p.force, sh.dp_b, sh.R) for p in pts]),
+        leak_ml_min=np.array(
+            [p.tube_share * S.Q_ml_min(u) for p, u in zip(pts, umax, strict=True)]
+        ),
         snap_Q_ml_min=q(loop.snap),
         lift_Q_ml_min=q(loop.lift),
         reset_Q_ml_min=q(loop.reset),
