@@ -909,7 +909,7 @@ def _design(spec: DesignSpec, options, bar: Progress, t0: float) -> Design:
 
 def _resolved(spec: DesignSpec, free: _Free, p1: float) -> DesignSpec:
     """``spec`` with its level (3, or ``within``'s: the cheapest of 2, 3 for the valve)
-    and ``in_valve`` decided."""
+    and ``in_valve`` decided (``within`` then spent: None)."""
     from dataclasses import replace
 
     level = spec.level
@@ -921,7 +921,7 @@ def _resolved(spec: DesignSpec, free: _Free, p1: float) -> DesignSpec:
             level = max(2, level)  # levels 0 and 1 have no inner tube
     level = 3 if level is None else level
     in_valve = level >= 2 if spec.in_valve is None else spec.in_valve
-    return replace(spec, level=level, in_valve=in_valve)
+    return replace(spec, level=level, in_valve=in_valve, within=None)
 
 
 def _design_at(spec: DesignSpec, options, bar: Progress) -> tuple[dict, object]:
@@ -936,6 +936,7 @@ def _design_at(spec: DesignSpec, options, bar: Progress) -> tuple[dict, object]:
         raise ConvergenceError(
             "design", f"Q_cr hardly depends on {name} at {_describe(spec, name, p1)}", slope
         )
+    within = spec.within
     spec = _resolved(spec, free, p1)
     where = " in the valve" if spec.in_valve else ""
     bar.note(f"confirming at level {spec.level}{where}")
@@ -969,7 +970,7 @@ def _design_at(spec: DesignSpec, options, bar: Progress) -> tuple[dict, object]:
         "rim_overlap": scene.delta - spec.xi,
         "R_over_h": R / h,
         "level": spec.level,
-        "within": spec.within,
+        "within": within,
         "in_valve": spec.in_valve,
         "contact": spec.contact,
         "lip_mm": spec.lip / MM,

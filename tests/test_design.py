@@ -323,3 +323,56 @@ def test_a_level_2_design_in_the_valve_meets_its_target_in_the_valve():
     assert again.Q_cr_ml_min == pytest.approx(v["Q_cr_ml_min"], rel=1e-6)
     with pytest.raises(ValueError, match=r"^in_valve at level = 1"):
         DesignSpec.from_lab(50.0, 12.5, 1.1, in_valve=True, level=1)
+
+
+def test_the_designer_resolves_its_level_delta_and_seat():
+    """The defaults: level 3 in the valve; --within picks the cheapest of 2, 3 for the
+    valve (levels 0, 1 have no tube); delta from xi + DESIGN_OVERLAP in steps within the
+    flow models' range unless given or decided by a fixed R and theta; the seat checked."""
+    from skfsi.design import _delta_candidates, _geometry, _resolved
+    from skfsi.limits import DESIGN_DELTA_RANGE
+
+    spec = DesignSpec.from_lab(50.0, 12.5, 1.1)
+    assert (spec.confirming_level, spec.valve) == (3, True)
+    assert DesignSpec.from_lab(50.0, 12.5, 1.1, level=1).valve is False
+    deltas = _delta_candidates(spec)
+    assert deltas[0] == pytest.approx(DESIGN_XI + DESIGN_OVERLAP)
+    assert np.allclose(np.diff(deltas), DESIGN_OVERLAP) and deltas[-1] <= DESIGN_DELTA_RANGE[1]
+    assert _delta_candidates(DesignSpec.from_lab(50.0, 12.5, 1.1, delta=0.85)) == [0.85]
+    fixed = DesignSpec.from_lab(50.0, 12.5, 1.1, R_mm=18.0, theta_deg=40.0)
+    assert _delta_candidates(fixed) == [None]
+    loose = DesignSpec.from_lab(50.0, 12.5, 1.1, within=0.5, delta=0.8)
+    free = _geometry(loose)
+    r = _resolved(loose, free, 0.5 * (free.lo + free.hi))
+    assert r.level == 2 and r.in_valve is True  # level 2 within 50 %: not 0 or 1
+    assert r.within is None  # spent
+    with pytest.raises(ValueError, match="alternatives"):
+        DesignSpec.from_lab(50.0, 12.5, 1.1, within=0.1, level=2)
+    with pytest.raises(ValueError, match=r"lip = 20 mm is outside the allowed range \[0, Ri"):
+        DesignSpec.from_lab(50.0, 12.5, 1.1, lip=20e-3)
+    with pytest.raises(ValueError, match="contact"):
+        DesignSpec.from_lab(50.0, 12.5, 1.1, contact="edge")
+
+
+def test_the_command_takes_the_valve_flags(monkeypatch, capsys):
+    """--in-valve is accepted (the default), --no-in-valve, --within, --contact and
+    --lip-mm reach the spec; --delta below xi is one named line."""
+    import skfsi.design as design_module
+
+    seen = {}
+
+    def fake(spec, options=None, progress=None):
+        seen["spec"] = spec
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(design_module, "design_valve", fake)
+    assert main(["design", "--in-valve"]) == 130
+    assert seen["spec"].in_valve is True and seen["spec"].level is None
+    argv = ["design", "--no-in-valve", "--within", "0.1", "--contact", "mid-surface"]
+    assert main([*argv, "--lip-mm", "0.5"]) == 130
+    sp = seen["spec"]
+    assert (sp.in_valve, sp.within, sp.contact, sp.lip) == (False, 0.1, "mid-surface", 0.5e-3)
+    capsys.readouterr()
+    assert main(["design", "--delta", "0.7"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "delta = 0.7 is below xi = 0.76" in err[0]

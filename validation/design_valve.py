@@ -2,7 +2,9 @@
 
 The acceptance design (Q = 50 mL/min, Rc = 12.5 mm, E = 1.1 MPa; theta 35 deg, in the
 valve at level 3, the designer's rim overlap) and, in full mode, targets of 20 and
-200 mL/min, a fixed theta = 25 deg, a level-2 design and one on a 0.5 mm lip wall. Each
+120 mL/min, a fixed theta = 25 deg, a level-2 design and one on a 0.5 mm lip wall, and
+the 200 mL/min target, which the valve makes infeasible at theta 35 deg (its refusal is a
+row too). Each
 design's reported numbers are re-checked by independent command-line runs on its shell,
 its keys passed back as flags at full precision: ``skfsi snap --level L --xi`` (the
 valve's closing flow rate) and ``skfsi loop --level L --xi`` (the seal, S, the lift-off,
@@ -90,11 +92,35 @@ def recheck(v: dict) -> dict:
     row = {"snap_Q_cr_ml_min": q_snap, "snap_vs_design": q_snap / v["Q_cr_ml_min"] - 1.0}
     row["loop_has_sealed_branch"] = "sealed" in loop["branch"]
     for mine, theirs in LOOP_KEYS:
-        a, b = v[mine], loop[theirs]
+        a, b = v[mine], loop.get(theirs)
         row[f"loop_{theirs}"] = b
         row[f"loop_vs_design_{mine}"] = None if a is None or b is None else b / a - 1.0
     row["loop_notes"] = " | ".join(loop["notes"])
     return row
+
+
+def checks(spec, v: dict, again: dict) -> list[str]:
+    """What a design and its re-check fail of the issue's acceptance (empty: passed)."""
+    out = []
+    miss = v["Q_cr_ml_min"] / spec.Q_ml_min - 1.0
+    if not abs(miss) < TARGET_TOL:
+        out.append(f"the valve closes {miss:+.2%} off the target")
+    if not abs(again["snap_vs_design"]) < AGREE_TOL:
+        out.append(f"skfsi snap differs by {again['snap_vs_design']:+.2e}")
+    if not (v["seals"] and again["loop_has_sealed_branch"]):
+        out.append("no sealed branch")
+    for mine, _ in LOOP_KEYS:
+        rel = again[f"loop_vs_design_{mine}"]
+        if rel is None or not abs(rel) < LOOP_TOL:
+            out.append(f"{mine}: loop {again[f'loop_vs_design_{mine}']}")
+    for key, ok in (
+        ("seal_force_N", lambda x: x is not None and x > 0.0),
+        ("S_Pa_per_m", lambda x: x is not None and x > 0.0),
+        ("reset_Q_ml_min", lambda x: x is not None and x < 0.0),
+    ):
+        if not ok(v[key]):
+            out.append(f"{key} = {v[key]}")
+    return out
 
 
 def main() -> None:
@@ -103,6 +129,7 @@ def main() -> None:
     if not args.quick:
         targets += [
             dict(Q_ml_min=20.0),
+            dict(Q_ml_min=120.0),
             dict(Q_ml_min=200.0),
             dict(Q_ml_min=50.0, theta_deg=25.0),
             dict(Q_ml_min=50.0, level=2),
@@ -114,20 +141,18 @@ def main() -> None:
         t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as said:
             warnings.simplefilter("always")
-            d = design_valve(spec)
+            try:
+                d = design_valve(spec)
+            except ValueError as exc:  # an infeasible target: a named refusal
+                print(f"Q = {spec.Q_ml_min:5.0f} mL/min{' ' + str(t) if len(t) > 1 else ''}: {exc}")
+                rows.append({"target_ml_min": spec.Q_ml_min, "refused": str(exc)})
+                continue
         seconds = time.perf_counter() - t0
         v = d.as_dict()
         t1 = time.perf_counter()
         again = recheck(v)
         recheck_seconds = time.perf_counter() - t1
-        miss = v["Q_cr_ml_min"] / spec.Q_ml_min - 1.0
-        assert abs(miss) < TARGET_TOL, f"{t}: the valve closes {miss:+.2%} off the target"
-        assert abs(again["snap_vs_design"]) < AGREE_TOL, (t, again["snap_vs_design"])
-        assert v["seals"] and again["loop_has_sealed_branch"], t
-        for mine, _ in LOOP_KEYS:
-            rel = again[f"loop_vs_design_{mine}"]
-            assert rel is not None and abs(rel) < LOOP_TOL, (t, mine, rel)
-        assert v["seal_force_N"] > 0.0 and v["S_Pa_per_m"] > 0.0 and v["reset_Q_ml_min"] < 0.0
+        failed = checks(spec, v, again)
         row = {
             "target_ml_min": spec.Q_ml_min,
             "theta_fixed_deg": t.get("theta_deg", ""),
@@ -139,19 +164,29 @@ def main() -> None:
         row |= again
         row |= {"seconds": seconds, "recheck_seconds": recheck_seconds}
         row["warnings"] = " | ".join(str(w.message) for w in said)
+        row["failed"] = "; ".join(failed)
         rows.append(row)
+        g = {
+            k: ("-" if x is None else f"{x:.4g}")
+            for k, x in v.items()
+            if not isinstance(x, (dict, list, str))
+        }
         print(
             f"Q = {spec.Q_ml_min:5.0f} mL/min{' ' + str(t) if len(t) > 1 else ''}: R = "
-            f"{v['R_mm']:.3f} mm, h = {v['h_mm']:.4f} mm, theta = {v['theta_deg']:.1f} deg, "
-            f"delta {v['delta']:.3f}; level {v['level']} in the valve {v['Q_cr_ml_min']:.3f} "
-            f"(snap {again['snap_Q_cr_ml_min']:.3f}, open channel "
-            f"{v['open_channel_Q_cr_ml_min']:.2f}); seal {1e3 * v['seal_force_N']:.2f} mN "
-            f"({v['seal_mode']}), S {v['S_Pa_per_m']:.4g} Pa/m, lift-off "
-            f"{v['lift_Q_ml_min']:.3g}, reset {v['reset_Q_ml_min']:.2f} mL/min; "
-            f"{seconds:.1f} s (+{recheck_seconds:.1f} s re-check)"
+            f"{g['R_mm']} mm, h = {g['h_mm']} mm, theta = {g['theta_deg']} deg, delta "
+            f"{g['delta']}; level {v['level']} in the valve {v['Q_cr_ml_min']:.3f} (snap "
+            f"{again['snap_Q_cr_ml_min']:.3f}, open channel {g['open_channel_Q_cr_ml_min']}); "
+            f"seal {g['seal_force_N']} N ({v['seal_mode']}), S {g['S_Pa_per_m']} Pa/m, lift-off "
+            f"{g['lift_Q_ml_min']}, reset {g['reset_Q_ml_min']} mL/min; {seconds:.1f} s "
+            f"(+{recheck_seconds:.1f} s re-check)"
+            + (f"; FAILED: {row['failed']}" if failed else ""),
+            flush=True,
         )
     write_csv(args.out / "design.csv", rows)
-    print(f"machine: {machine()}; {math.fsum(r['seconds'] for r in rows):.0f} s in all")
+    seconds = math.fsum(r.get("seconds", 0.0) for r in rows)
+    print(f"machine: {machine()}; {seconds:.0f} s in all")
+    bad = [f"{r['target_ml_min']:g} mL/min: {r['failed']}" for r in rows if r.get("failed")]
+    assert not bad, bad
 
 
 if __name__ == "__main__":
