@@ -1053,9 +1053,9 @@ def seat_arguments(p) -> None:
         "--lip-mm",
         type=float,
         default=0.0,
-        metavar="t",
+        metavar="lip",
         help="the lip's wall thickness, mm, centred on Ri, its edge a full round of radius "
-        "t/2 (contact only: the flow's tube stays zero-thickness); in [0, Ri) (0: sharp)",
+        "lip/2 (contact only: the flow's tube stays zero-thickness); in [0, Ri) (0: sharp)",
     )
 
 

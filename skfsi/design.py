@@ -1,79 +1,67 @@
-r"""The valve engineer's inverse problem: the shell that snaps at a given flow rate.
+r"""The valve engineer's inverse problem: the shell whose valve closes at a given flow rate.
 
-Given the channel (``Rc``), the material (``E``, ``nu``), the fluid (``mu``, ``rho``)
-and a target critical flow rate ``Q``, :func:`design_valve` finds a pole-held spherical
-cap that snaps at ``Q`` while it stays bistable (``theta / sqrt(h/R)`` above the
-measured threshold of :func:`skfsi.limits.bistability_threshold`), thin
-(``h/R <= THIN_SHELL_LIMIT = 0.05``) and in the Stokes regime (``Re <= 2``), and
-reports its margins, its sensitivities, the closing pressure jump ``S`` of the coaxial
-valve it makes, and its reset (the reverse flow that snaps it back).
+Given the channel (``Rc``), the material (``E``, ``nu``), the fluid (``mu``, ``rho``),
+the valve's inner tube (``xi``) and a target flow rate ``Q``, :func:`design_valve` finds
+a pole-held spherical cap that closes the valve at ``Q`` — snaps onto the inner tube's
+lip, in the valve, at the level the hierarchy trusts — and seals it there, while it stays
+bistable (``theta / sqrt(h/R)`` above the measured threshold of
+:func:`skfsi.limits.bistability_threshold`), thin (``h/R <= THIN_SHELL_LIMIT = 0.05``)
+and in the Stokes regime (``Re <= 2``); it reports its margins, its sensitivities, and
+from the valve's own loop the seal, the pressure jump ``S``, the lift-off and the reset.
 
 Unknowns and defaults
 ---------------------
 A shell has three lengths, ``R``, ``h``, ``theta``; a flow rate fixes one combination.
 Exactly one of them is solved for, the others are given or take these defaults:
 
-* ``delta = R sin(theta) / Rc`` defaults to ``xi`` (default
-  :data:`~skfsi.limits.DESIGN_XI` = 0.76, the paper's valve): the rim sits on the inner
-  tube (``R_p = R_i``, as in the paper's coaxial set-up), so the snapped cap seals it;
-* ``theta`` defaults to :data:`~skfsi.limits.DESIGN_THETA_DEG` = 35 deg: deep enough
-  for a bistability of ~1.7 times the threshold at the paper's h/R ~ 0.01 and a reset
-  at a reverse flow comparable with the snapping one, shallow enough that level 2
-  (no viscous shear) stays within ~6-15 % of level 3 (``validation/fig4.py``);
+* ``delta = R sin(theta) / Rc``, the rim's radius, is a design variable: a rim on the
+  lip's radius (delta = xi) is held by no frictionless lip (the snapped cap slips into
+  the inner tube, ``docs/guide/valve.md``), so the designer starts at
+  ``xi +`` :data:`~skfsi.limits.DESIGN_OVERLAP` and widens the overlap by that step until
+  the valve's loop seals (below); a given delta must be at least xi;
+* ``xi`` defaults to :data:`~skfsi.limits.DESIGN_XI` = 0.76 (the paper's valve), the lip
+  to the mirror image of the undeformed cap's circle of radius Ri, ``L = VALVE_L`` Rc;
+* ``theta`` defaults to :data:`~skfsi.limits.DESIGN_THETA_DEG` = 35 deg;
 * the free parameter is ``h`` unless ``h`` is given; then ``theta`` (at the given
-  ``R``, or at the default delta); with ``h`` and ``theta`` given, ``R``. Fixing all
+  ``R``, or at the designer's delta); with ``h`` and ``theta`` given, ``R``. Fixing all
   three leaves nothing to design (``skfsi snap`` evaluates a given shell).
 
-Search, then confirm
---------------------
+Search, confirm, seal
+---------------------
 1. Level 1 (the shell under the rigid disk's uniform FE pressure, milliseconds) on a
    grid of the free parameter across its admissible range (thin, bistable, delta in
    :data:`~skfsi.limits.DESIGN_DELTA_RANGE`, theta in
    :data:`~skfsi.limits.DESIGN_THETA_RANGE_DEG`, ``h/R >=``
-   :data:`~skfsi.limits.DESIGN_H_OVER_R_MIN`) brackets the target; a secant in
-   ``(ln p, ln Q)`` (bracketed: Illinois) solves it to 1e-5. No crossing: the target is
-   infeasible and the error names the binding constraint.
-2. The confirming level (2 by default: two-way coupled, pressure) corrects it: a secant
-   in ``(ln p, ln Q_cr)`` whose first slope is level 1's, until the level-2 ``Q_cr`` is
-   within :data:`~skfsi.limits.DESIGN_RTOL` (0.5 %) of the target, at most
-   :data:`~skfsi.limits.DESIGN_EVALUATIONS_MAX` evaluations; a result beyond
-   :data:`~skfsi.limits.DESIGN_ACCEPT` (5 %) is an error, never a silent answer.
+   :data:`~skfsi.limits.DESIGN_H_OVER_R_MIN`) brackets the target; Illinois in
+   ``(ln p, ln Q)`` (:func:`skfsi.numerics.bracketed_root`) solves it to 1e-5. No
+   crossing: the target is infeasible and the error names the binding constraint.
+2. The confirming level — 3 (coupled, pressure and shear: the hierarchy's prediction)
+   by default, or with ``within`` the cheapest of 2, 3 within it of level 3
+   (:func:`skfsi.coupling.cheapest_level`), or ``level`` — in the valve (the inner tube
+   in the flow; ``in_valve=False``, and level 1, the open channel) corrects it: secant
+   steps in ``(ln p, ln Q_cr)`` (:func:`skfsi.numerics.secant`) whose first slope is
+   level 1's, until ``Q_cr`` is within :data:`~skfsi.limits.DESIGN_RTOL` (0.5 %) of the
+   target, at most :data:`~skfsi.limits.DESIGN_EVALUATIONS_MAX` evaluations; a result
+   beyond :data:`~skfsi.limits.DESIGN_ACCEPT` (5 %) is an error, never a silent answer.
+3. The valve's loop on the design (:func:`skfsi.coupling.valve.predict_loop` at the
+   confirming level, the seat ``contact``, ``lip``): the sealed state at the snap, its
+   seal force and S, the lift-off, the reset (the minimum of the flow rate along the
+   inverted branch in the valve, under reverse flow), the hysteresis. A loop without a
+   sealed state at the snap is not a design: the next overlap is tried, and where none
+   is left (or delta is given or decided by a fixed R and theta) the design is refused
+   with the loop's reason (the friction or the overlap that would seal it).
 
-The design's threshold is that of the shell in the open channel, or with ``in_valve``
-(``skfsi design --in-valve``) the valve's: the confirming level's secant then solves
-with the inner tube in the flow. The inner tube changes the threshold (the flow into
-the tube through the window between rim and lip loads the cap:
-``validation/valve_threshold.py``, the paper's "despite the internal channel" does not
-hold there); ``Q_cr_valve_ml_min`` is the design's threshold at the confirming level
-with the inner tube (``xi``, the lip at the mirror image of the undeformed rim,
-``L = VALVE_L`` Rc), and a warning says how far it is from the target. The design's
-level-0, level-1 and (when confirming at level 2) level-3 thresholds are reported too:
-level 3, with the viscous shear, is the hierarchy's prediction, and level 2 is high by
-the shear it leaves out (7 % for the acceptance command's shell). The sensitivities
-``d ln Q_cr / d ln x`` are level-1 central differences (2 %) for h, R, theta and Rc, the
-others held; those to E (+1) and mu (-1) are exact (dp_b is linear in E, the Stokes
-traction in mu Umax); the 3 % error in h is level 1's ratio applied to the confirmed
-``Q_cr``.
-
-Reset
------
-The snapped cap sits on the inverted branch, which crosses ``lam = 0`` at the inverted
-equilibrium (stable for a bistable cap: it stays inverted at zero flow). Under a
-reversed flow (Stokes is linear and reversible: the traction flips sign, ``lam < 0``)
-the rim moves back, the load reaches a minimum ``lam_r < 0`` where the branch loses
-stability, and the cap snaps back: the reset. :func:`shell_reset` follows that branch
-by displacement control from the zero-load state (arc length at a fold in ``w``) and
-refines the minimum; level 1's reverse flow rate is ``lam_r`` times its flow per unit
-``lam``. (The snapping path continued past its maximum does not reach this branch for
-the default shell: it falls through zero at an unstable state and its minimum lies on
-an unstable sheet, see :func:`shell_reset`.) At level 2 the coupled problem is marched
-in ``w`` on the same sheet from the level-1 minimum and its minimum refined as the
-threshold's maximum is (:func:`skfsi.coupling.coupled_minimum`), on the valve's domain:
-the inner tube is in the flow, and its pressure acts on the inverted cap under the
-reverse flow (the cap at rest lies off the lip, so the reverse flow meets it unsealed:
-``skfsi loop`` follows the whole loop, the seal and its lift-off included).
-``reset_level`` says which level ``reset_Q_ml_min`` is from; if the level-2
-continuation fails it is 1 and ``reset_note`` says why.
+``Q_cr_ml_min`` is the valve's closing flow rate; ``open_channel_Q_cr_ml_min`` the same
+shell's threshold without the inner tube at the confirming level, and level 0's and 1's
+(which have no tube) are the open channel's too. The sensitivities ``d ln Q_cr / d ln
+x`` are level-1 central differences (2 %) for h, R, theta and Rc, the others held; those
+to E (+1) and mu (-1) are exact (dp_b is linear in E, the Stokes traction in mu Umax);
+the 3 % error in h is level 1's ratio applied to the confirmed ``Q_cr``. The shell's own
+reset (:func:`shell_reset`: its inverted branch under uniform pressure, followed by
+displacement control from the zero-load state; level 1's reverse flow is ``lam_r`` times
+its flow per unit ``lam``) guides the loop's and is reported as
+``reset_Q_level1_ml_min``; with ``reset_level = 1`` it is the reset, and the loop is not
+run (the seal keys null, said in a warning).
 """
 
 from __future__ import annotations
@@ -766,10 +754,11 @@ class Design:
         "the valve's pressure-drop jump per inner-tube length at the snap, from the loop's "
         "sealed state (null: no seal)",
     )
-    stays_inverted: bool = quantity(
+    stays_inverted: bool | None = quantity(
         "",
         "the snapped cap stays inverted at zero flow: the valve's inverted branch reaches "
-        "zero flow before its reset (the loop's; the shell's own check without the loop)",
+        "zero flow before its reset (the loop's; null: the loop found no reset; the "
+        "shell's own check without the loop)",
     )
     reset_Q_ml_min: float | None = quantity(
         "mL/min",
@@ -917,8 +906,8 @@ def _resolved(spec: DesignSpec, free: _Free, p1: float) -> DesignSpec:
         from .coupling import cheapest_level
 
         level, _ = cheapest_level(_scene(spec, *free.shape(p1)), spec.within)
-        if spec.in_valve is not False:
-            level = max(2, level)  # levels 0 and 1 have no inner tube
+        # level 0 confirms nothing; levels 0 and 1 have no inner tube
+        level = max(1 if spec.in_valve is False else 2, level)
     level = 3 if level is None else level
     in_valve = level >= 2 if spec.in_valve is None else spec.in_valve
     return replace(spec, level=level, in_valve=in_valve, within=None)
@@ -1225,7 +1214,8 @@ def _reset(spec: DesignSpec, scene: Scene, head, loop) -> dict:
     seals = bool(loop.seal_force_snap_N is not None and loop.seal_force_snap_N > 0.0)
     lift = loop.lift_Q_ml_min if seals else None
     reset = loop.reset_Q_ml_min
-    inverted = bool(reset is not None and reset < 0.0)
+    # unknown where the loop did not find the reset (its note says why)
+    inverted = None if reset is None else bool(reset < 0.0)
     return {
         **out,
         "seals": seals,
@@ -1332,5 +1322,11 @@ def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
         said.append(
             "in the valve's loop the inverted cap does not stay inverted at zero flow: the "
             "valve reopens by itself"
+        )
+    elif values["stays_inverted"] is None:
+        said.append(
+            "the valve's loop did not find the reset, so whether the snapped cap stays "
+            "inverted at zero flow is not known: "
+            + " ".join(n for n in values["loop_notes"] if "reset" in n)
         )
     return said

@@ -57,11 +57,15 @@ FAST_ARGS: dict[str, list[str]] = {
 }
 #: Valid values of a command whose every run is long (the valve's whole loop, 30-50 s;
 #: tests/test_valve.py runs one): parsed and the scene built, not run.
-LONG_VALID = {("loop", "--sc-deg", "0"), ("loop", "--nu", "0")}
+LONG_VALID = {("loop", "--sc-deg", "0"), ("loop", "--nu", "0"), ("loop", "--lip-mm", "0")}
 
 
-#: Where a flag excludes one of FAST_ARGS (snap's --within and --level), its own.
-FAST_FLAG_ARGS: dict[tuple[str, str], list[str]] = {("snap", "--within"): []}
+#: Where a flag excludes one of FAST_ARGS (snap's and design's --within and --level), its
+#: own (design: the open channel, no loop, so that --within may pick level 1).
+FAST_FLAG_ARGS: dict[tuple[str, str], list[str]] = {
+    ("snap", "--within"): [],
+    ("design", "--within"): ["--reset-level", "1", "--no-in-valve"],
+}
 
 
 def _subparsers():
