@@ -384,11 +384,14 @@ def _geometry(spec: DesignSpec) -> _Free:
         h_hi = R * min(THIN_SHELL_LIMIT, (theta / bistability_threshold(spec.nu)) ** 2)
         return _Free("h", lambda p: (R, p, theta), DESIGN_H_OVER_R_MIN * R, h_hi)
     h = spec.h
+    # the rim must cover the inner tube (delta >= xi, the seal) where R or theta decides it
+    d_lo = max(d_lo, spec.xi)
     if spec.free == "theta":
         if spec.R is not None:
             R = spec.R
             hi = th_hi if R * math.sin(th_hi) <= d_hi * Rc else math.asin(min(1.0, d_hi * Rc / R))
-            return _Free("theta", lambda p: (R, h, p), th_lo, hi)
+            lo = th_lo if R * math.sin(th_lo) >= d_lo * Rc else math.asin(min(1.0, d_lo * Rc / R))
+            return _Free("theta", lambda p: (R, h, p), lo, hi)
         return _Free("theta", lambda p: (delta * Rc / math.sin(p), h, p), th_lo, th_hi)
     theta = spec.theta
     return _Free(
@@ -411,6 +414,8 @@ def _violations(spec: DesignSpec, R: float, h: float, theta: float) -> list[str]
     lo, hi = DESIGN_DELTA_RANGE
     if not lo * (1.0 - 1e-9) <= delta <= hi * (1.0 + 1e-9):
         out.append(f"confinement: delta = {delta:.4g} outside [{lo}, {hi}]")
+    if delta < spec.xi * (1.0 - 1e-9):
+        out.append(f"the seal: delta = {delta:.4g} < xi = {spec.xi:.4g} (the rim inside the tube)")
     return out
 
 
@@ -596,6 +601,8 @@ def _binding(spec: DesignSpec, shape, p: float, lo: float, hi: float) -> str:
         near.append(f"bistability theta/sqrt(h/R) > {thr:.3g}")
     if abs(hr / DESIGN_H_OVER_R_MIN - 1) < 0.02:
         near.append(f"h/R >= {DESIGN_H_OVER_R_MIN}")
+    if abs(delta / spec.xi - 1) < 0.02:
+        near.append(f"the seal delta >= xi = {spec.xi:.4g} (the rim over the inner tube)")
     for d in DESIGN_DELTA_RANGE:
         if abs(delta / d - 1) < 0.02:
             near.append(f"the confinement range delta in {list(DESIGN_DELTA_RANGE)}")

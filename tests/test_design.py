@@ -346,6 +346,11 @@ def test_the_designer_resolves_its_level_delta_and_seat():
     r = _resolved(loose, free, 0.5 * (free.lo + free.hi))
     assert r.level == 2 and r.in_valve is True  # level 2 within 50 %: not 0 or 1
     assert r.within is None  # spent
+    # where R or theta decides delta, the admissible range keeps the rim over the tube
+    fr = _geometry(DesignSpec.from_lab(50.0, 12.5, 1.1, h_mm=0.2, theta_deg=40.0))
+    assert fr.name == "R" and fr.lo == pytest.approx(DESIGN_XI * 12.5e-3 / math.sin(0.698132))
+    ft = _geometry(DesignSpec.from_lab(50.0, 12.5, 1.1, h_mm=0.2, R_mm=14.0))
+    assert 14.0e-3 * math.sin(ft.lo) == pytest.approx(DESIGN_XI * 12.5e-3)
     with pytest.raises(ValueError, match="alternatives"):
         DesignSpec.from_lab(50.0, 12.5, 1.1, within=0.1, level=2)
     with pytest.raises(ValueError, match=r"lip = 20 mm is outside the allowed range \[0, Ri"):
