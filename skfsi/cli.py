@@ -1153,7 +1153,11 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     f = float
     g = p.add_argument_group("target, channel, material and fluid")
     g.add_argument(
-        "--Q-ml-min", type=f, default=50.0, metavar="Q", help="target critical flow rate (50)"
+        "--Q-ml-min",
+        type=f,
+        default=50.0,
+        metavar="Q",
+        help="target: the valve's closing flow rate, mL/min (50)",
     )
     g.add_argument("--Rc-mm", type=f, default=12.5, metavar="Rc", help="channel radius, mm (12.5)")
     g.add_argument("--E-MPa", type=f, default=1.1, metavar="E", help="Young's modulus, MPa (1.1)")
@@ -1422,8 +1426,9 @@ COMMANDS: list[Command] = [
     ),
     Command(
         "design",
-        "the valve shell that snaps at a target flow rate: bistable, thin, Stokes; its "
-        "margins, sensitivities, S and reset",
+        "the valve shell that closes (snaps onto the lip, in the valve, level 3) and seals "
+        "at a target flow rate: bistable, thin, Stokes; its margins, sensitivities, and "
+        "from its loop the seal, S, the lift-off and the reset",
         _design_arguments,
         _design_run,
         design_outputs,
