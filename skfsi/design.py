@@ -625,7 +625,9 @@ class Design:
 
     spec: DesignSpec = field(repr=False)
     threshold: object = field(repr=False)  # the confirming level's Threshold
-    Q_target_ml_min: float = quantity("mL/min", "target: the valve's closing flow rate (--Q-ml-min)")
+    Q_target_ml_min: float = quantity(
+        "mL/min", "target: the valve's closing flow rate (--Q-ml-min)"
+    )
     Rc_mm: float = quantity("mm", "channel radius (--Rc-mm)")
     E_MPa: float = quantity("MPa", "Young's modulus (--E-MPa)")
     nu: float = quantity("", "Poisson ratio (--nu)")
