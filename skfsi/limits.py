@@ -181,8 +181,8 @@ DESIGN_XI = 0.76
 #: Confinements delta = R sin(theta) / Rc the designer accepts: the flow models' range
 #: (``DELTA_FE_MAX``) from above; below 0.1 the shell barely obstructs the channel (the
 #: flow's load is ~Gamma(0) = 1 times the unbounded disk's, the valve seals a tube of
-#: less than a tenth of the channel). Default: delta = xi, the paper's valve, whose rim
-#: sits on the inner tube (R_p = R_i) so that the snapped cap seals it.
+#: less than a tenth of the channel). The designer's delta is at least xi (the rim over
+#: the inner tube), by default xi + DESIGN_OVERLAP and wider until the valve seals.
 DESIGN_DELTA_RANGE = (0.1, DELTA_FE_MAX)
 #: Thinnest shell the designer proposes, h/R: the measured snap-prefactor table stops
 #: at 0.002 (``skfsi/data/snap_prefactor.csv``) and the default shell mesh then has
