@@ -342,7 +342,9 @@ class SealedCap:
                     x0, kind = to_rim(x0)
             x, cp, cap = rim(T, x0, start, at + " (the rim on the lip)", kind)
             f_n, f_t = cap.frame_force(x)
-            if f_t > 1e-9 * math.hypot(f_n, f_t):
+            # (a corner the lip pulls, f . n < 0, rests off it: the caller's bilateral
+            # sign; only one pressed on the lip can slip)
+            if f_n > 0.0 and f_t > 1e-9 * math.hypot(f_n, f_t):
                 # the corner held on the lip needs a force along +t, which a frictionless
                 # lip gives only through the face (it lies under the face then), whose
                 # contact in turn slides off to the rim: no equilibrium on the lip
