@@ -115,8 +115,9 @@ def test_the_default_design_closes_seals_and_resets_in_the_valve():
     assert v["theta_deg"] == pytest.approx(DESIGN_THETA_DEG)
     # the reset, checked independently: the coupled valve's states (w-controlled, a fresh
     # problem from the shell's own inverted branch) either side of the reported w lie
-    # above the reset's reverse flow, the one before it on a rising branch: a minimum of
-    # lam(w), the last stable state under flow-rate control
+    # above the reset's reverse flow, and on the stable side (larger w) the reverse flow
+    # falls towards it as w falls: a minimum of lam(w), the last stable state under
+    # flow-rate control
     S = valve.scales
     lam_reset = S.lam_per_umax * v["reset_Q_ml_min"] * ML_PER_MIN / S.Q_per_umax
     model = CapModel(
@@ -126,13 +127,14 @@ def test_the_default_design_closes_seals_and_resets_in_the_valve():
         model, S.R_over_Rc, CouplingOptions(shear=True), FlowDomain.from_scene(valve, coarse.mesh)
     )
     w_r = v["reset_w_over_R"]
-    states = []
-    for dw in (0.02, -0.02):
+    lam = []
+    for dw in (0.01, 0.005, -0.005):
         guide = min(shell_reset(model).segment, key=lambda st: abs(st.w - w_r - dw))
         T0 = problem.unit_traction(guide.q)
-        states.append(problem.solve_at(w_r + dw, guide.q, guide.lam / abs(np.mean(T0.tn)), T0))
-    assert all(lam_reset < st.lam < 0.8 * lam_reset for st in states)
-    assert states[0].slope > 0.0  # stable side: the reverse load grows as w falls
+        st = problem.solve_at(w_r + dw, guide.q, guide.lam / abs(np.mean(T0.tn)), T0)
+        lam.append(st.lam)
+    assert all(lam_reset < x for x in lam), (lam_reset, lam)
+    assert lam[0] > lam[1] and lam[1] < 0.9 * lam_reset  # falling towards the minimum
     json.dumps(v, allow_nan=False)
 
 
