@@ -1059,24 +1059,6 @@ def seat_arguments(p) -> None:
     )
 
 
-def _with_lip(scene: Scene, lip_mm: float) -> Scene:
-    """``scene`` with its inner tube's wall ``lip_mm`` thick (checked, named)."""
-    from dataclasses import replace
-
-    if scene.inner_tube is None or not lip_mm:
-        if lip_mm and not (math.isfinite(lip_mm) and lip_mm >= 0.0):
-            raise ValueError(f"lip = {lip_mm:g} mm is outside the allowed range [0, Ri)")
-        return scene
-    tube = scene.inner_tube
-    hi = min(tube.Ri, 2.0 * (scene.channel.Rc - tube.Ri)) / MM
-    if not (math.isfinite(lip_mm) and 0.0 <= lip_mm < hi):
-        raise ValueError(
-            f"lip = {lip_mm:g} mm is outside the allowed range [0, {hi:.6g}) mm (the wall, "
-            "centred on Ri, inside the channel)"
-        )
-    return replace(scene, inner_tube=replace(tube, wall=lip_mm * MM))
-
-
 def _loop_run(args: argparse.Namespace) -> Result:
     from . import theory
     from .coupling.valve import predict_loop
@@ -1088,9 +1070,15 @@ def _loop_run(args: argparse.Namespace) -> Result:
             "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "
             "--xi in (0, delta]"
         )
-    scene = _with_lip(scene, args.lip_mm)
     with Progress(None, "loop", keep=False) as bar:
-        res = predict_loop(scene, args.level, options, progress=bar.note, contact=args.contact)
+        res = predict_loop(
+            scene,
+            args.level,
+            options,
+            progress=bar.note,
+            contact=args.contact,
+            lip=args.lip_mm * MM,
+        )
     out: Result = {
         "delta": scene.delta,
         "xi": scene.xi,

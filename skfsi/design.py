@@ -163,7 +163,7 @@ class DesignSpec:
         The shell's contact with the lip in the loop: ``"face"`` (default) or
         ``"mid-surface"`` (:data:`skfsi.coupling.valve.CONTACTS`).
     lip : float
-        The lip's wall thickness, m (:class:`~skfsi.InnerTube`'s ``wall``; 0: sharp).
+        The lip's wall thickness, m (0: sharp; :func:`~skfsi.coupling.valve.predict_loop`).
     """
 
     Q: float
@@ -440,8 +440,7 @@ def _valve_scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene | 
     if scene.delta < spec.xi * (1.0 - 1e-9):
         return None
     xi = min(spec.xi, scene.delta)  # delta = xi given, to round-off
-    tube = InnerTube.from_xi(xi, scene.channel, VALVE_L * spec.Rc)
-    return replace(scene, inner_tube=replace(tube, wall=spec.lip))
+    return replace(scene, inner_tube=InnerTube.from_xi(xi, scene.channel, VALVE_L * spec.Rc))
 
 
 def _quiet(fn, *a, **kw):
@@ -1174,7 +1173,7 @@ def _loop(spec: DesignSpec, shell: tuple[float, float, float], options):
     from .coupling.valve import predict_loop
 
     valve = _valve_scene(spec, *shell)
-    return _quiet(predict_loop, valve, spec.level, options, contact=spec.contact)[0]
+    return _quiet(predict_loop, valve, spec.level, options, contact=spec.contact, lip=spec.lip)[0]
 
 
 def _reset(spec: DesignSpec, scene: Scene, head, loop) -> dict:

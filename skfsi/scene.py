@@ -275,29 +275,14 @@ class InnerTube:
         the lip lies where the mirror image of the undeformed cap through the pole's plane
         has the radius ``Ri`` (for ``Ri = R sin(theta)`` the mirror image of the rim, the
         paper's SI), so that the inverted cap just closes the tube.
-    wall : float
-        The tube wall's thickness at the lip, m (default 0: a sharp lip). The wall is
-        centred on ``r = Ri`` (the flow's zero-thickness tube is its mid-plane) and its
-        edge is a full round of radius ``wall / 2`` whose upstream-most point is the lip:
-        it enters the contact of the snapped cap with the lip, not the flow.
     """
 
     Ri: float
     length: float
     gap: float | None = None
-    wall: float = 0.0
 
     def __post_init__(self) -> None:
         _check(self, "inner_tube")
-        in_range(
-            "wall",
-            self.wall,
-            0.0,
-            self.Ri,
-            lo_open=False,
-            unit=" m",
-            why="the lip's wall thickness, centred on Ri",
-        )
 
     @classmethod
     def from_xi(

@@ -53,13 +53,13 @@ def _quiet(fn, *a, **kw):
 
 def _valve_of(d, options=None):
     """A fresh valve scene of the design's shell from its reported keys (full precision):
-    the inner tube xi, the default lip, L = VALVE_L Rc, the lip's wall."""
+    the inner tube xi, the default lip, L = VALVE_L Rc."""
     from dataclasses import replace
 
     v = d.as_dict()
     scene = _scene(d)
     tube = InnerTube.from_xi(v["xi"], scene.channel, VALVE_L * scene.channel.Rc)
-    return replace(scene, inner_tube=replace(tube, wall=v["lip_mm"] * 1e-3))
+    return replace(scene, inner_tube=tube)
 
 
 def test_the_default_design_closes_seals_and_resets_in_the_valve():

@@ -221,8 +221,8 @@ def test_loop_takes_the_coupling_flags(monkeypatch):
 
     seen = {}
 
-    def fake(scene, level, options, progress=None, contact="face"):
-        seen.update(options=options, contact=contact, wall=scene.inner_tube.wall)
+    def fake(scene, level, options, progress=None, contact="face", lip=0.0):
+        seen.update(options=options, contact=contact, wall=lip)
         raise KeyboardInterrupt  # stop before the loop's work; the CLI says "interrupted"
 
     monkeypatch.setattr(valve_module, "predict_loop", fake)

@@ -62,8 +62,7 @@ def scenes(quick: bool) -> list[tuple[str, Scene, int, str]]:
             InnerTube.from_xi(xi, ch, 10 * ch.Rc),
         )
         cases.append((f"valve shell theta {th:g} deg", s, 3, "face"))
-        wall = replace(s, inner_tube=replace(s.inner_tube, wall=0.5e-3))
-        cases.append((f"valve shell theta {th:g} deg, 0.5 mm lip", wall, 3, "face"))
+        cases.append((f"valve shell theta {th:g} deg, 0.5 mm lip", s, 3, "face"))
     return cases
 
 
@@ -121,7 +120,8 @@ def main() -> int:
     for label, sc, level, contact in scenes(args.quick):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = predict_loop(sc, level, CouplingOptions(mesh=spec), contact=contact)
+            lip = 0.5e-3 if "0.5 mm lip" in label else 0.0
+            res = predict_loop(sc, level, CouplingOptions(mesh=spec), contact=contact, lip=lip)
         loops.append((f"{label} ({contact})", level, res))
         for i, br in enumerate(res.branch):
             points.append(

@@ -809,12 +809,15 @@ def predict_loop(
     options: CouplingOptions | None = None,
     progress=None,
     contact: str = "face",
+    lip: float = 0.0,
 ):
     """The valve's quasi-static loop of ``scene`` (it needs an inner tube) at level 2 or 3.
 
     See :func:`valve_loop`; the flow mesh is ``options.mesh`` (default graded);
     ``contact`` the shell's contact with the lip (:data:`CONTACTS`: its face, default, or
-    its mid-surface), the lip's wall the inner tube's (``InnerTube.wall``).
+    its mid-surface), ``lip`` the lip's wall thickness (m; 0: sharp), centred on ``r = Ri``
+    (the flow's zero-thickness tube is its mid-plane, and the flow does not see it), its
+    edge a full round of radius ``lip / 2`` whose upstream-most point is the lip.
     Returns a :class:`LoopResult`.
     """
     from ..limits import flow_delta
@@ -828,6 +831,13 @@ def predict_loop(
         raise ValueError(f"level = {level!r} is not one of (2, 3)")
     if contact not in CONTACTS:
         raise ValueError(f"contact = {contact!r} is not one of {CONTACTS}")
+    Ri = scene.inner_tube.Ri
+    if not (math.isfinite(lip) and 0.0 <= lip < min(Ri, 2.0 * (scene.channel.Rc - Ri))):
+        raise ValueError(
+            f"lip = {lip / 1e-3:g} mm is outside the allowed range [0, "
+            f"{min(Ri, 2.0 * (scene.channel.Rc - Ri)) / 1e-3:.6g}) mm (the wall, centred on "
+            "Ri, inside the channel)"
+        )
     flow_delta(scene.delta)
     opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
     domain = FlowDomain.from_scene(scene, opts.mesh)
@@ -835,7 +845,7 @@ def predict_loop(
     sh, S = scene.shell, scene.scales
     model = CapModel.from_shell(sh)
     L = scene.inner_tube.length / scene.channel.Rc
-    wall = scene.inner_tube.wall
+    wall = lip
     rho = 0.5 * wall / scene.channel.Rc
     loop = valve_loop(model, S.R_over_Rc, opts, domain, L, progress, contact, rho)
     pts = loop.points
