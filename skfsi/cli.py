@@ -46,7 +46,7 @@ from . import sweep as _sweep
 from .checks import ConvergenceError, SkfsiWarning, in_range, integer
 from .progress import Progress
 from .scales import MM
-from .scene import Scene, Shell, resolve_lab
+from .scene import _L_WHY, Scene, Shell, resolve_lab
 from .schema import Output
 from .sweep import out_dir
 
@@ -189,10 +189,31 @@ def figure_name(path: str) -> str:
 
 
 def vtu_file(path: str) -> str:
-    """A writable ``.vtu`` path (the format :func:`skfsi.mesh.read_vtu` reads back)."""
-    if os.path.splitext(path)[1].lower() != ".vtu":
-        raise argparse.ArgumentTypeError(f"{path!r}: the suffix must be .vtu")
-    return _writable(path)
+    """``--vtu`` of every command: a writable ``.vtu`` file (the format
+    :func:`skfsi.mesh.read_vtu` reads back), or a folder for the command's files (made, with
+    its missing parents, as ``--out`` is: an output folder, where a file's folder, as
+    ``--plot``'s, must exist). :func:`vtu_names` names the files written."""
+    suffix = os.path.splitext(path)[1].lower()
+    if suffix == ".vtu":
+        return _writable(path)
+    if suffix and not os.path.isdir(path):
+        raise argparse.ArgumentTypeError(
+            f"{path!r}: the suffix must be .vtu (a file), or none (a folder for the files)"
+        )
+    return out_dir(path)
+
+
+def vtu_names(path: str, command: str, parts: Sequence[str]) -> list[str]:
+    """The files ``--vtu path`` writes, one per part (``snap``: ``level1`` ...): in a folder
+    ``path/<command>-<part>.vtu`` (``<command>.vtu`` for one unnamed part ``""``); a
+    ``.vtu`` file ``path`` itself for one part, ``<stem>-<part>.vtu`` beside it for more."""
+    if os.path.splitext(path)[1].lower() == ".vtu" and not os.path.isdir(path):
+        if len(parts) == 1:
+            return [path]
+        stem = os.path.splitext(path)[0]
+        return [f"{stem}-{part}.vtu" for part in parts]
+    names = [f"{command}-{part}.vtu" if part else f"{command}.vtu" for part in parts]
+    return [os.path.join(path, name) for name in names]
 
 
 def _write(
@@ -218,29 +239,151 @@ _FAILED_WRITES: list[str] = []
 # --- scene flags ----------------------------------------------------------------------
 
 
-def add_scene_arguments(p: argparse.ArgumentParser) -> None:
-    """The scene flags, one per column of :data:`skfsi.schema.COLUMNS`, in lab units.
+@dataclass(frozen=True)
+class SceneFlags:
+    """The scene flags a command takes (:func:`add_scene_arguments`), kept on its parser.
 
-    Their defaults (the paper's Fig. 1c experiment) are the schema's, applied by
-    :func:`scene_from_arguments`: the parsed value of a flag not given is None, so that a
-    derived input (``--delta``) can tell whether the field it solves (``--Rc-mm``) was
-    given too.
+    Attributes
+    ----------
+    flags : tuple of str
+        The columns of :data:`skfsi.schema.COLUMNS` it declares, without dashes.
+    defaults : tuple of (str, float or None)
+        The command's own defaults where they differ from the scene's (``shell``'s
+        ``theta-deg`` 60); applied unless the flag or an alternative to it
+        (:func:`skfsi.schema.alternatives`: ``R-over-h`` for ``h-mm``) is given.
+    refused : tuple of (str, str)
+        Scene columns the command does not take, and why (said when one is given).
     """
-    g = p.add_argument_group("scene (defaults: the paper's Fig. 1c experiment)")
+
+    flags: tuple[str, ...] = ()
+    defaults: tuple[tuple[str, float | None], ...] = ()
+    refused: tuple[tuple[str, str], ...] = ()
+
+
+def add_scene_arguments(
+    p: argparse.ArgumentParser,
+    flags: Sequence[str] | None = None,
+    *,
+    defaults: dict[str, float | str | None] | None = None,
+    notes: dict[str, str] | None = None,
+    ranges: dict[str, str] | None = None,
+    refused: dict[str, str] | None = None,
+    title: str = "scene (defaults: the paper's Fig. 1c experiment)",
+) -> None:
+    """The scene flags, in lab units, from :data:`skfsi.schema.COLUMNS`: the one place
+    where a command declares them (``--R-mm``, ``--theta-deg``, ``--delta``, ...).
+
+    ``flags``: the columns the command takes (default all, less ``refused``), in the
+    schema's order. ``defaults``: the command's own default of a column where it differs
+    from the scene's (a number, or None with a text in ``notes``: "none: the flat
+    disk"); the help says both. ``notes``: what the command makes of a flag, appended to
+    the schema's meaning; ``ranges``: its own allowed range where narrower than the
+    scene's (checked by the command). Called more than once on a parser, the groups add
+    up. The parsed value of a flag not given is None, so that a derived input
+    (``--delta``) can tell whether the field it solves (``--Rc-mm``) was given too;
+    :func:`scene_lab` applies the defaults.
+    """
+    defaults, notes, ranges, refused = defaults or {}, notes or {}, ranges or {}, refused or {}
+    wanted = [c.flag for c in schema.COLUMNS] if flags is None else list(flags)
+    wanted = [f for f in wanted if f not in refused]
+    unknown = set(wanted) | set(defaults) | set(notes) | set(ranges) | set(refused)
+    unknown -= {c.flag for c in schema.COLUMNS}
+    assert not unknown, unknown  # a programming error: the schema has no such column
+    g = p.add_argument_group(title)
+    declared = set(wanted) | set((p.get_default("scene_") or SceneFlags()).flags)
     for c in schema.COLUMNS:
-        g.add_argument(
-            f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=schema.help_text(c)
+        if c.flag not in wanted:
+            continue
+        other = [a for a in schema.alternatives(c.flag)[1:] if a not in declared]
+        kw = dict(note=notes.get(c.flag, ""), rng=ranges.get(c.flag), alone=next(iter(other), None))
+        if c.flag in defaults:
+            text = schema.help_text(c, defaults[c.flag], **kw)
+        else:
+            text = schema.help_text(c, **kw)
+        g.add_argument(f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=text)
+    old = p.get_default("scene_") or SceneFlags()
+    own = tuple((k, v) for k, v in defaults.items() if not isinstance(v, str))
+    p.set_defaults(
+        scene_=SceneFlags(
+            old.flags + tuple(c.flag for c in schema.COLUMNS if c.flag in wanted),
+            old.defaults + own,
+            old.refused + tuple(refused.items()),
         )
+    )
 
 
-def scene_inputs(args: argparse.Namespace) -> tuple[dict[str, float | None], Scene]:
-    """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`)."""
-    return resolve_lab({c.flag: getattr(args, c.flag.replace("-", "_")) for c in schema.COLUMNS})
+def _dest(flag: str) -> str:
+    return flag.replace("-", "_")
 
 
-def scene_from_arguments(args: argparse.Namespace) -> Scene:
-    """The scene of the flags of :func:`add_scene_arguments`."""
-    return scene_inputs(args)[1]
+def scene_values(args: argparse.Namespace) -> dict[str, float | None]:
+    """The command's scene columns as given, its own defaults filled in where neither the
+    column nor an alternative to it is given (None: not given)."""
+    spec: SceneFlags = args.scene_
+    values = {f: getattr(args, _dest(f)) for f in spec.flags}
+    for flag, default in spec.defaults:
+        if default is not None and all(values.get(a) is None for a in schema.alternatives(flag)):
+            values[flag] = default
+    return values
+
+
+def scene_lab(args: argparse.Namespace) -> tuple[dict[str, float | None], set[str]]:
+    """``(lab, given)`` of the command's scene flags (:func:`skfsi.schema.lab_inputs`):
+    every column's checked lab value, the command's defaults, then the scene's."""
+    return schema.lab_inputs(scene_values(args))
+
+
+def scene_inputs(
+    args: argparse.Namespace, levels: Sequence[int] = (1,)
+) -> tuple[dict[str, float | None], Scene]:
+    """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`), its
+    confinement checked against the range of the model ``levels`` it is for: the flow
+    models' (0, 0.95] for levels 1-3, the closed form's (0, 0.99] for level 0 alone."""
+    if any(lv >= 1 for lv in levels):
+        check = limits.flow_delta
+    else:
+        from .theory import series_delta
+
+        check = functools.partial(series_delta, lo_open=True)
+    return resolve_lab(scene_values(args), check)
+
+
+def scene_from_arguments(args: argparse.Namespace, levels: Sequence[int] = (1,)) -> Scene:
+    """The scene of the flags of :func:`add_scene_arguments` (:func:`scene_inputs`)."""
+    return scene_inputs(args, levels)[1]
+
+
+#: A flag of the user's message that the solvers spell in their own variables.
+_LAM = re.compile(r"\blam = ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)")
+_LOAD = re.compile(r"\(load ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?|nan)(\)|; )")
+
+
+def in_flow_rates(message: str, scene: Scene) -> str:
+    """A coupled solver's message in the user's units: its load multiplier ``lam = x``
+    and ``(load x)`` as the flow rate ``Q = ... mL/min``, said once."""
+    S = scene.scales
+
+    def q(text: str) -> str:
+        return f"Q = {S.Q_ml_min(S.umax_from_lam(float(text))):.4g} mL/min"
+
+    message = _LAM.sub(lambda m: q(m.group(1)), message)
+
+    def load(m: re.Match) -> str:
+        if m.group(1) == "nan":
+            return "(" if m.group(2) == "; " else ""
+        said = q(m.group(1))
+        if said in message[: m.start()]:  # the flow rate is said already
+            return "(" if m.group(2) == "; " else ""
+        return f"(at {said}{m.group(2)}"
+
+    out = _LOAD.sub(load, message)
+    return re.sub(r" +", " ", out.replace(" )", ")")).strip()
+
+
+def _said_in_flow_rates(exc: ConvergenceError, scene: Scene) -> ConvergenceError:
+    """``exc`` with its message in flow rates (:func:`in_flow_rates`)."""
+    exc.args = (in_flow_rates(str(exc), scene),)
+    return exc
 
 
 # --- theory -----------------------------------------------------------------
@@ -285,7 +428,7 @@ def _theory_arguments(p: argparse.ArgumentParser) -> None:
 def _theory_run(args: argparse.Namespace) -> Result:
     from . import theory
 
-    scene = scene_from_arguments(args)
+    scene = scene_from_arguments(args, levels=(0,))
     prefactor: float | str = theory.SNAP_PREFACTOR
     if args.prefactor == "table":
         prefactor = "table"
@@ -310,109 +453,34 @@ def _theory_run(args: argparse.Namespace) -> Result:
 
 # --- shell ------------------------------------------------------------------
 
-_SHELL_INPUTS: tuple[Output, ...] = (
-    ("theta_deg", "deg", "opening half-angle"),
-    ("R_over_h", "", "radius over thickness"),
-    ("nu", "", "Poisson ratio"),
-    ("sc_deg", "deg", "colatitude of the rod-clamped pole region"),
-    ("rim", "", "free: pole-held cap, pressure on the concave side; clamped: classical cap"),
-)
-#: The outputs of a ShellSnap that ``skfsi shell`` reports as they are.
-_SHELL_SNAP_KEYS = (
-    "elements",
-    "dp_s_over_E",
-    "dp_s_over_dp_b",
-    "prefactor",
-    "w_s_over_R",
-    "bistable",
-    "w_snapped_over_R",
-)
-_SHELL_LAB: tuple[Output, ...] = (
-    ("R_mm", "mm", "shell radius (--R-mm)"),
-    ("h_mm", "mm", "shell thickness R / (R/h)"),
-    ("E_MPa", "MPa", "Young's modulus (--E-MPa)"),
-    ("dp_s_Pa", "Pa", "snapping pressure for this E"),
-    ("w_s_mm", "mm", "displacement at the snap for this R"),
-    ("w_snapped_mm", "mm", "displacement of the snapped state for this R"),
-)
-_SHELL_HARMONIC: tuple[Output, ...] = (
-    (
-        "axisymmetric_holds",
-        "",
-        "with --modes: no wave number n >= 1 becomes unstable before the snap",
-    ),
-    ("asymmetric_n", "", "with --modes: the wave number that becomes unstable first (null: none)"),
-    (
-        "asymmetric_dp_over_dp_s",
-        "",
-        "with --modes: its bifurcation pressure over the axisymmetric snapping pressure",
-    ),
-    ("asymmetric_dp_Pa", "Pa", "with --modes: the bifurcation pressure for this E"),
-    ("asymmetric_w_over_R", "", "with --modes: rim (free) or apex displacement there / R"),
-    (
-        "koiter_b",
-        "",
-        "with --modes: Koiter's post-buckling coefficient of that bifurcation, lam/lam_c = 1 + "
-        "b xi^2 with xi the mode's largest normal deflection over h (< 0: unstable)",
-    ),
-    ("koiter_alpha", "", "with --modes: its imperfection factor (1 for membrane prebuckling)"),
-    ("imperfection_over_h", "", "with --modes: the imperfection amplitude of the estimate, / h"),
-    (
-        "imperfect_dp_over_dp_s",
-        "",
-        "with --modes, b < 0: Koiter's 2/3-power estimate of the snap of a shell with that "
-        "imperfection in the mode's shape, over the axisymmetric snapping pressure",
-    ),
-    ("modes_scanned", "", "with --modes: the highest wave number checked"),
-    ("scan_stopped", "", "with --modes: where and why the scan over n stopped"),
-    (
-        "eigenvalues_at_fold",
-        "E h/R^2",
-        "with --modes: each n's smallest eigenvalue of its tangent at the snap (n = 0: zero, "
-        "the fold)",
-    ),
-    ("harmonic_seconds", "s", "with --modes: time of the check"),
-)
-_SHELL_AFTER: tuple[Output, ...] = (
-    ("seconds", "s", "time of the computation"),
-    ("plot", "", "the chart written (with --plot)"),
-)
+#: The outputs that name a file written, after a command's result.
+_PLOT = Output("plot", "", "the chart written (with --plot)")
 
 
 def shell_outputs() -> tuple[Output, ...]:
-    """``skfsi shell``'s outputs: its inputs, a :class:`~skfsi.shell.ShellSnap`'s outputs
-    (their metadata), the same in the lab units of ``--R-mm`` and ``--E-MPa``."""
-    from .shell import ShellSnap
+    """``skfsi shell``'s outputs: a :class:`~skfsi.reports.ShellReport`'s, its
+    :class:`~skfsi.reports.ShellModes`' (with ``--modes``), their field metadata."""
+    from .reports import ShellModes, ShellReport
 
-    snap = {o.key: o for o in schema.outputs(ShellSnap)}
-    return (
-        *_SHELL_INPUTS,
-        *(snap[k] for k in _SHELL_SNAP_KEYS),
-        *_SHELL_LAB,
-        *_SHELL_HARMONIC,
-        *_SHELL_AFTER,
-    )
+    return (*schema.outputs(ShellReport), *schema.outputs(ShellModes), _PLOT)
+
+
+#: ``skfsi shell``'s scene flags: the shell alone, with the defaults it always had (the
+#: acceptance commands of earlier issues rely on them).
+_SHELL_FLAGS = ("R-mm", "h-mm", "R-over-h", "theta-deg", "E-MPa", "nu", "sc-deg")
 
 
 def _shell_arguments(p: argparse.ArgumentParser) -> None:
-    lo, hi = 1.0 / limits.H_OVER_R_MAX, 1.0 / limits.H_OVER_R_MIN
-    p.add_argument(
-        "--theta-deg",
-        type=float,
-        default=60.0,
-        metavar="theta",
-        help="opening half-angle, deg, in (0, 180) (60)",
-    )
-    p.add_argument(
-        "--R-over-h", type=float, default=50.0, metavar="R/h", help=f"R/h, in [{lo:g}, {hi:g}] (50)"
-    )
-    p.add_argument("--nu", type=float, default=0.5, metavar="nu", help="Poisson ratio (0.5)")
-    p.add_argument(
-        "--sc-deg",
-        type=float,
-        default=0.0,
-        metavar="s_c",
-        help="colatitude of the rod-clamped pole region, deg (0: point support)",
+    add_scene_arguments(
+        p,
+        _SHELL_FLAGS,
+        defaults={"theta-deg": 60.0, "R-over-h": 50.0},
+        notes={
+            "R-mm": "for the outputs in mm",
+            "E-MPa": "for the outputs in Pa",
+            "sc-deg": "0: point support",
+        },
+        title="the shell (the solve is dimensionless: R and E scale the outputs)",
     )
     p.add_argument(
         "--elements",
@@ -430,20 +498,6 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         help="free: the paper's pole-held cap, pressure on the concave side; "
         "clamped: the classical clamped cap, pressure on the convex side",
     )
-    p.add_argument(
-        "--E-MPa",
-        type=float,
-        default=1.1,
-        metavar="E",
-        help="Young's modulus, MPa, for the outputs in Pa (1.1)",
-    )
-    p.add_argument(
-        "--R-mm",
-        type=float,
-        default=15.0,
-        metavar="R",
-        help="shell radius, mm, for the outputs in mm (15)",
-    )
     modes_argument(p, "the path up to the snap")
     p.add_argument(
         "--plot",
@@ -455,29 +509,19 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _shell_run(args: argparse.Namespace) -> Result:
-    R_over_h = in_range(
-        "R/h",
-        args.R_over_h,
-        1.0 / limits.H_OVER_R_MAX,
-        1.0 / limits.H_OVER_R_MIN,
-        lo_open=False,
-        hi_open=False,
-        why="h/R must be in [skfsi.limits.H_OVER_R_MIN, H_OVER_R_MAX]: thinner is a "
-        "membrane, thicker is not a thin shell",
-    )
-    shell = Shell.from_lab(
-        args.R_mm, args.R_mm / R_over_h, args.theta_deg, args.E_MPa, args.nu, args.sc_deg
-    )
+    lab, _ = scene_lab(args)
+    si = schema.si_from_lab(lab)
+    shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
+    R_over_h = lab["R-over-h"] if lab["R-over-h"] is not None else lab["R-mm"] / lab["h-mm"]
+    theta_deg = lab["theta-deg"]
+    from .reports import ShellReport
     from .shell import shell_snap
     from .shell.model import MIN_ELEMENTS
     from .shell.snapping import default_elements
 
     if args.elements is None:
         n = default_elements(shell.theta, shell.h_over_R)
-        why = (
-            f"the default mesh for theta = {args.theta_deg:.6g} deg, R/h = {R_over_h:.6g} "
-            "is too large"
-        )
+        why = f"the default mesh for theta = {theta_deg:.6g} deg, R/h = {R_over_h:.6g} is too large"
     else:
         n, why = args.elements, "the path's cost grows steeply with the elements"
     integer(
@@ -490,30 +534,10 @@ def _shell_run(args: argparse.Namespace) -> Result:
     modes = _modes(args)
     res = shell_snap(shell, elements=n, rim=args.rim)
     snap = res.snapping
-    w_snapped = res.w_snapped_over_R
-    out: Result = {
-        "theta_deg": args.theta_deg,
-        "R_over_h": R_over_h,
-        "nu": args.nu,
-        "sc_deg": args.sc_deg,
-        "rim": args.rim,
-        "elements": snap.model.elements,
-        "dp_s_over_E": res.dp_s_over_E,
-        "dp_s_over_dp_b": snap.lam_s,
-        "prefactor": res.prefactor,
-        "w_s_over_R": res.w_s_over_R,
-        "bistable": res.bistable,
-        "w_snapped_over_R": w_snapped,
-        "R_mm": args.R_mm,
-        "h_mm": args.R_mm / R_over_h,
-        "E_MPa": args.E_MPa,
-        "dp_s_Pa": res.dp_s,
-        "w_s_mm": res.w_s_over_R * args.R_mm,
-        "w_snapped_mm": None if w_snapped is None else w_snapped * args.R_mm,
-        "seconds": res.seconds,
-    }
+    h_mm = lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h
+    out: Result = ShellReport.of(res, lab, R_over_h, h_mm, args.rim).as_dict()
     if modes is not None:
-        out.update(_shell_harmonics(snap, modes, res.dp_s))
+        out.update(_shell_harmonics(snap, modes, res.dp_s).as_dict())
     if args.plot:
         from .plot import shell_chart
         from .shell import full_path, inverted_state
@@ -532,36 +556,60 @@ def _shell_run(args: argparse.Namespace) -> Result:
     return out
 
 
-def _shell_harmonics(snap, modes: int, dp_s: float) -> Result:
-    """The ``--modes`` keys of ``skfsi shell``: the check along the path and Koiter's b."""
+def _shell_harmonics(snap, modes: int, dp_s: float):
+    """``skfsi shell --modes``: the check along the path and Koiter's b
+    (a :class:`~skfsi.reports.ShellModes`)."""
+    from .reports import ShellModes
     from .shell.harmonic import koiter, shell_harmonics
 
     check = shell_harmonics(snap, modes)
     first = check.first
-    out: Result = {
-        "axisymmetric_holds": check.axisymmetric_holds,
-        "asymmetric_n": check.asymmetric_n,
-        "asymmetric_dp_over_dp_s": check.lam_ratio,
-        "asymmetric_dp_Pa": None if first is None else check.lam_ratio * dp_s,
-        "asymmetric_w_over_R": None if first is None else first.crossing.w,
-        "koiter_b": None,
-        "koiter_alpha": None,
-        "imperfection_over_h": None,
-        "imperfect_dp_over_dp_s": None,
-        "modes_scanned": check.n_scanned,
-        "scan_stopped": check.scan_stopped,
-        "eigenvalues_at_fold": check.eigenvalues_at_fold(),
-        "harmonic_seconds": check.seconds,
-    }
+    kw: Result = {}
+    k = None
     if first is not None:
         k = koiter(first.crossing, first.n)
-        out["koiter_b"] = k.b
-        out["koiter_alpha"] = k.alpha
-        out["imperfection_over_h"] = k.imperfection
+        kw = dict(koiter_b=k.b, koiter_alpha=k.alpha, imperfection_over_h=k.imperfection)
         if k.knockdown is not None:
-            out["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
-        out["harmonic_seconds"] = check.seconds + k.seconds
-    return out
+            kw["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
+    return ShellModes(
+        axisymmetric_holds=check.axisymmetric_holds,
+        asymmetric_n=check.asymmetric_n,
+        asymmetric_dp_over_dp_s=check.lam_ratio,
+        asymmetric_dp_Pa=None if first is None else check.lam_ratio * dp_s,
+        asymmetric_w_over_R=None if first is None else first.crossing.w,
+        koiter_b=kw.get("koiter_b"),
+        koiter_alpha=kw.get("koiter_alpha"),
+        imperfection_over_h=kw.get("imperfection_over_h"),
+        imperfect_dp_over_dp_s=kw.get("imperfect_dp_over_dp_s"),
+        modes_scanned=check.n_scanned,
+        scan_stopped=check.scan_stopped,
+        eigenvalues_at_fold=check.eigenvalues_at_fold(),
+        harmonic_seconds=check.seconds + (0.0 if first is None else k.seconds),
+        **_path_snap_keys(check, k, dp_s),
+    )
+
+
+def _path_snap_keys(check, k, dp_s: float) -> Result:
+    """The ``snap_*`` keys: the snap along the path the shell takes (the ovalised branch)."""
+    from .shell.ovalised import path_snap
+
+    ps = path_snap(check, koiter_result=k)
+    if ps.n is None:
+        _warn(
+            f"the ovalised branch (n = {check.first.n}) reached no limit point: {ps.end}; "
+            "the axisymmetric snapping pressure is reported as the snap"
+        )
+    br = ps.branch
+    return {
+        "snap_n": ps.n,
+        "snap_dp_over_dp_s": ps.ratio,
+        "snap_dp_Pa": ps.ratio * dp_s,
+        "snap_end": ps.end,
+        "snap_xi": ps.xi,
+        "snap_w_over_R": ps.w,
+        "snap_harmonics": None if br is None else br.harmonics,
+        "snap_seconds": ps.seconds,
+    }
 
 
 # --- drag -------------------------------------------------------------------
@@ -650,20 +698,22 @@ def _cap_theta(theta_deg: float | None) -> float | None:
     return math.radians(deg)
 
 
+#: The cap opening of ``skfsi drag`` and ``skfsi valve``: the flow mesh needs r to grow
+#: along the meridian.
+_CAP_RANGE = "(0, 90]"
+
+
 def _drag_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--delta",
-        type=float,
-        default=0.6,
-        metavar="delta",
-        help=f"confinement R_p / Rc, in (0, {limits.DELTA_FE_MAX:g}] (0.6)",
-    )
-    p.add_argument(
-        "--theta-deg",
-        type=float,
-        default=None,
-        metavar="theta",
-        help="a spherical cap of this opening, deg in (0, 90], instead of a flat disk",
+    add_scene_arguments(
+        p,
+        ("theta-deg", "delta"),
+        defaults={"delta": 0.6, "theta-deg": "none: a flat disk"},
+        notes={
+            "delta": "the rim's radius R_p / Rc of the disk or cap",
+            "theta-deg": "a spherical cap of this opening instead of a flat disk",
+        },
+        ranges={"delta": f"(0, {limits.DELTA_FE_MAX:g}]", "theta-deg": _CAP_RANGE},
+        title="the obstacle (dimensionless: lengths in Rc)",
     )
     p.add_argument(
         "--rtol",
@@ -675,7 +725,11 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
     )
     _h_rim_argument(p)
     p.add_argument(
-        "--vtu", metavar="FILE", type=vtu_file, default=None, help="write mesh and fields (.vtu)"
+        "--vtu",
+        metavar="PATH",
+        type=vtu_file,
+        default=None,
+        help="write mesh and fields to PATH.vtu, or to PATH/drag.vtu for a folder",
     )
     p.add_argument(
         "--plot",
@@ -687,7 +741,11 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _drag_run(args: argparse.Namespace) -> Result:
-    theta = _cap_theta(args.theta_deg)
+    # the flow models' ranges, narrower than the scene's: checked first, so that an
+    # error states one range whatever the value
+    values = scene_values(args)
+    delta = limits.flow_delta(values["delta"])
+    theta = _cap_theta(values["theta-deg"])
     rtol = in_range("rtol", args.rtol, 1e-5, 0.1, lo_open=False, hi_open=False)
     from . import theory
     from .flow import drag, drag_parts, drag_to_tolerance
@@ -696,18 +754,18 @@ def _drag_run(args: argparse.Namespace) -> Result:
     t0 = time.perf_counter()
     corrected = None
     if args.h_rim is None:  # graded meshes, refined to rtol
-        est = drag_to_tolerance(args.delta, theta, rtol)
+        est = drag_to_tolerance(delta, theta, rtol)
         sol, error, mesh = est.solution, est.gamma_error_estimate, "graded"
         corrected = est.gamma_corrected
     else:  # the structured mesh asked for: one solve, no estimate
         spec = _mesh_spec(args)
-        sol, error, mesh = drag(args.delta, theta, spec), None, "structured"
+        sol, error, mesh = drag(delta, theta, spec), None, "structured"
     seconds = time.perf_counter() - t0
     pressure, shear = drag_parts(sol)
     scale = 16 * sol.R_p
     out: Result = {
-        "delta": args.delta,
-        "theta_deg": args.theta_deg,
+        "delta": delta,
+        "theta_deg": values["theta-deg"],
         "mesh": mesh,
         "h_rim": args.h_rim,
         "rtol": rtol if args.h_rim is None else None,
@@ -716,7 +774,7 @@ def _drag_run(args: argparse.Namespace) -> Result:
         "gamma_corrected": corrected,
         "gamma_pressure": pressure / scale,
         "gamma_shear": shear / scale,
-        "gamma_series": theory.gamma(args.delta),
+        "gamma_series": theory.gamma(delta),
         "gamma_traction": sol.drag_traction / scale,
         "dp": sol.dp,
         "dp_inlet_outlet": sol.pressure_drop(),
@@ -731,7 +789,10 @@ def _drag_run(args: argparse.Namespace) -> Result:
             "u_r": sol.u[sol.basis_u.nodal_dofs[1]],
             "p": sol.p_vertices,
         }
-        _write("vtu", args.vtu, lambda: write_vtu(args.vtu, sol.tube, fields), out)
+        (path,) = vtu_names(args.vtu, "drag", [""])
+        if path != args.vtu:  # a folder: made as --out is
+            os.makedirs(args.vtu, exist_ok=True)
+        _write("vtu", path, lambda: write_vtu(path, sol.tube, fields), out)
     if args.plot:
         from .plot import flow_chart
 
@@ -741,60 +802,82 @@ def _drag_run(args: argparse.Namespace) -> Result:
 
 # --- valve ------------------------------------------------------------------
 
-VALVE_OUTPUTS: tuple[Output, ...] = (
-    ("xi", "", "inner tube radius ratio Ri / Rc (the cap's rim sits on it)"),
-    ("theta_deg", "deg", "opening of the rigid cap"),
-    ("L", "Rc", "inner tube length"),
-    ("S_bar", "", "jump of the pressure drop per length, snapped minus open / (mu Umax/Rc^2)"),
-    ("S_bar_theory", "", "eq. 4 (corrected): the fully developed jump per length"),
-    ("entrance", "mu Umax/Rc", "(S_bar - S_bar_theory) L: the part that does not grow with L"),
-    ("dp_before", "mu Umax/Rc", "inlet-to-outlet pressure drop with the open cap"),
-    ("dp_after", "mu Umax/Rc", "pressure drop with the inverted cap closing the inner tube"),
-    ("dofs", "", "velocity and pressure unknowns of the larger solve"),
-    ("seconds", "s", "time of the two solves"),
-)
+
+def valve_outputs() -> tuple[Output, ...]:
+    """``skfsi valve``'s outputs: a :class:`~skfsi.reports.ValveReport`'s (its metadata)."""
+    from .reports import ValveReport
+
+    return schema.outputs(ValveReport)
 
 
 def _valve_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--xi",
-        type=float,
-        default=0.76,
-        metavar="xi",
-        help=f"inner tube radius ratio Ri/Rc, in [{limits.XI_VALVE_MIN:g}, "
-        f"{limits.XI_VALVE_MAX:g}] (0.76)",
-    )
-    p.add_argument(
-        "--theta-deg",
-        type=float,
-        default=53.0,
-        metavar="theta",
-        help="opening of the rigid cap, deg in (0, 90] (53, the paper's shell for xi = 0.76)",
+    add_scene_arguments(
+        p,
+        ("theta-deg", "Rc-mm", "xi", "L-mm"),
+        defaults={"xi": 0.76, "theta-deg": 53.0},
+        notes={
+            "theta-deg": "of the rigid cap, whose rim sits on the inner tube (delta = xi); "
+            "53: the paper's shell for xi = 0.76",
+            "Rc-mm": "only the unit of --L-mm: the valve is solved in Rc",
+        },
+        ranges={
+            "theta-deg": _CAP_RANGE,
+            "xi": f"[{limits.XI_VALVE_MIN:g}, {limits.XI_VALVE_MAX:g}] (delta = xi here)",
+        },
+        title="the valve (dimensionless: lengths in Rc)",
     )
     p.add_argument(
         "--L",
         type=float,
-        default=10.0,
+        default=None,
         metavar="L",
-        help=f"inner tube length / Rc, in [{limits.L_VALVE_MIN:g}, {limits.L_VALVE_MAX:g}] (10)",
+        help=f"inner tube length / Rc, in [{limits.L_VALVE_MIN:g}, {limits.L_VALVE_MAX:g}]: "
+        "the same as --L-mm L Rc, kept for scripts (10)",
     )
     _h_rim_argument(p)
 
 
+def _valve_length(args: argparse.Namespace) -> float:
+    """The inner tube's length in Rc: ``--L-mm`` (checked in mm, as ``skfsi loop``'s) or
+    ``--L`` (in Rc), not both; default :data:`~skfsi.limits.VALVE_L`."""
+    values = scene_values(args)
+    L_mm, L = values["L-mm"], args.L
+    if L_mm is not None and L is not None:
+        raise ValueError(
+            f"L = {L_mm:.6g} mm and L = {L:.6g} Rc are both given (--L-mm, --L): give one"
+        )
+    if L_mm is None:
+        return limits.VALVE_L if L is None else L  # checked in Rc by the valve
+    Rc_mm = values["Rc-mm"]
+    Rc_mm = schema.check("Rc", schema.column("Rc-mm").default if Rc_mm is None else Rc_mm, lab=True)
+
+    L_mm = in_range(
+        "L",
+        L_mm,
+        limits.L_VALVE_MIN * Rc_mm,
+        limits.L_VALVE_MAX * Rc_mm,
+        lo_open=False,
+        hi_open=False,
+        unit=" mm",
+        why=_L_WHY,
+    )
+    return L_mm / Rc_mm
+
+
 def _valve_run(args: argparse.Namespace) -> Result:
-    theta = _cap_theta(args.theta_deg)
+    values = scene_values(args)
+    xi = schema.check("xi", values["xi"])  # the scene's one range: the valve's
+    theta = _cap_theta(values["theta-deg"])
+    L = _valve_length(args)
     spec = _mesh_spec(args)
     from . import theory
     from .flow import valve
+    from .reports import ValveReport
 
-    res = valve(args.xi, theta, args.L, spec)
-    out: Result = res.as_dict()
-    out["theta_deg"] = args.theta_deg
-    del out["theta"]
+    res = valve(xi, theta, L, spec)
     # the comparison with eq. 4 is the caller's: the flow solver does not grade itself
     s_th = theory.valve_S_bar(res.xi)
-    out["S_bar_theory"] = s_th
-    out["entrance"] = (res.S_bar - s_th) * res.L
+    out: Result = ValveReport.of(res, values["theta-deg"], s_th).as_dict()
     if abs(res.S_bar - s_th) > 0.1 * s_th:
         _warn(
             f"S_bar = {res.S_bar:.4g} over this L = {res.L:g} tube is "
@@ -808,18 +891,10 @@ def _valve_run(args: argparse.Namespace) -> Result:
 
 # --- snap -------------------------------------------------------------------
 
-_SNAP_SCENE: tuple[Output, ...] = (
-    ("delta", "", "confinement R sin(theta) / Rc"),
-    ("h_over_R", "", "slenderness h/R"),
-    ("theta_deg", "deg", "opening half-angle"),
-    ("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min), compared with each threshold"),
-    ("cauchy", "", "Cauchy number of the scene at that flow rate"),
-)
-_SNAP_AFTER: tuple[Output, ...] = (
-    ("within", "", "the accuracy asked for (with --within)"),
-    ("deviation_bound", "", "the chosen level's largest deviation from level 3 over the grid"),
-    ("plot", "", "the figure written (with --plot)"),
-    ("vtu", "", "the files written (with --vtu): the flow and the shell at each threshold"),
+#: The files ``skfsi snap`` writes, after its result.
+_SNAP_FILES: tuple[Output, ...] = (
+    Output("plot", "", "the figure written (with --plot)"),
+    Output("vtu", "", "the files written (with --vtu): the flow and the shell at each threshold"),
 )
 
 
@@ -827,6 +902,7 @@ def snap_outputs() -> tuple[Output, ...]:
     """``skfsi snap``'s outputs: the scene's, then per level the outputs of a
     :class:`~skfsi.coupling.Threshold` (its metadata) and ``snaps_at_Q``, then the rest."""
     from .coupling.levels import THRESHOLD_OUTPUTS
+    from .reports import LevelChoice, SnapScene
 
     per_level = [Output(f"levels.L.{o.key}", o.unit, o.doc) for o in THRESHOLD_OUTPUTS]
     per_level.append(
@@ -838,7 +914,13 @@ def snap_outputs() -> tuple[Output, ...]:
         'per level L ("0" closed form, "1" shell under the disk\'s FE pressure, "2" '
         'coupled pressure, "3" coupled pressure and shear): its threshold, levels.L.*',
     )
-    return (*_SNAP_SCENE, levels, *per_level, *_SNAP_AFTER)
+    return (
+        *schema.outputs(SnapScene),
+        levels,
+        *per_level,
+        *schema.outputs(LevelChoice),
+        *_SNAP_FILES,
+    )
 
 
 def _snap_arguments(p: argparse.ArgumentParser) -> None:
@@ -865,6 +947,23 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     coupling_arguments(p)
     modes_argument(p, "each level's path (levels 1-3)")
     p.add_argument(
+        "--axisymmetric",
+        action="store_true",
+        help="level 1: the axisymmetric path's fold as the threshold (no harmonic check "
+        "unless --modes); default: level 1 checks its path for harmonic "
+        "bifurcation and, where a wave number n crosses first, follows the ovalised "
+        "branch to its own snap (Q_cr_ml_min; the fold stays as axisymmetric_Q_cr_ml_min)",
+    )
+    p.add_argument(
+        "--flow-response",
+        action="store_true",
+        help="with --modes, levels 2, 3: add the flow's own response to each mode's shape "
+        "to the harmonic tangents (skfsi.coupling.flow_stiffness; JSON flow_response true); "
+        "it moves the first crossing by <= 0.1 % on the shells measured "
+        "(validation/harmonic_flow.py) and costs ~100x the check; default: each state's "
+        "traction held as a follower load",
+    )
+    p.add_argument(
         "--plot",
         metavar="FILE",
         type=plot_file,
@@ -874,21 +973,24 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--vtu",
-        metavar="DIR",
-        type=out_dir,
+        metavar="PATH",
+        type=vtu_file,
         default=None,
-        help="write DIR/snap-level<L>.vtu per level 1-3: the flow (P2 velocity, pressure; SI) "
-        "around the deformed shell at the threshold and the shell's meridian (meshio, "
-        "ParaView; skfsi.coupling.export)",
+        help="write PATH/snap-level<L>.vtu per level 1-3 for a folder (PATH.vtu for one "
+        "level, PATH-level<L>.vtu for more): the flow (P2 velocity, pressure; SI) around the "
+        "deformed shell at the threshold and the shell's meridian with the flow's traction "
+        "(meshio, ParaView; skfsi.coupling.export)",
     )
 
 
 def _snap_run(args: argparse.Namespace) -> Result:
     from .coupling import LEVEL_NAMES, cheapest_level, predict_threshold
+    from .coupling.coupled import CouplingError
+    from .reports import LevelChoice, SnapScene
 
-    lab, scene = scene_inputs(args)
-    options = coupling_options(args)
     levels = sorted(set(args.level or (0, 1, 2, 3)))
+    lab, scene = scene_inputs(args, levels if args.within is None else (0, 1, 2, 3))
+    options = coupling_options(args)
     bound = None
     if args.within is not None:
         level, bound = cheapest_level(scene, args.within)
@@ -900,19 +1002,22 @@ def _snap_run(args: argparse.Namespace) -> Result:
             bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
             # level 0 has no path to check: its harmonic keys stay null
             m = None if lv == 0 else modes
-            results[lv] = predict_threshold(scene, lv, options=options, modes=m)
+            try:
+                results[lv] = predict_threshold(
+                    scene,
+                    lv,
+                    options=options,
+                    modes=m,
+                    axisymmetric=args.axisymmetric,
+                    flow_response=args.flow_response,
+                )
+            except CouplingError as exc:
+                raise _said_in_flow_rates(exc, scene) from None
             bar.update()
-    out: Result = {
-        "delta": scene.delta,
-        "h_over_R": scene.h_over_R,
-        "theta_deg": lab["theta-deg"],
-        "Q_ml_min": scene.scales.Q_ml_min(scene.flow.Umax),
-        "cauchy": scene.cauchy,
-        "levels": {str(lv): r.as_dict() for lv, r in results.items()},
-    }
-    if bound is not None:
-        out["within"] = args.within
-        out["deviation_bound"] = bound  # the chosen level's largest measured deviation
+    out: Result = SnapScene.of(scene, lab["theta-deg"]).as_dict()
+    out["levels"] = {str(lv): r.as_dict() for lv, r in results.items()}
+    if bound is not None:  # the chosen level's largest measured deviation
+        out.update(LevelChoice(args.within, bound).as_dict())
     for lv, r in results.items():
         # does the scene's own flow rate exceed this level's threshold?
         out["levels"][str(lv)]["snaps_at_Q"] = bool(scene.flow.Umax >= r.Umax_cr)
@@ -925,17 +1030,18 @@ def _snap_run(args: argparse.Namespace) -> Result:
     return out
 
 
-def _snap_vtu(folder: str, scene: Scene, results: dict, options, out: Result) -> None:
-    """``--vtu DIR``: one file per level with a shape (levels 1-3)."""
+def _snap_vtu(target: str, scene: Scene, results: dict, options, out: Result) -> None:
+    """``--vtu PATH``: one file per level with a shape (levels 1-3), :func:`vtu_names`."""
     from .coupling.export import threshold_flow, write_threshold_vtu
 
     if 0 in results:
         _warn("level 0 (the closed form) has no shape at its threshold: no VTU file for it")
-    for lv, r in results.items():
-        if r.shape is None:
-            continue
-        os.makedirs(folder, exist_ok=True)
-        path = os.path.join(folder, f"snap-level{lv}.vtu")
+    shaped = [lv for lv, r in results.items() if r.shape is not None]
+    names = vtu_names(target, "snap", [f"level{lv}" for lv in shaped])
+    for lv, path in zip(shaped, names, strict=True):
+        r = results[lv]
+        if path.startswith(os.path.join(target, "")):  # a folder: made as --out is
+            os.makedirs(target, exist_ok=True)
         sol = threshold_flow(scene, r, options.mesh)
         write = functools.partial(write_threshold_vtu, path, scene, r, sol)
         _write("vtu", path, write, out, many=True)
@@ -962,6 +1068,13 @@ def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
                 f"{r['asymmetric_Q_cr_ml_min']:.4g} mL/min"
             )
         print(f"  level {lv}: {verdict}")
+    for lv, r in levels.items():
+        if r.get("snap_n"):
+            print(
+                f"  level {lv}: the ovalised branch (n = {r['snap_n']}) snaps at "
+                f"{r['Q_cr_ml_min']:.4g} mL/min ({r['snap_end']}); the axisymmetric fold "
+                f"{r['axisymmetric_Q_cr_ml_min']:.4g} mL/min"
+            )
 
 
 # --- loop ----------------------------------------------------------------------------
@@ -1020,7 +1133,13 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
 
 
 def _loop_arguments(p: argparse.ArgumentParser) -> None:
-    add_scene_arguments(p)
+    add_scene_arguments(
+        p,
+        refused={
+            "Q-ml-min": "skfsi loop sweeps the flow rate itself, up to the snap and down to "
+            "the reset: it takes no --Q-ml-min"
+        },
+    )
     p.add_argument(
         "--level",
         type=int,
@@ -1068,17 +1187,22 @@ def _loop_run(args: argparse.Namespace) -> Result:
     if scene.inner_tube is None:
         raise ValueError(
             "xi = None: skfsi loop follows the valve, it needs the inner tube's radius ratio "
-            "--xi in (0, delta]"
+            f"--xi in {schema.field('xi').scene_range}"
         )
+    from .coupling.coupled import CouplingError
+
     with Progress(None, "loop", keep=False) as bar:
-        res = predict_loop(
-            scene,
-            args.level,
-            options,
-            progress=bar.note,
-            contact=args.contact,
-            lip=args.lip_mm * MM,
-        )
+        try:
+            res = predict_loop(
+                scene,
+                args.level,
+                options,
+                progress=bar.note,
+                contact=args.contact,
+                lip=args.lip_mm * MM,
+            )
+        except CouplingError as exc:
+            raise _said_in_flow_rates(exc, scene) from None
     out: Result = {
         "delta": scene.delta,
         "xi": scene.xi,
@@ -1086,14 +1210,13 @@ def _loop_run(args: argparse.Namespace) -> Result:
         "L_mm": scene.inner_tube.length / MM,
         **res.as_dict(),
     }
-    notes = out.pop("notes")
+    out.pop("notes")
     if res.reset_Q_ml_min is not None:
         out["hysteresis_ml_min"] = res.snap_Q_ml_min - res.reset_Q_ml_min
     # the comparison with eq. 4 is the caller's: the solver does not grade itself
     out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
-    out["notes"] = list(notes)
-    for note in notes:
-        _warn(note)
+    # said once: under "notes" (the report's "note:" lines), not again as warnings
+    out["notes"] = [in_flow_rates(n, scene) for n in res.notes]
     if args.plot:
         from .plot import loop_chart
 
@@ -1138,48 +1261,39 @@ def design_outputs() -> tuple[Output, ...]:
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
-    f = float
-    g = p.add_argument_group("target, channel, material and fluid")
-    g.add_argument(
-        "--Q-ml-min",
-        type=f,
-        default=50.0,
-        metavar="Q",
-        help="target: the valve's closing flow rate, mL/min (50)",
-    )
-    g.add_argument("--Rc-mm", type=f, default=12.5, metavar="Rc", help="channel radius, mm (12.5)")
-    g.add_argument("--E-MPa", type=f, default=1.1, metavar="E", help="Young's modulus, MPa (1.1)")
-    g.add_argument("--nu", type=f, default=0.5, metavar="nu", help="Poisson ratio, (-1, 0.5] (0.5)")
-    g.add_argument("--mu", type=f, default=1.0, metavar="mu", help="viscosity, Pa s (1)")
-    g.add_argument("--rho", type=f, default=970.0, metavar="rho", help="density, kg/m^3 (970)")
-    g.add_argument(
-        "--xi",
-        type=f,
-        default=limits.DESIGN_XI,
-        metavar="xi",
-        help=f"inner-tube ratio Ri/Rc of the valve, in [{limits.XI_VALVE_MIN}, "
-        f"{limits.XI_VALVE_MAX}] ({limits.DESIGN_XI})",
-    )
-    g = p.add_argument_group("the shell: fix up to two of R, h, theta (default: h is solved for)")
-    g.add_argument("--R-mm", type=f, default=None, metavar="R", help="fix the shell radius, mm")
-    g.add_argument("--h-mm", type=f, default=None, metavar="h", help="fix the thickness, mm")
     lo, hi = limits.DESIGN_THETA_RANGE_DEG
-    g.add_argument(
-        "--theta-deg",
-        type=f,
-        default=None,
-        metavar="theta",
-        help=f"fix the opening half-angle, deg, in [{lo:g}, {hi:g}] "
-        f"(default {limits.DESIGN_THETA_DEG:g} where R is not fixed)",
+    dlo, dhi = limits.DESIGN_DELTA_RANGE
+    add_scene_arguments(
+        p,
+        ("Q-ml-min", "Rc-mm", "E-MPa", "nu", "mu", "rho", "xi"),
+        defaults={"Q-ml-min": 50.0, "xi": limits.DESIGN_XI},
+        notes={
+            "Q-ml-min": "the target: the valve's closing flow rate (the designed shell snaps onto "
+            "the lip, in the valve)",
+            "rho": "for the Reynolds number only",
+            "xi": "of the valve",
+        },
+        ranges={"xi": f"[{limits.XI_VALVE_MIN:g}, {limits.XI_VALVE_MAX:g}]"},
+        title="target, channel, material and fluid",
     )
-    g.add_argument(
-        "--delta",
-        type=f,
-        default=None,
-        metavar="delta",
-        help="confinement R sin(theta) / Rc where R or theta is free, in [xi, "
-        f"{limits.DESIGN_DELTA_RANGE[1]}] (default: the designer's, xi + "
-        f"{limits.DESIGN_OVERLAP:g} and wider until the valve's loop seals)",
+    add_scene_arguments(
+        p,
+        ("R-mm", "h-mm", "theta-deg", "delta"),
+        defaults={
+            "R-mm": "none: free",
+            "h-mm": "none: solved for",
+            "theta-deg": f"none: {limits.DESIGN_THETA_DEG:g} where R is free",
+            "delta": f"none: the designer's, xi + {limits.DESIGN_OVERLAP:g} and wider until the "
+            "valve's loop seals",
+        },
+        notes={
+            "R-mm": "fixes it",
+            "h-mm": "fixes it",
+            "theta-deg": "fixes it",
+            "delta": "where R or theta is free; with both fixed and no --Rc-mm, it sets Rc",
+        },
+        ranges={"theta-deg": f"[{lo:g}, {hi:g}]", "delta": f"[max({dlo:g}, xi), {dhi:g}]"},
+        title="the shell: fix up to two of R, h, theta (default: h is solved for)",
     )
     g = p.add_argument_group("the valve's seat")
     seat_arguments(g)
@@ -1220,7 +1334,7 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--rtol",
-        type=f,
+        type=float,
         default=limits.DESIGN_RTOL,
         metavar="rtol",
         help=f"relative tolerance of the confirming correction, in (0, "
@@ -1233,18 +1347,58 @@ def _design_run(args: argparse.Namespace) -> Result:
     from .design import DesignSpec, design_valve
 
     options = coupling_options(args)
+    v = scene_values(args)
+    for flag in ("Rc-mm", "E-MPa", "nu", "mu", "rho"):  # the scene's defaults
+        if v[flag] is None and flag != "Rc-mm":
+            v[flag] = schema.column(flag).default
+    delta = v["delta"]
+    if delta is not None:  # the designer's range, and the rim must cover the inner tube
+        xi = schema.check("xi", v["xi"], lab=True)
+        lo, hi = limits.DESIGN_DELTA_RANGE
+        delta = in_range(
+            "delta",
+            delta,
+            max(lo, xi),
+            hi,
+            lo_open=False,
+            hi_open=False,
+            lo_text=f"max({lo:g}, xi = {xi:.6g})",
+            why="skfsi.limits.DESIGN_DELTA_RANGE, and the snapped cap (rim radius R sin(theta) "
+            "= delta Rc) cannot close an inner tube wider than itself (--xi)",
+        )
+    if delta is not None and v["R-mm"] is not None and v["theta-deg"] is not None:
+        # R and theta fixed: delta = R sin(theta) / Rc gives the channel (as in the scene)
+        if v["Rc-mm"] is not None:
+            raise ValueError(
+                f"delta = {delta:.6g} and Rc = {v['Rc-mm']:.6g} mm are both given (delta, "
+                "Rc-mm) with R and theta fixed: delta solves Rc; give one of them"
+            )
+        R = schema.check("R", v["R-mm"], lab=True)
+        theta = in_range(
+            "theta",
+            v["theta-deg"],
+            *limits.DESIGN_THETA_RANGE_DEG,
+            lo_open=False,
+            hi_open=False,
+            unit=" deg",
+            why="the opening angles the levels are validated for "
+            "(skfsi.limits.DESIGN_THETA_RANGE_DEG)",
+        )
+        v["Rc-mm"], v["delta"] = R * math.sin(math.radians(theta)) / delta, None
+    if v["Rc-mm"] is None:
+        v["Rc-mm"] = schema.column("Rc-mm").default
     spec = DesignSpec.from_lab(
-        args.Q_ml_min,
-        args.Rc_mm,
-        args.E_MPa,
-        R_mm=args.R_mm,
-        h_mm=args.h_mm,
-        theta_deg=args.theta_deg,
-        nu=args.nu,
-        mu=args.mu,
-        rho=args.rho,
-        xi=args.xi,
-        delta=args.delta,
+        v["Q-ml-min"],
+        v["Rc-mm"],
+        v["E-MPa"],
+        R_mm=v["R-mm"],
+        h_mm=v["h-mm"],
+        theta_deg=v["theta-deg"],
+        nu=v["nu"],
+        mu=v["mu"],
+        rho=v["rho"],
+        xi=v["xi"],
+        delta=v["delta"],
         level=args.level,
         within=args.within,
         reset_level=args.reset_level,
@@ -1401,7 +1555,7 @@ COMMANDS: list[Command] = [
         "pressure-drop jump S of the coaxial snapping valve, rigid caps (Stokes FE)",
         _valve_arguments,
         _valve_run,
-        VALVE_OUTPUTS,
+        valve_outputs,
     ),
     Command(
         "loop",
@@ -1440,6 +1594,7 @@ def epilog(outputs: Sequence[Output]) -> str | None:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="skfsi",
+        allow_abbrev=False,  # a prefix is not a flag: `loop --L 10` is not --L-mm
         description="Flow-induced snap-through of a pole-held spherical shell in Stokes pipe "
         "flow (Ledda et al.). SI inside; lab units (mm, MPa, mL/min, deg) in flag names.",
     )
@@ -1449,6 +1604,7 @@ def build_parser() -> argparse.ArgumentParser:
     for c in COMMANDS:
         p = sub.add_parser(
             c.name,
+            allow_abbrev=False,
             help=c.help,
             description=c.help,
             formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -1469,8 +1625,16 @@ def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
         p = args.parser_
         flags = sorted(set(re.findall(r"(?<![\w-])--?[A-Za-z][\w-]*", p.format_help())))
         unknown = next((a for a in extra if a.startswith("-")), extra[0])
-        close = difflib.get_close_matches(unknown.split("=")[0], flags, n=1, cutoff=0.75)
+        name = unknown.split("=")[0]
+        longer = [f for f in flags if f.startswith(name) and f != name and name.startswith("--")]
+        close = difflib.get_close_matches(name, flags, n=1, cutoff=0.75)
         hint = f" (did you mean {close[0]}?)" if close else ""
+        if longer:  # argparse's prefix matching is off: say so
+            hint = f" (flags are not abbreviated: {', '.join(longer)}?)"
+        spec = getattr(args, "scene_", None)
+        why = dict(spec.refused if spec else ()).get(unknown.split("=")[0].lstrip("-"))
+        if why:
+            hint = f": {why}"
         p.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
     return args
 
@@ -1492,13 +1656,20 @@ def _finite(value: Any, key: str, notes: list[str]) -> Any:
     return value
 
 
-def _format(value: Any) -> str:
+#: The report's keys that are scene inputs (a column of the schema as a key: ``R_mm``,
+#: ``theta_deg``, ``delta``): printed to 7 digits, so that a design's shell fed back as
+#: flags is the same scene (xi = delta within skfsi.limits.XI_DELTA_RTOL).
+_INPUT_KEYS = frozenset(c.flag.replace("-", "_") for c in schema.COLUMNS)
+
+
+def _format(value: Any, key: str = "") -> str:
+    """``value`` as the report prints it: 4 digits, 7 for a scene input (``key``)."""
     if isinstance(value, bool):
         return "yes" if value else "no"
     if value is None:
         return "n/a"
     if isinstance(value, float):
-        return f"{value:.4g}"
+        return f"{value:.7g}" if key in _INPUT_KEYS else f"{value:.4g}"
     if isinstance(value, dict):
         return ", ".join(f"{k} {_format(v)}" for k, v in value.items())
     if isinstance(value, list | tuple):
@@ -1512,7 +1683,7 @@ def print_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     known = {k: (u, m) for k, u, m in outputs}
     keys = [k for k, _, _ in outputs if k in result]
     keys += [k for k in result if k not in known and k != "warnings"]
-    values = {k: _format(result[k]) for k in keys}
+    values = {k: _format(result[k], k) for k in keys}
     wk = max(len(k) for k in keys)
     wv = min(max(len(v) for v in values.values()), 14)
     wu = max((len(known[k][0]) for k in keys if k in known), default=0)

@@ -473,7 +473,9 @@ def _q_level(
                 f"{math.degrees(theta):.4g} deg: delta = {R * math.sin(theta) / spec.Rc:.4g}) "
                 f"does not cover the inner tube (xi = {spec.xi:.4g})"
             )
-        return predict_threshold(scene, level, options=options, modes=modes)
+        # the traction held in the harmonic check (flow_response=False): the flow's response
+        # costs minutes per shell (validation/harmonic_flow.py), the design's probes many
+        return predict_threshold(scene, level, options=options, modes=modes, flow_response=False)
 
     # the scene inside _quiet: the probes of the sensitivities warn about themselves
     # (a perturbed shell below the bistability threshold), not about the design
