@@ -382,4 +382,6 @@ def test_the_command_takes_the_valve_flags(monkeypatch, capsys):
     capsys.readouterr()
     assert main(["design", "--delta", "0.7"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "delta = 0.7 is below xi = 0.76" in err[0]
+    assert (
+        len(err) == 1 and "delta = 0.7 is outside the allowed range [max(0.1, xi = 0.76)" in err[0]
+    )

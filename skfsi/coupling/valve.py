@@ -775,7 +775,6 @@ class LoopResult:
     dp_inner_Pa: np.ndarray
     dp_total_Pa: np.ndarray
     seal_force_N: np.ndarray
-    leak_ml_min: np.ndarray
     snap_Q_ml_min: float
     lift_Q_ml_min: float | None
     reset_Q_ml_min: float | None
@@ -788,6 +787,7 @@ class LoopResult:
     flow_solves: int
     seconds: float
     notes: tuple[str, ...] = ()
+    leak_ml_min: np.ndarray | None = None
     contact: str = "face"
     lip_mm: float = 0.0
     seal_force_snap_N: float | None = None
