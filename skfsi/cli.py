@@ -1240,11 +1240,12 @@ def _loop_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     notes = result.pop("notes", [])
     print_report(title, result, [o for o in outputs if o[0] not in _ARRAYS + ("notes",)])
     print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)  leak (mL/min)")
+    leak = rows["leak_ml_min"] or [math.nan] * len(rows["branch"])
     for i, br in enumerate(rows["branch"]):
         print(
             f"  {br:<7}  {rows['Q_ml_min'][i]:10.4g}  {rows['w_over_R'][i]:7.4f}  "
             f"{rows['dp_inner_Pa'][i]:13.4g}  {rows['dp_total_Pa'][i]:13.4g}  "
-            f"{rows['seal_force_N'][i]:8.3g}  {rows['leak_ml_min'][i]:13.4g}"
+            f"{rows['seal_force_N'][i]:8.3g}  {leak[i]:13.4g}"
         )
     for note in notes:
         print(f"  note: {note}")
