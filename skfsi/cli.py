@@ -1095,6 +1095,8 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("gap_mm", "mm", "axial distance from the undeformed rim to the lip (--gap-mm)"),
     ("L_mm", "mm", "inner tube length, lip to outlet (--L-mm)"),
     ("level", "", "2 (coupled, pressure) or 3 (coupled, pressure and shear; --level)"),
+    ("contact", "", "the shell's contact with the lip: face (default) or mid-surface (--contact)"),
+    ("lip_mm", "mm", "the lip's wall thickness, centred on Ri, its edge a full round (--lip-mm)"),
     ("snap_Q_ml_min", "mL/min", "the open valve snaps onto the lip (or closes, see next)"),
     ("rim_reaches_lip", "", "the shell reaches the lip before snapping: closes unsnapped"),
     ("lift_Q_ml_min", "mL/min", "falling flow rate at which the seal force reaches zero"),
@@ -1103,6 +1105,17 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ("S_Pa_per_m", "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"),
     ("S_bar", "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"),
     ("S_bar_theory", "", "eq. 4 (Poiseuille in both channels) at xi, for comparison"),
+    (
+        "seal_force_snap_N",
+        "N",
+        "the lip's ring force on the sealed cap at the snap (null: no seal)",
+    ),
+    (
+        "seal_mode",
+        "",
+        "where the sealed cap touches the lip at the snap: face, pin (its rim on a sharp "
+        "lip) or round (its rim on the lip's round edge); null: no seal",
+    ),
     ("w_snap_over_R", "", "rim displacement / R at the snap"),
     ("w_reset_over_R", "", "rim displacement / R of the inverted cap at the reset"),
     ("flow_solves", "", "Stokes solves of the whole loop"),
@@ -1118,6 +1131,12 @@ LOOP_OUTPUTS: tuple[Output, ...] = (
     ),
     ("dp_total_Pa", "Pa", "per state: pressure drop across the whole valve, inlet to outlet"),
     ("seal_force_N", "N", "per state: the lip's ring force on the cap"),
+    (
+        "leak_ml_min",
+        "mL/min",
+        "per state: the flow through the window between cap and lip into the inner tube "
+        "(the lifted cap's leak; 0 sealed)",
+    ),
     ("notes", "", "what the quasi-static model could not follow, and why"),
     ("plot", "", "the figure written (with --plot)"),
 )
@@ -1139,6 +1158,7 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
         metavar="level",
         help="2 (two-way coupled, pressure) or 3 (pressure and shear; default)",
     )
+    seat_arguments(p)
     coupling_arguments(p)
     p.add_argument(
         "--plot",
@@ -1146,6 +1166,25 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
         type=plot_file,
         default=None,
         help="write the hysteresis loop: pressure against flow rate, the branches marked",
+    )
+
+
+def seat_arguments(p) -> None:
+    """The valve's seat: the contact model and the lip's wall (``loop``, ``design``)."""
+    p.add_argument(
+        "--contact",
+        choices=("face", "mid-surface"),
+        default="face",
+        help="the shell's contact with the lip: its face, the mid-surface offset by h/2 "
+        "towards the lip (default), or its mid-surface",
+    )
+    p.add_argument(
+        "--lip-mm",
+        type=float,
+        default=0.0,
+        metavar="lip",
+        help="the lip's wall thickness, mm, centred on Ri, its edge a full round of radius "
+        "lip/2 (contact only: the flow's tube stays zero-thickness); in [0, Ri) (0: sharp)",
     )
 
 
@@ -1164,7 +1203,14 @@ def _loop_run(args: argparse.Namespace) -> Result:
 
     with Progress(None, "loop", keep=False) as bar:
         try:
-            res = predict_loop(scene, args.level, options, progress=bar.note)
+            res = predict_loop(
+                scene,
+                args.level,
+                options,
+                progress=bar.note,
+                contact=args.contact,
+                lip=args.lip_mm * MM,
+            )
         except CouplingError as exc:
             raise _said_in_flow_rates(exc, scene) from None
     out: Result = {
@@ -1188,19 +1234,28 @@ def _loop_run(args: argparse.Namespace) -> Result:
     return out
 
 
-_ARRAYS = ("Q_ml_min", "branch", "w_over_R", "dp_inner_Pa", "dp_total_Pa", "seal_force_N")
+_ARRAYS = (
+    "Q_ml_min",
+    "branch",
+    "w_over_R",
+    "dp_inner_Pa",
+    "dp_total_Pa",
+    "seal_force_N",
+    "leak_ml_min",
+)
 
 
 def _loop_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     rows = {k: result.pop(k) for k in _ARRAYS}
     notes = result.pop("notes", [])
     print_report(title, result, [o for o in outputs if o[0] not in _ARRAYS + ("notes",)])
-    print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)")
+    print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)  leak (mL/min)")
+    leak = rows["leak_ml_min"] or [math.nan] * len(rows["branch"])
     for i, br in enumerate(rows["branch"]):
         print(
             f"  {br:<7}  {rows['Q_ml_min'][i]:10.4g}  {rows['w_over_R'][i]:7.4f}  "
             f"{rows['dp_inner_Pa'][i]:13.4g}  {rows['dp_total_Pa'][i]:13.4g}  "
-            f"{rows['seal_force_N'][i]:8.3g}"
+            f"{rows['seal_force_N'][i]:8.3g}  {leak[i]:13.4g}"
         )
     for note in notes:
         print(f"  note: {note}")
@@ -1224,7 +1279,8 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         ("Q-ml-min", "Rc-mm", "E-MPa", "nu", "mu", "rho", "xi"),
         defaults={"Q-ml-min": 50.0, "xi": limits.DESIGN_XI},
         notes={
-            "Q-ml-min": "the target: the flow rate at which the designed shell snaps",
+            "Q-ml-min": "the target: the valve's closing flow rate (the designed shell snaps onto "
+            "the lip, in the valve)",
             "rho": "for the Reynolds number only",
             "xi": "of the valve",
         },
@@ -1238,7 +1294,8 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
             "R-mm": "none: free",
             "h-mm": "none: solved for",
             "theta-deg": f"none: {limits.DESIGN_THETA_DEG:g} where R is free",
-            "delta": "none: xi, the rim on the inner tube",
+            "delta": f"none: the designer's, xi + {limits.DESIGN_OVERLAP:g} and wider until the "
+            "valve's loop seals",
         },
         notes={
             "R-mm": "fixes it",
@@ -1249,15 +1306,26 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         ranges={"theta-deg": f"[{lo:g}, {hi:g}]", "delta": f"[max({dlo:g}, xi), {dhi:g}]"},
         title="the shell: fix up to two of R, h, theta (default: h is solved for)",
     )
+    g = p.add_argument_group("the valve's seat")
+    seat_arguments(g)
     g = p.add_argument_group("numerics")
-    g.add_argument(
+    lv = g.add_mutually_exclusive_group()
+    lv.add_argument(
         "--level",
         type=int,
         choices=(1, 2, 3),
-        default=2,
+        default=None,
         metavar="level",
-        help="confirming level: 1 (shell, disk pressure), 2 (two-way coupled, pressure; "
-        "default), 3 (with shear)",
+        help="confirming level: 1 (shell, disk pressure; the open channel only), 2 (two-way "
+        "coupled, pressure), 3 (with shear: the hierarchy's prediction; default)",
+    )
+    lv.add_argument(
+        "--within",
+        type=float,
+        default=None,
+        metavar="within",
+        help="instead of --level: the cheapest of levels 2, 3 whose threshold is within this "
+        "fraction of level 3's (from the deviations measured over the Fig. 4 grid)",
     )
     g.add_argument(
         "--reset-level",
@@ -1265,13 +1333,15 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
         choices=(1, 2),
         default=2,
         metavar="reset_level",
-        help="level of the reset: 2 (coupled on the inverted branch; default) or 1",
+        help="2 (default): the valve's loop at the confirming level gives the seal, the "
+        "lift-off and the reset; 1: the shell's own reset only, no loop",
     )
     g.add_argument(
         "--in-valve",
-        action="store_true",
-        help="design on the threshold in the valve (the inner tube in the flow at the "
-        "confirming level, 2 or 3) instead of the open channel's",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="design on the valve's closing flow rate (the inner tube in the flow at the "
+        "confirming level, 2 or 3): the default; --no-in-valve: on the open channel's",
     )
     g.add_argument(
         "--rtol",
@@ -1341,9 +1411,12 @@ def _design_run(args: argparse.Namespace) -> Result:
         xi=v["xi"],
         delta=v["delta"],
         level=args.level,
+        within=args.within,
         reset_level=args.reset_level,
         rtol=args.rtol,
         in_valve=args.in_valve,
+        contact=args.contact,
+        lip=args.lip_mm * MM,
     )
     return design_valve(spec, options).as_dict()
 
@@ -1506,8 +1579,9 @@ COMMANDS: list[Command] = [
     ),
     Command(
         "design",
-        "the valve shell that snaps at a target flow rate: bistable, thin, Stokes; its "
-        "margins, sensitivities, S and reset",
+        "the valve shell that closes (snaps onto the lip, in the valve, level 3) and seals "
+        "at a target flow rate: bistable, thin, Stokes; its margins, sensitivities, and "
+        "from its loop the seal, S, the lift-off and the reset",
         _design_arguments,
         _design_run,
         design_outputs,

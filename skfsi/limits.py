@@ -53,6 +53,7 @@ __all__ = [
     "DESIGN_RTOL",
     "DESIGN_ACCEPT",
     "DESIGN_EVALUATIONS_MAX",
+    "DESIGN_OVERLAP",
     "ACCELERATIONS",
     "ACCELERATION",
     "COUPLING_TOL",
@@ -183,8 +184,8 @@ DESIGN_XI = 0.76
 #: Confinements delta = R sin(theta) / Rc the designer accepts: the flow models' range
 #: (``DELTA_FE_MAX``) from above; below 0.1 the shell barely obstructs the channel (the
 #: flow's load is ~Gamma(0) = 1 times the unbounded disk's, the valve seals a tube of
-#: less than a tenth of the channel). Default: delta = xi, the paper's valve, whose rim
-#: sits on the inner tube (R_p = R_i) so that the snapped cap seals it.
+#: less than a tenth of the channel). The designer's delta is at least xi (the rim over
+#: the inner tube), by default xi + DESIGN_OVERLAP and wider until the valve seals.
 DESIGN_DELTA_RANGE = (0.1, DELTA_FE_MAX)
 #: Thinnest shell the designer proposes, h/R: the measured snap-prefactor table stops
 #: at 0.002 (``skfsi/data/snap_prefactor.csv``) and the default shell mesh then has
@@ -197,6 +198,12 @@ DESIGN_RTOL = 0.005
 DESIGN_ACCEPT = 0.05
 #: Most confirming (level 2/3) threshold evaluations of the correction (~1-2 s each).
 DESIGN_EVALUATIONS_MAX = 6
+#: The rim's overlap with the lip, delta - xi (Rc), the designer tries first where delta
+#: is its to choose, and its step: a rim on the lip's radius (delta = xi) is held by no
+#: frictionless lip (the snapped cap slips into the inner tube, ``docs/guide/valve.md``),
+#: so the designer runs the valve's loop on its design and widens the overlap by this
+#: step until the loop seals (``skfsi.design``).
+DESIGN_OVERLAP = 0.04
 
 # --- problem sizes --------------------------------------------------------------------
 

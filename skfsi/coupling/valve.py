@@ -49,6 +49,7 @@ from ..checks import ConvergenceError
 from ..flow import FlowDomain
 from ..limits import GAP_MIN
 from ..mesh import InnerWall
+from ..numerics import Sample, Tolerance, secant
 from ..numerics.continuation import newton, newton_to_load
 from ..shell.contact import (
     ContactCap,
@@ -56,7 +57,9 @@ from ..shell.contact import (
     Lip,
     RimPinCap,
     RimReached,
+    RimRoundCap,
     closest_point,
+    rim_corner,
 )
 from ..shell.loads import Traction
 from ..shell.model import CapModel
@@ -73,6 +76,7 @@ from .coupled import (
 __all__ = [
     "SENSOR_OFFSET",
     "SealedState",
+    "tube_share",
     "SealedCap",
     "valve_pressures",
     "lip_of",
@@ -89,9 +93,25 @@ __all__ = [
 SENSOR_OFFSET = 0.25
 
 
-def lip_of(inner: InnerWall, R_over_Rc: float) -> Lip:
-    """The inner tube's lip in the shell's units (lengths in R, the pole at x = 0)."""
-    return Lip(inner.x_start / R_over_Rc, inner.Ri / R_over_Rc)
+#: The contact models of the shell with the lip: its face (the mid-surface offset by h/2
+#: towards the lip; the default) or its mid-surface (the limit h -> 0).
+CONTACTS = ("face", "mid-surface")
+
+
+def lip_of(inner: InnerWall, R_over_Rc: float, radius: float = 0.0) -> Lip:
+    """The inner tube's lip in the shell's units (lengths in R, the pole at x = 0).
+
+    ``radius``: the round edge's, rho = half the wall's thickness (Rc); the edge's centre
+    lies rho downstream of the flow's lip (its upstream-most point) on ``r = Ri``.
+    """
+    return Lip((inner.x_start + radius) / R_over_Rc, inner.Ri / R_over_Rc, radius / R_over_Rc)
+
+
+def contact_offset(model: CapModel, contact: str) -> float:
+    """The face's offset from the mid-surface (R) for the contact model ``contact``."""
+    if contact not in CONTACTS:
+        raise ValueError(f"contact = {contact!r} is not one of {CONTACTS}")
+    return 0.5 * model.h_over_R if contact == "face" else 0.0
 
 
 def _boundary_mean(sol, name: str) -> float:
@@ -120,6 +140,22 @@ def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
     return _boundary_mean(sol, "inlet") - outlet, sensor - outlet
 
 
+def tube_share(sol, inner: InnerWall) -> float:
+    """The share of the flow through the inner tube: its outlet's flux (``r < Ri``) over
+    the whole outlet's, of a flow solution of the valve (0 sealed: the tube not meshed).
+    Mass is conserved to the solver's round-off (``tests/test_valve.py``), so it is the
+    flow through the window between the cap and the lip: the leak of a lifted cap."""
+    from skfem import FacetBasis
+
+    mesh = sol.tube.mesh
+    fb = FacetBasis(mesh, sol.basis_u.elem, facets=mesh.boundaries["outlet"])
+    ux = np.asarray(fb.interpolate(sol.u))[0]
+    r = np.asarray(fb.global_coordinates())[1]
+    flux = ux * r * fb.dx
+    total = float(np.sum(flux))
+    return float(np.sum(flux[r < inner.Ri])) / total if total else 0.0
+
+
 @dataclass
 class SealedState:
     """A converged coupled equilibrium of the valve sealed on its lip (dimensionless).
@@ -128,7 +164,10 @@ class SealedState:
     lip's ring force on the shell per radian in ``dp_b R^2`` (>= 0 in contact; the
     bilateral solve lets it go negative, below the lift-off), ``point`` the contact point
     (its colatitude ``point.s``), ``traction`` the converged traction per unit ``lam``,
-    ``solution`` the flow at unit speed, ``w`` the rim displacement / R.
+    ``solution`` the flow at unit speed, ``w`` the rim displacement / R, ``mode`` where
+    the shell touches: ``"face"`` (:class:`~skfsi.shell.contact.ContactCap`), ``"pin"``
+    (the rim's corner on a sharp lip, :class:`~skfsi.shell.contact.RimPinCap`) or
+    ``"round"`` (the corner on the round edge, :class:`~skfsi.shell.contact.RimRoundCap`).
     """
 
     lam: float
@@ -140,20 +179,21 @@ class SealedState:
     residuals: list[float]
     solution: object = field(repr=False)
     w: float = math.nan
-    #: the rim's edge rests on the lip (:class:`~skfsi.shell.contact.RimPinCap`): the
-    #: lip's force on it ``(f_x, f_r)``; ``force`` is then its component along ``n``
+    #: the rim's corner held on a sharp lip: the lip's force on it ``(f_x, f_r)``;
+    #: ``force`` is then its component along ``n``
     rim_force: np.ndarray | None = None
+    mode: str = "face"
 
     @property
     def x(self) -> np.ndarray:
-        """The contact problem's unknowns: ``(q, f)`` on the face, ``(q, f_x, f_r)`` at the rim."""
-        if self.rim_force is not None:
+        """The contact problem's unknowns: ``(q, f)``, or ``(q, f_x, f_r)`` on a sharp lip's pin."""
+        if self.mode == "pin":
             return np.concatenate([self.q, self.rim_force])
         return np.append(self.q, self.force)
 
     @property
     def on_rim(self) -> bool:
-        return self.rim_force is not None
+        return self.mode != "face"
 
 
 class SealedCap:
@@ -164,7 +204,10 @@ class SealedCap:
     ``lam`` (:class:`~skfsi.shell.contact.ContactCap`, bilateral: the contact's sign is
     checked by the caller), then the flow on the sealed domain whose obstacle has a
     vertex at the contact point, on the lip (:func:`~skfsi.coupling.meridian`'s
-    ``seal``).
+    ``seal``). The flow sees the shell's mid-surface and the tube's zero-thickness
+    wall (the mid-plane of a lip wall): with the face contact or a lip wall, the seal's
+    vertex is the mid-surface's contact point moved onto the flow's lip (by
+    ``offset + rho`` at most, the thickness of the parts).
 
     Parameters
     ----------
@@ -173,39 +216,75 @@ class SealedCap:
     options : CouplingOptions
     domain : FlowDomain
         The valve's (with an inner tube).
+    contact : str
+        ``"face"`` (default: the face touches the lip) or ``"mid-surface"``.
+    lip_radius : float
+        The lip's round edge, half its wall's thickness (Rc; 0: sharp).
     """
 
     def __init__(
-        self, model: CapModel, R_over_Rc: float, options: CouplingOptions, domain: FlowDomain
+        self,
+        model: CapModel,
+        R_over_Rc: float,
+        options: CouplingOptions,
+        domain: FlowDomain,
+        contact: str = "face",
+        lip_radius: float = 0.0,
     ) -> None:
         if domain.inner is None:
             raise ValueError("the sealed valve needs a domain with an inner tube")
         self.coupled = CoupledCap(model, R_over_Rc, options, domain)
         self.model = model
         self.domain = domain
-        self.lip = lip_of(domain.inner, R_over_Rc)
+        self.offset = contact_offset(model, contact)
+        self.lip = lip_of(domain.inner, R_over_Rc, lip_radius)
 
     @property
     def flow_solves(self) -> int:
         return self.coupled.flow_solves
 
     def _contact(self, T: Traction, s: float | None) -> ContactCap:
-        return ContactCap(self.model.loaded(T), self.lip, True, s)
+        return ContactCap(self.model.loaded(T), self.lip, True, s, self.offset)
 
-    def pressed(self, q0: np.ndarray, s0: float | None = None) -> tuple[np.ndarray, ContactPoint]:
+    def pressed(
+        self, q0: np.ndarray, s0: float | None = None
+    ) -> tuple[np.ndarray, ContactPoint, str]:
         """The bare shell pulled (or pushed) onto the lip at zero load, from ``q0``.
 
-        Returns ``(x, point)``, ``x = (q, f)`` with ``f`` the ring force that holds it
-        there (negative where it pulls): the start of the sealed branch.
+        Returns ``(x, point, mode)``, ``x = (q, f)`` with ``f`` the ring force that holds
+        it there (negative where it pulls; ``(q, f_x, f_r)`` for a sharp lip's pin): the
+        start of the sealed branch. Where the face's contact slides to the rim, the rim's
+        corner is held on the lip (``mode`` as :class:`SealedState`'s).
         """
         zero = Traction(np.zeros(self.model.gauss_s.shape), np.zeros(self.model.gauss_s.shape))
         cap = self._contact(zero, s0)
-        x = newton(cap, np.append(q0, 0.0), 0.0, where="the cap held on the lip")
-        return x, cap.point(x[:-1])
+        n = self.model.ndof
+        where = "the cap held on the lip"
+        try:
+            x = newton(cap, np.append(q0, 0.0), 0.0, where=where)
+            return x, cap.point(x[:n]), "face"
+        except RimReached:
+            pass
+        loaded = self.model.loaded(zero)
+        if self.lip.radius > 0.0:
+            rim, x0, mode = RimRoundCap(loaded, self.lip, self.offset), np.append(q0, 0.0), "round"
+        else:
+            rim, x0, mode = (
+                RimPinCap(loaded, self.lip, self.offset),
+                np.append(q0, [0.0, 0.0]),
+                "pin",
+            )
+        x = newton(rim, x0, 0.0, where=where + " by its rim")
+        return x, rim.point(x[:n]), mode
 
     def unit_traction(self, q: np.ndarray, point: ContactPoint, same: bool = False) -> Traction:
         """The sealed flow's traction at unit speed on the shell ``q`` sealed at ``point``."""
         return self.coupled.unit_traction(q, math.nan, same, seal=(point.s, self.domain.inner.lip))
+
+    def _slips(self, lam: float, why: str) -> ConvergenceError:
+        return ConvergenceError(
+            "lip contact", f"the snapped cap slips off the lip into the inner tube: {why}", lam
+        )
 
     def solve_at_load(
         self,
@@ -215,56 +294,78 @@ class SealedCap:
         s0: float | None,
         lam0: float | None = None,
         where: str = "",
+        mode: str = "face",
     ) -> SealedState:
-        """Converge the sealed valve at the flow speed ``lam`` from ``x0 = (q, f)``.
+        """Converge the sealed valve at the flow speed ``lam`` from ``x0`` (``mode``'s unknowns).
 
         ``x0`` is an equilibrium at ``lam0`` (default ``lam``) under ``T0``: the first
         pass carries it to ``lam`` by load steps (:func:`~skfsi.shell.newton_to_load`).
         Raises :class:`CouplingError` where the contact solve, the flow mesh or the fixed
-        point fails.
+        point fails, :class:`ConvergenceError` where the cap slips off the lip.
         """
         n = self.model.ndof
-        last = {"x": np.asarray(x0, dtype=float), "s": s0}
+        last = {"x": np.asarray(x0, dtype=float), "s": s0, "mode": mode}
+        off = self.offset
 
         def face(T, x, start, at):
             cap = self._contact(T, last["s"])
             x = newton_to_load(cap, x, start, lam, where=at)
             return x, cap.point(x[:n])
 
-        def rim(T, x, start, at):
-            cap = RimPinCap(self.model.loaded(T), self.lip)
+        def rim(T, x, start, at, kind):
+            loaded = self.model.loaded(T)
+            cap = (
+                RimPinCap(loaded, self.lip, off)
+                if kind == "pin"
+                else RimRoundCap(loaded, self.lip, off)
+            )
             x = newton_to_load(cap, x, start, lam, where=at)
-            return x, cap.point(x[:n])
+            return x, cap.point(x[:n]), cap
+
+        def to_rim(x0):
+            # the rim's corner on the lip: the face's force, normal at the rim, continues
+            # as the corner's (on a sharp lip its direction then free)
+            if self.lip.radius > 0.0:
+                return x0[: n + 1].copy(), "round"
+            cp0 = closest_point(self.model, x0[:n], self.lip, self.model.theta)
+            return np.concatenate([x0[:n], x0[n] * cp0.n]), "pin"
 
         def shell_pass(T: Traction, k: int, at: str):
             start = lam0 if (k == 1 and lam0 is not None) else lam
-            x0 = last["x"]
-            if len(x0) == n + 1:  # on the face, unless its contact point slides off it
+            x0, kind = last["x"], last["mode"]
+            if kind == "face":  # on the face, unless its contact point slides off it
                 try:
                     x, cp = face(T, x0, start, at)
+                    last.update(x=x, s=cp.s, mode="face")
+                    return x[:n], lam, cp
                 except RimReached:
-                    # the rim's edge on the lip: the face's force, normal at the rim,
-                    # continues as the edge's (its direction then free)
-                    cp0 = closest_point(self.model, x0[:n], self.lip, self.model.theta)
-                    x0 = np.concatenate([x0[:n], x0[n] * cp0.n])
-                    x, cp = rim(T, x0, start, at + " (the rim on the lip)")
-            else:
-                x, cp = rim(T, x0, start, at)
-            if len(x) == n + 2 and x[n : n + 2] @ cp.t > 1e-9 * np.hypot(*x[n : n + 2]):
-                # the edge held on the lip needs a force along +t, which a frictionless lip
-                # gives only through the face (it lies under the face then), whose contact
-                # in turn slides off to the rim: no equilibrium on the lip, the rim slips
-                # inwards past it
-                f_n, f_t = x[n : n + 2] @ cp.n, x[n : n + 2] @ cp.t
-                raise ConvergenceError(
-                    "lip contact",
-                    "the snapped cap slips off the lip into the inner tube: its face's contact "
-                    "slides to the rim, and the rim held on the lip would need a force along "
-                    f"its tangent (f.t / f.n = {f_t / f_n:.3g} > 0) that a frictionless lip "
-                    "cannot give",
+                    x0, kind = to_rim(x0)
+            x, cp, cap = rim(T, x0, start, at + " (the rim on the lip)", kind)
+            f_n, f_t = cap.frame_force(x)
+            # (a corner the lip pulls, f . n < 0, rests off it: the caller's bilateral
+            # sign; only one pressed on the lip can slip)
+            if f_n > 0.0 and f_t > 1e-9 * math.hypot(f_n, f_t):
+                # the corner held on the lip needs a force along +t, which a frictionless
+                # lip gives only through the face (it lies under the face then), whose
+                # contact in turn slides off to the rim: no equilibrium on the lip
+                raise self._slips(
                     lam,
+                    "its face's contact slides to the rim, and the rim held on the lip would "
+                    f"need a force along its tangent (f.t / f.n = {f_t / f_n:.3g} > 0) that "
+                    "a frictionless lip cannot give; it would seal on a lip with Coulomb "
+                    f"friction mu >= {f_t / f_n:.3g} at the rim, or with a rim that overlaps "
+                    "the lip (delta > xi)",
                 )
-            last.update(x=x, s=cp.s)
+            if kind == "round":
+                e = cap.direction(x[:n])
+                if e[0] > 0.0:  # past the round edge's side, onto the straight wall
+                    raise self._slips(
+                        lam,
+                        "the rim's corner slides round the lip's edge onto its "
+                        + ("inner" if e[1] < 0.0 else "outer")
+                        + " wall",
+                    )
+            last.update(x=x, s=cp.s, mode=kind)
             return x[:n], lam, cp
 
         def flow_pass(q: np.ndarray, lam_k: float, same: bool, cp: ContactPoint) -> Traction:
@@ -272,39 +373,69 @@ class SealedCap:
 
         label = f"sealed valve at lam = {lam:.6g}{where}"
         xw, q, _, cp, k, residuals = self.coupled.fixed_point(label, T0, lam, shell_pass, flow_pass)
-        x = last["x"]
-        on_rim = len(x) == n + 2
+        x, kind = last["x"], last["mode"]
+        if kind == "pin":
+            _, _, _, nn, _, _ = rim_corner(self.model, x[:n], off)
+            force = float(x[n : n + 2] @ nn)
+        else:
+            force = float(x[n])
         return SealedState(
             lam,
             q,
-            float(x[n : n + 2] @ cp.n) if on_rim else float(x[n]),
+            force,
             cp,
             self.coupled.traction_of(xw),
             k,
             residuals,
             self.coupled.kept_solution(),
             self.model.w(q),
-            x[n : n + 2].copy() if on_rim else None,
+            x[n : n + 2].copy() if kind == "pin" else None,
+            kind,
         )
 
 
 def _next(sealed: SealedCap, prev: SealedState, lam: float, where: str = "") -> SealedState:
     """The sealed state at ``lam`` carried from ``prev`` (its shape, force and traction)."""
-    return sealed.solve_at_load(lam, prev.x, prev.traction, prev.point.s, prev.lam, where)
+    return sealed.solve_at_load(
+        lam, prev.x, prev.traction, prev.point.s, prev.lam, where, prev.mode
+    )
 
 
-def _zero_force(sealed: SealedCap, a: SealedState, b: SealedState, tol: float) -> SealedState:
-    """The sealed state whose seal force is zero, by secant steps from ``a`` and ``b``."""
-    lam = b.lam
-    for _ in range(8):
-        if b.force == a.force:
-            break
-        lam = b.lam - b.force * (b.lam - a.lam) / (b.force - a.force)
-        c = _next(sealed, b if abs(b.lam - lam) < abs(a.lam - lam) else a, lam)
-        if abs(c.force) < tol:
-            return c
-        a, b = b, c
-    raise CouplingError("seal force", f"no zero of the seal force found near lam = {lam:.4g}", lam)
+class _Below(Exception):
+    """A secant step on the seal force below the lowest flow speed sought."""
+
+
+def _zero_force(
+    sealed: SealedCap,
+    a: SealedState,
+    b: SealedState,
+    tol: float,
+    states: list | None = None,
+    lo: float = -math.inf,
+    steps: int = 8,
+) -> SealedState:
+    """The sealed state whose seal force is zero: secant steps in ``lam`` from ``a`` and
+    ``b`` (:func:`skfsi.numerics.secant`, each solve started from the nearest state)
+    until ``|force| <= tol``, at most ``steps``. Each state is appended to ``states``;
+    a step to ``lam <= lo`` raises :class:`_Below`, no convergence
+    :class:`~skfsi.checks.ConvergenceError`, a failed solve its error."""
+
+    def evaluate(lam: float, near: Sample):
+        if not lam > lo:
+            raise _Below(lam)
+        st = _next(sealed, near.data, lam)
+        if states is not None:
+            states.append(st)
+        return st.force, st
+
+    root = secant(
+        evaluate,
+        Sample(a.lam, a.force, a),
+        Sample(b.lam, b.force, b),
+        Tolerance(ftol=tol, max_iter=steps),
+        where="the seal force's zero",
+    )
+    return root.data
 
 
 def seal_force_newtons(force: float, dp_b: float, R: float) -> float:
@@ -343,6 +474,9 @@ class LoopPoint:
     force: float = 0.0
     dp_total: float = 0.0
     dp_inner: float = 0.0
+    #: the share of the flow that passes the window between cap and lip into the inner
+    #: tube (:func:`tube_share`; 0 sealed, and at rest where no flow is solved)
+    tube_share: float = 0.0
 
 
 @dataclass
@@ -368,11 +502,16 @@ class ValveLoop:
     notes: list[str]
     flow_solves: int
     seconds: float
+    #: the seal force per radian (dp_b R^2) at the snap (None: no sealed state there)
+    seal_snap: float | None = None
+    #: where the sealed cap touches at the snap (SealedState.mode), None if unsealed
+    seal_mode: str | None = None
 
 
 def _point(branch: str, st, inner: InnerWall, force: float = 0.0) -> LoopPoint:
     dp_total, dp_inner = valve_pressures(st.solution, inner)
-    return LoopPoint(branch, float(st.lam), float(st.w), float(force), dp_total, dp_inner)
+    share = tube_share(st.solution, inner)
+    return LoopPoint(branch, float(st.lam), float(st.w), float(force), dp_total, dp_inner, share)
 
 
 def _guessed(path, w: float):
@@ -390,6 +529,8 @@ def valve_loop(
     domain: FlowDomain,
     L: float,
     progress=None,
+    contact: str = "face",
+    lip_radius: float = 0.0,
 ) -> ValveLoop:
     """Follow the valve quasi-statically: open, snap, sealed, lift-off, lifted, reset.
 
@@ -408,7 +549,8 @@ def valve_loop(
     4. The reset: the original branch at the reset's (reverse) flow speed, then rest.
 
     ``L`` the inner tube's length (Rc) for ``S_bar``; ``progress(str)`` is told each
-    stage. Raises :class:`CouplingError` where a stage fails (the message says which).
+    stage; ``contact`` and ``lip_radius`` (Rc) the seat (:class:`SealedCap`). Raises
+    :class:`CouplingError` where a stage fails (the message says which).
     """
 
     t0 = time.perf_counter()
@@ -438,7 +580,7 @@ def valve_loop(
 
     # 2. the sealed branch
     say("sealed branch")
-    sealed = SealedCap(model, R_over_Rc, options, domain)
+    sealed = SealedCap(model, R_over_Rc, options, domain, contact, lip_radius)
     rs = shell_reset(model)
     if rs.w_inverted_zero is None:
         raise CouplingError(
@@ -449,15 +591,19 @@ def valve_loop(
     lift = None
     S_bar = math.nan
     try:
-        x0, cp0 = sealed.pressed(start)
-        T0 = sealed.unit_traction(x0[:-1], cp0)
-        up = [sealed.solve_at_load(lam_snap, x0, T0, cp0.s, lam0=0.0, where=" (the snap)")]
+        x0, cp0, mode0 = sealed.pressed(start)
+        T0 = sealed.unit_traction(x0[: model.ndof], cp0)
+        up = [
+            sealed.solve_at_load(lam_snap, x0, T0, cp0.s, lam0=0.0, where=" (the snap)", mode=mode0)
+        ]
         up.append(_next(sealed, up[0], OVERSHOOT * lam_snap))
     except (CouplingError, ConvergenceError) as exc:
         up = []
         notes.append("no sealed state at the snap: " + " ".join(str(exc).split()))
+    seal_snap = None
     if up and up[0].force >= 0.0:  # a state that exists: the cap pressed on the lip
         S_bar = (valve_pressures(up[0].solution, inner)[0] - points[-1].dp_total) / L
+        seal_snap = up[0].force
     elif up:
         notes.append(
             "no pressure jump S at the snap: at the snap's flow rate the cap rests off the "
@@ -491,27 +637,25 @@ def valve_loop(
         except CouplingError as exc:
             notes.append("the sealed branch ends: " + " ".join(str(exc).split()))
         f_max = max(s.force for s in up)
-        for step in range(8 if len(down) > 1 else 0):
-            a, b = down[-2], down[-1]
-            if abs(b.force) < LIFT_TOL * f_max:
-                lift = b
-                break
-            if step == 7 or b.force == a.force:
-                notes.append(
-                    f"the lift-off was not found: after {step + 1} secant steps the seal force "
-                    f"is still {b.force / f_max:.3g} of its largest at Q = "
-                    f"{b.lam / lam_snap:.4g} Q_snap"
-                )
-                break
-            lam_new = b.lam - b.force * (b.lam - a.lam) / (b.force - a.force)
-            if not (math.isfinite(lam_new) and lam_new > LIFT_MIN * lam_snap):
-                notes.append(f"the seal force stays positive down to Q = {LIFT_MIN:g} Q_snap")
-                break
+        tol = LIFT_TOL * f_max
+        if len(down) > 1 and abs(down[-1].force) <= tol:
+            lift = down[-1]
+        elif len(down) > 1:
             try:
-                down.append(_next(sealed, b, lam_new))
+                lift = _zero_force(
+                    sealed, down[-2], down[-1], tol, down, LIFT_MIN * lam_snap, steps=7
+                )
+            except _Below:
+                notes.append(f"the seal force stays positive down to Q = {LIFT_MIN:g} Q_snap")
             except CouplingError as exc:
                 notes.append("the sealed branch ends: " + " ".join(str(exc).split()))
-                break
+            except ConvergenceError as exc:
+                last = min(down[1:], key=lambda st: abs(st.force))
+                notes.append(
+                    f"the lift-off was not found ({' '.join(str(exc).split())}): the seal "
+                    f"force is still {last.force / f_max:.3g} of its largest at Q = "
+                    f"{last.lam / lam_snap:.4g} Q_snap"
+                )
         # the states in the loop's order (by falling flow rate), the lift-off last
         down = sorted(down, key=lambda s: -s.lam)
         if lift is not None:
@@ -592,10 +736,13 @@ def valve_loop(
         notes,
         solves,
         time.perf_counter() - t0,
+        seal_snap,
+        None if not up else up[0].mode,
     )
 
 
 # --- the scene's loop, in SI ------------------------------------------------------------
+
 
 @dataclass(frozen=True, eq=False)
 class LoopResult:
@@ -606,14 +753,20 @@ class LoopResult:
     :mod:`skfsi.coupling.valve`), ``w_over_R`` the rim displacement / R,
     ``dp_inner_Pa`` the pressure drop along the coaxial section (the annulus at the
     sensor plane less the outlet), ``dp_total_Pa`` across the whole valve (inlet less
-    outlet), ``seal_force_N`` the lip's ring force on the cap.
+    outlet), ``seal_force_N`` the lip's ring force on the cap, ``leak_ml_min`` the flow
+    through the window between cap and lip into the inner tube (:func:`tube_share`
+    times the flow rate: the leak of the lifted cap; 0 sealed).
 
     Scalars: ``snap_Q_ml_min`` (the snap, or where the valve closes if
     ``rim_reaches_lip``), ``lift_Q_ml_min`` (the seal opens; None if it never seals),
     ``reset_Q_ml_min`` (the reverse flow that snaps the cap back; None if not found),
     ``S_Pa_per_m`` and ``S_bar`` (the jump of ``dp_total`` at the snap over the tube's
     length ``L``, and over ``mu Umax / Rc^2``), ``w_snap_over_R``, ``w_reset_over_R``,
-    ``level``, ``flow_solves``, ``seconds``, ``notes``.
+    ``level``, ``flow_solves``, ``seconds``, ``notes``; the seat: ``contact`` (face or
+    mid-surface), ``lip_mm`` (the lip's wall thickness, its edge a full round),
+    ``seal_force_snap_N`` (the seal force at the snap; None: no sealed state there) and
+    ``seal_mode`` (where the sealed cap touches at the snap: ``face``, ``pin`` the rim on
+    a sharp lip, ``round`` the rim on the round edge).
     """
 
     Q_ml_min: np.ndarray
@@ -634,6 +787,11 @@ class LoopResult:
     flow_solves: int
     seconds: float
     notes: tuple[str, ...] = ()
+    leak_ml_min: np.ndarray | None = None
+    contact: str = "face"
+    lip_mm: float = 0.0
+    seal_force_snap_N: float | None = None
+    seal_mode: str | None = None
 
     def as_dict(self) -> dict:
         """JSON-ready: arrays as lists."""
@@ -645,10 +803,21 @@ class LoopResult:
         return out
 
 
-def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, progress=None):
+def predict_loop(
+    scene,
+    level: int = 3,
+    options: CouplingOptions | None = None,
+    progress=None,
+    contact: str = "face",
+    lip: float = 0.0,
+):
     """The valve's quasi-static loop of ``scene`` (it needs an inner tube) at level 2 or 3.
 
-    See :func:`valve_loop`; the flow mesh is ``options.mesh`` (default graded).
+    See :func:`valve_loop`; the flow mesh is ``options.mesh`` (default graded);
+    ``contact`` the shell's contact with the lip (:data:`CONTACTS`: its face, default, or
+    its mid-surface), ``lip`` the lip's wall thickness (m; 0: sharp), centred on ``r = Ri``
+    (the flow's zero-thickness tube is its mid-plane, and the flow does not see it), its
+    edge a full round of radius ``lip / 2`` whose upstream-most point is the lip.
     Returns a :class:`LoopResult`.
     """
     from ..limits import flow_delta
@@ -660,6 +829,15 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
         raise ValueError("the valve's loop needs an inner tube (xi; --xi on the command line)")
     if isinstance(level, bool) or level not in (2, 3):
         raise ValueError(f"level = {level!r} is not one of (2, 3)")
+    if contact not in CONTACTS:
+        raise ValueError(f"contact = {contact!r} is not one of {CONTACTS}")
+    Ri = scene.inner_tube.Ri
+    if not (math.isfinite(lip) and 0.0 <= lip < min(Ri, 2.0 * (scene.channel.Rc - Ri))):
+        raise ValueError(
+            f"lip = {lip / 1e-3:g} mm is outside the allowed range [0, "
+            f"{min(Ri, 2.0 * (scene.channel.Rc - Ri)) / 1e-3:.6g}) mm (the wall, centred on "
+            "Ri, inside the channel)"
+        )
     flow_delta(scene.delta)
     opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
     domain = FlowDomain.from_scene(scene, opts.mesh)
@@ -667,7 +845,9 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
     sh, S = scene.shell, scene.scales
     model = CapModel.from_shell(sh)
     L = scene.inner_tube.length / scene.channel.Rc
-    loop = valve_loop(model, S.R_over_Rc, opts, domain, L, progress)
+    wall = lip
+    rho = 0.5 * wall / scene.channel.Rc
+    loop = valve_loop(model, S.R_over_Rc, opts, domain, L, progress, contact, rho)
     pts = loop.points
     umax = np.array([S.umax_from_lam(p.lam) for p in pts])
     stress = scene.fluid.mu * umax / scene.channel.Rc
@@ -683,6 +863,9 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
         dp_inner_Pa=np.array([p.dp_inner for p in pts]) * stress,
         dp_total_Pa=np.array([p.dp_total for p in pts]) * stress,
         seal_force_N=np.array([seal_force_newtons(p.force, sh.dp_b, sh.R) for p in pts]),
+        leak_ml_min=np.array(
+            [p.tube_share * S.Q_ml_min(u) for p, u in zip(pts, umax, strict=True)]
+        ),
         snap_Q_ml_min=q(loop.snap),
         lift_Q_ml_min=q(loop.lift),
         reset_Q_ml_min=q(loop.reset),
@@ -695,4 +878,10 @@ def predict_loop(scene, level: int = 3, options: CouplingOptions | None = None, 
         flow_solves=loop.flow_solves,
         seconds=loop.seconds,
         notes=tuple(loop.notes),
+        contact=contact,
+        lip_mm=wall / 1e-3,
+        seal_force_snap_N=None
+        if loop.seal_snap is None
+        else seal_force_newtons(loop.seal_snap, sh.dp_b, sh.R),
+        seal_mode=loop.seal_mode,
     )
