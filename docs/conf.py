@@ -130,6 +130,7 @@ IMPLEMENTATION_MODULES = (
     "skfsi.shell.loads",
     "skfsi.shell.model",
     "skfsi.shell.banded",
+    "skfsi.shell.surface",
     "skfsi.shell.snapping",
     "skfsi.shell.harmonic",
     "skfsi.shell.harmonic_element",

@@ -989,7 +989,9 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
         help="write PATH/snap-level<L>.vtu per level 1-3 for a folder (PATH.vtu for one "
         "level, PATH-level<L>.vtu for more): the flow (P2 velocity, pressure; SI) around the "
         "deformed shell at the threshold and the shell's meridian with the flow's traction "
-        "(meshio, ParaView; skfsi.coupling.export)",
+        "(meshio, ParaView; skfsi.coupling.export), and beside each the shell's mid-surface "
+        "in 3-D with its displacement, <name>-shell3d.vtu (the ovalised state where level 1 "
+        "follows the ovalised branch)",
     )
 
 
@@ -1055,6 +1057,9 @@ def _snap_vtu(target: str, scene: Scene, results: dict, options, out: Result) ->
         sol = threshold_flow(scene, r, options.mesh)
         write = functools.partial(write_threshold_vtu, path, scene, r, sol)
         _write("vtu", path, write, out, many=True)
+        if r.surface is not None:  # the shell in 3-D beside it (ovalised where it is)
+            shell = os.path.splitext(path)[0] + "-shell3d.vtu"
+            _write("vtu", shell, functools.partial(r.surface.write_vtu, shell), out, many=True)
 
 
 def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:

@@ -76,10 +76,19 @@ def test_snap_vtu_writes_one_file_per_level_with_a_shape(tmp_path, capsys):
     code = main(["snap", "--level", "0", "1", "--vtu", str(out), "--json"])
     r = json.loads(capsys.readouterr().out)
     assert code == 0
-    assert r["vtu"] == [str(out / "snap-level1.vtu")]
+    assert r["vtu"] == [str(out / "snap-level1.vtu"), str(out / "snap-level1-shell3d.vtu")]
     assert any("level 0 (the closed form) has no shape" in w for w in r["warnings"])
     m = meshio.read(r["vtu"][0])
     assert {"velocity", "pressure"} <= set(m.point_data) and "line" in m.cells_dict
+    # the shell in 3-D: quads on the reference cap (the sphere of radius R about (0, 0, -R),
+    # z along the flow's x) with the displacement to the state at the threshold
+    shell = meshio.read(r["vtu"][1])
+    R = 15e-3  # the Fig. 1c shell
+    P, d = shell.points, shell.point_data["displacement"]
+    assert "quad" in shell.cells_dict and d.shape == P.shape
+    assert np.abs(np.linalg.norm(P + [0.0, 0.0, R], axis=1) - R).max() < 1e-9 * R
+    w_rim = d[np.argmin(P[:, 2]), 2]  # the rim's axial displacement, downstream
+    assert w_rim / R == pytest.approx(r["levels"]["1"]["w_cr_over_R"], rel=1e-9)
     # a --vtu that is a file is refused before anything is computed
     (tmp_path / "f").write_text("")
     assert main(["snap", "--level", "1", "--vtu", str(tmp_path / "f")]) == 2
@@ -137,7 +146,7 @@ def test_drag_and_snap_vtu_take_a_file_or_a_folder_alike(tmp_path, capsys):
     assert (tmp_path / "d" / "drag.vtu").stat().st_size > 10_000
     f = tmp_path / "one.vtu"
     assert main(["snap", "--level", "1", "--vtu", str(f), "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["vtu"] == [str(f)]
+    assert json.loads(capsys.readouterr().out)["vtu"] == [str(f), str(tmp_path / "one-shell3d.vtu")]
     assert "traction" in meshio.read(str(f)).point_data
     for argv, flag in (
         (["snap", "--level", "1", "--vtu"], "--vtu"),

@@ -271,3 +271,15 @@ def test_level_one_follows_the_ovalised_branch():
     # 0.6475 (test_shell_snaps_along_the_ovalised_branch) to the 24 elements' mesh error
     assert real.Q_cr_ml_min / real.axisymmetric_Q_cr_ml_min == pytest.approx(0.6475, rel=0.02)
     assert real.shape.shape[0] == 2 and not np.allclose(real.shape, axi.shape)
+    # the 3-D surface at the snap (snap --vtu's -shell3d.vtu): the reference on the sphere of
+    # radius R about (0, 0, -R), the ovalised state's rim out of round by many h (n = 2),
+    # the fold's state round, and its phi = 0 section the threshold's meridian
+    R, h = scene.shell.R, scene.shell.h
+    for th in (real, axi):
+        ref = th.surface.reference
+        assert np.abs(np.linalg.norm(ref + [0.0, 0.0, R], axis=-1) - R).max() < 1e-12 * R
+    rim = lambda th: np.hypot(*th.surface.deformed[-1, :, :2].T)  # noqa: E731
+    assert np.ptp(rim(real)) > 2 * h and np.ptp(rim(axi)) < 1e-12 * R
+    x, r = axi.shape
+    assert np.abs(axi.surface.deformed[:, 0, 2] - x[:: 2]).max() < 1e-12 * R
+    assert np.abs(axi.surface.deformed[:, 0, 0] - r[:: 2]).max() < 1e-12 * R

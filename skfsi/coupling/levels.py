@@ -34,6 +34,7 @@ from ..mesh import MeshSpec
 from ..scene import Scene
 from ..schema import as_dict, outputs, quantity
 from ..shell import CapModel, snap
+from ..shell.surface import revolved
 from .coupled import CoupledCap, CouplingOptions, coupled_threshold
 
 #: Smallest angle (deg) of a moved flow mesh below which a threshold carries a warning.
@@ -214,6 +215,10 @@ class Threshold:
     traction: np.ndarray | None = field(default=None, repr=False)
     #: with ``modes``: the :class:`~skfsi.shell.harmonic.HarmonicCheck` along the path
     harmonic: object | None = field(default=None, repr=False)
+    #: levels 1-3: the shell's mid-surface in 3-D at the threshold, m
+    #: (:class:`~skfsi.shell.surface.ShellSurface`; the ovalised state where level 1 follows
+    #: the ovalised branch, else the axisymmetric state turned about the axis)
+    surface: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "model", LEVEL_NAMES[self.level])
@@ -355,10 +360,12 @@ def _predict(
 
             extra = _asymmetric(scene, lambda: shell_harmonics(res, scan), umax_per_lam, 1)
         lam, w, q_shape = res.lam_s, res.w_s, res.limit.q
+        surface = None
         extra["axisymmetric_Q_cr_ml_min"] = S.Q_ml_min(res.lam_s * umax_per_lam)
         if not axisymmetric and "harmonic" in extra:
-            snap_keys, lam, w, q_shape = _path_snap(extra["harmonic"], model, res)
+            snap_keys, lam, w, q_shape, surface = _path_snap(extra["harmonic"], model, res)
             extra.update(snap_keys)
+        surface = revolved(model, q_shape, per_element=4) if surface is None else surface
         return _result(
             scene,
             1,
@@ -369,6 +376,7 @@ def _predict(
             path_w_over_R=np.array([st.w for st in path]),
             path_Umax=np.array([st.lam for st in path]) * umax_per_lam,
             shape=np.vstack(model.shape(q_shape)) * sh.R,
+            surface=surface.scaled(sh.R),
             **extra,
         )
     flow_delta(scene.delta)
@@ -446,6 +454,7 @@ def _predict(
         path_w_over_R=np.array([p.w for p in res.path]),
         path_Umax=np.array([S.umax_from_lam(p.lam) for p in res.path]),
         shape=np.vstack(model.shape(st.q)) * sh.R,
+        surface=revolved(model, st.q, per_element=4).scaled(sh.R),
         drag_cr=float(st.drag * scene.fluid.mu * S.umax_from_lam(res.lam) * scene.channel.Rc),
         mesh_min_angle_deg=float(res.min_angle_deg),
         remeshes=res.remeshes,
@@ -456,12 +465,13 @@ def _predict(
     )
 
 
-def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray]:
-    """Level 1 along the path the shell takes: ``(keys, lam, w, q)`` of its snap.
+def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray, object]:
+    """Level 1 along the path the shell takes: ``(keys, lam, w, q, surface)`` of its snap.
 
     ``q`` is the meridian at ``varphi = 0`` of the ovalised state at its snap (the fold's
-    where the snap is axisymmetric). A branch that cannot be followed is a warning; the
-    fold is then the threshold (``snap_n`` null).
+    where the snap is axisymmetric), ``surface`` its 3-D mid-surface in units of R (None:
+    the axisymmetric ``q`` turned about the axis). A branch that cannot be followed is a
+    warning; the fold is then the threshold (``snap_n`` null).
     """
     from ..shell.ovalised import path_snap
 
@@ -474,7 +484,8 @@ def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray]:
             SkfsiWarning,
             stacklevel=4,
         )
-        return {"snap_n": None, "snap_end": f"failed: {exc}"}, res.lam_s, res.w_s, res.limit.q
+        failed = {"snap_n": None, "snap_end": f"failed: {exc}"}
+        return failed, res.lam_s, res.w_s, res.limit.q, None
     keys = {"snap_n": ps.n, "snap_end": ps.end, "snap_seconds": ps.seconds}
     if ps.n is None:
         warnings.warn(
@@ -484,11 +495,12 @@ def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray]:
             stacklevel=4,
         )
     if not ps.n:
-        return keys, res.lam_s, res.w_s, res.limit.q
+        return keys, res.lam_s, res.w_s, res.limit.q, None
     br = ps.branch
     if br.snap_state is None:  # b < 0: the snap is the bifurcation, on the axisymmetric path
-        return keys, ps.lam, ps.w, check.first.crossing.q
-    return keys, ps.lam, ps.w, br.problem.meridian(br.snap_state.q)
+        return keys, ps.lam, ps.w, check.first.crossing.q, None
+    q = br.snap_state.q
+    return keys, ps.lam, ps.w, br.problem.meridian(q), br.problem.shell_surface(q)
 
 
 def _asymmetric(scene: Scene, run, umax_per_lam: float, level: int) -> dict:

@@ -54,6 +54,7 @@ from ..checks import ConvergenceError
 from ..numerics.algebra import SPARSE
 from .harmonic_element import COS, D_ROWS, NODE_DOFS, ODD_MASK, PV, SIN, fourier_forms
 from .loads import Load
+from .surface import ShellSurface
 
 __all__ = [
     "ALGEBRA",
@@ -506,26 +507,17 @@ class FourierShell:
         Y = r * np.sin(phi) + v * np.cos(phi)
         return X, Y, -x
 
-    def write_vtu(self, path: str, q: np.ndarray) -> None:
-        """Write the surface of state ``q`` as a quad mesh with its displacement (meshio, VTU).
-
-        The points are the undeformed cap's (units of R, the axis along z); the point
-        field ``displacement`` carries the state (ParaView: *Warp By Vector*).
-        """
-        import meshio
-
+    def shell_surface(self, q: np.ndarray) -> ShellSurface:
+        """The state ``q`` as a :class:`~skfsi.shell.surface.ShellSurface` (units of R, the
+        flow's axes: z along the axis as the flow's x, where :meth:`surface` has -x)."""
         X, Y, Z = self.surface(q)
         X0, Y0, Z0 = self.surface(np.zeros_like(q))
-        ns, nphi = X.shape
-        pts = np.column_stack([X0.ravel(), Y0.ravel(), Z0.ravel()])
-        disp = np.column_stack([(X - X0).ravel(), (Y - Y0).ravel(), (Z - Z0).ravel()])
-        idx = np.arange(ns * nphi).reshape(ns, nphi)
-        quads = np.column_stack(
-            [idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(),
-             idx[:-1, 1:].ravel()]
-        )  # fmt: skip
-        mesh = meshio.Mesh(pts, [("quad", quads)], point_data={"displacement": disp})
-        meshio.write(path, mesh)
+        return ShellSurface(np.stack([X0, Y0, -Z0], axis=-1), np.stack([X, Y, -Z], axis=-1))
+
+    def write_vtu(self, path: str, q: np.ndarray) -> None:
+        """Write the surface of state ``q`` as a quad mesh with its displacement (meshio, VTU;
+        :meth:`ShellSurface.write_vtu <skfsi.shell.surface.ShellSurface.write_vtu>`)."""
+        self.shell_surface(q).write_vtu(path)
 
     def mirrored(self) -> np.ndarray:
         return self.from_axisymmetric(self.model.mirrored())
