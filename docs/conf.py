@@ -109,6 +109,7 @@ API_MODULES = (
 IMPLEMENTATION_MODULES = (
     "skfsi.checks",
     "skfsi.cli",
+    "skfsi.reports",
     "skfsi.numerics.roots",
     "skfsi.numerics.march",
     "skfsi.numerics.algebra",

@@ -360,7 +360,7 @@ _LOAD = re.compile(r"\(load ([-+]?[0-9.]+(?:e[-+]?[0-9]+)?|nan)(\)|; )")
 
 def in_flow_rates(message: str, scene: Scene) -> str:
     """A coupled solver's message in the user's units: its load multiplier ``lam = x``
-    and ``(load x)`` as the flow rate ``Q = ... mL/min``, said once."""
+    and ``(load x)`` as a flow rate in mL/min (``Q = 42.0 mL/min``), said once."""
     S = scene.scales
 
     def q(text: str) -> str:

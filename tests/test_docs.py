@@ -112,3 +112,13 @@ def test_the_readme_quotes_the_harmonic_map_as_its_csv_has_it():
     quoted = [float(x) for x in m.groups()]
     assert quoted == [round(min(band), 2), round(max(band), 2), round(min(hemi), 2),
                       round(max(hemi), 2)]  # fmt: skip
+
+
+def test_the_api_page_lists_the_modules_the_docs_configuration_documents():
+    """docs/api.rst's autosummary and docs/conf.py's module tables name the same modules
+    (a module in one only broke the site's build: skfsi.reports)."""
+    api = re.findall(r"^   (skfsi[\w.]*)$", (ROOT / "docs" / "api.rst").read_text(), re.M)
+    conf = (ROOT / "docs" / "conf.py").read_text()
+    tables = re.findall(r"^(?:API|IMPLEMENTATION)_MODULES = \((.*?)^\)", conf, re.M | re.S)
+    listed = re.findall(r'"(skfsi[\w.]*)"', "".join(tables))
+    assert len(api) > 40 and sorted(api) == sorted(listed)
