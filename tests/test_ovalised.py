@@ -119,9 +119,11 @@ def test_tangent_matches_finite_differences(case, request):
     fd /= 2 * eps
     # central differences: truncation ~eps^2 |r'''| (measured 6e-10 relative)
     assert np.abs(fd - K @ dq).max() < 1e-7 * np.abs(K @ dq).max()
-    dl = 1e-6
+    # r is linear in lam: the difference has no truncation error, only round-off eps |r| /
+    # dl, so a large step (dl = 1e-6 left 1.5e-9 of |g| on numpy 1.24 / numba 0.58)
+    dl = 1e-2 * lam
     fdl = (prob.evaluate(q, lam - dl, False)[0] - prob.evaluate(q, lam + dl, False)[0]) / (2 * dl)
-    assert np.abs(fdl - g).max() < 1e-9 * np.abs(g).max()  # r is linear in lam
+    assert np.abs(fdl - g).max() < 1e-9 * np.abs(g).max()
 
 
 def test_an_axisymmetric_state_is_the_axisymmetric_model(free_cap):
