@@ -68,7 +68,8 @@ def _neighbours(t: np.ndarray, n: int) -> np.ndarray:
             lo = min(a, b)
             slot[fill[lo]] = 3 * e + k
             fill[lo] += 1
-    nb = -np.ones((m, 3), dtype=np.int64)
+    nb = np.empty((m, 3), dtype=np.int64)
+    nb[:, :] = -1  # not -np.ones: a unary ufunc and np.ones each cost compile time
     for v in range(n):
         for i in range(start[v], start[v + 1]):
             u = slot[i]
@@ -276,8 +277,16 @@ def size_field(q, pts, h_vertex, along, start, straight, xorder, tips, floors, e
             if straight[s]:
                 dx, dy = sp[nv - 1, 0] - sp[0, 0], sp[nv - 1, 1] - sp[0, 1]
                 t = ((x - sp[0, 0]) * dx + (y - sp[0, 1]) * dy) / (dx * dx + dy * dy)
-                j = np.searchsorted(along[a0 : a0 + nv], t) - 1
-                j = min(max(j, 0), nv - 2)
+                # the first chord parameter >= t, by bisection (numba's np.searchsorted
+                # compiles its generic comparisons: ~1 s of the first run's compile)
+                jl, jh = 0, nv
+                while jl < jh:
+                    mid = (jl + jh) // 2
+                    if along[a0 + mid] < t:
+                        jl = mid + 1
+                    else:
+                        jh = mid
+                j = min(max(jl - 1, 0), nv - 2)
                 for k in range(j - 1, j + 2):
                     kc = min(max(k, 0), nv - 2)
                     dk, tk = _segment_foot(x, y, sp, kc)
@@ -294,7 +303,7 @@ def size_field(q, pts, h_vertex, along, start, straight, xorder, tips, floors, e
             # the vertex bounds carried to the foot along its segment: the field is
             # continuous across the segments' Voronoi cells (a nearest vertex's bound jumps)
             ha, hb = h_vertex[a0 + kk], h_vertex[a0 + kk + 1]
-            if np.isfinite(ha) or np.isfinite(hb):
+            if math.isfinite(ha) or math.isfinite(hb):
                 L = math.hypot(sp[kk + 1, 0] - sp[kk, 0], sp[kk + 1, 1] - sp[kk, 1])
                 h_foot = min(ha + growth * tf * L, hb + growth * (1.0 - tf) * L)
                 hi = min(hi, h_foot + growth * d)
@@ -329,7 +338,8 @@ def edges(t: np.ndarray, n: int) -> np.ndarray:
             lo = min(a, b)
             target[fill[lo]] = max(a, b)
             fill[lo] += 1
-    stamp = -np.ones(n, dtype=np.int64)
+    stamp = np.empty(n, dtype=np.int64)
+    stamp[:] = -1
     out = np.empty((3 * m, 2), dtype=np.int64)
     count = 0
     for a in range(n):
@@ -351,7 +361,8 @@ def self_gap(pts: np.ndarray, ratio: float):
     s_v = np.zeros(n)
     for i in range(1, n):
         s_v[i] = s_v[i - 1] + math.hypot(pts[i, 0] - pts[i - 1, 0], pts[i, 1] - pts[i - 1, 1])
-    gap = np.full(n, np.inf)
+    gap = np.empty(n)
+    gap[:] = np.inf  # np.full costs ~0.3 s of the first run's compile
     foot = pts.copy()
     for i in range(n):
         for j in range(n - 1):

@@ -253,9 +253,12 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent, tn_gp, tt_gp):
     D21 = np.empty((ng, 4))
     for gp in range(ng):
         a, b, c = hermite(GAUSS_X[gp], 1.0)
-        N1[gp] = a
-        D1[gp] = b
-        D21[gp] = c
+        # element-wise: an array-to-slice assignment compiles numba's shape-mismatch
+        # error message (its unicode formatting): ~4 s of the first run's compile
+        for i in range(4):
+            N1[gp, i] = a[i]
+            D1[gp, i] = b[i]
+            D21[gp, i] = c[i]
     sc = np.empty(4)
     for e in range(n_nodes - 1):
         sa = s_nodes[e]
