@@ -338,6 +338,19 @@ def test_threshold_search_finds_a_maximum_on_either_side_of_the_guess(monkeypatc
     monkeypatch.setattr(C, "_guess", lambda path, w: (None, None, np.zeros(2)))
     monkeypatch.setattr(C, "meridian", None)
     model = types.SimpleNamespace(ndof=2, gauss_s=np.zeros((1, 1)), loaded=lambda T: None)
-    res = C.coupled_threshold(model, 1.0, CouplingOptions(lam_rtol=1e-8))
+    res = C.coupled_threshold(model, 1.0, CouplingOptions(lam_rtol=1e-8, search="march"))
     assert res.lam == pytest.approx(1.0, abs=1e-7)  # the parabola is exact here
     assert res.w == pytest.approx(w_star, abs=1e-3)
+
+
+def test_the_surrogate_search_finds_the_marched_maximum_in_fewer_flow_solves():
+    """Fig. 1c, level 2: the surrogate search (the default) lands on the march's maximum
+    to the coupling's own tolerance (tol = 1e-4 on the traction; they differ by 8e-7),
+    in 6 flow solves (1 + 2 + 2 + 1) where the march takes 10."""
+    scene = fig1c_scene()
+    marched = predict_threshold(scene, 2, options=CouplingOptions(search="march"))
+    surrogate = predict_threshold(scene, 2)
+    assert surrogate.Q_cr_ml_min == pytest.approx(marched.Q_cr_ml_min, rel=1e-4)
+    assert surrogate.iterations <= 6 < marched.iterations
+    with pytest.raises(ValueError, match="search = 'newton' is not one of"):
+        CouplingOptions(search="newton")

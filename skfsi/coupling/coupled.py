@@ -37,7 +37,14 @@ from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
 from ..mesh import GradedSpec, MeshSpec, TubeContact
 from ..numerics.continuation import State, equilibrium_at_w, newton_to_load
 from ..numerics.march import march
-from ..numerics.roots import Sample, Tolerance, Vertex, bracketed_root, parabolic_maximum
+from ..numerics.roots import (
+    Root,
+    Sample,
+    Tolerance,
+    Vertex,
+    bracketed_root,
+    parabolic_maximum,
+)
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
 from ..shell.model import CapModel
@@ -58,6 +65,14 @@ __all__ = [
     "ramp_threshold",
 ]
 
+
+#: How :func:`coupled_threshold` searches the maximum (:attr:`CouplingOptions.search`).
+SEARCHES = ("surrogate", "march")
+#: Coupled states the surrogate search places before the march takes over.
+SURROGATE_STATES = 6
+#: The second state's distance below the one-way limit point, relative (the coupled
+#: maximum of the Fig. 1c shell is 1.3 % below it at level 3).
+SURROGATE_OFFSET = 0.02
 
 #: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
 PASS_ANGLES = (3.0, 170.0)
@@ -110,6 +125,13 @@ class CouplingOptions:
     lam_rtol : float
         The threshold's refinement stops when the parabola through the bracket predicts
         a gain of ``lam`` below this, relative.
+    search : {"surrogate", "march"}
+        How :func:`coupled_threshold` finds the maximum of ``lam(w)``. ``"surrogate"``
+        (default): each coupled state is placed at the maximum of the shell under the
+        traction interpolated in ``w`` through the states so far (shell solves only;
+        the Fig. 1c threshold in 6 flow solves instead of 10), the march taking over
+        where that fails; a valve (an inner tube) marches. ``"march"``: steps in ``w``
+        until the maximum is bracketed, then parabolas.
     """
 
     shear: bool = True
@@ -119,8 +141,11 @@ class CouplingOptions:
     max_iter: int = 40
     mesh: GradedSpec | MeshSpec | None = None
     lam_rtol: float = 1e-5
+    search: str = "surrogate"
 
     def __post_init__(self) -> None:
+        if self.search not in SEARCHES:
+            raise ValueError(f"search = {self.search!r} is not one of {SEARCHES}")
         if self.acceleration not in SCHEMES:
             raise ValueError(f"acceleration = {self.acceleration!r} is not one of {SCHEMES}")
         if not (0.0 < self.tol < COUPLING_TOL_MAX):
@@ -555,6 +580,101 @@ def _guess(path: list[CoupledState], w: float) -> tuple[np.ndarray, float, Tract
     return q, lam, Traction(ta.tn + f * (tb.tn - ta.tn), ta.tt + f * (tb.tt - ta.tt))
 
 
+def _interpolated(path: list[CoupledState], w: float, order: int = 3) -> Traction:
+    """The traction at ``w`` interpolated in ``w`` (Lagrange) through the ``order``
+    converged states nearest to it: how the flow's traction follows the shape along the
+    coupled path, which the shell under a frozen traction does not see, to second order."""
+    near: list[CoupledState] = []
+    for st in sorted(path, key=lambda st: abs(st.w - w)):
+        if all(abs(st.w - o.w) > 1e-12 * max(1.0, abs(w)) for o in near):
+            near.append(st)
+        if len(near) == order:
+            break
+    tn = np.zeros_like(near[0].traction.tn)
+    tt = np.zeros_like(near[0].traction.tt)
+    for i, st in enumerate(near):
+        c = math.prod((w - o.w) / (st.w - o.w) for j, o in enumerate(near) if j != i)
+        tn += c * st.traction.tn
+        tt += c * st.traction.tt
+    return Traction(tn, tt)
+
+
+def _surrogate_maximum(
+    model, path: list[CoupledState], h: float, rtol: float, reach: float
+) -> Root | None:
+    """The maximum over ``w`` of the shell's ``lam`` under :func:`_interpolated`'s traction
+    (shell solves only: a surrogate of the coupled ``lam(w)`` that every converged state
+    makes exact at its own ``w``), searched from the best state in steps of ``h`` and
+    refined by parabolas to a gain below ``rtol``; None where a shell solve fails or no
+    maximum is found within 40 steps. The root's data: the shell's state and the traction.
+
+    The interpolation is trusted within ``reach`` of the states: where the surrogate still
+    rises there, that edge is returned (a step towards the maximum, not the maximum).
+    """
+    start = max(path, key=lambda st: st.lam)
+    lo = min(st.w for st in path) - reach
+    hi = max(st.w for st in path) + reach
+
+    def evaluate(w: float, near: Sample):
+        T = _interpolated(path, w)
+        q0, lam0 = _along_tangent(near.data[0], w)
+        try:
+            st = equilibrium_at_w(model.loaded(T), q0, lam0, w, f"surrogate at w/R = {w:.5g}")
+        except ConvergenceError:
+            return None
+        return st.lam, (st, T)
+
+    def sample(w: float, near: Sample) -> Sample | None:
+        out = evaluate(w, near)
+        return None if out is None else Sample(w, out[0], out[1])
+
+    b = Sample(start.w, start.lam, (start, start.traction))
+    a, c = sample(b.x - h, b), sample(b.x + h, b)
+    for _ in range(40):
+        if a is None or c is None:
+            return None
+        if b.f >= a.f and b.f >= c.f:
+            return parabolic_maximum(evaluate, a, b, c, rtol=rtol)
+        if c.f > b.f:
+            if c.x >= hi:
+                return Root(c, 0, converged=False, note="the trusted range's edge")
+            a, b = b, c
+            c = sample(min(b.x + h, hi), b)
+        else:
+            if a.x <= lo:
+                return Root(a, 0, converged=False, note="the trusted range's edge")
+            b, c = a, b
+            a = sample(max(b.x - h, lo), b)
+    return None
+
+
+def _by_surrogate(problem: CoupledCap, at, path: list[CoupledState], w1: float, rtol: float):
+    """The coupled maximum of ``lam(w)`` by surrogates (:func:`_surrogate_maximum`).
+
+    The first two coupled states at the one-way limit point ``w1`` and
+    :data:`SURROGATE_OFFSET` below it; each next one at the
+    maximum of the surrogate through the states so far, from the surrogate's shell state
+    and traction (so its fixed point starts within the interpolation's error), until the
+    surrogate predicts a gain over the best state below ``rtol`` (relative). Returns the
+    best state, or None after :data:`SURROGATE_STATES` states or where a surrogate
+    fails (the march takes over from the states found).
+    """
+    # two states to start: a surrogate through one alone is the shell under that
+    # state's traction frozen, whose limit point is not the coupled one
+    at(w1)
+    at((1.0 - SURROGATE_OFFSET) * w1)
+    for _ in range(SURROGATE_STATES - 2):
+        best = max(path, key=lambda st: st.lam)
+        v = _surrogate_maximum(problem.model, path, 0.02 * w1, 0.01 * rtol, 0.15 * w1)
+        if v is None:
+            return None
+        if v.f - best.lam <= rtol * abs(best.lam):
+            return best
+        st, T = v.data
+        path.append(problem.solve_at(v.x, st.q, st.lam, T))
+    return None
+
+
 def _result(
     problem: CoupledCap,
     best: CoupledState,
@@ -662,12 +782,22 @@ def coupled_threshold(
 
     1. One flow solve on the undeformed cap gives its traction; the shell under that
        frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
-    2. The coupled equilibrium is converged at ``w = 0.85 w1`` and then in steps of
-       ``0.15 w1`` up (or down, where ``lam`` falls at once) until the best state has a
-       lower one on each side, each warm-started along the nearest state's tangent (and
-       the quasi-Newton columns of the previous ones).
-    3. The bracketed maximum is refined by parabolic interpolation in ``w`` until the
-       parabola predicts a gain below ``options.lam_rtol``.
+    2. ``options.search = "surrogate"`` (the default; not in a valve): the coupled
+       equilibria at ``w1`` and ``0.98 w1``; then, repeatedly, the maximum over ``w`` of
+       the shell under the traction interpolated in ``w`` through the converged states
+       (quadratic through the three nearest: how the flow follows the shape, which a
+       frozen traction misses; shell solves only, within ``0.15 w1`` of the states) is
+       where the next coupled equilibrium is converged, from that shell state and
+       traction, until the surrogate predicts a gain below ``options.lam_rtol`` over the
+       best state. The Fig. 1c shell: 1 + 2 + 2 + 1 flow solves
+       (``validation/coupling_search.py``). Where a surrogate or a fixed point fails, or
+       after :data:`SURROGATE_STATES` states, the march below goes on from the states.
+    3. The march (``"march"``, a valve, or the fallback): the coupled equilibrium is
+       converged at ``w = 0.85 w1`` and then in steps of ``0.15 w1`` up (or down, where
+       ``lam`` falls at once) until the best state has a lower one on each side, each
+       warm-started along the nearest state's tangent (and the quasi-Newton columns of
+       the previous ones); the bracketed maximum is refined by parabolic interpolation
+       in ``w`` until the parabola predicts a gain below ``options.lam_rtol``.
 
     In a valve (``domain`` with an inner tube) the march may meet the lip before lam(w)
     has a maximum (the flow mesher refuses a shell within ``GAP_MIN`` of the tube:
@@ -707,10 +837,22 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         path.append(st)
         return st
 
-    # the first state: at 0.85 w1, or (a valve whose lip is nearer) closer to the start
-    for f in (0.85, 0.5, 0.25, 0.1):
+    # a valve marches: its coupled maximum lies far from the one-way limit point (24 %
+    # below it for Fig. 1c, xi = 0.6), beyond the surrogate's reach (20 flow solves
+    # there against the march's 17)
+    valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
+    if options.search == "surrogate" and not valve:
         try:
-            first = at(f * w1)
+            best = _by_surrogate(problem, at, path, w1, options.lam_rtol)
+        except CouplingError:  # a fixed point failed, or the valve's lip: march instead
+            best = None
+        if best is not None:
+            return _result(problem, best, path, lam1, w1, t0)
+    points = list(path)
+    # the first state: at 0.85 w1, or (a valve whose lip is nearer) closer to the start
+    for f in (0.85, 0.5, 0.25, 0.1) if not points else ():
+        try:
+            points.append(at(f * w1))
             break
         except LipContact:
             if f == 0.1:
@@ -720,7 +862,7 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     try:
         best = _extremum(
             at,
-            [first],
+            points,
             0.15 * w1,
             1.0,
             lambda w: "lam(w) falls from the unloaded state on" if w <= 0.0 else None,
