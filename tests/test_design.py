@@ -62,6 +62,7 @@ def _valve_of(d, options=None):
     return replace(scene, inner_tube=tube)
 
 
+@pytest.mark.slow
 def test_the_default_design_closes_seals_and_resets_in_the_valve():
     """The acceptance design (in the valve, level 3, the designer's overlap), on a coarse
     flow mesh (the test's cost, not its claim; validation/design_valve.py runs the
@@ -138,6 +139,7 @@ def test_the_default_design_closes_seals_and_resets_in_the_valve():
     json.dumps(v, allow_nan=False)
 
 
+@pytest.mark.slow
 def test_a_delta_below_xi_is_refused_and_an_unsealed_one_too():
     """delta < xi cannot seal (the rim inside the tube's radius): refused by name; a given
     delta = xi (the rim on the lip's radius) slips off a sharp frictionless lip in the

@@ -86,6 +86,7 @@ def numba_cache(tmp_path_factory) -> str:
     return os.environ.get("NUMBA_CACHE_DIR") or str(tmp_path_factory.mktemp("numba-cache"))
 
 
+@pytest.mark.slow
 def test_an_example_runs_as_a_script(tmp_path, numba_cache):
     """``python examples/02_....py --plot FILE``: the report on stdout, the figure, no warning."""
     here = str(Path(skfsi.__file__).resolve().parents[1])  # the skfsi under test
@@ -205,6 +206,7 @@ def test_03_one_way_coupling(tmp_path, capsys):
         assert quoted(name, out["Q_cr"][key], rel=rel) and quoted(name, sigmas)
 
 
+@pytest.mark.slow
 def test_04_two_way_coupled_threshold(tmp_path, capsys):
     out, report = run(TESTED[3], tmp_path, capsys)
     assert out["delta"] == pytest.approx(0.6, abs=5e-4)

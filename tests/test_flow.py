@@ -77,6 +77,7 @@ def test_degree_k_matrices_are_degree_k_plus_1_restricted():
         assert abs(P.T @ hi.matrix() @ P - K).max() <= 1e-12 * abs(K).max()
 
 
+@pytest.mark.slow
 def test_translating_disk_matches_van_dyke():
     """Van Dyke's problem itself: the FE agrees with his series to 1e-4 at delta = 0.2."""
     sol = solve_stokes(fine(disk(0.2)), translating=True)
@@ -99,6 +100,7 @@ def test_disk_in_poiseuille_flow_matches_the_series_at_small_delta():
     assert abs(small.gamma - 1) < 0.12
 
 
+@pytest.mark.slow
 def test_wakiya_factor_is_only_leading_order():
     """Finding: Poiseuille / translating drag ratio at delta = 0.6 is 0.779, not 1 - 2 delta^2/3.
 
@@ -250,6 +252,7 @@ def test_inlet_and_outlet_are_long_enough():
     assert abs(longer / base - 1) < 1e-4
 
 
+@pytest.mark.slow
 def test_valve_matches_eq4_with_the_corrected_sign():
     from skfsi.flow import valve
 
@@ -310,6 +313,7 @@ def test_inner_tube_input_is_checked():
         tube_mesh(c, inner=InnerWall(0.5, -0.05, 2.0))
 
 
+@pytest.mark.slow
 def test_reference_valve_meshes_give_s_bar():
     from skfsi.flow import valve
 
@@ -326,6 +330,7 @@ def test_reference_valve_meshes_give_s_bar():
     assert (drops[1] - drops[0]) / 10.0 == pytest.approx(res.S_bar, rel=1e-7)
 
 
+@pytest.mark.slow
 def test_navier_stokes_keeps_poiseuille_and_is_even_in_re():
     # Poiseuille flow solves Navier-Stokes exactly: the convective term vanishes
     tube = tube_mesh(None)
@@ -366,6 +371,7 @@ def test_iterative_solver_agrees_with_the_direct_one():
         solve_stokes(tube, solver="cg")
 
 
+@pytest.mark.slow
 def test_rim_refinement_converges_geometrically():
     """Isotropic refinement at the rim: the drag error shrinks 4 times per two levels."""
     base = tube_mesh(disk(0.6), MeshSpec(h_rim=0.01, growth=1.3))

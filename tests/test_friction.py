@@ -82,6 +82,7 @@ def test_mesh_warning_names_a_knob_that_exists():
     assert hasattr(flags, "flow_size")
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_sweep_with_one_line_and_keeps_the_records(tmp_path, sweep_driver):
     grid = tmp_path / "grid.csv"
     grid.write_text("theta-deg\n" + "".join(f"{t}\n" for t in range(26, 46)))

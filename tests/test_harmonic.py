@@ -271,6 +271,7 @@ def test_koiter_b_is_the_slope_of_the_bifurcated_branch(clamped_lambda8):
     assert abs(b0 - k.b) < 2e-3 * abs(k.b)
 
 
+@pytest.mark.slow
 def test_cli_modes_limits_and_keys():
     """--modes out of range is a one-line error naming it; in range, the keys are there."""
     import json

@@ -65,6 +65,7 @@ def run_fresh(tmp, first=""):
     return float(prefactor), int(hits)
 
 
+@pytest.mark.slow
 def test_installed_copy_caches_outside_the_package(tmp_path):
     pkg = tmp_path / "site" / "skfsi"
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")

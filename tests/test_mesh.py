@@ -154,6 +154,7 @@ def test_default_mesh_gives_the_disk_drag_to_the_target():
     assert sol.drag_traction == pytest.approx(sol.drag, rel=2e-2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["curled cap 110 deg", "deformed hemisphere"])
 def test_drag_around_a_curled_rim_converges_under_refinement(name):
     """Refining by 1.41 twice. The chords of the curved faces dominate the raw drag's error

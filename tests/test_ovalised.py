@@ -199,6 +199,7 @@ def _cli(*args):
     return json.loads(p.stdout)
 
 
+@pytest.mark.slow
 def test_shell_snaps_along_the_ovalised_branch():
     """Issue 21's acceptance: the theta = 60 deg, R/h = 50 cap ovalises (n = 2) at 0.346 of
     its axisymmetric fold and snaps on the ovalised branch below the fold; today's keys
@@ -220,6 +221,7 @@ def test_shell_that_stays_axisymmetric_snaps_at_its_fold():
     assert d["snap_dp_Pa"] == d["dp_s_Pa"] and d["snap_seconds"] == 0.0
 
 
+@pytest.mark.slow
 def test_level_one_where_nothing_crosses_is_unchanged():
     """Fig. 1c at level 1: the scan finds no crossing, Q_cr is the axisymmetric one."""
     real = _cli("snap", "--level", "1")["levels"]["1"]
@@ -250,6 +252,7 @@ def test_the_surface_is_the_sphere_and_the_axisymmetric_shape(free_cap, tmp_path
     assert np.abs(mesh.point_data["displacement"]).max() > 0.5 * m.h_over_R  # the mode, h
 
 
+@pytest.mark.slow
 def test_level_one_follows_the_ovalised_branch():
     """predict_threshold(axisymmetric=False) at level 1 for the theta = 60 deg, R/h = 50
     shell: Q_cr is the ovalised branch's snap, between the bifurcation's flow rate and the

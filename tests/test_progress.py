@@ -9,6 +9,8 @@ import select
 import subprocess
 import sys
 
+import pytest
+
 from skfsi.progress import Progress, duration, quiet
 
 
@@ -86,6 +88,7 @@ def _in_a_terminal(argv: list[str]) -> str:
     return b"".join(chunks).decode(errors="replace")
 
 
+@pytest.mark.slow
 def test_the_command_line_shows_it_on_a_terminal_and_never_with_json():
     cmd = [sys.executable, "-m", "skfsi", "snap", "--level", "0", "1"]
     shown = _in_a_terminal(cmd)

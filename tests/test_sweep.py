@@ -114,6 +114,7 @@ def test_case_key_is_exact_and_covers_what_changes_the_result():
 # --- (1) records, table, resume -----------------------------------------------
 
 
+@pytest.mark.slow
 def test_sweep_writes_one_record_per_case_and_resume_rewrites_nothing(
     tmp_path, monkeypatch, capsys
 ):
@@ -257,6 +258,7 @@ def _gone(pid: int, timeout: float) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_driver_then_resume_loses_and_duplicates_nothing(tmp_path, sweep_driver):
     text = "theta-deg,h-mm\n" + "".join(f"{t},0.25\n" for t in (26, 30, 34, 38, 42, 46, 50, 54))
     grid = write_grid(tmp_path, text)
@@ -357,6 +359,7 @@ def test_an_exception_in_a_case_is_its_failure_record(tmp_path):
 # --- (4) Dask gives the same records -------------------------------------------
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     import dask
@@ -393,6 +396,7 @@ def test_dask_local_cluster_gives_the_same_records_as_the_pool(tmp_path, monkeyp
     assert (tmp_path / "dask" / "results.csv").read_text().count("\n") == 7
 
 
+@pytest.mark.slow
 def test_local_cluster_flag_starts_single_threaded_workers(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)

@@ -129,6 +129,7 @@ def test_the_sealed_jump_tends_to_the_rigid_valve_as_the_shell_stiffens():
     assert abs(jumps[2] - jumps[1]) < 0.2 * abs(jumps[1] - jumps[0])
 
 
+@pytest.mark.slow
 def test_the_threshold_tends_to_the_open_tube_as_the_lip_recedes_and_falls_as_it_nears():
     opts = CouplingOptions(mesh=COARSE)
     q_open = _quiet(predict_threshold, fig1c_scene(), 2, options=opts).Q_cr_ml_min
@@ -152,6 +153,7 @@ def test_the_march_stops_where_the_rim_reaches_the_lip():
     assert any("closes without snapping" in w for w in th.warnings)
 
 
+@pytest.mark.slow
 def test_the_loop_snaps_seals_lifts_and_resets():
     res = _quiet(predict_loop, valve_scene(), 2, CouplingOptions(mesh=COARSE))
     br = list(res.branch)

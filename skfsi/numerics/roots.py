@@ -39,6 +39,7 @@ __all__ = [
     "Root",
     "Sample",
     "Tolerance",
+    "Vertex",
     "bracketed_root",
     "hermite_extremum",
     "parabola_vertex",
