@@ -215,9 +215,11 @@ def test_delta_range_of_the_closed_form(capsys):
 def _fake_command(monkeypatch, run_):
     """Plug a command into COMMANDS, as a new subcommand would be."""
     from skfsi import cli
+    from skfsi.cli import parser
 
-    base = [e for e in cli.COMMANDS if e.name != "fake"]
-    monkeypatch.setattr(cli, "COMMANDS", [*base, cli.Command("fake", "", lambda p: None, run_)])
+    base = [e for e in parser.COMMANDS if e.name != "fake"]
+    fake = cli.Command("fake", "", lambda p: None, run_)
+    monkeypatch.setattr(parser, "COMMANDS", [*base, fake])
 
 
 def test_non_finite_numbers_become_null_with_a_warning(monkeypatch, capsys):

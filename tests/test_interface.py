@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from skfsi import cli, schema
+from skfsi.cli import output, valve
 
-SRC = pathlib.Path(cli.__file__).parent
+SRC = pathlib.Path(cli.__file__).parents[1]  # skfsi/
 SCENE_COMMANDS = ("theory", "snap", "loop", "shell", "drag", "valve", "design")
 
 
@@ -44,7 +45,7 @@ def _subparsers():
 
 def test_no_scene_flag_is_spelt_in_the_source():
     """No module of skfsi writes a scene flag ("--theta-deg") as a string: the one
-    declaration is cli.add_scene_arguments' loop over schema.COLUMNS."""
+    declaration is skfsi.cli.flags.add_scene_arguments' loop over schema.COLUMNS."""
     flags = {f"--{c.flag}" for c in schema.COLUMNS}
     found = []
     for path in SRC.rglob("*.py"):
@@ -108,9 +109,9 @@ def test_design_takes_delta_instead_of_Rc(monkeypatch, capsys):
 def test_valve_takes_the_inner_tube_in_mm_as_loop_does(capsys):
     """``valve --L-mm`` (mm, with ``--Rc-mm``) as ``loop``'s; ``--L`` (in Rc) stays."""
     ns = cli.build_parser().parse_args(["valve", "--L-mm", "62.5", "--Rc-mm", "12.5"])
-    assert cli._valve_length(ns) == pytest.approx(5.0, rel=1e-15)
+    assert valve._valve_length(ns) == pytest.approx(5.0, rel=1e-15)
     ns = cli.build_parser().parse_args(["valve", "--L", "5"])
-    assert cli._valve_length(ns) == 5.0
+    assert valve._valve_length(ns) == 5.0
     msg = _error(capsys, "valve", "--L", "5", "--L-mm", "62.5")
     assert msg.startswith("L = 62.5 mm and L = 5 Rc are both given")
 
@@ -143,9 +144,9 @@ def test_xi_beyond_delta_names_delta_and_suggests_it(capsys):
 
 
 def test_the_design_report_prints_the_shell_to_feed_back():
-    text = cli._format(16.562744558400436, "R_mm")
+    text = output._format(16.562744558400436, "R_mm")
     assert text == "16.56274"
-    assert cli._format(16.562744558400436, "Q_cr_ml_min") == "16.56"
+    assert output._format(16.562744558400436, "Q_cr_ml_min") == "16.56"
 
 
 @pytest.mark.parametrize(

@@ -18,13 +18,12 @@ from pathlib import Path
 import pytest
 
 import skfsi
+from skfsi.cli.sweep import report, run
 from skfsi.progress import Progress
 from skfsi.sweep import (
     make_cases,
     read_grid,
     read_summary,
-    report,
-    run,
     sweep,
 )
 from skfsi.sweep.executors import restored_environment
@@ -59,7 +58,7 @@ def cli_run(*argv: str) -> dict:
     (sweep_command,) = [c for c in COMMANDS if c.name == "sweep"]
     sweep_command.arguments(p)
     out = run(p.parse_args(list(argv)))
-    json.dumps(out)  # JSON-serialisable, as cli.py's COMMANDS require
+    json.dumps(out)  # JSON-serialisable, as skfsi.cli's COMMANDS require
     return out
 
 

@@ -48,7 +48,6 @@ Resume
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 import warnings
@@ -57,35 +56,20 @@ from typing import Any
 from ..checks import SkfsiWarning, in_range
 from ..limits import ACCELERATION, COUPLING_TOL, FLOW_SIZE_RANGE, SHELL_ELEMENTS_MAX
 from ..progress import Progress
-from ..schema import Output
 from .grid import Case, case_key, grid_row, make_cases, read_grid
 from .store import Store, read_summary, valid_record
 
 __all__ = [
     "Case",
-    "HELP",
-    "INTERRUPTED",
-    "OUTPUTS",
-    "add_arguments",
-    "out_dir",
     "case_key",
     "make_cases",
     "read_grid",
     "read_summary",
     "records",
-    "report",
-    "run",
     "sweep",
     "valid_record",
     "warning_summary",
 ]
-
-HELP = "sweep a grid of scenes (CSV/TOML) over model levels; resumable, local pool or Dask"
-#: What an interrupted sweep leaves (``skfsi: interrupted: ...``).
-INTERRUPTED = (
-    "the finished cases' records are kept and results.csv lists them; rerun the same "
-    "command to compute the rest"
-)
 
 
 def _levels(levels) -> list[int]:
@@ -399,149 +383,3 @@ def _execute(todo, done, workers, scheduler, local_cluster) -> str:
         with cluster, Client(cluster) as client:
             executors.run_dask(todo, client, done)
     return f"dask LocalCluster ({int(local_cluster)} workers)"
-
-
-# --- the ``skfsi sweep`` subcommand --------------------------------------------------
-
-
-def out_dir(path: str) -> str:
-    """``--out``: a directory, or a new one (its missing parents created, as ``mkdir -p``
-    would) under an existing, writable directory."""
-    path = os.fspath(path)
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise argparse.ArgumentTypeError(f"{path!r} exists and is not a directory")
-    target = os.path.abspath(path)
-    while not os.path.exists(target):
-        target = os.path.dirname(target)
-    if not os.path.isdir(target):
-        raise argparse.ArgumentTypeError(f"{target!r} in {path!r} is not a directory")
-    if not os.access(target, os.W_OK):
-        raise argparse.ArgumentTypeError(f"{target!r} is not writable")
-    return path
-
-
-#: ``(key, unit, meaning)`` of the result of :func:`run`, for cli.py's report and --help.
-OUTPUTS = (
-    Output("cases", "", "distinct cases of the grid (scenes x levels)"),
-    Output("computed", "", "cases computed now, ok or failed"),
-    Output("skipped", "", "cases skipped: their record exists and re-hashes to its name"),
-    Output("failed", "", "of the computed, those whose record is a failure"),
-    Output("skipped_failed", "", "of the skipped, failure records (recompute: --retry-failed)"),
-    Output("invalid", "", "torn or mismatched records found and recomputed"),
-    Output("duplicates", "", "grid rows repeating a case"),
-    Output("levels", "", "model levels swept"),
-    Output("out", "", "the sweep directory"),
-    Output("results_csv", "", "the table of all records, rebuilt from them"),
-    Output("records", "", "rows of that table (all records in the directory)"),
-    Output("executor", "", "where the cases ran"),
-    Output("warned", "", "cases of the grid whose record holds warnings (summarised on stderr)"),
-    Output("seconds", "s", "wall time of the sweep"),
-    Output("message", "", "what was done"),
-    Output("plot", "", "the figure of Q_cr against the varied columns (with --plot)"),
-)
-
-
-def report(title: str, result: dict[str, Any], outputs=OUTPUTS) -> None:
-    """Print :func:`run`'s result for people (cli.py's report hook; ``--json`` for all)."""
-    r = result
-    levels = ", ".join(str(lv) for lv in r["levels"])
-    print(f"skfsi {title}")
-    if not r["computed"]:  # otherwise the counts below say what the message says
-        print(f"  {r['message']}")
-    print(
-        f"  {r['cases']} cases (levels {levels}): {r['computed']} computed "
-        f"({r['failed']} failed), {r['skipped']} skipped with records "
-        f"({r['skipped_failed']} of them failures)"
-    )
-    if r["invalid"] or r["duplicates"]:
-        print(f"  {r['invalid']} torn records recomputed, {r['duplicates']} duplicate rows")
-    print(f"  records   {os.path.join(r['out'], 'records')}")
-    print(f"  table     {r['results_csv']} ({r['records']} rows)")
-    print(f"  executor  {r['executor']}, {r['seconds']:.3g} s")
-    if r.get("warned"):
-        print(f"  warnings  {r['warned']} cases (summarised above; each in its record)")
-    if r.get("plot"):
-        print(f"  plot      {r['plot']}")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The flags of ``skfsi sweep`` but the coupling's (levels 2, 3), which the command
-    line adds (``skfsi.cli.coupling_arguments``: ``--acceleration``, ``--omega``, ``--tol``,
-    ``--flow-size``)."""
-    p.add_argument(
-        "grid",
-        metavar="GRID",
-        help="CSV (one scene per row) or TOML file; columns are the scene flags of "
-        "'skfsi theory' without the dashes, lab units (e.g. theta-deg,h-mm,Rc-mm); "
-        "missing columns take the defaults (the paper's Fig. 1c experiment)",
-    )
-    p.add_argument(
-        "--level",
-        type=int,
-        nargs="+",
-        choices=(0, 1, 2, 3),
-        default=[1],
-        metavar="level",
-        help="model levels, any of 0 (closed form), 1 (shell under the disk's FE pressure), "
-        "2 (two-way coupled, pressure), 3 (two-way coupled, pressure and shear); default 1",
-    )
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        type=out_dir,
-        required=True,
-        help="sweep directory: DIR/records/<key>.json per case, DIR/summary.jsonl, "
-        "DIR/results.csv; rerunning on DIR computes only what has no record",
-    )
-    g = p.add_mutually_exclusive_group()
-    g.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        metavar="workers",
-        help="local process pool size (default: CPU count, or this process for a sweep "
-        "too small to gain from a pool); 0 runs in this process",
-    )
-    g.add_argument(
-        "--scheduler",
-        metavar="scheduler",
-        default=None,
-        help="address of a Dask scheduler (tcp://host:port) to run the cases on",
-    )
-    g.add_argument(
-        "--local-cluster",
-        metavar="local_cluster",
-        type=int,
-        default=None,
-        help="start a Dask LocalCluster of this many single-threaded worker processes",
-    )
-    p.add_argument(
-        "--elements",
-        type=int,
-        default=None,
-        metavar="elements",
-        help="shell elements (default: skfsi.shell.default_elements, resolves sqrt(h R))",
-    )
-    p.add_argument(
-        "--retry-failed",
-        action="store_true",
-        help="recompute cases whose record is a failure (default: skip them)",
-    )
-
-
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Run ``skfsi sweep`` from parsed :func:`add_arguments` flags; a JSON-ready dict."""
-    return sweep(
-        args.grid,
-        args.level,
-        args.out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        local_cluster=args.local_cluster,
-        elements=args.elements,
-        acceleration=args.acceleration,
-        tol=args.tol,
-        omega=args.omega,
-        flow_size=args.flow_size,
-        retry_failed=args.retry_failed,
-    )

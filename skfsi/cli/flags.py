@@ -1,0 +1,294 @@
+"""The flags several commands share: the scene's from :data:`skfsi.schema.COLUMNS` (the
+one place they are declared), the coupling's, ``--modes``, the flow mesh's ``--h-rim``,
+the cap's opening and the valve's seat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from .. import limits, schema
+from ..checks import in_range
+from ..scene import Scene, resolve_lab
+from .output import _warn
+
+
+def coupling_arguments(p) -> None:
+    """The two-way coupling's flags (levels 2 and 3): ``--acceleration``, ``--omega``,
+    ``--tol`` and the flow mesh's ``--flow-size``."""
+    p.add_argument(
+        "--acceleration",
+        choices=limits.ACCELERATIONS,
+        default=limits.ACCELERATION,
+        help=f"relaxation of the coupling's fixed point ({limits.ACCELERATION})",
+    )
+    lo, hi = limits.OMEGA_RANGE
+    p.add_argument(
+        "--omega",
+        type=float,
+        default=None,
+        metavar="omega",
+        help=f"relaxation factor, in ({lo:g}, {hi:g}): constant's fixed factor, aitken's and "
+        "iqn-ils's first (default 1: a plain first pass; constant 1 is unrelaxed staggering)",
+    )
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=limits.COUPLING_TOL,
+        metavar="tol",
+        help=f"coupling tolerance, in (0, {limits.COUPLING_TOL_MAX}): change of the "
+        f"interface traction per pass, relative ({limits.COUPLING_TOL})",
+    )
+    lo, hi = limits.FLOW_SIZE_RANGE
+    p.add_argument(
+        "--flow-size",
+        type=float,
+        default=None,
+        metavar="flow_size",
+        help=f"size factor of the graded flow mesh, in [{lo:g}, {hi:g}]: all elements scale "
+        "with it, halve it to refine (default 1: the drag to ~1e-4; dofs ~ size^-2)",
+    )
+
+
+def coupling_options(args: argparse.Namespace):
+    """The :class:`~skfsi.coupling.CouplingOptions` of :func:`coupling_arguments`' flags."""
+    from ..coupling import CouplingOptions
+    from ..mesh import GradedSpec
+
+    mesh = None
+    if args.flow_size is not None:
+        lo, hi = limits.FLOW_SIZE_RANGE
+        size = in_range(
+            "flow_size",
+            args.flow_size,
+            lo,
+            hi,
+            lo_open=False,
+            hi_open=False,
+            why="skfsi.limits.FLOW_SIZE_RANGE",
+        )
+        mesh = GradedSpec(size=size)
+    return CouplingOptions(
+        acceleration=args.acceleration, omega=args.omega, tol=args.tol, mesh=mesh
+    )
+
+
+def modes_argument(p, what: str) -> None:
+    """``--modes N``: the harmonic bifurcation check (:mod:`skfsi.shell.harmonic`)."""
+    p.add_argument(
+        "--modes",
+        type=int,
+        nargs="?",
+        const=limits.HARMONIC_MODES,
+        default=None,
+        metavar="modes",
+        help=f"also check {what} for harmonic bifurcation: wave numbers n = 1 to N (and on "
+        "while the eigenvalue at the fold still falls), in [1, "
+        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); --modes alone: "
+        f"N = {limits.HARMONIC_MODES}; default: no check",
+    )
+
+
+def _modes(args: argparse.Namespace) -> int | None:
+    """``--modes`` checked (None: not given)."""
+    if args.modes is None:
+        return None
+    from ..shell.harmonic import check_modes
+
+    return check_modes(args.modes)
+
+
+@dataclass(frozen=True)
+class SceneFlags:
+    """The scene flags a command takes (:func:`add_scene_arguments`), kept on its parser.
+
+    Attributes
+    ----------
+    flags : tuple of str
+        The columns of :data:`skfsi.schema.COLUMNS` it declares, without dashes.
+    defaults : tuple of (str, float or None)
+        The command's own defaults where they differ from the scene's (``shell``'s
+        ``theta-deg`` 60); applied unless the flag or an alternative to it
+        (:func:`skfsi.schema.alternatives`: ``R-over-h`` for ``h-mm``) is given.
+    refused : tuple of (str, str)
+        Scene columns the command does not take, and why (said when one is given).
+    """
+
+    flags: tuple[str, ...] = ()
+    defaults: tuple[tuple[str, float | None], ...] = ()
+    refused: tuple[tuple[str, str], ...] = ()
+
+
+def add_scene_arguments(
+    p: argparse.ArgumentParser,
+    flags: Sequence[str] | None = None,
+    *,
+    defaults: dict[str, float | str | None] | None = None,
+    notes: dict[str, str] | None = None,
+    ranges: dict[str, str] | None = None,
+    refused: dict[str, str] | None = None,
+    title: str = "scene (defaults: the paper's Fig. 1c experiment)",
+) -> None:
+    """The scene flags, in lab units, from :data:`skfsi.schema.COLUMNS`: the one place
+    where a command declares them (``--R-mm``, ``--theta-deg``, ``--delta``, ...).
+
+    ``flags``: the columns the command takes (default all, less ``refused``), in the
+    schema's order. ``defaults``: the command's own default of a column where it differs
+    from the scene's (a number, or None with a text in ``notes``: "none: the flat
+    disk"); the help says both. ``notes``: what the command makes of a flag, appended to
+    the schema's meaning; ``ranges``: its own allowed range where narrower than the
+    scene's (checked by the command). Called more than once on a parser, the groups add
+    up. The parsed value of a flag not given is None, so that a derived input
+    (``--delta``) can tell whether the field it solves (``--Rc-mm``) was given too;
+    :func:`scene_lab` applies the defaults.
+    """
+    defaults, notes, ranges, refused = defaults or {}, notes or {}, ranges or {}, refused or {}
+    wanted = [c.flag for c in schema.COLUMNS] if flags is None else list(flags)
+    wanted = [f for f in wanted if f not in refused]
+    unknown = set(wanted) | set(defaults) | set(notes) | set(ranges) | set(refused)
+    unknown -= {c.flag for c in schema.COLUMNS}
+    assert not unknown, unknown  # a programming error: the schema has no such column
+    g = p.add_argument_group(title)
+    declared = set(wanted) | set((p.get_default("scene_") or SceneFlags()).flags)
+    for c in schema.COLUMNS:
+        if c.flag not in wanted:
+            continue
+        other = [a for a in schema.alternatives(c.flag)[1:] if a not in declared]
+        kw = dict(note=notes.get(c.flag, ""), rng=ranges.get(c.flag), alone=next(iter(other), None))
+        if c.flag in defaults:
+            text = schema.help_text(c, defaults[c.flag], **kw)
+        else:
+            text = schema.help_text(c, **kw)
+        g.add_argument(f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=text)
+    old = p.get_default("scene_") or SceneFlags()
+    own = tuple((k, v) for k, v in defaults.items() if not isinstance(v, str))
+    p.set_defaults(
+        scene_=SceneFlags(
+            old.flags + tuple(c.flag for c in schema.COLUMNS if c.flag in wanted),
+            old.defaults + own,
+            old.refused + tuple(refused.items()),
+        )
+    )
+
+
+def _dest(flag: str) -> str:
+    return flag.replace("-", "_")
+
+
+def scene_values(args: argparse.Namespace) -> dict[str, float | None]:
+    """The command's scene columns as given, its own defaults filled in where neither the
+    column nor an alternative to it is given (None: not given)."""
+    spec: SceneFlags = args.scene_
+    values = {f: getattr(args, _dest(f)) for f in spec.flags}
+    for flag, default in spec.defaults:
+        if default is not None and all(values.get(a) is None for a in schema.alternatives(flag)):
+            values[flag] = default
+    return values
+
+
+def scene_lab(args: argparse.Namespace) -> tuple[dict[str, float | None], set[str]]:
+    """``(lab, given)`` of the command's scene flags (:func:`skfsi.schema.lab_inputs`):
+    every column's checked lab value, the command's defaults, then the scene's."""
+    return schema.lab_inputs(scene_values(args))
+
+
+def scene_inputs(
+    args: argparse.Namespace, levels: Sequence[int] = (1,)
+) -> tuple[dict[str, float | None], Scene]:
+    """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`), its
+    confinement checked against the range of the model ``levels`` it is for: the flow
+    models' (0, 0.95] for levels 1-3, the closed form's (0, 0.99] for level 0 alone."""
+    if any(lv >= 1 for lv in levels):
+        check = limits.flow_delta
+    else:
+        from ..theory import series_delta
+
+        check = functools.partial(series_delta, lo_open=True)
+    return resolve_lab(scene_values(args), check)
+
+
+def scene_from_arguments(args: argparse.Namespace, levels: Sequence[int] = (1,)) -> Scene:
+    """The scene of the flags of :func:`add_scene_arguments` (:func:`scene_inputs`)."""
+    return scene_inputs(args, levels)[1]
+
+
+def _h_rim_argument(p: argparse.ArgumentParser) -> None:
+    lo, hi = limits.H_RIM_CONVERGED
+    p.add_argument(
+        "--h-rim",
+        type=float,
+        default=None,
+        metavar="h_rim",
+        help=f"element size at the rim / Rc, in [{limits.H_RIM_MIN:g}, {limits.H_RIM_MAX:g}]; "
+        f"Gamma converges to 0.1 %% for [{lo:g}, {hi:g}] (default skfsi.mesh.MeshSpec: 5e-4)",
+    )
+
+
+def _mesh_spec(args: argparse.Namespace):
+    """The flow mesh of ``--h-rim`` (default: skfsi.mesh.MeshSpec())."""
+    from ..mesh import MeshSpec
+
+    if args.h_rim is None:
+        return MeshSpec()
+    h = in_range(
+        "h_rim",
+        args.h_rim,
+        limits.H_RIM_MIN,
+        limits.H_RIM_MAX,
+        lo_open=False,
+        hi_open=False,
+        why="below, the thin rows at the rim stall the convergence; above, the rim is "
+        "coarser than the mesh (skfsi.limits.H_RIM_MIN/MAX)",
+    )
+    lo, hi = limits.H_RIM_CONVERGED
+    if not lo <= h <= hi:
+        _warn(
+            f"h_rim = {h:.3g} is outside [{lo:g}, {hi:g}], where the mesher converges: "
+            "Gamma is off by more than 0.1 % (delta = 0.6 disk: +0.5 % at 1e-5, -1 % at "
+            "1e-2, -7 % at 0.08; skfsi.limits.H_RIM_CONVERGED)"
+        )
+    return MeshSpec(h_rim=h)
+
+
+def _cap_theta(theta_deg: float | None) -> float | None:
+    """The cap opening flag, checked in degrees, in radians (None: the disk)."""
+    if theta_deg is None:
+        return None
+    deg = in_range(
+        "theta",
+        theta_deg,
+        0.0,
+        90.0,
+        hi_open=False,
+        unit=" deg",
+        why="the flow mesh needs r to grow along the meridian",
+    )
+    return math.radians(deg)
+
+
+#: The cap opening of ``skfsi drag`` and ``skfsi valve``: the flow mesh needs r to grow
+#: along the meridian.
+_CAP_RANGE = "(0, 90]"
+
+
+def seat_arguments(p) -> None:
+    """The valve's seat: the contact model and the lip's wall (``loop``, ``design``)."""
+    p.add_argument(
+        "--contact",
+        choices=("face", "mid-surface"),
+        default="face",
+        help="the shell's contact with the lip: its face, the mid-surface offset by h/2 "
+        "towards the lip (default), or its mid-surface",
+    )
+    p.add_argument(
+        "--lip-mm",
+        type=float,
+        default=0.0,
+        metavar="lip",
+        help="the lip's wall thickness, mm, centred on Ri, its edge a full round of radius "
+        "lip/2 (contact only: the flow's tube stays zero-thickness); in [0, Ri) (0: sharp)",
+    )

@@ -1,0 +1,183 @@
+"""``skfsi shell``: the snapping pressure of the cap under uniform live pressure."""
+
+from __future__ import annotations
+
+import argparse
+
+from .. import limits, schema
+from ..checks import ConvergenceError, integer
+from ..scene import Shell
+from ..schema import Output
+from .command import Command
+from .files import _write, plot_file
+from .flags import (
+    _modes,
+    add_scene_arguments,
+    modes_argument,
+    scene_lab,
+)
+from .output import _PLOT, Result, _warn
+
+
+def shell_outputs() -> tuple[Output, ...]:
+    """``skfsi shell``'s outputs: a :class:`~skfsi.reports.ShellReport`'s, its
+    :class:`~skfsi.reports.ShellModes`' (with ``--modes``), their field metadata."""
+    from ..reports import ShellModes, ShellReport
+
+    return (*schema.outputs(ShellReport), *schema.outputs(ShellModes), _PLOT)
+
+
+#: ``skfsi shell``'s scene flags: the shell alone, with the defaults it always had (the
+#: acceptance commands of earlier issues rely on them).
+_SHELL_FLAGS = ("R-mm", "h-mm", "R-over-h", "theta-deg", "E-MPa", "nu", "sc-deg")
+
+
+def _shell_arguments(p: argparse.ArgumentParser) -> None:
+    add_scene_arguments(
+        p,
+        _SHELL_FLAGS,
+        defaults={"theta-deg": 60.0, "R-over-h": 50.0},
+        notes={
+            "R-mm": "for the outputs in mm",
+            "E-MPa": "for the outputs in Pa",
+            "sc-deg": "0: point support",
+        },
+        title="the shell (the solve is dimensionless: R and E scale the outputs)",
+    )
+    p.add_argument(
+        "--elements",
+        type=int,
+        default=None,
+        metavar="elements",
+        help="number of elements, at most skfsi.limits.SHELL_ELEMENTS_MAX = "
+        f"{limits.SHELL_ELEMENTS_MAX} (default: 5 per bending length sqrt(h R) and at least "
+        "32, which gives dp_s to ~1e-5: skfsi.shell.default_elements)",
+    )
+    p.add_argument(
+        "--rim",
+        choices=("free", "clamped"),
+        default="free",
+        help="free: the paper's pole-held cap, pressure on the concave side; "
+        "clamped: the classical clamped cap, pressure on the convex side",
+    )
+    modes_argument(p, "the path up to the snap")
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        type=plot_file,
+        default=None,
+        help="write the dp(w) curve with shapes (PNG, PDF, SVG, ...)",
+    )
+
+
+def _shell_run(args: argparse.Namespace) -> Result:
+    lab, _ = scene_lab(args)
+    si = schema.si_from_lab(lab)
+    shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
+    R_over_h = lab["R-over-h"] if lab["R-over-h"] is not None else lab["R-mm"] / lab["h-mm"]
+    theta_deg = lab["theta-deg"]
+    from ..reports import ShellReport
+    from ..shell import shell_snap
+    from ..shell.model import MIN_ELEMENTS
+    from ..shell.snapping import default_elements
+
+    if args.elements is None:
+        n = default_elements(shell.theta, shell.h_over_R)
+        why = f"the default mesh for theta = {theta_deg:.6g} deg, R/h = {R_over_h:.6g} is too large"
+    else:
+        n, why = args.elements, "the path's cost grows steeply with the elements"
+    integer(
+        "elements",
+        n,
+        MIN_ELEMENTS,
+        limits.SHELL_ELEMENTS_MAX,
+        why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
+    )
+    modes = _modes(args)
+    res = shell_snap(shell, elements=n, rim=args.rim)
+    snap = res.snapping
+    h_mm = lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h
+    out: Result = ShellReport.of(res, lab, R_over_h, h_mm, args.rim).as_dict()
+    if modes is not None:
+        out.update(_shell_harmonics(snap, modes, res.dp_s).as_dict())
+    if args.plot:
+        from ..plot import shell_chart
+        from ..shell import full_path, inverted_state
+
+        try:  # the path past the limit point and the snapped state, for the figure
+            tail = full_path(snap.model, steps=24)
+        except ConvergenceError:
+            tail = None
+        inverted = None
+        if args.rim == "free":
+            try:
+                inverted = inverted_state(snap.model, snap.lam_s)
+            except ConvergenceError:
+                pass
+        _write("plot", args.plot, lambda: shell_chart(snap, args.plot, tail, inverted), out)
+    return out
+
+
+def _shell_harmonics(snap, modes: int, dp_s: float):
+    """``skfsi shell --modes``: the check along the path and Koiter's b
+    (a :class:`~skfsi.reports.ShellModes`)."""
+    from ..reports import ShellModes
+    from ..shell.harmonic import koiter, shell_harmonics
+
+    check = shell_harmonics(snap, modes)
+    first = check.first
+    kw: Result = {}
+    k = None
+    if first is not None:
+        k = koiter(first.crossing, first.n)
+        kw = dict(koiter_b=k.b, koiter_alpha=k.alpha, imperfection_over_h=k.imperfection)
+        if k.knockdown is not None:
+            kw["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
+    return ShellModes(
+        axisymmetric_holds=check.axisymmetric_holds,
+        asymmetric_n=check.asymmetric_n,
+        asymmetric_dp_over_dp_s=check.lam_ratio,
+        asymmetric_dp_Pa=None if first is None else check.lam_ratio * dp_s,
+        asymmetric_w_over_R=None if first is None else first.crossing.w,
+        koiter_b=kw.get("koiter_b"),
+        koiter_alpha=kw.get("koiter_alpha"),
+        imperfection_over_h=kw.get("imperfection_over_h"),
+        imperfect_dp_over_dp_s=kw.get("imperfect_dp_over_dp_s"),
+        modes_scanned=check.n_scanned,
+        scan_stopped=check.scan_stopped,
+        eigenvalues_at_fold=check.eigenvalues_at_fold(),
+        harmonic_seconds=check.seconds + (0.0 if first is None else k.seconds),
+        **_path_snap_keys(check, k, dp_s),
+    )
+
+
+def _path_snap_keys(check, k, dp_s: float) -> Result:
+    """The ``snap_*`` keys: the snap along the path the shell takes (the ovalised branch)."""
+    from ..shell.ovalised import path_snap
+
+    ps = path_snap(check, koiter_result=k)
+    if ps.n is None:
+        _warn(
+            f"the ovalised branch (n = {check.first.n}) reached no limit point: {ps.end}; "
+            "the axisymmetric snapping pressure is reported as the snap"
+        )
+    br = ps.branch
+    return {
+        "snap_n": ps.n,
+        "snap_dp_over_dp_s": ps.ratio,
+        "snap_dp_Pa": ps.ratio * dp_s,
+        "snap_end": ps.end,
+        "snap_xi": ps.xi,
+        "snap_w_over_R": ps.w,
+        "snap_harmonics": None if br is None else br.harmonics,
+        "snap_seconds": ps.seconds,
+    }
+
+
+COMMAND = Command(
+    "shell",
+    "snapping pressure of the cap under uniform live pressure (milliseconds)",
+    _shell_arguments,
+    _shell_run,
+    shell_outputs,
+)
