@@ -26,6 +26,7 @@ class _Parser(argparse.ArgumentParser):
         return super().format_help()
 
 
+#: The subcommands, one module each, in the order ``skfsi --help`` lists them.
 COMMANDS: list[Command] = [
     snap.COMMAND,
     sweep.COMMAND,
