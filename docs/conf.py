@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -85,82 +86,19 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
 
-#: The public modules of the API reference, in the order of the data flow.
-API_MODULES = (
-    "skfsi",
-    "skfsi.scene",
-    "skfsi.schema",
-    "skfsi.scales",
-    "skfsi.limits",
-    "skfsi.theory",
-    "skfsi.geometry",
-    "skfsi.mesh",
-    "skfsi.flow",
-    "skfsi.shell",
-    "skfsi.coupling",
-    "skfsi.design",
-    "skfsi.sweep",
-    "skfsi.progress",
-    "skfsi.plot",
-)
-#: The modules the public ones are made of: their docstrings hold the derivations next
-#: to the code (the weak forms, the shell's energy, the transfer); a name a public
-#: module exports is documented there and only linked from here.
-IMPLEMENTATION_MODULES = (
-    "skfsi.checks",
-    "skfsi.cli",
-    "skfsi.cli.parser",
-    "skfsi.cli.command",
-    "skfsi.cli.flags",
-    "skfsi.cli.output",
-    "skfsi.cli.files",
-    "skfsi.cli.snap",
-    "skfsi.cli.sweep",
-    "skfsi.cli.theory",
-    "skfsi.cli.shell",
-    "skfsi.cli.drag",
-    "skfsi.cli.valve",
-    "skfsi.cli.loop",
-    "skfsi.cli.design",
-    "skfsi.reports",
-    "skfsi.numerics.roots",
-    "skfsi.numerics.march",
-    "skfsi.numerics.algebra",
-    "skfsi.numerics.continuation",
-    "skfsi.mesh.delaunay",
-    "skfsi.mesh.motion",
-    "skfsi.mesh.quality",
-    "skfsi.mesh.structured",
-    "skfsi.flow.domain",
-    "skfsi.flow.forms",
-    "skfsi.flow.solver",
-    "skfsi.flow.system",
-    "skfsi.flow.solution",
-    "skfsi.flow.scenarios",
-    "skfsi.flow.accuracy",
-    "skfsi.flow.fourier",
-    "skfsi.flow.shape_derivative",
-    "skfsi.shell.element",
-    "skfsi.shell.loads",
-    "skfsi.shell.model",
-    "skfsi.shell.banded",
-    "skfsi.shell.surface",
-    "skfsi.shell.snapping",
-    "skfsi.shell.harmonic",
-    "skfsi.shell.harmonic_element",
-    "skfsi.shell.contact",
-    "skfsi.shell.reset",
-    "skfsi.coupling.transfer",
-    "skfsi.coupling.acceleration",
-    "skfsi.coupling.coupled",
-    "skfsi.coupling.levels",
-    "skfsi.coupling.valve",
-    "skfsi.coupling.export",
-    "skfsi.sweep.grid",
-    "skfsi.sweep.store",
-    "skfsi.sweep.worker",
-    "skfsi.sweep.executors",
-)
+
+def _autosummary_blocks(page: str) -> list[tuple[str, ...]]:
+    """The module names of each ``autosummary`` block of ``page`` (docs/api.rst), in order."""
+    text = (Path(__file__).parent / page).read_text()
+    blocks = re.split(r"^\.\. autosummary::$", text, flags=re.M)[1:]
+    return [tuple(re.findall(r"^   (skfsi[\w.]*)$", b, re.M)) for b in blocks]
+
+
+# One list of modules: docs/api.rst's two autosummary blocks. The first holds the public
+# modules, in the order of the data flow; the second the modules the public ones are made
+# of (their docstrings hold the derivations next to the code: the weak forms, the shell's
+# energy, the transfer), where a name a public module exports is only linked.
+API_MODULES, IMPLEMENTATION_MODULES = _autosummary_blocks("api.rst")
 # Where a name is documented: the public module that defines it, else the first module
 # of this order that exports it (skfsi.Scene under skfsi.scene, skfsi.flow.drag under
 # skfsi.flow rather than skfsi.flow.scenarios).

@@ -114,11 +114,23 @@ def test_the_readme_quotes_the_harmonic_map_as_its_csv_has_it():
                       round(max(hemi), 2)]  # fmt: skip
 
 
-def test_the_api_page_lists_the_modules_the_docs_configuration_documents():
-    """docs/api.rst's autosummary and docs/conf.py's module tables name the same modules
-    (a module in one only broke the site's build: skfsi.reports)."""
+def test_the_api_page_lists_every_module_and_the_configuration_reads_it():
+    """docs/api.rst names every module of the package but the numba kernels and the entry
+    points (a module missing broke the site's build once: skfsi.reports), and docs/conf.py's
+    module tables are read from it (one list)."""
+    import pkgutil
+
+    import skfsi
+
     api = re.findall(r"^   (skfsi[\w.]*)$", (ROOT / "docs" / "api.rst").read_text(), re.M)
+    modules = {m.name for m in pkgutil.walk_packages(skfsi.__path__, "skfsi.")} | {"skfsi"}
+    unlisted = {m for m in modules if m.endswith((".kernels", "__main__", "._numba"))}
+    # the package's function march has its module's name: its submodules are listed
+    unlisted.add("skfsi.numerics")
+    assert sorted(modules - unlisted) == sorted(api)
+    # (conf.py imports sphinx, which the test extras do not hold: read, not run)
     conf = (ROOT / "docs" / "conf.py").read_text()
-    tables = re.findall(r"^(?:API|IMPLEMENTATION)_MODULES = \((.*?)^\)", conf, re.M | re.S)
-    listed = re.findall(r'"(skfsi[\w.]*)"', "".join(tables))
-    assert len(api) > 40 and sorted(api) == sorted(listed)
+    assert 'API_MODULES, IMPLEMENTATION_MODULES = _autosummary_blocks("api.rst")' in conf
+    assert not re.findall(r'"skfsi\.(?!css")[\w.]+"', conf)  # no second list of modules
+
+

@@ -88,7 +88,7 @@ SAFETY = 1.5
 PART_ERROR = 0.03
 #: The error of the corrected drag ``D_h + eta + eta_geometry`` (the remainder of the
 #: dual-weighted residual, ``D - D_(k+1)`` and the inexact GMRES) is REMAINDER x ``|eta|``:
-#: measured on the P3 meshes of ``validation/flow_convergence.py`` it is 0.07-0.18 |eta|,
+#: measured on the P3 meshes of ``validation/flow_convergence.py`` it is 0.07-0.18 ``|eta|``,
 #: always of the same sign (the degree-k+1 drag's error at the rim's singularity falls in
 #: proportion to the degree-k one's on the graded rosette, ``D - D_(k+1) ~ 0.1 (D -
 #: D_k)``, and GMRES at GMRES_RTOL stops 1-3.5 % short of the exact eta); the geometric

@@ -191,7 +191,7 @@ class TaylorHood:
     # --- geometry and element matrices -------------------------------------------------
 
     def geometry(self, p: np.ndarray | None = None):
-        """Per element: |det J| (ne,), the metric-scaled inverse G = J^-T (2, 2, ne) and
+        """Per element: ``|det J|`` (ne,), the metric-scaled inverse G = J^-T (2, 2, ne) and
         the vertex radii (3, ne)."""
         p = self.mesh.p if p is None else p
         t = self.mesh.t

@@ -4,7 +4,7 @@ At the free rim of an obstacle (and at the lip of an inner tube, or where a snap
 meets the tube) the flow is singular, ~ d^(1/2) in the distance d: the mesh must shrink
 towards the point over many orders of magnitude. A Delaunay triangulation of such a point
 set in the tube's coordinates loses the smallest elements to round-off (qhull's in-circle
-tests see points 1e-7 apart at |x| ~ 3 as coincident), so the elements around each point
+tests see points 1e-7 apart at ``|x|`` ~ 3 as coincident), so the elements around each point
 are built here in its own log-polar coordinates ``(ln d, angle)``, where the rings are a
 regular lattice: the triangles are the Delaunay triangles of that lattice (the log-polar
 map is conformal, so their shapes carry over), down to a fan of triangles at the point
