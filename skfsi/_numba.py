@@ -81,13 +81,21 @@ class _CompileNotice(_event.Listener):
 _event.register("numba:compile", _CompileNotice())
 
 
+#: Folders found writable in this process: the test (a mkdir and a temporary file) is made
+#: once, not for each of the ~50 kernels decorated at import (0.4 ms each).
+_WRITABLE: set[str] = set()
+
+
 def _writable(path: Path) -> bool:
+    if str(path) in _WRITABLE:
+        return True
     try:
         path.mkdir(parents=True, exist_ok=True)
         # the test numba itself makes before it uses a cache folder
         tempfile.TemporaryFile(dir=path).close()
     except OSError:
         return False
+    _WRITABLE.add(str(path))
     return True
 
 

@@ -29,7 +29,10 @@ read the ratios, not the seconds.
    numba's cache loads and the first call's set-up included) beside its own ``seconds``
    field and the warm call, and NGSolve's new process for the configuration of the
    verdict (import, mesh, assembly, solve, force), medians of 5, the 1-minute load
-   beside each.
+   beside each; and the floor: a new process importing numpy, scipy, scikit-fem and
+   numba, and the same with one call of a cached numba kernel (numba's registries load
+   on the first). Every new process runs with Python's bytecode cached, as an installed
+   package has it (in a temporary ``PYTHONPYCACHEPREFIX``).
 
 ``--verdict-only``: the last verdict's NGSolve configurations against skfsi, warm, twice
 interleaved (``bench_flow_verdict.csv``: a quick re-check of the ratios in one run).
@@ -51,6 +54,7 @@ import math  # noqa: E402
 import resource  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -193,16 +197,30 @@ def skfsi_targets(n: int) -> dict:
     return out
 
 
+_PYCACHE = tempfile.mkdtemp(prefix="skfsi-bench-pycache-")
+
+
+def _installed_env() -> dict:
+    """The environment of a user's install: Python's bytecode cached. A
+    ``PYTHONDONTWRITEBYTECODE`` (set on the agents' machine) makes every new process compile
+    skfsi's sources again, 0.11 s of CPU of drag's 1.6 s (measured); the bytecode goes to
+    a temporary ``PYTHONPYCACHEPREFIX``, not into the source tree."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return env | {"PYTHONPYCACHEPREFIX": _PYCACHE}
+
+
 def new_process(cmd: list[str], n: int) -> dict:
     """Median wall time of ``cmd`` in n new processes, the 1-minute load before each, and
     the median of the JSON ``seconds`` field of its output (when it prints one). One
-    discarded run first: numba's cache filled, the files in the page cache."""
-    subprocess.run(cmd, check=True, capture_output=True)
+    discarded run first: numba's cache filled, the bytecode written, the files in the
+    page cache (:func:`_installed_env`)."""
+    env = _installed_env()
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
     walls, inner, loads = [], [], []
     for _ in range(n):
         loads.append(os.getloadavg()[0])
         t0 = time.perf_counter()
-        done = subprocess.run(cmd, check=True, capture_output=True, text=True)
+        done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
         walls.append(time.perf_counter() - t0)
         try:
             inner.append(float(json.loads(done.stdout.splitlines()[-1])["seconds"]))
@@ -216,6 +234,14 @@ def new_process(cmd: list[str], n: int) -> dict:
     )
 
 
+#: The import floor and one call of a cached numba kernel (the smallest of skfsi's).
+FIRST_DISPATCH = (
+    "import numpy as np, scipy.sparse.linalg, scipy.spatial, skfem, numba; "
+    "from skfsi.mesh.kernels import lipschitz_along; "
+    "lipschitz_along(np.ones(3), np.arange(3.0), 1.0)"
+)
+
+
 def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
     """``skfsi drag --delta 0.6 --rtol R --json`` from the shell, per target."""
     rows = []
@@ -225,6 +251,14 @@ def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
     )
     rows.append(dict(case="new process: import numpy, scipy, skfem, numba (the floor)", **floor))
     print(f"new process, the imports' floor: {floor['seconds']:.3f} s (load {floor['load_1min']})")
+    # numba's first call of a cached kernel loads its typing and lowering registries
+    # (numba.np.random and all: BaseContext.refresh), whichever kernel it is
+    dispatch = new_process([sys.executable, "-c", FIRST_DISPATCH], n)
+    rows.append(dict(case="new process: the floor and numba's first cached call", **dispatch))
+    print(
+        f"new process, the floor and numba's first cached call: {dispatch['seconds']:.3f} s "
+        f"(load {dispatch['load_1min']})"
+    )
     for t in TARGETS:
         r = new_process(
             [sys.executable, "-m", "skfsi", "drag", "--delta", "0.6", "--rtol", f"{t:g}", "--json"],

@@ -73,6 +73,12 @@ SURROGATE_STATES = 6
 #: The second state's distance below the one-way limit point, relative (the coupled
 #: maximum of the Fig. 1c shell is 1.3 % below it at level 3).
 SURROGATE_OFFSET = 0.02
+#: The confinement delta = R sin(theta) / Rc from which the march is used: in the gap
+#: flow of a shell nearly filling the tube the traction changes so much with the shape
+#: that the coupled maximum lies far from the one-way limit point (theta 90 deg, delta
+#: 0.95: 25 % below it), beyond the surrogate's interpolation; at delta = 0.95 it fell
+#: back to the march on all 5 shells of ``validation/coupling_search.py``.
+SURROGATE_DELTA_MAX = 0.9
 
 #: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
 PASS_ANGLES = (3.0, 170.0)
@@ -130,7 +136,8 @@ class CouplingOptions:
         (default): each coupled state is placed at the maximum of the shell under the
         traction interpolated in ``w`` through the states so far (shell solves only;
         the Fig. 1c threshold in 6 flow solves instead of 10), the march taking over
-        where that fails; a valve (an inner tube) marches. ``"march"``: steps in ``w``
+        where that fails; a valve (an inner tube) and a shell nearly filling the tube
+        (delta >= :data:`SURROGATE_DELTA_MAX`) march. ``"march"``: steps in ``w``
         until the maximum is bracketed, then parabolas.
     """
 
@@ -599,6 +606,18 @@ def _interpolated(path: list[CoupledState], w: float, order: int = 3) -> Tractio
     return Traction(tn, tt)
 
 
+def _surrogate_at(model, path: list[CoupledState], w: float, near) -> tuple[State, Traction] | None:
+    """The shell at ``w`` under :func:`_interpolated`'s traction, from the state ``near``
+    moved along its tangent, and that traction; None where the shell solve fails."""
+    T = _interpolated(path, w)
+    q0, lam0 = _along_tangent(near, w)
+    try:
+        st = equilibrium_at_w(model.loaded(T), q0, lam0, w, f"surrogate at w/R = {w:.5g}")
+    except ConvergenceError:
+        return None
+    return st, T
+
+
 def _surrogate_maximum(
     model, path: list[CoupledState], h: float, rtol: float, reach: float
 ) -> Root | None:
@@ -616,13 +635,8 @@ def _surrogate_maximum(
     hi = max(st.w for st in path) + reach
 
     def evaluate(w: float, near: Sample):
-        T = _interpolated(path, w)
-        q0, lam0 = _along_tangent(near.data[0], w)
-        try:
-            st = equilibrium_at_w(model.loaded(T), q0, lam0, w, f"surrogate at w/R = {w:.5g}")
-        except ConvergenceError:
-            return None
-        return st.lam, (st, T)
+        out = _surrogate_at(model, path, w, near.data[0])
+        return None if out is None else (out[0].lam, out)
 
     def sample(w: float, near: Sample) -> Sample | None:
         out = evaluate(w, near)
@@ -655,9 +669,12 @@ def _by_surrogate(problem: CoupledCap, at, path: list[CoupledState], w1: float, 
     :data:`SURROGATE_OFFSET` below it; each next one at the
     maximum of the surrogate through the states so far, from the surrogate's shell state
     and traction (so its fixed point starts within the interpolation's error), until the
-    surrogate predicts a gain over the best state below ``rtol`` (relative). Returns the
-    best state, or None after :data:`SURROGATE_STATES` states or where a surrogate
-    fails (the march takes over from the states found).
+    surrogate predicts a gain over the best state below ``rtol`` (relative) and the best
+    state has a converged one on each side (lower: it is the best; where one side has
+    none, a state is added there, as far from it as the nearest). Returns the best
+    state, or None (the march takes over) after
+    :data:`SURROGATE_STATES` states, where a surrogate fails or reaches the edge of its
+    trusted range, or where its maximum is not bracketed by converged states.
     """
     # two states to start: a surrogate through one alone is the shell under that
     # state's traction frozen, whose limit point is not the coupled one
@@ -669,7 +686,25 @@ def _by_surrogate(problem: CoupledCap, at, path: list[CoupledState], w1: float, 
         if v is None:
             return None
         if v.f - best.lam <= rtol * abs(best.lam):
-            return best
+            # only a maximum bracketed by converged states, as the march's: the
+            # surrogate's own maximum may be an artefact of its interpolation far from
+            # the states (theta 90 deg, delta 0.95: 45 % below the march's)
+            below = [st.w for st in path if st.w < best.w]
+            above = [st.w for st in path if st.w > best.w]
+            if below and above:
+                return best
+            # a state on the open side, as far as the nearest on the other (from the
+            # surrogate there: one pass where the interpolation holds)
+            d = min(abs(x - best.w) for x in below + above)
+            w = best.w + (d if not above else -d)
+            out = _surrogate_at(problem.model, path, w, best)
+            if out is None:
+                return None
+            st, T = out
+            path.append(problem.solve_at(w, st.q, st.lam, T))
+            continue
+        if v.note:  # the trusted range's edge: a step, the march brackets from there
+            return None
         st, T = v.data
         path.append(problem.solve_at(v.x, st.q, st.lam, T))
     return None
@@ -782,7 +817,8 @@ def coupled_threshold(
 
     1. One flow solve on the undeformed cap gives its traction; the shell under that
        frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
-    2. ``options.search = "surrogate"`` (the default; not in a valve): the coupled
+    2. ``options.search = "surrogate"`` (the default; not in a valve, nor for delta >=
+       :data:`SURROGATE_DELTA_MAX`): the coupled
        equilibria at ``w1`` and ``0.98 w1``; then, repeatedly, the maximum over ``w`` of
        the shell under the traction interpolated in ``w`` through the converged states
        (quadratic through the three nearest: how the flow follows the shape, which a
@@ -841,18 +877,21 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     # below it for Fig. 1c, xi = 0.6), beyond the surrogate's reach (20 flow solves
     # there against the march's 17)
     valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
-    if options.search == "surrogate" and not valve:
+    delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
+    if options.search == "surrogate" and not valve and delta < SURROGATE_DELTA_MAX:
         try:
             best = _by_surrogate(problem, at, path, w1, options.lam_rtol)
         except CouplingError:  # a fixed point failed, or the valve's lip: march instead
             best = None
         if best is not None:
             return _result(problem, best, path, lam1, w1, t0)
-    points = list(path)
+        # the march as if alone (its predictors from its own states: the surrogate's,
+        # near w1, extrapolate badly where the maximum lies far from it)
+        path.clear()
     # the first state: at 0.85 w1, or (a valve whose lip is nearer) closer to the start
-    for f in (0.85, 0.5, 0.25, 0.1) if not points else ():
+    for f in (0.85, 0.5, 0.25, 0.1):
         try:
-            points.append(at(f * w1))
+            first = at(f * w1)
             break
         except LipContact:
             if f == 0.1:
@@ -862,7 +901,7 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     try:
         best = _extremum(
             at,
-            points,
+            [first],
             0.15 * w1,
             1.0,
             lambda w: "lam(w) falls from the unloaded state on" if w <= 0.0 else None,
