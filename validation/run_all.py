@@ -42,6 +42,7 @@ SCRIPTS = FIGURES + (
     "flow_fourier",
     "coupling_convergence",
     "coupling_acceleration",
+    "coupling_search",
     "harmonic_sphere",
     "harmonic_clamped",
     "harmonic_convergence",
