@@ -27,6 +27,7 @@ from pathlib import Path
 
 from _common import coupled_grid, machine, parser, write_csv
 
+import skfsi.flow.system as flow_system
 from skfsi import Scene, fig1c_scene
 from skfsi.coupling import CouplingOptions, predict_threshold
 
@@ -42,16 +43,14 @@ def load() -> float:
 
 def _counting_splu():
     """Count the flow's sparse LU factorisations (``skfsi.flow.system.splu``)."""
-    import skfsi.flow.system as system
-
     count = [0]
-    splu = system.splu
+    splu = flow_system.splu
 
     def counted(*args, **kw):
         count[0] += 1
         return splu(*args, **kw)
 
-    system.splu = counted
+    flow_system.splu = counted
     return count
 
 
