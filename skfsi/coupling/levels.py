@@ -72,7 +72,8 @@ class Threshold:
     ----------
     history : tuple of dict
         Levels 2, 3: per coupled path point ``w_over_R``, ``Umax``, ``passes``,
-        ``residuals`` (relative interface residual of each pass).
+        ``residuals`` (relative interface residual of each pass); along the real path
+        then the coupled ovalised states with their wave number ``n``.
     path_w_over_R, path_Umax : arrays
         The path the threshold was found on (levels 1-3): rim displacement / R and the
         flow speed in equilibrium with it, m/s.
@@ -173,16 +174,16 @@ class Threshold:
     )
     axisymmetric_Q_cr_ml_min: float | None = quantity(
         "mL/min",
-        "the axisymmetric fold's flow rate (Q_cr_ml_min of --axisymmetric; at level 1 "
+        "the axisymmetric fold's flow rate (Q_cr_ml_min of --axisymmetric; without it "
         "Q_cr_ml_min is the snap along the path the shell takes, see snap_n)",
         default=None,
     )
     snap_n: int | None = quantity(
         "",
-        "level 1 (and levels 2, 3 with --modes where nothing crosses): the wave number of "
-        "the snap along the path the shell takes: 0 the axisymmetric fold, n >= 1 the "
-        "ovalised branch's limit point (or a secondary bifurcation on it); null: not "
-        "followed (level 0, --axisymmetric, levels 2, 3 past a crossing)",
+        "levels 1-3: the wave number of the snap along the path the shell takes: 0 the "
+        "axisymmetric fold, n >= 1 the ovalised branch's limit point (or a secondary "
+        "bifurcation on it; levels 2, 3 coupled to the flow on its m = 0 part); null: not "
+        "followed (level 0, --axisymmetric, or the branch failed: see snap_end)",
         default=None,
     )
     snap_end: str | None = quantity(
@@ -192,6 +193,13 @@ class Threshold:
     )
     snap_seconds: float | None = quantity(
         "s", "time of following the ovalised branch", default=None
+    )
+    snap_flow_shift: float | None = quantity(
+        "",
+        "levels 2, 3 along the ovalised branch: the relative first-order shift of the "
+        "snap's flow rate by the flow's response to the shape's m = n part (left out of "
+        "Q_cr_ml_min; the m = 0 part is coupled)",
+        default=None,
     )
     rim_reaches_lip: bool | None = quantity(
         "",
@@ -291,12 +299,17 @@ def predict_threshold(
         (:mod:`skfsi.shell.harmonic`; at most :data:`skfsi.limits.HARMONIC_MODES_MAX`).
     axisymmetric : bool
         True (default): the threshold is the axisymmetric path's fold at every level.
-        False: at level 1 the threshold along the path the shell takes: the path is
-        checked for harmonic bifurcation (``modes``, default
-        :data:`skfsi.limits.HARMONIC_MODES`) and where a wave number crosses first the
-        ovalised branch is followed to its own snap (:func:`skfsi.shell.ovalised.path_snap`);
-        ``axisymmetric_Q_cr_ml_min`` keeps the fold. Levels 2, 3 report their fold (the
-        flow's response to a non-axisymmetric shape is not modelled yet).
+        False: the threshold along the path the shell takes: the path is checked for
+        harmonic bifurcation (``modes``, default :data:`skfsi.limits.HARMONIC_MODES`) and
+        where a wave number crosses first the ovalised branch is followed to its own snap
+        (level 1: :func:`skfsi.shell.ovalised.path_snap`; levels 2, 3: the coupled
+        ovalised branch, its m = 0 part coupled to the flow,
+        :func:`skfsi.coupling.ovalised.coupled_branch_snap`, with ``snap_flow_shift`` the
+        measured first-order effect of the flow's response to its m = n part);
+        ``axisymmetric_Q_cr_ml_min`` keeps the fold. The default stays True for its cost
+        (levels 2, 3: about 8 times the fold's where a mode crosses,
+        ``validation/coupled_ovalised.py``); the CLI's ``skfsi snap`` follows the real path
+        unless ``--axisymmetric``.
     flow_response : bool
         Levels 2, 3 with ``modes``: add the flow's own response to each mode's shape to the
         harmonic tangents (:mod:`skfsi.coupling.flow_stiffness`). False (default) holds each
@@ -405,6 +418,10 @@ def _predict(
         )
     st = res.state
     extra = {}
+    if modes is None and not axisymmetric:
+        from ..limits import HARMONIC_MODES
+
+        modes = HARMONIC_MODES
     if modes is not None:
         from ..shell.harmonic import coupled_harmonics
 
@@ -431,8 +448,20 @@ def _predict(
             extra["snap_n"] = 0
             extra["snap_end"] = "no wave number crosses before the threshold"
     extra["axisymmetric_Q_cr_ml_min"] = S.Q_ml_min(S.umax_from_lam(res.lam))
+    lam, w, q_shape, surface, flow_solves = res.lam, res.w, st.q, None, res.flow_solves
+    found = None
+    if not axisymmetric and extra.get("axisymmetric_holds") is False:
+        snap_keys, found = _coupled_snap(problem, extra["harmonic"], level, S.R_over_Rc)
+        extra.update(snap_keys)
+        if found is not None:
+            st = found.state
+            lam, w, q_shape = found.lam, found.w, st.q
+            if found.q is not None:  # the ovalised state: its section through the crest
+                q_shape = found.problem.meridian(found.q)
+                surface = found.problem.shell_surface(found.q)
+            flow_solves += found.flow_solves
     sg = model.gauss_s.ravel()
-    to_pa = res.lam * sh.dp_b  # traction per unit lam is in dp_b
+    to_pa = lam * sh.dp_b  # traction per unit lam is in dp_b
     traction = np.vstack([sg, st.traction.tn.ravel() * to_pa, st.traction.tt.ravel() * to_pa])
     history = tuple(
         {
@@ -443,19 +472,32 @@ def _predict(
         }
         for p in res.path
     )
+    if found is not None:  # the coupled ovalised states, their m = 0 part's w
+        history += tuple(
+            {
+                "w_over_R": p.w,
+                "Umax": S.umax_from_lam(p.lam),
+                "passes": p.iterations,
+                "residuals": list(p.residuals),
+                "n": found.n,
+            }
+            for p in found.states
+        )
+    if surface is None:
+        surface = revolved(model, st.q, per_element=4)
     return _result(
         scene,
         level,
-        S.umax_from_lam(res.lam),
+        S.umax_from_lam(lam),
         t0,
-        w_cr_over_R=res.w,
-        iterations=res.flow_solves,
+        w_cr_over_R=w,
+        iterations=flow_solves,
         history=history,
         path_w_over_R=np.array([p.w for p in res.path]),
         path_Umax=np.array([S.umax_from_lam(p.lam) for p in res.path]),
-        shape=np.vstack(model.shape(st.q)) * sh.R,
-        surface=revolved(model, st.q, per_element=4).scaled(sh.R),
-        drag_cr=float(st.drag * scene.fluid.mu * S.umax_from_lam(res.lam) * scene.channel.Rc),
+        shape=np.vstack(model.shape(q_shape)) * sh.R,
+        surface=surface.scaled(sh.R),
+        drag_cr=float(st.drag * scene.fluid.mu * S.umax_from_lam(lam) * scene.channel.Rc),
         mesh_min_angle_deg=float(res.min_angle_deg),
         remeshes=res.remeshes,
         traction=traction,
@@ -501,6 +543,52 @@ def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray, objec
         return keys, ps.lam, ps.w, check.first.crossing.q, None
     q = br.snap_state.q
     return keys, ps.lam, ps.w, br.problem.meridian(q), br.problem.shell_surface(q)
+
+
+def _coupled_snap(problem, check, level: int, R_over_Rc: float) -> tuple[dict, object]:
+    """Levels 2, 3 along the path the shell takes: the keys of the coupled ovalised
+    branch's snap (:func:`skfsi.coupling.ovalised.coupled_branch_snap`) and the snap
+    (None: the coupled fold is the threshold; a failure is a warning).
+
+    With the snap, the first-order shift of its load by the flow's response to the
+    shape's ``m = n`` part (:func:`~skfsi.coupling.ovalised.flow_response_shift`), left
+    out of the threshold and reported as ``snap_flow_shift``.
+    """
+    from .ovalised import coupled_branch_snap, flow_response_shift
+
+    n = check.first.n
+    try:
+        found = coupled_branch_snap(problem, check)
+    except ConvergenceError as exc:
+        warnings.warn(
+            f"level {level}: the coupled ovalised branch (n = {n}) could not be followed "
+            f"({' '.join(str(exc).split())[:300]}): the axisymmetric fold is reported",
+            SkfsiWarning,
+            stacklevel=4,
+        )
+        return {"snap_n": None, "snap_end": f"failed: {exc}"}, None
+    keys = {"snap_n": found.n, "snap_end": found.end, "snap_seconds": found.seconds}
+    if found.n is None:
+        warnings.warn(
+            f"level {level}: the coupled ovalised branch (n = {n}) reached no limit point "
+            f"({found.end}): the axisymmetric fold is reported",
+            SkfsiWarning,
+            stacklevel=4,
+        )
+    if not found.n:
+        return keys, None
+    if found.q is None:  # b < 0: the crossing is the snap, on the axisymmetric path
+        return keys, found
+    try:
+        keys["snap_flow_shift"] = flow_response_shift(found, R_over_Rc, level == 3)["dlam_over_lam"]
+    except (ConvergenceError, ValueError) as exc:
+        warnings.warn(
+            f"level {level}: the flow's response to the ovalised snap's shape was not "
+            f"measured ({exc})",
+            SkfsiWarning,
+            stacklevel=4,
+        )
+    return keys, found
 
 
 def _asymmetric(scene: Scene, run, umax_per_lam: float, level: int) -> dict:

@@ -1,0 +1,419 @@
+r"""The coupled ovalised branch: levels 2 and 3 along the path the shell takes (issue 21).
+
+Where the coupled harmonic check (:func:`skfsi.shell.harmonic.coupled_harmonics`) finds a
+wave number ``n`` that becomes unstable before the coupled fold, the cap leaves the
+axisymmetric path there and follows the ovalised branch
+(:mod:`skfsi.shell.ovalised`). Along it the flow's traction changes with the shape; at
+Re = 0 it is linear in the flow speed for a fixed shape (so ``lam ~ Umax``), and of the
+shape we keep its axisymmetric (``m = 0``) part:
+
+.. math::
+
+    T = H_n(T), \qquad H_n:\ T \xrightarrow{\text{ovalised shell at } w}\ (q, \lambda)
+    \xrightarrow{\text{Stokes on } X_0(q)}\ T',
+
+the coupled problem of :mod:`skfsi.coupling.coupled` with the shell pass replaced by the
+:class:`~skfsi.shell.ovalised.FourierShell` (wave numbers ``0, n, ..., (K-1) n``) under
+``T`` held as a follower load, at a prescribed rim displacement ``w`` of its axisymmetric
+part, and the flow pass solved on that part's meridian (the same moved-mesh machinery,
+:meth:`~skfsi.coupling.coupled.CoupledCap.unit_traction`). The threshold along the real
+path is the maximum of ``lam(w)`` over these coupled ovalised states: the limit point of
+the coupled branch under flow-rate control. The states are found as the axisymmetric
+coupled threshold's are (the march in ``w`` and the parabolic refinement of
+:func:`skfsi.coupling.coupled` and :mod:`skfsi.numerics.roots`), started at the limit
+point of the branch under the crossing's traction held frozen (the predictor,
+:func:`~skfsi.shell.ovalised.ovalised_branch`).
+
+**What is left out, and measured**: the flow's response to the ``m = n`` part of the
+shape (and, at second order, its ``m = 0, 2n`` parts). At the snap the response of the
+``m = n`` part, linearised about the axisymmetric part's flow
+(:class:`~skfsi.coupling.flow_stiffness.FlowStiffness`), is a residual perturbation
+``delta r_n = -lam c_p A_n U_n``; the limit load moves by ``delta lam = psi . delta r /
+psi . g`` to first order (``psi`` the left null vector of the branch tangent at the
+limit point, ``g = -dr/dlam``): :func:`flow_response_shift`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..checks import ConvergenceError
+from ..numerics.continuation import State, equilibrium_at_w
+from ..numerics.march import locate, march
+from ..numerics.roots import Tolerance
+from ..shell.harmonic_element import NODE_DOFS, SIN
+from ..shell.loads import Traction
+from ..shell.ovalised import HARMONICS, SECONDARY_RTOL, FourierShell, ovalised_branch
+from .coupled import CoupledCap, CoupledState, CouplingError, _extremum
+
+__all__ = [
+    "CoupledBranchSnap",
+    "axisymmetric_part",
+    "coupled_branch_snap",
+    "flow_response_shift",
+]
+
+#: FourierShell attributes that do not depend on the load: shared between the shells of
+#: the coupled passes (each pass holds another traction on the same layout).
+_LAYOUT = ("ms", "nd", "_basis", "PT", "ndof", "free", "_offsets", "control_dof")
+
+
+def _loaded(prob: FourierShell, T: Traction) -> FourierShell:
+    """``prob`` under the follower traction ``T``, its layout (constraint basis) shared."""
+    new = FourierShell(prob.model, prob.n, prob.harmonics, T, prob.nq, prob.pole, prob.edge)
+    for key in _LAYOUT:
+        if key in prob.__dict__:
+            new.__dict__[key] = prob.__dict__[key]
+    return new
+
+
+def axisymmetric_part(prob: FourierShell, q: np.ndarray) -> np.ndarray:
+    """The ``m = 0`` part of the FourierShell state ``q`` as dofs of ``prob.model``."""
+    A0 = prob.fields(q)[0]
+    model = prob.model
+    u = np.zeros(model.ndof)
+    for d in range(4):
+        u[d::4] = A0[d::NODE_DOFS]
+    Rot = model._rim_rotation
+    if Rot is not None:  # back to the model's rotated slope dofs at a clamped rim
+        i = 4 * model.elements
+        u[[i + 1, i + 3]] = Rot.T @ u[[i + 1, i + 3]]
+    return u
+
+
+@dataclass(frozen=True, repr=False)
+class CoupledBranchSnap:
+    """The first instability along the coupled ovalised branch (dimensionless).
+
+    Attributes
+    ----------
+    n : int or None
+        The branch's wave number (the first crossing's); 0 where the branch returns to
+        the axisymmetric path (the coupled fold is then the snap); None where it was
+        followed to neither a limit point nor a secondary bifurcation.
+    lam, w : float
+        The snap's load multiplier (``mu Umax / (Rc dp_b)``) and the rim displacement of
+        its axisymmetric part / R.
+    lam_follower : float or None
+        The predictor's: the branch's limit point (or secondary bifurcation) with the
+        crossing's traction held frozen along the whole branch.
+    end : str
+        How the branch ended (:attr:`skfsi.shell.ovalised.Branch.end`), and how the snap
+        was located under the coupling.
+    xi : float or None
+        The mode's amplitude at the snap, over h.
+    q : array or None
+        The snap's FourierShell state (:attr:`problem`'s unknowns).
+    state : CoupledState or None
+        The snap as a coupled state: its ``q`` the axisymmetric part, ``traction`` the
+        converged traction per unit ``lam`` on it, ``solution`` the flow there.
+    states : list of CoupledState
+        The coupled ovalised states computed (sorted in ``w``), each with its passes'
+        residuals.
+    branch : Branch
+        The predictor branch.
+    problem : FourierShell
+        The ovalised shell under the snap's traction.
+    flow_solves, seconds : int, float
+    """
+
+    n: int | None
+    lam: float
+    w: float
+    lam_follower: float | None
+    end: str
+    xi: float | None
+    q: np.ndarray | None
+    state: CoupledState | None
+    states: list = field(default_factory=list)
+    branch: object = None
+    problem: FourierShell | None = None
+    flow_solves: int = 0
+    seconds: float = 0.0
+
+    def __repr__(self) -> str:
+        return f"CoupledBranchSnap(n = {self.n}, lam {self.lam:.6g}, w {self.w:.4g}: {self.end})"
+
+
+def coupled_branch_snap(
+    coupled: CoupledCap,
+    check,
+    harmonics: int = HARMONICS,
+    *,
+    lam_stop: float | None = None,
+    branch=None,
+    watch: bool = True,
+) -> CoupledBranchSnap:
+    """The snap along the coupled ovalised branch of ``check``'s first crossing.
+
+    Parameters
+    ----------
+    coupled : CoupledCap
+        The coupled problem of the path (its flow solver, mesh and options: ``tol`` is the
+        fixed point's, ``lam_rtol`` the maximum's).
+    check : HarmonicCheck
+        The coupled path's harmonic check, with a first crossing (``check.first``).
+    harmonics : int
+        ``K`` (:data:`skfsi.shell.ovalised.HARMONICS`).
+    lam_stop : float, optional
+        The predictor branch stops above this load (default twice the coupled fold's).
+    branch : Branch, optional
+        The predictor, if already followed.
+    watch : bool
+        Watch the symmetry classes the truncation leaves out for a secondary bifurcation
+        (on the predictor and on the coupled states).
+
+    Steps: 1. the predictor, :func:`~skfsi.shell.ovalised.ovalised_branch` from the
+    crossing under its traction held frozen; 2. where it ends at a limit point, the coupled
+    ovalised state at its ``w`` (:meth:`CoupledCap.fixed_point` with the FourierShell's
+    pass, warm-started from the predictor's state), then the march in ``w`` and the
+    parabolic refinement of the coupled threshold (:func:`skfsi.coupling.coupled._extremum`)
+    to the maximum of ``lam(w)``. Where the predictor ends at Koiter's ``b < 0`` the
+    crossing is the snap; at a secondary bifurcation the coupled state at its ``w``.
+    """
+    t0 = time.perf_counter()
+    solves0 = coupled.flow_solves
+    first, fold = check.first, check.fold
+    point = first.crossing
+    n = int(first.n)
+    if lam_stop is None:
+        lam_stop = 2.0 * fold.lam
+    br = branch
+    if br is None:
+        br = ovalised_branch(point, n, harmonics, lam_stop=lam_stop, watch=watch)
+    prob = br.problem
+
+    def done(n_, lam, w, end, xi=None, q=None, state=None, states=(), p=prob):
+        return CoupledBranchSnap(
+            n_, float(lam), float(w), br.lam_snap, end, xi, q, state,
+            sorted(states, key=lambda s: s.w), br, p, coupled.flow_solves - solves0,
+            time.perf_counter() - t0,
+        )  # fmt: skip
+
+    if br.end.startswith("unstable bifurcation"):
+        # the branch falls from the crossing, which is the snap: the coupled state there
+        cs = coupled.solve_at(point.w, point.q, point.lam, point.load)
+        return done(n, cs.lam, cs.w, br.end, 0.0, None, cs, [cs])
+    if br.lam_snap is None:
+        if br.end.startswith("returned"):
+            return done(0, fold.lam, fold.w, br.end)
+        return done(None, fold.lam, fold.w, br.end)
+    # The control: the rim displacement w of the m = 0 part (monotone along the branches
+    # measured; the mode's largest dof is not near the branch's start, and pinning it gave
+    # Newton a nearly singular system near the snap at theta = 60 deg, level 3).
+    if not all(b.w > a.w for a, b in zip(br.states, br.states[1:], strict=False)):
+        raise CouplingError(
+            f"coupled ovalised branch (n = {n})", "w does not grow along the predictor", br.lam_snap
+        )
+    # the predictor's states, and the coupled ones as they come: guesses for the next
+    guides: list[State] = [s for s in br.states if s.lam > 0.0]
+    guides.append(br.snap_state)
+    branch_states: dict[int, tuple[State, FourierShell]] = {}
+    path: list[CoupledState] = []
+    T_start = point.load if isinstance(point.load, Traction) else None
+    if T_start is None:
+        raise ValueError("the crossing's load must be a coupled state's Traction")
+    xi_min = 0.25 * (br.xi[0] if br.xi.size else 0.5)
+    amplitude = _amplitude(br, prob)
+
+    coupled_guides: list[State] = []  # the FourierShell states of the coupled ones
+
+    def two_nearest(states: list[State], x: float) -> tuple[State, State] | None:
+        """The two states nearest to ``x`` in the control, at distinct values of it."""
+        order = sorted(states, key=lambda s: abs(s.w - x))
+        for b in order[1:]:
+            if b.w != order[0].w:
+                return order[0], b
+        return None
+
+    def along(states: list[State], x: float) -> tuple[np.ndarray, float]:
+        """Linear in the control through the two nearest of ``states``."""
+        a, b = two_nearest(states, x)
+        f = (x - a.w) / (b.w - a.w)
+        return a.q + f * (b.q - a.q), a.lam + f * (b.lam - a.lam)
+
+    def guess(x: float) -> tuple[np.ndarray, float]:
+        """The predictor at ``x``, moved by the nearest coupled state's offset from it
+        (the coupled traction's effect; the predictor alone before the first)."""
+        q, lam = along(guides, x)
+        if coupled_guides:
+            c = min(coupled_guides, key=lambda s: abs(s.w - x))
+            qc, lc = along(guides, c.w)
+            q, lam = q + (c.q - qc), lam + (c.lam - lc)
+        return q, lam
+
+    def at(w: float) -> CoupledState:
+        q0, lam0 = guess(w)
+        if path:
+            near = sorted(path, key=lambda s: abs(s.w - w))
+            T0 = near[0].traction
+            if len(near) > 1 and near[1].w != near[0].w:  # the traction extrapolated
+                f = (w - near[0].w) / (near[1].w - near[0].w)
+                ta, tb = near[0].traction, near[1].traction
+                T0 = Traction(ta.tn + f * (tb.tn - ta.tn), ta.tt + f * (tb.tt - ta.tt))
+        else:
+            T0 = T_start
+        last = {"q": q0, "lam": lam0}
+
+        def shell_pass(T: Traction, k: int, where: str):
+            p = _loaded(prob, T)
+            st = equilibrium_at_w(p, last["q"], last["lam"], w, where)
+            if amplitude(st.q) < xi_min:
+                why = "the state fell back to the axisymmetric path"
+                raise ConvergenceError(where, why, st.lam)
+            p.check_physical(st.q, where, st.lam)
+            last.update(q=st.q, lam=st.lam, p=p)
+            return axisymmetric_part(prob, st.q), st.lam, st
+
+        label = f"coupled ovalised state (n = {n}) at w/R = {w:.5g}"
+        x, q_axi, lam, st, k, residuals = coupled.fixed_point(label, T0, lam0, shell_pass)
+        cs = CoupledState(
+            w, lam, q_axi, coupled.traction_of(x), k, residuals, st.dq_dw, st.slope,
+            coupled.last_drag, st.fold_sign, coupled.kept_solution(),
+        )  # fmt: skip
+        coupled_guides.append(st)
+        branch_states[id(cs)] = (st, last["p"])
+        path.append(cs)
+        return cs
+
+    # The symmetry classes the branch leaves out: their determinants' signs at the
+    # predictor's first state (small amplitude, no secondary bifurcation yet). Not the
+    # class of the pattern's rotation (the sin family of the multiples of n): its bordered
+    # determinant is not robust (at level 1 it flips on a finer mesh near the branch's
+    # start); under the coupled traction of the theta = 60 deg shell (level 3) it flips
+    # at the first coupled state, next to the start, and back at w/R 0.364, where the
+    # predictor (the same branch under the crossing's traction) shows no change.
+    classes = [c for c in prob.classes if not _holds_rotation(prob, c)] if watch else []
+    ref = {c: prob.class_sign(br.states[0].q, br.states[0].lam, c) for c in classes}
+
+    def event_secondary(cs) -> float:
+        st, p = branch_states[id(cs)]
+        for c in classes:
+            sg = p.class_sign(st.q, st.lam, c)
+            if sg != 0 and sg != ref[c]:
+                cs.secondary = c.name
+                return -1.0
+        return 1.0
+
+    def step(w: float, prev) -> CoupledState:
+        cs = at(w)
+        cs.rise = math.inf if prev is None else cs.lam - prev.lam
+        return cs
+
+    pred_w = [s.w for s in br.states]
+    dw = pred_w[-1] - pred_w[-2] if len(pred_w) > 1 else 0.1 * pred_w[-1]
+    if not dw > 0.0:
+        raise CouplingError(f"coupled ovalised branch (n = {n})", "w does not grow", br.lam_snap)
+    found = None
+    # the march: from the predictor's fifth last state (or, where a class has changed
+    # sign there already, from its first) in its steps, and on in its last step
+    where = f"coupled ovalised branch (n = {n})"
+    for start in (max(1, len(pred_w) - 5), 0):
+        xs = pred_w[start:] + [pred_w[-1] + dw * k for k in range(1, 11)]
+        found = march(step, xs, {"secondary": event_secondary, "limit": lambda cs: cs.rise})
+        if event_secondary(found.states[0]) > 0.0:
+            break
+        if start == 0:  # changed at the branch's start: the bifurcation is the snap
+            cs = found.states[0]
+            st, p = branch_states[id(cs)]
+            end = f"secondary bifurcation ({cs.secondary}) at the coupled branch's start"
+            return done(n, cs.lam, cs.w, end, amplitude(st.q), st.q, cs, path, p)
+    ev = found.first()
+    if ev is None:
+        why = "no limit point or secondary bifurcation found"
+        raise CouplingError(where, why, found.states[-1].lam)
+    if ev.name == "secondary":
+        tol = Tolerance(
+            done=lambda a, b: abs(a.data.lam - b.data.lam) <= SECONDARY_RTOL * abs(a.data.lam)
+        )
+        root = locate(ev, lambda w, near: at(w), event_secondary, tol, method="bisect", where=where)
+        ends = root.bracket or (ev.a, ev.b)
+        best = next(e.data for e in ends if e.f > 0.0)
+        name = getattr(ev.b.data, "secondary", "?")
+        end = f"secondary bifurcation ({name}; bisected on coupled states)"
+    else:
+        i = ev.index  # lam rose to states[i], fell at states[i + 1]
+        pts = found.states[max(0, i - 1) : i + 2]
+        best = _extremum(at, list(pts), dw, 1.0, refuse_below(pred_w[0]), 0.01 * dw, where,
+                         coupled.options.lam_rtol)  # fmt: skip
+        end = "limit point"
+    st, p = branch_states[id(best)]
+    return done(n, best.lam, best.w, end, amplitude(st.q), st.q, best, path, p)
+
+
+def _holds_rotation(prob: FourierShell, c) -> bool:
+    """Is ``c`` the class of the pattern's rotation about the axis (the sin family of the
+    branch's own wave numbers, :meth:`FourierShell.rotation_vector`)?"""
+    return c.fam == SIN and all(int(m) in c.ps for m in prob.ms[1:])
+
+
+def refuse_below(w_min: float):
+    """``refuse(x)`` for the march of :func:`_extremum`: not below the predictor's start."""
+
+    def refuse(w: float) -> str | None:
+        if w <= w_min:
+            return f"no maximum of the coupled ovalised branch below its start ({w_min:.4g})"
+        return None
+
+    return refuse
+
+
+def _amplitude(br, prob: FourierShell):
+    """The mode's amplitude over h of a FourierShell state: the norm of its n-field,
+    scaled to the branch's amplitude (Koiter's xi) at the predictor's last state."""
+    ref = br.states[-1]
+    scale = br.xi[-1] / float(np.linalg.norm(prob.fields(ref.q)[1]))
+
+    def amplitude(q: np.ndarray) -> float:
+        return scale * float(np.linalg.norm(prob.fields(q)[1]))
+
+    return amplitude
+
+
+def flow_response_shift(snap: CoupledBranchSnap, R_over_Rc: float, shear: bool) -> dict:
+    """The first-order shift of the snap's load by the flow's response to its ``m = n`` part.
+
+    At the snap (a limit point of the coupled branch, the traction on its axisymmetric
+    part held), the flow's traction of wave number n caused by the shape's ``m = n`` part
+    ``U_n`` (linearised about the axisymmetric part's flow,
+    :class:`~skfsi.coupling.flow_stiffness.FlowStiffness`, per unit ``c_p`` and ``lam``) is
+    the residual perturbation ``delta r = -lam c_p A_n U_n`` in the n-block; with ``psi``
+    the left null vector of the tangent there and ``g = -dr/dlam``, ``delta lam = psi .
+    delta r / psi . g``. Returns ``{"dlam", "dlam_over_lam", "seconds"}``.
+    """
+    from .flow_stiffness import FlowStiffness
+
+    t0 = time.perf_counter()
+    prob, q, lam = snap.problem, snap.q, snap.lam
+    st = snap.state
+    A_n = FlowStiffness(prob.model, st.q, st.solution, R_over_Rc, shear)(prob.n)
+    U = prob.fields(q)
+    dR = np.zeros_like(U)
+    # FourierShell's n-block is half the harmonic check's K_n (the mean of cos^2 n phi;
+    # 0.5 to 1e-16, tests/test_coupled_ovalised.py), A_n is in K_n's normalisation
+    dR[1] = -0.5 * lam * prob.c_p * (A_n @ U[1])
+    dr = prob.PT @ dR.ravel()
+    r, g, K = prob.evaluate(q, lam)
+    psi = _left_null(K.K)
+    dlam = float(psi @ dr) / float(psi @ g)
+    return {"dlam": dlam, "dlam_over_lam": dlam / lam, "seconds": time.perf_counter() - t0}
+
+
+def _left_null(K) -> np.ndarray:
+    """The left null vector of the (nearly) singular sparse ``K`` (inverse iteration)."""
+    from scipy.sparse.linalg import splu
+
+    KT = K.T.tocsc()
+    lu = splu(KT, permc_spec="MMD_AT_PLUS_A")
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(K.shape[0])
+    for _ in range(4):
+        x = lu.solve(x)
+        x /= np.linalg.norm(x)
+    if not np.all(np.isfinite(x)):
+        raise ConvergenceError("left null vector at the snap", "singular factor", math.nan)
+    return x

@@ -1,0 +1,117 @@
+"""Levels 2 and 3 along the path the shell takes: the coupled ovalised branch (issue 21)."""
+
+import contextlib
+import io
+import json
+import math
+import warnings
+
+import meshio
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from skfsi.cli import main
+from skfsi.coupling.coupled import CoupledCap, CouplingOptions
+from skfsi.coupling.ovalised import axisymmetric_part, coupled_branch_snap
+from skfsi.shell import CapModel, snap
+from skfsi.shell import harmonic as hm
+from skfsi.shell import ovalised as ov
+from skfsi.shell.harmonic_element import COS
+from skfsi.shell.loads import Traction
+
+
+class UniformFlow(CoupledCap):
+    """A coupled problem whose 'flow' is a uniform pressure on every shape: its coupled
+    ovalised branch is the level-1 branch, its fixed point converged in one pass."""
+
+    def unit_traction(self, q, lam=math.nan, same=False, seal=None):
+        self.flow_solves += 1
+        shape = self.model.gauss_s.shape
+        return Traction(-np.ones(shape), np.zeros(shape))
+
+
+@pytest.fixture(scope="module")
+def uniform():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = CapModel(theta=math.radians(60), h_over_R=0.02, nu=0.5, elements=24)
+    T = Traction(-np.ones(m.gauss_s.shape), np.zeros(m.gauss_s.shape))
+    chk = hm.shell_harmonics(snap(m.loaded(T)), 3)
+    return m, chk
+
+
+@pytest.mark.parametrize("watch", [False, True])
+def test_a_uniform_flow_gives_the_level_one_snap(uniform, watch):
+    """Under a 'flow' that is a uniform pressure the coupled ovalised snap is the level-1
+    branch's: its limit point (K = 4, the classes not watched) to the maximum's lam_rtol,
+    or (watched) K = 4's secondary bifurcation in the odd class to the bisection's 1e-3;
+    each coupled state converges in one pass."""
+    m, chk = uniform
+    assert chk.first is not None and chk.first.n == 2
+    br = ov.ovalised_branch(chk.first.crossing, 2, 4, watch=watch, lam_stop=2 * chk.fold.lam)
+    problem = UniformFlow(m, 1.0, CouplingOptions(lam_rtol=1e-6))
+    res = coupled_branch_snap(problem, chk, 4, branch=br, watch=watch)
+    assert res.n == 2
+    if watch:
+        assert br.end == "secondary bifurcation" and res.end.startswith("secondary")
+        assert res.lam == pytest.approx(br.lam_snap, rel=2e-3)
+    else:
+        assert br.end == res.end == "limit point"
+        assert res.lam == pytest.approx(br.lam_snap, rel=1e-6)
+        assert res.w == pytest.approx(br.w_snap, rel=2e-3)  # lam is flat there, w is not
+    assert all(s.iterations == 1 and s.residuals == [0.0] for s in res.states)
+    # the snap's coupled state is the m = 0 part of its ovalised state
+    assert np.array_equal(res.state.q, axisymmetric_part(res.problem, res.q))
+    assert res.lam_follower == br.lam_snap
+
+
+def test_the_n_block_is_half_the_harmonic_tangent(uniform):
+    """FourierShell's wave-number-n block at an axisymmetric state is half the harmonic
+    check's K_n (the mean of cos^2 n phi): the factor flow_response_shift gives A_n."""
+    m, chk = uniform
+    p = chk.first.crossing
+    prob = ov.FourierShell(m, 2, 3, p.load)
+    N = prob.harmonics * prob.nd
+    K = prob._forms(
+        prob.from_axisymmetric(p.q), p.lam, prob.ms, COS, False, True, sp.identity(N, format="csc")
+    )[3].K.toarray()
+    f = hm.forms(m, p.q, p.lam, p.load)
+    Kn, _, Kg = hm.mode_matrices(f, 2, constrained=False)
+    Kh = hm.dense(Kn) - f.lam_cp * hm.dense(Kg)
+    nd = prob.nd
+    assert np.abs(K[nd : 2 * nd, nd : 2 * nd] - 0.5 * Kh).max() < 1e-13 * np.abs(Kh).max()
+    # and the m = 0 part of an axisymmetric state is that state
+    assert np.allclose(axisymmetric_part(prob, prob.from_axisymmetric(p.q)), p.q, atol=1e-15)
+
+
+def test_level_three_follows_the_coupled_ovalised_branch(tmp_path):
+    """Issue 21's acceptance at level 3 (theta = 60 deg, R/h = 50, delta = 0.7): n = 2
+    crosses at 0.43 of the coupled fold, the coupled ovalised branch's first instability
+    (a secondary bifurcation into the odd class, validation/coupled_ovalised.py) is the
+    threshold, between the crossing and the fold, which stays as axisymmetric_Q_cr_ml_min
+    (today's Q_cr, 656.03 mL/min to the coupling's tolerance); --vtu writes the ovalised
+    shell at its snap in 3-D, readable by meshio, its rim out of round by many h."""
+    out = tmp_path / "out"
+    args = ["snap", "--level", "3", "--R-mm", "15", "--h-mm", "0.3", "--theta-deg", "60"]
+    args += ["--Rc-mm", "18.55769", "--vtu", str(out), "--json"]
+    buf = io.StringIO()
+    with warnings.catch_warnings(), contextlib.redirect_stdout(buf):
+        warnings.simplefilter("ignore")
+        assert main(args) == 0
+    r = json.loads(buf.getvalue())
+    lv = r["levels"]["3"]
+    assert lv["snap_n"] == 2 and lv["asymmetric_n"] == 2
+    assert lv["axisymmetric_Q_cr_ml_min"] == pytest.approx(656.03, rel=1e-4)
+    assert lv["asymmetric_Q_cr_ml_min"] < lv["Q_cr_ml_min"] < lv["axisymmetric_Q_cr_ml_min"]
+    assert lv["snap_end"].startswith(("secondary bifurcation", "limit point"))
+    assert abs(lv["snap_flow_shift"]) < 0.05  # the flow's m = n response, measured
+    shell = next(f for f in r["vtu"] if f.endswith("-shell3d.vtu"))
+    m = meshio.read(shell)
+    P, d = m.points, m.point_data["displacement"]
+    R, h = 15e-3, 0.3e-3
+    assert "quad" in m.cells_dict and d.shape == P.shape
+    assert np.abs(np.linalg.norm(P + [0.0, 0.0, R], axis=1) - R).max() < 1e-9 * R
+    rim = np.isclose(P[:, 2], P[:, 2].min(), atol=1e-12)  # the reference rim's ring
+    radius = np.hypot(*(P[rim] + d[rim])[:, :2].T)
+    assert np.ptp(radius) > 2 * h  # n = 2: out of round

@@ -1,0 +1,106 @@
+"""Levels 2 and 3 along the path the shell takes: the coupled ovalised snap (issue 21, 2-3).
+
+For the Fig. 4 shell that ovalises (R 15 mm, h 0.3 mm, 60 deg, Rc 18.56 mm: delta 0.7,
+R/h 50) and the paper's two valve shells (``fig4.VALVES``: theta 53 and 63 deg, the open
+tube at delta = xi), at levels 1, 2 and 3 with ``axisymmetric=False``
+(:func:`skfsi.coupling.predict_threshold`; levels 2, 3:
+:func:`skfsi.coupling.ovalised.coupled_branch_snap`): the threshold along the real path,
+the axisymmetric fold, their ratio, the first crossing, the snap's wave number and end,
+the first-order shift by the flow's response to the m = n part (``snap_flow_shift``),
+the residual history of the coupled ovalised states' fixed points and the seconds.
+
+Also, for the 60 deg shell at level 3: the flow mesh halved in size (``--flow-size
+0.5``), and the same shell at delta 0.9 (Rc changed) at levels 1 and 3: how the ratio
+snap/fold of the coupled level compares with level 1's (a uniform pressure) as the
+traction's distribution changes. Writes ``coupled_ovalised.csv``.
+
+    python coupled_ovalised.py [--quick] [--out DIR] [--workers N]
+
+``--quick``: the 60 deg shell at level 3 alone.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+
+from _common import machine, parser, write_csv
+from fig4 import VALVES
+
+SHELL_60 = {"R-mm": 15.0, "h-mm": 0.3, "theta-deg": 60.0, "Rc-mm": 18.55769}
+
+
+def case(name: str, lab: dict, level: int, flow_size: float | None = None) -> dict:
+    from skfsi.coupling import CouplingOptions, predict_threshold
+    from skfsi.mesh import GradedSpec
+    from skfsi.scene import Scene
+
+    scene = Scene.from_lab(lab)
+    options = None if flow_size is None else CouplingOptions(mesh=GradedSpec(size=flow_size))
+    load = os.getloadavg()[0]
+    c0 = time.process_time()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        th = predict_threshold(scene, level, options=options, axisymmetric=False)
+    cpu = time.process_time() - c0
+    ov = [h for h in th.history if "n" in h]
+    return dict(
+        shell=name,
+        level=level,
+        delta=scene.delta,
+        flow_size=flow_size or 1.0,
+        Q_cr_ml_min=th.Q_cr_ml_min,
+        axisymmetric_Q_cr_ml_min=th.axisymmetric_Q_cr_ml_min,
+        snap_over_fold=th.Q_cr_ml_min / th.axisymmetric_Q_cr_ml_min,
+        asymmetric_n=th.asymmetric_n,
+        asymmetric_Q_over_Q_cr=th.asymmetric_Q_over_Q_cr,
+        snap_n=th.snap_n,
+        snap_end=th.snap_end,
+        snap_flow_shift=th.snap_flow_shift,
+        ovalised_states=len(ov),
+        passes=" ".join(str(h["passes"]) for h in ov),
+        last_residuals=" ".join(f"{h['residuals'][-1]:.1e}" for h in ov),
+        max_first_residual=max((h["residuals"][0] for h in ov), default=math.nan),
+        flow_solves=th.iterations,
+        seconds=th.seconds,
+        cpu_seconds=cpu,
+        harmonic_seconds=th.harmonic_seconds,
+        snap_seconds=th.snap_seconds,
+        load_1min=load,
+        warnings=" | ".join(w[:160] for w in th.warnings),
+    )
+
+
+def main() -> None:
+    p = parser(__doc__.splitlines()[0])
+    p.add_argument("--workers", type=int, default=2, help="processes (2)")
+    a = p.parse_args()
+    shells = {"fig4_60deg_delta0.7_Rh50": SHELL_60}
+    shells.update({f"valve_{v['theta-deg']:g}deg": v for v in VALVES})
+    R_p = SHELL_60["R-mm"] * math.sin(math.radians(SHELL_60["theta-deg"]))
+    if a.quick:
+        cases = [("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, None)]
+    else:
+        cases = [(name, lab, level, None) for name, lab in shells.items() for level in (1, 2, 3)]
+        cases.append(("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, 0.5))
+        lab = {**SHELL_60, "Rc-mm": R_p / 0.9}
+        cases += [("60deg_delta0.9_Rh50", lab, level, None) for level in (1, 3)]
+    with ProcessPoolExecutor(max(1, a.workers)) as pool:
+        rows = list(pool.map(case, *zip(*cases, strict=True)))
+    for r in rows:
+        r["machine"] = machine()
+    write_csv(a.out / "coupled_ovalised.csv", rows)
+    for r in rows:
+        print(
+            f"{r['shell']:28s} L{r['level']} size {r['flow_size']:.2g}: Q {r['Q_cr_ml_min']:.5g}"
+            f" / fold {r['axisymmetric_Q_cr_ml_min']:.5g} = {r['snap_over_fold']:.4f}"
+            f"  n {r['snap_n']} ({r['snap_end']}) shift {r['snap_flow_shift']}"
+            f"  {r['cpu_seconds']:.1f} s CPU"
+        )
+
+
+if __name__ == "__main__":
+    main()
