@@ -91,7 +91,7 @@ def test_level_three_follows_the_coupled_ovalised_branch(tmp_path):
     (a secondary bifurcation into the odd class, validation/coupled_ovalised.py) is the
     threshold, between the crossing and the fold, which stays as axisymmetric_Q_cr_ml_min
     (today's Q_cr, 656.03 mL/min to the coupling's tolerance); --vtu writes the ovalised
-    shell at its snap in 3-D, readable by meshio, its rim out of round by many h."""
+    shell at its snap in 3-D, readable by meshio, its rim out of round."""
     out = tmp_path / "out"
     args = ["snap", "--level", "3", "--R-mm", "15", "--h-mm", "0.3", "--theta-deg", "60"]
     args += ["--Rc-mm", "18.55769", "--vtu", str(out), "--json"]
@@ -114,4 +114,6 @@ def test_level_three_follows_the_coupled_ovalised_branch(tmp_path):
     assert np.abs(np.linalg.norm(P + [0.0, 0.0, R], axis=1) - R).max() < 1e-9 * R
     rim = np.isclose(P[:, 2], P[:, 2].min(), atol=1e-12)  # the reference rim's ring
     radius = np.hypot(*(P[rim] + d[rim])[:, :2].T)
-    assert np.ptp(radius) > 2 * h  # n = 2: out of round
+    # n = 2: out of round (0.59 h at the secondary bifurcation; a revolved state's rim is
+    # round to round-off, tests/test_ovalised.py)
+    assert np.ptp(radius) > 0.2 * h

@@ -81,10 +81,11 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--axisymmetric",
         action="store_true",
-        help="level 1: the axisymmetric path's fold as the threshold (no harmonic check "
-        "unless --modes); default: level 1 checks its path for harmonic "
+        help="levels 1-3: the axisymmetric path's fold as the threshold (no harmonic check "
+        "unless --modes); default: each level checks its path for harmonic "
         "bifurcation and, where a wave number n crosses first, follows the ovalised "
-        "branch to its own snap (Q_cr_ml_min; the fold stays as axisymmetric_Q_cr_ml_min)",
+        "branch to its own snap (levels 2, 3: coupled to the flow on its m = 0 part; "
+        "Q_cr_ml_min; the fold stays as axisymmetric_Q_cr_ml_min)",
     )
     p.add_argument(
         "--flow-response",
