@@ -307,7 +307,7 @@ def predict_threshold(
         :func:`skfsi.coupling.ovalised.coupled_branch_snap`, with ``snap_flow_shift`` the
         measured first-order effect of the flow's response to its m = n part);
         ``axisymmetric_Q_cr_ml_min`` keeps the fold. The default stays True for its cost
-        (levels 2, 3: about 8 times the fold's where a mode crosses,
+        (levels 2, 3: about 7 times the fold and its check where a mode crosses,
         ``validation/coupled_ovalised.py``); the CLI's ``skfsi snap`` follows the real path
         unless ``--axisymmetric``.
     flow_response : bool
