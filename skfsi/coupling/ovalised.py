@@ -270,7 +270,16 @@ def coupled_branch_snap(
             return axisymmetric_part(prob, st.q), st.lam, st
 
         label = f"coupled ovalised state (n = {n}) at w/R = {w:.5g}"
-        x, q_axi, lam, st, k, residuals = coupled.fixed_point(label, T0, lam0, shell_pass)
+        try:
+            x, q_axi, lam, st, k, residuals = coupled.fixed_point(label, T0, lam0, shell_pass)
+        except CouplingError:
+            if not path:
+                raise
+            # once more from the predictor alone, under its own traction (an equilibrium
+            # there at the predictor's own w): the coupled offset misled the shell's Newton
+            q0, lam0 = along(guides, w)
+            last.update(q=q0, lam=lam0)
+            x, q_axi, lam, st, k, residuals = coupled.fixed_point(label, T_start, lam0, shell_pass)
         cs = CoupledState(
             w, lam, q_axi, coupled.traction_of(x), k, residuals, st.dq_dw, st.slope,
             coupled.last_drag, st.fold_sign, coupled.kept_solution(),
