@@ -41,6 +41,7 @@ def uniform():
     return m, chk
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("watch", [False, True])
 def test_a_uniform_flow_gives_the_level_one_snap(uniform, watch):
     """Under a 'flow' that is a uniform pressure the coupled ovalised snap is the level-1
@@ -85,6 +86,7 @@ def test_the_n_block_is_half_the_harmonic_tangent(uniform):
     assert np.allclose(axisymmetric_part(prob, prob.from_axisymmetric(p.q)), p.q, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_level_three_follows_the_coupled_ovalised_branch(tmp_path):
     """Issue 21's acceptance at level 3 (theta = 60 deg, R/h = 50, delta = 0.7): n = 2
     crosses at 0.43 of the coupled fold, the coupled ovalised branch's first instability
