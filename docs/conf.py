@@ -90,6 +90,7 @@ API_MODULES = (
     "skfsi",
     "skfsi.scene",
     "skfsi.schema",
+    "skfsi.result",
     "skfsi.scales",
     "skfsi.limits",
     "skfsi.theory",

@@ -20,10 +20,9 @@ From this table come
   ``scene`` of a sweep record, hashed into its key) and the lab inputs (the columns'
   names, the ``inputs`` of a sweep record).
 
-Results use the same idea: an :class:`Output` is a key, its unit and its meaning; a
-result dataclass declares its outputs with :func:`quantity` on its fields, and
-:func:`as_dict`, a command's ``--help`` epilog and its text report are generated from
-them (:func:`outputs`).
+Results use the same idea (:mod:`skfsi.result`): a result dataclass declares its
+outputs, key, unit and meaning, on its fields, and its ``as_dict``, a command's
+``--help`` epilog and its text report are generated from them.
 
 Adding a scene field is one :class:`Field` here and its attribute in its dataclass in
 :mod:`skfsi.scene` (two files), then its use in the models; the flag and its help, the
@@ -40,11 +39,9 @@ units it is divided by the factor (``theta`` in (0, pi) rad is (0, 180) deg).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
 
 from .checks import in_range, magnitude, real
 from .limits import (
@@ -78,10 +75,6 @@ __all__ = [
     "lab_from_si",
     "help_text",
     "lab_unit",
-    "Output",
-    "quantity",
-    "outputs",
-    "as_dict",
 ]
 
 #: One degree, rad (``x * DEG`` is ``math.radians(x)`` to the last bit).
@@ -521,49 +514,3 @@ def help_text(
     if here == scene:
         return f"{doc}{unit}{rng}{needs}{note} ({here})"
     return f"{doc}{unit}{rng}{needs}{note} (here {here}; the scene's {scene})"
-
-
-# --- results: output quantities with their unit and meaning ---------------------------
-
-
-class Output(NamedTuple):
-    """One output quantity of a result: its JSON key, unit ("" if dimensionless) and
-    meaning. The ``--help`` epilog of a command and its text report are printed from
-    these; a result dataclass declares them on its fields (:func:`quantity`)."""
-
-    key: str
-    unit: str = ""
-    doc: str = ""
-
-
-def quantity(unit: str = "", doc: str = "", **kw: Any) -> Any:
-    """A result dataclass's field that is an output (in :func:`as_dict` and the report).
-
-    ``unit`` and ``doc`` as :class:`Output`; other keywords go to
-    :func:`dataclasses.field` (``default``, ``default_factory``, ``init``, ``repr``).
-    Fields without it (arrays, models, paths) are the result's but not its output.
-    """
-    metadata = {**kw.pop("metadata", {}), "output": (unit, doc)}
-    return dataclasses.field(metadata=metadata, **kw)
-
-
-def outputs(cls: type) -> tuple[Output, ...]:
-    """The outputs of result dataclass ``cls``, in field order."""
-    return tuple(
-        Output(f.name, *f.metadata["output"])
-        for f in dataclasses.fields(cls)
-        if "output" in f.metadata
-    )
-
-
-def as_dict(result: Any) -> dict[str, Any]:
-    """The outputs of a result dataclass instance, ``{key: value}``: tuples become lists,
-    a nested result its own ``as_dict()``; other values as they are (the command line
-    and the sweep's store make them plain JSON)."""
-    out = {}
-    for o in outputs(type(result)):
-        v = getattr(result, o.key)
-        if isinstance(v, tuple):
-            v = [x.as_dict() if hasattr(x, "as_dict") else x for x in v]
-        out[o.key] = v
-    return out

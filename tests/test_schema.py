@@ -12,10 +12,11 @@ import subprocess
 import sys
 import warnings
 
+import numpy as np
 import pytest
 
 import skfsi
-from skfsi import schema
+from skfsi import result, schema
 from skfsi.checks import SkfsiWarning
 from skfsi.cli import main
 from skfsi.scene import Channel, Flow, Fluid, InnerTube, Scene, Shell, resolve_lab
@@ -201,23 +202,50 @@ def test_result_metadata_gives_as_dict_the_epilog_and_the_report(capsys):
     from skfsi.cli import epilog, print_report
 
     @dataclasses.dataclass(frozen=True)
-    class R:
-        Q_cr: float = schema.quantity("m^3/s", "critical flow rate")
+    class R(result.Result):
+        Q_cr: float = result.quantity("m^3/s", "critical flow rate")
         path: tuple = ()  # not an output
-        snaps: bool = schema.quantity("", "whether it snaps", default=False)
+        snaps: bool = result.quantity("", "whether it snaps", default=False)
 
-    assert schema.outputs(R) == (
-        schema.Output("Q_cr", "m^3/s", "critical flow rate"),
-        schema.Output("snaps", "", "whether it snaps"),
+    assert result.outputs(R) == (
+        result.Output("Q_cr", "m^3/s", "critical flow rate"),
+        result.Output("snaps", "", "whether it snaps"),
     )
     r = R(Q_cr=1.5e-6, path=(1, 2), snaps=True)
-    assert schema.as_dict(r) == {"Q_cr": 1.5e-6, "snaps": True}
-    text = epilog(schema.outputs(R))
+    assert r.as_dict() == {"Q_cr": 1.5e-6, "snaps": True}
+    text = epilog(result.outputs(R))
     assert "\n  Q_cr   [m^3/s] critical flow rate\n" in text
-    print_report("x: y", schema.as_dict(r), schema.outputs(R))
+    print_report("x: y", r.as_dict(), result.outputs(R))
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split() == ["Q_cr", "1.5e-06", "m^3/s", "critical", "flow", "rate"]
     assert lines[2].split()[:2] == ["snaps", "yes"]
+
+
+def test_a_result_renames_derives_leaves_out_and_holds_parts():
+    """A key other than the attribute's, an output property after the fields, an
+    optional output left out where None, a part's outputs in its place, arrays as lists."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Inner(result.Result):
+        n: int = result.quantity("", "wave number", key="koiter_n")
+        w: np.ndarray = result.quantity("m", "deflections")
+
+        @result.output("m", "largest deflection", key="w_max")
+        def _w_max(self) -> float:
+            return self.w.max()
+
+    @dataclasses.dataclass(frozen=True)
+    class Outer(result.Result):
+        Q: float = result.quantity("m^3/s", "flow rate")
+        inner: Inner = result.part(Inner)
+        xi: float | None = result.quantity("", "radius ratio", optional=True)
+
+    keys = [o.key for o in result.outputs(Outer)]
+    assert keys == ["Q", "koiter_n", "w", "w_max", "xi"]
+    d = Outer(2.0, Inner(3, np.array([1.0, 4.0])), None).as_dict()
+    assert d == {"Q": 2.0, "koiter_n": 3, "w": [1.0, 4.0], "w_max": 4.0}
+    assert type(d["w"]) is list and type(d["w_max"]) is float
+    assert Outer(2.0, Inner(3, np.zeros(1)), 0.5).as_dict()["xi"] == 0.5
 
 
 def test_snap_documents_every_key_and_each_level_s_from_threshold_metadata(capsys):
@@ -230,6 +258,6 @@ def test_snap_documents_every_key_and_each_level_s_from_threshold_metadata(capsy
     documented = {o.key for o in snap.output_list()}
     assert set(r) - {"warnings"} <= documented
     per_level = {k.removeprefix("levels.L.") for k in documented if k.startswith("levels.L.")}
-    assert per_level == {o.key for o in schema.outputs(Threshold)} | {"snaps_at_Q"}
+    assert per_level == {o.key for o in result.outputs(Threshold)} | {"snaps_at_Q"}
     for lv in ("0", "1"):
         assert set(r["levels"][lv]) == per_level
