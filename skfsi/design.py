@@ -94,9 +94,9 @@ from .limits import (
 )
 from .numerics import Sample, Tolerance, bracketed_root, secant
 from .progress import Progress
+from .result import Result, quantity
 from .scales import ML_PER_MIN, MM, MPA
 from .scene import Channel, Flow, Fluid, Scene, Shell
-from .schema import as_dict, quantity
 from .shell.reset import ShellReset, shell_reset
 
 __all__ = [
@@ -614,10 +614,10 @@ def _binding(spec: DesignSpec, shape, p: float, lo: float, hi: float) -> str:
 
 
 @dataclass(frozen=True)
-class Design:
+class Design(Result):
     """A designed valve shell and what it does (SI; ``*_ml_min``, ``*_mm``, ``*_deg`` lab).
 
-    Its outputs are the fields declared with :func:`skfsi.schema.quantity`, in the order
+    Its outputs are the fields declared with :func:`skfsi.result.quantity`, in the order
     of ``skfsi design --json`` (``as_dict``; ``skfsi design --help`` lists them with their
     units); ``spec`` is the inverse problem, ``threshold`` the confirming level's
     :class:`~skfsi.coupling.Threshold`. A new output is one field here and its value in
@@ -819,9 +819,6 @@ class Design:
     def scene(self) -> Scene:
         return _scene(self.spec, self.R, self.h, self.theta)
 
-    def as_dict(self) -> dict:
-        """The outputs, JSON-ready (:func:`skfsi.schema.as_dict`)."""
-        return as_dict(self)
 
 
 def design_valve(spec: DesignSpec, options=None, progress: bool | None = None) -> Design:
