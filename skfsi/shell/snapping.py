@@ -24,8 +24,8 @@ from ..numerics.continuation import (
     min_eigenvalue,
     minimize,
 )
+from ..result import Result, quantity
 from ..scene import Shell
-from ..schema import as_dict, quantity
 from . import banded
 from .model import CapModel, default_elements
 
@@ -53,7 +53,7 @@ WRINKLE = 0.01
 
 
 @dataclass(frozen=True)
-class LimitPoint:
+class LimitPoint(Result):
     """A load limit point of the path (dimensionless, as :class:`Snapping`).
 
     Attributes
@@ -80,9 +80,6 @@ class LimitPoint:
         object.__setattr__(self, "lam", self.state.lam)
         object.__setattr__(self, "w", self.state.w)
 
-    def as_dict(self) -> dict:
-        """The outputs (:func:`skfsi.schema.as_dict`)."""
-        return as_dict(self)
 
     def __repr__(self) -> str:
         d = (
@@ -94,7 +91,7 @@ class LimitPoint:
 
 
 @dataclass(frozen=True, repr=False)
-class Snapping:
+class Snapping(Result):
     """Result of :func:`snap` (dimensionless; pressures in units of ``dp_b``, lengths in R).
 
     Attributes
@@ -158,9 +155,6 @@ class Snapping:
         """The first load maximum (the snap, by the classical definition)."""
         return next(lp for lp in self.limit_points if lp.kind == "maximum")
 
-    def as_dict(self) -> dict:
-        """The outputs, no arrays (:func:`skfsi.schema.as_dict`)."""
-        return as_dict(self)
 
     def __repr__(self) -> str:
         return (
@@ -386,10 +380,10 @@ def full_path(model: CapModel, w_end: float | None = None, steps: int = 24) -> P
 
 
 @dataclass(frozen=True, repr=False)
-class ShellSnap:
+class ShellSnap(Result):
     """Snapping of a physical :class:`~skfsi.scene.Shell` under uniform live pressure (SI).
 
-    Its outputs are the fields declared with :func:`skfsi.schema.quantity` (``as_dict``;
+    Its outputs are the fields declared with :func:`skfsi.result.quantity` (``as_dict``;
     ``skfsi shell --help`` documents them in lab units); ``snapping`` is the
     dimensionless result with the path, the limit points and the warnings.
     """
@@ -431,9 +425,6 @@ class ShellSnap:
         for k, v in derived.items():
             object.__setattr__(self, k, v)
 
-    def as_dict(self) -> dict:
-        """The outputs, SI and dimensionless, no arrays (:func:`skfsi.schema.as_dict`)."""
-        return as_dict(self)
 
     def __repr__(self) -> str:
         return (
