@@ -31,8 +31,8 @@ from ..checks import ConvergenceError, SkfsiWarning
 from ..flow import FlowDomain
 from ..limits import STOKES_RE_LIMIT, flow_delta
 from ..mesh import MeshSpec
+from ..result import Result, outputs, quantity
 from ..scene import Scene
-from ..schema import as_dict, outputs, quantity
 from ..shell import CapModel, snap
 from ..shell.surface import revolved
 from .coupled import CoupledCap, CouplingOptions, coupled_threshold
@@ -59,13 +59,13 @@ LEVEL_NAMES = {
 
 
 @dataclass(frozen=True, eq=False)
-class Threshold:
+class Threshold(Result):
     """The snapping threshold of a scene at one level of the model hierarchy (SI).
 
     The one threshold type of skfsi: every level returns it, ``skfsi snap --json`` and a
     sweep's records hold its outputs (:meth:`as_dict`). Its outputs are the fields
-    declared with :func:`skfsi.schema.quantity` (key, unit, meaning: ``skfsi snap --help``
-    lists them, :func:`skfsi.schema.outputs` returns them); the other fields are the
+    declared with :func:`skfsi.result.quantity` (key, unit, meaning: ``skfsi snap --help``
+    lists them, :func:`skfsi.result.outputs` returns them); the other fields are the
     arrays and records behind them.
 
     Attributes
@@ -93,7 +93,7 @@ class Threshold:
 
     Notes
     -----
-    A new result key is one field here with :func:`~skfsi.schema.quantity` (a default
+    A new result key is one field here with :func:`~skfsi.result.quantity` (a default
     of None keeps the levels that do not compute it unchanged) and its value in
     :func:`_predict`: ``as_dict``, the JSON of ``skfsi snap``, the ``--help`` epilog and
     the sweep's records and table follow.
@@ -228,9 +228,6 @@ class Threshold:
         """The level's model (as :attr:`model`)."""
         return self.model
 
-    def as_dict(self) -> dict:
-        """The outputs, JSON-ready (:func:`skfsi.schema.as_dict`)."""
-        return as_dict(self)
 
 
 #: The outputs of a :class:`Threshold`: ``skfsi snap --json``'s per-level keys.
