@@ -48,6 +48,7 @@ import numpy as np
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from ..checks import ConvergenceError
+from ..result import Result, output, quantity
 from . import banded
 from .element import GAUSS_X
 from .harmonic_element import (
@@ -534,7 +535,7 @@ def mode_sign(f: StateForms, n: int) -> int:
 
 
 @dataclass(frozen=True, repr=False)
-class HarmonicCheck:
+class HarmonicCheck(Result):
     """Harmonic bifurcation along an axisymmetric path, up to its fold.
 
     Attributes
@@ -564,55 +565,56 @@ class HarmonicCheck:
     mu0_fold: float
     fold: PathPoint
     first: ModeResult | None
-    scan_stopped: str
-    seconds: float
+    scan_stopped: str = quantity("", "where and why the scan over n stopped")
+    seconds: float = quantity("s", "time of the check", key="harmonic_seconds")
     refinements: int
-    notes: tuple[str, ...] = ()
+    notes: tuple[str, ...] = quantity(
+        "", "how the first crossing was located", key="harmonic_notes", default=()
+    )
 
-    @property
+    @output("", "no wave number n >= 1 becomes unstable before the fold")
     def axisymmetric_holds(self) -> bool:
         """No wave number n >= 1 becomes unstable before the fold."""
         return self.first is None
 
-    @property
+    @output("", "the wave number that becomes unstable first (None: none)")
     def asymmetric_n(self) -> int | None:
         return None if self.first is None else self.first.n
 
-    @property
+    @output("dp_b", "its load at the crossing", key="asymmetric_lam")
+    def _asymmetric_lam(self) -> float | None:
+        return None if self.first is None else self.first.crossing.lam
+
+    @output("", "control displacement there / R", key="asymmetric_w_over_R")
+    def _asymmetric_w(self) -> float | None:
+        return None if self.first is None else self.first.crossing.w
+
+    @output("", "its load over the fold's", key="asymmetric_lam_over_fold")
     def lam_ratio(self) -> float | None:
         """The first crossing's load over the fold's (None when none crosses)."""
         if self.first is None:
             return None
         return self.first.crossing.lam / self.fold.lam
 
-    @property
+    @output("", "the highest wave number checked", key="modes_scanned")
     def n_scanned(self) -> int:
         return self.modes[-1].n if self.modes else 0
 
-    def eigenvalues_at_fold(self) -> dict[str, float]:
+    @output("E h/R^2", "each n's smallest eigenvalue at the fold", key="eigenvalues_at_fold")
+    def mu_at_fold(self) -> dict[str, float]:
         """``{n: mu_n}`` at the fold, n = 0 included, in units of ``E h / R^2``."""
         out = {"0": self.mu0_fold}
         out.update({str(m.n): m.mu_fold for m in self.modes})
         return out
 
-    def as_dict(self) -> dict:
-        first = self.first
+    def eigenvalues_at_fold(self) -> dict[str, float]:
+        """:attr:`mu_at_fold`."""
+        return self.mu_at_fold
+
+    @output("", "each n's bracket of its crossing, over the fold's load")
+    def brackets(self) -> dict[str, list[float]]:
         return {
-            "axisymmetric_holds": self.axisymmetric_holds,
-            "asymmetric_n": None if first is None else first.n,
-            "asymmetric_lam": None if first is None else first.crossing.lam,
-            "asymmetric_w_over_R": None if first is None else first.crossing.w,
-            "asymmetric_lam_over_fold": self.lam_ratio,
-            "modes_scanned": self.n_scanned,
-            "scan_stopped": self.scan_stopped,
-            "eigenvalues_at_fold": self.eigenvalues_at_fold(),
-            "brackets": {
-                str(m.n): [lam / self.fold.lam for lam in m.bracket]
-                for m in self.modes
-                if m.bracket
-            },
-            "harmonic_seconds": self.seconds,
-            "harmonic_notes": list(self.notes),
+            str(m.n): [lam / self.fold.lam for lam in m.bracket] for m in self.modes if m.bracket
         }
 
     def __repr__(self) -> str:
@@ -1105,7 +1107,7 @@ def _max_normal_deflection(model, u: np.ndarray, x: np.ndarray, per_element: int
 
 
 @dataclass(frozen=True)
-class Koiter:
+class Koiter(Result):
     """Koiter's initial post-buckling analysis of a harmonic bifurcation.
 
     Attributes
@@ -1135,29 +1137,21 @@ class Koiter:
         The quadratic coefficient computed (zero to round-off: a check).
     """
 
-    n: int
+    n: int = quantity("", "the wave number of the bifurcation", key="koiter_n")
     lam_c: float
-    b: float
-    alpha: float
-    imperfection: float
-    knockdown: float | None
+    b: float = quantity("", "Koiter's post-buckling coefficient (< 0: unstable)", key="koiter_b")
+    alpha: float = quantity("", "the imperfection factor", key="koiter_alpha")
+    imperfection: float = quantity("", "the imperfection amplitude / h", key="imperfection_over_h")
+    knockdown: float | None = quantity(
+        "", "the imperfect shell's buckling load over lam_c", key="imperfect_over_bifurcation"
+    )
     quadratic: float
-    seconds: float
+    seconds: float = quantity("s", "time of the analysis", key="koiter_seconds")
     #: the mode (largest normal deflection h), the second-order fields of wave numbers 0
     #: and 2n, physical dofs (6 per node)
     mode: np.ndarray = field(default=None, repr=False)
     v0: np.ndarray = field(default=None, repr=False)
     v2n: np.ndarray = field(default=None, repr=False)
-
-    def as_dict(self) -> dict:
-        return {
-            "koiter_n": self.n,
-            "koiter_b": self.b,
-            "koiter_alpha": self.alpha,
-            "imperfection_over_h": self.imperfection,
-            "imperfect_over_bifurcation": self.knockdown,
-            "koiter_seconds": self.seconds,
-        }
 
 
 def koiter(point: PathPoint, n: int, imperfection: float = 0.1, nphi: int | None = None) -> Koiter:
