@@ -51,6 +51,7 @@ from ..limits import GAP_MIN
 from ..mesh import InnerWall
 from ..numerics import Sample, Tolerance, secant
 from ..numerics.continuation import newton, newton_to_load
+from ..result import Result, quantity
 from ..shell.contact import (
     ContactCap,
     ContactPoint,
@@ -745,7 +746,7 @@ def valve_loop(
 
 
 @dataclass(frozen=True, eq=False)
-class LoopResult:
+class LoopResult(Result):
     """The valve's pressure-flow loop of a scene (SI), from :func:`predict_loop`.
 
     Per state, in the loop's order (arrays): ``Q_ml_min`` the flow rate (negative:
@@ -769,38 +770,77 @@ class LoopResult:
     a sharp lip, ``round`` the rim on the round edge).
     """
 
-    Q_ml_min: np.ndarray
-    branch: tuple[str, ...]
-    w_over_R: np.ndarray
-    dp_inner_Pa: np.ndarray
-    dp_total_Pa: np.ndarray
-    seal_force_N: np.ndarray
-    snap_Q_ml_min: float
-    lift_Q_ml_min: float | None
-    reset_Q_ml_min: float | None
-    rim_reaches_lip: bool
-    S_Pa_per_m: float
-    S_bar: float
-    w_snap_over_R: float
-    w_reset_over_R: float | None
-    level: int
-    flow_solves: int
-    seconds: float
-    notes: tuple[str, ...] = ()
-    leak_ml_min: np.ndarray | None = None
-    contact: str = "face"
-    lip_mm: float = 0.0
-    seal_force_snap_N: float | None = None
-    seal_mode: str | None = None
-
-    def as_dict(self) -> dict:
-        """JSON-ready: arrays as lists."""
-        out = {}
-        for k, v in self.__dict__.items():
-            out[k] = (
-                v.tolist() if isinstance(v, np.ndarray) else list(v) if isinstance(v, tuple) else v
-            )
-        return out
+    Q_ml_min: np.ndarray = quantity(
+        "mL/min", "per state, in the loop's order: the flow rate (array)"
+    )
+    branch: tuple[str, ...] = quantity(
+        "", "per state: open, sealed (on the lip), lifted (inverted, off it), reset"
+    )
+    w_over_R: np.ndarray = quantity("", "per state: rim displacement / R")
+    dp_inner_Pa: np.ndarray = quantity(
+        "Pa",
+        "per state: the annulus's mean pressure 0.25 Rc past the lip less the outlet's "
+        "(once sealed, the pressure drop along the coaxial section)",
+    )
+    dp_total_Pa: np.ndarray = quantity(
+        "Pa", "per state: pressure drop across the whole valve, inlet to outlet"
+    )
+    seal_force_N: np.ndarray = quantity("N", "per state: the lip's ring force on the cap")
+    snap_Q_ml_min: float = quantity(
+        "mL/min", "the open valve snaps onto the lip (or closes, see next)"
+    )
+    lift_Q_ml_min: float | None = quantity(
+        "mL/min", "falling flow rate at which the seal force reaches zero"
+    )
+    reset_Q_ml_min: float | None = quantity(
+        "mL/min", "reverse flow (negative) at which the cap snaps back"
+    )
+    rim_reaches_lip: bool = quantity(
+        "", "the shell reaches the lip before snapping: closes unsnapped"
+    )
+    S_Pa_per_m: float = quantity(
+        "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"
+    )
+    S_bar: float = quantity(
+        "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"
+    )
+    w_snap_over_R: float = quantity("", "rim displacement / R at the snap")
+    w_reset_over_R: float | None = quantity(
+        "", "rim displacement / R of the inverted cap at the reset"
+    )
+    level: int = quantity(
+        "", "2 (coupled, pressure) or 3 (coupled, pressure and shear; --level)"
+    )
+    flow_solves: int = quantity("", "Stokes solves of the whole loop")
+    seconds: float = quantity("s", "time of the computation")
+    notes: tuple[str, ...] = quantity(
+        "", "what the quasi-static model could not follow, and why", default=()
+    )
+    leak_ml_min: np.ndarray | None = quantity(
+        "mL/min",
+        "per state: the flow through the window between cap and lip into the inner tube "
+        "(the lifted cap's leak; 0 sealed)",
+        default=None,
+    )
+    contact: str = quantity(
+        "",
+        "the shell's contact with the lip: face (default) or mid-surface (--contact)",
+        default="face",
+    )
+    lip_mm: float = quantity(
+        "mm",
+        "the lip's wall thickness, centred on Ri, its edge a full round (--lip-mm)",
+        default=0.0,
+    )
+    seal_force_snap_N: float | None = quantity(
+        "N", "the lip's ring force on the sealed cap at the snap (null: no seal)", default=None
+    )
+    seal_mode: str | None = quantity(
+        "",
+        "where the sealed cap touches the lip at the snap: face, pin (its rim on a sharp "
+        "lip) or round (its rim on the lip's round edge); null: no seal",
+        default=None,
+    )
 
 
 def predict_loop(
