@@ -1,26 +1,41 @@
-"""The results of ``skfsi shell``, ``valve`` and ``snap``: library results in the user's units.
+"""The results of ``skfsi shell``, ``valve``, ``snap``, ``drag`` and ``loop`` in the user's
+units: library results with what the command adds.
 
 Each is a frozen dataclass whose fields are the command's outputs, declared with
-:func:`skfsi.schema.quantity`: its JSON keys (:func:`skfsi.schema.as_dict`), its report's
-rows and its ``--help`` epilog (:func:`skfsi.schema.outputs`) come from them, in field
+:func:`skfsi.result.quantity`: its JSON keys (:meth:`skfsi.result.Result.as_dict`), its
+report's rows and its ``--help`` epilog (:func:`skfsi.result.outputs`) come from them, in field
 order. A field that is a library result's output as it stands borrows that output's
 unit and meaning (:func:`_like`), so that they are said in one place.
 
 Imported by the command line when one of these commands runs or its help is printed:
-it imports the shell and the flow solvers.
+it imports the shell, the flow solvers and the coupling.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from .flow.scenarios import ValveResult
-from .scene import Scene
-from .schema import as_dict, outputs, quantity
-from .shell import ShellSnap
+import numpy as np
 
-__all__ = ["ShellReport", "ShellModes", "ValveReport", "SnapScene", "LevelChoice"]
+from .coupling.valve import LoopResult
+from .flow import DragEstimate, FlowSolution, drag_parts
+from .flow.scenarios import ValveResult
+from .result import Result, outputs, quantity
+from .scales import MM
+from .scene import Scene
+from .shell import ShellSnap
+from .theory import gamma, valve_S_bar
+
+__all__ = [
+    "ShellReport",
+    "ShellModes",
+    "ValveReport",
+    "SnapScene",
+    "LevelChoice",
+    "DragReport",
+    "LoopReport",
+]
 
 
 def _like(result: type, key: str, **kw: Any) -> Any:
@@ -30,7 +45,7 @@ def _like(result: type, key: str, **kw: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class ShellReport:
+class ShellReport(Result):
     """``skfsi shell``: the cap under uniform live pressure, its inputs and the snap in
     the lab units of ``--R-mm`` and ``--E-MPa`` (the solve is dimensionless)."""
 
@@ -56,7 +71,6 @@ class ShellReport:
     w_snapped_mm: float | None = quantity("mm", "displacement of the snapped state for this R")
     seconds: float = quantity("s", "time of the computation")
 
-    as_dict = as_dict
 
     @classmethod
     def of(
@@ -91,7 +105,7 @@ _MODES = "with --modes: "
 
 
 @dataclass(frozen=True)
-class ShellModes:
+class ShellModes(Result):
     """``skfsi shell --modes``: the harmonic check along the path and Koiter's estimate."""
 
     axisymmetric_holds: bool = quantity(
@@ -154,11 +168,9 @@ class ShellModes:
     )
     snap_seconds: float | None = quantity("s", _MODES + "time of following the ovalised branch")
 
-    as_dict = as_dict
-
 
 @dataclass(frozen=True)
-class ValveReport:
+class ValveReport(Result):
     """``skfsi valve``: a :class:`~skfsi.flow.ValveResult` with its cap's opening in
     degrees and the comparison with eq. 4 (the flow solver does not grade itself)."""
 
@@ -175,7 +187,6 @@ class ValveReport:
     dofs: int = _like(ValveResult, "dofs")
     seconds: float = _like(ValveResult, "seconds")
 
-    as_dict = as_dict
 
     @classmethod
     def of(cls, res: ValveResult, theta_deg: float, S_bar_theory: float) -> ValveReport:
@@ -194,7 +205,7 @@ class ValveReport:
 
 
 @dataclass(frozen=True)
-class SnapScene:
+class SnapScene(Result):
     """``skfsi snap``: the scene whose thresholds it reports, and its own flow rate."""
 
     delta: float = quantity("", "confinement R sin(theta) / Rc")
@@ -205,7 +216,6 @@ class SnapScene:
     )
     cauchy: float = quantity("", "Cauchy number of the scene at that flow rate")
 
-    as_dict = as_dict
 
     @classmethod
     def of(cls, scene: Scene, theta_deg: float) -> SnapScene:
@@ -220,7 +230,7 @@ class SnapScene:
 
 
 @dataclass(frozen=True)
-class LevelChoice:
+class LevelChoice(Result):
     """``skfsi snap --within``: the accuracy asked for and what the chosen level gives."""
 
     within: float = quantity("", "the accuracy asked for (with --within)")
@@ -228,4 +238,150 @@ class LevelChoice:
         "", "the chosen level's largest deviation from level 3 over the grid"
     )
 
-    as_dict = as_dict
+
+
+@dataclass(frozen=True)
+class DragReport(Result):
+    """``skfsi drag``: the drag of a disk or cap on a graded mesh refined to ``rtol``
+    (:class:`~skfsi.flow.DragEstimate`) or on one structured mesh, with eq. 2's series
+    and the traction's drag for comparison (dimensionless)."""
+
+    delta: float = quantity("", "confinement R_p / Rc")
+    theta_deg: float | None = quantity("deg", "opening of the cap (null: the flat disk)")
+    mesh: str = quantity("", "graded (Delaunay, refined to rtol) or structured (with --h-rim)")
+    h_rim: float | None = quantity(
+        "Rc", "element size at the rim of the structured mesh (with --h-rim)"
+    )
+    rtol: float | None = quantity("", "the target relative error of Gamma (graded meshes)")
+    gamma: float = quantity(
+        "",
+        "measured confinement factor drag / (16 mu Umax R_p): on the graded meshes the "
+        "adjoint-corrected one (the next element degree's drag)",
+    )
+    gamma_error_estimate: float | None = quantity(
+        "", "estimated relative error of gamma (null: structured)"
+    )
+    gamma_uncorrected: float = quantity(
+        "", "the mesh's own Gamma, before the adjoint correction"
+    )
+    gamma_uncorrected_error_estimate: float | None = quantity(
+        "", "estimated relative error of gamma_uncorrected (null: structured)"
+    )
+    gamma_corrected: float | None = quantity(
+        "", "gamma, the adjoint-corrected drag (null: structured)"
+    )
+    gamma_pressure: float = quantity(
+        "", "the part of gamma_uncorrected from the pressure (projected)"
+    )
+    gamma_shear: float = quantity("", "the part of gamma_uncorrected from the viscous traction")
+    gamma_series: float = quantity("", "eq. 2's series for the disk, for comparison")
+    gamma_traction: float = quantity(
+        "", "Gamma from integrating the traction over the obstacle"
+    )
+    dp: float = _like(FlowSolution, "dp")
+    dp_inlet_outlet: float = quantity(
+        "mu Umax/Rc", "mean inlet pressure minus mean outlet pressure"
+    )
+    dofs: int = quantity("", "velocity and pressure unknowns (of the finest mesh)")
+    mesh_min_angle_deg: float = quantity("deg", "smallest angle of the mesh's triangles")
+    seconds: float = quantity("s", "time of meshing and solving (all meshes)")
+    seconds_stages: dict = quantity("s", "time per stage")
+
+    @classmethod
+    def of(
+        cls,
+        sol: FlowSolution,
+        est: DragEstimate | None,
+        delta: float,
+        theta_deg: float | None,
+        h_rim: float | None,
+        rtol: float,
+        seconds: float,
+    ) -> DragReport:
+        """The report of the solve ``sol`` (graded: with its estimate ``est``; structured,
+        ``est`` None, on the mesh of rim size ``h_rim``) taking ``seconds`` in all."""
+        pressure, shear = drag_parts(sol)
+        scale = 16 * sol.R_p
+        return cls(
+            delta=delta,
+            theta_deg=theta_deg,
+            mesh="graded" if est is not None else "structured",
+            h_rim=h_rim,
+            rtol=rtol if est is not None else None,
+            gamma=sol.gamma if est is None else est.gamma,
+            gamma_error_estimate=None if est is None else est.gamma_error_estimate,
+            gamma_uncorrected=sol.gamma,
+            gamma_uncorrected_error_estimate=(
+                None if est is None else est.gamma_uncorrected_error_estimate
+            ),
+            gamma_corrected=None if est is None else est.gamma_corrected,
+            gamma_pressure=pressure / scale,
+            gamma_shear=shear / scale,
+            gamma_series=gamma(delta),
+            gamma_traction=sol.drag_traction / scale,
+            dp=sol.dp,
+            dp_inlet_outlet=sol.pressure_drop(),
+            dofs=sol.dofs,
+            mesh_min_angle_deg=sol.tube.quality()["min_angle_deg"],
+            seconds=seconds,
+            seconds_stages=sol.seconds,
+        )
+
+
+@dataclass(frozen=True)
+class LoopReport(Result):
+    """``skfsi loop``: the scene's valve and a :class:`~skfsi.coupling.valve.LoopResult`
+    in the report's order, with the hysteresis and the comparison with eq. 4 (the solver
+    does not grade itself)."""
+
+    delta: float = quantity("", "confinement R sin(theta) / Rc")
+    xi: float = quantity("", "inner tube radius ratio Ri / Rc (--xi)")
+    gap_mm: float = quantity("mm", "axial distance from the undeformed rim to the lip (--gap-mm)")
+    L_mm: float = quantity("mm", "inner tube length, lip to outlet (--L-mm)")
+    level: int = _like(LoopResult, "level")
+    contact: str = _like(LoopResult, "contact")
+    lip_mm: float = _like(LoopResult, "lip_mm")
+    snap_Q_ml_min: float = _like(LoopResult, "snap_Q_ml_min")
+    rim_reaches_lip: bool = _like(LoopResult, "rim_reaches_lip")
+    lift_Q_ml_min: float | None = _like(LoopResult, "lift_Q_ml_min")
+    reset_Q_ml_min: float | None = _like(LoopResult, "reset_Q_ml_min")
+    hysteresis_ml_min: float | None = quantity(
+        "mL/min", "snap_Q_ml_min - reset_Q_ml_min", optional=True
+    )
+    S_Pa_per_m: float = _like(LoopResult, "S_Pa_per_m")
+    S_bar: float = _like(LoopResult, "S_bar")
+    S_bar_theory: float = quantity(
+        "", "eq. 4 (Poiseuille in both channels) at xi, for comparison"
+    )
+    seal_force_snap_N: float | None = _like(LoopResult, "seal_force_snap_N")
+    seal_mode: str | None = _like(LoopResult, "seal_mode")
+    w_snap_over_R: float = _like(LoopResult, "w_snap_over_R")
+    w_reset_over_R: float | None = _like(LoopResult, "w_reset_over_R")
+    flow_solves: int = _like(LoopResult, "flow_solves")
+    seconds: float = _like(LoopResult, "seconds")
+    Q_ml_min: np.ndarray = _like(LoopResult, "Q_ml_min")
+    branch: tuple[str, ...] = _like(LoopResult, "branch")
+    w_over_R: np.ndarray = _like(LoopResult, "w_over_R")
+    dp_inner_Pa: np.ndarray = _like(LoopResult, "dp_inner_Pa")
+    dp_total_Pa: np.ndarray = _like(LoopResult, "dp_total_Pa")
+    seal_force_N: np.ndarray = _like(LoopResult, "seal_force_N")
+    leak_ml_min: np.ndarray | None = _like(LoopResult, "leak_ml_min")
+    notes: tuple[str, ...] = _like(LoopResult, "notes")
+
+    @classmethod
+    def of(cls, res: LoopResult, scene: Scene, notes: tuple[str, ...]) -> LoopReport:
+        """The report of ``res``, the loop of ``scene``; ``notes`` its notes as the
+        command says them (in flow rates)."""
+        own = {f.name for f in fields(cls)} - {o.key for o in outputs(LoopResult)}
+        reset = res.reset_Q_ml_min
+        return cls(
+            delta=scene.delta,
+            xi=scene.xi,
+            gap_mm=scene.gap / MM,
+            L_mm=scene.inner_tube.length / MM,
+            hysteresis_ml_min=None if reset is None else res.snap_Q_ml_min - reset,
+            S_bar_theory=valve_S_bar(scene.xi),
+            **{f.name: getattr(res, f.name) for f in fields(cls) if f.name not in own | {"notes"}},
+            notes=tuple(notes),
+        )
+

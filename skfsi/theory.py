@@ -38,9 +38,9 @@ from .limits import (
     SERIES_TOLERANCE,
     STOKES_RE_LIMIT,
 )
+from .result import Result, quantity
 from .scales import ML_PER_MIN
 from .scene import Scene, fig1c_scene
-from .schema import as_dict, quantity
 
 __all__ = [
     "VAN_DYKE_D",
@@ -492,13 +492,13 @@ def fig1c_cauchy() -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class TheoryResult:
+class TheoryResult(Result):
     """Closed-form prediction for one scene (SI units; ``Q_cr_ml_min`` in mL/min).
 
     ``gamma_fe`` and ``F_fe`` replace eq. 2's series by the converged FE Gamma; they are
     None above ``skfsi.limits.DELTA_FE_MAX`` = 0.95, where the FE table stops (and
     :func:`predict` warns). ``F``, ``Q_cr`` and ``Umax_cr`` follow the paper's closed form.
-    Each field is an output with its unit and meaning (:func:`skfsi.schema.outputs`;
+    Each field is an output with its unit and meaning (:func:`skfsi.result.outputs`;
     ``skfsi theory --help`` lists them).
     """
 
@@ -534,10 +534,6 @@ class TheoryResult:
         "", "Reynolds number at the critical flow rate (the Stokes models hold below 2)"
     )
     snaps: bool = quantity("", "whether C_Y >= F: the closed form predicts a snap at this Q")
-
-    def as_dict(self) -> dict[str, float | bool | None]:
-        """The outputs (every field), JSON-ready."""
-        return as_dict(self)
 
 
 def predict(scene: Scene, prefactor: float | str = SNAP_PREFACTOR) -> TheoryResult:

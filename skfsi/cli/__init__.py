@@ -4,7 +4,7 @@ Each subcommand is one :class:`Command` of ``COMMANDS`` (name, help, arguments, 
 outputs, report); ``run(args)`` returns a JSON-serialisable dict. With ``--json`` it is
 printed as one strict JSON object (no NaN or Infinity: a non-finite number becomes
 ``null`` with a warning); without, as a short report with units and a one-line meaning
-per quantity, taken from ``outputs`` (:class:`skfsi.schema.Output` records: key, unit,
+per quantity, taken from ``outputs`` (:class:`skfsi.result.Output` records: key, unit,
 meaning; also listed in the command's ``--help``). A command without ``outputs`` prints
 its keys and values.
 

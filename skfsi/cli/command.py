@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ..schema import Output
+from ..result import Output
 from .output import Result
 
 
@@ -25,7 +25,7 @@ class Command:
     outputs : sequence of Output, or a callable returning one
         The result's keys with their unit and meaning: the ``--help`` epilog and the
         report (``tests/test_cli.py`` checks that every key is there). A callable is
-        called when they are needed (a result type's metadata, :func:`skfsi.schema.outputs`,
+        called when they are needed (a result type's metadata, :func:`skfsi.result.outputs`,
         from a module that ``skfsi theory`` need not import).
     report : callable or None
         ``report(title, result, outputs)`` printing the result without ``--json``

@@ -8,8 +8,8 @@ from collections.abc import Sequence
 
 from .. import limits, schema
 from ..checks import in_range
+from ..result import Output, outputs
 from ..scales import MM
-from ..schema import Output
 from .command import Command
 from .flags import (
     add_scene_arguments,
@@ -25,7 +25,7 @@ def design_outputs() -> tuple[Output, ...]:
     """``skfsi design``'s outputs: a :class:`~skfsi.design.Design`'s (its metadata)."""
     from ..design import Design
 
-    return schema.outputs(Design)
+    return outputs(Design)
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:

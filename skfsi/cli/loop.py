@@ -8,8 +8,8 @@ from collections.abc import Sequence
 
 from .. import schema
 from ..progress import Progress
+from ..result import Output, outputs
 from ..scales import MM
-from ..schema import Output
 from .command import Command
 from .files import _write, plot_file
 from .flags import (
@@ -21,57 +21,12 @@ from .flags import (
 )
 from .output import Result, _said_in_flow_rates, in_flow_rates, print_report
 
-LOOP_OUTPUTS: tuple[Output, ...] = (
-    ("delta", "", "confinement R sin(theta) / Rc"),
-    ("xi", "", "inner tube radius ratio Ri / Rc (--xi)"),
-    ("gap_mm", "mm", "axial distance from the undeformed rim to the lip (--gap-mm)"),
-    ("L_mm", "mm", "inner tube length, lip to outlet (--L-mm)"),
-    ("level", "", "2 (coupled, pressure) or 3 (coupled, pressure and shear; --level)"),
-    ("contact", "", "the shell's contact with the lip: face (default) or mid-surface (--contact)"),
-    ("lip_mm", "mm", "the lip's wall thickness, centred on Ri, its edge a full round (--lip-mm)"),
-    ("snap_Q_ml_min", "mL/min", "the open valve snaps onto the lip (or closes, see next)"),
-    ("rim_reaches_lip", "", "the shell reaches the lip before snapping: closes unsnapped"),
-    ("lift_Q_ml_min", "mL/min", "falling flow rate at which the seal force reaches zero"),
-    ("reset_Q_ml_min", "mL/min", "reverse flow (negative) at which the cap snaps back"),
-    ("hysteresis_ml_min", "mL/min", "snap_Q_ml_min - reset_Q_ml_min"),
-    ("S_Pa_per_m", "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"),
-    ("S_bar", "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"),
-    ("S_bar_theory", "", "eq. 4 (Poiseuille in both channels) at xi, for comparison"),
-    (
-        "seal_force_snap_N",
-        "N",
-        "the lip's ring force on the sealed cap at the snap (null: no seal)",
-    ),
-    (
-        "seal_mode",
-        "",
-        "where the sealed cap touches the lip at the snap: face, pin (its rim on a sharp "
-        "lip) or round (its rim on the lip's round edge); null: no seal",
-    ),
-    ("w_snap_over_R", "", "rim displacement / R at the snap"),
-    ("w_reset_over_R", "", "rim displacement / R of the inverted cap at the reset"),
-    ("flow_solves", "", "Stokes solves of the whole loop"),
-    ("seconds", "s", "time of the computation"),
-    ("Q_ml_min", "mL/min", "per state, in the loop's order: the flow rate (array)"),
-    ("branch", "", "per state: open, sealed (on the lip), lifted (inverted, off it), reset"),
-    ("w_over_R", "", "per state: rim displacement / R"),
-    (
-        "dp_inner_Pa",
-        "Pa",
-        "per state: the annulus's mean pressure 0.25 Rc past the lip less the outlet's "
-        "(once sealed, the pressure drop along the coaxial section)",
-    ),
-    ("dp_total_Pa", "Pa", "per state: pressure drop across the whole valve, inlet to outlet"),
-    ("seal_force_N", "N", "per state: the lip's ring force on the cap"),
-    (
-        "leak_ml_min",
-        "mL/min",
-        "per state: the flow through the window between cap and lip into the inner tube "
-        "(the lifted cap's leak; 0 sealed)",
-    ),
-    ("notes", "", "what the quasi-static model could not follow, and why"),
-    ("plot", "", "the figure written (with --plot)"),
-)
+
+def loop_outputs() -> tuple[Output, ...]:
+    """``skfsi loop``'s outputs: a :class:`~skfsi.reports.LoopReport`'s, then the figure."""
+    from ..reports import LoopReport
+
+    return (*outputs(LoopReport), Output("plot", "", "the figure written (with --plot)"))
 
 
 def _loop_arguments(p: argparse.ArgumentParser) -> None:
@@ -102,8 +57,8 @@ def _loop_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _loop_run(args: argparse.Namespace) -> Result:
-    from .. import theory
     from ..coupling.valve import predict_loop
+    from ..reports import LoopReport
 
     scene = scene_from_arguments(args)
     options = coupling_options(args)
@@ -126,20 +81,9 @@ def _loop_run(args: argparse.Namespace) -> Result:
             )
         except CouplingError as exc:
             raise _said_in_flow_rates(exc, scene) from None
-    out: Result = {
-        "delta": scene.delta,
-        "xi": scene.xi,
-        "gap_mm": scene.gap / MM,
-        "L_mm": scene.inner_tube.length / MM,
-        **res.as_dict(),
-    }
-    out.pop("notes")
-    if res.reset_Q_ml_min is not None:
-        out["hysteresis_ml_min"] = res.snap_Q_ml_min - res.reset_Q_ml_min
-    # the comparison with eq. 4 is the caller's: the solver does not grade itself
-    out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
     # said once: under "notes" (the report's "note:" lines), not again as warnings
-    out["notes"] = [in_flow_rates(n, scene) for n in res.notes]
+    notes = tuple(in_flow_rates(n, scene) for n in res.notes)
+    out: Result = LoopReport.of(res, scene, notes).as_dict()
     if args.plot:
         from ..plot import loop_chart
 
@@ -180,6 +124,6 @@ COMMAND = Command(
     "reverse flow (needs --xi)",
     _loop_arguments,
     _loop_run,
-    LOOP_OUTPUTS,
+    loop_outputs,
     _loop_report,
 )

@@ -12,8 +12,8 @@ from typing import Any
 
 from .. import schema
 from ..checks import ConvergenceError, SkfsiWarning
+from ..result import Output
 from ..scene import Scene
-from ..schema import Output
 
 #: A command's result: a JSON-serialisable dict.
 Result = dict[str, Any]
@@ -57,7 +57,9 @@ def _said_in_flow_rates(exc: ConvergenceError, scene: Scene) -> ConvergenceError
 
 
 #: The outputs that name a file written, after a command's result.
-_PLOT = Output("plot", "", "the chart written (with --plot)")
+PLOT = Output("plot", "", "the chart written (with --plot)")
+#: The VTU file written, after a result.
+VTU = Output("vtu", "", "the mesh and fields written (with --vtu)")
 
 
 def epilog(outputs: Sequence[Output]) -> str | None:

@@ -7,10 +7,9 @@ import functools
 import os
 from collections.abc import Sequence
 
-from .. import schema
 from ..progress import Progress
+from ..result import Output, outputs
 from ..scene import Scene
-from ..schema import Output
 from .command import Command
 from .files import _write, plot_file, vtu_file, vtu_names
 from .flags import (
@@ -47,10 +46,10 @@ def snap_outputs() -> tuple[Output, ...]:
         'coupled pressure, "3" coupled pressure and shear): its threshold, levels.L.*',
     )
     return (
-        *schema.outputs(SnapScene),
+        *outputs(SnapScene),
         levels,
         *per_level,
-        *schema.outputs(LevelChoice),
+        *outputs(LevelChoice),
         *_SNAP_FILES,
     )
 

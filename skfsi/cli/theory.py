@@ -3,34 +3,64 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .. import schema
-from ..schema import Output
+from ..result import Output, outputs, part, quantity
+from ..result import Result as Report
 from .command import Command
 from .files import _write, plot_file
 from .flags import (
     add_scene_arguments,
     scene_from_arguments,
 )
-from .output import Result
+from .output import PLOT, Result
+
+if TYPE_CHECKING:
+    from ..scene import Scene
+    from ..theory import TheoryResult
+
+
+def _theory_result() -> type:
+    from ..theory import TheoryResult  # when the outputs are asked for: numpy
+
+    return TheoryResult
+
+
+@dataclass(frozen=True)
+class TheoryReport(Report):
+    """``skfsi theory``: a :class:`~skfsi.theory.TheoryResult` with the scene's flow rate
+    in mL/min and, with an inner tube, eq. 4's jump of the valve (here, not in
+    :mod:`skfsi.reports`: the command imports no FE stack)."""
+
+    Q_ml_min: float = quantity("mL/min", "flow rate of the scene (--Q-ml-min)")
+    prediction: TheoryResult = part(_theory_result)
+    xi: float | None = quantity(
+        "", "inner tube radius ratio Ri / Rc (with --xi)", optional=True
+    )
+    S_bar_theory: float | None = quantity(
+        "",
+        "eq. 4's pressure-drop jump per length / (mu Umax / Rc^2) (with --xi)",
+        optional=True,
+    )
+
+    @classmethod
+    def of(cls, res: TheoryResult, scene: Scene) -> TheoryReport:
+        """The report of ``res``, the prediction for ``scene``."""
+        from ..theory import valve_S_bar
+
+        xi = scene.xi
+        return cls(
+            Q_ml_min=scene.scales.Q_ml_min(scene.flow.Umax),
+            prediction=res,
+            xi=xi,
+            S_bar_theory=None if xi is None else valve_S_bar(xi),
+        )
 
 
 def theory_outputs() -> tuple[Output, ...]:
-    """``skfsi theory``'s outputs: the scene's flow rate, a :class:`~skfsi.theory.TheoryResult`'s
-    (its metadata), then the inner tube's and the chart."""
-    from ..theory import TheoryResult
-
-    return (
-        Output("Q_ml_min", "mL/min", "flow rate of the scene (--Q-ml-min)"),
-        *schema.outputs(TheoryResult),
-        Output("xi", "", "inner tube radius ratio Ri / Rc (with --xi)"),
-        Output(
-            "S_bar_theory",
-            "",
-            "eq. 4's pressure-drop jump per length / (mu Umax / Rc^2) (with --xi)",
-        ),
-        Output("plot", "", "the chart written (with --plot)"),
-    )
+    """``skfsi theory``'s outputs: a :class:`TheoryReport`'s, then the chart."""
+    return (*outputs(TheoryReport), PLOT)
 
 
 def _theory_arguments(p: argparse.ArgumentParser) -> None:
@@ -66,10 +96,7 @@ def _theory_run(args: argparse.Namespace) -> Result:
                 f"prefactor = {args.prefactor!r} must be a number or 'table'"
             ) from None
     res = theory.predict(scene, prefactor)
-    out: Result = {"Q_ml_min": scene.scales.Q_ml_min(scene.flow.Umax), **res.as_dict()}
-    if scene.xi is not None:
-        out["xi"] = scene.xi
-        out["S_bar_theory"] = theory.valve_S_bar(scene.xi)
+    out: Result = TheoryReport.of(res, scene).as_dict()
     if args.plot:
         from ..plot import theory_chart
 

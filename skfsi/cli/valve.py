@@ -6,8 +6,8 @@ import argparse
 
 from .. import limits, schema
 from ..checks import in_range
+from ..result import Output, outputs
 from ..scene import _L_WHY
-from ..schema import Output
 from .command import Command
 from .flags import (
     _CAP_RANGE,
@@ -24,7 +24,7 @@ def valve_outputs() -> tuple[Output, ...]:
     """``skfsi valve``'s outputs: a :class:`~skfsi.reports.ValveReport`'s (its metadata)."""
     from ..reports import ValveReport
 
-    return schema.outputs(ValveReport)
+    return outputs(ValveReport)
 
 
 def _valve_arguments(p: argparse.ArgumentParser) -> None:

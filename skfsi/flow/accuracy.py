@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..geometry import Curve, obstacle_curve
+from ..result import Result, output, quantity
 from .estimate import REMAINDER, SAFETY, DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
@@ -84,7 +85,7 @@ TIP_PER_RTOL = 1e-2
 
 
 @dataclass
-class DragEstimate:
+class DragEstimate(Result):
     """The drag on the chosen mesh and its estimated error.
 
     Attributes
@@ -121,42 +122,28 @@ class DragEstimate:
     """
 
     solution: FlowSolution
-    gamma: float
-    gamma_error_estimate: float
-    gamma_uncorrected: float
-    gamma_uncorrected_error_estimate: float
-    gamma_pressure: float
-    gamma_shear: float
-    mesh_min_angle_deg: float
-    size: float
-    seconds: float
+    gamma: float = quantity("", "the adjoint-corrected Gamma of the last mesh")
+    gamma_error_estimate: float = quantity("", "estimated relative error of gamma")
+    gamma_uncorrected: float = quantity("", "the mesh's own Gamma, before the correction")
+    gamma_uncorrected_error_estimate: float = quantity(
+        "", "estimated relative error of gamma_uncorrected"
+    )
+    gamma_pressure: float = quantity("", "the part of gamma_uncorrected from the pressure")
+    gamma_shear: float = quantity("", "the part of gamma_uncorrected from the viscous traction")
+    mesh_min_angle_deg: float = quantity("deg", "smallest angle of the last mesh's triangles")
+    size: float = quantity("", "the size factor of the last mesh")
+    seconds: float = quantity("s", "time of all meshes, solves and estimates")
     error: DragError | None = field(default=None, repr=False)
     history: list = field(default_factory=list)
 
-    @property
+    @output("", "velocity and pressure unknowns of the last mesh")
     def dofs(self) -> int:
         return self.solution.dofs
 
-    @property
+    @output("", "gamma, under the key of the earlier versions")
     def gamma_corrected(self) -> float:
         """``gamma`` (the corrected drag), under the key of the earlier versions."""
         return self.gamma
-
-    def as_dict(self) -> dict:
-        """The scalar results, for JSON (the lead's ``skfsi drag --rtol``)."""
-        return {
-            "gamma": self.gamma,
-            "gamma_error_estimate": self.gamma_error_estimate,
-            "gamma_uncorrected": self.gamma_uncorrected,
-            "gamma_uncorrected_error_estimate": self.gamma_uncorrected_error_estimate,
-            "gamma_corrected": self.gamma_corrected,
-            "gamma_pressure": self.gamma_pressure,
-            "gamma_shear": self.gamma_shear,
-            "mesh_min_angle_deg": self.mesh_min_angle_deg,
-            "dofs": self.dofs,
-            "seconds": self.seconds,
-            "size": self.size,
-        }
 
 
 def start_size(rtol: float, degree: int = DEGREE, delta: float = 0.9) -> float:

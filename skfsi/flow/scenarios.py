@@ -10,7 +10,7 @@ from ..checks import in_range
 from ..geometry import cap, inverted_cap, obstacle_curve
 from ..limits import XI_VALVE_MAX, XI_VALVE_MIN, flow_delta
 from ..mesh import GradedSpec, MeshSpec
-from ..schema import as_dict, quantity
+from ..result import Result, quantity
 from .domain import FlowDomain
 from .solver import solve_stokes
 
@@ -38,10 +38,10 @@ def drag(delta: float, theta: float | None = None, spec: MeshSpec | GradedSpec |
 
 
 @dataclass(frozen=True)
-class ValveResult:
+class ValveResult(Result):
     """The coaxial valve of Fig. 5 with rigid caps (dimensionless, lengths in Rc).
 
-    Its outputs are the fields declared with :func:`skfsi.schema.quantity`
+    Its outputs are the fields declared with :func:`skfsi.result.quantity`
     (``as_dict``; ``skfsi valve`` reports them): ``S_bar`` is ``(dp_a - dp_b) / L`` over
     ``mu Umax / Rc^2``, the inlet-to-outlet pressure drop after snapping (inverted cap
     closing the inner tube) minus before, per tube length; ``dp_before``, ``dp_after``
@@ -60,8 +60,6 @@ class ValveResult:
     )
     dofs: int = quantity("", "velocity and pressure unknowns of the larger solve")
     seconds: float = quantity("s", "time of the two solves")
-
-    as_dict = as_dict
 
 
 def valve(

@@ -15,6 +15,7 @@ import numpy as np
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis
 
 from ..mesh import TubeMesh
+from ..result import Result, output, quantity
 from .system import OBSTACLE_FACES, StokesSystem, default_walls, direct_solve
 from .taylor_hood import HOOP_ORDER, element_class
 
@@ -25,7 +26,7 @@ HOOP_FACET = 6
 
 
 @dataclass(eq=False)
-class FlowSolution:
+class FlowSolution(Result):
     """A solved Stokes field (dimensionless) and the quantities derived from it.
 
     Picklable: the finite-element bases are rebuilt from the mesh on demand, and the
@@ -66,8 +67,8 @@ class FlowSolution:
     tube: TubeMesh
     u: np.ndarray
     p: np.ndarray
-    drag: float
-    dofs: int
+    drag: float = quantity("mu Umax Rc", "axial force on the obstacle, the consistent reaction")
+    dofs: int = quantity("", "velocity and pressure unknowns")
     seconds: dict
     nodes: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
     force: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), repr=False)
@@ -105,13 +106,13 @@ class FlowSolution:
         """The pressure at the mesh's vertices (its first dofs, whatever the degree)."""
         return self.p[: self.tube.mesh.p.shape[1]]
 
-    @property
+    @output("mu Umax Rc", "the drag from integrating the traction over both faces")
     def drag_traction(self) -> float:
         """The drag by integrating the traction (pressure and viscous) over both faces
         (computed when first asked for)."""
         return self._traction()[0]
 
-    @property
+    @output("mu Umax Rc", "its pressure part")
     def drag_pressure(self) -> float:
         """The pressure part of :attr:`drag_traction` alone."""
         return self._traction()[1]
@@ -188,12 +189,12 @@ class FlowSolution:
         curve = self.tube.curve
         return 0.0 if curve is None else float(curve.points[:, 1].max())
 
-    @property
+    @output("mu Umax/Rc", "mean pressure drop across the obstacle, drag / (pi R_p^2)")
     def dp(self) -> float:
         """Mean pressure drop across the obstacle, ``D / (pi R_p^2)``, / (mu Umax / Rc)."""
         return self.drag / (math.pi * self.R_p**2)
 
-    @property
+    @output("", "measured confinement factor drag / (16 mu Umax R_p)")
     def gamma(self) -> float:
         """``dp / (16 mu Umax / (pi R_p))``: the confinement factor Gamma(delta) measured."""
         return self.drag / (16.0 * self.R_p)
@@ -202,17 +203,6 @@ class FlowSolution:
     def drag_shear(self) -> float:
         """The viscous part of the drag: the consistent reaction less the pressure part."""
         return self.drag - 2.0 * math.pi * float(self.force_pressure[0].sum())
-
-    def as_dict(self) -> dict[str, float | int]:
-        """The scalar results (dimensionless), for JSON (the traction integrals included)."""
-        return {
-            "drag": self.drag,
-            "drag_traction": self.drag_traction,
-            "drag_pressure": self.drag_pressure,
-            "gamma": self.gamma,
-            "dp": self.dp,
-            "dofs": self.dofs,
-        }
 
     def pressure_drop(self) -> float:
         """Mean inlet pressure minus mean outlet pressure (area-weighted), / (mu Umax / Rc)."""
