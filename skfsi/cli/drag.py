@@ -7,8 +7,8 @@ import os
 import time
 
 from .. import limits
-from ..checks import in_range
-from ..schema import Output
+from ..result import Output, outputs
+from ..settings import setting
 from .command import Command
 from .files import _write, plot_file, vtu_file, vtu_names
 from .flags import (
@@ -18,44 +18,17 @@ from .flags import (
     _mesh_spec,
     add_scene_arguments,
     scene_values,
+    setting_argument,
 )
-from .output import Result
+from .output import PLOT, VTU, Result
 
 FLOW_UNITS = "flow quantities in units of Rc, Umax and mu Umax / Rc"
 
-DRAG_OUTPUTS: tuple[Output, ...] = (
-    ("delta", "", "confinement R_p / Rc"),
-    ("theta_deg", "deg", "opening of the cap (null: the flat disk)"),
-    ("mesh", "", "graded (Delaunay, refined to rtol) or structured (with --h-rim)"),
-    ("h_rim", "Rc", "element size at the rim of the structured mesh (with --h-rim)"),
-    ("rtol", "", "the target relative error of Gamma (graded meshes)"),
-    (
-        "gamma",
-        "",
-        "measured confinement factor drag / (16 mu Umax R_p): on the graded meshes the "
-        "adjoint-corrected one (the next element degree's drag)",
-    ),
-    ("gamma_error_estimate", "", "estimated relative error of gamma (null: structured)"),
-    ("gamma_uncorrected", "", "the mesh's own Gamma, before the adjoint correction"),
-    (
-        "gamma_uncorrected_error_estimate",
-        "",
-        "estimated relative error of gamma_uncorrected (null: structured)",
-    ),
-    ("gamma_corrected", "", "gamma, the adjoint-corrected drag (null: structured)"),
-    ("gamma_pressure", "", "the part of gamma_uncorrected from the pressure (projected)"),
-    ("gamma_shear", "", "the part of gamma_uncorrected from the viscous traction"),
-    ("gamma_series", "", "eq. 2's series for the disk, for comparison"),
-    ("gamma_traction", "", "Gamma from integrating the traction over the obstacle"),
-    ("dp", "mu Umax/Rc", "mean pressure drop across the obstacle, drag / (pi R_p^2)"),
-    ("dp_inlet_outlet", "mu Umax/Rc", "mean inlet pressure minus mean outlet pressure"),
-    ("dofs", "", "velocity and pressure unknowns (of the finest mesh)"),
-    ("mesh_min_angle_deg", "deg", "smallest angle of the mesh's triangles"),
-    ("seconds", "s", "time of meshing and solving (all meshes)"),
-    ("seconds_stages", "s", "time per stage"),
-    ("vtu", "", "the mesh and fields written (with --vtu)"),
-    ("plot", "", "the chart written (with --plot)"),
-)
+def drag_outputs() -> tuple[Output, ...]:
+    """``skfsi drag``'s outputs: a :class:`~skfsi.reports.DragReport`'s, then the files."""
+    from ..reports import DragReport
+
+    return (*outputs(DragReport), VTU, PLOT)
 
 
 def _drag_arguments(p: argparse.ArgumentParser) -> None:
@@ -70,14 +43,7 @@ def _drag_arguments(p: argparse.ArgumentParser) -> None:
         ranges={"delta": f"(0, {limits.DELTA_FE_MAX:g}]", "theta-deg": _CAP_RANGE},
         title="the obstacle (dimensionless: lengths in Rc)",
     )
-    p.add_argument(
-        "--rtol",
-        type=float,
-        default=1e-3,
-        metavar="rtol",
-        help="target relative error of Gamma on the graded meshes, in [1e-5, 0.1] (1e-3): "
-        "the mesh is refined until the estimate is below it",
-    )
+    setting_argument(p, "rtol")
     _h_rim_argument(p)
     p.add_argument(
         "--vtu",
@@ -101,46 +67,23 @@ def _drag_run(args: argparse.Namespace) -> Result:
     values = scene_values(args)
     delta = limits.flow_delta(values["delta"])
     theta = _cap_theta(values["theta-deg"])
-    rtol = in_range("rtol", args.rtol, 1e-5, 0.1, lo_open=False, hi_open=False)
-    from .. import theory
-    from ..flow import drag, drag_parts, drag_to_tolerance
+    rtol = setting("rtol").check(args.rtol)
+    from ..flow import drag, drag_to_tolerance
     from ..mesh import write_vtu
+    from ..reports import DragReport
 
     t0 = time.perf_counter()
     est = None
     if args.h_rim is None:  # graded meshes, refined to rtol
         est = drag_to_tolerance(delta, theta, rtol)
-        sol, mesh = est.solution, "graded"
+        sol = est.solution
     else:  # the structured mesh asked for: one solve, no estimate
         spec = _mesh_spec(args)
-        sol, mesh = drag(delta, theta, spec), "structured"
+        sol = drag(delta, theta, spec)
     seconds = time.perf_counter() - t0
-    pressure, shear = drag_parts(sol)
-    scale = 16 * sol.R_p
-    out: Result = {
-        "delta": delta,
-        "theta_deg": values["theta-deg"],
-        "mesh": mesh,
-        "h_rim": args.h_rim,
-        "rtol": rtol if args.h_rim is None else None,
-        "gamma": sol.gamma if est is None else est.gamma,
-        "gamma_error_estimate": None if est is None else est.gamma_error_estimate,
-        "gamma_uncorrected": sol.gamma,
-        "gamma_uncorrected_error_estimate": (
-            None if est is None else est.gamma_uncorrected_error_estimate
-        ),
-        "gamma_corrected": None if est is None else est.gamma_corrected,
-        "gamma_pressure": pressure / scale,
-        "gamma_shear": shear / scale,
-        "gamma_series": theory.gamma(delta),
-        "gamma_traction": sol.drag_traction / scale,
-        "dp": sol.dp,
-        "dp_inlet_outlet": sol.pressure_drop(),
-        "dofs": sol.dofs,
-        "mesh_min_angle_deg": sol.tube.quality()["min_angle_deg"],
-        "seconds": seconds,
-        "seconds_stages": sol.seconds,
-    }
+    out: Result = DragReport.of(
+        sol, est, delta, values["theta-deg"], args.h_rim, rtol, seconds
+    ).as_dict()
     if args.vtu:
         fields = {
             "u_x": sol.u[sol.basis_u.nodal_dofs[0]],
@@ -163,5 +106,5 @@ COMMAND = Command(
     "drag and mean pressure drop of a rigid disk or cap in Poiseuille flow (Stokes FE)",
     _drag_arguments,
     _drag_run,
-    DRAG_OUTPUTS,
+    drag_outputs,
 )

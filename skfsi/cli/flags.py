@@ -1,6 +1,7 @@
-"""The flags several commands share: the scene's from :data:`skfsi.schema.COLUMNS` (the
-one place they are declared), the coupling's, ``--modes``, the flow mesh's ``--h-rim``,
-the cap's opening and the valve's seat.
+"""The flags several commands share: the scene's from :data:`skfsi.schema.COLUMNS` and the
+numerical settings' from :data:`skfsi.settings.SETTINGS` (the one place each is
+declared: the coupling's, ``--elements``, ``--modes``, ``--rtol``, the flow mesh's
+``--h-rim``), the cap's opening and the valve's seat.
 """
 
 from __future__ import annotations
@@ -14,92 +15,56 @@ from dataclasses import dataclass
 from .. import limits, schema
 from ..checks import in_range
 from ..scene import Scene, resolve_lab
+from ..settings import setting
 from .output import _warn
+
+
+def setting_argument(p, name: str, note: str = "", **kw) -> None:
+    """The flag of the numerical setting ``name`` (:data:`skfsi.settings.SETTINGS`): its
+    type, default, choices and help from the table, ``note`` appended to the meaning;
+    ``kw`` go to ``add_argument`` (``nargs``, ``const``)."""
+    s = setting(name)
+    args = dict(type=s.kind, default=s.default, metavar=name, help=s.help(note).replace("%", "%%"))
+    if s.choices:
+        args.update(choices=s.choices, metavar=None)
+    p.add_argument(s.flag, **{**args, **kw})
 
 
 def coupling_arguments(p) -> None:
     """The two-way coupling's flags (levels 2 and 3): ``--acceleration``, ``--omega``,
     ``--tol`` and the flow mesh's ``--flow-size``."""
-    p.add_argument(
-        "--acceleration",
-        choices=limits.ACCELERATIONS,
-        default=limits.ACCELERATION,
-        help=f"relaxation of the coupling's fixed point ({limits.ACCELERATION})",
-    )
-    lo, hi = limits.OMEGA_RANGE
-    p.add_argument(
-        "--omega",
-        type=float,
-        default=None,
-        metavar="omega",
-        help=f"relaxation factor, in ({lo:g}, {hi:g}): constant's fixed factor, aitken's and "
-        "iqn-ils's first (default 1: a plain first pass; constant 1 is unrelaxed staggering)",
-    )
-    p.add_argument(
-        "--tol",
-        type=float,
-        default=limits.COUPLING_TOL,
-        metavar="tol",
-        help=f"coupling tolerance, in (0, {limits.COUPLING_TOL_MAX}): change of the "
-        f"interface traction per pass, relative ({limits.COUPLING_TOL})",
-    )
-    lo, hi = limits.FLOW_SIZE_RANGE
-    p.add_argument(
-        "--flow-size",
-        type=float,
-        default=None,
-        metavar="flow_size",
-        help=f"size factor of the graded flow mesh, in [{lo:g}, {hi:g}]: all elements scale "
-        "with it, halve it to refine (default 1: the drag to ~1e-4; dofs ~ size^-2)",
-    )
+    for name in ("acceleration", "omega", "tol", "flow_size"):
+        setting_argument(p, name)
 
 
 def coupling_options(args: argparse.Namespace):
-    """The :class:`~skfsi.coupling.CouplingOptions` of :func:`coupling_arguments`' flags."""
-    from ..coupling import CouplingOptions
-    from ..mesh import GradedSpec
+    """The :class:`~skfsi.coupling.CouplingOptions` of :func:`coupling_arguments`' flags
+    (:func:`skfsi.coupling.options.options_from_settings`, as a sweep's worker)."""
+    from ..coupling.options import options_from_settings
 
-    mesh = None
-    if args.flow_size is not None:
-        lo, hi = limits.FLOW_SIZE_RANGE
-        size = in_range(
-            "flow_size",
-            args.flow_size,
-            lo,
-            hi,
-            lo_open=False,
-            hi_open=False,
-            why="skfsi.limits.FLOW_SIZE_RANGE",
-        )
-        mesh = GradedSpec(size=size)
-    return CouplingOptions(
-        acceleration=args.acceleration, omega=args.omega, tol=args.tol, mesh=mesh
-    )
+    names = ("acceleration", "omega", "tol", "flow_size")
+    return options_from_settings({k: getattr(args, k) for k in names})
 
 
 def modes_argument(p, what: str) -> None:
     """``--modes N``: the harmonic bifurcation check (:mod:`skfsi.shell.harmonic`)."""
-    p.add_argument(
-        "--modes",
-        type=int,
+    s = setting("modes")
+    setting_argument(
+        p,
+        "modes",
         nargs="?",
-        const=limits.HARMONIC_MODES,
+        const=s.default,
         default=None,
-        metavar="modes",
         help=f"also check {what} for harmonic bifurcation: wave numbers n = 1 to N (and on "
-        "while the eigenvalue at the fold still falls), in [1, "
-        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); --modes alone: "
-        f"N = {limits.HARMONIC_MODES}; default: no check",
+        f"while the eigenvalue at the fold still falls), in {s.range_text} "
+        f"(skfsi.limits.HARMONIC_MODES_MAX); --modes alone: N = {s.default}; default: no "
+        "check",
     )
 
 
 def _modes(args: argparse.Namespace) -> int | None:
     """``--modes`` checked (None: not given)."""
-    if args.modes is None:
-        return None
-    from ..shell.harmonic import check_modes
-
-    return check_modes(args.modes)
+    return setting("modes").check(args.modes)
 
 
 @dataclass(frozen=True)
@@ -218,14 +183,7 @@ def scene_from_arguments(args: argparse.Namespace, levels: Sequence[int] = (1,))
 
 def _h_rim_argument(p: argparse.ArgumentParser) -> None:
     lo, hi = limits.H_RIM_CONVERGED
-    p.add_argument(
-        "--h-rim",
-        type=float,
-        default=None,
-        metavar="h_rim",
-        help=f"element size at the rim / Rc, in [{limits.H_RIM_MIN:g}, {limits.H_RIM_MAX:g}]; "
-        f"Gamma converges to 0.1 %% for [{lo:g}, {hi:g}] (default skfsi.mesh.MeshSpec: 5e-4)",
-    )
+    setting_argument(p, "h_rim", f"; Gamma converges to 0.1 % for [{lo:g}, {hi:g}]")
 
 
 def _mesh_spec(args: argparse.Namespace):
@@ -234,16 +192,7 @@ def _mesh_spec(args: argparse.Namespace):
 
     if args.h_rim is None:
         return MeshSpec()
-    h = in_range(
-        "h_rim",
-        args.h_rim,
-        limits.H_RIM_MIN,
-        limits.H_RIM_MAX,
-        lo_open=False,
-        hi_open=False,
-        why="below, the thin rows at the rim stall the convergence; above, the rim is "
-        "coarser than the mesh (skfsi.limits.H_RIM_MIN/MAX)",
-    )
+    h = setting("h_rim").check(args.h_rim)
     lo, hi = limits.H_RIM_CONVERGED
     if not lo <= h <= hi:
         _warn(

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from .. import limits, schema
+from .. import schema
 from ..checks import ConvergenceError, integer
+from ..result import Output, outputs
 from ..scene import Shell
-from ..schema import Output
+from ..settings import setting
 from .command import Command
 from .files import _write, plot_file
 from .flags import (
@@ -15,8 +16,9 @@ from .flags import (
     add_scene_arguments,
     modes_argument,
     scene_lab,
+    setting_argument,
 )
-from .output import _PLOT, Result, _warn
+from .output import PLOT, Result, _warn
 
 
 def shell_outputs() -> tuple[Output, ...]:
@@ -24,7 +26,7 @@ def shell_outputs() -> tuple[Output, ...]:
     :class:`~skfsi.reports.ShellModes`' (with ``--modes``), their field metadata."""
     from ..reports import ShellModes, ShellReport
 
-    return (*schema.outputs(ShellReport), *schema.outputs(ShellModes), _PLOT)
+    return (*outputs(ShellReport), *outputs(ShellModes), PLOT)
 
 
 #: ``skfsi shell``'s scene flags: the shell alone, with the defaults it always had (the
@@ -44,15 +46,7 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         },
         title="the shell (the solve is dimensionless: R and E scale the outputs)",
     )
-    p.add_argument(
-        "--elements",
-        type=int,
-        default=None,
-        metavar="elements",
-        help="number of elements, at most skfsi.limits.SHELL_ELEMENTS_MAX = "
-        f"{limits.SHELL_ELEMENTS_MAX} (default: 5 per bending length sqrt(h R) and at least "
-        "32, which gives dp_s to ~1e-5: skfsi.shell.default_elements)",
-    )
+    setting_argument(p, "elements")
     p.add_argument(
         "--rim",
         choices=("free", "clamped"),
@@ -78,7 +72,6 @@ def _shell_run(args: argparse.Namespace) -> Result:
     theta_deg = lab["theta-deg"]
     from ..reports import ShellReport
     from ..shell import shell_snap
-    from ..shell.model import MIN_ELEMENTS
     from ..shell.snapping import default_elements
 
     if args.elements is None:
@@ -86,11 +79,12 @@ def _shell_run(args: argparse.Namespace) -> Result:
         why = f"the default mesh for theta = {theta_deg:.6g} deg, R/h = {R_over_h:.6g} is too large"
     else:
         n, why = args.elements, "the path's cost grows steeply with the elements"
+    elements = setting("elements")
     integer(
         "elements",
         n,
-        MIN_ELEMENTS,
-        limits.SHELL_ELEMENTS_MAX,
+        elements.lo,
+        elements.hi,
         why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
     )
     modes = _modes(args)

@@ -9,13 +9,11 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ..schema import Output
+from ..result import Output
 from ..sweep import read_grid, records, sweep
 from .command import Command
 from .files import _writable, _write, figure_name, out_dir
-from .flags import (
-    coupling_arguments,
-)
+from .flags import coupling_arguments, setting_argument
 from .output import Result
 
 HELP = "sweep a grid of scenes (CSV/TOML) over model levels; resumable, local pool or Dask"
@@ -121,13 +119,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="start a Dask LocalCluster of this many single-threaded worker processes",
     )
-    p.add_argument(
-        "--elements",
-        type=int,
-        default=None,
-        metavar="elements",
-        help="shell elements (default: skfsi.shell.default_elements, resolves sqrt(h R))",
-    )
+    setting_argument(p, "elements")
     p.add_argument(
         "--retry-failed",
         action="store_true",

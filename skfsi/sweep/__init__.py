@@ -53,9 +53,10 @@ import time
 import warnings
 from typing import Any
 
-from ..checks import SkfsiWarning, in_range
-from ..limits import ACCELERATION, COUPLING_TOL, FLOW_SIZE_RANGE, SHELL_ELEMENTS_MAX
+from ..checks import SkfsiWarning
+from ..limits import ACCELERATION, COUPLING_TOL
 from ..progress import Progress
+from ..settings import check_settings, setting
 from .grid import Case, case_key, grid_row, make_cases, read_grid
 from .store import Store, read_summary, valid_record
 
@@ -162,22 +163,7 @@ def sweep(
     """
     t0 = time.perf_counter()
     levels = _levels(levels)
-    if scheduler is not None and local_cluster is not None:
-        raise ValueError("scheduler: give either a scheduler address or --local-cluster, not both")
-    if local_cluster is not None and (isinstance(local_cluster, bool) or int(local_cluster) < 1):
-        raise ValueError(f"local_cluster = {local_cluster!r} must be a positive number of workers")
-    if workers is not None and (isinstance(workers, bool) or int(workers) < 0):
-        raise ValueError(f"workers = {workers!r} must be >= 0")
-    most = SHELL_ELEMENTS_MAX
-    if elements is not None and (
-        isinstance(elements, bool) or not isinstance(elements, int) or not 4 <= elements <= most
-    ):
-        raise ValueError(f"elements = {elements!r} is outside the allowed range [4, {most}]")
-    if scheduler is not None:
-        _check_address(scheduler)
-    from ..coupling import CouplingOptions  # lazy: ~9 s at load 8 (numba, skfem), see _levels
-
-    CouplingOptions(acceleration=acceleration, tol=tol, omega=omega)  # checks, naming them
+    _check_executor(workers, scheduler, local_cluster)
     settings = _settings(elements, acceleration, tol, omega, flow_size)
     cases, duplicates = _cases(grid, levels, settings, task)
 
@@ -201,19 +187,12 @@ def sweep(
             bar.close()
             table, n_rows, _ = store.write_table()
 
-    computed = counts["computed"]
     pairs = [(c, store.existing(c.key)) for c in cases]
     for line in warning_summary(pairs):
         warnings.warn(line, SkfsiWarning, stacklevel=2)
-    if not todo:
-        message = f"nothing to compute: all {len(cases)} cases have records ({skipped} skipped)"
-    else:
-        message = (
-            f"computed {computed} cases ({counts['failed']} failed), skipped {skipped} with records"
-        )
     return {
         "cases": len(cases),
-        "computed": computed,
+        "computed": counts["computed"],
         "skipped": skipped,
         "failed": counts["failed"],
         "skipped_failed": skipped_failed,
@@ -226,9 +205,30 @@ def sweep(
         "executor": executor,
         "warned": sum(bool((rec or {}).get("warnings")) for _, rec in pairs),
         "seconds": time.perf_counter() - t0,
-        "message": message,
+        "message": _message(len(cases), len(todo), counts, skipped),
     }
 
+
+def _check_executor(workers, scheduler, local_cluster) -> None:
+    """Where the cases run: a pool of ``workers``, a scheduler or a local cluster."""
+    if scheduler is not None and local_cluster is not None:
+        raise ValueError("scheduler: give either a scheduler address or --local-cluster, not both")
+    if local_cluster is not None and (isinstance(local_cluster, bool) or int(local_cluster) < 1):
+        raise ValueError(f"local_cluster = {local_cluster!r} must be a positive number of workers")
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 0):
+        raise ValueError(f"workers = {workers!r} must be >= 0")
+    if scheduler is not None:
+        _check_address(scheduler)
+
+
+def _message(n: int, todo: int, counts: dict, skipped: int) -> str:
+    """The summary line of a sweep of ``n`` cases, ``todo`` of them to compute."""
+    if not todo:
+        return f"nothing to compute: all {n} cases have records ({skipped} skipped)"
+    return (
+        f"computed {counts['computed']} cases ({counts['failed']} failed), skipped {skipped} "
+        "with records"
+    )
 
 def _plan(store: Store, cases: list[Case], retry_failed: bool):
     """What to compute: ``(todo, skipped, skipped_failed, invalid)``, the cases without a
@@ -278,14 +278,15 @@ def warning_summary(pairs: list[tuple[Case, dict | None]], most: int = 3) -> lis
 
 
 def _settings(elements, acceleration, tol, omega, flow_size) -> dict[str, Any]:
-    settings = {"elements": elements, "acceleration": acceleration, "tol": float(tol)}
-    if omega is not None:
-        settings["omega"] = float(omega)
-    if flow_size is not None:
-        settings["flow_size"] = in_range(
-            "flow_size", flow_size, *FLOW_SIZE_RANGE, lo_open=False, hi_open=False
-        )
-    return settings
+    """The settings of a sweep, each checked by its :class:`~skfsi.settings.Setting`;
+    those keyed only when set (``omega``, ``flow_size``) left out where None."""
+    given = dict(elements=elements, acceleration=acceleration, tol=tol, omega=omega)
+    checked = check_settings({**given, "flow_size": flow_size})
+    return {
+        k: setting(k).key_value(v)
+        for k, v in checked.items()
+        if v is not None or not setting(k).keyed_if_set
+    }
 
 
 def _cases(grid, levels, settings: dict, task: str | None) -> tuple[list[Case], int]:

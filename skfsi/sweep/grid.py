@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .. import __version__, schema
-from ..limits import ACCELERATION, COUPLING_TOL
 from ..scene import Scene, resolve_lab
+from ..settings import SETTINGS
 
 __all__ = [
     "Case",
@@ -50,8 +50,6 @@ SCENE_FIELDS = schema.SI_NAMES
 #: so that scenes without them keep the keys they had before the field existed (their
 #: records stay valid).
 _KEY_IF_SET = tuple(f.name for f in schema.FIELDS if f.optional)
-#: Settings of levels 2, 3 in a case (and its key) only when set.
-_SET_ONLY = ("omega", "flow_size")
 
 
 def columns() -> dict[str, Any]:
@@ -72,21 +70,17 @@ def scene_from_si(si: dict[str, float | None]):
 def settings_for_level(level: int, settings: dict[str, Any]) -> dict[str, Any]:
     """The numerical settings a level depends on (and so its key).
 
-    Level 0 has none, level 1 the shell's ``elements`` (None: the default mesh),
-    levels 2 and 3 also the coupling's ``acceleration`` and ``tol``, and ``omega`` and
-    ``flow_size`` where they are set. A setting a level does not use is left out, so that
-    changing ``--tol`` does not recompute level 0.
+    Those of :data:`skfsi.settings.SETTINGS` whose ``levels`` hold ``level``: level 0
+    has none, level 1 the shell's ``elements`` (None: the default mesh), levels 2 and 3
+    also the coupling's ``acceleration`` and ``tol``, and ``omega`` and ``flow_size``
+    where they are set (:attr:`~skfsi.settings.Setting.keyed_if_set`). A setting a level
+    does not use is left out, so that changing ``--tol`` does not recompute level 0.
     """
-    if level == 0:
-        return {}
-    out = {"elements": settings.get("elements")}
-    if level >= 2:
-        out["acceleration"] = settings.get("acceleration", ACCELERATION)
-        out["tol"] = float(settings.get("tol", COUPLING_TOL))
-        for name in _SET_ONLY:  # keyed only when set: the older keys stay valid
-            if settings.get(name) is not None:
-                out[name] = float(settings[name])
-    return out
+    return {
+        s.name: s.key_value(settings.get(s.name))
+        for s in SETTINGS.values()
+        if s.keyed(level, settings.get(s.name))
+    }
 
 
 def _canonical(value: Any) -> Any:

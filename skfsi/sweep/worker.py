@@ -38,7 +38,6 @@ import time
 import warnings
 
 from .. import __version__
-from ..limits import ACCELERATION, COUPLING_TOL
 from ..scene import fig1c_scene
 from .grid import scene_from_si
 
@@ -138,8 +137,8 @@ def run_case(payload: dict) -> dict:
         try:
             # lazy: a spawned worker answers ping and watches its parent before it loads
             # the solvers (import skfsi.coupling: ~9 s at load 8, skfsi.sweep 1.3 s)
-            from ..coupling import CouplingOptions, predict_threshold
-            from ..mesh import GradedSpec
+            from ..coupling import predict_threshold
+            from ..coupling.options import options_from_settings
 
             if __version__ != payload["version"]:
                 raise RuntimeError(
@@ -152,12 +151,7 @@ def run_case(payload: dict) -> dict:
                 result = dict(task_function(payload["task"])(scene, payload["level"], s))
                 result.setdefault("level", payload["level"])
             else:
-                options = CouplingOptions(
-                    acceleration=s.get("acceleration", ACCELERATION),
-                    tol=s.get("tol", COUPLING_TOL),
-                    omega=s.get("omega"),
-                    mesh=None if s.get("flow_size") is None else GradedSpec(size=s["flow_size"]),
-                )
+                options = options_from_settings(s)
                 res = predict_threshold(
                     scene, payload["level"], options=options, elements=s.get("elements")
                 )
