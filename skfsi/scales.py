@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["MM", "MPA", "ML_PER_MIN", "Scales"]
+__all__ = ["MM", "MPA", "ML_PER_MIN", "Scales", "poiseuille_Q", "poiseuille_umax", "reynolds"]
 
 #: One millimetre, m.
 MM = 1e-3
@@ -27,6 +27,23 @@ MM = 1e-3
 MPA = 1e6
 #: One millilitre per minute, m^3/s.
 ML_PER_MIN = 1e-6 / 60.0
+
+
+def poiseuille_Q(Umax: float, Rc: float) -> float:
+    """Flow rate of Poiseuille flow of centreline speed ``Umax`` in a tube of radius
+    ``Rc``, ``Q = pi Rc^2 Umax / 2`` (SI): the one place it is written."""
+    return 0.5 * math.pi * Rc**2 * Umax
+
+
+def poiseuille_umax(Q: float, Rc: float) -> float:
+    """Centreline speed of Poiseuille flow of flow rate ``Q``, ``2 Q / (pi Rc^2)`` (SI;
+    these float operations: a sweep's keys hold the ``Umax`` they give)."""
+    return 2.0 * Q / (math.pi * Rc**2)
+
+
+def reynolds(rho: float, Umax: float, Rc: float, mu: float) -> float:
+    """Reynolds number on the tube diameter, ``Re = 2 rho Umax Rc / mu``."""
+    return 2.0 * rho * Umax * Rc / mu
 
 
 @dataclass(frozen=True)
@@ -70,7 +87,7 @@ class Scales:
     @property
     def Q_per_umax(self) -> float:
         """Flow rate per unit centreline speed of Poiseuille flow, ``pi Rc^2 / 2``, m^2."""
-        return 0.5 * math.pi * self.Rc**2
+        return poiseuille_Q(1.0, self.Rc)
 
     def Q(self, Umax: float) -> float:
         """Flow rate at centreline speed ``Umax``, m^3/s."""

@@ -46,6 +46,7 @@ from .limits import (
     bistability_threshold,
 )
 from .scales import MM, Scales
+from .scales import reynolds as _reynolds
 
 __all__ = [
     "Shell",
@@ -475,7 +476,7 @@ class Scene:
     @property
     def reynolds(self) -> float:
         """Reynolds number on the tube diameter, 2 rho Umax Rc / mu."""
-        return 2.0 * self.fluid.rho * self.flow.Umax * self.channel.Rc / self.fluid.mu
+        return _reynolds(self.fluid.rho, self.flow.Umax, self.channel.Rc, self.fluid.mu)
 
     @property
     def Q(self) -> float:

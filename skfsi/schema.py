@@ -54,7 +54,7 @@ from .limits import (
     XI_VALVE_MAX,
     XI_VALVE_MIN,
 )
-from .scales import ML_PER_MIN, MM, MPA
+from .scales import ML_PER_MIN, MM, MPA, poiseuille_Q, poiseuille_umax
 
 __all__ = [
     "Field",
@@ -271,8 +271,8 @@ DERIVED: tuple[Derived, ...] = (
     ),
     Derived(
         "Q", "Q", "m^3/s", "flow rate", "mL/min", ML_PER_MIN, "Q-ml-min", "Umax",
-        value=lambda si: 0.5 * si["Umax"] * math.pi * si["Rc"] ** 2,
-        solve=lambda x, si: 2.0 * x / (math.pi * si["Rc"] ** 2),  # Flow.from_Q's float ops
+        value=lambda si: poiseuille_Q(si["Umax"], si["Rc"]),
+        solve=lambda x, si: poiseuille_umax(x, si["Rc"]),
         default=100.0, optional=False,
     ),
     Derived(

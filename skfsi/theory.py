@@ -39,7 +39,7 @@ from .limits import (
     STOKES_RE_LIMIT,
 )
 from .result import Result, quantity
-from .scales import ML_PER_MIN
+from .scales import ML_PER_MIN, poiseuille_umax, reynolds
 from .scene import Scene, fig1c_scene
 
 __all__ = [
@@ -228,6 +228,18 @@ def dp_disk(mu: float, Umax: float, R_p: float, gamma_value: float) -> float:
     """
     mu, Umax, R_p = positive("mu", mu), positive("Umax", Umax), positive("R_p", R_p)
     return 16.0 * mu * Umax * gamma_value / (math.pi * R_p)
+
+
+def level1_umax_per_lam(scene: Scene) -> float:
+    """Level 1's pressure scale: the centreline speed (m/s) per unit shell load ``lam``.
+
+    The shell carries the disk's mean pressure drop with the converged FE Gamma,
+    ``dp = 16 mu Umax Gamma_fe(delta) / (pi R_p)`` (:func:`dp_disk`), so ``lam = dp / dp_b``
+    at ``Umax = lam dp_b / dp(Umax = 1)``: the one place the level-1 threshold, its
+    reset and the designer's level 1 take it from.
+    """
+    sh = scene.shell
+    return sh.dp_b / dp_disk(scene.fluid.mu, 1.0, sh.R_p, gamma_fe(scene.delta))
 
 
 def dp_b(E: float, h: float, R: float, nu: float = 0.5) -> float:
@@ -441,7 +453,7 @@ def valve_S_bar(xi: float) -> float:
 def valve_S(xi: float, mu: float, Q: float, Rc: float) -> float:
     """Jump of pressure drop per unit length of the coaxial valve, Pa/m (eq. 4, corrected)."""
     Rc = positive("Rc", Rc)
-    Umax = 2.0 * positive("Q", Q) / (math.pi * Rc**2)
+    Umax = poiseuille_umax(positive("Q", Q), Rc)
     return valve_S_bar(xi) * positive("mu", mu) * Umax / Rc**2
 
 
@@ -582,7 +594,7 @@ def predict(scene: Scene, prefactor: float | str = SNAP_PREFACTOR) -> TheoryResu
     Umax_cr = critical_umax(scene, prefactor)
     Q_cr = scene.scales.Q(Umax_cr)
     # the scene checks the Reynolds number of its own flow rate; the threshold's counts
-    Re_cr = 2.0 * scene.fluid.rho * Umax_cr * scene.channel.Rc / scene.fluid.mu
+    Re_cr = reynolds(scene.fluid.rho, Umax_cr, scene.channel.Rc, scene.fluid.mu)
     if Re_cr > STOKES_RE_LIMIT:
         warnings.warn(
             f"Re = {Re_cr:.3g} at the closed form's threshold exceeds {STOKES_RE_LIMIT:g}: "
