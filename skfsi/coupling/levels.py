@@ -26,7 +26,7 @@ from importlib import resources
 
 import numpy as np
 
-from .. import theory
+from .. import scales, theory
 from ..checks import ConvergenceError, SkfsiWarning
 from ..flow import FlowDomain
 from ..limits import STOKES_RE_LIMIT, flow_delta
@@ -238,7 +238,7 @@ def _result(scene: Scene, level: int, Umax: float, t0: float, **kw) -> Threshold
     S = scene.scales
     Umax = float(Umax)
     # the scene checks the Reynolds number of its own flow rate; the threshold's counts
-    reynolds = 2.0 * scene.fluid.rho * Umax * scene.channel.Rc / scene.fluid.mu
+    reynolds = scales.reynolds(scene.fluid.rho, Umax, scene.channel.Rc, scene.fluid.mu)
     if reynolds > STOKES_RE_LIMIT:
         warnings.warn(
             f"Re = {reynolds:.3g} at the level-{level} threshold exceeds {STOKES_RE_LIMIT:g}: "
@@ -343,8 +343,7 @@ def _predict(
     if level == 1:
         res = snap(model)
         # the disk's mean pressure drop per unit speed, with the converged FE Gamma
-        dp_per_umax = theory.dp_disk(scene.fluid.mu, 1.0, sh.R_p, theory.gamma_fe(scene.delta))
-        umax_per_lam = sh.dp_b / dp_per_umax
+        umax_per_lam = theory.level1_umax_per_lam(scene)
         path = res.path.states
         extra = {}
         scan = modes
