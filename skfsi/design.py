@@ -95,7 +95,7 @@ from .limits import (
 from .numerics import Sample, Tolerance, bracketed_root, secant
 from .progress import Progress
 from .result import Result, quantity
-from .scales import ML_PER_MIN, MM, MPA
+from .scales import ML_PER_MIN, MM, MPA, poiseuille_Q, reynolds
 from .scene import Channel, Flow, Fluid, Scene, Shell
 from .shell.reset import ShellReset, shell_reset
 
@@ -335,7 +335,7 @@ class DesignSpec:
 def stokes_flow_limit(Rc: float, mu: float, rho: float) -> float:
     """Largest flow rate (m^3/s) with ``Re = 2 rho Umax Rc / mu <= STOKES_RE_LIMIT``."""
     umax = STOKES_RE_LIMIT * mu / (2.0 * rho * Rc)
-    return 0.5 * math.pi * Rc**2 * umax
+    return poiseuille_Q(umax, Rc)
 
 
 # --- geometry of the free parameter -------------------------------------------------------
@@ -1184,10 +1184,8 @@ def _reset(spec: DesignSpec, scene: Scene, head, loop) -> dict:
 
     model = CapModel.from_shell(scene.shell)
     rs = shell_reset(model)
-    sh = scene.shell
-    dp_per_umax = theory.dp_disk(spec.mu, 1.0, sh.R_p, theory.gamma_fe(scene.delta))
     reset_q1 = (
-        -abs(scene.scales.Q_ml_min(rs.lam_min * sh.dp_b / dp_per_umax))
+        -abs(scene.scales.Q_ml_min(rs.lam_min * theory.level1_umax_per_lam(scene)))
         if rs.stays_inverted
         else None
     )
@@ -1252,7 +1250,7 @@ def _margins(spec: DesignSpec, scene: Scene, th) -> dict:
     sh = scene.shell
     hr = sh.h_over_R
     thr = bistability_threshold(spec.nu)
-    Re = 2.0 * spec.rho * th.Umax_cr * spec.Rc / spec.mu
+    Re = reynolds(spec.rho, th.Umax_cr, spec.Rc, spec.mu)
     delta = scene.delta
     return {
         "h_over_R": hr,
