@@ -328,30 +328,8 @@ def tube_mesh(
     support :meth:`TubeMesh.move_obstacle`.
     """
     spec = MeshSpec() if spec is None else spec
-    if inner is not None:
-        if curve is None or abs(curve.rim[1] - inner.Ri) > 1e-9:
-            raise ValueError(
-                "the structured mesher needs the inner tube's radius Ri on the obstacle's rim "
-                "radius (the graded mesher, GradedSpec, takes any rim)"
-            )
-        if inner.x_start < curve.rim[0] - 1e-12:
-            raise ValueError("the inner tube must start at or downstream of the obstacle's rim")
-        if (
-            np.any(curve.points[:, 0] > inner.x_start + 1e-12)
-            and inner.x_start > curve.rim[0] + 1e-12
-        ):
-            raise ValueError("the inner tube overlaps the obstacle")
-    if curve is None:
-        t_curve = np.array([0.0])
-        r_above = _graded(1.0, spec.h_max / 2, spec.growth, spec.h_max)
-    else:
-        _check_curve(curve)
-        L = curve.length
-        # column: graded from the rim towards the axis, and from the rim towards the wall
-        d = _graded(L, spec.h_rim, spec.growth, spec.h_max)
-        t_curve = (L - d[::-1]) / L
-        gap = 1.0 - curve.rim[1]
-        r_above = _graded(gap, min(spec.h_rim, gap / 4), spec.growth, spec.h_max) / gap
+    _check_inner(curve, inner)
+    t_curve, r_above = _column_grading(curve, spec)
     col = _column(curve, t_curve, r_above)
     J = t_curve.size - 1  # rim row
     M = col.shape[0] - 1  # wall row
@@ -368,35 +346,7 @@ def tube_mesh(
         h_first = spec.h_rim if curve is not None else spec.h_max / 2
         n_x = int(np.ceil(np.log1p(far * (spec.growth - 1) / h_first) / np.log(spec.growth)))
     up = _geometric_rows(h0, col[:, 0] - x_in, n_x) / (col[:, 0] - x_in)[:, None]
-    tube_i = None
-    if inner is None:
-        down = _geometric_rows(h0, x_out - col[:, 0], n_x) / (x_out - col[:, 0])[:, None]
-        n_d = n_x
-    else:
-        # downstream rows: column -> tube start -> tube end -> outlet, with grid columns at
-        # the tube's two lips (singular like the rim) common to all rows
-        x_out = inner.x_end  # the tube ends on the outlet
-        h_lip = spec.h_rim
-        attached = inner.x_start <= curve.rim[0] + 1e-12
-        parts, n1 = [], 0
-        start = col[:, 0]
-        if not attached:
-            L1 = inner.x_start - col[:, 0]
-            n1 = 2 * _count(L1.max() / 2, h_lip, spec.growth)
-            parts.append(col[:, 0][:, None] + _two_sided(L1, h0, h_lip, n1))
-            start = np.full(col.shape[0], inner.x_start)
-        L2 = inner.x_end - start
-        # along the tube, sizes grow from both lips up to MAX_ALONG_TUBE: in the narrow
-        # annulus of a valve (1 - xi = 0.05), longer elements lose the lubrication flow
-        half = _graded(L2.max() / 2, h_lip, spec.growth, MAX_ALONG_TUBE * (1 - inner.Ri))
-        frac = np.concatenate([half, L2.max() - half[::-1][1:]]) / L2.max()
-        n2 = frac.size - 1
-        seg2 = start[:, None] + frac[None, :] * L2[:, None]
-        parts.append(seg2 if not parts else seg2[:, 1:])
-        xd = np.concatenate(parts, axis=1)
-        n_d = xd.shape[1] - 1
-        down = (xd - col[:, 0][:, None]) / (x_out - col[:, 0])[:, None]
-        tube_i = (n1, n1 + n2)
+    down, n_d, tube_i, x_out = _downstream_rows(col, h0, curve, inner, spec, n_x, x_out)
     p_all = _place(col, x_in, x_out, up, down)
     nu = (M + 1) * (n_x + 1)  # upstream node count; block index (j, i)
 
@@ -433,8 +383,100 @@ def tube_mesh(
         p = np.concatenate([p, extra], axis=1)
         if sealed:  # above the tube, the closed rim's elements use the shared rim node
             dup[int(remap[dn_id(J, 0)])] = int(remap[up_id(J, n_x)])
+    t = _triangles(p, remap, dup, (up_id, n_x), (dn_id, n_d), M, J)
+    # C order: scikit-fem would otherwise copy (and log about it)
+    p, t = np.ascontiguousarray(p), np.ascontiguousarray(t)
+    mesh = MeshTri(p, t, validate=False)
+    named = _named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x, n_d, sealed)
+    if tube_i is not None:
+        lip_a, lip_b = tube_i
+        inside = [int(remap[dn_id(J, i)]) for i in range(lip_a, lip_b + 1)]
+        outside = [dup.get(inside[0], inside[0]), *(dup[v] for v in inside[1:-1]), inside[-1]]
+        named["inner_tube"] = np.union1d(_facets_along(mesh, inside), _facets_along(mesh, outside))
+    mesh = mesh.with_boundaries(named)
+    rows = (up, down)
+    return TubeMesh(mesh, curve, spec, t_curve, r_above, rows, _keep=keep, inner=inner)
+
+
+def _check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
+    """The inner tube that :func:`tube_mesh` can mesh: from the obstacle's rim radius,
+    at or downstream of its rim, not overlapping it."""
+    if inner is None:
+        return
+    if curve is None or abs(curve.rim[1] - inner.Ri) > 1e-9:
+        raise ValueError(
+            "the structured mesher needs the inner tube's radius Ri on the obstacle's rim "
+            "radius (the graded mesher, GradedSpec, takes any rim)"
+        )
+    if inner.x_start < curve.rim[0] - 1e-12:
+        raise ValueError("the inner tube must start at or downstream of the obstacle's rim")
+    if (
+        np.any(curve.points[:, 0] > inner.x_start + 1e-12)
+        and inner.x_start > curve.rim[0] + 1e-12
+    ):
+        raise ValueError("the inner tube overlaps the obstacle")
+
+
+def _column_grading(curve: Curve | None, spec: MeshSpec) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_curve, r_above)``: the column's parameters along the obstacle (graded from
+    the rim towards the axis) and above the rim (graded towards the wall), 0 to 1."""
+    if curve is None:
+        t_curve = np.array([0.0])
+        r_above = _graded(1.0, spec.h_max / 2, spec.growth, spec.h_max)
+    else:
+        _check_curve(curve)
+        L = curve.length
+        # column: graded from the rim towards the axis, and from the rim towards the wall
+        d = _graded(L, spec.h_rim, spec.growth, spec.h_max)
+        t_curve = (L - d[::-1]) / L
+        gap = 1.0 - curve.rim[1]
+        r_above = _graded(gap, min(spec.h_rim, gap / 4), spec.growth, spec.h_max) / gap
+    return t_curve, r_above
+
+
+def _downstream_rows(col, h0, curve, inner, spec: MeshSpec, n_x: int, x_out: float):
+    """``(down, n_d, tube_i, x_out)``: the rows from the column to the outlet, as
+    fractions; with an inner tube, through its two lips (``tube_i``: their grid columns)
+    and ending at its end."""
+    tube_i = None
+    if inner is None:
+        down = _geometric_rows(h0, x_out - col[:, 0], n_x) / (x_out - col[:, 0])[:, None]
+        n_d = n_x
+    else:
+        # downstream rows: column -> tube start -> tube end -> outlet, with grid columns at
+        # the tube's two lips (singular like the rim) common to all rows
+        x_out = inner.x_end  # the tube ends on the outlet
+        h_lip = spec.h_rim
+        attached = inner.x_start <= curve.rim[0] + 1e-12
+        parts, n1 = [], 0
+        start = col[:, 0]
+        if not attached:
+            L1 = inner.x_start - col[:, 0]
+            n1 = 2 * _count(L1.max() / 2, h_lip, spec.growth)
+            parts.append(col[:, 0][:, None] + _two_sided(L1, h0, h_lip, n1))
+            start = np.full(col.shape[0], inner.x_start)
+        L2 = inner.x_end - start
+        # along the tube, sizes grow from both lips up to MAX_ALONG_TUBE: in the narrow
+        # annulus of a valve (1 - xi = 0.05), longer elements lose the lubrication flow
+        half = _graded(L2.max() / 2, h_lip, spec.growth, MAX_ALONG_TUBE * (1 - inner.Ri))
+        frac = np.concatenate([half, L2.max() - half[::-1][1:]]) / L2.max()
+        n2 = frac.size - 1
+        seg2 = start[:, None] + frac[None, :] * L2[:, None]
+        parts.append(seg2 if not parts else seg2[:, 1:])
+        xd = np.concatenate(parts, axis=1)
+        n_d = xd.shape[1] - 1
+        down = (xd - col[:, 0][:, None]) / (x_out - col[:, 0])[:, None]
+        tube_i = (n1, n1 + n2)
+    return down, n_d, tube_i, x_out
+
+
+def _triangles(p, remap, dup, upstream, downstream, M: int, J: int) -> np.ndarray:
+    """The two triangles of each grid cell (upstream and downstream blocks, ``(ids,
+    n_i)``), split along the shorter diagonal; the cells above the inner tube use the
+    duplicated nodes ``dup``."""
+    dn_id = downstream[0]
     tris = []
-    for ids, n_i in ((up_id, n_x), (dn_id, n_d)):
+    for ids, n_i in (upstream, downstream):
         j, i = np.meshgrid(np.arange(M), np.arange(n_i), indexing="ij")
         a, b = ids(j, i), ids(j, i + 1)
         c, e = ids(j + 1, i + 1), ids(j + 1, i)
@@ -452,19 +494,7 @@ def tube_mesh(
         t1 = np.where(short, [a, b, c], [a, b, e])
         t2 = np.where(short, [a, c, e], [b, c, e])
         tris += [t1, t2]
-    t = np.concatenate(tris, axis=1)
-    # C order: scikit-fem would otherwise copy (and log about it)
-    p, t = np.ascontiguousarray(p), np.ascontiguousarray(t)
-    mesh = MeshTri(p, t, validate=False)
-    named = _named_boundaries(mesh, remap, up_id, dn_id, J, M, n_x, n_d, sealed)
-    if tube_i is not None:
-        lip_a, lip_b = tube_i
-        inside = [int(remap[dn_id(J, i)]) for i in range(lip_a, lip_b + 1)]
-        outside = [dup.get(inside[0], inside[0]), *(dup[v] for v in inside[1:-1]), inside[-1]]
-        named["inner_tube"] = np.union1d(_facets_along(mesh, inside), _facets_along(mesh, outside))
-    mesh = mesh.with_boundaries(named)
-    rows = (up, down)
-    return TubeMesh(mesh, curve, spec, t_curve, r_above, rows, _keep=keep, inner=inner)
+    return np.concatenate(tris, axis=1)
 
 
 def _facets_along(mesh: MeshTri, nodes: list[int]) -> np.ndarray:
