@@ -190,14 +190,7 @@ def solve_stokes(
     mesh = tube.mesh
     if walls is None:
         walls = default_walls(mesh)
-    system = _system
-    if (
-        system is None
-        or system.translating != translating
-        or system.walls != tuple(walls)
-        or system.th.degree != degree
-    ):
-        system = StokesSystem(mesh, walls, translating, degree)
+    system = _reused(_system, mesh, walls, translating, degree)
     th, pattern = system.th, system.pattern
     L, M, B = th.element_matrices(mesh.p)
     x = system.boundary_values(mesh.p)
@@ -206,50 +199,17 @@ def solve_stokes(
 
     t0 = time.perf_counter()
     free = pattern.free
-    krylov = None
-    lu = None
     if solver == "direct":
-        prev = _lu
-        if prev is None and initial is not None and reynolds == 0:
-            prev = initial.lu_factors
-        x[free], lu = direct_solve(Kff, rhs, prev)
+        if _lu is None and initial is not None and reynolds == 0:
+            _lu = initial.lu_factors
+        x[free], lu = direct_solve(Kff, rhs, _lu)
+        krylov = None
     else:
-        from skfem import asm
-
-
-        basis_u = _basis(mesh, degree)
-        Mp = asm(pressure_mass, basis_u.with_element(_pressure_element(degree)))
-        n_free_u = int(np.count_nonzero(free < th.n_u))
-        x0 = None if initial is None else np.concatenate([initial.u, initial.p])[free]
-        x[free], krylov = _iterative_solve(Kff.tocsr(), rhs, n_free_u, Mp, x0, krylov_tol, 5000)
-    history: list[float] = []
+        x[free], krylov = _minres(system, mesh, Kff, rhs, initial, krylov_tol)
+        lu = None
     residual_K = None  # a Navier-Stokes matrix whose residual gives the reaction
     if reynolds > 0:
-        from skfem import asm
-
-
-        K = th.matrix(mesh.p).tocsr()
-        basis_u = _basis(mesh, degree)
-        D = pattern.prescribed
-        n_u, n_p = th.n_u, th.n_pressure
-        for _ in range(max_iter):
-            C = asm(convection, basis_u, b=basis_u.interpolate(x[:n_u]))
-            Kc = (K + sp.block_diag([0.5 * reynolds * C, sp.csr_matrix((n_p, n_p))])).tocsr()
-            x_new = x.copy()
-            x_new[free] = direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])[0]
-            change = float(np.linalg.norm(x_new[:n_u] - x[:n_u]) / np.linalg.norm(x_new[:n_u]))
-            history.append(change)
-            x = x_new
-            if change < tol:
-                residual_K = Kc  # the reaction below is the residual of the Navier-Stokes form
-                break
-        else:
-            raise ConvergenceError(
-                f"Picard iterations at Re = {reynolds:g}",
-                f"no convergence in {max_iter} iterations",
-                reynolds,
-                history,
-            )
+        x, residual_K = _picard(system, mesh, x, reynolds, tol, max_iter)
     times["solve"] = time.perf_counter() - t0
     if krylov is not None:
         times["krylov"] = krylov
@@ -281,6 +241,60 @@ def solve_stokes(
     )
     times["post"] = time.perf_counter() - t0
     return sol
+
+
+def _reused(system: StokesSystem | None, mesh, walls, translating: bool, degree: int):
+    """``system`` if it is the one of these walls, motion and degree, else a new one."""
+    if (
+        system is None
+        or system.translating != translating
+        or system.walls != tuple(walls)
+        or system.th.degree != degree
+    ):
+        return StokesSystem(mesh, walls, translating, degree)
+    return system
+
+
+def _minres(system: StokesSystem, mesh, Kff, rhs, initial, krylov_tol: float):
+    """The free dofs by preconditioned MINRES (:func:`_iterative_solve`), and its report."""
+    from skfem import asm
+
+    th, free = system.th, system.pattern.free
+    basis_u = _basis(mesh, th.degree)
+    Mp = asm(pressure_mass, basis_u.with_element(_pressure_element(th.degree)))
+    n_free_u = int(np.count_nonzero(free < th.n_u))
+    x0 = None if initial is None else np.concatenate([initial.u, initial.p])[free]
+    return _iterative_solve(Kff.tocsr(), rhs, n_free_u, Mp, x0, krylov_tol, 5000)
+
+
+def _picard(system: StokesSystem, mesh, x, reynolds: float, tol: float, max_iter: int):
+    """Picard (Oseen) iterations of steady Navier-Stokes from the Stokes field ``x``:
+    ``(x, K)``, the converged field and the last linearised matrix (its residual is the
+    reaction), or a :class:`~skfsi.checks.ConvergenceError`."""
+    from skfem import asm
+
+    th, pattern = system.th, system.pattern
+    free, D = pattern.free, pattern.prescribed
+    K = th.matrix(mesh.p).tocsr()
+    basis_u = _basis(mesh, th.degree)
+    n_u, n_p = th.n_u, th.n_pressure
+    history: list[float] = []
+    for _ in range(max_iter):
+        C = asm(convection, basis_u, b=basis_u.interpolate(x[:n_u]))
+        Kc = (K + sp.block_diag([0.5 * reynolds * C, sp.csr_matrix((n_p, n_p))])).tocsr()
+        x_new = x.copy()
+        x_new[free] = direct_solve(Kc[free][:, free].tocsc(), -Kc[free][:, D] @ x[D])[0]
+        change = float(np.linalg.norm(x_new[:n_u] - x[:n_u]) / np.linalg.norm(x_new[:n_u]))
+        history.append(change)
+        x = x_new
+        if change < tol:
+            return x, Kc
+    raise ConvergenceError(
+        f"Picard iterations at Re = {reynolds:g}",
+        f"no convergence in {max_iter} iterations",
+        reynolds,
+        history,
+    )
 
 
 def _pressure_element(degree: int):
