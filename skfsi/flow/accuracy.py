@@ -240,7 +240,6 @@ def drag_to_tolerance(
     """
     from ..checks import ConvergenceError, in_range, positive
     from ..limits import DELTA_FE_MAX
-    from ..mesh import GradedSpec
     from .domain import FlowDomain
 
     positive("rtol", rtol)
@@ -257,18 +256,8 @@ def drag_to_tolerance(
             why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius",
         )
         curve = obstacle_curve(delta, theta)
-    base = GradedSpec() if spec is None else spec
     size = start_size(rtol, degree, float(curve.points[:, 1].max()))
-    from ..mesh.delaunay import TIP_MAX, TIP_MIN
-
-    tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
-    spec = replace(
-        base,
-        size=size,
-        tip=min(tip, base.h_tip) if spec is not None else tip,
-        # the curvature term h = size^2 curvature / kappa, for the chords' share of rtol
-        curvature=min(base.curvature, math.sqrt(CHORDS * rtol) / size**2),
-    )
+    spec = _first_spec(spec, size, rtol)
     t0 = time.perf_counter()
     history: list[dict] = []
     scale = None
@@ -280,19 +269,7 @@ def drag_to_tolerance(
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)
         est = err.corrected_bound / abs(sol.drag)
-        history.append(
-            {
-                "size": size,
-                "gamma": (sol.drag + err.total) / (16.0 * sol.R_p),
-                "gamma_uncorrected": sol.gamma,
-                "dofs": sol.dofs,
-                "estimate": est,
-                "estimate_uncorrected": err.bound / abs(sol.drag),
-                "seconds_mesh": t_mesh,
-            }
-            | {f"seconds_{k}": v for k, v in sol.seconds.items()}
-            | {"seconds_estimate": err.seconds}
-        )
+        history.append(_step(size, sol, err, est, t_mesh))
         if est <= rtol:
             break
         # the next mesh: the allowed error spread over the triangles, with a margin (the
@@ -319,6 +296,41 @@ def drag_to_tolerance(
         time.perf_counter() - t0,
         err,
         history,
+    )
+
+
+def _first_spec(spec, size: float, rtol: float):
+    """The first graded mesh of :func:`drag_to_tolerance`: ``spec`` (default
+    ``GradedSpec()``) at the size factor ``size``, its rosette's tip and its curvature
+    term set for ``rtol``."""
+    from ..mesh import GradedSpec
+    from ..mesh.delaunay import TIP_MAX, TIP_MIN
+
+    base = GradedSpec() if spec is None else spec
+    tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
+    return replace(
+        base,
+        size=size,
+        tip=min(tip, base.h_tip) if spec is not None else tip,
+        # the curvature term h = size^2 curvature / kappa, for the chords' share of rtol
+        curvature=min(base.curvature, math.sqrt(CHORDS * rtol) / size**2),
+    )
+
+
+def _step(size: float, sol: FlowSolution, err: DragError, est: float, t_mesh: float) -> dict:
+    """One mesh's row of :attr:`DragEstimate.history`."""
+    return (
+        {
+            "size": size,
+            "gamma": (sol.drag + err.total) / (16.0 * sol.R_p),
+            "gamma_uncorrected": sol.gamma,
+            "dofs": sol.dofs,
+            "estimate": est,
+            "estimate_uncorrected": err.bound / abs(sol.drag),
+            "seconds_mesh": t_mesh,
+        }
+        | {f"seconds_{k}": v for k, v in sol.seconds.items()}
+        | {"seconds_estimate": err.seconds}
     )
 
 
