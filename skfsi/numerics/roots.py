@@ -201,14 +201,7 @@ def bracketed_root(
             if abs(x - last.x) <= tol.xtol:  # the next step would be below the tolerance
                 return Root(last, k, bracket=(a, b))
         try:
-            s = _call(evaluate, x, _nearest(x, a, b, last))
-            if s is None:  # inadmissible: bisect instead
-                x = 0.5 * (a.x + b.x)
-                s = _call(evaluate, x, _nearest(x, a, b, last))
-                if s is None:
-                    raise ConvergenceError(
-                        where, f"no admissible point between {a.x:.6g} and {b.x:.6g}"
-                    )
+            s = _admissible(evaluate, x, a, b, last, where)
         except errors as exc:
             if on_error is None:
                 raise
@@ -216,22 +209,32 @@ def bracketed_root(
         last, x = s, None
         if s.f == 0.0 or abs(s.f) <= tol.ftol:
             return Root(s, k + 1, bracket=(a, b))
-        if (s.f > 0.0) == (a.f > 0.0):
-            a, fa = s, s.f
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        else:
-            b, fb = s, s.f
-            if side == -1:
-                fa *= 0.5
-            side = -1
+        a, b, fa, fb, side = _illinois(s, a, b, fa, fb, side)
     if tol.met(a, b, last):
         return Root(last, tol.max_iter, bracket=(a, b))
     raise ConvergenceError(
         where,
         f"no convergence in {tol.max_iter} evaluations (bracket {a.x:.6g} to {b.x:.6g})",
     )
+
+
+def _admissible(evaluate: Evaluate, x: float, a: Sample, b: Sample, last: Sample, where: str):
+    """The sample at ``x``, or at the bracket's midpoint where ``x`` is inadmissible."""
+    s = _call(evaluate, x, _nearest(x, a, b, last))
+    if s is None:  # inadmissible: bisect instead
+        x = 0.5 * (a.x + b.x)
+        s = _call(evaluate, x, _nearest(x, a, b, last))
+        if s is None:
+            raise ConvergenceError(where, f"no admissible point between {a.x:.6g} and {b.x:.6g}")
+    return s
+
+
+def _illinois(s: Sample, a: Sample, b: Sample, fa: float, fb: float, side: int):
+    """The bracket ``(a, b)`` with ``s`` in place of the end of its sign, and the Illinois
+    weights ``fa``, ``fb``: the kept end's halved when the same end is kept twice."""
+    if (s.f > 0.0) == (a.f > 0.0):
+        return s, b, s.f, fb * 0.5 if side == 1 else fb, 1
+    return a, s, fa * 0.5 if side == -1 else fa, s.f, -1
 
 
 def secant(
