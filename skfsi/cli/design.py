@@ -65,7 +65,12 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     )
     g = p.add_argument_group("the valve's seat")
     seat_arguments(g)
-    g = p.add_argument_group("numerics")
+    _numerics_arguments(p.add_argument_group("numerics"))
+
+
+def _numerics_arguments(g) -> None:
+    """``skfsi design``'s numerics: the confirming level (or ``--within``), the reset's,
+    the valve or the open channel, the correction's tolerance and the coupling's flags."""
     lv = g.add_mutually_exclusive_group()
     lv.add_argument(
         "--level",
