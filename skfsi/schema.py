@@ -73,7 +73,6 @@ __all__ = [
     "alternatives",
     "si_from_lab",
     "lab_from_si",
-    "help_text",
     "lab_unit",
 ]
 
@@ -464,53 +463,3 @@ def lab_from_si(si: Mapping[str, float | None]) -> dict[str, float | None]:
             v = si.get(c.name)
         out[c.flag] = None if v is None else c.to_lab(v)
     return out
-
-
-_SCENES = object()  # help_text's default: the scene's own
-
-
-def _default_text(c: Field | Derived, default: float | str | None) -> str:
-    if isinstance(default, str):
-        return default
-    if default is None:
-        return c.default_text if c.default is None and c.default_text else "none"
-    return f"{default:g}"
-
-
-def help_text(
-    c: Field | Derived,
-    default: float | str | None | object = _SCENES,
-    note: str = "",
-    rng: str | None = None,
-    alone: str | None = None,
-) -> str:
-    """The help of a scene flag: what it is, its lab unit, range and default.
-
-    A command whose default differs from the scene's gives it as ``default`` (a number,
-    or a text such as ``"none: the flat disk"``); the help then says both, ``(60 here;
-    the scene's 30)``. ``note`` adds what the command makes of the flag; ``rng`` states
-    the command's own range where it is narrower than the scene's; ``alone``: the
-    alternative flag (``Rc-mm`` of ``delta``) that the command does not take.
-    """
-    unit = f", {c.lab_unit}" if c.lab_unit else ""
-    doc = c.doc if alone is None else c.doc.replace(f" (instead of --{alone})", "")
-    if rng is None:
-        rng = c.scene_range
-        if not rng and not c.is_magnitude:
-            lo = c.lo if isinstance(c.lo, str) else f"{c.lo / c.factor:g}"
-            hi = c.hi if isinstance(c.hi, str) else f"{c.hi / c.factor:g}"
-            rng = f"{'(' if c.lo_open else '['}{lo}, {hi}{')' if c.hi_open else ']'}"
-    rng = f", in {rng}" if rng else ""
-    needs = f"; needs --{_BY_NAME[c.needs].flag}" if c.needs else ""
-    note = f"; {note}" if note else ""
-    scene = _default_text(c, c.default)
-    if default is _SCENES:
-        return f"{doc}{unit}{rng}{needs}{note} ({scene})"
-    if isinstance(c, Derived) and c.default is None and c.name != "xi":
-        # the scene's value of a quantity given instead of a field: from its defaults
-        defaults = {f.name: None if f.default is None else f.to_si(f.default) for f in FIELDS}
-        scene = f"{c.to_lab(c.value(defaults)):.4g}"
-    here = _default_text(c, default)
-    if here == scene:
-        return f"{doc}{unit}{rng}{needs}{note} ({here})"
-    return f"{doc}{unit}{rng}{needs}{note} (here {here}; the scene's {scene})"

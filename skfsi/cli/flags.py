@@ -67,6 +67,57 @@ def _modes(args: argparse.Namespace) -> int | None:
     return setting("modes").check(args.modes)
 
 
+_SCENES = object()  # scene_help's default: the scene's own
+
+
+def _default_text(c: schema.Field | schema.Derived, default: float | str | None) -> str:
+    if isinstance(default, str):
+        return default
+    if default is None:
+        return c.default_text if c.default is None and c.default_text else "none"
+    return f"{default:g}"
+
+
+def scene_help(
+    c: schema.Field | schema.Derived,
+    default: float | str | None | object = _SCENES,
+    note: str = "",
+    rng: str | None = None,
+    alone: str | None = None,
+) -> str:
+    """The help of a scene flag: what it is, its lab unit, range and default.
+
+    A command whose default differs from the scene's gives it as ``default`` (a number,
+    or a text such as ``"none: the flat disk"``); the help then says both, ``(60 here;
+    the scene's 30)``. ``note`` adds what the command makes of the flag; ``rng`` states
+    the command's own range where it is narrower than the scene's; ``alone``: the
+    alternative flag (``Rc-mm`` of ``delta``) that the command does not take.
+    """
+    unit = f", {c.lab_unit}" if c.lab_unit else ""
+    doc = c.doc if alone is None else c.doc.replace(f" (instead of --{alone})", "")
+    if rng is None:
+        rng = c.scene_range
+        if not rng and not c.is_magnitude:
+            lo = c.lo if isinstance(c.lo, str) else f"{c.lo / c.factor:g}"
+            hi = c.hi if isinstance(c.hi, str) else f"{c.hi / c.factor:g}"
+            rng = f"{'(' if c.lo_open else '['}{lo}, {hi}{')' if c.hi_open else ']'}"
+    rng = f", in {rng}" if rng else ""
+    needs = f"; needs --{schema.field(c.needs).flag}" if c.needs else ""
+    note = f"; {note}" if note else ""
+    scene = _default_text(c, c.default)
+    if default is _SCENES:
+        return f"{doc}{unit}{rng}{needs}{note} ({scene})"
+    if isinstance(c, schema.Derived) and c.default is None and c.name != "xi":
+        # the scene's value of a quantity given instead of a field: from its defaults
+        fields = schema.FIELDS
+        defaults = {f.name: None if f.default is None else f.to_si(f.default) for f in fields}
+        scene = f"{c.to_lab(c.value(defaults)):.4g}"
+    here = _default_text(c, default)
+    if here == scene:
+        return f"{doc}{unit}{rng}{needs}{note} ({here})"
+    return f"{doc}{unit}{rng}{needs}{note} (here {here}; the scene's {scene})"
+
+
 @dataclass(frozen=True)
 class SceneFlags:
     """The scene flags a command takes (:func:`add_scene_arguments`), kept on its parser.
@@ -125,9 +176,9 @@ def add_scene_arguments(
         other = [a for a in schema.alternatives(c.flag)[1:] if a not in declared]
         kw = dict(note=notes.get(c.flag, ""), rng=ranges.get(c.flag), alone=next(iter(other), None))
         if c.flag in defaults:
-            text = schema.help_text(c, defaults[c.flag], **kw)
+            text = scene_help(c, defaults[c.flag], **kw)
         else:
-            text = schema.help_text(c, **kw)
+            text = scene_help(c, **kw)
         g.add_argument(f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=text)
     old = p.get_default("scene_") or SceneFlags()
     own = tuple((k, v) for k, v in defaults.items() if not isinstance(v, str))
