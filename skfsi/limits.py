@@ -10,10 +10,15 @@ never turns into a hang or a memory blow-up.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from .checks import MAGNITUDE_MAX, MAGNITUDE_MIN, in_range
 
 __all__ = [
+    "ModelRange",
+    "FLOW_DELTA",
+    "SERIES_DELTA",
+    "VALVE_XI",
     "H_OVER_R_MIN",
     "H_OVER_R_MAX",
     "THIN_SHELL_LIMIT",
@@ -290,17 +295,76 @@ def check_flow_size(what: str, dofs: float) -> None:
         )
 
 
+@dataclass(frozen=True)
+class ModelRange:
+    """A model's range of validity in one input, declared once: the error it raises
+    names the model whose range binds (the closed form's delta goes to 0.99, the flow
+    models' to 0.95)."""
+
+    model: str
+    name: str
+    lo: float
+    hi: float
+    lo_open: bool
+    hi_open: bool
+    why: str
+
+    def check(self, value: object, *, lo_open: bool | None = None, hi: float | None = None,
+              hi_text: str | None = None, why: str | None = None) -> float:  # fmt: skip
+        """``value`` in the range, or a ``ValueError`` naming it, the model and why;
+        ``lo_open``, ``hi`` (a tighter upper bound, ``hi_text`` as it is said) and
+        ``why`` where a caller's use narrows it."""
+        return in_range(
+            self.name,
+            value,
+            self.lo,
+            self.hi if hi is None else hi,
+            lo_open=self.lo_open if lo_open is None else lo_open,
+            hi_open=self.hi_open,
+            hi_text=hi_text,
+            why=f"the range of {self.model}: {self.why if why is None else why}",
+        )
+
+
+#: The flow models' confinement (levels 1-3, ``skfsi drag``, ``skfsi valve``).
+FLOW_DELTA = ModelRange(
+    "the flow models (levels 1-3)",
+    "delta",
+    0.0,
+    DELTA_FE_MAX,
+    True,
+    False,
+    "the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius "
+    "(skfsi.limits.DELTA_FE_MAX)",
+)
+#: The closed form's confinement (level 0: eq. 2's series).
+SERIES_DELTA = ModelRange(
+    "the closed form (level 0)",
+    "delta",
+    0.0,
+    DELTA_SERIES_MAX,
+    False,
+    False,
+    "the confinement R sin(theta) / Rc is beyond eq. 2's drag series, which is 28 % low "
+    "already at 0.95 and diverges as delta -> 1 (skfsi.limits.DELTA_SERIES_MAX)",
+)
+#: The valve's inner tube (its flow models and designer).
+VALVE_XI = ModelRange(
+    "the valve models",
+    "xi",
+    XI_VALVE_MIN,
+    XI_VALVE_MAX,
+    False,
+    False,
+    "below 0.1 the mesh does not resolve the jump S (less than 1e-4 of the pressure "
+    "drop), above 0.95 the cap's rim (delta = xi) leaves the flow meshes' range "
+    "(skfsi.limits.XI_VALVE_MIN/MAX)",
+)
+
+
 def flow_delta(delta: float) -> float:
     """``delta`` in the flow models' range (0, :data:`DELTA_FE_MAX`], or a named error."""
-    return in_range(
-        "delta",
-        delta,
-        0.0,
-        DELTA_FE_MAX,
-        hi_open=False,
-        why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius "
-        "(skfsi.limits.DELTA_FE_MAX)",
-    )
+    return FLOW_DELTA.check(delta)
 
 
 #: The coupling's fixed-point accelerations (:mod:`skfsi.coupling.acceleration`), here

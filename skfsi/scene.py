@@ -40,6 +40,7 @@ from .limits import (
     THIN_SHELL_LIMIT,
     VALVE_GAP_MAX,
     VALVE_L,
+    VALVE_XI,
     XI_DELTA_RTOL,
     XI_VALVE_MAX,
     XI_VALVE_MIN,
@@ -577,18 +578,11 @@ def _lab_xi(xi: float, si: Mapping[str, float | None]) -> float:
         f"tube of radius xi Rc = {xi * si['Rc'] / MM:.6g} mm; --delta {xi:g} instead of "
         "--Rc-mm puts the rim on the lip"
         if over
-        else "the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)"
+        else None
     )
     shown = _fmt_apart(delta, xi)
-    in_range(
-        "xi",
-        xi,
-        XI_VALVE_MIN,
-        min(XI_VALVE_MAX, delta),
-        lo_open=False,
-        hi_open=False,
-        hi_text=f"min({XI_VALVE_MAX:g}, delta = {shown})",
-        why=why,
+    VALVE_XI.check(
+        xi, hi=min(XI_VALVE_MAX, delta), hi_text=f"min({XI_VALVE_MAX:g}, delta = {shown})", why=why
     )
     return si["Ri"]  # xi Rc, as the schema solved it
 

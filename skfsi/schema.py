@@ -51,8 +51,7 @@ from .limits import (
     L_VALVE_MAX,
     L_VALVE_MIN,
     VALVE_GAP_MAX,
-    XI_VALVE_MAX,
-    XI_VALVE_MIN,
+    VALVE_XI,
 )
 from .scales import ML_PER_MIN, MM, MPA, poiseuille_Q, poiseuille_umax
 
@@ -279,9 +278,9 @@ DERIVED: tuple[Derived, ...] = (
         "xi", "Ri",
         value=_xi,
         solve=lambda x, si: x * si["Rc"],  # InnerTube.from_xi's
-        lo=XI_VALVE_MIN, hi=XI_VALVE_MAX, lo_open=False, hi_open=False,
-        why="the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)",
-        scene_range=f"[{XI_VALVE_MIN:g}, min({XI_VALVE_MAX:g}, delta)]",
+        lo=VALVE_XI.lo, hi=VALVE_XI.hi, lo_open=VALVE_XI.lo_open, hi_open=VALVE_XI.hi_open,
+        why=f"the range of {VALVE_XI.model}: {VALVE_XI.why}",
+        scene_range=f"[{VALVE_XI.lo:g}, min({VALVE_XI.hi:g}, delta)]",
         default_text="none: no inner tube",
     ),
 )  # fmt: skip

@@ -33,8 +33,8 @@ import numpy as np
 from .checks import SkfsiWarning, in_range, positive
 from .limits import (
     DELTA_FE_MAX,
-    DELTA_SERIES_MAX,
     PREFACTOR_MAX,
+    SERIES_DELTA,
     SERIES_TOLERANCE,
     STOKES_RE_LIMIT,
 )
@@ -281,16 +281,7 @@ def _prefactor_value(prefactor: object) -> float:
 def series_delta(delta: float, lo_open: bool = False) -> float:
     """delta in [0, DELTA_SERIES_MAX], the range where eq. 2's series is used at all
     (``lo_open``: (0, DELTA_SERIES_MAX], a scene's, whose shell has a rim)."""
-    return in_range(
-        "delta",
-        delta,
-        0.0,
-        DELTA_SERIES_MAX,
-        lo_open=lo_open,
-        hi_open=False,
-        why="the confinement R sin(theta) / Rc is beyond eq. 2's drag series, which is "
-        "28 % low already at 0.95 and diverges as delta -> 1 (skfsi.limits.DELTA_SERIES_MAX)",
-    )
+    return SERIES_DELTA.check(delta, lo_open=lo_open)
 
 
 @functools.cache

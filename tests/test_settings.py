@@ -78,3 +78,20 @@ def test_every_setting_has_a_default_or_says_it():
     for s in SETTINGS.values():
         assert s.default is not None or s.default_doc, s.name
         assert s.flag == "--" + s.name.replace("_", "-")
+
+
+@pytest.mark.parametrize(
+    "argv, model",
+    [
+        (["drag", "--delta", "0.97"], "the flow models (levels 1-3)"),
+        (["snap", "--level", "1", "--delta", "0.97"], "the flow models (levels 1-3)"),
+        (["theory", "--delta", "0.995"], "the closed form (level 0)"),
+        (["valve", "--xi", "0.05"], "the valve models"),
+    ],
+)
+def test_a_range_error_names_the_model_whose_range_binds(capsys, argv, model):
+    from skfsi.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"the range of {model}:" in err, err

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..geometry import Curve, obstacle_curve
+from ..limits import FLOW_DELTA
 from ..result import Result, output, quantity
 from .estimate import REMAINDER, SAFETY, DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
@@ -238,8 +239,7 @@ def drag_to_tolerance(
     degree : int, optional
         Velocity degree of the Taylor-Hood elements (2 or 3; default :data:`DEGREE`).
     """
-    from ..checks import ConvergenceError, in_range, positive
-    from ..limits import DELTA_FE_MAX
+    from ..checks import ConvergenceError, positive
     from .domain import FlowDomain
 
     positive("rtol", rtol)
@@ -247,14 +247,7 @@ def drag_to_tolerance(
     if degree not in ERROR_MODEL:
         raise ValueError(f"degree = {degree} is not one of {tuple(ERROR_MODEL)}")
     if curve is None:
-        delta = in_range(
-            "delta",
-            delta,
-            0.0,
-            DELTA_FE_MAX,
-            hi_open=False,
-            why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius",
-        )
+        delta = FLOW_DELTA.check(delta)
         curve = obstacle_curve(delta, theta)
     size = start_size(rtol, degree, float(curve.points[:, 1].max()))
     spec = _first_spec(spec, size, rtol)

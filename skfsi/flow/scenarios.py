@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from ..checks import in_range
 from ..geometry import cap, inverted_cap, obstacle_curve
-from ..limits import XI_VALVE_MAX, XI_VALVE_MIN, flow_delta
+from ..limits import VALVE_XI, flow_delta
 from ..mesh import GradedSpec, MeshSpec
 from ..result import Result, quantity
 from .domain import FlowDomain
@@ -75,17 +75,7 @@ def valve(
     the part that does not grow with the tube length (entrance and exit losses).
     """
     t0 = time.perf_counter()
-    xi = in_range(
-        "xi",
-        xi,
-        XI_VALVE_MIN,
-        XI_VALVE_MAX,
-        lo_open=False,
-        hi_open=False,
-        why="below 0.1 the mesh does not resolve the jump S (less than 1e-4 of the "
-        "pressure drop), above 0.95 the cap's rim (delta = xi) leaves the flow meshes' range "
-        "(skfsi.limits.XI_VALVE_MIN/MAX)",
-    )
+    xi = VALVE_XI.check(xi)
     theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
     R = xi / math.sin(theta)
     depth = R * (1.0 - math.cos(theta))
