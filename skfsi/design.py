@@ -88,8 +88,7 @@ from .limits import (
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
     VALVE_L,
-    XI_VALVE_MAX,
-    XI_VALVE_MIN,
+    VALVE_XI,
     bistability_threshold,
 )
 from .numerics import Sample, Tolerance, bracketed_root, secant
@@ -193,15 +192,7 @@ class DesignSpec:
         Fluid(self.mu, self.rho)
         magnitude("E", self.E, " Pa")
         in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
-        in_range(
-            "xi",
-            self.xi,
-            XI_VALVE_MIN,
-            XI_VALVE_MAX,
-            lo_open=False,
-            hi_open=False,
-            why="the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)",
-        )
+        VALVE_XI.check(self.xi)
         if self.R is not None:
             magnitude("R", self.R, " m")
         if self.h is not None:
