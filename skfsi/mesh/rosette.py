@@ -157,28 +157,7 @@ def rosette(
     points = np.vstack(pts)
     triangles = []
     for members, width in zip(sectors, widths, strict=True):
-        # log-polar coordinates u = ln rho, v = the angle from the sector's first arm at
-        # that ring, scaled to the sector's mean width (arms that curve a little become
-        # straight sides; the map is conformal)
-        ids = np.concatenate(members)
-        sizes = np.array([len(r) for r in members])
-        ring_of = np.repeat(np.arange(K), sizes)
-        first = np.repeat(np.cumsum(sizes) - sizes, sizes)
-        last = first + np.repeat(sizes, sizes) - 1
-        d = points[ids] - tip
-        v = np.arctan2(d[:, 1], d[:, 0])
-        v = (v - v[first]) % (2 * np.pi)  # counter-clockwise from the ring's first arm
-        v[first] = 0.0
-        v[last] = np.where(v[last] <= 1e-12, 2 * np.pi, v[last])  # a full ring closes
-        uv = np.column_stack([np.log(radii[ring_of]), width * v / v[last]])
-        tri = Delaunay(uv).simplices
-        area = _area2(uv, tri)
-        tri = tri[np.abs(area) > 1e-9]  # collinear points on a side
-        triangles.append(ids[tri])
-        inner = members[-1]  # the fan at the tip, over the innermost ring
-        triangles.append(
-            np.column_stack([np.full(len(inner) - 1, tip_index), inner[:-1], inner[1:]])
-        )
+        triangles += _sector_triangles(points, members, width, radii, tip, tip_index)
     triangles = np.vstack(triangles)
     # counter-clockwise in the physical plane
     a2 = _area2(points, triangles)
@@ -186,6 +165,33 @@ def rosette(
     rings = [np.concatenate([m[k][:-1] for m in sectors]) for k in range(K)]
     arm_ids = [np.concatenate([arm_index[a], [tip_index]]) for a in np.argsort(order)]
     return Rosette(tip, float(rho_out), points, triangles, rings[0], arm_ids, rings)
+
+
+def _sector_triangles(points, members, width: float, radii, tip, tip_index: int) -> list:
+    """The triangles of one sector of the rosette (its rings' points ``members``), by
+    Delaunay in log-polar coordinates, and its fan at the tip."""
+    K = len(radii)
+    # log-polar coordinates u = ln rho, v = the angle from the sector's first arm at
+    # that ring, scaled to the sector's mean width (arms that curve a little become
+    # straight sides; the map is conformal)
+    ids = np.concatenate(members)
+    sizes = np.array([len(r) for r in members])
+    ring_of = np.repeat(np.arange(K), sizes)
+    first = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    last = first + np.repeat(sizes, sizes) - 1
+    d = points[ids] - tip
+    v = np.arctan2(d[:, 1], d[:, 0])
+    v = (v - v[first]) % (2 * np.pi)  # counter-clockwise from the ring's first arm
+    v[first] = 0.0
+    v[last] = np.where(v[last] <= 1e-12, 2 * np.pi, v[last])  # a full ring closes
+    uv = np.column_stack([np.log(radii[ring_of]), width * v / v[last]])
+    tri = Delaunay(uv).simplices
+    area = _area2(uv, tri)
+    tri = tri[np.abs(area) > 1e-9]  # collinear points on a side
+    out = [ids[tri]]
+    inner = members[-1]  # the fan at the tip, over the innermost ring
+    out.append(np.column_stack([np.full(len(inner) - 1, tip_index), inner[:-1], inner[1:]]))
+    return out
 
 
 def _area2(p: np.ndarray, t: np.ndarray) -> np.ndarray:
