@@ -559,3 +559,34 @@ def test_a_sweep_too_small_for_a_pool_runs_in_process(tmp_path, monkeypatch):
     assert pool_size(cases(3, 4), None) == 2 and pool_size(cases(1, 200), None) == 2
     assert pool_size(cases(3, 1), None) == 0  # one case: nothing to spread
     assert pool_size(cases(1, 4), 2) == 2 and pool_size(cases(3, 1), 2) == 1
+
+
+_CRASHING_TASK = '''
+import math, os
+
+
+def f(scene, level, settings):
+    if abs(scene.shell.theta - math.radians(40)) < 1e-9:
+        os._exit(3)  # the worker dies: the pool breaks for every case in flight
+    return {"Q_cr": 1.0}
+'''
+
+
+@pytest.mark.slow
+def test_a_case_that_kills_its_worker_is_isolated_and_the_others_recorded(tmp_path, monkeypatch):
+    """A worker's death fails every case in flight (BrokenProcessPool); each is run again
+    alone, so that only the one that kills its worker is recorded as failed, after
+    MAX_CRASHES attempts, and the others (one of them in flight at the crash) are ok."""
+    from skfsi.sweep import records
+    from skfsi.sweep.executors import MAX_CRASHES
+
+    (tmp_path / "crashtask.py").write_text(_CRASHING_TASK)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    grid = [{"theta-deg": t} for t in (20.0, 30.0, 40.0, 50.0, 25.0)]
+    out = tmp_path / "out"
+    with pytest.warns(skfsi.SkfsiWarning, match="worker died"):
+        r = sweep(grid, [1], out, workers=2, task="crashtask:f", progress=False)
+    assert (r["cases"], r["computed"], r["failed"]) == (5, 5, 1)
+    recs = [rec for _, rec in records(grid, [1], out, task="crashtask:f")]
+    assert [rec["status"] for rec in recs] == ["ok", "ok", "failed", "ok", "ok"]
+    assert recs[2]["attempts"] == MAX_CRASHES and "worker died" in recs[2]["error"]["message"]

@@ -125,15 +125,44 @@ def run_pool(
     ``__main__`` guard, skfsi not importable), a ``ValueError`` stops the sweep instead of
     recording every case as failed.
     """
-    ctx = multiprocessing.get_context("spawn")
-    queue = collections.deque(cases)
-    isolate: collections.deque[Case] = collections.deque()
-    crashes: collections.Counter[str] = collections.Counter()
+    runner = _CrashSafePool(cases, workers, done, max_crashes)
+    ours = set(multiprocessing.active_children())  # children that are not the pool's
+    with worker_environment():
+        runner.pool = runner.new_pool()
+        try:
+            while runner.queue or runner.isolate:
+                if runner.isolate:
+                    runner.run_alone()
+                else:
+                    runner.run_parallel()
+        except KeyboardInterrupt:
+            # Ctrl-C (the workers ignore it): do not wait for the cases in flight, whose
+            # results would be lost anyway; the finished ones are recorded
+            runner.pool.shutdown(wait=False, cancel_futures=True)
+            for proc in set(multiprocessing.active_children()) - ours:
+                proc.terminate()
+                proc.join(5.0)
+            raise
+        finally:
+            runner.pool.shutdown(wait=True, cancel_futures=True)
 
-    def new_pool() -> cf.ProcessPoolExecutor:
+
+class _CrashSafePool:
+    """The state of :func:`run_pool`: the cases left, the suspects to run alone, each
+    case's crashes, and the pool (rebuilt after each break)."""
+
+    def __init__(self, cases: list[Case], workers: int, done: Done, max_crashes: int):
+        self.ctx = multiprocessing.get_context("spawn")
+        self.queue = collections.deque(cases)
+        self.isolate: collections.deque[Case] = collections.deque()
+        self.crashes: collections.Counter[str] = collections.Counter()
+        self.workers, self.done, self.max_crashes = max(1, workers), done, max_crashes
+        self.pool: cf.ProcessPoolExecutor | None = None
+
+    def new_pool(self) -> cf.ProcessPoolExecutor:
         pool = cf.ProcessPoolExecutor(
-            max_workers=max(1, workers),
-            mp_context=ctx,
+            max_workers=self.workers,
+            mp_context=self.ctx,
             initializer=watch_parent,  # a killed driver's workers exit, not compute on
             initargs=(os.getpid(),),
         )
@@ -141,7 +170,7 @@ def run_pool(
             pool.submit(ping).result()
         except cf.process.BrokenProcessPool:
             pool.shutdown(wait=True, cancel_futures=True)
-            left = len(queue) + len(isolate)
+            left = len(self.queue) + len(self.isolate)
             raise ValueError(
                 "workers: the process pool's workers die as they start, before any case "
                 "(is the driver a script without 'if __name__ == \"__main__\":', or read "
@@ -150,85 +179,75 @@ def run_pool(
             ) from None
         return pool
 
-    def finish(case: Case, rec: dict) -> None:
-        rec["attempts"] = crashes[case.key] + 1
-        done(rec)
+    def _renew(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        self.pool = self.new_pool()
 
-    def submit(pool, case: Case) -> cf.Future | None:
+    def finish(self, case: Case, rec: dict) -> None:
+        rec["attempts"] = self.crashes[case.key] + 1
+        self.done(rec)
+
+    def submit(self, case: Case) -> cf.Future | None:
         try:
-            return pool.submit(run_case, case.payload())
+            return self.pool.submit(run_case, case.payload())
         except cf.process.BrokenProcessPool:  # broke before this case was sent: not its fault
             return None
 
-    ours = set(multiprocessing.active_children())  # children that are not the pool's
-    with worker_environment():
-        pool = new_pool()
+    def run_alone(self) -> None:
+        """The next suspect, alone in the pool: a death can only be its own."""
+        case = self.isolate.popleft()
+        fut = self.submit(case)
         try:
-            while queue or isolate:
-                if isolate:  # a suspect, alone
-                    case = isolate.popleft()
-                    fut = submit(pool, case)
-                    try:
-                        if fut is None:
-                            raise cf.process.BrokenProcessPool
-                        rec = fut.result()
-                    except cf.process.BrokenProcessPool:
-                        crashes[case.key] += fut is not None
-                        pool.shutdown(wait=True, cancel_futures=True)
-                        if crashes[case.key] >= max_crashes:
-                            done(_died(case, crashes[case.key], "the pool broke"))
-                        else:
-                            isolate.appendleft(case)
-                        pool = new_pool()
-                        continue
-                    finish(case, rec)
-                    continue
-                running: dict[cf.Future, Case] = {}
-                broken = False
-                while (queue or running) and not broken:
-                    while queue and len(running) < max(1, workers) and not broken:
-                        case = queue.popleft()
-                        fut = submit(pool, case)
-                        if fut is None:
-                            queue.appendleft(case)
-                            broken = True
-                        else:
-                            running[fut] = case
-                    if broken:
-                        break
-                    finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-                    for fut in finished:
-                        case = running.pop(fut)
-                        try:
-                            rec = fut.result()
-                        except cf.process.BrokenProcessPool:
-                            broken = True
-                            crashes[case.key] += 1
-                            isolate.append(case)
-                            continue
-                        finish(case, rec)
-                if broken:
-                    # the rest in flight fail too (or finished just before the break)
-                    for fut, case in running.items():
-                        try:
-                            rec = fut.result()
-                        except cf.process.BrokenProcessPool:
-                            crashes[case.key] += 1
-                            isolate.append(case)
-                            continue
-                        finish(case, rec)
-                    pool.shutdown(wait=True, cancel_futures=True)
-                    pool = new_pool()
-        except KeyboardInterrupt:
-            # Ctrl-C (the workers ignore it): do not wait for the cases in flight, whose
-            # results would be lost anyway; the finished ones are recorded
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in set(multiprocessing.active_children()) - ours:
-                proc.terminate()
-                proc.join(5.0)
-            raise
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            if fut is None:
+                raise cf.process.BrokenProcessPool
+            rec = fut.result()
+        except cf.process.BrokenProcessPool:
+            self.crashes[case.key] += fut is not None
+            if self.crashes[case.key] >= self.max_crashes:
+                self.pool.shutdown(wait=True, cancel_futures=True)
+                self.done(_died(case, self.crashes[case.key], "the pool broke"))
+                self.pool = self.new_pool()
+            else:
+                self.isolate.appendleft(case)
+                self._renew()
+            return
+        self.finish(case, rec)
+
+    def run_parallel(self) -> None:
+        """The queue, ``workers`` in flight, until it is empty or the pool breaks (those
+        in flight then become suspects)."""
+        running: dict[cf.Future, Case] = {}
+        broken = False
+        while (self.queue or running) and not broken:
+            while self.queue and len(running) < self.workers and not broken:
+                case = self.queue.popleft()
+                fut = self.submit(case)
+                if fut is None:
+                    self.queue.appendleft(case)
+                    broken = True
+                else:
+                    running[fut] = case
+            if broken:
+                break
+            finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                broken |= self._collect(fut, running.pop(fut))
+        if broken:
+            # the rest in flight fail too (or finished just before the break)
+            for fut, case in running.items():
+                self._collect(fut, case)
+            self._renew()
+
+    def _collect(self, fut: cf.Future, case: Case) -> bool:
+        """Record ``fut``'s case, or make it a suspect if the pool broke (True)."""
+        try:
+            rec = fut.result()
+        except cf.process.BrokenProcessPool:
+            self.crashes[case.key] += 1
+            self.isolate.append(case)
+            return True
+        self.finish(case, rec)
+        return False
 
 
 def run_dask(cases: list[Case], client, done: Done, *, warm_first: bool = False) -> None:
