@@ -88,15 +88,14 @@ from .limits import (
     STOKES_RE_LIMIT,
     THIN_SHELL_LIMIT,
     VALVE_L,
-    XI_VALVE_MAX,
-    XI_VALVE_MIN,
+    VALVE_XI,
     bistability_threshold,
 )
 from .numerics import Sample, Tolerance, bracketed_root, secant
 from .progress import Progress
-from .scales import ML_PER_MIN, MM, MPA
+from .result import Result, quantity
+from .scales import ML_PER_MIN, MM, MPA, poiseuille_Q, reynolds
 from .scene import Channel, Flow, Fluid, Scene, Shell
-from .schema import as_dict, quantity
 from .shell.reset import ShellReset, shell_reset
 
 __all__ = [
@@ -193,15 +192,7 @@ class DesignSpec:
         Fluid(self.mu, self.rho)
         magnitude("E", self.E, " Pa")
         in_range("nu", self.nu, -1.0, 0.5, hi_open=False)
-        in_range(
-            "xi",
-            self.xi,
-            XI_VALVE_MIN,
-            XI_VALVE_MAX,
-            lo_open=False,
-            hi_open=False,
-            why="the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)",
-        )
+        VALVE_XI.check(self.xi)
         if self.R is not None:
             magnitude("R", self.R, " m")
         if self.h is not None:
@@ -335,7 +326,7 @@ class DesignSpec:
 def stokes_flow_limit(Rc: float, mu: float, rho: float) -> float:
     """Largest flow rate (m^3/s) with ``Re = 2 rho Umax Rc / mu <= STOKES_RE_LIMIT``."""
     umax = STOKES_RE_LIMIT * mu / (2.0 * rho * Rc)
-    return 0.5 * math.pi * Rc**2 * umax
+    return poiseuille_Q(umax, Rc)
 
 
 # --- geometry of the free parameter -------------------------------------------------------
@@ -614,10 +605,10 @@ def _binding(spec: DesignSpec, shape, p: float, lo: float, hi: float) -> str:
 
 
 @dataclass(frozen=True)
-class Design:
+class Design(Result):
     """A designed valve shell and what it does (SI; ``*_ml_min``, ``*_mm``, ``*_deg`` lab).
 
-    Its outputs are the fields declared with :func:`skfsi.schema.quantity`, in the order
+    Its outputs are the fields declared with :func:`skfsi.result.quantity`, in the order
     of ``skfsi design --json`` (``as_dict``; ``skfsi design --help`` lists them with their
     units); ``spec`` is the inverse problem, ``threshold`` the confirming level's
     :class:`~skfsi.coupling.Threshold`. A new output is one field here and its value in
@@ -819,9 +810,6 @@ class Design:
     def scene(self) -> Scene:
         return _scene(self.spec, self.R, self.h, self.theta)
 
-    def as_dict(self) -> dict:
-        """The outputs, JSON-ready (:func:`skfsi.schema.as_dict`)."""
-        return as_dict(self)
 
 
 def design_valve(spec: DesignSpec, options=None, progress: bool | None = None) -> Design:
@@ -1187,10 +1175,8 @@ def _reset(spec: DesignSpec, scene: Scene, head, loop) -> dict:
 
     model = CapModel.from_shell(scene.shell)
     rs = shell_reset(model)
-    sh = scene.shell
-    dp_per_umax = theory.dp_disk(spec.mu, 1.0, sh.R_p, theory.gamma_fe(scene.delta))
     reset_q1 = (
-        -abs(scene.scales.Q_ml_min(rs.lam_min * sh.dp_b / dp_per_umax))
+        -abs(scene.scales.Q_ml_min(rs.lam_min * theory.level1_umax_per_lam(scene)))
         if rs.stays_inverted
         else None
     )
@@ -1255,7 +1241,7 @@ def _margins(spec: DesignSpec, scene: Scene, th) -> dict:
     sh = scene.shell
     hr = sh.h_over_R
     thr = bistability_threshold(spec.nu)
-    Re = 2.0 * spec.rho * th.Umax_cr * spec.Rc / spec.mu
+    Re = reynolds(spec.rho, th.Umax_cr, spec.Rc, spec.mu)
     delta = scene.delta
     return {
         "h_over_R": hr,

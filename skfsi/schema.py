@@ -20,10 +20,9 @@ From this table come
   ``scene`` of a sweep record, hashed into its key) and the lab inputs (the columns'
   names, the ``inputs`` of a sweep record).
 
-Results use the same idea: an :class:`Output` is a key, its unit and its meaning; a
-result dataclass declares its outputs with :func:`quantity` on its fields, and
-:func:`as_dict`, a command's ``--help`` epilog and its text report are generated from
-them (:func:`outputs`).
+Results use the same idea (:mod:`skfsi.result`): a result dataclass declares its
+outputs, key, unit and meaning, on its fields, and its ``as_dict``, a command's
+``--help`` epilog and its text report are generated from them.
 
 Adding a scene field is one :class:`Field` here and its attribute in its dataclass in
 :mod:`skfsi.scene` (two files), then its use in the models; the flag and its help, the
@@ -40,11 +39,9 @@ units it is divided by the factor (``theta`` in (0, pi) rad is (0, 180) deg).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
 
 from .checks import in_range, magnitude, real
 from .limits import (
@@ -54,10 +51,9 @@ from .limits import (
     L_VALVE_MAX,
     L_VALVE_MIN,
     VALVE_GAP_MAX,
-    XI_VALVE_MAX,
-    XI_VALVE_MIN,
+    VALVE_XI,
 )
-from .scales import ML_PER_MIN, MM, MPA
+from .scales import ML_PER_MIN, MM, MPA, poiseuille_Q, poiseuille_umax
 
 __all__ = [
     "Field",
@@ -76,12 +72,7 @@ __all__ = [
     "alternatives",
     "si_from_lab",
     "lab_from_si",
-    "help_text",
     "lab_unit",
-    "Output",
-    "quantity",
-    "outputs",
-    "as_dict",
 ]
 
 #: One degree, rad (``x * DEG`` is ``math.radians(x)`` to the last bit).
@@ -278,8 +269,8 @@ DERIVED: tuple[Derived, ...] = (
     ),
     Derived(
         "Q", "Q", "m^3/s", "flow rate", "mL/min", ML_PER_MIN, "Q-ml-min", "Umax",
-        value=lambda si: 0.5 * si["Umax"] * math.pi * si["Rc"] ** 2,
-        solve=lambda x, si: 2.0 * x / (math.pi * si["Rc"] ** 2),  # Flow.from_Q's float ops
+        value=lambda si: poiseuille_Q(si["Umax"], si["Rc"]),
+        solve=lambda x, si: poiseuille_umax(x, si["Rc"]),
         default=100.0, optional=False,
     ),
     Derived(
@@ -287,9 +278,9 @@ DERIVED: tuple[Derived, ...] = (
         "xi", "Ri",
         value=_xi,
         solve=lambda x, si: x * si["Rc"],  # InnerTube.from_xi's
-        lo=XI_VALVE_MIN, hi=XI_VALVE_MAX, lo_open=False, hi_open=False,
-        why="the valve models' range (skfsi.limits.XI_VALVE_MIN/MAX)",
-        scene_range=f"[{XI_VALVE_MIN:g}, min({XI_VALVE_MAX:g}, delta)]",
+        lo=VALVE_XI.lo, hi=VALVE_XI.hi, lo_open=VALVE_XI.lo_open, hi_open=VALVE_XI.hi_open,
+        why=f"the range of {VALVE_XI.model}: {VALVE_XI.why}",
+        scene_range=f"[{VALVE_XI.lo:g}, min({VALVE_XI.hi:g}, delta)]",
         default_text="none: no inner tube",
     ),
 )  # fmt: skip
@@ -470,100 +461,4 @@ def lab_from_si(si: Mapping[str, float | None]) -> dict[str, float | None]:
         else:
             v = si.get(c.name)
         out[c.flag] = None if v is None else c.to_lab(v)
-    return out
-
-
-_SCENES = object()  # help_text's default: the scene's own
-
-
-def _default_text(c: Field | Derived, default: float | str | None) -> str:
-    if isinstance(default, str):
-        return default
-    if default is None:
-        return c.default_text if c.default is None and c.default_text else "none"
-    return f"{default:g}"
-
-
-def help_text(
-    c: Field | Derived,
-    default: float | str | None | object = _SCENES,
-    note: str = "",
-    rng: str | None = None,
-    alone: str | None = None,
-) -> str:
-    """The help of a scene flag: what it is, its lab unit, range and default.
-
-    A command whose default differs from the scene's gives it as ``default`` (a number,
-    or a text such as ``"none: the flat disk"``); the help then says both, ``(60 here;
-    the scene's 30)``. ``note`` adds what the command makes of the flag; ``rng`` states
-    the command's own range where it is narrower than the scene's; ``alone``: the
-    alternative flag (``Rc-mm`` of ``delta``) that the command does not take.
-    """
-    unit = f", {c.lab_unit}" if c.lab_unit else ""
-    doc = c.doc if alone is None else c.doc.replace(f" (instead of --{alone})", "")
-    if rng is None:
-        rng = c.scene_range
-        if not rng and not c.is_magnitude:
-            lo = c.lo if isinstance(c.lo, str) else f"{c.lo / c.factor:g}"
-            hi = c.hi if isinstance(c.hi, str) else f"{c.hi / c.factor:g}"
-            rng = f"{'(' if c.lo_open else '['}{lo}, {hi}{')' if c.hi_open else ']'}"
-    rng = f", in {rng}" if rng else ""
-    needs = f"; needs --{_BY_NAME[c.needs].flag}" if c.needs else ""
-    note = f"; {note}" if note else ""
-    scene = _default_text(c, c.default)
-    if default is _SCENES:
-        return f"{doc}{unit}{rng}{needs}{note} ({scene})"
-    if isinstance(c, Derived) and c.default is None and c.name != "xi":
-        # the scene's value of a quantity given instead of a field: from its defaults
-        defaults = {f.name: None if f.default is None else f.to_si(f.default) for f in FIELDS}
-        scene = f"{c.to_lab(c.value(defaults)):.4g}"
-    here = _default_text(c, default)
-    if here == scene:
-        return f"{doc}{unit}{rng}{needs}{note} ({here})"
-    return f"{doc}{unit}{rng}{needs}{note} (here {here}; the scene's {scene})"
-
-
-# --- results: output quantities with their unit and meaning ---------------------------
-
-
-class Output(NamedTuple):
-    """One output quantity of a result: its JSON key, unit ("" if dimensionless) and
-    meaning. The ``--help`` epilog of a command and its text report are printed from
-    these; a result dataclass declares them on its fields (:func:`quantity`)."""
-
-    key: str
-    unit: str = ""
-    doc: str = ""
-
-
-def quantity(unit: str = "", doc: str = "", **kw: Any) -> Any:
-    """A result dataclass's field that is an output (in :func:`as_dict` and the report).
-
-    ``unit`` and ``doc`` as :class:`Output`; other keywords go to
-    :func:`dataclasses.field` (``default``, ``default_factory``, ``init``, ``repr``).
-    Fields without it (arrays, models, paths) are the result's but not its output.
-    """
-    metadata = {**kw.pop("metadata", {}), "output": (unit, doc)}
-    return dataclasses.field(metadata=metadata, **kw)
-
-
-def outputs(cls: type) -> tuple[Output, ...]:
-    """The outputs of result dataclass ``cls``, in field order."""
-    return tuple(
-        Output(f.name, *f.metadata["output"])
-        for f in dataclasses.fields(cls)
-        if "output" in f.metadata
-    )
-
-
-def as_dict(result: Any) -> dict[str, Any]:
-    """The outputs of a result dataclass instance, ``{key: value}``: tuples become lists,
-    a nested result its own ``as_dict()``; other values as they are (the command line
-    and the sweep's store make them plain JSON)."""
-    out = {}
-    for o in outputs(type(result)):
-        v = getattr(result, o.key)
-        if isinstance(v, tuple):
-            v = [x.as_dict() if hasattr(x, "as_dict") else x for x in v]
-        out[o.key] = v
     return out

@@ -33,14 +33,14 @@ import numpy as np
 from .checks import SkfsiWarning, in_range, positive
 from .limits import (
     DELTA_FE_MAX,
-    DELTA_SERIES_MAX,
     PREFACTOR_MAX,
+    SERIES_DELTA,
     SERIES_TOLERANCE,
     STOKES_RE_LIMIT,
 )
-from .scales import ML_PER_MIN
+from .result import Result, quantity
+from .scales import ML_PER_MIN, poiseuille_umax, reynolds
 from .scene import Scene, fig1c_scene
-from .schema import as_dict, quantity
 
 __all__ = [
     "VAN_DYKE_D",
@@ -230,6 +230,18 @@ def dp_disk(mu: float, Umax: float, R_p: float, gamma_value: float) -> float:
     return 16.0 * mu * Umax * gamma_value / (math.pi * R_p)
 
 
+def level1_umax_per_lam(scene: Scene) -> float:
+    """Level 1's pressure scale: the centreline speed (m/s) per unit shell load ``lam``.
+
+    The shell carries the disk's mean pressure drop with the converged FE Gamma,
+    ``dp = 16 mu Umax Gamma_fe(delta) / (pi R_p)`` (:func:`dp_disk`), so ``lam = dp / dp_b``
+    at ``Umax = lam dp_b / dp(Umax = 1)``: the one place the level-1 threshold, its
+    reset and the designer's level 1 take it from.
+    """
+    sh = scene.shell
+    return sh.dp_b / dp_disk(scene.fluid.mu, 1.0, sh.R_p, gamma_fe(scene.delta))
+
+
 def dp_b(E: float, h: float, R: float, nu: float = 0.5) -> float:
     """Zoelly's buckling pressure of a complete sphere, Pa.
 
@@ -269,16 +281,7 @@ def _prefactor_value(prefactor: object) -> float:
 def series_delta(delta: float, lo_open: bool = False) -> float:
     """delta in [0, DELTA_SERIES_MAX], the range where eq. 2's series is used at all
     (``lo_open``: (0, DELTA_SERIES_MAX], a scene's, whose shell has a rim)."""
-    return in_range(
-        "delta",
-        delta,
-        0.0,
-        DELTA_SERIES_MAX,
-        lo_open=lo_open,
-        hi_open=False,
-        why="the confinement R sin(theta) / Rc is beyond eq. 2's drag series, which is "
-        "28 % low already at 0.95 and diverges as delta -> 1 (skfsi.limits.DELTA_SERIES_MAX)",
-    )
+    return SERIES_DELTA.check(delta, lo_open=lo_open)
 
 
 @functools.cache
@@ -441,7 +444,7 @@ def valve_S_bar(xi: float) -> float:
 def valve_S(xi: float, mu: float, Q: float, Rc: float) -> float:
     """Jump of pressure drop per unit length of the coaxial valve, Pa/m (eq. 4, corrected)."""
     Rc = positive("Rc", Rc)
-    Umax = 2.0 * positive("Q", Q) / (math.pi * Rc**2)
+    Umax = poiseuille_umax(positive("Q", Q), Rc)
     return valve_S_bar(xi) * positive("mu", mu) * Umax / Rc**2
 
 
@@ -492,13 +495,13 @@ def fig1c_cauchy() -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class TheoryResult:
+class TheoryResult(Result):
     """Closed-form prediction for one scene (SI units; ``Q_cr_ml_min`` in mL/min).
 
     ``gamma_fe`` and ``F_fe`` replace eq. 2's series by the converged FE Gamma; they are
     None above ``skfsi.limits.DELTA_FE_MAX`` = 0.95, where the FE table stops (and
     :func:`predict` warns). ``F``, ``Q_cr`` and ``Umax_cr`` follow the paper's closed form.
-    Each field is an output with its unit and meaning (:func:`skfsi.schema.outputs`;
+    Each field is an output with its unit and meaning (:func:`skfsi.result.outputs`;
     ``skfsi theory --help`` lists them).
     """
 
@@ -534,10 +537,6 @@ class TheoryResult:
         "", "Reynolds number at the critical flow rate (the Stokes models hold below 2)"
     )
     snaps: bool = quantity("", "whether C_Y >= F: the closed form predicts a snap at this Q")
-
-    def as_dict(self) -> dict[str, float | bool | None]:
-        """The outputs (every field), JSON-ready."""
-        return as_dict(self)
 
 
 def predict(scene: Scene, prefactor: float | str = SNAP_PREFACTOR) -> TheoryResult:
@@ -586,7 +585,7 @@ def predict(scene: Scene, prefactor: float | str = SNAP_PREFACTOR) -> TheoryResu
     Umax_cr = critical_umax(scene, prefactor)
     Q_cr = scene.scales.Q(Umax_cr)
     # the scene checks the Reynolds number of its own flow rate; the threshold's counts
-    Re_cr = 2.0 * scene.fluid.rho * Umax_cr * scene.channel.Rc / scene.fluid.mu
+    Re_cr = reynolds(scene.fluid.rho, Umax_cr, scene.channel.Rc, scene.fluid.mu)
     if Re_cr > STOKES_RE_LIMIT:
         warnings.warn(
             f"Re = {Re_cr:.3g} at the closed form's threshold exceeds {STOKES_RE_LIMIT:g}: "

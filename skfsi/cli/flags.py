@@ -1,6 +1,7 @@
-"""The flags several commands share: the scene's from :data:`skfsi.schema.COLUMNS` (the
-one place they are declared), the coupling's, ``--modes``, the flow mesh's ``--h-rim``,
-the cap's opening and the valve's seat.
+"""The flags several commands share: the scene's from :data:`skfsi.schema.COLUMNS` and the
+numerical settings' from :data:`skfsi.settings.SETTINGS` (the one place each is
+declared: the coupling's, ``--elements``, ``--modes``, ``--rtol``, the flow mesh's
+``--h-rim``), the cap's opening and the valve's seat.
 """
 
 from __future__ import annotations
@@ -14,92 +15,107 @@ from dataclasses import dataclass
 from .. import limits, schema
 from ..checks import in_range
 from ..scene import Scene, resolve_lab
+from ..settings import setting
 from .output import _warn
+
+
+def setting_argument(p, name: str, note: str = "", **kw) -> None:
+    """The flag of the numerical setting ``name`` (:data:`skfsi.settings.SETTINGS`): its
+    type, default, choices and help from the table, ``note`` appended to the meaning;
+    ``kw`` go to ``add_argument`` (``nargs``, ``const``)."""
+    s = setting(name)
+    args = dict(type=s.kind, default=s.default, metavar=name, help=s.help(note).replace("%", "%%"))
+    if s.choices:
+        args.update(choices=s.choices, metavar=None)
+    p.add_argument(s.flag, **{**args, **kw})
 
 
 def coupling_arguments(p) -> None:
     """The two-way coupling's flags (levels 2 and 3): ``--acceleration``, ``--omega``,
     ``--tol`` and the flow mesh's ``--flow-size``."""
-    p.add_argument(
-        "--acceleration",
-        choices=limits.ACCELERATIONS,
-        default=limits.ACCELERATION,
-        help=f"relaxation of the coupling's fixed point ({limits.ACCELERATION})",
-    )
-    lo, hi = limits.OMEGA_RANGE
-    p.add_argument(
-        "--omega",
-        type=float,
-        default=None,
-        metavar="omega",
-        help=f"relaxation factor, in ({lo:g}, {hi:g}): constant's fixed factor, aitken's and "
-        "iqn-ils's first (default 1: a plain first pass; constant 1 is unrelaxed staggering)",
-    )
-    p.add_argument(
-        "--tol",
-        type=float,
-        default=limits.COUPLING_TOL,
-        metavar="tol",
-        help=f"coupling tolerance, in (0, {limits.COUPLING_TOL_MAX}): change of the "
-        f"interface traction per pass, relative ({limits.COUPLING_TOL})",
-    )
-    lo, hi = limits.FLOW_SIZE_RANGE
-    p.add_argument(
-        "--flow-size",
-        type=float,
-        default=None,
-        metavar="flow_size",
-        help=f"size factor of the graded flow mesh, in [{lo:g}, {hi:g}]: all elements scale "
-        "with it, halve it to refine (default 1: the drag to ~1e-4; dofs ~ size^-2)",
-    )
+    for name in ("acceleration", "omega", "tol", "flow_size"):
+        setting_argument(p, name)
 
 
 def coupling_options(args: argparse.Namespace):
-    """The :class:`~skfsi.coupling.CouplingOptions` of :func:`coupling_arguments`' flags."""
-    from ..coupling import CouplingOptions
-    from ..mesh import GradedSpec
+    """The :class:`~skfsi.coupling.CouplingOptions` of :func:`coupling_arguments`' flags
+    (:func:`skfsi.coupling.options.options_from_settings`, as a sweep's worker)."""
+    from ..coupling.options import options_from_settings
 
-    mesh = None
-    if args.flow_size is not None:
-        lo, hi = limits.FLOW_SIZE_RANGE
-        size = in_range(
-            "flow_size",
-            args.flow_size,
-            lo,
-            hi,
-            lo_open=False,
-            hi_open=False,
-            why="skfsi.limits.FLOW_SIZE_RANGE",
-        )
-        mesh = GradedSpec(size=size)
-    return CouplingOptions(
-        acceleration=args.acceleration, omega=args.omega, tol=args.tol, mesh=mesh
-    )
+    names = ("acceleration", "omega", "tol", "flow_size")
+    return options_from_settings({k: getattr(args, k) for k in names})
 
 
 def modes_argument(p, what: str) -> None:
     """``--modes N``: the harmonic bifurcation check (:mod:`skfsi.shell.harmonic`)."""
-    p.add_argument(
-        "--modes",
-        type=int,
+    s = setting("modes")
+    setting_argument(
+        p,
+        "modes",
         nargs="?",
-        const=limits.HARMONIC_MODES,
+        const=s.default,
         default=None,
-        metavar="modes",
         help=f"also check {what} for harmonic bifurcation: wave numbers n = 1 to N (and on "
-        "while the eigenvalue at the fold still falls), in [1, "
-        f"{limits.HARMONIC_MODES_MAX}] (skfsi.limits.HARMONIC_MODES_MAX); --modes alone: "
-        f"N = {limits.HARMONIC_MODES}; default: no check",
+        f"while the eigenvalue at the fold still falls), in {s.range_text} "
+        f"(skfsi.limits.HARMONIC_MODES_MAX); --modes alone: N = {s.default}; default: no "
+        "check",
     )
 
 
 def _modes(args: argparse.Namespace) -> int | None:
     """``--modes`` checked (None: not given)."""
-    if args.modes is None:
-        return None
-    from ..shell.harmonic import check_modes
+    return setting("modes").check(args.modes)
 
-    return check_modes(args.modes)
+
+_SCENES = object()  # scene_help's default: the scene's own
+
+
+def _default_text(c: schema.Field | schema.Derived, default: float | str | None) -> str:
+    if isinstance(default, str):
+        return default
+    if default is None:
+        return c.default_text if c.default is None and c.default_text else "none"
+    return f"{default:g}"
+
+
+def scene_help(
+    c: schema.Field | schema.Derived,
+    default: float | str | None | object = _SCENES,
+    note: str = "",
+    rng: str | None = None,
+    alone: str | None = None,
+) -> str:
+    """The help of a scene flag: what it is, its lab unit, range and default.
+
+    A command whose default differs from the scene's gives it as ``default`` (a number,
+    or a text such as ``"none: the flat disk"``); the help then says both, ``(60 here;
+    the scene's 30)``. ``note`` adds what the command makes of the flag; ``rng`` states
+    the command's own range where it is narrower than the scene's; ``alone``: the
+    alternative flag (``Rc-mm`` of ``delta``) that the command does not take.
+    """
+    unit = f", {c.lab_unit}" if c.lab_unit else ""
+    doc = c.doc if alone is None else c.doc.replace(f" (instead of --{alone})", "")
+    if rng is None:
+        rng = c.scene_range
+        if not rng and not c.is_magnitude:
+            lo = c.lo if isinstance(c.lo, str) else f"{c.lo / c.factor:g}"
+            hi = c.hi if isinstance(c.hi, str) else f"{c.hi / c.factor:g}"
+            rng = f"{'(' if c.lo_open else '['}{lo}, {hi}{')' if c.hi_open else ']'}"
+    rng = f", in {rng}" if rng else ""
+    needs = f"; needs --{schema.field(c.needs).flag}" if c.needs else ""
+    note = f"; {note}" if note else ""
+    scene = _default_text(c, c.default)
+    if default is _SCENES:
+        return f"{doc}{unit}{rng}{needs}{note} ({scene})"
+    if isinstance(c, schema.Derived) and c.default is None and c.name != "xi":
+        # the scene's value of a quantity given instead of a field: from its defaults
+        fields = schema.FIELDS
+        defaults = {f.name: None if f.default is None else f.to_si(f.default) for f in fields}
+        scene = f"{c.to_lab(c.value(defaults)):.4g}"
+    here = _default_text(c, default)
+    if here == scene:
+        return f"{doc}{unit}{rng}{needs}{note} ({here})"
+    return f"{doc}{unit}{rng}{needs}{note} (here {here}; the scene's {scene})"
 
 
 @dataclass(frozen=True)
@@ -160,9 +176,9 @@ def add_scene_arguments(
         other = [a for a in schema.alternatives(c.flag)[1:] if a not in declared]
         kw = dict(note=notes.get(c.flag, ""), rng=ranges.get(c.flag), alone=next(iter(other), None))
         if c.flag in defaults:
-            text = schema.help_text(c, defaults[c.flag], **kw)
+            text = scene_help(c, defaults[c.flag], **kw)
         else:
-            text = schema.help_text(c, **kw)
+            text = scene_help(c, **kw)
         g.add_argument(f"--{c.flag}", type=float, default=None, metavar=c.symbol, help=text)
     old = p.get_default("scene_") or SceneFlags()
     own = tuple((k, v) for k, v in defaults.items() if not isinstance(v, str))
@@ -218,14 +234,7 @@ def scene_from_arguments(args: argparse.Namespace, levels: Sequence[int] = (1,))
 
 def _h_rim_argument(p: argparse.ArgumentParser) -> None:
     lo, hi = limits.H_RIM_CONVERGED
-    p.add_argument(
-        "--h-rim",
-        type=float,
-        default=None,
-        metavar="h_rim",
-        help=f"element size at the rim / Rc, in [{limits.H_RIM_MIN:g}, {limits.H_RIM_MAX:g}]; "
-        f"Gamma converges to 0.1 %% for [{lo:g}, {hi:g}] (default skfsi.mesh.MeshSpec: 5e-4)",
-    )
+    setting_argument(p, "h_rim", f"; Gamma converges to 0.1 % for [{lo:g}, {hi:g}]")
 
 
 def _mesh_spec(args: argparse.Namespace):
@@ -234,16 +243,7 @@ def _mesh_spec(args: argparse.Namespace):
 
     if args.h_rim is None:
         return MeshSpec()
-    h = in_range(
-        "h_rim",
-        args.h_rim,
-        limits.H_RIM_MIN,
-        limits.H_RIM_MAX,
-        lo_open=False,
-        hi_open=False,
-        why="below, the thin rows at the rim stall the convergence; above, the rim is "
-        "coarser than the mesh (skfsi.limits.H_RIM_MIN/MAX)",
-    )
+    h = setting("h_rim").check(args.h_rim)
     lo, hi = limits.H_RIM_CONVERGED
     if not lo <= h <= hi:
         _warn(

@@ -39,6 +39,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..geometry import Curve, obstacle_curve
+from ..limits import FLOW_DELTA
+from ..result import Result, output, quantity
 from .estimate import REMAINDER, SAFETY, DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
@@ -84,7 +86,7 @@ TIP_PER_RTOL = 1e-2
 
 
 @dataclass
-class DragEstimate:
+class DragEstimate(Result):
     """The drag on the chosen mesh and its estimated error.
 
     Attributes
@@ -121,42 +123,28 @@ class DragEstimate:
     """
 
     solution: FlowSolution
-    gamma: float
-    gamma_error_estimate: float
-    gamma_uncorrected: float
-    gamma_uncorrected_error_estimate: float
-    gamma_pressure: float
-    gamma_shear: float
-    mesh_min_angle_deg: float
-    size: float
-    seconds: float
+    gamma: float = quantity("", "the adjoint-corrected Gamma of the last mesh")
+    gamma_error_estimate: float = quantity("", "estimated relative error of gamma")
+    gamma_uncorrected: float = quantity("", "the mesh's own Gamma, before the correction")
+    gamma_uncorrected_error_estimate: float = quantity(
+        "", "estimated relative error of gamma_uncorrected"
+    )
+    gamma_pressure: float = quantity("", "the part of gamma_uncorrected from the pressure")
+    gamma_shear: float = quantity("", "the part of gamma_uncorrected from the viscous traction")
+    mesh_min_angle_deg: float = quantity("deg", "smallest angle of the last mesh's triangles")
+    size: float = quantity("", "the size factor of the last mesh")
+    seconds: float = quantity("s", "time of all meshes, solves and estimates")
     error: DragError | None = field(default=None, repr=False)
     history: list = field(default_factory=list)
 
-    @property
+    @output("", "velocity and pressure unknowns of the last mesh")
     def dofs(self) -> int:
         return self.solution.dofs
 
-    @property
+    @output("", "gamma, under the key of the earlier versions")
     def gamma_corrected(self) -> float:
         """``gamma`` (the corrected drag), under the key of the earlier versions."""
         return self.gamma
-
-    def as_dict(self) -> dict:
-        """The scalar results, for JSON (the lead's ``skfsi drag --rtol``)."""
-        return {
-            "gamma": self.gamma,
-            "gamma_error_estimate": self.gamma_error_estimate,
-            "gamma_uncorrected": self.gamma_uncorrected,
-            "gamma_uncorrected_error_estimate": self.gamma_uncorrected_error_estimate,
-            "gamma_corrected": self.gamma_corrected,
-            "gamma_pressure": self.gamma_pressure,
-            "gamma_shear": self.gamma_shear,
-            "mesh_min_angle_deg": self.mesh_min_angle_deg,
-            "dofs": self.dofs,
-            "seconds": self.seconds,
-            "size": self.size,
-        }
 
 
 def start_size(rtol: float, degree: int = DEGREE, delta: float = 0.9) -> float:
@@ -251,9 +239,7 @@ def drag_to_tolerance(
     degree : int, optional
         Velocity degree of the Taylor-Hood elements (2 or 3; default :data:`DEGREE`).
     """
-    from ..checks import ConvergenceError, in_range, positive
-    from ..limits import DELTA_FE_MAX
-    from ..mesh import GradedSpec
+    from ..checks import ConvergenceError, positive
     from .domain import FlowDomain
 
     positive("rtol", rtol)
@@ -261,27 +247,10 @@ def drag_to_tolerance(
     if degree not in ERROR_MODEL:
         raise ValueError(f"degree = {degree} is not one of {tuple(ERROR_MODEL)}")
     if curve is None:
-        delta = in_range(
-            "delta",
-            delta,
-            0.0,
-            DELTA_FE_MAX,
-            hi_open=False,
-            why="the flow meshes stop at a gap 1 - delta of 1/20 of the tube radius",
-        )
+        delta = FLOW_DELTA.check(delta)
         curve = obstacle_curve(delta, theta)
-    base = GradedSpec() if spec is None else spec
     size = start_size(rtol, degree, float(curve.points[:, 1].max()))
-    from ..mesh.delaunay import TIP_MAX, TIP_MIN
-
-    tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
-    spec = replace(
-        base,
-        size=size,
-        tip=min(tip, base.h_tip) if spec is not None else tip,
-        # the curvature term h = size^2 curvature / kappa, for the chords' share of rtol
-        curvature=min(base.curvature, math.sqrt(CHORDS * rtol) / size**2),
-    )
+    spec = _first_spec(spec, size, rtol)
     t0 = time.perf_counter()
     history: list[dict] = []
     scale = None
@@ -293,19 +262,7 @@ def drag_to_tolerance(
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)
         est = err.corrected_bound / abs(sol.drag)
-        history.append(
-            {
-                "size": size,
-                "gamma": (sol.drag + err.total) / (16.0 * sol.R_p),
-                "gamma_uncorrected": sol.gamma,
-                "dofs": sol.dofs,
-                "estimate": est,
-                "estimate_uncorrected": err.bound / abs(sol.drag),
-                "seconds_mesh": t_mesh,
-            }
-            | {f"seconds_{k}": v for k, v in sol.seconds.items()}
-            | {"seconds_estimate": err.seconds}
-        )
+        history.append(_step(size, sol, err, est, t_mesh))
         if est <= rtol:
             break
         # the next mesh: the allowed error spread over the triangles, with a margin (the
@@ -332,6 +289,41 @@ def drag_to_tolerance(
         time.perf_counter() - t0,
         err,
         history,
+    )
+
+
+def _first_spec(spec, size: float, rtol: float):
+    """The first graded mesh of :func:`drag_to_tolerance`: ``spec`` (default
+    ``GradedSpec()``) at the size factor ``size``, its rosette's tip and its curvature
+    term set for ``rtol``."""
+    from ..mesh import GradedSpec
+    from ..mesh.delaunay import TIP_MAX, TIP_MIN
+
+    base = GradedSpec() if spec is None else spec
+    tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
+    return replace(
+        base,
+        size=size,
+        tip=min(tip, base.h_tip) if spec is not None else tip,
+        # the curvature term h = size^2 curvature / kappa, for the chords' share of rtol
+        curvature=min(base.curvature, math.sqrt(CHORDS * rtol) / size**2),
+    )
+
+
+def _step(size: float, sol: FlowSolution, err: DragError, est: float, t_mesh: float) -> dict:
+    """One mesh's row of :attr:`DragEstimate.history`."""
+    return (
+        {
+            "size": size,
+            "gamma": (sol.drag + err.total) / (16.0 * sol.R_p),
+            "gamma_uncorrected": sol.gamma,
+            "dofs": sol.dofs,
+            "estimate": est,
+            "estimate_uncorrected": err.bound / abs(sol.drag),
+            "seconds_mesh": t_mesh,
+        }
+        | {f"seconds_{k}": v for k, v in sol.seconds.items()}
+        | {"seconds_estimate": err.seconds}
     )
 
 

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 from ..checks import in_range
 from ..geometry import cap, inverted_cap, obstacle_curve
-from ..limits import XI_VALVE_MAX, XI_VALVE_MIN, flow_delta
+from ..limits import VALVE_XI, flow_delta
 from ..mesh import GradedSpec, MeshSpec
-from ..schema import as_dict, quantity
+from ..result import Result, quantity
 from .domain import FlowDomain
 from .solver import solve_stokes
 
@@ -38,10 +38,10 @@ def drag(delta: float, theta: float | None = None, spec: MeshSpec | GradedSpec |
 
 
 @dataclass(frozen=True)
-class ValveResult:
+class ValveResult(Result):
     """The coaxial valve of Fig. 5 with rigid caps (dimensionless, lengths in Rc).
 
-    Its outputs are the fields declared with :func:`skfsi.schema.quantity`
+    Its outputs are the fields declared with :func:`skfsi.result.quantity`
     (``as_dict``; ``skfsi valve`` reports them): ``S_bar`` is ``(dp_a - dp_b) / L`` over
     ``mu Umax / Rc^2``, the inlet-to-outlet pressure drop after snapping (inverted cap
     closing the inner tube) minus before, per tube length; ``dp_before``, ``dp_after``
@@ -61,8 +61,6 @@ class ValveResult:
     dofs: int = quantity("", "velocity and pressure unknowns of the larger solve")
     seconds: float = quantity("s", "time of the two solves")
 
-    as_dict = as_dict
-
 
 def valve(
     xi: float, theta: float, L: float = 10.0, spec: MeshSpec | GradedSpec | None = None
@@ -77,17 +75,7 @@ def valve(
     the part that does not grow with the tube length (entrance and exit losses).
     """
     t0 = time.perf_counter()
-    xi = in_range(
-        "xi",
-        xi,
-        XI_VALVE_MIN,
-        XI_VALVE_MAX,
-        lo_open=False,
-        hi_open=False,
-        why="below 0.1 the mesh does not resolve the jump S (less than 1e-4 of the "
-        "pressure drop), above 0.95 the cap's rim (delta = xi) leaves the flow meshes' range "
-        "(skfsi.limits.XI_VALVE_MIN/MAX)",
-    )
+    xi = VALVE_XI.check(xi)
     theta = in_range("theta", theta, 0.0, math.pi / 2, hi_open=False, unit=" rad", hi_text="pi/2")
     R = xi / math.sin(theta)
     depth = R * (1.0 - math.cos(theta))
