@@ -186,6 +186,19 @@ def test_the_loop_snaps_seals_lifts_and_resets():
     assert np.all(np.abs(ll[moving]) < np.abs(lq[moving]))
     share = ll[moving] / lq[moving]
     assert np.all(np.diff(share[np.argsort(lw[moving])]) < 0.0)
+    # no hole between the lift-off and the lifted branch: the window closes on it (the
+    # flow sees the face, meshed down to a leak below LEAK_RTOL of the flow), and the
+    # branch's last two states extrapolate (linearly in w) to the lift-off's flow rate
+    # (measured 0.11 %; the mid-surface's window, h/2 wide at the lift-off, left 0.25 of
+    # the Q range uncomputed)
+    from skfsi.coupling.valve import LEAK_RTOL
+
+    assert not [n for n in res.notes if "not computed" in n]
+    top = np.argsort(-lw)[:2]
+    assert share[np.argsort(-lw[moving])[0]] < LEAK_RTOL
+    w_lift = res.w_over_R[np.flatnonzero(sealed)[-1]]
+    slope = (lq[top[0]] - lq[top[1]]) / (lw[top[0]] - lw[top[1]])
+    assert lq[top[0]] + slope * (w_lift - lw[top[0]]) == pytest.approx(res.lift_Q_ml_min, rel=5e-3)
     assert res.contact == "face" and res.lip_mm == 0.0 and res.seal_mode == "face"
     assert res.seal_force_snap_N == pytest.approx(res.seal_force_N[i])
     json.dumps(res.as_dict(), allow_nan=False)
@@ -280,3 +293,42 @@ def test_the_tube_share_conserves_the_flow_and_converges():
         shares.append(share)
     assert abs(shares[2] - shares[1]) < abs(shares[1] - shares[0])
     assert shares[2] == pytest.approx(0.6076, abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    "shell",
+    [
+        # validation/design_valve.py's 120 mL/min design (bistability margin 0.043)
+        ["--R-mm", "17.434467956210984", "--h-mm", "0.5461943105213612", "--theta-deg", "35"],
+        # and its theta 25 deg, 20 mL/min design (margin 0.094)
+        ["--R-mm", "23.66201583152499", "--h-mm", "0.3432837416387498", "--theta-deg", "25"],
+    ],
+)
+def test_the_reset_of_a_design_near_the_bistability_limit_is_found(shell):
+    """Near the bistability limit the shell's inverted branch is short (its guide spans
+    0.036 and 0.047 in w/R) and the coupled minimum lies 0.2 of it below the uniform
+    pressure's: the reset's search used to stop 2 tenths short ("no minimum of lam(w)"),
+    and the loop found no reset for 2 of the 6 designs. The minimum is bracketed: states
+    of the path on either side of it lie higher."""
+    from skfsi.cli import build_parser, scene_from_arguments
+    from skfsi.coupling.coupled import coupled_minimum
+    from skfsi.coupling.valve import LiftedCap, contact_offset
+    from skfsi.shell.reset import shell_reset
+
+    argv = ["loop", *shell, "--xi", "0.76", "--Rc-mm", "12.5", "--E-MPa", "1.1"]
+    sc = scene_from_arguments(build_parser().parse_args(argv))
+    model = CapModel.from_shell(sc.shell)
+    domain = FlowDomain.from_scene(sc, COARSE)
+    k = sc.scales.R_over_Rc
+    cap = LiftedCap(
+        model, k, CouplingOptions(shear=True), domain, contact_offset(model, "face"),
+        lip_of(domain.inner, k),
+    )  # fmt: skip
+    rs = shell_reset(model)
+    cm = _quiet(coupled_minimum, model, k, rs.segment, rs.state_min, problem=cap)
+    guide = [st.w for st in rs.segment]
+    assert cm.w < min(guide) - 0.15 * (max(guide) - min(guide))  # beyond the old reach
+    below = [st.lam for st in cm.path if st.w < cm.w - 1e-9]
+    above = [st.lam for st in cm.path if st.w > cm.w + 1e-9]
+    assert cm.lam < 0.0 and below and above
+    assert min(below) > cm.lam and min(above) > cm.lam

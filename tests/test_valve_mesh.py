@@ -179,3 +179,69 @@ def test_junction_on_the_default_lip_of_a_coarser_size():
     q = tm.quality()
     assert q["min_angle_deg"] >= MIN_ANGLE_DEG and q["max_angle_deg"] <= MAX_ANGLE_DEG
     assert not closed_tube(tm, inner).any()
+
+
+def _window(a, size=1.0):
+    """The flow of the rigid inverted cap of ``sealed_by_face`` moved ``a`` (Rc) upstream,
+    off its lip: a window between its face and the lip. Returns the solution, the domain
+    and the window's throat (the lip and the face's nearest point)."""
+    from skfsi.geometry import Curve
+
+    curve, inner = sealed_by_face(delta=0.64, xi=0.6, L=4.0)
+    moved = Curve(curve.points - np.array([a, 0.0]))
+    domain = FlowDomain(inner, GradedSpec(size=size)).with_window()
+    sol = solve_stokes(domain.mesh(moved, keep=False))
+    p = moved.points
+    seg_a, seg_b = p[:-1], p[1:]
+    ab = seg_b - seg_a
+    t = np.clip(np.sum((inner.lip - seg_a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+    foot = seg_a + t[:, None] * ab
+    k = int(np.argmin(np.hypot(*(foot - inner.lip).T)))
+    return sol, domain, inner.lip, foot[k]
+
+
+def test_the_window_conserves_its_flow_and_its_leak_falls_like_the_gap_squared():
+    """The lifted valve's window (the gap g between the cap's face and the inner tube's
+    zero-thickness lip), meshed far below GAP_MIN: (i) what enters the window leaves it,
+    the flux through its throat equals the inner tube's at the outlet; (ii) the window's
+    resistance grows like g^-2 (the knife-edge lip: the only length near it is g, so
+    dp = C mu q / g^2; the lubrication law g^-3 is a seat of length >> g), in series with
+    the tube and in parallel with the annulus: the leak share tends to A g^2, measured
+    here to converge as g closes (share / g^2 within 0.5 % between g = 5e-4 and 2.5e-4
+    Rc) and under mesh refinement (size 1 within 0.5 % of 0.71)."""
+    from skfsi.coupling.valve import tube_share
+
+    shares, gaps = [], []
+    for a in (2e-3, 1e-3, 5e-4, 2.5e-4):
+        sol, domain, lip, foot = _window(a)
+        g = float(np.hypot(*(foot - lip)))
+        assert g == pytest.approx(domain.lip_gap(sol.tube.curve), rel=1e-12)
+        share = tube_share(sol, domain.inner)
+        # the throat: the flux of u . nu r across the segment lip -> face
+        d = (foot - lip) / g
+        nu = np.array([d[1], -d[0]])
+        ell = np.linspace(1e-3 * g, (1 - 1e-3) * g, 801)
+        pts = lip[:, None] + d[:, None] * ell[None]
+        bases, idx = sol.basis_u.split_bases(), sol.basis_u.split_indices()
+        ux, ur = (b.probes(pts) @ sol.u[i] for b, i in zip(bases, idx, strict=True))
+        throat = -float(trapezoid((ux * nu[0] + ur * nu[1]) * pts[1], ell))
+        # per radian at unit speed the inlet carries 1/4: the tube's share of it; to
+        # Taylor-Hood's discrete mass balance, a fraction of the window's flow
+        assert throat == pytest.approx(0.25 * share, rel=1e-2)
+        shares.append(share)
+        gaps.append(g)
+    gaps, shares = np.array(gaps), np.array(shares)
+    slopes = np.diff(np.log(shares)) / np.diff(np.log(gaps))
+    assert slopes == pytest.approx(2.0, abs=5e-3)  # measured 2.0007, 2.0017, 1.9985
+    A = shares / gaps**2  # measured 28.90, 28.89, 28.85, 28.89 Rc^-2
+    assert abs(A[-1] - A[-2]) < 5e-3 * A[-1]
+
+    # the window's mesh converges (measured A at g = 4e-4 Rc for size 2, 1.41, 1, 0.71,
+    # 0.5: 30.06, 28.95, 28.85, 28.92, 28.95): within 0.5 % from size 1.41 on
+    def A_at(size):
+        sol, domain, lip, foot = _window(5e-4, size=size)
+        return tube_share(sol, domain.inner) / float(np.hypot(*(foot - lip))) ** 2
+
+    coarse, fine = A_at(2.0), A_at(0.71)
+    assert fine == pytest.approx(A[2], rel=5e-3)
+    assert abs(coarse - fine) > abs(A[2] - fine)  # the coarse mesh is further off

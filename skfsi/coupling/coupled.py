@@ -59,6 +59,9 @@ __all__ = [
 ]
 
 
+#: How far below the guide's lowest w the reset's search reaches, in tenths of the
+#: guide's extent in w (:func:`coupled_minimum`).
+RESET_REACH = 5.0
 #: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
 PASS_ANGLES = (3.0, 170.0)
 
@@ -742,6 +745,8 @@ def coupled_minimum(
     seed: State,
     options: CouplingOptions | None = None,
     domain: FlowDomain | None = None,
+    *,
+    problem: CoupledCap | None = None,
 ) -> CoupledExtremum:
     """The minimum of ``lam(w)`` on one sheet of the coupled path: the reset.
 
@@ -767,10 +772,17 @@ def coupled_minimum(
     Returns a :class:`CoupledExtremum` whose ``lam`` and ``w`` are the minimum's
     (``one_way_lam``/``one_way_w``: the seed's). Raises :class:`CouplingError` where the
     flow mesher refuses a shape or no minimum is bracketed.
+
+    ``problem``: a :class:`CoupledCap` to use (e.g. the valve's lifted cap, whose flow
+    sees the shell's face in the window); ``model``, ``R_over_Rc``, ``options`` and
+    ``domain`` are then its.
     """
     t0 = time.perf_counter()
-    options = options or CouplingOptions()
-    problem = CoupledCap(model, R_over_Rc, options, domain)
+    if problem is None:
+        options = options or CouplingOptions()
+        problem = CoupledCap(model, R_over_Rc, options, domain)
+    else:
+        model, options = problem.model, problem.options
     ws = np.array([st.w for st in guide] + [seed.w])
     span = 0.1 * float(ws.max() - ws.min())
     if not span > 0.0:
@@ -801,7 +813,12 @@ def coupled_minimum(
         path.append(st)
         return st
 
-    w_lo, w_hi = float(ws.min()) - 2.0 * span, float(ws.max()) + 2.0 * span
+    # the coupled minimum lies off the uniform pressure's by a fraction of the guide:
+    # 0.2 of it for the designs near the bistability limit (a short guide: the 120
+    # mL/min and theta 25 deg designs of validation/design_valve.py, whose resets
+    # 2 spans missed), so the search reaches RESET_REACH spans below it
+    w_lo = float(ws.min()) - RESET_REACH * span
+    w_hi = float(ws.max()) + 2.0 * span
     best = _extremum(
         at,
         [first],

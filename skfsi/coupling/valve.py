@@ -18,9 +18,11 @@ quasi-static states under a flow rate ``Q`` (all Stokes: the traction of a shape
   tube one wall, the cap beyond the lip a flap in the annulus). :class:`SealedCap`;
 * **lifted** — the inverted cap off the lip: the open domain again, on the inverted
   branch. As ``Q`` falls, the seal force of the sealed branch reaches zero at the
-  *lift-off*, found by a secant in ``Q`` on the (bilateral) contact force; the states
-  between a shell touching the lip and one ``GAP_MIN`` away from it cannot be meshed
-  (a gap of a hundredth of Rc) and are not computed;
+  *lift-off*, found by a secant in ``Q`` on the (bilateral) contact force. Below it the
+  window between the cap's face and the lip opens (:class:`LiftedCap`: the flow sees
+  the face there, meshed down to a gap of ``WINDOW_GAP_MIN``) and the valve leaks: the
+  branch is followed from the lift-off's window, closed to a leak of
+  :data:`LEAK_RTOL` of the flow, down to the reset;
 * **reset** — under a reversed flow the inverted cap moves back until the load passes
   a minimum along that branch (:func:`~skfsi.coupling.coupled_minimum` on the valve's
   domain, the inner tube included), where it snaps back onto its original branch.
@@ -47,7 +49,6 @@ from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from ..checks import ConvergenceError
 from ..flow import FlowDomain
-from ..limits import GAP_MIN
 from ..mesh import InnerWall
 from ..numerics import Sample, Tolerance, secant
 from ..numerics.continuation import newton, newton_to_load
@@ -394,6 +395,60 @@ class SealedCap:
         )
 
 
+class LiftedCap(CoupledCap):
+    """The open valve near its lip: the flow sees the shell's face in the window.
+
+    The window between the cap and the lip is as narrow as the seat's parts leave it:
+    the face (the mid-surface offset by ``offset`` towards the lip) to the lip's edge
+    (radius ``lip.radius``). The flow's obstacle is the mid-surface with its point
+    nearest to the lip (:func:`~skfsi.shell.contact.closest_point`) moved towards the
+    flow's (zero-thickness) lip until their distance is that window, the shift fading
+    towards the pole as the sealed cap's (:func:`~skfsi.coupling.meridian`'s ``seal``):
+    as the window closes the flow's obstacle tends to the sealed one, vertex on the lip.
+    The domain meshes windows down to :data:`~skfsi.mesh.delaunay.WINDOW_GAP_MIN`
+    (:meth:`~skfsi.flow.FlowDomain.with_window`). With ``offset = 0`` on a sharp lip it
+    is :class:`CoupledCap` on that domain.
+    """
+
+    def __init__(
+        self,
+        model: CapModel,
+        R_over_Rc: float,
+        options: CouplingOptions,
+        domain: FlowDomain,
+        offset: float,
+        lip: Lip,
+    ) -> None:
+        super().__init__(model, R_over_Rc, options, domain.with_window())
+        self.offset = float(offset)
+        self.lip = lip
+        self._s: float | None = None
+
+    def window(self, q: np.ndarray) -> tuple[float, np.ndarray, float]:
+        """``(s, vertex, gap)``: the material point of ``q`` nearest to the lip, where the
+        flow's obstacle puts it (Rc), and the window's width (Rc) between face and lip."""
+        cp = closest_point(self.model, q, self.lip, self._s)
+        self._s = cp.s
+        X = self.model.position(q, np.array([cp.s]))[:, 0]
+        d = X - self.lip.point
+        dist = float(np.hypot(*d))
+        gap = dist - self.offset - self.lip.radius
+        front = self.lip.front + (self.lip.radius + gap) * d / dist
+        return cp.s, front * self.length_scale, gap * self.length_scale
+
+    def unit_traction(
+        self,
+        q: np.ndarray,
+        lam: float = math.nan,
+        same: bool = False,
+        seal: tuple[float, np.ndarray] | None = None,
+    ) -> Traction:
+        if seal is None and (self.offset > 0.0 or self.lip.radius > 0.0):
+            s, vertex, _ = self.window(q)
+            seal = (s, vertex)
+        return super().unit_traction(q, lam, same, seal)
+
+
 def _next(sealed: SealedCap, prev: SealedState, lam: float, where: str = "") -> SealedState:
     """The sealed state at ``lam`` carried from ``prev`` (its shape, force and traction)."""
     return sealed.solve_at_load(
@@ -455,6 +510,14 @@ SEALED_DOWN = 0.5
 #: (a reverse flow: the sealed flow reverses with it).
 LIFT_TOL = 1e-3
 LIFT_MIN = -3.0
+#: The lifted branch approaches the lift-off until the window's leak (the share of the
+#: flow into the inner tube, :func:`tube_share`) is below this: the window's flow is
+#: then below the coupled flow's discretisation error (~1e-4 of the threshold), and the
+#: states between it and the lift-off are the sealed branch's to that accuracy.
+LEAK_RTOL = 1e-4
+#: At most this many states in the closing window (steps of a quarter of the way left to
+#: the lift-off: the leak falls ~16-fold a step).
+WINDOW_STEPS = 6
 
 
 @dataclass
@@ -665,6 +728,9 @@ def valve_loop(
 
     # 3. the lifted branch down to the reset
     say("lifted branch and the reset")
+    # one flow model along the whole inverted branch, from the lift-off to the reset:
+    # the window between the shell's face and the lip (the sealed flow's limit)
+    lifted_cap = LiftedCap(model, R_over_Rc, options, domain, sealed.offset, sealed.lip)
     reset = None
     w_reset = None
     cm = None
@@ -674,16 +740,13 @@ def valve_loop(
         points += [replace(p) for p in reversed(opened)]
     else:
         try:
-            cm = coupled_minimum(model, R_over_Rc, rs.segment, rs.state_min, options, domain)
+            cm = coupled_minimum(model, R_over_Rc, rs.segment, rs.state_min, problem=lifted_cap)
         except CouplingError as exc:
             notes.append("the reset was not found: " + " ".join(str(exc).split()))
     if cm is not None:
-        solves += cm.flow_solves
         lifted = [s for s in cm.path if s.w >= cm.w * (1 - 1e-12)]
         w_top = lift.w if lift is not None else rs.w_inverted_zero
-        lifted_cap = CoupledCap(model, R_over_Rc, options, domain)
-        # from the minimum up towards the lip, the step halved where the shell comes
-        # within GAP_MIN of it (no mesh there) down to a sixteenth
+        # from the minimum up towards the lip, the step halved where a state fails
         span = 0.4 * (w_top - cm.w)
         while span > 0.4 * (w_top - cm.w) / 8:
             w = max(s.w for s in lifted) + span
@@ -693,20 +756,29 @@ def valve_loop(
             try:
                 lifted.append(lifted_cap.solve_at(w, *_guessed(lifted, w)))
             except (LipContact, ConvergenceError):
-                # within GAP_MIN of the lip, or a gap to it the mesh does not resolve
                 span *= 0.5
-        solves += lifted_cap.flow_solves
+        if lift is not None:
+            # the window closing: steps of a quarter of the way left to the lift-off,
+            # until the leak is below LEAK_RTOL of the flow (it falls like gap^2)
+            for _ in range(WINDOW_STEPS):
+                top = max(lifted, key=lambda s: s.w)
+                if tube_share(top.solution, inner) < LEAK_RTOL:
+                    break
+                w = w_top - 0.25 * (w_top - top.w)
+                try:
+                    lifted.append(lifted_cap.solve_at(w, *_guessed(lifted, w)))
+                except (LipContact, ConvergenceError) as exc:
+                    notes.append(
+                        f"the window between the lifted cap and the lip at w/R = {w:.4g}: "
+                        + " ".join(str(exc).split())
+                    )
+                    break
         lifted.sort(key=lambda s: -s.w)
         out = [_point("lifted", s, inner) for s in lifted]
         if lift is None or lift.lam > 0.0:
             # the inverted cap at rest, off the lip, lies on this branch
             out.append(LoopPoint("lifted", 0.0, float(rs.w_inverted_zero)))
             out.sort(key=lambda p: -p.w)
-        if lift is not None:
-            notes.append(
-                f"between the lift-off (w/R = {lift.w:.4g}) and w/R = {out[0].w:.4g} the "
-                f"inverted cap is within GAP_MIN = {GAP_MIN} Rc of the lip: not computed"
-            )
         points += out
         reset, w_reset = cm.lam, cm.w
         if not reset < 0.0:
@@ -723,7 +795,7 @@ def valve_loop(
         except CouplingError as exc:
             notes.append("the original branch at the reset's flow: " + " ".join(str(exc).split()))
         points.append(LoopPoint("reset", 0.0, 0.0))
-    solves += open_cap.flow_solves
+    solves += lifted_cap.flow_solves + open_cap.flow_solves
     return ValveLoop(
         points,
         lam_snap,

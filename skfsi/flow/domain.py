@@ -25,7 +25,7 @@ import numpy as np
 
 from ..checks import in_range
 from ..geometry import Curve
-from ..limits import L_VALVE_MAX, L_VALVE_MIN, check_flow_size, flow_mesh_size
+from ..limits import GAP_MIN, L_VALVE_MAX, L_VALVE_MIN, check_flow_size, flow_mesh_size
 from ..mesh import (
     GradedMesh,
     GradedSpec,
@@ -38,7 +38,7 @@ from ..mesh import (
     graded_mesh,
     tube_mesh,
 )
-from ..mesh.delaunay import WARN_ANGLES_DEG
+from ..mesh.delaunay import WARN_ANGLES_DEG, WINDOW_GAP_MIN
 
 __all__ = ["COUPLED_DEGREE", "COUPLED_SIZE", "FlowDomain", "GRADED_DOFS"]
 
@@ -88,11 +88,17 @@ class FlowDomain:
         a rim on the inner tube's radius and cannot move a mesh with an inner tube).
     degree : int
         Velocity degree of the Taylor-Hood elements on it (2 or 3).
+    lip_gap_min : float
+        The narrowest gap (Rc) between an obstacle and the inner tube that it meshes
+        (:func:`~skfsi.mesh.check_inner`): ``GAP_MIN`` for the open valve, whose
+        threshold stops where the rim nears the lip; the lifted valve's window, down to
+        :data:`~skfsi.mesh.delaunay.WINDOW_GAP_MIN` (:meth:`with_window`).
     """
 
     inner: InnerWall | None = None
     spec: GradedSpec | MeshSpec = field(default_factory=GradedSpec)
     degree: int = 2
+    lip_gap_min: float = GAP_MIN
 
     def __post_init__(self) -> None:
         if self.inner is not None and not isinstance(self.inner, InnerWall):
@@ -105,6 +111,18 @@ class FlowDomain:
             raise ValueError(
                 f"spec must be a skfsi.mesh.GradedSpec or MeshSpec, got {type(self.spec).__name__}"
             )
+        if not WINDOW_GAP_MIN <= self.lip_gap_min <= GAP_MIN:
+            raise ValueError(
+                f"lip_gap_min = {self.lip_gap_min!r} is outside the allowed range "
+                f"[{WINDOW_GAP_MIN:g}, {GAP_MIN:g}] Rc"
+            )
+        if self.lip_gap_min < GAP_MIN and not isinstance(self.spec, GradedSpec):
+            raise ValueError("a window narrower than GAP_MIN needs the graded mesher (GradedSpec)")
+
+    def with_window(self, gap_min: float = WINDOW_GAP_MIN) -> FlowDomain:
+        """This domain meshing obstacles down to ``gap_min`` (Rc) from the inner tube: the
+        lifted valve's window between the cap's face and the lip."""
+        return replace(self, lip_gap_min=gap_min)
 
     @classmethod
     def valve(
@@ -172,7 +190,7 @@ class FlowDomain:
         its lip (:func:`~skfsi.mesh.check_inner`, which raises its subclass
         :class:`~skfsi.mesh.TubeContact`)."""
         check_curve(curve)
-        check_inner(curve, self.inner)
+        check_inner(curve, self.inner, self.lip_gap_min)
 
     def estimated_dofs(self, curve: Curve | None) -> float:
         """Taylor-Hood dofs of :meth:`mesh`, estimated before meshing."""
@@ -218,12 +236,13 @@ class FlowDomain:
         check_flow_size(what, self.estimated_dofs(curve))
         if isinstance(spec, MeshSpec):
             return tube_mesh(curve, spec, self.inner)
+        gap = self.lip_gap_min
         if scale is not None or not keep:
-            return graded_mesh(curve, spec, self.inner, scale)
-        key = (spec, self.inner, None if curve is None else curve.points.tobytes())
+            return graded_mesh(curve, spec, self.inner, scale, gap)
+        key = (spec, self.inner, gap, None if curve is None else curve.points.tobytes())
         tube = _FRESH.pop(key, None)
         if tube is None:
-            tube = graded_mesh(curve, spec, self.inner)
+            tube = graded_mesh(curve, spec, self.inner, gap_min=gap)
             q = tube.quality()
             lo, hi = WARN_ANGLES_DEG
             if not lo <= q["min_angle_deg"] <= q["max_angle_deg"] <= hi:

@@ -69,6 +69,7 @@ __all__ = [
     "MIN_ANGLE_DEG",
     "MAX_ANGLE_DEG",
     "RETURN_RATIO",
+    "WINDOW_GAP_MIN",
 ]
 
 #: Minimum angle (deg) guaranteed by the tests on every mesh of :func:`graded_mesh`.
@@ -101,6 +102,13 @@ RETURN_RATIO = 3.0
 #: Smallest size (Rc) of the field towards a point graded without a rosette (the
 #: T-junction): qhull's in-circle tests lose points ~1e-7 apart at |x| ~ 5.
 H_FLOOR = 1e-6
+#: The narrowest window (Rc) between a lifted valve's cap and the inner tube's lip that
+#: the mesher is asked to resolve (:func:`check_inner`'s ``gap_min``): the rosette at the
+#: lip shrinks with the gap and the feature size puts ~1/kappa elements across it. The
+#: window's leak falls like gap^2 (the knife-edge lip: ``tests/test_valve_mesh.py``), so
+#: at 1e-5 Rc it is ~1e-8 of the flow on the Fig. 1c valve, far below any tolerance; the
+#: valve's loop stops its march to the lip by the leak (``skfsi.coupling.valve``).
+WINDOW_GAP_MIN = 1e-5
 #: Smallest angle (deg) between the inner tube's wall and the sealed cap's walls meeting
 #: it at the lip (either side): a sharper corner is a cap lying on the tube, which the
 #: conforming Delaunay step cannot recover (it splits the two walls without end).
@@ -1281,6 +1289,8 @@ class GradedMesh(TubeGeometry):
     #: the reference shape and the factors of its extension (:mod:`~skfsi.mesh.motion`),
     #: made on the first move and shared by the meshes moved from it
     motion_cache: object = field(default=None, repr=False)
+    #: the narrowest gap (Rc) to the inner tube a move may leave (:func:`check_inner`)
+    gap_min: float = GAP_MIN
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -1317,10 +1327,10 @@ class GradedMesh(TubeGeometry):
         if self.curve is None:
             raise ValueError("move_obstacle needs a mesh around an obstacle")
         check_curve(curve, self.x_in, self.x_out)
-        check_inner(curve, self.inner)
+        check_inner(curve, self.inner, self.gap_min)
         p = moved_nodes(self, curve, min_angle_deg, max_angle_deg)
         if p is None:
-            fresh = graded_mesh(curve, self.spec, self.inner)
+            fresh = graded_mesh(curve, self.spec, self.inner, gap_min=self.gap_min)
             fresh.remeshed = True
             return fresh
         m = self.mesh
@@ -1334,6 +1344,7 @@ def graded_mesh(
     spec: GradedSpec | None = None,
     inner: InnerWall | None = None,
     scale: SizeScale | None = None,
+    gap_min: float = GAP_MIN,
 ) -> GradedMesh:
     """Mesh the tube (radius 1) around the obstacle ``curve`` (lengths in Rc; None: empty).
 
@@ -1341,12 +1352,12 @@ def graded_mesh(
     the axis to the rim: a rim that curls back towards the axis is meshed as well);
     ``inner`` adds the coaxial inner tube (the valve) from its lip to the outlet; the
     obstacle either keeps clear of it or ends on its lip (the snapped valve, see
-    :func:`check_inner`).
+    :func:`check_inner`, down to ``gap_min`` from it: the mesh keeps it for its moves).
     """
     spec = GradedSpec() if spec is None else spec
     if curve is not None:
         check_curve(curve)
-    check_inner(curve, inner)
+    check_inner(curve, inner, gap_min)
     geo = _Geometry(curve, spec, inner, scale)
     bp, segs, names, tags, chains, parts = _boundary(geo)
     interior = _quadtree_points(geo, np.random.default_rng(12345))
@@ -1361,6 +1372,7 @@ def graded_mesh(
     names = [names[k] for k in parent]
     p, t, segs, names, tags, rings = _merge_rosettes(p, t, segs, names, tags, parts)
     out = _cut_slits(p, t, segs, names, tags, chains, geo, rings)
+    out.gap_min = gap_min
     q = out.quality()
     lo, hi = WARN_ANGLES_DEG
     if q["min_angle_deg"] < lo or q["max_angle_deg"] > hi:
@@ -1405,12 +1417,14 @@ class TubeContact(ValueError):
         self.gap = gap
 
 
-def check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
+def check_inner(curve: Curve | None, inner: InnerWall | None, gap_min: float = GAP_MIN) -> None:
     """Refuse, with a ``ValueError`` saying where and why, an obstacle the inner tube cannot take.
 
     Either the obstacle ends on the tube's lip (:meth:`InnerWall.seals`: the snapped
-    valve, cap and tube one wall), or it keeps a distance of at least
-    :data:`~skfsi.limits.GAP_MIN` (in Rc) from the tube and ends upstream of the outlet.
+    valve, cap and tube one wall), or it keeps a distance of at least ``gap_min``
+    (in Rc; default :data:`~skfsi.limits.GAP_MIN`, the open valve's; the lifted valve's
+    window between the cap's face and the lip is meshed down to
+    :data:`WINDOW_GAP_MIN`) from the tube and ends upstream of the outlet.
     Its rim need not lie on the tube's radius. Or a vertex of the obstacle short of its
     rim lies on the lip (:meth:`InnerWall.junction`: the cap sealing the tube with its
     face): the part up to it must not cross the tube, the part beyond it (the flap) must
@@ -1451,7 +1465,7 @@ def check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
     ends = (np.broadcast_to(a, (len(p), 1, 2)), np.broadcast_to(b, (len(p), 1, 2)))
     d_wall = _segment_distance(p, *ends)[:, 0]
     j = int(np.argmin(d_wall))
-    if min(d_lip, float(d_wall[j])) < GAP_MIN:
+    if min(d_lip, float(d_wall[j])) < gap_min:
         if d_lip <= d_wall[j]:
             gap, where = d_lip, f"its lip at (x, r) = ({a[0]:.4g}, {a[1]:.4g})"
         else:
@@ -1460,10 +1474,18 @@ def check_inner(curve: Curve | None, inner: InnerWall | None) -> None:
             where = f"its wall, from {what} at (x, r) = ({p[j, 0]:.4g}, {p[j, 1]:.4g})"
         raise TubeContact(
             f"the obstacle comes within {gap:.3g} Rc of the inner tube ({where}): the gap "
-            f"must be at least GAP_MIN = {GAP_MIN} Rc, or the obstacle must end on the lip "
+            f"must be at least {_gap_name(gap_min)} Rc, or the obstacle must end on the lip "
             "(the sealed valve)",
             gap,
         )
+
+
+def _gap_name(gap_min: float) -> str:
+    if gap_min == GAP_MIN:
+        return f"GAP_MIN = {GAP_MIN}"
+    if gap_min == WINDOW_GAP_MIN:
+        return f"WINDOW_GAP_MIN = {WINDOW_GAP_MIN:g}"
+    return f"{gap_min:.3g}"
 
 
 def _check_junction(p: np.ndarray, k: int, inner: InnerWall) -> None:
