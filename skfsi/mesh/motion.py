@@ -35,10 +35,20 @@ __all__ = ["moved_nodes", "MOVE_MIN_ANGLE_DEG", "MOVE_MAX_ANGLE_DEG"]
 #: flattened in steps to 0.05 of its depth: smallest angle 13.5, 15.1, 5.5 deg for 1, 1.5,
 #: 2; tests/test_mesh.py).
 STIFFENING = 1.5
+#: The stiffenings tried in turn before a move gives up for a fresh mesh: where the rim
+#: nears the valve's lip the small elements between the two rosettes must share the
+#: squeeze, which the softer 1.0 lets them do (the Fig. 1c valve's threshold, xi = 0.6:
+#: the states at w/R 0.105 and 0.085 moved to 14.46 and 14.30 deg with 1.5, refused, to
+#: 15.0 and 22.1 deg with 1.0; its remeshes 3 -> 1). Each is factorised once per
+#: reference mesh, when first needed.
+STIFFENINGS = (STIFFENING, 1.0)
 #: A moved mesh with a smaller angle (deg) is replaced by a fresh one.
 MOVE_MIN_ANGLE_DEG = 15.0
 #: A moved mesh with a larger angle (deg) is replaced by a fresh one.
 MOVE_MAX_ANGLE_DEG = 140.0
+#: A fresh mesh already beyond those bounds may be moved while it loses no more than this
+#: (deg) of its own worst angles (the same shape moved by 2e-4 R kept 10.03 deg).
+MOVE_SLACK_DEG = 1.0
 
 
 class Extension:
@@ -48,7 +58,9 @@ class Extension:
     zero axial one, ``fix_r`` a zero radial one.
     """
 
-    def __init__(self, p: np.ndarray, t: np.ndarray, held, fix_x, fix_r) -> None:
+    def __init__(
+        self, p: np.ndarray, t: np.ndarray, held, fix_x, fix_r, stiffening: float = STIFFENING
+    ) -> None:
         nv = p.shape[1]
         a, b, c = (p[:, t[k]] for k in range(3))
         det = (b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]
@@ -75,7 +87,7 @@ class Extension:
         dof = 2 * t[:, None, :] + np.arange(2)[None, :, None]  # (3, 2, ne)
         rows = np.broadcast_to(dof[:, :, None, None, :], Ke.shape).ravel()
         cols = np.broadcast_to(dof[None, None, :, :, :], Ke.shape).ravel()
-        Ke *= np.abs(0.5 * det) ** (1.0 - STIFFENING)
+        Ke *= np.abs(0.5 * det) ** (1.0 - stiffening)
         K = sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(2 * nv, 2 * nv))
         held = np.asarray(held, dtype=np.int64)
         self.D = np.concatenate(
@@ -201,21 +213,39 @@ def moved_nodes(
     moved[:, nodes] = target
     for r in tube.rings:  # the rosettes turn and scale with their arms, ring by ring
         _move_rings(moved, ref, r)
-    p = ref + ext.ext(moved[:, ext.ext.held] - ref[:, ext.ext.held])
-    flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(ref, m.t))
-    ang = np.degrees(angles(p, m.t))
-    if flipped.any() or ang.min() < bound or ang.max() > upper:
-        return None
-    return p
+    # a move keeps the fresh mesh's own angles if they lie beyond the bounds (the sealed
+    # valve's junction meshes come out at 12-153 deg: with the bounds alone, every move
+    # of them was refused, a fresh junction mesh ~1 s)
+    lo = bound if ext.angles[0] >= bound else ext.angles[0] - MOVE_SLACK_DEG
+    hi = upper if ext.angles[1] <= upper else ext.angles[1] + MOVE_SLACK_DEG
+    held = ext.ext.held
+    for k in range(len(STIFFENINGS)):
+        p = ref + ext.extension(k)(moved[:, held] - ref[:, held])
+        flipped = np.sign(orientation(p, m.t)) != np.sign(orientation(ref, m.t))
+        ang = np.degrees(angles(p, m.t))
+        if not (flipped.any() or ang.min() < lo or ang.max() > hi):
+            return p
+    return None
 
 
 class _Motion:
-    """A mesh's reference positions and curve, and its extension's factors."""
+    """A mesh's reference positions, curve and angles (deg, min and max), and its
+    extensions' factors (one per :data:`STIFFENINGS`, made when first needed)."""
 
-    def __init__(self, p0: np.ndarray, curve: Curve, ext: Extension) -> None:
+    def __init__(self, p0: np.ndarray, t: np.ndarray, curve: Curve, ext: Extension, nodes):
         self.p0 = p0
+        self.t = t
         self.curve = curve
         self.ext = ext
+        self._nodes = nodes
+        self._more: dict[int, Extension] = {0: ext}
+        ang = np.degrees(angles(p0, t))
+        self.angles = (float(ang.min()), float(ang.max()))
+
+    def extension(self, k: int) -> Extension:
+        if k not in self._more:
+            self._more[k] = Extension(self.p0, self.t, *self._nodes, STIFFENINGS[k])
+        return self._more[k]
 
 
 def _extension(tube) -> _Motion:
@@ -234,5 +264,6 @@ def _extension(tube) -> _Motion:
         fix_x = np.setdiff1d(np.union1d(nodes_of("inlet", "outlet"), tube_nodes), held)
         fix_r = np.setdiff1d(np.union1d(nodes_of("axis", "wall"), tube_nodes), held)
         p0 = m.p.copy()
-        tube.motion_cache = _Motion(p0, tube.curve, Extension(p0, m.t, held, fix_x, fix_r))
+        ext = Extension(p0, m.t, held, fix_x, fix_r)
+        tube.motion_cache = _Motion(p0, m.t, tube.curve, ext, (held, fix_x, fix_r))
     return tube.motion_cache
