@@ -49,6 +49,7 @@ from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from ..checks import ConvergenceError
 from ..flow import FlowDomain
+from ..flow.taylor_hood import element_class
 from ..mesh import InnerWall
 from ..numerics import Sample, Tolerance, secant
 from ..numerics.continuation import newton, newton_to_load
@@ -116,10 +117,10 @@ def contact_offset(model: CapModel, contact: str) -> float:
 
 
 def _boundary_mean(sol, name: str) -> float:
-    from skfem import ElementTriP1, FacetBasis
+    from skfem import FacetBasis
 
     mesh = sol.tube.mesh
-    fb = FacetBasis(mesh, ElementTriP1(), facets=mesh.boundaries[name])
+    fb = FacetBasis(mesh, element_class(sol.degree - 1)(), facets=mesh.boundaries[name])
     ph = fb.interpolate(sol.p)
     r = np.asarray(fb.global_coordinates())[1]
     return float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx))
@@ -132,11 +133,16 @@ def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
     ``dp_inner``: the mean pressure over the annulus ``Ri < r < 1`` at
     ``x = x_lip + SENSOR_OFFSET`` (at most half the tube's length) less the outlet's.
     """
+    from skfem import CellBasis
+
     outlet = _boundary_mean(sol, "outlet")
     x_s = inner.x_start + min(SENSOR_OFFSET, 0.5 * (inner.x_end - inner.x_start))
     r = inner.Ri + (1.0 - inner.Ri) * (0.5 + 0.5 * np.cos(np.linspace(math.pi, 0.0, 41)))
     r = np.clip(r, inner.Ri + 1e-9, 1.0 - 1e-9)
-    p = sol.basis_p.probes(np.vstack([np.full_like(r, x_s), r])) @ sol.p
+    # the pressure's own basis for the probes (a kept solution's velocity basis, with its
+    # hoop quadrature, would be rebuilt first: ~40 ms a state)
+    basis = CellBasis(sol.tube.mesh, element_class(sol.degree - 1)(), intorder=1)
+    p = basis.probes(np.vstack([np.full_like(r, x_s), r])) @ sol.p
     sensor = float(trapezoid(p * r, r) / trapezoid(r, r))
     return _boundary_mean(sol, "inlet") - outlet, sensor - outlet
 
@@ -146,10 +152,11 @@ def tube_share(sol, inner: InnerWall) -> float:
     the whole outlet's, of a flow solution of the valve (0 sealed: the tube not meshed).
     Mass is conserved to the solver's round-off (``tests/test_valve.py``), so it is the
     flow through the window between the cap and the lip: the leak of a lifted cap."""
-    from skfem import FacetBasis
+    from skfem import ElementVector, FacetBasis
 
     mesh = sol.tube.mesh
-    fb = FacetBasis(mesh, sol.basis_u.elem, facets=mesh.boundaries["outlet"])
+    element = ElementVector(element_class(sol.degree)())
+    fb = FacetBasis(mesh, element, facets=mesh.boundaries["outlet"])
     ux = np.asarray(fb.interpolate(sol.u))[0]
     r = np.asarray(fb.global_coordinates())[1]
     flux = ux * r * fb.dx
