@@ -245,3 +245,32 @@ def test_the_window_conserves_its_flow_and_its_leak_falls_like_the_gap_squared()
     coarse, fine = A_at(2.0), A_at(0.71)
     assert fine == pytest.approx(A[2], rel=5e-3)
     assert abs(coarse - fine) > abs(A[2] - fine)  # the coarse mesh is further off
+
+
+def test_a_fresh_mesh_beyond_the_angle_bounds_is_moved_while_it_keeps_its_angles():
+    """A fresh mesh whose own worst angle is below MOVE_MIN_ANGLE_DEG (the coupled sealed
+    valve's junction meshes come out at 10-12 deg) is moved, not remeshed, while the move
+    loses less than MOVE_SLACK_DEG of it (before, every move of it was refused and the
+    junction was remeshed at ~1 s a state)."""
+    from skfsi.mesh.motion import MOVE_MIN_ANGLE_DEG, MOVE_SLACK_DEG
+    from skfsi.mesh.quality import angles
+
+    curve, inner = sealed_by_face(delta=0.64, theta_deg=40.0)
+    domain = FlowDomain(inner)
+    tm = domain.mesh(curve, keep=False)
+    m = tm.mesh
+    # one interior vertex far from the obstacle pulled towards a neighbour: a flat triangle
+    on_boundary = np.unique(m.facets[:, m.boundary_facets()])
+    far = np.hypot(*(m.p - np.array([[3.0], [0.3]])))
+    far[on_boundary] = np.inf
+    i = int(np.argmin(far))
+    j = next(v for v in m.t[:, np.flatnonzero((m.t == i).any(axis=0))[0]] if v != i)
+    m.p[:, i] += 0.55 * (m.p[:, j] - m.p[:, i])
+    worst = float(np.degrees(angles(m.p, m.t)).min())
+    assert worst < MOVE_MIN_ANGLE_DEG - 2 * MOVE_SLACK_DEG
+    k = inner.junction(curve)
+    pts = curve.points.copy()
+    pts[k + 1 :, 0] += 1e-3 * (pts[k + 1 :, 1] - inner.Ri)  # the flap bends a little
+    moved = domain.move(tm, polyline(pts))
+    assert not moved.remeshed
+    assert float(np.degrees(angles(moved.mesh.p, moved.mesh.t)).min()) > worst - MOVE_SLACK_DEG
