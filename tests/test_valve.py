@@ -332,3 +332,39 @@ def test_the_reset_of_a_design_near_the_bistability_limit_is_found(shell):
     above = [st.lam for st in cm.path if st.w > cm.w + 1e-9]
     assert cm.lam < 0.0 and below and above
     assert min(below) > cm.lam and min(above) > cm.lam
+
+
+@pytest.mark.parametrize(
+    ("contact", "wall_mm"), [("face", 0.0), ("face", 0.5), ("mid-surface", 0.5)]
+)
+def test_the_lifted_flow_sees_the_seat_s_window(contact, wall_mm):
+    """The lifted cap's flow obstacle (LiftedCap): the mid-surface's point nearest the lip
+    is placed as far from the flow's (zero-thickness) lip as the seat's gap, the face (h/2
+    off the mid-surface, or 0) to the lip wall's round edge (radius t/2): the window the
+    flow sees is the contact's, and it closes on the sealed flow's vertex on the lip (a
+    window on a round edge once came out wider by the edge's radius)."""
+    from skfsi.coupling.valve import LiftedCap, contact_offset
+    from skfsi.shell.contact import closest_point
+
+    sc = valve_scene()
+    model = CapModel.from_shell(sc.shell)
+    domain = FlowDomain.from_scene(sc, COARSE)
+    k = sc.scales.R_over_Rc
+    rho = 0.5 * wall_mm * 1e-3 / sc.channel.Rc
+    lip = lip_of(domain.inner, k, rho)
+    offset = contact_offset(model, contact)
+    cap = LiftedCap(model, k, CouplingOptions(), domain, offset, lip)
+    q = is_bistable(model)[1].q  # the inverted cap at rest, off the lip
+    s, vertex, gap = cap.window(q)
+    cp = closest_point(model, q, lip)
+    assert s == pytest.approx(cp.s, abs=1e-12)
+    assert gap == pytest.approx((cp.distance - offset - lip.radius) * k, rel=1e-12)
+    assert 0.0 < gap < 0.05
+    assert float(np.hypot(*(vertex - domain.inner.lip))) == pytest.approx(gap, rel=1e-12)
+    # the point moved towards the edge's centre by the parts' thickness, and with the
+    # edge onto the flow's lip (as the sealed cap's vertex, which this is at gap 0)
+    X = model.position(q, np.array([s]))[:, 0]
+    e = (X - lip.point) / np.hypot(*(X - lip.point))
+    shift = (lip.point - lip.front) + (offset + lip.radius) * e
+    assert np.allclose(X * k - vertex, shift * k, rtol=0.0, atol=1e-12)
+    assert domain.with_window().lip_gap_min < 1e-4 < domain.lip_gap_min

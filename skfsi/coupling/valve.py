@@ -440,8 +440,9 @@ class LiftedCap(CoupledCap):
         d = X - self.lip.point
         dist = float(np.hypot(*d))
         gap = dist - self.offset - self.lip.radius
-        front = self.lip.front + (self.lip.radius + gap) * d / dist
-        return cp.s, front * self.length_scale, gap * self.length_scale
+        # the flow's lip is the edge's upstream-most point: the vertex that far from it
+        vertex = self.lip.front + gap * d / dist
+        return cp.s, vertex * self.length_scale, gap * self.length_scale
 
     def unit_traction(
         self,
