@@ -16,7 +16,7 @@ import pytest
 from skfsi import Channel, Flow, Fluid, InnerTube, Scene, Shell, theory
 from skfsi.checks import ConvergenceError
 from skfsi.cli import COMMANDS, build_parser, main
-from skfsi.coupling import CoupledCap, CouplingOptions, predict_threshold
+from skfsi.coupling import CouplingOptions, predict_threshold
 from skfsi.design import DesignSpec, design_valve
 from skfsi.flow import FlowDomain
 from skfsi.limits import (
@@ -123,9 +123,13 @@ def test_the_default_design_closes_seals_and_resets_in_the_valve():
     model = CapModel(
         theta=d.theta, h_over_R=d.h / d.R, nu=0.5, elements=default_elements(d.theta, d.h / d.R)
     )
-    problem = CoupledCap(
-        model, S.R_over_Rc, CouplingOptions(shear=True), FlowDomain.from_scene(valve, coarse.mesh)
-    )
+    # the loop's flow model of the inverted branch: the face in the window to the lip
+    from skfsi.coupling.valve import LiftedCap, contact_offset, lip_of
+
+    domain = FlowDomain.from_scene(valve, coarse.mesh)
+    lip = lip_of(domain.inner, S.R_over_Rc)
+    offset = contact_offset(model, "face")
+    problem = LiftedCap(model, S.R_over_Rc, CouplingOptions(shear=True), domain, offset, lip)
     w_r = v["reset_w_over_R"]
     lam = []
     for dw in (0.01, 0.005, -0.005):
