@@ -187,6 +187,23 @@ def test_an_unstable_bifurcation_is_the_snap(clamped_lambda8):
     assert ps.lam == k.lam_c and ps.ratio == pytest.approx(chk.lam_ratio, rel=1e-12)
 
 
+def test_a_secondary_bifurcation_below_the_maximum_comes_first(free_cap):
+    """theta = 60 deg, R/h = 50, K = 8: an odd class (m = 1, 3, ..., 15) crosses just
+    below the ovalised branch's load maximum. Followed without the watch the branch reaches
+    its maximum; watched, it stops at the crossing, the lower load (to the bisection's
+    SECONDARY_RTOL). The step that passed both reported the maximum before the watch ran on
+    it (the old order of the checks)."""
+    m, p, k = free_cap
+    free = ov.ovalised_branch(p, k.n, 8, koiter_result=k, watch=False)
+    br = ov.ovalised_branch(p, k.n, 8, koiter_result=k)
+    assert free.end == "limit point"
+    # an odd class (the tilt's: m = 1, 3, ...; cos at 24 elements, sin at 38)
+    assert br.end == "secondary bifurcation"
+    assert br.secondary.endswith("m = 1, 3, 5, 7, 9, 11, 13, 15")
+    gap = 1.0 - br.lam_snap / free.lam_snap  # measured 6.5e-4 at 38 elements
+    assert 0.0 < gap < 2.0 * ov.SECONDARY_RTOL + 1e-3
+
+
 def _cli(*args):
     import json
     import subprocess
@@ -266,7 +283,9 @@ def test_level_one_follows_the_ovalised_branch():
     )
     real = predict_threshold(scene, 1, elements=24, axisymmetric=False)
     axi = predict_threshold(scene, 1, elements=24)
-    assert real.snap_n == 2 and real.snap_end == "limit point"
+    # the odd sin class crosses just below the branch's maximum
+    # (test_a_secondary_bifurcation_below_the_maximum_comes_first)
+    assert real.snap_n == 2 and real.snap_end == "secondary bifurcation"
     assert axi.snap_n is None and axi.Q_cr_ml_min == real.axisymmetric_Q_cr_ml_min
     assert real.asymmetric_Q_cr_ml_min < real.Q_cr_ml_min < real.axisymmetric_Q_cr_ml_min
     # the level-1 flow rate is proportional to the pressure: the 38-element shell's ratio

@@ -1162,8 +1162,10 @@ def fourier_forms(
     Gs = np.empty((6, NY))
     gW = np.empty(NY)
     zero = np.zeros(4 * (ne + 1))
-    HC = np.empty((nk, NY, NY))  # cos coefficients of the even entries, sin of the odd
-    LC = np.empty((nk, 3, NY))
+    # cos coefficients of the even entries, sin of the odd (coefficient index last: the
+    # accumulation over the quadrature runs along contiguous memory)
+    HC = np.empty((NY, NY, nk))
+    LC = np.empty((3, NY, nk))
     gc = np.empty((nk, NY))
     Fc = np.empty((nk, 3))
     trig = np.empty((2, nk))
@@ -1224,13 +1226,13 @@ def fourier_forms(
                             hv = H[i, jj]
                             tr = trig[par[i, jj]]
                             for t in range(nk):
-                                HC[t, i, jj] += hv * tr[t]
+                                HC[i, jj, t] += hv * tr[t]
                     for i in range(3):
                         for jj in range(NY):
                             lv = Lm[i, jj]
                             tr = trig[parL[i, jj]]
                             for t in range(nk):
-                                LC[t, i, jj] += lv * tr[t]
+                                LC[i, jj, t] += lv * tr[t]
             if residual:
                 for h in range(npp):
                     p = ps[h]
@@ -1267,8 +1269,8 @@ def fourier_forms(
                                     sy[i]
                                     * sy[jj]
                                     * (
-                                        wc1[h, h2, ka, kb] * HC[wt1[h, h2, ka, kb], i, jj]
-                                        + wc2[h, h2, ka, kb] * HC[wt2[h, h2, ka, kb], i, jj]
+                                        wc1[h, h2, ka, kb] * HC[i, jj, wt1[h, h2, ka, kb]]
+                                        + wc2[h, h2, ka, kb] * HC[i, jj, wt2[h, h2, ka, kb]]
                                     )
                                 )
                         HD[:] = 0.0
@@ -1295,8 +1297,8 @@ def fourier_forms(
                                         sd[i]
                                         * sy[jj]
                                         * (
-                                            wc1[ha, hb, ka, kb] * LC[wt1[ha, hb, ka, kb], i, jj]
-                                            + wc2[ha, hb, ka, kb] * LC[wt2[ha, hb, ka, kb], i, jj]
+                                            wc1[ha, hb, ka, kb] * LC[i, jj, wt1[ha, hb, ka, kb]]
+                                            + wc2[ha, hb, ka, kb] * LC[i, jj, wt2[ha, hb, ka, kb]]
                                         )
                                     )
                             LD[:] = 0.0

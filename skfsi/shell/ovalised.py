@@ -258,6 +258,54 @@ def _constraint_basis(model, ps, fam, pole, edge) -> tuple[sp.csc_matrix, list[n
     return sp.block_diag(blocks, format="csc"), frees
 
 
+class _Assembly:
+    """The triplets of :func:`fourier_forms` straight into the CSC data of ``P^T K P``.
+
+    The kernel writes the element matrices in a fixed order (element, wave number, local
+    dof, wave number, local dof: rows ``h nd + 6 e + k``), so the reduced tangent's
+    pattern and the sparse map ``M`` from the triplet values to its data (the products
+    ``P[i, a] P[j, b]`` of the constraint basis) are built once per basis; each tangent is
+    then one sparse mat-vec ``M @ vals`` (about 1 ms at K = 8, 38 elements, where the COO
+    to CSC conversion, the index sort and the two sparse products took about 25 ms).
+    """
+
+    def __init__(self, elements: int, npp: int, nd: int, P: sp.csc_matrix) -> None:
+        e = np.arange(elements)[:, None, None, None, None]
+        h = np.arange(npp)[None, :, None, None, None]
+        k = np.arange(12)[None, None, :, None, None]
+        shape = (elements, npp, 12, npp, 12)
+        rows = np.broadcast_to(h * nd + NODE_DOFS * e + k, shape).ravel()
+        cols = np.broadcast_to(
+            np.moveaxis(h, 1, 3) * nd + NODE_DOFS * e + np.moveaxis(k, 2, 4), shape
+        ).ravel()
+        Pr = P.tocsr()
+        Pr.sort_indices()
+        ip, ix, pv = Pr.indptr, Pr.indices, Pr.data
+        count = np.diff(ip)
+
+        def expand(full):
+            # every nonzero P[full[t], a]: (t, a, P[full[t], a])
+            c = count[full]
+            t = np.repeat(np.arange(full.size), c)
+            pos = ip[full][t] + np.arange(t.size) - np.repeat(np.cumsum(c) - c, c)
+            return t, ix[pos], pv[pos]
+
+        t1, a, pa = expand(rows)
+        t2, b, pb = expand(cols[t1])
+        n = P.shape[1]
+        key = b.astype(np.int64) * n + a[t2]
+        pattern, where = np.unique(key, return_inverse=True)
+        self.n = n
+        self.indices = (pattern % n).astype(np.int32)
+        self.indptr = np.searchsorted(pattern // n, np.arange(n + 1)).astype(np.int32)
+        self.M = sp.csr_matrix((pa[t2] * pb, (where, t1[t2])), shape=(pattern.size, rows.size))
+
+    def matrix(self, vals: np.ndarray) -> sp.csc_matrix:
+        K = sp.csc_matrix((self.M @ vals, self.indices, self.indptr), shape=(self.n, self.n))
+        K.has_sorted_indices = True
+        return K
+
+
 @dataclass(frozen=True, eq=False)
 class FourierShell:
     """The cap truncated to the wave numbers ``0, n, ..., (K - 1) n``: a continuation problem.
@@ -417,11 +465,16 @@ class FourierShell:
         )
         K = None
         if tangent:
-            N = len(ps) * self.nd
-            Kf = sp.csc_matrix((vals, (rows, cols)), shape=(N, N))
-            P = self.P if P is None else P
-            K = Tangent((P.T @ Kf @ P).tocsc())
+            K = Tangent(self._assembly(len(ps), self.P if P is None else P).matrix(vals))
         return E, R, G, K
+
+    def _assembly(self, npp: int, P: sp.csc_matrix) -> _Assembly:
+        """The fixed CSC pattern of ``P^T K P`` for ``npp`` wave numbers, cached per ``P``."""
+        cache = self.__dict__.setdefault("_assemblies", {})
+        key = id(P)
+        if key not in cache:
+            cache[key] = (_Assembly(self.model.elements, npp, self.nd, P), P)
+        return cache[key][0]
 
     def evaluate(self, q: np.ndarray, lam: float, tangent: bool = True):
         """``(r, g, K)``: residual ``r = f_int - lam c_p G``, ``g = -dr/dlam`` and the tangent.
@@ -561,6 +614,15 @@ class FourierShell:
         if t is None or not np.any(t):
             return K.sign
         t = t / np.linalg.norm(t)
+        # det [[K, t], [t^T, 0]] = -det K (t^T K^-1 t) (the Schur complement on K): K is
+        # nearly singular here (the rotation, to the truncation's error), not exactly, so
+        # its own LU gives the sign at the cost of one solve; bordered LU only where K is
+        # exactly singular (a bordered LU of the dense border cost twice the class's LU)
+        sK = K.sign
+        if sK != 0:
+            schur = -float(t @ K.solve(t))
+            if np.isfinite(schur) and schur != 0.0:
+                return sK * (1 if schur > 0.0 else -1)
         B = sp.bmat([[K.K, sp.csc_matrix(t[:, None])], [sp.csc_matrix(t[None, :]), None]])
         return Tangent(B.tocsc()).sign
 
@@ -658,6 +720,26 @@ def _secondary(prob: FourierShell, a, b, c: SymmetryClass, signs: dict):
     return next(e.data for e in ends if e.f > 0.0)
 
 
+#: The largest arc-length step along the branch, in units of its first (``ds``). With 4 the
+#: steps grew past the tangent's 20 deg turn and a quarter of them were rejected (theta 60
+#: deg, R/h 50, K = 8: 29 corrector runs, 171 evaluations); 2.5: 17 runs, 106 evaluations.
+DS_MAX = 2.5
+
+#: Arc-length tolerance of the branch's limit point (in R and lam units): the load's error is
+#: of its square (the load is stationary there), and two fewer corrector solves than 1e-10.
+LIMIT_TOL = 1e-7
+
+
+def _limit_point(prob: FourierShell, a, b):
+    """The branch's load maximum between states ``a`` and ``b`` (``d lam / d s`` changes sign),
+    refined in the arc length by :func:`skfsi.numerics.continuation.limit_point_arc`."""
+    from ..numerics.continuation import limit_point_arc
+
+    st = limit_point_arc(prob, a, b, tol=LIMIT_TOL)
+    st.method = "maximum"
+    return st
+
+
 def _koiter_fields(point, k, xi: float, harmonics: int, nd: int) -> tuple[np.ndarray, np.ndarray]:
     """Koiter's asymptotic state at amplitude ``xi`` and its derivative in ``xi``: fields."""
     A = np.zeros((harmonics, nd))
@@ -712,6 +794,7 @@ def ovalised_branch(
     steps: int = 120,
     watch: bool = True,
     lam_stop: float | None = None,
+    ds_max: float | None = None,
 ) -> Branch:
     """Follow the branch that bifurcates from the axisymmetric path at ``point`` in mode ``n``.
 
@@ -735,7 +818,7 @@ def ovalised_branch(
     * the load exceeds ``lam_stop`` (e.g. a multiple of the axisymmetric fold), or the
       steps run out.
     """
-    from ..numerics.continuation import arc_length, limit_points
+    from ..numerics.continuation import arc_length
     from .harmonic import _band_matvec, koiter, mode_matrices
 
     t0 = time.perf_counter()
@@ -774,39 +857,53 @@ def ovalised_branch(
         ds = 0.5 * float(np.linalg.norm(prob.from_fields(mode)))
     classes = prob.classes if watch else []
     signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
-    seen: dict = {"secondary": None, "end": "steps exhausted", "prev": start}
+    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
 
     def stop(st) -> bool:
         xi = amplitude(st.q)
-        if st.tangent is not None and st.tangent[-1] <= 0.0:
-            seen["end"] = "limit point"
-            return True
-        if xi < 0.25 * xi0:
+        limit = st.tangent is not None and st.tangent[-1] <= 0.0
+        if xi < 0.25 * xi0 and not limit:
             seen["end"] = "returned to the axisymmetric path"
             return True
+        # the classes are watched on the step that passes the limit point too: a secondary
+        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
+        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
         for c in classes:
             s = prob.class_sign(st.q, st.lam, c)
             if s != signs[c] and s != 0:
                 seen["end"] = "secondary bifurcation"
                 seen["secondary"] = c.name
                 seen["class"] = c
+                seen["limit"] = limit
                 return True
+        if limit:
+            seen["end"] = "limit point"
+            return True
         if lam_stop is not None and st.lam > lam_stop:
             seen["end"] = f"load above {lam_stop:.6g}"
             return True
-        seen["prev"] = st
         return False
 
-    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop, ds_max=4 * ds)
+    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
+                      ds_max=(DS_MAX if ds_max is None else ds_max) * ds)  # fmt: skip
     states = path.states
     lam_snap = xi_snap = w_snap = None
     snap_state = None
-    if seen["end"] == "limit point":
-        found = [s for _, s in limit_points(prob, path) if s.method == "maximum"]
-        if found:
-            snap_state = found[0]
-    elif seen["end"] == "secondary bifurcation":
-        snap_state = _secondary(prob, seen["prev"], states[-1], seen["class"], signs)
+    prev = states[-2] if len(states) > 1 else None
+    if seen["end"] == "limit point" or seen.get("limit"):
+        snap_state = _limit_point(prob, prev, states[-1])
+        c = seen["class"]
+        if c is not None and prob.class_sign(snap_state.q, snap_state.lam, c) == signs[c]:
+            # the class changes sign past the maximum: the limit point comes first
+            seen["class"] = seen["secondary"] = None
+    if seen["class"] is not None:
+        # the secondary bifurcation, below the maximum where the step passed both
+        end = states[-1] if snap_state is None else snap_state
+        snap_state = _secondary(prob, prev, end, seen["class"], signs)
+    seen["end"] = (
+        "secondary bifurcation" if seen["class"] is not None
+        else "limit point" if snap_state is not None else seen["end"]
+    )  # fmt: skip
     if snap_state is not None:
         lam_snap, xi_snap, w_snap = snap_state.lam, amplitude(snap_state.q), snap_state.w
     return Branch(
