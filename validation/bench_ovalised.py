@@ -6,9 +6,11 @@ scan (n = 1-8 and on), and the ovalised branch from the first crossing (n = 2) t
 instability with the other symmetry classes watched (``path_snap``), for K harmonics.
 Medians of ``--repeat`` warm runs, wall and CPU time (``time.process_time``: the machine
 is shared, the CPU time is the cost the load does not inflate); the 1-minute load average
-is recorded. The goal: the branch within 10x the axisymmetric path.
+is recorded. The goal: the branch within 10x the axisymmetric path. Also the Fig. 1c shell
+(theta 30 deg, nothing crosses): its harmonic scan against its axisymmetric path (the goal:
+the level-1 threshold with the scan within 1.2x the path alone), in ``bench_scan.csv``.
 
-Writes ``bench_ovalised.csv``. ``--quick``: K = 4, one run.
+Writes ``bench_ovalised.csv`` and ``bench_scan.csv``. ``--quick``: K = 4, one run.
 """
 
 from __future__ import annotations
@@ -73,6 +75,33 @@ def main() -> None:
         print({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
         rows.append(row)
     write_csv(args.out / "bench_ovalised.csv", rows)
+    write_csv(args.out / "bench_scan.csv", [fig1c_scan(repeat)])
+
+
+def fig1c_scan(repeat: int) -> dict:
+    """The Fig. 1c shell's harmonic scan (nothing crosses) against its axisymmetric path."""
+    from skfsi.scene import fig1c_scene
+
+    m = CapModel.from_shell(fig1c_scene().shell, None)
+    res = snap(m)
+    hm.shell_harmonics(res, 8)
+    n = max(5, 3 * repeat)
+    path = [clock(lambda: snap(m)) for _ in range(n)]
+    scan = [clock(lambda: hm.shell_harmonics(res, 8)) for _ in range(n)]
+    row = {
+        "shell": "fig1c",
+        "axisymmetric_holds": scan[-1][2].axisymmetric_holds,
+        "path_cpu_s": statistics.median(a[1] for a in path),
+        "scan_cpu_s": statistics.median(a[1] for a in scan),
+        "path_wall_s": statistics.median(a[0] for a in path),
+        "scan_wall_s": statistics.median(a[0] for a in scan),
+    }
+    row["path_and_scan_over_path_cpu"] = 1.0 + row["scan_cpu_s"] / row["path_cpu_s"]
+    row["load"] = os.getloadavg()[0]
+    row["repeat"] = n
+    row["machine"] = machine()
+    print({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
+    return row
 
 
 if __name__ == "__main__":

@@ -684,7 +684,9 @@ def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PV
     ne = s_nodes.shape[0] - 1
     ng = GAUSS_X.shape[0]
     out = np.zeros(NODE_DOFS * (ne + 1))
-    tab = jet_table(2, 1, 0)
+    # np.int64: an int literal would compile the callee once per value (Literal[int])
+    three = np.int64(3)
+    tab = jet_table(np.int64(2), np.int64(1), np.int64(0))
     nc = 6
     Y0 = np.empty(NY)
     z1 = np.empty(NZ)
@@ -718,7 +720,9 @@ def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PV
                         Yj[r, 0] = Y0[r]
                         Yj[r, 2] = y1[r]  # t^1 tau^0: index (1*2 + 0)
                     Yj[i, 1] += 1.0  # tau
-                    jet_energy_force(S, Yj, nu, beta, tn_gp[e, gp], tt_gp[e, gp], tab, 3, Wj, Fj)
+                    jet_energy_force(
+                        S, Yj, nu, beta, tn_gp[e, gp], tt_gp[e, gp], tab, three, Wj, Fj
+                    )
                     g3[i] = Wj[5]  # t^2 tau
                     if i == 0:
                         for r in range(3):
@@ -752,8 +756,10 @@ def koiter_terms(
     """
     ne = s_nodes.shape[0] - 1
     ng = GAUSS_X.shape[0]
-    tabA = jet_table(1, 1, 1)
-    tabB = jet_table(3, 1, 0)
+    # np.int64: an int literal would compile the callee once per value (Literal[int])
+    one, zero_, three, four = np.int64(1), np.int64(0), np.int64(3), np.int64(4)
+    tabA = jet_table(one, one, one)
+    tabB = jet_table(three, one, zero_)
     Y0 = np.empty(NY)
     z = np.empty(NZ)
     y1 = np.empty(NY)
@@ -787,7 +793,7 @@ def koiter_terms(
                 _mode_z(s_nodes, apsi, e, gp, z)
                 _local_field(z, n, phi, D, PVm, odd, yp, dp)
                 _mode_z(s_nodes, v0, e, gp, z)
-                _local_field(z, 0, phi, D, PVm, odd, y2, d2)
+                _local_field(z, zero_, phi, D, PVm, odd, y2, d2)
                 _mode_z(s_nodes, v2n, e, gp, z)
                 _local_field(z, 2 * n, phi, D, PVm, odd, ya, da)
                 y2 += ya
@@ -803,8 +809,8 @@ def koiter_terms(
                     YB[r, 0] = Y0[r]
                     YB[r, 2] = y1[r]
                     YB[r, 1] = yp[r]
-                jet_energy_force(S, YA, nu, beta, tn, tt, tabA, 3, WA, FA)
-                jet_energy_force(S, YB, nu, beta, tn, tt, tabB, 4, WB, FB)
+                jet_energy_force(S, YA, nu, beta, tn, tt, tabA, three, WA, FA)
+                jet_energy_force(S, YB, nu, beta, tn, tt, tabB, four, WB, FB)
                 a_ = WA[7] * S  # t tau sig: W'''[y1, y2, ypsi]
                 b_ = WB[7] * S  # t^3 tau: W''''[y1^3, ypsi] / 6
                 c_ = 2.0 * WB[5] * S  # t^2 tau: W'''[y1, y1, ypsi] / 2
