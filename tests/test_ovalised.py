@@ -289,8 +289,8 @@ def test_level_one_follows_the_ovalised_branch():
     assert axi.snap_n is None and axi.Q_cr_ml_min == real.axisymmetric_Q_cr_ml_min
     assert real.asymmetric_Q_cr_ml_min < real.Q_cr_ml_min < real.axisymmetric_Q_cr_ml_min
     # the level-1 flow rate is proportional to the pressure: the 38-element shell's ratio
-    # 0.6475 (test_shell_snaps_along_the_ovalised_branch) to the 24 elements' mesh error
-    assert real.Q_cr_ml_min / real.axisymmetric_Q_cr_ml_min == pytest.approx(0.6475, rel=0.02)
+    # 0.6470 (38 elements, validation/ovalised_convergence.csv) to the 24 elements' mesh error
+    assert real.Q_cr_ml_min / real.axisymmetric_Q_cr_ml_min == pytest.approx(0.6470, rel=0.02)
     assert real.shape.shape[0] == 2 and not np.allclose(real.shape, axi.shape)
     # the 3-D surface at the snap (snap --vtu's -shell3d.vtu): the reference on the sphere of
     # radius R about (0, 0, -R), the ovalised state's rim out of round by many h (n = 2),

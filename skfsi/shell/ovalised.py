@@ -86,7 +86,8 @@ def default_nq(n: int, harmonics: int) -> int:
 #: Harmonics kept by default (0, n, ..., (K - 1) n). validation/ovalised_convergence.py,
 #: theta = 60 deg, R/h = 50: the limit load over the fold 0.7182 (K = 4), 0.6524 (6),
 #: 0.6475 (8), 0.6472 (10); with K = 4 and 6 a spurious secondary bifurcation in the odd
-#: class (at 0.42 and 0.52 of the fold) that K = 8 and 10 do not have.
+#: class (at 0.42 and 0.52 of the fold) that K = 8 and 10 do not have (theirs, in the odd
+#: sin class, lies just below the limit point: 0.6470, 0.6465).
 HARMONICS = 8
 
 
