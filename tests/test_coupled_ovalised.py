@@ -59,7 +59,9 @@ def test_a_uniform_flow_gives_the_level_one_snap(uniform, watch):
         assert res.lam == pytest.approx(br.lam_snap, rel=2e-3)
     else:
         assert br.end == res.end == "limit point"
-        assert res.lam == pytest.approx(br.lam_snap, rel=1e-6)
+        # the coupled maximum stops once its parabola predicts a gain below lam_rtol
+        # (1e-6), the branch's limit point is refined to 1e-7 in arc length: a few lam_rtol
+        assert res.lam == pytest.approx(br.lam_snap, rel=4e-6)
         assert res.w == pytest.approx(br.w_snap, rel=2e-3)  # lam is flat there, w is not
     assert all(s.iterations == 1 and s.residuals == [0.0] for s in res.states)
     # the snap's coupled state is the m = 0 part of its ovalised state
