@@ -307,10 +307,8 @@ def loop_chart(res, path: str) -> None:
     ax.plot([], [], "k-", lw=0.7, label="whole valve, inlet to outlet")
     ax.plot([], [], "--", color="0.5", label="jump (snap, reset) or not computed")
     ax.legend(fontsize=8, loc="upper left")
-    ax.set_title(
-        f"level {res.level}: snap {res.snap_Q_ml_min:.4g} mL/min, S = {res.S_Pa_per_m:.4g} Pa/m",
-        fontsize=10,
-    )
+    jump = "unsealed" if res.S_Pa_per_m is None else f"S = {res.S_Pa_per_m:.4g} Pa/m"
+    ax.set_title(f"level {res.level}: snap {res.snap_Q_ml_min:.4g} mL/min, {jump}", fontsize=10)
     bx.axhline(0, color="k", lw=0.5)
     bx.set_xlabel("flow rate Q (mL/min)")
     bx.set_ylabel("seal force on the lip (N)")

@@ -514,3 +514,19 @@ def test_gap_flag_needs_xi_and_a_lip_outside_the_shell(capsys):
     assert err.startswith("skfsi: error: gap = 0.1 mm is outside the allowed range (0.125, 375] mm")
     code, out, _ = run(capsys, "theory", "--json", "--xi", "0.6", "--gap-mm", "40")
     assert code == 0
+
+
+@pytest.mark.slow
+def test_an_unsealed_loop_says_which_seat_would_seal_it_and_reports_no_jump(capsys):
+    """The paper's theta = 53 deg valve shell on a 0.5 mm lip (issue 22's acceptance): no
+    sealed branch, one note naming the seat that would seal it, and S null as what it is
+    (no jump without a seal), not a NaN announced as "not a finite number"."""
+    shell = ["--R-mm", "22.5", "--h-mm", "0.267", "--theta-deg", "53"]
+    valve = ["--delta", "0.76", "--xi", "0.76", "--lip-mm", "0.5"]
+    code, out, err = run(capsys, "loop", *shell, *valve, "--json")
+    r = json.loads(out)
+    assert code == 0 and "sealed" not in r["branch"]
+    assert r["S_Pa_per_m"] is None and r["S_bar"] is None
+    assert "not a finite number" not in err + out
+    seat = [n for n in r["notes"] if "would seal" in n or "seals with" in n]
+    assert len(seat) == 1 and "delta > xi" in seat[0]

@@ -281,8 +281,8 @@ def seat_arguments(p) -> None:
         "--contact",
         choices=("face", "mid-surface"),
         default="face",
-        help="the shell's contact with the lip: its face, the mid-surface offset by h/2 "
-        "towards the lip (default), or its mid-surface",
+        help="the shell's contact with the lip: 'face' (the default: the mid-surface "
+        "offset by h/2 towards the lip) or 'mid-surface'",
     )
     p.add_argument(
         "--lip-mm",

@@ -170,7 +170,7 @@ def _path_snap_keys(check, k, dp_s: float) -> Result:
 
 COMMAND = Command(
     "shell",
-    "snapping pressure of the cap under uniform live pressure (milliseconds)",
+    "snapping pressure of the cap under uniform live pressure (milliseconds; seconds with --modes)",
     _shell_arguments,
     _shell_run,
     shell_outputs,

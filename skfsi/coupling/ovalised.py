@@ -45,7 +45,7 @@ from ..checks import ConvergenceError
 from ..numerics.continuation import State, equilibrium_at_w
 from ..numerics.march import locate, march
 from ..numerics.roots import Tolerance
-from ..shell.harmonic_element import NODE_DOFS, SIN
+from ..shell.harmonic_element import NODE_DOFS
 from ..shell.loads import Traction
 from ..shell.ovalised import HARMONICS, SECONDARY_RTOL, FourierShell, ovalised_branch
 from .coupled import CoupledCap, CoupledState, CouplingError, _extremum
@@ -289,14 +289,10 @@ def coupled_branch_snap(
         path.append(cs)
         return cs
 
-    # The symmetry classes the branch leaves out: their determinants' signs at the
-    # predictor's first state (small amplitude, no secondary bifurcation yet). Not the
-    # class of the pattern's rotation (the sin family of the multiples of n): its bordered
-    # determinant is not robust (at level 1 it flips on a finer mesh near the branch's
-    # start); under the coupled traction of the theta = 60 deg shell (level 3) it flips
-    # at the first coupled state, next to the start, and back at w/R 0.364, where the
-    # predictor (the same branch under the crossing's traction) shows no change.
-    classes = [c for c in prob.classes if not _holds_rotation(prob, c)] if watch else []
+    # The symmetry classes the branch leaves out (not the pattern's rotation's:
+    # FourierShell.watched_classes): their determinants' signs at the predictor's first
+    # state (small amplitude, no secondary bifurcation yet).
+    classes = prob.watched_classes if watch else []
     ref = {c: prob.class_sign(br.states[0].q, br.states[0].lam, c) for c in classes}
 
     def event_secondary(cs) -> float:
@@ -352,12 +348,6 @@ def coupled_branch_snap(
         end = "limit point"
     st, p = branch_states[id(best)]
     return done(n, best.lam, best.w, end, amplitude(st.q), st.q, best, path, p)
-
-
-def _holds_rotation(prob: FourierShell, c) -> bool:
-    """Is ``c`` the class of the pattern's rotation about the axis (the sin family of the
-    branch's own wave numbers, :meth:`FourierShell.rotation_vector`)?"""
-    return c.fam == SIN and all(int(m) in c.ps for m in prob.ms[1:])
 
 
 def refuse_below(w_min: float):

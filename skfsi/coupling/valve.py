@@ -878,11 +878,13 @@ class LoopResult(Result):
     rim_reaches_lip: bool = quantity(
         "", "the shell reaches the lip before snapping: closes unsnapped"
     )
-    S_Pa_per_m: float = quantity(
-        "Pa/m", "jump of the whole valve's pressure drop at the snap per tube length"
+    S_Pa_per_m: float | None = quantity(
+        "Pa/m",
+        "jump of the whole valve's pressure drop at the snap per tube length (null: no "
+        "sealed state at the snap)",
     )
-    S_bar: float = quantity(
-        "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE)"
+    S_bar: float | None = quantity(
+        "", "S / (mu Umax / Rc^2), the deformable valve (two-way coupled FE; null: unsealed)"
     )
     w_snap_over_R: float = quantity("", "rim displacement / R at the snap")
     w_reset_over_R: float | None = quantity(
@@ -972,6 +974,7 @@ def predict_loop(
     umax = np.array([S.umax_from_lam(p.lam) for p in pts])
     stress = scene.fluid.mu * umax / scene.channel.Rc
     umax_snap = S.umax_from_lam(loop.snap)
+    sealed = math.isfinite(loop.S_bar)
 
     def q(lam):
         return None if lam is None else S.Q_ml_min(S.umax_from_lam(lam))
@@ -990,8 +993,11 @@ def predict_loop(
         lift_Q_ml_min=q(loop.lift),
         reset_Q_ml_min=q(loop.reset),
         rim_reaches_lip=loop.rim_reaches_lip,
-        S_Pa_per_m=loop.S_bar * scene.fluid.mu * umax_snap / scene.channel.Rc**2,
-        S_bar=loop.S_bar,
+        # no sealed state at the snap: no jump (null, not NaN: nothing to warn about)
+        S_Pa_per_m=(
+            loop.S_bar * scene.fluid.mu * umax_snap / scene.channel.Rc**2 if sealed else None
+        ),
+        S_bar=loop.S_bar if sealed else None,
         w_snap_over_R=loop.w_snap,
         w_reset_over_R=loop.w_reset,
         level=level,

@@ -592,12 +592,30 @@ class FourierShell:
         """The tangent in the perturbations of class ``c`` at the state ``(q, lam)``."""
         return self._forms(q, lam, c.ps, c.fam, False, True, self._class_basis(c))[3]
 
+    @cached_property
+    def watched_classes(self) -> list[SymmetryClass]:
+        """The classes watched for a secondary bifurcation: every one the truncation leaves
+        out but the pattern's rotation's (the sin family of the branch's own wave numbers).
+
+        The phi quadrature breaks the rotation's symmetry to its error, so that class's
+        tangent is nearly, not exactly, singular along the whole branch and its bordered
+        sign is not robust: it flipped on a finer mesh near the branch's start (level 1),
+        at the first coupled state of the 60 deg shell (level 3) and back at w/R 0.364
+        where the predictor showed no change, and at 1.02 times the crossing load of the
+        53 deg valve shell (level 1). A secondary bifurcation in it would be missed.
+        """
+        return [c for c in self.classes if not self.holds_rotation(c)]
+
+    def holds_rotation(self, c: SymmetryClass) -> bool:
+        """Does class ``c`` hold the pattern's rotation about the axis?"""
+        return c.fam == SIN and all(int(m) in c.ps for m in self.ms[1:])
+
     def rotation_vector(self, q: np.ndarray, c: SymmetryClass) -> np.ndarray | None:
         """The rotation of the pattern about the axis in class ``c`` (None: not in it).
 
         ``d/dphi_0`` of the state turned by ``phi_0``: ``m A_m`` in the sin family.
         """
-        if c.fam != SIN or any(int(m) not in c.ps for m in self.ms[1:]):
+        if not self.holds_rotation(c):
             return None
         A = self.fields(q)
         full = np.zeros(len(c.ps) * self.nd)
@@ -856,7 +874,7 @@ def ovalised_branch(
         mode = np.zeros((prob.harmonics, prob.nd))
         mode[1] = k.mode
         ds = 0.5 * float(np.linalg.norm(prob.from_fields(mode)))
-    classes = prob.classes if watch else []
+    classes = prob.watched_classes if watch else []
     signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
     seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
 
