@@ -41,6 +41,11 @@ _OPEN: list[Progress] = []
 _COMPILING: str | None = None
 _NOTICED = False
 _CALLS = 0  # calls of compiling(): a ticker stops at the next one
+#: Seconds spent compiling in this process so far, and when the open compile began: a
+#: line's rate leaves them out (kernels compile one by one: between two, a rate over the
+#: elapsed time would promise a compile's seconds per item)
+_COMPILE_SECONDS = 0.0
+_COMPILE_T0: float | None = None
 
 
 def compiling(what: str | None, stream: TextIO | None = None) -> None:
@@ -50,9 +55,13 @@ def compiling(what: str | None, stream: TextIO | None = None) -> None:
     with none open, the notice is written once per process to ``stream`` (stderr) when
     someone watches it (as :class:`Progress` decides) and not inside :func:`quiet`.
     """
-    global _COMPILING, _NOTICED, _CALLS
+    global _COMPILING, _NOTICED, _CALLS, _COMPILE_SECONDS, _COMPILE_T0
     _COMPILING = what
     _CALLS += 1
+    now = time.perf_counter()
+    if _COMPILE_T0 is not None:
+        _COMPILE_SECONDS += now - _COMPILE_T0
+    _COMPILE_T0 = now if what is not None else None
     for bar in list(_OPEN):
         bar._draw(force=True)
     if what is not None and _OPEN:
@@ -76,6 +85,12 @@ def quiet() -> Iterator[None]:
         yield
     finally:
         _QUIET -= 1
+
+
+def _compile_seconds() -> float:
+    """Seconds compiled in this process so far, the open compile included."""
+    open_one = 0.0 if _COMPILE_T0 is None else time.perf_counter() - _COMPILE_T0
+    return _COMPILE_SECONDS + open_one
 
 
 def _watched(stream: TextIO, explicit: bool) -> bool:
@@ -138,6 +153,7 @@ class Progress:
         self.done = self.failed = 0
         self.text = ""
         self.t0 = time.perf_counter()
+        self._compiled0 = _compile_seconds()
         self._last = -1.0
         self._width = 0
         if self.enabled:
@@ -172,7 +188,8 @@ class Progress:
             )
         if self.total is None:
             return f"{self.label}: {self.text or 'working'}, {duration(elapsed)}"
-        rate = self.done / elapsed
+        work = max(elapsed - (_compile_seconds() - self._compiled0), 1e-9)
+        rate = self.done / work
         left = self.total - self.done
         eta = "?" if rate <= 0 else duration(left / rate)
         unit = f" {self.unit}" if self.unit else ""

@@ -129,6 +129,30 @@ def test_a_compile_replaces_the_rate_by_a_notice(monkeypatch):
     assert "compiling the shell kernels (first run only)" in stream.getvalue()
 
 
+def test_the_rate_after_a_compile_leaves_the_compile_out(monkeypatch):
+    """Kernels compile one by one: between two, the line's rate must not count the
+    compile's seconds (a fresh install showed "0.068 levels/s, 44 s left" for a job of
+    seconds). Two items in 0.05 s of work around a 1 s "compile" are ~40 items/s, not 2."""
+    from skfsi import progress
+
+    clock = [100.0]
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: clock[0])
+    monkeypatch.setattr(progress, "_COMPILE_SECONDS", 0.0)
+    monkeypatch.setattr(progress, "_COMPILE_T0", None)
+    stream = io.StringIO()
+    with progress.Progress(4, "snap", unit="levels", stream=stream, enabled=True) as bar:
+        clock[0] += 0.025
+        bar.update()
+        progress.compiling("shell kernels")
+        clock[0] += 1.0
+        progress.compiling(None)
+        clock[0] += 0.025
+        bar.update()
+        line = bar.line()
+    rate = float(line.split("levels/s")[0].split()[-1])
+    assert rate == pytest.approx(2 / 0.05, rel=1e-9)
+
+
 def test_a_compile_without_a_line_is_noticed_once(monkeypatch):
     """With no line open, the notice goes to a watched stream once per process, and
     never inside quiet() (--json)."""
