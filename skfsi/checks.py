@@ -194,3 +194,9 @@ class ConvergenceError(SkfsiError, RuntimeError):
         said += [f"residual history {tail}"] if tail else []
         msg = f"{where}: {why}" + (f" ({'; '.join(said)})" if said else "")
         super().__init__(msg)
+        self.why = why
+
+    def __reduce__(self):
+        # rebuilt from its arguments (the default pickles ``args``, the message alone): a
+        # worker process's failure reaches the pool as itself
+        return type(self), (self.where, self.why, self.load, self.history)

@@ -257,3 +257,17 @@ def test_ramp_brackets_the_threshold_by_bisection_of_a_predicate():
     lo, hi = r.bracket[0].x, r.bracket[1].x
     assert r.evaluations == n and lo < threshold < hi
     assert hi - lo == pytest.approx(step / 2**n, rel=1e-9)
+
+
+def test_a_convergence_error_crosses_a_process_boundary_as_itself():
+    """A worker's failure reaches a process pool as itself: pickled by its arguments (the
+    default pickled the message alone and failed to rebuild, breaking the pool)."""
+    import pickle
+
+    from skfsi.coupling.coupled import CouplingError
+
+    for cls in (ConvergenceError, CouplingError):
+        e = cls("load control, step 3", "no convergence", 0.5, [1e-3, 1e-4])
+        f = pickle.loads(pickle.dumps(e))
+        assert type(f) is cls and str(f) == str(e)
+        assert (f.where, f.why, f.load, f.history) == (e.where, e.why, 0.5, [1e-3, 1e-4])

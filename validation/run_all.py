@@ -49,6 +49,8 @@ SCRIPTS = FIGURES + (
     "harmonic_koiter",
     "harmonic_map",
     "ovalised_convergence",
+    "ovalised_map",
+    "coupled_ovalised",
     "ovalised_shape",
     "harmonic_flow",
     "bench_shell",
