@@ -197,6 +197,16 @@ class ConvergenceError(SkfsiError, RuntimeError):
         self.why = why
 
     def __reduce__(self):
-        # rebuilt from its arguments (the default pickles ``args``, the message alone): a
-        # worker process's failure reaches the pool as itself
-        return type(self), (self.where, self.why, self.load, self.history)
+        # rebuilt from its message and attributes, not by calling __init__ again: the
+        # default calls cls(*args), the message alone, which no subclass's __init__ takes
+        # (a worker process's failure then broke the pool); subclasses add their own
+        # arguments (LipContact: gap, w), so none is re-derived from the base's signature
+        return _rebuilt, (type(self), self.args, dict(self.__dict__))
+
+
+def _rebuilt(cls: type, args: tuple, state: dict) -> ConvergenceError:
+    """A pickled :class:`ConvergenceError` (any subclass) with its message and attributes."""
+    err = cls.__new__(cls, *args)
+    err.args = args
+    err.__dict__.update(state)
+    return err

@@ -264,10 +264,15 @@ def test_a_convergence_error_crosses_a_process_boundary_as_itself():
     default pickled the message alone and failed to rebuild, breaking the pool)."""
     import pickle
 
-    from skfsi.coupling.coupled import CouplingError
+    from skfsi.coupling.coupled import CouplingError, LipContact
 
     for cls in (ConvergenceError, CouplingError):
         e = cls("load control, step 3", "no convergence", 0.5, [1e-3, 1e-4])
         f = pickle.loads(pickle.dumps(e))
         assert type(f) is cls and str(f) == str(e)
         assert (f.where, f.why, f.load, f.history) == (e.where, e.why, 0.5, [1e-3, 1e-4])
+    # a subclass with arguments of its own (the base's signature would not rebuild it)
+    e = LipContact("open valve", "the rim reaches the lip", 0.25, gap=0.004, w=0.12)
+    f = pickle.loads(pickle.dumps(e))
+    assert type(f) is LipContact and str(f) == str(e)
+    assert (f.where, f.load, f.gap, f.w) == ("open valve", 0.25, 0.004, 0.12)
