@@ -123,3 +123,22 @@ def print_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
         unit, meaning = known.get(k, ("", ""))
         line = f"  {k:<{wk}}  {values[k]:>{wv}} {unit:<{wu}}  {meaning}"
         print(line.rstrip())
+
+
+def print_table(columns: Sequence[Output], rows: Sequence[Sequence[Any]]) -> None:
+    """A table after the report: one column per output of ``columns``, headed by its key
+    and [unit], one line per row of values (numbers to 4 digits, trailing zeros kept,
+    right-aligned; text left-aligned): the headers come from the outputs' declarations."""
+    head = [f"{o.key} [{o.unit}]" if o.unit else o.key for o in columns]
+    cells = [[f"{v:#.4g}" if isinstance(v, float) else _format(v) for v in row] for row in rows]
+    text = [all(isinstance(row[i], str) for row in rows) for i in range(len(columns))]
+    width = [max([len(h)] + [len(c[i]) for c in cells]) for i, h in enumerate(head)]
+
+    def line(values: Sequence[str]) -> str:
+        return "  " + "  ".join(
+            f"{v:<{w}}" if t else f"{v:>{w}}" for v, w, t in zip(values, width, text, strict=True)
+        ).rstrip()
+
+    print(line(head))
+    for c in cells:
+        print(line(c))

@@ -20,7 +20,7 @@ from .flags import (
     modes_argument,
     scene_inputs,
 )
-from .output import Result, _said_in_flow_rates, _warn, print_report
+from .output import Result, _said_in_flow_rates, _warn, print_report, print_table
 
 #: The files ``skfsi snap`` writes, after its result.
 _SNAP_FILES: tuple[Output, ...] = (
@@ -184,16 +184,18 @@ def _snap_vtu(target: str, scene: Scene, results: dict, options, out: Result) ->
             _write("vtu", shell, functools.partial(r.surface.write_vtu, shell), out, many=True)
 
 
+#: The per-level outputs the report puts in its table (the rest of them: ``--json``).
+_TABLE = ("Q_cr_ml_min", "cauchy_cr", "w_cr_over_R", "seconds", "model")
+
+
 def _snap_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     levels = result.pop("levels")
     print_report(title, result, [o for o in outputs if not o.key.startswith("levels")])
-    print("  level  Q_cr (mL/min)   C_Y^cr   w_cr/R   seconds  model")
-    for lv, r in levels.items():
-        w = "    -  " if r["w_cr_over_R"] is None else f"{r['w_cr_over_R']:7.4f}"
-        print(
-            f"  {lv:>5}  {r['Q_cr_ml_min']:#13.4g}  {r['cauchy_cr']:7.4g}  {w}  "
-            f"{r['seconds']:7.2f}  {r['model']}"
-        )
+    per_level = {o.key.removeprefix("levels.L."): o for o in outputs}
+    print_table(
+        [Output("level")] + [per_level[k]._replace(key=k) for k in _TABLE],
+        [[lv] + [r[k] for k in _TABLE] for lv, r in levels.items()],
+    )
     for lv, r in levels.items():
         if r.get("axisymmetric_holds") is None:
             continue
