@@ -8,7 +8,7 @@ builds it again from nothing (most of a smoothing step's time). A triangle turne
 returns ``ok = False``: the caller triangulates anew.
 
 :func:`crossings` is the segment-segment test of a move against the slit segments near
-it (:func:`skfsi.mesh.delaunay._crosses`).
+it (:func:`skfsi.mesh.smoothing._crosses`).
 """
 
 from __future__ import annotations
@@ -249,7 +249,7 @@ def size_field(q, pts, h_vertex, along, start, straight, xorder, tips, floors, e
     ``floors``: the singular points and the least distance their radial parts are
     evaluated at (``exclude``: leave that one out, -1: none). ``par``: size, h_far,
     feature, curvature, growth, c, grading, sigma of the :class:`GradedSpec`.
-    See ``_Geometry.fields``.
+    See ``skfsi.mesh.slits._Geometry.fields``.
     """
     f, h_far, feature, _, growth, c, grading, sigma = (
         par[0],
@@ -356,7 +356,7 @@ def edges(t: np.ndarray, n: int) -> np.ndarray:
 def self_gap(pts: np.ndarray, ratio: float):
     """Per vertex of the polyline ``pts`` (n, 2), the distance to its nearest point on a
     segment further along the curve than ``ratio`` times that distance (inf: none), and
-    that point: ``(gap (n,), foot (n, 2))`` (:func:`skfsi.mesh.delaunay._self_gap`)."""
+    that point: ``(gap (n,), foot (n, 2))`` (:func:`skfsi.mesh.clearance._self_gap`)."""
     n = pts.shape[0]
     s_v = np.zeros(n)
     for i in range(1, n):
