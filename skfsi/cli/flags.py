@@ -7,13 +7,13 @@ declared: the coupling's, ``--elements``, ``--modes``, ``--rtol``, the flow mesh
 from __future__ import annotations
 
 import argparse
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from .. import limits, schema
 from ..checks import in_range
+from ..hierarchy import delta_check
 from ..scene import Scene, resolve_lab
 from ..settings import setting
 from .output import _warn
@@ -218,13 +218,7 @@ def scene_inputs(
     """``(lab, scene)`` of the scene flags (:func:`skfsi.scene.resolve_lab`), its
     confinement checked against the range of the model ``levels`` it is for: the flow
     models' (0, 0.95] for levels 1-3, the closed form's (0, 0.99] for level 0 alone."""
-    if any(lv >= 1 for lv in levels):
-        check = limits.flow_delta
-    else:
-        from ..theory import series_delta
-
-        check = functools.partial(series_delta, lo_open=True)
-    return resolve_lab(scene_values(args), check)
+    return resolve_lab(scene_values(args), delta_check(levels))
 
 
 def scene_from_arguments(args: argparse.Namespace, levels: Sequence[int] = (1,)) -> Scene:

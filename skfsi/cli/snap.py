@@ -7,6 +7,7 @@ import functools
 import os
 from collections.abc import Sequence
 
+from ..hierarchy import model_level
 from ..progress import Progress
 from ..result import Output, outputs
 from ..scene import Scene
@@ -118,7 +119,7 @@ def _snap_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _snap_run(args: argparse.Namespace) -> Result:
-    from ..coupling import LEVEL_NAMES, cheapest_level, predict_threshold
+    from ..coupling import cheapest_level, predict_threshold
     from ..coupling.coupled import CouplingError
     from ..reports import LevelChoice, SnapScene
 
@@ -133,9 +134,10 @@ def _snap_run(args: argparse.Namespace) -> Result:
     results = {}
     with Progress(len(levels), "snap", unit="levels", keep=False) as bar:
         for lv in levels:
-            bar.note(f"level {lv}, {LEVEL_NAMES[lv]}")
+            level = model_level(lv)
+            bar.note(f"level {lv}, {level.name}")
             # level 0 has no path to check: its harmonic keys stay null
-            m = None if lv == 0 else modes
+            m = modes if level.shell_path else None
             try:
                 results[lv] = predict_threshold(
                     scene,
