@@ -180,13 +180,9 @@ def bracketed_root(
     ConvergenceError
         If ``tol.max_iter`` evaluations do not meet ``tol``.
     """
-    if method not in ("illinois", "bisect"):
-        raise ValueError(f"method = {method!r} is not one of 'illinois', 'bisect'")
-    if a.f * b.f > 0.0:
-        raise ValueError(f"{where}: f does not change sign from x = {a.x:.6g} to {b.x:.6g}")
-    for end in (a, b):
-        if end.f == 0.0:
-            return Root(end, 0, bracket=(a, b))
+    at_end = _checked_bracket(method, a, b, where)
+    if at_end is not None:
+        return at_end
     fa, fb = a.f, b.f  # the Illinois weights: the ends' values, halved when kept twice
     side = 0
     last = b
@@ -210,12 +206,30 @@ def bracketed_root(
         if s.f == 0.0 or abs(s.f) <= tol.ftol:
             return Root(s, k + 1, bracket=(a, b))
         a, b, fa, fb, side = _illinois(s, a, b, fa, fb, side)
+    return _out_of_evaluations(tol, a, b, last, where)
+
+
+def _out_of_evaluations(tol: Tolerance, a: Sample, b: Sample, last: Sample, where: str) -> Root:
+    """:func:`bracketed_root` after ``tol.max_iter`` evaluations: the last sample if the
+    bracket meets ``tol`` now, else a :class:`~skfsi.checks.ConvergenceError`."""
     if tol.met(a, b, last):
         return Root(last, tol.max_iter, bracket=(a, b))
     raise ConvergenceError(
         where,
         f"no convergence in {tol.max_iter} evaluations (bracket {a.x:.6g} to {b.x:.6g})",
     )
+
+
+def _checked_bracket(method: str, a: Sample, b: Sample, where: str) -> Root | None:
+    """:func:`bracketed_root`'s arguments checked; the root if an end is one (else None)."""
+    if method not in ("illinois", "bisect"):
+        raise ValueError(f"method = {method!r} is not one of 'illinois', 'bisect'")
+    if a.f * b.f > 0.0:
+        raise ValueError(f"{where}: f does not change sign from x = {a.x:.6g} to {b.x:.6g}")
+    for end in (a, b):
+        if end.f == 0.0:
+            return Root(end, 0, bracket=(a, b))
+    return None
 
 
 def _admissible(evaluate: Evaluate, x: float, a: Sample, b: Sample, last: Sample, where: str):
