@@ -116,42 +116,75 @@ class Extension:
         return u.reshape(-1, 2).T
 
 
+class _RingMap:
+    """A rosette's ring nodes in the reference positions, for :func:`_move_rings`.
+
+    What depends on the reference only (each free ring node's sector between two arms,
+    its place in angle there, its distance from the tip), found once per reference mesh
+    and rosette, so that a move is a few array operations over all its rings at once
+    (a loop over the rings cost ~3.5 ms a move on the valve's mesh).
+    """
+
+    def __init__(self, old: np.ndarray, rings) -> None:
+        self.tip = int(rings.tip)
+        tip_old = old[:, self.tip]
+        # crossings (n_rings, n_arms): arm a's node on ring k
+        self.cross = np.array([[arm[k] for arm in rings.arms] for k in range(len(rings.rings))])
+        c_old = old[:, self.cross] - tip_old[:, None, None]
+        a_old = np.arctan2(c_old[1], c_old[0])
+        self.order = np.argsort(a_old, axis=1)
+        a_old = np.take_along_axis(a_old, self.order, axis=1)
+        self.r_old = np.hypot(*c_old)
+        self.single = self.cross.shape[1] == 1
+        width_old = (np.roll(a_old, -1, axis=1) - a_old) % (2 * np.pi)
+        nodes, ring_of = [], []
+        for k, ring in enumerate(rings.rings):
+            free = ring[~np.isin(ring, self.cross[k])]
+            nodes.append(free)
+            ring_of.append(np.full(free.size, k))
+        self.nodes = np.concatenate(nodes).astype(np.int64)
+        self.ring_of = np.concatenate(ring_of)
+        self.all_nodes = np.concatenate([*rings.rings, [self.tip]])
+        d = old[:, self.nodes] - tip_old[:, None]
+        self.rho = np.hypot(*d)
+        phi = np.arctan2(d[1], d[0])
+        # each node's sector: from the last arm at or before it, counter-clockwise
+        rel = (phi[:, None] - a_old[self.ring_of]) % (2 * np.pi)
+        self.sector = np.argmin(rel, axis=1)
+        rel = rel[np.arange(self.nodes.size), self.sector]
+        if self.single:
+            self.frac = rel / (2 * np.pi)
+        else:
+            self.frac = rel / width_old[self.ring_of, self.sector]
+
+    def move(self, new: np.ndarray) -> np.ndarray:
+        """Place the ring nodes in ``new`` (its tip and arms already moved)."""
+        tip_new = new[:, self.tip]
+        c_new = new[:, self.cross] - tip_new[:, None, None]
+        # each ring's radius scales as its arms' crossings moved along them
+        scale = np.mean(np.hypot(*c_new) / self.r_old, axis=1)
+        a_new = np.take_along_axis(np.arctan2(c_new[1], c_new[0]), self.order, axis=1)
+        if self.single:
+            width_new = np.full(a_new.shape, 2 * np.pi)
+        else:
+            width_new = (np.roll(a_new, -1, axis=1) - a_new) % (2 * np.pi)
+        k, j = self.ring_of, self.sector
+        psi = a_new[k, j] + self.frac * width_new[k, j]
+        rad = scale[k] * self.rho
+        new[0, self.nodes] = tip_new[0] + rad * np.cos(psi)
+        new[1, self.nodes] = tip_new[1] + rad * np.sin(psi)
+        return self.all_nodes
+
+
 def _move_rings(new: np.ndarray, old: np.ndarray, rings) -> np.ndarray:
     """Move a rosette's ring nodes in ``new`` (2, n) with its tip and arms (already there).
 
     Each ring is scaled as its arms' crossings moved along the arms, and its nodes
     between two arms keep their places in angle between them (one arm: the ring turns
     with it): a similarity near the tip, where the arm is straight. Returns the nodes
-    moved.
+    moved. (One-off: :class:`_RingMap` keeps the reference's part for repeated moves.)
     """
-    tip_old, tip_new = old[:, rings.tip], new[:, rings.tip]
-    moved = []
-    for k, ring in enumerate(rings.rings):
-        cross = np.array([arm[k] for arm in rings.arms])
-        c_old = old[:, cross] - tip_old[:, None]
-        c_new = new[:, cross] - tip_new[:, None]
-        a_old, a_new = np.arctan2(c_old[1], c_old[0]), np.arctan2(c_new[1], c_new[0])
-        # the ring's radius scales as its arms' crossings moved along them
-        scale = float(np.mean(np.hypot(*c_new) / np.hypot(*c_old)))
-        d = old[:, ring] - tip_old[:, None]
-        rho, phi = np.hypot(*d), np.arctan2(d[1], d[0])
-        order = np.argsort(a_old)
-        a_old, a_new = a_old[order], a_new[order]
-        # each node's sector: from the last arm at or before it, counter-clockwise
-        rel = (phi[:, None] - a_old[None, :]) % (2 * np.pi)
-        j = np.argmin(rel, axis=1)
-        width_old = (np.roll(a_old, -1) - a_old) % (2 * np.pi)
-        width_new = (np.roll(a_new, -1) - a_new) % (2 * np.pi)
-        if len(a_old) == 1:
-            width_old = width_new = np.array([2 * np.pi])
-        frac = rel[np.arange(len(ring)), j] / width_old[j]
-        psi = a_new[j] + frac * width_new[j]
-        free = ~np.isin(ring, cross)
-        unit = np.vstack([np.cos(psi), np.sin(psi)])[:, free]
-        new[:, ring[free]] = tip_new[:, None] + scale * rho[free] * unit
-        moved.append(ring)
-    moved.append(np.array([rings.tip]))
-    return np.concatenate(moved)
+    return _RingMap(old, rings).move(new)
 
 
 def moved_nodes(
@@ -211,8 +244,8 @@ def moved_nodes(
         target = curve.at(ell).T
     moved = ref.copy()
     moved[:, nodes] = target
-    for r in tube.rings:  # the rosettes turn and scale with their arms, ring by ring
-        _move_rings(moved, ref, r)
+    for r in ext.ring_maps(tube.rings):  # the rosettes turn and scale with their arms
+        r.move(moved)
     # a move keeps the fresh mesh's own angles if they lie beyond the bounds (the sealed
     # valve's junction meshes come out at 12-153 deg: with the bounds alone, every move
     # of them was refused, a fresh junction mesh ~1 s)
@@ -239,8 +272,15 @@ class _Motion:
         self.ext = ext
         self._nodes = nodes
         self._more: dict[int, Extension] = {0: ext}
+        self._rings: list[_RingMap] | None = None
         ang = np.degrees(angles(p0, t))
         self.angles = (float(ang.min()), float(ang.max()))
+
+    def ring_maps(self, rings) -> list[_RingMap]:
+        """The rosettes' :class:`_RingMap` on the reference positions (made once)."""
+        if self._rings is None:
+            self._rings = [_RingMap(self.p0, r) for r in rings]
+        return self._rings
 
     def extension(self, k: int) -> Extension:
         if k not in self._more:
