@@ -1,0 +1,136 @@
+"""What the valve's flow shows: its pressures, the inner tube's share, the lifted window.
+
+:func:`valve_pressures` (the whole valve's drop and the annulus's sensor), :func:`tube_share`
+(the flow through the window between cap and lip into the inner tube: the lifted cap's
+leak) and :class:`LiftedCap`, the open valve whose flow sees the shell's face in that
+window. Part of the valve's loop (:mod:`skfsi.coupling.valve`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
+
+from ..flow import FlowDomain
+from ..flow.taylor_hood import element_class
+from ..mesh import InnerWall
+from ..shell.contact import (
+    Lip,
+    closest_point,
+)
+from ..shell.loads import Traction
+from ..shell.model import CapModel
+from .coupled import (
+    CoupledCap,
+    CouplingOptions,
+)
+
+#: The sensor plane: this far downstream of the lip (Rc), in the annulus, clear of the
+#: flap of a sealed cap (at most half the tube's length).
+SENSOR_OFFSET = 0.25
+
+def _boundary_mean(sol, name: str) -> float:
+    from skfem import FacetBasis
+
+    mesh = sol.tube.mesh
+    fb = FacetBasis(mesh, element_class(sol.degree - 1)(), facets=mesh.boundaries[name])
+    ph = fb.interpolate(sol.p)
+    r = np.asarray(fb.global_coordinates())[1]
+    return float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx))
+
+
+def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
+    """``(dp_total, dp_inner)`` of a flow solution of the valve, / (mu Umax / Rc).
+
+    ``dp_total``: the mean inlet pressure less the mean outlet pressure (area-weighted);
+    ``dp_inner``: the mean pressure over the annulus ``Ri < r < 1`` at
+    ``x = x_lip + SENSOR_OFFSET`` (at most half the tube's length) less the outlet's.
+    """
+    from skfem import CellBasis
+
+    outlet = _boundary_mean(sol, "outlet")
+    x_s = inner.x_start + min(SENSOR_OFFSET, 0.5 * (inner.x_end - inner.x_start))
+    r = inner.Ri + (1.0 - inner.Ri) * (0.5 + 0.5 * np.cos(np.linspace(math.pi, 0.0, 41)))
+    r = np.clip(r, inner.Ri + 1e-9, 1.0 - 1e-9)
+    # the pressure's own basis for the probes (a kept solution's velocity basis, with its
+    # hoop quadrature, would be rebuilt first: ~40 ms a state)
+    basis = CellBasis(sol.tube.mesh, element_class(sol.degree - 1)(), intorder=1)
+    p = basis.probes(np.vstack([np.full_like(r, x_s), r])) @ sol.p
+    sensor = float(trapezoid(p * r, r) / trapezoid(r, r))
+    return _boundary_mean(sol, "inlet") - outlet, sensor - outlet
+
+
+def tube_share(sol, inner: InnerWall) -> float:
+    """The share of the flow through the inner tube: its outlet's flux (``r < Ri``) over
+    the whole outlet's, of a flow solution of the valve (0 sealed: the tube not meshed).
+    Mass is conserved to the solver's round-off (``tests/test_valve.py``), so it is the
+    flow through the window between the cap and the lip: the leak of a lifted cap."""
+    from skfem import ElementVector, FacetBasis
+
+    mesh = sol.tube.mesh
+    element = ElementVector(element_class(sol.degree)())
+    fb = FacetBasis(mesh, element, facets=mesh.boundaries["outlet"])
+    ux = np.asarray(fb.interpolate(sol.u))[0]
+    r = np.asarray(fb.global_coordinates())[1]
+    flux = ux * r * fb.dx
+    total = float(np.sum(flux))
+    return float(np.sum(flux[r < inner.Ri])) / total if total else 0.0
+
+
+class LiftedCap(CoupledCap):
+    """The open valve near its lip: the flow sees the shell's face in the window.
+
+    The window between the cap and the lip is as narrow as the seat's parts leave it:
+    the face (the mid-surface offset by ``offset`` towards the lip) to the lip's edge
+    (radius ``lip.radius``). The flow's obstacle is the mid-surface with its point
+    nearest to the lip (:func:`~skfsi.shell.contact.closest_point`) moved towards the
+    flow's (zero-thickness) lip until their distance is that window, the shift fading
+    towards the pole as the sealed cap's (:func:`~skfsi.coupling.meridian`'s ``seal``):
+    as the window closes the flow's obstacle tends to the sealed one, vertex on the lip.
+    The domain meshes windows down to :data:`~skfsi.mesh.delaunay.WINDOW_GAP_MIN`
+    (:meth:`~skfsi.flow.FlowDomain.with_window`). With ``offset = 0`` on a sharp lip it
+    is :class:`CoupledCap` on that domain.
+    """
+
+    def __init__(
+        self,
+        model: CapModel,
+        R_over_Rc: float,
+        options: CouplingOptions,
+        domain: FlowDomain,
+        offset: float,
+        lip: Lip,
+    ) -> None:
+        super().__init__(model, R_over_Rc, options, domain.with_window())
+        self.offset = float(offset)
+        self.lip = lip
+        self._s: float | None = None
+
+    def window(self, q: np.ndarray) -> tuple[float, np.ndarray, float]:
+        """``(s, vertex, gap)``: the material point of ``q`` nearest to the lip, where the
+        flow's obstacle puts it (Rc), and the window's width (Rc) between face and lip."""
+        cp = closest_point(self.model, q, self.lip, self._s)
+        self._s = cp.s
+        X = self.model.position(q, np.array([cp.s]))[:, 0]
+        d = X - self.lip.point
+        dist = float(np.hypot(*d))
+        gap = dist - self.offset - self.lip.radius
+        # the flow's lip is the edge's upstream-most point: the vertex that far from it
+        vertex = self.lip.front + gap * d / dist
+        return cp.s, vertex * self.length_scale, gap * self.length_scale
+
+    def unit_traction(
+        self,
+        q: np.ndarray,
+        lam: float = math.nan,
+        same: bool = False,
+        seal: tuple[float, np.ndarray] | None = None,
+    ) -> Traction:
+        if seal is None and (self.offset > 0.0 or self.lip.radius > 0.0):
+            s, vertex, _ = self.window(q)
+            seal = (s, vertex)
+        return super().unit_traction(q, lam, same, seal)
+
+
