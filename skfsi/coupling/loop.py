@@ -16,6 +16,7 @@ import numpy as np
 from ..checks import ConvergenceError
 from ..flow import FlowDomain
 from ..mesh import InnerWall
+from ..numerics.march import march
 from ..shell.model import CapModel
 from ..shell.reset import shell_reset
 from .coupled import (
@@ -388,15 +389,34 @@ def _towards_lip(lifted_cap, lifted: list, w_min: float, w_top: float) -> None:
 
 
 def _closing_window(loop: _Stages, lifted_cap, lifted: list, w_top: float) -> None:
-    """The window closing towards the lift-off at ``w_top``: steps of a quarter of the
-    way left, until the leak is below LEAK_RTOL of the flow (it falls like gap^2)."""
-    for _ in range(WINDOW_STEPS):
-        top = max(lifted, key=lambda s: s.w)
-        if tube_share(top.solution, loop.inner) < LEAK_RTOL:
-            return
-        w = w_top - 0.25 * (w_top - top.w)
+    """The window closing towards the lift-off at ``w_top``: a march
+    (:func:`~skfsi.numerics.march`) in steps of a quarter of the way left, until the
+    leak is below LEAK_RTOL of the flow (it falls like gap^2) or a state fails (a note
+    says why); the states appended to ``lifted``."""
+    top = max(lifted, key=lambda s: s.w)
+
+    def leak(st) -> float:
+        return 1.0 if st is None else tube_share(st.solution, loop.inner) - LEAK_RTOL
+
+    if leak(top) < 0.0:
+        return
+
+    def at(w: float, previous):
+        if w == top.w:
+            return top  # the march's start: the state nearest to the lip so far
         try:
-            lifted.append(lifted_cap.solve_at(w, *_guessed(lifted, w)))
+            st = lifted_cap.solve_at(w, *_guessed(lifted, w))
         except (LipContact, ConvergenceError) as exc:
             loop.note(f"the window between the lifted cap and the lip at w/R = {w:.4g}: ", exc)
-            return
+            return None
+        lifted.append(st)
+        return st
+
+    def steps():
+        w = top.w
+        yield w
+        for _ in range(WINDOW_STEPS):
+            w = w_top - 0.25 * (w_top - w)
+            yield w
+
+    march(at, steps(), {"sealed": leak, "failed": lambda st: -1.0 if st is None else 1.0})
