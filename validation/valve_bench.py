@@ -9,7 +9,9 @@ machine: above ~1 other jobs share the cores), and the CPU seconds of this proce
 the load does not inflate; the goal of issue 23, 5: the valve within 2x the open tube's),
 with the flow solves, the fresh flow meshes (``graded_mesh`` calls: the first and every
 remesh) and the sparse LU factorisations (``splu`` in :mod:`skfsi.flow.system`) of each
-run. ``--quick``: the level-3 thresholds once each. ``valve_bench.csv``.
+run. Also the level-3 threshold with the inner tube cut to L = 2.5 Rc (no outlet resistance:
+the most a cut tube could save; its threshold is not the long tube's). ``--quick``: the
+level-3 thresholds once each. ``valve_bench.csv``.
 
     python valve_bench.py [--quick] [--out DIR]
 """
@@ -84,6 +86,11 @@ def main() -> None:
         for lv in levels
         for name, s in (("open tube", sc), ("inner tube", valve))
     ]
+    # the tube cut at the shortest validated length: the most that cutting the inner tube
+    # (with an outlet resistance for the rest, not built) could save per solve; its
+    # threshold is not the long tube's (L_VALVE_MIN: S_bar and Q_cr depend on L)
+    short = replace(sc, inner_tube=InnerTube.from_xi(0.6, sc.channel, 2.5 * sc.channel.Rc))
+    cases.append(("threshold level 3, inner tube L 2.5 Rc", lambda: predict_threshold(short, 3)))
     if not args.quick:
         cases.append(("loop level 3", lambda: predict_loop(valve, 3)))
     cpu = {}
@@ -94,7 +101,7 @@ def main() -> None:
         load1 = os.getloadavg()[0]
         solves = getattr(out, "iterations", None) or getattr(out, "flow_solves", None)
         cpu[name] = med_cpu
-        open_name = name.replace("inner tube", "open tube")
+        open_name = name.replace(" L 2.5 Rc", "").replace("inner tube", "open tube")
         ratio = med_cpu / cpu[open_name] if open_name != name and open_name in cpu else None
         rows.append(
             dict(
@@ -105,6 +112,7 @@ def main() -> None:
                 all_cpu_seconds=" ".join(f"{t:.2f}" for t in cpus),
                 cpu_over_open_tube=ratio,
                 flow_solves=solves,
+                Q_ml_min=getattr(out, "Q_cr_ml_min", None) or getattr(out, "snap_Q_ml_min", None),
                 fresh_meshes=counts.meshes,
                 factorisations=counts.factorisations,
                 load_before=load0,
