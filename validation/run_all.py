@@ -34,6 +34,7 @@ SCRIPTS = FIGURES + (
     "design_valve",
     "valve_threshold",
     "valve_loop",
+    "valve_face",
     "shell_convergence",
     "shell_benchmarks",
     "shell_limit_points",
