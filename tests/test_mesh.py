@@ -459,3 +459,30 @@ def test_opening_the_sealed_valve_remeshes():
     up = np.unique(opened.mesh.facets[:, opened.mesh.boundaries["obstacle_up"]])
     down = np.unique(opened.mesh.facets[:, opened.mesh.boundaries["obstacle_down"]])
     assert len(np.intersect1d(up, down)) == 1  # the open cap's rim is shared again
+
+
+@pytest.mark.parametrize("n_arms", [1, 3])
+def test_a_rosettes_rings_follow_a_similarity_of_its_tip_and_arms(n_arms):
+    """The rings of a rosette (skfsi.mesh.motion._RingMap, every ring at once) move by the
+    similarity that moves its tip and its arms' crossings: a rotation by 0.3 rad, a
+    scale of 0.7 and a shift, to round-off, with one arm and with three."""
+    from skfsi.mesh.delaunay import RosetteNodes
+    from skfsi.mesh.motion import _move_rings
+
+    ang = np.linspace(0.0, 2 * np.pi, 12, endpoint=False) + 0.05
+    pts, rings = [np.array([[0.2], [0.5]])], []
+    for k, rad in enumerate((0.04, 0.02, 0.01)):
+        pts.append(pts[0] + rad * np.vstack([np.cos(ang + 0.1 * k), np.sin(ang + 0.1 * k)]))
+        rings.append(np.arange(1 + 12 * k, 13 + 12 * k))
+    old = np.hstack(pts)
+    arms = [np.array([ring[i] for ring in rings]) for i in (0, 4, 7)[:n_arms]]
+    rosette = RosetteNodes(0, rings, arms)
+    c, s = math.cos(0.3), math.sin(0.3)
+    A = 0.7 * np.array([[c, -s], [s, c]])
+    shift = np.array([[0.05], [-0.02]])
+    exact = A @ (old - old[:, :1]) + old[:, :1] + shift
+    new = old + 1.0  # ring nodes anywhere before the move
+    held = np.concatenate([[0], *arms])
+    new[:, held] = exact[:, held]
+    _move_rings(new, old, rosette)
+    assert np.abs(new - exact).max() < 1e-14
