@@ -50,10 +50,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..flow import FlowDomain
 from ..result import Result, quantity
 from ..shell.model import CapModel
 from .coupled import CouplingOptions
+from .levels import coupled_setup
 from .loop import (
     LEAK_RTOL,
     LIFT_MIN,
@@ -242,9 +242,7 @@ def predict_loop(
     Returns a :class:`LoopResult`.
     """
     _check_loop(scene, level, contact, lip)
-    opts = CouplingOptions(**{**(options or CouplingOptions()).__dict__, "shear": level == 3})
-    domain = FlowDomain.from_scene(scene, opts.mesh)
-    opts = CouplingOptions(**{**opts.__dict__, "mesh": None})
+    opts, domain = coupled_setup(scene, level, options)
     sh, S = scene.shell, scene.scales
     model = CapModel.from_shell(sh)
     L = scene.inner_tube.length / scene.channel.Rc
