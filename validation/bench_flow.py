@@ -79,14 +79,20 @@ def load() -> str:
         return "load average unknown"
 
 
-def median_time(fn, n: int):
-    """Median wall time of n calls of fn after one warm-up, and the last result."""
+def median_time(fn, n: int, cpu: list | None = None):
+    """Median wall time of n calls of fn after one warm-up, and the last result; the
+    median CPU time (``time.process_time``) appended to ``cpu`` if given (on a shared
+    machine the CPU seconds of two one-threaded codes compare where their wall times,
+    waiting for a core, do not)."""
     fn()
-    ts, out = [], None
+    ts, cs, out = [], [], None
     for _ in range(n):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.append(float(np.median(cs)))
     return float(np.median(ts)), out
 
 
@@ -180,7 +186,8 @@ def timing_rows(n: int, quick: bool) -> list[dict]:
 def skfsi_targets(n: int) -> dict:
     out = {}
     for target in TARGETS:
-        sec, res = median_time(lambda t=target: drag_to_tolerance(0.6, rtol=t), n)
+        cpu: list[float] = []
+        sec, res = median_time(lambda t=target: drag_to_tolerance(0.6, rtol=t), n, cpu)
         stages = {}
         for h in res.history:
             for a, b in h.items():
@@ -188,6 +195,7 @@ def skfsi_targets(n: int) -> dict:
                     stages[a[8:]] = stages.get(a[8:], 0.0) + b
         out[target] = dict(
             seconds=sec,
+            cpu_seconds=cpu[0],
             dofs=res.dofs,
             error=abs(res.gamma / REFERENCE - 1),
             estimate=res.gamma_error_estimate,
@@ -305,12 +313,25 @@ def converged(grid: list[dict], r: dict, target: float) -> bool:
     return all(q["rel_error"] <= target for q in same)
 
 
-def ngsolve_grid(quick: bool) -> list[dict]:
+#: The configurations of the full grid's last verdict (the fastest reaching 1e-3 and 1e-5,
+#: and the fastest converged ones), for ``--quick`` without a verdict file.
+QUICK_GRID = (
+    dict(hrim=3e-3, maxh=1.0, grading=0.5, order=2),
+    dict(hrim=3e-3, maxh=1.0, grading=0.4, order=3),
+    dict(hrim=1e-3, maxh=1.0, grading=0.3, order=2),
+    dict(hrim=1e-4, maxh=1.0, grading=0.5, order=4),
+)
+
+
+def ngsolve_grid(quick: bool, out=None) -> list[dict]:
+    """The NGSolve configurations: the full grid, or (quick) the last verdict's (in
+    ``out``) or :data:`QUICK_GRID`: a quick run against any two configurations named the
+    slower of two tools the faster."""
     if quick:
-        return [
-            dict(hrim=5e-4, maxh=0.5, grading=0.5, order=3),
-            dict(hrim=5e-5, maxh=0.5, grading=0.3, order=3),
-        ]
+        if out is not None and (out / "bench_flow_side_by_side.csv").exists():
+            cfgs = [c for _, _, c in verdict_configs(out)]
+            return [c for i, c in enumerate(cfgs) if c not in cfgs[:i]]
+        return [dict(c) for c in QUICK_GRID]
     return [
         dict(hrim=h, maxh=m, grading=g, order=k)
         for k in (2, 3, 4)
@@ -320,8 +341,8 @@ def ngsolve_grid(quick: bool) -> list[dict]:
     ]
 
 
-def ngsolve_runs(python: str, n: int, quick: bool) -> list[dict]:
-    cfg = json.dumps({"configs": ngsolve_grid(quick), "repeat": n, "R": 0.6})
+def ngsolve_runs(python: str, n: int, quick: bool, out=None) -> list[dict]:
+    cfg = json.dumps({"configs": ngsolve_grid(quick, out), "repeat": n, "R": 0.6})
     done = subprocess.run(
         [python, "-c", NGSOLVE_SCRIPT, cfg],
         capture_output=True,
@@ -347,6 +368,7 @@ def ngsolve_runs(python: str, n: int, quick: bool) -> list[dict]:
                 rel_error=err,
                 **{f"s_{k}": v for k, v in d["stages"].items()},
                 seconds=d["seconds"],
+                cpu_seconds=d["cpu_seconds"],
             )
         )
     return rows
@@ -394,11 +416,14 @@ def main() -> None:
                 err = abs(d["gamma"] / REFERENCE - 1)
                 rows.append(
                     dict(tool=f"NGSolve {cfg}", seconds=d["seconds"], dofs=d["dofs"], error=err)
-                    | dict(load=load())
+                    | dict(cpu_seconds=d["cpu_seconds"], load=load())
                 )
         for r in rows:
-            ms = r["seconds"] * 1e3
-            print(f"{r['tool']:66s} {ms:7.1f} ms, error {r['error']:.1e}, {r['load']}")
+            ms, cms = r["seconds"] * 1e3, r["cpu_seconds"] * 1e3
+            print(
+                f"{r['tool']:66s} {ms:7.1f} ms (CPU {cms:6.1f} ms), error {r['error']:.1e}, "
+                f"{r['load']}"
+            )
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_verdict.csv", rows)
         return
@@ -436,7 +461,7 @@ def main() -> None:
         for t, v in s.items():
             ours.setdefault(t, []).append(v)
         if python is not None:
-            theirs.append(ngsolve_runs(python, n, args.quick))
+            theirs.append(ngsolve_runs(python, n, args.quick, args.out))
     ours = {t: min(v, key=lambda d: d["seconds"]) for t, v in ours.items()}
     grid = []
     if theirs:
@@ -452,7 +477,12 @@ def main() -> None:
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_ngsolve.csv", grid)
     side = []
-    print(f"\n{'target':>7s} {'tool':40s} {'dofs':>6s} {'error':>8s} {'seconds':>8s}  ratio")
+    if args.quick:
+        print(
+            f"\n--quick: NGSolve ran {len(grid)} configurations only (the last full run's "
+            "verdict ones, or the defaults of ngsolve_grid): its fastest may be missing"
+        )
+    print(f"\n{'target':>7s} {'tool':40s} {'dofs':>6s} {'error':>8s} {'seconds':>8s}  ratio (CPU)")
     verdict = {}
     for t in TARGETS:
         o = ours[t]
@@ -474,13 +504,15 @@ def main() -> None:
                 **{f"s_{k}": v for k, v in o["stages"].items()},
                 ratio=ratio,
                 ratio_converged=o["seconds"] / best_c["seconds"] if best_c else float("nan"),
+                cpu_seconds=o["cpu_seconds"],
+                cpu_ratio=o["cpu_seconds"] / best["cpu_seconds"] if best else float("nan"),
                 machine=machine(),
                 load=load(),
             )
         )
         print(
             f"{t:7.0e} {'skfsi drag_to_tolerance':40s} {o['dofs']:6d} {o['error']:8.1e} "
-            f"{o['seconds']:8.4f}  {ratio:.2f}"
+            f"{o['seconds']:8.4f}  {ratio:.2f} ({side[-1]['cpu_ratio']:.2f})"
         )
         for label, b in (("fastest reaching it", best), ("fastest converged", best_c)):
             if not b:
@@ -500,6 +532,7 @@ def main() -> None:
                     seconds=b["seconds"],
                     **{k: v for k, v in b.items() if k.startswith("s_")},
                     ratio=1.0,
+                    cpu_seconds=b["cpu_seconds"],
                     machine=machine(),
                     load=load(),
                 )
@@ -507,7 +540,7 @@ def main() -> None:
             print(
                 f"{'':7s} {('NGSolve ' + label + ': ' + cfg)[:40]:40s} {b['dofs']:6d} "
                 f"{b['rel_error']:8.1e} {b['seconds']:8.4f}  "
-                f"{o['seconds'] / b['seconds']:.2f}"
+                f"{o['seconds'] / b['seconds']:.2f} ({o['cpu_seconds'] / b['cpu_seconds']:.2f})"
             )
     # a new process, what a user waits for: skfsi's command line, NGSolve's script
     m = 3 if args.quick else 5
@@ -583,6 +616,7 @@ def slit_mesh(R, hrim, maxh, grading, L=3.0):
 
 def run(R, hrim, maxh, grading, order, inverse):
     t = {}
+    c0 = time.process_time()
     t0 = time.perf_counter()
     mesh = Mesh(slit_mesh(R, hrim, maxh, grading))
     t["mesh"] = time.perf_counter() - t0
@@ -613,7 +647,8 @@ def run(R, hrim, maxh, grading, order, inverse):
     Kx.data = a.mat * gf.vec
     drag = -2 * math.pi * InnerProduct(Kx, w.vec)
     t["force"] = time.perf_counter() - t0
-    return dict(gamma=drag / (16 * R), dofs=X.ndof, stages=t, seconds=sum(t.values()))
+    return dict(gamma=drag / (16 * R), dofs=X.ndof, stages=t, seconds=sum(t.values()),
+                cpu_seconds=time.process_time() - c0)
 
 
 args = json.loads(sys.argv[1])
@@ -631,6 +666,7 @@ for cfg in args["configs"]:
         print(f"skipped {cfg}: {exc}", file=sys.stderr)
         continue
     best = out[len(out) // 2]
+    best["cpu_seconds"] = sorted(d["cpu_seconds"] for d in out)[len(out) // 2]
     print(json.dumps(dict(best, version=ngsolve.__version__, inverse=inverse, **cfg)), flush=True)
 """
 

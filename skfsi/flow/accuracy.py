@@ -65,10 +65,19 @@ MAX_STEPS = 5
 #: Error model ``rel. error ~ C (0.4 / (1 - delta))^q f^p`` per degree (C, p, q), for the
 #: first size factor: the discretisation part of the estimate (``eta``) at f = 2.5 and 1.8
 #: with the rosette to 1e-9, on the 11 cases of ``validation/flow_convergence.py`` (disks
-#: and caps of 30-90 deg at delta 0.3-0.9): C the delta = 0.6 disk's x 1.2, q from the
-#: delta = 0.9 disk's (the largest at its delta); the curved faces' chords apart, which
-#: CHORDS sets. P3: C = 2.5e-7 ... 9.1e-7 at delta 0.3-0.6, 4.3e-7 ... 2.5e-6 at 0.9.
-ERROR_MODEL = {2: (1.4e-4, 3.7, 0.4), 3: (1.1e-6, 6.2, 0.72)}
+#: and caps of 30-90 deg at delta 0.3-0.9), graded by :data:`GRADING`: C the delta = 0.6
+#: disk's x 1.2, q from the delta = 0.9 disk's (the largest at its delta); the curved
+#: faces' chords apart, which CHORDS sets. P3 (a = 0.9): C = 7.6e-8 ... 1.8e-7 at delta
+#: 0.3-0.6, 5.0e-8 ... 4.6e-7 at 0.9.
+ERROR_MODEL = {2: (1.4e-4, 3.7, 0.4), 3: (2.1e-7, 7.0, 0.69)}
+#: The grading exponent of the mesh for a velocity degree: the reported drag is the
+#: corrected one, the degree-(k+1) drag of the mesh, whose rate at the rim's d^(1/2)
+#: singularity needs ``a > 1 - 1/(2(k+1))`` (0.833 for P3, 0.875 for P4;
+#: :class:`~skfsi.mesh.GradedSpec`): below it, the P4 drag's error fell only in proportion
+#: to the P3 one's (0.13-0.18 of it on the delta = 0.6 disk at a = 0.85, f = 1.75-2.4), at
+#: 0.9 like 0.06-0.11 (the corrected error at rtol = 1e-5: 3.9e-6 at 0.85, 1.4e-6 at 0.9
+#: for as many dofs).
+GRADING = {2: 0.85, 3: 0.9}
 #: The chords of a curved face change the drag by ~c (h kappa)^2 with c = 0.015 ... 1.5
 #: (caps of 30-90 deg at delta 0.3-0.9, P3; the largest at 90 deg, delta 0.9): the
 #: facets' length along a face of curvature kappa is ``h = sqrt(CHORDS * rtol) / kappa``.
@@ -250,7 +259,7 @@ def drag_to_tolerance(
         delta = FLOW_DELTA.check(delta)
         curve = obstacle_curve(delta, theta)
     size = start_size(rtol, degree, float(curve.points[:, 1].max()))
-    spec = _first_spec(spec, size, rtol)
+    spec = _first_spec(spec, size, rtol, degree)
     t0 = time.perf_counter()
     history: list[dict] = []
     scale = None
@@ -292,14 +301,14 @@ def drag_to_tolerance(
     )
 
 
-def _first_spec(spec, size: float, rtol: float):
+def _first_spec(spec, size: float, rtol: float, degree: int = DEGREE):
     """The first graded mesh of :func:`drag_to_tolerance`: ``spec`` (default
-    ``GradedSpec()``) at the size factor ``size``, its rosette's tip and its curvature
-    term set for ``rtol``."""
+    ``GradedSpec(grading=GRADING[degree])``) at the size factor ``size``, its rosette's
+    tip and its curvature term set for ``rtol``."""
     from ..mesh import GradedSpec
     from ..mesh.delaunay import TIP_MAX, TIP_MIN
 
-    base = GradedSpec() if spec is None else spec
+    base = GradedSpec(grading=GRADING[degree]) if spec is None else spec
     tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))
     return replace(
         base,
