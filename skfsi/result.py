@@ -24,7 +24,7 @@ import dataclasses
 from collections.abc import Callable, Iterator
 from typing import Any, NamedTuple
 
-__all__ = ["Output", "Result", "quantity", "part", "output", "outputs", "as_dict"]
+__all__ = ["Output", "Result", "quantity", "part", "output", "outputs", "like", "as_dict"]
 
 
 class Output(NamedTuple):
@@ -122,6 +122,12 @@ def _declared(cls: type) -> Iterator[tuple[str, tuple[str, ...], str, str, bool]
 def outputs(cls: type) -> tuple[Output, ...]:
     """The outputs of result dataclass ``cls``, in the order declared (:func:`_declared`)."""
     return tuple(Output(key, unit, doc) for key, _, unit, doc, _ in _declared(cls))
+
+
+def like(result: type, key: str, **kw: Any) -> Any:
+    """A field that is ``result``'s output ``key``: its unit and meaning."""
+    (o,) = [o for o in outputs(result) if o.key == key]
+    return quantity(o.unit, o.doc, **kw)
 
 
 def _plain(v: Any) -> Any:

@@ -24,9 +24,10 @@ from .output import PLOT, VTU, Result
 
 FLOW_UNITS = "flow quantities in units of Rc, Umax and mu Umax / Rc"
 
+
 def drag_outputs() -> tuple[Output, ...]:
-    """``skfsi drag``'s outputs: a :class:`~skfsi.reports.DragReport`'s, then the files."""
-    from ..reports import DragReport
+    """``skfsi drag``'s outputs: a :class:`~skfsi.drag_report.DragReport`'s, then the files."""
+    from ..drag_report import DragReport  # on demand: it imports the flow
 
     return (*outputs(DragReport), VTU, PLOT)
 
@@ -68,9 +69,9 @@ def _drag_run(args: argparse.Namespace) -> Result:
     delta = limits.flow_delta(values["delta"])
     theta = _cap_theta(values["theta-deg"])
     rtol = setting("rtol").check(args.rtol)
+    from ..drag_report import DragReport
     from ..flow import drag, drag_to_tolerance
     from ..mesh import write_vtu
-    from ..reports import DragReport
 
     t0 = time.perf_counter()
     est = None
