@@ -217,19 +217,28 @@ def _installed_env() -> dict:
     return env | {"PYTHONPYCACHEPREFIX": _PYCACHE}
 
 
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def new_process(cmd: list[str], n: int) -> dict:
-    """Median wall time of ``cmd`` in n new processes, the 1-minute load before each, and
-    the median of the JSON ``seconds`` field of its output (when it prints one). One
+    """Median wall time of ``cmd`` in n new processes, and their median CPU time (user +
+    system), the 1-minute load before each, and the median of the JSON ``seconds`` field
+    of its output (when it prints one). One
     discarded run first: numba's cache filled, the bytecode written, the files in the
     page cache (:func:`_installed_env`)."""
     env = _installed_env()
     subprocess.run(cmd, check=True, capture_output=True, env=env)
-    walls, inner, loads = [], [], []
+    walls, cpus, inner, loads = [], [], [], []
     for _ in range(n):
         loads.append(os.getloadavg()[0])
+        c0 = _children_cpu()
         t0 = time.perf_counter()
         done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
         walls.append(time.perf_counter() - t0)
+        cpus.append(_children_cpu() - c0)
         try:
             inner.append(float(json.loads(done.stdout.splitlines()[-1])["seconds"]))
         except (ValueError, KeyError, IndexError):
@@ -237,6 +246,7 @@ def new_process(cmd: list[str], n: int) -> dict:
     return dict(
         seconds=float(np.median(walls)),
         seconds_min=float(np.min(walls)),
+        cpu_seconds=float(np.median(cpus)),
         inner_seconds=float(np.median(inner)) if inner else float("nan"),
         load_1min=f"{min(loads):.2f}-{max(loads):.2f}",
     )
@@ -258,14 +268,17 @@ def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
         n,
     )
     rows.append(dict(case="new process: import numpy, scipy, skfem, numba (the floor)", **floor))
-    print(f"new process, the imports' floor: {floor['seconds']:.3f} s (load {floor['load_1min']})")
+    print(
+        f"new process, the imports' floor: {floor['seconds']:.3f} s (CPU "
+        f"{floor['cpu_seconds']:.3f} s; load {floor['load_1min']})"
+    )
     # numba's first call of a cached kernel loads its typing and lowering registries
     # (numba.np.random and all: BaseContext.refresh), whichever kernel it is
     dispatch = new_process([sys.executable, "-c", FIRST_DISPATCH], n)
     rows.append(dict(case="new process: the floor and numba's first cached call", **dispatch))
     print(
         f"new process, the floor and numba's first cached call: {dispatch['seconds']:.3f} s "
-        f"(load {dispatch['load_1min']})"
+        f"(CPU {dispatch['cpu_seconds']:.3f} s; load {dispatch['load_1min']})"
     )
     for t in TARGETS:
         r = new_process(
@@ -275,8 +288,9 @@ def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
         w = (warm or {}).get(t, {}).get("seconds", float("nan"))
         rows.append(dict(case=f"new process: skfsi drag --rtol {t:g}", warm_seconds=w, **r))
         print(
-            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (its seconds field "
-            f"{r['inner_seconds']:.3f} s, warm {w:.3f} s; load {r['load_1min']})"
+            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (CPU "
+            f"{r['cpu_seconds']:.3f} s; its seconds field {r['inner_seconds']:.3f} s, warm "
+            f"{w:.3f} s; load {r['load_1min']})"
         )
     return rows
 
@@ -435,7 +449,10 @@ def main() -> None:
                 q = ngsolve_new_process(args.ngsolve_python, cfg, m)
                 case = f"new process: NGSolve {tool} for {target} ({cfg})"
                 rows.append(dict(case=case, **q))
-                print(f"{case}: {q['seconds']:.3f} s (load {q['load_1min']})")
+                print(
+                    f"{case}: {q['seconds']:.3f} s (CPU {q['cpu_seconds']:.3f} s; "
+                    f"load {q['load_1min']})"
+                )
         for r in rows:
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_new_process.csv", rows)
@@ -554,7 +571,10 @@ def main() -> None:
             fresh.append(
                 dict(case=f"new process: NGSolve for {t:g} ({cfg})", warm_seconds=b["seconds"], **r)
             )
-            print(f"new process, NGSolve {cfg}: {r['seconds']:.3f} s (load {r['load_1min']})")
+            print(
+                f"new process, NGSolve {cfg}: {r['seconds']:.3f} s (CPU "
+                f"{r['cpu_seconds']:.3f} s; load {r['load_1min']})"
+            )
     for r in fresh:
         r["machine"] = machine()
     write_csv(args.out / "bench_flow_new_process.csv", fresh)
