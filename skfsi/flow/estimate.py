@@ -239,19 +239,45 @@ class _Enrichment:
         ok = (rw >= 0) & (cw >= 0)
         n = fw.size
         self.KWW = sp.csr_matrix((KWW[ok], (rw[ok], cw[ok])), shape=(n, n))
-        rc = np.broadcast_to(wmap[self.surplus][:, :, None], self.KWc.shape)
-        cc = np.broadcast_to(cmap[self.coarse][:, None, :], self.KWc.shape)
-        ok = (rc >= 0) & (cc >= 0)
-        self.KWf = sp.csr_matrix((self.KWc[ok], (rc[ok], cc[ok])), shape=(n, pattern.n))
+        # the coupling to the coarse free dofs stays per element (products by a batched
+        # matmul and a scatter: its sparse matrix, 10x the entries of KWW, cost more to
+        # build than all the products of the GMRES); prescribed dofs point at a zero row
+        self.w_index = np.where(wmap[self.surplus] >= 0, wmap[self.surplus], n)
+        self.c_index = np.where(cmap[self.coarse] >= 0, cmap[self.coarse], pattern.n)
+        self.n_coarse = pattern.n
         self.wmap = wmap
         self.n = n
         self.hi = hi
+
+    def coupling(self, T: np.ndarray) -> np.ndarray:
+        """``K_Wk T`` for ``T`` (n_coarse, m) on the coarse free dofs: (n, m)."""
+        return _scatter(self.KWc @ _padded(T)[self.c_index], self.w_index, self.n)
+
+    def coupling_T(self, V: np.ndarray) -> np.ndarray:
+        """``K_kW V`` for ``V`` (n, m) on the free surplus dofs: (n_coarse, m)."""
+        loc = np.swapaxes(self.KWc, 1, 2) @ _padded(V)[self.w_index]
+        return _scatter(loc, self.c_index, self.n_coarse)
 
     def residual(self, x: np.ndarray) -> np.ndarray:
         """``-E^T K_(k+1) x`` on the free surplus dofs, for a degree-k vector ``x``."""
         r = -np.einsum("ewc,ec->ew", self.KWc, x[self.coarse])
         out = np.bincount(self.surplus.ravel(), r.ravel(), minlength=self.nW)
         return out[self.free_w]
+
+
+def _padded(V: np.ndarray) -> np.ndarray:
+    """``V`` (n, m) with a zero row appended (the index of the prescribed dofs)."""
+    return np.vstack([V, np.zeros((1, V.shape[1]))])
+
+
+def _scatter(loc: np.ndarray, index: np.ndarray, n: int) -> np.ndarray:
+    """The sum of the element entries ``loc`` (ne, k, m) into the rows ``index`` (ne, k)
+    (row ``n``: dropped), (n, m)."""
+    flat = index.ravel()
+    cols = [
+        np.bincount(flat, loc[:, :, c].ravel(), minlength=n + 1)[:n] for c in range(loc.shape[2])
+    ]
+    return np.column_stack(cols)
 
 
 def _prescribed_facets(sol: FlowSolution, system) -> list[np.ndarray]:
@@ -279,11 +305,10 @@ def drag_error(
     x = np.concatenate([sol.u, sol.p])
     z = sol.adjoint()
     bU, bZ = en.residual(x), en.residual(z)
-    lu, KWW, KWf = sol.lu_factors, en.KWW, en.KWf
-    KfW = KWf.T.tocsr()
+    lu, KWW = sol.lu_factors, en.KWW
 
     def schur(V):
-        return KWW @ V - KWf @ lu.solve(KfW @ V)
+        return KWW @ V - en.coupling(lu.solve(en.coupling_T(V)))
 
     # diagonal preconditioner: the velocity's stiffness; for the pressure the Schur
     # complement's diagonal with the velocity's diagonal
@@ -294,11 +319,10 @@ def drag_error(
     dinv = np.empty(en.n)
     dinv[~isp] = 1.0 / d[~isp]
     dinv[isp] = -1.0 / np.maximum(dp, np.finfo(float).tiny)
-    y, yU, iterations = _gmres_pair(schur, dinv, bZ, bU, rtol, maxiter)
+    y, yU, rZ, iterations = _gmres_pair(schur, dinv, bZ, bU, rtol, maxiter)
     # the adjoint-corrected bilinear form 2 pi [b_U^T y + y_U^T (b_Z - S y)]: its error is
     # the product of the two residuals, not linear in one
-    t = lu.solve(KfW @ y)
-    eta = 2.0 * math.pi * float(bU @ y + yU @ (bZ - (KWW @ y - KWf @ t)))
+    eta = 2.0 * math.pi * float(bU @ y + yU @ rZ)
     # element indicators: eta = 2 pi sum_w y_w b_U,w over the surplus functions (one per
     # edge, the interior ones per element), each shared by the triangles it lives on
     share = np.zeros(en.nW)
@@ -315,7 +339,7 @@ def drag_error(
 def _gmres_pair(S, dinv: np.ndarray, b1: np.ndarray, b2: np.ndarray, rtol: float, maxiter: int):
     """Right-preconditioned GMRES for ``S y = b1`` and ``S y = b2`` in lockstep (each step one
     application of ``S`` to both: one back-substitution with two right-hand sides), until
-    both relative residuals are below ``rtol``. Returns ``(y1, y2, iterations)``.
+    both relative residuals are below ``rtol``. Returns ``(y1, y2, b1 - S y1, iterations)``.
 
     Classical Gram-Schmidt, twice (two matrix products per step), and Givens rotations
     of each column's Hessenberg matrix (the residual norm without a least-squares solve).
@@ -328,6 +352,7 @@ def _gmres_pair(S, dinv: np.ndarray, b1: np.ndarray, b2: np.ndarray, rtol: float
     V = np.zeros((maxiter + 1, n, 2))
     Z = np.zeros((maxiter, n, 2))
     H = np.zeros((2, maxiter + 1, maxiter))
+    H_arnoldi = np.zeros_like(H)  # before the rotations: S Z_m = V_(m+1) H_arnoldi
     cs, sn = np.zeros((2, maxiter)), np.zeros((2, maxiter))
     g = np.zeros((2, maxiter + 1))
     g[:, 0] = beta
@@ -343,6 +368,7 @@ def _gmres_pair(S, dinv: np.ndarray, b1: np.ndarray, b2: np.ndarray, rtol: float
         norm = np.linalg.norm(W, axis=0)
         H[:, j + 1, j] = norm
         V[j + 1] = W / np.where(norm > 0, norm, 1.0)
+        H_arnoldi[:, : j + 2, j] = H[:, : j + 2, j]
         for c in (0, 1):  # apply the previous rotations, make the new one
             col = H[c, : j + 2, j]
             for i in range(j):
@@ -356,11 +382,15 @@ def _gmres_pair(S, dinv: np.ndarray, b1: np.ndarray, b2: np.ndarray, rtol: float
         if np.all(np.abs(g[:, j + 1]) < rtol * beta):
             break
     m = j + 1
-    y = []
+    y, res = [], []
     for c in (0, 1):
         coef = np.linalg.solve(np.triu(H[c, :m, :m]), g[c, :m]) if m else np.zeros(0)
         y.append(np.einsum("kn,k->n", Z[:m, :, c], coef))
-    return y[0], y[1], m
+        # the residual b - S y from the Arnoldi relation (no product with S)
+        res.append(
+            B[:, c] - np.einsum("kn,k->n", V[: m + 1, :, c], H_arnoldi[c, : m + 1, :m] @ coef)
+        )
+    return y[0], y[1], res[0], m
 
 
 def geometric_error(sol: FlowSolution, z: np.ndarray | None = None):
@@ -378,14 +408,29 @@ def geometric_error(sol: FlowSolution, z: np.ndarray | None = None):
         return 0.0, per
     th = sol.system.th
     z = sol.adjoint() if z is None else z
+    straight = _straight(curve.points)
     for face in OBSTACLE_FACES:
         facets = tube.mesh.boundaries.get(face)
         if facets is None or not len(facets):
+            continue
+        if straight:  # the chords are the curve: V_n = 0 (a tenth of a disk's estimate)
+            per[face] = np.zeros(len(facets))
             continue
         terms = _face_terms(th, tube, facets, sol.u, z[: th.n_u], curve)
         per[face] = terms
         out += float(terms.sum())
     return out, per
+
+
+def _straight(points: np.ndarray) -> bool:
+    """Do the curve's points (m, 2) lie on one line (to round-off)?"""
+    d = points - points[0]
+    chord = d[-1]
+    length = float(np.hypot(*chord))
+    if length == 0.0:
+        return False
+    off = np.abs(d[:, 0] * chord[1] - d[:, 1] * chord[0]) / length
+    return bool(off.max() <= 1e-12 * length)
 
 
 #: Gauss points on a facet for the geometric term.

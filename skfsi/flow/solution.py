@@ -16,7 +16,7 @@ from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis
 
 from ..mesh import TubeMesh
 from ..result import Result, output, quantity
-from .system import OBSTACLE_FACES, StokesSystem, default_walls, direct_solve
+from .system import OBSTACLE_FACES, StokesSystem, default_walls, direct_solve, refined
 from .taylor_hood import HOOP_ORDER, element_class
 
 __all__ = ["FlowSolution", "OBSTACLE_FACES"]
@@ -174,8 +174,8 @@ class FlowSolution(Result):
             Kff, rhs = pattern.assemble(L, M, B, z)
             lu = self.lu_factors
             if lu is not None and lu.shape[0] == pattern.n:
-                zf = lu.solve(rhs)
-                zf += lu.solve(rhs - Kff @ zf)  # as the primal: one refinement step
+                # as the primal: one refinement step if the residual asks for it
+                zf = refined(Kff, rhs, lu, 1e-10 * max(1.0, float(np.abs(rhs).max())))
             else:
                 zf, self.lu_factors = direct_solve(Kff, rhs)
             z[pattern.free] = zf

@@ -15,7 +15,14 @@ from scipy.sparse.linalg import splu
 from ..checks import ConvergenceError
 from .taylor_hood import DEGREES, StokesPattern, TaylorHood
 
-__all__ = ["OBSTACLE_FACES", "REUSE_STEPS", "StokesSystem", "default_walls", "direct_solve"]
+__all__ = [
+    "OBSTACLE_FACES",
+    "REUSE_STEPS",
+    "StokesSystem",
+    "default_walls",
+    "direct_solve",
+    "refined",
+]
 
 #: The mesh boundaries of the obstacle's two faces.
 OBSTACLE_FACES = ("obstacle_up", "obstacle_down")
@@ -120,8 +127,7 @@ def direct_solve(K, b: np.ndarray, previous_lu=None):
             lu = splu(K, **opts)
         except RuntimeError:
             continue
-        x = lu.solve(b)
-        x += lu.solve(b - K @ x)
+        x = refined(K, b, lu, tol)
         if np.all(np.isfinite(x)) and np.abs(K @ x - b).max() < tol:
             return x, lu
     raise ConvergenceError(
@@ -129,6 +135,18 @@ def direct_solve(K, b: np.ndarray, previous_lu=None):
         "the sparse LU failed: the system is singular or too ill-conditioned "
         "(an obstacle touching the wall, or a degenerate mesh)",
     )
+
+
+def refined(K, b: np.ndarray, lu, tol: float) -> np.ndarray:
+    """``lu.solve(b)`` and, if its residual is not below ``tol`` (absolute, its largest
+    entry), one step of iterative refinement (the symmetric mode's diagonal pivots can
+    leave a residual; on the graded P3 meshes the first solve is at 1e-15 of a 1e-10
+    tolerance, and the step, a back-substitution, was a tenth of the estimate's)."""
+    x = lu.solve(b)
+    r = b - K @ x
+    if not np.abs(r).max() < tol:
+        x += lu.solve(r)
+    return x
 
 
 #: Back-substitutions with a nearby shape's factors allowed before a fresh factorisation:
