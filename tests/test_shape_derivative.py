@@ -9,14 +9,8 @@ import pytest
 from skfem import MeshTri
 
 from skfsi.flow import FlowDomain, solve_stokes
-from skfsi.flow.shape_derivative import (
-    Extension,
-    ShapeDerivative,
-    _coupling,
-    _frame,
-    _Trace,
-    traction_response,
-)
+from skfsi.flow.shape_derivative import Extension, ShapeDerivative, _coupling
+from skfsi.flow.traction_response import _frame, _Trace, traction_response
 from skfsi.geometry import disk, obstacle_curve
 from skfsi.mesh import GradedSpec
 from skfsi.mesh.quality import with_names

@@ -22,9 +22,10 @@ from .accuracy import DragEstimate, drag_parts, drag_to_tolerance
 from .domain import FlowDomain
 from .fourier import RIGID_MOTIONS, FourierSolution, FourierStokes
 from .scenarios import ValveResult, drag, valve
-from .shape_derivative import ShapeDerivative, TractionResponse, traction_response
+from .shape_derivative import ShapeDerivative
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import KrylovReport, StokesSolver, solve_stokes
+from .traction_response import TractionResponse, traction_response
 
 __all__ = [
     "DragEstimate",
