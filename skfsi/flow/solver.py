@@ -215,16 +215,28 @@ def solve_stokes(
         times["krylov"] = krylov
 
     t0 = time.perf_counter()
-    # consistent reaction: the residual of the momentum equation on the obstacle's
-    # velocity dofs is minus the force of the fluid on the obstacle
-    res = pattern.residual(L, M, B, x) if residual_K is None else residual_K @ x
+    direct = reynolds == 0 and solver == "direct"
+    sol = _solution(tube, system, x, (L, M, B, Kff), residual_K, times, forces, lu, direct)
+    times["post"] = time.perf_counter() - t0
+    return sol
+
+
+def _solution(tube, system, x, assembled, residual_K, times, forces, lu, direct):
+    """The :class:`FlowSolution` of the solved dofs ``x``: the drag and the obstacle's
+    nodal forces as the consistent reaction (the residual of the momentum equation on
+    its velocity dofs is minus the force of the fluid on it), from the element matrices
+    ``assembled[:3]`` or the Navier-Stokes matrix ``residual_K``; the factors ``lu`` and
+    the operator kept for the adjoint and the estimate if ``direct`` (a direct Stokes
+    solve)."""
+    th, L, M, B, Kff = system.th, *assembled
+    res = system.pattern.residual(L, M, B, x) if residual_K is None else residual_K @ x
     s = system.obstacle
     drag = -2.0 * math.pi * float(res[2 * s].sum()) if s.size else 0.0
     nodes = force = np.zeros((2, 0))
     if s.size and forces:
-        nodes = th.scalar_doflocs(s, p=mesh.p)
+        nodes = th.scalar_doflocs(s, p=tube.mesh.p)
         force = -np.vstack([res[2 * s], res[2 * s + 1]])
-    sol = FlowSolution(
+    return FlowSolution(
         tube,
         x[: th.n_u],
         x[th.n_u :],
@@ -233,14 +245,11 @@ def solve_stokes(
         times,
         nodes,
         force,
-        degree=degree,
-        lu_factors=lu if reynolds == 0 else None,
+        degree=th.degree,
+        lu_factors=lu if residual_K is None else None,
         system=system,
-        # for the adjoint and the estimate: the same operator
-        assembled=(L, M, B, Kff) if reynolds == 0 and solver == "direct" else None,
+        assembled=(L, M, B, Kff) if direct else None,
     )
-    times["post"] = time.perf_counter() - t0
-    return sol
 
 
 def _reused(system: StokesSystem | None, mesh, walls, translating: bool, degree: int):
