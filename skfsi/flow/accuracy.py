@@ -10,8 +10,9 @@ one: the mesh's drag plus the estimated error, the next degree's drag on that me
 (and the curve's instead of the chords'). Its own error is the remainder of the
 dual-weighted residual, :attr:`~skfsi.flow.estimate.DragError.corrected_bound`
 (:data:`~skfsi.flow.estimate.REMAINDER` x the correction: the degree-k+1 drag's error
-is a steady fraction, 0.07-0.18, of the degree-k one's on these meshes; effectivity
-1-3 on the 23 rows of ``validation/flow_convergence.py``, ``flow_effectivity.csv``).
+is a steady fraction, 0.05-0.21, of the degree-k one's on these meshes, graded for the
+degree k + 1 (:data:`GRADING`); effectivity 1-3 on the 23 rows of
+``validation/flow_convergence.py``, ``flow_effectivity.csv``).
 It stops on the first mesh whose corrected drag's estimate meets ``rtol``; otherwise
 the next mesh's sizes are set from the estimate's element indicators
 (:func:`refinement`: the sizes that spread the allowed error evenly over the triangles

@@ -88,10 +88,13 @@ SAFETY = 1.5
 PART_ERROR = 0.03
 #: The error of the corrected drag ``D_h + eta + eta_geometry`` (the remainder of the
 #: dual-weighted residual, ``D - D_(k+1)`` and the inexact GMRES) is REMAINDER x ``|eta|``:
-#: measured on the P3 meshes of ``validation/flow_convergence.py`` it is 0.07-0.18 ``|eta|``,
-#: always of the same sign (the degree-k+1 drag's error at the rim's singularity falls in
-#: proportion to the degree-k one's on the graded rosette, ``D - D_(k+1) ~ 0.1 (D -
-#: D_k)``, and GMRES at GMRES_RTOL stops 1-3.5 % short of the exact eta); the geometric
+#: measured on the P3 meshes of ``validation/flow_convergence.py`` (grading 0.85) it is
+#: 0.07-0.18 ``|eta|``, on those of :func:`~skfsi.flow.drag_to_tolerance` (graded 0.9 for
+#: the degree k + 1, :data:`~skfsi.flow.accuracy.GRADING`) 0.05-0.21 at f = 2.5 and 1.8 on
+#: its 11 cases, always of the same sign (the degree-k+1 drag's error at the rim's
+#: singularity falls nearly in proportion to the degree-k one's on the graded rosette,
+#: ``D - D_(k+1) ~ 0.1 (D - D_k)``, the faster the finer, and GMRES at GMRES_RTOL stops
+#: 1-3.5 % short of the exact eta); the geometric
 #: part's Hadamard estimate leaves < 0.4 % of itself (the 90 deg caps), which
 #: GEOMETRY_REMAINDER covers.
 REMAINDER = 0.2
