@@ -79,14 +79,20 @@ def load() -> str:
         return "load average unknown"
 
 
-def median_time(fn, n: int):
-    """Median wall time of n calls of fn after one warm-up, and the last result."""
+def median_time(fn, n: int, cpu: list | None = None):
+    """Median wall time of n calls of fn after one warm-up, and the last result; the
+    median CPU time (``time.process_time``) appended to ``cpu`` if given (on a shared
+    machine the CPU seconds of two one-threaded codes compare where their wall times,
+    waiting for a core, do not)."""
     fn()
-    ts, out = [], None
+    ts, cs, out = [], [], None
     for _ in range(n):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.append(float(np.median(cs)))
     return float(np.median(ts)), out
 
 
@@ -180,7 +186,8 @@ def timing_rows(n: int, quick: bool) -> list[dict]:
 def skfsi_targets(n: int) -> dict:
     out = {}
     for target in TARGETS:
-        sec, res = median_time(lambda t=target: drag_to_tolerance(0.6, rtol=t), n)
+        cpu: list[float] = []
+        sec, res = median_time(lambda t=target: drag_to_tolerance(0.6, rtol=t), n, cpu)
         stages = {}
         for h in res.history:
             for a, b in h.items():
@@ -188,6 +195,7 @@ def skfsi_targets(n: int) -> dict:
                     stages[a[8:]] = stages.get(a[8:], 0.0) + b
         out[target] = dict(
             seconds=sec,
+            cpu_seconds=cpu[0],
             dofs=res.dofs,
             error=abs(res.gamma / REFERENCE - 1),
             estimate=res.gamma_error_estimate,
@@ -209,19 +217,28 @@ def _installed_env() -> dict:
     return env | {"PYTHONPYCACHEPREFIX": _PYCACHE}
 
 
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def new_process(cmd: list[str], n: int) -> dict:
-    """Median wall time of ``cmd`` in n new processes, the 1-minute load before each, and
-    the median of the JSON ``seconds`` field of its output (when it prints one). One
+    """Median wall time of ``cmd`` in n new processes, and their median CPU time (user +
+    system), the 1-minute load before each, and the median of the JSON ``seconds`` field
+    of its output (when it prints one). One
     discarded run first: numba's cache filled, the bytecode written, the files in the
     page cache (:func:`_installed_env`)."""
     env = _installed_env()
     subprocess.run(cmd, check=True, capture_output=True, env=env)
-    walls, inner, loads = [], [], []
+    walls, cpus, inner, loads = [], [], [], []
     for _ in range(n):
         loads.append(os.getloadavg()[0])
+        c0 = _children_cpu()
         t0 = time.perf_counter()
         done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
         walls.append(time.perf_counter() - t0)
+        cpus.append(_children_cpu() - c0)
         try:
             inner.append(float(json.loads(done.stdout.splitlines()[-1])["seconds"]))
         except (ValueError, KeyError, IndexError):
@@ -229,6 +246,7 @@ def new_process(cmd: list[str], n: int) -> dict:
     return dict(
         seconds=float(np.median(walls)),
         seconds_min=float(np.min(walls)),
+        cpu_seconds=float(np.median(cpus)),
         inner_seconds=float(np.median(inner)) if inner else float("nan"),
         load_1min=f"{min(loads):.2f}-{max(loads):.2f}",
     )
@@ -250,14 +268,17 @@ def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
         n,
     )
     rows.append(dict(case="new process: import numpy, scipy, skfem, numba (the floor)", **floor))
-    print(f"new process, the imports' floor: {floor['seconds']:.3f} s (load {floor['load_1min']})")
+    print(
+        f"new process, the imports' floor: {floor['seconds']:.3f} s (CPU "
+        f"{floor['cpu_seconds']:.3f} s; load {floor['load_1min']})"
+    )
     # numba's first call of a cached kernel loads its typing and lowering registries
     # (numba.np.random and all: BaseContext.refresh), whichever kernel it is
     dispatch = new_process([sys.executable, "-c", FIRST_DISPATCH], n)
     rows.append(dict(case="new process: the floor and numba's first cached call", **dispatch))
     print(
         f"new process, the floor and numba's first cached call: {dispatch['seconds']:.3f} s "
-        f"(load {dispatch['load_1min']})"
+        f"(CPU {dispatch['cpu_seconds']:.3f} s; load {dispatch['load_1min']})"
     )
     for t in TARGETS:
         r = new_process(
@@ -267,8 +288,9 @@ def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
         w = (warm or {}).get(t, {}).get("seconds", float("nan"))
         rows.append(dict(case=f"new process: skfsi drag --rtol {t:g}", warm_seconds=w, **r))
         print(
-            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (its seconds field "
-            f"{r['inner_seconds']:.3f} s, warm {w:.3f} s; load {r['load_1min']})"
+            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (CPU "
+            f"{r['cpu_seconds']:.3f} s; its seconds field {r['inner_seconds']:.3f} s, warm "
+            f"{w:.3f} s; load {r['load_1min']})"
         )
     return rows
 
@@ -305,12 +327,25 @@ def converged(grid: list[dict], r: dict, target: float) -> bool:
     return all(q["rel_error"] <= target for q in same)
 
 
-def ngsolve_grid(quick: bool) -> list[dict]:
+#: The configurations of the full grid's last verdict (the fastest reaching 1e-3 and 1e-5,
+#: and the fastest converged ones), for ``--quick`` without a verdict file.
+QUICK_GRID = (
+    dict(hrim=3e-3, maxh=1.0, grading=0.5, order=2),
+    dict(hrim=3e-3, maxh=1.0, grading=0.4, order=3),
+    dict(hrim=1e-3, maxh=1.0, grading=0.3, order=2),
+    dict(hrim=1e-4, maxh=1.0, grading=0.5, order=4),
+)
+
+
+def ngsolve_grid(quick: bool, out=None) -> list[dict]:
+    """The NGSolve configurations: the full grid, or (quick) the last verdict's (in
+    ``out``) or :data:`QUICK_GRID`: a quick run against any two configurations named the
+    slower of two tools the faster."""
     if quick:
-        return [
-            dict(hrim=5e-4, maxh=0.5, grading=0.5, order=3),
-            dict(hrim=5e-5, maxh=0.5, grading=0.3, order=3),
-        ]
+        if out is not None and (out / "bench_flow_side_by_side.csv").exists():
+            cfgs = [c for _, _, c in verdict_configs(out)]
+            return [c for i, c in enumerate(cfgs) if c not in cfgs[:i]]
+        return [dict(c) for c in QUICK_GRID]
     return [
         dict(hrim=h, maxh=m, grading=g, order=k)
         for k in (2, 3, 4)
@@ -320,8 +355,8 @@ def ngsolve_grid(quick: bool) -> list[dict]:
     ]
 
 
-def ngsolve_runs(python: str, n: int, quick: bool) -> list[dict]:
-    cfg = json.dumps({"configs": ngsolve_grid(quick), "repeat": n, "R": 0.6})
+def ngsolve_runs(python: str, n: int, quick: bool, out=None) -> list[dict]:
+    cfg = json.dumps({"configs": ngsolve_grid(quick, out), "repeat": n, "R": 0.6})
     done = subprocess.run(
         [python, "-c", NGSOLVE_SCRIPT, cfg],
         capture_output=True,
@@ -347,6 +382,7 @@ def ngsolve_runs(python: str, n: int, quick: bool) -> list[dict]:
                 rel_error=err,
                 **{f"s_{k}": v for k, v in d["stages"].items()},
                 seconds=d["seconds"],
+                cpu_seconds=d["cpu_seconds"],
             )
         )
     return rows
@@ -394,11 +430,14 @@ def main() -> None:
                 err = abs(d["gamma"] / REFERENCE - 1)
                 rows.append(
                     dict(tool=f"NGSolve {cfg}", seconds=d["seconds"], dofs=d["dofs"], error=err)
-                    | dict(load=load())
+                    | dict(cpu_seconds=d["cpu_seconds"], load=load())
                 )
         for r in rows:
-            ms = r["seconds"] * 1e3
-            print(f"{r['tool']:66s} {ms:7.1f} ms, error {r['error']:.1e}, {r['load']}")
+            ms, cms = r["seconds"] * 1e3, r["cpu_seconds"] * 1e3
+            print(
+                f"{r['tool']:66s} {ms:7.1f} ms (CPU {cms:6.1f} ms), error {r['error']:.1e}, "
+                f"{r['load']}"
+            )
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_verdict.csv", rows)
         return
@@ -410,7 +449,10 @@ def main() -> None:
                 q = ngsolve_new_process(args.ngsolve_python, cfg, m)
                 case = f"new process: NGSolve {tool} for {target} ({cfg})"
                 rows.append(dict(case=case, **q))
-                print(f"{case}: {q['seconds']:.3f} s (load {q['load_1min']})")
+                print(
+                    f"{case}: {q['seconds']:.3f} s (CPU {q['cpu_seconds']:.3f} s; "
+                    f"load {q['load_1min']})"
+                )
         for r in rows:
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_new_process.csv", rows)
@@ -436,7 +478,7 @@ def main() -> None:
         for t, v in s.items():
             ours.setdefault(t, []).append(v)
         if python is not None:
-            theirs.append(ngsolve_runs(python, n, args.quick))
+            theirs.append(ngsolve_runs(python, n, args.quick, args.out))
     ours = {t: min(v, key=lambda d: d["seconds"]) for t, v in ours.items()}
     grid = []
     if theirs:
@@ -452,7 +494,12 @@ def main() -> None:
             r["machine"] = machine()
         write_csv(args.out / "bench_flow_ngsolve.csv", grid)
     side = []
-    print(f"\n{'target':>7s} {'tool':40s} {'dofs':>6s} {'error':>8s} {'seconds':>8s}  ratio")
+    if args.quick:
+        print(
+            f"\n--quick: NGSolve ran {len(grid)} configurations only (the last full run's "
+            "verdict ones, or the defaults of ngsolve_grid): its fastest may be missing"
+        )
+    print(f"\n{'target':>7s} {'tool':40s} {'dofs':>6s} {'error':>8s} {'seconds':>8s}  ratio (CPU)")
     verdict = {}
     for t in TARGETS:
         o = ours[t]
@@ -474,13 +521,15 @@ def main() -> None:
                 **{f"s_{k}": v for k, v in o["stages"].items()},
                 ratio=ratio,
                 ratio_converged=o["seconds"] / best_c["seconds"] if best_c else float("nan"),
+                cpu_seconds=o["cpu_seconds"],
+                cpu_ratio=o["cpu_seconds"] / best["cpu_seconds"] if best else float("nan"),
                 machine=machine(),
                 load=load(),
             )
         )
         print(
             f"{t:7.0e} {'skfsi drag_to_tolerance':40s} {o['dofs']:6d} {o['error']:8.1e} "
-            f"{o['seconds']:8.4f}  {ratio:.2f}"
+            f"{o['seconds']:8.4f}  {ratio:.2f} ({side[-1]['cpu_ratio']:.2f})"
         )
         for label, b in (("fastest reaching it", best), ("fastest converged", best_c)):
             if not b:
@@ -500,6 +549,7 @@ def main() -> None:
                     seconds=b["seconds"],
                     **{k: v for k, v in b.items() if k.startswith("s_")},
                     ratio=1.0,
+                    cpu_seconds=b["cpu_seconds"],
                     machine=machine(),
                     load=load(),
                 )
@@ -507,7 +557,7 @@ def main() -> None:
             print(
                 f"{'':7s} {('NGSolve ' + label + ': ' + cfg)[:40]:40s} {b['dofs']:6d} "
                 f"{b['rel_error']:8.1e} {b['seconds']:8.4f}  "
-                f"{o['seconds'] / b['seconds']:.2f}"
+                f"{o['seconds'] / b['seconds']:.2f} ({o['cpu_seconds'] / b['cpu_seconds']:.2f})"
             )
     # a new process, what a user waits for: skfsi's command line, NGSolve's script
     m = 3 if args.quick else 5
@@ -521,7 +571,10 @@ def main() -> None:
             fresh.append(
                 dict(case=f"new process: NGSolve for {t:g} ({cfg})", warm_seconds=b["seconds"], **r)
             )
-            print(f"new process, NGSolve {cfg}: {r['seconds']:.3f} s (load {r['load_1min']})")
+            print(
+                f"new process, NGSolve {cfg}: {r['seconds']:.3f} s (CPU "
+                f"{r['cpu_seconds']:.3f} s; load {r['load_1min']})"
+            )
     for r in fresh:
         r["machine"] = machine()
     write_csv(args.out / "bench_flow_new_process.csv", fresh)
@@ -583,6 +636,7 @@ def slit_mesh(R, hrim, maxh, grading, L=3.0):
 
 def run(R, hrim, maxh, grading, order, inverse):
     t = {}
+    c0 = time.process_time()
     t0 = time.perf_counter()
     mesh = Mesh(slit_mesh(R, hrim, maxh, grading))
     t["mesh"] = time.perf_counter() - t0
@@ -613,7 +667,8 @@ def run(R, hrim, maxh, grading, order, inverse):
     Kx.data = a.mat * gf.vec
     drag = -2 * math.pi * InnerProduct(Kx, w.vec)
     t["force"] = time.perf_counter() - t0
-    return dict(gamma=drag / (16 * R), dofs=X.ndof, stages=t, seconds=sum(t.values()))
+    return dict(gamma=drag / (16 * R), dofs=X.ndof, stages=t, seconds=sum(t.values()),
+                cpu_seconds=time.process_time() - c0)
 
 
 args = json.loads(sys.argv[1])
@@ -631,6 +686,7 @@ for cfg in args["configs"]:
         print(f"skipped {cfg}: {exc}", file=sys.stderr)
         continue
     best = out[len(out) // 2]
+    best["cpu_seconds"] = sorted(d["cpu_seconds"] for d in out)[len(out) // 2]
     print(json.dumps(dict(best, version=ngsolve.__version__, inverse=inverse, **cfg)), flush=True)
 """
 
