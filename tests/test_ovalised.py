@@ -48,8 +48,9 @@ def test_sparse_forms_equal_the_dense_fourier_system():
     beta, nq, lam_cp = m.h_over_R**2 / 3, 10, 0.37
     R, G, T, Tg = fourier_system(m.s, m.nu, beta, tn, tt, A, ms, 2 * nq, D_ROWS, PV, ODD_MASK)
     _, R2, G2, rows, cols, vals = fourier_forms(
-        m.s, m.nu, beta, tn, tt, A, ms, 2, nq, ms, COS, lam_cp, True, True, D_ROWS, PV, ODD_MASK
-    )
+        m.s, m.nu, beta, tn, tt, A, ms, 2, nq, ms, COS, lam_cp, True, True, D_ROWS, PV, ODD_MASK,
+        np.zeros((0, A.shape[1])),
+    )  # fmt: skip
     N = R.size
     T2 = sp.coo_matrix((vals, (rows, cols)), shape=(N, N)).toarray()
     # sums of the same terms in another order: measured 1e-15 relative
@@ -73,7 +74,7 @@ def test_class_tangents_at_an_axisymmetric_state_are_the_mode_tangents(fam):
     ps = np.array([1, 3], dtype=np.int64)
     _, _, _, rows, cols, vals = fourier_forms(
         m.s, m.nu, m.h_over_R**2 / 3, tn, tt, A, np.array([0]), 1, 8, ps, fam, f.lam_cp,
-        False, True, D_ROWS, PV, ODD_MASK,
+        False, True, D_ROWS, PV, ODD_MASK, np.zeros((0, nd)),
     )  # fmt: skip
     T = sp.coo_matrix((vals, (rows, cols)), shape=(2 * nd, 2 * nd)).toarray()
     for h, p in enumerate(ps):

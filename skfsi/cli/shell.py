@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 
 from .. import schema
 from ..checks import ConvergenceError, integer
-from ..result import Output, outputs
+from ..result import Output, outputs, quantity
+from ..result import Result as Declared
 from ..scene import Shell
 from ..settings import setting
 from .command import Command
@@ -26,7 +28,42 @@ def shell_outputs() -> tuple[Output, ...]:
     :class:`~skfsi.reports.ShellModes`' (with ``--modes``), their field metadata."""
     from ..reports import ShellModes, ShellReport
 
-    return (*outputs(ShellReport), *outputs(ShellModes), PLOT)
+    return (*outputs(ShellReport), *outputs(ShellModes), *outputs(ImperfectSnap), PLOT)
+
+
+_IMP = "with --modes --imperfection: "
+
+
+@dataclass(frozen=True)
+class ImperfectSnap(Declared):
+    """``skfsi shell --modes N --imperfection A``: the snap of the cap with a stress-free
+    imperfection of the critical mode's shape (:func:`skfsi.shell.imperfect.imperfect_snap`)."""
+
+    imperfect_snap_n: int | None = quantity(
+        "", _IMP + "the wave number of the imperfect cap's snap (0: none crosses, the "
+        "axisymmetric fold is reported; null: its path reached no snap)", optional=True,
+    )  # fmt: skip
+    imperfect_snap_dp_over_dp_s: float | None = quantity(
+        "", _IMP + "the imperfect cap's snap (its path's load maximum or a secondary "
+        "bifurcation on it) over the axisymmetric snapping pressure", optional=True,
+    )  # fmt: skip
+    imperfect_snap_over_snap: float | None = quantity(
+        "", _IMP + "its knock-down: the imperfect snap over the perfect cap's snap "
+        "(snap_dp_over_dp_s)", optional=True,
+    )  # fmt: skip
+    imperfect_snap_dp_Pa: float | None = quantity(
+        "Pa", _IMP + "the imperfect snap's pressure for this E", optional=True
+    )
+    imperfect_snap_end: str | None = quantity(
+        "", _IMP + "how the imperfect cap's path ended", optional=True
+    )
+    imperfect_snap_xi: float | None = quantity(
+        "", _IMP + "the mode's largest normal deflection at that snap (from the imperfect "
+        "shape) / h", optional=True,
+    )  # fmt: skip
+    imperfect_snap_seconds: float | None = quantity(
+        "s", _IMP + "time of following the imperfect cap's path", optional=True
+    )
 
 
 #: ``skfsi shell``'s scene flags: the shell alone, with the defaults it always had (the
@@ -55,6 +92,15 @@ def _shell_arguments(p: argparse.ArgumentParser) -> None:
         "clamped: the classical clamped cap, pressure on the convex side",
     )
     modes_argument(p, "the path up to the snap")
+    p.add_argument(
+        "--imperfection",
+        metavar="A",
+        type=float,
+        default=None,
+        help="with --modes: a stress-free imperfection of the critical mode's shape, of "
+        "amplitude A h (largest normal deflection; e.g. 0.1), followed to its own snap "
+        "(the imperfect_snap_* keys; Koiter's estimate uses the same A)",
+    )
     p.add_argument(
         "--plot",
         metavar="FILE",
@@ -88,12 +134,19 @@ def _shell_run(args: argparse.Namespace) -> Result:
         why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
     )
     modes = _modes(args)
+    imperfection = args.imperfection
+    if imperfection is not None:
+        from ..shell.imperfect import check_imperfection
+
+        if modes is None:
+            raise ValueError("--imperfection needs --modes N (the critical mode's shape)")
+        imperfection = check_imperfection(imperfection)
     res = shell_snap(shell, elements=n, rim=args.rim)
     snap = res.snapping
     h_mm = lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h
     out: Result = ShellReport.of(res, lab, R_over_h, h_mm, args.rim).as_dict()
     if modes is not None:
-        out.update(_shell_harmonics(snap, modes, res.dp_s).as_dict())
+        out.update(_shell_harmonics(snap, modes, res.dp_s, imperfection))
     if args.plot:
         from ..plot import shell_chart
         from ..shell import full_path, inverted_state
@@ -112,9 +165,9 @@ def _shell_run(args: argparse.Namespace) -> Result:
     return out
 
 
-def _shell_harmonics(snap, modes: int, dp_s: float):
-    """``skfsi shell --modes``: the check along the path and Koiter's b
-    (a :class:`~skfsi.reports.ShellModes`)."""
+def _shell_harmonics(snap, modes: int, dp_s: float, imperfection: float | None) -> Result:
+    """``skfsi shell --modes``: the check along the path and Koiter's b (the keys of a
+    :class:`~skfsi.reports.ShellModes`), with ``--imperfection`` an :class:`ImperfectSnap`'s."""
     from ..reports import ShellModes
     from ..shell.harmonic import koiter, shell_harmonics
 
@@ -123,11 +176,11 @@ def _shell_harmonics(snap, modes: int, dp_s: float):
     kw: Result = {}
     k = None
     if first is not None:
-        k = koiter(first.crossing, first.n)
+        k = koiter(first.crossing, first.n, 0.1 if imperfection is None else imperfection)
         kw = dict(koiter_b=k.b, koiter_alpha=k.alpha, imperfection_over_h=k.imperfection)
         if k.knockdown is not None:
             kw["imperfect_dp_over_dp_s"] = max(0.0, k.knockdown) * check.lam_ratio
-    return ShellModes(
+    modes_out = ShellModes(
         axisymmetric_holds=check.axisymmetric_holds,
         asymmetric_n=check.asymmetric_n,
         asymmetric_dp_over_dp_s=check.lam_ratio,
@@ -142,7 +195,32 @@ def _shell_harmonics(snap, modes: int, dp_s: float):
         eigenvalues_at_fold=check.eigenvalues_at_fold(),
         harmonic_seconds=check.seconds + (0.0 if first is None else k.seconds),
         **_path_snap_keys(check, k, dp_s),
-    )
+    ).as_dict()
+    if imperfection is not None:
+        modes_out.update(_imperfect_keys(check, k, dp_s, imperfection, modes_out))
+    return modes_out
+
+
+def _imperfect_keys(check, k, dp_s: float, imperfection: float, modes_out: Result) -> Result:
+    """The ``imperfect_snap_*`` keys (:class:`ImperfectSnap`)."""
+    from ..shell.imperfect import imperfect_snap
+
+    ps = imperfect_snap(check, imperfection, koiter_result=k)
+    if ps.n is None:
+        _warn(
+            f"the imperfect cap's path (n = {check.first.n}) reached no snap: {ps.end}; "
+            "the axisymmetric snapping pressure is reported"
+        )
+    snap = modes_out["snap_dp_over_dp_s"]
+    return ImperfectSnap(
+        imperfect_snap_n=ps.n,
+        imperfect_snap_dp_over_dp_s=ps.ratio,
+        imperfect_snap_over_snap=ps.ratio / snap if snap else None,
+        imperfect_snap_dp_Pa=ps.ratio * dp_s,
+        imperfect_snap_end=ps.end,
+        imperfect_snap_xi=ps.xi,
+        imperfect_snap_seconds=ps.seconds,
+    ).as_dict()
 
 
 def _path_snap_keys(check, k, dp_s: float) -> Result:

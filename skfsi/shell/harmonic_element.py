@@ -145,6 +145,10 @@ def _cross(a, out):
     out[2, 2] = 0.0
 
 
+#: No locked-in strains: the perfect shell's :func:`local_forms`.
+_NO_STRAIN = np.zeros(6)
+
+
 @njit(cache=True)
 def local_forms(S, Y, nu, beta, tn, tt, H, L, F, G, gW):
     """Hessian ``H`` (15 x 15) of the energy density and load derivative ``L`` (3 x 15) at ``Y``.
@@ -154,6 +158,43 @@ def local_forms(S, Y, nu, beta, tn, tt, H, L, F, G, gW):
     ``F`` (3, per unit ``ds dvarphi``), the strain gradients ``G`` (6 x 15, strains in
     the order e11, e22, e12, k11, k22, k12) and the energy's gradient ``gW`` (15) are
     overwritten. Returns the energy density ``g(e) + beta g(k)``.
+    """
+    return local_forms_from(S, Y, _NO_STRAIN, nu, beta, tn, tt, H, L, F, G, gW)
+
+
+@njit(cache=True)
+def local_strains(S, Y, eps):
+    """The strains ``eps`` (6: e11, e22, e12, k11, k22, k12) of the surface ``Y``.
+
+    The same expressions as :func:`local_forms`; for the imperfect cap, the strains of its
+    stress-free shape (:func:`local_forms_from`).
+    """
+    X1 = Y[0:3]
+    X2 = Y[3:6]
+    N = np.empty(3)
+    N[0] = X2[1] * X1[2] - X2[2] * X1[1]
+    N[1] = X2[2] * X1[0] - X2[0] * X1[2]
+    N[2] = X2[0] * X1[1] - X2[1] * X1[0]
+    nn = np.sqrt(N[0] ** 2 + N[1] ** 2 + N[2] ** 2)
+    eps[0] = X1[0] ** 2 + X1[1] ** 2 + X1[2] ** 2 - 1.0
+    eps[1] = (X2[0] ** 2 + X2[1] ** 2 + X2[2] ** 2) / (S * S) - 1.0
+    eps[2] = (X1[0] * X2[0] + X1[1] * X2[1] + X1[2] * X2[2]) / S
+    offs = (6, 12, 9)
+    scale = (1.0, 1.0 / (S * S), 1.0 / S)
+    refs = (1.0, 1.0, 0.0)
+    for c in range(3):
+        o = offs[c]
+        b = (Y[o] * N[0] + Y[o + 1] * N[1] + Y[o + 2] * N[2]) / nn
+        eps[3 + c] = b * scale[c] - refs[c]
+
+
+@njit(cache=True)
+def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
+    """:func:`local_forms` of a shell whose stress-free state has the strains ``eps0``.
+
+    The energy density is ``g(e - e0) + beta g(k - k0)``: a stress-free imperfection of
+    the shape whose local variables give ``eps0`` (:func:`local_strains`); the gradients
+    and the prestress use ``Y``, the stresses ``C (eps(Y) - eps0)``.
     """
     X1 = Y[0:3]
     X2 = Y[3:6]
@@ -211,6 +252,8 @@ def local_forms(S, Y, nu, beta, tn, tt, H, L, F, G, gW):
         for i in range(3):
             g[o + i] += n[i]
         G[3 + c] = g * scale[c]
+    for k in range(6):
+        eps[k] -= eps0[k]
     e11, e22, e12, k11, k22, k12 = eps[0], eps[1], eps[2], eps[3], eps[4], eps[5]
     W = (1.0 - nu) * (e11 * e11 + e22 * e22 + 2.0 * e12 * e12) + nu * (e11 + e22) ** 2
     W += beta * ((1.0 - nu) * (k11 * k11 + k22 * k22 + 2.0 * k12 * k12) + nu * (k11 + k22) ** 2)
@@ -1069,8 +1112,9 @@ def _basis_product(X, vals, out):
 
 @njit(cache=True)
 def fourier_forms(
-    s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, fam, lam_cp, residual, tangent, D, PVm, odd
-):
+    s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, fam, lam_cp, residual, tangent, D, PVm, odd,
+    A0,
+):  # fmt: skip
     """The multi-harmonic shell in sparse form: energy, residual and tangent triplets.
 
     The state is the cos family of the wave numbers ``ms`` (``A[h]``: the field of
@@ -1090,6 +1134,10 @@ def fourier_forms(
     ``residual``) the internal force and ``G`` the follower load per unit ``c_p`` tested
     with the functions ``ps`` (residual ``R - lam c_p G``), and (with ``tangent``) the
     triplets of the tangent ``T_int - lam_cp T_g``.
+
+    ``A0`` (the shape of ``A``, or no rows: a perfect cap) is a stress-free imperfection in
+    the same wave numbers: the surface is that of ``A0 + A``, its strains are measured from
+    those of ``A0`` (:func:`local_forms_from`), and the follower load acts on it.
     """
     ne = s_nodes.shape[0] - 1
     ng = GAUSS_X.shape[0]
@@ -1162,6 +1210,10 @@ def fourier_forms(
     Y = np.empty(NY)
     z = np.empty(NZ)
     yw = np.empty((nh, NY))
+    imperfect = A0.shape[0] > 0
+    yw0 = np.zeros((nh, NY))
+    Y0 = np.empty(NY)
+    eps0 = np.zeros(6)
     H = np.empty((NY, NY))
     Lm = np.empty((3, NY))
     Fv = np.empty(3)
@@ -1207,15 +1259,25 @@ def fourier_forms(
             for h in range(nh):
                 _mode_z(s_nodes, A[h], e, gp, z)
                 _mode_w(z, ms[h], D, yw[h])
+                if imperfect:
+                    _mode_z(s_nodes, A0[h], e, gp, z)
+                    _mode_w(z, ms[h], D, yw0[h])
             for j in range(half + 1):
                 phi = 2.0 * np.pi * j / (nq * g)
                 wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
                 Y[:] = Yr
+                Y0[:] = Yr
                 for h in range(nh):
                     c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
                     for i in range(NY):
-                        Y[i] += yw[h, i] * (-s_ if odd[i] else c_)
-                W = local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW)
+                        f_ = -s_ if odd[i] else c_
+                        Y[i] += (yw[h, i] + yw0[h, i]) * f_
+                        Y0[i] += yw0[h, i] * f_
+                if imperfect:
+                    local_strains(S, Y0, eps0)
+                W = local_forms_from(
+                    S, Y, eps0, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW
+                )
                 E += W * S * w * wj
                 for t in range(nk):
                     trig[0, t] = np.cos(t * g * phi) * wj

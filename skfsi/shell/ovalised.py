@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -328,6 +329,11 @@ class FourierShell:
     pole, edge : str, optional
         The conditions of :func:`~skfsi.shell.harmonic.mode_constraints` (default the
         model's).
+    imperfection : array, optional
+        A stress-free imperfection: fields of the wave numbers ``0, n, ..., (K - 1) n``
+        (shape ``(K, nd)``, 6 dofs per node, lengths in R), the cap's stress-free shape
+        the perfect one displaced by them (:func:`~skfsi.shell.harmonic_element.fourier_forms`).
+        ``q`` is measured from that shape; the follower load acts on the displaced one.
 
     The unknowns ``q`` are the free dofs (rotated basis) of every wave number, lengths in R;
     ``lam`` the model's load multiplier (``dp / dp_b``).
@@ -340,6 +346,7 @@ class FourierShell:
     nq: int | None = None
     pole: str | None = None
     edge: str | None = None
+    imperfection: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         from ..checks import integer
@@ -352,6 +359,14 @@ class FourierShell:
         if nq % 2:
             raise ValueError(f"nq = {nq} must be even (the state's reflection symmetry)")
         object.__setattr__(self, "nq", int(nq))
+        nd = NODE_DOFS * (self.model.elements + 1)
+        A0 = np.zeros((0, nd)) if self.imperfection is None else self.imperfection
+        A0 = np.ascontiguousarray(A0, dtype=float)
+        if A0.shape[0] and A0.shape != (self.harmonics, nd):
+            raise ValueError(
+                f"imperfection: fields of shape {A0.shape}, expected ({self.harmonics}, {nd})"
+            )
+        object.__setattr__(self, "_A0", A0)
         if self.load is None:
             object.__setattr__(self, "load", self.model.default_load)
 
@@ -463,6 +478,7 @@ class FourierShell:
             D_ROWS,
             PV,
             ODD_MASK,
+            self._A0,
         )
         K = None
         if tangent:
@@ -692,6 +708,9 @@ class Branch:
     states: list = field(default_factory=list)
     problem: FourierShell | None = None
     snap_state: object = None
+    #: the amplitude of a stress-free imperfection of the mode's shape / h (0: perfect;
+    #: :func:`~skfsi.shell.imperfect.imperfect_branch`)
+    imperfection: float = 0.0
 
     def __repr__(self) -> str:
         snap = "none" if self.lam_snap is None else f"{self.lam_snap:.6g}"
@@ -801,6 +820,114 @@ def branch_start(prob: FourierShell, point, k, xi0: float):
     return State(x[:nn], float(x[nn]), prob.w(x[:nn]), "branch start"), t
 
 
+def mode_amplitude(prob: FourierShell, point, k) -> Callable[[np.ndarray], float]:
+    """``xi(q)``: the amplitude of Koiter's mode ``k.mode`` in the wave-number-n field of
+    ``q`` (its mass-weighted projection; the mode's largest normal deflection is h)."""
+    from .harmonic import _band_matvec, mode_matrices
+
+    Mn = mode_matrices(point.forms(), prob.n)[1]
+    wM = _band_matvec(Mn, k.mode)
+    norm = float(k.mode @ wM)
+
+    def amplitude(q: np.ndarray) -> float:
+        return float(prob.fields(q)[1] @ wM) / norm
+
+    return amplitude
+
+
+def mode_norm(prob: FourierShell, k) -> float:
+    """The norm of the unknowns of Koiter's mode of amplitude h (the branch's step scale)."""
+    mode = np.zeros((prob.harmonics, prob.nd))
+    mode[1] = k.mode
+    return float(np.linalg.norm(prob.from_fields(mode)))
+
+
+@dataclass
+class Followed:
+    """A branch followed by :func:`follow_branch`: its states, how it ended, its snap."""
+
+    states: list
+    end: str
+    secondary: str | None
+    snap: object
+
+
+def follow_branch(
+    prob: FourierShell,
+    start,
+    t: np.ndarray,
+    ds: float,
+    steps: int,
+    amplitude: Callable[[np.ndarray], float],
+    *,
+    watch: bool = True,
+    xi_return: float | None = None,
+    lam_stop: float | None = None,
+    ds_max: float | None = None,
+) -> Followed:
+    """Pseudo-arclength from ``start`` (direction ``t``) to the branch's first instability.
+
+    The path of :func:`ovalised_branch` and of the imperfect cap
+    (:func:`~skfsi.shell.imperfect.imperfect_branch`): it stops where its load passes a
+    maximum (refined: the limit point), where the determinant of a watched symmetry class
+    (:attr:`FourierShell.watched_classes`, with ``watch``) changes sign (a secondary
+    bifurcation, refined by bisection; it wins where it comes before the maximum), where
+    the mode's amplitude falls below ``xi_return`` (the branch returns to the
+    axisymmetric path), or above ``lam_stop``, or when the steps run out.
+    """
+    from ..numerics.continuation import arc_length
+
+    nn = prob.ndof
+    classes = prob.watched_classes if watch else []
+    signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
+    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
+
+    def stop(st) -> bool:
+        limit = st.tangent is not None and st.tangent[-1] <= 0.0
+        if xi_return is not None and not limit and amplitude(st.q) < xi_return:
+            seen["end"] = "returned to the axisymmetric path"
+            return True
+        # the classes are watched on the step that passes the limit point too: a secondary
+        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
+        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
+        for c in classes:
+            s = prob.class_sign(st.q, st.lam, c)
+            if s != signs[c] and s != 0:
+                seen["end"] = "secondary bifurcation"
+                seen["secondary"] = c.name
+                seen["class"] = c
+                seen["limit"] = limit
+                return True
+        if limit:
+            seen["end"] = "limit point"
+            return True
+        if lam_stop is not None and st.lam > lam_stop:
+            seen["end"] = f"load above {lam_stop:.6g}"
+            return True
+        return False
+
+    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
+                      ds_max=ds_max)  # fmt: skip
+    states = path.states
+    snap_state = None
+    prev = states[-2] if len(states) > 1 else None
+    if seen["end"] == "limit point" or seen.get("limit"):
+        snap_state = _limit_point(prob, prev, states[-1])
+        c = seen["class"]
+        if c is not None and prob.class_sign(snap_state.q, snap_state.lam, c) == signs[c]:
+            # the class changes sign past the maximum: the limit point comes first
+            seen["class"] = seen["secondary"] = None
+    if seen["class"] is not None:
+        # the secondary bifurcation, below the maximum where the step passed both
+        end = states[-1] if snap_state is None else snap_state
+        snap_state = _secondary(prob, prev, end, seen["class"], signs)
+    end = (
+        "secondary bifurcation" if seen["class"] is not None
+        else "limit point" if snap_state is not None else seen["end"]
+    )  # fmt: skip
+    return Followed(states, end, seen["secondary"], snap_state)
+
+
 def ovalised_branch(
     point,
     n: int,
@@ -837,8 +964,7 @@ def ovalised_branch(
     * the load exceeds ``lam_stop`` (e.g. a multiple of the axisymmetric fold), or the
       steps run out.
     """
-    from ..numerics.continuation import arc_length
-    from .harmonic import _band_matvec, koiter, mode_matrices
+    from .harmonic import koiter
 
     t0 = time.perf_counter()
     model = point.model
@@ -860,69 +986,16 @@ def ovalised_branch(
             np.array([point.w]), "unstable bifurcation (b < 0)", k.lam_c, 0.0, point.w,
             None, time.perf_counter() - t0, 0, [], prob, None,
         )  # fmt: skip
-    # the amplitude of the mode in the wave-number-n field (Koiter's xi)
-    Mn = mode_matrices(point.forms(), n)[1]
-    wM = _band_matvec(Mn, k.mode)
-    norm = float(k.mode @ wM)
-
-    def amplitude(q: np.ndarray) -> float:
-        return float(prob.fields(q)[1] @ wM) / norm
-
+    amplitude = mode_amplitude(prob, point, k)
     start, t = branch_start(prob, point, k, xi0)
-    nn = prob.ndof
     if ds is None:  # half the mode of amplitude h per step, four times that at most
-        mode = np.zeros((prob.harmonics, prob.nd))
-        mode[1] = k.mode
-        ds = 0.5 * float(np.linalg.norm(prob.from_fields(mode)))
-    classes = prob.watched_classes if watch else []
-    signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
-    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
-
-    def stop(st) -> bool:
-        xi = amplitude(st.q)
-        limit = st.tangent is not None and st.tangent[-1] <= 0.0
-        if xi < 0.25 * xi0 and not limit:
-            seen["end"] = "returned to the axisymmetric path"
-            return True
-        # the classes are watched on the step that passes the limit point too: a secondary
-        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
-        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
-        for c in classes:
-            s = prob.class_sign(st.q, st.lam, c)
-            if s != signs[c] and s != 0:
-                seen["end"] = "secondary bifurcation"
-                seen["secondary"] = c.name
-                seen["class"] = c
-                seen["limit"] = limit
-                return True
-        if limit:
-            seen["end"] = "limit point"
-            return True
-        if lam_stop is not None and st.lam > lam_stop:
-            seen["end"] = f"load above {lam_stop:.6g}"
-            return True
-        return False
-
-    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
-                      ds_max=(DS_MAX if ds_max is None else ds_max) * ds)  # fmt: skip
-    states = path.states
-    lam_snap = xi_snap = w_snap = None
-    snap_state = None
-    prev = states[-2] if len(states) > 1 else None
-    if seen["end"] == "limit point" or seen.get("limit"):
-        snap_state = _limit_point(prob, prev, states[-1])
-        c = seen["class"]
-        if c is not None and prob.class_sign(snap_state.q, snap_state.lam, c) == signs[c]:
-            # the class changes sign past the maximum: the limit point comes first
-            seen["class"] = seen["secondary"] = None
-    if seen["class"] is not None:
-        # the secondary bifurcation, below the maximum where the step passed both
-        end = states[-1] if snap_state is None else snap_state
-        snap_state = _secondary(prob, prev, end, seen["class"], signs)
-    seen["end"] = (
-        "secondary bifurcation" if seen["class"] is not None
-        else "limit point" if snap_state is not None else seen["end"]
+        ds = 0.5 * mode_norm(prob, k)
+    fol = follow_branch(
+        prob, start, t, ds, steps, amplitude, watch=watch, xi_return=0.25 * xi0,
+        lam_stop=lam_stop, ds_max=(DS_MAX if ds_max is None else ds_max) * ds,
     )  # fmt: skip
+    states, snap_state = fol.states, fol.snap
+    lam_snap = xi_snap = w_snap = None
     if snap_state is not None:
         lam_snap, xi_snap, w_snap = snap_state.lam, amplitude(snap_state.q), snap_state.w
     return Branch(
@@ -934,11 +1007,11 @@ def ovalised_branch(
         np.array([s.lam for s in states]),
         np.array([amplitude(s.q) for s in states]),
         np.array([s.w for s in states]),
-        seen["end"],
+        fol.end,
         lam_snap,
         xi_snap,
         w_snap,
-        seen["secondary"],
+        fol.secondary,
         time.perf_counter() - t0,
         count[0],
         states,
