@@ -128,14 +128,22 @@ def test_imperfection_amplitude_is_checked():
     assert check_imperfection(0.1) == 0.1
 
 
-def test_an_axisymmetric_snap_has_no_harmonic_imperfection():
-    """Where no wave number crosses before the fold the critical mode is axisymmetric:
-    imperfect_snap reports the fold (n = 0) and says so."""
+def test_an_axisymmetric_fold_is_knocked_down_linearly():
+    """Where no wave number crosses before the fold the critical mode is the fold's own
+    (axisymmetric, oriented as the cap deforms): the imperfect cap's limit point lies below
+    the fold by an amount linear in xi_bar (a regular limit point: O(xi_bar^2) next;
+    measured 4.32e-4 at 1e-3, 4.32e-3 at 1e-2, 0.043 at 0.1), and no wave number crosses
+    before it (the check's n = 1 .. 6 watched; mu_1 at the fold is 1.2e-3 E h / R^2)."""
     m = CapModel(theta=math.radians(30), h_over_R=1 / 65.22, nu=0.5, elements=16)
     chk = hm.shell_harmonics(snap(m), 6)
     assert chk.first is None
-    ps = imperfect_snap(chk, 0.1)
-    assert ps.n == 0 and ps.ratio == 1.0 and "axisymmetric" in ps.end
+    gaps = []
+    for xi_bar in (1e-3, 1e-2):
+        ps = imperfect_snap(chk, xi_bar)
+        assert ps.n == 0 and ps.end == "limit point" and ps.branch.imperfection == xi_bar
+        gaps.append(1.0 - ps.ratio)
+    assert gaps[0] > 0.0
+    assert gaps[1] / gaps[0] == pytest.approx(10.0, rel=0.05)
 
 
 def _cli(*args):
@@ -178,3 +186,27 @@ def test_cli_refuses_bad_imperfections():
                      (("--modes", "4", "--imperfection", "-1"), "imperfection = -1")):  # fmt: skip
         p = _cli(*bad)
         assert p.returncode == 2 and why in p.stderr
+
+
+@pytest.mark.slow
+def test_the_imperfect_snap_tends_to_the_perfect_one_where_b_is_positive():
+    """theta = 45 deg, R/h = 50, point-held (b = +0.031, n = 2): the perfect cap snaps at
+    the ovalised branch's limit point (0.9127 of its fold); the imperfect one's limit point
+    tends to it as xi_bar -> 0, about linearly (a regular perturbation of the branch far
+    from the bifurcation; validation/ovalised_imperfection.csv: 0.9982 of it at 0.01,
+    0.9887 at 0.1), at least at Koiter's 2/3 power."""
+    from skfsi.scene import Shell
+    from skfsi.shell import shell_snap
+
+    shell = Shell(R=15e-3, h=15e-3 / 50, theta=math.radians(45), E=1.1e6, nu=0.5)
+    chk = hm.shell_harmonics(shell_snap(shell).snapping, 4)
+    k = hm.koiter(chk.first.crossing, chk.first.n)
+    perfect = ov.path_snap(chk, koiter_result=k)
+    assert perfect.end == "limit point" and k.b > 0
+    gaps = []
+    for xi_bar in (1e-3, 1e-2):
+        ps = imperfect_snap(chk, xi_bar, koiter_result=k)
+        assert ps.n == 2 and ps.end == "limit point"
+        gaps.append(1.0 - ps.ratio / perfect.ratio)
+    assert 0.0 < gaps[0] < 10 ** (-2 / 3) * gaps[1]
+    assert gaps[1] < 5e-3

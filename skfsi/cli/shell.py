@@ -40,8 +40,9 @@ class ImperfectSnap(Declared):
     imperfection of the critical mode's shape (:func:`skfsi.shell.imperfect.imperfect_snap`)."""
 
     imperfect_snap_n: int | None = quantity(
-        "", _IMP + "the wave number of the imperfect cap's snap (0: none crosses, the "
-        "axisymmetric fold is reported; null: its path reached no snap)", optional=True,
+        "", _IMP + "the wave number of the imperfect cap's snap (0: none crosses before "
+        "the fold, the imperfection is the fold's axisymmetric mode; null: its path reached "
+        "no snap)", optional=True,
     )  # fmt: skip
     imperfect_snap_dp_over_dp_s: float | None = quantity(
         "", _IMP + "the imperfect cap's snap (its path's load maximum or a secondary "

@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from ..checks import ConvergenceError, in_range
+from .harmonic_element import NODE_DOFS
 from .ovalised import (
     HARMONICS,
     Branch,
@@ -34,7 +35,14 @@ from .ovalised import (
     mode_norm,
 )
 
-__all__ = ["IMPERFECTION_MAX", "imperfect_branch", "imperfect_snap", "imperfection_fields"]
+__all__ = [
+    "IMPERFECTION_MAX",
+    "fold_imperfect_branch",
+    "fold_mode",
+    "imperfect_branch",
+    "imperfect_snap",
+    "imperfection_fields",
+]
 
 #: The largest imperfection amplitude accepted, in units of h: the mode's shape is a small
 #: perturbation of the cap (beyond a few h the stress-free shape is another shell).
@@ -166,15 +174,20 @@ def imperfect_snap(
     imperfection and :func:`imperfect_branch` (keywords passed on; its load bounded by
     twice the fold's) gives the snap: ``n`` that wave number, ``lam`` its limit point or
     secondary bifurcation; ``n = None`` (and the fold's load) if it reached neither.
-    Where none crosses, the critical mode is the axisymmetric fold's and no harmonic
-    imperfection is defined here: ``n = 0``, ``lam`` the fold's, ``end`` says so.
+    Where none crosses, the critical mode is the axisymmetric fold's
+    (:func:`fold_imperfect_branch`): ``n = 0``, ``lam`` the imperfect cap's fold (or a
+    bifurcation before it), None if neither was reached.
     """
     t0 = time.perf_counter()
     fold = check.fold
     if check.first is None:
-        return PathSnap(0, fold.lam, fold.lam, "no wave number crosses before the fold: the "
-                        "critical mode is axisymmetric (not modelled as an imperfection)",
-                        None, fold.w, None, 0.0)  # fmt: skip
+        kw.pop("koiter_result", None)
+        br = fold_imperfect_branch(check, imperfection, **kw)
+        if br.lam_snap is None:
+            return PathSnap(None, fold.lam, fold.lam, br.end, None, fold.w, br,
+                            time.perf_counter() - t0)  # fmt: skip
+        return PathSnap(0, br.lam_snap, fold.lam, br.end, br.xi_snap, br.w_snap, br,
+                        time.perf_counter() - t0)  # fmt: skip
     first = check.first
     kw.setdefault("lam_stop", 2.0 * fold.lam)
     br = imperfect_branch(first.crossing, first.n, imperfection, harmonics,
@@ -184,3 +197,106 @@ def imperfect_snap(
     else:
         n, lam, xi, w = None, fold.lam, None, fold.w
     return PathSnap(n, lam, fold.lam, br.end, xi, w, br, time.perf_counter() - t0)
+
+
+def fold_mode(point) -> tuple[np.ndarray, np.ndarray]:
+    """The axisymmetric fold's mode at ``point`` (6 dofs per node, largest normal
+    deflection h, oriented along the path: its control displacement positive) and the
+    band of its mass matrix."""
+    from .harmonic import (
+        _max_normal_deflection,
+        _null_vector,
+        _to_physical,
+        mode_constraints,
+        mode_matrices,
+    )
+
+    model = point.model
+    rot, _ = mode_constraints(model, 0)
+    K, M, _ = mode_matrices(point.forms(), 0)
+    x = _to_physical(_null_vector(K, M), rot)
+    x *= model.h_over_R / _max_normal_deflection(model, model.to_u(point.q), x)
+    j = NODE_DOFS * model.elements if model.rim == "free" else 0
+    if model.load_sign * x[j] < 0.0:
+        x = -x
+    return x, M
+
+
+def fold_imperfect_branch(
+    check, imperfection: float, *, ds: float | None = None, steps: int = 200,
+    watch: bool = True, lam_stop: float | None = None,
+) -> Branch:  # fmt: skip
+    """The path of a cap whose first instability is its axisymmetric fold, with a
+    stress-free imperfection of the fold's mode (:func:`fold_mode`: in the direction the
+    cap deforms, which lowers the fold) of amplitude ``imperfection`` h, to its snap.
+
+    The problem is :class:`~skfsi.shell.ovalised.FourierShell` in the wave numbers 0 and 1
+    with the imperfection in 0 (its 1 stays zero: the path is axisymmetric); every wave
+    number ``1 .. N`` of the check is watched, in one class (cos family), for a
+    bifurcation before the imperfect fold. ``n`` of the result is 0, ``lam_c`` and ``b``
+    are the fold's load and 0, ``xi`` the fold mode's amplitude in the axisymmetric part.
+    """
+    from ..numerics.continuation import State, newton_to_load
+    from .harmonic import _band_matvec
+    from .ovalised import COS, SymmetryClass
+
+    t0 = time.perf_counter()
+    xi_bar = check_imperfection(imperfection)
+    fold = check.fold
+    model = fold.model
+    x, M = fold_mode(fold)
+    A0 = np.zeros((2, NODE_DOFS * (model.elements + 1)))
+    A0[0] = xi_bar * x
+    ns = tuple(range(1, check.n_scanned + 1))
+    # the trapezoidal rule resolves the products of the watched wave numbers (2 N < nq)
+    prob = FourierShell(model, 1, 2, fold.load, 2 * len(ns) + 4, imperfection=A0)
+    count = [0]
+    evaluate = prob.evaluate
+
+    def counted(q, lam, tangent=True):
+        count[0] += 1
+        return evaluate(q, lam, tangent)
+
+    object.__setattr__(prob, "evaluate", counted)
+    wM = _band_matvec(M, x)
+    norm = float(x @ wM)
+
+    def amplitude(q: np.ndarray) -> float:
+        return float(prob.fields(q)[0] @ wM) / norm
+
+    classes = [SymmetryClass(ns, COS)] if watch and ns else []
+    start = State(np.zeros(prob.ndof), 0.0, 0.0, "unloaded")
+    # load control well below the fold: near it Newton may converge to the path's other
+    # equilibrium at that load, past the fold (a knock-down is about linear in xi_bar)
+    lam1 = fold.lam * (1.0 - min(0.8, max(0.3, 3.0 * xi_bar)))
+    try:
+        q1 = newton_to_load(prob, start.q, 0.0, lam1, where="imperfect cap: load control")
+        if all(prob.class_sign(q1, lam1, c) == prob.class_sign(start.q, 0.0, c)
+               for c in classes):  # fmt: skip
+            start = State(q1, lam1, prob.w(q1), "load control")
+    except ConvergenceError:
+        pass
+    _, g, K = prob.evaluate(start.q, start.lam)
+    t = np.append(prob.solve(K, g), 1.0)
+    t /= np.linalg.norm(t)
+    mode = np.zeros((2, prob.nd))
+    mode[0] = x
+    scale = float(np.linalg.norm(prob.from_fields(mode)))
+    if ds is None:
+        ds = 0.25 * float(np.hypot(min(0.4, max(0.02, xi_bar)) * fold.lam, scale))
+    fol = follow_branch(prob, start, t, ds, steps, amplitude, lam_stop=lam_stop,
+                        ds_max=max(ds, 2.0 * scale), classes=classes)  # fmt: skip
+    snap = fol.snap
+    end = fol.end
+    if end == "secondary bifurcation":
+        end = "bifurcation (a wave number of 1 .. N)"
+    lam_snap = xi_snap = w_snap = None
+    if snap is not None:
+        lam_snap, xi_snap, w_snap = snap.lam, amplitude(snap.q), snap.w
+    states = fol.states
+    return Branch(
+        0, 2, prob.nq, fold.lam, 0.0,
+        np.array([s.lam for s in states]), np.array([amplitude(s.q) for s in states]),
+        np.array([s.w for s in states]), end, lam_snap, xi_snap, w_snap, fol.secondary,
+        time.perf_counter() - t0, count[0], states, prob, snap, xi_bar,
+    )  # fmt: skip

@@ -864,6 +864,7 @@ def follow_branch(
     xi_return: float | None = None,
     lam_stop: float | None = None,
     ds_max: float | None = None,
+    classes: list[SymmetryClass] | None = None,
 ) -> Followed:
     """Pseudo-arclength from ``start`` (direction ``t``) to the branch's first instability.
 
@@ -873,12 +874,14 @@ def follow_branch(
     (:attr:`FourierShell.watched_classes`, with ``watch``) changes sign (a secondary
     bifurcation, refined by bisection; it wins where it comes before the maximum), where
     the mode's amplitude falls below ``xi_return`` (the branch returns to the
-    axisymmetric path), or above ``lam_stop``, or when the steps run out.
+    axisymmetric path), or above ``lam_stop``, or when the steps run out. ``classes``
+    replaces the watched classes.
     """
     from ..numerics.continuation import arc_length
 
     nn = prob.ndof
-    classes = prob.watched_classes if watch else []
+    if classes is None:
+        classes = prob.watched_classes if watch else []
     signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
     seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
 
