@@ -1,0 +1,168 @@
+"""Following a branch of :class:`~skfsi.shell.fourier_shell.FourierShell` to its first
+instability: its load maximum, or a secondary bifurcation in a watched symmetry class.
+
+:func:`follow_branch` is the path of the perfect ovalised branch
+(:func:`~skfsi.shell.ovalised.ovalised_branch`) and of the imperfect cap
+(:func:`~skfsi.shell.imperfect.imperfect_branch`): pseudo-arclength on the continuation
+engine, the classes' determinant signs watched at every state, the limit point refined in
+the arc length, a secondary bifurcation bisected.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..checks import ConvergenceError
+from .fourier_shell import FourierShell, SymmetryClass
+
+__all__ = ["DS_MAX", "LIMIT_TOL", "SECONDARY_RTOL", "Followed", "follow_branch"]
+
+
+#: Relative load tolerance of a secondary bifurcation between two branch states.
+SECONDARY_RTOL = 1e-3
+
+
+def _secondary(prob: FourierShell, a, b, c: SymmetryClass, signs: dict):
+    """The secondary bifurcation in class ``c`` between branch states ``a`` and ``b``.
+
+    Bisection (:func:`skfsi.numerics.roots.bracketed_root`) on the class determinant's
+    sign in the arc length along ``a``'s tangent, each point placed on the branch by the
+    engine's pseudo-arclength corrector, until the bracket's loads agree to
+    :data:`SECONDARY_RTOL`; the state on the stable side (``a``'s) is returned.
+    """
+    from ..numerics.continuation import State, _arc_correct
+    from ..numerics.roots import Sample, Tolerance, bracketed_root
+
+    n = prob.ndof
+    x0 = np.append(a.q, a.lam)
+    t = a.tangent
+    if t is None:  # the branch's first state: the chord to the next
+        t = np.append(b.q, b.lam) - x0
+        t /= np.linalg.norm(t)
+    s0 = signs[c]
+
+    def evaluate(h: float, near):
+        x, history = _arc_correct(prob, x0, t, h)
+        if x is None:
+            raise ConvergenceError("secondary bifurcation", "corrector failed", a.lam, history)
+        st = State(x[:n], float(x[n]), prob.w(x[:n]), "secondary bifurcation")
+        return (1.0 if prob.class_sign(st.q, st.lam, c) == s0 else -1.0), st
+
+    hb = float(t @ (np.append(b.q, b.lam) - x0))
+    lo, hi = Sample(0.0, 1.0, a), Sample(hb, -1.0, b)
+    tol = Tolerance(done=lambda p, q: abs(p.data.lam - q.data.lam) <= SECONDARY_RTOL * a.lam)
+    root = bracketed_root(evaluate, lo, hi, tol, method="bisect", where="secondary bifurcation")
+    ends = root.bracket or (lo, hi)
+    return next(e.data for e in ends if e.f > 0.0)
+
+
+#: The largest arc-length step along the branch, in units of its first (``ds``). With 4 the
+#: steps grew past the tangent's 20 deg turn and a quarter of them were rejected (theta 60
+#: deg, R/h 50, K = 8: 29 corrector runs, 171 evaluations); 2.5: 17 runs, 106 evaluations.
+DS_MAX = 2.5
+
+#: Arc-length tolerance of the branch's limit point (in R and lam units): the load's error is
+#: of its square (the load is stationary there), and two fewer corrector solves than 1e-10.
+LIMIT_TOL = 1e-7
+
+
+def _limit_point(prob: FourierShell, a, b):
+    """The branch's load maximum between states ``a`` and ``b`` (``d lam / d s`` changes sign),
+    refined in the arc length by :func:`skfsi.numerics.continuation.limit_point_arc`."""
+    from ..numerics.continuation import limit_point_arc
+
+    st = limit_point_arc(prob, a, b, tol=LIMIT_TOL)
+    st.method = "maximum"
+    return st
+
+
+@dataclass
+class Followed:
+    """A branch followed by :func:`follow_branch`: its states, how it ended, its snap."""
+
+    states: list
+    end: str
+    secondary: str | None
+    snap: object
+
+
+def follow_branch(
+    prob: FourierShell,
+    start,
+    t: np.ndarray,
+    ds: float,
+    steps: int,
+    amplitude: Callable[[np.ndarray], float],
+    *,
+    watch: bool = True,
+    xi_return: float | None = None,
+    lam_stop: float | None = None,
+    ds_max: float | None = None,
+    classes: list[SymmetryClass] | None = None,
+) -> Followed:
+    """Pseudo-arclength from ``start`` (direction ``t``) to the branch's first instability.
+
+    The path of :func:`ovalised_branch` and of the imperfect cap
+    (:func:`~skfsi.shell.imperfect.imperfect_branch`): it stops where its load passes a
+    maximum (refined: the limit point), where the determinant of a watched symmetry class
+    (:attr:`FourierShell.watched_classes`, with ``watch``) changes sign (a secondary
+    bifurcation, refined by bisection; it wins where it comes before the maximum), where
+    the mode's amplitude falls below ``xi_return`` (the branch returns to the
+    axisymmetric path), or above ``lam_stop``, or when the steps run out. ``classes``
+    replaces the watched classes.
+    """
+    from ..numerics.continuation import arc_length
+
+    nn = prob.ndof
+    if classes is None:
+        classes = prob.watched_classes if watch else []
+    signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
+    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
+
+    def stop(st) -> bool:
+        limit = st.tangent is not None and st.tangent[-1] <= 0.0
+        if xi_return is not None and not limit and amplitude(st.q) < xi_return:
+            seen["end"] = "returned to the axisymmetric path"
+            return True
+        # the classes are watched on the step that passes the limit point too: a secondary
+        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
+        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
+        for c in classes:
+            s = prob.class_sign(st.q, st.lam, c)
+            if s != signs[c] and s != 0:
+                seen["end"] = "secondary bifurcation"
+                seen["secondary"] = c.name
+                seen["class"] = c
+                seen["limit"] = limit
+                return True
+        if limit:
+            seen["end"] = "limit point"
+            return True
+        if lam_stop is not None and st.lam > lam_stop:
+            seen["end"] = f"load above {lam_stop:.6g}"
+            return True
+        return False
+
+    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
+                      ds_max=ds_max)  # fmt: skip
+    states = path.states
+    snap_state = None
+    prev = states[-2] if len(states) > 1 else None
+    if seen["end"] == "limit point" or seen.get("limit"):
+        snap_state = _limit_point(prob, prev, states[-1])
+        c = seen["class"]
+        if c is not None and prob.class_sign(snap_state.q, snap_state.lam, c) == signs[c]:
+            # the class changes sign past the maximum: the limit point comes first
+            seen["class"] = seen["secondary"] = None
+    if seen["class"] is not None:
+        # the secondary bifurcation, below the maximum where the step passed both
+        end = states[-1] if snap_state is None else snap_state
+        snap_state = _secondary(prob, prev, end, seen["class"], signs)
+    end = (
+        "secondary bifurcation" if seen["class"] is not None
+        else "limit point" if snap_state is not None else seen["end"]
+    )  # fmt: skip
+    return Followed(states, end, seen["secondary"], snap_state)

@@ -1,0 +1,207 @@
+"""The sparse algebra of :class:`~skfsi.shell.fourier_shell.FourierShell`: its tangent, its
+constraint basis and the assembly of the kernel's triplets into ``P^T K P``.
+
+* :class:`Tangent`: a CSC tangent and its SuperLU factors (solves, the determinant's sign);
+  :data:`ALGEBRA` the continuation engine's view of it (:mod:`skfsi.numerics.algebra`);
+* :func:`constraint_basis`: the free dofs of every wave number in the rotated basis of
+  :func:`~skfsi.shell.harmonic.mode_constraints`;
+* :class:`Assembly`: the fixed CSC pattern of ``P^T K P`` and the map from the kernel's
+  triplet values to its data.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from ..numerics.algebra import SPARSE
+from .harmonic_element import NODE_DOFS, SIN
+
+__all__ = ["ALGEBRA", "Assembly", "Tangent", "TangentAlgebra", "constraint_basis"]
+
+
+def _perm_parity(p: np.ndarray) -> int:
+    """+1 or -1: the sign of the permutation ``p``."""
+    p = np.asarray(p)
+    seen = np.zeros(p.size, bool)
+    sign = 1
+    for i in range(p.size):
+        if seen[i]:
+            continue
+        j, length = i, 0
+        while not seen[j]:
+            seen[j] = True
+            j = p[j]
+            length += 1
+        if length % 2 == 0:
+            sign = -sign
+    return sign
+
+
+class Tangent:
+    """A sparse tangent (CSC) and its LU, factorised once on first use.
+
+    The continuation engine asks a problem for solves with its own tangent; this is the
+    tangent of :class:`FourierShell`: ``solve`` (several right-hand sides at once),
+    ``sign`` (of the determinant: it flips where one real eigenvalue crosses zero) and
+    ``dense`` (for small checks).
+    """
+
+    def __init__(self, K: sp.csc_matrix) -> None:
+        self.K = K
+        self._lu = None
+        self.singular = False
+
+    @property
+    def lu(self):
+        if self._lu is None and not self.singular:
+            try:
+                # minimum degree on K + K^T: 20 % less fill and time than COLAMD here
+                self._lu = splu(self.K, permc_spec="MMD_AT_PLUS_A")
+            except RuntimeError:  # "Factor is exactly singular"
+                self.singular = True
+        return self._lu
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.K.shape
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        lu = self.lu
+        if lu is None:
+            return np.full(np.shape(b), np.nan)
+        return lu.solve(np.asarray(b, dtype=float))
+
+    @property
+    def sign(self) -> int:
+        lu = self.lu
+        if lu is None:
+            return 0
+        d = lu.U.diagonal()
+        if np.any(d == 0.0):
+            return 0
+        neg = int(np.count_nonzero(d < 0.0))
+        s = -1 if neg % 2 else 1
+        return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
+
+    def dense(self) -> np.ndarray:
+        return self.K.toarray()
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.K @ x
+
+
+class TangentAlgebra:
+    """The continuation engine's view of a :class:`Tangent` (:mod:`skfsi.numerics.algebra`).
+
+    :data:`skfsi.numerics.algebra.SPARSE` on the matrix; solves reuse the tangent's LU.
+    """
+
+    def pinned(self, K: Tangent, i: int) -> Tangent:
+        return Tangent(SPARSE.pinned(K.K, i))
+
+    def row(self, K: Tangent, i: int) -> np.ndarray:
+        return SPARSE.row(K.K, i)
+
+    def column(self, K: Tangent, j: int) -> np.ndarray:
+        return SPARSE.column(K.K, j)
+
+    def shifted(self, K: Tangent, free: np.ndarray, mu: float) -> Tangent:
+        return Tangent(SPARSE.shifted(K.K, free, mu))
+
+    def dense(self, K: Tangent) -> np.ndarray:
+        return K.dense()
+
+    def solve(self, K: Tangent, b: np.ndarray) -> np.ndarray:
+        return K.solve(b)
+
+
+#: The storage of :class:`FourierShell`'s tangents.
+ALGEBRA = TangentAlgebra()
+
+
+def constraint_basis(model, ps, fam, pole, edge) -> tuple[sp.csc_matrix, list[np.ndarray]]:
+    """``P`` (full dofs x free dofs): the free dofs of every wave number, rotated basis.
+
+    The full dofs are numbered ``h * nd + j`` (harmonic-major); ``x_full = P x``. Per wave
+    number the conditions of :func:`~skfsi.shell.harmonic.mode_constraints` (the sin
+    family of ``m >= 1`` is the cos family turned by a quarter wave: the same conditions);
+    the sin family of ``m = 0`` is the torsion alone (``V`` held at the pole, and at a
+    clamped rim).
+    """
+    from .harmonic import mode_constraints
+
+    nd = NODE_DOFS * (model.elements + 1)
+    last = NODE_DOFS * model.elements
+    blocks = []
+    frees = []
+    for p in ps:
+        if fam == SIN and p == 0:
+            rot = []
+            fixed = {NODE_DOFS * k + d for k in range(model.elements + 1) for d in range(4)}
+            fixed.add(4)
+            if (edge or model.rim) == "clamped":
+                fixed.add(last + 4)
+            fixed = np.array(sorted(fixed))
+        else:
+            rot, fixed = mode_constraints(model, int(p), pole, edge)
+        T = sp.lil_matrix((nd, nd))
+        T.setdiag(1.0)
+        for i, j, angle in rot:
+            c, s = math.cos(angle), math.sin(angle)
+            T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+        free = np.setdiff1d(np.arange(nd), fixed)
+        blocks.append(T.tocsc()[:, free])
+        frees.append(free)
+    return sp.block_diag(blocks, format="csc"), frees
+
+
+class Assembly:
+    """The triplets of :func:`fourier_forms` straight into the CSC data of ``P^T K P``.
+
+    The kernel writes the element matrices in a fixed order (element, wave number, local
+    dof, wave number, local dof: rows ``h nd + 6 e + k``), so the reduced tangent's
+    pattern and the sparse map ``M`` from the triplet values to its data (the products
+    ``P[i, a] P[j, b]`` of the constraint basis) are built once per basis; each tangent is
+    then one sparse mat-vec ``M @ vals`` (about 1 ms at K = 8, 38 elements, where the COO
+    to CSC conversion, the index sort and the two sparse products took about 25 ms).
+    """
+
+    def __init__(self, elements: int, npp: int, nd: int, P: sp.csc_matrix) -> None:
+        e = np.arange(elements)[:, None, None, None, None]
+        h = np.arange(npp)[None, :, None, None, None]
+        k = np.arange(12)[None, None, :, None, None]
+        shape = (elements, npp, 12, npp, 12)
+        rows = np.broadcast_to(h * nd + NODE_DOFS * e + k, shape).ravel()
+        cols = np.broadcast_to(
+            np.moveaxis(h, 1, 3) * nd + NODE_DOFS * e + np.moveaxis(k, 2, 4), shape
+        ).ravel()
+        Pr = P.tocsr()
+        Pr.sort_indices()
+        ip, ix, pv = Pr.indptr, Pr.indices, Pr.data
+        count = np.diff(ip)
+
+        def expand(full):
+            # every nonzero P[full[t], a]: (t, a, P[full[t], a])
+            c = count[full]
+            t = np.repeat(np.arange(full.size), c)
+            pos = ip[full][t] + np.arange(t.size) - np.repeat(np.cumsum(c) - c, c)
+            return t, ix[pos], pv[pos]
+
+        t1, a, pa = expand(rows)
+        t2, b, pb = expand(cols[t1])
+        n = P.shape[1]
+        key = b.astype(np.int64) * n + a[t2]
+        pattern, where = np.unique(key, return_inverse=True)
+        self.n = n
+        self.indices = (pattern % n).astype(np.int32)
+        self.indptr = np.searchsorted(pattern // n, np.arange(n + 1)).astype(np.int32)
+        self.M = sp.csr_matrix((pa[t2] * pb, (where, t1[t2])), shape=(pattern.size, rows.size))
+
+    def matrix(self, vals: np.ndarray) -> sp.csc_matrix:
+        K = sp.csc_matrix((self.M @ vals, self.indices, self.indptr), shape=(self.n, self.n))
+        K.has_sorted_indices = True
+        return K
