@@ -203,13 +203,8 @@ def fold_mode(point) -> tuple[np.ndarray, np.ndarray]:
     """The axisymmetric fold's mode at ``point`` (6 dofs per node, largest normal
     deflection h, oriented along the path: its control displacement positive) and the
     band of its mass matrix."""
-    from .harmonic import (
-        _max_normal_deflection,
-        _null_vector,
-        _to_physical,
-        mode_constraints,
-        mode_matrices,
-    )
+    from .harmonic_modes import mode_constraints, mode_matrices
+    from .koiter import _max_normal_deflection, _null_vector, _to_physical
 
     model = point.model
     rot, _ = mode_constraints(model, 0)
