@@ -77,6 +77,42 @@ def turn_scale(k, imperfection: float) -> tuple[float, float]:
     return xs, min(0.4, 3.0 * b * xs**2)
 
 
+def _counted(prob: FourierShell) -> list[int]:
+    """Count ``prob``'s evaluations (in the returned one-element list)."""
+    count = [0]
+    evaluate = prob.evaluate
+
+    def counted(q, lam, tangent=True):
+        count[0] += 1
+        return evaluate(q, lam, tangent)
+
+    object.__setattr__(prob, "evaluate", counted)
+    return count
+
+
+def _start(prob: FourierShell, lam1: float | None, classes) -> tuple[object, np.ndarray]:
+    """The imperfect path's first state and its tangent direction ``(dq, dlam)``.
+
+    The unloaded cap, or (``lam1`` not None) its equilibrium at ``lam1`` by load control
+    where that succeeds and no watched class changed sign on the way (else the arc length
+    starts unloaded: a limit point or a crossing below ``lam1``).
+    """
+    from ..numerics.continuation import State, newton_to_load
+
+    start = State(np.zeros(prob.ndof), 0.0, 0.0, "unloaded")
+    if lam1 is not None:
+        try:
+            q1 = newton_to_load(prob, start.q, 0.0, lam1, where="imperfect cap: load control")
+            if all(prob.class_sign(q1, lam1, c) == prob.class_sign(start.q, 0.0, c)
+                   for c in classes):  # fmt: skip
+                start = State(q1, lam1, prob.w(q1), "load control")
+        except ConvergenceError:
+            pass
+    _, g, K = prob.evaluate(start.q, start.lam)
+    t = np.append(prob.solve(K, g), 1.0)
+    return start, t / np.linalg.norm(t)
+
+
 def imperfect_branch(
     point,
     n: int,
@@ -105,7 +141,6 @@ def imperfect_branch(
     bifurcation's; ``xi`` the mode's amplitude of the displacement from the imperfect
     shape; ``imperfection`` ``xi_bar``).
     """
-    from ..numerics.continuation import State, newton_to_load
     from .harmonic import koiter
 
     t0 = time.perf_counter()
@@ -117,35 +152,16 @@ def imperfect_branch(
         model, int(n), int(harmonics), point.load, perfect.nq,
         imperfection=imperfection_fields(perfect, k, xi_bar),
     )  # fmt: skip
-    count = [0]
-    evaluate = prob.evaluate
-
-    def counted(q, lam, tangent=True):
-        count[0] += 1
-        return evaluate(q, lam, tangent)
-
-    object.__setattr__(prob, "evaluate", counted)
+    count = _counted(prob)
     amplitude = mode_amplitude(prob, point, k)
     scale = mode_norm(prob, k)
     xs, dlam = turn_scale(k, xi_bar)
     lam1 = k.lam_c * (1.0 - 2.0 * dlam)
-    start = State(np.zeros(prob.ndof), 0.0, 0.0, "unloaded")
     classes = prob.watched_classes if watch else []
-    if lam1 > 0.2 * k.lam_c:
-        # up to twice Koiter's knock-down below the bifurcation the path barely bends: load
-        # control in a few Newton solves (an arc-length step as long would jump, near the
-        # nearly-bifurcating pair of paths of a small imperfection, onto the other one)
-        try:
-            q1 = newton_to_load(prob, start.q, 0.0, lam1, where="imperfect cap: load control")
-            s1 = State(q1, lam1, prob.w(q1), "load control")
-            if all(prob.class_sign(q1, lam1, c) == prob.class_sign(start.q, 0.0, c)
-                   for c in classes):  # fmt: skip
-                start = s1
-        except ConvergenceError:
-            pass  # a limit point below lam1: arc length from the unloaded cap
-    _, g, K = prob.evaluate(start.q, start.lam)
-    t = np.append(prob.solve(K, g), 1.0)
-    t /= np.linalg.norm(t)
+    # up to twice Koiter's knock-down below the bifurcation the path barely bends: load
+    # control in a few Newton solves (an arc-length step as long would jump, near the
+    # nearly-bifurcating pair of paths of a small imperfection, onto the other one)
+    start, t = _start(prob, lam1 if lam1 > 0.2 * k.lam_c else None, classes)
     if ds is None:  # a quarter of the turn's extent in load and in the mode's amplitude
         ds = 0.25 * float(np.hypot(dlam * k.lam_c, xs * scale))
     if ds_max is None:
@@ -231,7 +247,6 @@ def fold_imperfect_branch(
     bifurcation before the imperfect fold. ``n`` of the result is 0, ``lam_c`` and ``b``
     are the fold's load and 0, ``xi`` the fold mode's amplitude in the axisymmetric part.
     """
-    from ..numerics.continuation import State, newton_to_load
     from .harmonic import _band_matvec
     from .ovalised import COS, SymmetryClass
 
@@ -245,14 +260,7 @@ def fold_imperfect_branch(
     ns = tuple(range(1, check.n_scanned + 1))
     # the trapezoidal rule resolves the products of the watched wave numbers (2 N < nq)
     prob = FourierShell(model, 1, 2, fold.load, 2 * len(ns) + 4, imperfection=A0)
-    count = [0]
-    evaluate = prob.evaluate
-
-    def counted(q, lam, tangent=True):
-        count[0] += 1
-        return evaluate(q, lam, tangent)
-
-    object.__setattr__(prob, "evaluate", counted)
+    count = _counted(prob)
     wM = _band_matvec(M, x)
     norm = float(x @ wM)
 
@@ -260,20 +268,9 @@ def fold_imperfect_branch(
         return float(prob.fields(q)[0] @ wM) / norm
 
     classes = [SymmetryClass(ns, COS)] if watch and ns else []
-    start = State(np.zeros(prob.ndof), 0.0, 0.0, "unloaded")
     # load control well below the fold: near it Newton may converge to the path's other
     # equilibrium at that load, past the fold (a knock-down is about linear in xi_bar)
-    lam1 = fold.lam * (1.0 - min(0.8, max(0.3, 3.0 * xi_bar)))
-    try:
-        q1 = newton_to_load(prob, start.q, 0.0, lam1, where="imperfect cap: load control")
-        if all(prob.class_sign(q1, lam1, c) == prob.class_sign(start.q, 0.0, c)
-               for c in classes):  # fmt: skip
-            start = State(q1, lam1, prob.w(q1), "load control")
-    except ConvergenceError:
-        pass
-    _, g, K = prob.evaluate(start.q, start.lam)
-    t = np.append(prob.solve(K, g), 1.0)
-    t /= np.linalg.norm(t)
+    start, t = _start(prob, fold.lam * (1.0 - min(0.8, max(0.3, 3.0 * xi_bar))), classes)
     mode = np.zeros((2, prob.nd))
     mode[0] = x
     scale = float(np.linalg.norm(prob.from_fields(mode)))
