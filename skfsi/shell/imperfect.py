@@ -202,7 +202,8 @@ def imperfect_snap(
         if br.lam_snap is None:
             return PathSnap(None, fold.lam, fold.lam, br.end, None, fold.w, br,
                             time.perf_counter() - t0)  # fmt: skip
-        return PathSnap(0, br.lam_snap, fold.lam, br.end, br.xi_snap, br.w_snap, br,
+        # xi None as the perfect fold's: the fold mode's amplitude is the whole displacement's
+        return PathSnap(0, br.lam_snap, fold.lam, br.end, None, br.w_snap, br,
                         time.perf_counter() - t0)  # fmt: skip
     first = check.first
     kw.setdefault("lam_stop", 2.0 * fold.lam)
