@@ -139,9 +139,12 @@ def _shell_run(args: argparse.Namespace) -> Result:
     if imperfection is not None:
         from ..shell.imperfect import check_imperfection
 
-        if modes is None:
-            raise ValueError("--imperfection needs --modes N (the critical mode's shape)")
         imperfection = check_imperfection(imperfection)
+        if modes is None:
+            raise ValueError(
+                f"imperfection = {imperfection:g}: --imperfection needs --modes N (the "
+                "critical mode's shape)"
+            )
     res = shell_snap(shell, elements=n, rim=args.rim)
     snap = res.snapping
     h_mm = lab["h-mm"] if lab["R-over-h"] is None else lab["R-mm"] / R_over_h
