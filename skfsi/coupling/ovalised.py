@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -168,12 +169,10 @@ def coupled_branch_snap(
         (on the predictor and on the coupled states).
 
     Steps: 1. the predictor, :func:`~skfsi.shell.ovalised.ovalised_branch` from the
-    crossing under its traction held frozen; 2. where it ends at a limit point, the coupled
-    ovalised state at its ``w`` (:meth:`CoupledCap.fixed_point` with the FourierShell's
-    pass, warm-started from the predictor's state), then the march in ``w`` and the
-    parabolic refinement of the coupled threshold (:func:`skfsi.coupling.coupled._extremum`)
-    to the maximum of ``lam(w)``. Where the predictor ends at Koiter's ``b < 0`` the
-    crossing is the snap; at a secondary bifurcation the coupled state at its ``w``.
+    crossing under its traction held frozen (where it falls, Koiter's ``b < 0``, the
+    crossing is the snap); 2. coupled ovalised states (:class:`_CoupledOvalised`) marched
+    in ``w`` from its end to the first secondary bifurcation or maximum of ``lam(w)``, and
+    that located (:func:`_refine`).
     """
     t0 = time.perf_counter()
     solves0 = coupled.flow_solves
@@ -202,152 +201,200 @@ def coupled_branch_snap(
         if br.end.startswith("returned"):
             return done(0, fold.lam, fold.w, br.end)
         return done(None, fold.lam, fold.w, br.end)
-    # The control: the rim displacement w of the m = 0 part (monotone along the branches
-    # measured; the mode's largest dof is not near the branch's start, and pinning it gave
-    # Newton a nearly singular system near the snap at theta = 60 deg, level 3).
-    if not all(b.w > a.w for a, b in zip(br.states, br.states[1:], strict=False)):
-        raise CouplingError(
-            f"coupled ovalised branch (n = {n})", "w does not grow along the predictor", br.lam_snap
+    b = _CoupledOvalised.start(coupled, br, point, n, watch)
+    where = f"coupled ovalised branch (n = {n})"
+    pred_w = [s.w for s in br.states]
+    dw = pred_w[-1] - pred_w[-2] if len(pred_w) > 1 else 0.1 * pred_w[-1]
+    if not dw > 0.0:
+        raise CouplingError(where, "w does not grow", br.lam_snap)
+    found, first = _march(b, pred_w, dw)
+    if found is None:  # a class changed sign at the branch's start: that is the snap
+        cs = first
+        st, p = b.branch_states[id(cs)]
+        end = f"secondary bifurcation ({cs.secondary}) at the coupled branch's start"
+        return done(n, cs.lam, cs.w, end, b.amplitude(st.q), st.q, cs, b.path, p)
+    ev = found.first()
+    if ev is None:
+        why = "no limit point or secondary bifurcation found"
+        raise CouplingError(where, why, found.states[-1].lam)
+    best, end = _refine(b, found, ev, dw, pred_w[0], where)
+    st, p = b.branch_states[id(best)]
+    return done(n, best.lam, best.w, end, b.amplitude(st.q), st.q, best, b.path, p)
+
+
+def _march(b: _CoupledOvalised, pred_w: list[float], dw: float):
+    """The march in ``w`` over coupled ovalised states, watching the left-out classes and
+    the load's maximum: from the predictor's fifth last state in its steps, and on in its
+    last step; where a class has changed sign there already, again from its first state.
+    ``(march, None)``, or ``(None, first state)`` where a class has changed at that first
+    state too (the bifurcation is the snap)."""
+    for start in (max(1, len(pred_w) - 5), 0):
+        xs = pred_w[start:] + [pred_w[-1] + dw * k for k in range(1, 11)]
+        found = march(b.step, xs, {"secondary": b.event_secondary, "limit": lambda cs: cs.rise})
+        if b.event_secondary(found.states[0]) > 0.0:
+            return found, None
+    return None, found.states[0]
+
+
+def _refine(b: _CoupledOvalised, found, ev, dw: float, w_min: float, where: str):
+    """``(state, end)``: the coupled branch's snap located from the march's first event
+    ``ev``: a secondary bifurcation bisected on coupled states, or the maximum of
+    ``lam(w)`` refined by parabolas (:func:`skfsi.coupling.coupled._extremum`)."""
+    if ev.name == "secondary":
+        tol = Tolerance(
+            done=lambda a, c: abs(a.data.lam - c.data.lam) <= SECONDARY_RTOL * abs(a.data.lam)
         )
-    # the predictor's states, and the coupled ones as they come: guesses for the next
-    guides: list[State] = [s for s in br.states if s.lam > 0.0]
-    guides.append(br.snap_state)
-    branch_states: dict[int, tuple[State, FourierShell]] = {}
-    path: list[CoupledState] = []
-    T_start = point.load if isinstance(point.load, Traction) else None
-    if T_start is None:
-        raise ValueError("the crossing's load must be a coupled state's Traction")
-    xi_min = 0.25 * (br.xi[0] if br.xi.size else 0.5)
-    amplitude = _amplitude(br, prob)
+        root = locate(ev, lambda w, near: b.at(w), b.event_secondary, tol, method="bisect",
+                      where=where)  # fmt: skip
+        ends = root.bracket or (ev.a, ev.b)
+        name = getattr(ev.b.data, "secondary", "?")
+        best = next(e.data for e in ends if e.f > 0.0)
+        return best, f"secondary bifurcation ({name}; bisected on coupled states)"
+    i = ev.index  # lam rose to states[i], fell at states[i + 1]
+    pts = found.states[max(0, i - 1) : i + 2]
+    best = _extremum(b.at, list(pts), dw, 1.0, refuse_below(w_min), 0.01 * dw, where,
+                     b.coupled.options.lam_rtol)  # fmt: skip
+    return best, "limit point"
 
-    coupled_guides: list[State] = []  # the FourierShell states of the coupled ones
 
-    def two_nearest(states: list[State], x: float) -> tuple[State, State] | None:
-        """The two states nearest to ``x`` in the control, at distinct values of it."""
-        order = sorted(states, key=lambda s: abs(s.w - x))
-        for b in order[1:]:
-            if b.w != order[0].w:
-                return order[0], b
-        return None
+def _two_nearest(states: list[State], x: float) -> tuple[State, State]:
+    """The two states nearest to ``x`` in the control, at distinct values of it."""
+    order = sorted(states, key=lambda s: abs(s.w - x))
+    return order[0], next(b for b in order[1:] if b.w != order[0].w)
 
-    def along(states: list[State], x: float) -> tuple[np.ndarray, float]:
-        """Linear in the control through the two nearest of ``states``."""
-        a, b = two_nearest(states, x)
-        f = (x - a.w) / (b.w - a.w)
-        return a.q + f * (b.q - a.q), a.lam + f * (b.lam - a.lam)
 
-    def guess(x: float) -> tuple[np.ndarray, float]:
+def _along(states: list[State], x: float) -> tuple[np.ndarray, float]:
+    """Linear in the control through the two nearest of ``states``."""
+    a, b = _two_nearest(states, x)
+    f = (x - a.w) / (b.w - a.w)
+    return a.q + f * (b.q - a.q), a.lam + f * (b.lam - a.lam)
+
+
+@dataclass
+class _CoupledOvalised:
+    """The coupled ovalised states of :func:`coupled_branch_snap` as its march makes them.
+
+    ``guides`` the predictor's states (guesses), ``T_start`` the crossing's traction,
+    ``xi_min`` the amplitude below which a state has fallen back to the axisymmetric path,
+    ``classes`` / ``ref`` the watched symmetry classes and their signs at the branch's
+    start; ``path`` the coupled states, ``coupled_guides`` their FourierShell states and
+    ``branch_states`` each one's ``(state, shell)`` by ``id``.
+    """
+
+    coupled: CoupledCap
+    prob: FourierShell
+    n: int
+    T_start: Traction
+    guides: list
+    xi_min: float
+    amplitude: Callable[[np.ndarray], float]
+    classes: list
+    ref: dict
+    coupled_guides: list = field(default_factory=list)
+    branch_states: dict = field(default_factory=dict)
+    path: list = field(default_factory=list)
+
+    @classmethod
+    def start(cls, coupled: CoupledCap, br, point, n: int, watch: bool) -> _CoupledOvalised:
+        """The march's start from the predictor ``br`` of the crossing ``point``."""
+        # The control: the rim displacement w of the m = 0 part (monotone along the
+        # branches measured; the mode's largest dof is not near the branch's start, and
+        # pinning it gave Newton a nearly singular system near the snap at theta = 60 deg,
+        # level 3).
+        if not all(b.w > a.w for a, b in zip(br.states, br.states[1:], strict=False)):
+            where = f"coupled ovalised branch (n = {n})"
+            raise CouplingError(where, "w does not grow along the predictor", br.lam_snap)
+        if not isinstance(point.load, Traction):
+            raise ValueError("the crossing's load must be a coupled state's Traction")
+        prob = br.problem
+        # the symmetry classes the branch leaves out (not the pattern's rotation's:
+        # FourierShell.watched_classes): their determinants' signs at the predictor's
+        # first state (small amplitude, no secondary bifurcation yet)
+        classes = prob.watched_classes if watch else []
+        ref = {c: prob.class_sign(br.states[0].q, br.states[0].lam, c) for c in classes}
+        return cls(
+            coupled, prob, n, point.load,
+            # the predictor's states: guesses for the coupled ones
+            [s for s in br.states if s.lam > 0.0] + [br.snap_state],
+            0.25 * (br.xi[0] if br.xi.size else 0.5), _amplitude(br, prob), classes, ref,
+        )  # fmt: skip
+
+    def guess(self, x: float) -> tuple[np.ndarray, float]:
         """The predictor at ``x``, moved by the nearest coupled state's offset from it
         (the coupled traction's effect; the predictor alone before the first)."""
-        q, lam = along(guides, x)
-        if coupled_guides:
-            c = min(coupled_guides, key=lambda s: abs(s.w - x))
-            qc, lc = along(guides, c.w)
+        q, lam = _along(self.guides, x)
+        if self.coupled_guides:
+            c = min(self.coupled_guides, key=lambda s: abs(s.w - x))
+            qc, lc = _along(self.guides, c.w)
             q, lam = q + (c.q - qc), lam + (c.lam - lc)
         return q, lam
 
-    def at(w: float) -> CoupledState:
-        q0, lam0 = guess(w)
-        if path:
-            near = sorted(path, key=lambda s: abs(s.w - w))
-            T0 = near[0].traction
-            if len(near) > 1 and near[1].w != near[0].w:  # the traction extrapolated
-                f = (w - near[0].w) / (near[1].w - near[0].w)
-                ta, tb = near[0].traction, near[1].traction
-                T0 = Traction(ta.tn + f * (tb.tn - ta.tn), ta.tt + f * (tb.tt - ta.tt))
-        else:
-            T0 = T_start
+    def traction_guess(self, w: float) -> Traction:
+        """The nearest coupled states' traction, extrapolated linearly in ``w``."""
+        if not self.path:
+            return self.T_start
+        near = sorted(self.path, key=lambda s: abs(s.w - w))
+        T0 = near[0].traction
+        if len(near) > 1 and near[1].w != near[0].w:
+            f = (w - near[0].w) / (near[1].w - near[0].w)
+            ta, tb = near[0].traction, near[1].traction
+            T0 = Traction(ta.tn + f * (tb.tn - ta.tn), ta.tt + f * (tb.tt - ta.tt))
+        return T0
+
+    def at(self, w: float) -> CoupledState:
+        """The coupled ovalised state at rim displacement ``w`` (of its m = 0 part)."""
+        coupled, prob = self.coupled, self.prob
+        q0, lam0 = self.guess(w)
+        T0 = self.traction_guess(w)
         last = {"q": q0, "lam": lam0}
 
         def shell_pass(T: Traction, k: int, where: str):
             p = _loaded(prob, T)
             st = equilibrium_at_w(p, last["q"], last["lam"], w, where)
-            if amplitude(st.q) < xi_min:
+            if self.amplitude(st.q) < self.xi_min:
                 why = "the state fell back to the axisymmetric path"
                 raise ConvergenceError(where, why, st.lam)
             p.check_physical(st.q, where, st.lam)
             last.update(q=st.q, lam=st.lam, p=p)
             return axisymmetric_part(prob, st.q), st.lam, st
 
-        label = f"coupled ovalised state (n = {n}) at w/R = {w:.5g}"
+        label = f"coupled ovalised state (n = {self.n}) at w/R = {w:.5g}"
         try:
             x, q_axi, lam, st, k, residuals = coupled.fixed_point(label, T0, lam0, shell_pass)
         except CouplingError:
-            if not path:
+            if not self.path:
                 raise
             # once more from the predictor alone, under its own traction (an equilibrium
             # there at the predictor's own w): the coupled offset misled the shell's Newton
-            q0, lam0 = along(guides, w)
+            q0, lam0 = _along(self.guides, w)
             last.update(q=q0, lam=lam0)
-            x, q_axi, lam, st, k, residuals = coupled.fixed_point(label, T_start, lam0, shell_pass)
+            x, q_axi, lam, st, k, residuals = coupled.fixed_point(
+                label, self.T_start, lam0, shell_pass
+            )
         cs = CoupledState(
             w, lam, q_axi, coupled.traction_of(x), k, residuals, st.dq_dw, st.slope,
             coupled.last_drag, st.fold_sign, coupled.kept_solution(),
         )  # fmt: skip
-        coupled_guides.append(st)
-        branch_states[id(cs)] = (st, last["p"])
-        path.append(cs)
+        self.coupled_guides.append(st)
+        self.branch_states[id(cs)] = (st, last["p"])
+        self.path.append(cs)
         return cs
 
-    # The symmetry classes the branch leaves out (not the pattern's rotation's:
-    # FourierShell.watched_classes): their determinants' signs at the predictor's first
-    # state (small amplitude, no secondary bifurcation yet).
-    classes = prob.watched_classes if watch else []
-    ref = {c: prob.class_sign(br.states[0].q, br.states[0].lam, c) for c in classes}
-
-    def event_secondary(cs) -> float:
-        st, p = branch_states[id(cs)]
-        for c in classes:
+    def event_secondary(self, cs: CoupledState) -> float:
+        """-1 where a watched class's sign has changed at ``cs`` (named in ``cs``), else 1."""
+        st, p = self.branch_states[id(cs)]
+        for c in self.classes:
             sg = p.class_sign(st.q, st.lam, c)
-            if sg != 0 and sg != ref[c]:
+            if sg != 0 and sg != self.ref[c]:
                 cs.secondary = c.name
                 return -1.0
         return 1.0
 
-    def step(w: float, prev) -> CoupledState:
-        cs = at(w)
+    def step(self, w: float, prev) -> CoupledState:
+        """The march's step: the state at ``w`` with its rise over ``prev``'s load."""
+        cs = self.at(w)
         cs.rise = math.inf if prev is None else cs.lam - prev.lam
         return cs
-
-    pred_w = [s.w for s in br.states]
-    dw = pred_w[-1] - pred_w[-2] if len(pred_w) > 1 else 0.1 * pred_w[-1]
-    if not dw > 0.0:
-        raise CouplingError(f"coupled ovalised branch (n = {n})", "w does not grow", br.lam_snap)
-    found = None
-    # the march: from the predictor's fifth last state (or, where a class has changed
-    # sign there already, from its first) in its steps, and on in its last step
-    where = f"coupled ovalised branch (n = {n})"
-    for start in (max(1, len(pred_w) - 5), 0):
-        xs = pred_w[start:] + [pred_w[-1] + dw * k for k in range(1, 11)]
-        found = march(step, xs, {"secondary": event_secondary, "limit": lambda cs: cs.rise})
-        if event_secondary(found.states[0]) > 0.0:
-            break
-        if start == 0:  # changed at the branch's start: the bifurcation is the snap
-            cs = found.states[0]
-            st, p = branch_states[id(cs)]
-            end = f"secondary bifurcation ({cs.secondary}) at the coupled branch's start"
-            return done(n, cs.lam, cs.w, end, amplitude(st.q), st.q, cs, path, p)
-    ev = found.first()
-    if ev is None:
-        why = "no limit point or secondary bifurcation found"
-        raise CouplingError(where, why, found.states[-1].lam)
-    if ev.name == "secondary":
-        tol = Tolerance(
-            done=lambda a, b: abs(a.data.lam - b.data.lam) <= SECONDARY_RTOL * abs(a.data.lam)
-        )
-        root = locate(ev, lambda w, near: at(w), event_secondary, tol, method="bisect", where=where)
-        ends = root.bracket or (ev.a, ev.b)
-        best = next(e.data for e in ends if e.f > 0.0)
-        name = getattr(ev.b.data, "secondary", "?")
-        end = f"secondary bifurcation ({name}; bisected on coupled states)"
-    else:
-        i = ev.index  # lam rose to states[i], fell at states[i + 1]
-        pts = found.states[max(0, i - 1) : i + 2]
-        best = _extremum(at, list(pts), dw, 1.0, refuse_below(pred_w[0]), 0.01 * dw, where,
-                         coupled.options.lam_rtol)  # fmt: skip
-        end = "limit point"
-    st, p = branch_states[id(best)]
-    return done(n, best.lam, best.w, end, amplitude(st.q), st.q, best, path, p)
 
 
 def refuse_below(w_min: float):
