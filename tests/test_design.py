@@ -337,7 +337,8 @@ def test_the_designer_resolves_its_level_delta_and_seat():
     """The defaults: level 3 in the valve; --within picks the cheapest of 2, 3 for the
     valve (levels 0, 1 have no tube); delta from xi + DESIGN_OVERLAP in steps within the
     flow models' range unless given or decided by a fixed R and theta; the seat checked."""
-    from skfsi.design import _delta_candidates, _geometry, _resolved
+    from skfsi.design.designer import _delta_candidates, _resolved
+    from skfsi.design.geometry import _geometry
     from skfsi.limits import DESIGN_DELTA_RANGE
 
     spec = DesignSpec.from_lab(50.0, 12.5, 1.1)

@@ -1,0 +1,72 @@
+"""The design's candidate shells as scenes, and their thresholds at any level."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import replace
+
+from ..checks import SkfsiWarning
+from ..coupling import predict_threshold
+from ..limits import VALVE_L
+from ..scene import Channel, Flow, Fluid, InnerTube, Scene, Shell
+from .geometry import _describe
+from .spec import DesignSpec
+
+
+def _scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene:
+    channel = Channel(spec.Rc)
+    return Scene(
+        shell=Shell(R=R, h=h, theta=theta, E=spec.E, nu=spec.nu),
+        channel=channel,
+        fluid=Fluid(spec.mu, spec.rho),
+        flow=Flow.from_Q(spec.Q, channel),
+    )
+
+
+def _valve_scene(spec: DesignSpec, R: float, h: float, theta: float) -> Scene | None:
+    """The design's scene with the valve's inner tube (xi, the lip's default, VALVE_L),
+    or None where the rim does not cover the tube (delta < xi)."""
+    scene = _scene(spec, R, h, theta)
+    if scene.delta < spec.xi * (1.0 - 1e-9):
+        return None
+    xi = min(spec.xi, scene.delta)  # delta = xi given, to round-off
+    return replace(scene, inner_tube=InnerTube.from_xi(xi, scene.channel, VALVE_L * spec.Rc))
+
+
+def _quiet(fn, *a, **kw):
+    """``fn(*a, **kw)`` with skfsi's warnings recorded, not shown: ``(value, messages)``."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SkfsiWarning)
+        value = fn(*a, **kw)
+    return value, [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
+
+
+def _q_level(
+    spec: DesignSpec,
+    R: float,
+    h: float,
+    theta: float,
+    level: int,
+    options=None,
+    modes=None,
+    valve: bool = False,
+):
+    """The threshold of the shell ``(R, h, theta)`` at ``level``, in the open channel or
+    (``valve``) with the valve's inner tube."""
+
+    def run():
+        scene = _valve_scene(spec, R, h, theta) if valve else _scene(spec, R, h, theta)
+        if scene is None:
+            raise ValueError(
+                f"in_valve: the shell's rim ({_describe(spec, 'R', R)}, theta = "
+                f"{math.degrees(theta):.4g} deg: delta = {R * math.sin(theta) / spec.Rc:.4g}) "
+                f"does not cover the inner tube (xi = {spec.xi:.4g})"
+            )
+        # the traction held in the harmonic check (flow_response=False): the flow's response
+        # costs minutes per shell (validation/harmonic_flow.py), the design's probes many
+        return predict_threshold(scene, level, options=options, modes=modes, flow_response=False)
+
+    # the scene inside _quiet: the probes of the sensitivities warn about themselves
+    # (a perturbed shell below the bistability threshold), not about the design
+    return _quiet(run)[0]
