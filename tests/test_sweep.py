@@ -561,7 +561,7 @@ def test_a_sweep_too_small_for_a_pool_runs_in_process(tmp_path, monkeypatch):
     assert pool_size(cases(1, 4), 2) == 2 and pool_size(cases(3, 1), 2) == 1
 
 
-_CRASHING_TASK = '''
+_CRASHING_TASK = """
 import math, os
 
 
@@ -569,7 +569,7 @@ def f(scene, level, settings):
     if abs(scene.shell.theta - math.radians(40)) < 1e-9:
         os._exit(3)  # the worker dies: the pool breaks for every case in flight
     return {"Q_cr": 1.0}
-'''
+"""
 
 
 @pytest.mark.slow
@@ -590,3 +590,42 @@ def test_a_case_that_kills_its_worker_is_isolated_and_the_others_recorded(tmp_pa
     recs = [rec for _, rec in records(grid, [1], out, task="crashtask:f")]
     assert [rec["status"] for rec in recs] == ["ok", "ok", "failed", "ok", "ok"]
     assert recs[2]["attempts"] == MAX_CRASHES and "worker died" in recs[2]["error"]["message"]
+
+
+def test_a_sweep_along_the_real_path_keys_levels_1_3_and_records_the_snap(tmp_path):
+    """``axisymmetric=False`` (``--no-axisymmetric``): levels 1-3 get new keys (level 0's
+    stays: it has no path), the records hold ``snap_n`` and the fold, and they are
+    predict_threshold's along the real path (Fig. 1c: axisymmetric to its fold, snap_n 0);
+    the default sweep's records say snap_n null (not followed)."""
+    from skfsi.coupling import predict_threshold
+    from skfsi.sweep import records as sweep_records
+
+    grid = write_grid(tmp_path, "theta-deg\n30\n")
+    plain = expected_keys(grid, [0, 1])
+    real, _ = make_cases(read_grid(grid), [0, 1], {"elements": None, "axisymmetric": False})
+    assert real[0].key == plain[0] and real[1].key != plain[1]
+    assert real[1].settings == {"elements": None, "axisymmetric": False}
+    out = tmp_path / "run"
+    r = sweep(grid, [0, 1], out, workers=0, axisymmetric=False)
+    assert (r["computed"], r["failed"]) == (2, 0)
+    (_, rec0), (_, rec1) = sweep_records(grid, [0, 1], out, axisymmetric=False)
+    want = predict_threshold(skfsi.fig1c_scene(), 1, axisymmetric=False)
+    assert want.snap_n == 0 and rec1["result"]["snap_n"] == 0
+    assert rec1["result"]["Q_cr_ml_min"] == want.Q_cr_ml_min  # exact: the same computation
+    assert rec1["result"]["axisymmetric_Q_cr_ml_min"] == want.axisymmetric_Q_cr_ml_min
+    assert rec0["result"]["snap_n"] is None
+    with open(r["results_csv"], newline="") as f:
+        rows = {row["key"]: row for row in csv.DictReader(f)}
+    assert rows[real[1].key]["snap_n"] == "0"
+    plain_run = sweep(grid, [1], tmp_path / "plain", workers=0)
+    ((_, rec),) = sweep_records(grid, [1], tmp_path / "plain")
+    assert plain_run["computed"] == 1 and rec["result"]["snap_n"] is None
+    with pytest.raises(ValueError, match="axisymmetric = 'no' is not True or False"):
+        sweep(grid, [1], out, workers=0, axisymmetric="no")
+    from skfsi.cli import COMMANDS
+
+    ns = argparse.ArgumentParser()
+    (sweep_command,) = [c for c in COMMANDS if c.name == "sweep"]
+    sweep_command.arguments(ns)
+    assert ns.parse_args([str(grid), "--out", str(out), "--no-axisymmetric"]).axisymmetric is False
+    assert ns.parse_args([str(grid), "--out", str(out)]).axisymmetric is True

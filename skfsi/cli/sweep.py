@@ -121,6 +121,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     setting_argument(p, "elements")
     p.add_argument(
+        "--axisymmetric",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="levels 1-3: the axisymmetric fold as the threshold (the default); "
+        "--no-axisymmetric: the threshold along the path the shell takes, as skfsi snap's "
+        "default (the ovalised branch's snap where a wave number crosses first; the records "
+        "hold snap_n and axisymmetric_Q_cr_ml_min; about 15 times the cost where a mode "
+        "crosses; part of the cases' keys)",
+    )
+    p.add_argument(
         "--retry-failed",
         action="store_true",
         help="recompute cases whose record is a failure (default: skip them)",
@@ -141,6 +151,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         tol=args.tol,
         omega=args.omega,
         flow_size=args.flow_size,
+        axisymmetric=args.axisymmetric,
         retry_failed=args.retry_failed,
     )
 
@@ -187,6 +198,7 @@ def _sweep_run(args: argparse.Namespace) -> Result:
             tol=args.tol,
             omega=args.omega,
             flow_size=args.flow_size,
+            axisymmetric=args.axisymmetric,
         )
         _write("plot", args.plot, lambda: sweep_chart(pairs, varied, args.plot, fixed), out)
     return out

@@ -57,7 +57,7 @@ from ..checks import SkfsiWarning
 from ..limits import ACCELERATION, COUPLING_TOL
 from ..progress import Progress
 from ..settings import check_settings, setting
-from .grid import Case, case_key, grid_row, make_cases, read_grid
+from .grid import PATH_SETTING, Case, case_key, grid_row, make_cases, read_grid
 from .store import Store, read_summary, valid_record
 
 __all__ = [
@@ -102,6 +102,7 @@ def sweep(
     tol: float = COUPLING_TOL,
     omega: float | None = None,
     flow_size: float | None = None,
+    axisymmetric: bool = True,
     retry_failed: bool = False,
     progress: bool | None = None,
     task: str | None = None,
@@ -110,93 +111,53 @@ def sweep(
 
     Parameters
     ----------
-    grid : path or list of dict
-        A CSV/TOML grid file, or rows ``{column: value}`` in lab units (the grid columns).
-    levels : int or sequence of int
-        Model levels 0-3.
-    out : path
-        The sweep directory (created; see :mod:`skfsi.sweep.store`).
-    workers : int, optional
-        Local pool size (default: the CPU count, at most the number of cases, and none
-        for a sweep too small to gain from a pool: :func:`skfsi.sweep.executors.pool_size`);
-        0 runs the cases in the driver, without protection from a crashing case.
-    scheduler : str, optional
-        Address of a Dask scheduler (``tcp://host:8786``): run there instead.
-    local_cluster : int, optional
-        Start a Dask ``LocalCluster`` of this many single-threaded worker processes.
+    grid, levels, out
+        A CSV/TOML grid file or rows ``{column: value}`` (lab units, the grid columns);
+        model levels 0-3; the sweep directory (created; :mod:`skfsi.sweep.store`).
+    workers, scheduler, local_cluster
+        Where the cases run (module docstring): a pool of ``workers`` (0: this process),
+        a Dask scheduler's address or a Dask ``LocalCluster`` of this many workers.
     elements, acceleration, tol, omega, flow_size
-        Numerical settings (as ``skfsi snap``); part of the keys of the levels using them
-        (``omega`` and ``flow_size`` only when set: None keeps the keys they had before).
+        Numerical settings (as ``skfsi snap``), in the keys of the levels using them
+        (``omega``, ``flow_size`` only when set).
+    axisymmetric : bool
+        True (default): levels 1-3 give the axisymmetric fold. False: the threshold along
+        the path the shell takes (:func:`skfsi.coupling.predict_threshold` with
+        ``axisymmetric=False``; the records' ``snap_n``, ``axisymmetric_Q_cr_ml_min``);
+        part of the keys of levels 1-3 only when False.
     retry_failed : bool
         Recompute cases whose record is a failure (default: skip them like the others).
     progress : bool, optional
-        Force the progress line on or off (default: :class:`skfsi.progress.Progress`'s,
-        on where stderr and stdout are terminals, off under ``skfsi ... --json``).
+        Force the progress line on or off (default: on where stdout, stderr are terminals).
     task : str, optional
-        ``"module:function"`` to compute for each case instead of the level's threshold:
-        ``function(scene, level, settings) -> dict`` of plain values, the record's
-        ``result`` (:func:`skfsi.sweep.worker.task_function`). Part of the keys; the
-        records then also hold ``task``. For scene sweeps that are not thresholds (a
-        shell's snapping pressure, a rigid valve's pressure drops), with the same store,
-        resume and executors. None (default): the thresholds, keys as without tasks.
+        ``"module:function"`` computed for each case instead of its threshold (module
+        docstring); part of the keys.
 
     Returns
     -------
     dict
-        ``cases`` (distinct cases of the grid), ``computed`` (this run, ok or failed),
-        ``skipped`` (valid records found), ``failed`` (of those computed),
-        ``skipped_failed`` (failure records skipped), ``invalid`` (torn or mismatched
-        records recomputed), ``duplicates`` (rows repeating a case), ``out``,
-        ``results_csv``, ``records`` (rows of the table), ``executor``, ``warned``
-        (cases whose record holds warnings), ``seconds``, ``message``. The records'
-        warnings and failures are summarised as :class:`~skfsi.SkfsiWarning` s
-        (:func:`warning_summary`).
-
-    Notes
-    -----
-    The pool's workers are started with ``spawn``: a script calling :func:`sweep` must
-    guard it with ``if __name__ == "__main__":`` (each worker imports the script), and
-    cannot be read from stdin. If the workers die before any case, a ``ValueError``
-    says so and nothing is recorded. Only the driver writes to ``out`` (workers return
-    plain records), so a worker on another machine needs no shared filesystem, and a
-    killed driver's orphaned workers write nothing.
+        The counts, paths and ``message`` (``skfsi sweep --help`` lists them); warnings
+        and failures summarised as warnings (:func:`warning_summary`). With a pool, guard
+        the call by ``if __name__ == "__main__":`` (the workers are spawned).
     """
     t0 = time.perf_counter()
     levels = _levels(levels)
     _check_executor(workers, scheduler, local_cluster)
-    settings = _settings(elements, acceleration, tol, omega, flow_size)
+    settings = _settings(elements, acceleration, tol, omega, flow_size, axisymmetric)
     cases, duplicates = _cases(grid, levels, settings, task)
-
     with Store(out) as store:
-        todo, skipped, skipped_failed, invalid = _plan(store, cases, retry_failed)
-
-        bar = Progress(len(todo), "sweep", unit="cases", failures=True, enabled=progress)
-        counts = {"computed": 0, "failed": 0}
-
-        def done(rec: dict) -> None:
-            store.write(rec)
-            counts["computed"] += 1
-            counts["failed"] += rec["status"] != "ok"
-            bar.update(failed=rec["status"] != "ok")
-
-        executor = "none"
-        try:
-            if todo:
-                executor = _execute(todo, done, workers, scheduler, local_cluster)
-        finally:
-            bar.close()
-            table, n_rows, _ = store.write_table()
-
+        todo, found = _plan(store, cases, retry_failed)
+        where = (workers, scheduler, local_cluster)
+        counts, executor, (table, n_rows, _) = _compute(store, todo, progress, where)
     pairs = [(c, store.existing(c.key)) for c in cases]
     for line in warning_summary(pairs):
         warnings.warn(line, SkfsiWarning, stacklevel=2)
     return {
         "cases": len(cases),
         "computed": counts["computed"],
-        "skipped": skipped,
+        "skipped": found["skipped"],
         "failed": counts["failed"],
-        "skipped_failed": skipped_failed,
-        "invalid": invalid,
+        **found,
         "duplicates": duplicates,
         "levels": levels,
         "out": store.out,
@@ -205,8 +166,31 @@ def sweep(
         "executor": executor,
         "warned": sum(bool((rec or {}).get("warnings")) for _, rec in pairs),
         "seconds": time.perf_counter() - t0,
-        "message": _message(len(cases), len(todo), counts, skipped),
+        "message": _message(len(cases), len(todo), counts, found["skipped"]),
     }
+
+
+def _compute(store: Store, todo: list[Case], progress, where: tuple):
+    """Compute ``todo`` where ``(workers, scheduler, local_cluster)`` say (:func:`_execute`),
+    each record written as it comes, and rebuild the table: ``(counts, executor,
+    write_table())``."""
+    bar = Progress(len(todo), "sweep", unit="cases", failures=True, enabled=progress)
+    counts = {"computed": 0, "failed": 0}
+
+    def done(rec: dict) -> None:
+        store.write(rec)
+        counts["computed"] += 1
+        counts["failed"] += rec["status"] != "ok"
+        bar.update(failed=rec["status"] != "ok")
+
+    executor = "none"
+    try:
+        if todo:
+            executor = _execute(todo, done, *where)
+    finally:
+        bar.close()
+        table = store.write_table()
+    return counts, executor, table
 
 
 def _check_executor(workers, scheduler, local_cluster) -> None:
@@ -230,9 +214,11 @@ def _message(n: int, todo: int, counts: dict, skipped: int) -> str:
         "with records"
     )
 
+
 def _plan(store: Store, cases: list[Case], retry_failed: bool):
-    """What to compute: ``(todo, skipped, skipped_failed, invalid)``, the cases without a
-    valid record (or with a failure record, with ``retry_failed``) and the counts."""
+    """What to compute: ``(todo, found)``, the cases without a valid record (or with a
+    failure record, with ``retry_failed``) and the counts ``skipped``, ``skipped_failed``
+    and ``invalid``."""
     todo: list[Case] = []
     skipped = skipped_failed = invalid = 0
     for case in cases:
@@ -244,7 +230,7 @@ def _plan(store: Store, cases: list[Case], retry_failed: bool):
         if rec is None and os.path.exists(store.path(case.key)):
             invalid += 1
         todo.append(case)
-    return todo, skipped, skipped_failed, invalid
+    return todo, {"skipped": skipped, "skipped_failed": skipped_failed, "invalid": invalid}
 
 
 def warning_summary(pairs: list[tuple[Case, dict | None]], most: int = 3) -> list[str]:
@@ -277,16 +263,22 @@ def warning_summary(pairs: list[tuple[Case, dict | None]], most: int = 3) -> lis
     return lines
 
 
-def _settings(elements, acceleration, tol, omega, flow_size) -> dict[str, Any]:
+def _settings(elements, acceleration, tol, omega, flow_size, axisymmetric=True) -> dict[str, Any]:
     """The settings of a sweep, each checked by its :class:`~skfsi.settings.Setting`;
-    those keyed only when set (``omega``, ``flow_size``) left out where None."""
+    those keyed only when set (``omega``, ``flow_size``) left out where None, and the
+    path (:data:`~skfsi.sweep.grid.PATH_SETTING`) only when it is the real one."""
     given = dict(elements=elements, acceleration=acceleration, tol=tol, omega=omega)
     checked = check_settings({**given, "flow_size": flow_size})
-    return {
+    out = {
         k: setting(k).key_value(v)
         for k, v in checked.items()
         if v is not None or not setting(k).keyed_if_set
     }
+    if not isinstance(axisymmetric, bool):
+        raise ValueError(f"axisymmetric = {axisymmetric!r} is not True or False")
+    if not axisymmetric:
+        out[PATH_SETTING] = False
+    return out
 
 
 def _cases(grid, levels, settings: dict, task: str | None) -> tuple[list[Case], int]:
@@ -308,6 +300,7 @@ def records(
     omega: float | None = None,
     flow_size: float | None = None,
     task: str | None = None,
+    axisymmetric: bool = True,
 ) -> list[tuple[Case, dict | None]]:
     """The cases of a :func:`sweep` (same arguments) with their records in ``out``.
 
@@ -315,7 +308,7 @@ def records(
     record is None where ``out`` has no valid one. Reads only: a script plots from the
     records of the cases it swept, not from whatever else the directory holds.
     """
-    settings = _settings(elements, acceleration, tol, omega, flow_size)
+    settings = _settings(elements, acceleration, tol, omega, flow_size, axisymmetric)
     cases, _ = _cases(grid, _levels(levels), settings, task)
     store = Store(out)
     return [(c, store.existing(c.key)) for c in cases]

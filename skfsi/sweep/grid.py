@@ -29,6 +29,7 @@ from ..settings import SETTINGS
 
 __all__ = [
     "Case",
+    "PATH_SETTING",
     "SCENE_FIELDS",
     "case_key",
     "columns",
@@ -67,6 +68,13 @@ def scene_from_si(si: dict[str, float | None]):
     return Scene.from_si(si)
 
 
+#: The sweep's choice of path (levels 1-3): ``settings["axisymmetric"] = False`` asks for
+#: the threshold along the path the shell takes (``predict_threshold(...,
+#: axisymmetric=False)``: ``snap_n`` and ``axisymmetric_Q_cr_ml_min`` in the record). It
+#: enters a key only when False, so the axisymmetric sweeps keep the keys they had.
+PATH_SETTING = "axisymmetric"
+
+
 def settings_for_level(level: int, settings: dict[str, Any]) -> dict[str, Any]:
     """The numerical settings a level depends on (and so its key).
 
@@ -75,12 +83,16 @@ def settings_for_level(level: int, settings: dict[str, Any]) -> dict[str, Any]:
     also the coupling's ``acceleration`` and ``tol``, and ``omega`` and ``flow_size``
     where they are set (:attr:`~skfsi.settings.Setting.keyed_if_set`). A setting a level
     does not use is left out, so that changing ``--tol`` does not recompute level 0.
+    Levels 1-3 along the real path also hold :data:`PATH_SETTING` (False).
     """
-    return {
+    out = {
         s.name: s.key_value(settings.get(s.name))
         for s in SETTINGS.values()
         if s.keyed(level, settings.get(s.name))
     }
+    if level >= 1 and settings.get(PATH_SETTING) is False:
+        out[PATH_SETTING] = False
+    return out
 
 
 def _canonical(value: Any) -> Any:
@@ -188,9 +200,7 @@ def grid_row(row: dict[str, Any], where: str) -> dict[str, float | None]:
 
 
 def _not_text(path: str, exc: Exception) -> ValueError:
-    return ValueError(
-        f"grid = {path!r} is not a text file (a grid is UTF-8 CSV, or TOML): {exc}"
-    )
+    return ValueError(f"grid = {path!r} is not a text file (a grid is UTF-8 CSV, or TOML): {exc}")
 
 
 def _rows_csv(path: str) -> list[tuple[dict, str]]:

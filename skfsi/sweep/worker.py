@@ -39,7 +39,7 @@ import warnings
 
 from .. import __version__
 from ..scene import fig1c_scene
-from .grid import scene_from_si
+from .grid import PATH_SETTING, scene_from_si
 
 #: Set to "1" in every worker's environment before numpy is imported.
 THREAD_VARIABLES = (
@@ -153,7 +153,11 @@ def run_case(payload: dict) -> dict:
             else:
                 options = options_from_settings(s)
                 res = predict_threshold(
-                    scene, payload["level"], options=options, elements=s.get("elements")
+                    scene,
+                    payload["level"],
+                    options=options,
+                    elements=s.get("elements"),
+                    axisymmetric=s.get(PATH_SETTING, True),
                 )
                 result = res.as_dict()
             error, status = None, "ok"
