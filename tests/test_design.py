@@ -31,7 +31,8 @@ from skfsi.scales import ML_PER_MIN
 from skfsi.shell import CapModel, default_elements, inverted_state, newton
 from skfsi.shell.reset import shell_reset
 
-FAST = {"level": 1, "reset_level": 1}
+# level 1 on the fold: milliseconds per threshold (the real path costs seconds per shell)
+FAST = {"level": 1, "reset_level": 1, "axisymmetric": True}
 
 
 def _scene(d) -> Scene:
@@ -382,6 +383,9 @@ def test_the_command_takes_the_valve_flags(monkeypatch, capsys):
     monkeypatch.setattr(design_module, "design_valve", fake)
     assert main(["design", "--in-valve"]) == 130
     assert seen["spec"].in_valve is True and seen["spec"].level is None
+    assert seen["spec"].axisymmetric is False  # the real path by default
+    assert main(["design", "--axisymmetric"]) == 130
+    assert seen["spec"].axisymmetric is True
     argv = ["design", "--no-in-valve", "--within", "0.1", "--contact", "mid-surface"]
     assert main([*argv, "--lip-mm", "0.5"]) == 130
     sp = seen["spec"]
@@ -392,3 +396,35 @@ def test_the_command_takes_the_valve_flags(monkeypatch, capsys):
     assert (
         len(err) == 1 and "delta = 0.7 is outside the allowed range [max(0.1, xi = 0.76)" in err[0]
     )
+
+
+@pytest.mark.slow
+def test_the_design_snaps_at_the_target_along_the_path_the_shell_takes():
+    """A deep cap (theta 55 deg, level 1: uniform pressure, the open channel) ovalises
+    long before its fold: the shell designed on the fold (--axisymmetric, today's design
+    before the real path) snaps along its ovalised branch at a quarter of the target. The
+    default design corrects it by secant steps on the real threshold: an independent
+    predict_threshold along the real path of the returned shell meets the target within
+    the design's rtol, its fold is far above, and both are reported (~26 s CPU)."""
+    spec = DesignSpec.from_lab(50.0, 12.5, 1.1, theta_deg=55.0, level=1, reset_level=1)
+    d = _quiet(design_valve, spec)
+    v = d.as_dict()
+    assert v["axisymmetric"] is False and v["snap_n"] >= 1 and v["axisymmetric_holds"] is False
+    assert abs(v["Q_cr_ml_min"] / 50.0 - 1.0) <= spec.rtol
+    real = _quiet(predict_threshold, _scene(d), 1, axisymmetric=False)
+    assert real.snap_n == v["snap_n"]
+    assert abs(real.Q_cr_ml_min / 50.0 - 1.0) <= spec.rtol  # the design's claim, checked
+    assert real.axisymmetric_Q_cr_ml_min == pytest.approx(v["axisymmetric_Q_cr_ml_min"], rel=1e-9)
+    assert v["axisymmetric_Q_cr_ml_min"] > 1.5 * 50.0  # the fold: far above the snap
+    # the shell designed on the fold (the first real evaluation is its check): it meets
+    # the target on the fold and snaps at a quarter of it along the real path
+    fold_design = [r for r in v["confirm_history"] if "snap_n" not in r][-1]
+    first_real = [r for r in v["confirm_history"] if "snap_n" in r][0]
+    assert fold_design["h"] == first_real["h"]
+    assert abs(fold_design["Q_cr_ml_min"] / 50.0 - 1.0) <= spec.rtol
+    assert first_real["Q_cr_ml_min"] < 0.5 * 50.0
+    assert any("the design is on that snap" in w for w in d.warnings)
+    # --axisymmetric restores the design on the fold
+    old = _quiet(design_valve, DesignSpec.from_lab(50.0, 12.5, 1.1, theta_deg=55.0, **FAST))
+    assert old.h == pytest.approx(fold_design["h"], rel=1e-12)
+    assert old.snap_n is None and old.axisymmetric_Q_cr_ml_min == pytest.approx(old.Q_cr_ml_min)

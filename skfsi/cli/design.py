@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import math
 from collections.abc import Sequence
 
-from .. import limits, schema
-from ..checks import in_range
+from .. import limits
 from ..result import Output, outputs
 from ..scales import MM
 from .command import Command
@@ -113,65 +111,22 @@ def _numerics_arguments(g) -> None:
         help=f"relative tolerance of the confirming correction, in (0, "
         f"{limits.DESIGN_ACCEPT}] ({limits.DESIGN_RTOL})",
     )
+    g.add_argument(
+        "--axisymmetric",
+        action="store_true",
+        help="design on the axisymmetric fold (the design of skfsi before the real path); "
+        "default: on the snap along the path the shell takes (the ovalised branch's snap "
+        "where the cap ovalises first, checked at the confirming level and corrected by "
+        "secant steps on it; the fold stays as axisymmetric_Q_cr_ml_min)",
+    )
     coupling_arguments(g)
 
 
 def _design_run(args: argparse.Namespace) -> Result:
     from ..design import DesignSpec, design_valve
 
-    options = coupling_options(args)
-    v = scene_values(args)
-    for flag in ("Rc-mm", "E-MPa", "nu", "mu", "rho"):  # the scene's defaults
-        if v[flag] is None and flag != "Rc-mm":
-            v[flag] = schema.column(flag).default
-    delta = v["delta"]
-    if delta is not None:  # the designer's range, and the rim must cover the inner tube
-        xi = schema.check("xi", v["xi"], lab=True)
-        lo, hi = limits.DESIGN_DELTA_RANGE
-        delta = in_range(
-            "delta",
-            delta,
-            max(lo, xi),
-            hi,
-            lo_open=False,
-            hi_open=False,
-            lo_text=f"max({lo:g}, xi = {xi:.6g})",
-            why="skfsi.limits.DESIGN_DELTA_RANGE, and the snapped cap (rim radius R sin(theta) "
-            "= delta Rc) cannot close an inner tube wider than itself (--xi)",
-        )
-    if delta is not None and v["R-mm"] is not None and v["theta-deg"] is not None:
-        # R and theta fixed: delta = R sin(theta) / Rc gives the channel (as in the scene)
-        if v["Rc-mm"] is not None:
-            raise ValueError(
-                f"delta = {delta:.6g} and Rc = {v['Rc-mm']:.6g} mm are both given (delta, "
-                "Rc-mm) with R and theta fixed: delta solves Rc; give one of them"
-            )
-        R = schema.check("R", v["R-mm"], lab=True)
-        theta = in_range(
-            "theta",
-            v["theta-deg"],
-            *limits.DESIGN_THETA_RANGE_DEG,
-            lo_open=False,
-            hi_open=False,
-            unit=" deg",
-            why="the opening angles the levels are validated for "
-            "(skfsi.limits.DESIGN_THETA_RANGE_DEG)",
-        )
-        v["Rc-mm"], v["delta"] = R * math.sin(math.radians(theta)) / delta, None
-    if v["Rc-mm"] is None:
-        v["Rc-mm"] = schema.column("Rc-mm").default
-    spec = DesignSpec.from_lab(
-        v["Q-ml-min"],
-        v["Rc-mm"],
-        v["E-MPa"],
-        R_mm=v["R-mm"],
-        h_mm=v["h-mm"],
-        theta_deg=v["theta-deg"],
-        nu=v["nu"],
-        mu=v["mu"],
-        rho=v["rho"],
-        xi=v["xi"],
-        delta=v["delta"],
+    spec = DesignSpec.from_columns(
+        scene_values(args),
         level=args.level,
         within=args.within,
         reset_level=args.reset_level,
@@ -179,8 +134,9 @@ def _design_run(args: argparse.Namespace) -> Result:
         in_valve=args.in_valve,
         contact=args.contact,
         lip=args.lip_mm * MM,
+        axisymmetric=args.axisymmetric,
     )
-    return design_valve(spec, options).as_dict()
+    return design_valve(spec, coupling_options(args)).as_dict()
 
 
 def _design_report(title: str, result: Result, outputs: Sequence[Output]) -> None:

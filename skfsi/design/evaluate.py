@@ -51,9 +51,12 @@ def _q_level(
     options=None,
     modes=None,
     valve: bool = False,
+    real: bool = False,
 ):
     """The threshold of the shell ``(R, h, theta)`` at ``level``, in the open channel or
-    (``valve``) with the valve's inner tube."""
+    (``valve``) with the valve's inner tube: the axisymmetric fold, or (``real``) the snap
+    along the path the shell takes (``predict_threshold(..., axisymmetric=False)``, the
+    path checked for wave numbers 1 to ``modes``, default ``HARMONIC_MODES``)."""
 
     def run():
         scene = _valve_scene(spec, R, h, theta) if valve else _scene(spec, R, h, theta)
@@ -65,7 +68,9 @@ def _q_level(
             )
         # the traction held in the harmonic check (flow_response=False): the flow's response
         # costs minutes per shell (validation/harmonic_flow.py), the design's probes many
-        return predict_threshold(scene, level, options=options, modes=modes, flow_response=False)
+        return predict_threshold(
+            scene, level, options=options, modes=modes, axisymmetric=not real, flow_response=False
+        )
 
     # the scene inside _quiet: the probes of the sensitivities warn about themselves
     # (a perturbed shell below the bistability threshold), not about the design

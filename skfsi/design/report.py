@@ -125,21 +125,20 @@ def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
             "the flow into the inner tube through the window between rim and lip loads the "
             "cap (validation/valve_threshold.py); --in-valve (the default) designs on it"
         )
-    if values["axisymmetric_holds"] is False:
-        q_b = values["asymmetric_Q_cr_ml_min"]
-        q_l = q3 if values["harmonic_level"] == 3 else values["Q_cr_level1_ml_min"]
-        said.append(
-            f"a non-axisymmetric mode comes first: at level {values['harmonic_level']} the wave "
-            f"number n = {values['asymmetric_n']} becomes unstable at {q_b:.4g} mL/min, "
-            f"{q_b / q_l:.0%} of that level's threshold {q_l:.4g} mL/min (the traction held, "
-            "the flow's response to the mode not modelled): the shell may tilt or wrinkle "
-            "before it snaps, and the axisymmetric threshold is no longer a prediction past "
-            "that flow rate (skfsi shell --modes gives the mode's post-buckling coefficient "
-            "under uniform pressure)"
+    said += _asymmetric_warnings(spec, values)
+    if abs(values["Q_cr_rel_error"]) > spec.rtol:
+        ns = sorted({r["snap_n"] for r in values["confirm_history"] if r.get("snap_n")})
+        why = (
+            f"along the real path the snap's wave number changes between the evaluations "
+            f"(n = {', '.join(map(str, ns))}): the threshold jumps where it does, and the "
+            "target may lie in the jump"
+            if len(ns) > 1
+            else "the correction did not converge to it"
         )
-    elif values["axisymmetric_holds"] is None:
         said.append(
-            f"the harmonic check along the level-{values['harmonic_level']} path did not run"
+            f"the design's threshold {values['Q_cr_ml_min']:.4g} mL/min is "
+            f"{values['Q_cr_rel_error']:+.1%} off the target, beyond rtol = {spec.rtol:g} "
+            f"(within the {DESIGN_ACCEPT:.0%} accepted): {why}; confirm_history lists them"
         )
     if values["bistable"] and values["bistability_margin"] < BISTABILITY_MARGIN_MIN:
         said.append(
@@ -165,3 +164,41 @@ def _design_warnings(spec: DesignSpec, values: dict) -> list[str]:
             + " ".join(n for n in values["loop_notes"] if "reset" in n)
         )
     return said
+
+
+def _asymmetric_warnings(spec: DesignSpec, values: dict) -> list[str]:
+    """What the harmonic check and the real path say: a wave number crossing first, and
+    the ovalised snap the design is on (or why it is not)."""
+    if values["axisymmetric_holds"] is None:
+        return [f"the harmonic check along the level-{values['harmonic_level']} path did not run"]
+    if values["axisymmetric_holds"] is not False:
+        return []
+    q3 = values["Q_cr_level3_ml_min"]
+    q_b = values["asymmetric_Q_cr_ml_min"]
+    n, fold = values["snap_n"], values["axisymmetric_Q_cr_ml_min"]
+    if values["harmonic_level"] == values["level"]:
+        q_l = fold
+    else:
+        q_l = q3 if values["harmonic_level"] == 3 else values["Q_cr_level1_ml_min"]
+    first = (
+        f"a non-axisymmetric mode comes first: at level {values['harmonic_level']} the wave "
+        f"number n = {values['asymmetric_n']} becomes unstable at {q_b:.4g} mL/min, "
+        f"{q_b / q_l:.0%} of that level's axisymmetric fold {q_l:.4g} mL/min (the traction held, "
+        "the flow's response to the mode not modelled)"
+    )
+    if n:
+        return [
+            f"{first}; the ovalised branch (n = {n}) snaps at {values['Q_cr_ml_min']:.4g} "
+            f"mL/min ({values['snap_end']}), {values['Q_cr_ml_min'] / fold:.0%} of the "
+            f"axisymmetric fold {fold:.4g} mL/min, and the design is on that snap; the "
+            "valve's loop (the seal, S, the lift-off, the reset) follows the axisymmetric "
+            f"branches, whose snap is the fold"
+        ]
+    if spec.axisymmetric:
+        why = "--axisymmetric designs on the fold; the default follows the ovalised branch"
+    else:
+        why = f"the ovalised branch could not be followed ({values['snap_end']})"
+    return [
+        f"{first}: the shell may tilt or wrinkle before it snaps, and the axisymmetric "
+        f"threshold is no longer a prediction past that flow rate ({why})"
+    ]

@@ -65,7 +65,27 @@ class Design(Result):
         "mL/min",
         "the valve's closing flow rate: the designed shell's threshold with the inner tube "
         "in the flow at the confirming level (at level 1, which has no tube, the open "
-        "channel's)",
+        "channel's), along the path the shell takes (the ovalised branch's snap where "
+        "snap_n >= 1; the fold with --axisymmetric)",
+    )
+    axisymmetric: bool = quantity(
+        "",
+        "the design's threshold is the axisymmetric fold (--axisymmetric); false (the "
+        "default): the snap along the path the shell takes",
+    )
+    axisymmetric_Q_cr_ml_min: float = quantity(
+        "mL/min",
+        "the designed shell's axisymmetric fold at the confirming level (in the valve, as "
+        "Q_cr_ml_min): Q_cr_ml_min where the shell stays axisymmetric or with --axisymmetric",
+    )
+    snap_n: int | None = quantity(
+        "",
+        "the wave number of the designed shell's snap along the path it takes: 0 the "
+        "axisymmetric fold, n >= 1 the ovalised branch's snap; null: not followed "
+        "(--axisymmetric, or the branch could not be followed: see snap_end, a warning)",
+    )
+    snap_end: str | None = quantity(
+        "", "how the ovalised branch ended, or why none was followed (null: --axisymmetric)"
     )
     Q_cr: float = quantity("m^3/s", "Q_cr_ml_min in SI")
     Q_cr_rel_error: float = quantity("", "Q_cr / target - 1")
@@ -184,7 +204,9 @@ class Design(Result):
     )
     reset_w_over_R: float = quantity("", "rim displacement at the reset / R")
     loop_snap_Q_ml_min: float | None = quantity(
-        "mL/min", "the loop's own snap (its open branch's maximum): Q_cr_ml_min again"
+        "mL/min",
+        "the loop's own snap (its axisymmetric open branch's maximum): "
+        "axisymmetric_Q_cr_ml_min (Q_cr_ml_min unless the shell ovalises first)",
     )
     loop_flow_solves: int = quantity("", "Stokes solves of the valve's loop")
     loop_notes: list = quantity("", "what the loop could not follow, and why")
