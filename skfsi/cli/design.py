@@ -145,6 +145,7 @@ def _design_report(title: str, result: Result, outputs: Sequence[Output]) -> Non
     unit = "rad" if free == "theta" else "m"
     shown["confirm_history"] = "; ".join(
         f"{r[free]:.5g} {unit} -> {r['Q_cr_ml_min']:.4g} mL/min"
+        + ("" if "snap_n" not in r else f" (real path, n = {r['snap_n']})")
         for r in result.get("confirm_history", [])
     )
     sol = result.get("level1_solution") or {}

@@ -8,12 +8,12 @@ import time
 import warnings
 from dataclasses import replace
 
-from .. import theory
+from .. import schema, theory
 from ..checks import ConvergenceError, SkfsiWarning
 from ..coupling import CouplingOptions, cheapest_level
 from ..limits import DESIGN_DELTA_RANGE, DESIGN_OVERLAP, STOKES_RE_LIMIT
 from ..progress import Progress
-from ..scales import ML_PER_MIN, MM, MPA
+from ..scales import ML_PER_MIN, MM
 from .confirm import _confirm
 from .evaluate import _scene
 from .geometry import _describe, _Free
@@ -141,29 +141,7 @@ def _design_at(spec: DesignSpec, options, bar: Progress) -> tuple[dict, object]:
     bar.note(f"the valve's loop (level {spec.level})")
     loop = _loop(spec, shell, options)
     values = {
-        "Q_target_ml_min": spec.Q_ml_min,
-        "Rc_mm": spec.Rc / MM,
-        "E_MPa": spec.E / MPA,
-        "nu": spec.nu,
-        "mu": spec.mu,
-        "rho": spec.rho,
-        "xi": spec.xi,
-        "free": name,
-        "R_mm": R / MM,
-        "h_mm": h / MM,
-        "theta_deg": math.degrees(theta),
-        "R": R,
-        "h": h,
-        "theta": theta,
-        "delta": scene.delta,
-        "rim_overlap": scene.delta - spec.xi,
-        "R_over_h": R / h,
-        "level": spec.level,
-        "within": within,
-        "in_valve": spec.in_valve,
-        "contact": spec.contact,
-        "lip_mm": spec.lip / MM,
-        "axisymmetric": spec.axisymmetric,
+        **_inputs(spec, within, name, shell, scene),
         "Q_cr_ml_min": head.Q_cr_ml_min,
         "axisymmetric_Q_cr_ml_min": head.axisymmetric_Q_cr_ml_min,
         "snap_n": head.snap_n,
@@ -199,6 +177,36 @@ def _design_at(spec: DesignSpec, options, bar: Progress) -> tuple[dict, object]:
         else []
     )
     return values, th
+
+
+def _inputs(spec: DesignSpec, within, name: str, shell: tuple, scene) -> dict:
+    """The design's inputs as it reports them (the scene's in lab units, by the schema's
+    columns: ``Rc_mm``, ``E_MPa``, ...) and the designed shell."""
+    R, h, theta = shell
+    echo = {
+        schema.field(k).flag.replace("-", "_"): schema.field(k).to_lab(getattr(spec, k))
+        for k in ("Rc", "E", "nu", "mu", "rho", "xi")
+    }
+    return {
+        "Q_target_ml_min": spec.Q_ml_min,
+        **echo,
+        "free": name,
+        "R_mm": R / MM,
+        "h_mm": h / MM,
+        "theta_deg": math.degrees(theta),
+        "R": R,
+        "h": h,
+        "theta": theta,
+        "delta": scene.delta,
+        "rim_overlap": scene.delta - spec.xi,
+        "R_over_h": R / h,
+        "level": spec.level,
+        "within": within,
+        "in_valve": spec.in_valve,
+        "contact": spec.contact,
+        "lip_mm": spec.lip / MM,
+        "axisymmetric": spec.axisymmetric,
+    }
 
 
 def _finish(spec: DesignSpec, values: dict, th, t0: float, tried: list) -> Design:

@@ -4,10 +4,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .. import schema
 from ..result import Result, quantity
 from ..scene import Scene
 from .evaluate import _scene
 from .spec import DesignSpec
+
+
+def _echo(name: str, note: str = ""):
+    """The output echoing the scene input ``name`` in its lab unit (:mod:`skfsi.schema`)."""
+    f = schema.field(name)
+    return quantity(f.lab_unit, f"{f.doc}{note} (--{f.flag})")
 
 
 @dataclass(frozen=True)
@@ -26,12 +33,13 @@ class Design(Result):
     Q_target_ml_min: float = quantity(
         "mL/min", "target: the valve's closing flow rate (--Q-ml-min)"
     )
-    Rc_mm: float = quantity("mm", "channel radius (--Rc-mm)")
-    E_MPa: float = quantity("MPa", "Young's modulus (--E-MPa)")
-    nu: float = quantity("", "Poisson ratio (--nu)")
-    mu: float = quantity("Pa s", "viscosity (--mu)")
-    rho: float = quantity("kg/m^3", "density (--rho), for the Reynolds number only")
-    xi: float = quantity("", "inner-tube ratio Ri / Rc of the valve (--xi)")
+    # the scene's inputs, as the schema declares them (unit, meaning, flag)
+    Rc_mm: float = _echo("Rc")
+    E_MPa: float = _echo("E")
+    nu: float = _echo("nu")
+    mu: float = _echo("mu")
+    rho: float = _echo("rho", ", for the Reynolds number only")
+    xi: float = _echo("xi")
     free: str = quantity("", "the shell parameter solved for (h unless fixed, then theta, then R)")
     R_mm: float = quantity("mm", "designed shell radius")
     h_mm: float = quantity("mm", "designed shell thickness")
