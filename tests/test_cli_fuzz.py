@@ -43,7 +43,7 @@ with open(os.path.join(_SWEEP_DIR, "grid.csv"), "w") as _f:
     _f.write("theta-deg\n30\n")
 FAST_ARGS: dict[str, list[str]] = {
     "snap": ["--level", "0"],
-    "design": ["--level", "1", "--reset-level", "1"],
+    "design": ["--level", "1", "--reset-level", "1", "--axisymmetric"],  # the fold: ms
     "sweep": [
         os.path.join(_SWEEP_DIR, "grid.csv"),
         "--out",
@@ -64,7 +64,7 @@ LONG_VALID = {("loop", "--sc-deg", "0"), ("loop", "--nu", "0"), ("loop", "--lip-
 #: own (design: the open channel, no loop, so that --within may pick level 1).
 FAST_FLAG_ARGS: dict[tuple[str, str], list[str]] = {
     ("snap", "--within"): [],
-    ("design", "--within"): ["--reset-level", "1", "--no-in-valve"],
+    ("design", "--within"): ["--reset-level", "1", "--no-in-valve", "--axisymmetric"],
 }
 
 
