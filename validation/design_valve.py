@@ -103,6 +103,10 @@ def recheck(v: dict) -> dict:
         real = skfsi("snap", *scene, "--level", level)["levels"][level]
         row |= {"real_path_Q_cr_ml_min": real["Q_cr_ml_min"], "real_path_snap_n": real["snap_n"]}
     row["loop_has_sealed_branch"] = "sealed" in loop["branch"]
+    if loop.get("reset_Q_ml_min") is not None:
+        # the valve's hysteresis: from its closing flow rate (skfsi snap's, along the real
+        # path) to the loop's reset; the loop's own is from its axisymmetric snap (the fold)
+        loop["hysteresis_ml_min"] = q_snap - loop["reset_Q_ml_min"]
     for mine, theirs in LOOP_KEYS:
         a, b = v[mine], loop.get(theirs)
         row[f"loop_{theirs}"] = b
