@@ -50,6 +50,7 @@ SCRIPTS = FIGURES + (
     "harmonic_map",
     "ovalised_convergence",
     "ovalised_map",
+    "ovalised_map_coupled",
     "coupled_ovalised",
     "ovalised_shape",
     "harmonic_flow",

@@ -1,0 +1,46 @@
+"""validation/ovalised_map_coupled.py's CSV against the library (issue 21, 4)."""
+
+import csv
+import math
+import warnings
+from pathlib import Path
+
+import pytest
+
+from skfsi.coupling import predict_threshold
+from skfsi.scene import Scene
+
+CSV = Path(__file__).parents[1] / "validation" / "results" / "ovalised_map_coupled.csv"
+
+
+def _row(level: int, theta_deg: float, R_over_h: float) -> dict:
+    for r in csv.DictReader(CSV.open()):
+        if (int(r["level"]), float(r["theta_deg"]), float(r["R_over_h"])) == (
+            level,
+            theta_deg,
+            R_over_h,
+        ):
+            return r
+    raise AssertionError(f"no row level {level}, theta {theta_deg}, R/h {R_over_h} in {CSV}")
+
+
+@pytest.mark.slow
+def test_the_map_row_is_what_the_library_gives():
+    """The 60 deg, R/h 100 cap at level 3, delta 0.7 (its n = 3 bifurcation unstable,
+    b < 0: the snap is the crossing): the CSV's real threshold, fold and their ratio are
+    predict_threshold(axisymmetric=False)'s, to the coupling's tolerance (1e-4 on the
+    fold, 1e-3 on the located crossing); the wave number and the end the same."""
+    r = _row(3, 60.0, 100.0)
+    R = 15.0
+    lab = {"R-mm": R, "h-mm": R / 100.0, "theta-deg": 60.0, "E-MPa": 1.1, "nu": 0.5}
+    lab["Rc-mm"] = R * math.sin(math.radians(60.0)) / 0.7
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        th = predict_threshold(Scene.from_lab(lab), 3, axisymmetric=False)
+    assert th.snap_n == int(r["snap_n"]) and th.snap_end == r["snap_end"]
+    assert th.axisymmetric_Q_cr_ml_min == pytest.approx(float(r["axisymmetric_Q_cr_ml_min"]),
+                                                        rel=1e-4)  # fmt: skip
+    assert th.Q_cr_ml_min == pytest.approx(float(r["Q_cr_ml_min"]), rel=1e-3)
+    ratio = th.Q_cr_ml_min / th.axisymmetric_Q_cr_ml_min
+    assert ratio == pytest.approx(float(r["snap_over_fold"]), rel=1e-3)
+    assert ratio < 1.0

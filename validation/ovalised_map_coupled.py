@@ -1,0 +1,218 @@
+"""The threshold along the path the shell takes over the Fig. 4 grid, at levels 2 and 3.
+
+The coupled counterpart of ``ovalised_map.py`` (issue 21, 4): the Fig. 4 grid's 16
+bistable caps (``_common.coupled_grid``: theta 25-90 deg, R/h 33-100, R 15 mm, E 1.1 MPa,
+nu 0.5) at one confinement, delta = 0.7 (Rc = R sin(theta) / 0.7, as
+``coupled_ovalised.py``), through :func:`skfsi.coupling.predict_threshold` with
+``axisymmetric=False`` at levels 2 (pressure) and 3 (pressure and shear): the
+axisymmetric fold (``axisymmetric_Q_cr_ml_min``), the threshold along the real path
+(``Q_cr_ml_min``: the coupled ovalised branch's snap where a wave number crosses first,
+its m = 0 part coupled to the flow, :mod:`skfsi.coupling.ovalised`), their ratio, the
+first crossing, the snap's wave number and end, ``snap_flow_shift`` (the measured
+first-order shift by the flow's response to the m = n part, not included in the
+threshold), the CPU seconds and the load. A case that raises is kept as a record (its
+``snap_end`` says ``failed:`` and why). The shallowness
+``lambda = [12 (1 - nu^2)]^(1/4) theta sqrt(R/h)``.
+
+Writes ``ovalised_map_coupled.csv`` (rewritten as each case finishes, so a stopped run
+keeps its finished rows) and ``ovalised_map_coupled.png``: the real threshold over the
+fold against lambda at levels 1 (read from ``ovalised_map.csv``, uniform pressure),
+2 and 3.
+
+    python ovalised_map_coupled.py [--quick] [--out DIR] [--workers N] [--levels 2 3] [--plot]
+
+``--quick``: two caps (35 deg R/h 33, nothing crosses; 45 deg R/h 50, n = 2) at level 2.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from _common import RESULTS, coupled_grid, machine, pyplot, sweep_parser, write_csv
+
+DELTA = 0.7
+QUICK = ((35.0, 33.0), (45.0, 50.0))
+NU = 0.5
+
+
+def shallowness(theta_deg: float, R_over_h: float, nu: float = NU) -> float:
+    """lambda = [12 (1 - nu^2)]^(1/4) theta sqrt(R/h)."""
+    return (12 * (1 - nu**2)) ** 0.25 * math.radians(theta_deg) * math.sqrt(R_over_h)
+
+
+def caps(quick: bool) -> list[dict]:
+    """The grid's rows at delta = 0.7 (lab units), one per (theta, R/h)."""
+    rows = []
+    for r in coupled_grid(False):
+        th = math.radians(r["theta-deg"])
+        if abs(r["R-mm"] * math.sin(th) / r["Rc-mm"] - DELTA) > 1e-9:
+            continue
+        Rh = round(r["R-mm"] / r["h-mm"], 6)
+        if quick and (r["theta-deg"], Rh) not in QUICK:
+            continue
+        rows.append(r)
+    return rows
+
+
+def case(lab: dict, level: int) -> dict:
+    """One cap at one level: the fold, the real threshold and how its branch ended."""
+    import warnings
+
+    from skfsi.coupling import predict_threshold
+    from skfsi.scene import Scene
+
+    theta_deg, R_over_h = lab["theta-deg"], round(lab["R-mm"] / lab["h-mm"], 6)
+    base = dict(
+        theta_deg=theta_deg,
+        R_over_h=R_over_h,
+        delta=DELTA,
+        level=level,
+        shallowness=shallowness(theta_deg, R_over_h),
+    )
+    load = os.getloadavg()[0]
+    c0 = time.process_time()
+    try:
+        scene = Scene.from_lab(lab)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            th = predict_threshold(scene, level, axisymmetric=False)
+    except Exception as exc:  # a failure is a record, not a dropped case
+        return {
+            **base,
+            "snap_end": f"failed: {type(exc).__name__}: {exc}"[:400],
+            "cpu_seconds": time.process_time() - c0,
+            "load_1min": load,
+            "machine": machine(),
+        }
+    cpu = time.process_time() - c0
+    return dict(
+        **base,
+        Q_cr_ml_min=th.Q_cr_ml_min,
+        axisymmetric_Q_cr_ml_min=th.axisymmetric_Q_cr_ml_min,
+        snap_over_fold=th.Q_cr_ml_min / th.axisymmetric_Q_cr_ml_min,
+        asymmetric_n=th.asymmetric_n,
+        asymmetric_Q_cr_ml_min=th.asymmetric_Q_cr_ml_min,
+        asymmetric_Q_over_Q_cr=th.asymmetric_Q_over_Q_cr,
+        snap_n=th.snap_n,
+        snap_end=th.snap_end,
+        snap_flow_shift=th.snap_flow_shift,
+        flow_solves=th.iterations,
+        seconds=th.seconds,
+        cpu_seconds=cpu,
+        load_1min=load,
+        warnings=" | ".join(w[:160] for w in th.warnings),
+        machine=machine(),
+    )
+
+
+def _order(r: dict) -> tuple:
+    return (r["level"], r["theta_deg"], r["R_over_h"])
+
+
+def run(cases: list[tuple[dict, int]], workers: int, path: Path) -> list[dict]:
+    """The cases in ``workers`` processes; the CSV rewritten after each one finishes."""
+    rows: list[dict] = []
+
+    def done(r: dict) -> None:
+        rows.append(r)
+        rows.sort(key=_order)
+        write_csv(path, rows)
+        end = r["snap_end"]
+        ratio = r.get("snap_over_fold")
+        ratio = "" if ratio is None else f"{ratio:.4f}"
+        print(f"L{r['level']} theta {r['theta_deg']:4.0f} R/h {r['R_over_h']:5.0f} lambda "
+              f"{r['shallowness']:5.2f}: real/fold {ratio} (n {r.get('snap_n')}, {end}) "
+              f"{r['cpu_seconds']:.1f} s CPU, load {r['load_1min']:.1f}", flush=True)  # fmt: skip
+
+    if workers > 0:
+        with ProcessPoolExecutor(workers) as pool:
+            futures = [pool.submit(case, lab, lv) for lab, lv in cases]
+            for f in as_completed(futures):
+                done(f.result())
+    else:
+        for lab, lv in cases:
+            done(case(lab, lv))
+    return rows
+
+
+def _read(path: Path) -> list[dict]:
+    """The rows of a map CSV: ``(lambda, real / fold, failed)`` per level."""
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    out = []
+    for r in rows:
+        if not r.get("snap_over_fold") or not r.get("shallowness"):
+            continue  # raised before a threshold: no ratio to draw
+        out.append(
+            dict(
+                level=int(r.get("level") or 1),
+                lam=float(r["shallowness"]),
+                ratio=float(r["snap_over_fold"]),
+                failed=r["snap_end"].startswith("failed"),
+            )
+        )
+    return out
+
+
+def figure(coupled: Path, level1: Path, out: Path) -> None:
+    """real / fold against lambda: level 1 from ``level1`` (if there), 2 and 3 from
+    ``coupled``; hollow: the ovalised branch failed, the fold is what the library gives."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    rows = (_read(level1) if level1.exists() else []) + _read(coupled)
+    style = {1: ("o", "-", "C0", "1: uniform pressure"), 2: ("s", "--", "C1", "2: pressure"),
+             3: ("^", "-.", "C2", "3: pressure + shear")}  # fmt: skip
+    for lv in sorted({r["level"] for r in rows}):
+        m, ls, c, label = style.get(lv, ("x", ":", "k", str(lv)))
+        rs = sorted((r for r in rows if r["level"] == lv), key=lambda r: r["lam"])
+        ok = [r for r in rs if not r["failed"]]
+        ax.plot([r["lam"] for r in ok], [r["ratio"] for r in ok], ls, color=c, lw=0.8,
+                marker=m, ms=4, label=f"level {label}")  # fmt: skip
+        bad = [r for r in rs if r["failed"]]
+        if bad:
+            ax.plot([r["lam"] for r in bad], [r["ratio"] for r in bad], m, color=c, ms=6,
+                    mfc="none")  # fmt: skip
+    ax.axhline(1.0, color="k", lw=0.6)
+    ax.set_xlabel(r"shallowness $\lambda = [12(1-\nu^2)]^{1/4}\,\theta\sqrt{R/h}$")
+    ax.set_ylabel("real threshold / axisymmetric fold")
+    ax.set_title(rf"Fig. 4 grid's 16 bistable caps (levels 2, 3 at $\delta$ = {DELTA}); "
+                 "hollow: branch failed, the fold", fontsize=9)  # fmt: skip
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    print(f"wrote {out}")
+
+
+def main() -> None:
+    p = sweep_parser(__doc__.splitlines()[0])
+    p.add_argument("--levels", type=int, nargs="+", default=[2, 3], choices=(2, 3),
+                   help="coupled levels (2 3; --quick: 2)")  # fmt: skip
+    p.add_argument("--plot", action="store_true",
+                   help="only redraw the figure from the CSV in --out")  # fmt: skip
+    a = p.parse_args()
+    csv_path = a.out / "ovalised_map_coupled.csv"
+    level1 = a.out / "ovalised_map.csv"
+    if not level1.exists():
+        level1 = RESULTS / "ovalised_map.csv"
+    if a.plot:
+        figure(csv_path, level1, a.out / "ovalised_map_coupled.png")
+        return
+    levels = [2] if a.quick else a.levels
+    shells = caps(a.quick)
+    # the deep caps first within each level: the longest cases start first
+    cases = [(lab, lv) for lv in levels
+             for lab in sorted(shells, key=lambda r: -shallowness(
+                 r["theta-deg"], r["R-mm"] / r["h-mm"]))]  # fmt: skip
+    t0 = time.perf_counter()
+    rows = run(cases, a.workers, csv_path)
+    print(f"{len(rows)} cases in {time.perf_counter() - t0:.0f} s wall")
+    figure(csv_path, level1, a.out / "ovalised_map_coupled.png")
+
+
+if __name__ == "__main__":
+    main()
