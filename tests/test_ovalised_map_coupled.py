@@ -44,3 +44,29 @@ def test_the_map_row_is_what_the_library_gives():
     ratio = th.Q_cr_ml_min / th.axisymmetric_Q_cr_ml_min
     assert ratio == pytest.approx(float(r["snap_over_fold"]), rel=1e-3)
     assert ratio < 1.0
+
+
+def test_the_readme_quotes_the_coupled_map_as_its_csv_has_it():
+    """README's ranges of the real threshold over the fold at levels 2, 3 (the caps whose
+    branch was followed, lambda 9-14 and 15-28) are the CSV's, rounded as quoted."""
+    import re
+
+    rows = [r for r in csv.DictReader(CSV.open()) if not r["snap_end"].startswith("failed")]
+    readme = Path(__file__).parents[1] / "README.md"
+    text = " ".join(readme.read_text().split())
+    m = re.search(r"the ratio is ([\d.]+)-([\d.]+) at level 2 and ([\d.]+)-([\d.]+) at level 3 "
+                  r"for lambda = 10\.4-13\.6, and ([\d.]+)-([\d.]+) and ([\d.]+)-([\d.]+) for "
+                  r"lambda = 15\.6-27\.2", text)  # fmt: skip
+    assert m, "the README's sentence on the coupled map changed: update this test"
+    for (lo, hi), (level, band) in zip(
+        zip(m.groups()[::2], m.groups()[1::2], strict=True),
+        [(2, (9, 14)), (3, (9, 14)), (2, (15, 28)), (3, (15, 28))],
+        strict=True,
+    ):
+        x = [
+            float(r["snap_over_fold"])
+            for r in rows
+            if int(r["level"]) == level and band[0] < float(r["shallowness"]) < band[1]
+        ]
+        places = [len(q.split(".")[1]) for q in (lo, hi)]
+        assert (float(lo), float(hi)) == (round(min(x), places[0]), round(max(x), places[1]))
