@@ -52,6 +52,7 @@ SCRIPTS = FIGURES + (
     "ovalised_convergence",
     "ovalised_map",
     "ovalised_imperfection",
+    "ovalised_map_coupled",
     "coupled_ovalised",
     "ovalised_shape",
     "harmonic_flow",
