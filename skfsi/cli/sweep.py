@@ -9,8 +9,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from ..result import Output
+from ..result import Output, outputs
 from ..sweep import read_grid, records, sweep
+from ..sweep.summary import SweepSummary
 from .command import Command
 from .files import _writable, _write, figure_name, out_dir
 from .flags import coupling_arguments, setting_argument
@@ -24,23 +25,9 @@ INTERRUPTED = (
 )
 
 
-#: ``(key, unit, meaning)`` of the result of :func:`run`, for the report and --help.
+#: The outputs of :func:`run`, for the report and --help: the summary's, then the figure.
 OUTPUTS = (
-    Output("cases", "", "distinct cases of the grid (scenes x levels)"),
-    Output("computed", "", "cases computed now, ok or failed"),
-    Output("skipped", "", "cases skipped: their record exists and re-hashes to its name"),
-    Output("failed", "", "of the computed, those whose record is a failure"),
-    Output("skipped_failed", "", "of the skipped, failure records (recompute: --retry-failed)"),
-    Output("invalid", "", "torn or mismatched records found and recomputed"),
-    Output("duplicates", "", "grid rows repeating a case"),
-    Output("levels", "", "model levels swept"),
-    Output("out", "", "the sweep directory"),
-    Output("results_csv", "", "the table of all records, rebuilt from them"),
-    Output("records", "", "rows of that table (all records in the directory)"),
-    Output("executor", "", "where the cases ran"),
-    Output("warned", "", "cases of the grid whose record holds warnings (summarised on stderr)"),
-    Output("seconds", "s", "wall time of the sweep"),
-    Output("message", "", "what was done"),
+    *outputs(SweepSummary),
     Output("plot", "", "the figure of Q_cr against the varied columns (with --plot)"),
 )
 

@@ -59,6 +59,7 @@ from ..progress import Progress
 from ..settings import check_settings, setting
 from .grid import PATH_SETTING, Case, case_key, grid_row, make_cases, read_grid
 from .store import Store, read_summary, valid_record
+from .summary import SweepSummary
 
 __all__ = [
     "Case",
@@ -136,7 +137,8 @@ def sweep(
     Returns
     -------
     dict
-        The counts, paths and ``message`` (``skfsi sweep --help`` lists them); warnings
+        The counts, paths and ``message`` (:class:`~skfsi.sweep.summary.SweepSummary`'s
+        outputs, which ``skfsi sweep --help`` lists); warnings
         and failures summarised as warnings (:func:`warning_summary`). With a pool, guard
         the call by ``if __name__ == "__main__":`` (the workers are spawned).
     """
@@ -152,22 +154,21 @@ def sweep(
     pairs = [(c, store.existing(c.key)) for c in cases]
     for line in warning_summary(pairs):
         warnings.warn(line, SkfsiWarning, stacklevel=2)
-    return {
-        "cases": len(cases),
-        "computed": counts["computed"],
-        "skipped": found["skipped"],
-        "failed": counts["failed"],
+    return SweepSummary(
+        cases=len(cases),
+        computed=counts["computed"],
+        failed=counts["failed"],
         **found,
-        "duplicates": duplicates,
-        "levels": levels,
-        "out": store.out,
-        "results_csv": table,
-        "records": n_rows,
-        "executor": executor,
-        "warned": sum(bool((rec or {}).get("warnings")) for _, rec in pairs),
-        "seconds": time.perf_counter() - t0,
-        "message": _message(len(cases), len(todo), counts, found["skipped"]),
-    }
+        duplicates=duplicates,
+        levels=levels,
+        out=store.out,
+        results_csv=table,
+        records=n_rows,
+        executor=executor,
+        warned=sum(bool((rec or {}).get("warnings")) for _, rec in pairs),
+        seconds=time.perf_counter() - t0,
+        message=_message(len(cases), len(todo), counts, found["skipped"]),
+    ).as_dict()
 
 
 def _compute(store: Store, todo: list[Case], progress, where: tuple):
