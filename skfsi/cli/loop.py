@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from collections.abc import Sequence
 
 from .. import schema
@@ -19,7 +18,7 @@ from .flags import (
     scene_from_arguments,
     seat_arguments,
 )
-from .output import Result, _said_in_flow_rates, in_flow_rates, print_report
+from .output import Result, _said_in_flow_rates, in_flow_rates, print_report, print_table
 
 
 def loop_outputs() -> tuple[Output, ...]:
@@ -92,8 +91,8 @@ def _loop_run(args: argparse.Namespace) -> Result:
 
 
 _ARRAYS = (
-    "Q_ml_min",
     "branch",
+    "Q_ml_min",
     "w_over_R",
     "dp_inner_Pa",
     "dp_total_Pa",
@@ -106,14 +105,13 @@ def _loop_report(title: str, result: Result, outputs: Sequence[Output]) -> None:
     rows = {k: result.pop(k) for k in _ARRAYS}
     notes = result.pop("notes", [])
     print_report(title, result, [o for o in outputs if o[0] not in _ARRAYS + ("notes",)])
-    print("  branch   Q (mL/min)   w/R      dp_inner (Pa)  dp_total (Pa)  seal (N)  leak (mL/min)")
-    leak = rows["leak_ml_min"] or [math.nan] * len(rows["branch"])
-    for i, br in enumerate(rows["branch"]):
-        print(
-            f"  {br:<7}  {rows['Q_ml_min'][i]:10.4g}  {rows['w_over_R'][i]:7.4f}  "
-            f"{rows['dp_inner_Pa'][i]:13.4g}  {rows['dp_total_Pa'][i]:13.4g}  "
-            f"{rows['seal_force_N'][i]:8.3g}  {leak[i]:13.4g}"
-        )
+    n = len(rows["branch"])
+    rows["leak_ml_min"] = rows["leak_ml_min"] or [None] * n  # none without a seal
+    per_state = {o.key: o for o in outputs}
+    print_table(
+        [per_state[k] for k in _ARRAYS],
+        [[rows[k][i] for k in _ARRAYS] for i in range(n)],
+    )
     for note in notes:
         print(f"  note: {note}")
 
