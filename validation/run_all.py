@@ -59,6 +59,7 @@ SCRIPTS = FIGURES + (
     "bench_harmonic",
     "bench_ovalised",
     "valve_bench",
+    "bench_compile",
 )
 
 
