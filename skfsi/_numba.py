@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numba
 from numba.core import config as _config
+from numba.core import errors as _errors
 from numba.core import event as _event
 
 from . import progress
@@ -54,9 +55,41 @@ def _kernels_of(module: str) -> str | None:
     )
 
 
+#: The methods of numba's message highlighting (``numba.core.errors.termcolor()``).
+_MARKUP = ("code", "errmsg", "filename", "indicate", "highlight", "reset")
+
+
+def _plain(msg):
+    return msg
+
+
+def _plain_messages(on: bool) -> None:
+    """numba's error-message highlighting off (``on``) or back on, in this process.
+
+    Typing a call, numba tries overload after overload and builds an error message for
+    each one it rejects; its highlighting (even in the default "no_color" scheme) wraps
+    every message in colorama's terminal state: 6163 messages, 0.23 s of the 5.05 s CPU
+    that ``element.assemble``'s cold compile takes (~5 %, as over the main job's ~26 s).
+    The instance numba's modules hold is changed in place, only while skfsi's kernels
+    compile: an error numba raises there is the same text without the bold markup.
+    """
+    try:
+        scheme = _errors.termcolor()
+    except Exception:  # numba changed how it highlights: nothing to turn off
+        return
+    for name in _MARKUP:
+        try:
+            if on:
+                setattr(scheme, name, _plain)
+            else:
+                vars(scheme).pop(name, None)
+        except (AttributeError, TypeError):  # a scheme without instance attributes
+            return
+
+
 class _CompileNotice(_event.Listener):
     """Tells :func:`skfsi.progress.compiling` while skfsi's kernels compile (nested compiles
-    of the kernels a kernel calls count once)."""
+    of the kernels a kernel calls count once), with numba's message highlighting off."""
 
     def __init__(self) -> None:
         self.depth = 0
@@ -67,6 +100,7 @@ class _CompileNotice(_event.Listener):
             return
         self.depth += 1
         if self.depth == 1:
+            _plain_messages(True)
             progress.compiling(what)
 
     def on_end(self, event) -> None:
@@ -75,6 +109,7 @@ class _CompileNotice(_event.Listener):
             return
         self.depth -= 1
         if self.depth == 0:
+            _plain_messages(False)
             progress.compiling(None)
 
 
