@@ -62,6 +62,7 @@ SCRIPTS = FIGURES + (
     "bench_harmonic",
     "bench_ovalised",
     "valve_bench",
+    "bench_compile",
 )
 
 
