@@ -19,16 +19,9 @@ import skfsi
 
 PACKAGE = Path(skfsi.__file__).parent
 
-#: Slice assignments from arrays still in kernels helper ``imperf`` owns (issue 23: the two
-#: in ``local_forms`` are on the main job's path; loops instead save ~3 s of its first run).
-KNOWN = {
-    ("shell/harmonic_element.py", "local_forms", "A[:, 0:3] = C3"),
-    ("shell/harmonic_element.py", "local_forms", "A[:, 3:6] = -C3"),
-    ("shell/harmonic_element.py", "_jrsqrt", "pw[:] = a"),
-    ("shell/harmonic_element.py", "_jrsqrt", "pw[:] = tmp"),
-    ("shell/harmonic_element.py", "fourier_system", "Y[:] = Yr"),
-    ("shell/harmonic_element.py", "fourier_forms", "Y[:] = Yr"),
-}
+#: Slice assignments from arrays still in kernels, each with its reason (none today: the
+#: six of harmonic_element.py became loops, the main job's first run 105 -> 61 signatures).
+KNOWN: set[tuple[str, str, str]] = set()
 
 
 def _is_scalar(value: ast.expr) -> bool:

@@ -212,10 +212,16 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     # dN = A dY: dN = X2 x dX1 + dX2 x X1
     A = np.zeros((3, NY))
     C3 = np.empty((3, 3))
+    # element loops, not slice assignments: numba compiles a shape-mismatch message
+    # for each of those (seconds of the first run; tests/test_kernel_compile.py)
     _cross(X2, C3)
-    A[:, 0:3] = C3
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = C3[i, j]
     _cross(X1, C3)
-    A[:, 3:6] = -C3
+    for i in range(3):
+        for j in range(3):
+            A[i, 3 + j] = -C3[i, j]
     PA = np.empty((3, NY))
     _ab(P, A, PA)
     AtPA = np.empty((NY, NY))
@@ -251,7 +257,8 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
         _atv(A, ms[c], g)
         for i in range(3):
             g[o + i] += n[i]
-        G[3 + c] = g * scale[c]
+        for k in range(NY):
+            G[3 + c, k] = g[k] * scale[c]
     for k in range(6):
         eps[k] -= eps0[k]
     e11, e22, e12, k11, k22, k12 = eps[0], eps[1], eps[2], eps[3], eps[4], eps[5]
@@ -578,7 +585,8 @@ def _jcross(A, B, out, tmp, tab):
 def _jrsqrt(a, out, tmp, pw, tab, order):
     """``out = a^(-1/2)`` (the series in the nilpotent part, up to the total degree)."""
     x0 = a[0]
-    pw[:] = a
+    for k in range(a.shape[0]):  # loops, not slice copies (tests/test_kernel_compile.py)
+        pw[k] = a[k]
     pw[0] = 0.0  # eta
     out[:] = 0.0
     out[0] = 1.0 / np.sqrt(x0)
@@ -588,7 +596,8 @@ def _jrsqrt(a, out, tmp, pw, tab, order):
         c *= (-0.5 - (k - 1)) / (k * x0)
         out += c * pw
         _jmul(pw, eta, tmp, tab)
-        pw[:] = tmp
+        for i in range(pw.shape[0]):
+            pw[i] = tmp[i]
 
 
 @njit(cache=True)
@@ -985,7 +994,8 @@ def fourier_system(s_nodes, nu, beta, tn_gp, tt_gp, A, ms, nphi, D, PVm, odd):
             Nb, Db, D2b = hermite(GAUSS_X[gp], Le)
             for k in range(nphi):
                 phi = 2.0 * np.pi * k / nphi
-                Y[:] = Yr
+                for i in range(NY):
+                    Y[i] = Yr[i]
                 for h in range(nh):
                     _mode_z(s_nodes, A[h], e, gp, z)
                     _local_field(z, ms[h], phi, D, PVm, odd, y, d)
@@ -1265,8 +1275,9 @@ def fourier_forms(
             for j in range(half + 1):
                 phi = 2.0 * np.pi * j / (nq * g)
                 wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
-                Y[:] = Yr
-                Y0[:] = Yr
+                for i in range(NY):
+                    Y[i] = Yr[i]
+                    Y0[i] = Yr[i]
                 for h in range(nh):
                     c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
                     for i in range(NY):
