@@ -1,8 +1,6 @@
 """The exact slope dlam/dw of the coupled path (skfsi.coupling.coupled_slope) against a
-central difference of converged coupled states, its zero at the coupled threshold, and
-the threshold found on it (``search = "slope"``) against the march's."""
+central difference of converged coupled states, and its zero at the coupled threshold."""
 
-import numpy as np
 import pytest
 
 from skfsi.coupling import CouplingOptions
@@ -62,27 +60,3 @@ def test_the_slope_vanishes_at_the_coupled_threshold(coupled):
     problem = CoupledCap(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
     slope = coupled_slope(problem, res.state)
     assert abs(slope) < 0.05 * abs(res.state.slope)
-
-
-def test_the_newton_search_finds_the_marchs_maximum(coupled):
-    """``search = "slope"`` (secant on the slope) and ``"march"`` (parabolas through
-    states) stop at the same maximum within the coupling's tol (each state's lam carries
-    the fixed point's error, about tol: measured 2.4e-5 apart on this mesh, the
-    surrogate's 2.4e-5 below the march's too); the secant's last state has a vanishing
-    slope."""
-    scene, model, domain, _ = coupled
-    out = {}
-    for search in ("march", "slope"):
-        out[search] = coupled_threshold(
-            model, scene.scales.R_over_Rc, CouplingOptions(search=search), domain
-        )
-    tol = CouplingOptions().tol
-    assert abs(out["slope"].lam - out["march"].lam) < tol * out["march"].lam
-    problem = CoupledCap(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
-    assert abs(coupled_slope(problem, out["slope"].state)) < 0.05 * abs(
-        out["slope"].state.slope
-    )
-    # the secant's own states (its second at 0.98 w1), not the march's fallback (from
-    # 0.85 w1 in steps of 0.15 w1)
-    res = out["slope"]
-    assert any(np.isclose(st.w, 0.98 * res.one_way_w, rtol=1e-12) for st in res.path)

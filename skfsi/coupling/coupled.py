@@ -25,7 +25,6 @@ from ..numerics.roots import Sample, Vertex, parabolic_maximum
 from ..shell.loads import Traction
 from ..shell.model import CapModel
 from ..shell.snapping import snap
-from .coupled_slope import _by_slope
 from .problem import (
     CoupledCap,
     CoupledState,
@@ -277,12 +276,7 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     # there against the march's 17)
     valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
     delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
-    if options.search == "slope":
-        best = _by_slope(problem, at, w1, options.lam_rtol)
-        if best is not None:
-            return _result(problem, best, path, lam1, w1, t0)
-        path.clear()
-    elif options.search == "surrogate" and not valve and delta < SURROGATE_DELTA_MAX:
+    if options.search == "surrogate" and not valve and delta < SURROGATE_DELTA_MAX:
         try:
             best = _by_surrogate(problem, at, path, w1, options.lam_rtol)
         except CouplingError:  # a fixed point failed, or the valve's lip: march instead

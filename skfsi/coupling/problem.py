@@ -56,7 +56,7 @@ __all__ = [
 
 
 #: How :func:`coupled_threshold` searches the maximum (:attr:`CouplingOptions.search`).
-SEARCHES = ("surrogate", "march", "slope")
+SEARCHES = ("surrogate", "march")
 #: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
 PASS_ANGLES = (3.0, 170.0)
 
@@ -115,10 +115,7 @@ class CouplingOptions:
         the Fig. 1c threshold in 6 flow solves instead of 10), the march taking over
         where that fails; a valve (an inner tube) and a shell nearly filling the tube
         (delta >= :data:`SURROGATE_DELTA_MAX`) march. ``"march"``: steps in ``w``
-        until the maximum is bracketed, then parabolas. ``"slope"`` (an experiment,
-        :mod:`skfsi.coupling.coupled_slope`): secant steps on the exact slope
-        ``dlam/dw`` of each coupled state (the flow's shape derivative), from the
-        one-way limit point; the march where that fails.
+        until the maximum is bracketed, then parabolas.
     """
 
     shear: bool = True
