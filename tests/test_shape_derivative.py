@@ -10,7 +10,7 @@ from skfem import MeshTri
 
 from skfsi.flow import FlowDomain, solve_stokes
 from skfsi.flow.shape_derivative import Extension, ShapeDerivative, _coupling
-from skfsi.flow.traction_response import _frame, _Trace, traction_response
+from skfsi.flow.wall_traction import _frame, _Trace, traction_response
 from skfsi.geometry import disk, obstacle_curve
 from skfsi.mesh import GradedSpec
 from skfsi.mesh.quality import with_names

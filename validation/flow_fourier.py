@@ -38,7 +38,7 @@ from skfem import MeshTri
 from skfsi.flow import FlowDomain, solve_stokes
 from skfsi.flow.fourier import FourierStokes
 from skfsi.flow.shape_derivative import Extension, ShapeDerivative
-from skfsi.flow.traction_response import traction_response
+from skfsi.flow.wall_traction import traction_response
 from skfsi.geometry import cap, disk, obstacle_curve
 from skfsi.mesh import GradedSpec
 from skfsi.mesh.quality import with_names

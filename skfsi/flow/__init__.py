@@ -25,7 +25,7 @@ from .scenarios import ValveResult, drag, valve
 from .shape_derivative import ShapeDerivative
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import KrylovReport, StokesSolver, solve_stokes
-from .traction_response import TractionResponse, traction_response
+from .wall_traction import TractionResponse, traction_response
 
 __all__ = [
     "DragEstimate",

@@ -32,7 +32,7 @@ conditions of wave number m; the perturbation of the obstacle's consistent react
 (:class:`~skfsi.flow.fourier.FourierSolution`) is the residual of the same linearised form
 on its dofs. In the reference configuration that reaction is the traction per unit
 *reference* area (the Piola traction) integrated against the test functions; its density
-along the meridian (:func:`skfsi.flow.traction_response.traction_response`) follows from
+along the meridian (:func:`skfsi.flow.wall_traction.traction_response`) follows from
 the faces' mass matrix.
 A no-slip wall at rest has ``(grad u)^T n = 0``, so this natural traction of the vector
 Laplacian is the physical one on the perturbed shape as on the base shape.

@@ -5,7 +5,7 @@
 from :func:`~skfsi.shell.harmonic_element.fourier_forms` (sparse, :mod:`.fourier_algebra`),
 the state's 3-D surface, and the tangents of the symmetry classes the truncation leaves
 out (:func:`symmetry_classes`), watched along a branch for a secondary bifurcation
-(:mod:`.ovalised`).
+(:mod:`skfsi.shell.ovalised`).
 """
 
 from __future__ import annotations
