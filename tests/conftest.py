@@ -31,6 +31,11 @@ settings.register_profile("skfsi", database=None)
 settings.load_profile("skfsi")
 
 
+def _default_sigint() -> None:
+    """In the child, before exec: SIGINT as a terminal's command has it (see below)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.fixture
 def sweep_driver():
     """``start(args, out, records, sleep) -> (proc, env)``: a sweep driver, running.
@@ -40,6 +45,12 @@ def sweep_driver():
     ``out/records`` holds ``records`` finished records (at most 120 s; the driver must
     still run then). ``env`` is the environment it ran in. After the test every process
     of each group started is killed (an orphaned worker of a killed driver too).
+
+    The driver gets SIGINT's default disposition, as a shell gives a command it runs in
+    a terminal, whatever the test runner's: a script's background job (``pytest &`` in
+    ``.ci/run``, no job control) inherits SIGINT *ignored* from bash, a Python started so
+    installs no KeyboardInterrupt handler, and a driver of that runner would ignore the
+    test's Ctrl-C, finish its sweep and exit 0.
     """
     started: list[subprocess.Popen] = []
 
@@ -58,15 +69,19 @@ def sweep_driver():
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             start_new_session=True,
+            preexec_fn=_default_sigint,
         )
         started.append(proc)
         deadline = time.monotonic() + 120
+        finished = 0
         while time.monotonic() < deadline and proc.poll() is None:
             d = Path(out) / "records"
-            if d.is_dir() and sum(not p.name.startswith(".") for p in d.iterdir()) >= records:
+            finished = sum(not p.name.startswith(".") for p in d.iterdir()) if d.is_dir() else 0
+            if finished >= records:
                 break
             time.sleep(0.02)
         assert proc.poll() is None, proc.communicate()
+        assert finished >= records, f"{finished} of {records} records after 120 s"
         return proc, env
 
     yield start

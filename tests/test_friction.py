@@ -88,7 +88,13 @@ def test_ctrl_c_stops_a_sweep_with_one_line_and_keeps_the_records(tmp_path, swee
     grid.write_text("theta-deg\n" + "".join(f"{t}\n" for t in range(26, 46)))
     out = tmp_path / "d"
     cmd = ["skfsi", "sweep", grid, "--level", "0", "--out", out, "--workers", "2"]
-    proc, env = sweep_driver(cmd, out, records=2, sleep=0.5)
+    # started by a runner that ignores SIGINT, as .ci/run's background pytest (bash gives
+    # a script's `cmd &` SIGINT ignored): the driver still takes Ctrl-C as in a terminal
+    runner = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        proc, env = sweep_driver(cmd, out, records=2, sleep=0.5)
+    finally:
+        signal.signal(signal.SIGINT, runner)
     # a terminal's Ctrl-C goes to the whole process group: the driver and its workers
     os.killpg(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
