@@ -48,8 +48,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import ConvergenceError
-from .fourier_follow import DS_MAX, LIMIT_TOL, SECONDARY_RTOL, Followed, follow_branch
 from .fourier_algebra import ALGEBRA, Tangent
+from .fourier_follow import DS_MAX, LIMIT_TOL, SECONDARY_RTOL, Followed, follow_branch
 from .fourier_shell import FourierShell, SymmetryClass, default_nq, symmetry_classes
 from .harmonic_element import COS, NODE_DOFS, SIN
 
