@@ -121,3 +121,86 @@ def test_level_three_follows_the_coupled_ovalised_branch(tmp_path):
     # n = 2: out of round (0.59 h at the secondary bifurcation; a revolved state's rim is
     # round to round-off, tests/test_ovalised.py)
     assert np.ptp(radius) > 0.2 * h
+
+
+#: theta 45 deg, R/h 50, delta 0.7: a Fig. 4 cap whose n = 2 crossing lies below the
+#: coupled march (on the path's estimated part) and whose level-1 snap is an ovalised
+#: limit point (validation/results/ovalised_map.csv)
+_CAP45 = {"R-mm": 15.0, "h-mm": 0.3, "theta-deg": 45.0, "E-MPa": 1.1, "nu": 0.5,
+          "Rc-mm": 15.0 * math.sin(math.radians(45.0)) / 0.7}  # fmt: skip
+
+
+def _level_one_ratio(theta_deg: float, R_over_h: float) -> float:
+    import csv
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "validation" / "results" / "ovalised_map.csv"
+    for r in csv.DictReader(path.open()):
+        if (float(r["theta_deg"]), float(r["R_over_h"])) == (theta_deg, R_over_h):
+            assert r["snap_end"] == "limit point" and int(r["snap_n"]) == 2
+            return float(r["snap_over_fold"])
+    raise AssertionError(f"no row theta {theta_deg}, R/h {R_over_h} in {path}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("level", [2, 3])
+def test_the_45_degree_cap_snaps_on_its_coupled_ovalised_branch(level):
+    """theta 45 deg, R/h 50, delta 0.7 along the real path: the coupled ovalised branch's
+    limit point (n = 2) is the threshold, above the crossing (a stable branch: b > 0) and
+    below the fold, its ratio to the fold within 0.1 of level 1's (0.913; the coupled
+    levels' ratios lie 0.01-0.13 above level 1's at lambda 10-13, ovalised_map*.csv).
+    Before: the march's first coupled state was the branch's best and the maximum's
+    search stepped below the predictor's start, or (level 3) the secondary bifurcation
+    found in the same step past the maximum was reported; either way snap_n null, the
+    fold reported."""
+    from skfsi.coupling import predict_threshold
+    from skfsi.scene import Scene
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        th = predict_threshold(Scene.from_lab(_CAP45), level, axisymmetric=False)
+    assert th.asymmetric_n == 2 and th.snap_n == 2 and th.snap_end == "limit point"
+    assert th.asymmetric_Q_cr_ml_min < th.Q_cr_ml_min < th.axisymmetric_Q_cr_ml_min
+    ratio = th.Q_cr_ml_min / th.axisymmetric_Q_cr_ml_min
+    assert ratio == pytest.approx(_level_one_ratio(45.0, 50.0), abs=0.1)
+
+
+@pytest.mark.slow
+def test_a_crossing_on_the_estimated_path_is_corrected_on_coupled_states():
+    """theta 45 deg, R/h 50, delta 0.7, level 3: the n = 2 crossing lies below the coupled
+    march; its correction by two coupled states next to it agrees with the crossing of
+    mu_2 between converged coupled states 0.005 apart in w around it (1e-3 in lam; the
+    two agree to 1e-4). Before: the second coupled solve, started 0.015 up in w from the
+    first state's own shape, failed (and at level 2 converged to another equilibrium at
+    0.28 of the fold), so the estimate, 1.5 % low, was reported."""
+    from skfsi.coupling.coupled import coupled_threshold
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.scene import Scene
+
+    scene = Scene.from_lab(_CAP45)
+    S = scene.scales
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = CapModel.from_shell(scene.shell)
+        opts, domain = coupled_setup(scene, 3)
+        res = coupled_threshold(model, S.R_over_Rc, opts, domain)
+        problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+        rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
+        chk = hm.coupled_harmonics(model, res.path, res.state, 4, problem.solve_at, rest)
+    f = chk.first
+    assert f.n == 2 and f.crossing.exact and f.crossing.w < res.path[0].w
+    assert any("corrected by two coupled solves" in s for s in chk.notes)
+    # mu_2 on converged coupled states: down the path from the march's first state
+    prev, mus = res.path[0], []
+    for w in (0.32, 0.31, 0.305, 0.30):
+        st = problem.solve_at(w, prev.q + prev.dq_dw * (w - prev.w),
+                              prev.lam + prev.slope * (w - prev.w), prev.traction)  # fmt: skip
+        p = hm.PathPoint(model, st.q, st.lam, st.w, st.traction)
+        mus.append((st, hm.mode_eigenvalue(p.forms(), 2)))
+        prev = st
+    (a, mu_a), (b, mu_b) = mus[-1], mus[-2]
+    assert mu_a > 0.0 > mu_b  # the crossing lies between w = 0.300 and 0.305
+    t = mu_a / (mu_a - mu_b)
+    lam = a.lam + t * (b.lam - a.lam)
+    assert f.crossing.w == pytest.approx(a.w + t * (b.w - a.w), abs=2e-4)
+    assert f.crossing.lam == pytest.approx(lam, rel=1e-3)

@@ -239,22 +239,51 @@ def _march(b: _CoupledOvalised, pred_w: list[float], dw: float):
 def _refine(b: _CoupledOvalised, found, ev, dw: float, w_min: float, where: str):
     """``(state, end)``: the coupled branch's snap located from the march's first event
     ``ev``: a secondary bifurcation bisected on coupled states, or the maximum of
-    ``lam(w)`` refined by parabolas (:func:`skfsi.coupling.coupled._extremum`)."""
+    ``lam(w)`` refined by parabolas (:func:`skfsi.coupling.coupled._extremum`).
+
+    Where both fall in the march's last step, the first along the branch is the snap:
+    the maximum where the load falls already before the bisected bifurcation (theta 45
+    deg, R/h 50, delta 0.7, level 3: the maximum at 0.948 of the fold, the bifurcation
+    past it at 0.938)."""
     if ev.name == "secondary":
-        tol = Tolerance(
-            done=lambda a, c: abs(a.data.lam - c.data.lam) <= SECONDARY_RTOL * abs(a.data.lam)
-        )
-        root = locate(ev, lambda w, near: b.at(w), b.event_secondary, tol, method="bisect",
-                      where=where)  # fmt: skip
-        ends = root.bracket or (ev.a, ev.b)
-        name = getattr(ev.b.data, "secondary", "?")
-        best = next(e.data for e in ends if e.f > 0.0)
-        return best, f"secondary bifurcation ({name}; bisected on coupled states)"
-    i = ev.index  # lam rose to states[i], fell at states[i + 1]
-    pts = found.states[max(0, i - 1) : i + 2]
-    best = _extremum(b.at, list(pts), dw, 1.0, refuse_below(w_min), 0.01 * dw, where,
+        best, end = _secondary(b, ev, where)
+        lim = found.first("limit")
+        if lim is None or lim.index != ev.index:
+            return best, end
+        # the coupled states up to the bifurcation (the bisection's below it included)
+        w0 = found.states[ev.index].w
+        pts = found.states[: ev.index + 1] + [s for s in b.path if w0 < s.w <= best.w]
+        pts = sorted(pts, key=lambda s: s.w)
+        i = max(range(len(pts)), key=lambda k: pts[k].lam)
+        if i == len(pts) - 1:  # the load still rises at the bifurcation
+            return best, end
+        pts = pts[max(0, i - 1) : i + 2]
+    else:
+        i = ev.index  # lam rose to states[i], fell at states[i + 1]
+        pts = found.states[max(0, i - 1) : i + 2]
+    span = dw
+    if pts[0].lam >= pts[1].lam and pts[0].w - dw <= w_min:
+        # the march's first state is the best: look below it, between it and the
+        # predictor's start (a step of dw would pass that; theta 45 deg, R/h 50, delta 0.7,
+        # level 2: the maximum 0.0126 past the start, the step 0.0126)
+        span = 0.5 * (pts[0].w - w_min)
+    best = _extremum(b.at, list(pts), span, 1.0, refuse_below(w_min), 0.01 * span, where,
                      b.coupled.options.lam_rtol)  # fmt: skip
     return best, "limit point"
+
+
+def _secondary(b: _CoupledOvalised, ev, where: str):
+    """``(state, end)``: the secondary bifurcation of the march's event ``ev`` bisected on
+    coupled states: the last state before it."""
+    tol = Tolerance(
+        done=lambda a, c: abs(a.data.lam - c.data.lam) <= SECONDARY_RTOL * abs(a.data.lam)
+    )
+    root = locate(ev, lambda w, near: b.at(w), b.event_secondary, tol, method="bisect",
+                  where=where)  # fmt: skip
+    ends = root.bracket or (ev.a, ev.b)
+    name = getattr(ev.b.data, "secondary", "?")
+    best = next(e.data for e in ends if e.f > 0.0)
+    return best, f"secondary bifurcation ({name}; bisected on coupled states)"
 
 
 def _two_nearest(states: list[State], x: float) -> tuple[State, State]:

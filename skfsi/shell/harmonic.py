@@ -260,13 +260,20 @@ def coupled_harmonics(
         )
         return PathPoint(model, st.q, st.lam, st.w, T, False, flow=_blend_flow(a.flow, b.flow, t))
 
-    def coupled_at(w: float, near: PathPoint) -> PathPoint:
-        st = solve_at(w, near.q, near.lam, near.load)
-        return PathPoint(model, st.q, st.lam, st.w, st.traction, flow=stiffness(st.q, st.solution))
+    def coupled_at(w: float, near: PathPoint, tangent=None) -> tuple[PathPoint, tuple | None]:
+        """The coupled state at ``w`` from ``near`` (carried along ``tangent``, ``(dq_dw,
+        slope)``, if given) and its own tangent (None: not known)."""
+        q0, lam0 = near.q, near.lam
+        if tangent is not None:
+            q0, lam0 = q0 + tangent[0] * (w - near.w), lam0 + tangent[1] * (w - near.w)
+        st = solve_at(w, q0, lam0, near.load)
+        p = PathPoint(model, st.q, st.lam, st.w, st.traction, flow=stiffness(st.q, st.solution))
+        dq, slope = getattr(st, "dq_dw", None), getattr(st, "slope", math.nan)
+        return p, ((dq, slope) if dq is not None and math.isfinite(slope) else None)
 
     def refine(a: PathPoint, b: PathPoint, t: float) -> PathPoint:
         if a.exact and b.exact and solve_at is not None:
-            return coupled_at(a.w + t * (b.w - a.w), a if t < 0.5 else b)
+            return coupled_at(a.w + t * (b.w - a.w), a if t < 0.5 else b)[0]
         return shell_at(a, b, t)
 
     opts = {"rtol": 1e-3, "max_refine": 4, **kw}
@@ -277,26 +284,14 @@ def coupled_harmonics(
         return replace(check, notes=tuple(notes)) if notes else check
     # the crossing on the estimated part: two coupled solves near it, mu_n interpolated
     t0 = time.perf_counter()
-    p0 = f.crossing
     try:
-        p1 = coupled_at(p0.w, p0)
-        mu1 = mode_eigenvalue(p1.forms(), f.n)
-        # a step that the coupled solves' own error (their tolerance on the traction) does
-        # not drown: 5 % of w, at least 1 % of the threshold's
-        dw = max(0.05 * p0.w, 0.01 * threshold.w)
-        p2 = coupled_at(p0.w - math.copysign(dw, mu1), p1)
-        mu2 = mode_eigenvalue(p2.forms(), f.n)
-        # interpolate, or extrapolate at most one step beyond the two
-        t = min(max(mu1 / (mu1 - mu2), -1.0), 2.0) if mu1 != mu2 else 0.0
-        best = replace(_interpolate(p1, p2, t), exact=True)
-        if not (best.lam > 0.0 and 0.0 < best.w < threshold.w):
-            best = p1
+        best = _corrected_crossing(f.crossing, int(f.n), threshold, coupled_at)
         note = (
             f"the first crossing (n = {f.n}) was located on an estimated part of the path "
             "and then corrected by two coupled solves next to it (mu_n interpolated between)"
         )
     except ConvergenceError as exc:
-        best = p0
+        best = f.crossing
         note = (
             f"the first crossing (n = {f.n}) lies on an estimated part of the path; its "
             f"coupled correction failed ({exc}): the estimate is reported"
@@ -311,3 +306,51 @@ def coupled_harmonics(
         refinements=check.refinements + 2,
         notes=(*notes, note),
     )
+
+
+def _corrected_crossing(p0: PathPoint, n: int, threshold, coupled_at: Callable) -> PathPoint:
+    """The crossing ``p0`` of wave number ``n``, found on the estimated part of a coupled
+    path, corrected by two coupled states next to it: ``mu_n`` interpolated linearly in
+    ``w`` between them (or extrapolated at most one step beyond).
+
+    The second state is taken ``dw`` away from the first, on the side away from the
+    crossing: at first from the first state's own guess; where that fails or lands off
+    the path (``lam(w)`` rises along the coupled path below its threshold: a state that
+    breaks this is another equilibrium at the same ``w``; measured at theta 45 deg, R/h
+    50, delta 0.7: from 0.30447 to 0.31969 the shell's Newton landed at 0.28 of the
+    fold at level 2 and failed at level 3), again from the first state carried along its
+    tangent, the step halved up to twice. Raises :class:`ConvergenceError` where no
+    second state is found.
+    """
+    where = f"coupled correction of the crossing (n = {n})"
+    p1, tangent = coupled_at(p0.w, p0)
+    mu1 = mode_eigenvalue(p1.forms(), n)
+    # a step that the coupled solves' own error (their tolerance on the traction) does
+    # not drown: 5 % of w, at least 1 % of the threshold's
+    dw = max(0.05 * p0.w, 0.01 * threshold.w)
+    side = -math.copysign(1.0, mu1)
+    p2, why = None, "no step tried"
+    for k in range(4 if tangent is not None else 1):
+        w2 = p1.w + side * dw
+        try:
+            p2 = coupled_at(w2, p1, tangent if k else None)[0]
+        except ConvergenceError as exc:
+            p2, why = None, " ".join(str(exc).split())[:200]
+        if p2 is not None:
+            rises = (p2.lam - p1.lam) * (p2.w - p1.w) > 0.0
+            if rises and 0.0 < p2.lam <= threshold.lam:
+                break
+            why = f"the state at w/R = {w2:.5g} is off the path (lam {p2.lam:.6g})"
+            p2 = None
+        # the retries: from the tangent, the step halved, below the threshold's w
+        dw = 0.5 * dw if k else dw
+        if side > 0.0:
+            dw = min(dw, 0.5 * (threshold.w - p1.w))
+    if p2 is None:
+        raise ConvergenceError(where, why, p1.lam)
+    mu2 = mode_eigenvalue(p2.forms(), n)
+    t = min(max(mu1 / (mu1 - mu2), -1.0), 2.0) if mu1 != mu2 else 0.0
+    best = replace(_interpolate(p1, p2, t), exact=True)
+    if not (best.lam > 0.0 and 0.0 < best.w < threshold.w):
+        best = p1
+    return best
