@@ -264,8 +264,9 @@ def _refine(b: _CoupledOvalised, found, ev, dw: float, w_min: float, where: str)
     span = dw
     if pts[0].lam >= pts[1].lam and pts[0].w - dw <= w_min:
         # the march's first state is the best: look below it, between it and the
-        # predictor's start (a step of dw would pass that; theta 45 deg, R/h 50, delta 0.7,
-        # level 2: the maximum 0.0126 past the start, the step 0.0126)
+        # predictor's start, which a step of dw would pass (theta 45 deg, R/h 50, delta
+        # 0.7, level 2: the first state 0.0077 above the start, dw 0.0126; the maximum
+        # between them and the second state, at w/R 0.3185)
         span = 0.5 * (pts[0].w - w_min)
     best = _extremum(b.at, list(pts), span, 1.0, refuse_below(w_min), 0.01 * span, where,
                      b.coupled.options.lam_rtol)  # fmt: skip
