@@ -55,7 +55,7 @@ def test_the_readme_quotes_the_coupled_map_as_its_csv_has_it():
     readme = Path(__file__).parents[1] / "README.md"
     text = " ".join(readme.read_text().split())
     m = re.search(r"the ratio is ([\d.]+)-([\d.]+) at level 2 and ([\d.]+)-([\d.]+) at level 3 "
-                  r"for lambda = 10\.4-13\.6, and ([\d.]+)-([\d.]+) and ([\d.]+)-([\d.]+) for "
+                  r"for lambda = 9\.6-13\.6, and ([\d.]+)-([\d.]+) and ([\d.]+)-([\d.]+) for "
                   r"lambda = 15\.6-27\.2", text)  # fmt: skip
     assert m, "the README's sentence on the coupled map changed: update this test"
     for (lo, hi), (level, band) in zip(
