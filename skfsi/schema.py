@@ -255,8 +255,8 @@ DERIVED: tuple[Derived, ...] = (
         value=lambda si: si["R"] / si["h"],
         solve=lambda x, si: si["R"] / x,
         lo=1.0 / H_OVER_R_MAX, hi=1.0 / H_OVER_R_MIN, lo_open=False, hi_open=False,
-        why="h/R must be in [skfsi.limits.H_OVER_R_MIN, H_OVER_R_MAX]: thinner is a "
-        "membrane, thicker is not a thin shell",
+        why=f"h/R must be in [{H_OVER_R_MIN:g}, {H_OVER_R_MAX:g}]: thinner is a membrane, "
+        "thicker is not a thin shell",
     ),
     Derived(
         "delta", "delta", "", "confinement R sin(theta) / Rc (instead of --Rc-mm)", "", 1.0,
