@@ -31,6 +31,14 @@ The package: :mod:`~skfsi.cli.parser` (the parser and ``COMMANDS``),
 (:mod:`~skfsi.cli.snap`, :mod:`~skfsi.cli.sweep`, :mod:`~skfsi.cli.theory`,
 :mod:`~skfsi.cli.shell`, :mod:`~skfsi.cli.drag`, :mod:`~skfsi.cli.valve`,
 :mod:`~skfsi.cli.loop`, :mod:`~skfsi.cli.design`).
+
+A command's module imports the solvers it runs inside its run (and outputs) functions, not
+at its top: that is the one place of skfsi where function-local imports are the rule, for
+the start-up. Every command's parser is built at each start, so ``skfsi --help``, a bad
+flag's error and ``skfsi theory`` start without the coupling, the designer, the plots and
+the VTU export: ``import skfsi.cli`` takes 0.47-0.72 s wall, with those four 2.9-3.4 s
+(a new process each, 2-core x86_64, load ~2). In the library, a function-local import of
+a skfsi module carries its reason on its line.
 """
 
 from __future__ import annotations

@@ -58,6 +58,7 @@ import time
 import numpy as np
 
 from ..flow.shape_derivative import EXTENSIONS, Extension, ShapeDerivative
+from ..flow.solution import OBSTACLE_FACES
 from ..shell.harmonic_element import NODE_DOFS
 from .transfer import material_coordinates, meridian
 
@@ -136,7 +137,6 @@ class FlowStiffness:
             raise ValueError("the flow solution is not on the meridian of the state q")
         mesh = tube.mesh
         b = mesh.boundaries
-        from ..flow.solution import OBSTACLE_FACES
 
         held = np.unique(np.concatenate([mesh.facets[:, b[f]].ravel() for f in OBSTACLE_FACES]))
         s_held = material_coordinates(curve, s_vertices, mesh.p[:, held])

@@ -35,8 +35,12 @@ from ..limits import HARMONIC_MODES
 from ..mesh import MeshSpec
 from ..scene import Scene
 from ..shell import CapModel, snap
+from ..shell.harmonic import check_modes, coupled_harmonics, shell_harmonics
+from ..shell.ovalised import path_snap
 from ..shell.surface import revolved
 from .coupled import CoupledCap, CouplingOptions, coupled_threshold
+from .flow_stiffness import flow_stiffness
+from .ovalised import coupled_branch_snap, flow_response_shift
 from .threshold import THRESHOLD_OUTPUTS, Threshold, _result
 
 #: Smallest angle (deg) of a moved flow mesh below which a threshold carries a warning.
@@ -104,7 +108,6 @@ def predict_threshold(
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
     model_of = model_level(level)
     if modes is not None:
-        from ..shell.harmonic import check_modes
 
         modes = check_modes(modes)
     t0 = time.perf_counter()
@@ -164,7 +167,6 @@ def _uniform_pressure(scene: Scene, level: ModelLevel, asked: _Asked) -> Thresho
     if scan is None and not asked.axisymmetric:
         scan = HARMONIC_MODES
     if scan is not None:
-        from ..shell.harmonic import shell_harmonics
 
         extra = _asymmetric(scene, lambda: shell_harmonics(res, scan), umax_per_lam, 1)
     lam, w, q_shape = res.lam_s, res.w_s, res.limit.q
@@ -293,7 +295,6 @@ def _coupled_modes(scene, level: ModelLevel, model, res, opts, domain, asked: _A
         modes = HARMONIC_MODES
     if modes is None:
         return {}, None
-    from ..shell.harmonic import coupled_harmonics
 
     # crossings refined by coupled solves of their own (a new flow mesh); the unloaded
     # cap's traction for the path below the coupled march (one flow solve)
@@ -301,7 +302,6 @@ def _coupled_modes(scene, level: ModelLevel, model, res, opts, domain, asked: _A
     st = res.state
 
     def check():
-        from .flow_stiffness import flow_stiffness
 
         rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
         if not asked.flow_response:
@@ -365,7 +365,6 @@ def _path_snap(check, model, res) -> tuple[dict, float, float, np.ndarray, objec
     the axisymmetric ``q`` turned about the axis). A branch that cannot be followed is a
     warning; the fold is then the threshold (``snap_n`` null).
     """
-    from ..shell.ovalised import path_snap
 
     try:
         ps = path_snap(check)
@@ -404,7 +403,6 @@ def _coupled_snap(problem, check, level: ModelLevel, R_over_Rc: float) -> tuple[
     shape's ``m = n`` part (:func:`~skfsi.coupling.ovalised.flow_response_shift`), left
     out of the threshold and reported as ``snap_flow_shift``.
     """
-    from .ovalised import coupled_branch_snap, flow_response_shift
 
     n = check.first.n
     try:

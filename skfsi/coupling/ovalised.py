@@ -50,6 +50,7 @@ from ..shell.harmonic_element import NODE_DOFS
 from ..shell.loads import Traction
 from ..shell.ovalised import HARMONICS, SECONDARY_RTOL, FourierShell, ovalised_branch
 from .coupled import CoupledCap, CoupledState, CouplingError, _extremum
+from .flow_stiffness import FlowStiffness
 
 __all__ = [
     "CoupledBranchSnap",
@@ -461,7 +462,6 @@ def flow_response_shift(snap: CoupledBranchSnap, R_over_Rc: float, shear: bool) 
     the left null vector of the tangent there and ``g = -dr/dlam``, ``delta lam = psi .
     delta r / psi . g``. Returns ``{"dlam", "dlam_over_lam", "seconds"}``.
     """
-    from .flow_stiffness import FlowStiffness
 
     t0 = time.perf_counter()
     prob, q, lam = snap.problem, snap.q, snap.lam

@@ -50,7 +50,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..limits import flow_delta
 from ..result import Result, quantity
+from ..scene import Scene
 from ..shell.model import CapModel
 from .coupled import CouplingOptions
 from .levels import coupled_setup
@@ -203,8 +205,6 @@ class LoopResult(Result):
 
 def _check_loop(scene, level, contact: str, lip: float) -> None:
     """Refuse, naming the parameter, what :func:`predict_loop` cannot follow."""
-    from ..limits import flow_delta
-    from ..scene import Scene
 
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")

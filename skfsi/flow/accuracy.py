@@ -39,9 +39,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..checks import ConvergenceError, positive
 from ..geometry import Curve, obstacle_curve
 from ..limits import FLOW_DELTA
+from ..mesh import GradedSpec, SizeScale, graded_sizes
+from ..mesh.delaunay import TIP_MAX, TIP_MIN
 from ..result import Result, output, quantity
+from .domain import FlowDomain
 from .estimate import REMAINDER, SAFETY, DragError, drag_error
 from .solution import OBSTACLE_FACES, FlowSolution
 from .solver import solve_stokes
@@ -180,7 +184,6 @@ def refinement(sol: FlowSolution, err: DragError, target: float, scale=None):
     scaled for its share of the target. The target is shared in proportion to the two
     parts' estimates, at least a fifth to each.
     """
-    from ..mesh import SizeScale, graded_sizes
 
     mesh = sol.tube.mesh
     k = sol.degree
@@ -249,8 +252,6 @@ def drag_to_tolerance(
     degree : int, optional
         Velocity degree of the Taylor-Hood elements (2 or 3; default :data:`DEGREE`).
     """
-    from ..checks import ConvergenceError, positive
-    from .domain import FlowDomain
 
     positive("rtol", rtol)
     degree = DEGREE if degree is None else degree
@@ -306,8 +307,6 @@ def _first_spec(spec, size: float, rtol: float, degree: int = DEGREE):
     """The first graded mesh of :func:`drag_to_tolerance`: ``spec`` (default
     ``GradedSpec(grading=GRADING[degree])``) at the size factor ``size``, its rosette's
     tip and its curvature term set for ``rtol``."""
-    from ..mesh import GradedSpec
-    from ..mesh.delaunay import TIP_MAX, TIP_MIN
 
     base = GradedSpec(grading=GRADING[degree]) if spec is None else spec
     tip = float(np.clip(TIP_PER_RTOL * rtol, TIP_MIN, TIP_MAX))

@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from ..numerics.algebra import SPARSE
+from .harmonic import mode_constraints
 from .harmonic_element import NODE_DOFS, SIN
 
 __all__ = ["ALGEBRA", "Assembly", "Tangent", "TangentAlgebra", "constraint_basis"]
@@ -132,7 +133,6 @@ def constraint_basis(model, ps, fam, pole, edge) -> tuple[sp.csc_matrix, list[np
     the sin family of ``m = 0`` is the torsion alone (``V`` held at the pole, and at a
     clamped rim).
     """
-    from .harmonic import mode_constraints
 
     nd = NODE_DOFS * (model.elements + 1)
     last = NODE_DOFS * model.elements

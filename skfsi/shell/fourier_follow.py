@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import ConvergenceError
+from ..numerics.continuation import State, _arc_correct, arc_length, limit_point_arc
+from ..numerics.roots import Sample, Tolerance, bracketed_root
 from .fourier_shell import FourierShell, SymmetryClass
 
 __all__ = ["DS_MAX", "LIMIT_TOL", "SECONDARY_RTOL", "Followed", "follow_branch"]
@@ -33,8 +35,6 @@ def _secondary(prob: FourierShell, a, b, c: SymmetryClass, signs: dict):
     engine's pseudo-arclength corrector, until the bracket's loads agree to
     :data:`SECONDARY_RTOL`; the state on the stable side (``a``'s) is returned.
     """
-    from ..numerics.continuation import State, _arc_correct
-    from ..numerics.roots import Sample, Tolerance, bracketed_root
 
     n = prob.ndof
     x0 = np.append(a.q, a.lam)
@@ -72,7 +72,6 @@ LIMIT_TOL = 1e-7
 def _limit_point(prob: FourierShell, a, b):
     """The branch's load maximum between states ``a`` and ``b`` (``d lam / d s`` changes sign),
     refined in the arc length by :func:`skfsi.numerics.continuation.limit_point_arc`."""
-    from ..numerics.continuation import limit_point_arc
 
     st = limit_point_arc(prob, a, b, tol=LIMIT_TOL)
     st.method = "maximum"
@@ -114,7 +113,6 @@ def follow_branch(
     axisymmetric path), or above ``lam_stop``, or when the steps run out. ``classes``
     replaces the watched classes.
     """
-    from ..numerics.continuation import arc_length
 
     nn = prob.ndof
     if classes is None:

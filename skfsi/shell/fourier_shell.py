@@ -16,8 +16,11 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from ..checks import ConvergenceError
+from ..checks import ConvergenceError, integer
+from ..limits import HARMONIC_MODES_MAX
+from .element import hermite
 from .fourier_algebra import ALGEBRA, Assembly, Tangent, TangentAlgebra, constraint_basis
+from .harmonic import _traction_arrays
 from .harmonic_element import COS, D_ROWS, NODE_DOFS, ODD_MASK, PV, SIN, fourier_forms
 from .loads import Load
 from .surface import ShellSurface
@@ -107,8 +110,6 @@ class FourierShell:
     imperfection: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        from ..checks import integer
-        from ..limits import HARMONIC_MODES_MAX
 
         integer("n", self.n, 1, HARMONIC_MODES_MAX, why="a harmonic wave number")
         integer("harmonics", self.harmonics, 2, 24, why="wave numbers 0, n, ..., (K-1) n")
@@ -191,7 +192,6 @@ class FourierShell:
 
     @cached_property
     def _traction(self) -> tuple[np.ndarray, np.ndarray]:
-        from .harmonic import _traction_arrays
 
         return _traction_arrays(self.model, self.load)
 
@@ -305,7 +305,6 @@ class FourierShell:
         ``Z`` along the axis (the flow's direction, the pole at 0), ``X, Y`` across it;
         ``per_element`` points per element along the meridian, ``nphi`` around.
         """
-        from .element import hermite
 
         A = self.fields(q)
         s_nodes = self.model.s

@@ -46,6 +46,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..checks import ConvergenceError
+from ..numerics.continuation import dlam_dw, equilibrium_at_w
 from .harmonic_element import (
     BWH,
 )
@@ -80,6 +81,7 @@ from .harmonic_path import (
 from .koiter import Koiter, fourier_branch, koiter
 from .loads import PRESSURE as PRESSURE
 from .loads import Load, Traction
+from .model import LoadedCap
 
 __all__ = [
     "BWH",
@@ -117,7 +119,6 @@ def shell_refine(problem, model, load: Load) -> Refine:
     short bracket, whether the path was followed in ``w`` or in arc length): one Newton
     solve of ``problem`` (a :class:`CapModel` or :class:`LoadedCap`) at fixed dof.
     """
-    from ..numerics.continuation import equilibrium_at_w
 
     def refine(a: PathPoint, b: PathPoint, t: float) -> PathPoint:
         free = model.free
@@ -143,7 +144,6 @@ def shell_harmonics(snapping, modes: int = 8, **kw) -> HarmonicCheck:
     the snap was computed with (the model's own, or a :class:`LoadedCap`'s); crossings
     refined by Newton solves on the path. Keywords go to :func:`along_path`.
     """
-    from .model import LoadedCap
 
     problem = snapping.model
     loaded = isinstance(problem, LoadedCap)
@@ -201,7 +201,6 @@ def coupled_harmonics(
     interpolated linearly between them, in ``w``).
     Without ``solve_at`` crossings stay where the interpolated path puts them.
     """
-    from ..numerics.continuation import dlam_dw, equilibrium_at_w
 
     before = sorted((s for s in states if s.w < threshold.w), key=lambda s: s.w)
     chain = before + [threshold]

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
-from ..checks import ConvergenceError
+from ..checks import ConvergenceError, integer
+from ..limits import HARMONIC_MODES_MAX
 from . import banded
 from .element import GAUSS_X
 from .harmonic_element import (
@@ -28,6 +29,7 @@ from .harmonic_element import (
     PV_SPARSE,
     assemble_mass,
     assemble_mode,
+    band_matvec,
     state_forms,
 )
 from .loads import PRESSURE, Load, Pressure, Traction
@@ -54,8 +56,6 @@ __all__ = [
 
 def check_modes(modes: object) -> int:
     """``modes`` as an int in [1, :data:`skfsi.limits.HARMONIC_MODES_MAX`], or a named error."""
-    from ..checks import integer
-    from ..limits import HARMONIC_MODES_MAX
 
     return integer(
         "modes",
@@ -338,7 +338,6 @@ class ModeLU:
 
 def _band_matvec(band: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``A x`` for the banded ``A`` (half bandwidth :data:`BWH`)."""
-    from .harmonic_element import band_matvec
 
     return band_matvec(band, np.ascontiguousarray(x, dtype=float))
 

@@ -13,6 +13,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ..checks import ConvergenceError
+from ..limits import HARMONIC_MODES_MAX
+from ..numerics.continuation import arc_tangent
+from ..numerics.roots import Root, Sample, Tolerance, bracketed_root
 from ..result import Result, output, quantity
 from .harmonic_modes import (
     ModeLU,
@@ -142,7 +145,6 @@ def _crossing(
     ``rtol`` of ``b.lam``. Without ``refine``, the linear interpolation of the bracket.
     ``ends``: ``mu_n`` at ``a`` and ``b`` if known.
     """
-    from ..numerics.roots import Root, Sample, Tolerance, bracketed_root
 
     if ends is None:
         ends = (mode_eigenvalue(a.forms(), n), mode_eigenvalue(b.forms(), n))
@@ -233,7 +235,6 @@ def along_path(
     (those that can come first) are refined; with ``refine_all`` every wave number's first
     crossing is bracketed (every point scanned) and refined.
     """
-    from ..limits import HARMONIC_MODES_MAX
 
     t0 = time.perf_counter()
     modes_max = HARMONIC_MODES_MAX if modes_max is None else modes_max
@@ -324,7 +325,6 @@ def along_path(
 
 def _rising_part(states) -> list:
     """The states of a path from its start up to the last one before the first load maximum."""
-    from ..numerics.continuation import arc_tangent
 
     out = [states[0]]
     for st in states[1:]:

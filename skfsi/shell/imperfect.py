@@ -24,12 +24,18 @@ import time
 import numpy as np
 
 from ..checks import ConvergenceError, in_range
+from ..numerics.continuation import State, newton_to_load
+from .harmonic import _band_matvec, koiter
 from .harmonic_element import NODE_DOFS
+from .harmonic_modes import mode_constraints, mode_matrices
+from .koiter import _max_normal_deflection, _null_vector, _to_physical
 from .ovalised import (
+    COS,
     HARMONICS,
     Branch,
     FourierShell,
     PathSnap,
+    SymmetryClass,
     follow_branch,
     mode_amplitude,
     mode_norm,
@@ -97,7 +103,6 @@ def _start(prob: FourierShell, lam1: float | None, classes) -> tuple[object, np.
     where that succeeds and no watched class changed sign on the way (else the arc length
     starts unloaded: a limit point or a crossing below ``lam1``).
     """
-    from ..numerics.continuation import State, newton_to_load
 
     start = State(np.zeros(prob.ndof), 0.0, 0.0, "unloaded")
     if lam1 is not None:
@@ -141,7 +146,6 @@ def imperfect_branch(
     bifurcation's; ``xi`` the mode's amplitude of the displacement from the imperfect
     shape; ``imperfection`` ``xi_bar``).
     """
-    from .harmonic import koiter
 
     t0 = time.perf_counter()
     xi_bar = check_imperfection(imperfection)
@@ -220,8 +224,6 @@ def fold_mode(point) -> tuple[np.ndarray, np.ndarray]:
     """The axisymmetric fold's mode at ``point`` (6 dofs per node, largest normal
     deflection h, oriented along the path: its control displacement positive) and the
     band of its mass matrix."""
-    from .harmonic_modes import mode_constraints, mode_matrices
-    from .koiter import _max_normal_deflection, _null_vector, _to_physical
 
     model = point.model
     rot, _ = mode_constraints(model, 0)
@@ -248,8 +250,6 @@ def fold_imperfect_branch(
     bifurcation before the imperfect fold. ``n`` of the result is 0, ``lam_c`` and ``b``
     are the fold's load and 0, ``xi`` the fold mode's amplitude in the axisymmetric part.
     """
-    from .harmonic import _band_matvec
-    from .ovalised import COS, SymmetryClass
 
     t0 = time.perf_counter()
     xi_bar = check_imperfection(imperfection)

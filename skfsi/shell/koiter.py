@@ -16,12 +16,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..checks import ConvergenceError
+from ..numerics.continuation import newton
 from ..result import Result, quantity
+from .element import hermite
 from .harmonic_element import (
     BWH,
     D_ROWS,
     NODE_DOFS,
+    ODD_MASK,
     PV,
+    fourier_system,
+    imperfection_form,
+    koiter_rhs,
+    koiter_terms,
 )
 from .harmonic_modes import (
     ModeLU,
@@ -79,7 +86,6 @@ def _max_normal_deflection(model, u: np.ndarray, x: np.ndarray, per_element: int
     Sampled inside the elements (the nodes alone would make the normalisation, and so b,
     depend on where they fall).
     """
-    from .element import hermite
 
     out = 0.0
     for e in range(model.elements):
@@ -158,8 +164,6 @@ def koiter(point: PathPoint, n: int, imperfection: float = 0.1, nphi: int | None
     held as ``point.load`` (exact for a uniform pressure; for a coupled state the flow's
     change along the path, and its response to the mode, ``point.flow``, are left out).
     """
-    from ..numerics.continuation import newton
-    from .harmonic_element import ODD_MASK, imperfection_form, koiter_rhs, koiter_terms
 
     t0 = time.perf_counter()
     n = int(n)
@@ -244,7 +248,6 @@ def fourier_branch(
     ``xi -> 0``: a check of the asymptotic analysis (its algebra, the second-order fields,
     the jets) by a solution that makes none of its approximations.
     """
-    from .harmonic_element import ODD_MASK, fourier_system
 
     point = replace(point, flow=None)  # the held traction, as koiter's
     model, load = point.model, point.load

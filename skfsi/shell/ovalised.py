@@ -48,9 +48,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..checks import ConvergenceError
+from ..numerics.continuation import State, _arc_correct
 from .fourier_algebra import ALGEBRA, Tangent
 from .fourier_follow import DS_MAX, LIMIT_TOL, SECONDARY_RTOL, Followed, follow_branch
 from .fourier_shell import FourierShell, SymmetryClass, default_nq, symmetry_classes
+from .harmonic import _band_matvec, koiter, mode_matrices
 from .harmonic_element import COS, NODE_DOFS, SIN
 
 __all__ = [
@@ -167,7 +169,6 @@ def branch_start(prob: FourierShell, point, k, xi0: float):
     pseudo-arclength corrector of the continuation engine, with zero step along Koiter's
     tangent, places it on the branch. Returns ``(State, tangent)``.
     """
-    from ..numerics.continuation import State, _arc_correct
 
     A, dA = _koiter_fields(point, k, xi0, prob.harmonics, prob.nd)
     x0 = np.append(prob.from_fields(A), k.lam_c * (1.0 + k.b * xi0**2))
@@ -188,7 +189,6 @@ def branch_start(prob: FourierShell, point, k, xi0: float):
 def mode_amplitude(prob: FourierShell, point, k) -> Callable[[np.ndarray], float]:
     """``xi(q)``: the amplitude of Koiter's mode ``k.mode`` in the wave-number-n field of
     ``q`` (its mass-weighted projection; the mode's largest normal deflection is h)."""
-    from .harmonic import _band_matvec, mode_matrices
 
     Mn = mode_matrices(point.forms(), prob.n)[1]
     wM = _band_matvec(Mn, k.mode)
@@ -243,7 +243,6 @@ def ovalised_branch(
     * the load exceeds ``lam_stop`` (e.g. a multiple of the axisymmetric fold), or the
       steps run out.
     """
-    from .harmonic import koiter
 
     t0 = time.perf_counter()
     model = point.model
