@@ -1,14 +1,8 @@
 """The model hierarchy: one entry point for the snapping threshold of a scene at any level.
 
-========  ================================================================  ============
-level     model                                                             cost
-========  ================================================================  ============
-0         closed form ``F(theta, delta, h/R)`` (:mod:`skfsi.theory`)         microseconds
-1         the shell under a uniform live pressure, the rigid flat disk's    milliseconds
-          converged FE mean pressure drop at the same delta
-2         two-way coupling, the Stokes pressure on the deforming shape      seconds
-3         level 2 plus the viscous shear (the traction's tangential part)   seconds
-========  ================================================================  ============
+The four levels (0 the closed form, 1 the shell under a uniform live pressure, 2 the
+two-way coupling with the Stokes pressure, 3 with the shear too), their models and costs
+are tabled in :mod:`skfsi.hierarchy`.
 
 Each level returns a :class:`Threshold` with the same fields; ``validation/`` charts
 their accuracy against level 3 and their cost. The levels are the

@@ -36,6 +36,7 @@ from .ovalised import (
     FourierShell,
     PathSnap,
     SymmetryClass,
+    _counted,
     follow_branch,
     mode_amplitude,
     mode_norm,
@@ -81,19 +82,6 @@ def turn_scale(k, imperfection: float) -> tuple[float, float]:
     b = max(abs(k.b), 0.01)
     xs = min(1.0, (abs(k.alpha) * imperfection / (2.0 * b)) ** (1.0 / 3.0))
     return xs, min(0.4, 3.0 * b * xs**2)
-
-
-def _counted(prob: FourierShell) -> list[int]:
-    """Count ``prob``'s evaluations (in the returned one-element list)."""
-    count = [0]
-    evaluate = prob.evaluate
-
-    def counted(q, lam, tangent=True):
-        count[0] += 1
-        return evaluate(q, lam, tangent)
-
-    object.__setattr__(prob, "evaluate", counted)
-    return count
 
 
 def _start(prob: FourierShell, lam1: float | None, classes) -> tuple[object, np.ndarray]:

@@ -207,6 +207,19 @@ def mode_norm(prob: FourierShell, k) -> float:
     return float(np.linalg.norm(prob.from_fields(mode)))
 
 
+def _counted(prob: FourierShell) -> list[int]:
+    """Count ``prob``'s evaluations (in the returned one-element list)."""
+    count = [0]
+    evaluate = prob.evaluate
+
+    def counted(q, lam, tangent=True):
+        count[0] += 1
+        return evaluate(q, lam, tangent)
+
+    object.__setattr__(prob, "evaluate", counted)
+    return count
+
+
 def ovalised_branch(
     point,
     n: int,
@@ -248,14 +261,7 @@ def ovalised_branch(
     model = point.model
     k = koiter(point, n) if koiter_result is None else koiter_result
     prob = FourierShell(model, int(n), int(harmonics), point.load, nq)
-    count = [0]
-    evaluate = prob.evaluate
-
-    def counted(q, lam, tangent=True):
-        count[0] += 1
-        return evaluate(q, lam, tangent)
-
-    object.__setattr__(prob, "evaluate", counted)
+    count = _counted(prob)
     if k.b < 0.0:
         # unstable-symmetric: the branch falls from the bifurcation, which is the snap
         x = np.array([0.0])
