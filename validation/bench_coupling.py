@@ -20,7 +20,7 @@ these, e.g. ``PYTHONPATH=OLD_TREE python bench_coupling.py --new-process-only --
 to compare two versions): ``skfsi snap --json`` (all levels), ``skfsi shell --modes
 --json`` and ``skfsi drag --delta 0.6 --rtol 1e-3 --json`` from the shell against the
 same command warm in this process (``skfsi.cli.main``, after a first call); medians of 5
-(3 with ``--quick``), the 1-minute load before each run.
+(one run with ``--quick``), the 1-minute load before each run.
 
     python bench_coupling.py [--quick] [--out DIR] [--blas-only] [--new-process-only]
 """
@@ -227,7 +227,8 @@ def main() -> None:
     )
     write_csv(args.out / "bench_sweep.csv", [sw])
     write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(1 if args.quick else 3))
-    write_csv(args.out / "bench_new_process.csv", new_process_rows(3 if args.quick else 5))
+    # --quick (CI): one run of each new process, a check that they run, not a median
+    write_csv(args.out / "bench_new_process.csv", new_process_rows(1 if args.quick else 5))
     print(f"machine: {machine()}")
 
 
