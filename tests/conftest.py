@@ -9,7 +9,8 @@ bytecode next to their sources.
 
 :func:`sweep_driver` starts a sweep as a user's command (a process group of its own) and
 kills what is left of it after the test: the kill harness of tests/test_sweep.py and
-tests/test_friction.py.
+tests/test_friction.py. :func:`coupled` is the coarse Fig. 1c level-3 threshold that
+tests/test_flow_stiffness.py and tests/test_coupling_newton.py both read, computed once.
 """
 
 import os
@@ -92,3 +93,30 @@ def sweep_driver():
             pass
         if proc.returncode is None:
             proc.communicate()
+
+
+#: The coarse coupled problem of the ``coupled`` fixture: shell elements and the flow
+#: mesh's size factor.
+COARSE_ELEMENTS = 16
+COARSE_SIZE = 1.5
+
+
+@pytest.fixture(scope="session")
+def coupled():
+    """``(scene, model, domain, threshold)``: the Fig. 1c shell's level-3 threshold on a
+    coarse shell (:data:`COARSE_ELEMENTS`) and flow mesh (:data:`COARSE_SIZE`), computed
+    once for the test files that read it (tests/test_flow_stiffness.py,
+    tests/test_coupling_newton.py; none changes it)."""
+    # imported here, after sys.dont_write_bytecode: no bytecode next to skfsi's sources
+    from skfsi.coupling import CouplingOptions
+    from skfsi.coupling.coupled import coupled_threshold
+    from skfsi.flow import FlowDomain
+    from skfsi.mesh import GradedSpec
+    from skfsi.scene import fig1c_scene
+    from skfsi.shell import CapModel
+
+    scene = fig1c_scene()
+    model = CapModel.from_shell(scene.shell, COARSE_ELEMENTS)
+    domain = FlowDomain.from_scene(scene, GradedSpec(size=COARSE_SIZE))
+    res = coupled_threshold(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
+    return scene, model, domain, res

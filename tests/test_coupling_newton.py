@@ -1,29 +1,11 @@
 """The exact slope dlam/dw of the coupled path (skfsi.coupling.coupled_slope) against a
 central difference of converged coupled states, and its zero at the coupled threshold."""
 
-import pytest
 
 from skfsi.coupling import CouplingOptions
-from skfsi.coupling.coupled import CoupledCap, coupled_threshold
+from skfsi.coupling.coupled import CoupledCap
 from skfsi.coupling.coupled_slope import coupled_slope
 from skfsi.coupling.problem import _along_tangent
-from skfsi.flow import FlowDomain
-from skfsi.mesh import GradedSpec
-from skfsi.scene import fig1c_scene
-from skfsi.shell import CapModel
-
-ELEMENTS = 16
-SPEC = GradedSpec(size=1.5)
-
-
-@pytest.fixture(scope="module")
-def coupled():
-    """The Fig. 1c shell's level-3 threshold on a coarse shell and flow mesh."""
-    scene = fig1c_scene()
-    model = CapModel.from_shell(scene.shell, ELEMENTS)
-    domain = FlowDomain.from_scene(scene, SPEC)
-    res = coupled_threshold(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
-    return scene, model, domain, res
 
 
 def test_the_slope_is_the_difference_of_two_coupled_states(coupled):

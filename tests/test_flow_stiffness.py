@@ -6,26 +6,9 @@ import numpy as np
 import pytest
 
 from skfsi.coupling import CouplingOptions
-from skfsi.coupling.coupled import CoupledCap, coupled_threshold
+from skfsi.coupling.coupled import CoupledCap
 from skfsi.coupling.flow_stiffness import FlowStiffness
-from skfsi.flow import FlowDomain
-from skfsi.mesh import GradedSpec
-from skfsi.scene import fig1c_scene
-from skfsi.shell import CapModel
 from skfsi.shell import harmonic as hm
-
-ELEMENTS = 16
-SPEC = GradedSpec(size=1.5)
-
-
-@pytest.fixture(scope="module")
-def coupled():
-    """The Fig. 1c shell's level-3 threshold on a coarse shell and flow mesh."""
-    scene = fig1c_scene()
-    model = CapModel.from_shell(scene.shell, ELEMENTS)
-    domain = FlowDomain.from_scene(scene, SPEC)
-    res = coupled_threshold(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
-    return scene, model, domain, res
 
 
 def _smooth(model, n):
