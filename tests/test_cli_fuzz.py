@@ -27,10 +27,13 @@ import tempfile
 import time
 
 import pytest
+from numba.core import event as numba_event
 
 from skfsi import cli
 
-#: Seconds allowed per case: skfsi's FE commands take ~0.5-2 s, the refusals microseconds.
+#: Seconds allowed per case: skfsi's FE commands take ~0.5-5 s, the refusals microseconds.
+#: numba's first compile is not counted (the first valid run of a command on an empty cache
+#: compiles its kernels, 30-60 s on a loaded CI machine: that is not a hang).
 TIME_BOUND = 30.0
 VALUES = ("nan", "inf", "-inf", "0", "-1", "1e300", "not-a-number")
 MISSING_DIR = "/nonexistent-skfsi-fuzz-dir"
@@ -112,8 +115,44 @@ class _Timeout(Exception):
     pass
 
 
-def _alarm(signum, frame):
-    raise _Timeout
+_COMPILING = {"depth": 0, "seconds": 0.0, "since": 0.0}
+
+
+class _CompileClock(numba_event.Listener):
+    """Seconds numba spends compiling (outermost compiles only: they nest)."""
+
+    def on_start(self, event) -> None:
+        if _COMPILING["depth"] == 0:
+            _COMPILING["since"] = time.perf_counter()
+        _COMPILING["depth"] += 1
+
+    def on_end(self, event) -> None:
+        _COMPILING["depth"] -= 1
+        if _COMPILING["depth"] == 0:
+            _COMPILING["seconds"] += time.perf_counter() - _COMPILING["since"]
+
+
+numba_event.register("numba:compile", _CompileClock())
+
+
+def _compile_seconds() -> float:
+    open_ = time.perf_counter() - _COMPILING["since"] if _COMPILING["depth"] else 0.0
+    return _COMPILING["seconds"] + open_
+
+
+class _Alarm:
+    """SIGALRM handler that lets the case run on by the time numba spent compiling."""
+
+    def __init__(self) -> None:
+        self.compiled = _compile_seconds()
+
+    def __call__(self, signum, frame):
+        now = _compile_seconds()
+        if now - self.compiled > 0.1:  # compiled meanwhile: re-arm for that long
+            signal.setitimer(signal.ITIMER_REAL, now - self.compiled)
+            self.compiled = now
+            return
+        raise _Timeout
 
 
 def test_every_command_and_flag_is_fuzzed():
@@ -148,9 +187,9 @@ def test_fuzz(capsys, tmp_path, monkeypatch, command, flag, value, names):
     if (command, flag, value) in LONG_VALID:
         cli.scene_from_arguments(cli.build_parser().parse_args(argv))
         return
-    old = signal.signal(signal.SIGALRM, _alarm)
+    old = signal.signal(signal.SIGALRM, _Alarm())
     signal.setitimer(signal.ITIMER_REAL, TIME_BOUND)
-    t0 = time.perf_counter()
+    t0, compiled0 = time.perf_counter(), _compile_seconds()
     try:
         code = cli.main(argv)
     except _Timeout:
@@ -158,7 +197,7 @@ def test_fuzz(capsys, tmp_path, monkeypatch, command, flag, value, names):
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
-    seconds = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0 - (_compile_seconds() - compiled0)
     out, err = capsys.readouterr()
     assert seconds < TIME_BOUND
     lines = err.strip().splitlines()
