@@ -117,23 +117,31 @@ def _shell_run(args: argparse.Namespace) -> Result:
     shell = Shell(**{f.name: si[f.name] for f in schema.FIELDS if f.part == "shell"})
     R_over_h = lab["R-over-h"] if lab["R-over-h"] is not None else lab["R-mm"] / lab["h-mm"]
     theta_deg = lab["theta-deg"]
+    elements = setting("elements")
+
+    def check(n: int, why: str) -> None:
+        integer(
+            "elements",
+            n,
+            elements.lo,
+            elements.hi,
+            why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
+        )
+
+    if args.elements is not None:  # refused before the solvers are imported (~1.5 s)
+        check(args.elements, "the path's cost grows steeply with the elements")
     from ..reports import ShellReport
     from ..shell import shell_snap
     from ..shell.snapping import default_elements
 
     if args.elements is None:
         n = default_elements(shell.theta, shell.h_over_R)
-        why = f"the default mesh for theta = {theta_deg:.6g} deg, R/h = {R_over_h:.6g} is too large"
+        check(
+            n,
+            f"the default mesh for theta = {theta_deg:.6g} deg, R/h = {R_over_h:.6g} is too large",
+        )
     else:
-        n, why = args.elements, "the path's cost grows steeply with the elements"
-    elements = setting("elements")
-    integer(
-        "elements",
-        n,
-        elements.lo,
-        elements.hi,
-        why=f"{why} (skfsi.limits.SHELL_ELEMENTS_MAX: 400 take ~4 s, 800 ~1 min)",
-    )
+        n = args.elements
     modes = _modes(args)
     imperfection = args.imperfection
     if imperfection is not None:
