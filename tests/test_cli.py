@@ -348,13 +348,16 @@ def test_shell_ratio_range_agrees_with_the_api(capsys):
 
 
 def test_drag_to_1e5_reports_the_corrected_drag(capsys):
-    """Issue 23's acceptance command: ``gamma`` is the adjoint-corrected drag, within its
-    estimate (<= rtol) of the converged Gamma (5.4030304, flow_convergence.py), and the
-    uncorrected drag and both estimates are there (measured: +3.9e-6 relative, estimate
-    5.5e-6; uncorrected +3.1e-5, estimate 4.1e-5; one mesh of 6398 dofs)."""
+    """Issue 23's acceptance command, literally: ``gamma`` (the adjoint-corrected drag)
+    within 1e-5 of 5.4030295 (the issue's converged value; 9.3e-6 measured, which the
+    first mesh aimed at 0.7 rtol missed: 1.55e-5), and within its estimate (<= rtol) of
+    the converged Gamma (5.4030304, flow_convergence.py: +1.55e-6 relative, estimate
+    3.7e-6); the uncorrected drag and both estimates are there (+2.0e-5, estimate 2.8e-5;
+    one mesh of 6140 dofs)."""
     code, out, _ = run(capsys, "drag", "--delta", "0.6", "--rtol", "1e-5", "--json")
     r = _strict(out)
     assert code == 0 and r["mesh"] == "graded"
+    assert abs(r["gamma"] - 5.4030295) <= 1e-5
     true = abs(r["gamma"] / 5.4030304 - 1)
     assert true <= r["gamma_error_estimate"] <= 1e-5
     assert r["gamma_corrected"] == r["gamma"]

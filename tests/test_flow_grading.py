@@ -15,12 +15,14 @@ GAMMA_DISK_06 = 5.4030304
 def test_the_corrected_drag_gains_the_next_degree_on_its_graded_mesh():
     """The reported drag is the degree-(k+1) drag of the mesh: at the rim's d^(1/2)
     singularity its rate needs a grading exponent above 1 - 1/(2(k+1)) = 7/8 for P4.
-    On the delta = 0.6 disk at rtol = 1e-5 its error is 0.103 of the correction
-    (2.7e-6 against the uncorrected 2.9e-5); on the mesh graded 0.85 of before it was
-    0.141 (3.9e-6 against 3.1e-5), which fails here."""
+    On the delta = 0.6 disk at rtol = 1e-5 one mesh (6140 dofs) leaves 0.084 of the
+    correction (1.55e-6 against the uncorrected 2.0e-5); graded 0.85 as before, the same
+    first mesh (5310 dofs) leaves 0.158 (8.6e-6 against 6.3e-5), its estimate misses
+    rtol and a second mesh is made: both fail here."""
     assert GRADING[DEGREE] > 1.0 - 1.0 / (2 * (DEGREE + 1))
     res = drag_to_tolerance(0.6, rtol=1e-5)
     assert res.solution.tube.spec.grading == GRADING[DEGREE]
+    assert len(res.history) == 1
     true = res.gamma / GAMMA_DISK_06 - 1.0
     true_u = res.gamma_uncorrected / GAMMA_DISK_06 - 1.0
     # the reference's error (2e-9 relative) is 1e-4 of the correction

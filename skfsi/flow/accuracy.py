@@ -42,7 +42,7 @@ import numpy as np
 from ..checks import ConvergenceError, positive
 from ..geometry import Curve, obstacle_curve
 from ..limits import FLOW_DELTA
-from ..mesh import GradedSpec, SizeScale, graded_sizes
+from ..mesh import MIN_ANGLE_DEG, GradedSpec, SizeScale, graded_sizes
 from ..mesh.delaunay import TIP_MAX, TIP_MIN
 from ..result import Result, output, quantity
 from .domain import FlowDomain
@@ -87,12 +87,22 @@ GRADING = {2: 0.85, 3: 0.9}
 #: (caps of 30-90 deg at delta 0.3-0.9, P3; the largest at 90 deg, delta 0.9): the
 #: facets' length along a face of curvature kappa is ``h = sqrt(CHORDS * rtol) / kappa``.
 CHORDS = 0.5
-#: The first mesh aims its reported bound (REMAINDER x the model) at this fraction of rtol.
-AIM = 0.7
+#: The first mesh aims its reported bound (REMAINDER x the model) at this fraction of rtol:
+#: a miss costs a second mesh, a whole solve more, where aiming lower costs few dofs (the
+#: corrected error falls like dofs^-3.5: 0.45 against the 0.7 of before, 9 % more on the
+#: delta = 0.6 disk at 1e-5, 6140 dofs); the corrected drag's error is then 0.04-0.3 rtol
+#: on the 23 rows of ``validation/flow_convergence.py`` (the effectivity of its estimate
+#: 1.04-2.90), the delta = 0.6 disk's at 1e-5 1.5e-6 (8.3e-6 of Gamma = 5.4030304).
+AIM = 0.45
 #: A refined mesh aims at this fraction (the indicators' prediction is rougher).
 REFINE_AIM = 0.5
 #: Range of size factors.
 SIZE_RANGE = (0.2, 5.0)
+#: A first mesh below the mesher's MIN_ANGLE_DEG is made again this much finer, up to
+#: RETRIES times: at a few sizes the mesher leaves one triangle short of it (the delta = 0.6
+#: disk at f = 3.73-3.77, rtol = 1e-3's first size: 18.6-19.6 deg upstream of the rim, 184
+#: triangles where f = 3.78 makes 174 at 22.1 deg).
+FINER, RETRIES = 1.03, 3
 #: The rosette's innermost ring for a tolerance: the rim's own element costs an error of
 #: ~0.7 its size (delta = 0.6 disk, P3, tip 1e-3 ... 1e-6: -0.77 ... -0.60 x tip), which
 #: the estimate does not see: 1 % of rtol.
@@ -267,8 +277,8 @@ def drag_to_tolerance(
     scale = None
     for _ in range(MAX_STEPS):
         t_mesh = time.perf_counter()
-        # a fresh mesh every call (not a kept one: its seconds are part of the answer's)
-        tube = FlowDomain(None, spec).mesh(curve, scale=scale, keep=False)
+        tube, spec = _mesh(curve, spec, scale)
+        size = spec.size if scale is None else size
         t_mesh = time.perf_counter() - t_mesh
         sol = solve_stokes(tube, degree=degree)
         err = drag_error(sol)
@@ -301,6 +311,19 @@ def drag_to_tolerance(
         err,
         history,
     )
+
+
+def _mesh(curve: Curve, spec, scale):
+    """A fresh mesh (not a kept one: its seconds are part of the answer's) of ``spec``
+    and ``scale``, and its spec: the first mesh (no ``scale``) made :data:`FINER` again
+    while it is below the mesher's :data:`~skfsi.mesh.MIN_ANGLE_DEG`."""
+    tube = FlowDomain(None, spec).mesh(curve, scale=scale, keep=False)
+    for _ in range(RETRIES if scale is None else 0):
+        if tube.quality()["min_angle_deg"] >= MIN_ANGLE_DEG:
+            break
+        spec = replace(spec, size=spec.size / FINER)
+        tube = FlowDomain(None, spec).mesh(curve, keep=False)
+    return tube, spec
 
 
 def _first_spec(spec, size: float, rtol: float, degree: int = DEGREE):
