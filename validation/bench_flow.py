@@ -34,6 +34,11 @@ read the ratios, not the seconds.
    on the first). Every new process runs with Python's bytecode cached, as an installed
    package has it (in a temporary ``PYTHONPYCACHEPREFIX``).
 
+``--quick`` (CI, ~8 s of CPU, was 35 s): one size per degree, one call after each warm-up,
+the new processes once without a warm-up and without the floor rows, NGSolve on the last
+verdict's configurations only; it exits 1 unless :func:`checks` hold (every estimate above
+its error against :data:`REFERENCE` and below rtol, the command in a new process reporting
+the warm call's Gamma and estimate).
 ``--verdict-only``: the last verdict's NGSolve configurations against skfsi, warm, twice
 interleaved (``bench_flow_verdict.csv``: a quick re-check of the ratios in one run).
 ``--new-process-only``: only skfsi's new-process rows (``bench_flow_new_process.csv``),
@@ -110,7 +115,7 @@ def one_solve(size: float, degree: int) -> dict:
 def timing_rows(n: int, quick: bool) -> list[dict]:
     rows = []
     sizes = {
-        2: (2.0, 1.41) if quick else (2.0, 1.41, 1.0),
+        2: (2.0,) if quick else (2.0, 1.41, 1.0),
         3: (3.0,) if quick else (3.0, 2.12, 1.5),
     }
     for k, fs in sizes.items():
@@ -133,7 +138,8 @@ def timing_rows(n: int, quick: bool) -> list[dict]:
                     **{f"s_{a}": b for a, b in stages.items()},
                 )
             )
-    for rtol in (1e-3,) if quick else (1e-3, 1e-4, 1e-5):
+    # (quick: the side-by-side targets below time drag_to_tolerance)
+    for rtol in () if quick else (1e-3, 1e-4, 1e-5):
         sec, res = median_time(lambda rtol=rtol: drag_to_tolerance(0.6, rtol=rtol), n)
         err = abs(res.gamma / REFERENCE - 1)
         print(
@@ -201,8 +207,30 @@ def skfsi_targets(n: int) -> dict:
             estimate=res.gamma_error_estimate,
             meshes=len(res.history),
             stages=stages,
+            gamma=res.gamma,
         )
     return out
+
+
+def checks(ours: dict, fresh: list[dict]) -> list[str]:
+    """What must hold whatever the machine's speed (the failures; ``--quick`` exits 1 on
+    one): per target, the error of ``drag_to_tolerance`` (against :data:`REFERENCE`) below
+    its estimate and the estimate below rtol, and the command in a new process reporting
+    the warm call's Gamma (the same mesh and solve: to 1e-12) and estimate."""
+    bad = []
+    for t, o in ours.items():
+        if not o["error"] <= o["estimate"] <= t:
+            bad.append(f"rtol {t:g}: error {o['error']:.2e}, estimate {o['estimate']:.2e}")
+    for r in fresh:
+        t = next((t for t in ours if r["case"] == f"new process: skfsi drag --rtol {t:g}"), None)
+        if t is None:
+            continue
+        g = r.get("gamma")
+        if g is None or abs(g / ours[t]["gamma"] - 1) > 1e-12:
+            bad.append(f"new process at rtol {t:g}: gamma {g} against {ours[t]['gamma']} warm")
+        elif abs(r.get("gamma_error_estimate") / ours[t]["estimate"] - 1) > 1e-9:
+            bad.append(f"new process at rtol {t:g}: another estimate than the warm call's")
+    return bad
 
 
 _PYCACHE = tempfile.mkdtemp(prefix="skfsi-bench-pycache-")
@@ -223,15 +251,18 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def new_process(cmd: list[str], n: int) -> dict:
+def new_process(cmd: list[str], n: int, warm_up: bool = True) -> dict:
     """Median wall time of ``cmd`` in n new processes, and their median CPU time (user +
-    system), the 1-minute load before each, and the median of the JSON ``seconds`` field
-    of its output (when it prints one). One
-    discarded run first: numba's cache filled, the bytecode written, the files in the
-    page cache (:func:`_installed_env`)."""
-    env = _installed_env()
-    subprocess.run(cmd, check=True, capture_output=True, env=env)
-    walls, cpus, inner, loads = [], [], [], []
+    system), the 1-minute load before each, the median of the JSON ``seconds`` field
+    of its output (when it prints one) and the last output's JSON (``json``). One
+    discarded run first (``warm_up``): numba's cache filled, the bytecode written, the
+    files in the page cache (:func:`_installed_env`). Without it (``--quick``: a check, not
+    a timing) the interpreter's own bytecode caches serve: a fresh
+    ``PYTHONPYCACHEPREFIX`` would compile every module imported, 4 s of CPU."""
+    env = _installed_env() if warm_up else dict(os.environ)
+    if warm_up:
+        subprocess.run(cmd, check=True, capture_output=True, env=env)
+    walls, cpus, inner, loads, last = [], [], [], [], None
     for _ in range(n):
         loads.append(os.getloadavg()[0])
         c0 = _children_cpu()
@@ -240,8 +271,9 @@ def new_process(cmd: list[str], n: int) -> dict:
         walls.append(time.perf_counter() - t0)
         cpus.append(_children_cpu() - c0)
         try:
-            inner.append(float(json.loads(done.stdout.splitlines()[-1])["seconds"]))
-        except (ValueError, KeyError, IndexError):
+            last = json.loads(done.stdout.splitlines()[-1])
+            inner.append(float(last["seconds"]))
+        except (ValueError, KeyError, IndexError, TypeError):
             pass
     return dict(
         seconds=float(np.median(walls)),
@@ -249,6 +281,7 @@ def new_process(cmd: list[str], n: int) -> dict:
         cpu_seconds=float(np.median(cpus)),
         inner_seconds=float(np.median(inner)) if inner else float("nan"),
         load_1min=f"{min(loads):.2f}-{max(loads):.2f}",
+        json=last,
     )
 
 
@@ -260,9 +293,27 @@ FIRST_DISPATCH = (
 )
 
 
-def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
-    """``skfsi drag --delta 0.6 --rtol R --json`` from the shell, per target."""
+def skfsi_new_process(n: int, warm: dict | None = None, quick: bool = False) -> list[dict]:
+    """``skfsi drag --delta 0.6 --rtol R --json`` from the shell, per target (``quick``:
+    one run each, no warm-up and no floor: a check that the command runs and reports what
+    the warm call does, :func:`checks`)."""
     rows = []
+    for t in TARGETS:
+        cmd = [sys.executable, "-m", "skfsi", "drag", "--delta", "0.6", "--rtol", f"{t:g}"]
+        r = new_process([*cmd, "--json"], n, warm_up=not quick)
+        w = (warm or {}).get(t, {}).get("seconds", float("nan"))
+        out = r.pop("json") or {}
+        rows.append(
+            dict(case=f"new process: skfsi drag --rtol {t:g}", warm_seconds=w, **r)
+            | {"gamma": out.get("gamma"), "gamma_error_estimate": out.get("gamma_error_estimate")}
+        )
+        print(
+            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (CPU "
+            f"{r['cpu_seconds']:.3f} s; its seconds field {r['inner_seconds']:.3f} s, warm "
+            f"{w:.3f} s; load {r['load_1min']})"
+        )
+    if quick:
+        return rows
     floor = new_process(
         [sys.executable, "-c", "import numpy, scipy.sparse.linalg, scipy.spatial, skfem, numba"],
         n,
@@ -280,25 +331,15 @@ def skfsi_new_process(n: int, warm: dict | None = None) -> list[dict]:
         f"new process, the floor and numba's first cached call: {dispatch['seconds']:.3f} s "
         f"(CPU {dispatch['cpu_seconds']:.3f} s; load {dispatch['load_1min']})"
     )
-    for t in TARGETS:
-        r = new_process(
-            [sys.executable, "-m", "skfsi", "drag", "--delta", "0.6", "--rtol", f"{t:g}", "--json"],
-            n,
-        )
-        w = (warm or {}).get(t, {}).get("seconds", float("nan"))
-        rows.append(dict(case=f"new process: skfsi drag --rtol {t:g}", warm_seconds=w, **r))
-        print(
-            f"new process, skfsi drag --rtol {t:g}: {r['seconds']:.3f} s (CPU "
-            f"{r['cpu_seconds']:.3f} s; its seconds field {r['inner_seconds']:.3f} s, warm "
-            f"{w:.3f} s; load {r['load_1min']})"
-        )
     return rows
 
 
 def ngsolve_new_process(python: str, cfg: dict, n: int) -> dict:
     """NGSolve's new process for one configuration: import, mesh, assembly, solve, force."""
     arg = json.dumps({"configs": [cfg], "repeat": 0, "R": 0.6, "once": True})
-    return new_process([python, "-c", NGSOLVE_SCRIPT, arg], n)
+    r = new_process([python, "-c", NGSOLVE_SCRIPT, arg], n)
+    r.pop("json")
+    return r
 
 
 def verdict_configs(out) -> list[tuple[str, str, dict]]:
@@ -408,7 +449,7 @@ def main() -> None:
         "(bench_flow_verdict.csv; needs --ngsolve-python)",
     )
     args = p.parse_args()
-    n = 3 if args.quick else 7
+    n = 1 if args.quick else 7  # quick: one call after the warm-up, a check that it runs
     print(f"machine: {machine()}, {load()}")
     if args.verdict_only:
         # the last verdict's NGSolve configurations against skfsi, warm, twice interleaved
@@ -560,8 +601,8 @@ def main() -> None:
                 f"{o['seconds'] / b['seconds']:.2f} ({o['cpu_seconds'] / b['cpu_seconds']:.2f})"
             )
     # a new process, what a user waits for: skfsi's command line, NGSolve's script
-    m = 3 if args.quick else 5
-    fresh = skfsi_new_process(m, ours)
+    m = 1 if args.quick else 5
+    fresh = skfsi_new_process(m, ours, args.quick)
     if python is not None:
         for t, b in verdict.items():
             if b is None:
@@ -580,6 +621,10 @@ def main() -> None:
     write_csv(args.out / "bench_flow_new_process.csv", fresh)
     write_csv(args.out / "bench_flow_side_by_side.csv", side)
     print(f"peak memory (process): {peak:.0f} MB; machine: {machine()}, {load()}")
+    bad = checks(ours, fresh)
+    print("checks: " + ("; ".join(bad) if bad else "all hold"))
+    if bad:
+        sys.exit(1)
 
 
 #: Run by the NGSolve interpreter: one JSON line per configuration.
