@@ -24,10 +24,10 @@ the interior ones a degree adds). The residual of ``x_h`` is zero on ``P_k`` and
     S = K_{WW} - K_{Wk} K_k^{-1} K_{kW},
 
 ``S`` the surplus space's Schur complement, well conditioned (the strengthened Cauchy
-inequality between ``P_k`` and ``W``): GMRES with its diagonal converges in ~10-20
-back-substitutions, each with the primal's factors; exactly solved, ``eta`` is
-``D_(k+1) - D_k``, the degree-``(k+1)`` drag's gain on the same mesh. The element indicators
-split ``eta`` over the triangles (they sum to it).
+inequality between ``P_k`` and ``W``): GMRES with its diagonal, to GMRES_RTOL, takes 6-8
+back-substitutions (two right-hand sides each) with the primal's factors; exactly solved,
+``eta`` is ``D_(k+1) - D_k``, the degree-``(k+1)`` drag's gain on the same mesh. The element
+indicators split ``eta`` over the triangles (they sum to it).
 
 Curved faces add a geometric error: the mesh's faces are chords of the obstacle's curve.
 Moving a no-slip boundary by ``V_n`` along its outward normal changes the drag by
