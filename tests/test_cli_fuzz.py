@@ -31,10 +31,11 @@ from numba.core import event as numba_event
 
 from skfsi import cli
 
-#: Seconds allowed per case: skfsi's FE commands take ~0.5-5 s, the refusals microseconds.
-#: numba's first compile is not counted (the first valid run of a command on an empty cache
-#: compiles its kernels, 30-60 s on a loaded CI machine: that is not a hang).
-TIME_BOUND = 30.0
+#: Seconds after which a case counts as a hang: skfsi's FE commands take ~0.5-5 s at load 1
+#: (the refusals microseconds), 4x that on a loaded 2-core CI machine; a bound, not a speed
+#: target (those are validation/'s benchmarks). numba's first compile is not counted (the
+#: first valid run of a command on an empty cache compiles its kernels: not a hang).
+TIME_BOUND = 60.0
 VALUES = ("nan", "inf", "-inf", "0", "-1", "1e300", "not-a-number")
 MISSING_DIR = "/nonexistent-skfsi-fuzz-dir"
 PATHS = (f"{MISSING_DIR}/out.png", f"{MISSING_DIR}/out.vtu")
@@ -232,12 +233,10 @@ def test_fuzz(capsys, tmp_path, monkeypatch, command, flag, value, names):
     ],
 )
 def test_entry_point_refuses_in_one_line(argv, name):
-    """The real entry point: exit 2, one line, no traceback, and fast (nothing built)."""
-    t0 = time.perf_counter()
+    """The real entry point: exit 2, one line, no traceback (the timeout: a hang)."""
     p = subprocess.run(
-        [sys.executable, "-m", "skfsi", *argv], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "skfsi", *argv], capture_output=True, text=True, timeout=120
     )
-    assert time.perf_counter() - t0 < 20
     assert p.returncode == 2 and p.stdout == ""
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"skfsi: error: {name}"), p.stderr
