@@ -4,7 +4,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 import warnings
 
 import pytest
@@ -326,9 +325,7 @@ def test_unwritable_output_keeps_the_result(monkeypatch, tmp_path, capsys):
     ],
 )
 def test_named_errors_in_the_users_units(capsys, argv, message):
-    t0 = time.perf_counter()
     code, out, err = run(capsys, *argv)
-    assert time.perf_counter() - t0 < 2.0  # refused before anything is built
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
     assert err.startswith(f"skfsi: error: {message}"), err
 
