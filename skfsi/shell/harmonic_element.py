@@ -61,6 +61,8 @@ BWH = 11
 NODE_DOFS = 6
 NY = 15
 NZ = 9
+#: The local variables the normal depends on: ``X_1, X_2`` (the first 6 of ``Y``).
+NA = 6
 
 # D_n = D0 + n D1 + n^2 D2 as (row of Y, column of z, coefficient) triples per power of n.
 # z = (Ux, Ux', Ux'', Ur, Ur', Ur'', V, V', V''); Y = X1 (0-2), X2 (3-5), X11 (6-8),
@@ -145,10 +147,6 @@ def _cross(a, out):
     out[2, 2] = 0.0
 
 
-#: No locked-in strains: the perfect shell's :func:`local_forms`.
-_NO_STRAIN = np.zeros(6)
-
-
 @njit(cache=True)
 def local_forms(S, Y, nu, beta, tn, tt, H, L, F, G, gW):
     """Hessian ``H`` (15 x 15) of the energy density and load derivative ``L`` (3 x 15) at ``Y``.
@@ -159,7 +157,10 @@ def local_forms(S, Y, nu, beta, tn, tt, H, L, F, G, gW):
     the order e11, e22, e12, k11, k22, k12) and the energy's gradient ``gW`` (15) are
     overwritten. Returns the energy density ``g(e) + beta g(k)``.
     """
-    return local_forms_from(S, Y, _NO_STRAIN, nu, beta, tn, tt, H, L, F, G, gW)
+    # a fresh (writable) array, not a module-level one: numba types a global array as
+    # read-only, and local_forms_from would compile a second time for that signature
+    eps0 = np.zeros(6)
+    return local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW)
 
 
 @njit(cache=True)
@@ -195,6 +196,11 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     The energy density is ``g(e - e0) + beta g(k - k0)``: a stress-free imperfection of
     the shape whose local variables give ``eps0`` (:func:`local_strains`); the gradients
     and the prestress use ``Y``, the stresses ``C (eps(Y) - eps0)``.
+
+    The normal's derivative ``dN = A dY`` involves ``X_1, X_2`` only (the first 6 of the
+    15 local variables, :data:`NA`): the loops below run over the nonzero blocks (the
+    membrane strains' gradients, ``A`` and the curvature prestress's ``A^T P A`` terms),
+    a third of the work of the full 15 x 15 loops.
     """
     X1 = Y[0:3]
     X2 = Y[3:6]
@@ -204,13 +210,15 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     N[1] = X2[2] * X1[0] - X2[0] * X1[2]
     N[2] = X2[0] * X1[1] - X2[1] * X1[0]
     nn = np.sqrt(N[0] ** 2 + N[1] ** 2 + N[2] ** 2)
-    n = N / nn
+    n = np.empty(3)
+    for i in range(3):
+        n[i] = N[i] / nn
     P = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
             P[i, j] = (1.0 if i == j else 0.0) - n[i] * n[j]
-    # dN = A dY: dN = X2 x dX1 + dX2 x X1
-    A = np.zeros((3, NY))
+    # dN = A dY: dN = X2 x dX1 + dX2 x X1 (columns NA.. of A are zero: not stored)
+    A = np.empty((3, NA))
     C3 = np.empty((3, 3))
     # element loops, not slice assignments: numba compiles a shape-mismatch message
     # for each of those (seconds of the first run; tests/test_kernel_compile.py)
@@ -222,16 +230,15 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     for i in range(3):
         for j in range(3):
             A[i, 3 + j] = -C3[i, j]
-    PA = np.empty((3, NY))
+    PA = np.empty((3, NA))
     _ab(P, A, PA)
-    AtPA = np.empty((NY, NY))
+    AtPA = np.empty((NA, NA))
     _atb(A, PA, AtPA)
-    An = np.empty(NY)
+    An = np.empty(NA)
     _atv(A, n, An)
-    g = np.empty(NY)
-    Am = np.empty(NY)
+    Am = np.empty(NA)
     # strains and their gradients, order (e11, e22, e12, k11, k22, k12)
-    eps = np.zeros(6)
+    eps = np.empty(6)
     G[:, :] = 0.0
     eps[0] = X1[0] ** 2 + X1[1] ** 2 + X1[2] ** 2 - 1.0
     eps[1] = (X2[0] ** 2 + X2[1] ** 2 + X2[2] ** 2) / S2 - 1.0
@@ -242,23 +249,20 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
         G[2, i] = X2[i] / S
         G[2, 3 + i] = X1[i] / S
     # curvatures: (strain index, block offset of X_ab, scale c_ab, reference)
-    offs = np.array([6, 12, 9])
-    scale = np.array([1.0, 1.0 / S2, 1.0 / S])
-    refs = np.array([1.0, 1.0, 0.0])
-    nc = offs.shape[0]
-    ms = np.zeros((3, 3))
-    for c in range(nc):
+    offs = (6, 12, 9)
+    scale = (1.0, 1.0 / S2, 1.0 / S)
+    refs = (1.0, 1.0, 0.0)
+    ms = np.empty((3, 3))
+    for c in range(3):
         o = offs[c]
-        Xab = Y[o : o + 3]
-        b = Xab[0] * n[0] + Xab[1] * n[1] + Xab[2] * n[2]
+        b = Y[o] * n[0] + Y[o + 1] * n[1] + Y[o + 2] * n[2]
         for i in range(3):
-            ms[c, i] = (P[i, 0] * Xab[0] + P[i, 1] * Xab[1] + P[i, 2] * Xab[2]) / nn
+            ms[c, i] = (P[i, 0] * Y[o] + P[i, 1] * Y[o + 1] + P[i, 2] * Y[o + 2]) / nn
         eps[3 + c] = b * scale[c] - refs[c]
-        _atv(A, ms[c], g)
+        for k in range(NA):
+            G[3 + c, k] = (A[0, k] * ms[c, 0] + A[1, k] * ms[c, 1] + A[2, k] * ms[c, 2]) * scale[c]
         for i in range(3):
-            g[o + i] += n[i]
-        for k in range(NY):
-            G[3 + c, k] = g[k] * scale[c]
+            G[3 + c, o + i] += n[i] * scale[c]
     for k in range(6):
         eps[k] -= eps0[k]
     e11, e22, e12, k11, k22, k12 = eps[0], eps[1], eps[2], eps[3], eps[4], eps[5]
@@ -276,18 +280,25 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
         for k in range(6):
             acc += sig[k] * G[k, i]
         gW[i] = acc
-    # elastic part J^T C J
-    H[:, :] = 0.0
+    # elastic part J^T C J: C G first (C is block diagonal: membrane, bending), then G^T
+    # (C G), the membrane rows over the first NA columns only, symmetric: the upper half
+    CG = np.empty((6, NY))
     for blk in range(2):
         f = 1.0 if blk == 0 else beta
         a, b, c = 3 * blk, 3 * blk + 1, 3 * blk + 2
-        for i in range(NY):
-            for j in range(NY):
-                H[i, j] += f * (
-                    2.0 * (G[a, i] * G[a, j] + G[b, i] * G[b, j])
-                    + 2.0 * nu * (G[a, i] * G[b, j] + G[b, i] * G[a, j])
-                    + 4.0 * (1.0 - nu) * G[c, i] * G[c, j]
-                )
+        for j in range(NY):
+            CG[a, j] = f * 2.0 * (G[a, j] + nu * G[b, j])
+            CG[b, j] = f * 2.0 * (G[b, j] + nu * G[a, j])
+            CG[c, j] = f * 4.0 * (1.0 - nu) * G[c, j]
+    for i in range(NY):
+        for j in range(i, NY):
+            acc = 0.0
+            if i < NA and j < NA:
+                acc = G[0, i] * CG[0, j] + G[1, i] * CG[1, j] + G[2, i] * CG[2, j]
+            H[i, j] = acc + G[3, i] * CG[3, j] + G[4, i] * CG[4, j] + G[5, i] * CG[5, j]
+    for i in range(NY):
+        for j in range(i):
+            H[i, j] = H[j, i]
     # prestress: membrane strains are quadratic in Y
     for i in range(3):
         H[i, i] += 2.0 * sig[0]
@@ -295,23 +306,21 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
         H[i, 3 + i] += sig[2] / S
         H[3 + i, i] += sig[2] / S
     # prestress of the curvatures: the second variation of b = X_ab . N / |N|
-    for c in range(nc):
+    for c in range(3):
         w = sig[3 + c] * scale[c]
         if w == 0.0:
             continue
         o = offs[c]
-        Xab = Y[o : o + 3]
-        m = ms[c]
-        nX = Xab[0] * n[0] + Xab[1] * n[1] + Xab[2] * n[2]
-        _atv(A, m, Am)
-        for i in range(NY):
-            for j in range(NY):
+        nX = Y[o] * n[0] + Y[o + 1] * n[1] + Y[o + 2] * n[2]
+        _atv(A, ms[c], Am)
+        for i in range(NA):
+            for j in range(NA):
                 H[i, j] -= w * ((An[i] * Am[j] + Am[i] * An[j]) / nn + nX * AtPA[i, j] / nn**2)
         for i in range(3):
-            for j in range(NY):
+            for j in range(NA):
                 H[o + i, j] += w * PA[i, j] / nn
                 H[j, o + i] += w * PA[i, j] / nn
-        _cross(m, C3)
+        _cross(ms[c], C3)
         for i in range(3):
             for j in range(3):
                 H[i, 3 + j] += w * C3[i, j]
@@ -321,8 +330,10 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     rho = nn / J
     for i in range(3):
         F[i] = tn * N[i] + tt * rho * X1[i]
-        for j in range(NY):
+        for j in range(NA):
             L[i, j] = tn * A[i, j] + tt * X1[i] * An[j] / J
+        for j in range(NA, NY):
+            L[i, j] = 0.0
         for j in range(3):
             L[i, j] -= tt * rho * X1[i] * X1[j] / (J * J)
         L[i, i] += tt * rho
@@ -568,7 +579,8 @@ def _jdot(A, B, out, tmp, tab):
     out[:] = 0.0
     for i in range(3):
         _jmul(A[i], B[i], tmp, tab)
-        out += tmp
+        for k in range(out.shape[0]):
+            out[k] += tmp[k]
 
 
 @njit(cache=True)
@@ -578,7 +590,8 @@ def _jcross(A, B, out, tmp, tab):
         j, k = (i + 1) % 3, (i + 2) % 3
         _jmul(A[j], B[k], out[i], tab)
         _jmul(A[k], B[j], tmp, tab)
-        out[i] -= tmp
+        for c in range(tmp.shape[0]):
+            out[i, c] -= tmp[c]
 
 
 @njit(cache=True)
@@ -591,10 +604,13 @@ def _jrsqrt(a, out, tmp, pw, tab, order):
     out[:] = 0.0
     out[0] = 1.0 / np.sqrt(x0)
     c = 1.0 / np.sqrt(x0)
-    eta = pw.copy()
+    eta = np.empty(a.shape[0])
+    for k in range(a.shape[0]):
+        eta[k] = pw[k]
     for k in range(1, order + 1):
         c *= (-0.5 - (k - 1)) / (k * x0)
-        out += c * pw
+        for i in range(pw.shape[0]):
+            out[i] += c * pw[i]
         _jmul(pw, eta, tmp, tab)
         for i in range(pw.shape[0]):
             pw[i] = tmp[i]
@@ -623,10 +639,12 @@ def jet_energy_force(S, Yj, nu, beta, tn, tt, tab, order, W, F):
     _jdot(X1, X1, eps[0], tmp, tab)
     eps[0, 0] -= 1.0
     _jdot(X2, X2, eps[1], tmp, tab)
-    eps[1] /= S * S
+    for k in range(nc):
+        eps[1, k] /= S * S
     eps[1, 0] -= 1.0
     _jdot(X1, X2, eps[2], tmp, tab)
-    eps[2] /= S
+    for k in range(nc):
+        eps[2, k] /= S
     scale = (1.0, 1.0 / (S * S), 1.0 / S)
     refs = (1.0, 1.0, 0.0)
     offs = (6, 12, 9)
@@ -634,20 +652,21 @@ def jet_energy_force(S, Yj, nu, beta, tn, tt, tab, order, W, F):
         o = offs[c]
         _jdot(Yj[o : o + 3], N, tmp2, tmp, tab)
         _jmul(tmp2, rs, eps[3 + c], tab)
-        eps[3 + c] *= scale[c]
+        for k in range(nc):
+            eps[3 + c, k] *= scale[c]
         eps[3 + c, 0] -= refs[c]
     W[:] = 0.0
     for blk in range(2):
         f = 1.0 if blk == 0 else beta
         a, b, c2 = eps[3 * blk], eps[3 * blk + 1], eps[3 * blk + 2]
         _jmul(a, a, tmp, tab)
-        W += f * tmp
-        _jmul(b, b, tmp, tab)
-        W += f * tmp
+        _jmul(b, b, tmp2, tab)
+        for k in range(nc):
+            W[k] += f * (tmp[k] + tmp2[k])
         _jmul(c2, c2, tmp, tab)
-        W += f * 2.0 * (1.0 - nu) * tmp
-        _jmul(a, b, tmp, tab)
-        W += f * 2.0 * nu * tmp
+        _jmul(a, b, tmp2, tab)
+        for k in range(nc):
+            W[k] += f * (2.0 * (1.0 - nu) * tmp[k] + 2.0 * nu * tmp2[k])
     # follower force tn N + tt (|N| / |X1|) X1
     J2 = np.empty(nc)
     _jdot(X1, X1, J2, tmp, tab)
@@ -659,7 +678,8 @@ def jet_energy_force(S, Yj, nu, beta, tn, tt, tab, order, W, F):
     _jmul(nn, rJ, rho, tab)
     for i in range(3):
         _jmul(rho, X1[i], tmp, tab)
-        F[i] = tn * N[i] + tt * tmp
+        for k in range(nc):
+            F[i, k] = tn * N[i, k] + tt * tmp[k]
 
 
 @njit(cache=True)
@@ -848,7 +868,8 @@ def koiter_terms(
                 _local_field(z, zero_, phi, D, PVm, odd, y2, d2)
                 _mode_z(s_nodes, v2n, e, gp, z)
                 _local_field(z, 2 * n, phi, D, PVm, odd, ya, da)
-                y2 += ya
+                for r in range(NY):
+                    y2[r] += ya[r]
                 # A: t -> y1, tau -> y2, sig -> ypsi (degrees 1, 1, 1: index i*4 + j*2 + k)
                 YA[:, :] = 0.0
                 YB[:, :] = 0.0
@@ -999,7 +1020,8 @@ def fourier_system(s_nodes, nu, beta, tn_gp, tt_gp, A, ms, nphi, D, PVm, odd):
                 for h in range(nh):
                     _mode_z(s_nodes, A[h], e, gp, z)
                     _local_field(z, ms[h], phi, D, PVm, odd, y, d)
-                    Y += y
+                    for i in range(NY):
+                        Y[i] += y[i]
                 local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, G, gW)
                 for h in range(nh):
                     for kk in range(12):
@@ -1151,7 +1173,6 @@ def fourier_forms(
     """
     ne = s_nodes.shape[0] - 1
     ng = GAUSS_X.shape[0]
-    nh = ms.shape[0]
     npp = ps.shape[0]
     nd = NODE_DOFS * (ne + 1)
     pmax = 0
@@ -1165,11 +1186,63 @@ def fourier_forms(
     rows = np.empty(nt, dtype=np.int64)
     cols = np.empty(nt, dtype=np.int64)
     vals_out = np.zeros(nt)
+    Dp, dn, dr, dc, dv = _mode_maps(ps, D)
+    ky = np.empty(NY, dtype=np.int64)
+    sy = np.empty(NY)
+    kd = np.empty(3, dtype=np.int64)
+    sd = np.empty(3)
+    _factor_kinds(fam, odd, ky, sy, kd, sd)
+    wt1 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wt2 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wc1 = np.empty((npp, npp, 2, 2))
+    wc2 = np.empty((npp, npp, 2, 2))
+    _all_pair_weights(g, ps, wt1, wc1, wt2, wc2)
+    # cos coefficients of the even entries, sin of the odd (coefficient index last: the
+    # accumulation over the quadrature runs along contiguous memory)
+    HC = np.empty((NY, NY, nk))
+    LC = np.empty((3, NY, nk))
+    gc = np.empty((nk, NY))
+    Fc = np.empty((nk, 3))
+    vals = np.empty((12, 3))
+    ke = np.empty((npp, npp, 12, 12))
+    E = 0.0
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        ke[:] = 0.0
+        for gp in range(ng):
+            w = GAUSS_W[gp] * Le
+            Nb, Db, D2b = hermite(GAUSS_X[gp], Le)
+            for k in range(12):
+                b = k // 6 * 2 + k % 2
+                vals[k, 0], vals[k, 1], vals[k, 2] = Nb[b], Db[b], D2b[b]
+            S, Ew = _state_coefficients(
+                s_nodes, nu, beta, tn_gp[e, gp], tt_gp[e, gp], A, A0, ms, g, nq, D, odd, e,
+                gp, residual, tangent, HC, LC, gc, Fc,
+            )  # fmt: skip
+            E += Ew * w
+            if residual:
+                _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, S * w, w,
+                             e, nd, R, Gl)  # fmt: skip
+            if tangent:
+                _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv,
+                            vals, S * w, lam_cp * w, ke)  # fmt: skip
+        if tangent:
+            _element_triplets(ke, e, nd, rows, cols, vals_out)
+    return E, R, Gl, rows, cols, vals_out
+
+
+@njit(cache=True)
+def _mode_maps(ps, D):
+    """``D_p`` of every wave number ``ps`` (npp, 15, 9) and its nonzeros as triplets
+    ``(dn, dr, dc, dv)``: count, row, column, value per wave number."""
+    npp = ps.shape[0]
     Dp = np.zeros((npp, NY, NZ))
     for h in range(npp):
         for p in range(3):
-            Dp[h] += float(ps[h]) ** p * D[p]
-    # D_p's nonzeros: (row, column, value) triplets
+            pp = float(ps[h]) ** p
+            for i in range(NY):
+                for j in range(NZ):
+                    Dp[h, i, j] += pp * D[p, i, j]
     dn = np.zeros(npp, dtype=np.int64)
     dr = np.zeros((npp, NY * NZ), dtype=np.int64)
     dc = np.zeros((npp, NY * NZ), dtype=np.int64)
@@ -1181,30 +1254,25 @@ def fourier_forms(
                     c = dn[h]
                     dr[h, c], dc[h, c], dv[h, c] = i, j, Dp[h, i, j]
                     dn[h] = c + 1
-    # the factor kinds of the local variables (15) and of the displacement (3)
-    ky = np.empty(NY, dtype=np.int64)
-    sy = np.empty(NY)
+    return Dp, dn, dr, dc, dv
+
+
+@njit(cache=True)
+def _factor_kinds(fam, odd, ky, sy, kd, sd):
+    """The factor kinds and signs (:func:`_trig_kind`) of the 15 local variables and of the
+    3 displacement components of a perturbation of family ``fam``."""
     for i in range(NY):
         ky[i], sy[i] = _trig_kind(fam, odd[i])
-    kd = np.empty(3, dtype=np.int64)
-    sd = np.empty(3)
     for i in range(3):
         kd[i], sd[i] = _trig_kind(fam, i == 2)
-    # parity of an entry (i, j) of H: 0 even in varphi (cos coefficients), 1 odd (sin)
-    par = np.empty((NY, NY), dtype=np.int64)
-    for i in range(NY):
-        for j in range(NY):
-            par[i, j] = 1 if odd[i] != odd[j] else 0
-    parL = np.empty((3, NY), dtype=np.int64)
-    for i in range(3):
-        for j in range(NY):
-            parL[i, j] = 1 if (i == 2) != odd[j] else 0
-    # the pair weights
+
+
+@njit(cache=True)
+def _all_pair_weights(g, ps, wt1, wc1, wt2, wc2):
+    """:func:`_pair_weights` of every pair of the wave numbers ``ps``, split into the
+    coefficient indices ``wt1, wt2`` and their weights ``wc1, wc2``."""
+    npp = ps.shape[0]
     wt = np.empty((2, 2, 4))
-    wt1 = np.empty((npp, npp, 2, 2), dtype=np.int64)
-    wt2 = np.empty((npp, npp, 2, 2), dtype=np.int64)
-    wc1 = np.empty((npp, npp, 2, 2))
-    wc2 = np.empty((npp, npp, 2, 2))
     for h in range(npp):
         for h2 in range(npp):
             _pair_weights(g, ps[h], ps[h2], wt)
@@ -1214,192 +1282,212 @@ def fourier_forms(
                     wc1[h, h2, ka, kb] = wt[ka, kb, 1]
                     wt2[h, h2, ka, kb] = int(wt[ka, kb, 2])
                     wc2[h, h2, ka, kb] = wt[ka, kb, 3]
-    # half a period (the reflection symmetry), trapezoidal weights
+
+
+@njit(cache=True)
+def _state_coefficients(
+    s_nodes, nu, beta, tn, tt, A, A0, ms, g, nq, D, odd, e, gp, residual, tangent, HC, LC,
+    gc, Fc,
+):  # fmt: skip
+    """The state's forms at one Gauss point as Fourier coefficients in varphi.
+
+    Half a period of the trapezoidal rule (``nq / 2 + 1`` points, the reflection
+    symmetry): the cos coefficients of the even entries of ``H`` and ``L`` and the sin
+    coefficients of the odd ones into ``HC``, ``LC`` (with ``tangent``), those of the
+    energy's gradient and of the force into ``gc``, ``Fc`` (with ``residual``); all
+    overwritten. Returns ``(sin s, the varphi-mean energy density times sin s)``.
+    """
+    ne = s_nodes.shape[0] - 1
+    nh = ms.shape[0]
+    nk = HC.shape[2]
     half = nq // 2
     Yr = np.empty(NY)
     Y = np.empty(NY)
+    Y0 = np.empty(NY)
     z = np.empty(NZ)
     yw = np.empty((nh, NY))
     imperfect = A0.shape[0] > 0
     yw0 = np.zeros((nh, NY))
-    Y0 = np.empty(NY)
     eps0 = np.zeros(6)
     H = np.empty((NY, NY))
     Lm = np.empty((3, NY))
     Fv = np.empty(3)
     Gs = np.empty((6, NY))
     gW = np.empty(NY)
-    zero = np.zeros(4 * (ne + 1))
-    # cos coefficients of the even entries, sin of the odd (coefficient index last: the
-    # accumulation over the quadrature runs along contiguous memory)
-    HC = np.empty((NY, NY, nk))
-    LC = np.empty((3, NY, nk))
-    gc = np.empty((nk, NY))
-    Fc = np.empty((nk, 3))
     trig = np.empty((2, nk))
-    Hb = np.empty((NY, NY))
-    Lb = np.empty((3, NY))
-    HD = np.empty((NY, NZ))
-    LD = np.empty((3, NZ))
-    Xz = np.empty((NZ, NZ))
-    XI = np.empty((NZ, NZ))
+    zero = np.zeros(4 * (ne + 1))
+    s = _base_Y(s_nodes, zero, e, gp, Yr)
+    S = np.sin(s)
+    HC[:] = 0.0
+    LC[:] = 0.0
+    gc[:] = 0.0
+    Fc[:] = 0.0
+    # the state's local variables per wave number (their varphi factors below)
+    for h in range(nh):
+        _mode_z(s_nodes, A[h], e, gp, z)
+        _mode_w(z, ms[h], D, yw[h])
+        if imperfect:
+            _mode_z(s_nodes, A0[h], e, gp, z)
+            _mode_w(z, ms[h], D, yw0[h])
+    E = 0.0
+    for j in range(half + 1):
+        phi = 2.0 * np.pi * j / (nq * g)
+        wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
+        for i in range(NY):
+            Y[i] = Yr[i]
+            Y0[i] = Yr[i]
+        for h in range(nh):
+            c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
+            for i in range(NY):
+                f_ = -s_ if odd[i] else c_
+                Y[i] += (yw[h, i] + yw0[h, i]) * f_
+                Y0[i] += yw0[h, i] * f_
+        if imperfect:
+            local_strains(S, Y0, eps0)
+        W = local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, Lm, Fv, Gs, gW)
+        E += W * S * wj
+        for t in range(nk):
+            trig[0, t] = np.cos(t * g * phi) * wj
+            trig[1, t] = np.sin(t * g * phi) * wj
+        if residual:
+            for t in range(nk):
+                for i in range(NY):
+                    gc[t, i] += gW[i] * trig[1 if odd[i] else 0, t]
+                for i in range(3):
+                    Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
+        if tangent:
+            for i in range(NY):
+                for jj in range(NY):
+                    hv = H[i, jj]
+                    tr = trig[1 if odd[i] != odd[jj] else 0]
+                    for t in range(nk):
+                        HC[i, jj, t] += hv * tr[t]
+            for i in range(3):
+                for jj in range(NY):
+                    lv = Lm[i, jj]
+                    tr = trig[1 if (i == 2) != odd[jj] else 0]
+                    for t in range(nk):
+                        LC[i, jj, t] += lv * tr[t]
+    return S, E
+
+
+@njit(cache=True)
+def _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, sw, w, e, nd, R, Gl):
+    """The Gauss point's part of the residual: ``R`` (internal, weight ``sw = sin s w``)
+    and ``Gl`` (the follower load, weight ``w``) tested with the functions ``ps``."""
     gb = np.empty(NY)
     fb = np.empty(3)
     wz = np.empty(NZ)
     fz = np.empty(NZ)
-    vals = np.empty((12, 3))
-    ke = np.empty((npp, npp, 12, 12))
-    E = 0.0
-    for e in range(ne):
-        Le = s_nodes[e + 1] - s_nodes[e]
-        ke[:] = 0.0
-        for gp in range(ng):
-            s = _base_Y(s_nodes, zero, e, gp, Yr)
-            S = np.sin(s)
-            w = GAUSS_W[gp] * Le
-            Nb, Db, D2b = hermite(GAUSS_X[gp], Le)
-            for k in range(12):
-                b = k // 6 * 2 + k % 2
-                vals[k, 0], vals[k, 1], vals[k, 2] = Nb[b], Db[b], D2b[b]
-            HC[:] = 0.0
-            LC[:] = 0.0
-            gc[:] = 0.0
-            Fc[:] = 0.0
-            # the state's local variables per wave number (their varphi factors below)
-            for h in range(nh):
-                _mode_z(s_nodes, A[h], e, gp, z)
-                _mode_w(z, ms[h], D, yw[h])
-                if imperfect:
-                    _mode_z(s_nodes, A0[h], e, gp, z)
-                    _mode_w(z, ms[h], D, yw0[h])
-            for j in range(half + 1):
-                phi = 2.0 * np.pi * j / (nq * g)
-                wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
+    for h in range(ps.shape[0]):
+        p = ps[h]
+        t = p // g
+        ok = p % g == 0
+        for i in range(NY):
+            # <gW_i f_i(p varphi)>: the coefficient of the matching parity
+            gb[i] = sy[i] * gc[t, i] if ok and ky[i] == (1 if odd[i] else 0) else 0.0
+        for i in range(3):
+            fb[i] = sd[i] * Fc[t, i] if ok and kd[i] == (1 if i == 2 else 0) else 0.0
+        _atv(Dp[h], gb, wz)
+        _atv(PVm, fb, fz)
+        for kk in range(12):
+            f = (kk % 6) // 2
+            ra = 0.0
+            rg = 0.0
+            for a in range(3):
+                ra += vals[kk, a] * wz[3 * f + a]
+                rg += vals[kk, a] * fz[3 * f + a]
+            ix = h * nd + NODE_DOFS * e + (0 if kk < 6 else NODE_DOFS) + kk % 6
+            R[ix] += ra * sw
+            Gl[ix] += rg * w
+
+
+@njit(cache=True)
+def _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv, vals, sw, lw, ke):
+    """The Gauss point's part of the element tangent ``ke`` (npp, npp, 12, 12) from the
+    coefficients ``HC``, ``LC`` (weights ``sw = sin s w`` and ``lw = lam c_p w``)."""
+    npp = ke.shape[0]
+    Hb = np.empty((NY, NY))
+    HD = np.empty((NY, NZ))
+    XI = np.empty((NZ, NZ))
+    Xz = np.empty((NZ, NZ))
+    for h in range(npp):
+        for h2 in range(h, npp):
+            # the elastic and prestress part of the pair (symmetric: once)
+            for i in range(NY):
+                ka = ky[i]
+                for jj in range(NY):
+                    kb = ky[jj]
+                    Hb[i, jj] = (
+                        sy[i]
+                        * sy[jj]
+                        * (
+                            wc1[h, h2, ka, kb] * HC[i, jj, wt1[h, h2, ka, kb]]
+                            + wc2[h, h2, ka, kb] * HC[i, jj, wt2[h, h2, ka, kb]]
+                        )
+                    )
+            HD[:] = 0.0
+            for t2 in range(dn[h2]):
+                j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
                 for i in range(NY):
-                    Y[i] = Yr[i]
-                    Y0[i] = Yr[i]
-                for h in range(nh):
-                    c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
-                    for i in range(NY):
-                        f_ = -s_ if odd[i] else c_
-                        Y[i] += (yw[h, i] + yw0[h, i]) * f_
-                        Y0[i] += yw0[h, i] * f_
-                if imperfect:
-                    local_strains(S, Y0, eps0)
-                W = local_forms_from(
-                    S, Y, eps0, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW
+                    HD[i, b] += Hb[i, j] * v
+            XI[:] = 0.0
+            for t1 in range(dn[h]):
+                i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
+                for b in range(NZ):
+                    XI[a, b] += v * HD[i, b]
+            for side in range(2 if h2 > h else 1):
+                ha, hb = (h, h2) if side == 0 else (h2, h)
+                for a in range(NZ):
+                    for b in range(NZ):
+                        Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
+                _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz)
+                _basis_product(Xz, vals, ke[ha, hb])
+
+
+@njit(cache=True)
+def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz):
+    """``Xz -= lw P_v^T L D_hb`` of the ordered pair ``(ha, hb)``: the follower load's part,
+    not symmetric."""
+    Lb = np.empty((3, NY))
+    LD = np.zeros((3, NZ))
+    for i in range(3):
+        ka = kd[i]
+        for jj in range(NY):
+            kb = ky[jj]
+            Lb[i, jj] = (
+                sd[i]
+                * sy[jj]
+                * (
+                    wc1[ha, hb, ka, kb] * LC[i, jj, wt1[ha, hb, ka, kb]]
+                    + wc2[ha, hb, ka, kb] * LC[i, jj, wt2[ha, hb, ka, kb]]
                 )
-                E += W * S * w * wj
-                for t in range(nk):
-                    trig[0, t] = np.cos(t * g * phi) * wj
-                    trig[1, t] = np.sin(t * g * phi) * wj
-                if residual:
-                    for t in range(nk):
-                        for i in range(NY):
-                            gc[t, i] += gW[i] * trig[1 if odd[i] else 0, t]
-                        for i in range(3):
-                            Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
-                if tangent:
-                    for i in range(NY):
-                        for jj in range(NY):
-                            hv = H[i, jj]
-                            tr = trig[par[i, jj]]
-                            for t in range(nk):
-                                HC[i, jj, t] += hv * tr[t]
-                    for i in range(3):
-                        for jj in range(NY):
-                            lv = Lm[i, jj]
-                            tr = trig[parL[i, jj]]
-                            for t in range(nk):
-                                LC[i, jj, t] += lv * tr[t]
-            if residual:
-                for h in range(npp):
-                    p = ps[h]
-                    t = p // g
-                    ok = p % g == 0
-                    for i in range(NY):
-                        # <gW_i f_i(p varphi)>: the coefficient of the matching parity
-                        gb[i] = sy[i] * gc[t, i] if ok and ky[i] == (1 if odd[i] else 0) else 0.0
-                    for i in range(3):
-                        fb[i] = sd[i] * Fc[t, i] if ok and kd[i] == (1 if i == 2 else 0) else 0.0
-                    _atv(Dp[h], gb, wz)
-                    _atv(PVm, fb, fz)
-                    for kk in range(12):
-                        f = (kk % 6) // 2
-                        ra = 0.0
-                        rg = 0.0
-                        for a in range(3):
-                            ra += vals[kk, a] * wz[3 * f + a]
-                            rg += vals[kk, a] * fz[3 * f + a]
-                        ix = h * nd + NODE_DOFS * e + (0 if kk < 6 else NODE_DOFS) + kk % 6
-                        R[ix] += ra * S * w
-                        Gl[ix] += rg * w
-            if tangent:
-                sw = S * w
-                lw = lam_cp * w
-                for h in range(npp):
-                    for h2 in range(h, npp):
-                        # the elastic and prestress part of the pair (symmetric: once)
-                        for i in range(NY):
-                            ka = ky[i]
-                            for jj in range(NY):
-                                kb = ky[jj]
-                                Hb[i, jj] = (
-                                    sy[i]
-                                    * sy[jj]
-                                    * (
-                                        wc1[h, h2, ka, kb] * HC[i, jj, wt1[h, h2, ka, kb]]
-                                        + wc2[h, h2, ka, kb] * HC[i, jj, wt2[h, h2, ka, kb]]
-                                    )
-                                )
-                        HD[:] = 0.0
-                        for t2 in range(dn[h2]):
-                            j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
-                            for i in range(NY):
-                                HD[i, b] += Hb[i, j] * v
-                        XI[:] = 0.0
-                        for t1 in range(dn[h]):
-                            i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
-                            for b in range(NZ):
-                                XI[a, b] += v * HD[i, b]
-                        for side in range(2 if h2 > h else 1):
-                            ha, hb = (h, h2) if side == 0 else (h2, h)
-                            for a in range(NZ):
-                                for b in range(NZ):
-                                    Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
-                            # the follower load's part: not symmetric, every ordered pair
-                            for i in range(3):
-                                ka = kd[i]
-                                for jj in range(NY):
-                                    kb = ky[jj]
-                                    Lb[i, jj] = (
-                                        sd[i]
-                                        * sy[jj]
-                                        * (
-                                            wc1[ha, hb, ka, kb] * LC[i, jj, wt1[ha, hb, ka, kb]]
-                                            + wc2[ha, hb, ka, kb] * LC[i, jj, wt2[ha, hb, ka, kb]]
-                                        )
-                                    )
-                            LD[:] = 0.0
-                            for t2 in range(dn[hb]):
-                                j, b, v = dr[hb, t2], dc[hb, t2], dv[hb, t2]
-                                for i in range(3):
-                                    LD[i, b] += Lb[i, j] * v
-                            Xz[0] -= lw * LD[0]  # PV: (U_x, U_r, -V) = z[0], z[3], -z[6]
-                            Xz[3] -= lw * LD[1]
-                            Xz[6] += lw * LD[2]
-                            _basis_product(Xz, vals, ke[ha, hb])
-        if tangent:
-            base = e * nl * nl
-            c = 0
-            for h in range(npp):
-                for k in range(12):
-                    r = h * nd + NODE_DOFS * e + (0 if k < 6 else NODE_DOFS) + k % 6
-                    for h2 in range(npp):
-                        for k2 in range(12):
-                            cc = h2 * nd + NODE_DOFS * e + (0 if k2 < 6 else NODE_DOFS) + k2 % 6
-                            rows[base + c] = r
-                            cols[base + c] = cc
-                            vals_out[base + c] = ke[h, h2, k, k2]
-                            c += 1
-    return E, R, Gl, rows, cols, vals_out
+            )
+    for t2 in range(dn[hb]):
+        j, b, v = dr[hb, t2], dc[hb, t2], dv[hb, t2]
+        for i in range(3):
+            LD[i, b] += Lb[i, j] * v
+    for b in range(NZ):  # PV: (U_x, U_r, -V) = z[0], z[3], -z[6]
+        Xz[0, b] -= lw * LD[0, b]
+        Xz[3, b] -= lw * LD[1, b]
+        Xz[6, b] += lw * LD[2, b]
+
+
+@njit(cache=True)
+def _element_triplets(ke, e, nd, rows, cols, vals_out):
+    """Element ``e``'s tangent ``ke`` as triplets, in the order of
+    :class:`~skfsi.shell.fourier_algebra.Assembly`."""
+    npp = ke.shape[0]
+    nl = 12 * npp
+    base = e * nl * nl
+    c = 0
+    for h in range(npp):
+        for k in range(12):
+            r = h * nd + NODE_DOFS * e + (0 if k < 6 else NODE_DOFS) + k % 6
+            for h2 in range(npp):
+                for k2 in range(12):
+                    cc = h2 * nd + NODE_DOFS * e + (0 if k2 < 6 else NODE_DOFS) + k2 % 6
+                    rows[base + c] = r
+                    cols[base + c] = cc
+                    vals_out[base + c] = ke[h, h2, k, k2]
+                    c += 1
