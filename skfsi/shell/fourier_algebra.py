@@ -1,7 +1,9 @@
 """The sparse algebra of :class:`~skfsi.shell.fourier_shell.FourierShell`: its tangent, its
 constraint basis and the assembly of the kernel's triplets into ``P^T K P``.
 
-* :class:`Tangent`: a CSC tangent and its SuperLU factors (solves, the determinant's sign);
+* :class:`Tangent`: a CSC tangent and its LU factors (solves, the determinant's sign):
+  banded LAPACK (``dgbtrf``) in the node-major order of :func:`node_order`, SuperLU where
+  no order is given;
   :data:`ALGEBRA` the continuation engine's view of it (:mod:`skfsi.numerics.algebra`);
 * :func:`constraint_basis`: the free dofs of every wave number in the rotated basis of
   :func:`~skfsi.shell.harmonic.mode_constraints`;
@@ -15,13 +17,14 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import lapack
 from scipy.sparse.linalg import splu
 
 from ..numerics.algebra import SPARSE
 from .harmonic import mode_constraints
 from .harmonic_element import NODE_DOFS, SIN
 
-__all__ = ["ALGEBRA", "Assembly", "Tangent", "TangentAlgebra", "constraint_basis"]
+__all__ = ["ALGEBRA", "Assembly", "Tangent", "TangentAlgebra", "constraint_basis", "node_order"]
 
 
 def _perm_parity(p: np.ndarray) -> int:
@@ -42,17 +45,85 @@ def _perm_parity(p: np.ndarray) -> int:
     return sign
 
 
+def _parity_of_swaps(piv: np.ndarray) -> int:
+    """+1 or -1: the sign of LAPACK's row interchanges ``piv`` (row i swapped with piv[i])."""
+    return -1 if np.count_nonzero(piv != np.arange(piv.size)) % 2 else 1
+
+
+class _Banded:
+    """LAPACK's banded LU (``dgbtrf``) of ``K[order][:, order]``: solves and the det's sign.
+
+    The multi-harmonic tangent couples every wave number of two neighbouring nodes: in the
+    node-major order its band is ``12 K`` wide, and the banded LU costs 0.58 of SuperLU's
+    (theta 60 deg, R/h 50, K = 8, 38 elements: 7.9 ms against 13.5 ms CPU, the fill
+    included).
+    """
+
+    def __init__(self, K: sp.csc_matrix, order: np.ndarray) -> None:
+        B = K[order][:, order].tocoo()
+        n = K.shape[0]
+        kl = int(np.max(B.row - B.col, initial=0))
+        ku = int(np.max(B.col - B.row, initial=0))
+        ab = np.zeros((2 * kl + ku + 1, n), order="F")
+        ab[kl + ku + B.row - B.col, B.col] = B.data
+        lu, piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=1)
+        if info < 0:  # pragma: no cover - an argument LAPACK rejects
+            raise ValueError(f"dgbtrf: argument {-info} illegal")
+        self.singular = info > 0  # U[info-1, info-1] is exactly zero
+        self.lu, self.piv, self.kl, self.ku, self.order = lu, piv, kl, ku, order
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        b = np.asarray(b, dtype=float)
+        x, info = lapack.dgbtrs(self.lu, self.kl, self.ku, b[self.order], self.piv)
+        out = np.empty_like(x)
+        out[self.order] = x
+        return out
+
+    @property
+    def sign(self) -> int:
+        d = self.lu[self.kl + self.ku]
+        if np.any(d == 0.0):
+            return 0
+        # the same permutation of rows and columns leaves the determinant as it is
+        s = -1 if np.count_nonzero(d < 0.0) % 2 else 1
+        return s * _parity_of_swaps(self.piv)
+
+
+class _Sparse:
+    """SuperLU's factors (``splu``): solves and the determinant's sign."""
+
+    def __init__(self, K: sp.csc_matrix) -> None:
+        # minimum degree on K + K^T: 20 % less fill and time than COLAMD here
+        self.lu = splu(K, permc_spec="MMD_AT_PLUS_A")
+        self.singular = False
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return self.lu.solve(np.asarray(b, dtype=float))
+
+    @property
+    def sign(self) -> int:
+        lu = self.lu
+        d = lu.U.diagonal()
+        if np.any(d == 0.0):
+            return 0
+        neg = int(np.count_nonzero(d < 0.0))
+        s = -1 if neg % 2 else 1
+        return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
+
+
 class Tangent:
     """A sparse tangent (CSC) and its LU, factorised once on first use.
 
     The continuation engine asks a problem for solves with its own tangent; this is the
     tangent of :class:`FourierShell`: ``solve`` (several right-hand sides at once),
     ``sign`` (of the determinant: it flips where one real eigenvalue crosses zero) and
-    ``dense`` (for small checks).
+    ``dense`` (for small checks). With ``order`` (a permutation of the dofs that makes
+    ``K`` banded, :func:`node_order`) the LU is LAPACK's banded one, else SuperLU's.
     """
 
-    def __init__(self, K: sp.csc_matrix) -> None:
+    def __init__(self, K: sp.csc_matrix, order: np.ndarray | None = None) -> None:
         self.K = K
+        self.order = order
         self._lu = None
         self.singular = False
 
@@ -60,10 +131,14 @@ class Tangent:
     def lu(self):
         if self._lu is None and not self.singular:
             try:
-                # minimum degree on K + K^T: 20 % less fill and time than COLAMD here
-                self._lu = splu(self.K, permc_spec="MMD_AT_PLUS_A")
-            except RuntimeError:  # "Factor is exactly singular"
+                lu = _Sparse(self.K) if self.order is None else _Banded(self.K, self.order)
+            except RuntimeError:  # SuperLU: "Factor is exactly singular"
                 self.singular = True
+                return None
+            if lu.singular:
+                self.singular = True
+                return None
+            self._lu = lu
         return self._lu
 
     @property
@@ -79,14 +154,7 @@ class Tangent:
     @property
     def sign(self) -> int:
         lu = self.lu
-        if lu is None:
-            return 0
-        d = lu.U.diagonal()
-        if np.any(d == 0.0):
-            return 0
-        neg = int(np.count_nonzero(d < 0.0))
-        s = -1 if neg % 2 else 1
-        return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
+        return 0 if lu is None else lu.sign
 
     def dense(self) -> np.ndarray:
         return self.K.toarray()
@@ -102,7 +170,7 @@ class TangentAlgebra:
     """
 
     def pinned(self, K: Tangent, i: int) -> Tangent:
-        return Tangent(SPARSE.pinned(K.K, i))
+        return Tangent(SPARSE.pinned(K.K, i), K.order)
 
     def row(self, K: Tangent, i: int) -> np.ndarray:
         return SPARSE.row(K.K, i)
@@ -111,7 +179,7 @@ class TangentAlgebra:
         return SPARSE.column(K.K, j)
 
     def shifted(self, K: Tangent, free: np.ndarray, mu: float) -> Tangent:
-        return Tangent(SPARSE.shifted(K.K, free, mu))
+        return Tangent(SPARSE.shifted(K.K, free, mu), K.order)
 
     def dense(self, K: Tangent) -> np.ndarray:
         return K.dense()
@@ -148,15 +216,40 @@ def constraint_basis(model, ps, fam, pole, edge) -> tuple[sp.csc_matrix, list[np
             fixed = np.array(sorted(fixed))
         else:
             rot, fixed = mode_constraints(model, int(p), pole, edge)
-        T = sp.lil_matrix((nd, nd))
-        T.setdiag(1.0)
+        # the identity with 2 x 2 rotations of dof pairs (i, j): built as COO (a LIL
+        # matrix's item assignments cost 0.1 s per basis at K = 8)
+        diag = np.ones(nd)
+        ri, ci, vi = [], [], []
         for i, j, angle in rot:
             c, s = math.cos(angle), math.sin(angle)
-            T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
+            diag[i] = diag[j] = 0.0
+            ri += [i, i, j, j]
+            ci += [i, j, i, j]
+            vi += [c, -s, s, c]
+        keep = np.flatnonzero(diag)
+        T = sp.coo_matrix(
+            (
+                np.concatenate([diag[keep], vi]),
+                (np.concatenate([keep, ri]), np.concatenate([keep, ci])),
+            ),
+            shape=(nd, nd),
+        )
         free = np.setdiff1d(np.arange(nd), fixed)
         blocks.append(T.tocsc()[:, free])
         frees.append(free)
     return sp.block_diag(blocks, format="csc"), frees
+
+
+def node_order(P: sp.csc_matrix, nd: int) -> np.ndarray:
+    """The free dofs of ``P`` (full dofs ``h nd + j``, 6 per node) ordered node by node.
+
+    Each free dof is a rotation of full dofs of one node and one wave number; in this
+    order a tangent couples only neighbouring nodes: banded, half bandwidth below twice
+    the free dofs of a node over all wave numbers.
+    """
+    P = sp.csc_matrix(P)
+    first = np.minimum.reduceat(P.indices, P.indptr[:-1])
+    return np.lexsort((first, (first % nd) // NODE_DOFS)).astype(np.int64)
 
 
 class Assembly:
@@ -200,6 +293,8 @@ class Assembly:
         self.indices = (pattern % n).astype(np.int32)
         self.indptr = np.searchsorted(pattern // n, np.arange(n + 1)).astype(np.int32)
         self.M = sp.csr_matrix((pa[t2] * pb, (where, t1[t2])), shape=(pattern.size, rows.size))
+        #: the node-major order of the dofs, in which the tangent is banded
+        self.order = node_order(P, nd)
 
     def matrix(self, vals: np.ndarray) -> sp.csc_matrix:
         K = sp.csc_matrix((self.M @ vals, self.indices, self.indptr), shape=(self.n, self.n))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -99,6 +100,11 @@ class FourierShell:
     The unknowns ``q`` are the free dofs (rotated basis) of every wave number, lengths in R;
     ``lam`` the model's load multiplier (``dp / dp_b``).
     """
+
+    #: Arc-length steps are corrected by chord iterations on the tangent of the step's
+    #: start (:func:`~skfsi.numerics.bordered._arc_correct`): a residual costs a fifth of a
+    #: tangent with its factorisation (K = 8, 38 elements: 5 ms against 28 + 11 ms CPU).
+    chord: ClassVar[bool] = True
 
     model: object
     n: int
@@ -240,7 +246,8 @@ class FourierShell:
         )
         K = None
         if tangent:
-            K = Tangent(self._assembly(len(ps), self.P if P is None else P).matrix(vals))
+            asm = self._assembly(len(ps), self.P if P is None else P)
+            K = Tangent(asm.matrix(vals), asm.order)
         return E, R, G, K
 
     def _assembly(self, npp: int, P: sp.csc_matrix) -> Assembly:
