@@ -54,24 +54,64 @@ MAX_TURN_ANGLE = math.radians(20.0)
 MAX_TURN = math.cos(MAX_TURN_ANGLE)
 
 
-def _arc_correct(model: Problem, x0: np.ndarray, t: np.ndarray, h: float):
+#: A chord iteration (:func:`_arc_correct` with ``chord``) whose correction shrinks by less
+#: than this factor gets a fresh tangent for the next one.
+CHORD_RATE = 0.5
+
+
+def _arc_correct(model: Problem, x0: np.ndarray, t: np.ndarray, h: float, chord: bool = False):
     """Newton on ``r(x) = 0`` with the pseudo-arclength constraint ``t.(x - x0) = h``.
+
+    With ``chord`` the tangent of the first iterate (the predictor) is reused and the
+    problem asked for residuals only (``evaluate(q, lam, tangent=False)``): chord
+    (modified Newton) iterations, converging linearly at a fraction of the cost where a
+    tangent costs several residuals (the multi-harmonic shell: 5 ms against 28 + 11 ms
+    CPU with its factorisation). Where a correction shrinks by less than
+    :data:`CHORD_RATE` the next iteration takes a fresh tangent and goes on with that; a
+    chord correction larger than the one before is undone and retaken with a fresh
+    tangent; should the chord iterations fail, Newton's run from the predictor. The
+    stopping test is Newton's (the correction below ``TOL``): the converged state's
+    error is then below ``CHORD_RATE / (1 - CHORD_RATE) TOL``. (The tangent of the step's
+    start, tried first, made the residual grow a hundredfold on the ovalised branch: its
+    soft mode turns within a step.)
 
     Returns ``(x, history)``, ``x`` None if Newton failed.
     """
+    if chord:
+        x, history = _corrector(model, x0, t, h, True)
+        if x is not None:
+            return x, history
+    return _corrector(model, x0, t, h, False)
+
+
+def _corrector(model: Problem, x0: np.ndarray, t: np.ndarray, h: float, chord: bool):
+    """:func:`_arc_correct`'s iterations: Newton's, or with ``chord`` chord iterations."""
     n = model.ndof
     x = x0 + h * t
     history: list[float] = []
+    K = None
+    prev = np.inf
     for _ in range(MAX_ITER):
-        r, g, K = model.evaluate(x[:n], x[n])
+        reused = chord and K is not None
+        if reused:
+            r, g, _ = model.evaluate(x[:n], x[n], tangent=False)
+        else:
+            r, g, K = model.evaluate(x[:n], x[n])
         c = t @ (x - x0) - h
         history.append(float(np.linalg.norm(r)))
         dx = _bordered(model, K, -g, t[:n], t[n], -np.append(r, c))
-        x = x + dx
-        if not np.all(np.isfinite(x)):
+        if not np.all(np.isfinite(dx)):
             return None, history
-        if np.max(np.abs(dx)) < TOL:
+        size = float(np.max(np.abs(dx)))
+        if reused and size > prev:
+            K = None  # the chord correction grows: not taken, a fresh tangent here
+            continue
+        x = x + dx
+        if size < TOL:
             return x, history
+        if chord and size > CHORD_RATE * prev:
+            K = None  # too slow a contraction: a fresh tangent next
+        prev = size
     return None, history
 
 

@@ -237,6 +237,10 @@ def arc_length(
     return, may lie inside; down to ``WRINKLE_STEP`` of ``ds``); it grows again after
     easy steps, up to ``ds_max`` (default ``ds``). A sign change between the ends is a
     limit point (or a fold in ``w``) inside the step, which :func:`limit_points` refines.
+
+    A problem whose ``chord`` attribute is true (its tangent costs several residuals) is
+    corrected by chord iterations on the predictor's tangent
+    (:func:`~skfsi.numerics.bordered._arc_correct`).
     """
     n = model.ndof
     q, lam = start.q.copy(), start.lam
@@ -246,13 +250,14 @@ def arc_length(
         t = np.append(model.solve(K, g), 1.0)
     else:
         t = np.append(direction[0], direction[1])
+    chord = bool(getattr(model, "chord", False))
     t = _tangent(model, q, lam, t / np.linalg.norm(t))
     path.states[0].tangent = t
     h = ds
     k = 0
     while k < steps:
         x0 = np.append(q, lam)
-        x, history = _arc_correct(model, x0, t, h)
+        x, history = _arc_correct(model, x0, t, h, chord)
         ok = x is not None
         t_new = _tangent(model, x[:n], float(x[n]), t) if ok else None
         if ok and h > WRINKLE_STEP * ds:

@@ -45,7 +45,7 @@ def _secondary(prob: FourierShell, a, b, c: SymmetryClass, signs: dict):
     s0 = signs[c]
 
     def evaluate(h: float, near):
-        x, history = _arc_correct(prob, x0, t, h)
+        x, history = _arc_correct(prob, x0, t, h, prob.chord)
         if x is None:
             raise ConvergenceError("secondary bifurcation", "corrector failed", a.lam, history)
         st = State(x[:n], float(x[n]), prob.w(x[:n]), "secondary bifurcation")
