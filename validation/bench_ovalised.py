@@ -10,7 +10,9 @@ is recorded. The goal: the branch within 10x the axisymmetric path. Also the Fig
 (theta 30 deg, nothing crosses): its harmonic scan against its axisymmetric path (the goal:
 the level-1 threshold with the scan within 1.2x the path alone), in ``bench_scan.csv``.
 
-Writes ``bench_ovalised.csv`` and ``bench_scan.csv``. ``--quick``: K = 4, one run.
+Writes ``bench_ovalised.csv`` and ``bench_scan.csv``. ``--quick``: K = 4, one run, and it
+fails unless that branch ends as documented (a secondary bifurcation at 0.4248 of the fold,
+to 1e-3) and the Fig. 1c scan finds axisymmetry holding.
 """
 
 from __future__ import annotations
@@ -75,7 +77,26 @@ def main() -> None:
         print({k: (f"{v:.4g}" if isinstance(v, float) else v) for k, v in row.items()})
         rows.append(row)
     write_csv(args.out / "bench_ovalised.csv", rows)
-    write_csv(args.out / "bench_scan.csv", [fig1c_scan(repeat)])
+    scan_row = fig1c_scan(repeat)
+    write_csv(args.out / "bench_scan.csv", [scan_row])
+    if args.quick:
+        check(rows[0], scan_row)
+
+
+#: The K = 4 branch's first instability over the fold (docs/guide/harmonic.md: the odd
+#: class's spurious secondary bifurcation of this truncation).
+SNAP_K4 = 0.4248
+
+
+def check(row: dict, scan_row: dict) -> None:
+    """``--quick``'s checks (CI): the K = 4 branch and the Fig. 1c scan as documented."""
+    failed = []
+    if row["end"] != "secondary bifurcation" or abs(row["snap_over_fold"] - SNAP_K4) > 1e-3:
+        failed.append(f"K = 4: {row['end']} at {row['snap_over_fold']:.5g} of the fold")
+    if not scan_row["axisymmetric_holds"]:
+        failed.append("the Fig. 1c scan found a wave number crossing before the fold")
+    if failed:
+        raise SystemExit("bench_ovalised --quick: " + "; ".join(failed))
 
 
 def fig1c_scan(repeat: int) -> dict:

@@ -17,7 +17,9 @@ the paper's theta = 60 deg, R/h = 50, nu = 0.5 cap held at a point:
 * the cost: the branch with its watch of the other classes, against the axisymmetric
   path and its harmonic scan (wall and CPU time; the machine's load from os.getloadavg).
 
-Writes ``ovalised_convergence.csv``. ``--quick``: K = 4 and 6 only, no refinement.
+Writes ``ovalised_convergence.csv``. ``--quick``: K = 4 only, no refinement, and it fails
+unless the K = 4 limit load is the documented 0.7182 of the fold (to 1e-3), the energy
+balance within 1e-3 and the branch's b within 1e-3 of Koiter's.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ def energy_balance(br: ov.Branch) -> float:
 def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     rows = []
-    ks = (4, 6) if args.quick else (4, 6, 8, 10)
+    ks = (4,) if args.quick else (4, 6, 8, 10)
     base = 38
     cases = [(k, None, base, 0.0) for k in ks]
     if not args.quick:
@@ -139,6 +141,25 @@ def main() -> None:
                  "note": "b from the branch at xi = 0.1, 0.2, extrapolated to 0"})  # fmt: skip
     print(f"Koiter b = {k.b:.6g}, from the branch {b0:.6g} ({b0 / k.b - 1:.2e})")
     write_csv(args.out / "ovalised_convergence.csv", rows)
+    if args.quick:
+        check(rows[0], b0 / k.b - 1.0)
+
+
+#: The K = 4 limit load over the fold of docs/guide/harmonic.md (38 elements, nq 12).
+LIMIT_K4 = 0.7182
+
+
+def check(row: dict, b_error: float) -> None:
+    """``--quick``'s checks (CI): the K = 4 row against the documented numbers."""
+    failed = []
+    if abs(row["branch_over_fold"] - LIMIT_K4) > 1e-3 * LIMIT_K4:
+        failed.append(f"K = 4 limit load {row['branch_over_fold']:.5g} of the fold, not {LIMIT_K4}")
+    if not row["energy_balance"] < 1e-3:
+        failed.append(f"energy balance {row['energy_balance']:.3g} (above 1e-3)")
+    if not abs(b_error) < 1e-3:
+        failed.append(f"the branch's b {b_error:+.3g} off Koiter's (above 1e-3)")
+    if failed:
+        raise SystemExit("ovalised_convergence --quick: " + "; ".join(failed))
 
 
 if __name__ == "__main__":
