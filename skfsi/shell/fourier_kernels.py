@@ -1,0 +1,453 @@
+"""Numba kernels of the multi-harmonic shell in sparse form: :func:`fourier_forms`.
+
+The nonlinear shell truncated to wave numbers ``ms`` of the cos family, its energy,
+residual and exact tangent tested with the functions of the wave numbers ``ps`` of either
+family, from the discrete Fourier coefficients in varphi of the local forms of
+:mod:`.harmonic_local` over half a period of the state. :class:`~skfsi.shell.fourier_shell.
+FourierShell` is its continuation problem.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._numba import njit
+from .element import GAUSS_W, GAUSS_X, hermite
+from .harmonic_local import (
+    NODE_DOFS,
+    NY,
+    NZ,
+    _atv,
+    _base_Y,
+    _mode_w,
+    _mode_z,
+    local_forms_from,
+    local_strains,
+)
+
+# --- the multi-harmonic shell, sparse: Fourier coefficients in varphi ----------------------
+#
+# The state is the cos family of the wave numbers ``ms`` (all multiples of ``g``): its
+# local variables, and so H, L, F and the energy's gradient, are 2 pi / g periodic in
+# varphi. Their discrete Fourier coefficients from ``nq`` points of one period give the
+# varphi-averages of every product with two trigonometric factors (the trapezoidal rule on
+# ``nq g`` points of the full circle, exactly), for test and trial functions of any wave
+# numbers ``ps`` in either family.
+
+#: Family of a perturbation: ``COS`` (``U_x, U_r ~ cos p varphi``, ``V ~ sin``: the state's
+#: own) or ``SIN`` (``U_x, U_r ~ sin``, ``V ~ cos``; for p = 0 the torsion).
+COS = 0
+SIN = 1
+
+
+@njit(cache=True)
+def _trig_kind(fam, odd_i):
+    """``(kind, sign)`` of a component's factor: kind 0 ``cos p varphi``, 1 ``sin p varphi``."""
+    if fam == 0:
+        return (1, -1.0) if odd_i else (0, 1.0)
+    return (0, 1.0) if odd_i else (1, 1.0)
+
+
+@njit(cache=True)
+def _pair_weights(g, p, q, wt):
+    """Coefficients of ``X f_a(p varphi) f_b(q varphi)``'s mean in X's coefficients.
+
+    ``wt[ka, kb] = (t1, c1, t2, c2)``: the mean is ``c1 X_kind[t1] + c2 X_kind[t2]`` with
+    kind ``cos`` where ``ka == kb``, ``sin`` else (index -1: no such coefficient).
+    """
+    for ka in range(2):
+        for kb in range(2):
+            dk = p - q
+            sk = p + q
+            a = dk if dk >= 0 else -dk
+            t1 = a // g if a % g == 0 else -1
+            t2 = sk // g if sk % g == 0 else -1
+            if ka == 0 and kb == 0:
+                c1, c2 = 0.5, 0.5
+            elif ka == 1 and kb == 1:
+                c1, c2 = 0.5, -0.5
+            elif ka == 1:  # sin(p) cos(q): (sin(p+q) + sin(p-q)) / 2
+                c1, c2 = (0.5 if dk >= 0 else -0.5), 0.5
+            else:  # cos(p) sin(q): (sin(p+q) - sin(p-q)) / 2
+                c1, c2 = (-0.5 if dk >= 0 else 0.5), 0.5
+            if t1 < 0:
+                c1 = 0.0
+                t1 = 0
+            if t2 < 0:
+                c2 = 0.0
+                t2 = 0
+            wt[ka, kb, 0] = t1
+            wt[ka, kb, 1] = c1
+            wt[ka, kb, 2] = t2
+            wt[ka, kb, 3] = c2
+
+
+@njit(cache=True)
+def _basis_product(X, vals, out):
+    """``out += B^T X B`` for the 12 local dofs (field f = k // 2 of the node pair)."""
+    Y1 = np.empty((12, NZ))
+    for k in range(12):
+        f = (k % 6) // 2
+        for c in range(NZ):
+            acc = 0.0
+            for a in range(3):
+                acc += vals[k, a] * X[3 * f + a, c]
+            Y1[k, c] = acc
+    for k in range(12):
+        for j in range(12):
+            f = (j % 6) // 2
+            acc = 0.0
+            for a in range(3):
+                acc += Y1[k, 3 * f + a] * vals[j, a]
+            out[k, j] += acc
+
+
+@njit(cache=True)
+def fourier_forms(
+    s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, fam, lam_cp, residual, tangent, D, PVm, odd,
+    A0,
+):  # fmt: skip
+    """The multi-harmonic shell in sparse form: energy, residual and tangent triplets.
+
+    The state is the cos family of the wave numbers ``ms`` (``A[h]``: the field of
+    ``ms[h]``, 6 dofs per node; ``ms[0] = 0`` the axisymmetric displacement from the
+    undeformed cap), every ``ms`` a multiple of ``g``. Test and trial functions are those
+    of the wave numbers ``ps`` in family ``fam`` (:data:`COS` or :data:`SIN`), numbered
+    ``h * nd + j`` (``nd`` dofs per wave number). The varphi-average is the trapezoidal
+    rule on ``nq g`` points of the circle (``nq`` per period of the state, even),
+    evaluated from the discrete Fourier coefficients of one period, of which the state's
+    reflection symmetry leaves half (``nq / 2 + 1`` evaluations of the energy's forms per
+    Gauss point): the same numbers as :func:`fourier_system` with ``nphi = nq g`` (a
+    test), at a cost linear in the number of wave-number pairs instead of in ``nphi``
+    times it.
+
+    Returns ``(E, R, G, rows, cols, vals)``: ``E`` the varphi-mean energy (the units of
+    :func:`assemble_mode`'s energy: per unit ``int ... sin s ds``), ``R`` (with
+    ``residual``) the internal force and ``G`` the follower load per unit ``c_p`` tested
+    with the functions ``ps`` (residual ``R - lam c_p G``), and (with ``tangent``) the
+    triplets of the tangent ``T_int - lam_cp T_g``.
+
+    ``A0`` (the shape of ``A``, or no rows: a perfect cap) is a stress-free imperfection in
+    the same wave numbers: the surface is that of ``A0 + A``, its strains are measured from
+    those of ``A0`` (:func:`local_forms_from`), and the follower load acts on it.
+    """
+    ne = s_nodes.shape[0] - 1
+    ng = GAUSS_X.shape[0]
+    npp = ps.shape[0]
+    nd = NODE_DOFS * (ne + 1)
+    pmax = 0
+    for h in range(npp):
+        pmax = max(pmax, ps[h])
+    nk = (2 * pmax) // g + 1
+    R = np.zeros(npp * nd if residual else 0)
+    Gl = np.zeros(npp * nd if residual else 0)
+    nl = 12 * npp
+    nt = ne * nl * nl if tangent else 0
+    rows = np.empty(nt, dtype=np.int64)
+    cols = np.empty(nt, dtype=np.int64)
+    vals_out = np.zeros(nt)
+    Dp, dn, dr, dc, dv = _mode_maps(ps, D)
+    ky = np.empty(NY, dtype=np.int64)
+    sy = np.empty(NY)
+    kd = np.empty(3, dtype=np.int64)
+    sd = np.empty(3)
+    _factor_kinds(fam, odd, ky, sy, kd, sd)
+    wt1 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wt2 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wc1 = np.empty((npp, npp, 2, 2))
+    wc2 = np.empty((npp, npp, 2, 2))
+    _all_pair_weights(g, ps, wt1, wc1, wt2, wc2)
+    # cos coefficients of the even entries, sin of the odd (coefficient index last: the
+    # accumulation over the quadrature runs along contiguous memory)
+    HC = np.empty((NY, NY, nk))
+    LC = np.empty((3, NY, nk))
+    gc = np.empty((nk, NY))
+    Fc = np.empty((nk, 3))
+    vals = np.empty((12, 3))
+    ke = np.empty((npp, npp, 12, 12))
+    E = 0.0
+    for e in range(ne):
+        Le = s_nodes[e + 1] - s_nodes[e]
+        ke[:] = 0.0
+        for gp in range(ng):
+            w = GAUSS_W[gp] * Le
+            Nb, Db, D2b = hermite(GAUSS_X[gp], Le)
+            for k in range(12):
+                b = k // 6 * 2 + k % 2
+                vals[k, 0], vals[k, 1], vals[k, 2] = Nb[b], Db[b], D2b[b]
+            S, Ew = _state_coefficients(
+                s_nodes, nu, beta, tn_gp[e, gp], tt_gp[e, gp], A, A0, ms, g, nq, D, odd, e,
+                gp, residual, tangent, HC, LC, gc, Fc,
+            )  # fmt: skip
+            E += Ew * w
+            if residual:
+                _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, S * w, w,
+                             e, nd, R, Gl)  # fmt: skip
+            if tangent:
+                _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv,
+                            vals, S * w, lam_cp * w, ke)  # fmt: skip
+        if tangent:
+            _element_triplets(ke, e, nd, rows, cols, vals_out)
+    return E, R, Gl, rows, cols, vals_out
+
+
+@njit(cache=True)
+def _mode_maps(ps, D):
+    """``D_p`` of every wave number ``ps`` (npp, 15, 9) and its nonzeros as triplets
+    ``(dn, dr, dc, dv)``: count, row, column, value per wave number."""
+    npp = ps.shape[0]
+    Dp = np.zeros((npp, NY, NZ))
+    for h in range(npp):
+        for p in range(3):
+            pp = float(ps[h]) ** p
+            for i in range(NY):
+                for j in range(NZ):
+                    Dp[h, i, j] += pp * D[p, i, j]
+    dn = np.zeros(npp, dtype=np.int64)
+    dr = np.zeros((npp, NY * NZ), dtype=np.int64)
+    dc = np.zeros((npp, NY * NZ), dtype=np.int64)
+    dv = np.zeros((npp, NY * NZ))
+    for h in range(npp):
+        for i in range(NY):
+            for j in range(NZ):
+                if Dp[h, i, j] != 0.0:
+                    c = dn[h]
+                    dr[h, c], dc[h, c], dv[h, c] = i, j, Dp[h, i, j]
+                    dn[h] = c + 1
+    return Dp, dn, dr, dc, dv
+
+
+@njit(cache=True)
+def _factor_kinds(fam, odd, ky, sy, kd, sd):
+    """The factor kinds and signs (:func:`_trig_kind`) of the 15 local variables and of the
+    3 displacement components of a perturbation of family ``fam``."""
+    for i in range(NY):
+        ky[i], sy[i] = _trig_kind(fam, odd[i])
+    for i in range(3):
+        kd[i], sd[i] = _trig_kind(fam, i == 2)
+
+
+@njit(cache=True)
+def _all_pair_weights(g, ps, wt1, wc1, wt2, wc2):
+    """:func:`_pair_weights` of every pair of the wave numbers ``ps``, split into the
+    coefficient indices ``wt1, wt2`` and their weights ``wc1, wc2``."""
+    npp = ps.shape[0]
+    wt = np.empty((2, 2, 4))
+    for h in range(npp):
+        for h2 in range(npp):
+            _pair_weights(g, ps[h], ps[h2], wt)
+            for ka in range(2):
+                for kb in range(2):
+                    wt1[h, h2, ka, kb] = int(wt[ka, kb, 0])
+                    wc1[h, h2, ka, kb] = wt[ka, kb, 1]
+                    wt2[h, h2, ka, kb] = int(wt[ka, kb, 2])
+                    wc2[h, h2, ka, kb] = wt[ka, kb, 3]
+
+
+@njit(cache=True)
+def _state_coefficients(
+    s_nodes, nu, beta, tn, tt, A, A0, ms, g, nq, D, odd, e, gp, residual, tangent, HC, LC,
+    gc, Fc,
+):  # fmt: skip
+    """The state's forms at one Gauss point as Fourier coefficients in varphi.
+
+    Half a period of the trapezoidal rule (``nq / 2 + 1`` points, the reflection
+    symmetry): the cos coefficients of the even entries of ``H`` and ``L`` and the sin
+    coefficients of the odd ones into ``HC``, ``LC`` (with ``tangent``), those of the
+    energy's gradient and of the force into ``gc``, ``Fc`` (with ``residual``); all
+    overwritten. Returns ``(sin s, the varphi-mean energy density times sin s)``.
+    """
+    ne = s_nodes.shape[0] - 1
+    nh = ms.shape[0]
+    nk = HC.shape[2]
+    half = nq // 2
+    Yr = np.empty(NY)
+    Y = np.empty(NY)
+    Y0 = np.empty(NY)
+    z = np.empty(NZ)
+    yw = np.empty((nh, NY))
+    imperfect = A0.shape[0] > 0
+    yw0 = np.zeros((nh, NY))
+    eps0 = np.zeros(6)
+    H = np.empty((NY, NY))
+    Lm = np.empty((3, NY))
+    Fv = np.empty(3)
+    Gs = np.empty((6, NY))
+    gW = np.empty(NY)
+    trig = np.empty((2, nk))
+    zero = np.zeros(4 * (ne + 1))
+    s = _base_Y(s_nodes, zero, e, gp, Yr)
+    S = np.sin(s)
+    HC[:] = 0.0
+    LC[:] = 0.0
+    gc[:] = 0.0
+    Fc[:] = 0.0
+    # the state's local variables per wave number (their varphi factors below)
+    for h in range(nh):
+        _mode_z(s_nodes, A[h], e, gp, z)
+        _mode_w(z, ms[h], D, yw[h])
+        if imperfect:
+            _mode_z(s_nodes, A0[h], e, gp, z)
+            _mode_w(z, ms[h], D, yw0[h])
+    E = 0.0
+    for j in range(half + 1):
+        phi = 2.0 * np.pi * j / (nq * g)
+        wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
+        for i in range(NY):
+            Y[i] = Yr[i]
+            Y0[i] = Yr[i]
+        for h in range(nh):
+            c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
+            for i in range(NY):
+                f_ = -s_ if odd[i] else c_
+                Y[i] += (yw[h, i] + yw0[h, i]) * f_
+                Y0[i] += yw0[h, i] * f_
+        if imperfect:
+            local_strains(S, Y0, eps0)
+        W = local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, Lm, Fv, Gs, gW)
+        E += W * S * wj
+        for t in range(nk):
+            trig[0, t] = np.cos(t * g * phi) * wj
+            trig[1, t] = np.sin(t * g * phi) * wj
+        if residual:
+            for t in range(nk):
+                for i in range(NY):
+                    gc[t, i] += gW[i] * trig[1 if odd[i] else 0, t]
+                for i in range(3):
+                    Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
+        if tangent:
+            for i in range(NY):
+                for jj in range(NY):
+                    hv = H[i, jj]
+                    tr = trig[1 if odd[i] != odd[jj] else 0]
+                    for t in range(nk):
+                        HC[i, jj, t] += hv * tr[t]
+            for i in range(3):
+                for jj in range(NY):
+                    lv = Lm[i, jj]
+                    tr = trig[1 if (i == 2) != odd[jj] else 0]
+                    for t in range(nk):
+                        LC[i, jj, t] += lv * tr[t]
+    return S, E
+
+
+@njit(cache=True)
+def _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, sw, w, e, nd, R, Gl):
+    """The Gauss point's part of the residual: ``R`` (internal, weight ``sw = sin s w``)
+    and ``Gl`` (the follower load, weight ``w``) tested with the functions ``ps``."""
+    gb = np.empty(NY)
+    fb = np.empty(3)
+    wz = np.empty(NZ)
+    fz = np.empty(NZ)
+    for h in range(ps.shape[0]):
+        p = ps[h]
+        t = p // g
+        ok = p % g == 0
+        for i in range(NY):
+            # <gW_i f_i(p varphi)>: the coefficient of the matching parity
+            gb[i] = sy[i] * gc[t, i] if ok and ky[i] == (1 if odd[i] else 0) else 0.0
+        for i in range(3):
+            fb[i] = sd[i] * Fc[t, i] if ok and kd[i] == (1 if i == 2 else 0) else 0.0
+        _atv(Dp[h], gb, wz)
+        _atv(PVm, fb, fz)
+        for kk in range(12):
+            f = (kk % 6) // 2
+            ra = 0.0
+            rg = 0.0
+            for a in range(3):
+                ra += vals[kk, a] * wz[3 * f + a]
+                rg += vals[kk, a] * fz[3 * f + a]
+            ix = h * nd + NODE_DOFS * e + (0 if kk < 6 else NODE_DOFS) + kk % 6
+            R[ix] += ra * sw
+            Gl[ix] += rg * w
+
+
+@njit(cache=True)
+def _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv, vals, sw, lw, ke):
+    """The Gauss point's part of the element tangent ``ke`` (npp, npp, 12, 12) from the
+    coefficients ``HC``, ``LC`` (weights ``sw = sin s w`` and ``lw = lam c_p w``)."""
+    npp = ke.shape[0]
+    Hb = np.empty((NY, NY))
+    HD = np.empty((NY, NZ))
+    XI = np.empty((NZ, NZ))
+    Xz = np.empty((NZ, NZ))
+    for h in range(npp):
+        for h2 in range(h, npp):
+            # the elastic and prestress part of the pair (symmetric: once)
+            for i in range(NY):
+                ka = ky[i]
+                for jj in range(NY):
+                    kb = ky[jj]
+                    Hb[i, jj] = (
+                        sy[i]
+                        * sy[jj]
+                        * (
+                            wc1[h, h2, ka, kb] * HC[i, jj, wt1[h, h2, ka, kb]]
+                            + wc2[h, h2, ka, kb] * HC[i, jj, wt2[h, h2, ka, kb]]
+                        )
+                    )
+            HD[:] = 0.0
+            for t2 in range(dn[h2]):
+                j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
+                for i in range(NY):
+                    HD[i, b] += Hb[i, j] * v
+            XI[:] = 0.0
+            for t1 in range(dn[h]):
+                i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
+                for b in range(NZ):
+                    XI[a, b] += v * HD[i, b]
+            for side in range(2 if h2 > h else 1):
+                ha, hb = (h, h2) if side == 0 else (h2, h)
+                for a in range(NZ):
+                    for b in range(NZ):
+                        Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
+                _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz)
+                _basis_product(Xz, vals, ke[ha, hb])
+
+
+@njit(cache=True)
+def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz):
+    """``Xz -= lw P_v^T L D_hb`` of the ordered pair ``(ha, hb)``: the follower load's part,
+    not symmetric."""
+    Lb = np.empty((3, NY))
+    LD = np.zeros((3, NZ))
+    for i in range(3):
+        ka = kd[i]
+        for jj in range(NY):
+            kb = ky[jj]
+            Lb[i, jj] = (
+                sd[i]
+                * sy[jj]
+                * (
+                    wc1[ha, hb, ka, kb] * LC[i, jj, wt1[ha, hb, ka, kb]]
+                    + wc2[ha, hb, ka, kb] * LC[i, jj, wt2[ha, hb, ka, kb]]
+                )
+            )
+    for t2 in range(dn[hb]):
+        j, b, v = dr[hb, t2], dc[hb, t2], dv[hb, t2]
+        for i in range(3):
+            LD[i, b] += Lb[i, j] * v
+    for b in range(NZ):  # PV: (U_x, U_r, -V) = z[0], z[3], -z[6]
+        Xz[0, b] -= lw * LD[0, b]
+        Xz[3, b] -= lw * LD[1, b]
+        Xz[6, b] += lw * LD[2, b]
+
+
+@njit(cache=True)
+def _element_triplets(ke, e, nd, rows, cols, vals_out):
+    """Element ``e``'s tangent ``ke`` as triplets, in the order of
+    :class:`~skfsi.shell.fourier_algebra.Assembly`."""
+    npp = ke.shape[0]
+    nl = 12 * npp
+    base = e * nl * nl
+    c = 0
+    for h in range(npp):
+        for k in range(12):
+            r = h * nd + NODE_DOFS * e + (0 if k < 6 else NODE_DOFS) + k % 6
+            for h2 in range(npp):
+                for k2 in range(12):
+                    cc = h2 * nd + NODE_DOFS * e + (0 if k2 < 6 else NODE_DOFS) + k2 % 6
+                    rows[base + c] = r
+                    cols[base + c] = cc
+                    vals_out[base + c] = ke[h, h2, k, k2]
+                    c += 1
