@@ -7,7 +7,7 @@ follows the path it takes instead:
 * :class:`FourierShell` is the nonlinear shell truncated to the wave numbers ``0, n, ...,
   (K - 1) n`` of the cos family (``U_x, U_r ~ cos m varphi``, ``V ~ sin m varphi``): the
   residual and its exact tangent from :func:`~skfsi.shell.harmonic_element.fourier_forms`
-  (sparse triplets, ``scipy.sparse`` and ``splu``), a problem of the continuation engine
+  (sparse triplets, banded LU: :mod:`.fourier_algebra`), a problem of the continuation engine
   (:mod:`skfsi.numerics.continuation`) like the axisymmetric
   :class:`~skfsi.shell.model.CapModel`, with its own tangent storage (:data:`ALGEBRA`);
 * :func:`ovalised_branch` switches onto the bifurcated branch at the first crossing
