@@ -12,10 +12,17 @@
 
 Timings are of the machine at hand (2 cores shared with other jobs: the load average
 is printed); rerun on a quiet machine for clean numbers. Writes ``bench_harmonic.csv``.
+
+``--quick`` (CI): the Fig. 1c shell only, one run each, the level-3 threshold without a
+warm-up run (its first call's set-up counted), the new process with ``--modes 8`` only;
+it fails unless the Fig. 1c shell stays axisymmetric at levels 1 and 3 and the new
+process reports ``snap_n`` 0 and ``snap_dp_over_dp_s`` 1 (the acceptance command of
+issue 21).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -63,6 +70,7 @@ def scene(theta_deg: float, h_mm: float, delta: float = 0.6) -> Scene:
 def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     rows = []
+    failed = []
     load = os.getloadavg()[0]
     print(f"machine: {machine()}, 1-minute load average {load:.2f}")
     for name, m in level1_cases(args.quick):
@@ -70,6 +78,8 @@ def main() -> None:
         hm.shell_harmonics(res, 8)  # warm
         t_path, res = timed(snap, m, repeat=5)
         t_check, c = timed(hm.shell_harmonics, res, 8, repeat=5)
+        if name.startswith("Fig. 1c") and not c.axisymmetric_holds:
+            failed.append(f"level 1, {name}: {c}")
         rows.append(
             dict(
                 case=name,
@@ -98,11 +108,14 @@ def main() -> None:
             sc = fig1c_scene()
         else:
             sc = scene(*geo)
-        predict_threshold(sc, 3, modes=8, flow_response=False)  # warm (the traction held)
+        if not args.quick:
+            predict_threshold(sc, 3, modes=8, flow_response=False)  # warm (the traction held)
         rep = 1 if args.quick else 3
         t_plain, th = timed(predict_threshold, sc, 3, repeat=rep)
         t_with, thm = timed(predict_threshold, sc, 3, modes=8, flow_response=False, repeat=rep)
         extra = t_with - t_plain
+        if geo is None and not thm.harmonic.axisymmetric_holds:
+            failed.append(f"level 3, {name}: {thm.harmonic}")
         rows.append(dict(case=name, level=3, path_s=t_plain, check_s=extra, ratio=extra / t_plain,
                          modes_scanned=thm.harmonic.n_scanned, verdict=repr(thm.harmonic),
                          load_average=load, harmonic_seconds=thm.harmonic.seconds))  # fmt: skip
@@ -112,7 +125,7 @@ def main() -> None:
             f"{thm.harmonic.seconds:.2f} s), {thm.harmonic}"
         )
     # a new process, as a user runs it
-    for flags in ([], ["--modes", "8"]):
+    for flags in [["--modes", "8"]] if args.quick else [[], ["--modes", "8"]]:
         argv = [
             sys.executable,
             "-m",
@@ -127,14 +140,21 @@ def main() -> None:
         ts = []
         for _ in range(1 if args.quick else 3):
             t = time.perf_counter()
-            subprocess.run(argv, check=True, capture_output=True)
+            out = subprocess.run(argv, check=True, capture_output=True, text=True)
             ts.append(time.perf_counter() - t)
+        if flags:
+            d = json.loads(out.stdout)
+            if d["snap_n"] != 0 or d["snap_dp_over_dp_s"] != 1.0:
+                failed.append(f"skfsi shell --modes 8: snap_n {d['snap_n']}, "
+                              f"snap_dp_over_dp_s {d['snap_dp_over_dp_s']}")  # fmt: skip
         t = sorted(ts)[len(ts) // 2]
         rows.append(
             dict(case="skfsi shell " + " ".join(flags), level=1, path_s=t, load_average=load)
         )
         print(f"new process: skfsi shell {' '.join(flags)}: {t:.2f} s")
     write_csv(args.out / "bench_harmonic.csv", rows)
+    if failed:
+        raise SystemExit("bench_harmonic: " + "; ".join(failed))
 
 
 if __name__ == "__main__":
