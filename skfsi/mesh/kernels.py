@@ -1,4 +1,5 @@
-r"""Numba kernels of the mesher: Delaunay by edge flips after small moves, slit crossings.
+r"""The mesher's index and distance work: Delaunay by edge flips after small moves, slit
+crossings, the size field, edges, self-gaps.
 
 :func:`flip_to_delaunay` repairs a triangulation whose points moved a little (a smoothing
 step): if every triangle kept its orientation, Lawson's flips (an edge whose opposite
@@ -9,11 +10,15 @@ returns ``ok = False``: the caller triangulates anew.
 
 :func:`crossings` is the segment-segment test of a move against the slit segments near
 it (:func:`skfsi.mesh.smoothing._crosses`).
+
+Only the flips and the crossings are numba kernels (sequential loops); the rest is numpy
+(they were kernels until the first run's compile was measured: the size field, edges,
+self-gap, neighbours and grading 4.9 s CPU of the main job's, ``validation/bench_compile.py``;
+they cost ~0.2 s more over the main job's ~100 calls warm). Each gives what its kernel
+gave, bit for bit (the order of its sums and of its choices between equals kept).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -47,42 +52,24 @@ def _incircle(p, a, b, c, d) -> float:
     return det - 1e-12 * scale
 
 
-@njit(cache=True)
 def _neighbours(t: np.ndarray, n: int) -> np.ndarray:
-    """nb[e, k]: the triangle across the edge opposite vertex k of triangle e (-1: none)."""
+    """nb[e, k]: the triangle across the edge opposite vertex k of triangle e (-1: none).
+
+    The edges by their key ``lo n + hi``, sorted: the two sides of an interior edge are
+    neighbours in that order (a triangulation has at most two per edge).
+    """
     m = t.shape[0]
-    # the edges bucketed by their lower vertex (a counting sort: numba's np.argsort cost
-    # ~1.8 s of the first run's compile), then matched by the upper one in each bucket
-    start = np.zeros(n + 1, dtype=np.int64)
-    for e in range(m):
-        for k in range(3):
-            a, b = t[e, (k + 1) % 3], t[e, (k + 2) % 3]
-            start[min(a, b) + 1] += 1
-    for v in range(n):
-        start[v + 1] += start[v]
-    fill = start[:-1].copy()
-    slot = np.empty(3 * m, dtype=np.int64)  # edge 3 e + k, by lower vertex
-    for e in range(m):
-        for k in range(3):
-            a, b = t[e, (k + 1) % 3], t[e, (k + 2) % 3]
-            lo = min(a, b)
-            slot[fill[lo]] = 3 * e + k
-            fill[lo] += 1
-    nb = np.empty((m, 3), dtype=np.int64)
-    nb[:, :] = -1  # not -np.ones: a unary ufunc and np.ones each cost compile time
-    for v in range(n):
-        for i in range(start[v], start[v + 1]):
-            u = slot[i]
-            hu = max(t[u // 3, (u % 3 + 1) % 3], t[u // 3, (u % 3 + 2) % 3])
-            for j in range(i + 1, start[v + 1]):
-                w = slot[j]
-                if max(t[w // 3, (w % 3 + 1) % 3], t[w // 3, (w % 3 + 2) % 3]) == hu:
-                    nb[u // 3, u % 3] = w // 3
-                    nb[w // 3, w % 3] = u // 3
-    return nb
+    a, b = t[:, [1, 2, 0]], t[:, [2, 0, 1]]  # edge k of triangle e: opposite vertex k
+    key = (np.minimum(a, b) * np.int64(n) + np.maximum(a, b)).ravel()
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    pair = np.flatnonzero(ks[1:] == ks[:-1])
+    nb = np.full(3 * m, -1, dtype=np.int64)
+    u, w = order[pair], order[pair + 1]
+    nb[u], nb[w] = w // 3, u // 3
+    return nb.reshape(m, 3)
 
 
-@njit(cache=True)
 def flip_to_delaunay(p: np.ndarray, t_old: np.ndarray, max_flips: int):
     """The Delaunay triangulation of p from a triangulation t_old of (nearly) the same points.
 
@@ -90,12 +77,18 @@ def flip_to_delaunay(p: np.ndarray, t_old: np.ndarray, max_flips: int):
     is not counter-clockwise at ``p`` or the flips do not end within ``max_flips``.
     """
     t = t_old.copy()
-    m = t.shape[0]
-    for e in range(m):
-        a, b, c = t[e, 0], t[e, 1], t[e, 2]
-        if _orient(p[a, 0], p[a, 1], p[b, 0], p[b, 1], p[c, 0], p[c, 1]) <= 0.0:
-            return t, False
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+    area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    if not np.all(area > 0.0):
+        return t, False
     nb = _neighbours(t, p.shape[0])
+    return _flips(p, t, nb, max_flips)
+
+
+@njit(cache=True)
+def _flips(p: np.ndarray, t: np.ndarray, nb: np.ndarray, max_flips: int):
+    """Lawson's flips of :func:`flip_to_delaunay` on ``t`` and its neighbours ``nb``, in place."""
+    m = t.shape[0]
     stack = np.empty((3 * m + 4 * max_flips + 4, 2), dtype=np.int64)
     top = 0
     for e in range(m):
@@ -172,207 +165,141 @@ def crossings(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.
     return out
 
 
-@njit(cache=True)
-def _segment_distance(x, y, pts, k) -> float:
-    return _segment_foot(x, y, pts, k)[0]
-
-
-@njit(cache=True)
 def _segment_foot(x, y, pts, k):
-    """Distance from (x, y) to segment ``k`` of ``pts`` and the foot's parameter in [0, 1]."""
+    """Distance from the points (x, y) to the segments ``k`` of ``pts`` (arrays of one
+    shape) and the feet's parameters in [0, 1]."""
     ax, ay = pts[k, 0], pts[k, 1]
     abx, aby = pts[k + 1, 0] - ax, pts[k + 1, 1] - ay
     aqx, aqy = x - ax, y - ay
-    t = (aqx * abx + aqy * aby) / max(abx * abx + aby * aby, 1e-300)
-    t = min(max(t, 0.0), 1.0)
-    return math.hypot(aqx - t * abx, aqy - t * aby), t
+    t = (aqx * abx + aqy * aby) / np.maximum(abx * abx + aby * aby, 1e-300)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
+    return np.hypot(aqx - t * abx, aqy - t * aby), t
 
 
-@njit(cache=True)
-def _nearest_two(x, y, sp, order):
-    """The nearest and second nearest vertices of ``sp`` to (x, y): a sweep outwards in x
-    from x over the vertices sorted by x (``order``), stopped by the x distance."""
-    n = order.shape[0]
-    lo, hi = 0, n
-    while lo < hi:  # the first vertex with x >= x
-        mid = (lo + hi) // 2
-        if sp[order[mid], 0] < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    b0, b1 = np.inf, np.inf
-    i0, i1 = 0, 0
-    left, right = lo - 1, lo
-    while left >= 0 or right < n:
-        dl = x - sp[order[left], 0] if left >= 0 else np.inf
-        dr = sp[order[right], 0] - x if right < n else np.inf
-        if dl <= dr:
-            k, dx = order[left], dl
-            left -= 1
-        else:
-            k, dx = order[right], dr
-            right += 1
-        if dx * dx > b1:
-            break
-        d = dx * dx + (y - sp[k, 1]) ** 2
-        if d < b0:
-            b1, i1 = b0, i0
-            b0, i0 = d, k
-        elif d < b1:
-            b1, i1 = d, k
-    if n == 1:
-        i1 = i0
-    return i0, i1
+def _nearest(x, y, sp, candidates):
+    """Of the segments ``candidates (n, c)`` of ``sp`` (clipped to its segments), the
+    nearest to each point (the first of equals): its distance, index, foot parameter."""
+    kc = np.clip(candidates, 0, sp.shape[0] - 2)
+    dk, tk = _segment_foot(x[:, None], y[:, None], sp, kc)
+    best = np.argmin(dk, axis=1)
+    rows = np.arange(x.shape[0])
+    return dk[rows, best], kc[rows, best], tk[rows, best]
 
 
-@njit(cache=True)
 def lipschitz_along(h: np.ndarray, s: np.ndarray, growth: float) -> np.ndarray:
     """The largest ``g <= h`` with ``|g_j - g_k| <= growth |s_j - s_k|`` (s increasing):
-    one pass each way."""
-    g = h.copy()
-    for j in range(1, g.shape[0]):
-        g[j] = min(g[j], g[j - 1] + growth * (s[j] - s[j - 1]))
-    for j in range(g.shape[0] - 2, -1, -1):
-        g[j] = min(g[j], g[j + 1] + growth * (s[j + 1] - s[j]))
-    return g
+    one pass each way (Python floats: a slit has a few hundred vertices, once a mesh)."""
+    g = [float(x) for x in h]
+    ds = [growth * float(d) for d in np.diff(s)]
+    for j in range(1, len(g)):
+        g[j] = min(g[j], g[j - 1] + ds[j - 1])
+    for j in range(len(g) - 2, -1, -1):
+        g[j] = min(g[j], g[j + 1] + ds[j])
+    return np.array(g)
 
 
-@njit(cache=True)
 def size_field(q, pts, h_vertex, along, start, straight, xorder, tips, floors, exclude, par):
     """The graded mesher's size field and slit distance at points q (n, 2).
 
     The slits' vertices ``pts`` (all slits one after the other, slit ``s`` from
     ``start[s]`` to ``start[s + 1]``), their size bounds ``h_vertex`` (curvature and
     self-gap, graded along the slit: :func:`lipschitz_along`) and, for
-    straight slits, chord parameters ``along``; for curved ones ``xorder``, each slit's
-    vertices (local numbers) by increasing x, where the two nearest are searched. ``tips`` and
+    straight slits, chord parameters ``along``; for curved ones the nearest segment is
+    looked for beside the two nearest vertices (``xorder``, each slit's vertices by
+    increasing x, is not needed for it: all vertices are compared at once). ``tips`` and
     ``floors``: the singular points and the least distance their radial parts are
     evaluated at (``exclude``: leave that one out, -1: none). ``par``: size, h_far,
     feature, curvature, growth, c, grading, sigma of the :class:`GradedSpec`.
     See ``skfsi.mesh.slits._Geometry.fields``.
     """
-    f, h_far, feature, _, growth, c, grading, sigma = (
-        par[0],
-        par[1],
-        par[2],
-        par[3],
-        par[4],
-        par[5],
-        par[6],
-        par[7],
-    )
+    f, h_far, feature, _, growth, c, grading, sigma = (float(v) for v in par[:8])
+    x, y = q[:, 0], q[:, 1]
     n = q.shape[0]
     n_slits = start.shape[0] - 1
-    h = np.empty(n)
-    d_slit = np.empty(n)
-    for i in range(n):
-        x, y = q[i, 0], q[i, 1]
-        hi = f * h_far
-        dmin = np.inf
-        for s in range(n_slits):
-            a0, nv = start[s], start[s + 1] - start[s]
-            sp = pts[a0 : a0 + nv]
-            # the nearest segment kk and the foot's parameter tf on it
-            d, kk, tf = np.inf, 0, 0.0
-            if straight[s]:
-                dx, dy = sp[nv - 1, 0] - sp[0, 0], sp[nv - 1, 1] - sp[0, 1]
-                t = ((x - sp[0, 0]) * dx + (y - sp[0, 1]) * dy) / (dx * dx + dy * dy)
-                # the first chord parameter >= t, by bisection (numba's np.searchsorted
-                # compiles its generic comparisons: ~1 s of the first run's compile)
-                jl, jh = 0, nv
-                while jl < jh:
-                    mid = (jl + jh) // 2
-                    if along[a0 + mid] < t:
-                        jl = mid + 1
-                    else:
-                        jh = mid
-                j = min(max(jl - 1, 0), nv - 2)
-                for k in range(j - 1, j + 2):
-                    kc = min(max(k, 0), nv - 2)
-                    dk, tk = _segment_foot(x, y, sp, kc)
-                    if dk < d:
-                        d, kk, tf = dk, kc, tk
+    hi = np.full(n, f * h_far)
+    dmin = np.full(n, np.inf)
+    for s in range(n_slits):
+        a0, nv = int(start[s]), int(start[s + 1] - start[s])
+        sp = pts[a0 : a0 + nv]
+        if straight[s]:
+            dx, dy = sp[nv - 1, 0] - sp[0, 0], sp[nv - 1, 1] - sp[0, 1]
+            t = ((x - sp[0, 0]) * dx + (y - sp[0, 1]) * dy) / (dx * dx + dy * dy)
+            # the first chord parameter >= t
+            jl = np.searchsorted(along[a0 : a0 + nv], t, side="left")
+            j = np.minimum(np.maximum(jl - 1, 0), nv - 2)
+            cand = j[:, None] + np.arange(-1, 2)
+        else:
+            # the two nearest vertices i0, i1 (squared distances) and their segments
+            d2 = (x[:, None] - sp[None, :, 0]) ** 2 + (y[:, None] - sp[None, :, 1]) ** 2
+            if nv == 1:
+                i0 = i1 = np.zeros(n, dtype=np.int64)
             else:
-                i0, i1 = _nearest_two(x, y, sp, xorder[a0 : a0 + nv])
-                for k in (i0 - 1, i1 - 1, i0, i1):
-                    kc = min(max(k, 0), nv - 2)
-                    dk, tk = _segment_foot(x, y, sp, kc)
-                    if dk < d:
-                        d, kk, tf = dk, kc, tk
-            dmin = min(dmin, d)
-            # the vertex bounds carried to the foot along its segment: the field is
-            # continuous across the segments' Voronoi cells (a nearest vertex's bound jumps)
-            ha, hb = h_vertex[a0 + kk], h_vertex[a0 + kk + 1]
-            if math.isfinite(ha) or math.isfinite(hb):
-                L = math.hypot(sp[kk + 1, 0] - sp[kk, 0], sp[kk + 1, 1] - sp[kk, 1])
-                h_foot = min(ha + growth * tf * L, hb + growth * (1.0 - tf) * L)
-                hi = min(hi, h_foot + growth * d)
-        if n_slits > 0:
-            hi = min(hi, f * feature * (dmin + (1.0 - y)))
-        for k in range(tips.shape[0]):
-            if k != exclude:
-                d = max(math.hypot(x - tips[k, 0], y - tips[k, 1]), floors[k])
-                hi = min(hi, f * min(c * d**grading, (1.0 - sigma) * d / f))
-        h[i] = hi
-        d_slit[i] = dmin
-    return h, d_slit
+                two = np.argpartition(d2, 1, axis=1)[:, :2]
+                rows = np.arange(n)[:, None]
+                swap = (d2[rows, two[:, 1:]] < d2[rows, two[:, :1]])[:, 0]
+                swap |= (d2[rows, two[:, 1:]] == d2[rows, two[:, :1]])[:, 0] & (
+                    two[:, 1] < two[:, 0]
+                )
+                i0 = np.where(swap, two[:, 1], two[:, 0])
+                i1 = np.where(swap, two[:, 0], two[:, 1])
+            cand = np.stack([i0 - 1, i1 - 1, i0, i1], axis=1)
+        d, kk, tf = _nearest(x, y, sp, cand)
+        dmin = np.minimum(dmin, d)
+        # the vertex bounds carried to the foot along its segment: the field is
+        # continuous across the segments' Voronoi cells (a nearest vertex's bound jumps)
+        ha, hb = h_vertex[a0 + kk], h_vertex[a0 + kk + 1]
+        bound = np.isfinite(ha) | np.isfinite(hb)
+        if bound.any():
+            L = np.hypot(sp[kk + 1, 0] - sp[kk, 0], sp[kk + 1, 1] - sp[kk, 1])
+            h_foot = np.minimum(ha + growth * tf * L, hb + growth * (1.0 - tf) * L)
+            hi = np.where(bound, np.minimum(hi, h_foot + growth * d), hi)
+    if n_slits > 0:
+        hi = np.minimum(hi, f * feature * (dmin + (1.0 - y)))
+    for k in range(tips.shape[0]):
+        if k != exclude:
+            d = np.maximum(np.hypot(x - tips[k, 0], y - tips[k, 1]), floors[k])
+            hi = np.minimum(hi, f * np.minimum(c * d**grading, (1.0 - sigma) * d / f))
+    return hi, dmin
 
 
-@njit(cache=True)
 def edges(t: np.ndarray, n: int) -> np.ndarray:
     """The unique edges (k, 2) of triangles t (m, 3) of n points, smaller index first,
-    ordered by it (each vertex's larger neighbours, found through a stamp: no sort)."""
-    m = t.shape[0]
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    for e in range(m):
-        for k in range(3):
-            a, b = t[e, k], t[e, (k + 1) % 3]
-            ptr[min(a, b) + 1] += 1
-    for i in range(n):
-        ptr[i + 1] += ptr[i]
-    fill = ptr[:-1].copy()
-    target = np.empty(3 * m, dtype=np.int64)
-    for e in range(m):
-        for k in range(3):
-            a, b = t[e, k], t[e, (k + 1) % 3]
-            lo = min(a, b)
-            target[fill[lo]] = max(a, b)
-            fill[lo] += 1
-    stamp = np.empty(n, dtype=np.int64)
-    stamp[:] = -1
-    out = np.empty((3 * m, 2), dtype=np.int64)
-    count = 0
-    for a in range(n):
-        for q in range(ptr[a], ptr[a + 1]):
-            b = target[q]
-            if stamp[b] != a:
-                stamp[b] = a
-                out[count, 0], out[count, 1] = a, b
-                count += 1
-    return out[:count]
+    ordered by it, and each vertex's larger neighbours in the order the triangles
+    (then their edges 0-1, 1-2, 2-0) first name them."""
+    a, b = t, t[:, [1, 2, 0]]
+    lo, hi = np.minimum(a, b).ravel(), np.maximum(a, b).ravel()
+    by_lo = np.argsort(lo, kind="stable")  # by the smaller index, then as named
+    key = lo[by_lo].astype(np.int64) * n + hi[by_lo]
+    _, first = np.unique(key, return_index=True)
+    keep = by_lo[np.sort(first)]
+    return np.stack([lo[keep], hi[keep]], axis=1).astype(np.int64)
 
 
-@njit(cache=True)
 def self_gap(pts: np.ndarray, ratio: float):
     """Per vertex of the polyline ``pts`` (n, 2), the distance to its nearest point on a
     segment further along the curve than ``ratio`` times that distance (inf: none), and
-    that point: ``(gap (n,), foot (n, 2))`` (:func:`skfsi.mesh.clearance._self_gap`)."""
+    that point: ``(gap (n,), foot (n, 2))`` (:func:`skfsi.mesh.clearance._self_gap`).
+
+    All vertex-segment pairs at once (n is a few hundred); of equally near feet the
+    first segment's."""
     n = pts.shape[0]
+    seg = np.hypot(pts[1:, 0] - pts[:-1, 0], pts[1:, 1] - pts[:-1, 1])
     s_v = np.zeros(n)
-    for i in range(1, n):
-        s_v[i] = s_v[i - 1] + math.hypot(pts[i, 0] - pts[i - 1, 0], pts[i, 1] - pts[i - 1, 1])
-    gap = np.empty(n)
-    gap[:] = np.inf  # np.full costs ~0.3 s of the first run's compile
+    for i in range(1, n):  # the arclength summed one segment after the other
+        s_v[i] = s_v[i - 1] + seg[i - 1]
+    x, y = pts[:, 0, None], pts[:, 1, None]  # vertex i (rows), segment j (columns)
+    ax, ay = pts[None, :-1, 0], pts[None, :-1, 1]
+    abx, aby = pts[None, 1:, 0] - ax, pts[None, 1:, 1] - ay
+    aqx, aqy = x - ax, y - ay
+    t = np.minimum(np.maximum((aqx * abx + aqy * aby) / (abx * abx + aby * aby), 0.0), 1.0)
+    fx, fy = ax + t * abx, ay + t * aby
+    d = np.hypot(x - fx, y - fy)
+    along = np.abs(s_v[:, None] - (s_v[None, :-1] + t * (s_v[None, 1:] - s_v[None, :-1])))
+    d = np.where(along > ratio * d, d, np.inf)
+    j = np.argmin(d, axis=1)
+    rows = np.arange(n)
+    gap = d[rows, j]
     foot = pts.copy()
-    for i in range(n):
-        for j in range(n - 1):
-            abx, aby = pts[j + 1, 0] - pts[j, 0], pts[j + 1, 1] - pts[j, 1]
-            aqx, aqy = pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]
-            t = min(max((aqx * abx + aqy * aby) / (abx * abx + aby * aby), 0.0), 1.0)
-            fx, fy = pts[j, 0] + t * abx, pts[j, 1] + t * aby
-            d = math.hypot(pts[i, 0] - fx, pts[i, 1] - fy)
-            along = abs(s_v[i] - (s_v[j] + t * (s_v[j + 1] - s_v[j])))
-            if along > ratio * d and d < gap[i]:
-                gap[i] = d
-                foot[i, 0], foot[i, 1] = fx, fy
+    hit = np.isfinite(gap)
+    foot[hit, 0], foot[hit, 1] = fx[rows, j][hit], fy[rows, j][hit]
     return gap, foot
