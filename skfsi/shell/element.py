@@ -46,6 +46,7 @@ __all__ = [
     "VOLUME",
     "TRACTION",
     "hermite",
+    "hermite_values",
     "strains",
     "energy_density",
     "assemble",
@@ -95,31 +96,40 @@ def hermite(xi, L):
     return N, D, D2
 
 
-def _unit_basis(xi: np.ndarray):
-    """:func:`hermite` on the unit element (``L = 1``) at the points ``xi``: (len(xi), 4) each.
-
-    The same expressions as :func:`hermite` (``L = 1.0`` scales nothing), so the values are
-    those the kernels of :mod:`.harmonic_element` compute, bit for bit.
-    """
+def hermite_values(xi, L):
+    """:func:`hermite` at many points, in numpy: ``xi``, ``L`` arrays of one shape (or
+    scalars); values, d/ds, d2/ds2 of shape ``(*shape, 4)``. The same expressions, so the
+    same values bit for bit, without a kernel call per point."""
+    xi = np.asarray(xi, dtype=float)
+    L = np.broadcast_to(np.asarray(L, dtype=float), xi.shape)
     x2 = xi * xi
     x3 = x2 * xi
-    one = np.ones_like(xi)
-    N = np.stack([1.0 - 3.0 * x2 + 2.0 * x3, xi - 2.0 * x2 + x3, 3.0 * x2 - 2.0 * x3, -x2 + x3], 1)
+    LL = L * L
+    N = np.stack([1.0 - 3.0 * x2 + 2.0 * x3, L * (xi - 2.0 * x2 + x3), 3.0 * x2 - 2.0 * x3], -1)
+    N = np.concatenate([N, (L * (-x2 + x3))[..., None]], -1)
     D = np.stack(
         [
-            -6.0 * xi + 6.0 * x2,
-            one - 4.0 * xi + 3.0 * x2,
-            6.0 * xi - 6.0 * x2,
+            (-6.0 * xi + 6.0 * x2) / L,
+            1.0 - 4.0 * xi + 3.0 * x2,
+            (6.0 * xi - 6.0 * x2) / L,
             -2.0 * xi + 3.0 * x2,
         ],
-        1,
+        -1,
     )
-    D2 = np.stack([-6.0 + 12.0 * xi, -4.0 + 6.0 * xi, 6.0 - 12.0 * xi, -2.0 + 6.0 * xi], 1)
+    D2 = np.stack(
+        [
+            (-6.0 + 12.0 * xi) / LL,
+            (-4.0 + 6.0 * xi) / L,
+            (6.0 - 12.0 * xi) / LL,
+            (-2.0 + 6.0 * xi) / L,
+        ],
+        -1,
+    )
     return N, D, D2
 
 
 #: The Hermite basis on the unit element at the Gauss points, (n_gauss, 4) each.
-_N1, _D1, _D21 = _unit_basis(GAUSS_X)
+_N1, _D1, _D21 = hermite_values(GAUSS_X, 1.0)
 #: Per local dof k of an element (node a's ``u_x, u_x', u_r, u_r'``, then node b's): its
 #: field (0: u_x, 1: u_r) and its Hermite basis function.
 _FLD = np.array([0, 0, 1, 1, 0, 0, 1, 1])
@@ -189,10 +199,11 @@ def _mesh(s_nodes: np.ndarray) -> _Mesh:
     return m
 
 
-def strains(S2, v):
+def strains(S2, v, hessian=True):
     """Strains ``(e1, e2, k1, k2)`` at P points, their gradients ``G (P, 4, NV)`` in
-    ``v = (phi, psi', phi', psi'', phi'')`` (``v[:, i]``, ``S2 = sin(s)^2``) and the
-    nonzero entries of their Hessians, ``{(a, i, j): (P,) or float}`` for ``i <= j``."""
+    ``v = (phi, psi', phi', psi'', phi'')`` (``v[:, i]``, ``S2 = sin(s)^2``) and (with
+    ``hessian``, else None) the nonzero entries of their Hessians,
+    ``{(a, i, j): (P,) or float}`` for ``i <= j``."""
     f, p, q, P, Q = v.T
     z = np.zeros_like(f)
     e1 = p * p + q * q - 1.0
@@ -216,6 +227,8 @@ def strains(S2, v):
         + [-p * K / S2, -(f * K + M * Kp) / S2, -(M * Kq) / S2, z, z],
         axis=1,
     ).reshape(-1, 4, NV)
+    if not hessian:
+        return (e1, e2, k1, k2), G, None
     Hs = {
         (0, 1, 1): 2.0,
         (0, 2, 2): 2.0,
@@ -240,7 +253,7 @@ def energy_density(S2, v, nu, beta, hessian=True):
     """Energy density ``W = g(e) + beta g(k)`` (P,), its gradient ``(P, NV)`` and (with
     ``hessian``, else None) Hessian ``(P, NV, NV)`` in ``v`` (:func:`strains`);
     ``beta = (h/R)^2 / 3``."""
-    (e1, e2, k1, k2), G, Hs = strains(S2, v)
+    (e1, e2, k1, k2), G, Hs = strains(S2, v, hessian)
     W = (1.0 - nu) * (e1 * e1 + e2 * e2) + nu * (e1 + e2) ** 2
     W += beta * ((1.0 - nu) * (k1 * k1 + k2 * k2) + nu * (k1 + k2) ** 2)
     # dW/d(e1, e2, k1, k2) and the constant second derivatives of the quadratic form

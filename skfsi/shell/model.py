@@ -17,7 +17,7 @@ import numpy as np
 from ..checks import ConvergenceError, SkfsiWarning, in_range
 from ..limits import H_OVER_R_MAX, H_OVER_R_MIN
 from . import banded
-from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble, hermite
+from .element import BW, FOLLOWER, GAUSS_X, TRACTION, VOLUME, assemble, hermite_values
 from .loads import PRESSURE, Load, Pressure, Traction, VolumePressure
 
 __all__ = ["CapModel", "LoadedCap", "MIN_ELEMENTS", "default_elements"]
@@ -396,11 +396,11 @@ class CapModel:
         """Meridian ``(x, r)`` / R of the deformed cap, sampled inside each element."""
         u = self.to_u(q)
         xs, rs = [], []
+        grid = np.linspace(0.0, 1.0, per_element, endpoint=False)
         for e in range(self.elements):
             sa, L = self.s[e], self.s[e + 1] - self.s[e]
             ue = u[4 * e : 4 * e + 8]
-            for xi in np.linspace(0.0, 1.0, per_element, endpoint=False):
-                N, _, _ = hermite(xi, L)
+            for xi, N in zip(grid, hermite_values(grid, L)[0], strict=True):
                 s = sa + xi * L
                 xs.append(math.cos(s) - 1.0 + N @ ue[[0, 1, 4, 5]])
                 rs.append(math.sin(s) + N @ ue[[2, 3, 6, 7]])
@@ -425,11 +425,7 @@ class CapModel:
         e = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.elements - 1)
         L = self.s[e + 1] - self.s[e]
         xi = np.clip((s - self.s[e]) / L, 0.0, 1.0)
-        N = np.empty((s.size, 4))
-        D = np.empty((s.size, 4))
-        for i in range(s.size):  # the kernel's own basis: one definition of the element
-            n_i, d_i, _ = hermite(xi[i], L[i])
-            N[i], D[i] = n_i, d_i
+        N, D, _ = hermite_values(xi, L)  # the kernels' basis, bit for bit
         return e, N, D
 
     def _fields(self, q: np.ndarray, s: np.ndarray):
