@@ -61,8 +61,8 @@ def _self_gap(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per vertex, the distance to the other parts of the polyline (inf: none), and where.
 
     "Other" parts: points further along the curve than :data:`RETURN_RATIO` times their
-    distance. Returns ``(gap (n,), foot points (n, 2))``; O(n^2), n is a few hundred (the
-    numba kernel :func:`~skfsi.mesh.kernels.self_gap`: 4 ms a call in numpy, a coupled
+    distance. Returns ``(gap (n,), foot points (n, 2))``; O(n^2), n is a few hundred
+    (:func:`~skfsi.mesh.kernels.self_gap`, all pairs at once: ~3 ms a call, a coupled
     threshold checks its curve ~20 times).
     """
     n = len(pts)

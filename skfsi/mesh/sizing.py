@@ -5,7 +5,7 @@ graded towards each singular point (:meth:`GradedSpec.radial`), :class:`SizeScal
 factor on it from an error estimate's per-triangle sizes (graded first by
 :func:`graded_sizes`); ``_PolylineDistance`` a slit's own bounds (its curvature, its gap
 to its other parts) graded along it. Lengths in Rc; the field itself is evaluated by
-``skfsi.mesh.slits._Geometry`` with the numba kernel ``kernels.size_field``.
+``skfsi.mesh.slits._Geometry`` with ``kernels.size_field``.
 """
 
 from __future__ import annotations

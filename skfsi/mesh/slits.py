@@ -2,8 +2,8 @@ r"""The meshed tube: its extent, the slits in it (obstacle, inner tube), the sin
 points with their rosettes, the closed tube left out, and the size field over it all.
 
 ``_Geometry`` is what every step of :func:`~skfsi.mesh.delaunay.graded_mesh` reads: the
-boundary distance and slit crossings of the smoothing, the size field ``h(q)`` (the numba
-kernel ``kernels.size_field`` on the slits packed once, times a :class:`SizeScale` kept
+boundary distance and slit crossings of the smoothing, the size field ``h(q)`` (numpy,
+``kernels.size_field`` on the slits packed once, times a :class:`SizeScale` kept
 graded by an envelope), the rosettes at the rim and the lip. Lengths in Rc.
 """
 
@@ -327,7 +327,7 @@ class _Geometry:
         return cKDTree(anchors), H
 
     def _field(self, q: np.ndarray, exclude: int | None = None):
-        """The size field without the scale, and the slit distance (the numba kernel)."""
+        """The size field without the scale, and the slit distance (:func:`kernels.size_field`)."""
         q = np.ascontiguousarray(q, dtype=float).reshape(-1, 2)
         return size_field(
             q,
@@ -340,7 +340,7 @@ class _Geometry:
 
 
 def _packed_slits(dists: list[_PolylineDistance], spec: GradedSpec):
-    """The slits packed for the numba size field (:func:`kernels.size_field`), and the
+    """The slits packed for the size field (:func:`kernels.size_field`), and the
     spec's parameters in its order: ``(packed, par)``."""
     packed = (
         np.ascontiguousarray(np.concatenate([d.pts for d in dists]) if dists else np.zeros((0, 2))),
