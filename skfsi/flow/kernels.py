@@ -132,7 +132,8 @@ class _ScatterPlan:
         return data, lift
 
 
-#: The plans of the last patterns, by ``id(pos)`` (with ``pos`` kept: the id stays its).
+#: The plans of the last 4 patterns (a coupled threshold meshes ~4 topologies), by
+#: ``id(pos)``, with ``pos`` kept (the id stays its): ~7 MB each on the Fig. 1c mesh.
 _PLANS: dict[int, tuple[np.ndarray, _ScatterPlan]] = {}
 
 
@@ -157,7 +158,7 @@ def scatter(
     """
     got = _PLANS.get(id(pos))
     if got is None or got[0] is not pos:
-        if len(_PLANS) >= 8:
+        if len(_PLANS) >= 4:
             _PLANS.pop(next(iter(_PLANS)))
         got = _PLANS[id(pos)] = (pos, _ScatterPlan(dofs, free, pos, nnz, L.shape[1], B.shape[1]))
     return got[1](L, M, B, x, n)
