@@ -23,10 +23,9 @@ SNAP = """
 import math
 import skfsi
 from skfsi.shell import CapModel, snap
-from skfsi.shell.element import hermite
+from skfsi.shell.element import assemble
 res = snap(CapModel(theta=math.radians(60), h_over_R=0.02, elements=40))
-hermite(0.5, 1.0)  # a numba kernel (the axisymmetric shell's assembly is numpy)
-print(skfsi.__file__, res.prefactor, sum(hermite.stats.cache_hits.values()))
+print(skfsi.__file__, res.prefactor, sum(assemble.stats.cache_hits.values()))
 """
 
 

@@ -128,86 +128,24 @@ def hermite_values(xi, L):
     return N, D, D2
 
 
-#: The Hermite basis on the unit element at the Gauss points, (n_gauss, 4) each.
-_N1, _D1, _D21 = hermite_values(GAUSS_X, 1.0)
-#: Per local dof k of an element (node a's ``u_x, u_x', u_r, u_r'``, then node b's): its
-#: field (0: u_x, 1: u_r) and its Hermite basis function.
-_FLD = np.array([0, 0, 1, 1, 0, 0, 1, 1])
-_BAS = np.array([0, 1, 0, 1, 2, 3, 2, 3])
+@njit(cache=True)
+def strains(S2, v, G, Hs):
+    """Strains (e1, e2, k1, k2) at ``v`` with gradients ``G[4, NV]`` and Hessians ``Hs[4]``.
 
-
-class _Mesh:
-    """What :func:`assemble` needs of a meridian's nodes alone, at its P = 4 n_el Gauss
-    points: the basis of each element's 8 dofs, weights, the undeformed shape, and
-    ``B (P, NV, 8)`` = d v / d (local dofs)."""
-
-    def __init__(self, s_nodes: np.ndarray) -> None:
-        ne = s_nodes.shape[0] - 1
-        ng = GAUSS_X.shape[0]
-        self.ne, self.ng, self.ndof = ne, ng, 4 * (ne + 1)
-        L = (s_nodes[1:] - s_nodes[:-1])[:, None]
-        s = (s_nodes[:-1, None] + GAUSS_X * L).ravel()
-        self.w = (GAUSS_W * L).ravel()
-        # value ~ (1, L), slope ~ (1/L, 1), curvature ~ (1/L^2, 1/L)
-        sc = np.concatenate([np.ones_like(L), L, np.ones_like(L), L], axis=1)[:, None, _BAS]
-        Lb = L[:, :, None]
-        self.N = (_N1[:, _BAS] * sc).reshape(-1, 8)  # (P, 8)
-        self.D = (_D1[:, _BAS] * sc / Lb).reshape(-1, 8)
-        D2 = (_D21[:, _BAS] * sc / (Lb * Lb)).reshape(-1, 8)
-        x, r = (_FLD == 0).astype(float), (_FLD == 1).astype(float)
-        self.tx, self.tr = self.N * x, self.N * r  # the test functions of u_x, u_r
-        self.dtx, self.dtr = self.D * x, self.D * r
-        # u_x dofs feed (psi', psi''), u_r dofs (phi, phi', phi'')
-        self.B = np.stack([self.tr, self.dtx, self.dtr, D2 * x, D2 * r], axis=1)
-        self.gather = np.repeat(4 * np.arange(ne)[:, None] + np.arange(8), ng, axis=0)
-        self.sn, cs = np.sin(s), np.cos(s)
-        self.S2 = self.sn * self.sn
-        self.ws = self.sn * self.w
-        self.psi0 = cs - 1.0
-        self.v0 = np.stack([self.sn, -self.sn, cs, -cs, -self.sn], axis=1)
-        k = np.arange(8)
-        rows = BW + k[:, None] - k[None, :]
-        cols = 4 * np.arange(ne)[:, None, None] + k[None, None, :]
-        self.band = (rows[None] * self.ndof + cols).ravel()
-
-    def banded(self, ke: np.ndarray) -> np.ndarray:
-        """Element matrices ``ke (ne, 8, 8)`` into the band: ``ab[BW + k - j, 4 e + j]``.
-        A band entry gets at most two terms (the node two elements share), so the sum
-        does not depend on their order."""
-        n = (2 * BW + 1) * self.ndof
-        return np.bincount(self.band, ke.ravel(), n).reshape(2 * BW + 1, self.ndof)
-
-    def nodal(self, fe: np.ndarray) -> np.ndarray:
-        """Element vectors ``fe (ne, 8)`` into the global vector."""
-        out = np.zeros(self.ndof)
-        out[: self.ndof - 4] += fe[:, :4].ravel()
-        out[4:] += fe[:, 4:].ravel()
-        return out
-
-
-#: The last meridians' :class:`_Mesh`, by their nodes (a path keeps its mesh).
-_MESHES: dict[bytes, _Mesh] = {}
-
-
-def _mesh(s_nodes: np.ndarray) -> _Mesh:
-    key = s_nodes.tobytes()
-    m = _MESHES.get(key)
-    if m is None:
-        if len(_MESHES) >= 16:
-            _MESHES.pop(next(iter(_MESHES)))
-        m = _MESHES[key] = _Mesh(s_nodes)
-    return m
-
-
-def strains(S2, v, hessian=True):
-    """Strains ``(e1, e2, k1, k2)`` at P points, their gradients ``G (P, 4, NV)`` in
-    ``v = (phi, psi', phi', psi'', phi'')`` (``v[:, i]``, ``S2 = sin(s)^2``) and (with
-    ``hessian``, else None) the nonzero entries of their Hessians,
-    ``{(a, i, j): (P,) or float}`` for ``i <= j``."""
-    f, p, q, P, Q = v.T
-    z = np.zeros_like(f)
+    ``v = (phi, psi', phi', psi'', phi'')`` and ``S2 = sin(s)^2``. ``G`` and ``Hs`` are
+    overwritten (preallocated to keep the kernel free of allocations).
+    """
+    f, p, q, P, Q = v[0], v[1], v[2], v[3], v[4]
+    G[:, :] = 0.0
+    Hs[:, :, :] = 0.0
     e1 = p * p + q * q - 1.0
+    G[0, 1] = 2.0 * p
+    G[0, 2] = 2.0 * q
+    Hs[0, 1, 1] = 2.0
+    Hs[0, 2, 2] = 2.0
     e2 = f * f / S2 - 1.0
+    G[1, 0] = 2.0 * f / S2
+    Hs[1, 0, 0] = 2.0 / S2
     # K = 1 / J with J = sqrt(p^2 + q^2); it depends on (p, q) only.
     K = 1.0 / np.sqrt(p * p + q * q)
     K3 = K * K * K
@@ -217,67 +155,69 @@ def strains(S2, v, hessian=True):
     # k1 = N K - 1 with N = p Q - q P: product rule, N bilinear in (p, q) x (P, Q).
     N = p * Q - q * P
     k1 = N * K - 1.0
+    G[2, 1] = Q * K + N * Kp
+    G[2, 2] = -P * K + N * Kq
+    G[2, 3] = -q * K
+    G[2, 4] = p * K
+    H = Hs[2]
+    H[1, 1] = 2.0 * Q * Kp + N * Kpp
+    H[2, 2] = -2.0 * P * Kq + N * Kqq
+    H[1, 2] = Q * Kq - P * Kp + N * Kpq
+    H[1, 3] = -q * Kp
+    H[1, 4] = K + p * Kp
+    H[2, 3] = -K - q * Kq
+    H[2, 4] = p * Kq
     # k2 = -M K / S2 - 1 with M = f p.
     M = f * p
     k2 = -M * K / S2 - 1.0
-    G = np.stack(
-        [z, 2.0 * p, 2.0 * q, z, z]
-        + [2.0 * f / S2, z, z, z, z]
-        + [z, Q * K + N * Kp, -P * K + N * Kq, -q * K, p * K]
-        + [-p * K / S2, -(f * K + M * Kp) / S2, -(M * Kq) / S2, z, z],
-        axis=1,
-    ).reshape(-1, 4, NV)
-    if not hessian:
-        return (e1, e2, k1, k2), G, None
-    Hs = {
-        (0, 1, 1): 2.0,
-        (0, 2, 2): 2.0,
-        (1, 0, 0): 2.0 / S2,
-        (2, 1, 1): 2.0 * Q * Kp + N * Kpp,
-        (2, 2, 2): -2.0 * P * Kq + N * Kqq,
-        (2, 1, 2): Q * Kq - P * Kp + N * Kpq,
-        (2, 1, 3): -q * Kp,
-        (2, 1, 4): K + p * Kp,
-        (2, 2, 3): -K - q * Kq,
-        (2, 2, 4): p * Kq,
-        (3, 0, 1): -(K + p * Kp) / S2,
-        (3, 0, 2): -(p * Kq) / S2,
-        (3, 1, 1): -(2.0 * f * Kp + M * Kpp) / S2,
-        (3, 1, 2): -(f * Kq + M * Kpq) / S2,
-        (3, 2, 2): -(M * Kqq) / S2,
-    }
-    return (e1, e2, k1, k2), G, Hs
+    G[3, 0] = -p * K / S2
+    G[3, 1] = -(f * K + M * Kp) / S2
+    G[3, 2] = -(M * Kq) / S2
+    H = Hs[3]
+    H[0, 1] = -(K + p * Kp) / S2
+    H[0, 2] = -(p * Kq) / S2
+    H[1, 1] = -(2.0 * f * Kp + M * Kpp) / S2
+    H[1, 2] = -(f * Kq + M * Kpq) / S2
+    H[2, 2] = -(M * Kqq) / S2
+    for a in range(2, 4):
+        for i in range(NV):
+            for j in range(i + 1, NV):
+                Hs[a, j, i] = Hs[a, i, j]
+    return e1, e2, k1, k2
 
 
-def energy_density(S2, v, nu, beta, hessian=True):
-    """Energy density ``W = g(e) + beta g(k)`` (P,), its gradient ``(P, NV)`` and (with
-    ``hessian``, else None) Hessian ``(P, NV, NV)`` in ``v`` (:func:`strains`);
-    ``beta = (h/R)^2 / 3``."""
-    (e1, e2, k1, k2), G, Hs = strains(S2, v, hessian)
+@njit(cache=True)
+def energy_density(S2, v, nu, beta, G, Hs, g, H):
+    """Energy density ``g(e) + beta g(k)``; its gradient and Hessian in ``v`` go to ``g``, ``H``.
+
+    ``beta = (h/R)^2 / 3``; ``G``, ``Hs`` are scratch arrays for :func:`strains`.
+    """
+    e1, e2, k1, k2 = strains(S2, v, G, Hs)
     W = (1.0 - nu) * (e1 * e1 + e2 * e2) + nu * (e1 + e2) ** 2
     W += beta * ((1.0 - nu) * (k1 * k1 + k2 * k2) + nu * (k1 + k2) ** 2)
     # dW/d(e1, e2, k1, k2) and the constant second derivatives of the quadratic form
-    d = [2.0 * (e1 + nu * e2), 2.0 * (e2 + nu * e1)]
-    d += [2.0 * beta * (k1 + nu * k2), 2.0 * beta * (k2 + nu * k1)]
-    g = (np.stack(d, axis=1)[:, None, :] @ G)[:, 0, :]
-    if not hessian:
-        return W, g, None
-    # sum_ab C_ab G_a G_b^T with C = 2 [[1, nu], [nu, 1]] (membrane), times beta (bending)
-    Cm = np.array([[1.0, nu], [nu, 1.0]]) * 2.0
-    C = np.zeros((4, 4))
-    C[:2, :2] = Cm
-    C[2:, 2:] = beta * Cm
-    H = np.swapaxes(G, 1, 2) @ (C @ G)
-    # plus sum_a d_a Hs_a, entry by entry
-    Hd = [[0.0] * NV for _ in range(NV)]
-    for (a, i, j), hs in Hs.items():
-        Hd[i][j] = Hd[i][j] + d[a] * hs
-    Hd = [[Hd[min(i, j)][max(i, j)] for j in range(NV)] for i in range(NV)]
-    zero = np.zeros_like(W)
-    H += np.stack([x if np.ndim(x) else zero + x for r in Hd for x in r], 1).reshape(H.shape)
-    return W, g, H
+    d0 = 2.0 * (e1 + nu * e2)
+    d1 = 2.0 * (e2 + nu * e1)
+    d2 = 2.0 * beta * (k1 + nu * k2)
+    d3 = 2.0 * beta * (k2 + nu * k1)
+    for i in range(NV):
+        g[i] = d0 * G[0, i] + d1 * G[1, i] + d2 * G[2, i] + d3 * G[3, i]
+        for j in range(i, NV):  # symmetric: the lower triangle is mirrored below
+            H[i, j] = (
+                d0 * Hs[0, i, j]
+                + d1 * Hs[1, i, j]
+                + d2 * Hs[2, i, j]
+                + d3 * Hs[3, i, j]
+                + 2.0 * (G[0, i] * G[0, j] + G[1, i] * G[1, j])
+                + 2.0 * nu * (G[0, i] * G[1, j] + G[1, i] * G[0, j])
+                + 2.0 * beta * (G[2, i] * G[2, j] + G[3, i] * G[3, j])
+                + 2.0 * beta * nu * (G[2, i] * G[3, j] + G[3, i] * G[2, j])
+            )
+            H[j, i] = H[i, j]
+    return W
 
 
+@njit(cache=True)
 def assemble(s_nodes, u, nu, beta, load_kind, want_tangent, tn_gp, tt_gp):
     """Energy, internal force, load vector and their tangents of the whole meridian.
 
@@ -312,75 +252,185 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent, tn_gp, tt_gp):
     K_int, K_g : (2 BW + 1, ndof) arrays
         Banded ``d f_int / du`` and ``d g / du`` in LAPACK ``gbsv`` layout
         (``ab[BW + i - j, j] = A[i, j]``); zero-size when ``want_tangent`` is false.
-
-    Notes
-    -----
-    numpy over all elements and Gauss points at once, not a numba kernel: the meridian has
-    a few dozen elements and a path a few hundred calls, so compiling a kernel (7 s of the
-    first run, ``validation/bench_compile.py``) cost more than it ever saved.
     """
-    m = _mesh(np.ascontiguousarray(s_nodes, dtype=float))
-    ne, ng = m.ne, m.ng
-    ul = np.asarray(u, dtype=float)[m.gather]  # (P, 8): each point's element dofs
-    v = m.v0 + (m.B @ ul[:, :, None])[:, :, 0]  # (phi, psi', phi', psi'', phi'')
-    phi, dpsi, dphi = v[:, 0], v[:, 1], v[:, 2]
-    W, gW, HW = energy_density(m.S2, v, nu, beta, want_tangent)
-    ws, w = m.ws, m.w
-    energy = float(W @ ws)
-    Be = m.B.reshape(ne, ng * NV, 8)  # each element's B, its Gauss points one above the other
-    f_int = m.nodal(((gW * ws[:, None]).reshape(ne, 1, ng * NV) @ Be)[:, 0, :])
-    if load_kind == TRACTION:
-        tn, tt = np.ravel(tn_gp).astype(float), np.ravel(tt_gp).astype(float)
-    else:
-        tn, tt = -1.0, 0.0  # FOLLOWER: unit pressure on the concave side
-    tx, tr, dtx, dtr = m.tx, m.tr, m.dtx, m.dtr
-    if load_kind != VOLUME:
-        # int phi [tn (-phi' dpsi + psi' dphi) + tt (psi' dpsi + phi' dphi)] ds:
-        # J n = (-phi', psi') and J t = (psi', phi') with J ds the deformed length
-        ax = phi * (-tn * dphi + tt * dpsi) * w
-        ar = phi * (tn * dpsi + tt * dphi) * w
-        ge = ax[:, None] * tx + ar[:, None] * tr
-    else:
-        # gradient of V = 1/3 int phi (psi phi' - psi' phi) ds
-        psi = m.psi0 + np.sum(tx * ul, axis=1)
-        c = [phi * dphi, psi * dphi - 2.0 * dpsi * phi, -phi * phi, phi * psi]
-        ge = (w / 3.0)[:, None] * (
-            c[0][:, None] * tx + c[1][:, None] * tr + c[2][:, None] * dtx + c[3][:, None] * dtr
-        )
-    gl = m.nodal(ge.reshape(ne, ng, 8).sum(1))
-    if not want_tangent:
-        return energy, f_int, gl, np.zeros((0, 0)), np.zeros((0, 0))
-    # B^T H B ws, summed over each element's Gauss points
-    HB = ((HW * ws[:, None, None]) @ m.B).reshape(ne, ng * NV, 8)
-    ke = np.swapaxes(Be, 1, 2) @ HB
-    # d g / du per (test k, trial j)
-    if load_kind != VOLUME:
-        tn_, tt_ = np.reshape(tn, (-1, 1)), np.reshape(tt, (-1, 1))
-        phi_, dpsi_, dphi_ = phi[:, None], dpsi[:, None], dphi[:, None]
-        d_gx = -tn_ * (tr * dphi_ + phi_ * dtr) + tt_ * (tr * dpsi_ + phi_ * dtx)
-        d_gr = tn_ * (tr * dpsi_ + phi_ * dtx) + tt_ * (tr * dphi_ + phi_ * dtr)
-        wx, wr = (tx * w[:, None]).reshape(ne, ng, 8), (tr * w[:, None]).reshape(ne, ng, 8)
-        kg = np.swapaxes(wx, 1, 2) @ d_gx.reshape(ne, ng, 8)
-        kg += np.swapaxes(wr, 1, 2) @ d_gr.reshape(ne, ng, 8)
-    else:
-        psi = m.psi0 + np.sum(tx * ul, axis=1)
-        kg = _volume_tangent(m, phi, psi, dpsi, dphi).reshape(ne, ng, 8, 8).sum(1)
-    return energy, f_int, gl, m.banded(ke), m.banded(kg)
-
-
-def _volume_tangent(m: _Mesh, phi, psi, dpsi, dphi):
-    """d g / du (P, 8, 8) of the enclosed-volume load."""
-    xk, rk, dxk, drk = (a[:, :, None] for a in (m.tx, m.tr, m.dtx, m.dtr))
-    xj, rj, dxj, drj = (a[:, None, :] for a in (m.tx, m.tr, m.dtx, m.dtr))
-    phi, psi, dpsi, dphi, w = (a[:, None, None] for a in (phi, psi, dpsi, dphi, m.w))
-    return (
-        (
-            dphi * (xk * rj + rk * xj)
-            + phi * (xk * drj + drk * xj)
-            - 2.0 * dpsi * rk * rj
-            - 2.0 * phi * (rk * dxj + dxk * rj)
-            + psi * (rk * drj + drk * rj)
-        )
-        * w
-        / 3.0
-    )
+    n_nodes = s_nodes.shape[0]
+    ndof = 4 * n_nodes
+    f_int = np.zeros(ndof)
+    gl = np.zeros(ndof)
+    nb = 2 * BW + 1 if want_tangent else 0
+    K_int = np.zeros((nb, ndof if want_tangent else 0))
+    K_g = np.zeros((nb, ndof if want_tangent else 0))
+    energy = 0.0
+    # Scratch, allocated once: the kernel runs inside every Newton iteration.
+    G = np.empty((4, NV))
+    Hs = np.empty((4, NV, NV))
+    gW = np.empty(NV)
+    HW = np.empty((NV, NV))
+    v = np.empty(NV)
+    fe = np.empty(8)
+    ge = np.empty(8)
+    ke = np.empty((8, 8))
+    kg = np.empty((8, 8))
+    # Per local dof k: which field it interpolates (0: u_x, 1: u_r) and its basis index.
+    fld = np.array([0, 0, 1, 1, 0, 0, 1, 1])
+    bas = np.array([0, 1, 0, 1, 2, 3, 2, 3])
+    Nk = np.empty(8)
+    Dk = np.empty(8)
+    D2k = np.empty(8)
+    B = np.zeros((NV, 8))
+    HB = np.empty((NV, 8))
+    ng = GAUSS_X.shape[0]
+    # Hermite basis on the unit element at the Gauss points; scaled by L below.
+    N1 = np.empty((ng, 4))
+    D1 = np.empty((ng, 4))
+    D21 = np.empty((ng, 4))
+    for gp in range(ng):
+        a, b, c = hermite(GAUSS_X[gp], 1.0)
+        # element-wise: an array-to-slice assignment compiles numba's shape-mismatch
+        # error message (its unicode formatting): ~4 s of the first run's compile
+        for i in range(4):
+            N1[gp, i] = a[i]
+            D1[gp, i] = b[i]
+            D21[gp, i] = c[i]
+    sc = np.empty(4)
+    for e in range(n_nodes - 1):
+        sa = s_nodes[e]
+        L = s_nodes[e + 1] - sa
+        d0 = 4 * e
+        fe[:] = 0.0
+        ge[:] = 0.0
+        if want_tangent:
+            ke[:, :] = 0.0
+            kg[:, :] = 0.0
+        for gp in range(GAUSS_X.shape[0]):
+            xi = GAUSS_X[gp]
+            s = sa + xi * L
+            w = GAUSS_W[gp] * L
+            # value basis ~ (1, L), slope ~ (1/L, 1), curvature ~ (1/L^2, 1/L)
+            sc[0] = 1.0
+            sc[1] = L
+            sc[2] = 1.0
+            sc[3] = L
+            for k in range(8):
+                i = bas[k]
+                Nk[k] = N1[gp, i] * sc[i]
+                Dk[k] = D1[gp, i] * sc[i] / L
+                D2k[k] = D21[gp, i] * sc[i] / (L * L)
+            sn = np.sin(s)
+            cs = np.cos(s)
+            psi = cs - 1.0
+            phi = sn
+            v[0] = sn
+            v[1] = -sn
+            v[2] = cs
+            v[3] = -cs
+            v[4] = -sn
+            for k in range(8):
+                uk = u[d0 + k]
+                if fld[k] == 0:
+                    psi += Nk[k] * uk
+                    v[1] += Dk[k] * uk
+                    v[3] += D2k[k] * uk
+                else:
+                    phi += Nk[k] * uk
+                    v[0] += Nk[k] * uk
+                    v[2] += Dk[k] * uk
+                    v[4] += D2k[k] * uk
+            ws = sn * w
+            energy += energy_density(sn * sn, v, nu, beta, G, Hs, gW, HW) * ws
+            # B^T gW with B sparse: u_x dofs feed (psi', psi''), u_r dofs (phi, phi', phi'')
+            for k in range(8):
+                if fld[k] == 0:
+                    fe[k] += (Dk[k] * gW[1] + D2k[k] * gW[3]) * ws
+                else:
+                    fe[k] += (Nk[k] * gW[0] + Dk[k] * gW[2] + D2k[k] * gW[4]) * ws
+            if want_tangent:
+                for k in range(8):
+                    B[:, k] = 0.0
+                    if fld[k] == 0:
+                        B[1, k] = Dk[k]
+                        B[3, k] = D2k[k]
+                    else:
+                        B[0, k] = Nk[k]
+                        B[2, k] = Dk[k]
+                        B[4, k] = D2k[k]
+                for m in range(NV):
+                    for j in range(8):
+                        acc = 0.0
+                        for i in range(NV):
+                            acc += HW[m, i] * B[i, j]
+                        HB[m, j] = acc * ws
+                for k in range(8):
+                    for j in range(k, 8):  # B^T H B is symmetric
+                        acc = 0.0
+                        for m in range(NV):
+                            acc += B[m, k] * HB[m, j]
+                        ke[k, j] += acc
+                        if j != k:
+                            ke[j, k] += acc
+            dpsi = v[1]
+            dphi = v[2]
+            tn, tt = -1.0, 0.0  # FOLLOWER: unit pressure on the concave side
+            if load_kind == TRACTION:
+                tn = tn_gp[e, gp]
+                tt = tt_gp[e, gp]
+            for k in range(8):
+                # test functions of the psi (u_x) and phi (u_r) fields
+                tx = Nk[k] if fld[k] == 0 else 0.0
+                tr = Nk[k] if fld[k] == 1 else 0.0
+                if load_kind != VOLUME:
+                    # int phi [tn (-phi' dpsi + psi' dphi) + tt (psi' dpsi + phi' dphi)] ds:
+                    # J n = (-phi', psi') and J t = (psi', phi') with J ds the deformed length
+                    ge[k] += (
+                        phi * ((-tn * dphi + tt * dpsi) * tx + (tn * dpsi + tt * dphi) * tr) * w
+                    )
+                else:
+                    # gradient of V = 1/3 int phi (psi phi' - psi' phi) ds
+                    dtx = Dk[k] if fld[k] == 0 else 0.0
+                    dtr = Dk[k] if fld[k] == 1 else 0.0
+                    ge[k] += (
+                        (
+                            phi * dphi * tx
+                            + (psi * dphi - 2.0 * dpsi * phi) * tr
+                            - phi * phi * dtx
+                            + phi * psi * dtr
+                        )
+                        * w
+                        / 3.0
+                    )
+            if want_tangent:
+                for k in range(8):
+                    xk = Nk[k] if fld[k] == 0 else 0.0
+                    rk = Nk[k] if fld[k] == 1 else 0.0
+                    dxk = Dk[k] if fld[k] == 0 else 0.0
+                    drk = Dk[k] if fld[k] == 1 else 0.0
+                    for j in range(8):
+                        xj = Nk[j] if fld[j] == 0 else 0.0
+                        rj = Nk[j] if fld[j] == 1 else 0.0
+                        dxj = Dk[j] if fld[j] == 0 else 0.0
+                        drj = Dk[j] if fld[j] == 1 else 0.0
+                        if load_kind != VOLUME:
+                            d_gx = -tn * (rj * dphi + phi * drj) + tt * (rj * dpsi + phi * dxj)
+                            d_gr = tn * (rj * dpsi + phi * dxj) + tt * (rj * dphi + phi * drj)
+                            kg[k, j] += (xk * d_gx + rk * d_gr) * w
+                        else:
+                            kg[k, j] += (
+                                (
+                                    dphi * (xk * rj + rk * xj)
+                                    + phi * (xk * drj + drk * xj)
+                                    - 2.0 * dpsi * rk * rj
+                                    - 2.0 * phi * (rk * dxj + dxk * rj)
+                                    + psi * (rk * drj + drk * rj)
+                                )
+                                * w
+                                / 3.0
+                            )
+        for k in range(8):
+            f_int[d0 + k] += fe[k]
+            gl[d0 + k] += ge[k]
+        if want_tangent:
+            for k in range(8):
+                for j in range(8):
+                    K_int[BW + k - j, d0 + j] += ke[k, j]
+                    K_g[BW + k - j, d0 + j] += kg[k, j]
+    return energy, f_int, gl, K_int, K_g
