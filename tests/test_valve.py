@@ -140,9 +140,12 @@ def test_the_threshold_tends_to_the_open_tube_as_the_lip_recedes_and_falls_as_it
         th = _quiet(predict_threshold, valve_scene(gap=gap), 2, options=opts)
         assert th.rim_reaches_lip is False
         qs.append(th.Q_cr_ml_min)
-    assert qs[0] < qs[1] < qs[2] < qs[3] < q_open
+    assert qs[0] < qs[1] < qs[2] < qs[3]
+    assert qs[2] < q_open
     # the lip far away: the open tube's (two meshes of size 2, each ~2e-3 off the
-    # converged threshold; at size 1 a lip 3.2 Rc away gives it to 8e-5)
+    # converged threshold; at size 1 a lip 3.2 Rc away gives it to 8e-5). Its own
+    # effect at 6 Rc is below the two meshes' difference: the tube cut 3 Rc past the lip
+    # (VALVE_CUT) gives 117.7905 against the open tube's 117.7520, uncut 117.7490
     assert qs[3] == pytest.approx(q_open, rel=5e-3)
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from ..flow import FlowDomain
+from ..flow.solver import outlet_fluxes
 from ..flow.taylor_hood import element_class
 from ..mesh import InnerWall
 from ..shell.contact import (
@@ -41,16 +42,43 @@ def _boundary_mean(sol, name: str) -> float:
     return float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx))
 
 
+def _resistance_mean(sol) -> float:
+    """The outlet resistances' pressure (:func:`~skfsi.flow.solver.outlet_fluxes`: each
+    passage's ``R q``) averaged over the meshed outlet as :func:`_boundary_mean`: what a
+    cut valve's outlet stands above the whole tube's end (0 uncut)."""
+    parts = outlet_fluxes(sol.tube, sol.degree)
+    if not parts:
+        return 0.0
+    mesh = sol.tube.mesh
+    facets = mesh.boundaries["outlet"]
+    r = mesh.p[1, mesh.facets[:, facets]]
+    weight = 0.5 * np.abs(r[1] ** 2 - r[0] ** 2)  # int r dr over each facet
+    r_mid = r.mean(axis=0)
+    inner = sol.tube.inner
+    total = 0.0
+    for (R, b), part in zip(parts, _parts(r_mid, inner.Ri), strict=True):
+        total += R * float(b @ sol.u) * weight[part].sum()
+    return total / weight.sum()
+
+
+def _parts(r_mid: np.ndarray, Ri: float) -> list[np.ndarray]:
+    """The outlet facets of each meshed passage (the inner tube's, the annulus's), as
+    :func:`~skfsi.flow.solver.outlet_fluxes` orders them."""
+    return [m for m in (r_mid < Ri, r_mid > Ri) if m.any()]
+
+
 def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
     """``(dp_total, dp_inner)`` of a flow solution of the valve, / (mu Umax / Rc).
 
-    ``dp_total``: the mean inlet pressure less the mean outlet pressure (area-weighted);
+    ``dp_total``: the mean inlet pressure less the mean outlet pressure (area-weighted; a
+    cut valve's, :attr:`~skfsi.mesh.InnerWall.beyond`, at the whole tube's end: its
+    meshed outlet's less the resistances' pressure there);
     ``dp_inner``: the mean pressure over the annulus ``Ri < r < 1`` at
     ``x = x_lip + SENSOR_OFFSET`` (at most half the tube's length) less the outlet's.
     """
     from skfem import CellBasis
 
-    outlet = _boundary_mean(sol, "outlet")
+    outlet = _boundary_mean(sol, "outlet") - _resistance_mean(sol)
     x_s = inner.x_start + min(SENSOR_OFFSET, 0.5 * (inner.x_end - inner.x_start))
     r = inner.Ri + (1.0 - inner.Ri) * (0.5 + 0.5 * np.cos(np.linspace(math.pi, 0.0, 41)))
     r = np.clip(r, inner.Ri + 1e-9, 1.0 - 1e-9)

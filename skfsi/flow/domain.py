@@ -40,7 +40,7 @@ from ..mesh import (
 )
 from ..mesh.delaunay import WARN_ANGLES_DEG, WINDOW_GAP_MIN
 
-__all__ = ["COUPLED_DEGREE", "COUPLED_SIZE", "FlowDomain", "GRADED_DOFS"]
+__all__ = ["COUPLED_DEGREE", "COUPLED_SIZE", "FlowDomain", "GRADED_DOFS", "VALVE_CUT"]
 
 #: The coupled problem's flow discretisation: Taylor-Hood P2-P1 on the graded mesh of size
 #: factor 1. The Fig. 1c shell's thresholds against the converged 118.047 (level 2) and
@@ -59,6 +59,12 @@ GRADED_DOFS = 9000.0
 #: (measured: 53 deg caps, xi = 0.5, 0.76, 0.95, L = 10 and 20: 15.8k-16.0k and 204-250).
 VALVE_DOFS = 16000.0
 VALVE_DOFS_PER_LENGTH = 250.0
+#: The coupled valve's inner tube and annulus meshed this far past the lip (Rc), the rest
+#: their outlets' Poiseuille resistances (:meth:`FlowDomain.valve`'s ``cut``; chosen by
+#: ``validation/valve_bench.py``'s table of cut lengths against the long tube).
+VALVE_CUT = 3.0
+#: The shortest meshed inner tube a cut leaves (Rc).
+L_VALVE_CUT_MIN = 1.0
 #: dofs of a degree relative to P2-P1's on the same mesh (P3-P2: 2.4x, measured).
 DEGREE_DOFS = {2: 1.0, 3: 2.4}
 
@@ -132,8 +138,14 @@ class FlowDomain:
         L: float,
         spec: GradedSpec | MeshSpec | None = None,
         degree: int = 2,
+        cut: float | None = None,
     ) -> FlowDomain:
-        """The tube with an inner tube of radius ``xi``, lip at ``x_lip``, length ``L`` (Rc)."""
+        """The tube with an inner tube of radius ``xi``, lip at ``x_lip``, length ``L`` (Rc).
+
+        ``cut`` (Rc): mesh the tube and the annulus only that far past the lip, the rest
+        (``L - cut``) their outlets' Poiseuille resistances
+        (:attr:`~skfsi.mesh.InnerWall.beyond`); None, or ``cut >= L``: all of it meshed.
+        """
         L = in_range(
             "L",
             L,
@@ -145,7 +157,13 @@ class FlowDomain:
             why="skfsi.limits.L_VALVE_MIN/MAX: the shortest inner tube validated, the "
             "longest that changes S_bar",
         )
-        inner = InnerWall(xi, float(x_lip), float(x_lip) + L)
+        meshed = L if cut is None else min(L, float(cut))
+        if not meshed >= L_VALVE_CUT_MIN:
+            raise ValueError(
+                f"cut = {cut!r} Rc is below the shortest meshed inner tube, "
+                f"{L_VALVE_CUT_MIN:g} Rc (the sensor and the lip's flow need it)"
+            )
+        inner = InnerWall(xi, float(x_lip), float(x_lip) + meshed, L - meshed)
         return cls(inner, GradedSpec() if spec is None else spec, degree)
 
     @classmethod
@@ -160,7 +178,8 @@ class FlowDomain:
         if tube is None:
             return cls(None, spec, degree)
         Rc = scene.channel.Rc
-        return cls.valve(scene.xi, scene.lip_x / Rc, tube.length / Rc, spec, degree)
+        cut = VALVE_CUT if isinstance(spec, GradedSpec) else None
+        return cls.valve(scene.xi, scene.lip_x / Rc, tube.length / Rc, spec, degree, cut)
 
     # --- geometry -------------------------------------------------------------------
 

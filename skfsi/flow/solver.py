@@ -7,7 +7,9 @@ the next shape iteratively.
 
 Boundary conditions: Poiseuille inflow ``u = (1 - r^2, 0)`` at the inlet, no slip on
 the wall, on both faces of the obstacle and on the inner tube, ``u_r = 0`` on the axis,
-the natural condition at the outlet (which sets the pressure level there).
+the natural condition at the outlet (which sets the pressure level there; a valve's
+inner tube cut short of its length adds each passage's Poiseuille resistance of the
+rest, :func:`outlet_resistance`).
 
 The elements are Taylor-Hood P_k-P_(k-1), ``degree`` k = 2 (the default) or 3, assembled
 by :mod:`skfsi.flow.taylor_hood`; the factors of the direct solve are kept with the
@@ -31,7 +33,15 @@ from .solution import FlowSolution
 from .system import StokesSystem, default_walls, direct_solve
 from .taylor_hood import HOOP_ORDER, element_class
 
-__all__ = ["KrylovReport", "StokesSolver", "StokesSystem", "solve_stokes", "TRUE_RESIDUAL"]
+__all__ = [
+    "KrylovReport",
+    "StokesSolver",
+    "StokesSystem",
+    "outlet_fluxes",
+    "outlet_resistance",
+    "solve_stokes",
+    "TRUE_RESIDUAL",
+]
 
 #: Largest true relative residual accepted from MINRES.
 TRUE_RESIDUAL = 1e-4
@@ -195,6 +205,8 @@ def solve_stokes(
     L, M, B = th.element_matrices(mesh.p)
     x = system.boundary_values(mesh.p)
     Kff, rhs = pattern.assemble(L, M, B, x)
+    if not translating:
+        Kff, rhs = outlet_resistance(tube, system, Kff, rhs, x)
     times["assemble"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -219,6 +231,79 @@ def solve_stokes(
     sol = _solution(tube, system, x, (L, M, B, Kff), residual_K, times, forces, lu, direct)
     times["post"] = time.perf_counter() - t0
     return sol
+
+
+def outlet_fluxes(tube, degree: int) -> list[tuple[float, np.ndarray]]:
+    """Per passage of a cut valve's outlet (:attr:`~skfsi.mesh.InnerWall.beyond` > 0), the
+    inner tube's then the annulus's (those meshed: a sealed valve has the annulus only):
+    ``(R, b)``, the resistance (:meth:`~skfsi.mesh.InnerWall.outlet_resistances`) and the
+    vector of its flux ``q = b . u = int u_x r dr`` over the velocity dofs. Empty for
+    any other mesh."""
+    from skfem import ElementVector, FacetBasis, LinearForm
+
+    inner = getattr(tube, "inner", None)
+    if inner is None or not inner.beyond > 0.0:
+        return []
+    mesh = tube.mesh
+    facets = mesh.boundaries["outlet"]
+    ends = mesh.facets[:, facets]
+    # the vectors depend on the topology and the outlet's nodes only, which a move keeps:
+    # made once per topology (a FacetBasis per solve took 2.2 s of the loop's 13.7 s CPU)
+    key = hash((mesh.t.tobytes(), ends.tobytes(), mesh.p[:, ends].tobytes(), degree, inner))
+    out = _OUTLET_FLUXES.pop(key, None)
+    if out is None:
+        r_mid = mesh.p[1, ends].mean(axis=0)
+        element = ElementVector(element_class(degree)())
+        flux = LinearForm(lambda v, w: v[0] * w.x[1])
+        out = []
+        parts = (r_mid < inner.Ri, r_mid > inner.Ri)
+        for R, part in zip(inner.outlet_resistances(), parts, strict=True):
+            if part.any():
+                fb = FacetBasis(mesh, element, facets=facets[part])
+                b = np.asarray(flux.assemble(fb))
+                b.setflags(write=False)
+                out.append((R, b))
+    _OUTLET_FLUXES[key] = out  # the most recent last
+    while len(_OUTLET_FLUXES) > 8:
+        del _OUTLET_FLUXES[next(iter(_OUTLET_FLUXES))]
+    return out
+
+
+#: :func:`outlet_fluxes` of the last few topologies, by a hash of what they depend on.
+_OUTLET_FLUXES: dict = {}
+
+
+def outlet_resistance(tube, system: StokesSystem, Kff, rhs: np.ndarray, x: np.ndarray):
+    """``(Kff, rhs)`` with a cut valve's outlet resistance (:func:`outlet_fluxes`).
+
+    The natural condition ``du/dn - p n = -R q n`` on each passage's outlet, ``q`` its
+    flux: the pressure of fully developed flow over the unmeshed rest. Its weak form adds
+    ``R (b . u)(b . v)``, symmetric and positive, to the r-weighted system: a dense block
+    among the few outlet dofs of each passage. Unchanged for any other mesh.
+    """
+    parts = outlet_fluxes(tube, system.th.degree)
+    if not parts:
+        return Kff, rhs
+    free = system.pattern.free
+    n_u = system.th.n_u
+    K = Kff.tocoo()
+    rows, cols, vals = [K.row], [K.col], [K.data]
+    rhs = rhs.copy()
+    for R, b in parts:
+        full = np.zeros(x.size)
+        full[:n_u] = b
+        bf = full[free]
+        k = np.flatnonzero(bf)
+        rows.append(np.repeat(k, k.size))
+        cols.append(np.tile(k, k.size))
+        vals.append(R * np.outer(bf[k], bf[k]).ravel())
+        # prescribed dofs on the outlet (the no-slip corners: 0) move to the right side
+        rhs -= R * bf * (full @ x - bf @ x[free])
+    shape = Kff.shape
+    Kff = sp.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=shape
+    )
+    return Kff, rhs
 
 
 def _solution(tube, system, x, assembled, residual_K, times, forces, lu, direct):

@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from skfem import MeshTri
 
-from ..checks import in_range, positive
+from ..checks import positive
 from ..geometry import Curve
+from .inner_wall import InnerWall
 from .quality import TubeGeometry, orientation
 
 __all__ = [
@@ -103,46 +104,6 @@ class MeshSpec:
             self.L_out,
             None if self.n_x is None else int(round(self.n_x * factor)),
         )
-
-
-@dataclass(frozen=True)
-class InnerWall:
-    """A coaxial zero-thickness inner tube of radius ``Ri`` from its lip at ``x_start`` to the
-    outlet at ``x_end`` (in Rc): inner tube and annulus discharge at the same pressure.
-
-    An obstacle whose rim lies on the lip closes the tube (the snapped valve,
-    :meth:`seals`); any other obstacle must keep clear of it.
-    """
-
-    Ri: float
-    x_start: float
-    x_end: float
-
-    def __post_init__(self) -> None:
-        in_range("xi", self.Ri, 0.0, 1.0, why="the inner tube must fit inside the channel")
-        if not self.x_end > self.x_start:
-            raise ValueError(f"x_end = {self.x_end} must be downstream of x_start = {self.x_start}")
-
-    @property
-    def lip(self) -> np.ndarray:
-        """``(x, r)`` of the lip."""
-        return np.array([self.x_start, self.Ri])
-
-    def seals(self, curve: Curve | None) -> bool:
-        """Does ``curve`` end on the lip (to 1e-9 Rc), closing the tube?"""
-        return curve is not None and bool(np.hypot(*(curve.rim - self.lip)) < 1e-9)
-
-    def junction(self, curve: Curve | None) -> int | None:
-        """The vertex of ``curve`` on the lip (to 1e-9 Rc) short of its rim, or None.
-
-        The snapped valve resting on the lip with its face: the cap closes the tube at
-        that vertex, and the part beyond it (a flap) reaches into the annulus.
-        """
-        if curve is None:
-            return None
-        d = np.hypot(*(curve.points[:-1] - self.lip).T)
-        k = int(np.argmin(d))
-        return k if d[k] < 1e-9 and k > 0 else None
 
 
 def _two_sided(length: np.ndarray, h_a: np.ndarray, h_b: float, n: int) -> np.ndarray:
