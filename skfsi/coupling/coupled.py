@@ -57,6 +57,10 @@ __all__ = [
 #: 0.95: 25 % below it), beyond the surrogate's interpolation; at delta = 0.95 it fell
 #: back to the march on all 5 shells of ``validation/coupling_search.py``.
 SURROGATE_DELTA_MAX = 0.9
+#: Where a valve's surrogate search starts, relative to the one-way limit point w1 (its
+#: coupled maximum lies below it: the window to the lip stiffens the load; the march's
+#: start, ``validation/valve_bench.py``).
+VALVE_START = 0.85
 #: How far below the guide's lowest w the reset's search reaches, in tenths of the
 #: guide's extent in w (:func:`coupled_minimum`).
 RESET_REACH = 5.0
@@ -215,9 +219,11 @@ def coupled_threshold(
 
     1. One flow solve on the undeformed cap gives its traction; the shell under that
        frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
-    2. ``options.search = "surrogate"`` (the default; not in a valve, nor for delta >=
+    2. ``options.search = "surrogate"`` (the default; not for delta >=
        :data:`SURROGATE_DELTA_MAX`): the coupled
-       equilibria at ``w1`` and ``0.98 w1``; then, repeatedly, the maximum over ``w`` of
+       equilibria at ``w1`` and ``0.98 w1`` (a valve: :data:`VALVE_START` times those,
+       a state placed at the edge of the surrogate's trusted range where it still
+       rises there); then, repeatedly, the maximum over ``w`` of
        the shell under the traction interpolated in ``w`` through the converged states
        (quadratic through the three nearest: how the flow follows the shape, which a
        frozen traction misses; shell solves only, within ``0.15 w1`` of the states) is
@@ -226,7 +232,7 @@ def coupled_threshold(
        best state. The Fig. 1c shell: 1 + 2 + 2 + 1 flow solves
        (``validation/coupling_search.py``). Where a surrogate or a fixed point fails, or
        after :data:`SURROGATE_STATES` states, the march below goes on from the states.
-    3. The march (``"march"``, a valve, or the fallback): the coupled equilibrium is
+    3. The march (``"march"``, or the fallback): the coupled equilibrium is
        converged at ``w = 0.85 w1`` and then in steps of ``0.15 w1`` up (or down, where
        ``lam`` falls at once) until the best state has a lower one on each side, each
        warm-started along the nearest state's tangent (and the quasi-Newton columns of
@@ -271,26 +277,33 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         path.append(st)
         return st
 
-    # a valve marches: its coupled maximum lies far from the one-way limit point (24 %
-    # below it for Fig. 1c, xi = 0.6), beyond the surrogate's reach (20 flow solves
-    # there against the march's 17)
+    # a valve's coupled maximum lies far below the one-way limit point (0.75 w1 for Fig.
+    # 1c, xi = 0.6), beyond the surrogate's reach from w1 (20 flow solves there against
+    # the march's 17): its surrogate starts at VALVE_START w1 and steps at the edge of
+    # its trusted range (11 solves, Q_cr within 2e-6 of the march's)
     valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
     delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
-    if options.search == "surrogate" and not valve and delta < SURROGATE_DELTA_MAX:
+    if options.search == "surrogate" and delta < SURROGATE_DELTA_MAX:
         try:
-            best = _by_surrogate(problem, at, path, w1, options.lam_rtol)
+            start = VALVE_START if valve else 1.0
+            best = _by_surrogate(problem, at, path, w1, options.lam_rtol, start, valve)
         except CouplingError:  # a fixed point failed, or the valve's lip: march instead
             best = None
         if best is not None:
             return _result(problem, best, path, lam1, w1, t0)
         # the march as if alone (its predictors from its own states: the surrogate's,
-        # near w1, extrapolate badly where the maximum lies far from it)
-        path.clear()
+        # near w1, extrapolate badly where the maximum lies far from it); a valve's
+        # surrogate states, placed towards its maximum by the edge steps, are kept (Fig.
+        # 1c, gap x0.75: 6 states near it unbracketed; 35 solves anew, 21 kept)
+        if not valve:
+            path.clear()
+    points = list(path)
     # the first state: at 0.85 w1, or (a valve whose lip is nearer) closer to the start
     for f in (0.85, 0.5, 0.25, 0.1):
-        try:
-            first = at(f * w1)
+        if points:
             break
+        try:
+            points = [at(f * w1)]
         except LipContact:
             if f == 0.1:
                 raise
@@ -299,7 +312,7 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     try:
         best = _extremum(
             at,
-            [first],
+            points,
             0.15 * w1,
             1.0,
             lambda w: "lam(w) falls from the unloaded state on" if w <= 0.0 else None,

@@ -97,10 +97,18 @@ def _surrogate_maximum(
     return None
 
 
-def _by_surrogate(problem: CoupledCap, at, path: list[CoupledState], w1: float, rtol: float):
+def _by_surrogate(
+    problem: CoupledCap,
+    at,
+    path: list[CoupledState],
+    w1: float,
+    rtol: float,
+    start: float = 1.0,
+    edge_steps: bool = False,
+):
     """The coupled maximum of ``lam(w)`` by surrogates (:func:`_surrogate_maximum`).
 
-    The first two coupled states at the one-way limit point ``w1`` and
+    The first two coupled states at ``start`` times the one-way limit point ``w1`` and
     :data:`SURROGATE_OFFSET` below it; each next one at the
     maximum of the surrogate through the states so far, from the surrogate's shell state
     and traction (so its fixed point starts within the interpolation's error), until the
@@ -109,12 +117,14 @@ def _by_surrogate(problem: CoupledCap, at, path: list[CoupledState], w1: float, 
     none, a state is added there, as far from it as the nearest). Returns the best
     state, or None (the march takes over) after
     :data:`SURROGATE_STATES` states, where a surrogate fails or reaches the edge of its
-    trusted range, or where its maximum is not bracketed by converged states.
+    trusted range (``edge_steps``: a coupled state there instead, a step towards the
+    maximum, as the valve's, whose maximum lies ~0.25 w1 below the one-way limit point),
+    or where its maximum is not bracketed by converged states.
     """
     # two states to start: a surrogate through one alone is the shell under that
     # state's traction frozen, whose limit point is not the coupled one
-    at(w1)
-    at((1.0 - SURROGATE_OFFSET) * w1)
+    at(start * w1)
+    at(start * (1.0 - SURROGATE_OFFSET) * w1)
     for _ in range(SURROGATE_STATES - 2):
         best = max(path, key=lambda st: st.lam)
         v = _surrogate_maximum(problem.model, path, 0.02 * w1, 0.01 * rtol, 0.15 * w1)
@@ -138,7 +148,7 @@ def _by_surrogate(problem: CoupledCap, at, path: list[CoupledState], w1: float, 
             st, T = out
             path.append(problem.solve_at(w, st.q, st.lam, T))
             continue
-        if v.note:  # the trusted range's edge: a step, the march brackets from there
+        if v.note and not edge_steps:  # the trusted range's edge: the march from there
             return None
         st, T = v.data
         path.append(problem.solve_at(v.x, st.q, st.lam, T))
