@@ -79,3 +79,17 @@ def test_a_cut_past_the_tube_meshes_all_of_it_and_a_short_cut_is_refused():
     with pytest.raises(ValueError, match="beyond"):
         InnerWall(0.6, 0.0, 1.0, beyond=-1.0)
     assert math.isfinite(InnerWall(0.6, 0.0, 1.0).outlet_resistances()[1])
+
+
+def test_the_p2_outlet_flux_is_the_facet_basis_one():
+    from skfsi.flow.solver import _flux_basis, _flux_p2
+
+    sc = fig1c_scene()
+    model = CapModel.from_shell(sc.shell)
+    domain = FlowDomain.valve(0.6, 0.5, 5.0, COARSE, 2, cut=2.0)
+    mesh = domain.mesh(meridian(model, np.zeros(model.ndof), sc.scales.R_over_Rc)[0]).mesh
+    facets = mesh.boundaries["outlet"]
+    for part in (facets[::2], facets):
+        exact = _flux_basis(mesh, part, 2)
+        assert np.abs(_flux_p2(mesh, part) - exact).max() < 1e-15
+    assert _flux_p2(mesh, facets).sum() == pytest.approx(0.5, rel=1e-14)  # int_0^1 r dr

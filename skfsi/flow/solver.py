@@ -239,38 +239,49 @@ def outlet_fluxes(tube, degree: int) -> list[tuple[float, np.ndarray]]:
     ``(R, b)``, the resistance (:meth:`~skfsi.mesh.InnerWall.outlet_resistances`) and the
     vector of its flux ``q = b . u = int u_x r dr`` over the velocity dofs. Empty for
     any other mesh."""
-    from skfem import ElementVector, FacetBasis, LinearForm
-
     inner = getattr(tube, "inner", None)
     if inner is None or not inner.beyond > 0.0:
         return []
     mesh = tube.mesh
     facets = mesh.boundaries["outlet"]
     ends = mesh.facets[:, facets]
-    # the vectors depend on the topology and the outlet's nodes only, which a move keeps:
-    # made once per topology (a FacetBasis per solve took 2.2 s of the loop's 13.7 s CPU)
-    key = hash((mesh.t.tobytes(), ends.tobytes(), mesh.p[:, ends].tobytes(), degree, inner))
-    out = _OUTLET_FLUXES.pop(key, None)
-    if out is None:
-        r_mid = mesh.p[1, ends].mean(axis=0)
-        element = ElementVector(element_class(degree)())
-        flux = LinearForm(lambda v, w: v[0] * w.x[1])
-        out = []
-        parts = (r_mid < inner.Ri, r_mid > inner.Ri)
-        for R, part in zip(inner.outlet_resistances(), parts, strict=True):
-            if part.any():
-                fb = FacetBasis(mesh, element, facets=facets[part])
-                b = np.asarray(flux.assemble(fb))
-                b.setflags(write=False)
-                out.append((R, b))
-    _OUTLET_FLUXES[key] = out  # the most recent last
-    while len(_OUTLET_FLUXES) > 8:
-        del _OUTLET_FLUXES[next(iter(_OUTLET_FLUXES))]
+    r_mid = mesh.p[1, ends].mean(axis=0)
+    parts = (r_mid < inner.Ri, r_mid > inner.Ri)
+    return [
+        (
+            R,
+            _flux_p2(mesh, facets[part])
+            if degree == 2
+            else _flux_basis(mesh, facets[part], degree),
+        )
+        for R, part in zip(inner.outlet_resistances(), parts, strict=True)
+        if part.any()
+    ]
+
+
+def _flux_p2(mesh, facets: np.ndarray) -> np.ndarray:
+    """:func:`_flux_basis` for P2 in closed form (a FacetBasis per solve took 1.8 s of the
+    valve loop's 11.7 s CPU): on a facet of length ``l`` from ``r_a`` to ``r_b``,
+    ``int phi r ds`` is ``l r_a / 6``, ``l r_b / 6`` at its ends and ``l (r_a + r_b) / 3``
+    at its midpoint; scikit-fem numbers ``u_x`` of node ``i`` ``2 i``, of facet ``f``
+    ``2 (n_nodes + f)`` (``tests/test_valve_cut.py`` checks it against the basis)."""
+    a, b = mesh.facets[:, facets]
+    ra, rb = mesh.p[1, a], mesh.p[1, b]
+    length = np.hypot(*(mesh.p[:, b] - mesh.p[:, a]))
+    out = np.zeros(2 * (mesh.p.shape[1] + mesh.facets.shape[1]))
+    np.add.at(out, 2 * a, length * ra / 6.0)
+    np.add.at(out, 2 * b, length * rb / 6.0)
+    np.add.at(out, 2 * (mesh.p.shape[1] + facets), length * (ra + rb) / 3.0)
     return out
 
 
-#: :func:`outlet_fluxes` of the last few topologies, by a hash of what they depend on.
-_OUTLET_FLUXES: dict = {}
+def _flux_basis(mesh, facets: np.ndarray, degree: int) -> np.ndarray:
+    """``b`` with ``b . u = int u_x r ds`` over ``facets``, by a scikit-fem facet basis."""
+    from skfem import ElementVector, FacetBasis, LinearForm
+
+    element = ElementVector(element_class(degree)())
+    fb = FacetBasis(mesh, element, facets=facets)
+    return np.asarray(LinearForm(lambda v, w: v[0] * w.x[1]).assemble(fb))
 
 
 def outlet_resistance(tube, system: StokesSystem, Kff, rhs: np.ndarray, x: np.ndarray):
