@@ -297,8 +297,7 @@ def outlet_resistance(tube, system: StokesSystem, Kff, rhs: np.ndarray, x: np.nd
         return Kff, rhs
     free = system.pattern.free
     n_u = system.th.n_u
-    K = Kff.tocoo()
-    rows, cols, vals = [K.row], [K.col], [K.data]
+    rows, cols, vals = [], [], []
     rhs = rhs.copy()
     for R, b in parts:
         full = np.zeros(x.size)
@@ -310,10 +309,11 @@ def outlet_resistance(tube, system: StokesSystem, Kff, rhs: np.ndarray, x: np.nd
         vals.append(R * np.outer(bf[k], bf[k]).ravel())
         # prescribed dofs on the outlet (the no-slip corners: 0) move to the right side
         rhs -= R * bf * (full @ x - bf @ x[free])
-    shape = Kff.shape
-    Kff = sp.csc_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=shape
+    block = sp.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=Kff.shape
     )
+    # a sparse sum (the whole matrix through COO took 13 ms a solve)
+    Kff = (Kff + block).tocsc()
     return Kff, rhs
 
 
