@@ -33,10 +33,21 @@ from .coupled import (
 SENSOR_OFFSET = 0.25
 
 def _boundary_mean(sol, name: str) -> float:
+    """The pressure's mean over the boundary ``name``, weighted by ``r ds``."""
+    mesh = sol.tube.mesh
+    facets = mesh.boundaries[name]
+    if sol.degree == 2:
+        # P1 pressure, its dofs the nodes': int p r ds over a facet in closed form,
+        # l (p_a (2 r_a + r_b) + p_b (r_a + 2 r_b)) / 6 (a FacetBasis took ~10 ms a call)
+        a, b = mesh.facets[:, facets]
+        ra, rb = mesh.p[1, a], mesh.p[1, b]
+        pa, pb = sol.p[a], sol.p[b]
+        length = np.hypot(*(mesh.p[:, b] - mesh.p[:, a]))
+        num = np.sum(length * (pa * (2.0 * ra + rb) + pb * (ra + 2.0 * rb)))
+        return float(num / np.sum(3.0 * length * (ra + rb)))
     from skfem import FacetBasis
 
-    mesh = sol.tube.mesh
-    fb = FacetBasis(mesh, element_class(sol.degree - 1)(), facets=mesh.boundaries[name])
+    fb = FacetBasis(mesh, element_class(sol.degree - 1)(), facets=facets)
     ph = fb.interpolate(sol.p)
     r = np.asarray(fb.global_coordinates())[1]
     return float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx))
