@@ -491,7 +491,9 @@ def test_valve_domain_from_a_scene_and_a_rim_off_the_tube_radius():
     depth = R * (1 - math.cos(s.shell.theta))
     # the default lip is the mirror image of the undeformed rim (xi = delta)
     assert domain.inner.x_start == pytest.approx(depth, rel=1e-12)
-    assert domain.inner.x_end - domain.inner.x_start == pytest.approx(10.0, rel=1e-12)
+    # 10 Rc long: meshed VALVE_CUT past the lip, the rest the outlet's resistances
+    assert domain.inner.length == pytest.approx(10.0, rel=1e-12)
+    assert domain.inner.x_end - domain.inner.x_start == pytest.approx(3.0, rel=1e-12)
     rest = cap(R, s.shell.theta)
     tube = domain.mesh(rest)
     # the nearest point of the sphere (centre (-R, 0)) to the lip lies within the cap

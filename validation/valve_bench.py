@@ -203,7 +203,9 @@ def main() -> None:
         solves = getattr(out, "iterations", None) or getattr(out, "flow_solves", None)
         cpu[name] = med_cpu
         open_name = name.replace(" uncut", "").replace("inner tube", "open tube")
-        ratio = med_cpu / cpu[open_name] if open_name != name and open_name in cpu else None
+        ratio = None  # a threshold's CPU over the open tube's (a loop has no open tube)
+        if "inner tube" in name and open_name in cpu:
+            ratio = med_cpu / cpu[open_name]
         row = dict(
             case=name,
             median_seconds=med,
