@@ -17,8 +17,9 @@ the flow that enters it must pass the window between the rim and the lip.
    of the lip gap (0.5-3 times the default, and 40 mm) and of L (2.5-40 Rc) for Fig. 1c.
 3. Mesh convergence of the valve thresholds (``valve_mesh.csv``): sizes 1, 0.71, 0.5.
 
-``--quick``: part 1 at size 1 and L = 10, part 2 for Fig. 1c at level 2 with three
-gaps, no part 3.
+``--quick``: part 1 at size 1 and L = 10, part 2 for Fig. 1c at level 2 with two
+gaps (the default and x0.75, in this process unless ``--workers`` says otherwise; it
+fails if the threshold does not fall as the lip nears), no part 3.
 """
 
 from __future__ import annotations
@@ -127,7 +128,7 @@ def scenes(quick: bool) -> list[tuple[str, dict]]:
     Rc = FIG1C["Rc-mm"]
     gap0 = default_gap_mm(FIG1C)
     cases = [("Fig. 1c open", FIG1C), ("Fig. 1c valve", {**FIG1C, "xi": 0.6})]
-    factors = (0.75, 1.5) if quick else tuple(f for f in GAP_FACTORS if f != 1.0)
+    factors = (0.75,) if quick else tuple(f for f in GAP_FACTORS if f != 1.0)
     cases += [(f"Fig. 1c gap x{f:g}", {**FIG1C, "xi": 0.6, "gap-mm": f * gap0}) for f in factors]
     if quick:
         return cases
@@ -145,7 +146,9 @@ def scenes(quick: bool) -> list[tuple[str, dict]]:
 def thresholds(args) -> list[dict]:
     levels = (2,) if args.quick else (2, 3)
     cases = scenes(args.quick)
-    pairs = run_sweep("valve_threshold", [row for _, row in cases], levels, args.out, args.workers)
+    # quick: in this process (the pool's start and numba loads were ~8 of its 24 s)
+    workers = 0 if args.quick and args.workers == 2 else args.workers
+    pairs = run_sweep("valve_threshold", [row for _, row in cases], levels, args.out, workers)
     out = []
     open_q: dict[tuple, float] = {}
     for k, (label, row) in enumerate(cases):
@@ -282,7 +285,10 @@ def main() -> int:
         write_csv(args.out / "valve_mesh.csv", mesh_convergence())
     print(f"valve_threshold: {time.perf_counter() - t0:.1f} s")
     failed = [r for r in rows if r["error"]]
-    return 1 if failed and args.quick else 0
+    # the gap's trend at level 2: the valve below the open tube, a nearer lip lower still
+    q = {r["case"]: r["Q_cr_ml_min"] for r in rows if r["level"] == 2}
+    trend = q["Fig. 1c gap x0.75"] < q["Fig. 1c valve"] < q["Fig. 1c open"]
+    return 1 if (failed or not trend) and args.quick else 0
 
 
 if __name__ == "__main__":
