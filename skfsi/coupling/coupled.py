@@ -294,7 +294,7 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         # the march as if alone (its predictors from its own states: the surrogate's,
         # near w1, extrapolate badly where the maximum lies far from it); a valve's
         # surrogate states, placed towards its maximum by the edge steps, are kept (Fig.
-        # 1c, gap x0.75: 6 states near it unbracketed; 35 solves anew, 21 kept)
+        # 1c, gap x0.75: 6 states near it unbracketed; 35 solves anew, 19 kept)
         if not valve:
             path.clear()
     points = list(path)
