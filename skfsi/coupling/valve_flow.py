@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import trapezoid  # numpy < 2 has no np.trapezoid
 
 from ..flow import FlowDomain
+from ..flow.solver import outlet_fluxes
 from ..flow.taylor_hood import element_class
 from ..mesh import InnerWall
 from ..shell.contact import (
@@ -32,25 +33,63 @@ from .coupled import (
 SENSOR_OFFSET = 0.25
 
 def _boundary_mean(sol, name: str) -> float:
+    """The pressure's mean over the boundary ``name``, weighted by ``r ds``."""
+    mesh = sol.tube.mesh
+    facets = mesh.boundaries[name]
+    if sol.degree == 2:
+        # P1 pressure, its dofs the nodes': int p r ds over a facet in closed form,
+        # l (p_a (2 r_a + r_b) + p_b (r_a + 2 r_b)) / 6 (a FacetBasis took ~10 ms a call)
+        a, b = mesh.facets[:, facets]
+        ra, rb = mesh.p[1, a], mesh.p[1, b]
+        pa, pb = sol.p[a], sol.p[b]
+        length = np.hypot(*(mesh.p[:, b] - mesh.p[:, a]))
+        num = np.sum(length * (pa * (2.0 * ra + rb) + pb * (ra + 2.0 * rb)))
+        return float(num / np.sum(3.0 * length * (ra + rb)))
     from skfem import FacetBasis
 
-    mesh = sol.tube.mesh
-    fb = FacetBasis(mesh, element_class(sol.degree - 1)(), facets=mesh.boundaries[name])
+    fb = FacetBasis(mesh, element_class(sol.degree - 1)(), facets=facets)
     ph = fb.interpolate(sol.p)
     r = np.asarray(fb.global_coordinates())[1]
     return float(np.sum(ph * r * fb.dx) / np.sum(r * fb.dx))
 
 
+def _resistance_mean(sol) -> float:
+    """The outlet resistances' pressure (:func:`~skfsi.flow.solver.outlet_fluxes`: each
+    passage's ``R q``) averaged over the meshed outlet as :func:`_boundary_mean`: what a
+    cut valve's outlet stands above the whole tube's end (0 uncut)."""
+    parts = outlet_fluxes(sol.tube, sol.degree)
+    if not parts:
+        return 0.0
+    mesh = sol.tube.mesh
+    facets = mesh.boundaries["outlet"]
+    r = mesh.p[1, mesh.facets[:, facets]]
+    weight = 0.5 * np.abs(r[1] ** 2 - r[0] ** 2)  # int r dr over each facet
+    r_mid = r.mean(axis=0)
+    inner = sol.tube.inner
+    total = 0.0
+    for (R, b), part in zip(parts, _parts(r_mid, inner.Ri), strict=True):
+        total += R * float(b @ sol.u) * weight[part].sum()
+    return total / weight.sum()
+
+
+def _parts(r_mid: np.ndarray, Ri: float) -> list[np.ndarray]:
+    """The outlet facets of each meshed passage (the inner tube's, the annulus's), as
+    :func:`~skfsi.flow.solver.outlet_fluxes` orders them."""
+    return [m for m in (r_mid < Ri, r_mid > Ri) if m.any()]
+
+
 def valve_pressures(sol, inner: InnerWall) -> tuple[float, float]:
     """``(dp_total, dp_inner)`` of a flow solution of the valve, / (mu Umax / Rc).
 
-    ``dp_total``: the mean inlet pressure less the mean outlet pressure (area-weighted);
+    ``dp_total``: the mean inlet pressure less the mean outlet pressure (area-weighted; a
+    cut valve's, :attr:`~skfsi.mesh.InnerWall.beyond`, at the whole tube's end: its
+    meshed outlet's less the resistances' pressure there);
     ``dp_inner``: the mean pressure over the annulus ``Ri < r < 1`` at
     ``x = x_lip + SENSOR_OFFSET`` (at most half the tube's length) less the outlet's.
     """
     from skfem import CellBasis
 
-    outlet = _boundary_mean(sol, "outlet")
+    outlet = _boundary_mean(sol, "outlet") - _resistance_mean(sol)
     x_s = inner.x_start + min(SENSOR_OFFSET, 0.5 * (inner.x_end - inner.x_start))
     r = inner.Ri + (1.0 - inner.Ri) * (0.5 + 0.5 * np.cos(np.linspace(math.pi, 0.0, 41)))
     r = np.clip(r, inner.Ri + 1e-9, 1.0 - 1e-9)
