@@ -93,3 +93,31 @@ def test_the_p2_outlet_flux_is_the_facet_basis_one():
         exact = _flux_basis(mesh, part, 2)
         assert np.abs(_flux_p2(mesh, part) - exact).max() < 1e-15
     assert _flux_p2(mesh, facets).sum() == pytest.approx(0.5, rel=1e-14)  # int_0^1 r dr
+
+
+def test_the_drags_adjoint_on_a_cut_valve_holds_the_outlet_resistance():
+    """The adjoint (the obstacle at unit speed) solves the primal's operator, the outlet's
+    resistances included, and gives the drag D = -2 pi z^T K_R x with that operator."""
+    from skfsi.flow.solver import outlet_fluxes
+    from skfsi.flow.taylor_hood import TaylorHood
+
+    sc = fig1c_scene()
+    sc = replace(sc, inner_tube=InnerTube.from_xi(0.6, sc.channel, 10.0 * sc.channel.Rc))
+    domain = FlowDomain.valve(0.6, sc.lip_x / sc.channel.Rc, 10.0, COARSE, 2, 2.0)
+    model = CapModel.from_shell(sc.shell)
+    curve = meridian(model, np.zeros(model.ndof), sc.scales.R_over_Rc)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sol = solve_stokes(domain.mesh(curve))
+    z = sol.adjoint()
+    K = TaylorHood(sol.tube.mesh, 2).matrix().toarray()
+    parts = outlet_fluxes(sol.tube, 2)
+    assert len(parts) == 2  # the inner tube and the annulus, both cut
+    for R, b in parts:
+        bb = np.concatenate([b, np.zeros(K.shape[0] - b.size)])
+        K += R * np.outer(bb, bb)
+    free = sol.system.free
+    r = K @ z
+    assert np.abs(r[free]).max() < 1e-9 * np.abs(r).max()
+    x = np.concatenate([sol.u, sol.p])
+    assert -2 * math.pi * z @ (K @ x) == pytest.approx(sol.drag, rel=1e-9)

@@ -166,12 +166,20 @@ class FlowSolution(Result):
                     self.tube.mesh, default_walls(self.tube.mesh), degree=self.degree
                 )
             th, pattern = sys.th, sys.pattern
-            if self.assembled is not None:
-                L, M, B, Kff = self.assembled
-            else:
-                L, M, B = th.element_matrices(self.tube.mesh.p)
             z = sys.adjoint_values()
-            Kff, rhs = pattern.assemble(L, M, B, z)
+            if self.assembled is not None:
+                # the primal's matrix: with a cut valve's outlet resistance (among free
+                # outlet dofs only, so the adjoint's lifting is the same without it)
+                L, M, B, Kff = self.assembled
+                _, rhs = pattern.assemble(L, M, B, z)
+            else:
+                if getattr(getattr(self.tube, "inner", None), "beyond", 0.0) > 0.0:
+                    raise ValueError(
+                        "the drag's adjoint of an unpickled cut valve domain needs its "
+                        "outlet resistance: solve the flow again (skfsi.flow.solve_stokes)"
+                    )
+                L, M, B = th.element_matrices(self.tube.mesh.p)
+                Kff, rhs = pattern.assemble(L, M, B, z)
             lu = self.lu_factors
             if lu is not None and lu.shape[0] == pattern.n:
                 # as the primal: one refinement step if the residual asks for it
