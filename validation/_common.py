@@ -12,8 +12,8 @@ from pathlib import Path
 RESULTS = Path(__file__).parent / "results"
 
 
-def parser(description: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=description, allow_abbrev=False)
+def parser(description: str, cls=argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p = cls(description=description, allow_abbrev=False)
     p.add_argument("--quick", action="store_true", help="a reduced run for CI (seconds)")
     p.add_argument("--out", type=Path, default=RESULTS, help=f"output folder ({RESULTS})")
     return p
@@ -57,10 +57,24 @@ def timed(fn, *args, repeat: int = 5, **kw):
     return ts[len(ts) // 2], out
 
 
+class _SweepParser(argparse.ArgumentParser):
+    """``--workers`` defaults to 2, or to 0 with ``--quick``: a quick run's few cases cost
+    less than two spawned workers' start (~2.5 s CPU each: imports and numba's cache);
+    the pool itself is tested in tests/test_sweep.py."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, rest = super().parse_known_args(args, namespace)
+        if getattr(ns, "workers", 0) is None:
+            ns.workers = 0 if ns.quick else 2
+        return ns, rest
+
+
 def sweep_parser(description: str) -> argparse.ArgumentParser:
     """:func:`parser` with ``--workers`` for the scripts that run their cases as a sweep."""
-    p = parser(description)
-    p.add_argument("--workers", type=int, default=2, help="sweep processes (2; 0: in this one)")
+    p = parser(description, _SweepParser)
+    p.add_argument(
+        "--workers", type=int, default=None, help="sweep processes (2, --quick 0: in this one)"
+    )
     return p
 
 
