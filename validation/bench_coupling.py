@@ -22,6 +22,10 @@ to compare two versions): ``skfsi snap --json`` (all levels), ``skfsi shell --mo
 same command warm in this process (``skfsi.cli.main``, after a first call); medians of 5
 (one run with ``--quick``), the 1-minute load before each run.
 
+``--quick`` (CI: a check that every new process runs, not a benchmark): one run of each,
+the per-level new process for level 3 only, the BLAS rows one call after the warm-up, no
+cache-filling first run before the main job's rows.
+
     python bench_coupling.py [--quick] [--out DIR] [--blas-only] [--new-process-only]
 """
 
@@ -80,7 +84,8 @@ def small_sweep(repeat: int) -> dict:
     return row
 
 
-#: The warm level-3 threshold in a fresh interpreter (a median of 5 after one warm-up).
+#: The warm level-3 threshold in a fresh interpreter (a median of ``{repeat}``, 5 or with
+#: ``--quick`` 1, after one warm-up).
 WARM_SNIPPET = """
 import time, statistics
 from skfsi import fig1c_scene
@@ -88,7 +93,7 @@ from skfsi.coupling import predict_threshold
 scene = fig1c_scene()
 predict_threshold(scene, 3)
 ts = []
-for _ in range(5):
+for _ in range({repeat}):
     t0 = time.perf_counter()
     predict_threshold(scene, 3)
     ts.append(time.perf_counter() - t0)
@@ -96,10 +101,10 @@ print(statistics.median(ts))
 """
 
 
-def warm_by_blas_threads(repeat: int) -> list[dict]:
-    """The warm level-3 threshold with OpenBLAS on its default threads and on one, in
-    alternating new interpreters (the sparse LU's small dense blocks call the BLAS: on 2
-    loaded cores its threads only contend)."""
+def warm_by_blas_threads(repeat: int, calls: int = 5) -> list[dict]:
+    """The warm level-3 threshold (median of ``calls``) with OpenBLAS on its default
+    threads and on one, in alternating new interpreters (the sparse LU's small dense
+    blocks call the BLAS: on 2 loaded cores its threads only contend)."""
     rows = []
     for k in range(repeat):
         for threads in ("default", "1"):
@@ -108,7 +113,10 @@ def warm_by_blas_threads(repeat: int) -> list[dict]:
                 for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
                     env[v] = "1"
             out = subprocess.run(
-                [sys.executable, "-c", WARM_SNIPPET], env=env, check=True, capture_output=True
+                [sys.executable, "-c", WARM_SNIPPET.format(repeat=calls)],
+                env=env,
+                check=True,
+                capture_output=True,
             )
             rows.append(
                 dict(
@@ -122,8 +130,9 @@ def warm_by_blas_threads(repeat: int) -> list[dict]:
     return rows
 
 
-def new_process_rows(repeat: int) -> list[dict]:
-    """The main job and ``shell --modes``: a new process against the same work warm."""
+def new_process_rows(repeat: int, fill: bool = True) -> list[dict]:
+    """The main job and ``shell --modes``: a new process against the same work warm
+    (``fill``: after a first new process that fills numba's cache and the page cache)."""
     import contextlib
     import io
     import statistics
@@ -148,7 +157,8 @@ def new_process_rows(repeat: int) -> list[dict]:
         ],
     }
     for name, cmd in jobs.items():
-        wall(cmd)  # the numba cache filled, the files in the page cache
+        if fill:
+            wall(cmd)  # the numba cache filled, the files in the page cache
         in_process(cmd)  # warm: the same command in this process, after a first call
         warm = timed(in_process, cmd, repeat=repeat)[0]
         walls, loads = [], []
@@ -195,7 +205,8 @@ def main() -> None:
         predict_threshold(scene, level)  # compile / warm the caches once
         warm, r = timed(predict_threshold, scene, level, repeat=repeat)
         walls = []
-        for _ in range(repeat):
+        # --quick: the new process of level 3 alone (the same command as the others')
+        for _ in range(repeat if level == 3 or not args.quick else 0):
             t0 = time.perf_counter()
             subprocess.run(
                 [sys.executable, "-m", "skfsi", "snap", "--json", "--level", str(level)],
@@ -203,7 +214,7 @@ def main() -> None:
                 capture_output=True,
             )
             walls.append(time.perf_counter() - t0)
-        walls.sort()
+        walls = sorted(walls) or [float("nan")]
         rows.append(
             dict(
                 level=level,
@@ -226,9 +237,14 @@ def main() -> None:
         f"{repeat}; load {sw['load_1min']:.2f})"
     )
     write_csv(args.out / "bench_sweep.csv", [sw])
-    write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(1 if args.quick else 3))
-    # --quick (CI): one run of each new process, a check that they run, not a median
-    write_csv(args.out / "bench_new_process.csv", new_process_rows(1 if args.quick else 5))
+    # --quick (CI): one run of each new process, a check that they run, not a median (the
+    # numba cache is filled by then: CI's main job and the scripts before this one)
+    blas = warm_by_blas_threads(1, 1) if args.quick else warm_by_blas_threads(3)
+    write_csv(args.out / "bench_coupling_blas.csv", blas)
+    write_csv(
+        args.out / "bench_new_process.csv",
+        new_process_rows(1, fill=False) if args.quick else new_process_rows(5),
+    )
     print(f"machine: {machine()}")
 
 
