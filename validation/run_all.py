@@ -181,6 +181,9 @@ def start(argv: list[str], log, bar: Progress, fork: bool):
             bar.close()  # the parent's line is not the child's to redraw
             os.dup2(log.fileno(), 1)
             os.dup2(log.fileno(), 2)
+            # new streams on the log (those inherited may not be on fds 1 and 2)
+            sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115
+            sys.stderr = open(2, "w", buffering=1, errors="backslashreplace", closefd=False)  # noqa: SIM115
             os.chdir(HERE)
             sys.argv = argv[1:]
             code = run_script(Path(argv[1]))
