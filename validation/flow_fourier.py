@@ -22,7 +22,8 @@ Part B (:mod:`skfsi.flow.shape_derivative`):
   2 eps Umax / Rc that a thin disk follows.
 
 Writes ``flow_fourier.csv`` (one row per check) and ``flow_fourier_disks.csv`` (the
-disks' resistances per radius and mesh).
+disks' resistances per radius and mesh). ``--quick``: every check on one coarse mesh
+(``QUICK_SIZE``).
 """
 
 import dataclasses
@@ -47,6 +48,9 @@ logging.getLogger("skfem").setLevel(logging.ERROR)
 DISK = 32.0 / 3.0
 K_AXIAL, K_TRANSVERSE = 2.10444, 1.804
 RADII = np.array([0.1, 0.15, 0.2, 0.25])
+#: ``--quick``'s one mesh size (the full run's: 1.0, 0.7, 0.5; Part B 1.0, 0.7): every check
+#: on a coarser mesh, for CI.
+QUICK_SIZE = 2.0
 
 
 def mesh(curve, size=1.0):
@@ -74,7 +78,7 @@ def row(check, value, reference, **kw):
 
 def part_a(sizes, rows, disks):
     for name, curve in (("disk 0.6", disk(0.6)), ("cap 40 deg", obstacle_curve(0.6, 0.698))):
-        tube = mesh(curve)
+        tube = mesh(curve, sizes[0])
         p = FourierStokes(tube, 0).solve(inlet="poiseuille").force("translation_z")
         t = FourierStokes(tube, 0, outlet="closed").solve(obstacle="translation_z")
         ref_p, ref_t = solve_stokes(tube).drag, solve_stokes(tube, translating=True).drag
@@ -155,7 +159,7 @@ def moved(tube, V, h):
 
 
 def part_b(sizes, quick, rows):
-    tube = mesh(obstacle_curve(0.6, math.radians(40)))
+    tube = mesh(obstacle_curve(0.6, math.radians(40)), sizes[0])
     base = solve_stokes(tube)
     sd = ShapeDerivative(base, 0)
     held = sd.obstacle_vertices
@@ -270,7 +274,7 @@ def part_b(sizes, quick, rows):
 def main() -> None:
     args = parser(__doc__).parse_args()
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    sizes = [1.0] if args.quick else [1.0, 0.7, 0.5]
+    sizes = [QUICK_SIZE] if args.quick else [1.0, 0.7, 0.5]
     rows, disks = [], []
     t0 = time.perf_counter()
     part_a(sizes, rows, disks)
