@@ -82,8 +82,9 @@ def corrected(curve, size: float, degree: int = 3, tip: float = 1e-10, rtol: flo
 
 
 def reference(curve, quick: bool) -> tuple[float, float]:
-    """The reference Gamma and its error bar (two corrected P3 meshes)."""
-    sizes = (1.41, 1.0) if quick else (1.0, 0.71)
+    """The reference Gamma and its error bar (two corrected P3 meshes; ``quick``: sizes
+    2 and 1.41, whose corrected Gammas agree to ~1e-5 against the full run's ~1e-8)."""
+    sizes = (2.0, 1.41) if quick else (1.0, 0.71)
     (g1, _), (g2, _) = (corrected(curve, f) for f in sizes)
     return g2, abs(g2 - g1)
 
