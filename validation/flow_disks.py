@@ -46,7 +46,7 @@ def richardson(g):
 def main() -> None:
     args = parser(__doc__).parse_args()
     deltas = [0.2, 0.6] if args.quick else [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95]
-    levels = [2, 4, 6] if args.quick else LEVELS
+    levels = [1, 2, 3] if args.quick else LEVELS  # --quick: three coarser rim refinements
     rows = []
     for d in deltas:
         g, k = [], []
@@ -123,12 +123,12 @@ def main() -> None:
     runs += [("ungraded", spec, lambda s=spec: drag(0.6, spec=s)) for spec in ungraded]
     runs += [
         ("rim-refined", MeshSpec(h_rim=0.01 * 0.5**lv), lambda lv=lv: rim_refined(lv))
-        for lv in ((2, 4) if args.quick else (2, 4, 6, 8))
+        for lv in ((2, 3) if args.quick else (2, 4, 6, 8))
     ]
     for kind, spec, run in runs:
         if True:
             ts = []
-            for _ in range(3):
+            for _ in range(1 if args.quick else 3):  # --quick: one run, not a median
                 t0 = time.perf_counter()
                 sol = run()
                 ts.append(time.perf_counter() - t0)
