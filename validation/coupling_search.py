@@ -100,7 +100,8 @@ def main() -> None:
     predict_threshold(scene, 3)  # warm: numba's cache and the first imports
     rows = []
     for level in (2, 3):
-        rows += compare(scene, level, 3 if args.quick else 5, lu, "fig1c")
+        # --quick: one run of each search (a check of their agreement, not a median)
+        rows += compare(scene, level, 1 if args.quick else 5, lu, "fig1c")
     write_csv(args.out / "coupling_search.csv", rows)
 
     grid = [r for r in coupled_grid(args.quick) if args.quick or r["h-mm"] == 15.0 / 50.0]
