@@ -3,7 +3,7 @@
 D(Re) / D_Stokes for Re = 2 rho Umax Rc / mu in [0.01, 32] and delta in {0.1, 0.4, 0.7,
 0.85} (the paper's SI Fig. S2b), with Picard iterations; checks the SI's claim that the
 deviation stays below 0.1 % for Re < 2. Outlet 10 Rc downstream for the wake. Writes
-``figS2b.csv`` and ``figS2b.png``.
+``figS2b.csv`` and ``figS2b.png``. ``--quick``: delta 0.4, three Re, a coarser rim.
 """
 
 import logging
@@ -20,9 +20,10 @@ def main() -> None:
     args = parser(__doc__).parse_args()
     deltas = [0.4] if args.quick else [0.1, 0.4, 0.7, 0.85]
     res = [0.1, 2.0, 8.0] if args.quick else [0.01, 0.1, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0]
+    h_rim = 0.005 if args.quick else 0.002
     rows = []
     for d in deltas:
-        tube = tube_mesh(obstacle_curve(d), MeshSpec(h_rim=0.002, L_in=6.0, L_out=10.0))
+        tube = tube_mesh(obstacle_curve(d), MeshSpec(h_rim=h_rim, L_in=6.0, L_out=10.0))
         d0 = solve_stokes(tube).drag
         for Re in res:
             sol = solve_stokes(tube, reynolds=Re)
