@@ -105,8 +105,12 @@ def main() -> None:
     args = parser(__doc__.splitlines()[0]).parse_args()
     quick = args.quick
     rows: list[dict] = []
+    # --quick (a check of every path, not the results): the wave numbers 0, n, 2n, 3n
+    # (K = 4: against the full run's 6 and 8 the knock-down moves by ~1e-6 (clamped) and
+    # ~1e-3 (free rim, 45 deg), the 60 deg cap's secondary bifurcation from 0.65 to 0.42
+    # of the fold, the truncation's classes), fewer amplitudes
     clamped = (8.0,) if quick else (6.0, 8.0, 12.0)
-    amp_c = (0.001, 0.01, 0.1) if quick else (0.001, 0.003, 0.01, 0.03, 0.1, 0.2)
+    amp_c = (0.01, 0.1) if quick else (0.001, 0.003, 0.01, 0.03, 0.1, 0.2)
     for lam in clamped:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -116,10 +120,10 @@ def main() -> None:
         extra = dict(lam=lam, elements=m.elements, nu=NU, R_over_h=100.0,
                      huang_p=p_h, huang_n=n_h, teng_rotter_p=p_t, teng_rotter_n=n_t,
                      bifurcation_p_over_p_cl=check.first.crossing.lam)  # fmt: skip
-        rows += run(f"clamped, lambda = {lam:g}", check, amp_c, 6, extra)
+        rows += run(f"clamped, lambda = {lam:g}", check, amp_c, 4 if quick else 6, extra)
     grid = ((25.0, 100.0), (45.0, 50.0), (60.0, 50.0))
     grid += () if quick else ((35.0, 100.0),)
-    amp_f = (0.01, 0.1) if quick else (0.01, 0.03, 0.1, 0.3)
+    amp_f = (0.1,) if quick else (0.01, 0.03, 0.1, 0.3)
     for theta_deg, R_over_h in grid:
         R = 15e-3
         shell = Shell(R=R, h=R / R_over_h, theta=math.radians(theta_deg), E=1.1e6, nu=0.5)
@@ -130,8 +134,8 @@ def main() -> None:
         shallow = (12 * (1 - 0.5**2)) ** 0.25 * math.radians(theta_deg) * math.sqrt(R_over_h)
         extra = dict(lam=shallow, elements=sn.model.elements, nu=0.5, R_over_h=R_over_h,
                      theta_deg=theta_deg)  # fmt: skip
-        rows += run(f"free rim, theta = {theta_deg:g} deg, R/h = {R_over_h:g}", check, amp_f, 8,
-                    extra)  # fmt: skip
+        rows += run(f"free rim, theta = {theta_deg:g} deg, R/h = {R_over_h:g}", check, amp_f,
+                    4 if quick else 8, extra)  # fmt: skip
     write_csv(args.out / "ovalised_imperfection.csv", rows)
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
