@@ -14,11 +14,14 @@ threshold (E h / R^2) and the check's seconds, with the machine's load. Writes
 
     python harmonic_flow.py [--quick] [--out DIR]
 
-``--quick``: the Fig. 1c shell alone, wave numbers up to 4.
+``--quick``: the Fig. 1c shell alone, wave numbers up to 4, the command run in this
+process (``skfsi.cli.main``, the same JSON) rather than from the shell.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import subprocess
@@ -38,10 +41,21 @@ SHELLS = {
 }  # fmt: skip
 
 
-def run(args: list[str], modes: int, flow: bool) -> dict:
-    cmd = [os.path.join(os.path.dirname(sys.executable), "skfsi"), "snap", "--level", "3"]
-    cmd += ["--modes", str(modes), "--json", *args] + (["--flow-response"] if flow else [])
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+def run(args: list[str], modes: int, flow: bool, here: bool = False) -> dict:
+    """``skfsi snap --level 3 --modes M --json`` on the shell ``args``: its level 3 (``here``:
+    in this process; otherwise from the shell)."""
+    cmd = ["snap", "--level", "3", "--modes", str(modes), "--json", *args]
+    cmd += ["--flow-response"] if flow else []
+    if here:
+        from skfsi.cli import main
+
+        with contextlib.redirect_stdout(io.StringIO()) as out:
+            code = main(cmd)
+        if code != 0:
+            raise RuntimeError(f"skfsi {' '.join(cmd)}: exit status {code}")
+        return json.loads(out.getvalue())["levels"]["3"]
+    skfsi = os.path.join(os.path.dirname(sys.executable), "skfsi")
+    out = subprocess.run([skfsi, *cmd], capture_output=True, text=True, check=True)
     return json.loads(out.stdout)["levels"]["3"]
 
 
@@ -53,7 +67,7 @@ def main() -> None:
     for name, args in shells.items():
         for flow in (False, True):
             load = os.getloadavg()[0]
-            lv = run(args, modes, flow)
+            lv = run(args, modes, flow, here=a.quick)
             mu = lv["eigenvalues_at_threshold"] or {}
             row = dict(
                 shell=name,
