@@ -24,7 +24,8 @@ same command warm in this process (``skfsi.cli.main``, after a first call); medi
 
 ``--quick`` (CI: a check that every new process runs, not a benchmark): one run of each,
 the per-level new process for level 3 only, the BLAS rows one call after the warm-up, no
-cache-filling first run before the main job's rows.
+cache-filling first run nor first warm call before the main job's rows (``shell --modes``
+costs ~7 s CPU a call).
 
     python bench_coupling.py [--quick] [--out DIR] [--blas-only] [--new-process-only]
 """
@@ -132,7 +133,8 @@ def warm_by_blas_threads(repeat: int, calls: int = 5) -> list[dict]:
 
 def new_process_rows(repeat: int, fill: bool = True) -> list[dict]:
     """The main job and ``shell --modes``: a new process against the same work warm
-    (``fill``: after a first new process that fills numba's cache and the page cache)."""
+    (``fill``: after a first new process that fills numba's cache and the page cache, and
+    a first call in this process; without, ``warm`` includes the first call's set-up)."""
     import contextlib
     import io
     import statistics
@@ -159,7 +161,8 @@ def new_process_rows(repeat: int, fill: bool = True) -> list[dict]:
     for name, cmd in jobs.items():
         if fill:
             wall(cmd)  # the numba cache filled, the files in the page cache
-        in_process(cmd)  # warm: the same command in this process, after a first call
+        if fill:
+            in_process(cmd)  # warm: the same command in this process, after a first call
         warm = timed(in_process, cmd, repeat=repeat)[0]
         walls, loads = [], []
         for _ in range(repeat):
