@@ -125,3 +125,64 @@ def test_the_dense_path_with_no_flow_is_the_banded_one(coupled):
         mu_b, mu_d = hm.mode_eigenvalue(f_band, n), hm.mode_eigenvalue(f_dense, n)
         assert mu_d == pytest.approx(mu_b, rel=1e-7, abs=1e-10)
         assert hm.mode_sign(f_dense, n) == hm.mode_sign(f_band, n)
+
+
+def _loaded_shells(scene, model, st, n=2, harmonics=3):
+    """The FourierShell at the coupled state's traction, without and with the flow's
+    response to its m = n part (A_n about the state)."""
+    from skfsi.coupling.flow_response import FlowLoadedShell
+    from skfsi.shell.ovalised import FourierShell
+
+    A = _stiffness(scene, model, st)(n)
+    held = FourierShell(model, n, harmonics, st.traction)
+    return held, FlowLoadedShell(model, n, harmonics, st.traction, response=A), A
+
+
+def test_the_flow_loaded_shell_at_an_axisymmetric_state_is_the_harmonic_check(coupled):
+    """At the coupled threshold (an axisymmetric state) the n-block of the ovalised shell
+    with the flow's response is half the harmonic check's K_n - lam c_p (K_g + A_n) (the
+    mean of cos^2 n phi): the coupled branch bifurcates where the check with the flow's
+    response crosses. The other blocks and the residual (no m = n part) are the held
+    shell's; switched off (response None) it is the FourierShell exactly."""
+    from skfsi.coupling.flow_response import FlowLoadedShell
+
+    scene, model, _, res = coupled
+    st = res.state
+    held, flow, A = _loaded_shells(scene, model, st)
+    q = held.from_axisymmetric(st.q)
+    r0, g0, K0 = held.evaluate(q, st.lam)
+    r1, g1, K1 = flow.evaluate(q, st.lam)
+    assert np.array_equal(r0, r1) and np.array_equal(g0, g1)
+    off = FlowLoadedShell(model, 2, 3, st.traction).evaluate(q, st.lam)
+    assert np.array_equal(off[0], r0) and (off[2].K != K0.K).nnz == 0
+    f = hm.forms(model, st.q, st.lam, st.traction, lambda n: A)
+    Kn, _, Kg = hm.mode_matrices(f, 2, constrained=False)
+    Kh = Kn - f.lam_cp * Kg  # the dense path: Kg holds K_g + A_n
+    nd = held.nd
+    idx = np.arange(held._offsets[1], held._offsets[2])
+    Pn = held.P[nd : 2 * nd][:, idx].toarray()
+    block = K1.dense()[np.ix_(idx, idx)]
+    assert np.abs(block - 0.5 * Pn.T @ Kh @ Pn).max() < 1e-12 * np.abs(Kh).max()
+    rest = np.setdiff1d(np.arange(held.ndof), idx)
+    assert np.array_equal(K1.dense()[np.ix_(rest, rest)], K0.dense()[np.ix_(rest, rest)])
+    # and the response is felt: A_n moves the block by more than round-off
+    assert np.abs(block - K0.dense()[np.ix_(idx, idx)]).max() > 1e-6 * np.abs(Kh).max()
+
+
+def test_the_flow_loaded_tangent_is_the_derivative_of_its_residual(coupled):
+    """The displacement-dependent load's tangent and g = -dr/dlam against central
+    differences at an ovalised state (the m = n part of a smooth field, 0.02 R)."""
+    scene, model, _, res = coupled
+    st = res.state
+    _, flow, _ = _loaded_shells(scene, model, st)
+    A = np.zeros((flow.harmonics, flow.nd))
+    A[1] = 0.02 * _smooth(model, 2) / np.abs(_smooth(model, 2)).max()
+    q = flow.from_axisymmetric(st.q) + flow.from_fields(A)
+    r, g, K = flow.evaluate(q, st.lam)
+    v = flow.from_fields(np.roll(A, 1, axis=0)) + q  # every wave number moved
+    h = 1e-6
+    fd = flow.evaluate(q + h * v, st.lam, False)[0] - flow.evaluate(q - h * v, st.lam, False)[0]
+    assert np.linalg.norm(fd / (2 * h) - K @ v) < 1e-6 * np.linalg.norm(K @ v)
+    dl = 1e-3 * st.lam
+    fd = flow.evaluate(q, st.lam + dl, False)[0] - flow.evaluate(q, st.lam - dl, False)[0]
+    assert np.linalg.norm(-fd / (2 * dl) - g) < 1e-9 * np.linalg.norm(g)

@@ -29,6 +29,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from _common import machine, parser, write_csv
 from fig4 import VALVES
+from ovalised_map_coupled import held
 
 SHELL_60 = {"R-mm": 15.0, "h-mm": 0.3, "theta-deg": 60.0, "Rc-mm": 18.55769}
 
@@ -47,6 +48,10 @@ def case(name: str, lab: dict, level: int, flow_size: float | None = None) -> di
         th = predict_threshold(scene, level, options=options, axisymmetric=False)
     cpu = time.process_time() - c0
     ov = [h for h in th.history if "n" in h]
+    extra = {}
+    if level >= 2 and th.snap_n and th.snap_flow_shift is not None:
+        # the same branch without the flow's response to its m = n part
+        extra = held(scene, level, th)
     return dict(
         shell=name,
         level=level,
@@ -60,6 +65,7 @@ def case(name: str, lab: dict, level: int, flow_size: float | None = None) -> di
         snap_n=th.snap_n,
         snap_end=th.snap_end,
         snap_flow_shift=th.snap_flow_shift,
+        **extra,
         ovalised_states=len(ov),
         passes=" ".join(str(h["passes"]) for h in ov),
         last_residuals=" ".join(f"{h['residuals'][-1]:.1e}" for h in ov),

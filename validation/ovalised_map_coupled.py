@@ -21,7 +21,8 @@ fold against lambda at levels 1 (read from ``ovalised_map.csv``, uniform pressur
 
     python ovalised_map_coupled.py [--quick] [--out DIR] [--workers N] [--levels 2 3] [--plot]
 
-``--quick``: two caps (35 deg R/h 33, nothing crosses; 45 deg R/h 50, n = 2) at level 2.
+``--quick``: two caps (35 deg R/h 33, nothing crosses; 45 deg R/h 50, n = 2) at level 2 on
+coarse meshes (16 shell elements, the flow mesh at size 2), checked (:func:`check_quick`).
 """
 
 from __future__ import annotations
@@ -59,8 +60,45 @@ def caps(quick: bool) -> list[dict]:
     return rows
 
 
-def case(lab: dict, level: int) -> dict:
-    """One cap at one level: the fold, the real threshold and how its branch ended."""
+def coarse():
+    """``(elements, options)`` of ``--quick``: 16 shell elements, the flow mesh at size 2."""
+    from skfsi.coupling import CouplingOptions
+    from skfsi.mesh import GradedSpec
+
+    return 16, CouplingOptions(mesh=GradedSpec(size=2.0))
+
+
+def held(scene, level: int, th, elements=None, options=None) -> dict:
+    """The same coupled ovalised branch with the flow's response to its m = n part left
+    out (``coupled_branch_snap(flow_response=False)``, on a fresh coupled problem: the
+    flow meshes' history differs from the threshold's, by ~5e-5 in the load), from the
+    threshold's harmonic check: its load, its end, today's first-order estimate of the
+    response's shift at its snap (``first_order_shift``, the held tangent's left null
+    vector) and its seconds (against ``snap_seconds``, the branch with the response)."""
+    from skfsi.coupling.coupled import CoupledCap
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.coupling.ovalised import coupled_branch_snap, flow_response_shift
+    from skfsi.shell import CapModel
+
+    S = scene.scales
+    opts, domain = coupled_setup(scene, level, options)
+    model = CapModel.from_shell(scene.shell, elements)
+    problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+    t0 = time.perf_counter()
+    f = coupled_branch_snap(problem, th.harmonic, flow_response=False)
+    seconds = time.perf_counter() - t0
+    est = None
+    if f.q is not None:
+        est = flow_response_shift(f, S.R_over_Rc, opts.shear)["dlam_over_lam"]
+    q = S.Q_ml_min(S.umax_from_lam(f.lam))
+    return dict(held_Q_cr_ml_min=q, flow_effect=th.Q_cr_ml_min / q - 1.0,
+                held_snap_end=f.end, first_order_shift=est, held_snap_seconds=seconds,
+                cost_ratio=th.snap_seconds / seconds)  # fmt: skip
+
+
+def case(lab: dict, level: int, quick: bool = False) -> dict:
+    """One cap at one level: the fold, the real threshold and how its branch ended
+    (``quick``: on the :func:`coarse` meshes)."""
     import warnings
 
     from skfsi.coupling import predict_threshold
@@ -75,12 +113,14 @@ def case(lab: dict, level: int) -> dict:
         shallowness=shallowness(theta_deg, R_over_h),
     )
     load = os.getloadavg()[0]
+    elements, options = coarse() if quick else (None, None)
     c0 = time.process_time()
     try:
         scene = Scene.from_lab(lab)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            th = predict_threshold(scene, level, axisymmetric=False)
+            th = predict_threshold(scene, level, axisymmetric=False, elements=elements,
+                                   options=options)  # fmt: skip
     except Exception as exc:  # a failure is a record, not a dropped case
         return {
             **base,
@@ -90,6 +130,14 @@ def case(lab: dict, level: int) -> dict:
             "machine": machine(),
         }
     cpu = time.process_time() - c0
+    extra = {}
+    if th.snap_n and th.snap_flow_shift is not None:  # the ovalised snap, with the response
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                extra = held(scene, level, th, elements, options)
+        except Exception as exc:  # a record, not a dropped case
+            extra = {"held_snap_end": f"failed: {type(exc).__name__}: {exc}"[:400]}
     return dict(
         **base,
         Q_cr_ml_min=th.Q_cr_ml_min,
@@ -101,8 +149,10 @@ def case(lab: dict, level: int) -> dict:
         snap_n=th.snap_n,
         snap_end=th.snap_end,
         snap_flow_shift=th.snap_flow_shift,
+        **extra,
         flow_solves=th.iterations,
         seconds=th.seconds,
+        snap_seconds=th.snap_seconds,
         cpu_seconds=cpu,
         load_1min=load,
         warnings=" | ".join(w[:160] for w in th.warnings),
@@ -114,7 +164,7 @@ def _order(r: dict) -> tuple:
     return (r["level"], r["theta_deg"], r["R_over_h"])
 
 
-def run(cases: list[tuple[dict, int]], workers: int, path: Path) -> list[dict]:
+def run(cases: list[tuple[dict, int]], workers: int, path: Path, quick: bool) -> list[dict]:
     """The cases in ``workers`` processes; the CSV rewritten after each one finishes."""
     rows: list[dict] = []
 
@@ -131,12 +181,12 @@ def run(cases: list[tuple[dict, int]], workers: int, path: Path) -> list[dict]:
 
     if workers > 0:
         with ProcessPoolExecutor(workers) as pool:
-            futures = [pool.submit(case, lab, lv) for lab, lv in cases]
+            futures = [pool.submit(case, lab, lv, quick) for lab, lv in cases]
             for f in as_completed(futures):
                 done(f.result())
     else:
         for lab, lv in cases:
-            done(case(lab, lv))
+            done(case(lab, lv, quick))
     return rows
 
 
@@ -188,6 +238,48 @@ def figure(coupled: Path, level1: Path, out: Path) -> None:
     print(f"wrote {out}")
 
 
+#: ``--quick``: the load the flow's response adds at the 45 deg cap's snap (``snap_flow_shift``;
+#: 7.3e-4 on the coarse meshes, 7.6e-4 on the default ones) against the full map's, relative;
+#: and the held branch's snap against the response's (``flow_effect``, -5.3e-4 on the coarse
+#: meshes): a limit point, so the two agree to second order in the response (~5e-7) but for
+#: the flow meshes' history (the held branch's problem is another: ~1e-3 on the coarse
+#: meshes, 5e-5 on the default ones at tol 1e-6)
+QUICK_TOL = (0.3, 2e-3)
+
+
+def _full_rows() -> list[dict]:
+    with open(RESULTS / "ovalised_map_coupled.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def check_quick(rows: list[dict]) -> None:
+    """Exit 1 unless the quick caps give what the full map does: the 35 deg cap
+    axisymmetric, the 45 deg cap n = 2 at a limit point, its response's effect measured
+    two ways alike (:data:`QUICK_TOL`)."""
+    by = {r["theta_deg"]: r for r in rows}
+    bad = []
+    if by[35.0].get("snap_n") != 0 or by[35.0].get("snap_over_fold") != 1.0:
+        bad.append(f"35 deg: snap_n {by[35.0].get('snap_n')}, not the fold")
+    r = by[45.0]
+    if r.get("snap_n") != 2 or r.get("snap_end") != "limit point":
+        bad.append(f"45 deg: snap_n {r.get('snap_n')}, {r.get('snap_end')}")
+    else:
+        full = [f for f in _full_rows() if (f["level"], f["theta_deg"], f["R_over_h"]) ==
+                ("2", "45.0", "50.0")]  # fmt: skip
+        ref = float(full[0]["snap_flow_shift"]) if full else math.nan
+        if not abs(r["snap_flow_shift"] / ref - 1.0) < QUICK_TOL[0]:
+            bad.append(f"45 deg: snap_flow_shift {r['snap_flow_shift']:.3e}, full map {ref:.3e}")
+        if not abs(r["flow_effect"] - r["snap_flow_shift"]) < QUICK_TOL[1]:
+            bad.append(f"45 deg: the response's effect {r['flow_effect']:.3e} against "
+                       f"{r['snap_flow_shift']:.3e} at the snap's w")  # fmt: skip
+    for b in bad:
+        print(f"FAILED {b}")
+    if bad:
+        raise SystemExit(1)
+    print(f"quick check passed: 45 deg effect {r['flow_effect']:.3e}, at the snap's w "
+          f"{r['snap_flow_shift']:.3e}")  # fmt: skip
+
+
 def main() -> None:
     p = sweep_parser(__doc__.splitlines()[0])
     p.add_argument("--levels", type=int, nargs="+", default=[2, 3], choices=(2, 3),
@@ -209,8 +301,10 @@ def main() -> None:
              for lab in sorted(shells, key=lambda r: -shallowness(
                  r["theta-deg"], r["R-mm"] / r["h-mm"]))]  # fmt: skip
     t0 = time.perf_counter()
-    rows = run(cases, a.workers, csv_path)
+    rows = run(cases, a.workers, csv_path, a.quick)
     print(f"{len(rows)} cases in {time.perf_counter() - t0:.0f} s wall")
+    if a.quick:
+        check_quick(rows)
     figure(csv_path, level1, a.out / "ovalised_map_coupled.png")
 
 

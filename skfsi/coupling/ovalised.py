@@ -24,13 +24,17 @@ coupled threshold's are (the march in ``w`` and the parabolic refinement of
 point of the branch under the crossing's traction held frozen (the predictor,
 :func:`~skfsi.shell.ovalised.ovalised_branch`).
 
-**What is left out, and measured**: the flow's response to the ``m = n`` part of the
-shape (and, at second order, its ``m = 0, 2n`` parts). At the snap the response of the
-``m = n`` part, linearised about the axisymmetric part's flow
-(:class:`~skfsi.coupling.flow_stiffness.FlowStiffness`), is a residual perturbation
-``delta r_n = -lam c_p A_n U_n``; the limit load moves by ``delta lam = psi . delta r /
-psi . g`` to first order (``psi`` the left null vector of the branch tangent at the
-limit point, ``g = -dr/dlam``): :func:`flow_response_shift`.
+**The flow's response to the ``m = n`` part** (default ``flow_response=True``): each
+coupled ovalised state's shell also carries the traction of wave number n the shape's
+``m = n`` part causes, linearised about the ``m = 0`` part's flow
+(:class:`~skfsi.coupling.flow_stiffness.FlowStiffness`), as a displacement-dependent
+load in its residual and tangent (:class:`~skfsi.coupling.flow_response.FlowLoadedShell`),
+``A_n`` taken about the crossing's coupled state and then about each converged coupled
+state for the next (:class:`~skfsi.coupling.flow_response.ResponseSources`). Switched off,
+the branch is the one of the traction on the ``m = 0`` part alone. Its effect on the snap
+(``snap_flow_shift``, :func:`flow_response_shift`: the load it adds at the snap's ``w``)
+is measured over the Fig. 4 grid in ``validation/ovalised_map_coupled.py``. Left out: its
+second-order parts (the ``m = n`` part's effect on the ``m = 0`` and ``2n`` tractions).
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ from ..shell.harmonic_element import NODE_DOFS
 from ..shell.loads import Traction
 from ..shell.ovalised import HARMONICS, SECONDARY_RTOL, FourierShell, ovalised_branch
 from .coupled import CoupledCap, CoupledState, CouplingError, _extremum
-from .flow_stiffness import FlowStiffness
+from .flow_response import SPACING, ResponseSources, flow_response_shift, loaded
 
 __all__ = [
     "CoupledBranchSnap",
@@ -62,15 +66,6 @@ __all__ = [
 #: FourierShell attributes that do not depend on the load: shared between the shells of
 #: the coupled passes (each pass holds another traction on the same layout).
 _LAYOUT = ("ms", "nd", "_basis", "PT", "ndof", "free", "_offsets", "control_dof")
-
-
-def _loaded(prob: FourierShell, T: Traction) -> FourierShell:
-    """``prob`` under the follower traction ``T``, its layout (constraint basis) shared."""
-    new = FourierShell(prob.model, prob.n, prob.harmonics, T, prob.nq, prob.pole, prob.edge)
-    for key in _LAYOUT:
-        if key in prob.__dict__:
-            new.__dict__[key] = prob.__dict__[key]
-    return new
 
 
 def axisymmetric_part(prob: FourierShell, q: np.ndarray) -> np.ndarray:
@@ -119,8 +114,15 @@ class CoupledBranchSnap:
     branch : Branch
         The predictor branch.
     problem : FourierShell
-        The ovalised shell under the snap's traction.
+        The ovalised shell under the snap's traction (a
+        :class:`~skfsi.coupling.flow_response.FlowLoadedShell` with the flow's response).
     flow_solves, seconds : int, float
+    response : ResponseSources or None
+        The states the flow's response to the ``m = n`` part was taken about (their
+        ``ws``, ``seconds``); None: left out.
+    lam_held : float or None
+        With the response: the load of the coupled ovalised state at the snap's ``w``
+        with it left out (:func:`~skfsi.coupling.flow_response.flow_response_shift`).
     """
 
     n: int | None
@@ -136,6 +138,8 @@ class CoupledBranchSnap:
     problem: FourierShell | None = None
     flow_solves: int = 0
     seconds: float = 0.0
+    response: ResponseSources | None = None
+    lam_held: float | None = None
 
     def __repr__(self) -> str:
         return f"CoupledBranchSnap(n = {self.n}, lam {self.lam:.6g}, w {self.w:.4g}: {self.end})"
@@ -149,6 +153,8 @@ def coupled_branch_snap(
     lam_stop: float | None = None,
     branch=None,
     watch: bool = True,
+    flow_response: bool = True,
+    spacing: float = SPACING,
 ) -> CoupledBranchSnap:
     """The snap along the coupled ovalised branch of ``check``'s first crossing.
 
@@ -168,6 +174,14 @@ def coupled_branch_snap(
     watch : bool
         Watch the symmetry classes the truncation leaves out for a secondary bifurcation
         (on the predictor and on the coupled states).
+    flow_response : bool
+        Add the flow's response to the shape's ``m = n`` part to the coupled states'
+        shells (:class:`~skfsi.coupling.flow_response.FlowLoadedShell`; one flow solve
+        and one :class:`~skfsi.coupling.flow_stiffness.FlowStiffness` at the crossing,
+        one more per source state). False: the traction on the ``m = 0`` part alone.
+    spacing : float
+        The spacing in ``w`` of the states the response is taken about
+        (:class:`~skfsi.coupling.flow_response.ResponseSources`; 0: every state).
 
     Steps: 1. the predictor, :func:`~skfsi.shell.ovalised.ovalised_branch` from the
     crossing under its traction held frozen (where it falls, Koiter's ``b < 0``, the
@@ -187,11 +201,13 @@ def coupled_branch_snap(
         br = ovalised_branch(point, n, harmonics, lam_stop=lam_stop, watch=watch)
     prob = br.problem
 
+    held: dict = {}  # the response's sources, once made
+
     def done(n_, lam, w, end, xi=None, q=None, state=None, states=(), p=prob):
         return CoupledBranchSnap(
             n_, float(lam), float(w), br.lam_snap, end, xi, q, state,
             sorted(states, key=lambda s: s.w), br, p, coupled.flow_solves - solves0,
-            time.perf_counter() - t0,
+            time.perf_counter() - t0, held.get("response"), held.get("lam"),
         )  # fmt: skip
 
     if br.end.startswith("unstable bifurcation"):
@@ -203,6 +219,12 @@ def coupled_branch_snap(
             return done(0, fold.lam, fold.w, br.end)
         return done(None, fold.lam, fold.w, br.end)
     b = _CoupledOvalised.start(coupled, br, point, n, watch)
+    if flow_response:  # A_n about the crossing's coupled state, for the first states
+        b.response = ResponseSources(prob.model, n, coupled.length_scale,
+                                     coupled.options.shear, spacing)  # fmt: skip
+        coupled.unit_traction(point.q, point.lam)
+        b.response.add(point.w, point.q, coupled.kept_solution())
+        held["response"] = b.response
     where = f"coupled ovalised branch (n = {n})"
     pred_w = [s.w for s in br.states]
     dw = pred_w[-1] - pred_w[-2] if len(pred_w) > 1 else 0.1 * pred_w[-1]
@@ -212,6 +234,7 @@ def coupled_branch_snap(
     if found is None:  # a class changed sign at the branch's start: that is the snap
         cs = first
         st, p = b.branch_states[id(cs)]
+        held["lam"] = _held(b, cs)
         end = f"secondary bifurcation ({cs.secondary}) at the coupled branch's start"
         return done(n, cs.lam, cs.w, end, b.amplitude(st.q), st.q, cs, b.path, p)
     ev = found.first()
@@ -220,6 +243,7 @@ def coupled_branch_snap(
         raise CouplingError(where, why, found.states[-1].lam)
     best, end = _refine(b, found, ev, dw, pred_w[0], where)
     st, p = b.branch_states[id(best)]
+    held["lam"] = _held(b, best)
     return done(n, best.lam, best.w, end, b.amplitude(st.q), st.q, best, b.path, p)
 
 
@@ -274,6 +298,18 @@ def _refine(b: _CoupledOvalised, found, ev, dw: float, w_min: float, where: str)
     return best, "limit point"
 
 
+def _held(b: _CoupledOvalised, cs: CoupledState) -> float | None:
+    """The load of the coupled ovalised state at ``cs.w`` with the flow's response to the
+    m = n part left out, from ``cs`` (None: the response was not held, or no convergence)."""
+    if b.response is None:
+        return None
+    st, _ = b.branch_states[id(cs)]
+    try:
+        return b.solve(cs.w, None, (st.q, st.lam, cs.traction))[0].lam
+    except ConvergenceError:
+        return None
+
+
 def _secondary(b: _CoupledOvalised, ev, where: str):
     """``(state, end)``: the secondary bifurcation of the march's event ``ev`` bisected on
     coupled states: the last state before it."""
@@ -324,6 +360,7 @@ class _CoupledOvalised:
     coupled_guides: list = field(default_factory=list)
     branch_states: dict = field(default_factory=dict)
     path: list = field(default_factory=list)
+    response: ResponseSources | None = None
 
     @classmethod
     def start(cls, coupled: CoupledCap, br, point, n: int, watch: bool) -> _CoupledOvalised:
@@ -373,14 +410,26 @@ class _CoupledOvalised:
         return T0
 
     def at(self, w: float) -> CoupledState:
-        """The coupled ovalised state at rim displacement ``w`` (of its m = 0 part)."""
+        """The coupled ovalised state at rim displacement ``w`` (of its m = 0 part), kept."""
+        A_n = None if self.response is None else self.response.at(w)
+        cs, st, p = self.solve(w, A_n)
+        self.coupled_guides.append(st)
+        self.branch_states[id(cs)] = (st, p)
+        self.path.append(cs)
+        if self.response is not None:
+            self.response.offer(cs)
+        return cs
+
+    def solve(self, w: float, A_n: np.ndarray | None, start=None):
+        """``(coupled state, shell state, shell)`` at ``w`` under the flow's response
+        ``A_n`` to the m = n part (None: left out), from ``start`` ``(q, lam, T)`` (default
+        :meth:`guess`, :meth:`traction_guess`)."""
         coupled, prob = self.coupled, self.prob
-        q0, lam0 = self.guess(w)
-        T0 = self.traction_guess(w)
+        q0, lam0, T0 = start or (*self.guess(w), self.traction_guess(w))
         last = {"q": q0, "lam": lam0}
 
         def shell_pass(T: Traction, k: int, where: str):
-            p = _loaded(prob, T)
+            p = loaded(prob, T, A_n, _LAYOUT)
             st = equilibrium_at_w(p, last["q"], last["lam"], w, where)
             if self.amplitude(st.q) < self.xi_min:
                 why = "the state fell back to the axisymmetric path"
@@ -406,10 +455,7 @@ class _CoupledOvalised:
             w, lam, q_axi, coupled.traction_of(x), k, residuals, st.dq_dw, st.slope,
             coupled.last_drag, st.fold_sign, coupled.kept_solution(),
         )  # fmt: skip
-        self.coupled_guides.append(st)
-        self.branch_states[id(cs)] = (st, last["p"])
-        self.path.append(cs)
-        return cs
+        return cs, st, last["p"]
 
     def event_secondary(self, cs: CoupledState) -> float:
         """-1 where a watched class's sign has changed at ``cs`` (named in ``cs``), else 1."""
@@ -449,47 +495,3 @@ def _amplitude(br, prob: FourierShell):
         return scale * float(np.linalg.norm(prob.fields(q)[1]))
 
     return amplitude
-
-
-def flow_response_shift(snap: CoupledBranchSnap, R_over_Rc: float, shear: bool) -> dict:
-    """The first-order shift of the snap's load by the flow's response to its ``m = n`` part.
-
-    At the snap (a limit point of the coupled branch, the traction on its axisymmetric
-    part held), the flow's traction of wave number n caused by the shape's ``m = n`` part
-    ``U_n`` (linearised about the axisymmetric part's flow,
-    :class:`~skfsi.coupling.flow_stiffness.FlowStiffness`, per unit ``c_p`` and ``lam``) is
-    the residual perturbation ``delta r = -lam c_p A_n U_n`` in the n-block; with ``psi``
-    the left null vector of the tangent there and ``g = -dr/dlam``, ``delta lam = psi .
-    delta r / psi . g``. Returns ``{"dlam", "dlam_over_lam", "seconds"}``.
-    """
-
-    t0 = time.perf_counter()
-    prob, q, lam = snap.problem, snap.q, snap.lam
-    st = snap.state
-    A_n = FlowStiffness(prob.model, st.q, st.solution, R_over_Rc, shear)(prob.n)
-    U = prob.fields(q)
-    dR = np.zeros_like(U)
-    # FourierShell's n-block is half the harmonic check's K_n (the mean of cos^2 n phi;
-    # 0.5 to 1e-16, tests/test_coupled_ovalised.py), A_n is in K_n's normalisation
-    dR[1] = -0.5 * lam * prob.c_p * (A_n @ U[1])
-    dr = prob.PT @ dR.ravel()
-    r, g, K = prob.evaluate(q, lam)
-    psi = _left_null(K.K)
-    dlam = float(psi @ dr) / float(psi @ g)
-    return {"dlam": dlam, "dlam_over_lam": dlam / lam, "seconds": time.perf_counter() - t0}
-
-
-def _left_null(K) -> np.ndarray:
-    """The left null vector of the (nearly) singular sparse ``K`` (inverse iteration)."""
-    from scipy.sparse.linalg import splu
-
-    KT = K.T.tocsc()
-    lu = splu(KT, permc_spec="MMD_AT_PLUS_A")
-    rng = np.random.default_rng(0)
-    x = rng.standard_normal(K.shape[0])
-    for _ in range(4):
-        x = lu.solve(x)
-        x /= np.linalg.norm(x)
-    if not np.all(np.isfinite(x)):
-        raise ConvergenceError("left null vector at the snap", "singular factor", math.nan)
-    return x
