@@ -85,8 +85,8 @@ def predict_threshold(
         where a wave number crosses first the ovalised branch is followed to its own snap
         (level 1: :func:`skfsi.shell.ovalised.path_snap`; levels 2, 3: the coupled
         ovalised branch, its m = 0 part coupled to the flow,
-        :func:`skfsi.coupling.ovalised.coupled_branch_snap`, with ``snap_flow_shift`` the
-        measured first-order effect of the flow's response to its m = n part);
+        :func:`skfsi.coupling.ovalised.coupled_branch_snap`, the flow's response to its
+        m = n part included, ``snap_flow_shift`` the load it adds at the snap);
         ``axisymmetric_Q_cr_ml_min`` keeps the fold. The default stays True for its cost
         (levels 2, 3: about 7 times the fold and its check where a mode crosses,
         ``validation/coupled_ovalised.py``); the CLI's ``skfsi snap`` follows the real path
@@ -393,9 +393,9 @@ def _coupled_snap(problem, check, level: ModelLevel, R_over_Rc: float) -> tuple[
     branch's snap (:func:`skfsi.coupling.ovalised.coupled_branch_snap`) and the snap
     (None: the coupled fold is the threshold; a failure is a warning).
 
-    With the snap, the first-order shift of its load by the flow's response to the
-    shape's ``m = n`` part (:func:`~skfsi.coupling.ovalised.flow_response_shift`), left
-    out of the threshold and reported as ``snap_flow_shift``.
+    With the snap, the load the flow's response to the shape's ``m = n`` part adds there
+    (:func:`~skfsi.coupling.ovalised.flow_response_shift`; included in the threshold),
+    reported as ``snap_flow_shift``.
     """
 
     n = check.first.n

@@ -161,9 +161,9 @@ class Threshold(Result):
     )
     snap_flow_shift: float | None = quantity(
         "",
-        "levels 2, 3 along the ovalised branch: the relative first-order shift of the "
-        "snap's flow rate by the flow's response to the shape's m = n part (left out of "
-        "Q_cr_ml_min; the m = 0 part is coupled)",
+        "levels 2, 3 along the ovalised branch: the flow rate the flow's response to the "
+        "shape's m = n part adds at the snap's w, relative (included in Q_cr_ml_min, as "
+        "the m = 0 part's coupling; at a secondary bifurcation its move in w is not in it)",
         default=None,
     )
     rim_reaches_lip: bool | None = quantity(
