@@ -47,12 +47,14 @@ def test_a_uniform_flow_gives_the_level_one_snap(uniform, watch):
     """Under a 'flow' that is a uniform pressure the coupled ovalised snap is the level-1
     branch's: its limit point (K = 4, the classes not watched) to the maximum's lam_rtol,
     or (watched) K = 4's secondary bifurcation in the odd class to the bisection's 1e-3;
-    each coupled state converges in one pass."""
+    each coupled state converges in one pass. A uniform pressure does not answer the
+    shape: the flow's response is left out (flow_response=False)."""
     m, chk = uniform
     assert chk.first is not None and chk.first.n == 2
     br = ov.ovalised_branch(chk.first.crossing, 2, 4, watch=watch, lam_stop=2 * chk.fold.lam)
     problem = UniformFlow(m, 1.0, CouplingOptions(lam_rtol=1e-6))
-    res = coupled_branch_snap(problem, chk, 4, branch=br, watch=watch)
+    res = coupled_branch_snap(problem, chk, 4, branch=br, watch=watch, flow_response=False)
+    assert res.response is None and res.lam_held is None
     assert res.n == 2
     if watch:
         assert br.end == "secondary bifurcation" and res.end.startswith("secondary")
@@ -204,3 +206,38 @@ def test_a_crossing_on_the_estimated_path_is_corrected_on_coupled_states():
     lam = a.lam + t * (b.lam - a.lam)
     assert f.crossing.w == pytest.approx(a.w + t * (b.w - a.w), abs=2e-4)
     assert f.crossing.lam == pytest.approx(lam, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_the_flow_response_moves_the_limit_point_by_the_load_it_adds_there():
+    """theta 45 deg, R/h 50, delta 0.7, level 2 (a limit point, n = 2), the coupling to
+    1e-6: the snap with the flow's response to its m = n part less the held branch's is
+    the load the response adds at the snap's w (snap_flow_shift: at a maximum of lam(w)
+    the two agree to second order, ~5e-7, and to the flow meshes' history, 5e-5 of the
+    load measured between two problems without the response). Measured: +6.3e-4 of the
+    load; the held branch is today's (flow_response_shift's estimate there 4.3e-4).
+    Switched off, coupled_branch_snap is today's to the last digit (validation:
+    ovalised_map_coupled.csv's held rows)."""
+    from skfsi.coupling.coupled import coupled_threshold
+    from skfsi.coupling.flow_response import flow_response_shift
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.scene import Scene
+
+    scene = Scene.from_lab(_CAP45)
+    S = scene.scales
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = CapModel.from_shell(scene.shell)
+        opts, domain = coupled_setup(scene, 2, CouplingOptions(tol=1e-6, lam_rtol=1e-7))
+        res = coupled_threshold(model, S.R_over_Rc, opts, domain)
+        problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+        rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
+        chk = hm.coupled_harmonics(model, res.path, res.state, 4, problem.solve_at, rest)
+        on = coupled_branch_snap(problem, chk)
+        off = coupled_branch_snap(problem, chk, flow_response=False)
+    assert on.n == off.n == 2 and on.end == off.end == "limit point"
+    assert len(on.response.ws) >= 1 and on.response.ws[0] == chk.first.crossing.w
+    shift = flow_response_shift(on, S.R_over_Rc, False)["dlam_over_lam"]
+    effect = on.lam / off.lam - 1.0
+    assert shift > 2e-4  # the response stiffens the ovalised cap at level 2
+    assert effect == pytest.approx(shift, abs=1.5e-4)

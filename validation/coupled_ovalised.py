@@ -6,8 +6,12 @@ tube at delta = xi), at levels 1, 2 and 3 with ``axisymmetric=False``
 (:func:`skfsi.coupling.predict_threshold`; levels 2, 3:
 :func:`skfsi.coupling.ovalised.coupled_branch_snap`): the threshold along the real path,
 the axisymmetric fold, their ratio, the first crossing, the snap's wave number and end,
-the first-order shift by the flow's response to the m = n part (``snap_flow_shift``),
-the residual history of the coupled ovalised states' fixed points and the seconds.
+the load the flow's response to the m = n part (included) adds at the snap
+(``snap_flow_shift``), at levels 2, 3 the same branch without it (``held_Q_cr_ml_min``,
+``flow_effect`` = Q_cr / held - 1, ``first_order_shift`` today's estimate at its snap,
+``cost_ratio`` the branch's seconds with the response over without;
+``ovalised_map_coupled.held``), the residual history of the coupled ovalised states'
+fixed points and the seconds.
 
 Also, for the 60 deg shell at level 3: the flow mesh halved in size (``--flow-size
 0.5``), and the same shell at delta 0.9 (Rc changed) at levels 1 and 3: how the ratio
@@ -16,7 +20,8 @@ traction's distribution changes. Writes ``coupled_ovalised.csv``.
 
     python coupled_ovalised.py [--quick] [--out DIR] [--workers N]
 
-``--quick``: the 60 deg shell at level 3 alone.
+``--quick``: the 60 deg shell at level 3 alone on coarse meshes (16 shell elements, the
+flow mesh at size 2), checked (:func:`check_quick`).
 """
 
 from __future__ import annotations
@@ -34,7 +39,9 @@ from ovalised_map_coupled import held
 SHELL_60 = {"R-mm": 15.0, "h-mm": 0.3, "theta-deg": 60.0, "Rc-mm": 18.55769}
 
 
-def case(name: str, lab: dict, level: int, flow_size: float | None = None) -> dict:
+def case(
+    name: str, lab: dict, level: int, flow_size: float | None = None, elements: int | None = None
+) -> dict:
     from skfsi.coupling import CouplingOptions, predict_threshold
     from skfsi.mesh import GradedSpec
     from skfsi.scene import Scene
@@ -45,13 +52,14 @@ def case(name: str, lab: dict, level: int, flow_size: float | None = None) -> di
     c0 = time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        th = predict_threshold(scene, level, options=options, axisymmetric=False)
+        th = predict_threshold(scene, level, options=options, axisymmetric=False,
+                               elements=elements)  # fmt: skip
     cpu = time.process_time() - c0
     ov = [h for h in th.history if "n" in h]
     extra = {}
     if level >= 2 and th.snap_n and th.snap_flow_shift is not None:
         # the same branch without the flow's response to its m = n part
-        extra = held(scene, level, th)
+        extra = held(scene, level, th, elements, options)
     return dict(
         shell=name,
         level=level,
@@ -87,13 +95,14 @@ def main() -> None:
     shells = {"fig4_60deg_delta0.7_Rh50": SHELL_60}
     shells.update({f"valve_{v['theta-deg']:g}deg": v for v in VALVES})
     R_p = SHELL_60["R-mm"] * math.sin(math.radians(SHELL_60["theta-deg"]))
-    if a.quick:
-        cases = [("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, None)]
+    if a.quick:  # on coarse meshes (16 shell elements, the flow mesh at size 2)
+        cases = [("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, 2.0, 16)]
     else:
-        cases = [(name, lab, level, None) for name, lab in shells.items() for level in (1, 2, 3)]
-        cases.append(("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, 0.5))
+        cases = [(name, lab, level, None, None) for name, lab in shells.items()
+                 for level in (1, 2, 3)]  # fmt: skip
+        cases.append(("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, 0.5, None))
         lab = {**SHELL_60, "Rc-mm": R_p / 0.9}
-        cases += [("60deg_delta0.9_Rh50", lab, level, None) for level in (1, 3)]
+        cases += [("60deg_delta0.9_Rh50", lab, level, None, None) for level in (1, 3)]
     with ProcessPoolExecutor(max(1, a.workers)) as pool:
         rows = list(pool.map(case, *zip(*cases, strict=True)))
     for r in rows:
@@ -106,6 +115,26 @@ def main() -> None:
             f"  n {r['snap_n']} ({r['snap_end']}) shift {r['snap_flow_shift']}"
             f"  {r['cpu_seconds']:.1f} s CPU"
         )
+    if a.quick:
+        check_quick(rows[0])
+
+
+def check_quick(r: dict) -> None:
+    """Exit 1 unless the quick case snaps as the full run's: n = 2, along the branch
+    between its crossing and its fold, with the flow's response measured at the snap."""
+    bad = []
+    if r["snap_n"] != 2 or not r["snap_end"].startswith(("secondary", "limit")):
+        bad.append(f"snap_n {r['snap_n']}, {r['snap_end']}")
+    if not r["asymmetric_Q_over_Q_cr"] < r["snap_over_fold"] < 1.0:
+        bad.append(f"the snap at {r['snap_over_fold']:.4f} of the fold, the crossing at "
+                   f"{r['asymmetric_Q_over_Q_cr']:.4f}")  # fmt: skip
+    if r["snap_flow_shift"] is None or not abs(r["snap_flow_shift"]) < 0.05:
+        bad.append(f"snap_flow_shift {r['snap_flow_shift']}")
+    for b in bad:
+        print(f"FAILED {b}")
+    if bad:
+        raise SystemExit(1)
+    print("quick check passed")
 
 
 if __name__ == "__main__":

@@ -8,10 +8,13 @@ nu 0.5) at one confinement, delta = 0.7 (Rc = R sin(theta) / 0.7, as
 axisymmetric fold (``axisymmetric_Q_cr_ml_min``), the threshold along the real path
 (``Q_cr_ml_min``: the coupled ovalised branch's snap where a wave number crosses first,
 its m = 0 part coupled to the flow, :mod:`skfsi.coupling.ovalised`), their ratio, the
-first crossing, the snap's wave number and end, ``snap_flow_shift`` (the measured
-first-order shift by the flow's response to the m = n part, not included in the
-threshold), the CPU seconds and the load. A case that raises is kept as a record (its
-``snap_end`` says ``failed:`` and why). The shallowness
+first crossing, the snap's wave number and end, ``snap_flow_shift`` (the load the flow's
+response to the m = n part, included in the threshold, adds at the snap's w), the same
+branch without the response (:func:`held`: ``held_Q_cr_ml_min``, ``flow_effect`` = Q_cr /
+held - 1, ``first_order_shift`` the earlier first-order estimate at its snap,
+``cost_ratio`` of the branch's seconds with and without), the CPU seconds and the load.
+A case that raises is kept as a record (its ``snap_end`` says ``failed:`` and why). The
+shallowness
 ``lambda = [12 (1 - nu^2)]^(1/4) theta sqrt(R/h)``.
 
 Writes ``ovalised_map_coupled.csv`` (rewritten as each case finishes, so a stopped run
