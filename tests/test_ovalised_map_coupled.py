@@ -70,3 +70,23 @@ def test_the_readme_quotes_the_coupled_map_as_its_csv_has_it():
         ]
         places = [len(q.split(".")[1]) for q in (lo, hi)]
         assert (float(lo), float(hi)) == (round(min(x), places[0]), round(max(x), places[1]))
+
+
+def test_at_the_limit_points_the_response_moves_the_snap_by_the_load_it_adds_there():
+    """The map's rows that end at a limit point with and without the flow's response to
+    the m = n part: the snap's shift (flow_effect, against the held branch) is the load the
+    response adds at the snap's w (snap_flow_shift; a maximum of lam(w): equal to second
+    order, the held branch's fall from its maximum to that w, never larger: 3.7e-4 at a
+    shift of 1.0e-2, 60 deg R/h 33 level 2) to the flow meshes' history (~5e-5; measured
+    2e-6 to 4e-5 where the shift is below 1.3e-3); at the secondary bifurcations it is not
+    (the bifurcation moves along the branch: -43 % at 90 deg, R/h 33, level 3, where 0.9 %
+    is added at w)."""
+    rows = [r for r in csv.DictReader(CSV.open()) if r.get("flow_effect")]
+    limits = [r for r in rows if r["snap_end"] == r["held_snap_end"] == "limit point"]
+    assert len(limits) >= 2
+    for r in limits:
+        effect, at_w = float(r["flow_effect"]), float(r["snap_flow_shift"])
+        assert effect == pytest.approx(at_w, abs=1e-4 + 5.0 * at_w**2)
+        assert effect < at_w + 1e-4
+        q = float(r["Q_cr_ml_min"]) / float(r["held_Q_cr_ml_min"]) - 1.0
+        assert q == pytest.approx(effect, rel=1e-9)

@@ -99,9 +99,9 @@ def held(scene, level: int, th, elements=None, options=None) -> dict:
                 cost_ratio=th.snap_seconds / seconds)  # fmt: skip
 
 
-def case(lab: dict, level: int, quick: bool = False) -> dict:
+def case(lab: dict, level: int, quick: bool = False, with_held: bool = True) -> dict:
     """One cap at one level: the fold, the real threshold and how its branch ended
-    (``quick``: on the :func:`coarse` meshes)."""
+    (``quick``: on the :func:`coarse` meshes; ``with_held``: and :func:`held`)."""
     import warnings
 
     from skfsi.coupling import predict_threshold
@@ -134,7 +134,7 @@ def case(lab: dict, level: int, quick: bool = False) -> dict:
         }
     cpu = time.process_time() - c0
     extra = {}
-    if th.snap_n and th.snap_flow_shift is not None:  # the ovalised snap, with the response
+    if with_held and th.snap_n and th.snap_flow_shift is not None:  # the ovalised snap
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -163,17 +163,43 @@ def case(lab: dict, level: int, quick: bool = False) -> dict:
     )
 
 
-def _order(r: dict) -> tuple:
-    return (r["level"], r["theta_deg"], r["R_over_h"])
+def _key(r: dict) -> tuple:
+    return (int(r["level"]), float(r["theta_deg"]), float(r["R_over_h"]))
 
 
-def run(cases: list[tuple[dict, int]], workers: int, path: Path, quick: bool) -> list[dict]:
-    """The cases in ``workers`` processes; the CSV rewritten after each one finishes."""
-    rows: list[dict] = []
+def followed(r: dict) -> bool:
+    """Did the row's threshold follow an ovalised branch (the rows the flow's response to
+    the m = n part changes: not where nothing crosses, nor b < 0, the snap the crossing)?"""
+    return str(r["snap_end"]).startswith(("limit point", "secondary bifurcation"))
+
+
+def held_from(r: dict, old: list[dict]) -> dict:
+    """``r`` with the held branch's columns from ``old``'s row of the same case (a run of
+    this script without the flow's response, e.g. at commit a84acde: its ``Q_cr_ml_min``
+    and ``snap_flow_shift``, then the first-order estimate; ``cost_ratio``: the whole
+    threshold's CPU seconds over that run's, at another load)."""
+    o = next((o for o in old if _key(o) == _key(r)), None)
+    if o is None or not r.get("Q_cr_ml_min") or not followed(r):
+        return r
+    q = float(o["Q_cr_ml_min"])
+    return {**r, "held_Q_cr_ml_min": q, "flow_effect": r["Q_cr_ml_min"] / q - 1.0,
+            "held_snap_end": o["snap_end"], "first_order_shift": float(o["snap_flow_shift"]),
+            "cost_ratio": r["cpu_seconds"] / float(o["cpu_seconds"])}  # fmt: skip
+
+
+def run(
+    cases: list[tuple[dict, int]], workers: int, path: Path, quick: bool, kept=(), old=None
+) -> list[dict]:
+    """The cases in ``workers`` processes; the CSV (with the rows ``kept``) rewritten after
+    each one finishes. ``old``: the rows of a run without the flow's response (the held
+    branch's columns from them, :func:`held_from`), instead of :func:`held`."""
+    rows: list[dict] = list(kept)
 
     def done(r: dict) -> None:
+        if old is not None:
+            r = held_from(r, old)
         rows.append(r)
-        rows.sort(key=_order)
+        rows.sort(key=_key)
         write_csv(path, rows)
         end = r["snap_end"]
         ratio = r.get("snap_over_fold")
@@ -184,12 +210,12 @@ def run(cases: list[tuple[dict, int]], workers: int, path: Path, quick: bool) ->
 
     if workers > 0:
         with ProcessPoolExecutor(workers) as pool:
-            futures = [pool.submit(case, lab, lv, quick) for lab, lv in cases]
+            futures = [pool.submit(case, lab, lv, quick, old is None) for lab, lv in cases]
             for f in as_completed(futures):
                 done(f.result())
     else:
         for lab, lv in cases:
-            done(case(lab, lv, quick))
+            done(case(lab, lv, quick, old is None))
     return rows
 
 
@@ -289,6 +315,15 @@ def main() -> None:
                    help="coupled levels (2 3; --quick: 2)")  # fmt: skip
     p.add_argument("--plot", action="store_true",
                    help="only redraw the figure from the CSV in --out")  # fmt: skip
+    p.add_argument(
+        "--update",
+        action="store_true",
+        help="recompute only the CSV's rows that followed an ovalised branch "
+        "(the others do not feel the flow's response to the m = n part)",
+    )
+    p.add_argument("--held-from", type=Path, default=None,
+                   help="a CSV of this script without the flow's response: the held "
+                        "branch's columns from it instead of computing it again")  # fmt: skip
     a = p.parse_args()
     csv_path = a.out / "ovalised_map_coupled.csv"
     level1 = a.out / "ovalised_map.csv"
@@ -303,8 +338,20 @@ def main() -> None:
     cases = [(lab, lv) for lv in levels
              for lab in sorted(shells, key=lambda r: -shallowness(
                  r["theta-deg"], r["R-mm"] / r["h-mm"]))]  # fmt: skip
+    kept = []
+    if a.update:
+        with open(csv_path) as f:
+            prev = list(csv.DictReader(f))
+        redo = {_key(r) for r in prev if followed(r)}
+        kept = [r for r in prev if _key(r) not in redo]
+        cases = [(lab, lv) for lab, lv in cases if (lv, lab["theta-deg"], round(
+            lab["R-mm"] / lab["h-mm"], 6)) in redo]  # fmt: skip
+    old = None
+    if a.held_from is not None:
+        with open(a.held_from) as f:
+            old = list(csv.DictReader(f))
     t0 = time.perf_counter()
-    rows = run(cases, a.workers, csv_path, a.quick)
+    rows = run(cases, a.workers, csv_path, a.quick, kept, old)
     print(f"{len(rows)} cases in {time.perf_counter() - t0:.0f} s wall")
     if a.quick:
         check_quick(rows)
