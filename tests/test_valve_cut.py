@@ -121,3 +121,16 @@ def test_the_drags_adjoint_on_a_cut_valve_holds_the_outlet_resistance():
     assert np.abs(r[free]).max() < 1e-9 * np.abs(r).max()
     x = np.concatenate([sol.u, sol.p])
     assert -2 * math.pi * z @ (K @ x) == pytest.approx(sol.drag, rel=1e-9)
+
+
+def test_what_the_cut_valve_does_not_carry_is_refused():
+    """The drag's error estimate and Navier-Stokes leave the outlet's resistances out:
+    on a cut valve domain they are refused by name, not computed wrong."""
+    from skfsi.flow.estimate import drag_error
+
+    domain = FlowDomain.valve(0.6, 0.5, 5.0, COARSE, 2, cut=2.0)
+    tube = domain.mesh(None)
+    with pytest.raises(ValueError, match="reynolds = 1 on a cut valve domain"):
+        solve_stokes(tube, reynolds=1.0)
+    with pytest.raises(ValueError, match="drag_error on a cut valve domain"):
+        drag_error(solve_stokes(tube))

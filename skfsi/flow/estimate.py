@@ -158,6 +158,13 @@ def drag_error(
     t0 = time.perf_counter()
     if sol.system is None or sol.lu_factors is None:
         raise ValueError("drag_error needs a solution of solve_stokes with its factors")
+    inner = getattr(sol.tube, "inner", None)
+    if inner is not None and inner.beyond > 0.0:
+        # the enriched residual would leave out the outlet's resistances (1000x off)
+        raise ValueError(
+            "drag_error on a cut valve domain is not available: mesh the whole inner tube "
+            "(FlowDomain.valve(..., cut=None))"
+        )
     en = Enrichment(sol)
     x = np.concatenate([sol.u, sol.p])
     z = sol.adjoint()

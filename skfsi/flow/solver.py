@@ -195,6 +195,11 @@ def solve_stokes(
         raise ValueError(f"solver = {solver!r} is not one of ('direct', 'iterative')")
     if solver == "iterative" and reynolds > 0:
         raise ValueError("solver = 'iterative' supports Stokes flow only (reynolds = 0)")
+    if reynolds > 0 and _cut(tube):
+        raise ValueError(
+            f"reynolds = {reynolds:g} on a cut valve domain: its outlet resistances are "
+            "Stokes's (Poiseuille); mesh the whole inner tube (FlowDomain.valve(..., cut=None))"
+        )
     times = {}
     t0 = time.perf_counter()
     mesh = tube.mesh
@@ -233,15 +238,21 @@ def solve_stokes(
     return sol
 
 
+def _cut(tube) -> bool:
+    """Whether ``tube`` is a valve whose inner tube is cut short (its outlet resistances)."""
+    inner = getattr(tube, "inner", None)
+    return inner is not None and inner.beyond > 0.0
+
+
 def outlet_fluxes(tube, degree: int) -> list[tuple[float, np.ndarray]]:
     """Per passage of a cut valve's outlet (:attr:`~skfsi.mesh.InnerWall.beyond` > 0), the
     inner tube's then the annulus's (those meshed: a sealed valve has the annulus only):
     ``(R, b)``, the resistance (:meth:`~skfsi.mesh.InnerWall.outlet_resistances`) and the
     vector of its flux ``q = b . u = int u_x r dr`` over the velocity dofs. Empty for
     any other mesh."""
-    inner = getattr(tube, "inner", None)
-    if inner is None or not inner.beyond > 0.0:
+    if not _cut(tube):
         return []
+    inner = tube.inner
     mesh = tube.mesh
     facets = mesh.boundaries["outlet"]
     ends = mesh.facets[:, facets]
