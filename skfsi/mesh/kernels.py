@@ -21,6 +21,7 @@ gave, bit for bit (the order of its sums and of its choices between equals kept)
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .._numba import njit  # cache outside the package: see skfsi._numba
 
@@ -229,17 +230,15 @@ def size_field(q, pts, h_vertex, along, start, straight, xorder, tips, floors, e
             j = np.minimum(np.maximum(jl - 1, 0), nv - 2)
             cand = j[:, None] + np.arange(-1, 2)
         else:
-            # the two nearest vertices i0, i1 (squared distances) and their segments
-            d2 = (x[:, None] - sp[None, :, 0]) ** 2 + (y[:, None] - sp[None, :, 1]) ** 2
+            # the two nearest vertices i0, i1 (a k-d tree: a dense points x vertices
+            # table cost 24 ms at 2455 x 400), ordered as the squared distances order them
+            # (ties: the smaller index first) and their segments
             if nv == 1:
                 i0 = i1 = np.zeros(n, dtype=np.int64)
             else:
-                two = np.argpartition(d2, 1, axis=1)[:, :2]
-                rows = np.arange(n)[:, None]
-                swap = (d2[rows, two[:, 1:]] < d2[rows, two[:, :1]])[:, 0]
-                swap |= (d2[rows, two[:, 1:]] == d2[rows, two[:, :1]])[:, 0] & (
-                    two[:, 1] < two[:, 0]
-                )
+                two = cKDTree(sp).query(q, k=2)[1].astype(np.int64)
+                d2 = (x[:, None] - sp[two, 0]) ** 2 + (y[:, None] - sp[two, 1]) ** 2
+                swap = (d2[:, 1] < d2[:, 0]) | ((d2[:, 1] == d2[:, 0]) & (two[:, 1] < two[:, 0]))
                 i0 = np.where(swap, two[:, 1], two[:, 0])
                 i1 = np.where(swap, two[:, 0], two[:, 1])
             cand = np.stack([i0 - 1, i1 - 1, i0, i1], axis=1)
