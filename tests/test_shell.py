@@ -513,3 +513,16 @@ def test_banded_helpers_agree_with_dense_algebra():
         Ss = S + (shift - np.linalg.eigvalsh(S)[0]) * np.eye(n)
         banded.set_dense(K, Ss)
         assert banded.is_positive_definite(K) is (shift > 0)
+
+
+def test_hermite_values_is_the_kernels_basis():
+    """The numpy basis (the model's interpolation and shape) and the kernel's (the
+    assembly) are two copies of the same expressions: equal to the bit."""
+    from skfsi.shell.element import hermite, hermite_values
+
+    rng = np.random.default_rng(7)
+    xi, L = rng.random(50), 0.01 + rng.random(50)
+    N, D, D2 = hermite_values(xi, L)
+    for k in range(xi.size):
+        n, d, d2 = hermite(xi[k], L[k])
+        assert np.array_equal(N[k], n) and np.array_equal(D[k], d) and np.array_equal(D2[k], d2)

@@ -90,7 +90,7 @@ CHORDS = 0.5
 #: The first mesh aims its reported bound (REMAINDER x the model) at this fraction of rtol:
 #: a miss costs a second mesh, a whole solve more, where aiming lower costs few dofs (the
 #: corrected error falls like dofs^-3.5: 0.45 against the 0.7 of before, 9 % more on the
-#: delta = 0.6 disk at 1e-5, 6140 dofs); the corrected drag's error is then 0.04-0.3 rtol
+#: delta = 0.6 disk at 1e-5, 6140 dofs); the corrected drag's error is then 0.005-0.29 rtol
 #: on the 23 rows of ``validation/flow_convergence.py`` (the effectivity of its estimate
 #: 1.04-2.90), the delta = 0.6 disk's at 1e-5 1.5e-6 (8.3e-6 of Gamma = 5.4030304).
 AIM = 0.45

@@ -159,7 +159,7 @@ def scatter(
     got = _PLANS.get(id(pos))
     if got is None or got[0] is not pos:
         if len(_PLANS) >= 4:
-            _PLANS.pop(next(iter(_PLANS)))
+            _PLANS.pop(next(iter(_PLANS)), None)
         got = _PLANS[id(pos)] = (pos, _ScatterPlan(dofs, free, pos, nnz, L.shape[1], B.shape[1]))
     return got[1](L, M, B, x, n)
 

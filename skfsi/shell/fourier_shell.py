@@ -101,9 +101,10 @@ class FourierShell:
     ``lam`` the model's load multiplier (``dp / dp_b``).
     """
 
-    #: Arc-length steps are corrected by chord iterations on the tangent of the step's
-    #: start (:func:`~skfsi.numerics.bordered._arc_correct`): a residual costs a fifth of a
-    #: tangent with its factorisation (K = 8, 38 elements: 5 ms against 28 + 11 ms CPU).
+    #: Arc-length steps are corrected by chord iterations on the predictor's tangent
+    #: (:func:`~skfsi.numerics.bordered._arc_correct`; the step start's diverged): a
+    #: residual costs a fifth of a tangent with its factorisation (K = 8, 38 elements:
+    #: 5 ms against 28 + 11 ms CPU).
     chord: ClassVar[bool] = True
 
     model: object
