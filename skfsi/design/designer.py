@@ -15,7 +15,7 @@ from ..limits import DESIGN_DELTA_RANGE, DESIGN_OVERLAP, STOKES_RE_LIMIT
 from ..progress import Progress
 from ..scales import ML_PER_MIN, MM
 from .confirm import _confirm
-from .evaluate import _scene
+from .evaluate import _design_cache, _scene
 from .geometry import _describe, _Free
 from .report import _design_warnings, _margins, _other_levels, _sensitivities
 from .result import Design
@@ -52,7 +52,7 @@ def design_valve(spec: DesignSpec, options=None, progress: bool | None = None) -
             f"limit {STOKES_RE_LIMIT:g} (skfsi.limits.STOKES_RE_LIMIT) whatever the shell"
         )
     options = options or CouplingOptions()
-    with Progress(None, "design", enabled=progress, keep=False) as bar:
+    with Progress(None, "design", enabled=progress, keep=False) as bar, _design_cache():
         return _design(spec, options, bar, t0)
 
 

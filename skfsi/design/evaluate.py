@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from contextlib import contextmanager
 from dataclasses import replace
 
 from ..checks import SkfsiWarning
@@ -42,6 +43,27 @@ def _quiet(fn, *a, **kw):
     return value, [str(w.message) for w in caught if issubclass(w.category, SkfsiWarning)]
 
 
+#: The design's own thresholds at levels 0, 1 on the fold, by ``(spec's scene inputs, R,
+#: h, theta, level)``: the search, the sensitivities and the other levels meet the same
+#: shells (level 1's solution, its neighbours at SENSITIVITY_STEP). Only within one
+#: design (:func:`_design_cache`), so that a design's cost is its own.
+_CACHE: dict | None = None
+
+
+@contextmanager
+def _design_cache():
+    """The scope of :data:`_CACHE`: one design (nested scopes share the outer one)."""
+    global _CACHE
+    if _CACHE is not None:
+        yield
+        return
+    _CACHE = {}
+    try:
+        yield
+    finally:
+        _CACHE = None
+
+
 def _q_level(
     spec: DesignSpec,
     R: float,
@@ -72,6 +94,14 @@ def _q_level(
             scene, level, options=options, modes=modes, axisymmetric=not real, flow_response=False
         )
 
+    key = None
+    if _CACHE is not None and level <= 1 and modes is None and not valve and not real:
+        key = (spec.Rc, spec.E, spec.nu, spec.mu, spec.rho, spec.Q, R, h, theta, level)
+        if key in _CACHE:
+            return _CACHE[key]
     # the scene inside _quiet: the probes of the sensitivities warn about themselves
     # (a perturbed shell below the bistability threshold), not about the design
-    return _quiet(run)[0]
+    th = _quiet(run)[0]
+    if key is not None:
+        _CACHE[key] = th
+    return th

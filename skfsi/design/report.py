@@ -47,8 +47,9 @@ def _other_levels(spec: DesignSpec, shell: tuple[float, float, float], th, optio
 
 
 def _sensitivities(spec: DesignSpec, shell: tuple[float, float, float], th, th1):
-    """``d ln Q_cr / d ln x`` (level-1 central differences for h, R, theta, Rc; exact for
-    E, mu, rho) and the confirmed Q_cr (mL/min) with h 3 % thicker and thinner."""
+    """``d ln Q_cr / d ln x`` (level-1 central differences for R, theta, Rc, for h from
+    the thresholds with h 3 % thicker and thinner that are reported anyway; exact for E,
+    mu, rho) and the confirmed Q_cr (mL/min) with h 3 % thicker and thinner."""
     R, h, theta = shell
 
     def lnq1(**change) -> float:
@@ -59,18 +60,20 @@ def _sensitivities(spec: DesignSpec, shell: tuple[float, float, float], th, th1)
         args.update(change)
         return math.log(_q_level(sp, args["R"], args["h"], args["theta"], 1).Q_cr)
 
+    ln1 = math.log(th1.Q_cr)
+    up, down = lnq1(h=h * (1 + H_ERROR)), lnq1(h=h * (1 - H_ERROR))
+    # the 3 % step: its truncation error (the cube of the step) is below 1e-4 here
+    sens = {"h": (up - down) / (math.log1p(H_ERROR) - math.log1p(-H_ERROR))}
     eps = math.log1p(SENSITIVITY_STEP)
-    sens = {}
-    for key, value in (("h", h), ("R", R), ("theta", theta), ("Rc", spec.Rc)):
-        up = lnq1(**{key: value * (1 + SENSITIVITY_STEP)})
-        down = lnq1(**{key: value / (1 + SENSITIVITY_STEP)})
-        sens[key] = (up - down) / (2.0 * eps)
+    for key, value in (("R", R), ("theta", theta), ("Rc", spec.Rc)):
+        hi = lnq1(**{key: value * (1 + SENSITIVITY_STEP)})
+        lo = lnq1(**{key: value / (1 + SENSITIVITY_STEP)})
+        sens[key] = (hi - lo) / (2.0 * eps)
     # exact: dp_b and hence the threshold's flow speed are linear in E; Stokes' traction
     # is linear in mu Umax, so Umax_cr ~ 1/mu; rho does not enter at Re = 0
     sens.update(E=1.0, mu=-1.0, rho=0.0)
-    ln1 = math.log(th1.Q_cr)
-    h_plus = th.Q_cr_ml_min * math.exp(lnq1(h=h * (1 + H_ERROR)) - ln1)
-    h_minus = th.Q_cr_ml_min * math.exp(lnq1(h=h * (1 - H_ERROR)) - ln1)
+    h_plus = th.Q_cr_ml_min * math.exp(up - ln1)
+    h_minus = th.Q_cr_ml_min * math.exp(down - ln1)
     return sens, h_plus, h_minus
 
 

@@ -48,12 +48,28 @@ def _level1_solve(spec: DesignSpec) -> tuple[_Free, float, float]:
 def _bracket(spec: DesignSpec, free: _Free, logq):
     """Two neighbouring points ``(p, ln Q1)`` of a grid over the free parameter's range
     whose level-1 Q_cr straddle the target; ``ValueError`` naming the binding constraint
-    where no admissible shell reaches it."""
+    where no admissible shell reaches it.
+
+    The grid is walked (:func:`_walk`) from the interval where the closed form (level 0,
+    no solve) meets the target towards the target, a few level-1 thresholds instead of
+    the grid's :data:`GRID_POINTS`; where the walk finds no bracket (an inadmissible or
+    non-monotone stretch, or no shell reaches the target) the whole grid decides."""
     name, shape, lo, hi = free.name, free.shape, free.lo, free.hi
     target = math.log(spec.Q)
     grid = np.exp(np.linspace(math.log(lo), math.log(hi), GRID_POINTS))
     grid[0], grid[-1] = lo * (1 + 1e-9), hi * (1 - 1e-9)
-    pts = [(p, logq(p)) for p in grid]
+    seen: dict[int, float | None] = {}
+
+    def at(k: int) -> float | None:
+        if k not in seen:
+            seen[k] = logq(grid[k])
+        return seen[k]
+
+    found = _walk(at, _closed_form_start(spec, free, grid, target), len(grid), target)
+    if found is not None:
+        k = found
+        return (grid[k], seen[k]), (grid[k + 1], seen[k + 1])
+    pts = [(p, at(k)) for k, p in enumerate(grid)]
     ok = [(p, f) for p, f in pts if f is not None]
     if not ok:
         raise ValueError(
@@ -82,6 +98,44 @@ def _bracket(spec: DesignSpec, free: _Free, logq):
         f"{_binding(spec, shape, fmin[0], lo, hi)}) snaps at "
         f"{math.exp(fmin[1]) / ML_PER_MIN:.4g} mL/min (level 1)"
     )
+
+
+def _closed_form_start(spec: DesignSpec, free: _Free, grid, target: float) -> int:
+    """The grid interval where the closed form's ``ln Q0`` (level 0: no solve) crosses
+    ``target``, or the grid's end nearest to it; 0 where it is nowhere defined."""
+    f0 = []
+    for p in grid:
+        try:
+            f0.append(math.log(_q_level(spec, *free.shape(p), 0).Q_cr))
+        except (ValueError, ConvergenceError):
+            f0.append(math.nan)
+    g = np.asarray(f0) - target
+    for k in range(len(grid) - 1):
+        if g[k] * g[k + 1] <= 0.0:
+            return k
+    finite = np.flatnonzero(np.isfinite(g))
+    if finite.size == 0:
+        return 0
+    return int(min(finite[np.argmin(np.abs(g[finite]))], len(grid) - 2))
+
+
+def _walk(at, k: int, n: int, target: float) -> int | None:
+    """The grid interval ``[k, k + 1]`` whose ends' ``at(k) - target`` straddle zero,
+    walked from ``k`` towards the target (the ends' values say which way), or None where
+    the walk meets an inadmissible point, turns back or leaves the grid."""
+    came = 0
+    while 0 <= k <= n - 2:
+        fa, fb = at(k), at(k + 1)
+        if fa is None or fb is None or fa == fb:
+            return None
+        ga, gb = fa - target, fb - target
+        if ga * gb <= 0.0:
+            return k
+        step = 1 if (gb < 0.0) == (fb > fa) else -1  # towards the target
+        if step == -came:  # turned back: not monotone here
+            return None
+        came, k = step, k + step
+    return None
 
 
 def _illinois(logq, target: float, a: tuple[float, float], b: tuple[float, float]) -> float:
