@@ -394,19 +394,21 @@ class CapModel:
 
     def shape(self, q: np.ndarray, per_element: int = 8) -> tuple[np.ndarray, np.ndarray]:
         """Meridian ``(x, r)`` / R of the deformed cap, sampled inside each element."""
-        u = self.to_u(q)
-        xs, rs = [], []
-        for e in range(self.elements):
-            sa, L = self.s[e], self.s[e + 1] - self.s[e]
-            ue = u[4 * e : 4 * e + 8]
-            for xi in np.linspace(0.0, 1.0, per_element, endpoint=False):
-                N, _, _ = hermite(xi, L)
-                s = sa + xi * L
-                xs.append(math.cos(s) - 1.0 + N @ ue[[0, 1, 4, 5]])
-                rs.append(math.sin(s) + N @ ue[[2, 3, 6, 7]])
-        xs.append(math.cos(self.theta) - 1.0 + u[-4])
-        rs.append(math.sin(self.theta) + u[-2])
-        return np.array(xs), np.array(rs)
+        u = self.to_u(q).reshape(-1, 4)  # per node: (u_x, u_x', u_r, u_r')
+        xi = np.linspace(0.0, 1.0, per_element, endpoint=False)
+        # the kernel's basis at unit length; its slope functions scale with the length
+        N1 = np.array([hermite(t, 1.0)[0] for t in xi])  # (per_element, 4)
+        L = np.diff(self.s)[:, None]  # (elements, 1)
+        s = (self.s[:-1, None] + xi[None, :] * L).ravel()
+        ux = np.stack([u[:-1, 0], u[:-1, 1], u[1:, 0], u[1:, 1]], axis=1)  # (elements, 4)
+        ur = np.stack([u[:-1, 2], u[:-1, 3], u[1:, 2], u[1:, 3]], axis=1)
+        scale = np.array([1.0, 0.0, 1.0, 0.0]) + np.array([0.0, 1.0, 0.0, 1.0]) * L
+        ux, ur = ux * scale, ur * scale  # the slopes' dofs times the element's length
+        xs = np.cos(s) - 1.0 + (ux @ N1.T).ravel()
+        rs = np.sin(s) + (ur @ N1.T).ravel()
+        xs = np.append(xs, math.cos(self.theta) - 1.0 + u[-1, 0])
+        rs = np.append(rs, math.sin(self.theta) + u[-1, 2])
+        return xs, rs
 
     # --- geometry at material points --------------------------------------------
 
