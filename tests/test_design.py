@@ -63,6 +63,39 @@ def _valve_of(d, options=None):
     return replace(scene, inner_tube=tube)
 
 
+def replace_h(d, h: float):
+    """The design ``d`` with its shell's h replaced (for a scene of another candidate)."""
+    from dataclasses import replace
+
+    return replace(d, h=h)
+
+
+def test_the_level_1_walk_finds_the_grids_first_crossing():
+    """The level-1 bracket walked from the closed form's crossing is the full grid's first
+    crossing (the grid of GRID_POINTS level-1 thresholds the search evaluated before)."""
+    from skfsi.design.evaluate import _q_level
+    from skfsi.design.geometry import _geometry
+    from skfsi.design.search import _bracket
+    from skfsi.design.spec import GRID_POINTS
+
+    for fixed in ({}, {"theta_deg": 25.0}, {"h_mm": 0.2}):
+        spec = DesignSpec.from_lab(50.0, 12.5, 1.1, delta=0.8, **fixed, **FAST)
+        free = _geometry(spec)
+        calls = []
+
+        def logq(p, free=free, spec=spec, calls=calls):
+            calls.append(p)
+            return math.log(_quiet(_q_level, spec, *free.shape(p), 1).Q_cr)
+
+        (pa, fa), (pb, fb) = _bracket(spec, free, logq)
+        grid = np.exp(np.linspace(math.log(free.lo), math.log(free.hi), GRID_POINTS))
+        grid[0], grid[-1] = free.lo * (1 + 1e-9), free.hi * (1 - 1e-9)
+        g = [logq(p) - math.log(spec.Q) for p in grid]
+        k = next(i for i in range(len(g) - 1) if g[i] * g[i + 1] <= 0.0)
+        assert (pa, pb) == (grid[k], grid[k + 1]), fixed
+        assert len(calls) - GRID_POINTS <= 4, fixed  # the walk: a few thresholds
+
+
 @pytest.mark.slow
 def test_the_default_design_closes_seals_and_resets_in_the_valve():
     """The acceptance design (in the valve, level 3, the designer's overlap), on a coarse
@@ -330,6 +363,21 @@ def test_a_level_2_design_in_the_valve_meets_its_target_in_the_valve():
     assert any("loop was not run" in w for w in d.warnings)
     again = _quiet(predict_threshold, _valve_of(d), 2, options=coarse)
     assert again.Q_cr_ml_min == pytest.approx(v["Q_cr_ml_min"], rel=1e-6)
+    # the fold's correction on the predictor mesh (twice as coarse), then the design's own:
+    # the predictor's last shell meets the target there to its tolerance, and the rows on
+    # the design's mesh (the real path's) end on the design
+    from skfsi.design.confirm import PREDICTOR_FTOL
+
+    hist = v["confirm_history"]
+    pred = [r for r in hist if "flow_size" in r]
+    assert pred and all(r["flow_size"] == 4.0 for r in pred)
+    assert hist.index(pred[-1]) == len(pred) - 1  # the predictor's rows first
+    assert abs(pred[-1]["Q_cr_ml_min"] / 50.0 - 1.0) <= PREDICTOR_FTOL * spec.rtol
+    assert hist[len(pred)]["h"] == pred[-1]["h"] and hist[-1]["h"] == v["h"]
+    assert "flow_size" not in hist[-1] and hist[-1]["Q_cr_ml_min"] == v["Q_cr_ml_min"]
+    on_pred = CouplingOptions(mesh=GradedSpec(size=4.0))
+    pr = _quiet(predict_threshold, _valve_of(replace_h(d, pred[-1]["h"])), 2, options=on_pred)
+    assert pr.Q_cr_ml_min == pytest.approx(pred[-1]["Q_cr_ml_min"], rel=1e-6)
     with pytest.raises(ValueError, match=r"^in_valve at level = 1"):
         DesignSpec.from_lab(50.0, 12.5, 1.1, in_valve=True, level=1)
 
