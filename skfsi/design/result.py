@@ -127,7 +127,9 @@ class Design(Result):
         "", "the free parameter where level 1 meets the target (m or rad)"
     )
     confirm_history: list = quantity(
-        "", "the confirming evaluations: the free parameter (m or rad) and its Q_cr_ml_min"
+        "",
+        "the confirming evaluations: the free parameter (m or rad) and its Q_cr_ml_min "
+        "(flow_size: on the predictor's coarser flow mesh)",
     )
     bistable: bool = quantity(
         "", "whether the shell stays inverted at zero flow (stable inverted state)"
