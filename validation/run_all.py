@@ -69,6 +69,7 @@ SCRIPTS = FIGURES + (
     "bench_harmonic",
     "bench_ovalised",
     "valve_bench",
+    "bench_design",
     "bench_compile",
 )
 #: Scripts that need an interpreter of their own: bench_flow sets the BLAS threads to 1
