@@ -191,15 +191,7 @@ def solve_stokes(
     consistent reaction, is always computed); the traction integrals
     (:attr:`FlowSolution.drag_traction`) are computed when first asked for.
     """
-    if solver not in ("direct", "iterative"):
-        raise ValueError(f"solver = {solver!r} is not one of ('direct', 'iterative')")
-    if solver == "iterative" and reynolds > 0:
-        raise ValueError("solver = 'iterative' supports Stokes flow only (reynolds = 0)")
-    if reynolds > 0 and _cut(tube):
-        raise ValueError(
-            f"reynolds = {reynolds:g} on a cut valve domain: its outlet resistances are "
-            "Stokes's (Poiseuille); mesh the whole inner tube (FlowDomain.valve(..., cut=None))"
-        )
+    _check_solver(tube, solver, reynolds)
     times = {}
     t0 = time.perf_counter()
     mesh = tube.mesh
@@ -236,6 +228,18 @@ def solve_stokes(
     sol = _solution(tube, system, x, (L, M, B, Kff), residual_K, times, forces, lu, direct)
     times["post"] = time.perf_counter() - t0
     return sol
+
+
+def _check_solver(tube, solver: str, reynolds: float) -> None:
+    if solver not in ("direct", "iterative"):
+        raise ValueError(f"solver = {solver!r} is not one of ('direct', 'iterative')")
+    if solver == "iterative" and reynolds > 0:
+        raise ValueError("solver = 'iterative' supports Stokes flow only (reynolds = 0)")
+    if reynolds > 0 and _cut(tube):
+        raise ValueError(
+            f"reynolds = {reynolds:g} on a cut valve domain: its outlet resistances are "
+            "Stokes's (Poiseuille); mesh the whole inner tube (FlowDomain.valve(..., cut=None))"
+        )
 
 
 def _cut(tube) -> bool:
