@@ -252,7 +252,7 @@ def outlet_fluxes(tube, degree: int) -> list[tuple[float, np.ndarray]]:
     """Per passage of a cut valve's outlet (:attr:`~skfsi.mesh.InnerWall.beyond` > 0), the
     inner tube's then the annulus's (those meshed: a sealed valve has the annulus only):
     ``(R, b)``, the resistance (:meth:`~skfsi.mesh.InnerWall.outlet_resistances`) and the
-    vector of its flux ``q = b . u = int u_x r dr`` over the velocity dofs. Empty for
+    vector of its flux ``q = b u = int u_x r dr`` over the velocity dofs. Empty for
     any other mesh."""
     if not _cut(tube):
         return []

@@ -32,14 +32,14 @@ from .harmonic_jets import (
     koiter_terms,
 )
 from .harmonic_local import (
-    D_ROWS,
+    D_ROWS,  # noqa: F401 (re-exported, documented in harmonic_local: not in __all__)
     D_SPARSE,
     NODE_DOFS,
     NY,
     NZ,
-    ODD,
-    ODD_MASK,
-    PV,
+    ODD,  # noqa: F401
+    ODD_MASK,  # noqa: F401
+    PV,  # noqa: F401
     PV_SPARSE,
     _base_Y,
     _basis,
@@ -52,14 +52,10 @@ from .harmonic_local import (
 __all__ = [
     "BWH",
     "COS",
-    "D_ROWS",
     "D_SPARSE",
     "NODE_DOFS",
     "NY",
     "NZ",
-    "ODD",
-    "ODD_MASK",
-    "PV",
     "PV_SPARSE",
     "SIN",
     "assemble_mass",

@@ -174,7 +174,7 @@ def jet_energy_force(S, Yj, nu, beta, tn, tt, tab, order, W, F):
 
 @njit(cache=True)
 def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PVm, odd):
-    """``F_j = (1/2) R_UU[phi_1, phi_1] . e_j`` for the basis functions ``e_j`` of wave number m.
+    """Koiter's right-hand side ``F_j = (1/2) R_UU[phi_1, phi_1] e_j`` for the basis ``e_j`` of m.
 
     ``R = E' - lam c_p G'``: the varphi-average of the second derivative of the residual in
     the mode ``a1`` (wave number ``n``, cos family), tested with wave number ``m``'s
@@ -337,7 +337,7 @@ def _strain_gradients(S, Y, G):
 
 @njit(cache=True)
 def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
-    """``int (C e'(Y_ref) y_1) . (e'(Y) y_psi) sin s ds`` for two modes of wave number ``n``.
+    """The imperfection's form ``int (C e'(Y_ref) y_1) (e'(Y) y_psi) sin s ds``, two modes of ``n``.
 
     ``Y_ref`` the undeformed cap, ``Y`` the state ``u``: the stress an imperfection of the
     shape ``a1`` locks into the shell, tested with ``apsi`` (without the factor 1/2 of the
