@@ -220,7 +220,12 @@ def test_fig1c_thresholds_per_level(fig1c_levels):
     for lv in (2, 3):
         res = r[lv]
         assert res.iterations <= 30  # flow solves: warm starts and quasi-Newton at work
-        assert all(h["residuals"][-1] < 1e-4 for h in res.history)
+        # each state converged: its last residual below tol, or (a state after the
+        # first) the contraction's bound on its traction's error below tol / 10
+        for h in res.history:
+            bound = h["error_bound"]
+            assert h["residuals"][-1] < 1e-4 if bound is None else bound < 1e-5
+        assert sum(h["error_bound"] is None for h in res.history) >= 1
         # the threshold is the maximum of the coupled path
         assert res.Umax_cr == pytest.approx(res.path_Umax.max(), rel=1e-12)
         assert res.cauchy_cr == pytest.approx(
@@ -328,7 +333,7 @@ def test_threshold_search_finds_a_maximum_on_either_side_of_the_guess(monkeypatc
         def unit_traction(self, q, lam):
             return None
 
-        def solve_at(self, w, q, lam, T):
+        def solve_at(self, w, q, lam, T, trust_contraction=False):
             return C.CoupledState(w, 1.0 - (w - w_star) ** 2, np.zeros(2), None, 1)
 
     rest = types.SimpleNamespace(w=0.0, lam=0.0, q=np.zeros(2), dq_dw=None, slope=math.nan)
@@ -345,12 +350,13 @@ def test_threshold_search_finds_a_maximum_on_either_side_of_the_guess(monkeypatc
 
 def test_the_surrogate_search_finds_the_marched_maximum_in_fewer_flow_solves():
     """Fig. 1c, level 2: the surrogate search (the default) lands on the march's maximum
-    to the coupling's own tolerance (tol = 1e-4 on the traction; they differ by 8e-7),
-    in 6 flow solves (1 + 2 + 2 + 1) where the march takes 10."""
+    to the coupling's own tolerance (tol = 1e-4 on the traction; they differ by 4e-5),
+    in 5 flow solves (the rest on a coarser mesh, then 2 + 1 + 1: the second state ended
+    by the contraction's bound) where the march takes 10."""
     scene = fig1c_scene()
     marched = predict_threshold(scene, 2, options=CouplingOptions(search="march"))
     surrogate = predict_threshold(scene, 2)
     assert surrogate.Q_cr_ml_min == pytest.approx(marched.Q_cr_ml_min, rel=1e-4)
-    assert surrogate.iterations <= 6 < marched.iterations
+    assert surrogate.iterations <= 5 < marched.iterations
     with pytest.raises(ValueError, match="search = 'newton' is not one of"):
         CouplingOptions(search="newton")

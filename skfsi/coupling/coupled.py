@@ -34,7 +34,7 @@ from .problem import (
     _along_tangent,
 )
 from .ramp import RampResult, ramp_threshold
-from .surrogate import _by_surrogate
+from .surrogate import _by_surrogate, rest_traction
 from .transfer import meridian
 
 __all__ = [
@@ -259,8 +259,15 @@ def coupled_threshold(
 
 def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremum:
     """:func:`coupled_threshold` on a coupled problem (its flow solver reused)."""
-    q_rest = np.zeros(model.ndof)
-    T_rest = problem.unit_traction(q_rest, 0.0)
+    # a valve's coupled maximum lies far below the one-way limit point (0.75 w1 for Fig.
+    # 1c, xi = 0.6), beyond the surrogate's reach from w1 (20 flow solves there against
+    # the march's 17): its surrogate starts at VALVE_START w1 and steps at the edge of
+    # its trusted range (11 solves, Q_cr within 2e-6 of the march's)
+    valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
+    delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
+    surrogate = options.search == "surrogate" and delta < SURROGATE_DELTA_MAX
+    # the open tube's surrogate predicts from a coarser mesh's rest traction
+    T_rest = rest_traction(problem, model, coarse=surrogate and not valve)
     one_way = snap(model.loaded(T_rest))
     w1, lam1 = one_way.w_s, one_way.lam_s
     states_1 = one_way.path.states
@@ -273,17 +280,13 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         else:  # the nearest state of the one-way path, moved along its tangent to w
             q, lam = _along_tangent(min(states_1, key=lambda s: abs(s.w - w)), w)
             T = T_rest
-        st = problem.solve_at(w, q, lam, T)
+        # the open tube's states stop on the contraction's error bound (a valve's on
+        # the residual: its pinned thresholds were found so)
+        st = problem.solve_at(w, q, lam, T, trust_contraction=not valve)
         path.append(st)
         return st
 
-    # a valve's coupled maximum lies far below the one-way limit point (0.75 w1 for Fig.
-    # 1c, xi = 0.6), beyond the surrogate's reach from w1 (20 flow solves there against
-    # the march's 17): its surrogate starts at VALVE_START w1 and steps at the edge of
-    # its trusted range (11 solves, Q_cr within 2e-6 of the march's)
-    valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
-    delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
-    if options.search == "surrogate" and delta < SURROGATE_DELTA_MAX:
+    if surrogate:
         try:
             start = VALVE_START if valve else 1.0
             best = _by_surrogate(problem, at, path, w1, options.lam_rtol, start, valve)

@@ -14,6 +14,7 @@ levels (:func:`coupled_setup`: the shear of the level, the scene's flow domain).
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from collections.abc import Callable
@@ -324,6 +325,8 @@ def _history(res, found, S) -> tuple[dict, ...]:
             "Umax": S.umax_from_lam(p.lam),
             "passes": p.iterations,
             "residuals": list(p.residuals),
+            # where the contraction's bound, not the residual, ended its fixed point
+            "error_bound": None if math.isnan(p.error_bound) else p.error_bound,
         }
         for p in res.path
     )

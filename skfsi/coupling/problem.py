@@ -59,6 +59,12 @@ __all__ = [
 SEARCHES = ("surrogate", "march")
 #: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
 PASS_ANGLES = (3.0, 170.0)
+#: A fixed point trusting the contraction (``trust_contraction``) stops at a pass whose
+#: bound on the error of its new traction, ``c / (1 - c)`` times its residual with ``c``
+#: the largest contraction measured on the problem, is below ``tol`` by this factor.
+CONTRACTION_SAFETY = 10.0
+#: ... and only while the measured contraction is below this.
+CONTRACTION_MAX = 0.1
 
 
 class CouplingError(ConvergenceError):
@@ -169,6 +175,9 @@ class CoupledState:
     fold_sign: float = math.nan
     #: the flow on the converged shape, at unit speed (its pressures, e.g. the valve's)
     solution: object = field(default=None, repr=False)
+    #: where the contraction's bound ended the fixed point (its residual above ``tol``):
+    #: that bound on the traction's relative error (:meth:`CoupledCap.fixed_point`)
+    error_bound: float = math.nan
 
 
 class CoupledCap:
@@ -211,6 +220,10 @@ class CoupledCap:
         self.remeshes = 0
         self.min_angle_deg = math.inf
         self.flow_seconds = 0.0
+        #: the largest contraction of the fixed-point map measured between two passes,
+        #: |H(x_k) - H(x_k-1)| / |x_k - x_k-1| (0: none measured yet)
+        self.contraction = 0.0
+        self.last_bound = math.nan  # the last fixed point's bound, where it ended on it
         self.last_drag = math.nan  # axial force of the last flow solve / (mu Umax Rc)
         self.last_solution = None  # the last flow solve's FlowSolution (unit speed)
         # L2 weights of the reference surface at the Gauss points: sqrt(w_g L sin s)
@@ -292,7 +305,16 @@ class CoupledCap:
         shape = self.model.gauss_s.shape
         return Traction(x[:n].reshape(shape), x[n:].reshape(shape))
 
-    def fixed_point(self, label: str, T0: Traction, lam0: float, shell_pass, flow_pass=None):
+    def fixed_point(
+        self,
+        label: str,
+        T0: Traction,
+        lam0: float,
+        shell_pass,
+        flow_pass=None,
+        *,
+        trust_contraction: bool = False,
+    ):
         """Passes shell -> Stokes -> transfer from the traction ``T0`` until ``options.tol``.
 
         ``shell_pass(T, k, where)`` solves the shell under ``T`` in pass ``k`` and returns
@@ -301,6 +323,15 @@ class CoupledCap:
         ``(x, q, lam, state, passes, residuals)`` with ``x`` the converged (weighted)
         traction (:meth:`traction_of`); raises :class:`CouplingError` with the residual
         history where the shell fails or the iteration does not converge or diverges.
+
+        Every pass after the first measures the map's contraction ``c`` (kept, the
+        largest, in :attr:`contraction`). ``trust_contraction``: a pass whose residual
+        ``r`` is above ``tol`` but whose new traction ``H(x)`` is within
+        ``c / (1 - c) r`` of the fixed point (a contraction's a-posteriori bound) below
+        ``tol`` / :data:`CONTRACTION_SAFETY` ends the iteration with ``H(x)`` and the
+        shell under it (a shell solve instead of a flow solve; ``c`` <
+        :data:`CONTRACTION_MAX`, measured on this or an earlier fixed point of the
+        problem).
         """
         if flow_pass is None:
 
@@ -312,6 +343,8 @@ class CoupledCap:
         lam = lam0
         self.acceleration.start()
         residuals: list[float] = []
+        prev = None
+        self.last_bound = math.nan
         for k in range(1, opts.max_iter + 1):
             where = f"{label}, pass {k}"
             try:
@@ -323,8 +356,23 @@ class CoupledCap:
             Hx = self._vec(flow_pass(q, lam, k > 1, state))
             res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
             residuals.append(res)
+            self._measure(prev, x, Hx)
+            prev = (x, Hx)
             if res < opts.tol:
                 return x, q, lam, state, k, residuals
+            c = self.contraction
+            if trust_contraction and 0.0 < c < CONTRACTION_MAX:
+                bound = c / (1.0 - c) * res
+                if CONTRACTION_SAFETY * bound < opts.tol:
+                    where = f"{label}, the shell under pass {k}'s traction"
+                    try:
+                        q, lam, state = shell_pass(self._traction(Hx), k + 1, where)
+                        self.model.check_physical(q, where, lam)
+                    except ConvergenceError as exc:
+                        why = f"the shell failed: {exc}"
+                        raise CouplingError(where, why, lam, residuals) from None
+                    self.last_bound = bound
+                    return Hx, q, lam, state, k, residuals
             if not np.isfinite(res) or (k > 3 and res > 1e3 * min(residuals)):
                 break  # diverging: stop before the shell is driven somewhere absurd
             x = self.acceleration.update(x, Hx)
@@ -336,11 +384,29 @@ class CoupledCap:
             residuals,
         )
 
-    def solve_at(self, w: float, q0: np.ndarray, lam0: float, T0: Traction) -> CoupledState:
+    def _measure(self, prev, x: np.ndarray, Hx: np.ndarray) -> None:
+        """Keep the contraction between the pass before (``prev = (x, H(x))``) and this."""
+        if prev is not None:
+            dx = float(np.linalg.norm(x - prev[0]))
+            if dx > 0.0:
+                c = float(np.linalg.norm(Hx - prev[1])) / dx
+                self.contraction = max(self.contraction, c)
+
+    def solve_at(
+        self,
+        w: float,
+        q0: np.ndarray,
+        lam0: float,
+        T0: Traction,
+        *,
+        trust_contraction: bool = False,
+    ) -> CoupledState:
         """Converge the coupled equilibrium at rim displacement ``w`` from a guess.
 
         Raises :class:`CouplingError` with the residual history if the fixed point does
         not converge in ``options.max_iter`` passes, or if the shell or the flow fails.
+        ``trust_contraction``: see :meth:`fixed_point` (the state's flow, ``drag`` and
+        ``solution``, is then that of its last pass's shape).
         """
         last = {"q": q0, "lam": lam0}
 
@@ -350,7 +416,11 @@ class CoupledCap:
             return st.q, st.lam, st
 
         x, q, lam, st, k, residuals = self.fixed_point(
-            f"coupled equilibrium at w/R = {w:.5g}", T0, lam0, shell_pass
+            f"coupled equilibrium at w/R = {w:.5g}",
+            T0,
+            lam0,
+            shell_pass,
+            trust_contraction=trust_contraction,
         )
         T = self._traction(x)
         return CoupledState(
@@ -365,6 +435,7 @@ class CoupledCap:
             self.last_drag,
             st.fold_sign,
             self.kept_solution(),
+            self.last_bound,
         )
 
     def _shell_at_load(self, T: Traction, q: np.ndarray, lam0: float, lam: float, at: str):

@@ -6,20 +6,51 @@ state at its maximum (:func:`_by_surrogate`, ``CouplingOptions.search = "surroga
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..checks import ConvergenceError
+from ..mesh import GradedSpec
 from ..numerics.continuation import State, equilibrium_at_w
 from ..numerics.roots import Root, Sample, parabolic_maximum
 from ..shell.loads import Traction
-from .problem import CoupledCap, CoupledState, _along_tangent
+from .problem import CoupledCap, CoupledState, CouplingError, _along_tangent
 
 #: Coupled states the surrogate search places before the march takes over.
 SURROGATE_STATES = 6
 #: The second state's distance below the one-way limit point, relative (the coupled
 #: maximum of the Fig. 1c shell is 1.3 % below it at level 3).
 SURROGATE_OFFSET = 0.02
+#: The unloaded cap's traction for the surrogate's predictor (the one-way limit point
+#: and the first state's first pass) on the graded mesh this many times coarser: the
+#: Fig. 1c shell's w1 moves by 2e-4 relative at 2x (its lam1 by 2e-3), and that solve
+#: costs 0.012 s CPU against 0.094 s on the coupled mesh, whose first mesh and LU are
+#: then made at the first coupled state's shape, which every later state moves from.
+REST_COARSENING = 2.0
+
+
+def rest_traction(problem: CoupledCap, model, coarse: bool) -> Traction:
+    """The unit traction on ``problem``'s unloaded cap ``model`` (``q = 0``): on its own
+    flow mesh, or (``coarse``, the open tube's graded mesh) on one :data:`REST_COARSENING` times
+    coarser, a problem of its own (its solve counted in ``problem.flow_solves`` and
+    ``flow_seconds``; where it fails, on ``problem``'s mesh)."""
+    q0 = np.zeros(model.ndof)
+    domain = getattr(problem, "domain", None)
+    open_tube = domain is not None and domain.inner is None
+    if coarse and open_tube and isinstance(domain.spec, GradedSpec):
+        spec = replace(domain.spec, size=REST_COARSENING * domain.spec.size)
+        options = replace(problem.options, mesh=None)
+        rest = CoupledCap(model, problem.length_scale, options, replace(domain, spec=spec))
+        try:
+            T = rest.unit_traction(q0, 0.0)
+        except CouplingError:
+            pass
+        else:
+            problem.flow_solves += rest.flow_solves
+            problem.flow_seconds += rest.flow_seconds
+            return T
+    return problem.unit_traction(q0, 0.0)
 
 
 def _interpolated(path: list[CoupledState], w: float, order: int = 3) -> Traction:
@@ -146,10 +177,10 @@ def _by_surrogate(
             if out is None:
                 return None
             st, T = out
-            path.append(problem.solve_at(w, st.q, st.lam, T))
+            path.append(problem.solve_at(w, st.q, st.lam, T, trust_contraction=not edge_steps))
             continue
         if v.note and not edge_steps:  # the trusted range's edge: the march from there
             return None
         st, T = v.data
-        path.append(problem.solve_at(v.x, st.q, st.lam, T))
+        path.append(problem.solve_at(v.x, st.q, st.lam, T, trust_contraction=not edge_steps))
     return None

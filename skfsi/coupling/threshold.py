@@ -37,8 +37,10 @@ class Threshold(Result):
     ----------
     history : tuple of dict
         Levels 2, 3: per coupled path point ``w_over_R``, ``Umax``, ``passes``,
-        ``residuals`` (relative interface residual of each pass); along the real path
-        then the coupled ovalised states with their wave number ``n``.
+        ``residuals`` (relative interface residual of each pass), ``error_bound`` (where
+        the contraction's a-posteriori bound ended the fixed point, its last residual
+        above ``tol``: that bound on the traction's relative error; else None); along
+        the real path then the coupled ovalised states with their wave number ``n``.
     path_w_over_R, path_Umax : arrays
         The path the threshold was found on (levels 1-3): rim displacement / R and the
         flow speed in equilibrium with it, m/s.
