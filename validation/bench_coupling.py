@@ -22,12 +22,24 @@ to compare two versions): ``skfsi snap --json`` (all levels), ``skfsi shell --mo
 same command warm in this process (``skfsi.cli.main``, after a first call); medians of 5
 (one run with ``--quick``), the 1-minute load before each run.
 
+The stages (``bench_coupling_stages.csv``; ``--stages-only``: only these, and with
+``--ngsolve-python PYTHON`` the peer): the level-2 and level-3 thresholds, warm, under
+cProfile on CPU time (``time.process_time``): flow solves, LU factorisations (scipy's
+``splu``), back-substitutions, shell solves (``equilibrium_at_w``, ``newton_to_load``,
+``snap``), remeshes and the CPU seconds of each stage (mesh: made, moved, checked;
+assembly and the flow's post-processing; LU; back-substitutions; shell; transfer), then
+the median CPU and wall seconds of 5 calls without the profiler against NGSolve's
+fastest 0.1 % drag solve of ``bench_flow_side_by_side.csv`` (``_ngsolve_drag.py``, its
+median of 7 after a warm-up, run just before and just after: the median of the two),
+the ratio in NGSolve solves (goal: level 3 within 6) and the load.
+
 ``--quick`` (CI: a check that every new process runs, not a benchmark): one run of each,
 the per-level new process for level 3 only, the BLAS rows one call after the warm-up, no
 cache-filling first run nor first warm call before the main job's rows (``shell --modes``
 costs ~7 s CPU a call).
 
     python bench_coupling.py [--quick] [--out DIR] [--blas-only] [--new-process-only]
+        [--stages-only] [--ngsolve-python PYTHON]
 """
 
 from __future__ import annotations
@@ -188,13 +200,165 @@ def new_process_rows(repeat: int, fill: bool = True) -> list[dict]:
     return rows
 
 
+#: The stages of a threshold: (name, functions whose cumulative CPU time it sums: file
+#: suffix and function name). They do not nest in one another; "other" is the rest.
+STAGES = (
+    ("mesh", (("flow/domain.py", "mesh"), ("flow/domain.py", "move"))),
+    ("lu", (("linsolve.py", "splu"),)),
+    ("back_substitution", (("~", "<method 'solve' of 'SuperLU' objects>"),)),
+    (
+        "shell",
+        (
+            ("numerics/equilibrium.py", "equilibrium_at_w"),
+            ("numerics/continuation.py", "newton_to_load"),
+            ("shell/snapping.py", "snap"),
+        ),
+    ),
+    (
+        "transfer",
+        (
+            ("coupling/transfer.py", "traction_from_forces"),
+            ("coupling/transfer.py", "meridian"),
+            ("coupling/transfer.py", "material_coordinates"),
+        ),
+    ),
+)
+
+
+def _cumulative(stats, suffix: str, name: str) -> tuple[int, float]:
+    """Calls and cumulative seconds of the function ``name`` in a file ending ``suffix``."""
+    calls, seconds = 0, 0.0
+    for (file, _, fn), (_, nc, _, ct, _) in stats.stats.items():
+        if fn == name and file.endswith(suffix):
+            calls, seconds = calls + nc, seconds + ct
+    return calls, seconds
+
+
+def ngsolve_cpu(python: str, out: Path, repeat: int = 7) -> dict:
+    """NGSolve's fastest 0.1 % drag solve (``bench_flow_side_by_side.csv``'s verdict, or
+    P2 hrim 3e-3 grading 0.5): its median CPU and wall seconds of ``repeat`` after a
+    warm-up, in a new interpreter with one BLAS thread."""
+    import csv
+    import re
+
+    cfg = dict(hrim=3e-3, maxh=1.0, grading=0.5, order=2)
+    verdict = out / "bench_flow_side_by_side.csv"
+    if verdict.exists():
+        with open(verdict) as f:
+            for r in csv.DictReader(f):
+                c = re.match(r"P(\d) hrim=(\S+) grading=(\S+) maxh=(\S+)", r["config"])
+                if c and r["target"] == "0.001" and "fastest reaching" in r["tool"]:
+                    cfg = dict(hrim=float(c[2]), maxh=float(c[4]), grading=float(c[3]))
+                    cfg["order"] = int(c[1])
+    script = (Path(__file__).parent / "_ngsolve_drag.py").read_text()
+    arg = json.dumps({"configs": [cfg], "repeat": repeat, "R": 0.6})
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    run = subprocess.run([python, "-c", script, arg], capture_output=True, text=True, env=env)
+    d = json.loads(run.stdout.splitlines()[-1])
+    return dict(config=cfg, cpu=d["cpu_seconds"], wall=d["seconds"], version=d["version"])
+
+
+def stage_rows(levels=(2, 3), ngsolve: str | None = None, out: Path | None = None) -> list[dict]:
+    """The thresholds' stages, counts and CPU seconds, and the ratio to NGSolve's 0.1 %
+    solve (``ngsolve``: its interpreter) measured just before and after."""
+    import cProfile
+    import pstats
+    import statistics
+
+    import skfsi.flow.system as flow_system
+
+    factorised = [0]
+    splu = flow_system.splu
+
+    def counted(*args, **kw):
+        factorised[0] += 1
+        return splu(*args, **kw)
+
+    scene = fig1c_scene()
+    peer = [ngsolve_cpu(ngsolve, out)] if ngsolve else []
+    rows = []
+    flow_system.splu = counted
+    try:
+        for level in levels:
+            predict_threshold(scene, level)  # warm
+            factorised[0] = 0
+            prof = cProfile.Profile(time.process_time)
+            c0 = time.process_time()
+            prof.enable()
+            r = predict_threshold(scene, level)
+            prof.disable()
+            profiled = time.process_time() - c0
+            stats = pstats.Stats(prof)
+            row = dict(level=level, Q_cr_ml_min=r.Q_cr_ml_min, flow_solves=r.iterations)
+            row["lu_factorisations"] = factorised[0]
+            row["back_substitutions"] = _cumulative(stats, *STAGES[2][1][0])[0]
+            row["shell_solves"] = sum(_cumulative(stats, *f)[0] for f in STAGES[3][1])
+            row["remeshes"] = r.remeshes
+            row["profiled_cpu_seconds"] = profiled
+            for name, fns in STAGES:
+                row[f"cpu_{name}"] = sum(_cumulative(stats, *f)[1] for f in fns)
+            row["cpu_other"] = profiled - sum(row[f"cpu_{name}"] for name, _ in STAGES)
+            cpu, walls = [], []
+            for _ in range(5):
+                c0, t0 = time.process_time(), time.perf_counter()
+                predict_threshold(scene, level)
+                cpu.append(time.process_time() - c0)
+                walls.append(time.perf_counter() - t0)
+            row["cpu_seconds"] = statistics.median(cpu)
+            row["wall_seconds"] = statistics.median(walls)
+            row["load_1min"] = load()
+            rows.append(row)
+    finally:
+        flow_system.splu = splu
+    if ngsolve:
+        peer.append(ngsolve_cpu(ngsolve, out))
+        cpu = statistics.median(p["cpu"] for p in peer)
+        wall = statistics.median(p["wall"] for p in peer)
+        for row in rows:
+            row["ngsolve_cpu_seconds"] = cpu
+            row["ngsolve_wall_seconds"] = wall
+            row["ngsolve_solves_cpu"] = row["cpu_seconds"] / cpu
+            row["ngsolve_solves_wall"] = row["wall_seconds"] / wall
+            row["ngsolve"] = f"NGSolve {peer[0]['version']} {peer[0]['config']}"
+    for row in rows:
+        row["machine"] = machine()
+        ratio = ""
+        if ngsolve:
+            ratio = (
+                f" = {row['ngsolve_solves_cpu']:.2f} NGSolve 0.1 % solves "
+                f"({row['ngsolve_cpu_seconds']:.3f} s CPU each; "
+                f"wall {row['ngsolve_solves_wall']:.2f})"
+            )
+        print(
+            f"level {row['level']}: {row['flow_solves']} flow solves, "
+            f"{row['lu_factorisations']} LU, {row['back_substitutions']} back-substitutions, "
+            f"{row['shell_solves']} shell solves, {row['remeshes']} remeshes; CPU "
+            + ", ".join(f"{n} {row[f'cpu_{n}']:.3f}" for n, _ in STAGES)
+            + f", other {row['cpu_other']:.3f} s (profiled); {row['cpu_seconds']:.3f} s CPU "
+            f"warm, wall {row['wall_seconds']:.3f}{ratio} (load {row['load_1min']:.2f})",
+            flush=True,
+        )
+    return rows
+
+
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--blas-only", action="store_true", help="only the BLAS threads' comparison")
     p.add_argument(
         "--new-process-only", action="store_true", help="only the main job's new-process rows"
     )
+    p.add_argument(
+        "--stages-only", action="store_true", help="only the stages of levels 2, 3 (and NGSolve)"
+    )
+    p.add_argument(
+        "--ngsolve-python",
+        help="an interpreter that imports ngsolve: the stages' ratio to its 0.1 %% solve",
+    )
     args = p.parse_args()
+    stages = stage_rows(ngsolve=args.ngsolve_python, out=args.out)
+    write_csv(args.out / "bench_coupling_stages.csv", stages)
+    if args.stages_only:
+        return
     if args.blas_only:
         write_csv(args.out / "bench_coupling_blas.csv", warm_by_blas_threads(3))
         return

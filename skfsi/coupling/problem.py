@@ -31,17 +31,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..checks import ConvergenceError, in_range
+from ..checks import ConvergenceError
 from ..flow import FlowDomain, StokesSolver
 from ..flow.accuracy import nodal_parts
 from ..flow.domain import COUPLED_DEGREE, COUPLED_SIZE
-from ..limits import ACCELERATION, COUPLING_TOL, COUPLING_TOL_MAX, OMEGA_RANGE
-from ..mesh import GradedSpec, MeshSpec, TubeContact
+from ..mesh import GradedSpec, TubeContact
 from ..numerics.continuation import State, equilibrium_at_w, newton_to_load
 from ..shell.element import GAUSS_W
 from ..shell.loads import Traction
 from ..shell.model import CapModel
-from .acceleration import SCHEMES, make_acceleration
+from .acceleration import make_acceleration
+from .options import SEARCHES, CouplingOptions
 from .transfer import material_coordinates, meridian, traction_from_forces
 
 __all__ = [
@@ -55,8 +55,6 @@ __all__ = [
 ]
 
 
-#: How :func:`coupled_threshold` searches the maximum (:attr:`CouplingOptions.search`).
-SEARCHES = ("surrogate", "march")
 #: Angle bounds (deg) of the flow mesh while the passes of one fixed point move it.
 PASS_ANGLES = (3.0, 170.0)
 #: A fixed point trusting the contraction (``trust_contraction``) stops at a pass whose
@@ -86,68 +84,6 @@ class LipContact(CouplingError):
         super().__init__(where, why, lam)
         self.gap = gap
         self.w = w
-
-
-@dataclass(frozen=True)
-class CouplingOptions:
-    """Numerical settings of the coupled solve (dimensionless).
-
-    Attributes
-    ----------
-    shear : bool
-        Include the viscous shear in the traction (level 3) or only the pressure (level 2).
-    acceleration : {"iqn-ils", "aitken", "constant"}
-        Relaxation of the fixed point; ``"constant"`` with ``omega = 1`` is plain
-        staggering.
-    omega : float
-        Initial (or, for ``"constant"``, fixed) relaxation factor.
-    tol : float
-        Convergence of the fixed point: the change of the interface traction in one pass,
-        relative to the traction, in the L2 norm on the reference surface. The threshold's
-        relative error from the coupling is about this size (``validation/coupling_*``).
-    max_iter : int
-        Passes allowed per fixed point before :class:`CouplingError`.
-    mesh : GradedSpec, MeshSpec or None
-        Flow mesh: the graded Delaunay mesh (default ``GradedSpec()``: Gamma to ~1e-4,
-        moved by a stiffened harmonic extension, remeshed below its angle bounds) or the
-        structured block mesh (``MeshSpec``).
-    lam_rtol : float
-        The threshold's refinement stops when the parabola through the bracket predicts
-        a gain of ``lam`` below this, relative.
-    search : {"surrogate", "march"}
-        How :func:`coupled_threshold` finds the maximum of ``lam(w)``. ``"surrogate"``
-        (default): each coupled state is placed at the maximum of the shell under the
-        traction interpolated in ``w`` through the states so far (shell solves only;
-        the Fig. 1c threshold in 6 flow solves instead of 10), the march taking over
-        where that fails; a valve (an inner tube) and a shell nearly filling the tube
-        (delta >= :data:`SURROGATE_DELTA_MAX`) march. ``"march"``: steps in ``w``
-        until the maximum is bracketed, then parabolas.
-    """
-
-    shear: bool = True
-    acceleration: str = ACCELERATION
-    omega: float | None = None
-    tol: float = COUPLING_TOL
-    max_iter: int = 40
-    mesh: GradedSpec | MeshSpec | None = None
-    lam_rtol: float = 1e-5
-    search: str = "surrogate"
-
-    def __post_init__(self) -> None:
-        if self.search not in SEARCHES:
-            raise ValueError(f"search = {self.search!r} is not one of {SEARCHES}")
-        if self.acceleration not in SCHEMES:
-            raise ValueError(f"acceleration = {self.acceleration!r} is not one of {SCHEMES}")
-        if not (0.0 < self.tol < COUPLING_TOL_MAX):
-            raise ValueError(
-                f"tol = {self.tol} is outside the allowed range (0, {COUPLING_TOL_MAX})"
-            )
-        if isinstance(self.max_iter, bool) or not (1 <= int(self.max_iter) <= 1000):
-            raise ValueError(f"max_iter = {self.max_iter} is outside the allowed range [1, 1000]")
-        if self.omega is not None:
-            in_range("omega", self.omega, *OMEGA_RANGE, why="skfsi.limits.OMEGA_RANGE")
-        if not (0.0 < self.lam_rtol < 0.1):
-            raise ValueError(f"lam_rtol = {self.lam_rtol} is outside the allowed range (0, 0.1)")
 
 
 @dataclass
@@ -287,8 +223,10 @@ class CoupledCap:
         a converged state keeps of its flow (the pressures), for a few MB, not the LU's
         tens."""
         sol = self.last_solution
-        # a copy goes through FlowSolution's __getstate__, which leaves both out
-        return None if sol is None else copy.deepcopy(sol)
+        # a copy goes through FlowSolution's __getstate__, which leaves both out; shallow:
+        # its arrays are shared with the solve's, which no later solve changes (each
+        # makes its own), and a deep copy cost ~4 ms a state (the Fig. 1c threshold: 3)
+        return None if sol is None else copy.copy(sol)
 
     # --- the fixed point at one w ----------------------------------------------------
 
@@ -347,12 +285,7 @@ class CoupledCap:
         self.last_bound = math.nan
         for k in range(1, opts.max_iter + 1):
             where = f"{label}, pass {k}"
-            try:
-                q, lam_k, state = shell_pass(self._traction(x), k, where)
-                self.model.check_physical(q, where, lam_k)
-            except ConvergenceError as exc:
-                raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
-            lam = lam_k
+            q, lam, state = self._shell(shell_pass, self._traction(x), k, where, lam, residuals)
             Hx = self._vec(flow_pass(q, lam, k > 1, state))
             res = float(np.linalg.norm(Hx - x) / np.linalg.norm(Hx))
             residuals.append(res)
@@ -360,19 +293,14 @@ class CoupledCap:
             prev = (x, Hx)
             if res < opts.tol:
                 return x, q, lam, state, k, residuals
-            c = self.contraction
-            if trust_contraction and 0.0 < c < CONTRACTION_MAX:
-                bound = c / (1.0 - c) * res
-                if CONTRACTION_SAFETY * bound < opts.tol:
-                    where = f"{label}, the shell under pass {k}'s traction"
-                    try:
-                        q, lam, state = shell_pass(self._traction(Hx), k + 1, where)
-                        self.model.check_physical(q, where, lam)
-                    except ConvergenceError as exc:
-                        why = f"the shell failed: {exc}"
-                        raise CouplingError(where, why, lam, residuals) from None
-                    self.last_bound = bound
-                    return Hx, q, lam, state, k, residuals
+            bound = self._bound(res) if trust_contraction else math.inf
+            if CONTRACTION_SAFETY * bound < opts.tol:
+                where = f"{label}, the shell under pass {k}'s traction"
+                q, lam, state = self._shell(
+                    shell_pass, self._traction(Hx), k + 1, where, lam, residuals
+                )
+                self.last_bound = bound
+                return Hx, q, lam, state, k, residuals
             if not np.isfinite(res) or (k > 3 and res > 1e3 * min(residuals)):
                 break  # diverging: stop before the shell is driven somewhere absurd
             x = self.acceleration.update(x, Hx)
@@ -383,6 +311,22 @@ class CoupledCap:
             lam,
             residuals,
         )
+
+    def _shell(self, shell_pass, T: Traction, k: int, where: str, lam: float, residuals):
+        """``shell_pass(T, k, where)`` of a fixed point, its shape checked; a failure is a
+        :class:`CouplingError` with the residuals so far (``lam`` the last pass's)."""
+        try:
+            q, lam_k, state = shell_pass(T, k, where)
+            self.model.check_physical(q, where, lam_k)
+        except ConvergenceError as exc:
+            raise CouplingError(where, f"the shell failed: {exc}", lam, residuals) from None
+        return q, lam_k, state
+
+    def _bound(self, res: float) -> float:
+        """The contraction's bound on the error of a pass's new traction (residual
+        ``res``), inf while no contraction below :data:`CONTRACTION_MAX` is measured."""
+        c = self.contraction
+        return c / (1.0 - c) * res if 0.0 < c < CONTRACTION_MAX else math.inf
 
     def _measure(self, prev, x: np.ndarray, Hx: np.ndarray) -> None:
         """Keep the contraction between the pass before (``prev = (x, H(x))``) and this."""
