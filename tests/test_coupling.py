@@ -360,3 +360,48 @@ def test_the_surrogate_search_finds_the_marched_maximum_in_fewer_flow_solves():
     assert surrogate.iterations <= 5 < marched.iterations
     with pytest.raises(ValueError, match="search = 'newton' is not one of"):
         CouplingOptions(search="newton")
+
+
+def test_a_fixed_point_trusting_its_contraction_stops_within_its_bound():
+    """The map T -> T* + c (T - T*) (c = 1e-3, a contraction like the coupled one's under
+    rim-displacement control): the first fixed point measures c (three passes from far); the next,
+    trusting it, stops after one pass with H(x), whose error is within the bound
+    c / (1 - c) r it reports (here exact: the map is linear) and below tol; without the
+    trust it takes a second pass to get its residual below tol."""
+    from skfsi.coupling import CoupledCap
+    from skfsi.shell.loads import Traction
+
+    scene = fig1c_scene()
+    model = CapModel.from_shell(scene.shell)
+    cap = CoupledCap(model, scene.scales.R_over_Rc, CouplingOptions(acceleration="constant"))
+    shape = model.gauss_s.shape
+    rng = np.random.default_rng(1)
+    star = Traction(rng.normal(size=shape) - 40.0, rng.normal(size=shape))
+    c = 1e-3  # from T0 = 2 T* - ...: residuals ~1, 1e-3, 1e-6
+
+    def flow_pass(q, lam, same, state):
+        T = state
+        return Traction(star.tn + c * (T.tn - star.tn), star.tt + c * (T.tt - star.tt))
+
+    def shell_pass(T, k, where):
+        return np.zeros(model.ndof), 1.0, T  # the "state" carries the traction on
+
+    def error(x):
+        T = cap.traction_of(x)
+        d = np.concatenate([(T.tn - star.tn).ravel(), (T.tt - star.tt).ravel()])
+        return np.linalg.norm(d * cap._weight) / np.linalg.norm(cap._vec(star))
+
+    far = Traction(2.0 * star.tn, 0.5 * star.tt)
+    x, *_, k, res = cap.fixed_point("first", far, 1.0, shell_pass, flow_pass)
+    assert k == 3 and cap.contraction == pytest.approx(c, rel=1e-9)  # residuals 1, c, c^2
+    # residual ~5e-3: 10 c r = 5e-5 < tol (CONTRACTION_SAFETY = 10)
+    near = Traction(star.tn * (1 + 0.005), star.tt)
+    x, *_, k, res = cap.fixed_point(
+        "trusted", near, 1.0, shell_pass, flow_pass, trust_contraction=True
+    )
+    assert k == 1 and res[0] > cap.options.tol
+    # (the bound is relative to |H(x)|, the error here to |T*|: 1e-3 apart at most)
+    assert error(x) <= cap.last_bound * (1 + 1e-3) and error(x) < cap.options.tol
+    assert cap.last_bound == pytest.approx(c / (1 - c) * res[0], rel=1e-12)
+    x, *_, k, res = cap.fixed_point("verified", near, 1.0, shell_pass, flow_pass)
+    assert k == 2 and res[-1] < cap.options.tol and math.isnan(cap.last_bound)

@@ -217,8 +217,10 @@ def coupled_threshold(
 ) -> CoupledExtremum:
     """Snapping threshold of the coupled problem: the maximum of ``lam`` over ``w``.
 
-    1. One flow solve on the undeformed cap gives its traction; the shell under that
-       frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
+    1. One flow solve on the undeformed cap gives its traction (for the open tube's
+       surrogate on a graded mesh :data:`~skfsi.coupling.surrogate.REST_COARSENING`
+       times coarser: it only predicts); the shell under that frozen (follower)
+       traction gives the one-way limit point ``(w1, lam1)``.
     2. ``options.search = "surrogate"`` (the default; not for delta >=
        :data:`SURROGATE_DELTA_MAX`): the coupled
        equilibria at ``w1`` and ``0.98 w1`` (a valve: :data:`VALVE_START` times those,
@@ -229,7 +231,7 @@ def coupled_threshold(
        frozen traction misses; shell solves only, within ``0.15 w1`` of the states) is
        where the next coupled equilibrium is converged, from that shell state and
        traction, until the surrogate predicts a gain below ``options.lam_rtol`` over the
-       best state. The Fig. 1c shell: 1 + 2 + 2 + 1 flow solves
+       best state. The Fig. 1c shell: 1 (coarse) + 2 + 1 + 1 flow solves
        (``validation/coupling_search.py``). Where a surrogate or a fixed point fails, or
        after :data:`SURROGATE_STATES` states, the march below goes on from the states.
     3. The march (``"march"``, or the fallback): the coupled equilibrium is
@@ -238,6 +240,11 @@ def coupled_threshold(
        warm-started along the nearest state's tangent (and the quasi-Newton columns of
        the previous ones); the bracketed maximum is refined by parabolic interpolation
        in ``w`` until the parabola predicts a gain below ``options.lam_rtol``.
+
+    The open tube's coupled states after the first end where the contraction measured
+    on the earlier ones bounds their traction's error below ``options.tol`` / 10
+    (``trust_contraction`` of :meth:`CoupledCap.fixed_point`: a shell solve instead of
+    the verifying flow solve; their ``error_bound``), or on their residual.
 
     In a valve (``domain`` with an inner tube) the march may meet the lip before lam(w)
     has a maximum (the flow mesher refuses a shell within ``GAP_MIN`` of the tube:

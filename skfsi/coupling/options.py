@@ -56,7 +56,7 @@ class CouplingOptions:
         How :func:`coupled_threshold` finds the maximum of ``lam(w)``. ``"surrogate"``
         (default): each coupled state is placed at the maximum of the shell under the
         traction interpolated in ``w`` through the states so far (shell solves only;
-        the Fig. 1c threshold in 6 flow solves instead of 10), the march taking over
+        the Fig. 1c threshold in 5 flow solves instead of 9), the march taking over
         where that fails; a valve (an inner tube) and a shell nearly filling the tube
         (delta >= :data:`SURROGATE_DELTA_MAX`) march. ``"march"``: steps in ``w``
         until the maximum is bracketed, then parabolas.
