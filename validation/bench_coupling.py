@@ -28,8 +28,8 @@ cProfile on CPU time (``time.process_time``): flow solves, LU factorisations (sc
 ``splu``), back-substitutions, shell solves (``equilibrium_at_w``, ``newton_to_load``,
 ``snap``), remeshes and the CPU seconds of each stage (mesh: made, moved, checked;
 assembly and the flow's post-processing; LU; back-substitutions; shell; transfer), then
-the median CPU and wall seconds of 5 calls without the profiler against NGSolve's
-fastest 0.1 % drag solve of ``bench_flow_side_by_side.csv`` (``_ngsolve_drag.py``, its
+the median CPU and wall seconds of 5 calls (``--quick``: 1) without the profiler against
+NGSolve's fastest 0.1 % drag solve of ``bench_flow_side_by_side.csv`` (``_ngsolve_drag.py``, its
 median of 7 after a warm-up, run just before and just after: the median of the two),
 the ratio in NGSolve solves (goal: level 3 within 6) and the load.
 
@@ -258,11 +258,48 @@ def ngsolve_cpu(python: str, out: Path, repeat: int = 7) -> dict:
     return dict(config=cfg, cpu=d["cpu_seconds"], wall=d["seconds"], version=d["version"])
 
 
-def stage_rows(levels=(2, 3), ngsolve: str | None = None, out: Path | None = None) -> list[dict]:
-    """The thresholds' stages, counts and CPU seconds, and the ratio to NGSolve's 0.1 %
-    solve (``ngsolve``: its interpreter) measured just before and after."""
+def _stage_row(scene, level: int, factorised: list[int], repeat: int = 5) -> dict:
+    """One level's threshold, warm: profiled on CPU time (counts, stages), then the
+    median CPU and wall seconds of ``repeat`` calls without the profiler."""
     import cProfile
     import pstats
+    import statistics
+
+    predict_threshold(scene, level)  # warm
+    factorised[0] = 0
+    prof = cProfile.Profile(time.process_time)
+    c0 = time.process_time()
+    prof.enable()
+    r = predict_threshold(scene, level)
+    prof.disable()
+    profiled = time.process_time() - c0
+    stats = pstats.Stats(prof)
+    row = dict(level=level, Q_cr_ml_min=r.Q_cr_ml_min, flow_solves=r.iterations)
+    row["lu_factorisations"] = factorised[0]
+    row["back_substitutions"] = _cumulative(stats, *STAGES[2][1][0])[0]
+    row["shell_solves"] = sum(_cumulative(stats, *f)[0] for f in STAGES[3][1])
+    row["remeshes"] = r.remeshes
+    row["profiled_cpu_seconds"] = profiled
+    for name, fns in STAGES:
+        row[f"cpu_{name}"] = sum(_cumulative(stats, *f)[1] for f in fns)
+    row["cpu_other"] = profiled - sum(row[f"cpu_{name}"] for name, _ in STAGES)
+    cpu, walls = [], []
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        predict_threshold(scene, level)
+        cpu.append(time.process_time() - c0)
+        walls.append(time.perf_counter() - t0)
+    row["cpu_seconds"] = statistics.median(cpu)
+    row["wall_seconds"] = statistics.median(walls)
+    row["load_1min"] = load()
+    return row
+
+
+def stage_rows(
+    levels=(2, 3), ngsolve: str | None = None, out: Path | None = None, repeat: int = 5
+) -> list[dict]:
+    """The thresholds' stages, counts and CPU seconds (:func:`_stage_row`), and the ratio
+    to NGSolve's 0.1 % solve (``ngsolve``: its interpreter) measured just before and after."""
     import statistics
 
     import skfsi.flow.system as flow_system
@@ -276,38 +313,9 @@ def stage_rows(levels=(2, 3), ngsolve: str | None = None, out: Path | None = Non
 
     scene = fig1c_scene()
     peer = [ngsolve_cpu(ngsolve, out)] if ngsolve else []
-    rows = []
     flow_system.splu = counted
     try:
-        for level in levels:
-            predict_threshold(scene, level)  # warm
-            factorised[0] = 0
-            prof = cProfile.Profile(time.process_time)
-            c0 = time.process_time()
-            prof.enable()
-            r = predict_threshold(scene, level)
-            prof.disable()
-            profiled = time.process_time() - c0
-            stats = pstats.Stats(prof)
-            row = dict(level=level, Q_cr_ml_min=r.Q_cr_ml_min, flow_solves=r.iterations)
-            row["lu_factorisations"] = factorised[0]
-            row["back_substitutions"] = _cumulative(stats, *STAGES[2][1][0])[0]
-            row["shell_solves"] = sum(_cumulative(stats, *f)[0] for f in STAGES[3][1])
-            row["remeshes"] = r.remeshes
-            row["profiled_cpu_seconds"] = profiled
-            for name, fns in STAGES:
-                row[f"cpu_{name}"] = sum(_cumulative(stats, *f)[1] for f in fns)
-            row["cpu_other"] = profiled - sum(row[f"cpu_{name}"] for name, _ in STAGES)
-            cpu, walls = [], []
-            for _ in range(5):
-                c0, t0 = time.process_time(), time.perf_counter()
-                predict_threshold(scene, level)
-                cpu.append(time.process_time() - c0)
-                walls.append(time.perf_counter() - t0)
-            row["cpu_seconds"] = statistics.median(cpu)
-            row["wall_seconds"] = statistics.median(walls)
-            row["load_1min"] = load()
-            rows.append(row)
+        rows = [_stage_row(scene, level, factorised, repeat) for level in levels]
     finally:
         flow_system.splu = splu
     if ngsolve:
@@ -355,7 +363,7 @@ def main() -> None:
         help="an interpreter that imports ngsolve: the stages' ratio to its 0.1 %% solve",
     )
     args = p.parse_args()
-    stages = stage_rows(ngsolve=args.ngsolve_python, out=args.out)
+    stages = stage_rows(ngsolve=args.ngsolve_python, out=args.out, repeat=1 if args.quick else 5)
     write_csv(args.out / "bench_coupling_stages.csv", stages)
     if args.stages_only:
         return
