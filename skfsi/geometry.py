@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._numba import njit  # cache outside the package: see skfsi._numba
 from .checks import in_range, positive
 
 __all__ = [
@@ -95,34 +94,29 @@ def polyline_arclength(points: np.ndarray, q: np.ndarray) -> np.ndarray:
     The foot of the perpendicular on the nearest segment (its end if the foot falls
     outside it): points on the polyline get their exact arclength, points near it
     (a chord's midpoint, a quadrature point on a mesh facet) that of their projection.
-    A numba loop over all segments per point (no (m, n) temporaries).
+    numpy over all segments, ``_CHUNK`` points at a time (no large (m, n) temporaries);
+    the first nearest segment wins, as in the numba loop it replaced (bit for bit: that
+    kernel was the drag's one numba call besides the mesher's flips, issue 23).
     """
     pts = np.ascontiguousarray(points, dtype=float)
-    q = np.ascontiguousarray(np.asarray(q, dtype=float).reshape(-1, 2))
-    return _arclength_kernel(pts, q)
-
-
-@njit(cache=True)
-def _arclength_kernel(pts: np.ndarray, q: np.ndarray) -> np.ndarray:
-    n = pts.shape[0] - 1
-    s_v = np.zeros(n + 1)
-    for k in range(n):
-        s_v[k + 1] = s_v[k] + math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
-    out = np.empty(q.shape[0])
-    for i in range(q.shape[0]):
-        best, best_s = np.inf, 0.0
-        for k in range(n):
-            ax, ay = pts[k, 0], pts[k, 1]
-            abx, aby = pts[k + 1, 0] - ax, pts[k + 1, 1] - ay
-            aqx, aqy = q[i, 0] - ax, q[i, 1] - ay
-            t = (aqx * abx + aqy * aby) / (abx * abx + aby * aby)
-            t = min(max(t, 0.0), 1.0)
-            dx, dy = aqx - t * abx, aqy - t * aby
-            d = dx * dx + dy * dy
-            if d < best:
-                best, best_s = d, s_v[k] + t * (s_v[k + 1] - s_v[k])
-        out[i] = best_s
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
+    a, ab = pts[:-1], pts[1:] - pts[:-1]
+    s_v = np.concatenate([[0.0], np.cumsum(np.hypot(ab[:, 0], ab[:, 1]))])
+    ab2 = ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1]
+    out = np.empty(len(q))
+    for i in range(0, len(q), _CHUNK):
+        aqx = q[i : i + _CHUNK, :1] - a[:, 0]
+        aqy = q[i : i + _CHUNK, 1:] - a[:, 1]
+        t = np.clip((aqx * ab[:, 0] + aqy * ab[:, 1]) / ab2, 0.0, 1.0)
+        dx, dy = aqx - t * ab[:, 0], aqy - t * ab[:, 1]
+        k = np.argmin(dx * dx + dy * dy, axis=1)
+        rows = np.arange(len(k))
+        out[i : i + _CHUNK] = s_v[k] + t[rows, k] * (s_v[k + 1] - s_v[k])
     return out
+
+
+#: Points per block of :func:`polyline_arclength` (a few MB of temporaries at n = 400).
+_CHUNK = 512
 
 
 def _self_intersects(p: np.ndarray) -> bool:
