@@ -26,22 +26,29 @@ seconds per kernel: a listener on numba's ``"numba:compile"`` event (fired on a 
 miss only, not on a cache load) tells :func:`skfsi.progress.compiling` while one of
 skfsi's kernels compiles, so that the progress display says so ("compiling the shell
 kernels (first run only) ...") instead of a rate.
+
+numba is imported when one of skfsi's kernels is first called, not when its module is
+imported: :func:`njit` returns a :class:`Kernel` that builds numba's dispatcher on its
+first call (the decoration, the listener and ``import numba``, ~0.25 s, then; numba's
+registries load on the first call of any dispatcher, another ~0.2 s). A command that
+calls no kernel (``skfsi drag``, ``skfsi theory``, ``--help``) never imports numba. A
+kernel called by a kernel is resolved by numba from the caller's module globals when the
+caller compiles: building a kernel's dispatcher puts the dispatcher of every
+:class:`Kernel` in its module's globals in their place first. :func:`load` imports numba
+and registers the listener without a kernel.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+import sys
 import tempfile
 from pathlib import Path
 
-import numba
-from numba.core import config as _config
-from numba.core import errors as _errors
-from numba.core import event as _event
-
 from . import progress
 
-__all__ = ["cache_dir", "njit"]
+__all__ = ["Kernel", "cache_dir", "load", "njit"]
 
 
 def _kernels_of(module: str) -> str | None:
@@ -73,8 +80,10 @@ def _plain_messages(on: bool) -> None:
     The instance numba's modules hold is changed in place, only while skfsi's kernels
     compile: an error numba raises there is the same text without the bold markup.
     """
+    from numba.core import errors
+
     try:
-        scheme = _errors.termcolor()
+        scheme = errors.termcolor()
     except Exception:  # numba changed how it highlights: nothing to turn off
         return
     for name in _MARKUP:
@@ -87,9 +96,10 @@ def _plain_messages(on: bool) -> None:
             return
 
 
-class _CompileNotice(_event.Listener):
+class _CompileNotice:
     """Tells :func:`skfsi.progress.compiling` while skfsi's kernels compile (nested compiles
-    of the kernels a kernel calls count once), with numba's message highlighting off."""
+    of the kernels a kernel calls count once), with numba's message highlighting off.
+    (Made a ``numba.core.event.Listener`` by :func:`load`: numba is not imported here.)"""
 
     def __init__(self) -> None:
         self.depth = 0
@@ -113,7 +123,19 @@ class _CompileNotice(_event.Listener):
             progress.compiling(None)
 
 
-_event.register("numba:compile", _CompileNotice())
+_LOADED: list = []
+
+
+def load():
+    """numba, imported, with the compile notice's listener registered (once)."""
+    if not _LOADED:
+        import numba
+        from numba.core import event
+
+        listener = type("CompileNotice", (_CompileNotice, event.Listener), {})()
+        event.register("numba:compile", listener)
+        _LOADED.append(numba)
+    return _LOADED[0]
 
 
 #: Folders found writable in this process: the test (a mkdir and a temporary file) is made
@@ -139,7 +161,7 @@ def _user_choice() -> str:
     if env:
         return env
     # set in code, or through numba's .numba_config.yaml
-    return _config.CACHE_DIR or ""
+    return load().config.CACHE_DIR or ""
 
 
 def cache_dir() -> str | None:
@@ -162,20 +184,78 @@ def cache_dir() -> str | None:
     return None
 
 
-def njit(*args, **kwargs):
-    """``numba.njit`` whose ``cache=True`` writes to :func:`cache_dir`, not the package."""
+def _dispatcher(func, sigs: tuple, kwargs: dict):
+    """``numba.njit(*sigs, **kwargs)(func)``, with ``cache=True`` in :func:`cache_dir`."""
+    numba = load()
     if not kwargs.get("cache"):
-        return numba.njit(*args, **kwargs)
+        return numba.njit(*sigs, **kwargs)(func)
+    from numba.core import config
+
+    before, where = config.CACHE_DIR, cache_dir()
+    if where is not None:
+        config.CACHE_DIR = where
+    try:
+        return numba.njit(*sigs, **kwargs)(func)
+    finally:
+        config.CACHE_DIR = before
+
+
+class Kernel:
+    """A numba kernel whose dispatcher (and numba) is made on its first call.
+
+    Calls, ``py_func`` and every attribute of numba's dispatcher (``signatures``,
+    ``compile``, ...) go to :meth:`dispatcher`; the name, docstring and module are the
+    function's.
+    """
+
+    def __init__(self, func, sigs: tuple = (), kwargs: dict | None = None) -> None:
+        functools.update_wrapper(self, func)
+        self.py_func = func
+        self._sigs, self._kwargs = sigs, dict(kwargs or {})
+        self._built = None
+
+    def dispatcher(self):
+        """numba's dispatcher of this kernel, made on the first call (numba imported)."""
+        if self._built is None:
+            self._built = _dispatcher(self.py_func, self._sigs, self._kwargs)
+            # numba types a call of another kernel from the caller's module globals when
+            # the caller compiles: there it must be a dispatcher, not this wrapper
+            names = self.py_func.__globals__
+            for name, value in list(names.items()):
+                if isinstance(value, Kernel):
+                    names[name] = value.dispatcher()
+        return self._built
+
+    def __call__(self, *args, **kwargs):
+        return self.dispatcher()(*args, **kwargs)
+
+    def __getattr__(self, name: str):
+        if name.startswith("__") or name in ("_built", "_sigs", "_kwargs", "py_func"):
+            raise AttributeError(name)
+        return getattr(self.dispatcher(), name)
+
+    def __reduce__(self):  # by reference, as a function is pickled
+        return (_kernel_named, (self.__module__, self.__qualname__))
+
+    def __repr__(self) -> str:
+        return f"<skfsi kernel {self.__module__}.{self.__qualname__}>"
+
+
+def _kernel_named(module: str, qualname: str):
+    """The kernel ``module.qualname`` (what a pickled :class:`Kernel` becomes)."""
+    obj = sys.modules.get(module) or __import__(module, fromlist=["_"])
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def njit(*args, **kwargs):
+    """``numba.njit`` made on the first call (:class:`Kernel`), whose ``cache=True``
+    writes to :func:`cache_dir`, not the package."""
     func = args[0] if args and callable(args[0]) else None
     sigs = args[1:] if func is not None else args
 
     def decorate(f):
-        before, where = _config.CACHE_DIR, cache_dir()
-        if where is not None:
-            _config.CACHE_DIR = where
-        try:
-            return numba.njit(*sigs, **kwargs)(f)
-        finally:
-            _config.CACHE_DIR = before
+        return Kernel(f, sigs, kwargs)
 
     return decorate(func) if func is not None else decorate

@@ -34,14 +34,18 @@ def test_the_corrected_drag_gains_the_next_degree_on_its_graded_mesh():
 def test_the_drag_command_imports_no_coupling(tmp_path):
     """``skfsi drag`` imports the flow only: not the coupling, the shell, scipy.integrate
     or scipy.optimize that ``skfsi.reports`` brings (0.2 s of its 1.5 s new process, CPU,
-    at load 8). Fails on the code before, whose report lived in ``skfsi.reports``."""
+    at load 8), nor numba (its import and first call ~0.4 s CPU of ~1.4 s: the drag calls
+    no kernel), matplotlib, meshio, Dask or the flow of wave number m. Fails on the code
+    before issue 23's round 2 (numba imported by skfsi.geometry and skfsi.mesh.kernels,
+    the mesher's flips and the arclength called as numba kernels), and before that on
+    the report in ``skfsi.reports``."""
     code = (
         "import sys, io, contextlib\n"
         "from skfsi.cli import main\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
         "    main(['drag', '--delta', '0.6', '--rtol', '1e-2', '--json'])\n"
         "heavy = ('skfsi.coupling', 'skfsi.shell', 'skfsi.reports', 'scipy.integrate',\n"
-        "         'scipy.optimize', 'matplotlib')\n"
+        "         'scipy.optimize', 'matplotlib', 'numba', 'meshio', 'dask')\n"
         "print(sorted(m for m in heavy if m in sys.modules))\n"
     )
     done = subprocess.run(

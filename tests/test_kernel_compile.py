@@ -98,6 +98,7 @@ def test_numba_messages_plain_while_skfsi_compiles_and_restored_after():
 
     from skfsi import _numba
 
+    _numba.load()  # the listener (a kernel's first call registers it)
     scheme = errors.termcolor()
     seen = []
 

@@ -486,3 +486,64 @@ def test_a_rosettes_rings_follow_a_similarity_of_its_tip_and_arms(n_arms):
     new[:, held] = exact[:, held]
     _move_rings(new, old, rosette)
     assert np.abs(new - exact).max() < 1e-14
+
+
+def _ccw(p, t):
+    """Twice the signed areas of triangles t (m, 3) of points p (n, 2)."""
+    return orientation(p.T, t.T)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_edge_flips_after_a_move_give_qhulls_delaunay_triangulation(seed):
+    """The mesher's flips (skfsi.mesh.kernels.flip_to_delaunay, numpy rounds since issue
+    23) repair a triangulation whose 300 points moved, without turning a triangle over
+    (the hull's held), into the Delaunay triangulation qhull builds from nothing (points in general position:
+    one triangulation), every triangle counter-clockwise, no point inside a triangle's
+    circumcircle; a triangulation that a larger move turned over is refused."""
+    from scipy.spatial import Delaunay
+
+    from skfsi.mesh.kernels import flip_to_delaunay
+
+    rng = np.random.default_rng(seed)
+    p = rng.random((300, 2))
+    t0 = Delaunay(p).simplices
+    t0[_ccw(p, t0) < 0] = t0[_ccw(p, t0) < 0][:, [0, 2, 1]]
+    far = p + rng.normal(scale=0.03, size=p.shape)
+    assert (_ccw(far, t0) <= 0).any() and flip_to_delaunay(far, t0, 10_000)[1] is False
+    step = rng.normal(size=p.shape)
+    step[np.unique(Delaunay(p).convex_hull)] = 0.0  # the flips keep the region meshed
+    scale = 0.01
+    while not (_ccw(p + scale * step, t0) > 0).all():  # the largest move of 0.01 / 2^k
+        scale /= 2  # that keeps the triangles turned the same way
+    moved = p + scale * step
+    t, ok = flip_to_delaunay(moved, t0, 10_000)
+    assert ok and (_ccw(moved, t) > 0).all()
+    as_set = lambda tri: {tuple(sorted(r)) for r in tri.tolist()}  # noqa: E731
+    assert as_set(t) == as_set(Delaunay(moved).simplices) != as_set(t0)  # it flipped
+    a, b, c = moved[t[:, 0]], moved[t[:, 1]], moved[t[:, 2]]
+    # circumcentres: |x - a|^2 = |x - b|^2 = |x - c|^2
+    rhs = np.stack([(b**2 - a**2).sum(1), (c**2 - a**2).sum(1)], axis=1)
+    centre = np.linalg.solve(2 * np.stack([b - a, c - a], axis=1), rhs[..., None])[..., 0]
+    radius = np.linalg.norm(a - centre, axis=1)
+    gap = np.linalg.norm(moved[None, :, :] - centre[:, None, :], axis=2) - radius[:, None]
+    assert gap.min() > -1e-9
+
+
+def test_polyline_arclength_is_the_projections_arclength():
+    """The arclength along a polyline of its vertices, its chords' midpoints and points
+    off it: that of their nearest point on it (brute force, point by point)."""
+    from skfsi.geometry import polyline_arclength
+
+    rng = np.random.default_rng(3)
+    pts = np.cumsum(rng.normal(size=(40, 2)), axis=0)
+    ab = pts[1:] - pts[:-1]
+    s_v = np.concatenate([[0.0], np.cumsum(np.linalg.norm(ab, axis=1))])
+    q = np.vstack([pts, 0.5 * (pts[1:] + pts[:-1]), rng.normal(size=(1200, 2)) * 5])
+    brute = []
+    for x in q:
+        tt = np.clip(((x - pts[:-1]) * ab).sum(1) / (ab**2).sum(1), 0.0, 1.0)
+        k = np.argmin(np.linalg.norm(pts[:-1] + tt[:, None] * ab - x, axis=1))
+        brute.append(s_v[k] + tt[k] * (s_v[k + 1] - s_v[k]))
+    got = polyline_arclength(pts, q)
+    assert np.allclose(got, brute, rtol=0.0, atol=1e-12)
+    assert np.allclose(got[:40], s_v, rtol=0.0, atol=1e-12)

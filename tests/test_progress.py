@@ -104,7 +104,9 @@ def test_a_compile_replaces_the_rate_by_a_notice(monkeypatch):
     its last rate ("398 levels/s, 0 s left") through the compile."""
     import numba
 
-    from skfsi import _numba, progress  # noqa: F401 - _numba installs the listener
+    from skfsi import _numba, progress
+
+    _numba.load()  # numba with skfsi's listener (a kernel's first call does it)
 
     def kernel(x):
         return x + 1.0

@@ -11,11 +11,15 @@ returns ``ok = False``: the caller triangulates anew.
 :func:`crossings` is the segment-segment test of a move against the slit segments near
 it (:func:`skfsi.mesh.smoothing._crosses`).
 
-Only the flips and the crossings are numba kernels (sequential loops); the rest is numpy
-(they were kernels until the first run's compile was measured: the size field, edges,
-self-gap, neighbours and grading 4.9 s CPU of the main job's, ``validation/bench_compile.py``;
-they cost ~0.2 s more over the main job's ~100 calls warm). Each gives what its kernel
-gave, bit for bit (the order of its sums and of its choices between equals kept).
+Only the crossings are a numba kernel (a sequential loop, called where a move nears a
+slit: not by ``skfsi drag``); the rest is numpy. The size field, edges, self-gap,
+neighbours and grading were kernels until the first run's compile was measured (4.9 s CPU
+of the main job's, ``validation/bench_compile.py``; they cost ~0.2 s more over the main
+job's ~100 calls warm); each gives what its kernel gave, bit for bit (the order of its
+sums and of its choices between equals kept). The flips were a kernel until the drag's
+new process was measured (issue 23: they were the drag's only numba call, and numba's
+import and first call ~0.4 s of its ~1.4 s); they flip in rounds now, to the same
+Delaunay triangulation (its triangles in another order where one is flipped twice).
 """
 
 from __future__ import annotations
@@ -38,19 +42,6 @@ __all__ = [
 @njit(cache=True)
 def _orient(ax, ay, bx, by, cx, cy) -> float:
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
-
-@njit(cache=True)
-def _incircle(p, a, b, c, d) -> float:
-    """> 0 when d is inside the circumcircle of the counter-clockwise a, b, c (scaled)."""
-    adx, ady = p[a, 0] - p[d, 0], p[a, 1] - p[d, 1]
-    bdx, bdy = p[b, 0] - p[d, 0], p[b, 1] - p[d, 1]
-    cdx, cdy = p[c, 0] - p[d, 0], p[c, 1] - p[d, 1]
-    ad, bd, cd = adx * adx + ady * ady, bdx * bdx + bdy * bdy, cdx * cdx + cdy * cdy
-    det = adx * (bdy * cd - bd * cdy) - ady * (bdx * cd - bd * cdx) + ad * (bdx * cdy - bdy * cdx)
-    # relative to the size of the terms: cocircular points do not flip back and forth
-    scale = (abs(adx) + abs(ady)) * (abs(bdx) + abs(bdy)) * max(ad, max(bd, cd))
-    return det - 1e-12 * scale
 
 
 def _neighbours(t: np.ndarray, n: int) -> np.ndarray:
@@ -82,60 +73,66 @@ def flip_to_delaunay(p: np.ndarray, t_old: np.ndarray, max_flips: int):
     area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
     if not np.all(area > 0.0):
         return t, False
-    nb = _neighbours(t, p.shape[0])
-    return _flips(p, t, nb, max_flips)
+    return _flips(p, t, max_flips)
 
 
-@njit(cache=True)
-def _flips(p: np.ndarray, t: np.ndarray, nb: np.ndarray, max_flips: int):
-    """Lawson's flips of :func:`flip_to_delaunay` on ``t`` and its neighbours ``nb``, in place."""
+def _incircle(p: np.ndarray, a, b, c, d) -> np.ndarray:
+    """> 0 where d is inside the circumcircle of the counter-clockwise a, b, c (scaled);
+    index arrays."""
+    adx, ady = p[a, 0] - p[d, 0], p[a, 1] - p[d, 1]
+    bdx, bdy = p[b, 0] - p[d, 0], p[b, 1] - p[d, 1]
+    cdx, cdy = p[c, 0] - p[d, 0], p[c, 1] - p[d, 1]
+    ad, bd, cd = adx * adx + ady * ady, bdx * bdx + bdy * bdy, cdx * cdx + cdy * cdy
+    det = adx * (bdy * cd - bd * cdy) - ady * (bdx * cd - bd * cdx) + ad * (bdx * cdy - bdy * cdx)
+    # relative to the size of the terms: cocircular points do not flip back and forth
+    big = np.maximum(ad, np.maximum(bd, cd))
+    scale = (np.abs(adx) + np.abs(ady)) * (np.abs(bdx) + np.abs(bdy)) * big
+    return det - 1e-12 * scale
+
+
+def _flips(p: np.ndarray, t: np.ndarray, max_flips: int):
+    """Lawson's flips of :func:`flip_to_delaunay` on ``t``, in place, in rounds.
+
+    A round flips, at once, every edge whose opposite vertex lies inside the circumcircle
+    (:func:`_incircle` > 0) and that owns both its triangles (the first such edge of each:
+    no triangle in two flips); the neighbours are found again after each round. Two
+    flips of one round share no triangle, so a round is the same flips made one after
+    the other: the flips end, as Lawson's do in any order, on a Delaunay triangulation —
+    the one of the sequential kernel this replaced for points in general position (it
+    was numba's: its ~0.4 s of numba import and set-up were the drag's only numba cost,
+    for ~0.1 ms of flips a call on the graded mesher's ~50-200 points). The next round
+    tests only the edges of the triangles that changed.
+    """
     m = t.shape[0]
-    stack = np.empty((3 * m + 4 * max_flips + 4, 2), dtype=np.int64)
-    top = 0
-    for e in range(m):
-        for k in range(3):
-            if nb[e, k] > e:  # each interior edge once
-                stack[top, 0] = e
-                stack[top, 1] = k
-                top += 1
     flips = 0
-    while top > 0:
-        top -= 1
-        e, k = stack[top, 0], stack[top, 1]
+    changed = np.ones(m, dtype=bool)
+    while True:
+        nb = _neighbours(t, p.shape[0])
+        e, k = np.nonzero(nb > np.arange(m)[:, None])  # each interior edge once
         f = nb[e, k]
-        if f < 0:
-            continue
-        j = 0
-        while nb[f, j] != e:
-            j += 1
+        keep = changed[e] | changed[f]
+        e, k, f = e[keep], k[keep], f[keep]
+        j = np.argmax(nb[f] == e[:, None], axis=1)  # e across edge j of f
         a, b, c = t[e, k], t[e, (k + 1) % 3], t[e, (k + 2) % 3]
         d = t[f, j]
-        if _incircle(p, a, b, c, d) <= 0.0:
-            continue
-        flips += 1
+        bad = _incircle(p, a, b, c, d) > 0.0
+        if not bad.any():
+            return t, True
+        e, f, a, b, c, d = e[bad], f[bad], a[bad], b[bad], c[bad], d[bad]
+        first = np.full(m, len(e), dtype=np.int64)  # the first bad edge of each triangle
+        rank = np.arange(len(e))
+        np.minimum.at(first, e, rank)
+        np.minimum.at(first, f, rank)
+        own = (first[e] == rank) & (first[f] == rank)
+        e, f, a, b, c, d = e[own], f[own], a[own], b[own], c[own], d[own]
+        flips += len(e)
         if flips > max_flips:
             return t, False
-        n_ab, n_ca = nb[e, (k + 2) % 3], nb[e, (k + 1) % 3]
-        n_bd, n_dc = nb[f, (j + 1) % 3], nb[f, (j + 2) % 3]
         # e -> (a, b, d), f -> (a, d, c): the edge b-c becomes a-d
-        t[e, 0], t[e, 1], t[e, 2] = a, b, d
-        nb[e, 0], nb[e, 1], nb[e, 2] = n_bd, f, n_ab
-        t[f, 0], t[f, 1], t[f, 2] = a, d, c
-        nb[f, 0], nb[f, 1], nb[f, 2] = n_dc, n_ca, e
-        if n_bd >= 0:
-            for q in range(3):
-                if nb[n_bd, q] == f:
-                    nb[n_bd, q] = e
-        if n_ca >= 0:
-            for q in range(3):
-                if nb[n_ca, q] == e:
-                    nb[n_ca, q] = f
-        stack[top, 0], stack[top, 1] = e, 0
-        stack[top + 1, 0], stack[top + 1, 1] = e, 2
-        stack[top + 2, 0], stack[top + 2, 1] = f, 0
-        stack[top + 3, 0], stack[top + 3, 1] = f, 1
-        top += 4
-    return t, True
+        t[e] = np.stack([a, b, d], axis=1)
+        t[f] = np.stack([a, d, c], axis=1)
+        changed[:] = False
+        changed[e] = changed[f] = True
 
 
 @njit(cache=True)
