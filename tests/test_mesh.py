@@ -497,9 +497,10 @@ def _ccw(p, t):
 def test_edge_flips_after_a_move_give_qhulls_delaunay_triangulation(seed):
     """The mesher's flips (skfsi.mesh.kernels.flip_to_delaunay, numpy rounds since issue
     23) repair a triangulation whose 300 points moved, without turning a triangle over
-    (the hull's held), into the Delaunay triangulation qhull builds from nothing (points in general position:
-    one triangulation), every triangle counter-clockwise, no point inside a triangle's
-    circumcircle; a triangulation that a larger move turned over is refused."""
+    (the hull's held), into the Delaunay triangulation qhull builds from nothing (points
+    in general position: one triangulation), every triangle counter-clockwise, no point
+    inside a triangle's circumcircle; a triangulation that a larger move turned over is
+    refused."""
     from scipy.spatial import Delaunay
 
     from skfsi.mesh.kernels import flip_to_delaunay
