@@ -29,8 +29,9 @@ read the ratios, not the seconds.
    numba's cache loads and the first call's set-up included) beside its own ``seconds``
    field and the warm call, and NGSolve's new process for the configuration of the
    verdict (import, mesh, assembly, solve, force), medians of 5, the 1-minute load
-   beside each; and the floor: a new process importing numpy, scipy, scikit-fem and
-   numba, and the same with one call of a cached numba kernel (numba's registries load
+   beside each; and the floor: a new process importing numpy, scipy and scikit-fem (the
+   drag calls no numba kernel since issue 23), and the same with numba imported and one
+   call of a cached numba kernel (what a command calling one pays; numba's registries load
    on the first). Every new process runs with Python's bytecode cached, as an installed
    package has it (in a temporary ``PYTHONPYCACHEPREFIX``).
 
@@ -288,11 +289,13 @@ def new_process(cmd: list[str], n: int, warm_up: bool = True) -> dict:
     )
 
 
-#: The import floor and one call of a cached numba kernel (the smallest of skfsi's).
+#: The drag's import floor (numpy, scipy and scikit-fem: it calls no numba kernel).
+FLOOR = "import numpy, scipy.sparse.linalg, scipy.spatial, skfem"
+#: The floor, numba and one call of a cached numba kernel (the mesher's crossings test:
+#: what a command that calls a kernel pays on top of the floor).
 FIRST_DISPATCH = (
-    "import numpy as np, scipy.sparse.linalg, scipy.spatial, skfem, numba; "
-    "from skfsi.mesh.kernels import lipschitz_along; "
-    "lipschitz_along(np.ones(3), np.arange(3.0), 1.0)"
+    f"{FLOOR}; import numpy as np; from skfsi.mesh.kernels import crossings; "
+    "z = np.zeros((1, 2)); crossings(z, z + 1.0, z, z + 1.0)"
 )
 
 
@@ -317,11 +320,8 @@ def skfsi_new_process(n: int, warm: dict | None = None, quick: bool = False) -> 
         )
     if quick:
         return rows
-    floor = new_process(
-        [sys.executable, "-c", "import numpy, scipy.sparse.linalg, scipy.spatial, skfem, numba"],
-        n,
-    )
-    rows.append(dict(case="new process: import numpy, scipy, skfem, numba (the floor)", **floor))
+    floor = new_process([sys.executable, "-c", FLOOR], n)
+    rows.append(dict(case="new process: import numpy, scipy, skfem (the floor)", **floor))
     print(
         f"new process, the imports' floor: {floor['seconds']:.3f} s (CPU "
         f"{floor['cpu_seconds']:.3f} s; load {floor['load_1min']})"
@@ -329,9 +329,9 @@ def skfsi_new_process(n: int, warm: dict | None = None, quick: bool = False) -> 
     # numba's first call of a cached kernel loads its typing and lowering registries
     # (numba.np.random and all: BaseContext.refresh), whichever kernel it is
     dispatch = new_process([sys.executable, "-c", FIRST_DISPATCH], n)
-    rows.append(dict(case="new process: the floor and numba's first cached call", **dispatch))
+    rows.append(dict(case="new process: the floor, numba and its first cached call", **dispatch))
     print(
-        f"new process, the floor and numba's first cached call: {dispatch['seconds']:.3f} s "
+        f"new process, the floor, numba and its first cached call: {dispatch['seconds']:.3f} s "
         f"(CPU {dispatch['cpu_seconds']:.3f} s; load {dispatch['load_1min']})"
     )
     return rows
@@ -628,8 +628,6 @@ def main() -> None:
     print("checks: " + ("; ".join(bad) if bad else "all hold"))
     if bad:
         sys.exit(1)
-
-
 
 
 if __name__ == "__main__":

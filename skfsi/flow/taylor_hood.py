@@ -76,12 +76,10 @@ def basis_tables(element, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Values (n, nq) and reference gradients (n, 2, nq) of an element's basis at X."""
     el = element()
     n = el.doflocs.shape[0]
-    vals, grads = [], []
+    vals, grads = np.empty((n,) + X.shape[1:]), np.empty((n, 2) + X.shape[1:])
     for i in range(n):
-        phi, dphi = el.lbasis(X, i)
-        vals.append(np.broadcast_to(phi, X.shape[1:]))
-        grads.append(np.broadcast_to(dphi, (2,) + X.shape[1:]))
-    return np.array(vals, dtype=float), np.array(grads, dtype=float)
+        vals[i], grads[i] = el.lbasis(X, i)  # a constant broadcast over the points
+    return vals, grads
 
 
 @functools.cache
