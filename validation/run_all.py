@@ -108,10 +108,14 @@ def preload() -> None:
     try:
         from numba.core.dispatcher import Dispatcher
 
+        from skfsi._numba import Kernel
+
         for name, module in list(sys.modules.items()):
             if not name.startswith("skfsi"):
                 continue
             for f in list(vars(module).values()):
+                if isinstance(f, Kernel):  # skfsi's kernels make their dispatcher on demand
+                    f = f.dispatcher()
                 if not isinstance(f, Dispatcher) or f.__module__ != name:
                     continue
                 index = getattr(getattr(f, "_cache", None), "_cache_file", None)
