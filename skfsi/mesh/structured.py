@@ -16,6 +16,8 @@ the inlet or the outlet.
 Because node positions are a smooth function of the obstacle curve while the
 connectivity is fixed, :meth:`TubeMesh.move_obstacle` re-places the nodes for a new
 curve with the same topology (for a coupling loop that re-solves without re-meshing).
+Its refinement towards the rim is :mod:`~skfsi.mesh.refine`, its files
+:mod:`~skfsi.mesh.vtu`.
 """
 
 from __future__ import annotations
@@ -35,10 +37,6 @@ __all__ = [
     "MeshSpec",
     "TubeMesh",
     "tube_mesh",
-    "refine_rim",
-    "read_vtu",
-    "write_vtu",
-    "tube_from_mesh",
     "BOUNDARY_TAGS",
 ]
 
@@ -497,118 +495,3 @@ def _named_boundaries(
         "obstacle_up": facets(face_up),
         "obstacle_down": facets(face_dn),
     }
-
-
-def refine_rim(tube: TubeMesh, levels: int, radius: float = 0.1) -> TubeMesh:
-    """Refine isotropically towards the rim: ``levels`` red-green passes of shrinking discs.
-
-    Pass ``k`` halves the elements with a vertex within ``radius / 2^k`` of the rim.
-    Unlike the grading of :func:`tube_mesh`, whose rows near the rim stay thin all the
-    way to the inlet and the outlet, this keeps the elements near the singular rim
-    shape-regular: the drag then converges geometrically in the number of levels
-    (x4 per two levels) and Richardson's extrapolation is clean, at the price of more
-    dofs per digit (``validation/flow_disks.py``). The named boundaries are rebuilt
-    from geometry, the faces of the slit by the side of their element.
-    """
-    if tube.inner is not None:
-        raise ValueError("refine_rim does not support meshes with an inner tube")
-    if isinstance(levels, bool) or not isinstance(levels, int | np.integer) or levels < 0:
-        raise ValueError(f"levels = {levels!r} is outside the allowed range [0, inf)")
-    positive("radius", radius)
-    m = tube.mesh
-    rim = tube.rim
-    for k in range(levels):
-        d = np.hypot(m.p[0] - rim[0], m.p[1] - rim[1])
-        m = m.refined(np.flatnonzero((d[m.t] < radius * 0.5**k).any(axis=0)))
-    m = MeshTri(np.ascontiguousarray(m.p), np.ascontiguousarray(m.t), validate=False)
-    m = m.with_boundaries(_classify_boundaries(m, tube.curve, tube.x_in, tube.x_out))
-    return TubeMesh(
-        m,
-        tube.curve,
-        tube.spec,
-        np.array([]),
-        np.array([]),
-        (np.empty((0, 0)), np.empty((0, 0))),
-    )
-
-
-def _classify_boundaries(
-    mesh: MeshTri, curve: Curve | None, x_in: float, x_out: float
-) -> dict[str, np.ndarray]:
-    f = mesh.boundary_facets()
-    ends = mesh.p[:, mesh.facets[:, f]]  # (2, 2, n): coordinate, end, facet
-    tol = 1e-9
-
-    def on(coord: int, value: float) -> np.ndarray:
-        return f[np.all(np.abs(ends[coord] - value) < tol, axis=0)]
-
-    named = {"inlet": on(0, x_in), "outlet": on(0, x_out), "wall": on(1, 1.0), "axis": on(1, 0.0)}
-    rest = np.setdiff1d(f, np.concatenate(list(named.values())))
-    if curve is not None:
-        centre = mesh.p[:, mesh.t[:, mesh.f2t[0, rest]]].mean(axis=1)
-        x_curve = np.interp(centre[1], curve.points[:, 1], curve.points[:, 0])
-        named["obstacle_up"] = rest[centre[0] < x_curve]
-        named["obstacle_down"] = rest[centre[0] >= x_curve]
-    return named
-
-
-def write_vtu(path: str, tube: TubeMesh, point_data: dict[str, np.ndarray] | None = None) -> None:
-    """Write the mesh (z = 0), its named boundaries and vertex fields to a VTU file.
-
-    The boundaries go in as line cells tagged by the cell field ``boundary`` (1, 2, ...
-    in the order of ``BOUNDARY_TAGS``): the slit faces share their midpoints, so they
-    could not be recovered from the geometry alone.
-    """
-    import meshio
-
-    m = tube.mesh
-    pts = np.column_stack([m.p.T, np.zeros(m.p.shape[1])])
-    lines, tags = [], []
-    for k, name in enumerate(BOUNDARY_TAGS, start=1):
-        if name in m.boundaries:
-            f = m.facets[:, m.boundaries[name]].T
-            lines.append(f)
-            tags.append(np.full(len(f), k))
-    cells = [("triangle", m.t.T)]
-    cell_data = {"boundary": [np.zeros(m.t.shape[1], dtype=np.int64)]}
-    if lines:
-        cells.append(("line", np.vstack(lines)))
-        cell_data["boundary"].append(np.concatenate(tags))
-    meshio.write(path, meshio.Mesh(pts, cells, point_data=point_data or {}, cell_data=cell_data))
-
-
-def read_vtu(path: str) -> tuple[MeshTri, dict[str, np.ndarray]]:
-    """Read a mesh written by :func:`write_vtu`: the MeshTri with its boundaries, point data."""
-    import meshio
-
-    r = meshio.read(path)
-    p = np.ascontiguousarray(r.points[:, :2].T)
-    t = np.ascontiguousarray(r.cells_dict["triangle"].T)
-    mesh = MeshTri(p, t, validate=False)
-    lines = r.cells_dict.get("line")
-    if lines is not None:
-        tags = r.cell_data_dict["boundary"]["line"]
-        index = {tuple(sorted(f)): k for k, f in enumerate(mesh.facets.T)}
-        named = {}
-        for k, name in enumerate(BOUNDARY_TAGS, start=1):
-            sel = lines[tags == k]
-            if len(sel):
-                named[name] = np.array(sorted(index[tuple(sorted(f))] for f in sel))
-        mesh = mesh.with_boundaries(named)
-    return mesh, dict(r.point_data)
-
-
-def tube_from_mesh(mesh: MeshTri) -> TubeMesh:
-    """Wrap a mesh read back from disk; the obstacle curve is rebuilt from its upstream face."""
-    f = mesh.facets[:, mesh.boundaries["obstacle_up"]]
-    nodes = np.unique(f)
-    pts = mesh.p[:, nodes].T
-    curve = Curve(pts[np.argsort(pts[:, 1])])
-    return TubeMesh(
-        mesh,
-        curve,
-        MeshSpec(),
-        np.array([]),
-        np.array([]),
-        (np.empty((0, 0)), np.empty((0, 0))),
-    )
