@@ -12,10 +12,13 @@ the kernels of the modules it was split into: :mod:`.harmonic_local` (the local 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import scipy.sparse as sp
 
 from .._numba import njit
-from .element import GAUSS_W, GAUSS_X
+from .element import GAUSS_W, GAUSS_X, hermite, hermite_values
 from .fourier_dense import (
     fourier_system,
 )
@@ -42,7 +45,6 @@ from .harmonic_local import (
     PV,  # noqa: F401
     PV_SPARSE,
     _base_Y,
-    _basis,
     base_variables,
     local_forms,
     local_forms_from,
@@ -100,13 +102,14 @@ def state_forms(s_nodes, u, nu, beta, tn_gp, tt_gp, Dr, Dc, Dv, Dn, Pr, Pc, Pv, 
     Fv = np.empty(3)
     Gs = np.empty((6, NY))
     gW = np.empty(NY)
+    eps0 = np.zeros(6)  # (local_forms_from directly: local_forms would be one more kernel)
     for e in range(ne):
         Le = s_nodes[e + 1] - s_nodes[e]
         for gp in range(ng):
             s = _base_Y(s_nodes, u, e, gp, Y)
-            S = np.sin(s)
+            S = math.sin(s)
             w = GAUSS_W[gp] * Le
-            local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW)
+            local_forms_from(S, Y, eps0, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, Gs, gW)
             ws = w * S
             for p in range(3):
                 for q in range(3):
@@ -123,19 +126,24 @@ def state_forms(s_nodes, u, nu, beta, tn_gp, tt_gp, Dr, Dc, Dv, Dn, Pr, Pc, Pv, 
     return HZ, GZ
 
 
-@njit(cache=True)
-def _element_product(X, vals, fld, out):
-    """``out = B^T X B`` for the sparse B of the 12 local dofs (3 nonzeros per column)."""
-    for k in range(12):
-        fk = 3 * fld[k]
-        for j in range(12):
-            fj = 3 * fld[j]
-            acc = 0.0
-            for a in range(3):
-                va = vals[k, a]
-                for b in range(3):
-                    acc += va * X[fk + a, fj + b] * vals[j, b]
-            out[k, j] += acc
+#: The 12 local dofs of an element (6 per node): the field (U_x, U_r, V) each drives and
+#: the Hermite function it multiplies (value, slope at the first node, then the second).
+_FIELD = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
+_HERMITE = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
+
+
+def _to_band(ke: np.ndarray) -> np.ndarray:
+    """The banded matrix (half bandwidth :data:`BWH`) of the element matrices ``ke``
+    (elements, 12, 12), consecutive elements sharing a node's 6 dofs."""
+    ne = ke.shape[0]
+    K = np.zeros((2 * BWH + 1, NODE_DOFS * (ne + 1)))
+    k, j = np.meshgrid(np.arange(12), np.arange(12), indexing="ij")
+    rows = BWH + k - j
+    for first in (0, 1):  # even, then odd elements: no dof twice in one scatter
+        es = np.arange(first, ne, 2)
+        cols = NODE_DOFS * es[:, None, None] + j
+        K[rows, cols] += ke[es]
+    return K
 
 
 @njit(cache=True)
@@ -156,22 +164,18 @@ def assemble_mode(s_nodes, HZ, GZ, n, lam_cp, separate):
     pw = np.empty(5)
     for p in range(5):
         pw[p] = float(n) ** p
-    Hz = np.empty((NZ, NZ))
-    Gz = np.empty((NZ, NZ))
-    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
-    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
+    X = np.empty((2, NZ, NZ))  # the z-space matrices of K and K_g at one Gauss point
     vals = np.empty((12, 3))
-    ke = np.empty((12, 12))
-    kg = np.empty((12, 12))
+    ke = np.empty((2, 12, 12))
+    nk = 2 if separate else 1
     for e in range(ne):
         Le = s_nodes[e + 1] - s_nodes[e]
         d0 = NODE_DOFS * e
-        ke[:, :] = 0.0
-        kg[:, :] = 0.0
+        ke[:, :, :] = 0.0
         for gp in range(ng):
-            N, Dd, D2 = _basis(Le, gp)
+            N, Dd, D2 = hermite(GAUSS_X[gp], Le)
             for k in range(12):
-                i = bas[k]
+                i = _HERMITE[k]
                 vals[k, 0], vals[k, 1], vals[k, 2] = N[i], Dd[i], D2[i]
             # (loops, not array expressions: those allocate in the innermost loop)
             for a in range(NZ):
@@ -182,47 +186,49 @@ def assemble_mode(s_nodes, HZ, GZ, n, lam_cp, separate):
                     g = 0.0
                     for p in range(3):
                         g += pw[p] * GZ[e, gp, p, a, b]
-                    Hz[a, b] = h if separate else h - lam_cp * g
-                    Gz[a, b] = g
-            _element_product(Hz, vals, fld, ke)
-            if separate:
-                _element_product(Gz, vals, fld, kg)
+                    X[0, a, b] = h if separate else h - lam_cp * g
+                    X[1, a, b] = g
+            # ke += B^T X B, B sparse: 3 nonzeros (value, d/ds, d2/ds2) per column
+            for m in range(nk):
+                for k in range(12):
+                    fk = 3 * _FIELD[k]
+                    for j in range(12):
+                        fj = 3 * _FIELD[j]
+                        acc = 0.0
+                        for a in range(3):
+                            va = vals[k, a]
+                            for b in range(3):
+                                acc += va * X[m, fk + a, fj + b] * vals[j, b]
+                        ke[m, k, j] += acc
         for k in range(12):
             for j in range(12):
-                K[BWH + k - j, d0 + j] += ke[k, j]
+                K[BWH + k - j, d0 + j] += ke[0, k, j]
                 if separate:
-                    Kg[BWH + k - j, d0 + j] += kg[k, j]
+                    Kg[BWH + k - j, d0 + j] += ke[1, k, j]
     return K, Kg
 
 
-@njit(cache=True)
+#: The diagonal of each row of a band: ``A[i, j] = band[BWH + i - j, j]`` lies on the
+#: diagonal ``j - i = BWH - row`` (scipy's DIA offsets, whose ``data[row, j] = A[j -
+#: offset, j]`` is the same layout).
+_OFFSETS = BWH - np.arange(2 * BWH + 1)
+
+
 def band_matvec(band, x):
-    """``A x`` for a banded ``A`` in the layout of :func:`assemble_mode`."""
+    """``A x`` for a banded ``A`` in the layout of :func:`assemble_mode` (scipy's DIA
+    product: compiled, nothing to compile on the first run)."""
     n = band.shape[1]
-    y = np.zeros(n)
-    for j in range(n):
-        for i in range(max(0, j - BWH), min(n, j + BWH + 1)):
-            y[i] += band[BWH + i - j, j] * x[j]
-    return y
+    return sp.dia_array((band, _OFFSETS), shape=(n, n)) @ x
 
 
-@njit(cache=True)
 def assemble_mass(s_nodes):
-    """The banded L2 matrix ``int (U_x^2 + U_r^2 + V^2) sin s ds`` (the same for every n)."""
-    ne = s_nodes.shape[0] - 1
-    ng = GAUSS_X.shape[0]
-    ndof = NODE_DOFS * (ne + 1)
-    M = np.zeros((2 * BWH + 1, ndof))
-    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
-    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
-    for e in range(ne):
-        Le = s_nodes[e + 1] - s_nodes[e]
-        d0 = NODE_DOFS * e
-        for gp in range(ng):
-            N, _, _ = _basis(Le, gp)
-            ws = GAUSS_W[gp] * Le * np.sin(s_nodes[e] + GAUSS_X[gp] * Le)
-            for k in range(12):
-                for j in range(12):
-                    if fld[k] == fld[j]:
-                        M[BWH + k - j, d0 + j] += N[bas[k]] * N[bas[j]] * ws
-    return M
+    """The banded L2 matrix ``int (U_x^2 + U_r^2 + V^2) sin s ds`` (the same for every n).
+
+    numpy, not a kernel: once per mesh, and nothing to compile on the first run."""
+    L = np.diff(s_nodes)
+    N, _, _ = hermite_values(*np.broadcast_arrays(GAUSS_X[None, :], L[:, None]))
+    ws = GAUSS_W * L[:, None] * np.sin(s_nodes[:-1, None] + GAUSS_X * L[:, None])
+    Nl = N[:, :, _HERMITE]  # (e, g, 12)
+    same = _FIELD[:, None] == _FIELD[None, :]
+    me = np.einsum("egk,egj,eg->ekj", Nl, Nl, ws) * same
+    return _to_band(me)

@@ -50,6 +50,8 @@ response to the mode's shape is :mod:`skfsi.coupling.flow_stiffness` (added in
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._numba import njit
@@ -100,28 +102,6 @@ ODD_MASK[ODD] = True
 
 
 @njit(cache=True)
-def _ab(A, B, out):
-    """``out = A B`` (loops: one compiled matrix product for every shape)."""
-    for i in range(A.shape[0]):
-        for j in range(B.shape[1]):
-            acc = 0.0
-            for k in range(A.shape[1]):
-                acc += A[i, k] * B[k, j]
-            out[i, j] = acc
-
-
-@njit(cache=True)
-def _atb(A, B, out):
-    """``out = A^T B``."""
-    for i in range(A.shape[1]):
-        for j in range(B.shape[1]):
-            acc = 0.0
-            for k in range(A.shape[0]):
-                acc += A[k, i] * B[k, j]
-            out[i, j] = acc
-
-
-@njit(cache=True)
 def _atv(A, v, out):
     """``out = A^T v``."""
     for i in range(A.shape[1]):
@@ -129,20 +109,6 @@ def _atv(A, v, out):
         for k in range(A.shape[0]):
             acc += A[k, i] * v[k]
         out[i] = acc
-
-
-@njit(cache=True)
-def _cross(a, out):
-    """``out = [a]_x``, the matrix of ``b -> a x b``."""
-    out[0, 0] = 0.0
-    out[0, 1] = -a[2]
-    out[0, 2] = a[1]
-    out[1, 0] = a[2]
-    out[1, 1] = 0.0
-    out[1, 2] = -a[0]
-    out[2, 0] = -a[1]
-    out[2, 1] = a[0]
-    out[2, 2] = 0.0
 
 
 @njit(cache=True)
@@ -207,7 +173,7 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     N[0] = X2[1] * X1[2] - X2[2] * X1[1]
     N[1] = X2[2] * X1[0] - X2[0] * X1[2]
     N[2] = X2[0] * X1[1] - X2[1] * X1[0]
-    nn = np.sqrt(N[0] ** 2 + N[1] ** 2 + N[2] ** 2)
+    nn = math.sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2])
     n = np.empty(3)
     for i in range(3):
         n[i] = N[i] / nn
@@ -216,30 +182,33 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
         for j in range(3):
             P[i, j] = (1.0 if i == j else 0.0) - n[i] * n[j]
     # dN = A dY: dN = X2 x dX1 + dX2 x X1 (columns NA.. of A are zero: not stored)
-    A = np.empty((3, NA))
-    C3 = np.empty((3, 3))
-    # element loops, not slice assignments: numba compiles a shape-mismatch message
-    # for each of those (seconds of the first run; tests/test_kernel_compile.py)
-    _cross(X2, C3)
+    # ([a]_x)_ij = a_(i+1) delta_(j, i+2) - a_(i+2) delta_(j, i+1), indices mod 3. Element
+    # loops, not helper calls or slice assignments: each helper is a kernel of its own to
+    # compile (and to link into every caller), each slice assignment a shape-mismatch
+    # message (seconds of the first run; tests/test_kernel_compile.py)
+    A = np.zeros((3, NA))
     for i in range(3):
-        for j in range(3):
-            A[i, j] = C3[i, j]
-    _cross(X1, C3)
-    for i in range(3):
-        for j in range(3):
-            A[i, 3 + j] = -C3[i, j]
+        i1, i2 = (i + 1) % 3, (i + 2) % 3
+        A[i, i2] = X2[i1]
+        A[i, i1] = -X2[i2]
+        A[i, 3 + i2] = -X1[i1]
+        A[i, 3 + i1] = X1[i2]
     PA = np.empty((3, NA))
-    _ab(P, A, PA)
+    for i in range(3):
+        for j in range(NA):
+            PA[i, j] = P[i, 0] * A[0, j] + P[i, 1] * A[1, j] + P[i, 2] * A[2, j]
     AtPA = np.empty((NA, NA))
-    _atb(A, PA, AtPA)
     An = np.empty(NA)
-    _atv(A, n, An)
+    for i in range(NA):
+        An[i] = A[0, i] * n[0] + A[1, i] * n[1] + A[2, i] * n[2]
+        for j in range(NA):
+            AtPA[i, j] = A[0, i] * PA[0, j] + A[1, i] * PA[1, j] + A[2, i] * PA[2, j]
     Am = np.empty(NA)
     # strains and their gradients, order (e11, e22, e12, k11, k22, k12)
     eps = np.empty(6)
     G[:, :] = 0.0
-    eps[0] = X1[0] ** 2 + X1[1] ** 2 + X1[2] ** 2 - 1.0
-    eps[1] = (X2[0] ** 2 + X2[1] ** 2 + X2[2] ** 2) / S2 - 1.0
+    eps[0] = X1[0] * X1[0] + X1[1] * X1[1] + X1[2] * X1[2] - 1.0
+    eps[1] = (X2[0] * X2[0] + X2[1] * X2[1] + X2[2] * X2[2]) / S2 - 1.0
     eps[2] = (X1[0] * X2[0] + X1[1] * X2[1] + X1[2] * X2[2]) / S
     for i in range(3):
         G[0, i] = 2.0 * X1[i]
@@ -264,8 +233,9 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
     for k in range(6):
         eps[k] -= eps0[k]
     e11, e22, e12, k11, k22, k12 = eps[0], eps[1], eps[2], eps[3], eps[4], eps[5]
-    W = (1.0 - nu) * (e11 * e11 + e22 * e22 + 2.0 * e12 * e12) + nu * (e11 + e22) ** 2
-    W += beta * ((1.0 - nu) * (k11 * k11 + k22 * k22 + 2.0 * k12 * k12) + nu * (k11 + k22) ** 2)
+    tr_e, tr_k = e11 + e22, k11 + k22
+    W = (1.0 - nu) * (e11 * e11 + e22 * e22 + 2.0 * e12 * e12) + nu * (tr_e * tr_e)
+    W += beta * ((1.0 - nu) * (k11 * k11 + k22 * k22 + 2.0 * k12 * k12) + nu * (tr_k * tr_k))
     sig = np.empty(6)
     sig[0] = 2.0 * (e11 + nu * e22)
     sig[1] = 2.0 * (e22 + nu * e11)
@@ -310,21 +280,23 @@ def local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, L, F, G, gW):
             continue
         o = offs[c]
         nX = Y[o] * n[0] + Y[o + 1] * n[1] + Y[o + 2] * n[2]
-        _atv(A, ms[c], Am)
+        for i in range(NA):
+            Am[i] = A[0, i] * ms[c, 0] + A[1, i] * ms[c, 1] + A[2, i] * ms[c, 2]
         for i in range(NA):
             for j in range(NA):
-                H[i, j] -= w * ((An[i] * Am[j] + Am[i] * An[j]) / nn + nX * AtPA[i, j] / nn**2)
+                H[i, j] -= w * ((An[i] * Am[j] + Am[i] * An[j]) / nn + nX * AtPA[i, j] / (nn * nn))
         for i in range(3):
             for j in range(NA):
                 H[o + i, j] += w * PA[i, j] / nn
                 H[j, o + i] += w * PA[i, j] / nn
-        _cross(ms[c], C3)
-        for i in range(3):
-            for j in range(3):
-                H[i, 3 + j] += w * C3[i, j]
-                H[3 + j, i] += w * C3[i, j]
+        for i in range(3):  # w [ms_c]_x into the (X_1, X_2) block and its transpose
+            i1, i2 = (i + 1) % 3, (i + 2) % 3
+            H[i, 3 + i2] += w * ms[c, i1]
+            H[3 + i2, i] += w * ms[c, i1]
+            H[i, 3 + i1] -= w * ms[c, i2]
+            H[3 + i1, i] -= w * ms[c, i2]
     # follower load: t_n N + t_t (|N| / |X1|) X1, and its derivative
-    J = np.sqrt(X1[0] ** 2 + X1[1] ** 2 + X1[2] ** 2)
+    J = math.sqrt(X1[0] * X1[0] + X1[1] * X1[1] + X1[2] * X1[2])
     rho = nn / J
     for i in range(3):
         F[i] = tn * N[i] + tt * rho * X1[i]
@@ -355,13 +327,6 @@ def base_variables(s, ux, dux, d2ux, ur, dur, d2ur, Y):
     Y[7] = d2phi
     Y[11] = dphi
     Y[13] = -phi
-
-
-@njit(cache=True)
-def _basis(L, gp):
-    """Hermite values, d/ds, d2/ds2 on an element of length ``L`` at Gauss point ``gp``."""
-    N, D, D2 = hermite(GAUSS_X[gp], L)
-    return N, D, D2
 
 
 def _sparse(D: np.ndarray):
@@ -441,5 +406,14 @@ def _base_Y(s_nodes, u, e, gp, Y):
         dur += Dd[k] * u[ix + 2]
         d2ur += D2[k] * u[ix + 2]
     s = s_nodes[e] + GAUSS_X[gp] * L
-    base_variables(s, ux, dux, d2ux, ur, dur, d2ur, Y)
+    # base_variables, written out: a call would be one more kernel to compile
+    sn, cs = math.sin(s), math.cos(s)
+    Y[:] = 0.0
+    Y[0] = -sn + dux
+    Y[1] = cs + dur
+    Y[5] = sn + ur
+    Y[6] = -cs + d2ux
+    Y[7] = -sn + d2ur
+    Y[11] = cs + dur
+    Y[13] = -(sn + ur)
     return s
