@@ -20,7 +20,8 @@ from .harmonic_local import (
     _base_Y,
     _local_field,
     _mode_z,
-    local_forms,
+    _unit_field,
+    local_forms_from,
 )
 
 
@@ -57,14 +58,13 @@ def fourier_system(s_nodes, nu, beta, tn_gp, tt_gp, A, ms, nphi, D, PVm, odd):
     G = np.empty((6, NY))
     gW = np.empty(NY)
     zero = np.zeros(4 * (ne + 1))
+    eps0 = np.zeros(6)  # a perfect cap (local_forms_from: local_forms is one more kernel)
     nl = 12 * nh
     yb = np.empty((nl, NY))
     db = np.empty((nl, 3))
     Hy = np.empty((nl, NY))
     Ly = np.empty((nl, 3))
     idx = np.empty(nl, dtype=np.int64)
-    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
-    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
     ze = np.zeros(NZ)
     for e in range(ne):
         Le = s_nodes[e + 1] - s_nodes[e]
@@ -85,17 +85,11 @@ def fourier_system(s_nodes, nu, beta, tn_gp, tt_gp, A, ms, nphi, D, PVm, odd):
                     _local_field(z, ms[h], phi, D, PVm, odd, y, d)
                     for i in range(NY):
                         Y[i] += y[i]
-                local_forms(S, Y, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, G, gW)
+                local_forms_from(S, Y, eps0, nu, beta, tn_gp[e, gp], tt_gp[e, gp], H, Lm, Fv, G, gW)
                 for h in range(nh):
                     for kk in range(12):
-                        ze[:] = 0.0
-                        f = fld[kk]
-                        b = bas[kk]
-                        ze[3 * f] = Nb[b]
-                        ze[3 * f + 1] = Db[b]
-                        ze[3 * f + 2] = D2b[b]
                         r = 12 * h + kk
-                        _local_field(ze, ms[h], phi, D, PVm, odd, yb[r], db[r])
+                        _unit_field(Nb, Db, D2b, kk, ms[h], phi, D, PVm, odd, ze, yb[r], db[r])
                 for r in range(nl):
                     acc = 0.0
                     for i in range(NY):

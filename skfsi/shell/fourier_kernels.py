@@ -40,26 +40,25 @@ COS = 0
 SIN = 1
 
 
-@njit(cache=True)
-def _trig_kind(fam, odd_i):
+def _trig_kind(fam: int, odd_i: bool) -> tuple[int, float]:
     """``(kind, sign)`` of a component's factor: kind 0 ``cos p varphi``, 1 ``sin p varphi``."""
     if fam == 0:
         return (1, -1.0) if odd_i else (0, 1.0)
     return (0, 1.0) if odd_i else (1, 1.0)
 
 
-@njit(cache=True)
-def _pair_weights(g, p, q, wt):
+def _pair_weights(g: int, p: int, q: int) -> list:
     """Coefficients of ``X f_a(p varphi) f_b(q varphi)``'s mean in X's coefficients.
 
-    ``wt[ka, kb] = (t1, c1, t2, c2)``: the mean is ``c1 X_kind[t1] + c2 X_kind[t2]`` with
-    kind ``cos`` where ``ka == kb``, ``sin`` else (index -1: no such coefficient).
+    ``wt[ka][kb] = (t1, c1, t2, c2)``: the mean is ``c1 X_kind[t1] + c2 X_kind[t2]`` with
+    kind ``cos`` where ``ka == kb``, ``sin`` else (index 0 with weight 0: no such
+    coefficient).
     """
+    dk, sk = p - q, p + q
+    a = abs(dk)
+    wt = [[None, None], [None, None]]
     for ka in range(2):
         for kb in range(2):
-            dk = p - q
-            sk = p + q
-            a = dk if dk >= 0 else -dk
             t1 = a // g if a % g == 0 else -1
             t2 = sk // g if sk % g == 0 else -1
             if ka == 0 and kb == 0:
@@ -71,15 +70,11 @@ def _pair_weights(g, p, q, wt):
             else:  # cos(p) sin(q): (sin(p+q) - sin(p-q)) / 2
                 c1, c2 = (-0.5 if dk >= 0 else 0.5), 0.5
             if t1 < 0:
-                c1 = 0.0
-                t1 = 0
+                c1, t1 = 0.0, 0
             if t2 < 0:
-                c2 = 0.0
-                t2 = 0
-            wt[ka, kb, 0] = t1
-            wt[ka, kb, 1] = c1
-            wt[ka, kb, 2] = t2
-            wt[ka, kb, 3] = c2
+                c2, t2 = 0.0, 0
+            wt[ka][kb] = (t1, c1, t2, c2)
+    return wt
 
 
 @njit(cache=True)
@@ -102,7 +97,6 @@ def _basis_product(X, vals, out):
             out[k, j] += acc
 
 
-@njit(cache=True)
 def fourier_forms(
     s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, fam, lam_cp, residual, tangent, D, PVm, odd,
     A0,
@@ -130,7 +124,27 @@ def fourier_forms(
     ``A0`` (the shape of ``A``, or no rows: a perfect cap) is a stress-free imperfection in
     the same wave numbers: the surface is that of ``A0 + A``, its strains are measured from
     those of ``A0`` (:func:`local_forms_from`), and the follower load acts on it.
+
+    The tables of the wave numbers ``ps`` (their maps ``D_p``, factor kinds and pair
+    weights: a few hundred numbers) are set up here in numpy, not in the kernel: as
+    kernels they were 2.5 s of the first run's compile.
     """
+    ps = np.asarray(ps, dtype=np.int64)
+    Dp, dn, dr, dc, dv = _mode_maps(ps, D)
+    ky, sy, kd, sd = _factor_kinds(int(fam), odd)
+    wt1, wc1, wt2, wc2 = _all_pair_weights(int(g), ps)
+    return _fourier_forms(
+        s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, lam_cp, residual, tangent, D, PVm,
+        odd, A0, Dp, dn, dr, dc, dv, ky, sy, kd, sd, wt1, wc1, wt2, wc2,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _fourier_forms(
+    s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, lam_cp, residual, tangent, D, PVm, odd,
+    A0, Dp, dn, dr, dc, dv, ky, sy, kd, sd, wt1, wc1, wt2, wc2,
+):  # fmt: skip
+    """:func:`fourier_forms` with the tables of ``ps`` set up."""
     ne = s_nodes.shape[0] - 1
     ng = GAUSS_X.shape[0]
     npp = ps.shape[0]
@@ -146,17 +160,6 @@ def fourier_forms(
     rows = np.empty(nt, dtype=np.int64)
     cols = np.empty(nt, dtype=np.int64)
     vals_out = np.zeros(nt)
-    Dp, dn, dr, dc, dv = _mode_maps(ps, D)
-    ky = np.empty(NY, dtype=np.int64)
-    sy = np.empty(NY)
-    kd = np.empty(3, dtype=np.int64)
-    sd = np.empty(3)
-    _factor_kinds(fam, odd, ky, sy, kd, sd)
-    wt1 = np.empty((npp, npp, 2, 2), dtype=np.int64)
-    wt2 = np.empty((npp, npp, 2, 2), dtype=np.int64)
-    wc1 = np.empty((npp, npp, 2, 2))
-    wc2 = np.empty((npp, npp, 2, 2))
-    _all_pair_weights(g, ps, wt1, wc1, wt2, wc2)
     # cos coefficients of the even entries, sin of the odd (coefficient index last: the
     # accumulation over the quadrature runs along contiguous memory)
     HC = np.empty((NY, NY, nk))
@@ -191,57 +194,55 @@ def fourier_forms(
     return E, R, Gl, rows, cols, vals_out
 
 
-@njit(cache=True)
-def _mode_maps(ps, D):
+def _mode_maps(ps: np.ndarray, D: np.ndarray) -> tuple:
     """``D_p`` of every wave number ``ps`` (npp, 15, 9) and its nonzeros as triplets
     ``(dn, dr, dc, dv)``: count, row, column, value per wave number."""
     npp = ps.shape[0]
     Dp = np.zeros((npp, NY, NZ))
     for h in range(npp):
         for p in range(3):
-            pp = float(ps[h]) ** p
-            for i in range(NY):
-                for j in range(NZ):
-                    Dp[h, i, j] += pp * D[p, i, j]
+            Dp[h] += float(ps[h]) ** p * D[p]
     dn = np.zeros(npp, dtype=np.int64)
     dr = np.zeros((npp, NY * NZ), dtype=np.int64)
     dc = np.zeros((npp, NY * NZ), dtype=np.int64)
     dv = np.zeros((npp, NY * NZ))
     for h in range(npp):
-        for i in range(NY):
-            for j in range(NZ):
-                if Dp[h, i, j] != 0.0:
-                    c = dn[h]
-                    dr[h, c], dc[h, c], dv[h, c] = i, j, Dp[h, i, j]
-                    dn[h] = c + 1
+        i, j = np.nonzero(Dp[h])  # row-major, as the loops of the kernel
+        dn[h] = i.size
+        dr[h, : i.size], dc[h, : i.size], dv[h, : i.size] = i, j, Dp[h, i, j]
     return Dp, dn, dr, dc, dv
 
 
-@njit(cache=True)
-def _factor_kinds(fam, odd, ky, sy, kd, sd):
+def _factor_kinds(fam: int, odd: np.ndarray) -> tuple:
     """The factor kinds and signs (:func:`_trig_kind`) of the 15 local variables and of the
-    3 displacement components of a perturbation of family ``fam``."""
-    for i in range(NY):
-        ky[i], sy[i] = _trig_kind(fam, odd[i])
-    for i in range(3):
-        kd[i], sd[i] = _trig_kind(fam, i == 2)
+    3 displacement components of a perturbation of family ``fam``: ``(ky, sy, kd, sd)``."""
+    y = [_trig_kind(fam, bool(odd[i])) for i in range(NY)]
+    d = [_trig_kind(fam, i == 2) for i in range(3)]
+    return (
+        np.array([k for k, _ in y], dtype=np.int64),
+        np.array([c for _, c in y]),
+        np.array([k for k, _ in d], dtype=np.int64),
+        np.array([c for _, c in d]),
+    )
 
 
-@njit(cache=True)
-def _all_pair_weights(g, ps, wt1, wc1, wt2, wc2):
+def _all_pair_weights(g: int, ps: np.ndarray) -> tuple:
     """:func:`_pair_weights` of every pair of the wave numbers ``ps``, split into the
-    coefficient indices ``wt1, wt2`` and their weights ``wc1, wc2``."""
+    coefficient indices and their weights ``(wt1, wc1, wt2, wc2)`` (npp, npp, 2, 2)."""
     npp = ps.shape[0]
-    wt = np.empty((2, 2, 4))
+    wt1 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wt2 = np.empty((npp, npp, 2, 2), dtype=np.int64)
+    wc1 = np.empty((npp, npp, 2, 2))
+    wc2 = np.empty((npp, npp, 2, 2))
     for h in range(npp):
         for h2 in range(npp):
-            _pair_weights(g, ps[h], ps[h2], wt)
+            wt = _pair_weights(int(g), int(ps[h]), int(ps[h2]))
             for ka in range(2):
                 for kb in range(2):
-                    wt1[h, h2, ka, kb] = int(wt[ka, kb, 0])
-                    wc1[h, h2, ka, kb] = wt[ka, kb, 1]
-                    wt2[h, h2, ka, kb] = int(wt[ka, kb, 2])
-                    wc2[h, h2, ka, kb] = wt[ka, kb, 3]
+                    t1, c1, t2, c2 = wt[ka][kb]
+                    wt1[h, h2, ka, kb], wc1[h, h2, ka, kb] = t1, c1
+                    wt2[h, h2, ka, kb], wc2[h, h2, ka, kb] = t2, c2
+    return wt1, wc1, wt2, wc2
 
 
 @njit(cache=True)
@@ -363,6 +364,17 @@ def _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, sw, w, e, nd
 
 
 @njit(cache=True)
+def _pair_weight(C, i, j, wt1, wc1, wt2, wc2, h, h2, ka, kb):
+    """The varphi-mean of ``C_ij`` times the factors of kinds ``ka``, ``kb`` of the wave
+    numbers ``ps[h]``, ``ps[h2]``, from ``C``'s Fourier coefficients (last index) and the
+    pair weights of :func:`_all_pair_weights`."""
+    return (
+        wc1[h, h2, ka, kb] * C[i, j, wt1[h, h2, ka, kb]]
+        + wc2[h, h2, ka, kb] * C[i, j, wt2[h, h2, ka, kb]]
+    )
+
+
+@njit(cache=True)
 def _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv, vals, sw, lw, ke):
     """The Gauss point's part of the element tangent ``ke`` (npp, npp, 12, 12) from the
     coefficients ``HC``, ``LC`` (weights ``sw = sin s w`` and ``lw = lam c_p w``)."""
@@ -378,14 +390,8 @@ def _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv, vals
                 ka = ky[i]
                 for jj in range(NY):
                     kb = ky[jj]
-                    Hb[i, jj] = (
-                        sy[i]
-                        * sy[jj]
-                        * (
-                            wc1[h, h2, ka, kb] * HC[i, jj, wt1[h, h2, ka, kb]]
-                            + wc2[h, h2, ka, kb] * HC[i, jj, wt2[h, h2, ka, kb]]
-                        )
-                    )
+                    w_ = _pair_weight(HC, i, jj, wt1, wc1, wt2, wc2, h, h2, ka, kb)
+                    Hb[i, jj] = sy[i] * sy[jj] * w_
             HD[:] = 0.0
             for t2 in range(dn[h2]):
                 j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
@@ -415,14 +421,7 @@ def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, l
         ka = kd[i]
         for jj in range(NY):
             kb = ky[jj]
-            Lb[i, jj] = (
-                sd[i]
-                * sy[jj]
-                * (
-                    wc1[ha, hb, ka, kb] * LC[i, jj, wt1[ha, hb, ka, kb]]
-                    + wc2[ha, hb, ka, kb] * LC[i, jj, wt2[ha, hb, ka, kb]]
-                )
-            )
+            Lb[i, jj] = sd[i] * sy[jj] * _pair_weight(LC, i, jj, wt1, wc1, wt2, wc2, ha, hb, ka, kb)
     for t2 in range(dn[hb]):
         j, b, v = dr[hb, t2], dc[hb, t2], dv[hb, t2]
         for i in range(3):

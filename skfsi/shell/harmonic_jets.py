@@ -21,7 +21,8 @@ from .harmonic_local import (
     _local_field,
     _mode_w,
     _mode_z,
-    local_forms,
+    _unit_field,
+    local_forms_from,
 )
 
 # --- Koiter's post-buckling terms: truncated Taylor series ("jets") of the energy ----------
@@ -200,8 +201,6 @@ def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PV
     ze = np.zeros(NZ)
     ye = np.empty(NY)
     de = np.empty(3)
-    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
-    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
     for e in range(ne):
         L = s_nodes[e + 1] - s_nodes[e]
         for gp in range(ng):
@@ -228,13 +227,7 @@ def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PV
                         for r in range(3):
                             f2[r] = Fj[r, 4]  # t^2
                 for kk in range(12):
-                    ze[:] = 0.0
-                    f = fld[kk]
-                    b = bas[kk]
-                    ze[3 * f] = Nb[b]
-                    ze[3 * f + 1] = Db[b]
-                    ze[3 * f + 2] = D2b[b]
-                    _local_field(ze, m, phi, D, PVm, odd, ye, de)
+                    _unit_field(Nb, Db, D2b, kk, m, phi, D, PVm, odd, ze, ye, de)
                     acc = 0.0
                     for i in range(NY):
                         acc += g3[i] * ye[i] * S
@@ -332,7 +325,7 @@ def _strain_gradients(S, Y, G):
     L = np.empty((3, NY))
     F = np.empty(3)
     gW = np.empty(NY)
-    local_forms(S, Y, 0.0, 1.0, 0.0, 0.0, H, L, F, G, gW)
+    local_forms_from(S, Y, np.zeros(6), 0.0, 1.0, 0.0, 0.0, H, L, F, G, gW)
 
 
 @njit(cache=True)

@@ -391,6 +391,19 @@ def _local_field(z, m, phi, D, PVm, odd, y, d):
 
 
 @njit(cache=True)
+def _unit_field(Nb, Db, D2b, kk, m, phi, D, PVm, odd, ze, y, d):
+    """:func:`_local_field` of the basis function of local dof ``kk`` (of an element's 12)
+    at a Gauss point with the Hermite values ``Nb, Db, D2b``; ``ze`` (9) a work array."""
+    f = (kk % 6) // 2  # the field: U_x, U_r, V
+    b = kk // 6 * 2 + kk % 2  # its Hermite function
+    ze[:] = 0.0
+    ze[3 * f] = Nb[b]
+    ze[3 * f + 1] = Db[b]
+    ze[3 * f + 2] = D2b[b]
+    _local_field(ze, m, phi, D, PVm, odd, y, d)
+
+
+@njit(cache=True)
 def _base_Y(s_nodes, u, e, gp, Y):
     """``Y`` of the axisymmetric state ``u`` (4 dofs per node) at a Gauss point; returns s."""
     L = s_nodes[e + 1] - s_nodes[e]
