@@ -168,6 +168,29 @@ def _fourier_forms(
     Fc = np.empty((nk, 3))
     vals = np.empty((12, 3))
     ke = np.empty((npp, npp, 12, 12))
+    # the state at a Gauss point (written out here, not a helper kernel: a kernel between
+    # this one and local_forms_from would compile and link that code once more)
+    nh = ms.shape[0]
+    half = nq // 2
+    Yr = np.empty(NY)
+    Y = np.empty(NY)
+    Y0 = np.empty(NY)
+    z = np.empty(NZ)
+    yw = np.empty((nh, NY))
+    imperfect = A0.shape[0] > 0
+    yw0 = np.zeros((nh, NY))
+    eps0 = np.zeros(6)
+    H = np.empty((NY, NY))
+    Lm = np.empty((3, NY))
+    Fv = np.empty(3)
+    Gs = np.empty((6, NY))
+    gW = np.empty(NY)
+    trig = np.empty((2, nk))
+    zero = np.zeros(4 * (ne + 1))
+    Hb = np.empty((NY, NY))
+    HD = np.empty((NY, NZ))
+    XI = np.empty((NZ, NZ))
+    Xz = np.empty((NZ, NZ))
     E = 0.0
     for e in range(ne):
         Le = s_nodes[e + 1] - s_nodes[e]
@@ -178,17 +201,101 @@ def _fourier_forms(
             for k in range(12):
                 b = k // 6 * 2 + k % 2
                 vals[k, 0], vals[k, 1], vals[k, 2] = Nb[b], Db[b], D2b[b]
-            S, Ew = _state_coefficients(
-                s_nodes, nu, beta, tn_gp[e, gp], tt_gp[e, gp], A, A0, ms, g, nq, D, odd, e,
-                gp, residual, tangent, HC, LC, gc, Fc,
-            )  # fmt: skip
+            # The state's forms at the Gauss point as Fourier coefficients in varphi, from
+            # half a period of the trapezoidal rule (nq / 2 + 1 points, the reflection
+            # symmetry): the cos coefficients of the even entries of H and L and the sin
+            # coefficients of the odd ones into HC, LC (with tangent), those of the
+            # energy's gradient and of the force into gc, Fc (with residual).
+            tn, tt = tn_gp[e, gp], tt_gp[e, gp]
+            s = _base_Y(s_nodes, zero, e, gp, Yr)
+            S = np.sin(s)
+            HC[:] = 0.0
+            LC[:] = 0.0
+            gc[:] = 0.0
+            Fc[:] = 0.0
+            # the state's local variables per wave number (their varphi factors below)
+            for h in range(nh):
+                _mode_z(s_nodes, A[h], e, gp, z)
+                _mode_w(z, ms[h], D, yw[h])
+                if imperfect:
+                    _mode_z(s_nodes, A0[h], e, gp, z)
+                    _mode_w(z, ms[h], D, yw0[h])
+            Ew = 0.0
+            for j in range(half + 1):
+                phi = 2.0 * np.pi * j / (nq * g)
+                wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
+                for i in range(NY):
+                    Y[i] = Yr[i]
+                    Y0[i] = Yr[i]
+                for h in range(nh):
+                    c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
+                    for i in range(NY):
+                        f_ = -s_ if odd[i] else c_
+                        Y[i] += (yw[h, i] + yw0[h, i]) * f_
+                        Y0[i] += yw0[h, i] * f_
+                if imperfect:
+                    local_strains(S, Y0, eps0)
+                W = local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, Lm, Fv, Gs, gW)
+                Ew += W * S * wj
+                for t in range(nk):
+                    trig[0, t] = np.cos(t * g * phi) * wj
+                    trig[1, t] = np.sin(t * g * phi) * wj
+                if residual:
+                    for t in range(nk):
+                        for i in range(NY):
+                            gc[t, i] += gW[i] * trig[1 if odd[i] else 0, t]
+                        for i in range(3):
+                            Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
+                if tangent:
+                    for i in range(NY):
+                        for jj in range(NY):
+                            hv = H[i, jj]
+                            tr = trig[1 if odd[i] != odd[jj] else 0]
+                            for t in range(nk):
+                                HC[i, jj, t] += hv * tr[t]
+                    for i in range(3):
+                        for jj in range(NY):
+                            lv = Lm[i, jj]
+                            tr = trig[1 if (i == 2) != odd[jj] else 0]
+                            for t in range(nk):
+                                LC[i, jj, t] += lv * tr[t]
             E += Ew * w
             if residual:
                 _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, S * w, w,
                              e, nd, R, Gl)  # fmt: skip
-            if tangent:
-                _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv,
-                            vals, S * w, lam_cp * w, ke)  # fmt: skip
+            if not tangent:
+                continue
+            sw, lw = S * w, lam_cp * w
+            # the Gauss point's part of the element tangent ke (npp, npp, 12, 12) from the
+            # coefficients HC, LC (weights sin s w and lam c_p w)
+            for h in range(npp):
+                for h2 in range(h, npp):
+                    # the elastic and prestress part of the pair (symmetric: once)
+                    for i in range(NY):
+                        ka = ky[i]
+                        for jj in range(NY):
+                            kb = ky[jj]
+                            w_ = _pair_weight(HC, i, jj, wt1, wc1, wt2, wc2, h, h2, ka, kb)
+                            Hb[i, jj] = sy[i] * sy[jj] * w_
+                    HD[:] = 0.0
+                    for t2 in range(dn[h2]):
+                        j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
+                        for i in range(NY):
+                            HD[i, b] += Hb[i, j] * v
+                    XI[:] = 0.0
+                    for t1 in range(dn[h]):
+                        i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
+                        for b in range(NZ):
+                            XI[a, b] += v * HD[i, b]
+                    for side in range(2 if h2 > h else 1):
+                        ha, hb = (h, h2) if side == 0 else (h2, h)
+                        for a in range(NZ):
+                            for b in range(NZ):
+                                Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
+                        _load_part(
+                            LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz
+                        )
+                        _basis_product(Xz, vals, ke[ha, hb])
         if tangent:
             _element_triplets(ke, e, nd, rows, cols, vals_out)
     return E, R, Gl, rows, cols, vals_out
@@ -246,93 +353,6 @@ def _all_pair_weights(g: int, ps: np.ndarray) -> tuple:
 
 
 @njit(cache=True)
-def _state_coefficients(
-    s_nodes, nu, beta, tn, tt, A, A0, ms, g, nq, D, odd, e, gp, residual, tangent, HC, LC,
-    gc, Fc,
-):  # fmt: skip
-    """The state's forms at one Gauss point as Fourier coefficients in varphi.
-
-    Half a period of the trapezoidal rule (``nq / 2 + 1`` points, the reflection
-    symmetry): the cos coefficients of the even entries of ``H`` and ``L`` and the sin
-    coefficients of the odd ones into ``HC``, ``LC`` (with ``tangent``), those of the
-    energy's gradient and of the force into ``gc``, ``Fc`` (with ``residual``); all
-    overwritten. Returns ``(sin s, the varphi-mean energy density times sin s)``.
-    """
-    ne = s_nodes.shape[0] - 1
-    nh = ms.shape[0]
-    nk = HC.shape[2]
-    half = nq // 2
-    Yr = np.empty(NY)
-    Y = np.empty(NY)
-    Y0 = np.empty(NY)
-    z = np.empty(NZ)
-    yw = np.empty((nh, NY))
-    imperfect = A0.shape[0] > 0
-    yw0 = np.zeros((nh, NY))
-    eps0 = np.zeros(6)
-    H = np.empty((NY, NY))
-    Lm = np.empty((3, NY))
-    Fv = np.empty(3)
-    Gs = np.empty((6, NY))
-    gW = np.empty(NY)
-    trig = np.empty((2, nk))
-    zero = np.zeros(4 * (ne + 1))
-    s = _base_Y(s_nodes, zero, e, gp, Yr)
-    S = np.sin(s)
-    HC[:] = 0.0
-    LC[:] = 0.0
-    gc[:] = 0.0
-    Fc[:] = 0.0
-    # the state's local variables per wave number (their varphi factors below)
-    for h in range(nh):
-        _mode_z(s_nodes, A[h], e, gp, z)
-        _mode_w(z, ms[h], D, yw[h])
-        if imperfect:
-            _mode_z(s_nodes, A0[h], e, gp, z)
-            _mode_w(z, ms[h], D, yw0[h])
-    E = 0.0
-    for j in range(half + 1):
-        phi = 2.0 * np.pi * j / (nq * g)
-        wj = (1.0 if (j == 0 or j == half) else 2.0) / nq
-        for i in range(NY):
-            Y[i] = Yr[i]
-            Y0[i] = Yr[i]
-        for h in range(nh):
-            c_, s_ = np.cos(ms[h] * phi), np.sin(ms[h] * phi)
-            for i in range(NY):
-                f_ = -s_ if odd[i] else c_
-                Y[i] += (yw[h, i] + yw0[h, i]) * f_
-                Y0[i] += yw0[h, i] * f_
-        if imperfect:
-            local_strains(S, Y0, eps0)
-        W = local_forms_from(S, Y, eps0, nu, beta, tn, tt, H, Lm, Fv, Gs, gW)
-        E += W * S * wj
-        for t in range(nk):
-            trig[0, t] = np.cos(t * g * phi) * wj
-            trig[1, t] = np.sin(t * g * phi) * wj
-        if residual:
-            for t in range(nk):
-                for i in range(NY):
-                    gc[t, i] += gW[i] * trig[1 if odd[i] else 0, t]
-                for i in range(3):
-                    Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
-        if tangent:
-            for i in range(NY):
-                for jj in range(NY):
-                    hv = H[i, jj]
-                    tr = trig[1 if odd[i] != odd[jj] else 0]
-                    for t in range(nk):
-                        HC[i, jj, t] += hv * tr[t]
-            for i in range(3):
-                for jj in range(NY):
-                    lv = Lm[i, jj]
-                    tr = trig[1 if (i == 2) != odd[jj] else 0]
-                    for t in range(nk):
-                        LC[i, jj, t] += lv * tr[t]
-    return S, E
-
-
-@njit(cache=True)
 def _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, sw, w, e, nd, R, Gl):
     """The Gauss point's part of the residual: ``R`` (internal, weight ``sw = sin s w``)
     and ``Gl`` (the follower load, weight ``w``) tested with the functions ``ps``."""
@@ -372,43 +392,6 @@ def _pair_weight(C, i, j, wt1, wc1, wt2, wc2, h, h2, ka, kb):
         wc1[h, h2, ka, kb] * C[i, j, wt1[h, h2, ka, kb]]
         + wc2[h, h2, ka, kb] * C[i, j, wt2[h, h2, ka, kb]]
     )
-
-
-@njit(cache=True)
-def _tangent_of(HC, LC, ky, sy, kd, sd, wt1, wc1, wt2, wc2, dn, dr, dc, dv, vals, sw, lw, ke):
-    """The Gauss point's part of the element tangent ``ke`` (npp, npp, 12, 12) from the
-    coefficients ``HC``, ``LC`` (weights ``sw = sin s w`` and ``lw = lam c_p w``)."""
-    npp = ke.shape[0]
-    Hb = np.empty((NY, NY))
-    HD = np.empty((NY, NZ))
-    XI = np.empty((NZ, NZ))
-    Xz = np.empty((NZ, NZ))
-    for h in range(npp):
-        for h2 in range(h, npp):
-            # the elastic and prestress part of the pair (symmetric: once)
-            for i in range(NY):
-                ka = ky[i]
-                for jj in range(NY):
-                    kb = ky[jj]
-                    w_ = _pair_weight(HC, i, jj, wt1, wc1, wt2, wc2, h, h2, ka, kb)
-                    Hb[i, jj] = sy[i] * sy[jj] * w_
-            HD[:] = 0.0
-            for t2 in range(dn[h2]):
-                j, b, v = dr[h2, t2], dc[h2, t2], dv[h2, t2]
-                for i in range(NY):
-                    HD[i, b] += Hb[i, j] * v
-            XI[:] = 0.0
-            for t1 in range(dn[h]):
-                i, a, v = dr[h, t1], dc[h, t1], dv[h, t1] * sw
-                for b in range(NZ):
-                    XI[a, b] += v * HD[i, b]
-            for side in range(2 if h2 > h else 1):
-                ha, hb = (h, h2) if side == 0 else (h2, h)
-                for a in range(NZ):
-                    for b in range(NZ):
-                        Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
-                _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz)
-                _basis_product(Xz, vals, ke[ha, hb])
 
 
 @njit(cache=True)
