@@ -319,16 +319,6 @@ def koiter_terms(
 
 
 @njit(cache=True)
-def _strain_gradients(S, Y, G):
-    """Gradients ``G`` (6 x 15) of the strains (e11, e22, e12, k11, k22, k12) at ``Y``."""
-    H = np.empty((NY, NY))
-    L = np.empty((3, NY))
-    F = np.empty(3)
-    gW = np.empty(NY)
-    local_forms_from(S, Y, np.zeros(6), 0.0, 1.0, 0.0, 0.0, H, L, F, G, gW)
-
-
-@njit(cache=True)
 def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
     """The imperfection's form ``int (C e'(Y_ref) y_1) (e'(Y) y_psi) sin s ds``, two modes of ``n``.
 
@@ -348,6 +338,13 @@ def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
     zero = np.zeros(u.shape[0])
     e0 = np.empty(6)
     er = np.empty(6)
+    # the strains' gradients G0, Gr from local_forms_from (called here, not through a
+    # helper kernel: that would compile and link it once more); the rest is work space
+    eps0 = np.zeros(6)
+    H = np.empty((NY, NY))
+    Lw = np.empty((3, NY))
+    Fw = np.empty(3)
+    gW = np.empty(NY)
     out = 0.0
     for e in range(ne):
         L = s_nodes[e + 1] - s_nodes[e]
@@ -355,8 +352,8 @@ def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
             s = _base_Y(s_nodes, u, e, gp, Y0)
             _base_Y(s_nodes, zero, e, gp, Yr)
             S = np.sin(s)
-            _strain_gradients(S, Y0, G0)
-            _strain_gradients(S, Yr, Gr)
+            local_forms_from(S, Y0, eps0, 0.0, 1.0, 0.0, 0.0, H, Lw, Fw, G0, gW)
+            local_forms_from(S, Yr, eps0, 0.0, 1.0, 0.0, 0.0, H, Lw, Fw, Gr, gW)
             _mode_z(s_nodes, a1, e, gp, z)
             _mode_w(z, n, D, y1)
             _mode_z(s_nodes, apsi, e, gp, z)
