@@ -21,7 +21,8 @@ from .harmonic_local import (
     _local_field,
     _mode_w,
     _mode_z,
-    local_forms,
+    _unit_field,
+    local_forms_from,
 )
 
 # --- Koiter's post-buckling terms: truncated Taylor series ("jets") of the energy ----------
@@ -200,8 +201,6 @@ def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PV
     ze = np.zeros(NZ)
     ye = np.empty(NY)
     de = np.empty(3)
-    fld = np.array([0, 0, 1, 1, 2, 2, 0, 0, 1, 1, 2, 2])
-    bas = np.array([0, 1, 0, 1, 0, 1, 2, 3, 2, 3, 2, 3])
     for e in range(ne):
         L = s_nodes[e + 1] - s_nodes[e]
         for gp in range(ng):
@@ -228,13 +227,7 @@ def koiter_rhs(s_nodes, u, nu, beta, tn_gp, tt_gp, lam_cp, a1, n, m, nphi, D, PV
                         for r in range(3):
                             f2[r] = Fj[r, 4]  # t^2
                 for kk in range(12):
-                    ze[:] = 0.0
-                    f = fld[kk]
-                    b = bas[kk]
-                    ze[3 * f] = Nb[b]
-                    ze[3 * f + 1] = Db[b]
-                    ze[3 * f + 2] = D2b[b]
-                    _local_field(ze, m, phi, D, PVm, odd, ye, de)
+                    _unit_field(Nb, Db, D2b, kk, m, phi, D, PVm, odd, ze, ye, de)
                     acc = 0.0
                     for i in range(NY):
                         acc += g3[i] * ye[i] * S
@@ -326,16 +319,6 @@ def koiter_terms(
 
 
 @njit(cache=True)
-def _strain_gradients(S, Y, G):
-    """Gradients ``G`` (6 x 15) of the strains (e11, e22, e12, k11, k22, k12) at ``Y``."""
-    H = np.empty((NY, NY))
-    L = np.empty((3, NY))
-    F = np.empty(3)
-    gW = np.empty(NY)
-    local_forms(S, Y, 0.0, 1.0, 0.0, 0.0, H, L, F, G, gW)
-
-
-@njit(cache=True)
 def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
     """The imperfection's form ``int (C e'(Y_ref) y_1) (e'(Y) y_psi) sin s ds``, two modes of ``n``.
 
@@ -355,6 +338,13 @@ def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
     zero = np.zeros(u.shape[0])
     e0 = np.empty(6)
     er = np.empty(6)
+    # the strains' gradients G0, Gr from local_forms_from (called here, not through a
+    # helper kernel: that would compile and link it once more); the rest is work space
+    eps0 = np.zeros(6)
+    H = np.empty((NY, NY))
+    Lw = np.empty((3, NY))
+    Fw = np.empty(3)
+    gW = np.empty(NY)
     out = 0.0
     for e in range(ne):
         L = s_nodes[e + 1] - s_nodes[e]
@@ -362,8 +352,8 @@ def imperfection_form(s_nodes, u, nu, beta, a1, apsi, n, D):
             s = _base_Y(s_nodes, u, e, gp, Y0)
             _base_Y(s_nodes, zero, e, gp, Yr)
             S = np.sin(s)
-            _strain_gradients(S, Y0, G0)
-            _strain_gradients(S, Yr, Gr)
+            local_forms_from(S, Y0, eps0, 0.0, 1.0, 0.0, 0.0, H, Lw, Fw, G0, gW)
+            local_forms_from(S, Yr, eps0, 0.0, 1.0, 0.0, 0.0, H, Lw, Fw, Gr, gW)
             _mode_z(s_nodes, a1, e, gp, z)
             _mode_w(z, n, D, y1)
             _mode_z(s_nodes, apsi, e, gp, z)
