@@ -97,31 +97,37 @@ def polyline_arclength(points: np.ndarray, q: np.ndarray) -> np.ndarray:
     (a chord's midpoint, a quadrature point on a mesh facet) that of their projection.
     A numba loop over all segments per point (no (m, n) temporaries).
     """
-    pts = np.ascontiguousarray(points, dtype=float)
-    q = np.ascontiguousarray(np.asarray(q, dtype=float).reshape(-1, 2))
+    # C-ordered, writable float64: the kernel's one signature (a readonly or Fortran
+    # array would compile it again)
+    pts = np.require(points, dtype=float, requirements=["C", "W"])
+    q = np.require(np.reshape(q, (-1, 2)), dtype=float, requirements=["C", "W"])
     return _arclength_kernel(pts, q)
 
 
 @njit(cache=True)
 def _arclength_kernel(pts: np.ndarray, q: np.ndarray) -> np.ndarray:
+    # the clamp by comparisons, not min / max: those are numba overloads compiled apart
     n = pts.shape[0] - 1
     s_v = np.zeros(n + 1)
     for k in range(n):
         s_v[k + 1] = s_v[k] + math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
-    out = np.empty(q.shape[0])
+    out = np.zeros(q.shape[0])
     for i in range(q.shape[0]):
-        best, best_s = np.inf, 0.0
+        best = np.inf
         for k in range(n):
             ax, ay = pts[k, 0], pts[k, 1]
             abx, aby = pts[k + 1, 0] - ax, pts[k + 1, 1] - ay
             aqx, aqy = q[i, 0] - ax, q[i, 1] - ay
             t = (aqx * abx + aqy * aby) / (abx * abx + aby * aby)
-            t = min(max(t, 0.0), 1.0)
+            if t < 0.0:
+                t = 0.0
+            elif t > 1.0:
+                t = 1.0
             dx, dy = aqx - t * abx, aqy - t * aby
             d = dx * dx + dy * dy
             if d < best:
-                best, best_s = d, s_v[k] + t * (s_v[k + 1] - s_v[k])
-        out[i] = best_s
+                best = d
+                out[i] = s_v[k] + t * (s_v[k + 1] - s_v[k])
     return out
 
 

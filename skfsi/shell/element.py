@@ -33,6 +33,8 @@ pressure acts on the concave side and pushes along ``-n``, i.e. downstream.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._numba import njit  # cache outside the package: see skfsi._numba
@@ -126,6 +128,14 @@ def hermite_values(xi, L):
         -1,
     )
     return N, D, D2
+
+
+#: Variables at a Gauss point in :func:`assemble`: (psi, phi, psi', phi', psi'', phi'').
+NY = 6
+#: The unit element's cubic Hermite basis at the Gauss points (values, d/dxi, d2/dxi2),
+#: :func:`hermite`'s bit for bit: :func:`assemble` scales them to each element (numba
+#: freezes global arrays into the kernel as constants).
+_N1, _D1, _D21 = hermite_values(GAUSS_X, 1.0)
 
 
 @njit(cache=True)
@@ -261,175 +271,204 @@ def assemble(s_nodes, u, nu, beta, load_kind, want_tangent, tn_gp, tt_gp):
     K_int = np.zeros((nb, ndof if want_tangent else 0))
     K_g = np.zeros((nb, ndof if want_tangent else 0))
     energy = 0.0
-    # Scratch, allocated once: the kernel runs inside every Newton iteration.
-    G = np.empty((4, NV))
-    Hs = np.empty((4, NV, NV))
-    gW = np.empty(NV)
-    HW = np.empty((NV, NV))
-    v = np.empty(NV)
-    fe = np.empty(8)
-    ge = np.empty(8)
-    ke = np.empty((8, 8))
-    kg = np.empty((8, 8))
-    # Per local dof k: which field it interpolates (0: u_x, 1: u_r) and its basis index.
-    fld = np.array([0, 0, 1, 1, 0, 0, 1, 1])
-    bas = np.array([0, 1, 0, 1, 2, 3, 2, 3])
-    Nk = np.empty(8)
-    Dk = np.empty(8)
-    D2k = np.empty(8)
-    B = np.zeros((NV, 8))
-    HB = np.empty((NV, 8))
-    ng = GAUSS_X.shape[0]
-    # Hermite basis on the unit element at the Gauss points; scaled by L below.
-    N1 = np.empty((ng, 4))
-    D1 = np.empty((ng, 4))
-    D21 = np.empty((ng, 4))
-    for gp in range(ng):
-        a, b, c = hermite(GAUSS_X[gp], 1.0)
-        # element-wise: an array-to-slice assignment compiles numba's shape-mismatch
-        # error message (its unicode formatting): ~4 s of the first run's compile
-        for i in range(4):
-            N1[gp, i] = a[i]
-            D1[gp, i] = b[i]
-            D21[gp, i] = c[i]
-    sc = np.empty(4)
+    # One flat kernel, its scratch allocated once (it runs inside every Newton iteration)
+    # and of two array kinds only: numba's compile grows with the operations it types
+    # and lowers, each call of a kernel and each array signature costs more (see
+    # validation/bench_compile.py). At a Gauss point y = y0 + B u_e holds
+    # (psi, phi, psi', phi', psi'', phi'') from the element's 8 dofs; B's zeros never change.
+    B = np.zeros((NY, 8))
+    y = np.zeros(NY)
+    # The strains' gradients G[a] in y and their Hessians' upper triangles Hs[a NY + i, j]
+    # (e1's constant); the energy density's gradient gW and Hessian HW; the load's
+    # integrand c[t] per test variable t in (psi, phi, psi', phi') and its gradients
+    # Cg[t]; H B; the element's vectors and matrices.
+    G = np.zeros((4, NY))
+    Hs = np.zeros((4 * NY, NY))
+    Hs[2, 2] = 2.0
+    Hs[3, 3] = 2.0
+    gW = np.zeros(NY)
+    HW = np.zeros((NY, NY))
+    c = np.zeros(NY)
+    Cg = np.zeros((NY, NY))
+    HB = np.zeros((NY, 8))
+    fe = np.zeros(8)
+    ge = np.zeros(8)
+    ke = np.zeros((8, 8))
+    kg = np.zeros((8, 8))
     for e in range(n_nodes - 1):
         sa = s_nodes[e]
         L = s_nodes[e + 1] - sa
         d0 = 4 * e
-        fe[:] = 0.0
-        ge[:] = 0.0
-        if want_tangent:
-            ke[:, :] = 0.0
-            kg[:, :] = 0.0
+        for k in range(8):
+            fe[k] = 0.0
+            ge[k] = 0.0
+            for j in range(8):
+                ke[k, j] = 0.0
+                kg[k, j] = 0.0
         for gp in range(GAUSS_X.shape[0]):
-            xi = GAUSS_X[gp]
-            s = sa + xi * L
+            s = sa + GAUSS_X[gp] * L
             w = GAUSS_W[gp] * L
-            # value basis ~ (1, L), slope ~ (1/L, 1), curvature ~ (1/L^2, 1/L)
-            sc[0] = 1.0
-            sc[1] = L
-            sc[2] = 1.0
-            sc[3] = L
-            for k in range(8):
-                i = bas[k]
-                Nk[k] = N1[gp, i] * sc[i]
-                Dk[k] = D1[gp, i] * sc[i] / L
-                D2k[k] = D21[gp, i] * sc[i] / (L * L)
-            sn = np.sin(s)
-            cs = np.cos(s)
-            psi = cs - 1.0
-            phi = sn
-            v[0] = sn
-            v[1] = -sn
-            v[2] = cs
-            v[3] = -cs
-            v[4] = -sn
-            for k in range(8):
-                uk = u[d0 + k]
-                if fld[k] == 0:
-                    psi += Nk[k] * uk
-                    v[1] += Dk[k] * uk
-                    v[3] += D2k[k] * uk
-                else:
-                    phi += Nk[k] * uk
-                    v[0] += Nk[k] * uk
-                    v[2] += Dk[k] * uk
-                    v[4] += D2k[k] * uk
+            # basis i (node i >> 1) scaled to the element: value ~ (1, L), slope ~
+            # (1/L, 1), curvature ~ (1/L^2, 1/L); u_x's dof 4 (i >> 1) + (i & 1), u_r's + 2
+            for i in range(4):
+                sc = L if i & 1 else 1.0
+                kx = 4 * (i >> 1) + (i & 1)
+                B[0, kx] = _N1[gp, i] * sc
+                B[2, kx] = _D1[gp, i] * sc / L
+                B[4, kx] = _D21[gp, i] * sc / (L * L)
+                B[1, kx + 2] = B[0, kx]
+                B[3, kx + 2] = B[2, kx]
+                B[5, kx + 2] = B[4, kx]
+            sn = math.sin(s)
+            cs = math.cos(s)
+            y[0] = cs - 1.0
+            y[1] = sn
+            y[2] = -sn
+            y[3] = cs
+            y[4] = -cs
+            y[5] = -sn
+            for m in range(NY):
+                for k in range(8):
+                    y[m] += B[m, k] * u[d0 + k]
+            psi = y[0]
+            phi = y[1]
+            p = y[2]
+            q = y[3]
+            P = y[4]
+            Q = y[5]
+            # The strains of :func:`strains` (the same expressions): e1 = p^2 + q^2 - 1,
+            # e2 = phi^2 / S2 - 1, k1 = N K - 1 with N = p Q - q P (bilinear in (p, q) x
+            # (P, Q)) and K = 1 / J = 1 / sqrt(p^2 + q^2), k2 = -M K / S2 - 1 with M = phi p.
+            S2 = sn * sn
+            e1 = p * p + q * q - 1.0
+            G[0, 2] = 2.0 * p
+            G[0, 3] = 2.0 * q
+            e2 = phi * phi / S2 - 1.0
+            G[1, 1] = 2.0 * phi / S2
+            Hs[NY + 1, 1] = 2.0 / S2
+            K = 1.0 / math.sqrt(p * p + q * q)
+            K3 = K * K * K
+            K5 = K3 * K * K
+            Kp = -p * K3
+            Kq = -q * K3
+            Kpp = -K3 + 3.0 * p * p * K5
+            Kqq = -K3 + 3.0 * q * q * K5
+            Kpq = 3.0 * p * q * K5
+            N = p * Q - q * P
+            k1 = N * K - 1.0
+            G[2, 2] = Q * K + N * Kp
+            G[2, 3] = -P * K + N * Kq
+            G[2, 4] = -q * K
+            G[2, 5] = p * K
+            Hs[2 * NY + 2, 2] = 2.0 * Q * Kp + N * Kpp
+            Hs[2 * NY + 3, 3] = -2.0 * P * Kq + N * Kqq
+            Hs[2 * NY + 2, 3] = Q * Kq - P * Kp + N * Kpq
+            Hs[2 * NY + 2, 4] = -q * Kp
+            Hs[2 * NY + 2, 5] = K + p * Kp
+            Hs[2 * NY + 3, 4] = -K - q * Kq
+            Hs[2 * NY + 3, 5] = p * Kq
+            M = phi * p
+            k2 = -M * K / S2 - 1.0
+            G[3, 1] = -p * K / S2
+            G[3, 2] = -(phi * K + M * Kp) / S2
+            G[3, 3] = -(M * Kq) / S2
+            Hs[3 * NY + 1, 2] = -(K + p * Kp) / S2
+            Hs[3 * NY + 1, 3] = -(p * Kq) / S2
+            Hs[3 * NY + 2, 2] = -(2.0 * phi * Kp + M * Kpp) / S2
+            Hs[3 * NY + 2, 3] = -(phi * Kq + M * Kpq) / S2
+            Hs[3 * NY + 3, 3] = -(M * Kqq) / S2
+            # :func:`energy_density`: g(e) + beta g(k), its gradient and Hessian in y;
+            # d_a = dW/d(e1, e2, k1, k2), the quadratic form's second derivatives constant
+            # (a product, not ** 2: numba compiles an integer power for it)
+            W = (1.0 - nu) * (e1 * e1 + e2 * e2) + nu * ((e1 + e2) * (e1 + e2))
+            W += beta * ((1.0 - nu) * (k1 * k1 + k2 * k2) + nu * ((k1 + k2) * (k1 + k2)))
+            d_0 = 2.0 * (e1 + nu * e2)
+            d_1 = 2.0 * (e2 + nu * e1)
+            d_2 = 2.0 * beta * (k1 + nu * k2)
+            d_3 = 2.0 * beta * (k2 + nu * k1)
+            for i in range(NY):
+                gW[i] = d_0 * G[0, i] + d_1 * G[1, i] + d_2 * G[2, i] + d_3 * G[3, i]
+                for j in range(i, NY):  # symmetric: the lower triangle is mirrored
+                    HW[i, j] = (
+                        d_0 * Hs[i, j]
+                        + d_1 * Hs[NY + i, j]
+                        + d_2 * Hs[2 * NY + i, j]
+                        + d_3 * Hs[3 * NY + i, j]
+                        + 2.0 * (G[0, i] * G[0, j] + G[1, i] * G[1, j])
+                        + 2.0 * nu * (G[0, i] * G[1, j] + G[1, i] * G[0, j])
+                        + 2.0 * beta * (G[2, i] * G[2, j] + G[3, i] * G[3, j])
+                        + 2.0 * beta * nu * (G[2, i] * G[3, j] + G[3, i] * G[2, j])
+                    )
+                    HW[j, i] = HW[i, j]
             ws = sn * w
-            energy += energy_density(sn * sn, v, nu, beta, G, Hs, gW, HW) * ws
-            # B^T gW with B sparse: u_x dofs feed (psi', psi''), u_r dofs (phi, phi', phi'')
+            energy += W * ws
+            if load_kind == VOLUME:
+                # gradient of V = 1/3 int phi (psi phi' - psi' phi) ds
+                c[0] = phi * q / 3.0
+                c[1] = (psi * q - 2.0 * p * phi) / 3.0
+                c[2] = -phi * phi / 3.0
+                c[3] = phi * psi / 3.0
+                Cg[0, 1] = q / 3.0
+                Cg[0, 3] = phi / 3.0
+                Cg[1, 0] = q / 3.0
+                Cg[1, 1] = -2.0 * p / 3.0
+                Cg[1, 2] = -2.0 * phi / 3.0
+                Cg[1, 3] = psi / 3.0
+                Cg[2, 1] = -2.0 * phi / 3.0
+                Cg[3, 0] = phi / 3.0
+                Cg[3, 1] = psi / 3.0
+            else:
+                # int phi [tn (-phi' dpsi + psi' dphi) + tt (psi' dpsi + phi' dphi)] ds:
+                # J n = (-phi', psi') and J t = (psi', phi') with J ds the deformed
+                # length; FOLLOWER: a unit pressure on the concave side, tn = -1, tt = 0
+                tn, tt = -1.0, 0.0
+                if load_kind == TRACTION:
+                    tn = tn_gp[e, gp]
+                    tt = tt_gp[e, gp]
+                A = -tn * q + tt * p
+                C = tn * p + tt * q
+                c[0] = phi * A
+                c[1] = phi * C
+                Cg[0, 1] = A
+                Cg[0, 2] = phi * tt
+                Cg[0, 3] = -tn * phi
+                Cg[1, 1] = C
+                Cg[1, 2] = phi * tn
+                Cg[1, 3] = phi * tt
+            # B^T gW and B^T c; B^T HW B (symmetric) and B^T Cg B
             for k in range(8):
-                if fld[k] == 0:
-                    fe[k] += (Dk[k] * gW[1] + D2k[k] * gW[3]) * ws
-                else:
-                    fe[k] += (Nk[k] * gW[0] + Dk[k] * gW[2] + D2k[k] * gW[4]) * ws
-            if want_tangent:
-                for k in range(8):
-                    B[:, k] = 0.0
-                    if fld[k] == 0:
-                        B[1, k] = Dk[k]
-                        B[3, k] = D2k[k]
-                    else:
-                        B[0, k] = Nk[k]
-                        B[2, k] = Dk[k]
-                        B[4, k] = D2k[k]
-                for m in range(NV):
-                    for j in range(8):
-                        acc = 0.0
-                        for i in range(NV):
-                            acc += HW[m, i] * B[i, j]
-                        HB[m, j] = acc * ws
-                for k in range(8):
-                    for j in range(k, 8):  # B^T H B is symmetric
-                        acc = 0.0
-                        for m in range(NV):
-                            acc += B[m, k] * HB[m, j]
-                        ke[k, j] += acc
-                        if j != k:
-                            ke[j, k] += acc
-            dpsi = v[1]
-            dphi = v[2]
-            tn, tt = -1.0, 0.0  # FOLLOWER: unit pressure on the concave side
-            if load_kind == TRACTION:
-                tn = tn_gp[e, gp]
-                tt = tt_gp[e, gp]
+                acc = 0.0
+                acl = 0.0
+                for m in range(NY):
+                    acc += B[m, k] * gW[m]
+                    acl += B[m, k] * c[m]
+                fe[k] += acc * ws
+                ge[k] += acl * w
+            if not want_tangent:
+                continue
+            for m in range(NY):
+                for j in range(8):
+                    acc = 0.0
+                    acl = 0.0
+                    for i in range(NY):
+                        acc += HW[m, i] * B[i, j]
+                        acl += Cg[m, i] * B[i, j]
+                    HB[m, j] = acc * ws
+                    acl *= w
+                    for k in range(8):
+                        kg[k, j] += B[m, k] * acl
             for k in range(8):
-                # test functions of the psi (u_x) and phi (u_r) fields
-                tx = Nk[k] if fld[k] == 0 else 0.0
-                tr = Nk[k] if fld[k] == 1 else 0.0
-                if load_kind != VOLUME:
-                    # int phi [tn (-phi' dpsi + psi' dphi) + tt (psi' dpsi + phi' dphi)] ds:
-                    # J n = (-phi', psi') and J t = (psi', phi') with J ds the deformed length
-                    ge[k] += (
-                        phi * ((-tn * dphi + tt * dpsi) * tx + (tn * dpsi + tt * dphi) * tr) * w
-                    )
-                else:
-                    # gradient of V = 1/3 int phi (psi phi' - psi' phi) ds
-                    dtx = Dk[k] if fld[k] == 0 else 0.0
-                    dtr = Dk[k] if fld[k] == 1 else 0.0
-                    ge[k] += (
-                        (
-                            phi * dphi * tx
-                            + (psi * dphi - 2.0 * dpsi * phi) * tr
-                            - phi * phi * dtx
-                            + phi * psi * dtr
-                        )
-                        * w
-                        / 3.0
-                    )
-            if want_tangent:
-                for k in range(8):
-                    xk = Nk[k] if fld[k] == 0 else 0.0
-                    rk = Nk[k] if fld[k] == 1 else 0.0
-                    dxk = Dk[k] if fld[k] == 0 else 0.0
-                    drk = Dk[k] if fld[k] == 1 else 0.0
-                    for j in range(8):
-                        xj = Nk[j] if fld[j] == 0 else 0.0
-                        rj = Nk[j] if fld[j] == 1 else 0.0
-                        dxj = Dk[j] if fld[j] == 0 else 0.0
-                        drj = Dk[j] if fld[j] == 1 else 0.0
-                        if load_kind != VOLUME:
-                            d_gx = -tn * (rj * dphi + phi * drj) + tt * (rj * dpsi + phi * dxj)
-                            d_gr = tn * (rj * dpsi + phi * dxj) + tt * (rj * dphi + phi * drj)
-                            kg[k, j] += (xk * d_gx + rk * d_gr) * w
-                        else:
-                            kg[k, j] += (
-                                (
-                                    dphi * (xk * rj + rk * xj)
-                                    + phi * (xk * drj + drk * xj)
-                                    - 2.0 * dpsi * rk * rj
-                                    - 2.0 * phi * (rk * dxj + dxk * rj)
-                                    + psi * (rk * drj + drk * rj)
-                                )
-                                * w
-                                / 3.0
-                            )
+                for j in range(k, 8):
+                    acc = 0.0
+                    for m in range(NY):
+                        acc += B[m, k] * HB[m, j]
+                    ke[k, j] += acc
+                    if j != k:
+                        ke[j, k] += acc
         for k in range(8):
             f_int[d0 + k] += fe[k]
             gl[d0 + k] += ge[k]
-        if want_tangent:
-            for k in range(8):
+            if want_tangent:
                 for j in range(8):
                     K_int[BW + k - j, d0 + j] += ke[k, j]
                     K_g[BW + k - j, d0 + j] += kg[k, j]

@@ -50,7 +50,9 @@ class Traction:
     tt: np.ndarray
 
     def __post_init__(self) -> None:
-        tn, tt = (np.ascontiguousarray(a, dtype=float) for a in (self.tn, self.tt))
+        # copies, C-ordered and writable: the element kernel compiles once per array type
+        # (a readonly or Fortran-ordered field would be a second cold compile)
+        tn, tt = (np.array(a, dtype=float, order="C") for a in (self.tn, self.tt))
         if tn.ndim != 2 or tn.shape != tt.shape:
             raise ValueError(
                 f"tn and tt must be arrays of the same shape (elements, 4), got "
