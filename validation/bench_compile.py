@@ -9,17 +9,27 @@ new process is measured against (issue 23, 2: within 2x). Per run: wall time, CP
 shared cores), the seconds numba compiled skfsi's kernels (CPU, from numba's
 ``numba:compile`` event in the child), the number of signatures compiled (skfsi's
 kernels and numba's own overloads they call) and the load average. A warm run must
-compile nothing (``cache=True`` keeps working).
+compile nothing (``cache=True`` keeps working: the script fails if one does); a skfsi kernel compiled for two signatures (C
+and A layouts, readonly arrays, int32 and int64 are separate compiles) is listed.
+
+A compile's seconds are the CPU of the thread that compiles (numba compiles in the
+calling thread; the progress line's ticker and BLAS threads are left out), from numba's
+``numba:compile`` event, which fires on a cache miss only. Each compile is charged to the
+nearest skfsi kernel it was compiled for (numba's overloads, ``np.zeros`` and the like,
+compile once per process and signature: to the first kernel that needs them); the
+command's summary gives the exclusive seconds per skfsi module.
 
 Commands: the README's main job ``skfsi snap --plot snap.png`` and ``skfsi shell
 --theta-deg 60 --R-over-h 50 --modes 12`` (the harmonic scan). Medians of 3 cold and 3
 warm runs each; ``--quick`` (CI): the main job only, one cold run (it fails if the job
-fails); ``--main-only``: the main job's rows. Writes ``bench_compile.csv`` (medians,
-the machine and load beside them) and ``bench_compile_kernels.csv`` (the first cold
-run's compile CPU per kernel: inclusive of the kernels and overloads it compiles first,
-and exclusive).
+fails); ``--main-only``: the main job's rows; ``--repeat N``: N runs of each (3).
+Writes ``bench_compile.csv`` (medians, the machine and load beside them) and
+``bench_compile_kernels.csv`` (the first cold run's compiles in the order they end:
+kernel, signature, the skfsi kernel it is charged to, compile CPU inclusive of the
+kernels and overloads it compiles first, and exclusive).
 
-    OPENBLAS_NUM_THREADS=1 python validation/bench_compile.py [--quick] [--main-only] [--out DIR]
+    OPENBLAS_NUM_THREADS=1 python validation/bench_compile.py [--quick] [--main-only]
+        [--repeat N] [--out DIR]
 """
 
 from __future__ import annotations
@@ -55,17 +65,22 @@ def _child(out: str, argv: list[str], calls: int) -> None:
 
     from numba.core import event
 
-    compiles = []  # (depth, kernel, cpu seconds inclusive)
-    stack = []
+    compiles = []  # (depth, kernel, cpu seconds inclusive, signature, charged to)
+    stack = []  # (thread CPU at the start, kernel) of the open compiles
 
     class Timer(event.Listener):
         def on_start(self, e):
-            stack.append(time.process_time())
+            f = e.data["dispatcher"].py_func
+            stack.append((time.thread_time(), f"{f.__module__}.{f.__qualname__}"))
 
         def on_end(self, e):
-            f = e.data["dispatcher"].py_func
-            kernel = f"{f.__module__}.{f.__qualname__}"
-            compiles.append((len(stack) - 1, kernel, time.process_time() - stack.pop()))
+            t0, kernel = stack.pop()
+            sig = ", ".join(str(a) for a in e.data["args"])
+            owner = next(
+                (k for _, k in reversed(stack + [(t0, kernel)]) if k.startswith("skfsi.")),
+                kernel,
+            )
+            compiles.append((len(stack), kernel, time.thread_time() - t0, sig, owner))
 
     event.register("numba:compile", Timer())
     from skfsi.cli import main
@@ -85,14 +100,33 @@ def _child(out: str, argv: list[str], calls: int) -> None:
         json.dump(record, f)
 
 
-def _exclusive(compiles: list) -> list[tuple[str, float, float]]:
-    """Per compile (in the order they end): kernel, inclusive and exclusive CPU seconds."""
+def _exclusive(compiles: list) -> list[tuple]:
+    """Per compile (in the order they end): depth, kernel, inclusive and exclusive CPU
+    seconds, signature, the skfsi kernel it is charged to."""
     out, children = [], {}
-    for depth, kernel, cpu in compiles:  # a compile ends after those it started
+    for depth, kernel, cpu, sig, owner in compiles:  # a compile ends after those it started
         inner = children.pop(depth + 1, 0.0)
         children[depth] = children.get(depth, 0.0) + cpu
-        out.append((depth, kernel, cpu, cpu - inner))
+        out.append((depth, kernel, cpu, cpu - inner, sig, owner))
     return out
+
+
+def _by_module(compiles: list) -> dict[str, float]:
+    """Exclusive compile CPU per skfsi module (of the kernel each compile is charged to)."""
+    out: dict[str, float] = {}
+    for _, _, _, own, _, owner in _exclusive(compiles):
+        module = owner.rsplit(".", 1)[0]
+        out[module] = out.get(module, 0.0) + own
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def _twice(compiles: list) -> dict[str, list[str]]:
+    """The skfsi kernels compiled for more than one signature, with their signatures."""
+    sigs: dict[str, list[str]] = {}
+    for _, kernel, _, sig, _ in compiles:
+        if kernel.startswith("skfsi."):
+            sigs.setdefault(kernel, []).append(sig)
+    return {k: v for k, v in sigs.items() if len(v) > 1}
 
 
 def run(argv: list[str], cache: str, tmp: str, calls: int = 1) -> dict:
@@ -152,8 +186,9 @@ def main() -> int:
 
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--main-only", action="store_true", help="the main job's rows only")
+    p.add_argument("--repeat", type=int, default=3, help="runs of each command (3)")
     args = p.parse_args()
-    repeat = 1 if args.quick else 3
+    repeat = 1 if args.quick else args.repeat
     names = list(COMMANDS)[:1] if args.quick or args.main_only else list(COMMANDS)
     rows, kernel_rows = [], []
     for name in names:
@@ -174,16 +209,24 @@ def main() -> int:
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
             if k == 0:
-                for depth, kernel, cpu, own in _exclusive(runs["cold"][0]["compiles"]):
+                first = runs["cold"][0]["compiles"]
+                for depth, kernel, cpu, own, sig, owner in _exclusive(first):
                     kernel_rows.append(
                         {
                             "command": f"skfsi {name}",
                             "kernel": kernel,
+                            "signature": sig,
+                            "charged_to": owner,
                             "depth": depth,
                             "compile_cpu_s": round(cpu, 3),
                             "exclusive_cpu_s": round(own, 3),
                         }
                     )
+                modules = ", ".join(f"{m} {t:.2f}" for m, t in _by_module(first).items())
+                print(f"skfsi {name}: first cold run's compile CPU by module: {modules}")
+                twice = _twice(first)
+                if twice:
+                    print(f"skfsi {name}: kernels compiled for several signatures: {twice}")
         for state, rs in runs.items():
             if not rs:
                 continue
