@@ -9,8 +9,9 @@ new process is measured against (issue 23, 2: within 2x). Per run: wall time, CP
 shared cores), the seconds numba compiled skfsi's kernels (CPU, from numba's
 ``numba:compile`` event in the child), the number of signatures compiled (skfsi's
 kernels and numba's own overloads they call) and the load average. A warm run must
-compile nothing (``cache=True`` keeps working: the script fails if one does); a skfsi kernel compiled for two signatures (C
-and A layouts, readonly arrays, int32 and int64 are separate compiles) is listed.
+compile nothing (``cache=True`` keeps working: the script fails if one does); a skfsi
+kernel compiled for two signatures (C and A layouts, readonly arrays, int32 and int64
+are separate compiles) is listed.
 
 A compile's seconds are the CPU of the thread that compiles (numba compiles in the
 calling thread; the progress line's ticker and BLAS threads are left out), from numba's
