@@ -14,6 +14,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,8 @@ __all__ = [
     "CoupledExtremum",
     "coupled_threshold",
     "coupled_minimum",
+    "keep_thresholds",
+    "kept_threshold",
     "RampResult",
     "ramp_threshold",
 ]
@@ -252,9 +255,51 @@ def coupled_threshold(
     if problem is None:
         options = options or CouplingOptions()
         problem = CoupledCap(model, R_over_Rc, options, domain)
-    else:
-        model, options = problem.model, problem.options
+        res = _threshold(problem, model, options, t0)
+        if _KEPT is not None:
+            _keep((model, float(R_over_Rc), options, problem.domain), res, problem)
+        return res
+    model, options = problem.model, problem.options
     return _threshold(problem, model, options, t0)
+
+
+#: Within :func:`keep_thresholds`: the last :data:`KEPT_THRESHOLDS` coupled thresholds
+#: computed without a given problem, with their problem, by ``(model, R_over_Rc,
+#: options, domain)``: a design meets its valve's threshold again in the valve's loop.
+_KEPT: dict | None = None
+KEPT_THRESHOLDS = 2
+
+
+@contextmanager
+def keep_thresholds():
+    """The scope of :func:`kept_threshold` (nested scopes share the outer one)."""
+    global _KEPT
+    if _KEPT is not None:
+        yield
+        return
+    _KEPT = {}
+    try:
+        yield
+    finally:
+        _KEPT = None
+
+
+def _keep(key: tuple, res: CoupledExtremum, problem: CoupledCap) -> None:
+    _KEPT.pop(key, None)
+    _KEPT[key] = (res, problem)
+    while len(_KEPT) > KEPT_THRESHOLDS:
+        del _KEPT[next(iter(_KEPT))]
+
+
+def kept_threshold(
+    model: CapModel, R_over_Rc: float, options: CouplingOptions, domain: FlowDomain
+) -> tuple[CoupledExtremum, CoupledCap] | None:
+    """``(threshold, problem)`` of :func:`coupled_threshold` on these inputs within
+    :func:`keep_thresholds`, taken out (the problem's solver then goes on from it), or
+    None."""
+    if _KEPT is None:
+        return None
+    return _KEPT.pop((model, float(R_over_Rc), options, domain), None)
 
 
 def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremum:
