@@ -17,6 +17,7 @@ from ..checks import ConvergenceError
 from ..flow import FlowDomain
 from ..mesh import InnerWall
 from ..numerics.march import march
+from ..shell.contact import rim_corner
 from ..shell.model import CapModel
 from ..shell.reset import shell_reset
 from .coupled import (
@@ -26,6 +27,7 @@ from .coupled import (
     LipContact,
     coupled_minimum,
     coupled_threshold,
+    kept_threshold,
 )
 from .sealed import SealedCap, SealedState, _Below, _next, _zero_force
 from .valve_flow import LiftedCap, tube_share, valve_pressures
@@ -214,8 +216,14 @@ def valve_loop(
 def _open_branch(loop: _Stages):
     """1. The open branch up to the snap: ``(open_cap, threshold)``, its states said."""
     loop.say("open branch: the threshold")
-    open_cap = CoupledCap(loop.model, loop.R_over_Rc, loop.options, loop.domain)
-    th = coupled_threshold(loop.model, loop.R_over_Rc, problem=open_cap)
+    # a design's threshold in its valve, on this domain, is this one: taken over with its
+    # problem (keep_thresholds), the loop goes on from it as if it had found it
+    kept = kept_threshold(loop.model, loop.R_over_Rc, loop.options, loop.domain)
+    if kept is not None:
+        th, open_cap = kept
+    else:
+        open_cap = CoupledCap(loop.model, loop.R_over_Rc, loop.options, loop.domain)
+        th = coupled_threshold(loop.model, loop.R_over_Rc, problem=open_cap)
     stable = [st for st in th.path if st.w <= th.w * (1 + 1e-12)]
     if min(st.w for st in stable) > 0.6 * th.w:
         # the march starts near the threshold: one state halfway for the loop's curve
@@ -245,6 +253,7 @@ def _sealed_branch(loop: _Stages, th, L: float, contact: str, lip_radius: float)
     try:
         x0, cp0, mode0 = cap.pressed(start)
         T0 = cap.unit_traction(x0[: model.ndof], cp0)
+        rest = _rest_state(cap, x0, cp0, mode0, T0)
         out.up = [
             cap.solve_at_load(lam_snap, x0, T0, cp0.s, lam0=0.0, where=" (the snap)", mode=mode0)
         ]
@@ -259,7 +268,7 @@ def _sealed_branch(loop: _Stages, th, L: float, contact: str, lip_radius: float)
         dp_sealed = valve_pressures(up[0].solution, loop.inner)[0]
         out.S_bar = (dp_sealed - loop.points[-1].dp_total) / L
         loop.add("sealed", up, lambda s: s.force)
-        out.lift = _lift_off(loop, cap, up, lam_snap)
+        out.lift = _lift_off(loop, cap, up, lam_snap, rest)
         return out
     loop.notes.append(
         "no pressure jump S at the snap: at the snap's flow rate the cap rests off the "
@@ -284,13 +293,35 @@ def _sealed_branch(loop: _Stages, th, L: float, contact: str, lip_radius: float)
     return out
 
 
-def _lift_off(loop: _Stages, cap: SealedCap, up: list, lam_snap: float) -> SealedState | None:
+def _rest_state(cap: SealedCap, x0: np.ndarray, point, mode: str, T0) -> SealedState:
+    """The sealed branch at zero flow: the cap held on the lip at rest (``x0``, its
+    contact ``point``, :meth:`SealedCap.pressed`), exact with no flow solve (its load is
+    zero; ``T0`` its shape's unit traction, where the branch's next state starts)."""
+    n = cap.model.ndof
+    pin = mode == "pin"
+    if pin:
+        _, _, _, nn, _, _ = rim_corner(cap.model, x0[:n], cap.offset)
+        force = float(x0[n : n + 2] @ nn)
+    else:
+        force = float(x0[n])
+    rim_force = x0[n : n + 2].copy() if pin else None
+    q = x0[:n].copy()
+    return SealedState(0.0, q, force, point, T0, 0, [], None, cap.model.w(q), rim_force, mode)
+
+
+def _lift_off(
+    loop: _Stages, cap: SealedCap, up: list, lam_snap: float, rest: SealedState | None = None
+) -> SealedState | None:
     """Down the sealed branch from the snap to the lift-off (None: not found, a note
     says why), its states said in the loop's order.
 
     The seal force is close to linear in the flow rate (the load is, the shell's
-    response to it nearly so): extrapolated to zero from the last two states, solved
-    there, refined by secant steps until it is LIFT_TOL small.
+    response to it nearly so): the secant through the state at SEALED_DOWN times the
+    snap and the branch at rest (``rest``: exact, no flow solve; its force, negative
+    where the lip pulls the cap at rest, brackets the zero with the former's), solved
+    there, refined by secant steps until it is LIFT_TOL small. Without ``rest`` (or with
+    its force already within LIFT_TOL: it has no flow of its own to report) the first
+    step extrapolates from the snap's state instead.
     """
     down = [up[0]]
     lift = None
@@ -303,8 +334,13 @@ def _lift_off(loop: _Stages, cap: SealedCap, up: list, lam_snap: float) -> Seale
     if len(down) > 1 and abs(down[-1].force) <= tol:
         lift = down[-1]
     elif len(down) > 1:
+        a, b = down[-2], down[-1]
+        if rest is not None and abs(rest.force) > tol:
+            # the zero lies nearer zero flow than the snap (measured: 0.11 and 0.008 of the
+            # snap's flow rate, Fig. 1c in the valve and the 50 mL/min design)
+            a, b = b, rest
         try:
-            lift = _zero_force(cap, down[-2], down[-1], tol, down, LIFT_MIN * lam_snap, steps=7)
+            lift = _zero_force(cap, a, b, tol, down, LIFT_MIN * lam_snap, steps=7)
         except _Below:
             loop.notes.append(f"the seal force stays positive down to Q = {LIFT_MIN:g} Q_snap")
         except CouplingError as exc:

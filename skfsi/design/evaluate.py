@@ -9,6 +9,7 @@ from dataclasses import replace
 
 from ..checks import SkfsiWarning
 from ..coupling import predict_threshold
+from ..coupling.coupled import keep_thresholds
 from ..limits import VALVE_L
 from ..scene import Channel, Flow, Fluid, InnerTube, Scene, Shell
 from .geometry import _describe
@@ -59,7 +60,9 @@ def _design_cache():
         return
     _CACHE = {}
     try:
-        yield
+        # the valve's coupled threshold at the design met again in its loop (seal._loop)
+        with keep_thresholds():
+            yield
     finally:
         _CACHE = None
 
