@@ -7,8 +7,10 @@ level 1) and ``level1_axisymmetric`` (``--level 1 --reset-level 1 --axisymmetric
 fold). Each is run once to warm up (numba, the flow's caches), then ``--repeat`` times
 (median wall and CPU seconds; the 1-minute load beside it). Each run counts the
 thresholds it evaluates (:func:`skfsi.coupling.predict_threshold` by level and by
-fold / real path) and the valve's loops, and records the designed ``h_mm``,
-``Q_cr_ml_min`` (``bench_design.csv``).
+fold / real path) and the valve's loops, the Stokes solves (``n_stokes``, of which the
+loop's ``n_stokes_loop``: the loop takes over the design's threshold in its valve,
+:func:`skfsi.coupling.coupled.keep_thresholds`, whose solves it does not repeat), and
+records the designed ``h_mm``, ``Q_cr_ml_min`` (``bench_design.csv``).
 
 ``--quick`` (CI, <= 8 s warm): the level-1 fold design only, one timed run.
 
@@ -32,6 +34,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import skfsi.design.evaluate as evaluate  # noqa: E402
 import skfsi.design.seal as seal  # noqa: E402
 from skfsi.design import DesignSpec, design_valve  # noqa: E402
+from skfsi.flow import StokesSolver  # noqa: E402
 
 CASES = {
     "default": {},
@@ -55,6 +58,8 @@ class Counter:
         self.n = collections.Counter()
         self.t = collections.Counter()
         self._orig = (evaluate.predict_threshold, seal.predict_loop)
+        self._solve = StokesSolver.solve
+        self._in_loop = False
 
     def __enter__(self):
         pt, pl = self._orig
@@ -70,17 +75,28 @@ class Counter:
 
         def loop(*a, **kw):
             t0 = time.process_time()
+            self._in_loop = True
             try:
                 return pl(*a, **kw)
             finally:
+                self._in_loop = False
                 self.n["loop"] += 1
                 self.t["loop"] += time.process_time() - t0
 
+        solve = self._solve
+
+        def stokes(solver, *a, **kw):
+            self.n["stokes"] += 1
+            self.n["stokes_loop"] += self._in_loop
+            return solve(solver, *a, **kw)
+
         evaluate.predict_threshold, seal.predict_loop = threshold, loop
+        StokesSolver.solve = stokes
         return self
 
     def __exit__(self, *exc):
         evaluate.predict_threshold, seal.predict_loop = self._orig
+        StokesSolver.solve = self._solve
 
 
 def run(name: str, spec: DesignSpec) -> dict:
@@ -94,13 +110,16 @@ def run(name: str, spec: DesignSpec) -> dict:
         "wall_s": wall,
         "cpu_s": cpu,
         "load": l0,
-        "thresholds": sum(v for k, v in c.n.items() if k != "loop"),
+        "thresholds": sum(v for k, v in c.n.items() if k.startswith("L")),
         **{f"n_{k}": v for k, v in sorted(c.n.items())},
         **{f"cpu_{k}_s": round(v, 3) for k, v in sorted(c.t.items())},
         "h_mm": d.h_mm,
         "R_mm": d.R_mm,
         "Q_cr_ml_min": d.Q_cr_ml_min,
         "Q_cr_rel_error": d.Q_cr_rel_error,
+        "lift_Q_ml_min": d.lift_Q_ml_min,
+        "reset_Q_ml_min": d.reset_Q_ml_min,
+        "S_bar": d.S_bar,
     }
 
 

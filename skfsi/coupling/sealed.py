@@ -207,7 +207,8 @@ class SealedCap:
         passes = _SealedPasses(self, lam, lam0, np.asarray(x0, dtype=float), s0, mode)
 
         def flow_pass(q: np.ndarray, lam_k: float, same: bool, cp: ContactPoint) -> Traction:
-            return self.unit_traction(q, cp, same)
+            # the branch's later states move its mesh as one fixed point's passes do
+            return self.unit_traction(q, cp, same or self.flow_solves > 1)
 
         label = f"sealed valve at lam = {lam:.6g}{where}"
         xw, q, _, cp, k, residuals = self.coupled.fixed_point(
