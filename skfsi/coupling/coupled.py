@@ -35,7 +35,7 @@ from .problem import (
     _along_tangent,
 )
 from .ramp import RampResult, ramp_threshold
-from .surrogate import _by_surrogate
+from .surrogate import _by_surrogate, rest_traction
 from .transfer import meridian
 
 __all__ = [
@@ -220,8 +220,10 @@ def coupled_threshold(
 ) -> CoupledExtremum:
     """Snapping threshold of the coupled problem: the maximum of ``lam`` over ``w``.
 
-    1. One flow solve on the undeformed cap gives its traction; the shell under that
-       frozen (follower) traction gives the one-way limit point ``(w1, lam1)``.
+    1. One flow solve on the undeformed cap gives its traction (for the open tube's
+       surrogate on a graded mesh :data:`~skfsi.coupling.surrogate.REST_COARSENING`
+       times coarser: it only predicts); the shell under that frozen (follower)
+       traction gives the one-way limit point ``(w1, lam1)``.
     2. ``options.search = "surrogate"`` (the default; not for delta >=
        :data:`SURROGATE_DELTA_MAX`): the coupled
        equilibria at ``w1`` and ``0.98 w1`` (a valve: :data:`VALVE_START` times those,
@@ -232,7 +234,7 @@ def coupled_threshold(
        frozen traction misses; shell solves only, within ``0.15 w1`` of the states) is
        where the next coupled equilibrium is converged, from that shell state and
        traction, until the surrogate predicts a gain below ``options.lam_rtol`` over the
-       best state. The Fig. 1c shell: 1 + 2 + 2 + 1 flow solves
+       best state. The Fig. 1c shell: 1 (coarse) + 2 + 1 + 1 flow solves
        (``validation/coupling_search.py``). Where a surrogate or a fixed point fails, or
        after :data:`SURROGATE_STATES` states, the march below goes on from the states.
     3. The march (``"march"``, or the fallback): the coupled equilibrium is
@@ -241,6 +243,11 @@ def coupled_threshold(
        warm-started along the nearest state's tangent (and the quasi-Newton columns of
        the previous ones); the bracketed maximum is refined by parabolic interpolation
        in ``w`` until the parabola predicts a gain below ``options.lam_rtol``.
+
+    The open tube's coupled states after the first end where the contraction measured
+    on the earlier ones bounds their traction's error below ``options.tol`` / 10
+    (``trust_contraction`` of :meth:`CoupledCap.fixed_point`: a shell solve instead of
+    the verifying flow solve; their ``error_bound``), or on their residual.
 
     In a valve (``domain`` with an inner tube) the march may meet the lip before lam(w)
     has a maximum (the flow mesher refuses a shell within ``GAP_MIN`` of the tube:
@@ -304,8 +311,15 @@ def kept_threshold(
 
 def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremum:
     """:func:`coupled_threshold` on a coupled problem (its flow solver reused)."""
-    q_rest = np.zeros(model.ndof)
-    T_rest = problem.unit_traction(q_rest, 0.0)
+    # a valve's coupled maximum lies far below the one-way limit point (0.75 w1 for Fig.
+    # 1c, xi = 0.6), beyond the surrogate's reach from w1 (20 flow solves there against
+    # the march's 17): its surrogate starts at VALVE_START w1 and steps at the edge of
+    # its trusted range (11 solves, Q_cr within 2e-6 of the march's)
+    valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
+    delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
+    surrogate = options.search == "surrogate" and delta < SURROGATE_DELTA_MAX
+    # the open tube's surrogate predicts from a coarser mesh's rest traction
+    T_rest = rest_traction(problem, model, coarse=surrogate and not valve)
     one_way = snap(model.loaded(T_rest))
     w1, lam1 = one_way.w_s, one_way.lam_s
     states_1 = one_way.path.states
@@ -318,17 +332,13 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         else:  # the nearest state of the one-way path, moved along its tangent to w
             q, lam = _along_tangent(min(states_1, key=lambda s: abs(s.w - w)), w)
             T = T_rest
-        st = problem.solve_at(w, q, lam, T)
+        # the open tube's states stop on the contraction's error bound (a valve's on
+        # the residual: its pinned thresholds were found so)
+        st = problem.solve_at(w, q, lam, T, trust_contraction=not valve)
         path.append(st)
         return st
 
-    # a valve's coupled maximum lies far below the one-way limit point (0.75 w1 for Fig.
-    # 1c, xi = 0.6), beyond the surrogate's reach from w1 (20 flow solves there against
-    # the march's 17): its surrogate starts at VALVE_START w1 and steps at the edge of
-    # its trusted range (11 solves, Q_cr within 2e-6 of the march's)
-    valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
-    delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
-    if options.search == "surrogate" and delta < SURROGATE_DELTA_MAX:
+    if surrogate:
         try:
             start = VALVE_START if valve else 1.0
             best = _by_surrogate(problem, at, path, w1, options.lam_rtol, start, valve)
