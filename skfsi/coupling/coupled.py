@@ -92,6 +92,10 @@ class CoupledExtremum:
     rim_reaches_lip: bool = False
     #: distance (Rc) of the returned state's shell from the inner tube's lip (inf: none)
     lip_gap: float = math.inf
+    #: the unloaded cap's traction per unit lam that the one-way limit point came from
+    #: (:func:`~skfsi.coupling.surrogate.rest_traction`: the open tube's surrogate's on a
+    #: coarser mesh), kept for the harmonic check's path below the march (None: not made)
+    rest_traction: Traction | None = None
 
 
 def _guess(path: list[CoupledState], w: float) -> tuple[np.ndarray, float, Traction]:
@@ -119,6 +123,7 @@ def _result(
     one_way_w: float,
     t0: float,
     rim_reaches_lip: bool = False,
+    rest_traction: Traction | None = None,
 ) -> CoupledExtremum:
     """The extremum ``best`` of the coupled ``path`` (sorted in w here) with the costs."""
     path.sort(key=lambda st: st.w)
@@ -140,6 +145,7 @@ def _result(
         problem.flow_seconds,
         rim_reaches_lip,
         gap,
+        rest_traction,
     )
 
 
@@ -300,7 +306,7 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         except CouplingError:  # a fixed point failed, or the valve's lip: march instead
             best = None
         if best is not None:
-            return _result(problem, best, path, lam1, w1, t0)
+            return _result(problem, best, path, lam1, w1, t0, rest_traction=T_rest)
         # the march as if alone (its predictors from its own states: the surrogate's,
         # near w1, extrapolate badly where the maximum lies far from it); a valve's
         # surrogate states, placed towards its maximum by the edge steps, are kept (Fig.
@@ -333,8 +339,8 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     except LipContact:
         # lam(w) still rising where the shell meets the lip: the valve closes unsnapped
         best = max(path, key=lambda st: st.w)
-        return _result(problem, best, path, lam1, w1, t0, rim_reaches_lip=True)
-    return _result(problem, best, path, lam1, w1, t0)
+        return _result(problem, best, path, lam1, w1, t0, True, T_rest)
+    return _result(problem, best, path, lam1, w1, t0, rest_traction=T_rest)
 
 
 def coupled_minimum(
