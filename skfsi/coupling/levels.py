@@ -291,16 +291,22 @@ def _coupled_modes(scene, level: ModelLevel, model, res, opts, domain, asked: _A
     if modes is None:
         return {}, None
 
-    # crossings refined by coupled solves of their own (a new flow mesh); the unloaded
-    # cap's traction for the path below the coupled march (one flow solve)
+    # crossings refined by coupled solves of their own (a new flow mesh, made at the
+    # first); the path below the coupled march under the traction blended from the
+    # unloaded cap's that the threshold's one-way limit point came from (the open tube's
+    # on its 2x coarser mesh: the Fig. 1c shell's and the 45 deg cap's crossings move by
+    # <= 7e-6 in w/R, 3e-5 in lam, against a flow solve and an LU on the coupled mesh)
     problem = CoupledCap(model, S.R_over_Rc, opts, domain)
     st = res.state
 
     def check():
-
-        rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
         if not asked.flow_response:
+            rest = res.rest_traction
+            if rest is None:
+                rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
             return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
+        # the flow's response needs the unloaded cap's flow on this mesh (one flow solve)
+        rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
         flow = flow_stiffness(S.R_over_Rc, shear=level.shear)
         rest_solution = problem.kept_solution()
         return coupled_harmonics(
