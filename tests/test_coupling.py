@@ -405,3 +405,22 @@ def test_a_fixed_point_trusting_its_contraction_stops_within_its_bound():
     assert cap.last_bound == pytest.approx(c / (1 - c) * res[0], rel=1e-12)
     x, *_, k, res = cap.fixed_point("verified", near, 1.0, shell_pass, flow_pass)
     assert k == 2 and res[-1] < cap.options.tol and math.isnan(cap.last_bound)
+
+
+def test_the_harmonic_check_adds_no_flow_solve_where_no_mode_crosses(monkeypatch):
+    """Fig. 1c, level 2, along the path the shell takes (the CLI's default): the harmonic
+    check blends the path below the march from the threshold's own rest traction, so the
+    level's flow solves are the threshold's (5), no wave number crosses (snap_n 0) and the
+    fold is the threshold. Before: a second rest solve on a new coupled mesh (6 solves)."""
+    solves = []
+    unit_traction = CoupledCap.unit_traction
+
+    def counted(self, *a, **k):
+        solves.append(a[0])
+        return unit_traction(self, *a, **k)
+
+    monkeypatch.setattr(CoupledCap, "unit_traction", counted)
+    th = predict_threshold(fig1c_scene(), 2, axisymmetric=False)
+    assert th.snap_n == 0 and th.axisymmetric_holds
+    assert th.Q_cr_ml_min == th.axisymmetric_Q_cr_ml_min
+    assert len(solves) == th.iterations == 5
