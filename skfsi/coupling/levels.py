@@ -103,7 +103,6 @@ def predict_threshold(
         raise ValueError(f"scene must be a skfsi.Scene, got {type(scene).__name__}")
     model_of = model_level(level)
     if modes is not None:
-
         modes = check_modes(modes)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
@@ -162,7 +161,6 @@ def _uniform_pressure(scene: Scene, level: ModelLevel, asked: _Asked) -> Thresho
     if scan is None and not asked.axisymmetric:
         scan = HARMONIC_MODES
     if scan is not None:
-
         extra = _asymmetric(scene, lambda: shell_harmonics(res, scan), umax_per_lam, 1)
     lam, w, q_shape = res.lam_s, res.w_s, res.limit.q
     surface = None
