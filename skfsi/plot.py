@@ -195,8 +195,7 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
     here. Left: the flow rate in equilibrium with the rim displacement w along each
     level's path (its maximum is the threshold; the closed form is a line). Middle: the
     meridians at the threshold, beside the undeformed shell and the tube wall. Right: the
-    normal and tangential traction on the shell at the threshold (levels 2, 3). Its text
-    is plain Unicode, not mathtext (whose layout cost 0.07 s CPU of the chart's 0.63 s warm).
+    normal and tangential traction on the shell at the threshold (levels 2, 3).
     """
     import numpy as np
 
@@ -227,8 +226,8 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
             bx.plot(res.shape[0] / MM, res.shape[1] / MM, color=c, label=f"level {level}")
         if res.traction is not None:
             s_deg = np.degrees(res.traction[0])
-            cx.plot(s_deg, res.traction[1], color=c, label=f"tₙ, level {level}")
-            cx.plot(s_deg, res.traction[2], color=c, ls="--", label=f"tₜ, level {level}")
+            cx.plot(s_deg, res.traction[1], color=c, label=f"$t_n$, level {level}")
+            cx.plot(s_deg, res.traction[2], color=c, ls="--", label=f"$t_t$, level {level}")
     ax.set_xlabel("rim displacement w / R")
     ax.set_ylabel("flow rate in equilibrium, Q (mL/min)")
     ax.legend(fontsize=8)
@@ -246,9 +245,10 @@ def snap_chart(scene: Scene, results: dict, path: str) -> None:
     cx.set_ylabel("traction on the shell at the threshold (Pa)")
     if cx.lines[1:]:
         cx.legend(fontsize=8)
-    cx.set_title("tₙ < 0 pushes downstream", fontsize=10)
+    cx.set_title("$t_n < 0$ pushes downstream", fontsize=10)
     fig.suptitle(
-        f"θ = {np.degrees(sh.theta):.3g}°, R/h = {1 / sh.h_over_R:.3g}, δ = {scene.delta:.3g}",
+        rf"$\theta$ = {np.degrees(sh.theta):.3g}$^\circ$, R/h = {1 / sh.h_over_R:.3g}, "
+        rf"$\delta$ = {scene.delta:.3g}",
         fontsize=11,
     )
     _save(fig, path)
