@@ -234,10 +234,12 @@ def test_04_two_way_coupled_threshold(tmp_path, capsys):
     assert sum(passes) + 1 == solves[3] and max(passes) <= 3
     rho = out["rho"]
     assert 0 < rho[0] and rho[1] < 0.05  # under rim-displacement control (2e-3 - 7e-3)
-    # omega = 0.5 multiplies the residual by 1 - 0.5 (1 - rho) ~ 0.5 per pass: from 1e-2 to
-    # the tolerance 1e-4 takes ~7 passes where IQN-ILS takes 1-2
+    # omega = 0.5 multiplies the residual by 1 - 0.5 (1 - rho) ~ 0.5 per pass, so its
+    # contraction bound (rho / (1 - rho) times the last step) ends a state only after more
+    # passes than IQN-ILS's 1-2: 8 Stokes solves against 5 on Fig. 1c (before the bound
+    # ended passes, 19 against 10)
     slow = out["slow"]
-    assert slow.iterations > 2 * solves[3]
+    assert slow.iterations > solves[3]
     assert slow.Q_cr_ml_min == pytest.approx(111.68, rel=2e-3, abs=0.05)
     assert 100 * out["gain"] == pytest.approx(20.3, abs=0.6)
     assert 100 * out["above_experiment"] == pytest.approx(11.7, abs=0.6)
