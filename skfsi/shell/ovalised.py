@@ -233,6 +233,7 @@ def ovalised_branch(
     watch: bool = True,
     lam_stop: float | None = None,
     ds_max: float | None = None,
+    problem: FourierShell | None = None,
 ) -> Branch:
     """Follow the branch that bifurcates from the axisymmetric path at ``point`` in mode ``n``.
 
@@ -255,12 +256,17 @@ def ovalised_branch(
       axisymmetric path;
     * the load exceeds ``lam_stop`` (e.g. a multiple of the axisymmetric fold), or the
       steps run out.
+
+    ``problem``: the FourierShell to follow (default one of wave number ``n`` under
+    ``point.load``), e.g. one with a displacement-dependent load of its own.
     """
 
     t0 = time.perf_counter()
     model = point.model
     k = koiter(point, n) if koiter_result is None else koiter_result
-    prob = FourierShell(model, int(n), int(harmonics), point.load, nq)
+    prob = problem
+    if prob is None:
+        prob = FourierShell(model, int(n), int(harmonics), point.load, nq)
     count = _counted(prob)
     if k.b < 0.0:
         # unstable-symmetric: the branch falls from the bifurcation, which is the snap
