@@ -90,6 +90,44 @@ def test_the_n_block_is_half_the_harmonic_tangent(uniform):
     assert np.allclose(axisymmetric_part(prob, prob.from_axisymmetric(p.q)), p.q, atol=1e-15)
 
 
+def test_a_watched_class_carries_the_flow_response_of_its_wave_numbers(uniform):
+    """FlowLoadedShell's class tangent at an axisymmetric state: each wave number's block
+    is half the harmonic check's K_m - lam c_p A_m (mode_matrices with the flow's
+    stiffness ``A_m``; here seeded dense matrices of K_m's size), in the class's
+    constrained basis, to round-off; without ``class_response`` it is FourierShell's
+    to the bit, and a class whose ``A_m`` is missing is refused."""
+    from skfsi.coupling.flow_response import FlowLoadedShell
+    from skfsi.shell.fourier_algebra import constraint_basis
+
+    m, chk = uniform
+    p = chk.first.crossing
+    base = ov.FourierShell(m, 2, 3, p.load)
+    rng = np.random.default_rng(1)
+    nd = base.nd
+    scale = np.abs(hm.dense(hm.mode_matrices(hm.forms(m, p.q, p.lam, p.load), 1,
+                                             constrained=False)[2])).max()  # fmt: skip
+    A = {k: scale * rng.standard_normal((nd, nd)) for k in range(1, 7)}
+    prob = FlowLoadedShell(m, 2, 3, p.load, class_response=A)
+    off = FlowLoadedShell(m, 2, 3, p.load)
+    q = prob.from_axisymmetric(p.q)
+    f = hm.forms(m, p.q, p.lam, p.load, lambda k: A[k])
+    for c in prob.watched_classes:
+        K = prob.class_tangent(q, p.lam, c).K.toarray()
+        blocks = []
+        for k in c.ps:
+            Kn, _, Kg = hm.mode_matrices(f, k, constrained=False)  # dense with the flow's
+            blocks.append(0.5 * (Kn - f.lam_cp * Kg))
+        P = constraint_basis(m, c.ps, c.fam, None, None)[0]
+        ref = (P.T @ sp.block_diag(blocks) @ P).toarray()
+        assert np.abs(K - ref).max() < 1e-12 * np.abs(ref).max()
+        K0 = off.class_tangent(q, p.lam, c).K
+        assert (K0 != base.class_tangent(q, p.lam, c).K).nnz == 0
+        assert np.abs(K - K0.toarray()).max() > 0.1 * f.lam_cp * scale  # it is there
+    short = FlowLoadedShell(m, 2, 3, p.load, class_response={1: A[1]})
+    with pytest.raises(ValueError, match="no A_m for m = \\[3"):
+        short.class_tangent(q, p.lam, prob.watched_classes[0])
+
+
 @pytest.mark.slow
 def test_level_three_follows_the_coupled_ovalised_branch(tmp_path):
     """Issue 21's acceptance at level 3 (theta = 60 deg, R/h = 50, delta = 0.7): n = 2
@@ -241,3 +279,45 @@ def test_the_flow_response_moves_the_limit_point_by_the_load_it_adds_there():
     effect = on.lam / off.lam - 1.0
     assert shift > 2e-4  # the response stiffens the ovalised cap at level 2
     assert effect == pytest.approx(shift, abs=1.5e-4)
+
+
+#: theta 90 deg, R/h 33, delta 0.7 (a Fig. 4 cap): the level-2 branch whose predictor
+#: without the flow's response ended far past the coupled branch's own end
+_CAP90 = {"R-mm": 15.0, "h-mm": 15.0 / 33.0, "theta-deg": 90.0, "E-MPa": 1.1, "nu": 0.5,
+          "Rc-mm": 15.0 / 0.7}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_the_predictor_carries_the_flow_response_the_coupled_march_does():
+    """theta 90 deg, R/h 33, delta 0.7, level 2, on coarse meshes (16 shell elements, the
+    flow mesh at size 2; 7 s): the predictor is followed under the crossing's traction
+    and A_n, as the coupled states are; it ends at a secondary bifurcation of the tilt
+    class (its eigenvalue 1e-2 of the next one's, so where it crosses moves with any
+    load), and the coupled branch's, bisected on coupled states, lies within 3 % of it in
+    w (the coupled traction's effect: w/R 0.689 against 0.679; 0.5664 against 0.5659 on
+    the default meshes). Before: the predictor, without the response, ended at w/R 1.11
+    (1.18 on the default meshes), the march started 4 of its states below, at w/R 1.03, where the
+    coupled fixed point with the response diverged (lam 3e-3, then 0.4): the fold was
+    reported (snap_n null)."""
+    from skfsi.coupling.coupled import coupled_threshold
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.mesh import GradedSpec
+    from skfsi.scene import Scene
+
+    scene = Scene.from_lab(_CAP90)
+    S = scene.scales
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = CapModel.from_shell(scene.shell, 16)
+        opts, domain = coupled_setup(scene, 2, CouplingOptions(mesh=GradedSpec(size=2.0)))
+        res = coupled_threshold(model, S.R_over_Rc, opts, domain)
+        problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+        rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
+        chk = hm.coupled_harmonics(model, res.path, res.state, 8, problem.solve_at, rest)
+        on = coupled_branch_snap(problem, chk)
+    assert chk.first.n == 2 and on.n == 2
+    br = on.branch
+    assert br.problem.response is on.response.matrices[0]  # the crossing's A_n
+    assert br.end == "secondary bifurcation" and on.end.startswith("secondary bifurcation")
+    assert on.w == pytest.approx(br.w_snap, rel=0.03)
+    assert chk.first.crossing.lam < on.lam < res.lam

@@ -43,7 +43,7 @@ from ..shell.fourier_algebra import Tangent
 from ..shell.ovalised import FourierShell
 from .flow_stiffness import FlowStiffness
 
-__all__ = ["FlowLoadedShell", "ResponseSources", "flow_response_shift"]
+__all__ = ["FlowLoadedShell", "ResponseSources", "crossing_sources", "flow_response_shift"]
 
 #: Default spacing in ``w`` (rim displacement / R) of the coupled states ``A_n`` is taken
 #: about (:class:`ResponseSources`). theta 60 deg, R/h 50, delta 0.7, level 3 (the branch
@@ -57,9 +57,36 @@ SPACING = 0.04
 class FlowLoadedShell(FourierShell):
     """A :class:`~skfsi.shell.ovalised.FourierShell` with the flow's response to its
     ``m = n`` part: ``response`` is ``A_n`` ((nd, nd), per unit ``c_p`` and ``lam``, the
-    harmonic check's normalisation); None: none (the FourierShell)."""
+    harmonic check's normalisation); None: none (the FourierShell).
+
+    ``class_response``: ``A_m`` by wave number ``m`` for the tangents of the symmetry
+    classes watched for a secondary bifurcation (:meth:`class_tangent`); None: they hold
+    the traction alone."""
 
     response: np.ndarray | None = None
+    class_response: dict | None = None
+
+    def class_tangent(self, q: np.ndarray, lam: float, c) -> Tangent:
+        """:meth:`FourierShell.class_tangent` with the flow's response of the class's wave
+        numbers: ``K_c - lam c_p P_c^T diag(A_m / 2) P_c`` (at an axisymmetric state each
+        wave number's block is half the harmonic check's ``K_m - lam c_p A_m``; the
+        perturbation of wave number m changes the ``m = 0`` part's flow in m alone)."""
+        K = super().class_tangent(q, lam, c)
+        if self.class_response is None:
+            return K
+        return Tangent((K.K - lam * self._class_block(c)).tocsc())
+
+    def _class_block(self, c) -> sp.csc_matrix:
+        """``c_p P_c^T diag(A_m) P_c / 2`` of class ``c`` (sparse; cached per class)."""
+        cache = self.__dict__.setdefault("_class_blocks", {})
+        if c not in cache:
+            missing = [m for m in c.ps if m not in self.class_response]
+            if missing:
+                raise ValueError(f"class_response has no A_m for m = {missing} ({c.name})")
+            P = self._class_basis(c)
+            A = sp.block_diag([np.asarray(self.class_response[m]) for m in c.ps], "csc")
+            cache[c] = (0.5 * self.c_p * (P.T @ A @ P)).tocsc()
+        return cache[c]
 
     @cached_property
     def _block(self) -> tuple[np.ndarray, np.ndarray, sp.csc_matrix | None]:
@@ -91,11 +118,13 @@ class FlowLoadedShell(FourierShell):
         return r, g, K
 
 
-def loaded(prob: FourierShell, T, response: np.ndarray | None, layout: tuple[str, ...]):
+def loaded(prob: FourierShell, T, response: np.ndarray | None, layout: tuple[str, ...],
+           class_response: dict | None = None):  # fmt: skip
     """``prob`` under the follower traction ``T`` and the flow's response ``response``
-    (``A_n``; None: none), its layout (the attributes ``layout``) shared."""
+    (``A_n``; None: none) and ``class_response`` (:class:`FlowLoadedShell`), its layout
+    (the attributes ``layout``) shared."""
     new = FlowLoadedShell(prob.model, prob.n, prob.harmonics, T, prob.nq, prob.pole, prob.edge,
-                          response=response)  # fmt: skip
+                          response=response, class_response=class_response)  # fmt: skip
     for key in layout:
         if key in prob.__dict__:
             new.__dict__[key] = prob.__dict__[key]
@@ -108,8 +137,11 @@ class ResponseSources:
 
     A state at ``w`` is offered (:meth:`offer`) once its coupled fixed point converged;
     it becomes a source where no source lies within ``spacing`` of it (0: every state;
-    ``inf``: the first alone, the crossing's). ``seconds`` the time spent in
-    :class:`~skfsi.coupling.flow_stiffness.FlowStiffness`, ``ws`` the sources' ``w``.
+    ``inf``: the first alone, the crossing's). ``classes``: the wave numbers whose ``A_m``
+    each source also gives (the watched symmetry classes', :meth:`classes_at`; empty:
+    none). ``seconds`` the time spent in
+    :class:`~skfsi.coupling.flow_stiffness.FlowStiffness` (``class_seconds`` of it for
+    ``classes``), ``ws`` the sources' ``w``.
     """
 
     model: object
@@ -117,29 +149,58 @@ class ResponseSources:
     R_over_Rc: float
     shear: bool
     spacing: float = SPACING
+    classes: tuple[int, ...] = ()
     ws: list = field(default_factory=list)
     matrices: list = field(default_factory=list)
+    class_matrices: list = field(default_factory=list)
     seconds: float = 0.0
+    class_seconds: float = 0.0
 
     def add(self, w: float, q_axi: np.ndarray, solution) -> np.ndarray:
-        """``A_n`` about the coupled state ``(q_axi, solution)`` at ``w``, kept."""
+        """``A_n`` (and the ``classes``' ``A_m``) about the coupled state ``(q_axi,
+        solution)`` at ``w``, kept."""
         t0 = time.perf_counter()
-        A = FlowStiffness(self.model, q_axi, solution, self.R_over_Rc, self.shear)(self.n)
+        F = FlowStiffness(self.model, q_axi, solution, self.R_over_Rc, self.shear)
+        A = F(self.n)
+        t1 = time.perf_counter()
+        self.class_matrices.append({m: F(m) for m in self.classes})
         self.ws.append(float(w))
         self.matrices.append(A)
         self.seconds += time.perf_counter() - t0
+        self.class_seconds += time.perf_counter() - t1
         return A
+
+    def _nearest(self, w: float) -> int:
+        if not self.ws:
+            raise ValueError("no coupled state to take the flow's response about")
+        return int(np.argmin(np.abs(np.asarray(self.ws) - w)))
 
     def at(self, w: float) -> np.ndarray:
         """The nearest source's ``A_n``."""
-        if not self.ws:
-            raise ValueError("no coupled state to take the flow's response about")
-        return self.matrices[int(np.argmin(np.abs(np.asarray(self.ws) - w)))]
+        return self.matrices[self._nearest(w)]
+
+    def classes_at(self, w: float) -> dict | None:
+        """The nearest source's ``A_m`` of the ``classes`` by ``m`` (None: no classes)."""
+        return self.class_matrices[self._nearest(w)] if self.classes else None
 
     def offer(self, cs) -> None:
         """Take ``A_n`` about the converged coupled state ``cs`` if no source is near."""
         if min(abs(w - cs.w) for w in self.ws) > self.spacing:
             self.add(cs.w, cs.q, cs.solution)
+
+
+def crossing_sources(
+    coupled, point, n: int, spacing: float = SPACING, classes: tuple[int, ...] = ()
+) -> ResponseSources:
+    """The flow's response to the m = n part (and of the wave numbers ``classes``) along
+    the coupled branch of the crossing ``point`` (a :class:`~skfsi.shell.harmonic.PathPoint`
+    on the coupled path of the :class:`~skfsi.coupling.coupled.CoupledCap` ``coupled``):
+    its first source the crossing's state (one flow solve there, for its solution)."""
+    src = ResponseSources(point.model, n, coupled.length_scale, coupled.options.shear, spacing,
+                          tuple(classes))  # fmt: skip
+    coupled.unit_traction(point.q, point.lam)
+    src.add(point.w, point.q, coupled.kept_solution())
+    return src
 
 
 def flow_response_shift(snap, R_over_Rc: float, shear: bool) -> dict:

@@ -50,11 +50,12 @@ from ..checks import ConvergenceError
 from ..numerics.continuation import State, equilibrium_at_w
 from ..numerics.march import locate, march
 from ..numerics.roots import Tolerance
+from ..shell.harmonic import koiter
 from ..shell.harmonic_element import NODE_DOFS
 from ..shell.loads import Traction
 from ..shell.ovalised import HARMONICS, SECONDARY_RTOL, FourierShell, ovalised_branch
 from .coupled import CoupledCap, CoupledState, CouplingError, _extremum
-from .flow_response import SPACING, ResponseSources, flow_response_shift, loaded
+from .flow_response import SPACING, ResponseSources, crossing_sources, flow_response_shift, loaded
 
 __all__ = [
     "CoupledBranchSnap",
@@ -155,6 +156,7 @@ def coupled_branch_snap(
     watch: bool = True,
     flow_response: bool = True,
     spacing: float = SPACING,
+    class_response: bool = False,
 ) -> CoupledBranchSnap:
     """The snap along the coupled ovalised branch of ``check``'s first crossing.
 
@@ -182,6 +184,13 @@ def coupled_branch_snap(
     spacing : float
         The spacing in ``w`` of the states the response is taken about
         (:class:`~skfsi.coupling.flow_response.ResponseSources`; 0: every state).
+    class_response : bool
+        With ``flow_response`` and ``watch``: the watched classes' tangents carry the
+        flow's response of their wave numbers too (``A_m`` about the same states, ~2 s
+        each on the default meshes: 8-16 wave numbers per state). Off by default: with
+        it the tilt class (odd wave numbers, its eigenvalue ~1e-2 of the next one's) is
+        already unstable at the branch's start on the caps measured (the harmonic check,
+        which holds the traction, does not locate that crossing).
 
     Steps: 1. the predictor, :func:`~skfsi.shell.ovalised.ovalised_branch` from the
     crossing under its traction held frozen (where it falls, Koiter's ``b < 0``, the
@@ -196,12 +205,23 @@ def coupled_branch_snap(
     n = int(first.n)
     if lam_stop is None:
         lam_stop = 2.0 * fold.lam
+    held: dict = {}  # the response's sources, once made
     br = branch
     if br is None:
-        br = ovalised_branch(point, n, harmonics, lam_stop=lam_stop, watch=watch)
+        k = koiter(point, n)
+        pred = None
+        if flow_response and k.b >= 0.0:
+            shell = FourierShell(point.model, n, harmonics, point.load)
+            # the predictor carries the crossing's A_n: without it the march could start
+            # past the coupled branch's end (theta 90 deg, R/h 33, delta 0.7, level 2:
+            # the odd class crosses at w/R 0.566 with it, 1.181 without; from 1.041 the
+            # coupled fixed point diverged)
+            ms = _wave_numbers(shell) if watch and class_response else ()
+            src = held["response"] = crossing_sources(coupled, point, n, spacing, ms)
+            pred = loaded(shell, point.load, src.matrices[0], (), src.classes_at(point.w))
+        br = ovalised_branch(point, n, harmonics, lam_stop=lam_stop, watch=watch,
+                             koiter_result=k, problem=pred)  # fmt: skip
     prob = br.problem
-
-    held: dict = {}  # the response's sources, once made
 
     def done(n_, lam, w, end, xi=None, q=None, state=None, states=(), p=prob):
         return CoupledBranchSnap(
@@ -220,11 +240,10 @@ def coupled_branch_snap(
         return done(None, fold.lam, fold.w, br.end)
     b = _CoupledOvalised.start(coupled, br, point, n, watch)
     if flow_response:  # A_n about the crossing's coupled state, for the first states
-        b.response = ResponseSources(prob.model, n, coupled.length_scale,
-                                     coupled.options.shear, spacing)  # fmt: skip
-        coupled.unit_traction(point.q, point.lam)
-        b.response.add(point.w, point.q, coupled.kept_solution())
-        held["response"] = b.response
+        if "response" not in held:  # (a predictor given without it)
+            ms = _wave_numbers(prob) if watch and class_response else ()
+            held["response"] = crossing_sources(coupled, point, n, spacing, ms)
+        b.response = held["response"]
     where = f"coupled ovalised branch (n = {n})"
     pred_w = [s.w for s in br.states]
     dw = pred_w[-1] - pred_w[-2] if len(pred_w) > 1 else 0.1 * pred_w[-1]
@@ -245,6 +264,11 @@ def coupled_branch_snap(
     st, p = b.branch_states[id(best)]
     held["lam"] = _held(b, best)
     return done(n, best.lam, best.w, end, b.amplitude(st.q), st.q, best, b.path, p)
+
+
+def _wave_numbers(prob: FourierShell) -> tuple[int, ...]:
+    """The wave numbers of ``prob``'s watched symmetry classes."""
+    return tuple(sorted({int(m) for c in prob.watched_classes for m in c.ps}))
 
 
 def _march(b: _CoupledOvalised, pred_w: list[float], dw: float):
@@ -305,7 +329,7 @@ def _held(b: _CoupledOvalised, cs: CoupledState) -> float | None:
         return None
     st, _ = b.branch_states[id(cs)]
     try:
-        return b.solve(cs.w, None, (st.q, st.lam, cs.traction))[0].lam
+        return b.solve(cs.w, None, None, (st.q, st.lam, cs.traction))[0].lam
     except ConvergenceError:
         return None
 
@@ -411,8 +435,10 @@ class _CoupledOvalised:
 
     def at(self, w: float) -> CoupledState:
         """The coupled ovalised state at rim displacement ``w`` (of its m = 0 part), kept."""
-        A_n = None if self.response is None else self.response.at(w)
-        cs, st, p = self.solve(w, A_n)
+        src = self.response
+        cs, st, p = self.solve(
+            w, *((None, None) if src is None else (src.at(w), src.classes_at(w)))
+        )
         self.coupled_guides.append(st)
         self.branch_states[id(cs)] = (st, p)
         self.path.append(cs)
@@ -420,16 +446,17 @@ class _CoupledOvalised:
             self.response.offer(cs)
         return cs
 
-    def solve(self, w: float, A_n: np.ndarray | None, start=None):
+    def solve(self, w: float, A_n: np.ndarray | None, A_c: dict | None = None, start=None):
         """``(coupled state, shell state, shell)`` at ``w`` under the flow's response
-        ``A_n`` to the m = n part (None: left out), from ``start`` ``(q, lam, T)`` (default
-        :meth:`guess`, :meth:`traction_guess`)."""
+        ``A_n`` to the m = n part (None: left out) and ``A_c`` of the watched classes'
+        wave numbers, from ``start`` ``(q, lam, T)`` (default :meth:`guess`,
+        :meth:`traction_guess`)."""
         coupled, prob = self.coupled, self.prob
         q0, lam0, T0 = start or (*self.guess(w), self.traction_guess(w))
         last = {"q": q0, "lam": lam0}
 
         def shell_pass(T: Traction, k: int, where: str):
-            p = loaded(prob, T, A_n, _LAYOUT)
+            p = loaded(prob, T, A_n, _LAYOUT, A_c)
             st = equilibrium_at_w(p, last["q"], last["lam"], w, where)
             if self.amplitude(st.q) < self.xi_min:
                 why = "the state fell back to the axisymmetric path"
