@@ -18,7 +18,13 @@ Also, for the 60 deg shell at level 3: the flow mesh halved in size (``--flow-si
 snap/fold of the coupled level compares with level 1's (a uniform pressure) as the
 traction's distribution changes. Writes ``coupled_ovalised.csv``.
 
-    python coupled_ovalised.py [--quick] [--out DIR] [--workers N]
+    python coupled_ovalised.py [--quick] [--out DIR] [--workers N] [--class-response]
+
+``--class-response``: levels 2 and 3 of the three shells, each also with the watched
+classes' tangents carrying the flow's response of their wave numbers
+(``ovalised_map_coupled.class_response``: ``class_Q_cr_ml_min``, ``class_effect``, its end
+and seconds, the classes unstable at the branch's start); writes
+``coupled_ovalised_class.csv``.
 
 ``--quick``: the 60 deg shell at level 3 alone on coarse meshes (16 shell elements, the
 flow mesh at size 2), checked (:func:`check_quick`).
@@ -34,13 +40,18 @@ from concurrent.futures import ProcessPoolExecutor
 
 from _common import machine, parser, write_csv
 from fig4 import VALVES
-from ovalised_map_coupled import held
+from ovalised_map_coupled import class_response, held
 
 SHELL_60 = {"R-mm": 15.0, "h-mm": 0.3, "theta-deg": 60.0, "Rc-mm": 18.55769}
 
 
 def case(
-    name: str, lab: dict, level: int, flow_size: float | None = None, elements: int | None = None
+    name: str,
+    lab: dict,
+    level: int,
+    flow_size: float | None = None,
+    elements: int | None = None,
+    classes: bool = False,
 ) -> dict:
     from skfsi.coupling import CouplingOptions, predict_threshold
     from skfsi.mesh import GradedSpec
@@ -60,6 +71,13 @@ def case(
     if level >= 2 and th.snap_n and th.snap_flow_shift is not None:
         # the same branch without the flow's response to its m = n part
         extra = held(scene, level, th, elements, options)
+        if classes:  # and with the watched classes' own
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    extra.update(class_response(scene, level, th, elements, options))
+                except Exception as exc:  # a record, not a dropped case
+                    extra["class_snap_end"] = f"failed: {type(exc).__name__}: {exc}"[:300]
     return dict(
         shell=name,
         level=level,
@@ -91,6 +109,10 @@ def case(
 def main() -> None:
     p = parser(__doc__.splitlines()[0])
     p.add_argument("--workers", type=int, default=2, help="processes (2)")
+    p.add_argument("--class-response", action="store_true",
+                   help="levels 2, 3 of the three shells alone, each also with the watched "
+                        "classes' tangents carrying the flow's response "
+                        "(coupled_ovalised_class.csv)")  # fmt: skip
     a = p.parse_args()
     shells = {"fig4_60deg_delta0.7_Rh50": SHELL_60}
     shells.update({f"valve_{v['theta-deg']:g}deg": v for v in VALVES})
@@ -103,18 +125,24 @@ def main() -> None:
         cases.append(("fig4_60deg_delta0.7_Rh50", SHELL_60, 3, 0.5, None))
         lab = {**SHELL_60, "Rc-mm": R_p / 0.9}
         cases += [("60deg_delta0.9_Rh50", lab, level, None, None) for level in (1, 3)]
+    name = "coupled_ovalised.csv"
+    if a.class_response:
+        cases = [(c[0], c[1], c[2], None, None, True) for c in cases[:9] if c[2] >= 2]
+        name = "coupled_ovalised_class.csv"
     with ProcessPoolExecutor(max(1, a.workers)) as pool:
         rows = list(pool.map(case, *zip(*cases, strict=True)))
     for r in rows:
         r["machine"] = machine()
-    write_csv(a.out / "coupled_ovalised.csv", rows)
+    write_csv(a.out / name, rows)
     for r in rows:
         print(
             f"{r['shell']:28s} L{r['level']} size {r['flow_size']:.2g}: Q {r['Q_cr_ml_min']:.5g}"
             f" / fold {r['axisymmetric_Q_cr_ml_min']:.5g} = {r['snap_over_fold']:.4f}"
             f"  n {r['snap_n']} ({r['snap_end']}) shift {r['snap_flow_shift']}"
             f"  {r['cpu_seconds']:.1f} s CPU"
-        )
+            + (f"; classes' response: {r.get('class_effect')} ({r.get('class_snap_end')}, "
+               f"unstable at start: {r.get('unstable_at_start')})" if a.class_response else "")
+        )  # fmt: skip
     if a.quick:
         check_quick(rows[0])
 

@@ -99,6 +99,39 @@ def held(scene, level: int, th, elements=None, options=None) -> dict:
                 cost_ratio=th.snap_seconds / seconds)  # fmt: skip
 
 
+def class_response(scene, level: int, th, elements=None, options=None) -> dict:
+    """The same coupled ovalised branch with the watched classes' tangents carrying the
+    flow's response of their wave numbers too (``coupled_branch_snap(class_response=True)``,
+    on a fresh coupled problem): its load, ``class_effect`` = its Q over the threshold's
+    - 1, its end, its seconds and the flow stiffnesses' (``class_flow_seconds``: the
+    classes' ``A_m``), and ``unstable_at_start``: the watched classes whose determinant's
+    sign at the predictor's first state differs from the unloaded shell's (unstable there
+    already: the axisymmetric path crossed in them before the branch's bifurcation)."""
+    import numpy as np
+
+    from skfsi.coupling.coupled import CoupledCap
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.coupling.ovalised import coupled_branch_snap
+    from skfsi.shell import CapModel
+
+    S = scene.scales
+    opts, domain = coupled_setup(scene, level, options)
+    model = CapModel.from_shell(scene.shell, elements)
+    problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+    t0 = time.perf_counter()
+    f = coupled_branch_snap(problem, th.harmonic, class_response=True)
+    seconds = time.perf_counter() - t0
+    p, s0 = f.branch.problem, f.branch.states[0]
+    zero = np.zeros_like(s0.q)
+    bad = [c.name.split(" m = ")[0] for c in p.watched_classes
+           if p.class_sign(s0.q, s0.lam, c) != p.class_sign(zero, 0.0, c)]  # fmt: skip
+    q = S.Q_ml_min(S.umax_from_lam(f.lam))
+    return dict(class_Q_cr_ml_min=q, class_effect=q / th.Q_cr_ml_min - 1.0,
+                class_snap_end=f.end, class_snap_seconds=seconds,
+                class_flow_seconds=f.response.class_seconds if f.response else None,
+                unstable_at_start=" ".join(bad))  # fmt: skip
+
+
 def case(lab: dict, level: int, quick: bool = False, with_held: bool = True) -> dict:
     """One cap at one level: the fold, the real threshold and how its branch ended
     (``quick``: on the :func:`coarse` meshes; ``with_held``: and :func:`held`)."""
@@ -318,7 +351,7 @@ def main() -> None:
     p.add_argument(
         "--update",
         action="store_true",
-        help="recompute only the CSV's rows that followed an ovalised branch "
+        help="recompute only the CSV's rows that followed an ovalised branch or failed "
         "(the others do not feel the flow's response to the m = n part)",
     )
     p.add_argument("--held-from", type=Path, default=None,
@@ -342,7 +375,7 @@ def main() -> None:
     if a.update:
         with open(csv_path) as f:
             prev = list(csv.DictReader(f))
-        redo = {_key(r) for r in prev if followed(r)}
+        redo = {_key(r) for r in prev if followed(r) or str(r["snap_end"]).startswith("failed")}
         kept = [r for r in prev if _key(r) not in redo]
         cases = [(lab, lv) for lab, lv in cases if (lv, lab["theta-deg"], round(
             lab["R-mm"] / lab["h-mm"], 6)) in redo]  # fmt: skip
