@@ -23,6 +23,11 @@ fold against lambda at levels 1 (read from ``ovalised_map.csv``, uniform pressur
 2 and 3.
 
     python ovalised_map_coupled.py [--quick] [--out DIR] [--workers N] [--levels 2 3] [--plot]
+    python ovalised_map_coupled.py --class-response 45:50:2 60:33:2 60:50:3 75:33:3 90:33:2
+
+``--class-response``: the caps named on the ``--quick`` meshes, each also with the watched
+classes' tangents carrying the flow's response of their wave numbers
+(:func:`class_response`); writes ``ovalised_map_class.csv``.
 
 ``--quick``: two caps (35 deg R/h 33, nothing crosses; 45 deg R/h 50, n = 2) at level 2 on
 coarse meshes (16 shell elements, the flow mesh at size 2), checked (:func:`check_quick`).
@@ -132,9 +137,12 @@ def class_response(scene, level: int, th, elements=None, options=None) -> dict:
                 unstable_at_start=" ".join(bad))  # fmt: skip
 
 
-def case(lab: dict, level: int, quick: bool = False, with_held: bool = True) -> dict:
+def case(
+    lab: dict, level: int, quick: bool = False, with_held: bool = True, classes: bool = False
+) -> dict:
     """One cap at one level: the fold, the real threshold and how its branch ended
-    (``quick``: on the :func:`coarse` meshes; ``with_held``: and :func:`held`)."""
+    (``quick``: on the :func:`coarse` meshes; ``with_held``: and :func:`held`;
+    ``classes``: and :func:`class_response`)."""
     import warnings
 
     from skfsi.coupling import predict_threshold
@@ -174,6 +182,13 @@ def case(lab: dict, level: int, quick: bool = False, with_held: bool = True) -> 
                 extra = held(scene, level, th, elements, options)
         except Exception as exc:  # a record, not a dropped case
             extra = {"held_snap_end": f"failed: {type(exc).__name__}: {exc}"[:400]}
+    if classes and th.snap_n and th.snap_flow_shift is not None:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                extra.update(class_response(scene, level, th, elements, options))
+        except Exception as exc:  # a record, not a dropped case
+            extra["class_snap_end"] = f"failed: {type(exc).__name__}: {exc}"[:400]
     return dict(
         **base,
         Q_cr_ml_min=th.Q_cr_ml_min,
@@ -342,6 +357,23 @@ def check_quick(rows: list[dict]) -> None:
           f"{r['snap_flow_shift']:.3e}")  # fmt: skip
 
 
+def classes_run(specs: list[str], path: Path) -> None:
+    """``--class-response``: the caps ``THETA:RH:LEVEL`` on the :func:`coarse` meshes, one
+    after the other, with :func:`class_response`; the CSV rewritten after each."""
+    rows = []
+    for spec in specs:
+        theta, Rh, level = (float(x) for x in spec.split(":"))
+        lab = next(r for r in caps(False) if r["theta-deg"] == theta
+                   and round(r["R-mm"] / r["h-mm"], 6) == Rh)  # fmt: skip
+        r = case(lab, int(level), quick=True, with_held=False, classes=True)
+        rows.append(r)
+        write_csv(path, rows)
+        print(f"L{r['level']} theta {theta:g} R/h {Rh:g}: {r.get('snap_over_fold')} "
+              f"({r['snap_end']}); with the classes' response {r.get('class_effect')} "
+              f"({r.get('class_snap_end')}; unstable at start: {r.get('unstable_at_start')})",
+              flush=True)  # fmt: skip
+
+
 def main() -> None:
     p = sweep_parser(__doc__.splitlines()[0])
     p.add_argument("--levels", type=int, nargs="+", default=[2, 3], choices=(2, 3),
@@ -357,7 +389,16 @@ def main() -> None:
     p.add_argument("--held-from", type=Path, default=None,
                    help="a CSV of this script without the flow's response: the held "
                         "branch's columns from it instead of computing it again")  # fmt: skip
+    p.add_argument("--cases", nargs="+", default=None, metavar="THETA:RH:LEVEL",
+                   help="with --update: only these of its rows")  # fmt: skip
+    p.add_argument("--class-response", nargs="+", default=None, metavar="THETA:RH:LEVEL",
+                   help="only these caps (e.g. 60:50:3) on the --quick meshes, each also "
+                        "with the watched classes' tangents carrying the flow's response "
+                        "(class_response; ovalised_map_class.csv)")  # fmt: skip
     a = p.parse_args()
+    if a.class_response:
+        classes_run(a.class_response, a.out / "ovalised_map_class.csv")
+        return
     csv_path = a.out / "ovalised_map_coupled.csv"
     level1 = a.out / "ovalised_map.csv"
     if not level1.exists():
@@ -376,6 +417,9 @@ def main() -> None:
         with open(csv_path) as f:
             prev = list(csv.DictReader(f))
         redo = {_key(r) for r in prev if followed(r) or str(r["snap_end"]).startswith("failed")}
+        if a.cases:  # THETA:RH:LEVEL
+            redo &= {(int(c.split(":")[2]), *(float(x) for x in c.split(":")[:2]))
+                     for c in a.cases}  # fmt: skip
         kept = [r for r in prev if _key(r) not in redo]
         cases = [(lab, lv) for lab, lv in cases if (lv, lab["theta-deg"], round(
             lab["R-mm"] / lab["h-mm"], 6)) in redo]  # fmt: skip

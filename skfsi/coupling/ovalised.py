@@ -165,10 +165,13 @@ def coupled_branch_snap(
     class_response : bool
         With ``flow_response`` and ``watch``: the watched classes' tangents carry the
         flow's response of their wave numbers too (``A_m`` about the same states, ~2 s
-        each on the default meshes: 8-16 wave numbers per state). Off by default: with
-        it the tilt class (odd wave numbers, its eigenvalue ~1e-2 of the next one's) is
-        already unstable at the branch's start on the caps measured (the harmonic check,
-        which holds the traction, does not locate that crossing).
+        each on the default meshes: 8-16 wave numbers per state). Off by default: on
+        coarse meshes it moved the 60 deg, R/h 50 level-3 snap by -22 % (the odd sin
+        class's bifurcation earlier) and left the limit points alone, but on 3 of 4 caps
+        the tilt's classes are unstable at the branch's start already (the harmonic
+        check, which holds the traction, does not locate that crossing) and at 90 deg,
+        R/h 33 (level 2) the coupled fixed point fails at w/R 0.895
+        (``validation/ovalised_map_coupled.py --class-response``).
 
     Steps: 1. the predictor, :func:`~skfsi.shell.ovalised.ovalised_branch` from the
     crossing under its traction held frozen (where it falls, Koiter's ``b < 0``, the
