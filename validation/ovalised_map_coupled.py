@@ -23,6 +23,11 @@ fold against lambda at levels 1 (read from ``ovalised_map.csv``, uniform pressur
 2 and 3.
 
     python ovalised_map_coupled.py [--quick] [--out DIR] [--workers N] [--levels 2 3] [--plot]
+    python ovalised_map_coupled.py --class-response 45:50:2 60:33:2 60:50:3 75:33:3 90:33:2
+
+``--class-response``: the caps named on the ``--quick`` meshes, each also with the watched
+classes' tangents carrying the flow's response of their wave numbers
+(:func:`class_response`); writes ``ovalised_map_class.csv``.
 
 ``--quick``: two caps (35 deg R/h 33, nothing crosses; 45 deg R/h 50, n = 2) at level 2 on
 coarse meshes (16 shell elements, the flow mesh at size 2), checked (:func:`check_quick`).
@@ -99,9 +104,45 @@ def held(scene, level: int, th, elements=None, options=None) -> dict:
                 cost_ratio=th.snap_seconds / seconds)  # fmt: skip
 
 
-def case(lab: dict, level: int, quick: bool = False, with_held: bool = True) -> dict:
+def class_response(scene, level: int, th, elements=None, options=None) -> dict:
+    """The same coupled ovalised branch with the watched classes' tangents carrying the
+    flow's response of their wave numbers too (``coupled_branch_snap(class_response=True)``,
+    on a fresh coupled problem): its load, ``class_effect`` = its Q over the threshold's
+    - 1, its end, its seconds and the flow stiffnesses' (``class_flow_seconds``: the
+    classes' ``A_m``), and ``unstable_at_start``: the watched classes whose determinant's
+    sign at the predictor's first state differs from the unloaded shell's (unstable there
+    already: the axisymmetric path crossed in them before the branch's bifurcation)."""
+    import numpy as np
+
+    from skfsi.coupling.coupled import CoupledCap
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.coupling.ovalised import coupled_branch_snap
+    from skfsi.shell import CapModel
+
+    S = scene.scales
+    opts, domain = coupled_setup(scene, level, options)
+    model = CapModel.from_shell(scene.shell, elements)
+    problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+    t0 = time.perf_counter()
+    f = coupled_branch_snap(problem, th.harmonic, class_response=True)
+    seconds = time.perf_counter() - t0
+    p, s0 = f.branch.problem, f.branch.states[0]
+    zero = np.zeros_like(s0.q)
+    bad = [c.name.split(" m = ")[0] for c in p.watched_classes
+           if p.class_sign(s0.q, s0.lam, c) != p.class_sign(zero, 0.0, c)]  # fmt: skip
+    q = S.Q_ml_min(S.umax_from_lam(f.lam))
+    return dict(class_Q_cr_ml_min=q, class_effect=q / th.Q_cr_ml_min - 1.0,
+                class_snap_end=f.end, class_snap_seconds=seconds,
+                class_flow_seconds=f.response.class_seconds if f.response else None,
+                unstable_at_start=" ".join(bad))  # fmt: skip
+
+
+def case(
+    lab: dict, level: int, quick: bool = False, with_held: bool = True, classes: bool = False
+) -> dict:
     """One cap at one level: the fold, the real threshold and how its branch ended
-    (``quick``: on the :func:`coarse` meshes; ``with_held``: and :func:`held`)."""
+    (``quick``: on the :func:`coarse` meshes; ``with_held``: and :func:`held`;
+    ``classes``: and :func:`class_response`)."""
     import warnings
 
     from skfsi.coupling import predict_threshold
@@ -141,6 +182,13 @@ def case(lab: dict, level: int, quick: bool = False, with_held: bool = True) -> 
                 extra = held(scene, level, th, elements, options)
         except Exception as exc:  # a record, not a dropped case
             extra = {"held_snap_end": f"failed: {type(exc).__name__}: {exc}"[:400]}
+    if classes and th.snap_n and th.snap_flow_shift is not None:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                extra.update(class_response(scene, level, th, elements, options))
+        except Exception as exc:  # a record, not a dropped case
+            extra["class_snap_end"] = f"failed: {type(exc).__name__}: {exc}"[:400]
     return dict(
         **base,
         Q_cr_ml_min=th.Q_cr_ml_min,
@@ -309,6 +357,23 @@ def check_quick(rows: list[dict]) -> None:
           f"{r['snap_flow_shift']:.3e}")  # fmt: skip
 
 
+def classes_run(specs: list[str], path: Path) -> None:
+    """``--class-response``: the caps ``THETA:RH:LEVEL`` on the :func:`coarse` meshes, one
+    after the other, with :func:`class_response`; the CSV rewritten after each."""
+    rows = []
+    for spec in specs:
+        theta, Rh, level = (float(x) for x in spec.split(":"))
+        lab = next(r for r in caps(False) if r["theta-deg"] == theta
+                   and round(r["R-mm"] / r["h-mm"], 6) == Rh)  # fmt: skip
+        r = case(lab, int(level), quick=True, with_held=False, classes=True)
+        rows.append(r)
+        write_csv(path, rows)
+        print(f"L{r['level']} theta {theta:g} R/h {Rh:g}: {r.get('snap_over_fold')} "
+              f"({r['snap_end']}); with the classes' response {r.get('class_effect')} "
+              f"({r.get('class_snap_end')}; unstable at start: {r.get('unstable_at_start')})",
+              flush=True)  # fmt: skip
+
+
 def main() -> None:
     p = sweep_parser(__doc__.splitlines()[0])
     p.add_argument("--levels", type=int, nargs="+", default=[2, 3], choices=(2, 3),
@@ -318,13 +383,22 @@ def main() -> None:
     p.add_argument(
         "--update",
         action="store_true",
-        help="recompute only the CSV's rows that followed an ovalised branch "
+        help="recompute only the CSV's rows that followed an ovalised branch or failed "
         "(the others do not feel the flow's response to the m = n part)",
     )
     p.add_argument("--held-from", type=Path, default=None,
                    help="a CSV of this script without the flow's response: the held "
                         "branch's columns from it instead of computing it again")  # fmt: skip
+    p.add_argument("--cases", nargs="+", default=None, metavar="THETA:RH:LEVEL",
+                   help="with --update: only these of its rows")  # fmt: skip
+    p.add_argument("--class-response", nargs="+", default=None, metavar="THETA:RH:LEVEL",
+                   help="only these caps (e.g. 60:50:3) on the --quick meshes, each also "
+                        "with the watched classes' tangents carrying the flow's response "
+                        "(class_response; ovalised_map_class.csv)")  # fmt: skip
     a = p.parse_args()
+    if a.class_response:
+        classes_run(a.class_response, a.out / "ovalised_map_class.csv")
+        return
     csv_path = a.out / "ovalised_map_coupled.csv"
     level1 = a.out / "ovalised_map.csv"
     if not level1.exists():
@@ -342,7 +416,10 @@ def main() -> None:
     if a.update:
         with open(csv_path) as f:
             prev = list(csv.DictReader(f))
-        redo = {_key(r) for r in prev if followed(r)}
+        redo = {_key(r) for r in prev if followed(r) or str(r["snap_end"]).startswith("failed")}
+        if a.cases:  # THETA:RH:LEVEL
+            redo &= {(int(c.split(":")[2]), *(float(x) for x in c.split(":")[:2]))
+                     for c in a.cases}  # fmt: skip
         kept = [r for r in prev if _key(r) not in redo]
         cases = [(lab, lv) for lab, lv in cases if (lv, lab["theta-deg"], round(
             lab["R-mm"] / lab["h-mm"], 6)) in redo]  # fmt: skip
