@@ -157,7 +157,7 @@ class CoupledCap:
         self.min_angle_deg = math.inf
         self.flow_seconds = 0.0
         #: the largest contraction of the fixed-point map measured between two passes,
-        #: |H(x_k) - H(x_k-1)| / |x_k - x_k-1| (0: none measured yet)
+        #: ``|H(x_k) - H(x_k-1)| / |x_k - x_k-1|`` (0: none measured yet)
         self.contraction = 0.0
         self.last_bound = math.nan  # the last fixed point's bound, where it ended on it
         self.last_drag = math.nan  # axial force of the last flow solve / (mu Umax Rc)
