@@ -67,6 +67,10 @@ VALVE_START = 0.85
 #: How far below the guide's lowest w the reset's search reaches, in tenths of the
 #: guide's extent in w (:func:`coupled_minimum`).
 RESET_REACH = 5.0
+#: A valve's states stop on the contraction's bound too, as the open tube's (its contraction
+#: 4e-3-8e-3; Fig. 1c xi 0.6: 2 solves fewer, Q_cr within 1e-6; ``valve_threshold.py``'s
+#: valves within 7e-5 of the residual's).
+VALVE_TRUST = True
 
 
 @dataclass
@@ -220,8 +224,8 @@ def coupled_threshold(
 ) -> CoupledExtremum:
     """Snapping threshold of the coupled problem: the maximum of ``lam`` over ``w``.
 
-    1. One flow solve on the undeformed cap gives its traction (for the open tube's
-       surrogate on a graded mesh :data:`~skfsi.coupling.surrogate.REST_COARSENING`
+    1. One flow solve on the undeformed cap gives its traction (for the surrogate, the
+       valve's too, on a graded mesh :data:`~skfsi.coupling.surrogate.REST_COARSENING`
        times coarser: it only predicts); the shell under that frozen (follower)
        traction gives the one-way limit point ``(w1, lam1)``.
     2. ``options.search = "surrogate"`` (the default; not for delta >=
@@ -244,7 +248,8 @@ def coupled_threshold(
        the previous ones); the bracketed maximum is refined by parabolic interpolation
        in ``w`` until the parabola predicts a gain below ``options.lam_rtol``.
 
-    The open tube's coupled states after the first end where the contraction measured
+    The coupled states after the first (a valve's too, :data:`VALVE_TRUST`) end where
+    the contraction measured
     on the earlier ones bounds their traction's error below ``options.tol`` / 10
     (``trust_contraction`` of :meth:`CoupledCap.fixed_point`: a shell solve instead of
     the verifying flow solve; their ``error_bound``), or on their residual.
@@ -314,12 +319,14 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
     # a valve's coupled maximum lies far below the one-way limit point (0.75 w1 for Fig.
     # 1c, xi = 0.6), beyond the surrogate's reach from w1 (20 flow solves there against
     # the march's 17): its surrogate starts at VALVE_START w1 and steps at the edge of
-    # its trusted range (11 solves, Q_cr within 2e-6 of the march's)
+    # its trusted range (9 solves, Q_cr within 5e-5 of the march's 14, level 3)
     valve = getattr(getattr(problem, "domain", None), "inner", None) is not None
     delta = getattr(problem, "length_scale", 0.0) * math.sin(getattr(model, "theta", 0.0))
     surrogate = options.search == "surrogate" and delta < SURROGATE_DELTA_MAX
-    # the open tube's surrogate predicts from a coarser mesh's rest traction
-    T_rest = rest_traction(problem, model, coarse=surrogate and not valve)
+    # the surrogate predicts from a coarser mesh's rest traction (a valve's too: its
+    # coupled mesh then made at the first state's shape, no remesh to get there)
+    T_rest = rest_traction(problem, model, coarse=surrogate)
+    trust = VALVE_TRUST or not valve
     one_way = snap(model.loaded(T_rest))
     w1, lam1 = one_way.w_s, one_way.lam_s
     states_1 = one_way.path.states
@@ -332,16 +339,15 @@ def _threshold(problem: CoupledCap, model, options, t0: float) -> CoupledExtremu
         else:  # the nearest state of the one-way path, moved along its tangent to w
             q, lam = _along_tangent(min(states_1, key=lambda s: abs(s.w - w)), w)
             T = T_rest
-        # the open tube's states stop on the contraction's error bound (a valve's on
-        # the residual: its pinned thresholds were found so)
-        st = problem.solve_at(w, q, lam, T, trust_contraction=not valve)
+        # the states after the first may stop on the contraction's bound (VALVE_TRUST)
+        st = problem.solve_at(w, q, lam, T, trust_contraction=trust)
         path.append(st)
         return st
 
     if surrogate:
         try:
             start = VALVE_START if valve else 1.0
-            best = _by_surrogate(problem, at, path, w1, options.lam_rtol, start, valve)
+            best = _by_surrogate(problem, at, path, w1, options.lam_rtol, start, valve, trust)
         except CouplingError:  # a fixed point failed, or the valve's lip: march instead
             best = None
         if best is not None:

@@ -28,17 +28,23 @@ SURROGATE_OFFSET = 0.02
 #: costs 0.012 s CPU against 0.094 s on the coupled mesh, whose first mesh and LU are
 #: then made at the first coupled state's shape, which every later state moves from.
 REST_COARSENING = 2.0
+#: The valve's rest traction on the coarser mesh too (its inner tube and cut outlet
+#: kept): the Fig. 1c valve (xi 0.6, level 3) 11 -> 10 solves and no remesh, Q_cr
+#: within 1e-6 (valve thresholds of ``validation/valve_bench.py``, ``valve_threshold.py``:
+#: within 7e-5, the coupling's tol, of the valve's own rest mesh's).
+VALVE_COARSE_REST = True
 
 
 def rest_traction(problem: CoupledCap, model, coarse: bool) -> Traction:
     """The unit traction on ``problem``'s unloaded cap ``model`` (``q = 0``): on its own
-    flow mesh, or (``coarse``, the open tube's graded mesh) on one :data:`REST_COARSENING` times
-    coarser, a problem of its own (its solve counted in ``problem.flow_solves`` and
+    flow mesh, or (``coarse``, a graded mesh: the open tube's, or the valve's with
+    :data:`VALVE_COARSE_REST`) on one :data:`REST_COARSENING` times coarser, a problem
+    of its own (its solve counted in ``problem.flow_solves`` and
     ``flow_seconds``; where it fails, on ``problem``'s mesh)."""
     q0 = np.zeros(model.ndof)
     domain = getattr(problem, "domain", None)
-    open_tube = domain is not None and domain.inner is None
-    if coarse and open_tube and isinstance(domain.spec, GradedSpec):
+    allowed = domain is not None and (domain.inner is None or VALVE_COARSE_REST)
+    if coarse and allowed and isinstance(domain.spec, GradedSpec):
         spec = replace(domain.spec, size=REST_COARSENING * domain.spec.size)
         options = replace(problem.options, mesh=None)
         rest = CoupledCap(model, problem.length_scale, options, replace(domain, spec=spec))
@@ -136,6 +142,7 @@ def _by_surrogate(
     rtol: float,
     start: float = 1.0,
     edge_steps: bool = False,
+    trust: bool = True,
 ):
     """The coupled maximum of ``lam(w)`` by surrogates (:func:`_surrogate_maximum`).
 
@@ -150,7 +157,9 @@ def _by_surrogate(
     :data:`SURROGATE_STATES` states, where a surrogate fails or reaches the edge of its
     trusted range (``edge_steps``: a coupled state there instead, a step towards the
     maximum, as the valve's, whose maximum lies ~0.25 w1 below the one-way limit point),
-    or where its maximum is not bracketed by converged states.
+    or where its maximum is not bracketed by converged states. ``trust``: the states
+    stop on the contraction's bound (``trust_contraction`` of
+    :meth:`CoupledCap.fixed_point`).
     """
     # two states to start: a surrogate through one alone is the shell under that
     # state's traction frozen, whose limit point is not the coupled one
@@ -177,10 +186,10 @@ def _by_surrogate(
             if out is None:
                 return None
             st, T = out
-            path.append(problem.solve_at(w, st.q, st.lam, T, trust_contraction=not edge_steps))
+            path.append(problem.solve_at(w, st.q, st.lam, T, trust_contraction=trust))
             continue
         if v.note and not edge_steps:  # the trusted range's edge: the march from there
             return None
         st, T = v.data
-        path.append(problem.solve_at(v.x, st.q, st.lam, T, trust_contraction=not edge_steps))
+        path.append(problem.solve_at(v.x, st.q, st.lam, T, trust_contraction=trust))
     return None
