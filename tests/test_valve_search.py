@@ -41,3 +41,20 @@ def test_the_valve_threshold_takes_the_open_tubes_measures_within_the_coupling_t
     assert bounds and max(bounds) < 1e-5  # tol / CONTRACTION_SAFETY
     assert all(h["error_bound"] is None for h in old.history)
     assert not new.rim_reaches_lip
+
+
+def test_a_predictor_mesh_outside_the_validated_angles_is_not_used(valve, monkeypatch):
+    """The uncut valve's rest mesh at twice the size has angles of 6.3-132 deg (validated
+    20-130): its warning would say nothing about the threshold, so the rest traction is
+    taken on the valve's own mesh (one more solve), the threshold the cut one's within
+    the cut's accuracy (valve_cut.csv: 5e-6) and the coupling's tol."""
+    import math
+
+    import skfsi.flow.domain as domain_module
+
+    cut = predict_threshold(valve, 3)
+    monkeypatch.setattr(domain_module, "VALVE_CUT", math.inf)
+    uncut = predict_threshold(valve, 3)
+    assert not any("angles" in w for w in uncut.warnings)
+    assert uncut.iterations == cut.iterations + 1  # the coarse solve and the fine one
+    assert uncut.Q_cr_ml_min == pytest.approx(cut.Q_cr_ml_min, rel=1e-4)

@@ -6,6 +6,7 @@ state at its maximum (:func:`_by_surrogate`, ``CouplingOptions.search = "surroga
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -40,7 +41,9 @@ def rest_traction(problem: CoupledCap, model, coarse: bool) -> Traction:
     flow mesh, or (``coarse``, a graded mesh: the open tube's, or the valve's with
     :data:`VALVE_COARSE_REST`) on one :data:`REST_COARSENING` times coarser, a problem
     of its own (its solve counted in ``problem.flow_solves`` and
-    ``flow_seconds``; where it fails, on ``problem``'s mesh)."""
+    ``flow_seconds``; where it fails or warns, on ``problem``'s mesh: a predictor's mesh
+    outside the validated angles, e.g. the uncut valve's at size 2, 6.3-132 deg, says
+    nothing about the result)."""
     q0 = np.zeros(model.ndof)
     domain = getattr(problem, "domain", None)
     allowed = domain is not None and (domain.inner is None or VALVE_COARSE_REST)
@@ -49,12 +52,14 @@ def rest_traction(problem: CoupledCap, model, coarse: bool) -> Traction:
         options = replace(problem.options, mesh=None)
         rest = CoupledCap(model, problem.length_scale, options, replace(domain, spec=spec))
         try:
-            T = rest.unit_traction(q0, 0.0)
+            with warnings.catch_warnings(record=True) as said:
+                warnings.simplefilter("always")
+                T = rest.unit_traction(q0, 0.0)
         except CouplingError:
-            pass
-        else:
-            problem.flow_solves += rest.flow_solves
-            problem.flow_seconds += rest.flow_seconds
+            said = [None]
+        problem.flow_solves += rest.flow_solves
+        problem.flow_seconds += rest.flow_seconds
+        if not said:
             return T
     return problem.unit_traction(q0, 0.0)
 
