@@ -14,6 +14,7 @@ constraint basis and the assembly of the kernel's triplets into ``P^T K P``.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -24,7 +25,15 @@ from ..numerics.algebra import SPARSE
 from .harmonic import mode_constraints
 from .harmonic_element import NODE_DOFS, SIN
 
-__all__ = ["ALGEBRA", "Assembly", "Tangent", "TangentAlgebra", "constraint_basis", "node_order"]
+__all__ = [
+    "ALGEBRA",
+    "Assembly",
+    "Tangent",
+    "TangentAlgebra",
+    "band_layout",
+    "constraint_basis",
+    "node_order",
+]
 
 
 def _perm_parity(p: np.ndarray) -> int:
@@ -59,13 +68,11 @@ class _Banded:
     included).
     """
 
-    def __init__(self, K: sp.csc_matrix, order: np.ndarray) -> None:
-        B = K[order][:, order].tocoo()
+    def __init__(self, K: sp.csc_matrix, order: np.ndarray, layout: tuple | None = None) -> None:
         n = K.shape[0]
-        kl = int(np.max(B.row - B.col, initial=0))
-        ku = int(np.max(B.col - B.row, initial=0))
+        kl, ku, pos = band_layout(K, order) if layout is None else layout
         ab = np.zeros((2 * kl + ku + 1, n), order="F")
-        ab[kl + ku + B.row - B.col, B.col] = B.data
+        ab.ravel(order="K")[pos] = K.data
         lu, piv, info = lapack.dgbtrf(ab, kl, ku, overwrite_ab=1)
         if info < 0:  # pragma: no cover - an argument LAPACK rejects
             raise ValueError(f"dgbtrf: argument {-info} illegal")
@@ -87,6 +94,25 @@ class _Banded:
         # the same permutation of rows and columns leaves the determinant as it is
         s = -1 if np.count_nonzero(d < 0.0) % 2 else 1
         return s * _parity_of_swaps(self.piv)
+
+
+def band_layout(K: sp.csc_matrix, order: np.ndarray) -> tuple[int, int, np.ndarray]:
+    """Where ``K``'s CSC data go in the LAPACK band array of ``K[order][:, order]``.
+
+    Returns ``(kl, ku, pos)``: the half bandwidths and, per stored entry of ``K``, its
+    flat index in the Fortran-ordered ``(2 kl + ku + 1, n)`` array of ``dgbtrf``. It
+    depends on the pattern alone, so :class:`Assembly` computes it once per pattern: the
+    fancy-indexed reordering ``K[order][:, order]`` per factorisation cost a quarter of the
+    banded LU's time (K = 8, 38 elements).
+    """
+    n = K.shape[0]
+    inv = np.empty(n, dtype=np.int64)
+    inv[order] = np.arange(n)
+    r = inv[K.indices]
+    c = inv[np.repeat(np.arange(n), np.diff(K.indptr))]
+    kl = int(np.max(r - c, initial=0))
+    ku = int(np.max(c - r, initial=0))
+    return kl, ku, c * (2 * kl + ku + 1) + (kl + ku + r - c)
 
 
 class _Sparse:
@@ -121,9 +147,13 @@ class Tangent:
     ``K`` banded, :func:`node_order`) the LU is LAPACK's banded one, else SuperLU's.
     """
 
-    def __init__(self, K: sp.csc_matrix, order: np.ndarray | None = None) -> None:
+    def __init__(
+        self, K: sp.csc_matrix, order: np.ndarray | None = None, layout: tuple | None = None
+    ) -> None:
         self.K = K
         self.order = order
+        #: :func:`band_layout` of ``K``'s pattern in ``order``, if known (else computed)
+        self.layout = layout
         self._lu = None
         self.singular = False
 
@@ -131,7 +161,10 @@ class Tangent:
     def lu(self):
         if self._lu is None and not self.singular:
             try:
-                lu = _Sparse(self.K) if self.order is None else _Banded(self.K, self.order)
+                lu = (
+                    _Sparse(self.K) if self.order is None
+                    else _Banded(self.K, self.order, self.layout)
+                )  # fmt: skip
             except RuntimeError:  # SuperLU: "Factor is exactly singular"
                 self.singular = True
                 return None
@@ -295,6 +328,18 @@ class Assembly:
         self.M = sp.csr_matrix((pa[t2] * pb, (where, t1[t2])), shape=(pattern.size, rows.size))
         #: the node-major order of the dofs, in which the tangent is banded
         self.order = node_order(P, nd)
+
+    @cached_property
+    def layout(self) -> tuple[int, int, np.ndarray]:
+        """:func:`band_layout` of the pattern in :attr:`order`."""
+        K = sp.csc_matrix(
+            (np.ones(self.indices.size), self.indices, self.indptr), shape=(self.n, self.n)
+        )
+        return band_layout(K, self.order)
+
+    def tangent(self, vals: np.ndarray) -> Tangent:
+        """The :class:`Tangent` of the triplet values ``vals`` (banded in :attr:`order`)."""
+        return Tangent(self.matrix(vals), self.order, self.layout)
 
     def matrix(self, vals: np.ndarray) -> sp.csc_matrix:
         K = sp.csc_matrix((self.M @ vals, self.indices, self.indptr), shape=(self.n, self.n))

@@ -78,9 +78,10 @@ def _pair_weights(g: int, p: int, q: int) -> list:
 
 
 @njit(cache=True)
-def _basis_product(X, vals, out):
-    """``out += B^T X B`` for the 12 local dofs (field f = k // 2 of the node pair)."""
-    Y1 = np.empty((12, NZ))
+def _basis_product(X, vals, out, Y1):
+    """``out += B^T X B`` for the 12 local dofs (field f = k // 2 of the node pair);
+    ``Y1`` (12, NZ) is scratch (the caller's: an allocation per call cost more than the
+    product at K = 8)."""
     for k in range(12):
         f = (k % 6) // 2
         for c in range(NZ):
@@ -191,6 +192,9 @@ def _fourier_forms(
     HD = np.empty((NY, NZ))
     XI = np.empty((NZ, NZ))
     Xz = np.empty((NZ, NZ))
+    Lb = np.empty((3, NY))
+    LD = np.empty((3, NZ))
+    Y1 = np.empty((12, NZ))
     E = 0.0
     for e in range(ne):
         Le = s_nodes[e + 1] - s_nodes[e]
@@ -293,9 +297,10 @@ def _fourier_forms(
                             for b in range(NZ):
                                 Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
                         _load_part(
-                            LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz
-                        )
-                        _basis_product(Xz, vals, ke[ha, hb])
+                            LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw,
+                            Xz, Lb, LD,
+                        )  # fmt: skip
+                        _basis_product(Xz, vals, ke[ha, hb], Y1)
         if tangent:
             _element_triplets(ke, e, nd, rows, cols, vals_out)
     return E, R, Gl, rows, cols, vals_out
@@ -395,11 +400,10 @@ def _pair_weight(C, i, j, wt1, wc1, wt2, wc2, h, h2, ka, kb):
 
 
 @njit(cache=True)
-def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz):
+def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz, Lb, LD):
     """``Xz -= lw P_v^T L D_hb`` of the ordered pair ``(ha, hb)``: the follower load's part,
-    not symmetric."""
-    Lb = np.empty((3, NY))
-    LD = np.zeros((3, NZ))
+    not symmetric. ``Lb`` (3, NY) and ``LD`` (3, NZ) are scratch."""
+    LD[:] = 0.0
     for i in range(3):
         ka = kd[i]
         for jj in range(NY):

@@ -248,7 +248,7 @@ class FourierShell:
         K = None
         if tangent:
             asm = self._assembly(len(ps), self.P if P is None else P)
-            K = Tangent(asm.matrix(vals), asm.order)
+            K = asm.tangent(vals)
         return E, R, G, K
 
     def _assembly(self, npp: int, P: sp.csc_matrix) -> Assembly:
