@@ -251,8 +251,9 @@ def _fourier_forms(
                         for i in range(3):
                             Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
                 if tangent:
+                    # H is symmetric: its upper triangle here, mirrored below
                     for i in range(NY):
-                        for jj in range(NY):
+                        for jj in range(i, NY):
                             hv = H[i, jj]
                             tr = trig[1 if odd[i] != odd[jj] else 0]
                             for t in range(nk):
@@ -264,6 +265,11 @@ def _fourier_forms(
                             for t in range(nk):
                                 LC[i, jj, t] += lv * tr[t]
             E += Ew * w
+            if tangent:
+                for i in range(NY):
+                    for jj in range(i + 1, NY):
+                        for t in range(nk):
+                            HC[jj, i, t] = HC[i, jj, t]
             if residual:
                 _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, S * w, w,
                              e, nd, R, Gl)  # fmt: skip
