@@ -205,6 +205,27 @@ def test_a_secondary_bifurcation_below_the_maximum_comes_first(free_cap):
     assert 0.0 < gap < 2.0 * ov.SECONDARY_RTOL + 1e-3
 
 
+def test_the_classes_watched_every_other_state_end_the_branch_where_every_state_does(
+    free_cap, monkeypatch
+):
+    """The watched classes are tested at every WATCH_EVERY-th state, the skipped ones
+    tested back where a class changed: the branch (K = 4, 24 elements: a secondary
+    bifurcation in an odd class) ends at the same state, with the same snap, as with a
+    test at every state, and with a stride of 3 (a state skipped before the change)."""
+    from skfsi.shell import fourier_follow as ff
+
+    m, p, k = free_cap
+    ends = {}
+    for every in (1, 2, 3):
+        monkeypatch.setattr(ff, "WATCH_EVERY", every)
+        br = ov.ovalised_branch(p, k.n, 4, koiter_result=k)
+        ends[every] = (br.end, br.secondary, len(br.states), br.lam_snap)
+    assert ends[1][0] == "secondary bifurcation"
+    for every in (2, 3):
+        assert ends[every][:3] == ends[1][:3]
+        assert ends[every][3] == pytest.approx(ends[1][3], rel=1e-12)
+
+
 def _cli(*args):
     import json
     import subprocess

@@ -20,11 +20,19 @@ from ..numerics.continuation import State, _arc_correct, arc_length, limit_point
 from ..numerics.roots import Sample, Tolerance, bracketed_root
 from .fourier_shell import FourierShell, SymmetryClass
 
-__all__ = ["DS_MAX", "LIMIT_TOL", "SECONDARY_RTOL", "Followed", "follow_branch"]
+__all__ = ["DS_MAX", "LIMIT_TOL", "SECONDARY_RTOL", "WATCH_EVERY", "Followed", "follow_branch"]
 
 
 #: Relative load tolerance of a secondary bifurcation between two branch states.
 SECONDARY_RTOL = 1e-3
+
+#: The watched classes are tested at every this many states along the branch (the first
+#: and every one the path may end at included); where one changes sign the states skipped
+#: since the last test are tested in order, and the path ends at the first changed: the
+#: same states and snap as a test at every state, unless a class changes sign twice within
+#: the skipped ones. A class test (the class tangent and its LU) costs about a step's
+#: corrector (theta 60 deg, R/h 50, K = 8: two classes of 26 ms each per state).
+WATCH_EVERY = 2
 
 
 def _secondary(prob: FourierShell, a, b, c: SymmetryClass, signs: dict):
@@ -118,24 +126,52 @@ def follow_branch(
     if classes is None:
         classes = prob.watched_classes if watch else []
     signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
-    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted"}
+    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted", "first": None}
+    followed: list = []  # the states after the start, as stop() saw them
+    untested: list = []  # their indices whose classes are not yet tested
 
-    def stop(st) -> bool:
-        limit = st.tangent is not None and st.tangent[-1] <= 0.0
-        if xi_return is not None and not limit and amplitude(st.q) < xi_return:
-            seen["end"] = "returned to the axisymmetric path"
-            return True
-        # the classes are watched on the step that passes the limit point too: a secondary
-        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
-        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
+    def changed(st):
+        """The first watched class whose determinant's sign at ``st`` is not the start's."""
         for c in classes:
             s = prob.class_sign(st.q, st.lam, c)
             if s != signs[c] and s != 0:
-                seen["end"] = "secondary bifurcation"
-                seen["secondary"] = c.name
-                seen["class"] = c
-                seen["limit"] = limit
+                return c
+        return None
+
+    def back_test() -> bool:
+        """Test the untested states in order; the first with a class changed ends the path."""
+        while untested:
+            i = untested.pop(0)
+            c = changed(followed[i])
+            if c is not None:
+                untested.clear()
+                seen.update(end="secondary bifurcation", secondary=c.name, limit=False)
+                seen.update({"class": c, "first": i})
                 return True
+        return False
+
+    def stop(st) -> bool:
+        followed.append(st)
+        i = len(followed) - 1
+        limit = st.tangent is not None and st.tangent[-1] <= 0.0
+        if xi_return is not None and not limit and amplitude(st.q) < xi_return:
+            if not back_test():
+                seen["end"] = "returned to the axisymmetric path"
+            return True
+        ends = limit or (lam_stop is not None and st.lam > lam_stop)
+        if not ends and i % WATCH_EVERY:
+            untested.append(i)
+            return False
+        # the classes are watched on the step that passes the limit point too: a secondary
+        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
+        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
+        c = changed(st)
+        if c is not None:
+            if not back_test():  # a skipped state changed first, else this one
+                seen.update(end="secondary bifurcation", secondary=c.name, limit=limit)
+                seen["class"] = c
+            return True
+        untested.clear()  # unchanged here: unchanged at the skipped states (one change each)
         if limit:
             seen["end"] = "limit point"
             return True
@@ -144,9 +180,25 @@ def follow_branch(
             return True
         return False
 
-    path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
-                      ds_max=ds_max)  # fmt: skip
-    states = path.states
+    try:
+        path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
+                          ds_max=ds_max)  # fmt: skip
+    except ConvergenceError:
+        # the steps past an untested state failed: where its classes changed, the path
+        # ended there (as if tested at once); else the failure stands
+        if not (untested and back_test()):
+            raise
+        path = None
+    else:
+        back_test()  # the steps ran out past untested states
+    if path is None:
+        # the first state is always tested: a back-tested one follows a state of the list
+        states = [None, *followed[: seen["first"] + 1]]
+        states[0] = start
+    else:
+        states = path.states
+        if seen["first"] is not None:
+            states = states[: seen["first"] + 2]
     snap_state = None
     prev = states[-2] if len(states) > 1 else None
     if seen["end"] == "limit point" or seen.get("limit"):
