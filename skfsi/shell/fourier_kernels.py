@@ -98,6 +98,12 @@ def _basis_product(X, vals, out, Y1):
             out[k, j] += acc
 
 
+#: The tables of :func:`fourier_forms` per wave numbers, family and maps: the same few on
+#: every call along a branch (their set-up in Python was 1 ms a call at K = 8, a fifth of a
+#: residual's kernel).
+_TABLES: dict = {}
+
+
 def fourier_forms(
     s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, fam, lam_cp, residual, tangent, D, PVm, odd,
     A0,
@@ -131,9 +137,16 @@ def fourier_forms(
     kernels they were 2.5 s of the first run's compile.
     """
     ps = np.asarray(ps, dtype=np.int64)
-    Dp, dn, dr, dc, dv = _mode_maps(ps, D)
-    ky, sy, kd, sd = _factor_kinds(int(fam), odd)
-    wt1, wc1, wt2, wc2 = _all_pair_weights(int(g), ps)
+    key = (ps.tobytes(), int(g), int(fam), D.tobytes(), np.asarray(odd).tobytes())
+    tables = _TABLES.get(key)
+    if tables is None:
+        tables = (
+            *_mode_maps(ps, D), *_factor_kinds(int(fam), odd), *_all_pair_weights(int(g), ps)
+        )
+        if len(_TABLES) > 64:  # a handful of (ps, family) per problem: a bound, not a policy
+            _TABLES.clear()
+        _TABLES[key] = tables
+    Dp, dn, dr, dc, dv, ky, sy, kd, sd, wt1, wc1, wt2, wc2 = tables
     return _fourier_forms(
         s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, lam_cp, residual, tangent, D, PVm,
         odd, A0, Dp, dn, dr, dc, dv, ky, sy, kd, sd, wt1, wc1, wt2, wc2,
