@@ -96,6 +96,84 @@ class Followed:
     snap: object
 
 
+class _Watch:
+    """:func:`follow_branch`'s stop test: the load's maximum, the return, ``lam_stop``, and
+    the watched classes' signs, these at every :data:`WATCH_EVERY`-th state (and at every
+    state the path may end at), the skipped states tested back where a class changed.
+
+    ``seen`` says how the path ended (``end``, the ``class`` and its name ``secondary``,
+    ``limit`` where the step passed the maximum too, ``first``: the index in the states
+    after the start where a back-tested class changed, the path cut there).
+    """
+
+    def __init__(self, prob, classes, signs, amplitude, xi_return, lam_stop) -> None:
+        self.prob, self.classes, self.signs = prob, classes, signs
+        self.amplitude, self.xi_return, self.lam_stop = amplitude, xi_return, lam_stop
+        self.seen: dict = {"secondary": None, "class": None, "end": "steps exhausted",
+                           "first": None}  # fmt: skip
+        self.followed: list = []  # the states after the start, as the test saw them
+        self.untested: list = []  # their indices whose classes are not yet tested
+
+    def changed(self, st):
+        """The first watched class whose determinant's sign at ``st`` is not the start's."""
+        for c in self.classes:
+            s = self.prob.class_sign(st.q, st.lam, c)
+            if s != self.signs[c] and s != 0:
+                return c
+        return None
+
+    def back_test(self) -> bool:
+        """Test the untested states in order; the first with a class changed ends the path."""
+        while self.untested:
+            i = self.untested.pop(0)
+            c = self.changed(self.followed[i])
+            if c is not None:
+                self.untested.clear()
+                self.seen.update(end="secondary bifurcation", secondary=c.name, limit=False)
+                self.seen.update({"class": c, "first": i})
+                return True
+        return False
+
+    def __call__(self, st) -> bool:
+        seen = self.seen
+        self.followed.append(st)
+        i = len(self.followed) - 1
+        limit = st.tangent is not None and st.tangent[-1] <= 0.0
+        if self.xi_return is not None and not limit and self.amplitude(st.q) < self.xi_return:
+            if not self.back_test():
+                seen["end"] = "returned to the axisymmetric path"
+            return True
+        above = self.lam_stop is not None and st.lam > self.lam_stop
+        if not (limit or above) and i % WATCH_EVERY:
+            self.untested.append(i)
+            return False
+        # the classes are watched on the step that passes the limit point too: a secondary
+        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
+        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
+        c = self.changed(st)
+        if c is not None:
+            if not self.back_test():  # a skipped state changed first, else this one
+                seen.update(end="secondary bifurcation", secondary=c.name, limit=limit)
+                seen["class"] = c
+            return True
+        self.untested.clear()  # unchanged here: unchanged at the skipped ones (one change)
+        if limit:
+            seen["end"] = "limit point"
+            return True
+        if above:
+            seen["end"] = f"load above {self.lam_stop:.6g}"
+            return True
+        return False
+
+    def states(self, path, start) -> list:
+        """The path's states up to where it ended (``path`` None: the steps failed past it;
+        the first state is always tested, so a back-tested one follows one of the list)."""
+        first = self.seen["first"]
+        if path is None:
+            return [start, *self.followed[: first + 1]]
+        return path.states if first is None else path.states[: first + 2]
+
+
 def follow_branch(
     prob: FourierShell,
     start,
@@ -126,79 +204,20 @@ def follow_branch(
     if classes is None:
         classes = prob.watched_classes if watch else []
     signs = {c: prob.class_sign(start.q, start.lam, c) for c in classes}
-    seen: dict = {"secondary": None, "class": None, "end": "steps exhausted", "first": None}
-    followed: list = []  # the states after the start, as stop() saw them
-    untested: list = []  # their indices whose classes are not yet tested
-
-    def changed(st):
-        """The first watched class whose determinant's sign at ``st`` is not the start's."""
-        for c in classes:
-            s = prob.class_sign(st.q, st.lam, c)
-            if s != signs[c] and s != 0:
-                return c
-        return None
-
-    def back_test() -> bool:
-        """Test the untested states in order; the first with a class changed ends the path."""
-        while untested:
-            i = untested.pop(0)
-            c = changed(followed[i])
-            if c is not None:
-                untested.clear()
-                seen.update(end="secondary bifurcation", secondary=c.name, limit=False)
-                seen.update({"class": c, "first": i})
-                return True
-        return False
-
-    def stop(st) -> bool:
-        followed.append(st)
-        i = len(followed) - 1
-        limit = st.tangent is not None and st.tangent[-1] <= 0.0
-        if xi_return is not None and not limit and amplitude(st.q) < xi_return:
-            if not back_test():
-                seen["end"] = "returned to the axisymmetric path"
-            return True
-        ends = limit or (lam_stop is not None and st.lam > lam_stop)
-        if not ends and i % WATCH_EVERY:
-            untested.append(i)
-            return False
-        # the classes are watched on the step that passes the limit point too: a secondary
-        # bifurcation just below it (theta 60 deg, R/h 50, K = 8: the odd sin class at
-        # 6.5e-4 below the maximum; the odd cos class at 24 elements) must not hide behind it
-        c = changed(st)
-        if c is not None:
-            if not back_test():  # a skipped state changed first, else this one
-                seen.update(end="secondary bifurcation", secondary=c.name, limit=limit)
-                seen["class"] = c
-            return True
-        untested.clear()  # unchanged here: unchanged at the skipped states (one change each)
-        if limit:
-            seen["end"] = "limit point"
-            return True
-        if lam_stop is not None and st.lam > lam_stop:
-            seen["end"] = f"load above {lam_stop:.6g}"
-            return True
-        return False
-
+    stop = _Watch(prob, classes, signs, amplitude, xi_return, lam_stop)
     try:
         path = arc_length(prob, start, ds, steps, direction=(t[:nn], t[nn]), stop=stop,
                           ds_max=ds_max)  # fmt: skip
     except ConvergenceError:
         # the steps past an untested state failed: where its classes changed, the path
         # ended there (as if tested at once); else the failure stands
-        if not (untested and back_test()):
+        if not (stop.untested and stop.back_test()):
             raise
         path = None
     else:
-        back_test()  # the steps ran out past untested states
-    if path is None:
-        # the first state is always tested: a back-tested one follows a state of the list
-        states = [None, *followed[: seen["first"] + 1]]
-        states[0] = start
-    else:
-        states = path.states
-        if seen["first"] is not None:
-            states = states[: seen["first"] + 2]
+        stop.back_test()  # the steps ran out past untested states
+    states = stop.states(path, start)
+    seen = stop.seen
     snap_state = None
     prev = states[-2] if len(states) > 1 else None
     if seen["end"] == "limit point" or seen.get("limit"):
