@@ -78,9 +78,10 @@ def _pair_weights(g: int, p: int, q: int) -> list:
 
 
 @njit(cache=True)
-def _basis_product(X, vals, out):
-    """``out += B^T X B`` for the 12 local dofs (field f = k // 2 of the node pair)."""
-    Y1 = np.empty((12, NZ))
+def _basis_product(X, vals, out, Y1):
+    """``out += B^T X B`` for the 12 local dofs (field f = k // 2 of the node pair);
+    ``Y1`` (12, NZ) is scratch (the caller's: an allocation per call cost more than the
+    product at K = 8)."""
     for k in range(12):
         f = (k % 6) // 2
         for c in range(NZ):
@@ -95,6 +96,12 @@ def _basis_product(X, vals, out):
             for a in range(3):
                 acc += Y1[k, 3 * f + a] * vals[j, a]
             out[k, j] += acc
+
+
+#: The tables of :func:`fourier_forms` per wave numbers, family and maps: the same few on
+#: every call along a branch (their set-up in Python was 1 ms a call at K = 8, a fifth of a
+#: residual's kernel).
+_TABLES: dict = {}
 
 
 def fourier_forms(
@@ -130,9 +137,16 @@ def fourier_forms(
     kernels they were 2.5 s of the first run's compile.
     """
     ps = np.asarray(ps, dtype=np.int64)
-    Dp, dn, dr, dc, dv = _mode_maps(ps, D)
-    ky, sy, kd, sd = _factor_kinds(int(fam), odd)
-    wt1, wc1, wt2, wc2 = _all_pair_weights(int(g), ps)
+    key = (ps.tobytes(), int(g), int(fam), D.tobytes(), np.asarray(odd).tobytes())
+    tables = _TABLES.get(key)
+    if tables is None:
+        tables = (
+            *_mode_maps(ps, D), *_factor_kinds(int(fam), odd), *_all_pair_weights(int(g), ps)
+        )
+        if len(_TABLES) > 64:  # a handful of (ps, family) per problem: a bound, not a policy
+            _TABLES.clear()
+        _TABLES[key] = tables
+    Dp, dn, dr, dc, dv, ky, sy, kd, sd, wt1, wc1, wt2, wc2 = tables
     return _fourier_forms(
         s_nodes, nu, beta, tn_gp, tt_gp, A, ms, g, nq, ps, lam_cp, residual, tangent, D, PVm,
         odd, A0, Dp, dn, dr, dc, dv, ky, sy, kd, sd, wt1, wc1, wt2, wc2,
@@ -191,6 +205,9 @@ def _fourier_forms(
     HD = np.empty((NY, NZ))
     XI = np.empty((NZ, NZ))
     Xz = np.empty((NZ, NZ))
+    Lb = np.empty((3, NY))
+    LD = np.empty((3, NZ))
+    Y1 = np.empty((12, NZ))
     E = 0.0
     for e in range(ne):
         Le = s_nodes[e + 1] - s_nodes[e]
@@ -247,8 +264,9 @@ def _fourier_forms(
                         for i in range(3):
                             Fc[t, i] += Fv[i] * trig[1 if i == 2 else 0, t]
                 if tangent:
+                    # H is symmetric: its upper triangle here, mirrored below
                     for i in range(NY):
-                        for jj in range(NY):
+                        for jj in range(i, NY):
                             hv = H[i, jj]
                             tr = trig[1 if odd[i] != odd[jj] else 0]
                             for t in range(nk):
@@ -260,6 +278,11 @@ def _fourier_forms(
                             for t in range(nk):
                                 LC[i, jj, t] += lv * tr[t]
             E += Ew * w
+            if tangent:
+                for i in range(NY):
+                    for jj in range(i + 1, NY):
+                        for t in range(nk):
+                            HC[jj, i, t] = HC[i, jj, t]
             if residual:
                 _residual_of(gc, Fc, Dp, PVm, ky, sy, kd, sd, odd, ps, g, vals, S * w, w,
                              e, nd, R, Gl)  # fmt: skip
@@ -293,9 +316,10 @@ def _fourier_forms(
                             for b in range(NZ):
                                 Xz[a, b] = XI[a, b] if side == 0 else XI[b, a]
                         _load_part(
-                            LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz
-                        )
-                        _basis_product(Xz, vals, ke[ha, hb])
+                            LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw,
+                            Xz, Lb, LD,
+                        )  # fmt: skip
+                        _basis_product(Xz, vals, ke[ha, hb], Y1)
         if tangent:
             _element_triplets(ke, e, nd, rows, cols, vals_out)
     return E, R, Gl, rows, cols, vals_out
@@ -395,11 +419,10 @@ def _pair_weight(C, i, j, wt1, wc1, wt2, wc2, h, h2, ka, kb):
 
 
 @njit(cache=True)
-def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz):
+def _load_part(LC, ky, kd, sd, sy, wt1, wc1, wt2, wc2, dn, dr, dc, dv, ha, hb, lw, Xz, Lb, LD):
     """``Xz -= lw P_v^T L D_hb`` of the ordered pair ``(ha, hb)``: the follower load's part,
-    not symmetric."""
-    Lb = np.empty((3, NY))
-    LD = np.zeros((3, NZ))
+    not symmetric. ``Lb`` (3, NY) and ``LD`` (3, NZ) are scratch."""
+    LD[:] = 0.0
     for i in range(3):
         ka = kd[i]
         for jj in range(NY):
