@@ -32,9 +32,9 @@ def _rest_mu1(monkeypatch, s_c: float, elements: int) -> float:
 
 def test_point_pole_tilt_stiffness_vanishes_as_one_over_log(monkeypatch):
     """1 / mu_1 of the point-held pole rises by the same step per halving of the elements
-    (measured 370, 367, 365: harmonic_tilt.csv), so mu_1 -> 0 as 1 / log(1 / element); the
-    rod's mu_1 converges (1.754e-3, 1.748e-3 on 32, 64 elements) and is 4x the point
-    pole's there."""
+    (measured 369, 367, 367: harmonic_tilt.csv), so mu_1 -> 0 as 1 / log(1 / element); the
+    rod's mu_1 converges (1.762e-3, 1.756e-3 on 32, 64 elements) and is 4x the point
+    pole's there (4.09e-4)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # 16 elements under-resolve: a warning, wanted here
         inv = [1.0 / _rest_mu1(monkeypatch, 0.0, n) for n in (16, 32, 64, 128)]
