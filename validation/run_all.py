@@ -63,6 +63,7 @@ SCRIPTS = FIGURES + (
     "coupled_ovalised",
     "ovalised_shape",
     "harmonic_flow",
+    "harmonic_tilt",
     "bench_shell",
     "bench_flow",
     "bench_coupling",
