@@ -2,6 +2,8 @@
 against finite differences of the axisymmetric coupled residual, the coupled threshold's
 singular tangent, the split from the follower load, the extension, and the dense path."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -108,7 +110,12 @@ def test_the_flow_stiffness_does_not_depend_on_the_extension(coupled, n):
     A = {k: _stiffness(scene, model, st, kind=k)(n) for k in ("harmonic", "stiffened")}
     x = _smooth(model, n)
     diff = np.linalg.norm((A["harmonic"] - A["stiffened"]) @ x)
-    assert diff < 2e-2 * np.linalg.norm(A["harmonic"] @ x)
+    # the extensions agree in the continuum; on this coarse flow mesh (size 1.5) they
+    # differ by its discretisation error: measured 0.76-0.77 % on the fixture's mesh made
+    # at rest (87f6b7d), 1.3-1.4 % on the one made at the first state's shape (the coarse
+    # rest traction's search), 2.3-2.5 % with the oldest dependencies (scikit-fem 10,
+    # numpy 1.24); a wrong extension or shape derivative is O(1)
+    assert diff < 5e-2 * np.linalg.norm(A["harmonic"] @ x)
 
 
 def test_the_dense_path_with_no_flow_is_the_banded_one(coupled):
@@ -186,3 +193,19 @@ def test_the_flow_loaded_tangent_is_the_derivative_of_its_residual(coupled):
     dl = 1e-3 * st.lam
     fd = flow.evaluate(q, st.lam + dl, False)[0] - flow.evaluate(q, st.lam - dl, False)[0]
     assert np.linalg.norm(-fd / (2 * dl) - g) < 1e-9 * np.linalg.norm(g)
+
+
+def test_every_state_of_the_threshold_gives_its_flow_on_its_own_shape(coupled):
+    """A state whose fixed point the contraction's bound ended keeps its last pass's flow
+    (not on ``st.q``: FlowStiffness refuses it); ``CoupledCap.state_solution`` gives the
+    flow on the state's shape, so the flow's response about any state can be formed
+    (``skfsi snap --flow-response`` failed on it)."""
+    scene, model, domain, res = coupled
+    problem = CoupledCap(model, scene.scales.R_over_Rc, CouplingOptions(), domain)
+    ended = [s for s in res.path if not np.isnan(s.error_bound)]
+    assert ended  # the Fig. 1c coarse threshold: 2 of its 3 states
+    for s in res.path:
+        sol = problem.state_solution(s)
+        assert _stiffness(scene, model, replace(s, solution=sol))(2).shape[0] > 0
+        if np.isnan(s.error_bound):
+            assert sol is s.solution

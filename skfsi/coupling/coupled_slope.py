@@ -44,8 +44,9 @@ def coupled_slope(problem: CoupledCap, st: CoupledState) -> float:
     """
     t0 = time.perf_counter()
     model = problem.model
+    solution = problem.state_solution(st)
     fs = FlowStiffness(
-        model, st.q, st.solution, problem.length_scale, problem.options.shear, "harmonic"
+        model, st.q, solution, problem.length_scale, problem.options.shear, "harmonic"
     )
     f = hm.forms(model, st.q, st.lam, st.traction)
     K_int, _, K_g = hm.mode_matrices(f, 0, constrained=False)

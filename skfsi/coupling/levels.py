@@ -305,10 +305,14 @@ def _coupled_modes(scene, level: ModelLevel, model, res, opts, domain, asked: _A
             return coupled_harmonics(model, res.path, st, modes, problem.solve_at, rest)
         # the flow's response needs the unloaded cap's flow on this mesh (one flow solve)
         rest = problem.unit_traction(np.zeros(model.ndof), 0.0)
-        flow = flow_stiffness(S.R_over_Rc, shear=level.shear)
         rest_solution = problem.kept_solution()
+        # the threshold's states whose fixed point the contraction's bound ended keep the
+        # flow of their last pass's shape: the flow on their own shape for the response
+        path = [replace(s, solution=problem.state_solution(s)) for s in res.path]
+        st_ = replace(st, solution=problem.state_solution(st))
+        flow = flow_stiffness(S.R_over_Rc, shear=level.shear)
         return coupled_harmonics(
-            model, res.path, st, modes, problem.solve_at, rest, flow, rest_solution
+            model, path, st_, modes, problem.solve_at, rest, flow, rest_solution
         )
 
     extra = _asymmetric(scene, check, 1.0 / S.lam_per_umax, level.number)

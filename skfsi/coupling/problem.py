@@ -228,6 +228,16 @@ class CoupledCap:
         # makes its own), and a deep copy cost ~4 ms a state (the Fig. 1c threshold: 3)
         return None if sol is None else copy.copy(sol)
 
+    def state_solution(self, st: CoupledState):
+        """The flow on the state's own shape: :attr:`CoupledState.solution`, or, where the
+        contraction's bound ended its fixed point (the kept flow is then its last pass's
+        shape, not ``st.q``), one flow solve on ``st.q``. What needs the flow's response
+        about the state (:mod:`skfsi.coupling.flow_stiffness`) needs the flow on its shape."""
+        if math.isnan(st.error_bound) and st.solution is not None:
+            return st.solution
+        self.unit_traction(st.q, st.lam)
+        return self.kept_solution()
+
     # --- the fixed point at one w ----------------------------------------------------
 
     def _vec(self, T: Traction) -> np.ndarray:
