@@ -76,6 +76,18 @@ def coarse():
     return 16, CouplingOptions(mesh=GradedSpec(size=2.0))
 
 
+def _fresh_problem(scene, level: int, elements, options):
+    """A fresh coupled problem of the scene at the level (its own flow mesh and history)
+    and its options."""
+    from skfsi.coupling.coupled import CoupledCap
+    from skfsi.coupling.levels import coupled_setup
+    from skfsi.shell import CapModel
+
+    opts, domain = coupled_setup(scene, level, options)
+    model = CapModel.from_shell(scene.shell, elements)
+    return CoupledCap(model, scene.scales.R_over_Rc, opts, domain), opts
+
+
 def held(scene, level: int, th, elements=None, options=None) -> dict:
     """The same coupled ovalised branch with the flow's response to its m = n part left
     out (``coupled_branch_snap(flow_response=False)``, on a fresh coupled problem: the
@@ -83,15 +95,10 @@ def held(scene, level: int, th, elements=None, options=None) -> dict:
     threshold's harmonic check: its load, its end, today's first-order estimate of the
     response's shift at its snap (``first_order_shift``, the held tangent's left null
     vector) and its seconds (against ``snap_seconds``, the branch with the response)."""
-    from skfsi.coupling.coupled import CoupledCap
-    from skfsi.coupling.levels import coupled_setup
     from skfsi.coupling.ovalised import coupled_branch_snap, flow_response_shift
-    from skfsi.shell import CapModel
 
     S = scene.scales
-    opts, domain = coupled_setup(scene, level, options)
-    model = CapModel.from_shell(scene.shell, elements)
-    problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+    problem, opts = _fresh_problem(scene, level, elements, options)
     t0 = time.perf_counter()
     f = coupled_branch_snap(problem, th.harmonic, flow_response=False)
     seconds = time.perf_counter() - t0
@@ -114,15 +121,10 @@ def class_response(scene, level: int, th, elements=None, options=None) -> dict:
     already: the axisymmetric path crossed in them before the branch's bifurcation)."""
     import numpy as np
 
-    from skfsi.coupling.coupled import CoupledCap
-    from skfsi.coupling.levels import coupled_setup
     from skfsi.coupling.ovalised import coupled_branch_snap
-    from skfsi.shell import CapModel
 
     S = scene.scales
-    opts, domain = coupled_setup(scene, level, options)
-    model = CapModel.from_shell(scene.shell, elements)
-    problem = CoupledCap(model, S.R_over_Rc, opts, domain)
+    problem, _ = _fresh_problem(scene, level, elements, options)
     t0 = time.perf_counter()
     f = coupled_branch_snap(problem, th.harmonic, class_response=True)
     seconds = time.perf_counter() - t0
