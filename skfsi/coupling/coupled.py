@@ -254,9 +254,9 @@ def coupled_threshold(
        the previous ones); the bracketed maximum is refined by parabolic interpolation
        in ``w`` until the parabola predicts a gain below ``options.lam_rtol``.
 
-    The coupled states after the first (a valve's too, :data:`VALVE_TRUST`) end where
-    the contraction measured
-    on the earlier ones bounds their traction's error below ``options.tol`` / 10
+    The coupled states (a valve's too, :data:`VALVE_TRUST`; the first from its second
+    pass on) end where the contraction measured
+    on the earlier passes bounds their traction's error below ``options.tol`` / 10
     (``trust_contraction`` of :meth:`CoupledCap.fixed_point`: a shell solve instead of
     the verifying flow solve; their ``error_bound``), or on their residual.
 

@@ -308,8 +308,10 @@ def _coupled_modes(scene, level: ModelLevel, model, res, opts, domain, asked: _A
         rest_solution = problem.kept_solution()
         # the threshold's states whose fixed point the contraction's bound ended keep the
         # flow of their last pass's shape: the flow on their own shape for the response
-        path = [replace(s, solution=problem.state_solution(s)) for s in res.path]
-        st_ = replace(st, solution=problem.state_solution(st))
+        # (the threshold's state is one of its path's: re-solved once)
+        own = {id(s): replace(s, solution=problem.state_solution(s)) for s in res.path}
+        path = list(own.values())
+        st_ = own.get(id(st)) or replace(st, solution=problem.state_solution(st))
         flow = flow_stiffness(S.R_over_Rc, shear=level.shear)
         return coupled_harmonics(
             model, path, st_, modes, problem.solve_at, rest, flow, rest_solution
